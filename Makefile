@@ -1,0 +1,33 @@
+# The two commands of the README: `make demo` (the end-to-end run) and `make test`.
+# Both create .venv on first use and install what they need; torch is pinned to
+# the CPU build first so nothing pulls a CUDA wheel.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed-stamp
+
+.PHONY: demo test lint typecheck bench clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet torch==2.13.0
+	$(BIN)/pip install --quiet -e ".[dev,notebooks,bench]"
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/wheelsense demo --out report
+
+test: $(STAMP)
+	$(BIN)/ruff check estimation perception decision tests benchmarks examples
+	$(BIN)/mypy estimation perception decision
+	$(BIN)/pytest -n 2 -q
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+
+bench: $(STAMP)
+	$(BIN)/python -m benchmarks.run_all
+
+clean:
+	rm -rf $(VENV) report .pytest_cache .mypy_cache .ruff_cache

@@ -1,0 +1,75 @@
+"""Array checks shared by every public constructor (internal)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from estimation.errors import NonFiniteError, ShapeError, ValidationError
+
+__all__ = ["as_array", "as_finite_array", "as_square_matrix", "check_symmetric_psd"]
+
+
+def _shape_text(shape: Sequence[int | None]) -> str:
+    inner = ", ".join("N" if s is None else str(s) for s in shape)
+    return f"({inner},)" if len(shape) == 1 else f"({inner})"
+
+
+def as_array(
+    value: ArrayLike, name: str, shape: Sequence[int | None] | None = None, dtype: type = float
+) -> NDArray[np.float64]:
+    """Convert ``value`` to an array of ``dtype`` and check its shape.
+
+    Parameters
+    ----------
+    value : array_like
+        The input.
+    name : str
+        Field name used in error messages.
+    shape : sequence of int or None, optional
+        Expected shape; ``None`` entries match any length.
+    """
+    try:
+        arr: NDArray[np.float64] = np.asarray(value, dtype=dtype)
+    except (TypeError, ValueError) as exc:
+        raise ValidationError(f"{name}: expected a numeric array, got {type(value).__name__}") from exc
+    if shape is not None:
+        ok = arr.ndim == len(shape) and all(
+            s is None or s == a for s, a in zip(shape, arr.shape, strict=False)
+        )
+        if not ok:
+            raise ShapeError(f"{name}: expected shape {_shape_text(shape)}, got {arr.shape}")
+    return arr
+
+
+def as_finite_array(
+    value: ArrayLike, name: str, shape: Sequence[int | None] | None = None
+) -> NDArray[np.float64]:
+    """Like :func:`as_array` and also reject NaN and infinity."""
+    arr = as_array(value, name, shape)
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.size(arr) - np.count_nonzero(np.isfinite(arr)))
+        raise NonFiniteError(f"{name}: expected finite values, got {bad} NaN/inf entries")
+    return arr
+
+
+def as_square_matrix(value: ArrayLike, name: str, n: int | None = None) -> NDArray[np.float64]:
+    """A finite square matrix, ``(n, n)`` when ``n`` is given, else ``(K, K)`` for any ``K``."""
+    arr = as_finite_array(value, name, (n, n) if n is not None else None)
+    if arr.ndim != 2 or arr.shape[0] != arr.shape[1]:
+        raise ShapeError(f"{name}: expected a square (K, K) matrix, got shape {arr.shape}")
+    return arr
+
+
+def check_symmetric_psd(cov: NDArray[np.float64], name: str, atol: float = 1e-9) -> None:
+    """Raise :class:`ValidationError` unless ``cov`` is symmetric positive semi-definite."""
+    scale = max(1.0, float(np.max(np.abs(cov)))) if cov.size else 1.0
+    if not np.allclose(cov, np.swapaxes(cov, -1, -2), atol=atol * scale, rtol=0.0):
+        raise ValidationError(f"{name}: expected a symmetric matrix")
+    eig = np.linalg.eigvalsh(cov)
+    if np.any(eig < -atol * scale):
+        raise ValidationError(
+            f"{name}: expected a positive semi-definite matrix, smallest eigenvalue {eig.min():.3g}"
+        )

@@ -1,0 +1,175 @@
+r"""The wheelchair orientation convention, written once.
+
+Frames follow ROS REP-103 (x forward, y left, angles counter-clockwise, radians).
+
+* ``psi`` is the world heading of a wheelchair: the direction its user faces.
+* ``bearing`` is the direction from the chair's centre to the sensor.
+* The *relative orientation* is
+
+  .. math:: \alpha = \operatorname{wrap}(\psi - \beta_{\text{chair}\to\text{sensor}})
+
+  so :math:`\alpha = 0` means the chair faces the sensor (the sensor sees its
+  front), :math:`\alpha = \pi` means it faces away (the sensor sees its back),
+  and :math:`\alpha = +\pi/2` means it has turned counter-clockwise by a quarter
+  turn from facing the sensor, which shows the sensor the chair's **right** side.
+
+Orientation schemes bin :math:`\alpha` into classes by their centres:
+
+* ``SIX`` (the paper's): front 0, right45 +45 deg, right +90 deg, back 180 deg,
+  left45 -45 deg, left -90 deg. The two back-45 orientations are excluded, as in
+  the paper; :meth:`OrientationScheme.classify` assigns them to ``None``.
+* ``EIGHT``: the six above plus back_right45 +135 deg and back_left45 -135 deg.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from estimation.errors import UnknownLabelError, ValidationError
+
+__all__ = [
+    "wrap_angle",
+    "relative_orientation",
+    "world_heading",
+    "OrientationScheme",
+    "SIX_CLASS",
+    "EIGHT_CLASS",
+    "scheme",
+]
+
+
+def wrap_angle(angle: ArrayLike) -> NDArray[np.float64]:
+    r"""Wrap angles to :math:`[-\pi, \pi)`: :math:`\operatorname{wrap}(a) = ((a + \pi) \bmod 2\pi) - \pi`.
+
+    Parameters
+    ----------
+    angle : array_like, any shape
+        Angles in radians.
+    """
+    a = np.asarray(angle, dtype=float)
+    return np.mod(a + np.pi, 2.0 * np.pi) - np.pi
+
+
+def relative_orientation(
+    heading: ArrayLike, chair_xy: ArrayLike, sensor_xy: ArrayLike = (0.0, 0.0)
+) -> NDArray[np.float64]:
+    r"""Relative orientation :math:`\alpha = \operatorname{wrap}(\psi - \operatorname{atan2}(s_y - c_y, s_x - c_x))`.
+
+    Parameters
+    ----------
+    heading : array_like, shape (...)
+        World heading :math:`\psi` of each chair.
+    chair_xy : array_like, shape (..., 2)
+        Chair centres.
+    sensor_xy : array_like, shape (2,) or (..., 2)
+        Sensor position in the same frame.
+    """
+    c = np.asarray(chair_xy, dtype=float)
+    s = np.asarray(sensor_xy, dtype=float)
+    d = s - c
+    bearing = np.arctan2(d[..., 1], d[..., 0])
+    return wrap_angle(np.asarray(heading, dtype=float) - bearing)
+
+
+def world_heading(
+    alpha: ArrayLike, chair_xy: ArrayLike, sensor_xy: ArrayLike = (0.0, 0.0)
+) -> NDArray[np.float64]:
+    r"""Inverse of :func:`relative_orientation`: :math:`\psi = \operatorname{wrap}(\alpha + \beta)`."""
+    c = np.asarray(chair_xy, dtype=float)
+    s = np.asarray(sensor_xy, dtype=float)
+    d = s - c
+    bearing = np.arctan2(d[..., 1], d[..., 0])
+    return wrap_angle(np.asarray(alpha, dtype=float) + bearing)
+
+
+@dataclass(frozen=True)
+class OrientationScheme:
+    r"""A set of relative-orientation classes with their centre angles.
+
+    A relative orientation :math:`\alpha` belongs to the class whose centre is
+    nearest in angle, provided it is within ``half_width`` of it.
+
+    Parameters
+    ----------
+    name : str
+        Scheme name (``"six"``, ``"eight"``).
+    labels : tuple of str, length C
+        Class names, in class-index order.
+    centres_deg : tuple of float, length C
+        Class centres in degrees, in the convention above.
+    half_width_deg : float
+        Angles further than this from every centre get no class.
+    """
+
+    name: str
+    labels: tuple[str, ...]
+    centres_deg: tuple[float, ...]
+    half_width_deg: float = 22.5
+
+    def __post_init__(self) -> None:
+        if len(self.labels) != len(self.centres_deg) or not self.labels:
+            raise ValidationError("labels: expected one label per class centre")
+        if len(set(self.labels)) != len(self.labels):
+            raise ValidationError(f"labels: expected unique names, got {self.labels}")
+
+    @property
+    def n_classes(self) -> int:
+        """Number of classes ``C``."""
+        return len(self.labels)
+
+    @property
+    def centres(self) -> NDArray[np.float64]:
+        """Class centres in radians, shape (C,)."""
+        return np.deg2rad(np.asarray(self.centres_deg, dtype=float))
+
+    def index(self, label: str) -> int:
+        """Class index of ``label``."""
+        try:
+            return self.labels.index(label)
+        except ValueError:
+            raise UnknownLabelError(f"orientation class: {label!r} is not one of {self.labels}") from None
+
+    def classify(self, alpha: ArrayLike) -> NDArray[np.int64]:
+        r"""Class index of each relative orientation, ``-1`` where none applies.
+
+        .. math:: c(\alpha) = \arg\min_k |\operatorname{wrap}(\alpha - \theta_k)|
+                  \text{ if } \min_k |\cdot| \le w \text{ else } -1
+
+        Parameters
+        ----------
+        alpha : array_like, shape (...)
+            Relative orientations in radians.
+
+        Returns
+        -------
+        ndarray of int, shape (...)
+        """
+        a = np.asarray(alpha, dtype=float)
+        diff = np.abs(wrap_angle(a[..., None] - self.centres))
+        k = np.argmin(diff, axis=-1)
+        ok = np.take_along_axis(diff, k[..., None], axis=-1)[..., 0] <= np.deg2rad(self.half_width_deg) + 1e-12
+        return np.where(ok, k, -1).astype(np.int64)
+
+
+SIX_CLASS = OrientationScheme(
+    "six",
+    ("front", "right45", "right", "back", "left45", "left"),
+    (0.0, 45.0, 90.0, 180.0, -45.0, -90.0),
+)
+EIGHT_CLASS = OrientationScheme(
+    "eight",
+    ("front", "right45", "right", "back", "left45", "left", "back_right45", "back_left45"),
+    (0.0, 45.0, 90.0, 180.0, -45.0, -90.0, 135.0, -135.0),
+)
+
+
+def scheme(name: str) -> OrientationScheme:
+    """Look an orientation scheme up by name (``"six"`` or ``"eight"``)."""
+    table = {"six": SIX_CLASS, "eight": EIGHT_CLASS}
+    try:
+        return table[name]
+    except KeyError:
+        raise UnknownLabelError(f"scheme: {name!r} is not one of {sorted(table)}") from None
