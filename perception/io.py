@@ -1,0 +1,382 @@
+r"""Read and write ROS bags: laser scans, pose arrays and leg_tracker people.
+
+Reading goes through :class:`rosbags.highlevel.AnyReader`, so ROS1 ``.bag``
+files, ROS2 bag folders (sqlite3 or MCAP storage) are all accepted. Writing
+produces a ROS1 bag (``rosbags.rosbag1.Writer``) that ``rosbag play`` can
+replay.
+
+Time stamps are floats in seconds, :math:`t = \text{sec} + 10^{-9}\,\text{nanosec}`.
+Where a message header carries a zero stamp (the leg_tracker training bags do)
+the bag's record time is used instead.
+
+Orientations of poses are reduced to the yaw of their quaternion,
+:math:`\psi = \operatorname{atan2}(2(wz + xy),\ 1 - 2(y^2 + z^2))`.
+
+Every failure to read (missing file, damaged or truncated bag, missing topic,
+a topic of another message type) raises :class:`~estimation.errors.DataFormatError`
+whose message names the path and, for a missing topic, lists the topics that exist.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from estimation._validation import as_finite_array
+from estimation.errors import DataFormatError, ShapeError, ValidationError
+from perception.scan import LaserScan
+
+__all__ = [
+    "TrackedPerson",
+    "list_topics",
+    "iter_scans",
+    "read_scans",
+    "read_pose_arrays",
+    "read_people",
+    "write_run",
+    "LEG_TRACKER_MSGDEFS",
+]
+
+_SCAN_TYPES = ("sensor_msgs/msg/LaserScan",)
+_POSE_ARRAY_TYPES = ("geometry_msgs/msg/PoseArray",)
+_PEOPLE_TYPES = ("leg_tracker/msg/PersonArray", "leg_tracker/msg/LegArray")
+
+#: ROS1 message definitions of leg_tracker's output types, so that a bag with
+#: them can be written and read without the leg_tracker package installed.
+LEG_TRACKER_MSGDEFS: dict[str, str] = {
+    "leg_tracker/msg/Person": "geometry_msgs/Pose pose\nuint32 id\n",
+    "leg_tracker/msg/PersonArray": "std_msgs/Header header\nleg_tracker/Person[] people\n",
+    "leg_tracker/msg/Leg": "geometry_msgs/Point position\nfloat32 confidence\n",
+    "leg_tracker/msg/LegArray": "std_msgs/Header header\nleg_tracker/Leg[] legs\n",
+}
+
+_TF_MSGDEF = "geometry_msgs/TransformStamped[] transforms\n"
+
+
+@dataclass(frozen=True)
+class TrackedPerson:
+    """One person (or leg) of a leg_tracker message.
+
+    Parameters
+    ----------
+    id : int
+        Track id (``-1`` for a ``leg_tracker/Leg``, which has none).
+    x, y : float
+        Position in the message's frame, metres.
+    yaw : float
+        Heading from the pose quaternion, radians (0 for a leg).
+    confidence : float
+        The leg's confidence, or 1.0 for a person.
+    """
+
+    id: int
+    x: float
+    y: float
+    yaw: float = 0.0
+    confidence: float = 1.0
+
+
+def _stamp(header: Any, bag_time_ns: int) -> float:
+    sec, nsec = int(header.stamp.sec), int(header.stamp.nanosec)
+    if sec == 0 and nsec == 0:
+        return bag_time_ns * 1e-9
+    return sec + nsec * 1e-9
+
+
+def _yaw(q: Any) -> float:
+    return float(np.arctan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z)))
+
+
+@contextmanager
+def _open(path: str | Path) -> Iterator[Any]:
+    from rosbags.highlevel import AnyReader
+    from rosbags.highlevel.anyreader import AnyReaderError
+
+    p = Path(path)
+    if not p.exists():
+        raise DataFormatError(f"path: no such bag file or folder: {p}")
+    try:
+        reader = AnyReader([p])
+        reader.open()
+    except (AnyReaderError, FileNotFoundError, OSError, KeyError, ValueError) as exc:
+        raise DataFormatError(
+            f"path: {p} is not a readable ROS1/ROS2/MCAP bag (damaged or truncated?): {exc}"
+        ) from exc
+    try:
+        yield reader
+    finally:
+        reader.close()
+
+
+def list_topics(path: str | Path) -> dict[str, str]:
+    """Topics of a bag and their message types, e.g. ``{"/scan": "sensor_msgs/msg/LaserScan"}``.
+
+    Raises
+    ------
+    DataFormatError
+        If the file is missing or not a readable bag.
+    """
+    with _open(path) as reader:
+        return {c.topic: c.msgtype for c in reader.connections}
+
+
+def _messages(path: str | Path, topic: str, types: Sequence[str]) -> Iterator[tuple[int, Any]]:
+    """Deserialised messages of ``topic`` as ``(bag_time_ns, msg)`` in bag order."""
+    with _open(path) as reader:
+        conns = [c for c in reader.connections if c.topic == topic]
+        if not conns:
+            have = sorted({f"{c.topic} ({c.msgtype})" for c in reader.connections})
+            raise DataFormatError(
+                f"topic: {topic!r} is not in {path}; the bag has: {', '.join(have) or 'no topics'}"
+            )
+        wrong = [c.msgtype for c in conns if c.msgtype not in types]
+        if wrong:
+            raise DataFormatError(
+                f"topic: {topic!r} in {path} holds {wrong[0]}, expected one of {list(types)}"
+            )
+        try:
+            for conn, t, raw in reader.messages(connections=conns):
+                yield t, reader.deserialize(raw, conn.msgtype)
+        except DataFormatError:
+            raise
+        except Exception as exc:  # rosbags raises several unrelated types on damaged chunks
+            raise DataFormatError(f"path: {path} is damaged or truncated: {exc}") from exc
+
+
+def iter_scans(path: str | Path, topic: str = "/scan") -> Iterator[LaserScan]:
+    """Yield the ``sensor_msgs/LaserScan`` messages of ``topic`` as :class:`LaserScan`.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ROS1 ``.bag``, a ROS2 bag folder or an ``.mcap`` bag.
+    topic : str
+        The scan topic.
+
+    Yields
+    ------
+    LaserScan
+        ``ranges`` as float64 copies of the message's float32 values.
+
+    Raises
+    ------
+    DataFormatError
+        Missing file, unreadable bag, missing topic (the message lists the
+        topics present) or a topic of another type.
+    """
+    for t, m in _messages(path, topic, _SCAN_TYPES):
+        inten = np.asarray(m.intensities, dtype=float)
+        yield LaserScan(
+            ranges=np.asarray(m.ranges, dtype=float),
+            angle_min=float(m.angle_min),
+            angle_increment=float(m.angle_increment),
+            range_min=float(m.range_min),
+            range_max=float(m.range_max),
+            stamp=_stamp(m.header, t),
+            intensities=inten if inten.size else None,
+            frame_id=str(m.header.frame_id),
+            time_increment=float(m.time_increment),
+            scan_time=float(m.scan_time),
+        )
+
+
+def read_scans(path: str | Path, topic: str = "/scan") -> list[LaserScan]:
+    """All scans of ``topic`` as a list; see :func:`iter_scans`."""
+    return list(iter_scans(path, topic))
+
+
+def read_pose_arrays(
+    path: str | Path, topic: str
+) -> list[tuple[float, NDArray[np.float64]]]:
+    r"""Read ``geometry_msgs/PoseArray`` messages.
+
+    Returns
+    -------
+    list of (stamp, poses)
+        ``poses`` has shape (n, 3): columns ``x, y, yaw`` with the yaw of each
+        quaternion (see the module docstring); ``n`` may be 0.
+
+    Raises
+    ------
+    DataFormatError
+        As :func:`iter_scans`.
+    """
+    out: list[tuple[float, NDArray[np.float64]]] = []
+    for t, m in _messages(path, topic, _POSE_ARRAY_TYPES):
+        poses = np.array(
+            [(p.position.x, p.position.y, _yaw(p.orientation)) for p in m.poses], dtype=float
+        ).reshape(-1, 3)
+        out.append((_stamp(m.header, t), poses))
+    return out
+
+
+def read_people(
+    path: str | Path, topic: str = "/people_tracked"
+) -> list[tuple[float, list[TrackedPerson]]]:
+    """Read leg_tracker ``PersonArray`` (``/people_tracked``) or ``LegArray`` messages.
+
+    Returns
+    -------
+    list of (stamp, people)
+
+    Raises
+    ------
+    DataFormatError
+        As :func:`iter_scans`.
+    """
+    out: list[tuple[float, list[TrackedPerson]]] = []
+    for t, m in _messages(path, topic, _PEOPLE_TYPES):
+        if hasattr(m, "people"):
+            people = [
+                TrackedPerson(int(p.id), float(p.pose.position.x), float(p.pose.position.y),
+                              _yaw(p.pose.orientation))
+                for p in m.people
+            ]
+        else:
+            people = [
+                TrackedPerson(-1, float(g.position.x), float(g.position.y), 0.0,
+                              float(g.confidence))
+                for g in m.legs
+            ]
+        out.append((_stamp(m.header, t), people))
+    return out
+
+
+def _typestore() -> Any:
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.ROS1_NOETIC)
+    extra: dict[str, Any] = {}
+    extra.update(get_types_from_msg(_TF_MSGDEF, "tf2_msgs/msg/TFMessage"))
+    for name, text in LEG_TRACKER_MSGDEFS.items():
+        extra.update(get_types_from_msg(text, name))
+    store.register(extra)
+    return store
+
+
+def _ns(stamp: float) -> tuple[int, int, int]:
+    total = int(round(stamp * 1e9))
+    return total, total // 1_000_000_000, total % 1_000_000_000
+
+
+def write_run(
+    path: str | Path,
+    scans: Sequence[LaserScan],
+    ground_truth: Mapping[str, Sequence[ArrayLike]] | None = None,
+    *,
+    sensor_poses: Sequence[ArrayLike] | None = None,
+    scan_topic: str = "/scan",
+    world_frame: str = "map",
+) -> None:
+    r"""Write a simulated run to a ROS1 bag that ``rosbag play`` can replay.
+
+    For each scan ``k`` at time :math:`t_k` it writes
+
+    * ``scan_topic``: ``sensor_msgs/LaserScan`` in the scan's ``frame_id``;
+    * for each ``topic, poses`` of ``ground_truth``: a ``geometry_msgs/PoseArray``
+      in ``world_frame`` with one pose per row ``(x, y, yaw)`` of ``poses[k]``,
+      the yaw as the quaternion :math:`(0, 0, \sin\frac{\psi}{2}, \cos\frac{\psi}{2})`;
+    * if ``sensor_poses`` is given: ``/tf`` with the transform
+      ``world_frame -> frame_id`` of the pose ``(x, y, yaw)``.
+
+    Ranges are stored as float32 (the message's type); stamps to the nanosecond.
+
+    Parameters
+    ----------
+    path : str or Path
+        Output ``.bag`` file; it must not exist yet.
+    scans : sequence of LaserScan, length K
+        In time order.
+    ground_truth : mapping of str to sequence of array_like (n_k, 3), optional
+        Per topic, one ``(n_k, 3)`` array per scan.
+    sensor_poses : sequence of array_like (3,), length K, optional
+        Sensor pose ``(x, y, yaw)`` in ``world_frame`` at each scan.
+    scan_topic, world_frame : str
+
+    Raises
+    ------
+    ValidationError
+        Empty ``scans``, lengths that differ, or an existing ``path``.
+    ShapeError
+        A pose array that is not (n, 3).
+    """
+    from rosbags.rosbag1 import Writer
+
+    p = Path(path)
+    if p.exists():
+        raise ValidationError(f"path: {p} exists already; expected a new file")
+    if len(scans) == 0:
+        raise ValidationError("scans: expected at least one scan")
+    truth = dict(ground_truth or {})
+    for topic, seq in truth.items():
+        if len(seq) != len(scans):
+            raise ValidationError(
+                f"ground_truth[{topic!r}]: expected {len(scans)} pose arrays, got {len(seq)}"
+            )
+    if sensor_poses is not None and len(sensor_poses) != len(scans):
+        raise ValidationError(
+            f"sensor_poses: expected {len(scans)} poses, got {len(sensor_poses)}"
+        )
+    store = _typestore()
+    T = store.types
+    Header = T["std_msgs/msg/Header"]
+    Time = T["builtin_interfaces/msg/Time"]
+    Pose, Point, Quat = (T["geometry_msgs/msg/Pose"], T["geometry_msgs/msg/Point"],
+                         T["geometry_msgs/msg/Quaternion"])
+
+    def quat(yaw: float) -> Any:
+        return Quat(x=0.0, y=0.0, z=float(np.sin(yaw / 2)), w=float(np.cos(yaw / 2)))
+
+    with Writer(p) as writer:
+        c_scan = writer.add_connection(scan_topic, "sensor_msgs/msg/LaserScan", typestore=store)
+        c_truth = {
+            topic: writer.add_connection(topic, "geometry_msgs/msg/PoseArray", typestore=store)
+            for topic in truth
+        }
+        c_tf = (writer.add_connection("/tf", "tf2_msgs/msg/TFMessage", typestore=store)
+                if sensor_poses is not None else None)
+        for k, scan in enumerate(scans):
+            t_ns, sec, nsec = _ns(scan.stamp)
+            stamp = Time(sec=sec, nanosec=nsec)
+            inten = (np.asarray(scan.intensities, dtype=np.float32) if scan.intensities is not None
+                     else np.zeros(0, dtype=np.float32))
+            msg = T["sensor_msgs/msg/LaserScan"](
+                header=Header(seq=k, stamp=stamp, frame_id=scan.frame_id),
+                angle_min=scan.angle_min, angle_max=scan.angle_max,
+                angle_increment=scan.angle_increment, time_increment=scan.time_increment,
+                scan_time=scan.scan_time, range_min=scan.range_min, range_max=scan.range_max,
+                ranges=np.asarray(scan.ranges, dtype=np.float32), intensities=inten,
+            )
+            writer.write(c_scan, t_ns, store.serialize_ros1(msg, "sensor_msgs/msg/LaserScan"))
+            for topic, seq in truth.items():
+                poses = as_finite_array(seq[k], f"ground_truth[{topic!r}][{k}]")
+                poses = poses.reshape(-1, 3) if poses.size == 0 else poses
+                if poses.ndim != 2 or poses.shape[1] != 3:
+                    raise ShapeError(
+                        f"ground_truth[{topic!r}][{k}]: expected shape (n, 3), got {poses.shape}"
+                    )
+                pa = T["geometry_msgs/msg/PoseArray"](
+                    header=Header(seq=k, stamp=stamp, frame_id=world_frame),
+                    poses=[Pose(position=Point(x=float(x), y=float(y), z=0.0), orientation=quat(h))
+                           for x, y, h in poses],
+                )
+                writer.write(c_truth[topic], t_ns,
+                             store.serialize_ros1(pa, "geometry_msgs/msg/PoseArray"))
+            if c_tf is not None and sensor_poses is not None:
+                x, y, yaw = as_finite_array(sensor_poses[k], f"sensor_poses[{k}]", (3,))
+                tr = T["geometry_msgs/msg/TransformStamped"](
+                    header=Header(seq=k, stamp=stamp, frame_id=world_frame),
+                    child_frame_id=scan.frame_id,
+                    transform=T["geometry_msgs/msg/Transform"](
+                        translation=T["geometry_msgs/msg/Vector3"](x=float(x), y=float(y), z=0.0),
+                        rotation=quat(float(yaw)),
+                    ),
+                )
+                writer.write(c_tf, t_ns, store.serialize_ros1(
+                    T["tf2_msgs/msg/TFMessage"](transforms=[tr]), "tf2_msgs/msg/TFMessage"))

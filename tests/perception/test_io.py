@@ -1,0 +1,202 @@
+"""Tests of perception.io against the real leg_tracker bags and bags written here."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from estimation.errors import DataFormatError, ShapeError, ValidationError
+from perception.io import (
+    LEG_TRACKER_MSGDEFS,
+    iter_scans,
+    list_topics,
+    read_people,
+    read_pose_arrays,
+    read_scans,
+    write_run,
+)
+from perception.scan import LaserScan
+
+DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
+LEG = DATA / "leg_tracker"
+DEMO = LEG / "demo_stationary_simple_environment.bag"
+POSITIVES = sorted((LEG / "training_scans").glob("positive_*_extracted.bag"))
+NEGATIVE = LEG / "training_scans" / "negative_2.bag"
+
+needs_data = pytest.mark.skipif(not LEG.is_dir(), reason=f"real bags not found at {LEG}")
+
+
+@pytest.fixture(scope="module")
+def demo_scans() -> list[LaserScan]:
+    if not DEMO.exists():
+        pytest.skip(f"demo bag not found at {DEMO}")
+    return read_scans(DEMO)
+
+
+@needs_data
+def test_demo_bag_matches_its_readme(demo_scans: list[LaserScan]) -> None:
+    # data/README.md: 1265 msgs, 512 beams over 179.6 deg, range_max 5.6 m, 10 Hz, 126 s.
+    assert len(demo_scans) == 1265
+    s = demo_scans[0]
+    assert s.n_beams == 512
+    assert np.rad2deg(s.angle_max - s.angle_min) == pytest.approx(179.6, abs=0.05)
+    assert s.range_max == pytest.approx(5.6, abs=1e-6)
+    stamps = np.array([x.stamp for x in demo_scans])
+    assert np.all(np.diff(stamps) > 0)
+    assert np.median(np.diff(stamps)) == pytest.approx(0.1, abs=0.005)
+    assert stamps[-1] - stamps[0] == pytest.approx(126.0, abs=0.1)
+    # Walls within 5.6 m return, open directions do not: every scan has both kinds of beam.
+    frac = np.array([x.valid.mean() for x in demo_scans])
+    assert np.all((frac > 0.0) & (frac < 1.0))
+
+
+@needs_data
+@pytest.mark.parametrize("bag", POSITIVES, ids=lambda p: p.name)
+def test_positive_bags_have_scans_and_leg_positions(bag: Path) -> None:
+    scans = read_scans(bag, "/training_scan")
+    legs = read_pose_arrays(bag, "/leg_cluster_positions")
+    assert len(scans) == len(legs) > 0
+    for scan, (_, poses) in zip(scans, legs, strict=True):
+        assert poses.ndim == 2 and poses.shape[1] == 3
+        # Each leg position lies on the scan: some return within 0.15 m of it (a leg radius).
+        pts = scan.cartesian()
+        for x, y, _ in poses:
+            assert np.min(np.hypot(pts[:, 0] - x, pts[:, 1] - y)) < 0.15
+
+
+@needs_data
+def test_all_positive_bags_give_the_readme_counts() -> None:
+    # README: 1204 scans with the positions of 1852 leg clusters over the six bags.
+    n_scans = sum(len(read_pose_arrays(b, "/leg_cluster_positions")) for b in POSITIVES)
+    n_legs = sum(
+        sum(len(p) for _, p in read_pose_arrays(b, "/leg_cluster_positions")) for b in POSITIVES
+    )
+    assert (n_scans, n_legs) == (1204, 1852)
+
+
+@needs_data
+def test_negative_bag_three_scanners() -> None:
+    topics = list_topics(NEGATIVE)
+    assert set(topics) == {"/left_scan", "/rear_scan", "/right_scan"}
+    counts = {t: sum(1 for _ in iter_scans(NEGATIVE, t)) for t in topics}
+    # README: ~435 each.
+    assert all(430 <= c <= 440 for c in counts.values())
+
+
+@needs_data
+def test_missing_topic_lists_topics_present() -> None:
+    with pytest.raises(DataFormatError, match=r"'/scan'.*/left_scan.*/rear_scan.*/right_scan"):
+        read_scans(NEGATIVE, "/scan")
+
+
+@needs_data
+def test_topic_of_another_type_is_refused() -> None:
+    with pytest.raises(DataFormatError, match="PoseArray"):
+        read_scans(POSITIVES[0], "/leg_cluster_positions")
+
+
+def test_missing_file(tmp_path: Path) -> None:
+    with pytest.raises(DataFormatError, match="no such bag"):
+        read_scans(tmp_path / "nope.bag")
+
+
+def test_not_a_bag(tmp_path: Path) -> None:
+    p = tmp_path / "text.bag"
+    p.write_text("hello\n")
+    with pytest.raises(DataFormatError, match="not a readable"):
+        read_scans(p)
+
+
+@needs_data
+def test_truncated_bag(tmp_path: Path) -> None:
+    p = tmp_path / "half.bag"
+    p.write_bytes(DEMO.read_bytes()[:1_000_000])
+    with pytest.raises(DataFormatError, match="truncated"):
+        read_scans(p)
+
+
+def _scans(k: int, rng: np.random.Generator) -> list[LaserScan]:
+    out = []
+    for i in range(k):
+        r = rng.uniform(0.1, 8.0, 181).astype(np.float32).astype(float)
+        r[rng.integers(0, 181, 5)] = np.inf
+        out.append(LaserScan(r, angle_min=-np.pi / 2, angle_increment=np.deg2rad(1.0),
+                             range_min=0.01, range_max=8.0, stamp=100.0 + i / 9.0,
+                             frame_id="laser", scan_time=1 / 9))
+    return out
+
+
+def test_written_run_reads_back_identically(tmp_path: Path) -> None:
+    rng = np.random.default_rng(3)
+    scans = _scans(6, rng)
+    truth = [rng.uniform(-3, 3, (i % 3, 3)) for i in range(6)]
+    for t in truth:
+        t[:, 2] = rng.uniform(-np.pi, np.pi, len(t))
+    poses = [np.array([0.1 * i, 0.0, 0.05 * i]) for i in range(6)]
+    path = tmp_path / "run.bag"
+    write_run(path, scans, {"/wheelchairs": truth}, sensor_poses=poses)
+    assert list_topics(path) == {
+        "/scan": "sensor_msgs/msg/LaserScan",
+        "/wheelchairs": "geometry_msgs/msg/PoseArray",
+        "/tf": "tf2_msgs/msg/TFMessage",
+    }
+    back = read_scans(path)
+    assert len(back) == len(scans)
+    for a, b in zip(scans, back, strict=True):
+        # The ranges were made float32-representable, so float32 storage is exact.
+        np.testing.assert_array_equal(a.ranges, b.ranges)
+        assert round(a.stamp * 1e9) == round(b.stamp * 1e9)
+        # angle fields are float32 in the message: equal to float32 precision.
+        assert b.angle_min == pytest.approx(a.angle_min, abs=1e-7)
+        assert b.angle_increment == pytest.approx(a.angle_increment, rel=1e-7)
+        assert (b.range_min, b.range_max, b.frame_id) == pytest.approx((0.01, 8.0, "laser"))
+    gt = read_pose_arrays(path, "/wheelchairs")
+    for (stamp, p), want, scan in zip(gt, truth, scans, strict=True):
+        assert round(stamp * 1e9) == round(scan.stamp * 1e9)
+        assert p.shape == want.shape
+        np.testing.assert_allclose(p, want, atol=1e-12)
+
+
+def test_write_run_refuses_bad_input(tmp_path: Path) -> None:
+    scans = _scans(2, np.random.default_rng(0))
+    with pytest.raises(ValidationError, match="scans"):
+        write_run(tmp_path / "a.bag", [])
+    with pytest.raises(ValidationError, match=r"ground_truth\['/w'\]: expected 2"):
+        write_run(tmp_path / "b.bag", scans, {"/w": [np.zeros((0, 3))]})
+    with pytest.raises(ShapeError, match=r"expected shape \(n, 3\)"):
+        write_run(tmp_path / "c.bag", scans, {"/w": [np.zeros((1, 2)), np.zeros((1, 2))]})
+    (tmp_path / "d.bag").write_bytes(b"")
+    with pytest.raises(ValidationError, match="exists"):
+        write_run(tmp_path / "d.bag", scans)
+
+
+def test_leg_tracker_people_messages(tmp_path: Path) -> None:
+    from rosbags.rosbag1 import Writer
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.ROS1_NOETIC)
+    for name, text in LEG_TRACKER_MSGDEFS.items():
+        store.register(get_types_from_msg(text, name))
+    T = store.types
+    yaw = 0.5
+    person = T["leg_tracker/msg/Person"](
+        pose=T["geometry_msgs/msg/Pose"](
+            position=T["geometry_msgs/msg/Point"](x=1.5, y=-0.5, z=0.0),
+            orientation=T["geometry_msgs/msg/Quaternion"](
+                x=0.0, y=0.0, z=np.sin(yaw / 2), w=np.cos(yaw / 2)),
+        ),
+        id=7,
+    )
+    header = T["std_msgs/msg/Header"](
+        seq=0, stamp=T["builtin_interfaces/msg/Time"](sec=12, nanosec=500_000_000), frame_id="map")
+    msg = T["leg_tracker/msg/PersonArray"](header=header, people=[person])
+    path = tmp_path / "people.bag"
+    with Writer(path) as w:
+        c = w.add_connection("/people_tracked", "leg_tracker/msg/PersonArray", typestore=store)
+        w.write(c, 12_500_000_000, store.serialize_ros1(msg, "leg_tracker/msg/PersonArray"))
+    [(stamp, people)] = read_people(path)
+    assert stamp == 12.5
+    assert (people[0].id, people[0].x, people[0].y) == (7, 1.5, -0.5)
+    assert people[0].yaw == pytest.approx(yaw, abs=1e-12)
