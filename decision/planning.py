@@ -1,0 +1,287 @@
+r"""Planner-facing outputs: orientation-aware keep-out costmaps and predicted paths.
+
+A wheelchair moves forward (and turns on the spot); it rarely reverses. A planner
+should therefore keep further away from the *front* of a wheelchair than from its
+back. For one tracked object at position :math:`p` with heading :math:`\psi`, a
+point :math:`q` is expressed in the object's frame,
+
+.. math::
+    u = \cos\psi\,(q_x - p_x) + \sin\psi\,(q_y - p_y), \qquad
+    v = -\sin\psi\,(q_x - p_x) + \cos\psi\,(q_y - p_y),
+
+and costs
+
+.. math::
+    c(q \mid \psi) = \exp\!\left(-\tfrac12\left[\frac{u^2}{\sigma_u(u)^2 + s^2}
+                     + \frac{v^2}{\sigma_v^2 + s^2}\right]\right),
+    \qquad \sigma_u(u) = \begin{cases}\sigma_{front} & u \ge 0\\ \sigma_{rear} & u < 0\end{cases}
+
+where :math:`s^2` is the largest eigenvalue of the track's position covariance
+(position uncertainty widens the keep-out zone). The heading is uncertain; the
+cost is its expectation over the track's discrete heading belief,
+:math:`c(q) = \sum_k P(\psi_k)\, c(q \mid \psi_k)`, scaled by the probability
+that the track exists. Several tracks combine as a probabilistic union,
+:math:`C(q) = 1 - \prod_j (1 - c_j(q))`, so costs stay in :math:`[0, 1]`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from estimation._validation import as_finite_array
+from estimation.errors import ValidationError
+
+__all__ = [
+    "KeepOutShape",
+    "DEFAULT_SHAPES",
+    "TrackView",
+    "GridSpec",
+    "KeepOutCostmap",
+    "PredictedPath",
+    "predict_paths",
+]
+
+
+@dataclass(frozen=True)
+class KeepOutShape:
+    """Extent of the keep-out zone of one object class, in metres (1-sigma).
+
+    Parameters
+    ----------
+    front : float
+        Spread ahead of the object (along its heading).
+    rear : float
+        Spread behind it.
+    side : float
+        Lateral spread.
+    """
+
+    front: float
+    rear: float
+    side: float
+
+    def __post_init__(self) -> None:
+        for name in ("front", "rear", "side"):
+            value = getattr(self, name)
+            if not np.isfinite(value) or value <= 0:
+                raise ValidationError(f"{name}: expected a positive finite extent in metres, got {value}")
+
+
+#: Defaults: a wheelchair needs about 1.2 m ahead to stop or turn; people are round.
+DEFAULT_SHAPES: Mapping[str, KeepOutShape] = {
+    "wheelchair": KeepOutShape(front=1.2, rear=0.45, side=0.5),
+    "person": KeepOutShape(front=0.6, rear=0.35, side=0.35),
+    "walker": KeepOutShape(front=0.8, rear=0.4, side=0.4),
+}
+
+
+@dataclass(frozen=True, eq=False)
+class TrackView:
+    r"""What the planner needs of one track, as plain arrays.
+
+    Parameters
+    ----------
+    track_id : int
+    label : str
+        Object class; selects the :class:`KeepOutShape`.
+    position : array_like, shape (2,)
+        Position in the planning frame, metres.
+    velocity : array_like, shape (2,)
+        Velocity, m/s.
+    cov : array_like, shape (4, 4)
+        Covariance of the state :math:`[x, y, v_x, v_y]`.
+    heading_probs : array_like, shape (K,), optional
+        Belief over heading bins; ``None`` means unknown (uniform).
+    heading_centres : array_like, shape (K,), optional
+        Bin centres in radians (required with ``heading_probs``).
+    existence : float
+        Probability that the object is real and of ``label``.
+    """
+
+    track_id: int
+    label: str
+    position: NDArray[np.float64]
+    velocity: NDArray[np.float64]
+    cov: NDArray[np.float64]
+    heading_probs: NDArray[np.float64] | None = None
+    heading_centres: NDArray[np.float64] | None = None
+    existence: float = 1.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "position", as_finite_array(self.position, "position", (2,)))
+        object.__setattr__(self, "velocity", as_finite_array(self.velocity, "velocity", (2,)))
+        object.__setattr__(self, "cov", as_finite_array(self.cov, "cov", (4, 4)))
+        if (self.heading_probs is None) != (self.heading_centres is None):
+            raise ValidationError("heading_probs, heading_centres: give both or neither")
+        if self.heading_probs is not None and self.heading_centres is not None:
+            p = as_finite_array(self.heading_probs, "heading_probs", (None,))
+            c = as_finite_array(self.heading_centres, "heading_centres", (p.size,))
+            if np.any(p < 0) or abs(p.sum() - 1.0) > 1e-6:
+                raise ValidationError("heading_probs: expected non-negative probabilities summing to 1")
+            object.__setattr__(self, "heading_probs", p)
+            object.__setattr__(self, "heading_centres", c)
+        if not 0.0 <= float(self.existence) <= 1.0:
+            raise ValidationError(f"existence: expected a probability in [0, 1], got {self.existence}")
+
+
+@dataclass(frozen=True)
+class GridSpec:
+    """A regular 2D grid: cell ``(row, col)`` has centre ``(x0 + (col + 0.5) r, y0 + (row + 0.5) r)``.
+
+    Parameters
+    ----------
+    origin : tuple of float
+        ``(x0, y0)``, the lower-left corner in metres.
+    shape : tuple of int
+        ``(rows, cols)``.
+    resolution : float
+        Cell size ``r`` in metres.
+    """
+
+    origin: tuple[float, float]
+    shape: tuple[int, int]
+    resolution: float
+
+    def __post_init__(self) -> None:
+        if self.resolution <= 0 or not np.isfinite(self.resolution):
+            raise ValidationError(f"resolution: expected a positive cell size in metres, got {self.resolution}")
+        if len(self.shape) != 2 or min(self.shape) < 1:
+            raise ValidationError(f"shape: expected (rows, cols) with both >= 1, got {self.shape}")
+
+    def cell_centres(self) -> NDArray[np.float64]:
+        """Cell centres, shape (rows, cols, 2)."""
+        rows, cols = self.shape
+        xs = self.origin[0] + (np.arange(cols) + 0.5) * self.resolution
+        ys = self.origin[1] + (np.arange(rows) + 0.5) * self.resolution
+        gx, gy = np.meshgrid(xs, ys)
+        return np.stack((gx, gy), axis=-1)
+
+
+@dataclass(frozen=True)
+class KeepOutCostmap:
+    """Orientation-aware keep-out cost from tracks (see the module docstring for the equations).
+
+    Parameters
+    ----------
+    shapes : mapping of str to KeepOutShape
+        Keep-out extents per object class.
+    default_shape : KeepOutShape
+        Used for classes missing from ``shapes``.
+    """
+
+    shapes: Mapping[str, KeepOutShape] = field(default_factory=lambda: dict(DEFAULT_SHAPES))
+    default_shape: KeepOutShape = KeepOutShape(0.5, 0.5, 0.5)
+
+    def cost_at(self, tracks: Iterable[TrackView], points: ArrayLike) -> NDArray[np.float64]:
+        r"""Combined cost :math:`C(q)` at query points.
+
+        Parameters
+        ----------
+        tracks : iterable of TrackView
+        points : array_like, shape (M, 2)
+
+        Returns
+        -------
+        ndarray, shape (M,), values in [0, 1]
+        """
+        q = as_finite_array(points, "points", (None, 2))
+        free = np.ones(q.shape[0])
+        for track in tracks:
+            free *= 1.0 - self._track_cost(track, q)
+        return np.asarray(1.0 - free, dtype=np.float64)
+
+    def grid(self, tracks: Iterable[TrackView], spec: GridSpec) -> NDArray[np.float64]:
+        """The costmap on a grid, shape ``spec.shape`` (row = y, column = x)."""
+        centres = spec.cell_centres().reshape(-1, 2)
+        return self.cost_at(tracks, centres).reshape(spec.shape)
+
+    def _track_cost(self, track: TrackView, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        shape = self.shapes.get(track.label, self.default_shape)
+        s2 = float(np.linalg.eigvalsh(track.cov[:2, :2]).max())
+        if track.heading_probs is None or track.heading_centres is None:
+            speed = float(np.hypot(*track.velocity))
+            if speed > 0.1:
+                headings = np.array([np.arctan2(track.velocity[1], track.velocity[0])])
+                probs = np.array([1.0])
+            else:  # unknown heading: average over eight directions
+                headings = np.linspace(-np.pi, np.pi, 8, endpoint=False)
+                probs = np.full(8, 1.0 / 8)
+        else:
+            keep = track.heading_probs > 1e-4
+            headings = track.heading_centres[keep]
+            probs = track.heading_probs[keep] / track.heading_probs[keep].sum()
+        d = q - track.position  # (M, 2)
+        c, s = np.cos(headings), np.sin(headings)  # (H,)
+        u = d[:, :1] * c + d[:, 1:] * s  # (M, H)
+        v = -d[:, :1] * s + d[:, 1:] * c
+        su2 = np.where(u >= 0, shape.front**2, shape.rear**2) + s2
+        sv2 = shape.side**2 + s2
+        cost = np.exp(-0.5 * (u**2 / su2 + v**2 / sv2)) @ probs
+        return np.asarray(float(track.existence) * cost, dtype=np.float64)
+
+
+@dataclass(frozen=True, eq=False)
+class PredictedPath:
+    """Predicted future positions of one track with their uncertainty.
+
+    Attributes
+    ----------
+    track_id : int
+    times : ndarray, shape (T,)
+        Seconds ahead of the track's time.
+    means : ndarray, shape (T, 2)
+    covs : ndarray, shape (T, 2, 2)
+    """
+
+    track_id: int
+    times: NDArray[np.float64]
+    means: NDArray[np.float64]
+    covs: NDArray[np.float64]
+
+
+def predict_paths(
+    tracks: Sequence[TrackView], horizon: float = 3.0, dt: float = 0.5, accel_psd: float = 0.5
+) -> list[PredictedPath]:
+    r"""Constant-velocity prediction of every track over a horizon.
+
+    .. math::
+        x_{k+1} = F x_k, \quad P_{k+1} = F P_k F^\top + Q, \quad
+        F = \begin{bmatrix} I & \Delta t\, I \\ 0 & I \end{bmatrix}, \quad
+        Q = q \begin{bmatrix} \Delta t^3/3\, I & \Delta t^2/2\, I \\ \Delta t^2/2\, I & \Delta t\, I \end{bmatrix}
+
+    Parameters
+    ----------
+    tracks : sequence of TrackView
+    horizon : float
+        How far ahead, seconds (> 0).
+    dt : float
+        Step, seconds (> 0).
+    accel_psd : float
+        White-noise acceleration power spectral density :math:`q`, m^2/s^3.
+
+    Returns
+    -------
+    list of PredictedPath, one per track, each with ``T = ceil(horizon / dt)`` steps.
+    """
+    if not (np.isfinite(horizon) and horizon > 0 and np.isfinite(dt) and dt > 0):
+        raise ValidationError(f"horizon, dt: expected positive seconds, got {horizon}, {dt}")
+    steps = int(np.ceil(horizon / dt - 1e-9))
+    eye = np.eye(2)
+    F = np.block([[eye, dt * eye], [np.zeros((2, 2)), eye]])
+    Q = accel_psd * np.block([[dt**3 / 3 * eye, dt**2 / 2 * eye], [dt**2 / 2 * eye, dt * eye]])
+    out = []
+    for track in tracks:
+        x = np.concatenate((track.position, track.velocity))
+        P = track.cov.copy()
+        means, covs = np.empty((steps, 2)), np.empty((steps, 2, 2))
+        for k in range(steps):
+            x = F @ x
+            P = F @ P @ F.T + Q
+            means[k], covs[k] = x[:2], P[:2, :2]
+        times = np.asarray(dt * np.arange(1, steps + 1), dtype=np.float64)
+        out.append(PredictedPath(track.track_id, times, means, covs))
+    return out

@@ -1,0 +1,102 @@
+"""Keep-out costmap and path prediction against values worked by hand."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from decision.planning import GridSpec, KeepOutCostmap, KeepOutShape, TrackView, predict_paths
+from estimation.errors import ValidationError
+
+WHEELCHAIR = KeepOutShape(front=1.2, rear=0.45, side=0.5)
+
+
+def chair(x=0.0, y=0.0, heading=0.0, existence=1.0, heading_probs=None, centres=None, track_id=1):
+    if heading_probs is None:
+        heading_probs, centres = [1.0], [heading]
+    return TrackView(track_id, "wheelchair", [x, y], [0.0, 0.0], np.zeros((4, 4)),
+                     heading_probs, centres, existence)
+
+
+def test_front_costs_more_than_back_by_hand():
+    cm = KeepOutCostmap({"wheelchair": WHEELCHAIR})
+    c = cm.cost_at([chair()], [[1.0, 0.0], [-1.0, 0.0], [1.2, 0.0], [-0.45, 0.0], [0.0, 0.5]])
+    # u = +1: exp(-0.5 * 1 / 1.2^2) = exp(-0.347222) = 0.706648
+    # u = -1: exp(-0.5 * 1 / 0.45^2) = exp(-2.469136) = exp(-2.5) * exp(0.030864) = 0.082085 * 1.031345 = 0.084658
+    # one sigma ahead, behind and aside: exp(-0.5) = 0.606531
+    np.testing.assert_allclose(c, [0.706648, 0.084658, 0.606531, 0.606531, 0.606531], atol=1e-6)
+
+
+def test_heading_is_rotated_counter_clockwise():
+    cm = KeepOutCostmap({"wheelchair": WHEELCHAIR})
+    # facing +y (psi = pi/2): the point (0, 1) is ahead, (0, -1) behind
+    c = cm.cost_at([chair(heading=math.pi / 2)], [[0.0, 1.0], [0.0, -1.0]])
+    np.testing.assert_allclose(c, [math.exp(-0.5 / 1.44), math.exp(-0.5 / 0.2025)], atol=1e-12)
+
+
+def test_expectation_over_heading_belief_and_existence():
+    cm = KeepOutCostmap({"wheelchair": WHEELCHAIR})
+    t = chair(heading_probs=[0.5, 0.5], centres=[0.0, math.pi], existence=0.5)
+    c = cm.cost_at([t], [[1.0, 0.0]])
+    # 0.5 * (0.5 * 0.706648 + 0.5 * 0.084658) = 0.197827
+    np.testing.assert_allclose(c, [0.5 * (0.5 * math.exp(-0.5 / 1.44) + 0.5 * math.exp(-0.5 / 0.2025))])
+
+
+def test_two_tracks_combine_as_probabilistic_union():
+    cm = KeepOutCostmap({"wheelchair": WHEELCHAIR})
+    a, b = chair(x=-1.2, track_id=1), chair(x=2.0, heading=math.pi, track_id=2)
+    # point (0, 0): 1.2 m ahead of a -> exp(-0.5); 2 m ahead of b -> exp(-0.5 * 4 / 1.44)
+    ca, cb = math.exp(-0.5), math.exp(-2.0 / 1.44)
+    np.testing.assert_allclose(cm.cost_at([a, b], [[0.0, 0.0]]), [1 - (1 - ca) * (1 - cb)], atol=1e-12)
+
+
+def test_position_uncertainty_widens_the_zone():
+    cm = KeepOutCostmap({"wheelchair": WHEELCHAIR})
+    cov = np.diag([0.09, 0.04, 0.0, 0.0])  # largest position variance 0.09 m^2
+    t = TrackView(1, "wheelchair", [0, 0], [0, 0], cov, [1.0], [0.0])
+    # behind at 0.45 m: exp(-0.5 * 0.2025 / (0.2025 + 0.09))
+    np.testing.assert_allclose(cm.cost_at([t], [[-0.45, 0.0]]), [math.exp(-0.5 * 0.2025 / 0.2925)], atol=1e-12)
+
+
+def test_grid_matches_point_queries():
+    cm = KeepOutCostmap()
+    spec = GridSpec(origin=(-2.0, -1.0), shape=(4, 8), resolution=0.5)
+    g = cm.grid([chair()], spec)
+    assert g.shape == (4, 8)
+    # cell (row 2, col 6) has centre (-2 + 6.5 * 0.5, -1 + 2.5 * 0.5) = (1.25, 0.25)
+    np.testing.assert_allclose(g[2, 6], cm.cost_at([chair()], [[1.25, 0.25]])[0])
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.floats(-3, 3), st.floats(-3, 3), st.floats(-math.pi, math.pi), st.floats(0, 1))
+def test_cost_is_a_probability(x, y, psi, existence):
+    cm = KeepOutCostmap()
+    c = cm.cost_at([chair(heading=psi, existence=existence), chair(x=1.0)], [[x, y]])
+    assert 0.0 <= c[0] <= 1.0
+
+
+def test_predicted_paths_by_hand():
+    t = TrackView(7, "wheelchair", [0.0, 0.0], [1.0, 0.0], np.zeros((4, 4)))
+    (path,) = predict_paths([t], horizon=1.0, dt=0.5, accel_psd=0.5)
+    np.testing.assert_allclose(path.times, [0.5, 1.0])
+    np.testing.assert_allclose(path.means, [[0.5, 0.0], [1.0, 0.0]])
+    # white-noise acceleration from a certain start: var_x(t) = q t^3 / 3, exactly, at every step
+    np.testing.assert_allclose(path.covs[:, 0, 0], [0.5 * 0.125 / 3, 0.5 / 3], rtol=1e-12)
+    assert path.track_id == 7
+
+
+def test_bad_input_is_named():
+    with pytest.raises(ValidationError, match="front"):
+        KeepOutShape(front=-1.0, rear=0.4, side=0.4)
+    with pytest.raises(ValidationError, match="position"):
+        TrackView(1, "wheelchair", [np.nan, 0.0], [0, 0], np.zeros((4, 4)))
+    with pytest.raises(ValidationError, match="heading_probs"):
+        TrackView(1, "wheelchair", [0, 0], [0, 0], np.zeros((4, 4)), [0.3, 0.3], [0.0, 1.0])
+    with pytest.raises(ValidationError, match="horizon"):
+        predict_paths([], horizon=0.0)
+    with pytest.raises(ValidationError, match="resolution"):
+        GridSpec((0.0, 0.0), (2, 2), 0.0)
