@@ -1,0 +1,371 @@
+r"""Scan segmentation: line (wall) removal, DBSCAN clustering and a jump-distance baseline.
+
+The paper's pre-processing (Sec. III-A) first removes consecutive points that
+fit a straight line -- walls and other long flat surfaces, whose dense rows of
+points would otherwise chain sparse objects such as wheelchairs into one
+cluster -- and then clusters the remaining points with DBSCAN.
+
+All functions take points in **beam order** (as :meth:`LaserScan.cartesian`
+returns them): line removal works on runs of consecutive beams; DBSCAN does not
+need the order.
+
+Defaults
+--------
+``Segmenter()`` uses ``eps=0.15`` m, ``min_samples=3``, ``line_residual=0.01`` m,
+``min_line_points=12``, ``line_max_gap=0.3`` m, ``min_points=3``. They are the
+result of the reproducible grid search in :func:`perception.classifiers.train.tune_segmenter`
+on the tuning split of the simulated rooms (see ``docs/detection.md``); the
+search maximises the fraction of ground-truth wheelchairs that come out as one
+cluster holding at least 80 % of the chair's points and nothing else.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from estimation._validation import as_finite_array
+from estimation.errors import ShapeError, ValidationError
+from perception.scan import LaserScan
+
+__all__ = ["Segment", "remove_lines", "dbscan", "jump_distance", "Segmenter"]
+
+
+@dataclass(frozen=True, eq=False)
+class Segment:
+    r"""One cluster of laser points.
+
+    Parameters
+    ----------
+    points : array_like, shape (n, 2)
+        Cartesian points in the sensor frame, in beam order, ``n >= 1``.
+    beam_indices : array_like of int, shape (n,)
+        Index of the beam of each point in the scan it came from.
+    """
+
+    points: NDArray[np.float64]
+    beam_indices: NDArray[np.int64]
+
+    def __post_init__(self) -> None:
+        p = as_finite_array(self.points, "points", (None, 2))
+        if p.shape[0] == 0:
+            raise ShapeError("points: expected at least one point, got shape (0, 2)")
+        b = np.asarray(self.beam_indices)
+        if b.shape != (p.shape[0],) or (b.size and not np.issubdtype(b.dtype, np.integer)):
+            raise ShapeError(
+                f"beam_indices: expected integer shape ({p.shape[0]},), got {b.dtype} {b.shape}"
+            )
+        p = p.copy()
+        b = b.astype(np.int64, copy=True)
+        p.setflags(write=False)
+        b.setflags(write=False)
+        object.__setattr__(self, "points", p)
+        object.__setattr__(self, "beam_indices", b)
+
+    @property
+    def n_points(self) -> int:
+        """Number of points ``n``."""
+        return int(self.points.shape[0])
+
+    @property
+    def centroid(self) -> NDArray[np.float64]:
+        r"""Mean point :math:`\bar p = \frac1n \sum_i p_i`, shape (2,)."""
+        return np.asarray(self.points.mean(axis=0), dtype=float)
+
+
+def _check_points(points: ArrayLike, name: str = "points") -> NDArray[np.float64]:
+    return as_finite_array(points, name, (None, 2))
+
+
+def _window_sums(v: NDArray[np.float64], w: int) -> NDArray[np.float64]:
+    """Sum of every window of ``w`` consecutive entries of ``v`` (shape (M - w + 1,))."""
+    c = np.concatenate(([0.0], np.cumsum(v)))
+    return np.asarray(c[w:] - c[:-w])
+
+
+def remove_lines(
+    points: ArrayLike,
+    line_residual: float = 0.01,
+    min_line_points: int = 12,
+    line_max_gap: float = 0.3,
+) -> NDArray[np.bool_]:
+    r"""Mask of the points that do **not** lie on a straight run of consecutive points.
+
+    A window of ``L = min_line_points`` consecutive points is a *line* when its
+    total-least-squares fit has a root-mean-square orthogonal residual below
+    ``line_residual`` and no two neighbours in it are further apart than
+    ``line_max_gap``. The RMS residual of a window is the square root of the
+    smallest eigenvalue of its 2x2 scatter matrix,
+
+    .. math:: r = \sqrt{\lambda_{min}(\Sigma)},\quad
+              \Sigma = \frac1L \sum_i (p_i - \bar p)(p_i - \bar p)^\top,
+
+    computed for every window at once from running sums (O(M)). Every point of
+    every line window is removed; a longer straight run is the union of its
+    windows, so a wall of any length goes while a cluster that is straight over
+    fewer than ``L`` points stays.
+
+    Parameters
+    ----------
+    points : array_like, shape (M, 2)
+        Points in beam order.
+    line_residual : float
+        RMS residual threshold in metres, > 0.
+    min_line_points : int
+        Window length ``L >= 3``.
+    line_max_gap : float
+        Largest distance between consecutive points of a line, metres, > 0.
+
+    Returns
+    -------
+    keep : ndarray of bool, shape (M,)
+        True for points to keep.
+
+    Raises
+    ------
+    ShapeError, NonFiniteError, ValidationError
+    """
+    p = _check_points(points)
+    if not line_residual > 0:
+        raise ValidationError(f"line_residual: expected a positive distance, got {line_residual}")
+    if int(min_line_points) != min_line_points or min_line_points < 3:
+        raise ValidationError(f"min_line_points: expected an integer >= 3, got {min_line_points}")
+    if not line_max_gap > 0:
+        raise ValidationError(f"line_max_gap: expected a positive distance, got {line_max_gap}")
+    w = int(min_line_points)
+    m = p.shape[0]
+    keep = np.ones(m, dtype=bool)
+    if m < w:
+        return keep
+    # Centre on the scan mean so the running sums do not lose precision far from the origin.
+    q = p - p.mean(axis=0)
+    x, y = q[:, 0], q[:, 1]
+    sx, sy = _window_sums(x, w), _window_sums(y, w)
+    sxx, syy, sxy = _window_sums(x * x, w), _window_sums(y * y, w), _window_sums(x * y, w)
+    cxx = sxx / w - (sx / w) ** 2
+    cyy = syy / w - (sy / w) ** 2
+    cxy = sxy / w - (sx / w) * (sy / w)
+    half_tr = 0.5 * (cxx + cyy)
+    lam_min = half_tr - np.sqrt(np.maximum(half_tr**2 - (cxx * cyy - cxy**2), 0.0))
+    is_line = np.maximum(lam_min, 0.0) < line_residual**2
+    gaps = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    big = (gaps > line_max_gap).astype(float)
+    # A window [s, s + w) contains the gaps s .. s + w - 2.
+    is_line &= _window_sums(big, w - 1) == 0
+    starts = np.flatnonzero(is_line)
+    if starts.size:
+        cover = np.zeros(m + 1, dtype=np.int64)
+        np.add.at(cover, starts, 1)
+        np.add.at(cover, starts + w, -1)
+        keep = np.cumsum(cover[:m]) == 0
+    return keep
+
+
+def dbscan(points: ArrayLike, eps: float, min_samples: int) -> NDArray[np.int64]:
+    r"""DBSCAN labels, identical to :class:`sklearn.cluster.DBSCAN` with the Euclidean metric.
+
+    A point is *core* when at least ``min_samples`` points (itself included) lie
+    within distance ``eps``, :math:`|N_\epsilon(p)| \ge \eta`. Clusters are the
+    connected components of core points linked by :math:`\|p - q\| \le \epsilon`;
+    a non-core point within ``eps`` of a core point is a border point; the rest
+    is noise (``-1``). Like scikit-learn, clusters are numbered in the order of
+    their lowest-index core point and a border point reachable from several
+    clusters joins the lowest-numbered one.
+
+    This implementation uses a k-d tree for the ``eps`` pairs and a sparse
+    connected-components pass, about 10x faster than scikit-learn on a scan.
+
+    Parameters
+    ----------
+    points : array_like, shape (M, 2)
+    eps : float
+        Neighbourhood radius :math:`\epsilon` in metres, > 0.
+    min_samples : int
+        :math:`\eta \ge 1`.
+
+    Returns
+    -------
+    labels : ndarray of int, shape (M,)
+        Cluster index ``0..K-1`` or ``-1`` for noise.
+    """
+    p = _check_points(points)
+    if not eps > 0:
+        raise ValidationError(f"eps: expected a positive distance, got {eps}")
+    if int(min_samples) != min_samples or min_samples < 1:
+        raise ValidationError(f"min_samples: expected an integer >= 1, got {min_samples}")
+    m = p.shape[0]
+    labels = np.full(m, -1, dtype=np.int64)
+    if m == 0:
+        return labels
+    pairs = cKDTree(p).query_pairs(float(eps), output_type="ndarray")
+    i, j = pairs[:, 0], pairs[:, 1]
+    degree = np.bincount(np.concatenate((i, j)), minlength=m) + 1
+    core = degree >= min_samples
+    if not core.any():
+        return labels
+    both = core[i] & core[j]
+    graph = coo_matrix((np.ones(int(both.sum())), (i[both], j[both])), shape=(m, m))
+    _, comp = connected_components(graph, directed=False)
+    core_idx = np.flatnonzero(core)
+    # Renumber components by their lowest-index core point, as scikit-learn's scan does.
+    first = np.full(comp.max() + 1, m, dtype=np.int64)
+    np.minimum.at(first, comp[core_idx], core_idx)
+    used = np.flatnonzero(first < m)
+    rank = np.full(comp.max() + 1, -1, dtype=np.int64)
+    rank[used[np.argsort(first[used])]] = np.arange(used.size)
+    labels[core_idx] = rank[comp[core_idx]]
+    # Border points: the lowest cluster number among their core neighbours.
+    border = np.full(m, np.iinfo(np.int64).max, dtype=np.int64)
+    a = np.concatenate((i, j))
+    b = np.concatenate((j, i))
+    sel = core[b] & ~core[a]
+    np.minimum.at(border, a[sel], labels[b[sel]])
+    has = (~core) & (border != np.iinfo(np.int64).max)
+    labels[has] = border[has]
+    return labels
+
+
+def jump_distance(points: ArrayLike, threshold: float, min_points: int = 1) -> NDArray[np.int64]:
+    r"""Classic jump-distance segmentation (baseline).
+
+    Consecutive points start a new segment when
+    :math:`\|p_{i+1} - p_i\| > \tau`. Segments with fewer than ``min_points``
+    points are labelled ``-1``.
+
+    Parameters
+    ----------
+    points : array_like, shape (M, 2)
+        Points in beam order.
+    threshold : float
+        Jump distance :math:`\tau` in metres, > 0.
+    min_points : int
+        Smallest segment kept, >= 1.
+
+    Returns
+    -------
+    labels : ndarray of int, shape (M,)
+        Segment index ``0..K-1`` in beam order, or ``-1``.
+    """
+    p = _check_points(points)
+    if not threshold > 0:
+        raise ValidationError(f"threshold: expected a positive distance, got {threshold}")
+    if int(min_points) != min_points or min_points < 1:
+        raise ValidationError(f"min_points: expected an integer >= 1, got {min_points}")
+    m = p.shape[0]
+    if m == 0:
+        return np.zeros(0, dtype=np.int64)
+    jumps = np.linalg.norm(np.diff(p, axis=0), axis=1) > threshold
+    raw = np.concatenate(([0], np.cumsum(jumps))).astype(np.int64)
+    sizes = np.bincount(raw)
+    ok = sizes >= min_points
+    new = np.full(sizes.size, -1, dtype=np.int64)
+    new[ok] = np.arange(int(ok.sum()))
+    return new[raw]
+
+
+@dataclass(frozen=True)
+class Segmenter:
+    r"""Scan to clusters: optional line removal, then DBSCAN (or jump distance).
+
+    Parameters
+    ----------
+    eps : float
+        DBSCAN radius :math:`\epsilon` (m); the jump threshold for ``method="jump"``.
+    min_samples : int
+        DBSCAN :math:`\eta`.
+    line_residual, min_line_points, line_max_gap
+        Passed to :func:`remove_lines`.
+    remove_walls : bool
+        Run :func:`remove_lines` first.
+    min_points : int
+        Clusters with fewer points are dropped.
+    max_range : float
+        Returns further than this (m) are ignored; the paper keeps chairs within 4 m
+        for shape detail but the sensor reaches 10 m, so the default keeps 10 m.
+    method : {"dbscan", "jump"}
+        Clustering method.
+    """
+
+    eps: float = 0.15
+    min_samples: int = 3
+    line_residual: float = 0.01
+    min_line_points: int = 12
+    line_max_gap: float = 0.3
+    remove_walls: bool = True
+    min_points: int = 3
+    max_range: float = 10.0
+    method: str = "dbscan"
+
+    def __post_init__(self) -> None:
+        if self.method not in ("dbscan", "jump"):
+            raise ValidationError(f"method: expected 'dbscan' or 'jump', got {self.method!r}")
+        if not self.eps > 0:
+            raise ValidationError(f"eps: expected a positive distance, got {self.eps}")
+        if int(self.min_points) != self.min_points or self.min_points < 1:
+            raise ValidationError(f"min_points: expected an integer >= 1, got {self.min_points}")
+        if not self.max_range > 0:
+            raise ValidationError(f"max_range: expected a positive distance, got {self.max_range}")
+
+    def segment_points(
+        self, points: ArrayLike, beam_indices: ArrayLike | None = None
+    ) -> list[Segment]:
+        """Segment points given in beam order.
+
+        Parameters
+        ----------
+        points : array_like, shape (M, 2)
+        beam_indices : array_like of int, shape (M,), optional
+            Beam of each point; ``arange(M)`` when omitted.
+
+        Returns
+        -------
+        list of Segment
+            In the order of their first beam; empty when nothing clusters.
+        """
+        p = _check_points(points)
+        b = np.arange(p.shape[0]) if beam_indices is None else np.asarray(beam_indices)
+        if b.shape != (p.shape[0],):
+            raise ShapeError(f"beam_indices: expected shape ({p.shape[0]},), got {b.shape}")
+        near = np.hypot(p[:, 0], p[:, 1]) <= self.max_range
+        p, b = p[near], b[near]
+        if self.remove_walls and p.shape[0]:
+            keep = remove_lines(p, self.line_residual, self.min_line_points, self.line_max_gap)
+            p, b = p[keep], b[keep]
+        if p.shape[0] == 0:
+            return []
+        if self.method == "dbscan":
+            labels = dbscan(p, self.eps, self.min_samples)
+        else:
+            labels = jump_distance(p, self.eps)
+        out: list[Segment] = []
+        order = np.argsort(labels, kind="stable")
+        sl = labels[order]
+        bounds = np.flatnonzero(np.diff(sl)) + 1
+        for idx in np.split(order, bounds):
+            if labels[idx[0]] < 0 or idx.size < self.min_points:
+                continue
+            out.append(Segment(p[idx], b[idx]))
+        out.sort(key=lambda s: int(s.beam_indices[0]))
+        return out
+
+    def segment(self, scan: LaserScan) -> list[Segment]:
+        """Segment one scan; a scan without valid returns gives an empty list.
+
+        Parameters
+        ----------
+        scan : LaserScan
+
+        Returns
+        -------
+        list of Segment
+            Beam indices refer to ``scan.ranges``.
+        """
+        if not isinstance(scan, LaserScan):
+            raise ValidationError(f"scan: expected a LaserScan, got {type(scan).__name__}")
+        beams = np.flatnonzero(scan.valid)
+        return self.segment_points(scan.cartesian(), beams)
