@@ -1,0 +1,395 @@
+r"""Multi-target tracking metrics: GOSPA, OSPA, CLEAR MOT, orientation accuracy, NEES.
+
+All distances are Euclidean in the plane of the positions given (metres).
+
+* :func:`gospa` — generalised OSPA (Rahmathullah, García-Fernández, Svensson 2017)
+  with :math:`\alpha = 2`, split into localisation, missed and false terms.
+* :func:`ospa` — OSPA (Schuhmacher, Vo, Vo 2008).
+* :class:`ClearMotAccumulator` / :func:`clear_mot` — CLEAR MOT (Bernardin and
+  Stiefelhagen 2008): MOTA, MOTP, identity switches, false positives and misses,
+  with a matching threshold of 0.75 m by default as in Leigh et al. (2015). The
+  frame-to-frame bookkeeping follows ``motmetrics`` (a correspondence is kept while
+  it stays within the threshold; the rest are matched by the Hungarian method).
+* :func:`accuracy_over_time` — fraction correct binned by time since first sight.
+* :func:`nees` — normalised estimation error squared.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Hashable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import linear_sum_assignment
+from scipy.spatial.distance import cdist
+
+from estimation._validation import as_array, as_finite_array
+from estimation.errors import ShapeError, ValidationError
+
+__all__ = [
+    "GospaResult",
+    "gospa",
+    "ospa",
+    "ClearMot",
+    "ClearMotAccumulator",
+    "clear_mot",
+    "accuracy_over_time",
+    "angular_error",
+    "nees",
+]
+
+DEFAULT_MATCH_THRESHOLD = 0.75
+"""CLEAR MOT matching threshold in metres (Leigh, Pineau, Olmedo, Zhang 2015)."""
+
+
+def _points(value: ArrayLike, name: str) -> NDArray[np.float64]:
+    arr = as_finite_array(value, name)
+    if arr.size == 0:
+        return arr.reshape(0, 2) if arr.ndim < 2 else arr.reshape(0, arr.shape[-1])
+    if arr.ndim != 2:
+        raise ShapeError(f"{name}: expected an (n, d) array of points, got shape {arr.shape}")
+    return arr
+
+
+def _check_cp(c: float, p: float) -> None:
+    if not c > 0:
+        raise ValidationError(f"c: expected a cut-off distance > 0, got {c}")
+    if not p >= 1:
+        raise ValidationError(f"p: expected an order p >= 1, got {p}")
+
+
+@dataclass(frozen=True)
+class GospaResult:
+    r"""GOSPA distance at one time and its parts.
+
+    .. math:: d^{(c,2)}_p(X, Y)^p = \text{localisation} + \tfrac{c^p}{2}(\text{missed} + \text{false})
+
+    Attributes
+    ----------
+    distance : float
+        :math:`d^{(c,2)}_p(X, Y)`.
+    localisation : float
+        :math:`\sum_{(i,j)\in\gamma} d(x_i, y_j)^p` over the assigned pairs (each below ``c``).
+    missed : int
+        Truths left unassigned.
+    false : int
+        Estimates left unassigned.
+    assignment : ndarray of int, shape (n_truth,)
+        Estimate index assigned to each truth, ``-1`` if missed.
+    """
+
+    distance: float
+    localisation: float
+    missed: int
+    false: int
+    assignment: NDArray[np.int64]
+
+
+def gospa(
+    estimates: ArrayLike, truths: ArrayLike, c: float = 2.0, p: float = 2.0
+) -> GospaResult:
+    r"""GOSPA metric with :math:`\alpha = 2` between estimated and true point sets.
+
+    .. math::
+        d^{(c,2)}_p(X, Y) = \Bigl(\min_{\gamma} \sum_{(i,j)\in\gamma} d(x_i, y_j)^p
+        + \frac{c^p}{2}\bigl(|X| + |Y| - 2|\gamma|\bigr)\Bigr)^{1/p}
+
+    where :math:`\gamma` ranges over partial assignments whose pairs are closer
+    than ``c``. Solved as a rectangular assignment over :math:`\min(d, c)^p`: a
+    pair at the cut-off costs :math:`c^p = 2 \cdot c^p/2`, exactly a miss plus a
+    false estimate, so it is reported as both.
+
+    Parameters
+    ----------
+    estimates : array_like, shape (n, d)
+        Estimated positions :math:`X`.
+    truths : array_like, shape (m, d)
+        True positions :math:`Y`.
+    c : float
+        Cut-off distance (metres), > 0.
+    p : float
+        Order, >= 1.
+
+    Returns
+    -------
+    GospaResult
+    """
+    _check_cp(c, p)
+    x = _points(estimates, "estimates")
+    y = _points(truths, "truths")
+    half = c**p / 2.0
+    if len(x) == 0 or len(y) == 0:
+        total = half * (len(x) + len(y))
+        return GospaResult(
+            float(total ** (1.0 / p)), 0.0, len(y), len(x), np.full(len(y), -1, dtype=np.int64)
+        )
+    if x.shape[1] != y.shape[1]:
+        raise ShapeError(f"truths: expected points of dimension {x.shape[1]}, got {y.shape[1]}")
+    d = cdist(y, x)
+    cost = np.minimum(d, c) ** p
+    rows, cols = linear_sum_assignment(cost)
+    ok = d[rows, cols] < c
+    assignment = np.full(len(y), -1, dtype=np.int64)
+    assignment[rows[ok]] = cols[ok]
+    loc = float(cost[rows[ok], cols[ok]].sum())
+    n_pairs = int(ok.sum())
+    missed, false = len(y) - n_pairs, len(x) - n_pairs
+    total = loc + half * (missed + false)
+    return GospaResult(float(total ** (1.0 / p)), loc, missed, false, assignment)
+
+
+def ospa(estimates: ArrayLike, truths: ArrayLike, c: float = 2.0, p: float = 2.0) -> float:
+    r"""OSPA distance between two point sets.
+
+    For :math:`|X| = m \le n = |Y|` (else swap),
+
+    .. math::
+        \bar d^{(c)}_p(X, Y) = \Bigl(\frac1n\bigl(\min_{\pi\in\Pi_n}\sum_{i=1}^m
+        \min(c, d(x_i, y_{\pi(i)}))^p + c^p (n - m)\bigr)\Bigr)^{1/p},
+
+    and 0 when both are empty.
+
+    Parameters
+    ----------
+    estimates : array_like, shape (n, d)
+    truths : array_like, shape (m, d)
+    c : float
+        Cut-off, > 0.
+    p : float
+        Order, >= 1.
+    """
+    _check_cp(c, p)
+    x = _points(estimates, "estimates")
+    y = _points(truths, "truths")
+    n = max(len(x), len(y))
+    if n == 0:
+        return 0.0
+    if min(len(x), len(y)) == 0:
+        return float(c)
+    if x.shape[1] != y.shape[1]:
+        raise ShapeError(f"truths: expected points of dimension {x.shape[1]}, got {y.shape[1]}")
+    cost = np.minimum(cdist(x, y), c) ** p
+    rows, cols = linear_sum_assignment(cost)
+    total = cost[rows, cols].sum() + c**p * (n - min(len(x), len(y)))
+    return float((total / n) ** (1.0 / p))
+
+
+@dataclass(frozen=True)
+class ClearMot:
+    r"""CLEAR MOT scores of a sequence.
+
+    .. math::
+        \text{MOTA} = 1 - \frac{\sum_t (\text{FN}_t + \text{FP}_t + \text{IDSW}_t)}{\sum_t g_t},
+        \qquad \text{MOTP} = \frac{\sum_{t,i} d_{t,i}}{\sum_t c_t}
+
+    with :math:`g_t` true objects and :math:`c_t` matches at frame :math:`t` and
+    :math:`d_{t,i}` the distance of match :math:`i` (metres).
+    """
+
+    mota: float
+    motp: float
+    n_matches: int
+    n_misses: int
+    n_false_positives: int
+    n_switches: int
+    n_objects: int
+    n_frames: int
+
+
+class ClearMotAccumulator:
+    """Frame-by-frame CLEAR MOT bookkeeping (the ``motmetrics`` rules).
+
+    Per frame: (1) a truth keeps its last matched hypothesis if that hypothesis is
+    present and within ``threshold``; (2) the remaining truths and hypotheses are
+    matched by minimum total distance among pairs within ``threshold``; a truth
+    matched in (2) to another hypothesis than its last one is an identity switch;
+    (3) unmatched truths are misses and unmatched hypotheses false positives.
+
+    Parameters
+    ----------
+    threshold : float
+        Largest distance (metres) at which a hypothesis may match a truth.
+    """
+
+    def __init__(self, threshold: float = DEFAULT_MATCH_THRESHOLD) -> None:
+        if not threshold > 0:
+            raise ValidationError(f"threshold: expected a distance > 0, got {threshold}")
+        self.threshold = float(threshold)
+        self._last: dict[Hashable, Hashable] = {}
+        self._dist_sum = 0.0
+        self._matches = self._misses = self._fp = self._switches = self._objects = 0
+        self._frames = 0
+
+    def update(
+        self,
+        truth_ids: Sequence[Hashable],
+        truth_xy: ArrayLike,
+        hyp_ids: Sequence[Hashable],
+        hyp_xy: ArrayLike,
+    ) -> None:
+        """Add one frame.
+
+        Parameters
+        ----------
+        truth_ids : sequence, length m
+            Identities of the true objects present.
+        truth_xy : array_like, shape (m, d)
+        hyp_ids : sequence, length n
+            Track identities reported.
+        hyp_xy : array_like, shape (n, d)
+        """
+        t = _points(truth_xy, "truth_xy")
+        h = _points(hyp_xy, "hyp_xy")
+        if len(truth_ids) != len(t):
+            raise ShapeError(f"truth_ids: expected {len(t)} ids, got {len(truth_ids)}")
+        if len(hyp_ids) != len(h):
+            raise ShapeError(f"hyp_ids: expected {len(h)} ids, got {len(hyp_ids)}")
+        self._frames += 1
+        self._objects += len(t)
+        if len(t) == 0 or len(h) == 0:
+            self._misses += len(t)
+            self._fp += len(h)
+            return
+        d = cdist(t, h)
+        gate = d <= self.threshold
+        t_used = np.zeros(len(t), dtype=bool)
+        h_used = np.zeros(len(h), dtype=bool)
+        hyp_index = {hid: j for j, hid in enumerate(hyp_ids)}
+        for i, oid in enumerate(truth_ids):
+            j = hyp_index.get(self._last.get(oid, _MISSING), -1)
+            if j >= 0 and not h_used[j] and gate[i, j]:
+                t_used[i] = h_used[j] = True
+                self._match(d[i, j])
+        free = gate & ~t_used[:, None] & ~h_used[None, :]
+        if free.any():
+            # An invalid pair must cost more than any set of valid ones so that the
+            # assignment first maximises the number of valid matches.
+            big = 2.0 * self.threshold * min(d.shape) + 1.0
+            rows, cols = linear_sum_assignment(np.where(free, d, big))
+            for i, j in zip(rows, cols, strict=True):
+                if not free[i, j]:
+                    continue
+                oid, hid = truth_ids[i], hyp_ids[j]
+                if oid in self._last and self._last[oid] != hid:
+                    self._switches += 1
+                self._last[oid] = hid
+                t_used[i] = h_used[j] = True
+                self._match(d[i, j])
+        self._misses += int((~t_used).sum())
+        self._fp += int((~h_used).sum())
+
+    def _match(self, dist: float) -> None:
+        self._matches += 1
+        self._dist_sum += float(dist)
+
+    def result(self) -> ClearMot:
+        """Scores of the frames added so far (MOTA is NaN before any true object)."""
+        mota = (
+            1.0 - (self._misses + self._fp + self._switches) / self._objects
+            if self._objects
+            else float("nan")
+        )
+        motp = self._dist_sum / self._matches if self._matches else float("nan")
+        return ClearMot(
+            mota, motp, self._matches, self._misses, self._fp, self._switches,
+            self._objects, self._frames,
+        )
+
+
+_MISSING = object()
+
+
+def clear_mot(
+    truths: Iterable[Mapping[Hashable, ArrayLike]],
+    hypotheses: Iterable[Mapping[Hashable, ArrayLike]],
+    threshold: float = DEFAULT_MATCH_THRESHOLD,
+) -> ClearMot:
+    """CLEAR MOT of a sequence given as one ``{id: position}`` mapping per frame.
+
+    Parameters
+    ----------
+    truths, hypotheses : iterable of mapping id -> array_like shape (d,)
+        Frame by frame, the same number of frames each.
+    threshold : float
+        Matching threshold in metres.
+    """
+    acc = ClearMotAccumulator(threshold)
+    truth_list, hyp_list = list(truths), list(hypotheses)
+    if len(truth_list) != len(hyp_list):
+        raise ShapeError(
+            f"hypotheses: expected {len(truth_list)} frames like truths, got {len(hyp_list)}"
+        )
+    for tr, hy in zip(truth_list, hyp_list, strict=True):
+        tid, hid = list(tr), list(hy)
+        acc.update(tid, _stack(tr, tid), hid, _stack(hy, hid))
+    return acc.result()
+
+
+def _stack(frame: Mapping[Hashable, ArrayLike], ids: list[Hashable]) -> NDArray[np.float64]:
+    if not ids:
+        return np.zeros((0, 2))
+    return np.array([np.asarray(frame[k], dtype=float) for k in ids])
+
+
+def angular_error(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
+    r"""Absolute wrapped angle difference :math:`|\operatorname{wrap}(a - b)| \in [0, \pi]`."""
+    d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+    return np.abs(np.mod(d + np.pi, 2.0 * np.pi) - np.pi)
+
+
+def accuracy_over_time(
+    time_since_first_sight: ArrayLike, correct: ArrayLike, bin_edges: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64]]:
+    r"""Fraction of correct estimates binned by time since a target was first seen.
+
+    .. math:: a_k = \frac{|\{i : \tau_i \in [e_k, e_{k+1}),\ c_i\}|}{|\{i : \tau_i \in [e_k, e_{k+1})\}|}
+
+    Parameters
+    ----------
+    time_since_first_sight : array_like, shape (n,)
+        :math:`\tau_i` in seconds.
+    correct : array_like of bool, shape (n,)
+    bin_edges : array_like, shape (B + 1,)
+        Increasing edges.
+
+    Returns
+    -------
+    centres : ndarray, shape (B,)
+    accuracy : ndarray, shape (B,)
+        NaN where a bin is empty.
+    counts : ndarray of int, shape (B,)
+    """
+    tau = as_finite_array(time_since_first_sight, "time_since_first_sight", (None,))
+    ok = as_array(correct, "correct", (tau.size,), dtype=bool)
+    edges = as_finite_array(bin_edges, "bin_edges", (None,))
+    if edges.size < 2 or np.any(np.diff(edges) <= 0):
+        raise ValidationError("bin_edges: expected at least two strictly increasing edges")
+    k = np.searchsorted(edges, tau, side="right") - 1
+    inside = (k >= 0) & (k < edges.size - 1)
+    counts = np.bincount(k[inside], minlength=edges.size - 1).astype(np.int64)
+    hits = np.bincount(k[inside], weights=ok[inside].astype(float), minlength=edges.size - 1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        acc = np.where(counts > 0, hits / np.maximum(counts, 1), np.nan)
+    return 0.5 * (edges[:-1] + edges[1:]), acc, counts
+
+
+def nees(errors: ArrayLike, covariances: ArrayLike) -> NDArray[np.float64]:
+    r"""Normalised estimation error squared of each sample.
+
+    .. math:: \epsilon_t = e_t^\top P_t^{-1} e_t, \qquad e_t = \hat x_t - x_t
+
+    For a consistent filter :math:`\epsilon_t \sim \chi^2_d`, so its mean is ``d``.
+
+    Parameters
+    ----------
+    errors : array_like, shape (T, d)
+    covariances : array_like, shape (T, d, d)
+
+    Returns
+    -------
+    ndarray, shape (T,)
+    """
+    e = as_finite_array(errors, "errors", (None, None))
+    p = as_finite_array(covariances, "covariances", (e.shape[0], e.shape[1], e.shape[1]))
+    return np.einsum("ti,ti->t", e, np.linalg.solve(p, e[..., None])[..., 0])
