@@ -1,0 +1,148 @@
+"""The ``wheelsense`` command.
+
+Sub-commands: ``demo``, ``simulate``, ``train``, ``evaluate``, ``track`` and
+``freespace``; ``wheelsense SUBCOMMAND --help`` describes each. Errors caused by
+the user (a missing file, a bag without the topic, a bad flag) print one line
+on stderr and exit with status 2; no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import NoReturn
+
+from estimation.errors import WheelsenseError
+
+__all__ = ["main", "build_parser"]
+
+EXIT_USAGE = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line, without the usage block."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from decision.pipeline import DemoConfig, run_demo
+
+    cfg = DemoConfig(duration=args.duration, rate=args.rate, seed=args.seed, animation=not args.no_animation)
+    report = run_demo(Path(args.out), cfg, progress=not args.quiet)
+    print(report.summary_table())
+    print(f"report written to {report.out_dir}")
+    return 0
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from decision.pipeline import simulate_to_bag
+
+    path = simulate_to_bag(Path(args.out), scenario=args.scenario, duration=args.duration,
+                           seed=args.seed, progress=not args.quiet)
+    print(f"wrote {path}")
+    return 0
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    from perception.classifiers.train import train_default_models
+
+    out = train_default_models(Path(args.out), seed=args.seed, progress=not args.quiet)
+    print(f"models written to {out}")
+    return 0
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from decision.pipeline import evaluate_detector
+
+    result = evaluate_detector(models=Path(args.models) if args.models else None, scenario=args.scenario,
+                               seed=args.seed, progress=not args.quiet)
+    print(result)
+    return 0
+
+
+def _cmd_track(args: argparse.Namespace) -> int:
+    from decision.pipeline import track_bag
+
+    summary = track_bag(Path(args.bag), topic=args.topic, out_dir=Path(args.out), target=args.target,
+                        animation=not args.no_animation, progress=not args.quiet)
+    print(summary)
+    return 0
+
+
+def _cmd_freespace(args: argparse.Namespace) -> int:
+    from decision.pipeline import freespace_from_files
+
+    print(freespace_from_files(Path(args.left), Path(args.right), focal_px=args.focal, baseline_m=args.baseline,
+                               camera_height_m=args.camera_height))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``wheelsense`` command."""
+    p = _Parser(prog="wheelsense", description=__doc__.splitlines()[0] if __doc__ else None)
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
+
+    def add(name: str, func: Callable[[argparse.Namespace], int], help_: str) -> argparse.ArgumentParser:
+        sp = sub.add_parser(name, help=help_, description=help_)
+        sp.set_defaults(func=func)
+        sp.add_argument("--quiet", action="store_true", help="no progress bars")
+        return sp
+
+    d = add("demo", _cmd_demo, "Simulate a hospital corridor; detect, track, plan, decide a doorway; write a report.")
+    d.add_argument("--out", default="report", help="report folder (default: report)")
+    d.add_argument("--duration", type=float, default=60.0, help="simulated seconds (default 60)")
+    d.add_argument("--rate", type=float, default=9.0, help="scan rate in Hz (default 9, the LMS200's)")
+    d.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    d.add_argument("--no-animation", action="store_true", help="skip the GIF")
+
+    s = add("simulate", _cmd_simulate, "Simulate a scenario and write scans and ground truth to a ROS1 bag.")
+    s.add_argument("out", help="output .bag path")
+    s.add_argument("--scenario", default="hospital_corridor", help="scenario name (default hospital_corridor)")
+    s.add_argument("--duration", type=float, default=20.0, help="simulated seconds (default 20)")
+    s.add_argument("--seed", type=int, default=0)
+
+    t = add("train", _cmd_train, "Rebuild the default detector and orientation models from simulated data.")
+    t.add_argument("--out", default="models", help="output folder (default: models)")
+    t.add_argument("--seed", type=int, default=0)
+
+    e = add("evaluate", _cmd_evaluate, "Evaluate the detector on a freshly simulated dataset.")
+    e.add_argument("--models", default=None, help="model folder (default: the shipped models)")
+    e.add_argument("--scenario", default="hospital_corridor", help="scenario to evaluate on")
+    e.add_argument("--seed", type=int, default=1)
+
+    k = add("track", _cmd_track, "Detect and track people (or wheelchairs) in a ROS bag; write JSON lines.")
+    k.add_argument("bag", help="ROS1/ROS2 bag or MCAP file")
+    k.add_argument("--topic", default="/scan", help="LaserScan topic (default /scan)")
+    k.add_argument("--out", default="track_out", help="output folder (default: track_out)")
+    k.add_argument("--target", default="person", choices=["person", "wheelchair"], help="what to track")
+    k.add_argument("--no-animation", action="store_true", help="skip the GIF")
+
+    f = add("freespace", _cmd_freespace, "Decide whether a gap is passable from a rectified stereo pair.")
+    f.add_argument("left", help="left image (PNG/JPEG)")
+    f.add_argument("right", help="right image")
+    f.add_argument("--focal", type=float, default=700.0, help="focal length in pixels (default 700)")
+    f.add_argument("--baseline", type=float, default=0.12, help="baseline in metres (default 0.12)")
+    f.add_argument("--camera-height", type=float, default=1.0, help="camera height above the floor, m")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except (WheelsenseError, FileNotFoundError, IsADirectoryError, PermissionError) as exc:
+        print(f"wheelsense {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("wheelsense: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
