@@ -1,0 +1,62 @@
+"""Every public object is documented, typed, and estimation never imports perception or decision."""
+
+from __future__ import annotations
+
+import ast
+import importlib
+import inspect
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tools"))
+from gen_api import public_modules, public_objects  # noqa: E402
+
+MODULES = public_modules()
+
+
+@pytest.mark.parametrize("modname", MODULES)
+def test_public_objects_have_docstrings_and_annotations(modname):
+    undocumented, untyped = [], []
+    for name, obj in public_objects(modname):
+        if not (inspect.isclass(obj) or inspect.isfunction(obj)):
+            continue
+        if not inspect.getdoc(obj):
+            undocumented.append(name)
+        if inspect.isfunction(obj):
+            sig = inspect.signature(obj)
+            if sig.return_annotation is inspect.Signature.empty and name != "__init__":
+                untyped.append(name)
+    assert not undocumented, f"{modname}: public objects without a docstring: {undocumented}"
+    assert not untyped, f"{modname}: public functions without a return annotation: {untyped}"
+
+
+@pytest.mark.parametrize("modname", MODULES)
+def test_module_imports(modname):
+    importlib.import_module(modname)
+
+
+def _imports(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text())
+    names: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names.update(a.name.split(".")[0] for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names.add(node.module.split(".")[0])
+    return names
+
+
+@pytest.mark.parametrize(("package", "forbidden"), [("estimation", {"perception", "decision"}),
+                                                   ("perception", {"decision"})])
+def test_dependency_direction(package, forbidden):
+    bad = {str(p.relative_to(ROOT)): _imports(p) & forbidden for p in (ROOT / package).rglob("*.py")}
+    bad = {k: v for k, v in bad.items() if v}
+    assert not bad, f"{package} must not import {forbidden}: {bad}"
+
+
+def test_py_typed_ships():
+    for pkg in ("estimation", "perception", "decision"):
+        assert (ROOT / pkg / "py.typed").exists()

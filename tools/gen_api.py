@@ -1,0 +1,68 @@
+"""Write docs/api.md from the docstrings of the public packages.
+
+Run: ``.venv/bin/python tools/gen_api.py``. Public means: listed in a module's
+``__all__``, in the packages ``estimation``, ``perception`` and ``decision``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import pkgutil
+from pathlib import Path
+
+PACKAGES = ("estimation", "perception", "decision")
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def public_modules() -> list[str]:
+    names = []
+    for pkg in PACKAGES:
+        mod = importlib.import_module(pkg)
+        names.append(pkg)
+        for info in pkgutil.walk_packages(mod.__path__, prefix=f"{pkg}."):
+            if any(part.startswith("_") for part in info.name.split(".")):
+                continue
+            names.append(info.name)
+    return sorted(set(names))
+
+
+def public_objects(modname: str) -> list[tuple[str, object]]:
+    mod = importlib.import_module(modname)
+    out = []
+    for name in getattr(mod, "__all__", []):
+        obj = getattr(mod, name, None)
+        if obj is None:
+            continue
+        if (inspect.isclass(obj) or inspect.isfunction(obj)) and getattr(obj, "__module__", "") != modname:
+            continue  # re-exported; documented where it is defined
+        out.append((name, obj))
+    return out
+
+
+def render() -> str:
+    lines = ["# API reference", "", "Generated from the docstrings by `tools/gen_api.py`.", ""]
+    for modname in public_modules():
+        objs = public_objects(modname)
+        doc = inspect.getdoc(importlib.import_module(modname)) or ""
+        if not objs and not doc:
+            continue
+        lines += [f"## `{modname}`", ""]
+        if doc:
+            lines += [doc.split("\n\n")[0], ""]
+        for name, obj in objs:
+            if inspect.isclass(obj) or inspect.isfunction(obj):
+                try:
+                    sig = str(inspect.signature(obj))
+                except (TypeError, ValueError):
+                    sig = ""
+                lines += [f"### `{modname}.{name}{sig}`", ""]
+                lines += ["```text", inspect.getdoc(obj) or "(no docstring)", "```", ""]
+            else:
+                lines += [f"### `{modname}.{name}`", "", f"Constant: `{obj!r}`"[:300], ""]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    (ROOT / "docs" / "api.md").write_text(render())
+    print("wrote docs/api.md")
