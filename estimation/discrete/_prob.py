@@ -1,0 +1,116 @@
+"""Probability-array checks shared by the discrete models (internal).
+
+A model keeps every table twice when its entries are exact: a float copy for the
+fast path and an object array of :class:`fractions.Fraction` for exact
+arithmetic. Entries count as exact when every one is an ``int`` or a
+``Fraction`` (``bool`` and ``float`` do not).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from fractions import Fraction
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from estimation.beliefs import Categorical
+from estimation.errors import (
+    NegativeProbabilityError,
+    NonFiniteError,
+    NotStochasticError,
+    ShapeError,
+    ValidationError,
+)
+
+SUM_TOL = 1e-9
+
+FloatArray = NDArray[np.float64]
+ObjArray = NDArray[np.object_]
+
+
+def is_exact_scalar(x: object) -> bool:
+    """True for ``int`` and ``Fraction`` (exact numbers), False for bool, float, numpy floats."""
+    return isinstance(x, Fraction | int) and not isinstance(x, bool | np.bool_)
+
+
+def to_arrays(value: ArrayLike, name: str) -> tuple[FloatArray, ObjArray | None]:
+    """Return ``(float copy, exact copy or None)`` of a numeric array, rejecting NaN/inf."""
+    try:
+        raw = np.asarray(value, dtype=object)
+    except (TypeError, ValueError) as exc:  # ragged nested lists
+        raise ShapeError(f"{name}: expected a rectangular numeric array ({exc})") from exc
+    exact: ObjArray | None = None
+    if raw.size and all(is_exact_scalar(x) for x in raw.flat):
+        exact = np.vectorize(Fraction, otypes=[object])(raw)
+    try:
+        arr = np.asarray(raw, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValidationError(f"{name}: expected numbers, got {raw.dtype} entries") from exc
+    if not np.all(np.isfinite(arr)):
+        raise NonFiniteError(f"{name}: expected finite values, got NaN or infinity in {arr.tolist()}")
+    return arr, exact
+
+
+def check_nonnegative(arr: FloatArray, name: str) -> None:
+    """Raise :class:`NegativeProbabilityError` if any entry is below zero."""
+    if np.any(arr < 0):
+        idx = tuple(int(i) for i in np.argwhere(arr < 0)[0])
+        raise NegativeProbabilityError(
+            f"{name}: expected probabilities >= 0, got {arr[idx]:.6g} at index {idx}"
+        )
+
+
+def check_column_stochastic(arr: FloatArray, exact: ObjArray | None, name: str) -> None:
+    r"""Raise :class:`NotStochasticError` unless every column sums to one, :math:`\sum_i A_{ij} = 1`."""
+    if exact is not None:
+        sums = [sum(exact[:, j], Fraction(0)) for j in range(exact.shape[1])]
+        bad = [j for j, s in enumerate(sums) if s != 1]
+        if bad:
+            j = bad[0]
+            raise NotStochasticError(
+                f"{name}: expected every column to sum to exactly 1 (column-stochastic, "
+                f"A[i, j] = P(i | j)), column {j} sums to {sums[j]}"
+            )
+        return
+    sums_f = arr.sum(axis=0)
+    bad_f = np.flatnonzero(np.abs(sums_f - 1.0) > SUM_TOL * max(1, arr.shape[0]))
+    if bad_f.size:
+        j = int(bad_f[0])
+        raise NotStochasticError(
+            f"{name}: expected every column to sum to 1 (column-stochastic, A[i, j] = P(i | j)), "
+            f"column {j} sums to {sums_f[j]:.12g}"
+        )
+
+
+def check_labels(labels: Sequence[str] | None, n: int, name: str) -> tuple[str, ...] | None:
+    """Normalise optional labels to a tuple of ``n`` unique strings."""
+    if labels is None:
+        return None
+    out = tuple(str(s) for s in labels)
+    if len(out) != n:
+        raise ShapeError(f"{name}: expected {n} labels, got {len(out)}")
+    if len(set(out)) != len(out):
+        raise ValidationError(f"{name}: expected unique names, got {out}")
+    return out
+
+
+def trusted_categorical(probs: NDArray[Any], labels: tuple[str, ...]) -> Categorical:
+    """Wrap an already validated, freshly computed probability vector without re-checking it.
+
+    The filters compute beliefs from validated inputs by operations that keep
+    them stochastic, so the per-step constructor checks would only cost time.
+    """
+    probs.setflags(write=False)
+    out = object.__new__(Categorical)
+    object.__setattr__(out, "probs", probs)
+    object.__setattr__(out, "labels", labels)
+    return out
+
+
+def fmt(x: object) -> str:
+    """Format a probability for derivation tables: Fractions exactly, floats to 12 digits."""
+    if isinstance(x, Fraction):
+        return str(x)
+    return f"{float(x):.12g}"  # type: ignore[arg-type]

@@ -1,0 +1,276 @@
+r"""``N`` discrete Bayes filters of ``K`` states stepped together as arrays.
+
+The beliefs are the rows of :math:`P \in \mathbb R^{N \times K}`. With one
+transition for all filters the prediction is one matrix product,
+
+.. math:: \bar P = P\, T^\top \qquad (\bar p_{ni} = \textstyle\sum_j T_{ij} p_{nj}),
+
+and with per-filter controls or time steps the filters are grouped by
+``(u, dt)``. The update multiplies by a likelihood matrix :math:`L` (N, K):
+
+.. math:: \eta_n = \sum_i L_{ni} \bar p_{ni}, \qquad p'_{ni} = L_{ni} \bar p_{ni} / \eta_n .
+
+A filter that gets no measurement (masked, or label ``None``) keeps its
+prediction; its likelihood is taken as all ones, so its evidence is 1.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from estimation.beliefs import Categorical
+from estimation.discrete._prob import (
+    FloatArray,
+    check_labels,
+    check_nonnegative,
+    to_arrays,
+    trusted_categorical,
+)
+from estimation.discrete.measurement import LikelihoodTable
+from estimation.discrete.transition import Transition, check_dt
+from estimation.errors import (
+    NegativeProbabilityError,
+    NonFiniteError,
+    NotStochasticError,
+    ShapeError,
+    ValidationError,
+    ZeroEvidenceError,
+)
+
+__all__ = ["BatchDiscreteBayesFilter"]
+
+_SUM_TOL = 1e-9
+
+
+class BatchDiscreteBayesFilter:
+    r"""A bank of ``N`` discrete Bayes filters sharing one transition and one measurement model.
+
+    Parameters
+    ----------
+    priors : array_like, shape (N, K), or sequence of Categorical
+        One prior per row; rows non-negative, each summing to one.
+    transition : Transition, optional
+        Shared model; ``None`` means static states.
+    measurement : LikelihoodTable, optional
+        Needed to update with measurement labels.
+    labels : sequence of str, optional
+        State names (taken from the Categoricals if those are given).
+
+    Notes
+    -----
+    Floats only. Models are validated at construction and inputs at each call
+    (cheap array checks, not per filter).
+
+    Raises
+    ------
+    ShapeError, NonFiniteError, NegativeProbabilityError, NotStochasticError, ValidationError
+    """
+
+    def __init__(
+        self,
+        priors: ArrayLike | Sequence[Categorical],
+        transition: Transition | None = None,
+        measurement: LikelihoodTable | None = None,
+        labels: Sequence[str] | None = None,
+    ) -> None:
+        if isinstance(priors, Sequence) and priors and isinstance(priors[0], Categorical):
+            cats = list(priors)
+            if labels is None:
+                labels = cats[0].labels
+            if any(not isinstance(c, Categorical) or c.labels != tuple(labels) for c in cats):
+                raise ValidationError("priors: expected Categoricals with the same labels")
+            p = np.stack([c.as_float() for c in cats])
+        else:
+            p, _ = to_arrays(priors, "priors")  # type: ignore[arg-type]
+        if p.ndim != 2 or p.shape[0] == 0 or p.shape[1] == 0:
+            raise ShapeError(f"priors: expected a non-empty (N, K) array, got shape {p.shape}")
+        check_nonnegative(p, "priors")
+        sums = p.sum(axis=1)
+        bad = np.flatnonzero(np.abs(sums - 1.0) > _SUM_TOL * p.shape[1])
+        if bad.size:
+            raise NotStochasticError(
+                f"priors: expected every row to sum to 1, row {int(bad[0])} sums to "
+                f"{sums[bad[0]]:.12g}"
+            )
+        self.n_filters, self.n_states = (int(s) for s in p.shape)
+        self.labels = check_labels(labels, self.n_states, "labels") or tuple(
+            str(i) for i in range(self.n_states)
+        )
+        for what, model, model_labels in (
+            ("transition", transition, getattr(transition, "labels", None)),
+            ("measurement", measurement, getattr(measurement, "state_labels", None)),
+        ):
+            if model is None:
+                continue
+            if what == "transition" and not isinstance(model, Transition):
+                raise ValidationError(f"transition: expected a Transition, got {type(model).__name__}")
+            if what == "measurement" and not isinstance(model, LikelihoodTable):
+                raise ValidationError(
+                    f"measurement: expected a LikelihoodTable, got {type(model).__name__}"
+                )
+            if model.n_states != self.n_states:
+                raise ShapeError(
+                    f"{what}: expected a model over K = {self.n_states} states, got {model.n_states}"
+                )
+            if model_labels is not None and labels is not None and tuple(model_labels) != self.labels:
+                raise ValidationError(
+                    f"{what}: state labels {model_labels} differ from the filter's {self.labels}"
+                )
+        self.transition = transition
+        self.measurement = measurement
+        self._p = p
+        self._evidence = np.ones(self.n_filters)
+        self._log_ml = np.zeros(self.n_filters)
+
+    @property
+    def probs(self) -> FloatArray:
+        """Beliefs, shape (N, K) (read-only view)."""
+        v = self._p.view()
+        v.setflags(write=False)
+        return v
+
+    @property
+    def evidence(self) -> FloatArray:
+        r"""Evidence :math:`\eta_n` of the last update, shape (N,) (1 for filters without a measurement)."""
+        return self._evidence.copy()
+
+    @property
+    def log_marginal_likelihood(self) -> FloatArray:
+        r"""Accumulated :math:`\sum_t \log \eta_{n,t}`, shape (N,)."""
+        return self._log_ml.copy()
+
+    def belief(self, n: int) -> Categorical:
+        """Belief of filter ``n`` as a Categorical."""
+        if not -self.n_filters <= n < self.n_filters:
+            raise ShapeError(f"n: expected a filter index in [0, {self.n_filters}), got {n}")
+        return trusted_categorical(self._p[n].copy(), self.labels)
+
+    def _per_filter(self, value: object, name: str) -> list[object] | None:
+        if value is None or isinstance(value, str | float | int):
+            return None
+        seq = list(value)  # type: ignore[call-overload]
+        if len(seq) != self.n_filters:
+            raise ShapeError(f"{name}: expected one entry per filter ({self.n_filters},), got {len(seq)}")
+        return seq
+
+    def predict(
+        self,
+        u: str | None | Sequence[str | None] = None,
+        dt: float | None | ArrayLike = None,
+    ) -> FloatArray:
+        r"""Predict every filter, :math:`\bar p_n = T(u_n, \Delta t_n)\, p_n`.
+
+        Parameters
+        ----------
+        u : str, None, or sequence of str/None, length N
+            One control for all filters, or one per filter.
+        dt : float, None, or array_like, shape (N,)
+            One time step for all, or one per filter.
+
+        Returns
+        -------
+        ndarray, shape (N, K)
+            The predicted beliefs (read-only view).
+        """
+        if self.transition is None:
+            if u is not None:
+                raise ValidationError("u: the filter bank has no transition model (static states)")
+            return self.probs
+        us = self._per_filter(u, "u")
+        dts_raw = self._per_filter(dt, "dt")
+        if us is None and dts_raw is None:
+            t = self.transition.matrix(u, check_dt(dt))  # type: ignore[arg-type]
+            self._p = self._p @ t.T
+            return self.probs
+        dts = (
+            [check_dt(dt)] * self.n_filters  # type: ignore[arg-type]
+            if dts_raw is None
+            else [check_dt(d, f"dt[{i}]") for i, d in enumerate(dts_raw)]  # type: ignore[arg-type]
+        )
+        controls = [u] * self.n_filters if us is None else us
+        groups: dict[tuple[object, float | None], list[int]] = {}
+        for i, key in enumerate(zip(controls, dts, strict=True)):
+            groups.setdefault(key, []).append(i)
+        mats = {key: self.transition.matrix(key[0], key[1]) for key in groups}  # type: ignore[arg-type]
+        out = np.empty_like(self._p)
+        for key, idx in groups.items():
+            out[idx] = self._p[idx] @ mats[key].T
+        self._p = out
+        return self.probs
+
+    def _likelihoods(self, z: object) -> tuple[FloatArray, NDArray[np.bool_]]:
+        if isinstance(z, str):
+            z = [z] * self.n_filters
+        if isinstance(z, Sequence) and (not z or all(isinstance(v, str) or v is None for v in z)):
+            if self.measurement is None:
+                raise ValidationError(
+                    "z: got measurement labels but the bank has no measurement model; pass an "
+                    "(N, K) likelihood array or give measurement=LikelihoodTable(...)"
+                )
+            if len(z) != self.n_filters:
+                raise ShapeError(f"z: expected one label per filter ({self.n_filters},), got {len(z)}")
+            have = np.array([v is not None for v in z], dtype=bool)
+            rows = np.array([self.measurement.index(v) if v is not None else 0 for v in z])
+            lik = self.measurement.matrix[rows]
+            return lik, have
+        lik = np.asarray(z, dtype=float)
+        if lik.shape != (self.n_filters, self.n_states):
+            raise ShapeError(
+                f"likelihoods: expected shape ({self.n_filters}, {self.n_states}), got {lik.shape}"
+            )
+        if not np.all(np.isfinite(lik)):
+            raise NonFiniteError("likelihoods: expected finite values, got NaN or infinity")
+        if np.any(lik < 0):
+            raise NegativeProbabilityError("likelihoods: expected values >= 0, got a negative entry")
+        return lik, np.ones(self.n_filters, dtype=bool)
+
+    def update(
+        self,
+        z: str | Sequence[str | None] | ArrayLike,
+        mask: ArrayLike | None = None,
+    ) -> FloatArray:
+        r"""Bayes update of every filter that has a measurement.
+
+        Parameters
+        ----------
+        z : str, sequence of str/None (N,), or array_like (N, K)
+            One label for all, one label per filter (``None`` = no measurement),
+            or a likelihood matrix :math:`L_{ni}`.
+        mask : array_like of bool, shape (N,), optional
+            Filters to update; the others keep their prediction.
+
+        Returns
+        -------
+        ndarray, shape (N, K)
+            Posteriors (read-only view).
+
+        Raises
+        ------
+        ZeroEvidenceError
+            If any updated filter has :math:`\eta_n = 0` (the message lists
+            them); no filter is changed.
+        """
+        lik, have = self._likelihoods(z)
+        if mask is not None:
+            m = np.asarray(mask)
+            if m.shape != (self.n_filters,) or m.dtype != bool:
+                raise ShapeError(
+                    f"mask: expected a boolean array of shape ({self.n_filters},), got "
+                    f"{m.dtype} {m.shape}"
+                )
+            have = have & m
+        prod = np.where(have[:, None], lik * self._p, self._p)
+        eta = prod.sum(axis=1)
+        zero = np.flatnonzero(~(eta > 0))
+        if zero.size:
+            raise ZeroEvidenceError(
+                f"z: filters {zero[:10].tolist()} have evidence eta = 0 (expected eta > 0): their "
+                "measurement has zero likelihood wherever their predicted belief is non-zero"
+            )
+        self._p = prod / eta[:, None]
+        self._evidence = np.where(have, eta, 1.0)
+        self._log_ml += np.log(self._evidence)
+        return self.probs

@@ -1,0 +1,268 @@
+r"""Decision rules on a sequence of discrete posteriors.
+
+Each rule has a stateful form with ``update(posterior) -> decision`` and a pure
+function over a whole sequence. A decision is ``True`` (the tested state is
+accepted), ``False`` (rejected) or ``None`` (undecided: not enough evidence yet).
+
+* :class:`AveragedPosteriorDecision` — the BR freespace paper's rule: the mean
+  of :math:`P(x = s)` over the last ``n`` posteriors is at least a threshold
+  (0.8 in the paper).
+* :class:`LastPosteriorDecision` — the last posterior alone against the threshold.
+* :class:`SPRT` — Wald's sequential probability ratio test on the accumulated
+  log-likelihood ratio.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Iterable, Sequence
+from fractions import Fraction
+from typing import Any
+
+from estimation.beliefs import Categorical
+from estimation.discrete.filter import StepRecord
+from estimation.errors import UnknownLabelError, ValidationError
+
+__all__ = [
+    "AveragedPosteriorDecision",
+    "LastPosteriorDecision",
+    "SPRT",
+    "averaged_posterior_decision",
+    "last_posterior_decision",
+    "sprt_decision",
+]
+
+Probability = float | Fraction
+Posterior = Categorical | float | Fraction
+
+
+def _check_threshold(threshold: Probability) -> Probability:
+    if not 0 <= threshold <= 1 or (isinstance(threshold, float) and math.isnan(threshold)):
+        raise ValidationError(f"threshold: expected a probability in [0, 1], got {threshold}")
+    return threshold
+
+
+def _probability_of(posterior: Posterior, state: str) -> Any:
+    if isinstance(posterior, Categorical):
+        return posterior[state]
+    if isinstance(posterior, Fraction | float | int) and not isinstance(posterior, bool):
+        if not 0 <= posterior <= 1:
+            raise ValidationError(f"posterior: expected P({state}) in [0, 1], got {posterior}")
+        return posterior
+    raise ValidationError(
+        f"posterior: expected a Categorical or the probability P({state}), got "
+        f"{type(posterior).__name__}"
+    )
+
+
+class AveragedPosteriorDecision:
+    r"""Accept ``state`` when the mean posterior over the last ``window`` steps reaches ``threshold``.
+
+    .. math:: d_t = \Big[\tfrac1n \textstyle\sum_{k=t-n+1}^{t} P_k(x = s) \ge \theta\Big]
+
+    ``None`` until ``n`` posteriors have been seen. Fraction posteriors give an
+    exact mean (a Fraction).
+
+    Parameters
+    ----------
+    state : str
+        Label of the tested state (``"FS"``, free space, in the BR filter).
+    threshold : float or Fraction
+        :math:`\theta`, default 0.8 (the paper's).
+    window : int
+        :math:`n \ge 1`; the paper leaves it open, 5 is our default.
+    """
+
+    def __init__(self, state: str = "FS", threshold: Probability = 0.8, window: int = 5) -> None:
+        if int(window) < 1:
+            raise ValidationError(f"window: expected an integer >= 1, got {window}")
+        self.state = state
+        self.threshold = _check_threshold(threshold)
+        self.window = int(window)
+        self._values: deque[Any] = deque(maxlen=self.window)
+
+    @property
+    def mean(self) -> Any:
+        """Mean of :math:`P(x = s)` over the stored posteriors (``None`` before the first)."""
+        if not self._values:
+            return None
+        total = sum(self._values, Fraction(0)) if all(
+            isinstance(v, Fraction | int) for v in self._values
+        ) else math.fsum(float(v) for v in self._values)
+        return total / len(self._values)
+
+    def update(self, posterior: Posterior) -> bool | None:
+        """Add a posterior; return the decision (``None`` while fewer than ``window`` were seen)."""
+        self._values.append(_probability_of(posterior, self.state))
+        if len(self._values) < self.window:
+            return None
+        return bool(self.mean >= self.threshold)
+
+    def reset(self) -> None:
+        """Forget the stored posteriors."""
+        self._values.clear()
+
+
+class LastPosteriorDecision:
+    r"""Accept ``state`` when the last posterior reaches ``threshold``: :math:`d_t = [P_t(x=s) \ge \theta]`."""
+
+    def __init__(self, state: str = "FS", threshold: Probability = 0.8) -> None:
+        self.state = state
+        self.threshold = _check_threshold(threshold)
+
+    def update(self, posterior: Posterior) -> bool:
+        """Return the decision for this posterior."""
+        return bool(_probability_of(posterior, self.state) >= self.threshold)
+
+
+class SPRT:
+    r"""Wald's sequential probability ratio test of :math:`H_1: x = h_1` against :math:`H_0: x = h_0`.
+
+    With the accumulated log-likelihood ratio
+    :math:`\Lambda_t = \sum_{k \le t} \log \frac{P(z_k \mid h_1)}{P(z_k \mid h_0)}`
+    and Wald's thresholds
+
+    .. math:: A = \log\frac{1-\beta}{\alpha}, \qquad B = \log\frac{\beta}{1-\alpha},
+
+    decide ``True`` (:math:`H_1`) once :math:`\Lambda_t \ge A`, ``False``
+    (:math:`H_0`) once :math:`\Lambda_t \le B`, else ``None``. The first
+    crossing ends the test: later updates return the same decision until
+    :meth:`reset`.
+
+    Three ways to feed it: :meth:`update_llr` with one term of the sum,
+    :meth:`update_record` with a filter's :class:`StepRecord` (its likelihood
+    gives the term), or :meth:`update` with a posterior, where
+    :math:`\Lambda_t` is the posterior log-odds minus ``prior_log_odds`` —
+    the same sum when the state is static (no transition between updates).
+
+    Parameters
+    ----------
+    alpha : float
+        Type I error bound (accepting :math:`H_1` when :math:`H_0` holds), in (0, 1).
+    beta : float
+        Type II error bound, in (0, 1), with :math:`\alpha + \beta < 1`.
+    h1, h0 : str
+        Labels of the two hypotheses; ``h0=None`` takes the other state of a
+        two-state belief.
+    prior_log_odds : float
+        :math:`\log P_0(h_1)/P_0(h_0)`, subtracted in :meth:`update`.
+    """
+
+    def __init__(
+        self,
+        alpha: float = 0.05,
+        beta: float = 0.05,
+        h1: str = "FS",
+        h0: str | None = None,
+        prior_log_odds: float = 0.0,
+    ) -> None:
+        for name, v in (("alpha", alpha), ("beta", beta)):
+            if not 0.0 < float(v) < 1.0:
+                raise ValidationError(f"{name}: expected an error probability in (0, 1), got {v}")
+        if alpha + beta >= 1.0:
+            raise ValidationError(f"alpha + beta: expected < 1, got {alpha + beta}")
+        if not math.isfinite(prior_log_odds):
+            raise ValidationError(f"prior_log_odds: expected a finite number, got {prior_log_odds}")
+        self.alpha, self.beta = float(alpha), float(beta)
+        self.h1, self.h0 = h1, h0
+        self.prior_log_odds = float(prior_log_odds)
+        self.upper = math.log((1.0 - self.beta) / self.alpha)
+        self.lower = math.log(self.beta / (1.0 - self.alpha))
+        self.reset()
+
+    def reset(self) -> None:
+        """Restart the test: :math:`\\Lambda = 0`, undecided."""
+        self.llr = 0.0
+        self.decision: bool | None = None
+        self.n_steps = 0
+
+    def _decide(self) -> bool | None:
+        if self.llr >= self.upper:
+            self.decision = True
+        elif self.llr <= self.lower:
+            self.decision = False
+        return self.decision
+
+    def update_llr(self, llr: float) -> bool | None:
+        r"""Add :math:`\log P(z \mid h_1) - \log P(z \mid h_0)`; return the decision."""
+        if math.isnan(llr):
+            raise ValidationError("llr: expected a log-likelihood ratio, got NaN")
+        if self.decision is not None:
+            return self.decision
+        self.llr += float(llr)
+        self.n_steps += 1
+        return self._decide()
+
+    def _pair(self, labels: tuple[str, ...]) -> tuple[int, int]:
+        if self.h1 not in labels:
+            raise UnknownLabelError(f"h1: {self.h1!r} is not one of the states {labels}")
+        if self.h0 is None:
+            if len(labels) != 2:
+                raise ValidationError(
+                    f"h0: expected a label for a belief over {len(labels)} states (None only for 2)"
+                )
+            i1 = labels.index(self.h1)
+            return i1, 1 - i1
+        if self.h0 not in labels:
+            raise UnknownLabelError(f"h0: {self.h0!r} is not one of the states {labels}")
+        return labels.index(self.h1), labels.index(self.h0)
+
+    def update_record(self, record: StepRecord) -> bool | None:
+        """Add the log-likelihood ratio of a filter step's measurement (no-op without one)."""
+        if record.likelihood is None:
+            return self.decision
+        i1, i0 = self._pair(record.posterior.labels)
+        l1, l0 = float(record.likelihood[i1]), float(record.likelihood[i0])
+        if l1 == 0.0 and l0 == 0.0:
+            raise ValidationError("likelihood: both hypotheses have zero likelihood")
+        with_inf = math.inf if l0 == 0.0 else (-math.inf if l1 == 0.0 else math.log(l1 / l0))
+        return self.update_llr(with_inf)
+
+    def update(self, posterior: Categorical) -> bool | None:
+        r"""Set :math:`\Lambda = \log \frac{P(h_1)}{P(h_0)} - \text{prior\_log\_odds}` from a posterior."""
+        if not isinstance(posterior, Categorical):
+            raise ValidationError(
+                f"posterior: expected a Categorical, got {type(posterior).__name__}"
+            )
+        if self.decision is not None:
+            return self.decision
+        i1, i0 = self._pair(posterior.labels)
+        p1, p0 = float(posterior.probs[i1]), float(posterior.probs[i0])
+        if p1 == 0.0 and p0 == 0.0:
+            raise ValidationError(f"posterior: P({self.h1}) and P(h0) are both zero")
+        log_odds = math.inf if p0 == 0.0 else (-math.inf if p1 == 0.0 else math.log(p1 / p0))
+        self.llr = log_odds - self.prior_log_odds
+        self.n_steps += 1
+        return self._decide()
+
+
+def averaged_posterior_decision(
+    posteriors: Sequence[Posterior], state: str = "FS", threshold: Probability = 0.8, window: int = 5
+) -> bool | None:
+    """Pure form of :class:`AveragedPosteriorDecision`: the decision after the whole sequence."""
+    rule = AveragedPosteriorDecision(state, threshold, window)
+    decision = None
+    for p in posteriors[-window:] if window >= 1 else posteriors:
+        decision = rule.update(p)
+    return decision
+
+
+def last_posterior_decision(
+    posteriors: Sequence[Posterior], state: str = "FS", threshold: Probability = 0.8
+) -> bool | None:
+    """Pure form of :class:`LastPosteriorDecision`; ``None`` for an empty sequence."""
+    if not posteriors:
+        return None
+    return LastPosteriorDecision(state, threshold).update(posteriors[-1])
+
+
+def sprt_decision(
+    llrs: Iterable[float], alpha: float = 0.05, beta: float = 0.05
+) -> tuple[bool | None, int]:
+    """Pure form of :class:`SPRT` on log-likelihood-ratio terms: ``(decision, steps used)``."""
+    test = SPRT(alpha, beta)
+    for llr in llrs:
+        if test.update_llr(llr) is not None:
+            break
+    return test.decision, test.n_steps

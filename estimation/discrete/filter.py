@@ -1,0 +1,555 @@
+r"""The discrete Bayes filter over ``K`` named states, in linear and in log space.
+
+One recursion step with control :math:`u_t` and measurement :math:`z_t`:
+
+.. math::
+    \bar p_i &= \sum_j T_{ij}(u_t)\, p_j
+        && \text{(predict; } T \text{ column-stochastic)} \\
+    \eta &= \sum_i L_i\, \bar p_i, \quad L_i = P(z_t \mid x_t = i)
+        && \text{(evidence, the normaliser)} \\
+    p'_i &= L_i\, \bar p_i / \eta && \text{(update)}
+
+Every call is recorded as a :class:`StepRecord` so a test can compare each
+number with a hand computation, and :meth:`StepRecord.explain` prints the
+derivation. When the prior and the models hold :class:`fractions.Fraction`
+entries every number stays a Fraction.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.special import logsumexp
+
+from estimation.beliefs import Categorical
+from estimation.discrete._prob import (
+    FloatArray,
+    ObjArray,
+    check_nonnegative,
+    fmt,
+    to_arrays,
+    trusted_categorical,
+)
+from estimation.discrete.measurement import LikelihoodTable
+from estimation.discrete.transition import Transition, check_dt
+from estimation.errors import (
+    NonFiniteError,
+    ShapeError,
+    ValidationError,
+    ZeroEvidenceError,
+)
+
+__all__ = ["StepRecord", "DiscreteBayesFilter", "LogDiscreteBayesFilter"]
+
+Likelihood = str | ArrayLike
+
+
+@dataclass(frozen=True, eq=False)
+class StepRecord:
+    r"""One recorded filter call: the numbers a hand computation would write down.
+
+    Attributes
+    ----------
+    prior : Categorical
+        Belief before the call, :math:`p`.
+    predicted : Categorical
+        After the prediction, :math:`\bar p = T(u) p` (equal to ``prior`` when
+        the call made no prediction).
+    posterior : Categorical
+        After the update, :math:`p' = L \odot \bar p / \eta` (equal to
+        ``predicted`` when there was no measurement).
+    control : str or None
+        The control label ``u`` (``None``: no control, or no prediction).
+    dt : float or None
+        Time step given to the prediction.
+    measurement : str or None
+        The measurement label, or ``None`` for no measurement or a likelihood
+        vector passed directly.
+    likelihood : ndarray, shape (K,), or None
+        :math:`L_i = P(z \mid x = i)` used in the update.
+    evidence : float, Fraction or None
+        :math:`\eta = \sum_i L_i \bar p_i`.
+    log_evidence : float or None
+        :math:`\log \eta` (finite even where :math:`\eta` underflows in the
+        log-space filter).
+    predicted_step : bool
+        Whether the call made a prediction (an identity transition still counts).
+    """
+
+    prior: Categorical
+    predicted: Categorical
+    posterior: Categorical
+    control: str | None
+    dt: float | None
+    measurement: str | None
+    likelihood: NDArray[Any] | None
+    evidence: float | Fraction | None
+    log_evidence: float | None
+    predicted_step: bool
+
+    @property
+    def product(self) -> NDArray[Any] | None:
+        r"""Unnormalised posterior :math:`L_i \bar p_i`, shape (K,), or ``None`` without an update."""
+        if self.likelihood is None:
+            return None
+        return self.likelihood * self.predicted.probs
+
+    def explain(self) -> str:
+        """A table of the derivation: per state prior, predicted, likelihood, product, posterior.
+
+        Fractions print exactly, floats to 12 significant digits, so a failing
+        hand-computed test shows which number differs.
+        """
+        lines = []
+        head = []
+        if self.predicted_step:
+            head.append(f"predict u={self.control!r}" + (f", dt={self.dt}" if self.dt else ""))
+        if self.likelihood is not None:
+            z = self.measurement if self.measurement is not None else "<likelihood vector>"
+            head.append(f"update z={z!r}")
+        lines.append("step: " + ("; ".join(head) if head else "no-op"))
+        cols = ["state", "prior", "predicted", "likelihood", "product", "posterior"]
+        prod = self.product
+        rows = []
+        for i, lab in enumerate(self.prior.labels):
+            rows.append([
+                lab,
+                fmt(self.prior.probs[i]),
+                fmt(self.predicted.probs[i]),
+                "-" if self.likelihood is None else fmt(self.likelihood[i]),
+                "-" if prod is None else fmt(prod[i]),
+                fmt(self.posterior.probs[i]),
+            ])
+        widths = [max(len(c), *(len(r[k]) for r in rows)) for k, c in enumerate(cols)]
+        for r in [cols, *rows]:
+            lines.append("  ".join(v.ljust(w) for v, w in zip(r, widths, strict=True)).rstrip())
+        if self.evidence is not None:
+            lines.append(
+                f"normaliser eta = sum(product) = {fmt(self.evidence)}"
+                + (f" (log eta = {self.log_evidence:.12g})" if self.log_evidence is not None else "")
+            )
+            lines.append("posterior = product / eta")
+        return "\n".join(lines)
+
+
+def _check_labels_match(prior: Categorical, model: object, what: str) -> None:
+    labels = getattr(model, "state_labels", None) if what == "measurement" else getattr(
+        model, "labels", None
+    )
+    n = getattr(model, "n_states", None)
+    if n is not None and n != prior.size:
+        raise ShapeError(f"{what}: expected a model over K = {prior.size} states, got K = {n}")
+    if labels is not None and tuple(labels) != prior.labels:
+        raise ValidationError(
+            f"{what}: state labels {tuple(labels)} differ from the prior's labels {prior.labels}"
+        )
+
+
+class _FilterBase:
+    """Shared construction, model checks and history for the single filters."""
+
+    def __init__(
+        self,
+        prior: Categorical,
+        transition: Transition | None,
+        measurement: LikelihoodTable | None,
+        max_history: int | None,
+    ) -> None:
+        if not isinstance(prior, Categorical):
+            raise ValidationError(
+                f"prior: expected an estimation.beliefs.Categorical, got {type(prior).__name__}"
+            )
+        if transition is not None:
+            if not isinstance(transition, Transition):
+                raise ValidationError(
+                    f"transition: expected a Transition model or None, got {type(transition).__name__}"
+                )
+            _check_labels_match(prior, transition, "transition")
+        if measurement is not None:
+            if not isinstance(measurement, LikelihoodTable):
+                raise ValidationError(
+                    "measurement: expected a LikelihoodTable model or None, got "
+                    f"{type(measurement).__name__}"
+                )
+            _check_labels_match(prior, measurement, "measurement")
+        if max_history is not None and max_history < 0:
+            raise ValidationError(f"max_history: expected None or an integer >= 0, got {max_history}")
+        self.transition = transition
+        self.measurement = measurement
+        self.labels = prior.labels
+        self.n_states = prior.size
+        self._history: deque[StepRecord] = deque(maxlen=max_history)
+        self._log_ml = 0.0
+
+    @property
+    def history(self) -> tuple[StepRecord, ...]:
+        """Recorded calls, oldest first (at most ``max_history`` of them)."""
+        return tuple(self._history)
+
+    @property
+    def log_marginal_likelihood(self) -> float:
+        r"""Accumulated :math:`\sum_t \log \eta_t = \log P(z_{1:t} \mid u_{1:t})`."""
+        return self._log_ml
+
+    def _likelihood_vector(self, z: Likelihood) -> tuple[str | None, FloatArray, ObjArray | None]:
+        if isinstance(z, str):
+            if self.measurement is None:
+                raise ValidationError(
+                    f"z: got the label {z!r} but the filter has no measurement model; "
+                    "pass a likelihood vector (K,) or give measurement=LikelihoodTable(...)"
+                )
+            return z, self.measurement.likelihood(z), self.measurement.exact_likelihood(z)
+        lik, lik_exact = to_arrays(z, "likelihood")
+        if lik.shape != (self.n_states,):
+            raise ShapeError(f"likelihood: expected shape ({self.n_states},), got {lik.shape}")
+        check_nonnegative(lik, "likelihood")
+        return None, lik, lik_exact
+
+    def _zero_evidence(self, label: str | None) -> ZeroEvidenceError:
+        what = f"measurement {label!r}" if label is not None else "the likelihood vector"
+        return ZeroEvidenceError(
+            f"z: {what} has zero likelihood in every state with non-zero predicted probability "
+            "(evidence eta = 0, expected eta > 0); the measurement is impossible under the belief"
+        )
+
+
+class DiscreteBayesFilter(_FilterBase):
+    r"""The discrete Bayes filter :math:`\bar p = T(u) p,\ p' = L \odot \bar p / \eta`.
+
+    Parameters
+    ----------
+    prior : Categorical
+        Initial belief :math:`p_0` over ``K`` states.
+    transition : Transition, optional
+        :class:`MarkovTransition`, :class:`ControlledTransition`,
+        :class:`KernelTransition` or :class:`GaussianTurnTransition`. ``None``
+        means a static state: :meth:`predict` is the identity.
+    measurement : LikelihoodTable, optional
+        Needed to update with a measurement label; a likelihood vector can be
+        passed without it.
+    max_history : int or None
+        Keep the last ``max_history`` records (default 10000; ``None`` keeps
+        every record).
+
+    Notes
+    -----
+    Arithmetic is exact (Fractions) while the belief and the model entries
+    used are exact; a float model or likelihood turns the belief to floats
+    from that step on. Models are validated when built and a likelihood
+    vector when passed, not re-checked per step.
+
+    Examples
+    --------
+    The Probabilistic Robotics door (Thrun et al., 2005, sec. 2.4.2):
+
+    >>> from fractions import Fraction as F
+    >>> from estimation.beliefs import Categorical
+    >>> door = DiscreteBayesFilter(
+    ...     Categorical([F(1, 2), F(1, 2)], ("open", "closed")),
+    ...     ControlledTransition({"push": [[1, F(4, 5)], [0, F(1, 5)]], "none": [[1, 0], [0, 1]]}),
+    ...     LikelihoodTable({"open": [F(3, 5), F(1, 5)], "closed": [F(2, 5), F(4, 5)]}),
+    ... )
+    >>> door.step("none", "open").posterior["open"]
+    Fraction(3, 4)
+    """
+
+    def __init__(
+        self,
+        prior: Categorical,
+        transition: Transition | None = None,
+        measurement: LikelihoodTable | None = None,
+        max_history: int | None = 10_000,
+    ) -> None:
+        super().__init__(prior, transition, measurement, max_history)
+        self._belief = prior
+
+    @property
+    def belief(self) -> Categorical:
+        """The current belief."""
+        return self._belief
+
+    @property
+    def exact(self) -> bool:
+        """True while the belief holds Fractions."""
+        return self._belief.exact
+
+    def _predict(self, u: str | None, dt: float | None) -> Categorical:
+        dt_ok = check_dt(dt)
+        if self.transition is None:
+            if u is not None:
+                raise ValidationError(
+                    f"u: the filter has no transition model (static state), got control {u!r}"
+                )
+            return self._belief
+        p = self._belief.probs
+        if self._belief.exact:
+            t_exact = self.transition.exact_matrix(u, dt_ok)
+            if t_exact is not None:
+                return trusted_categorical(t_exact.dot(p), self.labels)
+            p = p.astype(float)
+        return trusted_categorical(self.transition.matrix(u, dt_ok) @ p, self.labels)
+
+    def _update(
+        self, predicted: Categorical, z: Likelihood
+    ) -> tuple[str | None, NDArray[Any], Any, Categorical]:
+        label, lik, lik_exact = self._likelihood_vector(z)
+        pbar = predicted.probs
+        if predicted.exact and lik_exact is not None:
+            prod = lik_exact * pbar
+            eta = sum(prod, Fraction(0))
+            if eta == 0:
+                raise self._zero_evidence(label)
+            return label, lik_exact, eta, trusted_categorical(prod / eta, self.labels)
+        prod_f = lik * np.asarray(pbar, dtype=float)
+        eta_f = float(prod_f.sum())
+        if not eta_f > 0.0:
+            raise self._zero_evidence(label)
+        return label, lik, eta_f, trusted_categorical(prod_f / eta_f, self.labels)
+
+    def _record(
+        self,
+        predicted: Categorical,
+        posterior: Categorical,
+        u: str | None,
+        dt: float | None,
+        label: str | None,
+        lik: NDArray[Any] | None,
+        eta: Any,
+        did_predict: bool,
+    ) -> StepRecord:
+        log_eta = None
+        if eta is not None:
+            log_eta = math.log(eta)
+            self._log_ml += log_eta
+        rec = StepRecord(
+            self._belief, predicted, posterior, u, dt, label, lik, eta, log_eta, did_predict
+        )
+        self._history.append(rec)
+        self._belief = posterior
+        return rec
+
+    def predict(self, u: str | None = None, dt: float | None = None) -> Categorical:
+        r"""Prediction :math:`\bar p = T(u, \Delta t)\, p`; returns and stores the new belief.
+
+        Raises
+        ------
+        UnknownLabelError
+            For a control the transition does not know.
+        TimeOrderError, NonFiniteError
+            For a negative or non-finite ``dt``.
+        """
+        predicted = self._predict(u, dt)
+        self._record(predicted, predicted, u, dt, None, None, None, True)
+        return predicted
+
+    def update(self, z: Likelihood) -> Categorical:
+        r"""Bayes update :math:`p'_i = L_i p_i / \sum_k L_k p_k`; returns and stores the posterior.
+
+        Parameters
+        ----------
+        z : str or array_like, shape (K,)
+            A measurement label of the table, or a likelihood vector
+            :math:`L_i = P(z \mid x = i)` (non-negative; need not sum to one).
+
+        Raises
+        ------
+        UnknownLabelError
+            For a label the table does not know.
+        ShapeError, NonFiniteError, NegativeProbabilityError
+            For a bad likelihood vector.
+        ZeroEvidenceError
+            When :math:`\eta = 0`; the belief is left unchanged.
+        """
+        label, lik, eta, posterior = self._update(self._belief, z)
+        self._record(self._belief, posterior, None, None, label, lik, eta, False)
+        return posterior
+
+    def step(
+        self, u: str | None = None, z: Likelihood | None = None, dt: float | None = None
+    ) -> StepRecord:
+        """Predict with ``u`` (over ``dt``), then update with ``z`` if given; one record.
+
+        Nothing is stored if either half raises.
+        """
+        predicted = self._predict(u, dt)
+        if z is None:
+            return self._record(predicted, predicted, u, dt, None, None, None, True)
+        label, lik, eta, posterior = self._update(predicted, z)
+        return self._record(predicted, posterior, u, dt, label, lik, eta, True)
+
+    def run(
+        self, controls: Sequence[str | None], measurements: Sequence[Likelihood | None]
+    ) -> list[StepRecord]:
+        """Call :meth:`step` for each pair ``(u_t, z_t)``; returns their records."""
+        if len(controls) != len(measurements):
+            raise ShapeError(
+                f"measurements: expected one per control ({len(controls)}), got {len(measurements)}"
+            )
+        return [self.step(u, z) for u, z in zip(controls, measurements, strict=True)]
+
+
+class LogDiscreteBayesFilter(_FilterBase):
+    r"""The discrete Bayes filter in log space, for long runs and tiny likelihoods.
+
+    Holds :math:`\ell_i = \log p_i` and computes
+
+    .. math::
+        \bar\ell_i = \operatorname{logsumexp}_j (\log T_{ij} + \ell_j), \qquad
+        \log\eta = \operatorname{logsumexp}_i (\log L_i + \bar\ell_i), \qquad
+        \ell'_i = \log L_i + \bar\ell_i - \log\eta,
+
+    so probabilities far below the float range (:math:`10^{-308}`) stay
+    representable and the accumulated log evidence does not underflow.
+    Floats only (Fractions are converted).
+
+    Parameters
+    ----------
+    prior, transition, measurement, max_history
+        As for :class:`DiscreteBayesFilter`.
+    """
+
+    def __init__(
+        self,
+        prior: Categorical,
+        transition: Transition | None = None,
+        measurement: LikelihoodTable | None = None,
+        max_history: int | None = 10_000,
+    ) -> None:
+        super().__init__(prior, transition, measurement, max_history)
+        with np.errstate(divide="ignore"):
+            self._logp: FloatArray = np.log(prior.as_float())
+        self._log_t: dict[tuple[str | None, float | None], FloatArray] = {}
+        self._belief_cache: Categorical | None = prior
+
+    @property
+    def log_probs(self) -> FloatArray:
+        r"""The log belief :math:`\ell`, shape (K,) (a copy)."""
+        return self._logp.copy()
+
+    @property
+    def belief(self) -> Categorical:
+        r"""The belief :math:`p_i = e^{\ell_i}` (states below ~1e-308 show as 0)."""
+        if self._belief_cache is None:
+            self._belief_cache = self._categorical(self._logp)
+        return self._belief_cache
+
+    def _categorical(self, logp: FloatArray) -> Categorical:
+        p = np.exp(logp - logsumexp(logp))
+        return trusted_categorical(p / p.sum(), self.labels)
+
+    def _log_matrix(self, u: str | None, dt: float | None) -> FloatArray:
+        key = (u, dt)
+        cached = self._log_t.get(key)
+        if cached is None:
+            assert self.transition is not None
+            with np.errstate(divide="ignore"):
+                cached = np.log(self.transition.matrix(u, dt))
+            if len(self._log_t) >= 128:
+                self._log_t.clear()
+            self._log_t[key] = cached
+        return cached
+
+    def _predict(self, u: str | None, dt: float | None) -> FloatArray:
+        dt_ok = check_dt(dt)
+        if self.transition is None:
+            if u is not None:
+                raise ValidationError(
+                    f"u: the filter has no transition model (static state), got control {u!r}"
+                )
+            return self._logp
+        out: FloatArray = logsumexp(self._log_matrix(u, dt_ok) + self._logp[None, :], axis=1)
+        return out
+
+    def _log_likelihood(self, z: Likelihood) -> tuple[str | None, FloatArray]:
+        if isinstance(z, str):
+            label, _, _ = self._likelihood_vector(z)
+            assert self.measurement is not None
+            return label, self.measurement.log_likelihood(z)
+        _, lik, _ = self._likelihood_vector(z)
+        with np.errstate(divide="ignore"):
+            return None, np.log(lik)
+
+    def _update(self, logpbar: FloatArray, loglik: FloatArray, label: str | None) -> tuple[
+        float, FloatArray
+    ]:
+        joint = loglik + logpbar
+        log_eta = float(logsumexp(joint))
+        if not math.isfinite(log_eta):
+            raise self._zero_evidence(label)
+        return log_eta, joint - log_eta
+
+    def _record(
+        self,
+        prior: Categorical,
+        logpbar: FloatArray,
+        logpost: FloatArray,
+        u: str | None,
+        dt: float | None,
+        label: str | None,
+        loglik: FloatArray | None,
+        log_eta: float | None,
+        did_predict: bool,
+    ) -> StepRecord:
+        predicted = self._categorical(logpbar)
+        posterior = predicted if logpost is logpbar else self._categorical(logpost)
+        lik = None if loglik is None else np.exp(loglik)
+        eta = None if log_eta is None else math.exp(log_eta)
+        if log_eta is not None:
+            self._log_ml += log_eta
+        rec = StepRecord(prior, predicted, posterior, u, dt, label, lik, eta, log_eta, did_predict)
+        self._history.append(rec)
+        self._logp = logpost
+        self._belief_cache = posterior
+        return rec
+
+    def predict(self, u: str | None = None, dt: float | None = None) -> Categorical:
+        r"""Log-space prediction :math:`\bar\ell = \operatorname{logsumexp}_j(\log T_{ij} + \ell_j)`."""
+        prior = self.belief
+        logpbar = self._predict(u, dt)
+        return self._record(prior, logpbar, logpbar, u, dt, None, None, None, True).posterior
+
+    def update(self, z: Likelihood) -> Categorical:
+        """Log-space Bayes update with a label or a likelihood vector (K,); see :meth:`update_log`."""
+        label, loglik = self._log_likelihood(z)
+        return self._apply_update(label, loglik)
+
+    def update_log(self, log_likelihood: ArrayLike) -> Categorical:
+        r"""Update with :math:`\log L_i` directly (for likelihoods below the float range).
+
+        Parameters
+        ----------
+        log_likelihood : array_like, shape (K,)
+            Finite values or ``-inf`` (zero likelihood); NaN and ``+inf`` are rejected.
+        """
+        loglik = np.asarray(log_likelihood, dtype=float)
+        if loglik.shape != (self.n_states,):
+            raise ShapeError(f"log_likelihood: expected shape ({self.n_states},), got {loglik.shape}")
+        if np.any(np.isnan(loglik) | (loglik == np.inf)):
+            raise NonFiniteError("log_likelihood: expected finite values or -inf, got NaN or +inf")
+        return self._apply_update(None, loglik)
+
+    def _apply_update(self, label: str | None, loglik: FloatArray) -> Categorical:
+        prior = self.belief
+        log_eta, logpost = self._update(self._logp, loglik, label)
+        return self._record(
+            prior, self._logp, logpost, None, None, label, loglik, log_eta, False
+        ).posterior
+
+    def step(
+        self, u: str | None = None, z: Likelihood | None = None, dt: float | None = None
+    ) -> StepRecord:
+        """Predict with ``u`` (over ``dt``), then update with ``z`` if given; one record."""
+        prior = self.belief
+        logpbar = self._predict(u, dt)
+        if z is None:
+            return self._record(prior, logpbar, logpbar, u, dt, None, None, None, True)
+        label, loglik = self._log_likelihood(z)
+        log_eta, logpost = self._update(logpbar, loglik, label)
+        return self._record(prior, logpbar, logpost, u, dt, label, loglik, log_eta, True)

@@ -1,0 +1,421 @@
+r"""Transition models :math:`T_{ij} = P(x_t = i \mid u_t, x_{t-1} = j)` for discrete filters.
+
+Every matrix is **column-stochastic** (the Probabilistic Robotics convention):
+column ``j`` is the distribution of the next state given the previous state
+``j``, so the prediction step is the matrix-vector product
+
+.. math:: \bar p_i = \sum_j T_{ij}\, p_j, \qquad \bar p = T p.
+
+All models share one interface, :class:`Transition`: ``matrix(u, dt)`` gives
+the float ``(K, K)`` matrix and ``exact_matrix(u, dt)`` the same matrix as
+:class:`fractions.Fraction` entries when the model was built from exact numbers
+(``None`` otherwise). Matrices are validated once, on construction.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Mapping, Sequence
+from fractions import Fraction
+from functools import lru_cache
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.special import ndtr
+
+from estimation.discrete._prob import (
+    FloatArray,
+    ObjArray,
+    check_column_stochastic,
+    check_labels,
+    check_nonnegative,
+    to_arrays,
+)
+from estimation.errors import (
+    NonFiniteError,
+    ShapeError,
+    TimeOrderError,
+    UnknownLabelError,
+    ValidationError,
+)
+
+__all__ = [
+    "Transition",
+    "MarkovTransition",
+    "ControlledTransition",
+    "KernelTransition",
+    "GaussianTurnTransition",
+    "check_dt",
+]
+
+
+def check_dt(dt: float | None, name: str = "dt") -> float | None:
+    """Validate an optional time step: finite and ``>= 0`` seconds."""
+    if dt is None:
+        return None
+    try:
+        value = float(dt)
+    except (TypeError, ValueError) as exc:
+        raise ValidationError(f"{name}: expected a time step in seconds, got {dt!r}") from exc
+    if not math.isfinite(value):
+        raise NonFiniteError(f"{name}: expected a finite time step in seconds, got {value}")
+    if value < 0:
+        raise TimeOrderError(f"{name}: expected a time step >= 0 s, got {value}")
+    return value
+
+
+def _stochastic_matrix(
+    value: ArrayLike, name: str, n: int | None = None
+) -> tuple[FloatArray, ObjArray | None]:
+    arr, exact = to_arrays(value, name)
+    if arr.ndim != 2 or arr.shape[0] != arr.shape[1] or arr.shape[0] == 0:
+        raise ShapeError(f"{name}: expected a square (K, K) matrix, got shape {arr.shape}")
+    if n is not None and arr.shape[0] != n:
+        raise ShapeError(f"{name}: expected shape ({n}, {n}), got {arr.shape}")
+    check_nonnegative(arr, name)
+    check_column_stochastic(arr, exact, name)
+    arr.setflags(write=False)
+    return arr, exact
+
+
+class Transition(ABC):
+    r"""Role: a state-transition model :math:`T(u, \Delta t)` of shape ``(K, K)``.
+
+    Attributes
+    ----------
+    n_states : int
+        Number of states ``K``.
+    labels : tuple of str or None
+        State names, if the model was given them; a filter checks they match
+        its prior's labels.
+    controls : tuple of str
+        Control labels the model accepts; empty when it takes no control.
+    exact : bool
+        True when :meth:`exact_matrix` returns Fractions.
+    """
+
+    n_states: int
+    labels: tuple[str, ...] | None
+    controls: tuple[str, ...] = ()
+    exact: bool = False
+
+    @abstractmethod
+    def matrix(self, u: str | None = None, dt: float | None = None) -> FloatArray:
+        """Float transition matrix ``(K, K)`` for control ``u`` over ``dt`` seconds (read-only)."""
+
+    def exact_matrix(self, u: str | None = None, dt: float | None = None) -> ObjArray | None:
+        """The same matrix with Fraction entries, or ``None`` when the model is not exact."""
+        return None
+
+    def _no_control(self, u: str | None) -> None:
+        if u is not None:
+            raise UnknownLabelError(
+                f"u: {type(self).__name__} takes no control (expected None), got {u!r}"
+            )
+
+
+class MarkovTransition(Transition):
+    r"""A time-invariant Markov chain :math:`P(x_t = i \mid x_{t-1} = j) = T_{ij}`.
+
+    Parameters
+    ----------
+    matrix : array_like, shape (K, K)
+        Column-stochastic: :math:`T_{ij} \ge 0`, :math:`\sum_i T_{ij} = 1`.
+        Entries that are all ``int``/``Fraction`` make the model exact.
+    labels : sequence of str, optional
+        State names, length ``K``.
+
+    Notes
+    -----
+    The chain is time-invariant: ``dt`` is accepted, so a filter can call every
+    model the same way, and does not change the matrix.
+
+    Raises
+    ------
+    ShapeError, NonFiniteError, NegativeProbabilityError, NotStochasticError
+    """
+
+    def __init__(self, matrix: ArrayLike, labels: Sequence[str] | None = None) -> None:
+        self._t, self._t_exact = _stochastic_matrix(matrix, "matrix")
+        self.n_states = int(self._t.shape[0])
+        self.labels = check_labels(labels, self.n_states, "labels")
+        self.exact = self._t_exact is not None
+
+    @classmethod
+    def identity(cls, n_states: int, labels: Sequence[str] | None = None) -> MarkovTransition:
+        """The static model :math:`T = I` (exact)."""
+        if n_states < 1:
+            raise ValidationError(f"n_states: expected >= 1, got {n_states}")
+        return cls([[int(i == j) for j in range(n_states)] for i in range(n_states)], labels)
+
+    def matrix(self, u: str | None = None, dt: float | None = None) -> FloatArray:
+        self._no_control(u)
+        return self._t
+
+    def exact_matrix(self, u: str | None = None, dt: float | None = None) -> ObjArray | None:
+        self._no_control(u)
+        return self._t_exact
+
+    def __repr__(self) -> str:
+        return f"MarkovTransition(K={self.n_states}, labels={self.labels})"
+
+
+class ControlledTransition(Transition):
+    r"""One column-stochastic matrix per control label: :math:`T^{(u)}_{ij} = P(x_t=i \mid u, x_{t-1}=j)`.
+
+    Parameters
+    ----------
+    matrices : mapping str -> array_like (K, K)
+        E.g. ``{"move": T_move, "stop": T_stop}``; all the same shape.
+    labels : sequence of str, optional
+        State names, length ``K``.
+
+    Notes
+    -----
+    The model is exact only if every matrix is. ``dt`` is accepted and unused.
+
+    Raises
+    ------
+    ValidationError
+        If no matrix is given.
+    ShapeError, NonFiniteError, NegativeProbabilityError, NotStochasticError
+        For a bad matrix (the message names its control).
+    UnknownLabelError
+        From :meth:`matrix` for a control that is not a key (or ``None``).
+    """
+
+    def __init__(
+        self, matrices: Mapping[str, ArrayLike], labels: Sequence[str] | None = None
+    ) -> None:
+        if not isinstance(matrices, Mapping) or not matrices:
+            raise ValidationError(
+                "matrices: expected a non-empty mapping {control label: (K, K) matrix}"
+            )
+        self._t: dict[str, FloatArray] = {}
+        self._t_exact: dict[str, ObjArray | None] = {}
+        n: int | None = None
+        for key, value in matrices.items():
+            t, t_exact = _stochastic_matrix(value, f"matrices[{key!r}]", n)
+            n = int(t.shape[0])
+            self._t[str(key)] = t
+            self._t_exact[str(key)] = t_exact
+        assert n is not None
+        self.n_states = n
+        self.labels = check_labels(labels, n, "labels")
+        self.controls = tuple(self._t)
+        self.exact = all(v is not None for v in self._t_exact.values())
+
+    def _key(self, u: str | None) -> str:
+        if u is None or u not in self._t:
+            raise UnknownLabelError(f"u: expected one of the controls {self.controls}, got {u!r}")
+        return u
+
+    def matrix(self, u: str | None = None, dt: float | None = None) -> FloatArray:
+        return self._t[self._key(u)]
+
+    def exact_matrix(self, u: str | None = None, dt: float | None = None) -> ObjArray | None:
+        return self._t_exact[self._key(u)] if self.exact else None
+
+    def __repr__(self) -> str:
+        return f"ControlledTransition(K={self.n_states}, controls={self.controls})"
+
+
+def _circulant(c: np.ndarray) -> np.ndarray:
+    """Circulant matrix ``C[i, j] = c[(i - j) mod K]`` (works for float and object arrays)."""
+    k = c.shape[-1]
+    idx = (np.arange(k)[:, None] - np.arange(k)[None, :]) % k
+    return c[..., idx]
+
+
+def _wrap_kernel(kernel: np.ndarray, n_states: int, offset: int) -> np.ndarray:
+    """Fold a kernel onto the circle: ``c[d] = sum of kernel[m] with (m - offset) = d mod K``."""
+    c = np.zeros(n_states, dtype=kernel.dtype)
+    if kernel.dtype == object:
+        c[:] = Fraction(0)
+    for m, w in enumerate(kernel):
+        c[(m - offset) % n_states] += w
+    return c
+
+
+class KernelTransition(Transition):
+    r"""Circular convolution on a grid of ``K`` cells (heading bins, positions on a ring).
+
+    The kernel gives the probability of moving by ``m - offset`` cells:
+    ``kernel[m]`` :math:`= P(x_t = x_{t-1} + m - o)`, so
+
+    .. math:: \bar p_i = \sum_{m=0}^{L-1} k_m \; p_{(i - m + o) \bmod K},
+              \qquad T_{ij} = \sum_{m:\,(j + m - o) \equiv i \ (\mathrm{mod}\ K)} k_m .
+
+    ``offset`` is the kernel index that means "no motion"; the default
+    ``L // 2`` is the centre of an odd kernel. filterpy's
+    ``discrete_bayes.predict(pdf, s, kernel)`` (a shift by ``s`` cells, then a
+    centred kernel) equals ``KernelTransition(kernel, K, offset=L // 2 - s)``.
+
+    Parameters
+    ----------
+    kernel : array_like, shape (L,)
+        Non-negative, summing to one. All ``int``/``Fraction`` makes it exact.
+    n_states : int
+        Grid size ``K``; the kernel may be longer than ``K`` (it wraps).
+    offset : int, optional
+        Index of the zero-motion entry, default ``L // 2``.
+    labels : sequence of str, optional
+        State names.
+
+    Raises
+    ------
+    ShapeError, NonFiniteError, NegativeProbabilityError, NotStochasticError
+
+    See Also
+    --------
+    GaussianTurnTransition : a kernel whose width grows with ``sqrt(dt)``.
+    """
+
+    def __init__(
+        self,
+        kernel: ArrayLike,
+        n_states: int,
+        offset: int | None = None,
+        labels: Sequence[str] | None = None,
+    ) -> None:
+        k, k_exact = to_arrays(kernel, "kernel")
+        if k.ndim != 1 or k.size == 0:
+            raise ShapeError(f"kernel: expected a non-empty 1-D vector (L,), got shape {k.shape}")
+        if int(n_states) < 1:
+            raise ValidationError(f"n_states: expected an integer >= 1, got {n_states}")
+        check_nonnegative(k, "kernel")
+        check_column_stochastic(k[:, None], None if k_exact is None else k_exact[:, None], "kernel")
+        self.n_states = int(n_states)
+        self.offset = k.size // 2 if offset is None else int(offset)
+        self.kernel = k
+        self.kernel.setflags(write=False)
+        self.labels = check_labels(labels, self.n_states, "labels")
+        self._t = _circulant(_wrap_kernel(k, self.n_states, self.offset))
+        self._t.setflags(write=False)
+        self._t_exact = (
+            None if k_exact is None else _circulant(_wrap_kernel(k_exact, self.n_states, self.offset))
+        )
+        self.exact = self._t_exact is not None
+
+    @staticmethod
+    def gaussian_turn(
+        n_states: int,
+        sigma_per_sqrt_s: float,
+        turn_rate: float = 0.0,
+        labels: Sequence[str] | None = None,
+    ) -> GaussianTurnTransition:
+        """A heading-grid random walk whose kernel widens with ``dt``; see :class:`GaussianTurnTransition`."""
+        return GaussianTurnTransition(n_states, sigma_per_sqrt_s, turn_rate, labels)
+
+    def matrix(self, u: str | None = None, dt: float | None = None) -> FloatArray:
+        self._no_control(u)
+        return self._t
+
+    def exact_matrix(self, u: str | None = None, dt: float | None = None) -> ObjArray | None:
+        self._no_control(u)
+        return self._t_exact
+
+    def __repr__(self) -> str:
+        return f"KernelTransition(K={self.n_states}, L={self.kernel.size}, offset={self.offset})"
+
+
+class GaussianTurnTransition(Transition):
+    r"""Heading random walk on ``K`` equal bins, discretised from a wrapped Gaussian.
+
+    Over ``dt`` seconds the heading changes by
+    :math:`\delta \sim \mathcal N(\omega\,\Delta t,\ \sigma^2 \Delta t)`
+    (``sigma = sigma_per_sqrt_s`` in rad/sqrt(s), ``omega = turn_rate`` in
+    rad/s). With bin width :math:`w = 2\pi/K`, a shift by ``d`` bins has
+    probability
+
+    .. math:: c_d = \sum_{n \in \mathbb Z,\ n \equiv d\ (\mathrm{mod}\ K)}
+              \Phi\!\left(\frac{(n+\tfrac12)w - \omega\Delta t}{\sigma\sqrt{\Delta t}}\right)
+            - \Phi\!\left(\frac{(n-\tfrac12)w - \omega\Delta t}{\sigma\sqrt{\Delta t}}\right),
+
+    and :math:`T_{ij} = c_{(i-j) \bmod K}` (circulant, column-stochastic). At
+    ``dt = 0`` (or ``sigma = 0``) the shift is the bin nearest
+    :math:`\omega\Delta t` with probability one. Matrices are cached per ``dt``.
+
+    Parameters
+    ----------
+    n_states : int
+        Number of heading bins ``K``; bin ``i`` is centred on ``i * 2 pi / K``.
+    sigma_per_sqrt_s : float
+        Diffusion :math:`\sigma \ge 0`, rad/sqrt(s).
+    turn_rate : float
+        Deterministic drift :math:`\omega`, rad/s (default 0).
+    labels : sequence of str, optional
+        State names.
+
+    Raises
+    ------
+    ValidationError, NonFiniteError
+        For bad parameters; :meth:`matrix` raises ``ValidationError`` when
+        ``dt`` is missing and :class:`TimeOrderError` when it is negative.
+    """
+
+    def __init__(
+        self,
+        n_states: int,
+        sigma_per_sqrt_s: float,
+        turn_rate: float = 0.0,
+        labels: Sequence[str] | None = None,
+    ) -> None:
+        if int(n_states) < 1:
+            raise ValidationError(f"n_states: expected an integer >= 1, got {n_states}")
+        for name, v in (("sigma_per_sqrt_s", sigma_per_sqrt_s), ("turn_rate", turn_rate)):
+            if not math.isfinite(float(v)):
+                raise NonFiniteError(f"{name}: expected a finite number, got {v}")
+        if sigma_per_sqrt_s < 0:
+            raise ValidationError(
+                f"sigma_per_sqrt_s: expected >= 0 rad/sqrt(s), got {sigma_per_sqrt_s}"
+            )
+        self.n_states = int(n_states)
+        self.sigma_per_sqrt_s = float(sigma_per_sqrt_s)
+        self.turn_rate = float(turn_rate)
+        self.labels = check_labels(labels, self.n_states, "labels")
+        self._cached = lru_cache(maxsize=128)(self._build)
+
+    def kernel(self, dt: float) -> FloatArray:
+        r"""The circular kernel :math:`c_d`, shape (K,), for a step of ``dt`` seconds."""
+        dt_ok = check_dt(dt)
+        assert dt_ok is not None
+        return self._kernel(dt_ok)
+
+    def _kernel(self, dt: float) -> FloatArray:
+        k = self.n_states
+        w = 2.0 * math.pi / k
+        mu = self.turn_rate * dt
+        s = self.sigma_per_sqrt_s * math.sqrt(dt)
+        c = np.zeros(k)
+        if s == 0.0:
+            c[int(round(mu / w)) % k] = 1.0
+            return c
+        lo = math.floor((mu - 10.0 * s) / w) - 1
+        hi = math.ceil((mu + 10.0 * s) / w) + 1
+        n = np.arange(lo, hi + 1)
+        mass = ndtr(((n + 0.5) * w - mu) / s) - ndtr(((n - 0.5) * w - mu) / s)
+        np.add.at(c, n % k, mass)
+        return c / c.sum()
+
+    def _build(self, dt: float) -> FloatArray:
+        t = _circulant(self._kernel(dt))
+        t.setflags(write=False)
+        return t
+
+    def matrix(self, u: str | None = None, dt: float | None = None) -> FloatArray:
+        self._no_control(u)
+        dt_ok = check_dt(dt)
+        if dt_ok is None:
+            raise ValidationError(
+                "dt: GaussianTurnTransition needs the time step in seconds, e.g. predict(dt=0.1)"
+            )
+        return self._cached(dt_ok)
+
+    def __repr__(self) -> str:
+        return (
+            f"GaussianTurnTransition(K={self.n_states}, sigma_per_sqrt_s={self.sigma_per_sqrt_s}, "
+            f"turn_rate={self.turn_rate})"
+        )
+
