@@ -11,7 +11,8 @@ All distances are Euclidean in the plane of the positions given (metres).
   frame-to-frame bookkeeping follows ``motmetrics`` (a correspondence is kept while
   it stays within the threshold; the rest are matched by the Hungarian method).
 * :func:`accuracy_over_time` — fraction correct binned by time since first sight.
-* :func:`nees` — normalised estimation error squared.
+* :func:`nees` — normalised estimation error squared, :math:`e^\top P^{-1} e`
+  (re-exported from :mod:`estimation.kalman.consistency`).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from scipy.spatial.distance import cdist
 
 from estimation._validation import as_array, as_finite_array
 from estimation.errors import ShapeError, ValidationError
+from estimation.kalman.consistency import nees
 
 __all__ = [
     "GospaResult",
@@ -372,24 +374,3 @@ def accuracy_over_time(
     with np.errstate(invalid="ignore", divide="ignore"):
         acc = np.where(counts > 0, hits / np.maximum(counts, 1), np.nan)
     return 0.5 * (edges[:-1] + edges[1:]), acc, counts
-
-
-def nees(errors: ArrayLike, covariances: ArrayLike) -> NDArray[np.float64]:
-    r"""Normalised estimation error squared of each sample.
-
-    .. math:: \epsilon_t = e_t^\top P_t^{-1} e_t, \qquad e_t = \hat x_t - x_t
-
-    For a consistent filter :math:`\epsilon_t \sim \chi^2_d`, so its mean is ``d``.
-
-    Parameters
-    ----------
-    errors : array_like, shape (T, d)
-    covariances : array_like, shape (T, d, d)
-
-    Returns
-    -------
-    ndarray, shape (T,)
-    """
-    e = as_finite_array(errors, "errors", (None, None))
-    p = as_finite_array(covariances, "covariances", (e.shape[0], e.shape[1], e.shape[1]))
-    return np.einsum("ti,ti->t", e, np.linalg.solve(p, e[..., None])[..., 0])

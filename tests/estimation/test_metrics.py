@@ -213,5 +213,3 @@ def test_bad_inputs_raise() -> None:
         ClearMotAccumulator(-1.0)
     with pytest.raises(ValidationError, match="bin_edges"):
         accuracy_over_time([0.1], [True], [1, 0])
-    with pytest.raises(ShapeError, match="covariances"):
-        nees([[1.0, 2.0]], [np.eye(3)])

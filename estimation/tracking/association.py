@@ -1,0 +1,253 @@
+r"""Data association: global nearest neighbour (GNN) and joint probabilistic (JPDA).
+
+Both work on the sparse gated pairs of :func:`estimation.tracking.gating.gate` and
+split the bipartite track-detection graph into connected components first, so a
+scene of a thousand well-separated targets costs a thousand tiny problems (solved
+in bulk when a component is one track and one detection) instead of one
+:math:`10^3 \times 10^3` assignment.
+
+GNN solves, per component,
+
+.. math:: \min_{a} \sum_{(i, j) \in a} c_{ij}
+
+over one-to-one assignments of gated pairs that first maximise the number of pairs,
+with :math:`c_{ij} = d^2_{ij}` (``cost="mahalanobis"``) or the negative log
+likelihood :math:`c_{ij} = d^2_{ij} + \log|S_i|` (``cost="likelihood"``), using
+:func:`scipy.optimize.linear_sum_assignment`.
+
+JPDA (Bar-Shalom, Fortmann) enumerates the feasible joint events :math:`\theta` of a
+component and weights each by
+
+.. math::
+    P(\theta) \propto \prod_{(i,j)\in\theta} \frac{P_D\, g_{ij}}{\lambda}
+    \prod_{i \notin \theta} (1 - P_D P_G), \qquad
+    g_{ij} = \frac{\exp(-d^2_{ij}/2)}{2\pi |S_i|^{1/2}},
+
+with clutter density :math:`\lambda` (per square metre); the marginals are
+:math:`\beta_{ij} = \sum_{\theta \ni (i,j)} P(\theta)` and :math:`\beta_{i0} = 1 - \sum_j \beta_{ij}`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import linear_sum_assignment
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from estimation.errors import ValidationError
+from estimation.tracking.gating import GatedPairs
+
+__all__ = ["Assignment", "JpdaWeights", "gnn", "jpda", "components"]
+
+
+@dataclass(frozen=True)
+class Assignment:
+    """One-to-one track-detection assignment.
+
+    Attributes
+    ----------
+    tracks : ndarray of int, shape (A,)
+    detections : ndarray of int, shape (A,)
+        ``detections[k]`` is assigned to ``tracks[k]``.
+    pair_index : ndarray of int, shape (A,)
+        Index of each assigned pair in the :class:`GatedPairs` it came from.
+    """
+
+    tracks: NDArray[np.int64]
+    detections: NDArray[np.int64]
+    pair_index: NDArray[np.int64]
+
+    def __len__(self) -> int:
+        return int(self.tracks.size)
+
+
+def components(pairs: GatedPairs) -> NDArray[np.int64]:
+    """Connected-component label of each gated pair, shape (P,).
+
+    Nodes are the ``N`` tracks and ``M`` detections; every gated pair is an edge.
+    """
+    n, m = pairs.n_tracks, pairs.n_detections
+    if len(pairs) == 0:
+        return np.zeros(0, dtype=np.int64)
+    graph = coo_matrix(
+        (np.ones(len(pairs)), (pairs.rows, pairs.cols + n)), shape=(n + m, n + m)
+    )
+    _, labels = connected_components(graph, directed=False)
+    return labels[pairs.rows].astype(np.int64)
+
+
+def _pair_cost(pairs: GatedPairs, cost: str) -> NDArray[np.float64]:
+    if cost == "mahalanobis":
+        return pairs.d2
+    if cost == "likelihood":
+        return pairs.d2 + pairs.log_det_s[pairs.rows]
+    raise ValidationError(f"cost: expected 'mahalanobis' or 'likelihood', got {cost!r}")
+
+
+def gnn(
+    pairs: GatedPairs, cost: Literal["mahalanobis", "likelihood"] = "mahalanobis"
+) -> Assignment:
+    """Global-nearest-neighbour assignment over gated pairs.
+
+    Parameters
+    ----------
+    pairs : GatedPairs
+        From :func:`estimation.tracking.gating.gate`.
+    cost : {"mahalanobis", "likelihood"}
+        Pair cost, see the module docstring.
+
+    Returns
+    -------
+    Assignment
+    """
+    c = _pair_cost(pairs, cost)
+    empty = np.zeros(0, dtype=np.int64)
+    if len(pairs) == 0:
+        return Assignment(empty, empty, empty)
+    lab = components(pairs)
+    n_comp = int(lab.max()) + 1
+    pairs_per_comp = np.bincount(lab, minlength=n_comp)
+    chosen: list[NDArray[np.int64]] = [np.flatnonzero(pairs_per_comp[lab] == 1)]
+    multi = np.flatnonzero(pairs_per_comp[lab] > 1)
+    if multi.size:
+        order = multi[np.argsort(lab[multi], kind="stable")]
+        splits = np.flatnonzero(np.diff(lab[order])) + 1
+        for group in np.split(order, splits):
+            chosen.append(_solve_component(pairs, c, group))
+    idx = np.sort(np.concatenate(chosen))
+    return Assignment(pairs.rows[idx], pairs.cols[idx], idx.astype(np.int64))
+
+
+def _solve_component(
+    pairs: GatedPairs, c: NDArray[np.float64], group: NDArray[np.int64]
+) -> NDArray[np.int64]:
+    r_u, r_inv = np.unique(pairs.rows[group], return_inverse=True)
+    c_u, c_inv = np.unique(pairs.cols[group], return_inverse=True)
+    # A missing edge must cost more than any feasible set of real edges, so the
+    # solver first maximises the number of gated pairs it uses.
+    big = 2.0 * (float(np.abs(c[group]).max()) + 1.0) * min(r_u.size, c_u.size) + 1.0
+    dense = np.full((r_u.size, c_u.size), big)
+    index = np.full((r_u.size, c_u.size), -1, dtype=np.int64)
+    dense[r_inv, c_inv] = c[group]
+    index[r_inv, c_inv] = group
+    ri, ci = linear_sum_assignment(dense)
+    picked = index[ri, ci]
+    return picked[picked >= 0]
+
+
+@dataclass(frozen=True)
+class JpdaWeights:
+    r"""JPDA marginal association probabilities.
+
+    Attributes
+    ----------
+    beta : ndarray, shape (P,)
+        :math:`\beta_{ij}` for each gated pair.
+    beta0 : ndarray, shape (N,)
+        :math:`\beta_{i0}`, probability that track ``i`` has no detection.
+    """
+
+    beta: NDArray[np.float64]
+    beta0: NDArray[np.float64]
+
+
+def jpda(
+    pairs: GatedPairs,
+    detection_probability: float,
+    clutter_density: float,
+    gate_probability: float = 1.0,
+    max_component: int = 8,
+) -> JpdaWeights:
+    r"""JPDA marginals :math:`\beta_{ij}, \beta_{i0}` by exact enumeration per component.
+
+    Components with more than ``max_component`` tracks or detections (whose joint
+    events grow combinatorially) fall back to the GNN assignment with weights 0/1,
+    a documented approximation.
+
+    Parameters
+    ----------
+    pairs : GatedPairs
+    detection_probability : float
+        :math:`P_D` in (0, 1].
+    clutter_density : float
+        :math:`\lambda > 0`, false detections per square metre per scan.
+    gate_probability : float
+        :math:`P_G`.
+    max_component : int
+        Largest component solved exactly.
+    """
+    pd_, lam = float(detection_probability), float(clutter_density)
+    if not 0.0 < pd_ <= 1.0:
+        raise ValidationError(f"detection_probability: expected a value in (0, 1], got {pd_}")
+    if not lam > 0:
+        raise ValidationError(f"clutter_density: expected a value > 0, got {lam}")
+    beta = np.zeros(len(pairs))
+    beta0 = np.ones(pairs.n_tracks)
+    if len(pairs) == 0:
+        return JpdaWeights(beta, beta0)
+    g = np.exp(-0.5 * pairs.d2 - 0.5 * pairs.log_det_s[pairs.rows]) / (2.0 * np.pi)
+    w_hit = pd_ * g / lam
+    w_miss = 1.0 - pd_ * gate_probability
+    lab = components(pairs)
+    order = np.argsort(lab, kind="stable")
+    splits = np.flatnonzero(np.diff(lab[order])) + 1
+    for group in np.split(order, splits):
+        r_u, r_inv = np.unique(pairs.rows[group], return_inverse=True)
+        c_u, c_inv = np.unique(pairs.cols[group], return_inverse=True)
+        w = np.zeros((r_u.size, c_u.size))
+        w[r_inv, c_inv] = w_hit[group]
+        exact = _enumerate(w, w_miss) if max(r_u.size, c_u.size) <= max_component else None
+        if exact is None:
+            picked = _solve_component(pairs, pairs.d2, group)
+            beta[picked] = 1.0
+            beta0[pairs.rows[picked]] = 0.0
+            continue
+        marg_hit, marg_miss = exact
+        beta[group] = marg_hit[r_inv, c_inv]
+        beta0[r_u] = marg_miss
+    return JpdaWeights(beta, beta0)
+
+
+def _enumerate(
+    w: NDArray[np.float64], w_miss: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+    """Sum the weights of all joint events of one component (depth-first).
+
+    Returns None when every event has zero weight (underflow, or P_D P_G = 1
+    with more tracks than detections).
+    """
+    n, m = w.shape
+    hit = np.zeros((n, m))
+    miss = np.zeros(n)
+    total = 0.0
+    assign = [-1] * n
+    used = [False] * m
+
+    def rec(i: int, weight: float) -> None:
+        nonlocal total
+        if i == n:
+            total += weight
+            for k, j in enumerate(assign):
+                if j < 0:
+                    miss[k] += weight
+                else:
+                    hit[k, j] += weight
+            return
+        assign[i] = -1
+        rec(i + 1, weight * w_miss)
+        for j in range(m):
+            if w[i, j] > 0 and not used[j]:
+                used[j] = True
+                assign[i] = j
+                rec(i + 1, weight * w[i, j])
+                used[j] = False
+        assign[i] = -1
+
+    rec(0, 1.0)
+    if not total > 0:
+        return None
+    return hit / total, miss / total
