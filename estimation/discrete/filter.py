@@ -26,7 +26,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.special import logsumexp
 
 from estimation.beliefs import Categorical
 from estimation.discrete._prob import (
@@ -137,6 +136,23 @@ class StepRecord:
             )
             lines.append("posterior = product / eta")
         return "\n".join(lines)
+
+
+def _logsumexp(x: FloatArray, axis: int | None = None) -> Any:
+    r""":math:`\log \sum e^{x}` over ``axis`` (all of ``x`` for None); ``-inf`` where every term is.
+
+    Written out because scipy's ``logsumexp`` costs ~20 us a call, more than a whole linear step.
+    """
+    if axis is None:
+        m = float(x.max())
+        if m == -math.inf:
+            return -math.inf
+        return m + math.log(float(np.exp(x - m).sum()))
+    mk = x.max(axis=axis, keepdims=True)
+    mk[~np.isfinite(mk)] = 0.0
+    total = np.exp(x - mk).sum(axis=axis)
+    out = np.log(total, out=np.full(total.shape, -np.inf), where=total > 0)
+    return out + np.squeeze(mk, axis=axis)
 
 
 def _check_labels_match(prior: Categorical, model: object, what: str) -> None:
@@ -441,7 +457,7 @@ class LogDiscreteBayesFilter(_FilterBase):
         return self._belief_cache
 
     def _categorical(self, logp: FloatArray) -> Categorical:
-        p = np.exp(logp - logsumexp(logp))
+        p = np.exp(logp - logp.max())
         return trusted_categorical(p / p.sum(), self.labels)
 
     def _log_matrix(self, u: str | None, dt: float | None) -> FloatArray:
@@ -464,7 +480,7 @@ class LogDiscreteBayesFilter(_FilterBase):
                     f"u: the filter has no transition model (static state), got control {u!r}"
                 )
             return self._logp
-        out: FloatArray = logsumexp(self._log_matrix(u, dt_ok) + self._logp[None, :], axis=1)
+        out: FloatArray = _logsumexp(self._log_matrix(u, dt_ok) + self._logp[None, :], axis=1)
         return out
 
     def _log_likelihood(self, z: Likelihood) -> tuple[str | None, FloatArray]:
@@ -480,7 +496,7 @@ class LogDiscreteBayesFilter(_FilterBase):
         float, FloatArray
     ]:
         joint = loglik + logpbar
-        log_eta = float(logsumexp(joint))
+        log_eta = float(_logsumexp(joint))
         if not math.isfinite(log_eta):
             raise self._zero_evidence(label)
         return log_eta, joint - log_eta
@@ -497,7 +513,7 @@ class LogDiscreteBayesFilter(_FilterBase):
         log_eta: float | None,
         did_predict: bool,
     ) -> StepRecord:
-        predicted = self._categorical(logpbar)
+        predicted = prior if logpbar is self._logp else self._categorical(logpbar)
         posterior = predicted if logpost is logpbar else self._categorical(logpost)
         lik = None if loglik is None else np.exp(loglik)
         eta = None if log_eta is None else math.exp(log_eta)

@@ -335,7 +335,8 @@ class GaussianTurnTransition(Transition):
 
     and :math:`T_{ij} = c_{(i-j) \bmod K}` (circulant, column-stochastic). At
     ``dt = 0`` (or ``sigma = 0``) the shift is the bin nearest
-    :math:`\omega\Delta t` with probability one. Matrices are cached per ``dt``.
+    :math:`\omega\Delta t` with probability one (also for widths below
+    :math:`10^{-12}` bins). Matrices are cached per ``dt``.
 
     Parameters
     ----------
@@ -389,7 +390,7 @@ class GaussianTurnTransition(Transition):
         mu = self.turn_rate * dt
         s = self.sigma_per_sqrt_s * math.sqrt(dt)
         c = np.zeros(k)
-        if s == 0.0:
+        if s <= 1e-12 * w:  # a width far below one bin is a deterministic shift
             c[int(round(mu / w)) % k] = 1.0
             return c
         lo = math.floor((mu - 10.0 * s) / w) - 1
