@@ -1,0 +1,96 @@
+r"""Per-track existence: a two-state discrete Bayes filter, "is a <label>" vs. "is not".
+
+States :math:`e \in \{\text{yes}, \text{no}\}` per track, stepped as a
+:class:`estimation.discrete.BatchDiscreteBayesFilter`:
+
+* **predict** with a symmetric leak towards ignorance over the time constant
+  :math:`\tau`, :math:`T(\Delta t) = \begin{bmatrix} 1-a & a \\ a & 1-a \end{bmatrix}`,
+  :math:`a = \tfrac12(1 - e^{-\Delta t/\tau})`;
+* **update, detected** with the detector's calibrated class probability
+  :math:`p = P(\text{label} \mid \text{cluster})`. Under an even base rate the
+  likelihood ratio of a calibrated probability is :math:`p / (1-p)`, so
+  :math:`L = (p, 1-p)` (clipped to :math:`[\epsilon, 1-\epsilon]`);
+* **update, missed** (a confirmed track in view with no detection):
+  :math:`L = (1 - P_D,\; 1 - P_R)` where :math:`P_R` is the chance that a
+  non-object (clutter) is detected again at the same place.
+
+The posterior :math:`P(e = \text{yes})` is what a planner asks: how sure are we
+that this track is a wheelchair.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from estimation.discrete import BatchDiscreteBayesFilter, MarkovTransition
+from estimation.errors import ValidationError
+
+__all__ = ["ExistenceModel"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ExistenceModel:
+    r"""Parameters of the existence filter.
+
+    Parameters
+    ----------
+    time_constant : float
+        :math:`\tau` in seconds (> 0).
+    detection_probability : float
+        :math:`P_D` used for misses.
+    repeat_probability : float
+        :math:`P_R`, chance a non-object is detected again, in [0, 1).
+    clip : float
+        :math:`\epsilon`, keeps a single detection from making the belief certain.
+    """
+
+    time_constant: float = 20.0
+    detection_probability: float = 0.9
+    repeat_probability: float = 0.3
+    clip: float = 0.01
+
+    def __post_init__(self) -> None:
+        if not self.time_constant > 0:
+            raise ValidationError(f"time_constant: expected seconds > 0, got {self.time_constant}")
+        if not 0.0 < self.detection_probability < 1.0:
+            raise ValidationError(
+                f"detection_probability: expected a value in (0, 1), got {self.detection_probability}"
+            )
+        if not 0.0 <= self.repeat_probability < 1.0:
+            raise ValidationError(
+                f"repeat_probability: expected a value in [0, 1), got {self.repeat_probability}"
+            )
+
+    def predict(self, p_yes: Array, dt: float) -> Array:
+        """Predict the probabilities of "yes", shape (N,)."""
+        if p_yes.size == 0 or dt == 0.0:
+            return p_yes
+        a = 0.5 * -np.expm1(-dt / self.time_constant)
+        bank = BatchDiscreteBayesFilter(
+            np.stack([p_yes, 1.0 - p_yes], axis=1),
+            MarkovTransition([[1.0 - a, a], [a, 1.0 - a]], ("yes", "no")),
+            labels=("yes", "no"),
+        )
+        return np.array(bank.predict()[:, 0])
+
+    def update(
+        self,
+        p_yes: Array,
+        detected: NDArray[np.bool_],
+        class_probability: Array,
+        missed: NDArray[np.bool_],
+    ) -> Array:
+        """Update "yes" probabilities (N,) with detections (class probability per track) and misses."""
+        if p_yes.size == 0:
+            return p_yes
+        c = np.clip(class_probability, self.clip, 1.0 - self.clip)
+        lik = np.ones((p_yes.size, 2))
+        lik[detected] = np.stack([c[detected], 1.0 - c[detected]], axis=1)
+        lik[missed] = (1.0 - self.detection_probability, 1.0 - self.repeat_probability)
+        bank = BatchDiscreteBayesFilter(np.stack([p_yes, 1.0 - p_yes], axis=1))
+        return np.array(bank.update(lik, mask=detected | missed)[:, 0])

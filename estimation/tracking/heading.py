@@ -1,0 +1,218 @@
+r"""Per-track heading belief: a discrete Bayes filter over world-heading bins.
+
+The heading :math:`\psi` of a track lives on ``B`` bins centred on
+:math:`\psi_b = 2\pi b / B` (world frame). Each scan:
+
+* **predict** with a wrapped-Gaussian turning kernel whose width grows with the
+  time step, :math:`\delta\psi \sim \mathcal N(0, \sigma^2 \Delta t)`
+  (:class:`estimation.discrete.GaussianTurnTransition`);
+* **update** with the orientation classifier. The classifier reports a relative
+  orientation class :math:`z` (see :mod:`estimation.orientation`:
+  :math:`\alpha = \operatorname{wrap}(\psi - \beta)`, :math:`\beta` the bearing from
+  the chair to the sensor). With its confusion matrix measured on validation
+  data, :math:`M_{zk} = P(z \mid k)`, and the class :math:`k(\alpha)` whose centre
+  is nearest to :math:`\alpha`, the likelihood of heading bin ``b`` is
+
+  .. math:: L_b = \sum_z q_z\, M_{z,\,k(\psi_b - \beta)},
+
+  where :math:`q` is the classifier's probability vector (one-hot for a hard
+  decision, which gives :math:`L_b = M_{z,k(\psi_b-\beta)}`). A floor
+  :math:`\epsilon` keeps an outlier from zeroing the belief:
+  :math:`L \leftarrow (1-\epsilon) L / \max L + \epsilon`;
+* **update** with the velocity direction :math:`\theta_v = \operatorname{atan2}(v_y, v_x)`
+  while the track moves faster than ``min_speed`` (wheelchairs drive forwards):
+  a von Mises likelihood :math:`L_b \propto \exp(\kappa \cos(\psi_b - \theta_v))` with
+  :math:`\kappa = \min(\kappa_{\max}, |v|^2 / \sigma^2_\perp)`, :math:`\sigma^2_\perp` the
+  velocity variance across the direction of motion. The cap :math:`\kappa_{\max}`
+  stands in for the correlation of successive filtered velocities.
+
+The six-class scheme has no class for the back-45 orientations: those headings
+take the class of the nearest centre (ties go to the first class in the scheme's
+order), so the likelihood there is whatever the classifier does with such views.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from estimation._validation import as_finite_array
+from estimation.discrete import BatchDiscreteBayesFilter, ConfusionMatrixModel
+from estimation.discrete.transition import GaussianTurnTransition
+from estimation.errors import ShapeError, ValidationError
+from estimation.orientation import SIX_CLASS, OrientationScheme, wrap_angle
+
+__all__ = ["HeadingModel", "neighbour_confusion"]
+
+Array = NDArray[np.float64]
+
+
+def neighbour_confusion(scheme: OrientationScheme, accuracy: float) -> Array:
+    r"""A confusion matrix that puts its errors on the angularly adjacent classes.
+
+    Row ``k`` (truth) has ``accuracy`` on the diagonal and :math:`1 - \text{accuracy}`
+    split equally over the classes whose centres are nearest to class ``k``'s,
+    which is how orientation classifiers err (front vs. front-45...). A stand-in
+    until a classifier's measured matrix is given.
+
+    Returns
+    -------
+    ndarray, shape (C, C)
+        Rows are the truth and sum to one.
+    """
+    if not 0.0 < accuracy <= 1.0:
+        raise ValidationError(f"accuracy: expected a value in (0, 1], got {accuracy}")
+    c = scheme.centres
+    gap = np.abs(wrap_angle(c[:, None] - c[None, :]))
+    np.fill_diagonal(gap, np.inf)
+    near = np.isclose(gap, gap.min(axis=1, keepdims=True))
+    m = np.where(near, (1.0 - accuracy) / near.sum(axis=1, keepdims=True), 0.0)
+    np.fill_diagonal(m, accuracy)
+    return m
+
+
+@dataclass(frozen=True, eq=False)
+class HeadingModel:
+    r"""Models of the heading filter (one per object class).
+
+    Parameters
+    ----------
+    n_bins : int
+        Number of world-heading bins ``B`` (36 or 72 are typical).
+    turn_std : float
+        Heading random-walk :math:`\sigma` in rad/sqrt(s).
+    scheme : OrientationScheme
+        Classes the classifier reports.
+    confusion : ConfusionMatrixModel or array_like (C, C), optional
+        The classifier's confusion on validation data (rows = truth; counts or
+        rates). Default: :func:`neighbour_confusion` at 87.6% (the paper's).
+    likelihood_floor : float
+        :math:`\epsilon` in [0, 1).
+    min_speed : float
+        Speed (m/s) above which the velocity direction is used.
+    max_kappa : float
+        Cap :math:`\kappa_{\max}` of the velocity evidence.
+    """
+
+    n_bins: int = 72
+    turn_std: float = 0.6
+    scheme: OrientationScheme = SIX_CLASS
+    confusion: ConfusionMatrixModel | ArrayLike | None = None
+    likelihood_floor: float = 0.02
+    min_speed: float = 0.3
+    max_kappa: float = 2.0
+    _m: Array = field(init=False, repr=False)
+    _turn: GaussianTurnTransition = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if int(self.n_bins) != self.n_bins or self.n_bins < 4:
+            raise ValidationError(f"n_bins: expected an integer >= 4, got {self.n_bins}")
+        if not 0.0 <= self.likelihood_floor < 1.0:
+            raise ValidationError(
+                f"likelihood_floor: expected a value in [0, 1), got {self.likelihood_floor}"
+            )
+        conf = self.confusion
+        if conf is None:
+            conf = neighbour_confusion(self.scheme, 0.876)
+        if not isinstance(conf, ConfusionMatrixModel):
+            arr = as_finite_array(conf, "confusion", (self.scheme.n_classes, self.scheme.n_classes))
+            conf = ConfusionMatrixModel(arr, self.scheme.labels, self.scheme.labels, alpha=0.0)
+        m = np.asarray(conf.matrix, dtype=float)  # (Z, K): P(z | k)
+        if m.shape != (self.scheme.n_classes, self.scheme.n_classes):
+            raise ShapeError(
+                f"confusion: expected a ({self.scheme.n_classes}, {self.scheme.n_classes}) model "
+                f"for scheme {self.scheme.name!r}, got {m.shape}"
+            )
+        object.__setattr__(self, "confusion", conf)
+        object.__setattr__(self, "_m", m)
+        object.__setattr__(self, "_turn", GaussianTurnTransition(int(self.n_bins), self.turn_std))
+
+    @property
+    def centres(self) -> Array:
+        r"""Bin centres :math:`\psi_b = 2\pi b/B`, shape (B,)."""
+        return 2.0 * np.pi * np.arange(self.n_bins) / self.n_bins
+
+    def class_of_bins(self, bearing: ArrayLike) -> NDArray[np.int64]:
+        r"""Relative class :math:`k(\psi_b - \beta_n)` of every bin, shape (N, B), for bearings (N,)."""
+        beta = np.asarray(bearing, dtype=float)
+        alpha = wrap_angle(self.centres[None, :] - beta[:, None])
+        gap = np.abs(wrap_angle(alpha[..., None] - self.scheme.centres))
+        return np.argmin(gap, axis=-1)
+
+    def orientation_likelihood(self, bearing: ArrayLike, probs: ArrayLike) -> Array:
+        r"""Heading likelihood :math:`L_{nb}` of orientation evidence, shape (N, B).
+
+        Parameters
+        ----------
+        bearing : array_like, shape (N,)
+            World bearing :math:`\beta_n` from each chair to the sensor.
+        probs : array_like, shape (N, C)
+            Classifier probabilities :math:`q_n` over the scheme's classes.
+        """
+        beta = as_finite_array(bearing, "bearing", (None,))
+        q = as_finite_array(probs, "orientation_probs", (beta.size, self.scheme.n_classes))
+        per_class = q @ self._m  # (N, K): sum_z q_z P(z | k)
+        lik = np.take_along_axis(per_class, self.class_of_bins(beta), axis=1)
+        return self._floor(lik)
+
+    def velocity_likelihood(self, velocity: ArrayLike, velocity_cov: ArrayLike) -> Array:
+        r"""Von Mises heading likelihood of the velocity direction, shape (N, B).
+
+        Rows of slow tracks (:math:`|v| <` ``min_speed``) are all ones.
+
+        Parameters
+        ----------
+        velocity : array_like, shape (N, 2)
+        velocity_cov : array_like, shape (N, 2, 2)
+        """
+        v = np.asarray(velocity, dtype=float)
+        pv = np.asarray(velocity_cov, dtype=float)
+        speed2 = np.einsum("ni,ni->n", v, v)
+        # Variance across the direction of motion: u_perp^T P_v u_perp.
+        perp = np.stack([-v[:, 1], v[:, 0]], axis=1) / np.sqrt(np.maximum(speed2, 1e-12))[:, None]
+        var_perp = np.maximum(np.einsum("ni,nij,nj->n", perp, pv, perp), 1e-12)
+        kappa = np.where(speed2 > self.min_speed**2, np.minimum(self.max_kappa, speed2 / var_perp), 0.0)
+        theta = np.arctan2(v[:, 1], v[:, 0])
+        return np.exp(kappa[:, None] * (np.cos(self.centres[None, :] - theta[:, None]) - 1.0))
+
+    def _floor(self, lik: Array) -> Array:
+        eps = self.likelihood_floor
+        top = np.maximum(lik.max(axis=1, keepdims=True), 1e-300)
+        return (1.0 - eps) * lik / top + eps
+
+    def predict(self, probs: Array, dt: float) -> Array:
+        r"""Turning-kernel prediction :math:`\bar p_n = T(\Delta t)\, p_n` of beliefs (N, B)."""
+        if probs.shape[0] == 0 or dt == 0.0:
+            return probs
+        bank = BatchDiscreteBayesFilter(probs, self._turn)
+        return np.array(bank.predict(dt=dt))
+
+    def update(self, probs: Array, likelihood: Array, mask: NDArray[np.bool_]) -> Array:
+        r"""Bayes update :math:`p_{nb} \propto L_{nb} \bar p_{nb}` of the masked rows."""
+        if probs.shape[0] == 0 or not mask.any():
+            return probs
+        bank = BatchDiscreteBayesFilter(probs)
+        return np.array(bank.update(likelihood, mask=mask))
+
+    def summary(self, probs: Array) -> tuple[Array, Array]:
+        r"""Circular mean :math:`\bar\psi` and spread :math:`\sqrt{-2\ln R}` (radians) of beliefs (N, B).
+
+        .. math:: R e^{i\bar\psi} = \sum_b p_b e^{i\psi_b}
+        """
+        c = probs @ np.cos(self.centres)
+        s = probs @ np.sin(self.centres)
+        r = np.clip(np.hypot(c, s), 1e-300, 1.0)
+        return wrap_angle(np.arctan2(s, c)), np.sqrt(-2.0 * np.log(r))
+
+    def class_probs(self, probs: Array, bearing: ArrayLike) -> Array:
+        r"""Probability of each relative class as seen along ``bearing`` (N,), shape (N, C).
+
+        .. math:: P(k \mid \beta_n) = \sum_b p_{nb}\,[k(\psi_b - \beta_n) = k]
+        """
+        cls = self.class_of_bins(bearing)
+        out = np.zeros((probs.shape[0], self.scheme.n_classes))
+        rows = np.repeat(np.arange(probs.shape[0]), self.n_bins)
+        np.add.at(out, (rows, cls.ravel()), probs.ravel())
+        return out

@@ -1,0 +1,147 @@
+r"""Track files: one JSON object per scan (JSON lines), and scoring them against ground truth.
+
+Each line is ``{"stamp": t, "tracks": [[id, x, y], ...]}`` with positions in
+metres in the **sensor** frame of that scan (the frame a bag's ground truth and
+the leg_tracker evaluation use).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Hashable, Iterator, Mapping, Sequence
+from pathlib import Path
+from types import TracebackType
+from typing import IO
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from estimation.errors import DataFormatError, ShapeError, TimeOrderError
+from estimation.metrics import DEFAULT_MATCH_THRESHOLD, ClearMot, ClearMotAccumulator
+from estimation.tracking.track import TrackReport
+
+__all__ = ["TrackWriter", "read_tracks_jsonl", "score_tracks_jsonl"]
+
+Frame = tuple[float, NDArray[np.int64], NDArray[np.float64]]
+
+
+class TrackWriter:
+    """Write one JSON line per scan; a context manager.
+
+    Parameters
+    ----------
+    path : str or Path
+        File to (over)write.
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self._fh: IO[str] | None = self.path.open("w", encoding="utf-8")
+
+    def write(self, report: TrackReport) -> None:
+        """Write a report; it must be in the sensor frame (``Tracker(report_frame="sensor")``
+        or ``tracker.report(frame="sensor")``)."""
+        if report.frame != "sensor":
+            raise ShapeError(f"report.frame: expected 'sensor' for a track file, got {report.frame!r}")
+        self.write_arrays(report.stamp, report.ids, report.positions)
+
+    def write_arrays(self, stamp: float, ids: ArrayLike, xy: ArrayLike) -> None:
+        """Write a scan given as ids (N,) and sensor-frame positions (N, 2)."""
+        if self._fh is None:
+            raise DataFormatError(f"{self.path}: the writer is closed")
+        ids_a = np.asarray(ids, dtype=np.int64).reshape(-1)
+        xy_a = np.asarray(xy, dtype=float).reshape(-1, 2)
+        if ids_a.size != xy_a.shape[0]:
+            raise ShapeError(f"xy: expected {ids_a.size} positions, got {xy_a.shape[0]}")
+        rows = [[int(i), round(float(x), 4), round(float(y), 4)] for i, (x, y) in zip(ids_a, xy_a, strict=True)]
+        self._fh.write(json.dumps({"stamp": float(stamp), "tracks": rows}) + "\n")
+
+    def close(self) -> None:
+        if self._fh is not None:
+            self._fh.close()
+            self._fh = None
+
+    def __enter__(self) -> TrackWriter:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()
+
+
+def read_tracks_jsonl(path: str | Path) -> Iterator[Frame]:
+    """Read a track file, yielding ``(stamp, ids (N,), xy (N, 2))`` per line.
+
+    Raises
+    ------
+    DataFormatError
+        If the file is missing or a line is not a valid track record (the
+        message gives the line number).
+    TimeOrderError
+        If stamps go backwards.
+    """
+    p = Path(path)
+    try:
+        fh = p.open("r", encoding="utf-8")
+    except OSError as exc:
+        raise DataFormatError(f"{p}: cannot open track file ({exc.strerror})") from exc
+    last = -np.inf
+    with fh:
+        for lineno, line in enumerate(fh, 1):
+            if not line.strip():
+                continue
+            try:
+                rec = json.loads(line)
+                stamp = float(rec["stamp"])
+                rows = rec["tracks"]
+                ids = np.array([int(r[0]) for r in rows], dtype=np.int64)
+                xy = np.array([[float(r[1]), float(r[2])] for r in rows], dtype=float).reshape(-1, 2)
+            except (ValueError, KeyError, TypeError, IndexError) as exc:
+                raise DataFormatError(
+                    f"{p}:{lineno}: expected {{\"stamp\": t, \"tracks\": [[id, x, y], ...]}}, "
+                    f"got {line.strip()[:80]!r}"
+                ) from exc
+            if not (np.isfinite(stamp) and np.isfinite(xy).all()):
+                raise DataFormatError(f"{p}:{lineno}: expected finite stamp and positions")
+            if stamp < last:
+                raise TimeOrderError(f"{p}:{lineno}: stamp {stamp} is earlier than {last}")
+            last = stamp
+            yield stamp, ids, xy
+
+
+def score_tracks_jsonl(
+    path: str | Path,
+    truth: Sequence[tuple[float, Mapping[Hashable, ArrayLike]]],
+    threshold: float = DEFAULT_MATCH_THRESHOLD,
+    max_time_offset: float = 0.05,
+) -> ClearMot:
+    """CLEAR MOT of a track file against ground truth.
+
+    Parameters
+    ----------
+    path : str or Path
+        A file written by :class:`TrackWriter`.
+    truth : sequence of (stamp, {id: (x, y)})
+        Ground truth per scan, in the sensor frame, sorted by stamp.
+    threshold : float
+        Matching threshold in metres (0.75 m by default).
+    max_time_offset : float
+        A truth frame is scored against the track line nearest in time if within
+        this many seconds, else against no tracks (all misses).
+    """
+    frames = list(read_tracks_jsonl(path))
+    stamps = np.array([f[0] for f in frames])
+    acc = ClearMotAccumulator(threshold)
+    for t, objs in truth:
+        tid = list(objs)
+        txy = np.array([np.asarray(objs[k], dtype=float) for k in tid]).reshape(len(tid), 2)
+        hid: list[Hashable] = []
+        hxy = np.zeros((0, 2))
+        if stamps.size:
+            k = int(np.argmin(np.abs(stamps - t)))
+            if abs(stamps[k] - t) <= max_time_offset:
+                hid = [int(i) for i in frames[k][1]]
+                hxy = frames[k][2]
+        acc.update(tid, txy, hid, hxy)
+    return acc.result()

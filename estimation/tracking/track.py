@@ -1,0 +1,234 @@
+r"""Track values: :class:`Track` (one target at one time) and :class:`TrackReport` (all of them).
+
+A tracker keeps its tracks as arrays (one row per track) so that a thousand
+targets cost a few batched matrix products per scan; :class:`TrackReport` is
+those arrays, frozen, and builds a :class:`Track` only when one is asked for.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from enum import StrEnum
+from typing import overload
+
+import numpy as np
+from numpy.typing import NDArray
+
+from estimation.errors import UnknownLabelError
+
+__all__ = ["Track", "TrackStatus", "TrackReport"]
+
+Array = NDArray[np.float64]
+
+
+class TrackStatus(StrEnum):
+    """Life-cycle state of a track."""
+
+    TENTATIVE = "tentative"
+    CONFIRMED = "confirmed"
+    DELETED = "deleted"
+
+
+@dataclass(frozen=True, eq=False)
+class Track:
+    r"""One tracked object at one time.
+
+    Attributes
+    ----------
+    id : int
+        Identity, unique over the tracker's life.
+    label : str
+        Object class (``"wheelchair"``, ``"person"``...).
+    stamp : float
+        Time of the estimate, seconds.
+    mean : ndarray, shape (4,)
+        Kinematic state :math:`[x, y, v_x, v_y]` in ``frame``.
+    cov : ndarray, shape (4, 4)
+        Its covariance.
+    status : TrackStatus
+    score : float
+        Track log-likelihood ratio (target vs. clutter), see :mod:`estimation.tracking.management`.
+    existence : float
+        :math:`P(\text{the track is a } \textit{label})` from the existence filter.
+    age : int
+        Scans since birth (1 at birth).
+    hits : int
+        Scans with an associated detection.
+    misses : int
+        Consecutive scans without one.
+    first_seen, last_seen : float
+        Times of the first and the latest associated detection.
+    heading : float or None
+        Circular mean of the heading belief (rad, in ``frame``); None for classes
+        without a heading filter.
+    heading_spread : float or None
+        Circular standard deviation :math:`\sqrt{-2 \ln R}` of the heading belief (rad).
+    heading_probs : ndarray, shape (B,), or None
+        The heading belief over bins :math:`2\pi b / B` (always in the world frame).
+    orientation_class : str or None
+        Most probable relative orientation class as seen from the sensor now.
+    orientation_probs : ndarray, shape (C,), or None
+        Probabilities of the relative classes as seen from the sensor now.
+    mode_probs : ndarray, shape (r,), or None
+        IMM mode probabilities (e.g. moving, stationary) where the class has an IMM.
+    frame : str
+        ``"world"`` (the tracker's fixed frame) or ``"sensor"``.
+    """
+
+    id: int
+    label: str
+    stamp: float
+    mean: Array
+    cov: Array
+    status: TrackStatus
+    score: float
+    existence: float
+    age: int
+    hits: int
+    misses: int
+    first_seen: float
+    last_seen: float
+    heading: float | None = None
+    heading_spread: float | None = None
+    heading_probs: Array | None = None
+    orientation_class: str | None = None
+    orientation_probs: Array | None = None
+    mode_probs: Array | None = None
+    frame: str = "world"
+
+    @property
+    def position(self) -> Array:
+        """:math:`[x, y]`, shape (2,)."""
+        return self.mean[:2]
+
+    @property
+    def velocity(self) -> Array:
+        """:math:`[v_x, v_y]`, shape (2,)."""
+        return self.mean[2:4]
+
+    @property
+    def position_cov(self) -> Array:
+        """Position covariance, shape (2, 2)."""
+        return self.cov[:2, :2]
+
+    @property
+    def speed(self) -> float:
+        """:math:`|v|` in m/s."""
+        return float(np.hypot(self.mean[2], self.mean[3]))
+
+
+def _ro(a: NDArray[np.generic]) -> NDArray[np.generic]:
+    out = np.array(a, copy=True)
+    out.setflags(write=False)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class TrackReport(Sequence[Track]):
+    r"""The tracks of one scan, as frozen arrays (``N`` rows); a sequence of :class:`Track`.
+
+    Attributes
+    ----------
+    stamp : float
+    frame : str
+    ids : ndarray of int, shape (N,)
+    labels : tuple of str, length N
+    means : ndarray, shape (N, 4)
+    covs : ndarray, shape (N, 4, 4)
+    status : tuple of TrackStatus, length N
+    scores, existence : ndarray, shape (N,)
+    age, hits, misses : ndarray of int, shape (N,)
+    first_seen, last_seen : ndarray, shape (N,)
+    headings, heading_spreads : ndarray, shape (N,)
+        NaN for tracks without a heading filter.
+    heading_probs : tuple of (ndarray (B,) or None)
+    orientation_classes : tuple of (str or None)
+    orientation_probs : tuple of (ndarray (C,) or None)
+    mode_probs : tuple of (ndarray (r,) or None)
+    """
+
+    stamp: float
+    frame: str
+    ids: NDArray[np.int64]
+    labels: tuple[str, ...]
+    means: Array
+    covs: Array
+    status: tuple[TrackStatus, ...]
+    scores: Array
+    existence: Array
+    age: NDArray[np.int64]
+    hits: NDArray[np.int64]
+    misses: NDArray[np.int64]
+    first_seen: Array
+    last_seen: Array
+    headings: Array
+    heading_spreads: Array
+    heading_probs: tuple[Array | None, ...]
+    orientation_classes: tuple[str | None, ...]
+    orientation_probs: tuple[Array | None, ...]
+    mode_probs: tuple[Array | None, ...]
+
+    def __post_init__(self) -> None:
+        for name in (
+            "ids", "means", "covs", "scores", "existence", "age", "hits", "misses",
+            "first_seen", "last_seen", "headings", "heading_spreads",
+        ):
+            object.__setattr__(self, name, _ro(getattr(self, name)))
+
+    @property
+    def positions(self) -> Array:
+        """Positions, shape (N, 2)."""
+        return self.means[:, :2]
+
+    @property
+    def velocities(self) -> Array:
+        """Velocities, shape (N, 2)."""
+        return self.means[:, 2:4]
+
+    def __len__(self) -> int:
+        return int(self.ids.size)
+
+    @overload
+    def __getitem__(self, i: int) -> Track: ...
+
+    @overload
+    def __getitem__(self, i: slice) -> list[Track]: ...
+
+    def __getitem__(self, i: int | slice) -> Track | list[Track]:
+        if isinstance(i, slice):
+            return [self[k] for k in range(*i.indices(len(self)))]
+        k = range(len(self))[i]
+        h = float(self.headings[k])
+        return Track(
+            id=int(self.ids[k]),
+            label=self.labels[k],
+            stamp=self.stamp,
+            mean=self.means[k],
+            cov=self.covs[k],
+            status=self.status[k],
+            score=float(self.scores[k]),
+            existence=float(self.existence[k]),
+            age=int(self.age[k]),
+            hits=int(self.hits[k]),
+            misses=int(self.misses[k]),
+            first_seen=float(self.first_seen[k]),
+            last_seen=float(self.last_seen[k]),
+            heading=None if np.isnan(h) else h,
+            heading_spread=None if np.isnan(h) else float(self.heading_spreads[k]),
+            heading_probs=self.heading_probs[k],
+            orientation_class=self.orientation_classes[k],
+            orientation_probs=self.orientation_probs[k],
+            mode_probs=self.mode_probs[k],
+            frame=self.frame,
+        )
+
+    def __iter__(self) -> Iterator[Track]:
+        return (self[k] for k in range(len(self)))
+
+    def by_id(self, track_id: int) -> Track:
+        """The track with identity ``track_id`` (KeyError-derived UnknownLabelError if absent)."""
+        hit = np.flatnonzero(self.ids == track_id)
+        if hit.size == 0:
+            raise UnknownLabelError(f"track_id: {track_id} is not in this report")
+        return self[int(hit[0])]

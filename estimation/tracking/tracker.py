@@ -1,0 +1,640 @@
+r"""The multi-target :class:`Tracker`: detections in, tracks out, one scan at a time.
+
+Each scan ``step(detections, t, sensor_pose)``:
+
+1. moves the detections from the sensor frame to the tracker's fixed (world)
+   frame with the sensor pose :math:`(x_s, y_s, \phi_s)` from odometry,
+   :math:`z_w = R(\phi_s) z_s + t_s`, :math:`R_w = R(\phi_s) R_s R(\phi_s)^\top`;
+   leg detections are first paired into people (:func:`~estimation.tracking.legs.pair_legs`);
+2. for each object class separately (wheelchairs only associate with wheelchair
+   detections): predicts every track by :math:`\Delta t` on a batched Kalman bank
+   (constant velocity, or an IMM of constant velocity and near-stationary),
+   predicts the heading and existence beliefs;
+3. gates (chi-square on the Mahalanobis distance, KD-tree pre-gating for large
+   scenes) and associates (GNN, or JPDA);
+4. updates the kinematics, the heading filter (classifier evidence through the
+   bearing, plus the velocity direction), the existence filter, the score and the
+   M-of-N bookkeeping; deletes and confirms; starts tentative tracks from the
+   detections left over.
+
+Time is float seconds and must not go backwards (:class:`TimeOrderError`); a
+repeated stamp is a second scan at the same time (:math:`\Delta t = 0`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from estimation._validation import as_finite_array
+from estimation.errors import TimeOrderError, ValidationError
+from estimation.kalman import ConstantVelocity
+from estimation.kalman.models import MotionModel, NearlyStationary
+from estimation.orientation import scheme as scheme_by_name
+from estimation.tracking.association import gnn, jpda
+from estimation.tracking.detection import Detection
+from estimation.tracking.existence import ExistenceModel
+from estimation.tracking.gating import GatedPairs, chi2_threshold, gate
+from estimation.tracking.heading import HeadingModel
+from estimation.tracking.kinematics import Kinematics
+from estimation.tracking.legs import pair_legs
+from estimation.tracking.management import ManagementPolicy, score_increment
+from estimation.tracking.track import TrackReport, TrackStatus
+
+__all__ = ["ObjectClass", "Tracker", "world_from_sensor", "sensor_from_world"]
+
+Array = NDArray[np.float64]
+Pose = tuple[float, float, float]
+StreamItem = tuple[float, Sequence[Detection]] | tuple[float, Sequence[Detection], ArrayLike | None]
+
+
+@dataclass(frozen=True, eq=False)
+class ObjectClass:
+    r"""Motion, measurement and management parameters of one object class.
+
+    Parameters
+    ----------
+    label : str
+        Detections with this label feed these tracks.
+    motion : MotionModel
+        Kinematics on :math:`[x, y, v_x, v_y]` (default ``ConstantVelocity(q=0.5)``).
+    stationary : MotionModel, optional
+        If given, an IMM of ``motion`` and this model (e.g. ``NearlyStationary()``).
+    mode_switch_rate : float
+        IMM switching rate (1/s) between the two modes.
+    initial_velocity_std : float
+        Velocity standard deviation (m/s) of a new track.
+    detection_probability : float
+        :math:`P_D` in (0, 1).
+    clutter_density : float
+        :math:`\lambda`, false detections per square metre per scan.
+    gate_probability : float
+        :math:`P_G` of the chi-square gate.
+    association : {"gnn", "jpda"}
+    policy : ManagementPolicy
+    heading : HeadingModel, optional
+        Heading filter; None for classes without one.
+    existence : ExistenceModel
+    leg_label : str, optional
+        If set, detections with this label are paired into detections of ``label``.
+    leg_max_distance : float
+        Largest leg separation of one person (m).
+    """
+
+    label: str
+    motion: MotionModel = field(default_factory=lambda: ConstantVelocity(0.5))
+    stationary: MotionModel | None = None
+    mode_switch_rate: float = 0.5
+    initial_velocity_std: float = 1.0
+    detection_probability: float = 0.9
+    clutter_density: float = 0.01
+    gate_probability: float = 0.999
+    association: Literal["gnn", "jpda"] = "gnn"
+    policy: ManagementPolicy = field(default_factory=ManagementPolicy)
+    heading: HeadingModel | None = None
+    existence: ExistenceModel = field(default_factory=ExistenceModel)
+    leg_label: str | None = None
+    leg_max_distance: float = 0.8
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.detection_probability < 1.0:
+            raise ValidationError(
+                f"detection_probability: expected a value in (0, 1), got {self.detection_probability}"
+            )
+        if not self.clutter_density > 0:
+            raise ValidationError(f"clutter_density: expected > 0 per m^2, got {self.clutter_density}")
+        if not self.initial_velocity_std > 0:
+            raise ValidationError(
+                f"initial_velocity_std: expected m/s > 0, got {self.initial_velocity_std}"
+            )
+        if self.association not in ("gnn", "jpda"):
+            raise ValidationError(f"association: expected 'gnn' or 'jpda', got {self.association!r}")
+        if self.motion.dim != 4:
+            raise ValidationError(f"motion: expected a model on [x, y, vx, vy], got dim {self.motion.dim}")
+        chi2_threshold(self.gate_probability)
+        if self.association == "jpda" and self.stationary is not None:
+            raise ValidationError("association: 'jpda' is only supported with a single motion model")
+
+    @classmethod
+    def wheelchair(cls, heading: HeadingModel | None = None, **kw: object) -> ObjectClass:
+        """Wheelchairs: IMM of CV (q = 0.3) and near-stationary, 72-bin heading filter."""
+        kw.setdefault("motion", ConstantVelocity(0.3))
+        kw.setdefault("stationary", NearlyStationary(tau=0.5, velocity_std=0.05))
+        kw.setdefault("initial_velocity_std", 0.8)
+        return cls("wheelchair", heading=heading or HeadingModel(), **kw)  # type: ignore[arg-type]
+
+    @classmethod
+    def person(cls, from_legs: bool = False, **kw: object) -> ObjectClass:
+        """People: CV (q = 1.0), no heading filter; optionally built from ``"leg"`` detections."""
+        kw.setdefault("motion", ConstantVelocity(1.0))
+        kw.setdefault("initial_velocity_std", 1.2)
+        return cls("person", leg_label="leg" if from_legs else None, **kw)  # type: ignore[arg-type]
+
+
+def _rot(yaw: float) -> Array:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s], [s, c]])
+
+
+def world_from_sensor(
+    xy: ArrayLike, cov: ArrayLike, pose: ArrayLike
+) -> tuple[Array, Array]:
+    r"""Move points (N, 2) and covariances (N, 2, 2) from the sensor to the world frame.
+
+    .. math:: z_w = R(\phi) z_s + t, \qquad R_w = R(\phi) R_s R(\phi)^\top
+    """
+    x, y, yaw = np.asarray(pose, dtype=float)
+    r = _rot(yaw)
+    return np.asarray(xy) @ r.T + (x, y), r @ np.asarray(cov) @ r.T
+
+
+def sensor_from_world(
+    mean: ArrayLike, cov: ArrayLike, pose: ArrayLike
+) -> tuple[Array, Array]:
+    r"""Move CV states (N, 4) and covariances (N, 4, 4) from the world to the sensor frame.
+
+    Positions: :math:`R(\phi)^\top (p_w - t)`; velocities are the world velocities in
+    sensor axes, :math:`R(\phi)^\top v_w` (the sensor's own motion is not subtracted).
+    """
+    x, y, yaw = np.asarray(pose, dtype=float)
+    rt = _rot(yaw).T
+    big = np.zeros((4, 4))
+    big[:2, :2] = big[2:, 2:] = rt
+    m = np.asarray(mean, dtype=float)
+    out = m @ big.T
+    out[:, :2] -= rt @ np.array([x, y])
+    return out, big @ np.asarray(cov, dtype=float) @ big.T
+
+
+@dataclass
+class _Tracks:
+    """The tracks of one class as arrays (internal, mutable)."""
+
+    ids: NDArray[np.int64]
+    kin: Kinematics
+    status: NDArray[np.int8]
+    history: NDArray[np.int64]
+    age: NDArray[np.int64]
+    hits: NDArray[np.int64]
+    misses: NDArray[np.int64]
+    score: Array
+    first_seen: Array
+    last_seen: Array
+    existence: Array
+    heading: Array | None
+
+    @property
+    def n(self) -> int:
+        return int(self.ids.size)
+
+    def keep(self, mask: NDArray[np.bool_]) -> None:
+        for name in (
+            "ids", "status", "history", "age", "hits", "misses", "score", "first_seen",
+            "last_seen", "existence",
+        ):
+            setattr(self, name, getattr(self, name)[mask])
+        if self.heading is not None:
+            self.heading = self.heading[mask]
+        self.kin.keep(mask)
+
+
+_TENTATIVE, _CONFIRMED = np.int8(0), np.int8(1)
+
+
+@dataclass
+class _Scan:
+    """Detections of one class in one scan, in the world frame (internal)."""
+
+    z: Array
+    r: Array
+    p: Array
+    orient: Array | None
+    has_orient: NDArray[np.bool_]
+
+
+class Tracker:
+    r"""Multi-target tracker over several object classes, stepped by hand or over a stream.
+
+    Parameters
+    ----------
+    classes : sequence of ObjectClass
+        One entry per tracked label (default: wheelchairs).
+    report_frame : {"world", "sensor"}
+        Frame of the reports returned by :meth:`step`.
+    include_tentative : bool
+        Whether reports include tentative tracks.
+    in_view : callable, optional
+        ``in_view(positions_sensor (N, 2)) -> bool (N,)``: tracks out of view are
+        not penalised for a missing detection (they still time out). Default: all
+        in view.
+
+    Examples
+    --------
+    >>> from estimation.tracking import Detection, Tracker
+    >>> tr = Tracker()
+    >>> for k in range(4):
+    ...     det = Detection(0.1 * k, [2.0, 0.1 * k], 0.0025 * np.eye(2))
+    ...     report = tr.step([det], 0.1 * k)
+    >>> [t.status.value for t in report]
+    ['confirmed']
+    """
+
+    def __init__(
+        self,
+        classes: Sequence[ObjectClass] | None = None,
+        report_frame: Literal["world", "sensor"] = "world",
+        include_tentative: bool = False,
+        in_view: Callable[[Array], NDArray[np.bool_]] | None = None,
+    ) -> None:
+        cls_list = list(classes) if classes is not None else [ObjectClass.wheelchair()]
+        if not cls_list:
+            raise ValidationError("classes: expected at least one ObjectClass")
+        labels = [c.label for c in cls_list]
+        if len(set(labels)) != len(labels):
+            raise ValidationError(f"classes: expected unique labels, got {labels}")
+        if report_frame not in ("world", "sensor"):
+            raise ValidationError(f"report_frame: expected 'world' or 'sensor', got {report_frame!r}")
+        self.classes: tuple[ObjectClass, ...] = tuple(cls_list)
+        self.report_frame = report_frame
+        self.include_tentative = include_tentative
+        self.in_view = in_view
+        self._tracks = [self._empty(c) for c in self.classes]
+        self._next_id = 1
+        self._t: float | None = None
+        self._pose: Array = np.zeros(3)
+        self.n_ignored = 0
+        """Detections whose label no class tracks (counted, not used)."""
+
+    # -- public ------------------------------------------------------------------
+
+    @property
+    def time(self) -> float | None:
+        """Stamp of the last scan (None before the first)."""
+        return self._t
+
+    @property
+    def sensor_pose(self) -> Array:
+        """Sensor pose :math:`(x, y, \\phi)` of the last scan, shape (3,)."""
+        return self._pose.copy()
+
+    def __len__(self) -> int:
+        """Number of live tracks (tentative and confirmed)."""
+        return sum(t.n for t in self._tracks)
+
+    def step(
+        self,
+        detections: Sequence[Detection],
+        t: float,
+        sensor_pose: ArrayLike | None = None,
+    ) -> TrackReport:
+        r"""Process one scan.
+
+        Parameters
+        ----------
+        detections : sequence of Detection
+            This scan's detections, in the sensor frame (``frame="sensor"``) or the
+            world frame (``frame="world"``). May be empty.
+        t : float
+            Scan time in seconds, not earlier than the previous scan.
+        sensor_pose : array_like, shape (3,), optional
+            :math:`(x, y, \phi)` of the sensor in the world frame (odometry);
+            default: the previous scan's pose (the origin at first).
+
+        Returns
+        -------
+        TrackReport
+            The tracks after this scan in :attr:`report_frame`.
+
+        Raises
+        ------
+        TimeOrderError
+            If ``t`` is earlier than the previous scan.
+        NonFiniteError, ShapeError, ValidationError
+            For a non-finite ``t`` or pose, or an item that is not a Detection.
+        """
+        t = float(as_finite_array(t, "t", ()))
+        if self._t is not None and t < self._t:
+            raise TimeOrderError(f"t: expected a time >= {self._t} s (the previous scan), got {t}")
+        if sensor_pose is not None:
+            self._pose = as_finite_array(sensor_pose, "sensor_pose", (3,)).copy()
+        dt = 0.0 if self._t is None else t - self._t
+        self._t = t
+        groups = self._group(detections)
+        for k, c in enumerate(self.classes):
+            self._step_class(k, c, groups[k], dt, t)
+        return self.report()
+
+    def run(self, stream: Iterable[StreamItem]) -> Iterator[TrackReport]:
+        """Step over ``(t, detections)`` or ``(t, detections, sensor_pose)`` items, yielding reports."""
+        for item in stream:
+            if len(item) == 2:
+                t, dets = item  # type: ignore[misc]
+                pose = None
+            elif len(item) == 3:
+                t, dets, pose = item  # type: ignore[misc]
+            else:
+                raise ValidationError(
+                    f"stream: expected (t, detections[, sensor_pose]) items, got {len(item)} fields"
+                )
+            yield self.step(dets, t, pose)
+
+    def report(
+        self,
+        frame: Literal["world", "sensor"] | None = None,
+        include_tentative: bool | None = None,
+    ) -> TrackReport:
+        """The current tracks (see :meth:`step`), optionally in another frame."""
+        frame = frame or self.report_frame
+        tent = self.include_tentative if include_tentative is None else include_tentative
+        parts = [self._report_class(k, tent, frame) for k in range(len(self.classes))]
+        return _concat_reports(parts, 0.0 if self._t is None else self._t, frame)
+
+    # -- internals ---------------------------------------------------------------
+
+    def _empty(self, c: ObjectClass) -> _Tracks:
+        z = np.zeros(0)
+        zi = np.zeros(0, dtype=np.int64)
+        return _Tracks(
+            ids=zi, kin=Kinematics.empty(c), status=np.zeros(0, dtype=np.int8),
+            history=zi.copy(), age=zi.copy(), hits=zi.copy(), misses=zi.copy(), score=z,
+            first_seen=z.copy(), last_seen=z.copy(), existence=z.copy(),
+            heading=None if c.heading is None else np.zeros((0, c.heading.n_bins)),
+        )
+
+    def _group(self, detections: Sequence[Detection]) -> list[_Scan | None]:
+        per_label: dict[str, list[Detection]] = {}
+        for d in detections:
+            if not isinstance(d, Detection):
+                raise ValidationError(f"detections: expected Detection items, got {type(d).__name__}")
+            if d.frame not in ("sensor", "world"):
+                raise ValidationError(f"detection.frame: expected 'sensor' or 'world', got {d.frame!r}")
+            per_label.setdefault(d.label, []).append(d)
+        used = set()
+        out: list[_Scan | None] = []
+        for c in self.classes:
+            dets = list(per_label.get(c.label, []))
+            used.add(c.label)
+            if c.leg_label is not None:
+                used.add(c.leg_label)
+                legs = per_label.get(c.leg_label, [])
+                for frame in ("sensor", "world"):
+                    same = [d for d in legs if d.frame == frame]
+                    dets += pair_legs(same, c.leg_max_distance, label=c.label)
+            out.append(self._to_world(dets, c) if dets else None)
+        self.n_ignored += sum(len(v) for k, v in per_label.items() if k not in used)
+        return out
+
+    def _to_world(self, dets: list[Detection], c: ObjectClass) -> _Scan:
+        z = np.array([d.position for d in dets])
+        r = np.array([d.covariance for d in dets])
+        sensor = np.array([d.frame == "sensor" for d in dets])
+        if sensor.any():
+            zw, rw = world_from_sensor(z[sensor], r[sensor], self._pose)
+            z[sensor], r[sensor] = zw, rw
+        p = np.array([d.class_probability for d in dets])
+        orient = None
+        has = np.zeros(len(dets), dtype=bool)
+        if c.heading is not None:
+            n_cls = c.heading.scheme.n_classes
+            orient = np.full((len(dets), n_cls), 1.0 / n_cls)
+            for i, d in enumerate(dets):
+                if d.orientation_probs is None:
+                    continue
+                if scheme_by_name(d.orientation_scheme or "") != c.heading.scheme:
+                    raise ValidationError(
+                        f"orientation_scheme: expected {c.heading.scheme.name!r} for "
+                        f"{c.label} detections, got {d.orientation_scheme!r}"
+                    )
+                orient[i] = d.orientation_probs
+                has[i] = True
+        return _Scan(z, r, p, orient, has)
+
+    def _step_class(self, k: int, c: ObjectClass, scan: _Scan | None, dt: float, t: float) -> None:
+        tr = self._tracks[k]
+        if tr.n:
+            tr.kin.predict(dt)
+            if tr.heading is not None and c.heading is not None:
+                tr.heading = c.heading.predict(tr.heading, dt)
+            tr.existence = c.existence.predict(tr.existence, dt)
+            tr.age += 1
+        n_det = 0 if scan is None else scan.z.shape[0]
+        hit = np.zeros(tr.n, dtype=bool)
+        det_of_track = np.full(tr.n, -1, dtype=np.int64)
+        det_used = np.zeros(n_det, dtype=bool)
+        d2 = np.zeros(tr.n)
+        log_det = np.zeros(tr.n)
+        if tr.n and scan is not None:
+            pairs = self._gate(tr, c, scan)
+            if c.association == "gnn":
+                a = gnn(pairs)
+                tr.kin.update(a.tracks, scan.z[a.detections], scan.r[a.detections])
+                hit[a.tracks] = True
+                det_of_track[a.tracks] = a.detections
+                det_used[a.detections] = True
+                d2[a.tracks] = pairs.d2[a.pair_index]
+                log_det[a.tracks] = pairs.log_det_s[a.tracks]
+            else:
+                w = jpda(pairs, c.detection_probability, c.clutter_density, c.gate_probability)
+                tr.kin.update_jpda(pairs, w.beta, w.beta0, scan.z, scan.r)
+                # For the bookkeeping a track "hits" the detection it most likely had.
+                best = _best_pair(pairs, w.beta, w.beta0)
+                hit[best >= 0] = True
+                det_of_track[best >= 0] = pairs.cols[best[best >= 0]]
+                d2[best >= 0] = pairs.d2[best[best >= 0]]
+                log_det = pairs.log_det_s.copy()
+                det_used[pairs.cols] = True
+        if tr.n:
+            self._update_beliefs(tr, c, scan, hit, det_of_track)
+            in_view = self._in_view(tr)
+            missed = ~hit & in_view
+            tr.score += np.where(
+                hit | missed,
+                score_increment(hit, d2, log_det, c.detection_probability, c.clutter_density),
+                0.0,
+            )
+            tr.history = c.policy.push(tr.history, hit)
+            tr.hits += hit
+            tr.misses = np.where(hit, 0, tr.misses + missed)
+            tr.last_seen = np.where(hit, t, tr.last_seen)
+            self._manage(tr, c, t)
+        if scan is not None and (~det_used).any():
+            self._birth(k, c, scan, np.flatnonzero(~det_used), t)
+
+    def _gate(self, tr: _Tracks, c: ObjectClass, scan: _Scan) -> GatedPairs:
+        mean, cov = tr.kin.combined()
+        r_nominal = scan.r.mean(axis=0)
+        s = cov[:, :2, :2] + r_nominal
+        return gate(mean[:, :2], s, scan.z, chi2_threshold(c.gate_probability))
+
+    def _update_beliefs(
+        self,
+        tr: _Tracks,
+        c: ObjectClass,
+        scan: _Scan | None,
+        hit: NDArray[np.bool_],
+        det_of_track: NDArray[np.int64],
+    ) -> None:
+        in_view = self._in_view(tr)
+        cls_p = np.zeros(tr.n)
+        if scan is not None:
+            cls_p[hit] = scan.p[det_of_track[hit]]
+        tr.existence = c.existence.update(tr.existence, hit, cls_p, ~hit & in_view)
+        if tr.heading is None or c.heading is None:
+            return
+        lik = np.ones_like(tr.heading)
+        use = np.zeros(tr.n, dtype=bool)
+        if scan is not None and scan.orient is not None:
+            rows = np.flatnonzero(hit)
+            rows = rows[scan.has_orient[det_of_track[rows]]]
+            if rows.size:
+                dz = scan.z[det_of_track[rows]]
+                bearing = np.arctan2(self._pose[1] - dz[:, 1], self._pose[0] - dz[:, 0])
+                lik[rows] = c.heading.orientation_likelihood(bearing, scan.orient[det_of_track[rows]])
+                use[rows] = True
+        mean, cov = tr.kin.combined()
+        vel = c.heading.velocity_likelihood(mean[:, 2:4], cov[:, 2:4, 2:4])
+        moving = vel.min(axis=1) < 1.0
+        lik *= vel
+        tr.heading = c.heading.update(tr.heading, lik, use | moving)
+
+    def _in_view(self, tr: _Tracks) -> NDArray[np.bool_]:
+        if self.in_view is None or tr.n == 0:
+            return np.ones(tr.n, dtype=bool)
+        mean, cov = tr.kin.combined()
+        ms, _ = sensor_from_world(mean, cov, self._pose)
+        return np.asarray(self.in_view(ms[:, :2]), dtype=bool)
+
+    def _manage(self, tr: _Tracks, c: ObjectClass, t: float) -> None:
+        pol = c.policy
+        tent = tr.status == _TENTATIVE
+        confirm = tent & pol.confirmable(tr.history)
+        tr.status = np.where(confirm, _CONFIRMED, tr.status).astype(np.int8)
+        _, cov = tr.kin.combined()
+        pos_std = np.sqrt(np.linalg.eigvalsh(cov[:, :2, :2])[:, -1])
+        dead = (tent & ~confirm & pol.hopeless(tr.history, tr.age)) | (
+            (tr.status == _CONFIRMED) & (t - tr.last_seen > pol.max_coast_time)
+        ) | (pos_std > pol.max_position_std)
+        if dead.any():
+            tr.keep(~dead)
+
+    def _birth(self, k: int, c: ObjectClass, scan: _Scan, idx: NDArray[np.int64], t: float) -> None:
+        idx = idx[scan.p[idx] >= c.policy.min_birth_probability]
+        if idx.size > c.policy.max_births_per_scan:
+            order = np.argsort(-scan.p[idx], kind="stable")
+            idx = np.sort(idx[order[: c.policy.max_births_per_scan]])
+        if idx.size == 0:
+            return
+        n = idx.size
+        tr = self._tracks[k]
+        ids = np.arange(self._next_id, self._next_id + n, dtype=np.int64)
+        self._next_id += n
+        mean = np.zeros((n, 4))
+        mean[:, :2] = scan.z[idx]
+        cov = np.zeros((n, 4, 4))
+        cov[:, :2, :2] = scan.r[idx]
+        cov[:, 2, 2] = cov[:, 3, 3] = c.initial_velocity_std**2
+        ones = np.ones(n, dtype=np.int64)
+        existence = c.existence.update(
+            np.full(n, 0.5), np.ones(n, dtype=bool), scan.p[idx], np.zeros(n, dtype=bool)
+        )
+        heading = None
+        if c.heading is not None and tr.heading is not None and scan.orient is not None:
+            prior = np.full((n, c.heading.n_bins), 1.0 / c.heading.n_bins)
+            dz = scan.z[idx]
+            bearing = np.arctan2(self._pose[1] - dz[:, 1], self._pose[0] - dz[:, 0])
+            lik = c.heading.orientation_likelihood(bearing, scan.orient[idx])
+            heading = np.vstack(
+                [tr.heading, c.heading.update(prior, lik, scan.has_orient[idx].copy())]
+            )
+        tr.kin.append(mean, cov)
+        tr.ids = np.concatenate([tr.ids, ids])
+        tr.status = np.concatenate([tr.status, np.zeros(n, dtype=np.int8)])
+        tr.history = np.concatenate([tr.history, ones])
+        tr.age = np.concatenate([tr.age, ones])
+        tr.hits = np.concatenate([tr.hits, ones])
+        tr.misses = np.concatenate([tr.misses, 0 * ones])
+        tr.score = np.concatenate([tr.score, np.zeros(n)])
+        tr.first_seen = np.concatenate([tr.first_seen, np.full(n, t)])
+        tr.last_seen = np.concatenate([tr.last_seen, np.full(n, t)])
+        tr.existence = np.concatenate([tr.existence, existence])
+        if heading is not None:
+            tr.heading = heading
+        if c.policy.confirm_m == 1:
+            self._manage(tr, c, t)
+
+    def _report_class(self, k: int, include_tentative: bool, frame: str) -> TrackReport:
+        c, tr = self.classes[k], self._tracks[k]
+        sel = np.ones(tr.n, dtype=bool) if include_tentative else tr.status == _CONFIRMED
+        mean, cov = tr.kin.combined()
+        mean, cov = mean[sel], cov[sel]
+        n = int(sel.sum())
+        headings = np.full(n, np.nan)
+        spreads = np.full(n, np.nan)
+        hprobs: list[Array | None] = [None] * n
+        oclass: list[str | None] = [None] * n
+        oprobs: list[Array | None] = [None] * n
+        if tr.heading is not None and c.heading is not None and n:
+            hp = tr.heading[sel]
+            headings, spreads = c.heading.summary(hp)
+            bearing = np.arctan2(self._pose[1] - mean[:, 1], self._pose[0] - mean[:, 0])
+            cp = c.heading.class_probs(hp, bearing)
+            hprobs = list(hp)
+            oprobs = list(cp)
+            oclass = [c.heading.scheme.labels[i] for i in np.argmax(cp, axis=1)]
+        if frame == "sensor" and n:
+            mean, cov = sensor_from_world(mean, cov, self._pose)
+            headings = np.mod(headings - self._pose[2] + np.pi, 2 * np.pi) - np.pi
+        modes = tr.kin.mode_probs()
+        mprobs: list[Array | None] = [None] * n if modes is None else list(modes[sel])
+        status = tuple(
+            TrackStatus.CONFIRMED if s == _CONFIRMED else TrackStatus.TENTATIVE
+            for s in tr.status[sel]
+        )
+        return TrackReport(
+            stamp=0.0 if self._t is None else self._t, frame=frame, ids=tr.ids[sel],
+            labels=(c.label,) * n, means=mean, covs=cov, status=status, scores=tr.score[sel],
+            existence=tr.existence[sel], age=tr.age[sel], hits=tr.hits[sel],
+            misses=tr.misses[sel], first_seen=tr.first_seen[sel], last_seen=tr.last_seen[sel],
+            headings=headings, heading_spreads=spreads, heading_probs=tuple(hprobs),
+            orientation_classes=tuple(oclass), orientation_probs=tuple(oprobs),
+            mode_probs=tuple(mprobs),
+        )
+
+
+def _best_pair(pairs: GatedPairs, beta: Array, beta0: Array) -> NDArray[np.int64]:
+    """Per track, the pair index of its most probable detection, or -1 if "none" wins."""
+    best = np.full(pairs.n_tracks, -1, dtype=np.int64)
+    top = beta0.copy()
+    for p in np.argsort(beta, kind="stable"):
+        r = pairs.rows[p]
+        if beta[p] > top[r]:
+            top[r] = beta[p]
+            best[r] = p
+    return best
+
+
+def _concat_reports(parts: list[TrackReport], stamp: float, frame: str) -> TrackReport:
+    if len(parts) == 1:
+        return parts[0]
+
+    def cat(name: str) -> NDArray[np.generic]:
+        return np.concatenate([getattr(p, name) for p in parts])
+
+    def tup(name: str) -> tuple[object, ...]:
+        return tuple(x for p in parts for x in getattr(p, name))
+
+    return TrackReport(
+        stamp=stamp, frame=frame, ids=cat("ids"), labels=tup("labels"),  # type: ignore[arg-type]
+        means=cat("means").reshape(-1, 4), covs=cat("covs").reshape(-1, 4, 4),  # type: ignore[arg-type]
+        status=tup("status"), scores=cat("scores"), existence=cat("existence"),  # type: ignore[arg-type]
+        age=cat("age"), hits=cat("hits"), misses=cat("misses"),  # type: ignore[arg-type]
+        first_seen=cat("first_seen"), last_seen=cat("last_seen"),  # type: ignore[arg-type]
+        headings=cat("headings"), heading_spreads=cat("heading_spreads"),  # type: ignore[arg-type]
+        heading_probs=tup("heading_probs"), orientation_classes=tup("orientation_classes"),  # type: ignore[arg-type]
+        orientation_probs=tup("orientation_probs"), mode_probs=tup("mode_probs"),  # type: ignore[arg-type]
+    )
+
