@@ -1,0 +1,220 @@
+"""Bad input to estimation.discrete raises the specific error, and its message names the field."""
+
+from __future__ import annotations
+
+from fractions import Fraction as F
+
+import numpy as np
+import pytest
+
+from estimation.beliefs import Categorical
+from estimation.discrete import (
+    SPRT,
+    AveragedPosteriorDecision,
+    BatchDiscreteBayesFilter,
+    ConfusionMatrixModel,
+    ControlledTransition,
+    DiscreteBayesFilter,
+    KernelTransition,
+    LastPosteriorDecision,
+    LikelihoodTable,
+    LogDiscreteBayesFilter,
+    MarkovTransition,
+)
+from estimation.errors import (
+    NegativeProbabilityError,
+    NonFiniteError,
+    NotStochasticError,
+    ShapeError,
+    TimeOrderError,
+    UnknownLabelError,
+    ValidationError,
+    ZeroEvidenceError,
+)
+
+DOOR = ("open", "closed")
+
+
+def door() -> DiscreteBayesFilter:
+    return DiscreteBayesFilter(
+        Categorical([0.5, 0.5], DOOR),
+        ControlledTransition({"push": [[1, 0.8], [0, 0.2]], "nothing": np.eye(2)}, DOOR),
+        LikelihoodTable({"open": [0.6, 0.2], "closed": [0.4, 0.8]}, DOOR),
+    )
+
+
+# --- non-stochastic -------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("build", "match"),
+    [
+        (lambda: MarkovTransition([[0.5, 0.5], [0.4, 0.5]]), r"matrix: .*column 0 sums to 0.9"),
+        # rows summing to one is the row-stochastic convention, not ours
+        (lambda: MarkovTransition([[0.9, 0.1], [0.3, 0.7]]), r"matrix: .*column-stochastic"),
+        (lambda: MarkovTransition([[F(1, 2), 1], [F(1, 3), 0]]), r"matrix: .*exactly 1.*5/6"),
+        (lambda: ControlledTransition({"move": np.eye(2), "stop": [[1, 1], [0, 0.5]]}),
+         r"matrices\['stop'\]"),
+        (lambda: KernelTransition([0.2, 0.2], 4), r"kernel: .*sums to 0.4"),
+        (lambda: LikelihoodTable({"a": [0.6, 0.2], "b": [0.3, 0.8]}), r"table .*exhaustive.*column 0"),
+        (lambda: BatchDiscreteBayesFilter([[0.5, 0.5], [0.5, 0.6]]), r"priors: .*row 1 sums to 1.1"),
+    ],
+)
+def test_not_stochastic(build, match: str) -> None:
+    with pytest.raises(NotStochasticError, match=match):
+        build()
+
+
+# --- negative probability -------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("build", "match"),
+    [
+        (lambda: MarkovTransition([[1.5, 0.0], [-0.5, 1.0]]), r"matrix: expected probabilities >= 0"),
+        (lambda: KernelTransition([-0.1, 1.1], 3), r"kernel: expected probabilities >= 0"),
+        (lambda: LikelihoodTable({"a": [0.5, -0.1]}, exhaustive=False), r"table: expected"),
+        (lambda: ConfusionMatrixModel([[3, -1], [0, 4]], ["a", "b"]), r"confusion: expected"),
+        (lambda: door().update([0.5, -0.5]), r"likelihood: expected probabilities >= 0"),
+        (lambda: BatchDiscreteBayesFilter([[0.5, 0.5]]).update([[0.5, -1.0]]), r"likelihoods:"),
+    ],
+)
+def test_negative_probability(build, match: str) -> None:
+    with pytest.raises(NegativeProbabilityError, match=match):
+        build()
+
+
+# --- wrong shape ----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("build", "match"),
+    [
+        (lambda: MarkovTransition([[1.0, 0.0, 0.0], [0.0, 1.0, 1.0]]), r"matrix: expected a square"),
+        (lambda: MarkovTransition([]), r"matrix: expected a square"),
+        (lambda: ControlledTransition({"a": np.eye(2), "b": np.eye(3)}), r"matrices\['b'\]: .*\(2, 2\)"),
+        (lambda: KernelTransition([[0.5, 0.5]], 3), r"kernel: expected a non-empty 1-D"),
+        (lambda: LikelihoodTable({"a": [1.0, 0.0], "b": [0.0, 1.0, 0.0]}), r"table: .*same length"),
+        (lambda: door().update([0.2, 0.3, 0.5]), r"likelihood: expected shape \(2,\)"),
+        (lambda: DiscreteBayesFilter(Categorical([0.5, 0.5]), MarkovTransition(np.eye(3))),
+         r"transition: expected a model over K = 2"),
+        (lambda: MarkovTransition(np.eye(2), labels=("a", "b", "c")), r"labels: expected 2"),
+        (lambda: BatchDiscreteBayesFilter([0.5, 0.5]), r"priors: expected a non-empty \(N, K\)"),
+        (lambda: BatchDiscreteBayesFilter([[0.5, 0.5]] * 2).update(np.ones((3, 2))),
+         r"likelihoods: expected shape \(2, 2\)"),
+        (lambda: BatchDiscreteBayesFilter([[0.5, 0.5]] * 2).update(np.ones((2, 2)), mask=[True]),
+         r"mask: expected a boolean array of shape \(2,\)"),
+        (lambda: BatchDiscreteBayesFilter([[0.5, 0.5]] * 2, MarkovTransition(np.eye(2))).predict(
+            dt=[0.1, 0.2, 0.3]), r"dt: expected one entry per filter"),
+        (lambda: door().run(["push"], []), r"measurements: expected one per control"),
+    ],
+)
+def test_wrong_shape(build, match: str) -> None:
+    with pytest.raises(ShapeError, match=match):
+        build()
+
+
+# --- unknown labels -------------------------------------------------------------------------
+
+
+def test_unknown_control_and_measurement_labels_leave_the_filter_unchanged() -> None:
+    f = door()
+    with pytest.raises(UnknownLabelError, match=r"u: expected one of the controls \('push', 'nothing'\), got 'pull'"):
+        f.predict("pull")
+    with pytest.raises(UnknownLabelError, match=r"u: expected one of the controls .* got None"):
+        f.predict()
+    labels_text = r"z: expected one of the measurement labels \('open', 'closed'\), got 'ajar'"
+    with pytest.raises(UnknownLabelError, match=labels_text):
+        f.step("push", "ajar")
+    assert f.history == () and f.belief == Categorical([0.5, 0.5], DOOR)
+    with pytest.raises(UnknownLabelError, match=r"u: MarkovTransition takes no control"):
+        MarkovTransition(np.eye(2)).matrix("move")
+    bank = BatchDiscreteBayesFilter([[0.5, 0.5]], f.transition, f.measurement)
+    with pytest.raises(UnknownLabelError, match=r"z: .*got 'ajar'"):
+        bank.update(["ajar"])
+    with pytest.raises(UnknownLabelError, match=r"u: .*got 'pull'"):
+        bank.predict(["pull"])
+    with pytest.raises(UnknownLabelError, match=r"h1: 'FS' is not one of the states"):
+        SPRT(h1="FS").update(Categorical([0.5, 0.5], DOOR))
+    assert isinstance(UnknownLabelError("x"), KeyError)  # generic handlers still catch it
+
+
+# --- zero evidence --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("cls", [DiscreteBayesFilter, LogDiscreteBayesFilter])
+def test_zero_evidence(cls: type) -> None:
+    table = LikelihoodTable({"only_b": [0.0, 1.0]}, exhaustive=False)
+    f = cls(Categorical([1.0, 0.0]), None, table)
+    with pytest.raises(ZeroEvidenceError, match=r"z: measurement 'only_b' has zero likelihood"):
+        f.update("only_b")
+    with pytest.raises(ZeroEvidenceError, match=r"evidence eta = 0"):
+        f.update([0.0, 0.0])
+    assert f.belief.as_float().tolist() == [1.0, 0.0] and f.history == ()
+
+
+# --- non-finite -----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("build", "match"),
+    [
+        (lambda: MarkovTransition([[np.nan, 0.0], [1.0, 1.0]]), r"matrix: expected finite values"),
+        (lambda: KernelTransition([np.inf, 0.0], 2), r"kernel: expected finite values"),
+        (lambda: LikelihoodTable({"a": [np.nan, 1.0]}, exhaustive=False), r"table: expected finite"),
+        (lambda: door().update([0.5, np.inf]), r"likelihood: expected finite values"),
+        (lambda: door().predict("push", dt=np.nan), r"dt: expected a finite time step"),
+        (lambda: LogDiscreteBayesFilter(Categorical([0.5, 0.5])).update_log([np.nan, 0.0]),
+         r"log_likelihood: expected finite values or -inf"),
+        (lambda: BatchDiscreteBayesFilter([[0.5, 0.5]]).update([[np.nan, 1.0]]), r"likelihoods:"),
+        (lambda: KernelTransition.gaussian_turn(8, np.inf), r"sigma_per_sqrt_s: expected a finite"),
+        (lambda: BatchDiscreteBayesFilter([[np.nan, 1.0]]), r"priors: expected finite"),
+    ],
+)
+def test_non_finite(build, match: str) -> None:
+    with pytest.raises(NonFiniteError, match=match):
+        build()
+
+
+# --- time, models, decisions ----------------------------------------------------------------
+
+
+def test_negative_dt_is_a_time_order_error() -> None:
+    turn = KernelTransition.gaussian_turn(8, 0.3)
+    with pytest.raises(TimeOrderError, match=r"dt: expected a time step >= 0 s, got -0.1"):
+        DiscreteBayesFilter(Categorical.uniform(8), turn).predict(dt=-0.1)
+    with pytest.raises(TimeOrderError, match=r"dt\[1\]: expected a time step >= 0"):
+        BatchDiscreteBayesFilter(np.full((2, 8), 1 / 8), turn).predict(dt=[0.1, -0.1])
+
+
+@pytest.mark.parametrize(
+    ("build", "match"),
+    [
+        (lambda: DiscreteBayesFilter([0.5, 0.5]), r"prior: expected an estimation.beliefs.Categorical"),
+        (lambda: DiscreteBayesFilter(Categorical([0.5, 0.5], ("x", "y")), None,
+                                     LikelihoodTable({"a": [0.5, 0.5]}, DOOR, exhaustive=False)),
+         r"measurement: state labels \('open', 'closed'\) differ from the prior's labels"),
+        (lambda: DiscreteBayesFilter(Categorical([0.5, 0.5])).update("open"),
+         r"z: got the label 'open' but the filter has no measurement model"),
+        (lambda: DiscreteBayesFilter(Categorical([0.5, 0.5])).predict("push"),
+         r"u: the filter has no transition model"),
+        (lambda: DiscreteBayesFilter(Categorical.uniform(4), KernelTransition.gaussian_turn(4, 0.1)).predict(),
+         r"dt: GaussianTurnTransition needs the time step"),
+        (lambda: ControlledTransition({}), r"matrices: expected a non-empty mapping"),
+        (lambda: LikelihoodTable({}), r"table: expected a non-empty mapping"),
+        (lambda: ConfusionMatrixModel([[0, 0], [1, 1]], ["a", "b"], alpha=0),
+         r"confusion: true state row\(s\) \[0\] hold no counts"),
+        (lambda: ConfusionMatrixModel([[1, 0], [1, 1]], ["a", "b"], alpha=-1), r"alpha: expected"),
+        (lambda: KernelTransition.gaussian_turn(8, -0.1), r"sigma_per_sqrt_s: expected >= 0"),
+        (lambda: AveragedPosteriorDecision(window=0), r"window: expected an integer >= 1"),
+        (lambda: AveragedPosteriorDecision(threshold=1.2), r"threshold: expected a probability"),
+        (lambda: LastPosteriorDecision("FS").update(1.5), r"posterior: expected P\(FS\) in \[0, 1\]"),
+        (lambda: SPRT(alpha=0.0), r"alpha: expected an error probability in \(0, 1\)"),
+        (lambda: SPRT(alpha=0.6, beta=0.5), r"alpha \+ beta: expected < 1"),
+        (lambda: SPRT(h1="a").update(Categorical.uniform(("a", "b", "c"))), r"h0: expected a label"),
+        (lambda: DiscreteBayesFilter(Categorical([0.5, 0.5]), max_history=-1), r"max_history:"),
+    ],
+)
+def test_validation_errors(build, match: str) -> None:
+    with pytest.raises(ValidationError, match=match):
+        build()
