@@ -1,0 +1,142 @@
+"""Kalman filter speed: wheelsense against filterpy, side by side in one run.
+
+Cases (constant velocity, 2-D position measurement, dt = 0.1 s):
+
+* single filter: one predict + update of :class:`estimation.kalman.KalmanFilter`
+  against ``filterpy.kalman.KalmanFilter``;
+* bank: one predict + update of ``N = 1000`` tracks in
+  :class:`estimation.kalman.KalmanFilterBank` against a Python loop over 1000
+  filterpy filters (the only way filterpy runs many targets);
+* bank with per-track ``dt`` and a mask (80 % of tracks measured).
+
+Each timing is the best of ``--repeat`` rounds (the machine is shared, so the
+minimum is the least disturbed); the peers are timed in alternating rounds.
+Run as ``.venv/bin/python -m benchmarks.bench_kalman`` and pass ``--write`` to
+write ``docs/benchmarks/kalman.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import time
+from collections.abc import Callable
+
+import numpy as np
+from filterpy.kalman import KalmanFilter as FilterpyKF
+from tqdm import tqdm
+
+from estimation.beliefs import Gaussian
+from estimation.kalman import ConstantVelocity, KalmanFilter, KalmanFilterBank, PositionMeasurement
+
+DT = 0.1
+Q_PSD = 0.5
+R_STD = 0.1
+
+
+def _best(fn: Callable[[], object], number: int) -> float:
+    """Seconds per call of ``fn`` over ``number`` calls."""
+    t0 = time.perf_counter()
+    for _ in range(number):
+        fn()
+    return (time.perf_counter() - t0) / number
+
+
+def _filterpy(cv: ConstantVelocity, meas: PositionMeasurement, x0: np.ndarray) -> FilterpyKF:
+    f = FilterpyKF(dim_x=4, dim_z=2)
+    f.F = cv.F(DT)
+    f.Q = cv.Q(DT)
+    f.H = np.array(meas.H)
+    f.R = np.array(meas.R)
+    f.x = x0.reshape(4, 1).copy()
+    f.P = np.eye(4)
+    return f
+
+
+def run(n_tracks: int = 1000, repeat: int = 7, seed: int = 0) -> dict[str, float]:
+    """Time every case; returns seconds per predict+update for each."""
+    rng = np.random.default_rng(seed)
+    cv, meas = ConstantVelocity(Q_PSD), PositionMeasurement(R_STD)
+    kf, bank = KalmanFilter(cv, meas), KalmanFilterBank(cv, meas)
+    z1 = rng.normal(size=2)
+    belief = [Gaussian(np.zeros(4), np.eye(4))]
+    fp_single = _filterpy(cv, meas, np.zeros(4))
+
+    def ours_single() -> None:
+        belief[0] = kf.update(kf.predict(belief[0], DT), z1)
+
+    def filterpy_single() -> None:
+        fp_single.predict()
+        fp_single.update(z1)
+
+    x0 = rng.normal(size=(n_tracks, 4))
+    Z = rng.normal(size=(n_tracks, 2))
+    state = [x0.copy(), np.broadcast_to(np.eye(4), (n_tracks, 4, 4)).copy()]
+    fps = [_filterpy(cv, meas, x0[i]) for i in range(n_tracks)]
+    dts = rng.uniform(0.05, 0.15, n_tracks)
+    mask = rng.random(n_tracks) < 0.8
+
+    def ours_bank() -> None:
+        m, P = bank.predict(state[0], state[1], DT)
+        state[0], state[1] = bank.update(m, P, Z)
+
+    def ours_bank_masked() -> None:
+        m, P = bank.predict(state[0], state[1], dts)
+        state[0], state[1] = bank.update(m, P, Z, mask=mask)
+
+    def filterpy_loop() -> None:
+        for i, f in enumerate(fps):
+            f.predict()
+            f.update(Z[i])
+
+    cases = {
+        "single_ours": (ours_single, 5000),
+        "single_filterpy": (filterpy_single, 5000),
+        "bank_ours": (ours_bank, 200),
+        "bank_ours_dt_mask": (ours_bank_masked, 200),
+        "loop_filterpy": (filterpy_loop, 3),
+    }
+    best = dict.fromkeys(cases, np.inf)
+    for _ in tqdm(range(repeat), desc="bench_kalman rounds"):
+        for name, (fn, number) in cases.items():
+            best[name] = min(best[name], _best(fn, number))
+    return best
+
+
+def report(best: dict[str, float], n_tracks: int, command: str) -> str:
+    """Markdown table of the timings and ratios."""
+    us = {k: v * 1e6 for k, v in best.items()}
+    rows = [
+        ("single filter, predict+update", us["single_ours"], us["single_filterpy"]),
+        (f"{n_tracks} CV tracks, predict+update", us["bank_ours"], us["loop_filterpy"]),
+        (
+            f"{n_tracks} CV tracks, per-track dt + 80 % mask",
+            us["bank_ours_dt_mask"],
+            us["loop_filterpy"],
+        ),
+    ]
+    lines = [
+        "| case | wheelsense (us) | filterpy (us) | speed-up |",
+        "|---|---:|---:|---:|",
+    ]
+    for name, ours, peer in rows:
+        lines.append(f"| {name} | {ours:.1f} | {peer:.1f} | {peer / ours:.1f}x |")
+    machine = f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
+    return "\n".join(
+        [f"Command: `{command}`", "", f"Machine: {machine}, numpy {np.__version__}", "", *lines]
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--tracks", type=int, default=1000)
+    parser.add_argument("--repeat", type=int, default=7)
+    parser.add_argument("--write", action="store_true", help="print the markdown table only")
+    args = parser.parse_args()
+    best = run(args.tracks, args.repeat)
+    print(report(best, args.tracks, ".venv/bin/python -m benchmarks.bench_kalman"))
+
+
+if __name__ == "__main__":
+    main()

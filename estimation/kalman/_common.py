@@ -1,0 +1,148 @@
+"""Internal helpers shared by the Kalman filters: trusted beliefs and edge checks."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from estimation.beliefs import Gaussian
+from estimation.errors import NonFiniteError, ShapeError, ValidationError
+from estimation.kalman.models import _noise_matrix
+
+Array = NDArray[np.float64]
+
+
+def trusted_gaussian(mean: Array, cov: Array) -> Gaussian:
+    """Wrap arrays a filter just computed as a :class:`Gaussian` without re-validating.
+
+    The public constructor checks symmetry and eigenvalues, which costs more
+    than a whole Kalman step; a filter's own output is symmetric by
+    construction (re-symmetrised) and PSD (Joseph form), so the hot path skips
+    it. The arrays must be fresh (not views of user data): they are frozen.
+    """
+    g = object.__new__(Gaussian)
+    mean.setflags(write=False)
+    cov.setflags(write=False)
+    object.__setattr__(g, "mean", mean)
+    object.__setattr__(g, "cov", cov)
+    return g
+
+
+def check_belief(belief: Gaussian, d: int) -> None:
+    """The belief is a :class:`Gaussian` of dimension ``d``."""
+    if not isinstance(belief, Gaussian):
+        raise ValidationError(f"belief: expected an estimation.beliefs.Gaussian, got {type(belief)}")
+    if belief.mean.shape[0] != d:
+        raise ShapeError(f"belief: expected a Gaussian of dimension {d}, got {belief.mean.shape[0]}")
+
+
+def check_vector(z: ArrayLike, m: int, name: str = "z") -> Array:
+    """A finite vector of shape ``(m,)``."""
+    arr = np.asarray(z, dtype=float)
+    if arr.shape != (m,):
+        raise ShapeError(f"{name}: expected shape ({m},), got {arr.shape}")
+    # math.isfinite on a short list is ~3x cheaper than np.isfinite(arr).all()
+    if not all(map(math.isfinite, arr.tolist())):
+        raise NonFiniteError(f"{name}: expected finite values, got {arr}")
+    return arr
+
+
+def noise_or_default(R: ArrayLike | None, default: Array, name: str = "R") -> Array:
+    """``default`` when ``R`` is None, else a validated ``(m, m)`` covariance (or a std float)."""
+    if R is None:
+        return default
+    return _noise_matrix(R, default.shape[0], name)
+
+
+def symmetrise(P: Array) -> Array:
+    """``(P + P^T) / 2`` over the last two axes; exactly symmetric in floating point."""
+    return 0.5 * (P + np.swapaxes(P, -1, -2))
+
+
+def symmetrise_inplace(P: Array) -> Array:
+    """Symmetrise a freshly computed ``(d, d)`` matrix in place and return it."""
+    # A copied transpose: adding the overlapping view in place makes numpy buffer, 3x slower
+    Pt = P.T.copy()
+    P += Pt
+    P *= 0.5
+    return P
+
+
+def inv_spd_small(S: Array, name: str = "S") -> Array:
+    """Inverse of a small symmetric positive-definite ``(m, m)`` matrix.
+
+    Closed form for ``m <= 2`` (position measurements): ``np.linalg.inv`` costs
+    about four times a 2x2 matmul, which dominates a single-filter step.
+
+    Raises
+    ------
+    ValidationError
+        If ``S`` is singular or not positive definite.
+    """
+    m = S.shape[0]
+    if m == 1:
+        s = float(S[0, 0])
+        if not s > 0.0:
+            raise ValidationError(f"{name}: expected a positive-definite matrix, got {s}")
+        return np.array([[1.0 / s]])
+    if m == 2:
+        a, b, c, d = S.ravel().tolist()
+        det = a * d - b * c
+        if not (det > 0.0 and a > 0.0):
+            raise ValidationError(f"{name}: expected a positive-definite matrix, det {det:.3g}")
+        return np.array([[d / det, -b / det], [-c / det, a / det]])
+    try:
+        return np.asarray(np.linalg.inv(S), dtype=float)
+    except np.linalg.LinAlgError as exc:
+        raise ValidationError(f"{name}: expected a positive-definite matrix, it is singular") from exc
+
+
+
+def inv_spd_batch(S: Array, name: str = "S") -> Array:
+    """Inverses of ``N`` small symmetric positive-definite matrices, ``(N, m, m)``.
+
+    Closed form for ``m <= 2`` (elementwise over ``N``, several times faster than
+    ``np.linalg.inv`` on a stack of 2x2 matrices).
+
+    Raises
+    ------
+    ValidationError
+        If any ``S_n`` is singular or not positive definite.
+    """
+    m = S.shape[-1]
+    if m == 1:
+        if not np.all(S > 0.0):
+            raise ValidationError(f"{name}: expected positive-definite matrices")
+        return 1.0 / S
+    if m == 2:
+        a, b, c, d = S[:, 0, 0], S[:, 0, 1], S[:, 1, 0], S[:, 1, 1]
+        det = a * d - b * c
+        if not (np.all(det > 0.0) and np.all(a > 0.0)):
+            raise ValidationError(f"{name}: expected positive-definite matrices")
+        out = np.empty_like(S)
+        inv_det = 1.0 / det
+        out[:, 0, 0] = d * inv_det
+        out[:, 0, 1] = -b * inv_det
+        out[:, 1, 0] = -c * inv_det
+        out[:, 1, 1] = a * inv_det
+        return out
+    try:
+        return np.asarray(np.linalg.inv(S), dtype=float)
+    except np.linalg.LinAlgError as exc:
+        raise ValidationError(f"{name}: expected positive-definite matrices, one is singular") from exc
+
+
+def selection_of(H: Array) -> slice | None:
+    """``slice(i, i + m)`` if ``H`` is a contiguous block of identity rows ``[0 I 0]``, else None.
+
+    Then ``H x = x[sel]`` and ``P H^T = P[:, sel]`` are views instead of products.
+    """
+    m, d = H.shape
+    for start in range(d - m + 1):
+        ref = np.zeros((m, d))
+        ref[:, start : start + m] = np.eye(m)
+        if np.array_equal(H, ref):
+            return slice(start, start + m)
+    return None

@@ -1,0 +1,349 @@
+r"""A bank of ``N`` independent linear Kalman filters stepped as arrays.
+
+The state of the bank is two arrays, ``mean (N, d)`` and ``cov (N, d, d)``;
+every operation is a batched matrix product or a batched solve, with no Python
+loop over tracks. Per track it computes exactly the equations of
+:class:`~estimation.kalman.KalmanFilter` (Joseph-form update, re-symmetrised
+covariance), with a per-track time step ``dt (N,)`` and a boolean ``mask (N,)``
+that selects which tracks are predicted / updated (the others pass through
+unchanged, bit for bit).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from estimation._validation import check_symmetric_psd
+from estimation.errors import NonFiniteError, ShapeError, ValidationError
+from estimation.kalman._common import inv_spd_batch, selection_of
+from estimation.kalman.filter import _fq_from
+from estimation.kalman.models import LinearMeasurement, MotionModel, check_dt, check_dt_batch
+
+__all__ = ["KalmanFilterBank"]
+
+Array = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+_LOG_2PI = float(np.log(2.0 * np.pi))
+
+
+def _batched_fq(motion: MotionModel, dt: Array) -> tuple[Array, Array]:
+    fq = getattr(motion, "FQ_batch", None)
+    if fq is not None:
+        f, q = fq(dt)
+        return np.asarray(f, dtype=float), np.asarray(q, dtype=float)
+    return np.asarray(motion.F_batch(dt), float), np.asarray(motion.Q_batch(dt), float)
+
+
+class KalmanFilterBank:
+    r"""``N`` Kalman filters sharing one motion and one measurement model.
+
+    Parameters
+    ----------
+    motion : MotionModel
+        State dimension ``d``; its ``F_batch`` / ``Q_batch`` give per-track matrices.
+    measurement : LinearMeasurement
+        ``H (m, d)``, default ``R (m, m)`` (overridable per track in :meth:`update`).
+
+    Notes
+    -----
+    The bank keeps scratch arrays between calls (it is fast because it does not
+    allocate temporaries), so one instance must not be used from two threads
+    at once; inputs are never modified and results are always new arrays.
+    Arrays are validated for shape and finiteness on every call (cheap); the
+    covariances are not eigen-checked per call since the bank's own output is
+    PSD by construction; call :meth:`check_state` on covariances from outside.
+    """
+
+    def __init__(self, motion: MotionModel, measurement: LinearMeasurement) -> None:
+        d = int(motion.dim)
+        H = np.asarray(measurement.H, dtype=float)
+        if H.ndim != 2 or H.shape[1] != d:
+            raise ShapeError(
+                f"measurement.H: expected shape (m, {d}) for a {d}-dimensional motion model, "
+                f"got {H.shape}"
+            )
+        self.motion = motion
+        self.measurement = measurement
+        self._d, self._m = d, int(H.shape[0])
+        self._H, self._HT = H, np.ascontiguousarray(H.T)
+        self._R = np.asarray(measurement.R, dtype=float)
+        self._I = np.eye(d)
+        self._sel = selection_of(H)
+        if self._sel is not None:  # flat indices of the (m, m) block H P H^T inside (d, d)
+            idx = np.arange(d * d).reshape(d, d)[self._sel, self._sel]
+            self._s_idx = idx.ravel()
+        self._dt: float | None = None
+        self._F = self._FT = self._Q = self._I
+        self._work: dict[str, Array] = {}
+
+    @property
+    def dim(self) -> int:
+        """State dimension ``d``."""
+        return self._d
+
+    @property
+    def measurement_dim(self) -> int:
+        """Measurement dimension ``m``."""
+        return self._m
+
+    # -- validation at the edge ------------------------------------------------
+
+    def _check(self, mean: ArrayLike, cov: ArrayLike) -> tuple[Array, Array]:
+        mu = np.asarray(mean, dtype=float)
+        P = np.asarray(cov, dtype=float)
+        d = self._d
+        if mu.ndim != 2 or mu.shape[1] != d:
+            raise ShapeError(f"mean: expected shape (N, {d}), got {mu.shape}")
+        n = mu.shape[0]
+        if P.shape != (n, d, d):
+            raise ShapeError(f"cov: expected shape ({n}, {d}, {d}), got {P.shape}")
+        if not (np.isfinite(mu).all() and np.isfinite(P).all()):
+            raise NonFiniteError("mean/cov: expected finite values, got NaN/inf entries")
+        return mu, P
+
+    def _mask(self, mask: ArrayLike | None, n: int) -> BoolArray | None:
+        if mask is None:
+            return None
+        mk = np.asarray(mask)
+        if mk.shape != (n,) or mk.dtype != np.bool_:
+            raise ShapeError(f"mask: expected a boolean array of shape ({n},), got {mk.dtype} {mk.shape}")
+        return mk
+
+    def _noise(self, R: ArrayLike | None, n: int) -> Array:
+        if R is None:
+            return self._R
+        r = np.asarray(R, dtype=float)
+        m = self._m
+        if r.shape not in ((n, m, m), (m, m)):
+            raise ShapeError(f"R: expected shape ({n}, {m}, {m}) or ({m}, {m}), got {r.shape}")
+        if not np.isfinite(r).all():
+            raise NonFiniteError("R: expected finite values, got NaN/inf entries")
+        check_symmetric_psd(r, "R")
+        return r
+
+    def _scratch(self, name: str, shape: tuple[int, ...]) -> Array:
+        # Reused work arrays: a fresh (N, d, d) temporary per product costs page faults
+        # (glibc trims and regrows the heap), which doubled the update time at N = 1000.
+        buf = self._work.get(name)
+        if buf is None or buf.shape != shape:
+            buf = np.empty(shape)
+            self._work[name] = buf
+        return buf
+
+    def _symmetrised(self, P: Array) -> Array:
+        """A new array ``(P + P^T) / 2`` for a stack ``(N, d, d)``."""
+        Pt = self._scratch("T", P.shape)
+        np.copyto(Pt, np.swapaxes(P, -1, -2))  # adding a transposed view directly is 3x slower
+        out = P + Pt
+        out *= 0.5
+        return out
+
+    def check_state(self, mean: ArrayLike, cov: ArrayLike) -> tuple[Array, Array]:
+        """Full validation of a bank state: shapes, finiteness and symmetric PSD covariances.
+
+        Returns
+        -------
+        mean, cov : ndarray, shapes (N, d) and (N, d, d)
+            Float copies.
+        """
+        mu, P = self._check(mean, cov)
+        check_symmetric_psd(P, "cov")
+        return mu.copy(), P.copy()
+
+    # -- filtering -------------------------------------------------------------
+
+    def _transition(self, dt: ArrayLike | float, n: int) -> tuple[Array, Array, Array]:
+        if np.ndim(dt) == 0:
+            t = check_dt(float(dt))  # type: ignore[arg-type]
+            if t != self._dt:
+                F, Q = _fq_from(self.motion, t)
+                self._F, self._FT, self._Q, self._dt = F, np.ascontiguousarray(F.T), Q, t
+            return self._F, self._FT, self._Q
+        F, Q = _batched_fq(self.motion, check_dt_batch(dt, n))
+        return F, np.swapaxes(F, -1, -2), Q
+
+    def predict(
+        self, mean: ArrayLike, cov: ArrayLike, dt: ArrayLike | float, mask: ArrayLike | None = None
+    ) -> tuple[Array, Array]:
+        r"""Predict every (or every masked) track: :math:`F_n x_n`, :math:`F_n P_n F_n^\top + Q_n`.
+
+        Parameters
+        ----------
+        mean : array_like, shape (N, d)
+        cov : array_like, shape (N, d, d)
+        dt : float or array_like, shape (N,)
+            One step for all tracks, or one per track; seconds, ``>= 0``.
+        mask : bool array, shape (N,), optional
+            Tracks to predict; the others are returned unchanged.
+
+        Returns
+        -------
+        mean, cov : ndarray, shapes (N, d) and (N, d, d)
+            New arrays; the inputs are not modified.
+
+        Raises
+        ------
+        ShapeError, NonFiniteError, TimeOrderError
+        """
+        mu, P = self._check(mean, cov)
+        n = mu.shape[0]
+        mk = self._mask(mask, n)
+        F, FT, Q = self._transition(dt, n)
+        d = self._d
+        FP = self._scratch("FP", (n, d, d))
+        if F.ndim == 2:
+            # One shared F: P_n F^T for all n is a single (N*d, d) x (d, d) GEMM
+            mu_new = mu @ FT
+            PFT = self._scratch("PFT", (n, d, d))
+            np.matmul(P.reshape(n * d, d), FT, out=PFT.reshape(n * d, d))
+            np.matmul(F, PFT, out=FP)
+        else:
+            mu_new = np.einsum("nij,nj->ni", F, mu)
+            np.matmul(F, P, out=FP)
+            FP = FP @ np.ascontiguousarray(FT)
+        FP += Q
+        P_new = self._symmetrised(FP)
+        if mk is not None:
+            keep = ~mk
+            mu_new[keep] = mu[keep]
+            P_new[keep] = P[keep]
+        return mu_new, P_new
+
+    def innovation(
+        self, mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike | None = None
+    ) -> tuple[Array, Array]:
+        r"""Innovations :math:`\nu_n = z_n - H x_n` (N, m) and covariances :math:`S_n` (N, m, m)."""
+        mu, P = self._check(mean, cov)
+        n = mu.shape[0]
+        zv = self._measurements(z, n, None)
+        Rm = self._noise(R, n)
+        return zv - mu @ self._HT, self._H @ P @ self._HT + Rm
+
+    def _measurements(self, z: ArrayLike, n: int, mask: BoolArray | None) -> Array:
+        zv = np.asarray(z, dtype=float)
+        if zv.shape != (n, self._m):
+            raise ShapeError(f"z: expected shape ({n}, {self._m}), got {zv.shape}")
+        rows = np.isfinite(zv).all(axis=1)
+        if not (rows.all() if mask is None else rows[mask].all()):
+            raise NonFiniteError("z: expected finite measurements for every updated track")
+        return zv
+
+    def update(
+        self,
+        mean: ArrayLike,
+        cov: ArrayLike,
+        z: ArrayLike,
+        mask: ArrayLike | None = None,
+        R: ArrayLike | None = None,
+    ) -> tuple[Array, Array]:
+        r"""Joseph-form update of every (or every masked) track.
+
+        .. math::
+            K_n = P_n H^\top S_n^{-1}, \quad x_n \leftarrow x_n + K_n \nu_n, \quad
+            P_n \leftarrow (I - K_n H) P_n (I - K_n H)^\top + K_n R_n K_n^\top
+
+        Parameters
+        ----------
+        mean : array_like, shape (N, d)
+        cov : array_like, shape (N, d, d)
+        z : array_like, shape (N, m)
+            One measurement per track; rows of tracks outside ``mask`` are
+            ignored and may be NaN.
+        mask : bool array, shape (N,), optional
+            Tracks that have a measurement.
+        R : array_like, shape (N, m, m) or (m, m), optional
+            Per-track (or common) measurement noise; default the model's ``R``.
+
+        Returns
+        -------
+        mean, cov : ndarray, shapes (N, d) and (N, d, d)
+        """
+        mu, P = self._check(mean, cov)
+        n = mu.shape[0]
+        mk = self._mask(mask, n)
+        zv = self._measurements(z, n, mk)
+        Rm = self._noise(R, n)
+        if mk is not None:
+            zv = np.where(mk[:, None], zv, 0.0)  # NaN rows would otherwise spread into sums
+        d, m, sel = self._d, self._m, self._sel
+        S = self._scratch("S", (n, m, m))
+        if sel is not None:  # H picks state entries: views replace products with H
+            PHT, HP = P[:, :, sel], P[:, sel, :]
+            np.take(P.reshape(n, d * d), self._s_idx, axis=1, out=S.reshape(n, m * m))
+            nu = zv - mu[:, sel]
+        else:
+            PHT, HP = P @ self._HT, self._H @ P
+            np.matmul(self._H, PHT, out=S)
+            nu = zv - mu @ self._HT
+        S += Rm
+        K = self._scratch("K", (n, d, m))
+        np.matmul(PHT, inv_spd_batch(S, "S"), out=K)
+        mu_new = np.einsum("nij,nj->ni", K, nu)
+        mu_new += mu
+        # Joseph form (I-KH)P(I-KH)^T + KRK^T, factorised as L - (L H^T - K R) K^T with
+        # L = (I-KH)P = P - K(HP): identical algebra for any gain, three batched products
+        # instead of six (the bank's cost is the number of batched products).
+        L = self._scratch("L", (n, d, d))
+        np.matmul(K, HP, out=L)
+        np.subtract(P, L, out=L)
+        G = self._scratch("G", (n, d, m))
+        if Rm.ndim == 2:
+            np.matmul(K.reshape(n * d, m), Rm, out=G.reshape(n * d, m))
+        else:
+            np.matmul(K, Rm, out=G)
+        np.subtract(L[:, :, sel] if sel is not None else L @ self._HT, G, out=G)
+        # a contiguous K^T: matmul with a transposed view takes numpy's slow non-BLAS loop
+        KT = self._scratch("KT", (n, m, d))
+        np.copyto(KT, np.swapaxes(K, -1, -2))
+        GKT = self._scratch("GKT", (n, d, d))
+        np.matmul(G, KT, out=GKT)
+        np.subtract(L, GKT, out=L)
+        P_new = self._symmetrised(L)
+        if mk is not None:
+            keep = ~mk
+            mu_new[keep] = mu[keep]
+            P_new[keep] = P[keep]
+        return mu_new, P_new
+
+    def log_likelihood(
+        self, mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike | None = None
+    ) -> Array:
+        r"""Per-track :math:`\log \mathcal{N}(z_n; H x_n, S_n)`, shape ``(N,)``."""
+        nu, S = self.innovation(mean, cov, z, R)
+        sol = np.linalg.solve(S, nu[:, :, None])[:, :, 0]
+        _, logdet = np.linalg.slogdet(S)
+        return -0.5 * (self._m * _LOG_2PI + logdet + np.einsum("ni,ni->n", nu, sol))
+
+    def mahalanobis2(
+        self, mean: ArrayLike, cov: ArrayLike, Z: ArrayLike, R: ArrayLike | None = None
+    ) -> Array:
+        r"""Gating cost: :math:`d^2_{nj} = (Z_j - H x_n)^\top S_n^{-1} (Z_j - H x_n)`.
+
+        Parameters
+        ----------
+        mean : array_like, shape (N, d)
+        cov : array_like, shape (N, d, d)
+        Z : array_like, shape (M, m)
+            Detections.
+        R : array_like, shape (N, m, m) or (m, m), optional
+
+        Returns
+        -------
+        ndarray, shape (N, M)
+            Squared Mahalanobis distances (chi-square with ``m`` dof under the model).
+        """
+        mu, P = self._check(mean, cov)
+        n = mu.shape[0]
+        Zv = np.asarray(Z, dtype=float)
+        if Zv.ndim != 2 or Zv.shape[1] != self._m:
+            raise ShapeError(f"Z: expected shape (M, {self._m}), got {Zv.shape}")
+        if not np.isfinite(Zv).all():
+            raise NonFiniteError("Z: expected finite detections, got NaN/inf entries")
+        S = self._H @ P @ self._HT + self._noise(R, n)
+        try:
+            Sinv = np.linalg.inv(S)
+        except np.linalg.LinAlgError as exc:
+            raise ValidationError("cov: innovation covariance S is singular") from exc
+        nu = Zv[None, :, :] - (mu @ self._HT)[:, None, :]
+        return np.einsum("nki,nij,nkj->nk", nu, Sinv, nu)

@@ -1,0 +1,520 @@
+r"""Linear-Gaussian motion and measurement models.
+
+Motion models give the discrete transition of a state over a time step ``dt``
+(seconds),
+
+.. math:: x_{k+1} = F(\Delta t)\, x_k + w_k, \qquad w_k \sim \mathcal{N}(0, Q(\Delta t)),
+
+and measurement models the linear observation
+
+.. math:: z_k = H x_k + v_k, \qquad v_k \sim \mathcal{N}(0, R).
+
+State layouts (``ndim`` spatial axes, shown for ``ndim = 2``): position first,
+then velocity, then acceleration, each block ordered by axis::
+
+    RandomWalk            [x, y]
+    ConstantVelocity      [x, y, vx, vy]
+    NearlyStationary      [x, y, vx, vy]          (same state as ConstantVelocity)
+    ConstantAcceleration  [x, y, vx, vy, ax, ay]
+
+So every matrix is the Kronecker product of a per-axis ``(k, k)`` block with
+the ``(ndim, ndim)`` identity, :math:`F = A(\Delta t) \otimes I_{n}`. Every
+model has a single-step form (``F(dt)``, ``Q(dt)``, shapes ``(d, d)``) and a
+batched form for a bank of tracks (``F_batch(dt)``, ``Q_batch(dt)``, ``dt``
+shape ``(N,)``, result ``(N, d, d)``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from estimation._validation import as_finite_array, check_symmetric_psd
+from estimation.errors import NonFiniteError, ShapeError, TimeOrderError, ValidationError
+
+__all__ = [
+    "MotionModel",
+    "MeasurementModel",
+    "ConstantVelocity",
+    "ConstantAcceleration",
+    "RandomWalk",
+    "NearlyStationary",
+    "LinearMotion",
+    "PositionMeasurement",
+    "LinearMeasurement",
+    "check_dt",
+    "check_dt_batch",
+]
+
+Array = NDArray[np.float64]
+
+
+def check_dt(dt: float) -> float:
+    """Validate one time step: finite and ``>= 0`` (raises :class:`TimeOrderError` if negative)."""
+    value = float(dt)
+    if not math.isfinite(value):
+        raise NonFiniteError(f"dt: expected a finite time step in seconds, got {value}")
+    if value < 0.0:
+        raise TimeOrderError(f"dt: expected a time step >= 0 s, got {value} (time ran backwards)")
+    return value
+
+
+def check_dt_batch(dt: ArrayLike, n: int | None = None) -> Array:
+    """Validate per-track time steps: shape ``(N,)``, finite, ``>= 0``."""
+    arr = np.asarray(dt, dtype=float)
+    if arr.ndim != 1 or (n is not None and arr.shape[0] != n):
+        expected = f"({n},)" if n is not None else "(N,)"
+        raise ShapeError(f"dt: expected shape {expected}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise NonFiniteError("dt: expected finite time steps in seconds, got NaN/inf entries")
+    if np.any(arr < 0.0):
+        raise TimeOrderError(
+            f"dt: expected time steps >= 0 s, got min {arr.min()} (time ran backwards)"
+        )
+    return arr
+
+
+def _kron_eye(block: Array, ndim: int) -> Array:
+    """``block (..., k, k)`` Kronecker ``I_ndim`` -> ``(..., k*ndim, k*ndim)``."""
+    lead, k = block.shape[:-2], block.shape[-1]
+    out = np.zeros((*lead, k, ndim, k, ndim))
+    for ax in range(ndim):  # a loop over axes (2), not tracks: one strided copy each
+        out[..., :, ax, :, ax] = block
+    return out.reshape(*lead, k * ndim, k * ndim)
+
+
+def _matrix(rows: list[list[Array | float]], dt: Array) -> Array:
+    """Assemble per-step scalars (arrays shaped like ``dt`` or constants) into ``(..., k, k)``."""
+    k = len(rows)
+    out = np.empty((*dt.shape, k, k))
+    for i, row in enumerate(rows):
+        for j, value in enumerate(row):
+            out[..., i, j] = value
+    return out
+
+
+@runtime_checkable
+class MotionModel(Protocol):
+    """What a filter needs from a linear motion model."""
+
+    @property
+    def dim(self) -> int:
+        """State dimension ``d``."""
+        ...
+
+    def F(self, dt: float) -> Array:
+        """Transition matrix, shape ``(d, d)``."""
+        ...
+
+    def Q(self, dt: float) -> Array:
+        """Process-noise covariance, shape ``(d, d)``."""
+        ...
+
+    def F_batch(self, dt: Array) -> Array:
+        """Transition matrices for per-track steps ``dt (N,)``, shape ``(N, d, d)``."""
+        ...
+
+    def Q_batch(self, dt: Array) -> Array:
+        """Process-noise covariances for ``dt (N,)``, shape ``(N, d, d)``."""
+        ...
+
+
+@runtime_checkable
+class MeasurementModel(Protocol):
+    """What a filter needs from a linear measurement model."""
+
+    @property
+    def H(self) -> Array:
+        """Observation matrix, shape ``(m, d)``."""
+        ...
+
+    @property
+    def R(self) -> Array:
+        """Measurement-noise covariance, shape ``(m, m)``."""
+        ...
+
+
+class _Kinematic:
+    """Shared machinery: subclasses give the per-axis blocks ``A(dt)``, ``B(dt)``."""
+
+    ndim: int
+
+    def _blocks(self, dt: Array) -> tuple[Array, Array]:
+        raise NotImplementedError
+
+    @property
+    def order(self) -> int:
+        """Number of per-axis derivatives in the state (1 = position only)."""
+        raise NotImplementedError
+
+    @property
+    def dim(self) -> int:
+        """State dimension ``d = order * ndim``."""
+        return self.order * self.ndim
+
+    def F(self, dt: float) -> Array:
+        """Transition matrix :math:`F(\\Delta t) = A(\\Delta t) \\otimes I`, shape ``(d, d)``."""
+        a, _ = self._blocks(np.asarray(check_dt(dt)))
+        return _kron_eye(a, self.ndim)
+
+    def Q(self, dt: float) -> Array:
+        """Process-noise covariance :math:`Q(\\Delta t) = B(\\Delta t) \\otimes I`, ``(d, d)``."""
+        _, b = self._blocks(np.asarray(check_dt(dt)))
+        return _kron_eye(b, self.ndim)
+
+    def FQ(self, dt: float) -> tuple[Array, Array]:
+        """Both ``F(dt)`` and ``Q(dt)`` in one call (the filters' hot path)."""
+        a, b = self._blocks(np.asarray(check_dt(dt)))
+        return _kron_eye(a, self.ndim), _kron_eye(b, self.ndim)
+
+    def F_batch(self, dt: ArrayLike) -> Array:
+        """Transition matrices for per-track ``dt (N,)``, shape ``(N, d, d)``."""
+        a, _ = self._blocks(check_dt_batch(dt))
+        return _kron_eye(a, self.ndim)
+
+    def Q_batch(self, dt: ArrayLike) -> Array:
+        """Process-noise covariances for per-track ``dt (N,)``, shape ``(N, d, d)``."""
+        _, b = self._blocks(check_dt_batch(dt))
+        return _kron_eye(b, self.ndim)
+
+    def FQ_batch(self, dt: ArrayLike) -> tuple[Array, Array]:
+        """Both ``F_batch(dt)`` and ``Q_batch(dt)``, each ``(N, d, d)``."""
+        a, b = self._blocks(check_dt_batch(dt))
+        return _kron_eye(a, self.ndim), _kron_eye(b, self.ndim)
+
+
+def _check_positive(value: float, name: str, allow_zero: bool = True) -> float:
+    v = float(value)
+    if not np.isfinite(v):
+        raise NonFiniteError(f"{name}: expected a finite number, got {v}")
+    if v < 0.0 or (v == 0.0 and not allow_zero):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ValidationError(f"{name}: expected a value {bound}, got {v}")
+    return v
+
+
+def _check_ndim(ndim: int) -> int:
+    if int(ndim) != ndim or ndim < 1:
+        raise ValidationError(f"ndim: expected a positive integer number of axes, got {ndim}")
+    return int(ndim)
+
+
+@dataclass(frozen=True)
+class ConstantVelocity(_Kinematic):
+    r"""Constant velocity driven by continuous white-noise acceleration.
+
+    Per axis, with state :math:`[p, v]` and acceleration PSD :math:`q`:
+
+    .. math::
+        A(\Delta t) = \begin{bmatrix} 1 & \Delta t \\ 0 & 1 \end{bmatrix}, \qquad
+        B(\Delta t) = q \begin{bmatrix} \Delta t^3/3 & \Delta t^2/2 \\
+                                        \Delta t^2/2 & \Delta t \end{bmatrix}
+
+    Parameters
+    ----------
+    q : float
+        Continuous white-noise acceleration power spectral density, m^2/s^3, ``>= 0``.
+    ndim : int
+        Number of spatial axes (2 gives state ``[x, y, vx, vy]``).
+    """
+
+    q: float
+    ndim: int = 2
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "q", _check_positive(self.q, "q"))
+        object.__setattr__(self, "ndim", _check_ndim(self.ndim))
+
+    @property
+    def order(self) -> int:
+        """Position and velocity: 2."""
+        return 2
+
+    def _blocks(self, dt: Array) -> tuple[Array, Array]:
+        q, dt2 = self.q, dt * dt
+        a = _matrix([[1.0, dt], [0.0, 1.0]], dt)
+        b = _matrix([[q * dt2 * dt / 3.0, q * dt2 / 2.0], [q * dt2 / 2.0, q * dt]], dt)
+        return a, b
+
+
+@dataclass(frozen=True)
+class ConstantAcceleration(_Kinematic):
+    r"""Constant acceleration driven by continuous white-noise jerk.
+
+    Per axis, with state :math:`[p, v, a]` and jerk PSD :math:`q`:
+
+    .. math::
+        A = \begin{bmatrix} 1 & \Delta t & \Delta t^2/2 \\ 0 & 1 & \Delta t \\ 0 & 0 & 1
+            \end{bmatrix}, \qquad
+        B = q \begin{bmatrix} \Delta t^5/20 & \Delta t^4/8 & \Delta t^3/6 \\
+                               \Delta t^4/8 & \Delta t^3/3 & \Delta t^2/2 \\
+                               \Delta t^3/6 & \Delta t^2/2 & \Delta t \end{bmatrix}
+
+    Parameters
+    ----------
+    q : float
+        Continuous white-noise jerk PSD, m^2/s^5, ``>= 0``.
+    ndim : int
+        Number of spatial axes (2 gives ``[x, y, vx, vy, ax, ay]``).
+    """
+
+    q: float
+    ndim: int = 2
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "q", _check_positive(self.q, "q"))
+        object.__setattr__(self, "ndim", _check_ndim(self.ndim))
+
+    @property
+    def order(self) -> int:
+        """Position, velocity and acceleration: 3."""
+        return 3
+
+    def _blocks(self, dt: Array) -> tuple[Array, Array]:
+        q, t2 = self.q, dt * dt
+        t3 = t2 * dt
+        a = _matrix([[1.0, dt, t2 / 2.0], [0.0, 1.0, dt], [0.0, 0.0, 1.0]], dt)
+        b = _matrix(
+            [
+                [q * t3 * t2 / 20.0, q * t2 * t2 / 8.0, q * t3 / 6.0],
+                [q * t2 * t2 / 8.0, q * t3 / 3.0, q * t2 / 2.0],
+                [q * t3 / 6.0, q * t2 / 2.0, q * dt],
+            ],
+            dt,
+        )
+        return a, b
+
+
+@dataclass(frozen=True)
+class RandomWalk(_Kinematic):
+    r"""Position-only random walk (Brownian motion).
+
+    .. math:: A = [1], \qquad B = [q\, \Delta t]
+
+    Parameters
+    ----------
+    q : float
+        Position diffusion PSD, m^2/s, ``>= 0``.
+    ndim : int
+        Number of spatial axes (2 gives ``[x, y]``).
+    """
+
+    q: float
+    ndim: int = 2
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "q", _check_positive(self.q, "q"))
+        object.__setattr__(self, "ndim", _check_ndim(self.ndim))
+
+    @property
+    def order(self) -> int:
+        """Position only: 1."""
+        return 1
+
+    def _blocks(self, dt: Array) -> tuple[Array, Array]:
+        return _matrix([[1.0]], dt), _matrix([[self.q * dt]], dt)
+
+
+@dataclass(frozen=True)
+class NearlyStationary(_Kinematic):
+    r"""A target that is (nearly) stopped, on the constant-velocity state ``[x, y, vx, vy]``.
+
+    The velocity is an Ornstein-Uhlenbeck process that decays to zero with time
+    constant :math:`\tau` and stationary spread :math:`\sigma_v`; the position
+    integrates it and also diffuses with PSD :math:`q_p` (small jitter of a
+    chair turning on the spot). Exact discretisation, with
+    :math:`a = e^{-\Delta t/\tau}`:
+
+    .. math::
+        A = \begin{bmatrix} 1 & \tau(1-a) \\ 0 & a \end{bmatrix}, \qquad
+        B = \begin{bmatrix}
+              2\sigma_v^2\tau\,[\Delta t - 2\tau(1-a) + \tfrac{\tau}{2}(1-a^2)] + q_p \Delta t
+              & \sigma_v^2 \tau (1-a)^2 \\
+              \sigma_v^2 \tau (1-a)^2 & \sigma_v^2 (1 - a^2) \end{bmatrix}
+
+    Because the state matches :class:`ConstantVelocity`, an :class:`IMM` can mix
+    the two modes directly (moving / stopped).
+
+    Parameters
+    ----------
+    tau : float
+        Velocity decay time constant, s, ``> 0``.
+    velocity_std : float
+        Stationary standard deviation of the residual velocity, m/s, ``>= 0``.
+    q_position : float
+        Extra position diffusion PSD, m^2/s, ``>= 0``.
+    ndim : int
+        Number of spatial axes.
+    """
+
+    tau: float = 0.5
+    velocity_std: float = 0.05
+    q_position: float = 1e-3
+    ndim: int = 2
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "tau", _check_positive(self.tau, "tau", allow_zero=False))
+        object.__setattr__(self, "velocity_std", _check_positive(self.velocity_std, "velocity_std"))
+        object.__setattr__(self, "q_position", _check_positive(self.q_position, "q_position"))
+        object.__setattr__(self, "ndim", _check_ndim(self.ndim))
+
+    @property
+    def order(self) -> int:
+        """Position and velocity: 2."""
+        return 2
+
+    def _blocks(self, dt: Array) -> tuple[Array, Array]:
+        tau, s2 = self.tau, self.velocity_std**2
+        one_minus_a = -np.expm1(-dt / tau)  # expm1 keeps 1 - a accurate for dt << tau
+        a = 1.0 - one_minus_a
+        one_minus_a2 = one_minus_a * (1.0 + a)
+        qxx = 2.0 * s2 * tau * (dt - 2.0 * tau * one_minus_a + 0.5 * tau * one_minus_a2)
+        qxx = np.maximum(qxx, 0.0) + self.q_position * dt  # clip float cancellation at tiny dt
+        qxv = s2 * tau * one_minus_a**2
+        fa = _matrix([[1.0, tau * one_minus_a], [0.0, a]], dt)
+        fb = _matrix([[qxx, qxv], [qxv, s2 * one_minus_a2]], dt)
+        return fa, fb
+
+
+@dataclass(frozen=True, eq=False)
+class LinearMotion:
+    r"""A time-invariant linear model given as matrices, :math:`x_{k+1} = F x_k + w_k`.
+
+    ``dt`` is accepted (and validated) but ignored: ``F`` and ``Q`` are per step.
+
+    Parameters
+    ----------
+    F_matrix : array_like, shape (d, d)
+        Transition matrix.
+    Q_matrix : array_like, shape (d, d)
+        Process-noise covariance, symmetric PSD.
+    """
+
+    F_matrix: Array
+    Q_matrix: Array
+
+    def __post_init__(self) -> None:
+        f = as_finite_array(self.F_matrix, "F_matrix", (None, None))
+        if f.shape[0] != f.shape[1]:
+            raise ShapeError(f"F_matrix: expected a square (d, d) matrix, got {f.shape}")
+        q = as_finite_array(self.Q_matrix, "Q_matrix", f.shape)
+        check_symmetric_psd(q, "Q_matrix")
+        f.setflags(write=False)
+        q.setflags(write=False)
+        object.__setattr__(self, "F_matrix", f)
+        object.__setattr__(self, "Q_matrix", q)
+
+    @property
+    def dim(self) -> int:
+        """State dimension ``d``."""
+        return int(self.F_matrix.shape[0])
+
+    def F(self, dt: float) -> Array:
+        """The constant ``F``, shape ``(d, d)``."""
+        check_dt(dt)
+        return self.F_matrix
+
+    def Q(self, dt: float) -> Array:
+        """The constant ``Q``, shape ``(d, d)``."""
+        check_dt(dt)
+        return self.Q_matrix
+
+    def FQ(self, dt: float) -> tuple[Array, Array]:
+        """``(F, Q)``."""
+        check_dt(dt)
+        return self.F_matrix, self.Q_matrix
+
+    def F_batch(self, dt: ArrayLike) -> Array:
+        """``F`` repeated for each track, shape ``(N, d, d)``."""
+        n = check_dt_batch(dt).shape[0]
+        return np.broadcast_to(self.F_matrix, (n, self.dim, self.dim))
+
+    def Q_batch(self, dt: ArrayLike) -> Array:
+        """``Q`` repeated for each track, shape ``(N, d, d)``."""
+        n = check_dt_batch(dt).shape[0]
+        return np.broadcast_to(self.Q_matrix, (n, self.dim, self.dim))
+
+    def FQ_batch(self, dt: ArrayLike) -> tuple[Array, Array]:
+        """Both batched matrices."""
+        return self.F_batch(dt), self.Q_batch(dt)
+
+
+def _noise_matrix(R: ArrayLike, m: int, name: str = "R") -> Array:
+    arr = np.asarray(R, dtype=float)
+    if arr.ndim == 0:
+        std = _check_positive(float(arr), f"{name} (standard deviation)", allow_zero=False)
+        return np.eye(m) * std**2
+    cov = as_finite_array(arr, name, (m, m))
+    check_symmetric_psd(cov, name)
+    return cov
+
+
+@dataclass(frozen=True, eq=False)
+class LinearMeasurement:
+    r"""Linear observation :math:`z = H x + v`, :math:`v \sim \mathcal{N}(0, R)`.
+
+    Parameters
+    ----------
+    H : array_like, shape (m, d)
+        Observation matrix.
+    R : float or array_like, shape (m, m)
+        Noise: a float is a standard deviation (``R = std^2 I``), a matrix is the covariance.
+    """
+
+    H: Array
+    R: Array
+
+    def __post_init__(self) -> None:
+        h = as_finite_array(self.H, "H", (None, None))
+        r = _noise_matrix(self.R, h.shape[0])
+        h.setflags(write=False)
+        r.setflags(write=False)
+        object.__setattr__(self, "H", h)
+        object.__setattr__(self, "R", r)
+
+    @property
+    def dim(self) -> int:
+        """Measurement dimension ``m``."""
+        return int(self.H.shape[0])
+
+    @property
+    def state_dim(self) -> int:
+        """State dimension ``d``."""
+        return int(self.H.shape[1])
+
+
+@dataclass(frozen=True, eq=False, init=False)
+class PositionMeasurement(LinearMeasurement):
+    r"""Observe the position block of any kinematic state: :math:`H = [I_n \; 0]`.
+
+    Parameters
+    ----------
+    R : float or array_like, shape (ndim, ndim)
+        A float is the position standard deviation in metres (``R = std^2 I``);
+        a matrix is the covariance in m^2.
+    state_dim : int
+        State dimension ``d`` (2 random walk, 4 constant velocity, 6 constant acceleration).
+    ndim : int
+        Number of position axes ``m``.
+
+    Attributes
+    ----------
+    H : ndarray, shape (ndim, state_dim)
+    R : ndarray, shape (ndim, ndim)
+    """
+
+    def __init__(self, R: ArrayLike, state_dim: int = 4, ndim: int = 2) -> None:
+        ndim = _check_ndim(ndim)
+        if int(state_dim) != state_dim or state_dim < ndim or state_dim % ndim:
+            raise ValidationError(
+                f"state_dim: expected a multiple of ndim={ndim} that is >= {ndim}, got {state_dim}"
+            )
+        h = np.zeros((ndim, int(state_dim)))
+        h[:, :ndim] = np.eye(ndim)
+        object.__setattr__(self, "H", h)
+        object.__setattr__(self, "R", _noise_matrix(R, ndim))
+        self.__post_init__()
