@@ -11,12 +11,22 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from estimation._validation import as_array, as_finite_array
-from estimation.errors import ShapeError, ValidationError
+from estimation.errors import ShapeError, UnknownLabelError, ValidationError
 
-__all__ = ["LaserScan"]
+__all__ = [
+    "LaserScan",
+    "NoiseModel",
+    "ScannerModel",
+    "lms200",
+    "s300",
+    "urg04lx",
+    "ring1440",
+    "PRESETS",
+    "scanner",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -112,3 +122,240 @@ class LaserScan:
         r"""Valid returns as points :math:`(r\cos\theta, r\sin\theta)`, shape (M, 2), in beam order."""
         r, a = self.polar()
         return np.column_stack((r * np.cos(a), r * np.sin(a)))
+
+
+@dataclass(frozen=True)
+class NoiseModel:
+    r"""How a scanner corrupts the true ranges of its beams.
+
+    Applied by :meth:`apply` in this order to the true ranges :math:`r_i`
+    (``inf`` where a beam hits nothing):
+
+    1. *Mixed pixels*: at a depth edge, :math:`|r_i - r_{i+1}| >` ``edge_jump``
+       with both finite, the beam on the far side reports, with probability
+       ``mixed_pixel``, :math:`r = r_{near} + u\,(r_{far} - r_{near})`,
+       :math:`u \sim U(0, 1)`: its footprint straddles both surfaces.
+    2. *Gaussian range noise*: :math:`r \leftarrow r + \epsilon`,
+       :math:`\epsilon \sim N(0, \sigma_0^2 + (\sigma_r r)^2)`.
+    3. *Quantisation*: :math:`r \leftarrow q \operatorname{round}(r / q)` for ``resolution`` q > 0.
+    4. *Dropouts*: a return is lost with probability ``dropout``.
+    5. *Max-range returns*: a beam reports exactly ``range_max`` with
+       probability ``max_range``, the spurious far reading of Probabilistic
+       Robotics' beam model (it counts as valid in :class:`LaserScan`).
+
+    Lost returns and beams beyond ``range_max`` report ``no_return``.
+
+    Parameters
+    ----------
+    sigma : float
+        :math:`\sigma_0`, metres.
+    sigma_rel : float
+        :math:`\sigma_r`, range-proportional part (dimensionless).
+    resolution : float
+        Range step q in metres; 0 disables quantisation.
+    dropout, mixed_pixel, max_range : float
+        Probabilities in [0, 1].
+    edge_jump : float
+        Depth difference that counts as an edge, metres.
+    no_return : float
+        Value reported without a return (``inf``, or 0 as some drivers do).
+    """
+
+    sigma: float = 0.01
+    sigma_rel: float = 0.0
+    resolution: float = 0.01
+    dropout: float = 0.0
+    mixed_pixel: float = 0.0
+    edge_jump: float = 0.15
+    max_range: float = 0.0
+    no_return: float = float("inf")
+
+    def __post_init__(self) -> None:
+        for name in ("sigma", "sigma_rel", "resolution", "edge_jump"):
+            v = float(as_finite_array(getattr(self, name), name, ()))
+            if v < 0:
+                raise ValidationError(f"{name}: expected a non-negative number, got {v}")
+            object.__setattr__(self, name, v)
+        for name in ("dropout", "mixed_pixel", "max_range"):
+            v = float(as_finite_array(getattr(self, name), name, ()))
+            if not 0.0 <= v <= 1.0:
+                raise ValidationError(f"{name}: expected a probability in [0, 1], got {v}")
+            object.__setattr__(self, name, v)
+        if not (self.no_return == float("inf") or self.no_return == 0.0):
+            raise ValidationError(f"no_return: expected inf or 0, got {self.no_return}")
+
+    def apply(
+        self, ranges: ArrayLike, range_max: float, rng: np.random.Generator
+    ) -> NDArray[np.float64]:
+        """Noisy ranges, shape (B,), from the true ranges (B,) (``inf`` = no hit).
+
+        Parameters
+        ----------
+        ranges : array_like, shape (B,)
+            True ranges; ``inf`` where the beam hits nothing.
+        range_max : float
+            The scanner's maximum range.
+        rng : numpy.random.Generator
+            The only source of randomness.
+        """
+        r = as_array(ranges, "ranges", (None,)).copy()
+        n = r.size
+        hit = np.isfinite(r)
+        if self.mixed_pixel > 0 and n > 1:
+            a, b = r[:-1], r[1:]
+            with np.errstate(invalid="ignore"):
+                edge = hit[:-1] & hit[1:] & (np.abs(a - b) > self.edge_jump)
+            mix = edge & (rng.random(n - 1) < self.mixed_pixel)
+            idx = np.flatnonzero(mix)
+            far = np.where(a[idx] > b[idx], idx, idx + 1)
+            near_r = np.minimum(a[idx], b[idx])
+            r[far] = near_r + rng.random(idx.size) * np.abs(a[idx] - b[idx])
+        sd = np.sqrt(self.sigma**2 + (self.sigma_rel * np.where(hit, r, 0.0)) ** 2)
+        r = np.where(hit, r + sd * rng.standard_normal(n), r)
+        if self.resolution > 0:
+            r = np.where(hit, np.round(r / self.resolution) * self.resolution, r)
+        lost = ~hit | (r > range_max) | (rng.random(n) < self.dropout)
+        r = np.where(lost, self.no_return, r)
+        r = np.where(rng.random(n) < self.max_range, range_max, r)
+        return np.asarray(r, dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class ScannerModel:
+    r"""A 2D laser scanner: beam geometry, rate and noise.
+
+    Beam ``i`` of ``n_beams`` points at :math:`\theta_i = \theta_{min} + i\,\Delta\theta`.
+
+    Parameters
+    ----------
+    name : str
+    angle_min, angle_increment : float
+        Radians.
+    n_beams : int
+    range_min, range_max : float
+        Metres.
+    rate_hz : float
+        Scans per second.
+    noise : NoiseModel
+    frame_id : str
+    """
+
+    name: str
+    angle_min: float
+    angle_increment: float
+    n_beams: int
+    range_min: float
+    range_max: float
+    rate_hz: float
+    noise: NoiseModel = NoiseModel()
+    frame_id: str = "laser"
+
+    def __post_init__(self) -> None:
+        if int(self.n_beams) < 1:
+            raise ValidationError(f"n_beams: expected at least 1, got {self.n_beams}")
+        if self.angle_increment == 0:
+            raise ValidationError("angle_increment: expected a non-zero angle between beams")
+        if not 0.0 <= self.range_min < self.range_max:
+            raise ValidationError(
+                f"range_min, range_max: expected 0 <= range_min < range_max, got "
+                f"{self.range_min}, {self.range_max}"
+            )
+        if not self.rate_hz > 0:
+            raise ValidationError(f"rate_hz: expected a positive rate, got {self.rate_hz}")
+
+    @property
+    def angles(self) -> NDArray[np.float64]:
+        r"""Beam angles :math:`\theta_i`, shape (B,)."""
+        return np.asarray(self.angle_min + self.angle_increment * np.arange(self.n_beams),
+                          dtype=np.float64)
+
+    @property
+    def fov_deg(self) -> float:
+        """Field of view ``(B - 1) * increment`` in degrees."""
+        return float(np.rad2deg((self.n_beams - 1) * abs(self.angle_increment)))
+
+    def make_scan(
+        self, true_ranges: ArrayLike, stamp: float, rng: np.random.Generator | None
+    ) -> LaserScan:
+        """A :class:`LaserScan` from true ranges (B,), with noise unless ``rng`` is None."""
+        r = as_array(true_ranges, "true_ranges", (self.n_beams,))
+        if rng is None:
+            r = np.where(np.isfinite(r) & (r <= self.range_max), r, self.noise.no_return)
+        else:
+            r = self.noise.apply(r, self.range_max, rng)
+        return LaserScan(
+            ranges=r, angle_min=self.angle_min, angle_increment=self.angle_increment,
+            range_min=self.range_min, range_max=self.range_max, stamp=stamp,
+            frame_id=self.frame_id, scan_time=1.0 / self.rate_hz,
+            time_increment=1.0 / self.rate_hz / self.n_beams,
+        )
+
+
+def lms200(resolution_deg: float = 1.0, range_max: float = 8.0) -> ScannerModel:
+    """SICK LMS200 as on the paper's PowerBot: 180 deg at 1 deg, 9 Hz.
+
+    The 0.5 deg mode also spans 180 deg (361 beams); the 0.25 deg mode spans
+    100 deg (401 beams), as in the LMS200 manual. Range noise about 1 cm
+    (sigma 0.01 m), 10 mm resolution, 8 m range (the 10 m mode: ``range_max=10``).
+    """
+    fov = {1.0: 180.0, 0.5: 180.0, 0.25: 100.0}
+    if resolution_deg not in fov:
+        raise ValidationError(f"resolution_deg: expected one of {sorted(fov)}, got {resolution_deg}")
+    n = int(round(fov[resolution_deg] / resolution_deg)) + 1
+    return ScannerModel(
+        name=f"lms200_{resolution_deg:g}deg", angle_min=-np.deg2rad(fov[resolution_deg] / 2),
+        angle_increment=np.deg2rad(resolution_deg), n_beams=n, range_min=0.01,
+        range_max=range_max, rate_hz=9.0,
+        noise=NoiseModel(sigma=0.01, resolution=0.01, dropout=0.002, mixed_pixel=0.3,
+                         max_range=0.0),
+    )
+
+
+def s300() -> ScannerModel:
+    """SICK S300: 270 deg at 0.5 deg (541 beams), 12.5 Hz, 30 m, sigma 3 cm (DROW's scanner)."""
+    return ScannerModel(
+        name="s300", angle_min=-np.deg2rad(135.0), angle_increment=np.deg2rad(0.5), n_beams=541,
+        range_min=0.05, range_max=30.0, rate_hz=12.5,
+        noise=NoiseModel(sigma=0.03, resolution=0.01, dropout=0.005, mixed_pixel=0.3),
+    )
+
+
+def urg04lx() -> ScannerModel:
+    """Hokuyo URG-04LX: 240 deg at 360/1024 deg (0.35 deg, 683 beams), 10 Hz, 4 m.
+
+    Accuracy 10 mm to 1 m and 1 % beyond: sigma 0.005 m plus 1 % of range, 1 mm steps.
+    """
+    inc = 2 * np.pi / 1024
+    return ScannerModel(
+        name="urg04lx", angle_min=-341 * inc, angle_increment=inc, n_beams=683, range_min=0.02,
+        range_max=4.0, rate_hz=10.0,
+        noise=NoiseModel(sigma=0.005, sigma_rel=0.01, resolution=0.001, dropout=0.01,
+                         mixed_pixel=0.5, no_return=0.0),
+    )
+
+
+def ring1440() -> ScannerModel:
+    """A 360 deg scanner with 1440 beams (0.25 deg), 10 Hz, 25 m, sigma 2 cm."""
+    return ScannerModel(
+        name="ring1440", angle_min=-np.pi, angle_increment=2 * np.pi / 1440, n_beams=1440,
+        range_min=0.1, range_max=25.0, rate_hz=10.0,
+        noise=NoiseModel(sigma=0.02, resolution=0.005, dropout=0.005, mixed_pixel=0.3),
+    )
+
+
+PRESETS = {
+    "lms200": lms200,
+    "lms200_0.5deg": lambda: lms200(0.5),
+    "lms200_0.25deg": lambda: lms200(0.25),
+    "s300": s300,
+    "urg04lx": urg04lx,
+    "ring1440": ring1440,
+}
+
+
+def scanner(name: str) -> ScannerModel:
+    """A preset scanner by name: one of ``PRESETS`` (``"lms200"``, ``"lms200_0.5deg"``, ...)."""
+    try:
+        return PRESETS[name]()
+    except KeyError:
+        raise UnknownLabelError(f"scanner: {name!r} is not one of {sorted(PRESETS)}") from None

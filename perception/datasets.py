@@ -1,0 +1,540 @@
+r"""Labelled cluster datasets from simulated scans, the way the paper built its data.
+
+Each trial simulates one wheelchair run in a room (or a corridor scene), each
+frame is segmented with :class:`perception.segmentation.Segmenter`, and each
+cluster gets the class of the object whose footprint contains its centroid
+(the paper: "segmented object clusters can be automatically labelled as
+wheelchairs if their centroid coincides with the pre-set coordinates"). A
+centroid inside no footprint takes the nearest footprint within
+``label_margin``, else ``"background"``. Wheelchair clusters carry their
+relative orientation
+
+.. math:: \alpha = \operatorname{wrap}(\psi - \operatorname{atan2}(s_y - c_y, s_x - c_x))
+
+(:func:`estimation.orientation.relative_orientation`) and its class in the
+six- and eight-class schemes (-1 where none applies or not a wheelchair).
+
+Trials (default, "rooms"): the paper's 50 trials of 10-200 frames, split
+between ``room_a`` and ``room_b``. A trial picks one of the room's 14
+positions and a single-DOF run kind with the probabilities of the paper's
+Table IV (plus a few back-45 runs for the eight-class scheme), or a still
+chair; 0-2 people walk and 0-3 extra props stand in the room. The corridor
+("corridor") draws the number of wheelchairs, walkers and people per frame and
+the wheelchairs' ranges from the DROW v2 label statistics
+(``perception/scenarios/drow_stats.json``, see :mod:`perception.simulation.drow`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from estimation.errors import DataFormatError, ValidationError
+from estimation.orientation import EIGHT_CLASS, SIX_CLASS, relative_orientation
+from perception.scan import PRESETS
+from perception.scan import scanner as preset
+from perception.simulation.scenario import ObjectSpec, Scenario, load_scenario
+
+__all__ = [
+    "FORMAT_VERSION",
+    "ClusterDataset",
+    "DatasetConfig",
+    "generate_dataset",
+    "load_or_generate",
+    "label_segments",
+    "PAPER_TABLE_IV",
+]
+
+FORMAT_VERSION = 1
+
+#: The paper's Table IV: wheelchair clusters per orientation class (six-class names).
+PAPER_TABLE_IV = {"back": 308, "front": 960, "left45": 446, "right45": 293, "left": 338,
+                  "right": 329}
+
+
+@dataclass(frozen=True, eq=False)
+class ClusterDataset:
+    """Labelled clusters, one row per cluster.
+
+    Parameters
+    ----------
+    points : list of ndarray (n_i, 2)
+        Cluster points in the sensor frame, metres.
+    labels : ndarray of str, shape (M,)
+        Object class (see :data:`perception.simulation.CLASSES`) or ``"background"``.
+    alpha : ndarray, shape (M,)
+        Relative orientation of wheelchairs, radians; NaN for other clusters.
+    orient6, orient8 : ndarray of int, shape (M,)
+        Class index in :data:`~estimation.orientation.SIX_CLASS` /
+        :data:`~estimation.orientation.EIGHT_CLASS`; -1 where none applies.
+    ranges : ndarray, shape (M,)
+        Range of the cluster centroid from the sensor, metres.
+    trial, frame : ndarray of int, shape (M,)
+    scenario : ndarray of str, shape (M,)
+    scanner : str
+        Scanner preset name.
+    object_id : ndarray of int, shape (M,)
+        Id of the labelling object, -1 for background.
+    meta : dict
+        Generation config and seed.
+
+    Raises
+    ------
+    ValidationError
+        Columns of different lengths.
+    """
+
+    points: list[NDArray[np.float64]]
+    labels: NDArray[np.str_]
+    alpha: NDArray[np.float64]
+    orient6: NDArray[np.int64]
+    orient8: NDArray[np.int64]
+    ranges: NDArray[np.float64]
+    trial: NDArray[np.int64]
+    frame: NDArray[np.int64]
+    scenario: NDArray[np.str_]
+    scanner: str
+    object_id: NDArray[np.int64] | None = None
+    meta: dict[str, object] = field(default_factory=dict)
+
+    _COLUMNS = ("labels", "alpha", "orient6", "orient8", "ranges", "trial", "frame", "scenario",
+                "object_id")
+
+    def __post_init__(self) -> None:
+        m = len(self.points)
+        if self.object_id is None:
+            object.__setattr__(self, "object_id", np.full(m, -1, dtype=np.int64))
+        for name in self._COLUMNS:
+            v = np.asarray(getattr(self, name))
+            if v.shape != (m,):
+                raise ValidationError(f"{name}: expected shape ({m},) (one per cluster), "
+                                      f"got {v.shape}")
+            object.__setattr__(self, name, v)
+        for i, p in enumerate(self.points):
+            if p.ndim != 2 or p.shape[1] != 2:
+                raise ValidationError(f"points[{i}]: expected shape (n, 2), got {p.shape}")
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    def is_target(self, cls: str = "wheelchair") -> NDArray[np.bool_]:
+        """Mask of clusters of class ``cls``, shape (M,)."""
+        return np.asarray(self.labels == cls)
+
+    @property
+    def n_points(self) -> NDArray[np.int64]:
+        """Points per cluster, shape (M,)."""
+        return np.array([len(p) for p in self.points], dtype=np.int64)
+
+    def subset(self, mask: NDArray[np.bool_]) -> ClusterDataset:
+        """The clusters where ``mask`` (M,) is true."""
+        idx = np.flatnonzero(mask)
+        cols = {n: np.asarray(getattr(self, n))[idx] for n in self._COLUMNS}
+        return ClusterDataset([self.points[i] for i in idx], scanner=self.scanner,
+                              meta=dict(self.meta), **cols)
+
+    def save(self, path: str | Path) -> None:
+        """Write one ``.npz`` file: the columns, the points (flat + offsets) and a JSON header.
+
+        The header (key ``meta``) holds ``format_version``, ``scanner`` and ``meta``.
+        """
+        flat = np.vstack(self.points) if self.points else np.zeros((0, 2))
+        offsets = np.concatenate(([0], np.cumsum(self.n_points)))
+        header = json.dumps({"format_version": FORMAT_VERSION, "scanner": self.scanner,
+                             "meta": self.meta})
+        np.savez_compressed(
+            Path(path), meta=np.array(header), points=flat, offsets=offsets,
+            **{n: np.asarray(getattr(self, n)) for n in self._COLUMNS},  # type: ignore[arg-type]
+        )
+
+    @staticmethod
+    def load(path: str | Path) -> ClusterDataset:
+        """Read a file written by :meth:`save`.
+
+        Raises
+        ------
+        DataFormatError
+            Missing or unreadable file, another ``format_version``, or missing columns.
+        """
+        p = Path(path)
+        try:
+            with np.load(p, allow_pickle=False) as z:
+                data = {k: z[k] for k in z.files}
+        except (OSError, ValueError) as exc:
+            raise DataFormatError(f"path: cannot read dataset {p}: {exc}") from exc
+        try:
+            header = json.loads(str(data["meta"]))
+        except (KeyError, json.JSONDecodeError) as exc:
+            raise DataFormatError(f"path: {p} has no dataset header ('meta')") from exc
+        if header.get("format_version") != FORMAT_VERSION:
+            raise DataFormatError(
+                f"format_version: {p} has version {header.get('format_version')!r}, "
+                f"expected {FORMAT_VERSION}"
+            )
+        missing = [n for n in (*ClusterDataset._COLUMNS, "points", "offsets") if n not in data]
+        if missing:
+            raise DataFormatError(f"path: {p} lacks columns {missing}")
+        off = data["offsets"]
+        pts = [data["points"][off[i]:off[i + 1]] for i in range(len(off) - 1)]
+        return ClusterDataset(pts, scanner=str(header["scanner"]), meta=header.get("meta", {}),
+                              **{n: data[n] for n in ClusterDataset._COLUMNS})
+
+    def card(self) -> str:
+        """A Markdown dataset card: sizes, counts per class and per orientation (cf. Table IV)."""
+        lines = ["# Cluster dataset card", ""]
+        frames = len(set(zip(self.trial.tolist(), self.frame.tolist(), strict=True)))
+        lines += [
+            f"- clusters: {len(self)}; trials: {len(np.unique(self.trial))}; frames: {frames}",
+            f"- scanner: `{self.scanner}`; scenarios: "
+            f"{', '.join(sorted(set(self.scenario.tolist())))}",
+            f"- points per cluster: median {np.median(self.n_points) if len(self) else 0:.0f}; "
+            f"centroid range {np.min(self.ranges) if len(self) else 0:.2f}-"
+            f"{np.max(self.ranges) if len(self) else 0:.2f} m",
+            f"- generation: `{json.dumps(self.meta, sort_keys=True)}`",
+            "", "## Clusters per class", "", "| class | clusters | share |", "| --- | ---: | ---: |",
+        ]
+        names, counts = np.unique(self.labels, return_counts=True)
+        for n, c in sorted(zip(names.tolist(), counts.tolist(), strict=True), key=lambda x: -x[1]):
+            lines.append(f"| {n} | {c} | {100 * c / max(len(self), 1):.1f}% |")
+        wc = self.is_target()
+        lines += ["", "## Wheelchair orientation, six classes (the paper's Table IV beside)", "",
+                  "| class | clusters | share | paper | paper share |",
+                  "| --- | ---: | ---: | ---: | ---: |"]
+        tot6 = max(int(np.sum(self.orient6[wc] >= 0)), 1)
+        paper_tot = sum(PAPER_TABLE_IV.values())
+        for k, lab in enumerate(SIX_CLASS.labels):
+            c = int(np.sum(self.orient6[wc] == k))
+            lines.append(f"| {lab} | {c} | {100 * c / tot6:.1f}% | {PAPER_TABLE_IV[lab]} | "
+                         f"{100 * PAPER_TABLE_IV[lab] / paper_tot:.1f}% |")
+        lines.append(f"| (none: back-45 or between bins) | {int(np.sum(self.orient6[wc] < 0))} "
+                     f"| | | |")
+        lines += ["", "## Wheelchair orientation, eight classes", "",
+                  "| class | clusters |", "| --- | ---: |"]
+        for k, lab in enumerate(EIGHT_CLASS.labels):
+            lines.append(f"| {lab} | {int(np.sum(self.orient8[wc] == k))} |")
+        return "\n".join(lines) + "\n"
+
+
+#: Run kinds and their probabilities: Table IV's class shares, 8 % back-45, then a still chair.
+_DEFAULT_MIX = (
+    ("towards", 0.33), ("away", 0.106), ("diagonal_left", 0.154), ("diagonal_right", 0.10),
+    ("across_left", 0.116), ("across_right", 0.113), ("back_diagonal_left", 0.04),
+    ("back_diagonal_right", 0.04),
+)
+
+
+@dataclass(frozen=True)
+class DatasetConfig:
+    """How to generate a :class:`ClusterDataset`.
+
+    Parameters
+    ----------
+    scenario : {"rooms", "corridor"}
+        Paper-like rooms (``room_a``/``room_b``) or the hospital corridor with
+        DROW-drawn crowds.
+    scanner : str
+        A preset of :data:`perception.scan.PRESETS` (e.g. ``"lms200_0.5deg"``).
+    n_trials : int
+        Number of trials (the paper: 50).
+    frames_min, frames_max : int
+        Frames per trial (the paper: 10 to 200).
+    total_frames : int
+        Frames over all trials (per-trial counts are drawn log-uniformly, then scaled).
+    p_still : float
+        Probability that a trial's chair stands still (turned to the run's orientation).
+    max_people, max_props : int
+        At most this many walking people / extra props per room trial.
+    p_keep_prop : float
+        Probability that each of the room's own props is present in a trial.
+    label_margin : float
+        Fallback labelling distance to the nearest footprint, metres.
+    segmenter : dict
+        Keyword arguments of :class:`perception.segmentation.Segmenter`. The
+        default widens DBSCAN's eps to 0.25 m, which keeps 80 % of simulated
+        chairs in one cluster (0.15 m: 58 %), as the paper tuned eps for its
+        chairs, and ignores returns beyond 5 m (the paper keeps chairs within 4 m).
+    """
+
+    scenario: str = "rooms"
+    scanner: str = "lms200"
+    n_trials: int = 50
+    frames_min: int = 10
+    frames_max: int = 200
+    total_frames: int = 2050
+    p_still: float = 0.25
+    max_people: int = 2
+    max_props: int = 2
+    p_keep_prop: float = 0.5
+    label_margin: float = 0.15
+    segmenter: dict[str, float] = field(default_factory=lambda: {"eps": 0.25, "max_range": 5.0})
+
+    def __post_init__(self) -> None:
+        if self.scenario not in ("rooms", "corridor"):
+            raise ValidationError(f"scenario: expected 'rooms' or 'corridor', got "
+                                  f"{self.scenario!r}")
+        if self.scanner not in PRESETS:
+            raise ValidationError(f"scanner: {self.scanner!r} is not one of {sorted(PRESETS)}")
+        if not 1 <= self.frames_min <= self.frames_max or self.n_trials < 1:
+            raise ValidationError("n_trials, frames_min, frames_max: expected n_trials >= 1 and "
+                                  "1 <= frames_min <= frames_max")
+
+
+def label_segments(
+    centroids_world: NDArray[np.float64],
+    states: tuple[object, ...],
+    margin: float,
+) -> tuple[list[str], NDArray[np.int64]]:
+    """Class and object id of each centroid (n, 2): the footprint containing it, else nearest.
+
+    Non-wall footprints are tried before walls, so a chair against a wall is a chair.
+    Within ``margin`` of no footprint a centroid is ``"background"`` with id -1.
+    """
+    from perception.simulation.geometry import point_in_polygon, polygon_segments
+
+    n = len(centroids_world)
+    labels = ["background"] * n
+    ids = np.full(n, -1, dtype=np.int64)
+    if n == 0:
+        return labels, ids
+    ordered = sorted(states, key=lambda s: s.cls == "wall")  # type: ignore[attr-defined]
+    done = np.zeros(n, dtype=bool)
+    for s in ordered:
+        inside = point_in_polygon(centroids_world, s.footprint) & ~done  # type: ignore[attr-defined]
+        for i in np.flatnonzero(inside):
+            labels[i], ids[i] = s.cls, s.id  # type: ignore[attr-defined]
+        done |= inside
+    for i in np.flatnonzero(~done):
+        best, who = margin, None
+        for s in ordered:
+            seg = polygon_segments(s.footprint)  # type: ignore[attr-defined]
+            d = _point_segment_distance(centroids_world[i], seg)
+            if d <= best:
+                best, who = d, s
+        if who is not None:
+            labels[i], ids[i] = who.cls, who.id  # type: ignore[attr-defined]
+    return labels, ids
+
+
+def _point_segment_distance(p: NDArray[np.float64], seg: NDArray[np.float64]) -> float:
+    a, b = seg[:, :2], seg[:, 2:]
+    ab = b - a
+    u = np.clip(np.sum((p - a) * ab, axis=1) / np.maximum(np.sum(ab * ab, axis=1), 1e-12), 0, 1)
+    return float(np.min(np.hypot(*(a + u[:, None] * ab - p).T)))
+
+
+def _frame_counts(cfg: DatasetConfig, rng: np.random.Generator) -> NDArray[np.int64]:
+    raw = np.exp(rng.uniform(np.log(cfg.frames_min), np.log(cfg.frames_max), cfg.n_trials))
+    scaled = raw * cfg.total_frames / raw.sum()
+    return np.clip(np.round(scaled), cfg.frames_min, cfg.frames_max).astype(np.int64)
+
+
+def _assign_kinds(counts: NDArray[np.int64], rng: np.random.Generator) -> list[str]:
+    """Run kind of each trial so that frames per kind follow :data:`_DEFAULT_MIX`.
+
+    Trials are visited in random order and each takes the kind furthest below its
+    target share of the frames assigned so far (largest deficit first).
+    """
+    kinds = [k for k, _ in _DEFAULT_MIX]
+    share = np.array([p for _, p in _DEFAULT_MIX]) / sum(p for _, p in _DEFAULT_MIX)
+    got = np.zeros(len(kinds))
+    out = [""] * len(counts)
+    for i in rng.permutation(len(counts)):
+        deficit = share * (got.sum() + counts[i]) - got
+        k = int(np.argmax(deficit))
+        out[i] = kinds[k]
+        got[k] += counts[i]
+    return out
+
+
+def _room_trial(cfg: DatasetConfig, trial: int, n_frames: int, rate: float,
+                rng: np.random.Generator, kind: str) -> Scenario:
+    room = load_scenario("room_a" if trial % 2 == 0 else "room_b")
+    base = [o for o in room.objects if o.cls not in ("wheelchair", "person")
+            and rng.random() < cfg.p_keep_prop]
+    centre = np.asarray(room.positions[int(rng.integers(len(room.positions)))], dtype=float)
+    centre = centre + rng.normal(0.0, 0.1, 2)
+    params = dict(
+        wheel_diameter=float(rng.choice([0.56, 0.61, 0.61, 0.61, 0.66])),
+        track=float(rng.uniform(0.55, 0.60)), spoke_pass=float(rng.uniform(0.65, 0.9)),
+        leg_radius=float(rng.uniform(0.04, 0.055)), user=bool(rng.random() < 0.9),
+    )
+    duration = n_frames / rate
+    from perception.simulation.motion import RUN_KINDS
+
+    if rng.random() < cfg.p_still:
+        beta = float(np.arctan2(-centre[1], -centre[0]))
+        psi = beta + np.deg2rad(RUN_KINDS[kind] + rng.normal(0.0, 8.0))
+        motion: dict[str, object] = {"pose": [float(centre[0]), float(centre[1]), psi]}
+    else:
+        speed = float(rng.uniform(0.3, 0.8))
+        length = float(min(speed * duration, rng.uniform(0.8, 1.6)))
+        # A run towards the sensor stops 1 m short of it (the chair's footprint reaches 0.53 m).
+        length = min(length, 2.0 * max(float(np.hypot(*centre)) - 1.0, 0.1))
+        motion = {"run": {"centre": centre.tolist(), "kind": kind, "length": length,
+                          "speed": speed}}
+    extra = [ObjectSpec("wheelchair", 100, params, motion)]
+    for j in range(int(rng.integers(0, cfg.max_people + 1))):
+        a = rng.uniform([0.8, -3.0], [5.0, 2.5])
+        b = rng.uniform([0.8, -3.0], [5.0, 2.5])
+        if np.hypot(*(a - b)) < 1.0:
+            continue
+        extra.append(ObjectSpec("person", 200 + j,
+                                {"leg_radius": float(rng.uniform(0.05, 0.065))},
+                                {"waypoints": [a.tolist(), b.tolist()],
+                                 "speed": float(rng.uniform(0.6, 1.3)),
+                                 "start": float(rng.uniform(0, duration / 2))}))
+    props = ("box", "chair", "bin", "column")
+    for j in range(int(rng.integers(0, cfg.max_props + 1))):
+        xy = rng.uniform([1.0, -3.0], [5.5, 3.0])
+        if np.hypot(*(xy - centre)) < 1.3 or np.hypot(*xy) < 0.8:
+            continue
+        extra.append(ObjectSpec(str(rng.choice(props)), 300 + j, {},
+                                {"pose": [float(xy[0]), float(xy[1]), float(rng.uniform(-3, 3))]}))
+    sc = Scenario(room.name, room.description, duration, cfg.scanner, room.odometry_noise,
+                        room.sensor, room.walls, tuple(base) + tuple(extra), room.positions)
+    return sc
+
+
+def _corridor_trial(cfg: DatasetConfig, trial: int, n_frames: int, rate: float,
+                    rng: np.random.Generator, kind: str) -> Scenario:
+    from perception.simulation.drow import drow_stats
+
+    hall = load_scenario("hospital_corridor")
+    stats = drow_stats()
+    base = [o for o in hall.objects if o.cls not in ("wheelchair", "person", "walker")]
+    duration = n_frames / rate
+    sx = float(rng.uniform(0.0, 12.0))
+    sensor = {"pose": [sx, -0.7, 0.0]}
+    occupied = [np.array([sx, -0.7])] + [np.asarray(o.motion["pose"][:2]) for o in base]
+    extra: list[ObjectSpec] = []
+    counts = {c: stats.sample_count(c, rng) for c in ("wheelchair", "walker", "person")}
+    counts["wheelchair"] = max(1, counts["wheelchair"])
+    oid = 100
+    for cls, n in counts.items():
+        for _ in range(n):
+            for _attempt in range(20):
+                r = stats.sample_range("wheelchair" if cls == "wheelchair" else cls, rng,
+                                       r_max=min(8.0, preset(cfg.scanner).range_max - 0.5))
+                y = float(rng.uniform(-1.0, 1.0))
+                if abs(y + 0.7) >= r:
+                    continue
+                x = sx + float(np.sqrt(r * r - (y + 0.7) ** 2))
+                if all(np.hypot(x - q[0], y - q[1]) > 0.9 for q in occupied):
+                    break
+            else:
+                continue
+            occupied.append(np.array([x, y]))
+            psi = float(rng.uniform(-np.pi, np.pi))
+            if rng.random() < 0.5:
+                motion: dict[str, object] = {"pose": [x, y, psi]}
+            else:
+                v = float(rng.uniform(0.3, 1.0))
+                d = np.array([np.cos(psi), np.sin(psi)]) * min(v * duration, 1.5) / 2
+                motion = {"waypoints": [[x - d[0], y - d[1]], [x + d[0], y + d[1]]], "speed": v}
+            extra.append(ObjectSpec(cls, oid, {}, motion))
+            oid += 1
+    return Scenario(hall.name, hall.description, duration, cfg.scanner, hall.odometry_noise,
+                          sensor, hall.walls, tuple(base) + tuple(extra), hall.positions)
+
+
+def generate_dataset(
+    config: DatasetConfig | None = None, seed: int = 0, progress: bool = True
+) -> ClusterDataset:
+    """Simulate, segment and label; deterministic for a ``seed``.
+
+    Parameters
+    ----------
+    config : DatasetConfig, optional
+        Default :class:`DatasetConfig` (the paper's size: about 10.8k clusters,
+        about 25 % wheelchairs, 50 trials of 10-200 frames, LMS200 at 1 deg).
+    seed : int
+    progress : bool
+        Show a tqdm bar over trials.
+
+    Returns
+    -------
+    ClusterDataset
+    """
+    from tqdm.auto import tqdm
+
+    from perception.segmentation import Segmenter
+    from perception.simulation import Simulation
+
+    cfg = config or DatasetConfig()
+    rng = np.random.default_rng(seed)
+    scan_model = preset(cfg.scanner)
+    seg = Segmenter(**cfg.segmenter)  # type: ignore[arg-type]
+    counts = _frame_counts(cfg, rng)
+    kinds = _assign_kinds(counts, rng)
+    pts: list[NDArray[np.float64]] = []
+    cols: dict[str, list[object]] = {n: [] for n in ClusterDataset._COLUMNS}
+    make = _room_trial if cfg.scenario == "rooms" else _corridor_trial
+    for trial in tqdm(range(cfg.n_trials), disable=not progress, desc="trials", unit="trial"):
+        scenario = make(cfg, trial, int(counts[trial]), scan_model.rate_hz, rng, kinds[trial])
+        sim = Simulation(scenario, scan_model, rng=rng)
+        for k, f in enumerate(sim.run(duration=counts[trial] / scan_model.rate_hz)):
+            segments = seg.segment(f.scan)
+            if not segments:
+                continue
+            cen = np.array([s.centroid for s in segments])
+            x, y, yaw = f.sensor_pose
+            c, s = np.cos(yaw), np.sin(yaw)
+            world = np.column_stack((x + c * cen[:, 0] - s * cen[:, 1],
+                                     y + s * cen[:, 0] + c * cen[:, 1]))
+            labels, ids = label_segments(world, f.objects, cfg.label_margin)
+            for j, sg in enumerate(segments):
+                alpha = np.nan
+                if labels[j] == "wheelchair":
+                    o = f.object(int(ids[j]))
+                    alpha = float(relative_orientation(o.heading, (o.x, o.y), (x, y)))
+                pts.append(np.asarray(sg.points, dtype=float))
+                cols["labels"].append(labels[j])
+                cols["alpha"].append(alpha)
+                cols["orient6"].append(int(SIX_CLASS.classify(alpha)) if alpha == alpha else -1)
+                cols["orient8"].append(int(EIGHT_CLASS.classify(alpha)) if alpha == alpha else -1)
+                cols["ranges"].append(float(np.hypot(*cen[j])))
+                cols["trial"].append(trial)
+                cols["frame"].append(k)
+                cols["scenario"].append(scenario.name)
+                cols["object_id"].append(int(ids[j]))
+    dtypes = {"labels": str, "alpha": float, "orient6": np.int64, "orient8": np.int64,
+              "ranges": float, "trial": np.int64, "frame": np.int64, "scenario": str,
+              "object_id": np.int64}
+    arrays: dict[str, Any] = {n: np.asarray(cols[n], dtype=dtypes[n]) for n in ClusterDataset._COLUMNS}
+    return ClusterDataset(pts, scanner=cfg.scanner,
+                          meta={"config": _config_dict(cfg), "seed": seed}, **arrays)
+
+
+def _config_dict(cfg: DatasetConfig) -> dict[str, object]:
+    return json.loads(json.dumps(asdict(cfg)))  # type: ignore[no-any-return]
+
+
+def load_or_generate(
+    config: DatasetConfig | None = None,
+    seed: int = 0,
+    cache_dir: str | Path = "data_cache",
+    progress: bool = True,
+) -> ClusterDataset:
+    """:func:`generate_dataset` once, then load it from ``cache_dir``.
+
+    The file name is a hash of the config, the seed and :data:`FORMAT_VERSION`,
+    so a changed config or format makes a new file.
+    """
+    cfg = config or DatasetConfig()
+    key = json.dumps({"config": _config_dict(cfg), "seed": seed, "v": FORMAT_VERSION},
+                     sort_keys=True)
+    path = Path(cache_dir) / f"clusters_{hashlib.sha1(key.encode()).hexdigest()[:12]}.npz"
+    if path.exists():
+        return ClusterDataset.load(path)
+    ds = generate_dataset(cfg, seed, progress)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp.npz")
+    ds.save(tmp)
+    tmp.replace(path)
+    return ds

@@ -1,0 +1,214 @@
+r"""Trajectories: piecewise-linear keyframes of pose over time.
+
+A :class:`Trajectory` holds keyframes :math:`(t_k, x_k, y_k, \psi_k)` with
+increasing :math:`t_k`. Between keyframes the position is interpolated
+linearly and the heading along the shorter arc,
+
+.. math:: p(t) = p_k + \lambda (p_{k+1} - p_k), \quad
+          \psi(t) = \psi_k + \lambda \operatorname{wrap}(\psi_{k+1} - \psi_k), \quad
+          \lambda = \frac{t - t_k}{t_{k+1} - t_k};
+
+before the first and after the last keyframe the pose is held. The velocity is
+the slope of the current piece. :meth:`Trajectory.from_waypoints` builds the
+keyframes of a wheelchair or pedestrian that drives straight between
+waypoints at a constant speed, stops, and turns on the spot, which gives the
+compound trajectories (stops and turns) of the paper's Fig. 3a;
+:func:`single_dof_run` gives its single-degree-of-freedom runs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from estimation._validation import as_finite_array
+from estimation.errors import TimeOrderError, ValidationError
+from estimation.orientation import wrap_angle
+
+__all__ = ["Trajectory", "single_dof_run", "RUN_KINDS"]
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """Pose keyframes of one object.
+
+    Parameters
+    ----------
+    keyframes : array_like, shape (K, 4)
+        Rows ``(t, x, y, psi)``, ``t`` strictly increasing, ``K >= 1``.
+    distance : array_like, shape (K,), optional
+        Distance travelled at each keyframe (drives a walking gait); computed
+        from the positions if omitted.
+
+    Raises
+    ------
+    ShapeError, NonFiniteError, TimeOrderError
+    """
+
+    keyframes: NDArray[np.float64]
+    distance: NDArray[np.float64] | None = None
+
+    def __post_init__(self) -> None:
+        k = as_finite_array(self.keyframes, "keyframes", (None, 4))
+        if len(k) == 0:
+            raise ValidationError("keyframes: expected at least one keyframe")
+        if np.any(np.diff(k[:, 0]) <= 0):
+            raise TimeOrderError("keyframes: expected strictly increasing times")
+        object.__setattr__(self, "keyframes", k)
+        if self.distance is None:
+            step = np.hypot(np.diff(k[:, 1]), np.diff(k[:, 2]))
+            object.__setattr__(self, "distance", np.concatenate(([0.0], np.cumsum(step))))
+
+    @staticmethod
+    def static(pose: ArrayLike) -> Trajectory:
+        """A trajectory that stays at ``pose`` ``(x, y, psi)`` forever."""
+        x, y, psi = as_finite_array(pose, "pose", (3,))
+        return Trajectory(np.array([[0.0, x, y, psi]]))
+
+    @staticmethod
+    def from_waypoints(
+        points: ArrayLike,
+        speed: float,
+        *,
+        pause: float = 0.0,
+        turn_rate: float = 1.5,
+        start: float = 0.0,
+        reverse: bool = False,
+        loop: bool = False,
+        duration: float | None = None,
+    ) -> Trajectory:
+        r"""Drive straight between waypoints, pause and turn on the spot at each.
+
+        Parameters
+        ----------
+        points : array_like, shape (n, 2), n >= 2
+            Waypoints in the world.
+        speed : float
+            Speed along each leg, m/s, > 0.
+        pause : float
+            Seconds standing still at each waypoint after the first.
+        turn_rate : float
+            Rad/s of the turns on the spot at the waypoints.
+        start : float
+            Time the motion begins; the object waits at the first waypoint before.
+        reverse : bool
+            Drive backwards: the heading is opposite to the direction of motion.
+        loop : bool
+            Go back to the first waypoint and repeat until ``duration``.
+        duration : float, optional
+            Time up to which a loop is repeated (needed with ``loop``).
+        """
+        p = as_finite_array(points, "waypoints", (None, 2))
+        if len(p) < 2:
+            raise ValidationError(f"waypoints: expected at least 2 points, got {len(p)}")
+        v = float(speed)
+        if not v > 0:
+            raise ValidationError(f"speed: expected a positive speed, got {speed}")
+        if not turn_rate > 0 or pause < 0:
+            raise ValidationError("turn_rate, pause: expected turn_rate > 0 and pause >= 0")
+        if loop:
+            if duration is None:
+                raise ValidationError("duration: expected a duration with loop=True")
+            p = np.vstack((p, p[:1]))
+        legs = np.diff(p, axis=0)
+        if np.any(np.hypot(legs[:, 0], legs[:, 1]) < 1e-9):
+            raise ValidationError("waypoints: two consecutive waypoints are equal")
+        flip = np.pi if reverse else 0.0
+        headings = wrap_angle(np.arctan2(legs[:, 1], legs[:, 0]) + flip)
+        t = float(start)
+        keys = [(t, p[0, 0], p[0, 1], headings[0])]
+        dist = [0.0]
+        d = 0.0
+        while True:
+            for i, (leg, psi) in enumerate(zip(legs, headings, strict=True)):
+                if keys[-1][3] != psi:
+                    turn = abs(float(wrap_angle(psi - keys[-1][3])))
+                    t += turn / turn_rate
+                    keys.append((t, keys[-1][1], keys[-1][2], psi))
+                    dist.append(d)
+                L = float(np.hypot(*leg))
+                t += L / v
+                d += L
+                keys.append((t, p[i + 1, 0], p[i + 1, 1], psi))
+                dist.append(d)
+                if pause > 0:
+                    t += pause
+                    keys.append((t, p[i + 1, 0], p[i + 1, 1], psi))
+                    dist.append(d)
+            if not loop or duration is None or t >= duration:
+                break
+        return Trajectory(np.array(keys, dtype=float), np.array(dist))
+
+    @property
+    def duration(self) -> float:
+        """Time of the last keyframe."""
+        return float(self.keyframes[-1, 0])
+
+    def _piece(self, t: float) -> tuple[int, float]:
+        k = self.keyframes
+        i = int(np.clip(np.searchsorted(k[:, 0], t, side="right") - 1, 0, len(k) - 1))
+        if i == len(k) - 1 or t <= k[0, 0]:
+            return i, 0.0
+        return i, (t - k[i, 0]) / (k[i + 1, 0] - k[i, 0])
+
+    def pose(self, t: float) -> NDArray[np.float64]:
+        """Pose ``(x, y, psi)`` at time ``t``, shape (3,)."""
+        k = self.keyframes
+        i, lam = self._piece(t)
+        if lam == 0.0:
+            return k[i, 1:].copy()
+        a, b = k[i], k[i + 1]
+        psi = float(wrap_angle(a[3] + lam * wrap_angle(b[3] - a[3])))
+        return np.array([a[1] + lam * (b[1] - a[1]), a[2] + lam * (b[2] - a[2]), psi])
+
+    def velocity(self, t: float) -> NDArray[np.float64]:
+        """Velocity ``(vx, vy)`` at ``t`` (slope of the current piece), shape (2,)."""
+        k = self.keyframes
+        i, _ = self._piece(t)
+        if i == len(k) - 1 or t < k[0, 0]:
+            return np.zeros(2)
+        dt = k[i + 1, 0] - k[i, 0]
+        return (k[i + 1, 1:3] - k[i, 1:3]) / dt
+
+    def distance_at(self, t: float) -> float:
+        """Distance travelled by time ``t``."""
+        i, lam = self._piece(t)
+        d = np.asarray(self.distance)
+        return float(d[i] + (lam * (d[i + 1] - d[i]) if lam else 0.0))
+
+
+#: Kinds of the paper's single-DOF runs and the relative orientation (deg) they show.
+RUN_KINDS = {
+    "towards": 0.0, "away": 180.0, "diagonal_left": -45.0, "diagonal_right": 45.0,
+    "across_left": -90.0, "across_right": 90.0, "back_diagonal_left": -135.0,
+    "back_diagonal_right": 135.0,
+}
+
+
+def single_dof_run(
+    centre: ArrayLike,
+    kind: str,
+    length: float = 1.2,
+    speed: float = 0.5,
+    sensor_xy: ArrayLike = (0.0, 0.0),
+    start: float = 0.0,
+) -> Trajectory:
+    r"""A straight run through ``centre`` showing the sensor one orientation, as in the paper.
+
+    The chair drives along its heading :math:`\psi = \beta + \alpha_0`, with
+    :math:`\beta` the bearing from ``centre`` to the sensor and :math:`\alpha_0`
+    the orientation of ``kind`` (:data:`RUN_KINDS`), over ``length`` metres
+    centred on ``centre``: "towards" drives at the sensor, "across_right"
+    crosses its view showing its right side.
+    """
+    if kind not in RUN_KINDS:
+        raise ValidationError(f"kind: {kind!r} is not one of {sorted(RUN_KINDS)}")
+    c = as_finite_array(centre, "centre", (2,))
+    s = as_finite_array(sensor_xy, "sensor_xy", (2,))
+    beta = float(np.arctan2(s[1] - c[1], s[0] - c[0]))
+    psi = beta + np.deg2rad(RUN_KINDS[kind])
+    u = np.array([np.cos(psi), np.sin(psi)])
+    pts = np.array([c - u * length / 2, c + u * length / 2])
+    return Trajectory.from_waypoints(pts, speed, start=start)

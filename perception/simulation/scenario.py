@@ -1,0 +1,295 @@
+"""Scenarios as data: YAML files validated into frozen dataclasses.
+
+A scenario file looks like this (every key but ``name`` is optional)::
+
+    name: room_a
+    description: A 7 x 6 m lab, like the paper's first room.
+    duration: 20.0          # seconds
+    scanner: lms200         # a preset of perception.scan.PRESETS
+    odometry_noise: [0.02, 0.02]
+    sensor: {pose: [0.0, 0.0, 0.0]}          # or a moving trajectory, see below
+    walls:
+      - points: [[-1, -3], [6, -3], [6, 3], [-1, 3], [-1, -3]]
+        doorways: [{edge: 1, at: 2.0, width: 0.9}]
+    objects:
+      - {cls: table, pose: [4.0, 2.0, 0.3], params: {length: 1.2}}
+      - {cls: wheelchair, waypoints: [[3, -1], [1, -1]], speed: 0.6, pause: 2.0}
+      - {cls: wheelchair, run: {centre: [2.5, 0.5], kind: across_left}}
+      - {cls: person, waypoints: [[5, 2], [5, -2]], speed: 1.2, loop: true}
+    positions: [[1.5, 0.0], ...]   # the room's wheelchair run positions (the paper's 14)
+
+An object's motion is one of ``pose: [x, y, psi]`` (static),
+``waypoints`` (+ ``speed``, ``pause``, ``turn_rate``, ``start``, ``reverse``,
+``loop``; see :meth:`~perception.simulation.motion.Trajectory.from_waypoints`)
+or ``run`` (a single-DOF run, :func:`~perception.simulation.motion.single_dof_run`).
+The sensor takes a ``pose`` or ``waypoints`` too. Every error names the
+scenario, the entry and the expected form.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from estimation.errors import DataFormatError, UnknownLabelError, ValidationError, WheelsenseError
+from perception.scan import PRESETS
+from perception.simulation.motion import Trajectory, single_dof_run
+from perception.simulation.objects import CLASSES, make_model, walls
+from perception.simulation.world import World, WorldObject
+
+__all__ = ["Scenario", "ObjectSpec", "WallSpec", "load_scenario", "list_scenarios"]
+
+_MOTION_KEYS = {"pose", "waypoints", "speed", "pause", "turn_rate", "start", "reverse", "loop",
+                "run"}
+_OBJECT_KEYS = _MOTION_KEYS | {"cls", "id", "params"}
+_TOP_KEYS = {"name", "description", "duration", "scanner", "odometry_noise", "sensor", "walls",
+             "objects", "positions"}
+
+
+def _trajectory(spec: dict[str, Any], where: str, duration: float,
+                sensor_xy: tuple[float, float] = (0.0, 0.0)) -> Trajectory:
+    unknown = set(spec) - _MOTION_KEYS - {"cls", "id", "params"}
+    if unknown:
+        raise ValidationError(f"{where}: unknown keys {sorted(unknown)}; expected some of "
+                              f"{sorted(_MOTION_KEYS)}")
+    kinds = [k for k in ("pose", "waypoints", "run") if k in spec]
+    if len(kinds) != 1:
+        raise ValidationError(f"{where}: expected exactly one of pose, waypoints, run; "
+                              f"got {kinds or 'none'}")
+    try:
+        if "pose" in spec:
+            return Trajectory.static(spec["pose"])
+        if "waypoints" in spec:
+            return Trajectory.from_waypoints(
+                spec["waypoints"], float(spec.get("speed", 0.8)),
+                pause=float(spec.get("pause", 0.0)), turn_rate=float(spec.get("turn_rate", 1.5)),
+                start=float(spec.get("start", 0.0)), reverse=bool(spec.get("reverse", False)),
+                loop=bool(spec.get("loop", False)), duration=duration)
+        run = dict(spec["run"])
+        return single_dof_run(run["centre"], run.get("kind", "towards"),
+                              float(run.get("length", 1.2)), float(run.get("speed", 0.5)),
+                              sensor_xy, float(run.get("start", 0.0)))
+    except (WheelsenseError, KeyError, TypeError, ValueError) as exc:
+        raise ValidationError(f"{where}: {exc}") from exc
+
+
+@dataclass(frozen=True)
+class WallSpec:
+    """A wall polyline with doorway gaps (see :func:`~perception.simulation.objects.walls`)."""
+
+    points: tuple[tuple[float, float], ...]
+    doorways: tuple[dict[str, float], ...] = ()
+
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    """One object of a scenario: class, model parameters and motion (the raw mapping)."""
+
+    cls: str
+    id: int
+    params: dict[str, Any] = field(default_factory=dict)
+    motion: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario.
+
+    Parameters
+    ----------
+    name, description : str
+    duration : float
+        Default simulation length, seconds.
+    scanner : str
+        Name of a scanner preset.
+    odometry_noise : tuple of float
+        ``(sigma_t, sigma_r)``, see :mod:`perception.simulation.world`.
+    sensor : dict
+        Sensor motion (``pose`` or ``waypoints``).
+    walls : tuple of WallSpec
+    objects : tuple of ObjectSpec
+    positions : tuple of (x, y)
+        Wheelchair run positions of the room (used by dataset generation).
+    """
+
+    name: str
+    description: str = ""
+    duration: float = 10.0
+    scanner: str = "lms200"
+    odometry_noise: tuple[float, float] = (0.02, 0.02)
+    sensor: dict[str, Any] = field(default_factory=lambda: {"pose": [0.0, 0.0, 0.0]})
+    walls: tuple[WallSpec, ...] = ()
+    objects: tuple[ObjectSpec, ...] = ()
+    positions: tuple[tuple[float, float], ...] = ()
+
+    def __post_init__(self) -> None:
+        # Building once validates every entry, so a bad scenario fails where it is made.
+        self.build()
+
+    def _err(self, msg: str) -> ValidationError:
+        return ValidationError(f"scenario {self.name!r}: {msg}")
+
+    def build(self) -> World:
+        """The :class:`~perception.simulation.world.World` of this scenario.
+
+        Raises
+        ------
+        ValidationError
+            Naming the scenario and the entry at fault.
+        """
+        if not self.duration > 0:
+            raise self._err(f"duration: expected a positive number of seconds, got "
+                            f"{self.duration}")
+        if self.scanner not in PRESETS:
+            raise self._err(f"scanner: {self.scanner!r} is not one of {sorted(PRESETS)}")
+        sensor = _trajectory(self.sensor, f"scenario {self.name!r}: sensor", self.duration)
+        sxy = (float(sensor.pose(0.0)[0]), float(sensor.pose(0.0)[1]))
+        objs: list[WorldObject] = []
+        next_id = max([o.id for o in self.objects], default=-1) + 1
+        for i, w in enumerate(self.walls):
+            try:
+                pieces = walls(np.asarray(w.points, dtype=float), list(w.doorways))
+            except (WheelsenseError, ValueError, TypeError, KeyError) as exc:
+                raise self._err(f"walls[{i}]: {exc}") from exc
+            for piece in pieces:
+                objs.append(WorldObject(next_id, piece, Trajectory.static((0.0, 0.0, 0.0))))
+                next_id += 1
+        for i, o in enumerate(self.objects):
+            where = f"scenario {self.name!r}: objects[{i}] ({o.cls})"
+            try:
+                model = make_model(o.cls, **o.params)
+            except WheelsenseError as exc:
+                raise ValidationError(f"{where}: {exc}") from exc
+            objs.append(WorldObject(o.id, model, _trajectory(o.motion, where, self.duration, sxy)))
+        try:
+            return World(objs, sensor)
+        except ValidationError as exc:
+            raise self._err(str(exc)) from exc
+
+    @staticmethod
+    def from_dict(data: Any, source: str = "<dict>") -> Scenario:
+        """Validate a mapping (as read from YAML) into a :class:`Scenario`.
+
+        Raises
+        ------
+        ValidationError
+            Unknown keys, wrong types or values, naming ``source`` and the entry.
+        """
+        if not isinstance(data, dict):
+            raise ValidationError(f"{source}: expected a mapping at the top, got "
+                                  f"{type(data).__name__}")
+        name = data.get("name")
+        if not isinstance(name, str) or not name:
+            raise ValidationError(f"{source}: name: expected a non-empty string")
+        unknown = set(data) - _TOP_KEYS
+        if unknown:
+            raise ValidationError(f"scenario {name!r}: unknown keys {sorted(unknown)}; "
+                                  f"expected some of {sorted(_TOP_KEYS)}")
+        objects = []
+        ids: set[int] = set()
+        raw_objects = data.get("objects") or []
+        if not isinstance(raw_objects, list):
+            raise ValidationError(f"scenario {name!r}: objects: expected a list")
+        for i, o in enumerate(raw_objects):
+            where = f"scenario {name!r}: objects[{i}]"
+            if not isinstance(o, dict):
+                raise ValidationError(f"{where}: expected a mapping, got {type(o).__name__}")
+            unknown = set(o) - _OBJECT_KEYS
+            if unknown:
+                raise ValidationError(f"{where}: unknown keys {sorted(unknown)}")
+            cls = o.get("cls")
+            if cls not in CLASSES:
+                raise UnknownLabelError(f"{where}: cls: {cls!r} is not one of {CLASSES}")
+            oid = int(o.get("id", 1000 + i))
+            if oid in ids:
+                raise ValidationError(f"{where}: id {oid} is used twice")
+            ids.add(oid)
+            params = o.get("params") or {}
+            if not isinstance(params, dict):
+                raise ValidationError(f"{where}: params: expected a mapping")
+            motion = {k: v for k, v in o.items() if k in _MOTION_KEYS}
+            objects.append(ObjectSpec(cls, oid, dict(params), motion))
+        wall_specs = []
+        for i, w in enumerate(data.get("walls") or []):
+            if not isinstance(w, dict) or "points" not in w:
+                raise ValidationError(f"scenario {name!r}: walls[{i}]: expected a mapping with "
+                                      f"'points'")
+            wall_specs.append(WallSpec(tuple((float(p[0]), float(p[1])) for p in w["points"]),
+                                       tuple(dict(d) for d in w.get("doorways") or [])))
+        try:
+            noise = tuple(float(v) for v in data.get("odometry_noise", (0.02, 0.02)))
+            positions = tuple(tuple(float(v) for v in p) for p in data.get("positions") or [])
+            duration = float(data.get("duration", 10.0))
+        except (TypeError, ValueError) as exc:
+            raise ValidationError(f"scenario {name!r}: {exc}") from exc
+        if len(noise) != 2 or any(len(p) != 2 for p in positions):
+            raise ValidationError(f"scenario {name!r}: odometry_noise: expected 2 numbers and "
+                                  f"positions: expected [x, y] pairs")
+        sensor = data.get("sensor") or {"pose": [0.0, 0.0, 0.0]}
+        if not isinstance(sensor, dict):
+            raise ValidationError(f"scenario {name!r}: sensor: expected a mapping")
+        return Scenario(
+            name=name, description=str(data.get("description", "")), duration=duration,
+            scanner=str(data.get("scanner", "lms200")),
+            odometry_noise=(noise[0], noise[1]), sensor=dict(sensor),
+            walls=tuple(wall_specs), objects=tuple(objects),
+            positions=positions,  # type: ignore[arg-type]
+        )
+
+    @staticmethod
+    def from_yaml(path: str | Path) -> Scenario:
+        """Read and validate a scenario file.
+
+        Raises
+        ------
+        DataFormatError
+            Missing file or invalid YAML.
+        ValidationError
+            Invalid content (see :meth:`from_dict`).
+        """
+        p = Path(path)
+        try:
+            text = p.read_text()
+        except OSError as exc:
+            raise DataFormatError(f"path: cannot read scenario file {p}: {exc}") from exc
+        return Scenario._parse(text, str(p))
+
+    @staticmethod
+    def _parse(text: str, source: str) -> Scenario:
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            raise DataFormatError(f"{source}: not valid YAML: {exc}") from exc
+        return Scenario.from_dict(data, source)
+
+    def with_objects(self, extra: list[ObjectSpec], name: str | None = None) -> Scenario:
+        """A copy with ``extra`` objects added (ids must not clash)."""
+        return Scenario(name or self.name, self.description, self.duration, self.scanner,
+                        self.odometry_noise, self.sensor, self.walls,
+                        self.objects + tuple(extra), self.positions)
+
+
+def list_scenarios() -> list[str]:
+    """Names of the scenarios shipped in ``perception/scenarios/``."""
+    root = resources.files("perception") / "scenarios"
+    return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".yaml"))
+
+
+def load_scenario(name: str) -> Scenario:
+    """A shipped scenario by name (``room_a``, ``room_b``, ``hospital_corridor``, ...).
+
+    Raises
+    ------
+    UnknownLabelError
+        No such scenario.
+    """
+    names = list_scenarios()
+    if name not in names:
+        raise UnknownLabelError(f"scenario: {name!r} is not one of {names}")
+    f = resources.files("perception") / "scenarios" / f"{name}.yaml"
+    return Scenario._parse(f.read_text(), f"scenarios/{name}.yaml")

@@ -1,0 +1,290 @@
+r"""A world of objects moving on trajectories, seen by a scanner: :class:`Simulation`.
+
+At time :math:`t` every object :math:`j` is at pose :math:`T_j(t)`; its model
+gives world-frame primitives, which are concatenated with the cached
+primitives of the static objects and ray-cast from the sensor pose
+:math:`(x_s, y_s, \psi_s)` along the world angles :math:`\psi_s + \theta_i`.
+The scanner's :class:`~perception.scan.NoiseModel` then corrupts the true ranges.
+
+Odometry integrates the true relative motion between frames with Gaussian
+noise on each increment, :math:`\delta \leftarrow \delta + N(0,
+\operatorname{diag}(\sigma_t^2 |\delta_{xy}|, \sigma_t^2 |\delta_{xy}|,
+\sigma_r^2 |\delta_\psi| + \sigma_t^2 |\delta_{xy}|))`, so that it drifts as
+wheel odometry does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from estimation.errors import ValidationError
+from estimation.orientation import wrap_angle
+from perception.scan import LaserScan, ScannerModel, lms200
+from perception.simulation.geometry import Primitives, cast_rays, point_in_polygon
+from perception.simulation.motion import Trajectory
+from perception.simulation.objects import SceneObject
+
+__all__ = ["WorldObject", "World", "ObjectState", "SimFrame", "Simulation"]
+
+
+@dataclass(frozen=True, eq=False)
+class WorldObject:
+    """An object model with its id and trajectory.
+
+    Parameters
+    ----------
+    id : int
+        Unique, >= 0.
+    model : SceneObject
+    trajectory : Trajectory
+    """
+
+    id: int
+    model: SceneObject
+    trajectory: Trajectory
+
+    @property
+    def cls(self) -> str:
+        """Class name of the model."""
+        return self.model.cls
+
+    @property
+    def is_static(self) -> bool:
+        """True if the object never moves and has no animated parts."""
+        return len(self.trajectory.keyframes) == 1 and self.model.animate is None
+
+
+@dataclass(frozen=True, eq=False)
+class ObjectState:
+    """Ground truth of one object at one instant, world frame.
+
+    Parameters
+    ----------
+    id : int
+    cls : str
+    x, y, heading : float
+        Pose; ``heading`` is where the object faces (psi), radians.
+    vx, vy : float
+        Velocity, m/s.
+    footprint : ndarray, shape (k, 2)
+        Labelling polygon in the world.
+    """
+
+    id: int
+    cls: str
+    x: float
+    y: float
+    heading: float
+    vx: float
+    vy: float
+    footprint: NDArray[np.float64] = field(repr=False)
+
+
+@dataclass(frozen=True, eq=False)
+class SimFrame:
+    """One simulated scan with its ground truth.
+
+    Parameters
+    ----------
+    stamp : float
+    scan : LaserScan
+        In the sensor frame.
+    sensor_pose : ndarray, shape (3,)
+        True ``(x, y, yaw)`` of the sensor in the world.
+    odom_pose : ndarray, shape (3,)
+        Noisy integrated odometry of the sensor (equal to ``sensor_pose`` at the start).
+    objects : tuple of ObjectState
+        Every object, world frame.
+    beam_owner : ndarray of int, shape (B,)
+        Id of the object each beam hit (before noise), -1 for none.
+    """
+
+    stamp: float
+    scan: LaserScan
+    sensor_pose: NDArray[np.float64]
+    odom_pose: NDArray[np.float64]
+    objects: tuple[ObjectState, ...]
+    beam_owner: NDArray[np.int64] = field(repr=False)
+
+    def object(self, obj_id: int) -> ObjectState:
+        """The state of the object with id ``obj_id``."""
+        for o in self.objects:
+            if o.id == obj_id:
+                return o
+        raise KeyError(f"object id {obj_id} is not in this frame")
+
+    def to_sensor(self, xy: NDArray[np.float64]) -> NDArray[np.float64]:
+        r"""World points (n, 2) in the sensor frame: :math:`R(-\psi_s)(p - s)`."""
+        x, y, yaw = self.sensor_pose
+        c, s = np.cos(yaw), np.sin(yaw)
+        d = np.asarray(xy, dtype=float).reshape(-1, 2) - (x, y)
+        return np.column_stack((c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]))
+
+
+class World:
+    """Objects and a sensor trajectory.
+
+    Parameters
+    ----------
+    objects : list of WorldObject
+        Ids must be unique.
+    sensor : Trajectory, optional
+        The sensor's trajectory (default: still at the origin facing +x).
+
+    Raises
+    ------
+    ValidationError
+        Duplicate or negative ids.
+    """
+
+    def __init__(self, objects: list[WorldObject], sensor: Trajectory | None = None) -> None:
+        ids = [o.id for o in objects]
+        if len(set(ids)) != len(ids) or any(i < 0 for i in ids):
+            raise ValidationError(f"objects: expected unique ids >= 0, got {sorted(ids)}")
+        self.objects = list(objects)
+        self.sensor = sensor if sensor is not None else Trajectory.static((0.0, 0.0, 0.0))
+        static = [o.model.primitives(o.trajectory.pose(0.0), o.id) for o in objects if o.is_static]
+        self._static = Primitives.concat(static)
+        self._static_fp = [(o, o.model.world_footprint(o.trajectory.pose(0.0)))
+                           for o in objects if o.is_static]
+
+    def primitives(self, t: float) -> Primitives:
+        """All world primitives at time ``t``."""
+        moving = [
+            o.model.primitives(o.trajectory.pose(t), o.id, t, o.trajectory.distance_at(t))
+            for o in self.objects if not o.is_static
+        ]
+        return Primitives.concat([self._static, *moving]) if moving else self._static
+
+    def states(self, t: float) -> tuple[ObjectState, ...]:
+        """Ground truth of every object at ``t``."""
+        out = []
+        for o in self.objects:
+            x, y, psi = o.trajectory.pose(t)
+            vx, vy = o.trajectory.velocity(t)
+            out.append(ObjectState(o.id, o.cls, float(x), float(y), float(psi), float(vx),
+                                   float(vy), o.model.world_footprint((x, y, psi))))
+        return tuple(out)
+
+    def check_sensor_outside(self, t: float, states: tuple[ObjectState, ...]) -> None:
+        """Raise :class:`ValidationError` if the sensor is inside a solid object's footprint."""
+        xy = self.sensor.pose(t)[:2]
+        for s in states:
+            if s.cls in ("wall", "person", "walker", "table", "chair"):
+                continue  # footprints of these enclose free space the sensor may be in
+            if point_in_polygon(xy, s.footprint)[0]:
+                raise ValidationError(
+                    f"sensor pose: at t={t:.2f} s the scanner ({xy[0]:.2f}, {xy[1]:.2f}) is "
+                    f"inside object {s.id} ({s.cls}); expected it outside every object"
+                )
+
+
+class Simulation:
+    r"""Simulate scans of a :class:`World` or a scenario.
+
+    Parameters
+    ----------
+    world : World or Scenario
+        A scenario (see :mod:`perception.simulation.scenario`) is built into a world;
+        its scanner, duration and odometry noise become the defaults.
+    scanner : ScannerModel, optional
+        Default: the scenario's, else :func:`~perception.scan.lms200`.
+    rng : numpy.random.Generator or int, optional
+        Source of all noise (range noise, pass-through, odometry); an int seeds one.
+    odometry_noise : tuple of float, optional
+        :math:`(\sigma_t, \sigma_r)` of the module docstring.
+
+    Examples
+    --------
+    >>> from perception.simulation import Simulation, load_scenario
+    >>> frames = Simulation(load_scenario("room_a"), rng=0).run(duration=1.0)
+    >>> frames[0].scan.n_beams
+    181
+    """
+
+    def __init__(
+        self,
+        world: object,
+        scanner: ScannerModel | None = None,
+        rng: np.random.Generator | int | None = None,
+        odometry_noise: tuple[float, float] | None = None,
+    ) -> None:
+        from perception.scan import scanner as preset
+        from perception.simulation.scenario import Scenario
+
+        self.duration: float | None = None
+        noise = (0.02, 0.02)
+        if isinstance(world, Scenario):
+            self.duration = world.duration
+            noise = world.odometry_noise
+            scanner = scanner or preset(world.scanner)
+            world = world.build()
+        if not isinstance(world, World):
+            raise ValidationError(
+                f"world: expected a World or a Scenario, got {type(world).__name__}")
+        self.world = world
+        self.scanner = scanner or lms200()
+        self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        self.odometry_noise = odometry_noise or noise
+
+    def frame(self, t: float) -> SimFrame:
+        """The frame at time ``t`` (odometry equal to the true pose)."""
+        return self._frame(t, None)
+
+    def _frame(self, t: float, odom: NDArray[np.float64] | None) -> SimFrame:
+        states = self.world.states(t)
+        self.world.check_sensor_outside(t, states)
+        pose = self.world.sensor.pose(t)
+        ranges, owner = cast_rays(pose[:2], pose[2] + self.scanner.angles,
+                                  self.world.primitives(t), self.rng)
+        scan = self.scanner.make_scan(ranges, t, self.rng)
+        return SimFrame(t, scan, pose, pose.copy() if odom is None else odom, states, owner)
+
+    def run(
+        self, duration: float | None = None, rate: float | None = None, t0: float = 0.0
+    ) -> list[SimFrame]:
+        """Frames at :math:`t_k = t_0 + k / \\text{rate}` for :math:`t_k < t_0 + \\text{duration}`.
+
+        Parameters
+        ----------
+        duration : float, optional
+            Seconds; default the scenario's.
+        rate : float, optional
+            Scans per second; default the scanner's ``rate_hz``.
+        t0 : float
+            Start time.
+        """
+        duration = self.duration if duration is None else duration
+        if duration is None or not duration > 0:
+            raise ValidationError(f"duration: expected a positive duration, got {duration}")
+        rate = self.scanner.rate_hz if rate is None else rate
+        if not rate > 0:
+            raise ValidationError(f"rate: expected a positive rate, got {rate}")
+        n = max(1, int(np.ceil(duration * rate - 1e-9)))
+        frames: list[SimFrame] = []
+        odom: NDArray[np.float64] | None = None
+        prev: NDArray[np.float64] | None = None
+        st, sr = self.odometry_noise
+        for k in range(n):
+            t = t0 + k / rate
+            pose = self.world.sensor.pose(t)
+            if prev is None or odom is None:
+                odom = pose.copy()
+            else:
+                c, s = np.cos(prev[2]), np.sin(prev[2])
+                d = pose[:2] - prev[:2]
+                rel = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1],
+                                float(wrap_angle(pose[2] - prev[2]))])
+                lin = float(np.hypot(rel[0], rel[1]))
+                sd = np.sqrt([st**2 * lin, st**2 * lin, sr**2 * abs(rel[2]) + st**2 * lin])
+                rel = rel + sd * self.rng.standard_normal(3)
+                co, so = np.cos(odom[2]), np.sin(odom[2])
+                odom = np.array([odom[0] + co * rel[0] - so * rel[1],
+                                 odom[1] + so * rel[0] + co * rel[1],
+                                 float(wrap_angle(odom[2] + rel[2]))])
+            prev = pose
+            frames.append(self._frame(t, odom))
+        return frames
