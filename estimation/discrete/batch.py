@@ -182,8 +182,7 @@ class BatchDiscreteBayesFilter:
         us = self._per_filter(u, "u")
         dts_raw = self._per_filter(dt, "dt")
         if us is None and dts_raw is None:
-            t = self.transition.matrix(u, check_dt(dt))  # type: ignore[arg-type]
-            self._p = self._p @ t.T
+            self._p = self.transition.propagate(self._p, u, check_dt(dt))  # type: ignore[arg-type]
             return self.probs
         dts = (
             [check_dt(dt)] * self.n_filters  # type: ignore[arg-type]
@@ -194,10 +193,9 @@ class BatchDiscreteBayesFilter:
         groups: dict[tuple[object, float | None], list[int]] = {}
         for i, key in enumerate(zip(controls, dts, strict=True)):
             groups.setdefault(key, []).append(i)
-        mats = {key: self.transition.matrix(key[0], key[1]) for key in groups}  # type: ignore[arg-type]
         out = np.empty_like(self._p)
-        for key, idx in groups.items():
-            out[idx] = self._p[idx] @ mats[key].T
+        for (ui, dti), idx in groups.items():
+            out[idx] = self.transition.propagate(self._p[idx], ui, dti)  # type: ignore[arg-type]
         self._p = out
         return self.probs
 

@@ -222,6 +222,17 @@ class _FilterBase:
                     "pass a likelihood vector (K,) or give measurement=LikelihoodTable(...)"
                 )
             return z, self.measurement.likelihood(z), self.measurement.exact_likelihood(z)
+        if isinstance(z, np.ndarray) and z.dtype == np.float64:
+            # the common float case, checked without the object-array detour of to_arrays
+            lik_f = z.copy()
+            if lik_f.shape != (self.n_states,):
+                raise ShapeError(f"likelihood: expected shape ({self.n_states},), got {lik_f.shape}")
+            if not np.isfinite(lik_f).all():
+                raise NonFiniteError(
+                    f"likelihood: expected finite values, got NaN or infinity in {lik_f.tolist()}"
+                )
+            check_nonnegative(lik_f, "likelihood")
+            return None, lik_f, None
         lik, lik_exact = to_arrays(z, "likelihood")
         if lik.shape != (self.n_states,):
             raise ShapeError(f"likelihood: expected shape ({self.n_states},), got {lik.shape}")
@@ -310,7 +321,7 @@ class DiscreteBayesFilter(_FilterBase):
             if t_exact is not None:
                 return trusted_categorical(t_exact.dot(p), self.labels)
             p = p.astype(float)
-        return trusted_categorical(self.transition.matrix(u, dt_ok) @ p, self.labels)
+        return trusted_categorical(self.transition.propagate(p, u, dt_ok), self.labels)
 
     def _update(
         self, predicted: Categorical, z: Likelihood

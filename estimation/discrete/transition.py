@@ -108,6 +108,15 @@ class Transition(ABC):
         """The same matrix with Fraction entries, or ``None`` when the model is not exact."""
         return None
 
+    def propagate(
+        self, p: FloatArray, u: str | None = None, dt: float | None = None
+    ) -> FloatArray:
+        r"""Predicted beliefs :math:`\bar p = T p` for ``p`` of shape (K,) or rows of (N, K).
+
+        For an ``(N, K)`` array this is :math:`\bar P = P T^\top`.
+        """
+        return p @ self.matrix(u, dt).T
+
     def _no_control(self, u: str | None) -> None:
         if u is not None:
             raise UnknownLabelError(
@@ -297,6 +306,12 @@ class KernelTransition(Transition):
             None if k_exact is None else _circulant(_wrap_kernel(k_exact, self.n_states, self.offset))
         )
         self.exact = self._t_exact is not None
+        wrapped = _wrap_kernel(k, self.n_states, self.offset)
+        shifts = np.flatnonzero(wrapped)
+        # A narrow kernel on a wide grid is cheaper as a few gathers than as a K x K product.
+        self._sparse = 4 * shifts.size <= self.n_states
+        cells = np.arange(self.n_states)
+        self._gather = [((cells - d) % self.n_states, float(wrapped[d])) for d in shifts]
 
     @staticmethod
     def gaussian_turn(
@@ -315,6 +330,19 @@ class KernelTransition(Transition):
     def exact_matrix(self, u: str | None = None, dt: float | None = None) -> ObjArray | None:
         self._no_control(u)
         return self._t_exact
+
+    def propagate(
+        self, p: FloatArray, u: str | None = None, dt: float | None = None
+    ) -> FloatArray:
+        r"""Circular convolution :math:`\bar p_i = \sum_d c_d\, p_{(i-d) \bmod K}` along the last axis."""
+        self._no_control(u)
+        if not self._sparse:
+            return p @ self._t.T
+        src, w = self._gather[0]
+        out = w * p[..., src]
+        for src, w in self._gather[1:]:
+            out += w * p[..., src]
+        return out
 
     def __repr__(self) -> str:
         return f"KernelTransition(K={self.n_states}, L={self.kernel.size}, offset={self.offset})"

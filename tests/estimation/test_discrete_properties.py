@@ -155,3 +155,16 @@ def test_gaussian_turn_is_column_stochastic_and_batch_per_dt_matches(
     bank.predict(dt=[dt, 2 * dt])
     np.testing.assert_allclose(bank.probs[0], t @ prior, atol=1e-12)
     np.testing.assert_allclose(bank.probs[1], model.matrix(dt=2 * dt) @ prior, atol=1e-12)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(1, 80), st.integers(1, 7), st.integers(-5, 5), st.data())
+def test_kernel_propagate_equals_the_circulant_matrix_product(
+    k: int, width: int, offset: int, data: st.DataObject
+) -> None:
+    # Narrow kernels on wide grids take the gather path; the rest the matrix product.
+    kernel = data.draw(stochastic_vector(width))
+    model = KernelTransition(kernel, k, offset=offset)
+    p = np.stack([data.draw(stochastic_vector(k, floor=1e-3)) for _ in range(3)])
+    np.testing.assert_allclose(model.propagate(p), p @ model.matrix().T, atol=1e-15)
+    np.testing.assert_allclose(model.propagate(p[0]), model.matrix() @ p[0], atol=1e-15)
