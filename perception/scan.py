@@ -132,8 +132,9 @@ class NoiseModel:
     (``inf`` where a beam hits nothing):
 
     1. *Mixed pixels*: at a depth edge, :math:`|r_i - r_{i+1}| >` ``edge_jump``
-       with both finite, the beam on the far side reports, with probability
-       ``mixed_pixel``, :math:`r = r_{near} + u\,(r_{far} - r_{near})`,
+       with both finite (and, where the caller knows which surface each beam
+       hit, on two different surfaces, so an oblique wall is no edge), the
+       beam on the far side reports, with probability ``mixed_pixel``, :math:`r = r_{near} + u\,(r_{far} - r_{near})`,
        :math:`u \sim U(0, 1)`: its footprint straddles both surfaces.
     2. *Gaussian range noise*: :math:`r \leftarrow r + \epsilon`,
        :math:`\epsilon \sim N(0, \sigma_0^2 + (\sigma_r r)^2)`.
@@ -185,7 +186,8 @@ class NoiseModel:
             raise ValidationError(f"no_return: expected inf or 0, got {self.no_return}")
 
     def apply(
-        self, ranges: ArrayLike, range_max: float, rng: np.random.Generator
+        self, ranges: ArrayLike, range_max: float, rng: np.random.Generator,
+        surface: ArrayLike | None = None,
     ) -> NDArray[np.float64]:
         """Noisy ranges, shape (B,), from the true ranges (B,) (``inf`` = no hit).
 
@@ -197,6 +199,8 @@ class NoiseModel:
             The scanner's maximum range.
         rng : numpy.random.Generator
             The only source of randomness.
+        surface : array_like of int, shape (B,), optional
+            Id of the surface each beam hit; edges need two different ids.
         """
         r = as_array(ranges, "ranges", (None,)).copy()
         n = r.size
@@ -205,6 +209,9 @@ class NoiseModel:
             a, b = r[:-1], r[1:]
             with np.errstate(invalid="ignore"):
                 edge = hit[:-1] & hit[1:] & (np.abs(a - b) > self.edge_jump)
+            if surface is not None:
+                sid = np.asarray(surface).reshape(n)
+                edge &= sid[:-1] != sid[1:]
             mix = edge & (rng.random(n - 1) < self.mixed_pixel)
             idx = np.flatnonzero(mix)
             far = np.where(a[idx] > b[idx], idx, idx + 1)
@@ -275,14 +282,18 @@ class ScannerModel:
         return float(np.rad2deg((self.n_beams - 1) * abs(self.angle_increment)))
 
     def make_scan(
-        self, true_ranges: ArrayLike, stamp: float, rng: np.random.Generator | None
+        self, true_ranges: ArrayLike, stamp: float, rng: np.random.Generator | None,
+        surface: ArrayLike | None = None,
     ) -> LaserScan:
-        """A :class:`LaserScan` from true ranges (B,), with noise unless ``rng`` is None."""
+        """A :class:`LaserScan` from true ranges (B,), with noise unless ``rng`` is None.
+
+        ``surface`` (B,) optionally names the surface each beam hit (see :meth:`NoiseModel.apply`).
+        """
         r = as_array(true_ranges, "true_ranges", (self.n_beams,))
         if rng is None:
             r = np.where(np.isfinite(r) & (r <= self.range_max), r, self.noise.no_return)
         else:
-            r = self.noise.apply(r, self.range_max, rng)
+            r = self.noise.apply(r, self.range_max, rng, surface)
         return LaserScan(
             ranges=r, angle_min=self.angle_min, angle_increment=self.angle_increment,
             range_min=self.range_min, range_max=self.range_max, stamp=stamp,

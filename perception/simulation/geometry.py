@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Literal, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -168,12 +169,28 @@ class Primitives:
         )
 
 
+@overload
+def cast_rays(
+    origin: ArrayLike, angles: ArrayLike, world: Primitives,
+    rng: np.random.Generator | None = ..., with_primitive: Literal[False] = ...,
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]: ...
+
+
+@overload
+def cast_rays(
+    origin: ArrayLike, angles: ArrayLike, world: Primitives,
+    rng: np.random.Generator | None, with_primitive: Literal[True],
+) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]: ...
+
+
 def cast_rays(
     origin: ArrayLike,
     angles: ArrayLike,
     world: Primitives,
     rng: np.random.Generator | None = None,
-) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    with_primitive: bool = False,
+) -> tuple[NDArray[np.float64], NDArray[np.int64]] | tuple[
+        NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
     r"""True range of every beam against every primitive, all at once.
 
     Parameters
@@ -186,6 +203,8 @@ def cast_rays(
     rng : numpy.random.Generator, optional
         Draws the pass-through of primitives with ``pass > 0``; without it
         every primitive is solid.
+    with_primitive : bool
+        Also return the index of the primitive each beam hit.
 
     Returns
     -------
@@ -193,6 +212,9 @@ def cast_rays(
         Smallest positive :math:`t` (see the module docstring), ``inf`` where none.
     owner : ndarray of int, shape (B,)
         Object id of the primitive hit, ``-1`` where none.
+    primitive : ndarray of int, shape (B,)
+        Only with ``with_primitive``: index of the primitive hit, segments
+        ``0..S-1`` then circles ``S..S+C-1``; ``-1`` where none.
 
     Raises
     ------
@@ -205,6 +227,7 @@ def cast_rays(
     seg, circ = world.segments, world.circles
     best = np.full(a.size, np.inf)
     owner = np.full(a.size, -1, dtype=np.int64)
+    prim = np.full(a.size, -1, dtype=np.int64)
     if len(seg):
         wx, wy = seg[:, 0] - o[0], seg[:, 1] - o[1]
         ex, ey = seg[:, 2] - seg[:, 0], seg[:, 3] - seg[:, 1]
@@ -220,6 +243,7 @@ def cast_rays(
         hit = tk < best
         best[hit] = tk[hit]
         owner[hit] = world.seg_owner[k[hit]]  # type: ignore[index]
+        prim[hit] = k[hit]
     if len(circ):
         wx, wy, r = circ[:, 0] - o[0], circ[:, 1] - o[1], circ[:, 2]
         cc = wx * wx + wy * wy - r * r
@@ -240,6 +264,9 @@ def cast_rays(
         hit = tk < best
         best[hit] = tk[hit]
         owner[hit] = world.circ_owner[k[hit]]  # type: ignore[index]
+        prim[hit] = len(seg) + k[hit]
+    if with_primitive:
+        return best, owner, prim
     return best, owner
 
 

@@ -186,10 +186,9 @@ def _positive(name: str, value: float) -> float:
     return v
 
 
-def _chord(radius: float, height: float) -> float:
-    """Half-chord :math:`\\sqrt{R^2 - (R - h)^2}` of a wheel of radius R cut at height h."""
-    d = radius - height
-    return float(np.sqrt(radius * radius - d * d)) if abs(d) < radius else 0.0
+def _chord(radius: float, dz: float) -> float:
+    """Half-chord :math:`\\sqrt{\\rho^2 - \\Delta z^2}` of a circle of radius rho cut dz from its centre."""
+    return float(np.sqrt(radius * radius - dz * dz)) if abs(dz) < radius else 0.0
 
 
 def manual_wheelchair(
@@ -231,9 +230,11 @@ def manual_wheelchair(
     if not 0.0 <= spoke_pass <= 1.0:
         raise ValidationError(f"spoke_pass: expected a probability in [0, 1], got {spoke_pass}")
     xa = -0.20
-    c_out = _chord(R, h)
-    c_in = _chord(R - 0.035, h)
-    c_rim = _chord(R - 0.04, h)
+    # Tyre, rim and hand-rim are concentric with the axle, at height R: all are cut R - h
+    # below their centre.
+    c_out = _chord(R, R - h)
+    c_in = _chord(R - 0.035, R - h)
+    c_rim = _chord(R - 0.04, R - h)
     circles: list[tuple[float, float, float]] = []
     spokes = []
     for side in (-1.0, 1.0):

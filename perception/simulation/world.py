@@ -238,9 +238,9 @@ class Simulation:
         states = self.world.states(t)
         self.world.check_sensor_outside(t, states)
         pose = self.world.sensor.pose(t)
-        ranges, owner = cast_rays(pose[:2], pose[2] + self.scanner.angles,
-                                  self.world.primitives(t), self.rng)
-        scan = self.scanner.make_scan(ranges, t, self.rng)
+        ranges, owner, prim = cast_rays(pose[:2], pose[2] + self.scanner.angles,
+                                        self.world.primitives(t), self.rng, with_primitive=True)
+        scan = self.scanner.make_scan(ranges, t, self.rng, surface=prim)
         return SimFrame(t, scan, pose, pose.copy() if odom is None else odom, states, owner)
 
     def run(
