@@ -227,11 +227,12 @@ class _FilterBase:
             lik_f = z.copy()
             if lik_f.shape != (self.n_states,):
                 raise ShapeError(f"likelihood: expected shape ({self.n_states},), got {lik_f.shape}")
-            if not np.isfinite(lik_f).all():
-                raise NonFiniteError(
-                    f"likelihood: expected finite values, got NaN or infinity in {lik_f.tolist()}"
-                )
-            check_nonnegative(lik_f, "likelihood")
+            if not (lik_f.min() >= 0.0 and lik_f.max() < math.inf):  # false for NaN too
+                if not np.isfinite(lik_f).all():
+                    raise NonFiniteError(
+                        f"likelihood: expected finite values, got NaN or infinity in {lik_f.tolist()}"
+                    )
+                check_nonnegative(lik_f, "likelihood")
             return None, lik_f, None
         lik, lik_exact = to_arrays(z, "likelihood")
         if lik.shape != (self.n_states,):

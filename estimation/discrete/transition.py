@@ -336,7 +336,8 @@ class KernelTransition(Transition):
     ) -> FloatArray:
         r"""Circular convolution :math:`\bar p_i = \sum_d c_d\, p_{(i-d) \bmod K}` along the last axis."""
         self._no_control(u)
-        if not self._sparse:
+        # for one belief the K x K product is a single BLAS call; gathers pay off for many rows
+        if not self._sparse or p.ndim == 1 or p.shape[0] < 16:
             return p @ self._t.T
         src, w = self._gather[0]
         out = w * p[..., src]

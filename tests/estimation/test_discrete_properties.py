@@ -162,9 +162,11 @@ def test_gaussian_turn_is_column_stochastic_and_batch_per_dt_matches(
 def test_kernel_propagate_equals_the_circulant_matrix_product(
     k: int, width: int, offset: int, data: st.DataObject
 ) -> None:
-    # Narrow kernels on wide grids take the gather path; the rest the matrix product.
+    # Narrow kernels on wide grids with >= 16 rows take the gather path; the rest the product.
     kernel = data.draw(stochastic_vector(width))
     model = KernelTransition(kernel, k, offset=offset)
-    p = np.stack([data.draw(stochastic_vector(k, floor=1e-3)) for _ in range(3)])
+    rng = np.random.default_rng(k * 100 + width)
+    p = rng.random((20, k)) + 1e-3
+    p /= p.sum(axis=1, keepdims=True)
     np.testing.assert_allclose(model.propagate(p), p @ model.matrix().T, atol=1e-15)
     np.testing.assert_allclose(model.propagate(p[0]), model.matrix() @ p[0], atol=1e-15)
