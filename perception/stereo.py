@@ -1,0 +1,942 @@
+r"""Stereo freespace measurement: SAD disparity, 3D point map, 2D distance map, gaps.
+
+The chain of Nguyen & Nguyen (2011), section 2, from a rectified stereo pair to
+the height and width of each gap in front of the wheelchair::
+
+    left, right ─ SADMatcher.compute ─► DisparityMap (H, W)
+      ─ point_map ─► PointMap (N points, body frame)
+      ─ distance_map ─► DistanceMap (per lateral bin: nearest depth, overhead height)
+      ─ extract_freespace ─► FreespaceMeasurement (gaps: edges, width, height, centre, depth)
+
+Frames
+------
+Pixels: column ``u`` to the right, row ``v`` down. The optical frame is the
+usual camera one (``X`` right, ``Y`` down, ``Z`` forward). Every point handed
+on is in the body frame of REP-103 with its origin on the floor below the
+camera: ``x`` forward (``= Z``), ``y`` left (``= -X``), ``z`` up
+(``= camera_height - Y``). The camera is assumed level (optical axis
+horizontal), as on the paper's chair.
+
+Matching
+--------
+For a left pixel :math:`p = (v, u)` and disparity :math:`d`, the SAD cost over a
+:math:`(2M+1)\times(2M+1)` window (the paper's equation 1a) is
+
+.. math:: C(p, d) = \sum_{|i|\le M}\sum_{|j|\le M}
+          \left| I_L(v+i, u+j) - I_R(v+i, u+j-d) \right|
+
+and the disparity is :math:`D(p) = \arg\min_{d_{min} \le d < d_{max}} C(p, d)`
+(equation 1b). Here :math:`I` is the x-Sobel response of the grey image,
+clipped to :math:`[-c, c]` (the prefilter of OpenCV's block matcher), which
+removes the gain and offset differences between the two cameras.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.lib.stride_tricks import as_strided
+from numpy.typing import ArrayLike, NDArray
+from scipy import ndimage
+
+from estimation.errors import NonFiniteError, ShapeError, ValidationError
+
+__all__ = [
+    "StereoCamera",
+    "DisparityMap",
+    "SADMatcher",
+    "opencv_available",
+    "PointMap",
+    "point_map",
+    "DistanceMap",
+    "distance_map",
+    "Gap",
+    "FreespaceMeasurement",
+    "extract_freespace",
+    "measure_freespace",
+    "as_gray_pair",
+]
+
+_COST_MAX = np.iinfo(np.uint16).max
+
+
+def _finite_scalar(value: float, name: str) -> float:
+    try:
+        out = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ValidationError(f"{name}: expected a real number, got {value!r}") from exc
+    if not np.isfinite(out):
+        raise NonFiniteError(f"{name}: expected a finite number, got {out}")
+    return out
+
+
+@dataclass(frozen=True)
+class StereoCamera:
+    r"""A rectified stereo pair: pinhole intrinsics shared by both cameras and a baseline.
+
+    Depth from disparity (the paper's equation 2, Middlebury's ``doffs`` convention):
+
+    .. math:: Z = \frac{f B}{d + d_{offs}}, \quad
+              X = \frac{(u - c_x) Z}{f}, \quad Y = \frac{(v - c_y) Z}{f}
+
+    Parameters
+    ----------
+    f : float
+        Focal length in pixels, > 0.
+    baseline : float
+        Distance between the optical centres in metres, > 0.
+    cx, cy : float
+        Principal point of the left camera in pixels.
+    doffs : float, optional
+        Difference of the two principal points' x coordinates, ``cx_right - cx_left``
+        in pixels (0 for a pair rectified to a common principal point).
+
+    Raises
+    ------
+    ValidationError
+        If ``f`` or ``baseline`` is not positive.
+    NonFiniteError
+        If any parameter is NaN or infinite.
+    """
+
+    f: float
+    baseline: float
+    cx: float
+    cy: float
+    doffs: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("f", "baseline", "cx", "cy", "doffs"):
+            object.__setattr__(self, name, _finite_scalar(getattr(self, name), name))
+        if self.f <= 0:
+            raise ValidationError(f"f: expected a focal length > 0 pixels, got {self.f}")
+        if self.baseline <= 0:
+            raise ValidationError(f"baseline: expected a baseline > 0 m, got {self.baseline}")
+
+    @classmethod
+    def from_fov(cls, width: int, height: int, hfov_deg: float, baseline: float) -> StereoCamera:
+        r"""A camera with the principal point at the image centre and :math:`f = (W/2)/\tan(\mathrm{hfov}/2)`."""
+        if not 0 < hfov_deg < 180:
+            raise ValidationError(f"hfov_deg: expected an angle in (0, 180) degrees, got {hfov_deg}")
+        f = 0.5 * width / np.tan(np.deg2rad(hfov_deg) / 2)
+        return cls(f=f, baseline=baseline, cx=(width - 1) / 2, cy=(height - 1) / 2)
+
+    def depth(self, disparity: ArrayLike) -> NDArray[np.float64]:
+        r"""Depth :math:`Z = fB/(d + d_{offs})` in metres; any shape. Non-positive ``d + doffs`` gives ``inf``."""
+        d = np.asarray(disparity, dtype=float) + self.doffs
+        with np.errstate(divide="ignore"):
+            return np.where(d > 0, self.f * self.baseline / np.where(d > 0, d, 1.0), np.inf)
+
+    def disparity(self, depth: ArrayLike) -> NDArray[np.float64]:
+        r"""Disparity :math:`d = fB/Z - d_{offs}` of points at depth ``Z`` (metres, > 0)."""
+        z = np.asarray(depth, dtype=float)
+        if np.any(~(z > 0)):
+            raise ValidationError("depth: expected depths > 0 m")
+        return self.f * self.baseline / z - self.doffs
+
+
+def as_gray_pair(left: ArrayLike, right: ArrayLike) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """Check a stereo pair and return both images as float32 grey ``(H, W)``.
+
+    Colour images ``(H, W, 3)`` are averaged over the channels (the paper uses the
+    RGB intensities jointly; their mean is what a single-channel matcher sees).
+
+    Raises
+    ------
+    ValidationError
+        If the two images have different dtypes, or a dtype that is not numeric.
+    ShapeError
+        If the images have different shapes, are not ``(H, W)`` or ``(H, W, C)``,
+        or are smaller than 2 x 2.
+    NonFiniteError
+        If a floating-point image holds NaN or infinity.
+    """
+    a, b = np.asarray(left), np.asarray(right)
+    if a.dtype != b.dtype:
+        raise ValidationError(f"right: expected the dtype of left ({a.dtype}), got {b.dtype}")
+    if a.dtype.kind not in "uif" or a.dtype == np.bool_:
+        raise ValidationError(f"left: expected an integer or float image, got dtype {a.dtype}")
+    if a.shape != b.shape:
+        raise ShapeError(f"right: expected the shape of left {a.shape}, got {b.shape}")
+    if a.ndim not in (2, 3) or a.shape[0] < 2 or a.shape[1] < 2:
+        raise ShapeError(f"left: expected an image of shape (H, W) or (H, W, C), got {a.shape}")
+    if a.dtype.kind == "f" and not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+        raise NonFiniteError("left/right: expected finite pixel values, got NaN or inf")
+    ga = a.astype(np.float32) if a.ndim == 2 else a.astype(np.float32).mean(axis=2)
+    gb = b.astype(np.float32) if b.ndim == 2 else b.astype(np.float32).mean(axis=2)
+    return ga, gb
+
+
+@dataclass(frozen=True, eq=False)
+class DisparityMap:
+    """A left-referenced disparity image.
+
+    Attributes
+    ----------
+    disparity : ndarray, shape (H, W), float32
+        Disparity in pixels; NaN where ``valid`` is False.
+    measured : ndarray, shape (H, W), bool
+        Pixels that passed every check (texture, uniqueness, left-right).
+        Where holes were filled, ``valid`` is wider than ``measured``.
+    """
+
+    disparity: NDArray[np.float32]
+    measured: NDArray[np.bool_]
+
+    def __post_init__(self) -> None:
+        d = np.asarray(self.disparity, dtype=np.float32)
+        m = np.asarray(self.measured, dtype=bool)
+        if d.ndim != 2 or m.shape != d.shape:
+            raise ShapeError(f"measured: expected the shape of disparity {d.shape}, got {m.shape}")
+        d, m = d.copy(), m.copy()
+        d.setflags(write=False)
+        m.setflags(write=False)
+        object.__setattr__(self, "disparity", d)
+        object.__setattr__(self, "measured", m)
+
+    @property
+    def valid(self) -> NDArray[np.bool_]:
+        """Pixels with a disparity value (measured or filled), shape (H, W)."""
+        return np.isfinite(self.disparity)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """Image shape ``(H, W)``."""
+        return (int(self.disparity.shape[0]), int(self.disparity.shape[1]))
+
+
+def opencv_available() -> bool:
+    """True when ``cv2`` can be imported (the optional OpenCV backend)."""
+    try:
+        import cv2  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _box_valid(a: NDArray[Any], size: int, axis: int, dtype: type) -> NDArray[Any]:
+    """Sums of ``size`` consecutive entries along ``axis`` (length ``n - size + 1``).
+
+    Built from shifted additions of power-of-two partial sums, ``O(log size)``
+    passes; unlike a cumulative sum this never grows the numbers beyond the
+    window sum, so uint16 is exact for windows of up to 257 bytes.
+    """
+    n = a.shape[axis]
+    m = n - size + 1
+
+    def take(x: NDArray[Any], start: int, stop: int) -> NDArray[Any]:
+        idx: list[slice] = [slice(None)] * x.ndim
+        idx[axis] = slice(start, stop)
+        return x[tuple(idx)]
+
+    result: NDArray[Any] | None = None
+    cur, p, offset = a, 1, 0
+    while p <= size:
+        if size & p:
+            part = take(cur, offset, offset + m)
+            if result is None:
+                result = part.astype(dtype, copy=True)
+            else:
+                np.add(result, part, out=result, casting="unsafe")
+            offset += p
+        if 2 * p <= size:
+            length = cur.shape[axis]
+            cur = np.add(take(cur, 0, length - p), take(cur, p, length), dtype=dtype, casting="unsafe")
+        p *= 2
+    assert result is not None  # size >= 1
+    return result
+
+
+@dataclass(frozen=True)
+class SADMatcher:
+    r"""Sum-of-absolute-differences block matcher with the usual validity checks.
+
+    Steps, all vectorised over the cost volume ``C`` of shape
+    ``(num_disparities, rows, W)`` (computed in horizontal strips of
+    ``strip_rows`` rows, so memory stays at a few MB per thread):
+
+    1. prefilter: x-Sobel of each grey image, clipped to
+       :math:`[-c, c]` and shifted to ``uint8`` :math:`[0, 2c]`;
+    2. cost: :math:`|I_L - I_R(\cdot - d)|` aggregated by a box filter of
+       ``block_size`` (SAD, equation 1a);
+    3. winner-take-all :math:`d^* = \arg\min_d C(d)` (equation 1b);
+    4. texture check: :math:`\sum_{window} |I_L - c| \ge \tau_{tex}`;
+    5. uniqueness: no disparity outside :math:`d^*\pm1` has a cost
+       :math:`\le C(d^*)(1 + r/100)`;
+    6. left-right consistency:
+       :math:`|d^*_L(u) - d^*_R(u - d^*_L(u))| \le \Delta_{LR}`, where
+       :math:`d^*_R(u') = \arg\min_d C(d, u' + d)` is the right-referenced winner
+       read off the same cost volume;
+    7. sub-pixel refinement by the parabola through the three costs around the
+       winner, :math:`\delta = \frac{C_{-} - C_{+}}{2(C_{-} + C_{+} - 2C_0)}`;
+    8. optional hole filling along each row with the smaller (background)
+       of the nearest valid disparities to the left and right, then a
+       ``median_size`` median filter.
+
+    Parameters
+    ----------
+    num_disparities : int
+        Number of disparities searched, ``d`` in ``[min_disparity, min_disparity + num_disparities)``.
+    min_disparity : int
+        Smallest disparity, >= 0.
+    block_size : int
+        Odd window side ``2M + 1``, 3..15.
+    prefilter_cap : int
+        Sobel clip ``c``, 1..127.
+    texture_threshold : float
+        Minimum mean absolute Sobel response in the window (:math:`\tau_{tex}/\text{block}^2`).
+    uniqueness_ratio : float
+        ``r`` in percent; 0 switches the check off.
+    lr_max_diff : int or None
+        Left-right tolerance in pixels; None switches the check off.
+    subpixel : bool
+        Parabola refinement.
+    fill_holes : bool
+        Fill unmeasured pixels with the background disparity of their row.
+    median_size : int
+        Side of the final median filter (0 or 1: none).
+    backend : {"numpy", "opencv", "auto"}
+        ``"opencv"`` runs ``cv2.StereoBM`` with the same block size, cap,
+        texture and uniqueness settings (and then the same left-right check is
+        not available; it is skipped); ``"auto"`` takes OpenCV when installed.
+    n_threads : int or None
+        Worker threads for the strips (numpy releases the GIL); None: up to 2.
+    strip_rows : int
+        Output rows per strip.
+    """
+
+    num_disparities: int = 64
+    min_disparity: int = 0
+    block_size: int = 9
+    prefilter_cap: int = 31
+    texture_threshold: float = 1.0
+    uniqueness_ratio: float = 10.0
+    lr_max_diff: int | None = 1
+    subpixel: bool = True
+    fill_holes: bool = False
+    median_size: int = 0
+    backend: Literal["numpy", "opencv", "auto"] = "numpy"
+    n_threads: int | None = None
+    strip_rows: int = 16
+
+    def __post_init__(self) -> None:
+        if int(self.num_disparities) != self.num_disparities or not 2 <= self.num_disparities <= 256:
+            raise ValidationError(f"num_disparities: expected an int in [2, 256], got {self.num_disparities}")
+        if int(self.min_disparity) != self.min_disparity or self.min_disparity < 0:
+            raise ValidationError(f"min_disparity: expected an int >= 0, got {self.min_disparity}")
+        if self.block_size not in range(3, 17, 2):
+            raise ValidationError(f"block_size: expected an odd int in [3, 15], got {self.block_size}")
+        if not 1 <= self.prefilter_cap <= 127:
+            raise ValidationError(f"prefilter_cap: expected an int in [1, 127], got {self.prefilter_cap}")
+        if self.uniqueness_ratio < 0 or self.texture_threshold < 0:
+            raise ValidationError("uniqueness_ratio/texture_threshold: expected values >= 0")
+        if self.lr_max_diff is not None and self.lr_max_diff < 0:
+            raise ValidationError(f"lr_max_diff: expected an int >= 0 or None, got {self.lr_max_diff}")
+        if self.median_size < 0 or (self.median_size > 1 and self.median_size % 2 == 0):
+            raise ValidationError(f"median_size: expected 0, 1 or an odd int, got {self.median_size}")
+        if self.backend not in ("numpy", "opencv", "auto"):
+            raise ValidationError(f"backend: expected 'numpy', 'opencv' or 'auto', got {self.backend!r}")
+        if self.backend == "opencv" and not opencv_available():
+            raise ValidationError("backend: 'opencv' needs the cv2 package (opencv-python-headless)")
+        if self.strip_rows < 1:
+            raise ValidationError(f"strip_rows: expected an int >= 1, got {self.strip_rows}")
+
+    def compute(self, left: ArrayLike, right: ArrayLike) -> DisparityMap:
+        """Disparity of a rectified pair, referenced to the left image.
+
+        Parameters
+        ----------
+        left, right : array_like, shape (H, W) or (H, W, C)
+            Rectified images of the same shape and dtype (uint8, uint16 or float).
+
+        Returns
+        -------
+        DisparityMap
+            Disparities in ``[min_disparity, min_disparity + num_disparities - 1]``.
+        """
+        gl, gr = as_gray_pair(left, right)
+        use_cv = self.backend == "opencv" or (self.backend == "auto" and opencv_available())
+        if use_cv:
+            disp = self._compute_opencv(gl, gr)
+        else:
+            disp = self._compute_numpy(gl, gr)
+        measured = np.isfinite(disp)
+        if self.fill_holes:
+            disp = _fill_background(disp)
+        if self.median_size > 1:
+            disp = _nan_median(disp, self.median_size)
+        return DisparityMap(disp, measured)
+
+    def _prefilter(self, img: NDArray[np.float32]) -> NDArray[np.uint8]:
+        sob = ndimage.sobel(img, axis=1, mode="reflect") / 8.0
+        cap = self.prefilter_cap
+        return (np.clip(np.rint(sob), -cap, cap) + cap).astype(np.uint8)
+
+    def _compute_numpy(self, gl: NDArray[np.float32], gr: NDArray[np.float32]) -> NDArray[np.float32]:
+        h_img, w_img = gl.shape
+        m = self.block_size // 2
+        pl = np.pad(self._prefilter(gl), m, mode="reflect")
+        pr = np.pad(self._prefilter(gr), m, mode="reflect")
+        n_d, d0 = self.num_disparities, self.min_disparity
+        # Right image shifted by every disparity as one strided view, no copies:
+        # shifted[k, y, x] = right[y, x - (d0 + k)], padding on the left with the cap value.
+        ext = np.full((pr.shape[0], pr.shape[1] + d0 + n_d), self.prefilter_cap, np.uint8)
+        ext[:, d0 + n_d:] = pr
+        s_row, s_col = ext.strides
+        base = ext[:, n_d:]
+        shifted = as_strided(base, shape=(n_d, pr.shape[0], pr.shape[1]), strides=(-s_col, s_row, s_col),
+                             writeable=False)
+        texture = _box_valid(_box_valid(np.abs(pl.astype(np.int16) - self.prefilter_cap), self.block_size,
+                                        1, np.uint16), self.block_size, 0, np.uint16)
+        strips = [(y, min(h_img, y + self.strip_rows)) for y in range(0, h_img, self.strip_rows)]
+        out = np.full((h_img, w_img), np.nan, np.float32)
+
+        def run(rows: tuple[int, int]) -> None:
+            y0, y1 = rows
+            out[y0:y1] = self._strip(pl[y0:y1 + 2 * m], shifted[:, y0:y1 + 2 * m], w_img,
+                                     texture[y0:y1])
+
+        threads = self.n_threads if self.n_threads is not None else min(2, os.cpu_count() or 1)
+        if threads > 1 and len(strips) > 1:
+            with ThreadPoolExecutor(threads) as pool:
+                list(pool.map(run, strips))
+        else:
+            for s in strips:
+                run(s)
+        return out
+
+    def _strip(self, lft: NDArray[np.uint8], shifted: NDArray[np.uint8], w_img: int,
+               texture: NDArray[np.uint16]) -> NDArray[np.float32]:
+        n_d, d0, b = self.num_disparities, self.min_disparity, self.block_size
+        diff = np.maximum(lft[None], shifted)
+        diff -= np.minimum(lft[None], shifted)
+        # Horizontal sums on the flattened volume: windows that straddle two rows
+        # only touch the last b - 1 columns of a row, which are cut off.
+        flat = diff.reshape(-1)
+        rows_flat = np.zeros(flat.size, np.uint16)
+        rows_flat[: flat.size - b + 1] = _box_valid(flat, b, 0, np.uint16)
+        rows_cost = rows_flat.reshape(diff.shape)[:, :, :w_img]
+        agg = _box_valid(rows_cost, b, 1, np.uint16)
+        n_r = agg.shape[1]
+        # One uint32 key per (d, pixel): cost in the high bits, disparity index in
+        # the low byte, so a single min-reduction yields both the best cost and its
+        # disparity (ties go to the smaller disparity). Extra columns of maximal key
+        # let the right-referenced diagonal view run past the image edge.
+        key = np.full((n_d, n_r, w_img + n_d), np.iinfo(np.uint32).max, np.uint32)
+        vol = key[:, :, :w_img]
+        np.multiply(agg, 256, out=vol, dtype=np.uint32, casting="unsafe")
+        vol |= np.arange(n_d, dtype=np.uint32)[:, None, None]
+        for k in range(n_d):
+            # A left pixel u has no partner when u - d < 0.
+            vol[k, :, : min(w_img, d0 + k)] = np.iinfo(np.uint32).max
+        best_key = np.minimum.reduce(vol, axis=0)
+        ok = best_key < np.iinfo(np.uint32).max
+        best = (best_key & 255).astype(np.intp)
+        c0 = (best_key >> 8).astype(np.int64)
+        cm = np.take_along_axis(agg, np.maximum(best - 1, 0)[None], 0)[0].astype(np.int64)
+        cp = np.take_along_axis(agg, np.minimum(best + 1, n_d - 1)[None], 0)[0].astype(np.int64)
+        if self.texture_threshold > 0:
+            ok &= texture >= self.texture_threshold * b * b
+        if self.uniqueness_ratio > 0:
+            thr = c0 + np.floor(c0 * (self.uniqueness_ratio / 100.0)).astype(np.int64)
+            thr_key = np.minimum(thr * 256 + 255, np.iinfo(np.uint32).max - 1).astype(np.uint32)
+            n_below = np.add.reduce(vol <= thr_key[None], axis=0, dtype=np.uint16)
+            n_near = 1 + ((best > 0) & (cm <= thr)) + ((best < n_d - 1) & (cp <= thr))
+            ok &= n_below <= n_near
+        if self.lr_max_diff is not None:
+            s_d, s_r, s_c = key.strides
+            right_view = as_strided(key, shape=(n_d, n_r, w_img), strides=(s_d + s_c, s_r, s_c),
+                                    writeable=False)
+            best_r = (np.minimum.reduce(right_view, axis=0) & 255).astype(np.intp)
+            cols = np.arange(w_img)[None, :] - (best + d0)
+            partner = np.take_along_axis(best_r, np.clip(cols, 0, w_img - 1), 1)
+            ok &= (cols >= 0) & (np.abs(partner - best) <= self.lr_max_diff)
+        disp = (best + d0).astype(np.float32)
+        if self.subpixel:
+            denom = cm + cp - 2 * c0
+            interior = (best > 0) & (best < n_d - 1) & (denom > 0)
+            delta = np.where(interior, (cm - cp) / (2.0 * np.where(denom > 0, denom, 1)), 0.0)
+            disp += delta.astype(np.float32)
+        disp[~ok] = np.nan
+        return disp
+
+    def _compute_opencv(self, gl: NDArray[np.float32], gr: NDArray[np.float32]) -> NDArray[np.float32]:
+        import cv2
+
+        n_d = int(np.ceil(self.num_disparities / 16) * 16)
+        bm = cv2.StereoBM_create(numDisparities=n_d, blockSize=self.block_size)  # type: ignore[attr-defined]
+        bm.setMinDisparity(self.min_disparity)
+        bm.setPreFilterCap(self.prefilter_cap)
+        bm.setTextureThreshold(int(round(self.texture_threshold * self.block_size ** 2)))
+        bm.setUniquenessRatio(int(round(self.uniqueness_ratio)))
+        raw = bm.compute(_to_uint8(gl), _to_uint8(gr)).astype(np.float32) / 16.0
+        raw[raw < self.min_disparity] = np.nan
+        return raw
+
+
+def _to_uint8(img: NDArray[np.float32]) -> NDArray[np.uint8]:
+    lo, hi = float(img.min()), float(img.max())
+    if hi <= 255 and lo >= 0:
+        return np.rint(img).astype(np.uint8)
+    return np.rint(255 * (img - lo) / max(hi - lo, 1e-12)).astype(np.uint8)
+
+
+def _fill_background(disp: NDArray[np.float32]) -> NDArray[np.float32]:
+    """Fill NaNs along each row with min(nearest valid to the left, to the right)."""
+    h, w = disp.shape
+    valid = np.isfinite(disp)
+    cols = np.broadcast_to(np.arange(w), (h, w))
+    left_idx = np.maximum.accumulate(np.where(valid, cols, -1), axis=1)
+    right_idx = np.minimum.accumulate(np.where(valid, cols, w)[:, ::-1], axis=1)[:, ::-1]
+    rows = np.arange(h)[:, None]
+    inf = np.float32(np.inf)
+    left_val = np.where(left_idx >= 0, disp[rows, np.clip(left_idx, 0, w - 1)], inf)
+    right_val = np.where(right_idx < w, disp[rows, np.clip(right_idx, 0, w - 1)], inf)
+    fill = np.minimum(left_val, right_val)
+    out = np.where(valid, disp, fill).astype(np.float32)
+    out[~np.isfinite(out)] = np.nan
+    return out
+
+
+def _nan_median(disp: NDArray[np.float32], size: int) -> NDArray[np.float32]:
+    valid = np.isfinite(disp)
+    if valid.all():
+        return ndimage.median_filter(disp, size=size, mode="nearest")
+    # Invalid pixels must not vote: give them the background value of their row first.
+    filled = _fill_background(disp)
+    filled = np.where(np.isfinite(filled), filled, 0.0).astype(np.float32)
+    med = ndimage.median_filter(filled, size=size, mode="nearest")
+    return np.where(valid, med, np.nan).astype(np.float32)
+
+
+@dataclass(frozen=True, eq=False)
+class PointMap:
+    """3D points of the measured pixels, body frame (x forward, y left, z up, metres).
+
+    Attributes
+    ----------
+    xyz : ndarray, shape (N, 3)
+        Points; ``z`` is height above the floor.
+    rows, cols : ndarray, shape (N,)
+        Pixel of each point in the left image.
+    """
+
+    xyz: NDArray[np.float64]
+    rows: NDArray[np.intp]
+    cols: NDArray[np.intp]
+
+    def __len__(self) -> int:
+        return int(self.xyz.shape[0])
+
+
+def point_map(disparity: DisparityMap | ArrayLike, camera: StereoCamera, camera_height: float,
+              use_filled: bool = False) -> PointMap:
+    r"""Triangulate every measured pixel (equation 2) into the body frame.
+
+    .. math:: Z = \frac{fB}{d + d_{offs}},\;
+              x = Z,\; y = -\frac{(u - c_x)Z}{f},\; z = h_c - \frac{(v - c_y)Z}{f}
+
+    Parameters
+    ----------
+    disparity : DisparityMap or array_like, shape (H, W)
+        Disparities; NaN (or not ``measured``) pixels are skipped.
+    camera : StereoCamera
+    camera_height : float
+        Height :math:`h_c` of the optical centre above the floor, metres.
+    use_filled : bool
+        Also triangulate hole-filled pixels of a :class:`DisparityMap`.
+
+    Raises
+    ------
+    ShapeError
+        If the disparity is not 2-D.
+    ValidationError
+        If no pixel has a usable disparity, or every disparity is zero
+        (points at infinity: the pair is probably not a stereo pair).
+    """
+    hc = _finite_scalar(camera_height, "camera_height")
+    if isinstance(disparity, DisparityMap):
+        d = disparity.disparity.astype(float)
+        mask = disparity.valid if use_filled else disparity.measured & disparity.valid
+    else:
+        d = np.asarray(disparity, dtype=float)
+        if d.ndim != 2:
+            raise ShapeError(f"disparity: expected shape (H, W), got {d.shape}")
+        mask = np.isfinite(d)
+    if not mask.any():
+        raise ValidationError("disparity: no valid pixel (every disparity is NaN or unmeasured)")
+    total = d[mask] + camera.doffs
+    if np.all(total == 0):
+        raise ValidationError("disparity: every disparity is 0 (all points at infinity); "
+                              "expected a rectified pair with a positive disparity somewhere")
+    mask = mask & (np.where(np.isfinite(d), d, -np.inf) + camera.doffs > 0)
+    if not mask.any():
+        raise ValidationError("disparity: no pixel with d + doffs > 0")
+    rows, cols = np.nonzero(mask)
+    z_opt = camera.f * camera.baseline / (d[rows, cols] + camera.doffs)
+    x_opt = (cols - camera.cx) * z_opt / camera.f
+    y_opt = (rows - camera.cy) * z_opt / camera.f
+    xyz = np.stack([z_opt, -x_opt, hc - y_opt], axis=1)
+    xyz.setflags(write=False)
+    return PointMap(xyz, rows, cols)
+
+
+@dataclass(frozen=True, eq=False)
+class DistanceMap:
+    """The 2D distance map of section 2.2, one entry per lateral bin.
+
+    Attributes
+    ----------
+    edges : ndarray, shape (B + 1,)
+        Lateral bin edges ``y`` in metres, increasing (right to left).
+    depth : ndarray, shape (B,)
+        Nearest forward distance of a floor-standing obstacle in each bin
+        (``inf``: none within range). This is the map the gaps are cut from.
+    height : ndarray, shape (B,)
+        Height of the lowest overhead structure above the bin, searched within
+        ``slab`` behind the bin's gap plane (``inf``: none seen).
+    counts : ndarray, shape (B,)
+        Number of obstacle points in each bin.
+    """
+
+    edges: NDArray[np.float64]
+    depth: NDArray[np.float64]
+    height: NDArray[np.float64]
+    counts: NDArray[np.int64]
+
+    @property
+    def centres(self) -> NDArray[np.float64]:
+        """Bin centres, shape (B,)."""
+        return 0.5 * (self.edges[1:] + self.edges[:-1])
+
+
+def _binned_low(values: NDArray[np.float64], bins: NDArray[np.intp], n_bins: int,
+                percentile: float | None) -> NDArray[np.float64]:
+    out = np.full(n_bins, np.inf)
+    if values.size == 0:
+        return out
+    if percentile is None:
+        np.minimum.at(out, bins, values)
+        return out
+    order = np.lexsort((values, bins))
+    sb, sv = bins[order], values[order]
+    starts = np.searchsorted(sb, np.arange(n_bins), side="left")
+    stops = np.searchsorted(sb, np.arange(n_bins), side="right")
+    n = stops - starts
+    has = n > 0
+    # Lower-interpolated order statistic: the k-th smallest with k = floor(q (n - 1)).
+    k = np.floor(percentile / 100.0 * np.maximum(n - 1, 0)).astype(np.intp)
+    out[has] = sv[(starts + k)[has]]
+    return out
+
+
+def distance_map(points: PointMap, lateral_range: tuple[float, float] = (-2.0, 2.0),
+                 bin_width: float = 0.02, max_range: float = 5.0, floor_clearance: float = 0.10,
+                 wall_height: float = 0.60, max_height: float = 2.5, slab: float = 0.30,
+                 percentile: float | None = 2.0, min_points: int = 20, cluster_points: int = 8,
+                 cluster_size: float = 0.03) -> DistanceMap:
+    r"""Project the point map onto the floor plane (section 2.2, steps 1-4).
+
+    For bin :math:`i` with points :math:`P_i` (lateral :math:`y` in the bin,
+    forward :math:`0 < x \le x_{max}`, height :math:`z` above the floor):
+
+    .. math::
+        D_i = \operatorname{low}\{x : (x, y, z) \in P_i,\; z_f < z < z_w\} \\
+        H_i = \min\{z : (x, y, z) \in P_i,\; z_f < z < z_{max},\; x \le G_i + s,\;
+              |\{z' \in P_i : z \le z' \le z + \delta\}| \ge k\}
+
+    where :math:`\operatorname{low}` is the minimum (``percentile=None``, the
+    paper's :math:`Z_{min}`) or a low percentile (robust to a single wrong
+    match), :math:`z_f` the floor clearance, :math:`z_w` the ``wall_height``
+    below which a point belongs to something standing on the floor, and
+    :math:`G_i` the depth of the gap plane: the nearest of the two closest
+    floor-standing bins on either side (a door's frame). The overhead height
+    is the lowest point that has at least :math:`k` points within
+    :math:`\delta` above it: a blob of a few wrong matches is not a bar, and,
+    unlike a percentile, the statistic does not depend on how many points the
+    rest of the bin holds.
+
+    Parameters
+    ----------
+    points : PointMap
+    lateral_range : (float, float)
+        Right and left limits of the map, metres (``y`` is positive to the left).
+    bin_width : float
+        Lateral bin width, metres.
+    max_range : float
+        Points further than this are ignored (the paper uses 5 m).
+    floor_clearance, wall_height, max_height, slab : float
+        :math:`z_f`, :math:`z_w`, :math:`z_{max}`, :math:`s` in metres.
+    percentile : float or None
+        Percentile (0-100) for the robust depth, or None for the plain minimum.
+    cluster_points, cluster_size : int, float
+        :math:`k` and :math:`\delta` of the overhead height.
+    min_points : int
+        Bins with fewer floor-standing points
+        than this count as empty: a few stray matches along a depth edge do not
+        make a wall. A wall 5 m away still gives ~180 points per 2 cm bin at
+        640 x 480, so 20 keeps every real one.
+
+    Returns
+    -------
+    DistanceMap
+    """
+    lo, hi = (_finite_scalar(v, "lateral_range") for v in lateral_range)
+    if not hi > lo:
+        raise ValidationError(f"lateral_range: expected (right, left) with left > right, got {lateral_range}")
+    if not bin_width > 0 or not max_range > 0:
+        raise ValidationError("bin_width/max_range: expected values > 0")
+    if percentile is not None and not 0 <= percentile <= 100:
+        raise ValidationError(f"percentile: expected a value in [0, 100] or None, got {percentile}")
+    n_bins = int(np.ceil((hi - lo) / bin_width - 1e-9))
+    edges = np.asarray(lo + bin_width * np.arange(n_bins + 1), dtype=np.float64)
+    x, y, z = points.xyz[:, 0], points.xyz[:, 1], points.xyz[:, 2]
+    keep = (x > 0) & (x <= max_range) & (y >= lo) & (y < edges[-1]) & (z > floor_clearance) & (z < max_height)
+    x, y, z = x[keep], y[keep], z[keep]
+    b = np.clip(((y - lo) / bin_width).astype(np.intp), 0, n_bins - 1)
+    standing = z < wall_height
+    counts = np.bincount(b[standing], minlength=n_bins).astype(np.int64)
+    depth = _binned_low(x[standing], b[standing], n_bins, percentile)
+    depth[counts < min_points] = np.inf
+    plane = _gap_plane(depth)
+    near = x <= plane[b] + slab
+    height = _binned_cluster_low(z[near], b[near], n_bins, cluster_points, cluster_size)
+    counts.setflags(write=False)
+    return DistanceMap(edges, depth, height, counts)
+
+
+def _binned_cluster_low(values: NDArray[np.float64], bins: NDArray[np.intp], n_bins: int, k: int,
+                        size: float) -> NDArray[np.float64]:
+    """Per bin, the lowest value with at least ``k`` values of its bin in ``[v, v + size]``."""
+    out = np.full(n_bins, np.inf)
+    if values.size == 0:
+        return out
+    span = float(values.max() - values.min()) + 2 * size + 1.0
+    # One sorted key for all bins: bins far apart on the key axis never mix.
+    key = np.sort(bins * span + (values - values.min()))
+    first = np.arange(key.size)
+    n_in = np.searchsorted(key, key + size, side="right") - first
+    dense = n_in >= k
+    if not dense.any():
+        return out
+    kb = np.floor(key[dense] / span).astype(np.intp)
+    kv = key[dense] - kb * span + values.min()
+    np.minimum.at(out, kb, kv)
+    return out
+
+
+def _gap_plane(depth: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Per bin, the nearer of the closest finite depths to its left and right (itself if finite)."""
+    n = depth.size
+    idx = np.arange(n)
+    finite = np.isfinite(depth)
+    left = np.maximum.accumulate(np.where(finite, idx, -1))
+    right = np.minimum.accumulate(np.where(finite, idx, n)[::-1])[::-1]
+    dl = np.where(left >= 0, depth[np.clip(left, 0, n - 1)], np.inf)
+    dr = np.where(right < n, depth[np.clip(right, 0, n - 1)], np.inf)
+    return np.minimum(dl, dr)
+
+
+@dataclass(frozen=True)
+class Gap:
+    """One freespace candidate in the 2D distance map (section 2.2, step 5).
+
+    Attributes
+    ----------
+    right, left : float
+        Lateral positions of the right and left edges, metres (``y``, left positive).
+    depth : float
+        Forward distance of the gap plane (its nearer frame side), metres.
+    height : float
+        Clear height under the lowest overhead structure, metres (``inf``: none seen).
+    """
+
+    right: float
+    left: float
+    depth: float
+    height: float
+
+    @property
+    def width(self) -> float:
+        """``left - right`` in metres."""
+        return self.left - self.right
+
+    @property
+    def centre(self) -> float:
+        """Lateral position of the gap centre, metres."""
+        return 0.5 * (self.left + self.right)
+
+    @property
+    def bearing(self) -> float:
+        """Angle of the gap centre seen from the camera, radians, counter-clockwise."""
+        return float(np.arctan2(self.centre, self.depth))
+
+
+@dataclass(frozen=True)
+class FreespaceMeasurement:
+    """What one stereo frame says about the gaps ahead.
+
+    Attributes
+    ----------
+    gaps : tuple of Gap
+        Gaps from right to left.
+    distance : DistanceMap
+        The map they were cut from.
+    n_points : int
+        Number of triangulated points.
+    """
+
+    gaps: tuple[Gap, ...]
+    distance: DistanceMap = field(repr=False)
+    n_points: int = 0
+
+    def nearest_to(self, bearing: float = 0.0) -> Gap | None:
+        """The gap whose centre bearing is closest to ``bearing`` (radians), or None."""
+        if not self.gaps:
+            return None
+        return min(self.gaps, key=lambda g: abs(g.bearing - bearing))
+
+    def widest(self) -> Gap | None:
+        """The widest gap, or None."""
+        return max(self.gaps, key=lambda g: g.width) if self.gaps else None
+
+
+def extract_freespace(dmap: DistanceMap, points: PointMap | None = None, depth_step: float = 0.5,
+                      min_width: float = 0.2, max_depth: float | None = None,
+                      fattening_px: float = 0.0, focal_px: float | None = None) -> tuple[Gap, ...]:
+    r"""Cut the gaps out of a 2D distance map.
+
+    A bin is free when it is at least ``depth_step`` deeper than the gap plane
+    :math:`G_i` (the nearer of its closest occupied neighbours on either side):
+    :math:`D_i > G_i + \Delta`. Each maximal run of free bins bounded by
+    occupied bins on both sides, at least ``min_width`` wide, is a gap. Its
+    edges are the innermost frame points (the largest ``y`` of the right frame
+    bin and the smallest ``y`` of the left one) when ``points`` is given, else
+    the bin edges; its height is the minimum overhead height over its bins
+    (equations 3-5).
+
+    Parameters
+    ----------
+    dmap : DistanceMap
+    points : PointMap, optional
+        The points ``dmap`` was made from, for edges finer than a bin.
+    depth_step : float
+        :math:`\Delta` in metres.
+    min_width : float
+        Narrower runs are ignored, metres.
+    max_depth : float, optional
+        Only gaps whose plane is nearer than this.
+    fattening_px, focal_px : float
+        A block matcher with a :math:`(2M+1)^2` window extends a foreground
+        edge by up to :math:`M` pixels into the background (the window of a
+        background pixel near the edge is mostly foreground texture); each
+        edge is moved outward by ``fattening_px * depth / focal_px`` metres to
+        undo it. :func:`measure_freespace` passes the fattening measured on
+        calibration doorways (docs/freespace.md); the default 0 applies no
+        correction.
+
+    Returns
+    -------
+    tuple of Gap
+        Right to left.
+    """
+    plane = _gap_plane(dmap.depth)
+    free = (dmap.depth > plane + depth_step) & np.isfinite(plane)
+    gaps: list[Gap] = []
+    n = free.size
+    i = 0
+    while i < n:
+        if not free[i]:
+            i += 1
+            continue
+        j = i
+        while j + 1 < n and free[j + 1]:
+            j += 1
+        if i > 0 and j < n - 1 and np.isfinite(dmap.depth[i - 1]) and np.isfinite(dmap.depth[j + 1]):
+            right, left = _gap_edges(dmap, points, i - 1, j + 1)
+            depth = float(min(dmap.depth[i - 1], dmap.depth[j + 1]))
+            if fattening_px > 0:
+                if focal_px is None or not focal_px > 0:
+                    raise ValidationError("focal_px: expected a focal length > 0 with fattening_px > 0")
+                shift = fattening_px * depth / focal_px
+                right, left = right - shift, left + shift
+            height = _gap_height(dmap.height[i:j + 1])
+            if left - right >= min_width and (max_depth is None or depth <= max_depth):
+                gaps.append(Gap(right=right, left=left, depth=depth, height=height))
+        i = j + 1
+    return tuple(gaps)
+
+
+def _gap_height(heights: NDArray[np.float64], trim: int = 2, span: int = 3) -> float:
+    """Lowest overhead height that holds over ``span`` adjacent bins, frame bins trimmed.
+
+    ``min_i max(h_i, ..., h_{i+span-1})``: an overhead structure must cross at
+    least ``span`` bins (6 cm with 2 cm bins) to lower the gap, and the
+    ``trim`` bins next to each frame, where the window of the matcher mixes
+    frame and background, are left out.
+    """
+    inner = heights[trim:heights.size - trim] if heights.size > 2 * trim + span else heights
+    if inner.size < span:
+        return float(np.min(inner))
+    windows = np.lib.stride_tricks.sliding_window_view(inner, span)
+    return float(np.min(np.max(windows, axis=1)))
+
+
+def _gap_edges(dmap: DistanceMap, points: PointMap | None, right_bin: int,
+               left_bin: int, reach: float = 0.10, quantile: float = 99.0) -> tuple[float, float]:
+    right, left = float(dmap.edges[right_bin + 1]), float(dmap.edges[left_bin])
+    if points is None:
+        return right, left
+    x, y, z = points.xyz[:, 0], points.xyz[:, 1], points.xyz[:, 2]
+    plane = min(float(dmap.depth[right_bin]), float(dmap.depth[left_bin]))
+    frame = (np.abs(x - plane) < 0.3) & (z > 0.0)
+    # The innermost frame points within ``reach`` of the gap, with a 1% trim
+    # against the odd stray match inside the opening.
+    sel = frame & (y >= right - reach) & (y <= right)
+    if np.count_nonzero(sel) >= 3:
+        right = float(np.percentile(y[sel], quantile))
+    sel = frame & (y <= left + reach) & (y >= left)
+    if np.count_nonzero(sel) >= 3:
+        left = float(np.percentile(y[sel], 100.0 - quantile))
+    return right, left
+
+
+#: Edge fattening of the SAD matcher in pixels, per unit of the half-window ``M``:
+#: the mean outward edge error measured on the calibration doorways (open doors at
+#: 2.5 m and 3.5 m, seeds disjoint from every reported run; docs/freespace.md).
+FATTENING_PER_HALF_WINDOW = 1.1
+
+
+def measure_freespace(left: ArrayLike, right: ArrayLike, camera: StereoCamera, camera_height: float,
+                      matcher: SADMatcher | None = None, fattening_px: float | None = None,
+                      **map_kwargs: Any) -> FreespaceMeasurement:
+    """One frame through the whole chain: disparity, points, 2D map, gaps.
+
+    Parameters
+    ----------
+    left, right : array_like, shape (H, W) or (H, W, C)
+        Rectified pair.
+    camera : StereoCamera
+    camera_height : float
+        Optical centre above the floor, metres.
+    matcher : SADMatcher, optional
+        Defaults to ``SADMatcher()`` sized so that objects as near as 0.7 m are matched.
+    fattening_px : float, optional
+        Edge correction for :func:`extract_freespace`; default
+        ``FATTENING_PER_HALF_WINDOW * M`` for the matcher's half-window ``M``.
+    **map_kwargs
+        Passed to :func:`distance_map`.
+    """
+    if matcher is None:
+        n_d = int(min(256, max(16, np.ceil(camera.f * camera.baseline / 0.7 / 16) * 16)))
+        matcher = SADMatcher(num_disparities=n_d)
+    disp = matcher.compute(left, right)
+    pts = point_map(disp, camera, camera_height)
+    dmap = distance_map(pts, **map_kwargs)
+    fat = FATTENING_PER_HALF_WINDOW * (matcher.block_size // 2) if fattening_px is None else fattening_px
+    gaps = extract_freespace(dmap, pts, fattening_px=fat, focal_px=camera.f)
+    return FreespaceMeasurement(gaps, dmap, len(pts))
