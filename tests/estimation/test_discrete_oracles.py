@@ -96,12 +96,22 @@ def test_three_step_hmm_matches_gtsam_factor_graph() -> None:
     from_bn = np.array([last(_values(2, i)) for i in range(3)])
     np.testing.assert_allclose(from_bn / from_bn.sum(), expected, atol=1e-12)
 
+    # Summing the product of every factor over all 27 assignments gives P(z0, z1, z2).
+    evidence = graph.product().sum(3)(gtsam.DiscreteValues())
+
     for cls in (DiscreteBayesFilter, LogDiscreteBayesFilter):
         f = cls(Categorical(prior, labels), trans, sensor)
         f.update(zs[0])
         for u, z in zip(controls, zs[1:], strict=True):
             f.step(u, z)
         np.testing.assert_allclose(f.belief.as_float(), expected, rtol=0, atol=1e-12)
+        assert f.log_marginal_likelihood == pytest.approx(np.log(evidence), abs=1e-12)
+    bank = BatchDiscreteBayesFilter(np.tile(prior, (2, 1)), trans, sensor, labels)
+    bank.update([zs[0]] * 2)
+    for u, z in zip(controls, zs[1:], strict=True):
+        bank.predict(u)
+        bank.update([z, z])
+    np.testing.assert_allclose(bank.probs, np.tile(expected, (2, 1)), rtol=0, atol=1e-12)
 
 
 def _values(key: int, value: int) -> object:
