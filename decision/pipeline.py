@@ -1,0 +1,455 @@
+r"""End-to-end runs that compose perception, estimation and decision.
+
+* :func:`run_demo` — the README's main job: a simulated hospital corridor at the
+  LMS200's 9 Hz with wheelchairs (moving, stopping, turning), pedestrians,
+  walkers and furniture; laser detection and orientation; tracking with heading
+  and existence filters; the planner's keep-out costmap; a doorway freespace
+  decision from stereo. Writes a report folder (``metrics.json``, PNG figures,
+  an animated GIF) and returns a :class:`DemoReport`.
+* :func:`track_bag` — detection and tracking on a recorded ROS bag, tracks
+  written as JSON lines.
+* :func:`freespace_from_files` — the BR freespace decision from two image files.
+* :func:`track_view` — a tracker :class:`~estimation.tracking.Track` as the
+  planner's :class:`~decision.planning.TrackView`.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from decision.planning import KeepOutCostmap, TrackView, predict_paths
+from estimation.errors import DataFormatError, ValidationError
+from estimation.metrics import ClearMotAccumulator, gospa
+from estimation.orientation import SIX_CLASS, relative_orientation
+from estimation.tracking import HeadingModel, ObjectClass, Track, Tracker, TrackWriter
+
+__all__ = [
+    "DemoConfig",
+    "DemoReport",
+    "run_demo",
+    "track_view",
+    "track_bag",
+    "freespace_from_files",
+    "simulate_to_bag",
+    "evaluate_detector",
+]
+
+#: Ground truth counts as visible when at least this many beams hit the object.
+MIN_VISIBLE_BEAMS = 3
+
+
+@dataclass(frozen=True)
+class DemoConfig:
+    """Parameters of :func:`run_demo`.
+
+    Parameters
+    ----------
+    scenario : str
+        Scenario name (see :func:`perception.simulation.list_scenarios`).
+    duration : float
+        Simulated seconds.
+    rate : float
+        Scan rate in Hz.
+    seed : int
+        Seed of every random draw in the run.
+    animation : bool
+        Write ``animation.gif``.
+    animation_stride : int
+        Keep every n-th scan in the animation.
+    match_threshold : float
+        CLEAR MOT matching distance in metres (0.75, as in Leigh et al. 2015).
+    freespace_frames : int
+        Stereo frames given to the BR filter per doorway.
+    """
+
+    scenario: str = "hospital_corridor"
+    duration: float = 60.0
+    rate: float = 9.0
+    seed: int = 0
+    animation: bool = True
+    animation_stride: int = 3
+    match_threshold: float = 0.75
+    freespace_frames: int = 12
+
+    def __post_init__(self) -> None:
+        if not (self.duration > 0 and self.rate > 0):
+            raise ValidationError(f"duration, rate: expected positive values, got {self.duration}, {self.rate}")
+        if self.animation_stride < 1:
+            raise ValidationError(f"animation_stride: expected >= 1, got {self.animation_stride}")
+
+
+@dataclass
+class DemoReport:
+    """What :func:`run_demo` measured and where it wrote it.
+
+    Attributes
+    ----------
+    out_dir : Path
+    metrics : dict
+        The content of ``metrics.json``.
+    files : list of Path
+        Every file written.
+    """
+
+    out_dir: Path
+    metrics: dict[str, Any]
+    files: list[Path] = field(default_factory=list)
+
+    def summary_table(self) -> str:
+        """A short plain-text table of the headline numbers."""
+        m = self.metrics
+        tr, ori, det, fs, tm = m["tracking"], m["orientation"], m["detection"], m["freespace"], m["timing"]
+        rows = [
+            ("scans", f"{m['run']['n_scans']} at {m['run']['rate_hz']:g} Hz ({m['run']['duration_s']:g} s)"),
+            ("wheelchair detections: precision / recall",
+             f"{det['precision']:.3f} / {det['recall']:.3f}"),
+            ("tracking MOTA / MOTP", f"{tr['mota']:.3f} / {tr['motp_m']:.3f} m"),
+            ("ID switches / FP / misses", f"{tr['id_switches']} / {tr['false_positives']} / {tr['misses']}"),
+            ("mean GOSPA (c = 2 m)", f"{tr['mean_gospa_m']:.3f} m"),
+            ("orientation: single frame / tracked",
+             f"{ori['single_frame_accuracy']:.3f} / {ori['tracked_accuracy']:.3f}"),
+            ("orientation tracked, >= 1 s after first sight", f"{ori['tracked_accuracy_after_1s']:.3f}"),
+        ]
+        for scene in fs["scenes"]:
+            rows.append((f"doorway '{scene['scene']}'",
+                         f"{'PASS' if scene['passable'] else 'STOP'} after {scene['frames_needed']} frames"
+                         f" (truth: {'PASS' if scene['truth_passable'] else 'STOP'})"))
+        rows.append(("time per scan: detect / track",
+                     f"{tm['detect_ms_per_scan']:.2f} / {tm['track_ms_per_scan']:.2f} ms"))
+        rows.append(("wall time", f"{tm['total_s']:.1f} s"))
+        width = max(len(k) for k, _ in rows)
+        line = "-" * (width + 40)
+        return "\n".join([line, *(f"{k.ljust(width)}  {v}" for k, v in rows), line])
+
+
+def track_view(track: Track) -> TrackView:
+    """A tracker :class:`~estimation.tracking.Track` as a :class:`~decision.planning.TrackView`.
+
+    The heading belief over ``B`` bins has bin centres :math:`2\\pi b / B`.
+    """
+    centres = None
+    if track.heading_probs is not None:
+        n = track.heading_probs.size
+        centres = 2.0 * np.pi * np.arange(n) / n
+    return TrackView(track.id, track.label, track.position, track.velocity, track.cov,
+                     track.heading_probs, centres, track.existence)
+
+
+def _progress(iterable: Any, enabled: bool, **kw: Any) -> Any:
+    if not enabled:
+        return iterable
+    from tqdm.auto import tqdm
+
+    return tqdm(iterable, **kw)
+
+
+def _visible_truth(frame: Any, classes: Sequence[str]) -> list[Any]:
+    counts = np.bincount(frame.beam_owner[frame.beam_owner >= 0]) if np.any(frame.beam_owner >= 0) else np.zeros(0)
+    out = []
+    for o in frame.objects:
+        if o.cls in classes and o.id < counts.size and counts[o.id] >= MIN_VISIBLE_BEAMS:
+            out.append(o)
+    return out
+
+
+def _world_from_sensor(xy: NDArray[np.float64], pose: NDArray[np.float64]) -> NDArray[np.float64]:
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    return np.column_stack((pose[0] + c * xy[:, 0] - s * xy[:, 1], pose[1] + s * xy[:, 0] + c * xy[:, 1]))
+
+
+def run_demo(out_dir: Path | str, config: DemoConfig | None = None, progress: bool = True) -> DemoReport:
+    """Run the end-to-end demo and write its report folder.
+
+    Parameters
+    ----------
+    out_dir : path
+        Report folder (created).
+    config : DemoConfig, optional
+    progress : bool
+        Show progress bars.
+
+    Returns
+    -------
+    DemoReport
+    """
+    from perception.pipeline import LaserDetector
+    from perception.simulation import Simulation, load_scenario
+
+    cfg = config or DemoConfig()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t_start = time.perf_counter()
+
+    sim = Simulation(load_scenario(cfg.scenario), rng=cfg.seed)
+    frames = sim.run(duration=cfg.duration, rate=cfg.rate)
+    t_sim = time.perf_counter() - t_start
+
+    detector = LaserDetector.default("wheelchair")
+    confusion = detector.orientation_confusion
+    heading = HeadingModel(confusion=confusion) if confusion is not None else HeadingModel()
+    tracker = Tracker([ObjectClass.wheelchair(heading=heading)], report_frame="world")
+
+    mot = ClearMotAccumulator(cfg.match_threshold)
+    gospa_t: list[float] = []
+    det_tp = det_fp = det_fn = 0
+    single_ok = single_n = 0
+    tracked: list[tuple[float, bool]] = []  # (time since first sight, correct)
+    first_sight: dict[int, float] = {}
+    history: list[dict[str, Any]] = []
+    t_det = t_trk = 0.0
+    writer_path = out / "tracks.jsonl"
+    with TrackWriter(writer_path) as writer:
+        for frame in _progress(frames, progress, desc="detect + track", unit="scan"):
+            pose = frame.odom_pose
+            a = time.perf_counter()
+            dets = detector.detect(frame.scan)
+            b = time.perf_counter()
+            report = tracker.step(dets, frame.stamp, pose)
+            t_det += b - a
+            t_trk += time.perf_counter() - b
+            writer.write(tracker.report(frame="sensor"))
+
+            truth = _visible_truth(frame, ("wheelchair",))
+            truth_xy = np.array([[o.x, o.y] for o in truth]).reshape(-1, 2)
+            # detections against truth, world frame, one-to-one within the threshold
+            det_xy = _world_from_sensor(np.array([d.position for d in dets]).reshape(-1, 2), frame.sensor_pose)
+            g = gospa(det_xy, truth_xy, c=cfg.match_threshold, p=1)
+            matched = int((g.assignment >= 0).sum())
+            det_tp += matched
+            det_fp += len(dets) - matched
+            det_fn += len(truth) - matched
+            for i, j in enumerate(g.assignment):
+                d = dets[int(j)] if j >= 0 else None
+                if d is None or d.orientation_probs is None:
+                    continue
+                o = truth[i]
+                cls = SIX_CLASS.classify(relative_orientation(o.heading, (o.x, o.y), frame.sensor_pose[:2]))
+                if cls >= 0:
+                    single_n += 1
+                    single_ok += int(np.argmax(d.orientation_probs) == cls)
+
+            hyp_xy = report.positions if len(report) else np.zeros((0, 2))
+            mot.update([o.id for o in truth], truth_xy, [int(i) for i in report.ids], hyp_xy)
+            gospa_t.append(gospa(hyp_xy, truth_xy, c=2.0, p=2).distance)
+
+            gt = gospa(hyp_xy, truth_xy, c=cfg.match_threshold, p=1)
+            for i, j in enumerate(gt.assignment):
+                o = truth[i]
+                first_sight.setdefault(o.id, frame.stamp)
+                if j < 0:
+                    continue
+                trk = report[int(j)]
+                cls = SIX_CLASS.classify(relative_orientation(o.heading, (o.x, o.y), frame.sensor_pose[:2]))
+                if cls >= 0 and trk.orientation_class is not None:
+                    tracked.append((frame.stamp - first_sight[o.id], trk.orientation_class == SIX_CLASS.labels[cls]))
+            history.append({"frame": frame, "dets": dets, "report": report})
+
+    n = len(frames)
+    res = mot.result()
+    since = np.array([s for s, _ in tracked]) if tracked else np.zeros(0)
+    ok = np.array([c for _, c in tracked], dtype=bool) if tracked else np.zeros(0, dtype=bool)
+    after = ok[since >= 1.0]
+    precision = det_tp / max(det_tp + det_fp, 1)
+    recall = det_tp / max(det_tp + det_fn, 1)
+
+    t_fs = time.perf_counter()
+    freespace = _freespace_scenes(cfg, out, progress)
+    t_fs = time.perf_counter() - t_fs
+
+    from decision import report_figures as figs
+
+    snap = history[len(history) // 2]
+    costmap = KeepOutCostmap()
+    views = [track_view(t) for t in snap["report"]]
+    files = [
+        figs.scene_figure(out / "scene.png", snap, views, costmap, frames_xy_limits(frames)),
+        figs.orientation_figure(out / "orientation_accuracy.png", since, ok,
+                                single_ok / max(single_n, 1)),
+        figs.tracking_figure(out / "tracking_metrics.png", [h["frame"].stamp for h in history], gospa_t,
+                             [len(h["report"]) for h in history],
+                             [len(_visible_truth(h["frame"], ("wheelchair",))) for h in history]),
+        figs.freespace_figure(out / "freespace.png", freespace),
+    ]
+    if cfg.animation:
+        files.append(figs.animation(out / "animation.gif", history[:: cfg.animation_stride], costmap,
+                                    frames_xy_limits(frames), progress))
+    files.append(writer_path)
+
+    paths = predict_paths(views, horizon=3.0, dt=0.5)
+    total = time.perf_counter() - t_start
+    metrics: dict[str, Any] = {
+        "config": asdict(cfg),
+        "run": {"n_scans": n, "rate_hz": cfg.rate, "duration_s": cfg.duration,
+                "wheelchairs_in_scenario": sum(o.cls == "wheelchair" for o in frames[0].objects)},
+        "detection": {"precision": precision, "recall": recall, "true_positives": det_tp,
+                      "false_positives": det_fp, "misses": det_fn},
+        "tracking": {"mota": res.mota, "motp_m": res.motp, "id_switches": res.n_switches,
+                     "false_positives": res.n_false_positives, "misses": res.n_misses,
+                     "matches": res.n_matches, "truth_objects": res.n_objects,
+                     "mean_gospa_m": float(np.mean(gospa_t)), "match_threshold_m": cfg.match_threshold},
+        "orientation": {"single_frame_accuracy": single_ok / max(single_n, 1), "single_frame_n": single_n,
+                        "tracked_accuracy": float(ok.mean()) if ok.size else float("nan"),
+                        "tracked_accuracy_after_1s": float(after.mean()) if after.size else float("nan"),
+                        "tracked_n": int(ok.size)},
+        "planning": {"snapshot_time_s": snap["frame"].stamp, "tracks": len(views),
+                     "predicted_paths": [{"track_id": p.track_id, "end_xy": p.means[-1].tolist(),
+                                          "end_std_m": float(np.sqrt(np.trace(p.covs[-1]) / 2))}
+                                         for p in paths]},
+        "freespace": freespace,
+        "timing": {"simulate_s": t_sim, "detect_ms_per_scan": 1e3 * t_det / n,
+                   "track_ms_per_scan": 1e3 * t_trk / n, "freespace_s": t_fs, "total_s": total},
+    }
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=_json_default))
+    files.append(out / "metrics.json")
+    return DemoReport(out, metrics, files)
+
+
+def frames_xy_limits(frames: Sequence[Any]) -> tuple[float, float, float, float]:
+    """Bounding box ``(xmin, xmax, ymin, ymax)`` of the sensor path plus 6 m ahead and 2.5 m aside."""
+    poses = np.array([f.sensor_pose for f in frames])
+    return (float(poses[:, 0].min() - 1.0), float(poses[:, 0].max() + 6.5),
+            float(poses[:, 1].min() - 2.5), float(poses[:, 1].max() + 3.5))
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def _freespace_scenes(cfg: DemoConfig, out: Path, progress: bool) -> dict[str, Any]:
+    from decision.freespace import demo_doorways
+
+    return demo_doorways(n_frames=cfg.freespace_frames, seed=cfg.seed, progress=progress)
+
+
+def track_bag(bag: Path | str, topic: str = "/scan", out_dir: Path | str = "track_out", target: str = "person",
+              animation: bool = True, progress: bool = True) -> str:
+    """Detect and track in a recorded bag; write ``tracks.jsonl`` (sensor frame) and pictures.
+
+    Parameters
+    ----------
+    bag : path
+        ROS1/ROS2 bag or MCAP file with ``sensor_msgs/LaserScan`` on ``topic``.
+    topic : str
+    out_dir : path
+    target : {"person", "wheelchair"}
+        People are tracked from pairs of leg detections.
+    animation : bool
+    progress : bool
+
+    Returns
+    -------
+    str
+        A one-paragraph summary (scans, tracks, time per scan, real-time factor).
+
+    Raises
+    ------
+    DataFormatError
+        Missing or unreadable bag, or no such topic.
+    """
+    from decision import report_figures as figs
+    from perception.io import iter_scans, list_topics
+    from perception.pipeline import LaserDetector
+
+    path = Path(bag)
+    if not path.exists():
+        raise DataFormatError(f"bag: {path} does not exist")
+    topics = list_topics(path)
+    if topic not in topics:
+        raise DataFormatError(f"topic: {topic!r} is not in {path.name}; it has {sorted(topics)}")
+    if target == "person":
+        detector = LaserDetector.default("leg")
+        tracker = Tracker([ObjectClass.person(from_legs=True)], report_frame="sensor")
+    elif target == "wheelchair":
+        detector = LaserDetector.default("wheelchair")
+        tracker = Tracker([ObjectClass.wheelchair()], report_frame="sensor")
+    else:
+        raise ValidationError(f"target: expected 'person' or 'wheelchair', got {target!r}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    history: list[dict[str, Any]] = []
+    t0 = time.perf_counter()
+    first = last = None
+    ids: set[int] = set()
+    with TrackWriter(out / "tracks.jsonl") as writer:
+        for scan in _progress(iter_scans(path, topic), progress, desc="track", unit="scan"):
+            dets = detector.detect(scan)
+            report = tracker.step(dets, scan.stamp)
+            writer.write(report)
+            ids.update(int(i) for i in report.ids)
+            first = scan.stamp if first is None else first
+            last = scan.stamp
+            history.append({"scan": scan, "dets": dets, "report": report})
+    wall = time.perf_counter() - t0
+    if not history:
+        raise DataFormatError(f"topic: {topic!r} in {path.name} holds no LaserScan messages")
+    figs.bag_figure(out / "tracks.png", history)
+    if animation:
+        figs.bag_animation(out / "tracks.gif", history, progress)
+    span = (last or 0.0) - (first or 0.0)
+    return (f"{len(history)} scans over {span:.1f} s, {len(ids)} confirmed tracks; "
+            f"{1e3 * wall / len(history):.2f} ms per scan ({span / max(wall, 1e-9):.1f}x real time); "
+            f"wrote {out / 'tracks.jsonl'}")
+
+
+def freespace_from_files(left: Path | str, right: Path | str, focal_px: float = 700.0,
+                         baseline_m: float = 0.12, camera_height_m: float = 1.0) -> str:
+    """The BR freespace decision for one rectified stereo pair read from image files.
+
+    Returns
+    -------
+    str
+        The decision with the measured width and height of the chosen gap.
+    """
+    from decision.freespace import decide_from_files
+
+    return str(decide_from_files(left, right, focal_px=focal_px, baseline_m=baseline_m,
+                                 camera_height_m=camera_height_m))
+
+
+def simulate_to_bag(out: Path | str, scenario: str = "hospital_corridor", duration: float = 20.0,
+                    seed: int = 0, progress: bool = True) -> Path:
+    """Simulate a scenario and write its scans and ground truth to a ROS1 bag (see :func:`perception.io.write_run`)."""
+    from perception.io import write_run
+    from perception.simulation import Simulation, load_scenario
+
+    frames = Simulation(load_scenario(scenario), rng=seed).run(duration=duration)
+    truth = {"/ground_truth/" + cls: [np.array([[o.x, o.y, o.heading] for o in f.objects if o.cls == cls]
+                                               ).reshape(-1, 3) for f in frames]
+             for cls in ("wheelchair", "person", "walker")}
+    write_run(out, [f.scan for f in frames], truth, sensor_poses=[f.sensor_pose for f in frames])
+    return Path(out)
+
+
+def evaluate_detector(models: Path | None = None, scenario: str = "hospital_corridor", seed: int = 1,
+                      progress: bool = True) -> str:
+    """Precision and recall of the wheelchair detector on a freshly simulated run of ``scenario``."""
+    from perception.pipeline import LaserDetector
+    from perception.simulation import Simulation, load_scenario
+
+    det = LaserDetector.load(models) if models is not None else LaserDetector.default("wheelchair")
+    frames = Simulation(load_scenario(scenario), rng=seed).run()
+    tp = fp = fn = 0
+    for frame in _progress(frames, progress, desc="evaluate", unit="scan"):
+        dets = det.detect(frame.scan)
+        truth = _visible_truth(frame, ("wheelchair",))
+        truth_xy = frame.to_sensor(np.array([[o.x, o.y] for o in truth]).reshape(-1, 2))
+        g = gospa(np.array([d.position for d in dets]).reshape(-1, 2), truth_xy, c=0.75, p=1)
+        m = int((g.assignment >= 0).sum())
+        tp, fp, fn = tp + m, fp + len(dets) - m, fn + len(truth) - m
+    return (f"{scenario}, {len(frames)} scans: precision {tp / max(tp + fp, 1):.3f}, "
+            f"recall {tp / max(tp + fn, 1):.3f} (TP {tp}, FP {fp}, FN {fn})")

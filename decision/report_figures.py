@@ -1,0 +1,239 @@
+"""Figures of the demo report and of :func:`decision.pipeline.track_bag` (matplotlib, Agg backend).
+
+Every function writes one file and returns its path.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from numpy.typing import NDArray  # noqa: E402
+
+from decision.planning import GridSpec, KeepOutCostmap, TrackView  # noqa: E402
+
+__all__ = [
+    "scene_figure",
+    "orientation_figure",
+    "tracking_figure",
+    "freespace_figure",
+    "animation",
+    "bag_figure",
+    "bag_animation",
+]
+
+_CLASS_COLOURS = {"wheelchair": "tab:red", "powered_wheelchair": "tab:orange", "person": "tab:blue",
+                  "walker": "tab:cyan"}
+
+
+def _world_points(frame: Any) -> NDArray[np.float64]:
+    pts = frame.scan.cartesian()
+    x, y, yaw = frame.sensor_pose
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.column_stack((x + c * pts[:, 0] - s * pts[:, 1], y + s * pts[:, 0] + c * pts[:, 1]))
+
+
+def _draw_frame(ax: Any, item: dict[str, Any], views: Sequence[TrackView], costmap: KeepOutCostmap | None,
+                limits: tuple[float, float, float, float]) -> None:
+    frame, report = item["frame"], item["report"]
+    xmin, xmax, ymin, ymax = limits
+    if costmap is not None and views:
+        res = 0.1
+        spec = GridSpec((xmin, ymin), (int((ymax - ymin) / res), int((xmax - xmin) / res)), res)
+        grid = costmap.grid(views, spec)
+        ax.imshow(grid, origin="lower", extent=(xmin, xmax, ymin, ymax), cmap="Purples", vmin=0, vmax=1,
+                  alpha=0.6, zorder=0)
+    for o in frame.objects:
+        fp = np.vstack((o.footprint, o.footprint[:1]))
+        ax.plot(fp[:, 0], fp[:, 1], color=_CLASS_COLOURS.get(o.cls, "0.6"), lw=0.8, zorder=1)
+    pts = _world_points(frame)
+    ax.scatter(pts[:, 0], pts[:, 1], s=2, c="k", zorder=2, label="laser returns")
+    sx, sy, syaw = frame.sensor_pose
+    ax.plot(sx, sy, marker=(3, 0, np.degrees(syaw) - 90), ms=10, color="tab:green", zorder=4, label="robot")
+    for trk in report:
+        x, y = trk.position
+        ax.add_patch(matplotlib.patches.Circle((x, y), 0.35, fill=False, color="tab:red", lw=1.5, zorder=3))
+        if trk.heading is not None:
+            ax.arrow(x, y, 0.6 * np.cos(trk.heading), 0.6 * np.sin(trk.heading), width=0.04,
+                     color="tab:red", zorder=5, length_includes_head=True)
+        ax.text(x + 0.3, y + 0.3, f"{trk.id}:{trk.orientation_class or ''}", fontsize=7, color="darkred", zorder=6)
+    for o in frame.objects:
+        if o.cls == "wheelchair":
+            ax.arrow(o.x, o.y, 0.45 * np.cos(o.heading), 0.45 * np.sin(o.heading), width=0.02, color="0.3",
+                     zorder=4, length_includes_head=True)
+    ax.set_xlim(xmin, xmax)
+    ax.set_ylim(ymin, ymax)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m, world)")
+    ax.set_ylabel("y (m)")
+
+
+def scene_figure(path: Path, item: dict[str, Any], views: Sequence[TrackView], costmap: KeepOutCostmap,
+                 limits: tuple[float, float, float, float]) -> Path:
+    """One scan of the run: returns, object outlines, tracks with heading arrows, the keep-out costmap."""
+    fig, ax = plt.subplots(figsize=(12, 4.2))
+    _draw_frame(ax, item, views, costmap, limits)
+    ax.set_title(f"t = {item['frame'].stamp:.1f} s: red circles and arrows = wheelchair tracks and their "
+                 "estimated heading; grey arrows = true heading; purple = keep-out cost")
+    ax.legend(loc="upper right", fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def orientation_figure(path: Path, since: NDArray[np.float64], ok: NDArray[np.bool_], single: float) -> Path:
+    """Orientation-class accuracy of the tracks against time since first sight, with the single-frame level."""
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    if since.size:
+        edges = np.arange(0.0, max(float(since.max()), 1.0) + 0.5, 0.5)
+        idx = np.digitize(since, edges) - 1
+        acc = [ok[idx == k].mean() if np.any(idx == k) else np.nan for k in range(edges.size - 1)]
+        cnt = [int(np.sum(idx == k)) for k in range(edges.size - 1)]
+        ax.step(edges[:-1], acc, where="post", label="tracked (heading filter)")
+        ax2 = ax.twinx()
+        ax2.bar(edges[:-1], cnt, width=0.45, align="edge", alpha=0.15, color="0.3")
+        ax2.set_ylabel("samples per bin")
+    ax.axhline(single, color="tab:orange", ls="--", label=f"single frame ({single:.2f})")
+    ax.set_ylim(0, 1.02)
+    ax.set_xlabel("time since first sight (s)")
+    ax.set_ylabel("orientation class accuracy")
+    ax.legend(loc="lower right")
+    ax.set_title("Six-class orientation accuracy over time")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def tracking_figure(path: Path, stamps: Sequence[float], gospa_t: Sequence[float], n_tracks: Sequence[int],
+                    n_truth: Sequence[int]) -> Path:
+    """GOSPA over time and the number of confirmed tracks against visible wheelchairs."""
+    fig, (a, b) = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True)
+    a.plot(stamps, gospa_t, lw=1)
+    a.set_ylabel("GOSPA (m), c = 2")
+    b.step(stamps, n_truth, where="post", label="visible wheelchairs", color="0.3")
+    b.step(stamps, n_tracks, where="post", label="confirmed tracks", color="tab:red", alpha=0.8)
+    b.set_ylabel("count")
+    b.set_xlabel("time (s)")
+    b.legend(loc="upper right", fontsize=8)
+    a.set_title("Tracking quality over the run")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def freespace_figure(path: Path, freespace: dict[str, Any]) -> Path:
+    """Averaged FS posteriors of height and width per frame for each doorway, with the 0.8 threshold."""
+    scenes = freespace["scenes"]
+    fig, axes = plt.subplots(1, len(scenes), figsize=(4.2 * len(scenes), 3.4), squeeze=False)
+    for ax, sc in zip(axes[0], scenes, strict=True):
+        k = np.arange(1, len(sc["height_avg"]) + 1)
+        ax.plot(k, sc["height_avg"], marker="o", ms=3, label="height: avg P(FS)")
+        ax.plot(k, sc["width_avg"], marker="s", ms=3, label="width: avg P(FS)")
+        ax.axhline(freespace["threshold"], color="k", ls="--", lw=0.8)
+        ax.set_ylim(-0.02, 1.02)
+        verdict = "PASS" if sc["passable"] else "STOP"
+        ax.set_title(f"{sc['scene']}: {verdict} (w {sc['width_m']:.2f} m, h {sc['height_m']:.2f} m)", fontsize=9)
+        ax.set_xlabel("frame")
+        ax.legend(fontsize=7, loc="center right")
+    axes[0][0].set_ylabel("averaged posterior")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _fig_to_array(fig: Any) -> NDArray[np.uint8]:
+    fig.canvas.draw()
+    return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+
+
+def animation(path: Path, history: Sequence[dict[str, Any]], costmap: KeepOutCostmap,
+              limits: tuple[float, float, float, float], progress: bool = True) -> Path:
+    """An animated GIF of the run (one image per kept scan)."""
+    import imageio.v2 as imageio
+
+    from decision.pipeline import _progress, track_view
+
+    images: list[Any] = []
+    fig, ax = plt.subplots(figsize=(9, 3.2))
+    for item in _progress(history, progress, desc="animation", unit="frame"):
+        ax.clear()
+        _draw_frame(ax, item, [track_view(t) for t in item["report"]], costmap, limits)
+        ax.set_title(f"t = {item['frame'].stamp:5.1f} s   tracks: {len(item['report'])}", fontsize=9)
+        fig.tight_layout()
+        images.append(_fig_to_array(fig))
+    plt.close(fig)
+    imageio.mimsave(path, images, duration=1.0 / 3.0, loop=0)
+    return path
+
+
+def _draw_bag(ax: Any, item: dict[str, Any], trails: dict[int, list[tuple[float, float]]] | None) -> None:
+    pts = item["scan"].cartesian()
+    ax.scatter(pts[:, 0], pts[:, 1], s=2, c="k")
+    dets = item["dets"]
+    if dets:
+        d = np.array([x.position for x in dets])
+        ax.scatter(d[:, 0], d[:, 1], s=30, facecolors="none", edgecolors="tab:orange", label="detections")
+    for trk in item["report"]:
+        x, y = trk.position
+        ax.add_patch(matplotlib.patches.Circle((x, y), 0.3, fill=False, color="tab:blue", lw=1.5))
+        ax.text(x + 0.2, y + 0.2, str(trk.id), fontsize=8, color="tab:blue")
+        if trails is not None and trk.id in trails:
+            tr = np.array(trails[trk.id])
+            ax.plot(tr[:, 0], tr[:, 1], color="tab:blue", lw=0.8, alpha=0.6)
+    ax.plot(0, 0, marker=">", color="tab:green", ms=9)
+    ax.set_xlim(-0.5, 6.0)
+    ax.set_ylim(-5.0, 5.0)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m, sensor)")
+    ax.set_ylabel("y (m)")
+
+
+def _trails(history: Sequence[dict[str, Any]], upto: int) -> dict[int, list[tuple[float, float]]]:
+    trails: dict[int, list[tuple[float, float]]] = {}
+    for item in history[: upto + 1]:
+        for trk in item["report"]:
+            trails.setdefault(trk.id, []).append((float(trk.position[0]), float(trk.position[1])))
+    return trails
+
+
+def bag_figure(path: Path, history: Sequence[dict[str, Any]]) -> Path:
+    """The scan with the most tracks, its detections, tracks and their trails so far."""
+    k = int(np.argmax([len(h["report"]) for h in history]))
+    fig, ax = plt.subplots(figsize=(6, 7))
+    _draw_bag(ax, history[k], _trails(history, k))
+    ax.set_title(f"scan {k}, t = {history[k]['scan'].stamp - history[0]['scan'].stamp:.1f} s: "
+                 f"{len(history[k]['report'])} people tracked", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def bag_animation(path: Path, history: Sequence[dict[str, Any]], progress: bool = True, stride: int = 5) -> Path:
+    """An animated GIF of a tracked bag (every ``stride``-th scan)."""
+    import imageio.v2 as imageio
+
+    from decision.pipeline import _progress
+
+    images: list[Any] = []
+    fig, ax = plt.subplots(figsize=(4.5, 5.5))
+    keep = list(range(0, len(history), stride))
+    for k in _progress(keep, progress, desc="animation", unit="frame"):
+        ax.clear()
+        _draw_bag(ax, history[k], _trails(history[max(0, k - 45):], min(k, 45)))
+        ax.set_title(f"t = {history[k]['scan'].stamp - history[0]['scan'].stamp:5.1f} s", fontsize=9)
+        fig.tight_layout()
+        images.append(_fig_to_array(fig))
+    plt.close(fig)
+    imageio.mimsave(path, images, duration=stride / 10.0, loop=0)
+    return path
