@@ -36,20 +36,24 @@ def is_exact_scalar(x: object) -> bool:
 
 
 def to_arrays(value: ArrayLike, name: str) -> tuple[FloatArray, ObjArray | None]:
-    """Return ``(float copy, exact copy or None)`` of a numeric array, rejecting NaN/inf."""
+    """Return read-only ``(float copy, exact copy or None)`` of a numeric array, rejecting NaN/inf."""
     try:
         raw = np.asarray(value, dtype=object)
     except (TypeError, ValueError) as exc:  # ragged nested lists
         raise ShapeError(f"{name}: expected a rectangular numeric array ({exc})") from exc
+    if any(isinstance(x, list | tuple | np.ndarray) for x in raw.flat):
+        raise ShapeError(f"{name}: expected a rectangular numeric array, got rows of unequal length")
     exact: ObjArray | None = None
     if raw.size and all(is_exact_scalar(x) for x in raw.flat):
         exact = np.vectorize(Fraction, otypes=[object])(raw)
+        exact.setflags(write=False)
     try:
         arr = np.asarray(raw, dtype=float)
     except (TypeError, ValueError) as exc:
         raise ValidationError(f"{name}: expected numbers, got {raw.dtype} entries") from exc
     if not np.all(np.isfinite(arr)):
         raise NonFiniteError(f"{name}: expected finite values, got NaN or infinity in {arr.tolist()}")
+    arr.setflags(write=False)
     return arr, exact
 
 

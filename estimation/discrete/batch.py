@@ -149,7 +149,7 @@ class BatchDiscreteBayesFilter:
         return trusted_categorical(self._p[n].copy(), self.labels)
 
     def _per_filter(self, value: object, name: str) -> list[object] | None:
-        if value is None or isinstance(value, str | float | int):
+        if value is None or np.ndim(value) == 0:  # type: ignore[arg-type]
             return None
         seq = list(value)  # type: ignore[call-overload]
         if len(seq) != self.n_filters:
@@ -202,6 +202,8 @@ class BatchDiscreteBayesFilter:
     def _likelihoods(self, z: object) -> tuple[FloatArray, NDArray[np.bool_]]:
         if isinstance(z, str):
             z = [z] * self.n_filters
+        elif isinstance(z, np.ndarray) and z.dtype.kind in "UO":
+            z = z.tolist()
         if isinstance(z, Sequence) and (not z or all(isinstance(v, str) or v is None for v in z)):
             if self.measurement is None:
                 raise ValidationError(
@@ -214,7 +216,12 @@ class BatchDiscreteBayesFilter:
             rows = np.array([self.measurement.index(v) if v is not None else 0 for v in z])
             lik = self.measurement.matrix[rows]
             return lik, have
-        lik = np.asarray(z, dtype=float)
+        try:
+            lik = np.asarray(z, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ValidationError(
+                "z: expected a label, a sequence of labels/None, or an (N, K) likelihood array"
+            ) from exc
         if lik.shape != (self.n_filters, self.n_states):
             raise ShapeError(
                 f"likelihoods: expected shape ({self.n_filters}, {self.n_states}), got {lik.shape}"

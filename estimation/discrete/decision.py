@@ -243,7 +243,7 @@ def averaged_posterior_decision(
     """Pure form of :class:`AveragedPosteriorDecision`: the decision after the whole sequence."""
     rule = AveragedPosteriorDecision(state, threshold, window)
     decision = None
-    for p in posteriors[-window:] if window >= 1 else posteriors:
+    for p in posteriors[-rule.window:]:
         decision = rule.update(p)
     return decision
 

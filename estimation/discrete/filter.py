@@ -233,6 +233,7 @@ class _FilterBase:
                         f"likelihood: expected finite values, got NaN or infinity in {lik_f.tolist()}"
                     )
                 check_nonnegative(lik_f, "likelihood")
+            lik_f.setflags(write=False)
             return None, lik_f, None
         lik, lik_exact = to_arrays(z, "likelihood")
         if lik.shape != (self.n_states,):

@@ -107,6 +107,7 @@ def test_negative_probability(build, match: str) -> None:
         (lambda: BatchDiscreteBayesFilter([[0.5, 0.5]] * 2, MarkovTransition(np.eye(2))).predict(
             dt=[0.1, 0.2, 0.3]), r"dt: expected one entry per filter"),
         (lambda: door().run(["push"], []), r"measurements: expected one per control"),
+        (lambda: MarkovTransition([[1.0, 0.0], [0.0]]), r"matrix: expected a rectangular"),
     ],
 )
 def test_wrong_shape(build, match: str) -> None:
@@ -218,3 +219,25 @@ def test_negative_dt_is_a_time_order_error() -> None:
 def test_validation_errors(build, match: str) -> None:
     with pytest.raises(ValidationError, match=match):
         build()
+
+
+def test_records_and_models_are_read_only() -> None:
+    f = door()
+    rec = f.step("push", np.array([0.6, 0.2]))
+    for arr in (rec.likelihood, rec.posterior.probs, f.transition.matrix("push"),
+                f.measurement.matrix):
+        with pytest.raises(ValueError, match="read-only"):
+            arr[0] = 0.0
+    exact = MarkovTransition([[1, 0], [0, 1]]).exact_matrix()
+    with pytest.raises(ValueError, match="read-only"):
+        exact[0, 0] = F(1, 2)
+
+
+def test_batch_accepts_numpy_labels_and_scalars() -> None:
+    sensor = LikelihoodTable({"open": [0.6, 0.2], "closed": [0.4, 0.8]}, DOOR)
+    bank = BatchDiscreteBayesFilter(np.full((2, 2), 0.5), MarkovTransition(np.eye(2)), sensor, DOOR)
+    bank.predict(dt=np.float64(0.1))
+    bank.update(np.array(["open", "closed"]))
+    np.testing.assert_allclose(bank.probs[:, 0], [0.75, 1 / 3])  # (0.3, 0.1)/0.4 and (0.2, 0.4)/0.6
+    with pytest.raises(ValidationError, match=r"z: expected a label, a sequence of labels"):
+        bank.update([{"open": 1}, None])
