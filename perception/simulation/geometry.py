@@ -155,11 +155,25 @@ class Primitives:
             object.__setattr__(self, name, v)
 
     @staticmethod
+    def trusted(
+        segments: NDArray[np.float64], circles: NDArray[np.float64],
+        seg_pass: NDArray[np.float64], circ_pass: NDArray[np.float64],
+        seg_owner: NDArray[np.int64], circ_owner: NDArray[np.int64],
+    ) -> Primitives:
+        """Build without validation, for arrays derived from already validated ones."""
+        p = object.__new__(Primitives)
+        for name, v in (("segments", segments), ("circles", circles), ("seg_pass", seg_pass),
+                        ("circ_pass", circ_pass), ("seg_owner", seg_owner),
+                        ("circ_owner", circ_owner)):
+            object.__setattr__(p, name, v)
+        return p
+
+    @staticmethod
     def concat(parts: Sequence[Primitives]) -> Primitives:
         """All primitives of ``parts`` in one :class:`Primitives`."""
         if not parts:
             return Primitives(np.zeros((0, 4)), np.zeros((0, 3)))
-        return Primitives(
+        return Primitives.trusted(
             np.vstack([p.segments for p in parts]),
             np.vstack([p.circles for p in parts]),
             np.concatenate([p.seg_pass for p in parts]),  # type: ignore[misc]
@@ -223,10 +237,36 @@ def cast_rays(
     """
     o = as_finite_array(origin, "origin", (2,))
     a = as_finite_array(angles, "angles", (None,))
+    circ = world.circles
+    if len(circ):
+        cc = (circ[:, 0] - o[0]) ** 2 + (circ[:, 1] - o[1]) ** 2 - circ[:, 2] ** 2
+        if np.any(cc < 0):
+            i = int(np.flatnonzero(cc < 0)[0])
+            raise ValidationError(
+                f"origin: the scanner at ({o[0]:.3f}, {o[1]:.3f}) is inside circle {i} of object "
+                f"{int(world.circ_owner[i])}; expected it outside every object"  # type: ignore[index]
+            )
+    step = np.diff(a)
+    if a.size >= 2 and abs(step[0]) > 0 and np.allclose(step, step[0], rtol=0, atol=1e-9):
+        best, prim = _cast_sparse(o, float(a[0]), float(step[0]), a.size, world, rng)
+    else:
+        best, prim = _cast_dense(o, a, world, rng)
+    owners: NDArray[np.int64] = np.concatenate(
+        (world.seg_owner, world.circ_owner))  # type: ignore[arg-type]
+    owner = np.where(prim >= 0, owners[np.maximum(prim, 0)] if owners.size else -1, -1)
+    if with_primitive:
+        return best, owner.astype(np.int64), prim
+    return best, owner.astype(np.int64)
+
+
+def _cast_dense(
+    o: NDArray[np.float64], a: NDArray[np.float64], world: Primitives,
+    rng: np.random.Generator | None,
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Every beam against every primitive: (B, S) and (B, C) arrays."""
     dx, dy = np.cos(a)[:, None], np.sin(a)[:, None]
     seg, circ = world.segments, world.circles
     best = np.full(a.size, np.inf)
-    owner = np.full(a.size, -1, dtype=np.int64)
     prim = np.full(a.size, -1, dtype=np.int64)
     if len(seg):
         wx, wy = seg[:, 0] - o[0], seg[:, 1] - o[1]
@@ -242,19 +282,11 @@ def cast_rays(
         tk = t[np.arange(a.size), k]
         hit = tk < best
         best[hit] = tk[hit]
-        owner[hit] = world.seg_owner[k[hit]]  # type: ignore[index]
         prim[hit] = k[hit]
     if len(circ):
         wx, wy, r = circ[:, 0] - o[0], circ[:, 1] - o[1], circ[:, 2]
-        cc = wx * wx + wy * wy - r * r
-        if np.any(cc < 0):
-            i = int(np.flatnonzero(cc < 0)[0])
-            raise ValidationError(
-                f"origin: the scanner at ({o[0]:.3f}, {o[1]:.3f}) is inside circle {i} of object "
-                f"{int(world.circ_owner[i])}; expected it outside every object"  # type: ignore[index]
-            )
         b = dx * wx + dy * wy
-        disc = b * b - cc
+        disc = b * b - (wx * wx + wy * wy - r * r)
         with np.errstate(invalid="ignore"):
             t = b - np.sqrt(disc)
         t[~((disc >= 0.0) & (t > _EPS))] = np.inf
@@ -263,11 +295,106 @@ def cast_rays(
         tk = t[np.arange(a.size), k]
         hit = tk < best
         best[hit] = tk[hit]
-        owner[hit] = world.circ_owner[k[hit]]  # type: ignore[index]
         prim[hit] = len(seg) + k[hit]
-    if with_primitive:
-        return best, owner, prim
-    return best, owner
+    return best, prim
+
+
+def _beam_pairs(
+    lo: NDArray[np.float64], width: NDArray[np.float64], a0: float, inc: float, n: int
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    r"""(beam, primitive) pairs whose beam angle :math:`a_0 + i\,\delta` lies in [lo, lo + width].
+
+    Each interval is taken at its wrapped start and one turn earlier, so that it
+    is found on either side of the scanner's first beam.
+    """
+    pad = 1e-7
+    if inc < 0:
+        # Beams counter-clockwise from the last one: mirror the index.
+        i_beam, i_prim = _beam_pairs(lo, width, a0 + (n - 1) * inc, -inc, n)
+        return (n - 1) - i_beam, i_prim
+    start = np.mod(lo - a0 - pad, 2 * np.pi)
+    beams: list[NDArray[np.int64]] = []
+    prims: list[NDArray[np.int64]] = []
+    for shift in (0.0, -2 * np.pi):
+        s0 = start + shift
+        first = np.maximum(np.ceil(s0 / inc), 0).astype(np.int64)
+        last = np.minimum(np.floor((s0 + width + 2 * pad) / inc), n - 1).astype(np.int64)
+        cnt = np.maximum(last - first + 1, 0)
+        total = int(cnt.sum())
+        if total == 0:
+            continue
+        owner = np.repeat(np.arange(lo.size), cnt)
+        offs = np.arange(total) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+        beams.append(first[owner] + offs)
+        prims.append(owner)
+    if not beams:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    return np.concatenate(beams), np.concatenate(prims)
+
+
+def _cast_sparse(
+    o: NDArray[np.float64], a0: float, inc: float, n: int, world: Primitives,
+    rng: np.random.Generator | None,
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    r"""Evenly spaced beams: intersect only the (beam, primitive) pairs that can meet.
+
+    A circle at distance :math:`d` and bearing :math:`\phi` spans the angles
+    :math:`\phi \pm \arcsin(r/d)`; a segment the shorter arc between the
+    bearings of its ends. Only beams inside these intervals are intersected,
+    with the same formulas as the dense cast.
+    """
+    seg, circ = world.segments, world.circles
+    S = len(seg)
+    b1 = np.arctan2(seg[:, 1] - o[1], seg[:, 0] - o[0])
+    b2 = np.arctan2(seg[:, 3] - o[1], seg[:, 2] - o[0])
+    d = np.mod(b2 - b1 + np.pi, 2 * np.pi) - np.pi
+    lo_s, w_s = np.where(d >= 0, b1, b2), np.abs(d)
+    cd = np.hypot(circ[:, 0] - o[0], circ[:, 1] - o[1])
+    half = np.arcsin(np.clip(circ[:, 2] / np.maximum(cd, 1e-12), 0.0, 1.0))
+    phi = np.arctan2(circ[:, 1] - o[1], circ[:, 0] - o[0])
+    beam, pid = _beam_pairs(np.concatenate((lo_s, phi - half)), np.concatenate((w_s, 2 * half)),
+                            a0, inc, n)
+    ang = a0 + inc * beam
+    dx, dy = np.cos(ang), np.sin(ang)
+    t = np.full(beam.size, np.inf)
+    is_seg = pid < S
+    if np.any(is_seg):
+        q = seg[pid[is_seg]]
+        wx, wy = q[:, 0] - o[0], q[:, 1] - o[1]
+        ex, ey = q[:, 2] - q[:, 0], q[:, 3] - q[:, 1]
+        sx, sy = dx[is_seg], dy[is_seg]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / (sx * ey - sy * ex)
+            ts = (wx * ey - wy * ex) * inv
+            u = (wx * sy - wy * sx) * inv
+        t[is_seg] = np.where((ts > _EPS) & (u >= 0.0) & (u <= 1.0), ts, np.inf)
+    if not np.all(is_seg):
+        ic = ~is_seg
+        q = circ[pid[ic] - S]
+        wx, wy, r = q[:, 0] - o[0], q[:, 1] - o[1], q[:, 2]
+        b = dx[ic] * wx + dy[ic] * wy
+        disc = b * b - (wx * wx + wy * wy - r * r)
+        with np.errstate(invalid="ignore"):
+            tc = b - np.sqrt(disc)
+        t[ic] = np.where((disc >= 0.0) & (tc > _EPS), tc, np.inf)
+    if rng is not None:
+        p: NDArray[np.float64] = np.concatenate(
+            (world.seg_pass, world.circ_pass))[pid]  # type: ignore[arg-type]
+        see = p > 0
+        if np.any(see):
+            t[np.flatnonzero(see)[rng.random(int(see.sum())) < p[see]]] = np.inf
+    best = np.full(n, np.inf)
+    prim = np.full(n, -1, dtype=np.int64)
+    hit = np.isfinite(t)
+    if np.any(hit):
+        bh, th, ph = beam[hit], t[hit], pid[hit]
+        order = np.lexsort((th, bh))
+        bh, th, ph = bh[order], th[order], ph[order]
+        first = np.ones(bh.size, dtype=bool)
+        first[1:] = bh[1:] != bh[:-1]
+        best[bh[first]] = th[first]
+        prim[bh[first]] = ph[first]
+    return best, prim
 
 
 def _pass_through(

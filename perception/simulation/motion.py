@@ -18,6 +18,7 @@ compound trajectories (stops and turns) of the paper's Fig. 3a;
 
 from __future__ import annotations
 
+from bisect import bisect_right
 from dataclasses import dataclass
 
 import numpy as np
@@ -57,6 +58,7 @@ class Trajectory:
         if np.any(np.diff(k[:, 0]) <= 0):
             raise TimeOrderError("keyframes: expected strictly increasing times")
         object.__setattr__(self, "keyframes", k)
+        object.__setattr__(self, "_times", k[:, 0].tolist())
         if self.distance is None:
             step = np.hypot(np.diff(k[:, 1]), np.diff(k[:, 2]))
             object.__setattr__(self, "distance", np.concatenate(([0.0], np.cumsum(step))))
@@ -147,11 +149,11 @@ class Trajectory:
         return float(self.keyframes[-1, 0])
 
     def _piece(self, t: float) -> tuple[int, float]:
-        k = self.keyframes
-        i = int(np.clip(np.searchsorted(k[:, 0], t, side="right") - 1, 0, len(k) - 1))
-        if i == len(k) - 1 or t <= k[0, 0]:
+        times: list[float] = self._times  # type: ignore[attr-defined]
+        i = min(max(bisect_right(times, t) - 1, 0), len(times) - 1)
+        if i == len(times) - 1 or t <= times[0]:
             return i, 0.0
-        return i, (t - k[i, 0]) / (k[i + 1, 0] - k[i, 0])
+        return i, (t - times[i]) / (times[i + 1] - times[i])
 
     def pose(self, t: float) -> NDArray[np.float64]:
         """Pose ``(x, y, psi)`` at time ``t``, shape (3,)."""

@@ -86,6 +86,11 @@ class Shape:
     circles: NDArray[np.float64]
     seg_pass: NDArray[np.float64]
 
+    def __post_init__(self) -> None:
+        # Validate once here (degenerate segments, radii, probabilities) so that placing the
+        # shape in the world every frame needs no checks.
+        Primitives(self.segments, self.circles, self.seg_pass)
+
     @staticmethod
     def build(
         polygons: list[NDArray[np.float64]] | None = None,
@@ -163,14 +168,26 @@ class SceneObject:
         shapes = [self.shape]
         if self.animate is not None:
             shapes.append(self.animate(t, distance))
-        segs = np.vstack([s.segments for s in shapes])
-        circ = np.vstack([s.circles for s in shapes])
-        spass = np.concatenate([s.seg_pass for s in shapes])
-        p = np.asarray(pose, dtype=float)
-        ws = np.hstack((transform_points(segs[:, :2], p), transform_points(segs[:, 2:], p)))
-        wc = np.column_stack((transform_points(circ[:, :2], p), circ[:, 2]))
-        return Primitives(
-            ws.reshape(-1, 4), wc.reshape(-1, 3), spass, np.zeros(len(wc)),
+        if len(shapes) == 1:
+            segs, circ, spass = self.shape.segments, self.shape.circles, self.shape.seg_pass
+        else:
+            segs = np.vstack([s.segments for s in shapes])
+            circ = np.vstack([s.circles for s in shapes])
+            spass = np.concatenate([s.seg_pass for s in shapes])
+        x, y, psi = (float(v) for v in np.asarray(pose, dtype=float))
+        c, s = np.cos(psi), np.sin(psi)
+        ws = np.empty_like(segs)
+        ws[:, 0] = c * segs[:, 0] - s * segs[:, 1] + x
+        ws[:, 1] = s * segs[:, 0] + c * segs[:, 1] + y
+        ws[:, 2] = c * segs[:, 2] - s * segs[:, 3] + x
+        ws[:, 3] = s * segs[:, 2] + c * segs[:, 3] + y
+        wc = np.empty_like(circ)
+        wc[:, 0] = c * circ[:, 0] - s * circ[:, 1] + x
+        wc[:, 1] = s * circ[:, 0] + c * circ[:, 1] + y
+        wc[:, 2] = circ[:, 2]
+        # The local geometry was validated when the model was made; a rigid motion keeps it valid.
+        return Primitives.trusted(
+            ws, wc, spass, np.zeros(len(wc)),
             np.full(len(ws), obj_id, dtype=np.int64), np.full(len(wc), obj_id, dtype=np.int64),
         )
 

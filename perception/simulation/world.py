@@ -153,21 +153,25 @@ class World:
 
     def primitives(self, t: float) -> Primitives:
         """All world primitives at time ``t``."""
-        moving = [
-            o.model.primitives(o.trajectory.pose(t), o.id, t, o.trajectory.distance_at(t))
-            for o in self.objects if not o.is_static
-        ]
-        return Primitives.concat([self._static, *moving]) if moving else self._static
+        return self.snapshot(t)[1]
 
     def states(self, t: float) -> tuple[ObjectState, ...]:
         """Ground truth of every object at ``t``."""
+        return self.snapshot(t)[0]
+
+    def snapshot(self, t: float) -> tuple[tuple[ObjectState, ...], Primitives]:
+        """Ground truth of every object and all world primitives at ``t``."""
         out = []
+        moving = [self._static]
         for o in self.objects:
-            x, y, psi = o.trajectory.pose(t)
+            pose = o.trajectory.pose(t)
             vx, vy = o.trajectory.velocity(t)
-            out.append(ObjectState(o.id, o.cls, float(x), float(y), float(psi), float(vx),
-                                   float(vy), o.model.world_footprint((x, y, psi))))
-        return tuple(out)
+            if not o.is_static:
+                moving.append(o.model.primitives(pose, o.id, t, o.trajectory.distance_at(t)))
+            out.append(ObjectState(o.id, o.cls, float(pose[0]), float(pose[1]), float(pose[2]),
+                                   float(vx), float(vy), o.model.world_footprint(pose)))
+        prims = Primitives.concat(moving) if len(moving) > 1 else self._static
+        return tuple(out), prims
 
     def check_sensor_outside(self, t: float, states: tuple[ObjectState, ...]) -> None:
         """Raise :class:`ValidationError` if the sensor is inside a solid object's footprint."""
@@ -175,6 +179,8 @@ class World:
         for s in states:
             if s.cls in ("wall", "person", "walker", "table", "chair"):
                 continue  # footprints of these enclose free space the sensor may be in
+            if (s.x - xy[0]) ** 2 + (s.y - xy[1]) ** 2 > 9.0:
+                continue  # no model is larger than 3 m from its centre
             if point_in_polygon(xy, s.footprint)[0]:
                 raise ValidationError(
                     f"sensor pose: at t={t:.2f} s the scanner ({xy[0]:.2f}, {xy[1]:.2f}) is "
@@ -235,11 +241,11 @@ class Simulation:
         return self._frame(t, None)
 
     def _frame(self, t: float, odom: NDArray[np.float64] | None) -> SimFrame:
-        states = self.world.states(t)
+        states, prims = self.world.snapshot(t)
         self.world.check_sensor_outside(t, states)
         pose = self.world.sensor.pose(t)
-        ranges, owner, prim = cast_rays(pose[:2], pose[2] + self.scanner.angles,
-                                        self.world.primitives(t), self.rng, with_primitive=True)
+        ranges, owner, prim = cast_rays(pose[:2], pose[2] + self.scanner.angles, prims, self.rng,
+                                        with_primitive=True)
         scan = self.scanner.make_scan(ranges, t, self.rng, surface=prim)
         return SimFrame(t, scan, pose, pose.copy() if odom is None else odom, states, owner)
 

@@ -127,6 +127,23 @@ def test_vectorised_cast_matches_a_per_beam_oracle(seed: int) -> None:
     np.testing.assert_allclose(r, want, rtol=1e-9, atol=1e-9)
 
 
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.sampled_from([181, 361, 1440]))
+def test_evenly_spaced_beams_match_the_oracle(seed: int, n: int) -> None:
+    # Evenly spaced beams take the angular-interval path of cast_rays; it must agree with the
+    # per-beam oracle, including beams on either side of the first beam and full circles.
+    rng = np.random.default_rng(seed)
+    segs = rng.uniform(-6, 6, (8, 4))
+    circs = np.column_stack((rng.uniform(-6, 6, (6, 2)), rng.uniform(0.05, 0.6, 6)))
+    circs = circs[np.hypot(circs[:, 0], circs[:, 1]) > circs[:, 2] + 0.01]
+    inc = (2 * np.pi / n) * rng.choice([1.0, -1.0, 0.5])
+    theta = rng.uniform(-np.pi, np.pi) + inc * np.arange(n)
+    r, _ = cast_rays((0.0, 0.0), theta, Primitives(segs, circs))
+    pick = rng.choice(n, 40, replace=False)
+    want = np.array([_oracle(np.zeros(2), theta[i], segs, circs) for i in pick])
+    np.testing.assert_allclose(r[pick], want, rtol=1e-9, atol=1e-9)
+
+
 def test_scanner_inside_a_circle_is_refused() -> None:
     with pytest.raises(ValidationError, match="inside circle 0 of object 5"):
         cast_rays((3.0, 0.1), [0.0], Primitives(NO_SEG, np.array([[3.0, 0.0, 0.5]]),
