@@ -37,6 +37,13 @@ def is_exact_scalar(x: object) -> bool:
 
 def to_arrays(value: ArrayLike, name: str) -> tuple[FloatArray, ObjArray | None]:
     """Return read-only ``(float copy, exact copy or None)`` of a numeric array, rejecting NaN/inf."""
+    if isinstance(value, np.ndarray) and value.dtype.kind in "fiu":
+        # numpy numbers are never exact: skip the per-element object scan
+        arr = value.astype(float)
+        if not np.isfinite(arr).all():
+            raise NonFiniteError(f"{name}: expected finite values, got NaN or infinity")
+        arr.setflags(write=False)
+        return arr, None
     try:
         raw = np.asarray(value, dtype=object)
     except (TypeError, ValueError) as exc:  # ragged nested lists
