@@ -1,0 +1,39 @@
+"""Cluster classifiers: the paper's Table I models, calibration, evaluation and persistence.
+
+Detection: :class:`RandomForestDetector` (300 trees, no depth limit, with the
+exact vectorised :class:`FlatForest` evaluator), :class:`AdaBoostDetector`
+(300 stumps), :class:`MLPDetector` (500, 50 ReLU), :class:`CNNDetector`
+(36 and 24 3x3 filters). Orientation: :class:`OrientationMLP` (200 ReLU, L2).
+:class:`ClusterClassifier` bundles features, model and calibrator and saves
+them without pickle.
+"""
+
+from perception.classifiers.boosting import AdaBoostDetector
+from perception.classifiers.calibration import (
+    Calibrator,
+    expected_calibration_error,
+    reliability_curve,
+)
+from perception.classifiers.cnn import CNNDetector
+from perception.classifiers.evaluation import Evaluation, confusion, fit_evaluate
+from perception.classifiers.forest import FlatForest, RandomForestDetector
+from perception.classifiers.mlp import MLPDetector, OrientationMLP
+from perception.classifiers.model import FORMAT_VERSION, MODEL_KINDS, ClusterClassifier
+
+__all__ = [
+    "AdaBoostDetector",
+    "CNNDetector",
+    "Calibrator",
+    "ClusterClassifier",
+    "Evaluation",
+    "FORMAT_VERSION",
+    "FlatForest",
+    "MLPDetector",
+    "MODEL_KINDS",
+    "OrientationMLP",
+    "RandomForestDetector",
+    "confusion",
+    "expected_calibration_error",
+    "fit_evaluate",
+    "reliability_curve",
+]

@@ -1,0 +1,151 @@
+r"""Probability calibration and reliability diagrams.
+
+A detector's score is turned into a probability that the tracker can use as a
+likelihood. Two calibrators, both fitted on **out-of-fold** (validation)
+predictions:
+
+* ``"isotonic"`` (two classes): the monotone step function :math:`g` minimising
+  :math:`\sum_i (y_i - g(s_i))^2` over validation scores :math:`s_i` of the
+  positive class (pool-adjacent-violators, :class:`sklearn.isotonic.IsotonicRegression`),
+  applied by linear interpolation between its knots and clipped to
+  ``[eps, 1 - eps]`` so no detection is ever certain;
+* ``"temperature"`` (any number of classes): :math:`p_k \propto p_k^{1/T}` with
+  :math:`T` minimising the validation negative log-likelihood.
+
+The reliability curve bins predicted probabilities and compares each bin's mean
+prediction with its observed frequency; the expected calibration error is
+:math:`\mathrm{ECE} = \sum_b \frac{n_b}{n} |\bar p_b - \bar y_b|`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from estimation._validation import as_finite_array
+from estimation.errors import ShapeError, ValidationError
+
+__all__ = ["Calibrator", "reliability_curve", "expected_calibration_error"]
+
+
+@dataclass
+class Calibrator:
+    """Maps raw class probabilities (N, C) to calibrated ones.
+
+    Parameters
+    ----------
+    method : {"isotonic", "temperature", "none"}
+    eps : float
+        Isotonic outputs are clipped to ``[eps, 1 - eps]``.
+    """
+
+    method: str = "isotonic"
+    eps: float = 1e-3
+    knots_x_: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0), init=False)
+    knots_y_: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0), init=False)
+    temperature_: float = field(default=1.0, init=False)
+
+    def __post_init__(self) -> None:
+        if self.method not in ("isotonic", "temperature", "none"):
+            raise ValidationError(
+                f"method: expected 'isotonic', 'temperature' or 'none', got {self.method!r}"
+            )
+
+    def fit(self, proba: ArrayLike, y_index: ArrayLike) -> Calibrator:
+        """Fit on validation probabilities ``proba`` (N, C) and true class indices (N,)."""
+        p = as_finite_array(proba, "proba", (None, None))
+        yi = np.asarray(y_index, dtype=np.int64)
+        if yi.shape != (p.shape[0],):
+            raise ShapeError(f"y_index: expected shape ({p.shape[0]},), got {yi.shape}")
+        if self.method == "isotonic":
+            if p.shape[1] != 2:
+                raise ValidationError(
+                    f"proba: isotonic calibration expects two classes, got {p.shape[1]}"
+                )
+            from sklearn.isotonic import IsotonicRegression
+
+            iso = IsotonicRegression(y_min=0.0, y_max=1.0, out_of_bounds="clip")
+            iso.fit(p[:, 1], (yi == 1).astype(float))
+            self.knots_x_ = np.asarray(iso.X_thresholds_, dtype=float)
+            self.knots_y_ = np.asarray(iso.y_thresholds_, dtype=float)
+        elif self.method == "temperature":
+            from scipy.optimize import minimize_scalar
+
+            logp = np.log(np.clip(p, 1e-12, 1.0))
+
+            def nll(log_t: float) -> float:
+                z = logp / np.exp(log_t)
+                z = z - z.max(axis=1, keepdims=True)
+                lse = np.log(np.exp(z).sum(axis=1))
+                return float(np.mean(lse - z[np.arange(z.shape[0]), yi]))
+
+            res = minimize_scalar(nll, bounds=(-3.0, 3.0), method="bounded")
+            self.temperature_ = float(np.exp(res.x))
+        return self
+
+    def transform(self, proba: ArrayLike) -> NDArray[np.float64]:
+        """Calibrated probabilities, shape (N, C), rows summing to one."""
+        p = np.asarray(proba, dtype=float)
+        if self.method == "isotonic":
+            if self.knots_x_.size == 0:
+                raise ValidationError("knots_x_: the Calibrator is not fitted; call fit() first")
+            p1 = np.interp(p[:, 1], self.knots_x_, self.knots_y_)
+            p1 = np.clip(p1, self.eps, 1.0 - self.eps)
+            return np.column_stack((1.0 - p1, p1))
+        if self.method == "temperature":
+            z = np.log(np.clip(p, 1e-12, 1.0)) / self.temperature_
+            e = np.exp(z - z.max(axis=1, keepdims=True))
+            return np.asarray(e / e.sum(axis=1, keepdims=True))
+        return p
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-able state."""
+        return {"method": self.method, "eps": self.eps, "knots_x": self.knots_x_.tolist(),
+                "knots_y": self.knots_y_.tolist(), "temperature": self.temperature_}
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> Calibrator:
+        """Rebuild from :meth:`to_json`."""
+        c = cls(method=str(d["method"]), eps=float(d["eps"]))
+        c.knots_x_ = np.asarray(d["knots_x"], dtype=float)
+        c.knots_y_ = np.asarray(d["knots_y"], dtype=float)
+        c.temperature_ = float(d["temperature"])
+        return c
+
+
+def reliability_curve(
+    y_true: ArrayLike, prob: ArrayLike, n_bins: int = 10
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64]]:
+    """Mean prediction, observed frequency and count per equal-width bin of ``prob``.
+
+    Parameters
+    ----------
+    y_true : array_like of {0, 1}, shape (N,)
+    prob : array_like, shape (N,)
+        Predicted probability of class 1.
+    n_bins : int
+
+    Returns
+    -------
+    mean_pred, frac_pos : ndarray, shape (B,)
+        NaN in empty bins.
+    counts : ndarray of int, shape (B,)
+    """
+    y = np.asarray(y_true, dtype=float)
+    p = as_finite_array(prob, "prob", (y.size,))
+    b = np.minimum((p * n_bins).astype(int), n_bins - 1)
+    counts = np.bincount(b, minlength=n_bins)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean_pred = np.bincount(b, weights=p, minlength=n_bins) / counts
+        frac = np.bincount(b, weights=y, minlength=n_bins) / counts
+    return mean_pred, frac, counts
+
+
+def expected_calibration_error(y_true: ArrayLike, prob: ArrayLike, n_bins: int = 10) -> float:
+    r""":math:`\sum_b \frac{n_b}{n} |\bar p_b - \bar y_b|` over the bins of :func:`reliability_curve`."""
+    mp, fr, n = reliability_curve(y_true, prob, n_bins)
+    ok = n > 0
+    return float(np.sum(n[ok] * np.abs(mp[ok] - fr[ok])) / n.sum())

@@ -1,0 +1,262 @@
+r"""Random forest detector with an exact, vectorised numpy evaluator.
+
+scikit-learn's forest spends about 20 ms per ``predict_proba`` call on a
+300-tree forest whatever the batch (thread start-up and one Python call per
+tree). :class:`FlatForest` stores all trees in flat arrays and walks every
+(sample, tree) pair one level per numpy step, so a scan's ten clusters cost a
+few hundred microseconds and large batches a few microseconds per sample.
+
+Exactness: scikit-learn casts inputs to float32 and tests
+``x_f32 <= threshold_f64``. For a float32 ``x`` that test equals
+``x <= t32`` where ``t32`` is the largest float32 not above the float64
+threshold, so thresholds are stored as float32 with no change in any decision.
+Leaf probabilities are the per-tree class fractions, averaged over trees in
+float64 as scikit-learn does.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from perception.classifiers.base import ClassifierBase, check_X, check_y
+
+__all__ = ["FlatForest", "RandomForestDetector"]
+
+
+def _f32_floor(t: NDArray[np.float64]) -> NDArray[np.float32]:
+    """Largest float32 not above each float64 value."""
+    f = t.astype(np.float32)
+    over = f.astype(np.float64) > t
+    f[over] = np.nextafter(f[over], np.float32(-np.inf))
+    return f
+
+
+class FlatForest:
+    r"""A forest of binary decision trees in flat arrays, evaluated level by level.
+
+    Node ``k`` tests ``X[:, feature[k]] <= threshold[k]`` and moves to
+    ``left[k]`` if so, else to ``left[k] + 1``; a leaf points to itself with threshold
+    :math:`+\infty`, so after ``depth`` steps every walk rests on its leaf. The
+    forest probability is :math:`P(c \mid x) = \frac1T \sum_t v_{t,\ell_t(x),c}`
+    with :math:`v` the leaf class fractions.
+
+    Parameters
+    ----------
+    feature : ndarray of int32, shape (K,)
+    threshold : ndarray of float32, shape (K,)
+    left : ndarray of int32, shape (K,)
+        Global index of the left child; the right child is ``left + 1``.
+    leaf_row : ndarray of int32, shape (K,)
+        Row of ``values`` for a leaf, -1 for an internal node.
+    values : ndarray of float64, shape (L, C)
+    roots : ndarray of int32, shape (T,)
+    depth : int
+        Largest root-to-leaf depth.
+    """
+
+    def __init__(
+        self,
+        feature: NDArray[np.int32],
+        threshold: NDArray[np.float32],
+        left: NDArray[np.int32],
+        leaf_row: NDArray[np.int32],
+        values: NDArray[np.float64],
+        roots: NDArray[np.int32],
+        depth: int,
+    ) -> None:
+        self.feature = np.ascontiguousarray(feature, dtype=np.int32)
+        self.threshold = np.ascontiguousarray(threshold, dtype=np.float32)
+        self.left = np.ascontiguousarray(left, dtype=np.int32)
+        self.leaf_row = np.ascontiguousarray(leaf_row, dtype=np.int32)
+        self.values = np.ascontiguousarray(values, dtype=np.float64)
+        self.roots = np.ascontiguousarray(roots, dtype=np.int32)
+        self.depth = int(depth)
+
+    @property
+    def n_trees(self) -> int:
+        """Number of trees ``T``."""
+        return int(self.roots.size)
+
+    @property
+    def n_nodes(self) -> int:
+        """Total number of nodes ``K``."""
+        return int(self.feature.size)
+
+    @classmethod
+    def from_sklearn(cls, forest: Any) -> FlatForest:
+        """Flatten a fitted ``sklearn`` forest (or list of ``DecisionTreeClassifier``).
+
+        Nodes are renumbered breadth-first so that every right child directly
+        follows its left child (``right = left + 1``), which saves one lookup per
+        level during evaluation.
+        """
+        trees = getattr(forest, "estimators_", forest)
+        feats, thrs, lefts, rows, vals, roots = [], [], [], [], [], []
+        offset = 0
+        n_leaves = 0
+        depth = 0
+        for est in trees:
+            t = est.tree_
+            cl, cr = t.children_left, t.children_right
+            k = t.node_count
+            order = [0]
+            for node in order:
+                if cl[node] != -1:
+                    order.extend((int(cl[node]), int(cr[node])))
+            old = np.asarray(order)
+            new_of = np.empty(k, dtype=np.int64)
+            new_of[old] = np.arange(k)
+            leaf = cl[old] == -1
+            left = np.where(leaf, np.arange(k), new_of[np.where(leaf, 0, cl[old])]) + offset
+            feats.append(np.where(leaf, 0, t.feature[old]).astype(np.int32))
+            thr = _f32_floor(np.asarray(t.threshold[old], dtype=np.float64))
+            thr[leaf] = np.inf
+            thrs.append(thr)
+            lefts.append(left.astype(np.int32))
+            row = np.full(k, -1, dtype=np.int32)
+            row[leaf] = n_leaves + np.arange(int(leaf.sum()))
+            rows.append(row)
+            v = np.asarray(t.value[old[leaf]][:, 0, :], dtype=np.float64)
+            vals.append(v / v.sum(axis=1, keepdims=True))
+            roots.append(offset)
+            offset += k
+            n_leaves += int(leaf.sum())
+            depth = max(depth, int(t.max_depth))
+        return cls(
+            np.concatenate(feats), np.concatenate(thrs), np.concatenate(lefts),
+            np.concatenate(rows), np.concatenate(vals), np.asarray(roots, dtype=np.int32), depth,
+        )
+
+    def apply(self, X: ArrayLike) -> NDArray[np.int32]:
+        """Leaf node reached in every tree, shape (N, T)."""
+        x = np.ascontiguousarray(X, dtype=np.float32)
+        n, f = x.shape
+        if n * f >= 2**31 - 1:
+            half = n // 2
+            return np.vstack((self.apply(x[:half]), self.apply(x[half:])))
+        flat = x.ravel()
+        t = self.roots.size
+        out = np.tile(self.roots, n)
+        base = np.repeat(np.arange(n, dtype=np.int32) * np.int32(f), t)
+        pos = np.arange(n * t)
+        idx = out.copy()
+        feature, threshold, left = self.feature, self.threshold, self.left
+        is_leaf = self.leaf_row >= 0
+        for step in range(self.depth):
+            # A leaf has threshold +inf and left = itself, so finished walks stay put.
+            idx = left[idx] + (flat[base + feature[idx]] > threshold[idx])
+            # Walks that have reached their leaf leave the working set, so the cost is the
+            # total path length rather than (samples x trees x deepest leaf).
+            if step % 3 == 2:
+                done = is_leaf[idx]
+                if done.any():
+                    out[pos[done]] = idx[done]
+                    keep = ~done
+                    idx, base, pos = idx[keep], base[keep], pos[keep]
+                    if idx.size == 0:
+                        break
+        out[pos] = idx
+        return out.reshape(n, t)
+
+    def predict_proba(self, X: ArrayLike) -> NDArray[np.float64]:
+        r"""Mean leaf class fractions, shape (N, C)."""
+        leaves = self.leaf_row[self.apply(X)]
+        return np.asarray(self.values[leaves].mean(axis=1))
+
+    def arrays(self) -> dict[str, NDArray[Any]]:
+        """The flat arrays by name (for saving)."""
+        return {
+            "feature": self.feature, "threshold": self.threshold, "left": self.left,
+            "leaf_row": self.leaf_row, "values": self.values,
+            "roots": self.roots,
+        }
+
+
+class RandomForestDetector(ClassifierBase):
+    """Random forest classifier (paper, Table I: 300 trees, no depth limit).
+
+    Trained by :class:`sklearn.ensemble.RandomForestClassifier`, then flattened
+    into a :class:`FlatForest` (``forest_``), which does all prediction.
+
+    Parameters
+    ----------
+    n_estimators : int
+        Number of trees (paper: 300).
+    max_depth : int or None
+        Depth limit (paper: none).
+    min_samples_leaf : int
+        Smallest leaf; larger values give a smaller forest to ship.
+    max_features : str, int or float
+        Features tried per split (scikit-learn's meaning).
+    class_weight : None or "balanced"
+    random_state : int or None
+    n_jobs : int or None
+        Threads used for training only.
+    """
+
+    kind = "random_forest"
+
+    def __init__(
+        self,
+        n_estimators: int = 300,
+        max_depth: int | None = None,
+        min_samples_leaf: int = 1,
+        max_features: str | int | float = "sqrt",
+        class_weight: str | None = None,
+        random_state: int | None = None,
+        n_jobs: int | None = None,
+    ) -> None:
+        self.n_estimators = n_estimators
+        self.max_depth = max_depth
+        self.min_samples_leaf = min_samples_leaf
+        self.max_features = max_features
+        self.class_weight = class_weight
+        self.random_state = random_state
+        self.n_jobs = n_jobs
+
+    def fit(self, X: Any, y: ArrayLike) -> RandomForestDetector:
+        """Grow the forest on ``X`` (N, F) (dense or sparse) and ``y`` (N,)."""
+        from sklearn.ensemble import RandomForestClassifier
+
+        x = check_X(X)
+        yy = check_y(y, x.shape[0])
+        rf = RandomForestClassifier(
+            n_estimators=self.n_estimators, max_depth=self.max_depth,
+            min_samples_leaf=self.min_samples_leaf, max_features=self.max_features,
+            class_weight=self.class_weight, random_state=self.random_state, n_jobs=self.n_jobs,
+        ).fit(x, yy)
+        self.classes_ = rf.classes_
+        self.n_features_in_ = int(x.shape[1])
+        self.forest_ = FlatForest.from_sklearn(rf)
+        return self
+
+    def predict_proba(self, X: Any) -> NDArray[np.float64]:
+        """Forest class probabilities, shape (N, C)."""
+        self._check_fitted()
+        x = check_X(X, self.n_features_in_)
+        if hasattr(x, "toarray"):
+            x = x.toarray()
+        return self.forest_.predict_proba(x)
+
+    def get_state(self) -> tuple[dict[str, Any], dict[str, NDArray[Any]]]:
+        """Parameters and the flat forest arrays."""
+        self._check_fitted()
+        params = self._base_state()
+        params["depth"] = self.forest_.depth
+        return params, self.forest_.arrays()
+
+    @classmethod
+    def from_state(
+        cls, params: dict[str, Any], arrays: dict[str, NDArray[Any]]
+    ) -> RandomForestDetector:
+        """Rebuild from :meth:`get_state`."""
+        model = cls(**params["hyper"])
+        model._restore_base(params)
+        model.forest_ = FlatForest(
+            arrays["feature"], arrays["threshold"], arrays["left"],
+            arrays["leaf_row"], arrays["values"], arrays["roots"], int(params["depth"]),
+        )
+        return model

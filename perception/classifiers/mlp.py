@@ -1,0 +1,164 @@
+r"""Fully connected networks: the detection ANN (500, 50) and the orientation ANN (200, L2).
+
+Trained by :class:`sklearn.neural_network.MLPClassifier` (Adam, ReLU, L2 penalty
+``alpha``); prediction is a numpy forward pass over the stored weights,
+
+.. math:: h_0 = (x - \mu)/\sigma,\quad h_{l} = \max(0, h_{l-1} W_l + b_l),\quad
+          P = \operatorname{softmax}(h_{L-1} W_L + b_L)
+
+(for two classes scikit-learn's single logistic output :math:`p_1 = \sigma(z)`).
+The standardisation :math:`\mu, \sigma` is learned in ``fit`` when
+``standardize`` is true (for geometric features; raster pixels are already 0/1).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from perception.classifiers.base import ClassifierBase, check_X, check_y
+
+__all__ = ["MLPDetector", "OrientationMLP"]
+
+
+class MLPDetector(ClassifierBase):
+    """Multi-layer perceptron classifier (paper's ANN^Detection: 500 and 50 ReLU units).
+
+    Parameters
+    ----------
+    hidden_layer_sizes : tuple of int
+    alpha : float
+        L2 penalty.
+    max_iter : int
+        Epochs of Adam.
+    learning_rate_init : float
+    early_stopping : bool
+    standardize : bool
+        Learn per-feature mean and scale.
+    random_state : int or None
+    """
+
+    kind = "mlp"
+
+    def __init__(
+        self,
+        hidden_layer_sizes: tuple[int, ...] = (500, 50),
+        alpha: float = 1e-4,
+        max_iter: int = 200,
+        learning_rate_init: float = 1e-3,
+        early_stopping: bool = False,
+        standardize: bool = True,
+        random_state: int | None = None,
+    ) -> None:
+        self.hidden_layer_sizes = hidden_layer_sizes
+        self.alpha = alpha
+        self.max_iter = max_iter
+        self.learning_rate_init = learning_rate_init
+        self.early_stopping = early_stopping
+        self.standardize = standardize
+        self.random_state = random_state
+
+    def fit(self, X: Any, y: ArrayLike) -> MLPDetector:
+        """Train on ``X`` (N, F) and ``y`` (N,)."""
+        import warnings
+
+        from sklearn.exceptions import ConvergenceWarning
+        from sklearn.neural_network import MLPClassifier
+
+        x = check_X(X)
+        yy = check_y(y, x.shape[0])
+        if self.standardize:
+            if hasattr(x, "toarray"):
+                x = x.toarray()
+            x = np.asarray(x, dtype=np.float64)
+            self.mean_ = x.mean(axis=0)
+            sd = x.std(axis=0)
+            self.scale_ = np.where(sd > 0, sd, 1.0)
+            x = (x - self.mean_) / self.scale_
+        else:
+            # Sparse rasters stay sparse: scikit-learn's MLP takes them as they are.
+            x = x.astype(np.float64)
+            self.mean_ = np.zeros(x.shape[1])
+            self.scale_ = np.ones(x.shape[1])
+        net = MLPClassifier(
+            hidden_layer_sizes=tuple(self.hidden_layer_sizes), activation="relu",
+            alpha=self.alpha, max_iter=self.max_iter, learning_rate_init=self.learning_rate_init,
+            early_stopping=self.early_stopping, random_state=self.random_state,
+        )
+        with warnings.catch_warnings():
+            # A capped epoch budget is a deliberate choice here, not a failure.
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            net.fit(x, yy)
+        self.classes_ = net.classes_
+        self.n_features_in_ = int(x.shape[1])
+        self.coefs_ = [np.asarray(w, dtype=np.float64) for w in net.coefs_]
+        self.intercepts_ = [np.asarray(b, dtype=np.float64) for b in net.intercepts_]
+        return self
+
+    def logits(self, X: Any) -> NDArray[np.float64]:
+        """Output-layer pre-activations, shape (N, C) (binary: (N, 1))."""
+        self._check_fitted()
+        x = check_X(X, self.n_features_in_)
+        if hasattr(x, "toarray"):
+            h = x.astype(np.float64) if not self.standardize else (x.toarray() - self.mean_) / self.scale_
+        else:
+            h = (np.asarray(x, dtype=np.float64) - self.mean_) / self.scale_
+        for w, b in zip(self.coefs_[:-1], self.intercepts_[:-1], strict=True):
+            h = np.maximum(h @ w + b, 0.0)
+        return np.asarray(h @ self.coefs_[-1] + self.intercepts_[-1])
+
+    def predict_proba(self, X: Any) -> NDArray[np.float64]:
+        """Softmax (or logistic) outputs, shape (N, C)."""
+        z = self.logits(X)
+        if z.shape[1] == 1:
+            p1 = 1.0 / (1.0 + np.exp(-np.clip(z[:, 0], -500, 500)))
+            return np.column_stack((1.0 - p1, p1))
+        e = np.exp(z - z.max(axis=1, keepdims=True))
+        return np.asarray(e / e.sum(axis=1, keepdims=True))
+
+    def get_state(self) -> tuple[dict[str, Any], dict[str, NDArray[Any]]]:
+        """Parameters and weight arrays ``W0..``, ``b0..``, ``mean``, ``scale``."""
+        self._check_fitted()
+        params = self._base_state()
+        params["n_layers"] = len(self.coefs_)
+        arrays: dict[str, NDArray[Any]] = {"mean": self.mean_, "scale": self.scale_}
+        for i, (w, b) in enumerate(zip(self.coefs_, self.intercepts_, strict=True)):
+            arrays[f"W{i}"], arrays[f"b{i}"] = w, b
+        return params, arrays
+
+    @classmethod
+    def from_state(cls, params: dict[str, Any], arrays: dict[str, NDArray[Any]]) -> MLPDetector:
+        """Rebuild from :meth:`get_state`."""
+        hyper = dict(params["hyper"])
+        hyper["hidden_layer_sizes"] = tuple(hyper["hidden_layer_sizes"])
+        m = cls(**hyper)
+        m._restore_base(params)
+        m.mean_, m.scale_ = arrays["mean"], arrays["scale"]
+        n = int(params["n_layers"])
+        m.coefs_ = [arrays[f"W{i}"] for i in range(n)]
+        m.intercepts_ = [arrays[f"b{i}"] for i in range(n)]
+        return m
+
+
+class OrientationMLP(MLPDetector):
+    """The paper's ANN^Orientation: one hidden layer of 200 ReLU units, L2 regularised, softmax.
+
+    Same model as :class:`MLPDetector` with the paper's orientation defaults.
+    """
+
+    kind = "orientation_mlp"
+
+    def __init__(
+        self,
+        hidden_layer_sizes: tuple[int, ...] = (200,),
+        alpha: float = 1e-3,
+        max_iter: int = 300,
+        learning_rate_init: float = 1e-3,
+        early_stopping: bool = False,
+        standardize: bool = True,
+        random_state: int | None = None,
+    ) -> None:
+        super().__init__(hidden_layer_sizes, alpha, max_iter, learning_rate_init, early_stopping,
+                         standardize, random_state)

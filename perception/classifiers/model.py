@@ -1,0 +1,179 @@
+"""A cluster classifier (features + model + calibrator) and its pickle-free file format.
+
+File format (version :data:`FORMAT_VERSION`): one ``.safetensors`` file. Its
+tensors are the model's arrays; its string metadata holds one key,
+``"wheelsense"``, a JSON document with ``format_version``, ``kind`` (model
+class), ``params`` (hyper-parameters and learned scalars), ``layout`` and
+``fingerprint`` (the feature layout, see :class:`perception.features.FeatureExtractor`),
+``calibrator`` and free ``metadata`` (metrics, confusion matrices, training
+configuration). Nothing in the file is executed on load: a model kind is looked
+up in a fixed table and rebuilt from arrays.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from estimation.errors import ModelFormatError, ValidationError
+from perception.classifiers.base import ClassifierBase
+from perception.classifiers.boosting import AdaBoostDetector
+from perception.classifiers.calibration import Calibrator
+from perception.classifiers.cnn import CNNDetector
+from perception.classifiers.forest import RandomForestDetector
+from perception.classifiers.mlp import MLPDetector, OrientationMLP
+from perception.features import FeatureExtractor
+
+__all__ = ["FORMAT_VERSION", "MODEL_KINDS", "ClusterClassifier"]
+
+#: Version of the saved-model format; files of another version are refused.
+FORMAT_VERSION = 1
+
+#: Model kinds a file may name, and the class that rebuilds each.
+MODEL_KINDS: dict[str, type[ClassifierBase]] = {
+    c.kind: c
+    for c in (RandomForestDetector, AdaBoostDetector, MLPDetector, OrientationMLP, CNNDetector)
+}
+
+
+@dataclass
+class ClusterClassifier:
+    """Clusters in, calibrated class probabilities out.
+
+    Parameters
+    ----------
+    extractor : FeatureExtractor
+        Fitted feature extractor.
+    model : ClassifierBase
+        Fitted classifier on the extractor's columns.
+    calibrator : Calibrator
+        Fitted on validation predictions (``method="none"`` for raw outputs).
+    metadata : dict
+        JSON-able extra information saved with the model.
+    """
+
+    extractor: FeatureExtractor
+    model: ClassifierBase
+    calibrator: Calibrator = field(default_factory=lambda: Calibrator("none"))
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def classes_(self) -> NDArray[Any]:
+        """Class labels, in column order of :meth:`predict_proba`."""
+        return self.model.classes_
+
+    def features(self, clusters: Sequence[Any]) -> NDArray[np.float32]:
+        """Feature matrix of ``clusters``, shape (M, F)."""
+        return self.extractor.transform(clusters)
+
+    def predict_proba(self, clusters: Sequence[Any]) -> NDArray[np.float64]:
+        """Calibrated probabilities, shape (M, C)."""
+        return self.calibrator.transform(self.model.predict_proba(self.features(clusters)))
+
+    def save(self, path: str | Path) -> Path:
+        """Write the model to ``path`` (``.safetensors``); returns the path."""
+        from safetensors.numpy import save_file
+
+        params, arrays = self.model.get_state()
+        doc = {
+            "format_version": FORMAT_VERSION,
+            "kind": self.model.kind,
+            "params": params,
+            "layout": self.extractor.layout(),
+            "fingerprint": self.extractor.fingerprint,
+            "calibrator": self.calibrator.to_json(),
+            "metadata": self.metadata,
+        }
+        p = Path(path)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        save_file({k: np.ascontiguousarray(v) for k, v in arrays.items()}, str(p),
+                  metadata={"wheelsense": json.dumps(doc, sort_keys=True)})
+        return p
+
+    @staticmethod
+    def read_header(path: str | Path) -> dict[str, Any]:
+        """The JSON document of a saved model, without loading its arrays.
+
+        Raises
+        ------
+        ModelFormatError
+            Missing or unreadable file, or no wheelsense header.
+        """
+        from safetensors import safe_open
+
+        p = Path(path)
+        if not p.is_file():
+            raise ModelFormatError(f"path: no such model file: {p}")
+        try:
+            with safe_open(str(p), framework="numpy") as f:
+                meta = f.metadata() or {}
+        except Exception as exc:  # safetensors raises its own error types for damaged files
+            raise ModelFormatError(f"path: {p} is not a safetensors model file: {exc}") from exc
+        if "wheelsense" not in meta:
+            raise ModelFormatError(f"path: {p} has no 'wheelsense' header; not a wheelsense model")
+        try:
+            doc: dict[str, Any] = json.loads(meta["wheelsense"])
+        except json.JSONDecodeError as exc:
+            raise ModelFormatError(f"path: {p} has a damaged header: {exc}") from exc
+        return doc
+
+    @classmethod
+    def load(cls, path: str | Path, expected_fingerprint: str | None = None) -> ClusterClassifier:
+        """Read a model saved by :meth:`save`.
+
+        Parameters
+        ----------
+        path : str or Path
+        expected_fingerprint : str, optional
+            The feature layout the caller will feed; another layout is refused.
+
+        Raises
+        ------
+        ModelFormatError
+            Another format version, an unknown model kind, a feature layout other
+            than ``expected_fingerprint``, or a header that does not match the file.
+        """
+        from safetensors.numpy import load_file
+
+        doc = cls.read_header(path)
+        version = doc.get("format_version")
+        if version != FORMAT_VERSION:
+            raise ModelFormatError(
+                f"format_version: {path} has version {version}, this wheelsense reads "
+                f"version {FORMAT_VERSION}; retrain with `wheelsense train`"
+            )
+        kind = doc.get("kind")
+        if kind not in MODEL_KINDS:
+            raise ModelFormatError(f"kind: {kind!r} is not one of {sorted(MODEL_KINDS)}")
+        try:
+            extractor = FeatureExtractor.from_layout(doc["layout"])
+        except (KeyError, TypeError, ValidationError) as exc:
+            raise ModelFormatError(f"layout: {path} has an unreadable feature layout: {exc}") from exc
+        if extractor.fingerprint != doc.get("fingerprint"):
+            raise ModelFormatError(
+                f"fingerprint: {path} says {doc.get('fingerprint')} but its layout hashes to "
+                f"{extractor.fingerprint}; the file was altered"
+            )
+        if expected_fingerprint is not None and extractor.fingerprint != expected_fingerprint:
+            raise ModelFormatError(
+                f"fingerprint: {path} was trained on feature layout {extractor.fingerprint}, "
+                f"expected {expected_fingerprint}"
+            )
+        arrays = load_file(str(path))
+        try:
+            model = MODEL_KINDS[kind].from_state(doc["params"], arrays)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ModelFormatError(f"params: {path} does not hold a complete {kind}: {exc}") from exc
+        if model.n_features_in_ != extractor.n_features:
+            raise ModelFormatError(
+                f"n_features_in: {path} model has {model.n_features_in_} inputs, its layout "
+                f"{extractor.n_features}"
+            )
+        return cls(extractor, model, Calibrator.from_json(doc["calibrator"]),
+                   dict(doc.get("metadata", {})))

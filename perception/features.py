@@ -1,0 +1,419 @@
+r"""Cluster features: the paper's 100x100 rasterisation and geometric features.
+
+Two families, usable alone or together through :class:`FeatureExtractor`:
+
+* :class:`Rasteriser` -- the paper's input (Sec. III-B): each cluster's points
+  drawn into a ``size x size`` occupancy image, with **one** metric scale for all
+  clusters, learned by :meth:`Rasteriser.fit` from the largest training object,
+  so that objects keep their relative sizes. Optionally each cluster is first
+  rotated by minus its bearing (``rotate_to_bearing=True``) so the sensor is
+  always on the image's left: a chair seen at 60 deg left and one straight ahead
+  with the same relative orientation then give the same picture.
+* :func:`geometric_features` -- the hand-made cluster features of the laser
+  people-detection literature (Arras et al., ICRA 2007; Leigh et al., ICRA 2015),
+  plus three that describe a wheelchair's see-through outline (principal-axis
+  extents and depth spread), computed for all clusters of a scan at once.
+
+The *feature layout* (which features, in which order, at which scale) is
+summed up by :attr:`FeatureExtractor.fingerprint`; a saved model stores it and
+refuses to load against another layout.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.sparse import csr_matrix
+
+from estimation._validation import as_finite_array
+from estimation.errors import ShapeError, ValidationError
+
+__all__ = [
+    "GEOMETRIC_FEATURE_NAMES",
+    "geometric_features",
+    "Rasteriser",
+    "FeatureExtractor",
+    "as_point_list",
+]
+
+#: Names of the columns of :func:`geometric_features`, in order.
+GEOMETRIC_FEATURE_NAMES: tuple[str, ...] = (
+    "n_points",
+    "std_dev",
+    "mean_deviation",
+    "width",
+    "linearity",
+    "circularity",
+    "radius",
+    "boundary_length",
+    "boundary_regularity",
+    "mean_curvature",
+    "mean_angular_difference",
+    "distance",
+    "extent_major",
+    "extent_minor",
+    "range_spread",
+)
+
+_MAX_RADIUS = 10.0
+
+
+def as_point_list(clusters: Sequence[Any]) -> list[NDArray[np.float64]]:
+    """Clusters (``(n_i, 2)`` arrays or objects with a ``points`` attribute) as float arrays.
+
+    Raises
+    ------
+    ShapeError
+        If there are no clusters, or one is empty or not ``(n, 2)``.
+    NonFiniteError
+        If a point is NaN or infinite.
+    """
+    if len(clusters) == 0:
+        raise ShapeError("clusters: expected at least one cluster, got none")
+    out = []
+    for k, c in enumerate(clusters):
+        p = as_finite_array(getattr(c, "points", c), f"clusters[{k}]", (None, 2))
+        if p.shape[0] == 0:
+            raise ShapeError(f"clusters[{k}]: expected at least one point, got shape (0, 2)")
+        out.append(p)
+    return out
+
+
+def _concat(
+    points: list[NDArray[np.float64]],
+) -> tuple[NDArray[np.float64], NDArray[np.intp], NDArray[np.intp]]:
+    sizes = np.fromiter((p.shape[0] for p in points), dtype=np.intp, count=len(points))
+    starts = np.concatenate(([0], np.cumsum(sizes)[:-1])).astype(np.intp)
+    return np.concatenate(points, axis=0), starts, sizes
+
+
+def geometric_features(clusters: Sequence[Any]) -> NDArray[np.float64]:
+    r"""Geometric features of each cluster, shape (M, 15); columns :data:`GEOMETRIC_FEATURE_NAMES`.
+
+    For a cluster of points :math:`p_1..p_n` (beam order), centroid
+    :math:`\bar p`, scatter :math:`\Sigma = \frac1n\sum (p_i-\bar p)(p_i-\bar p)^\top`
+    with eigenvalues :math:`\lambda_1 \ge \lambda_2`, and consecutive steps
+    :math:`d_i = \|p_{i+1} - p_i\|`:
+
+    - ``n_points`` :math:`n`; ``std_dev`` :math:`\sqrt{\sum\|p_i-\bar p\|^2/(n-1)}`;
+      ``mean_deviation`` :math:`\frac1n\sum\|p_i - \bar p\|`;
+    - ``width`` :math:`\|p_n - p_1\|`;
+    - ``linearity`` :math:`n\lambda_2`, the residual sum of squares of the
+      total-least-squares line;
+    - ``circularity`` :math:`\sum(\|p_i - c\| - R)^2` and ``radius`` :math:`R` of the
+      algebraic (Kasa) circle fit :math:`\min \sum (x^2 + y^2 + Dx + Ey + F)^2`,
+      :math:`c = -(D, E)/2`, :math:`R = \sqrt{\|c\|^2 - F}` (capped at 10 m);
+    - ``boundary_length`` :math:`\sum d_i`, ``boundary_regularity`` the standard
+      deviation of the :math:`d_i`;
+    - ``mean_curvature``: mean over interior points of the Menger curvature
+      :math:`4A/(abc)` of each triple (A its area, a, b, c its sides);
+    - ``mean_angular_difference``: mean over interior points of the angle between
+      :math:`p_{i-1}-p_i` and :math:`p_{i+1}-p_i`;
+    - ``distance`` :math:`\|\bar p\|` (range of the cluster);
+    - ``extent_major``, ``extent_minor``: max minus min of the points projected on
+      the principal axes;
+    - ``range_spread``: standard deviation of the point ranges :math:`\|p_i\|`
+      (large for a wheelchair, whose far wheel shows through the spokes).
+
+    Undefined terms (a single point has no width, a pair no curvature) are 0.
+
+    Parameters
+    ----------
+    clusters : sequence of array_like (n_i, 2) or Segment
+        In the sensor frame, points in beam order.
+
+    Returns
+    -------
+    ndarray, shape (M, 15)
+    """
+    pts = as_point_list(clusters)
+    p, starts, n = _concat(pts)
+    m = n.size
+    nf = n.astype(float)
+    seg = np.repeat(np.arange(m), n)
+
+    def ssum(v: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.bincount(seg, weights=v, minlength=m).astype(float)
+
+    cx, cy = ssum(p[:, 0]) / nf, ssum(p[:, 1]) / nf
+    q = p - np.column_stack((cx, cy))[seg]
+    r2 = q[:, 0] ** 2 + q[:, 1] ** 2
+    sq = ssum(r2)
+    std_dev = np.sqrt(sq / np.maximum(nf - 1.0, 1.0))
+    mean_dev = ssum(np.sqrt(r2)) / nf
+    last = starts + n - 1
+    width = np.linalg.norm(p[last] - p[starts], axis=1)
+    sxx, syy, sxy = ssum(q[:, 0] ** 2) / nf, ssum(q[:, 1] ** 2) / nf, ssum(q[:, 0] * q[:, 1]) / nf
+    half = 0.5 * (sxx + syy)
+    disc = np.sqrt(np.maximum(half**2 - (sxx * syy - sxy**2), 0.0))
+    lam2 = np.maximum(half - disc, 0.0)
+    linearity = nf * lam2
+    # Principal axis from the scatter matrix; the angle formula avoids an eigen-solver per cluster.
+    theta = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
+    u = np.column_stack((np.cos(theta), np.sin(theta)))[seg]
+    a1 = q[:, 0] * u[:, 0] + q[:, 1] * u[:, 1]
+    a2 = -q[:, 0] * u[:, 1] + q[:, 1] * u[:, 0]
+    ext_major = np.maximum.reduceat(a1, starts) - np.minimum.reduceat(a1, starts)
+    ext_minor = np.maximum.reduceat(a2, starts) - np.minimum.reduceat(a2, starts)
+    # Kasa circle fit in centred coordinates (better conditioned than raw metres).
+    z = r2
+    a_mat = np.empty((m, 3, 3))
+    a_mat[:, 0, 0], a_mat[:, 1, 1], a_mat[:, 2, 2] = nf * sxx, nf * syy, nf
+    a_mat[:, 0, 1] = a_mat[:, 1, 0] = nf * sxy
+    a_mat[:, 0, 2] = a_mat[:, 2, 0] = 0.0
+    a_mat[:, 1, 2] = a_mat[:, 2, 1] = 0.0
+    rhs = -np.column_stack((ssum(q[:, 0] * z), ssum(q[:, 1] * z), sq))
+    sol = np.einsum("mij,mj->mi", np.linalg.pinv(a_mat), rhs)
+    ccx, ccy = -0.5 * sol[:, 0], -0.5 * sol[:, 1]
+    radius = np.sqrt(np.maximum(ccx**2 + ccy**2 - sol[:, 2], 0.0))
+    dist_c = np.hypot(q[:, 0] - ccx[seg], q[:, 1] - ccy[seg])
+    circularity = ssum((dist_c - radius[seg]) ** 2)
+    # Collinear points are a circle of infinite radius: report the cap and the line residual.
+    flat = lam2 <= 1e-12 * np.maximum(half, 1e-300)
+    radius = np.where(flat, _MAX_RADIUS, np.minimum(radius, _MAX_RADIUS))
+    circularity = np.where(flat, linearity, circularity)
+    radius = np.where(n >= 3, radius, 0.0)
+    circularity = np.where(n >= 3, circularity, 0.0)
+    # Steps between consecutive points of the same cluster.
+    step = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    same = seg[1:] == seg[:-1]
+    sseg = seg[1:][same]
+    steps = step[same]
+    n_steps = np.bincount(sseg, minlength=m).astype(float)
+    blen = np.bincount(sseg, weights=steps, minlength=m)
+    mean_step = blen / np.maximum(n_steps, 1.0)
+    var_step = np.bincount(sseg, weights=steps**2, minlength=m) / np.maximum(n_steps, 1.0)
+    breg = np.sqrt(np.maximum(var_step - mean_step**2, 0.0))
+    # Interior triples p[i-1], p[i], p[i+1] of the same cluster.
+    inner = np.zeros(p.shape[0], dtype=bool)
+    if p.shape[0] >= 3:
+        inner[1:-1] = (seg[:-2] == seg[1:-1]) & (seg[2:] == seg[1:-1])
+    ii = np.flatnonzero(inner)
+    v1 = p[ii - 1] - p[ii]
+    v2 = p[ii + 1] - p[ii]
+    la, lb = np.linalg.norm(v1, axis=1), np.linalg.norm(v2, axis=1)
+    lc = np.linalg.norm(p[ii + 1] - p[ii - 1], axis=1)
+    cross = v1[:, 0] * v2[:, 1] - v1[:, 1] * v2[:, 0]
+    denom = la * lb * lc
+    curv = np.where(denom > 0, 2.0 * np.abs(cross) / np.where(denom > 0, denom, 1.0), 0.0)
+    ang = np.arctan2(np.abs(cross), v1[:, 0] * v2[:, 0] + v1[:, 1] * v2[:, 1])
+    n_in = np.bincount(seg[ii], minlength=m).astype(float)
+    mean_curv = np.bincount(seg[ii], weights=curv, minlength=m) / np.maximum(n_in, 1.0)
+    mean_ang = np.bincount(seg[ii], weights=ang, minlength=m) / np.maximum(n_in, 1.0)
+    distance = np.hypot(cx, cy)
+    rng = np.hypot(p[:, 0], p[:, 1])
+    rmean = ssum(rng) / nf
+    rspread = np.sqrt(np.maximum(ssum(rng**2) / nf - rmean**2, 0.0))
+    return np.column_stack((
+        nf, std_dev, mean_dev, width, linearity, circularity, radius, blen, breg,
+        mean_curv, mean_ang, distance, ext_major, ext_minor, rspread,
+    ))
+
+
+def _rotate_to_bearing(points: list[NDArray[np.float64]]) -> list[NDArray[np.float64]]:
+    """Rotate each cluster by minus the bearing of its centroid."""
+    out = []
+    for p in points:
+        c = p.mean(axis=0)
+        b = np.arctan2(c[1], c[0])
+        cb, sb = np.cos(b), np.sin(b)
+        out.append(p @ np.array([[cb, -sb], [sb, cb]]))
+    return out
+
+
+@dataclass
+class Rasteriser:
+    r"""Draw clusters into ``size x size`` occupancy images at one shared scale.
+
+    A point :math:`p` of a cluster whose bounding-box centre is :math:`b` goes to pixel
+
+    .. math:: (i, j) = \left\lfloor \frac{(p - b)}{s} + \frac{size}{2} \right\rfloor,
+              \quad s = \frac{E}{size},
+
+    where :math:`E` (``extent_``) is the largest bounding-box side over the
+    training clusters (the paper's "scale set by the largest object"), or its
+    ``extent_quantile`` quantile. Points that fall outside the image are dropped.
+    Row ``i`` indexes x (away from the sensor when rotated), column ``j`` y.
+
+    Parameters
+    ----------
+    size : int
+        Image side in pixels (paper: 100).
+    rotate_to_bearing : bool
+        Rotate each cluster by minus its centroid bearing first (not in the paper).
+    extent_quantile : float
+        1.0 is the paper's largest object; lower values ignore a few huge clusters.
+
+    Attributes
+    ----------
+    extent_ : float
+        Side of the square the image covers, metres (learned by :meth:`fit`).
+    """
+
+    size: int = 100
+    rotate_to_bearing: bool = False
+    extent_quantile: float = 1.0
+    extent_: float = field(default=float("nan"), init=False)
+
+    def __post_init__(self) -> None:
+        if int(self.size) != self.size or self.size < 2:
+            raise ValidationError(f"size: expected an integer >= 2, got {self.size}")
+        if not 0.0 < self.extent_quantile <= 1.0:
+            raise ValidationError(
+                f"extent_quantile: expected a value in (0, 1], got {self.extent_quantile}"
+            )
+
+    def _prepare(self, clusters: Sequence[Any]) -> list[NDArray[np.float64]]:
+        pts = as_point_list(clusters)
+        return _rotate_to_bearing(pts) if self.rotate_to_bearing else pts
+
+    def fit(self, clusters: Sequence[Any]) -> Rasteriser:
+        """Learn ``extent_`` from the training clusters; returns ``self``."""
+        pts = self._prepare(clusters)
+        sides = np.array([float(np.max(p.max(axis=0) - p.min(axis=0))) for p in pts])
+        ext = float(np.quantile(sides, self.extent_quantile))
+        # A set of single points has no size; one pixel of 1 cm keeps the scale defined.
+        self.extent_ = max(ext * (1.0 + 1e-9), self.size * 0.01)
+        return self
+
+    def set_extent(self, extent: float) -> Rasteriser:
+        """Set ``extent_`` directly (e.g. from a saved model); returns ``self``."""
+        if not (np.isfinite(extent) and extent > 0):
+            raise ValidationError(f"extent: expected a positive finite length, got {extent}")
+        self.extent_ = float(extent)
+        return self
+
+    def _check_fitted(self) -> None:
+        if not np.isfinite(self.extent_):
+            raise ValidationError("extent_: the Rasteriser is not fitted; call fit() first")
+
+    def pixel_indices(self, clusters: Sequence[Any]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        """Flat pixel index ``i * size + j`` of every point inside, and its cluster number."""
+        self._check_fitted()
+        pts = self._prepare(clusters)
+        p, starts, n = _concat(pts)
+        seg = np.repeat(np.arange(n.size), n)
+        lo = np.minimum.reduceat(p, starts, axis=0)
+        hi = np.maximum.reduceat(p, starts, axis=0)
+        centre = 0.5 * (lo + hi)
+        ij = np.floor((p - centre[seg]) * (self.size / self.extent_) + self.size / 2).astype(np.intp)
+        inside = np.all((ij >= 0) & (ij < self.size), axis=1)
+        return ij[inside, 0] * self.size + ij[inside, 1], seg[inside]
+
+    def transform(self, clusters: Sequence[Any], flatten: bool = False) -> NDArray[np.float32]:
+        """Occupancy images, shape (M, size, size), or (M, size*size) with ``flatten``; 1 = hit."""
+        flat, seg = self.pixel_indices(clusters)
+        m = len(clusters)
+        out = np.zeros((m, self.size * self.size), dtype=np.float32)
+        out[seg, flat] = 1.0
+        return out if flatten else out.reshape(m, self.size, self.size)
+
+    def transform_sparse(self, clusters: Sequence[Any]) -> csr_matrix:
+        """Flattened images as a sparse (M, size*size) matrix (training sets of many clusters)."""
+        flat, seg = self.pixel_indices(clusters)
+        m = len(clusters)
+        mat = csr_matrix((np.ones(seg.size, dtype=np.float32), (seg, flat)),
+                         shape=(m, self.size * self.size))
+        mat.sum_duplicates()
+        mat.data[:] = 1.0
+        return mat
+
+    def layout(self) -> dict[str, Any]:
+        """JSON-able description of the raster (size, rotation, learned extent)."""
+        self._check_fitted()
+        return {"size": int(self.size), "rotate_to_bearing": bool(self.rotate_to_bearing),
+                "extent": round(float(self.extent_), 9)}
+
+
+@dataclass
+class FeatureExtractor:
+    """Clusters to feature vectors: geometric features, a raster, or both side by side.
+
+    Columns are the geometric features (if ``geometric``) followed by the
+    flattened raster pixels (if ``raster`` is given).
+
+    Parameters
+    ----------
+    raster : Rasteriser or None
+    geometric : bool
+    """
+
+    raster: Rasteriser | None = None
+    geometric: bool = True
+
+    def __post_init__(self) -> None:
+        if self.raster is None and not self.geometric:
+            raise ValidationError("raster, geometric: expected at least one feature family")
+
+    @property
+    def n_features(self) -> int:
+        """Number of columns ``F``."""
+        g = len(GEOMETRIC_FEATURE_NAMES) if self.geometric else 0
+        return g + (self.raster.size**2 if self.raster is not None else 0)
+
+    def fit(self, clusters: Sequence[Any]) -> FeatureExtractor:
+        """Fit the raster scale (no-op for geometric features); returns ``self``."""
+        if self.raster is not None:
+            self.raster.fit(clusters)
+        return self
+
+    def transform(self, clusters: Sequence[Any]) -> NDArray[np.float32]:
+        """Dense feature matrix, shape (M, F), float32."""
+        parts = []
+        if self.geometric:
+            parts.append(geometric_features(clusters).astype(np.float32))
+        if self.raster is not None:
+            parts.append(self.raster.transform(clusters, flatten=True))
+        return parts[0] if len(parts) == 1 else np.hstack(parts)
+
+    def transform_sparse(self, clusters: Sequence[Any]) -> csr_matrix:
+        """Sparse feature matrix, shape (M, F) (for training on many raster clusters)."""
+        from scipy.sparse import hstack
+
+        parts = []
+        if self.geometric:
+            parts.append(csr_matrix(geometric_features(clusters).astype(np.float32)))
+        if self.raster is not None:
+            parts.append(self.raster.transform_sparse(clusters))
+        return parts[0] if len(parts) == 1 else csr_matrix(hstack(parts, format="csr"))
+
+    def layout(self) -> dict[str, Any]:
+        """JSON-able description of the columns."""
+        return {
+            "geometric": list(GEOMETRIC_FEATURE_NAMES) if self.geometric else [],
+            "raster": self.raster.layout() if self.raster is not None else None,
+        }
+
+    @property
+    def fingerprint(self) -> str:
+        """SHA-256 (first 16 hex digits) of :meth:`layout` as canonical JSON."""
+        text = json.dumps(self.layout(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    @classmethod
+    def from_layout(cls, layout: dict[str, Any]) -> FeatureExtractor:
+        """Rebuild a fitted extractor from :meth:`layout`.
+
+        Raises
+        ------
+        ValidationError
+            If the geometric names are not those of this version.
+        """
+        geo = list(layout.get("geometric", []))
+        if geo and geo != list(GEOMETRIC_FEATURE_NAMES):
+            raise ValidationError(
+                f"layout.geometric: expected {list(GEOMETRIC_FEATURE_NAMES)}, got {geo}"
+            )
+        r = layout.get("raster")
+        raster = None
+        if r is not None:
+            raster = Rasteriser(size=int(r["size"]), rotate_to_bearing=bool(r["rotate_to_bearing"]))
+            raster.set_extent(float(r["extent"]))
+        return cls(raster=raster, geometric=bool(geo))
+

@@ -1,0 +1,244 @@
+r"""The laser detection pipeline: scan -> clusters -> detector -> orientation -> :class:`Detection`.
+
+:class:`LaserDetector` runs the paper's two-step pipeline (Fig. 1): segment the
+scan (:class:`~perception.segmentation.Segmenter`), score every cluster with a
+calibrated detector, and pass the clusters whose probability of being the
+``target`` class reaches ``threshold`` to the orientation classifier.
+
+Each detection is a position measurement for the tracker:
+
+* position :math:`z = \bar p + d\,u`, the cluster centroid moved by the learned
+  ``centre_offset`` :math:`d` along the unit ray :math:`u` from the sensor (a
+  laser sees only the near side of an object, so its centre lies behind the
+  centroid);
+* covariance :math:`R = \Sigma_{\bar p} + Q(\beta)\,\operatorname{diag}(\sigma_r^2,
+  \sigma_t^2)\,Q(\beta)^\top`, the standard error of the centroid
+  :math:`\Sigma_{\bar p} = S/n` (``S`` the point scatter) plus the residual
+  centre error measured on validation data, radial :math:`\sigma_r` and
+  tangential :math:`\sigma_t`, rotated to the cluster bearing :math:`\beta`;
+* ``class_probability`` the calibrated :math:`P(\text{target}\mid\text{cluster})`;
+* ``orientation_probs`` the calibrated posterior over the classes of
+  ``orientation_scheme`` (for a wheelchair detector), in the scheme's label order.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from estimation.errors import ModelFormatError, UnknownLabelError, ValidationError
+from estimation.orientation import scheme as orientation_scheme_named
+from estimation.tracking.detection import Detection
+from perception.classifiers.model import ClusterClassifier
+from perception.scan import LaserScan
+from perception.segmentation import Segment, Segmenter
+
+__all__ = ["LaserDetector", "MODELS_DIR"]
+
+#: Folder of the shipped default models.
+MODELS_DIR = Path(__file__).resolve().parent / "models"
+
+
+@dataclass
+class LaserDetector:
+    """Detect objects of one class in laser scans.
+
+    Parameters
+    ----------
+    segmenter : Segmenter
+    detector : ClusterClassifier
+        Calibrated detector whose classes include ``target``.
+    orientation_model : ClusterClassifier or None
+        Calibrated orientation classifier with classes named as in
+        ``orientation_scheme``; None for objects without orientation (legs).
+    target : str
+        Class to report (``"wheelchair"``, ``"leg"``...).
+    threshold : float
+        Smallest calibrated target probability reported.
+    orientation_scheme : str
+        ``"six"`` or ``"eight"`` (see :mod:`estimation.orientation`).
+    centre_offset : float
+        :math:`d`, metres from the centroid to the object centre along the ray.
+    centre_sigma : tuple of float
+        :math:`(\\sigma_r, \\sigma_t)` in metres.
+    """
+
+    segmenter: Segmenter
+    detector: ClusterClassifier
+    orientation_model: ClusterClassifier | None = None
+    target: str = "wheelchair"
+    threshold: float = 0.5
+    orientation_scheme: str = "six"
+    centre_offset: float = 0.0
+    centre_sigma: tuple[float, float] = (0.1, 0.05)
+
+    def __post_init__(self) -> None:
+        classes = [str(c) for c in self.detector.classes_]
+        if self.target not in classes:
+            raise UnknownLabelError(f"target: {self.target!r} is not a detector class {classes}")
+        self._target_col = classes.index(self.target)
+        if not 0.0 <= self.threshold <= 1.0:
+            raise ValidationError(f"threshold: expected a value in [0, 1], got {self.threshold}")
+        self._scheme = orientation_scheme_named(self.orientation_scheme)
+        self._orient_cols: NDArray[np.intp] | None = None
+        if self.orientation_model is not None:
+            oc = [str(c) for c in self.orientation_model.classes_]
+            unknown = [c for c in oc if c not in self._scheme.labels]
+            if unknown:
+                raise UnknownLabelError(
+                    f"orientation_model.classes_: {unknown} are not classes of scheme "
+                    f"{self._scheme.name!r} {self._scheme.labels}"
+                )
+            self._orient_cols = np.asarray([self._scheme.index(c) for c in oc], dtype=np.intp)
+        sr, st = (float(v) for v in self.centre_sigma)
+        if not (sr > 0 and st > 0):
+            raise ValidationError(f"centre_sigma: expected two positive lengths, got {self.centre_sigma}")
+
+    @property
+    def orientation_confusion(self) -> NDArray[np.float64] | None:
+        """Orientation confusion on validation data, ``C[z, i] = P(predicted z | true i)``.
+
+        Shape (K, K) in the label order of ``orientation_scheme``; columns sum to
+        one (a measurement table for :mod:`estimation.discrete`). None when the
+        model carries none.
+        """
+        if self.orientation_model is None:
+            return None
+        conf = self.orientation_model.metadata.get("validation_confusion")
+        if conf is None:
+            return None
+        return np.asarray(conf["P_pred_given_true"], dtype=float)
+
+    def score(self, segments: Sequence[Segment]) -> NDArray[np.float64]:
+        """Calibrated target probability of each segment, shape (M,)."""
+        if len(segments) == 0:
+            return np.zeros(0)
+        return self.detector.predict_proba(segments)[:, self._target_col]
+
+    def orientation(self, segments: Sequence[Segment]) -> NDArray[np.float64]:
+        """Orientation posteriors in scheme order, shape (M, K)."""
+        if self.orientation_model is None or self._orient_cols is None:
+            raise ValidationError("orientation_model: this detector has no orientation model")
+        k = self._scheme.n_classes
+        out = np.zeros((len(segments), k))
+        if len(segments):
+            out[:, self._orient_cols] = self.orientation_model.predict_proba(segments)
+        return out
+
+    def _measurement(self, seg: Segment) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        p = seg.points
+        c = p.mean(axis=0)
+        rng = float(np.hypot(c[0], c[1]))
+        u = c / rng if rng > 0 else np.array([1.0, 0.0])
+        pos = c + self.centre_offset * u
+        q = p - c
+        scatter = (q.T @ q) / p.shape[0]
+        rot = np.array([[u[0], -u[1]], [u[1], u[0]]])
+        sr, st = self.centre_sigma
+        cov = scatter / p.shape[0] + rot @ np.diag([sr**2, st**2]) @ rot.T
+        return pos, 0.5 * (cov + cov.T)
+
+    def detect(self, scan: LaserScan) -> list[Detection]:
+        """Detections of ``target`` in one scan (empty when nothing is found).
+
+        Parameters
+        ----------
+        scan : LaserScan
+            A scan without valid returns, or whose returns form no cluster, gives
+            an empty list: the sensor saw nothing to detect.
+
+        Returns
+        -------
+        list of Detection
+            In the sensor frame ``scan.frame_id``, stamped ``scan.stamp``.
+
+        Raises
+        ------
+        ValidationError
+            If ``scan`` is not a :class:`LaserScan`.
+        """
+        segs = self.segmenter.segment(scan)
+        if not segs:
+            return []
+        p = self.score(segs)
+        keep = np.flatnonzero(p >= self.threshold)
+        if keep.size == 0:
+            return []
+        chosen = [segs[i] for i in keep]
+        orient = self.orientation(chosen) if self.orientation_model is not None else None
+        out = []
+        for k, (i, seg) in enumerate(zip(keep, chosen, strict=True)):
+            pos, cov = self._measurement(seg)
+            out.append(Detection(
+                stamp=scan.stamp, position=pos, covariance=cov, label=self.target,
+                class_probability=float(p[i]),
+                orientation_probs=None if orient is None else orient[k],
+                orientation_scheme=None if orient is None else self._scheme.name,
+                frame=scan.frame_id, n_points=seg.n_points,
+                extras={"beam_indices": seg.beam_indices},
+            ))
+        return out
+
+    def save(self, folder: str | Path, prefix: str | None = None) -> Path:
+        """Write the models and a ``<prefix>_pipeline.json`` with the other settings."""
+        d = Path(folder)
+        d.mkdir(parents=True, exist_ok=True)
+        pre = prefix or self.target
+        self.detector.save(d / f"{pre}_detector.safetensors")
+        if self.orientation_model is not None:
+            self.orientation_model.save(d / f"{pre}_orientation.safetensors")
+        seg = {k: getattr(self.segmenter, k) for k in self.segmenter.__dataclass_fields__}
+        cfg = {
+            "format_version": 1, "segmenter": seg, "target": self.target,
+            "threshold": self.threshold, "orientation_scheme": self.orientation_scheme,
+            "centre_offset": self.centre_offset, "centre_sigma": list(self.centre_sigma),
+            "has_orientation": self.orientation_model is not None,
+        }
+        path = d / f"{pre}_pipeline.json"
+        path.write_text(json.dumps(cfg, indent=2, sort_keys=True))
+        return path
+
+    @classmethod
+    def load(cls, folder: str | Path, prefix: str = "wheelchair") -> LaserDetector:
+        """Read a detector written by :meth:`save`.
+
+        Raises
+        ------
+        ModelFormatError
+            Missing or unreadable files, or another format version.
+        """
+        d = Path(folder)
+        path = d / f"{prefix}_pipeline.json"
+        if not path.is_file():
+            raise ModelFormatError(f"path: no pipeline file {path}")
+        try:
+            cfg: dict[str, Any] = json.loads(path.read_text())
+        except json.JSONDecodeError as exc:
+            raise ModelFormatError(f"path: {path} is not valid JSON: {exc}") from exc
+        if cfg.get("format_version") != 1:
+            raise ModelFormatError(
+                f"format_version: {path} has version {cfg.get('format_version')}, expected 1"
+            )
+        det = ClusterClassifier.load(d / f"{prefix}_detector.safetensors")
+        ori = (ClusterClassifier.load(d / f"{prefix}_orientation.safetensors")
+               if cfg["has_orientation"] else None)
+        return cls(
+            Segmenter(**cfg["segmenter"]), det, ori, target=str(cfg["target"]),
+            threshold=float(cfg["threshold"]), orientation_scheme=str(cfg["orientation_scheme"]),
+            centre_offset=float(cfg["centre_offset"]),
+            centre_sigma=(float(cfg["centre_sigma"][0]), float(cfg["centre_sigma"][1])),
+        )
+
+    @classmethod
+    def default(cls, target: str = "wheelchair") -> LaserDetector:
+        """The shipped models of ``perception/models/`` (``"wheelchair"`` or ``"leg"``).
+
+        Rebuild them with :func:`perception.classifiers.train.train_default_models`.
+        """
+        return cls.load(MODELS_DIR, prefix=target)

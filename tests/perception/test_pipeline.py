@@ -1,0 +1,160 @@
+"""Tests of perception.pipeline.LaserDetector: tiny trained models, bad input, shipped defaults."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from estimation.errors import ModelFormatError, UnknownLabelError, ValidationError
+from estimation.orientation import SIX_CLASS
+from estimation.tracking.detection import Detection
+from perception.classifiers import Calibrator, ClusterClassifier, OrientationMLP, RandomForestDetector
+from perception.features import FeatureExtractor, Rasteriser
+from perception.pipeline import MODELS_DIR, LaserDetector
+from perception.scan import LaserScan
+from perception.segmentation import Segmenter
+
+DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
+
+
+def _ring(c: np.ndarray, r: float, k: int, rng: np.random.Generator) -> np.ndarray:
+    """The sensor-facing half of a circle: the points a laser at the origin would see."""
+    t = rng.uniform(0, 2 * np.pi, k)
+    p = c + r * np.column_stack((np.cos(t), np.sin(t)))
+    return p[np.hypot(p[:, 0], p[:, 1]) < np.hypot(c[0], c[1])]
+
+
+def _stick(c: np.ndarray, k: int) -> np.ndarray:
+    s = np.linspace(-0.25, 0.25, k)
+    return c + np.column_stack((0.2 * s, s))
+
+
+@pytest.fixture(scope="module")
+def detector() -> LaserDetector:
+    """Rings are 'wheelchair', sticks 'other'; orientation: ring radius decides a class."""
+    rng = np.random.default_rng(0)
+    pts, lab = [], []
+    for i in range(120):
+        c = rng.uniform([1.0, -2.0], [4.0, 2.0])
+        if i % 2:
+            pts.append(_ring(c, 0.3, 40, rng))
+            lab.append("wheelchair")
+        else:
+            pts.append(_stick(c, 12))
+            lab.append("other")
+    fe = FeatureExtractor(None, True)
+    x = fe.transform(pts)
+    det = ClusterClassifier(fe, RandomForestDetector(20, random_state=0).fit(x, np.asarray(lab)))
+    rings = [_ring(rng.uniform(1, 3, 2), r, 30, rng) for r in np.repeat([0.2, 0.4], 30)]
+    oy = np.repeat(["front", "back"], 30)
+    ofe = FeatureExtractor(Rasteriser(8, rotate_to_bearing=True), True).fit(rings)
+    om = OrientationMLP((10,), max_iter=200, random_state=0).fit(ofe.transform(rings), oy)
+    ori = ClusterClassifier(ofe, om, Calibrator("none"), {"validation_confusion": {
+        "P_pred_given_true": np.eye(6).tolist()}})
+    seg = Segmenter(eps=0.2, min_samples=2, remove_walls=False)
+    return LaserDetector(seg, det, ori, target="wheelchair")
+
+
+def _scan_of(points: list[np.ndarray], stamp: float = 3.0) -> LaserScan:
+    inc = np.deg2rad(0.5)
+    ranges = np.full(361, np.inf)
+    for p in points:
+        a = np.arctan2(p[:, 1], p[:, 0])
+        i = np.round((a + np.pi / 2) / inc).astype(int)
+        r = np.hypot(p[:, 0], p[:, 1])
+        ranges[i] = np.minimum(ranges[i], r)
+    return LaserScan(ranges, -np.pi / 2, inc, range_max=10.0, stamp=stamp, frame_id="laser")
+
+
+def test_detect_finds_the_ring_and_not_the_stick(detector: LaserDetector) -> None:
+    rng = np.random.default_rng(1)
+    ring = _ring(np.array([2.0, 1.0]), 0.3, 40, rng)
+    scan = _scan_of([ring, _stick(np.array([2.0, -1.5]), 30)])
+    dets = detector.detect(scan)
+    assert len(dets) == 1
+    d = dets[0]
+    assert isinstance(d, Detection)
+    assert d.label == "wheelchair" and d.stamp == 3.0 and d.frame == "laser"
+    assert np.linalg.norm(d.position - [2.0, 1.0]) < 0.35
+    assert d.orientation_scheme == "six" and d.orientation_probs is not None
+    assert d.orientation_probs.shape == (6,)
+    # Only front and back were trained: the other four classes get probability 0.
+    assert d.orientation_probs[[SIX_CLASS.index(c) for c in ("right45", "right", "left45",
+                                                                "left")]].sum() == 0.0
+    assert 0.5 <= d.class_probability <= 1.0
+    np.testing.assert_allclose(d.covariance, d.covariance.T)
+    assert np.all(np.linalg.eigvalsh(d.covariance) > 0)
+
+
+def test_covariance_is_radial_and_tangential_sigma_plus_centroid_error(detector: LaserDetector) -> None:
+    from perception.segmentation import Segment
+
+    pts = np.array([[2.0, -0.1], [2.0, 0.1]])  # on the x axis: radial = x, tangential = y
+    pos, cov = detector._measurement(Segment(pts, np.array([0, 1])))
+    np.testing.assert_allclose(pos, [2.0, 0.0])
+    # scatter/n: y variance 0.01 / 2 = 0.005; plus diag(0.1^2, 0.05^2) = diag(0.01, 0.0025).
+    np.testing.assert_allclose(cov, [[0.01, 0.0], [0.0, 0.0075]], atol=1e-12)
+
+
+def test_empty_scans_give_no_detections(detector: LaserDetector) -> None:
+    nan = LaserScan(np.full(361, np.nan), -np.pi / 2, np.deg2rad(0.5))
+    assert detector.detect(nan) == []
+    one = np.full(361, np.nan)
+    one[100] = 2.0
+    assert detector.detect(LaserScan(one, -np.pi / 2, np.deg2rad(0.5))) == []
+    far = _scan_of([_stick(np.array([2.0, 0.0]), 30)])
+    assert detector.detect(far) == []
+
+
+def test_bad_arguments_are_named(detector: LaserDetector) -> None:
+    with pytest.raises(ValidationError, match="scan"):
+        detector.detect(np.zeros(10))  # type: ignore[arg-type]
+    with pytest.raises(UnknownLabelError, match="target"):
+        LaserDetector(detector.segmenter, detector.detector, None, target="dog")
+    with pytest.raises(ValidationError, match="threshold"):
+        LaserDetector(detector.segmenter, detector.detector, None, threshold=1.5)
+
+
+def test_save_load_roundtrip(detector: LaserDetector, tmp_path: Path) -> None:
+    detector.save(tmp_path, "wheelchair")
+    back = LaserDetector.load(tmp_path, "wheelchair")
+    scan = _scan_of([_ring(np.array([2.5, 0.0]), 0.3, 40, np.random.default_rng(2))])
+    a, b = detector.detect(scan), back.detect(scan)
+    assert len(a) == len(b)
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x.position, y.position)
+        assert x.class_probability == y.class_probability
+    np.testing.assert_array_equal(back.orientation_confusion, np.eye(6))
+    with pytest.raises(ModelFormatError, match="pipeline"):
+        LaserDetector.load(tmp_path, "nothing")
+    (tmp_path / "bad_pipeline.json").write_text('{"format_version": 99}')
+    with pytest.raises(ModelFormatError, match="format_version"):
+        LaserDetector.load(tmp_path, "bad")
+
+
+@pytest.mark.skipif(not (MODELS_DIR / "wheelchair_pipeline.json").is_file(),
+                    reason="no shipped models in perception/models")
+def test_default_models_load_and_run() -> None:
+    det = LaserDetector.default()
+    conf = det.orientation_confusion
+    assert conf is not None and conf.shape == (6, 6)
+    np.testing.assert_allclose(conf.sum(axis=0), 1.0)  # columns: P(. | true class)
+    assert det.detect(LaserScan(np.full(181, np.nan), -np.pi / 2, np.pi / 180)) == []
+
+
+@pytest.mark.skipif(not (DATA / "leg_tracker").is_dir(), reason="../shared/data/leg_tracker absent")
+@pytest.mark.skipif(not (MODELS_DIR / "leg_pipeline.json").is_file(), reason="no shipped leg model")
+def test_leg_detector_on_the_demo_bag_finds_legs() -> None:
+    from perception.io import iter_scans
+
+    det = LaserDetector.default("leg")
+    n = 0
+    for i, scan in enumerate(iter_scans(DATA / "leg_tracker" / "demo_stationary_simple_environment.bag")):
+        if i % 50 == 0:
+            n += len(det.detect(scan))
+        if i >= 500:
+            break
+    # People walk past the robot through the whole recording: some of 11 sampled scans show legs.
+    assert n > 0
