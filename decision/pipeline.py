@@ -331,9 +331,45 @@ def _json_default(o: Any) -> Any:
 
 
 def _freespace_scenes(cfg: DemoConfig, out: Path, progress: bool) -> dict[str, Any]:
-    from decision.freespace import demo_doorways
+    """The chair approaches three doorways (the paper's Experiments 1 and 2 and an open door).
 
-    return demo_doorways(n_frames=cfg.freespace_frames, seed=cfg.seed, progress=progress)
+    Each frame is a fresh noisy stereo pair rendered 0.1 m closer than the last
+    (control ``move``), measured with the SAD chain and fed to the BR filters.
+    """
+    from decision.freespace import ChairGeometry, FreespaceEstimator
+    from perception.stereo import measure_freespace
+    from perception.stereo_render import CAMERA_HEIGHT, default_camera, doorway_scene, render_stereo
+
+    chair = ChairGeometry()
+    camera = default_camera(320, 240)
+    scenes = [("bar", "door with a bar at 1.15 m", False), ("open", "open doorway", True),
+              ("narrow", "doorway narrower than the chair", False)]
+    out_scenes = []
+    for k, (kind, title, truth) in enumerate(_progress(scenes, progress, desc="freespace", unit="door")):
+        est = FreespaceEstimator(chair, window=5)
+        h_avg, w_avg, decided_at = [], [], None
+        decision = None
+        for i in range(cfg.freespace_frames):
+            distance = 4.0 - 0.1 * i
+            frame = render_stereo(doorway_scene(kind, distance=distance), camera, (240, 320),
+                                  rng=np.random.default_rng([cfg.seed, k, i]))
+            meas = measure_freespace(frame.left, frame.right, camera, CAMERA_HEIGHT)
+            decision = est.observe(meas, "move" if i else "stop")
+            h_avg.append(float(decision.height_fs) if decision.height_fs is not None else float("nan"))
+            w_avg.append(float(decision.width_fs) if decision.width_fs is not None else float("nan"))
+            if decided_at is None and decision.status != "undecided":
+                decided_at = i + 1
+        if decision is None:
+            raise ValidationError("freespace_frames: expected at least one frame")
+        gap = decision.gap
+        out_scenes.append({
+            "scene": kind, "title": title, "passable": decision.passable, "truth_passable": truth,
+            "status": decision.status, "frames_needed": decided_at, "height_avg": h_avg, "width_avg": w_avg,
+            "width_m": float(gap.width) if gap is not None else float("nan"),
+            "height_m": float(gap.height) if gap is not None else float("nan"),
+        })
+    return {"threshold": 0.8, "chair_height_m": chair.height, "scenes": out_scenes,
+            "correct": sum(s["passable"] == s["truth_passable"] for s in out_scenes)}
 
 
 def track_bag(bag: Path | str, topic: str = "/scan", out_dir: Path | str = "track_out", target: str = "person",
@@ -413,12 +449,11 @@ def freespace_from_files(left: Path | str, right: Path | str, focal_px: float = 
     Returns
     -------
     str
-        The decision with the measured width and height of the chosen gap.
+        The decision with the averaged posteriors and the measured gap.
     """
-    from decision.freespace import decide_from_files
+    from decision.freespace import freespace_from_files as decide
 
-    return str(decide_from_files(left, right, focal_px=focal_px, baseline_m=baseline_m,
-                                 camera_height_m=camera_height_m))
+    return str(decide(left, right, focal_px=focal_px, baseline_m=baseline_m, camera_height_m=camera_height_m))
 
 
 def simulate_to_bag(out: Path | str, scenario: str = "hospital_corridor", duration: float = 20.0,
