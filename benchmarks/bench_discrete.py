@@ -127,7 +127,8 @@ def to_markdown(rows: list[dict[str, float | int]], n_filters: int, command: str
         "",
         f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores "
         "(shared with the other engineers' runs), Python "
-        f"{platform.python_version()}, numpy {np.__version__}.",
+        f"{platform.python_version()}, numpy {np.__version__}; 1-min load average at the end "
+        f"of the run {os.getloadavg()[0]:.1f}.",
         "",
         "## Single filter",
         "",
@@ -181,20 +182,22 @@ def plot(rows: list[dict[str, float | int]], path: Path, n_filters: int) -> None
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
     x = np.arange(len(rows))
     labels = [f"K={r['K']}" for r in rows]
-    for ax, keys, title in (
+    for ax, keys, title, log in (
         (axes[0], [("ours_single", "wheelsense"), ("ours_log_single", "wheelsense log-space"),
-                   ("filterpy_single", "filterpy")], "single filter, one step"),
+                   ("filterpy_single", "filterpy")], "single filter, one step", False),
         (axes[1], [("ours_batch", "wheelsense batch"), ("filterpy_loop", "filterpy loop")],
-         f"N = {n_filters} filters, one step of all"),
+         f"N = {n_filters} filters, one step of all", True),
     ):
         width = 0.8 / len(keys)
         for j, (key, name) in enumerate(keys):
             ax.bar(x + j * width, [float(r[key]) for r in rows], width, label=name)
         ax.set_xticks(x + width * (len(keys) - 1) / 2, labels)
-        ax.set_yscale("log")
-        ax.set_ylabel("microseconds (log scale)")
+        if log:  # the bank and the loop differ by up to 400x
+            ax.set_yscale("log")
+            ax.set_ylim(10, 20 * max(float(r[k]) for r in rows for k, _ in keys))
+        ax.set_ylabel("microseconds" + (" (log scale)" if log else ""))
         ax.set_title(title)
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=8, loc="upper left")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)

@@ -48,6 +48,8 @@ from estimation.errors import (
 __all__ = ["StepRecord", "DiscreteBayesFilter", "LogDiscreteBayesFilter"]
 
 Likelihood = str | ArrayLike
+# Sums above this lose at most K * 1e-308 to underflowed terms: a relative error below 1e-50.
+_SAFE_SUM = 1e-250
 
 
 @dataclass(frozen=True, eq=False)
@@ -430,13 +432,16 @@ class LogDiscreteBayesFilter(_FilterBase):
     Holds :math:`\ell_i = \log p_i` and computes
 
     .. math::
-        \bar\ell_i = \operatorname{logsumexp}_j (\log T_{ij} + \ell_j), \qquad
+        \bar\ell_i = \operatorname{logsumexp}_j (\log T_{ij} + \ell_j)
+            = m + \log \textstyle\sum_j T_{ij} e^{\ell_j - m}, \qquad
         \log\eta = \operatorname{logsumexp}_i (\log L_i + \bar\ell_i), \qquad
         \ell'_i = \log L_i + \bar\ell_i - \log\eta,
 
-    so probabilities far below the float range (:math:`10^{-308}`) stay
-    representable and the accumulated log evidence does not underflow.
-    Floats only (Fractions are converted).
+    with :math:`m = \max_j \ell_j`, so probabilities far below the float range
+    (:math:`10^{-308}`) stay representable and the accumulated log evidence
+    does not underflow. The shifted linear form is used for every row whose sum
+    stays above ``1e-250``; the rows fed only by vanishingly small states get
+    the full log-sum-exp. Floats only (Fractions are converted).
 
     Parameters
     ----------
@@ -493,7 +498,19 @@ class LogDiscreteBayesFilter(_FilterBase):
                     f"u: the filter has no transition model (static state), got control {u!r}"
                 )
             return self._logp
-        out: FloatArray = _logsumexp(self._log_matrix(u, dt_ok) + self._logp[None, :], axis=1)
+        # Shift by the largest log-probability and predict in linear space: exact to double
+        # precision for every row whose sum stays far above the underflow limit. Only the rows
+        # fed solely by vanishingly small states need the full K x K log-sum-exp.
+        m = float(self._logp.max())
+        s = self.transition.propagate(np.exp(self._logp - m), u, dt_ok)
+        ok = s > _SAFE_SUM
+        if ok.all():
+            out: FloatArray = m + np.log(s)
+            return out
+        out = np.empty_like(s)
+        out[ok] = m + np.log(s[ok])
+        bad = ~ok
+        out[bad] = _logsumexp(self._log_matrix(u, dt_ok)[bad] + self._logp[None, :], axis=1)
         return out
 
     def _log_likelihood(self, z: Likelihood) -> tuple[str | None, FloatArray]:

@@ -160,3 +160,26 @@ def test_exactness_is_dropped_for_float_models() -> None:
     g = DiscreteBayesFilter(Categorical([F(1, 2), F(1, 2)]))
     assert g.update([F(1, 3), F(2, 3)]).probs.tolist() == [F(1, 3), F(2, 3)]
     assert not g.update([0.5, 0.5]).exact
+
+
+def test_log_space_prediction_keeps_states_below_the_float_range() -> None:
+    # Belief log p = (0, -1e5) up to normalisation. A swap T = [[0, 1], [1, 0]] moves the tiny
+    # mass to A and the large one to B: log pbar = (-1e5, 0); the identity keeps (0, -1e5).
+    for t, expected in (([[0.0, 1.0], [1.0, 0.0]], [-1e5, 0.0]), (np.eye(2), [0.0, -1e5])):
+        f = LogDiscreteBayesFilter(Categorical([0.5, 0.5]), MarkovTransition(t))
+        f.update_log([0.0, -1e5])
+        f.predict()
+        lp = f.log_probs
+        np.testing.assert_allclose(lp - lp.max(), expected, rtol=1e-12)
+    # A state fed only by tiny states still gets the exact log-sum: row C of T takes
+    # 1/2 from A and 1/2 from B, both at log p = -1e5 relative to the state D that holds the mass.
+    t = np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
+    t[:, 0] = [0.5, 0, 0.5, 0]
+    t[:, 1] = [0, 0.5, 0.5, 0]
+    f = LogDiscreteBayesFilter(Categorical.uniform(4), MarkovTransition(t))
+    f.update_log([-1e5, -1e5, -np.inf, 0.0])
+    f.predict()
+    lp = f.log_probs
+    # log pbar_C - log pbar_D = log(1/2 e^-1e5 + 1/2 e^-1e5) - 0 = -1e5
+    assert lp[2] - lp[3] == pytest.approx(-1e5, rel=1e-12)
+    assert lp[0] - lp[3] == pytest.approx(-1e5 + np.log(0.5), rel=1e-12)
