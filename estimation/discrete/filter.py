@@ -224,19 +224,6 @@ class _FilterBase:
                     "pass a likelihood vector (K,) or give measurement=LikelihoodTable(...)"
                 )
             return z, self.measurement.likelihood(z), self.measurement.exact_likelihood(z)
-        if isinstance(z, np.ndarray) and z.dtype == np.float64:
-            # the common float case, checked without the object-array detour of to_arrays
-            lik_f = z.copy()
-            if lik_f.shape != (self.n_states,):
-                raise ShapeError(f"likelihood: expected shape ({self.n_states},), got {lik_f.shape}")
-            if not (lik_f.min() >= 0.0 and lik_f.max() < math.inf):  # false for NaN too
-                if not np.isfinite(lik_f).all():
-                    raise NonFiniteError(
-                        f"likelihood: expected finite values, got NaN or infinity in {lik_f.tolist()}"
-                    )
-                check_nonnegative(lik_f, "likelihood")
-            lik_f.setflags(write=False)
-            return None, lik_f, None
         lik, lik_exact = to_arrays(z, "likelihood")
         if lik.shape != (self.n_states,):
             raise ShapeError(f"likelihood: expected shape ({self.n_states},), got {lik.shape}")
