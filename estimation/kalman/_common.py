@@ -33,9 +33,13 @@ def trusted_gaussian(mean: Array, cov: Array) -> Gaussian:
 def check_belief(belief: Gaussian, d: int) -> None:
     """The belief is a :class:`Gaussian` of dimension ``d``."""
     if not isinstance(belief, Gaussian):
-        raise ValidationError(f"belief: expected an estimation.beliefs.Gaussian, got {type(belief)}")
+        raise ValidationError(
+            f"belief: expected an estimation.beliefs.Gaussian, got {type(belief)}"
+        )
     if belief.mean.shape[0] != d:
-        raise ShapeError(f"belief: expected a Gaussian of dimension {d}, got {belief.mean.shape[0]}")
+        raise ShapeError(
+            f"belief: expected a Gaussian of dimension {d}, got {belief.mean.shape[0]}"
+        )
 
 
 def check_vector(z: ArrayLike, m: int, name: str = "z") -> Array:
@@ -96,8 +100,9 @@ def inv_spd_small(S: Array, name: str = "S") -> Array:
     try:
         return np.asarray(np.linalg.inv(S), dtype=float)
     except np.linalg.LinAlgError as exc:
-        raise ValidationError(f"{name}: expected a positive-definite matrix, it is singular") from exc
-
+        raise ValidationError(
+            f"{name}: expected a positive-definite matrix, it is singular"
+        ) from exc
 
 
 def inv_spd_batch(S: Array, name: str = "S") -> Array:
@@ -131,7 +136,9 @@ def inv_spd_batch(S: Array, name: str = "S") -> Array:
     try:
         return np.asarray(np.linalg.inv(S), dtype=float)
     except np.linalg.LinAlgError as exc:
-        raise ValidationError(f"{name}: expected positive-definite matrices, one is singular") from exc
+        raise ValidationError(
+            f"{name}: expected positive-definite matrices, one is singular"
+        ) from exc
 
 
 def selection_of(H: Array) -> slice | None:

@@ -35,6 +35,11 @@ def _batched_fq(motion: MotionModel, dt: Array) -> tuple[Array, Array]:
     return np.asarray(motion.F_batch(dt), float), np.asarray(motion.Q_batch(dt), float)
 
 
+def _all_finite(a: Array) -> bool:
+    # a finite sum proves every entry finite in one pass; only an inf/NaN sum needs the full test
+    return bool(np.isfinite(a.sum()) or np.isfinite(a).all())
+
+
 class KalmanFilterBank:
     r"""``N`` Kalman filters sharing one motion and one measurement model.
 
@@ -76,6 +81,7 @@ class KalmanFilterBank:
         self._dt: float | None = None
         self._F = self._FT = self._Q = self._I
         self._work: dict[str, Array] = {}
+        self._batch_cache: tuple[Array, Array, Array, Array] | None = None
 
     @property
     def dim(self) -> int:
@@ -98,7 +104,7 @@ class KalmanFilterBank:
         n = mu.shape[0]
         if P.shape != (n, d, d):
             raise ShapeError(f"cov: expected shape ({n}, {d}, {d}), got {P.shape}")
-        if not (np.isfinite(mu).all() and np.isfinite(P).all()):
+        if not (_all_finite(mu) and _all_finite(P)):
             raise NonFiniteError("mean/cov: expected finite values, got NaN/inf entries")
         return mu, P
 
@@ -107,7 +113,9 @@ class KalmanFilterBank:
             return None
         mk = np.asarray(mask)
         if mk.shape != (n,) or mk.dtype != np.bool_:
-            raise ShapeError(f"mask: expected a boolean array of shape ({n},), got {mk.dtype} {mk.shape}")
+            raise ShapeError(
+                f"mask: expected a boolean array of shape ({n},), got {mk.dtype} {mk.shape}"
+            )
         return mk
 
     def _noise(self, R: ArrayLike | None, n: int) -> Array:
@@ -160,8 +168,13 @@ class KalmanFilterBank:
                 F, Q = _fq_from(self.motion, t)
                 self._F, self._FT, self._Q, self._dt = F, np.ascontiguousarray(F.T), Q, t
             return self._F, self._FT, self._Q
-        F, Q = _batched_fq(self.motion, check_dt_batch(dt, n))
-        return F, np.swapaxes(F, -1, -2), Q
+        dts = check_dt_batch(dt, n)
+        cached = self._batch_cache
+        if cached is None or not np.array_equal(cached[0], dts):  # same dts: reuse F and Q
+            F, Q = _batched_fq(self.motion, dts)
+            cached = (dts.copy(), F, np.ascontiguousarray(np.swapaxes(F, -1, -2)), Q)
+            self._batch_cache = cached
+        return cached[1], cached[2], cached[3]
 
     def predict(
         self, mean: ArrayLike, cov: ArrayLike, dt: ArrayLike | float, mask: ArrayLike | None = None
@@ -201,7 +214,7 @@ class KalmanFilterBank:
         else:
             mu_new = np.einsum("nij,nj->ni", F, mu)
             np.matmul(F, P, out=FP)
-            FP = FP @ np.ascontiguousarray(FT)
+            FP = FP @ FT
         FP += Q
         P_new = self._symmetrised(FP)
         if mk is not None:

@@ -248,7 +248,9 @@ class KalmanFilter:
         z = as_array(zs, "zs", (None, self._m))
         missing = np.all(np.isnan(z), axis=1)
         if not np.isfinite(z[~missing]).all():
-            raise NonFiniteError("zs: expected finite rows, or all-NaN rows for missed measurements")
+            raise NonFiniteError(
+                "zs: expected finite rows, or all-NaN rows for missed measurements"
+            )
         T = z.shape[0]
         dt = check_dt_batch(np.broadcast_to(np.asarray(dts, float), (T,)), T)
         means, covs = np.empty((T, self._d)), np.empty((T, self._d, self._d))

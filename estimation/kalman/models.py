@@ -69,12 +69,14 @@ def check_dt_batch(dt: ArrayLike, n: int | None = None) -> Array:
     if arr.ndim != 1 or (n is not None and arr.shape[0] != n):
         expected = f"({n},)" if n is not None else "(N,)"
         raise ShapeError(f"dt: expected shape {expected}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise NonFiniteError("dt: expected finite time steps in seconds, got NaN/inf entries")
-    if np.any(arr < 0.0):
+    if not (arr >= 0.0).all():  # NaN fails this too, so valid input costs one pass
+        if not np.isfinite(arr).all():
+            raise NonFiniteError("dt: expected finite time steps in seconds, got NaN/inf entries")
         raise TimeOrderError(
             f"dt: expected time steps >= 0 s, got min {arr.min()} (time ran backwards)"
         )
+    if not np.isfinite(arr.sum()) and not np.isfinite(arr).all():
+        raise NonFiniteError("dt: expected finite time steps in seconds, got inf entries")
     return arr
 
 

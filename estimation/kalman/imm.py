@@ -1,0 +1,354 @@
+r"""Interacting multiple model (IMM) estimators: one target, and a batched bank of ``N``.
+
+``r`` linear motion models on the same state (e.g. :class:`ConstantVelocity` and
+:class:`NearlyStationary`) share one measurement model. The mode sequence is a
+Markov chain with a **column-stochastic** transition matrix, the project's
+convention for every discrete transition,
+
+.. math:: T_{ij} = P(\text{mode}_k = i \mid \text{mode}_{k-1} = j), \qquad \sum_i T_{ij} = 1
+
+(filterpy's ``IMMEstimator`` takes the transpose, ``M = T^T``). One cycle:
+
+Mixing (in :meth:`IMM.predict`), with posterior mode probabilities :math:`\mu_j`:
+
+.. math::
+    \bar c_i = \sum_j T_{ij}\mu_j, \qquad \omega_{ij} = T_{ij}\mu_j / \bar c_i
+
+    x^0_i = \sum_j \omega_{ij} x_j, \qquad
+    P^0_i = \sum_j \omega_{ij}\left[P_j + (x_j - x^0_i)(x_j - x^0_i)^\top\right]
+
+then each mode predicts from :math:`\mathcal{N}(x^0_i, P^0_i)` with its own model,
+and the predicted mode probabilities are :math:`\bar c`. Update: each mode runs
+its Kalman update and yields the likelihood :math:`\Lambda_i = \mathcal{N}(\nu_i; 0, S_i)`,
+
+.. math:: \mu_i \propto \bar c_i \Lambda_i ,
+
+computed in log space so that far-off measurements do not underflow. The
+combined (moment-matched) estimate is
+:math:`\hat x = \sum_i \mu_i x_i`,
+:math:`P = \sum_i \mu_i [P_i + (x_i - \hat x)(x_i - \hat x)^\top]`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from estimation._validation import as_finite_array
+from estimation.beliefs import Gaussian
+from estimation.errors import (
+    NegativeProbabilityError,
+    NonFiniteError,
+    NotStochasticError,
+    ShapeError,
+    ValidationError,
+)
+from estimation.kalman._common import check_belief, symmetrise, trusted_gaussian
+from estimation.kalman.bank import KalmanFilterBank
+from estimation.kalman.filter import KalmanFilter
+from estimation.kalman.models import LinearMeasurement, MotionModel, check_dt
+
+__all__ = ["IMM", "IMMBelief", "IMMBank", "IMMBankState"]
+
+Array = NDArray[np.float64]
+_TOL = 1e-9
+
+
+def _check_transition(transition: ArrayLike, r: int) -> Array:
+    T = as_finite_array(transition, "transition", (r, r))
+    if np.any(T < 0.0):
+        raise NegativeProbabilityError(f"transition: expected entries >= 0, got min {T.min():.3g}")
+    sums = T.sum(axis=0)
+    if np.any(np.abs(sums - 1.0) > _TOL):
+        raise NotStochasticError(
+            "transition: expected a column-stochastic matrix T[i, j] = P(mode i | previous "
+            f"mode j) with columns summing to 1, got column sums {np.round(sums, 12).tolist()}"
+        )
+    T = T.copy()
+    T.setflags(write=False)
+    return T
+
+
+def _check_probs(probs: ArrayLike, shape: tuple[int, ...], name: str = "probs") -> Array:
+    p = as_finite_array(probs, name, shape)
+    if np.any(p < 0.0):
+        raise NegativeProbabilityError(
+            f"{name}: expected probabilities >= 0, got min {p.min():.3g}"
+        )
+    if np.any(np.abs(p.sum(axis=-1) - 1.0) > _TOL):
+        raise NotStochasticError(f"{name}: expected mode probabilities summing to 1")
+    return p
+
+
+def _check_models(models: Sequence[MotionModel]) -> int:
+    if len(models) < 2:
+        raise ValidationError(f"models: expected at least two motion models, got {len(models)}")
+    dims = {int(m.dim) for m in models}
+    if len(dims) != 1:
+        raise ShapeError(f"models: expected one common state dimension, got {sorted(dims)}")
+    return dims.pop()
+
+
+@dataclass(frozen=True, eq=False)
+class IMMBelief:
+    """Per-mode Gaussians and mode probabilities of one target.
+
+    Attributes
+    ----------
+    components : tuple of Gaussian
+        ``r`` mode-conditioned beliefs of dimension ``d``.
+    probs : ndarray, shape (r,)
+        Mode probabilities.
+    """
+
+    components: tuple[Gaussian, ...]
+    probs: Array
+
+    def combined(self) -> Gaussian:
+        r"""Moment-matched Gaussian :math:`\sum_i \mu_i \mathcal{N}(x_i, P_i)`."""
+        x = np.stack([c.mean for c in self.components])
+        P = np.stack([c.cov for c in self.components])
+        mean = self.probs @ x
+        dx = x - mean
+        cov = np.einsum("i,iab->ab", self.probs, P) + np.einsum("i,ia,ib->ab", self.probs, dx, dx)
+        return trusted_gaussian(mean, symmetrise(cov))
+
+
+class IMM:
+    r"""IMM estimator for one target (see the module docstring for the equations).
+
+    Parameters
+    ----------
+    models : sequence of MotionModel
+        ``r >= 2`` motion models with the same state dimension ``d``.
+    transition : array_like, shape (r, r)
+        Column-stochastic mode transition matrix, ``T[i, j] = P(i | j)`` per step.
+    measurement : LinearMeasurement
+        Shared measurement model.
+    """
+
+    def __init__(
+        self, models: Sequence[MotionModel], transition: ArrayLike, measurement: LinearMeasurement
+    ) -> None:
+        self._d = _check_models(models)
+        self._r = len(models)
+        self.models = tuple(models)
+        self.transition = _check_transition(transition, self._r)
+        self.filters = tuple(KalmanFilter(m, measurement) for m in models)
+
+    @property
+    def n_modes(self) -> int:
+        """Number of modes ``r``."""
+        return self._r
+
+    def initial(self, belief: Gaussian, probs: ArrayLike | None = None) -> IMMBelief:
+        """Every mode starts from ``belief``; ``probs (r,)`` defaults to uniform."""
+        check_belief(belief, self._d)
+        p = np.full(self._r, 1.0 / self._r) if probs is None else _check_probs(probs, (self._r,))
+        return IMMBelief(tuple([belief] * self._r), p.copy())
+
+    def _check(self, belief: IMMBelief) -> None:
+        if not isinstance(belief, IMMBelief) or len(belief.components) != self._r:
+            raise ValidationError(f"belief: expected an IMMBelief with {self._r} components")
+
+    def predict(self, belief: IMMBelief, dt: float) -> IMMBelief:
+        """Mix the modes, then predict each with its own model; probs become ``c_bar``."""
+        self._check(belief)
+        dt = check_dt(dt)
+        mu, T = belief.probs, self.transition
+        cbar = T @ mu
+        safe = np.where(cbar > 0.0, cbar, 1.0)
+        omega = T * mu[None, :] / safe[:, None]
+        x = np.stack([c.mean for c in belief.components])
+        P = np.stack([c.cov for c in belief.components])
+        comps = []
+        for i, kf in enumerate(self.filters):
+            w = omega[i] if cbar[i] > 0.0 else mu  # a mode of zero weight: any convex mix
+            x0 = w @ x
+            dx = x - x0
+            P0 = np.einsum("j,jab->ab", w, P) + np.einsum("j,ja,jb->ab", w, dx, dx)
+            comps.append(kf.predict(trusted_gaussian(x0, symmetrise(P0)), dt))
+        return IMMBelief(tuple(comps), cbar / cbar.sum())
+
+    def update(self, belief: IMMBelief, z: ArrayLike, R: ArrayLike | None = None) -> IMMBelief:
+        r"""Update every mode with ``z (m,)``; :math:`\mu_i \propto \bar c_i \Lambda_i`."""
+        self._check(belief)
+        results = [
+            kf.update_detailed(c, z, R)
+            for kf, c in zip(self.filters, belief.components, strict=True)
+        ]
+        loglik = np.array([u.log_likelihood for u in results])
+        w = np.log(np.maximum(belief.probs, np.finfo(float).tiny)) + loglik
+        w = np.exp(w - w.max())
+        return IMMBelief(tuple(u.posterior for u in results), w / w.sum())
+
+
+@dataclass(frozen=True, eq=False)
+class IMMBankState:
+    """State of ``N`` IMM estimators with ``r`` modes on a ``d``-dimensional state.
+
+    Attributes
+    ----------
+    means : ndarray, shape (N, r, d)
+        Mode-conditioned means.
+    covs : ndarray, shape (N, r, d, d)
+        Mode-conditioned covariances.
+    probs : ndarray, shape (N, r)
+        Mode probabilities.
+    """
+
+    means: Array
+    covs: Array
+    probs: Array
+
+    @property
+    def n(self) -> int:
+        """Number of tracks ``N``."""
+        return int(self.probs.shape[0])
+
+    def combined(self) -> tuple[Array, Array]:
+        """Moment-matched estimates: mean ``(N, d)`` and covariance ``(N, d, d)``."""
+        mu = self.probs
+        mean = np.einsum("nr,nrd->nd", mu, self.means)
+        dx = self.means - mean[:, None, :]
+        cov = np.einsum("nr,nrab->nab", mu, self.covs) + np.einsum("nr,nra,nrb->nab", mu, dx, dx)
+        return mean, symmetrise(cov)
+
+
+class IMMBank:
+    r"""``N`` IMM estimators stepped as arrays, one :class:`KalmanFilterBank` per mode.
+
+    Per track it computes exactly what :class:`IMM` computes; per-track ``dt``
+    and masks as in :class:`KalmanFilterBank`.
+
+    Parameters
+    ----------
+    models : sequence of MotionModel
+        ``r >= 2`` models with one state dimension ``d`` (e.g. CV and NearlyStationary).
+    transition : array_like, shape (r, r)
+        Column-stochastic mode transition matrix, ``T[i, j] = P(i | j)``.
+    measurement : LinearMeasurement
+        Shared measurement model.
+    """
+
+    def __init__(
+        self, models: Sequence[MotionModel], transition: ArrayLike, measurement: LinearMeasurement
+    ) -> None:
+        self._d = _check_models(models)
+        self._r = len(models)
+        self.models = tuple(models)
+        self.transition = _check_transition(transition, self._r)
+        self.banks = tuple(KalmanFilterBank(m, measurement) for m in models)
+
+    @property
+    def n_modes(self) -> int:
+        """Number of modes ``r``."""
+        return self._r
+
+    def initial(
+        self, mean: ArrayLike, cov: ArrayLike, probs: ArrayLike | None = None
+    ) -> IMMBankState:
+        """Start every mode of track ``n`` at ``N(mean[n], cov[n])``.
+
+        Parameters
+        ----------
+        mean : array_like, shape (N, d)
+        cov : array_like, shape (N, d, d)
+            Checked for symmetric PSD.
+        probs : array_like, shape (N, r) or (r,), optional
+            Initial mode probabilities; uniform by default.
+        """
+        mu, P = self.banks[0].check_state(mean, cov)
+        n, r = mu.shape[0], self._r
+        if probs is None:
+            p = np.full((n, r), 1.0 / r)
+        else:
+            raw = np.asarray(probs, dtype=float)
+            p = _check_probs(np.broadcast_to(raw, (n, r)) if raw.shape == (r,) else raw, (n, r))
+        return IMMBankState(
+            np.repeat(mu[:, None], r, axis=1), np.repeat(P[:, None], r, axis=1), p.copy()
+        )
+
+    def _check(self, state: IMMBankState) -> int:
+        if not isinstance(state, IMMBankState):
+            raise ValidationError(f"state: expected an IMMBankState, got {type(state)}")
+        n, r, d = state.probs.shape[0], self._r, self._d
+        if state.probs.shape != (n, r):
+            raise ShapeError(f"state.probs: expected shape (N, {r}), got {state.probs.shape}")
+        if state.means.shape != (n, r, d):
+            raise ShapeError(
+                f"state.means: expected shape ({n}, {r}, {d}), got {state.means.shape}"
+            )
+        if state.covs.shape != (n, r, d, d):
+            raise ShapeError(
+                f"state.covs: expected shape ({n}, {r}, {d}, {d}), got {state.covs.shape}"
+            )
+        if not np.isfinite(state.probs).all():
+            raise NonFiniteError("state.probs: expected finite mode probabilities")
+        return n
+
+    def predict(
+        self, state: IMMBankState, dt: ArrayLike | float, mask: ArrayLike | None = None
+    ) -> IMMBankState:
+        """Mix and predict every (or every masked) track; ``dt`` float or ``(N,)``."""
+        n = self._check(state)
+        mk = self.banks[0]._mask(mask, n)
+        mu, T = state.probs, self.transition
+        cbar = mu @ T.T
+        safe = np.where(cbar > 0.0, cbar, 1.0)
+        omega = T[None, :, :] * mu[:, None, :] / safe[:, :, None]
+        # a mode of zero predicted weight: any convex mix keeps its moments finite
+        omega = np.where((cbar > 0.0)[:, :, None], omega, mu[:, None, :])
+        x0 = np.einsum("nij,njd->nid", omega, state.means)
+        dx = state.means[:, None, :, :] - x0[:, :, None, :]
+        P0 = np.einsum("nij,njab->niab", omega, state.covs)
+        P0 += np.einsum("nij,nija,nijb->niab", omega, dx, dx)
+        means = np.empty_like(state.means)
+        covs = np.empty_like(state.covs)
+        for i, bank in enumerate(self.banks):  # a loop over modes (r = 2), not over tracks
+            means[:, i], covs[:, i] = bank.predict(x0[:, i], symmetrise(P0[:, i]), dt)
+        probs = cbar / cbar.sum(axis=1, keepdims=True)
+        if mk is not None:
+            keep = ~mk
+            means[keep], covs[keep], probs[keep] = (
+                state.means[keep],
+                state.covs[keep],
+                state.probs[keep],
+            )
+        return IMMBankState(means, covs, probs)
+
+    def update(
+        self,
+        state: IMMBankState,
+        z: ArrayLike,
+        mask: ArrayLike | None = None,
+        R: ArrayLike | None = None,
+    ) -> IMMBankState:
+        """Update every (or every masked) track with ``z (N, m)``; ``R`` ``(N, m, m)`` optional."""
+        n = self._check(state)
+        mk = self.banks[0]._mask(mask, n)
+        zv = np.asarray(z, dtype=float)
+        if mk is not None and zv.ndim == 2:
+            zv = np.where(mk[:, None], zv, 0.0)  # rows without a measurement may be NaN
+        loglik = np.empty((n, self._r))
+        means = np.empty_like(state.means)
+        covs = np.empty_like(state.covs)
+        for i, bank in enumerate(self.banks):
+            m_i, P_i = state.means[:, i], state.covs[:, i]
+            loglik[:, i] = bank.log_likelihood(m_i, P_i, zv, R)
+            means[:, i], covs[:, i] = bank.update(m_i, P_i, zv, mk, R)
+        w = np.log(np.maximum(state.probs, np.finfo(float).tiny)) + loglik
+        w = np.exp(w - w.max(axis=1, keepdims=True))
+        probs = w / w.sum(axis=1, keepdims=True)
+        if mk is not None:
+            probs[~mk] = state.probs[~mk]
+        return IMMBankState(means, covs, probs)
+
+    def mahalanobis2(self, state: IMMBankState, Z: ArrayLike, R: ArrayLike | None = None) -> Array:
+        """Gating cost ``(N, M)`` of detections ``Z (M, m)`` against the combined estimates."""
+        self._check(state)
+        mean, cov = state.combined()
+        return self.banks[0].mahalanobis2(mean, cov, Z, R)

@@ -1,0 +1,324 @@
+r"""Nonlinear filters: the extended and the unscented Kalman filter.
+
+The user supplies the models as plain callables on arrays:
+
+* motion ``f(x, dt) -> (d,)`` and, for the EKF, its Jacobian ``F_jacobian(x, dt) -> (d, d)``;
+* measurement ``h(x) -> (m,)`` and, for the EKF, ``H_jacobian(x) -> (m, d)``.
+
+Process noise ``Q`` is a ``(d, d)`` matrix or a callable ``Q(dt) -> (d, d)``;
+measurement noise ``R`` a ``(m, m)`` matrix (or a float standard deviation).
+
+EKF (first-order linearisation, Joseph-form update):
+
+.. math::
+    \hat x^- = f(\hat x, \Delta t), \quad P^- = F_J P F_J^\top + Q, \qquad
+    \nu = z - h(\hat x^-), \quad S = H_J P^- H_J^\top + R
+
+    K = P^- H_J^\top S^{-1}, \quad \hat x^+ = \hat x^- + K\nu, \quad
+    P^+ = (I-KH_J)P^-(I-KH_J)^\top + K R K^\top
+
+UKF (Van der Merwe's scaled sigma points; :class:`MerweScaledSigmaPoints`): the
+predict pushes the ``2d + 1`` sigma points of :math:`\mathcal{N}(\hat x, P)`
+through ``f`` and takes the weighted mean and covariance (plus ``Q``); the
+update draws fresh sigma points from the prediction, pushes them through
+``h`` and applies
+
+.. math::
+    \hat z = \textstyle\sum_i W^m_i Z_i, \quad
+    S = \sum_i W^c_i (Z_i - \hat z)(Z_i - \hat z)^\top + R, \quad
+    P_{xz} = \sum_i W^c_i (\mathcal{X}_i - \hat x^-)(Z_i - \hat z)^\top
+
+    K = P_{xz} S^{-1}, \quad \hat x^+ = \hat x^- + K(z - \hat z), \quad P^+ = P^- - K S K^\top
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from estimation._validation import as_finite_array, check_symmetric_psd
+from estimation.beliefs import Gaussian
+from estimation.errors import NonFiniteError, ShapeError, ValidationError
+from estimation.kalman._common import (
+    check_belief,
+    check_vector,
+    inv_spd_small,
+    noise_or_default,
+    symmetrise_inplace,
+    trusted_gaussian,
+)
+from estimation.kalman.models import _noise_matrix, check_dt
+
+__all__ = ["ExtendedKalmanFilter", "UnscentedKalmanFilter", "MerweScaledSigmaPoints"]
+
+Array = NDArray[np.float64]
+MotionFn = Callable[[Array, float], ArrayLike]
+MeasurementFn = Callable[[Array], ArrayLike]
+NoiseArg = ArrayLike | Callable[[float], ArrayLike]
+
+
+def _checked(value: ArrayLike, name: str, shape: tuple[int, ...]) -> Array:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != shape:
+        raise ShapeError(f"{name}: expected shape {shape}, got {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise NonFiniteError(f"{name}: expected finite values, got NaN/inf entries")
+    return arr
+
+
+class _ProcessNoise:
+    """``Q`` as a fixed matrix (validated once) or a callable ``Q(dt)`` (validated per call)."""
+
+    def __init__(self, Q: NoiseArg, d: int) -> None:
+        self._fn = Q if callable(Q) else None
+        self._d = d
+        if self._fn is None:
+            q = as_finite_array(Q, "Q", (d, d))  # type: ignore[arg-type]
+            check_symmetric_psd(q, "Q")
+            self._Q = q
+
+    def __call__(self, dt: float) -> Array:
+        if self._fn is None:
+            return self._Q
+        q = _checked(self._fn(dt), "Q(dt)", (self._d, self._d))
+        check_symmetric_psd(q, "Q(dt)")
+        return q
+
+
+def _joseph(x: Array, P: Array, nu: Array, H: Array, R: Array) -> tuple[Array, Array]:
+    PHT = P.dot(H.T)
+    S = H.dot(PHT)
+    S += R
+    K = PHT.dot(inv_spd_small(S))
+    IKH = np.eye(x.shape[0]) - K.dot(H)
+    P_post = IKH.dot(P).dot(IKH.T)
+    P_post += K.dot(R).dot(K.T)
+    return x + K.dot(nu), symmetrise_inplace(P_post)
+
+
+class ExtendedKalmanFilter:
+    r"""Extended Kalman filter with user-supplied models and Jacobians.
+
+    Parameters
+    ----------
+    f : callable ``f(x (d,), dt) -> (d,)``
+        Motion function.
+    F_jacobian : callable ``F_jacobian(x (d,), dt) -> (d, d)``
+        :math:`\partial f / \partial x` evaluated at the prior mean.
+    h : callable ``h(x (d,)) -> (m,)``
+        Measurement function.
+    H_jacobian : callable ``H_jacobian(x (d,)) -> (m, d)``
+        :math:`\partial h / \partial x` evaluated at the predicted mean.
+    Q : array_like (d, d) or callable ``Q(dt) -> (d, d)``
+        Process-noise covariance.
+    R : float or array_like (m, m)
+        Measurement noise (a float is a standard deviation).
+    dim : int
+        State dimension ``d``.
+    """
+
+    def __init__(
+        self,
+        f: MotionFn,
+        F_jacobian: Callable[[Array, float], ArrayLike],
+        h: MeasurementFn,
+        H_jacobian: MeasurementFn,
+        Q: NoiseArg,
+        R: ArrayLike,
+        dim: int,
+    ) -> None:
+        self.f, self.F_jacobian, self.h, self.H_jacobian = f, F_jacobian, h, H_jacobian
+        self._d = int(dim)
+        self._Q = _ProcessNoise(Q, self._d)
+        r = np.asarray(R, dtype=float)
+        self._R = _noise_matrix(r, 1 if r.ndim == 0 else r.shape[0])
+        self._m = self._R.shape[0]
+
+    @property
+    def dim(self) -> int:
+        """State dimension ``d``."""
+        return self._d
+
+    def predict(self, belief: Gaussian, dt: float) -> Gaussian:
+        r""":math:`\hat x^- = f(\hat x, \Delta t)`, :math:`P^- = F_J P F_J^\top + Q(\Delta t)`."""
+        check_belief(belief, self._d)
+        dt = check_dt(dt)
+        d = self._d
+        x = _checked(self.f(belief.mean, dt), "f(x, dt)", (d,))
+        Fj = _checked(self.F_jacobian(belief.mean, dt), "F_jacobian(x, dt)", (d, d))
+        P = Fj.dot(belief.cov).dot(Fj.T)
+        P += self._Q(dt)
+        return trusted_gaussian(x, symmetrise_inplace(P))
+
+    def update(self, belief: Gaussian, z: ArrayLike, R: ArrayLike | None = None) -> Gaussian:
+        r"""Joseph-form update with :math:`H_J = \partial h/\partial x` at the predicted mean.
+
+        Raises
+        ------
+        ShapeError, NonFiniteError
+            For a bad ``z`` or a callable returning the wrong shape / NaN.
+        """
+        check_belief(belief, self._d)
+        zv = check_vector(z, self._m)
+        Rm = noise_or_default(R, self._R)
+        x = belief.mean
+        zhat = _checked(self.h(x), "h(x)", (self._m,))
+        Hj = _checked(self.H_jacobian(x), "H_jacobian(x)", (self._m, self._d))
+        return trusted_gaussian(*_joseph(x, belief.cov, zv - zhat, Hj, Rm))
+
+
+@dataclass(frozen=True)
+class MerweScaledSigmaPoints:
+    r"""Van der Merwe's scaled sigma points for a ``n``-dimensional Gaussian.
+
+    With :math:`\lambda = \alpha^2 (n + \kappa) - n` and :math:`L L^\top = (n+\lambda) P`
+    (Cholesky), the points are :math:`\mathcal{X}_0 = \hat x`,
+    :math:`\mathcal{X}_{k} = \hat x + L_{:,k}`, :math:`\mathcal{X}_{n+k} = \hat x - L_{:,k}`
+    for :math:`k = 1..n`, with weights
+
+    .. math::
+        W^m_0 = \frac{\lambda}{n+\lambda}, \quad
+        W^c_0 = W^m_0 + 1 - \alpha^2 + \beta, \quad
+        W^m_i = W^c_i = \frac{1}{2(n+\lambda)}
+
+    Parameters
+    ----------
+    n : int
+        State dimension.
+    alpha : float
+        Spread, ``0 < alpha <= 1``.
+    beta : float
+        Prior-distribution knowledge (2 is optimal for Gaussians).
+    kappa : float
+        Secondary scaling (often ``0`` or ``3 - n``).
+    """
+
+    n: int
+    alpha: float = 1e-3
+    beta: float = 2.0
+    kappa: float = 0.0
+    Wm: Array = field(init=False, repr=False)
+    Wc: Array = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        n = int(self.n)
+        if n < 1:
+            raise ValidationError(f"n: expected a state dimension >= 1, got {self.n}")
+        if not (0.0 < self.alpha <= 1.0):
+            raise ValidationError(f"alpha: expected 0 < alpha <= 1, got {self.alpha}")
+        lam = self.alpha**2 * (n + self.kappa) - n
+        if not n + lam > 0.0:
+            raise ValidationError(f"kappa: expected n + lambda > 0, got {n + lam}")
+        wm = np.full(2 * n + 1, 0.5 / (n + lam))
+        wc = wm.copy()
+        wm[0] = lam / (n + lam)
+        wc[0] = lam / (n + lam) + (1.0 - self.alpha**2 + self.beta)
+        wm.setflags(write=False)
+        wc.setflags(write=False)
+        object.__setattr__(self, "Wm", wm)
+        object.__setattr__(self, "Wc", wc)
+
+    @property
+    def lambda_(self) -> float:
+        r""":math:`\lambda = \alpha^2 (n + \kappa) - n`."""
+        return float(self.alpha**2 * (self.n + self.kappa) - self.n)
+
+    def sigma_points(self, mean: Array, cov: Array) -> Array:
+        """The ``(2n + 1, n)`` sigma points of ``N(mean, cov)``.
+
+        Raises
+        ------
+        ValidationError
+            If ``cov`` is not positive definite (Cholesky fails).
+        """
+        try:
+            L = np.linalg.cholesky((self.n + self.lambda_) * cov)
+        except np.linalg.LinAlgError as exc:
+            raise ValidationError(
+                "cov: expected a positive-definite covariance for the sigma points"
+            ) from exc
+        return np.concatenate([mean[None, :], mean + L.T, mean - L.T])
+
+
+class UnscentedKalmanFilter:
+    r"""Unscented Kalman filter with Merwe scaled sigma points.
+
+    Parameters
+    ----------
+    f : callable ``f(x (d,), dt) -> (d,)``
+        Motion function, applied to each sigma point.
+    h : callable ``h(x (d,)) -> (m,)``
+        Measurement function.
+    Q : array_like (d, d) or callable ``Q(dt) -> (d, d)``
+        Additive process noise.
+    R : float or array_like (m, m)
+        Additive measurement noise (a float is a standard deviation).
+    dim : int
+        State dimension ``d``.
+    alpha, beta, kappa : float
+        Sigma-point parameters, see :class:`MerweScaledSigmaPoints`.
+
+    Notes
+    -----
+    The update draws new sigma points from the predicted Gaussian (filterpy
+    instead reuses the points propagated by ``predict``, which ignores ``Q`` in
+    their spread).
+    """
+
+    def __init__(
+        self,
+        f: MotionFn,
+        h: MeasurementFn,
+        Q: NoiseArg,
+        R: ArrayLike,
+        dim: int,
+        alpha: float = 1e-3,
+        beta: float = 2.0,
+        kappa: float = 0.0,
+    ) -> None:
+        self.f, self.h = f, h
+        self._d = int(dim)
+        self.points = MerweScaledSigmaPoints(self._d, alpha, beta, kappa)
+        self._Q = _ProcessNoise(Q, self._d)
+        r = np.asarray(R, dtype=float)
+        self._R = _noise_matrix(r, 1 if r.ndim == 0 else r.shape[0])
+        self._m = self._R.shape[0]
+
+    @property
+    def dim(self) -> int:
+        """State dimension ``d``."""
+        return self._d
+
+    def _transform(self, Y: Array, noise: Array) -> tuple[Array, Array, Array]:
+        Wm, Wc = self.points.Wm, self.points.Wc
+        mean = Wm @ Y
+        dY = Y - mean
+        cov = (dY.T * Wc) @ dY + noise
+        return mean, cov, dY
+
+    def predict(self, belief: Gaussian, dt: float) -> Gaussian:
+        r"""Unscented transform of ``belief`` through ``f(., dt)``, plus ``Q(dt)``."""
+        check_belief(belief, self._d)
+        dt = check_dt(dt)
+        d = self._d
+        X = self.points.sigma_points(belief.mean, belief.cov)
+        Y = np.stack([_checked(self.f(x, dt), "f(x, dt)", (d,)) for x in X])
+        mean, cov, _ = self._transform(Y, self._Q(dt))
+        return trusted_gaussian(mean, symmetrise_inplace(cov))
+
+    def update(self, belief: Gaussian, z: ArrayLike, R: ArrayLike | None = None) -> Gaussian:
+        r"""Unscented measurement update; :math:`P^+ = P^- - K S K^\top`, re-symmetrised."""
+        check_belief(belief, self._d)
+        zv = check_vector(z, self._m)
+        Rm = noise_or_default(R, self._R)
+        x, P = belief.mean, belief.cov
+        X = self.points.sigma_points(x, P)
+        Z = np.stack([_checked(self.h(s), "h(x)", (self._m,)) for s in X])
+        zhat, S, dZ = self._transform(Z, Rm)
+        Pxz = ((X - x).T * self.points.Wc) @ dZ
+        K = Pxz @ inv_spd_small(symmetrise_inplace(S))
+        P_post = P - K @ S @ K.T
+        return trusted_gaussian(x + K @ (zv - zhat), symmetrise_inplace(P_post))

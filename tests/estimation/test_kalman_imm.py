@@ -1,0 +1,169 @@
+"""IMM against filterpy's IMMEstimator; IMMBank equals N single IMMs (hypothesis); bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from filterpy.kalman import IMMEstimator
+from filterpy.kalman import KalmanFilter as FilterpyKF
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from numpy.testing import assert_allclose
+
+from estimation.beliefs import Gaussian
+from estimation.errors import (
+    NegativeProbabilityError,
+    NotStochasticError,
+    ShapeError,
+    TimeOrderError,
+    ValidationError,
+)
+from estimation.kalman import (
+    IMM,
+    ConstantAcceleration,
+    ConstantVelocity,
+    IMMBank,
+    MotionModel,
+    NearlyStationary,
+    PositionMeasurement,
+)
+
+CV, NS = ConstantVelocity(0.5), NearlyStationary(tau=0.5, velocity_std=0.05, q_position=1e-3)
+MEAS = PositionMeasurement(0.15)
+# column-stochastic: T[i, j] = P(mode i now | mode j before); asymmetric on purpose so a
+# transposed convention would fail the filterpy comparison
+T = np.array([[0.95, 0.2], [0.05, 0.8]])
+
+
+def _fp_kf(model: MotionModel, x0: np.ndarray, P0: np.ndarray, dt: float) -> FilterpyKF:
+    kf = FilterpyKF(dim_x=4, dim_z=2)
+    kf.x, kf.P = x0.reshape(4, 1).copy(), P0.copy()
+    kf.F, kf.Q, kf.H, kf.R = model.F(dt), model.Q(dt), np.array(MEAS.H), np.array(MEAS.R)
+    return kf
+
+
+def _track(seed: int, T_steps: int = 60, dt: float = 0.1, noise: float = 0.15) -> np.ndarray:
+    """A chair that drives at 1 m/s, stands, drives again (20 steps each); noisy positions."""
+    rng = np.random.default_rng(seed)
+    v = np.where((np.arange(T_steps) // 20) % 2 == 0, 1.0, 0.0)
+    pos = np.stack([np.cumsum(v * dt), 0.2 * np.cumsum(v * dt)], axis=1)
+    return pos + rng.normal(scale=noise, size=pos.shape)
+
+
+def test_imm_matches_filterpy_imm_estimator() -> None:
+    dt, mu0 = 0.1, np.array([0.6, 0.4])
+    x0, P0 = np.array([0.0, 0.0, 0.5, 0.0]), np.diag([0.1, 0.1, 1.0, 1.0])
+    fp = IMMEstimator([_fp_kf(CV, x0, P0, dt), _fp_kf(NS, x0, P0, dt)], mu0, T.T)
+    imm = IMM([CV, NS], T, MEAS)
+    b = imm.initial(Gaussian(x0, P0), mu0)
+    for z in _track(1):
+        fp.predict()
+        b = imm.predict(b, dt)
+        for comp, kf in zip(b.components, fp.filters, strict=True):
+            assert_allclose(comp.mean, kf.x.ravel(), rtol=0, atol=1e-9)
+            assert_allclose(comp.cov, kf.P, rtol=0, atol=1e-9)
+        fp.update(z)
+        b = imm.update(b, z)
+        assert_allclose(b.probs, fp.mu, rtol=0, atol=1e-9)
+        for comp, kf in zip(b.components, fp.filters, strict=True):
+            assert_allclose(comp.mean, kf.x.ravel(), rtol=0, atol=1e-9)
+            assert_allclose(comp.cov, kf.P, rtol=0, atol=1e-9)
+        comb = b.combined()
+        assert_allclose(comb.mean, fp.x.ravel(), rtol=0, atol=1e-9)
+        assert_allclose(comb.cov, fp.P, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_imm_prefers_the_stopped_mode_while_the_chair_stands(seed: int) -> None:
+    # persistent modes (3 % switch per step) and 5 cm noise so the phases are distinguishable
+    imm = IMM([CV, NS], [[0.97, 0.03], [0.03, 0.97]], PositionMeasurement(0.05))
+    b = imm.initial(Gaussian(np.zeros(4), np.diag([0.1, 0.1, 1.0, 1.0])))
+    p_stopped = []
+    for z in _track(seed, noise=0.05):
+        b = imm.update(imm.predict(b, 0.1), z)
+        p_stopped.append(b.probs[1])
+    # the last 12 steps of each phase (after the switch has been noticed)
+    driving, standing, again = (np.mean(p_stopped[s : s + 12]) for s in (8, 28, 48))
+    assert standing > 0.6
+    assert driving < 0.4 and again < 0.4
+
+
+@settings(max_examples=20, deadline=None)
+@given(n=st.integers(1, 8), seed=st.integers(0, 2**32 - 1), shared_dt=st.booleans())
+def test_imm_bank_equals_n_single_imms(n: int, seed: int, shared_dt: bool) -> None:
+    rng = np.random.default_rng(seed)
+    imm, bank = IMM([CV, NS], T, MEAS), IMMBank([CV, NS], T, MEAS)
+    A = rng.normal(size=(n, 4, 4))
+    mean, cov = rng.normal(size=(n, 4)), A @ A.transpose(0, 2, 1) + 0.1 * np.eye(4)
+    p0 = rng.dirichlet([1.0, 1.0], size=n)
+    state = bank.initial(mean, cov, p0)
+    singles = [imm.initial(Gaussian(mean[i], cov[i]), p0[i]) for i in range(n)]
+    for _ in range(4):
+        dt = float(rng.uniform(0.0, 0.4)) if shared_dt else rng.uniform(0.0, 0.4, n)
+        pmask, umask = rng.random(n) < 0.8, rng.random(n) < 0.7
+        z = mean[:, :2] + rng.normal(scale=0.5, size=(n, 2))
+        z[~umask] = np.nan
+        state = bank.update(bank.predict(state, dt, pmask), z, umask)
+        for i in range(n):
+            if pmask[i]:
+                singles[i] = imm.predict(singles[i], dt if shared_dt else float(dt[i]))
+            if umask[i]:
+                singles[i] = imm.update(singles[i], z[i])
+    cm, cc = state.combined()
+    for i in range(n):
+        assert_allclose(state.probs[i], singles[i].probs, rtol=1e-9, atol=1e-12)
+        for j in range(2):
+            assert_allclose(state.means[i, j], singles[i].components[j].mean, rtol=1e-9, atol=1e-9)
+            assert_allclose(state.covs[i, j], singles[i].components[j].cov, rtol=1e-9, atol=1e-9)
+        comb = singles[i].combined()
+        assert_allclose(cm[i], comb.mean, rtol=1e-9, atol=1e-9)
+        assert_allclose(cc[i], comb.cov, rtol=1e-9, atol=1e-9)
+
+
+def test_imm_bank_gating_uses_the_combined_estimate() -> None:
+    bank = IMMBank([CV, NS], T, MEAS)
+    state = bank.initial(np.zeros((2, 4)), np.tile(np.eye(4), (2, 1, 1)), [0.5, 0.5])
+    state = bank.predict(state, 0.1)
+    cm, cc = state.combined()
+    d2 = bank.mahalanobis2(state, np.array([[1.0, 0.0], [0.0, 2.0]]))
+    assert d2.shape == (2, 2)
+    S0 = cc[0, :2, :2] + MEAS.R
+    assert d2[0, 0] == pytest.approx(float(np.array([1.0, 0.0]) @ np.linalg.solve(S0, [1.0, 0.0])))
+
+
+def test_far_off_measurement_does_not_underflow_mode_probabilities() -> None:
+    imm = IMM([CV, NS], T, MEAS)
+    b = imm.update(imm.predict(imm.initial(Gaussian(np.zeros(4), np.eye(4) * 1e-4)), 0.1), [1e3, 0])
+    assert np.isfinite(b.probs).all() and b.probs.sum() == pytest.approx(1.0)
+
+
+# -- bad input ----------------------------------------------------------------
+
+
+def test_row_stochastic_matrix_is_rejected_with_the_convention() -> None:
+    with pytest.raises(NotStochasticError, match="column-stochastic"):
+        IMM([CV, NS], T.T, MEAS)
+
+
+def test_imm_bad_input() -> None:
+    with pytest.raises(NegativeProbabilityError, match="transition"):
+        IMM([CV, NS], [[1.1, 0.0], [-0.1, 1.0]], MEAS)
+    with pytest.raises(ShapeError, match="transition"):
+        IMMBank([CV, NS], np.eye(3), MEAS)
+    with pytest.raises(ShapeError, match="models: expected one common state dimension"):
+        IMM([CV, ConstantAcceleration(1.0)], np.eye(2), MEAS)
+    with pytest.raises(ValidationError, match="models: expected at least two"):
+        IMM([CV], np.eye(1), MEAS)
+    imm = IMM([CV, NS], T, MEAS)
+    with pytest.raises(NotStochasticError, match="probs"):
+        imm.initial(Gaussian(np.zeros(4), np.eye(4)), [0.5, 0.6])
+    with pytest.raises(TimeOrderError, match="dt"):
+        imm.predict(imm.initial(Gaussian(np.zeros(4), np.eye(4))), -0.1)
+    bank = IMMBank([CV, NS], T, MEAS)
+    state = bank.initial(np.zeros((2, 4)), np.tile(np.eye(4), (2, 1, 1)))
+    with pytest.raises(TimeOrderError, match="dt"):
+        bank.predict(state, np.array([0.1, -0.1]))
+    with pytest.raises(ShapeError, match="z"):
+        bank.update(state, np.zeros((3, 2)))
+    with pytest.raises(ValidationError, match="cov: expected a positive semi-definite"):
+        bank.initial(np.zeros((1, 4)), -np.eye(4)[None])
