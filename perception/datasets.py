@@ -385,7 +385,7 @@ def _room_trial(cfg: DatasetConfig, trial: int, n_frames: int, rate: float,
         if np.hypot(*(a - b)) < 1.0:
             continue
         extra.append(ObjectSpec("person", 200 + j,
-                                {"leg_radius": float(rng.uniform(0.05, 0.065))},
+                                {"leg_radius": float(rng.uniform(0.07, 0.09))},
                                 {"waypoints": [a.tolist(), b.tolist()],
                                  "speed": float(rng.uniform(0.6, 1.3)),
                                  "start": float(rng.uniform(0, duration / 2))}))

@@ -313,7 +313,7 @@ def _gait_legs(
 
 
 def pedestrian(
-    leg_radius: float = 0.06, stance: float = 0.2, amplitude: float = 0.22, stride: float = 1.3
+    leg_radius: float = 0.08, stance: float = 0.22, amplitude: float = 0.22, stride: float = 1.3
 ) -> SceneObject:
     r"""A walking person: two legs of radius ``leg_radius`` swinging with the distance walked.
 
