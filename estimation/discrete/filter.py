@@ -111,10 +111,13 @@ class StepRecord:
         lines = []
         head = []
         if self.predicted_step:
-            head.append(f"predict u={self.control!r}" + (f", dt={self.dt}" if self.dt else ""))
+            head.append(f"predict u={self.control!r}" + (f", dt={self.dt}" if self.dt is not None else ""))
         if self.likelihood is not None:
-            z = self.measurement if self.measurement is not None else "<likelihood vector>"
-            head.append(f"update z={z!r}")
+            head.append(
+                f"update z={self.measurement!r}"
+                if self.measurement is not None
+                else "update with a likelihood vector"
+            )
         lines.append("step: " + ("; ".join(head) if head else "no-op"))
         cols = ["state", "prior", "predicted", "likelihood", "product", "posterior"]
         prod = self.product
