@@ -235,3 +235,18 @@ def test_sprt_on_the_freespace_sequence() -> None:
     assert [by_post.update(r.posterior) for r in f.history] == out
     assert sprt_decision([np.log(4), -np.log(4), np.log(4), np.log(4), np.log(4)]) == (True, 5)
     assert sprt_decision([-np.log(4)] * 3) == (False, 3)  # -4.159 <= -2.944 at step 3
+
+
+def test_explain_for_a_prediction_only_and_a_likelihood_vector() -> None:
+    f = DiscreteBayesFilter(*door_models(exact=True))
+    text = f.step("push").explain()
+    # push from (1/2, 1/2): (1/2 + 4/5 * 1/2, 1/5 * 1/2) = (9/10, 1/10); nothing to normalise
+    assert text.splitlines()[0] == "step: predict u='push'"
+    assert text.splitlines()[2].split() == ["open", "1/2", "9/10", "-", "-", "9/10"]
+    assert "normaliser" not in text
+    f.update([F(1, 9), 1])
+    # (1/9 * 9/10, 1 * 1/10) = (1/10, 1/10), eta = 1/5, posterior (1/2, 1/2)
+    text = f.history[-1].explain()
+    assert text.splitlines()[0] == "step: update with a likelihood vector"
+    assert text.splitlines()[2].split() == ["open", "9/10", "9/10", "1/9", "1/10", "1/2"]
+    assert "eta = sum(product) = 1/5" in text
