@@ -170,3 +170,25 @@ def test_kernel_propagate_equals_the_circulant_matrix_product(
     p /= p.sum(axis=1, keepdims=True)
     np.testing.assert_allclose(model.propagate(p), p @ model.matrix().T, atol=1e-15)
     np.testing.assert_allclose(model.propagate(p[0]), model.matrix() @ p[0], atol=1e-15)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(2, 5), st.data())
+def test_float_filter_agrees_with_exact_fractions(k: int, data: st.DataObject) -> None:
+    # The Fraction run is exact; the float run of the same numbers must match it to rounding.
+    def frac_vector() -> list[Fraction]:
+        w = data.draw(st.lists(st.integers(1, 20), min_size=k, max_size=k))
+        return [Fraction(x, sum(w)) for x in w]
+
+    t_exact = np.array([frac_vector() for _ in range(k)], dtype=object).T
+    prior = frac_vector()
+    exact = DiscreteBayesFilter(Categorical(prior), MarkovTransition(t_exact))
+    floats = DiscreteBayesFilter(
+        Categorical(np.array(prior, dtype=float)), MarkovTransition(t_exact.astype(float))
+    )
+    for _ in range(4):
+        lik = [Fraction(x, 7) for x in data.draw(st.lists(st.integers(1, 7), min_size=k, max_size=k))]
+        a = exact.step(None, lik)
+        b = floats.step(None, np.array(lik, dtype=float))
+        np.testing.assert_allclose(b.posterior.as_float(), a.posterior.as_float(), atol=1e-13)
+        assert abs(float(b.evidence) - float(a.evidence)) < 1e-13
