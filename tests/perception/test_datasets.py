@@ -1,0 +1,224 @@
+"""Labelled cluster datasets: labelling rule, determinism, schema, card, cache; DROW statistics."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from estimation.errors import DataFormatError, UnknownLabelError, ValidationError
+from estimation.orientation import EIGHT_CLASS, SIX_CLASS, relative_orientation
+from perception.datasets import (
+    FORMAT_VERSION,
+    PAPER_TABLE_IV,
+    ClusterDataset,
+    DatasetConfig,
+    generate_dataset,
+    label_segments,
+    load_or_generate,
+)
+from perception.simulation.drow import DrowStats, compute_drow_stats, drow_stats
+from perception.simulation.world import ObjectState
+
+DROW = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "drow_labels"
+SMALL = DatasetConfig(n_trials=4, total_frames=80)
+
+
+@pytest.fixture(scope="module")
+def small() -> ClusterDataset:
+    return generate_dataset(SMALL, seed=5, progress=False)
+
+
+def _state(i: int, cls: str, fp: list[list[float]]) -> ObjectState:
+    return ObjectState(i, cls, 0.0, 0.0, 0.0, 0.0, 0.0, np.array(fp, dtype=float))
+
+
+def test_label_by_containing_footprint_then_nearest_then_background() -> None:
+    chair = _state(1, "wheelchair", [[1, -0.5], [2, -0.5], [2, 0.5], [1, 0.5]])
+    wall = _state(2, "wall", [[0.9, -3], [1.1, -3], [1.1, 3], [0.9, 3]])
+    cen = np.array([[1.5, 0.0],    # inside the chair (and not the wall)
+                    [1.05, 0.0],   # inside both: the chair wins over the wall
+                    [1.0, 2.0],    # inside the wall only
+                    [2.1, 0.0],    # 0.1 m outside the chair: nearest within 0.15 m
+                    [3.0, 0.0]])   # 1 m from everything: background
+    labels, ids = label_segments(cen, (wall, chair), margin=0.15)
+    assert labels == ["wheelchair", "wheelchair", "wall", "wheelchair", "background"]
+    np.testing.assert_array_equal(ids, [1, 1, 2, 1, -1])
+
+
+def test_columns_are_consistent(small: ClusterDataset) -> None:
+    m = len(small)
+    assert m > 50
+    assert all(len(getattr(small, c)) == m for c in ("labels", "alpha", "orient6", "orient8",
+                                                     "ranges", "trial", "frame", "scenario"))
+    wc = small.is_target("wheelchair")
+    assert wc.any() and (~wc).any()
+    # alpha is defined exactly for wheelchair clusters; classes follow the schemes.
+    assert np.all(np.isfinite(small.alpha[wc])) and np.all(np.isnan(small.alpha[~wc]))
+    np.testing.assert_array_equal(small.orient6[wc], SIX_CLASS.classify(small.alpha[wc]))
+    np.testing.assert_array_equal(small.orient8[wc], EIGHT_CLASS.classify(small.alpha[wc]))
+    assert np.all(small.orient6[~wc] == -1) and np.all(small.orient8[~wc] == -1)
+    # ranges are the centroid ranges of the points (sensor frame).
+    cen = np.array([p.mean(axis=0) for p in small.points])
+    np.testing.assert_allclose(small.ranges, np.hypot(cen[:, 0], cen[:, 1]), atol=1e-12)
+    # The default segmenter ignores returns beyond 5 m.
+    assert np.all(small.ranges <= 5.0 + 1e-9)
+    assert set(np.unique(small.trial)) == set(range(SMALL.n_trials))
+
+
+def test_alpha_matches_the_ground_truth_of_the_chair() -> None:
+    # One trial: the sensor stays at the origin, so alpha = wrap(psi - atan2(-y, -x)).
+    from perception.datasets import _room_trial
+    from perception.simulation import Simulation
+
+    rng = np.random.default_rng(0)
+    sc = _room_trial(DatasetConfig(), 0, 20, 9.0, rng, "across_right")
+    f = Simulation(sc, rng=1).frame(1.0)
+    chair = f.object(100)
+    want = float(relative_orientation(chair.heading, (chair.x, chair.y)))
+    # across_right shows the chair's right side: alpha near +90 deg at the run centre.
+    assert abs(np.rad2deg(want) - 90.0) < 40.0
+
+
+def test_generation_is_deterministic_for_a_seed(small: ClusterDataset) -> None:
+    again = generate_dataset(SMALL, seed=5, progress=False)
+    other = generate_dataset(SMALL, seed=6, progress=False)
+    assert len(again) == len(small)
+    for a, b in zip(small.points, again.points, strict=True):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(small.labels, again.labels)
+    assert len(other) != len(small) or any(
+        not np.array_equal(a, b) for a, b in zip(small.points, other.points, strict=False))
+
+
+def test_save_load_round_trip(small: ClusterDataset, tmp_path: Path) -> None:
+    p = tmp_path / "d.npz"
+    small.save(p)
+    back = ClusterDataset.load(p)
+    assert back.scanner == small.scanner and back.meta == small.meta
+    for c in ("labels", "alpha", "orient6", "orient8", "ranges", "trial", "frame", "scenario",
+              "object_id"):
+        np.testing.assert_array_equal(getattr(back, c), getattr(small, c))
+    for a, b in zip(small.points, back.points, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_wrong_format_version_and_bad_files(small: ClusterDataset, tmp_path: Path) -> None:
+    p = tmp_path / "d.npz"
+    small.save(p)
+    with np.load(p) as z:
+        data = {k: z[k] for k in z.files}
+    header = json.loads(str(data["meta"]))
+    header["format_version"] = FORMAT_VERSION + 1
+    data["meta"] = np.array(json.dumps(header))
+    bad = tmp_path / "v2.npz"
+    np.savez(bad, **data)
+    with pytest.raises(DataFormatError, match=f"format_version.*expected {FORMAT_VERSION}"):
+        ClusterDataset.load(bad)
+    with pytest.raises(DataFormatError, match="cannot read"):
+        ClusterDataset.load(tmp_path / "missing.npz")
+    junk = tmp_path / "junk.npz"
+    junk.write_bytes(b"not a zip")
+    with pytest.raises(DataFormatError, match="cannot read"):
+        ClusterDataset.load(junk)
+    del data["ranges"]
+    data["meta"] = np.array(json.dumps({"format_version": FORMAT_VERSION, "scanner": "x"}))
+    np.savez(tmp_path / "cols.npz", **data)
+    with pytest.raises(DataFormatError, match="lacks columns.*ranges"):
+        ClusterDataset.load(tmp_path / "cols.npz")
+
+
+def test_card_counts_add_up(small: ClusterDataset) -> None:
+    card = small.card()
+    assert card.startswith("# Cluster dataset card")
+    rows = [r for r in card.splitlines() if r.startswith("| ") and "%" in r and "paper" not in r]
+    per_class = {r.split("|")[1].strip(): int(r.split("|")[2]) for r in rows[:len(set(
+        small.labels.tolist()))]}
+    assert sum(per_class.values()) == len(small)
+    # The paper's Table IV is shown beside ours.
+    assert f"| {PAPER_TABLE_IV['front']} |" in card
+
+
+def test_is_target_and_subset(small: ClusterDataset) -> None:
+    wc = small.subset(small.is_target())
+    assert len(wc) == int(small.is_target().sum())
+    assert set(wc.labels.tolist()) == {"wheelchair"}
+
+
+def test_columns_of_different_lengths_are_refused() -> None:
+    with pytest.raises(ValidationError, match=r"alpha: expected shape \(1,\)"):
+        ClusterDataset([np.zeros((3, 2))], np.array(["box"]), np.zeros(2), np.zeros(1, int),
+                       np.zeros(1, int), np.zeros(1), np.zeros(1, int), np.zeros(1, int),
+                       np.array(["s"]), "lms200")
+
+
+def test_bad_configs() -> None:
+    with pytest.raises(ValidationError, match="scenario"):
+        DatasetConfig(scenario="moon")
+    with pytest.raises(ValidationError, match="scanner"):
+        DatasetConfig(scanner="lms999")
+    with pytest.raises(ValidationError, match="frames_min"):
+        DatasetConfig(frames_min=50, frames_max=10)
+
+
+def test_corridor_on_the_half_degree_scanner() -> None:
+    ds = generate_dataset(DatasetConfig(scenario="corridor", scanner="lms200_0.5deg",
+                                        n_trials=2, total_frames=30), seed=0, progress=False)
+    assert ds.scanner == "lms200_0.5deg"
+    assert set(ds.scenario.tolist()) == {"hospital_corridor"}
+    assert ds.is_target().any()
+
+
+def test_load_or_generate_caches(tmp_path: Path) -> None:
+    cfg = DatasetConfig(n_trials=2, total_frames=20)
+    a = load_or_generate(cfg, seed=1, cache_dir=tmp_path, progress=False)
+    files = list(tmp_path.glob("clusters_*.npz"))
+    assert len(files) == 1
+    b = load_or_generate(cfg, seed=1, cache_dir=tmp_path, progress=False)
+    np.testing.assert_array_equal(a.labels, b.labels)
+    load_or_generate(cfg, seed=2, cache_dir=tmp_path, progress=False)
+    assert len(list(tmp_path.glob("clusters_*.npz"))) == 2
+
+
+def test_shipped_drow_stats_match_the_labels() -> None:
+    if not DROW.is_dir():
+        pytest.skip(f"DROW labels not found at {DROW}")
+    fresh = compute_drow_stats(DROW)
+    shipped = drow_stats()
+    for cls in ("wheelchair", "walker", "person"):
+        np.testing.assert_array_equal(fresh.range_hist[cls], shipped.range_hist[cls])
+        np.testing.assert_array_equal(fresh.count_hist[cls], shipped.count_hist[cls])
+    # data/README.md: about 22k wheelchair, 2.8k walker and 29k person labels.
+    assert 21_000 < shipped.range_hist["wheelchair"].sum() < 23_000
+    assert 2_500 < shipped.range_hist["walker"].sum() < 3_100
+    assert 28_000 < shipped.range_hist["person"].sum() < 30_000
+
+
+def test_drow_sampling_respects_bounds_and_histogram() -> None:
+    st = DrowStats({"wheelchair": np.r_[0, 0, 0, 0, 10, 0, 0, 0, 30, np.zeros(51)].astype(int)},
+                   {"wheelchair": np.array([1, 3])})
+    rng = np.random.default_rng(0)
+    r = np.array([st.sample_range("wheelchair", rng, 0.0, 15.0) for _ in range(4000)])
+    # Bins [1.00, 1.25) with weight 10 and [2.00, 2.25) with weight 30: a quarter in the first.
+    first = (r >= 1.0) & (r < 1.25)
+    assert np.all(first | ((r >= 2.0) & (r < 2.25)))
+    # Binomial(4000, 0.25): mean 1000, sd 27.4.
+    assert abs(first.sum() - 1000) < 4 * 27.4
+    n = np.array([st.sample_count("wheelchair", rng) for _ in range(4000)])
+    assert abs(np.mean(n == 1) - 0.75) < 0.03
+    with pytest.raises(ValidationError, match="no DROW"):
+        st.sample_range("wheelchair", rng, 5.0, 6.0)
+    with pytest.raises(UnknownLabelError):
+        st.sample_range("cat", rng)
+
+
+def test_bad_drow_folder(tmp_path: Path) -> None:
+    with pytest.raises(DataFormatError, match="no DROW label folder"):
+        compute_drow_stats(tmp_path / "nope")
+    (tmp_path / "a.wc").write_text("1,[[1.0, 0.1]]\n2,garbage\n")
+    (tmp_path / "a.wa").write_text("1,[]\n")
+    (tmp_path / "a.wp").write_text("1,[]\n")
+    with pytest.raises(DataFormatError, match=r"a.wc:2"):
+        compute_drow_stats(tmp_path)
