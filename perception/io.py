@@ -40,6 +40,7 @@ __all__ = [
     "read_pose_arrays",
     "read_people",
     "write_run",
+    "write_simulation",
     "LEG_TRACKER_MSGDEFS",
 ]
 
@@ -380,3 +381,36 @@ def write_run(
                 )
                 writer.write(c_tf, t_ns, store.serialize_ros1(
                     T["tf2_msgs/msg/TFMessage"](transforms=[tr]), "tf2_msgs/msg/TFMessage"))
+
+
+def write_simulation(
+    path: str | Path,
+    frames: Sequence[Any],
+    classes: Sequence[str] = ("wheelchair", "powered_wheelchair", "person", "walker"),
+    *,
+    scan_topic: str = "/scan",
+    world_frame: str = "map",
+) -> dict[str, str]:
+    """Write simulated frames (:class:`perception.simulation.SimFrame`) with their ground truth.
+
+    Each class of ``classes`` becomes a ``geometry_msgs/PoseArray`` topic
+    ``/ground_truth/<class>`` with the world pose ``(x, y, heading)`` of every
+    object of that class in each frame; the sensor pose goes to ``/tf``. See
+    :func:`write_run`.
+
+    Returns
+    -------
+    dict
+        The ground-truth topics written, class to topic name.
+    """
+    if len(frames) == 0:
+        raise ValidationError("frames: expected at least one frame")
+    topics = {c: f"/ground_truth/{c}" for c in classes}
+    truth = {
+        topics[c]: [np.array([(o.x, o.y, o.heading) for o in f.objects if o.cls == c],
+                             dtype=float).reshape(-1, 3) for f in frames]
+        for c in classes
+    }
+    write_run(path, [f.scan for f in frames], truth, sensor_poses=[f.sensor_pose for f in frames],
+              scan_topic=scan_topic, world_frame=world_frame)
+    return topics

@@ -16,6 +16,7 @@ from perception.io import (
     read_pose_arrays,
     read_scans,
     write_run,
+    write_simulation,
 )
 from perception.scan import LaserScan
 
@@ -200,3 +201,20 @@ def test_leg_tracker_people_messages(tmp_path: Path) -> None:
     assert stamp == 12.5
     assert (people[0].id, people[0].x, people[0].y) == (7, 1.5, -0.5)
     assert people[0].yaw == pytest.approx(yaw, abs=1e-12)
+
+
+def test_simulated_run_to_bag_and_back(tmp_path: Path) -> None:
+    from perception.simulation import Simulation, load_scenario
+
+    frames = Simulation(load_scenario("room_a"), rng=0).run(duration=1.0)
+    path = tmp_path / "sim.bag"
+    topics = write_simulation(path, frames)
+    back = read_scans(path)
+    assert len(back) == len(frames) == 9
+    for f, b in zip(frames, back, strict=True):
+        # float32 storage: the read ranges are the written ones rounded to float32.
+        np.testing.assert_array_equal(b.ranges, f.scan.ranges.astype(np.float32))
+    chairs = read_pose_arrays(path, topics["wheelchair"])
+    for f, (_, poses) in zip(frames, chairs, strict=True):
+        want = [(o.x, o.y, o.heading) for o in f.objects if o.cls == "wheelchair"]
+        np.testing.assert_allclose(poses, np.array(want).reshape(-1, 3), atol=1e-12)
