@@ -192,9 +192,12 @@ def plot(rows: list[dict[str, float | int]], path: Path, n_filters: int) -> None
         for j, (key, name) in enumerate(keys):
             ax.bar(x + j * width, [float(r[key]) for r in rows], width, label=name)
         ax.set_xticks(x + width * (len(keys) - 1) / 2, labels)
+        top = max(float(r[k]) for r in rows for k, _ in keys)
         if log:  # the bank and the loop differ by up to 400x
             ax.set_yscale("log")
-            ax.set_ylim(10, 20 * max(float(r[k]) for r in rows for k, _ in keys))
+            ax.set_ylim(10, 20 * top)
+        else:  # room for the legend above the bars
+            ax.set_ylim(0, 1.45 * top)
         ax.set_ylabel("microseconds" + (" (log scale)" if log else ""))
         ax.set_title(title)
         ax.legend(fontsize=8, loc="upper left")
