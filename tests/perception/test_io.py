@@ -218,3 +218,27 @@ def test_simulated_run_to_bag_and_back(tmp_path: Path) -> None:
     for f, (_, poses) in zip(frames, chairs, strict=True):
         want = [(o.x, o.y, o.heading) for o in f.objects if o.cls == "wheelchair"]
         np.testing.assert_allclose(poses, np.array(want).reshape(-1, 3), atol=1e-12)
+
+
+@pytest.mark.parametrize("storage", ["SQLITE3", "MCAP"])
+def test_ros2_bags_are_read_too(tmp_path: Path, storage: str) -> None:
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    T = store.types
+    ranges = np.array([1.0, 2.5, np.inf, 0.0], dtype=np.float32)
+    msg = T["sensor_msgs/msg/LaserScan"](
+        header=T["std_msgs/msg/Header"](
+            stamp=T["builtin_interfaces/msg/Time"](sec=3, nanosec=250_000_000), frame_id="base"),
+        angle_min=-0.1, angle_max=0.2, angle_increment=0.1, time_increment=0.0, scan_time=0.1,
+        range_min=0.05, range_max=10.0, ranges=ranges, intensities=np.zeros(0, np.float32))
+    path = tmp_path / "ros2bag"
+    with Writer(path, version=9, storage_plugin=getattr(StoragePlugin, storage)) as w:
+        c = w.add_connection("/scan", "sensor_msgs/msg/LaserScan", typestore=store)
+        w.write(c, 3_250_000_000, store.serialize_cdr(msg, "sensor_msgs/msg/LaserScan"))
+    [scan] = read_scans(path)
+    assert scan.stamp == 3.25 and scan.frame_id == "base"
+    np.testing.assert_array_equal(scan.ranges, ranges.astype(float))
+    # 0 and inf mean no return.
+    np.testing.assert_array_equal(scan.valid, [True, True, False, False])
