@@ -7,7 +7,10 @@ Scanners: the LMS200 (181 beams) and the 360-deg 1440-beam preset.
 
 Peers, in the same run, checked to give the same ranges (1e-9 m) first:
 
-* ``cast_rays``: every beam x every primitive in one set of numpy array ops;
+* ``cast_rays``: for evenly spaced beams, each primitive's angular interval
+  picks the beams that can meet it and all those (beam, primitive) pairs are
+  intersected in one set of numpy array ops (dense beam x primitive arrays for
+  uneven beams);
 * per-primitive loop: a Python loop over primitives, numpy over beams (the
   usual "for each obstacle" simulator);
 * per-beam loop: a Python loop over beams, numpy over primitives.
@@ -183,9 +186,11 @@ def main() -> None:
             f"moving sensor, 5 wheelchairs, 3 people, a walker, furniture): {t_corr:.2f} s "
             "(target: well under 30 s).", "",
             "Notes", "",
-            "- `cast_rays` forms the (B, S) and (B, C) intersection parameters in one go "
-            "(see `perception/simulation/geometry.py`); the loops are the two obvious "
-            "alternatives.",
+            "- `cast_rays` takes each primitive's angular interval (a circle spans "
+            "phi +- asin(r/d), a segment the arc between its ends' bearings), pairs it with "
+            "the beams inside and intersects all pairs at once (see "
+            "`perception/simulation/geometry.py`); uneven beam angles fall back to dense "
+            "(B, S) and (B, C) arrays. The loops are the two obvious alternatives.",
             "- `Simulation.frame` adds placing the moving objects' primitives, the noise model "
             "(range noise, quantisation, dropouts, mixed pixels, see-through spokes) and the "
             "ground-truth states; that overhead, not the casting, dominates at 181 beams.",

@@ -192,31 +192,38 @@ def fig_orientations() -> None:
     plt.close(fig)
 
 
-def fig_scene() -> None:
-    sc = load_scenario("room_a")
-    sim = Simulation(sc, rng=2)
-    f = sim.frame(6.0)
+def _scene_panel(ax: plt.Axes, name: str, t: float, seed: int) -> None:
+    f = Simulation(load_scenario(name), rng=seed).frame(t)
     p = f.scan.cartesian()
-    fig, ax = plt.subplots(figsize=(7, 7.5))
-    colours = {"wheelchair": "C3", "person": "C2", "wall": "0.6"}
+    x, y, yaw = f.sensor_pose
+    c, s = np.cos(yaw), np.sin(yaw)
+    pw = np.column_stack((x + c * p[:, 0] - s * p[:, 1], y + s * p[:, 0] + c * p[:, 1]))
+    colours = {"wheelchair": "C3", "person": "C2", "walker": "C1", "wall": "0.6"}
     for o in f.objects:
-        fp = o.footprint
-        ax.fill(*fp.T, alpha=0.12 if o.cls != "wall" else 0.05,
+        ax.fill(*o.footprint.T, alpha=0.12 if o.cls != "wall" else 0.05,
                 color=colours.get(o.cls, "C0"))
         if o.cls != "wall":
-            ax.text(o.x, o.y + 0.05, o.cls, fontsize=7, ha="center")
-    owner = f.beam_owner[f.scan.valid]
+            ax.text(o.x, o.y + 0.05, o.cls.replace("_", " "), fontsize=6, ha="center")
     cls_of = {o.id: o.cls for o in f.objects}
-    cols = [colours.get(cls_of.get(int(i), ""), "C0") for i in owner]
-    ax.scatter(p[:, 0], p[:, 1], s=6, c=cols)
-    ax.plot(0, 0, "k^", ms=9)
+    cols = [colours.get(cls_of.get(int(i), ""), "C0") for i in f.beam_owner[f.scan.valid]]
+    ax.scatter(pw[:, 0], pw[:, 1], s=5, c=cols)
+    ax.plot(x, y, "k^", ms=8)
     ax.set_aspect("equal")
-    ax.set_title("room_a at t = 6 s: LMS200 (181 beams, 1 deg) scan coloured by the object hit\n"
-                 "(red: wheelchair, green: person, grey: walls, blue: props); shaded: footprints",
-                 fontsize=9)
+    ax.set_title(f"{name} at t = {t:.0f} s", fontsize=9)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    fig.tight_layout()
+
+
+def fig_scene() -> None:
+    fig = plt.figure(figsize=(12, 7.5))
+    ax1 = fig.add_axes((0.05, 0.08, 0.36, 0.82))
+    ax2 = fig.add_axes((0.46, 0.35, 0.52, 0.4))
+    _scene_panel(ax1, "room_a", 6.0, 2)
+    _scene_panel(ax2, "hospital_corridor", 14.0, 2)
+    ax2.set_xlim(-1, 16)
+    fig.suptitle("LMS200 (181 beams, 1 deg, 8 m) scans in the world frame, coloured by the object "
+                 "hit\n(red: wheelchair, green: person, orange: walker, grey: walls, blue: "
+                 "furniture); shaded: labelling footprints; triangle: sensor", fontsize=10)
     fig.savefig(IMG / "sim_scene.png", dpi=100)
     plt.close(fig)
 
