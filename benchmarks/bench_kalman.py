@@ -22,13 +22,22 @@ import os
 import platform
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
+from filterpy.kalman import IMMEstimator
 from filterpy.kalman import KalmanFilter as FilterpyKF
 from tqdm import tqdm
 
 from estimation.beliefs import Gaussian
-from estimation.kalman import ConstantVelocity, KalmanFilter, KalmanFilterBank, PositionMeasurement
+from estimation.kalman import (
+    ConstantVelocity,
+    IMMBank,
+    KalmanFilter,
+    KalmanFilterBank,
+    NearlyStationary,
+    PositionMeasurement,
+)
 
 DT = 0.1
 Q_PSD = 0.5
@@ -43,7 +52,9 @@ def _best(fn: Callable[[], object], number: int) -> float:
     return (time.perf_counter() - t0) / number
 
 
-def _filterpy(cv: ConstantVelocity, meas: PositionMeasurement, x0: np.ndarray) -> FilterpyKF:
+def _filterpy(
+    cv: ConstantVelocity | NearlyStationary, meas: PositionMeasurement, x0: np.ndarray
+) -> FilterpyKF:
     f = FilterpyKF(dim_x=4, dim_z=2)
     f.F = cv.F(DT)
     f.Q = cv.Q(DT)
@@ -74,15 +85,18 @@ def run(n_tracks: int = 1000, repeat: int = 7, seed: int = 0) -> dict[str, float
     Z = rng.normal(size=(n_tracks, 2))
     state = [x0.copy(), np.broadcast_to(np.eye(4), (n_tracks, 4, 4)).copy()]
     fps = [_filterpy(cv, meas, x0[i]) for i in range(n_tracks)]
-    dts = rng.uniform(0.05, 0.15, n_tracks)
+    # a new per-track dt every scan, as in tracking (so no cached F, Q)
+    dts = [rng.uniform(0.05, 0.15, n_tracks) for _ in range(16)]
     mask = rng.random(n_tracks) < 0.8
+    calls = [0]
 
     def ours_bank() -> None:
         m, P = bank.predict(state[0], state[1], DT)
         state[0], state[1] = bank.update(m, P, Z)
 
     def ours_bank_masked() -> None:
-        m, P = bank.predict(state[0], state[1], dts)
+        calls[0] += 1
+        m, P = bank.predict(state[0], state[1], dts[calls[0] % len(dts)])
         state[0], state[1] = bank.update(m, P, Z, mask=mask)
 
     def filterpy_loop() -> None:
@@ -90,17 +104,41 @@ def run(n_tracks: int = 1000, repeat: int = 7, seed: int = 0) -> dict[str, float
             f.predict()
             f.update(Z[i])
 
+    ns = NearlyStationary()
+    transition = np.array([[0.95, 0.1], [0.05, 0.9]])  # column-stochastic
+    imm_bank = IMMBank([cv, ns], transition, meas)
+    imm_state = [imm_bank.initial(x0, np.broadcast_to(np.eye(4), (n_tracks, 4, 4)))]
+    fp_imms = [
+        IMMEstimator(
+            [_filterpy(cv, meas, x0[i]), _filterpy(ns, meas, x0[i])], [0.5, 0.5], transition.T
+        )
+        for i in range(n_tracks)
+    ]
+
+    def ours_imm_bank() -> None:
+        imm_state[0] = imm_bank.update(imm_bank.predict(imm_state[0], DT), Z)
+
+    def filterpy_imm_loop() -> None:
+        for i, imm in enumerate(fp_imms):
+            imm.predict()
+            imm.update(Z[i])
+
     cases = {
-        "single_ours": (ours_single, 5000),
-        "single_filterpy": (filterpy_single, 5000),
+        "single_ours": (ours_single, 1000),
+        "single_filterpy": (filterpy_single, 1000),
         "bank_ours": (ours_bank, 200),
         "bank_ours_dt_mask": (ours_bank_masked, 200),
         "loop_filterpy": (filterpy_loop, 3),
+        "imm_bank_ours": (ours_imm_bank, 50),
+        "imm_loop_filterpy": (filterpy_imm_loop, 1),
     }
     best = dict.fromkeys(cases, np.inf)
     for _ in tqdm(range(repeat), desc="bench_kalman rounds"):
         for name, (fn, number) in cases.items():
-            best[name] = min(best[name], _best(fn, number))
+            # the single-filter chunks are short: ten per round, so that one quiet
+            # stretch of the shared machine is enough for each peer
+            for _ in range(10 if name.startswith("single") else 1):
+                best[name] = min(best[name], _best(fn, number))
     return best
 
 
@@ -115,6 +153,11 @@ def report(best: dict[str, float], n_tracks: int, command: str) -> str:
             us["bank_ours_dt_mask"],
             us["loop_filterpy"],
         ),
+        (
+            f"{n_tracks} IMM(CV, NearlyStationary) tracks, predict+update",
+            us["imm_bank_ours"],
+            us["imm_loop_filterpy"],
+        ),
     ]
     lines = [
         "| case | wheelsense (us) | filterpy (us) | speed-up |",
@@ -128,14 +171,43 @@ def report(best: dict[str, float], n_tracks: int, command: str) -> str:
     )
 
 
+NOTES = """\
+Notes:
+
+* Both sides run the same equations (Joseph-form update) on the same data; the
+  tests check they agree to 1e-9 (`tests/estimation/test_kalman_filter.py`,
+  `test_kalman_bank.py`, `test_kalman_imm.py`).
+* filterpy has no batched form, so "many targets" in filterpy is a Python loop
+  over filter objects, the comparison the targets ask for.
+* The per-track-dt row draws new `dt` values for every call (as in tracking, so
+  no cached `F`, `Q`): building `(N, d, d)` transition matrices and the batched
+  `F P F^T` with per-track `F` cost about as much as the update.
+* The machine is shared with other jobs; each number is the best of several
+  rounds, and peers alternate within a round, so ratios are fairer than the
+  absolute times.
+"""
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tracks", type=int, default=1000)
     parser.add_argument("--repeat", type=int, default=7)
-    parser.add_argument("--write", action="store_true", help="print the markdown table only")
+    parser.add_argument("--write", action="store_true", help="write docs/benchmarks/kalman.md")
     args = parser.parse_args()
     best = run(args.tracks, args.repeat)
-    print(report(best, args.tracks, ".venv/bin/python -m benchmarks.bench_kalman"))
+    command = ".venv/bin/python -m benchmarks.bench_kalman" + (" --write" if args.write else "")
+    table = report(best, args.tracks, command)
+    print(table)
+    if args.write:
+        out = Path(__file__).resolve().parents[1] / "docs" / "benchmarks" / "kalman.md"
+        title = "# Kalman filter benchmark: wheelsense vs filterpy\n\n"
+        targets = (
+            "Targets (issue 2): the bank of 1000 constant-velocity filters at least 50x faster "
+            "than looping 1000 filterpy `KalmanFilter`s; a single filter no slower than "
+            "filterpy.\n\n"
+        )
+        out.write_text(title + targets + table + "\n\n" + NOTES)
+        print(f"wrote {out}")
 
 
 if __name__ == "__main__":

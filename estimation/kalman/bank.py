@@ -212,15 +212,15 @@ class KalmanFilterBank:
             np.matmul(P.reshape(n * d, d), FT, out=PFT.reshape(n * d, d))
             np.matmul(F, PFT, out=FP)
         else:
-            mu_new = np.einsum("nij,nj->ni", F, mu)
+            mu_new = (F @ mu[:, :, None])[:, :, 0]
             np.matmul(F, P, out=FP)
             FP = FP @ FT
         FP += Q
         P_new = self._symmetrised(FP)
-        if mk is not None:
+        if mk is not None:  # copyto with where: one in-place pass, no gather/scatter copies
             keep = ~mk
-            mu_new[keep] = mu[keep]
-            P_new[keep] = P[keep]
+            np.copyto(mu_new, mu, where=keep[:, None])
+            np.copyto(P_new, P, where=keep[:, None, None])
         return mu_new, P_new
 
     def innovation(
@@ -313,10 +313,10 @@ class KalmanFilterBank:
         np.matmul(G, KT, out=GKT)
         np.subtract(L, GKT, out=L)
         P_new = self._symmetrised(L)
-        if mk is not None:
+        if mk is not None:  # copyto with where: one in-place pass, no gather/scatter copies
             keep = ~mk
-            mu_new[keep] = mu[keep]
-            P_new[keep] = P[keep]
+            np.copyto(mu_new, mu, where=keep[:, None])
+            np.copyto(P_new, P, where=keep[:, None, None])
         return mu_new, P_new
 
     def log_likelihood(

@@ -80,23 +80,18 @@ def check_dt_batch(dt: ArrayLike, n: int | None = None) -> Array:
     return arr
 
 
-def _kron_eye(block: Array, ndim: int) -> Array:
-    """``block (..., k, k)`` Kronecker ``I_ndim`` -> ``(..., k*ndim, k*ndim)``."""
-    lead, k = block.shape[:-2], block.shape[-1]
-    out = np.zeros((*lead, k, ndim, k, ndim))
-    for ax in range(ndim):  # a loop over axes (2), not tracks: one strided copy each
-        out[..., :, ax, :, ax] = block
-    return out.reshape(*lead, k * ndim, k * ndim)
-
-
-def _matrix(rows: list[list[Array | float]], dt: Array) -> Array:
-    """Assemble per-step scalars (arrays shaped like ``dt`` or constants) into ``(..., k, k)``."""
+def _matrix(rows: list[list[Array | float]], dt: Array, ndim: int) -> Array:
+    """Per-axis block ``rows`` (k x k entries, each a constant or shaped like ``dt``) Kronecker
+    ``I_ndim``, shape ``(*dt.shape, k*ndim, k*ndim)``, filled entry by entry (no temporaries)."""
     k = len(rows)
-    out = np.empty((*dt.shape, k, k))
+    out = np.zeros((*dt.shape, k, ndim, k, ndim))
     for i, row in enumerate(rows):
         for j, value in enumerate(row):
-            out[..., i, j] = value
-    return out
+            if isinstance(value, float) and value == 0.0:
+                continue
+            for ax in range(ndim):  # loops over blocks and axes, never over tracks
+                out[..., i, ax, j, ax] = value
+    return out.reshape(*dt.shape, k * ndim, k * ndim)
 
 
 @runtime_checkable
@@ -141,7 +136,7 @@ class MeasurementModel(Protocol):
 
 
 class _Kinematic:
-    """Shared machinery: subclasses give the per-axis blocks ``A(dt)``, ``B(dt)``."""
+    """Shared machinery: subclasses give ``A(dt) (x) I`` and ``B(dt) (x) I`` via ``_blocks``."""
 
     ndim: int
 
@@ -161,32 +156,32 @@ class _Kinematic:
     def F(self, dt: float) -> Array:
         """Transition matrix :math:`F(\\Delta t) = A(\\Delta t) \\otimes I`, shape ``(d, d)``."""
         a, _ = self._blocks(np.asarray(check_dt(dt)))
-        return _kron_eye(a, self.ndim)
+        return a
 
     def Q(self, dt: float) -> Array:
         """Process-noise covariance :math:`Q(\\Delta t) = B(\\Delta t) \\otimes I`, ``(d, d)``."""
         _, b = self._blocks(np.asarray(check_dt(dt)))
-        return _kron_eye(b, self.ndim)
+        return b
 
     def FQ(self, dt: float) -> tuple[Array, Array]:
         """Both ``F(dt)`` and ``Q(dt)`` in one call (the filters' hot path)."""
         a, b = self._blocks(np.asarray(check_dt(dt)))
-        return _kron_eye(a, self.ndim), _kron_eye(b, self.ndim)
+        return a, b
 
     def F_batch(self, dt: ArrayLike) -> Array:
         """Transition matrices for per-track ``dt (N,)``, shape ``(N, d, d)``."""
         a, _ = self._blocks(check_dt_batch(dt))
-        return _kron_eye(a, self.ndim)
+        return a
 
     def Q_batch(self, dt: ArrayLike) -> Array:
         """Process-noise covariances for per-track ``dt (N,)``, shape ``(N, d, d)``."""
         _, b = self._blocks(check_dt_batch(dt))
-        return _kron_eye(b, self.ndim)
+        return b
 
     def FQ_batch(self, dt: ArrayLike) -> tuple[Array, Array]:
         """Both ``F_batch(dt)`` and ``Q_batch(dt)``, each ``(N, d, d)``."""
         a, b = self._blocks(check_dt_batch(dt))
-        return _kron_eye(a, self.ndim), _kron_eye(b, self.ndim)
+        return a, b
 
 
 def _check_positive(value: float, name: str, allow_zero: bool = True) -> float:
@@ -238,8 +233,8 @@ class ConstantVelocity(_Kinematic):
 
     def _blocks(self, dt: Array) -> tuple[Array, Array]:
         q, dt2 = self.q, dt * dt
-        a = _matrix([[1.0, dt], [0.0, 1.0]], dt)
-        b = _matrix([[q * dt2 * dt / 3.0, q * dt2 / 2.0], [q * dt2 / 2.0, q * dt]], dt)
+        a = _matrix([[1.0, dt], [0.0, 1.0]], dt, self.ndim)
+        b = _matrix([[q * dt2 * dt / 3.0, q * dt2 / 2.0], [q * dt2 / 2.0, q * dt]], dt, self.ndim)
         return a, b
 
 
@@ -279,7 +274,7 @@ class ConstantAcceleration(_Kinematic):
     def _blocks(self, dt: Array) -> tuple[Array, Array]:
         q, t2 = self.q, dt * dt
         t3 = t2 * dt
-        a = _matrix([[1.0, dt, t2 / 2.0], [0.0, 1.0, dt], [0.0, 0.0, 1.0]], dt)
+        a = _matrix([[1.0, dt, t2 / 2.0], [0.0, 1.0, dt], [0.0, 0.0, 1.0]], dt, self.ndim)
         b = _matrix(
             [
                 [q * t3 * t2 / 20.0, q * t2 * t2 / 8.0, q * t3 / 6.0],
@@ -287,6 +282,7 @@ class ConstantAcceleration(_Kinematic):
                 [q * t3 / 6.0, q * t2 / 2.0, q * dt],
             ],
             dt,
+            self.ndim,
         )
         return a, b
 
@@ -318,7 +314,7 @@ class RandomWalk(_Kinematic):
         return 1
 
     def _blocks(self, dt: Array) -> tuple[Array, Array]:
-        return _matrix([[1.0]], dt), _matrix([[self.q * dt]], dt)
+        return _matrix([[1.0]], dt, self.ndim), _matrix([[self.q * dt]], dt, self.ndim)
 
 
 @dataclass(frozen=True)
@@ -377,8 +373,8 @@ class NearlyStationary(_Kinematic):
         qxx = 2.0 * s2 * tau * (dt - 2.0 * tau * one_minus_a + 0.5 * tau * one_minus_a2)
         qxx = np.maximum(qxx, 0.0) + self.q_position * dt  # clip float cancellation at tiny dt
         qxv = s2 * tau * one_minus_a**2
-        fa = _matrix([[1.0, tau * one_minus_a], [0.0, a]], dt)
-        fb = _matrix([[qxx, qxv], [qxv, s2 * one_minus_a2]], dt)
+        fa = _matrix([[1.0, tau * one_minus_a], [0.0, a]], dt, self.ndim)
+        fb = _matrix([[qxx, qxv], [qxv, s2 * one_minus_a2]], dt, self.ndim)
         return fa, fb
 
 
