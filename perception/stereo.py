@@ -58,6 +58,7 @@ __all__ = [
     "FreespaceMeasurement",
     "extract_freespace",
     "measure_freespace",
+    "free_runs",
     "as_gray_pair",
 ]
 
@@ -638,7 +639,7 @@ def distance_map(points: PointMap, lateral_range: tuple[float, float] = (-2.0, 2
                  bin_width: float = 0.02, max_range: float = 5.0, floor_clearance: float = 0.10,
                  wall_height: float = 0.60, max_height: float = 2.5, slab: float = 0.30,
                  percentile: float | None = 2.0, min_points: int = 20, cluster_points: int = 8,
-                 cluster_size: float = 0.03) -> DistanceMap:
+                 cluster_size: float = 0.03, depth_step: float = 0.5) -> DistanceMap:
     r"""Project the point map onto the floor plane (section 2.2, steps 1-4).
 
     For bin :math:`i` with points :math:`P_i` (lateral :math:`y` in the bin,
@@ -653,8 +654,9 @@ def distance_map(points: PointMap, lateral_range: tuple[float, float] = (-2.0, 2
     paper's :math:`Z_{min}`) or a low percentile (robust to a single wrong
     match), :math:`z_f` the floor clearance, :math:`z_w` the ``wall_height``
     below which a point belongs to something standing on the floor, and
-    :math:`G_i` the depth of the gap plane: the nearest of the two closest
-    floor-standing bins on either side (a door's frame). The overhead height
+    :math:`G_i` the depth of the gap plane: for a bin inside a gap (see
+    :func:`free_runs`, with ``depth_step``) the nearer of the gap's two frames,
+    else the bin's own depth. The overhead height
     is the lowest point that has at least :math:`k` points within
     :math:`\delta` above it: a blob of a few wrong matches is not a bar, and,
     unlike a percentile, the statistic does not depend on how many points the
@@ -702,7 +704,7 @@ def distance_map(points: PointMap, lateral_range: tuple[float, float] = (-2.0, 2
     counts = np.bincount(b[standing], minlength=n_bins).astype(np.int64)
     depth = _binned_low(x[standing], b[standing], n_bins, percentile)
     depth[counts < min_points] = np.inf
-    plane = _gap_plane(depth)
+    plane = _gap_plane(depth, depth_step)
     near = x <= plane[b] + slab
     height = _binned_cluster_low(z[near], b[near], n_bins, cluster_points, cluster_size)
     counts.setflags(write=False)
@@ -729,8 +731,60 @@ def _binned_cluster_low(values: NDArray[np.float64], bins: NDArray[np.intp], n_b
     return out
 
 
-def _gap_plane(depth: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Per bin, the nearer of the closest finite depths to its left and right (itself if finite)."""
+def free_runs(depth: ArrayLike, depth_step: float = 0.5) -> list[tuple[int, int]]:
+    r"""Runs of bins deeper than both of their frames: the gaps of a 2D distance map.
+
+    A run :math:`[s, e]` is free when the depth jumps up by more than
+    :math:`\Delta` entering it, jumps down by more than :math:`\Delta` leaving it,
+    and every bin in it is deeper than the nearer frame by more than :math:`\Delta`:
+
+    .. math:: D_k > \min(D_{s-1}, D_{e+1}) + \Delta, \quad s \le k \le e
+
+    (``inf``, no obstacle, is deeper than anything). This is the binary
+    histogram of section 4 with a threshold that follows the frames, so an
+    oblique wall, whose depth grows steadily, is not cut into false gaps.
+
+    Parameters
+    ----------
+    depth : array_like, shape (B,)
+        Nearest depth per bin, ``inf`` for none.
+    depth_step : float
+        :math:`\Delta`, metres.
+
+    Returns
+    -------
+    list of (int, int)
+        Inclusive bin index ranges, right to left.
+    """
+    d = np.asarray(depth, dtype=float)
+    if d.ndim != 1:
+        raise ShapeError(f"depth: expected shape (B,), got {d.shape}")
+    if np.any(np.isnan(d)):
+        raise ValidationError("depth: expected depths or inf, got NaN")
+    big = np.where(np.isfinite(d), d, np.finfo(float).max / 4)
+    ups = np.flatnonzero(big[1:] > big[:-1] + depth_step) + 1
+    downs = np.flatnonzero(big[:-1] > big[1:] + depth_step)
+    runs: list[tuple[int, int]] = []
+    last_end = -1
+    for start in ups:
+        if start <= last_end:
+            continue
+        k = np.searchsorted(downs, start)
+        if k >= downs.size:
+            break
+        end = int(downs[k])
+        frame = min(big[start - 1], big[end + 1])
+        if np.all(big[start:end + 1] > frame + depth_step):
+            runs.append((int(start), end))
+            last_end = end
+    return runs
+
+
+def _gap_plane(depth: NDArray[np.float64], depth_step: float = 0.5) -> NDArray[np.float64]:
+    """Per bin the depth of its gap plane: the nearer frame for bins in a free run, else its own depth.
+
+    Empty bins outside every run take the nearer of the closest finite depths on either side.
+    """
     n = depth.size
     idx = np.arange(n)
     finite = np.isfinite(depth)
@@ -738,7 +792,10 @@ def _gap_plane(depth: NDArray[np.float64]) -> NDArray[np.float64]:
     right = np.minimum.accumulate(np.where(finite, idx, n)[::-1])[::-1]
     dl = np.where(left >= 0, depth[np.clip(left, 0, n - 1)], np.inf)
     dr = np.where(right < n, depth[np.clip(right, 0, n - 1)], np.inf)
-    return np.minimum(dl, dr)
+    plane = np.minimum(dl, dr)
+    for start, end in free_runs(depth, depth_step):
+        plane[start:end + 1] = min(depth[start - 1], depth[end + 1])
+    return plane
 
 
 @dataclass(frozen=True)
@@ -810,10 +867,9 @@ def extract_freespace(dmap: DistanceMap, points: PointMap | None = None, depth_s
                       fattening_px: float = 0.0, focal_px: float | None = None) -> tuple[Gap, ...]:
     r"""Cut the gaps out of a 2D distance map.
 
-    A bin is free when it is at least ``depth_step`` deeper than the gap plane
-    :math:`G_i` (the nearer of its closest occupied neighbours on either side):
-    :math:`D_i > G_i + \Delta`. Each maximal run of free bins bounded by
-    occupied bins on both sides, at least ``min_width`` wide, is a gap. Its
+    The gaps are the free runs of :func:`free_runs` (bins deeper than the
+    nearer of their two frames by more than ``depth_step``), at least
+    ``min_width`` wide. Its
     edges are the innermost frame points (the largest ``y`` of the right frame
     bin and the smallest ``y`` of the left one) when ``points`` is given, else
     the bin edges; its height is the minimum overhead height over its bins
@@ -844,19 +900,9 @@ def extract_freespace(dmap: DistanceMap, points: PointMap | None = None, depth_s
     tuple of Gap
         Right to left.
     """
-    plane = _gap_plane(dmap.depth)
-    free = (dmap.depth > plane + depth_step) & np.isfinite(plane)
     gaps: list[Gap] = []
-    n = free.size
-    i = 0
-    while i < n:
-        if not free[i]:
-            i += 1
-            continue
-        j = i
-        while j + 1 < n and free[j + 1]:
-            j += 1
-        if i > 0 and j < n - 1 and np.isfinite(dmap.depth[i - 1]) and np.isfinite(dmap.depth[j + 1]):
+    for i, j in free_runs(dmap.depth, depth_step):
+        if np.isfinite(dmap.depth[i - 1]) and np.isfinite(dmap.depth[j + 1]):
             right, left = _gap_edges(dmap, points, i - 1, j + 1)
             depth = float(min(dmap.depth[i - 1], dmap.depth[j + 1]))
             if fattening_px > 0:
@@ -867,7 +913,6 @@ def extract_freespace(dmap: DistanceMap, points: PointMap | None = None, depth_s
             height = _gap_height(dmap.height[i:j + 1])
             if left - right >= min_width and (max_depth is None or depth <= max_depth):
                 gaps.append(Gap(right=right, left=left, depth=depth, height=height))
-        i = j + 1
     return tuple(gaps)
 
 

@@ -1,0 +1,505 @@
+r"""Steering and speed from the 2D distance map (section 4), and VFH+ as the baseline.
+
+Two controllers with the same output, :class:`SteeringCommand`:
+
+* :class:`BinaryHistogramController` — the paper's method. The 2D distance
+  map (nearest depth :math:`D_i` per lateral bin) is thresholded into a binary
+  histogram (free: deeper than the gap's frames by :math:`\Delta`); runs of
+  free bins are the gaps, each with
+  its right and left edge :math:`y_r, y_l`, centre :math:`y_c = (y_r + y_l)/2` and
+  depth :math:`G` (its nearer frame). The chair steers for the centre of the
+  chosen gap along the gap's axis (the normal of the line through its two
+  frame points), as in the paper's Figure 9c: first to one side of the centre,
+  then turning onto the axis and straight through; the steering angle is the
+  bearing of a carrot point ``carrot`` metres ahead on the axis, with a speed that
+  falls with the clearance :math:`c` (nearest obstacle in the chair's corridor):
+  :math:`v = v_{max}\,\mathrm{clip}((c - d_s)/(d_{slow} - d_s), 0, 1)`, where
+  :math:`d_s = 0.5` m is the paper's safety distance. The last chosen gap centre
+  is kept in the odometry frame, so the chair keeps heading for the doorway
+  once its frame has left the camera's 50 degree field of view.
+* :class:`VFHPlus` — Ulrich & Borenstein (1998): a certainty grid, the polar
+  obstacle density with obstacle enlargement by :math:`r_{r+s}`, a binary
+  histogram with hysteresis, the masked histogram for the turning radius,
+  openings and the cost function over candidate directions.
+
+Frames: the chair frame is x forward, y left; the pose is ``(x, y, yaw)`` in
+the odometry frame; steering angles are counter-clockwise, radians.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from decision.freespace import ChairGeometry
+from estimation.errors import ShapeError, ValidationError
+from perception.stereo import DistanceMap, free_runs
+
+__all__ = [
+    "SteeringCommand",
+    "HistogramGap",
+    "binary_histogram",
+    "histogram_gaps",
+    "BinaryHistogramController",
+    "VFHPlus",
+    "wrap_angle",
+]
+
+
+def wrap_angle(a: ArrayLike) -> NDArray[np.float64]:
+    """Angles wrapped to ``[-pi, pi)``."""
+    return np.asarray((np.asarray(a, dtype=float) + np.pi) % (2 * np.pi) - np.pi)
+
+
+@dataclass(frozen=True)
+class SteeringCommand:
+    """What a controller asks of the chair.
+
+    Attributes
+    ----------
+    steering : float
+        Desired heading change, radians, counter-clockwise (left) positive.
+    speed : float
+        Forward speed, m/s, >= 0.
+    clearance : float
+        Nearest obstacle in the chair's corridor, metres (``inf``: none).
+    mode : str
+        ``"gap"`` (heading for a gap), ``"goal"`` (no obstacle ahead),
+        ``"avoid"`` (inside the safety distance, turning away), ``"stop"``.
+    """
+
+    steering: float
+    speed: float
+    clearance: float
+    mode: str
+
+
+@dataclass(frozen=True)
+class HistogramGap:
+    """A run of free bins of the binary histogram.
+
+    Attributes
+    ----------
+    right, left : float
+        Lateral edges ``right < left`` (y, metres).
+    right_depth, left_depth : float
+        Depth of the occupied bin bounding each edge, metres.
+    """
+
+    right: float
+    left: float
+    right_depth: float
+    left_depth: float
+
+    @property
+    def depth(self) -> float:
+        """The nearer frame's depth, metres."""
+        return min(self.right_depth, self.left_depth)
+
+    @property
+    def normal(self) -> NDArray[np.float64]:
+        """Unit normal of the line through the two frame points, pointing away from the chair (2,)."""
+        along = np.array([self.left_depth - self.right_depth, self.left - self.right])
+        n = np.array([along[1], -along[0]])
+        n /= np.linalg.norm(n)
+        return n if n[0] > 0 else -n
+
+    @property
+    def width(self) -> float:
+        """``left - right``, metres."""
+        return self.left - self.right
+
+    @property
+    def centre(self) -> float:
+        """Lateral centre, metres."""
+        return 0.5 * (self.left + self.right)
+
+
+def binary_histogram(depth: ArrayLike, depth_step: float = 0.5) -> NDArray[np.bool_]:
+    r"""The binary histogram of section 4, shape (B,): True where a bin lies in a gap.
+
+    A bin is free when it belongs to a run deeper than the nearer of its two
+    frames by more than :math:`\Delta` (:func:`perception.stereo.free_runs`):
+    the binary threshold follows the obstacles that bound the gap.
+    """
+    d = np.asarray(depth, dtype=float)
+    out = np.zeros(d.shape, dtype=bool)
+    for start, end in free_runs(d, depth_step):
+        out[start:end + 1] = True
+    return out
+
+
+def histogram_gaps(edges: ArrayLike, depth: ArrayLike, depth_step: float = 0.5) -> list[HistogramGap]:
+    r"""The gaps of the binary histogram, right to left.
+
+    Parameters
+    ----------
+    edges : array_like, shape (B + 1,)
+        Lateral bin edges, increasing.
+    depth : array_like, shape (B,)
+        Nearest depth per bin (``inf`` for none).
+    depth_step : float
+        :math:`\Delta`, metres.
+    """
+    e = np.asarray(edges, dtype=float)
+    d = np.asarray(depth, dtype=float)
+    if d.ndim != 1 or e.shape != (d.size + 1,):
+        raise ShapeError(f"edges: expected shape ({d.size + 1},) for {d.size} bins, got {e.shape}")
+    return [HistogramGap(right=float(e[s]), left=float(e[t + 1]), right_depth=float(d[s - 1]),
+                         left_depth=float(d[t + 1]))
+            for s, t in free_runs(d, depth_step) if np.isfinite(d[s - 1]) and np.isfinite(d[t + 1])]
+
+
+def _clearance(dmap: DistanceMap, half_width: float) -> float:
+    c = dmap.centres
+    corridor = np.abs(c) <= half_width
+    return float(np.min(dmap.depth[corridor])) if corridor.any() else float("inf")
+
+
+class BinaryHistogramController:
+    r"""The paper's gap steering on the binary histogram of the 2D distance map.
+
+    Parameters
+    ----------
+    chair : ChairGeometry
+        ``safety_distance`` :math:`d_s` and ``safe_width`` (the narrowest gap chosen).
+    depth_step : float
+        :math:`\Delta` of the binary histogram (:func:`binary_histogram`).
+    v_max : float
+        Top speed (the paper's chair: 1 m/s).
+    slow_distance : float
+        Clearance at which the speed starts to fall, :math:`d_{slow}`.
+    min_gap_width : float, optional
+        Narrowest gap to steer for; default ``2 * safety_distance + 0.1``: the
+        chair's centre must keep :math:`d_s` from both frames.
+    carrot : float
+        Look-ahead along the gap axis, metres.
+    fov_deg : float
+        The camera's horizontal field of view: a doorway whose far frame is
+        still outside it shows as one frame edge with free space running out
+        of view; the chair then aims ``min_gap_width / 2`` beside that edge
+        until the whole gap is in view.
+    max_range : float
+        The sensor's range (the paper's 5 m).
+    """
+
+    def __init__(self, chair: ChairGeometry | None = None, depth_step: float = 0.5, v_max: float = 1.0,
+                 slow_distance: float = 1.5, min_gap_width: float | None = None,
+                 carrot: float = 1.0, fov_deg: float = 50.0, max_range: float = 5.0) -> None:
+        self.chair = chair if chair is not None else ChairGeometry()
+        if not slow_distance > self.chair.safety_distance:
+            raise ValidationError(f"slow_distance: expected > safety_distance {self.chair.safety_distance}, "
+                                  f"got {slow_distance}")
+        self.depth_step = float(depth_step)
+        self.v_max = float(v_max)
+        self.slow_distance = float(slow_distance)
+        self.min_gap_width = (2 * self.chair.safety_distance + 0.1 if min_gap_width is None
+                              else float(min_gap_width))
+        self.carrot = float(carrot)
+        self.fov_deg = float(fov_deg)
+        self.max_range = float(max_range)
+        self._target: NDArray[np.float64] | None = None
+        self._axis: NDArray[np.float64] | None = None
+
+    def reset(self) -> None:
+        """Forget the latched gap."""
+        self._target = None
+        self._axis = None
+
+    def gaps(self, dmap: DistanceMap) -> list[HistogramGap]:
+        """Gaps of the binary histogram at least ``min_gap_width`` wide."""
+        return [g for g in histogram_gaps(dmap.edges, dmap.depth, self.depth_step) if g.width >= self.min_gap_width]
+
+    def open_edges(self, dmap: DistanceMap) -> list[tuple[float, float, int]]:
+        """Frame edges whose free side runs out of the field of view: ``(y, depth, side)``.
+
+        ``side`` is +1 when the free space lies to the left of the edge. The
+        outermost obstacle bins are such edges only when they lie at least 3
+        degrees inside the field of view and 1 m inside the range; a wall that
+        simply continues out of view (or out of range) is not a doorway.
+        """
+        finite = np.flatnonzero(np.isfinite(dmap.depth))
+        out: list[tuple[float, float, int]] = []
+        if finite.size == 0:
+            return out
+        limit = np.deg2rad(self.fov_deg / 2 - 3.0)
+        for k, side in ((int(finite.max()), 1), (int(finite.min()), -1)):
+            y = float(dmap.edges[k + 1] if side > 0 else dmap.edges[k])
+            d = float(dmap.depth[k])
+            # Near the range limit the wall may just fade out of range: not an edge either.
+            if abs(np.arctan2(y, d)) < limit and d < self.max_range - 1.0:
+                out.append((y, d, side))
+        return out
+
+    def _wall_normal(self, dmap: DistanceMap, y: float, side: int) -> NDArray[np.float64]:
+        """Normal of a line fitted to the occupied bins within 1 m of an edge, on its occupied side."""
+        c, d = dmap.centres, dmap.depth
+        near = np.isfinite(d) & (np.abs(c - y) < 1.0) & ((c - y) * side < 0)
+        if np.count_nonzero(near) < 3:
+            return np.array([1.0, 0.0])
+        slope = np.polyfit(c[near], d[near], 1)[0]
+        n = np.array([1.0, -slope])
+        return np.asarray(n / np.linalg.norm(n))
+
+    def command(self, dmap: DistanceMap, pose: ArrayLike, goal: ArrayLike) -> SteeringCommand:
+        """Steering and speed for one 2D distance map.
+
+        Parameters
+        ----------
+        dmap : DistanceMap
+            In the chair frame.
+        pose : array_like, shape (3,)
+            Chair pose ``(x, y, yaw)`` in the odometry frame.
+        goal : array_like, shape (2,)
+            Where the chair is going, odometry frame (beyond the doorway).
+        """
+        p = np.asarray(pose, dtype=float).reshape(3)
+        g = np.asarray(goal, dtype=float).reshape(2)
+        cos, sin = np.cos(p[2]), np.sin(p[2])
+        goal_bearing = float(wrap_angle(np.arctan2(g[1] - p[1], g[0] - p[0]) - p[2]))
+        gaps = self.gaps(dmap)
+        rot = np.array([[cos, -sin], [sin, cos]])
+        if gaps:
+            # The gap whose centre is nearest to the goal direction.
+            best = min(gaps, key=lambda q: abs(float(wrap_angle(np.arctan2(q.centre, q.depth) - goal_bearing))))
+            self._target = p[:2] + rot @ np.array([0.5 * (best.right_depth + best.left_depth), best.centre])
+            self._axis = rot @ best.normal
+        elif self._target is None:
+            edges = self.open_edges(dmap)
+            if edges:
+                y, d, side = min(edges, key=lambda e: abs(float(wrap_angle(np.arctan2(e[0], e[1]) - goal_bearing))))
+                n = self._wall_normal(dmap, y, side)
+                tangent = np.array([-n[1], n[0]]) * side
+                centre = np.array([d, y]) + tangent * (0.5 * self.min_gap_width)
+                # Not latched: a provisional aim, replaced once both frames are seen.
+                rel = centre + n * self.carrot
+                g = p[:2] + rot @ rel
+        mode = "goal"
+        target = g
+        if self._target is not None and self._axis is not None:
+            along = float((p[:2] - self._target) @ self._axis)
+            if along < self.carrot:
+                target, mode = self._target + self._axis * (along + self.carrot), "gap"
+            else:
+                self.reset()  # through the doorway
+        steering = float(wrap_angle(np.arctan2(target[1] - p[1], target[0] - p[0]) - p[2]))
+        clearance = _clearance(dmap, self.chair.safety_distance)
+        speed = self.v_max * float(np.clip((clearance - self.chair.safety_distance)
+                                           / (self.slow_distance - self.chair.safety_distance), 0.0, 1.0))
+        near = dmap.depth <= self.chair.safety_distance + 0.1
+        if near.any() and mode != "gap":
+            # Inside the safety distance with nothing to aim for: turn away from the nearer side.
+            lateral = float(np.mean(dmap.centres[near]))
+            steering = float(-np.sign(lateral) * np.pi / 4) if lateral != 0 else float(np.pi / 4)
+            mode = "avoid"
+        # Turning on the spot is allowed; driving while facing away is not.
+        speed *= float(max(0.0, np.cos(steering)))
+        return SteeringCommand(steering=steering, speed=max(0.1 * self.v_max, speed) if speed > 0 else 0.0,
+                               clearance=clearance, mode=mode)
+
+
+class VFHPlus:
+    r"""Vector Field Histogram+ (Ulrich & Borenstein, ICRA 1998).
+
+    A certainty grid :math:`c_{ij}` (odometry frame, cells of ``cell`` m,
+    incremented where a ray ends, capped at 15) is read in an active window of
+    radius :math:`R` around the chair. Each active cell contributes
+
+    .. math::
+        m_{ij} = c_{ij}^2 \left(a - b\, d_{ij}^2\right), \qquad
+        \gamma_{ij} = \arcsin\frac{r_{r+s}}{d_{ij}}
+
+    to every sector :math:`k` with :math:`k\alpha \in [\beta_{ij} - \gamma_{ij},
+    \beta_{ij} + \gamma_{ij}]` (primary polar histogram, obstacles enlarged by
+    the robot radius plus safety distance :math:`r_{r+s}`). The binary
+    histogram uses the hysteresis thresholds :math:`\tau_{low}, \tau_{high}`;
+    the masked histogram also blocks the sectors that a turn of radius
+    ``turn_radius`` towards an obstacle would sweep. Candidate directions are
+    the centres of narrow openings and, for wide ones (more than
+    :math:`s_{max}` sectors), the directions :math:`s_{max}/2` sectors inside
+    each border and the target direction if it lies inside; the chosen one
+    minimises
+
+    .. math:: g(c) = \mu_1 \Delta(c, k_t) + \mu_2 \Delta(c, \theta/\alpha) + \mu_3 \Delta(c, k_{n-1})
+
+    with :math:`\mu_1 = 5, \mu_2 = 2, \mu_3 = 2` (the paper's goal-oriented
+    setting). Speed: :math:`v = v_{max}(1 - \min(h_c, h_m)/h_m)`.
+
+    Parameters
+    ----------
+    chair : ChairGeometry
+        :math:`r_{r+s}` = ``safety_distance`` (the chair is a point with a
+        safety disc, the same margin as the closed-loop check).
+    n_sectors : int
+        Sectors over 360 degrees (72: :math:`\alpha = 5` degrees).
+    window : float
+        Active window radius :math:`R`, metres.
+    cell : float
+        Grid cell, metres.
+    tau_low, tau_high : float
+        Hysteresis thresholds on the polar density.
+    s_max : int
+        Sectors of a wide opening.
+    turn_radius : float
+        Minimum turning radius for the mask (0: turns on the spot).
+    v_max : float
+        Top speed, m/s.
+    """
+
+    def __init__(self, chair: ChairGeometry | None = None, n_sectors: int = 72, window: float = 3.0,
+                 cell: float = 0.1, tau_low: float = 3000.0, tau_high: float = 6000.0, s_max: int = 16,
+                 turn_radius: float = 0.0, v_max: float = 1.0, mu: tuple[float, float, float] = (5.0, 2.0, 2.0)
+                 ) -> None:
+        self.chair = chair if chair is not None else ChairGeometry()
+        if n_sectors < 8 or cell <= 0 or window <= 2 * cell:
+            raise ValidationError("n_sectors/cell/window: expected n_sectors >= 8, cell > 0, window > 2 cell")
+        if not tau_high >= tau_low > 0:
+            raise ValidationError(f"tau_low/tau_high: expected 0 < tau_low <= tau_high, got {tau_low}, {tau_high}")
+        self.n = int(n_sectors)
+        self.alpha = 2 * np.pi / self.n
+        self.window = float(window)
+        self.cell = float(cell)
+        self.tau_low, self.tau_high = float(tau_low), float(tau_high)
+        self.s_max = int(s_max)
+        self.turn_radius = float(turn_radius)
+        self.v_max = float(v_max)
+        self.mu = mu
+        self.r_rs = self.chair.safety_distance
+        # a - b R^2 = 1: a certain cell at the window's edge still counts (magnitude c^2).
+        self.b = 1.0
+        self.a = 1.0 + self.b * self.window ** 2
+        self._grid: dict[tuple[int, int], int] = {}
+        self._binary = np.zeros(self.n, dtype=bool)
+        self._prev: float | None = None
+
+    def reset(self) -> None:
+        """Empty the grid and forget the previous direction."""
+        self._grid.clear()
+        self._binary[:] = False
+        self._prev = None
+
+    def add_points(self, points_world: ArrayLike) -> None:
+        """Increment the certainty of the cells holding ``points_world`` (shape (N, 2), odometry frame)."""
+        pts = np.asarray(points_world, dtype=float)
+        if pts.size == 0:
+            return
+        if pts.ndim != 2 or pts.shape[1] != 2:
+            raise ShapeError(f"points_world: expected shape (N, 2), got {pts.shape}")
+        keys, counts = np.unique(np.floor(pts / self.cell).astype(np.int64), axis=0, return_counts=True)
+        for (i, j), c in zip(keys.tolist(), counts.tolist(), strict=True):
+            self._grid[(i, j)] = min(15, self._grid.get((i, j), 0) + int(c))
+
+    def polar_histogram(self, pose: ArrayLike) -> NDArray[np.float64]:
+        """The primary polar histogram :math:`H^p_k`, shape (n_sectors,), sectors in the odometry frame."""
+        p = np.asarray(pose, dtype=float).reshape(3)
+        h = np.zeros(self.n)
+        if not self._grid:
+            return h
+        keys = np.array(list(self._grid.keys()), dtype=float)
+        cvals = np.array(list(self._grid.values()), dtype=float)
+        centres = (keys + 0.5) * self.cell
+        rel = centres - p[:2]
+        d = np.hypot(rel[:, 0], rel[:, 1])
+        act = (d < self.window) & (d > 1e-6)
+        if not act.any():
+            return h
+        d, rel, c = d[act], rel[act], cvals[act]
+        beta = np.arctan2(rel[:, 1], rel[:, 0])
+        m = c ** 2 * np.maximum(self.a - self.b * d ** 2, 0.0)
+        gamma = np.arcsin(np.clip(self.r_rs / d, 0.0, 1.0))
+        k = np.arange(self.n) * self.alpha
+        diff = np.abs(wrap_angle(k[None, :] - beta[:, None]))
+        h = (m[:, None] * (diff <= gamma[:, None])).sum(axis=0)
+        return np.asarray(h, dtype=float)
+
+    def command(self, pose: ArrayLike, goal: ArrayLike) -> SteeringCommand:
+        """Steering and speed towards ``goal`` (odometry frame) from the current grid."""
+        p = np.asarray(pose, dtype=float).reshape(3)
+        g = np.asarray(goal, dtype=float).reshape(2)
+        hp = self.polar_histogram(p)
+        binary = np.where(hp > self.tau_high, True, np.where(hp < self.tau_low, False, self._binary))
+        self._binary = binary
+        blocked = binary.copy()
+        if self.turn_radius > 0:
+            blocked |= self._turn_mask(p)
+        target_dir = float(np.arctan2(g[1] - p[1], g[0] - p[0]))
+        kt = target_dir / self.alpha
+        heading = p[2] / self.alpha
+        prev = self._prev / self.alpha if self._prev is not None else heading
+        candidates = self._candidates(blocked, kt)
+        if not candidates:
+            return SteeringCommand(steering=0.0, speed=0.0, clearance=self._clearance(p), mode="stop")
+
+        def delta(a: float, b: float) -> float:
+            return float(abs(wrap_angle((a - b) * self.alpha)) / self.alpha)
+
+        mu1, mu2, mu3 = self.mu
+        best = min(candidates, key=lambda c: mu1 * delta(c, kt) + mu2 * delta(c, heading) + mu3 * delta(c, prev))
+        direction = float(wrap_angle(best * self.alpha))
+        self._prev = direction
+        steering = float(wrap_angle(direction - p[2]))
+        hc = float(hp[int(round(best)) % self.n])
+        h_m = self.tau_high
+        speed = self.v_max * (1.0 - min(hc, h_m) / h_m)
+        speed *= float(max(0.0, np.cos(steering)))
+        return SteeringCommand(steering=steering, speed=max(speed, 0.1 * self.v_max) if speed > 0 else 0.0,
+                               clearance=self._clearance(p), mode="gap")
+
+    def _clearance(self, p: NDArray[np.float64]) -> float:
+        if not self._grid:
+            return float("inf")
+        centres = (np.array(list(self._grid.keys()), dtype=float) + 0.5) * self.cell
+        return float(np.min(np.hypot(*(centres - p[:2]).T)))
+
+    def _turn_mask(self, p: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """Sectors blocked because a turn of radius ``turn_radius`` would hit an obstacle (VFH+ step 3)."""
+        mask = np.zeros(self.n, dtype=bool)
+        if not self._grid:
+            return mask
+        centres = (np.array(list(self._grid.keys()), dtype=float) + 0.5) * self.cell
+        rel = centres - p[:2]
+        cos, sin = np.cos(p[2]), np.sin(p[2])
+        local = np.stack([cos * rel[:, 0] + sin * rel[:, 1], -sin * rel[:, 0] + cos * rel[:, 1]], axis=1)
+        r = self.turn_radius
+        reach = r + self.r_rs
+        beta = np.arctan2(local[:, 1], local[:, 0])
+        left_hit = np.hypot(local[:, 0], local[:, 1] - r) < reach
+        right_hit = np.hypot(local[:, 0], local[:, 1] + r) < reach
+        phi_l = np.max(beta[left_hit & (beta > 0)], initial=np.pi)
+        phi_r = np.min(beta[right_hit & (beta < 0)], initial=-np.pi)
+        k_local = wrap_angle(np.arange(self.n) * self.alpha - p[2])
+        mask |= k_local > phi_l
+        mask |= k_local < phi_r
+        return np.asarray(mask)
+
+    def _candidates(self, blocked: NDArray[np.bool_], kt: float) -> list[float]:
+        free = ~blocked
+        if free.all():
+            return [kt]
+        if not free.any():
+            return []
+        # Rotate so sector 0 is blocked; openings are then plain runs.
+        shift = int(np.flatnonzero(blocked)[0])
+        rolled = np.roll(free, -shift)
+        out: list[float] = []
+        i = 0
+        while i < self.n:
+            if not rolled[i]:
+                i += 1
+                continue
+            j = i
+            while j + 1 < self.n and rolled[j + 1]:
+                j += 1
+            kr, kl = i + shift, j + shift
+            width = j - i + 1
+            if width > self.s_max:
+                out += [kr + self.s_max / 2, kl - self.s_max / 2]
+                rel_t = (kt - kr) % self.n
+                if rel_t <= width - 1:
+                    out.append(kt)
+            else:
+                out.append((kr + kl) / 2)
+            i = j + 1
+        return out

@@ -1,0 +1,421 @@
+r"""The Bayesian Recursive (BR) freespace decision of Nguyen & Nguyen (2011), section 3.
+
+Two discrete Bayes filters from :mod:`estimation.discrete`, one for the height
+and one for the width of the gap ahead, each over the states
+:math:`x \in \{FS, OB\}` (freespace, obstacle) with the controls
+:math:`u \in \{move, stop\}`:
+
+.. math::
+    P_{pr}(x_t) &= \sum_{x_{t-1}} P(x_t \mid u_t, x_{t-1})\, P_{po}(x_{t-1})
+        && \text{(equation 6)} \\
+    P_{po}(x_t) &= \eta\, P(z_t \mid x_t)\, P_{pr}(x_t)
+        && \text{(equation 7)} \\
+    P_{av}(x) &= \frac1n \sum_{k=t-n+1}^{t} P_{po}(x_k)
+        && \text{(equation 8)}
+
+The measurement :math:`z_t` of the height filter is ``"FS"`` when the measured
+clear height :math:`h_t \ge h_w` (the chair's height, 1.2 m) and ``"OB"``
+otherwise; the width filter compares the measured width with the chair's safe
+width :math:`d_s`. The chair may pass only when both
+:math:`P_{av}(h = FS) \ge P_{th}` and :math:`P_{av}(w = FS) \ge P_{th}` with
+:math:`P_{th} = 0.8`.
+
+The paper's Table 1 and equations 9-15 (the numbers) were lost; the defaults of
+:class:`BRModel` are ours and ``docs/freespace.md`` derives them from the
+measurement errors observed on the synthetic doorways.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from fractions import Fraction
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from estimation.beliefs import Categorical
+from estimation.discrete import (
+    AveragedPosteriorDecision,
+    ControlledTransition,
+    DiscreteBayesFilter,
+    LikelihoodTable,
+    StepRecord,
+)
+from estimation.errors import DataFormatError, UnknownLabelError, ValidationError
+from perception.stereo import FreespaceMeasurement, Gap, SADMatcher, StereoCamera, measure_freespace
+
+__all__ = [
+    "STATES",
+    "CONTROLS",
+    "ChairGeometry",
+    "BRModel",
+    "FreespaceDecision",
+    "FreespaceEstimator",
+    "classify_gap",
+    "evaluate_doorway",
+    "freespace_from_files",
+    "read_stereo_pair",
+]
+
+STATES: tuple[str, str] = ("FS", "OB")
+CONTROLS: tuple[str, str] = ("move", "stop")
+Status = Literal["pass", "obstacle", "undecided"]
+Probability = float | Fraction
+
+
+@dataclass(frozen=True)
+class ChairGeometry:
+    """The wheelchair the decision is made for.
+
+    Attributes
+    ----------
+    height : float
+        Height of the chair with its user, :math:`h_w` (the paper's 1.2 m).
+    width : float
+        Overall width, metres.
+    safe_width : float
+        The narrowest gap the chair may pass, :math:`d_s` (the paper's "safe
+        diameter"): ``width`` plus 10 cm of clearance on each side.
+    safety_distance : float
+        The paper's 0.5 m: the least distance from the chair's centre to an
+        obstacle, used by :mod:`decision.avoidance`.
+    """
+
+    height: float = 1.20
+    width: float = 0.70
+    safe_width: float = 0.90
+    safety_distance: float = 0.50
+
+    def __post_init__(self) -> None:
+        for name in ("height", "width", "safe_width", "safety_distance"):
+            v = float(getattr(self, name))
+            if not np.isfinite(v) or v <= 0:
+                raise ValidationError(f"{name}: expected a finite length > 0 m, got {v}")
+        if self.safe_width < self.width:
+            raise ValidationError(f"safe_width: expected >= width ({self.width} m), got {self.safe_width}")
+
+
+def _prob(value: Probability, name: str) -> Probability:
+    if isinstance(value, bool) or not isinstance(value, float | int | Fraction):
+        raise ValidationError(f"{name}: expected a probability (float or Fraction), got {value!r}")
+    if not 0 <= value <= 1:
+        raise ValidationError(f"{name}: expected a probability in [0, 1], got {value}")
+    return Fraction(value) if isinstance(value, int) else value
+
+
+@dataclass(frozen=True)
+class BRModel:
+    r"""The numbers of the BR filter (the paper's equations 9-15).
+
+    .. math::
+        P(z = FS \mid x = FS) = a, \quad P(z = OB \mid x = OB) = b, \\
+        T^{(move)} = \begin{pmatrix} m & 1-m \\ 1-m & m \end{pmatrix}, \quad
+        T^{(stop)} = \begin{pmatrix} s & 1-s \\ 1-s & s \end{pmatrix}
+
+    (columns: previous state FS, OB; rows: next state FS, OB).
+
+    Defaults and why (docs/freespace.md has the measurements):
+
+    * ``a = b = 9/10``: a single frame of the synthetic doorways, whose true
+      size is only 5-6 cm from the chair's, was on the wrong side of the
+      threshold in at most a few percent of the calibration frames; we allow
+      10% because real cameras are worse and the error grows as
+      :math:`Z^2`. A likelihood ratio of 9 makes one frame move a 0.5 belief
+      to 0.9 and keeps one wrong frame from overturning three right ones.
+    * ``m = 19/20``: while the chair moves the view changes (a bar can come
+      into view, a frame edge can leave it), so the state may switch.
+    * ``s = 99/100``: standing still, the scene hardly changes.
+    * prior :math:`P(FS) = 1/2` (the paper's equation 9, equal priors).
+
+    Parameters
+    ----------
+    p_fs_given_fs, p_ob_given_ob : float or Fraction
+        :math:`a` and :math:`b`.
+    stay_move, stay_stop : float or Fraction
+        :math:`m` and :math:`s`.
+    prior_fs : float or Fraction
+        Prior :math:`P(x_0 = FS)`.
+    """
+
+    p_fs_given_fs: Probability = Fraction(9, 10)
+    p_ob_given_ob: Probability = Fraction(9, 10)
+    stay_move: Probability = Fraction(19, 20)
+    stay_stop: Probability = Fraction(99, 100)
+    prior_fs: Probability = Fraction(1, 2)
+
+    def __post_init__(self) -> None:
+        for name in ("p_fs_given_fs", "p_ob_given_ob", "stay_move", "stay_stop", "prior_fs"):
+            object.__setattr__(self, name, _prob(getattr(self, name), name))
+
+    def transition(self) -> ControlledTransition:
+        """The move/stop models :math:`T^{(u)}_{ij} = P(x_t = i \\mid u, x_{t-1} = j)`."""
+        m, s = self.stay_move, self.stay_stop
+        return ControlledTransition(
+            {"move": np.array([[m, 1 - m], [1 - m, m]], dtype=object),
+             "stop": np.array([[s, 1 - s], [1 - s, s]], dtype=object)},
+            labels=STATES,
+        )
+
+    def likelihood(self) -> LikelihoodTable:
+        """The measurement table :math:`M_{zi} = P(z \\mid x = i)`."""
+        a, b = self.p_fs_given_fs, self.p_ob_given_ob
+        return LikelihoodTable({"FS": np.array([a, 1 - b], dtype=object), "OB": np.array([1 - a, b], dtype=object)},
+                               state_labels=STATES)
+
+    def prior(self) -> Categorical:
+        """The prior belief over ``("FS", "OB")``."""
+        return Categorical(np.array([self.prior_fs, 1 - self.prior_fs], dtype=object), STATES)
+
+
+def classify_gap(gap: Gap | None, chair: ChairGeometry) -> tuple[str, str]:
+    r"""The two measurements of one frame.
+
+    :math:`z_h = FS` iff :math:`h \ge h_w` and :math:`z_w = FS` iff :math:`w \ge d_s`.
+
+    No gap at all is ``("OB", "OB")``: nothing to pass through was seen.
+    """
+    if gap is None:
+        return "OB", "OB"
+    return ("FS" if gap.height >= chair.height else "OB", "FS" if gap.width >= chair.safe_width else "OB")
+
+
+@dataclass(frozen=True)
+class FreespaceDecision:
+    """The BR decision after the latest frame.
+
+    Attributes
+    ----------
+    status : {"pass", "obstacle", "undecided"}
+        ``"pass"`` when both averaged :math:`P(FS) \\ge P_{th}`; ``"obstacle"``
+        when either averaged :math:`P(OB) \\ge P_{th}`; else ``"undecided"``
+        (also while fewer than ``window`` frames were seen).
+    height_fs, width_fs : float or Fraction or None
+        Averaged posteriors :math:`P_{av}(h = FS)`, :math:`P_{av}(w = FS)`
+        over the last ``window`` frames (exact with a Fraction model).
+    height_posterior, width_posterior : Categorical
+        The latest posteriors.
+    n_frames : int
+        Frames processed.
+    gap : Gap or None
+        The gap measured in the latest frame.
+    z_height, z_width : str
+        The latest measurements.
+    """
+
+    status: Status
+    height_fs: Any
+    width_fs: Any
+    height_posterior: Categorical = field(repr=False)
+    width_posterior: Categorical = field(repr=False)
+    n_frames: int
+    gap: Gap | None
+    z_height: str
+    z_width: str
+
+    @property
+    def passable(self) -> bool:
+        """The paper's decision: the chair may move through the gap."""
+        return self.status == "pass"
+
+    def __str__(self) -> str:
+        def f(p: Any) -> str:
+            return "n/a" if p is None else f"{float(p):.3f}"
+
+        gap = ("no gap" if self.gap is None else
+               f"gap width {self.gap.width:.3f} m, height {self.gap.height:.3f} m, "
+               f"centre {self.gap.centre:+.3f} m at {self.gap.depth:.2f} m")
+        return (f"{self.status}: P_av(h=FS)={f(self.height_fs)}, P_av(w=FS)={f(self.width_fs)} "
+                f"after {self.n_frames} frame(s); {gap}")
+
+
+class FreespaceEstimator:
+    """Two BR filters (height, width) and the averaged-posterior decision.
+
+    Parameters
+    ----------
+    chair : ChairGeometry
+    model : BRModel
+    window : int
+        :math:`n`, the number of posteriors averaged (equation 8).
+    threshold : float or Fraction
+        :math:`P_{th}` (0.8 in the paper).
+
+    Examples
+    --------
+    >>> est = FreespaceEstimator(window=2)
+    >>> est.step("stop", "FS", "FS").status
+    'undecided'
+    >>> est.step("move", "FS", "FS").status
+    'pass'
+    """
+
+    def __init__(self, chair: ChairGeometry | None = None, model: BRModel | None = None, window: int = 5,
+                 threshold: Probability = 0.8) -> None:
+        self.chair = chair if chair is not None else ChairGeometry()
+        self.model = model if model is not None else BRModel()
+        self.window = int(window)
+        self.threshold = threshold
+        transition, likelihood = self.model.transition(), self.model.likelihood()
+        self.height_filter = DiscreteBayesFilter(self.model.prior(), transition, likelihood)
+        self.width_filter = DiscreteBayesFilter(self.model.prior(), transition, likelihood)
+        self._rules = {
+            (dim, state): AveragedPosteriorDecision(state=state, threshold=threshold, window=window)
+            for dim in ("height", "width") for state in STATES
+        }
+        self.n_frames = 0
+        self._last: FreespaceDecision | None = None
+
+    @property
+    def decision(self) -> FreespaceDecision | None:
+        """The latest decision (None before the first frame)."""
+        return self._last
+
+    def step(self, u: str, z_height: str, z_width: str, gap: Gap | None = None) -> FreespaceDecision:
+        """One BR iteration of both filters with control ``u`` and the two measurements.
+
+        Raises
+        ------
+        UnknownLabelError
+            For a control other than ``"move"``/``"stop"`` or a measurement other than ``"FS"``/``"OB"``.
+        """
+        if u not in CONTROLS:
+            raise UnknownLabelError(f"u: expected one of {CONTROLS}, got {u!r}")
+        for name, z in (("z_height", z_height), ("z_width", z_width)):
+            if z not in STATES:
+                raise UnknownLabelError(f"{name}: expected one of {STATES}, got {z!r}")
+        rec_h: StepRecord = self.height_filter.step(u, z_height)
+        rec_w: StepRecord = self.width_filter.step(u, z_width)
+        self.n_frames += 1
+        votes = {}
+        for dim, rec in (("height", rec_h), ("width", rec_w)):
+            for state in STATES:
+                votes[(dim, state)] = self._rules[(dim, state)].update(rec.posterior)
+        if votes[("height", "FS")] and votes[("width", "FS")]:
+            status: Status = "pass"
+        elif votes[("height", "OB")] or votes[("width", "OB")]:
+            status = "obstacle"
+        else:
+            status = "undecided"
+        full = self.n_frames >= self.window
+        self._last = FreespaceDecision(
+            status=status,
+            height_fs=self._rules[("height", "FS")].mean if full else None,
+            width_fs=self._rules[("width", "FS")].mean if full else None,
+            height_posterior=rec_h.posterior,
+            width_posterior=rec_w.posterior,
+            n_frames=self.n_frames,
+            gap=gap,
+            z_height=z_height,
+            z_width=z_width,
+        )
+        return self._last
+
+    def observe(self, measurement: FreespaceMeasurement, u: str = "stop",
+                bearing: float = 0.0) -> FreespaceDecision:
+        """Classify the gap nearest to ``bearing`` (radians) in ``measurement`` and :meth:`step`."""
+        gap = measurement.nearest_to(bearing)
+        z_h, z_w = classify_gap(gap, self.chair)
+        return self.step(u, z_h, z_w, gap)
+
+
+def evaluate_doorway(left: ArrayLike | Sequence[ArrayLike], right: ArrayLike | Sequence[ArrayLike],
+                     camera: StereoCamera, camera_height: float = 1.0, n_frames: int = 5,
+                     controls: Sequence[str] | None = None, chair: ChairGeometry | None = None,
+                     model: BRModel | None = None, matcher: SADMatcher | None = None,
+                     window: int | None = None) -> FreespaceDecision:
+    """Decide whether the doorway in front of a stereo camera is passable.
+
+    Parameters
+    ----------
+    left, right : array_like (H, W[, C]) or sequence of them
+        One rectified pair, or one pair per frame. A single pair is measured
+        once and that measurement is fed ``n_frames`` times (a standing chair
+        seeing a still scene: no new information, but the decision then shows
+        what the model makes of it).
+    camera : StereoCamera
+    camera_height : float
+        Optical centre above the floor, metres.
+    n_frames : int
+        Frames for a single pair (ignored for sequences).
+    controls : sequence of str, optional
+        One control per frame; default ``"stop"`` for every frame.
+    chair, model, matcher
+        See :class:`FreespaceEstimator` and :class:`perception.stereo.SADMatcher`.
+    window : int, optional
+        Posteriors averaged; default ``min(5, number of frames)``.
+
+    Returns
+    -------
+    FreespaceDecision
+    """
+    single = np.asarray(left).ndim in (2, 3) and not isinstance(left, list | tuple)
+    if single:
+        if int(n_frames) < 1:
+            raise ValidationError(f"n_frames: expected an int >= 1, got {n_frames}")
+        meas = [measure_freespace(np.asarray(left), np.asarray(right), camera, camera_height, matcher)] * int(n_frames)
+    else:
+        lefts, rights = list(left), list(right)  # type: ignore[arg-type]
+        if len(lefts) != len(rights) or not lefts:
+            raise ValidationError(f"right: expected one right image per left ({len(lefts)}), got {len(rights)}")
+        meas = [measure_freespace(a, b, camera, camera_height, matcher) for a, b in zip(lefts, rights, strict=True)]
+    us = list(controls) if controls is not None else ["stop"] * len(meas)
+    if len(us) != len(meas):
+        raise ValidationError(f"controls: expected {len(meas)} controls, got {len(us)}")
+    est = FreespaceEstimator(chair, model, window=window if window is not None else min(5, len(meas)))
+    decision = None
+    for m, u in zip(meas, us, strict=True):
+        decision = est.observe(m, u)
+    assert decision is not None
+    return decision
+
+
+def read_stereo_pair(left_path: str | Path, right_path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """Read two image files (PNG, JPEG, ... through imageio) as arrays.
+
+    Raises
+    ------
+    DataFormatError
+        If a file is missing or is not a readable image; the message names it.
+    """
+    import imageio.v3 as iio
+
+    out = []
+    for name, path in (("left", left_path), ("right", right_path)):
+        p = Path(path)
+        if not p.is_file():
+            raise DataFormatError(f"{name}: no such image file: {str(p)!r}")
+        try:
+            img = np.asarray(iio.imread(p))
+        except Exception as exc:  # imageio raises many types for a bad file
+            raise DataFormatError(f"{name}: cannot read {str(p)!r} as an image ({exc})") from exc
+        if img.ndim not in (2, 3):
+            raise DataFormatError(f"{name}: expected a single 2-D image in {str(p)!r}, got shape {img.shape}")
+        if img.ndim == 3 and img.shape[2] == 4:
+            img = img[:, :, :3]
+        out.append(img)
+    return out[0], out[1]
+
+
+def freespace_from_files(left_path: str | Path, right_path: str | Path, focal_px: float = 700.0,
+                         baseline_m: float = 0.12, camera_height_m: float = 1.0, cx: float | None = None,
+                         cy: float | None = None, doffs: float = 0.0, n_frames: int = 5,
+                         chair: ChairGeometry | None = None) -> FreespaceDecision:
+    """``wheelsense freespace LEFT RIGHT``: read a rectified pair and decide.
+
+    The principal point defaults to the image centre.
+
+    Raises
+    ------
+    DataFormatError
+        For a missing or unreadable file.
+    ShapeError, ValidationError
+        For images of different shapes or dtypes, or bad camera parameters.
+    """
+    left, right = read_stereo_pair(left_path, right_path)
+    h, w = left.shape[:2]
+    camera = StereoCamera(f=focal_px, baseline=baseline_m, cx=(w - 1) / 2 if cx is None else cx,
+                          cy=(h - 1) / 2 if cy is None else cy, doffs=doffs)
+    return evaluate_doorway(left, right, camera, camera_height_m, n_frames=n_frames, chair=chair)

@@ -1,0 +1,287 @@
+r"""A small self-contained 2D world for closed-loop doorway runs.
+
+A wall across the chair's path at :math:`x = x_w` with a door of width
+:math:`w` (two thick wall blocks as line segments), a chair with unicycle
+kinematics, and a forward "stereo" range sensor: ``n_rays`` rays over the
+camera's field of view (the paper's 50 degrees), range limited to 5 m, with the
+stereo depth noise :math:`\sigma_Z = Z^2 \sigma_d / (f B)` and random
+drop-outs. The sensor's points become the 2D distance map of
+:mod:`perception.stereo` (nearest depth per lateral bin), which the
+controllers of :mod:`decision.avoidance` consume.
+
+A run succeeds when the chair's centre gets ``goal_margin`` beyond the door
+plane without ever coming nearer than the safety distance (0.5 m) to any wall
+segment; the minimum clearance of the run is recorded.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from decision.avoidance import BinaryHistogramController, SteeringCommand, VFHPlus, wrap_angle
+from decision.freespace import ChairGeometry
+from estimation.errors import ShapeError, ValidationError
+from perception.stereo import DistanceMap
+
+__all__ = [
+    "DoorwayWorld",
+    "doorway_world",
+    "RangeSensor",
+    "ClosedLoopResult",
+    "run_closed_loop",
+    "Controller",
+    "HistogramAgent",
+    "VFHAgent",
+    "random_start",
+]
+
+
+@dataclass(frozen=True, eq=False)
+class DoorwayWorld:
+    """Wall segments and the door.
+
+    Attributes
+    ----------
+    segments : ndarray, shape (S, 2, 2)
+        Segment end points ``[[x0, y0], [x1, y1]]``, metres.
+    wall_x : float
+        Front face of the wall.
+    thickness : float
+        Wall thickness; the door plane is crossed at ``wall_x + thickness``.
+    door_centre, door_width : float
+        Lateral centre and clear width of the door.
+    """
+
+    segments: NDArray[np.float64]
+    wall_x: float
+    thickness: float
+    door_centre: float
+    door_width: float
+
+    @property
+    def goal(self) -> NDArray[np.float64]:
+        """A point 3 m beyond the door centre, shape (2,)."""
+        return np.array([self.wall_x + self.thickness + 3.0, self.door_centre])
+
+    def clearance(self, xy: ArrayLike) -> float:
+        """Distance from a point (2,) to the nearest wall segment."""
+        return float(_point_segment_distance(np.asarray(xy, dtype=float).reshape(1, 2), self.segments)[0])
+
+
+def _point_segment_distance(pts: NDArray[np.float64], seg: NDArray[np.float64]) -> NDArray[np.float64]:
+    a, b = seg[:, 0], seg[:, 1]
+    ab = b - a
+    t = np.clip(((pts[:, None, :] - a[None]) * ab[None]).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12), 0, 1)
+    proj = a[None] + t[..., None] * ab[None]
+    return np.asarray(np.min(np.linalg.norm(pts[:, None, :] - proj, axis=-1), axis=1))
+
+
+def _box(x0: float, y0: float, x1: float, y1: float) -> list[list[list[float]]]:
+    return [[[x0, y0], [x1, y0]], [[x1, y0], [x1, y1]], [[x1, y1], [x0, y1]], [[x0, y1], [x0, y0]]]
+
+
+def doorway_world(door_width: float = 1.3, wall_x: float = 5.0, door_centre: float = 0.0,
+                  thickness: float = 0.12, half_length: float = 6.0) -> DoorwayWorld:
+    """A straight wall at ``wall_x`` with one door."""
+    if not 0.2 < door_width < 2 * half_length:
+        raise ValidationError(f"door_width: expected a width in (0.2, {2 * half_length}) m, got {door_width}")
+    yl, yr = door_centre + door_width / 2, door_centre - door_width / 2
+    segs = _box(wall_x, yl, wall_x + thickness, half_length) + _box(wall_x, -half_length, wall_x + thickness, yr)
+    return DoorwayWorld(np.array(segs, dtype=float), wall_x, thickness, door_centre, door_width)
+
+
+@dataclass(frozen=True)
+class RangeSensor:
+    r"""A forward range sensor standing in for the stereo camera's 2D map.
+
+    Attributes
+    ----------
+    fov_deg : float
+        Horizontal field of view (the Bumblebee's 50 degrees).
+    n_rays : int
+        Rays across the field of view.
+    max_range : float
+        Metres (the paper's 5 m).
+    sigma_d : float
+        Disparity noise, pixels; :math:`\sigma_Z = Z^2\sigma_d/(fB)`.
+    focal_px, baseline : float
+        Stereo geometry for the noise model.
+    dropout : float
+        Probability that a ray returns nothing.
+    """
+
+    fov_deg: float = 50.0
+    n_rays: int = 160
+    max_range: float = 5.0
+    sigma_d: float = 0.25
+    focal_px: float = 686.0
+    baseline: float = 0.12
+    dropout: float = 0.05
+
+    def scan(self, world: DoorwayWorld, pose: ArrayLike, rng: np.random.Generator) -> NDArray[np.float64]:
+        """Noisy hit points in the chair frame (x forward, y left), shape (N, 2)."""
+        p = np.asarray(pose, dtype=float).reshape(3)
+        half = np.deg2rad(self.fov_deg) / 2
+        ang = np.linspace(-half, half, self.n_rays)
+        d = np.stack([np.cos(ang + p[2]), np.sin(ang + p[2])], axis=1)
+        a, b = world.segments[:, 0], world.segments[:, 1]
+        e = b - a
+        # Ray p + t d against segment a + s e: solve [d, -e] [t, s]^T = a - p.
+        den = d[:, None, 0] * (-e[None, :, 1]) - d[:, None, 1] * (-e[None, :, 0])
+        w = a[None] - p[None, None, :2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (w[..., 0] * (-e[None, :, 1]) - w[..., 1] * (-e[None, :, 0])) / den
+            s = (d[:, None, 0] * w[..., 1] - d[:, None, 1] * w[..., 0]) / den
+        ok = (np.abs(den) > 1e-12) & (t > 1e-6) & (s >= 0) & (s <= 1)
+        t = np.where(ok, t, np.inf).min(axis=1)
+        hit = (t <= self.max_range) & (rng.random(t.size) >= self.dropout)
+        r = t[hit]
+        r = r + rng.standard_normal(r.size) * r ** 2 * self.sigma_d / (self.focal_px * self.baseline)
+        return np.stack([r * np.cos(ang[hit]), r * np.sin(ang[hit])], axis=1)
+
+
+def points_to_distance_map(points: ArrayLike, lateral_range: tuple[float, float] = (-3.0, 3.0),
+                           bin_width: float = 0.05) -> DistanceMap:
+    """The 2D distance map (nearest forward distance per lateral bin) of chair-frame points (N, 2)."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    lo, hi = lateral_range
+    n = int(round((hi - lo) / bin_width))
+    edges = np.asarray(lo + bin_width * np.arange(n + 1), dtype=np.float64)
+    depth = np.full(n, np.inf)
+    sel = (pts[:, 0] > 0) & (pts[:, 1] >= lo) & (pts[:, 1] < hi)
+    b = np.clip(((pts[sel, 1] - lo) / bin_width).astype(np.intp), 0, n - 1)
+    np.minimum.at(depth, b, pts[sel, 0])
+    counts = np.bincount(b, minlength=n).astype(np.int64)
+    return DistanceMap(edges, depth, np.full(n, np.inf), counts)
+
+
+class Controller(Protocol):
+    """What :func:`run_closed_loop` drives: one command per sensor frame."""
+
+    def act(self, points_chair: NDArray[np.float64], pose: NDArray[np.float64],
+            goal: NDArray[np.float64]) -> SteeringCommand:
+        """Command from this frame's chair-frame points (N, 2), the odometry pose (3,) and the goal (2,)."""
+        ...
+
+    def reset(self) -> None:
+        """Forget everything from a previous run."""
+        ...
+
+
+class HistogramAgent:
+    """:class:`~decision.avoidance.BinaryHistogramController` on the points' 2D distance map."""
+
+    name = "binary histogram (paper)"
+
+    def __init__(self, controller: BinaryHistogramController | None = None) -> None:
+        self.controller = controller if controller is not None else BinaryHistogramController()
+
+    def act(self, points_chair: NDArray[np.float64], pose: NDArray[np.float64],
+            goal: NDArray[np.float64]) -> SteeringCommand:
+        return self.controller.command(points_to_distance_map(points_chair), pose, goal)
+
+    def reset(self) -> None:
+        self.controller.reset()
+
+
+class VFHAgent:
+    """:class:`~decision.avoidance.VFHPlus` fed the same points, added to its certainty grid."""
+
+    name = "VFH+"
+
+    def __init__(self, vfh: VFHPlus | None = None) -> None:
+        self.vfh = vfh if vfh is not None else VFHPlus()
+
+    def act(self, points_chair: NDArray[np.float64], pose: NDArray[np.float64],
+            goal: NDArray[np.float64]) -> SteeringCommand:
+        c, s = np.cos(pose[2]), np.sin(pose[2])
+        world = pose[:2] + points_chair @ np.array([[c, s], [-s, c]])
+        self.vfh.add_points(world)
+        return self.vfh.command(pose, goal)
+
+    def reset(self) -> None:
+        self.vfh.reset()
+
+
+@dataclass(frozen=True, eq=False)
+class ClosedLoopResult:
+    """One closed-loop run.
+
+    Attributes
+    ----------
+    trajectory : ndarray, shape (T, 3)
+        Poses ``(x, y, yaw)``.
+    min_clearance : float
+        Least distance from the chair centre to a wall over the run, metres.
+    passed : bool
+        The chair got ``goal_margin`` beyond the door plane.
+    safe : bool
+        ``min_clearance >= safety_distance``.
+    time : float
+        Seconds simulated.
+    """
+
+    trajectory: NDArray[np.float64]
+    min_clearance: float
+    passed: bool
+    safe: bool
+    time: float
+
+    @property
+    def success(self) -> bool:
+        """Passed and never inside the safety margin."""
+        return self.passed and self.safe
+
+
+def random_start(rng: np.random.Generator, world: DoorwayWorld, distance: tuple[float, float] = (3.5, 4.5),
+                 lateral: float = 1.0, heading_deg: float = 20.0) -> NDArray[np.float64]:
+    """A start pose ``distance`` before the wall, ``+-lateral`` off the door, heading ``+-heading_deg``."""
+    x = world.wall_x - rng.uniform(*distance)
+    y = world.door_centre + rng.uniform(-lateral, lateral)
+    return np.array([x, y, np.deg2rad(rng.uniform(-heading_deg, heading_deg))])
+
+
+def run_closed_loop(world: DoorwayWorld, agent: Controller, start: ArrayLike, rng: np.random.Generator,
+                    sensor: RangeSensor | None = None, chair: ChairGeometry | None = None, dt: float = 0.25,
+                    max_time: float = 40.0, omega_max: float = 1.0, k_turn: float = 1.5,
+                    goal_margin: float = 1.0, motion_noise: float = 0.02) -> ClosedLoopResult:
+    r"""Drive ``agent`` from ``start`` until it passes the door or ``max_time``.
+
+    Unicycle: :math:`\omega = \mathrm{clip}(k\,\theta, \pm\omega_{max})`,
+    :math:`x \mathrel{+}= v\cos\psi\,\Delta t`, :math:`y \mathrel{+}= v\sin\psi\,\Delta t`,
+    with multiplicative speed and turn-rate noise ``motion_noise``. ``dt`` is
+    the sensor period (the paper's loop ran at 0.49 s).
+    """
+    sens = sensor if sensor is not None else RangeSensor()
+    ch = chair if chair is not None else ChairGeometry()
+    pose = np.asarray(start, dtype=float).reshape(3).copy()
+    if pose.shape != (3,):
+        raise ShapeError(f"start: expected (x, y, yaw), got shape {np.shape(start)}")
+    agent.reset()
+    goal = world.goal
+    traj = [pose.copy()]
+    min_c = world.clearance(pose[:2])
+    t = 0.0
+    passed = False
+    while t < max_time:
+        cmd = agent.act(sens.scan(world, pose, rng), pose.copy(), goal)
+        omega = float(np.clip(k_turn * cmd.steering, -omega_max, omega_max))
+        v = cmd.speed
+        # Integrate in small sub-steps so the clearance check cannot jump over a wall corner.
+        for _ in range(5):
+            h = dt / 5
+            pose[2] = float(wrap_angle(pose[2] + omega * h * (1 + motion_noise * rng.standard_normal())))
+            step = v * h * (1 + motion_noise * rng.standard_normal())
+            pose[0] += step * np.cos(pose[2])
+            pose[1] += step * np.sin(pose[2])
+            min_c = min(min_c, world.clearance(pose[:2]))
+        t += dt
+        traj.append(pose.copy())
+        if pose[0] >= world.wall_x + world.thickness + goal_margin:
+            passed = True
+            break
+    return ClosedLoopResult(np.array(traj), float(min_c), passed, bool(min_c >= ch.safety_distance), t)
