@@ -252,6 +252,9 @@ class DatasetConfig:
         At most this many walking people / extra props per room trial.
     p_keep_prop : float
         Probability that each of the room's own props is present in a trial.
+    p_powered : float
+        Corridor only: probability that a DROW-drawn wheelchair is a powered one
+        (a hard negative for a manual-wheelchair detector).
     label_margin : float
         Fallback labelling distance to the nearest footprint, metres.
     segmenter : dict
@@ -271,6 +274,7 @@ class DatasetConfig:
     max_people: int = 2
     max_props: int = 2
     p_keep_prop: float = 0.5
+    p_powered: float = 0.2
     label_margin: float = 0.15
     segmenter: dict[str, float] = field(default_factory=lambda: {"eps": 0.25, "max_range": 5.0})
 
@@ -328,6 +332,12 @@ def _point_segment_distance(p: NDArray[np.float64], seg: NDArray[np.float64]) ->
     return float(np.min(np.hypot(*(a + u[:, None] * ab - p).T)))
 
 
+def _segment_distance(p: NDArray[np.float64], a: NDArray[np.float64],
+                      b: NDArray[np.float64]) -> float:
+    """Distance from point ``p`` to the segment ``a``-``b``."""
+    return _point_segment_distance(p, np.concatenate((a, b))[None, :])
+
+
 def _frame_counts(cfg: DatasetConfig, rng: np.random.Generator) -> NDArray[np.int64]:
     raw = np.exp(rng.uniform(np.log(cfg.frames_min), np.log(cfg.frames_max), cfg.n_trials))
     scaled = raw * cfg.total_frames / raw.sum()
@@ -382,7 +392,7 @@ def _room_trial(cfg: DatasetConfig, trial: int, n_frames: int, rate: float,
     for j in range(int(rng.integers(0, cfg.max_people + 1))):
         a = rng.uniform([0.8, -3.0], [5.0, 2.5])
         b = rng.uniform([0.8, -3.0], [5.0, 2.5])
-        if np.hypot(*(a - b)) < 1.0:
+        if np.hypot(*(a - b)) < 1.0 or _segment_distance(np.zeros(2), a, b) < 0.8:
             continue
         extra.append(ObjectSpec("person", 200 + j,
                                 {"leg_radius": float(rng.uniform(0.07, 0.09))},
@@ -431,13 +441,17 @@ def _corridor_trial(cfg: DatasetConfig, trial: int, n_frames: int, rate: float,
                 continue
             occupied.append(np.array([x, y]))
             psi = float(rng.uniform(-np.pi, np.pi))
-            if rng.random() < 0.5:
-                motion: dict[str, object] = {"pose": [x, y, psi]}
-            else:
-                v = float(rng.uniform(0.3, 1.0))
-                d = np.array([np.cos(psi), np.sin(psi)]) * min(v * duration, 1.5) / 2
-                motion = {"waypoints": [[x - d[0], y - d[1]], [x + d[0], y + d[1]]], "speed": v}
-            extra.append(ObjectSpec(cls, oid, {}, motion))
+            v = float(rng.uniform(0.3, 1.0))
+            d = np.array([np.cos(psi), np.sin(psi)]) * min(v * duration, 1.5) / 2
+            a, b = np.array([x, y]) - d, np.array([x, y]) + d
+            motion: dict[str, object] = {"pose": [x, y, psi]}
+            # Half the objects move, along paths that keep clear of the robot.
+            if rng.random() < 0.5 and _segment_distance(occupied[0], a, b) > 0.9:
+                motion = {"waypoints": [a.tolist(), b.tolist()], "speed": v}
+            kind_cls = cls
+            if cls == "wheelchair" and rng.random() < cfg.p_powered:
+                kind_cls = "powered_wheelchair"
+            extra.append(ObjectSpec(kind_cls, oid, {}, motion))
             oid += 1
     return Scenario(hall.name, hall.description, duration, cfg.scanner, hall.odometry_noise,
                           sensor, hall.walls, tuple(base) + tuple(extra), hall.positions)
