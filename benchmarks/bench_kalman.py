@@ -166,8 +166,16 @@ def report(best: dict[str, float], n_tracks: int, command: str) -> str:
     for name, ours, peer in rows:
         lines.append(f"| {name} | {ours:.1f} | {peer:.1f} | {peer / ours:.1f}x |")
     machine = f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
+    load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
     return "\n".join(
-        [f"Command: `{command}`", "", f"Machine: {machine}, numpy {np.__version__}", "", *lines]
+        [
+            f"Command: `{command}`",
+            "",
+            f"Machine: {machine}, numpy {np.__version__}; load average after the run {load} "
+            "(the cores are shared with other jobs)",
+            "",
+            *lines,
+        ]
     )
 
 
@@ -181,7 +189,9 @@ Notes:
   over filter objects, the comparison the targets ask for.
 * The per-track-dt row draws new `dt` values for every call (as in tracking, so
   no cached `F`, `Q`): building `(N, d, d)` transition matrices and the batched
-  `F P F^T` with per-track `F` cost about as much as the update.
+  `F P F^T` with per-track `F` cost about as much as the update. Its filterpy
+  column is the same shared-`dt` loop (filterpy would also have to rebuild `F`
+  and `Q` per filter for per-track steps), so that ratio understates the gap.
 * The machine is shared with other jobs; each number is the best of several
   rounds, and peers alternate within a round, so ratios are fairer than the
   absolute times.

@@ -6,7 +6,7 @@ The user supplies the models as plain callables on arrays:
 * measurement ``h(x) -> (m,)`` and, for the EKF, ``H_jacobian(x) -> (m, d)``.
 
 Process noise ``Q`` is a ``(d, d)`` matrix or a callable ``Q(dt) -> (d, d)``;
-measurement noise ``R`` a ``(m, m)`` matrix (or a float standard deviation).
+measurement noise ``R`` a ``(m, m)`` matrix (a float: the std of a scalar measurement).
 
 EKF (first-order linearisation, Joseph-form update):
 
@@ -114,8 +114,9 @@ class ExtendedKalmanFilter:
         :math:`\partial h / \partial x` evaluated at the predicted mean.
     Q : array_like (d, d) or callable ``Q(dt) -> (d, d)``
         Process-noise covariance.
-    R : float or array_like (m, m)
-        Measurement noise (a float is a standard deviation).
+    R : array_like (m, m) or float
+        Measurement-noise covariance; a float is the standard deviation of a scalar
+        (``m = 1``) measurement.
     dim : int
         State dimension ``d``.
     """
@@ -254,8 +255,9 @@ class UnscentedKalmanFilter:
         Measurement function.
     Q : array_like (d, d) or callable ``Q(dt) -> (d, d)``
         Additive process noise.
-    R : float or array_like (m, m)
-        Additive measurement noise (a float is a standard deviation).
+    R : array_like (m, m) or float
+        Additive measurement-noise covariance; a float is the standard deviation of a
+        scalar (``m = 1``) measurement.
     dim : int
         State dimension ``d``.
     alpha, beta, kappa : float
