@@ -37,6 +37,7 @@ from estimation.kalman import (
     KalmanFilterBank,
     NearlyStationary,
     PositionMeasurement,
+    rts_smooth,
 )
 
 DT = 0.1
@@ -179,6 +180,113 @@ def report(best: dict[str, float], n_tracks: int, command: str) -> str:
     )
 
 
+def scenario(
+    runs: int, seed: int, dt: float = 0.1, noise: float = 0.1
+) -> tuple[np.ndarray, np.ndarray]:
+    """Drive 4 s at (1, 0.3) m/s, stand 4 s, drive 4 s at (0, -0.8) m/s.
+
+    Returns truth ``(runs, T, 4)`` and position measurements ``(runs, T, 2)`` with
+    ``noise`` m std; each run starts at a random place.
+    """
+    rng = np.random.default_rng(seed)
+    phases = [np.array([1.0, 0.3])] * 40 + [np.zeros(2)] * 40 + [np.array([0.0, -0.8])] * 40
+    v = np.array(phases)
+    start = rng.uniform(-5.0, 5.0, size=(runs, 1, 2))
+    pos = start + np.cumsum(v * dt, axis=0)[None]
+    truth = np.concatenate([pos, np.broadcast_to(v, pos.shape)], axis=2)
+    return truth, pos + rng.normal(scale=noise, size=pos.shape)
+
+
+def accuracy(runs: int = 200, seed: int = 1) -> dict[str, np.ndarray]:
+    """Position errors ``(T,)`` averaged over runs, and one run's IMM stop probability.
+
+    CV Kalman bank (q = 0.5), IMM bank of CV and NearlyStationary, and the RTS
+    smoothing of the CV run; parameters set by hand, not fitted to this scenario.
+    """
+    dt, noise = 0.1, 0.1
+    truth, zs = scenario(runs, seed, dt, noise)
+    T = zs.shape[1]
+    cv, ns, meas = ConstantVelocity(0.5), NearlyStationary(), PositionMeasurement(noise)
+    bank = KalmanFilterBank(cv, meas)
+    imm = IMMBank([cv, ns], np.array([[0.95, 0.05], [0.05, 0.95]]), meas)
+    P0 = np.diag([noise**2, noise**2, 1.0, 1.0])
+    x0 = np.concatenate([zs[:, 0], np.zeros((runs, 2))], axis=1)
+    mean, cov = x0, np.tile(P0, (runs, 1, 1))
+    state = imm.initial(x0, cov)
+    kf_means, kf_covs = np.empty((runs, T, 4)), np.empty((runs, T, 4, 4))
+    imm_means, stop_prob = np.empty((runs, T, 4)), np.empty((runs, T))
+    kf_means[:, 0], kf_covs[:, 0], imm_means[:, 0], stop_prob[:, 0] = mean, cov, x0, 0.5
+    for k in range(1, T):
+        mean, cov = bank.update(*bank.predict(mean, cov, dt), zs[:, k])
+        state = imm.update(imm.predict(state, dt), zs[:, k])
+        kf_means[:, k], kf_covs[:, k] = mean, cov
+        imm_means[:, k] = state.combined()[0]
+        stop_prob[:, k] = state.probs[:, 1]
+    rts = np.stack(
+        [rts_smooth(kf_means[r], kf_covs[r], cv.F(dt), cv.Q(dt))[0] for r in range(runs)]
+    )
+
+    def rmse(est: np.ndarray, sl: slice) -> np.ndarray:
+        return np.sqrt(np.mean(np.sum((est[..., sl] - truth[..., sl]) ** 2, axis=-1), axis=0))
+
+    out = {"stop_prob": stop_prob[0], "t": np.arange(T) * dt}
+    for name, est in (("kf", kf_means), ("imm", imm_means), ("rts", rts)):
+        out[f"{name}_pos"] = rmse(est, slice(0, 2))
+        out[f"{name}_vel"] = rmse(est, slice(2, 4))
+    return out
+
+
+def accuracy_table(acc: dict[str, np.ndarray]) -> str:
+    """RMSE per phase (the first 10 steps of each phase are the transient after a switch)."""
+    phases = {
+        "driving (0-4 s)": slice(10, 40),
+        "standing (4-8 s)": slice(50, 80),
+        "driving again (8-12 s)": slice(90, 120),
+    }
+    lines = [
+        "| estimator | " + " | ".join(f"pos / vel RMSE {p}" for p in phases) + " |",
+        "|---|" + "---:|" * len(phases),
+    ]
+    names = {
+        "kf": "CV Kalman (bank)",
+        "imm": "IMM CV + NearlyStationary (bank)",
+        "rts": "CV + RTS smoother",
+    }
+    for key, label in names.items():
+        cells = [
+            f"{acc[key + '_pos'][sl].mean():.3f} m / {acc[key + '_vel'][sl].mean():.3f} m/s"
+            for sl in phases.values()
+        ]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def plot(acc: dict[str, np.ndarray], path: Path) -> None:
+    """Velocity error over time for the three estimators and the IMM stop probability."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
+    t = acc["t"]
+    for key, label in (("kf", "CV Kalman"), ("imm", "IMM (CV + stopped)"), ("rts", "CV + RTS")):
+        ax1.plot(t, acc[key + "_vel"], label=label)
+    ax1.set_ylabel("velocity RMSE (m/s)")
+    ax1.set_ylim(0, None)
+    ax1.legend()
+    ax1.set_title("drive 1 m/s, stand 4 s, drive again; 200 runs, 0.1 m position noise")
+    ax2.plot(t, acc["stop_prob"], color="k")
+    ax2.axvspan(4.0, 8.0, color="0.9", label="truly standing")
+    ax2.set_ylabel("P(stopped mode), run 0")
+    ax2.set_xlabel("time (s)")
+    ax2.set_ylim(0, 1)
+    ax2.legend(loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 NOTES = """\
 Notes:
 
@@ -216,8 +324,16 @@ def main() -> None:
             "than looping 1000 filterpy `KalmanFilter`s; a single filter no slower than "
             "filterpy.\n\n"
         )
-        out.write_text(title + targets + table + "\n\n" + NOTES)
-        print(f"wrote {out}")
+        acc = accuracy()
+        img = out.parents[1] / "img" / "bench_kalman_imm.png"
+        plot(acc, img)
+        accuracy_md = (
+            "## Accuracy on a drive-stop-drive chair (same command)\n\n"
+            + accuracy_table(acc)
+            + "\n\n![velocity error and IMM mode probability](../img/bench_kalman_imm.png)\n"
+        )
+        out.write_text(title + targets + table + "\n\n" + NOTES + "\n" + accuracy_md)
+        print(f"wrote {out} and {img}")
 
 
 if __name__ == "__main__":
