@@ -9,8 +9,9 @@ Cases (constant velocity, 2-D position measurement, dt = 0.1 s):
   filterpy filters (the only way filterpy runs many targets);
 * bank with per-track ``dt`` and a mask (80 % of tracks measured).
 
-Each timing is the best of ``--repeat`` rounds (the machine is shared, so the
-minimum is the least disturbed); the peers are timed in alternating rounds.
+Each timing is the best over short chunks of calls, several chunks per round and
+``--repeat`` rounds (the machine is shared, so the minimum is the least
+disturbed); the peers alternate within every round.
 Run as ``.venv/bin/python -m benchmarks.bench_kalman`` and pass ``--write`` to
 write ``docs/benchmarks/kalman.md``.
 """
@@ -125,20 +126,20 @@ def run(n_tracks: int = 1000, repeat: int = 7, seed: int = 0) -> dict[str, float
             imm.update(Z[i])
 
     cases = {
-        "single_ours": (ours_single, 1000),
-        "single_filterpy": (filterpy_single, 1000),
-        "bank_ours": (ours_bank, 200),
-        "bank_ours_dt_mask": (ours_bank_masked, 200),
-        "loop_filterpy": (filterpy_loop, 3),
-        "imm_bank_ours": (ours_imm_bank, 50),
-        "imm_loop_filterpy": (filterpy_imm_loop, 1),
+        # name: (function, calls per chunk, chunks per round); short chunks, many of
+        # them, so that a quiet stretch of the shared machine is enough for each peer
+        "single_ours": (ours_single, 1000, 10),
+        "single_filterpy": (filterpy_single, 1000, 10),
+        "bank_ours": (ours_bank, 20, 10),
+        "bank_ours_dt_mask": (ours_bank_masked, 20, 10),
+        "loop_filterpy": (filterpy_loop, 1, 5),
+        "imm_bank_ours": (ours_imm_bank, 5, 5),
+        "imm_loop_filterpy": (filterpy_imm_loop, 1, 2),
     }
     best = dict.fromkeys(cases, np.inf)
     for _ in tqdm(range(repeat), desc="bench_kalman rounds"):
-        for name, (fn, number) in cases.items():
-            # the single-filter chunks are short: ten per round, so that one quiet
-            # stretch of the shared machine is enough for each peer
-            for _ in range(10 if name.startswith("single") else 1):
+        for name, (fn, number, chunks) in cases.items():
+            for _ in range(chunks):
                 best[name] = min(best[name], _best(fn, number))
     return best
 

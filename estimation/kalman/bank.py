@@ -272,6 +272,34 @@ class KalmanFilterBank:
         -------
         mean, cov : ndarray, shapes (N, d) and (N, d, d)
         """
+        mu_new, P_new, _ = self._update(mean, cov, z, mask, R, False)
+        return mu_new, P_new
+
+    def update_with_log_likelihood(
+        self,
+        mean: ArrayLike,
+        cov: ArrayLike,
+        z: ArrayLike,
+        mask: ArrayLike | None = None,
+        R: ArrayLike | None = None,
+    ) -> tuple[Array, Array, Array]:
+        r"""As :meth:`update`, also returning :math:`\log \mathcal{N}(\nu_n; 0, S_n)` ``(N,)``.
+
+        The likelihood of each track's measurement under its prediction (what an
+        IMM weighs its modes with), from the same ``S`` the update uses; it is
+        NaN for tracks outside ``mask``.
+        """
+        return self._update(mean, cov, z, mask, R, True)  # type: ignore[return-value]
+
+    def _update(
+        self,
+        mean: ArrayLike,
+        cov: ArrayLike,
+        z: ArrayLike,
+        mask: ArrayLike | None,
+        R: ArrayLike | None,
+        want_loglik: bool,
+    ) -> tuple[Array, Array, Array | None]:
         mu, P = self._check(mean, cov)
         n = mu.shape[0]
         mk = self._mask(mask, n)
@@ -291,7 +319,15 @@ class KalmanFilterBank:
             nu = zv - mu @ self._HT
         S += Rm
         K = self._scratch("K", (n, d, m))
-        np.matmul(PHT, inv_spd_batch(S, "S"), out=K)
+        Sinv = inv_spd_batch(S, "S")
+        np.matmul(PHT, Sinv, out=K)
+        loglik = None
+        if want_loglik:
+            _, logdet = np.linalg.slogdet(S)
+            nis = np.einsum("ni,nij,nj->n", nu, Sinv, nu)
+            loglik = -0.5 * (m * _LOG_2PI + logdet + nis)
+            if mk is not None:
+                loglik[~mk] = np.nan
         mu_new = np.einsum("nij,nj->ni", K, nu)
         mu_new += mu
         # Joseph form (I-KH)P(I-KH)^T + KRK^T, factorised as L - (L H^T - K R) K^T with
@@ -317,7 +353,7 @@ class KalmanFilterBank:
             keep = ~mk
             np.copyto(mu_new, mu, where=keep[:, None])
             np.copyto(P_new, P, where=keep[:, None, None])
-        return mu_new, P_new
+        return mu_new, P_new, loglik
 
     def log_likelihood(
         self, mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike | None = None

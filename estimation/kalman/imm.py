@@ -338,8 +338,11 @@ class IMMBank:
         covs = np.empty_like(state.covs)
         for i, bank in enumerate(self.banks):
             m_i, P_i = state.means[:, i], state.covs[:, i]
-            loglik[:, i] = bank.log_likelihood(m_i, P_i, zv, R)
-            means[:, i], covs[:, i] = bank.update(m_i, P_i, zv, mk, R)
+            means[:, i], covs[:, i], loglik[:, i] = bank.update_with_log_likelihood(
+                m_i, P_i, zv, mk, R
+            )
+        if mk is not None:
+            loglik[~mk] = 0.0  # no measurement: the predicted mode probabilities stand
         w = np.log(np.maximum(state.probs, np.finfo(float).tiny)) + loglik
         w = np.exp(w - w.max(axis=1, keepdims=True))
         probs = w / w.sum(axis=1, keepdims=True)

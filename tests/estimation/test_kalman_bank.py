@@ -162,6 +162,19 @@ def test_innovation_loglik_and_mahalanobis_against_scipy() -> None:
             assert D2[i, j] == pytest.approx(ref, rel=1e-10)
 
 
+def test_update_with_log_likelihood_is_update_plus_loglik() -> None:
+    rng = np.random.default_rng(8)
+    bank = KalmanFilterBank(ConstantVelocity(1.0), PositionMeasurement(0.4))
+    mean, cov = random_state(rng, 4, 4)
+    z, mask = rng.normal(size=(4, 2)), np.array([True, False, True, True])
+    m1, P1, ll = bank.update_with_log_likelihood(mean, cov, z, mask)
+    m2, P2 = bank.update(mean, cov, z, mask)
+    assert np.array_equal(m1, m2) and np.array_equal(P1, P2)
+    ref = bank.log_likelihood(mean, cov, z)
+    assert_allclose(ll[mask], ref[mask], rtol=1e-12)
+    assert np.isnan(ll[1])
+
+
 def test_check_state_rejects_non_psd() -> None:
     bank = KalmanFilterBank(ConstantVelocity(1.0), PositionMeasurement(0.4))
     cov = np.tile(np.eye(4), (2, 1, 1))
