@@ -388,7 +388,8 @@ def read_stereo_pair(left_path: str | Path, right_path: str | Path) -> tuple[np.
         if not p.is_file():
             raise DataFormatError(f"{name}: no such image file: {str(p)!r}")
         try:
-            img = np.asarray(iio.imread(p))
+            # Read the bytes first: imageio's plugin probing would otherwise leave the file open on failure.
+            img = np.asarray(iio.imread(p.read_bytes()))
         except Exception as exc:  # imageio raises many types for a bad file
             raise DataFormatError(f"{name}: cannot read {str(p)!r} as an image ({exc})") from exc
         if img.ndim not in (2, 3):

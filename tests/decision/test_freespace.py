@@ -1,0 +1,171 @@
+"""Tests of decision.freespace: the BR filter worked by hand, the decision rule, the one-call helpers."""
+
+from __future__ import annotations
+
+from fractions import Fraction as F
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from decision.freespace import (
+    BRModel,
+    ChairGeometry,
+    FreespaceEstimator,
+    classify_gap,
+    evaluate_doorway,
+    freespace_from_files,
+)
+from estimation.errors import DataFormatError, ShapeError, UnknownLabelError, ValidationError
+from perception.stereo import Gap, SADMatcher, measure_freespace
+from perception.stereo_render import RenderNoise, default_camera, demo_doorway_pair, doorway_scene, render_stereo
+
+
+def test_move_stop_sequence_by_hand() -> None:
+    """Default model: a = b = 9/10, T_move stay 19/20, T_stop stay 99/100, prior 1/2.
+
+    t=1, u=stop, z=FS:
+      predicted FS = 99/100 * 1/2 + 1/100 * 1/2 = 1/2
+      posterior FS = (9/10 * 1/2) / (9/10 * 1/2 + 1/10 * 1/2) = 9/10
+    t=2, u=move, z=FS:
+      predicted FS = 19/20 * 9/10 + 1/20 * 1/10 = 171/200 + 1/200 = 43/50
+      posterior FS = (9/10 * 43/50) / (9/10 * 43/50 + 1/10 * 7/50) = 387/394
+    t=3, u=move, z=OB:
+      predicted FS = 19/20 * 387/394 + 1/20 * 7/394 = (7353 + 7) / 7880 = 7360/7880 = 184/197
+      posterior FS = (1/10 * 184/197) / (1/10 * 184/197 + 9/10 * 13/197) = 184 / (184 + 117) = 184/301
+    averaged over the 3 posteriors: (9/10 + 387/394 + 184/301) / 3
+    """
+    est = FreespaceEstimator(window=3)
+    d1 = est.step("stop", "FS", "FS")
+    rec = est.height_filter.history[-1]
+    assert rec.predicted["FS"] == F(1, 2)
+    assert d1.height_posterior["FS"] == F(9, 10)
+    d2 = est.step("move", "FS", "OB")
+    assert est.height_filter.history[-1].predicted["FS"] == F(43, 50)
+    assert d2.height_posterior["FS"] == F(387, 394)
+    d3 = est.step("move", "OB", "OB")
+    assert est.height_filter.history[-1].predicted["FS"] == F(184, 197)
+    assert d3.height_posterior["FS"] == F(184, 301)
+    assert d3.height_fs == (F(9, 10) + F(387, 394) + F(184, 301)) / 3
+    assert isinstance(d3.height_fs, F)
+    # (9/10 + 387/394 + 184/301)/3 = 0.8312... >= 0.8 for the height ...
+    assert d3.height_fs >= F(4, 5)
+    # ... but the width saw FS, OB, OB: posteriors 9/10, then
+    #   predicted 43/50 -> posterior (1/10*43/50)/(1/10*43/50 + 9/10*7/50) = 43/106,
+    #   predicted 19/20*43/106 + 1/20*63/106 = (817 + 63)/2120 = 22/53 -> posterior 22/(22 + 279) = 22/301
+    assert d3.width_posterior["FS"] == F(22, 301)
+    assert d3.width_fs == (F(9, 10) + F(43, 106) + F(22, 301)) / 3
+    assert d3.status == "undecided"  # width: mean 0.459 < 0.8 and P_av(OB) = 0.541 < 0.8
+    assert not d3.passable
+
+
+def test_decision_needs_both_filters_and_a_full_window() -> None:
+    est = FreespaceEstimator(window=2)
+    assert est.step("stop", "FS", "FS").status == "undecided"  # one posterior, window 2
+    assert est.step("stop", "FS", "FS").status == "pass"
+    est = FreespaceEstimator(window=2)
+    est.step("stop", "OB", "FS")
+    d = est.step("stop", "OB", "FS")
+    assert d.status == "obstacle" and not d.passable
+
+
+def test_threshold_is_inclusive() -> None:
+    """With a = b = 4/5 and static states, one FS gives exactly 4/5 = P_th: a pass (>=)."""
+    model = BRModel(p_fs_given_fs=F(4, 5), p_ob_given_ob=F(4, 5), stay_move=1, stay_stop=1)
+    d = FreespaceEstimator(model=model, window=1, threshold=F(4, 5)).step("stop", "FS", "FS")
+    assert d.height_fs == F(4, 5) and d.status == "pass"
+
+
+def test_classify_gap_compares_with_the_chair() -> None:
+    chair = ChairGeometry(height=1.2, safe_width=0.9)
+    assert classify_gap(Gap(-0.45, 0.45, 3.0, 1.2), chair) == ("FS", "FS")  # equal counts as FS
+    assert classify_gap(Gap(-0.45, 0.45, 3.0, 1.15), chair) == ("OB", "FS")
+    assert classify_gap(Gap(-0.4, 0.4, 3.0, 2.0), chair) == ("FS", "OB")
+    assert classify_gap(None, chair) == ("OB", "OB")
+
+
+def test_bad_labels_and_models() -> None:
+    est = FreespaceEstimator()
+    with pytest.raises(UnknownLabelError, match="u:"):
+        est.step("reverse", "FS", "FS")
+    with pytest.raises(UnknownLabelError, match="z_width"):
+        est.step("move", "FS", "maybe")
+    with pytest.raises(ValidationError, match="p_fs_given_fs"):
+        BRModel(p_fs_given_fs=1.2)
+    with pytest.raises(ValidationError, match="safe_width"):
+        ChairGeometry(width=0.8, safe_width=0.7)
+
+
+@pytest.mark.parametrize("kind,expect_h,expect_w", [("bar", "OB", "FS"), ("open", "FS", "FS"),
+                                                     ("narrow", "FS", "OB"), ("fits", "FS", "FS")])
+def test_rendered_doorways_measured_within_5cm(kind: str, expect_h: str, expect_w: str) -> None:
+    """3 m away, seed 11 (not a calibration seed): width and height within 5 cm of the truth."""
+    cam = default_camera()
+    scene = doorway_scene(kind)
+    frame = render_stereo(scene, cam, rng=11)
+    gap = measure_freespace(frame.left, frame.right, cam, 1.0).nearest_to(0.0)
+    assert gap is not None
+    assert abs(gap.width - scene.door_width) < 0.05
+    assert abs(gap.height - scene.clear_height) < 0.05
+    assert classify_gap(gap, ChairGeometry()) == (expect_h, expect_w)
+
+
+def test_renderer_ground_truth_disparity() -> None:
+    """Noise-free: the wall 3 m ahead on the optical axis has d = f B / Z = f * 0.12 / 3."""
+    cam = default_camera()
+    clean = render_stereo(doorway_scene("open"), cam, rng=0, noise=RenderNoise.none())
+    v = int(round(cam.cy))  # the optical axis row; column 20 sees the wall left of the door
+    # The ray of (v, u) is (1, -(u - cx)/f, -(v - cy)/f); it meets the wall x = 3 at t = 3 = Z.
+    assert clean.depth[v, 20] == pytest.approx(3.0, rel=1e-9)
+    assert clean.disparity[v, 20] == pytest.approx(cam.f * 0.12 / 3.0, rel=1e-9)
+    assert clean.left.dtype == np.uint8 and clean.left.shape == (480, 640)
+
+
+def test_small_seeded_sweep_is_right() -> None:
+    """The benchmark's 1000-run sweep in small: 3 rendered frames per scene, 30 BR runs each
+    drawing 8 frames with replacement; every decision must be right."""
+    cam = default_camera()
+    matcher = SADMatcher(num_disparities=48)
+    chair = ChairGeometry()
+    rng = np.random.default_rng(7)
+    for kind, truth in (("bar", "obstacle"), ("open", "pass")):
+        scene = doorway_scene(kind)
+        pool = [classify_gap(measure_freespace(f.left, f.right, cam, 1.0, matcher).nearest_to(0.0), chair)
+                for f in (render_stereo(scene, cam, rng=rng) for _ in range(3))]
+        for _ in range(30):
+            est = FreespaceEstimator(chair, window=5)
+            d = None
+            for t in range(8):
+                z_h, z_w = pool[int(rng.integers(len(pool)))]
+                d = est.step("stop" if t == 0 else "move", z_h, z_w)
+                if d.status != "undecided":
+                    break
+            assert d is not None and d.status == truth
+
+
+def test_evaluate_doorway_one_call() -> None:
+    left, right, cam, hc = demo_doorway_pair("bar", seed=3)
+    d = evaluate_doorway(left, right, cam, hc, n_frames=5)
+    assert d.status == "obstacle" and d.n_frames == 5
+    assert "obstacle" in str(d)
+
+
+def test_freespace_from_files(tmp_path: Path) -> None:
+    import imageio.v3 as iio
+
+    left, right, cam, hc = demo_doorway_pair("open", seed=4)
+    lp, rp = tmp_path / "l.png", tmp_path / "r.png"
+    iio.imwrite(lp, left)
+    iio.imwrite(rp, right)
+    d = freespace_from_files(lp, rp, focal_px=cam.f, baseline_m=cam.baseline, camera_height_m=hc)
+    assert d.status == "pass"
+    with pytest.raises(DataFormatError, match="right: no such image file"):
+        freespace_from_files(lp, tmp_path / "missing.png")
+    junk = tmp_path / "junk.png"
+    junk.write_bytes(b"not an image")
+    with pytest.raises(DataFormatError, match="left: cannot read"):
+        freespace_from_files(junk, rp)
+    small = tmp_path / "small.png"
+    iio.imwrite(small, left[:100, :100])
+    with pytest.raises(ShapeError, match="right"):
+        freespace_from_files(lp, small)

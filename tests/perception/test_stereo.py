@@ -1,0 +1,341 @@
+"""Tests of perception.stereo: camera model, SAD matcher, point and distance maps, gaps."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy import ndimage
+
+from estimation.errors import NonFiniteError, ShapeError, ValidationError
+from perception.stereo import (
+    DisparityMap,
+    DistanceMap,
+    PointMap,
+    SADMatcher,
+    StereoCamera,
+    as_gray_pair,
+    distance_map,
+    extract_freespace,
+    free_runs,
+    opencv_available,
+    point_map,
+)
+
+
+def _texture(h: int, w: int, seed: int) -> np.ndarray:
+    """Smooth random texture: Gaussian-blurred noise, 0..255 (sigma 1.2 px keeps it matchable)."""
+    rng = np.random.default_rng(seed)
+    img = ndimage.gaussian_filter(rng.random((h, w + 64)), 1.2)
+    img = (img - img.min()) / (img.max() - img.min())
+    return 255.0 * img
+
+
+def _shifted_pair(d: int, h: int = 60, w: int = 120, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Left = base[:, 0:w], right = base[:, d:d+w]: left pixel u shows what right pixel u - d shows."""
+    base = _texture(h, w, seed)
+    left = base[:, :w]
+    right = base[:, d:d + w]
+    return left.astype(np.uint8), right.astype(np.uint8)
+
+
+# ---------------------------------------------------------------- camera
+
+
+def test_camera_depth_hand_computed() -> None:
+    cam = StereoCamera(f=700.0, baseline=0.12, cx=320.0, cy=240.0)
+    # Z = f B / d = 700 * 0.12 / 28 = 84 / 28 = 3.0 m
+    assert cam.depth(28.0) == pytest.approx(3.0)
+    cam2 = StereoCamera(f=700.0, baseline=0.12, cx=320.0, cy=240.0, doffs=2.0)
+    # Z = 84 / (28 + 2) = 2.8 m
+    assert cam2.depth(28.0) == pytest.approx(2.8)
+    assert cam.depth(0.0) == np.inf
+
+
+@pytest.mark.parametrize("baseline", [0.0, -0.1])
+def test_camera_rejects_non_positive_baseline(baseline: float) -> None:
+    with pytest.raises(ValidationError, match="baseline"):
+        StereoCamera(f=700.0, baseline=baseline, cx=0.0, cy=0.0)
+
+
+def test_camera_rejects_bad_focal_and_nan() -> None:
+    with pytest.raises(ValidationError, match="f:"):
+        StereoCamera(f=0.0, baseline=0.1, cx=0.0, cy=0.0)
+    with pytest.raises(NonFiniteError, match="cx"):
+        StereoCamera(f=1.0, baseline=0.1, cx=float("nan"), cy=0.0)
+
+
+@given(st.floats(0.5, 40.0), st.floats(100.0, 2000.0), st.floats(0.05, 0.5))
+@settings(max_examples=50, deadline=None)
+def test_camera_depth_disparity_round_trip(z: float, f: float, b: float) -> None:
+    cam = StereoCamera(f=f, baseline=b, cx=0.0, cy=0.0, doffs=1.5)
+    assert cam.depth(cam.disparity(z)) == pytest.approx(z, rel=1e-9)
+
+
+# ---------------------------------------------------------------- matcher
+
+
+@pytest.mark.parametrize("d", [3, 11])
+def test_integer_shift_is_recovered_exactly(d: int) -> None:
+    left, right = _shifted_pair(d)
+    disp = SADMatcher(num_disparities=16, subpixel=False, n_threads=1).compute(left, right)
+    inner = disp.disparity[8:-8, 24:-8]
+    ok = np.isfinite(inner)
+    assert ok.mean() > 0.95
+    assert np.all(inner[ok] == d)
+
+
+def test_wta_matches_brute_force_sad_oracle() -> None:
+    """With every check off, the disparity is argmin_d of a SAD computed independently
+    (scipy.ndimage.uniform_filter over |I_L - I_R(u - d)| of the same prefiltered images)."""
+    left, right = _shifted_pair(5, h=40, w=80, seed=3)
+    noise = np.random.default_rng(1).integers(0, 12, left.shape)
+    right = np.clip(right.astype(int) + noise, 0, 255).astype(np.uint8)
+    m = SADMatcher(num_disparities=12, block_size=5, texture_threshold=0, uniqueness_ratio=0,
+                   lr_max_diff=None, subpixel=False, n_threads=1)
+    got = m.compute(left, right).disparity
+    pl = np.pad(m._prefilter(left.astype(np.float32)).astype(float), 2, mode="reflect")
+    pr = np.pad(m._prefilter(right.astype(np.float32)).astype(float), 2, mode="reflect")
+    costs = []
+    for d in range(12):
+        diff = np.full_like(pl, 1e9)
+        diff[:, d:] = np.abs(pl[:, d:] - pr[:, : pl.shape[1] - d])
+        costs.append(ndimage.uniform_filter(diff, 5, mode="constant")[2:-2, 2:-2])
+    want = np.argmin(np.stack(costs), axis=0).astype(float)
+    # Columns u < d + M see the padding differently; compare where every candidate is inside.
+    assert np.array_equal(got[:, 16:], want[:, 16:])
+
+
+def test_subpixel_shift() -> None:
+    """A smooth texture shifted by 4.5 px: the parabola puts the disparity within 0.25 px."""
+    h, w = 50, 100
+    x = np.arange(w + 20, dtype=float)
+    rng = np.random.default_rng(2)
+    base = ndimage.gaussian_filter(rng.random((h, w + 20)), 2.0)
+    shifted = np.array([np.interp(x + 4.5, x, row) for row in base])
+    # right[u'] = base(u' + 4.5), so right[u - 4.5] = base(u) = left[u]: disparity 4.5.
+    left = (255 * (base - base.min()) / np.ptp(base))[:, :w]
+    right = (255 * (shifted - base.min()) / np.ptp(base))[:, :w]
+    disp = SADMatcher(num_disparities=16, n_threads=1).compute(left, right).disparity[6:-6, 24:-6]
+    ok = np.isfinite(disp)
+    assert ok.mean() > 0.8
+    assert np.median(np.abs(disp[ok] - 4.5)) < 0.25
+
+
+def test_threads_do_not_change_the_result() -> None:
+    left, right = _shifted_pair(7, h=70)
+    a = SADMatcher(num_disparities=16, n_threads=1, strip_rows=8).compute(left, right).disparity
+    b = SADMatcher(num_disparities=16, n_threads=2, strip_rows=8).compute(left, right).disparity
+    assert np.array_equal(np.nan_to_num(a, nan=-1), np.nan_to_num(b, nan=-1))
+
+
+def test_texture_check_rejects_flat_region() -> None:
+    left, right = _shifted_pair(4)
+    left[:, 40:80] = 128
+    right[:, 36:76] = 128
+    disp = SADMatcher(num_disparities=16, n_threads=1).compute(left, right)
+    assert not disp.measured[10:-10, 50:70].any()
+
+
+def test_uniqueness_rejects_periodic_texture() -> None:
+    """Stripes of period 6 px match equally well at d and d +- 6: ambiguous, so rejected."""
+    u = np.arange(120)
+    row = 128 + 100 * np.sin(2 * np.pi * u / 6)
+    img = np.tile(row, (40, 1))
+    left, right = img[:, 3:103].astype(np.uint8), img[:, 0:100].astype(np.uint8)
+    on = SADMatcher(num_disparities=16, n_threads=1, lr_max_diff=None).compute(left, right)
+    off = SADMatcher(num_disparities=16, n_threads=1, lr_max_diff=None, uniqueness_ratio=0).compute(left, right)
+    assert on.measured[5:-5, 20:-5].mean() < 0.05
+    assert off.measured[5:-5, 20:-5].mean() > 0.9
+
+
+def test_left_right_check_removes_occluded_pixels() -> None:
+    """Background at d = 2 with a foreground block at d = 10: the left image's band of
+    10 - 2 = 8 px just left of the block is not visible in the right image."""
+    h, w = 60, 140
+    bg = _texture(h, w, 5)
+    fg = _texture(h, w, 6)
+    left = bg[:, :w].copy()
+    right = bg[:, 2:2 + w].copy()
+    left[:, 70:100] = fg[:, 10:40]
+    right[:, 60:90] = fg[:, 10:40]
+    occluded = (slice(10, -10), slice(63, 69))
+    on = SADMatcher(num_disparities=16, n_threads=1, block_size=5).compute(left, right)
+    off = SADMatcher(num_disparities=16, n_threads=1, block_size=5, lr_max_diff=None).compute(left, right)
+    assert on.measured[occluded].mean() < off.measured[occluded].mean()
+    assert on.measured[occluded].mean() < 0.35
+
+
+def test_fill_holes_uses_background_disparity() -> None:
+    disp = np.array([[2.0, np.nan, np.nan, 9.0], [np.nan, 5.0, np.nan, np.nan]], dtype=np.float32)
+    from perception.stereo import _fill_background
+
+    out = _fill_background(disp)
+    # Row 0: holes between 2 and 9 take min(2, 9) = 2; row 1: only 5 is valid.
+    assert np.array_equal(out, np.array([[2, 2, 2, 9], [5, 5, 5, 5]], dtype=np.float32))
+
+
+@pytest.mark.skipif(not opencv_available(), reason="OpenCV (cv2) is not installed")
+def test_opencv_backend_agrees_on_integer_shift() -> None:
+    left, right = _shifted_pair(6, h=80, w=160)
+    ours = SADMatcher(num_disparities=16, n_threads=1).compute(left, right).disparity
+    cv = SADMatcher(num_disparities=16, backend="opencv").compute(left, right).disparity
+    both = np.isfinite(ours) & np.isfinite(cv)
+    both[:, :40] = False
+    assert both.sum() > 3000
+    assert np.median(np.abs(cv[both] - 6)) < 0.1
+    assert np.median(np.abs(ours[both] - 6)) < 0.1
+
+
+def test_motorcycle_accuracy_regression() -> None:
+    """Middlebury Motorcycle (quarter size): holes filled, < 31% of valid pixels off by > 0.5 px
+    (StereoBM measured 31.0% with holes counted; docs/benchmarks/stereo.md)."""
+    from skimage.data import stereo_motorcycle
+
+    left, right, gt = stereo_motorcycle()
+    disp = SADMatcher(num_disparities=64, fill_holes=True).compute(left, right).disparity
+    valid = np.isfinite(gt)
+    err = np.abs(np.where(np.isfinite(disp), disp, np.inf) - gt)[valid]
+    assert np.mean(err > 0.5) < 0.31
+
+
+# ---------------------------------------------------------------- bad input
+
+
+def test_pair_of_different_sizes_is_rejected() -> None:
+    with pytest.raises(ShapeError, match="right"):
+        SADMatcher().compute(np.zeros((10, 12), np.uint8), np.zeros((10, 13), np.uint8))
+
+
+def test_pair_of_different_dtypes_is_rejected() -> None:
+    with pytest.raises(ValidationError, match="dtype"):
+        SADMatcher().compute(np.zeros((10, 12), np.uint8), np.zeros((10, 12), np.float32))
+
+
+def test_bad_images_are_rejected() -> None:
+    with pytest.raises(ShapeError, match="left"):
+        as_gray_pair(np.zeros(12), np.zeros(12))
+    bad = np.zeros((8, 8), np.float32)
+    bad[2, 2] = np.nan
+    with pytest.raises(NonFiniteError):
+        as_gray_pair(bad, np.zeros((8, 8), np.float32))
+    with pytest.raises(ValidationError, match="dtype"):
+        as_gray_pair(np.zeros((8, 8), bool), np.zeros((8, 8), bool))
+
+
+@pytest.mark.parametrize("kwargs", [{"block_size": 4}, {"num_disparities": 1}, {"backend": "gpu"},
+                                    {"lr_max_diff": -1}, {"median_size": 2}])
+def test_bad_matcher_parameters(kwargs: dict[str, object]) -> None:
+    with pytest.raises(ValidationError):
+        SADMatcher(**kwargs)  # type: ignore[arg-type]
+
+
+def test_all_zero_disparity_is_rejected() -> None:
+    cam = StereoCamera(f=100.0, baseline=0.1, cx=5.0, cy=5.0)
+    with pytest.raises(ValidationError, match="every disparity is 0"):
+        point_map(np.zeros((10, 10)), cam, 1.0)
+
+
+def test_no_valid_pixel_is_rejected() -> None:
+    cam = StereoCamera(f=100.0, baseline=0.1, cx=5.0, cy=5.0)
+    with pytest.raises(ValidationError, match="no valid pixel"):
+        point_map(np.full((10, 10), np.nan), cam, 1.0)
+    unmeasured = DisparityMap(np.full((4, 4), 3.0, np.float32), np.zeros((4, 4), bool))
+    with pytest.raises(ValidationError, match="no valid pixel"):
+        point_map(unmeasured, cam, 1.0)
+
+
+# ---------------------------------------------------------------- point map
+
+
+def test_point_map_hand_computed() -> None:
+    cam = StereoCamera(f=100.0, baseline=0.1, cx=50.0, cy=40.0)
+    disp = np.full((80, 100), np.nan)
+    disp[40, 60] = 10.0  # Z = 100 * 0.1 / 10 = 1 m; X = (60 - 50) * 1 / 100 = 0.1 m; Y = 0
+    disp[20, 50] = 5.0  # Z = 2 m; X = 0; Y = (20 - 40) * 2 / 100 = -0.4 m (up)
+    pts = point_map(disp, cam, camera_height=1.2)
+    got = {(int(r), int(c)): p for r, c, p in zip(pts.rows, pts.cols, pts.xyz, strict=True)}
+    # body frame: x = Z, y = -X, z = h_c - Y
+    np.testing.assert_allclose(got[(40, 60)], [1.0, -0.1, 1.2])
+    np.testing.assert_allclose(got[(20, 50)], [2.0, 0.0, 1.6])
+
+
+# ---------------------------------------------------------------- distance map and gaps
+
+
+def _points(xyz: list[list[float]]) -> PointMap:
+    a = np.array(xyz, dtype=float)
+    idx = np.arange(len(a))
+    return PointMap(a, idx, idx)
+
+
+def test_distance_map_minimum_and_percentile() -> None:
+    # bin width 0.5 over [-1, 1): bins [-1,-.5), [-.5,0), [0,.5), [.5,1)
+    xyz = [[3.0, -0.8, 0.3], [2.5, -0.7, 0.3], [4.0, -0.6, 0.3],  # bin 0
+           [1.0, 0.2, 0.3], [1.5, 0.3, 0.3], [2.0, 0.4, 0.3], [9.0, 0.1, 0.3],  # bin 2 (9 m: out of range)
+           [1.0, 0.7, 0.05]]  # bin 3, on the floor: ignored
+    pts = _points(xyz)
+    dm = distance_map(pts, lateral_range=(-1.0, 1.0), bin_width=0.5, percentile=None, min_points=1)
+    np.testing.assert_allclose(dm.edges, [-1.0, -0.5, 0.0, 0.5, 1.0])
+    assert list(dm.depth) == [2.5, np.inf, 1.0, np.inf]
+    assert list(dm.counts) == [3, 0, 3, 0]
+    dm50 = distance_map(pts, lateral_range=(-1.0, 1.0), bin_width=0.5, percentile=50.0, min_points=1)
+    # numpy's "lower" percentile as the oracle: bin 0 {2.5, 3, 4} -> 3; bin 2 {1, 1.5, 2} -> 1.5
+    assert dm50.depth[0] == np.percentile([3.0, 2.5, 4.0], 50, method="lower")
+    assert dm50.depth[2] == np.percentile([1.0, 1.5, 2.0], 50, method="lower")
+
+
+def test_overhead_height_needs_a_cluster() -> None:
+    """Bin 1 is a gap between frames at 3 m: one stray point at 0.7 m does not lower it,
+    a cluster of 8 points from 1.15 m up does."""
+    wall = [[3.0, y, z] for y in (-0.9, -0.8, 0.8, 0.9) for z in np.linspace(0.2, 0.5, 10)]
+    bar = [[3.0, y, 1.15 + 0.002 * k] for y in (-0.2, 0.0, 0.2) for k in range(8)]
+    stray = [[3.1, 0.1, 0.7]]
+    pts = _points(wall + bar + stray)
+    dm = distance_map(pts, lateral_range=(-1.0, 1.0), bin_width=0.5, min_points=5, percentile=None)
+    assert np.isinf(dm.depth[1]) and np.isinf(dm.depth[2])
+    assert dm.height[1] == pytest.approx(1.15)
+    assert dm.height[2] == pytest.approx(1.15)
+
+
+def test_free_runs_hand_examples() -> None:
+    inf = np.inf
+    assert free_runs([3, 3, inf, inf, 3, 3], 0.5) == [(2, 3)]
+    # A back wall at 5 m behind a 3 m door still makes a gap; 3.3 m does not (step 0.5).
+    assert free_runs([3, 3, 5, 5, 3.2, 3], 0.5) == [(2, 3)]
+    assert free_runs([3, 3, 3.3, 3.3, 3, 3], 0.5) == []
+    # An oblique wall: depth grows by 0.2 m per bin, no jump.
+    assert free_runs(np.linspace(2.0, 4.0, 11), 0.5) == []
+    # Open at the end (no frame on the left): not a gap.
+    assert free_runs([3, 3, inf, inf], 0.5) == []
+
+
+@given(st.lists(st.one_of(st.floats(0.5, 6.0), st.just(np.inf)), min_size=2, max_size=40))
+@settings(max_examples=100, deadline=None)
+def test_free_runs_invariants(depth: list[float]) -> None:
+    d = np.array(depth)
+    runs = free_runs(d, 0.5)
+    last = -1
+    for s, e in runs:
+        assert 0 < s <= e < d.size - 1 and s > last
+        frame = min(d[s - 1], d[e + 1])
+        assert np.all(d[s:e + 1] > frame + 0.5)
+        last = e
+
+
+def test_extract_freespace_from_hand_map() -> None:
+    edges = np.linspace(-1.0, 1.0, 11)  # 0.2 m bins
+    depth = np.array([3.0, 3.0, 3.0, np.inf, np.inf, np.inf, np.inf, 3.1, 3.0, 3.0])
+    height = np.array([0.0, 0.0, 0.0, 2.0, 2.0, 2.0, 2.0, 0.0, 0.0, 0.0])
+    dm = DistanceMap(edges, depth, height, np.full(10, 50))
+    (gap,) = extract_freespace(dm)
+    # Free bins 3..6 -> right edge = edges[3] = -0.4, left edge = edges[7] = 0.4
+    assert gap.right == pytest.approx(-0.4) and gap.left == pytest.approx(0.4)
+    assert gap.width == pytest.approx(0.8) and gap.centre == pytest.approx(0.0)
+    assert gap.depth == 3.0 and gap.height == 2.0
+    # Edge correction: 2 px at 3 m with f = 600 px is 1 cm per side.
+    (wider,) = extract_freespace(dm, fattening_px=2.0, focal_px=600.0)
+    assert wider.width == pytest.approx(0.82)
+    with pytest.raises(ValidationError, match="focal_px"):
+        extract_freespace(dm, fattening_px=2.0)
