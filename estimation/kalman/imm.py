@@ -209,6 +209,28 @@ class IMMBankState:
         """Number of tracks ``N``."""
         return int(self.probs.shape[0])
 
+    def take(self, index: ArrayLike) -> IMMBankState:
+        """The tracks ``index`` (integer indices or a boolean mask of shape ``(N,)``)."""
+        idx = np.asarray(index)
+        if idx.dtype == np.bool_ and idx.shape != (self.n,):
+            raise ShapeError(
+                f"index: expected a boolean mask of shape ({self.n},), got {idx.shape}"
+            )
+        return IMMBankState(self.means[idx], self.covs[idx], self.probs[idx])
+
+    def concatenate(self, other: IMMBankState) -> IMMBankState:
+        """This state's tracks followed by ``other``'s (new tracks joining the bank)."""
+        if other.means.shape[1:] != self.means.shape[1:]:
+            raise ShapeError(
+                f"other.means: expected shape (M, {self.means.shape[1]}, {self.means.shape[2]}), "
+                f"got {other.means.shape}"
+            )
+        return IMMBankState(
+            np.concatenate([self.means, other.means]),
+            np.concatenate([self.covs, other.covs]),
+            np.concatenate([self.probs, other.probs]),
+        )
+
     def combined(self) -> tuple[Array, Array]:
         """Moment-matched estimates: mean ``(N, d)`` and covariance ``(N, d, d)``."""
         mu = self.probs

@@ -175,6 +175,16 @@ def test_update_with_log_likelihood_is_update_plus_loglik() -> None:
     assert np.isnan(ll[1])
 
 
+def test_empty_bank_and_no_detections() -> None:
+    bank = KalmanFilterBank(ConstantVelocity(1.0), PositionMeasurement(0.4))
+    m, P = bank.predict(np.zeros((0, 4)), np.zeros((0, 4, 4)), np.zeros(0))
+    m, P = bank.update(m, P, np.zeros((0, 2)))
+    assert m.shape == (0, 4) and P.shape == (0, 4, 4)
+    assert bank.mahalanobis2(
+        np.zeros((2, 4)), np.tile(np.eye(4), (2, 1, 1)), np.zeros((0, 2))
+    ).shape == (2, 0)
+
+
 def test_check_state_rejects_non_psd() -> None:
     bank = KalmanFilterBank(ConstantVelocity(1.0), PositionMeasurement(0.4))
     cov = np.tile(np.eye(4), (2, 1, 1))

@@ -131,6 +131,25 @@ def test_imm_bank_gating_uses_the_combined_estimate() -> None:
     assert d2[0, 0] == pytest.approx(float(np.array([1.0, 0.0]) @ np.linalg.solve(S0, [1.0, 0.0])))
 
 
+def test_bank_state_take_and_concatenate() -> None:
+    bank = IMMBank([CV, NS], T, MEAS)
+    a = bank.initial(np.arange(8.0).reshape(2, 4), np.tile(np.eye(4), (2, 1, 1)), [0.3, 0.7])
+    b = bank.initial(np.full((1, 4), 9.0), np.eye(4)[None])
+    both = a.concatenate(b)
+    assert both.n == 3 and both.means[2, 1, 0] == 9.0 and both.probs[0, 1] == 0.7
+    kept = both.take(np.array([True, False, True]))
+    assert kept.n == 2 and kept.means[0, 0, 1] == 1.0 and kept.probs[1, 0] == 0.5
+    with pytest.raises(ShapeError, match="index"):
+        both.take(np.array([True, False]))
+
+
+def test_empty_bank() -> None:
+    bank = IMMBank([CV, NS], T, MEAS)
+    s = bank.initial(np.zeros((0, 4)), np.zeros((0, 4, 4)))
+    s = bank.update(bank.predict(s, 0.1), np.zeros((0, 2)))
+    assert s.means.shape == (0, 2, 4) and s.combined()[1].shape == (0, 4, 4)
+
+
 def test_far_off_measurement_does_not_underflow_mode_probabilities() -> None:
     imm = IMM([CV, NS], T, MEAS)
     b = imm.update(imm.predict(imm.initial(Gaussian(np.zeros(4), np.eye(4) * 1e-4)), 0.1), [1e3, 0])
