@@ -51,7 +51,7 @@ __all__ = [
     "PAPER_TABLE_IV",
 ]
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 
 #: The paper's Table IV: wheelchair clusters per orientation class (six-class names).
 PAPER_TABLE_IV = {"back": 308, "front": 960, "left45": 446, "right45": 293, "left": 338,
@@ -81,6 +81,12 @@ class ClusterDataset:
         Scanner preset name.
     object_id : ndarray of int, shape (M,)
         Id of the labelling object, -1 for background.
+    purity : ndarray, shape (M,)
+        Share of the cluster's points whose beam hit the labelling object (before
+        noise; mixed pixels count as the surface behind), NaN for background.
+    completeness : ndarray, shape (M,)
+        Share of the labelling object's returns in the scan that are in this
+        cluster: below 1 where DBSCAN split an object or dropped some of it.
     meta : dict
         Generation config and seed.
 
@@ -101,15 +107,20 @@ class ClusterDataset:
     scenario: NDArray[np.str_]
     scanner: str
     object_id: NDArray[np.int64] | None = None
+    purity: NDArray[np.float64] | None = None
+    completeness: NDArray[np.float64] | None = None
     meta: dict[str, object] = field(default_factory=dict)
 
     _COLUMNS = ("labels", "alpha", "orient6", "orient8", "ranges", "trial", "frame", "scenario",
-                "object_id")
+                "object_id", "purity", "completeness")
 
     def __post_init__(self) -> None:
         m = len(self.points)
         if self.object_id is None:
             object.__setattr__(self, "object_id", np.full(m, -1, dtype=np.int64))
+        for name in ("purity", "completeness"):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.full(m, np.nan))
         for name in self._COLUMNS:
             v = np.asarray(getattr(self, name))
             if v.shape != (m,):
@@ -259,9 +270,10 @@ class DatasetConfig:
         Fallback labelling distance to the nearest footprint, metres.
     segmenter : dict
         Keyword arguments of :class:`perception.segmentation.Segmenter`. The
-        default widens DBSCAN's eps to 0.25 m, which keeps 80 % of simulated
-        chairs in one cluster (0.15 m: 58 %), as the paper tuned eps for its
-        chairs, and ignores returns beyond 5 m (the paper keeps chairs within 4 m).
+        default widens DBSCAN's eps to 0.4 m so that most simulated chairs come out
+        as one cluster (the paper tuned eps to keep its chairs whole; see
+        docs/laser_world.md for the shares) and ignores returns beyond 5 m (the
+        paper keeps chairs within 4 m).
     """
 
     scenario: str = "rooms"
@@ -269,14 +281,14 @@ class DatasetConfig:
     n_trials: int = 50
     frames_min: int = 10
     frames_max: int = 200
-    total_frames: int = 2050
+    total_frames: int = 2400
     p_still: float = 0.25
     max_people: int = 2
     max_props: int = 2
-    p_keep_prop: float = 0.5
+    p_keep_prop: float = 0.35
     p_powered: float = 0.2
     label_margin: float = 0.15
-    segmenter: dict[str, float] = field(default_factory=lambda: {"eps": 0.25, "max_range": 5.0})
+    segmenter: dict[str, float] = field(default_factory=lambda: {"eps": 0.4, "max_range": 5.0})
 
     def __post_init__(self) -> None:
         if self.scenario not in ("rooms", "corridor"):
@@ -371,7 +383,7 @@ def _room_trial(cfg: DatasetConfig, trial: int, n_frames: int, rate: float,
     centre = centre + rng.normal(0.0, 0.1, 2)
     params = dict(
         wheel_diameter=float(rng.choice([0.56, 0.61, 0.61, 0.61, 0.66])),
-        track=float(rng.uniform(0.55, 0.60)), spoke_pass=float(rng.uniform(0.65, 0.9)),
+        track=float(rng.uniform(0.55, 0.60)), spoke_pass=float(rng.uniform(0.45, 0.75)),
         leg_radius=float(rng.uniform(0.04, 0.055)), user=bool(rng.random() < 0.9),
     )
     duration = n_frames / rate
@@ -517,9 +529,14 @@ def generate_dataset(
                 cols["frame"].append(k)
                 cols["scenario"].append(scenario.name)
                 cols["object_id"].append(int(ids[j]))
+                mine = f.beam_owner[sg.beam_indices] == ids[j]
+                total = int(np.count_nonzero(f.beam_owner[f.scan.valid] == ids[j]))
+                cols["purity"].append(float(mine.mean()) if ids[j] >= 0 else np.nan)
+                cols["completeness"].append(float(mine.sum() / total) if ids[j] >= 0 and total
+                                            else np.nan)
     dtypes = {"labels": str, "alpha": float, "orient6": np.int64, "orient8": np.int64,
               "ranges": float, "trial": np.int64, "frame": np.int64, "scenario": str,
-              "object_id": np.int64}
+              "object_id": np.int64, "purity": float, "completeness": float}
     arrays: dict[str, Any] = {n: np.asarray(cols[n], dtype=dtypes[n]) for n in ClusterDataset._COLUMNS}
     return ClusterDataset(pts, scanner=cfg.scanner,
                           meta={"config": _config_dict(cfg), "seed": seed}, **arrays)

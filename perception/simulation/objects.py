@@ -212,7 +212,7 @@ def manual_wheelchair(
     height: float = DEFAULT_HEIGHT,
     wheel_diameter: float = 0.61,
     track: float = 0.58,
-    spoke_pass: float = 0.8,
+    spoke_pass: float = 0.6,
     wheelbase: float = 0.43,
     caster_track: float = 0.46,
     user: bool = True,

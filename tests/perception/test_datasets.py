@@ -63,6 +63,12 @@ def test_columns_are_consistent(small: ClusterDataset) -> None:
     # ranges are the centroid ranges of the points (sensor frame).
     cen = np.array([p.mean(axis=0) for p in small.points])
     np.testing.assert_allclose(small.ranges, np.hypot(cen[:, 0], cen[:, 1]), atol=1e-12)
+    # purity and completeness are shares for labelled clusters, NaN for background.
+    lab = small.object_id >= 0
+    for col in (small.purity, small.completeness):
+        assert np.all((col[lab] >= 0) & (col[lab] <= 1)) and np.all(np.isnan(col[~lab]))
+    # Most wheelchair clusters are mostly wheelchair.
+    assert np.median(small.purity[wc]) > 0.8
     # The default segmenter ignores returns beyond 5 m.
     assert np.all(small.ranges <= 5.0 + 1e-9)
     assert set(np.unique(small.trial)) == set(range(SMALL.n_trials))
@@ -98,8 +104,7 @@ def test_save_load_round_trip(small: ClusterDataset, tmp_path: Path) -> None:
     small.save(p)
     back = ClusterDataset.load(p)
     assert back.scanner == small.scanner and back.meta == small.meta
-    for c in ("labels", "alpha", "orient6", "orient8", "ranges", "trial", "frame", "scenario",
-              "object_id"):
+    for c in ClusterDataset._COLUMNS:
         np.testing.assert_array_equal(getattr(back, c), getattr(small, c))
     for a, b in zip(small.points, back.points, strict=True):
         np.testing.assert_array_equal(a, b)
