@@ -1,0 +1,269 @@
+"""Stereo matching accuracy and speed: our numpy SAD against OpenCV StereoBM and StereoSGBM, one run.
+
+Run: ``.venv/bin/python -m benchmarks.bench_stereo`` (about 2 min on 2 cores).
+Writes ``docs/benchmarks/stereo.md``, ``docs/img/stereo_motorcycle.png`` and
+``docs/img/stereo_doorway.png``.
+
+Measured:
+
+1. Middlebury 2014 Motorcycle at the quarter size shipped by scikit-image
+   (``skimage.data.stereo_motorcycle``: 500 x 741, GT invalid = +inf): the share
+   of valid ground-truth pixels whose error exceeds 0.5 px and 1 px (bad-2.0 and
+   bad-4.0 at full size), with holes counted as bad and over the estimated
+   pixels only, the density, and the median / best of ``REPEATS`` wall times per
+   frame; for our matcher (several configurations), StereoBM (block 9, 64
+   disparities) and StereoSGBM (3-way and the full 8-path mode).
+2. The synthetic doorways (``perception.stereo_render``): the same error shares
+   on rendered pairs with exact ground truth. The block size of our matcher is
+   chosen here (seeds 500-503), never on Motorcycle.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+ROOT = Path(__file__).resolve().parents[1]
+REPEATS = 7
+
+
+def _scores(disp: np.ndarray, gt: np.ndarray) -> dict[str, float]:
+    valid = np.isfinite(gt)
+    est = valid & np.isfinite(disp)
+    err = np.abs(np.where(np.isfinite(disp), disp, np.inf) - np.where(valid, gt, 0.0))
+    return {
+        "bad05": 100 * float(np.mean(err[valid] > 0.5)),
+        "bad1": 100 * float(np.mean(err[valid] > 1.0)),
+        "bad05_est": 100 * float(np.mean(err[est] > 0.5)),
+        "bad1_est": 100 * float(np.mean(err[est] > 1.0)),
+        "density": 100 * float(est.sum() / valid.sum()),
+    }
+
+
+def _time(fn: Callable[[], np.ndarray]) -> tuple[np.ndarray, float, float]:
+    out = fn()
+    times = []
+    for _ in range(REPEATS):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return out, 1000 * float(np.median(times)), 1000 * float(np.min(times))
+
+
+def _disparity_of(matcher: Any) -> Callable[[Any, Any], np.ndarray]:
+    def run(left: Any, right: Any) -> np.ndarray:
+        return np.asarray(matcher.compute(left, right).disparity)
+    return run
+
+
+def _methods(n_d: int) -> dict[str, Callable[[Any, Any], np.ndarray]]:
+    import cv2
+
+    from perception.stereo import SADMatcher
+
+    def gray(img: np.ndarray) -> np.ndarray:
+        return img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_RGB2GRAY)
+
+    bm = cv2.StereoBM_create(numDisparities=n_d, blockSize=9)
+    sgbm3 = cv2.StereoSGBM_create(minDisparity=0, numDisparities=n_d, blockSize=5, P1=8 * 25, P2=32 * 25,
+                                  uniquenessRatio=10, mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY)
+    sgbm = cv2.StereoSGBM_create(minDisparity=0, numDisparities=n_d, blockSize=5, P1=8 * 25, P2=32 * 25,
+                                 uniquenessRatio=10, mode=cv2.STEREO_SGBM_MODE_HH)
+
+    def cv(matcher: Any) -> Callable[[Any, Any], np.ndarray]:
+        def run(left: Any, right: Any) -> np.ndarray:
+            d = matcher.compute(gray(left), gray(right)).astype(np.float32) / 16.0
+            d[d < 0] = np.nan
+            return d
+        return run
+
+    ours = {
+        "ours SAD-9, raw (checks, no filling)": SADMatcher(num_disparities=n_d),
+        "ours SAD-9 + background fill": SADMatcher(num_disparities=n_d, fill_holes=True),
+        "ours SAD-9 + fill + median 3": SADMatcher(num_disparities=n_d, fill_holes=True, median_size=3),
+        "ours SAD-9, 1 thread, + fill": SADMatcher(num_disparities=n_d, fill_holes=True, n_threads=1),
+    }
+    out: dict[str, Callable[[Any, Any], np.ndarray]] = {name: _disparity_of(m) for name, m in ours.items()}
+    out["OpenCV StereoBM (9, 64)"] = cv(bm)
+    out["OpenCV StereoSGBM 3-way"] = cv(sgbm3)
+    out["OpenCV StereoSGBM full (8 paths)"] = cv(sgbm)
+    return out
+
+
+def choose_block_on_synthetic() -> tuple[int, list[tuple[int, float]]]:
+    """Block size with the fewest bad-0.5 pixels (holes filled) on rendered doorways, seeds 500-503."""
+    from perception.stereo import SADMatcher
+    from perception.stereo_render import SCENE_KINDS, default_camera, doorway_scene, render_stereo
+
+    cam = default_camera()
+    frames = [render_stereo(doorway_scene(k, distance=d), cam, rng=500 + i)
+              for i, (k, d) in enumerate(zip(SCENE_KINDS, (2.5, 3.0, 3.5, 4.0), strict=True))]
+    rows = []
+    for b in (5, 7, 9, 11):
+        m = SADMatcher(num_disparities=48, block_size=b, fill_holes=True)
+        rows.append((b, float(np.mean([_scores(m.compute(f.left, f.right).disparity, f.disparity)["bad05"]
+                                       for f in frames]))))
+    return min(rows, key=lambda r: r[1])[0], rows
+
+
+def main() -> None:
+    import cv2
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from skimage.data import stereo_motorcycle
+
+    from perception.stereo import SADMatcher, distance_map, extract_freespace, point_map
+    from perception.stereo_render import default_camera, doorway_scene, render_stereo
+
+    best_b, block_rows = choose_block_on_synthetic()
+    left, right, gt = stereo_motorcycle()
+    methods = _methods(64)
+    methods[f"ours SAD-{best_b} + fill (block chosen on synthetic)"] = _disparity_of(
+        SADMatcher(num_disparities=64, block_size=best_b, fill_holes=True))
+    rows = []
+    outputs = {}
+    for name, fn in tqdm(methods.items(), desc="Motorcycle"):
+        disp, med, best = _time(lambda fn=fn: fn(left, right))
+        outputs[name] = disp
+        rows.append((name, _scores(disp, gt), med, best))
+
+    cam = default_camera()
+    synth_rows = []
+    synth_frames = [render_stereo(doorway_scene(k), cam, rng=20 + i) for i, k in enumerate(("bar", "open"))]
+    synth_methods = {k: v for k, v in _methods(48).items() if "1 thread" not in k}
+    for name, fn in synth_methods.items():
+        sc = [_scores(fn(f.left, f.right), f.disparity) for f in synth_frames]
+        synth_rows.append((name, {k: float(np.mean([s[k] for s in sc])) for k in sc[0]}))
+
+    # Figures
+    fig, ax = plt.subplots(2, 3, figsize=(13, 6.2))
+    show = [("left image", left, None), ("ground truth", gt, "gt")]
+    show += [(n, outputs[n], "d") for n in ("ours SAD-9 + background fill", "OpenCV StereoBM (9, 64)",
+                                              "OpenCV StereoSGBM 3-way")]
+    err = np.abs(outputs["ours SAD-9 + background fill"] - gt)
+    for a, (title, img, kind) in zip(ax.flat, show, strict=False):
+        if kind is None:
+            a.imshow(img)
+        else:
+            a.imshow(np.where(np.isfinite(img), img, np.nan), cmap="viridis", vmin=0, vmax=64)
+        a.set_title(title, fontsize=9)
+        a.axis("off")
+    ax.flat[5].imshow(np.where(np.isfinite(gt), err > 0.5, np.nan), cmap="Reds")
+    ax.flat[5].set_title("ours: error > 0.5 px (red), GT-invalid blank", fontsize=9)
+    ax.flat[5].axis("off")
+    fig.tight_layout()
+    (ROOT / "docs" / "img").mkdir(parents=True, exist_ok=True)
+    fig.savefig(ROOT / "docs" / "img" / "stereo_motorcycle.png", dpi=80)
+    plt.close(fig)
+
+    frame = synth_frames[0]
+    m = SADMatcher(num_disparities=48)
+    disp = m.compute(frame.left, frame.right)
+    pts = point_map(disp, cam, 1.0)
+    dmap = distance_map(pts)
+    gaps = extract_freespace(dmap, pts, fattening_px=4.4, focal_px=cam.f)
+    fig, ax = plt.subplots(1, 4, figsize=(16, 3.6))
+    ax[0].imshow(frame.left, cmap="gray")
+    ax[0].set_title("rendered left image (door with a bar at 1.15 m)", fontsize=9)
+    ax[1].imshow(frame.disparity, cmap="viridis", vmin=10, vmax=32)
+    ax[1].set_title("true disparity", fontsize=9)
+    ax[2].imshow(disp.disparity, cmap="viridis", vmin=10, vmax=32)
+    ax[2].set_title("SAD-9 disparity (holes: blank)", fontsize=9)
+    for a in ax[:3]:
+        a.axis("off")
+    c = dmap.centres
+    ax[3].step(c, np.where(np.isfinite(dmap.depth), dmap.depth, 5.2), where="mid", label="nearest depth D_i")
+    ax[3].step(c, np.where(np.isfinite(dmap.height), dmap.height, np.nan), where="mid",
+               label="overhead height H_i")
+    for g in gaps:
+        ax[3].axvspan(g.right, g.left, color="orange", alpha=0.3)
+        ax[3].text(g.centre, 4.6, f"w={g.width:.2f} m\nh={g.height:.2f} m", ha="center", fontsize=8)
+    ax[3].axhline(1.2, color="k", ls=":", lw=1, label="chair height 1.2 m")
+    ax[3].set_xlabel("lateral y (m, left +)")
+    ax[3].set_ylabel("m (inf drawn at 5.2)")
+    ax[3].set_title("2D distance map and gap", fontsize=9)
+    ax[3].legend(fontsize=7, loc="lower left")
+    ax[3].invert_xaxis()
+    fig.tight_layout()
+    fig.savefig(ROOT / "docs" / "img" / "stereo_doorway.png", dpi=80)
+    plt.close(fig)
+
+    lines = [
+        "# Stereo matching: accuracy and speed",
+        "",
+        "Command: `.venv/bin/python -m benchmarks.bench_stereo` "
+        f"(machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores shared with other "
+        f"jobs; numpy {np.__version__}, OpenCV {cv2.__version__}; times are the median and the best of "
+        f"{REPEATS} calls after one warm-up).",
+        "",
+        "## Middlebury Motorcycle (quarter size, 500 x 741, 64 disparities)",
+        "",
+        "Error shares are of the valid ground-truth pixels (GT = +inf is invalid): *holes bad* counts a "
+        "pixel without a disparity as bad; *est. only* scores the estimated pixels alone. 0.5 px and 1 px at "
+        "quarter size are Middlebury's bad-2.0 and bad-4.0.",
+        "",
+        "| method | >0.5 px, holes bad | >1 px, holes bad | >0.5 px, est. only | >1 px, est. only | density | "
+        "ms median | ms best |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    bm_ms = next(r[2] for r in rows if r[0].startswith("OpenCV StereoBM"))
+    for name, s, med, best in rows:
+        lines.append(f"| {name} | {s['bad05']:.1f}% | {s['bad1']:.1f}% | {s['bad05_est']:.1f}% | "
+                     f"{s['bad1_est']:.1f}% | {s['density']:.1f}% | {med:.0f} | {best:.0f} |")
+    ours = next(r for r in rows if r[0] == "ours SAD-9 + background fill")
+    lines += [
+        "",
+        f"Ours (SAD-9 + fill) against StereoBM: {ours[1]['bad05']:.1f}% vs "
+        f"{next(r[1]['bad05'] for r in rows if r[0].startswith('OpenCV StereoBM')):.1f}% bad (> 0.5 px, holes "
+        f"counted), {ours[2] / bm_ms:.1f}x its time per frame.",
+        "",
+        "Targets of the issue: at most 31% bad with holes counted and at most 100 ms per frame on 2 cores; "
+        "moonshot at most 25%.",
+        "",
+        "Nothing in our matcher was tuned on Motorcycle: block 9 and 64 disparities are StereoBM's settings "
+        "from the issue; prefilter cap 31 is OpenCV's default; uniqueness 10%, texture 1 grey level per pixel "
+        "and the 1 px left-right tolerance were fixed before the first Motorcycle run. The row "
+        "*block chosen on synthetic* takes the block size with the fewest bad pixels on four rendered "
+        "doorways (seeds 500-503): " + ", ".join(f"block {b}: {v:.2f}%" for b, v in block_rows) + ".",
+        "",
+        "![Motorcycle](../img/stereo_motorcycle.png)",
+        "",
+        "## Synthetic doorways (640 x 480, 48 disparities, exact ground truth)",
+        "",
+        "Mean over a bar door and an open door 3 m away (seeds 20, 21; camera jitter and pixel noise on).",
+        "",
+        "| method | >0.5 px, holes bad | >1 px, holes bad | >0.5 px, est. only | density |",
+        "|---|---:|---:|---:|---:|",
+    ]
+    for name, s in synth_rows:
+        lines.append(f"| {name} | {s['bad05']:.1f}% | {s['bad1']:.1f}% | {s['bad05_est']:.1f}% | "
+                     f"{s['density']:.1f}% |")
+    lines += [
+        "",
+        "![doorway](../img/stereo_doorway.png)",
+        "",
+        "## What the numbers do not show",
+        "",
+        "- The time per frame depends on the other jobs on the 2 shared cores; the best-of column is the "
+        "closest to an idle machine. The numpy matcher splits the image in 16-row strips over 2 threads "
+        "(numpy releases the GIL); the 1-thread row shows the single-core cost.",
+        "- Hole filling (background disparity along the row) is what brings the holes-counted share down; "
+        "it is a guess, not a measurement, and the freespace chain uses only measured pixels.",
+        "- The parabola refinement on SAD costs is biased towards integer disparities (pixel locking); a "
+        "share of the 0.5 px errors on Motorcycle's slanted surfaces comes from it.",
+    ]
+    (ROOT / "docs" / "benchmarks" / "stereo.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
