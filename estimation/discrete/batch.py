@@ -267,7 +267,8 @@ class BatchDiscreteBayesFilter:
                     f"{m.dtype} {m.shape}"
                 )
             have = have & m
-        prod = np.where(have[:, None], lik * self._p, self._p)
+        all_have = bool(have.all())
+        prod = lik * self._p if all_have else np.where(have[:, None], lik * self._p, self._p)
         eta = prod.sum(axis=1)
         zero = np.flatnonzero(~(eta > 0))
         if zero.size:
@@ -276,6 +277,6 @@ class BatchDiscreteBayesFilter:
                 "measurement has zero likelihood wherever their predicted belief is non-zero"
             )
         self._p = prod / eta[:, None]
-        self._evidence = np.where(have, eta, 1.0)
+        self._evidence = eta if all_have else np.where(have, eta, 1.0)
         self._log_ml += np.log(self._evidence)
         return self.probs
