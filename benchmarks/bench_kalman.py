@@ -330,6 +330,12 @@ def main() -> None:
         plot(acc, img)
         accuracy_md = (
             "## Accuracy on a drive-stop-drive chair (same command)\n\n"
+            "200 simulated runs: 4 s at (1, 0.3) m/s, 4 s standing, 4 s at (0, -0.8) m/s, "
+            "dt = 0.1 s, 0.1 m position noise. Model parameters were set by hand "
+            "(CV q = 0.5, NearlyStationary defaults, mode switch 5 % per step), not fitted "
+            "to this scenario. RMSE over each phase without its first second; the RTS "
+            "smoother is offline (it uses later measurements), shown as the bound a "
+            "fixed-lag smoother can approach.\n\n"
             + accuracy_table(acc)
             + "\n\n![velocity error and IMM mode probability](../img/bench_kalman_imm.png)\n"
         )

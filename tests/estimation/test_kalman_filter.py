@@ -219,3 +219,12 @@ def test_rts_bad_shapes() -> None:
         rts_smooth(np.zeros((3, 2)), np.tile(np.eye(2), (3, 1, 1)), np.eye(3), np.eye(2))
     with pytest.raises(NonFiniteError, match="means"):
         rts_smooth(np.full((3, 2), np.nan), np.tile(np.eye(2), (3, 1, 1)), np.eye(2), np.eye(2))
+
+
+def test_filter_sequence_bad_input(cv_kf: KalmanFilter, belief: Gaussian) -> None:
+    with pytest.raises(NonFiniteError, match="zs"):
+        cv_kf.filter(belief, np.array([[1.0, np.inf]]), 0.1)
+    with pytest.raises(ShapeError, match="zs"):
+        cv_kf.filter(belief, np.zeros((3, 3)), 0.1)
+    with pytest.raises(TimeOrderError, match="dt"):
+        cv_kf.filter(belief, np.zeros((2, 2)), np.array([0.1, -0.1]))
