@@ -125,9 +125,10 @@ class Trajectory:
         d = 0.0
         while True:
             for i, (leg, psi) in enumerate(zip(legs, headings, strict=True)):
-                if keys[-1][3] != psi:
-                    turn = abs(float(wrap_angle(psi - keys[-1][3])))
-                    t += turn / turn_rate
+                turn_time = abs(float(wrap_angle(psi - keys[-1][3]))) / turn_rate
+                # Turns and pauses too short to separate two keyframe times are dropped.
+                if turn_time > 1e-9:
+                    t += turn_time
                     keys.append((t, keys[-1][1], keys[-1][2], psi))
                     dist.append(d)
                 L = float(np.hypot(*leg))
@@ -135,7 +136,7 @@ class Trajectory:
                 d += L
                 keys.append((t, p[i + 1, 0], p[i + 1, 1], psi))
                 dist.append(d)
-                if pause > 0:
+                if pause > 1e-9:
                     t += pause
                     keys.append((t, p[i + 1, 0], p[i + 1, 1], psi))
                     dist.append(d)

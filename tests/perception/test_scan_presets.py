@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from estimation.errors import ShapeError, UnknownLabelError, ValidationError
 from perception.scan import PRESETS, NoiseModel, ScannerModel, lms200, scanner
@@ -140,3 +142,24 @@ def test_bad_scanner_parameters() -> None:
 def test_every_preset_builds() -> None:
     for name in PRESETS:
         assert scanner(name).n_beams > 100
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.floats(0.0, 0.05), st.sampled_from([0.0, 0.001, 0.01]),
+       st.floats(0.0, 0.5), st.floats(0.0, 1.0))
+def test_noisy_ranges_are_returns_or_no_return(seed: int, sigma: float, res: float,
+                                               drop: float, mixed: float) -> None:
+    # Whatever the noise, each output is the no-return value or a range in [0, range_max],
+    # a multiple of the resolution unless it is range_max itself.
+    rng = np.random.default_rng(seed)
+    true = rng.uniform(0.1, 9.0, 200)
+    true[rng.random(200) < 0.2] = np.inf
+    nm = NoiseModel(sigma=sigma, resolution=res, dropout=drop, mixed_pixel=mixed, max_range=0.01)
+    out = nm.apply(true, 8.0, rng)
+    ret = np.isfinite(out)
+    assert np.all((out[ret] >= -5 * sigma) & (out[ret] <= 8.0))
+    if res > 0:
+        q = out[ret & (out != 8.0)] / res
+        np.testing.assert_allclose(q, np.round(q), atol=1e-6)
+    # Beams without a true hit stay without a return unless a max-range reading replaced them.
+    assert np.all(np.isinf(out[np.isinf(true)]) | (out[np.isinf(true)] == 8.0))

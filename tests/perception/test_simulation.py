@@ -326,3 +326,45 @@ def test_scanner_inside_an_object_is_refused(tmp_path: Path) -> None:
                                             "params: {length: 1.0, width: 1.0}}]\n"))
     with pytest.raises(ValidationError, match=r"inside object 1000 \(box\)"):
         Simulation(sc, rng=0).run(duration=0.5)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**31 - 1))
+def test_casting_is_invariant_to_moving_world_and_sensor_together(seed: int) -> None:
+    # A rigid motion (rotation phi, translation s) of the primitives, the origin and the beam
+    # directions (angles + phi) leaves every range unchanged.
+    rng = np.random.default_rng(seed)
+    segs = rng.uniform(-5, 5, (6, 4))
+    circs = np.column_stack((rng.uniform(-5, 5, (5, 2)), rng.uniform(0.05, 0.5, 5)))
+    circs = circs[np.hypot(circs[:, 0], circs[:, 1]) > circs[:, 2] + 0.01]
+    theta = -np.pi / 2 + np.deg2rad(0.5) * np.arange(361)
+    r0, _ = cast_rays((0.0, 0.0), theta, Primitives(segs, circs))
+    phi, shift = rng.uniform(-np.pi, np.pi), rng.uniform(-3, 3, 2)
+    c, s = np.cos(phi), np.sin(phi)
+
+    def move(p: np.ndarray) -> np.ndarray:
+        return np.column_stack((c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1])) + shift
+
+    moved = Primitives(np.hstack((move(segs[:, :2]), move(segs[:, 2:]))),
+                       np.column_stack((move(circs[:, :2]), circs[:, 2])))
+    r1, _ = cast_rays(shift, theta + phi, moved)
+    np.testing.assert_allclose(r1, r0, rtol=1e-9, atol=1e-9)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(st.floats(-5, 5), st.floats(-5, 5)), min_size=2, max_size=5,
+                unique=True),
+       st.floats(0.1, 2.0), st.floats(0.0, 2.0))
+def test_waypoint_motion_never_exceeds_its_speed(pts: list[tuple[float, float]], speed: float,
+                                                 pause: float) -> None:
+    p = np.array(pts)
+    if np.any(np.hypot(*np.diff(p, axis=0).T) < 1e-3):
+        return
+    tr = Trajectory.from_waypoints(p, speed, pause=pause)
+    ts = np.linspace(0.0, tr.duration, 200)
+    v = np.array([np.hypot(*tr.velocity(t)) for t in ts])
+    assert np.all(v <= speed * (1 + 1e-9))
+    np.testing.assert_allclose(tr.pose(tr.duration)[:2], p[-1], atol=1e-9)
+    xy = np.array([tr.pose(t)[:2] for t in ts])
+    step = np.hypot(*np.diff(xy, axis=0).T)
+    assert np.all(step <= speed * np.diff(ts) * (1 + 1e-9) + 1e-12)
