@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from estimation.errors import ValidationError
+from estimation.errors import UnknownLabelError, ValidationError
 from estimation.orientation import wrap_angle
 from perception.scan import LaserScan, ScannerModel, lms200
 from perception.simulation.geometry import Primitives, cast_rays, point_in_polygon
@@ -114,7 +114,7 @@ class SimFrame:
         for o in self.objects:
             if o.id == obj_id:
                 return o
-        raise KeyError(f"object id {obj_id} is not in this frame")
+        raise UnknownLabelError(f"obj_id: {obj_id} is not the id of an object in this frame")
 
     def to_sensor(self, xy: NDArray[np.float64]) -> NDArray[np.float64]:
         r"""World points (n, 2) in the sensor frame: :math:`R(-\psi_s)(p - s)`."""

@@ -202,6 +202,17 @@ def test_leg_tracker_people_messages(tmp_path: Path) -> None:
     assert (people[0].id, people[0].x, people[0].y) == (7, 1.5, -0.5)
     assert people[0].yaw == pytest.approx(yaw, abs=1e-12)
 
+    # leg_tracker's /detected_leg_clusters: LegArray of positions with a confidence.
+    leg = T["leg_tracker/msg/Leg"](position=T["geometry_msgs/msg/Point"](x=2.0, y=0.25, z=0.0),
+                                   confidence=0.75)
+    legs = T["leg_tracker/msg/LegArray"](header=header, legs=[leg])
+    path2 = tmp_path / "legs.bag"
+    with Writer(path2) as w:
+        c = w.add_connection("/detected_leg_clusters", "leg_tracker/msg/LegArray", typestore=store)
+        w.write(c, 12_500_000_000, store.serialize_ros1(legs, "leg_tracker/msg/LegArray"))
+    [(_, found)] = read_people(path2, "/detected_leg_clusters")
+    assert (found[0].id, found[0].x, found[0].y, found[0].confidence) == (-1, 2.0, 0.25, 0.75)
+
 
 def test_simulated_run_to_bag_and_back(tmp_path: Path) -> None:
     from perception.simulation import Simulation, load_scenario
