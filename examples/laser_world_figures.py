@@ -5,6 +5,8 @@ Run as ``.venv/bin/python -m examples.laser_world_figures`` (about a minute). It
 * ``docs/img/sim_orientations.png``: one manual wheelchair at 2.5 m in each of
   the six orientation classes (LMS200, 1 deg and 0.5 deg, three frames overlaid);
 * ``docs/img/sim_scene.png``: a whole frame of ``room_a`` with footprints;
+* ``docs/img/sim_drow.png``: DROW wheelchair ranges and counts per frame beside
+  those of the corridor dataset generator;
 * ``docs/img/sim_vs_real_legs.png``: points per leg cluster against range in
   the leg_tracker training bags and in the simulator, after tuning the leg
   radius on bags 1-3 and reporting on bags 4, 6, 7.
@@ -228,10 +230,63 @@ def fig_scene() -> None:
     plt.close(fig)
 
 
+def fig_drow() -> dict[str, object]:
+    """DROW label statistics beside what the corridor dataset generator makes of them."""
+    from perception.datasets import DatasetConfig, generate_dataset
+    from perception.simulation.drow import BIN_WIDTH, drow_stats
+
+    st = drow_stats()
+    ds = generate_dataset(DatasetConfig(scenario="corridor", n_trials=50, total_frames=1000),
+                          seed=3, progress=False)
+    wc = ds.is_target()
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 3.8))
+    h = st.range_hist["wheelchair"].astype(float)
+    edges = np.arange(h.size + 1) * BIN_WIDTH
+    # Compare within the window the dataset keeps: the generator draws from 0.6 m and the
+    # segmenter drops returns beyond 5 m.
+    h = np.where((edges[:-1] >= 0.5) & (edges[1:] <= 5.0), h, 0.0)
+    a1.stairs(h / h.sum() / BIN_WIDTH, edges, lw=1.5,
+              label="DROW wheelchair labels within 0.5-5 m, renormalised")
+    a1.hist(ds.ranges[wc], bins=np.arange(0, 5.01, 0.25), density=True, alpha=0.5, color="C3",
+            label=f"simulated corridor wheelchair clusters ({int(wc.sum())}, within 5 m)")
+    a1.set_xlim(0, 6)
+    a1.set_xlabel("range (m)")
+    a1.set_ylabel("density")
+    a1.legend(fontsize=7)
+    a1.set_title("wheelchair ranges (DROW median over all ranges: 3.4 m)", fontsize=9)
+    c = st.near_count_hist["wheelchair"].astype(float)
+    k = np.arange(c.size)
+    cond = np.where(k >= 1, c, 0.0)
+    a2.bar(k - 0.3, c / c.sum(), 0.3, color="C0", alpha=0.4,
+           label="DROW frames: wheelchairs within 5 m")
+    a2.bar(k, cond / cond.sum(), 0.3, color="C0",
+           label="the same, frames with >= 1 (what the generator draws)")
+    frames = {}
+    for t, f, oid in zip(ds.trial[wc], ds.frame[wc], ds.object_id[wc], strict=True):
+        frames.setdefault((int(t), int(f)), set()).add(int(oid))
+    n_all = len(set(zip(ds.trial.tolist(), ds.frame.tolist(), strict=True)))
+    sim = np.bincount([len(v) for v in frames.values()], minlength=c.size).astype(float)
+    sim[0] += n_all - len(frames)
+    a2.bar(k[:sim.size] + 0.3, sim[:c.size] / max(sim.sum(), 1), 0.3, color="C3",
+           label="simulated corridor frames: wheelchairs with a cluster")
+    a2.set_xlim(-0.6, 5.5)
+    a2.set_xlabel("wheelchairs per frame")
+    a2.set_ylabel("share of frames")
+    a2.legend(fontsize=7)
+    a2.set_title("wheelchairs per frame", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(IMG / "sim_drow.png", dpi=100)
+    plt.close(fig)
+    return {"drow_near_count_share": np.round(c / c.sum(), 3).tolist(),
+            "drow_near_count_share_given_one": np.round(cond / cond.sum(), 3).tolist(),
+            "sim_count_share": np.round(sim / max(sim.sum(), 1), 3).tolist()}
+
+
 def main() -> None:
     IMG.mkdir(parents=True, exist_ok=True)
     fig_orientations()
     fig_scene()
+    print(json.dumps(fig_drow()))
     if BAGS.is_dir():
         print(json.dumps(fig_sim_vs_real(), indent=1))
     else:

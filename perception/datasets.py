@@ -264,8 +264,8 @@ class DatasetConfig:
     p_keep_prop : float
         Probability that each of the room's own props is present in a trial.
     p_powered : float
-        Corridor only: probability that a DROW-drawn wheelchair is a powered one
-        (a hard negative for a manual-wheelchair detector).
+        Corridor only: probability that a corridor trial also holds a powered
+        wheelchair (a hard negative for a manual-wheelchair detector).
     label_margin : float
         Fallback labelling distance to the nearest footprint, metres.
     segmenter : dict
@@ -425,7 +425,7 @@ def _room_trial(cfg: DatasetConfig, trial: int, n_frames: int, rate: float,
 
 def _corridor_trial(cfg: DatasetConfig, trial: int, n_frames: int, rate: float,
                     rng: np.random.Generator, kind: str) -> Scenario:
-    from perception.simulation.drow import drow_stats
+    from perception.simulation.drow import NEAR, drow_stats
 
     hall = load_scenario("hospital_corridor")
     stats = drow_stats()
@@ -435,14 +435,20 @@ def _corridor_trial(cfg: DatasetConfig, trial: int, n_frames: int, rate: float,
     sensor = {"pose": [sx, -0.7, 0.0]}
     occupied = [np.array([sx, -0.7])] + [np.asarray(o.motion["pose"][:2]) for o in base]
     extra: list[ObjectSpec] = []
-    counts = {c: stats.sample_count(c, rng) for c in ("wheelchair", "walker", "person")}
-    counts["wheelchair"] = max(1, counts["wheelchair"])
+    # Counts per frame and ranges both within NEAR (5 m): the range the default segmenter keeps.
+    # Wheelchairs follow the DROW frames that have one (the count conditioned on >= 1, by
+    # rejection); a powered chair joins them with probability p_powered.
+    counts = {c: stats.sample_count(c, rng, near=True) for c in ("walker", "person")}
+    counts["wheelchair"] = 0
+    while counts["wheelchair"] == 0:
+        counts["wheelchair"] = stats.sample_count("wheelchair", rng, near=True)
+    counts["powered_wheelchair"] = int(rng.random() < cfg.p_powered)
     oid = 100
     for cls, n in counts.items():
         for _ in range(n):
             for _attempt in range(20):
-                r = stats.sample_range("wheelchair" if cls == "wheelchair" else cls, rng,
-                                       r_max=min(8.0, preset(cfg.scanner).range_max - 0.5))
+                r = stats.sample_range("wheelchair" if "wheelchair" in cls else cls, rng,
+                                       r_max=min(NEAR, preset(cfg.scanner).range_max - 0.5))
                 y = float(rng.uniform(-1.0, 1.0))
                 if abs(y + 0.7) >= r:
                     continue
@@ -460,10 +466,7 @@ def _corridor_trial(cfg: DatasetConfig, trial: int, n_frames: int, rate: float,
             # Half the objects move, along paths that keep clear of the robot.
             if rng.random() < 0.5 and _segment_distance(occupied[0], a, b) > 0.9:
                 motion = {"waypoints": [a.tolist(), b.tolist()], "speed": v}
-            kind_cls = cls
-            if cls == "wheelchair" and rng.random() < cfg.p_powered:
-                kind_cls = "powered_wheelchair"
-            extra.append(ObjectSpec(kind_cls, oid, {}, motion))
+            extra.append(ObjectSpec(cls, oid, {}, motion))
             oid += 1
     return Scenario(hall.name, hall.description, duration, cfg.scanner, hall.odometry_noise,
                           sensor, hall.walls, tuple(base) + tuple(extra), hall.positions)

@@ -195,6 +195,9 @@ def test_shipped_drow_stats_match_the_labels() -> None:
     for cls in ("wheelchair", "walker", "person"):
         np.testing.assert_array_equal(fresh.range_hist[cls], shipped.range_hist[cls])
         np.testing.assert_array_equal(fresh.count_hist[cls], shipped.count_hist[cls])
+        np.testing.assert_array_equal(fresh.near_count_hist[cls], shipped.near_count_hist[cls])
+        # Frames hold no more labels within 5 m than in all.
+        assert fresh.near_count_hist[cls].sum() == fresh.count_hist[cls].sum()
     # data/README.md: about 22k wheelchair, 2.8k walker and 29k person labels.
     assert 21_000 < shipped.range_hist["wheelchair"].sum() < 23_000
     assert 2_500 < shipped.range_hist["walker"].sum() < 3_100
@@ -203,7 +206,7 @@ def test_shipped_drow_stats_match_the_labels() -> None:
 
 def test_drow_sampling_respects_bounds_and_histogram() -> None:
     st = DrowStats({"wheelchair": np.r_[0, 0, 0, 0, 10, 0, 0, 0, 30, np.zeros(51)].astype(int)},
-                   {"wheelchair": np.array([1, 3])})
+                   {"wheelchair": np.array([1, 3])}, {"wheelchair": np.array([3, 1])})
     rng = np.random.default_rng(0)
     r = np.array([st.sample_range("wheelchair", rng, 0.0, 15.0) for _ in range(4000)])
     # Bins [1.00, 1.25) with weight 10 and [2.00, 2.25) with weight 30: a quarter in the first.
@@ -213,6 +216,8 @@ def test_drow_sampling_respects_bounds_and_histogram() -> None:
     assert abs(first.sum() - 1000) < 4 * 27.4
     n = np.array([st.sample_count("wheelchair", rng) for _ in range(4000)])
     assert abs(np.mean(n == 1) - 0.75) < 0.03
+    n = np.array([st.sample_count("wheelchair", rng, near=True) for _ in range(4000)])
+    assert abs(np.mean(n == 1) - 0.25) < 0.03
     with pytest.raises(ValidationError, match="no DROW"):
         st.sample_range("wheelchair", rng, 5.0, 6.0)
     with pytest.raises(UnknownLabelError):
