@@ -16,7 +16,7 @@ A scenario file looks like this (every key but ``name`` is optional)::
       - {cls: wheelchair, waypoints: [[3, -1], [1, -1]], speed: 0.6, pause: 2.0}
       - {cls: wheelchair, run: {centre: [2.5, 0.5], kind: across_left}}
       - {cls: person, waypoints: [[5, 2], [5, -2]], speed: 1.2, loop: true}
-    positions: [[1.5, 0.0], ...]   # the room's wheelchair run positions (the paper's 14)
+    positions: [[1.5, 0.0], [2.5, -1.0]]   # the room's wheelchair run positions (the paper's 14)
 
 An object's motion is one of ``pose: [x, y, psi]`` (static),
 ``waypoints`` (+ ``speed``, ``pause``, ``turn_rate``, ``start``, ``reverse``,

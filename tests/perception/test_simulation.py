@@ -368,3 +368,17 @@ def test_waypoint_motion_never_exceeds_its_speed(pts: list[tuple[float, float]],
     xy = np.array([tr.pose(t)[:2] for t in ts])
     step = np.hypot(*np.diff(xy, axis=0).T)
     assert np.all(step <= speed * np.diff(ts) * (1 + 1e-9) + 1e-12)
+
+
+def test_the_documented_scenario_example_is_valid() -> None:
+    import textwrap
+
+    import perception.simulation.scenario as mod
+
+    doc = mod.__doc__ or ""
+    block = doc.split("looks like this (every key but ``name`` is optional)::")[1]
+    text = textwrap.dedent(block.split("\n\nAn object's motion")[0])
+    sc = Scenario._parse(text, "docstring")
+    assert sc.name == "room_a" and len(sc.objects) == 4 and len(sc.positions) == 2
+    frames = Simulation(sc, rng=0).run(duration=1.0)
+    assert {o.cls for o in frames[0].objects} >= {"table", "wheelchair", "person", "wall"}
