@@ -331,17 +331,23 @@ def s300() -> ScannerModel:
     )
 
 
-def urg04lx() -> ScannerModel:
+def urg04lx(range_max: float = 4.0) -> ScannerModel:
     """Hokuyo URG-04LX: 240 deg at 360/1024 deg (0.35 deg, 683 beams), 10 Hz, 4 m.
 
-    Accuracy 10 mm to 1 m and 1 % beyond: sigma 0.005 m plus 1 % of range, 1 mm steps.
+    The noise is fitted to the leg_tracker demo bag, recorded with this scanner
+    (512 of its beams, ``range_max`` 5.6 m in its driver) from a robot standing
+    still: on the beams that hit static walls the scan-to-scan spread is a robust
+    sigma (1.4826 MAD) of 6-7 mm at 3.5-5 m, returns come in 1 mm steps and 0.5 %
+    of them drop out. Hence sigma 0.006 m plus 0.05 % of the range, 1 mm steps and
+    0.005 dropouts (the datasheet's "1 % of range" is an accuracy bound, not the
+    scan-to-scan noise).
     """
     inc = 2 * np.pi / 1024
     return ScannerModel(
         name="urg04lx", angle_min=-341 * inc, angle_increment=inc, n_beams=683, range_min=0.02,
-        range_max=4.0, rate_hz=10.0,
-        noise=NoiseModel(sigma=0.005, sigma_rel=0.01, resolution=0.001, dropout=0.01,
-                         mixed_pixel=0.5, no_return=0.0),
+        range_max=range_max, rate_hz=10.0,
+        noise=NoiseModel(sigma=0.006, sigma_rel=0.0005, resolution=0.001, dropout=0.005,
+                         mixed_pixel=0.5),
     )
 
 

@@ -54,6 +54,29 @@ def test_demo_bag_matches_its_readme(demo_scans: list[LaserScan]) -> None:
 
 
 @needs_data
+def test_demo_bag_noise_agrees_with_the_urg_preset(demo_scans: list[LaserScan]) -> None:
+    # The demo robot stands still: beams on static walls (valid in > 97 % of scans) should
+    # spread by the URG-04LX preset's sigma; a robust sigma (1.4826 MAD) ignores passers-by.
+    from perception.scan import urg04lx
+
+    r = np.array([s.ranges for s in demo_scans])
+    v = np.array([s.valid for s in demo_scans])
+    static = np.flatnonzero(v.mean(axis=0) > 0.97)
+    assert static.size > 50
+    med = np.array([np.median(r[v[:, i], i]) for i in static])
+    mad = np.array([1.4826 * np.median(np.abs(r[v[:, i], i] - m)) for i, m in zip(static, med, strict=True)])
+    nz = urg04lx().noise
+    model = np.hypot(nz.sigma, nz.sigma_rel * med)
+    ratio = np.median(mad) / np.median(model)
+    assert 1 / 1.5 < ratio < 1.5
+    # Returns come in 1 mm steps, as the preset quantises.
+    q = r[v] * 1000
+    np.testing.assert_allclose(q, np.round(q), atol=1e-3)
+    # Dropouts on those beams: within a factor 2 of the preset's 0.5 %.
+    assert 0.5 * nz.dropout < 1 - v[:, static].mean() < 2 * nz.dropout
+
+
+@needs_data
 @pytest.mark.parametrize("bag", POSITIVES, ids=lambda p: p.name)
 def test_positive_bags_have_scans_and_leg_positions(bag: Path) -> None:
     scans = read_scans(bag, "/training_scan")
