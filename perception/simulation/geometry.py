@@ -31,7 +31,7 @@ from typing import Literal, overload
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_array, as_finite_array
+from estimation._validation import as_finite_array
 from estimation.errors import ShapeError, ValidationError
 
 __all__ = [
@@ -409,13 +409,3 @@ def _pass_through(
     sub = t[:, cols]
     sub[rng.random(sub.shape) < p[cols]] = np.inf
     t[:, cols] = sub
-
-
-def as_pose(value: ArrayLike, name: str = "pose") -> NDArray[np.float64]:
-    """A finite pose ``(x, y, psi)``, shape (3,)."""
-    return as_finite_array(value, name, (3,))
-
-
-def as_points(value: ArrayLike, name: str) -> NDArray[np.float64]:
-    """Finite points, shape (n, 2)."""
-    return as_finite_array(as_array(value, name), name, (None, 2))

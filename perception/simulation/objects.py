@@ -96,17 +96,12 @@ class Shape:
         polygons: list[NDArray[np.float64]] | None = None,
         circles: list[tuple[float, float, float]] | None = None,
         see_through: list[tuple[NDArray[np.float64], float]] | None = None,
-        polylines: list[NDArray[np.float64]] | None = None,
     ) -> Shape:
-        """Collect closed polygons, circles ``(x, y, r)``, see-through segments and polylines."""
+        """Collect closed polygons, circles ``(x, y, r)`` and see-through segments ``(k, 4)``."""
         segs: list[NDArray[np.float64]] = []
         passes: list[NDArray[np.float64]] = []
         for poly in polygons or []:
             s = polygon_segments(poly, closed=True)
-            segs.append(s)
-            passes.append(np.zeros(len(s)))
-        for line in polylines or []:
-            s = polygon_segments(line, closed=False)
             segs.append(s)
             passes.append(np.zeros(len(s)))
         for seg, p in see_through or []:

@@ -250,7 +250,8 @@ class Simulation:
         return SimFrame(t, scan, pose, pose.copy() if odom is None else odom, states, owner)
 
     def run(
-        self, duration: float | None = None, rate: float | None = None, t0: float = 0.0
+        self, duration: float | None = None, rate: float | None = None, t0: float = 0.0,
+        progress: bool = False,
     ) -> list[SimFrame]:
         """Frames at :math:`t_k = t_0 + k / \\text{rate}` for :math:`t_k < t_0 + \\text{duration}`.
 
@@ -262,7 +263,11 @@ class Simulation:
             Scans per second; default the scanner's ``rate_hz``.
         t0 : float
             Start time.
+        progress : bool
+            Show a tqdm bar over frames.
         """
+        from tqdm.auto import tqdm
+
         duration = self.duration if duration is None else duration
         if duration is None or not duration > 0:
             raise ValidationError(f"duration: expected a positive duration, got {duration}")
@@ -274,7 +279,7 @@ class Simulation:
         odom: NDArray[np.float64] | None = None
         prev: NDArray[np.float64] | None = None
         st, sr = self.odometry_noise
-        for k in range(n):
+        for k in tqdm(range(n), disable=not progress, desc="simulate", unit="scan"):
             t = t0 + k / rate
             pose = self.world.sensor.pose(t)
             if prev is None or odom is None:
