@@ -288,7 +288,7 @@ class DatasetConfig:
     p_keep_prop: float = 0.35
     p_powered: float = 0.2
     label_margin: float = 0.15
-    segmenter: dict[str, float] = field(default_factory=lambda: {"eps": 0.4, "max_range": 5.0})
+    segmenter: dict[str, Any] = field(default_factory=lambda: {"eps": 0.4, "max_range": 5.0})
 
     def __post_init__(self) -> None:
         if self.scenario not in ("rooms", "corridor"):
