@@ -16,7 +16,8 @@ Peers, in the same run, checked to give the same ranges (1e-9 m) first:
 * per-beam loop: a Python loop over beams, numpy over primitives.
 
 Also timed: one full :meth:`Simulation.frame` (primitives of the moving
-objects, casting, noise, ground truth) and a 60 s run of ``hospital_corridor``.
+objects, casting, noise, ground truth), a 60 s run of ``hospital_corridor`` and
+the default labelled dataset.
 Each timing is the median of ``--repeat`` calls. Run as
 ``.venv/bin/python -m benchmarks.bench_raycast`` and pass ``--write`` to write
 ``docs/benchmarks/raycast.md``.
@@ -159,6 +160,12 @@ def main() -> None:
     frames = Simulation(load_scenario("hospital_corridor"), rng=0).run()
     t_corr = time.perf_counter() - t0
     print(f"hospital_corridor: {len(frames)} frames (60 s at 9 Hz) in {t_corr:.2f} s")
+    from perception.datasets import DatasetConfig, generate_dataset
+
+    t0 = time.perf_counter()
+    ds = generate_dataset(DatasetConfig(), seed=0, progress=False)
+    t_ds = time.perf_counter() - t0
+    print(f"generate_dataset(DatasetConfig()): {len(ds)} clusters in {t_ds:.1f} s")
     print(f"scene: {len(world.objects)} objects, S={len(prims.segments)} segments, "
           f"C={len(prims.circles)} circles")
     if args.write:
@@ -185,6 +192,9 @@ def main() -> None:
             "", f"A 60 s run of `hospital_corridor` at 9 Hz ({len(frames)} frames, LMS200, "
             f"moving sensor, 5 wheelchairs, 3 people, a walker, furniture): {t_corr:.2f} s "
             "(target: well under 30 s).", "",
+            f"The default labelled dataset, `generate_dataset(DatasetConfig(), seed=0)` (50 trials, "
+            f"{len(ds)} clusters, simulation + segmentation + labelling): {t_ds:.1f} s "
+            "(target: under 2 min).", "",
             "Notes", "",
             "- `cast_rays` takes each primitive's angular interval (a circle spans "
             "phi +- asin(r/d), a segment the arc between its ends' bearings), pairs it with "
