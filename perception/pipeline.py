@@ -156,7 +156,8 @@ class LaserDetector:
         Returns
         -------
         list of Detection
-            In the sensor frame ``scan.frame_id``, stamped ``scan.stamp``.
+            In the sensor frame (``frame="sensor"``; ``extras["frame_id"]`` is ``scan.frame_id``),
+            stamped ``scan.stamp``.
 
         Raises
         ------
@@ -180,8 +181,8 @@ class LaserDetector:
                 class_probability=float(p[i]),
                 orientation_probs=None if orient is None else orient[k],
                 orientation_scheme=None if orient is None else self._scheme.name,
-                frame=scan.frame_id, n_points=seg.n_points,
-                extras={"beam_indices": seg.beam_indices},
+                frame="sensor", n_points=seg.n_points,
+                extras={"beam_indices": seg.beam_indices, "frame_id": scan.frame_id},
             ))
         return out
 
