@@ -1,0 +1,329 @@
+"""Tracker tests on hand-made scenes: birth and confirmation, a miss, deletion, clutter,
+crossing targets, moving sensor, legs, bad input; kinematics against filterpy."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from filterpy.kalman import IMMEstimator, KalmanFilter
+
+from estimation.errors import NonFiniteError, ShapeError, TimeOrderError, ValidationError
+from estimation.kalman import ConstantVelocity, NearlyStationary
+from estimation.tracking import (
+    Detection,
+    ManagementPolicy,
+    ObjectClass,
+    Tracker,
+    TrackStatus,
+    gate,
+    jpda,
+)
+from estimation.tracking.kinematics import Kinematics
+
+R = 0.05**2 * np.eye(2)
+DT = 1.0 / 9.0
+
+
+def _det(xy: tuple[float, float] | np.ndarray, t: float = 0.0, label: str = "wheelchair") -> Detection:
+    return Detection(t, np.asarray(xy, dtype=float), R, label=label)
+
+
+def _cv(**kw: object) -> ObjectClass:
+    return ObjectClass("wheelchair", motion=ConstantVelocity(0.5), **kw)  # type: ignore[arg-type]
+
+
+def test_track_born_then_confirmed_after_3_of_4() -> None:
+    tr = Tracker([_cv(policy=ManagementPolicy(confirm_m=3, confirm_n=4))])
+    assert len(tr.step([_det((2.0, 0.0))], 0.0)) == 0  # one hit: tentative
+    tent = tr.report(include_tentative=True)
+    assert [t.status for t in tent] == [TrackStatus.TENTATIVE]
+    assert len(tr.step([_det((2.0, 0.0))], DT)) == 0  # two hits
+    rep = tr.step([_det((2.0, 0.0))], 2 * DT)  # three of three: confirmed
+    assert len(rep) == 1
+    t = rep[0]
+    assert t.status == TrackStatus.CONFIRMED and t.hits == 3 and t.age == 3 and t.id == 1
+    assert t.first_seen == 0.0 and t.last_seen == pytest.approx(2 * DT)
+
+
+def test_tentative_track_from_a_single_clutter_point_dies() -> None:
+    tr = Tracker([_cv(policy=ManagementPolicy(confirm_m=3, confirm_n=4))])
+    tr.step([_det((2.0, 0.0))], 0.0)
+    tr.step([], DT)  # 1 hit of 2: 3 of 4 still possible
+    assert len(tr) == 1
+    tr.step([], 2 * DT)  # 1 hit of 3: at most 2 of 4 -> deleted
+    assert len(tr) == 0
+
+
+def _confirmed(tr: Tracker, xy: tuple[float, float], n: int = 4) -> int:
+    for k in range(n):
+        rep = tr.step([_det(xy)], k * DT)
+    return int(rep.ids[0])
+
+
+def test_missed_detection_keeps_the_track_and_its_id() -> None:
+    tr = Tracker([_cv()])
+    tid = _confirmed(tr, (2.0, 0.0))
+    rep = tr.step([], 4 * DT)  # missed
+    assert rep.ids.tolist() == [tid] and rep[0].misses == 1
+    # The prediction grew the covariance; the next detection re-associates.
+    rep = tr.step([_det((2.0, 0.0))], 5 * DT)
+    assert rep.ids.tolist() == [tid] and rep[0].misses == 0 and rep[0].hits == 5
+
+
+def test_confirmed_track_deleted_after_coasting() -> None:
+    tr = Tracker([_cv(policy=ManagementPolicy(max_coast_time=1.0))])
+    tid = _confirmed(tr, (2.0, 0.0))
+    last = 3 * DT
+    assert tr.step([], last + 0.9).ids.tolist() == [tid]  # 0.9 s unseen: kept
+    assert len(tr.step([], last + 1.1)) == 0  # 1.1 s > 1.0 s: deleted
+    assert len(tr) == 0
+
+
+def test_track_deleted_when_too_uncertain() -> None:
+    # A 0.2 m position-std limit is reached by coasting well before 10 s.
+    tr = Tracker([_cv(policy=ManagementPolicy(max_coast_time=10.0, max_position_std=0.2))])
+    _confirmed(tr, (2.0, 0.0))
+    t = 3 * DT
+    alive = []
+    for _ in range(40):
+        t += DT
+        alive.append(len(tr.step([], t)))
+    assert alive[0] == 1 and alive[-1] == 0
+
+
+def test_clutter_next_to_a_track_does_not_steal_it() -> None:
+    # Target fixed at (2, 0); each scan a clutter point 0.6 m away at a random
+    # bearing. With 0.05 m noise the clutter is far outside the target's gate, so
+    # track 1 keeps every target detection. (The clutter may start tracks of its
+    # own: points on a 0.6 m ring can look like a slow object.)
+    rng = np.random.default_rng(1)
+    tr = Tracker([_cv()])
+    for k in range(40):
+        a = rng.uniform(0, 2 * np.pi)
+        target = np.array([2.0, 0.0]) + rng.normal(0, 0.05, 2)
+        clutter = np.array([2.0, 0.0]) + 0.6 * np.array([np.cos(a), np.sin(a)])
+        rep = tr.step([_det(target), _det(clutter)], k * DT)
+    t1 = rep.by_id(1)
+    assert np.linalg.norm(t1.position - [2.0, 0.0]) < 0.05
+    assert t1.hits == 40 and t1.misses == 0
+
+
+def test_two_crossing_targets_keep_their_ids() -> None:
+    # A moves +x and B moves +y at 1 m/s; they cross the origin at t = 2 s.
+    rng = np.random.default_rng(0)
+    tr = Tracker([_cv()])
+    ids_a, ids_b = set(), set()
+    for k in range(int(4.0 / DT)):
+        t = k * DT
+        a = np.array([t - 2.0, 0.0])
+        b = np.array([0.0, t - 2.0])
+        dets = [_det(a + rng.normal(0, 0.05, 2)), _det(b + rng.normal(0, 0.05, 2))]
+        rep = tr.step(dets[:: 1 if k % 2 else -1], t)  # order must not matter
+        # Which track is "near A" is undefined while the two overlap.
+        if len(rep) == 2 and k > 5 and np.linalg.norm(a - b) > 0.3:
+            near_a = int(np.argmin(np.linalg.norm(rep.positions - a, axis=1)))
+            ids_a.add(int(rep.ids[near_a]))
+            ids_b.add(int(rep.ids[1 - near_a]))
+    assert len(ids_a) == 1 and len(ids_b) == 1 and ids_a != ids_b
+    vel = {int(i): v for i, v in zip(rep.ids, rep.velocities, strict=True)}
+    np.testing.assert_allclose(vel[ids_a.pop()], [1.0, 0.0], atol=0.15)
+    np.testing.assert_allclose(vel[ids_b.pop()], [0.0, 1.0], atol=0.15)
+
+
+def test_moving_sensor_tracks_in_the_world_frame() -> None:
+    # A chair fixed at world (3, 1); the sensor drives along +x and turns.
+    # Each detection is the chair in the sensor frame: R(-yaw) (p - t).
+    tr = Tracker([_cv()])
+    for k in range(20):
+        pose = np.array([0.1 * k, 0.0, 0.05 * k])
+        c, s = np.cos(pose[2]), np.sin(pose[2])
+        rel = np.array([[c, s], [-s, c]]) @ (np.array([3.0, 1.0]) - pose[:2])
+        rep = tr.step([_det(rel)], k * DT, sensor_pose=pose)
+    np.testing.assert_allclose(rep[0].position, [3.0, 1.0], atol=1e-6)
+    np.testing.assert_allclose(rep[0].velocity, [0.0, 0.0], atol=1e-6)
+    sensor = tr.report(frame="sensor")
+    np.testing.assert_allclose(sensor[0].position, rel, atol=1e-6)
+    assert sensor.frame == "sensor"
+
+
+def test_people_from_legs() -> None:
+    tr = Tracker([ObjectClass.person(from_legs=True)])
+    for k in range(5):
+        y = 0.1 * k
+        legs = [_det((2.0, y), label="leg"), _det((2.0, y + 0.3), label="leg")]
+        rep = tr.step(legs, k * DT)
+    assert len(rep) == 1 and rep[0].label == "person"
+    assert rep[0].position[0] == pytest.approx(2.0, abs=0.05)
+
+
+def test_classes_do_not_mix_and_unknown_labels_are_counted() -> None:
+    tr = Tracker([_cv(), ObjectClass.person()])
+    for k in range(4):
+        rep = tr.step(
+            [_det((2.0, 0.0)), _det((2.02, 0.0), label="person"), _det((5, 5), label="cat")], k * DT
+        )
+    assert sorted(rep.labels) == ["person", "wheelchair"]
+    assert tr.n_ignored == 4
+
+
+def test_stream_gives_the_same_reports_as_stepping() -> None:
+    items = [(k * DT, [_det((2.0, 0.01 * k))], (0.0, 0.0, 0.0)) for k in range(6)]
+    a = [r.ids.tolist() for r in Tracker([_cv()]).run(items)]
+    tr = Tracker([_cv()])
+    b = [tr.step(d, t, p).ids.tolist() for t, d, p in items]
+    assert a == b and a[-1] == [1]
+    with pytest.raises(ValidationError, match="stream"):
+        list(Tracker().run([(0.0,)]))  # type: ignore[list-item]
+
+
+def test_time_going_backwards_raises_and_changes_nothing() -> None:
+    tr = Tracker([_cv()])
+    _confirmed(tr, (2.0, 0.0))
+    before = tr.report()
+    with pytest.raises(TimeOrderError, match="t:"):
+        tr.step([_det((2.0, 0.0))], 0.0)
+    after = tr.report()
+    np.testing.assert_array_equal(before.means, after.means)
+    assert tr.time == pytest.approx(3 * DT)
+
+
+def test_duplicate_stamp_is_a_second_scan_at_the_same_time() -> None:
+    tr = Tracker([_cv()])
+    tid = _confirmed(tr, (2.0, 0.0))
+    p_before = tr.report()[0].cov[0, 0]
+    rep = tr.step([_det((2.0, 0.0))], 3 * DT)  # same stamp as the last scan
+    assert rep.ids.tolist() == [tid] and rep[0].cov[0, 0] < p_before
+
+
+def test_empty_frames_are_fine() -> None:
+    tr = Tracker()
+    for k in range(5):
+        assert len(tr.step([], k * DT)) == 0
+
+
+def test_bad_detections_and_poses() -> None:
+    with pytest.raises(NonFiniteError, match="position"):
+        Detection(0.0, [np.nan, 0.0], R)
+    tr = Tracker()
+    with pytest.raises(ValidationError, match="detections"):
+        tr.step([(1.0, 2.0)], 0.0)  # type: ignore[list-item]
+    with pytest.raises(NonFiniteError, match="sensor_pose"):
+        tr.step([], 0.0, sensor_pose=(0.0, np.inf, 0.0))
+    with pytest.raises(ShapeError, match="sensor_pose"):
+        tr.step([], 0.0, sensor_pose=(0.0, 0.0))
+    with pytest.raises(NonFiniteError, match="t"):
+        tr.step([], float("nan"))
+    bad = Detection(0.0, [1.0, 0.0], R, orientation_probs=np.ones(8) / 8, orientation_scheme="eight")
+    with pytest.raises(ValidationError, match="orientation_scheme"):
+        tr.step([bad], 0.0)
+    with pytest.raises(ValidationError, match="classes"):
+        Tracker([_cv(), _cv()])
+    with pytest.raises(ValidationError, match="jpda"):
+        ObjectClass("x", stationary=NearlyStationary(), association="jpda")
+
+
+def test_ten_thousand_clutter_points_in_bounded_time() -> None:
+    rng = np.random.default_rng(0)
+    tr = Tracker([_cv(policy=ManagementPolicy(max_births_per_scan=500))])
+    tid = _confirmed(tr, (2.0, 0.0))
+    clutter = [_det(xy) for xy in rng.uniform(-50, 50, (10_000, 2))]
+    start = time.perf_counter()
+    rep = tr.step([*clutter, _det((2.0, 0.0))], 4 * DT)
+    rep = tr.step([_det((2.0, 0.0))], 5 * DT)
+    elapsed = time.perf_counter() - start
+    assert elapsed < 5.0
+    assert tid in rep.ids.tolist() and len(tr) <= 1 + 500  # births capped
+
+
+def test_long_run_keeps_covariances_finite_and_psd() -> None:
+    # 3 000 scans of three IMM wheelchair tracks with gaps, tiny and large steps;
+    # the 10^6-scan version is test_million_step_soak (slow).
+    _soak(3_000)
+
+
+@pytest.mark.slow
+def test_million_step_soak(request: pytest.FixtureRequest) -> None:
+    # About 25 min on one core; opt in with -m slow.
+    if "slow" not in (request.config.getoption("markexpr") or ""):
+        pytest.skip("slow soak: opt in with -m slow")
+    _soak(1_000_000)
+
+
+def _soak(n_steps: int) -> None:
+    rng = np.random.default_rng(3)
+    kin = Kinematics.empty(ObjectClass.wheelchair())
+    kin.append(np.zeros((3, 4)), np.broadcast_to(np.eye(4), (3, 4, 4)).copy())
+    dts = rng.choice([1e-9, 0.1, 0.11, 2.0], size=n_steps, p=[0.05, 0.45, 0.45, 0.05])
+    seen = rng.random(n_steps) < 0.8
+    for k in range(n_steps):
+        kin.predict(float(dts[k]))
+        if seen[k]:
+            z = rng.normal(0, 0.05, (3, 2))
+            kin.update(np.arange(3), z, np.broadcast_to(R, (3, 2, 2)))
+        if k % 997 == 0 or k == n_steps - 1:
+            mean, cov = kin.combined()
+            assert np.isfinite(mean).all() and np.isfinite(cov).all()
+            assert np.allclose(cov, cov.transpose(0, 2, 1))
+            assert np.linalg.eigvalsh(cov).min() > 0
+            assert np.isfinite(kin.mu).all() and np.allclose(kin.mu.sum(axis=1), 1.0)
+
+
+# -- kinematics against filterpy -----------------------------------------------------
+
+
+def test_imm_matches_filterpy_imm_estimator() -> None:
+    cv, st = ConstantVelocity(0.3), NearlyStationary(tau=0.5, velocity_std=0.05)
+    rate, dt = 0.5, 0.1
+    kin = Kinematics.empty(ObjectClass("w", motion=cv, stationary=st, mode_switch_rate=rate))
+    x0, p0 = np.array([1.0, 2.0, 0.5, 0.0]), np.diag([0.01, 0.01, 0.5, 0.5])
+    kin.append(x0[None], p0[None])
+    filters = []
+    for model in (cv, st):
+        kf = KalmanFilter(4, 2)
+        kf.x, kf.P = x0.copy(), p0.copy()
+        kf.F, kf.Q = model.F(dt), model.Q(dt)
+        kf.H, kf.R = np.eye(2, 4), R.copy()
+        filters.append(kf)
+    p = 0.5 * (1 - np.exp(-2 * rate * dt))  # switching probability over dt
+    imm = IMMEstimator(filters, np.array([0.5, 0.5]), np.array([[1 - p, p], [p, 1 - p]]))
+    rng = np.random.default_rng(0)
+    for k in range(30):
+        z = np.array([1.0 + 0.05 * k * (k < 15), 2.0]) + rng.normal(0, 0.05, 2)
+        imm.predict()
+        imm.update(z)
+        kin.predict(dt)
+        kin.update(np.array([0]), z[None], R[None])
+        mean, cov = kin.combined()
+        np.testing.assert_allclose(mean[0], imm.x, atol=1e-9)
+        np.testing.assert_allclose(cov[0], imm.P, atol=1e-9)
+        np.testing.assert_allclose(kin.mu[0], imm.mu, atol=1e-9)
+
+
+def test_jpda_update_with_one_certain_detection_is_the_kalman_update() -> None:
+    kin = Kinematics.empty(ObjectClass("p", motion=ConstantVelocity(1.0)))
+    x0, p0 = np.array([0.0, 0.0, 1.0, 0.0]), np.diag([0.1, 0.1, 1.0, 1.0])
+    kin.append(x0[None], p0[None])
+    z = np.array([[0.2, -0.1]])
+    pairs = gate(x0[None, :2], p0[None, :2, :2] + R, z, 100.0)
+    kin.update_jpda(pairs, np.array([1.0]), np.array([0.0]), z, R[None])
+    kf = KalmanFilter(4, 2)
+    kf.x, kf.P, kf.H, kf.R = x0.copy(), p0.copy(), np.eye(2, 4), R
+    kf.update(z[0])
+    mean, cov = kin.combined()
+    np.testing.assert_allclose(mean[0], kf.x, atol=1e-12)
+    np.testing.assert_allclose(cov[0], kf.P, atol=1e-12)
+
+
+def test_jpda_tracker_follows_two_close_targets() -> None:
+    rng = np.random.default_rng(5)
+    cls = ObjectClass("wheelchair", motion=ConstantVelocity(0.5), association="jpda")
+    tr = Tracker([cls])
+    for k in range(30):
+        dets = [_det(np.array([2.0, y]) + rng.normal(0, 0.05, 2)) for y in (0.0, 0.5)]
+        rep = tr.step(dets, k * DT)
+    assert len(rep) == 2
+    np.testing.assert_allclose(np.sort(rep.positions[:, 1]), [0.0, 0.5], atol=0.08)
+    w = jpda(gate([[0.0, 0.0]], [np.eye(2)], [[0.0, 0.0]], 9.21), 0.9, 0.1)
+    assert w.beta[0] + w.beta0[0] == pytest.approx(1.0)
