@@ -1,0 +1,80 @@
+"""Track files (JSON lines) and scoring them against ground truth."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from estimation.errors import DataFormatError, ShapeError, TimeOrderError
+from estimation.tracking import Detection, Tracker, TrackWriter, read_tracks_jsonl, score_tracks_jsonl
+
+
+def test_round_trip_and_format(tmp_path: Path) -> None:
+    path = tmp_path / "tracks.jsonl"
+    with TrackWriter(path) as w:
+        w.write_arrays(0.0, [], np.zeros((0, 2)))
+        w.write_arrays(0.1, [3, 7], [[1.0, 2.0], [3.5, -1.25]])
+    lines = path.read_text().splitlines()
+    assert json.loads(lines[1]) == {"stamp": 0.1, "tracks": [[3, 1.0, 2.0], [7, 3.5, -1.25]]}
+    frames = list(read_tracks_jsonl(path))
+    assert frames[0][0] == 0.0 and frames[0][1].size == 0
+    assert frames[1][1].tolist() == [3, 7]
+    np.testing.assert_allclose(frames[1][2], [[1.0, 2.0], [3.5, -1.25]])
+
+
+def test_tracker_reports_written_in_the_sensor_frame(tmp_path: Path) -> None:
+    # Sensor at world (1, 0) facing +y: a chair at sensor (2, 0) is world (1, 2).
+    tr = Tracker(report_frame="sensor")
+    path = tmp_path / "t.jsonl"
+    with TrackWriter(path) as w:
+        for k in range(4):
+            d = Detection(0.1 * k, [2.0, 0.0], 0.0025 * np.eye(2))
+            w.write(tr.step([d], 0.1 * k, sensor_pose=(1.0, 0.0, np.pi / 2)))
+    np.testing.assert_allclose(tr.report(frame="world").positions, [[1.0, 2.0]], atol=1e-9)
+    last = list(read_tracks_jsonl(path))[-1]
+    np.testing.assert_allclose(last[2], [[2.0, 0.0]], atol=1e-4)
+    with pytest.raises(ShapeError, match="frame"):
+        TrackWriter(tmp_path / "x.jsonl").write(tr.report(frame="world"))
+
+
+def test_score_from_file_hand_worked(tmp_path: Path) -> None:
+    # Truth a at (1, 0) in three scans. Tracks: scan 0 id 1 at 0.1 m, scan 1 none,
+    # scan 2 id 1 at 0.2 m plus id 2 far away (FP).
+    # Matches 2, misses 1, FP 1, switches 0; MOTA = 1 - 2/3; MOTP = 0.15.
+    path = tmp_path / "t.jsonl"
+    with TrackWriter(path) as w:
+        w.write_arrays(0.0, [1], [[1.1, 0.0]])
+        w.write_arrays(0.1, [], np.zeros((0, 2)))
+        w.write_arrays(0.2, [1, 2], [[1.2, 0.0], [5.0, 5.0]])
+    truth = [(0.0, {"a": (1.0, 0.0)}), (0.1, {"a": (1.0, 0.0)}), (0.2, {"a": (1.0, 0.0)})]
+    r = score_tracks_jsonl(path, truth)
+    assert (r.n_matches, r.n_misses, r.n_false_positives, r.n_switches) == (2, 1, 1, 0)
+    assert r.mota == pytest.approx(1 / 3) and r.motp == pytest.approx(0.15)
+    # A truth frame with no track line within 50 ms counts as all misses.
+    r2 = score_tracks_jsonl(path, [(5.0, {"a": (1.0, 0.0)})])
+    assert r2.n_misses == 1
+
+
+def test_bad_files(tmp_path: Path) -> None:
+    with pytest.raises(DataFormatError, match="cannot open"):
+        list(read_tracks_jsonl(tmp_path / "missing.jsonl"))
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text('{"stamp": 0.0, "tracks": [[1, 2.0]]}\n')
+    with pytest.raises(DataFormatError, match=":1:"):
+        list(read_tracks_jsonl(bad))
+    bad.write_text("not json\n")
+    with pytest.raises(DataFormatError, match="stamp"):
+        list(read_tracks_jsonl(bad))
+    bad.write_text('{"stamp": 1.0, "tracks": []}\n{"stamp": 0.5, "tracks": []}\n')
+    with pytest.raises(TimeOrderError, match=":2:"):
+        list(read_tracks_jsonl(bad))
+    bad.write_text('{"stamp": NaN, "tracks": []}\n')
+    with pytest.raises(DataFormatError, match="finite"):
+        list(read_tracks_jsonl(bad))
+    w = TrackWriter(tmp_path / "c.jsonl")
+    w.close()
+    with pytest.raises(DataFormatError, match="closed"):
+        w.write_arrays(0.0, [], np.zeros((0, 2)))
