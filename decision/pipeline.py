@@ -42,8 +42,11 @@ __all__ = [
     "evaluate_detector",
 ]
 
-#: Ground truth counts as visible when at least this many beams hit the object.
+#: Ground truth counts as visible when at least this many beams hit the object ...
 MIN_VISIBLE_BEAMS = 3
+#: ... and it is within this range of the sensor (m): the detector's segmentation range, the
+#: paper's "within 4 m" plus a margin.
+MAX_EVAL_RANGE = 5.0
 
 
 @dataclass(frozen=True)
@@ -70,7 +73,7 @@ class DemoConfig:
         Stereo frames given to the BR filter per doorway.
     """
 
-    scenario: str = "hospital_corridor"
+    scenario: str = "ward_corridor"
     duration: float = 60.0
     rate: float = 9.0
     seed: int = 0
@@ -154,8 +157,10 @@ def _progress(iterable: Any, enabled: bool, **kw: Any) -> Any:
 def _visible_truth(frame: Any, classes: Sequence[str]) -> list[Any]:
     counts = np.bincount(frame.beam_owner[frame.beam_owner >= 0]) if np.any(frame.beam_owner >= 0) else np.zeros(0)
     out = []
+    x, y = frame.sensor_pose[:2]
     for o in frame.objects:
-        if o.cls in classes and o.id < counts.size and counts[o.id] >= MIN_VISIBLE_BEAMS:
+        if (o.cls in classes and o.id < counts.size and counts[o.id] >= MIN_VISIBLE_BEAMS
+                and np.hypot(o.x - x, o.y - y) <= MAX_EVAL_RANGE):
             out.append(o)
     return out
 
