@@ -338,38 +338,47 @@ def _json_default(o: Any) -> Any:
 def _freespace_scenes(cfg: DemoConfig, out: Path, progress: bool) -> dict[str, Any]:
     """The chair approaches three doorways (the paper's Experiments 1 and 2 and an open door).
 
-    Each frame is a fresh noisy stereo pair rendered 0.1 m closer than the last
-    (control ``move``), measured with the SAD chain and fed to the BR filters.
+    Each frame is a fresh noisy 640x480 stereo pair rendered 0.1 m closer than the
+    last, from 3.5 m (control ``move``; ``stop`` for the first), measured with the
+    SAD chain and fed to the BR filters.
     """
     from decision.freespace import ChairGeometry, FreespaceEstimator
     from perception.stereo import measure_freespace
     from perception.stereo_render import CAMERA_HEIGHT, default_camera, doorway_scene, render_stereo
 
     chair = ChairGeometry()
-    camera = default_camera(320, 240)
+    camera = default_camera()
     scenes = [("bar", "door with a bar at 1.15 m", False), ("open", "open doorway", True),
               ("narrow", "doorway narrower than the chair", False)]
     out_scenes = []
     for k, (kind, title, truth) in enumerate(_progress(scenes, progress, desc="freespace", unit="door")):
         est = FreespaceEstimator(chair, window=5)
-        h_avg, w_avg, decided_at = [], [], None
+        h_post, w_post, h_avg, w_avg, statuses = [], [], [], [], []
         decision = None
         for i in range(cfg.freespace_frames):
-            distance = 4.0 - 0.1 * i
-            frame = render_stereo(doorway_scene(kind, distance=distance), camera, (240, 320),
+            distance = 3.5 - 0.1 * i
+            frame = render_stereo(doorway_scene(kind, distance=distance), camera,
                                   rng=np.random.default_rng([cfg.seed, k, i]))
             meas = measure_freespace(frame.left, frame.right, camera, CAMERA_HEIGHT)
             decision = est.observe(meas, "move" if i else "stop")
+            h_post.append(float(decision.height_posterior["FS"]))
+            w_post.append(float(decision.width_posterior["FS"]))
             h_avg.append(float(decision.height_fs) if decision.height_fs is not None else float("nan"))
             w_avg.append(float(decision.width_fs) if decision.width_fs is not None else float("nan"))
-            if decided_at is None and decision.status != "undecided":
-                decided_at = i + 1
+            statuses.append(decision.status)
         if decision is None:
             raise ValidationError("freespace_frames: expected at least one frame")
+        # frames needed: the first frame from which the final decision held to the end
+        held = len(statuses)
+        while held > 0 and statuses[held - 1] == statuses[-1]:
+            held -= 1
         gap = decision.gap
         out_scenes.append({
             "scene": kind, "title": title, "passable": decision.passable, "truth_passable": truth,
-            "status": decision.status, "frames_needed": decided_at, "height_avg": h_avg, "width_avg": w_avg,
+            "status": decision.status, "statuses": statuses,
+            "frames_needed": held + 1 if statuses[-1] != "undecided" else None,
+            "height_posterior": h_post, "width_posterior": w_post, "height_avg": h_avg, "width_avg": w_avg,
+            "start_distance_m": 3.5, "step_m": 0.1,
             "width_m": float(gap.width) if gap is not None else float("nan"),
             "height_m": float(gap.height) if gap is not None else float("nan"),
         })
