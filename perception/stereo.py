@@ -535,7 +535,7 @@ class PointMap:
 
 
 def point_map(disparity: DisparityMap | ArrayLike, camera: StereoCamera, camera_height: float,
-              use_filled: bool = False) -> PointMap:
+              use_filled: bool = False, border: int = 0) -> PointMap:
     r"""Triangulate every measured pixel (equation 2) into the body frame.
 
     .. math:: Z = \frac{fB}{d + d_{offs}},\;
@@ -550,6 +550,9 @@ def point_map(disparity: DisparityMap | ArrayLike, camera: StereoCamera, camera_
         Height :math:`h_c` of the optical centre above the floor, metres.
     use_filled : bool
         Also triangulate hole-filled pixels of a :class:`DisparityMap`.
+    border : int
+        Skip pixels within ``border`` pixels of the image edge: their
+        matching window reached into the (mirrored) padding.
 
     Raises
     ------
@@ -568,6 +571,10 @@ def point_map(disparity: DisparityMap | ArrayLike, camera: StereoCamera, camera_
         if d.ndim != 2:
             raise ShapeError(f"disparity: expected shape (H, W), got {d.shape}")
         mask = np.isfinite(d)
+    if border > 0:
+        inner = np.zeros_like(mask)
+        inner[border:-border, border:-border] = True
+        mask = mask & inner
     if not mask.any():
         raise ValidationError("disparity: no valid pixel (every disparity is NaN or unmeasured)")
     total = d[mask] + camera.doffs
@@ -980,7 +987,7 @@ def measure_freespace(left: ArrayLike, right: ArrayLike, camera: StereoCamera, c
         n_d = int(min(256, max(16, np.ceil(camera.f * camera.baseline / 0.7 / 16) * 16)))
         matcher = SADMatcher(num_disparities=n_d)
     disp = matcher.compute(left, right)
-    pts = point_map(disp, camera, camera_height)
+    pts = point_map(disp, camera, camera_height, border=matcher.block_size // 2)
     dmap = distance_map(pts, **map_kwargs)
     fat = FATTENING_PER_HALF_WINDOW * (matcher.block_size // 2) if fattening_px is None else fattening_px
     gaps = extract_freespace(dmap, pts, fattening_px=fat, focal_px=camera.f)

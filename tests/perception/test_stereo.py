@@ -261,6 +261,14 @@ def test_point_map_hand_computed() -> None:
     np.testing.assert_allclose(got[(20, 50)], [2.0, 0.0, 1.6])
 
 
+def test_point_map_border_skips_padded_windows() -> None:
+    cam = StereoCamera(f=100.0, baseline=0.1, cx=5.0, cy=5.0)
+    disp = np.full((10, 10), 4.0)
+    # border 2 keeps rows and columns 2..7: 6 x 6 = 36 of the 100 pixels
+    assert len(point_map(disp, cam, 1.0, border=2)) == 36
+    assert len(point_map(disp, cam, 1.0)) == 100
+
+
 # ---------------------------------------------------------------- distance map and gaps
 
 
