@@ -37,6 +37,7 @@ __all__ = [
     "HistogramAgent",
     "VFHAgent",
     "random_start",
+    "points_to_distance_map",
 ]
 
 

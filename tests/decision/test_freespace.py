@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from decision.freespace import (
     BRModel,
@@ -74,6 +76,21 @@ def test_threshold_is_inclusive() -> None:
     model = BRModel(p_fs_given_fs=F(4, 5), p_ob_given_ob=F(4, 5), stay_move=1, stay_stop=1)
     d = FreespaceEstimator(model=model, window=1, threshold=F(4, 5)).step("stop", "FS", "FS")
     assert d.height_fs == F(4, 5) and d.status == "pass"
+
+
+@given(st.lists(st.tuples(st.sampled_from(["move", "stop"]), st.sampled_from(["FS", "OB"])), min_size=1,
+                max_size=12))
+@settings(max_examples=60, deadline=None)
+def test_symmetric_model_mirrors_swapped_measurements(seq: list[tuple[str, str]]) -> None:
+    """With a 1/2 prior and symmetric likelihoods and transitions, swapping every FS/OB
+    measurement swaps the posterior: P_FS(z_1..t) = 1 - P_FS(swapped z_1..t), exactly."""
+    swap = {"FS": "OB", "OB": "FS"}
+    a, b = FreespaceEstimator(window=1), FreespaceEstimator(window=1)
+    for u, z in seq:
+        da = a.step(u, z, z)
+        db = b.step(u, swap[z], swap[z])
+        assert da.height_posterior["FS"] == 1 - db.height_posterior["FS"]
+        assert da.height_posterior["FS"] + da.height_posterior["OB"] == 1
 
 
 def test_classify_gap_compares_with_the_chair() -> None:
