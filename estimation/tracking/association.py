@@ -35,8 +35,6 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 from estimation.errors import ValidationError
 from estimation.tracking.gating import GatedPairs
@@ -69,15 +67,25 @@ def components(pairs: GatedPairs) -> NDArray[np.int64]:
     """Connected-component label of each gated pair, shape (P,).
 
     Nodes are the ``N`` tracks and ``M`` detections; every gated pair is an edge.
+    Labels are the smallest pair index in the component, found by alternating
+    minimum propagation over tracks and detections (as many sweeps as the
+    component's diameter, usually one or two).
     """
-    n, m = pairs.n_tracks, pairs.n_detections
-    if len(pairs) == 0:
-        return np.zeros(0, dtype=np.int64)
-    graph = coo_matrix(
-        (np.ones(len(pairs)), (pairs.rows, pairs.cols + n)), shape=(n + m, n + m)
-    )
-    _, labels = connected_components(graph, directed=False)
-    return labels[pairs.rows].astype(np.int64)
+    p = len(pairs)
+    lab = np.arange(p, dtype=np.int64)
+    if p == 0:
+        return lab
+    rows, cols = pairs.rows, pairs.cols
+    big = np.iinfo(np.int64).max
+    while True:
+        by_track = np.full(pairs.n_tracks, big, dtype=np.int64)
+        np.minimum.at(by_track, rows, lab)
+        by_det = np.full(pairs.n_detections, big, dtype=np.int64)
+        np.minimum.at(by_det, cols, by_track[rows])
+        new = np.minimum(by_track[rows], by_det[cols])
+        if np.array_equal(new, lab):
+            return lab
+        lab = new
 
 
 def _pair_cost(pairs: GatedPairs, cost: str) -> NDArray[np.float64]:
@@ -109,8 +117,7 @@ def gnn(
     if len(pairs) == 0:
         return Assignment(empty, empty, empty)
     lab = components(pairs)
-    n_comp = int(lab.max()) + 1
-    pairs_per_comp = np.bincount(lab, minlength=n_comp)
+    pairs_per_comp = np.bincount(lab, minlength=len(pairs))
     chosen: list[NDArray[np.int64]] = [np.flatnonzero(pairs_per_comp[lab] == 1)]
     multi = np.flatnonzero(pairs_per_comp[lab] > 1)
     if multi.size:

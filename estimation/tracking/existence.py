@@ -1,7 +1,6 @@
 r"""Per-track existence: a two-state discrete Bayes filter, "is a <label>" vs. "is not".
 
-States :math:`e \in \{\text{yes}, \text{no}\}` per track, stepped as a
-:class:`estimation.discrete.BatchDiscreteBayesFilter`:
+States :math:`e \in \{\text{yes}, \text{no}\}` per track:
 
 * **predict** with a symmetric leak towards ignorance over the time constant
   :math:`\tau`, :math:`T(\Delta t) = \begin{bmatrix} 1-a & a \\ a & 1-a \end{bmatrix}`,
@@ -16,6 +15,10 @@ States :math:`e \in \{\text{yes}, \text{no}\}` per track, stepped as a
 
 The posterior :math:`P(e = \text{yes})` is what a planner asks: how sure are we
 that this track is a wheelchair.
+
+The filter is :class:`estimation.discrete.BatchDiscreteBayesFilter` on
+:meth:`ExistenceModel.transition` and :meth:`ExistenceModel.likelihoods`; the
+tracker runs its closed form (two states) to save the per-scan set-up.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from estimation.discrete import BatchDiscreteBayesFilter, MarkovTransition
+from estimation.discrete import MarkovTransition
 from estimation.errors import ValidationError
 
 __all__ = ["ExistenceModel"]
@@ -66,17 +69,33 @@ class ExistenceModel:
                 f"repeat_probability: expected a value in [0, 1), got {self.repeat_probability}"
             )
 
+    def transition(self, dt: float) -> MarkovTransition:
+        """The two-state transition :math:`T(\\Delta t)` (column-stochastic, states yes/no)."""
+        a = 0.5 * -np.expm1(-dt / self.time_constant)
+        return MarkovTransition([[1.0 - a, a], [a, 1.0 - a]], ("yes", "no"))
+
     def predict(self, p_yes: Array, dt: float) -> Array:
-        """Predict the probabilities of "yes", shape (N,)."""
+        r"""Predict the probabilities of "yes" (N,): :math:`p' = (1-a) p + a (1-p)`.
+
+        The closed form of :meth:`transition` applied by a
+        :class:`~estimation.discrete.BatchDiscreteBayesFilter` (the tests check
+        they agree); two states do not need the general machinery per scan.
+        """
         if p_yes.size == 0 or dt == 0.0:
             return p_yes
         a = 0.5 * -np.expm1(-dt / self.time_constant)
-        bank = BatchDiscreteBayesFilter(
-            np.stack([p_yes, 1.0 - p_yes], axis=1),
-            MarkovTransition([[1.0 - a, a], [a, 1.0 - a]], ("yes", "no")),
-            labels=("yes", "no"),
-        )
-        return np.array(bank.predict()[:, 0])
+        return (1.0 - a) * p_yes + a * (1.0 - p_yes)
+
+    def likelihoods(
+        self, detected: NDArray[np.bool_], class_probability: Array, missed: NDArray[np.bool_]
+    ) -> Array:
+        """Likelihoods (N, 2) of "yes" and "no"; rows with neither a detection nor a miss are ones."""
+        c = np.clip(class_probability, self.clip, 1.0 - self.clip)
+        lik = np.ones((detected.size, 2))
+        lik[detected, 0] = c[detected]
+        lik[detected, 1] = 1.0 - c[detected]
+        lik[missed] = (1.0 - self.detection_probability, 1.0 - self.repeat_probability)
+        return lik
 
     def update(
         self,
@@ -85,12 +104,13 @@ class ExistenceModel:
         class_probability: Array,
         missed: NDArray[np.bool_],
     ) -> Array:
-        """Update "yes" probabilities (N,) with detections (class probability per track) and misses."""
+        r"""Update "yes" probabilities (N,): :math:`p' = L_y p / (L_y p + L_n (1-p))`.
+
+        ``detected`` (N,) rows use their ``class_probability``; ``missed`` rows the
+        miss likelihood; the closed form of a two-state Bayes update.
+        """
         if p_yes.size == 0:
             return p_yes
-        c = np.clip(class_probability, self.clip, 1.0 - self.clip)
-        lik = np.ones((p_yes.size, 2))
-        lik[detected] = np.stack([c[detected], 1.0 - c[detected]], axis=1)
-        lik[missed] = (1.0 - self.detection_probability, 1.0 - self.repeat_probability)
-        bank = BatchDiscreteBayesFilter(np.stack([p_yes, 1.0 - p_yes], axis=1))
-        return np.array(bank.update(lik, mask=detected | missed)[:, 0])
+        lik = self.likelihoods(detected, class_probability, missed)
+        num = lik[:, 0] * p_yes
+        return num / (num + lik[:, 1] * (1.0 - p_yes))

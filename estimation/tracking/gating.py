@@ -125,11 +125,24 @@ def gate(
     empty_i = np.zeros(0, dtype=np.int64)
     if n == 0:
         return GatedPairs(empty_i, empty_i, np.zeros(0), np.zeros(0), 0, len(zz))
-    chol = np.linalg.cholesky(ss)
-    log_det = 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)
+    if m == 2:
+        # Closed forms for 2x2: a batched LAPACK call costs more than the arithmetic.
+        a, b, d = ss[:, 0, 0], ss[:, 0, 1], ss[:, 1, 1]
+        det = a * d - b * b
+        if not np.all(det > 0):
+            raise ValidationError("S: expected positive-definite innovation covariances")
+        log_det = np.log(det)
+        s_inv = np.empty_like(ss)
+        s_inv[:, 0, 0], s_inv[:, 1, 1] = d / det, a / det
+        s_inv[:, 0, 1] = s_inv[:, 1, 0] = -b / det
+        lam_max = 0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + b * b)
+    else:
+        chol = np.linalg.cholesky(ss)
+        log_det = 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)
+        s_inv = np.asarray(np.linalg.inv(ss), dtype=np.float64)
+        lam_max = np.asarray(np.linalg.eigvalsh(ss)[:, -1], dtype=np.float64)
     if len(zz) == 0:
         return GatedPairs(empty_i, empty_i, np.zeros(0), log_det, n, 0)
-    s_inv = np.asarray(np.linalg.inv(ss), dtype=np.float64)
     if use_kdtree is None:
         use_kdtree = n * len(zz) > _DENSE_LIMIT
     if not use_kdtree:
@@ -139,7 +152,7 @@ def gate(
             rows.astype(np.int64), cols.astype(np.int64), d2[rows, cols], log_det, n, len(zz)
         )
     # The gate ellipse lies inside the ball of radius sqrt(lambda_max * gamma).
-    radius = np.sqrt(np.linalg.eigvalsh(ss)[:, -1] * threshold)
+    radius = np.sqrt(lam_max * threshold)
     tree = cKDTree(zz)
     lists = tree.query_ball_point(zp, radius)
     counts = np.fromiter((len(c) for c in lists), dtype=np.int64, count=n)

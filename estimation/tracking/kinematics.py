@@ -58,6 +58,7 @@ class Kinematics:
         self.switch_rate = float(switch_rate)
         self._bank = KalmanFilterBank(models[0], _MEASUREMENT)
         self._imms: dict[float, IMMBank] = {}
+        self._fixed_r: dict[tuple[float, ...], KalmanFilterBank] = {}
         r = len(models)
         self._state = IMMBankState(np.zeros((0, r, 4)), np.zeros((0, r, 4, 4)), np.zeros((0, r)))
         self._combined: tuple[Array, Array] | None = None
@@ -134,6 +135,24 @@ class Kinematics:
                 self._combined = self._state.combined()
         return self._combined
 
+    def _bank_for(self, r: Array) -> tuple[KalmanFilterBank, bool]:
+        """A bank whose model R is the common covariance of ``r`` (A, 2, 2), if there is one.
+
+        Returns the bank and whether per-track R must still be passed. Detectors
+        usually report one fixed covariance; a bank built on it skips the per-call
+        check of N covariance matrices.
+        """
+        if not np.all(r == r[0]):
+            return self._bank, True
+        key = tuple(r[0].ravel().tolist())
+        bank = self._fixed_r.get(key)
+        if bank is None:
+            if len(self._fixed_r) >= _MAX_CACHED_STEPS:
+                self._fixed_r.clear()
+            bank = KalmanFilterBank(self.models[0], PositionMeasurement(r[0]))
+            self._fixed_r[key] = bank
+        return bank, False
+
     def update(self, tracks: NDArray[np.int64], z: Array, r: Array) -> None:
         """Kalman-update the listed tracks with measurements (A, 2) and covariances (A, 2, 2)."""
         if tracks.size == 0:
@@ -144,7 +163,10 @@ class Kinematics:
         rr = np.broadcast_to(np.eye(2), (self.n, 2, 2)).copy()
         zz[tracks], rr[tracks] = z, r
         if self.n_modes == 1:
-            m, p = self._bank.update(self._state.means[:, 0], self._state.covs[:, 0], zz, mask, rr)
+            bank, rr_arg = self._bank_for(r)
+            m, p = bank.update(
+                self._state.means[:, 0], self._state.covs[:, 0], zz, mask, rr if rr_arg else None
+            )
             self._set(m[:, None], p[:, None], self._state.probs)
         else:
             self._state = self._imm(0.0).update(self._state, zz, mask, rr)

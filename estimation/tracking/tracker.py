@@ -30,7 +30,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_finite_array
+from estimation._validation import as_finite_array, check_symmetric_psd
 from estimation.errors import TimeOrderError, ValidationError
 from estimation.kalman import ConstantVelocity
 from estimation.kalman.models import MotionModel, NearlyStationary
@@ -99,6 +99,7 @@ class ObjectClass:
     existence: ExistenceModel = field(default_factory=ExistenceModel)
     leg_label: str | None = None
     leg_max_distance: float = 0.8
+    _gate: float = field(init=False, repr=False, default=0.0)
 
     def __post_init__(self) -> None:
         if not 0.0 < self.detection_probability < 1.0:
@@ -115,7 +116,7 @@ class ObjectClass:
             raise ValidationError(f"association: expected 'gnn' or 'jpda', got {self.association!r}")
         if self.motion.dim != 4:
             raise ValidationError(f"motion: expected a model on [x, y, vx, vy], got dim {self.motion.dim}")
-        chi2_threshold(self.gate_probability)
+        object.__setattr__(self, "_gate", chi2_threshold(self.gate_probability))
         if self.association == "jpda" and self.stationary is not None:
             raise ValidationError("association: 'jpda' is only supported with a single motion model")
 
@@ -203,6 +204,7 @@ class _Tracks:
 
 
 _TENTATIVE, _CONFIRMED = np.int8(0), np.int8(1)
+_STATUS = {0: TrackStatus.TENTATIVE, 1: TrackStatus.CONFIRMED}
 
 
 @dataclass
@@ -316,14 +318,88 @@ class Tracker:
         NonFiniteError, ShapeError, ValidationError
             For a non-finite ``t`` or pose, or an item that is not a Detection.
         """
+        t, pose = self._check_time_pose(t, sensor_pose)
+        groups = self._group(detections, pose)
+        return self._advance(groups, t, pose)
+
+    def step_arrays(
+        self,
+        positions: ArrayLike,
+        t: float,
+        covariance: ArrayLike,
+        label: str | None = None,
+        class_probability: ArrayLike | None = None,
+        orientation_probs: ArrayLike | None = None,
+        sensor_pose: ArrayLike | None = None,
+        frame: Literal["sensor", "world"] = "sensor",
+    ) -> TrackReport:
+        r"""Process one scan given as arrays (no :class:`Detection` objects; same result).
+
+        Parameters
+        ----------
+        positions : array_like, shape (M, 2)
+        t : float
+        covariance : array_like, shape (2, 2) or (M, 2, 2)
+            Measurement covariance(s) :math:`R`.
+        label : str, optional
+            Label of every detection (default: the first class's).
+        class_probability : array_like, shape (M,), optional
+            Default 1.
+        orientation_probs : array_like, shape (M, C), optional
+            Over the class's heading scheme.
+        sensor_pose : array_like, shape (3,), optional
+        frame : {"sensor", "world"}
+            Frame of ``positions``.
+        """
+        t, pose = self._check_time_pose(t, sensor_pose)
+        z = np.asarray(positions, dtype=float)
+        z = as_finite_array(z.reshape(0, 2) if z.size == 0 else z, "positions", (None, 2))
+        m = z.shape[0]
+        r = as_finite_array(covariance, "covariance")
+        if r.shape == (2, 2):
+            r = np.broadcast_to(r, (m, 2, 2))
+        r = as_finite_array(r, "covariance", (m, 2, 2))
+        check_symmetric_psd(r, "covariance")
+        p = np.ones(m) if class_probability is None else as_finite_array(
+            class_probability, "class_probability", (m,)
+        )
+        if np.any((p < 0) | (p > 1)):
+            raise ValidationError("class_probability: expected values in [0, 1]")
+        lab = self.classes[0].label if label is None else label
+        groups: list[_Scan | None] = [None] * len(self.classes)
+        hit = [k for k, c in enumerate(self.classes) if c.label == lab]
+        if not hit:
+            self.n_ignored += m
+        elif m:
+            c = self.classes[hit[0]]
+            if frame == "sensor":
+                z, r = world_from_sensor(z, r, pose)
+            elif frame != "world":
+                raise ValidationError(f"frame: expected 'sensor' or 'world', got {frame!r}")
+            orient, has = None, np.zeros(m, dtype=bool)
+            if c.heading is not None:
+                n_cls = c.heading.scheme.n_classes
+                if orientation_probs is None:
+                    orient = np.full((m, n_cls), 1.0 / n_cls)
+                else:
+                    orient = as_finite_array(orientation_probs, "orientation_probs", (m, n_cls))
+                    has[:] = True
+            groups[hit[0]] = _Scan(np.array(z), np.array(r), p, orient, has)
+        return self._advance(groups, t, pose)
+
+    def _check_time_pose(self, t: float, sensor_pose: ArrayLike | None) -> tuple[float, Array]:
         t = float(as_finite_array(t, "t", ()))
         if self._t is not None and t < self._t:
             raise TimeOrderError(f"t: expected a time >= {self._t} s (the previous scan), got {t}")
-        if sensor_pose is not None:
-            self._pose = as_finite_array(sensor_pose, "sensor_pose", (3,)).copy()
+        pose = self._pose if sensor_pose is None else as_finite_array(
+            sensor_pose, "sensor_pose", (3,)
+        ).copy()
+        return t, pose
+
+    def _advance(self, groups: list[_Scan | None], t: float, pose: Array) -> TrackReport:
         dt = 0.0 if self._t is None else t - self._t
         self._t = t
-        groups = self._group(detections)
+        self._pose = pose
         for k, c in enumerate(self.classes):
             self._step_class(k, c, groups[k], dt, t)
         return self.report()
@@ -365,7 +441,7 @@ class Tracker:
             heading=None if c.heading is None else np.zeros((0, c.heading.n_bins)),
         )
 
-    def _group(self, detections: Sequence[Detection]) -> list[_Scan | None]:
+    def _group(self, detections: Sequence[Detection], pose: Array) -> list[_Scan | None]:
         per_label: dict[str, list[Detection]] = {}
         for d in detections:
             if not isinstance(d, Detection):
@@ -384,16 +460,16 @@ class Tracker:
                 for frame in ("sensor", "world"):
                     same = [d for d in legs if d.frame == frame]
                     dets += pair_legs(same, c.leg_max_distance, label=c.label)
-            out.append(self._to_world(dets, c) if dets else None)
+            out.append(self._to_world(dets, c, pose) if dets else None)
         self.n_ignored += sum(len(v) for k, v in per_label.items() if k not in used)
         return out
 
-    def _to_world(self, dets: list[Detection], c: ObjectClass) -> _Scan:
+    def _to_world(self, dets: list[Detection], c: ObjectClass, pose: Array) -> _Scan:
         z = np.array([d.position for d in dets])
         r = np.array([d.covariance for d in dets])
         sensor = np.array([d.frame == "sensor" for d in dets])
         if sensor.any():
-            zw, rw = world_from_sensor(z[sensor], r[sensor], self._pose)
+            zw, rw = world_from_sensor(z[sensor], r[sensor], pose)
             z[sensor], r[sensor] = zw, rw
         p = np.array([d.class_probability for d in dets])
         orient = None
@@ -468,7 +544,7 @@ class Tracker:
         mean, cov = tr.kin.combined()
         r_nominal = scan.r.mean(axis=0)
         s = cov[:, :2, :2] + r_nominal
-        return gate(mean[:, :2], s, scan.z, chi2_threshold(c.gate_probability))
+        return gate(mean[:, :2], s, scan.z, c._gate)
 
     def _update_beliefs(
         self,
@@ -590,10 +666,7 @@ class Tracker:
             headings = np.mod(headings - self._pose[2] + np.pi, 2 * np.pi) - np.pi
         modes = tr.kin.mode_probs()
         mprobs: list[Array | None] = [None] * n if modes is None else list(modes[sel])
-        status = tuple(
-            TrackStatus.CONFIRMED if s == _CONFIRMED else TrackStatus.TENTATIVE
-            for s in tr.status[sel]
-        )
+        status = tuple(_STATUS[s] for s in tr.status[sel].tolist())
         return TrackReport(
             stamp=0.0 if self._t is None else self._t, frame=frame, ids=tr.ids[sel],
             labels=(c.label,) * n, means=mean, covs=cov, status=status, scores=tr.score[sel],

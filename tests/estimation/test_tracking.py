@@ -327,3 +327,19 @@ def test_jpda_tracker_follows_two_close_targets() -> None:
     np.testing.assert_allclose(np.sort(rep.positions[:, 1]), [0.0, 0.5], atol=0.08)
     w = jpda(gate([[0.0, 0.0]], [np.eye(2)], [[0.0, 0.0]], 9.21), 0.9, 0.1)
     assert w.beta[0] + w.beta0[0] == pytest.approx(1.0)
+
+
+def test_step_arrays_equals_step_on_detection_objects() -> None:
+    rng = np.random.default_rng(2)
+    a, b = Tracker([_cv()]), Tracker([_cv()])
+    for k in range(12):
+        z = np.vstack([[2.0, 0.1 * k], rng.uniform(-5, 5, (3, 2))])
+        pose = (0.05 * k, 0.0, 0.01 * k)
+        ra = a.step_arrays(z, k * DT, R, sensor_pose=pose)
+        rb = b.step([_det(p) for p in z], k * DT, sensor_pose=pose)
+        assert ra.ids.tolist() == rb.ids.tolist()
+        np.testing.assert_allclose(ra.means, rb.means)
+    with pytest.raises(ShapeError, match="covariance"):
+        a.step_arrays(np.zeros((2, 2)), 2.0, np.eye(3))
+    with pytest.raises(NonFiniteError, match="positions"):
+        a.step_arrays([[np.nan, 0.0]], 2.0, R)

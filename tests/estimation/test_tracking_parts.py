@@ -283,3 +283,36 @@ def test_pair_legs_too_far_apart() -> None:
     assert pair_legs([]) == []
     with pytest.raises(ValidationError, match="max_distance"):
         pair_legs([_leg(0, 0)], max_distance=0.0)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 10_000), st.integers(1, 30), st.integers(1, 30))
+def test_components_match_scipy_connected_components(seed: int, n: int, m: int) -> None:
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from estimation.tracking.association import components
+
+    rng = np.random.default_rng(seed)
+    pairs = gate(rng.uniform(0, 3, (n, 2)), np.broadcast_to(0.1 * np.eye(2), (n, 2, 2)),
+                 rng.uniform(0, 3, (m, 2)), 9.21)
+    ours = components(pairs)
+    g = coo_matrix((np.ones(len(pairs)), (pairs.rows, pairs.cols + n)), shape=(n + m, n + m))
+    _, ref = connected_components(g, directed=False)
+    ref_pair = ref[pairs.rows]
+    # Same partition: pairs share our label exactly when they share scipy's.
+    assert np.array_equal(ours[:, None] == ours[None, :], ref_pair[:, None] == ref_pair[None, :])
+
+
+def test_existence_closed_form_equals_batch_discrete_filter() -> None:
+    from estimation.discrete import BatchDiscreteBayesFilter
+
+    m = ExistenceModel()
+    p = np.array([0.1, 0.5, 0.9, 0.7])
+    det = np.array([True, False, True, False])
+    miss = np.array([False, True, False, False])
+    cp = np.array([0.8, 0.0, 0.3, 0.0])
+    bank = BatchDiscreteBayesFilter(np.column_stack([p, 1 - p]), m.transition(0.3), labels=("yes", "no"))
+    bank.predict()
+    bank.update(m.likelihoods(det, cp, miss))
+    np.testing.assert_allclose(m.update(m.predict(p, 0.3), det, cp, miss), bank.probs[:, 0])
