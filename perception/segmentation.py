@@ -12,11 +12,13 @@ need the order.
 Defaults
 --------
 ``Segmenter()`` uses ``eps=0.15`` m, ``min_samples=3``, ``line_residual=0.01`` m,
-``min_line_points=12``, ``line_max_gap=0.3`` m, ``min_points=3``. They are the
-result of the reproducible grid search in :func:`perception.classifiers.train.tune_segmenter`
-on the tuning split of the simulated rooms (see ``docs/detection.md``); the
-search maximises the fraction of ground-truth wheelchairs that come out as one
-cluster holding at least 80 % of the chair's points and nothing else.
+``min_line_points=12``, ``line_max_gap=0.3`` m, ``min_points=3``, ``max_range=10`` m:
+generic values for a 1-degree scanner (walls of 12 beams, objects a few beams
+wide). The shipped wheelchair detector does not use them: its segmenter comes
+from the reproducible grid search :func:`perception.classifiers.train.tune_segmenter`
+on a tuning split of the simulator (mean best IoU between wheelchairs and
+clusters), and is saved with the models (``perception/models/wheelchair_pipeline.json``;
+see ``docs/detection.md``).
 """
 
 from __future__ import annotations

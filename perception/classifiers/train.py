@@ -6,14 +6,18 @@
   least 2 samples) on the geometric features plus a 20x20 bearing-normalised
   raster, isotonic-calibrated on 4-fold out-of-fold predictions;
 * the six-class orientation net -- the paper's ANN^Orientation (200 ReLU, L2) on
-  the geometric features plus a 32x32 bearing-normalised raster,
+  the geometric features plus a 16x16 bearing-normalised raster,
   temperature-calibrated; its confusion matrix on the validation (out-of-fold)
   predictions is stored in the model metadata for the tracker;
 * the leg detector (``target="leg"``) from ``../shared/data/leg_tracker`` when
   the folder is there.
 
-Data: the default simulated rooms dataset (:class:`perception.datasets.DatasetConfig`),
-generated or read from ``data_cache/``.
+The wheelchair segmenter is first chosen by :func:`tune_segmenter` on a TUNING
+split (a ``room_b`` run with its own seed, not part of any reported dataset);
+the same split gives the centre offset and spread of the detections
+(:func:`centre_statistics`). Data: the simulated rooms dataset
+(:class:`perception.datasets.DatasetConfig` with the tuned segmenter), generated
+or read from ``data_cache/``.
 """
 
 from __future__ import annotations
@@ -37,18 +41,22 @@ __all__ = [
     "default_detector_extractor",
     "default_orientation_extractor",
     "default_forest",
+    "default_orientation_model",
+    "leg_forest",
     "detection_labels",
     "orientation_subset",
     "validation_confusion",
     "leg_dataset",
+    "tuning_frames",
+    "segmentation_score",
+    "tune_segmenter",
+    "centre_statistics",
     "train_default_models",
 ]
 
 #: The shared real-data folder, ``../shared/data`` beside the repository.
 DATA_DIR = Path(__file__).resolve().parents[3] / "shared" / "data"
 
-#: Segmenter of the simulated wheelchair data (the dataset's own settings).
-WHEELCHAIR_SEGMENTER = {"eps": 0.25, "max_range": 5.0}
 #: Segmenter of the leg detector: no wall removal (a 12-point window of a leg arc at
 #: 0.35 deg is nearly straight), DBSCAN at leg_tracker's 0.13 m cluster distance.
 LEG_SEGMENTER = {"eps": 0.13, "min_samples": 3, "remove_walls": False, "max_range": 10.0}
@@ -60,13 +68,28 @@ def default_detector_extractor() -> FeatureExtractor:
 
 
 def default_orientation_extractor() -> FeatureExtractor:
-    """Geometric features + 32x32 bearing-normalised raster of the chair clusters."""
-    return FeatureExtractor(Rasteriser(32, rotate_to_bearing=True, extent_quantile=1.0), True)
+    """Geometric features + 16x16 bearing-normalised raster of the chair clusters.
+
+    On the rooms data 16x16 scored as well as 24x24 and 32x32 (91 % on one
+    split) at a fraction of the training time.
+    """
+    return FeatureExtractor(Rasteriser(16, rotate_to_bearing=True, extent_quantile=1.0), True)
+
+
+def default_orientation_model(seed: int) -> OrientationMLP:
+    """The paper's ANN^Orientation (200 ReLU, L2 1e-3), 100 Adam epochs."""
+    return OrientationMLP(max_iter=100, random_state=seed)
 
 
 def default_forest(seed: int) -> RandomForestDetector:
     """The compact shipped forest: 100 trees, leaves of >= 2 samples."""
     return RandomForestDetector(n_estimators=100, min_samples_leaf=2, random_state=seed, n_jobs=2)
+
+
+def leg_forest(seed: int) -> RandomForestDetector:
+    """The shipped leg forest: 100 trees, leaves of >= 5 samples, balanced class weights."""
+    return RandomForestDetector(100, min_samples_leaf=5, class_weight="balanced",
+                                random_state=seed, n_jobs=2)
 
 
 def detection_labels(labels: NDArray[Any], target: str) -> NDArray[np.str_]:
@@ -150,6 +173,114 @@ def leg_dataset(
     return clusters, np.asarray(labels), np.asarray(scan_id, dtype=np.int64)
 
 
+def tuning_frames(seed: int = 7, duration: float = 40.0) -> list[Any]:
+    """The TUNING split: ``room_b`` simulated with its own route and a seed the datasets do not use.
+
+    The reported numbers come from :mod:`perception.datasets` trials, so nothing
+    tuned here is fitted on a reported set.
+    """
+    from perception.simulation import Simulation, load_scenario
+
+    return list(Simulation(load_scenario("room_b"), rng=seed).run(duration=duration))
+
+
+def segmentation_score(frames: Sequence[Any], segmenter: Segmenter, cls: str = "wheelchair",
+                       min_beams: int = 5) -> float:
+    r"""Mean best intersection-over-union of the objects of ``cls`` with one cluster.
+
+    For each object seen by at least ``min_beams`` valid beams :math:`B` (the
+    simulator's ``beam_owner``), the score is :math:`\max_S |S \cap B| / |S \cup B|`
+    over the clusters :math:`S` (as beam sets), 0 when no cluster overlaps.
+    """
+    scores = []
+    for fr in frames:
+        segs = segmenter.segment(fr.scan)
+        owner = np.asarray(fr.beam_owner)
+        for o in fr.objects:
+            if o.cls != cls:
+                continue
+            beams = np.flatnonzero((owner == o.id) & fr.scan.valid)
+            if beams.size < min_beams:
+                continue
+            best = 0.0
+            for s in segs:
+                inter = int(np.isin(s.beam_indices, beams).sum())
+                if inter:
+                    best = max(best, inter / (beams.size + s.n_points - inter))
+            scores.append(best)
+    return float(np.mean(scores)) if scores else 0.0
+
+
+def tune_segmenter(
+    frames: Sequence[Any] | None = None, progress: bool = False
+) -> tuple[dict[str, Any], list[tuple[dict[str, Any], float]]]:
+    """Grid search of the segmenter on the tuning split, by :func:`segmentation_score`.
+
+    Grid: eps in {0.2, 0.25, 0.3, 0.35, 0.4, 0.5} m, min_samples in {2, 3},
+    line_residual in {0.01, 0.02} m with walls removed, and no wall removal.
+    Ties go to the earlier grid point (smaller eps).
+
+    Returns
+    -------
+    best : dict
+        Keyword arguments of :class:`Segmenter` (with ``max_range`` 5 m).
+    table : list of (params, score)
+    """
+    from tqdm.auto import tqdm
+
+    fr = list(frames) if frames is not None else tuning_frames()
+    grid = []
+    for eps in (0.2, 0.25, 0.3, 0.35, 0.4, 0.5):
+        for ms in (2, 3):
+            for walls, res in ((True, 0.01), (True, 0.02), (False, 0.01)):
+                grid.append({"eps": eps, "min_samples": ms, "remove_walls": walls,
+                             "line_residual": res, "max_range": 5.0})
+    table = [(g, segmentation_score(fr, Segmenter(**g))) for g in tqdm(grid, disable=not progress)]
+    best = max(table, key=lambda t: t[1])[0]
+    return best, table
+
+
+def centre_statistics(frames: Sequence[Any], segmenter: Segmenter,
+                      cls: str = "wheelchair") -> tuple[float, tuple[float, float]]:
+    r"""Mean offset of the true centre behind the cluster centroid, and the residual spread.
+
+    For each object whose best cluster (as in :func:`segmentation_score`) has an
+    IoU of at least 0.5, with true
+    centre :math:`c` and cluster centroid :math:`\bar p` at bearing unit vector
+    :math:`u`, the radial error is :math:`e_r = (c - \bar p)\cdot u` and the
+    tangential one :math:`e_t = (c - \bar p)\cdot u^\perp`. Returns
+    :math:`d = \operatorname{mean}(e_r)` and :math:`(\operatorname{sd}(e_r), \operatorname{rms}(e_t))`.
+    """
+    er, et = [], []
+    for fr in frames:
+        segs = segmenter.segment(fr.scan)
+        owner = np.asarray(fr.beam_owner)
+        for o in fr.objects:
+            if o.cls != cls:
+                continue
+            beams = np.flatnonzero((owner == o.id) & fr.scan.valid)
+            if beams.size < 5:
+                continue
+            best, seg = 0.0, None
+            for s in segs:
+                inter = int(np.isin(s.beam_indices, beams).sum())
+                iou = inter / (beams.size + s.n_points - inter)
+                if iou > best:
+                    best, seg = iou, s
+            if seg is not None and best >= 0.5:
+                c = fr.to_sensor(np.array([o.x, o.y]))[0]
+                p = seg.centroid
+                u = p / np.linalg.norm(p)
+                d = c - p
+                er.append(float(d @ u))
+                et.append(float(d @ np.array([-u[1], u[0]])))
+    if not er:
+        return 0.0, (0.1, 0.05)
+    r = np.asarray(er)
+    t = np.asarray(et)
+    return float(r.mean()), (float(max(r.std(), 1e-3)), float(max(np.sqrt(np.mean(t**2)), 1e-3)))
+
+
 def train_default_models(
     out_dir: str | Path | None = None, seed: int = 0, progress: bool = True,
     data_cache: str | Path = "data_cache",
@@ -176,35 +307,38 @@ def train_default_models(
     from perception.pipeline import MODELS_DIR, LaserDetector
 
     out = Path(out_dir) if out_dir is not None else MODELS_DIR
-    cfg = DatasetConfig()
+    frames = tuning_frames(seed + 7)
+    seg_params, _ = tune_segmenter(frames, progress=progress)
+    segmenter = Segmenter(**seg_params)
+    offset, sigma = centre_statistics(frames, segmenter)
+    cfg = DatasetConfig(segmenter={k: seg_params[k] for k in sorted(seg_params)})
     ds = load_or_generate(cfg, seed=seed, cache_dir=data_cache, progress=progress)
     y = detection_labels(ds.labels, "wheelchair")
     det, dev = fit_evaluate(lambda: default_forest(seed), default_detector_extractor(),
                             ds.points, y, 0.10, seed, "isotonic", progress=progress,
                             desc="wheelchair detector")
     oc, oy = orientation_subset(ds)
-    ori, oev = fit_evaluate(lambda: OrientationMLP(random_state=seed),
+    ori, oev = fit_evaluate(lambda: default_orientation_model(seed),
                             default_orientation_extractor(), oc, oy, 0.15, seed, "temperature",
                             progress=progress, desc="orientation")
     summary: dict[str, Any] = {
+        "segmenter": seg_params, "centre_offset": offset, "centre_sigma": list(sigma),
         "detector_cv_accuracy": [float(a) for a in dev.fold_accuracy],
         "detector_test_accuracy": dev.test_accuracy,
         "orientation_cv_accuracy": [float(a) for a in oev.fold_accuracy],
         "orientation_test_accuracy": oev.test_accuracy,
     }
-    det.metadata = {"trained_on": "simulated rooms, DatasetConfig()", "seed": seed,
+    det.metadata = {"trained_on": "simulated rooms, DatasetConfig(segmenter=tuned)", "seed": seed,
                     "metrics": {k: v for k, v in summary.items() if k.startswith("detector")}}
-    ori.metadata = {"trained_on": "simulated rooms, DatasetConfig()", "seed": seed,
+    ori.metadata = {"trained_on": "simulated rooms, DatasetConfig(segmenter=tuned)", "seed": seed,
                     "validation_confusion": validation_confusion(oev, SIX_CLASS.labels),
                     "metrics": {k: v for k, v in summary.items() if k.startswith("orient")}}
-    LaserDetector(Segmenter(**WHEELCHAIR_SEGMENTER), det, ori,  # type: ignore[arg-type]
-                  target="wheelchair").save(out, "wheelchair")
+    LaserDetector(segmenter, det, ori, target="wheelchair", centre_offset=offset,
+                  centre_sigma=sigma).save(out, "wheelchair")
     if (DATA_DIR / "leg_tracker" / "training_scans").is_dir():
         legs, ly, _ = leg_dataset(progress=progress)
         leg, lev = fit_evaluate(
-            lambda: RandomForestDetector(100, min_samples_leaf=2, class_weight="balanced",
-                                         random_state=seed, n_jobs=2),
-            FeatureExtractor(None, True), legs, ly, 0.10, seed, "isotonic", progress=progress,
+            lambda: leg_forest(seed), FeatureExtractor(None, True), legs, ly, 0.10, seed, "isotonic", progress=progress,
             desc="leg detector")
         summary["leg_test_accuracy"] = lev.test_accuracy
         leg.metadata = {"trained_on": "leg_tracker training_scans", "seed": seed}

@@ -93,7 +93,7 @@ def test_cnn_learns_a_toy_image_problem() -> None:
     for i in range(80):  # class 1 lights the top half, class 0 the bottom half
         img[i, rng.integers(0, 4, 4) + (0 if y[i] else 4), rng.integers(0, 8, 4)] = 1.0
     cnn = CNNDetector(image_size=8, channels=(4, 4), epochs=12, batch_size=8,
-                      random_state=0).fit(img.reshape(80, -1), y)
+                      learning_rate=1e-2, random_state=0).fit(img.reshape(80, -1), y)
     assert np.mean(cnn.predict(img.reshape(80, -1)) == y) > 0.9
 
 

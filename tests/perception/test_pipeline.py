@@ -76,7 +76,8 @@ def test_detect_finds_the_ring_and_not_the_stick(detector: LaserDetector) -> Non
     assert len(dets) == 1
     d = dets[0]
     assert isinstance(d, Detection)
-    assert d.label == "wheelchair" and d.stamp == 3.0 and d.frame == "laser"
+    assert d.label == "wheelchair" and d.stamp == 3.0
+    assert d.frame == "sensor" and d.extras["frame_id"] == "laser"
     assert np.linalg.norm(d.position - [2.0, 1.0]) < 0.35
     assert d.orientation_scheme == "six" and d.orientation_probs is not None
     assert d.orientation_probs.shape == (6,)

@@ -1,0 +1,145 @@
+"""Latency of the laser detection pipeline and its parts, side by side with scikit-learn.
+
+Run: ``.venv/bin/python -m benchmarks.bench_detector`` (pinned to one core; about 2 min).
+Writes ``docs/benchmarks/detector.md``.
+
+Measured:
+
+1. ``LaserDetector.default().detect`` on simulated ``room_a`` scans (181-beam LMS200 and
+   the 1440-beam ``ring1440`` preset): median and 99th percentile per scan, with the
+   stage split (segmentation, detector, orientation);
+2. DBSCAN: ours against ``sklearn.cluster.DBSCAN`` on the same scan points;
+3. the forest: our :class:`~perception.classifiers.FlatForest` against
+   ``sklearn.ensemble.RandomForestClassifier.predict_proba`` for the paper's
+   300-tree unlimited-depth forest, per call at 10 clusters and per sample at 1000,
+   after checking the outputs are equal.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
+
+import platform  # noqa: E402
+import time  # noqa: E402
+from collections.abc import Callable  # noqa: E402
+from functools import partial  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _times(fn: Callable[[], Any], n: int) -> np.ndarray:
+    out = np.empty(n)
+    for i in range(n):
+        t0 = time.perf_counter()
+        fn()
+        out[i] = time.perf_counter() - t0
+    return out
+
+
+def _scans(scanner_name: str, n: int) -> list[Any]:
+    from perception.scan import scanner
+    from perception.simulation import Simulation, load_scenario
+
+    sim = Simulation(load_scenario("room_a"), scanner=scanner(scanner_name), rng=0)
+    frames = sim.run(duration=n / sim.scanner.rate_hz)
+    return [f.scan for f in frames]
+
+
+def main() -> None:
+    """Run the benchmark and write the Markdown report."""
+    from sklearn.cluster import DBSCAN
+    from sklearn.ensemble import RandomForestClassifier
+    from tqdm.auto import tqdm
+
+    from perception.classifiers import FlatForest
+    from perception.datasets import DatasetConfig, load_or_generate
+    from perception.features import geometric_features
+    from perception.pipeline import LaserDetector
+    from perception.segmentation import dbscan
+
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:
+        pass
+    det = LaserDetector.default()
+    lines = ["# Detector latency", "",
+             "Command: `.venv/bin/python -m benchmarks.bench_detector` on "
+             f"{platform.processor() or platform.machine()}, pinned to 1 core of a 2-core machine "
+             "shared with other jobs (so the p99 includes their interference).", ""]
+    lines += ["## Whole `LaserDetector.default().detect` per scan", "",
+              "| scan | scans | clusters/scan (mean) | median | p99 | segment | detector | "
+              "orientation | target |", "|---|---|---|---|---|---|---|---|---|"]
+    for name, target_ms in (("lms200", (2.0, 5.0)), ("ring1440", (10.0, None))):
+        scans = _scans(name, 200)
+        segs = [det.segmenter.segment(s) for s in scans]
+        for s in scans[:5]:
+            det.detect(s)
+        total = np.concatenate([_times(partial(det.detect, s), 1) for s in
+                                tqdm(scans, desc=name, leave=False)])
+        t_seg = np.median([_times(partial(det.segmenter.segment, s), 1)[0] for s in scans])
+        t_det = np.median([_times(partial(det.score, g), 1)[0] for g in segs if g])
+        t_ori = np.median([_times(partial(det.orientation, g[:1]), 1)[0] for g in segs if g])
+        ncl = float(np.mean([len(g) for g in segs]))
+        med, p99 = np.median(total) * 1e3, np.percentile(total, 99) * 1e3
+        tgt = f"<= {target_ms[0]} ms median" + (f", {target_ms[1]} ms p99" if target_ms[1] else "")
+        lines.append(f"| {name} ({scans[0].n_beams} beams) | {len(scans)} | {ncl:.1f} | "
+                     f"{med:.2f} ms | {p99:.2f} ms | {t_seg * 1e3:.2f} ms | {t_det * 1e3:.2f} ms | "
+                     f"{t_ori * 1e3:.2f} ms (1 chair) | {tgt} |")
+    scans = _scans("lms200", 50)
+    pts = [s.cartesian() for s in scans]
+    eps = det.segmenter.eps
+    ours = np.median([_times(partial(dbscan, p, eps, 3), 1)[0] for p in pts])
+    ref = np.median([_times(partial(DBSCAN(eps=eps, min_samples=3).fit, p), 1)[0]
+                     for p in pts])
+    same = all(np.array_equal(dbscan(p, eps, 3), DBSCAN(eps=eps, min_samples=3).fit(p).labels_)
+               for p in pts)
+    lines += ["", f"## DBSCAN on a 181-beam scan (all valid points, eps {eps}, median)", "",
+              "| implementation | time | ratio |", "|---|---|---|",
+              f"| `perception.segmentation.dbscan` | {ours * 1e6:.0f} us | 1.0 |",
+              f"| `sklearn.cluster.DBSCAN` | {ref * 1e6:.0f} us | {ref / ours:.1f}x slower |",
+              "", f"Labels identical on all {len(pts)} scans: {same}.", ""]
+    ds = load_or_generate(DatasetConfig(), seed=0, progress=False)
+    x = geometric_features(ds.points).astype(np.float32)
+    y = ds.labels == "wheelchair"
+    rf = RandomForestClassifier(300, random_state=0, n_jobs=1).fit(x, y)
+    ff = FlatForest.from_sklearn(rf)
+    equal = bool(np.allclose(ff.predict_proba(x), rf.predict_proba(x), rtol=0, atol=1e-12))
+    x10, x1000 = x[:10], x[:1000]
+    t_ff10 = np.median(_times(lambda: ff.predict_proba(x10), 50))
+    t_ff1k = np.median(_times(lambda: ff.predict_proba(x1000), 5)) / 1000
+    t_sk10 = np.median(_times(lambda: rf.predict_proba(x10), 20))
+    t_sk1k = np.median(_times(lambda: rf.predict_proba(x1000), 5)) / 1000
+    rf.set_params(n_jobs=2)
+    t_sk10j = np.median(_times(lambda: rf.predict_proba(x10), 20))
+    lines += ["## Paper-size forest (300 trees, no depth limit, 15 geometric features)", "",
+              f"{ff.n_nodes} nodes, depth {ff.depth}; FlatForest output equals scikit-learn's "
+              f"`predict_proba` (atol 1e-12) on all {len(x)} clusters: {equal}.", "",
+              "| evaluator | 10 clusters per call | per sample at 1000 | paper Table II (RF) |",
+              "|---|---|---|---|",
+              f"| FlatForest (numpy) | {t_ff10 * 1e3:.2f} ms | {t_ff1k * 1e6:.1f} us | 160 us |",
+              f"| sklearn `predict_proba`, n_jobs=1 | {t_sk10 * 1e3:.2f} ms | {t_sk1k * 1e6:.1f} us "
+              "| |",
+              f"| sklearn `predict_proba`, n_jobs=2 | {t_sk10j * 1e3:.2f} ms | | |",
+              "", f"Ratio at 10 clusters: sklearn (n_jobs=1) / FlatForest = {t_sk10 / t_ff10:.1f}.",
+              ""]
+    text = "\n".join(lines)
+    out = ROOT / "docs" / "benchmarks" / "detector.md"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
