@@ -110,7 +110,7 @@ def _our_tracker(sc: Scenario) -> Tracker:
         gate_probability=0.999,
         policy=ManagementPolicy(
             confirm_m=CONFIRM_M, confirm_n=CONFIRM_N, max_coast_time=(DELETE_AFTER - 0.5) * DT,
-            max_position_std=10.0,
+            max_position_std=10.0, max_births_per_scan=100_000,
         ),
     )
     return Tracker([cls])
@@ -280,12 +280,23 @@ RUNNERS: dict[str, Callable[[Scenario, int], tuple[list[np.ndarray], list[float]
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--part", choices=["speed", "wheelchairs", "corridor", "all"], default="all")
     ap.add_argument("--scans", type=int, default=60)
     ap.add_argument("--ss-scans-1000", type=int, default=4)
     ap.add_argument("--sizes", type=int, nargs="*", default=[1, 10, 100, 1000])
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--write", action="store_true", help="write docs/benchmarks/tracking.md")
     args = ap.parse_args()
+    if args.part in ("speed", "all"):
+        print("\n".join(part_speed(args)))
+    if args.part in ("wheelchairs", "all"):
+        print("\n".join(part_wheelchairs(args.write)))
+    if args.part in ("corridor", "all"):
+        print("\n".join(part_corridor(args.write)))
+
+
+def part_speed(args: argparse.Namespace) -> list[str]:
+    """Time per scan and GOSPA of the three trackers for each N."""
     rows = []
     extra = []
     jobs = [(n, name) for n in args.sizes for name in RUNNERS]
@@ -299,19 +310,17 @@ def main() -> None:
             k = args.ss_scans_1000
             extra.append((n, name, k, 1e3 * float(np.mean(times[:k])), mean_gospa(est, sc.truth, 0, k)))
     lines = _table(rows, extra, args)
-    print("\n".join(lines))
     if args.write:
-        path = Path(__file__).resolve().parents[1] / "docs" / "benchmarks" / "tracking.md"
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+        _write_section("speed", lines)
+    return lines
 
 
 def _table(rows: list[tuple], extra: list[tuple], args: argparse.Namespace) -> list[str]:
     by = {(n, name): (k, ms, g) for n, name, k, ms, g in rows}
     out = [
-        "# Tracking benchmark",
+        "## Speed and GOSPA against Stone Soup and filterpy",
         "",
-        f"Command: `.venv/bin/python -m benchmarks.bench_tracking --write` "
+        f"Command: `.venv/bin/python -m benchmarks.bench_tracking --part speed --write` "
         f"(scans={args.scans}, seed={args.seed}). Machine: {platform.processor() or platform.machine()}, "
         f"{os.cpu_count()} cores (shared with other jobs), Python {platform.python_version()}.",
         "",
@@ -344,3 +353,278 @@ def _table(rows: list[tuple], extra: list[tuple], args: argparse.Namespace) -> l
 
 if __name__ == "__main__":
     main()
+
+
+# -- synthetic wheelchair scenes: orientation and heading ------------------------------
+
+
+@dataclass
+class ChairScene:
+    """Ground truth (T, K, 3) = x, y, heading per scan, and per-scan detections."""
+
+    truth: np.ndarray
+    visible: np.ndarray
+    scans: list[list[Detection]]
+    raw_correct: list[bool]
+
+
+def confusion_counts(accuracy: float, n: int, seed: int) -> np.ndarray:
+    """Counts (rows = truth) of a classifier drawn ``n`` times per class: the validation split."""
+    from estimation.orientation import SIX_CLASS
+    from estimation.tracking import neighbour_confusion
+
+    rng = np.random.default_rng(seed)
+    rates = neighbour_confusion(SIX_CLASS, accuracy)
+    return np.array([rng.multinomial(n, row) for row in rates], dtype=float)
+
+
+def make_chair_scene(
+    n_chairs: int, n_scans: int, moving: bool, accuracy: float, seed: int
+) -> ChairScene:
+    """Wheelchairs seen by a sensor at the origin (facing +x, 180 deg field of view).
+
+    Stationary chairs keep a random heading; moving ones drive forwards at
+    0.4-1.2 m/s and turn at a rate that changes every 1.5 s (|omega| <= 0.6 rad/s).
+    Each scan a chair is detected with P_D = 0.95, 0.05 m noise, class probability
+    ~ Beta(18, 2); its orientation class is the true relative class (nearest centre
+    of the six-class scheme) passed through ``neighbour_confusion(accuracy)``.
+    """
+    from estimation.orientation import SIX_CLASS, relative_orientation
+    from estimation.tracking import neighbour_confusion
+
+    rng = np.random.default_rng(seed)
+    rates = neighbour_confusion(SIX_CLASS, accuracy)
+    rng_r = rng.uniform(2.0, 7.0, n_chairs)
+    bear = rng.uniform(-1.2, 1.2, n_chairs)
+    xy = np.column_stack([rng_r * np.cos(bear), rng_r * np.sin(bear)])
+    psi = rng.uniform(-np.pi, np.pi, n_chairs)
+    speed = rng.uniform(0.4, 1.2, n_chairs) if moving else np.zeros(n_chairs)
+    omega = np.zeros(n_chairs)
+    truth, visible, scans, raw = [], [], [], []
+    for k in range(n_scans):
+        if moving and k % int(1.5 / DT) == 0:
+            omega = rng.uniform(-0.6, 0.6, n_chairs)
+        truth.append(np.column_stack([xy, psi]))
+        seen = rng.random(n_chairs) < PD
+        visible.append(seen)
+        alpha = relative_orientation(psi, xy)
+        gap = np.abs((alpha[:, None] - SIX_CLASS.centres + np.pi) % (2 * np.pi) - np.pi)
+        true_cls = np.argmin(gap, axis=1)
+        dets = []
+        for i in np.flatnonzero(seen):
+            z = int(rng.choice(SIX_CLASS.n_classes, p=rates[true_cls[i]]))
+            raw.append(z == true_cls[i])
+            dets.append(Detection(
+                k * DT, xy[i] + rng.normal(0, NOISE, 2), R, label="wheelchair",
+                class_probability=float(rng.beta(18, 2)),
+                orientation_probs=np.eye(SIX_CLASS.n_classes)[z], orientation_scheme="six",
+            ))
+        scans.append(dets)
+        psi = psi + omega * DT
+        xy = xy + DT * speed[:, None] * np.column_stack([np.cos(psi), np.sin(psi)])
+    return ChairScene(np.array(truth), np.array(visible), scans, raw)
+
+
+def evaluate_chairs(scene: ChairScene, counts: np.ndarray) -> dict[str, np.ndarray]:
+    """Track a scene; per (scan, chair) with a confirmed track within 0.75 m: time since
+    first sight, class correct, heading error. Chairs without a track count as wrong."""
+    from estimation.orientation import SIX_CLASS, relative_orientation
+    from estimation.tracking import HeadingModel
+
+    tr = Tracker([ObjectClass.wheelchair(heading=HeadingModel(n_bins=72, confusion=counts))])
+    first = np.full(scene.truth.shape[1], np.nan)
+    tau, correct, herr = [], [], []
+    for k, dets in enumerate(scene.scans):
+        rep = tr.step(dets, k * DT)
+        gt = scene.truth[k]
+        first = np.where(np.isnan(first) & scene.visible[k], k * DT, first)
+        alpha = relative_orientation(gt[:, 2], gt[:, :2])
+        gap = np.abs((alpha[:, None] - SIX_CLASS.centres + np.pi) % (2 * np.pi) - np.pi)
+        true_cls = np.argmin(gap, axis=1)
+        for i in np.flatnonzero(~np.isnan(first)):
+            tau.append(k * DT - first[i])
+            d = np.linalg.norm(rep.positions - gt[i, :2], axis=1) if len(rep) else np.zeros(0)
+            if d.size and d.min() < 0.75:
+                j = int(np.argmin(d))
+                correct.append(rep.orientation_classes[j] == SIX_CLASS.labels[true_cls[i]])
+                herr.append(abs((rep.headings[j] - gt[i, 2] + np.pi) % (2 * np.pi) - np.pi))
+            else:
+                correct.append(False)
+                herr.append(np.nan)
+    return {"tau": np.array(tau), "correct": np.array(correct), "heading_error": np.array(herr)}
+
+
+def _write_section(name: str, lines: list[str]) -> None:
+    """Replace (or append) the block between ``<!-- name -->`` markers in docs/benchmarks/tracking.md."""
+    path = Path(__file__).resolve().parents[1] / "docs" / "benchmarks" / "tracking.md"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    text = path.read_text(encoding="utf-8") if path.exists() else "# Tracking benchmarks\n"
+    start, end = f"<!-- {name} -->", f"<!-- /{name} -->"
+    block = "\n".join([start, *lines, end])
+    if start in text and end in text:
+        text = text[: text.index(start)] + block + text[text.index(end) + len(end):]
+    else:
+        text = text.rstrip("\n") + "\n\n" + block + "\n"
+    path.write_text(text, encoding="utf-8")
+
+
+def part_wheelchairs(write: bool, seed: int = 100) -> list[str]:
+    """Orientation class accuracy (stationary) and heading error (moving) on synthetic scenes.
+
+    The heading filter's confusion comes from a separate validation draw
+    (``confusion_counts``), and its turn noise was chosen on seeds 10-12; the
+    scenes reported here use seeds ``seed`` onwards.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from estimation.metrics import accuracy_over_time
+
+    counts = confusion_counts(0.90, 500, seed=1)
+    edges = np.arange(0.0, 3.0 + 1e-9, DT)
+    stat = [evaluate_chairs(make_chair_scene(30, 30, False, 0.90, seed + i), counts)
+            for i in tqdm(range(5), desc="stationary scenes")]
+    raw = float(np.mean(np.concatenate([
+        make_chair_scene(30, 30, False, 0.90, seed + i).raw_correct for i in range(5)])))
+    tau = np.concatenate([r["tau"] for r in stat])
+    ok = np.concatenate([r["correct"] for r in stat])
+    centres, acc, n_obs = accuracy_over_time(tau, ok, edges)
+    after_1s = float(ok[(tau >= 1.0) & (tau < 1.0 + DT)].mean())
+    after_1s_on = float(ok[tau >= 1.0].mean())
+    mov = [evaluate_chairs(make_chair_scene(20, 60, True, 0.90, seed + 50 + i), counts)
+           for i in tqdm(range(5), desc="moving scenes")]
+    mtau = np.concatenate([r["tau"] for r in mov])
+    herr = np.rad2deg(np.concatenate([r["heading_error"] for r in mov]))
+    med = float(np.nanmedian(herr[mtau >= 0.5]))
+    med_all = float(np.nanmedian(herr))
+    h_edges = np.arange(0.0, 6.0 + 1e-9, 0.25)
+    k = np.searchsorted(h_edges, mtau, side="right") - 1
+    h_med = [np.nanmedian(herr[k == b]) if np.any((k == b) & ~np.isnan(herr)) else np.nan
+             for b in range(h_edges.size - 1)]
+
+    img = Path(__file__).resolve().parents[1] / "docs" / "img"
+    img.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(1, 2, figsize=(10, 3.6))
+    ax[0].plot(centres, acc, "o-", ms=3, label="tracked (heading filter)")
+    ax[0].axhline(raw, color="grey", ls="--", label=f"single frame ({100 * raw:.1f}%)")
+    ax[0].axhline(0.97, color="red", ls=":", label="target 97%")
+    ax[0].axvline(1.0, color="k", lw=0.5)
+    ax[0].set(xlabel="time since first sight (s)", ylabel="orientation class accuracy",
+              title="150 stationary wheelchairs (six classes)", ylim=(0.0, 1.02))
+    ax[0].legend(loc="lower right", fontsize=8)
+    ax[1].plot(0.5 * (h_edges[:-1] + h_edges[1:]), h_med, "o-", ms=3)
+    ax[1].axhline(15, color="red", ls=":", label="target 15 deg")
+    ax[1].set(xlabel="time since first sight (s)", ylabel="median |heading error| (deg)",
+              title="100 moving, turning wheelchairs", ylim=(0, None))
+    ax[1].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(img / "tracking_orientation_accuracy.png", dpi=110)
+    plt.close(fig)
+    lines = [
+        "## Synthetic wheelchairs: orientation and heading",
+        "",
+        "Command: `.venv/bin/python -m benchmarks.bench_tracking --part wheelchairs --write`.",
+        "Sensor at the origin; 5 scenes of 30 stationary wheelchairs (3 s) and 5 scenes of 20",
+        "moving, turning ones (6.7 s), P_D 0.95, 0.05 m noise, orientation class from a",
+        "neighbour-confusion classifier with 90% single-frame accuracy. The tracker's confusion",
+        "matrix comes from a separate validation draw (500 per class); its turn noise",
+        "(0.3 rad/sqrt(s)) was chosen on other seeds (10-12). A chair without a confirmed track",
+        "within 0.75 m counts as wrong.",
+        "",
+        "| measure | value | target |",
+        "|---|---|---|",
+        f"| single-frame class accuracy | {100 * raw:.1f}% | 88-92% |",
+        f"| class accuracy 1 s after first sight (stationary) | {100 * after_1s:.1f}% | >= 97% |",
+        f"| class accuracy from 1 s on (stationary) | {100 * after_1s_on:.1f}% | |",
+        f"| median abs heading error, moving, from 0.5 s on | {med:.1f} deg | <= 15 deg |",
+        f"| median abs heading error, moving, all frames | {med_all:.1f} deg | |",
+        "",
+        "![accuracy over time](../img/tracking_orientation_accuracy.png)",
+    ]
+    if write:
+        _write_section("wheelchairs", lines)
+    return lines
+
+
+def _corridor_truth(frame: object, min_beams: int = 3) -> tuple[list[int], np.ndarray, np.ndarray]:
+    """Wheelchairs hit by at least ``min_beams`` beams: ids, sensor-frame xy (n, 2), headings."""
+    own = np.bincount(frame.beam_owner[frame.beam_owner >= 0], minlength=1000)  # type: ignore[attr-defined]
+    objs = [o for o in frame.objects if o.cls == "wheelchair" and own[o.id] >= min_beams]  # type: ignore[attr-defined]
+    xy = np.array([[o.x, o.y] for o in objs]).reshape(-1, 2)
+    return [o.id for o in objs], frame.to_sensor(xy), np.array([o.heading for o in objs])  # type: ignore[attr-defined]
+
+
+def part_corridor(write: bool, seed: int = 0) -> list[str]:
+    """MOTA on the simulator's hospital corridor: with the shipped LaserDetector, and with
+    detections synthesised from the simulator's ground truth (visible wheelchairs, P_D 0.95,
+    0.05 m noise, the detector's measured orientation confusion, 1 clutter point per scan)."""
+    from estimation.metrics import ClearMotAccumulator
+    from estimation.orientation import SIX_CLASS, relative_orientation
+    from estimation.tracking import HeadingModel
+    from perception.pipeline import LaserDetector
+    from perception.simulation import Simulation, load_scenario
+
+    frames = Simulation(load_scenario("hospital_corridor"), rng=seed).run()
+    det = LaserDetector.default()
+    conf_zk = det.orientation_confusion
+    rows_truth = None if conf_zk is None else np.asarray(conf_zk).T
+    rng = np.random.default_rng(seed + 1)
+    results = {}
+    for source in ("LaserDetector.default()", "ground truth + noise"):
+        tr = Tracker([ObjectClass.wheelchair(heading=HeadingModel(confusion=rows_truth))],
+                     report_frame="sensor")
+        acc = ClearMotAccumulator(0.75)
+        t_track = 0.0
+        for f in tqdm(frames, desc=f"corridor ({source})"):
+            ids, txy, _ = _corridor_truth(f)
+            if source.startswith("Laser"):
+                dets = det.detect(f.scan)
+            else:
+                dets = []
+                alpha = relative_orientation(
+                    np.array([f.object(i).heading for i in ids]),
+                    np.array([[f.object(i).x, f.object(i).y] for i in ids]).reshape(-1, 2),
+                    f.sensor_pose[:2],
+                )
+                gap = np.abs((alpha[:, None] - SIX_CLASS.centres + np.pi) % (2 * np.pi) - np.pi)
+                for j in range(len(ids)):
+                    if rng.random() > PD:
+                        continue
+                    k = int(np.argmin(gap[j]))
+                    p = rows_truth[k] / rows_truth[k].sum() if rows_truth is not None else None
+                    z = int(rng.choice(SIX_CLASS.n_classes, p=p)) if p is not None else k
+                    dets.append(Detection(f.stamp, txy[j] + rng.normal(0, NOISE, 2), R,
+                                          class_probability=float(rng.beta(18, 2)),
+                                          orientation_probs=np.eye(6)[z], orientation_scheme="six"))
+                dets.append(Detection(f.stamp, rng.uniform([0.3, -4.0], [8.0, 4.0]), R,
+                                      class_probability=float(rng.beta(2, 5))))
+            t0 = time.perf_counter()
+            rep = tr.step(dets, f.stamp, f.odom_pose)
+            t_track += time.perf_counter() - t0
+            acc.update(ids, txy, rep.ids.tolist(), rep.positions)
+        results[source] = (acc.result(), 1e3 * t_track / len(frames))
+    lines = [
+        "## Simulated hospital corridor: CLEAR MOT",
+        "",
+        "Command: `.venv/bin/python -m benchmarks.bench_tracking --part corridor --write`.",
+        f"`perception.simulation` scenario `hospital_corridor` ({len(frames)} scans, 60 s, the robot",
+        "drives and stops, odometry with noise is the sensor pose). Ground truth: wheelchairs hit",
+        "by at least 3 beams, in the sensor frame; matching threshold 0.75 m.",
+        "",
+        "| detections | MOTA | MOTP (m) | matches | misses | FP | ID switches | tracker ms/scan |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for source, (r, ms) in results.items():
+        lines.append(f"| {source} | {r.mota:.3f} | {r.motp:.3f} | {r.n_matches} | {r.n_misses} | "
+                     f"{r.n_false_positives} | {r.n_switches} | {ms:.2f} |")
+    lines += [
+        "",
+        "The shipped detector's output on this scenario was mostly false positives on walls and",
+        "doorways when this was measured (see the detector's own page); the second row isolates",
+        "the tracker from the detector.",
+    ]
+    if write:
+        _write_section("corridor", lines)
+    return lines

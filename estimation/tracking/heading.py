@@ -97,7 +97,7 @@ class HeadingModel:
     """
 
     n_bins: int = 72
-    turn_std: float = 0.6
+    turn_std: float = 0.3
     scheme: OrientationScheme = SIX_CLASS
     confusion: ConfusionMatrixModel | ArrayLike | None = None
     likelihood_floor: float = 0.02

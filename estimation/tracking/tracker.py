@@ -504,16 +504,25 @@ class Tracker:
         d2 = np.zeros(tr.n)
         log_det = np.zeros(tr.n)
         if tr.n and scan is not None:
-            pairs = self._gate(tr, c, scan)
             if c.association == "gnn":
-                a = gnn(pairs)
-                tr.kin.update(a.tracks, scan.z[a.detections], scan.r[a.detections])
-                hit[a.tracks] = True
-                det_of_track[a.tracks] = a.detections
-                det_used[a.detections] = True
-                d2[a.tracks] = pairs.d2[a.pair_index]
-                log_det[a.tracks] = pairs.log_det_s[a.tracks]
+                # Confirmed tracks choose first; tentative ones (wide covariances, so
+                # small Mahalanobis distances to far detections) get what is left.
+                for group in (tr.status == _CONFIRMED, tr.status != _CONFIRMED):
+                    rows, free = np.flatnonzero(group), np.flatnonzero(~det_used)
+                    if rows.size == 0 or free.size == 0:
+                        continue
+                    pairs = self._gate(tr, c, scan, rows, free)
+                    a = gnn(pairs)
+                    tk, dk = rows[a.tracks], free[a.detections]
+                    hit[tk] = True
+                    det_of_track[tk] = dk
+                    det_used[dk] = True
+                    d2[tk] = pairs.d2[a.pair_index]
+                    log_det[tk] = pairs.log_det_s[a.tracks]
+                done = np.flatnonzero(hit)
+                tr.kin.update(done, scan.z[det_of_track[done]], scan.r[det_of_track[done]])
             else:
+                pairs = self._gate(tr, c, scan)
                 w = jpda(pairs, c.detection_probability, c.clutter_density, c.gate_probability)
                 tr.kin.update_jpda(pairs, w.beta, w.beta0, scan.z, scan.r)
                 # For the bookkeeping a track "hits" the detection it most likely had.
@@ -540,11 +549,21 @@ class Tracker:
         if scan is not None and (~det_used).any():
             self._birth(k, c, scan, np.flatnonzero(~det_used), t)
 
-    def _gate(self, tr: _Tracks, c: ObjectClass, scan: _Scan) -> GatedPairs:
+    def _gate(
+        self,
+        tr: _Tracks,
+        c: ObjectClass,
+        scan: _Scan,
+        rows: NDArray[np.int64] | None = None,
+        cols: NDArray[np.int64] | None = None,
+    ) -> GatedPairs:
+        """Gate tracks ``rows`` against detections ``cols`` (all by default); the
+        innovation covariance uses the scan's mean detection covariance."""
         mean, cov = tr.kin.combined()
-        r_nominal = scan.r.mean(axis=0)
-        s = cov[:, :2, :2] + r_nominal
-        return gate(mean[:, :2], s, scan.z, c._gate)
+        z, r = (scan.z, scan.r) if cols is None else (scan.z[cols], scan.r[cols])
+        if rows is not None:
+            mean, cov = mean[rows], cov[rows]
+        return gate(mean[:, :2], cov[:, :2, :2] + r.mean(axis=0), z, c._gate)
 
     def _update_beliefs(
         self,
