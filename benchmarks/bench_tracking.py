@@ -280,7 +280,8 @@ RUNNERS: dict[str, Callable[[Scenario, int], tuple[list[np.ndarray], list[float]
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--part", choices=["speed", "wheelchairs", "corridor", "all"], default="all")
+    ap.add_argument("--part", choices=["speed", "wheelchairs", "corridor", "people", "all"],
+                    default="all")
     ap.add_argument("--scans", type=int, default=60)
     ap.add_argument("--ss-scans-1000", type=int, default=4)
     ap.add_argument("--sizes", type=int, nargs="*", default=[1, 10, 100, 1000])
@@ -293,6 +294,8 @@ def main() -> None:
         print("\n".join(part_wheelchairs(args.write)))
     if args.part in ("corridor", "all"):
         print("\n".join(part_corridor(args.write)))
+    if args.part in ("people", "all"):
+        print("\n".join(part_people(args.write)))
 
 
 def part_speed(args: argparse.Namespace) -> list[str]:
@@ -627,4 +630,100 @@ def part_corridor(write: bool, seed: int = 0) -> list[str]:
     ]
     if write:
         _write_section("corridor", lines)
+    return lines
+
+
+BAG = (Path(__file__).resolve().parents[1].parent / "shared" / "data" / "leg_tracker"
+       / "demo_stationary_simple_environment.bag")
+
+
+def part_people(write: bool, gif_every: int = 4, gif_frames: int = 150) -> list[str]:
+    """People tracked from leg detections in the leg_tracker demo bag: a picture and a GIF."""
+    import imageio.v2 as imageio
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from perception.io import read_scans
+    from perception.pipeline import LaserDetector
+
+    if not BAG.exists():
+        return [f"(skipped: {BAG} not found)"]
+    scans = read_scans(BAG)
+    det = LaserDetector.default("leg")
+    tr = Tracker([ObjectClass.person(from_legs=True)], report_frame="sensor")
+    t_det = t_trk = 0.0
+    history: dict[int, list[tuple[float, float]]] = {}
+    snaps = []
+    n_legs = 0
+    for k, scan in enumerate(tqdm(scans, desc="leg bag")):
+        t0 = time.perf_counter()
+        legs = det.detect(scan)
+        t1 = time.perf_counter()
+        rep = tr.step(legs, scan.stamp)
+        t2 = time.perf_counter()
+        t_det += t1 - t0
+        t_trk += t2 - t1
+        n_legs += len(legs)
+        for tid, (x, y) in zip(rep.ids.tolist(), rep.positions.tolist(), strict=True):
+            history.setdefault(tid, []).append((x, y))
+        if k % gif_every == 0 and len(snaps) < gif_frames:
+            xy = scan.cartesian()
+            snaps.append((scan.stamp - scans[0].stamp, xy, np.array([d.position for d in legs]).reshape(-1, 2),
+                          rep.ids.copy(), rep.positions.copy()))
+    duration = scans[-1].stamp - scans[0].stamp
+    long_tracks = {i: np.array(h) for i, h in history.items() if len(h) >= 20}
+    img = Path(__file__).resolve().parents[1] / "docs" / "img"
+    img.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(figsize=(6, 5))
+    last_scan = scans[len(scans) // 2].cartesian()
+    ax.plot(last_scan[:, 0], last_scan[:, 1], ".", color="0.7", ms=1, label="a scan (mid-bag)")
+    cmap = plt.get_cmap("tab20")
+    for n, (_tid, h) in enumerate(sorted(long_tracks.items())):
+        ax.plot(h[:, 0], h[:, 1], "-", color=cmap(n % 20), lw=1.2)
+        ax.plot(h[-1, 0], h[-1, 1], "o", color=cmap(n % 20), ms=3)
+    ax.plot(0, 0, "k^", ms=8, label="laser")
+    ax.set(xlabel="x (m, sensor frame)", ylabel="y (m)", aspect="equal",
+           title=f"{len(long_tracks)} people tracks (>= 20 scans) from legs, {duration:.0f} s")
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(img / "tracking_real_people.png", dpi=110)
+    plt.close(fig)
+    frames_png = []
+    for t, xy, legs_xy, ids, pos in snaps:
+        fig, ax = plt.subplots(figsize=(4, 3.4), dpi=70)
+        ax.plot(xy[:, 0], xy[:, 1], ".", color="0.6", ms=1)
+        if len(legs_xy):
+            ax.plot(legs_xy[:, 0], legs_xy[:, 1], "x", color="tab:blue", ms=4)
+        for tid, p in zip(ids.tolist(), pos, strict=True):
+            ax.add_patch(plt.Circle((p[0], p[1]), 0.3, fill=False, color=cmap(tid % 20), lw=1.5))
+            ax.text(p[0] + 0.3, p[1] + 0.3, str(tid), fontsize=7)
+        ax.plot(0, 0, "k^")
+        ax.set(xlim=(-0.5, 5.8), ylim=(-5.6, 5.6), aspect="equal", title=f"t = {t:5.1f} s")
+        ax.tick_params(labelsize=6)
+        fig.tight_layout()
+        fig.canvas.draw()
+        frames_png.append(np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy())
+        plt.close(fig)
+    imageio.mimsave(img / "tracking_real_people.gif", frames_png, duration=gif_every / 10.0, loop=0)
+    lines = [
+        "## Real data: people from legs in the leg_tracker demo bag",
+        "",
+        "Command: `.venv/bin/python -m benchmarks.bench_tracking --part people --write`.",
+        f"`demo_stationary_simple_environment.bag`: {len(scans)} scans over {duration:.0f} s, "
+        f"`LaserDetector.default(\"leg\")` found {n_legs} legs; legs paired within 0.8 m into "
+        "people, tracked with `ObjectClass.person(from_legs=True)`. No labels exist for this bag, "
+        "so this is a picture, not a score.",
+        "",
+        f"- detection {1e3 * t_det / len(scans):.2f} ms/scan, tracking {1e3 * t_trk / len(scans):.2f} "
+        f"ms/scan: {duration / (t_det + t_trk):.0f}x faster than real time (2 shared cores).",
+        f"- {len(history)} tracks confirmed, {len(long_tracks)} lasting at least 20 scans.",
+        "",
+        "![people](../img/tracking_real_people.png)",
+        "",
+        "Animation (every 4th scan of the first minute): `docs/img/tracking_real_people.gif`.",
+    ]
+    if write:
+        _write_section("people", lines)
     return lines
