@@ -354,9 +354,6 @@ def _table(rows: list[tuple], extra: list[tuple], args: argparse.Namespace) -> l
     return out
 
 
-if __name__ == "__main__":
-    main()
-
 
 # -- synthetic wheelchair scenes: orientation and heading ------------------------------
 
@@ -727,3 +724,7 @@ def part_people(write: bool, gif_every: int = 4, gif_frames: int = 150) -> list[
     if write:
         _write_section("people", lines)
     return lines
+
+
+if __name__ == "__main__":
+    main()

@@ -122,9 +122,9 @@ class ObjectClass:
 
     @classmethod
     def wheelchair(cls, heading: HeadingModel | None = None, **kw: object) -> ObjectClass:
-        """Wheelchairs: IMM of CV (q = 0.3) and near-stationary, 72-bin heading filter."""
+        """Wheelchairs: IMM of CV (q = 0.3) and near-stationary (tau 0.2 s), 72-bin heading filter."""
         kw.setdefault("motion", ConstantVelocity(0.3))
-        kw.setdefault("stationary", NearlyStationary(tau=0.5, velocity_std=0.05))
+        kw.setdefault("stationary", NearlyStationary(tau=0.2, velocity_std=0.05))
         kw.setdefault("initial_velocity_std", 0.8)
         return cls("wheelchair", heading=heading or HeadingModel(), **kw)  # type: ignore[arg-type]
 
