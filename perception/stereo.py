@@ -957,6 +957,9 @@ def _gap_edges(dmap: DistanceMap, points: PointMap | None, right_bin: int,
     return right, left
 
 
+#: Nearest depth the default matcher of :func:`measure_freespace` is sized for, metres.
+MIN_DEPTH = 1.3
+
 #: Edge fattening of the SAD matcher in pixels, per unit of the half-window ``M``:
 #: the mean outward edge error measured on the calibration doorways (open doors at
 #: 2.5 m and 3.5 m, seeds disjoint from every reported run; docs/freespace.md).
@@ -976,7 +979,8 @@ def measure_freespace(left: ArrayLike, right: ArrayLike, camera: StereoCamera, c
     camera_height : float
         Optical centre above the floor, metres.
     matcher : SADMatcher, optional
-        Defaults to ``SADMatcher()`` sized so that objects as near as 0.7 m are matched.
+        Defaults to ``SADMatcher()`` with enough disparities for objects as near as
+        ``MIN_DEPTH`` (1.3 m: 64 disparities for the paper's camera); nearer ones are not matched.
     fattening_px : float, optional
         Edge correction for :func:`extract_freespace`; default
         ``FATTENING_PER_HALF_WINDOW * M`` for the matcher's half-window ``M``.
@@ -984,7 +988,7 @@ def measure_freespace(left: ArrayLike, right: ArrayLike, camera: StereoCamera, c
         Passed to :func:`distance_map`.
     """
     if matcher is None:
-        n_d = int(min(256, max(16, np.ceil(camera.f * camera.baseline / 0.7 / 16) * 16)))
+        n_d = int(min(256, max(16, np.ceil(camera.f * camera.baseline / MIN_DEPTH / 16) * 16)))
         matcher = SADMatcher(num_disparities=n_d)
     disp = matcher.compute(left, right)
     pts = point_map(disp, camera, camera_height, border=matcher.block_size // 2)
