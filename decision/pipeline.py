@@ -387,7 +387,7 @@ def _freespace_scenes(cfg: DemoConfig, out: Path, progress: bool) -> dict[str, A
 
 
 def track_bag(bag: Path | str, topic: str = "/scan", out_dir: Path | str = "track_out", target: str = "person",
-              animation: bool = True, progress: bool = True) -> str:
+              animation: bool = True, progress: bool = True, max_scans: int | None = None) -> str:
     """Detect and track in a recorded bag; write ``tracks.jsonl`` (sensor frame) and pictures.
 
     Parameters
@@ -400,6 +400,8 @@ def track_bag(bag: Path | str, topic: str = "/scan", out_dir: Path | str = "trac
         People are tracked from pairs of leg detections.
     animation : bool
     progress : bool
+    max_scans : int, optional
+        Stop after this many scans.
 
     Returns
     -------
@@ -444,6 +446,8 @@ def track_bag(bag: Path | str, topic: str = "/scan", out_dir: Path | str = "trac
             first = scan.stamp if first is None else first
             last = scan.stamp
             history.append({"scan": scan, "dets": dets, "report": report})
+            if max_scans is not None and len(history) >= max_scans:
+                break
     wall = time.perf_counter() - t0
     if not history:
         raise DataFormatError(f"topic: {topic!r} in {path.name} holds no LaserScan messages")

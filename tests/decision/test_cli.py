@@ -1,0 +1,53 @@
+"""The command line: --help everywhere, one-line errors with a non-zero exit, no traceback."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from decision.cli import build_parser, main
+
+ROOT = Path(__file__).resolve().parents[2]
+SUBCOMMANDS = ["demo", "simulate", "train", "evaluate", "track", "freespace"]
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "decision.cli", *args], capture_output=True, text=True,
+                          cwd=ROOT, timeout=120)
+
+
+@pytest.mark.parametrize("sub", SUBCOMMANDS)
+def test_every_subcommand_has_help(sub, capsys):
+    with pytest.raises(SystemExit) as exc:
+        build_parser().parse_args([sub, "--help"])
+    assert exc.value.code == 0
+    assert sub in capsys.readouterr().out
+
+
+def test_bad_flag_is_one_line_and_nonzero():
+    r = run_cli("demo", "--no-such-flag")
+    assert r.returncode == 2
+    assert r.stderr.strip().count("\n") == 0, r.stderr
+    assert "--no-such-flag" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_missing_bag_is_one_line_and_nonzero(tmp_path):
+    r = run_cli("track", str(tmp_path / "missing.bag"), "--out", str(tmp_path / "o"))
+    assert r.returncode == 2
+    assert r.stderr.strip().count("\n") == 0, r.stderr
+    assert "missing.bag" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_missing_images_are_one_line_and_nonzero(tmp_path):
+    r = run_cli("freespace", str(tmp_path / "l.png"), str(tmp_path / "r.png"))
+    assert r.returncode == 2
+    assert "l.png" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_no_subcommand_is_an_error(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main([])
+    assert exc.value.code == 2

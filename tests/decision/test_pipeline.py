@@ -1,0 +1,88 @@
+"""The end-to-end pipelines on short runs: files written, metrics sane, the real bag tracked."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from decision.pipeline import DemoConfig, run_demo, track_bag, track_view
+from estimation.errors import DataFormatError, ValidationError
+from estimation.tracking import Detection, ObjectClass, Tracker
+
+DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
+DEMO_BAG = DATA / "leg_tracker" / "demo_stationary_simple_environment.bag"
+
+
+@pytest.fixture(scope="module")
+def short_demo(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo")
+    cfg = DemoConfig(duration=8.0, seed=3, animation=True, animation_stride=8, freespace_frames=6)
+    return run_demo(out, cfg, progress=False)
+
+
+def test_demo_writes_its_report(short_demo):
+    names = {p.name for p in short_demo.files}
+    assert {"scene.png", "orientation_accuracy.png", "tracking_metrics.png", "freespace.png",
+            "animation.gif", "metrics.json", "tracks.jsonl"} <= names
+    for p in short_demo.files:
+        assert p.exists() and p.stat().st_size > 0
+    metrics = json.loads((short_demo.out_dir / "metrics.json").read_text())
+    assert metrics["run"]["n_scans"] == 72  # 8 s at 9 Hz
+    assert 0.0 <= metrics["detection"]["precision"] <= 1.0
+    assert metrics["tracking"]["truth_objects"] > 0
+    assert len(metrics["freespace"]["scenes"]) == 3
+
+
+def test_demo_doorways_are_decided_right(short_demo):
+    for scene in short_demo.metrics["freespace"]["scenes"]:
+        assert scene["passable"] == scene["truth_passable"], scene["scene"]
+
+
+def test_demo_tracks_file_is_json_lines_in_the_sensor_frame(short_demo):
+    lines = (short_demo.out_dir / "tracks.jsonl").read_text().splitlines()
+    assert len(lines) == 72
+    first = json.loads(lines[-1])
+    assert set(first) == {"stamp", "tracks"}
+    assert all(len(t) == 3 for t in first["tracks"])
+
+
+def test_summary_table_names_the_headline_numbers(short_demo):
+    table = short_demo.summary_table()
+    for key in ("MOTA", "orientation", "doorway 'bar'", "time per scan"):
+        assert key in table
+
+
+def test_track_view_carries_heading_belief():
+    tr = Tracker([ObjectClass.wheelchair()])
+    for k in range(6):
+        report = tr.step([Detection(k / 9, [2.0 + 0.05 * k, 0.0], 0.01 * np.eye(2))], k / 9)
+    (view,) = [track_view(t) for t in report]
+    assert view.heading_probs is not None and view.heading_centres is not None
+    assert view.heading_centres.shape == view.heading_probs.shape
+    np.testing.assert_allclose(view.heading_probs.sum(), 1.0)
+
+
+def test_bad_config_is_named():
+    with pytest.raises(ValidationError, match="duration"):
+        DemoConfig(duration=0.0)
+
+
+def test_track_bag_errors(tmp_path):
+    with pytest.raises(DataFormatError, match="does not exist"):
+        track_bag(tmp_path / "nope.bag", out_dir=tmp_path)
+    if DEMO_BAG.exists():
+        with pytest.raises(DataFormatError, match="/no_such_topic"):
+            track_bag(DEMO_BAG, topic="/no_such_topic", out_dir=tmp_path)
+
+
+@pytest.mark.skipif(not DEMO_BAG.exists(), reason="../shared/data/leg_tracker is not present")
+def test_track_bag_on_the_real_demo_bag(tmp_path):
+    summary = track_bag(DEMO_BAG, out_dir=tmp_path, animation=False, progress=False, max_scans=150)
+    assert "150 scans" in summary
+    lines = (tmp_path / "tracks.jsonl").read_text().splitlines()
+    assert len(lines) == 150
+    assert any(json.loads(line)["tracks"] for line in lines), "people walk past the robot: expect tracks"
+    assert (tmp_path / "tracks.png").exists()
