@@ -202,9 +202,13 @@ def _draw_bag(ax: Any, item: dict[str, Any], trails: dict[int, list[tuple[float,
     ax.set_ylabel("y (m)")
 
 
-def _trails(history: Sequence[dict[str, Any]], upto: int) -> dict[int, list[tuple[float, float]]]:
+def _trails(history: Sequence[dict[str, Any]], upto: int, seconds: float = 5.0) -> dict[int, list[tuple[float, float]]]:
+    """Positions of each track over the ``seconds`` before scan ``upto``."""
     trails: dict[int, list[tuple[float, float]]] = {}
+    t_end = history[upto]["scan"].stamp
     for item in history[: upto + 1]:
+        if item["scan"].stamp < t_end - seconds:
+            continue
         for trk in item["report"]:
             trails.setdefault(trk.id, []).append((float(trk.position[0]), float(trk.position[1])))
     return trails
@@ -216,7 +220,8 @@ def bag_figure(path: Path, history: Sequence[dict[str, Any]]) -> Path:
     fig, ax = plt.subplots(figsize=(6, 7))
     _draw_bag(ax, history[k], _trails(history, k))
     ax.set_title(f"scan {k}, t = {history[k]['scan'].stamp - history[0]['scan'].stamp:.1f} s: "
-                 f"{len(history[k]['report'])} people tracked", fontsize=9)
+                 f"{len(history[k]['report'])} tracks (circles), last 5 s of each (lines),\n"
+                 "detections (orange), laser returns (black)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -234,7 +239,7 @@ def bag_animation(path: Path, history: Sequence[dict[str, Any]], progress: bool 
     keep = list(range(0, len(history), stride))
     for k in _progress(keep, progress, desc="animation", unit="frame"):
         ax.clear()
-        _draw_bag(ax, history[k], _trails(history[max(0, k - 45):], min(k, 45)))
+        _draw_bag(ax, history[k], _trails(history, k))
         ax.set_title(f"t = {history[k]['scan'].stamp - history[0]['scan'].stamp:5.1f} s", fontsize=9)
         fig.tight_layout()
         images.append(_fig_to_array(fig))
