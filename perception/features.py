@@ -216,15 +216,16 @@ def geometric_features(clusters: Sequence[Any]) -> NDArray[np.float64]:
     ))
 
 
-def _rotate_to_bearing(points: list[NDArray[np.float64]]) -> list[NDArray[np.float64]]:
-    """Rotate each cluster by minus the bearing of its centroid."""
-    out = []
-    for p in points:
-        c = p.mean(axis=0)
-        b = np.arctan2(c[1], c[0])
-        cb, sb = np.cos(b), np.sin(b)
-        out.append(p @ np.array([[cb, -sb], [sb, cb]]))
-    return out
+def _rotate_to_bearing(
+    p: NDArray[np.float64], seg: NDArray[np.intp], m: int
+) -> NDArray[np.float64]:
+    """Rotate the points of each cluster (ids ``seg``) by minus its centroid bearing."""
+    n = np.bincount(seg, minlength=m).astype(float)
+    cx = np.bincount(seg, weights=p[:, 0], minlength=m) / n
+    cy = np.bincount(seg, weights=p[:, 1], minlength=m) / n
+    b = np.arctan2(cy, cx)[seg]
+    c, s = np.cos(b), np.sin(b)
+    return np.column_stack((c * p[:, 0] + s * p[:, 1], -s * p[:, 0] + c * p[:, 1]))
 
 
 @dataclass
@@ -269,14 +270,21 @@ class Rasteriser:
                 f"extent_quantile: expected a value in (0, 1], got {self.extent_quantile}"
             )
 
-    def _prepare(self, clusters: Sequence[Any]) -> list[NDArray[np.float64]]:
-        pts = as_point_list(clusters)
-        return _rotate_to_bearing(pts) if self.rotate_to_bearing else pts
+    def _prepare(
+        self, clusters: Sequence[Any]
+    ) -> tuple[NDArray[np.float64], NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]]:
+        """All points (rotated if asked), cluster ids, cluster starts and sizes."""
+        p, starts, n = _concat(as_point_list(clusters))
+        seg = np.repeat(np.arange(n.size), n)
+        if self.rotate_to_bearing:
+            p = _rotate_to_bearing(p, seg, n.size)
+        return p, seg, starts, n
 
     def fit(self, clusters: Sequence[Any]) -> Rasteriser:
         """Learn ``extent_`` from the training clusters; returns ``self``."""
-        pts = self._prepare(clusters)
-        sides = np.array([float(np.max(p.max(axis=0) - p.min(axis=0))) for p in pts])
+        p, _, starts, _ = self._prepare(clusters)
+        span = np.maximum.reduceat(p, starts, axis=0) - np.minimum.reduceat(p, starts, axis=0)
+        sides = span.max(axis=1)
         ext = float(np.quantile(sides, self.extent_quantile))
         # A set of single points has no size; one pixel of 1 cm keeps the scale defined.
         self.extent_ = max(ext * (1.0 + 1e-9), self.size * 0.01)
@@ -296,9 +304,7 @@ class Rasteriser:
     def pixel_indices(self, clusters: Sequence[Any]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
         """Flat pixel index ``i * size + j`` of every point inside, and its cluster number."""
         self._check_fitted()
-        pts = self._prepare(clusters)
-        p, starts, n = _concat(pts)
-        seg = np.repeat(np.arange(n.size), n)
+        p, seg, starts, _ = self._prepare(clusters)
         lo = np.minimum.reduceat(p, starts, axis=0)
         hi = np.maximum.reduceat(p, starts, axis=0)
         centre = 0.5 * (lo + hi)
@@ -363,11 +369,18 @@ class FeatureExtractor:
             self.raster.fit(clusters)
         return self
 
-    def transform(self, clusters: Sequence[Any]) -> NDArray[np.float32]:
-        """Dense feature matrix, shape (M, F), float32."""
+    def transform(
+        self, clusters: Sequence[Any], geometric: NDArray[np.float64] | None = None
+    ) -> NDArray[np.float32]:
+        """Dense feature matrix, shape (M, F), float32.
+
+        ``geometric`` may pass :func:`geometric_features` of the same clusters,
+        already computed (the pipeline shares them between its two models).
+        """
         parts = []
         if self.geometric:
-            parts.append(geometric_features(clusters).astype(np.float32))
+            g = geometric_features(clusters) if geometric is None else geometric
+            parts.append(np.asarray(g, dtype=np.float32))
         if self.raster is not None:
             parts.append(self.raster.transform(clusters, flatten=True))
         return parts[0] if len(parts) == 1 else np.hstack(parts)

@@ -36,6 +36,7 @@ from estimation.errors import ModelFormatError, UnknownLabelError, ValidationErr
 from estimation.orientation import scheme as orientation_scheme_named
 from estimation.tracking.detection import Detection
 from perception.classifiers.model import ClusterClassifier
+from perception.features import geometric_features
 from perception.scan import LaserScan
 from perception.segmentation import Segment, Segmenter
 
@@ -115,20 +116,28 @@ class LaserDetector:
             return None
         return np.asarray(conf["P_pred_given_true"], dtype=float)
 
-    def score(self, segments: Sequence[Segment]) -> NDArray[np.float64]:
-        """Calibrated target probability of each segment, shape (M,)."""
+    def score(
+        self, segments: Sequence[Segment], geometric: NDArray[np.float64] | None = None
+    ) -> NDArray[np.float64]:
+        """Calibrated target probability of each segment, shape (M,).
+
+        ``geometric`` optionally passes the segments' precomputed
+        :func:`~perception.features.geometric_features` (shape (M, 15)).
+        """
         if len(segments) == 0:
             return np.zeros(0)
-        return self.detector.predict_proba(segments)[:, self._target_col]
+        return self.detector.predict_proba(segments, geometric)[:, self._target_col]
 
-    def orientation(self, segments: Sequence[Segment]) -> NDArray[np.float64]:
+    def orientation(
+        self, segments: Sequence[Segment], geometric: NDArray[np.float64] | None = None
+    ) -> NDArray[np.float64]:
         """Orientation posteriors in scheme order, shape (M, K)."""
         if self.orientation_model is None or self._orient_cols is None:
             raise ValidationError("orientation_model: this detector has no orientation model")
         k = self._scheme.n_classes
         out = np.zeros((len(segments), k))
         if len(segments):
-            out[:, self._orient_cols] = self.orientation_model.predict_proba(segments)
+            out[:, self._orient_cols] = self.orientation_model.predict_proba(segments, geometric)
         return out
 
     def _measurement(self, seg: Segment) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -167,12 +176,15 @@ class LaserDetector:
         segs = self.segmenter.segment(scan)
         if not segs:
             return []
-        p = self.score(segs)
+        # Both models read the same geometric features: compute them once per scan.
+        geo = geometric_features(segs)
+        p = self.score(segs, geo)
         keep = np.flatnonzero(p >= self.threshold)
         if keep.size == 0:
             return []
         chosen = [segs[i] for i in keep]
-        orient = self.orientation(chosen) if self.orientation_model is not None else None
+        orient = (self.orientation(chosen, geo[keep]) if self.orientation_model is not None
+                  else None)
         out = []
         for k, (i, seg) in enumerate(zip(keep, chosen, strict=True)):
             pos, cov = self._measurement(seg)

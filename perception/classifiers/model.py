@@ -68,13 +68,18 @@ class ClusterClassifier:
         """Class labels, in column order of :meth:`predict_proba`."""
         return self.model.classes_
 
-    def features(self, clusters: Sequence[Any]) -> NDArray[np.float32]:
-        """Feature matrix of ``clusters``, shape (M, F)."""
-        return self.extractor.transform(clusters)
+    def features(
+        self, clusters: Sequence[Any], geometric: NDArray[np.float64] | None = None
+    ) -> NDArray[np.float32]:
+        """Feature matrix of ``clusters``, shape (M, F) (see :meth:`FeatureExtractor.transform`)."""
+        return self.extractor.transform(clusters, geometric)
 
-    def predict_proba(self, clusters: Sequence[Any]) -> NDArray[np.float64]:
+    def predict_proba(
+        self, clusters: Sequence[Any], geometric: NDArray[np.float64] | None = None
+    ) -> NDArray[np.float64]:
         """Calibrated probabilities, shape (M, C)."""
-        return self.calibrator.transform(self.model.predict_proba(self.features(clusters)))
+        return self.calibrator.transform(
+            self.model.predict_proba(self.features(clusters, geometric)))
 
     def save(self, path: str | Path) -> Path:
         """Write the model to ``path`` (``.safetensors``); returns the path."""
