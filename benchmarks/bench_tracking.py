@@ -577,8 +577,16 @@ def part_corridor(write: bool, seed: int = 0) -> list[str]:
                      report_frame="sensor")
         acc = ClearMotAccumulator(0.75)
         t_track = 0.0
+        last_seen: dict[int, float] = {}
         for f in tqdm(frames, desc=f"corridor ({source})"):
             ids, txy, _ = _corridor_truth(f)
+            last_seen.update({i: f.stamp for i in ids})
+            # Truth: wheelchairs seen by >= 3 beams within the last 1.5 s (a track may
+            # coast through a short occlusion without counting as a false positive).
+            recent = [o for o in f.objects if o.cls == "wheelchair"
+                      and f.stamp - last_seen.get(o.id, -np.inf) <= 1.5]
+            gt_ids = [o.id for o in recent]
+            gt_xy = f.to_sensor(np.array([[o.x, o.y] for o in recent]).reshape(-1, 2))
             if source.startswith("Laser"):
                 dets = det.detect(f.scan)
             else:
@@ -603,7 +611,7 @@ def part_corridor(write: bool, seed: int = 0) -> list[str]:
             t0 = time.perf_counter()
             rep = tr.step(dets, f.stamp, f.odom_pose)
             t_track += time.perf_counter() - t0
-            acc.update(ids, txy, rep.ids.tolist(), rep.positions)
+            acc.update(gt_ids, gt_xy, rep.ids.tolist(), rep.positions)
         results[source] = (acc.result(), 1e3 * t_track / len(frames))
     lines = [
         "## Simulated hospital corridor: CLEAR MOT",
@@ -611,7 +619,8 @@ def part_corridor(write: bool, seed: int = 0) -> list[str]:
         "Command: `.venv/bin/python -m benchmarks.bench_tracking --part corridor --write`.",
         f"`perception.simulation` scenario `hospital_corridor` ({len(frames)} scans, 60 s, the robot",
         "drives and stops, odometry with noise is the sensor pose). Ground truth: wheelchairs hit",
-        "by at least 3 beams, in the sensor frame; matching threshold 0.75 m.",
+        "by at least 3 beams in this scan or within the last 1.5 s (the coasting time; so a short",
+        "occlusion is not a false positive), in the sensor frame; matching threshold 0.75 m.",
         "",
         "| detections | MOTA | MOTP (m) | matches | misses | FP | ID switches | tracker ms/scan |",
         "|---|---|---|---|---|---|---|---|",
@@ -678,7 +687,10 @@ def part_people(write: bool, gif_every: int = 4, gif_frames: int = 150) -> list[
     ax.plot(last_scan[:, 0], last_scan[:, 1], ".", color="0.7", ms=1, label="a scan (mid-bag)")
     cmap = plt.get_cmap("tab20")
     for n, (_tid, h) in enumerate(sorted(long_tracks.items())):
-        ax.plot(h[:, 0], h[:, 1], "-", color=cmap(n % 20), lw=1.2)
+        # Break the line where a track jumped (> 0.5 m between scans) instead of drawing it.
+        cuts = np.flatnonzero(np.linalg.norm(np.diff(h, axis=0), axis=1) > 0.5) + 1
+        for seg in np.split(h, cuts):
+            ax.plot(seg[:, 0], seg[:, 1], "-", color=cmap(n % 20), lw=1.2)
         ax.plot(h[-1, 0], h[-1, 1], "o", color=cmap(n % 20), ms=3)
     ax.plot(0, 0, "k^", ms=8, label="laser")
     ax.set(xlabel="x (m, sensor frame)", ylabel="y (m)", aspect="equal",

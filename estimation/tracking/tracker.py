@@ -122,17 +122,24 @@ class ObjectClass:
 
     @classmethod
     def wheelchair(cls, heading: HeadingModel | None = None, **kw: object) -> ObjectClass:
-        """Wheelchairs: IMM of CV (q = 0.3) and near-stationary (tau 0.2 s), 72-bin heading filter."""
+        """Wheelchairs: IMM of CV (q = 0.3) and near-stationary (tau 0.2 s), 72-bin heading
+        filter; tracks start only from detections with class probability >= 0.5 and die
+        when their position spread passes 0.5 m."""
         kw.setdefault("motion", ConstantVelocity(0.3))
         kw.setdefault("stationary", NearlyStationary(tau=0.2, velocity_std=0.05))
         kw.setdefault("initial_velocity_std", 0.8)
+        # A coasting track must not grow a gate wide enough to live on clutter.
+        kw.setdefault("policy", ManagementPolicy(max_position_std=0.5, min_birth_probability=0.5))
         return cls("wheelchair", heading=heading or HeadingModel(), **kw)  # type: ignore[arg-type]
 
     @classmethod
     def person(cls, from_legs: bool = False, **kw: object) -> ObjectClass:
-        """People: CV (q = 1.0), no heading filter; optionally built from ``"leg"`` detections."""
-        kw.setdefault("motion", ConstantVelocity(1.0))
+        """People: CV (q = 0.5), no heading filter, deleted after 0.8 s unseen or 0.5 m of
+        position spread (so a coasting track cannot grab a far leg); optionally built
+        from ``"leg"`` detections."""
+        kw.setdefault("motion", ConstantVelocity(0.5))
         kw.setdefault("initial_velocity_std", 1.2)
+        kw.setdefault("policy", ManagementPolicy(max_coast_time=0.8, max_position_std=0.5))
         return cls("person", leg_label="leg" if from_legs else None, **kw)  # type: ignore[arg-type]
 
 
