@@ -27,8 +27,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from estimation._validation import as_finite_array
@@ -168,6 +166,33 @@ def remove_lines(
     return keep
 
 
+def _components(m: int, a: NDArray[np.intp], b: NDArray[np.intp]) -> NDArray[np.intp]:
+    """Lowest node index of the connected component of each of ``m`` nodes, edges ``(a, b)``.
+
+    Vectorised hooking and pointer jumping (Shiloach-Vishkin style): every round
+    hooks each edge's larger root onto the smaller one, then compresses paths
+    until every node points at its root; labels only decrease, so each component
+    ends on its lowest index. About log(diameter) rounds.
+    """
+    lab = np.arange(m)
+    if a.size == 0:
+        return lab
+    while True:
+        la, lb = lab[a], lab[b]
+        lo = np.minimum(la, lb)
+        new = lab.copy()
+        np.minimum.at(new, la, lo)
+        np.minimum.at(new, lb, lo)
+        while True:
+            nxt = new[new]
+            if np.array_equal(nxt, new):
+                break
+            new = nxt
+        if np.array_equal(new, lab):
+            return lab
+        lab = new
+
+
 def dbscan(points: ArrayLike, eps: float, min_samples: int) -> NDArray[np.int64]:
     r"""DBSCAN labels, identical to :class:`sklearn.cluster.DBSCAN` with the Euclidean metric.
 
@@ -179,8 +204,9 @@ def dbscan(points: ArrayLike, eps: float, min_samples: int) -> NDArray[np.int64]
     their lowest-index core point and a border point reachable from several
     clusters joins the lowest-numbered one.
 
-    This implementation uses a k-d tree for the ``eps`` pairs and a sparse
-    connected-components pass, about 10x faster than scikit-learn on a scan.
+    This implementation uses a k-d tree for the ``eps`` pairs and a vectorised
+    connected-components pass, many times faster than scikit-learn on a scan
+    (``docs/benchmarks/detector.md``).
 
     Parameters
     ----------
@@ -211,16 +237,12 @@ def dbscan(points: ArrayLike, eps: float, min_samples: int) -> NDArray[np.int64]
     if not core.any():
         return labels
     both = core[i] & core[j]
-    graph = coo_matrix((np.ones(int(both.sum())), (i[both], j[both])), shape=(m, m))
-    _, comp = connected_components(graph, directed=False)
+    root = _components(m, i[both], j[both])
     core_idx = np.flatnonzero(core)
-    # Renumber components by their lowest-index core point, as scikit-learn's scan does.
-    first = np.full(comp.max() + 1, m, dtype=np.int64)
-    np.minimum.at(first, comp[core_idx], core_idx)
-    used = np.flatnonzero(first < m)
-    rank = np.full(comp.max() + 1, -1, dtype=np.int64)
-    rank[used[np.argsort(first[used])]] = np.arange(used.size)
-    labels[core_idx] = rank[comp[core_idx]]
+    # Each component is labelled by its lowest index, so ranking the labels of the core
+    # points numbers clusters by their lowest-index core point, as scikit-learn's scan does.
+    roots = np.unique(root[core_idx])
+    labels[core_idx] = np.searchsorted(roots, root[core_idx])
     # Border points: the lowest cluster number among their core neighbours.
     border = np.full(m, np.iinfo(np.int64).max, dtype=np.int64)
     a = np.concatenate((i, j))
