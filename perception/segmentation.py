@@ -67,6 +67,16 @@ class Segment:
         object.__setattr__(self, "points", p)
         object.__setattr__(self, "beam_indices", b)
 
+    @classmethod
+    def _trusted(cls, points: NDArray[np.float64], beam_indices: NDArray[np.int64]) -> Segment:
+        """Build from arrays already checked by the caller (the per-scan hot path)."""
+        seg = object.__new__(cls)
+        points.setflags(write=False)
+        beam_indices.setflags(write=False)
+        object.__setattr__(seg, "points", points)
+        object.__setattr__(seg, "beam_indices", beam_indices)
+        return seg
+
     @property
     def n_points(self) -> int:
         """Number of points ``n``."""
@@ -373,7 +383,8 @@ class Segmenter:
         for idx in np.split(order, bounds):
             if labels[idx[0]] < 0 or idx.size < self.min_points:
                 continue
-            out.append(Segment(p[idx], b[idx]))
+            # p is finite (checked above) and fancy indexing copies, so skip re-validation.
+            out.append(Segment._trusted(p[idx], b[idx].astype(np.int64)))
         out.sort(key=lambda s: int(s.beam_indices[0]))
         return out
 

@@ -159,3 +159,26 @@ def test_leg_detector_on_the_demo_bag_finds_legs() -> None:
             break
     # People walk past the robot through the whole recording: some of 11 sampled scans show legs.
     assert n > 0
+
+
+@pytest.mark.skipif(not (DATA / "leg_tracker").is_dir(), reason="../shared/data/leg_tracker absent")
+def test_leg_dataset_labels_clusters_near_the_annotated_legs(tmp_path: Path) -> None:
+    from perception.classifiers.train import leg_dataset
+
+    src = DATA / "leg_tracker" / "training_scans"
+    for name in ("positive_1_extracted.bag", "negative_2.bag"):
+        (tmp_path / name).symlink_to(src / name)
+    clusters, labels, scan_id = leg_dataset(tmp_path)
+    assert set(labels) == {"leg", "other"}
+    assert len(clusters) == labels.size == scan_id.size
+    # positive_1 holds 197 scans with one annotated leg position each (read by perception.io):
+    # at most one positive per annotation, and most annotations are matched.
+    from perception.io import read_pose_arrays
+
+    n_legs = sum(p.shape[0] for _, p in read_pose_arrays(src / "positive_1_extracted.bag",
+                                                           "/leg_cluster_positions"))
+    n_pos = int(np.sum(labels == "leg"))
+    assert 0.5 * n_legs < n_pos <= n_legs
+    # A zero matching radius accepts nothing.
+    _, none, _ = leg_dataset(tmp_path, match_radius=0.0)
+    assert not np.any(none == "leg")
