@@ -389,7 +389,8 @@ def read_stereo_pair(left_path: str | Path, right_path: str | Path) -> tuple[np.
             raise DataFormatError(f"{name}: no such image file: {str(p)!r}")
         try:
             # Read the bytes first: imageio's plugin probing would otherwise leave the file open on failure.
-            img = np.asarray(iio.imread(p.read_bytes(), extension=p.suffix or None))
+            data = p.read_bytes()
+            img = np.asarray(iio.imread(data, extension=p.suffix) if p.suffix else iio.imread(data))
         except Exception as exc:  # imageio raises many types for a bad file
             raise DataFormatError(f"{name}: cannot read {str(p)!r} as an image ({exc})") from exc
         if img.ndim not in (2, 3):
