@@ -24,7 +24,7 @@ detection):
   with ``Mahalanobis``, ``GNNWith2DAssignment``, ``MultiMeasurementInitiator``,
   ``UpdateTimeStepsDeleter`` in a ``MultiTargetTracker``.
 
-Reported: mean wall time per scan and mean GOSPA (c = 1 m, p = 2, alpha = 2,
+Reported: median wall time per scan and mean GOSPA (c = 1 m, p = 2, alpha = 2,
 over confirmed tracks, scans 10 onwards). Stone Soup takes ~14 s a scan at
 N = 1000, so there it runs only the first ``--ss-scans-1000`` scans; a separate
 row compares all three on those scans (before most tracks are confirmed).
@@ -308,10 +308,13 @@ def part_speed(args: argparse.Namespace) -> list[str]:
         n_scans = args.ss_scans_1000 if (name == "stonesoup" and n >= 1000) else args.scans
         est, times = RUNNERS[name](sc, n_scans)
         g = mean_gospa(est, sc.truth, WARMUP, n_scans) if n_scans > WARMUP else float("nan")
-        rows.append((n, name, n_scans, 1e3 * float(np.mean(times)), g))
+        # Median over scans: the machine is shared, and a scan interrupted by another
+        # job says nothing about the tracker.
+        rows.append((n, name, n_scans, 1e3 * float(np.median(times)), g))
         if n >= 1000:
             k = args.ss_scans_1000
-            extra.append((n, name, k, 1e3 * float(np.mean(times[:k])), mean_gospa(est, sc.truth, 0, k)))
+            extra.append((n, name, k, 1e3 * float(np.median(times[:k])),
+                          mean_gospa(est, sc.truth, 0, k)))
     lines = _table(rows, extra, args)
     if args.write:
         _write_section("speed", lines)
@@ -332,7 +335,7 @@ def _table(rows: list[tuple], extra: list[tuple], args: argparse.Namespace) -> l
         "20 m * sqrt(max(1, N/10))). GOSPA: c = 1 m, p = 2, mean over scans "
         f"{WARMUP}..end, confirmed tracks only (lower is better).",
         "",
-        "| N | tracker | scans | ms / scan | GOSPA (m) | speed-up vs filterpy | vs Stone Soup |",
+        "| N | tracker | scans | median ms / scan | GOSPA (m) | speed-up vs filterpy | vs Stone Soup |",
         "|---|---|---|---|---|---|---|",
     ]
     for n, name, k, ms, g in rows:
@@ -347,7 +350,7 @@ def _table(rows: list[tuple], extra: list[tuple], args: argparse.Namespace) -> l
             f"N = 1000, all three on the first {args.ss_scans_1000} scans only (Stone Soup's budget; "
             "GOSPA here is mostly unconfirmed targets, as tracks confirm on scan 3):",
             "",
-            "| N | tracker | scans | ms / scan | GOSPA (m) |",
+            "| N | tracker | scans | median ms / scan | GOSPA (m) |",
             "|---|---|---|---|---|",
         ]
         out += [f"| {n} | {name} | {k} | {ms:.2f} | {g:.3f} |" for n, name, k, ms, g in extra]
@@ -581,12 +584,12 @@ def part_corridor(write: bool, seed: int = 0) -> list[str]:
         for f in tqdm(frames, desc=f"corridor ({source})"):
             ids, txy, _ = _corridor_truth(f)
             last_seen.update({i: f.stamp for i in ids})
-            # Truth: wheelchairs seen by >= 3 beams within the last 1.5 s (a track may
-            # coast through a short occlusion without counting as a false positive).
-            recent = [o for o in f.objects if o.cls == "wheelchair"
+            # Truth: wheelchairs seen by >= 3 beams now. Chairs hidden now but seen in the
+            # last 1.5 s (the coasting time) are "don't care": a track on one is neither
+            # a match nor a false positive.
+            hidden = [o for o in f.objects if o.cls == "wheelchair" and o.id not in ids
                       and f.stamp - last_seen.get(o.id, -np.inf) <= 1.5]
-            gt_ids = [o.id for o in recent]
-            gt_xy = f.to_sensor(np.array([[o.x, o.y] for o in recent]).reshape(-1, 2))
+            hidden_xy = f.to_sensor(np.array([[o.x, o.y] for o in hidden]).reshape(-1, 2))
             if source.startswith("Laser"):
                 dets = det.detect(f.scan)
             else:
@@ -611,7 +614,13 @@ def part_corridor(write: bool, seed: int = 0) -> list[str]:
             t0 = time.perf_counter()
             rep = tr.step(dets, f.stamp, f.odom_pose)
             t_track += time.perf_counter() - t0
-            acc.update(gt_ids, gt_xy, rep.ids.tolist(), rep.positions)
+            keep = np.ones(len(rep), dtype=bool)
+            if len(hidden) and len(rep):
+                d_h = np.linalg.norm(rep.positions[:, None] - hidden_xy[None], axis=2).min(axis=1)
+                d_v = (np.linalg.norm(rep.positions[:, None] - txy[None], axis=2).min(axis=1)
+                       if len(ids) else np.full(len(rep), np.inf))
+                keep = ~((d_h < 0.75) & (d_h < d_v))
+            acc.update(ids, txy, rep.ids[keep].tolist(), rep.positions[keep])
         results[source] = (acc.result(), 1e3 * t_track / len(frames))
     lines = [
         "## Simulated hospital corridor: CLEAR MOT",
@@ -619,8 +628,9 @@ def part_corridor(write: bool, seed: int = 0) -> list[str]:
         "Command: `.venv/bin/python -m benchmarks.bench_tracking --part corridor --write`.",
         f"`perception.simulation` scenario `hospital_corridor` ({len(frames)} scans, 60 s, the robot",
         "drives and stops, odometry with noise is the sensor pose). Ground truth: wheelchairs hit",
-        "by at least 3 beams in this scan or within the last 1.5 s (the coasting time; so a short",
-        "occlusion is not a false positive), in the sensor frame; matching threshold 0.75 m.",
+        "by at least 3 beams in this scan, in the sensor frame; a track nearer a chair hidden now",
+        "but seen within the last 1.5 s (the coasting time) is not scored (a don't-care, so a",
+        "track coasting through an occlusion is not a false positive); threshold 0.75 m.",
         "",
         "| detections | MOTA | MOTP (m) | matches | misses | FP | ID switches | tracker ms/scan |",
         "|---|---|---|---|---|---|---|---|",
@@ -628,11 +638,13 @@ def part_corridor(write: bool, seed: int = 0) -> list[str]:
     for source, (r, ms) in results.items():
         lines.append(f"| {source} | {r.mota:.3f} | {r.motp:.3f} | {r.n_matches} | {r.n_misses} | "
                      f"{r.n_false_positives} | {r.n_switches} | {ms:.2f} |")
+    r_det = results["LaserDetector.default()"][0]
     lines += [
         "",
-        "The shipped detector's output on this scenario was mostly false positives on walls and",
-        "doorways when this was measured (see the detector's own page); the second row isolates",
-        "the tracker from the detector.",
+        f"With the shipped detector the tracker matched {r_det.n_matches} of {r_det.n_objects} "
+        "visible chair-scans: the detector finds few of this scenario's wheelchairs (see its own",
+        "page), and a track needs 3 detections in 4 scans. The second row isolates the tracker",
+        "from the detector (its misses are mostly the 2 scans before each confirmation).",
     ]
     if write:
         _write_section("corridor", lines)

@@ -41,6 +41,9 @@ from estimation.tracking.gating import GatedPairs
 
 __all__ = ["Assignment", "JpdaWeights", "gnn", "jpda", "components"]
 
+_ONE_SOLVE_CELLS = 40_000
+"""Largest dense matrix (tracks x detections in conflicting components) solved in one call."""
+
 
 @dataclass(frozen=True)
 class Assignment:
@@ -121,10 +124,18 @@ def gnn(
     chosen: list[NDArray[np.int64]] = [np.flatnonzero(pairs_per_comp[lab] == 1)]
     multi = np.flatnonzero(pairs_per_comp[lab] > 1)
     if multi.size:
-        order = multi[np.argsort(lab[multi], kind="stable")]
-        splits = np.flatnonzero(np.diff(lab[order])) + 1
-        for group in np.split(order, splits):
-            chosen.append(_solve_component(pairs, c, group))
+        n_r = np.unique(pairs.rows[multi]).size
+        n_c = np.unique(pairs.cols[multi]).size
+        if n_r * n_c <= _ONE_SOLVE_CELLS:
+            # The components are independent, so one assignment over their union (no
+            # edges between them) has the same optimum as one per component, and a
+            # single call beats many small ones.
+            chosen.append(_solve_component(pairs, c, multi))
+        else:
+            order = multi[np.argsort(lab[multi], kind="stable")]
+            splits = np.flatnonzero(np.diff(lab[order])) + 1
+            for group in np.split(order, splits):
+                chosen.append(_solve_component(pairs, c, group))
     idx = np.sort(np.concatenate(chosen))
     return Assignment(pairs.rows[idx], pairs.cols[idx], idx.astype(np.int64))
 
