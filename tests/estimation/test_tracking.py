@@ -343,3 +343,15 @@ def test_step_arrays_equals_step_on_detection_objects() -> None:
         a.step_arrays(np.zeros((2, 2)), 2.0, np.eye(3))
     with pytest.raises(NonFiniteError, match="positions"):
         a.step_arrays([[np.nan, 0.0]], 2.0, R)
+
+
+def test_tracks_out_of_view_are_not_counted_as_missed() -> None:
+    # in_view says nothing with x > 1 m is visible: the track coasts without misses
+    # (and is still deleted by max_coast_time).
+    tr = Tracker([_cv()], in_view=lambda xy: xy[:, 0] < 1.0)
+    _confirmed(tr, (2.0, 0.0))
+    rep = tr.step([], 4 * DT)
+    assert rep[0].misses == 0
+    tr2 = Tracker([_cv()])
+    _confirmed(tr2, (2.0, 0.0))
+    assert tr2.step([], 4 * DT)[0].misses == 1
