@@ -219,8 +219,9 @@ def opencv_available() -> bool:
     return True
 
 
-def _box_valid(a: NDArray[Any], size: int, axis: int, dtype: type) -> NDArray[Any]:
-    """Sums of ``size`` consecutive entries along ``axis`` (length ``n - size + 1``).
+def _box_valid(a: NDArray[Any], size: int, axis: int, dtype: type,
+               out: NDArray[Any] | None = None) -> NDArray[Any]:
+    """Sums of ``size`` consecutive entries along ``axis`` (length ``n - size + 1``), into ``out`` if given.
 
     Built from shifted additions of power-of-two partial sums, ``O(log size)``
     passes; unlike a cumulative sum this never grows the numbers beyond the
@@ -240,7 +241,11 @@ def _box_valid(a: NDArray[Any], size: int, axis: int, dtype: type) -> NDArray[An
         if size & p:
             part = take(cur, offset, offset + m)
             if result is None:
-                result = part.astype(dtype, copy=True)
+                if out is None:
+                    result = part.astype(dtype, copy=True)
+                else:
+                    np.copyto(out, part, casting="unsafe")
+                    result = out
             else:
                 np.add(result, part, out=result, casting="unsafe")
             offset += p
@@ -418,24 +423,26 @@ class SADMatcher:
         # Horizontal sums on the flattened volume: windows that straddle two rows
         # only touch the last b - 1 columns of a row, which are cut off.
         flat = diff.reshape(-1)
-        rows_flat = np.zeros(flat.size, np.uint16)
-        rows_flat[: flat.size - b + 1] = _box_valid(flat, b, 0, np.uint16)
+        rows_flat = np.empty(flat.size, np.uint16)
+        rows_flat[flat.size - b + 1:] = 0
+        _box_valid(flat, b, 0, np.uint16, out=rows_flat[: flat.size - b + 1])
         rows_cost = rows_flat.reshape(diff.shape)[:, :, :w_img]
         agg = _box_valid(rows_cost, b, 1, np.uint16)
+        umax = np.iinfo(np.uint32).max
         n_r = agg.shape[1]
         # One uint32 key per (d, pixel): cost in the high bits, disparity index in
         # the low byte, so a single min-reduction yields both the best cost and its
         # disparity (ties go to the smaller disparity). Extra columns of maximal key
         # let the right-referenced diagonal view run past the image edge.
-        key = np.full((n_d, n_r, w_img + n_d), np.iinfo(np.uint32).max, np.uint32)
+        key = np.full((n_d, n_r, w_img + n_d), umax, np.uint32)
         vol = key[:, :, :w_img]
         np.multiply(agg, 256, out=vol, dtype=np.uint32, casting="unsafe")
         vol |= np.arange(n_d, dtype=np.uint32)[:, None, None]
         for k in range(n_d):
             # A left pixel u has no partner when u - d < 0.
-            vol[k, :, : min(w_img, d0 + k)] = np.iinfo(np.uint32).max
+            vol[k, :, : min(w_img, d0 + k)] = umax
         best_key = np.minimum.reduce(vol, axis=0)
-        ok = best_key < np.iinfo(np.uint32).max
+        ok = best_key < umax
         best = (best_key & 255).astype(np.intp)
         c0 = (best_key >> 8).astype(np.int64)
         cm = np.take_along_axis(agg, np.maximum(best - 1, 0)[None], 0)[0].astype(np.int64)
@@ -444,8 +451,12 @@ class SADMatcher:
             ok &= texture >= self.texture_threshold * b * b
         if self.uniqueness_ratio > 0:
             thr = c0 + np.floor(c0 * (self.uniqueness_ratio / 100.0)).astype(np.int64)
-            thr_key = np.minimum(thr * 256 + 255, np.iinfo(np.uint32).max - 1).astype(np.uint32)
-            n_below = np.add.reduce(vol <= thr_key[None], axis=0, dtype=np.uint16)
+            # Compared on the 2-byte costs (half the memory traffic of the keys); the
+            # costs of missing partners are raised above any threshold first.
+            for k in range(n_d):
+                agg[k, :, : min(w_img, d0 + k)] = np.iinfo(np.uint16).max
+            thr16 = np.minimum(thr, np.iinfo(np.uint16).max - 1).astype(np.uint16)
+            n_below = np.add.reduce(agg <= thr16[None], axis=0, dtype=np.uint16)
             n_near = 1 + ((best > 0) & (cm <= thr)) + ((best < n_d - 1) & (cp <= thr))
             ok &= n_below <= n_near
         if self.lr_max_diff is not None:
