@@ -277,6 +277,7 @@ class Tracker:
         self._pose: Array = np.zeros(3)
         self.n_ignored = 0
         """Detections whose label no class tracks (counted, not used)."""
+        self._deleted: list[int] = []
 
     # -- public ------------------------------------------------------------------
 
@@ -289,6 +290,11 @@ class Tracker:
     def sensor_pose(self) -> Array:
         """Sensor pose :math:`(x, y, \\phi)` of the last scan, shape (3,)."""
         return self._pose.copy()
+
+    @property
+    def deleted_ids(self) -> tuple[int, ...]:
+        """Ids of the confirmed tracks deleted by the last scan (TrackStatus.DELETED)."""
+        return tuple(self._deleted)
 
     def __len__(self) -> int:
         """Number of live tracks (tentative and confirmed)."""
@@ -407,6 +413,7 @@ class Tracker:
         dt = 0.0 if self._t is None else t - self._t
         self._t = t
         self._pose = pose
+        self._deleted = []
         for k, c in enumerate(self.classes):
             self._step_class(k, c, groups[k], dt, t)
         return self.report()
@@ -621,6 +628,8 @@ class Tracker:
             (tr.status == _CONFIRMED) & (t - tr.last_seen > pol.max_coast_time)
         ) | (pos_std > pol.max_position_std)
         if dead.any():
+            was_confirmed = dead & (tr.status == _CONFIRMED)
+            self._deleted.extend(tr.ids[was_confirmed].tolist())
             tr.keep(~dead)
 
     def _birth(self, k: int, c: ObjectClass, scan: _Scan, idx: NDArray[np.int64], t: float) -> None:

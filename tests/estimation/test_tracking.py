@@ -77,8 +77,11 @@ def test_confirmed_track_deleted_after_coasting() -> None:
     tid = _confirmed(tr, (2.0, 0.0))
     last = 3 * DT
     assert tr.step([], last + 0.9).ids.tolist() == [tid]  # 0.9 s unseen: kept
+    assert tr.deleted_ids == ()
     assert len(tr.step([], last + 1.1)) == 0  # 1.1 s > 1.0 s: deleted
-    assert len(tr) == 0
+    assert len(tr) == 0 and tr.deleted_ids == (tid,)
+    tr.step([], last + 1.2)
+    assert tr.deleted_ids == ()
 
 
 def test_track_deleted_when_too_uncertain() -> None:
