@@ -38,18 +38,27 @@ import argparse
 import datetime
 import os
 import platform
+import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Hashable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.optimize import linear_sum_assignment
 from tqdm import tqdm
 
 from estimation.kalman import ConstantVelocity
 from estimation.metrics import gospa
-from estimation.tracking import Detection, ManagementPolicy, ObjectClass, Tracker
+from estimation.tracking import (
+    Detection,
+    ManagementPolicy,
+    ObjectClass,
+    Tracker,
+    TrackWriter,
+    score_tracks_jsonl,
+)
 from estimation.tracking.gating import chi2_threshold
 
 DT = 1.0 / 9.0
@@ -575,12 +584,16 @@ def part_corridor(write: bool, seed: int = 0) -> list[str]:
     rows_truth = None if conf_zk is None else np.asarray(conf_zk).T
     rng = np.random.default_rng(seed + 1)
     results = {}
+    from_file = {}
     for source in ("LaserDetector.default()", "ground truth + noise"):
         tr = Tracker([ObjectClass.wheelchair(heading=HeadingModel(confusion=rows_truth))],
                      report_frame="sensor")
         acc = ClearMotAccumulator(0.75)
         t_track = 0.0
         last_seen: dict[int, float] = {}
+        truth_log: list[tuple[float, Mapping[Hashable, ArrayLike]]] = []
+        jsonl = Path(tempfile.mkdtemp()) / "tracks.jsonl"
+        writer = TrackWriter(jsonl)
         for f in tqdm(frames, desc=f"corridor ({source})"):
             ids, txy, _ = _corridor_truth(f)
             last_seen.update({i: f.stamp for i in ids})
@@ -621,7 +634,11 @@ def part_corridor(write: bool, seed: int = 0) -> list[str]:
                        if len(ids) else np.full(len(rep), np.inf))
                 keep = ~((d_h < 0.75) & (d_h < d_v))
             acc.update(ids, txy, rep.ids[keep].tolist(), rep.positions[keep])
+            writer.write(rep)
+            truth_log.append((f.stamp, dict(zip(ids, txy, strict=True))))
+        writer.close()
         results[source] = (acc.result(), 1e3 * t_track / len(frames))
+        from_file[source] = score_tracks_jsonl(jsonl, truth_log)
     lines = [
         "## Simulated hospital corridor: CLEAR MOT",
         "",
@@ -638,6 +655,17 @@ def part_corridor(write: bool, seed: int = 0) -> list[str]:
     for source, (r, ms) in results.items():
         lines.append(f"| {source} | {r.mota:.3f} | {r.motp:.3f} | {r.n_matches} | {r.n_misses} | "
                      f"{r.n_false_positives} | {r.n_switches} | {ms:.2f} |")
+    lines += [
+        "",
+        "The same runs written as JSON-lines track files (`TrackWriter`) and scored from the",
+        "files with `score_tracks_jsonl` against the visible chairs only (no don't-care, so",
+        "coasting through occlusions counts as false positives):",
+        "",
+        "| detections | MOTA | misses | FP | ID switches |",
+        "|---|---|---|---|---|",
+    ]
+    lines += [f"| {src} | {r.mota:.3f} | {r.n_misses} | {r.n_false_positives} | {r.n_switches} |"
+              for src, r in from_file.items()]
     r_det = results["LaserDetector.default()"][0]
     lines += [
         "",
@@ -673,7 +701,7 @@ def part_people(write: bool, gif_every: int = 4, gif_frames: int = 150) -> list[
     tr = Tracker([ObjectClass.person(from_legs=True)], report_frame="sensor")
     t_det = t_trk = 0.0
     history: dict[int, list[tuple[float, float]]] = {}
-    snaps = []
+    snaps: list[tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
     n_legs = 0
     for k, scan in enumerate(tqdm(scans, desc="leg bag")):
         t0 = time.perf_counter()
@@ -725,9 +753,10 @@ def part_people(write: bool, gif_every: int = 4, gif_frames: int = 150) -> list[
         ax.tick_params(labelsize=6)
         fig.tight_layout()
         fig.canvas.draw()
-        frames_png.append(np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy())
+        frames_png.append(np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy())  # type: ignore[attr-defined]
         plt.close(fig)
-    imageio.mimsave(img / "tracking_real_people.gif", frames_png, duration=gif_every / 10.0, loop=0)
+    imageio.mimsave(img / "tracking_real_people.gif", frames_png,  # type: ignore[arg-type]
+                    duration=gif_every / 10.0, loop=0)
     lines = [
         "## Real data: people from legs in the leg_tracker demo bag",
         "",
