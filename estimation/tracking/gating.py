@@ -154,16 +154,40 @@ def gate(
     # The gate ellipse lies inside the ball of radius sqrt(lambda_max * gamma).
     radius = np.sqrt(lam_max * threshold)
     tree = cKDTree(zz)
-    lists = tree.query_ball_point(zp, radius)
-    counts = np.fromiter((len(c) for c in lists), dtype=np.int64, count=n)
-    rows = np.repeat(np.arange(n, dtype=np.int64), counts)
-    cols = (
-        np.fromiter((j for c in lists for j in c), dtype=np.int64, count=int(counts.sum()))
-        if counts.sum()
-        else empty_i
-    )
+    rows, cols = _ball_pairs(tree, zp, radius, len(zz))
     nu = zz[cols] - zp[rows]
     d2 = np.einsum("pi,pij,pj->p", nu, s_inv[rows], nu)
     keep = d2 <= threshold
     return GatedPairs(rows[keep], cols[keep], d2[keep], log_det, n, len(zz))
 
+
+
+_K_NEAREST = 8
+"""Neighbours fetched per track by the vectorised query before falling back to ball lists."""
+
+
+def _ball_pairs(
+    tree: cKDTree, centres: NDArray[np.float64], radius: NDArray[np.float64], m: int
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """All (track, detection) pairs closer than each track's radius.
+
+    A k-nearest query returns arrays (no Python lists); only tracks whose k-th
+    neighbour is still inside their radius (so there may be more) are re-queried
+    with a ball query.
+    """
+    k = min(_K_NEAREST, m)
+    dist, idx = tree.query(centres, k=k, distance_upper_bound=float(radius.max()))
+    dist, idx = dist.reshape(len(centres), k), idx.reshape(len(centres), k)
+    inside = dist <= radius[:, None]
+    rows, slot = np.nonzero(inside)
+    cols = idx[rows, slot].astype(np.int64)
+    rows = rows.astype(np.int64)
+    full = np.flatnonzero(inside[:, -1]) if k < m else np.zeros(0, dtype=np.int64)
+    if full.size:
+        keep = ~np.isin(rows, full)
+        extra = tree.query_ball_point(centres[full], radius[full])
+        er = np.repeat(full, [len(e) for e in extra]).astype(np.int64)
+        ec = np.fromiter((j for e in extra for j in e), dtype=np.int64, count=er.size)
+        rows = np.concatenate([rows[keep], er])
+        cols = np.concatenate([cols[keep], ec])
+    return rows, cols

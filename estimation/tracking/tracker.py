@@ -623,7 +623,8 @@ class Tracker:
         confirm = tent & pol.confirmable(tr.history)
         tr.status = np.where(confirm, _CONFIRMED, tr.status).astype(np.int8)
         _, cov = tr.kin.combined()
-        pos_std = np.sqrt(np.linalg.eigvalsh(cov[:, :2, :2])[:, -1])
+        a, b, d = cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]
+        pos_std = np.sqrt(0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + b * b))  # 2x2 lambda_max
         dead = (tent & ~confirm & pol.hopeless(tr.history, tr.age)) | (
             (tr.status == _CONFIRMED) & (t - tr.last_seen > pol.max_coast_time)
         ) | (pos_std > pol.max_position_std)

@@ -316,3 +316,17 @@ def test_existence_closed_form_equals_batch_discrete_filter() -> None:
     bank.predict()
     bank.update(m.likelihoods(det, cp, miss))
     np.testing.assert_allclose(m.update(m.predict(p, 0.3), det, cp, miss), bank.probs[:, 0])
+
+
+def test_kdtree_gate_with_more_detections_in_a_gate_than_the_nearest_query_fetches() -> None:
+    # 30 detections within 0.1 m of track 0 (more than the 8 nearest fetched at once).
+    rng = np.random.default_rng(4)
+    z = np.vstack([rng.normal(0, 0.05, (30, 2)), rng.uniform(5, 9, (10, 2))])
+    zp = np.array([[0.0, 0.0], [7.0, 7.0]])
+    s = np.broadcast_to(0.05 * np.eye(2), (2, 2, 2))
+    tree = gate(zp, s, z, 9.21, use_kdtree=True)
+    dense = gate(zp, s, z, 9.21, use_kdtree=False)
+    assert sorted(zip(tree.rows.tolist(), tree.cols.tolist(), strict=True)) == sorted(
+        zip(dense.rows.tolist(), dense.cols.tolist(), strict=True)
+    )
+    assert int((tree.rows == 0).sum()) == 30
