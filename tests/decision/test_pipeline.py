@@ -19,7 +19,7 @@ DEMO_BAG = DATA / "leg_tracker" / "demo_stationary_simple_environment.bag"
 @pytest.fixture(scope="module")
 def short_demo(tmp_path_factory):
     out = tmp_path_factory.mktemp("demo")
-    cfg = DemoConfig(duration=8.0, seed=3, animation=True, animation_stride=8, freespace_frames=6)
+    cfg = DemoConfig(duration=8.0, seed=3, animation=True, animation_stride=8, freespace_frames=5)
     return run_demo(out, cfg, progress=False)
 
 
