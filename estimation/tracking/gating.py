@@ -146,7 +146,13 @@ def gate(
     if use_kdtree is None:
         use_kdtree = n * len(zz) > _DENSE_LIMIT
     if not use_kdtree:
-        d2 = mahalanobis2_dense(zp, s_inv, zz)
+        if m == 2:
+            nx = zz[None, :, 0] - zp[:, None, 0]
+            ny = zz[None, :, 1] - zp[:, None, 1]
+            d2 = (s_inv[:, 0, 0, None] * nx * nx + 2.0 * s_inv[:, 0, 1, None] * nx * ny
+                  + s_inv[:, 1, 1, None] * ny * ny)
+        else:
+            d2 = mahalanobis2_dense(zp, s_inv, zz)
         rows, cols = np.nonzero(d2 <= threshold)
         return GatedPairs(
             rows.astype(np.int64), cols.astype(np.int64), d2[rows, cols], log_det, n, len(zz)
@@ -156,7 +162,12 @@ def gate(
     tree = cKDTree(zz)
     rows, cols = _ball_pairs(tree, zp, radius, len(zz))
     nu = zz[cols] - zp[rows]
-    d2 = np.einsum("pi,pij,pj->p", nu, s_inv[rows], nu)
+    si = s_inv[rows]
+    if m == 2:
+        d2 = (si[:, 0, 0] * nu[:, 0] ** 2 + 2.0 * si[:, 0, 1] * nu[:, 0] * nu[:, 1]
+              + si[:, 1, 1] * nu[:, 1] ** 2)
+    else:
+        d2 = np.einsum("pi,pij,pj->p", nu, si, nu)
     keep = d2 <= threshold
     return GatedPairs(rows[keep], cols[keep], d2[keep], log_det, n, len(zz))
 
