@@ -199,8 +199,10 @@ def run_demo(out_dir: Path | str, config: DemoConfig | None = None, progress: bo
     t_sim = time.perf_counter() - t_start
 
     detector = LaserDetector.default("wheelchair")
+    # The detector stores C[z, i] = P(predicted z | true i) (columns = truth); the heading
+    # filter takes a confusion matrix with rows = truth.
     confusion = detector.orientation_confusion
-    heading = HeadingModel(confusion=confusion) if confusion is not None else HeadingModel()
+    heading = HeadingModel(confusion=confusion.T) if confusion is not None else HeadingModel()
     tracker = Tracker([ObjectClass.wheelchair(heading=heading)], report_frame="world")
 
     mot = ClearMotAccumulator(cfg.match_threshold)
