@@ -220,12 +220,18 @@ def opencv_available() -> bool:
 
 
 def _box_valid(a: NDArray[Any], size: int, axis: int, dtype: type,
-               out: NDArray[Any] | None = None) -> NDArray[Any]:
-    """Sums of ``size`` consecutive entries along ``axis`` (length ``n - size + 1``), into ``out`` if given.
+               out: NDArray[Any] | None = None,
+               scratch: tuple[NDArray[Any], NDArray[Any]] | None = None) -> NDArray[Any]:
+    r"""Sums of ``size`` consecutive entries along ``axis`` (length ``n - size + 1``), into ``out`` if given.
+
+    .. math:: S[i] = \sum_{j=0}^{size-1} a[i + j]
 
     Built from shifted additions of power-of-two partial sums, ``O(log size)``
     passes; unlike a cumulative sum this never grows the numbers beyond the
-    window sum, so uint16 is exact for windows of up to 257 bytes.
+    window sum, so uint16 is exact for windows of up to 257 bytes. ``scratch``,
+    two flat ``dtype`` buffers of at least ``a.size`` entries, receives the
+    partial sums in turn: fresh multi-MB temporaries per call cost page faults
+    that took longer than the additions themselves.
     """
     n = a.shape[axis]
     m = n - size + 1
@@ -251,10 +257,40 @@ def _box_valid(a: NDArray[Any], size: int, axis: int, dtype: type,
             offset += p
         if 2 * p <= size:
             length = cur.shape[axis]
-            cur = np.add(take(cur, 0, length - p), take(cur, p, length), dtype=dtype, casting="unsafe")
+            lo, hi = take(cur, 0, length - p), take(cur, p, length)
+            if scratch is None:
+                cur = np.add(lo, hi, dtype=dtype, casting="unsafe")
+            else:
+                buf = scratch[0][: lo.size].reshape(lo.shape)
+                scratch = (scratch[1], scratch[0])
+                cur = np.add(lo, hi, out=buf, dtype=dtype, casting="unsafe")
         p *= 2
     assert result is not None  # size >= 1
     return result
+
+
+class _Workspace:
+    """Flat buffers of one worker thread, reused for every strip it matches.
+
+    A strip's cost volume is a few MB; allocating its temporaries afresh for
+    every strip made the allocator hand pages back to the system and fault them
+    in again, which cost more than the arithmetic (about 4x on Motorcycle).
+    """
+
+    _DTYPES: dict[str, type] = {"diff": np.uint8, "low": np.uint8, "rows": np.uint16, "agg": np.uint16,
+                                "key": np.uint32, "below": np.bool_}
+
+    def __init__(self, n_d: int, rows_in: int, w_pad: int, w_img: int) -> None:
+        n_in = n_d * rows_in * w_pad
+        n_out = n_d * rows_in * (w_img + n_d)
+        self._flat: dict[str, NDArray[Any]] = {
+            name: np.empty(n_in if name in ("diff", "low", "rows") else n_out, dtype)
+            for name, dtype in self._DTYPES.items()}
+        self.scratch = (np.empty(n_in, np.uint16), np.empty(n_in, np.uint16))
+
+    def take(self, name: str, shape: tuple[int, ...]) -> NDArray[Any]:
+        """A C-contiguous view of ``shape`` on the front of buffer ``name``."""
+        return self._flat[name][: int(np.prod(shape))].reshape(shape)
 
 
 @dataclass(frozen=True)
@@ -400,41 +436,48 @@ class SADMatcher:
                                         1, np.uint16), self.block_size, 0, np.uint16)
         strips = [(y, min(h_img, y + self.strip_rows)) for y in range(0, h_img, self.strip_rows)]
         out = np.full((h_img, w_img), np.nan, np.float32)
-
-        def run(rows: tuple[int, int]) -> None:
-            y0, y1 = rows
-            out[y0:y1] = self._strip(pl[y0:y1 + 2 * m], shifted[:, y0:y1 + 2 * m], w_img,
-                                     texture[y0:y1])
-
         threads = self.n_threads if self.n_threads is not None else min(2, os.cpu_count() or 1)
-        if threads > 1 and len(strips) > 1:
+        threads = max(1, min(threads, len(strips)))
+
+        def run(band: list[tuple[int, int]]) -> None:
+            work = _Workspace(n_d, min(self.strip_rows, h_img) + 2 * m, pl.shape[1], w_img)
+            for y0, y1 in band:
+                out[y0:y1] = self._strip(pl[y0:y1 + 2 * m], shifted[:, y0:y1 + 2 * m], w_img,
+                                         texture[y0:y1], work)
+
+        # Every thread reuses its own buffers over its share of the strips.
+        bands = [strips[i::threads] for i in range(threads)]
+        if threads > 1:
             with ThreadPoolExecutor(threads) as pool:
-                list(pool.map(run, strips))
+                list(pool.map(run, bands))
         else:
-            for s in strips:
-                run(s)
+            run(bands[0])
         return out
 
     def _strip(self, lft: NDArray[np.uint8], shifted: NDArray[np.uint8], w_img: int,
-               texture: NDArray[np.uint16]) -> NDArray[np.float32]:
+               texture: NDArray[np.uint16], work: _Workspace) -> NDArray[np.float32]:
         n_d, d0, b = self.num_disparities, self.min_disparity, self.block_size
-        diff = np.maximum(lft[None], shifted)
-        diff -= np.minimum(lft[None], shifted)
+        shape_in = (n_d, *lft.shape)
+        diff = work.take("diff", shape_in)
+        np.maximum(lft[None], shifted, out=diff)
+        diff -= np.minimum(lft[None], shifted, out=work.take("low", shape_in))
         # Horizontal sums on the flattened volume: windows that straddle two rows
         # only touch the last b - 1 columns of a row, which are cut off.
         flat = diff.reshape(-1)
-        rows_flat = np.empty(flat.size, np.uint16)
+        rows_flat = work.take("rows", (flat.size,))
         rows_flat[flat.size - b + 1:] = 0
-        _box_valid(flat, b, 0, np.uint16, out=rows_flat[: flat.size - b + 1])
+        _box_valid(flat, b, 0, np.uint16, out=rows_flat[: flat.size - b + 1], scratch=work.scratch)
         rows_cost = rows_flat.reshape(diff.shape)[:, :, :w_img]
-        agg = _box_valid(rows_cost, b, 1, np.uint16)
+        n_r = lft.shape[0] - b + 1
+        agg = _box_valid(rows_cost, b, 1, np.uint16, out=work.take("agg", (n_d, n_r, w_img)),
+                         scratch=work.scratch)
         umax = np.iinfo(np.uint32).max
-        n_r = agg.shape[1]
         # One uint32 key per (d, pixel): cost in the high bits, disparity index in
         # the low byte, so a single min-reduction yields both the best cost and its
         # disparity (ties go to the smaller disparity). Extra columns of maximal key
         # let the right-referenced diagonal view run past the image edge.
-        key = np.full((n_d, n_r, w_img + n_d), umax, np.uint32)
+        key = work.take("key", (n_d, n_r, w_img + n_d))
+        key[:, :, w_img:] = umax
         vol = key[:, :, :w_img]
         np.multiply(agg, 256, out=vol, dtype=np.uint32, casting="unsafe")
         vol |= np.arange(n_d, dtype=np.uint32)[:, None, None]
@@ -456,7 +499,8 @@ class SADMatcher:
             for k in range(n_d):
                 agg[k, :, : min(w_img, d0 + k)] = np.iinfo(np.uint16).max
             thr16 = np.minimum(thr, np.iinfo(np.uint16).max - 1).astype(np.uint16)
-            n_below = np.add.reduce(agg <= thr16[None], axis=0, dtype=np.uint16)
+            below = np.less_equal(agg, thr16[None], out=work.take("below", agg.shape))
+            n_below = np.add.reduce(below, axis=0, dtype=np.uint16)
             n_near = 1 + ((best > 0) & (cm <= thr)) + ((best < n_d - 1) & (cp <= thr))
             ok &= n_below <= n_near
         if self.lr_max_diff is not None:
