@@ -282,7 +282,7 @@ class _Workspace:
 
     def __init__(self, n_d: int, rows_in: int, w_pad: int, w_img: int) -> None:
         n_in = n_d * rows_in * w_pad
-        n_out = n_d * rows_in * (w_img + n_d)
+        n_out = n_d * rows_in * w_pad + n_d
         self._flat: dict[str, NDArray[Any]] = {
             name: np.empty(n_in if name in ("diff", "low", "rows") else n_out, dtype)
             for name, dtype in self._DTYPES.items()}
@@ -467,45 +467,62 @@ class SADMatcher:
         rows_flat = work.take("rows", (flat.size,))
         rows_flat[flat.size - b + 1:] = 0
         _box_valid(flat, b, 0, np.uint16, out=rows_flat[: flat.size - b + 1], scratch=work.scratch)
-        rows_cost = rows_flat.reshape(diff.shape)[:, :, :w_img]
-        n_r = lft.shape[0] - b + 1
-        agg = _box_valid(rows_cost, b, 1, np.uint16, out=work.take("agg", (n_d, n_r, w_img)),
+        # Vertical sums over the whole padded width keep every operand contiguous
+        # (numpy then runs one long loop per disparity); the last b - 1 columns of
+        # each row are junk and never reach the result.
+        n_in, w_pad = lft.shape
+        n_r = n_in - b + 1
+        agg = _box_valid(rows_flat.reshape(shape_in), b, 1, np.uint16, out=work.take("agg", (n_d, n_r, w_pad)),
                          scratch=work.scratch)
         umax = np.iinfo(np.uint32).max
         # One uint32 key per (d, pixel): cost in the high bits, disparity index in
         # the low byte, so a single min-reduction yields both the best cost and its
-        # disparity (ties go to the smaller disparity). Extra columns of maximal key
-        # let the right-referenced diagonal view run past the image edge.
-        key = work.take("key", (n_d, n_r, w_img + n_d))
+        # disparity (ties go to the smaller disparity).
+        n_key = agg.size
+        key_flat = work.take("key", (n_key + n_d,))
+        key_flat[n_key:] = umax
+        key = key_flat[:n_key].reshape(agg.shape)
+        np.copyto(key, agg)
+        key <<= 8
+        key |= np.arange(n_d, dtype=np.uint32)[:, None, None]
         key[:, :, w_img:] = umax
-        vol = key[:, :, :w_img]
-        np.multiply(agg, 256, out=vol, dtype=np.uint32, casting="unsafe")
-        vol |= np.arange(n_d, dtype=np.uint32)[:, None, None]
-        for k in range(n_d):
-            # A left pixel u has no partner when u - d < 0.
-            vol[k, :, : min(w_img, d0 + k)] = umax
-        best_key = np.minimum.reduce(vol, axis=0)
+        # A left pixel u has no partner when u - d < 0.
+        no_partner = np.arange(w_pad)[None, :] < np.minimum(w_img, d0 + np.arange(n_d))[:, None]
+        cut = int(min(w_img, d0 + n_d - 1))
+        pen32 = np.where(no_partner[:, None, :cut], umax, 0).astype(np.uint32)
+        np.maximum(key[:, :, :cut], pen32, out=key[:, :, :cut])
+        best_key = np.minimum.reduce(key, axis=0)[:, :w_img]
         ok = best_key < umax
         best = (best_key & 255).astype(np.intp)
         c0 = (best_key >> 8).astype(np.int64)
-        cm = np.take_along_axis(agg, np.maximum(best - 1, 0)[None], 0)[0].astype(np.int64)
-        cp = np.take_along_axis(agg, np.minimum(best + 1, n_d - 1)[None], 0)[0].astype(np.int64)
+        # Costs next to the winner, read from the flat volume: index d * plane + r * w_pad + u.
+        plane = n_r * w_pad
+        pixel = (np.arange(n_r)[:, None] * w_pad + np.arange(w_img)[None, :]).astype(np.intp)
+        agg_flat = agg.reshape(-1)
+        cm = agg_flat.take(np.maximum(best - 1, 0) * plane + pixel).astype(np.int64)
+        cp = agg_flat.take(np.minimum(best + 1, n_d - 1) * plane + pixel).astype(np.int64)
         if self.texture_threshold > 0:
             ok &= texture >= self.texture_threshold * b * b
         if self.uniqueness_ratio > 0:
             thr = c0 + np.floor(c0 * (self.uniqueness_ratio / 100.0)).astype(np.int64)
             # Compared on the 2-byte costs (half the memory traffic of the keys); the
             # costs of missing partners are raised above any threshold first.
-            for k in range(n_d):
-                agg[k, :, : min(w_img, d0 + k)] = np.iinfo(np.uint16).max
-            thr16 = np.minimum(thr, np.iinfo(np.uint16).max - 1).astype(np.uint16)
+            cost_max = np.iinfo(np.uint16).max
+            pen16 = np.where(no_partner[:, None, :cut], cost_max, 0).astype(np.uint16)
+            np.maximum(agg[:, :, :cut], pen16, out=agg[:, :, :cut])
+            thr16 = np.zeros((n_r, w_pad), np.uint16)
+            thr16[:, :w_img] = np.minimum(thr, cost_max - 1)
             below = np.less_equal(agg, thr16[None], out=work.take("below", agg.shape))
-            n_below = np.add.reduce(below, axis=0, dtype=np.uint16)
+            n_below = np.add.reduce(below, axis=0, dtype=np.uint16)[:, :w_img]
             n_near = 1 + ((best > 0) & (cm <= thr)) + ((best < n_d - 1) & (cp <= thr))
             ok &= n_below <= n_near
         if self.lr_max_diff is not None:
+            # Right-referenced winner d_R(u') = argmin_d C(d, u' + d) along the
+            # diagonal of the same volume. Where u' + d runs past the row it reads
+            # the next row's first columns or the trailing entries, all maximal keys
+            # (columns u < d have no partner; columns >= w_img are junk).
             s_d, s_r, s_c = key.strides
-            right_view = as_strided(key, shape=(n_d, n_r, w_img), strides=(s_d + s_c, s_r, s_c),
+            right_view = as_strided(key_flat, shape=(n_d, n_r, w_img), strides=(s_d + s_c, s_r, s_c),
                                     writeable=False)
             best_r = (np.minimum.reduce(right_view, axis=0) & 255).astype(np.intp)
             cols = np.arange(w_img)[None, :] - (best + d0)
