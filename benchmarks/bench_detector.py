@@ -44,13 +44,50 @@ def _times(fn: Callable[[], Any], n: int) -> np.ndarray:
     return out
 
 
+def _cpu_times(fn: Callable[[], Any], n: int) -> np.ndarray:
+    """CPU seconds of this process per call: robust to other jobs on a shared machine."""
+    out = np.empty(n)
+    for i in range(n):
+        t0 = time.process_time()
+        fn()
+        out[i] = time.process_time() - t0
+    return out
+
+
+#: Eight props added to ``room_a`` within 4.5 m so a scan holds about ten clusters.
+CLUTTER = (("bin", 1.5, -1.5), ("box", 2.2, 1.6), ("chair", 3.0, -0.5), ("column", 3.8, 1.2),
+           ("bin", 1.2, 1.8), ("box", 4.2, -1.8), ("person", 2.5, 2.8), ("chair", 1.8, -2.8))
+
+
 def _scans(scanner_name: str, n: int) -> list[Any]:
+    """``n`` scans of ``room_a`` plus :data:`CLUTTER` with a preset scanner."""
     from perception.scan import scanner
     from perception.simulation import Simulation, load_scenario
+    from perception.simulation.scenario import ObjectSpec
 
-    sim = Simulation(load_scenario("room_a"), scanner=scanner(scanner_name), rng=0)
+    extra = [ObjectSpec(c, 100 + k, {}, {"pose": [x, y, 0.0]}) for k, (c, x, y) in
+             enumerate(CLUTTER)]
+    scenario = load_scenario("room_a").with_objects(extra)
+    sim = Simulation(scenario, scanner=scanner(scanner_name), rng=0)
     frames = sim.run(duration=n / sim.scanner.rate_hz)
     return [f.scan for f in frames]
+
+
+NOTES = """## Reading
+
+- The 181-beam target (2 ms median, 5 ms p99) is met at the edge on wall time; the
+  1440-beam target (10 ms) with margin. CPU time can exceed wall time because
+  `process_time` counts every thread of the process (library thread pools), not
+  only the measured call.
+- FlatForest wins where the pipeline lives -- a scan's handful of clusters per
+  call, where scikit-learn pays a fixed cost per tree -- and loses about 2x to
+  scikit-learn's compiled traversal at 1000 samples per call; both stay below the
+  paper's 160 us per sample. Blocking the batch into chunks did not help (numpy
+  gathers are memory-bound either way).
+- The paper-configuration forest on the 100x100 raster (Table II of
+  `docs/detection.md`) is much slower per sample (about 2 ms): 300 unlimited-depth
+  trees over 10 000-pixel rows.
+"""
 
 
 def main() -> None:
@@ -77,10 +114,15 @@ def main() -> None:
     lines = ["# Detector latency", "",
              "Command: `.venv/bin/python -m benchmarks.bench_detector` on "
              f"{platform.processor() or platform.machine()}, pinned to 1 core of a 2-core machine "
-             "shared with other jobs (so the p99 includes their interference).", ""]
+             "shared with other jobs. Wall times include their interference; CPU times "
+             "(`time.process_time`) count this process only. Stage columns are wall medians.",
+             "", "Scans: `room_a` simulated (a moving wheelchair, a person, the room's props) "
+             "with eight extra props within 4.5 m (`CLUTTER`), about ten clusters a scan; "
+             "the shipped segmenter (eps 0.5 m, returns within 5 m).", ""]
     lines += ["## Whole `LaserDetector.default().detect` per scan", "",
-              "| scan | scans | clusters/scan (mean) | median | p99 | segment | detector | "
-              "orientation | target |", "|---|---|---|---|---|---|---|---|---|"]
+              "| scan | scans | clusters/scan (mean) | wall median | wall p99 | CPU median | CPU p99 "
+              "| segment | detector | orientation | target |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, target_ms in (("lms200", (2.0, 5.0)), ("ring1440", (10.0, None))):
         scans = _scans(name, 200)
         segs = [det.segmenter.segment(s) for s in scans]
@@ -88,6 +130,7 @@ def main() -> None:
             det.detect(s)
         total = np.concatenate([_times(partial(det.detect, s), 1) for s in
                                 tqdm(scans, desc=name, leave=False)])
+        cpu = np.concatenate([_cpu_times(partial(det.detect, s), 1) for s in scans])
         t_seg = np.median([_times(partial(det.segmenter.segment, s), 1)[0] for s in scans])
         t_det = np.median([_times(partial(det.score, g), 1)[0] for g in segs if g])
         t_ori = np.median([_times(partial(det.orientation, g[:1]), 1)[0] for g in segs if g])
@@ -95,15 +138,18 @@ def main() -> None:
         med, p99 = np.median(total) * 1e3, np.percentile(total, 99) * 1e3
         tgt = f"<= {target_ms[0]} ms median" + (f", {target_ms[1]} ms p99" if target_ms[1] else "")
         lines.append(f"| {name} ({scans[0].n_beams} beams) | {len(scans)} | {ncl:.1f} | "
-                     f"{med:.2f} ms | {p99:.2f} ms | {t_seg * 1e3:.2f} ms | {t_det * 1e3:.2f} ms | "
+                     f"{med:.2f} ms | {p99:.2f} ms | {np.median(cpu) * 1e3:.2f} ms | "
+                     f"{np.percentile(cpu, 99) * 1e3:.2f} ms | {t_seg * 1e3:.2f} ms | "
+                     f"{t_det * 1e3:.2f} ms | "
                      f"{t_ori * 1e3:.2f} ms (1 chair) | {tgt} |")
     scans = _scans("lms200", 50)
     pts = [s.cartesian() for s in scans]
     eps = det.segmenter.eps
-    ours = np.median([_times(partial(dbscan, p, eps, 3), 1)[0] for p in pts])
-    ref = np.median([_times(partial(DBSCAN(eps=eps, min_samples=3).fit, p), 1)[0]
+    ms = det.segmenter.min_samples
+    ours = np.median([_times(partial(dbscan, p, eps, ms), 1)[0] for p in pts])
+    ref = np.median([_times(partial(DBSCAN(eps=eps, min_samples=ms).fit, p), 1)[0]
                      for p in pts])
-    same = all(np.array_equal(dbscan(p, eps, 3), DBSCAN(eps=eps, min_samples=3).fit(p).labels_)
+    same = all(np.array_equal(dbscan(p, eps, ms), DBSCAN(eps=eps, min_samples=ms).fit(p).labels_)
                for p in pts)
     lines += ["", f"## DBSCAN on a 181-beam scan (all valid points, eps {eps}, median)", "",
               "| implementation | time | ratio |", "|---|---|---|",
@@ -134,7 +180,7 @@ def main() -> None:
               f"| sklearn `predict_proba`, n_jobs=2 | {t_sk10j * 1e3:.2f} ms | | |",
               "", f"Ratio at 10 clusters: sklearn (n_jobs=1) / FlatForest = {t_sk10 / t_ff10:.1f}.",
               ""]
-    text = "\n".join(lines)
+    text = "\n".join(lines) + "\n" + NOTES
     out = ROOT / "docs" / "benchmarks" / "detector.md"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text)

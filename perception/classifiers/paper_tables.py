@@ -164,26 +164,24 @@ def leg_report(out: Path, seed: int) -> list[str]:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from sklearn.metrics import precision_recall_curve, precision_recall_fscore_support
+    from sklearn.metrics import precision_recall_fscore_support
 
-    from perception.classifiers.train import DATA_DIR, leg_dataset, leg_forest
+    from perception.classifiers.train import DATA_DIR, best_f1_threshold, leg_dataset, leg_forest
     from perception.io import iter_scans
     from perception.pipeline import LaserDetector
 
     legs, ly, _ = leg_dataset(progress=True)
-    _, ev = fit_evaluate(
+    clf, ev = fit_evaluate(
         lambda: leg_forest(seed), FeatureExtractor(None, True), legs, ly, 0.10, seed, "isotonic", progress=True,
         desc="leg detector")
     k = list(ev.classes).index("leg")
     rows = []
     p05 = ev.test_proba[:, k] >= 0.5
     # Threshold chosen on the validation (out-of-fold) predictions, never on the test split.
-    pr, rc, th = precision_recall_curve(ev.y_train == "leg", ev.oof_proba[:, k])
-    f1 = 2 * pr * rc / np.maximum(pr + rc, 1e-12)
-    t_best = float(th[int(np.argmax(f1[:-1]))])
-    pbest = ev.test_proba_raw[:, k] >= t_best
+    t_best = best_f1_threshold(clf.calibrator.transform(ev.oof_proba), ev.y_train == "leg", k)
+    pbest = ev.test_proba[:, k] >= t_best
     for name, pred in (("calibrated p >= 0.5", p05),
-                       (f"raw forest vote >= {t_best:.2f} (best validation F1)", pbest)):
+                       (f"calibrated p >= {t_best:.2f} (best validation F1; shipped)", pbest)):
         p, r, f, _ = precision_recall_fscore_support(ev.y_test == "leg", pred, average="binary")
         rows.append(f"| {name} | {p:.3f} | {r:.3f} | {f:.3f} |")
     det = LaserDetector.default("leg")

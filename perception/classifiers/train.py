@@ -10,7 +10,7 @@
   temperature-calibrated; its confusion matrix on the validation (out-of-fold)
   predictions is stored in the model metadata for the tracker;
 * the leg detector (``target="leg"``) from ``../shared/data/leg_tracker`` when
-  the folder is there.
+  the folder is there, its threshold set to the best F1 on validation data.
 
 The wheelchair segmenter is first chosen by :func:`tune_segmenter` on a TUNING
 split (a ``room_b`` run with its own seed, not part of any reported dataset);
@@ -47,6 +47,7 @@ __all__ = [
     "orientation_subset",
     "validation_confusion",
     "leg_dataset",
+    "best_f1_threshold",
     "tuning_frames",
     "segmentation_score",
     "tune_segmenter",
@@ -119,6 +120,15 @@ def validation_confusion(ev: Evaluation, labels: Sequence[str]) -> dict[str, Any
     rowp = np.where(tot > 0, counts / np.maximum(tot, 1), 1.0 / len(labels))
     return {"labels": list(labels), "counts_true_pred": counts.tolist(),
             "P_pred_given_true": rowp.T.tolist(), "source": "4-fold out-of-fold validation"}
+
+
+def best_f1_threshold(proba: NDArray[np.float64], positive: NDArray[np.bool_], col: int) -> float:
+    """Threshold on ``proba[:, col]`` with the highest F1 for ``positive`` (validation data)."""
+    from sklearn.metrics import precision_recall_curve
+
+    p, r, t = precision_recall_curve(positive, proba[:, col])
+    f1 = 2 * p * r / np.maximum(p + r, 1e-12)
+    return float(t[int(np.argmax(f1[:-1]))])
 
 
 def _match_legs(segs: list[Segment], legs: NDArray[np.float64], radius: float) -> NDArray[np.bool_]:
@@ -345,9 +355,13 @@ def train_default_models(
         leg, lev = fit_evaluate(
             lambda: leg_forest(seed), FeatureExtractor(None, True), legs, ly, 0.10, seed, "isotonic", progress=progress,
             desc="leg detector")
+        thr = best_f1_threshold(leg.calibrator.transform(lev.oof_proba),
+                                lev.y_train == "leg", list(lev.classes).index("leg"))
         summary["leg_test_accuracy"] = lev.test_accuracy
-        leg.metadata = {"trained_on": "leg_tracker training_scans", "seed": seed}
+        summary["leg_threshold"] = thr
+        leg.metadata = {"trained_on": "leg_tracker training_scans", "seed": seed,
+                        "threshold": thr, "threshold_rule": "best F1 on out-of-fold validation"}
         LaserDetector(Segmenter(**LEG_SEGMENTER), leg, None, target="leg",  # type: ignore[arg-type]
-                      threshold=0.5).save(out, "leg")
+                      threshold=thr).save(out, "leg")
     return summary
 
