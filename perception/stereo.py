@@ -493,7 +493,9 @@ class SADMatcher:
         np.maximum(key[:, :, :cut], pen32, out=key[:, :, :cut])
         best_key = np.minimum.reduce(key, axis=0)[:, :w_img]
         ok = best_key < umax
-        best = (best_key & 255).astype(np.intp)
+        # Pixels with no partner at any disparity (u < min_disparity) carry index
+        # 255; clipped, their lookups stay inside the volume, and ok masks them.
+        best = np.minimum(best_key & 255, n_d - 1).astype(np.intp)
         c0 = (best_key >> 8).astype(np.int64)
         # Costs next to the winner, read from the flat volume: index d * plane + r * w_pad + u.
         plane = n_r * w_pad

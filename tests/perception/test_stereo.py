@@ -86,25 +86,50 @@ def test_integer_shift_is_recovered_exactly(d: int) -> None:
     assert np.all(inner[ok] == d)
 
 
-def test_wta_matches_brute_force_sad_oracle() -> None:
-    """With every check off, the disparity is argmin_d of a SAD computed independently
-    (scipy.ndimage.uniform_filter over |I_L - I_R(u - d)| of the same prefiltered images)."""
+def _brute_force_wta(m: SADMatcher, left: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """argmin_d of a SAD computed independently: scipy.ndimage.uniform_filter over
+    |I_L - I_R(u - d)| of the same prefiltered images, d in [min_disparity, min_disparity + num_disparities)."""
+    r = m.block_size // 2
+    pl = np.pad(m._prefilter(left.astype(np.float32)).astype(float), r, mode="reflect")
+    pr = np.pad(m._prefilter(right.astype(np.float32)).astype(float), r, mode="reflect")
+    costs = []
+    ds = range(m.min_disparity, m.min_disparity + m.num_disparities)
+    for d in ds:
+        diff = np.full_like(pl, 1e9)
+        diff[:, d:] = np.abs(pl[:, d:] - pr[:, : pl.shape[1] - d])
+        costs.append(ndimage.uniform_filter(diff, m.block_size, mode="constant")[r:-r, r:-r])
+    return m.min_disparity + np.argmin(np.stack(costs), axis=0).astype(float)
+
+
+def _noisy_pair() -> tuple[np.ndarray, np.ndarray]:
     left, right = _shifted_pair(5, h=40, w=80, seed=3)
     noise = np.random.default_rng(1).integers(0, 12, left.shape)
-    right = np.clip(right.astype(int) + noise, 0, 255).astype(np.uint8)
+    return left, np.clip(right.astype(int) + noise, 0, 255).astype(np.uint8)
+
+
+def test_wta_matches_brute_force_sad_oracle() -> None:
+    """With every check off, the disparity is the argmin of the brute-force SAD."""
+    left, right = _noisy_pair()
     m = SADMatcher(num_disparities=12, block_size=5, texture_threshold=0, uniqueness_ratio=0,
                    lr_max_diff=None, subpixel=False, n_threads=1)
     got = m.compute(left, right).disparity
-    pl = np.pad(m._prefilter(left.astype(np.float32)).astype(float), 2, mode="reflect")
-    pr = np.pad(m._prefilter(right.astype(np.float32)).astype(float), 2, mode="reflect")
-    costs = []
-    for d in range(12):
-        diff = np.full_like(pl, 1e9)
-        diff[:, d:] = np.abs(pl[:, d:] - pr[:, : pl.shape[1] - d])
-        costs.append(ndimage.uniform_filter(diff, 5, mode="constant")[2:-2, 2:-2])
-    want = np.argmin(np.stack(costs), axis=0).astype(float)
+    want = _brute_force_wta(m, left, right)
     # Columns u < d + M see the padding differently; compare where every candidate is inside.
     assert np.array_equal(got[:, 16:], want[:, 16:])
+
+
+def test_min_disparity_matches_brute_force_sad_oracle() -> None:
+    """min_disparity = 3 searches d in [3, 15): the same oracle over that range. Columns 0-2 have
+    no partner at any candidate (u - d < 0) and must be holes, with the checks on as well."""
+    left, right = _noisy_pair()
+    m = SADMatcher(num_disparities=12, min_disparity=3, block_size=5, texture_threshold=0,
+                   uniqueness_ratio=0, lr_max_diff=None, subpixel=False, n_threads=1)
+    got = m.compute(left, right).disparity
+    assert np.array_equal(got[:, 19:], _brute_force_wta(m, left, right)[:, 19:])
+    assert np.all(np.isnan(got[:, :3]))
+    checked = SADMatcher(num_disparities=12, min_disparity=3, n_threads=1).compute(left, right).disparity
+    assert np.all(np.isnan(checked[:, :3]))
+    assert np.nanmedian(checked[8:-8, 24:-8]) == pytest.approx(5.0, abs=0.25)
 
 
 def test_subpixel_shift() -> None:
