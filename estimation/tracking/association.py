@@ -119,6 +119,9 @@ def gnn(
     empty = np.zeros(0, dtype=np.int64)
     if len(pairs) == 0:
         return Assignment(empty, empty, empty)
+    if (np.bincount(pairs.rows).max() == 1 and np.bincount(pairs.cols).max() == 1):
+        # No track or detection in two pairs: every component is one pair, all chosen.
+        return Assignment(pairs.rows, pairs.cols, np.arange(len(pairs), dtype=np.int64))
     lab = components(pairs)
     pairs_per_comp = np.bincount(lab, minlength=len(pairs))
     chosen: list[NDArray[np.int64]] = [np.flatnonzero(pairs_per_comp[lab] == 1)]

@@ -111,6 +111,9 @@ class ExistenceModel:
         """
         if p_yes.size == 0:
             return p_yes
-        lik = self.likelihoods(detected, class_probability, missed)
-        num = lik[:, 0] * p_yes
-        return num / (num + lik[:, 1] * (1.0 - p_yes))
+        # The rows of :meth:`likelihoods` without building the (N, 2) array.
+        c = np.clip(class_probability, self.clip, 1.0 - self.clip)
+        l_yes = np.where(missed, 1.0 - self.detection_probability, np.where(detected, c, 1.0))
+        l_no = np.where(missed, 1.0 - self.repeat_probability, np.where(detected, 1.0 - c, 1.0))
+        num = l_yes * p_yes
+        return num / (num + l_no * (1.0 - p_yes))

@@ -8,15 +8,18 @@ Mahalanobis distance to the predicted measurement is below a chi-square quantile
 
 with :math:`S_i = H P_i H^\top + R` the innovation covariance and :math:`P_G` the
 gate probability. Pairs are kept in a sparse form (rows, cols, d2) so that
-association scales to thousands of tracks: a KD-tree over the detections first
-finds, for each track, the detections within the Euclidean radius that bounds
-its ellipse (:math:`\sqrt{\lambda_{\max}(S_i)\,\gamma}`), and only those pairs get a
-Mahalanobis distance.
+association scales to thousands of tracks: only the detections within the
+Euclidean radius that bounds each track's ellipse
+(:math:`r_i = \sqrt{\lambda_{\max}(S_i)\,\gamma}`) get a Mahalanobis distance.
+Candidates come from one sort of the detections by :math:`x` (each track's strip
+:math:`|x_j - \hat x_i| \le r_i`), which for a few hundred targets costs a fraction
+of building a KD-tree; a KD-tree takes over when the strips are crowded.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -26,7 +29,7 @@ from scipy.stats import chi2
 from estimation._validation import as_finite_array
 from estimation.errors import ValidationError
 
-__all__ = ["GatedPairs", "chi2_threshold", "gate", "mahalanobis2_dense"]
+__all__ = ["GatedPairs", "chi2_threshold", "gate", "gate_2d", "mahalanobis2_dense"]
 
 _DENSE_LIMIT = 4096
 """Below this many track-detection pairs a dense computation beats the KD-tree."""
@@ -106,12 +109,19 @@ def gate(
     threshold : float
         :math:`\gamma`, e.g. from :func:`chi2_threshold`.
     use_kdtree : bool, optional
-        Force (True) or forbid (False) KD-tree pre-gating; by default it is used
-        when :math:`N M` exceeds a few thousand.
+        Force (True) KD-tree pre-gating or a dense all-pairs computation (False).
+        By default, for :math:`m = 2`, candidates come from a sweep over the
+        detections sorted by :math:`x` (each track's strip
+        :math:`|x_j - \hat x_i| \le r_i` of the bounding radius below), with the
+        KD-tree only when the strips hold very many candidates; for other
+        :math:`m` the KD-tree is used when :math:`N M` exceeds a few thousand.
+        Every choice gives the same pairs, in the same (track, detection) order,
+        with the same :math:`d^2`.
 
     Returns
     -------
     GatedPairs
+        Pairs sorted by track, then detection index.
     """
     zp = as_finite_array(z_pred, "z_pred", (None, None))
     n, m = zp.shape
@@ -122,55 +132,133 @@ def gate(
     zz = as_finite_array(zz, "z", (None, m))
     if not threshold > 0:
         raise ValidationError(f"threshold: expected a gate threshold > 0, got {threshold}")
+    if m == 2:
+        method: Literal["kdtree", "dense"] | None = (
+            None if use_kdtree is None else ("kdtree" if use_kdtree else "dense")
+        )
+        return gate_2d(zp, ss[:, 0, 0], ss[:, 0, 1], ss[:, 1, 1], zz, threshold, method)
     empty_i = np.zeros(0, dtype=np.int64)
     if n == 0:
         return GatedPairs(empty_i, empty_i, np.zeros(0), np.zeros(0), 0, len(zz))
-    if m == 2:
-        # Closed forms for 2x2: a batched LAPACK call costs more than the arithmetic.
-        a, b, d = ss[:, 0, 0], ss[:, 0, 1], ss[:, 1, 1]
-        det = a * d - b * b
-        if not np.all(det > 0):
-            raise ValidationError("S: expected positive-definite innovation covariances")
-        log_det = np.log(det)
-        s_inv = np.empty_like(ss)
-        s_inv[:, 0, 0], s_inv[:, 1, 1] = d / det, a / det
-        s_inv[:, 0, 1] = s_inv[:, 1, 0] = -b / det
-        lam_max = 0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + b * b)
-    else:
-        chol = np.linalg.cholesky(ss)
-        log_det = 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)
-        s_inv = np.asarray(np.linalg.inv(ss), dtype=np.float64)
-        lam_max = np.asarray(np.linalg.eigvalsh(ss)[:, -1], dtype=np.float64)
+    chol = np.linalg.cholesky(ss)
+    log_det = 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)
+    s_inv = np.asarray(np.linalg.inv(ss), dtype=np.float64)
     if len(zz) == 0:
         return GatedPairs(empty_i, empty_i, np.zeros(0), log_det, n, 0)
     if use_kdtree is None:
         use_kdtree = n * len(zz) > _DENSE_LIMIT
     if not use_kdtree:
-        if m == 2:
-            nx = zz[None, :, 0] - zp[:, None, 0]
-            ny = zz[None, :, 1] - zp[:, None, 1]
-            d2 = (s_inv[:, 0, 0, None] * nx * nx + 2.0 * s_inv[:, 0, 1, None] * nx * ny
-                  + s_inv[:, 1, 1, None] * ny * ny)
-        else:
-            d2 = mahalanobis2_dense(zp, s_inv, zz)
+        d2 = mahalanobis2_dense(zp, s_inv, zz)
         rows, cols = np.nonzero(d2 <= threshold)
         return GatedPairs(
             rows.astype(np.int64), cols.astype(np.int64), d2[rows, cols], log_det, n, len(zz)
         )
     # The gate ellipse lies inside the ball of radius sqrt(lambda_max * gamma).
-    radius = np.sqrt(lam_max * threshold)
-    tree = cKDTree(zz)
-    rows, cols = _ball_pairs(tree, zp, radius, len(zz))
+    lam_max = np.asarray(np.linalg.eigvalsh(ss)[:, -1], dtype=np.float64)
+    rows, cols = _ball_pairs(cKDTree(zz), zp, np.sqrt(lam_max * threshold), len(zz))
     nu = zz[cols] - zp[rows]
-    si = s_inv[rows]
-    if m == 2:
-        d2 = (si[:, 0, 0] * nu[:, 0] ** 2 + 2.0 * si[:, 0, 1] * nu[:, 0] * nu[:, 1]
-              + si[:, 1, 1] * nu[:, 1] ** 2)
-    else:
-        d2 = np.einsum("pi,pij,pj->p", nu, si, nu)
+    d2 = np.einsum("pi,pij,pj->p", nu, s_inv[rows], nu)
     keep = d2 <= threshold
-    return GatedPairs(rows[keep], cols[keep], d2[keep], log_det, n, len(zz))
+    return _canonical(rows[keep], cols[keep], d2[keep], log_det, n, len(zz))
 
+
+def gate_2d(
+    z_pred: NDArray[np.float64],
+    s00: NDArray[np.float64],
+    s01: NDArray[np.float64],
+    s11: NDArray[np.float64],
+    z: NDArray[np.float64],
+    threshold: float,
+    method: Literal["sweep", "kdtree", "dense"] | None = None,
+) -> GatedPairs:
+    r""":func:`gate` for 2-D measurements given the entries of each :math:`S_i`, unchecked.
+
+    The tracker's fast path: inputs are trusted (finite, right shapes). Closed forms
+    replace the batched LAPACK calls, which cost more than the arithmetic for 2x2:
+
+    .. math::
+        |S| = s_{00}s_{11} - s_{01}^2, \quad
+        d^2 = \frac{s_{11}\nu_x^2 - 2 s_{01}\nu_x\nu_y + s_{00}\nu_y^2}{|S|}, \quad
+        \lambda_{\max} = \tfrac12(s_{00}+s_{11}) + \sqrt{\tfrac14(s_{00}-s_{11})^2 + s_{01}^2}.
+
+    Parameters
+    ----------
+    z_pred : ndarray, shape (N, 2)
+    s00, s01, s11 : ndarray, shape (N,)
+        Entries of :math:`S_i`.
+    z : ndarray, shape (M, 2)
+    threshold : float
+    method : {"sweep", "kdtree", "dense"}, optional
+        Candidate search (see :func:`gate`); default the sweep, or the KD-tree when
+        the sweep's strips hold more than about a million candidates.
+
+    Raises
+    ------
+    ValidationError
+        If an :math:`S_i` is not positive definite.
+    """
+    n, m = z_pred.shape[0], z.shape[0]
+    det = s00 * s11 - s01 * s01
+    if not np.all(det > 0):
+        raise ValidationError("S: expected positive-definite innovation covariances")
+    log_det = np.log(det)
+    if n == 0 or m == 0:
+        empty_i = np.zeros(0, dtype=np.int64)
+        return GatedPairs(empty_i, empty_i, np.zeros(0), log_det, n, m)
+    if method == "dense":
+        rows = np.repeat(np.arange(n, dtype=np.int64), m)
+        cols = np.tile(np.arange(m, dtype=np.int64), n)
+    else:
+        # The gate ellipse lies inside the ball of radius sqrt(lambda_max * gamma).
+        lam_max = 0.5 * (s00 + s11) + np.sqrt(0.25 * (s00 - s11) ** 2 + s01 * s01)
+        radius = np.sqrt(lam_max * threshold)
+        found = None if method == "kdtree" else _strip_pairs(z_pred, radius, z)
+        rows, cols = found if found is not None else _ball_pairs(cKDTree(z), z_pred, radius, m)
+    nx = z[cols, 0] - z_pred[rows, 0]
+    ny = z[cols, 1] - z_pred[rows, 1]
+    d2 = (s11[rows] * nx * nx - 2.0 * s01[rows] * nx * ny + s00[rows] * ny * ny) / det[rows]
+    keep = d2 <= threshold
+    return _canonical(rows[keep], cols[keep], d2[keep], log_det, n, m)
+
+
+def _canonical(
+    rows: NDArray[np.int64],
+    cols: NDArray[np.int64],
+    d2: NDArray[np.float64],
+    log_det: NDArray[np.float64],
+    n: int,
+    m: int,
+) -> GatedPairs:
+    """Pairs sorted by (track, detection), so that every search gives the same order."""
+    order = np.argsort(rows * m + cols, kind="stable")
+    return GatedPairs(rows[order], cols[order], d2[order], log_det, n, m)
+
+
+_SWEEP_MAX_PAIRS = 1 << 20
+"""Most candidates the x-sweep may produce before the KD-tree takes over."""
+
+
+def _strip_pairs(
+    centres: NDArray[np.float64], radius: NDArray[np.float64], z: NDArray[np.float64]
+) -> tuple[NDArray[np.int64], NDArray[np.int64]] | None:
+    r"""All (track, detection) pairs with :math:`|x_j - x_i| \le r_i`, or None if too many.
+
+    One sort of the detections by :math:`x` and two binary searches per track give
+    each track's strip; the strips are expanded into pairs without a Python loop.
+    A superset of the pairs inside each track's ball.
+    """
+    order = np.argsort(z[:, 0], kind="stable")
+    xs = z[order, 0]
+    lo = np.searchsorted(xs, centres[:, 0] - radius, side="left")
+    hi = np.searchsorted(xs, centres[:, 0] + radius, side="right")
+    counts = hi - lo
+    total = int(counts.sum())
+    if total > _SWEEP_MAX_PAIRS:
+        return None
+    rows = np.repeat(np.arange(centres.shape[0], dtype=np.int64), counts)
+    first = np.cumsum(counts) - counts
+    pos = np.arange(total, dtype=np.int64) - np.repeat(first - lo, counts)
+    return rows, order[pos].astype(np.int64)
 
 
 _K_NEAREST = 8

@@ -135,40 +135,51 @@ class Kinematics:
                 self._combined = self._state.combined()
         return self._combined
 
-    def _bank_for(self, r: Array) -> tuple[KalmanFilterBank, bool]:
+    def _bank_for(self, r: Array, common: Array | None = None) -> tuple[KalmanFilterBank, bool]:
         """A bank whose model R is the common covariance of ``r`` (A, 2, 2), if there is one.
 
         Returns the bank and whether per-track R must still be passed. Detectors
         usually report one fixed covariance; a bank built on it skips the per-call
-        check of N covariance matrices.
+        check of N covariance matrices. ``common``, when the caller already knows
+        the shared covariance (2, 2), saves the comparison.
         """
-        if not np.all(r == r[0]):
-            return self._bank, True
-        key = tuple(r[0].ravel().tolist())
+        if common is None:
+            if not np.all(r == r[0]):
+                return self._bank, True
+            common = r[0]
+        key = tuple(common.ravel().tolist())
         bank = self._fixed_r.get(key)
         if bank is None:
             if len(self._fixed_r) >= _MAX_CACHED_STEPS:
                 self._fixed_r.clear()
-            bank = KalmanFilterBank(self.models[0], PositionMeasurement(r[0]))
+            bank = KalmanFilterBank(self.models[0], PositionMeasurement(common))
             self._fixed_r[key] = bank
         return bank, False
 
-    def update(self, tracks: NDArray[np.int64], z: Array, r: Array) -> None:
-        """Kalman-update the listed tracks with measurements (A, 2) and covariances (A, 2, 2)."""
+    def update(
+        self, tracks: NDArray[np.int64], z: Array, r: Array, common_r: Array | None = None
+    ) -> None:
+        """Kalman-update the listed tracks with measurements (A, 2) and covariances (A, 2, 2).
+
+        ``common_r`` (2, 2): the covariance every row of ``r`` equals, if known.
+        """
         if tracks.size == 0:
             return
         mask = np.zeros(self.n, dtype=bool)
         mask[tracks] = True
         zz = np.zeros((self.n, 2))
-        rr = np.broadcast_to(np.eye(2), (self.n, 2, 2)).copy()
-        zz[tracks], rr[tracks] = z, r
+        zz[tracks] = z
         if self.n_modes == 1:
-            bank, rr_arg = self._bank_for(r)
-            m, p = bank.update(
-                self._state.means[:, 0], self._state.covs[:, 0], zz, mask, rr if rr_arg else None
-            )
+            bank, per_track = self._bank_for(r, common_r)
+            rr = None
+            if per_track:
+                rr = np.broadcast_to(np.eye(2), (self.n, 2, 2)).copy()
+                rr[tracks] = r
+            m, p = bank.update(self._state.means[:, 0], self._state.covs[:, 0], zz, mask, rr)
             self._set(m[:, None], p[:, None], self._state.probs)
         else:
+            rr = np.broadcast_to(np.eye(2), (self.n, 2, 2)).copy()
+            rr[tracks] = r
             self._state = self._imm(0.0).update(self._state, zz, mask, rr)
             self._combined = None
 

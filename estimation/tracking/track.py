@@ -118,6 +118,12 @@ class Track:
         return float(np.hypot(self.mean[2], self.mean[3]))
 
 
+_ARRAY_FIELDS = (
+    "ids", "means", "covs", "scores", "existence", "age", "hits", "misses",
+    "first_seen", "last_seen", "headings", "heading_spreads",
+)
+
+
 def _ro(a: NDArray[np.generic]) -> NDArray[np.generic]:
     out = np.array(a, copy=True)
     out.setflags(write=False)
@@ -170,11 +176,22 @@ class TrackReport(Sequence[Track]):
     mode_probs: tuple[Array | None, ...]
 
     def __post_init__(self) -> None:
-        for name in (
-            "ids", "means", "covs", "scores", "existence", "age", "hits", "misses",
-            "first_seen", "last_seen", "headings", "heading_spreads",
-        ):
+        for name in _ARRAY_FIELDS:
             object.__setattr__(self, name, _ro(getattr(self, name)))
+
+    @classmethod
+    def _adopt(cls, **fields: object) -> TrackReport:
+        """A report that takes ownership of freshly made arrays (made read-only, not copied).
+
+        For the tracker, which builds every array of a report anew each scan: the
+        defensive copies of ``__init__`` would double the cost of reporting.
+        """
+        obj = cls.__new__(cls)
+        for name, value in fields.items():
+            object.__setattr__(obj, name, value)
+        for name in _ARRAY_FIELDS:
+            getattr(obj, name).setflags(write=False)
+        return obj
 
     @property
     def positions(self) -> Array:

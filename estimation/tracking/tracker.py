@@ -23,6 +23,7 @@ repeated stamp is a second scan at the same time (:math:`\Delta t = 0`).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
@@ -38,7 +39,7 @@ from estimation.orientation import scheme as scheme_by_name
 from estimation.tracking.association import gnn, jpda
 from estimation.tracking.detection import Detection
 from estimation.tracking.existence import ExistenceModel
-from estimation.tracking.gating import GatedPairs, chi2_threshold, gate
+from estimation.tracking.gating import GatedPairs, chi2_threshold, gate_2d
 from estimation.tracking.heading import HeadingModel
 from estimation.tracking.kinematics import Kinematics
 from estimation.tracking.legs import pair_legs
@@ -223,6 +224,10 @@ class _Scan:
     p: Array
     orient: Array | None
     has_orient: NDArray[np.bool_]
+    r_mean: Array
+    """Mean detection covariance (2, 2), used for every track's gate."""
+    r_common: Array | None
+    """The covariance (2, 2) when every detection has the same one, else None."""
 
 
 class Tracker:
@@ -278,6 +283,7 @@ class Tracker:
         self.n_ignored = 0
         """Detections whose label no class tracks (counted, not used)."""
         self._deleted: list[int] = []
+        self._checked_r: Array | None = None
 
     # -- public ------------------------------------------------------------------
 
@@ -369,10 +375,14 @@ class Tracker:
         z = as_finite_array(z.reshape(0, 2) if z.size == 0 else z, "positions", (None, 2))
         m = z.shape[0]
         r = as_finite_array(covariance, "covariance")
-        if r.shape == (2, 2):
-            r = np.broadcast_to(r, (m, 2, 2))
-        r = as_finite_array(r, "covariance", (m, 2, 2))
-        check_symmetric_psd(r, "covariance")
+        common = r.shape == (2, 2)
+        if not common:
+            r = as_finite_array(r, "covariance", (m, 2, 2))
+            check_symmetric_psd(r, "covariance")
+        elif self._checked_r is None or not np.array_equal(r, self._checked_r):
+            # A detector reports one covariance scan after scan: check it once.
+            check_symmetric_psd(r, "covariance")
+            self._checked_r = r.copy()
         p = np.ones(m) if class_probability is None else as_finite_array(
             class_probability, "class_probability", (m,)
         )
@@ -389,6 +399,8 @@ class Tracker:
                 z, r = world_from_sensor(z, r, pose)
             elif frame != "world":
                 raise ValidationError(f"frame: expected 'sensor' or 'world', got {frame!r}")
+            r_common = np.array(r) if common else None
+            r_full = np.broadcast_to(r_common, (m, 2, 2)) if r_common is not None else np.array(r)
             orient, has = None, np.zeros(m, dtype=bool)
             if c.heading is not None:
                 n_cls = c.heading.scheme.n_classes
@@ -397,11 +409,15 @@ class Tracker:
                 else:
                     orient = as_finite_array(orientation_probs, "orientation_probs", (m, n_cls))
                     has[:] = True
-            groups[hit[0]] = _Scan(np.array(z), np.array(r), p, orient, has)
+            groups[hit[0]] = _Scan(
+                np.array(z), r_full, p, orient, has,
+                r_full.mean(axis=0) if r_common is None else r_common, r_common,
+            )
         return self._advance(groups, t, pose)
 
     def _check_time_pose(self, t: float, sensor_pose: ArrayLike | None) -> tuple[float, Array]:
-        t = float(as_finite_array(t, "t", ()))
+        if type(t) is not float or not math.isfinite(t):
+            t = float(as_finite_array(t, "t", ()))
         if self._t is not None and t < self._t:
             raise TimeOrderError(f"t: expected a time >= {self._t} s (the previous scan), got {t}")
         pose = self._pose if sensor_pose is None else as_finite_array(
@@ -501,40 +517,50 @@ class Tracker:
                     )
                 orient[i] = d.orientation_probs
                 has[i] = True
-        return _Scan(z, r, p, orient, has)
+        common = bool(np.all(r == r[0]))
+        return _Scan(z, r, p, orient, has, r[0] if common else r.mean(axis=0), r[0] if common else None)
 
     def _step_class(self, k: int, c: ObjectClass, scan: _Scan | None, dt: float, t: float) -> None:
         tr = self._tracks[k]
-        if tr.n:
-            tr.kin.predict(dt)
-            if tr.heading is not None and c.heading is not None:
-                tr.heading = c.heading.predict(tr.heading, dt)
-            tr.existence = c.existence.predict(tr.existence, dt)
-            tr.age += 1
+        if tr.n == 0:
+            if scan is not None:
+                self._birth(k, c, scan, np.arange(scan.z.shape[0]), t)
+            return
+        tr.kin.predict(dt)
+        if tr.heading is not None and c.heading is not None:
+            tr.heading = c.heading.predict(tr.heading, dt)
+        tr.existence = c.existence.predict(tr.existence, dt)
+        tr.age += 1
         n_det = 0 if scan is None else scan.z.shape[0]
         hit = np.zeros(tr.n, dtype=bool)
         det_of_track = np.full(tr.n, -1, dtype=np.int64)
         det_used = np.zeros(n_det, dtype=bool)
         d2 = np.zeros(tr.n)
         log_det = np.zeros(tr.n)
-        if tr.n and scan is not None:
+        if scan is not None:
             if c.association == "gnn":
+                pairs = self._gate(tr, c, scan)
+                log_det = pairs.log_det_s
                 # Confirmed tracks choose first; tentative ones (wide covariances, so
                 # small Mahalanobis distances to far detections) get what is left.
-                for group in (tr.status == _CONFIRMED, tr.status != _CONFIRMED):
-                    rows, free = np.flatnonzero(group), np.flatnonzero(~det_used)
-                    if rows.size == 0 or free.size == 0:
+                # Both solve over their subset of one gating pass: a pair's d2 does
+                # not depend on which other tracks or detections are gated with it.
+                confirmed = tr.status == _CONFIRMED
+                for group in (confirmed, ~confirmed):
+                    sel = group[pairs.rows] & ~det_used[pairs.cols]
+                    if not sel.any():
                         continue
-                    pairs = self._gate(tr, c, scan, rows, free)
-                    a = gnn(pairs)
-                    tk, dk = rows[a.tracks], free[a.detections]
-                    hit[tk] = True
-                    det_of_track[tk] = dk
-                    det_used[dk] = True
-                    d2[tk] = pairs.d2[a.pair_index]
-                    log_det[tk] = pairs.log_det_s[a.tracks]
+                    sub = GatedPairs(
+                        pairs.rows[sel], pairs.cols[sel], pairs.d2[sel], log_det, tr.n, n_det
+                    )
+                    a = gnn(sub)
+                    hit[a.tracks] = True
+                    det_of_track[a.tracks] = a.detections
+                    det_used[a.detections] = True
+                    d2[a.tracks] = sub.d2[a.pair_index]
                 done = np.flatnonzero(hit)
-                tr.kin.update(done, scan.z[det_of_track[done]], scan.r[det_of_track[done]])
+                dk = det_of_track[done]
+                tr.kin.update(done, scan.z[dk], scan.r[dk], scan.r_common)
             else:
                 pairs = self._gate(tr, c, scan)
                 w = jpda(pairs, c.detection_probability, c.clutter_density, c.gate_probability)
@@ -546,38 +572,31 @@ class Tracker:
                 d2[best >= 0] = pairs.d2[best[best >= 0]]
                 log_det = pairs.log_det_s.copy()
                 det_used[pairs.cols] = True
-        if tr.n:
-            self._update_beliefs(tr, c, scan, hit, det_of_track)
-            in_view = self._in_view(tr)
-            missed = ~hit & in_view
-            tr.score += np.where(
-                hit | missed,
-                score_increment(hit, d2, log_det, c.detection_probability, c.clutter_density),
-                0.0,
-            )
-            tr.history = c.policy.push(tr.history, hit)
-            tr.hits += hit
-            tr.misses = np.where(hit, 0, tr.misses + missed)
-            tr.last_seen = np.where(hit, t, tr.last_seen)
-            self._manage(tr, c, t)
+        self._update_beliefs(tr, c, scan, hit, det_of_track)
+        in_view = self._in_view(tr)
+        missed = ~hit & in_view
+        tr.score += np.where(
+            hit | missed,
+            score_increment(hit, d2, log_det, c.detection_probability, c.clutter_density),
+            0.0,
+        )
+        tr.history = c.policy.push(tr.history, hit)
+        tr.hits += hit
+        tr.misses = np.where(hit, 0, tr.misses + missed)
+        tr.last_seen = np.where(hit, t, tr.last_seen)
+        self._manage(tr, c, t)
         if scan is not None and (~det_used).any():
             self._birth(k, c, scan, np.flatnonzero(~det_used), t)
 
-    def _gate(
-        self,
-        tr: _Tracks,
-        c: ObjectClass,
-        scan: _Scan,
-        rows: NDArray[np.int64] | None = None,
-        cols: NDArray[np.int64] | None = None,
-    ) -> GatedPairs:
-        """Gate tracks ``rows`` against detections ``cols`` (all by default); the
-        innovation covariance uses the scan's mean detection covariance."""
+    def _gate(self, tr: _Tracks, c: ObjectClass, scan: _Scan) -> GatedPairs:
+        r"""Gate every track against every detection; the innovation covariance
+        :math:`S = P_{xy} + \bar R` uses the scan's mean detection covariance."""
         mean, cov = tr.kin.combined()
-        z, r = (scan.z, scan.r) if cols is None else (scan.z[cols], scan.r[cols])
-        if rows is not None:
-            mean, cov = mean[rows], cov[rows]
-        return gate(mean[:, :2], cov[:, :2, :2] + r.mean(axis=0), z, c._gate)
+        r = scan.r_mean
+        return gate_2d(
+            mean[:, :2], cov[:, 0, 0] + r[0, 0], cov[:, 0, 1] + r[0, 1], cov[:, 1, 1] + r[1, 1],
+            scan.z, c._gate,
+        )
 
     def _update_beliefs(
         self,
@@ -702,8 +721,11 @@ class Tracker:
             headings = np.mod(headings - self._pose[2] + np.pi, 2 * np.pi) - np.pi
         modes = tr.kin.mode_probs()
         mprobs: list[Array | None] = [None] * n if modes is None else list(modes[sel])
-        status = tuple(_STATUS[s] for s in tr.status[sel].tolist())
-        return TrackReport(
+        if include_tentative:
+            status = tuple(map(_STATUS.__getitem__, tr.status.tolist()))
+        else:
+            status = (TrackStatus.CONFIRMED,) * n
+        return TrackReport._adopt(
             stamp=0.0 if self._t is None else self._t, frame=frame, ids=tr.ids[sel],
             labels=(c.label,) * n, means=mean, covs=cov, status=status, scores=tr.score[sel],
             existence=tr.existence[sel], age=tr.age[sel], hits=tr.hits[sel],
@@ -736,7 +758,7 @@ def _concat_reports(parts: list[TrackReport], stamp: float, frame: str) -> Track
     def tup(name: str) -> tuple[object, ...]:
         return tuple(x for p in parts for x in getattr(p, name))
 
-    return TrackReport(
+    return TrackReport._adopt(
         stamp=stamp, frame=frame, ids=cat("ids"), labels=tup("labels"),  # type: ignore[arg-type]
         means=cat("means").reshape(-1, 4), covs=cat("covs").reshape(-1, 4, 4),  # type: ignore[arg-type]
         status=tup("status"), scores=cat("scores"), existence=cat("existence"),  # type: ignore[arg-type]

@@ -346,6 +346,46 @@ def test_step_arrays_equals_step_on_detection_objects() -> None:
         a.step_arrays(np.zeros((2, 2)), 2.0, np.eye(3))
     with pytest.raises(NonFiniteError, match="positions"):
         a.step_arrays([[np.nan, 0.0]], 2.0, R)
+    # The common covariance is checked once, but a different one is checked again.
+    with pytest.raises(ValidationError, match="covariance"):
+        a.step_arrays(np.zeros((1, 2)), 2.0, [[1.0, 0.5], [0.0, 1.0]])
+    with pytest.raises(ValidationError, match="covariance"):
+        a.step_arrays(np.zeros((1, 2)), 2.0, -R)
+
+
+def test_tracks_do_not_depend_on_the_gating_search(monkeypatch: pytest.MonkeyPatch) -> None:
+    # A seeded scene of 40 CV targets and 6 clutter points a scan (births, confirmations,
+    # deletions, conflicts): the tracker with its default x-sweep gating must report
+    # exactly what it reports with the dense all-pairs gate (the definition).
+    import estimation.tracking.tracker as tracker_module
+    from estimation.tracking.gating import gate_2d
+
+    rng = np.random.default_rng(11)
+    x = np.column_stack([rng.uniform(0, 12, (40, 2)), rng.normal(0, 0.8, (40, 2))])
+    scans = []
+    for _ in range(45):
+        seen = rng.random(40) < 0.9
+        z = x[seen, :2] + rng.normal(0, 0.05, (int(seen.sum()), 2))
+        scans.append(np.vstack([z, rng.uniform(0, 12, (6, 2))]))
+        x[:, :2] += DT * x[:, 2:]
+
+    def run() -> list[tuple[list[int], np.ndarray, np.ndarray]]:
+        tr = Tracker([_cv()], include_tentative=True)
+        return [
+            (r.ids.tolist(), r.means.copy(), r.scores.copy())
+            for r in (tr.step_arrays(z, k * DT, R) for k, z in enumerate(scans))
+        ]
+
+    default = run()
+    monkeypatch.setattr(
+        tracker_module, "gate_2d", lambda *a: gate_2d(*a, method="dense")  # type: ignore[misc]
+    )
+    dense = run()
+    assert any(len(ids) > 40 for ids, _, _ in default)  # tentative tracks from clutter exist
+    for (ia, ma, sa), (ib, mb, sb) in zip(default, dense, strict=True):
+        assert ia == ib
+        np.testing.assert_array_equal(ma, mb)
+        np.testing.assert_array_equal(sa, sb)
 
 
 def test_tracks_out_of_view_are_not_counted_as_missed() -> None:

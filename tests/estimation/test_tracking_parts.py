@@ -13,7 +13,7 @@ from estimation.errors import NonFiniteError, ShapeError, ValidationError
 from estimation.orientation import SIX_CLASS
 from estimation.tracking import Detection, HeadingModel, ManagementPolicy, gate, gnn, jpda, pair_legs
 from estimation.tracking.existence import ExistenceModel
-from estimation.tracking.gating import chi2_threshold
+from estimation.tracking.gating import chi2_threshold, gate_2d
 from estimation.tracking.heading import neighbour_confusion
 from estimation.tracking.management import score_increment
 
@@ -50,6 +50,58 @@ def test_kdtree_gate_equals_dense_gate(seed: int, n: int, m: int) -> None:
     key_d = sorted(zip(dense.rows.tolist(), dense.cols.tolist(), strict=True))
     key_t = sorted(zip(tree.rows.tolist(), tree.cols.tolist(), strict=True))
     assert key_d == key_t
+
+
+def _random_gate_problem(seed: int, n: int, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    zp = rng.uniform(0, 5, (n, 2))
+    a = rng.normal(0, 0.3, (n, 2, 2))
+    s = a @ a.transpose(0, 2, 1) + 0.01 * np.eye(2)
+    # Some detections share an x (ties at the sweep's strip ends).
+    k = min(n, m // 4)
+    z = np.vstack([rng.uniform(0, 5, (m, 2)), np.column_stack([zp[:k, 0], rng.uniform(0, 5, k)])])
+    return zp, s, z
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 10_000), st.integers(0, 40), st.integers(0, 40))
+def test_sweep_kdtree_and_dense_give_identical_pairs(seed: int, n: int, m: int) -> None:
+    # Every candidate search must give the same pairs in the same (track, detection)
+    # order with bit-identical d2, so the tracker's result cannot depend on the search.
+    zp, s, z = _random_gate_problem(seed, n, m)
+    s00, s01, s11 = s[:, 0, 0], s[:, 0, 1], s[:, 1, 1]
+    out = [gate_2d(zp, s00, s01, s11, z, 9.21, method) for method in ("sweep", "kdtree", "dense")]
+    for other in out[1:]:
+        assert out[0].rows.tolist() == other.rows.tolist()
+        assert out[0].cols.tolist() == other.cols.tolist()
+        assert out[0].d2.tolist() == other.d2.tolist()
+    # The dense path is the definition: d2 = nu^T S^-1 nu over all pairs (numpy solve).
+    nu = z[None, :, :] - zp[:, None, :]
+    d2 = np.einsum("nmi,nmi->nm", nu, np.linalg.solve(s[:, None], nu[..., None])[..., 0]) if n and len(z) else None
+    if d2 is not None:
+        rows, cols = np.nonzero(d2 <= 9.21)
+        near = np.abs(d2 - 9.21) < 1e-9  # pairs on the boundary may go either way
+        keep = ~near[rows, cols]
+        got = set(zip(out[0].rows.tolist(), out[0].cols.tolist(), strict=True))
+        assert set(zip(rows[keep].tolist(), cols[keep].tolist(), strict=True)) <= got
+        np.testing.assert_allclose(out[0].d2, d2[out[0].rows, out[0].cols], rtol=1e-9, atol=1e-12)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 10_000), st.integers(1, 30), st.integers(1, 30))
+def test_gating_a_subset_equals_the_subset_of_gating_all(seed: int, n: int, m: int) -> None:
+    # The tracker gates once and lets confirmed, then tentative, tracks choose among
+    # their pairs; that equals gating each group against the free detections alone.
+    zp, s, z = _random_gate_problem(seed, n, m)
+    rng = np.random.default_rng(seed + 1)
+    rows = np.flatnonzero(rng.random(n) < 0.5)
+    cols = np.flatnonzero(rng.random(len(z)) < 0.5)
+    every = gate(zp, s, z, 9.21)
+    sel = np.isin(every.rows, rows) & np.isin(every.cols, cols)
+    sub = gate(zp[rows], s[rows], z[cols], 9.21)
+    assert rows[sub.rows].tolist() == every.rows[sel].tolist()
+    assert cols[sub.cols].tolist() == every.cols[sel].tolist()
+    assert sub.d2.tolist() == every.d2[sel].tolist()
 
 
 def test_gate_bad_input() -> None:
