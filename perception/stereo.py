@@ -221,7 +221,8 @@ def opencv_available() -> bool:
 
 def _box_valid(a: NDArray[Any], size: int, axis: int, dtype: type,
                out: NDArray[Any] | None = None,
-               scratch: tuple[NDArray[Any], NDArray[Any]] | None = None) -> NDArray[Any]:
+               scratch: tuple[NDArray[Any], NDArray[Any]] | None = None,
+               narrow: tuple[NDArray[Any], NDArray[Any], int] | None = None) -> NDArray[Any]:
     r"""Sums of ``size`` consecutive entries along ``axis`` (length ``n - size + 1``), into ``out`` if given.
 
     .. math:: S[i] = \sum_{j=0}^{size-1} a[i + j]
@@ -231,7 +232,10 @@ def _box_valid(a: NDArray[Any], size: int, axis: int, dtype: type,
     window sum, so uint16 is exact for windows of up to 257 bytes. ``scratch``,
     two flat ``dtype`` buffers of at least ``a.size`` entries, receives the
     partial sums in turn: fresh multi-MB temporaries per call cost page faults
-    that took longer than the additions themselves.
+    that took longer than the additions themselves. ``narrow = (buf0, buf1, vmax)``
+    keeps the partial sums in ``a``'s own (narrower) dtype as long as ``2^k vmax``
+    fits it, where ``vmax`` bounds the entries of ``a``: uint8 additions are
+    twice as fast as uint16 ones.
     """
     n = a.shape[axis]
     m = n - size + 1
@@ -241,6 +245,16 @@ def _box_valid(a: NDArray[Any], size: int, axis: int, dtype: type,
         idx[axis] = slice(start, stop)
         return x[tuple(idx)]
 
+    def buffer(pair: tuple[NDArray[Any], NDArray[Any]] | None,
+               shape: tuple[int, ...]) -> tuple[NDArray[Any] | None, tuple[NDArray[Any], NDArray[Any]] | None]:
+        if pair is None:
+            return None, None
+        return pair[0][: int(np.prod(shape))].reshape(shape), (pair[1], pair[0])
+
+    narrow_max = -1
+    narrow_pair: tuple[NDArray[Any], NDArray[Any]] | None = None
+    if narrow is not None:
+        narrow_pair, narrow_max = (narrow[0], narrow[1]), int(np.iinfo(a.dtype).max) // max(narrow[2], 1)
     result: NDArray[Any] | None = None
     cur, p, offset = a, 1, 0
     while p <= size:
@@ -257,13 +271,20 @@ def _box_valid(a: NDArray[Any], size: int, axis: int, dtype: type,
             offset += p
         if 2 * p <= size:
             length = cur.shape[axis]
-            lo, hi = take(cur, 0, length - p), take(cur, p, length)
-            if scratch is None:
-                cur = np.add(lo, hi, dtype=dtype, casting="unsafe")
+            shape = list(cur.shape)
+            shape[axis] = length - p
+            if 2 * p <= narrow_max:
+                buf, narrow_pair = buffer(narrow_pair, tuple(shape))
             else:
-                buf = scratch[0][: lo.size].reshape(lo.shape)
-                scratch = (scratch[1], scratch[0])
-                cur = np.add(lo, hi, out=buf, dtype=dtype, casting="unsafe")
+                if cur.dtype != dtype and scratch is not None:
+                    # Widen once with a plain cast; an addition that casts its
+                    # inputs on the fly runs through small buffers, 2-3x slower.
+                    wide, scratch = buffer(scratch, cur.shape)
+                    np.copyto(wide, cur, casting="unsafe")
+                    cur = wide
+                buf, scratch = buffer(scratch, tuple(shape))
+            cur = np.add(take(cur, 0, length - p), take(cur, p, length), out=buf,
+                         dtype=buf.dtype if buf is not None else dtype, casting="unsafe")
         p *= 2
     assert result is not None  # size >= 1
     return result
@@ -277,14 +298,14 @@ class _Workspace:
     in again, which cost more than the arithmetic (about 4x on Motorcycle).
     """
 
-    _DTYPES: dict[str, type] = {"diff": np.uint8, "low": np.uint8, "rows": np.uint16, "agg": np.uint16,
-                                "key": np.uint32, "below": np.bool_}
+    _DTYPES: dict[str, type] = {"diff": np.uint8, "low": np.uint8, "narrow": np.uint8, "rows": np.uint16,
+                                "agg": np.uint16, "key": np.uint32, "below": np.bool_}
 
     def __init__(self, n_d: int, rows_in: int, w_pad: int, w_img: int) -> None:
         n_in = n_d * rows_in * w_pad
         n_out = n_d * rows_in * w_pad + n_d
         self._flat: dict[str, NDArray[Any]] = {
-            name: np.empty(n_in if name in ("diff", "low", "rows") else n_out, dtype)
+            name: np.empty(n_in if name in ("diff", "low", "narrow", "rows") else n_out, dtype)
             for name, dtype in self._DTYPES.items()}
         self.scratch = (np.empty(n_in, np.uint16), np.empty(n_in, np.uint16))
 
@@ -461,19 +482,22 @@ class SADMatcher:
         diff = work.take("diff", shape_in)
         np.maximum(lft[None], shifted, out=diff)
         diff -= np.minimum(lft[None], shifted, out=work.take("low", shape_in))
-        # Horizontal sums on the flattened volume: windows that straddle two rows
-        # only touch the last b - 1 columns of a row, which are cut off.
-        flat = diff.reshape(-1)
-        rows_flat = work.take("rows", (flat.size,))
-        rows_flat[flat.size - b + 1:] = 0
-        _box_valid(flat, b, 0, np.uint16, out=rows_flat[: flat.size - b + 1], scratch=work.scratch)
-        # Vertical sums over the whole padded width keep every operand contiguous
-        # (numpy then runs one long loop per disparity); the last b - 1 columns of
-        # each row are junk and never reach the result.
+        # Vertical sums first, on the uint8 differences: sums of up to
+        # 255 // (2 cap) rows stay uint8 (4 rows for the default cap 31). They run
+        # over the whole padded width, which keeps every operand contiguous.
         n_in, w_pad = lft.shape
         n_r = n_in - b + 1
-        agg = _box_valid(rows_flat.reshape(shape_in), b, 1, np.uint16, out=work.take("agg", (n_d, n_r, w_pad)),
-                         scratch=work.scratch)
+        cols = _box_valid(diff, b, 1, np.uint16, out=work.take("rows", (n_d, n_r, w_pad)), scratch=work.scratch,
+                          narrow=(work.take("low", (diff.size,)), work.take("narrow", (diff.size,)),
+                                  2 * self.prefilter_cap))
+        # Horizontal sums on the flattened volume: windows that straddle two rows
+        # only touch the last b - 1 columns of a row, which are junk and never
+        # reach the result.
+        flat = cols.reshape(-1)
+        agg_flat = work.take("agg", (flat.size,))
+        agg_flat[flat.size - b + 1:] = 0
+        _box_valid(flat, b, 0, np.uint16, out=agg_flat[: flat.size - b + 1], scratch=work.scratch)
+        agg = agg_flat.reshape(cols.shape)
         umax = np.iinfo(np.uint32).max
         # One uint32 key per (d, pixel): cost in the high bits, disparity index in
         # the low byte, so a single min-reduction yields both the best cost and its
