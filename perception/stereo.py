@@ -279,7 +279,8 @@ def _box_valid(a: NDArray[Any], size: int, axis: int, dtype: type,
                 if cur.dtype != dtype and scratch is not None:
                     # Widen once with a plain cast; an addition that casts its
                     # inputs on the fly runs through small buffers, 2-3x slower.
-                    wide, scratch = buffer(scratch, cur.shape)
+                    wide = scratch[0][: cur.size].reshape(cur.shape)
+                    scratch = (scratch[1], scratch[0])
                     np.copyto(wide, cur, casting="unsafe")
                     cur = wide
                 buf, scratch = buffer(scratch, tuple(shape))
