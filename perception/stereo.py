@@ -481,8 +481,15 @@ class SADMatcher:
         n_d, d0, b = self.num_disparities, self.min_disparity, self.block_size
         shape_in = (n_d, *lft.shape)
         diff = work.take("diff", shape_in)
-        np.maximum(lft[None], shifted, out=diff)
-        diff -= np.minimum(lft[None], shifted, out=work.take("low", shape_in))
+        if self.prefilter_cap <= 63:
+            # Prefiltered values lie in [0, 2 cap] <= 126, so they are the same
+            # numbers as int8, and |a - b| is one subtraction and one in-place abs.
+            signed = diff.view(np.int8)
+            np.subtract(lft.view(np.int8)[None], shifted.view(np.int8), out=signed)
+            np.abs(signed, out=signed)
+        else:
+            np.maximum(lft[None], shifted, out=diff)
+            diff -= np.minimum(lft[None], shifted, out=work.take("low", shape_in))
         # Vertical sums first, on the uint8 differences: sums of up to
         # 255 // (2 cap) rows stay uint8 (4 rows for the default cap 31). They run
         # over the whole padded width, which keeps every operand contiguous.
@@ -553,7 +560,7 @@ class SADMatcher:
                                     writeable=False)
             best_r = (np.minimum.reduce(right_view, axis=0) & 255).astype(np.intp)
             cols = np.arange(w_img)[None, :] - (best + d0)
-            partner = np.take_along_axis(best_r, np.clip(cols, 0, w_img - 1), 1)
+            partner = best_r.reshape(-1).take(np.clip(cols, 0, w_img - 1) + w_img * np.arange(n_r)[:, None])
             ok &= (cols >= 0) & (np.abs(partner - best) <= self.lr_max_diff)
         disp = (best + d0).astype(np.float32)
         if self.subpixel:
