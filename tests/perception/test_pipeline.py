@@ -182,3 +182,14 @@ def test_leg_dataset_labels_clusters_near_the_annotated_legs(tmp_path: Path) -> 
     # A zero matching radius accepts nothing.
     _, none, _ = leg_dataset(tmp_path, match_radius=0.0)
     assert not np.any(none == "leg")
+
+
+@pytest.mark.slow
+def test_train_default_models_rebuilds_a_loadable_detector(tmp_path: Path) -> None:
+    from perception.classifiers.train import train_default_models
+
+    summary = train_default_models(tmp_path / "models", seed=0, progress=False,
+                                   data_cache=tmp_path / "cache")
+    det = LaserDetector.load(tmp_path / "models", "wheelchair")
+    assert det.orientation_confusion is not None
+    assert summary["detector_test_accuracy"] > 0.9
