@@ -302,7 +302,19 @@ class _Workspace:
     _DTYPES: dict[str, type] = {"diff": np.uint8, "low": np.uint8, "narrow": np.uint8, "rows": np.uint16,
                                 "agg": np.uint16, "key": np.uint32, "below": np.bool_}
 
-    def __init__(self, n_d: int, rows_in: int, w_pad: int, w_img: int) -> None:
+    def __init__(self, n_d: int, d0: int, rows_in: int, w_pad: int, w_img: int) -> None:
+        # A left pixel u has no partner at disparity d0 + k when u < d0 + k;
+        # columns >= w_img of the padded width are junk. Both get the maximal
+        # key; key_low (n_d, 1, w_pad) holds that or the disparity index k, for
+        # key = cost << 8 | key_low. cost_floor raises the costs of missing
+        # partners above any uniqueness threshold.
+        cols = np.arange(w_pad)[None, :]
+        no_partner = cols < np.minimum(w_img, d0 + np.arange(n_d))[:, None]
+        umax = np.iinfo(np.uint32).max
+        self.key_low = np.where(no_partner | (cols >= w_img), umax,
+                                np.arange(n_d)[:, None]).astype(np.uint32)[:, None, :]
+        cut = int(min(w_img, d0 + n_d - 1))
+        self.cost_floor = np.where(no_partner[:, None, :cut], np.iinfo(np.uint16).max, 0).astype(np.uint16)
         n_in = n_d * rows_in * w_pad
         n_out = n_d * rows_in * w_pad + n_d
         self._flat: dict[str, NDArray[Any]] = {
@@ -462,7 +474,7 @@ class SADMatcher:
         threads = max(1, min(threads, len(strips)))
 
         def run(band: list[tuple[int, int]]) -> None:
-            work = _Workspace(n_d, min(self.strip_rows, h_img) + 2 * m, pl.shape[1], w_img)
+            work = _Workspace(n_d, d0, min(self.strip_rows, h_img) + 2 * m, pl.shape[1], w_img)
             for y0, y1 in band:
                 out[y0:y1] = self._strip(pl[y0:y1 + 2 * m], shifted[:, y0:y1 + 2 * m], w_img,
                                          texture[y0:y1], work)
@@ -516,13 +528,7 @@ class SADMatcher:
         key = key_flat[:n_key].reshape(agg.shape)
         np.copyto(key, agg)
         key <<= 8
-        key |= np.arange(n_d, dtype=np.uint32)[:, None, None]
-        key[:, :, w_img:] = umax
-        # A left pixel u has no partner when u - d < 0.
-        no_partner = np.arange(w_pad)[None, :] < np.minimum(w_img, d0 + np.arange(n_d))[:, None]
-        cut = int(min(w_img, d0 + n_d - 1))
-        pen32 = np.where(no_partner[:, None, :cut], umax, 0).astype(np.uint32)
-        np.maximum(key[:, :, :cut], pen32, out=key[:, :, :cut])
+        key |= work.key_low
         best_key = np.minimum.reduce(key, axis=0)[:, :w_img]
         ok = best_key < umax
         # Pixels with no partner at any disparity (u < min_disparity) carry index
@@ -542,8 +548,8 @@ class SADMatcher:
             # Compared on the 2-byte costs (half the memory traffic of the keys); the
             # costs of missing partners are raised above any threshold first.
             cost_max = np.iinfo(np.uint16).max
-            pen16 = np.where(no_partner[:, None, :cut], cost_max, 0).astype(np.uint16)
-            np.maximum(agg[:, :, :cut], pen16, out=agg[:, :, :cut])
+            cut = work.cost_floor.shape[2]
+            np.maximum(agg[:, :, :cut], work.cost_floor, out=agg[:, :, :cut])
             thr16 = np.zeros((n_r, w_pad), np.uint16)
             thr16[:, :w_img] = np.minimum(thr, cost_max - 1)
             below = np.less_equal(agg, thr16[None], out=work.take("below", agg.shape))
