@@ -111,6 +111,7 @@ def fit_evaluate(
     sparse: bool = False,
     progress: bool = False,
     desc: str = "",
+    groups: ArrayLike | None = None,
 ) -> tuple[ClusterClassifier, Evaluation]:
     """Test split, stratified K-fold CV, calibration and refit (see module docstring).
 
@@ -131,19 +132,32 @@ def fit_evaluate(
         Build the training matrix sparse (raster features of many clusters).
     progress : bool
         Show a tqdm bar over the fits.
+    groups : array_like, shape (N,), optional
+        Group of each cluster (e.g. the trial). When given, no group is split
+        between test and training or between CV folds (``StratifiedGroupKFold``;
+        the test part is one of ``round(1 / test_fraction)`` folds), which the
+        paper's random split does not guarantee.
 
     Returns
     -------
     ClusterClassifier, Evaluation
     """
-    from sklearn.model_selection import StratifiedKFold, train_test_split
+    from sklearn.model_selection import StratifiedGroupKFold, StratifiedKFold, train_test_split
     from tqdm.auto import tqdm
 
     yy = np.asarray(y)
     if yy.shape != (len(clusters),):
         raise ShapeError(f"y: expected shape ({len(clusters)},), got {yy.shape}")
     idx = np.arange(yy.size)
-    tr, te = train_test_split(idx, test_size=test_fraction, stratify=yy, random_state=seed)
+    g = None if groups is None else np.asarray(groups)
+    if g is None:
+        tr, te = train_test_split(idx, test_size=test_fraction, stratify=yy, random_state=seed)
+    else:
+        if g.shape != yy.shape:
+            raise ShapeError(f"groups: expected shape {yy.shape}, got {g.shape}")
+        outer = StratifiedGroupKFold(n_splits=max(2, round(1 / test_fraction)), shuffle=True,
+                                     random_state=seed)
+        tr, te = next(outer.split(idx, yy, g))
     tr, te = np.sort(tr), np.sort(te)
     extractor.fit([clusters[i] for i in tr])
     featurise = extractor.transform_sparse if sparse else extractor.transform
@@ -154,10 +168,12 @@ def fit_evaluate(
     y_tr_i = np.searchsorted(classes, y_tr)
     oof = np.zeros((tr.size, classes.size))
     accs = []
-    folds = StratifiedKFold(n_splits=n_splits, shuffle=True, random_state=seed)
+    folds: Any = (StratifiedKFold(n_splits=n_splits, shuffle=True, random_state=seed)
+                  if g is None else
+                  StratifiedGroupKFold(n_splits=n_splits, shuffle=True, random_state=seed))
     bar = tqdm(total=n_splits + 1, desc=desc or "fit", disable=not progress, leave=False)
     t0 = time.perf_counter()
-    for a, b in folds.split(np.zeros(tr.size), y_tr):
+    for a, b in folds.split(np.zeros(tr.size), y_tr, None if g is None else g[tr]):
         m = make_model().fit(x_tr[a], y_tr[a])
         p = m.predict_proba(x_tr[b])
         cols = np.searchsorted(classes, m.classes_)

@@ -239,3 +239,17 @@ def test_fit_evaluate_follows_the_paper_protocol() -> None:
     assert ev.oof_proba.shape == (180, 2)
     assert ev.test_accuracy > 0.9  # blobs and sticks are easy
     assert clf.calibrator.method == "isotonic"
+
+
+def test_fit_evaluate_with_groups_keeps_each_group_on_one_side() -> None:
+    clusters, y = _clusters(200, 5)
+    groups = np.arange(200) // 10  # 20 "trials" of 10 clusters
+    _, ev = fit_evaluate(lambda: RandomForestDetector(10, random_state=0),
+                         FeatureExtractor(None, True), clusters, y, test_fraction=0.1, seed=0,
+                         groups=groups)
+    assert np.intersect1d(groups[ev.train_index], groups[ev.test_index]).size == 0
+    # one of round(1 / 0.1) = 10 group folds: 2 of the 20 trials, 20 clusters
+    assert ev.test_index.size == 20
+    with pytest.raises(ShapeError, match="groups"):
+        fit_evaluate(lambda: RandomForestDetector(10), FeatureExtractor(None, True), clusters, y,
+                     0.1, 0, groups=groups[:5])
