@@ -599,18 +599,29 @@ def _to_uint8(img: NDArray[np.float32]) -> NDArray[np.uint8]:
 
 
 def _fill_background(disp: NDArray[np.float32]) -> NDArray[np.float32]:
-    """Fill NaNs along each row with min(nearest valid to the left, to the right)."""
+    r"""Fill NaNs along each row with the background of their nearest valid neighbours.
+
+    .. math:: D'(v, u) = \min(D(v, l(u)), D(v, r(u)))
+
+    with :math:`l(u)` and :math:`r(u)` the nearest valid columns left and right of
+    ``u`` in row ``v`` (a side without one counts as :math:`+\infty`; a row with
+    none stays NaN). ``disp`` has shape (H, W).
+    """
     h, w = disp.shape
-    valid = np.isfinite(disp)
-    cols = np.broadcast_to(np.arange(w), (h, w))
-    left_idx = np.maximum.accumulate(np.where(valid, cols, -1), axis=1)
-    right_idx = np.minimum.accumulate(np.where(valid, cols, w)[:, ::-1], axis=1)[:, ::-1]
-    rows = np.arange(h)[:, None]
-    inf = np.float32(np.inf)
-    left_val = np.where(left_idx >= 0, disp[rows, np.clip(left_idx, 0, w - 1)], inf)
-    right_val = np.where(right_idx < w, disp[rows, np.clip(right_idx, 0, w - 1)], inf)
-    fill = np.minimum(left_val, right_val)
-    out = np.where(valid, disp, fill).astype(np.float32)
+    # Worked on the transposed (W, H) layout: each accumulation step is then one
+    # contiguous row operation instead of a strided one per image row.
+    d_t = np.ascontiguousarray(disp.T)
+    valid = np.isfinite(d_t)
+    cols = np.arange(w, dtype=np.int32)[:, None]
+    left_idx = np.maximum.accumulate(np.where(valid, cols, -1), axis=0)
+    right_idx = np.minimum.accumulate(np.where(valid, cols, w)[::-1], axis=0)[::-1]
+    # Flat index u * H + v into d_t, with one extra +inf entry for "no neighbour".
+    flat = np.append(d_t.reshape(-1), np.float32(np.inf))
+    rows = np.arange(h, dtype=np.int32)[None, :]
+    none = w * h
+    left_val = flat.take(np.where(left_idx >= 0, left_idx * h + rows, none))
+    right_val = flat.take(np.where(right_idx < w, right_idx * h + rows, none))
+    out = np.where(valid, d_t, np.minimum(left_val, right_val)).T.astype(np.float32)
     out[~np.isfinite(out)] = np.nan
     return out
 
