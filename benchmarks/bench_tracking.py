@@ -35,7 +35,9 @@ Run: ``.venv/bin/python -m benchmarks.bench_tracking [--write]``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime
+import functools
 import os
 import platform
 import tempfile
@@ -289,7 +291,7 @@ RUNNERS: dict[str, Callable[[Scenario, int], tuple[list[np.ndarray], list[float]
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--part", choices=["speed", "wheelchairs", "corridor", "people", "all"],
+    ap.add_argument("--part", choices=["speed", "wheelchairs", "confirm", "corridor", "people", "all"],
                     default="all")
     ap.add_argument("--scans", type=int, default=60)
     ap.add_argument("--ss-scans-1000", type=int, default=4)
@@ -301,6 +303,8 @@ def main() -> None:
         print("\n".join(part_speed(args)))
     if args.part in ("wheelchairs", "all"):
         print("\n".join(part_wheelchairs(args.write)))
+    if args.part in ("confirm", "all"):
+        print("\n".join(part_confirm(args.write)))
     if args.part in ("corridor", "all"):
         print("\n".join(part_corridor(args.write)))
     if args.part in ("people", "all"):
@@ -568,77 +572,149 @@ def _corridor_truth(frame: object, min_beams: int = 3) -> tuple[list[int], np.nd
     return [o.id for o in objs], frame.to_sensor(xy), np.array([o.heading for o in objs])  # type: ignore[attr-defined]
 
 
-def part_corridor(write: bool, seed: int = 0) -> list[str]:
-    """MOTA on the simulator's hospital corridor: with the shipped LaserDetector, and with
-    detections synthesised from the simulator's ground truth (visible wheelchairs, P_D 0.95,
-    0.05 m noise, the detector's measured orientation confusion, 1 clutter point per scan)."""
+@functools.lru_cache(maxsize=8)
+def _frames(scenario: str, seed: int) -> list:
+    from perception.simulation import Simulation, load_scenario
+
+    return Simulation(load_scenario(scenario), rng=seed).run()
+
+
+def run_scene(
+    scenario: str, seed: int, source: str, wheelchair: ObjectClass | None = None
+) -> tuple[object, float, object]:
+    """Track one simulated scene; CLEAR MOT with don't-cares, ms per scan, CLEAR MOT from the file.
+
+    ``source``: ``"LaserDetector.default()"`` or ``"ground truth + noise"`` (visible
+    wheelchairs, P_D 0.95, 0.05 m noise, the detector's measured orientation confusion,
+    1 clutter point per scan). ``wheelchair``: the tracked class (default
+    ``ObjectClass.wheelchair`` with the detector's confusion matrix).
+    """
     from estimation.metrics import ClearMotAccumulator
     from estimation.orientation import SIX_CLASS, relative_orientation
     from estimation.tracking import HeadingModel
     from perception.pipeline import LaserDetector
-    from perception.simulation import Simulation, load_scenario
-
-    frames = Simulation(load_scenario("hospital_corridor"), rng=seed).run()
+    frames = _frames(scenario, seed)
     det = LaserDetector.default()
     conf_zk = det.orientation_confusion
     rows_truth = None if conf_zk is None else np.asarray(conf_zk).T
     rng = np.random.default_rng(seed + 1)
+    cls = wheelchair or ObjectClass.wheelchair(heading=HeadingModel(confusion=rows_truth))
+    tr = Tracker([cls], report_frame="sensor")
+    acc = ClearMotAccumulator(0.75)
+    t_track = 0.0
+    last_seen: dict[int, float] = {}
+    truth_log: list[tuple[float, Mapping[Hashable, ArrayLike]]] = []
+    jsonl = Path(tempfile.mkdtemp()) / "tracks.jsonl"
+    writer = TrackWriter(jsonl)
+    for f in tqdm(frames, desc=f"{scenario} seed {seed} ({source})", leave=False):
+        ids, txy, _ = _corridor_truth(f)
+        last_seen.update({i: f.stamp for i in ids})
+        # Truth: wheelchairs seen by >= 3 beams now. Chairs hidden now but seen in the
+        # last 1.5 s (the coasting time) are "don't care": a track on one is neither
+        # a match nor a false positive.
+        hidden = [o for o in f.objects if o.cls == "wheelchair" and o.id not in ids
+                  and f.stamp - last_seen.get(o.id, -np.inf) <= 1.5]
+        hidden_xy = f.to_sensor(np.array([[o.x, o.y] for o in hidden]).reshape(-1, 2))
+        if source.startswith("Laser"):
+            dets = det.detect(f.scan)
+        else:
+            dets = []
+            alpha = relative_orientation(
+                np.array([f.object(i).heading for i in ids]),
+                np.array([[f.object(i).x, f.object(i).y] for i in ids]).reshape(-1, 2),
+                f.sensor_pose[:2],
+            )
+            gap = np.abs((alpha[:, None] - SIX_CLASS.centres + np.pi) % (2 * np.pi) - np.pi)
+            for j in range(len(ids)):
+                if rng.random() > PD:
+                    continue
+                k = int(np.argmin(gap[j]))
+                p = rows_truth[k] / rows_truth[k].sum() if rows_truth is not None else None
+                z = int(rng.choice(SIX_CLASS.n_classes, p=p)) if p is not None else k
+                dets.append(Detection(f.stamp, txy[j] + rng.normal(0, NOISE, 2), R,
+                                      class_probability=float(rng.beta(18, 2)),
+                                      orientation_probs=np.eye(6)[z], orientation_scheme="six"))
+            dets.append(Detection(f.stamp, rng.uniform([0.3, -4.0], [8.0, 4.0]), R,
+                                  class_probability=float(rng.beta(2, 5))))
+        t0 = time.perf_counter()
+        rep = tr.step(dets, f.stamp, f.odom_pose)
+        t_track += time.perf_counter() - t0
+        keep = np.ones(len(rep), dtype=bool)
+        if len(hidden) and len(rep):
+            d_h = np.linalg.norm(rep.positions[:, None] - hidden_xy[None], axis=2).min(axis=1)
+            d_v = (np.linalg.norm(rep.positions[:, None] - txy[None], axis=2).min(axis=1)
+                   if len(ids) else np.full(len(rep), np.inf))
+            keep = ~((d_h < 0.75) & (d_h < d_v))
+        acc.update(ids, txy, rep.ids[keep].tolist(), rep.positions[keep])
+        writer.write(rep)
+        truth_log.append((f.stamp, dict(zip(ids, txy, strict=True))))
+    writer.close()
+    return acc.result(), 1e3 * t_track / len(frames), score_tracks_jsonl(jsonl, truth_log)
+
+
+CONFIRM_SCENES = (("ward_corridor", 1), ("ward_corridor", 2), ("room_a", 1), ("room_a", 2),
+                  ("room_b", 1), ("room_b", 2))
+"""Scenes and seeds the score confirmation is chosen on (never the reported corridor run)."""
+
+
+def _wheelchair_with(confirm: tuple[float, float] | None) -> ObjectClass:
+    from estimation.tracking import HeadingModel, sprt_threshold
+    from perception.pipeline import LaserDetector
+
+    conf = LaserDetector.default().orientation_confusion
+    heading = HeadingModel(confusion=None if conf is None else np.asarray(conf).T)
+    base = ObjectClass.wheelchair(heading=heading)
+    if confirm is None:
+        policy = dataclasses.replace(base.policy, confirm_score=None, confirm_min_existence=0.0)
+    else:
+        alpha, min_existence = confirm
+        policy = dataclasses.replace(
+            base.policy, confirm_score=sprt_threshold(alpha, 0.1), confirm_min_existence=min_existence
+        )
+    return ObjectClass.wheelchair(heading=heading, policy=policy)
+
+
+def part_confirm(write: bool) -> list[str]:
+    """Choose the score confirmation (SPRT alpha, minimum existence) on other scenes and seeds."""
+    settings: list[tuple[float, float] | None] = [None] + [
+        (a, e) for a in (0.1, 0.01, 0.001) for e in (0.0, 0.9)
+    ]
+    lines = [
+        "## Choosing the score confirmation (tuning scenes, not the reported corridor)",
+        "",
+        "Command: `.venv/bin/python -m benchmarks.bench_tracking --part confirm --write`.",
+        "Scenes and simulator seeds: " + ", ".join(f"{s} seed {k}" for s, k in CONFIRM_SCENES)
+        + ". Summed over them (CLEAR MOT with the corridor's don't-care rule, 0.75 m); "
+        "SPRT threshold `ln((1 - beta) / alpha)` with beta = 0.1.",
+        "",
+        "| confirmation | detections | MOTA | misses | FP | ID switches |",
+        "|---|---|---|---|---|---|",
+    ]
+    for source in ("ground truth + noise", "LaserDetector.default()"):
+        for st in settings:
+            tot = np.zeros(4)
+            for scene, seed in CONFIRM_SCENES:
+                r, _, _ = run_scene(scene, seed, source, _wheelchair_with(st))
+                tot += (r.n_objects, r.n_misses, r.n_false_positives, r.n_switches)
+            name = "3 of 4 only" if st is None else f"3 of 4, or SPRT alpha {st[0]:g} & existence >= {st[1]:g}"
+            mota = 1.0 - tot[1:].sum() / max(tot[0], 1.0)
+            lines.append(f"| {name} | {source} | {mota:.3f} | {int(tot[1])} | {int(tot[2])} | {int(tot[3])} |")
+            print(lines[-1])
+    if write:
+        _write_section("confirm", lines)
+    return lines
+
+
+def part_corridor(write: bool, seed: int = 0) -> list[str]:
+    """MOTA on the simulator's hospital corridor: with the shipped LaserDetector, and with
+    detections synthesised from the simulator's ground truth (see :func:`run_scene`)."""
+    frames = _frames("hospital_corridor", seed)
     results = {}
     from_file = {}
     for source in ("LaserDetector.default()", "ground truth + noise"):
-        tr = Tracker([ObjectClass.wheelchair(heading=HeadingModel(confusion=rows_truth))],
-                     report_frame="sensor")
-        acc = ClearMotAccumulator(0.75)
-        t_track = 0.0
-        last_seen: dict[int, float] = {}
-        truth_log: list[tuple[float, Mapping[Hashable, ArrayLike]]] = []
-        jsonl = Path(tempfile.mkdtemp()) / "tracks.jsonl"
-        writer = TrackWriter(jsonl)
-        for f in tqdm(frames, desc=f"corridor ({source})"):
-            ids, txy, _ = _corridor_truth(f)
-            last_seen.update({i: f.stamp for i in ids})
-            # Truth: wheelchairs seen by >= 3 beams now. Chairs hidden now but seen in the
-            # last 1.5 s (the coasting time) are "don't care": a track on one is neither
-            # a match nor a false positive.
-            hidden = [o for o in f.objects if o.cls == "wheelchair" and o.id not in ids
-                      and f.stamp - last_seen.get(o.id, -np.inf) <= 1.5]
-            hidden_xy = f.to_sensor(np.array([[o.x, o.y] for o in hidden]).reshape(-1, 2))
-            if source.startswith("Laser"):
-                dets = det.detect(f.scan)
-            else:
-                dets = []
-                alpha = relative_orientation(
-                    np.array([f.object(i).heading for i in ids]),
-                    np.array([[f.object(i).x, f.object(i).y] for i in ids]).reshape(-1, 2),
-                    f.sensor_pose[:2],
-                )
-                gap = np.abs((alpha[:, None] - SIX_CLASS.centres + np.pi) % (2 * np.pi) - np.pi)
-                for j in range(len(ids)):
-                    if rng.random() > PD:
-                        continue
-                    k = int(np.argmin(gap[j]))
-                    p = rows_truth[k] / rows_truth[k].sum() if rows_truth is not None else None
-                    z = int(rng.choice(SIX_CLASS.n_classes, p=p)) if p is not None else k
-                    dets.append(Detection(f.stamp, txy[j] + rng.normal(0, NOISE, 2), R,
-                                          class_probability=float(rng.beta(18, 2)),
-                                          orientation_probs=np.eye(6)[z], orientation_scheme="six"))
-                dets.append(Detection(f.stamp, rng.uniform([0.3, -4.0], [8.0, 4.0]), R,
-                                      class_probability=float(rng.beta(2, 5))))
-            t0 = time.perf_counter()
-            rep = tr.step(dets, f.stamp, f.odom_pose)
-            t_track += time.perf_counter() - t0
-            keep = np.ones(len(rep), dtype=bool)
-            if len(hidden) and len(rep):
-                d_h = np.linalg.norm(rep.positions[:, None] - hidden_xy[None], axis=2).min(axis=1)
-                d_v = (np.linalg.norm(rep.positions[:, None] - txy[None], axis=2).min(axis=1)
-                       if len(ids) else np.full(len(rep), np.inf))
-                keep = ~((d_h < 0.75) & (d_h < d_v))
-            acc.update(ids, txy, rep.ids[keep].tolist(), rep.positions[keep])
-            writer.write(rep)
-            truth_log.append((f.stamp, dict(zip(ids, txy, strict=True))))
-        writer.close()
-        results[source] = (acc.result(), 1e3 * t_track / len(frames))
-        from_file[source] = score_tracks_jsonl(jsonl, truth_log)
+        r, ms, ff = run_scene("hospital_corridor", seed, source)
+        results[source] = (r, ms)
+        from_file[source] = ff
     lines = [
         "## Simulated hospital corridor: CLEAR MOT",
         "",

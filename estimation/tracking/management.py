@@ -2,8 +2,16 @@ r"""Track management: M-of-N confirmation, deletion, and the track score.
 
 Each track carries the bits of its last ``N`` scans (1 = a detection was
 associated). A tentative track is **confirmed** when at least ``M`` of its last
-``N`` scans were hits, and **deleted** once that can no longer happen within its
-first ``N`` scans. A confirmed track is deleted when it has gone
+``N`` scans were hits, or (optionally, ``confirm_score``) as soon as its score
+passes the upper threshold of Wald's sequential probability ratio test,
+
+.. math:: L \ge T = \ln\frac{1 - \beta}{\alpha},
+
+with :math:`\alpha` the accepted chance of confirming clutter and :math:`\beta` that
+of missing a target (Blackman and Popoli 1999, sec. 6.2), while its existence
+probability is at least ``confirm_min_existence`` (the detector's class
+probabilities agree). A tentative track is **deleted** once M of N can no longer
+happen within its first ``N`` scans. A confirmed track is deleted when it has gone
 ``max_coast_time`` seconds without a detection, or when its position standard
 deviation :math:`\sqrt{\lambda_{\max}(P_{xy})}` exceeds ``max_position_std``.
 
@@ -29,7 +37,7 @@ from numpy.typing import NDArray
 
 from estimation.errors import ValidationError
 
-__all__ = ["ManagementPolicy", "score_increment"]
+__all__ = ["ManagementPolicy", "score_increment", "sprt_threshold"]
 
 Array = NDArray[np.float64]
 
@@ -51,6 +59,11 @@ class ManagementPolicy:
     max_births_per_scan : int
         Most tracks started in one scan (the most probable detections first), so
         that a burst of clutter cannot swamp the tracker.
+    confirm_score : float, optional
+        SPRT threshold :math:`T` on the track score (e.g. :func:`sprt_threshold`);
+        None (default): M of N only.
+    confirm_min_existence : float
+        Existence probability a track needs for the score confirmation.
     """
 
     confirm_m: int = 3
@@ -59,6 +72,8 @@ class ManagementPolicy:
     max_position_std: float = 1.5
     min_birth_probability: float = 0.0
     max_births_per_scan: int = 500
+    confirm_score: float | None = None
+    confirm_min_existence: float = 0.0
 
     def __post_init__(self) -> None:
         if not 1 <= self.confirm_m <= self.confirm_n <= 62:
@@ -72,6 +87,12 @@ class ManagementPolicy:
             raise ValidationError(
                 f"max_position_std: expected metres > 0, got {self.max_position_std}"
             )
+        if self.confirm_score is not None and not np.isfinite(self.confirm_score):
+            raise ValidationError(f"confirm_score: expected a finite threshold, got {self.confirm_score}")
+        if not 0.0 <= self.confirm_min_existence <= 1.0:
+            raise ValidationError(
+                f"confirm_min_existence: expected a value in [0, 1], got {self.confirm_min_existence}"
+            )
         if self.max_births_per_scan < 0:
             raise ValidationError(
                 f"max_births_per_scan: expected an integer >= 0, got {self.max_births_per_scan}"
@@ -82,14 +103,42 @@ class ManagementPolicy:
         window = (1 << self.confirm_n) - 1
         return ((history << 1) | hit.astype(np.int64)) & window
 
-    def confirmable(self, history: NDArray[np.int64]) -> NDArray[np.bool_]:
-        """True where at least ``M`` of the last ``N`` bits are set."""
-        return _popcount(history) >= self.confirm_m
+    def confirmable(
+        self,
+        history: NDArray[np.int64],
+        score: Array | None = None,
+        existence: Array | None = None,
+    ) -> NDArray[np.bool_]:
+        r"""True where at least ``M`` of the last ``N`` bits are set, or, with
+        ``confirm_score`` and the tracks' ``score`` and ``existence`` (N,) given, where
+        :math:`L \ge T` and the existence is at least ``confirm_min_existence``."""
+        ok = _popcount(history) >= self.confirm_m
+        if self.confirm_score is not None and score is not None and existence is not None:
+            ok |= (score >= self.confirm_score) & (existence >= self.confirm_min_existence)
+        return ok
 
     def hopeless(self, history: NDArray[np.int64], age: NDArray[np.int64]) -> NDArray[np.bool_]:
         """Tentative tracks that cannot reach ``M`` hits within their first ``N`` scans."""
         remaining = np.maximum(self.confirm_n - age, 0)
         return _popcount(history) + remaining < self.confirm_m
+
+
+def sprt_threshold(false_confirm: float, missed_target: float) -> float:
+    r"""Wald's upper SPRT threshold :math:`T = \ln\bigl((1 - \beta) / \alpha\bigr)`.
+
+    Parameters
+    ----------
+    false_confirm : float
+        :math:`\alpha` in (0, 1), the accepted probability of confirming clutter.
+    missed_target : float
+        :math:`\beta` in (0, 1), the accepted probability of rejecting a target.
+    """
+    if not (0.0 < false_confirm < 1.0 and 0.0 < missed_target < 1.0):
+        raise ValidationError(
+            f"false_confirm, missed_target: expected values in (0, 1), got {false_confirm}, "
+            f"{missed_target}"
+        )
+    return float(np.log((1.0 - missed_target) / false_confirm))
 
 
 def _popcount(x: NDArray[np.int64]) -> NDArray[np.int64]:

@@ -43,7 +43,7 @@ from estimation.tracking.gating import GatedPairs, chi2_threshold, gate_2d
 from estimation.tracking.heading import HeadingModel
 from estimation.tracking.kinematics import Kinematics
 from estimation.tracking.legs import pair_legs
-from estimation.tracking.management import ManagementPolicy, score_increment
+from estimation.tracking.management import ManagementPolicy, score_increment, sprt_threshold
 from estimation.tracking.track import TrackReport, TrackStatus
 
 __all__ = ["ObjectClass", "Tracker", "world_from_sensor", "sensor_from_world"]
@@ -123,14 +123,22 @@ class ObjectClass:
 
     @classmethod
     def wheelchair(cls, heading: HeadingModel | None = None, **kw: object) -> ObjectClass:
-        """Wheelchairs: IMM of CV (q = 0.3) and near-stationary (tau 0.2 s), 72-bin heading
-        filter; tracks start only from detections with class probability >= 0.5 and die
-        when their position spread passes 0.5 m."""
+        r"""Wheelchairs: IMM of CV (q = 0.3) and near-stationary (tau 0.2 s), 72-bin heading
+        filter; tracks start only from detections with class probability >= 0.5, are
+        confirmed by 3 of 4 hits or as soon as their score passes the SPRT threshold
+        :math:`\ln(0.9 / 0.1)` with existence >= 0.9, and die when their position
+        spread passes 0.5 m."""
         kw.setdefault("motion", ConstantVelocity(0.3))
         kw.setdefault("stationary", NearlyStationary(tau=0.2, velocity_std=0.05))
         kw.setdefault("initial_velocity_std", 0.8)
         # A coasting track must not grow a gate wide enough to live on clutter.
-        kw.setdefault("policy", ManagementPolicy(max_position_std=0.5, min_birth_probability=0.5))
+        # Confirmed also early by the score (SPRT, alpha = beta = 0.1) when the class
+        # probabilities agree (existence >= 0.9): chosen on the room_a / room_b /
+        # ward_corridor scenes (bench_tracking --part confirm), not the reported corridor.
+        kw.setdefault("policy", ManagementPolicy(
+            max_position_std=0.5, min_birth_probability=0.5,
+            confirm_score=sprt_threshold(0.1, 0.1), confirm_min_existence=0.9,
+        ))
         return cls("wheelchair", heading=heading or HeadingModel(), **kw)  # type: ignore[arg-type]
 
     @classmethod
@@ -639,7 +647,7 @@ class Tracker:
     def _manage(self, tr: _Tracks, c: ObjectClass, t: float) -> None:
         pol = c.policy
         tent = tr.status == _TENTATIVE
-        confirm = tent & pol.confirmable(tr.history)
+        confirm = tent & pol.confirmable(tr.history, tr.score, tr.existence)
         tr.status = np.where(confirm, _CONFIRMED, tr.status).astype(np.int8)
         _, cov = tr.kin.combined()
         a, b, d = cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]

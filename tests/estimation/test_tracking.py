@@ -19,6 +19,7 @@ from estimation.tracking import (
     TrackStatus,
     gate,
     jpda,
+    sprt_threshold,
 )
 from estimation.tracking.kinematics import Kinematics
 
@@ -45,6 +46,45 @@ def test_track_born_then_confirmed_after_3_of_4() -> None:
     t = rep[0]
     assert t.status == TrackStatus.CONFIRMED and t.hits == 3 and t.age == 3 and t.id == 1
     assert t.first_seen == 0.0 and t.last_seen == pytest.approx(2 * DT)
+
+
+def test_score_confirmation_on_the_second_scan_needs_a_probable_class() -> None:
+    # CV q = 0.5, dt = 0.1, P_D = 0.9, lambda = 0.01 / m^2, velocity std 1 at birth.
+    # A track born at (2, 0) with zero velocity predicts (2, 0), so a second detection
+    # there has d2 = 0. Predicted position variance: R + dt^2 sigma_v^2 + q dt^3 / 3
+    # = 0.0025 + 0.01 + 1.6667e-4 = 0.0126667; S = (0.0126667 + 0.0025) I = 0.0151667 I,
+    # ln|2 pi S| = 2 ln(2 pi 0.0151667) = -4.70153.
+    # Score after the hit: ln(0.9 / 0.01) - (0 - 4.70153) / 2 = 4.49981 + 2.35077 = 6.85058,
+    # above the SPRT threshold ln((1 - 0.1) / 0.1) = ln 9 = 2.19722.
+    # Existence with class probability p on both scans (leak a = (1 - e^{-0.1/20}) / 2 = 0.0024969):
+    # p = 0.95: 0.95 -> 0.95 - 0.9 a = 0.947753 -> 0.95 * 0.947753 / (0.900365 + 0.05 * 0.052247)
+    #           = 0.997107 >= 0.9: confirmed on scan 2.
+    # p = 0.6:  0.6 -> 0.6 - 0.2 a = 0.599501 -> 0.359700 / (0.359700 + 0.4 * 0.400499)
+    #           = 0.691823 < 0.9: still tentative; 3 of 4 confirms it on scan 3.
+    threshold = sprt_threshold(0.1, 0.1)
+    assert threshold == pytest.approx(np.log(9.0))
+    policy = ManagementPolicy(confirm_score=threshold, confirm_min_existence=0.9)
+    for p, confirmed_at in ((0.95, 2), (0.6, 3)):
+        tr = Tracker([_cv(policy=policy, initial_velocity_std=1.0, detection_probability=0.9,
+                          clutter_density=0.01)])
+        seen = []
+        for k in range(3):
+            rep = tr.step([Detection(0.1 * k, [2.0, 0.0], R, class_probability=p)], 0.1 * k)
+            seen.append(len(rep))
+        assert seen == [0] * (confirmed_at - 1) + [1] * (4 - confirmed_at)
+    tr = Tracker([_cv(policy=policy, initial_velocity_std=1.0, detection_probability=0.9,
+                      clutter_density=0.01)])
+    tr.step([Detection(0.0, [2.0, 0.0], R, class_probability=0.95)], 0.0)
+    rep = tr.step([Detection(0.1, [2.0, 0.0], R, class_probability=0.95)], 0.1)
+    assert rep[0].score == pytest.approx(6.85058, abs=1e-4)
+    assert rep[0].existence == pytest.approx(0.997107, abs=1e-5)
+    assert rep[0].status == TrackStatus.CONFIRMED and rep[0].hits == 2
+    with pytest.raises(ValidationError, match="confirm_min_existence"):
+        ManagementPolicy(confirm_min_existence=1.5)
+    with pytest.raises(ValidationError, match="confirm_score"):
+        ManagementPolicy(confirm_score=float("nan"))
+    with pytest.raises(ValidationError, match="false_confirm"):
+        sprt_threshold(0.0, 0.1)
 
 
 def test_tentative_track_from_a_single_clutter_point_dies() -> None:
