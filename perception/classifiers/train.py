@@ -9,6 +9,8 @@
   the geometric features plus a 16x16 bearing-normalised raster,
   temperature-calibrated; its confusion matrix on the validation (out-of-fold)
   predictions is stored in the model metadata for the tracker;
+* both with the test split and the 4 CV folds grouped by trial, so calibration
+  and validation confusion describe trials the model has not seen;
 * the leg detector (``target="leg"``) from ``../shared/data/leg_tracker`` when
   the folder is there, its threshold set to the best F1 on validation data.
 
@@ -110,7 +112,8 @@ def orientation_subset(ds: Any) -> tuple[list[NDArray[np.float64]], NDArray[np.s
     return [ds.points[i] for i in idx], names
 
 
-def validation_confusion(ev: Evaluation, labels: Sequence[str]) -> dict[str, Any]:
+def validation_confusion(ev: Evaluation, labels: Sequence[str],
+                         source: str = "4-fold out-of-fold validation") -> dict[str, Any]:
     """Out-of-fold confusion as counts ``[true, pred]`` and as ``P(pred z | true i)`` ``[z, i]``."""
     from sklearn.metrics import confusion_matrix
 
@@ -119,7 +122,7 @@ def validation_confusion(ev: Evaluation, labels: Sequence[str]) -> dict[str, Any
     # Rows of classes never seen in validation get a uniform column, so the table stays stochastic.
     rowp = np.where(tot > 0, counts / np.maximum(tot, 1), 1.0 / len(labels))
     return {"labels": list(labels), "counts_true_pred": counts.tolist(),
-            "P_pred_given_true": rowp.T.tolist(), "source": "4-fold out-of-fold validation"}
+            "P_pred_given_true": rowp.T.tolist(), "source": source}
 
 
 def best_f1_threshold(proba: NDArray[np.float64], positive: NDArray[np.bool_], col: int) -> float:
@@ -329,13 +332,17 @@ def train_default_models(
     cfg = DatasetConfig(segmenter={k: seg_params[k] for k in sorted(seg_params)})
     ds = load_or_generate(cfg, seed=seed, cache_dir=data_cache, progress=progress)
     y = detection_labels(ds.labels, "wheelchair")
+    # Splits grouped by trial: the calibration and the validation confusion then describe
+    # unseen trials, not neighbouring frames of the training ones (docs/detection.md).
     det, dev = fit_evaluate(lambda: default_forest(seed), default_detector_extractor(),
                             ds.points, y, 0.10, seed, "isotonic", progress=progress,
-                            desc="wheelchair detector")
+                            desc="wheelchair detector", groups=ds.trial)
     oc, oy = orientation_subset(ds)
+    otrial = np.asarray(ds.trial)[(np.asarray(ds.labels) == "wheelchair")
+                                  & (np.asarray(ds.orient6) >= 0)]
     ori, oev = fit_evaluate(lambda: default_orientation_model(seed),
                             default_orientation_extractor(), oc, oy, 0.15, seed, "temperature",
-                            progress=progress, desc="orientation")
+                            progress=progress, desc="orientation", groups=otrial)
     summary: dict[str, Any] = {
         "segmenter": seg_params, "centre_offset": offset, "centre_sigma": list(sigma),
         "detector_cv_accuracy": [float(a) for a in dev.fold_accuracy],
@@ -346,7 +353,8 @@ def train_default_models(
     det.metadata = {"trained_on": "simulated rooms, DatasetConfig(segmenter=tuned)", "seed": seed,
                     "metrics": {k: v for k, v in summary.items() if k.startswith("detector")}}
     ori.metadata = {"trained_on": "simulated rooms, DatasetConfig(segmenter=tuned)", "seed": seed,
-                    "validation_confusion": validation_confusion(oev, SIX_CLASS.labels),
+                    "validation_confusion": validation_confusion(
+                        oev, SIX_CLASS.labels, "4-fold out-of-fold validation, grouped by trial"),
                     "metrics": {k: v for k, v in summary.items() if k.startswith("orient")}}
     LaserDetector(segmenter, det, ori, target="wheelchair", centre_offset=offset,
                   centre_sigma=sigma).save(out, "wheelchair")
