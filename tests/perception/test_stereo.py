@@ -107,11 +107,14 @@ def _noisy_pair() -> tuple[np.ndarray, np.ndarray]:
     return left, np.clip(right.astype(int) + noise, 0, 255).astype(np.uint8)
 
 
-def test_wta_matches_brute_force_sad_oracle() -> None:
-    """With every check off, the disparity is the argmin of the brute-force SAD."""
+@pytest.mark.parametrize(("block", "cap"), [(5, 31), (9, 31), (7, 100)])
+def test_wta_matches_brute_force_sad_oracle(block: int, cap: int) -> None:
+    """With every check off, the disparity is the argmin of the brute-force SAD. Cap 31 keeps the
+    differences (<= 62) in int8 and sums of up to 4 of them (<= 248) in uint8; cap 100 (differences up
+    to 200) takes the plain uint8 difference and uint16 sums throughout."""
     left, right = _noisy_pair()
-    m = SADMatcher(num_disparities=12, block_size=5, texture_threshold=0, uniqueness_ratio=0,
-                   lr_max_diff=None, subpixel=False, n_threads=1)
+    m = SADMatcher(num_disparities=12, block_size=block, prefilter_cap=cap, texture_threshold=0,
+                   uniqueness_ratio=0, lr_max_diff=None, subpixel=False, n_threads=1)
     got = m.compute(left, right).disparity
     want = _brute_force_wta(m, left, right)
     # Columns u < d + M see the padding differently; compare where every candidate is inside.
