@@ -75,8 +75,8 @@ def _scans(scanner_name: str, n: int) -> list[Any]:
 
 NOTES = """## Reading
 
-- The 181-beam target (2 ms median, 5 ms p99) is met at the edge on wall time; the
-  1440-beam target (10 ms) with margin. CPU time can exceed wall time because
+- Compare the medians with the targets in the last column. Wall p99 includes
+  preemption by other jobs on a shared machine; CPU p99 does not. CPU time can exceed wall time because
   `process_time` counts every thread of the process (library thread pools), not
   only the measured call.
 - FlatForest wins where the pipeline lives -- a scan's handful of clusters per

@@ -76,8 +76,14 @@ def as_point_list(clusters: Sequence[Any]) -> list[NDArray[np.float64]]:
     """
     if len(clusters) == 0:
         raise ShapeError("clusters: expected at least one cluster, got none")
+    from perception.segmentation import Segment
+
     out = []
     for k, c in enumerate(clusters):
+        if isinstance(c, Segment):
+            # A Segment is immutable and was checked when built: skip the per-scan re-check.
+            out.append(c.points)
+            continue
         p = as_finite_array(getattr(c, "points", c), f"clusters[{k}]", (None, 2))
         if p.shape[0] == 0:
             raise ShapeError(f"clusters[{k}]: expected at least one point, got shape (0, 2)")

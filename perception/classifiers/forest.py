@@ -145,12 +145,15 @@ class FlatForest:
         idx = out.copy()
         feature, threshold, left = self.feature, self.threshold, self.left
         is_leaf = self.leaf_row >= 0
+        # Compaction pays for itself only when the arrays are large; a scan's clusters
+        # are cheaper walked to the full depth.
+        big = idx.size > 4096
         for step in range(self.depth):
             # A leaf has threshold +inf and left = itself, so finished walks stay put.
             idx = left[idx] + (flat[base + feature[idx]] > threshold[idx])
             # Walks that have reached their leaf leave the working set, so the cost is the
             # total path length rather than (samples x trees x deepest leaf).
-            if step % 3 == 2:
+            if big and step % 3 == 2:
                 done = is_leaf[idx]
                 if done.any():
                     out[pos[done]] = idx[done]
