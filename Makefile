@@ -19,7 +19,7 @@ demo: $(STAMP)
 	$(BIN)/wheelsense demo --out report
 
 test: $(STAMP)
-	$(BIN)/ruff check estimation perception decision tests benchmarks examples
+	$(BIN)/ruff check estimation perception decision tests benchmarks examples tools
 	$(BIN)/mypy estimation perception decision
 	$(BIN)/pytest -n 2 -q
 
