@@ -34,6 +34,7 @@ removes the gain and offset differences between the two cameras.
 from __future__ import annotations
 
 import os
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -473,19 +474,28 @@ class SADMatcher:
         threads = self.n_threads if self.n_threads is not None else min(2, os.cpu_count() or 1)
         threads = max(1, min(threads, len(strips)))
 
-        def run(band: list[tuple[int, int]]) -> None:
+        pending = iter(strips)
+        lock = threading.Lock()
+
+        def run(_: int) -> None:
+            # Every thread reuses its own buffers and takes the next strip when it
+            # is done with one: on a shared machine, a thread that loses its core
+            # for a while then holds up no fixed share of the image.
             work = _Workspace(n_d, d0, min(self.strip_rows, h_img) + 2 * m, pl.shape[1], w_img)
-            for y0, y1 in band:
+            while True:
+                with lock:
+                    rows = next(pending, None)
+                if rows is None:
+                    return
+                y0, y1 = rows
                 out[y0:y1] = self._strip(pl[y0:y1 + 2 * m], shifted[:, y0:y1 + 2 * m], w_img,
                                          texture[y0:y1], work)
 
-        # Every thread reuses its own buffers over its share of the strips.
-        bands = [strips[i::threads] for i in range(threads)]
         if threads > 1:
             with ThreadPoolExecutor(threads) as pool:
-                list(pool.map(run, bands))
+                list(pool.map(run, range(threads)))
         else:
-            run(bands[0])
+            run(0)
         return out
 
     def _strip(self, lft: NDArray[np.uint8], shifted: NDArray[np.uint8], w_img: int,
