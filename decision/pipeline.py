@@ -80,7 +80,7 @@ class DemoConfig:
     animation: bool = True
     animation_stride: int = 3
     match_threshold: float = 0.75
-    freespace_frames: int = 12
+    freespace_frames: int = 8
 
     def __post_init__(self) -> None:
         if not (self.duration > 0 and self.rate > 0):
