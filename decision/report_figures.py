@@ -74,13 +74,19 @@ def _draw_frame(ax: Any, item: dict[str, Any], views: Sequence[TrackView], costm
     ax.set_ylabel("y (m)")
 
 
+def _figsize(limits: tuple[float, float, float, float], scale: float = 0.85) -> tuple[float, float]:
+    """A figure size whose axes keep the metric aspect of ``limits`` without white bands."""
+    xmin, xmax, ymin, ymax = limits
+    return (scale * (xmax - xmin) + 1.6, scale * (ymax - ymin) + 1.2)
+
+
 def scene_figure(path: Path, item: dict[str, Any], views: Sequence[TrackView], costmap: KeepOutCostmap,
                  limits: tuple[float, float, float, float]) -> Path:
     """One scan of the run: returns, object outlines, tracks with heading arrows, the keep-out costmap."""
-    fig, ax = plt.subplots(figsize=(12, 4.2))
+    fig, ax = plt.subplots(figsize=_figsize(limits, 1.1))
     _draw_frame(ax, item, views, costmap, limits)
-    ax.set_title(f"t = {item['frame'].stamp:.1f} s: red circles and arrows = wheelchair tracks and their "
-                 "estimated heading; grey arrows = true heading; purple = keep-out cost")
+    ax.set_title(f"t = {item['frame'].stamp:.1f} s: wheelchair tracks (red circles) with estimated heading (red)\n"
+                 "and orientation class; true heading (grey); keep-out cost (purple)", fontsize=10)
     ax.legend(loc="upper right", fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -168,7 +174,7 @@ def animation(path: Path, history: Sequence[dict[str, Any]], costmap: KeepOutCos
     from decision.pipeline import _progress, track_view
 
     images: list[Any] = []
-    fig, ax = plt.subplots(figsize=(9, 3.2))
+    fig, ax = plt.subplots(figsize=_figsize(limits, 0.6))
     for item in _progress(history, progress, desc="animation", unit="frame"):
         ax.clear()
         _draw_frame(ax, item, [track_view(t) for t in item["report"]], costmap, limits)
