@@ -677,7 +677,7 @@ def _wheelchair_with(confirm: tuple[float, float] | None) -> ObjectClass:
 def part_confirm(write: bool) -> list[str]:
     """Choose the score confirmation (SPRT alpha, minimum existence) on other scenes and seeds."""
     settings: list[tuple[float, float] | None] = [None] + [
-        (a, e) for a in (0.1, 0.01, 0.001) for e in (0.0, 0.9)
+        (a, e) for a in (0.1, 0.01, 0.001) for e in (0.0, 0.9, 0.97)
     ]
     lines = [
         "## Choosing the score confirmation (tuning scenes, not the reported corridor)",
@@ -747,8 +747,12 @@ def part_corridor(write: bool, seed: int = 0) -> list[str]:
         "",
         f"With the shipped detector the tracker matched {r_det.n_matches} of {r_det.n_objects} "
         "visible chair-scans: the detector finds few of this scenario's wheelchairs (see its own",
-        "page), and a track needs 3 detections in 4 scans. The second row isolates the tracker",
-        "from the detector (its misses are mostly the 2 scans before each confirmation).",
+        "page), and a track needs 3 detections in 4 scans, or 2 with a high score and class",
+        "probability. The second row isolates the tracker from the detector: its misses are",
+        "mostly the scan of each birth and the one after it when the score confirmation does",
+        "not fire. `ObjectClass.wheelchair()`'s score confirmation (SPRT alpha = beta = 0.1,",
+        "existence >= 0.97) was chosen on other scenes (`--part confirm`), not on this run; with",
+        "3 of 4 only, this row was MOTA 0.883 (20 misses, 1 FP, 5 ID switches).",
     ]
     if write:
         _write_section("corridor", lines)
