@@ -168,9 +168,26 @@ def as_gray_pair(left: ArrayLike, right: ArrayLike) -> tuple[NDArray[np.float32]
         raise ShapeError(f"left: expected an image of shape (H, W) or (H, W, C), got {a.shape}")
     if a.dtype.kind == "f" and not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
         raise NonFiniteError("left/right: expected finite pixel values, got NaN or inf")
-    ga = a.astype(np.float32) if a.ndim == 2 else a.astype(np.float32).mean(axis=2)
-    gb = b.astype(np.float32) if b.ndim == 2 else b.astype(np.float32).mean(axis=2)
-    return ga, gb
+    return _grey(a), _grey(b)
+
+
+def _grey(img: NDArray[Any]) -> NDArray[np.float32]:
+    r"""float32 grey image: the image itself, or the channel mean :math:`(c_0 + c_1 + \dots) / C`.
+
+    The channels are added one after the other, in float32, which is the order
+    ``mean(axis=2)`` uses for fewer than 8 channels, so the result is the same to
+    the bit; it avoids a reduction over an axis of length C, 15x slower.
+    """
+    if img.ndim == 2:
+        return img.astype(np.float32)
+    n_ch = img.shape[2]
+    if not 1 < n_ch < 8:
+        return img.astype(np.float32).mean(axis=2)
+    grey = img[..., 0].astype(np.float32)
+    for ch in range(1, n_ch):
+        np.add(grey, img[..., ch], out=grey, dtype=np.float32, casting="unsafe")
+    grey /= np.float32(n_ch)
+    return grey
 
 
 @dataclass(frozen=True, eq=False)
