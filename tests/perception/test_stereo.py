@@ -231,6 +231,18 @@ def test_motorcycle_accuracy_regression() -> None:
 # ---------------------------------------------------------------- bad input
 
 
+@settings(max_examples=40, deadline=None)
+@given(st.integers(2, 7), st.sampled_from(["uint8", "uint16", "float32", "float64"]), st.integers(0, 2**31))
+def test_colour_to_grey_equals_numpy_channel_mean(n_ch: int, dtype: str, seed: int) -> None:
+    """The grey image is numpy's float32 channel mean, to the bit (oracle: ndarray.mean)."""
+    rng = np.random.default_rng(seed)
+    img = (rng.random((5, 6, n_ch)) * 255).astype(dtype)
+    grey, _ = as_gray_pair(img, img)
+    want = img.astype(np.float32).mean(axis=2)
+    assert grey.dtype == np.float32
+    assert np.array_equal(grey, want)
+
+
 def test_pair_of_different_sizes_is_rejected() -> None:
     with pytest.raises(ShapeError, match="right"):
         SADMatcher().compute(np.zeros((10, 12), np.uint8), np.zeros((10, 13), np.uint8))
