@@ -700,6 +700,13 @@ def part_confirm(write: bool) -> list[str]:
             mota = 1.0 - tot[1:].sum() / max(tot[0], 1.0)
             lines.append(f"| {name} | {source} | {mota:.3f} | {int(tot[1])} | {int(tot[2])} | {int(tot[3])} |")
             print(lines[-1])
+    lines += [
+        "",
+        "Rule: the highest mean of the two sources' MOTA, ties to fewer misses. It picks SPRT",
+        "alpha = 0.1 with existence >= 0.97 (`ObjectClass.wheelchair()`'s default). Without the",
+        "existence condition the score alone confirms clutter that repeats; with 0.9 the",
+        "LaserDetector's confident false detections get confirmed too.",
+    ]
     if write:
         _write_section("confirm", lines)
     return lines
