@@ -36,6 +36,7 @@ from estimation.errors import ShapeError, ValidationError
 
 __all__ = [
     "GEOMETRIC_FEATURE_NAMES",
+    "CONTEXT_FEATURE_NAMES",
     "geometric_features",
     "Rasteriser",
     "FeatureExtractor",
@@ -59,6 +60,17 @@ GEOMETRIC_FEATURE_NAMES: tuple[str, ...] = (
     "extent_major",
     "extent_minor",
     "range_spread",
+)
+
+#: Names of the scan-context columns (the neighbouring returns of each cluster, which need the
+#: whole scan; computed by :func:`perception.classifiers.legs.scan_context_features`).
+CONTEXT_FEATURE_NAMES: tuple[str, ...] = (
+    "jump_before",
+    "jump_after",
+    "range_step_before",
+    "range_step_after",
+    "beam_gap_before",
+    "beam_gap_after",
 )
 
 _MAX_RADIUS = 10.0
@@ -354,10 +366,14 @@ class FeatureExtractor:
     ----------
     raster : Rasteriser or None
     geometric : bool
+    context : bool
+        Append the :data:`CONTEXT_FEATURE_NAMES` columns, which the caller computes
+        from the whole scan and passes to :meth:`transform`.
     """
 
     raster: Rasteriser | None = None
     geometric: bool = True
+    context: bool = False
 
     def __post_init__(self) -> None:
         if self.raster is None and not self.geometric:
@@ -367,7 +383,8 @@ class FeatureExtractor:
     def n_features(self) -> int:
         """Number of columns ``F``."""
         g = len(GEOMETRIC_FEATURE_NAMES) if self.geometric else 0
-        return g + (self.raster.size**2 if self.raster is not None else 0)
+        c = len(CONTEXT_FEATURE_NAMES) if self.context else 0
+        return g + c + (self.raster.size**2 if self.raster is not None else 0)
 
     def fit(self, clusters: Sequence[Any]) -> FeatureExtractor:
         """Fit the raster scale (no-op for geometric features); returns ``self``."""
@@ -376,17 +393,28 @@ class FeatureExtractor:
         return self
 
     def transform(
-        self, clusters: Sequence[Any], geometric: NDArray[np.float64] | None = None
+        self, clusters: Sequence[Any], geometric: NDArray[np.float64] | None = None,
+        context: NDArray[np.float64] | None = None,
     ) -> NDArray[np.float32]:
         """Dense feature matrix, shape (M, F), float32.
 
         ``geometric`` may pass :func:`geometric_features` of the same clusters,
         already computed (the pipeline shares them between its two models).
+        ``context`` (M, 6) holds the scan-context columns; required when ``self.context``.
         """
         parts = []
         if self.geometric:
             g = geometric_features(clusters) if geometric is None else geometric
             parts.append(np.asarray(g, dtype=np.float32))
+        if self.context:
+            if context is None:
+                raise ValidationError(
+                    f"context: this extractor needs the scan-context columns {CONTEXT_FEATURE_NAMES}, got None")
+            c = np.asarray(context, dtype=np.float32)
+            if c.shape != (len(clusters), len(CONTEXT_FEATURE_NAMES)):
+                raise ShapeError(
+                    f"context: expected shape ({len(clusters)}, {len(CONTEXT_FEATURE_NAMES)}), got {c.shape}")
+            parts.append(c)
         if self.raster is not None:
             parts.append(self.raster.transform(clusters, flatten=True))
         return parts[0] if len(parts) == 1 else np.hstack(parts)
@@ -395,6 +423,8 @@ class FeatureExtractor:
         """Sparse feature matrix, shape (M, F) (for training on many raster clusters)."""
         from scipy.sparse import hstack
 
+        if self.context:
+            raise ValidationError("context: the sparse path has no scan-context columns; use transform")
         parts = []
         if self.geometric:
             parts.append(csr_matrix(geometric_features(clusters).astype(np.float32)))
@@ -404,10 +434,14 @@ class FeatureExtractor:
 
     def layout(self) -> dict[str, Any]:
         """JSON-able description of the columns."""
-        return {
+        out: dict[str, Any] = {
             "geometric": list(GEOMETRIC_FEATURE_NAMES) if self.geometric else [],
             "raster": self.raster.layout() if self.raster is not None else None,
         }
+        # Only extractors with context columns name them, so older layouts keep their fingerprints.
+        if self.context:
+            out["context"] = list(CONTEXT_FEATURE_NAMES)
+        return out
 
     @property
     def fingerprint(self) -> str:
@@ -429,10 +463,13 @@ class FeatureExtractor:
             raise ValidationError(
                 f"layout.geometric: expected {list(GEOMETRIC_FEATURE_NAMES)}, got {geo}"
             )
+        ctx = list(layout.get("context", []))
+        if ctx and ctx != list(CONTEXT_FEATURE_NAMES):
+            raise ValidationError(f"layout.context: expected {list(CONTEXT_FEATURE_NAMES)}, got {ctx}")
         r = layout.get("raster")
         raster = None
         if r is not None:
             raster = Rasteriser(size=int(r["size"]), rotate_to_bearing=bool(r["rotate_to_bearing"]))
             raster.set_extent(float(r["extent"]))
-        return cls(raster=raster, geometric=bool(geo))
+        return cls(raster=raster, geometric=bool(geo), context=bool(ctx))
 

@@ -117,16 +117,19 @@ class LaserDetector:
         return np.asarray(conf["P_pred_given_true"], dtype=float)
 
     def score(
-        self, segments: Sequence[Segment], geometric: NDArray[np.float64] | None = None
+        self, segments: Sequence[Segment], geometric: NDArray[np.float64] | None = None,
+        context: NDArray[np.float64] | None = None,
     ) -> NDArray[np.float64]:
         """Calibrated target probability of each segment, shape (M,).
 
         ``geometric`` optionally passes the segments' precomputed
-        :func:`~perception.features.geometric_features` (shape (M, 15)).
+        :func:`~perception.features.geometric_features` (shape (M, 15)); ``context``
+        the scan-context columns (M, 6) that a detector with ``extractor.context`` needs
+        (:func:`perception.classifiers.legs.scan_context_features`).
         """
         if len(segments) == 0:
             return np.zeros(0)
-        return self.detector.predict_proba(segments, geometric)[:, self._target_col]
+        return self.detector.predict_proba(segments, geometric, context)[:, self._target_col]
 
     def orientation(
         self, segments: Sequence[Segment], geometric: NDArray[np.float64] | None = None
@@ -178,7 +181,13 @@ class LaserDetector:
             return []
         # Both models read the same geometric features: compute them once per scan.
         geo = geometric_features(segs)
-        p = self.score(segs, geo)
+        ctx = None
+        if self.detector.extractor.context:
+            # Lazy: the leg module imports this one for saving detectors.
+            from perception.classifiers.legs import scan_context_features
+
+            ctx = scan_context_features(scan, segs)
+        p = self.score(segs, geo, ctx)
         keep = np.flatnonzero(p >= self.threshold)
         if keep.size == 0:
             return []

@@ -69,17 +69,19 @@ class ClusterClassifier:
         return self.model.classes_
 
     def features(
-        self, clusters: Sequence[Any], geometric: NDArray[np.float64] | None = None
+        self, clusters: Sequence[Any], geometric: NDArray[np.float64] | None = None,
+        context: NDArray[np.float64] | None = None,
     ) -> NDArray[np.float32]:
         """Feature matrix of ``clusters``, shape (M, F) (see :meth:`FeatureExtractor.transform`)."""
-        return self.extractor.transform(clusters, geometric)
+        return self.extractor.transform(clusters, geometric, context)
 
     def predict_proba(
-        self, clusters: Sequence[Any], geometric: NDArray[np.float64] | None = None
+        self, clusters: Sequence[Any], geometric: NDArray[np.float64] | None = None,
+        context: NDArray[np.float64] | None = None,
     ) -> NDArray[np.float64]:
         """Calibrated probabilities, shape (M, C)."""
         return self.calibrator.transform(
-            self.model.predict_proba(self.features(clusters, geometric)))
+            self.model.predict_proba(self.features(clusters, geometric, context)))
 
     def save(self, path: str | Path) -> Path:
         """Write the model to ``path`` (``.safetensors``); returns the path."""

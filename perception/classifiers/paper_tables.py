@@ -164,26 +164,17 @@ def leg_report(out: Path, seed: int) -> list[str]:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from sklearn.metrics import precision_recall_fscore_support
 
-    from perception.classifiers.train import DATA_DIR, best_f1_threshold, leg_dataset, leg_forest
+    from perception.classifiers.legs import BLOCK_SCANS, fit_leg_detector, leg_data, report_lines
+    from perception.classifiers.train import DATA_DIR
     from perception.io import iter_scans
     from perception.pipeline import LaserDetector
 
-    legs, ly, _ = leg_dataset(progress=True)
-    clf, ev = fit_evaluate(
-        lambda: leg_forest(seed), FeatureExtractor(None, True), legs, ly, 0.10, seed, "isotonic", progress=True,
-        desc="leg detector")
-    k = list(ev.classes).index("leg")
-    rows = []
-    p05 = ev.test_proba[:, k] >= 0.5
-    # Threshold chosen on the validation (out-of-fold) predictions, never on the test split.
-    t_best = best_f1_threshold(clf.calibrator.transform(ev.oof_proba), ev.y_train == "leg", k)
-    pbest = ev.test_proba[:, k] >= t_best
-    for name, pred in (("calibrated p >= 0.5", p05),
-                       (f"calibrated p >= {t_best:.2f} (best validation F1; shipped)", pbest)):
-        p, r, f, _ = precision_recall_fscore_support(ev.y_test == "leg", pred, average="binary")
-        rows.append(f"| {name} | {p:.3f} | {r:.3f} | {f:.3f} |")
+    data = leg_data(progress=True)
+    # Same grouped splits for both; the threshold of each is its best validation F1, never the test's.
+    _, base = fit_leg_detector(data, seed, with_context=False, progress=True)
+    _, ev = fit_leg_detector(data, seed, progress=True)
+    rows = report_lines(ev, base)
     det = LaserDetector.default("leg")
     fig, axes = plt.subplots(1, 3, figsize=(12, 4.2))
     bag = DATA_DIR / "leg_tracker" / "demo_stationary_simple_environment.bag"
@@ -205,14 +196,20 @@ def leg_report(out: Path, seed: int) -> list[str]:
     fig.tight_layout()
     fig.savefig(out / "img" / "leg_detections.png", dpi=100)
     plt.close(fig)
-    n_pos = int(np.sum(ly == "leg"))
+    n = {k: int(np.sum(data.labels == k)) for k in ("leg", "other", "clutter")}
     return [
         "## Real data: leg detector on leg_tracker's training bags", "",
-        f"{n_pos} leg clusters (positives, matched within 0.1 m to `/leg_cluster_positions`) and "
-        f"{int(np.sum(ly != 'leg'))} clusters of `negative_2.bag`; 10 % held out "
-        "(stratified, scans shuffled), 4-fold CV on the rest.", "",
+        f"{n['leg']} leg clusters (positives, matched within 0.1 m to `/leg_cluster_positions`) and "
+        f"{n['other']} clusters of `negative_2.bag`. Splits grouped by time block ({BLOCK_SCANS} "
+        "consecutive scans of one bag): one of 10 grouped folds held out "
+        f"({ev.n_test_legs} legs, {ev.n_test - ev.n_test_legs} negatives), 4 grouped validation folds on the "
+        "rest choose the threshold.", "",
         "| decision rule | precision | recall | F1 |", "|---|---|---|---|", *rows,
         "| SPENCER laser RF (their LMS500 data) | 0.959 | 0.863 | 0.908 |", "",
+        f"False positives at the shipped threshold: {ev.negative_fp_rate:.2%} of the held-out `negative_2` "
+        f"clusters, {ev.clutter_fp_rate:.2%} of the {ev.n_test_clutter} held-out clusters of the positive bags "
+        "lying > 0.5 m from every annotated leg (same rooms and scanner as the positives; not used in training).",
+        "",
     ]
 
 

@@ -12,7 +12,9 @@
 * both with the test split and the 4 CV folds grouped by trial, so calibration
   and validation confusion describe trials the model has not seen;
 * the leg detector (``target="leg"``) from ``../shared/data/leg_tracker`` when
-  the folder is there, its threshold set to the best F1 on validation data.
+  the folder is there (:func:`perception.classifiers.legs.train_leg_detector`:
+  geometric + scan-context features, splits grouped by time block, threshold at
+  the best F1 on validation data).
 
 The wheelchair segmenter is first chosen by :func:`tune_segmenter` on a TUNING
 split (a ``room_b`` run with its own seed, not part of any reported dataset);
@@ -359,17 +361,10 @@ def train_default_models(
     LaserDetector(segmenter, det, ori, target="wheelchair", centre_offset=offset,
                   centre_sigma=sigma).save(out, "wheelchair")
     if (DATA_DIR / "leg_tracker" / "training_scans").is_dir():
-        legs, ly, _ = leg_dataset(progress=progress)
-        leg, lev = fit_evaluate(
-            lambda: leg_forest(seed), FeatureExtractor(None, True), legs, ly, 0.10, seed, "isotonic", progress=progress,
-            desc="leg detector")
-        thr = best_f1_threshold(leg.calibrator.transform(lev.oof_proba),
-                                lev.y_train == "leg", list(lev.classes).index("leg"))
-        summary["leg_test_accuracy"] = lev.test_accuracy
-        summary["leg_threshold"] = thr
-        leg.metadata = {"trained_on": "leg_tracker training_scans", "seed": seed,
-                        "threshold": thr, "threshold_rule": "best F1 on out-of-fold validation"}
-        LaserDetector(Segmenter(**LEG_SEGMENTER), leg, None, target="leg",  # type: ignore[arg-type]
-                      threshold=thr).save(out, "leg")
+        from perception.classifiers.legs import train_leg_detector
+
+        lev = train_leg_detector(out, seed, progress=progress)
+        summary["leg_test_f1"] = lev.f1_test
+        summary["leg_threshold"] = lev.threshold
     return summary
 

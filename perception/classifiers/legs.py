@@ -1,0 +1,354 @@
+r"""The leg detector on leg_tracker's real training bags: data, scan-context features, training, evaluation.
+
+Data (``../shared/data/leg_tracker/training_scans``, the bags of Leigh et al., ICRA 2015):
+
+* positives -- clusters of ``/training_scan`` in ``positive_*.bag`` whose centroid lies
+  within 0.1 m of a ``/leg_cluster_positions`` pose of the same message. With the
+  leg segmenter (DBSCAN at leg_tracker's 0.13 m, >= 3 points) 99.4 % of the 1852
+  annotated positions have exactly one cluster within 0.1 m, nearly all at distance
+  0: the annotations are centroids of the clusters leg_tracker itself extracted,
+  so segmentation and matching lose almost nothing;
+* negatives -- every cluster of the three scanners of ``negative_2.bag``;
+* clutter -- clusters of the positive bags further than 0.5 m from every annotated
+  leg. They are not used for training (an unannotated leg may be among them) but
+  measure the false-positive rate in the rooms and on the scanner of the positives,
+  which tells whether the detector only learned "which bag".
+
+Features: the 15 geometric ones of :func:`perception.features.geometric_features`
+plus the scan context of each cluster (:func:`scan_context_features`): the jump
+distances to the neighbouring returns before and after (Arras et al., ICRA 2007),
+the signed range steps to them (positive when the neighbour is behind, i.e. the
+cluster occludes it) and the beam gaps to them (invalid beams between). A leg is a
+small object in front of the background; on validation data these columns raise
+the best F1 from 0.61 to 0.81.
+
+Splits: scans are cut into time blocks of :data:`BLOCK_SCANS` consecutive scans per
+bag (the three scanners of ``negative_2.bag`` at the same instants share a block);
+the held-out test part is one fold of a 10-fold ``StratifiedGroupKFold`` over the
+blocks and the 4 validation folds are grouped the same way, so no test cluster has a
+neighbouring frame in training. The threshold is the best F1 on the out-of-fold
+validation predictions; nothing is chosen on the test part.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from estimation.errors import ShapeError, ValidationError
+from perception.classifiers.calibration import Calibrator
+from perception.classifiers.model import ClusterClassifier
+from perception.classifiers.train import DATA_DIR, LEG_SEGMENTER, leg_forest
+from perception.features import CONTEXT_FEATURE_NAMES, FeatureExtractor, geometric_features
+from perception.scan import LaserScan
+from perception.segmentation import Segment, Segmenter
+
+__all__ = [
+    "BLOCK_SCANS",
+    "LegData",
+    "LegEvaluation",
+    "scan_context_features",
+    "leg_data",
+    "leg_extractor",
+    "fit_leg_detector",
+    "train_leg_detector",
+    "report_lines",
+]
+
+#: Consecutive scans of one bag that form one group of the grouped splits.
+BLOCK_SCANS = 40
+
+#: Jump distance and range step reported when a cluster has no neighbour on that side (m).
+_NO_NEIGHBOUR = 10.0
+
+
+def scan_context_features(scan: LaserScan, segments: Sequence[Segment]) -> NDArray[np.float64]:
+    r"""The neighbouring returns of each cluster, shape (M, 6); columns :data:`CONTEXT_FEATURE_NAMES`.
+
+    For a cluster with first beam :math:`b_0` and last beam :math:`b_1` (indices
+    into ``scan.ranges``), let :math:`q^-` be the valid return of the largest beam
+    :math:`k^- < b_0` and :math:`q^+` that of the smallest :math:`k^+ > b_1`, and
+    :math:`p_0, p_1` the returns of :math:`b_0, b_1`:
+
+    - ``jump_before`` :math:`\|q^- - p_0\|`, ``jump_after`` :math:`\|q^+ - p_1\|`;
+    - ``range_step_before`` :math:`\|q^-\| - \|p_0\|`, ``range_step_after``
+      :math:`\|q^+\| - \|p_1\|` (positive: the neighbour is behind the cluster);
+    - ``beam_gap_before`` :math:`b_0 - k^-`, ``beam_gap_after`` :math:`k^+ - b_1`
+      (1 for an adjacent valid beam, more across invalid beams).
+
+    Without a neighbour on a side the jump and step are 10 m and the gap is the
+    number of beams to the end of the scan plus one.
+
+    Parameters
+    ----------
+    scan : LaserScan
+    segments : sequence of Segment
+        Clusters of ``scan`` (beam indices into ``scan.ranges``).
+
+    Returns
+    -------
+    ndarray, shape (M, 6)
+    """
+    if not isinstance(scan, LaserScan):
+        raise ValidationError(f"scan: expected a LaserScan, got {type(scan).__name__}")
+    m = len(segments)
+    if m == 0:
+        return np.zeros((0, len(CONTEXT_FEATURE_NAMES)))
+    valid = np.flatnonzero(scan.valid)
+    n_beams = int(np.asarray(scan.ranges).size)
+    b0 = np.array([int(s.beam_indices.min()) for s in segments])
+    b1 = np.array([int(s.beam_indices.max()) for s in segments])
+    if valid.size == 0 or b1.max() >= n_beams or b0.min() < 0:
+        raise ShapeError(f"segments: expected beam indices of valid beams in [0, {n_beams}), got "
+                         f"[{int(b0.min())}, {int(b1.max())}]")
+    xy = scan.cartesian()
+    rng = np.hypot(xy[:, 0], xy[:, 1])
+    i0 = np.searchsorted(valid, b0)
+    i1 = np.searchsorted(valid, b1)
+    has_b = i0 > 0
+    has_a = i1 + 1 < valid.size
+    ib = np.where(has_b, i0 - 1, 0)
+    ia = np.where(has_a, i1 + 1, 0)
+    jump_b = np.where(has_b, np.linalg.norm(xy[ib] - xy[i0], axis=1), _NO_NEIGHBOUR)
+    jump_a = np.where(has_a, np.linalg.norm(xy[ia] - xy[i1], axis=1), _NO_NEIGHBOUR)
+    step_b = np.where(has_b, rng[ib] - rng[i0], _NO_NEIGHBOUR)
+    step_a = np.where(has_a, rng[ia] - rng[i1], _NO_NEIGHBOUR)
+    gap_b = np.where(has_b, b0 - valid[ib], b0 + 1)
+    gap_a = np.where(has_a, valid[ia] - b1, n_beams - b1)
+    return np.column_stack((jump_b, jump_a, step_b, step_a, gap_b, gap_a)).astype(np.float64)
+
+
+@dataclass(frozen=True)
+class LegData:
+    """Clusters of the leg_tracker bags with their labels, scan context and split groups.
+
+    Attributes
+    ----------
+    clusters : list of Segment, length N
+    labels : ndarray of str, shape (N,)
+        ``"leg"`` (annotated), ``"other"`` (``negative_2.bag``) or ``"clutter"``
+        (positive bags, > 0.5 m from every annotated leg; evaluation only).
+    context : ndarray, shape (N, 6)
+        :func:`scan_context_features` of each cluster in its scan.
+    group : ndarray of int, shape (N,)
+        Time block (:data:`BLOCK_SCANS` scans of one bag).
+    source : ndarray of str, shape (N,)
+        Bag file name (and topic for the negatives).
+    """
+
+    clusters: list[Segment]
+    labels: NDArray[np.str_]
+    context: NDArray[np.float64]
+    group: NDArray[np.int64]
+    source: NDArray[np.str_]
+
+    def subset(self, idx: NDArray[np.intp]) -> LegData:
+        """The clusters at ``idx``."""
+        return LegData([self.clusters[i] for i in idx], self.labels[idx], self.context[idx],
+                       self.group[idx], self.source[idx])
+
+
+def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_radius: float = 0.5,
+             progress: bool = False) -> LegData:
+    """Read the leg_tracker training bags into a :class:`LegData` (see the module docstring).
+
+    Parameters
+    ----------
+    root : str or Path, optional
+        Folder of the bags; ``../shared/data/leg_tracker/training_scans`` by default.
+    match_radius : float
+        A cluster is a leg when its centroid is within this distance (m) of an
+        annotated position of the same message.
+    clutter_radius : float
+        Clusters of positive bags further than this from every annotated leg are clutter.
+    progress : bool
+        tqdm bar over the bags.
+    """
+    from scipy.spatial import cKDTree
+    from tqdm.auto import tqdm
+
+    from perception.io import read_pose_arrays, read_scans
+
+    d = Path(root) if root is not None else DATA_DIR / "leg_tracker" / "training_scans"
+    if not d.is_dir():
+        raise ValidationError(f"root: expected the folder of leg_tracker's training bags, got {d}")
+    seg = Segmenter(**LEG_SEGMENTER)  # type: ignore[arg-type]
+    clusters: list[Segment] = []
+    labels: list[str] = []
+    ctx: list[NDArray[np.float64]] = []
+    group: list[int] = []
+    source: list[str] = []
+    g0 = 0
+    bags = sorted(d.glob("positive_*.bag"))
+    for f in tqdm(bags, desc="positive bags", disable=not progress):
+        poses = read_pose_arrays(f, "/leg_cluster_positions")
+        n = 0
+        # The two topics are published in lock-step; their header stamps differ, so pair by index.
+        for i, (scan, (_, legs)) in enumerate(zip(read_scans(f, "/training_scan"), poses, strict=False)):
+            n = i + 1
+            segs = seg.segment(scan)
+            if not segs or legs.shape[0] == 0:
+                continue
+            dist, _ = cKDTree(legs[:, :2]).query(np.array([s.centroid for s in segs]))
+            lab = np.where(dist < match_radius, "leg", np.where(dist > clutter_radius, "clutter", ""))
+            keep = np.flatnonzero(lab != "")
+            if keep.size == 0:
+                continue
+            c = scan_context_features(scan, segs)[keep]
+            clusters += [segs[k] for k in keep]
+            labels += list(lab[keep])
+            ctx.append(c)
+            group += [g0 + i // BLOCK_SCANS] * keep.size
+            source += [f.name] * keep.size
+        g0 += n // BLOCK_SCANS + 1
+    neg = d / "negative_2.bag"
+    for topic in ("/left_scan", "/rear_scan", "/right_scan"):
+        for i, scan in enumerate(read_scans(neg, topic)):
+            segs = seg.segment(scan)
+            if not segs:
+                continue
+            clusters += segs
+            labels += ["other"] * len(segs)
+            ctx.append(scan_context_features(scan, segs))
+            # The three scanners see the same instants: one block holds all three.
+            group += [g0 + i // BLOCK_SCANS] * len(segs)
+            source += [f"{neg.name}:{topic}"] * len(segs)
+    return LegData(clusters, np.asarray(labels, dtype=str), np.vstack(ctx),
+                   np.asarray(group, dtype=np.int64), np.asarray(source, dtype=str))
+
+
+def leg_extractor() -> FeatureExtractor:
+    """The 15 geometric features followed by the 6 scan-context columns."""
+    return FeatureExtractor(None, True, context=True)
+
+
+@dataclass(frozen=True)
+class LegEvaluation:
+    """Held-out and validation scores of a leg detector.
+
+    ``*_test`` are on the held-out blocks at ``threshold``; ``validation_f1`` is the
+    best out-of-fold F1 that chose it; ``clutter_fp_rate`` is the fraction of the
+    held-out clutter clusters (positive bags, no annotated leg within 0.5 m) scored
+    at least ``threshold``, ``negative_fp_rate`` the same for held-out negatives.
+    """
+
+    threshold: float
+    validation_f1: float
+    precision_test: float
+    recall_test: float
+    f1_test: float
+    precision_test_05: float
+    recall_test_05: float
+    f1_test_05: float
+    negative_fp_rate: float
+    clutter_fp_rate: float
+    n_train: int
+    n_test: int
+    n_test_legs: int
+    n_test_clutter: int
+
+
+def _prf(y: NDArray[np.bool_], pred: NDArray[np.bool_]) -> tuple[float, float, float]:
+    tp = float(np.sum(y & pred))
+    p = tp / max(float(pred.sum()), 1.0)
+    r = tp / max(float(y.sum()), 1.0)
+    return p, r, 2 * p * r / max(p + r, 1e-12)
+
+
+def fit_leg_detector(data: LegData, seed: int = 0, n_test_folds: int = 10, n_splits: int = 4,
+                     with_context: bool = True, test_fold: int = 0,
+                     progress: bool = False) -> tuple[ClusterClassifier, LegEvaluation]:
+    r"""Grouped test split, grouped CV, isotonic calibration, best-F1 threshold, refit.
+
+    The test part is fold ``test_fold`` of ``StratifiedGroupKFold(n_test_folds)`` over
+    ``data.group`` (clutter excluded from training); the calibrator is fitted on the
+    ``n_splits`` out-of-fold predictions and the threshold maximises
+    :math:`F_1 = 2PR/(P+R)` on those calibrated predictions; the returned model is
+    refitted on the whole training part. ``with_context=False`` drops the
+    scan-context columns (the geometric-only baseline, same splits).
+
+    Returns
+    -------
+    ClusterClassifier, LegEvaluation
+    """
+    from sklearn.metrics import precision_recall_curve
+    from sklearn.model_selection import StratifiedGroupKFold
+    from tqdm.auto import tqdm
+
+    ext = leg_extractor() if with_context else FeatureExtractor(None, True)
+    x = ext.transform(data.clusters, geometric_features(data.clusters), data.context if with_context else None)
+    lab = data.labels
+    train_ok = lab != "clutter"
+    y_all = lab == "leg"
+    outer = StratifiedGroupKFold(n_splits=n_test_folds, shuffle=True, random_state=seed)
+    if not 0 <= test_fold < n_test_folds:
+        raise ValidationError(f"test_fold: expected an integer in [0, {n_test_folds}), got {test_fold}")
+    tr, te = list(outer.split(x, y_all, data.group))[test_fold]
+    tr = np.sort(tr[train_ok[tr]])
+    te = np.sort(te)
+    y_tr = np.where(y_all[tr], "leg", "other")
+    oof = np.zeros(tr.size)
+    folds = StratifiedGroupKFold(n_splits=n_splits, shuffle=True, random_state=seed)
+    for a, b in tqdm(list(folds.split(x[tr], y_tr, data.group[tr])), desc="leg folds", disable=not progress):
+        m = leg_forest(seed).fit(x[tr][a], y_tr[a])
+        oof[b] = m.predict_proba(x[tr][b])[:, list(m.classes_).index("leg")]
+    classes = np.array(["leg", "other"])
+    oof2 = np.column_stack((oof, 1.0 - oof))
+    calib = Calibrator("isotonic").fit(oof2, (y_tr == "other").astype(np.int64))
+    p, r, t = precision_recall_curve(y_tr == "leg", calib.transform(oof2)[:, 0])
+    f1 = 2 * p * r / np.maximum(p + r, 1e-12)
+    best = int(np.argmax(f1[:-1]))
+    thr = float(t[best])
+    model = leg_forest(seed).fit(x[tr], y_tr)
+    if list(model.classes_) != list(classes):
+        raise ValidationError(f"classes: expected {list(classes)}, got {list(model.classes_)}")
+    clf = ClusterClassifier(ext, model, calib)
+    prob = calib.transform(model.predict_proba(x[te]))[:, 0]
+    lt = lab[te]
+    scored = lt != "clutter"
+    yt = lt[scored] == "leg"
+    pt, rt, ft = _prf(yt, prob[scored] >= thr)
+    p5, r5, f5 = _prf(yt, prob[scored] >= 0.5)
+    ev = LegEvaluation(
+        threshold=thr, validation_f1=float(f1[best]), precision_test=pt, recall_test=rt, f1_test=ft,
+        precision_test_05=p5, recall_test_05=r5, f1_test_05=f5,
+        negative_fp_rate=float(np.mean(prob[lt == "other"] >= thr)),
+        clutter_fp_rate=float(np.mean(prob[lt == "clutter"] >= thr)) if np.any(lt == "clutter") else 0.0,
+        n_train=int(tr.size), n_test=int(scored.sum()), n_test_legs=int(yt.sum()),
+        n_test_clutter=int(np.sum(lt == "clutter")))
+    return clf, ev
+
+
+def train_leg_detector(out_dir: str | Path, seed: int = 0, root: str | Path | None = None,
+                       progress: bool = False) -> LegEvaluation:
+    """Fit the leg detector (:func:`fit_leg_detector`) and save it as ``leg_*`` in ``out_dir``."""
+    from dataclasses import asdict
+
+    from perception.pipeline import LaserDetector
+
+    clf, ev = fit_leg_detector(leg_data(root, progress=progress), seed, progress=progress)
+    clf.metadata = {"trained_on": "leg_tracker training_scans", "seed": seed, "threshold": ev.threshold,
+                    "threshold_rule": "best F1 on 4-fold out-of-fold validation, grouped by time block",
+                    "metrics": asdict(ev)}
+    LaserDetector(Segmenter(**LEG_SEGMENTER), clf, None,  # type: ignore[arg-type]
+                  target="leg", threshold=ev.threshold).save(out_dir, "leg")
+    return ev
+
+
+def report_lines(ev: LegEvaluation, baseline: LegEvaluation | None = None) -> list[str]:
+    """Markdown rows (decision rule | precision | recall | F1) of ``ev`` (and a geometric-only baseline)."""
+    rows = []
+    if baseline is not None:
+        rows.append(f"| geometric features only, p >= {baseline.threshold:.2f} (best validation F1) | "
+                    f"{baseline.precision_test:.3f} | {baseline.recall_test:.3f} | {baseline.f1_test:.3f} |")
+    rows += [
+        f"| + scan context, calibrated p >= 0.5 | {ev.precision_test_05:.3f} | {ev.recall_test_05:.3f} | "
+        f"{ev.f1_test_05:.3f} |",
+        f"| + scan context, calibrated p >= {ev.threshold:.2f} (best validation F1; shipped) | "
+        f"{ev.precision_test:.3f} | {ev.recall_test:.3f} | {ev.f1_test:.3f} |",
+    ]
+    return rows

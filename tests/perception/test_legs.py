@@ -1,0 +1,127 @@
+"""Tests of perception.classifiers.legs: scan-context features, the leg data of the real bags, the shipped model."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from estimation.errors import ShapeError, ValidationError
+from perception.classifiers.legs import leg_data, scan_context_features
+from perception.features import CONTEXT_FEATURE_NAMES, FeatureExtractor
+from perception.pipeline import MODELS_DIR, LaserDetector
+from perception.scan import LaserScan
+from perception.segmentation import Segment
+
+DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
+BAGS = DATA / "leg_tracker" / "training_scans"
+
+# Seven beams from angle 0 in steps of 0.1 rad; beam 5 is invalid (NaN).
+_INC = 0.1
+_RANGES = np.array([2.0, 2.0, 1.0, 1.0, 1.0, np.nan, 3.0])
+
+
+def _scan() -> LaserScan:
+    return LaserScan(_RANGES, 0.0, _INC)
+
+
+def _segment(beams: list[int]) -> Segment:
+    b = np.asarray(beams)
+    pts = np.column_stack((_RANGES[b] * np.cos(b * _INC), _RANGES[b] * np.sin(b * _INC)))
+    return Segment(pts, b)
+
+
+def test_context_features_by_hand() -> None:
+    f = scan_context_features(_scan(), [_segment([2, 3, 4])])
+    assert f.shape == (1, len(CONTEXT_FEATURE_NAMES))
+    # Before: beam 1 (range 2) next to beam 2 (range 1), 0.1 rad apart; law of cosines
+    # |q - p|^2 = 2^2 + 1^2 - 2*2*1*cos(0.1). Range step 2 - 1 = 1; adjacent beam: gap 1.
+    # After: beam 5 is invalid, so the neighbour is beam 6 (range 3), 0.2 rad from beam 4:
+    # |q - p|^2 = 3^2 + 1^2 - 2*3*1*cos(0.2); step 3 - 1 = 2; gap 6 - 4 = 2.
+    expected = [np.sqrt(5 - 4 * np.cos(0.1)), np.sqrt(10 - 6 * np.cos(0.2)), 1.0, 2.0, 1.0, 2.0]
+    np.testing.assert_allclose(f[0], expected, rtol=1e-12)
+
+
+def test_context_features_at_the_scan_ends() -> None:
+    f = scan_context_features(_scan(), [_segment([0, 1]), _segment([6])])
+    # Nothing before beam 0: jump and step 10 m, gap 0 + 1 = 1. After beam 1 comes beam 2:
+    # step 1 - 2 = -1 (the neighbour is in front).
+    assert f[0, 0] == 10.0 and f[0, 2] == 10.0 and f[0, 4] == 1.0
+    assert f[0, 3] == pytest.approx(-1.0)
+    # Nothing after beam 6 of 7: jump and step 10 m, gap 7 - 6 = 1; before it, beam 4 across
+    # the invalid beam 5: gap 2, step 1 - 3 = -2.
+    assert f[1, 1] == 10.0 and f[1, 3] == 10.0 and f[1, 5] == 1.0
+    assert f[1, 4] == 2.0 and f[1, 2] == pytest.approx(-2.0)
+
+
+def test_context_features_bad_input() -> None:
+    assert scan_context_features(_scan(), []).shape == (0, 6)
+    with pytest.raises(ValidationError, match="scan"):
+        scan_context_features(_RANGES, [_segment([2])])  # type: ignore[arg-type]
+    far = Segment(np.array([[1.0, 0.0]]), np.array([9]))
+    with pytest.raises(ShapeError, match="segments"):
+        scan_context_features(_scan(), [far])
+
+
+def test_extractor_context_columns() -> None:
+    segs = [_segment([2, 3, 4]), _segment([0, 1, 2])]
+    ext = FeatureExtractor(None, True, context=True)
+    ctx = scan_context_features(_scan(), segs)
+    x = ext.transform(segs, context=ctx)
+    # 15 geometric columns, then the 6 context ones unchanged (float32).
+    assert x.shape == (2, ext.n_features) == (2, 21)
+    np.testing.assert_allclose(x[:, 15:], ctx, rtol=1e-6)
+    with pytest.raises(ValidationError, match="context"):
+        ext.transform(segs)
+    with pytest.raises(ShapeError, match="context"):
+        ext.transform(segs, context=ctx[:1])
+    with pytest.raises(ValidationError, match="context"):
+        ext.transform_sparse(segs)
+    again = FeatureExtractor.from_layout(ext.layout())
+    assert again.context and again.fingerprint == ext.fingerprint
+    # Extractors without context columns keep the layout (and fingerprint) of older model files.
+    assert "context" not in FeatureExtractor(None, True).layout()
+    with pytest.raises(ValidationError, match="layout.context"):
+        FeatureExtractor.from_layout({**ext.layout(), "context": ["jump_before"]})
+
+
+@pytest.mark.skipif(not BAGS.is_dir(), reason="../shared/data/leg_tracker/training_scans absent")
+def test_leg_data_on_the_real_bags(tmp_path: Path) -> None:
+    from perception.io import read_pose_arrays
+
+    for name in ("positive_1_extracted.bag", "negative_2.bag"):
+        (tmp_path / name).symlink_to(BAGS / name)
+    d = leg_data(tmp_path)
+    n = len(d.clusters)
+    assert d.labels.shape == d.group.shape == d.source.shape == (n,) and d.context.shape == (n, 6)
+    assert set(d.labels) == {"leg", "other", "clutter"}
+    n_legs = sum(p.shape[0] for _, p in read_pose_arrays(BAGS / "positive_1_extracted.bag",
+                                                          "/leg_cluster_positions"))
+    n_pos = int(np.sum(d.labels == "leg"))
+    # The annotations are centroids of leg_tracker's own 0.13 m clusters: nearly all match.
+    assert 0.95 * n_legs <= n_pos <= n_legs
+    # Groups never mix bags, and the three negative scanners share the blocks of their instants.
+    for g in np.unique(d.group):
+        bags = {s.split(":")[0] for s in d.source[d.group == g]}
+        assert len(bags) == 1
+    neg = np.char.startswith(d.source, "negative_2.bag")
+    left = np.unique(d.group[d.source == "negative_2.bag:/left_scan"])
+    rear = np.unique(d.group[d.source == "negative_2.bag:/rear_scan"])
+    assert np.array_equal(left, rear) and not np.any(np.isin(left, d.group[~neg]))
+
+
+@pytest.mark.skipif(not BAGS.is_dir(), reason="../shared/data/leg_tracker/training_scans absent")
+@pytest.mark.skipif(not (MODELS_DIR / "leg_pipeline.json").is_file(), reason="no shipped leg model")
+def test_shipped_leg_detector_uses_scan_context(tmp_path: Path) -> None:
+    det = LaserDetector.default("leg")
+    assert det.detector.extractor.context
+    for name in ("positive_2_extracted.bag", "negative_2.bag"):
+        (tmp_path / name).symlink_to(BAGS / name)
+    d = leg_data(tmp_path)
+    p = det.score(d.clusters, None, d.context)
+    # A smoke test of the shipped file, not a score (most of this bag was training data): most
+    # annotated legs pass the threshold, few clutter clusters of the same bag and few negatives do.
+    assert np.mean(p[d.labels == "leg"] >= det.threshold) > 0.8
+    assert np.mean(p[d.labels == "clutter"] >= det.threshold) < 0.05
+    assert np.mean(p[d.labels == "other"] >= det.threshold) < 0.05
