@@ -1,7 +1,7 @@
 """Stereo matching accuracy and speed: our numpy SAD against OpenCV StereoBM and StereoSGBM, one run.
 
-Run: ``.venv/bin/python -m benchmarks.bench_stereo`` (about 2 min on 2 cores).
-Writes ``docs/benchmarks/stereo.md``, ``docs/img/stereo_motorcycle.png`` and
+Run: ``.venv/bin/python -m benchmarks.bench_stereo`` (under a minute on 2 cores). It always
+writes (there is no separate write option) ``docs/benchmarks/stereo.md``, ``docs/img/stereo_motorcycle.png`` and
 ``docs/img/stereo_doorway.png``.
 
 Measured:
@@ -32,6 +32,7 @@ from tqdm import tqdm
 
 ROOT = Path(__file__).resolve().parents[1]
 REPEATS = 7
+RATIO_ROUNDS = 11
 
 
 def _scores(disp: np.ndarray, gt: np.ndarray) -> dict[str, float]:
@@ -47,14 +48,38 @@ def _scores(disp: np.ndarray, gt: np.ndarray) -> dict[str, float]:
     }
 
 
-def _time(fn: Callable[[], np.ndarray]) -> tuple[np.ndarray, float, float]:
+def _time(fn: Callable[[], np.ndarray]) -> tuple[np.ndarray, float, float, float]:
+    """Output, median and best wall time, and best process CPU time (all threads), in ms."""
     out = fn()
-    times = []
+    times, cpu = [], []
     for _ in range(REPEATS):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
         times.append(time.perf_counter() - t0)
-    return out, 1000 * float(np.median(times)), 1000 * float(np.min(times))
+        cpu.append(time.process_time() - c0)
+    return out, 1000 * float(np.median(times)), 1000 * float(np.min(times)), 1000 * float(np.min(cpu))
+
+
+def _interleaved_ratio(ours: Callable[[], np.ndarray], peer: Callable[[], np.ndarray],
+                       rounds: int) -> tuple[float, float, float, float]:
+    """Time ``ours`` and ``peer`` back to back in each round, so both see the same load.
+
+    Returns the median of the per-round ratios ours/peer, the ratio of the two best
+    times, and the best times of ours and of the peer in ms.
+    """
+    ours()
+    peer()
+    t_ours, t_peer = [], []
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        ours()
+        t1 = time.perf_counter()
+        peer()
+        t2 = time.perf_counter()
+        t_ours.append(t1 - t0)
+        t_peer.append(t2 - t1)
+    ratios = np.asarray(t_ours) / np.asarray(t_peer)
+    return (float(np.median(ratios)), min(t_ours) / min(t_peer), 1000 * min(t_ours), 1000 * min(t_peer))
 
 
 def _disparity_of(matcher: Any) -> Callable[[Any, Any], np.ndarray]:
@@ -131,10 +156,16 @@ def main() -> None:
         SADMatcher(num_disparities=64, block_size=best_b, fill_holes=True))
     rows = []
     outputs = {}
+    load_before = os.getloadavg()
     for name, fn in tqdm(methods.items(), desc="Motorcycle"):
-        disp, med, best = _time(lambda fn=fn: fn(left, right))
+        disp, med, best, cpu = _time(lambda fn=fn: fn(left, right))
         outputs[name] = disp
-        rows.append((name, _scores(disp, gt), med, best))
+        rows.append((name, _scores(disp, gt), med, best, cpu))
+
+    fill_fn, bm_fn = methods["ours SAD-9 + background fill"], methods["OpenCV StereoBM (9, 64)"]
+    ratio_med, ratio_best, ours_best, bm_best = _interleaved_ratio(lambda: fill_fn(left, right),
+                                                                   lambda: bm_fn(left, right), RATIO_ROUNDS)
+    load_after = os.getloadavg()
 
     cam = default_camera()
     synth_rows = []
@@ -209,25 +240,35 @@ def main() -> None:
         "",
         "Error shares are of the valid ground-truth pixels (GT = +inf is invalid): *holes bad* counts a "
         "pixel without a disparity as bad; *est. only* scores the estimated pixels alone. 0.5 px and 1 px at "
-        "quarter size are Middlebury's bad-2.0 and bad-4.0.",
+        "quarter size are Middlebury's bad-2.0 and bad-4.0. *CPU ms* is the process CPU time of one call "
+        "summed over its threads (OpenCV's matchers are multi-threaded too); it is less sensitive than the "
+        "wall time to how the other jobs share the cores.",
         "",
         "| method | >0.5 px, holes bad | >1 px, holes bad | >0.5 px, est. only | >1 px, est. only | density | "
-        "ms median | ms best |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|",
+        "ms median | ms best | CPU ms best |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     bm_ms = next(r[2] for r in rows if r[0].startswith("OpenCV StereoBM"))
-    for name, s, med, best in rows:
+    for name, s, med, best, cpu in rows:
         lines.append(f"| {name} | {s['bad05']:.1f}% | {s['bad1']:.1f}% | {s['bad05_est']:.1f}% | "
-                     f"{s['bad1_est']:.1f}% | {s['density']:.1f}% | {med:.0f} | {best:.0f} |")
+                     f"{s['bad1_est']:.1f}% | {s['density']:.1f}% | {med:.0f} | {best:.0f} | {cpu:.0f} |")
     ours = next(r for r in rows if r[0] == "ours SAD-9 + background fill")
+    verdict = "met" if ours[2] <= 100 else ("met by the best call only" if ours[3] <= 100 else "not met")
     lines += [
         "",
         f"Ours (SAD-9 + fill) against StereoBM: {ours[1]['bad05']:.1f}% vs "
         f"{next(r[1]['bad05'] for r in rows if r[0].startswith('OpenCV StereoBM')):.1f}% bad (> 0.5 px, holes "
-        f"counted), {ours[2] / bm_ms:.1f}x its time per frame.",
+        f"counted), {ours[2] / bm_ms:.1f}x its median time per frame in the table above.",
+        "",
+        f"Timed back to back with StereoBM in {RATIO_ROUNDS} interleaved rounds (both see the same load): "
+        f"ours / StereoBM = {ratio_med:.1f}x (median of the per-round ratios), {ratio_best:.1f}x best against "
+        f"best ({ours_best:.0f} ms vs {bm_best:.1f} ms). The ratio is the steadier figure on a shared machine: "
+        f"the load average (1 min) was {load_before[0]:.1f} before the Motorcycle timings and "
+        f"{load_after[0]:.1f} after them, on {os.cpu_count()} cores.",
         "",
         "Targets of the issue: at most 31% bad with holes counted and at most 100 ms per frame on 2 cores; "
-        "moonshot at most 25%.",
+        f"moonshot at most 25%. Here: {ours[1]['bad05']:.1f}% bad; {ours[3]:.0f} ms best and {ours[2]:.0f} ms "
+        f"median per frame (2 threads), so the time target is {verdict} in this run.",
         "",
         "Nothing in our matcher was tuned on Motorcycle: block 9 and 64 disparities are StereoBM's settings "
         "from the issue; prefilter cap 31 is OpenCV's default; uniqueness 10%, texture 1 grey level per pixel "
@@ -255,7 +296,17 @@ def main() -> None:
         "",
         "- The time per frame depends on the other jobs on the 2 shared cores; the best-of column is the "
         "closest to an idle machine. The numpy matcher splits the image in 16-row strips over 2 threads "
-        "(numpy releases the GIL); the 1-thread row shows the single-core cost.",
+        "(numpy releases the GIL), each thread reusing its own buffers; the 1-thread row shows the "
+        "single-core cost. With the other core busy, the second thread gains little.",
+        "- Before the speed-up of December 2026 (commit 7483317 and earlier) this page showed, for SAD-9 + fill, "
+        "135 ms best and 139 ms median with 2 threads and 114 ms best with 1 thread, against StereoBM's 16 ms "
+        "(8.3x its median), with the same error shares: the speed-up changed no output. Timed in one process "
+        "at a load average of 4-5, interleaved, the old and the new matcher took 172 and 129 ms best with 2 "
+        "threads (wall), and 346 and 121 ms of CPU best with 1 thread.",
+        "- Where the time goes now (1 thread, line profile): the box sums about 40%, the uint32 keys and "
+        "their two min-reductions (left and right winner) about 20%, the differences about 5%, the "
+        "uniqueness count about 8%, the per-pixel checks and the sub-pixel fit most of the rest; hole "
+        "filling takes 4-6 ms of the frame.",
         "- Hole filling (background disparity along the row) is what brings the holes-counted share down; "
         "it is a guess, not a measurement, and the freespace chain uses only measured pixels.",
         "- The parabola refinement on SAD costs is biased towards integer disparities (pixel locking); a "
