@@ -15,9 +15,19 @@
 The wheelchair segmenter is first chosen by :func:`tune_segmenter` on a TUNING
 split (a ``room_b`` run with its own seed, not part of any reported dataset);
 the same split gives the centre offset and spread of the detections
-(:func:`centre_statistics`). Data: the simulated rooms dataset
-(:class:`perception.datasets.DatasetConfig` with the tuned segmenter), generated
-or read from ``data_cache/``.
+(:func:`centre_statistics`).
+
+Data (:func:`wheelchair_training_data`): six rooms datasets and three corridor
+datasets (:class:`perception.datasets.DatasetConfig` with the tuned segmenter,
+seeds ``seed + TRAIN_ROOMS_SEEDS`` and ``seed + TRAIN_CORRIDOR_SEEDS``), each
+cluster also mirrored about its line of sight (:func:`mirror_clusters`). The
+calibrators and the orientation confusion are fitted on two VALIDATION datasets
+of fresh trials (``seed + VALIDATION_SEEDS``), not on out-of-fold predictions of
+the training trials: neighbouring frames of one trial are near copies, so a
+random split over clusters is optimistic. Seeds ``seed + 100`` (rooms),
+``+ 200`` (corridor) and ``+ 300`` (0.5 deg) are left to the reports
+(``docs/detection_generalisation.md``). Datasets are generated or read from
+``data_cache/``.
 """
 
 from __future__ import annotations
@@ -27,12 +37,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from estimation.orientation import SIX_CLASS
+from perception.classifiers.calibration import Calibrator
 from perception.classifiers.evaluation import Evaluation, fit_evaluate
 from perception.classifiers.forest import RandomForestDetector
 from perception.classifiers.mlp import OrientationMLP
+from perception.classifiers.model import ClusterClassifier
 from perception.features import FeatureExtractor, Rasteriser
 from perception.segmentation import Segment, Segmenter
 
@@ -45,7 +57,14 @@ __all__ = [
     "leg_forest",
     "detection_labels",
     "orientation_subset",
+    "mirror_clusters",
+    "mirror_alpha",
+    "TRAIN_ROOMS_SEEDS",
+    "TRAIN_CORRIDOR_SEEDS",
+    "VALIDATION_SEEDS",
+    "wheelchair_training_data",
     "validation_confusion",
+    "confusion_table",
     "leg_dataset",
     "best_f1_threshold",
     "tuning_frames",
@@ -57,6 +76,12 @@ __all__ = [
 
 #: The shared real-data folder, ``../shared/data`` beside the repository.
 DATA_DIR = Path(__file__).resolve().parents[3] / "shared" / "data"
+
+#: Seed offsets of the training datasets (rooms, corridor) and of the validation ones.
+#: Offsets 100, 200 and 300 are the reported fresh rooms, corridor and 0.5 deg sets.
+TRAIN_ROOMS_SEEDS = (0, 1, 2, 3, 4, 5)
+TRAIN_CORRIDOR_SEEDS = (1000, 1001, 1002)
+VALIDATION_SEEDS = {"rooms": 40, "corridor": 240}
 
 #: Segmenter of the leg detector: no wall removal (a 12-point window of a leg arc at
 #: 0.35 deg is nearly straight), DBSCAN at leg_tracker's 0.13 m cluster distance.
@@ -110,16 +135,102 @@ def orientation_subset(ds: Any) -> tuple[list[NDArray[np.float64]], NDArray[np.s
     return [ds.points[i] for i in idx], names
 
 
-def validation_confusion(ev: Evaluation, labels: Sequence[str]) -> dict[str, Any]:
-    """Out-of-fold confusion as counts ``[true, pred]`` and as ``P(pred z | true i)`` ``[z, i]``."""
+def mirror_clusters(clusters: Sequence[Any]) -> list[NDArray[np.float64]]:
+    r"""Reflect each cluster about the sensor's line of sight through its centroid.
+
+    With :math:`\theta` the bearing of the centroid, each point goes to
+
+    .. math:: p' = \begin{pmatrix} \cos 2\theta & \sin 2\theta \\
+                                   \sin 2\theta & -\cos 2\theta \end{pmatrix} p
+
+    (:math:`y \to -y` in the bearing-normalised frame), and the point order is
+    reversed so that bearings still increase along the cluster. The scan of a
+    left-right symmetric object mirrored this way is the scan of the mirrored
+    object: for the simulated manual wheelchair seen along its line of sight the
+    two agree to 1e-10 m, with :math:`\alpha \to -\alpha` (:func:`mirror_alpha`).
+
+    Parameters
+    ----------
+    clusters : sequence of (n_i, 2) arrays or Segments
+
+    Returns
+    -------
+    list of (n_i, 2) arrays
+    """
+    from perception.features import as_point_list
+
+    out = []
+    for p in as_point_list(clusters):
+        c = p.mean(axis=0)
+        th = np.arctan2(c[1], c[0])
+        co, si = np.cos(2.0 * th), np.sin(2.0 * th)
+        out.append(np.ascontiguousarray((p @ np.array([[co, si], [si, -co]]).T)[::-1]))
+    return out
+
+
+def mirror_alpha(alpha: NDArray[np.float64]) -> NDArray[np.float64]:
+    r"""Relative orientation of the mirrored chair: :math:`\alpha' = -\alpha` (NaN stays NaN).
+
+    The heading :math:`\psi` reflects to :math:`2\theta - \psi` while the
+    bearing chair -> sensor :math:`\theta + \pi` stays, so
+    :math:`\alpha' = 2\theta - \psi - \theta - \pi = -\alpha`: front and
+    back stay, right45 <-> left45 and right <-> left swap.
+    """
+    return -np.asarray(alpha, dtype=float)
+
+
+def wheelchair_training_data(
+    seg_params: dict[str, Any], seed: int = 0, mirror: bool = True,
+    data_cache: str | Path = "data_cache", progress: bool = False,
+) -> tuple[list[NDArray[np.float64]], NDArray[np.str_], NDArray[np.float64]]:
+    """Clusters, labels and relative orientations of the training datasets.
+
+    The rooms datasets of seeds ``seed + TRAIN_ROOMS_SEEDS`` and the corridor
+    ones of ``seed + TRAIN_CORRIDOR_SEEDS``, followed by their mirror images
+    (:func:`mirror_clusters`, :func:`mirror_alpha`) when ``mirror``.
+
+    Returns
+    -------
+    clusters : list of (n_i, 2) arrays, length N
+    labels : ndarray of str, shape (N,)
+    alpha : ndarray, shape (N,)
+        NaN for clusters that are not wheelchairs.
+    """
+    from perception.datasets import DatasetConfig, load_or_generate
+
+    jobs = [("rooms", seed + s) for s in TRAIN_ROOMS_SEEDS]
+    jobs += [("corridor", seed + s) for s in TRAIN_CORRIDOR_SEEDS]
+    pts: list[NDArray[np.float64]] = []
+    labels, alpha = [], []
+    for scenario, s in jobs:
+        ds = load_or_generate(DatasetConfig(scenario=scenario, segmenter=seg_params), seed=s,
+                              cache_dir=data_cache, progress=progress)
+        pts += [np.asarray(p, dtype=float) for p in ds.points]
+        labels.append(np.asarray(ds.labels).astype(str))
+        alpha.append(np.asarray(ds.alpha, dtype=float))
+    lab, alp = np.concatenate(labels), np.concatenate(alpha)
+    if mirror:
+        pts += mirror_clusters(pts)
+        lab, alp = np.concatenate([lab, lab]), np.concatenate([alp, mirror_alpha(alp)])
+    return pts, lab, alp
+
+
+def confusion_table(y_true: ArrayLike, y_pred: ArrayLike, labels: Sequence[str],
+                    source: str) -> dict[str, Any]:
+    """Confusion as counts ``[true, pred]`` and as ``P(pred z | true i)`` ``[z, i]``."""
     from sklearn.metrics import confusion_matrix
 
-    counts = confusion_matrix(ev.y_train, ev.oof_pred, labels=list(labels))
+    counts = confusion_matrix(y_true, y_pred, labels=list(labels))
     tot = counts.sum(axis=1, keepdims=True)
     # Rows of classes never seen in validation get a uniform column, so the table stays stochastic.
     rowp = np.where(tot > 0, counts / np.maximum(tot, 1), 1.0 / len(labels))
     return {"labels": list(labels), "counts_true_pred": counts.tolist(),
-            "P_pred_given_true": rowp.T.tolist(), "source": "4-fold out-of-fold validation"}
+            "P_pred_given_true": rowp.T.tolist(), "source": source}
+
+
+def validation_confusion(ev: Evaluation, labels: Sequence[str]) -> dict[str, Any]:
+    """Out-of-fold confusion of an :class:`Evaluation` (see :func:`confusion_table`)."""
+    return confusion_table(ev.y_train, ev.oof_pred, labels, "4-fold out-of-fold validation")
 
 
 def best_f1_threshold(proba: NDArray[np.float64], positive: NDArray[np.bool_], col: int) -> float:
@@ -296,6 +407,21 @@ def centre_statistics(frames: Sequence[Any], segmenter: Segmenter,
     return float(r.mean()), (float(max(r.std(), 1e-3)), float(max(np.sqrt(np.mean(t**2)), 1e-3)))
 
 
+def _fit_held_out(
+    model: Any, extractor: FeatureExtractor, x: Sequence[Any], y: NDArray[np.str_],
+    vx: Sequence[Any], vy: NDArray[np.str_], calibration: str,
+) -> tuple[ClusterClassifier, NDArray[np.float64]]:
+    """Fit extractor and model on ``x``; fit the calibrator on the held-out ``vx``.
+
+    Returns the classifier and its calibrated probabilities on ``vx`` (N_v, C).
+    """
+    extractor.fit(list(x))
+    model.fit(extractor.transform(list(x)), y)
+    raw = model.predict_proba(extractor.transform(list(vx)))
+    calib = Calibrator(calibration).fit(raw, np.searchsorted(model.classes_, vy))
+    return ClusterClassifier(extractor, model, calib), calib.transform(raw)
+
+
 def train_default_models(
     out_dir: str | Path | None = None, seed: int = 0, progress: bool = True,
     data_cache: str | Path = "data_cache",
@@ -307,16 +433,16 @@ def train_default_models(
     out_dir : str or Path, optional
         Folder for the model files; ``perception/models`` by default.
     seed : int
-        Seeds the dataset, the splits and the models.
+        Offsets the dataset seeds (see the module docstring) and seeds the models.
     progress : bool
         tqdm bars.
     data_cache : str or Path
-        Where the simulated dataset is cached.
+        Where the simulated datasets are cached.
 
     Returns
     -------
     dict
-        Summary metrics (also stored in the model metadata).
+        Summary metrics on the validation datasets (also stored in the model metadata).
     """
     from perception.datasets import DatasetConfig, load_or_generate
     from perception.pipeline import MODELS_DIR, LaserDetector
@@ -326,27 +452,45 @@ def train_default_models(
     seg_params, _ = tune_segmenter(frames, progress=progress)
     segmenter = Segmenter(**seg_params)
     offset, sigma = centre_statistics(frames, segmenter)
-    cfg = DatasetConfig(segmenter={k: seg_params[k] for k in sorted(seg_params)})
-    ds = load_or_generate(cfg, seed=seed, cache_dir=data_cache, progress=progress)
-    y = detection_labels(ds.labels, "wheelchair")
-    det, dev = fit_evaluate(lambda: default_forest(seed), default_detector_extractor(),
-                            ds.points, y, 0.10, seed, "isotonic", progress=progress,
-                            desc="wheelchair detector")
-    oc, oy = orientation_subset(ds)
-    ori, oev = fit_evaluate(lambda: default_orientation_model(seed),
-                            default_orientation_extractor(), oc, oy, 0.15, seed, "temperature",
-                            progress=progress, desc="orientation")
+    seg_cfg = {k: seg_params[k] for k in sorted(seg_params)}
+    pts, lab, alp = wheelchair_training_data(seg_cfg, seed, True, data_cache, progress)
+    val = [load_or_generate(DatasetConfig(scenario=k, segmenter=seg_cfg), seed=seed + s,
+                            cache_dir=data_cache, progress=progress) for k, s in VALIDATION_SEEDS.items()]
+    vpts = [p for ds in val for p in ds.points]
+    vy = detection_labels(np.concatenate([np.asarray(ds.labels) for ds in val]), "wheelchair")
+    det, dprob = _fit_held_out(default_forest(seed), default_detector_extractor(), pts,
+                               detection_labels(lab, "wheelchair"), vpts, vy, "isotonic")
+    hit = det.classes_[np.argmax(dprob, axis=1)]
+    chair = lab == "wheelchair"
+    k6 = np.full(lab.size, -1, dtype=np.int64)
+    k6[chair] = SIX_CLASS.classify(alp[chair])
+    keep = np.flatnonzero(k6 >= 0)
+    subsets = [orientation_subset(ds) for ds in val]
+    ovx = [p for c, _ in subsets for p in c]
+    ovy = np.concatenate([y for _, y in subsets])
+    ori, oprob = _fit_held_out(default_orientation_model(seed), default_orientation_extractor(),
+                               [pts[i] for i in keep], np.asarray(SIX_CLASS.labels)[k6[keep]],
+                               ovx, ovy, "temperature")
+    opred = ori.classes_[np.argmax(oprob, axis=1)]
+    pos, acc = vy == "wheelchair", hit == "wheelchair"
     summary: dict[str, Any] = {
         "segmenter": seg_params, "centre_offset": offset, "centre_sigma": list(sigma),
-        "detector_cv_accuracy": [float(a) for a in dev.fold_accuracy],
-        "detector_test_accuracy": dev.test_accuracy,
-        "orientation_cv_accuracy": [float(a) for a in oev.fold_accuracy],
-        "orientation_test_accuracy": oev.test_accuracy,
+        "n_training_clusters": len(pts), "n_orientation_training_clusters": int(keep.size),
+        "detector_validation_accuracy": float(np.mean(hit == vy)),
+        "detector_validation_tpr": float(np.mean(acc[pos])),
+        "detector_validation_precision": float(np.mean(pos[acc])) if acc.any() else 0.0,
+        "orientation_validation_accuracy": float(np.mean(opred == ovy)),
     }
-    det.metadata = {"trained_on": "simulated rooms, DatasetConfig(segmenter=tuned)", "seed": seed,
+    trained_on = (f"simulated rooms (seeds {[seed + s for s in TRAIN_ROOMS_SEEDS]}) and corridor "
+                  f"(seeds {[seed + s for s in TRAIN_CORRIDOR_SEEDS]}), DatasetConfig(segmenter=tuned), "
+                  "each cluster also mirrored about its line of sight")
+    validated_on = {k: seed + s for k, s in VALIDATION_SEEDS.items()}
+    det.metadata = {"trained_on": trained_on, "validated_on": validated_on, "seed": seed,
                     "metrics": {k: v for k, v in summary.items() if k.startswith("detector")}}
-    ori.metadata = {"trained_on": "simulated rooms, DatasetConfig(segmenter=tuned)", "seed": seed,
-                    "validation_confusion": validation_confusion(oev, SIX_CLASS.labels),
+    ori.metadata = {"trained_on": trained_on, "validated_on": validated_on, "seed": seed,
+                    "validation_confusion": confusion_table(
+                        ovy, opred, SIX_CLASS.labels,
+                        f"held-out validation datasets {validated_on} (fresh trials)"),
                     "metrics": {k: v for k, v in summary.items() if k.startswith("orient")}}
     LaserDetector(segmenter, det, ori, target="wheelchair", centre_offset=offset,
                   centre_sigma=sigma).save(out, "wheelchair")

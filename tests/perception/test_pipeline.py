@@ -192,4 +192,4 @@ def test_train_default_models_rebuilds_a_loadable_detector(tmp_path: Path) -> No
                                    data_cache=tmp_path / "cache")
     det = LaserDetector.load(tmp_path / "models", "wheelchair")
     assert det.orientation_confusion is not None
-    assert summary["detector_test_accuracy"] > 0.9
+    assert summary["detector_validation_accuracy"] > 0.9

@@ -1,0 +1,76 @@
+"""Mirror augmentation of the wheelchair training data (perception.classifiers.train)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from estimation.orientation import SIX_CLASS, relative_orientation
+from perception.classifiers.train import mirror_alpha, mirror_clusters
+from perception.simulation.geometry import cast_rays
+from perception.simulation.objects import manual_wheelchair
+
+
+def test_mirror_of_a_cluster_on_the_x_axis_flips_y_and_the_point_order() -> None:
+    # Centroid (2, 0): bearing 0, so the reflection is y -> -y; the order is reversed.
+    pts = np.array([[2.0, -0.1], [2.1, 0.0], [1.9, 0.1]])
+    (m,) = mirror_clusters([pts])
+    np.testing.assert_allclose(m, [[1.9, -0.1], [2.1, 0.0], [2.0, 0.1]], atol=1e-12)
+
+
+def test_mirror_about_the_45_degree_line_swaps_x_and_y() -> None:
+    # Centroid (1.5, 1.5): bearing 45 deg, cos 90 = 0, sin 90 = 1, so p' = (y, x):
+    # (1, 2), (2, 1), (1.5, 1.5) -> (2, 1), (1, 2), (1.5, 1.5), then reversed.
+    pts = np.array([[1.0, 2.0], [2.0, 1.0], [1.5, 1.5]])
+    (m,) = mirror_clusters([pts])
+    np.testing.assert_allclose(m, [[1.5, 1.5], [1.0, 2.0], [2.0, 1.0]], atol=1e-12)
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.floats(-np.pi, np.pi), st.floats(0.5, 5.0), st.integers(2, 12), st.integers(0, 10_000))
+def test_mirroring_twice_is_the_identity_and_keeps_the_centroid(
+    bearing: float, rng_range: float, n: int, seed: int
+) -> None:
+    rng = np.random.default_rng(seed)
+    c = rng_range * np.array([np.cos(bearing), np.sin(bearing)])
+    pts = c + rng.normal(scale=0.2, size=(n, 2))
+    (m,) = mirror_clusters([pts])
+    np.testing.assert_allclose(m.mean(axis=0), pts.mean(axis=0), atol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(m, axis=1), np.linalg.norm(pts, axis=1)[::-1], atol=1e-9)
+    np.testing.assert_allclose(mirror_clusters([m])[0], pts, atol=1e-9)
+
+
+def test_mirror_alpha_swaps_left_and_right_classes() -> None:
+    alpha = np.deg2rad([0.0, 45.0, 90.0, 180.0, -45.0, -90.0])
+    names = np.asarray(SIX_CLASS.labels)[SIX_CLASS.classify(mirror_alpha(alpha))]
+    assert list(names) == ["front", "left45", "left", "back", "right45", "right"]
+    assert np.isnan(mirror_alpha(np.array([np.nan]))[0])
+
+
+@pytest.mark.parametrize("bearing_deg", [0.0, 37.0, -120.0])
+@pytest.mark.parametrize("psi_deg", [0.0, 30.0, 75.0, 135.0, 200.0, 290.0])
+def test_mirrored_scan_of_a_chair_is_the_scan_of_the_mirrored_chair(bearing_deg: float, psi_deg: float) -> None:
+    # Oracle: the ray caster, run on the chair whose heading is reflected about the line of
+    # sight (psi' = 2 theta - psi), on beams symmetric about that line.
+    th, psi = np.deg2rad(bearing_deg), np.deg2rad(psi_deg)
+    centre = 2.2 * np.array([np.cos(th), np.sin(th)])
+    beams = th + np.deg2rad(np.arange(-400, 401) * 0.05)
+    chair = manual_wheelchair()
+    scans = []
+    for heading in (psi, 2 * th - psi):
+        r, owner = cast_rays([0.0, 0.0], beams, chair.primitives([*centre, heading], 1))
+        hit = owner == 1
+        scans.append(np.column_stack((r[hit] * np.cos(beams[hit]), r[hit] * np.sin(beams[hit]))))
+    # mirror_clusters reflects about the centroid's bearing; the visible part of a turned chair
+    # is off-centre, so one extra point q puts the centroid on the chair centre's line of sight:
+    # (sum(scan) + q) / (n + 1) = centre. The mirrored q comes first (order reversed); drop it.
+    n = scans[0].shape[0]
+    q = (n + 1) * centre - scans[0].sum(axis=0)
+    (m,) = mirror_clusters([np.vstack([scans[0], q])])
+    np.testing.assert_allclose(m[1:], scans[1], atol=1e-8)
+    a = relative_orientation(psi, centre, (0.0, 0.0))
+    a_m = relative_orientation(2 * th - psi, centre, (0.0, 0.0))
+    assert np.isclose(np.cos(float(a_m)), np.cos(float(mirror_alpha(np.array([float(a)]))[0])))
+    assert np.isclose(np.sin(float(a_m)), np.sin(float(mirror_alpha(np.array([float(a)]))[0])))
