@@ -3,12 +3,12 @@
 ``train_default_models(out_dir, seed)`` (called by ``wheelsense train``) builds:
 
 * the wheelchair detector -- a compact random forest (100 trees of depth <= 16,
-  leaves of at least 2 samples) on the geometric features plus a 20x20 bearing-normalised
-  raster, isotonic-calibrated on 4-fold out-of-fold predictions;
+  leaves of at least 8 samples) on the geometric features plus a 20x20 bearing-normalised
+  raster, isotonic-calibrated on the validation datasets;
 * the six-class orientation net -- the paper's ANN^Orientation (200 ReLU, L2) on
   the geometric features plus a 16x16 bearing-normalised raster,
-  temperature-calibrated; its confusion matrix on the validation (out-of-fold)
-  predictions is stored in the model metadata for the tracker;
+  temperature-calibrated; its confusion matrix on the validation datasets is
+  stored in the model metadata for the tracker;
 * the leg detector (``target="leg"``) from ``../shared/data/leg_tracker`` when
   the folder is there, its threshold set to the best F1 on validation data.
 
@@ -107,13 +107,16 @@ def default_orientation_model(seed: int) -> OrientationMLP:
     return OrientationMLP(max_iter=100, random_state=seed)
 
 
-def default_forest(seed: int) -> RandomForestDetector:
-    """The compact shipped forest: 100 trees of depth <= 16, leaves of >= 2 samples.
+def default_forest(seed: int, min_samples_leaf: int = 2) -> RandomForestDetector:
+    """The compact forest: 100 trees of depth <= 16, leaves of >= ``min_samples_leaf`` samples.
 
     Depth 16 keeps the evaluator to 16 numpy steps per scan; on the rooms data it
-    scored within 0.1 % of unlimited depth (41 levels).
+    scored within 0.1 % of unlimited depth (41 levels). The shipped detector,
+    trained on about 154k clusters, uses leaves of >= 8 samples: 5.6 MB of
+    arrays instead of 9.8 MB with leaves of 2, for 0.4 % less average precision
+    on the validation datasets (rooms 0.953 -> 0.949, corridor 0.931 -> 0.926).
     """
-    return RandomForestDetector(n_estimators=100, max_depth=16, min_samples_leaf=2,
+    return RandomForestDetector(n_estimators=100, max_depth=16, min_samples_leaf=min_samples_leaf,
                                 random_state=seed, n_jobs=2)
 
 
@@ -458,7 +461,7 @@ def train_default_models(
                             cache_dir=data_cache, progress=progress) for k, s in VALIDATION_SEEDS.items()]
     vpts = [p for ds in val for p in ds.points]
     vy = detection_labels(np.concatenate([np.asarray(ds.labels) for ds in val]), "wheelchair")
-    det, dprob = _fit_held_out(default_forest(seed), default_detector_extractor(), pts,
+    det, dprob = _fit_held_out(default_forest(seed, min_samples_leaf=8), default_detector_extractor(), pts,
                                detection_labels(lab, "wheelchair"), vpts, vy, "isotonic")
     hit = det.classes_[np.argmax(dprob, axis=1)]
     chair = lab == "wheelchair"
