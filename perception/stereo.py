@@ -34,6 +34,7 @@ removes the gain and offset differences between the two cameras.
 from __future__ import annotations
 
 import os
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -167,9 +168,26 @@ def as_gray_pair(left: ArrayLike, right: ArrayLike) -> tuple[NDArray[np.float32]
         raise ShapeError(f"left: expected an image of shape (H, W) or (H, W, C), got {a.shape}")
     if a.dtype.kind == "f" and not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
         raise NonFiniteError("left/right: expected finite pixel values, got NaN or inf")
-    ga = a.astype(np.float32) if a.ndim == 2 else a.astype(np.float32).mean(axis=2)
-    gb = b.astype(np.float32) if b.ndim == 2 else b.astype(np.float32).mean(axis=2)
-    return ga, gb
+    return _grey(a), _grey(b)
+
+
+def _grey(img: NDArray[Any]) -> NDArray[np.float32]:
+    r"""float32 grey image: the image itself, or the channel mean :math:`(c_0 + c_1 + \dots) / C`.
+
+    The channels are added one after the other, in float32, which is the order
+    ``mean(axis=2)`` uses for fewer than 8 channels, so the result is the same to
+    the bit; it avoids a reduction over an axis of length C, 15x slower.
+    """
+    if img.ndim == 2:
+        return img.astype(np.float32)
+    n_ch = img.shape[2]
+    if not 1 < n_ch < 8:
+        return img.astype(np.float32).mean(axis=2)
+    grey = img[..., 0].astype(np.float32)
+    for ch in range(1, n_ch):
+        np.add(grey, img[..., ch], out=grey, dtype=np.float32, casting="unsafe")
+    grey /= np.float32(n_ch)
+    return grey
 
 
 @dataclass(frozen=True, eq=False)
@@ -473,19 +491,28 @@ class SADMatcher:
         threads = self.n_threads if self.n_threads is not None else min(2, os.cpu_count() or 1)
         threads = max(1, min(threads, len(strips)))
 
-        def run(band: list[tuple[int, int]]) -> None:
+        pending = iter(strips)
+        lock = threading.Lock()
+
+        def run(_: int) -> None:
+            # Every thread reuses its own buffers and takes the next strip when it
+            # is done with one: on a shared machine, a thread that loses its core
+            # for a while then holds up no fixed share of the image.
             work = _Workspace(n_d, d0, min(self.strip_rows, h_img) + 2 * m, pl.shape[1], w_img)
-            for y0, y1 in band:
+            while True:
+                with lock:
+                    rows = next(pending, None)
+                if rows is None:
+                    return
+                y0, y1 = rows
                 out[y0:y1] = self._strip(pl[y0:y1 + 2 * m], shifted[:, y0:y1 + 2 * m], w_img,
                                          texture[y0:y1], work)
 
-        # Every thread reuses its own buffers over its share of the strips.
-        bands = [strips[i::threads] for i in range(threads)]
         if threads > 1:
             with ThreadPoolExecutor(threads) as pool:
-                list(pool.map(run, bands))
+                list(pool.map(run, range(threads)))
         else:
-            run(bands[0])
+            run(0)
         return out
 
     def _strip(self, lft: NDArray[np.uint8], shifted: NDArray[np.uint8], w_img: int,
@@ -599,18 +626,29 @@ def _to_uint8(img: NDArray[np.float32]) -> NDArray[np.uint8]:
 
 
 def _fill_background(disp: NDArray[np.float32]) -> NDArray[np.float32]:
-    """Fill NaNs along each row with min(nearest valid to the left, to the right)."""
+    r"""Fill NaNs along each row with the background of their nearest valid neighbours.
+
+    .. math:: D'(v, u) = \min(D(v, l(u)), D(v, r(u)))
+
+    with :math:`l(u)` and :math:`r(u)` the nearest valid columns left and right of
+    ``u`` in row ``v`` (a side without one counts as :math:`+\infty`; a row with
+    none stays NaN). ``disp`` has shape (H, W).
+    """
     h, w = disp.shape
-    valid = np.isfinite(disp)
-    cols = np.broadcast_to(np.arange(w), (h, w))
-    left_idx = np.maximum.accumulate(np.where(valid, cols, -1), axis=1)
-    right_idx = np.minimum.accumulate(np.where(valid, cols, w)[:, ::-1], axis=1)[:, ::-1]
-    rows = np.arange(h)[:, None]
-    inf = np.float32(np.inf)
-    left_val = np.where(left_idx >= 0, disp[rows, np.clip(left_idx, 0, w - 1)], inf)
-    right_val = np.where(right_idx < w, disp[rows, np.clip(right_idx, 0, w - 1)], inf)
-    fill = np.minimum(left_val, right_val)
-    out = np.where(valid, disp, fill).astype(np.float32)
+    # Worked on the transposed (W, H) layout: each accumulation step is then one
+    # contiguous row operation instead of a strided one per image row.
+    d_t = np.ascontiguousarray(disp.T)
+    valid = np.isfinite(d_t)
+    cols = np.arange(w, dtype=np.int32)[:, None]
+    left_idx = np.maximum.accumulate(np.where(valid, cols, -1), axis=0)
+    right_idx = np.minimum.accumulate(np.where(valid, cols, w)[::-1], axis=0)[::-1]
+    # Flat index u * H + v into d_t, with one extra +inf entry for "no neighbour".
+    flat = np.append(d_t.reshape(-1), np.float32(np.inf))
+    rows = np.arange(h, dtype=np.int32)[None, :]
+    none = w * h
+    left_val = flat.take(np.where(left_idx >= 0, left_idx * h + rows, none))
+    right_val = flat.take(np.where(right_idx < w, right_idx * h + rows, none))
+    out = np.where(valid, d_t, np.minimum(left_val, right_val)).T.astype(np.float32)
     out[~np.isfinite(out)] = np.nan
     return out
 

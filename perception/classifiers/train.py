@@ -10,7 +10,9 @@
   temperature-calibrated; its confusion matrix on the validation datasets is
   stored in the model metadata for the tracker;
 * the leg detector (``target="leg"``) from ``../shared/data/leg_tracker`` when
-  the folder is there, its threshold set to the best F1 on validation data.
+  the folder is there (:func:`perception.classifiers.legs.train_leg_detector`:
+  geometric + scan-context features, splits grouped by time block, threshold at
+  the best F1 on validation data).
 
 The wheelchair segmenter is first chosen by :func:`tune_segmenter` on a TUNING
 split (a ``room_b`` run with its own seed, not part of any reported dataset);
@@ -41,7 +43,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from estimation.orientation import SIX_CLASS
 from perception.classifiers.calibration import Calibrator
-from perception.classifiers.evaluation import Evaluation, fit_evaluate
+from perception.classifiers.evaluation import Evaluation
 from perception.classifiers.forest import RandomForestDetector
 from perception.classifiers.mlp import OrientationMLP
 from perception.classifiers.model import ClusterClassifier
@@ -231,9 +233,10 @@ def confusion_table(y_true: ArrayLike, y_pred: ArrayLike, labels: Sequence[str],
             "P_pred_given_true": rowp.T.tolist(), "source": source}
 
 
-def validation_confusion(ev: Evaluation, labels: Sequence[str]) -> dict[str, Any]:
+def validation_confusion(ev: Evaluation, labels: Sequence[str],
+                         source: str = "4-fold out-of-fold validation") -> dict[str, Any]:
     """Out-of-fold confusion of an :class:`Evaluation` (see :func:`confusion_table`)."""
-    return confusion_table(ev.y_train, ev.oof_pred, labels, "4-fold out-of-fold validation")
+    return confusion_table(ev.y_train, ev.oof_pred, labels, source)
 
 
 def best_f1_threshold(proba: NDArray[np.float64], positive: NDArray[np.bool_], col: int) -> float:
@@ -498,17 +501,9 @@ def train_default_models(
     LaserDetector(segmenter, det, ori, target="wheelchair", centre_offset=offset,
                   centre_sigma=sigma).save(out, "wheelchair")
     if (DATA_DIR / "leg_tracker" / "training_scans").is_dir():
-        legs, ly, _ = leg_dataset(progress=progress)
-        leg, lev = fit_evaluate(
-            lambda: leg_forest(seed), FeatureExtractor(None, True), legs, ly, 0.10, seed, "isotonic", progress=progress,
-            desc="leg detector")
-        thr = best_f1_threshold(leg.calibrator.transform(lev.oof_proba),
-                                lev.y_train == "leg", list(lev.classes).index("leg"))
-        summary["leg_test_accuracy"] = lev.test_accuracy
-        summary["leg_threshold"] = thr
-        leg.metadata = {"trained_on": "leg_tracker training_scans", "seed": seed,
-                        "threshold": thr, "threshold_rule": "best F1 on out-of-fold validation"}
-        LaserDetector(Segmenter(**LEG_SEGMENTER), leg, None, target="leg",  # type: ignore[arg-type]
-                      threshold=thr).save(out, "leg")
-    return summary
+        from perception.classifiers.legs import train_leg_detector
 
+        lev = train_leg_detector(out, seed, progress=progress)
+        summary["leg_test_f1"] = lev.f1_test
+        summary["leg_threshold"] = lev.threshold
+    return summary

@@ -107,11 +107,14 @@ def _noisy_pair() -> tuple[np.ndarray, np.ndarray]:
     return left, np.clip(right.astype(int) + noise, 0, 255).astype(np.uint8)
 
 
-def test_wta_matches_brute_force_sad_oracle() -> None:
-    """With every check off, the disparity is the argmin of the brute-force SAD."""
+@pytest.mark.parametrize(("block", "cap"), [(5, 31), (9, 31), (7, 100)])
+def test_wta_matches_brute_force_sad_oracle(block: int, cap: int) -> None:
+    """With every check off, the disparity is the argmin of the brute-force SAD. Cap 31 keeps the
+    differences (<= 62) in int8 and sums of up to 4 of them (<= 248) in uint8; cap 100 (differences up
+    to 200) takes the plain uint8 difference and uint16 sums throughout."""
     left, right = _noisy_pair()
-    m = SADMatcher(num_disparities=12, block_size=5, texture_threshold=0, uniqueness_ratio=0,
-                   lr_max_diff=None, subpixel=False, n_threads=1)
+    m = SADMatcher(num_disparities=12, block_size=block, prefilter_cap=cap, texture_threshold=0,
+                   uniqueness_ratio=0, lr_max_diff=None, subpixel=False, n_threads=1)
     got = m.compute(left, right).disparity
     want = _brute_force_wta(m, left, right)
     # Columns u < d + M see the padding differently; compare where every candidate is inside.
@@ -226,6 +229,18 @@ def test_motorcycle_accuracy_regression() -> None:
 
 
 # ---------------------------------------------------------------- bad input
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(2, 7), st.sampled_from(["uint8", "uint16", "float32", "float64"]), st.integers(0, 2**31))
+def test_colour_to_grey_equals_numpy_channel_mean(n_ch: int, dtype: str, seed: int) -> None:
+    """The grey image is numpy's float32 channel mean, to the bit (oracle: ndarray.mean)."""
+    rng = np.random.default_rng(seed)
+    img = (rng.random((5, 6, n_ch)) * 255).astype(dtype)
+    grey, _ = as_gray_pair(img, img)
+    want = img.astype(np.float32).mean(axis=2)
+    assert grey.dtype == np.float32
+    assert np.array_equal(grey, want)
 
 
 def test_pair_of_different_sizes_is_rejected() -> None:
