@@ -14,6 +14,17 @@ from estimation.kalman.models import _noise_matrix
 Array = NDArray[np.float64]
 
 
+def measurement_matrix(motion_dim: int, H: ArrayLike) -> Array:
+    """``H`` as a float ``(m, d)`` array, checked against the motion model's dimension ``d``."""
+    d = int(motion_dim)
+    H = np.asarray(H, dtype=float)
+    if H.ndim != 2 or H.shape[1] != d:
+        raise ShapeError(
+            f"measurement.H: expected shape (m, {d}) for a {d}-dimensional motion model, got {H.shape}"
+        )
+    return H
+
+
 def trusted_gaussian(mean: Array, cov: Array) -> Gaussian:
     """Wrap arrays a filter just computed as a :class:`Gaussian` without re-validating.
 

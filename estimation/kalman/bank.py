@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from estimation._validation import check_symmetric_psd
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
-from estimation.kalman._common import inv_spd_batch, selection_of
+from estimation.kalman._common import inv_spd_batch, measurement_matrix, selection_of
 from estimation.kalman.filter import _fq_from
 from estimation.kalman.models import LinearMeasurement, MotionModel, check_dt, check_dt_batch
 
@@ -62,12 +62,7 @@ class KalmanFilterBank:
 
     def __init__(self, motion: MotionModel, measurement: LinearMeasurement) -> None:
         d = int(motion.dim)
-        H = np.asarray(measurement.H, dtype=float)
-        if H.ndim != 2 or H.shape[1] != d:
-            raise ShapeError(
-                f"measurement.H: expected shape (m, {d}) for a {d}-dimensional motion model, "
-                f"got {H.shape}"
-            )
+        H = measurement_matrix(d, measurement.H)
         self.motion = motion
         self.measurement = measurement
         self._d, self._m = d, int(H.shape[0])

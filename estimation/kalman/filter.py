@@ -32,6 +32,7 @@ from estimation.kalman._common import (
     check_belief,
     check_vector,
     inv_spd_small,
+    measurement_matrix,
     noise_or_default,
     symmetrise,
     symmetrise_inplace,
@@ -103,12 +104,7 @@ class KalmanFilter:
 
     def __init__(self, motion: MotionModel, measurement: LinearMeasurement) -> None:
         d = int(motion.dim)
-        H = np.asarray(measurement.H, dtype=float)
-        if H.ndim != 2 or H.shape[1] != d:
-            raise ShapeError(
-                f"measurement.H: expected shape (m, {d}) for a {d}-dimensional motion model, "
-                f"got {H.shape}"
-            )
+        H = measurement_matrix(d, measurement.H)
         self.motion = motion
         self.measurement = measurement
         self._d = d
