@@ -50,8 +50,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 def _cmd_train(args: argparse.Namespace) -> int:
     from perception.classifiers.train import train_default_models
 
-    out = train_default_models(Path(args.out), seed=args.seed, progress=not args.quiet)
-    print(f"models written to {out}")
+    summary = train_default_models(Path(args.out), seed=args.seed, progress=not args.quiet)
+    for key, value in summary.items():
+        print(f"{key}: {value}")
+    print(f"models written to {args.out} (load them with LaserDetector.load({args.out!r}))")
     return 0
 
 
@@ -105,8 +107,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--duration", type=float, default=20.0, help="simulated seconds (default 20)")
     s.add_argument("--seed", type=int, default=0)
 
-    t = add("train", _cmd_train, "Rebuild the default detector and orientation models from simulated data.")
-    t.add_argument("--out", default="models", help="output folder (default: models)")
+    t = add("train", _cmd_train, "Rebuild the default detector and orientation models (a few minutes).")
+    t.add_argument("--out", default="models", help="output folder (default: models; the shipped ones are in "
+                   "perception/models)")
     t.add_argument("--seed", type=int, default=0)
 
     e = add("evaluate", _cmd_evaluate, "Evaluate the detector on a freshly simulated dataset.")
