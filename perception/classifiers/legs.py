@@ -62,8 +62,13 @@ __all__ = [
 #: Consecutive scans of one bag that form one group of the grouped splits.
 BLOCK_SCANS = 40
 
-#: Jump distance and range step reported when a cluster has no neighbour on that side (m).
-_NO_NEIGHBOUR = 10.0
+#: Metric window of the neighbour search (m): jumps and steps are clipped to it and an open side
+#: (no neighbour, or one too far round) reads as this distance, so a far wall and no return look
+#: alike whatever the scanner's maximum range.
+_OPEN_DISTANCE = 3.0
+
+#: Angular window of the neighbour search (rad); gaps are clipped to it.
+_MAX_GAP = float(np.radians(10.0))
 
 
 def scan_context_features(scan: LaserScan, segments: Sequence[Segment]) -> NDArray[np.float64]:
@@ -72,16 +77,19 @@ def scan_context_features(scan: LaserScan, segments: Sequence[Segment]) -> NDArr
     For a cluster with first beam :math:`b_0` and last beam :math:`b_1` (indices
     into ``scan.ranges``), let :math:`q^-` be the valid return of the largest beam
     :math:`k^- < b_0` and :math:`q^+` that of the smallest :math:`k^+ > b_1`, and
-    :math:`p_0, p_1` the returns of :math:`b_0, b_1`:
+    :math:`p_0, p_1` the returns of :math:`b_0, b_1`. With the window
+    :math:`D = 3` m, :math:`G = 10^\circ` and :math:`\Delta\theta` = ``|angle_increment|``:
 
-    - ``jump_before`` :math:`\|q^- - p_0\|`, ``jump_after`` :math:`\|q^+ - p_1\|`;
-    - ``range_step_before`` :math:`\|q^-\| - \|p_0\|`, ``range_step_after``
-      :math:`\|q^+\| - \|p_1\|` (positive: the neighbour is behind the cluster);
-    - ``beam_gap_before`` :math:`b_0 - k^-`, ``beam_gap_after`` :math:`k^+ - b_1`
-      (1 for an adjacent valid beam, more across invalid beams).
+    - ``jump_before`` :math:`\min(\|q^- - p_0\|, D)`, ``jump_after`` :math:`\min(\|q^+ - p_1\|, D)`;
+    - ``range_step_before`` :math:`\mathrm{clip}(\|q^-\| - \|p_0\|, -D, D)`, ``range_step_after``
+      likewise with :math:`q^+, p_1` (positive: the neighbour is behind the cluster);
+    - ``beam_gap_before`` :math:`\min((b_0 - k^-)\,\Delta\theta, G)`, ``beam_gap_after``
+      :math:`\min((k^+ - b_1)\,\Delta\theta, G)` in rad (one beam spacing for an adjacent valid beam).
 
-    Without a neighbour on a side the jump and step are 10 m and the gap is the
-    number of beams to the end of the scan plus one.
+    A side is open when it has no neighbour or the neighbour is more than :math:`G`
+    round; then jump and step are :math:`D` and the gap is :math:`G`. The window
+    makes the columns independent of the scanner's maximum range and beam count:
+    beyond :math:`D` a far wall and no return at all read the same.
 
     Parameters
     ----------
@@ -107,19 +115,23 @@ def scan_context_features(scan: LaserScan, segments: Sequence[Segment]) -> NDArr
                          f"[{int(b0.min())}, {int(b1.max())}]")
     xy = scan.cartesian()
     rng = np.hypot(xy[:, 0], xy[:, 1])
+    inc = abs(float(scan.angle_increment))
     i0 = np.searchsorted(valid, b0)
     i1 = np.searchsorted(valid, b1)
-    has_b = i0 > 0
-    has_a = i1 + 1 < valid.size
-    ib = np.where(has_b, i0 - 1, 0)
-    ia = np.where(has_a, i1 + 1, 0)
-    jump_b = np.where(has_b, np.linalg.norm(xy[ib] - xy[i0], axis=1), _NO_NEIGHBOUR)
-    jump_a = np.where(has_a, np.linalg.norm(xy[ia] - xy[i1], axis=1), _NO_NEIGHBOUR)
-    step_b = np.where(has_b, rng[ib] - rng[i0], _NO_NEIGHBOUR)
-    step_a = np.where(has_a, rng[ia] - rng[i1], _NO_NEIGHBOUR)
-    gap_b = np.where(has_b, b0 - valid[ib], b0 + 1)
-    gap_a = np.where(has_a, valid[ia] - b1, n_beams - b1)
-    return np.column_stack((jump_b, jump_a, step_b, step_a, gap_b, gap_a)).astype(np.float64)
+    ib = np.maximum(i0 - 1, 0)
+    ia = np.minimum(i1 + 1, valid.size - 1)
+    gap_b = np.where(i0 > 0, (b0 - valid[ib]) * inc, np.inf)
+    gap_a = np.where(i1 + 1 < valid.size, (valid[ia] - b1) * inc, np.inf)
+    # A tolerance of a thousandth of a beam keeps a neighbour exactly G round inside the window.
+    open_b = gap_b > _MAX_GAP + 1e-3 * inc
+    open_a = gap_a > _MAX_GAP + 1e-3 * inc
+    d = _OPEN_DISTANCE
+    jump_b = np.where(open_b, d, np.minimum(np.linalg.norm(xy[ib] - xy[i0], axis=1), d))
+    jump_a = np.where(open_a, d, np.minimum(np.linalg.norm(xy[ia] - xy[i1], axis=1), d))
+    step_b = np.where(open_b, d, np.clip(rng[ib] - rng[i0], -d, d))
+    step_a = np.where(open_a, d, np.clip(rng[ia] - rng[i1], -d, d))
+    return np.column_stack((jump_b, jump_a, step_b, step_a, np.minimum(gap_b, _MAX_GAP),
+                            np.minimum(gap_a, _MAX_GAP))).astype(np.float64)
 
 
 @dataclass(frozen=True)

@@ -35,24 +35,35 @@ def _segment(beams: list[int]) -> Segment:
 def test_context_features_by_hand() -> None:
     f = scan_context_features(_scan(), [_segment([2, 3, 4])])
     assert f.shape == (1, len(CONTEXT_FEATURE_NAMES))
+    # Window D = 3 m, G = 10 deg = pi/18 = 0.1745 rad.
     # Before: beam 1 (range 2) next to beam 2 (range 1), 0.1 rad apart; law of cosines
-    # |q - p|^2 = 2^2 + 1^2 - 2*2*1*cos(0.1). Range step 2 - 1 = 1; adjacent beam: gap 1.
-    # After: beam 5 is invalid, so the neighbour is beam 6 (range 3), 0.2 rad from beam 4:
-    # |q - p|^2 = 3^2 + 1^2 - 2*3*1*cos(0.2); step 3 - 1 = 2; gap 6 - 4 = 2.
-    expected = [np.sqrt(5 - 4 * np.cos(0.1)), np.sqrt(10 - 6 * np.cos(0.2)), 1.0, 2.0, 1.0, 2.0]
+    # |q - p|^2 = 2^2 + 1^2 - 2*2*1*cos(0.1) (about 1.0 < D). Range step 2 - 1 = 1; gap 1 beam = 0.1 rad.
+    # After: beam 5 is invalid, so the nearest return is beam 6, 2 * 0.1 = 0.2 rad > G round: the side
+    # is open, so jump D = 3, step D = 3 and gap G.
+    expected = [np.sqrt(5 - 4 * np.cos(0.1)), 3.0, 1.0, 3.0, 0.1, np.pi / 18]
     np.testing.assert_allclose(f[0], expected, rtol=1e-12)
 
 
 def test_context_features_at_the_scan_ends() -> None:
     f = scan_context_features(_scan(), [_segment([0, 1]), _segment([6])])
-    # Nothing before beam 0: jump and step 10 m, gap 0 + 1 = 1. After beam 1 comes beam 2:
-    # step 1 - 2 = -1 (the neighbour is in front).
-    assert f[0, 0] == 10.0 and f[0, 2] == 10.0 and f[0, 4] == 1.0
-    assert f[0, 3] == pytest.approx(-1.0)
-    # Nothing after beam 6 of 7: jump and step 10 m, gap 7 - 6 = 1; before it, beam 4 across
-    # the invalid beam 5: gap 2, step 1 - 3 = -2.
-    assert f[1, 1] == 10.0 and f[1, 3] == 10.0 and f[1, 5] == 1.0
-    assert f[1, 4] == 2.0 and f[1, 2] == pytest.approx(-2.0)
+    # Nothing before beam 0: open, jump and step D = 3 m, gap G = pi/18. After beam 1 comes beam 2:
+    # step 1 - 2 = -1 (the neighbour is in front), gap 0.1 rad.
+    np.testing.assert_allclose(f[0, [0, 2, 4]], [3.0, 3.0, np.pi / 18], rtol=1e-12)
+    assert f[0, 3] == pytest.approx(-1.0) and f[0, 5] == pytest.approx(0.1)
+    # Nothing after beam 6 of 7: open. Before it, beam 4 lies 0.2 rad > G round (beam 5 invalid): open too.
+    np.testing.assert_allclose(f[1], [3.0, 3.0, 3.0, 3.0, np.pi / 18, np.pi / 18], rtol=1e-12)
+
+
+def test_context_features_far_wall_reads_like_no_return() -> None:
+    # Beams 0-1 at 1 m, then a wall at 9 m on beam 2, seen by a 30 m scanner and lost by a 5.6 m one.
+    wall = LaserScan(np.array([1.0, 1.0, 9.0]), 0.0, _INC)
+    none = LaserScan(np.array([1.0, 1.0, 9.0]), 0.0, _INC, range_max=5.6)
+    seg = [_segment([0, 1])]
+    fw, fn = scan_context_features(wall, seg)[0], scan_context_features(none, seg)[0]
+    # Wall: jump sqrt(81 + 1 - 18 cos 0.1) = 8.006 and step 9 - 1 = 8, both clipped to D = 3.
+    # No return: open side, jump and step D = 3. The gaps differ: one beam (0.1 rad) against G.
+    assert fw[1] == fn[1] == 3.0 and fw[3] == fn[3] == 3.0
+    assert fw[5] == pytest.approx(0.1) and fn[5] == pytest.approx(np.pi / 18)
 
 
 def test_context_features_bad_input() -> None:
