@@ -15,6 +15,7 @@ r"""End-to-end runs that compose perception, estimation and decision.
 
 from __future__ import annotations
 
+import itertools
 import json
 import time
 from collections.abc import Sequence
@@ -29,7 +30,7 @@ from decision.planning import KeepOutCostmap, TrackView, predict_paths
 from estimation.errors import DataFormatError, ValidationError
 from estimation.metrics import ClearMotAccumulator, gospa
 from estimation.orientation import SIX_CLASS, relative_orientation
-from estimation.tracking import HeadingModel, ObjectClass, Track, Tracker, TrackWriter
+from estimation.tracking import HeadingModel, ObjectClass, Track, Tracker, TrackWriter, world_from_sensor
 
 __all__ = [
     "DemoConfig",
@@ -166,9 +167,9 @@ def _visible_truth(frame: Any, classes: Sequence[str]) -> list[Any]:
 
 
 def _world_from_sensor(xy: NDArray[np.float64], pose: NDArray[np.float64]) -> NDArray[np.float64]:
-    c, s = np.cos(pose[2]), np.sin(pose[2])
-    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
-    return np.column_stack((pose[0] + c * xy[:, 0] - s * xy[:, 1], pose[1] + s * xy[:, 0] + c * xy[:, 1]))
+    """Points (N, 2) from the sensor frame at ``pose`` to the world frame."""
+    pts = np.asarray(xy, dtype=float).reshape(-1, 2)
+    return world_from_sensor(pts, np.zeros((len(pts), 2, 2)), pose)[0]
 
 
 def run_demo(out_dir: Path | str, config: DemoConfig | None = None, progress: bool = True) -> DemoReport:
@@ -227,6 +228,8 @@ def run_demo(out_dir: Path | str, config: DemoConfig | None = None, progress: bo
 
             truth = _visible_truth(frame, ("wheelchair",))
             truth_xy = np.array([[o.x, o.y] for o in truth]).reshape(-1, 2)
+            truth_cls = SIX_CLASS.classify(relative_orientation(
+                np.array([o.heading for o in truth]), truth_xy, frame.sensor_pose[:2]))
             # detections against truth, world frame, one-to-one within the threshold
             det_xy = _world_from_sensor(np.array([d.position for d in dets]).reshape(-1, 2), frame.sensor_pose)
             g = gospa(det_xy, truth_xy, c=cfg.match_threshold, p=1)
@@ -238,8 +241,7 @@ def run_demo(out_dir: Path | str, config: DemoConfig | None = None, progress: bo
                 d = dets[int(j)] if j >= 0 else None
                 if d is None or d.orientation_probs is None:
                     continue
-                o = truth[i]
-                cls = SIX_CLASS.classify(relative_orientation(o.heading, (o.x, o.y), frame.sensor_pose[:2]))
+                cls = truth_cls[i]
                 if cls >= 0:
                     single_n += 1
                     single_ok += int(np.argmax(d.orientation_probs) == cls)
@@ -255,10 +257,10 @@ def run_demo(out_dir: Path | str, config: DemoConfig | None = None, progress: bo
                 if j < 0:
                     continue
                 trk = report[int(j)]
-                cls = SIX_CLASS.classify(relative_orientation(o.heading, (o.x, o.y), frame.sensor_pose[:2]))
+                cls = truth_cls[i]
                 if cls >= 0 and trk.orientation_class is not None:
                     tracked.append((frame.stamp - first_sight[o.id], trk.orientation_class == SIX_CLASS.labels[cls]))
-            history.append({"frame": frame, "dets": dets, "report": report})
+            history.append({"frame": frame, "dets": dets, "report": report, "n_truth": len(truth)})
 
     n = len(frames)
     res = mot.result()
@@ -283,7 +285,7 @@ def run_demo(out_dir: Path | str, config: DemoConfig | None = None, progress: bo
                                 single_ok / max(single_n, 1)),
         figs.tracking_figure(out / "tracking_metrics.png", [h["frame"].stamp for h in history], gospa_t,
                              [len(h["report"]) for h in history],
-                             [len(_visible_truth(h["frame"], ("wheelchair",))) for h in history]),
+                             [h["n_truth"] for h in history]),
         figs.freespace_figure(out / "freespace.png", freespace),
     ]
     if cfg.animation:
@@ -416,15 +418,14 @@ def track_bag(bag: Path | str, topic: str = "/scan", out_dir: Path | str = "trac
         Missing or unreadable bag, or no such topic.
     """
     from decision import report_figures as figs
-    from perception.io import iter_scans, list_topics
+    from perception.io import iter_scans
     from perception.pipeline import LaserDetector
 
     path = Path(bag)
-    if not path.exists():
-        raise DataFormatError(f"bag: {path} does not exist")
-    topics = list_topics(path)
-    if topic not in topics:
-        raise DataFormatError(f"topic: {topic!r} is not in {path.name}; it has {sorted(topics)}")
+    scans = iter_scans(path, topic)
+    head = next(scans, None)  # a missing file or topic raises here, before any output or progress bar
+    if head is None:
+        raise DataFormatError(f"topic: {topic!r} in {path.name} holds no LaserScan messages")
     if target == "person":
         detector = LaserDetector.default("leg")
         tracker = Tracker([ObjectClass.person(from_legs=True)], report_frame="sensor")
@@ -440,7 +441,7 @@ def track_bag(bag: Path | str, topic: str = "/scan", out_dir: Path | str = "trac
     first = last = None
     ids: set[int] = set()
     with TrackWriter(out / "tracks.jsonl") as writer:
-        for scan in _progress(iter_scans(path, topic), progress, desc="track", unit="scan"):
+        for scan in _progress(itertools.chain([head], scans), progress, desc="track", unit="scan"):
             dets = detector.detect(scan)
             report = tracker.step(dets, scan.stamp)
             writer.write(report)
@@ -451,8 +452,6 @@ def track_bag(bag: Path | str, topic: str = "/scan", out_dir: Path | str = "trac
             if max_scans is not None and len(history) >= max_scans:
                 break
     wall = time.perf_counter() - t0
-    if not history:
-        raise DataFormatError(f"topic: {topic!r} in {path.name} holds no LaserScan messages")
     figs.bag_figure(out / "tracks.png", history)
     if animation:
         figs.bag_animation(out / "tracks.gif", history, progress)

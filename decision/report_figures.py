@@ -33,10 +33,9 @@ _CLASS_COLOURS = {"wheelchair": "tab:red", "powered_wheelchair": "tab:orange", "
 
 
 def _world_points(frame: Any) -> NDArray[np.float64]:
-    pts = frame.scan.cartesian()
-    x, y, yaw = frame.sensor_pose
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.column_stack((x + c * pts[:, 0] - s * pts[:, 1], y + s * pts[:, 0] + c * pts[:, 1]))
+    from decision.pipeline import _world_from_sensor
+
+    return _world_from_sensor(frame.scan.cartesian(), frame.sensor_pose)
 
 
 def _draw_frame(ax: Any, item: dict[str, Any], views: Sequence[TrackView], costmap: KeepOutCostmap | None,

@@ -71,7 +71,7 @@ def test_bad_config_is_named():
 
 
 def test_track_bag_errors(tmp_path):
-    with pytest.raises(DataFormatError, match="does not exist"):
+    with pytest.raises(DataFormatError, match="no such bag"):
         track_bag(tmp_path / "nope.bag", out_dir=tmp_path)
     if DEMO_BAG.exists():
         with pytest.raises(DataFormatError, match="/no_such_topic"):
