@@ -111,9 +111,19 @@ class ExistenceModel:
         """
         if p_yes.size == 0:
             return p_yes
-        # The rows of :meth:`likelihoods` without building the (N, 2) array.
-        c = np.clip(class_probability, self.clip, 1.0 - self.clip)
+        # The rows of :meth:`likelihoods` without building the (N, 2) array (and
+        # np.clip's Python wrapper costs more than the two ufuncs at tracker sizes).
+        c = np.minimum(np.maximum(class_probability, self.clip), 1.0 - self.clip)
         l_yes = np.where(missed, 1.0 - self.detection_probability, np.where(detected, c, 1.0))
         l_no = np.where(missed, 1.0 - self.repeat_probability, np.where(detected, 1.0 - c, 1.0))
         num = l_yes * p_yes
         return num / (num + l_no * (1.0 - p_yes))
+
+    def birth(self, class_probability: Array) -> Array:
+        r""""Yes" probabilities (n,) of new tracks: :meth:`update` of the prior 1/2 with a detection,
+
+        .. math:: p' = \frac{c / 2}{c / 2 + (1 - c) / 2}, \qquad c = \operatorname{clip}(p, \epsilon, 1 - \epsilon).
+        """
+        c = np.minimum(np.maximum(class_probability, self.clip), 1.0 - self.clip)
+        num = c * 0.5
+        return num / (num + (1.0 - c) * 0.5)

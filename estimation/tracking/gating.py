@@ -170,6 +170,7 @@ def gate_2d(
     z: NDArray[np.float64],
     threshold: float,
     method: Literal["sweep", "kdtree", "dense"] | None = None,
+    ordered: bool = True,
 ) -> GatedPairs:
     r""":func:`gate` for 2-D measurements given the entries of each :math:`S_i`, unchecked.
 
@@ -178,8 +179,12 @@ def gate_2d(
 
     .. math::
         |S| = s_{00}s_{11} - s_{01}^2, \quad
-        d^2 = \frac{s_{11}\nu_x^2 - 2 s_{01}\nu_x\nu_y + s_{00}\nu_y^2}{|S|}, \quad
-        \lambda_{\max} = \tfrac12(s_{00}+s_{11}) + \sqrt{\tfrac14(s_{00}-s_{11})^2 + s_{01}^2}.
+        d^2 = \frac{s_{11}\nu_x^2 - 2 s_{01}\nu_x\nu_y + s_{00}\nu_y^2}{|S|}.
+
+    Candidates lie within :math:`r_i = \sqrt{(s_{00} + s_{11})\,\gamma}` of the
+    track, a bound of the ellipse's radius :math:`\sqrt{\lambda_{\max}(S_i)\,\gamma}`
+    (:math:`\lambda_{\max} \le \operatorname{tr} S`) that costs two operations
+    instead of nine; the :math:`d^2` test then keeps exactly the gated pairs.
 
     Parameters
     ----------
@@ -189,8 +194,12 @@ def gate_2d(
     z : ndarray, shape (M, 2)
     threshold : float
     method : {"sweep", "kdtree", "dense"}, optional
-        Candidate search (see :func:`gate`); default the sweep, or the KD-tree when
-        the sweep's strips hold more than about a million candidates.
+        Candidate search (see :func:`gate`); default: all pairs when :math:`N M` is
+        at most 256, else the sweep, or the KD-tree when the sweep's strips hold more
+        than about a million candidates.
+    ordered : bool
+        Sort the pairs by (track, detection) (default). GNN does not depend on the
+        order of the pairs, so the tracker skips the sort.
 
     Raises
     ------
@@ -199,26 +208,31 @@ def gate_2d(
     """
     n, m = z_pred.shape[0], z.shape[0]
     det = s00 * s11 - s01 * s01
-    if not np.all(det > 0):
+    if n and not det.min() > 0:  # also catches NaN
         raise ValidationError("S: expected positive-definite innovation covariances")
     log_det = np.log(det)
     if n == 0 or m == 0:
         empty_i = np.zeros(0, dtype=np.int64)
         return GatedPairs(empty_i, empty_i, np.zeros(0), log_det, n, m)
-    if method == "dense":
+    if method == "dense" or (method is None and n * m <= _ALL_PAIRS_LIMIT):
         rows = np.repeat(np.arange(n, dtype=np.int64), m)
         cols = np.tile(np.arange(m, dtype=np.int64), n)
     else:
-        # The gate ellipse lies inside the ball of radius sqrt(lambda_max * gamma).
-        lam_max = 0.5 * (s00 + s11) + np.sqrt(0.25 * (s00 - s11) ** 2 + s01 * s01)
-        radius = np.sqrt(lam_max * threshold)
+        radius = np.sqrt((s00 + s11) * threshold)
         found = None if method == "kdtree" else _strip_pairs(z_pred, radius, z)
         rows, cols = found if found is not None else _ball_pairs(cKDTree(z), z_pred, radius, m)
-    nx = z[cols, 0] - z_pred[rows, 0]
-    ny = z[cols, 1] - z_pred[rows, 1]
+    nu = z[cols] - z_pred[rows]
+    nx, ny = nu[:, 0], nu[:, 1]
     d2 = (s11[rows] * nx * nx - 2.0 * s01[rows] * nx * ny + s00[rows] * ny * ny) / det[rows]
-    keep = d2 <= threshold
-    return _canonical(rows[keep], cols[keep], d2[keep], log_det, n, m)
+    keep = np.flatnonzero(d2 <= threshold)
+    rows, cols, d2 = rows[keep], cols[keep], d2[keep]
+    if not ordered:
+        return GatedPairs(rows, cols, d2, log_det, n, m)
+    return _canonical(rows, cols, d2, log_det, n, m)
+
+
+_ALL_PAIRS_LIMIT = 256
+"""Up to this many track-detection pairs, all of them are candidates (no search)."""
 
 
 def _canonical(
@@ -248,7 +262,7 @@ def _strip_pairs(
     A superset of the pairs inside each track's ball.
     """
     order = np.argsort(z[:, 0], kind="stable")
-    xs = z[order, 0]
+    xs = z[:, 0][order]
     lo = np.searchsorted(xs, centres[:, 0] - radius, side="left")
     hi = np.searchsorted(xs, centres[:, 0] + radius, side="right")
     counts = hi - lo
@@ -258,7 +272,7 @@ def _strip_pairs(
     rows = np.repeat(np.arange(centres.shape[0], dtype=np.int64), counts)
     first = np.cumsum(counts) - counts
     pos = np.arange(total, dtype=np.int64) - np.repeat(first - lo, counts)
-    return rows, order[pos].astype(np.int64)
+    return rows, order[pos].astype(np.int64, copy=False)
 
 
 _K_NEAREST = 8

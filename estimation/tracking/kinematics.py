@@ -1,10 +1,29 @@
-r"""Track kinematics on the batched Kalman bank: constant velocity, or an IMM of two modes.
+r"""Track kinematics: constant velocity on preallocated arrays, or an IMM of two modes.
 
-With one motion model the tracks are one :class:`~estimation.kalman.KalmanFilterBank`.
-With two (moving: constant velocity; stopped: near-stationary, on the same state)
-they are an :class:`~estimation.kalman.imm.IMMBank` (Blom and Bar-Shalom 1988)
-whose mode chain switches at rate :math:`\lambda` per second, so over a step
-:math:`\Delta t` the column-stochastic transition is
+With one motion model (:class:`SingleModelKinematics`) the tracks are ``N`` Kalman
+filters on :math:`[x, y, v_x, v_y]` stored in arrays that grow by doubling, so a
+birth writes rows instead of copying the whole state. They run the equations of
+:class:`~estimation.kalman.KalmanFilterBank` with the position measurement
+:math:`H = [I_2\;0]` written out: prediction
+
+.. math:: x \leftarrow F x, \qquad P \leftarrow \operatorname{sym}(F P F^\top + Q),
+
+and, for the tracks with a detection only, the Joseph-form update with the 2x2
+closed-form inverse of :math:`S = P_{xy} + R`,
+
+.. math::
+    K = P H^\top S^{-1}, \quad x \leftarrow x + K (z - H x), \quad
+    P \leftarrow \operatorname{sym}\bigl(L - (L H^\top - K R) K^\top\bigr), \quad L = P - K H P,
+
+(the bank's factorisation of :math:`(I - KH) P (I - KH)^\top + K R K^\top`), so both
+give the same numbers; the bank's input checks are skipped because the tracker
+validates detections at its edge and feeds back its own, PSD-by-construction states.
+
+With two motion models (moving: constant velocity; stopped: near-stationary, on the
+same state) the tracks are an :class:`~estimation.kalman.imm.IMMBank` (Blom and
+Bar-Shalom 1988), :class:`IMMKinematics`, whose mode chain switches at rate
+:math:`\lambda` per second, so over a step :math:`\Delta t` the column-stochastic
+transition is
 
 .. math:: T_{ij}(\Delta t) = \tfrac12\bigl(1 - e^{-2\lambda\Delta t}\bigr), \quad i \ne j,
 
@@ -26,29 +45,262 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from estimation.kalman import KalmanFilterBank, PositionMeasurement
+from estimation.errors import ValidationError
+from estimation.kalman import PositionMeasurement
 from estimation.kalman._common import symmetrise
+from estimation.kalman.filter import _fq_from
 from estimation.kalman.imm import IMMBank, IMMBankState
-from estimation.kalman.models import MotionModel
+from estimation.kalman.models import MotionModel, check_dt
 from estimation.tracking.gating import GatedPairs
 
 if TYPE_CHECKING:
     from estimation.tracking.tracker import ObjectClass
 
-__all__ = ["Kinematics"]
+__all__ = ["IMMKinematics", "Kinematics", "SingleModelKinematics"]
 
 Array = NDArray[np.float64]
 _MEASUREMENT = PositionMeasurement(0.05)  # H only; every update passes its own R
 _MAX_CACHED_STEPS = 64
+_MIN_CAPACITY = 16
 
 
 class Kinematics:
     r"""The kinematic states of one class's tracks (internal to the tracker).
 
+    :meth:`empty` returns a :class:`SingleModelKinematics` for one motion model and an
+    :class:`IMMKinematics` for two. Both keep ``N`` tracks with states
+    :math:`[x, y, v_x, v_y]`; :meth:`combined` gives the (moment-matched) mean
+    ``(N, 4)`` and covariance ``(N, 4, 4)``.
+    """
+
+    models: list[MotionModel]
+
+    @classmethod
+    def empty(cls, c: ObjectClass) -> Kinematics:
+        """No tracks yet, with the class's motion models."""
+        if c.stationary is None:
+            return SingleModelKinematics(c.motion)
+        return IMMKinematics([c.motion, c.stationary], c.mode_switch_rate)
+
+    @property
+    def n(self) -> int:
+        """Number of tracks ``N``."""
+        raise NotImplementedError
+
+    @property
+    def n_modes(self) -> int:
+        """Number of motion models ``r``."""
+        return len(self.models)
+
+    @property
+    def mu(self) -> Array:
+        """Mode probabilities (N, r)."""
+        raise NotImplementedError
+
+    def mode_probs(self) -> Array | None:
+        """Mode probabilities (N, r), or None for a single mode."""
+        raise NotImplementedError
+
+    def append(self, mean: Array, cov: Array) -> None:
+        """Add tracks with states (n, 4) and covariances (n, 4, 4) (all modes alike)."""
+        raise NotImplementedError
+
+    def birth(self, z: Array, r: Array, velocity_var: float) -> None:
+        r"""Add tracks at positions ``z`` (n, 2) with covariances ``r`` (n, 2, 2), at rest:
+        :math:`x = [z, 0, 0]`, :math:`P = \operatorname{diag}(r, \sigma_v^2 I_2)`."""
+        n = z.shape[0]
+        mean = np.zeros((n, 4))
+        mean[:, :2] = z
+        cov = np.zeros((n, 4, 4))
+        cov[:, :2, :2] = r
+        cov[:, 2, 2] = cov[:, 3, 3] = velocity_var
+        self.append(mean, cov)
+
+    def keep(self, mask: NDArray[np.bool_]) -> None:
+        """Keep the tracks where ``mask`` (N,) is True, in their order."""
+        raise NotImplementedError
+
+    def predict(self, dt: float) -> None:
+        """Predict every track by ``dt`` seconds (``>= 0``)."""
+        raise NotImplementedError
+
+    def combined(self) -> tuple[Array, Array]:
+        """Moment-matched state (N, 4) and covariance (N, 4, 4), valid until the next change."""
+        raise NotImplementedError
+
+    def update(
+        self, tracks: NDArray[np.int64], z: Array, r: Array, common_r: Array | None = None
+    ) -> None:
+        """Kalman-update the listed tracks (A,) with measurements (A, 2) and covariances (A, 2, 2).
+
+        ``common_r`` (2, 2): the covariance every row of ``r`` equals, if known.
+        """
+        raise NotImplementedError
+
+    def update_jpda(
+        self, pairs: GatedPairs, beta: Array, beta0: Array, z: Array, r: Array
+    ) -> None:
+        """JPDA update of a single-mode class, see the module docstring."""
+        raise ValidationError("association: 'jpda' is only supported with a single motion model")
+
+
+class SingleModelKinematics(Kinematics):
+    r"""``N`` Kalman filters of one motion model with a position measurement, in growable arrays.
+
+    Parameters
+    ----------
+    motion : MotionModel
+        The model on :math:`[x, y, v_x, v_y]`; its ``F(dt)``, ``Q(dt)`` are cached per step.
+
+    Notes
+    -----
+    Rows ``0 .. N-1`` of ``_x (C, 4)`` and ``_P (C, 4, 4)`` hold the tracks; the capacity
+    ``C`` doubles when a birth needs room and deletions compact the rows in order.
+    """
+
+    def __init__(self, motion: MotionModel) -> None:
+        self.models = [motion]
+        self._n = 0
+        self._x = np.zeros((_MIN_CAPACITY, 4))
+        self._P = np.zeros((_MIN_CAPACITY, 4, 4))
+        self._step: tuple[float, Array, Array, Array] | None = None
+
+    @property
+    def n(self) -> int:
+        return self._n
+
+    @property
+    def mu(self) -> Array:
+        return np.ones((self._n, 1))
+
+    def mode_probs(self) -> Array | None:
+        return None
+
+    def _grow(self, k: int) -> slice:
+        """Room for ``k`` more tracks (doubling the capacity if needed); their rows."""
+        n = self._n
+        if n + k > self._x.shape[0]:
+            cap = max(2 * self._x.shape[0], n + k)
+            x, P = np.zeros((cap, 4)), np.zeros((cap, 4, 4))
+            x[:n], P[:n] = self._x[:n], self._P[:n]
+            self._x, self._P = x, P
+        self._n = n + k
+        return slice(n, n + k)
+
+    def append(self, mean: Array, cov: Array) -> None:
+        rows = self._grow(mean.shape[0])
+        self._x[rows] = mean
+        self._P[rows] = cov
+
+    def birth(self, z: Array, r: Array, velocity_var: float) -> None:
+        rows = self._grow(z.shape[0])
+        self._x[rows] = 0.0
+        self._x[rows, :2] = z
+        self._P[rows] = np.diag([0.0, 0.0, velocity_var, velocity_var])
+        self._P[rows, :2, :2] = r
+
+    def keep(self, mask: NDArray[np.bool_]) -> None:
+        n = self._n
+        k = int(np.count_nonzero(mask))
+        self._x[:k] = self._x[:n][mask]
+        self._P[:k] = self._P[:n][mask]
+        self._n = k
+
+    def _transition(self, dt: float) -> tuple[Array, Array, Array]:
+        step = self._step
+        if step is None or step[0] != dt:
+            t = check_dt(dt)
+            F, Q = _fq_from(self.models[0], t)
+            step = (t, F, np.ascontiguousarray(F.T), Q)
+            self._step = step
+        return step[1], step[2], step[3]
+
+    def predict(self, dt: float) -> None:
+        n = self._n
+        if n == 0:
+            return
+        F, FT, Q = self._transition(dt)
+        x, P = self._x[:n], self._P[:n]
+        x[:] = x @ FT
+        # P F^T for all tracks is one (4N, 4) x (4, 4) product; then F (P F^T) + Q.
+        PFT = (P.reshape(4 * n, 4) @ FT).reshape(n, 4, 4)
+        np.matmul(F, PFT, out=P)
+        P += Q
+        _symmetrise_in_place(P)
+
+    def combined(self) -> tuple[Array, Array]:
+        n = self._n
+        return self._x[:n], self._P[:n]
+
+    def update(
+        self, tracks: NDArray[np.int64], z: Array, r: Array, common_r: Array | None = None
+    ) -> None:
+        if tracks.size == 0:
+            return
+        x, P = self._x[tracks], self._P[tracks]
+        R = r if common_r is None else common_r
+        S = P[:, :2, :2] + R
+        a, b, c, d = S[:, 0, 0], S[:, 0, 1], S[:, 1, 0], S[:, 1, 1]
+        det = a * d - b * c
+        if not (np.all(det > 0.0) and np.all(a > 0.0)):
+            raise ValidationError("S: expected positive-definite matrices")
+        inv_det = 1.0 / det
+        Sinv = np.empty_like(S)
+        Sinv[:, 0, 0] = d * inv_det
+        Sinv[:, 0, 1] = -b * inv_det
+        Sinv[:, 1, 0] = -c * inv_det
+        Sinv[:, 1, 1] = a * inv_det
+        K = P[:, :, :2] @ Sinv
+        nu = z - x[:, :2]
+        x_new = np.einsum("nij,nj->ni", K, nu)
+        x_new += x
+        L = P - K @ P[:, :2, :]
+        G = L[:, :, :2] - K @ R
+        L -= G @ np.ascontiguousarray(np.swapaxes(K, -1, -2))
+        _symmetrise_in_place(L)
+        self._x[tracks] = x_new
+        self._P[tracks] = L
+
+    def update_jpda(
+        self, pairs: GatedPairs, beta: Array, beta0: Array, z: Array, r: Array
+    ) -> None:
+        if len(pairs) == 0:
+            return
+        n = self._n
+        x, p = self._x[:n], self._P[:n]
+        rows, cols = pairs.rows, pairs.cols
+        r_nom = r.mean(axis=0)
+        s = p[:, :2, :2] + r_nom
+        k = np.linalg.solve(s, p[:, :2, :]).transpose(0, 2, 1)  # P H^T S^-1, (N, 4, 2)
+        nu = z[cols] - x[rows, :2]
+        nubar = np.zeros((n, 2))
+        np.add.at(nubar, rows, beta[:, None] * nu)
+        outer = np.zeros((n, 2, 2))
+        np.add.at(outer, rows, beta[:, None, None] * nu[:, :, None] * nu[:, None, :])
+        spread = outer - nubar[:, :, None] * nubar[:, None, :]
+        kt = k.transpose(0, 2, 1)
+        p_upd = p - k @ s @ kt
+        b0 = beta0[:, None, None]
+        mean = x + (k @ nubar[:, :, None])[:, :, 0]
+        cov = symmetrise(b0 * p + (1.0 - b0) * p_upd + k @ spread @ kt)
+        x[:] = mean
+        p[:] = cov
+
+
+def _symmetrise_in_place(P: Array) -> None:
+    """``P <- (P + P^T) / 2`` for a stack (N, 4, 4)."""
+    Pt = np.ascontiguousarray(np.swapaxes(P, -1, -2))  # adding a transposed view directly is slower
+    P += Pt
+    P *= 0.5
+
+
+class IMMKinematics(Kinematics):
+    r"""``N`` IMM estimators of two motion models on one :class:`~estimation.kalman.imm.IMMBank`.
+
     Parameters
     ----------
     models : list of MotionModel
-        One model (a Kalman bank) or two (an IMM bank).
+        Moving and stopped models on :math:`[x, y, v_x, v_y]`.
     switch_rate : float
         IMM mode switching rate :math:`\lambda` (1/s).
     """
@@ -56,18 +308,10 @@ class Kinematics:
     def __init__(self, models: list[MotionModel], switch_rate: float) -> None:
         self.models = models
         self.switch_rate = float(switch_rate)
-        self._bank = KalmanFilterBank(models[0], _MEASUREMENT)
         self._imms: dict[float, IMMBank] = {}
-        self._fixed_r: dict[tuple[float, ...], KalmanFilterBank] = {}
         r = len(models)
         self._state = IMMBankState(np.zeros((0, r, 4)), np.zeros((0, r, 4, 4)), np.zeros((0, r)))
         self._combined: tuple[Array, Array] | None = None
-
-    @classmethod
-    def empty(cls, c: ObjectClass) -> Kinematics:
-        """No tracks yet, with the class's motion models."""
-        models = [c.motion] if c.stationary is None else [c.motion, c.stationary]
-        return cls(models, c.mode_switch_rate)
 
     def _imm(self, dt: float) -> IMMBank:
         key = round(dt, 3)
@@ -85,24 +329,13 @@ class Kinematics:
         return self._state.n
 
     @property
-    def n_modes(self) -> int:
-        return len(self.models)
-
-    @property
     def mu(self) -> Array:
-        """Mode probabilities (N, r)."""
         return self._state.probs
 
     def mode_probs(self) -> Array | None:
-        """Mode probabilities (N, r), or None for a single mode."""
-        return None if self.n_modes == 1 else self._state.probs.copy()
-
-    def _set(self, means: Array, covs: Array, probs: Array) -> None:
-        self._state = IMMBankState(means, covs, probs)
-        self._combined = None
+        return self._state.probs.copy()
 
     def append(self, mean: Array, cov: Array) -> None:
-        """Add tracks with states (n, 4) and covariances (n, 4, 4) (all modes alike)."""
         r = self.n_modes
         new = IMMBankState(
             np.repeat(mean[:, None], r, axis=1),
@@ -119,90 +352,24 @@ class Kinematics:
     def predict(self, dt: float) -> None:
         if self.n == 0:
             return
-        if self.n_modes == 1:
-            m, p = self._bank.predict(self._state.means[:, 0], self._state.covs[:, 0], dt)
-            self._set(m[:, None], p[:, None], self._state.probs)
-        else:
-            self._state = self._imm(dt).predict(self._state, dt)
-            self._combined = None
+        self._state = self._imm(dt).predict(self._state, dt)
+        self._combined = None
 
     def combined(self) -> tuple[Array, Array]:
-        """Moment-matched state (N, 4) and covariance (N, 4, 4)."""
         if self._combined is None:
-            if self.n_modes == 1:
-                self._combined = (self._state.means[:, 0], self._state.covs[:, 0])
-            else:
-                self._combined = self._state.combined()
+            self._combined = self._state.combined()
         return self._combined
-
-    def _bank_for(self, r: Array, common: Array | None = None) -> tuple[KalmanFilterBank, bool]:
-        """A bank whose model R is the common covariance of ``r`` (A, 2, 2), if there is one.
-
-        Returns the bank and whether per-track R must still be passed. Detectors
-        usually report one fixed covariance; a bank built on it skips the per-call
-        check of N covariance matrices. ``common``, when the caller already knows
-        the shared covariance (2, 2), saves the comparison.
-        """
-        if common is None:
-            if not np.all(r == r[0]):
-                return self._bank, True
-            common = r[0]
-        key = tuple(common.ravel().tolist())
-        bank = self._fixed_r.get(key)
-        if bank is None:
-            if len(self._fixed_r) >= _MAX_CACHED_STEPS:
-                self._fixed_r.clear()
-            bank = KalmanFilterBank(self.models[0], PositionMeasurement(common))
-            self._fixed_r[key] = bank
-        return bank, False
 
     def update(
         self, tracks: NDArray[np.int64], z: Array, r: Array, common_r: Array | None = None
     ) -> None:
-        """Kalman-update the listed tracks with measurements (A, 2) and covariances (A, 2, 2).
-
-        ``common_r`` (2, 2): the covariance every row of ``r`` equals, if known.
-        """
         if tracks.size == 0:
             return
         mask = np.zeros(self.n, dtype=bool)
         mask[tracks] = True
         zz = np.zeros((self.n, 2))
         zz[tracks] = z
-        if self.n_modes == 1:
-            bank, per_track = self._bank_for(r, common_r)
-            rr = None
-            if per_track:
-                rr = np.broadcast_to(np.eye(2), (self.n, 2, 2)).copy()
-                rr[tracks] = r
-            m, p = bank.update(self._state.means[:, 0], self._state.covs[:, 0], zz, mask, rr)
-            self._set(m[:, None], p[:, None], self._state.probs)
-        else:
-            rr = np.broadcast_to(np.eye(2), (self.n, 2, 2)).copy()
-            rr[tracks] = r
-            self._state = self._imm(0.0).update(self._state, zz, mask, rr)
-            self._combined = None
-
-    def update_jpda(
-        self, pairs: GatedPairs, beta: Array, beta0: Array, z: Array, r: Array
-    ) -> None:
-        """JPDA update of a single-mode bank, see the module docstring."""
-        if len(pairs) == 0:
-            return
-        x, p = self._state.means[:, 0], self._state.covs[:, 0]
-        rows, cols = pairs.rows, pairs.cols
-        r_nom = r.mean(axis=0)
-        s = p[:, :2, :2] + r_nom
-        k = np.linalg.solve(s, p[:, :2, :]).transpose(0, 2, 1)  # P H^T S^-1, (N, 4, 2)
-        nu = z[cols] - x[rows, :2]
-        nubar = np.zeros((self.n, 2))
-        np.add.at(nubar, rows, beta[:, None] * nu)
-        outer = np.zeros((self.n, 2, 2))
-        np.add.at(outer, rows, beta[:, None, None] * nu[:, :, None] * nu[:, None, :])
-        spread = outer - nubar[:, :, None] * nubar[:, None, :]
-        kt = k.transpose(0, 2, 1)
-        p_upd = p - k @ s @ kt
-        b0 = beta0[:, None, None]
-        mean = x + (k @ nubar[:, :, None])[:, :, 0]
-        cov = symmetrise(b0 * p + (1.0 - b0) * p_upd + k @ spread @ kt)
-        self._set(mean[:, None], cov[:, None], self._state.probs)
+        rr = np.broadcast_to(np.eye(2), (self.n, 2, 2)).copy()
+        rr[tracks] = r
+        self._state = self._imm(0.0).update(self._state, zz, mask, rr)
+        self._combined = None

@@ -30,6 +30,7 @@ squared Mahalanobis distance of the associated detection.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -122,6 +123,21 @@ class ManagementPolicy:
         remaining = np.maximum(self.confirm_n - age, 0)
         return _popcount(history) + remaining < self.confirm_m
 
+    def review(
+        self,
+        history: NDArray[np.int64],
+        age: NDArray[np.int64],
+        score: Array | None = None,
+        existence: Array | None = None,
+    ) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+        """:meth:`confirmable` and :meth:`hopeless` of the same tracks (N,), counting the
+        hit bits once (what the tracker asks every scan)."""
+        hits = _popcount(history)
+        ok = hits >= self.confirm_m
+        if self.confirm_score is not None and score is not None and existence is not None:
+            ok |= (score >= self.confirm_score) & (existence >= self.confirm_min_existence)
+        return ok, hits + np.maximum(self.confirm_n - age, 0) < self.confirm_m
+
 
 def sprt_threshold(false_confirm: float, missed_target: float) -> float:
     r"""Wald's upper SPRT threshold :math:`T = \ln\bigl((1 - \beta) / \alpha\bigr)`.
@@ -154,8 +170,7 @@ def score_increment(
 ) -> Array:
     """Score change of each track (N,) this scan, see the module docstring."""
     m = 2
-    gain = (
-        np.log(detection_probability / clutter_density)
-        - 0.5 * (d2 + log_det_s + m * np.log(2.0 * np.pi))
+    gain = math.log(detection_probability / clutter_density) - 0.5 * (
+        d2 + log_det_s + m * math.log(2.0 * math.pi)
     )
-    return np.where(hit, gain, np.log1p(-detection_probability))
+    return np.where(hit, gain, math.log1p(-detection_probability))

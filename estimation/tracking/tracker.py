@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Generic, Literal, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -165,7 +165,9 @@ def world_from_sensor(
 
     .. math:: z_w = R(\phi) z_s + t, \qquad R_w = R(\phi) R_s R(\phi)^\top
     """
-    x, y, yaw = np.asarray(pose, dtype=float)
+    x, y, yaw = np.asarray(pose, dtype=float).tolist()
+    if x == 0.0 and y == 0.0 and yaw == 0.0:  # a sensor at the origin: the same numbers
+        return np.array(xy, dtype=float), np.array(cov, dtype=float)
     r = _rot(yaw)
     return np.asarray(xy) @ r.T + (x, y), r @ np.asarray(cov) @ r.T
 
@@ -188,39 +190,86 @@ def sensor_from_world(
     return out, big @ np.asarray(cov, dtype=float) @ big.T
 
 
-@dataclass
+_D = TypeVar("_D", bound=np.generic)
+
+
+class _Column(Generic[_D]):
+    """One per-track column of a :class:`_Tracks` block, read and written as a view (n,)."""
+
+    def __init__(self, block: str, col: int) -> None:
+        self.block, self.col = block, col
+
+    def __get__(self, obj: _Tracks, owner: type | None = None) -> NDArray[_D]:
+        return getattr(obj, self.block)[: obj.n, self.col]  # type: ignore[no-any-return]
+
+    def __set__(self, obj: _Tracks, value: ArrayLike) -> None:
+        getattr(obj, self.block)[: obj.n, self.col] = value
+
+
 class _Tracks:
-    """The tracks of one class as arrays (internal, mutable)."""
+    """The tracks of one class as arrays (internal, mutable).
 
-    ids: NDArray[np.int64]
-    kin: Kinematics
-    status: NDArray[np.int8]
-    history: NDArray[np.int64]
-    age: NDArray[np.int64]
-    hits: NDArray[np.int64]
-    misses: NDArray[np.int64]
-    score: Array
-    first_seen: Array
-    last_seen: Array
-    existence: Array
-    heading: Array | None
+    The per-track numbers live in two blocks with one row per track, ``_f (C, 4)``
+    (score, first_seen, last_seen, existence) and ``_i (C, 6)`` (ids, status, history,
+    age, hits, misses), whose first ``n`` rows are the live tracks; the capacity ``C``
+    doubles when births need room. Deleting, reporting and birth then touch two
+    arrays instead of ten, and a birth writes rows instead of copying every array.
+    Each column reads as a view of shape (n,).
+    """
 
-    @property
-    def n(self) -> int:
-        return int(self.ids.size)
+    score: _Column[np.float64] = _Column("_f", 0)
+    first_seen: _Column[np.float64] = _Column("_f", 1)
+    last_seen: _Column[np.float64] = _Column("_f", 2)
+    existence: _Column[np.float64] = _Column("_f", 3)
+    ids: _Column[np.int64] = _Column("_i", 0)
+    status: _Column[np.int64] = _Column("_i", 1)
+    history: _Column[np.int64] = _Column("_i", 2)
+    age: _Column[np.int64] = _Column("_i", 3)
+    hits: _Column[np.int64] = _Column("_i", 4)
+    misses: _Column[np.int64] = _Column("_i", 5)
+
+    def __init__(self, kin: Kinematics, n_bins: int | None) -> None:
+        self.kin = kin
+        self.n = 0
+        self._f = np.zeros((_MIN_CAPACITY, 4))
+        self._i = np.zeros((_MIN_CAPACITY, 6), dtype=np.int64)
+        self.heading: Array | None = None if n_bins is None else np.zeros((0, n_bins))
+        """Heading beliefs (n, B), or None for a class without a heading filter."""
 
     def keep(self, mask: NDArray[np.bool_]) -> None:
-        for name in (
-            "ids", "status", "history", "age", "hits", "misses", "score", "first_seen",
-            "last_seen", "existence",
-        ):
-            setattr(self, name, getattr(self, name)[mask])
+        """Keep the tracks where ``mask`` (n,) is True, in their order."""
+        n, k = self.n, int(np.count_nonzero(mask))
+        self._f[:k] = self._f[:n][mask]
+        self._i[:k] = self._i[:n][mask]
         if self.heading is not None:
             self.heading = self.heading[mask]
         self.kin.keep(mask)
+        self.n = k
+
+    def add(self, ids: NDArray[np.int64], t: float, existence: Array) -> None:
+        """Append tentative tracks born at ``t`` with one hit: rows of both blocks."""
+        n, k = self.n, ids.size
+        if n + k > self._f.shape[0]:
+            cap = max(2 * self._f.shape[0], n + k)
+            f, i = np.zeros((cap, 4)), np.zeros((cap, 6), dtype=np.int64)
+            f[:n], i[:n] = self._f[:n], self._i[:n]
+            self._f, self._i = f, i
+        self._f[n : n + k] = (0.0, t, t, 0.0)
+        self._f[n : n + k, 3] = existence
+        self._i[n : n + k] = (0, _TENTATIVE, 1, 1, 1, 0)
+        self._i[n : n + k, 0] = ids
+        self.n = n + k
+
+    def rows(self, sel: NDArray[np.bool_] | None) -> tuple[Array, NDArray[np.int64]]:
+        """Copies of the selected rows (all if ``sel`` is None) of both blocks."""
+        n = self.n
+        if sel is None:
+            return self._f[:n].copy(), self._i[:n].copy()
+        return self._f[:n][sel], self._i[:n][sel]
 
 
-_TENTATIVE, _CONFIRMED = np.int8(0), np.int8(1)
+_TENTATIVE, _CONFIRMED = 0, 1
+_MIN_CAPACITY = 16
 _STATUS = {0: TrackStatus.TENTATIVE, 1: TrackStatus.CONFIRMED}
 
 
@@ -471,14 +520,7 @@ class Tracker:
     # -- internals ---------------------------------------------------------------
 
     def _empty(self, c: ObjectClass) -> _Tracks:
-        z = np.zeros(0)
-        zi = np.zeros(0, dtype=np.int64)
-        return _Tracks(
-            ids=zi, kin=Kinematics.empty(c), status=np.zeros(0, dtype=np.int8),
-            history=zi.copy(), age=zi.copy(), hits=zi.copy(), misses=zi.copy(), score=z,
-            first_seen=z.copy(), last_seen=z.copy(), existence=z.copy(),
-            heading=None if c.heading is None else np.zeros((0, c.heading.n_bins)),
-        )
+        return _Tracks(Kinematics.empty(c), None if c.heading is None else c.heading.n_bins)
 
     def _group(self, detections: Sequence[Detection], pose: Array) -> list[_Scan | None]:
         per_label: dict[str, list[Detection]] = {}
@@ -555,8 +597,9 @@ class Tracker:
                 # Both solve over their subset of one gating pass: a pair's d2 does
                 # not depend on which other tracks or detections are gated with it.
                 confirmed = tr.status == _CONFIRMED
-                for group in (confirmed, ~confirmed):
-                    sel = group[pairs.rows] & ~det_used[pairs.cols]
+                for first, group in ((True, confirmed), (False, ~confirmed)):
+                    # nothing is taken before the first group chooses
+                    sel = group[pairs.rows] if first else group[pairs.rows] & ~det_used[pairs.cols]
                     if not sel.any():
                         continue
                     sub = GatedPairs(
@@ -581,30 +624,34 @@ class Tracker:
                 d2[best >= 0] = pairs.d2[best[best >= 0]]
                 log_det = pairs.log_det_s.copy()
                 det_used[pairs.cols] = True
-        self._update_beliefs(tr, c, scan, hit, det_of_track)
         in_view = self._in_view(tr)
-        missed = ~hit & in_view
-        tr.score += np.where(
-            hit | missed,
-            score_increment(hit, d2, log_det, c.detection_probability, c.clutter_density),
-            0.0,
-        )
+        self._update_beliefs(tr, c, scan, hit, det_of_track, in_view)
+        gain = score_increment(hit, d2, log_det, c.detection_probability, c.clutter_density)
+        if in_view is None:  # every track in view: hit or missed
+            missed = ~hit
+            tr.score += gain
+        else:
+            missed = ~hit & in_view
+            tr.score += np.where(hit | missed, gain, 0.0)
         tr.history = c.policy.push(tr.history, hit)
         tr.hits += hit
         tr.misses = np.where(hit, 0, tr.misses + missed)
         tr.last_seen = np.where(hit, t, tr.last_seen)
         self._manage(tr, c, t)
-        if scan is not None and (~det_used).any():
-            self._birth(k, c, scan, np.flatnonzero(~det_used), t)
+        if scan is not None:
+            free = np.flatnonzero(~det_used)
+            if free.size:
+                self._birth(k, c, scan, free, t)
 
     def _gate(self, tr: _Tracks, c: ObjectClass, scan: _Scan) -> GatedPairs:
         r"""Gate every track against every detection; the innovation covariance
         :math:`S = P_{xy} + \bar R` uses the scan's mean detection covariance."""
         mean, cov = tr.kin.combined()
-        r = scan.r_mean
+        r00, r01, _, r11 = scan.r_mean.ravel().tolist()
+        # GNN's assignment does not depend on the order of the pairs; JPDA's tie-breaks do.
         return gate_2d(
-            mean[:, :2], cov[:, 0, 0] + r[0, 0], cov[:, 0, 1] + r[0, 1], cov[:, 1, 1] + r[1, 1],
-            scan.z, c._gate,
+            mean[:, :2], cov[:, 0, 0] + r00, cov[:, 0, 1] + r01, cov[:, 1, 1] + r11,
+            scan.z, c._gate, None, c.association != "gnn",
         )
 
     def _update_beliefs(
@@ -614,12 +661,13 @@ class Tracker:
         scan: _Scan | None,
         hit: NDArray[np.bool_],
         det_of_track: NDArray[np.int64],
+        in_view: NDArray[np.bool_] | None,
     ) -> None:
-        in_view = self._in_view(tr)
         cls_p = np.zeros(tr.n)
         if scan is not None:
             cls_p[hit] = scan.p[det_of_track[hit]]
-        tr.existence = c.existence.update(tr.existence, hit, cls_p, ~hit & in_view)
+        missed = ~hit if in_view is None else ~hit & in_view
+        tr.existence = c.existence.update(tr.existence, hit, cls_p, missed)
         if tr.heading is None or c.heading is None:
             return
         lik = np.ones_like(tr.heading)
@@ -638,31 +686,41 @@ class Tracker:
         lik *= vel
         tr.heading = c.heading.update(tr.heading, lik, use | moving)
 
-    def _in_view(self, tr: _Tracks) -> NDArray[np.bool_]:
-        if self.in_view is None or tr.n == 0:
-            return np.ones(tr.n, dtype=bool)
+    def _in_view(self, tr: _Tracks) -> NDArray[np.bool_] | None:
+        """Which tracks (n,) the sensor sees now; None when ``in_view`` is not set (all)."""
+        if self.in_view is None:
+            return None
+        if tr.n == 0:
+            return np.ones(0, dtype=bool)
         mean, cov = tr.kin.combined()
         ms, _ = sensor_from_world(mean, cov, self._pose)
         return np.asarray(self.in_view(ms[:, :2]), dtype=bool)
 
     def _manage(self, tr: _Tracks, c: ObjectClass, t: float) -> None:
         pol = c.policy
-        tent = tr.status == _TENTATIVE
-        confirm = tent & pol.confirmable(tr.history, tr.score, tr.existence)
-        tr.status = np.where(confirm, _CONFIRMED, tr.status).astype(np.int8)
+        status = tr.status
+        tent = status == _TENTATIVE
+        confirmable, hopeless = pol.review(tr.history, tr.age, tr.score, tr.existence)
+        confirm = tent & confirmable
+        status[confirm] = _CONFIRMED
+        dead = (tent & ~confirm & hopeless) | (
+            (status == _CONFIRMED) & (t - tr.last_seen > pol.max_coast_time)
+        )
         _, cov = tr.kin.combined()
         a, b, d = cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]
-        pos_std = np.sqrt(0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + b * b))  # 2x2 lambda_max
-        dead = (tent & ~confirm & pol.hopeless(tr.history, tr.age)) | (
-            (tr.status == _CONFIRMED) & (t - tr.last_seen > pol.max_coast_time)
-        ) | (pos_std > pol.max_position_std)
+        # lambda_max(P_xy) <= a + d, so the 2x2 eigenvalue is only needed (rarely) when
+        # some a + d comes near max_position_std^2 (margin for rounding).
+        if tr.n and float((a + d).max()) * (1.0 + 1e-9) >= pol.max_position_std**2:
+            pos_std = np.sqrt(0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + b * b))  # 2x2 lambda_max
+            dead |= pos_std > pol.max_position_std
         if dead.any():
-            was_confirmed = dead & (tr.status == _CONFIRMED)
+            was_confirmed = dead & (status == _CONFIRMED)
             self._deleted.extend(tr.ids[was_confirmed].tolist())
             tr.keep(~dead)
 
     def _birth(self, k: int, c: ObjectClass, scan: _Scan, idx: NDArray[np.int64], t: float) -> None:
-        idx = idx[scan.p[idx] >= c.policy.min_birth_probability]
+        if c.policy.min_birth_probability > 0.0:  # class probabilities are >= 0 (checked)
+            idx = idx[scan.p[idx] >= c.policy.min_birth_probability]
         if idx.size > c.policy.max_births_per_scan:
             order = np.argsort(-scan.p[idx], kind="stable")
             idx = np.sort(idx[order[: c.policy.max_births_per_scan]])
@@ -672,53 +730,34 @@ class Tracker:
         tr = self._tracks[k]
         ids = np.arange(self._next_id, self._next_id + n, dtype=np.int64)
         self._next_id += n
-        mean = np.zeros((n, 4))
-        mean[:, :2] = scan.z[idx]
-        cov = np.zeros((n, 4, 4))
-        cov[:, :2, :2] = scan.r[idx]
-        cov[:, 2, 2] = cov[:, 3, 3] = c.initial_velocity_std**2
-        ones = np.ones(n, dtype=np.int64)
-        existence = c.existence.update(
-            np.full(n, 0.5), np.ones(n, dtype=bool), scan.p[idx], np.zeros(n, dtype=bool)
-        )
-        heading = None
+        z = scan.z[idx]
+        p = scan.p[idx]
         if c.heading is not None and tr.heading is not None and scan.orient is not None:
             prior = np.full((n, c.heading.n_bins), 1.0 / c.heading.n_bins)
-            dz = scan.z[idx]
-            bearing = np.arctan2(self._pose[1] - dz[:, 1], self._pose[0] - dz[:, 0])
+            bearing = np.arctan2(self._pose[1] - z[:, 1], self._pose[0] - z[:, 0])
             lik = c.heading.orientation_likelihood(bearing, scan.orient[idx])
-            heading = np.vstack(
+            tr.heading = np.vstack(
                 [tr.heading, c.heading.update(prior, lik, scan.has_orient[idx].copy())]
             )
-        tr.kin.append(mean, cov)
-        tr.ids = np.concatenate([tr.ids, ids])
-        tr.status = np.concatenate([tr.status, np.zeros(n, dtype=np.int8)])
-        tr.history = np.concatenate([tr.history, ones])
-        tr.age = np.concatenate([tr.age, ones])
-        tr.hits = np.concatenate([tr.hits, ones])
-        tr.misses = np.concatenate([tr.misses, 0 * ones])
-        tr.score = np.concatenate([tr.score, np.zeros(n)])
-        tr.first_seen = np.concatenate([tr.first_seen, np.full(n, t)])
-        tr.last_seen = np.concatenate([tr.last_seen, np.full(n, t)])
-        tr.existence = np.concatenate([tr.existence, existence])
-        if heading is not None:
-            tr.heading = heading
+        tr.kin.birth(z, scan.r[idx], c.initial_velocity_std**2)
+        tr.add(ids, t, c.existence.birth(p))
         if c.policy.confirm_m == 1:
             self._manage(tr, c, t)
 
     def _report_class(self, k: int, include_tentative: bool, frame: str) -> TrackReport:
         c, tr = self.classes[k], self._tracks[k]
-        sel = np.ones(tr.n, dtype=bool) if include_tentative else tr.status == _CONFIRMED
+        sel = None if include_tentative else tr.status == _CONFIRMED
         mean, cov = tr.kin.combined()
-        mean, cov = mean[sel], cov[sel]
-        n = int(sel.sum())
+        mean, cov = (mean.copy(), cov.copy()) if sel is None else (mean[sel], cov[sel])
+        f, i = tr.rows(sel)
+        n = mean.shape[0]
         headings = np.full(n, np.nan)
         spreads = np.full(n, np.nan)
         hprobs: list[Array | None] = [None] * n
         oclass: list[str | None] = [None] * n
         oprobs: list[Array | None] = [None] * n
         if tr.heading is not None and c.heading is not None and n:
-            hp = tr.heading[sel]
+            hp = tr.heading.copy() if sel is None else tr.heading[sel]
             headings, spreads = c.heading.summary(hp)
             bearing = np.arctan2(self._pose[1] - mean[:, 1], self._pose[0] - mean[:, 0])
             cp = c.heading.class_probs(hp, bearing)
@@ -729,16 +768,18 @@ class Tracker:
             mean, cov = sensor_from_world(mean, cov, self._pose)
             headings = np.mod(headings - self._pose[2] + np.pi, 2 * np.pi) - np.pi
         modes = tr.kin.mode_probs()
-        mprobs: list[Array | None] = [None] * n if modes is None else list(modes[sel])
+        mprobs: list[Array | None] = (
+            [None] * n if modes is None else list(modes if sel is None else modes[sel])
+        )
         if include_tentative:
-            status = tuple(map(_STATUS.__getitem__, tr.status.tolist()))
+            status = tuple(map(_STATUS.__getitem__, i[:, 1].tolist()))
         else:
             status = (TrackStatus.CONFIRMED,) * n
         return TrackReport._adopt(
-            stamp=0.0 if self._t is None else self._t, frame=frame, ids=tr.ids[sel],
-            labels=(c.label,) * n, means=mean, covs=cov, status=status, scores=tr.score[sel],
-            existence=tr.existence[sel], age=tr.age[sel], hits=tr.hits[sel],
-            misses=tr.misses[sel], first_seen=tr.first_seen[sel], last_seen=tr.last_seen[sel],
+            stamp=0.0 if self._t is None else self._t, frame=frame, ids=i[:, 0],
+            labels=(c.label,) * n, means=mean, covs=cov, status=status, scores=f[:, 0],
+            existence=f[:, 3], age=i[:, 3], hits=i[:, 4], misses=i[:, 5],
+            first_seen=f[:, 1], last_seen=f[:, 2],
             headings=headings, heading_spreads=spreads, heading_probs=tuple(hprobs),
             orientation_classes=tuple(oclass), orientation_probs=tuple(oprobs),
             mode_probs=tuple(mprobs),

@@ -418,7 +418,7 @@ def test_tracks_do_not_depend_on_the_gating_search(monkeypatch: pytest.MonkeyPat
 
     default = run()
     monkeypatch.setattr(
-        tracker_module, "gate_2d", lambda *a: gate_2d(*a, method="dense")  # type: ignore[misc]
+        tracker_module, "gate_2d", lambda *a: gate_2d(*a[:6], "dense", *a[7:])  # type: ignore[misc]
     )
     dense = run()
     assert any(len(ids) > 40 for ids, _, _ in default)  # tentative tracks from clutter exist
