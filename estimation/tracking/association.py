@@ -116,29 +116,32 @@ def gnn(
     Assignment
     """
     c = _pair_cost(pairs, cost)
-    empty = np.zeros(0, dtype=np.int64)
     if len(pairs) == 0:
+        empty = np.zeros(0, dtype=np.int64)
         return Assignment(empty, empty, empty)
-    if (np.bincount(pairs.rows).max() == 1 and np.bincount(pairs.cols).max() == 1):
+    per_track = np.bincount(pairs.rows)
+    per_det = np.bincount(pairs.cols)
+    if per_track.max() == 1 and per_det.max() == 1:
         # No track or detection in two pairs: every component is one pair, all chosen.
         return Assignment(pairs.rows, pairs.cols, np.arange(len(pairs), dtype=np.int64))
-    lab = components(pairs)
-    pairs_per_comp = np.bincount(lab, minlength=len(pairs))
-    chosen: list[NDArray[np.int64]] = [np.flatnonzero(pairs_per_comp[lab] == 1)]
-    multi = np.flatnonzero(pairs_per_comp[lab] > 1)
-    if multi.size:
-        n_r = np.unique(pairs.rows[multi]).size
-        n_c = np.unique(pairs.cols[multi]).size
-        if n_r * n_c <= _ONE_SOLVE_CELLS:
-            # The components are independent, so one assignment over their union (no
-            # edges between them) has the same optimum as one per component, and a
-            # single call beats many small ones.
-            chosen.append(_solve_component(pairs, c, multi))
-        else:
-            order = multi[np.argsort(lab[multi], kind="stable")]
-            splits = np.flatnonzero(np.diff(lab[order])) + 1
-            for group in np.split(order, splits):
-                chosen.append(_solve_component(pairs, c, group))
+    # A component is a single pair exactly when its track and its detection have no
+    # other pair; those are chosen as they are, the rest solved.
+    single = (per_track[pairs.rows] == 1) & (per_det[pairs.cols] == 1)
+    chosen: list[NDArray[np.int64]] = [single.nonzero()[0]]
+    multi = (~single).nonzero()[0]
+    n_r = np.unique(pairs.rows[multi]).size
+    n_c = np.unique(pairs.cols[multi]).size
+    if n_r * n_c <= _ONE_SOLVE_CELLS:
+        # The components are independent, so one assignment over their union (no
+        # edges between them) has the same optimum as one per component, and a
+        # single call beats many small ones.
+        chosen.append(_solve_component(pairs, c, multi))
+    else:
+        lab = components(pairs)
+        order = multi[np.argsort(lab[multi], kind="stable")]
+        splits = np.flatnonzero(np.diff(lab[order])) + 1
+        for group in np.split(order, splits):
+            chosen.append(_solve_component(pairs, c, group))
     idx = np.sort(np.concatenate(chosen))
     return Assignment(pairs.rows[idx], pairs.cols[idx], idx.astype(np.int64))
 
@@ -146,8 +149,10 @@ def gnn(
 def _solve_component(
     pairs: GatedPairs, c: NDArray[np.float64], group: NDArray[np.int64]
 ) -> NDArray[np.int64]:
-    r_u, r_inv = np.unique(pairs.rows[group], return_inverse=True)
-    c_u, c_inv = np.unique(pairs.cols[group], return_inverse=True)
+    rows, cols = pairs.rows[group], pairs.cols[group]
+    # unique + searchsorted: the same inverse as np.unique(return_inverse=True), cheaper
+    r_u, c_u = np.unique(rows), np.unique(cols)
+    r_inv, c_inv = np.searchsorted(r_u, rows), np.searchsorted(c_u, cols)
     # A missing edge must cost more than any feasible set of real edges, so the
     # solver first maximises the number of gated pairs it uses.
     big = 2.0 * (float(np.abs(c[group]).max()) + 1.0) * min(r_u.size, c_u.size) + 1.0

@@ -221,10 +221,10 @@ def gate_2d(
         radius = np.sqrt((s00 + s11) * threshold)
         found = None if method == "kdtree" else _strip_pairs(z_pred, radius, z)
         rows, cols = found if found is not None else _ball_pairs(cKDTree(z), z_pred, radius, m)
-    nu = z[cols] - z_pred[rows]
+    nu = z.take(cols, axis=0) - z_pred.take(rows, axis=0)  # take: cheaper than z[cols]
     nx, ny = nu[:, 0], nu[:, 1]
     d2 = (s11[rows] * nx * nx - 2.0 * s01[rows] * nx * ny + s00[rows] * ny * ny) / det[rows]
-    keep = np.flatnonzero(d2 <= threshold)
+    keep = (d2 <= threshold).nonzero()[0]
     rows, cols, d2 = rows[keep], cols[keep], d2[keep]
     if not ordered:
         return GatedPairs(rows, cols, d2, log_det, n, m)

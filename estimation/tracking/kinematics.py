@@ -163,7 +163,7 @@ class SingleModelKinematics(Kinematics):
         self._n = 0
         self._x = np.zeros((_MIN_CAPACITY, 4))
         self._P = np.zeros((_MIN_CAPACITY, 4, 4))
-        self._step: tuple[float, Array, Array, Array] | None = None
+        self._steps: dict[float, tuple[Array, Array, Array]] = {}
 
     @property
     def n(self) -> int:
@@ -196,24 +196,28 @@ class SingleModelKinematics(Kinematics):
         rows = self._grow(z.shape[0])
         self._x[rows] = 0.0
         self._x[rows, :2] = z
-        self._P[rows] = np.diag([0.0, 0.0, velocity_var, velocity_var])
+        self._P[rows] = 0.0
+        self._P[rows, 2, 2] = self._P[rows, 3, 3] = velocity_var
         self._P[rows, :2, :2] = r
 
     def keep(self, mask: NDArray[np.bool_]) -> None:
         n = self._n
         k = int(np.count_nonzero(mask))
-        self._x[:k] = self._x[:n][mask]
-        self._P[:k] = self._P[:n][mask]
+        self._x[:k] = self._x[:n].compress(mask, axis=0)
+        self._P[:k] = self._P[:n].compress(mask, axis=0)
         self._n = k
 
     def _transition(self, dt: float) -> tuple[Array, Array, Array]:
-        step = self._step
-        if step is None or step[0] != dt:
-            t = check_dt(dt)
-            F, Q = _fq_from(self.models[0], t)
-            step = (t, F, np.ascontiguousarray(F.T), Q)
-            self._step = step
-        return step[1], step[2], step[3]
+        # Keyed by the exact step: k dt - (k - 1) dt takes only a few float values,
+        # and F(dt), Q(dt) cost more than the prediction itself.
+        step = self._steps.get(dt)
+        if step is None:
+            if len(self._steps) >= _MAX_CACHED_STEPS:
+                self._steps.clear()
+            F, Q = _fq_from(self.models[0], check_dt(dt))
+            step = (F, np.ascontiguousarray(F.T), Q)
+            self._steps[dt] = step
+        return step
 
     def predict(self, dt: float) -> None:
         n = self._n
@@ -237,25 +241,23 @@ class SingleModelKinematics(Kinematics):
     ) -> None:
         if tracks.size == 0:
             return
-        x, P = self._x[tracks], self._P[tracks]
+        x, P = self._x.take(tracks, axis=0), self._P.take(tracks, axis=0)
         R = r if common_r is None else common_r
         S = P[:, :2, :2] + R
         a, b, c, d = S[:, 0, 0], S[:, 0, 1], S[:, 1, 0], S[:, 1, 1]
         det = a * d - b * c
-        if not (np.all(det > 0.0) and np.all(a > 0.0)):
+        if not (det.min() > 0.0 and a.min() > 0.0):  # also catches NaN
             raise ValidationError("S: expected positive-definite matrices")
-        inv_det = 1.0 / det
-        Sinv = np.empty_like(S)
-        Sinv[:, 0, 0] = d * inv_det
-        Sinv[:, 0, 1] = -b * inv_det
-        Sinv[:, 1, 0] = -c * inv_det
-        Sinv[:, 1, 1] = a * inv_det
+        Sinv = np.stack((d, -b, -c, a), axis=1).reshape(-1, 2, 2)
+        Sinv *= (1.0 / det)[:, None, None]
         K = P[:, :, :2] @ Sinv
         nu = z - x[:, :2]
         x_new = np.einsum("nij,nj->ni", K, nu)
         x_new += x
         L = P - K @ P[:, :2, :]
-        G = L[:, :, :2] - K @ R
+        # K R: one (4A, 2) x (2, 2) product when R is shared
+        KR = (K.reshape(-1, 2) @ R).reshape(K.shape) if R.ndim == 2 else K @ R
+        G = L[:, :, :2] - KR
         L -= G @ np.ascontiguousarray(np.swapaxes(K, -1, -2))
         _symmetrise_in_place(L)
         self._x[tracks] = x_new

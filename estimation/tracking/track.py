@@ -187,8 +187,7 @@ class TrackReport(Sequence[Track]):
         defensive copies of ``__init__`` would double the cost of reporting.
         """
         obj = cls.__new__(cls)
-        for name, value in fields.items():
-            object.__setattr__(obj, name, value)
+        obj.__dict__.update(fields)  # what the frozen dataclass's __init__ would set
         for name in _ARRAY_FIELDS:
             getattr(obj, name).setflags(write=False)
         return obj

@@ -26,12 +26,12 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
-from typing import Generic, Literal, TypeVar
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_finite_array, check_symmetric_psd
+from estimation._validation import as_array, as_finite_array, check_symmetric_psd
 from estimation.errors import TimeOrderError, ValidationError
 from estimation.kalman import ConstantVelocity
 from estimation.kalman.models import MotionModel, NearlyStationary
@@ -190,22 +190,6 @@ def sensor_from_world(
     return out, big @ np.asarray(cov, dtype=float) @ big.T
 
 
-_D = TypeVar("_D", bound=np.generic)
-
-
-class _Column(Generic[_D]):
-    """One per-track column of a :class:`_Tracks` block, read and written as a view (n,)."""
-
-    def __init__(self, block: str, col: int) -> None:
-        self.block, self.col = block, col
-
-    def __get__(self, obj: _Tracks, owner: type | None = None) -> NDArray[_D]:
-        return getattr(obj, self.block)[: obj.n, self.col]  # type: ignore[no-any-return]
-
-    def __set__(self, obj: _Tracks, value: ArrayLike) -> None:
-        getattr(obj, self.block)[: obj.n, self.col] = value
-
-
 class _Tracks:
     """The tracks of one class as arrays (internal, mutable).
 
@@ -214,19 +198,22 @@ class _Tracks:
     age, hits, misses), whose first ``n`` rows are the live tracks; the capacity ``C``
     doubles when births need room. Deleting, reporting and birth then touch two
     arrays instead of ten, and a birth writes rows instead of copying every array.
-    Each column reads as a view of shape (n,).
+
+    The attributes ``score``, ..., ``misses`` are views (n,) of the block columns,
+    renewed whenever ``n`` changes: write them in place (``tr.score += x``,
+    ``tr.history[:] = h``), never rebind them.
     """
 
-    score: _Column[np.float64] = _Column("_f", 0)
-    first_seen: _Column[np.float64] = _Column("_f", 1)
-    last_seen: _Column[np.float64] = _Column("_f", 2)
-    existence: _Column[np.float64] = _Column("_f", 3)
-    ids: _Column[np.int64] = _Column("_i", 0)
-    status: _Column[np.int64] = _Column("_i", 1)
-    history: _Column[np.int64] = _Column("_i", 2)
-    age: _Column[np.int64] = _Column("_i", 3)
-    hits: _Column[np.int64] = _Column("_i", 4)
-    misses: _Column[np.int64] = _Column("_i", 5)
+    score: Array
+    first_seen: Array
+    last_seen: Array
+    existence: Array
+    ids: NDArray[np.int64]
+    status: NDArray[np.int64]
+    history: NDArray[np.int64]
+    age: NDArray[np.int64]
+    hits: NDArray[np.int64]
+    misses: NDArray[np.int64]
 
     def __init__(self, kin: Kinematics, n_bins: int | None) -> None:
         self.kin = kin
@@ -235,16 +222,24 @@ class _Tracks:
         self._i = np.zeros((_MIN_CAPACITY, 6), dtype=np.int64)
         self.heading: Array | None = None if n_bins is None else np.zeros((0, n_bins))
         """Heading beliefs (n, B), or None for a class without a heading filter."""
+        self._views()
+
+    def _views(self) -> None:
+        f, i = self._f[: self.n], self._i[: self.n]
+        self.score, self.first_seen, self.last_seen, self.existence = f[:, 0], f[:, 1], f[:, 2], f[:, 3]
+        self.ids, self.status, self.history = i[:, 0], i[:, 1], i[:, 2]
+        self.age, self.hits, self.misses = i[:, 3], i[:, 4], i[:, 5]
 
     def keep(self, mask: NDArray[np.bool_]) -> None:
         """Keep the tracks where ``mask`` (n,) is True, in their order."""
         n, k = self.n, int(np.count_nonzero(mask))
-        self._f[:k] = self._f[:n][mask]
-        self._i[:k] = self._i[:n][mask]
+        self._f[:k] = self._f[:n].compress(mask, axis=0)
+        self._i[:k] = self._i[:n].compress(mask, axis=0)
         if self.heading is not None:
             self.heading = self.heading[mask]
         self.kin.keep(mask)
         self.n = k
+        self._views()
 
     def add(self, ids: NDArray[np.int64], t: float, existence: Array) -> None:
         """Append tentative tracks born at ``t`` with one hit: rows of both blocks."""
@@ -259,13 +254,14 @@ class _Tracks:
         self._i[n : n + k] = (0, _TENTATIVE, 1, 1, 1, 0)
         self._i[n : n + k, 0] = ids
         self.n = n + k
+        self._views()
 
     def rows(self, sel: NDArray[np.bool_] | None) -> tuple[Array, NDArray[np.int64]]:
         """Copies of the selected rows (all if ``sel`` is None) of both blocks."""
         n = self.n
         if sel is None:
             return self._f[:n].copy(), self._i[:n].copy()
-        return self._f[:n][sel], self._i[:n][sel]
+        return self._f[:n].compress(sel, axis=0), self._i[:n].compress(sel, axis=0)
 
 
 _TENTATIVE, _CONFIRMED = 0, 1
@@ -341,7 +337,8 @@ class Tracker:
         self.n_ignored = 0
         """Detections whose label no class tracks (counted, not used)."""
         self._deleted: list[int] = []
-        self._checked_r: Array | None = None
+        self._checked_r: bytes | None = None
+        """Bytes of the last common detection covariance that passed the checks."""
 
     # -- public ------------------------------------------------------------------
 
@@ -429,23 +426,27 @@ class Tracker:
             Frame of ``positions``.
         """
         t, pose = self._check_time_pose(t, sensor_pose)
-        z = np.asarray(positions, dtype=float)
-        z = as_finite_array(z.reshape(0, 2) if z.size == 0 else z, "positions", (None, 2))
+        z = as_array(positions, "positions")
+        if z.size == 0:
+            z = z.reshape(0, 2)
+        if z.ndim != 2 or z.shape[1] != 2 or not math.isfinite(z.sum()):
+            z = as_finite_array(z, "positions", (None, 2))  # raises (unless the sum overflowed)
         m = z.shape[0]
-        r = as_finite_array(covariance, "covariance")
+        r = as_array(covariance, "covariance")
         common = r.shape == (2, 2)
         if not common:
             r = as_finite_array(r, "covariance", (m, 2, 2))
             check_symmetric_psd(r, "covariance")
-        elif self._checked_r is None or not np.array_equal(r, self._checked_r):
+        elif r.tobytes() != self._checked_r:
             # A detector reports one covariance scan after scan: check it once.
-            check_symmetric_psd(r, "covariance")
-            self._checked_r = r.copy()
-        p = np.ones(m) if class_probability is None else as_finite_array(
-            class_probability, "class_probability", (m,)
-        )
-        if np.any((p < 0) | (p > 1)):
-            raise ValidationError("class_probability: expected values in [0, 1]")
+            check_symmetric_psd(as_finite_array(r, "covariance"), "covariance")
+            self._checked_r = r.tobytes()
+        if class_probability is None:
+            p = np.ones(m)
+        else:
+            p = as_finite_array(class_probability, "class_probability", (m,))
+            if np.any((p < 0) | (p > 1)):
+                raise ValidationError("class_probability: expected values in [0, 1]")
         lab = self.classes[0].label if label is None else label
         groups: list[_Scan | None] = [None] * len(self.classes)
         hit = [k for k, c in enumerate(self.classes) if c.label == lab]
@@ -457,8 +458,9 @@ class Tracker:
                 z, r = world_from_sensor(z, r, pose)
             elif frame != "world":
                 raise ValidationError(f"frame: expected 'sensor' or 'world', got {frame!r}")
-            r_common = np.array(r) if common else None
-            r_full = np.broadcast_to(r_common, (m, 2, 2)) if r_common is not None else np.array(r)
+            # The scan's arrays live for this step only, so the caller's arrays need no copy.
+            r_common = r if common else None
+            r_full = np.broadcast_to(r, (m, 2, 2)) if common else r
             orient, has = None, np.zeros(m, dtype=bool)
             if c.heading is not None:
                 n_cls = c.heading.scheme.n_classes
@@ -468,8 +470,7 @@ class Tracker:
                     orient = as_finite_array(orientation_probs, "orientation_probs", (m, n_cls))
                     has[:] = True
             groups[hit[0]] = _Scan(
-                np.array(z), r_full, p, orient, has,
-                r_full.mean(axis=0) if r_common is None else r_common, r_common,
+                z, r_full, p, orient, has, r if common else r.mean(axis=0), r_common
             )
         return self._advance(groups, t, pose)
 
@@ -580,11 +581,11 @@ class Tracker:
         tr.kin.predict(dt)
         if tr.heading is not None and c.heading is not None:
             tr.heading = c.heading.predict(tr.heading, dt)
-        tr.existence = c.existence.predict(tr.existence, dt)
+        tr.existence[:] = c.existence.predict(tr.existence, dt)
         tr.age += 1
         n_det = 0 if scan is None else scan.z.shape[0]
         hit = np.zeros(tr.n, dtype=bool)
-        det_of_track = np.full(tr.n, -1, dtype=np.int64)
+        det_of_track = np.empty(tr.n, dtype=np.int64)  # valid where hit
         det_used = np.zeros(n_det, dtype=bool)
         d2 = np.zeros(tr.n)
         log_det = np.zeros(tr.n)
@@ -600,7 +601,7 @@ class Tracker:
                 for first, group in ((True, confirmed), (False, ~confirmed)):
                     # nothing is taken before the first group chooses
                     sel = group[pairs.rows] if first else group[pairs.rows] & ~det_used[pairs.cols]
-                    if not sel.any():
+                    if not np.count_nonzero(sel):
                         continue
                     sub = GatedPairs(
                         pairs.rows[sel], pairs.cols[sel], pairs.d2[sel], log_det, tr.n, n_det
@@ -610,9 +611,10 @@ class Tracker:
                     det_of_track[a.tracks] = a.detections
                     det_used[a.detections] = True
                     d2[a.tracks] = sub.d2[a.pair_index]
-                done = np.flatnonzero(hit)
+                done = hit.nonzero()[0]
                 dk = det_of_track[done]
-                tr.kin.update(done, scan.z[dk], scan.r[dk], scan.r_common)
+                # take: a multi-dimensional gather, several times cheaper than z[dk]
+                tr.kin.update(done, scan.z.take(dk, axis=0), scan.r.take(dk, axis=0), scan.r_common)
             else:
                 pairs = self._gate(tr, c, scan)
                 w = jpda(pairs, c.detection_probability, c.clutter_density, c.gate_probability)
@@ -633,13 +635,14 @@ class Tracker:
         else:
             missed = ~hit & in_view
             tr.score += np.where(hit | missed, gain, 0.0)
-        tr.history = c.policy.push(tr.history, hit)
+        tr.history[:] = c.policy.push(tr.history, hit)
         tr.hits += hit
-        tr.misses = np.where(hit, 0, tr.misses + missed)
-        tr.last_seen = np.where(hit, t, tr.last_seen)
+        tr.misses += missed
+        tr.misses[hit] = 0
+        tr.last_seen[hit] = t
         self._manage(tr, c, t)
         if scan is not None:
-            free = np.flatnonzero(~det_used)
+            free = (~det_used).nonzero()[0]
             if free.size:
                 self._birth(k, c, scan, free, t)
 
@@ -667,7 +670,7 @@ class Tracker:
         if scan is not None:
             cls_p[hit] = scan.p[det_of_track[hit]]
         missed = ~hit if in_view is None else ~hit & in_view
-        tr.existence = c.existence.update(tr.existence, hit, cls_p, missed)
+        tr.existence[:] = c.existence.update(tr.existence, hit, cls_p, missed)
         if tr.heading is None or c.heading is None:
             return
         lik = np.ones_like(tr.heading)
@@ -713,7 +716,7 @@ class Tracker:
         if tr.n and float((a + d).max()) * (1.0 + 1e-9) >= pol.max_position_std**2:
             pos_std = np.sqrt(0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + b * b))  # 2x2 lambda_max
             dead |= pos_std > pol.max_position_std
-        if dead.any():
+        if np.count_nonzero(dead):
             was_confirmed = dead & (status == _CONFIRMED)
             self._deleted.extend(tr.ids[was_confirmed].tolist())
             tr.keep(~dead)
@@ -730,7 +733,7 @@ class Tracker:
         tr = self._tracks[k]
         ids = np.arange(self._next_id, self._next_id + n, dtype=np.int64)
         self._next_id += n
-        z = scan.z[idx]
+        z = scan.z.take(idx, axis=0)
         p = scan.p[idx]
         if c.heading is not None and tr.heading is not None and scan.orient is not None:
             prior = np.full((n, c.heading.n_bins), 1.0 / c.heading.n_bins)
@@ -739,7 +742,7 @@ class Tracker:
             tr.heading = np.vstack(
                 [tr.heading, c.heading.update(prior, lik, scan.has_orient[idx].copy())]
             )
-        tr.kin.birth(z, scan.r[idx], c.initial_velocity_std**2)
+        tr.kin.birth(z, scan.r.take(idx, axis=0), c.initial_velocity_std**2)
         tr.add(ids, t, c.existence.birth(p))
         if c.policy.confirm_m == 1:
             self._manage(tr, c, t)
@@ -748,11 +751,15 @@ class Tracker:
         c, tr = self.classes[k], self._tracks[k]
         sel = None if include_tentative else tr.status == _CONFIRMED
         mean, cov = tr.kin.combined()
-        mean, cov = (mean.copy(), cov.copy()) if sel is None else (mean[sel], cov[sel])
+        if sel is None:
+            mean, cov = mean.copy(), cov.copy()
+        else:
+            mean, cov = mean.compress(sel, axis=0), cov.compress(sel, axis=0)
         f, i = tr.rows(sel)
         n = mean.shape[0]
-        headings = np.full(n, np.nan)
-        spreads = np.full(n, np.nan)
+        headings = np.empty(n)
+        headings.fill(np.nan)
+        spreads = headings.copy()
         hprobs: list[Array | None] = [None] * n
         oclass: list[str | None] = [None] * n
         oprobs: list[Array | None] = [None] * n
