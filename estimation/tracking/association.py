@@ -142,7 +142,8 @@ def gnn(
         splits = np.flatnonzero(np.diff(lab[order])) + 1
         for group in np.split(order, splits):
             chosen.append(_solve_component(pairs, c, group))
-    idx = np.sort(np.concatenate(chosen))
+    idx = np.concatenate(chosen)
+    idx.sort()
     return Assignment(pairs.rows[idx], pairs.cols[idx], idx.astype(np.int64))
 
 
@@ -152,7 +153,7 @@ def _solve_component(
     rows, cols = pairs.rows[group], pairs.cols[group]
     # unique + searchsorted: the same inverse as np.unique(return_inverse=True), cheaper
     r_u, c_u = np.unique(rows), np.unique(cols)
-    r_inv, c_inv = np.searchsorted(r_u, rows), np.searchsorted(c_u, cols)
+    r_inv, c_inv = r_u.searchsorted(rows), c_u.searchsorted(cols)
     # A missing edge must cost more than any feasible set of real edges, so the
     # solver first maximises the number of gated pairs it uses.
     big = 2.0 * (float(np.abs(c[group]).max()) + 1.0) * min(r_u.size, c_u.size) + 1.0

@@ -23,6 +23,7 @@ tracker runs its closed form (two states) to save the per-scan set-up.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,6 +35,12 @@ from estimation.errors import ValidationError
 __all__ = ["ExistenceModel"]
 
 Array = NDArray[np.float64]
+
+
+@functools.lru_cache(maxsize=64)
+def _leak(dt: float, time_constant: float) -> float:
+    r"""Leak :math:`a = \tfrac12 (1 - e^{-\Delta t / \tau})` per step (steps repeat scan after scan)."""
+    return float(0.5 * -np.expm1(-dt / time_constant))
 
 
 @dataclass(frozen=True)
@@ -71,7 +78,7 @@ class ExistenceModel:
 
     def transition(self, dt: float) -> MarkovTransition:
         """The two-state transition :math:`T(\\Delta t)` (column-stochastic, states yes/no)."""
-        a = 0.5 * -np.expm1(-dt / self.time_constant)
+        a = _leak(dt, self.time_constant)
         return MarkovTransition([[1.0 - a, a], [a, 1.0 - a]], ("yes", "no"))
 
     def predict(self, p_yes: Array, dt: float) -> Array:
@@ -83,7 +90,7 @@ class ExistenceModel:
         """
         if p_yes.size == 0 or dt == 0.0:
             return p_yes
-        a = 0.5 * -np.expm1(-dt / self.time_constant)
+        a = _leak(dt, self.time_constant)
         return (1.0 - a) * p_yes + a * (1.0 - p_yes)
 
     def likelihoods(

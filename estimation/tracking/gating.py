@@ -215,7 +215,7 @@ def gate_2d(
         empty_i = np.zeros(0, dtype=np.int64)
         return GatedPairs(empty_i, empty_i, np.zeros(0), log_det, n, m)
     if method == "dense" or (method is None and n * m <= _ALL_PAIRS_LIMIT):
-        rows = np.repeat(np.arange(n, dtype=np.int64), m)
+        rows = np.arange(n, dtype=np.int64).repeat(m)
         cols = np.tile(np.arange(m, dtype=np.int64), n)
     else:
         radius = np.sqrt((s00 + s11) * threshold)
@@ -244,7 +244,7 @@ def _canonical(
     m: int,
 ) -> GatedPairs:
     """Pairs sorted by (track, detection), so that every search gives the same order."""
-    order = np.argsort(rows * m + cols, kind="stable")
+    order = (rows * m + cols).argsort(kind="stable")
     return GatedPairs(rows[order], cols[order], d2[order], log_det, n, m)
 
 
@@ -261,17 +261,20 @@ def _strip_pairs(
     each track's strip; the strips are expanded into pairs without a Python loop.
     A superset of the pairs inside each track's ball.
     """
-    order = np.argsort(z[:, 0], kind="stable")
+    # array methods rather than np.* functions: these run once per scan on small
+    # arrays, where the functions' Python dispatch costs as much as the work
+    order = z[:, 0].argsort(kind="stable")
     xs = z[:, 0][order]
-    lo = np.searchsorted(xs, centres[:, 0] - radius, side="left")
-    hi = np.searchsorted(xs, centres[:, 0] + radius, side="right")
+    cx = centres[:, 0]
+    lo = xs.searchsorted(cx - radius, side="left")
+    hi = xs.searchsorted(cx + radius, side="right")
     counts = hi - lo
     total = int(counts.sum())
     if total > _SWEEP_MAX_PAIRS:
         return None
-    rows = np.repeat(np.arange(centres.shape[0], dtype=np.int64), counts)
-    first = np.cumsum(counts) - counts
-    pos = np.arange(total, dtype=np.int64) - np.repeat(first - lo, counts)
+    rows = np.arange(centres.shape[0], dtype=np.int64).repeat(counts)
+    first = counts.cumsum() - counts
+    pos = np.arange(total, dtype=np.int64) - (first - lo).repeat(counts)
     return rows, order[pos].astype(np.int64, copy=False)
 
 

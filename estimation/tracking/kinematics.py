@@ -62,6 +62,7 @@ Array = NDArray[np.float64]
 _MEASUREMENT = PositionMeasurement(0.05)  # H only; every update passes its own R
 _MAX_CACHED_STEPS = 64
 _MIN_CAPACITY = 16
+_ADJUGATE_SIGNS = np.array([[1.0, -1.0], [-1.0, 1.0]])
 
 
 class Kinematics:
@@ -248,7 +249,8 @@ class SingleModelKinematics(Kinematics):
         det = a * d - b * c
         if not (det.min() > 0.0 and a.min() > 0.0):  # also catches NaN
             raise ValidationError("S: expected positive-definite matrices")
-        Sinv = np.stack((d, -b, -c, a), axis=1).reshape(-1, 2, 2)
+        # [[d, -b], [-c, a]] / det: S flipped on both axes and transposed is [[d, b], [c, a]]
+        Sinv = S[:, ::-1, ::-1].transpose(0, 2, 1) * _ADJUGATE_SIGNS
         Sinv *= (1.0 / det)[:, None, None]
         K = P[:, :, :2] @ Sinv
         nu = z - x[:, :2]

@@ -157,8 +157,9 @@ def sprt_threshold(false_confirm: float, missed_target: float) -> float:
     return float(np.log((1.0 - missed_target) / false_confirm))
 
 
-def _popcount(x: NDArray[np.int64]) -> NDArray[np.int64]:
-    return np.bitwise_count(x.astype(np.uint64)).astype(np.int64)
+def _popcount(x: NDArray[np.int64]) -> NDArray[np.uint8]:
+    """Set bits of each (non-negative) history, as uint8."""
+    return np.bitwise_count(x)
 
 
 def score_increment(

@@ -460,7 +460,7 @@ class Tracker:
                 raise ValidationError(f"frame: expected 'sensor' or 'world', got {frame!r}")
             # The scan's arrays live for this step only, so the caller's arrays need no copy.
             r_common = r if common else None
-            r_full = np.broadcast_to(r, (m, 2, 2)) if common else r
+            r_full = r[None].repeat(m, axis=0) if common else r  # cheaper than broadcast_to
             orient, has = None, np.zeros(m, dtype=bool)
             if c.heading is not None:
                 n_cls = c.heading.scheme.n_classes
@@ -593,24 +593,8 @@ class Tracker:
             if c.association == "gnn":
                 pairs = self._gate(tr, c, scan)
                 log_det = pairs.log_det_s
-                # Confirmed tracks choose first; tentative ones (wide covariances, so
-                # small Mahalanobis distances to far detections) get what is left.
-                # Both solve over their subset of one gating pass: a pair's d2 does
-                # not depend on which other tracks or detections are gated with it.
-                confirmed = tr.status == _CONFIRMED
-                for first, group in ((True, confirmed), (False, ~confirmed)):
-                    # nothing is taken before the first group chooses
-                    sel = group[pairs.rows] if first else group[pairs.rows] & ~det_used[pairs.cols]
-                    if not np.count_nonzero(sel):
-                        continue
-                    sub = GatedPairs(
-                        pairs.rows[sel], pairs.cols[sel], pairs.d2[sel], log_det, tr.n, n_det
-                    )
-                    a = gnn(sub)
-                    hit[a.tracks] = True
-                    det_of_track[a.tracks] = a.detections
-                    det_used[a.detections] = True
-                    d2[a.tracks] = sub.d2[a.pair_index]
+                if len(pairs):
+                    self._assign_gnn(tr, pairs, n_det, hit, det_of_track, det_used, d2)
                 done = hit.nonzero()[0]
                 dk = det_of_track[done]
                 # take: a multi-dimensional gather, several times cheaper than z[dk]
@@ -645,6 +629,44 @@ class Tracker:
             free = (~det_used).nonzero()[0]
             if free.size:
                 self._birth(k, c, scan, free, t)
+
+    @staticmethod
+    def _assign_gnn(
+        tr: _Tracks,
+        pairs: GatedPairs,
+        n_det: int,
+        hit: NDArray[np.bool_],
+        det_of_track: NDArray[np.int64],
+        det_used: NDArray[np.bool_],
+        d2: Array,
+    ) -> None:
+        """GNN over the gated pairs, written into ``hit``, ``det_of_track`` (N,), ``det_used`` (M,)
+        and ``d2`` (N,).
+
+        Confirmed tracks choose first; tentative ones (wide covariances, so small
+        Mahalanobis distances to far detections) get what is left. Both solve over their
+        subset of one gating pass: a pair's d2 does not depend on which other tracks or
+        detections are gated with it. When no track and no detection is in two pairs,
+        both passes would take every pair, so they are taken at once.
+        """
+        if np.bincount(pairs.rows).max() == 1 and np.bincount(pairs.cols).max() == 1:
+            hit[pairs.rows] = True
+            det_of_track[pairs.rows] = pairs.cols
+            det_used[pairs.cols] = True
+            d2[pairs.rows] = pairs.d2
+            return
+        confirmed = tr.status == _CONFIRMED
+        for first, group in ((True, confirmed), (False, ~confirmed)):
+            # nothing is taken before the first group chooses
+            sel = group[pairs.rows] if first else group[pairs.rows] & ~det_used[pairs.cols]
+            if not np.count_nonzero(sel):
+                continue
+            sub = GatedPairs(pairs.rows[sel], pairs.cols[sel], pairs.d2[sel], pairs.log_det_s, tr.n, n_det)
+            a = gnn(sub)
+            hit[a.tracks] = True
+            det_of_track[a.tracks] = a.detections
+            det_used[a.detections] = True
+            d2[a.tracks] = sub.d2[a.pair_index]
 
     def _gate(self, tr: _Tracks, c: ObjectClass, scan: _Scan) -> GatedPairs:
         r"""Gate every track against every detection; the innovation covariance
