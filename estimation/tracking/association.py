@@ -121,7 +121,7 @@ def gnn(
         return Assignment(empty, empty, empty)
     per_track = np.bincount(pairs.rows)
     per_det = np.bincount(pairs.cols)
-    if per_track.max() == 1 and per_det.max() == 1:
+    if np.maximum.reduce(per_track) == 1 and np.maximum.reduce(per_det) == 1:
         # No track or detection in two pairs: every component is one pair, all chosen.
         return Assignment(pairs.rows, pairs.cols, np.arange(len(pairs), dtype=np.int64))
     # A component is a single pair exactly when its track and its detection have no

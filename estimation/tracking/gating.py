@@ -208,7 +208,7 @@ def gate_2d(
     """
     n, m = z_pred.shape[0], z.shape[0]
     det = s00 * s11 - s01 * s01
-    if n and not det.min() > 0:  # also catches NaN
+    if n and not np.minimum.reduce(det) > 0:  # also catches NaN
         raise ValidationError("S: expected positive-definite innovation covariances")
     log_det = np.log(det)
     if n == 0 or m == 0:

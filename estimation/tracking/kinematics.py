@@ -247,7 +247,7 @@ class SingleModelKinematics(Kinematics):
         S = P[:, :2, :2] + R
         a, b, c, d = S[:, 0, 0], S[:, 0, 1], S[:, 1, 0], S[:, 1, 1]
         det = a * d - b * c
-        if not (det.min() > 0.0 and a.min() > 0.0):  # also catches NaN
+        if not (np.minimum.reduce(det) > 0.0 and np.minimum.reduce(a) > 0.0):  # also catches NaN
             raise ValidationError("S: expected positive-definite matrices")
         # [[d, -b], [-c, a]] / det: S flipped on both axes and transposed is [[d, b], [c, a]]
         Sinv = S[:, ::-1, ::-1].transpose(0, 2, 1) * _ADJUGATE_SIGNS
@@ -260,7 +260,7 @@ class SingleModelKinematics(Kinematics):
         # K R: one (4A, 2) x (2, 2) product when R is shared
         KR = (K.reshape(-1, 2) @ R).reshape(K.shape) if R.ndim == 2 else K @ R
         G = L[:, :, :2] - KR
-        L -= G @ np.ascontiguousarray(np.swapaxes(K, -1, -2))
+        L -= G @ np.ascontiguousarray(K.transpose(0, 2, 1))
         _symmetrise_in_place(L)
         self._x[tracks] = x_new
         self._P[tracks] = L
@@ -293,7 +293,7 @@ class SingleModelKinematics(Kinematics):
 
 def _symmetrise_in_place(P: Array) -> None:
     """``P <- (P + P^T) / 2`` for a stack (N, 4, 4)."""
-    Pt = np.ascontiguousarray(np.swapaxes(P, -1, -2))  # adding a transposed view directly is slower
+    Pt = np.ascontiguousarray(P.transpose(0, 2, 1))  # adding a transposed view directly is slower
     P += Pt
     P *= 0.5
 

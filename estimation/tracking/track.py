@@ -180,16 +180,18 @@ class TrackReport(Sequence[Track]):
             object.__setattr__(self, name, _ro(getattr(self, name)))
 
     @classmethod
-    def _adopt(cls, **fields: object) -> TrackReport:
+    def _adopt(cls, frozen: bool = False, **fields: object) -> TrackReport:
         """A report that takes ownership of freshly made arrays (made read-only, not copied).
 
         For the tracker, which builds every array of a report anew each scan: the
         defensive copies of ``__init__`` would double the cost of reporting.
+        ``frozen=True``: the caller has made the arrays read-only already.
         """
         obj = cls.__new__(cls)
         obj.__dict__.update(fields)  # what the frozen dataclass's __init__ would set
-        for name in _ARRAY_FIELDS:
-            getattr(obj, name).setflags(write=False)
+        if not frozen:
+            for name in _ARRAY_FIELDS:
+                getattr(obj, name).setflags(write=False)
         return obj
 
     @property

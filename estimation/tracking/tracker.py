@@ -649,7 +649,7 @@ class Tracker:
         detections are gated with it. When no track and no detection is in two pairs,
         both passes would take every pair, so they are taken at once.
         """
-        if np.bincount(pairs.rows).max() == 1 and np.bincount(pairs.cols).max() == 1:
+        if np.maximum.reduce(np.bincount(pairs.rows)) == 1 and np.maximum.reduce(np.bincount(pairs.cols)) == 1:
             hit[pairs.rows] = True
             det_of_track[pairs.rows] = pairs.cols
             det_used[pairs.cols] = True
@@ -735,7 +735,7 @@ class Tracker:
         a, b, d = cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]
         # lambda_max(P_xy) <= a + d, so the 2x2 eigenvalue is only needed (rarely) when
         # some a + d comes near max_position_std^2 (margin for rounding).
-        if tr.n and float((a + d).max()) * (1.0 + 1e-9) >= pol.max_position_std**2:
+        if tr.n and float(np.maximum.reduce(a + d)) * (1.0 + 1e-9) >= pol.max_position_std**2:
             pos_std = np.sqrt(0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + b * b))  # 2x2 lambda_max
             dead |= pos_std > pol.max_position_std
         if np.count_nonzero(dead):
@@ -804,8 +804,10 @@ class Tracker:
             status = tuple(map(_STATUS.__getitem__, i[:, 1].tolist()))
         else:
             status = (TrackStatus.CONFIRMED,) * n
+        for arr in (f, i, mean, cov, headings, spreads):  # fresh arrays; their views below too
+            arr.setflags(write=False)
         return TrackReport._adopt(
-            stamp=0.0 if self._t is None else self._t, frame=frame, ids=i[:, 0],
+            frozen=True, stamp=0.0 if self._t is None else self._t, frame=frame, ids=i[:, 0],
             labels=(c.label,) * n, means=mean, covs=cov, status=status, scores=f[:, 0],
             existence=f[:, 3], age=i[:, 3], hits=i[:, 4], misses=i[:, 5],
             first_seen=f[:, 1], last_seen=f[:, 2],
