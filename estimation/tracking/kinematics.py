@@ -313,6 +313,7 @@ class IMMKinematics(Kinematics):
         self.models = models
         self.switch_rate = float(switch_rate)
         self._imms: dict[float, IMMBank] = {}
+        self._by_r: dict[bytes, IMMBank] = {}
         r = len(models)
         self._state = IMMBankState(np.zeros((0, r, 4)), np.zeros((0, r, 4, 4)), np.zeros((0, r)))
         self._combined: tuple[Array, Array] | None = None
@@ -373,7 +374,25 @@ class IMMKinematics(Kinematics):
         mask[tracks] = True
         zz = np.zeros((self.n, 2))
         zz[tracks] = z
-        rr = np.broadcast_to(np.eye(2), (self.n, 2, 2)).copy()
-        rr[tracks] = r
-        self._state = self._imm(0.0).update(self._state, zz, mask, rr)
+        if common_r is None and (r == r[0]).all():
+            common_r = r[0]
+        if common_r is not None:
+            # a bank whose model R is the shared covariance: the bank then checks no R
+            self._state = self._update_bank(common_r).update(self._state, zz, mask)
+        else:
+            rr = np.broadcast_to(np.eye(2), (self.n, 2, 2)).copy()
+            rr[tracks] = r
+            self._state = self._imm(0.0).update(self._state, zz, mask, rr)
         self._combined = None
+
+    def _update_bank(self, r: Array) -> IMMBank:
+        """An IMM bank measuring positions with covariance ``r`` (2, 2) (cached per ``r``)."""
+        key = r.tobytes()
+        bank = self._by_r.get(key)
+        if bank is None:
+            if len(self._by_r) >= _MAX_CACHED_STEPS:
+                self._by_r.clear()
+            # update() does not use the mode transition; dt = 0 gives the identity
+            bank = IMMBank(self.models, np.eye(len(self.models)), PositionMeasurement(r))
+            self._by_r[key] = bank
+        return bank
