@@ -782,23 +782,24 @@ class Tracker:
         headings = np.empty(n)
         headings.fill(np.nan)
         spreads = headings.copy()
-        hprobs: list[Array | None] = [None] * n
-        oclass: list[str | None] = [None] * n
-        oprobs: list[Array | None] = [None] * n
+        nones = (None,) * n
+        hprobs: tuple[Array | None, ...] = nones
+        oclass: tuple[str | None, ...] = nones
+        oprobs: tuple[Array | None, ...] = nones
         if tr.heading is not None and c.heading is not None and n:
             hp = tr.heading.copy() if sel is None else tr.heading[sel]
             headings, spreads = c.heading.summary(hp)
             bearing = np.arctan2(self._pose[1] - mean[:, 1], self._pose[0] - mean[:, 0])
             cp = c.heading.class_probs(hp, bearing)
-            hprobs = list(hp)
-            oprobs = list(cp)
-            oclass = [c.heading.scheme.labels[i] for i in np.argmax(cp, axis=1)]
+            hprobs = tuple(hp)
+            oprobs = tuple(cp)
+            oclass = tuple(c.heading.scheme.labels[i] for i in np.argmax(cp, axis=1))
         if frame == "sensor" and n:
             mean, cov = sensor_from_world(mean, cov, self._pose)
             headings = np.mod(headings - self._pose[2] + np.pi, 2 * np.pi) - np.pi
         modes = tr.kin.mode_probs()
-        mprobs: list[Array | None] = (
-            [None] * n if modes is None else list(modes if sel is None else modes[sel])
+        mprobs: tuple[Array | None, ...] = (
+            nones if modes is None else tuple(modes if sel is None else modes[sel])
         )
         if include_tentative:
             status = tuple(map(_STATUS.__getitem__, i[:, 1].tolist()))
@@ -811,9 +812,8 @@ class Tracker:
             labels=(c.label,) * n, means=mean, covs=cov, status=status, scores=f[:, 0],
             existence=f[:, 3], age=i[:, 3], hits=i[:, 4], misses=i[:, 5],
             first_seen=f[:, 1], last_seen=f[:, 2],
-            headings=headings, heading_spreads=spreads, heading_probs=tuple(hprobs),
-            orientation_classes=tuple(oclass), orientation_probs=tuple(oprobs),
-            mode_probs=tuple(mprobs),
+            headings=headings, heading_spreads=spreads, heading_probs=hprobs,
+            orientation_classes=oclass, orientation_probs=oprobs, mode_probs=mprobs,
         )
 
 

@@ -8,9 +8,11 @@ import time
 import numpy as np
 import pytest
 from filterpy.kalman import IMMEstimator, KalmanFilter
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from estimation.errors import NonFiniteError, ShapeError, TimeOrderError, ValidationError
-from estimation.kalman import ConstantVelocity, NearlyStationary
+from estimation.kalman import ConstantVelocity, KalmanFilterBank, NearlyStationary, PositionMeasurement
 from estimation.tracking import (
     Detection,
     ManagementPolicy,
@@ -342,6 +344,118 @@ def test_imm_matches_filterpy_imm_estimator() -> None:
         np.testing.assert_allclose(mean[0], imm.x, atol=1e-9)
         np.testing.assert_allclose(cov[0], imm.P, atol=1e-9)
         np.testing.assert_allclose(kin.mu[0], imm.mu, atol=1e-9)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 10_000))
+def test_single_model_kinematics_equals_the_kalman_bank(seed: int) -> None:
+    # Births (past the initial capacity), predictions, updates of a random subset with
+    # shared or per-track R, and deletions: the growable arrays must hold exactly what
+    # KalmanFilterBank computes on plain arrays (Joseph form, same factorisation).
+    rng = np.random.default_rng(seed)
+    cv = ConstantVelocity(0.4)
+    kin = Kinematics.empty(ObjectClass("p", motion=cv))
+    mean, cov = np.zeros((0, 4)), np.zeros((0, 4, 4))
+    for _ in range(12):
+        k = int(rng.integers(0, 9))
+        z0 = rng.uniform(-5, 5, (k, 2))
+        r0 = (0.02 + 0.1 * rng.random((k, 1, 1))) * np.eye(2)
+        kin.birth(z0, r0, 0.8**2)
+        born = np.zeros((k, 4, 4))
+        born[:, :2, :2], born[:, 2, 2], born[:, 3, 3] = r0, 0.64, 0.64
+        mean = np.vstack([mean, np.column_stack([z0, np.zeros((k, 2))])])
+        cov = np.concatenate([cov, born])
+        n = mean.shape[0]
+        if n == 0:
+            continue
+        dt = float(rng.choice([0.0, 0.1, 1 / 9, 0.5]))
+        kin.predict(dt)
+        bank = KalmanFilterBank(cv, PositionMeasurement(0.05))
+        mean, cov = bank.predict(mean, cov, dt)
+        tracks = np.flatnonzero(rng.random(n) < 0.7)
+        z = mean[tracks, :2] + rng.normal(0, 0.05, (tracks.size, 2))
+        shared = bool(rng.random() < 0.5)
+        r = np.broadcast_to(R, (tracks.size, 2, 2)) if shared else (
+            (0.01 + 0.05 * rng.random((tracks.size, 1, 1))) * np.eye(2)
+        )
+        kin.update(tracks, z, np.array(r), R if shared else None)
+        mask = np.zeros(n, dtype=bool)
+        mask[tracks] = True
+        zz = np.zeros((n, 2))
+        zz[tracks] = z
+        rr = np.broadcast_to(R, (n, 2, 2)).copy()
+        rr[tracks] = r
+        mean, cov = bank.update(mean, cov, zz, mask, rr)
+        keep = rng.random(n) < 0.8
+        kin.keep(keep)
+        mean, cov = mean[keep], cov[keep]
+        m_k, c_k = kin.combined()
+        np.testing.assert_allclose(m_k, mean, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(c_k, cov, rtol=0, atol=1e-12)
+    assert kin.mode_probs() is None and kin.mu.shape == (kin.n, 1)
+
+
+def test_imm_update_with_a_shared_covariance_equals_per_track_covariances() -> None:
+    # The IMM update builds a bank on a covariance shared by every detection; it must
+    # give the numbers of the per-track path (one differing R forces that path).
+    cls = ObjectClass.wheelchair()
+    a, b = Kinematics.empty(cls), Kinematics.empty(cls)
+    rng = np.random.default_rng(8)
+    x0 = np.column_stack([rng.uniform(0, 5, (4, 2)), np.zeros((4, 2))])
+    p0 = np.broadcast_to(np.diag([0.01, 0.01, 0.5, 0.5]), (4, 4, 4)).copy()
+    for kin in (a, b):
+        kin.append(x0, p0)
+    for _ in range(20):
+        z = x0[:3, :2] + rng.normal(0, 0.05, (3, 2))
+        a.predict(0.1)
+        b.predict(0.1)
+        a.update(np.arange(3), z, np.broadcast_to(R, (3, 2, 2)))
+        b.update(np.arange(3), z, np.broadcast_to(R, (3, 2, 2)), R)
+        ma, ca = a.combined()
+        mb, cb = b.combined()
+        np.testing.assert_allclose(ma, mb, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(ca, cb, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(a.mu, b.mu, rtol=0, atol=1e-12)
+    # per-track covariances that differ go through the general path
+    r3 = np.stack([R, 2 * R, R])
+    c = Kinematics.empty(cls)
+    c.append(x0, p0)
+    c.predict(0.1)
+    c.update(np.arange(3), x0[:3, :2], r3)
+    assert np.isfinite(c.combined()[1]).all()
+
+
+def test_tracks_do_not_depend_on_the_storage_capacity(monkeypatch: pytest.MonkeyPatch) -> None:
+    # Per-track arrays start small and double; a scene with many births and deletions
+    # must report the same tracks whatever the initial capacity.
+    import estimation.tracking.kinematics as kinematics_module
+    import estimation.tracking.tracker as tracker_module
+
+    rng = np.random.default_rng(21)
+    x = np.column_stack([rng.uniform(0, 15, (30, 2)), rng.normal(0, 0.6, (30, 2))])
+    scans = []
+    for _ in range(30):
+        seen = rng.random(30) < 0.9
+        scans.append(np.vstack([x[seen, :2] + rng.normal(0, 0.05, (int(seen.sum()), 2)),
+                                rng.uniform(0, 15, (8, 2))]))
+        x[:, :2] += DT * x[:, 2:]
+
+    def run() -> list[tuple[list[int], list[str], np.ndarray, np.ndarray]]:
+        tr = Tracker([_cv()], include_tentative=True)
+        return [
+            (r.ids.tolist(), [s.value for s in r.status], r.means.copy(), r.existence.copy())
+            for r in (tr.step_arrays(z, k * DT, R) for k, z in enumerate(scans))
+        ]
+
+    big = run()
+    for module in (tracker_module, kinematics_module):
+        monkeypatch.setattr(module, "_MIN_CAPACITY", 1)
+    small = run()
+    assert max(len(ids) for ids, _, _, _ in big) > 40  # grew past the first capacities
+    for (ia, sa, ma, ea), (ib, sb, mb, eb) in zip(big, small, strict=True):
+        assert ia == ib and sa == sb
+        np.testing.assert_array_equal(ma, mb)
+        np.testing.assert_array_equal(ea, eb)
 
 
 def test_jpda_update_with_one_certain_detection_is_the_kalman_update() -> None:

@@ -382,3 +382,39 @@ def test_kdtree_gate_with_more_detections_in_a_gate_than_the_nearest_query_fetch
         zip(dense.rows.tolist(), dense.cols.tolist(), strict=True)
     )
     assert int((tree.rows == 0).sum()) == 30
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 10_000), st.integers(0, 30), st.integers(0, 30))
+def test_unordered_gate_gives_the_same_pairs(seed: int, n: int, m: int) -> None:
+    # The tracker's GNN asks for the pairs unsorted; they must be the sorted ones permuted.
+    zp, s, z = _random_gate_problem(seed, n, m)
+    s00, s01, s11 = s[:, 0, 0], s[:, 0, 1], s[:, 1, 1]
+    for method in ("sweep", "kdtree", "dense"):
+        a = gate_2d(zp, s00, s01, s11, z, 9.21, method)
+        b = gate_2d(zp, s00, s01, s11, z, 9.21, method, ordered=False)
+        got = sorted(zip(b.rows.tolist(), b.cols.tolist(), b.d2.tolist(), strict=True))
+        assert got == list(zip(a.rows.tolist(), a.cols.tolist(), a.d2.tolist(), strict=True))
+
+
+def test_review_equals_confirmable_and_hopeless() -> None:
+    rng = np.random.default_rng(4)
+    pol = ManagementPolicy(confirm_m=3, confirm_n=5, confirm_score=2.0, confirm_min_existence=0.7)
+    history = rng.integers(0, 32, 200).astype(np.int64)
+    age = rng.integers(1, 9, 200).astype(np.int64)
+    score, existence = rng.normal(1.0, 2.0, 200), rng.random(200)
+    ok, hopeless = pol.review(history, age, score, existence)
+    np.testing.assert_array_equal(ok, pol.confirmable(history, score, existence))
+    np.testing.assert_array_equal(hopeless, pol.hopeless(history, age))
+    # 0b00011 at age 5: 2 hits, no scan left of the first 5 -> hopeless, not confirmable
+    ok1, hop1 = pol.review(np.array([0b11]), np.array([5]))
+    assert not ok1[0] and hop1[0]
+
+
+def test_existence_birth_is_the_update_of_an_even_prior() -> None:
+    m = ExistenceModel()
+    p = np.array([0.0, 0.3, 0.5, 0.95, 1.0])
+    ones, none = np.ones(5, dtype=bool), np.zeros(5, dtype=bool)
+    np.testing.assert_array_equal(m.birth(p), m.update(np.full(5, 0.5), ones, p, none))
+    # c = 0.3: 0.15 / (0.15 + 0.35) = 0.3; the clip keeps 0 and 1 at 0.01 and 0.99
+    np.testing.assert_allclose(m.birth(p), [0.01, 0.3, 0.5, 0.95, 0.99])
