@@ -102,6 +102,10 @@ class Kinematics:
         """Mode probabilities (N, r), or None for a single mode."""
         raise NotImplementedError
 
+    def mode_states(self) -> tuple[Array, Array]:
+        """Mode-conditioned means (N, r, 4) and covariances (N, r, 4, 4) (views for one mode)."""
+        raise NotImplementedError
+
     def append(self, mean: Array, cov: Array) -> None:
         """Add tracks with states (n, 4) and covariances (n, 4, 4) (all modes alike)."""
         raise NotImplementedError
@@ -176,6 +180,10 @@ class SingleModelKinematics(Kinematics):
 
     def mode_probs(self) -> Array | None:
         return None
+
+    def mode_states(self) -> tuple[Array, Array]:
+        n = self._n
+        return self._x[:n, None], self._P[:n, None]
 
     def _grow(self, k: int) -> slice:
         """Room for ``k`` more tracks (doubling the capacity if needed); their rows."""
@@ -339,6 +347,9 @@ class IMMKinematics(Kinematics):
 
     def mode_probs(self) -> Array | None:
         return self._state.probs.copy()
+
+    def mode_states(self) -> tuple[Array, Array]:
+        return self._state.means, self._state.covs
 
     def append(self, mean: Array, cov: Array) -> None:
         r = self.n_modes

@@ -285,34 +285,46 @@ def test_ten_thousand_clutter_points_in_bounded_time() -> None:
 def test_long_run_keeps_covariances_finite_and_psd() -> None:
     # 3 000 scans of three IMM wheelchair tracks with gaps, tiny and large steps;
     # the 10^6-scan version is test_million_step_soak (slow).
-    _soak(3_000)
+    assert _soak(3_000) > 0
 
 
 @pytest.mark.slow
 def test_million_step_soak(request: pytest.FixtureRequest) -> None:
-    # About 25 min on one core; opt in with -m slow.
+    # About 5 min on one core (measured run in docs/tracking.md); opt in with -m slow.
     if "slow" not in (request.config.getoption("markexpr") or ""):
         pytest.skip("slow soak: opt in with -m slow")
-    _soak(1_000_000)
+    assert _soak(1_000_000) > 0
 
 
-def _soak(n_steps: int) -> None:
+def _soak(n_steps: int) -> float:
+    """Step three IMM wheelchair tracks ``n_steps`` times (80% of them with a detection,
+    steps of 1e-9, 0.1, 0.11 and 2 s) and check, after every step, that every mode's
+    covariance and the combined one are finite, exactly symmetric and positive definite
+    and the mode probabilities a distribution. Returns the smallest eigenvalue seen."""
     rng = np.random.default_rng(3)
     kin = Kinematics.empty(ObjectClass.wheelchair())
     kin.append(np.zeros((3, 4)), np.broadcast_to(np.eye(4), (3, 4, 4)).copy())
     dts = rng.choice([1e-9, 0.1, 0.11, 2.0], size=n_steps, p=[0.05, 0.45, 0.45, 0.05])
     seen = rng.random(n_steps) < 0.8
+    noise = rng.normal(0, 0.05, (n_steps, 3, 2))
+    r3 = np.broadcast_to(R, (3, 2, 2))
+    tracks = np.arange(3)
+    lowest = np.inf
     for k in range(n_steps):
         kin.predict(float(dts[k]))
         if seen[k]:
-            z = rng.normal(0, 0.05, (3, 2))
-            kin.update(np.arange(3), z, np.broadcast_to(R, (3, 2, 2)))
-        if k % 997 == 0 or k == n_steps - 1:
-            mean, cov = kin.combined()
-            assert np.isfinite(mean).all() and np.isfinite(cov).all()
-            assert np.allclose(cov, cov.transpose(0, 2, 1))
-            assert np.linalg.eigvalsh(cov).min() > 0
-            assert np.isfinite(kin.mu).all() and np.allclose(kin.mu.sum(axis=1), 1.0)
+            kin.update(tracks, noise[k], r3)
+        _, mode_covs = kin.mode_states()
+        mean, cov = kin.combined()
+        covs = np.concatenate([mode_covs.reshape(-1, 4, 4), cov])
+        assert np.isfinite(mean).all() and np.isfinite(covs).all(), f"step {k}"
+        assert np.array_equal(covs, covs.transpose(0, 2, 1)), f"step {k}"
+        low = float(np.linalg.eigvalsh(covs).min())
+        assert low > 0, f"step {k}: smallest eigenvalue {low}"
+        lowest = min(lowest, low)
+        mu = kin.mu
+        assert np.isfinite(mu).all() and abs(mu.sum(axis=1) - 1.0).max() < 1e-12, f"step {k}"
+    return lowest
 
 
 # -- kinematics against filterpy -----------------------------------------------------
