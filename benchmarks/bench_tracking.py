@@ -291,14 +291,24 @@ RUNNERS: dict[str, Callable[[Scenario, int], tuple[list[np.ndarray], list[float]
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--part", choices=["speed", "wheelchairs", "confirm", "corridor", "people", "all"],
-                    default="all")
+    ap.add_argument("--part", choices=["speed", "speed-ab", "ab-child", "wheelchairs", "confirm", "corridor",
+                                       "people", "all"], default="all")
     ap.add_argument("--scans", type=int, default=60)
     ap.add_argument("--ss-scans-1000", type=int, default=4)
     ap.add_argument("--sizes", type=int, nargs="*", default=[1, 10, 100, 1000])
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--write", action="store_true", help="write docs/benchmarks/tracking.md")
+    ap.add_argument("--ab-old", help="speed-ab: a tree holding the old estimation package")
+    ap.add_argument("--ab-label", default="OLD", help="speed-ab: the old commit, for the write-up")
+    ap.add_argument("--ab-rounds", type=int, default=3)
+    ap.add_argument("--ab-dump", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.part == "ab-child":
+        part_ab_child(args)
+        return
+    if args.part == "speed-ab":
+        print("\n".join(part_speed_ab(args)))
+        return
     if args.part in ("speed", "all"):
         print("\n".join(part_speed(args)))
     if args.part in ("wheelchairs", "all"):
@@ -369,6 +379,219 @@ def _table(rows: list[tuple], extra: list[tuple], args: argparse.Namespace) -> l
         out += [f"| {n} | {name} | {k} | {ms:.2f} | {g:.3f} |" for n, name, k, ms, g in extra]
     return out
 
+
+
+# -- before / after: the same harness on an older tree, interleaved ---------------------
+
+_AB_FIELDS_EXACT = ("ids", "labels", "status", "age", "hits", "misses", "orientation_classes", "deleted", "n")
+_AB_FIELDS_FLOAT = (
+    "means", "covs", "scores", "existence", "first_seen", "last_seen", "headings", "heading_spreads",
+)
+_AB_FIELDS_OPTIONAL = ("heading_probs", "orientation_probs", "mode_probs")
+
+
+def _ab_record(rep: object, tr: Tracker) -> dict[str, object]:
+    """Every field of a report (and the tracker's deletions) as plain values."""
+    out: dict[str, object] = {k: np.array(getattr(rep, k)) for k in _AB_FIELDS_FLOAT}
+    out.update(
+        ids=np.array(rep.ids).tolist(), labels=list(rep.labels),  # type: ignore[attr-defined]
+        status=[s.value for s in rep.status],  # type: ignore[attr-defined]
+        age=np.array(rep.age).tolist(), hits=np.array(rep.hits).tolist(),  # type: ignore[attr-defined]
+        misses=np.array(rep.misses).tolist(),  # type: ignore[attr-defined]
+        orientation_classes=list(rep.orientation_classes),  # type: ignore[attr-defined]
+        deleted=list(tr.deleted_ids), n=len(tr),
+    )
+    for k in _AB_FIELDS_OPTIONAL:
+        out[k] = [None if a is None else np.array(a) for a in getattr(rep, k)]
+    return out
+
+
+def _ab_scenes() -> dict[str, list[dict[str, object]]]:
+    """Seeded scenes whose tracks must not change with a speed-up: the CV scenario at
+    N = 1 ... 1000 (arrays and Detection objects, tentative tracks in the sensor frame),
+    per-detection covariances and class probabilities with a moving pose, gaps and
+    repeated stamps, JPDA, and IMM wheelchairs (heading, six-class orientation) with
+    people from legs, a moving and turning sensor, a field of view and empty scans."""
+    scenes: dict[str, list[dict[str, object]]] = {}
+    for n in (1, 10, 100, 1000):
+        sc = make_scenario(n, 40, 7 + n)
+        tr, rows = _our_tracker(sc), []
+        for k in range(40):
+            rows.append(_ab_record(tr.step_arrays(sc.detections[k], k * DT, R), tr))
+            if n <= 100:
+                rows.append(_ab_record(tr.report(frame="sensor", include_tentative=True), tr))
+        scenes[f"cv{n}"] = rows
+    sc = make_scenario(100, 30, 107)
+    tr, rows = _our_tracker(sc), []
+    for k in range(30):
+        dets = [Detection(k * DT, z, R, label="target") for z in sc.detections[k]]
+        rows.append(_ab_record(tr.step(dets, k * DT), tr))
+    scenes["cv100_objects"] = rows
+    rng = np.random.default_rng(3)
+    sc = make_scenario(30, 100, 3)
+    tr = Tracker([ObjectClass(
+        "target", motion=ConstantVelocity(0.2), detection_probability=0.9,
+        policy=ManagementPolicy(confirm_m=2, confirm_n=3, max_coast_time=0.5, max_position_std=2.0,
+                                min_birth_probability=0.3, max_births_per_scan=7),
+    )], include_tentative=True, report_frame="sensor")
+    rows, t = [], 0.0
+    for k in range(100):
+        z = sc.detections[k]
+        r = (0.03 + 0.04 * rng.random((len(z), 1, 1))) ** 2 * np.eye(2)
+        p = rng.uniform(0.2, 1.0, len(z))
+        if k % 7 == 3:
+            z, r, p = z[:0], r[:0], p[:0]
+        rows.append(_ab_record(tr.step_arrays(z, t, r, class_probability=p, frame="world",
+                                              sensor_pose=(0.01 * k, -0.02 * k, 0.003 * k)), tr))
+        t += DT if k % 5 != 2 else 0.0
+    scenes["cv30_percov"] = rows
+    x = np.array([[0.0, 0.0, 0.5, 0.2], [3.0, 0.3, -0.5, 0.0], [1.5, 2.0, 0.0, -0.4]])
+    tr = Tracker([ObjectClass("person", motion=ConstantVelocity(0.5), association="jpda",
+                              policy=ManagementPolicy(max_position_std=3.0))], include_tentative=True)
+    rows = []
+    for k in range(60):
+        dets = [Detection(k * DT, x[i, :2] + rng.normal(0, 0.05, 2), R, label="person")
+                for i in range(3) if rng.random() < 0.9]
+        dets += [Detection(k * DT, rng.uniform(-1, 4, 2), R, label="person") for _ in range(2)]
+        rows.append(_ab_record(tr.step(dets, k * DT), tr))
+        x[:, :2] += DT * x[:, 2:]
+    scenes["jpda"] = rows
+    chairs = make_chair_scene(8, 200, True, 0.9, 11)
+    tr = Tracker([ObjectClass.wheelchair(), ObjectClass.person(from_legs=True)], report_frame="sensor",
+                 include_tentative=True, in_view=lambda xy: xy[:, 0] > -1.0)
+    people, rows = np.array([[1.0, 3.0, 0.4, -0.1], [5.0, -2.0, -0.3, 0.2]]), []
+    for k, chair_dets in enumerate(chairs.scans):
+        t, yaw = k * DT, 0.2 * np.sin(0.05 * k)
+        pose = np.array([0.02 * k, 0.01 * k, yaw])
+        rot_t = np.array([[np.cos(yaw), np.sin(yaw)], [-np.sin(yaw), np.cos(yaw)]])  # R(yaw)^T
+        dets = [Detection(t, rot_t @ (d.position - pose[:2]), d.covariance, label="wheelchair",
+                          class_probability=d.class_probability,
+                          orientation_probs=d.orientation_probs if k % 3 else None,
+                          orientation_scheme="six" if k % 3 else None) for d in chair_dets]
+        for person in people:
+            for side in (-0.15, 0.15):
+                if rng.random() < 0.9:
+                    zw = person[:2] + [0.0, side] + rng.normal(0, 0.03, 2)
+                    dets.append(Detection(t, rot_t @ (zw - pose[:2]), 0.03**2 * np.eye(2), label="leg"))
+        dets.append(Detection(t, rng.uniform(-3, 6, 2), R, label="leg"))
+        dets.append(Detection(t, rng.uniform(0, 6, 2), R, label="wheelchair", class_probability=0.6,
+                              orientation_probs=np.ones(6) / 6, orientation_scheme="six"))
+        if k % 13 == 7:
+            dets = []
+        rows.append(_ab_record(tr.step(dets, t, sensor_pose=pose), tr))
+        rows.append(_ab_record(tr.report(frame="world", include_tentative=False), tr))
+        people[:, :2] += DT * people[:, 2:]
+    scenes["imm_legs_moving_sensor"] = rows
+    return scenes
+
+
+def _ab_compare(a: dict[str, list[dict[str, object]]], b: dict[str, list[dict[str, object]]]) -> tuple[int, float]:
+    """Mismatches (exact fields, shapes, NaN patterns, None patterns) and the largest float difference."""
+    bad, worst = 0, 0.0
+    for name, rows in a.items():
+        for x, y in zip(rows, b[name], strict=True):
+            bad += sum(x[k] != y[k] for k in _AB_FIELDS_EXACT)
+            pairs = [(x[k], y[k]) for k in _AB_FIELDS_FLOAT]
+            for k in _AB_FIELDS_OPTIONAL:
+                u, v = x[k], y[k]
+                if [e is None for e in u] != [e is None for e in v]:  # type: ignore[attr-defined]
+                    bad += 1
+                pairs += [(p, q) for p, q in zip(u, v, strict=True) if p is not None and q is not None]  # type: ignore[call-overload]
+            for p, q in pairs:
+                p, q = np.asarray(p, dtype=float), np.asarray(q, dtype=float)
+                if p.shape != q.shape or not np.array_equal(np.isnan(p), np.isnan(q)):
+                    bad += 1
+                elif p.size and np.isfinite(p).any():
+                    worst = max(worst, float(np.nanmax(np.abs(p - q))))
+    return bad, worst
+
+
+def part_ab_child(args: argparse.Namespace) -> None:
+    """Run in a child process on whichever ``estimation`` is on ``PYTHONPATH``: print the
+    median ms per scan of ``run_wheelsense`` and ``run_filterpy`` per N as JSON, and
+    (``--ab-dump PATH``) pickle every report of :func:`_ab_scenes`."""
+    import json
+    import pickle
+
+    if args.ab_dump:
+        with open(args.ab_dump, "wb") as f:
+            pickle.dump(_ab_scenes(), f)
+    out = {}
+    for n in args.sizes:
+        sc = make_scenario(n, args.scans, args.seed + n)
+        _, fp = run_filterpy(sc, args.scans)
+        _, ws = run_wheelsense(sc, args.scans)
+        out[n] = (1e3 * float(np.median(ws)), 1e3 * float(np.median(fp)))
+    print(json.dumps(out))
+
+
+def part_speed_ab(args: argparse.Namespace) -> list[str]:
+    """This tree against an older one (``--ab-old DIR``, e.g. ``git archive COMMIT estimation
+    benchmarks | tar -x -C DIR``): the same benchmark functions (this file's), each tree's
+    ``estimation``, alternating old / new ``--ab-rounds`` times in one session; the reports
+    of :func:`_ab_scenes` compared field by field."""
+    import json
+    import pickle
+    import subprocess
+    import sys
+
+    if not args.ab_old:
+        raise SystemExit("--part speed-ab needs --ab-old DIR (a tree with the old estimation package)")
+    here = Path(__file__).resolve()
+    trees = {"before": Path(args.ab_old).resolve(), "after": here.parents[1]}
+    times: dict[str, list[dict[str, list[float]]]] = {"before": [], "after": []}
+    dumps: dict[str, dict[str, list[dict[str, object]]]] = {}
+    sizes = [str(n) for n in args.sizes]
+    with tempfile.TemporaryDirectory() as tmp:
+        for r in tqdm(range(args.ab_rounds), desc="before/after rounds"):
+            for which in ("before", "after") if r % 2 == 0 else ("after", "before"):
+                cmd = [sys.executable, str(here), "--part", "ab-child", "--scans", str(args.scans),
+                       "--seed", str(args.seed), "--sizes", *sizes]
+                if r == 0:
+                    cmd += ["--ab-dump", str(Path(tmp) / f"{which}.pkl")]
+                env = dict(os.environ, PYTHONPATH=str(trees[which]))
+                done = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True, cwd=tmp)
+                times[which].append(json.loads(done.stdout.strip().splitlines()[-1]))
+        for which in ("before", "after"):
+            with open(Path(tmp) / f"{which}.pkl", "rb") as f:
+                dumps[which] = pickle.load(f)
+    bad, worst = _ab_compare(dumps["before"], dumps["after"])
+    lines = [
+        "### Before and after, interleaved",
+        "",
+        f"Command: `.venv/bin/python -m benchmarks.bench_tracking --part speed-ab --ab-old DIR "
+        f"--ab-rounds {args.ab_rounds} --write` with DIR from `git archive {args.ab_label} estimation "
+        f"benchmarks`. Both trees ran this file's benchmark functions (`run_wheelsense` = "
+        f"`step_arrays`, and `run_filterpy`; scenario seed {args.seed} + N, {args.scans} scans) with "
+        f"their own `estimation`, alternating old / new {args.ab_rounds} times in one session "
+        f"(load average {os.getloadavg()[0]:.1f} at the end, {os.cpu_count()} shared cores). "
+        "Median ms per scan of each run, and the filterpy-to-wheelsense ratio of the same run; "
+        "last column: median of the ratios.",
+        "",
+        "| N | before: wheelsense ms | before: x filterpy | after: wheelsense ms | after: x filterpy "
+        "| median after x filterpy |",
+        "|---|---|---|---|---|---|",
+    ]
+    for n in sizes:
+        cells = []
+        for which in ("before", "after"):
+            ws = [d[n][0] for d in times[which]]
+            ratio = [d[n][1] / d[n][0] for d in times[which]]
+            cells += [" / ".join(f"{v:.2f}" for v in ws), " / ".join(f"{v:.1f}" for v in ratio)]
+        med = float(np.median([d[n][1] / d[n][0] for d in times["after"]]))
+        lines.append(f"| {n} | {' | '.join(cells)} | {med:.1f}x |")
+    n_rows = sum(len(v) for v in dumps["before"].values())
+    lines += [
+        "",
+        f"Tracks before and after ({n_rows} reports over {len(dumps['before'])} seeded scenes: "
+        + ", ".join(dumps["before"]) + "): "
+        + ("identical ids, statuses, labels, ages, hits, misses, orientation classes and deletions "
+           f"every scan; largest float difference {worst:.3g}." if bad == 0 else
+           f"{bad} MISMATCHES; largest float difference {worst:.3g}."),
+    ]
+    if args.write:
+        _write_section("speed-ab", lines)
+    return lines
 
 
 # -- synthetic wheelchair scenes: orientation and heading ------------------------------
