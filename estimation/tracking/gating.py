@@ -216,7 +216,7 @@ def gate_2d(
         return GatedPairs(empty_i, empty_i, np.zeros(0), log_det, n, m)
     if method == "dense" or (method is None and n * m <= _ALL_PAIRS_LIMIT):
         rows = np.arange(n, dtype=np.int64).repeat(m)
-        cols = np.tile(np.arange(m, dtype=np.int64), n)
+        cols = np.arange(n * m, dtype=np.int64) % m
     else:
         radius = np.sqrt((s00 + s11) * threshold)
         found = None if method == "kdtree" else _strip_pairs(z_pred, radius, z)
