@@ -8,9 +8,10 @@ Mahalanobis distance to the predicted measurement is below a chi-square quantile
 
 with :math:`S_i = H P_i H^\top + R` the innovation covariance and :math:`P_G` the
 gate probability. Pairs are kept in a sparse form (rows, cols, d2) so that
-association scales to thousands of tracks: only the detections within the
+association scales to thousands of tracks: only the detections within a
 Euclidean radius that bounds each track's ellipse
-(:math:`r_i = \sqrt{\lambda_{\max}(S_i)\,\gamma}`) get a Mahalanobis distance.
+(:math:`\sqrt{\lambda_{\max}(S_i)\,\gamma}`; :func:`gate_2d` uses
+:math:`r_i = \sqrt{\operatorname{tr}(S_i)\,\gamma}`) get a Mahalanobis distance.
 Candidates come from one sort of the detections by :math:`x` (each track's strip
 :math:`|x_j - \hat x_i| \le r_i`), which for a few hundred targets costs a fraction
 of building a KD-tree; a KD-tree takes over when the strips are crowded.

@@ -40,6 +40,7 @@ JPDA updates (single-mode classes only) use the combined innovation
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -65,7 +66,7 @@ _MIN_CAPACITY = 16
 _ADJUGATE_SIGNS = np.array([[1.0, -1.0], [-1.0, 1.0]])
 
 
-class Kinematics:
+class Kinematics(ABC):
     r"""The kinematic states of one class's tracks (internal to the tracker).
 
     :meth:`empty` returns a :class:`SingleModelKinematics` for one motion model and an
@@ -84,9 +85,9 @@ class Kinematics:
         return IMMKinematics([c.motion, c.stationary], c.mode_switch_rate)
 
     @property
+    @abstractmethod
     def n(self) -> int:
         """Number of tracks ``N``."""
-        raise NotImplementedError
 
     @property
     def n_modes(self) -> int:
@@ -94,21 +95,21 @@ class Kinematics:
         return len(self.models)
 
     @property
+    @abstractmethod
     def mu(self) -> Array:
         """Mode probabilities (N, r)."""
-        raise NotImplementedError
 
+    @abstractmethod
     def mode_probs(self) -> Array | None:
         """Mode probabilities (N, r), or None for a single mode."""
-        raise NotImplementedError
 
+    @abstractmethod
     def mode_states(self) -> tuple[Array, Array]:
         """Mode-conditioned means (N, r, 4) and covariances (N, r, 4, 4) (views for one mode)."""
-        raise NotImplementedError
 
+    @abstractmethod
     def append(self, mean: Array, cov: Array) -> None:
         """Add tracks with states (n, 4) and covariances (n, 4, 4) (all modes alike)."""
-        raise NotImplementedError
 
     def birth(self, z: Array, r: Array, velocity_var: float) -> None:
         r"""Add tracks at positions ``z`` (n, 2) with covariances ``r`` (n, 2, 2), at rest:
@@ -121,18 +122,19 @@ class Kinematics:
         cov[:, 2, 2] = cov[:, 3, 3] = velocity_var
         self.append(mean, cov)
 
+    @abstractmethod
     def keep(self, mask: NDArray[np.bool_]) -> None:
         """Keep the tracks where ``mask`` (N,) is True, in their order."""
-        raise NotImplementedError
 
+    @abstractmethod
     def predict(self, dt: float) -> None:
         """Predict every track by ``dt`` seconds (``>= 0``)."""
-        raise NotImplementedError
 
+    @abstractmethod
     def combined(self) -> tuple[Array, Array]:
         """Moment-matched state (N, 4) and covariance (N, 4, 4), valid until the next change."""
-        raise NotImplementedError
 
+    @abstractmethod
     def update(
         self, tracks: NDArray[np.int64], z: Array, r: Array, common_r: Array | None = None
     ) -> None:
@@ -140,7 +142,6 @@ class Kinematics:
 
         ``common_r`` (2, 2): the covariance every row of ``r`` equals, if known.
         """
-        raise NotImplementedError
 
     def update_jpda(
         self, pairs: GatedPairs, beta: Array, beta0: Array, z: Array, r: Array
