@@ -64,6 +64,8 @@ _MEASUREMENT = PositionMeasurement(0.05)  # H only; every update passes its own 
 _MAX_CACHED_STEPS = 64
 _MIN_CAPACITY = 16
 _ADJUGATE_SIGNS = np.array([[1.0, -1.0], [-1.0, 1.0]])
+_TRANSPOSED = np.arange(16).reshape(4, 4).T.ravel()
+"""Row-major flat index of entry (j, i) at the position of entry (i, j) of a 4x4 matrix."""
 
 
 class Kinematics(ABC):
@@ -170,6 +172,7 @@ class SingleModelKinematics(Kinematics):
         self._x = np.zeros((_MIN_CAPACITY, 4))
         self._P = np.zeros((_MIN_CAPACITY, 4, 4))
         self._steps: dict[float, tuple[Array, Array, Array]] = {}
+        self._work = np.empty((_MIN_CAPACITY, 16))  # the prediction's product
 
     @property
     def n(self) -> int:
@@ -193,7 +196,7 @@ class SingleModelKinematics(Kinematics):
             cap = max(2 * self._x.shape[0], n + k)
             x, P = np.zeros((cap, 4)), np.zeros((cap, 4, 4))
             x[:n], P[:n] = self._x[:n], self._P[:n]
-            self._x, self._P = x, P
+            self._x, self._P, self._work = x, P, np.empty((cap, 16))
         self._n = n + k
         return slice(n, n + k)
 
@@ -218,29 +221,43 @@ class SingleModelKinematics(Kinematics):
         self._n = k
 
     def _transition(self, dt: float) -> tuple[Array, Array, Array]:
-        # Keyed by the exact step: k dt - (k - 1) dt takes only a few float values,
-        # and F(dt), Q(dt) cost more than the prediction itself.
+        """``F^T`` (4, 4), the symmetrised Kronecker product ``M^T`` (16, 16) and ``vec(Q)`` (16,).
+
+        Keyed by the exact step: k dt - (k - 1) dt takes only a few float values, and
+        F(dt), Q(dt) cost more than the prediction itself.
+        """
         step = self._steps.get(dt)
         if step is None:
             if len(self._steps) >= _MAX_CACHED_STEPS:
                 self._steps.clear()
             F, Q = _fq_from(self.models[0], check_dt(dt))
-            step = (F, np.ascontiguousarray(F.T), Q)
+            kron = np.kron(F, F)  # row (4i + j), column (4k + l): F_ik F_jl
+            M = 0.5 * (kron + kron[_TRANSPOSED])
+            step = (np.ascontiguousarray(F.T), np.ascontiguousarray(M.T), 0.5 * (Q + Q.T).ravel())
             self._steps[dt] = step
         return step
 
     def predict(self, dt: float) -> None:
+        r"""Predict every track: :math:`x \leftarrow F x` and, on row-major flattened covariances,
+
+        .. math::
+            \operatorname{vec}(P) \leftarrow M \operatorname{vec}(P) + \operatorname{vec}(Q),
+            \qquad M = \tfrac12 (I + T)(F \otimes F),
+
+        i.e. :math:`\operatorname{sym}(F P F^\top) + Q` with :math:`T` the transposition
+        permutation: one (N, 16) x (16, 16) product for all tracks, and the rows of
+        :math:`M` for entries (i, j) and (j, i) are equal, so :math:`P` stays symmetric.
+        """
         n = self._n
         if n == 0:
             return
-        F, FT, Q = self._transition(dt)
-        x, P = self._x[:n], self._P[:n]
+        FT, MT, q = self._transition(dt)
+        x = self._x[:n]
         x[:] = x @ FT
-        # P F^T for all tracks is one (4N, 4) x (4, 4) product; then F (P F^T) + Q.
-        PFT = (P.reshape(4 * n, 4) @ FT).reshape(n, 4, 4)
-        np.matmul(F, PFT, out=P)
-        P += Q
-        _symmetrise_in_place(P)
+        flat = self._P[:n].reshape(n, 16)
+        work = self._work[:n]
+        np.matmul(flat, MT, out=work)
+        np.add(work, q, out=flat)
 
     def combined(self) -> tuple[Array, Array]:
         n = self._n

@@ -362,8 +362,9 @@ def test_imm_matches_filterpy_imm_estimator() -> None:
 @given(st.integers(0, 10_000))
 def test_single_model_kinematics_equals_the_kalman_bank(seed: int) -> None:
     # Births (past the initial capacity), predictions, updates of a random subset with
-    # shared or per-track R, and deletions: the growable arrays must hold exactly what
-    # KalmanFilterBank computes on plain arrays (Joseph form, same factorisation).
+    # shared or per-track R, and deletions: the growable arrays must hold what
+    # KalmanFilterBank computes on plain arrays (Joseph form, same factorisation; the
+    # prediction is one Kronecker-product GEMM instead of F P F^T, so up to rounding).
     rng = np.random.default_rng(seed)
     cv = ConstantVelocity(0.4)
     kin = Kinematics.empty(ObjectClass("p", motion=cv))
@@ -404,6 +405,7 @@ def test_single_model_kinematics_equals_the_kalman_bank(seed: int) -> None:
         m_k, c_k = kin.combined()
         np.testing.assert_allclose(m_k, mean, rtol=0, atol=1e-12)
         np.testing.assert_allclose(c_k, cov, rtol=0, atol=1e-12)
+        assert np.array_equal(c_k, c_k.transpose(0, 2, 1))  # predicted rows too: exactly symmetric
     assert kin.mode_probs() is None and kin.mu.shape == (kin.n, 1)
 
 
