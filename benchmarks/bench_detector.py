@@ -1,7 +1,8 @@
 """Latency of the laser detection pipeline and its parts, side by side with scikit-learn.
 
-Run: ``.venv/bin/python -m benchmarks.bench_detector`` (pinned to one core; about 2 min).
-Writes ``docs/benchmarks/detector.md``.
+Run: ``.venv/bin/python -m benchmarks.bench_detector [--compare DIR]`` (pinned to one core;
+about 2 min). Writes ``docs/benchmarks/detector.md``. ``--compare`` adds, in the same run,
+the rows of another wheelchair model folder (e.g. the previously shipped models).
 
 Measured:
 
@@ -90,17 +91,23 @@ NOTES = """## Reading
 """
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     """Run the benchmark and write the Markdown report."""
+    import argparse
+
     from sklearn.cluster import DBSCAN
     from sklearn.ensemble import RandomForestClassifier
     from tqdm.auto import tqdm
 
     from perception.classifiers import FlatForest
     from perception.datasets import DatasetConfig, load_or_generate
-    from perception.features import geometric_features
+    from perception.features import geometric_features, scan_features
     from perception.pipeline import LaserDetector
     from perception.segmentation import dbscan
+
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--compare", type=Path, default=None, help="another wheelchair model folder")
+    args = ap.parse_args(argv)
 
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
@@ -111,37 +118,52 @@ def main() -> None:
     except ImportError:
         pass
     det = LaserDetector.default()
+    models = [("shipped", det)]
+    if args.compare is not None:
+        models.append((f"`{args.compare}`", LaserDetector.load(args.compare)))
+    cmd = "`.venv/bin/python -m benchmarks.bench_detector" + (
+        f" --compare {args.compare}`" if args.compare is not None else "`")
     lines = ["# Detector latency", "",
-             "Command: `.venv/bin/python -m benchmarks.bench_detector` on "
+             f"Command: {cmd} on "
              f"{platform.processor() or platform.machine()}, pinned to 1 core of a 2-core machine "
              "shared with other jobs. Wall times include their interference; CPU times "
              "(`time.process_time`) count this process only. Stage columns are wall medians.",
              "", "Scans: `room_a` simulated (a moving wheelchair, a person, the room's props) "
              "with eight extra props within 4.5 m (`CLUTTER`), about ten clusters a scan; "
-             "the shipped segmenter (eps 0.5 m, returns within 5 m).", ""]
-    lines += ["## Whole `LaserDetector.default().detect` per scan", "",
-              "| scan | scans | clusters/scan (mean) | wall median | wall p99 | CPU median | CPU p99 "
+             "each model's own segmenter (shipped: eps "
+             f"{det.segmenter.eps} m, returns within {det.segmenter.max_range} m). The detector "
+             "column includes the scan-level feature columns (neighbours, scan context) the "
+             "model needs.", ""]
+    lines += ["## Whole `LaserDetector.detect` per scan", "",
+              "| models | scan | scans | clusters/scan (mean) | wall median | wall p99 | CPU median | CPU p99 "
               "| segment | detector | orientation | target |",
-              "|---|---|---|---|---|---|---|---|---|---|---|"]
+              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+
+    def score(d: LaserDetector, scan: Any, g: list[Any]) -> Any:
+        ctx = scan_features(scan, g) if d.detector.extractor.scan_columns else None
+        return d.score(g, None, ctx)
+
     for name, target_ms in (("lms200", (2.0, 5.0)), ("ring1440", (10.0, None))):
         scans = _scans(name, 200)
-        segs = [det.segmenter.segment(s) for s in scans]
-        for s in scans[:5]:
-            det.detect(s)
-        total = np.concatenate([_times(partial(det.detect, s), 1) for s in
-                                tqdm(scans, desc=name, leave=False)])
-        cpu = np.concatenate([_cpu_times(partial(det.detect, s), 1) for s in scans])
-        t_seg = np.median([_times(partial(det.segmenter.segment, s), 1)[0] for s in scans])
-        t_det = np.median([_times(partial(det.score, g), 1)[0] for g in segs if g])
-        t_ori = np.median([_times(partial(det.orientation, g[:1]), 1)[0] for g in segs if g])
-        ncl = float(np.mean([len(g) for g in segs]))
-        med, p99 = np.median(total) * 1e3, np.percentile(total, 99) * 1e3
-        tgt = f"<= {target_ms[0]} ms median" + (f", {target_ms[1]} ms p99" if target_ms[1] else "")
-        lines.append(f"| {name} ({scans[0].n_beams} beams) | {len(scans)} | {ncl:.1f} | "
-                     f"{med:.2f} ms | {p99:.2f} ms | {np.median(cpu) * 1e3:.2f} ms | "
-                     f"{np.percentile(cpu, 99) * 1e3:.2f} ms | {t_seg * 1e3:.2f} ms | "
-                     f"{t_det * 1e3:.2f} ms | "
-                     f"{t_ori * 1e3:.2f} ms (1 chair) | {tgt} |")
+        for label, d in models:
+            segs = [d.segmenter.segment(s) for s in scans]
+            for s in scans[:5]:
+                d.detect(s)
+            total = np.concatenate([_times(partial(d.detect, s), 1) for s in
+                                    tqdm(scans, desc=name, leave=False)])
+            cpu = np.concatenate([_cpu_times(partial(d.detect, s), 1) for s in scans])
+            t_seg = np.median([_times(partial(d.segmenter.segment, s), 1)[0] for s in scans])
+            t_det = np.median([_times(partial(score, d, s, g), 1)[0]
+                               for s, g in zip(scans, segs, strict=True) if g])
+            t_ori = np.median([_times(partial(d.orientation, g[:1]), 1)[0] for g in segs if g])
+            ncl = float(np.mean([len(g) for g in segs]))
+            med, p99 = np.median(total) * 1e3, np.percentile(total, 99) * 1e3
+            tgt = f"<= {target_ms[0]} ms median" + (f", {target_ms[1]} ms p99" if target_ms[1] else "")
+            lines.append(f"| {label} | {name} ({scans[0].n_beams} beams) | {len(scans)} | {ncl:.1f} | "
+                         f"{med:.2f} ms | {p99:.2f} ms | {np.median(cpu) * 1e3:.2f} ms | "
+                         f"{np.percentile(cpu, 99) * 1e3:.2f} ms | {t_seg * 1e3:.2f} ms | "
+                         f"{t_det * 1e3:.2f} ms | "
+                         f"{t_ori * 1e3:.2f} ms (1 chair) | {tgt} |")
     scans = _scans("lms200", 50)
     pts = [s.cartesian() for s in scans]
     eps = det.segmenter.eps

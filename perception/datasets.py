@@ -37,6 +37,7 @@ from numpy.typing import NDArray
 
 from estimation.errors import DataFormatError, ValidationError
 from estimation.orientation import EIGHT_CLASS, SIX_CLASS, relative_orientation
+from perception.features import SCAN_FEATURE_NAMES
 from perception.scan import PRESETS
 from perception.scan import scanner as preset
 from perception.simulation.scenario import ObjectSpec, Scenario, load_scenario
@@ -51,7 +52,7 @@ __all__ = [
     "PAPER_TABLE_IV",
 ]
 
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
 
 #: The paper's Table IV: wheelchair clusters per orientation class (six-class names).
 PAPER_TABLE_IV = {"back": 308, "front": 960, "left45": 446, "right45": 293, "left": 338,
@@ -87,6 +88,10 @@ class ClusterDataset:
     completeness : ndarray, shape (M,)
         Share of the labelling object's returns in the scan that are in this
         cluster: below 1 where DBSCAN split an object or dropped some of it.
+    scan_context : ndarray, shape (M, 9)
+        :func:`perception.features.scan_features` of each cluster in its scan (the
+        columns that need the whole scan); NaN when not known. Clusters of one scan
+        share ``(trial, frame)``. Added in format version 3.
     meta : dict
         Generation config and seed.
 
@@ -109,6 +114,7 @@ class ClusterDataset:
     object_id: NDArray[np.int64] | None = None
     purity: NDArray[np.float64] | None = None
     completeness: NDArray[np.float64] | None = None
+    scan_context: NDArray[np.float64] | None = None
     meta: dict[str, object] = field(default_factory=dict)
 
     _COLUMNS = ("labels", "alpha", "orient6", "orient8", "ranges", "trial", "frame", "scenario",
@@ -121,6 +127,11 @@ class ClusterDataset:
         for name in ("purity", "completeness"):
             if getattr(self, name) is None:
                 object.__setattr__(self, name, np.full(m, np.nan))
+        k = len(SCAN_FEATURE_NAMES)
+        sc = np.full((m, k), np.nan) if self.scan_context is None else np.asarray(self.scan_context, dtype=float)
+        if sc.shape != (m, k):
+            raise ValidationError(f"scan_context: expected shape ({m}, {k}), got {sc.shape}")
+        object.__setattr__(self, "scan_context", sc)
         for name in self._COLUMNS:
             v = np.asarray(getattr(self, name))
             if v.shape != (m,):
@@ -148,7 +159,7 @@ class ClusterDataset:
         idx = np.flatnonzero(mask)
         cols = {n: np.asarray(getattr(self, n))[idx] for n in self._COLUMNS}
         return ClusterDataset([self.points[i] for i in idx], scanner=self.scanner,
-                              meta=dict(self.meta), **cols)
+                              scan_context=np.asarray(self.scan_context)[idx], meta=dict(self.meta), **cols)
 
     def save(self, path: str | Path) -> None:
         """Write one ``.npz`` file: the columns, the points (flat + offsets) and a JSON header.
@@ -161,6 +172,7 @@ class ClusterDataset:
                              "meta": self.meta})
         np.savez_compressed(
             Path(path), meta=np.array(header), points=flat, offsets=offsets,
+            scan_context=np.asarray(self.scan_context),
             **{n: np.asarray(getattr(self, n)) for n in self._COLUMNS},  # type: ignore[arg-type]
         )
 
@@ -188,12 +200,14 @@ class ClusterDataset:
                 f"format_version: {p} has version {header.get('format_version')!r}, "
                 f"expected {FORMAT_VERSION}"
             )
-        missing = [n for n in (*ClusterDataset._COLUMNS, "points", "offsets") if n not in data]
+        missing = [n for n in (*ClusterDataset._COLUMNS, "points", "offsets", "scan_context")
+                   if n not in data]
         if missing:
             raise DataFormatError(f"path: {p} lacks columns {missing}")
         off = data["offsets"]
         pts = [data["points"][off[i]:off[i + 1]] for i in range(len(off) - 1)]
         return ClusterDataset(pts, scanner=str(header["scanner"]), meta=header.get("meta", {}),
+                              scan_context=data["scan_context"],
                               **{n: data[n] for n in ClusterDataset._COLUMNS})
 
     def card(self) -> str:
@@ -240,6 +254,14 @@ _DEFAULT_MIX = (
 )
 
 
+#: Where corridor trials put the robot and the drawn objects in each corridor scene: the range
+#: of the sensor's x, its y, the band of y the objects use and the largest object x (all m).
+_CORRIDOR_LAYOUT: dict[str, dict[str, Any]] = {
+    "hospital_corridor": {"sensor_x": (0.0, 12.0), "sensor_y": -0.7, "y": (-1.0, 1.0), "x_max": 27.5},
+    "ward_corridor": {"sensor_x": (-1.0, 6.0), "sensor_y": 0.0, "y": (-1.8, 1.8), "x_max": 13.5},
+}
+
+
 @dataclass(frozen=True)
 class DatasetConfig:
     """How to generate a :class:`ClusterDataset`.
@@ -266,6 +288,13 @@ class DatasetConfig:
     p_powered : float
         Corridor only: probability that a corridor trial also holds a powered
         wheelchair (a hard negative for a manual-wheelchair detector).
+    corridor_scene : {"hospital_corridor", "ward_corridor"}
+        Corridor only: the walls and fixed furniture the DROW-drawn objects are placed in.
+    max_object_range : float
+        Corridor only: objects are placed at DROW-drawn ranges up to this (m), and
+        at most 0.5 m inside the scanner's range. The default 5 m is the range the
+        default segmenter keeps; a segmenter that keeps farther returns needs
+        farther objects in its training data.
     label_margin : float
         Fallback labelling distance to the nearest footprint, metres.
     segmenter : dict
@@ -287,6 +316,8 @@ class DatasetConfig:
     max_props: int = 2
     p_keep_prop: float = 0.35
     p_powered: float = 0.2
+    corridor_scene: str = "hospital_corridor"
+    max_object_range: float = 5.0
     label_margin: float = 0.15
     segmenter: dict[str, Any] = field(default_factory=lambda: {"eps": 0.4, "max_range": 5.0})
 
@@ -296,6 +327,11 @@ class DatasetConfig:
                                   f"{self.scenario!r}")
         if self.scanner not in PRESETS:
             raise ValidationError(f"scanner: {self.scanner!r} is not one of {sorted(PRESETS)}")
+        if self.corridor_scene not in _CORRIDOR_LAYOUT:
+            raise ValidationError(f"corridor_scene: expected one of {sorted(_CORRIDOR_LAYOUT)}, got "
+                                  f"{self.corridor_scene!r}")
+        if not self.max_object_range > 0.6:
+            raise ValidationError(f"max_object_range: expected a range > 0.6 m, got {self.max_object_range}")
         if not 1 <= self.frames_min <= self.frames_max or self.n_trials < 1:
             raise ValidationError("n_trials, frames_min, frames_max: expected n_trials >= 1 and "
                                   "1 <= frames_min <= frames_max")
@@ -425,17 +461,18 @@ def _room_trial(cfg: DatasetConfig, trial: int, n_frames: int, rate: float,
 
 def _corridor_trial(cfg: DatasetConfig, trial: int, n_frames: int, rate: float,
                     rng: np.random.Generator, kind: str) -> Scenario:
-    from perception.simulation.drow import NEAR, drow_stats
+    from perception.simulation.drow import drow_stats
 
-    hall = load_scenario("hospital_corridor")
+    hall = load_scenario(cfg.corridor_scene)
+    lay = _CORRIDOR_LAYOUT[cfg.corridor_scene]
     stats = drow_stats()
     base = [o for o in hall.objects if o.cls not in ("wheelchair", "person", "walker")]
     duration = n_frames / rate
-    sx = float(rng.uniform(0.0, 12.0))
-    sensor = {"pose": [sx, -0.7, 0.0]}
-    occupied = [np.array([sx, -0.7])] + [np.asarray(o.motion["pose"][:2]) for o in base]
+    sx, sy = float(rng.uniform(*lay["sensor_x"])), float(lay["sensor_y"])
+    sensor = {"pose": [sx, sy, 0.0]}
+    occupied = [np.array([sx, sy])] + [np.asarray(o.motion["pose"][:2]) for o in base]
     extra: list[ObjectSpec] = []
-    # Counts per frame and ranges both within NEAR (5 m): the range the default segmenter keeps.
+    # Counts per frame as in the DROW frames within NEAR (5 m); ranges up to max_object_range.
     # Wheelchairs follow the DROW frames that have one (the count conditioned on >= 1, by
     # rejection); a powered chair joins them with probability p_powered.
     counts = {c: stats.sample_count(c, rng, near=True) for c in ("walker", "person")}
@@ -443,17 +480,18 @@ def _corridor_trial(cfg: DatasetConfig, trial: int, n_frames: int, rate: float,
     while counts["wheelchair"] == 0:
         counts["wheelchair"] = stats.sample_count("wheelchair", rng, near=True)
     counts["powered_wheelchair"] = int(rng.random() < cfg.p_powered)
+    r_max = min(cfg.max_object_range, preset(cfg.scanner).range_max - 0.5)
     oid = 100
     for cls, n in counts.items():
         for _ in range(n):
             for _attempt in range(20):
                 r = stats.sample_range("wheelchair" if "wheelchair" in cls else cls, rng,
-                                       r_max=min(NEAR, preset(cfg.scanner).range_max - 0.5))
-                y = float(rng.uniform(-1.0, 1.0))
-                if abs(y + 0.7) >= r:
+                                       r_max=r_max)
+                y = float(rng.uniform(*lay["y"]))
+                if abs(y - sy) >= r:
                     continue
-                x = sx + float(np.sqrt(r * r - (y + 0.7) ** 2))
-                if all(np.hypot(x - q[0], y - q[1]) > 0.9 for q in occupied):
+                x = sx + float(np.sqrt(r * r - (y - sy) ** 2))
+                if x <= lay["x_max"] and all(np.hypot(x - q[0], y - q[1]) > 0.9 for q in occupied):
                     break
             else:
                 continue
@@ -492,6 +530,7 @@ def generate_dataset(
     """
     from tqdm.auto import tqdm
 
+    from perception.features import scan_features
     from perception.segmentation import Segmenter
     from perception.simulation import Simulation
 
@@ -502,6 +541,7 @@ def generate_dataset(
     counts = _frame_counts(cfg, rng)
     kinds = _assign_kinds(counts, rng)
     pts: list[NDArray[np.float64]] = []
+    context: list[NDArray[np.float64]] = []
     cols: dict[str, list[object]] = {n: [] for n in ClusterDataset._COLUMNS}
     make = _room_trial if cfg.scenario == "rooms" else _corridor_trial
     for trial in tqdm(range(cfg.n_trials), disable=not progress, desc="trials", unit="trial"):
@@ -517,6 +557,7 @@ def generate_dataset(
             world = np.column_stack((x + c * cen[:, 0] - s * cen[:, 1],
                                      y + s * cen[:, 0] + c * cen[:, 1]))
             labels, ids = label_segments(world, f.objects, cfg.label_margin)
+            context.append(scan_features(f.scan, segments))
             for j, sg in enumerate(segments):
                 alpha = np.nan
                 if labels[j] == "wheelchair":
@@ -541,7 +582,8 @@ def generate_dataset(
               "ranges": float, "trial": np.int64, "frame": np.int64, "scenario": str,
               "object_id": np.int64, "purity": float, "completeness": float}
     arrays: dict[str, Any] = {n: np.asarray(cols[n], dtype=dtypes[n]) for n in ClusterDataset._COLUMNS}
-    return ClusterDataset(pts, scanner=cfg.scanner,
+    ctx = np.vstack(context) if context else np.zeros((0, len(SCAN_FEATURE_NAMES)))
+    return ClusterDataset(pts, scanner=cfg.scanner, scan_context=ctx,
                           meta={"config": _config_dict(cfg), "seed": seed}, **arrays)
 
 

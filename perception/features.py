@@ -37,7 +37,15 @@ from estimation.errors import ShapeError, ValidationError
 __all__ = [
     "GEOMETRIC_FEATURE_NAMES",
     "CONTEXT_FEATURE_NAMES",
+    "SIGNED_FEATURE_NAMES",
+    "NEIGHBOUR_FEATURE_NAMES",
+    "SCAN_FEATURE_NAMES",
+    "scan_features",
     "geometric_features",
+    "signed_features",
+    "neighbour_links",
+    "neighbour_features",
+    "merge_neighbours",
     "Rasteriser",
     "FeatureExtractor",
     "as_point_list",
@@ -72,6 +80,41 @@ CONTEXT_FEATURE_NAMES: tuple[str, ...] = (
     "beam_gap_before",
     "beam_gap_after",
 )
+
+#: Names of the columns of :func:`signed_features`: shape terms in the bearing frame that change
+#: sign when the cluster is mirrored about the sensor's line of sight (left/right chirality).
+SIGNED_FEATURE_NAMES: tuple[str, ...] = (
+    "signed_uv",
+    "signed_uuv",
+    "signed_vvv",
+    "signed_v_near",
+    "signed_v_far",
+    "signed_end_step",
+    "signed_v_near_half",
+    "signed_v_asymmetry",
+)
+
+#: Names of the columns of :func:`neighbour_features`: the other clusters of the same scan.
+NEIGHBOUR_FEATURE_NAMES: tuple[str, ...] = (
+    "nb_gap",
+    "nb_clusters",
+    *(f"union_{n}" for n in GEOMETRIC_FEATURE_NAMES),
+)
+
+#: Names of the columns of :func:`scan_features`: the scan-context columns, then the beams that
+#: pass through the cluster's beam span (a see-through object such as a wheelchair).
+SCAN_FEATURE_NAMES: tuple[str, ...] = (
+    *CONTEXT_FEATURE_NAMES,
+    "through_beams",
+    "through_share",
+    "through_depth",
+)
+
+#: Depth cap of ``through_depth`` (m), the window of the scan-context columns.
+THROUGH_DEPTH_CAP = 3.0
+
+#: Cap of ``nb_gap`` (m): a cluster with nothing within this distance counts as isolated.
+NEIGHBOUR_GAP_CAP = 3.0
 
 _MAX_RADIUS = 10.0
 
@@ -234,6 +277,273 @@ def geometric_features(clusters: Sequence[Any]) -> NDArray[np.float64]:
     ))
 
 
+def signed_features(clusters: Sequence[Any]) -> NDArray[np.float64]:
+    r"""Chirality features of each cluster, shape (M, 8); columns :data:`SIGNED_FEATURE_NAMES`.
+
+    In the bearing frame of each cluster (rotated by minus its centroid bearing, so
+    :math:`u` points away from the sensor and :math:`v` to its left), with centred
+    coordinates :math:`(u_i, v_i)` of the points in beam order and ranges :math:`r_i`:
+
+    - ``signed_uv`` :math:`\frac1n\sum u_i v_i`, ``signed_uuv`` :math:`\frac1n\sum u_i^2 v_i`,
+      ``signed_vvv`` :math:`\frac1n\sum v_i^3`;
+    - ``signed_v_near`` / ``signed_v_far``: :math:`v` of the nearest / farthest point;
+    - ``signed_end_step`` :math:`r_1 - r_n` (first minus last point);
+    - ``signed_v_near_half``: mean :math:`v` of the points with :math:`u < 0` (0 if none);
+    - ``signed_v_asymmetry`` :math:`\max_i v_i + \min_i v_i`.
+
+    Mirroring the cluster about its line of sight (:math:`v \to -v`, beam order
+    reversed) negates every column, which is what lets a model tell a chair turned
+    left from one turned right; the unsigned :func:`geometric_features` cannot.
+
+    Parameters
+    ----------
+    clusters : sequence of array_like (n_i, 2) or Segment
+        In the sensor frame, points in beam order.
+
+    Returns
+    -------
+    ndarray, shape (M, 8)
+    """
+    pts = as_point_list(clusters)
+    p, starts, n = _concat(pts)
+    m = n.size
+    nf = n.astype(float)
+    seg = np.repeat(np.arange(m), n)
+    rot = _rotate_to_bearing(p, seg, m)
+    cu = np.bincount(seg, weights=rot[:, 0], minlength=m) / nf
+    cv = np.bincount(seg, weights=rot[:, 1], minlength=m) / nf
+    u, v = rot[:, 0] - cu[seg], rot[:, 1] - cv[seg]
+
+    def smean(w: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.bincount(seg, weights=w, minlength=m) / nf
+
+    r = np.hypot(p[:, 0], p[:, 1])
+    # Nearest / farthest point of each cluster: sort by (cluster, range) and take the ends.
+    order = np.lexsort((r, seg))
+    near, far = order[starts], order[starts + n - 1]
+    last = starts + n - 1
+    front = u < 0
+    n_front = np.bincount(seg, weights=front.astype(float), minlength=m)
+    v_front = np.bincount(seg, weights=np.where(front, v, 0.0), minlength=m) / np.maximum(n_front, 1.0)
+    asym = np.maximum.reduceat(v, starts) + np.minimum.reduceat(v, starts)
+    return np.column_stack((
+        smean(u * v), smean(u * u * v), smean(v**3), v[near], v[far], r[starts] - r[last],
+        v_front, asym,
+    ))
+
+
+def scan_features(scan: Any, segments: Sequence[Any]) -> NDArray[np.float64]:
+    r"""Columns of each cluster that need the whole scan, shape (M, 9); :data:`SCAN_FEATURE_NAMES`.
+
+    The first six are :func:`perception.classifiers.legs.scan_context_features`
+    (jump distance, range step and beam gap to the neighbouring valid return on each
+    side). The last three describe the beams *inside* the cluster's beam span
+    :math:`[b_0, b_1]` that are not in the cluster: with :math:`\bar r` the mean range
+    of the cluster's points, a beam passes *through* when it has no valid return or
+    its range exceeds :math:`\bar r + 0.1` m (it went between the spokes or under the
+    seat to something behind);
+
+    - ``through_beams``: their number :math:`T`;
+    - ``through_share`` :math:`T / (b_1 - b_0 + 1)`;
+    - ``through_depth``: mean over them of :math:`\min(r_k - \bar r, D)`, :math:`D` =
+      :data:`THROUGH_DEPTH_CAP` (a beam without a return counts :math:`D`); 0 when
+      :math:`T = 0`.
+
+    Parameters
+    ----------
+    scan : LaserScan
+    segments : sequence of Segment
+        Clusters of ``scan`` (beam indices into ``scan.ranges``).
+
+    Returns
+    -------
+    ndarray, shape (M, 9)
+    """
+    from perception.classifiers.legs import scan_context_features
+
+    ctx = scan_context_features(scan, segments)
+    m = len(segments)
+    ranges = np.asarray(scan.ranges, dtype=float)
+    valid = np.asarray(scan.valid)
+    beams = [np.asarray(s.beam_indices) for s in segments]
+    sizes = np.array([b.size for b in beams])
+    b0 = np.array([int(b.min()) for b in beams])
+    span = np.array([int(b.max()) for b in beams]) - b0 + 1
+    owner = np.full(ranges.size, -1, dtype=np.intp)
+    owner[np.concatenate(beams)] = np.repeat(np.arange(m), sizes)
+    # Every beam of every span at once: cluster k contributes b0[k] .. b0[k] + span[k] - 1.
+    sid = np.repeat(np.arange(m), span)
+    idx = b0[sid] + np.arange(sid.size) - np.repeat(np.cumsum(span) - span, span)
+    hole = owner[idx] != sid
+    rbar = np.array([float(np.mean(np.hypot(s.points[:, 0], s.points[:, 1]))) for s in segments])
+    depth = np.where(valid[idx], np.minimum(ranges[idx] - rbar[sid], THROUGH_DEPTH_CAP), THROUGH_DEPTH_CAP)
+    through = hole & (depth > 0.1)
+    t = np.bincount(sid, weights=through.astype(float), minlength=m)
+    dsum = np.bincount(sid, weights=np.where(through, depth, 0.0), minlength=m)
+    out = np.column_stack((t, t / span, dsum / np.maximum(t, 1.0)))
+    return np.column_stack((ctx, out))
+
+
+def _scan_ids(scans: NDArray[Any] | None, m: int) -> NDArray[np.intp]:
+    """Dense scan numbers 0..S-1 of ``scans`` (M,), all 0 when None."""
+    if scans is None:
+        return np.zeros(m, dtype=np.intp)
+    s = np.asarray(scans)
+    if s.shape != (m,):
+        raise ShapeError(f"scans: expected shape ({m},) (one scan id per cluster), got {s.shape}")
+    return np.unique(s, return_inverse=True)[1].astype(np.intp)
+
+
+def neighbour_links(
+    clusters: Sequence[Any], scans: NDArray[Any] | None = None, radius: float = 0.8,
+) -> tuple[list[NDArray[np.intp]], list[NDArray[np.bool_]], NDArray[np.float64]]:
+    r"""Which clusters of the same scan lie within ``radius`` of each other.
+
+    With :math:`d_{ij}` the distance from the centroid of cluster :math:`i` to the
+    nearest point of cluster :math:`j` (same scan), :math:`i` and :math:`j` are
+    *linked* when :math:`\min(d_{ij}, d_{ji}) \le` ``radius`` -- e.g. a fragment lying
+    within a wheelchair's footprint and the chair's main cluster.
+
+    Parameters
+    ----------
+    clusters : sequence of (n_i, 2) arrays or Segments, length M
+    scans : array_like, shape (M,), optional
+        Scan id of each cluster; clusters of different scans are never linked.
+        None: all clusters come from one scan.
+    radius : float
+        Metres.
+
+    Returns
+    -------
+    members : list of ndarray of int
+        Cluster indices of each scan, ascending.
+    links : list of ndarray of bool, shape (M_s, M_s)
+        Link matrix of each scan (diagonal true), rows in ``members`` order.
+    gap : ndarray, shape (M,)
+        :math:`\min_{j \ne i} d_{ij}`, capped at :data:`NEIGHBOUR_GAP_CAP`.
+    """
+    if not (np.isfinite(radius) and radius > 0):
+        raise ValidationError(f"radius: expected a positive finite distance, got {radius}")
+    pts = as_point_list(clusters)
+    sid = _scan_ids(scans, len(pts))
+    gap = np.full(len(pts), NEIGHBOUR_GAP_CAP)
+    order = np.argsort(sid, kind="stable")
+    bounds = np.flatnonzero(np.diff(sid[order])) + 1
+    members, links = [], []
+    for idx in np.split(order, bounds):
+        k = idx.size
+        if k == 1:
+            members.append(idx)
+            links.append(np.ones((1, 1), dtype=bool))
+            continue
+        p, starts, _ = _concat([pts[i] for i in idx])
+        cen = np.array([pts[i].mean(axis=0) for i in idx])
+        dist = np.hypot(cen[:, None, 0] - p[None, :, 0], cen[:, None, 1] - p[None, :, 1])
+        d = np.minimum.reduceat(dist, starts, axis=1)
+        np.fill_diagonal(d, np.inf)
+        gap[idx] = np.minimum(d.min(axis=1), NEIGHBOUR_GAP_CAP)
+        link = np.minimum(d, d.T) <= radius
+        np.fill_diagonal(link, True)
+        members.append(idx)
+        links.append(link)
+    return members, links, gap
+
+
+def _union(pts: list[NDArray[np.float64]], idx: NDArray[np.intp]) -> NDArray[np.float64]:
+    """Points of clusters ``idx`` in one array, in bearing order (as one scan's beams)."""
+    if idx.size == 1:
+        return pts[int(idx[0])]
+    u = np.concatenate([pts[i] for i in idx], axis=0)
+    return u[np.argsort(np.arctan2(u[:, 1], u[:, 0]), kind="stable")]
+
+
+def neighbour_features(
+    clusters: Sequence[Any], scans: NDArray[Any] | None = None, radius: float = 0.8,
+) -> NDArray[np.float64]:
+    r"""Scan-neighbourhood features of each cluster, shape (M, 17); :data:`NEIGHBOUR_FEATURE_NAMES`.
+
+    DBSCAN often cuts a see-through object (a wheelchair) into a main cluster and
+    small fragments; alone, a 3-point fragment looks like anything. These columns
+    describe each cluster together with the clusters linked to it
+    (:func:`neighbour_links`, within ``radius``):
+
+    - ``nb_gap``: distance from the centroid to the nearest point of another
+      cluster of the scan, capped at :data:`NEIGHBOUR_GAP_CAP`;
+    - ``nb_clusters``: number of linked other clusters;
+    - ``union_*``: :func:`geometric_features` of the union of the cluster and its
+      linked clusters (points in bearing order), so a fragment is described by
+      the whole object it belongs to.
+
+    All columns are invariant under rotations and reflections of the scan about
+    the sensor, so a mirrored scan keeps them.
+
+    Parameters
+    ----------
+    clusters : sequence of (n_i, 2) arrays or Segments, length M
+    scans : array_like, shape (M,), optional
+        Scan id of each cluster (None: one scan).
+    radius : float
+        Link distance, metres.
+
+    Returns
+    -------
+    ndarray, shape (M, 17)
+    """
+    pts = as_point_list(clusters)
+    members, links, gap = neighbour_links(pts, scans, radius)
+    count = np.zeros(len(pts))
+    unions: list[NDArray[np.float64]] = [pts[0]] * len(pts)
+    for idx, link in zip(members, links, strict=True):
+        count[idx] = link.sum(axis=1) - 1
+        for r, i in enumerate(idx):
+            unions[i] = _union(pts, idx[link[r]])
+    return np.column_stack((gap, count, geometric_features(unions)))
+
+
+def merge_neighbours(
+    clusters: Sequence[Any], accept: NDArray[np.bool_], scans: NDArray[Any] | None = None,
+    radius: float = 0.8, ids: NDArray[Any] | None = None,
+) -> list[NDArray[np.float64]]:
+    r"""Each cluster joined with the *accepted* clusters linked to it (object-level grouping).
+
+    For cluster :math:`i` the result is the union (bearing order) of :math:`i` and
+    every accepted cluster :math:`j` linked to it (:func:`neighbour_links`) and, when
+    ``ids`` is given, with :math:`\mathrm{ids}_j = \mathrm{ids}_i`. The pipeline accepts
+    the clusters its detector calls a wheelchair, so fragments of one chair share
+    the whole chair's outline (and orientation); training uses the true object ids.
+
+    Parameters
+    ----------
+    clusters : sequence of (n_i, 2) arrays or Segments, length M
+    accept : array_like of bool, shape (M,)
+    scans : array_like, shape (M,), optional
+    radius : float
+    ids : array_like, shape (M,), optional
+
+    Returns
+    -------
+    list of (n, 2) arrays, length M
+    """
+    pts = as_point_list(clusters)
+    acc = np.asarray(accept, dtype=bool)
+    if acc.shape != (len(pts),):
+        raise ShapeError(f"accept: expected shape ({len(pts)},), got {acc.shape}")
+    same = None if ids is None else np.asarray(ids)
+    if same is not None and same.shape != (len(pts),):
+        raise ShapeError(f"ids: expected shape ({len(pts)},), got {same.shape}")
+    members, links, _ = neighbour_links(pts, scans, radius)
+    out = list(pts)
+    for idx, link in zip(members, links, strict=True):
+        for r, i in enumerate(idx):
+            ok = link[r] & acc[idx]
+            if same is not None:
+                ok &= same[idx] == same[i]
+            ok[r] = True
+            if ok.sum() > 1:
+                out[i] = _union(pts, idx[ok])
+    return out
+
+
 def _rotate_to_bearing(
     p: NDArray[np.float64], seg: NDArray[np.intp], m: int
 ) -> NDArray[np.float64]:
@@ -359,8 +669,10 @@ class Rasteriser:
 class FeatureExtractor:
     """Clusters to feature vectors: geometric features, a raster, or both side by side.
 
-    Columns are the geometric features (if ``geometric``) followed by the
-    flattened raster pixels (if ``raster`` is given).
+    Columns, in order: the geometric features (if ``geometric``), the signed
+    features (if ``signed``), the scan-neighbourhood features (if ``neighbours``),
+    the scan-context columns (if ``context``), then the flattened raster pixels
+    (if ``raster`` is given).
 
     Parameters
     ----------
@@ -369,65 +681,102 @@ class FeatureExtractor:
     context : bool
         Append the :data:`CONTEXT_FEATURE_NAMES` columns, which the caller computes
         from the whole scan and passes to :meth:`transform`.
+    signed : bool
+        Append :func:`signed_features` (chirality in the bearing frame).
+    neighbours : bool
+        Append :func:`neighbour_features` (the other clusters of the same scan,
+        within ``neighbour_radius``); :meth:`transform` needs the scan id of each
+        cluster when its clusters come from several scans.
+    neighbour_radius : float
+        Link distance of :func:`neighbour_features`, metres.
+    scan_columns : bool
+        Append the :data:`SCAN_FEATURE_NAMES` columns (:func:`scan_features`), which the
+        caller computes from the whole scan and passes to :meth:`transform`.
     """
 
     raster: Rasteriser | None = None
     geometric: bool = True
     context: bool = False
+    signed: bool = False
+    neighbours: bool = False
+    neighbour_radius: float = 0.8
+    scan_columns: bool = False
 
     def __post_init__(self) -> None:
+        if self.context and self.scan_columns:
+            raise ValidationError("context, scan_columns: the scan columns already hold the context ones")
         if self.raster is None and not self.geometric:
             raise ValidationError("raster, geometric: expected at least one feature family")
+        if not (np.isfinite(self.neighbour_radius) and self.neighbour_radius > 0):
+            raise ValidationError(
+                f"neighbour_radius: expected a positive finite distance, got {self.neighbour_radius}")
 
     @property
     def n_features(self) -> int:
         """Number of columns ``F``."""
         g = len(GEOMETRIC_FEATURE_NAMES) if self.geometric else 0
         c = len(CONTEXT_FEATURE_NAMES) if self.context else 0
-        return g + c + (self.raster.size**2 if self.raster is not None else 0)
+        s = len(SIGNED_FEATURE_NAMES) if self.signed else 0
+        nb = len(NEIGHBOUR_FEATURE_NAMES) if self.neighbours else 0
+        sc = len(SCAN_FEATURE_NAMES) if self.scan_columns else 0
+        return g + s + nb + c + sc + (self.raster.size**2 if self.raster is not None else 0)
 
     def fit(self, clusters: Sequence[Any]) -> FeatureExtractor:
-        """Fit the raster scale (no-op for geometric features); returns ``self``."""
+        """Fit the raster scale (no-op for the other families); returns ``self``."""
         if self.raster is not None:
             self.raster.fit(clusters)
         return self
 
+    def _dense_blocks(
+        self, clusters: Sequence[Any], geometric: NDArray[np.float64] | None,
+        context: NDArray[np.float64] | None, scans: NDArray[Any] | None,
+    ) -> list[NDArray[np.float32]]:
+        parts = []
+        if self.geometric:
+            g = geometric_features(clusters) if geometric is None else geometric
+            parts.append(np.asarray(g, dtype=np.float32))
+        if self.signed:
+            parts.append(signed_features(clusters).astype(np.float32))
+        if self.neighbours:
+            parts.append(neighbour_features(clusters, scans, self.neighbour_radius).astype(np.float32))
+        if self.context or self.scan_columns:
+            names = CONTEXT_FEATURE_NAMES if self.context else SCAN_FEATURE_NAMES
+            if context is None:
+                raise ValidationError(f"context: this extractor needs the scan columns {names}, got None")
+            c = np.asarray(context, dtype=np.float32)
+            if c.shape != (len(clusters), len(names)):
+                raise ShapeError(f"context: expected shape ({len(clusters)}, {len(names)}), got {c.shape}")
+            parts.append(c)
+        return parts
+
     def transform(
         self, clusters: Sequence[Any], geometric: NDArray[np.float64] | None = None,
-        context: NDArray[np.float64] | None = None,
+        context: NDArray[np.float64] | None = None, scans: NDArray[Any] | None = None,
     ) -> NDArray[np.float32]:
         """Dense feature matrix, shape (M, F), float32.
 
         ``geometric`` may pass :func:`geometric_features` of the same clusters,
         already computed (the pipeline shares them between its two models).
-        ``context`` (M, 6) holds the scan-context columns; required when ``self.context``.
+        ``context`` holds the columns computed from the whole scan: (M, 6) scan-context
+        columns when ``self.context``, (M, 9) :func:`scan_features` when ``self.scan_columns``.
+        ``scans`` (M,) is the scan id of each cluster for the neighbourhood columns
+        (None: all clusters come from one scan, as in the pipeline).
         """
-        parts = []
-        if self.geometric:
-            g = geometric_features(clusters) if geometric is None else geometric
-            parts.append(np.asarray(g, dtype=np.float32))
-        if self.context:
-            if context is None:
-                raise ValidationError(
-                    f"context: this extractor needs the scan-context columns {CONTEXT_FEATURE_NAMES}, got None")
-            c = np.asarray(context, dtype=np.float32)
-            if c.shape != (len(clusters), len(CONTEXT_FEATURE_NAMES)):
-                raise ShapeError(
-                    f"context: expected shape ({len(clusters)}, {len(CONTEXT_FEATURE_NAMES)}), got {c.shape}")
-            parts.append(c)
+        parts = self._dense_blocks(clusters, geometric, context, scans)
         if self.raster is not None:
             parts.append(self.raster.transform(clusters, flatten=True))
         return parts[0] if len(parts) == 1 else np.hstack(parts)
 
-    def transform_sparse(self, clusters: Sequence[Any]) -> csr_matrix:
+    def transform_sparse(
+        self, clusters: Sequence[Any], scans: NDArray[Any] | None = None,
+        context: NDArray[np.float64] | None = None,
+    ) -> csr_matrix:
         """Sparse feature matrix, shape (M, F) (for training on many raster clusters)."""
         from scipy.sparse import hstack
 
         if self.context:
             raise ValidationError("context: the sparse path has no scan-context columns; use transform")
-        parts = []
-        if self.geometric:
-            parts.append(csr_matrix(geometric_features(clusters).astype(np.float32)))
+        parts = [csr_matrix(b) for b in self._dense_blocks(clusters, None, context, scans)]
         if self.raster is not None:
             parts.append(self.raster.transform_sparse(clusters))
         return parts[0] if len(parts) == 1 else csr_matrix(hstack(parts, format="csr"))
@@ -438,9 +787,16 @@ class FeatureExtractor:
             "geometric": list(GEOMETRIC_FEATURE_NAMES) if self.geometric else [],
             "raster": self.raster.layout() if self.raster is not None else None,
         }
-        # Only extractors with context columns name them, so older layouts keep their fingerprints.
+        # Only extractors with the optional families name them, so older layouts keep their fingerprints.
         if self.context:
             out["context"] = list(CONTEXT_FEATURE_NAMES)
+        if self.signed:
+            out["signed"] = list(SIGNED_FEATURE_NAMES)
+        if self.neighbours:
+            out["neighbours"] = {"names": list(NEIGHBOUR_FEATURE_NAMES),
+                                 "radius": round(float(self.neighbour_radius), 9)}
+        if self.scan_columns:
+            out["scan"] = list(SCAN_FEATURE_NAMES)
         return out
 
     @property
@@ -466,10 +822,23 @@ class FeatureExtractor:
         ctx = list(layout.get("context", []))
         if ctx and ctx != list(CONTEXT_FEATURE_NAMES):
             raise ValidationError(f"layout.context: expected {list(CONTEXT_FEATURE_NAMES)}, got {ctx}")
+        sig = list(layout.get("signed", []))
+        if sig and sig != list(SIGNED_FEATURE_NAMES):
+            raise ValidationError(f"layout.signed: expected {list(SIGNED_FEATURE_NAMES)}, got {sig}")
+        scn = list(layout.get("scan", []))
+        if scn and scn != list(SCAN_FEATURE_NAMES):
+            raise ValidationError(f"layout.scan: expected {list(SCAN_FEATURE_NAMES)}, got {scn}")
+        nb = layout.get("neighbours")
+        if nb is not None and list(nb.get("names", [])) != list(NEIGHBOUR_FEATURE_NAMES):
+            raise ValidationError(
+                f"layout.neighbours: expected names {list(NEIGHBOUR_FEATURE_NAMES)}, got {nb.get('names')}")
         r = layout.get("raster")
         raster = None
         if r is not None:
             raster = Rasteriser(size=int(r["size"]), rotate_to_bearing=bool(r["rotate_to_bearing"]))
             raster.set_extent(float(r["extent"]))
-        return cls(raster=raster, geometric=bool(geo), context=bool(ctx))
+        return cls(raster=raster, geometric=bool(geo), context=bool(ctx), signed=bool(sig),
+                   neighbours=nb is not None,
+                   neighbour_radius=float(nb["radius"]) if nb is not None else 0.8,
+                   scan_columns=bool(scn))
 

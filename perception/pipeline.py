@@ -19,6 +19,13 @@ Each detection is a position measurement for the tracker:
 * ``class_probability`` the calibrated :math:`P(\text{target}\mid\text{cluster})`;
 * ``orientation_probs`` the calibrated posterior over the classes of
   ``orientation_scheme`` (for a wheelchair detector), in the scheme's label order.
+
+With ``merge_radius > 0`` the accepted clusters linked within that distance
+(:func:`perception.features.neighbour_links`; e.g. the main cluster and the
+fragments DBSCAN cut from one see-through wheelchair) form one detection: its
+points are the union of theirs, its probability the largest of theirs, and its
+orientation is read from the union, so a fragment no longer gives a second,
+differently oriented detection of the same chair.
 """
 
 from __future__ import annotations
@@ -36,7 +43,7 @@ from estimation.errors import ModelFormatError, UnknownLabelError, ValidationErr
 from estimation.orientation import scheme as orientation_scheme_named
 from estimation.tracking.detection import Detection
 from perception.classifiers.model import ClusterClassifier
-from perception.features import geometric_features
+from perception.features import geometric_features, neighbour_links, scan_features
 from perception.scan import LaserScan
 from perception.segmentation import Segment, Segmenter
 
@@ -68,6 +75,9 @@ class LaserDetector:
         :math:`d`, metres from the centroid to the object centre along the ray.
     centre_sigma : tuple of float
         :math:`(\\sigma_r, \\sigma_t)` in metres.
+    merge_radius : float
+        Accepted clusters linked within this distance (m) form one detection; 0
+        reports every accepted cluster on its own.
     """
 
     segmenter: Segmenter
@@ -78,8 +88,11 @@ class LaserDetector:
     orientation_scheme: str = "six"
     centre_offset: float = 0.0
     centre_sigma: tuple[float, float] = (0.1, 0.05)
+    merge_radius: float = 0.0
 
     def __post_init__(self) -> None:
+        if not (np.isfinite(self.merge_radius) and self.merge_radius >= 0):
+            raise ValidationError(f"merge_radius: expected a finite distance >= 0, got {self.merge_radius}")
         classes = [str(c) for c in self.detector.classes_]
         if self.target not in classes:
             raise UnknownLabelError(f"target: {self.target!r} is not a detector class {classes}")
@@ -125,7 +138,8 @@ class LaserDetector:
         ``geometric`` optionally passes the segments' precomputed
         :func:`~perception.features.geometric_features` (shape (M, 15)); ``context``
         the scan-context columns (M, 6) that a detector with ``extractor.context`` needs
-        (:func:`perception.classifiers.legs.scan_context_features`).
+        (:func:`perception.classifiers.legs.scan_context_features`), or the (M, 9)
+        :func:`~perception.features.scan_features` of one with ``extractor.scan_columns``.
         """
         if len(segments) == 0:
             return np.zeros(0)
@@ -143,8 +157,7 @@ class LaserDetector:
             out[:, self._orient_cols] = self.orientation_model.predict_proba(segments, geometric)
         return out
 
-    def _measurement(self, seg: Segment) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        p = seg.points
+    def _measurement(self, p: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         c = p.mean(axis=0)
         rng = float(np.hypot(c[0], c[1]))
         u = c / rng if rng > 0 else np.array([1.0, 0.0])
@@ -155,6 +168,17 @@ class LaserDetector:
         sr, st = self.centre_sigma
         cov = scatter / p.shape[0] + rot @ np.diag([sr**2, st**2]) @ rot.T
         return pos, 0.5 * (cov + cov.T)
+
+    def _groups(self, chosen: list[Segment]) -> list[NDArray[np.intp]]:
+        """Indices into ``chosen`` of each detection: linked clusters together (``merge_radius``)."""
+        if self.merge_radius <= 0 or len(chosen) == 1:
+            return [np.array([k]) for k in range(len(chosen))]
+        from scipy.sparse import csr_matrix
+        from scipy.sparse.csgraph import connected_components
+
+        _, (link,), _ = neighbour_links(chosen, None, self.merge_radius)
+        n, comp = connected_components(csr_matrix(link), directed=False)
+        return [np.flatnonzero(comp == c) for c in range(n)]
 
     def detect(self, scan: LaserScan) -> list[Detection]:
         """Detections of ``target`` in one scan (empty when nothing is found).
@@ -169,7 +193,8 @@ class LaserDetector:
         -------
         list of Detection
             In the sensor frame (``frame="sensor"``; ``extras["frame_id"]`` is ``scan.frame_id``),
-            stamped ``scan.stamp``.
+            stamped ``scan.stamp``. ``extras["beam_indices"]`` holds the beams of the
+            detection's points, ``extras["n_clusters"]`` how many clusters were merged.
 
         Raises
         ------
@@ -187,23 +212,38 @@ class LaserDetector:
             from perception.classifiers.legs import scan_context_features
 
             ctx = scan_context_features(scan, segs)
+        elif self.detector.extractor.scan_columns:
+            ctx = scan_features(scan, segs)
         p = self.score(segs, geo, ctx)
         keep = np.flatnonzero(p >= self.threshold)
         if keep.size == 0:
             return []
         chosen = [segs[i] for i in keep]
-        orient = (self.orientation(chosen, geo[keep]) if self.orientation_model is not None
+        groups = self._groups(chosen)
+        if len(groups) == len(chosen):
+            parts: list[Segment] = chosen
+            part_geo = geo[keep]
+        else:
+            parts = []
+            for g in groups:
+                pts = np.concatenate([chosen[k].points for k in g])
+                beams = np.concatenate([chosen[k].beam_indices for k in g])
+                order = np.argsort(beams, kind="stable")
+                parts.append(Segment._trusted(pts[order], beams[order]))
+            part_geo = geometric_features(parts)
+        orient = (self.orientation(parts, part_geo) if self.orientation_model is not None
                   else None)
         out = []
-        for k, (i, seg) in enumerate(zip(keep, chosen, strict=True)):
-            pos, cov = self._measurement(seg)
+        for k, (g, part) in enumerate(zip(groups, parts, strict=True)):
+            pos, cov = self._measurement(part.points)
             out.append(Detection(
                 stamp=scan.stamp, position=pos, covariance=cov, label=self.target,
-                class_probability=float(p[i]),
+                class_probability=float(p[keep[g]].max()),
                 orientation_probs=None if orient is None else orient[k],
                 orientation_scheme=None if orient is None else self._scheme.name,
-                frame="sensor", n_points=seg.n_points,
-                extras={"beam_indices": seg.beam_indices, "frame_id": scan.frame_id},
+                frame="sensor", n_points=part.n_points,
+                extras={"beam_indices": part.beam_indices, "frame_id": scan.frame_id,
+                        "n_clusters": int(g.size)},
             ))
         return out
 
@@ -221,6 +261,7 @@ class LaserDetector:
             "threshold": self.threshold, "orientation_scheme": self.orientation_scheme,
             "centre_offset": self.centre_offset, "centre_sigma": list(self.centre_sigma),
             "has_orientation": self.orientation_model is not None,
+            "merge_radius": self.merge_radius,
         }
         path = d / f"{pre}_pipeline.json"
         path.write_text(json.dumps(cfg, indent=2, sort_keys=True))
@@ -255,6 +296,8 @@ class LaserDetector:
             threshold=float(cfg["threshold"]), orientation_scheme=str(cfg["orientation_scheme"]),
             centre_offset=float(cfg["centre_offset"]),
             centre_sigma=(float(cfg["centre_sigma"][0]), float(cfg["centre_sigma"][1])),
+            # Files written before merging existed report every cluster on its own.
+            merge_radius=float(cfg.get("merge_radius", 0.0)),
         )
 
     @classmethod

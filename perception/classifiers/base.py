@@ -16,13 +16,20 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.sparse import issparse, spmatrix
+from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.exceptions import NotFittedError
 
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
 
-__all__ = ["ClassifierBase", "check_X", "check_y"]
+__all__ = ["ClassifierBase", "NotFittedModelError", "check_X", "check_y"]
 
 
-def check_X(x: ArrayLike | spmatrix, n_features: int | None = None, name: str = "X") -> Any:
+class NotFittedModelError(ValidationError, NotFittedError):
+    """A model used before ``fit``: a wheelsense ValidationError and scikit-learn's NotFittedError."""
+
+
+def check_X(x: ArrayLike | spmatrix, n_features: int | None = None, name: str = "X",
+            owner: str = "the_model") -> Any:
     """A finite float32 (N, F) matrix (dense, or sparse CSR kept sparse).
 
     Raises
@@ -39,9 +46,11 @@ def check_X(x: ArrayLike | spmatrix, n_features: int | None = None, name: str = 
         mat = np.asarray(x, dtype=np.float32)
         data = mat
     if mat.ndim != 2 or mat.shape[0] == 0:
-        raise ShapeError(f"{name}: expected a non-empty (N, F) matrix, got shape {mat.shape}")
+        raise ShapeError(f"{name}: expected a non-empty (N, F) matrix, got shape {mat.shape}. "
+                         "Reshape your data to one row per sample")
     if n_features is not None and mat.shape[1] != n_features:
-        raise ShapeError(f"{name}: expected shape (N, {n_features}), got {mat.shape}")
+        raise ShapeError(f"{name}: expected shape (N, {n_features}), got {mat.shape}: X has "
+                         f"{mat.shape[1]} features, but {owner} is expecting {n_features} features as input")
     if not np.all(np.isfinite(data)):
         raise NonFiniteError(f"{name}: expected finite feature values, got NaN/inf")
     return mat
@@ -49,16 +58,23 @@ def check_X(x: ArrayLike | spmatrix, n_features: int | None = None, name: str = 
 
 def check_y(y: ArrayLike, n: int) -> NDArray[Any]:
     """Labels as a (N,) array with at least two classes."""
+    if y is None:
+        raise ValidationError("y: this model requires y to be passed, but the target y is None")
     arr = np.asarray(y)
     if arr.shape != (n,):
         raise ShapeError(f"y: expected shape ({n},), got {arr.shape}")
     if np.unique(arr).size < 2:
-        raise ValidationError("y: expected at least two classes")
+        raise ValidationError(f"y: expected at least two classes, got one class ({arr.size} samples)")
     return arr
 
 
-class ClassifierBase(ABC):
-    """Base of the wheelsense classifiers: ``predict`` and the persistence hooks."""
+class ClassifierBase(ClassifierMixin, BaseEstimator, ABC):
+    """Base of the wheelsense classifiers: ``predict`` and the persistence hooks.
+
+    A scikit-learn estimator (``BaseEstimator``, ``ClassifierMixin``): ``clone``,
+    ``score`` and the estimator checks work on every subclass
+    (``tests/perception/test_estimator_checks.py``).
+    """
 
     #: Name under which the model kind is saved.
     kind: ClassVar[str] = ""
@@ -76,11 +92,18 @@ class ClassifierBase(ABC):
 
     def predict(self, X: Any) -> NDArray[Any]:
         """Most probable class of each row, shape (N,)."""
+        self._check_fitted()
         return np.asarray(self.classes_[np.argmax(self.predict_proba(X), axis=1)])
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "classes_"):
-            raise ValidationError(f"{type(self).__name__}: not fitted; call fit() first")
+            raise NotFittedModelError(f"{type(self).__name__}: not fitted; call fit() first")
+
+    def __sklearn_tags__(self) -> Any:
+        """scikit-learn tags: sparse input is accepted (raster features of many clusters)."""
+        tags = super().__sklearn_tags__()
+        tags.input_tags.sparse = True
+        return tags
 
     def get_params(self, deep: bool = True) -> dict[str, Any]:
         """Hyper-parameters (the ``__init__`` arguments)."""

@@ -89,7 +89,7 @@ class AdaBoostDetector(ClassifierBase):
     def decision(self, X: Any) -> NDArray[np.float64]:
         r"""SAMME class scores :math:`f_k(x)`, shape (N, K)."""
         self._check_fitted()
-        x = check_X(X, self.n_features_in_)
+        x = check_X(X, self.n_features_in_, owner=type(self).__name__)
         if hasattr(x, "toarray"):
             x = x.toarray()
         vote = np.where(x[:, self.feature_] <= self.threshold_, self.class_left_, self.class_right_)

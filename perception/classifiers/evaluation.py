@@ -30,7 +30,7 @@ from perception.classifiers.calibration import Calibrator
 from perception.classifiers.model import ClusterClassifier
 from perception.features import FeatureExtractor
 
-__all__ = ["Evaluation", "fit_evaluate", "confusion", "time_per_sample"]
+__all__ = ["Evaluation", "fit_evaluate", "confusion", "time_per_sample", "RangeHits", "range_hit_rates"]
 
 
 @dataclass
@@ -112,6 +112,8 @@ def fit_evaluate(
     progress: bool = False,
     desc: str = "",
     groups: ArrayLike | None = None,
+    scans: ArrayLike | None = None,
+    context: ArrayLike | None = None,
 ) -> tuple[ClusterClassifier, Evaluation]:
     """Test split, stratified K-fold CV, calibration and refit (see module docstring).
 
@@ -137,6 +139,13 @@ def fit_evaluate(
         between test and training or between CV folds (``StratifiedGroupKFold``;
         the test part is one of ``round(1 / test_fraction)`` folds), which the
         paper's random split does not guarantee.
+    scans : array_like, shape (N,), optional
+        Scan id of each cluster, for extractors with scan-neighbourhood columns.
+        They are computed over all clusters of each scan before the split: at run
+        time the detector sees the whole scan too (only points, never labels, enter).
+    context : array_like, shape (N, K), optional
+        Columns computed from each cluster's scan (e.g. ``ClusterDataset.scan_context``),
+        for extractors with ``context`` or ``scan_columns``.
 
     Returns
     -------
@@ -160,8 +169,10 @@ def fit_evaluate(
         tr, te = next(outer.split(idx, yy, g))
     tr, te = np.sort(tr), np.sort(te)
     extractor.fit([clusters[i] for i in tr])
-    featurise = extractor.transform_sparse if sparse else extractor.transform
-    x_all = featurise(list(clusters))
+    sc = None if scans is None else np.asarray(scans)
+    ctx = None if context is None else np.asarray(context, dtype=float)
+    x_all = (extractor.transform_sparse(list(clusters), scans=sc, context=ctx) if sparse
+             else extractor.transform(list(clusters), context=ctx, scans=sc))
     x_tr, x_te = x_all[tr], x_all[te]
     y_tr, y_te = yy[tr], yy[te]
     classes = np.unique(y_tr)
@@ -194,3 +205,95 @@ def fit_evaluate(
     acc = float(np.mean(classes[np.argmax(cal, axis=1)] == y_te))
     ev = Evaluation(classes, np.asarray(accs), acc, oof, y_tr, y_te, cal, raw, tr, te, sps, fit_s)
     return clf, ev
+
+
+@dataclass(frozen=True)
+class RangeHits:
+    """Per-scan detection of the objects of one class, by range band (:func:`range_hit_rates`).
+
+    Attributes
+    ----------
+    bands : tuple of (float, float)
+        Range bands ``[lo, hi)`` in metres.
+    visible : ndarray of int, shape (B,)
+        Object-scans in each band (objects seen by at least ``min_beams`` valid beams).
+    hits : ndarray of int, shape (B,)
+        Of those, how many had a detection within ``hit_radius``.
+    n_scans : int
+    n_detections : int
+    false_detections : int
+        Detections farther than ``hit_radius`` from every object of the class in the
+        scan (visible or not).
+    """
+
+    bands: tuple[tuple[float, float], ...]
+    visible: NDArray[np.int64]
+    hits: NDArray[np.int64]
+    n_scans: int
+    n_detections: int
+    false_detections: int
+
+    @property
+    def hit_rate(self) -> NDArray[np.float64]:
+        """``hits / visible`` per band (NaN where no object was visible), shape (B,)."""
+        return np.where(self.visible > 0, self.hits / np.maximum(self.visible, 1), np.nan)
+
+    @property
+    def false_per_scan(self) -> float:
+        """False detections per scan."""
+        return self.false_detections / max(self.n_scans, 1)
+
+
+def range_hit_rates(
+    detector: Any, frames: Sequence[Any], bands: Sequence[tuple[float, float]] = (
+        (0.0, 3.0), (3.0, 5.0), (5.0, 8.0), (8.0, np.inf)),
+    cls: str = "wheelchair", hit_radius: float = 0.75, min_beams: int = 3,
+) -> RangeHits:
+    r"""Per-scan hit rate of a :class:`~perception.pipeline.LaserDetector` by range band.
+
+    For every simulated frame and every object of class ``cls`` hit by at least
+    ``min_beams`` valid beams (the simulator's ``beam_owner``), the object counts as
+    *hit* when a detection lies within ``hit_radius`` of its centre (sensor frame);
+    its band is that of the centre's range :math:`\|c\|`. A detection farther than
+    ``hit_radius`` from every object of ``cls`` in the frame is a false detection.
+
+    Parameters
+    ----------
+    detector : LaserDetector
+    frames : sequence of simulation frames
+        With ``scan``, ``objects``, ``beam_owner`` and ``to_sensor``.
+    bands : sequence of (lo, hi)
+    cls : str
+    hit_radius : float
+    min_beams : int
+
+    Returns
+    -------
+    RangeHits
+    """
+    b = tuple((float(lo), float(hi)) for lo, hi in bands)
+    visible = np.zeros(len(b), dtype=np.int64)
+    hits = np.zeros(len(b), dtype=np.int64)
+    n_det = n_false = 0
+    for fr in frames:
+        dets = detector.detect(fr.scan)
+        dxy = np.array([d.position for d in dets]).reshape(-1, 2)
+        n_det += len(dets)
+        objs = [o for o in fr.objects if o.cls == cls]
+        if not objs:
+            n_false += len(dets)
+            continue
+        centres = fr.to_sensor(np.array([[o.x, o.y] for o in objs])).reshape(-1, 2)
+        dist = np.hypot(dxy[:, None, 0] - centres[None, :, 0], dxy[:, None, 1] - centres[None, :, 1])
+        n_false += int(np.sum(dist.min(axis=1) > hit_radius)) if len(dets) else 0
+        owner = np.asarray(fr.beam_owner)
+        for k, o in enumerate(objs):
+            if np.count_nonzero((owner == o.id) & fr.scan.valid) < min_beams:
+                continue
+            r = float(np.hypot(*centres[k]))
+            band = [i for i, (lo, hi) in enumerate(b) if lo <= r < hi]
+            if not band:
+                continue
+            visible[band[0]] += 1
+            hits[band[0]] += bool(len(dets)) and bool(dist[:, k].min() <= hit_radius)
+    return RangeHits(b, visible, hits, len(frames), n_det, n_false)

@@ -239,7 +239,7 @@ class RandomForestDetector(ClassifierBase):
     def predict_proba(self, X: Any) -> NDArray[np.float64]:
         """Forest class probabilities, shape (N, C)."""
         self._check_fitted()
-        x = check_X(X, self.n_features_in_)
+        x = check_X(X, self.n_features_in_, owner=type(self).__name__)
         if hasattr(x, "toarray"):
             x = x.toarray()
         return self.forest_.predict_proba(x)

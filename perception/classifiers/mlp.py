@@ -93,6 +93,7 @@ class MLPDetector(ClassifierBase):
             net.fit(x, yy)
         self.classes_ = net.classes_
         self.n_features_in_ = int(x.shape[1])
+        self.n_iter_ = int(net.n_iter_)
         self.coefs_ = [np.asarray(w, dtype=np.float64) for w in net.coefs_]
         self.intercepts_ = [np.asarray(b, dtype=np.float64) for b in net.intercepts_]
         return self
@@ -100,7 +101,7 @@ class MLPDetector(ClassifierBase):
     def logits(self, X: Any) -> NDArray[np.float64]:
         """Output-layer pre-activations, shape (N, C) (binary: (N, 1))."""
         self._check_fitted()
-        x = check_X(X, self.n_features_in_)
+        x = check_X(X, self.n_features_in_, owner=type(self).__name__)
         if hasattr(x, "toarray"):
             h = x.astype(np.float64) if not self.standardize else (x.toarray() - self.mean_) / self.scale_
         else:

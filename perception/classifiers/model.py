@@ -70,18 +70,22 @@ class ClusterClassifier:
 
     def features(
         self, clusters: Sequence[Any], geometric: NDArray[np.float64] | None = None,
-        context: NDArray[np.float64] | None = None,
+        context: NDArray[np.float64] | None = None, scans: NDArray[Any] | None = None,
     ) -> NDArray[np.float32]:
-        """Feature matrix of ``clusters``, shape (M, F) (see :meth:`FeatureExtractor.transform`)."""
-        return self.extractor.transform(clusters, geometric, context)
+        """Feature matrix of ``clusters``, shape (M, F) (see :meth:`FeatureExtractor.transform`).
+
+        ``scans`` (M,) names the scan of each cluster when they come from several
+        scans (needed by extractors with ``neighbours``; None: one scan).
+        """
+        return self.extractor.transform(clusters, geometric, context, scans)
 
     def predict_proba(
         self, clusters: Sequence[Any], geometric: NDArray[np.float64] | None = None,
-        context: NDArray[np.float64] | None = None,
+        context: NDArray[np.float64] | None = None, scans: NDArray[Any] | None = None,
     ) -> NDArray[np.float64]:
         """Calibrated probabilities, shape (M, C)."""
         return self.calibrator.transform(
-            self.model.predict_proba(self.features(clusters, geometric, context)))
+            self.model.predict_proba(self.features(clusters, geometric, context, scans)))
 
     def save(self, path: str | Path) -> Path:
         """Write the model to ``path`` (``.safetensors``); returns the path."""

@@ -3,33 +3,37 @@
 ``train_default_models(out_dir, seed)`` (called by ``wheelsense train``) builds:
 
 * the wheelchair detector -- a compact random forest (100 trees of depth <= 16,
-  leaves of at least 8 samples) on the geometric features plus a 20x20 bearing-normalised
-  raster, isotonic-calibrated on the validation datasets;
+  leaves of at least :data:`SHIPPED_MIN_LEAF` samples) on the geometric, signed (chirality),
+  scan-neighbourhood (the other clusters of the scan within :data:`NEIGHBOUR_RADIUS`)
+  and scan columns (jump distances and beams passing through the cluster) plus a
+  20x20 bearing-normalised raster, isotonic-calibrated on the validation datasets;
 * the six-class orientation net -- the paper's ANN^Orientation (200 ReLU, L2) on
-  the geometric features plus a 16x16 bearing-normalised raster,
+  the geometric and signed features plus a 16x16 bearing-normalised raster of each
+  chair cluster merged with the other clusters of the same chair,
   temperature-calibrated; its confusion matrix on the validation datasets is
   stored in the model metadata for the tracker;
 * the leg detector (``target="leg"``) from ``../shared/data/leg_tracker`` when
-  the folder is there (:func:`perception.classifiers.legs.train_leg_detector`:
+  the folder is there and ``legs`` is true
+  (:func:`perception.classifiers.legs.train_leg_detector`:
   geometric + scan-context features, splits grouped by time block, threshold at
   the best F1 on validation data).
 
 The wheelchair segmenter is first chosen by :func:`tune_segmenter` on a TUNING
 split (a ``room_b`` run with its own seed, not part of any reported dataset);
 the same split gives the centre offset and spread of the detections
-(:func:`centre_statistics`).
+(:func:`centre_statistics`). It keeps returns up to 10 m.
 
-Data (:func:`wheelchair_training_data`): six rooms datasets and three corridor
-datasets (:class:`perception.datasets.DatasetConfig` with the tuned segmenter,
-seeds ``seed + TRAIN_ROOMS_SEEDS`` and ``seed + TRAIN_CORRIDOR_SEEDS``), each
-cluster also mirrored about its line of sight (:func:`mirror_clusters`). The
-calibrators and the orientation confusion are fitted on two VALIDATION datasets
+Data (:func:`wheelchair_training_data`): six rooms datasets, three hospital-corridor
+and three ward-corridor datasets with DROW-drawn crowds placed up to
+:data:`CORRIDOR_OBJECT_RANGE` (:func:`training_config`; seeds ``seed + TRAIN_*_SEEDS``),
+each scan also mirrored about the sensor's x axis (:func:`mirror_scan_clusters`). The
+calibrators and the orientation confusion are fitted on three VALIDATION datasets
 of fresh trials (``seed + VALIDATION_SEEDS``), not on out-of-fold predictions of
 the training trials: neighbouring frames of one trial are near copies, so a
 random split over clusters is optimistic. Seeds ``seed + 100`` (rooms),
 ``+ 200`` (corridor) and ``+ 300`` (0.5 deg) are left to the reports
-(``docs/detection_generalisation.md``). Datasets are generated or read from
-``data_cache/``.
+(``docs/detection_generalisation.md``), as is the scripted ``hospital_corridor``
+scene. Datasets are generated or read from ``data_cache/``.
 """
 
 from __future__ import annotations
@@ -60,11 +64,20 @@ __all__ = [
     "detection_labels",
     "orientation_subset",
     "mirror_clusters",
+    "mirror_scan_clusters",
+    "mirror_scan_columns",
     "mirror_alpha",
+    "scan_ids",
+    "NEIGHBOUR_RADIUS",
+    "SHIPPED_MIN_LEAF",
+    "SHIPPED_THRESHOLD",
     "TRAIN_ROOMS_SEEDS",
     "TRAIN_CORRIDOR_SEEDS",
     "VALIDATION_SEEDS",
     "wheelchair_training_data",
+    "training_config",
+    "TRAIN_WARD_SEEDS",
+    "CORRIDOR_OBJECT_RANGE",
     "validation_confusion",
     "confusion_table",
     "leg_dataset",
@@ -83,7 +96,28 @@ DATA_DIR = Path(__file__).resolve().parents[3] / "shared" / "data"
 #: Offsets 100, 200 and 300 are the reported fresh rooms, corridor and 0.5 deg sets.
 TRAIN_ROOMS_SEEDS = (0, 1, 2, 3, 4, 5)
 TRAIN_CORRIDOR_SEEDS = (1000, 1001, 1002)
-VALIDATION_SEEDS = {"rooms": 40, "corridor": 240}
+TRAIN_WARD_SEEDS = (1010, 1011, 1012)
+VALIDATION_SEEDS = {"rooms": 40, "corridor": 240, "ward": 250}
+
+#: Corridor objects are placed up to this range (m; 0.5 m inside the LMS200's 8 m), so that
+#: chairs beyond the 5 m of the first shipped segmenter are in the training data.
+CORRIDOR_OBJECT_RANGE = 8.0
+
+#: Smallest leaf of the shipped detector forest: on the 283k training clusters leaves of 8
+#: gave an 11.2 MB file and leaves of 16 8.2 MB for the same validation TPR / precision
+#: (85.5 % / 0.928 and 85.9 % / 0.922); 32 keeps the file to a few MB.
+SHIPPED_MIN_LEAF = 32
+
+#: Detection threshold of the shipped pipeline on the calibrated probability, chosen on the
+#: scripted CHOICE scenes ward_corridor seeds 1-2 and room_a / room_b seed 1: the best per-scan
+#: F1 (chairs hit within 0.75 m against false detections) among the thresholds 0.2-0.6 whose
+#: false detections do not exceed those of the previously shipped detector (79 on those scans):
+#: 0.4 (F1 0.799, 48 false; 0.3 gives F1 0.816 with 113). See docs/detection_generalisation.md.
+SHIPPED_THRESHOLD = 0.4
+
+#: Link distance between the clusters of one scan (m): about a wheelchair's half diagonal
+#: plus DBSCAN's gap, so the fragments of one chair are linked to its main cluster.
+NEIGHBOUR_RADIUS = 0.8
 
 #: Segmenter of the leg detector: no wall removal (a 12-point window of a leg arc at
 #: 0.35 deg is nearly straight), DBSCAN at leg_tracker's 0.13 m cluster distance.
@@ -91,17 +125,28 @@ LEG_SEGMENTER = {"eps": 0.13, "min_samples": 3, "remove_walls": False, "max_rang
 
 
 def default_detector_extractor() -> FeatureExtractor:
-    """Geometric features + 20x20 bearing-normalised raster (99 % extent quantile)."""
-    return FeatureExtractor(Rasteriser(20, rotate_to_bearing=True, extent_quantile=0.99), True)
+    """Geometric, signed, scan-neighbourhood and scan columns + 20x20 bearing-normalised raster.
+
+    The raster uses the 99 % extent quantile; the neighbourhood columns link clusters
+    within :data:`NEIGHBOUR_RADIUS`; the scan columns
+    (:func:`perception.features.scan_features`) need the cluster's scan. See
+    ``docs/detection_generalisation.md`` for the validation runs that chose them.
+    """
+    return FeatureExtractor(Rasteriser(20, rotate_to_bearing=True, extent_quantile=0.99), True,
+                            signed=True, neighbours=True, neighbour_radius=NEIGHBOUR_RADIUS,
+                            scan_columns=True)
 
 
 def default_orientation_extractor() -> FeatureExtractor:
-    """Geometric features + 16x16 bearing-normalised raster of the chair clusters.
+    """Geometric and signed features + 16x16 bearing-normalised raster of the chair clusters.
 
+    The orientation model reads whole chairs: each accepted cluster merged with the
+    accepted clusters linked to it (:func:`perception.features.merge_neighbours`).
     On the rooms data 16x16 scored as well as 24x24 and 32x32 (91 % on one
     split) at a fraction of the training time.
     """
-    return FeatureExtractor(Rasteriser(16, rotate_to_bearing=True, extent_quantile=1.0), True)
+    return FeatureExtractor(Rasteriser(16, rotate_to_bearing=True, extent_quantile=1.0), True,
+                            signed=True)
 
 
 def default_orientation_model(seed: int) -> OrientationMLP:
@@ -114,9 +159,8 @@ def default_forest(seed: int, min_samples_leaf: int = 2) -> RandomForestDetector
 
     Depth 16 keeps the evaluator to 16 numpy steps per scan; on the rooms data it
     scored within 0.1 % of unlimited depth (41 levels). The shipped detector,
-    trained on about 154k clusters, uses leaves of >= 8 samples: 5.6 MB of
-    arrays instead of 9.8 MB with leaves of 2, for 0.4 % less average precision
-    on the validation datasets (rooms 0.953 -> 0.949, corridor 0.931 -> 0.926).
+    trained on about 283k clusters, uses leaves of >= :data:`SHIPPED_MIN_LEAF` samples
+    to keep its file small (see ``docs/detection_generalisation.md``).
     """
     return RandomForestDetector(n_estimators=100, max_depth=16, min_samples_leaf=min_samples_leaf,
                                 random_state=seed, n_jobs=2)
@@ -133,11 +177,30 @@ def detection_labels(labels: NDArray[Any], target: str) -> NDArray[np.str_]:
     return np.where(np.asarray(labels) == target, target, "other").astype(str)
 
 
-def orientation_subset(ds: Any) -> tuple[list[NDArray[np.float64]], NDArray[np.str_]]:
-    """Wheelchair clusters with a six-class orientation, and their class names."""
-    idx = np.flatnonzero((np.asarray(ds.labels) == "wheelchair") & (np.asarray(ds.orient6) >= 0))
+def scan_ids(ds: Any) -> NDArray[np.int64]:
+    """One id per scan of a :class:`~perception.datasets.ClusterDataset`: ``trial * 100000 + frame``, (M,)."""
+    return np.asarray(ds.trial, dtype=np.int64) * 100_000 + np.asarray(ds.frame, dtype=np.int64)
+
+
+def orientation_subset(
+    ds: Any, merged: bool = False, radius: float = NEIGHBOUR_RADIUS,
+) -> tuple[list[NDArray[np.float64]], NDArray[np.str_]]:
+    """Wheelchair clusters with a six-class orientation, and their class names.
+
+    With ``merged`` each cluster is joined with the other clusters of the same
+    chair (same scan and object id) linked to it within ``radius``
+    (:func:`perception.features.merge_neighbours`): the input the orientation
+    model gets in the pipeline, with the true grouping instead of the detector's.
+    """
+    from perception.features import merge_neighbours
+
+    chair = np.asarray(ds.labels) == "wheelchair"
+    idx = np.flatnonzero(chair & (np.asarray(ds.orient6) >= 0))
     names = np.asarray(SIX_CLASS.labels)[np.asarray(ds.orient6)[idx]]
-    return [ds.points[i] for i in idx], names
+    if not merged:
+        return [ds.points[i] for i in idx], names
+    pts = merge_neighbours(ds.points, chair, scan_ids(ds), radius, np.asarray(ds.object_id))
+    return [pts[i] for i in idx], names
 
 
 def mirror_clusters(clusters: Sequence[Any]) -> list[NDArray[np.float64]]:
@@ -173,6 +236,30 @@ def mirror_clusters(clusters: Sequence[Any]) -> list[NDArray[np.float64]]:
     return out
 
 
+def mirror_scan_clusters(clusters: Sequence[Any]) -> list[NDArray[np.float64]]:
+    r"""Reflect whole scans about the sensor's x axis: :math:`(x, y) \to (x, -y)`, point order reversed.
+
+    Unlike :func:`mirror_clusters` one reflection serves every cluster of a scan,
+    so the distances between clusters (the scan-neighbourhood features) are kept.
+    In each cluster's bearing frame the two reflections agree (both are
+    :math:`v \to -v`), so bearing-normalised features and
+    :math:`\alpha \to -\alpha` (:func:`mirror_alpha`) are the same; the scanner's
+    field of view must be symmetric about x (the LMS200's is).
+
+    Parameters
+    ----------
+    clusters : sequence of (n_i, 2) arrays or Segments
+
+    Returns
+    -------
+    list of (n_i, 2) arrays
+    """
+    from perception.features import as_point_list
+
+    flip = np.array([1.0, -1.0])
+    return [np.ascontiguousarray((p * flip)[::-1]) for p in as_point_list(clusters)]
+
+
 def mirror_alpha(alpha: NDArray[np.float64]) -> NDArray[np.float64]:
     r"""Relative orientation of the mirrored chair: :math:`\alpha' = -\alpha` (NaN stays NaN).
 
@@ -184,15 +271,28 @@ def mirror_alpha(alpha: NDArray[np.float64]) -> NDArray[np.float64]:
     return -np.asarray(alpha, dtype=float)
 
 
+def mirror_scan_columns(context: NDArray[np.float64]) -> NDArray[np.float64]:
+    """:func:`~perception.features.scan_features` (N, 9) of the mirrored scan: before and after swap.
+
+    Reversing the beam order (:func:`mirror_scan_clusters`) exchanges each cluster's
+    two sides: jump, range step and beam gap "before" become "after" and back; the
+    through-beam columns describe the inside of the span and stay.
+    """
+    c = np.asarray(context, dtype=float)
+    return c[:, [1, 0, 3, 2, 5, 4, 6, 7, 8]]
+
+
 def wheelchair_training_data(
     seg_params: dict[str, Any], seed: int = 0, mirror: bool = True,
     data_cache: str | Path = "data_cache", progress: bool = False,
-) -> tuple[list[NDArray[np.float64]], NDArray[np.str_], NDArray[np.float64]]:
-    """Clusters, labels and relative orientations of the training datasets.
+) -> tuple[list[NDArray[np.float64]], NDArray[np.str_], NDArray[np.float64], NDArray[np.int64],
+           NDArray[np.int64], NDArray[np.float64]]:
+    """Clusters, labels, orientations, scan ids, object ids and scan columns of the training data.
 
-    The rooms datasets of seeds ``seed + TRAIN_ROOMS_SEEDS`` and the corridor
-    ones of ``seed + TRAIN_CORRIDOR_SEEDS``, followed by their mirror images
-    (:func:`mirror_clusters`, :func:`mirror_alpha`) when ``mirror``.
+    The rooms datasets of seeds ``seed + TRAIN_ROOMS_SEEDS``, the hospital-corridor
+    ones of ``seed + TRAIN_CORRIDOR_SEEDS`` and the ward-corridor ones of
+    ``seed + TRAIN_WARD_SEEDS`` (:func:`training_config`), followed by their mirror
+    images (:func:`mirror_scan_clusters`, :func:`mirror_alpha`) when ``mirror``.
 
     Returns
     -------
@@ -200,24 +300,51 @@ def wheelchair_training_data(
     labels : ndarray of str, shape (N,)
     alpha : ndarray, shape (N,)
         NaN for clusters that are not wheelchairs.
+    scans : ndarray of int, shape (N,)
+        Scan id, unique over datasets and mirror copies.
+    object_id : ndarray of int, shape (N,)
+    context : ndarray, shape (N, 9)
+        :func:`~perception.features.scan_features` of each cluster.
     """
-    from perception.datasets import DatasetConfig, load_or_generate
+    from perception.datasets import load_or_generate
 
     jobs = [("rooms", seed + s) for s in TRAIN_ROOMS_SEEDS]
     jobs += [("corridor", seed + s) for s in TRAIN_CORRIDOR_SEEDS]
+    jobs += [("ward", seed + s) for s in TRAIN_WARD_SEEDS]
     pts: list[NDArray[np.float64]] = []
-    labels, alpha = [], []
-    for scenario, s in jobs:
-        ds = load_or_generate(DatasetConfig(scenario=scenario, segmenter=seg_params), seed=s,
-                              cache_dir=data_cache, progress=progress)
+    labels, alpha, scans, ids, ctx = [], [], [], [], []
+    for k, (kind, s) in enumerate(jobs):
+        ds = load_or_generate(training_config(kind, seg_params), seed=s, cache_dir=data_cache,
+                              progress=progress)
         pts += [np.asarray(p, dtype=float) for p in ds.points]
         labels.append(np.asarray(ds.labels).astype(str))
         alpha.append(np.asarray(ds.alpha, dtype=float))
+        scans.append(scan_ids(ds) + k * 10**9)
+        ids.append(np.asarray(ds.object_id, dtype=np.int64))
+        ctx.append(np.asarray(ds.scan_context, dtype=float))
     lab, alp = np.concatenate(labels), np.concatenate(alpha)
+    sc, oid, cx = np.concatenate(scans), np.concatenate(ids), np.concatenate(ctx)
     if mirror:
-        pts += mirror_clusters(pts)
+        pts += mirror_scan_clusters(pts)
         lab, alp = np.concatenate([lab, lab]), np.concatenate([alp, mirror_alpha(alp)])
-    return pts, lab, alp
+        sc, oid = np.concatenate([sc, sc + len(jobs) * 10**9]), np.concatenate([oid, oid])
+        cx = np.concatenate([cx, mirror_scan_columns(cx)])
+    return pts, lab, alp, sc, oid, cx
+
+
+def training_config(kind: str, seg_params: dict[str, Any]) -> Any:
+    """The :class:`~perception.datasets.DatasetConfig` of a training or validation dataset.
+
+    ``kind``: ``"rooms"``, ``"corridor"`` (hospital corridor walls) or ``"ward"``
+    (ward corridor walls); corridor objects reach :data:`CORRIDOR_OBJECT_RANGE`.
+    """
+    from perception.datasets import DatasetConfig
+
+    if kind == "rooms":
+        return DatasetConfig(segmenter=seg_params)
+    scene = {"corridor": "hospital_corridor", "ward": "ward_corridor"}[kind]
+    return DatasetConfig(scenario="corridor", corridor_scene=scene, segmenter=seg_params,
+                         max_object_range=CORRIDOR_OBJECT_RANGE)
 
 
 def confusion_table(y_true: ArrayLike, y_pred: ArrayLike, labels: Sequence[str],
@@ -344,7 +471,7 @@ def segmentation_score(frames: Sequence[Any], segmenter: Segmenter, cls: str = "
 
 
 def tune_segmenter(
-    frames: Sequence[Any] | None = None, progress: bool = False
+    frames: Sequence[Any] | None = None, progress: bool = False, max_range: float = 10.0,
 ) -> tuple[dict[str, Any], list[tuple[dict[str, Any], float]]]:
     """Grid search of the segmenter on the tuning split, by :func:`segmentation_score`.
 
@@ -355,7 +482,9 @@ def tune_segmenter(
     Returns
     -------
     best : dict
-        Keyword arguments of :class:`Segmenter` (with ``max_range`` 5 m).
+        Keyword arguments of :class:`Segmenter` (with ``max_range``, 10 m by default: the
+        LMS200's 10 m mode; its 8 m default then keeps every return. The first shipped
+        detector kept 5 m, which lost every chair beyond it).
     table : list of (params, score)
     """
     from tqdm.auto import tqdm
@@ -366,7 +495,7 @@ def tune_segmenter(
         for ms in (2, 3):
             for walls, res in ((True, 0.01), (True, 0.02), (False, 0.01)):
                 grid.append({"eps": eps, "min_samples": ms, "remove_walls": walls,
-                             "line_residual": res, "max_range": 5.0})
+                             "line_residual": res, "max_range": max_range})
     table = [(g, segmentation_score(fr, Segmenter(**g))) for g in tqdm(grid, disable=not progress)]
     best = max(table, key=lambda t: t[1])[0]
     return best, table
@@ -416,21 +545,25 @@ def centre_statistics(frames: Sequence[Any], segmenter: Segmenter,
 def _fit_held_out(
     model: Any, extractor: FeatureExtractor, x: Sequence[Any], y: NDArray[np.str_],
     vx: Sequence[Any], vy: NDArray[np.str_], calibration: str,
+    scans: NDArray[np.int64] | None = None, vscans: NDArray[np.int64] | None = None,
+    context: NDArray[np.float64] | None = None, vcontext: NDArray[np.float64] | None = None,
 ) -> tuple[ClusterClassifier, NDArray[np.float64]]:
     """Fit extractor and model on ``x``; fit the calibrator on the held-out ``vx``.
 
+    ``scans`` / ``vscans`` are the scan ids of the clusters (scan-neighbourhood columns),
+    ``context`` / ``vcontext`` their scan columns.
     Returns the classifier and its calibrated probabilities on ``vx`` (N_v, C).
     """
     extractor.fit(list(x))
-    model.fit(extractor.transform(list(x)), y)
-    raw = model.predict_proba(extractor.transform(list(vx)))
+    model.fit(extractor.transform(list(x), context=context, scans=scans), y)
+    raw = model.predict_proba(extractor.transform(list(vx), context=vcontext, scans=vscans))
     calib = Calibrator(calibration).fit(raw, np.searchsorted(model.classes_, vy))
     return ClusterClassifier(extractor, model, calib), calib.transform(raw)
 
 
 def train_default_models(
     out_dir: str | Path | None = None, seed: int = 0, progress: bool = True,
-    data_cache: str | Path = "data_cache",
+    data_cache: str | Path = "data_cache", legs: bool = True,
 ) -> dict[str, Any]:
     """Train and save the default wheelchair (and, with the real data present, leg) detectors.
 
@@ -444,13 +577,16 @@ def train_default_models(
         tqdm bars.
     data_cache : str or Path
         Where the simulated datasets are cached.
+    legs : bool
+        Also retrain the leg detector when its data is there.
 
     Returns
     -------
     dict
         Summary metrics on the validation datasets (also stored in the model metadata).
     """
-    from perception.datasets import DatasetConfig, load_or_generate
+    from perception.datasets import load_or_generate
+    from perception.features import merge_neighbours
     from perception.pipeline import MODELS_DIR, LaserDetector
 
     out = Path(out_dir) if out_dir is not None else MODELS_DIR
@@ -459,23 +595,32 @@ def train_default_models(
     segmenter = Segmenter(**seg_params)
     offset, sigma = centre_statistics(frames, segmenter)
     seg_cfg = {k: seg_params[k] for k in sorted(seg_params)}
-    pts, lab, alp = wheelchair_training_data(seg_cfg, seed, True, data_cache, progress)
-    val = [load_or_generate(DatasetConfig(scenario=k, segmenter=seg_cfg), seed=seed + s,
-                            cache_dir=data_cache, progress=progress) for k, s in VALIDATION_SEEDS.items()]
+    pts, lab, alp, sc, oid, cx = wheelchair_training_data(seg_cfg, seed, True, data_cache, progress)
+    val = [load_or_generate(training_config(k, seg_cfg), seed=seed + s, cache_dir=data_cache,
+                            progress=progress) for k, s in VALIDATION_SEEDS.items()]
     vpts = [p for ds in val for p in ds.points]
+    vsc = np.concatenate([scan_ids(ds) + k * 10**9 for k, ds in enumerate(val)])
+    vcx = np.concatenate([np.asarray(ds.scan_context) for ds in val])
     vy = detection_labels(np.concatenate([np.asarray(ds.labels) for ds in val]), "wheelchair")
-    det, dprob = _fit_held_out(default_forest(seed, min_samples_leaf=8), default_detector_extractor(), pts,
-                               detection_labels(lab, "wheelchair"), vpts, vy, "isotonic")
+    det, dprob = _fit_held_out(default_forest(seed, min_samples_leaf=SHIPPED_MIN_LEAF),
+                               default_detector_extractor(), pts, detection_labels(lab, "wheelchair"),
+                               vpts, vy, "isotonic", sc, vsc, cx, vcx)
     hit = det.classes_[np.argmax(dprob, axis=1)]
     chair = lab == "wheelchair"
     k6 = np.full(lab.size, -1, dtype=np.int64)
     k6[chair] = SIX_CLASS.classify(alp[chair])
     keep = np.flatnonzero(k6 >= 0)
-    subsets = [orientation_subset(ds) for ds in val]
-    ovx = [p for c, _ in subsets for p in c]
-    ovy = np.concatenate([y for _, y in subsets])
+    # Training chairs are grouped by their true object; validation ones as the pipeline groups
+    # them, by the detector's accepted clusters.
+    merged = merge_neighbours(pts, chair, sc, NEIGHBOUR_RADIUS, oid)
+    v6 = np.concatenate([np.asarray(ds.orient6) for ds in val])
+    vchair = np.flatnonzero((vy == "wheelchair") & (v6 >= 0))
+    accepted = dprob[:, list(det.classes_).index("wheelchair")] >= SHIPPED_THRESHOLD
+    vmerged = merge_neighbours(vpts, accepted, vsc, NEIGHBOUR_RADIUS)
+    ovx = [vmerged[i] for i in vchair]
+    ovy = np.asarray(SIX_CLASS.labels)[v6[vchair]]
     ori, oprob = _fit_held_out(default_orientation_model(seed), default_orientation_extractor(),
-                               [pts[i] for i in keep], np.asarray(SIX_CLASS.labels)[k6[keep]],
+                               [merged[i] for i in keep], np.asarray(SIX_CLASS.labels)[k6[keep]],
                                ovx, ovy, "temperature")
     opred = ori.classes_[np.argmax(oprob, axis=1)]
     pos, acc = vy == "wheelchair", hit == "wheelchair"
@@ -487,20 +632,23 @@ def train_default_models(
         "detector_validation_precision": float(np.mean(pos[acc])) if acc.any() else 0.0,
         "orientation_validation_accuracy": float(np.mean(opred == ovy)),
     }
-    trained_on = (f"simulated rooms (seeds {[seed + s for s in TRAIN_ROOMS_SEEDS]}) and corridor "
-                  f"(seeds {[seed + s for s in TRAIN_CORRIDOR_SEEDS]}), DatasetConfig(segmenter=tuned), "
-                  "each cluster also mirrored about its line of sight")
+    trained_on = (f"simulated rooms (seeds {[seed + s for s in TRAIN_ROOMS_SEEDS]}), hospital corridor "
+                  f"(seeds {[seed + s for s in TRAIN_CORRIDOR_SEEDS]}) and ward corridor (seeds "
+                  f"{[seed + s for s in TRAIN_WARD_SEEDS]}; corridor objects up to "
+                  f"{CORRIDOR_OBJECT_RANGE} m), segmenter=tuned, each scan also mirrored about the x axis")
     validated_on = {k: seed + s for k, s in VALIDATION_SEEDS.items()}
     det.metadata = {"trained_on": trained_on, "validated_on": validated_on, "seed": seed,
                     "metrics": {k: v for k, v in summary.items() if k.startswith("detector")}}
     ori.metadata = {"trained_on": trained_on, "validated_on": validated_on, "seed": seed,
+                    "input": f"each accepted cluster merged with the accepted clusters within {NEIGHBOUR_RADIUS} m",
                     "validation_confusion": confusion_table(
                         ovy, opred, SIX_CLASS.labels,
                         f"held-out validation datasets {validated_on} (fresh trials)"),
                     "metrics": {k: v for k, v in summary.items() if k.startswith("orient")}}
-    LaserDetector(segmenter, det, ori, target="wheelchair", centre_offset=offset,
-                  centre_sigma=sigma).save(out, "wheelchair")
-    if (DATA_DIR / "leg_tracker" / "training_scans").is_dir():
+    LaserDetector(segmenter, det, ori, target="wheelchair", threshold=SHIPPED_THRESHOLD,
+                  centre_offset=offset, centre_sigma=sigma,
+                  merge_radius=NEIGHBOUR_RADIUS).save(out, "wheelchair")
+    if legs and (DATA_DIR / "leg_tracker" / "training_scans").is_dir():
         from perception.classifiers.legs import train_leg_detector
 
         lev = train_leg_detector(out, seed, progress=progress)

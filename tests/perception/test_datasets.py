@@ -106,8 +106,34 @@ def test_save_load_round_trip(small: ClusterDataset, tmp_path: Path) -> None:
     assert back.scanner == small.scanner and back.meta == small.meta
     for c in ClusterDataset._COLUMNS:
         np.testing.assert_array_equal(getattr(back, c), getattr(small, c))
+    np.testing.assert_array_equal(back.scan_context, small.scan_context)
     for a, b in zip(small.points, back.points, strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def test_scan_context_is_the_scan_features_of_each_frame(small: ClusterDataset) -> None:
+    # One row of scan_features per cluster, finite, within the documented ranges.
+    from perception.features import SCAN_FEATURE_NAMES
+
+    assert small.scan_context.shape == (len(small), len(SCAN_FEATURE_NAMES))
+    assert np.all(np.isfinite(small.scan_context))
+    sc = small.scan_context
+    # Shares of through beams lie in [0, 1); the depth is capped at 3 m.
+    assert np.all((sc[:, 7] >= 0) & (sc[:, 7] < 1)) and np.all(sc[:, 8] <= 3.0)
+    with pytest.raises(ValidationError, match="scan_context"):
+        ClusterDataset([np.zeros((3, 2))], np.array(["box"]), np.zeros(1), np.zeros(1, int),
+                       np.zeros(1, int), np.zeros(1), np.zeros(1, int), np.zeros(1, int),
+                       np.array(["s"]), "lms200", scan_context=np.zeros((1, 4)))
+
+
+def test_ward_corridor_puts_far_chairs_in_the_data() -> None:
+    cfg = DatasetConfig(scenario="corridor", corridor_scene="ward_corridor", max_object_range=8.0,
+                        n_trials=3, total_frames=30, segmenter={"eps": 0.5, "max_range": 10.0})
+    ds = generate_dataset(cfg, seed=1, progress=False)
+    assert set(ds.scenario.tolist()) == {"ward_corridor"}
+    # No object is placed beyond 7.5 m (0.5 m inside the LMS200's 8 m); a cluster's centroid
+    # (the near side of the object) lies within that range plus the object's half depth.
+    assert ds.ranges[ds.is_target()].max() < 7.5 + 0.6
 
 
 def test_wrong_format_version_and_bad_files(small: ClusterDataset, tmp_path: Path) -> None:
@@ -166,6 +192,10 @@ def test_bad_configs() -> None:
         DatasetConfig(scanner="lms999")
     with pytest.raises(ValidationError, match="frames_min"):
         DatasetConfig(frames_min=50, frames_max=10)
+    with pytest.raises(ValidationError, match="corridor_scene"):
+        DatasetConfig(corridor_scene="room_a")
+    with pytest.raises(ValidationError, match="max_object_range"):
+        DatasetConfig(max_object_range=0.5)
 
 
 def test_corridor_on_the_half_degree_scanner() -> None:

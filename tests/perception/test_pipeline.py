@@ -90,13 +90,34 @@ def test_detect_finds_the_ring_and_not_the_stick(detector: LaserDetector) -> Non
 
 
 def test_covariance_is_radial_and_tangential_sigma_plus_centroid_error(detector: LaserDetector) -> None:
-    from perception.segmentation import Segment
-
     pts = np.array([[2.0, -0.1], [2.0, 0.1]])  # on the x axis: radial = x, tangential = y
-    pos, cov = detector._measurement(Segment(pts, np.array([0, 1])))
+    pos, cov = detector._measurement(pts)
     np.testing.assert_allclose(pos, [2.0, 0.0])
     # scatter/n: y variance 0.01 / 2 = 0.005; plus diag(0.1^2, 0.05^2) = diag(0.01, 0.0025).
     np.testing.assert_allclose(cov, [[0.01, 0.0], [0.0, 0.0075]], atol=1e-12)
+
+
+def test_merge_radius_joins_linked_clusters_into_one_detection(detector: LaserDetector) -> None:
+    rng = np.random.default_rng(4)
+    # Two rings 0.9 m apart centre to centre: the facing halves (y in [-0.75, -0.15] and [0.15, 0.75])
+    # are 0.3 m apart, more than the segmenter's eps 0.2, so DBSCAN gives two clusters; each
+    # centroid lies about 0.6 m from the other ring's nearest point, within a 0.8 m link.
+    rings = [_ring(np.array([2.5, -0.45]), 0.3, 60, rng), _ring(np.array([2.5, 0.45]), 0.3, 60, rng)]
+    scan = _scan_of(rings)
+    apart = detector.detect(scan)
+    assert len(apart) == 2 and all(d.extras["n_clusters"] == 1 for d in apart)
+    merged = LaserDetector(detector.segmenter, detector.detector, detector.orientation_model,
+                           merge_radius=0.8)
+    (one,) = merged.detect(scan)
+    assert one.extras["n_clusters"] == 2
+    assert one.n_points == sum(d.n_points for d in apart)
+    assert one.class_probability == max(d.class_probability for d in apart)
+    # The merged position is the centroid of all points (offset 0): the point-weighted mean.
+    w = np.array([d.n_points for d in apart], dtype=float)
+    np.testing.assert_allclose(one.position, (w[:, None] * [d.position for d in apart]).sum(0) / w.sum())
+    assert np.all(np.diff(one.extras["beam_indices"]) > 0)
+    with pytest.raises(ValidationError, match="merge_radius"):
+        LaserDetector(detector.segmenter, detector.detector, None, merge_radius=-1.0)
 
 
 def test_empty_scans_give_no_detections(detector: LaserDetector) -> None:
@@ -128,6 +149,7 @@ def test_save_load_roundtrip(detector: LaserDetector, tmp_path: Path) -> None:
         np.testing.assert_array_equal(x.position, y.position)
         assert x.class_probability == y.class_probability
     np.testing.assert_array_equal(back.orientation_confusion, np.eye(6))
+    assert back.merge_radius == detector.merge_radius
     with pytest.raises(ModelFormatError, match="pipeline"):
         LaserDetector.load(tmp_path, "nothing")
     (tmp_path / "bad_pipeline.json").write_text('{"format_version": 99}')
