@@ -1,4 +1,4 @@
-r"""Track kinematics: constant velocity on preallocated arrays, or an IMM of two modes.
+r"""Track kinematics: one motion model in growable arrays, or an IMM of two modes.
 
 With one motion model (:class:`SingleModelKinematics`) the tracks are ``N`` Kalman
 filters on :math:`[x, y, v_x, v_y]` stored in arrays that grow by doubling, so a
@@ -6,17 +6,20 @@ birth writes rows instead of copying the whole state. They run the equations of
 :class:`~estimation.kalman.KalmanFilterBank` with the position measurement
 :math:`H = [I_2\;0]` written out: prediction
 
-.. math:: x \leftarrow F x, \qquad P \leftarrow \operatorname{sym}(F P F^\top + Q),
+.. math:: x \leftarrow F x, \qquad P \leftarrow \operatorname{sym}(F P F^\top) + Q,
 
-and, for the tracks with a detection only, the Joseph-form update with the 2x2
+computed for all tracks as one product of the flattened covariances with the
+symmetrised Kronecker product :math:`\tfrac12 (I + T)(F \otimes F)` (equal to the
+bank's two products up to rounding), and, for the tracks with a detection only, the
+Joseph-form update with the 2x2
 closed-form inverse of :math:`S = P_{xy} + R`,
 
 .. math::
     K = P H^\top S^{-1}, \quad x \leftarrow x + K (z - H x), \quad
     P \leftarrow \operatorname{sym}\bigl(L - (L H^\top - K R) K^\top\bigr), \quad L = P - K H P,
 
-(the bank's factorisation of :math:`(I - KH) P (I - KH)^\top + K R K^\top`), so both
-give the same numbers; the bank's input checks are skipped because the tracker
+(the bank's factorisation of :math:`(I - KH) P (I - KH)^\top + K R K^\top`, the same
+numbers); the bank's input checks are skipped because the tracker
 validates detections at its edge and feeds back its own, PSD-by-construction states.
 
 With two motion models (moving: constant velocity; stopped: near-stationary, on the
