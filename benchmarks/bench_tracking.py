@@ -788,9 +788,14 @@ def part_wheelchairs(write: bool, seed: int = 100) -> list[str]:
 
 
 def _corridor_truth(frame: object, min_beams: int = 3) -> tuple[list[int], np.ndarray, np.ndarray]:
-    """Wheelchairs hit by at least ``min_beams`` beams: ids, sensor-frame xy (n, 2), headings."""
-    own = np.bincount(frame.beam_owner[frame.beam_owner >= 0], minlength=1000)  # type: ignore[attr-defined]
-    objs = [o for o in frame.objects if o.cls == "wheelchair" and own[o.id] >= min_beams]  # type: ignore[attr-defined]
+    """Wheelchairs with at least ``min_beams`` valid returns: ids, sensor-frame xy (n, 2), headings.
+
+    Beams that hit a chair beyond the scanner's range return nothing and do not count
+    (:meth:`perception.simulation.world.SimFrame.returns_per_object`).
+    """
+    own = frame.returns_per_object()  # type: ignore[attr-defined]
+    objs = [o for o in frame.objects  # type: ignore[attr-defined]
+            if o.cls == "wheelchair" and o.id < own.size and own[o.id] >= min_beams]
     xy = np.array([[o.x, o.y] for o in objs]).reshape(-1, 2)
     return [o.id for o in objs], frame.to_sensor(xy), np.array([o.heading for o in objs])  # type: ignore[attr-defined]
 
@@ -803,14 +808,17 @@ def _frames(scenario: str, seed: int) -> list:
 
 
 def run_scene(
-    scenario: str, seed: int, source: str, wheelchair: ObjectClass | None = None
+    scenario: str, seed: int, source: str, wheelchair: ObjectClass | None = None,
+    report_coast: float | None = None,
 ) -> tuple[object, float, object]:
     """Track one simulated scene; CLEAR MOT with don't-cares, ms per scan, CLEAR MOT from the file.
 
     ``source``: ``"LaserDetector.default()"`` or ``"ground truth + noise"`` (visible
     wheelchairs, P_D 0.95, 0.05 m noise, the detector's measured orientation confusion,
     1 clutter point per scan). ``wheelchair``: the tracked class (default
-    ``ObjectClass.wheelchair`` with the detector's confusion matrix).
+    ``ObjectClass.wheelchair`` with the detector's confusion matrix). ``report_coast``:
+    score (and write) only the tracks updated within that many seconds
+    (``TrackReport.seen_within``); None scores every confirmed track, coasting ones too.
     """
     from estimation.metrics import ClearMotAccumulator
     from estimation.orientation import SIX_CLASS, relative_orientation
@@ -862,6 +870,8 @@ def run_scene(
         t0 = time.perf_counter()
         rep = tr.step(dets, f.stamp, f.odom_pose)
         t_track += time.perf_counter() - t0
+        if report_coast is not None:
+            rep = rep.seen_within(report_coast)
         keep = np.ones(len(rep), dtype=bool)
         if len(hidden) and len(rep):
             d_h = np.linalg.norm(rep.positions[:, None] - hidden_xy[None], axis=2).min(axis=1)
@@ -897,38 +907,87 @@ def _wheelchair_with(confirm: tuple[float, float] | None) -> ObjectClass:
     return ObjectClass.wheelchair(heading=heading, policy=policy)
 
 
+#: Scored tracks are those updated within this many seconds (``TrackReport.seen_within``),
+#: chosen by ``--part confirm`` on :data:`CONFIRM_SCENES` (never on the reported corridor).
+REPORT_COAST: float | None = 0.5
+
+#: Report windows ``--part confirm`` chooses from (None: every confirmed track, coasting too).
+REPORT_COAST_CHOICES: tuple[float | None, ...] = (None, 1.0, 0.5, 0.25, 0.0)
+
+
+def _tuning_sum(source: str, wheelchair: ObjectClass, report_coast: float | None) -> np.ndarray:
+    """(objects, misses, FP, ID switches) summed over :data:`CONFIRM_SCENES`."""
+    tot = np.zeros(4)
+    for scene, seed in CONFIRM_SCENES:
+        r, _, _ = run_scene(scene, seed, source, wheelchair, report_coast)
+        tot += (r.n_objects, r.n_misses, r.n_false_positives, r.n_switches)
+    return tot
+
+
 def part_confirm(write: bool) -> list[str]:
-    """Choose the score confirmation (SPRT alpha, minimum existence) on other scenes and seeds."""
+    """Choose the score confirmation (SPRT alpha, minimum existence), then the report window,
+    on other scenes and seeds; rule: the highest mean MOTA of the two detection sources."""
     settings: list[tuple[float, float] | None] = [None] + [
         (a, e) for a in (0.1, 0.01, 0.001) for e in (0.0, 0.9, 0.97)
     ]
+    sources = ("ground truth + noise", "LaserDetector.default()")
     lines = [
-        "## Choosing the score confirmation (tuning scenes, not the reported corridor)",
+        "## Choosing the score confirmation and the report window (tuning scenes, not the reported corridor)",
         "",
         "Command: `.venv/bin/python -m benchmarks.bench_tracking --part confirm --write`.",
         "Scenes and simulator seeds: " + ", ".join(f"{s} seed {k}" for s, k in CONFIRM_SCENES)
         + ". Summed over them (CLEAR MOT with the corridor's don't-care rule, 0.75 m); "
-        "SPRT threshold `ln((1 - beta) / alpha)` with beta = 0.1.",
+        "SPRT threshold `ln((1 - beta) / alpha)` with beta = 0.1. First the confirmation, scoring",
+        "every confirmed track:",
         "",
         "| confirmation | detections | MOTA | misses | FP | ID switches |",
         "|---|---|---|---|---|---|",
     ]
-    for source in ("ground truth + noise", "LaserDetector.default()"):
-        for st in settings:
-            tot = np.zeros(4)
-            for scene, seed in CONFIRM_SCENES:
-                r, _, _ = run_scene(scene, seed, source, _wheelchair_with(st))
-                tot += (r.n_objects, r.n_misses, r.n_false_positives, r.n_switches)
-            name = "3 of 4 only" if st is None else f"3 of 4, or SPRT alpha {st[0]:g} & existence >= {st[1]:g}"
-            mota = 1.0 - tot[1:].sum() / max(tot[0], 1.0)
-            lines.append(f"| {name} | {source} | {mota:.3f} | {int(tot[1])} | {int(tot[2])} | {int(tot[3])} |")
+
+    def mota(tot: np.ndarray) -> float:
+        return float(1.0 - tot[1:].sum() / max(tot[0], 1.0))
+
+    def name(st: tuple[float, float] | None) -> str:
+        return "3 of 4 only" if st is None else f"3 of 4, or SPRT alpha {st[0]:g} & existence >= {st[1]:g}"
+
+    mean_mota: dict[int, tuple[float, float]] = {}
+    for i, st in enumerate(settings):
+        got = []
+        for source in sources:
+            tot = _tuning_sum(source, _wheelchair_with(st), None)
+            got.append((mota(tot), tot[1]))
+            lines.append(f"| {name(st)} | {source} | {mota(tot):.3f} | {int(tot[1])} | {int(tot[2])} | "
+                         f"{int(tot[3])} |")
             print(lines[-1])
+        mean_mota[i] = (float(np.mean([g[0] for g in got])), -float(sum(g[1] for g in got)))
+    best = settings[max(mean_mota, key=lambda i: mean_mota[i])]
     lines += [
         "",
-        "Rule: the highest mean of the two sources' MOTA, ties to fewer misses. It picks SPRT",
-        "alpha = 0.1 with existence >= 0.97 (`ObjectClass.wheelchair()`'s default). Without the",
-        "existence condition the score alone confirms clutter that repeats; with 0.9 the",
-        "LaserDetector's confident false detections get confirmed too.",
+        f"Rule: the highest mean of the two sources' MOTA, ties to fewer misses: **{name(best)}**.",
+        "",
+        "Then the report window with that confirmation: only tracks updated by a detection within",
+        "the window are scored (`TrackReport.seen_within`); the tracker still keeps coasting tracks",
+        "alive for 1.5 s so it can re-acquire them.",
+        "",
+        "| scored tracks | detections | MOTA | misses | FP | ID switches |",
+        "|---|---|---|---|---|---|",
+    ]
+    coast_score: dict[float | None, float] = {}
+    for rc in REPORT_COAST_CHOICES:
+        got_m = []
+        for source in sources:
+            tot = _tuning_sum(source, _wheelchair_with(best), rc)
+            got_m.append(mota(tot))
+            label = "every confirmed track" if rc is None else f"updated within {rc:g} s"
+            lines.append(f"| {label} | {source} | {mota(tot):.3f} | {int(tot[1])} | {int(tot[2])} | "
+                         f"{int(tot[3])} |")
+            print(lines[-1])
+        coast_score[rc] = float(np.mean(got_m))
+    best_rc = max(REPORT_COAST_CHOICES, key=lambda rc: coast_score[rc])
+    lines += [
+        "",
+        f"Rule: the highest mean MOTA: **{'every confirmed track' if best_rc is None else f'{best_rc:g} s'}**"
+        f" (`REPORT_COAST` in this file is {REPORT_COAST}; the corridor run uses that constant).",
     ]
     if write:
         _write_section("confirm", lines)

@@ -43,10 +43,10 @@ __all__ = [
     "evaluate_detector",
 ]
 
-#: Ground truth counts as visible when at least this many beams hit the object ...
+#: Ground truth counts as visible when at least this many valid returns come from the object ...
 MIN_VISIBLE_BEAMS = 3
-#: ... and it is within this range of the sensor (m): the detector's segmentation range, the
-#: paper's "within 4 m" plus a margin.
+#: ... and it is within this range of the sensor (m): the paper's "within 4 m" plus a margin
+#: (the shipped detector segments returns up to 10 m; the demo scores the near field).
 MAX_EVAL_RANGE = 5.0
 
 
@@ -156,7 +156,7 @@ def _progress(iterable: Any, enabled: bool, **kw: Any) -> Any:
 
 
 def _visible_truth(frame: Any, classes: Sequence[str]) -> list[Any]:
-    counts = np.bincount(frame.beam_owner[frame.beam_owner >= 0]) if np.any(frame.beam_owner >= 0) else np.zeros(0)
+    counts = frame.returns_per_object()
     out = []
     x, y = frame.sensor_pose[:2]
     for o in frame.objects:

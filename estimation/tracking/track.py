@@ -7,15 +7,16 @@ those arrays, frozen, and builds a :class:`Track` only when one is asked for.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import overload
+from typing import Any, overload
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
-from estimation.errors import UnknownLabelError
+from estimation.errors import ShapeError, UnknownLabelError, ValidationError
 
 __all__ = ["Track", "TrackStatus", "TrackReport"]
 
@@ -122,6 +123,9 @@ _ARRAY_FIELDS = (
     "ids", "means", "covs", "scores", "existence", "age", "hits", "misses",
     "first_seen", "last_seen", "headings", "heading_spreads",
 )
+_TUPLE_FIELDS = (
+    "labels", "status", "heading_probs", "orientation_classes", "orientation_probs", "mode_probs",
+)
 
 
 def _ro(a: NDArray[np.generic]) -> NDArray[np.generic]:
@@ -206,6 +210,42 @@ class TrackReport(Sequence[Track]):
 
     def __len__(self) -> int:
         return int(self.ids.size)
+
+    def subset(self, keep: ArrayLike) -> TrackReport:
+        """The tracks where ``keep`` (bool, shape (N,)) is true, in the same order.
+
+        Raises
+        ------
+        ShapeError
+            ``keep`` is not a boolean array of shape (N,).
+        """
+        mask = np.asarray(keep)
+        if mask.dtype != np.bool_ or mask.shape != (len(self),):
+            raise ShapeError(f"keep: expected a boolean array of shape ({len(self)},), got "
+                             f"{mask.dtype} {mask.shape}")
+        idx = np.flatnonzero(mask)
+        fields: dict[str, Any] = {name: getattr(self, name)[idx] for name in _ARRAY_FIELDS}
+        for name in _TUPLE_FIELDS:
+            seq = getattr(self, name)
+            fields[name] = tuple(seq[k] for k in idx)
+        return dataclasses.replace(self, **fields)
+
+    def seen_within(self, seconds: float) -> TrackReport:
+        r"""The tracks last updated by a detection at most ``seconds`` ago:
+        :math:`t - t_{\mathrm{last\,seen}} \le` ``seconds`` (0: updated this scan).
+
+        A planner that wants only measured tracks, not coasting predictions, reports
+        ``report.seen_within(0.5)``; the tracker itself keeps coasting tracks alive
+        for their class's ``max_coast_time`` so they can be re-acquired.
+
+        Raises
+        ------
+        ValidationError
+            ``seconds`` is negative or NaN.
+        """
+        if not seconds >= 0.0:
+            raise ValidationError(f"seconds: expected a time >= 0, got {seconds}")
+        return self.subset(self.stamp - self.last_seen <= seconds)
 
     @overload
     def __getitem__(self, i: int) -> Track: ...

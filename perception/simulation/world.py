@@ -116,6 +116,19 @@ class SimFrame:
                 return o
         raise UnknownLabelError(f"obj_id: {obj_id} is not the id of an object in this frame")
 
+    def returns_per_object(self) -> NDArray[np.int64]:
+        r"""Number of *valid* returns of each object id, shape (max id + 1,).
+
+        :math:`n_i = |\{b : \mathrm{owner}_b = i \wedge \mathrm{valid}_b\}|`. A beam that
+        hits an object beyond the scanner's ``range_max`` (or is dropped by the noise
+        model) has an owner but no return, so an object the scanner cannot see counts 0.
+        Ids that own no valid beam, and ids above the largest owner, read 0 (index
+        with ``counts[i] if i < counts.size else 0``).
+        """
+        owner = np.asarray(self.beam_owner)
+        hit = owner[(owner >= 0) & np.asarray(self.scan.valid)]
+        return np.bincount(hit).astype(np.int64) if hit.size else np.zeros(0, dtype=np.int64)
+
     def to_sensor(self, xy: NDArray[np.float64]) -> NDArray[np.float64]:
         r"""World points (n, 2) in the sensor frame: :math:`R(-\psi_s)(p - s)`."""
         x, y, yaw = self.sensor_pose

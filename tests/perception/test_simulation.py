@@ -380,3 +380,19 @@ def test_the_documented_scenario_example_is_valid() -> None:
     assert sc.name == "room_a" and len(sc.objects) == 4 and len(sc.positions) == 2
     frames = Simulation(sc, rng=0).run(duration=1.0)
     assert {o.cls for o in frames[0].objects} >= {"table", "wheelchair", "person", "wall"}
+
+
+def test_returns_per_object_counts_valid_returns_only() -> None:
+    # Wall 0 at x = 2 m for y in [0.5, 10] (left); wall 1 at x = 12 m for y in [-10, -0.5]
+    # (right), beyond the LMS200's 8 m range. Wall 0 returns where tan(theta) >= 0.25
+    # (theta >= 14.04 deg) and 2 / cos(theta) <= 8 (theta <= 75.52 deg): the 1-deg beams
+    # 15, 16, ..., 75 deg, i.e. 61 returns. Wall 1 owns beams but returns nothing.
+    world = World([
+        WorldObject(0, make_model("wall", start=[2, 0.5], end=[2, 10]), Trajectory.static((0, 0, 0))),
+        WorldObject(1, make_model("wall", start=[12, -10], end=[12, -0.5]), Trajectory.static((0, 0, 0))),
+    ])
+    f = Simulation(world, lms200(), rng=0).frame(0.0)
+    assert np.count_nonzero(f.beam_owner == 1) > 0
+    counts = f.returns_per_object()
+    assert counts.size == 1 or counts[1] == 0
+    assert counts[0] == 61
