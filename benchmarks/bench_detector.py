@@ -76,6 +76,11 @@ def _scans(scanner_name: str, n: int) -> list[Any]:
 
 NOTES = """## Reading
 
+- The shipped detector reads scan-level features (the neighbouring clusters with the
+  geometric features of their union, the scan context and the beams through each
+  cluster, the signed terms) and keeps returns to 10 m, so it scores more clusters per
+  scan than the previous 5 m models; `--compare` puts the previous models (the files of
+  commit 11c3c7b, extracted with `git show`) in the same run for the ratio.
 - Compare the medians with the targets in the last column. Wall p99 includes
   preemption by other jobs on a shared machine; CPU p99 does not. CPU time can exceed wall time because
   `process_time` counts every thread of the process (library thread pools), not

@@ -45,6 +45,7 @@ __all__ = [
     "signed_features",
     "neighbour_links",
     "neighbour_features",
+    "geometric_and_neighbour_features",
     "merge_neighbours",
     "Rasteriser",
     "FeatureExtractor",
@@ -168,7 +169,8 @@ def geometric_features(clusters: Sequence[Any]) -> NDArray[np.float64]:
     - ``linearity`` :math:`n\lambda_2`, the residual sum of squares of the
       total-least-squares line;
     - ``circularity`` :math:`\sum(\|p_i - c\| - R)^2` and ``radius`` :math:`R` of the
-      algebraic (Kasa) circle fit :math:`\min \sum (x^2 + y^2 + Dx + Ey + F)^2`,
+      algebraic (Kasa) circle fit :math:`\min \sum (x^2 + y^2 + Dx + Ey + F)^2` (normal
+      equations solved in closed form),
       :math:`c = -(D, E)/2`, :math:`R = \sqrt{\|c\|^2 - F}` (capped at 10 m);
     - ``boundary_length`` :math:`\sum d_i`, ``boundary_regularity`` the standard
       deviation of the :math:`d_i`;
@@ -223,16 +225,21 @@ def geometric_features(clusters: Sequence[Any]) -> NDArray[np.float64]:
     ext_major = np.maximum.reduceat(a1, starts) - np.minimum.reduceat(a1, starts)
     ext_minor = np.maximum.reduceat(a2, starts) - np.minimum.reduceat(a2, starts)
     # Kasa circle fit in centred coordinates (better conditioned than raw metres).
+    # The normal equations are block-diagonal in centred coordinates,
+    # [[n sxx, n sxy, 0], [n sxy, n syy, 0], [0, 0, n]] (D, E, F) = rhs, so the 2x2 block is
+    # inverted in closed form. A singular block means collinear points, whose radius and
+    # circularity are replaced below (``flat``), so its solution is never used.
     z = r2
-    a_mat = np.empty((m, 3, 3))
-    a_mat[:, 0, 0], a_mat[:, 1, 1], a_mat[:, 2, 2] = nf * sxx, nf * syy, nf
-    a_mat[:, 0, 1] = a_mat[:, 1, 0] = nf * sxy
-    a_mat[:, 0, 2] = a_mat[:, 2, 0] = 0.0
-    a_mat[:, 1, 2] = a_mat[:, 2, 1] = 0.0
-    rhs = -np.column_stack((ssum(q[:, 0] * z), ssum(q[:, 1] * z), sq))
-    sol = np.einsum("mij,mj->mi", np.linalg.pinv(a_mat), rhs)
-    ccx, ccy = -0.5 * sol[:, 0], -0.5 * sol[:, 1]
-    radius = np.sqrt(np.maximum(ccx**2 + ccy**2 - sol[:, 2], 0.0))
+    r0, r1, r2s = -ssum(q[:, 0] * z), -ssum(q[:, 1] * z), -sq
+    a11, a12, a22 = nf * sxx, nf * sxy, nf * syy
+    det = a11 * a22 - a12**2
+    ok = det > 0
+    safe = np.where(ok, det, 1.0)
+    sol_d = np.where(ok, (a22 * r0 - a12 * r1) / safe, 0.0)
+    sol_e = np.where(ok, (a11 * r1 - a12 * r0) / safe, 0.0)
+    sol_f = r2s / nf
+    ccx, ccy = -0.5 * sol_d, -0.5 * sol_e
+    radius = np.sqrt(np.maximum(ccx**2 + ccy**2 - sol_f, 0.0))
     dist_c = np.hypot(q[:, 0] - ccx[seg], q[:, 1] - ccy[seg])
     circularity = ssum((dist_c - radius[seg]) ** 2)
     # Collinear points are a circle of infinite radius: report the cap and the line residual.
@@ -375,7 +382,9 @@ def scan_features(scan: Any, segments: Sequence[Any]) -> NDArray[np.float64]:
     sid = np.repeat(np.arange(m), span)
     idx = b0[sid] + np.arange(sid.size) - np.repeat(np.cumsum(span) - span, span)
     hole = owner[idx] != sid
-    rbar = np.array([float(np.mean(np.hypot(s.points[:, 0], s.points[:, 1]))) for s in segments])
+    p, _, _ = _concat([np.asarray(s.points, dtype=float) for s in segments])
+    rbar = np.bincount(np.repeat(np.arange(m), sizes), weights=np.hypot(p[:, 0], p[:, 1]),
+                       minlength=m) / sizes
     depth = np.where(valid[idx], np.minimum(ranges[idx] - rbar[sid], THROUGH_DEPTH_CAP), THROUGH_DEPTH_CAP)
     through = hole & (depth > 0.1)
     t = np.bincount(sid, weights=through.astype(float), minlength=m)
@@ -436,8 +445,10 @@ def neighbour_links(
             members.append(idx)
             links.append(np.ones((1, 1), dtype=bool))
             continue
-        p, starts, _ = _concat([pts[i] for i in idx])
-        cen = np.array([pts[i].mean(axis=0) for i in idx])
+        p, starts, n = _concat([pts[i] for i in idx])
+        own = np.repeat(np.arange(k), n)
+        cen = np.column_stack((np.bincount(own, weights=p[:, 0], minlength=k),
+                               np.bincount(own, weights=p[:, 1], minlength=k))) / n[:, None]
         dist = np.hypot(cen[:, None, 0] - p[None, :, 0], cen[:, None, 1] - p[None, :, 1])
         d = np.minimum.reduceat(dist, starts, axis=1)
         np.fill_diagonal(d, np.inf)
@@ -459,6 +470,7 @@ def _union(pts: list[NDArray[np.float64]], idx: NDArray[np.intp]) -> NDArray[np.
 
 def neighbour_features(
     clusters: Sequence[Any], scans: NDArray[Any] | None = None, radius: float = 0.8,
+    geometric: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float64]:
     r"""Scan-neighbourhood features of each cluster, shape (M, 17); :data:`NEIGHBOUR_FEATURE_NAMES`.
 
@@ -484,20 +496,47 @@ def neighbour_features(
         Scan id of each cluster (None: one scan).
     radius : float
         Link distance, metres.
+    geometric : ndarray, shape (M, 15), optional
+        :func:`geometric_features` of ``clusters`` if already computed: an unlinked
+        cluster's union is itself, so only the linked ones are computed again.
 
     Returns
     -------
     ndarray, shape (M, 17)
     """
+    return geometric_and_neighbour_features(clusters, scans, radius, geometric)[1]
+
+
+def geometric_and_neighbour_features(
+    clusters: Sequence[Any], scans: NDArray[Any] | None = None, radius: float = 0.8,
+    geometric: NDArray[np.float64] | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`geometric_features` (M, 15) and :func:`neighbour_features` (M, 17) together.
+
+    One :func:`geometric_features` pass covers the clusters and the unions of the
+    linked ones (its cost is mostly per call, not per cluster), unless ``geometric``
+    already holds the clusters' own features.
+    """
     pts = as_point_list(clusters)
     members, links, gap = neighbour_links(pts, scans, radius)
     count = np.zeros(len(pts))
-    unions: list[NDArray[np.float64]] = [pts[0]] * len(pts)
+    linked: list[int] = []
+    unions: list[NDArray[np.float64]] = []
     for idx, link in zip(members, links, strict=True):
         count[idx] = link.sum(axis=1) - 1
-        for r, i in enumerate(idx):
-            unions[i] = _union(pts, idx[link[r]])
-    return np.column_stack((gap, count, geometric_features(unions)))
+        for r in np.flatnonzero(count[idx] > 0):
+            linked.append(int(idx[r]))
+            unions.append(_union(pts, idx[link[r]]))
+    if geometric is None:
+        both = geometric_features(pts + unions)
+        own, union_geo = both[:len(pts)], both[len(pts):]
+    else:
+        own = np.asarray(geometric, dtype=float)
+        union_geo = geometric_features(unions) if unions else np.zeros((0, own.shape[1]))
+    geo = own.copy()
+    if linked:
+        geo[linked] = union_geo
+    return own, np.column_stack((gap, count, geo))
 
 
 def merge_neighbours(
@@ -730,15 +769,24 @@ class FeatureExtractor:
     def _dense_blocks(
         self, clusters: Sequence[Any], geometric: NDArray[np.float64] | None,
         context: NDArray[np.float64] | None, scans: NDArray[Any] | None,
+        neighbours: NDArray[np.float64] | None = None,
     ) -> list[NDArray[np.float32]]:
         parts = []
+        g, nb = geometric, neighbours
+        if self.neighbours and nb is None:
+            g, nb = geometric_and_neighbour_features(clusters, scans, self.neighbour_radius, g)
+        elif self.geometric and g is None:
+            g = geometric_features(clusters)
         if self.geometric:
-            g = geometric_features(clusters) if geometric is None else geometric
             parts.append(np.asarray(g, dtype=np.float32))
         if self.signed:
             parts.append(signed_features(clusters).astype(np.float32))
         if self.neighbours:
-            parts.append(neighbour_features(clusters, scans, self.neighbour_radius).astype(np.float32))
+            nb32 = np.asarray(nb, dtype=np.float32)
+            if nb32.shape != (len(clusters), len(NEIGHBOUR_FEATURE_NAMES)):
+                raise ShapeError(f"neighbours: expected shape ({len(clusters)}, {len(NEIGHBOUR_FEATURE_NAMES)}), "
+                                 f"got {nb32.shape}")
+            parts.append(nb32)
         if self.context or self.scan_columns:
             names = CONTEXT_FEATURE_NAMES if self.context else SCAN_FEATURE_NAMES
             if context is None:
@@ -752,6 +800,7 @@ class FeatureExtractor:
     def transform(
         self, clusters: Sequence[Any], geometric: NDArray[np.float64] | None = None,
         context: NDArray[np.float64] | None = None, scans: NDArray[Any] | None = None,
+        neighbours: NDArray[np.float64] | None = None,
     ) -> NDArray[np.float32]:
         """Dense feature matrix, shape (M, F), float32.
 
@@ -760,9 +809,10 @@ class FeatureExtractor:
         ``context`` holds the columns computed from the whole scan: (M, 6) scan-context
         columns when ``self.context``, (M, 9) :func:`scan_features` when ``self.scan_columns``.
         ``scans`` (M,) is the scan id of each cluster for the neighbourhood columns
-        (None: all clusters come from one scan, as in the pipeline).
+        (None: all clusters come from one scan, as in the pipeline); ``neighbours`` may
+        pass the (M, 17) :func:`neighbour_features`, already computed.
         """
-        parts = self._dense_blocks(clusters, geometric, context, scans)
+        parts = self._dense_blocks(clusters, geometric, context, scans, neighbours)
         if self.raster is not None:
             parts.append(self.raster.transform(clusters, flatten=True))
         return parts[0] if len(parts) == 1 else np.hstack(parts)

@@ -43,7 +43,12 @@ from estimation.errors import ModelFormatError, UnknownLabelError, ValidationErr
 from estimation.orientation import scheme as orientation_scheme_named
 from estimation.tracking.detection import Detection
 from perception.classifiers.model import ClusterClassifier
-from perception.features import geometric_features, neighbour_links, scan_features
+from perception.features import (
+    geometric_and_neighbour_features,
+    geometric_features,
+    neighbour_links,
+    scan_features,
+)
 from perception.scan import LaserScan
 from perception.segmentation import Segment, Segmenter
 
@@ -131,7 +136,7 @@ class LaserDetector:
 
     def score(
         self, segments: Sequence[Segment], geometric: NDArray[np.float64] | None = None,
-        context: NDArray[np.float64] | None = None,
+        context: NDArray[np.float64] | None = None, neighbours: NDArray[np.float64] | None = None,
     ) -> NDArray[np.float64]:
         """Calibrated target probability of each segment, shape (M,).
 
@@ -139,11 +144,14 @@ class LaserDetector:
         :func:`~perception.features.geometric_features` (shape (M, 15)); ``context``
         the scan-context columns (M, 6) that a detector with ``extractor.context`` needs
         (:func:`perception.classifiers.legs.scan_context_features`), or the (M, 9)
-        :func:`~perception.features.scan_features` of one with ``extractor.scan_columns``.
+        :func:`~perception.features.scan_features` of one with ``extractor.scan_columns``;
+        ``neighbours`` the (M, 17) :func:`~perception.features.neighbour_features` (computed
+        here when needed and not given).
         """
         if len(segments) == 0:
             return np.zeros(0)
-        return self.detector.predict_proba(segments, geometric, context)[:, self._target_col]
+        return self.detector.predict_proba(segments, geometric, context, None,
+                                           neighbours)[:, self._target_col]
 
     def orientation(
         self, segments: Sequence[Segment], geometric: NDArray[np.float64] | None = None
@@ -204,8 +212,14 @@ class LaserDetector:
         segs = self.segmenter.segment(scan)
         if not segs:
             return []
-        # Both models read the same geometric features: compute them once per scan.
-        geo = geometric_features(segs)
+        # Both models read the same geometric features: compute them once per scan (with the
+        # unions of linked clusters in the same pass when the detector reads neighbours).
+        ext = self.detector.extractor
+        nb = None
+        if ext.neighbours:
+            geo, nb = geometric_and_neighbour_features(segs, None, ext.neighbour_radius)
+        else:
+            geo = geometric_features(segs)
         ctx = None
         if self.detector.extractor.context:
             # Lazy: the leg module imports this one for saving detectors.
@@ -214,7 +228,7 @@ class LaserDetector:
             ctx = scan_context_features(scan, segs)
         elif self.detector.extractor.scan_columns:
             ctx = scan_features(scan, segs)
-        p = self.score(segs, geo, ctx)
+        p = self.score(segs, geo, ctx, nb)
         keep = np.flatnonzero(p >= self.threshold)
         if keep.size == 0:
             return []

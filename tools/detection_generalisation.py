@@ -8,7 +8,8 @@ Run: ``PYTHONPATH=. .venv/bin/python tools/detection_generalisation.py BEFORE_DI
    step uses -- rooms seed 100, corridor seed 200 (hospital-corridor walls, objects up
    to 8 m), rooms with the LMS200 at 0.5 deg seed 300 -- each segmented with the model
    folder's own segmenter (a 5 m segmenter never sees the far chairs, so its
-   cluster-level TPR does not count them: the second table does);
+   cluster-level TPR does not count them: the second table does; the "within 5 m"
+   rows score the after models on the clusters within 5 m only, the before models' range);
 2. scan-level, on the scripted scenes ``hospital_corridor`` (the report scene) and
    ``ward_corridor``, seeds 0 and 1: per-scan hit rate of the visible chairs by range
    band (:func:`perception.classifiers.evaluation.range_hit_rates`) and false
@@ -53,26 +54,29 @@ def main(before: Path, after: Path, cache: str = "data_cache") -> None:
     """Print the cluster-level and the scan-level tables."""
     from perception.simulation import Simulation, load_scenario
 
-    folders = (("before", before), ("after", after))
+    folders = (("before", before), ("after", after), ("after, clusters within 5 m", after))
     print("| models | test set | TPR @ 0.5 | precision @ 0.5 | TPR @ precision >= 0.97 | orientation | combined |")
     print("|---|---|---|---|---|---|---|")
     for name, folder in folders:
         shipped = json.loads((folder / "wheelchair_pipeline.json").read_text())["segmenter"]
         seg = {k: shipped[k] for k in ("eps", "line_residual", "max_range", "min_samples", "remove_walls")}
         det = LaserDetector.load(folder, "wheelchair")
+        # The 5 m rows score the after models on the range the before models' segmenter kept.
+        within = 5.0 if "5 m" in name else None
         for label, (kind, extra, seed) in SETS.items():
             ds = load_or_generate(_config(kind, extra, seg), seed=seed, cache_dir=cache, progress=False)
-            r = _transfer(det.detector, det.orientation_model, ds)
+            r = _transfer(det.detector, det.orientation_model, ds, within=within)
             col = list(det.detector.classes_).index("wheelchair")
             p = det.detector.predict_proba(ds.points, context=np.asarray(ds.scan_context),
                                            scans=scan_ids(ds))[:, col]
-            t97 = tpr_at_precision(np.asarray(ds.labels) == "wheelchair", p)
+            near = np.asarray(ds.ranges) <= (within if within is not None else np.inf)
+            t97 = tpr_at_precision(np.asarray(ds.labels)[near] == "wheelchair", p[near])
             print(f"| {name} | {label} | {r['tpr']:.1%} | {r['precision']:.3f} | {t97:.1%} | "
                   f"{r['orientation']:.1%} | {r['combined']:.1%} |", flush=True)
     print()
     frames = {sc: Simulation(load_scenario(sc[0]), rng=sc[1]).run() for sc in SCENES}
     head = None
-    for name, folder in folders:
+    for name, folder in folders[:2]:
         det = LaserDetector.load(folder, "wheelchair")
         for (scene, seed), fr in frames.items():
             r = range_hit_rates(det, fr)

@@ -71,21 +71,24 @@ class ClusterClassifier:
     def features(
         self, clusters: Sequence[Any], geometric: NDArray[np.float64] | None = None,
         context: NDArray[np.float64] | None = None, scans: NDArray[Any] | None = None,
+        neighbours: NDArray[np.float64] | None = None,
     ) -> NDArray[np.float32]:
         """Feature matrix of ``clusters``, shape (M, F) (see :meth:`FeatureExtractor.transform`).
 
         ``scans`` (M,) names the scan of each cluster when they come from several
-        scans (needed by extractors with ``neighbours``; None: one scan).
+        scans (needed by extractors with ``neighbours``; None: one scan);
+        ``neighbours`` may pass those columns already computed.
         """
-        return self.extractor.transform(clusters, geometric, context, scans)
+        return self.extractor.transform(clusters, geometric, context, scans, neighbours)
 
     def predict_proba(
         self, clusters: Sequence[Any], geometric: NDArray[np.float64] | None = None,
         context: NDArray[np.float64] | None = None, scans: NDArray[Any] | None = None,
+        neighbours: NDArray[np.float64] | None = None,
     ) -> NDArray[np.float64]:
         """Calibrated probabilities, shape (M, C)."""
         return self.calibrator.transform(
-            self.model.predict_proba(self.features(clusters, geometric, context, scans)))
+            self.model.predict_proba(self.features(clusters, geometric, context, scans, neighbours)))
 
     def save(self, path: str | Path) -> Path:
         """Write the model to ``path`` (``.safetensors``); returns the path."""

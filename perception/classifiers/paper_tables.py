@@ -112,7 +112,7 @@ def _roc_png(curves: dict[str, tuple[np.ndarray, np.ndarray]], path: Path, title
     import matplotlib.pyplot as plt
     from sklearn.metrics import roc_auc_score, roc_curve
 
-    fig, ax = plt.subplots(figsize=(5, 4.5))
+    fig, ax = plt.subplots(figsize=(6, 4.5))
     for name, (y, s) in curves.items():
         fpr, tpr, _ = roc_curve(y, s)
         ax.plot(fpr, tpr, label=f"{name} (AUC {roc_auc_score(y, s):.4f})")
@@ -120,9 +120,9 @@ def _roc_png(curves: dict[str, tuple[np.ndarray, np.ndarray]], path: Path, title
     ax.set_xlabel("false positive rate")
     ax.set_ylabel("true positive rate")
     ax.set_title(title)
-    ax.legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    # Below the axes: the model names are long and would cover the curves.
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14))
+    fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
 
 
@@ -151,25 +151,29 @@ def _reliability_png(curves: dict[str, tuple[np.ndarray, np.ndarray]], path: Pat
 
 
 def _transfer(det: ClusterClassifier, ori: ClusterClassifier, ds: Any,
-              threshold: float = 0.5) -> dict[str, float]:
+              threshold: float = 0.5, within: float | None = None) -> dict[str, float]:
     """Detection TPR/precision, orientation accuracy and both, for models trained elsewhere.
 
     As in the pipeline: the detector sees every cluster of each scan; the orientation
     model sees each wheelchair cluster merged with the clusters the detector accepted
     within :data:`~perception.classifiers.train.NEIGHBOUR_RADIUS` (when its extractor
-    is the shipped one; the cluster alone otherwise).
+    is the shipped one; the cluster alone otherwise). With ``within`` only clusters whose
+    centroid range is at most ``within`` metres are scored (all are still featurised).
     """
+    keep = (np.ones(len(ds), dtype=bool) if within is None
+            else np.asarray(ds.ranges) <= within)
     y = np.asarray(ds.labels) == "wheelchair"
     sc = scan_ids(ds)
     p = det.predict_proba(ds.points, context=np.asarray(ds.scan_context), scans=sc)[
         :, list(det.classes_).index("wheelchair")]
     pred = p >= threshold
-    idx = np.flatnonzero(y & (np.asarray(ds.orient6) >= 0))
+    idx = np.flatnonzero(y & (np.asarray(ds.orient6) >= 0) & keep)
     oy = np.asarray(SIX_CLASS.labels)[np.asarray(ds.orient6)[idx]]
     merged = det.extractor.neighbours and ori.extractor.signed
     pts = merge_neighbours(ds.points, pred, sc, NEIGHBOUR_RADIUS) if merged else ds.points
     op = ori.classes_[np.argmax(ori.predict_proba([pts[i] for i in idx]), axis=1)]
     both = pred[idx] & (op == oy)
+    y, pred = y[keep], pred[keep]
     return {"n": float(y.size), "n_wheelchairs": float(y.sum()),
             "tpr": float(np.mean(pred[y])), "precision": float(np.mean(y[pred])),
             "orientation": float(np.mean(op == oy)), "combined": float(np.mean(both))}

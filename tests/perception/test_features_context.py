@@ -19,6 +19,8 @@ from perception.features import (
     SIGNED_FEATURE_NAMES,
     FeatureExtractor,
     Rasteriser,
+    geometric_and_neighbour_features,
+    geometric_features,
     merge_neighbours,
     neighbour_features,
     neighbour_links,
@@ -83,6 +85,19 @@ def test_neighbour_features_link_the_close_clusters_only() -> None:
     assert nb[2, NB["union_n_points"]] == 2 and nb[2, NB["union_width"]] == pytest.approx(0.2)
     # At 0.4 m nothing is linked.
     np.testing.assert_array_equal(neighbour_features([A, B, C], radius=0.4)[:, NB["nb_clusters"]], [0, 0, 0])
+
+
+def test_one_pass_over_clusters_and_unions_equals_the_separate_features() -> None:
+    g, nb = geometric_and_neighbour_features([A, B, C])
+    np.testing.assert_allclose(g, geometric_features([A, B, C]))
+    np.testing.assert_allclose(nb, neighbour_features([A, B, C]))
+    # Given the clusters' own features, only the unions are computed; the result is the same.
+    _, nb2 = geometric_and_neighbour_features([A, B, C], geometric=g)
+    np.testing.assert_allclose(nb2, nb)
+    fe = FeatureExtractor(None, True, neighbours=True)
+    np.testing.assert_allclose(fe.transform([A, B, C], neighbours=nb), fe.transform([A, B, C]), atol=1e-6)
+    with pytest.raises(ShapeError, match="neighbours"):
+        fe.transform([A, B, C], neighbours=np.zeros((3, 4)))
 
 
 def test_clusters_of_different_scans_are_never_linked() -> None:
