@@ -890,7 +890,9 @@ CONFIRM_SCENES = (("ward_corridor", 1), ("ward_corridor", 2), ("room_a", 1), ("r
 """Scenes and seeds the score confirmation is chosen on (never the reported corridor run)."""
 
 
-def _wheelchair_with(confirm: tuple[float, float] | None) -> ObjectClass:
+def _wheelchair_with(confirm: tuple[float, float] | None, merge: float | None | str = "default") -> ObjectClass:
+    """``ObjectClass.wheelchair`` with the detector's confusion, the given score confirmation
+    (None: 3 of 4 only) and ``merge_distance`` (``"default"``: the class's own)."""
     from estimation.tracking import HeadingModel, sprt_threshold
     from perception.pipeline import LaserDetector
 
@@ -904,15 +906,20 @@ def _wheelchair_with(confirm: tuple[float, float] | None) -> ObjectClass:
         policy = dataclasses.replace(
             base.policy, confirm_score=sprt_threshold(alpha, 0.1), confirm_min_existence=min_existence
         )
+    if merge != "default":
+        policy = dataclasses.replace(policy, merge_distance=merge)
     return ObjectClass.wheelchair(heading=heading, policy=policy)
 
 
 #: Scored tracks are those updated within this many seconds (``TrackReport.seen_within``),
 #: chosen by ``--part confirm`` on :data:`CONFIRM_SCENES` (never on the reported corridor).
-REPORT_COAST: float | None = 0.5
+REPORT_COAST: float | None = None
 
 #: Report windows ``--part confirm`` chooses from (None: every confirmed track, coasting too).
 REPORT_COAST_CHOICES: tuple[float | None, ...] = (None, 1.0, 0.5, 0.25, 0.0)
+
+#: Duplicate-track distances ``--part confirm`` chooses from (None: never merge).
+MERGE_CHOICES: tuple[float | None, ...] = (None, 0.3, 0.5)
 
 
 def _tuning_sum(source: str, wheelchair: ObjectClass, report_coast: float | None) -> np.ndarray:
@@ -988,6 +995,30 @@ def part_confirm(write: bool) -> list[str]:
         "",
         f"Rule: the highest mean MOTA: **{'every confirmed track' if best_rc is None else f'{best_rc:g} s'}**"
         f" (`REPORT_COAST` in this file is {REPORT_COAST}; the corridor run uses that constant).",
+        "",
+        "Last, duplicate tracks: two confirmed wheelchair tracks closer than `merge_distance` are",
+        "one chair tracked twice and the younger is deleted (`ManagementPolicy.merge_distance`; two",
+        "real chairs, about 0.65 m wide, cannot have centres much closer than that):",
+        "",
+        "| merge_distance | detections | MOTA | misses | FP | ID switches |",
+        "|---|---|---|---|---|---|",
+    ]
+    merge_score: dict[float | None, float] = {}
+    for md in MERGE_CHOICES:
+        got_m = []
+        for source in sources:
+            tot = _tuning_sum(source, _wheelchair_with(best, md), best_rc)
+            got_m.append(mota(tot))
+            lines.append(f"| {'never' if md is None else f'{md:g} m'} | {source} | {mota(tot):.3f} | "
+                         f"{int(tot[1])} | {int(tot[2])} | {int(tot[3])} |")
+            print(lines[-1])
+        merge_score[md] = float(np.mean(got_m))
+    best_md = max(MERGE_CHOICES, key=lambda md: merge_score[md])  # ties: the first, i.e. never
+    lines += [
+        "",
+        f"Rule: the highest mean MOTA: **{'never' if best_md is None else f'{best_md:g} m'}** "
+        "(`ObjectClass.wheelchair()`'s default `merge_distance` is "
+        f"{ObjectClass.wheelchair().policy.merge_distance}).",
     ]
     if write:
         _write_section("confirm", lines)
@@ -996,52 +1027,75 @@ def part_confirm(write: bool) -> list[str]:
 
 def part_corridor(write: bool, seed: int = 0) -> list[str]:
     """MOTA on the simulator's hospital corridor: with the shipped LaserDetector, and with
-    detections synthesised from the simulator's ground truth (see :func:`run_scene`)."""
+    detections synthesised from the simulator's ground truth (see :func:`run_scene`), scoring
+    the tracks :data:`REPORT_COAST` selects and, for comparison, those updated within 0.5 s."""
     frames = _frames("hospital_corridor", seed)
+    ranges = np.concatenate([np.hypot(*_corridor_truth(f)[1].T) for f in frames] + [np.zeros(0)])
+    sources = ("LaserDetector.default()", "ground truth + noise")
+    # The chosen window first, then a 0.5 s window for comparison (scored, never chosen here).
+    windows: tuple[float | None, ...] = tuple(dict.fromkeys((REPORT_COAST, 0.5)))
     results = {}
     from_file = {}
-    for source in ("LaserDetector.default()", "ground truth + noise"):
-        r, ms, ff = run_scene("hospital_corridor", seed, source)
-        results[source] = (r, ms)
-        from_file[source] = ff
+    for source in sources:
+        for rc in windows:
+            r, ms, ff = run_scene("hospital_corridor", seed, source, report_coast=rc)
+            results[source, rc] = (r, ms)
+            from_file[source, rc] = ff
+    # Not chosen (the tuning scenes have no duplicate tracks): what the opt-in merge does here.
+    merged = {source: run_scene("hospital_corridor", seed, source, _wheelchair_with((0.1, 0.9), 0.3),
+                                REPORT_COAST)[0] for source in sources}
+
+    def scored(rc: float | None) -> str:
+        return "every confirmed track" if rc is None else f"updated within {rc:g} s"
+
+    bands = ", ".join(f"{int(np.sum((ranges >= lo) & (ranges < hi)))} at {lo}-{hi} m"
+                      for lo, hi in ((0, 3), (3, 5), (5, 7), (7, 10)))
     lines = [
         "## Simulated hospital corridor: CLEAR MOT",
         "",
         "Command: `.venv/bin/python -m benchmarks.bench_tracking --part corridor --write`.",
         f"`perception.simulation` scenario `hospital_corridor` ({len(frames)} scans, 60 s, the robot",
-        "drives and stops, odometry with noise is the sensor pose). Ground truth: wheelchairs hit",
-        "by at least 3 beams in this scan, in the sensor frame; a track nearer a chair hidden now",
-        "but seen within the last 1.5 s (the coasting time) is not scored (a don't-care, so a",
-        "track coasting through an occlusion is not a false positive); threshold 0.75 m.",
+        "drives and stops, odometry with noise is the sensor pose, an LMS200 with 8 m range). Ground",
+        "truth: wheelchairs with at least 3 valid returns in this scan, in the sensor frame",
+        f"({ranges.size} chair-scans: {bands}); a track nearer a chair hidden now but seen within",
+        "the last 1.5 s (the coasting time) is not scored (a don't-care, so a track coasting",
+        "through an occlusion is not a false positive); threshold 0.75 m. The tracker's settings",
+        "(score confirmation, report window) were chosen on other scenes (`--part confirm`).",
         "",
-        "| detections | MOTA | MOTP (m) | matches | misses | FP | ID switches | tracker ms/scan |",
-        "|---|---|---|---|---|---|---|---|",
+        "| detections | scored tracks | MOTA | MOTP (m) | matches | misses | FP | ID switches | tracker ms/scan |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
-    for source, (r, ms) in results.items():
-        lines.append(f"| {source} | {r.mota:.3f} | {r.motp:.3f} | {r.n_matches} | {r.n_misses} | "
+    for (source, rc), (r, ms) in results.items():
+        lines.append(f"| {source} | {scored(rc)} | {r.mota:.3f} | {r.motp:.3f} | {r.n_matches} | {r.n_misses} | "
                      f"{r.n_false_positives} | {r.n_switches} | {ms:.2f} |")
     lines += [
         "",
-        "The same runs written as JSON-lines track files (`TrackWriter`) and scored from the",
-        "files with `score_tracks_jsonl` against the visible chairs only (no don't-care, so",
-        "coasting through occlusions counts as false positives):",
+        "With the opt-in duplicate merging (`ManagementPolicy(merge_distance=0.3)`, not chosen: it",
+        "changed nothing on the tuning scenes), same scored tracks as the first row of each source:",
         "",
-        "| detections | MOTA | misses | FP | ID switches |",
-        "|---|---|---|---|---|",
+        "| detections | MOTA | matches | misses | FP | ID switches |",
+        "|---|---|---|---|---|---|",
     ]
-    lines += [f"| {src} | {r.mota:.3f} | {r.n_misses} | {r.n_false_positives} | {r.n_switches} |"
-              for src, r in from_file.items()]
-    r_det = results["LaserDetector.default()"][0]
+    lines += [f"| {src} | {r.mota:.3f} | {r.n_matches} | {r.n_misses} | {r.n_false_positives} | {r.n_switches} |"
+              for src, r in merged.items()]
+    lines += [
+        "",
+        "The same runs written as JSON-lines track files (`TrackWriter`, the scored tracks only) and",
+        "scored from the files with `score_tracks_jsonl` against the visible chairs only (no",
+        "don't-care, so coasting through occlusions counts as false positives):",
+        "",
+        "| detections | scored tracks | MOTA | misses | FP | ID switches |",
+        "|---|---|---|---|---|---|",
+    ]
+    lines += [f"| {src} | {scored(rc)} | {r.mota:.3f} | {r.n_misses} | {r.n_false_positives} | {r.n_switches} |"
+              for (src, rc), r in from_file.items()]
+    r_det = results["LaserDetector.default()", REPORT_COAST][0]
     lines += [
         "",
         f"With the shipped detector the tracker matched {r_det.n_matches} of {r_det.n_objects} "
-        "visible chair-scans: the detector finds few of this scenario's wheelchairs (see its own",
-        "page), and a track needs 3 detections in 4 scans, or 2 with a high score and class",
-        "probability. The second row isolates the tracker from the detector: its misses are",
-        "mostly the scan of each birth and the one after it when the score confirmation does",
-        "not fire. `ObjectClass.wheelchair()`'s score confirmation (SPRT alpha = beta = 0.1,",
-        "existence >= 0.97) was chosen on other scenes (`--part confirm`), not on this run; with",
-        "3 of 4 only, this row was MOTA 0.883 (20 misses, 1 FP, 5 ID switches).",
+        "visible chair-scans (see the",
+        "detector's range bands in `docs/detection_generalisation.md`). The ground-truth row isolates",
+        "the tracker from the detector.",
     ]
     if write:
         _write_section("corridor", lines)

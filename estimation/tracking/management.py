@@ -65,6 +65,12 @@ class ManagementPolicy:
         None (default): M of N only.
     confirm_min_existence : float
         Existence probability a track needs for the score confirmation.
+    merge_distance : float, optional
+        Metres. Two confirmed tracks of the class whose position means are closer than
+        this are one object tracked twice (e.g. a coasting track and the one born
+        when its prediction drifted off the gate): the younger (later first detection,
+        then larger id) is deleted. Set it below the smallest centre distance two real
+        objects of the class can have. None (default): never.
     """
 
     confirm_m: int = 3
@@ -75,6 +81,7 @@ class ManagementPolicy:
     max_births_per_scan: int = 500
     confirm_score: float | None = None
     confirm_min_existence: float = 0.0
+    merge_distance: float | None = None
 
     def __post_init__(self) -> None:
         if not 1 <= self.confirm_m <= self.confirm_n <= 62:
@@ -94,6 +101,8 @@ class ManagementPolicy:
             raise ValidationError(
                 f"confirm_min_existence: expected a value in [0, 1], got {self.confirm_min_existence}"
             )
+        if self.merge_distance is not None and not self.merge_distance > 0:
+            raise ValidationError(f"merge_distance: expected metres > 0 or None, got {self.merge_distance}")
         if self.max_births_per_scan < 0:
             raise ValidationError(
                 f"max_births_per_scan: expected an integer >= 0, got {self.max_births_per_scan}"
@@ -117,6 +126,41 @@ class ManagementPolicy:
         if self.confirm_score is not None and score is not None and existence is not None:
             ok |= (score >= self.confirm_score) & (existence >= self.confirm_min_existence)
         return ok
+
+    def duplicates(self, positions: Array, first_seen: Array, ids: NDArray[np.int64]) -> NDArray[np.bool_]:
+        r"""Which of N confirmed tracks (positions (N, 2)) duplicate an older one.
+
+        Track :math:`j` is a duplicate when some track :math:`i` with
+        :math:`\|p_i - p_j\| <` ``merge_distance`` is older:
+        :math:`(t^{first}_i, \mathrm{id}_i) < (t^{first}_j, \mathrm{id}_j)`. Only pairs
+        of tracks that are both kept count, taken oldest first, so of three tracks on
+        one object the oldest survives. All False when ``merge_distance`` is None.
+        """
+        n = positions.shape[0]
+        out = np.zeros(n, dtype=bool)
+        if self.merge_distance is None or n < 2:
+            return out
+        if n <= 64:
+            d = np.hypot(positions[:, None, 0] - positions[None, :, 0], positions[:, None, 1] - positions[None, :, 1])
+            pairs = np.argwhere(np.triu(d < self.merge_distance, 1))
+        else:
+            from scipy.spatial import cKDTree
+
+            pairs = cKDTree(positions).query_pairs(self.merge_distance, output_type="ndarray")
+        if pairs.size == 0:
+            return out
+        order = np.lexsort((ids, first_seen))  # oldest first
+        rank = np.empty(n, dtype=np.int64)
+        rank[order] = np.arange(n)
+        for i in order:  # few pairs: only tracks that nearly coincide
+            if out[i]:
+                continue
+            mine = pairs[(pairs[:, 0] == i) | (pairs[:, 1] == i)]
+            for a, b in mine:
+                other = b if a == i else a
+                if rank[other] > rank[i]:
+                    out[other] = True
+        return out
 
     def hopeless(self, history: NDArray[np.int64], age: NDArray[np.int64]) -> NDArray[np.bool_]:
         """Tentative tracks that cannot reach ``M`` hits within their first ``N`` scans."""

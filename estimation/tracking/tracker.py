@@ -126,19 +126,20 @@ class ObjectClass:
         r"""Wheelchairs: IMM of CV (q = 0.3) and near-stationary (tau 0.2 s), 72-bin heading
         filter; tracks start only from detections with class probability >= 0.5, are
         confirmed by 3 of 4 hits or as soon as their score passes the SPRT threshold
-        :math:`\ln(0.9 / 0.1)` with existence >= 0.97, and die when their position
-        spread passes 0.5 m."""
+        :math:`\ln(0.9 / 0.1)` with existence >= 0.9, and die when their position
+        spread passes 0.5 m. Duplicate-track merging (``merge_distance``) is off: it made
+        no difference on the tuning scenes (``bench_tracking --part confirm``)."""
         kw.setdefault("motion", ConstantVelocity(0.3))
         kw.setdefault("stationary", NearlyStationary(tau=0.2, velocity_std=0.05))
         kw.setdefault("initial_velocity_std", 0.8)
         # A coasting track must not grow a gate wide enough to live on clutter.
         # Confirmed also early by the score (SPRT, alpha = beta = 0.1) when the class
-        # probabilities agree (existence >= 0.97): the best mean MOTA over synthetic and
+        # probabilities agree (existence >= 0.9): the best mean MOTA over synthetic and
         # LaserDetector detections on the room_a / room_b / ward_corridor scenes
         # (bench_tracking --part confirm), not on the reported corridor run.
         kw.setdefault("policy", ManagementPolicy(
             max_position_std=0.5, min_birth_probability=0.5,
-            confirm_score=sprt_threshold(0.1, 0.1), confirm_min_existence=0.97,
+            confirm_score=sprt_threshold(0.1, 0.1), confirm_min_existence=0.9,
         ))
         return cls("wheelchair", heading=heading or HeadingModel(), **kw)  # type: ignore[arg-type]
 
@@ -738,6 +739,12 @@ class Tracker:
         if tr.n and float(np.maximum.reduce(a + d)) * (1.0 + 1e-9) >= pol.max_position_std**2:
             pos_std = np.sqrt(0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + b * b))  # 2x2 lambda_max
             dead |= pos_std > pol.max_position_std
+        if pol.merge_distance is not None:
+            live = np.flatnonzero((status == _CONFIRMED) & ~dead)
+            if live.size > 1:
+                mean, _ = tr.kin.combined()
+                dup = pol.duplicates(mean[live, :2], tr.first_seen[live], tr.ids[live])
+                dead[live[dup]] = True
         if np.count_nonzero(dead):
             was_confirmed = dead & (status == _CONFIRMED)
             self._deleted.extend(tr.ids[was_confirmed].tolist())
