@@ -1041,6 +1041,15 @@ def part_corridor(write: bool, seed: int = 0) -> list[str]:
             r, ms, ff = run_scene("hospital_corridor", seed, source, report_coast=rc)
             results[source, rc] = (r, ms)
             from_file[source, rc] = ff
+    # The same scenario on other simulator seeds, for the spread of a single 60 s run.
+    other_seeds = (1, 2)
+    others = {}
+    for source in sources:
+        tot = np.zeros(4)
+        for sd in other_seeds:
+            r, _, _ = run_scene("hospital_corridor", sd, source, report_coast=REPORT_COAST)
+            tot += (r.n_objects, r.n_misses, r.n_false_positives, r.n_switches)
+        others[source] = tot
     # Not chosen (the tuning scenes have no duplicate tracks): what the opt-in merge does here.
     merged = {source: run_scene("hospital_corridor", seed, source, _wheelchair_with((0.1, 0.9), 0.3),
                                 REPORT_COAST)[0] for source in sources}
@@ -1068,6 +1077,15 @@ def part_corridor(write: bool, seed: int = 0) -> list[str]:
     for (source, rc), (r, ms) in results.items():
         lines.append(f"| {source} | {scored(rc)} | {r.mota:.3f} | {r.motp:.3f} | {r.n_matches} | {r.n_misses} | "
                      f"{r.n_false_positives} | {r.n_switches} | {ms:.2f} |")
+    lines += [
+        "",
+        f"The same scenario with simulator seeds {', '.join(map(str, other_seeds))} (summed; same settings):",
+        "",
+        "| detections | chair-scans | MOTA | misses | FP | ID switches |",
+        "|---|---|---|---|---|---|",
+    ]
+    lines += [f"| {src} | {int(t[0])} | {1.0 - t[1:].sum() / max(t[0], 1.0):.3f} | {int(t[1])} | {int(t[2])} | "
+              f"{int(t[3])} |" for src, t in others.items()]
     lines += [
         "",
         "With the opt-in duplicate merging (`ManagementPolicy(merge_distance=0.3)`, not chosen: it",
