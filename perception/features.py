@@ -195,7 +195,11 @@ def geometric_features(clusters: Sequence[Any]) -> NDArray[np.float64]:
     -------
     ndarray, shape (M, 15)
     """
-    pts = as_point_list(clusters)
+    return _geometric(as_point_list(clusters))
+
+
+def _geometric(pts: list[NDArray[np.float64]]) -> NDArray[np.float64]:
+    """:func:`geometric_features` of clusters already checked by :func:`as_point_list`."""
     p, starts, n = _concat(pts)
     m = n.size
     nf = n.astype(float)
@@ -431,10 +435,20 @@ def neighbour_links(
     gap : ndarray, shape (M,)
         :math:`\min_{j \ne i} d_{ij}`, capped at :data:`NEIGHBOUR_GAP_CAP`.
     """
+    _check_radius(radius)
+    pts = as_point_list(clusters)
+    return _links(pts, _scan_ids(scans, len(pts)), radius)
+
+
+def _check_radius(radius: float) -> None:
     if not (np.isfinite(radius) and radius > 0):
         raise ValidationError(f"radius: expected a positive finite distance, got {radius}")
-    pts = as_point_list(clusters)
-    sid = _scan_ids(scans, len(pts))
+
+
+def _links(
+    pts: list[NDArray[np.float64]], sid: NDArray[np.intp], radius: float,
+) -> tuple[list[NDArray[np.intp]], list[NDArray[np.bool_]], NDArray[np.float64]]:
+    """:func:`neighbour_links` of checked clusters with dense scan ids ``sid``."""
     gap = np.full(len(pts), NEIGHBOUR_GAP_CAP)
     order = np.argsort(sid, kind="stable")
     bounds = np.flatnonzero(np.diff(sid[order])) + 1
@@ -518,7 +532,17 @@ def geometric_and_neighbour_features(
     already holds the clusters' own features.
     """
     pts = as_point_list(clusters)
-    members, links, gap = neighbour_links(pts, scans, radius)
+    _check_radius(radius)
+    own, nb, _, _ = _geometric_and_neighbours(pts, _scan_ids(scans, len(pts)), radius, geometric)
+    return own, nb
+
+
+def _geometric_and_neighbours(
+    pts: list[NDArray[np.float64]], sid: NDArray[np.intp], radius: float,
+    geometric: NDArray[np.float64] | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], list[NDArray[np.intp]], list[NDArray[np.bool_]]]:
+    """:func:`geometric_and_neighbour_features` of checked clusters, with the links of :func:`_links`."""
+    members, links, gap = _links(pts, sid, radius)
     count = np.zeros(len(pts))
     linked: list[int] = []
     unions: list[NDArray[np.float64]] = []
@@ -528,15 +552,15 @@ def geometric_and_neighbour_features(
             linked.append(int(idx[r]))
             unions.append(_union(pts, idx[link[r]]))
     if geometric is None:
-        both = geometric_features(pts + unions)
+        both = _geometric(pts + unions)
         own, union_geo = both[:len(pts)], both[len(pts):]
     else:
         own = np.asarray(geometric, dtype=float)
-        union_geo = geometric_features(unions) if unions else np.zeros((0, own.shape[1]))
+        union_geo = _geometric(unions) if unions else np.zeros((0, own.shape[1]))
     geo = own.copy()
     if linked:
         geo[linked] = union_geo
-    return own, np.column_stack((gap, count, geo))
+    return own, np.column_stack((gap, count, geo)), members, links
 
 
 def merge_neighbours(
@@ -570,7 +594,8 @@ def merge_neighbours(
     same = None if ids is None else np.asarray(ids)
     if same is not None and same.shape != (len(pts),):
         raise ShapeError(f"ids: expected shape ({len(pts)},), got {same.shape}")
-    members, links, _ = neighbour_links(pts, scans, radius)
+    _check_radius(radius)
+    members, links, _ = _links(pts, _scan_ids(scans, len(pts)), radius)
     out = list(pts)
     for idx, link in zip(members, links, strict=True):
         for r, i in enumerate(idx):

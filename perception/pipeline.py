@@ -44,8 +44,8 @@ from estimation.orientation import scheme as orientation_scheme_named
 from estimation.tracking.detection import Detection
 from perception.classifiers.model import ClusterClassifier
 from perception.features import (
-    geometric_and_neighbour_features,
-    geometric_features,
+    _geometric,
+    _geometric_and_neighbours,
     neighbour_links,
     scan_features,
 )
@@ -177,14 +177,24 @@ class LaserDetector:
         cov = scatter / p.shape[0] + rot @ np.diag([sr**2, st**2]) @ rot.T
         return pos, 0.5 * (cov + cov.T)
 
-    def _groups(self, chosen: list[Segment]) -> list[NDArray[np.intp]]:
-        """Indices into ``chosen`` of each detection: linked clusters together (``merge_radius``)."""
+    def _groups(
+        self, chosen: list[Segment], link: NDArray[np.bool_] | None = None,
+    ) -> list[NDArray[np.intp]]:
+        """Indices into ``chosen`` of each detection: linked clusters together (``merge_radius``).
+
+        ``link`` may pass the (K, K) :func:`~perception.features.neighbour_links` matrix of
+        ``chosen`` at ``merge_radius``, already computed.
+        """
         if self.merge_radius <= 0 or len(chosen) == 1:
+            return [np.array([k]) for k in range(len(chosen))]
+        if link is None:
+            _, (link,), _ = neighbour_links(chosen, None, self.merge_radius)
+        # Without any link every cluster is its own component (the usual scan): no graph search.
+        if np.count_nonzero(link) == link.shape[0]:
             return [np.array([k]) for k in range(len(chosen))]
         from scipy.sparse import csr_matrix
         from scipy.sparse.csgraph import connected_components
 
-        _, (link,), _ = neighbour_links(chosen, None, self.merge_radius)
         n, comp = connected_components(csr_matrix(link), directed=False)
         return [np.flatnonzero(comp == c) for c in range(n)]
 
@@ -213,38 +223,46 @@ class LaserDetector:
         if not segs:
             return []
         # Both models read the same geometric features: compute them once per scan (with the
-        # unions of linked clusters in the same pass when the detector reads neighbours).
+        # unions of linked clusters in the same pass when the detector reads neighbours). The
+        # segmenter's points are already checked, so the feature kernels skip validation.
         ext = self.detector.extractor
+        pts = [s.points for s in segs]
         nb = None
+        scan_link = None
         if ext.neighbours:
-            geo, nb = geometric_and_neighbour_features(segs, None, ext.neighbour_radius)
+            geo, nb, _, (scan_link,) = _geometric_and_neighbours(
+                pts, np.zeros(len(pts), dtype=np.intp), ext.neighbour_radius)
         else:
-            geo = geometric_features(segs)
+            geo = _geometric(pts)
         ctx = None
-        if self.detector.extractor.context:
+        if ext.context:
             # Lazy: the leg module imports this one for saving detectors.
             from perception.classifiers.legs import scan_context_features
 
             ctx = scan_context_features(scan, segs)
-        elif self.detector.extractor.scan_columns:
+        elif ext.scan_columns:
             ctx = scan_features(scan, segs)
         p = self.score(segs, geo, ctx, nb)
         keep = np.flatnonzero(p >= self.threshold)
         if keep.size == 0:
             return []
         chosen = [segs[i] for i in keep]
-        groups = self._groups(chosen)
+        # The links of a pair do not depend on the other clusters, so the chosen clusters'
+        # links at the same radius are a block of the scan's.
+        sub = (scan_link[np.ix_(keep, keep)] if scan_link is not None
+               and self.merge_radius == ext.neighbour_radius else None)
+        groups = self._groups(chosen, sub)
         if len(groups) == len(chosen):
             parts: list[Segment] = chosen
             part_geo = geo[keep]
         else:
             parts = []
             for g in groups:
-                pts = np.concatenate([chosen[k].points for k in g])
+                pts_g = np.concatenate([chosen[k].points for k in g])
                 beams = np.concatenate([chosen[k].beam_indices for k in g])
                 order = np.argsort(beams, kind="stable")
-                parts.append(Segment._trusted(pts[order], beams[order]))
-            part_geo = geometric_features(parts)
+                parts.append(Segment._trusted(pts_g[order], beams[order]))
+            part_geo = _geometric([q.points for q in parts])
         orient = (self.orientation(parts, part_geo) if self.orientation_model is not None
                   else None)
         out = []
