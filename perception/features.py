@@ -370,31 +370,70 @@ def scan_features(scan: Any, segments: Sequence[Any]) -> NDArray[np.float64]:
     -------
     ndarray, shape (M, 9)
     """
-    from perception.classifiers.legs import scan_context_features
+    from perception.scan import LaserScan
 
-    ctx = scan_context_features(scan, segments)
+    if not isinstance(scan, LaserScan):
+        raise ValidationError(f"scan: expected a LaserScan, got {type(scan).__name__}")
+    if len(segments) == 0:
+        return np.zeros((0, len(SCAN_FEATURE_NAMES)))
+    return _scan_columns(scan, np.asarray(scan.valid), scan.cartesian(), segments)
+
+
+def _scan_columns(
+    scan: Any, valid: NDArray[np.bool_], xy: NDArray[np.float64], segments: Sequence[Any],
+) -> NDArray[np.float64]:
+    """:func:`scan_features` of the clusters of ``scan``, given its valid mask and ``xy`` = cartesian().
+
+    The six context columns follow :func:`perception.classifiers.legs.scan_context_features`
+    term by term (same operations, so the same floats) without its per-cluster loops.
+    """
+    from perception.classifiers.legs import _MAX_GAP, _OPEN_DISTANCE
+
     m = len(segments)
+    beams_all = np.concatenate([np.asarray(s.beam_indices) for s in segments])
+    sizes = np.fromiter((s.beam_indices.shape[0] for s in segments), dtype=np.intp, count=m)
+    starts = np.concatenate(([0], np.cumsum(sizes)[:-1])).astype(np.intp)
+    b0 = np.minimum.reduceat(beams_all, starts).astype(np.int64)
+    b1 = np.maximum.reduceat(beams_all, starts).astype(np.int64)
+    vidx = np.flatnonzero(valid)
+    if vidx.size == 0 or b1.max() >= valid.size or b0.min() < 0:
+        raise ShapeError(f"segments: expected beam indices of valid beams in [0, {valid.size}), got "
+                         f"[{int(b0.min())}, {int(b1.max())}]")
+    # Context columns: the valid neighbour beam on each side of [b0, b1].
+    rng_v = np.hypot(xy[:, 0], xy[:, 1])
+    inc = abs(float(scan.angle_increment))
+    i0 = np.searchsorted(vidx, b0)
+    i1 = np.searchsorted(vidx, b1)
+    ib = np.maximum(i0 - 1, 0)
+    ia = np.minimum(i1 + 1, vidx.size - 1)
+    gap_b = np.where(i0 > 0, (b0 - vidx[ib]) * inc, np.inf)
+    gap_a = np.where(i1 + 1 < vidx.size, (vidx[ia] - b1) * inc, np.inf)
+    open_b = gap_b > _MAX_GAP + 1e-3 * inc
+    open_a = gap_a > _MAX_GAP + 1e-3 * inc
+    d = _OPEN_DISTANCE
+    jb, ja = xy[ib] - xy[i0], xy[ia] - xy[i1]
+    # sqrt of the sum of squares is what np.linalg.norm(axis=1) computes for two columns.
+    jump_b = np.where(open_b, d, np.minimum(np.sqrt(jb[:, 0] * jb[:, 0] + jb[:, 1] * jb[:, 1]), d))
+    jump_a = np.where(open_a, d, np.minimum(np.sqrt(ja[:, 0] * ja[:, 0] + ja[:, 1] * ja[:, 1]), d))
+    step_b = np.where(open_b, d, np.clip(rng_v[ib] - rng_v[i0], -d, d))
+    step_a = np.where(open_a, d, np.clip(rng_v[ia] - rng_v[i1], -d, d))
+    # Through beams: every beam of every span at once, cluster k covering b0[k] .. b1[k].
     ranges = np.asarray(scan.ranges, dtype=float)
-    valid = np.asarray(scan.valid)
-    beams = [np.asarray(s.beam_indices) for s in segments]
-    sizes = np.array([b.size for b in beams])
-    b0 = np.array([int(b.min()) for b in beams])
-    span = np.array([int(b.max()) for b in beams]) - b0 + 1
+    span = b1 - b0 + 1
     owner = np.full(ranges.size, -1, dtype=np.intp)
-    owner[np.concatenate(beams)] = np.repeat(np.arange(m), sizes)
-    # Every beam of every span at once: cluster k contributes b0[k] .. b0[k] + span[k] - 1.
+    seg = np.repeat(np.arange(m), sizes)
+    owner[beams_all] = seg
     sid = np.repeat(np.arange(m), span)
     idx = b0[sid] + np.arange(sid.size) - np.repeat(np.cumsum(span) - span, span)
     hole = owner[idx] != sid
     p, _, _ = _concat([np.asarray(s.points, dtype=float) for s in segments])
-    rbar = np.bincount(np.repeat(np.arange(m), sizes), weights=np.hypot(p[:, 0], p[:, 1]),
-                       minlength=m) / sizes
+    rbar = np.bincount(seg, weights=np.hypot(p[:, 0], p[:, 1]), minlength=m) / sizes
     depth = np.where(valid[idx], np.minimum(ranges[idx] - rbar[sid], THROUGH_DEPTH_CAP), THROUGH_DEPTH_CAP)
     through = hole & (depth > 0.1)
     t = np.bincount(sid, weights=through.astype(float), minlength=m)
     dsum = np.bincount(sid, weights=np.where(through, depth, 0.0), minlength=m)
-    out = np.column_stack((t, t / span, dsum / np.maximum(t, 1.0)))
-    return np.column_stack((ctx, out))
+    return np.column_stack((jump_b, jump_a, step_b, step_a, np.minimum(gap_b, _MAX_GAP),
+                            np.minimum(gap_a, _MAX_GAP), t, t / span, dsum / np.maximum(t, 1.0)))
 
 
 def _scan_ids(scans: NDArray[Any] | None, m: int) -> NDArray[np.intp]:

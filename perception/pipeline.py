@@ -46,8 +46,8 @@ from perception.classifiers.model import ClusterClassifier
 from perception.features import (
     _geometric,
     _geometric_and_neighbours,
+    _scan_columns,
     neighbour_links,
-    scan_features,
 )
 from perception.scan import LaserScan
 from perception.segmentation import Segment, Segmenter
@@ -219,7 +219,12 @@ class LaserDetector:
         ValidationError
             If ``scan`` is not a :class:`LaserScan`.
         """
-        segs = self.segmenter.segment(scan)
+        if not isinstance(scan, LaserScan):
+            raise ValidationError(f"scan: expected a LaserScan, got {type(scan).__name__}")
+        # The valid mask and the points serve the segmenter and the scan columns alike.
+        valid = scan.valid
+        xy = scan.cartesian()
+        segs = self.segmenter.segment_points(xy, np.flatnonzero(valid))
         if not segs:
             return []
         # Both models read the same geometric features: compute them once per scan (with the
@@ -241,7 +246,7 @@ class LaserDetector:
 
             ctx = scan_context_features(scan, segs)
         elif ext.scan_columns:
-            ctx = scan_features(scan, segs)
+            ctx = _scan_columns(scan, valid, xy, segs)
         p = self.score(segs, geo, ctx, nb)
         keep = np.flatnonzero(p >= self.threshold)
         if keep.size == 0:

@@ -24,6 +24,7 @@ see ``docs/detection.md``).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -302,6 +303,42 @@ def jump_distance(points: ArrayLike, threshold: float, min_points: int = 1) -> N
     return new[raw]
 
 
+def _segments(
+    p: NDArray[np.float64], b: NDArray[Any], labels: NDArray[np.int64], min_points: int,
+) -> list[Segment]:
+    """Clusters of ``labels`` with at least ``min_points`` points, ordered by their first point.
+
+    All clusters are gathered with one permutation (clusters by first point, points in
+    their order within each), so a scan costs one fancy index rather than one per cluster;
+    each Segment holds read-only views of that one copy. ``p`` must be finite (checked by
+    the caller) and ``b`` increasing along the points, as a scan's beams are.
+    """
+    if labels.size == 0 or labels.max() < 0:
+        return []
+    noise = labels < 0
+    lab = np.where(noise, labels.max() + 1, labels)
+    size = np.bincount(lab)
+    if noise.any():
+        size[-1] = 0
+    # First point of each cluster: clusters are reported in that order.
+    first = np.full(size.size, labels.size, dtype=np.intp)
+    np.minimum.at(first, lab, np.arange(labels.size))
+    kept = np.flatnonzero(size >= min_points)
+    if kept.size == 0:
+        return []
+    kept = kept[np.argsort(first[kept], kind="stable")]
+    rank = np.full(size.size, -1, dtype=np.intp)
+    rank[kept] = np.arange(kept.size)
+    key = rank[lab]
+    inside = np.flatnonzero(key >= 0)
+    perm = inside[np.argsort(key[inside], kind="stable")]
+    pts = p[perm]
+    beams = b[perm].astype(np.int64)
+    ends = np.cumsum(size[kept])
+    return [Segment._trusted(pts[s:e], beams[s:e])
+            for s, e in zip(np.concatenate(([0], ends[:-1])).tolist(), ends.tolist(), strict=True)]
+
+
 @dataclass(frozen=True)
 class Segmenter:
     r"""Scan to clusters: optional line removal, then DBSCAN (or jump distance).
@@ -376,17 +413,7 @@ class Segmenter:
             labels = dbscan(p, self.eps, self.min_samples)
         else:
             labels = jump_distance(p, self.eps)
-        out: list[Segment] = []
-        order = np.argsort(labels, kind="stable")
-        sl = labels[order]
-        bounds = np.flatnonzero(np.diff(sl)) + 1
-        for idx in np.split(order, bounds):
-            if labels[idx[0]] < 0 or idx.size < self.min_points:
-                continue
-            # p is finite (checked above) and fancy indexing copies, so skip re-validation.
-            out.append(Segment._trusted(p[idx], b[idx].astype(np.int64)))
-        out.sort(key=lambda s: int(s.beam_indices[0]))
-        return out
+        return _segments(p, b, labels, self.min_points)
 
     def segment(self, scan: LaserScan) -> list[Segment]:
         """Segment one scan; a scan without valid returns gives an empty list.
