@@ -198,6 +198,11 @@ def geometric_features(clusters: Sequence[Any]) -> NDArray[np.float64]:
     return _geometric(as_point_list(clusters))
 
 
+def _norm(d: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Row lengths of (K, 2) ``d``: the operations of ``np.linalg.norm(d, axis=1)``, without its wrapper."""
+    return np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
+
+
 def _geometric(pts: list[NDArray[np.float64]]) -> NDArray[np.float64]:
     """:func:`geometric_features` of clusters already checked by :func:`as_point_list`."""
     p, starts, n = _concat(pts)
@@ -215,7 +220,8 @@ def _geometric(pts: list[NDArray[np.float64]]) -> NDArray[np.float64]:
     std_dev = np.sqrt(sq / np.maximum(nf - 1.0, 1.0))
     mean_dev = ssum(np.sqrt(r2)) / nf
     last = starts + n - 1
-    width = np.linalg.norm(p[last] - p[starts], axis=1)
+    w = p[last] - p[starts]
+    width = _norm(w)
     sxx, syy, sxy = ssum(q[:, 0] ** 2) / nf, ssum(q[:, 1] ** 2) / nf, ssum(q[:, 0] * q[:, 1]) / nf
     half = 0.5 * (sxx + syy)
     disc = np.sqrt(np.maximum(half**2 - (sxx * syy - sxy**2), 0.0))
@@ -253,7 +259,8 @@ def _geometric(pts: list[NDArray[np.float64]]) -> NDArray[np.float64]:
     radius = np.where(n >= 3, radius, 0.0)
     circularity = np.where(n >= 3, circularity, 0.0)
     # Steps between consecutive points of the same cluster.
-    step = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    dp = p[1:] - p[:-1]
+    step = _norm(dp)
     same = seg[1:] == seg[:-1]
     sseg = seg[1:][same]
     steps = step[same]
@@ -267,10 +274,11 @@ def _geometric(pts: list[NDArray[np.float64]]) -> NDArray[np.float64]:
     if p.shape[0] >= 3:
         inner[1:-1] = (seg[:-2] == seg[1:-1]) & (seg[2:] == seg[1:-1])
     ii = np.flatnonzero(inner)
-    v1 = p[ii - 1] - p[ii]
-    v2 = p[ii + 1] - p[ii]
-    la, lb = np.linalg.norm(v1, axis=1), np.linalg.norm(v2, axis=1)
-    lc = np.linalg.norm(p[ii + 1] - p[ii - 1], axis=1)
+    # The sides of each triple are the steps before and after it (negating is exact).
+    v1 = -dp[ii - 1]
+    v2 = dp[ii]
+    la, lb = step[ii - 1], step[ii]
+    lc = _norm(p[ii + 1] - p[ii - 1])
     cross = v1[:, 0] * v2[:, 1] - v1[:, 1] * v2[:, 0]
     denom = la * lb * lc
     curv = np.where(denom > 0, 2.0 * np.abs(cross) / np.where(denom > 0, denom, 1.0), 0.0)
@@ -315,12 +323,34 @@ def signed_features(clusters: Sequence[Any]) -> NDArray[np.float64]:
     -------
     ndarray, shape (M, 8)
     """
-    pts = as_point_list(clusters)
-    p, starts, n = _concat(pts)
-    m = n.size
+    return _signed(_Pack(as_point_list(clusters)))
+
+
+class _Pack:
+    """The points of checked clusters concatenated once, for the kernels that share them.
+
+    ``p`` (P, 2), ``starts`` / ``n`` (M,) the first row and size of each cluster, ``seg``
+    (P,) the cluster of each row; ``rot`` (the points in each cluster's bearing frame,
+    :func:`_rotate_to_bearing`) is computed on first use.
+    """
+
+    def __init__(self, pts: list[NDArray[np.float64]]) -> None:
+        self.p, self.starts, self.n = _concat(pts)
+        self.m = int(self.n.size)
+        self.seg = np.repeat(np.arange(self.m), self.n)
+        self._rot: NDArray[np.float64] | None = None
+
+    @property
+    def rot(self) -> NDArray[np.float64]:
+        if self._rot is None:
+            self._rot = _rotate_to_bearing(self.p, self.seg, self.m)
+        return self._rot
+
+
+def _signed(pk: _Pack) -> NDArray[np.float64]:
+    """:func:`signed_features` of packed clusters."""
+    p, starts, n, m, seg, rot = pk.p, pk.starts, pk.n, pk.m, pk.seg, pk.rot
     nf = n.astype(float)
-    seg = np.repeat(np.arange(m), n)
-    rot = _rotate_to_bearing(p, seg, m)
     cu = np.bincount(seg, weights=rot[:, 0], minlength=m) / nf
     cv = np.bincount(seg, weights=rot[:, 1], minlength=m) / nf
     u, v = rot[:, 0] - cu[seg], rot[:, 1] - cv[seg]
@@ -702,14 +732,11 @@ class Rasteriser:
             )
 
     def _prepare(
-        self, clusters: Sequence[Any]
+        self, clusters: Sequence[Any] | _Pack
     ) -> tuple[NDArray[np.float64], NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]]:
         """All points (rotated if asked), cluster ids, cluster starts and sizes."""
-        p, starts, n = _concat(as_point_list(clusters))
-        seg = np.repeat(np.arange(n.size), n)
-        if self.rotate_to_bearing:
-            p = _rotate_to_bearing(p, seg, n.size)
-        return p, seg, starts, n
+        pk = clusters if isinstance(clusters, _Pack) else _Pack(as_point_list(clusters))
+        return (pk.rot if self.rotate_to_bearing else pk.p), pk.seg, pk.starts, pk.n
 
     def fit(self, clusters: Sequence[Any]) -> Rasteriser:
         """Learn ``extent_`` from the training clusters; returns ``self``."""
@@ -732,7 +759,7 @@ class Rasteriser:
         if not np.isfinite(self.extent_):
             raise ValidationError("extent_: the Rasteriser is not fitted; call fit() first")
 
-    def pixel_indices(self, clusters: Sequence[Any]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    def pixel_indices(self, clusters: Sequence[Any] | _Pack) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
         """Flat pixel index ``i * size + j`` of every point inside, and its cluster number."""
         self._check_fitted()
         p, seg, starts, _ = self._prepare(clusters)
@@ -743,10 +770,10 @@ class Rasteriser:
         inside = np.all((ij >= 0) & (ij < self.size), axis=1)
         return ij[inside, 0] * self.size + ij[inside, 1], seg[inside]
 
-    def transform(self, clusters: Sequence[Any], flatten: bool = False) -> NDArray[np.float32]:
+    def transform(self, clusters: Sequence[Any] | _Pack, flatten: bool = False) -> NDArray[np.float32]:
         """Occupancy images, shape (M, size, size), or (M, size*size) with ``flatten``; 1 = hit."""
         flat, seg = self.pixel_indices(clusters)
-        m = len(clusters)
+        m = clusters.m if isinstance(clusters, _Pack) else len(clusters)
         out = np.zeros((m, self.size * self.size), dtype=np.float32)
         out[seg, flat] = 1.0
         return out if flatten else out.reshape(m, self.size, self.size)
@@ -833,7 +860,7 @@ class FeatureExtractor:
     def _dense_blocks(
         self, clusters: Sequence[Any], geometric: NDArray[np.float64] | None,
         context: NDArray[np.float64] | None, scans: NDArray[Any] | None,
-        neighbours: NDArray[np.float64] | None = None,
+        neighbours: NDArray[np.float64] | None = None, pack: _Pack | None = None,
     ) -> list[NDArray[np.float32]]:
         parts = []
         g, nb = geometric, neighbours
@@ -844,7 +871,8 @@ class FeatureExtractor:
         if self.geometric:
             parts.append(np.asarray(g, dtype=np.float32))
         if self.signed:
-            parts.append(signed_features(clusters).astype(np.float32))
+            sig = signed_features(clusters) if pack is None else _signed(pack)
+            parts.append(sig.astype(np.float32))
         if self.neighbours:
             nb32 = np.asarray(nb, dtype=np.float32)
             if nb32.shape != (len(clusters), len(NEIGHBOUR_FEATURE_NAMES)):
@@ -876,9 +904,11 @@ class FeatureExtractor:
         (None: all clusters come from one scan, as in the pipeline); ``neighbours`` may
         pass the (M, 17) :func:`neighbour_features`, already computed.
         """
-        parts = self._dense_blocks(clusters, geometric, context, scans, neighbours)
+        # The signed columns and the raster read the same concatenated (and rotated) points.
+        pack = _Pack(as_point_list(clusters)) if self.signed or self.raster is not None else None
+        parts = self._dense_blocks(clusters, geometric, context, scans, neighbours, pack)
         if self.raster is not None:
-            parts.append(self.raster.transform(clusters, flatten=True))
+            parts.append(self.raster.transform(clusters if pack is None else pack, flatten=True))
         return parts[0] if len(parts) == 1 else np.hstack(parts)
 
     def transform_sparse(
