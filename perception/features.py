@@ -205,7 +205,13 @@ def _norm(d: NDArray[np.float64]) -> NDArray[np.float64]:
 
 def _geometric(pts: list[NDArray[np.float64]]) -> NDArray[np.float64]:
     """:func:`geometric_features` of clusters already checked by :func:`as_point_list`."""
-    p, starts, n = _concat(pts)
+    p, _, n = _concat(pts)
+    return _geometric_packed(p, n)
+
+
+def _geometric_packed(p: NDArray[np.float64], n: NDArray[np.intp]) -> NDArray[np.float64]:
+    """:func:`geometric_features` of the clusters stored back to back in ``p``, sizes ``n`` (all > 0)."""
+    starts = np.concatenate(([0], np.cumsum(n)[:-1])).astype(np.intp)
     m = n.size
     nf = n.astype(float)
     seg = np.repeat(np.arange(m), n)
@@ -612,23 +618,43 @@ def _geometric_and_neighbours(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], list[NDArray[np.intp]], list[NDArray[np.bool_]]]:
     """:func:`geometric_and_neighbour_features` of checked clusters, with the links of :func:`_links`."""
     members, links, gap = _links(pts, sid, radius)
-    count = np.zeros(len(pts))
-    linked: list[int] = []
-    unions: list[NDArray[np.float64]] = []
+    m = len(pts)
+    count = np.zeros(m)
+    # Every (cluster with a neighbour, member of its union) pair, union by union in cluster
+    # order and members ascending, as the rows of the link matrices list them.
+    owners, parts = [], []
     for idx, link in zip(members, links, strict=True):
         count[idx] = link.sum(axis=1) - 1
-        for r in np.flatnonzero(count[idx] > 0):
-            linked.append(int(idx[r]))
-            unions.append(_union(pts, idx[link[r]]))
+        rows = np.flatnonzero(count[idx] > 0)
+        if rows.size:
+            r, c = np.nonzero(link[rows])
+            owners.append(idx[rows[r]])
+            parts.append(idx[c])
+    p, starts, n = _concat(pts)
+    if owners:
+        owner, part = np.concatenate(owners), np.concatenate(parts)
+        # One union per linked cluster, in the order the pairs list them.
+        new = np.concatenate(([True], owner[1:] != owner[:-1]))
+        linked = owner[new]
+        uid = np.cumsum(new) - 1
+        sizes = n[part]
+        rows_of = np.repeat(starts[part] - np.cumsum(sizes) + sizes, sizes) + np.arange(int(sizes.sum()))
+        upts = p[rows_of]
+        upid = np.repeat(uid, sizes)
+        # Bearing order within each union, ties in concatenation order (a stable sort per union).
+        upts = upts[np.lexsort((np.arctan2(upts[:, 1], upts[:, 0]), upid))]
+        usizes = np.bincount(upid)
+    else:
+        linked = np.zeros(0, dtype=np.intp)
+        upts, usizes = np.zeros((0, 2)), np.zeros(0, dtype=np.intp)
     if geometric is None:
-        both = _geometric(pts + unions)
-        own, union_geo = both[:len(pts)], both[len(pts):]
+        both = _geometric_packed(np.concatenate((p, upts)), np.concatenate((n, usizes)))
+        own, union_geo = both[:m], both[m:]
     else:
         own = np.asarray(geometric, dtype=float)
-        union_geo = _geometric(unions) if unions else np.zeros((0, own.shape[1]))
+        union_geo = _geometric_packed(upts, usizes) if usizes.size else np.zeros((0, own.shape[1]))
     geo = own.copy()
-    if linked:
-        geo[linked] = union_geo
+    geo[linked] = union_geo
     return own, np.column_stack((gap, count, geo)), members, links
 
 

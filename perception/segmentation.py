@@ -94,8 +94,8 @@ def _check_points(points: ArrayLike, name: str = "points") -> NDArray[np.float64
 
 
 def _window_sums(v: NDArray[np.float64], w: int) -> NDArray[np.float64]:
-    """Sum of every window of ``w`` consecutive entries of ``v`` (shape (M - w + 1,))."""
-    c = np.concatenate(([0.0], np.cumsum(v)))
+    """Sum of every window of ``w`` consecutive rows of ``v`` (shape (M - w + 1, ...))."""
+    c = np.concatenate((np.zeros((1, *v.shape[1:])), np.cumsum(v, axis=0)))
     return np.asarray(c[w:] - c[:-w])
 
 
@@ -156,23 +156,23 @@ def remove_lines(
     # Centre on the scan mean so the running sums do not lose precision far from the origin.
     q = p - p.mean(axis=0)
     x, y = q[:, 0], q[:, 1]
-    sx, sy = _window_sums(x, w), _window_sums(y, w)
-    sxx, syy, sxy = _window_sums(x * x, w), _window_sums(y * y, w), _window_sums(x * y, w)
+    # The five running sums in one cumulative sum down the columns (the same additions).
+    sx, sy, sxx, syy, sxy = _window_sums(np.column_stack((x, y, x * x, y * y, x * y)), w).T
     cxx = sxx / w - (sx / w) ** 2
     cyy = syy / w - (sy / w) ** 2
     cxy = sxy / w - (sx / w) * (sy / w)
     half_tr = 0.5 * (cxx + cyy)
     lam_min = half_tr - np.sqrt(np.maximum(half_tr**2 - (cxx * cyy - cxy**2), 0.0))
     is_line = np.maximum(lam_min, 0.0) < line_residual**2
-    gaps = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    d = p[1:] - p[:-1]
+    # sqrt of the sum of squares: what np.linalg.norm(axis=1) computes, without its wrapper.
+    gaps = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
     big = (gaps > line_max_gap).astype(float)
     # A window [s, s + w) contains the gaps s .. s + w - 2.
     is_line &= _window_sums(big, w - 1) == 0
     starts = np.flatnonzero(is_line)
     if starts.size:
-        cover = np.zeros(m + 1, dtype=np.int64)
-        np.add.at(cover, starts, 1)
-        np.add.at(cover, starts + w, -1)
+        cover = np.bincount(starts, minlength=m + 1) - np.bincount(starts + w, minlength=m + 1)
         keep = np.cumsum(cover[:m]) == 0
     return keep
 
@@ -252,8 +252,10 @@ def dbscan(points: ArrayLike, eps: float, min_samples: int) -> NDArray[np.int64]
     core_idx = np.flatnonzero(core)
     # Each component is labelled by its lowest index, so ranking the labels of the core
     # points numbers clusters by their lowest-index core point, as scikit-learn's scan does.
-    roots = np.unique(root[core_idx])
-    labels[core_idx] = np.searchsorted(roots, root[core_idx])
+    # (The rank of each root among the roots, by a mark-and-count instead of a sort.)
+    is_root = np.zeros(m, dtype=bool)
+    is_root[root[core_idx]] = True
+    labels[core_idx] = (np.cumsum(is_root) - 1)[root[core_idx]]
     # Border points: the lowest cluster number among their core neighbours.
     border = np.full(m, np.iinfo(np.int64).max, dtype=np.int64)
     a = np.concatenate((i, j))
