@@ -209,26 +209,38 @@ def _geometric(pts: list[NDArray[np.float64]]) -> NDArray[np.float64]:
     return _geometric_packed(p, n)
 
 
+def _sums(seg: NDArray[np.intp], m: int, v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Per-cluster sums of the columns of ``v`` (P, K), shape (m, K), in one ``bincount``.
+
+    Bin ``seg[i] * K + k`` collects ``v[i, k]`` in row order, the additions of a
+    ``bincount(seg, weights=v[:, k])`` per column, so the sums are the same floats.
+    """
+    k = v.shape[1]
+    bins = (seg * k)[:, None] + np.arange(k)
+    return np.bincount(bins.ravel(), weights=v.ravel(), minlength=m * k).reshape(m, k)
+
+
 def _geometric_packed(p: NDArray[np.float64], n: NDArray[np.intp]) -> NDArray[np.float64]:
     """:func:`geometric_features` of the clusters stored back to back in ``p``, sizes ``n`` (all > 0)."""
     starts = np.concatenate(([0], np.cumsum(n)[:-1])).astype(np.intp)
     m = n.size
     nf = n.astype(float)
     seg = np.repeat(np.arange(m), n)
-
-    def ssum(v: NDArray[np.float64]) -> NDArray[np.float64]:
-        return np.bincount(seg, weights=v, minlength=m).astype(float)
-
-    cx, cy = ssum(p[:, 0]) / nf, ssum(p[:, 1]) / nf
-    q = p - np.column_stack((cx, cy))[seg]
+    c = _sums(seg, m, p) / nf[:, None]
+    cx, cy = c[:, 0], c[:, 1]
+    q = p - c[seg]
     r2 = q[:, 0] ** 2 + q[:, 1] ** 2
-    sq = ssum(r2)
+    rng = np.hypot(p[:, 0], p[:, 1])
+    sums = _sums(seg, m, np.column_stack((
+        r2, np.sqrt(r2), q[:, 0] ** 2, q[:, 1] ** 2, q[:, 0] * q[:, 1], q[:, 0] * r2, q[:, 1] * r2,
+        rng, rng**2)))
+    sq = sums[:, 0]
     std_dev = np.sqrt(sq / np.maximum(nf - 1.0, 1.0))
-    mean_dev = ssum(np.sqrt(r2)) / nf
+    mean_dev = sums[:, 1] / nf
     last = starts + n - 1
     w = p[last] - p[starts]
     width = _norm(w)
-    sxx, syy, sxy = ssum(q[:, 0] ** 2) / nf, ssum(q[:, 1] ** 2) / nf, ssum(q[:, 0] * q[:, 1]) / nf
+    sxx, syy, sxy = sums[:, 2] / nf, sums[:, 3] / nf, sums[:, 4] / nf
     half = 0.5 * (sxx + syy)
     disc = np.sqrt(np.maximum(half**2 - (sxx * syy - sxy**2), 0.0))
     lam2 = np.maximum(half - disc, 0.0)
@@ -236,17 +248,14 @@ def _geometric_packed(p: NDArray[np.float64], n: NDArray[np.intp]) -> NDArray[np
     # Principal axis from the scatter matrix; the angle formula avoids an eigen-solver per cluster.
     theta = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
     u = np.column_stack((np.cos(theta), np.sin(theta)))[seg]
-    a1 = q[:, 0] * u[:, 0] + q[:, 1] * u[:, 1]
-    a2 = -q[:, 0] * u[:, 1] + q[:, 1] * u[:, 0]
-    ext_major = np.maximum.reduceat(a1, starts) - np.minimum.reduceat(a1, starts)
-    ext_minor = np.maximum.reduceat(a2, starts) - np.minimum.reduceat(a2, starts)
+    a = np.column_stack((q[:, 0] * u[:, 0] + q[:, 1] * u[:, 1], -q[:, 0] * u[:, 1] + q[:, 1] * u[:, 0]))
+    ext = np.maximum.reduceat(a, starts, axis=0) - np.minimum.reduceat(a, starts, axis=0)
     # Kasa circle fit in centred coordinates (better conditioned than raw metres).
     # The normal equations are block-diagonal in centred coordinates,
     # [[n sxx, n sxy, 0], [n sxy, n syy, 0], [0, 0, n]] (D, E, F) = rhs, so the 2x2 block is
     # inverted in closed form. A singular block means collinear points, whose radius and
     # circularity are replaced below (``flat``), so its solution is never used.
-    z = r2
-    r0, r1, r2s = -ssum(q[:, 0] * z), -ssum(q[:, 1] * z), -sq
+    r0, r1, r2s = -sums[:, 5], -sums[:, 6], -sq
     a11, a12, a22 = nf * sxx, nf * sxy, nf * syy
     det = a11 * a22 - a12**2
     ok = det > 0
@@ -257,7 +266,7 @@ def _geometric_packed(p: NDArray[np.float64], n: NDArray[np.intp]) -> NDArray[np
     ccx, ccy = -0.5 * sol_d, -0.5 * sol_e
     radius = np.sqrt(np.maximum(ccx**2 + ccy**2 - sol_f, 0.0))
     dist_c = np.hypot(q[:, 0] - ccx[seg], q[:, 1] - ccy[seg])
-    circularity = ssum((dist_c - radius[seg]) ** 2)
+    circularity = np.bincount(seg, weights=(dist_c - radius[seg]) ** 2, minlength=m)
     # Collinear points are a circle of infinite radius: report the cap and the line residual.
     flat = lam2 <= 1e-12 * np.maximum(half, 1e-300)
     radius = np.where(flat, _MAX_RADIUS, np.minimum(radius, _MAX_RADIUS))
@@ -270,10 +279,11 @@ def _geometric_packed(p: NDArray[np.float64], n: NDArray[np.intp]) -> NDArray[np
     same = seg[1:] == seg[:-1]
     sseg = seg[1:][same]
     steps = step[same]
-    n_steps = np.bincount(sseg, minlength=m).astype(float)
-    blen = np.bincount(sseg, weights=steps, minlength=m)
+    # Counts as sums of ones: exact integers, like a plain bincount.
+    st = _sums(sseg, m, np.column_stack((np.ones_like(steps), steps, steps**2)))
+    n_steps, blen = st[:, 0], st[:, 1]
     mean_step = blen / np.maximum(n_steps, 1.0)
-    var_step = np.bincount(sseg, weights=steps**2, minlength=m) / np.maximum(n_steps, 1.0)
+    var_step = st[:, 2] / np.maximum(n_steps, 1.0)
     breg = np.sqrt(np.maximum(var_step - mean_step**2, 0.0))
     # Interior triples p[i-1], p[i], p[i+1] of the same cluster.
     inner = np.zeros(p.shape[0], dtype=bool)
@@ -289,16 +299,15 @@ def _geometric_packed(p: NDArray[np.float64], n: NDArray[np.intp]) -> NDArray[np
     denom = la * lb * lc
     curv = np.where(denom > 0, 2.0 * np.abs(cross) / np.where(denom > 0, denom, 1.0), 0.0)
     ang = np.arctan2(np.abs(cross), v1[:, 0] * v2[:, 0] + v1[:, 1] * v2[:, 1])
-    n_in = np.bincount(seg[ii], minlength=m).astype(float)
-    mean_curv = np.bincount(seg[ii], weights=curv, minlength=m) / np.maximum(n_in, 1.0)
-    mean_ang = np.bincount(seg[ii], weights=ang, minlength=m) / np.maximum(n_in, 1.0)
+    tri = _sums(seg[ii], m, np.column_stack((np.ones_like(curv), curv, ang)))
+    n_in = np.maximum(tri[:, 0], 1.0)
+    mean_curv, mean_ang = tri[:, 1] / n_in, tri[:, 2] / n_in
     distance = np.hypot(cx, cy)
-    rng = np.hypot(p[:, 0], p[:, 1])
-    rmean = ssum(rng) / nf
-    rspread = np.sqrt(np.maximum(ssum(rng**2) / nf - rmean**2, 0.0))
+    rmean = sums[:, 7] / nf
+    rspread = np.sqrt(np.maximum(sums[:, 8] / nf - rmean**2, 0.0))
     return np.column_stack((
         nf, std_dev, mean_dev, width, linearity, circularity, radius, blen, breg,
-        mean_curv, mean_ang, distance, ext_major, ext_minor, rspread,
+        mean_curv, mean_ang, distance, ext[:, 0], ext[:, 1], rspread,
     ))
 
 
@@ -357,24 +366,19 @@ def _signed(pk: _Pack) -> NDArray[np.float64]:
     """:func:`signed_features` of packed clusters."""
     p, starts, n, m, seg, rot = pk.p, pk.starts, pk.n, pk.m, pk.seg, pk.rot
     nf = n.astype(float)
-    cu = np.bincount(seg, weights=rot[:, 0], minlength=m) / nf
-    cv = np.bincount(seg, weights=rot[:, 1], minlength=m) / nf
-    u, v = rot[:, 0] - cu[seg], rot[:, 1] - cv[seg]
-
-    def smean(w: NDArray[np.float64]) -> NDArray[np.float64]:
-        return np.bincount(seg, weights=w, minlength=m) / nf
-
+    cuv = (_sums(seg, m, rot) / nf[:, None])[seg]
+    u, v = rot[:, 0] - cuv[:, 0], rot[:, 1] - cuv[:, 1]
     r = np.hypot(p[:, 0], p[:, 1])
     # Nearest / farthest point of each cluster: sort by (cluster, range) and take the ends.
     order = np.lexsort((r, seg))
     near, far = order[starts], order[starts + n - 1]
     last = starts + n - 1
     front = u < 0
-    n_front = np.bincount(seg, weights=front.astype(float), minlength=m)
-    v_front = np.bincount(seg, weights=np.where(front, v, 0.0), minlength=m) / np.maximum(n_front, 1.0)
+    sm = _sums(seg, m, np.column_stack((u * v, u * u * v, v**3, front.astype(float), np.where(front, v, 0.0))))
+    v_front = sm[:, 4] / np.maximum(sm[:, 3], 1.0)
     asym = np.maximum.reduceat(v, starts) + np.minimum.reduceat(v, starts)
     return np.column_stack((
-        smean(u * v), smean(u * u * v), smean(v**3), v[near], v[far], r[starts] - r[last],
+        sm[:, 0] / nf, sm[:, 1] / nf, sm[:, 2] / nf, v[near], v[far], r[starts] - r[last],
         v_front, asym,
     ))
 
@@ -708,9 +712,8 @@ def _rotate_to_bearing(
 ) -> NDArray[np.float64]:
     """Rotate the points of each cluster (ids ``seg``) by minus its centroid bearing."""
     n = np.bincount(seg, minlength=m).astype(float)
-    cx = np.bincount(seg, weights=p[:, 0], minlength=m) / n
-    cy = np.bincount(seg, weights=p[:, 1], minlength=m) / n
-    b = np.arctan2(cy, cx)[seg]
+    c = _sums(seg, m, p) / n[:, None]
+    b = np.arctan2(c[:, 1], c[:, 0])[seg]
     c, s = np.cos(b), np.sin(b)
     return np.column_stack((c * p[:, 0] + s * p[:, 1], -s * p[:, 0] + c * p[:, 1]))
 
