@@ -217,7 +217,8 @@ def _sums(seg: NDArray[np.intp], m: int, v: NDArray[np.float64]) -> NDArray[np.f
     """
     k = v.shape[1]
     bins = (seg * k)[:, None] + np.arange(k)
-    return np.bincount(bins.ravel(), weights=v.ravel(), minlength=m * k).reshape(m, k)
+    sums = np.bincount(bins.ravel(), weights=v.ravel(), minlength=m * k)
+    return np.asarray(sums, dtype=np.float64).reshape(m, k)
 
 
 def _geometric_packed(p: NDArray[np.float64], n: NDArray[np.intp]) -> NDArray[np.float64]:
