@@ -530,19 +530,22 @@ def _links(
 ) -> tuple[list[NDArray[np.intp]], list[NDArray[np.bool_]], NDArray[np.float64]]:
     """:func:`neighbour_links` of checked clusters with dense scan ids ``sid``."""
     gap = np.full(len(pts), NEIGHBOUR_GAP_CAP)
-    order = np.argsort(sid, kind="stable")
-    bounds = np.flatnonzero(np.diff(sid[order])) + 1
+    if not sid.any():
+        # One scan (the pipeline): no grouping by scan.
+        groups = [np.arange(len(pts))]
+    else:
+        order = np.argsort(sid, kind="stable")
+        groups = np.split(order, np.flatnonzero(np.diff(sid[order])) + 1)
     members, links = [], []
-    for idx in np.split(order, bounds):
+    for idx in groups:
         k = idx.size
         if k == 1:
             members.append(idx)
             links.append(np.ones((1, 1), dtype=bool))
             continue
-        p, starts, n = _concat([pts[i] for i in idx])
+        p, starts, n = _concat(pts if k == len(pts) else [pts[i] for i in idx])
         own = np.repeat(np.arange(k), n)
-        cen = np.column_stack((np.bincount(own, weights=p[:, 0], minlength=k),
-                               np.bincount(own, weights=p[:, 1], minlength=k))) / n[:, None]
+        cen = _sums(own, k, p) / n[:, None]
         dist = np.hypot(cen[:, None, 0] - p[None, :, 0], cen[:, None, 1] - p[None, :, 1])
         d = np.minimum.reduceat(dist, starts, axis=1)
         np.fill_diagonal(d, np.inf)

@@ -177,6 +177,10 @@ def remove_lines(
     return keep
 
 
+#: Marker of "no core neighbour" in the border pass of :func:`dbscan`.
+_NO_CLUSTER = int(np.iinfo(np.int64).max)
+
+
 def _components(m: int, a: NDArray[np.intp], b: NDArray[np.intp]) -> NDArray[np.intp]:
     """Lowest node index of the connected component of each of ``m`` nodes, edges ``(a, b)``.
 
@@ -194,12 +198,13 @@ def _components(m: int, a: NDArray[np.intp], b: NDArray[np.intp]) -> NDArray[np.
         new = lab.copy()
         np.minimum.at(new, la, lo)
         np.minimum.at(new, lb, lo)
+        # (Plain comparisons: np.array_equal's checks cost more than the tiny arrays.)
         while True:
             nxt = new[new]
-            if np.array_equal(nxt, new):
+            if not (nxt != new).any():
                 break
             new = nxt
-        if np.array_equal(new, lab):
+        if not (new != lab).any():
             return lab
         lab = new
 
@@ -257,12 +262,12 @@ def dbscan(points: ArrayLike, eps: float, min_samples: int) -> NDArray[np.int64]
     is_root[root[core_idx]] = True
     labels[core_idx] = (np.cumsum(is_root) - 1)[root[core_idx]]
     # Border points: the lowest cluster number among their core neighbours.
-    border = np.full(m, np.iinfo(np.int64).max, dtype=np.int64)
+    border = np.full(m, _NO_CLUSTER, dtype=np.int64)
     a = np.concatenate((i, j))
     b = np.concatenate((j, i))
     sel = core[b] & ~core[a]
     np.minimum.at(border, a[sel], labels[b[sel]])
-    has = (~core) & (border != np.iinfo(np.int64).max)
+    has = (~core) & (border != _NO_CLUSTER)
     labels[has] = border[has]
     return labels
 
