@@ -800,7 +800,7 @@ class Rasteriser:
         hi = np.maximum.reduceat(p, starts, axis=0)
         centre = 0.5 * (lo + hi)
         ij = np.floor((p - centre[seg]) * (self.size / self.extent_) + self.size / 2).astype(np.intp)
-        inside = np.all((ij >= 0) & (ij < self.size), axis=1)
+        inside = ((ij >= 0) & (ij < self.size)).all(axis=1)
         return ij[inside, 0] * self.size + ij[inside, 1], seg[inside]
 
     def transform(self, clusters: Sequence[Any] | _Pack, flatten: bool = False) -> NDArray[np.float32]:
