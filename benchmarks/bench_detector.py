@@ -1,14 +1,15 @@
 """Latency of the laser detection pipeline and its parts, side by side with scikit-learn.
 
 Run: ``.venv/bin/python -m benchmarks.bench_detector [--compare DIR]`` (pinned to one core;
-about 2 min). Writes ``docs/benchmarks/detector.md``. ``--compare`` adds, in the same run,
+under a minute). Writes ``docs/benchmarks/detector.md``. ``--compare`` adds, in the same run,
 the rows of another wheelchair model folder (e.g. the previously shipped models).
 
 Measured:
 
 1. ``LaserDetector.default().detect`` on simulated ``room_a`` scans (181-beam LMS200 and
-   the 1440-beam ``ring1440`` preset): median and 99th percentile per scan, with the
-   stage split (segmentation, detector, orientation);
+   the 1440-beam ``ring1440`` preset): median and 99th percentile per scan over
+   :data:`PASSES` passes, with the stage split (segmentation, detector and the forest
+   within it, orientation);
 2. DBSCAN: ours against ``sklearn.cluster.DBSCAN`` on the same scan points;
 3. the forest: our :class:`~perception.classifiers.FlatForest` against
    ``sklearn.ensemble.RandomForestClassifier.predict_proba`` for the paper's
@@ -60,6 +61,10 @@ CLUTTER = (("bin", 1.5, -1.5), ("box", 2.2, 1.6), ("chair", 3.0, -0.5), ("column
            ("bin", 1.2, 1.8), ("box", 4.2, -1.8), ("person", 2.5, 2.8), ("chair", 1.8, -2.8))
 
 
+#: Timed passes over the scans of the whole-detector table.
+PASSES = 3
+
+
 def _scans(scanner_name: str, n: int) -> list[Any]:
     """``n`` scans of ``room_a`` plus :data:`CLUTTER` with a preset scanner."""
     from perception.scan import scanner
@@ -81,6 +86,19 @@ NOTES = """## Reading
   cluster, the signed terms) and keeps returns to 10 m, so it scores more clusters per
   scan than the previous 5 m models; `--compare` puts the previous models (the files of
   commit 11c3c7b, extracted with `git show`) in the same run for the ratio.
+- The per-scan path is vectorised over all clusters of a scan: the segments come from one
+  permutation of the points, the unions of linked clusters from one gather and one sort,
+  several per-cluster sums from one `bincount`, the scan's link matrix is reused for
+  merging, the valid mask and points are shared by the segmenter and the scan columns, and
+  checked points are not validated again. Its outputs are bitwise those of the loop
+  version (9808d06) on 300 scans of four scenes plus these scans;
+  `tests/perception/test_fast_path.py` pins it to plain per-cluster formulations.
+- Where the shipped detector's time goes (one quiet run): segmentation about 0.3 ms,
+  detector about 1.2-1.5 ms of which the 100-tree, depth-16 FlatForest is 0.4-0.7 ms
+  (5.8 MB of node arrays, so it is the stage most slowed by other jobs' cache use), the
+  rest the geometric, neighbour, signed, raster and scan columns; orientation about 0.3 ms;
+  building the `Detection` (its validation) about 0.1 ms. What remains is mostly numpy's
+  per-call cost (2-3 us a call on this machine) over a few hundred calls.
 - Compare the medians with the targets in the last column. Wall p99 includes
   preemption by other jobs on a shared machine; CPU p99 does not. CPU time can exceed wall time because
   `process_time` counts every thread of the process (library thread pools), not
@@ -140,9 +158,9 @@ def main(argv: list[str] | None = None) -> None:
              "column includes the scan-level feature columns (neighbours, scan context) the "
              "model needs.", ""]
     lines += ["## Whole `LaserDetector.detect` per scan", "",
-              "| models | scan | scans | clusters/scan (mean) | wall median | wall p99 | CPU median | CPU p99 "
-              "| segment | detector | orientation | target |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+              "| models | scan | scans x passes | clusters/scan (mean) | wall median | wall p99 | CPU median | CPU p99 "
+              "| segment | detector | of which forest | orientation | target |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
 
     def score(d: LaserDetector, scan: Any, g: list[Any]) -> Any:
         ctx = scan_features(scan, g) if d.detector.extractor.scan_columns else None
@@ -154,20 +172,24 @@ def main(argv: list[str] | None = None) -> None:
             segs = [d.segmenter.segment(s) for s in scans]
             for s in scans[:5]:
                 d.detect(s)
-            total = np.concatenate([_times(partial(d.detect, s), 1) for s in
+            # PASSES passes over the scans: a burst of other jobs then hits one pass, not every scan.
+            total = np.concatenate([_times(partial(d.detect, s), 1) for _ in range(PASSES) for s in
                                     tqdm(scans, desc=name, leave=False)])
-            cpu = np.concatenate([_cpu_times(partial(d.detect, s), 1) for s in scans])
+            cpu = np.concatenate([_cpu_times(partial(d.detect, s), 1) for _ in range(PASSES) for s in scans])
             t_seg = np.median([_times(partial(d.segmenter.segment, s), 1)[0] for s in scans])
             t_det = np.median([_times(partial(score, d, s, g), 1)[0]
                                for s, g in zip(scans, segs, strict=True) if g])
+            feats = [d.detector.features(g, None, scan_features(s, g) if d.detector.extractor.scan_columns
+                                         else None) for s, g in zip(scans, segs, strict=True) if g]
+            t_rf = np.median([_times(partial(d.detector.model.predict_proba, x), 1)[0] for x in feats])
             t_ori = np.median([_times(partial(d.orientation, g[:1]), 1)[0] for g in segs if g])
             ncl = float(np.mean([len(g) for g in segs]))
             med, p99 = np.median(total) * 1e3, np.percentile(total, 99) * 1e3
             tgt = f"<= {target_ms[0]} ms median" + (f", {target_ms[1]} ms p99" if target_ms[1] else "")
-            lines.append(f"| {label} | {name} ({scans[0].n_beams} beams) | {len(scans)} | {ncl:.1f} | "
+            lines.append(f"| {label} | {name} ({scans[0].n_beams} beams) | {len(scans)} x {PASSES} | {ncl:.1f} | "
                          f"{med:.2f} ms | {p99:.2f} ms | {np.median(cpu) * 1e3:.2f} ms | "
                          f"{np.percentile(cpu, 99) * 1e3:.2f} ms | {t_seg * 1e3:.2f} ms | "
-                         f"{t_det * 1e3:.2f} ms | "
+                         f"{t_det * 1e3:.2f} ms | {t_rf * 1e3:.2f} ms | "
                          f"{t_ori * 1e3:.2f} ms (1 chair) | {tgt} |")
     scans = _scans("lms200", 50)
     pts = [s.cartesian() for s in scans]
