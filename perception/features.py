@@ -425,8 +425,8 @@ def _scan_columns(
 ) -> NDArray[np.float64]:
     """:func:`scan_features` of the clusters of ``scan``, given its valid mask and ``xy`` = cartesian().
 
-    The six context columns follow :func:`perception.classifiers.legs.scan_context_features`
-    term by term (same operations, so the same floats) without its per-cluster loops.
+    The six context columns are :func:`perception.classifiers.legs.scan_context_features`
+    (which returns them), computed for all clusters at once.
     """
     from perception.classifiers.legs import _MAX_GAP, _OPEN_DISTANCE
 

@@ -39,11 +39,11 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from estimation.errors import ShapeError, ValidationError
+from estimation.errors import ValidationError
 from perception.classifiers.calibration import Calibrator
 from perception.classifiers.model import ClusterClassifier
 from perception.classifiers.train import DATA_DIR, LEG_SEGMENTER, leg_forest
-from perception.features import CONTEXT_FEATURE_NAMES, FeatureExtractor, geometric_features
+from perception.features import CONTEXT_FEATURE_NAMES, FeatureExtractor, geometric_features, scan_features
 from perception.scan import LaserScan
 from perception.segmentation import Segment, Segmenter
 
@@ -100,38 +100,20 @@ def scan_context_features(scan: LaserScan, segments: Sequence[Segment]) -> NDArr
     Returns
     -------
     ndarray, shape (M, 6)
+
+    Raises
+    ------
+    ValidationError
+        ``scan`` is not a LaserScan.
+    ShapeError
+        A segment's beam indices lie outside the scan.
     """
     if not isinstance(scan, LaserScan):
         raise ValidationError(f"scan: expected a LaserScan, got {type(scan).__name__}")
-    m = len(segments)
-    if m == 0:
+    if len(segments) == 0:
         return np.zeros((0, len(CONTEXT_FEATURE_NAMES)))
-    valid = np.flatnonzero(scan.valid)
-    n_beams = int(np.asarray(scan.ranges).size)
-    b0 = np.array([int(s.beam_indices.min()) for s in segments])
-    b1 = np.array([int(s.beam_indices.max()) for s in segments])
-    if valid.size == 0 or b1.max() >= n_beams or b0.min() < 0:
-        raise ShapeError(f"segments: expected beam indices of valid beams in [0, {n_beams}), got "
-                         f"[{int(b0.min())}, {int(b1.max())}]")
-    xy = scan.cartesian()
-    rng = np.hypot(xy[:, 0], xy[:, 1])
-    inc = abs(float(scan.angle_increment))
-    i0 = np.searchsorted(valid, b0)
-    i1 = np.searchsorted(valid, b1)
-    ib = np.maximum(i0 - 1, 0)
-    ia = np.minimum(i1 + 1, valid.size - 1)
-    gap_b = np.where(i0 > 0, (b0 - valid[ib]) * inc, np.inf)
-    gap_a = np.where(i1 + 1 < valid.size, (valid[ia] - b1) * inc, np.inf)
-    # A tolerance of a thousandth of a beam keeps a neighbour exactly G round inside the window.
-    open_b = gap_b > _MAX_GAP + 1e-3 * inc
-    open_a = gap_a > _MAX_GAP + 1e-3 * inc
-    d = _OPEN_DISTANCE
-    jump_b = np.where(open_b, d, np.minimum(np.linalg.norm(xy[ib] - xy[i0], axis=1), d))
-    jump_a = np.where(open_a, d, np.minimum(np.linalg.norm(xy[ia] - xy[i1], axis=1), d))
-    step_b = np.where(open_b, d, np.clip(rng[ib] - rng[i0], -d, d))
-    step_a = np.where(open_a, d, np.clip(rng[ia] - rng[i1], -d, d))
-    return np.column_stack((jump_b, jump_a, step_b, step_a, np.minimum(gap_b, _MAX_GAP),
-                            np.minimum(gap_a, _MAX_GAP))).astype(np.float64)
+    # One implementation for both detectors: the first six scan-level columns are these.
+    return scan_features(scan, segments)[:, : len(CONTEXT_FEATURE_NAMES)]
 
 
 @dataclass(frozen=True)

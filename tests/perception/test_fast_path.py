@@ -15,7 +15,6 @@ from hypothesis import strategies as st
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
-from perception.classifiers.legs import scan_context_features
 from perception.features import (
     GEOMETRIC_FEATURE_NAMES,
     THROUGH_DEPTH_CAP,
@@ -151,7 +150,7 @@ def test_neighbour_features_equal_the_pairwise_formulation(
     np.testing.assert_allclose(got, want, rtol=1e-7, atol=1e-9)
 
 
-def test_scan_features_equal_the_legs_context_and_a_beam_loop(
+def test_scan_features_through_beams_equal_a_beam_loop(
     scans: list[LaserScan], detector: LaserDetector
 ) -> None:
     for scan in scans:
@@ -159,8 +158,8 @@ def test_scan_features_equal_the_legs_context_and_a_beam_loop(
         if not segs:
             continue
         got = scan_features(scan, segs)
-        # The context columns: the same floats as the leg module's function.
-        np.testing.assert_array_equal(got[:, :6], scan_context_features(scan, segs))
+        # The context columns are checked by hand in test_legs.py (scan_context_features is
+        # these columns); here the through-beam columns against a loop over the beams.
         valid = scan.valid
         for k, s in enumerate(segs):
             b0, b1 = int(s.beam_indices.min()), int(s.beam_indices.max())
