@@ -74,6 +74,9 @@ class FlatForest:
         self.values = np.ascontiguousarray(values, dtype=np.float64)
         self.roots = np.ascontiguousarray(roots, dtype=np.int32)
         self.depth = int(depth)
+        # (K, 3) int32 rows (feature, left, threshold's float32 bits): one gather per level
+        # fetches all three from one cache line instead of three scattered reads.
+        self._nodes = np.column_stack((self.feature, self.left, self.threshold.view(np.int32)))
 
     @property
     def n_trees(self) -> int:
@@ -143,14 +146,15 @@ class FlatForest:
         base = np.repeat(np.arange(n, dtype=np.int32) * np.int32(f), t)
         pos = np.arange(n * t)
         idx = out.copy()
-        feature, threshold, left = self.feature, self.threshold, self.left
+        nodes = self._nodes
         is_leaf = self.leaf_row >= 0
         # Compaction pays for itself only when the arrays are large; a scan's clusters
         # are cheaper walked to the full depth.
         big = idx.size > 4096
         for step in range(self.depth):
             # A leaf has threshold +inf and left = itself, so finished walks stay put.
-            idx = left[idx] + (flat[base + feature[idx]] > threshold[idx])
+            g = nodes.take(idx, axis=0)
+            idx = g[:, 1] + (flat[base + g[:, 0]] > g[:, 2].view(np.float32))
             # Walks that have reached their leaf leave the working set, so the cost is the
             # total path length rather than (samples x trees x deepest leaf).
             if big and step % 3 == 2:
