@@ -37,22 +37,14 @@ import numpy as np  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _times(fn: Callable[[], Any], n: int) -> np.ndarray:
+def _times(fn: Callable[[], Any], n: int, clock: Callable[[], float] = time.perf_counter) -> np.ndarray:
+    """Seconds per call of ``n`` calls by ``clock`` (``time.process_time``: CPU seconds of this
+    process, robust to other jobs on a shared machine)."""
     out = np.empty(n)
     for i in range(n):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        out[i] = time.perf_counter() - t0
-    return out
-
-
-def _cpu_times(fn: Callable[[], Any], n: int) -> np.ndarray:
-    """CPU seconds of this process per call: robust to other jobs on a shared machine."""
-    out = np.empty(n)
-    for i in range(n):
-        t0 = time.process_time()
-        fn()
-        out[i] = time.process_time() - t0
+        out[i] = clock() - t0
     return out
 
 
@@ -175,7 +167,8 @@ def main(argv: list[str] | None = None) -> None:
             # PASSES passes over the scans: a burst of other jobs then hits one pass, not every scan.
             total = np.concatenate([_times(partial(d.detect, s), 1) for _ in range(PASSES) for s in
                                     tqdm(scans, desc=name, leave=False)])
-            cpu = np.concatenate([_cpu_times(partial(d.detect, s), 1) for _ in range(PASSES) for s in scans])
+            cpu = np.concatenate([_times(partial(d.detect, s), 1, time.process_time)
+                                  for _ in range(PASSES) for s in scans])
             t_seg = np.median([_times(partial(d.segmenter.segment, s), 1)[0] for s in scans])
             t_det = np.median([_times(partial(score, d, s, g), 1)[0]
                                for s, g in zip(scans, segs, strict=True) if g])

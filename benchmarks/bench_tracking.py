@@ -45,6 +45,7 @@ import time
 from collections.abc import Callable, Hashable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -823,9 +824,8 @@ def run_scene(
     from estimation.metrics import ClearMotAccumulator
     from estimation.orientation import SIX_CLASS, relative_orientation
     from estimation.tracking import HeadingModel
-    from perception.pipeline import LaserDetector
     frames = _frames(scenario, seed)
-    det = LaserDetector.default()
+    det = _shipped_detector()
     conf_zk = det.orientation_confusion
     rows_truth = None if conf_zk is None else np.asarray(conf_zk).T
     rng = np.random.default_rng(seed + 1)
@@ -890,16 +890,28 @@ CONFIRM_SCENES = (("ward_corridor", 1), ("ward_corridor", 2), ("room_a", 1), ("r
 """Scenes and seeds the score confirmation is chosen on (never the reported corridor run)."""
 
 
-def _wheelchair_with(confirm: tuple[float, float] | None, merge: float | None | str = "default") -> ObjectClass:
-    """``ObjectClass.wheelchair`` with the detector's confusion, the given score confirmation
-    (None: 3 of 4 only) and ``merge_distance`` (``"default"``: the class's own)."""
-    from estimation.tracking import HeadingModel, sprt_threshold
+@functools.lru_cache(maxsize=1)
+def _shipped_detector() -> Any:
+    """``LaserDetector.default()``, loaded once per process (it keeps no state between scans)."""
     from perception.pipeline import LaserDetector
 
-    conf = LaserDetector.default().orientation_confusion
+    return LaserDetector.default()
+
+
+def _wheelchair_with(
+    confirm: tuple[float, float] | None | str = "default", merge: float | None | str = "default"
+) -> ObjectClass:
+    """``ObjectClass.wheelchair`` with the detector's confusion, the given score confirmation
+    ``(alpha, min_existence)`` (None: 3 of 4 only) and ``merge_distance``; ``"default"``: the
+    class's own."""
+    from estimation.tracking import HeadingModel, sprt_threshold
+
+    conf = _shipped_detector().orientation_confusion
     heading = HeadingModel(confusion=None if conf is None else np.asarray(conf).T)
     base = ObjectClass.wheelchair(heading=heading)
-    if confirm is None:
+    if confirm == "default":
+        policy = base.policy
+    elif confirm is None:
         policy = dataclasses.replace(base.policy, confirm_score=None, confirm_min_existence=0.0)
     else:
         alpha, min_existence = confirm
@@ -1051,7 +1063,7 @@ def part_corridor(write: bool, seed: int = 0) -> list[str]:
             tot += (r.n_objects, r.n_misses, r.n_false_positives, r.n_switches)
         others[source] = tot
     # Not chosen (the tuning scenes have no duplicate tracks): what the opt-in merge does here.
-    merged = {source: run_scene("hospital_corridor", seed, source, _wheelchair_with((0.1, 0.9), 0.3),
+    merged = {source: run_scene("hospital_corridor", seed, source, _wheelchair_with(merge=0.3),
                                 REPORT_COAST)[0] for source in sources}
 
     def scored(rc: float | None) -> str:

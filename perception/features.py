@@ -82,6 +82,14 @@ CONTEXT_FEATURE_NAMES: tuple[str, ...] = (
     "beam_gap_after",
 )
 
+#: Metric window of the context columns' neighbour search (m): jumps and steps are clipped to it
+#: and an open side (no neighbour, or one too far round) reads as this distance, so a far wall and
+#: no return look alike whatever the scanner's maximum range.
+_OPEN_DISTANCE = 3.0
+
+#: Angular window of the context columns' neighbour search (rad); gaps are clipped to it.
+_MAX_GAP = float(np.radians(10.0))
+
 #: Names of the columns of :func:`signed_features`: shape terms in the bearing frame that change
 #: sign when the cluster is mirrored about the sensor's line of sight (left/right chirality).
 SIGNED_FEATURE_NAMES: tuple[str, ...] = (
@@ -428,8 +436,6 @@ def _scan_columns(
     The six context columns are :func:`perception.classifiers.legs.scan_context_features`
     (which returns them), computed for all clusters at once.
     """
-    from perception.classifiers.legs import _MAX_GAP, _OPEN_DISTANCE
-
     m = len(segments)
     beams_all = np.concatenate([np.asarray(s.beam_indices) for s in segments])
     sizes = np.fromiter((s.beam_indices.shape[0] for s in segments), dtype=np.intp, count=m)

@@ -732,7 +732,7 @@ class Tracker:
         dead = (tent & ~confirm & hopeless) | (
             (status == _CONFIRMED) & (t - tr.last_seen > pol.max_coast_time)
         )
-        _, cov = tr.kin.combined()
+        mean, cov = tr.kin.combined()
         a, b, d = cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]
         # lambda_max(P_xy) <= a + d, so the 2x2 eigenvalue is only needed (rarely) when
         # some a + d comes near max_position_std^2 (margin for rounding).
@@ -742,7 +742,6 @@ class Tracker:
         if pol.merge_distance is not None:
             live = np.flatnonzero((status == _CONFIRMED) & ~dead)
             if live.size > 1:
-                mean, _ = tr.kin.combined()
                 dup = pol.duplicates(mean[live, :2], tr.first_seen[live], tr.ids[live])
                 dead[live[dup]] = True
         if np.count_nonzero(dead):

@@ -62,14 +62,6 @@ __all__ = [
 #: Consecutive scans of one bag that form one group of the grouped splits.
 BLOCK_SCANS = 40
 
-#: Metric window of the neighbour search (m): jumps and steps are clipped to it and an open side
-#: (no neighbour, or one too far round) reads as this distance, so a far wall and no return look
-#: alike whatever the scanner's maximum range.
-_OPEN_DISTANCE = 3.0
-
-#: Angular window of the neighbour search (rad); gaps are clipped to it.
-_MAX_GAP = float(np.radians(10.0))
-
 
 def scan_context_features(scan: LaserScan, segments: Sequence[Segment]) -> NDArray[np.float64]:
     r"""The neighbouring returns of each cluster, shape (M, 6); columns :data:`CONTEXT_FEATURE_NAMES`.
