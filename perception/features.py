@@ -155,12 +155,18 @@ def as_point_list(clusters: Sequence[Any]) -> list[NDArray[np.float64]]:
     return out
 
 
+def _starts(sizes: NDArray[np.intp]) -> NDArray[np.intp]:
+    """First row of each of the clusters of ``sizes`` stored back to back."""
+    starts = np.zeros(sizes.size, dtype=np.intp)
+    np.cumsum(sizes[:-1], out=starts[1:])
+    return starts
+
+
 def _concat(
     points: list[NDArray[np.float64]],
 ) -> tuple[NDArray[np.float64], NDArray[np.intp], NDArray[np.intp]]:
-    sizes = np.fromiter((p.shape[0] for p in points), dtype=np.intp, count=len(points))
-    starts = np.concatenate(([0], np.cumsum(sizes)[:-1])).astype(np.intp)
-    return np.concatenate(points, axis=0), starts, sizes
+    sizes = np.array([p.shape[0] for p in points], dtype=np.intp)
+    return np.concatenate(points, axis=0), _starts(sizes), sizes
 
 
 def geometric_features(clusters: Sequence[Any]) -> NDArray[np.float64]:
@@ -230,35 +236,53 @@ def _sums(seg: NDArray[np.intp], m: int, v: NDArray[np.float64]) -> NDArray[np.f
 
 
 def _geometric_packed(p: NDArray[np.float64], n: NDArray[np.intp]) -> NDArray[np.float64]:
-    """:func:`geometric_features` of the clusters stored back to back in ``p``, sizes ``n`` (all > 0)."""
-    starts = np.concatenate(([0], np.cumsum(n)[:-1])).astype(np.intp)
+    """:func:`geometric_features` of the clusters stored back to back in ``p``, sizes ``n`` (all > 0).
+
+    Written for few numpy calls per scan (their fixed cost dominates a scan's few hundred
+    points): the per-point terms go straight into the columns of one weight matrix per
+    :func:`_sums`, the results straight into the output columns. Every value is computed by
+    the same elementwise operation on the same operands as the plain formulas.
+    """
+    starts = _starts(n)
     m = n.size
     nf = n.astype(float)
     seg = np.repeat(np.arange(m), n)
+    out = np.empty((m, len(GEOMETRIC_FEATURE_NAMES)))
+    out[:, 0] = nf
     c = _sums(seg, m, p) / nf[:, None]
-    cx, cy = c[:, 0], c[:, 1]
     q = p - c[seg]
-    r2 = q[:, 0] ** 2 + q[:, 1] ** 2
+    q0, q1 = q[:, 0], q[:, 1]
+    # Per-point terms: |q|^2, |q|, qx^2, qy^2, qx qy, qx |q|^2, qy |q|^2, range, range^2.
+    v = np.empty((p.shape[0], 9))
+    np.square(q0, out=v[:, 2])
+    np.square(q1, out=v[:, 3])
+    r2 = np.add(v[:, 2], v[:, 3], out=v[:, 0])
+    np.sqrt(r2, out=v[:, 1])
+    np.multiply(q0, q1, out=v[:, 4])
+    np.multiply(q0, r2, out=v[:, 5])
+    np.multiply(q1, r2, out=v[:, 6])
     rng = np.hypot(p[:, 0], p[:, 1])
-    sums = _sums(seg, m, np.column_stack((
-        r2, np.sqrt(r2), q[:, 0] ** 2, q[:, 1] ** 2, q[:, 0] * q[:, 1], q[:, 0] * r2, q[:, 1] * r2,
-        rng, rng**2)))
+    v[:, 7] = rng
+    np.square(rng, out=v[:, 8])
+    sums = _sums(seg, m, v)
     sq = sums[:, 0]
-    std_dev = np.sqrt(sq / np.maximum(nf - 1.0, 1.0))
-    mean_dev = sums[:, 1] / nf
+    np.sqrt(sq / np.maximum(nf - 1.0, 1.0), out=out[:, 1])
+    np.divide(sums[:, 1], nf, out=out[:, 2])
     last = starts + n - 1
     w = p[last] - p[starts]
-    width = _norm(w)
+    np.sqrt(w[:, 0] * w[:, 0] + w[:, 1] * w[:, 1], out=out[:, 3])
     sxx, syy, sxy = sums[:, 2] / nf, sums[:, 3] / nf, sums[:, 4] / nf
     half = 0.5 * (sxx + syy)
     disc = np.sqrt(np.maximum(half**2 - (sxx * syy - sxy**2), 0.0))
     lam2 = np.maximum(half - disc, 0.0)
-    linearity = nf * lam2
+    linearity = np.multiply(nf, lam2, out=out[:, 4])
     # Principal axis from the scatter matrix; the angle formula avoids an eigen-solver per cluster.
     theta = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
-    u = np.column_stack((np.cos(theta), np.sin(theta)))[seg]
-    a = np.column_stack((q[:, 0] * u[:, 0] + q[:, 1] * u[:, 1], -q[:, 0] * u[:, 1] + q[:, 1] * u[:, 0]))
-    ext = np.maximum.reduceat(a, starts, axis=0) - np.minimum.reduceat(a, starts, axis=0)
+    cu, su = np.cos(theta)[seg], np.sin(theta)[seg]
+    a = np.empty_like(q)
+    np.add(q0 * cu, q1 * su, out=a[:, 0])
+    np.add(-q0 * su, q1 * cu, out=a[:, 1])
+    np.subtract(np.maximum.reduceat(a, starts, axis=0), np.minimum.reduceat(a, starts, axis=0), out=out[:, 12:14])
     # Kasa circle fit in centred coordinates (better conditioned than raw metres).
     # The normal equations are block-diagonal in centred coordinates,
     # [[n sxx, n sxy, 0], [n sxy, n syy, 0], [0, 0, n]] (D, E, F) = rhs, so the 2x2 block is
@@ -274,31 +298,22 @@ def _geometric_packed(p: NDArray[np.float64], n: NDArray[np.intp]) -> NDArray[np
     sol_f = r2s / nf
     ccx, ccy = -0.5 * sol_d, -0.5 * sol_e
     radius = np.sqrt(np.maximum(ccx**2 + ccy**2 - sol_f, 0.0))
-    dist_c = np.hypot(q[:, 0] - ccx[seg], q[:, 1] - ccy[seg])
+    dist_c = np.hypot(q0 - ccx[seg], q1 - ccy[seg])
     circularity = np.bincount(seg, weights=(dist_c - radius[seg]) ** 2, minlength=m)
     # Collinear points are a circle of infinite radius: report the cap and the line residual.
     flat = lam2 <= 1e-12 * np.maximum(half, 1e-300)
+    few = n < 3
     radius = np.where(flat, _MAX_RADIUS, np.minimum(radius, _MAX_RADIUS))
     circularity = np.where(flat, linearity, circularity)
-    radius = np.where(n >= 3, radius, 0.0)
-    circularity = np.where(n >= 3, circularity, 0.0)
-    # Steps between consecutive points of the same cluster.
+    out[:, 6] = np.where(few, 0.0, radius)
+    out[:, 5] = np.where(few, 0.0, circularity)
+    # Steps between consecutive points of the same cluster, and interior triples p[i-1], p[i],
+    # p[i+1] of the same cluster: both sets of sums in one _sums (bins m.. hold the triples').
     dp = p[1:] - p[:-1]
     step = _norm(dp)
     same = seg[1:] == seg[:-1]
-    sseg = seg[1:][same]
     steps = step[same]
-    # Counts as sums of ones: exact integers, like a plain bincount.
-    st = _sums(sseg, m, np.column_stack((np.ones_like(steps), steps, steps**2)))
-    n_steps, blen = st[:, 0], st[:, 1]
-    mean_step = blen / np.maximum(n_steps, 1.0)
-    var_step = st[:, 2] / np.maximum(n_steps, 1.0)
-    breg = np.sqrt(np.maximum(var_step - mean_step**2, 0.0))
-    # Interior triples p[i-1], p[i], p[i+1] of the same cluster.
-    inner = np.zeros(p.shape[0], dtype=bool)
-    if p.shape[0] >= 3:
-        inner[1:-1] = (seg[:-2] == seg[1:-1]) & (seg[2:] == seg[1:-1])
-    ii = np.flatnonzero(inner)
+    ii = np.flatnonzero(same[:-1] & same[1:]) + 1
     # The sides of each triple are the steps before and after it (negating is exact).
     v1 = -dp[ii - 1]
     v2 = dp[ii]
@@ -306,18 +321,28 @@ def _geometric_packed(p: NDArray[np.float64], n: NDArray[np.intp]) -> NDArray[np
     lc = _norm(p[ii + 1] - p[ii - 1])
     cross = v1[:, 0] * v2[:, 1] - v1[:, 1] * v2[:, 0]
     denom = la * lb * lc
-    curv = np.where(denom > 0, 2.0 * np.abs(cross) / np.where(denom > 0, denom, 1.0), 0.0)
-    ang = np.arctan2(np.abs(cross), v1[:, 0] * v2[:, 0] + v1[:, 1] * v2[:, 1])
-    tri = _sums(seg[ii], m, np.column_stack((np.ones_like(curv), curv, ang)))
+    ns = steps.size
+    w3 = np.empty((ns + ii.size, 3))
+    w3[:, 0] = 1.0
+    w3[:ns, 1] = steps
+    np.square(steps, out=w3[:ns, 2])
+    w3[ns:, 1] = np.where(denom > 0, 2.0 * np.abs(cross) / np.where(denom > 0, denom, 1.0), 0.0)
+    w3[ns:, 2] = np.arctan2(np.abs(cross), v1[:, 0] * v2[:, 0] + v1[:, 1] * v2[:, 1])
+    both = _sums(np.concatenate((seg[1:][same], seg[ii] + m)), 2 * m, w3)
+    # Counts as sums of ones: exact integers, like a plain bincount.
+    st, tri = both[:m], both[m:]
+    n_steps, blen = st[:, 0], st[:, 1]
+    out[:, 7] = blen
+    mean_step = blen / np.maximum(n_steps, 1.0)
+    var_step = st[:, 2] / np.maximum(n_steps, 1.0)
+    np.sqrt(np.maximum(var_step - mean_step**2, 0.0), out=out[:, 8])
     n_in = np.maximum(tri[:, 0], 1.0)
-    mean_curv, mean_ang = tri[:, 1] / n_in, tri[:, 2] / n_in
-    distance = np.hypot(cx, cy)
+    np.divide(tri[:, 1], n_in, out=out[:, 9])
+    np.divide(tri[:, 2], n_in, out=out[:, 10])
+    out[:, 11] = np.hypot(c[:, 0], c[:, 1])
     rmean = sums[:, 7] / nf
-    rspread = np.sqrt(np.maximum(sums[:, 8] / nf - rmean**2, 0.0))
-    return np.column_stack((
-        nf, std_dev, mean_dev, width, linearity, circularity, radius, blen, breg,
-        mean_curv, mean_ang, distance, ext[:, 0], ext[:, 1], rspread,
-    ))
+    np.sqrt(np.maximum(sums[:, 8] / nf - rmean**2, 0.0), out=out[:, 14])
+    return out
 
 
 def signed_features(clusters: Sequence[Any]) -> NDArray[np.float64]:
@@ -353,22 +378,50 @@ def signed_features(clusters: Sequence[Any]) -> NDArray[np.float64]:
 class _Pack:
     """The points of checked clusters concatenated once, for the kernels that share them.
 
-    ``p`` (P, 2), ``starts`` / ``n`` (M,) the first row and size of each cluster, ``seg``
-    (P,) the cluster of each row; ``rot`` (the points in each cluster's bearing frame,
-    :func:`_rotate_to_bearing`) is computed on first use.
+    ``pts`` the clusters, ``p`` (P, 2) their points, ``starts`` / ``n`` (M,) the first row and
+    size of each cluster, ``seg`` (P,) the cluster of each row. ``rot`` (the points in each
+    cluster's bearing frame, :func:`_rotate_to_bearing`) and ``signed`` (:func:`_signed`) are
+    computed on first use and kept, so the detector and the orientation model of one scan
+    share them (:meth:`subset`).
     """
 
     def __init__(self, pts: list[NDArray[np.float64]]) -> None:
+        self.pts = pts
         self.p, self.starts, self.n = _concat(pts)
         self.m = int(self.n.size)
         self.seg = np.repeat(np.arange(self.m), self.n)
         self._rot: NDArray[np.float64] | None = None
+        self._signed: NDArray[np.float64] | None = None
 
     @property
     def rot(self) -> NDArray[np.float64]:
         if self._rot is None:
             self._rot = _rotate_to_bearing(self.p, self.seg, self.m)
         return self._rot
+
+    @property
+    def signed(self) -> NDArray[np.float64]:
+        if self._signed is None:
+            self._signed = _signed(self)
+        return self._signed
+
+    def subset(self, keep: NDArray[np.intp]) -> _Pack:
+        """The pack of clusters ``keep`` (ascending), with the rows of what is already computed.
+
+        Each cluster's rotated points and signed columns depend on that cluster alone, so the
+        rows taken here are the floats a pack of those clusters would compute.
+        """
+        sub = _Pack.__new__(_Pack)
+        sub.pts = [self.pts[k] for k in keep]
+        sub.n = self.n[keep]
+        sub.m = int(keep.size)
+        sub.starts = _starts(sub.n)
+        sub.seg = np.repeat(np.arange(sub.m), sub.n)
+        rows = self.starts[keep][sub.seg] + (np.arange(sub.seg.size) - sub.starts[sub.seg])
+        sub.p = self.p[rows]
+        sub._rot = None if self._rot is None else self._rot[rows]
+        sub._signed = None if self._signed is None else self._signed[keep]
+        return sub
 
 
 def _signed(pk: _Pack) -> NDArray[np.float64]:
@@ -380,16 +433,24 @@ def _signed(pk: _Pack) -> NDArray[np.float64]:
     r = np.hypot(p[:, 0], p[:, 1])
     # Nearest / farthest point of each cluster: sort by (cluster, range) and take the ends.
     order = np.lexsort((r, seg))
-    near, far = order[starts], order[starts + n - 1]
     last = starts + n - 1
+    near, far = order[starts], order[last]
     front = u < 0
-    sm = _sums(seg, m, np.column_stack((u * v, u * u * v, v**3, front.astype(float), np.where(front, v, 0.0))))
-    v_front = sm[:, 4] / np.maximum(sm[:, 3], 1.0)
-    asym = np.maximum.reduceat(v, starts) + np.minimum.reduceat(v, starts)
-    return np.column_stack((
-        sm[:, 0] / nf, sm[:, 1] / nf, sm[:, 2] / nf, v[near], v[far], r[starts] - r[last],
-        v_front, asym,
-    ))
+    w = np.empty((p.shape[0], 5))
+    np.multiply(u, v, out=w[:, 0])
+    np.multiply(u * u, v, out=w[:, 1])
+    w[:, 2] = v**3
+    w[:, 3] = front
+    w[:, 4] = np.where(front, v, 0.0)
+    sm = _sums(seg, m, w)
+    out = np.empty((m, len(SIGNED_FEATURE_NAMES)))
+    np.divide(sm[:, :3], nf[:, None], out=out[:, :3])
+    out[:, 3] = v[near]
+    out[:, 4] = v[far]
+    np.subtract(r[starts], r[last], out=out[:, 5])
+    np.divide(sm[:, 4], np.maximum(sm[:, 3], 1.0), out=out[:, 6])
+    np.add(np.maximum.reduceat(v, starts), np.minimum.reduceat(v, starts), out=out[:, 7])
+    return out
 
 
 def scan_features(scan: Any, segments: Sequence[Any]) -> NDArray[np.float64]:
@@ -430,22 +491,26 @@ def scan_features(scan: Any, segments: Sequence[Any]) -> NDArray[np.float64]:
 
 def _scan_columns(
     scan: Any, valid: NDArray[np.bool_], xy: NDArray[np.float64], segments: Sequence[Any],
+    pack: _Pack | None = None,
 ) -> NDArray[np.float64]:
     """:func:`scan_features` of the clusters of ``scan``, given its valid mask and ``xy`` = cartesian().
 
     The six context columns are :func:`perception.classifiers.legs.scan_context_features`
-    (which returns them), computed for all clusters at once.
+    (which returns them), computed for all clusters at once. ``pack`` may hold the segments'
+    points already concatenated (:class:`_Pack`).
     """
     m = len(segments)
     beams_all = np.concatenate([np.asarray(s.beam_indices) for s in segments])
-    sizes = np.fromiter((s.beam_indices.shape[0] for s in segments), dtype=np.intp, count=m)
-    starts = np.concatenate(([0], np.cumsum(sizes)[:-1])).astype(np.intp)
+    if pack is None:
+        pack = _Pack([np.asarray(s.points, dtype=float) for s in segments])
+    starts, sizes, seg, p = pack.starts, pack.n, pack.seg, pack.p
     b0 = np.minimum.reduceat(beams_all, starts).astype(np.int64)
     b1 = np.maximum.reduceat(beams_all, starts).astype(np.int64)
     vidx = np.flatnonzero(valid)
     if vidx.size == 0 or b1.max() >= valid.size or b0.min() < 0:
         raise ShapeError(f"segments: expected beam indices of valid beams in [0, {valid.size}), got "
                          f"[{int(b0.min())}, {int(b1.max())}]")
+    out = np.empty((m, len(SCAN_FEATURE_NAMES)))
     # Context columns: the valid neighbour beam on each side of [b0, b1].
     rng_v = np.hypot(xy[:, 0], xy[:, 1])
     inc = abs(float(scan.angle_increment))
@@ -460,27 +525,29 @@ def _scan_columns(
     d = _OPEN_DISTANCE
     jb, ja = xy[ib] - xy[i0], xy[ia] - xy[i1]
     # sqrt of the sum of squares is what np.linalg.norm(axis=1) computes for two columns.
-    jump_b = np.where(open_b, d, np.minimum(np.sqrt(jb[:, 0] * jb[:, 0] + jb[:, 1] * jb[:, 1]), d))
-    jump_a = np.where(open_a, d, np.minimum(np.sqrt(ja[:, 0] * ja[:, 0] + ja[:, 1] * ja[:, 1]), d))
-    step_b = np.where(open_b, d, np.clip(rng_v[ib] - rng_v[i0], -d, d))
-    step_a = np.where(open_a, d, np.clip(rng_v[ia] - rng_v[i1], -d, d))
+    out[:, 0] = np.where(open_b, d, np.minimum(np.sqrt(jb[:, 0] * jb[:, 0] + jb[:, 1] * jb[:, 1]), d))
+    out[:, 1] = np.where(open_a, d, np.minimum(np.sqrt(ja[:, 0] * ja[:, 0] + ja[:, 1] * ja[:, 1]), d))
+    out[:, 2] = np.where(open_b, d, np.clip(rng_v[ib] - rng_v[i0], -d, d))
+    out[:, 3] = np.where(open_a, d, np.clip(rng_v[ia] - rng_v[i1], -d, d))
+    np.minimum(gap_b, _MAX_GAP, out=out[:, 4])
+    np.minimum(gap_a, _MAX_GAP, out=out[:, 5])
     # Through beams: every beam of every span at once, cluster k covering b0[k] .. b1[k].
     ranges = np.asarray(scan.ranges, dtype=float)
     span = b1 - b0 + 1
     owner = np.full(ranges.size, -1, dtype=np.intp)
-    seg = np.repeat(np.arange(m), sizes)
     owner[beams_all] = seg
     sid = np.repeat(np.arange(m), span)
     idx = b0[sid] + np.arange(sid.size) - np.repeat(np.cumsum(span) - span, span)
     hole = owner[idx] != sid
-    p, _, _ = _concat([np.asarray(s.points, dtype=float) for s in segments])
     rbar = np.bincount(seg, weights=np.hypot(p[:, 0], p[:, 1]), minlength=m) / sizes
     depth = np.where(valid[idx], np.minimum(ranges[idx] - rbar[sid], THROUGH_DEPTH_CAP), THROUGH_DEPTH_CAP)
     through = hole & (depth > 0.1)
     t = np.bincount(sid, weights=through.astype(float), minlength=m)
-    dsum = np.bincount(sid, weights=np.where(through, depth, 0.0), minlength=m)
-    return np.column_stack((jump_b, jump_a, step_b, step_a, np.minimum(gap_b, _MAX_GAP),
-                            np.minimum(gap_a, _MAX_GAP), t, t / span, dsum / np.maximum(t, 1.0)))
+    out[:, 6] = t
+    np.divide(t, span, out=out[:, 7])
+    np.divide(np.bincount(sid, weights=np.where(through, depth, 0.0), minlength=m), np.maximum(t, 1.0),
+              out=out[:, 8])
+    return out
 
 
 def _scan_ids(scans: NDArray[Any] | None, m: int) -> NDArray[np.intp]:
@@ -532,9 +599,9 @@ def _check_radius(radius: float) -> None:
 
 
 def _links(
-    pts: list[NDArray[np.float64]], sid: NDArray[np.intp], radius: float,
+    pts: list[NDArray[np.float64]], sid: NDArray[np.intp], radius: float, pack: _Pack | None = None,
 ) -> tuple[list[NDArray[np.intp]], list[NDArray[np.bool_]], NDArray[np.float64]]:
-    """:func:`neighbour_links` of checked clusters with dense scan ids ``sid``."""
+    """:func:`neighbour_links` of checked clusters with dense scan ids ``sid`` (``pack``: ``pts`` packed)."""
     gap = np.full(len(pts), NEIGHBOUR_GAP_CAP)
     if not sid.any():
         # One scan (the pipeline): no grouping by scan.
@@ -549,8 +616,11 @@ def _links(
             members.append(idx)
             links.append(np.ones((1, 1), dtype=bool))
             continue
-        p, starts, n = _concat(pts if k == len(pts) else [pts[i] for i in idx])
-        own = np.repeat(np.arange(k), n)
+        if pack is not None and k == len(pts):
+            p, starts, n, own = pack.p, pack.starts, pack.n, pack.seg
+        else:
+            p, starts, n = _concat(pts if k == len(pts) else [pts[i] for i in idx])
+            own = np.repeat(np.arange(k), n)
         cen = _sums(own, k, p) / n[:, None]
         dist = np.hypot(cen[:, None, 0] - p[None, :, 0], cen[:, None, 1] - p[None, :, 1])
         d = np.minimum.reduceat(dist, starts, axis=1)
@@ -628,10 +698,13 @@ def geometric_and_neighbour_features(
 
 def _geometric_and_neighbours(
     pts: list[NDArray[np.float64]], sid: NDArray[np.intp], radius: float,
-    geometric: NDArray[np.float64] | None = None,
+    geometric: NDArray[np.float64] | None = None, pack: _Pack | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], list[NDArray[np.intp]], list[NDArray[np.bool_]]]:
-    """:func:`geometric_and_neighbour_features` of checked clusters, with the links of :func:`_links`."""
-    members, links, gap = _links(pts, sid, radius)
+    """:func:`geometric_and_neighbour_features` of checked clusters, with the links of :func:`_links`.
+
+    ``pack`` may hold ``pts`` already concatenated (:class:`_Pack`).
+    """
+    members, links, gap = _links(pts, sid, radius, pack)
     m = len(pts)
     count = np.zeros(m)
     # Every (cluster with a neighbour, member of its union) pair, union by union in cluster
@@ -644,7 +717,7 @@ def _geometric_and_neighbours(
             r, c = np.nonzero(link[rows])
             owners.append(idx[rows[r]])
             parts.append(idx[c])
-    p, starts, n = _concat(pts)
+    p, starts, n = (pack.p, pack.starts, pack.n) if pack is not None else _concat(pts)
     if owners:
         owner, part = np.concatenate(owners), np.concatenate(parts)
         # One union per linked cluster, in the order the pairs list them.
@@ -667,9 +740,12 @@ def _geometric_and_neighbours(
     else:
         own = np.asarray(geometric, dtype=float)
         union_geo = _geometric_packed(upts, usizes) if usizes.size else np.zeros((0, own.shape[1]))
-    geo = own.copy()
-    geo[linked] = union_geo
-    return own, np.column_stack((gap, count, geo)), members, links
+    nb = np.empty((m, 2 + own.shape[1]))
+    nb[:, 0] = gap
+    nb[:, 1] = count
+    nb[:, 2:] = own
+    nb[linked, 2:] = union_geo
+    return own, nb, members, links
 
 
 def merge_neighbours(
@@ -725,7 +801,11 @@ def _rotate_to_bearing(
     c = _sums(seg, m, p) / n[:, None]
     b = np.arctan2(c[:, 1], c[:, 0])[seg]
     c, s = np.cos(b), np.sin(b)
-    return np.column_stack((c * p[:, 0] + s * p[:, 1], -s * p[:, 0] + c * p[:, 1]))
+    p0, p1 = p[:, 0], p[:, 1]
+    out = np.empty_like(p)
+    np.add(c * p0, s * p1, out=out[:, 0])
+    np.add(-s * p0, c * p1, out=out[:, 1])
+    return out
 
 
 @dataclass
@@ -896,37 +976,44 @@ class FeatureExtractor:
             self.raster.fit(clusters)
         return self
 
-    def _dense_blocks(
+    def _blocks(
         self, clusters: Sequence[Any], geometric: NDArray[np.float64] | None,
         context: NDArray[np.float64] | None, scans: NDArray[Any] | None,
         neighbours: NDArray[np.float64] | None = None, pack: _Pack | None = None,
-    ) -> list[NDArray[np.float32]]:
-        parts = []
+    ) -> list[NDArray[Any]]:
+        """The checked dense column blocks in column order (any float dtype), without the raster."""
+        parts: list[NDArray[Any]] = []
         g, nb = geometric, neighbours
         if self.neighbours and nb is None:
             g, nb = geometric_and_neighbour_features(clusters, scans, self.neighbour_radius, g)
         elif self.geometric and g is None:
             g = geometric_features(clusters)
+        m = len(clusters)
         if self.geometric:
-            parts.append(np.asarray(g, dtype=np.float32))
+            parts.append(np.asarray(g))
         if self.signed:
-            sig = signed_features(clusters) if pack is None else _signed(pack)
-            parts.append(sig.astype(np.float32))
+            parts.append(signed_features(clusters) if pack is None else pack.signed)
         if self.neighbours:
-            nb32 = np.asarray(nb, dtype=np.float32)
-            if nb32.shape != (len(clusters), len(NEIGHBOUR_FEATURE_NAMES)):
-                raise ShapeError(f"neighbours: expected shape ({len(clusters)}, {len(NEIGHBOUR_FEATURE_NAMES)}), "
-                                 f"got {nb32.shape}")
-            parts.append(nb32)
+            nb = np.asarray(nb)
+            if nb.shape != (m, len(NEIGHBOUR_FEATURE_NAMES)):
+                raise ShapeError(f"neighbours: expected shape ({m}, {len(NEIGHBOUR_FEATURE_NAMES)}), "
+                                 f"got {nb.shape}")
+            parts.append(nb)
         if self.context or self.scan_columns:
             names = CONTEXT_FEATURE_NAMES if self.context else SCAN_FEATURE_NAMES
             if context is None:
                 raise ValidationError(f"context: this extractor needs the scan columns {names}, got None")
-            c = np.asarray(context, dtype=np.float32)
-            if c.shape != (len(clusters), len(names)):
-                raise ShapeError(f"context: expected shape ({len(clusters)}, {len(names)}), got {c.shape}")
+            c = np.asarray(context)
+            if c.shape != (m, len(names)):
+                raise ShapeError(f"context: expected shape ({m}, {len(names)}), got {c.shape}")
             parts.append(c)
         return parts
+
+    def _dense_blocks(
+        self, clusters: Sequence[Any], geometric: NDArray[np.float64] | None,
+        context: NDArray[np.float64] | None, scans: NDArray[Any] | None,
+    ) -> list[NDArray[np.float32]]:
+        return [np.asarray(b, dtype=np.float32) for b in self._blocks(clusters, geometric, context, scans)]
 
     def transform(
         self, clusters: Sequence[Any], geometric: NDArray[np.float64] | None = None,
@@ -943,12 +1030,30 @@ class FeatureExtractor:
         (None: all clusters come from one scan, as in the pipeline); ``neighbours`` may
         pass the (M, 17) :func:`neighbour_features`, already computed.
         """
-        # The signed columns and the raster read the same concatenated (and rotated) points.
-        pack = _Pack(as_point_list(clusters)) if self.signed or self.raster is not None else None
-        parts = self._dense_blocks(clusters, geometric, context, scans, neighbours, pack)
-        if self.raster is not None:
-            parts.append(self.raster.transform(clusters if pack is None else pack, flatten=True))
-        return parts[0] if len(parts) == 1 else np.hstack(parts)
+        return self._transform(clusters, geometric, context, scans, neighbours, None)
+
+    def _transform(
+        self, clusters: Sequence[Any], geometric: NDArray[np.float64] | None,
+        context: NDArray[np.float64] | None, scans: NDArray[Any] | None,
+        neighbours: NDArray[np.float64] | None, pack: _Pack | None,
+    ) -> NDArray[np.float32]:
+        """:meth:`transform`, with ``pack`` the clusters packed if already done (:class:`_Pack`).
+
+        Each block is cast to float32 as it is written into one (M, F) matrix: the floats of
+        casting the blocks and stacking them, in one copy.
+        """
+        if pack is None and (self.signed or self.raster is not None):
+            # The signed columns and the raster read the same concatenated (and rotated) points.
+            pack = _Pack(as_point_list(clusters))
+        out = np.zeros((len(clusters), self.n_features), dtype=np.float32)
+        col = 0
+        for b in self._blocks(clusters, geometric, context, scans, neighbours, pack):
+            out[:, col:col + b.shape[1]] = b
+            col += b.shape[1]
+        if self.raster is not None and pack is not None:
+            flat, seg = self.raster.pixel_indices(pack)
+            out[:, col:][seg, flat] = 1.0
+        return out
 
     def transform_sparse(
         self, clusters: Sequence[Any], scans: NDArray[Any] | None = None,

@@ -31,6 +31,7 @@ differently oriented detection of the same chair.
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,13 +40,21 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from estimation.errors import ModelFormatError, UnknownLabelError, ValidationError
+from estimation.errors import (
+    ModelFormatError,
+    NegativeProbabilityError,
+    NonFiniteError,
+    NotStochasticError,
+    UnknownLabelError,
+    ValidationError,
+)
 from estimation.orientation import scheme as orientation_scheme_named
 from estimation.tracking.detection import Detection
 from perception.classifiers.model import ClusterClassifier
 from perception.features import (
-    _geometric,
     _geometric_and_neighbours,
+    _geometric_packed,
+    _Pack,
     _scan_columns,
     neighbour_links,
 )
@@ -56,6 +65,24 @@ __all__ = ["LaserDetector", "MODELS_DIR"]
 
 #: Folder of the shipped default models.
 MODELS_DIR = Path(__file__).resolve().parent / "models"
+
+
+def _check_outputs(prob: list[float], orient: NDArray[np.float64] | None) -> None:
+    """Raise unless the scan's detections carry valid probabilities (what :class:`Detection` checks).
+
+    ``prob`` holds each detection's class probability, ``orient`` (K, C) its orientation
+    posterior: finite, in [0, 1], rows summing to one within 1e-6.
+    """
+    if not all(0.0 <= v <= 1.0 for v in prob):
+        raise ValidationError(f"class_probability: expected values in [0, 1], got {prob}")
+    if orient is not None:
+        if not np.isfinite(orient).all():
+            raise NonFiniteError("orientation_probs: expected finite values from the orientation model")
+        if (orient < 0).any():
+            raise NegativeProbabilityError("orientation_probs: expected probabilities >= 0")
+        total = orient.sum(axis=1)
+        if (np.abs(total - 1.0) > 1e-6).any():
+            raise NotStochasticError(f"orientation_probs: expected sums of 1, got {total}")
 
 
 @dataclass
@@ -166,7 +193,8 @@ class LaserDetector:
         return out
 
     def _measurement(self, p: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        c = p.mean(axis=0)
+        # The sum and division of ``p.mean(axis=0)``, without its wrapper.
+        c = np.add.reduce(p, axis=0) / p.shape[0]
         rng = float(np.hypot(c[0], c[1]))
         u = c / rng if rng > 0 else np.array([1.0, 0.0])
         pos = c + self.centre_offset * u
@@ -223,22 +251,29 @@ class LaserDetector:
             raise ValidationError(f"scan: expected a LaserScan, got {type(scan).__name__}")
         # The valid mask and the points serve the segmenter and the scan columns alike.
         valid = scan.valid
-        xy = scan.cartesian()
-        segs = self.segmenter.segment_points(xy, np.flatnonzero(valid))
+        r, a = scan.ranges[valid], scan.angles[valid]
+        # The points of ``scan.cartesian()``, the same products, without computing the mask again.
+        xy = np.empty((r.size, 2))
+        np.multiply(r, np.cos(a), out=xy[:, 0])
+        np.multiply(r, np.sin(a), out=xy[:, 1])
+        # Returns of valid beams are finite: the segmenter need not check them again.
+        segs = self.segmenter._segment_checked(xy, np.flatnonzero(valid))
         if not segs:
             return []
         # Both models read the same geometric features: compute them once per scan (with the
         # unions of linked clusters in the same pass when the detector reads neighbours). The
-        # segmenter's points are already checked, so the feature kernels skip validation.
+        # segmenter's points are already checked, so the feature kernels skip validation, and
+        # they share one concatenation of the points (``pack``), whose signed columns and
+        # rotated points the orientation model reuses.
         ext = self.detector.extractor
-        pts = [s.points for s in segs]
+        pack = _Pack([s.points for s in segs])
         nb = None
         scan_link = None
         if ext.neighbours:
             geo, nb, _, (scan_link,) = _geometric_and_neighbours(
-                pts, np.zeros(len(pts), dtype=np.intp), ext.neighbour_radius)
+                pack.pts, np.zeros(pack.m, dtype=np.intp), ext.neighbour_radius, pack=pack)
         else:
-            geo = _geometric(pts)
+            geo = _geometric_packed(pack.p, pack.n)
         ctx = None
         if ext.context:
             # Lazy: the leg module imports this one for saving detectors.
@@ -246,8 +281,8 @@ class LaserDetector:
 
             ctx = scan_context_features(scan, segs)
         elif ext.scan_columns:
-            ctx = _scan_columns(scan, valid, xy, segs)
-        p = self.score(segs, geo, ctx, nb)
+            ctx = _scan_columns(scan, valid, xy, segs, pack)
+        p = self.detector._predict_proba_packed(pack, geo, ctx, nb)[:, self._target_col]
         keep = np.flatnonzero(p >= self.threshold)
         if keep.size == 0:
             return []
@@ -259,6 +294,7 @@ class LaserDetector:
         groups = self._groups(chosen, sub)
         if len(groups) == len(chosen):
             parts: list[Segment] = chosen
+            part_pack = pack.subset(keep)
             part_geo = geo[keep]
         else:
             parts = []
@@ -267,20 +303,26 @@ class LaserDetector:
                 beams = np.concatenate([chosen[k].beam_indices for k in g])
                 order = np.argsort(beams, kind="stable")
                 parts.append(Segment._trusted(pts_g[order], beams[order]))
-            part_geo = _geometric([q.points for q in parts])
-        orient = (self.orientation(parts, part_geo) if self.orientation_model is not None
-                  else None)
+            part_pack = _Pack([q.points for q in parts])
+            part_geo = _geometric_packed(part_pack.p, part_pack.n)
+        orient = None
+        if self.orientation_model is not None and self._orient_cols is not None:
+            orient = np.zeros((len(parts), self._scheme.n_classes))
+            orient[:, self._orient_cols] = self.orientation_model._predict_proba_packed(part_pack, part_geo)
+        prob = [float(p[keep[g]].max()) for g in groups]
+        _check_outputs(prob, orient)
+        scheme = None if orient is None else self._scheme.name
         out = []
         for k, (g, part) in enumerate(zip(groups, parts, strict=True)):
             pos, cov = self._measurement(part.points)
-            out.append(Detection(
-                stamp=scan.stamp, position=pos, covariance=cov, label=self.target,
-                class_probability=float(p[keep[g]].max()),
-                orientation_probs=None if orient is None else orient[k],
-                orientation_scheme=None if orient is None else self._scheme.name,
-                frame="sensor", n_points=part.n_points,
-                extras={"beam_indices": part.beam_indices, "frame_id": scan.frame_id,
-                        "n_clusters": int(g.size)},
+            if not math.isfinite(float(pos.sum() + cov.sum())):
+                raise NonFiniteError(f"position, covariance: expected finite values, got {pos} and {cov}")
+            # Every value is checked above or finite and PSD by construction (points checked by
+            # the segmenter, centre_sigma > 0), so Detection's per-field validation is skipped.
+            out.append(Detection._trusted(
+                scan.stamp, pos, cov, self.target, prob[k], None if orient is None else orient[k].copy(),
+                scheme, "sensor", part.n_points,
+                {"beam_indices": part.beam_indices, "frame_id": scan.frame_id, "n_clusters": int(g.size)},
             ))
         return out
 

@@ -95,7 +95,8 @@ def _check_points(points: ArrayLike, name: str = "points") -> NDArray[np.float64
 
 def _window_sums(v: NDArray[np.float64], w: int) -> NDArray[np.float64]:
     """Sum of every window of ``w`` consecutive rows of ``v`` (shape (M - w + 1, ...))."""
-    c = np.concatenate((np.zeros((1, *v.shape[1:])), np.cumsum(v, axis=0)))
+    c = np.zeros((v.shape[0] + 1, *v.shape[1:]))
+    np.cumsum(v, axis=0, out=c[1:])
     return np.asarray(c[w:] - c[:-w])
 
 
@@ -148,16 +149,26 @@ def remove_lines(
         raise ValidationError(f"min_line_points: expected an integer >= 3, got {min_line_points}")
     if not line_max_gap > 0:
         raise ValidationError(f"line_max_gap: expected a positive distance, got {line_max_gap}")
-    w = int(min_line_points)
+    return _remove_lines(p, line_residual, int(min_line_points), line_max_gap)
+
+
+def _remove_lines(p: NDArray[np.float64], line_residual: float, w: int, line_max_gap: float) -> NDArray[np.bool_]:
+    """:func:`remove_lines` of checked points ``p`` (M, 2) with checked parameters, window ``w``."""
     m = p.shape[0]
     keep = np.ones(m, dtype=bool)
     if m < w:
         return keep
-    # Centre on the scan mean so the running sums do not lose precision far from the origin.
-    q = p - p.mean(axis=0)
+    # Centre on the scan mean so the running sums do not lose precision far from the origin
+    # (the sum and division of ``p.mean(axis=0)``, without its wrapper).
+    q = p - np.add.reduce(p, axis=0) / m
     x, y = q[:, 0], q[:, 1]
     # The five running sums in one cumulative sum down the columns (the same additions).
-    sx, sy, sxx, syy, sxy = _window_sums(np.column_stack((x, y, x * x, y * y, x * y)), w).T
+    v = np.empty((m, 5))
+    v[:, :2] = q
+    np.multiply(x, x, out=v[:, 2])
+    np.multiply(y, y, out=v[:, 3])
+    np.multiply(x, y, out=v[:, 4])
+    sx, sy, sxx, syy, sxy = _window_sums(v, w).T
     cxx = sxx / w - (sx / w) ** 2
     cyy = syy / w - (sy / w) ** 2
     cxy = sxy / w - (sx / w) * (sy / w)
@@ -167,12 +178,16 @@ def remove_lines(
     d = p[1:] - p[:-1]
     # sqrt of the sum of squares: what np.linalg.norm(axis=1) computes, without its wrapper.
     gaps = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
-    big = (gaps > line_max_gap).astype(float)
-    # A window [s, s + w) contains the gaps s .. s + w - 2.
-    is_line &= _window_sums(big, w - 1) == 0
+    # A window [s, s + w) contains the gaps s .. s + w - 2; it may hold no gap above the limit.
+    big = np.zeros(m, dtype=np.intp)
+    np.cumsum(gaps > line_max_gap, out=big[1:])
+    is_line &= big[w - 1:] == big[:m - w + 1]
     starts = np.flatnonzero(is_line)
     if starts.size:
-        cover = np.bincount(starts, minlength=m + 1) - np.bincount(starts + w, minlength=m + 1)
+        # +1 where a line window starts, -1 where it ends (starts are distinct, so are ends).
+        cover = np.zeros(m + 1, dtype=np.intp)
+        cover[starts] = 1
+        cover[starts + w] -= 1
         keep = np.cumsum(cover[:m]) == 0
     return keep
 
@@ -242,13 +257,20 @@ def dbscan(points: ArrayLike, eps: float, min_samples: int) -> NDArray[np.int64]
         raise ValidationError(f"eps: expected a positive distance, got {eps}")
     if int(min_samples) != min_samples or min_samples < 1:
         raise ValidationError(f"min_samples: expected an integer >= 1, got {min_samples}")
+    return _dbscan(p, float(eps), int(min_samples))
+
+
+def _dbscan(p: NDArray[np.float64], eps: float, min_samples: int) -> NDArray[np.int64]:
+    """:func:`dbscan` of checked points ``p`` (M, 2) with checked parameters."""
     m = p.shape[0]
     labels = np.full(m, -1, dtype=np.int64)
     if m == 0:
         return labels
-    pairs = cKDTree(p).query_pairs(float(eps), output_type="ndarray")
+    pairs = cKDTree(p).query_pairs(eps, output_type="ndarray")
     i, j = pairs[:, 0], pairs[:, 1]
-    degree = np.bincount(np.concatenate((i, j)), minlength=m) + 1
+    # Both ends of every pair: the degrees, and below the border pass.
+    a = np.concatenate((i, j))
+    degree = np.bincount(a, minlength=m) + 1
     core = degree >= min_samples
     if not core.any():
         return labels
@@ -263,7 +285,6 @@ def dbscan(points: ArrayLike, eps: float, min_samples: int) -> NDArray[np.int64]
     labels[core_idx] = (np.cumsum(is_root) - 1)[root[core_idx]]
     # Border points: the lowest cluster number among their core neighbours.
     border = np.full(m, _NO_CLUSTER, dtype=np.int64)
-    a = np.concatenate((i, j))
     b = np.concatenate((j, i))
     sel = core[b] & ~core[a]
     np.minimum.at(border, a[sel], labels[b[sel]])
@@ -341,9 +362,16 @@ def _segments(
     perm = inside[np.argsort(key[inside], kind="stable")]
     pts = p[perm]
     beams = b[perm].astype(np.int64)
-    ends = np.cumsum(size[kept])
-    return [Segment._trusted(pts[s:e], beams[s:e])
-            for s, e in zip(np.concatenate(([0], ends[:-1])).tolist(), ends.tolist(), strict=True)]
+    ends = np.cumsum(size[kept]).tolist()
+    # Views of one read-only copy are read-only themselves: no per-segment flag setting.
+    pts.setflags(write=False)
+    beams.setflags(write=False)
+    out = []
+    for s, e in zip([0, *ends[:-1]], ends, strict=True):
+        seg = object.__new__(Segment)
+        seg.__dict__.update(points=pts[s:e], beam_indices=beams[s:e])
+        out.append(seg)
+    return out
 
 
 @dataclass(frozen=True)
@@ -388,6 +416,17 @@ class Segmenter:
             raise ValidationError(f"min_points: expected an integer >= 1, got {self.min_points}")
         if not self.max_range > 0:
             raise ValidationError(f"max_range: expected a positive distance, got {self.max_range}")
+        # The parameters of the steps this segmenter runs, checked once here rather than by
+        # remove_lines and dbscan on every scan.
+        if self.remove_walls:
+            if not self.line_residual > 0:
+                raise ValidationError(f"line_residual: expected a positive distance, got {self.line_residual}")
+            if int(self.min_line_points) != self.min_line_points or self.min_line_points < 3:
+                raise ValidationError(f"min_line_points: expected an integer >= 3, got {self.min_line_points}")
+            if not self.line_max_gap > 0:
+                raise ValidationError(f"line_max_gap: expected a positive distance, got {self.line_max_gap}")
+        if self.method == "dbscan" and (int(self.min_samples) != self.min_samples or self.min_samples < 1):
+            raise ValidationError(f"min_samples: expected an integer >= 1, got {self.min_samples}")
 
     def segment_points(
         self, points: ArrayLike, beam_indices: ArrayLike | None = None
@@ -409,15 +448,19 @@ class Segmenter:
         b = np.arange(p.shape[0]) if beam_indices is None else np.asarray(beam_indices)
         if b.shape != (p.shape[0],):
             raise ShapeError(f"beam_indices: expected shape ({p.shape[0]},), got {b.shape}")
+        return self._segment_checked(p, b)
+
+    def _segment_checked(self, p: NDArray[np.float64], b: NDArray[Any]) -> list[Segment]:
+        """:meth:`segment_points` of finite points ``p`` (M, 2) and their beams ``b`` (M,)."""
         near = np.hypot(p[:, 0], p[:, 1]) <= self.max_range
         p, b = p[near], b[near]
         if self.remove_walls and p.shape[0]:
-            keep = remove_lines(p, self.line_residual, self.min_line_points, self.line_max_gap)
+            keep = _remove_lines(p, self.line_residual, int(self.min_line_points), self.line_max_gap)
             p, b = p[keep], b[keep]
         if p.shape[0] == 0:
             return []
         if self.method == "dbscan":
-            labels = dbscan(p, self.eps, self.min_samples)
+            labels = _dbscan(p, float(self.eps), int(self.min_samples))
         else:
             labels = jump_distance(p, self.eps)
         return _segments(p, b, labels, self.min_points)

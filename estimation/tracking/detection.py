@@ -86,6 +86,32 @@ class Detection:
                 raise ValidationError("orientation_scheme: required when orientation_probs is given")
             object.__setattr__(self, "orientation_probs", _ro(q))
 
+    @classmethod
+    def _trusted(
+        cls, stamp: float, position: NDArray[np.float64], covariance: NDArray[np.float64], label: str,
+        class_probability: float, orientation_probs: NDArray[np.float64] | None,
+        orientation_scheme: str | None, frame: str, n_points: int, extras: dict[str, Any],
+    ) -> Detection:
+        """Build from values the caller has already checked (a detector's per-scan hot path).
+
+        The arrays must be fresh float64 arrays of the right shapes (they are made read-only,
+        not copied): finite ``position`` (2,), symmetric PSD ``covariance`` (2, 2), and
+        ``orientation_probs`` (C,) summing to one; ``class_probability`` in [0, 1]. The result
+        equals what :class:`Detection` would build from the same values.
+        """
+        det = object.__new__(cls)
+        position.setflags(write=False)
+        covariance.setflags(write=False)
+        if orientation_probs is not None:
+            orientation_probs.setflags(write=False)
+        for name, value in (("stamp", float(stamp)), ("position", position), ("covariance", covariance),
+                            ("label", label), ("class_probability", float(class_probability)),
+                            ("orientation_probs", orientation_probs),
+                            ("orientation_scheme", orientation_scheme), ("frame", frame),
+                            ("n_points", n_points), ("extras", extras)):
+            object.__setattr__(det, name, value)
+        return det
+
 
 def _ro(a: NDArray[np.float64]) -> NDArray[np.float64]:
     out = np.array(a, copy=True)

@@ -140,6 +140,46 @@ class FlatForest:
         if n * f >= 2**31 - 1:
             half = n // 2
             return np.vstack((self.apply(x[:half]), self.apply(x[half:])))
+        t = self.roots.size
+        # Compaction pays for itself only when the arrays are large; a scan's clusters
+        # are cheaper walked to the full depth.
+        if n * t > 4096:
+            return self._apply_compacting(x)
+        return self._walk(x).reshape(n, t)
+
+    def _walk(self, x: NDArray[np.float32]) -> NDArray[np.int32]:
+        """Leaves of every (sample, tree) walk of C-contiguous float32 ``x`` (N, F), shape (N * T,).
+
+        Every walk takes ``depth`` steps (a leaf has threshold +inf and left = itself, so a
+        finished walk stays put). One step is five numpy calls writing into buffers made once,
+        with the three node fields read by one (K, 3) gather: the per-call cost, not the
+        arithmetic, is what a scan's few clusters pay.
+        """
+        n, f = x.shape
+        flat = x.ravel()
+        t = self.roots.size
+        idx = np.tile(self.roots, n)
+        base = np.repeat(np.arange(n, dtype=np.int32) * np.int32(f), t)
+        g = np.empty((idx.size, 3), dtype=np.int32)
+        feat, left, thr = g[:, 0], g[:, 1], g[:, 2].view(np.float32)
+        at = np.empty_like(idx)
+        v = np.empty(idx.size, dtype=np.float32)
+        right = np.empty(idx.size, dtype=bool)
+        nodes = self._nodes
+        for _ in range(self.depth):
+            nodes.take(idx, axis=0, out=g, mode="clip")
+            np.add(base, feat, out=at)
+            flat.take(at, out=v, mode="clip")
+            np.greater(v, thr, out=right)
+            np.add(left, right, out=idx)
+        return idx
+
+    def _apply_compacting(self, x: NDArray[np.float32]) -> NDArray[np.int32]:
+        """:meth:`apply` for large batches: finished walks leave the working set every third step.
+
+        The cost is then the total path length rather than (samples x trees x deepest leaf).
+        """
+        n, f = x.shape
         flat = x.ravel()
         t = self.roots.size
         out = np.tile(self.roots, n)
@@ -148,16 +188,10 @@ class FlatForest:
         idx = out.copy()
         nodes = self._nodes
         is_leaf = self.leaf_row >= 0
-        # Compaction pays for itself only when the arrays are large; a scan's clusters
-        # are cheaper walked to the full depth.
-        big = idx.size > 4096
         for step in range(self.depth):
-            # A leaf has threshold +inf and left = itself, so finished walks stay put.
             g = nodes.take(idx, axis=0)
             idx = g[:, 1] + (flat[base + g[:, 0]] > g[:, 2].view(np.float32))
-            # Walks that have reached their leaf leave the working set, so the cost is the
-            # total path length rather than (samples x trees x deepest leaf).
-            if big and step % 3 == 2:
+            if step % 3 == 2:
                 done = is_leaf[idx]
                 if done.any():
                     out[pos[done]] = idx[done]
@@ -170,8 +204,12 @@ class FlatForest:
 
     def predict_proba(self, X: ArrayLike) -> NDArray[np.float64]:
         r"""Mean leaf class fractions, shape (N, C)."""
-        leaves = self.leaf_row[self.apply(X)]
-        return np.asarray(self.values[leaves].mean(axis=1))
+        leaves = self.apply(X)
+        n, t = leaves.shape
+        c = self.values.shape[1]
+        v = self.values.take(self.leaf_row.take(leaves.ravel()), axis=0).reshape(n, t, c)
+        # The sum and the division of ``v.mean(axis=1)``, without its wrapper: the same floats.
+        return np.asarray(np.add.reduce(v, axis=1) / t)
 
     def arrays(self) -> dict[str, NDArray[Any]]:
         """The flat arrays by name (for saving)."""

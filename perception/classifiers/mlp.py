@@ -116,8 +116,9 @@ class MLPDetector(ClassifierBase):
         if z.shape[1] == 1:
             p1 = 1.0 / (1.0 + np.exp(-np.clip(z[:, 0], -500, 500)))
             return np.column_stack((1.0 - p1, p1))
-        e = np.exp(z - z.max(axis=1, keepdims=True))
-        return np.asarray(e / e.sum(axis=1, keepdims=True))
+        # The reductions of ``z.max`` and ``e.sum`` (axis 1), without their wrappers.
+        e = np.exp(z - np.maximum.reduce(z, axis=1, keepdims=True))
+        return np.asarray(e / np.add.reduce(e, axis=1, keepdims=True))
 
     def get_state(self) -> tuple[dict[str, Any], dict[str, NDArray[Any]]]:
         """Parameters and weight arrays ``W0..``, ``b0..``, ``mean``, ``scale``."""

@@ -28,7 +28,7 @@ from perception.classifiers.calibration import Calibrator
 from perception.classifiers.cnn import CNNDetector
 from perception.classifiers.forest import RandomForestDetector
 from perception.classifiers.mlp import MLPDetector, OrientationMLP
-from perception.features import FeatureExtractor
+from perception.features import FeatureExtractor, _Pack
 
 __all__ = ["FORMAT_VERSION", "MODEL_KINDS", "ClusterClassifier"]
 
@@ -89,6 +89,14 @@ class ClusterClassifier:
         """Calibrated probabilities, shape (M, C)."""
         return self.calibrator.transform(
             self.model.predict_proba(self.features(clusters, geometric, context, scans, neighbours)))
+
+    def _predict_proba_packed(
+        self, pack: _Pack, geometric: NDArray[np.float64] | None = None,
+        context: NDArray[np.float64] | None = None, neighbours: NDArray[np.float64] | None = None,
+    ) -> NDArray[np.float64]:
+        """:meth:`predict_proba` of the clusters of ``pack`` (one scan), reusing its cached columns."""
+        x = self.extractor._transform(pack.pts, geometric, context, None, neighbours, pack)
+        return self.calibrator.transform(self.model.predict_proba(x))
 
     def save(self, path: str | Path) -> Path:
         """Write the model to ``path`` (``.safetensors``); returns the path."""

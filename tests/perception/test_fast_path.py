@@ -222,15 +222,29 @@ def test_detect_equals_the_plain_composition_of_the_public_steps(
         else:
             groups = [np.array([k]) for k in range(len(chosen))]
         assert len(got) == len(groups)
-        for det, g in zip(got, groups, strict=True):
+        parts = []
+        for g in groups:
             pts = np.concatenate([chosen[k].points for k in g])
             beams = np.concatenate([chosen[k].beam_indices for k in g])
             order = np.argsort(beams, kind="stable")
-            part = Segment(pts[order], beams[order])
-            probs = d.orientation_model.predict_proba([part])[0]  # type: ignore[union-attr]
-            assert det.class_probability == pytest.approx(p[keep[g]].max(), abs=1e-12)
-            np.testing.assert_allclose(det.orientation_probs[d._orient_cols], probs, rtol=0, atol=1e-12)
+            parts.append(Segment(pts[order], beams[order]))
+        # One orientation call for the scan's detections, as detect() makes: the matrix products
+        # of a batch may round differently from those of one row at a time.
+        all_probs = d.orientation_model.predict_proba(parts) if parts else []  # type: ignore[union-attr]
+        for det, g, part, probs in zip(got, groups, parts, all_probs, strict=True):
+            # Sharing (one pack of points, reused signed columns and rotated points, the
+            # scan's links) changes no float: the plain composition gives the same bits.
+            assert det.class_probability == p[keep[g]].max()
+            np.testing.assert_array_equal(det.orientation_probs[d._orient_cols], probs)
             np.testing.assert_array_equal(det.extras["beam_indices"], part.beam_indices)
+            # Position and covariance against the docstring's formulas (numpy's mean and cov).
+            c = part.points.mean(axis=0)
+            u = c / np.linalg.norm(c)
+            rot = np.array([[u[0], -u[1]], [u[1], u[0]]])
+            want = (np.cov(part.points.T, bias=True) / part.n_points
+                    + rot @ np.diag(np.square(d.centre_sigma)) @ rot.T)
+            np.testing.assert_allclose(det.position, c + d.centre_offset * u, rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(det.covariance, want, rtol=1e-9, atol=1e-15)
             n_det += 1
     assert n_det > 5
 
@@ -245,3 +259,34 @@ def test_batching_clusters_does_not_change_their_features(sizes: list[int], seed
     for k, c in enumerate(clusters):
         np.testing.assert_array_equal(g[k], geometric_features([c])[0])
         np.testing.assert_array_equal(s[k], signed_features([c])[0])
+
+
+def test_feature_matrix_is_the_float32_blocks_side_by_side(scans: list[LaserScan], detector: LaserDetector) -> None:
+    """FeatureExtractor writes each block into one matrix; stacking the cast blocks gives the same."""
+    ext = detector.orientation_model.extractor  # type: ignore[union-attr]
+    assert ext.signed and ext.raster is not None
+    segs = [s for scan in scans[:8] for s in detector.segmenter.segment(scan)]
+    want = np.hstack((geometric_features(segs).astype(np.float32), signed_features(segs).astype(np.float32),
+                      ext.raster.transform(segs, flatten=True)))
+    np.testing.assert_array_equal(ext.transform(segs), want)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.lists(st.integers(1, 20), min_size=1, max_size=10), st.data())
+def test_a_subset_of_a_pack_holds_the_rows_a_fresh_pack_computes(sizes: list[int], data: st.DataObject) -> None:
+    """_Pack.subset reuses cached rotated points and signed columns: the floats of a new pack."""
+    from perception.features import _Pack
+
+    rng = np.random.default_rng(len(sizes))
+    clusters = [rng.normal([2.0, 1.0], 0.4, size=(n, 2)) for n in sizes]
+    keep = np.flatnonzero(data.draw(st.lists(st.booleans(), min_size=len(sizes), max_size=len(sizes))))
+    if keep.size == 0:
+        return
+    full = _Pack(clusters)
+    _ = full.signed  # computes and caches the rotated points and the signed columns
+    sub, fresh = full.subset(keep), _Pack([clusters[k] for k in keep])
+    np.testing.assert_array_equal(sub.p, fresh.p)
+    np.testing.assert_array_equal(sub.seg, fresh.seg)
+    np.testing.assert_array_equal(sub.starts, fresh.starts)
+    np.testing.assert_array_equal(sub.rot, fresh.rot)
+    np.testing.assert_array_equal(sub.signed, fresh.signed)

@@ -2,12 +2,20 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from estimation.errors import ModelFormatError, UnknownLabelError, ValidationError
+from estimation.errors import (
+    ModelFormatError,
+    NegativeProbabilityError,
+    NonFiniteError,
+    NotStochasticError,
+    UnknownLabelError,
+    ValidationError,
+)
 from estimation.orientation import SIX_CLASS
 from estimation.tracking.detection import Detection
 from perception.classifiers import Calibrator, ClusterClassifier, OrientationMLP, RandomForestDetector
@@ -215,3 +223,53 @@ def test_train_default_models_rebuilds_a_loadable_detector(tmp_path: Path) -> No
     det = LaserDetector.load(tmp_path / "models", "wheelchair")
     assert det.orientation_confusion is not None
     assert summary["detector_validation_accuracy"] > 0.9
+
+
+def _two_rings() -> LaserScan:
+    rng = np.random.default_rng(4)
+    return _scan_of([_ring(np.array([2.5, -0.45]), 0.3, 60, rng), _ring(np.array([2.5, 0.45]), 0.3, 60, rng)])
+
+
+@pytest.mark.parametrize("merge_radius", [0.0, 0.8])
+def test_detections_equal_what_the_validating_constructor_builds(detector: LaserDetector,
+                                                                 merge_radius: float) -> None:
+    """detect() skips Detection's per-field checks; the public constructor gives the same object."""
+    d = LaserDetector(detector.segmenter, detector.detector, detector.orientation_model,
+                      merge_radius=merge_radius)
+    dets = d.detect(_two_rings())
+    assert len(dets) == (2 if merge_radius == 0 else 1)
+    for det in dets:
+        ref = Detection(det.stamp, det.position.copy(), det.covariance.copy(), det.label,
+                        det.class_probability, np.array(det.orientation_probs), det.orientation_scheme,
+                        det.frame, det.n_points, det.extras)
+        for f in dataclasses.fields(Detection):
+            got, want = getattr(det, f.name), getattr(ref, f.name)
+            assert type(got) is type(want), f.name
+            if isinstance(want, np.ndarray):
+                assert got.dtype == want.dtype and got.shape == want.shape and not got.flags.writeable
+                np.testing.assert_array_equal(got, want)
+            else:
+                assert got == want, f.name
+
+
+def test_bad_model_outputs_are_refused_as_detection_would(detector: LaserDetector,
+                                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    scan = _two_rings()
+    ori = detector.orientation_model
+    assert ori is not None
+    good = ori._predict_proba_packed
+
+    def scaled(factor: float, shift: float = 0.0):  # type: ignore[no-untyped-def]
+        return lambda *a: good(*a) * factor + shift
+
+    for fn, err, field in ((scaled(np.nan), NonFiniteError, "orientation_probs"),
+                           (scaled(1.0, -0.5), NegativeProbabilityError, "orientation_probs"),
+                           (scaled(2.0), NotStochasticError, "orientation_probs")):
+        monkeypatch.setattr(ori, "_predict_proba_packed", fn)
+        with pytest.raises(err, match=field):
+            detector.detect(scan)
+    monkeypatch.setattr(ori, "_predict_proba_packed", good)
+    # A detector "probability" above one (a broken calibrator) is refused as well.
+    monkeypatch.setattr(detector.detector, "_predict_proba_packed", lambda *a: np.full((2, 2), 1.5))
+    with pytest.raises(ValidationError, match="class_probability"):
+        detector.detect(scan)

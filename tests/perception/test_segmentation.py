@@ -168,3 +168,30 @@ def test_segmenter_jump_method_and_bad_parameters() -> None:
         Segmenter(method="kmeans")
     with pytest.raises(ValidationError, match="scan"):
         Segmenter().segment(pts)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(("gap_after", "kept"), [(11, []), (10, list(range(11)))])
+def test_remove_lines_counts_the_gaps_inside_each_window(gap_after: int, kept: list[int]) -> None:
+    # 24 collinear points 0.1 m apart except one 0.5 m step after point ``gap_after``.
+    # A window of L = 12 points starting at s holds the steps s .. s + 10.
+    # Step 11: windows s = 0 (points 0-11) and s = 12 (points 12-23) avoid it -> every point goes.
+    # Step 10: only windows s >= 11 avoid it (s = 11, 12: points 11-23) -> points 0-10 stay.
+    x = 0.1 * np.arange(24)
+    x[gap_after + 1:] += 0.4
+    pts = np.column_stack((x, np.full(24, 2.0)))
+    keep = remove_lines(pts, line_residual=0.01, min_line_points=12, line_max_gap=0.3)
+    np.testing.assert_array_equal(np.flatnonzero(keep), kept)
+
+
+def test_segmenter_checks_the_parameters_of_its_steps_when_built() -> None:
+    with pytest.raises(ValidationError, match="line_residual"):
+        Segmenter(line_residual=0.0)
+    with pytest.raises(ValidationError, match="min_line_points"):
+        Segmenter(min_line_points=2)
+    with pytest.raises(ValidationError, match="line_max_gap"):
+        Segmenter(line_max_gap=-1.0)
+    with pytest.raises(ValidationError, match="min_samples"):
+        Segmenter(min_samples=0)
+    # Parameters of a step that does not run are not its concern.
+    assert Segmenter(line_residual=0.0, remove_walls=False).segment_points(np.zeros((0, 2))) == []
+    assert Segmenter(min_samples=0, method="jump").method == "jump"
