@@ -29,6 +29,7 @@ with clutter density :math:`\lambda` (per square metre); the marginals are
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass
 from typing import Literal
 
@@ -39,7 +40,7 @@ from scipy.optimize import linear_sum_assignment
 from estimation.errors import ValidationError
 from estimation.tracking.gating import GatedPairs
 
-__all__ = ["Assignment", "JpdaWeights", "gnn", "jpda", "components"]
+__all__ = ["Assignment", "JpdaWeights", "gnn", "gnn_listed", "jpda", "components"]
 
 _ONE_SOLVE_CELLS = 40_000
 """Largest dense matrix (tracks x detections in conflicting components) solved in one call."""
@@ -164,6 +165,49 @@ def _solve_component(
     ri, ci = linear_sum_assignment(dense)
     picked = index[ri, ci]
     return picked[picked >= 0]
+
+
+def gnn_listed(rows: list[int], cols: list[int], cost: list[float], index: list[int]) -> list[int]:
+    """:func:`gnn` over a few pairs given as lists: the ``index`` entries of the pairs it takes.
+
+    The same steps as :func:`gnn`, hence the same choice: pairs whose track and
+    detection are in no other pair are taken, the others solved in one
+    :func:`scipy.optimize.linear_sum_assignment` on the matrix :func:`_solve_component`
+    builds. For the handful of conflicting pairs of a scan, NumPy's per-call overhead
+    costs more than the work, so the bookkeeping runs on Python lists.
+
+    Parameters
+    ----------
+    rows, cols : list of int
+        Track and detection of each pair.
+    cost : list of float
+        :math:`c_{ij}` of each pair.
+    index : list of int
+        A label for each pair (e.g. its index in a :class:`GatedPairs`).
+    """
+    per_row, per_col = Counter(rows), Counter(cols)
+    out: list[int] = []
+    rest: list[int] = []
+    for k, (r, c) in enumerate(zip(rows, cols, strict=True)):
+        if per_row[r] == 1 and per_col[c] == 1:
+            out.append(index[k])
+        else:
+            rest.append(k)
+    if rest:
+        r_u = sorted({rows[k] for k in rest})
+        c_u = sorted({cols[k] for k in rest})
+        r_at = {r: i for i, r in enumerate(r_u)}
+        c_at = {c: j for j, c in enumerate(c_u)}
+        big = 2.0 * (max(abs(cost[k]) for k in rest) + 1.0) * min(len(r_u), len(c_u)) + 1.0
+        dense = [[big] * len(c_u) for _ in r_u]
+        label = [[-1] * len(c_u) for _ in r_u]
+        for k in rest:
+            i, j = r_at[rows[k]], c_at[cols[k]]
+            dense[i][j] = cost[k]
+            label[i][j] = index[k]
+        ri, ci = linear_sum_assignment(np.array(dense))
+        out += [label[i][j] for i, j in zip(ri.tolist(), ci.tolist(), strict=True) if label[i][j] >= 0]
+    return out
 
 
 @dataclass(frozen=True)

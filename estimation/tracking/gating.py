@@ -30,7 +30,7 @@ from scipy.stats import chi2
 from estimation._validation import as_finite_array
 from estimation.errors import ValidationError
 
-__all__ = ["GatedPairs", "chi2_threshold", "gate", "gate_2d", "mahalanobis2_dense"]
+__all__ = ["GatedPairs", "chi2_threshold", "gate", "gate_2d", "gate_2d_packed", "mahalanobis2_dense"]
 
 _DENSE_LIMIT = 4096
 """Below this many track-detection pairs a dense computation beats the KD-tree."""
@@ -207,8 +207,28 @@ def gate_2d(
     ValidationError
         If an :math:`S_i` is not positive definite.
     """
+    s = np.empty((z_pred.shape[0], 4))
+    s[:, 0], s[:, 1], s[:, 2] = s00, s01, s11
+    s[:, 3] = s00 * s11 - s01 * s01
+    return gate_2d_packed(z_pred, s, z, threshold, method, ordered)
+
+
+def gate_2d_packed(
+    z_pred: NDArray[np.float64],
+    s: NDArray[np.float64],
+    z: NDArray[np.float64],
+    threshold: float,
+    method: Literal["sweep", "kdtree", "dense"] | None = None,
+    ordered: bool = True,
+) -> GatedPairs:
+    r""":func:`gate_2d` with the innovation covariances packed as rows
+    :math:`(s_{00}, s_{01}, s_{11}, |S|)` of ``s`` (N, 4), :math:`|S| = s_{00}s_{11} - s_{01}^2`.
+
+    One gather of ``s`` then serves every gated pair's :math:`d^2` (the tracker builds
+    ``s`` straight from its covariances); same pairs and the same floats as :func:`gate_2d`.
+    """
     n, m = z_pred.shape[0], z.shape[0]
-    det = s00 * s11 - s01 * s01
+    det = s[:, 3]
     if n and not np.minimum.reduce(det) > 0:  # also catches NaN
         raise ValidationError("S: expected positive-definite innovation covariances")
     log_det = np.log(det)
@@ -219,12 +239,13 @@ def gate_2d(
         rows = np.arange(n, dtype=np.int64).repeat(m)
         cols = np.arange(n * m, dtype=np.int64) % m
     else:
-        radius = np.sqrt((s00 + s11) * threshold)
+        radius = np.sqrt((s[:, 0] + s[:, 2]) * threshold)
         found = None if method == "kdtree" else _strip_pairs(z_pred, radius, z)
         rows, cols = found if found is not None else _ball_pairs(cKDTree(z), z_pred, radius, m)
     nu = z.take(cols, axis=0) - z_pred.take(rows, axis=0)  # take: cheaper than z[cols]
     nx, ny = nu[:, 0], nu[:, 1]
-    d2 = (s11[rows] * nx * nx - 2.0 * s01[rows] * nx * ny + s00[rows] * ny * ny) / det[rows]
+    g = s.take(rows, axis=0)
+    d2 = (g[:, 2] * nx * nx - 2.0 * g[:, 1] * nx * ny + g[:, 0] * ny * ny) / g[:, 3]
     keep = (d2 <= threshold).nonzero()[0]
     rows, cols, d2 = rows[keep], cols[keep], d2[keep]
     if not ordered:

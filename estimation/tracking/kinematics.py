@@ -11,16 +11,19 @@ birth writes rows instead of copying the whole state. They run the equations of
 computed for all tracks as one product of the flattened covariances with the
 symmetrised Kronecker product :math:`\tfrac12 (I + T)(F \otimes F)` (equal to the
 bank's two products up to rounding), and, for the tracks with a detection only, the
-Joseph-form update with the 2x2
-closed-form inverse of :math:`S = P_{xy} + R`,
+update with the 2x2 closed-form inverse of :math:`S = P_{xy} + R`,
 
 .. math::
     K = P H^\top S^{-1}, \quad x \leftarrow x + K (z - H x), \quad
-    P \leftarrow \operatorname{sym}\bigl(L - (L H^\top - K R) K^\top\bigr), \quad L = P - K H P,
+    P \leftarrow P - K H P,
 
-(the bank's factorisation of :math:`(I - KH) P (I - KH)^\top + K R K^\top`, the same
-numbers); the bank's input checks are skipped because the tracker
-validates detections at its edge and feeds back its own, PSD-by-construction states.
+which for this gain is the value of the bank's Joseph form
+:math:`(I - KH) P (I - KH)^\top + K R K^\top`, factorised there as
+:math:`L - (L H^\top - K R) K^\top` with :math:`L = P - K H P`: the correction
+:math:`(L H^\top - K R) = P H^\top - K S` is zero up to rounding, so the two agree
+to rounding. The update is computed on the upper triangle and mirrored, so
+:math:`P` stays exactly symmetric. The bank's input checks are skipped because the
+tracker validates detections at its edge and feeds back its own states.
 
 With two motion models (moving: constant velocity; stopped: near-stationary, on the
 same state) the tracks are an :class:`~estimation.kalman.imm.IMMBank` (Blom and
@@ -66,7 +69,24 @@ Array = NDArray[np.float64]
 _MEASUREMENT = PositionMeasurement(0.05)  # H only; every update passes its own R
 _MAX_CACHED_STEPS = 64
 _MIN_CAPACITY = 16
-_ADJUGATE_SIGNS = np.array([[1.0, -1.0], [-1.0, 1.0]])
+_UPPER = [(i, j) for i in range(4) for j in range(i, 4)]
+# Index arrays of the update on row-major flattened 4x4 covariances (entry (i, j) at 4 i + j):
+_S_ENTRIES = np.array([0, 1, 4, 5])
+"""The position block :math:`P_{xy}` as [00, 01, 10, 11]."""
+_REVERSED = np.array([3, 2, 1, 0])
+_ADJUGATE = np.array([3, 1, 2, 0])
+_ADJUGATE_SIGNS = np.array([1.0, -1.0, -1.0, 1.0])
+"""adj [[a, b], [c, d]] = [[d, -b], [-c, a]]."""
+_PACKED_ADJUGATE = np.array([2, 1, 1, 0])
+"""The adjugate's entries from the gate's rows (S00, S01, S11, |S|)."""
+_GAIN_P = np.array([4 * i + k for k in range(2) for i in range(4) for _ in range(2)])
+_GAIN_S = np.array([2 * k + j for k in range(2) for _ in range(4) for j in range(2)])
+"""Factors :math:`P_{ik}` and :math:`S^{-1}_{kj}` of :math:`K_{ij}` for k = 0, then k = 1."""
+_INNOVATION = np.array([0, 1] * 4)
+_UPPER_K = np.array([2 * i + k for k in range(2) for i, _ in _UPPER])
+_UPPER_P = np.array([4 * j + k for k in range(2) for _, j in _UPPER])
+"""Factors :math:`K_{ik}` and :math:`P_{jk}` of :math:`(K P_c^\\top)_{ij}`, i <= j, k = 0, then 1."""
+_FROM_UPPER = np.array([_UPPER.index((min(i, j), max(i, j))) for i in range(4) for j in range(4)])
 _TRANSPOSED = np.arange(16).reshape(4, 4).T.ravel()
 """Row-major flat index of entry (j, i) at the position of entry (i, j) of a 4x4 matrix."""
 
@@ -117,8 +137,8 @@ class Kinematics(ABC):
         """Add tracks with states (n, 4) and covariances (n, 4, 4) (all modes alike)."""
 
     def birth(self, z: Array, r: Array, velocity_var: float) -> None:
-        r"""Add tracks at positions ``z`` (n, 2) with covariances ``r`` (n, 2, 2), at rest:
-        :math:`x = [z, 0, 0]`, :math:`P = \operatorname{diag}(r, \sigma_v^2 I_2)`."""
+        r"""Add tracks at positions ``z`` (n, 2) with covariances ``r`` (n, 2, 2) (or one shared
+        (2, 2)), at rest: :math:`x = [z, 0, 0]`, :math:`P = \operatorname{diag}(r, \sigma_v^2 I_2)`."""
         n = z.shape[0]
         mean = np.zeros((n, 4))
         mean[:, :2] = z
@@ -141,11 +161,19 @@ class Kinematics(ABC):
 
     @abstractmethod
     def update(
-        self, tracks: NDArray[np.int64], z: Array, r: Array, common_r: Array | None = None
+        self,
+        tracks: NDArray[np.int64],
+        z: Array,
+        r: Array,
+        common_r: Array | None = None,
+        innovation: Array | None = None,
     ) -> None:
         """Kalman-update the listed tracks (A,) with measurements (A, 2) and covariances (A, 2, 2).
 
         ``common_r`` (2, 2): the covariance every row of ``r`` equals, if known.
+        ``innovation`` (N, 4): with ``common_r``, every track's :math:`S = P_{xy} + R` as the
+        rows :math:`(s_{00}, s_{01}, s_{11}, |S|)` the gate used, if at hand (a
+        single-model class then does not recompute them).
         """
 
     def update_jpda(
@@ -176,6 +204,8 @@ class SingleModelKinematics(Kinematics):
         self._P = np.zeros((_MIN_CAPACITY, 4, 4))
         self._steps: dict[float, tuple[Array, Array, Array]] = {}
         self._work = np.empty((_MIN_CAPACITY, 16))  # the prediction's product
+        self._birth_cov: tuple[float, Array] = (0.0, np.zeros((4, 4)))
+        """A newborn's covariance without its position block, for the last velocity variance."""
 
     @property
     def n(self) -> int:
@@ -210,10 +240,11 @@ class SingleModelKinematics(Kinematics):
 
     def birth(self, z: Array, r: Array, velocity_var: float) -> None:
         rows = self._grow(z.shape[0])
-        self._x[rows] = 0.0
         self._x[rows, :2] = z
-        self._P[rows] = 0.0
-        self._P[rows, 2, 2] = self._P[rows, 3, 3] = velocity_var
+        self._x[rows, 2:] = 0.0
+        if self._birth_cov[0] != velocity_var:
+            self._birth_cov = (velocity_var, np.diag([0.0, 0.0, velocity_var, velocity_var]))
+        self._P[rows] = self._birth_cov[1]
         self._P[rows, :2, :2] = r
 
     def keep(self, mask: NDArray[np.bool_]) -> None:
@@ -256,7 +287,7 @@ class SingleModelKinematics(Kinematics):
             return
         FT, MT, q = self._transition(dt)
         x = self._x[:n]
-        x[:] = x @ FT
+        np.matmul(x, FT, out=x)  # NumPy buffers the overlapping operands
         flat = self._P[:n].reshape(n, 16)
         work = self._work[:n]
         np.matmul(flat, MT, out=work)
@@ -267,32 +298,56 @@ class SingleModelKinematics(Kinematics):
         return self._x[:n], self._P[:n]
 
     def update(
-        self, tracks: NDArray[np.int64], z: Array, r: Array, common_r: Array | None = None
+        self,
+        tracks: NDArray[np.int64],
+        z: Array,
+        r: Array,
+        common_r: Array | None = None,
+        innovation: Array | None = None,
     ) -> None:
+        r"""Kalman-update the listed tracks, on row-major flattened covariances (A, 16).
+
+        With :math:`H = [I_2\;0]`, :math:`P_c = P H^\top` (the first two columns) and
+        :math:`S^{-1} = \operatorname{adj}(S) / |S|`,
+
+        .. math::
+            K = P_c S^{-1}, \quad x \leftarrow x + K (z - H x), \quad
+            P \leftarrow P - K P_c^\top,
+
+        the value of the Joseph form for this (optimal) gain: its correction
+        :math:`(L H^\top - K R) K^\top = (P_c - K S) K^\top` vanishes up to rounding.
+        Each entry is a sum of two products gathered by fixed index arrays, and only
+        the upper triangle of :math:`K P_c^\top` is computed and mirrored, so :math:`P`
+        stays exactly symmetric: a dozen whole-array operations instead of batched
+        2x2 and 4x2 matrix products (which cost more than their arithmetic).
+        """
         if tracks.size == 0:
             return
-        x, P = self._x.take(tracks, axis=0), self._P.take(tracks, axis=0)
-        R = r if common_r is None else common_r
-        S = P[:, :2, :2] + R
-        a, b, c, d = S[:, 0, 0], S[:, 0, 1], S[:, 1, 0], S[:, 1, 1]
-        det = a * d - b * c
-        if not (np.minimum.reduce(det) > 0.0 and np.minimum.reduce(a) > 0.0):  # also catches NaN
+        x = self._x.take(tracks, axis=0)
+        P = self._P.reshape(-1, 16).take(tracks, axis=0)
+        if innovation is not None and common_r is not None:
+            S = innovation.take(tracks, axis=0)  # [S00, S01, S11, |S|]
+            det = S[:, 3]
+            adjugate = _PACKED_ADJUGATE
+        else:
+            R = r if common_r is None else common_r
+            S = P.take(_S_ENTRIES, axis=1)  # [S00, S01, S10, S11] - R
+            S += R.reshape(-1, 4)
+            ad = S * S.take(_REVERSED, axis=1)  # [S00 S11, S01 S10, ...]
+            det = ad[:, 0] - ad[:, 1]
+            adjugate = _ADJUGATE
+        if not (np.minimum.reduce(det) > 0.0 and np.minimum.reduce(S[:, 0]) > 0.0):  # also catches NaN
             raise ValidationError("S: expected positive-definite matrices")
-        # [[d, -b], [-c, a]] / det: S flipped on both axes and transposed is [[d, b], [c, a]]
-        Sinv = S[:, ::-1, ::-1].transpose(0, 2, 1) * _ADJUGATE_SIGNS
-        Sinv *= (1.0 / det)[:, None, None]
-        K = P[:, :, :2] @ Sinv
-        nu = z - x[:, :2]
-        x_new = np.einsum("nij,nj->ni", K, nu)
-        x_new += x
-        L = P - K @ P[:, :2, :]
-        # K R: one (4A, 2) x (2, 2) product when R is shared
-        KR = (K.reshape(-1, 2) @ R).reshape(K.shape) if R.ndim == 2 else K @ R
-        G = L[:, :, :2] - KR
-        L -= G @ np.ascontiguousarray(K.transpose(0, 2, 1))
-        _symmetrise_in_place(L)
-        self._x[tracks] = x_new
-        self._P[tracks] = L
+        s_inv = S.take(adjugate, axis=1) * _ADJUGATE_SIGNS
+        s_inv *= (1.0 / det)[:, None]
+        g = P.take(_GAIN_P, axis=1) * s_inv.take(_GAIN_S, axis=1)
+        K = g[:, :8] + g[:, 8:]  # K_ij = P_i0 Sinv_0j + P_i1 Sinv_1j at 2 i + j
+        kn = K * (z - x[:, :2]).take(_INNOVATION, axis=1)
+        x += kn[:, 0::2] + kn[:, 1::2]
+        g = K.take(_UPPER_K, axis=1) * P.take(_UPPER_P, axis=1)
+        P -= (g[:, :10] + g[:, 10:]).take(_FROM_UPPER, axis=1)
+        self._x[tracks] = x
+        self._P[tracks] = P.reshape(-1, 4, 4)
 
     def update_jpda(
         self, pairs: GatedPairs, beta: Array, beta0: Array, z: Array, r: Array
@@ -318,13 +373,6 @@ class SingleModelKinematics(Kinematics):
         cov = symmetrise(b0 * p + (1.0 - b0) * p_upd + k @ spread @ kt)
         x[:] = mean
         p[:] = cov
-
-
-def _symmetrise_in_place(P: Array) -> None:
-    """``P <- (P + P^T) / 2`` for a stack (N, 4, 4)."""
-    Pt = np.ascontiguousarray(P.transpose(0, 2, 1))  # adding a transposed view directly is slower
-    P += Pt
-    P *= 0.5
 
 
 class IMMKinematics(Kinematics):
@@ -398,7 +446,12 @@ class IMMKinematics(Kinematics):
         return self._combined
 
     def update(
-        self, tracks: NDArray[np.int64], z: Array, r: Array, common_r: Array | None = None
+        self,
+        tracks: NDArray[np.int64],
+        z: Array,
+        r: Array,
+        common_r: Array | None = None,
+        innovation: Array | None = None,
     ) -> None:
         if tracks.size == 0:
             return

@@ -36,10 +36,10 @@ from estimation.errors import TimeOrderError, ValidationError
 from estimation.kalman import ConstantVelocity
 from estimation.kalman.models import MotionModel, NearlyStationary
 from estimation.orientation import scheme as scheme_by_name
-from estimation.tracking.association import gnn, jpda
+from estimation.tracking.association import gnn, gnn_listed, jpda
 from estimation.tracking.detection import Detection
 from estimation.tracking.existence import ExistenceModel
-from estimation.tracking.gating import GatedPairs, chi2_threshold, gate_2d
+from estimation.tracking.gating import GatedPairs, chi2_threshold, gate_2d_packed
 from estimation.tracking.heading import HeadingModel
 from estimation.tracking.kinematics import Kinematics
 from estimation.tracking.legs import pair_legs
@@ -266,6 +266,8 @@ class _Tracks:
 
 
 _TENTATIVE, _CONFIRMED = 0, 1
+_GATE_ENTRIES = np.array([0, 1, 5, 0])
+"""Flat 4x4 indices of (P00, P01, P11), and a slot for |S|: the rows of :func:`gate_2d_packed`."""
 _MIN_CAPACITY = 16
 _STATUS = {0: TrackStatus.TENTATIVE, 1: TrackStatus.CONFIRMED}
 
@@ -275,7 +277,8 @@ class _Scan:
     """Detections of one class in one scan, in the world frame (internal)."""
 
     z: Array
-    r: Array
+    r: Array | None
+    """Covariances (M, 2, 2); None when every detection has ``r_common``."""
     p: Array
     orient: Array | None
     has_orient: NDArray[np.bool_]
@@ -283,6 +286,14 @@ class _Scan:
     """Mean detection covariance (2, 2), used for every track's gate."""
     r_common: Array | None
     """The covariance (2, 2) when every detection has the same one, else None."""
+
+    def r_rows(self, idx: NDArray[np.int64] | None) -> Array:
+        """Covariances of the detections ``idx`` (all if None): (len(idx), 2, 2), or the shared
+        (2, 2) one, which broadcasts, when ``idx`` is given and every detection has it."""
+        if self.r is not None:
+            return self.r if idx is None else self.r.take(idx, axis=0)
+        assert self.r_common is not None
+        return self.r_common if idx is not None else self.r_common[None].repeat(self.z.shape[0], axis=0)
 
 
 class Tracker:
@@ -456,12 +467,12 @@ class Tracker:
         elif m:
             c = self.classes[hit[0]]
             if frame == "sensor":
-                z, r = world_from_sensor(z, r, pose)
+                if any(pose.tolist()):  # at the origin the sensor frame is the world frame
+                    z, r = world_from_sensor(z, r, pose)
             elif frame != "world":
                 raise ValidationError(f"frame: expected 'sensor' or 'world', got {frame!r}")
             # The scan's arrays live for this step only, so the caller's arrays need no copy.
             r_common = r if common else None
-            r_full = r[None].repeat(m, axis=0) if common else r  # cheaper than broadcast_to
             orient, has = None, np.zeros(m, dtype=bool)
             if c.heading is not None:
                 n_cls = c.heading.scheme.n_classes
@@ -471,7 +482,7 @@ class Tracker:
                     orient = as_finite_array(orientation_probs, "orientation_probs", (m, n_cls))
                     has[:] = True
             groups[hit[0]] = _Scan(
-                z, r_full, p, orient, has, r if common else r.mean(axis=0), r_common
+                z, None if common else r, p, orient, has, r if common else r.mean(axis=0), r_common
             )
         return self._advance(groups, t, pose)
 
@@ -589,21 +600,17 @@ class Tracker:
         det_of_track = np.empty(tr.n, dtype=np.int64)  # valid where hit
         det_used = np.zeros(n_det, dtype=bool)
         d2 = np.zeros(tr.n)
-        log_det = np.zeros(tr.n)
+        log_det = d2  # all zeros (unused) without detections
         if scan is not None:
+            pairs, s = self._gate(tr, c, scan)
             if c.association == "gnn":
-                pairs = self._gate(tr, c, scan)
                 log_det = pairs.log_det_s
-                if len(pairs):
-                    self._assign_gnn(tr, pairs, n_det, hit, det_of_track, det_used, d2)
-                done = hit.nonzero()[0]
-                dk = det_of_track[done]
+                done, dk = self._assign_gnn(tr, pairs, n_det, hit, det_of_track, det_used, d2)
                 # take: a multi-dimensional gather, several times cheaper than z[dk]
-                tr.kin.update(done, scan.z.take(dk, axis=0), scan.r.take(dk, axis=0), scan.r_common)
+                tr.kin.update(done, scan.z.take(dk, axis=0), scan.r_rows(dk), scan.r_common, s)
             else:
-                pairs = self._gate(tr, c, scan)
                 w = jpda(pairs, c.detection_probability, c.clutter_density, c.gate_probability)
-                tr.kin.update_jpda(pairs, w.beta, w.beta0, scan.z, scan.r)
+                tr.kin.update_jpda(pairs, w.beta, w.beta0, scan.z, scan.r_rows(None))
                 # For the bookkeeping a track "hits" the detection it most likely had.
                 best = _best_pair(pairs, w.beta, w.beta0)
                 hit[best >= 0] = True
@@ -640,22 +647,52 @@ class Tracker:
         det_of_track: NDArray[np.int64],
         det_used: NDArray[np.bool_],
         d2: Array,
-    ) -> None:
+    ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
         """GNN over the gated pairs, written into ``hit``, ``det_of_track`` (N,), ``det_used`` (M,)
-        and ``d2`` (N,).
+        and ``d2`` (N,); returns the assigned tracks and their detections (A,).
 
         Confirmed tracks choose first; tentative ones (wide covariances, so small
         Mahalanobis distances to far detections) get what is left. Both solve over their
         subset of one gating pass: a pair's d2 does not depend on which other tracks or
         detections are gated with it. When no track and no detection is in two pairs,
-        both passes would take every pair, so they are taken at once.
+        both passes would take every pair, so they are taken at once; otherwise the pairs
+        in no conflict are taken at once, and the passes (on Python lists, unless there are
+        more than ``_LISTED_CONFLICTS``) see only the others.
         """
-        if np.maximum.reduce(np.bincount(pairs.rows)) == 1 and np.maximum.reduce(np.bincount(pairs.cols)) == 1:
-            hit[pairs.rows] = True
-            det_of_track[pairs.rows] = pairs.cols
-            det_used[pairs.cols] = True
-            d2[pairs.rows] = pairs.d2
-            return
+        rows, cols = pairs.rows, pairs.cols
+        if rows.size == 0:
+            return rows, cols
+        per_track, per_det = np.bincount(rows), np.bincount(cols)
+        if np.maximum.reduce(per_track) == 1 and np.maximum.reduce(per_det) == 1:
+            take = None
+        else:
+            # A pair whose track and detection are in no other pair is taken by either
+            # pass; only the few others need the two passes.
+            single = (per_track[rows] == 1) & (per_det[cols] == 1)
+            multi = (~single).nonzero()[0]
+            if multi.size > _LISTED_CONFLICTS:
+                Tracker._assign_gnn_passes(tr, pairs, n_det, hit, det_of_track, det_used, d2)
+                done = hit.nonzero()[0]
+                return done, det_of_track[done]
+            take = np.concatenate([single.nonzero()[0], _two_passes(tr, pairs, multi)])
+            rows, cols = rows[take], cols[take]
+        hit[rows] = True
+        det_of_track[rows] = cols
+        det_used[cols] = True
+        d2[rows] = pairs.d2 if take is None else pairs.d2[take]
+        return rows, cols
+
+    @staticmethod
+    def _assign_gnn_passes(
+        tr: _Tracks,
+        pairs: GatedPairs,
+        n_det: int,
+        hit: NDArray[np.bool_],
+        det_of_track: NDArray[np.int64],
+        det_used: NDArray[np.bool_],
+        d2: Array,
+    ) -> None:
+        """:meth:`_assign_gnn`'s two passes over every pair, with :func:`gnn` (many conflicts)."""
         confirmed = tr.status == _CONFIRMED
         for first, group in ((True, confirmed), (False, ~confirmed)):
             # nothing is taken before the first group chooses
@@ -669,16 +706,17 @@ class Tracker:
             det_used[a.detections] = True
             d2[a.tracks] = sub.d2[a.pair_index]
 
-    def _gate(self, tr: _Tracks, c: ObjectClass, scan: _Scan) -> GatedPairs:
+    def _gate(self, tr: _Tracks, c: ObjectClass, scan: _Scan) -> tuple[GatedPairs, Array]:
         r"""Gate every track against every detection; the innovation covariance
-        :math:`S = P_{xy} + \bar R` uses the scan's mean detection covariance."""
+        :math:`S = P_{xy} + \bar R` uses the scan's mean detection covariance. Also returns
+        the rows :math:`(s_{00}, s_{01}, s_{11}, |S|)` (N, 4)."""
         mean, cov = tr.kin.combined()
+        s = cov.reshape(-1, 16).take(_GATE_ENTRIES, axis=1)
         r00, r01, _, r11 = scan.r_mean.ravel().tolist()
+        s += (r00, r01, r11, 0.0)
+        s[:, 3] = s[:, 0] * s[:, 2] - s[:, 1] * s[:, 1]
         # GNN's assignment does not depend on the order of the pairs; JPDA's tie-breaks do.
-        return gate_2d(
-            mean[:, :2], cov[:, 0, 0] + r00, cov[:, 0, 1] + r01, cov[:, 1, 1] + r11,
-            scan.z, c._gate, None, c.association != "gnn",
-        )
+        return gate_2d_packed(mean[:, :2], s, scan.z, c._gate, None, c.association != "gnn"), s
 
     def _update_beliefs(
         self,
@@ -724,14 +762,12 @@ class Tracker:
 
     def _manage(self, tr: _Tracks, c: ObjectClass, t: float) -> None:
         pol = c.policy
-        status = tr.status
-        tent = status == _TENTATIVE
         confirmable, hopeless = pol.review(tr.history, tr.age, tr.score, tr.existence)
-        confirm = tent & confirmable
-        status[confirm] = _CONFIRMED
-        dead = (tent & ~confirm & hopeless) | (
-            (status == _CONFIRMED) & (t - tr.last_seen > pol.max_coast_time)
-        )
+        still = (tr.status == _TENTATIVE) & ~confirmable  # tentative after this scan
+        tr.status[:] = ~still  # _CONFIRMED = True, _TENTATIVE = False
+        # still tentative: dead once M of N is out of reach; confirmed: after coasting too long
+        dead = np.where(still, hopeless, t - tr.last_seen > pol.max_coast_time)
+        status = tr.status
         mean, cov = tr.kin.combined()
         a, b, d = cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]
         # lambda_max(P_xy) <= a + d, so the 2x2 eigenvalue is only needed (rarely) when
@@ -770,7 +806,7 @@ class Tracker:
             tr.heading = np.vstack(
                 [tr.heading, c.heading.update(prior, lik, scan.has_orient[idx].copy())]
             )
-        tr.kin.birth(z, scan.r.take(idx, axis=0), c.initial_velocity_std**2)
+        tr.kin.birth(z, scan.r_rows(idx), c.initial_velocity_std**2)
         tr.add(ids, t, c.existence.birth(p))
         if c.policy.confirm_m == 1:
             self._manage(tr, c, t)
@@ -785,9 +821,8 @@ class Tracker:
             mean, cov = mean.compress(sel, axis=0), cov.compress(sel, axis=0)
         f, i = tr.rows(sel)
         n = mean.shape[0]
-        headings = np.empty(n)
-        headings.fill(np.nan)
-        spreads = headings.copy()
+        headings = np.full(n, np.nan)
+        spreads = headings  # both read-only, so one NaN array serves both when nothing is set
         nones = (None,) * n
         hprobs: tuple[Array | None, ...] = nones
         oclass: tuple[str | None, ...] = nones
@@ -821,6 +856,28 @@ class Tracker:
             headings=headings, heading_spreads=spreads, heading_probs=hprobs,
             orientation_classes=oclass, orientation_probs=oprobs, mode_probs=mprobs,
         )
+
+
+_LISTED_CONFLICTS = 64
+"""Most conflicting pairs :meth:`Tracker._assign_gnn` resolves on Python lists (:func:`gnn_listed`)."""
+
+
+def _two_passes(tr: _Tracks, pairs: GatedPairs, multi: NDArray[np.int64]) -> NDArray[np.int64]:
+    """The pairs (indices into ``pairs``) that GNN takes among the conflicting ``multi``:
+    confirmed tracks' pairs first, then tentative tracks' pairs on detections left over."""
+    r, c = pairs.rows[multi], pairs.cols[multi]
+    rows, cols, cost, index = r.tolist(), c.tolist(), pairs.d2[multi].tolist(), multi.tolist()
+    confirmed = (tr.status[r] == _CONFIRMED).tolist()
+    first = [k for k, yes in enumerate(confirmed) if yes]
+    taken = gnn_listed([rows[k] for k in first], [cols[k] for k in first], [cost[k] for k in first],
+                       [index[k] for k in first]) if first else []
+    col_of = dict(zip(index, cols, strict=True))
+    used = {col_of[p] for p in taken}
+    second = [k for k, yes in enumerate(confirmed) if not yes and cols[k] not in used]
+    if second:
+        taken += gnn_listed([rows[k] for k in second], [cols[k] for k in second],
+                            [cost[k] for k in second], [index[k] for k in second])
+    return np.array(taken, dtype=np.int64)
 
 
 def _best_pair(pairs: GatedPairs, beta: Array, beta0: Array) -> NDArray[np.int64]:

@@ -526,7 +526,7 @@ def test_tracks_do_not_depend_on_the_gating_search(monkeypatch: pytest.MonkeyPat
     # deletions, conflicts): the tracker with its default x-sweep gating must report
     # exactly what it reports with the dense all-pairs gate (the definition).
     import estimation.tracking.tracker as tracker_module
-    from estimation.tracking.gating import gate_2d
+    from estimation.tracking.gating import gate_2d_packed
 
     rng = np.random.default_rng(11)
     x = np.column_stack([rng.uniform(0, 12, (40, 2)), rng.normal(0, 0.8, (40, 2))])
@@ -546,7 +546,7 @@ def test_tracks_do_not_depend_on_the_gating_search(monkeypatch: pytest.MonkeyPat
 
     default = run()
     monkeypatch.setattr(
-        tracker_module, "gate_2d", lambda *a: gate_2d(*a[:6], "dense", *a[7:])  # type: ignore[misc]
+        tracker_module, "gate_2d_packed", lambda *a: gate_2d_packed(*a[:4], "dense", *a[5:])  # type: ignore[misc]
     )
     dense = run()
     assert any(len(ids) > 40 for ids, _, _ in default)  # tentative tracks from clutter exist
