@@ -1,8 +1,12 @@
 """Latency of the laser detection pipeline and its parts, side by side with scikit-learn.
 
-Run: ``.venv/bin/python -m benchmarks.bench_detector [--compare DIR]`` (pinned to one core;
-under a minute). Writes ``docs/benchmarks/detector.md``. ``--compare`` adds, in the same run,
-the rows of another wheelchair model folder (e.g. the previously shipped models).
+Run: ``.venv/bin/python -m benchmarks.bench_detector [--compare DIR] [--baseline-tree TREE]``
+(pinned to one core; about a minute). Writes ``docs/benchmarks/detector.md``, keeping its
+hand-written ``## Repeats`` section. ``--compare`` adds, in the same run, the rows of another
+wheelchair model folder (e.g. the previously shipped models); ``--baseline-tree`` times the
+shipped detector of another checkout of this repository (e.g. ``git worktree add /tmp/old
+HEAD~1``) in a child process on the same core, pass for pass alternating with this tree, so
+both see the same load from other jobs.
 
 Measured:
 
@@ -56,6 +60,84 @@ CLUTTER = (("bin", 1.5, -1.5), ("box", 2.2, 1.6), ("chair", 3.0, -0.5), ("column
 #: Timed passes over the scans of the whole-detector table.
 PASSES = 3
 
+#: Passes of the before/after table (``--baseline-tree``), alternating between the two trees.
+AB_PASSES = 6
+
+#: The child process of ``--baseline-tree``: the other tree's shipped detector on the same scans,
+#: one timed pass (wall and CPU seconds per scan, as JSON) for each line read from stdin. It uses
+#: only what every tree of this repository has (``_scans``, ``LaserDetector.default``).
+AB_CHILD = """
+import json, os, sys, time
+os.sched_setaffinity(0, {int(sys.argv[1])})
+from benchmarks.bench_detector import _scans
+from perception.pipeline import LaserDetector
+d = LaserDetector.default()
+scans = _scans(sys.argv[2], int(sys.argv[3]))
+for s in scans[:5]:
+    d.detect(s)
+print("ready", flush=True)
+for _ in sys.stdin:
+    wall, cpu = [], []
+    for s in scans:
+        t0, c0 = time.perf_counter(), time.process_time()
+        d.detect(s)
+        cpu.append(time.process_time() - c0)
+        wall.append(time.perf_counter() - t0)
+    print(json.dumps([wall, cpu]), flush=True)
+"""
+
+
+def _pass_times(d: Any, scans: list[Any]) -> tuple[list[float], list[float]]:
+    """Wall and CPU seconds of ``d.detect`` on each scan, one pass (the child's measurement)."""
+    wall, cpu = [], []
+    for s in scans:
+        t0, c0 = time.perf_counter(), time.process_time()
+        d.detect(s)
+        cpu.append(time.process_time() - c0)
+        wall.append(time.perf_counter() - t0)
+    return wall, cpu
+
+
+def _before_after(tree: Path, det: Any, core: int, n_scans: int = 200) -> list[str]:
+    """Markdown rows: the shipped detector of ``tree`` and of this tree, passes alternating."""
+    import json
+    import subprocess
+    import sys
+
+    scans = _scans("lms200", n_scans)
+    for s in scans[:5]:
+        det.detect(s)
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    child = subprocess.Popen([sys.executable, "-c", AB_CHILD, str(core), "lms200", str(n_scans)],
+                             cwd=tree, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    assert child.stdin is not None and child.stdout is not None
+    if child.stdout.readline().strip() != "ready":
+        raise RuntimeError(f"--baseline-tree: the detector of {tree} did not start")
+    times: dict[str, tuple[list[float], list[float]]] = {"before": ([], []), "after": ([], [])}
+    for _ in range(AB_PASSES):
+        child.stdin.write("pass\n")
+        child.stdin.flush()
+        wall, cpu = json.loads(child.stdout.readline())
+        times["before"][0].extend(wall)
+        times["before"][1].extend(cpu)
+        wall, cpu = _pass_times(det, scans)
+        times["after"][0].extend(wall)
+        times["after"][1].extend(cpu)
+    child.stdin.close()
+    child.wait()
+    med = {k: (np.median(w) * 1e3, np.median(c) * 1e3) for k, (w, c) in times.items()}
+    rows = ["## Before / after in one run", "",
+            f"The shipped detector of `{tree}` (before) and of this tree (after) on the same "
+            f"{n_scans} `lms200` scans, {AB_PASSES} passes each, alternating pass for pass on the "
+            "same core (the before tree runs in a child process).", "",
+            "| tree | wall median | wall p99 | CPU median | CPU p99 |", "|---|---|---|---|---|"]
+    for k, (w, c) in times.items():
+        rows.append(f"| {k} | {np.median(w) * 1e3:.2f} ms | {np.percentile(w, 99) * 1e3:.2f} ms | "
+                    f"{np.median(c) * 1e3:.2f} ms | {np.percentile(c, 99) * 1e3:.2f} ms |")
+    rows += ["", f"Ratio after / before: wall median {med['after'][0] / med['before'][0]:.2f}, "
+             f"CPU median {med['after'][1] / med['before'][1]:.2f}.", ""]
+    return rows
+
 
 def _scans(scanner_name: str, n: int) -> list[Any]:
     """``n`` scans of ``room_a`` plus :data:`CLUTTER` with a preset scanner."""
@@ -79,18 +161,27 @@ NOTES = """## Reading
   scan than the previous 5 m models; `--compare` puts the previous models (the files of
   commit 11c3c7b, extracted with `git show`) in the same run for the ratio.
 - The per-scan path is vectorised over all clusters of a scan: the segments come from one
-  permutation of the points, the unions of linked clusters from one gather and one sort,
-  several per-cluster sums from one `bincount`, the scan's link matrix is reused for
-  merging, the valid mask and points are shared by the segmenter and the scan columns, and
-  checked points are not validated again. Its outputs are bitwise those of the loop
-  version (9808d06) on 300 scans of four scenes plus these scans;
+  permutation of the points (views of one read-only copy), the unions of linked clusters
+  from one gather and one sort, several per-cluster sums from one `bincount`, the scan's
+  link matrix is reused for merging, the valid mask and points are shared by the segmenter
+  and the scan columns, and checked points are not validated again. Its outputs are bitwise
+  those of the loop version (9808d06) on 300 scans of four scenes plus these scans;
   `tests/perception/test_fast_path.py` pins it to plain per-cluster formulations.
-- Where the shipped detector's time goes (one quiet run): segmentation about 0.3 ms,
-  detector about 1.2-1.5 ms of which the 100-tree, depth-16 FlatForest is 0.4-0.7 ms
-  (5.8 MB of node arrays, so it is the stage most slowed by other jobs' cache use), the
-  rest the geometric, neighbour, signed, raster and scan columns; orientation about 0.3 ms;
-  building the `Detection` (its validation) about 0.1 ms. What remains is mostly numpy's
-  per-call cost (2-3 us a call on this machine) over a few hundred calls.
+- What is left is mostly numpy's fixed cost per call (about 1-3 us on this machine), so the
+  per-scan work is written for few calls: one concatenation of the scan's points (`_Pack`)
+  serves the geometric, neighbour, signed, raster and scan columns, and the orientation
+  model reuses the detector's signed columns and rotated points of the clusters it reads;
+  per-point terms are written into preallocated weight matrices instead of `column_stack`;
+  feature blocks are cast straight into one float32 matrix; the forest walks a scan's
+  clusters with five buffered numpy calls per tree level (16 levels, every walk to the full
+  depth: only 37 % of the walks have reached their leaf after 12 levels, so compacting
+  would not pay); the segmenter checks its parameters once when built; and `Detection` is
+  built by a private constructor after one check of the scan's outputs. All of it leaves
+  every float unchanged: bitwise the detections of 46c9379 on 640 scans (four scenes;
+  LMS200, S300, URG-04LX and the 1440-beam ring; wheelchair and leg detectors).
+- The forest is the largest single stage (about a quarter of the time); the 100-tree,
+  depth-16 FlatForest has 2.9 MB of node rows, so it is also the stage most slowed by other
+  jobs' cache use (about 60-80 us more inside the pipeline than in a warm loop).
 - Compare the medians with the targets in the last column. Wall p99 includes
   preemption by other jobs on a shared machine; CPU p99 does not. CPU time can exceed wall time because
   `process_time` counts every thread of the process (library thread pools), not
@@ -122,10 +213,13 @@ def main(argv: list[str] | None = None) -> None:
 
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--compare", type=Path, default=None, help="another wheelchair model folder")
+    ap.add_argument("--baseline-tree", type=Path, default=None,
+                    help="another checkout of this repository, timed pass for pass against this one")
     args = ap.parse_args(argv)
 
+    core = sorted(os.sched_getaffinity(0))[0] if hasattr(os, "sched_getaffinity") else 0
     if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+        os.sched_setaffinity(0, {core})
     try:
         import torch
 
@@ -137,7 +231,8 @@ def main(argv: list[str] | None = None) -> None:
     if args.compare is not None:
         models.append((f"`{args.compare}`", LaserDetector.load(args.compare)))
     cmd = "`.venv/bin/python -m benchmarks.bench_detector" + (
-        f" --compare {args.compare}`" if args.compare is not None else "`")
+        f" --compare {args.compare}" if args.compare is not None else "") + (
+        f" --baseline-tree {args.baseline_tree}" if args.baseline_tree is not None else "") + "`"
     lines = ["# Detector latency", "",
              f"Command: {cmd} on "
              f"{platform.processor() or platform.machine()}, pinned to 1 core of a 2-core machine "
@@ -184,6 +279,8 @@ def main(argv: list[str] | None = None) -> None:
                          f"{np.percentile(cpu, 99) * 1e3:.2f} ms | {t_seg * 1e3:.2f} ms | "
                          f"{t_det * 1e3:.2f} ms | {t_rf * 1e3:.2f} ms | "
                          f"{t_ori * 1e3:.2f} ms (1 chair) | {tgt} |")
+    if args.baseline_tree is not None:
+        lines += [""] + _before_after(args.baseline_tree.resolve(), det, core)
     scans = _scans("lms200", 50)
     pts = [s.cartesian() for s in scans]
     eps = det.segmenter.eps
@@ -225,6 +322,10 @@ def main(argv: list[str] | None = None) -> None:
     text = "\n".join(lines) + "\n" + NOTES
     out = ROOT / "docs" / "benchmarks" / "detector.md"
     out.parent.mkdir(parents=True, exist_ok=True)
+    # The repeats of several runs are written by hand below the generated part: keep them.
+    old = out.read_text() if out.is_file() else ""
+    if "\n## Repeats" in old:
+        text += old[old.index("\n## Repeats"):]
     out.write_text(text)
     print(text)
 

@@ -158,7 +158,7 @@ def as_point_list(clusters: Sequence[Any]) -> list[NDArray[np.float64]]:
 def _starts(sizes: NDArray[np.intp]) -> NDArray[np.intp]:
     """First row of each of the clusters of ``sizes`` stored back to back."""
     starts = np.zeros(sizes.size, dtype=np.intp)
-    np.cumsum(sizes[:-1], out=starts[1:])
+    sizes[:-1].cumsum(out=starts[1:])
     return starts
 
 
@@ -246,7 +246,7 @@ def _geometric_packed(p: NDArray[np.float64], n: NDArray[np.intp]) -> NDArray[np
     starts = _starts(n)
     m = n.size
     nf = n.astype(float)
-    seg = np.repeat(np.arange(m), n)
+    seg = np.arange(m).repeat(n)
     out = np.empty((m, len(GEOMETRIC_FEATURE_NAMES)))
     out[:, 0] = nf
     c = _sums(seg, m, p) / nf[:, None]
@@ -313,7 +313,7 @@ def _geometric_packed(p: NDArray[np.float64], n: NDArray[np.intp]) -> NDArray[np
     step = _norm(dp)
     same = seg[1:] == seg[:-1]
     steps = step[same]
-    ii = np.flatnonzero(same[:-1] & same[1:]) + 1
+    ii = (same[:-1] & same[1:]).nonzero()[0] + 1
     # The sides of each triple are the steps before and after it (negating is exact).
     v1 = -dp[ii - 1]
     v2 = dp[ii]
@@ -389,7 +389,7 @@ class _Pack:
         self.pts = pts
         self.p, self.starts, self.n = _concat(pts)
         self.m = int(self.n.size)
-        self.seg = np.repeat(np.arange(self.m), self.n)
+        self.seg = np.arange(self.m).repeat(self.n)
         self._rot: NDArray[np.float64] | None = None
         self._signed: NDArray[np.float64] | None = None
 
@@ -416,7 +416,7 @@ class _Pack:
         sub.n = self.n[keep]
         sub.m = int(keep.size)
         sub.starts = _starts(sub.n)
-        sub.seg = np.repeat(np.arange(sub.m), sub.n)
+        sub.seg = np.arange(sub.m).repeat(sub.n)
         rows = self.starts[keep][sub.seg] + (np.arange(sub.seg.size) - sub.starts[sub.seg])
         sub.p = self.p[rows]
         sub._rot = None if self._rot is None else self._rot[rows]
@@ -506,7 +506,7 @@ def _scan_columns(
     starts, sizes, seg, p = pack.starts, pack.n, pack.seg, pack.p
     b0 = np.minimum.reduceat(beams_all, starts).astype(np.int64)
     b1 = np.maximum.reduceat(beams_all, starts).astype(np.int64)
-    vidx = np.flatnonzero(valid)
+    vidx = valid.nonzero()[0]
     if vidx.size == 0 or b1.max() >= valid.size or b0.min() < 0:
         raise ShapeError(f"segments: expected beam indices of valid beams in [0, {valid.size}), got "
                          f"[{int(b0.min())}, {int(b1.max())}]")
@@ -514,8 +514,8 @@ def _scan_columns(
     # Context columns: the valid neighbour beam on each side of [b0, b1].
     rng_v = np.hypot(xy[:, 0], xy[:, 1])
     inc = abs(float(scan.angle_increment))
-    i0 = np.searchsorted(vidx, b0)
-    i1 = np.searchsorted(vidx, b1)
+    i0 = vidx.searchsorted(b0)
+    i1 = vidx.searchsorted(b1)
     ib = np.maximum(i0 - 1, 0)
     ia = np.minimum(i1 + 1, vidx.size - 1)
     gap_b = np.where(i0 > 0, (b0 - vidx[ib]) * inc, np.inf)
@@ -536,8 +536,8 @@ def _scan_columns(
     span = b1 - b0 + 1
     owner = np.full(ranges.size, -1, dtype=np.intp)
     owner[beams_all] = seg
-    sid = np.repeat(np.arange(m), span)
-    idx = b0[sid] + np.arange(sid.size) - np.repeat(np.cumsum(span) - span, span)
+    sid = np.arange(m).repeat(span)
+    idx = b0[sid] + np.arange(sid.size) - (span.cumsum() - span).repeat(span)
     hole = owner[idx] != sid
     rbar = np.bincount(seg, weights=np.hypot(p[:, 0], p[:, 1]), minlength=m) / sizes
     depth = np.where(valid[idx], np.minimum(ranges[idx] - rbar[sid], THROUGH_DEPTH_CAP), THROUGH_DEPTH_CAP)
@@ -620,14 +620,15 @@ def _links(
             p, starts, n, own = pack.p, pack.starts, pack.n, pack.seg
         else:
             p, starts, n = _concat(pts if k == len(pts) else [pts[i] for i in idx])
-            own = np.repeat(np.arange(k), n)
+            own = np.arange(k).repeat(n)
         cen = _sums(own, k, p) / n[:, None]
         dist = np.hypot(cen[:, None, 0] - p[None, :, 0], cen[:, None, 1] - p[None, :, 1])
         d = np.minimum.reduceat(dist, starts, axis=1)
-        np.fill_diagonal(d, np.inf)
-        gap[idx] = np.minimum(d.min(axis=1), NEIGHBOUR_GAP_CAP)
+        # The diagonal of a (k, k) matrix is every (k + 1)-th element (what np.fill_diagonal sets).
+        d.flat[::k + 1] = np.inf
+        gap[idx] = np.minimum(np.minimum.reduce(d, axis=1), NEIGHBOUR_GAP_CAP)
         link = np.minimum(d, d.T) <= radius
-        np.fill_diagonal(link, True)
+        link.flat[::k + 1] = True
         members.append(idx)
         links.append(link)
     return members, links, gap
@@ -711,8 +712,8 @@ def _geometric_and_neighbours(
     # order and members ascending, as the rows of the link matrices list them.
     owners, parts = [], []
     for idx, link in zip(members, links, strict=True):
-        count[idx] = link.sum(axis=1) - 1
-        rows = np.flatnonzero(count[idx] > 0)
+        count[idx] = np.add.reduce(link, axis=1) - 1
+        rows = (count[idx] > 0).nonzero()[0]
         if rows.size:
             r, c = np.nonzero(link[rows])
             owners.append(idx[rows[r]])
@@ -723,11 +724,11 @@ def _geometric_and_neighbours(
         # One union per linked cluster, in the order the pairs list them.
         new = np.concatenate(([True], owner[1:] != owner[:-1]))
         linked = owner[new]
-        uid = np.cumsum(new) - 1
+        uid = new.cumsum() - 1
         sizes = n[part]
-        rows_of = np.repeat(starts[part] - np.cumsum(sizes) + sizes, sizes) + np.arange(int(sizes.sum()))
+        rows_of = (starts[part] - sizes.cumsum() + sizes).repeat(sizes) + np.arange(int(sizes.sum()))
         upts = p[rows_of]
-        upid = np.repeat(uid, sizes)
+        upid = uid.repeat(sizes)
         # Bearing order within each union, ties in concatenation order (a stable sort per union).
         upts = upts[np.lexsort((np.arctan2(upts[:, 1], upts[:, 0]), upid))]
         usizes = np.bincount(upid)

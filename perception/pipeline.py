@@ -75,7 +75,8 @@ def _check_outputs(prob: list[float], orient: NDArray[np.float64] | None) -> Non
     """
     if not all(0.0 <= v <= 1.0 for v in prob):
         raise ValidationError(f"class_probability: expected values in [0, 1], got {prob}")
-    if orient is not None:
+    # One test for the usual case (NaN fails ``>= 0``, an infinity the sum), then the diagnosis.
+    if orient is not None and not (np.all(orient >= 0) and np.all(np.abs(orient.sum(axis=1) - 1.0) <= 1e-6)):
         if not np.isfinite(orient).all():
             raise NonFiniteError("orientation_probs: expected finite values from the orientation model")
         if (orient < 0).any():
@@ -257,7 +258,7 @@ class LaserDetector:
         np.multiply(r, np.cos(a), out=xy[:, 0])
         np.multiply(r, np.sin(a), out=xy[:, 1])
         # Returns of valid beams are finite: the segmenter need not check them again.
-        segs = self.segmenter._segment_checked(xy, np.flatnonzero(valid))
+        segs = self.segmenter._segment_checked(xy, valid.nonzero()[0])
         if not segs:
             return []
         # Both models read the same geometric features: compute them once per scan (with the
@@ -283,7 +284,7 @@ class LaserDetector:
         elif ext.scan_columns:
             ctx = _scan_columns(scan, valid, xy, segs, pack)
         p = self.detector._predict_proba_packed(pack, geo, ctx, nb)[:, self._target_col]
-        keep = np.flatnonzero(p >= self.threshold)
+        keep = (p >= self.threshold).nonzero()[0]
         if keep.size == 0:
             return []
         chosen = [segs[i] for i in keep]

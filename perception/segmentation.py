@@ -96,7 +96,7 @@ def _check_points(points: ArrayLike, name: str = "points") -> NDArray[np.float64
 def _window_sums(v: NDArray[np.float64], w: int) -> NDArray[np.float64]:
     """Sum of every window of ``w`` consecutive rows of ``v`` (shape (M - w + 1, ...))."""
     c = np.zeros((v.shape[0] + 1, *v.shape[1:]))
-    np.cumsum(v, axis=0, out=c[1:])
+    v.cumsum(axis=0, out=c[1:])
     return np.asarray(c[w:] - c[:-w])
 
 
@@ -180,15 +180,15 @@ def _remove_lines(p: NDArray[np.float64], line_residual: float, w: int, line_max
     gaps = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
     # A window [s, s + w) contains the gaps s .. s + w - 2; it may hold no gap above the limit.
     big = np.zeros(m, dtype=np.intp)
-    np.cumsum(gaps > line_max_gap, out=big[1:])
+    (gaps > line_max_gap).cumsum(out=big[1:])
     is_line &= big[w - 1:] == big[:m - w + 1]
-    starts = np.flatnonzero(is_line)
+    starts = is_line.nonzero()[0]
     if starts.size:
         # +1 where a line window starts, -1 where it ends (starts are distinct, so are ends).
         cover = np.zeros(m + 1, dtype=np.intp)
         cover[starts] = 1
         cover[starts + w] -= 1
-        keep = np.cumsum(cover[:m]) == 0
+        keep = cover[:m].cumsum() == 0
     return keep
 
 
@@ -207,8 +207,9 @@ def _components(m: int, a: NDArray[np.intp], b: NDArray[np.intp]) -> NDArray[np.
     lab = np.arange(m)
     if a.size == 0:
         return lab
+    # Every node is its own root at first: the first round reads the edges themselves.
+    la, lb = a, b
     while True:
-        la, lb = lab[a], lab[b]
         lo = np.minimum(la, lb)
         new = lab.copy()
         np.minimum.at(new, la, lo)
@@ -222,6 +223,7 @@ def _components(m: int, a: NDArray[np.intp], b: NDArray[np.intp]) -> NDArray[np.
         if not (new != lab).any():
             return lab
         lab = new
+        la, lb = lab[a], lab[b]
 
 
 def dbscan(points: ArrayLike, eps: float, min_samples: int) -> NDArray[np.int64]:
@@ -276,13 +278,16 @@ def _dbscan(p: NDArray[np.float64], eps: float, min_samples: int) -> NDArray[np.
         return labels
     both = core[i] & core[j]
     root = _components(m, i[both], j[both])
-    core_idx = np.flatnonzero(core)
+    core_idx = core.nonzero()[0]
     # Each component is labelled by its lowest index, so ranking the labels of the core
     # points numbers clusters by their lowest-index core point, as scikit-learn's scan does.
     # (The rank of each root among the roots, by a mark-and-count instead of a sort.)
     is_root = np.zeros(m, dtype=bool)
     is_root[root[core_idx]] = True
-    labels[core_idx] = (np.cumsum(is_root) - 1)[root[core_idx]]
+    labels[core_idx] = (is_root.cumsum() - 1)[root[core_idx]]
+    if min_samples <= 2:
+        # Every point with a neighbour is then core (degree >= 2): there are no border points.
+        return labels
     # Border points: the lowest cluster number among their core neighbours.
     border = np.full(m, _NO_CLUSTER, dtype=np.int64)
     b = np.concatenate((j, i))
@@ -351,18 +356,18 @@ def _segments(
     # First point of each cluster: clusters are reported in that order.
     first = np.full(size.size, labels.size, dtype=np.intp)
     np.minimum.at(first, lab, np.arange(labels.size))
-    kept = np.flatnonzero(size >= min_points)
+    kept = (size >= min_points).nonzero()[0]
     if kept.size == 0:
         return []
-    kept = kept[np.argsort(first[kept], kind="stable")]
+    kept = kept[first[kept].argsort(kind="stable")]
     rank = np.full(size.size, -1, dtype=np.intp)
     rank[kept] = np.arange(kept.size)
     key = rank[lab]
-    inside = np.flatnonzero(key >= 0)
-    perm = inside[np.argsort(key[inside], kind="stable")]
+    inside = (key >= 0).nonzero()[0]
+    perm = inside[key[inside].argsort(kind="stable")]
     pts = p[perm]
     beams = b[perm].astype(np.int64)
-    ends = np.cumsum(size[kept]).tolist()
+    ends = size[kept].cumsum().tolist()
     # Views of one read-only copy are read-only themselves: no per-segment flag setting.
     pts.setflags(write=False)
     beams.setflags(write=False)

@@ -158,8 +158,9 @@ class FlatForest:
         n, f = x.shape
         flat = x.ravel()
         t = self.roots.size
-        idx = np.tile(self.roots, n)
-        base = np.repeat(np.arange(n, dtype=np.int32) * np.int32(f), t)
+        idx = np.empty(n * t, dtype=np.int32)
+        idx.reshape(n, t)[:] = self.roots
+        base = (np.arange(n, dtype=np.int32) * np.int32(f)).repeat(t)
         g = np.empty((idx.size, 3), dtype=np.int32)
         feat, left, thr = g[:, 0], g[:, 1], g[:, 2].view(np.float32)
         at = np.empty_like(idx)
