@@ -74,9 +74,13 @@ class FlatForest:
         self.values = np.ascontiguousarray(values, dtype=np.float64)
         self.roots = np.ascontiguousarray(roots, dtype=np.int32)
         self.depth = int(depth)
-        # (K, 3) int32 rows (feature, left, threshold's float32 bits): one gather per level
-        # fetches all three from one cache line instead of three scattered reads.
-        self._nodes = np.column_stack((self.feature, self.left, self.threshold.view(np.int32)))
+        # (K, 4) int32 rows (feature, left, threshold's float32 bits, padding): one gather per
+        # level fetches all three from one cache line instead of three scattered reads, and
+        # numpy's take copies 16-byte rows with a fixed-size move (twice as fast as 12 bytes).
+        self._nodes = np.zeros((self.feature.size, 4), dtype=np.int32)
+        self._nodes[:, 0] = self.feature
+        self._nodes[:, 1] = self.left
+        self._nodes[:, 2] = self.threshold.view(np.int32)
 
     @property
     def n_trees(self) -> int:
@@ -152,7 +156,7 @@ class FlatForest:
 
         Every walk takes ``depth`` steps (a leaf has threshold +inf and left = itself, so a
         finished walk stays put). One step is five numpy calls writing into buffers made once,
-        with the three node fields read by one (K, 3) gather: the per-call cost, not the
+        with the three node fields read by one gather of node rows: the per-call cost, not the
         arithmetic, is what a scan's few clusters pay.
         """
         n, f = x.shape
@@ -161,7 +165,7 @@ class FlatForest:
         idx = np.empty(n * t, dtype=np.int32)
         idx.reshape(n, t)[:] = self.roots
         base = (np.arange(n, dtype=np.int32) * np.int32(f)).repeat(t)
-        g = np.empty((idx.size, 3), dtype=np.int32)
+        g = np.empty((idx.size, 4), dtype=np.int32)
         feat, left, thr = g[:, 0], g[:, 1], g[:, 2].view(np.float32)
         at = np.empty_like(idx)
         v = np.empty(idx.size, dtype=np.float32)
