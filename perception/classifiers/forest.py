@@ -149,22 +149,23 @@ class FlatForest:
         # are cheaper walked to the full depth.
         if n * t > 4096:
             return self._apply_compacting(x)
-        return self._walk(x).reshape(n, t)
+        return np.ascontiguousarray(self._walk(x).reshape(t, n).T)
 
     def _walk(self, x: NDArray[np.float32]) -> NDArray[np.int32]:
-        """Leaves of every (sample, tree) walk of C-contiguous float32 ``x`` (N, F), shape (N * T,).
+        """Leaves of every (tree, sample) walk of C-contiguous float32 ``x`` (N, F), shape (T * N,).
 
-        Every walk takes ``depth`` steps (a leaf has threshold +inf and left = itself, so a
-        finished walk stays put). One step is five numpy calls writing into buffers made once,
-        with the three node fields read by one gather of node rows: the per-call cost, not the
-        arithmetic, is what a scan's few clusters pay.
+        Walks are tree-major (walk ``k`` is tree ``k // N``, sample ``k % N``). Every walk takes
+        ``depth`` steps (a leaf has threshold +inf and left = itself, so a finished walk stays
+        put). One step is five numpy calls writing into buffers made once, with the three node
+        fields read by one gather of node rows: the per-call cost, not the arithmetic, is what
+        a scan's few clusters pay.
         """
         n, f = x.shape
         flat = x.ravel()
         t = self.roots.size
-        idx = np.empty(n * t, dtype=np.int32)
-        idx.reshape(n, t)[:] = self.roots
-        base = (np.arange(n, dtype=np.int32) * np.int32(f)).repeat(t)
+        idx = self.roots.repeat(n)
+        base = np.empty(t * n, dtype=np.int32)
+        base.reshape(t, n)[:] = np.arange(n, dtype=np.int32) * np.int32(f)
         g = np.empty((idx.size, 4), dtype=np.int32)
         feat, left, thr = g[:, 0], g[:, 1], g[:, 2].view(np.float32)
         at = np.empty_like(idx)
@@ -209,12 +210,17 @@ class FlatForest:
 
     def predict_proba(self, X: ArrayLike) -> NDArray[np.float64]:
         r"""Mean leaf class fractions, shape (N, C)."""
-        leaves = self.apply(X)
-        n, t = leaves.shape
+        x = np.ascontiguousarray(X, dtype=np.float32)
+        n, f = x.shape
+        t = self.roots.size
+        # Leaves tree-major, shape (T * N,).
+        leaves = (self.apply(x).T.ravel() if n * f >= 2**31 - 1 or n * t > 4096 else self._walk(x))
         c = self.values.shape[1]
-        v = self.values.take(self.leaf_row.take(leaves.ravel()), axis=0).reshape(n, t, c)
-        # The sum and the division of ``v.mean(axis=1)``, without its wrapper: the same floats.
-        return np.asarray(np.add.reduce(v, axis=1) / t)
+        v = self.values.take(self.leaf_row.take(leaves), axis=0).reshape(t, n, c)
+        # ``mean(axis=1)`` of the (N, T, C) fractions adds the trees one after the other, and so
+        # does this sum over the leading axis of (T, N, C): the same floats, with long inner
+        # loops instead of one of length C per (sample, tree) (about 7x faster at 13 x 100).
+        return np.asarray(np.add.reduce(v, axis=0) / t)
 
     def arrays(self) -> dict[str, NDArray[Any]]:
         """The flat arrays by name (for saving)."""

@@ -54,11 +54,14 @@ def test_the_two_walks_give_the_same_leaves_and_probabilities() -> None:
     np.testing.assert_array_equal(small, ff.predict_proba(x)[:10])
 
 
-def test_predict_proba_is_the_plain_mean_of_the_leaf_fractions() -> None:
-    _, ff, x = _forest(classes=3, seed=4)
-    leaves = ff.apply(x[:12])
+@pytest.mark.parametrize(("classes", "n"), [(2, 13), (3, 12), (2, 500), (3, 500)])
+def test_predict_proba_is_the_plain_mean_of_the_leaf_fractions(classes: int, n: int) -> None:
+    # Bit for bit: the fast path sums the trees in the order numpy's mean(axis=1) does.
+    _, ff, x = _forest(classes=classes, seed=4)
+    leaves = ff.apply(x[:n])
     plain = ff.values[ff.leaf_row[leaves]].mean(axis=1)
-    np.testing.assert_array_equal(ff.predict_proba(x[:12]), plain)
+    np.testing.assert_array_equal(ff.predict_proba(x[:n]), plain)
+    assert ff.apply(x[:n]).flags.c_contiguous
 
 
 def test_values_exactly_on_the_thresholds_go_left_like_scikit_learn() -> None:
