@@ -527,8 +527,9 @@ def _scan_columns(
     # sqrt of the sum of squares is what np.linalg.norm(axis=1) computes for two columns.
     out[:, 0] = np.where(open_b, d, np.minimum(np.sqrt(jb[:, 0] * jb[:, 0] + jb[:, 1] * jb[:, 1]), d))
     out[:, 1] = np.where(open_a, d, np.minimum(np.sqrt(ja[:, 0] * ja[:, 0] + ja[:, 1] * ja[:, 1]), d))
-    out[:, 2] = np.where(open_b, d, np.clip(rng_v[ib] - rng_v[i0], -d, d))
-    out[:, 3] = np.where(open_a, d, np.clip(rng_v[ia] - rng_v[i1], -d, d))
+    # Steps clipped to [-d, d] (minimum of maximum: the values of np.clip, without its wrapper).
+    out[:, 2] = np.where(open_b, d, np.minimum(np.maximum(rng_v[ib] - rng_v[i0], -d), d))
+    out[:, 3] = np.where(open_a, d, np.minimum(np.maximum(rng_v[ia] - rng_v[i1], -d), d))
     np.minimum(gap_b, _MAX_GAP, out=out[:, 4])
     np.minimum(gap_a, _MAX_GAP, out=out[:, 5])
     # Through beams: every beam of every span at once, cluster k covering b0[k] .. b1[k].
@@ -887,8 +888,9 @@ class Rasteriser:
         hi = np.maximum.reduceat(p, starts, axis=0)
         centre = 0.5 * (lo + hi)
         ij = np.floor((p - centre[seg]) * (self.size / self.extent_) + self.size / 2).astype(np.intp)
-        inside = ((ij >= 0) & (ij < self.size)).all(axis=1)
-        return ij[inside, 0] * self.size + ij[inside, 1], seg[inside]
+        inside = np.logical_and.reduce((ij >= 0) & (ij < self.size), axis=1)
+        ij = ij[inside]
+        return ij[:, 0] * self.size + ij[:, 1], seg[inside]
 
     def transform(self, clusters: Sequence[Any] | _Pack, flatten: bool = False) -> NDArray[np.float32]:
         """Occupancy images, shape (M, size, size), or (M, size*size) with ``flatten``; 1 = hit."""

@@ -458,7 +458,8 @@ class Segmenter:
     def _segment_checked(self, p: NDArray[np.float64], b: NDArray[Any]) -> list[Segment]:
         """:meth:`segment_points` of finite points ``p`` (M, 2) and their beams ``b`` (M,)."""
         near = np.hypot(p[:, 0], p[:, 1]) <= self.max_range
-        p, b = p[near], b[near]
+        if not near.all():
+            p, b = p[near], b[near]
         if self.remove_walls and p.shape[0]:
             keep = _remove_lines(p, self.line_residual, int(self.min_line_points), self.line_max_gap)
             p, b = p[keep], b[keep]
