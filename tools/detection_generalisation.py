@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from perception.classifiers.evaluation import range_hit_rates
+from perception.classifiers.evaluation import range_hit_rates, tpr_at_precision
 from perception.classifiers.paper_tables import _transfer
 from perception.classifiers.train import scan_ids, training_config
 from perception.datasets import DatasetConfig, load_or_generate
@@ -34,15 +34,6 @@ from perception.pipeline import LaserDetector
 SETS = {"rooms (fresh seed 100)": ("rooms", {}, 100), "corridor (seed 200)": ("corridor", {}, 200),
         "rooms, LMS200 0.5 deg (seed 300)": ("rooms", {"scanner": "lms200_0.5deg"}, 300)}
 SCENES = (("hospital_corridor", 0), ("hospital_corridor", 1), ("ward_corridor", 0), ("ward_corridor", 1))
-
-
-def tpr_at_precision(y: np.ndarray, p: np.ndarray, min_precision: float = 0.97) -> float:
-    """Largest TPR over thresholds whose precision is at least ``min_precision`` (0 if none)."""
-    from sklearn.metrics import precision_recall_curve
-
-    prec, rec, _ = precision_recall_curve(y, p)
-    ok = prec[:-1] >= min_precision
-    return float(rec[:-1][ok].max()) if ok.any() else 0.0
 
 
 def _config(kind: str, extra: dict[str, Any], seg: dict[str, Any]) -> DatasetConfig:

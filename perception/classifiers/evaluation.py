@@ -30,7 +30,9 @@ from perception.classifiers.calibration import Calibrator
 from perception.classifiers.model import ClusterClassifier
 from perception.features import FeatureExtractor
 
-__all__ = ["Evaluation", "fit_evaluate", "confusion", "time_per_sample", "RangeHits", "range_hit_rates"]
+__all__ = ["Evaluation", "fit_evaluate", "confusion", "time_per_sample", "RangeHits", "range_hit_rates",
+           "tpr_at_precision", "precision_threshold", "Stratum", "PAPER_STRATA", "StratumRates",
+           "stratum_rates"]
 
 
 @dataclass
@@ -297,3 +299,203 @@ def range_hit_rates(
             visible[band[0]] += 1
             hits[band[0]] += bool(len(dets)) and bool(dist[:, k].min() <= hit_radius)
     return RangeHits(b, visible, hits, len(frames), n_det, n_false)
+
+
+def _check_binary(positive: ArrayLike, score: ArrayLike) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
+    y = np.asarray(positive, dtype=bool)
+    s = np.asarray(score, dtype=float)
+    if y.ndim != 1 or s.shape != y.shape:
+        raise ShapeError(f"score: expected shape {y.shape} (one per positive flag, 1-D), got {s.shape}")
+    return y, s
+
+
+def tpr_at_precision(positive: ArrayLike, score: ArrayLike, min_precision: float = 0.97) -> float:
+    r"""Largest true-positive rate over the thresholds whose precision reaches ``min_precision``.
+
+    With :math:`\mathrm{TP}(t), \mathrm{FP}(t)` the positives and negatives of score
+    :math:`\ge t` and :math:`P` the positives,
+
+    .. math:: \max_t \{\mathrm{TP}(t) / P : \mathrm{TP}(t) / (\mathrm{TP}(t) + \mathrm{FP}(t))
+              \ge p_{\min}\},
+
+    a summary of the precision-recall curve (the threshold is read off the same
+    data, so it is not an operating point). 0 when no threshold reaches the precision,
+    NaN without positives.
+
+    Parameters
+    ----------
+    positive : array_like of bool, shape (N,)
+    score : array_like, shape (N,)
+    min_precision : float
+
+    Returns
+    -------
+    float
+    """
+    y, s = _check_binary(positive, score)
+    t = precision_threshold(y, s, min_precision)
+    if not y.any():
+        return float("nan")
+    return 0.0 if t is None else float(np.mean(s[y] >= t))
+
+
+def precision_threshold(positive: ArrayLike, score: ArrayLike, min_precision: float = 0.97) -> float | None:
+    r"""Lowest score threshold :math:`t` (accept score :math:`\ge t`) whose precision is at least ``min_precision``.
+
+    Candidates are the distinct scores; the lowest one that qualifies keeps the most
+    positives (:math:`\mathrm{TP}(t)` only grows as :math:`t` falls). ``None`` when no
+    threshold reaches the precision (or there is no positive).
+
+    Parameters
+    ----------
+    positive : array_like of bool, shape (N,)
+    score : array_like, shape (N,)
+    min_precision : float
+
+    Returns
+    -------
+    float or None
+    """
+    y, s = _check_binary(positive, score)
+    if not y.any():
+        return None
+    order = np.argsort(-s, kind="stable")
+    ss, yy = s[order], y[order]
+    tp, n = np.cumsum(yy), np.arange(1, ss.size + 1)
+    # Only the last of a run of equal scores is a real cut (all tied clusters go together).
+    cut = np.append(ss[1:] != ss[:-1], True)
+    ok = cut & (tp / n >= min_precision) & (tp > 0)
+    if not ok.any():
+        return None
+    return float(ss[np.flatnonzero(ok)[-1]])
+
+
+@dataclass(frozen=True)
+class Stratum:
+    """Clusters whose centroid range lies in ``[range_lo, range_hi)`` m and with ``[min_points, max_points)`` points.
+
+    Attributes
+    ----------
+    name : str
+    range_lo, range_hi : float
+        Metres; ``range_hi`` may be ``inf``.
+    min_points : int
+    max_points : float
+        Exclusive; ``inf`` for no bound.
+    """
+
+    name: str
+    range_lo: float = 0.0
+    range_hi: float = np.inf
+    min_points: int = 0
+    max_points: float = np.inf
+
+    def mask(self, ranges: ArrayLike, n_points: ArrayLike) -> NDArray[np.bool_]:
+        """Members among clusters with centroid ``ranges`` (N,) and ``n_points`` (N,)."""
+        r, n = np.asarray(ranges, dtype=float), np.asarray(n_points)
+        if r.shape != n.shape:
+            raise ShapeError(f"n_points: expected shape {r.shape} (one per range), got {n.shape}")
+        return np.asarray((r >= self.range_lo) & (r < self.range_hi)
+                          & (n >= self.min_points) & (n < self.max_points))
+
+
+#: The strata of the paper tables: all clusters, the paper's condition (chairs "within 4 meters
+#: of the sensor to preserve shape details"; negatives restricted too), range bands and sizes.
+PAPER_STRATA = (
+    Stratum("all clusters"),
+    Stratum("within 4 m (paper's condition)", 0.0, 4.0),
+    Stratum("0-2 m", 0.0, 2.0),
+    Stratum("2-4 m", 2.0, 4.0),
+    Stratum("4-6 m", 4.0, 6.0),
+    Stratum("6 m and beyond", 6.0),
+    Stratum("< 8 points", max_points=8),
+    Stratum("8+ points", min_points=8),
+    Stratum("within 4 m, 8+ points", 0.0, 4.0, min_points=8),
+)
+
+
+@dataclass(frozen=True)
+class StratumRates:
+    """Detection and orientation scores of the clusters of one :class:`Stratum` (:func:`stratum_rates`).
+
+    Attributes
+    ----------
+    name : str
+    n, n_positive : int
+        Clusters and target clusters in the stratum.
+    tpr, precision : float
+        At the given decisions; NaN without positives / without accepted clusters.
+    tpr_at_precision : float
+        :func:`tpr_at_precision` within the stratum.
+    n_oriented : int
+        Target clusters with an orientation label in the stratum.
+    orientation : float
+        Orientation accuracy on them (NaN when none).
+    """
+
+    name: str
+    n: int
+    n_positive: int
+    tpr: float
+    precision: float
+    tpr_at_precision: float
+    n_oriented: int
+    orientation: float
+
+    @property
+    def combined(self) -> float:
+        r"""The paper's combined score: :math:`\mathrm{TPR} \times` orientation accuracy."""
+        return self.tpr * self.orientation
+
+
+def stratum_rates(
+    stratum: Stratum, positive: ArrayLike, accepted: ArrayLike, score: ArrayLike, ranges: ArrayLike,
+    n_points: ArrayLike, orient_correct: ArrayLike, orient_ranges: ArrayLike, orient_n_points: ArrayLike,
+    min_precision: float = 0.97,
+) -> StratumRates:
+    r"""Detection rates and orientation accuracy restricted to one stratum.
+
+    Positives *and* negatives are restricted to the stratum, so the precision
+    :math:`\mathrm{TP} / (\mathrm{TP} + \mathrm{FP})` is that of a detector that only
+    ever sees such clusters; :math:`\mathrm{TPR} = \mathrm{TP} / P` over the stratum's
+    positives.
+
+    Parameters
+    ----------
+    stratum : Stratum
+    positive, accepted : array_like of bool, shape (N,)
+        Truth and decision of each detection cluster.
+    score : array_like, shape (N,)
+        The detector's score (for :func:`tpr_at_precision`).
+    ranges, n_points : array_like, shape (N,)
+        Centroid range (m) and size of each detection cluster.
+    orient_correct : array_like of bool, shape (K,)
+        Whether each oriented target cluster got its class right.
+    orient_ranges, orient_n_points : array_like, shape (K,)
+        Range and size of those clusters.
+    min_precision : float
+
+    Returns
+    -------
+    StratumRates
+    """
+    y, s = _check_binary(positive, score)
+    acc = np.asarray(accepted, dtype=bool)
+    if acc.shape != y.shape:
+        raise ShapeError(f"accepted: expected shape {y.shape}, got {acc.shape}")
+    m = stratum.mask(ranges, n_points)
+    if m.shape != y.shape:
+        raise ShapeError(f"ranges: expected shape {y.shape}, got {m.shape}")
+    oc = np.asarray(orient_correct, dtype=bool)
+    om = stratum.mask(orient_ranges, orient_n_points)
+    if om.shape != oc.shape:
+        raise ShapeError(f"orient_ranges: expected shape {oc.shape}, got {om.shape}")
+    yy, aa = y[m], acc[m]
+    tp = int(np.sum(yy & aa))
+    return StratumRates(
+        stratum.name, int(m.sum()), int(yy.sum()),
+        tp / yy.sum() if yy.any() else float("nan"),
+        tp / aa.sum() if aa.any() else float("nan"),
+        tpr_at_precision(yy, s[m], min_precision),
+        int(om.sum()), float(np.mean(oc[om])) if om.any() else float("nan"),
+    )

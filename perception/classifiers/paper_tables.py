@@ -17,6 +17,11 @@ of a 2-core machine; both are therefore under-trained compared with the paper. R
   orientation ANN on geometric + signed features + a 16x16 bearing-normalised raster
   of each chair cluster merged with the other clusters of the same chair.
 
+Strata (:func:`strata_tables`): the same "ours" models scored on the clusters within
+4 m of the scanner (the paper's condition: its chairs stood "within 4 meters of the
+sensor to preserve shape details"), by range band and by cluster size, on the test
+split and on the validation folds; chairs and other clusters are restricted alike.
+
 Generalisation: the models trained on the rooms, scored on the corridor scenario
 and on the 0.5 deg scanner preset (datasets generated with other seeds).
 """
@@ -35,7 +40,15 @@ import numpy as np
 from estimation.orientation import SIX_CLASS
 from perception.classifiers.boosting import AdaBoostDetector
 from perception.classifiers.cnn import CNNDetector
-from perception.classifiers.evaluation import Evaluation, fit_evaluate
+from perception.classifiers.evaluation import (
+    PAPER_STRATA,
+    Evaluation,
+    Stratum,
+    fit_evaluate,
+    precision_threshold,
+    stratum_rates,
+    tpr_at_precision,
+)
 from perception.classifiers.forest import RandomForestDetector
 from perception.classifiers.mlp import MLPDetector, OrientationMLP
 from perception.classifiers.model import ClusterClassifier
@@ -45,6 +58,7 @@ from perception.classifiers.train import (
     default_forest,
     default_orientation_extractor,
     detection_labels,
+    orientation_rows,
     orientation_subset,
     scan_ids,
     training_config,
@@ -148,6 +162,77 @@ def _reliability_png(curves: dict[str, tuple[np.ndarray, np.ndarray]], path: Pat
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _num(v: float, pct: bool = True) -> str:
+    if v != v:
+        return "-"
+    return _pct(v) if pct else f"{v:.3f}"
+
+
+def strata_tables(ds: Any, det: Evaluation, ori: Evaluation, strata: tuple[Stratum, ...] = PAPER_STRATA,
+                  min_precision: float = 0.97, paper_precision: float = 0.94) -> dict[str, list[str]]:
+    r"""Markdown tables of one detector and one orientation evaluation by range band and cluster size.
+
+    ``det`` is a :func:`fit_evaluate` of the detector on all clusters of ``ds``, ``ori``
+    one of the orientation model on the rows :func:`~perception.classifiers.train.orientation_rows`;
+    each cluster's stratum is read from its centroid range ``ds.ranges`` and its own size.
+    Within a stratum both the chairs and the other clusters are restricted, so the
+    precision is that of a detector that only sees such clusters. Two tables:
+
+    * **test split** -- decisions of the calibrated model (its label, as in Table III);
+      "TPR @ precision >= 0.97" is the precision-recall curve summary of the raw score on
+      the same test clusters (:func:`~perception.classifiers.evaluation.tpr_at_precision`);
+      the "validation threshold" columns apply to the raw test score the lowest threshold
+      whose precision reaches 0.97 on the same stratum of the validation folds
+      (:func:`~perception.classifiers.evaluation.precision_threshold`), an honest operating point;
+    * **validation folds** -- out-of-fold raw probabilities of the 4 fold models, accepted
+      at :math:`p \ge 0.5`, and out-of-fold orientation labels.
+
+    Combined = TPR x orientation accuracy of the stratum (the paper's product). A second curve
+    column reads the TPR at the paper's own precision (``paper_precision``, 0.94 in its Table III).
+
+    Returns
+    -------
+    dict
+        ``{"test": lines, "validation": lines}``, each a Markdown table and a blank line.
+    """
+    c = list(det.classes).index("wheelchair")
+    rng, npts = np.asarray(ds.ranges, dtype=float), np.asarray(ds.n_points)
+    pos = np.asarray(ds.labels) == "wheelchair"
+    orows = orientation_rows(ds)
+    parts = {
+        "test": (det.test_index, det.test_pred == "wheelchair", det.test_proba_raw[:, c],
+                 orows[ori.test_index], ori.test_pred == ori.y_test),
+        "validation": (det.train_index, det.oof_proba[:, c] >= 0.5, det.oof_proba[:, c],
+                       orows[ori.train_index], ori.oof_pred == ori.y_train),
+    }
+    vix, _, vscore, _, _ = parts["validation"]
+    tables: dict[str, list[str]] = {}
+    for part, (ix, acc, score, oix, ok) in parts.items():
+        out: list[str] = []
+        head = (f"| stratum | clusters | chairs | TPR | precision | TPR @ precision >= {min_precision:g} | "
+                f"TPR @ precision >= {paper_precision:g} (paper's) |"
+                + (" validation threshold: TPR / precision |" if part == "test" else "")
+                + " oriented chairs | orientation | combined |")
+        out += [head, "|---" * (head.count("|") - 1) + "|"]
+        for st in strata:
+            r = stratum_rates(st, pos[ix], acc, score, rng[ix], npts[ix], ok, rng[oix], npts[oix],
+                              min_precision)
+            m = st.mask(rng[ix], npts[ix])
+            y = pos[ix][m]
+            row = (f"| {r.name} | {r.n} | {r.n_positive} | {_num(r.tpr)} | {_num(r.precision, False)} | "
+                   f"{_num(r.tpr_at_precision)} | {_num(tpr_at_precision(y, score[m], paper_precision))} |")
+            if part == "test":
+                vm = st.mask(rng[vix], npts[vix])
+                t = precision_threshold(pos[vix][vm], vscore[vm], min_precision)
+                a = score[m] >= (np.inf if t is None else t)
+                row += (" - |" if t is None or not y.any() else
+                        f" {_pct(np.mean(a[y]))} / {_num(np.mean(y[a]) if a.any() else np.nan, False)} |")
+            row += f" {r.n_oriented} | {_num(r.orientation)} | {_num(r.combined)} |"
+            out.append(row)
+        tables[part] = [*out, ""]
+    return tables
 
 
 def _transfer(det: ClusterClassifier, ori: ClusterClassifier, ds: Any,
@@ -321,6 +406,7 @@ def main(argv: list[str] | None = None) -> None:
                                           "wheelchair")]),
                       "RF paper calibrated": roc["RF (paper: 300 trees, raster 100x100)"]},
                      out / "img" / "reliability_detection.png", "Detector reliability (test)")
+    strata = strata_tables(ds, rf_ours, oe)
     # Generalisation sets.
     gen: dict[str, dict[str, float]] = {}
     base = _transfer(fitted[ours_name], ori_fit[oo_name],
@@ -356,6 +442,25 @@ def main(argv: list[str] | None = None) -> None:
         f"{_pct(m_paper['tpr'] * ori_rows[op_name].test_accuracy)}, ours "
         f"{_pct(m_ours['tpr'] * oe.test_accuracy)} (paper: 85.9%).",
         "",
+        "## Ours by range and cluster size (the paper's 4 m condition)",
+        "",
+        "The same trained models (ours, above) scored on subsets of the clusters: by centroid range "
+        "(`ClusterDataset.ranges`) and by the cluster's own number of points; chairs and other "
+        "clusters are both restricted, so each precision is that of a detector seeing only such "
+        "clusters. The paper kept its chairs within 4 m of the scanner. Test split: the calibrated "
+        "model's decisions; the TPR @ precision >= 0.97 column is the curve summary on the same test "
+        "clusters, the validation-threshold column the threshold reaching precision 0.97 on that "
+        "stratum of the validation folds applied to the test clusters. Combined = TPR x orientation "
+        "accuracy of the stratum. Orientation: each oriented chair cluster by its own range and size "
+        "(the net reads it merged with its chair's other clusters).",
+        "",
+        f"Test split ({rf_ours.test_index.size} clusters, {oe.test_index.size} oriented chairs):",
+        "",
+        *strata["test"],
+        "Validation folds (out-of-fold predictions of the 4 folds of the training part; raw p >= 0.5) "
+        "-- the estimate to trust:",
+        "",
+        *strata["validation"],
         "## Generalisation (models trained on the rooms; threshold 0.5)",
         "",
         "| test set | clusters | wheelchairs | TPR | precision | orientation acc. | combined |",

@@ -63,6 +63,7 @@ __all__ = [
     "leg_forest",
     "detection_labels",
     "orientation_subset",
+    "orientation_rows",
     "mirror_clusters",
     "mirror_scan_clusters",
     "mirror_scan_columns",
@@ -182,6 +183,11 @@ def scan_ids(ds: Any) -> NDArray[np.int64]:
     return np.asarray(ds.trial, dtype=np.int64) * 100_000 + np.asarray(ds.frame, dtype=np.int64)
 
 
+def orientation_rows(ds: Any) -> NDArray[np.intp]:
+    """Rows of the wheelchair clusters with a six-class orientation, in :func:`orientation_subset`'s order, (K,)."""
+    return np.flatnonzero((np.asarray(ds.labels) == "wheelchair") & (np.asarray(ds.orient6) >= 0))
+
+
 def orientation_subset(
     ds: Any, merged: bool = False, radius: float = NEIGHBOUR_RADIUS,
 ) -> tuple[list[NDArray[np.float64]], NDArray[np.str_]]:
@@ -195,7 +201,7 @@ def orientation_subset(
     from perception.features import merge_neighbours
 
     chair = np.asarray(ds.labels) == "wheelchair"
-    idx = np.flatnonzero(chair & (np.asarray(ds.orient6) >= 0))
+    idx = orientation_rows(ds)
     names = np.asarray(SIX_CLASS.labels)[np.asarray(ds.orient6)[idx]]
     if not merged:
         return [ds.points[i] for i in idx], names
