@@ -13,8 +13,9 @@ Euclidean radius that bounds each track's ellipse
 (:math:`\sqrt{\lambda_{\max}(S_i)\,\gamma}`; :func:`gate_2d` uses
 :math:`r_i = \sqrt{\operatorname{tr}(S_i)\,\gamma}`) get a Mahalanobis distance.
 Candidates come from one sort of the detections by :math:`x` (each track's strip
-:math:`|x_j - \hat x_i| \le r_i`), which for a few hundred targets costs a fraction
-of building a KD-tree; a KD-tree takes over when the strips are crowded.
+:math:`|x_j - \hat x_i| \le \sqrt{s_{00}\gamma}`, the ellipse's half-width in
+:math:`x`), which for a few hundred targets costs a fraction of building a KD-tree;
+a KD-tree (on the radius :math:`r_i`) takes over when the strips are crowded.
 """
 
 from __future__ import annotations
@@ -182,8 +183,10 @@ def gate_2d(
         |S| = s_{00}s_{11} - s_{01}^2, \quad
         d^2 = \frac{s_{11}\nu_x^2 - 2 s_{01}\nu_x\nu_y + s_{00}\nu_y^2}{|S|}.
 
-    Candidates lie within :math:`r_i = \sqrt{(s_{00} + s_{11})\,\gamma}` of the
-    track, a bound of the ellipse's radius :math:`\sqrt{\lambda_{\max}(S_i)\,\gamma}`
+    Candidates lie in the strip :math:`|x_j - \hat x_i| \le \sqrt{s_{00}\gamma}` (the
+    ellipse's half-width in :math:`x`), or, for the KD-tree, within
+    :math:`r_i = \sqrt{(s_{00} + s_{11})\,\gamma}` of the track, a bound of the
+    ellipse's radius :math:`\sqrt{\lambda_{\max}(S_i)\,\gamma}`
     (:math:`\lambda_{\max} \le \operatorname{tr} S`) that costs two operations
     instead of nine; the :math:`d^2` test then keeps exactly the gated pairs.
 
@@ -239,15 +242,17 @@ def gate_2d_packed(
         rows = np.arange(n, dtype=np.int64).repeat(m)
         cols = np.arange(n * m, dtype=np.int64) % m
     else:
-        radius = np.sqrt((s[:, 0] + s[:, 2]) * threshold)
-        found = None if method == "kdtree" else _strip_pairs(z_pred, radius, z)
-        rows, cols = found if found is not None else _ball_pairs(cKDTree(z), z_pred, radius, m)
+        # the ellipse's x-extent sqrt(s00 gamma) bounds the strip; its ball's radius the tree query
+        found = None if method == "kdtree" else _strip_pairs(z_pred, np.sqrt(s[:, 0] * threshold), z)
+        if found is None:
+            found = _ball_pairs(cKDTree(z), z_pred, np.sqrt((s[:, 0] + s[:, 2]) * threshold), m)
+        rows, cols = found
     nu = z.take(cols, axis=0) - z_pred.take(rows, axis=0)  # take: cheaper than z[cols]
     nx, ny = nu[:, 0], nu[:, 1]
     g = s.take(rows, axis=0)
     d2 = (g[:, 2] * nx * nx - 2.0 * g[:, 1] * nx * ny + g[:, 0] * ny * ny) / g[:, 3]
-    keep = (d2 <= threshold).nonzero()[0]
-    rows, cols, d2 = rows[keep], cols[keep], d2[keep]
+    keep = d2 <= threshold
+    rows, cols, d2 = rows.compress(keep), cols.compress(keep), d2.compress(keep)
     if not ordered:
         return GatedPairs(rows, cols, d2, log_det, n, m)
     return _canonical(rows, cols, d2, log_det, n, m)
@@ -281,22 +286,25 @@ def _strip_pairs(
 
     One sort of the detections by :math:`x` and two binary searches per track give
     each track's strip; the strips are expanded into pairs without a Python loop.
-    A superset of the pairs inside each track's ball.
+    With :math:`r_i` the gate ellipse's half-width in :math:`x`,
+    :math:`\sqrt{s_{00}\gamma}`, a superset of the gated pairs.
     """
     # array methods rather than np.* functions: these run once per scan on small
     # arrays, where the functions' Python dispatch costs as much as the work
-    order = z[:, 0].argsort(kind="stable")
-    xs = z[:, 0][order]
+    zx = z[:, 0]
+    order = zx.argsort(kind="stable")
+    xs = zx[order]
     cx = centres[:, 0]
     lo = xs.searchsorted(cx - radius, side="left")
     hi = xs.searchsorted(cx + radius, side="right")
     counts = hi - lo
-    total = int(counts.sum())
+    ends = counts.cumsum()
+    total = int(ends[-1]) if ends.size else 0
     if total > _SWEEP_MAX_PAIRS:
         return None
     rows = np.arange(centres.shape[0], dtype=np.int64).repeat(counts)
-    first = counts.cumsum() - counts
-    pos = np.arange(total, dtype=np.int64) - (first - lo).repeat(counts)
+    # pair k of track i is detection order[lo_i + k - first_i], first_i = ends_i - counts_i
+    pos = np.arange(total, dtype=np.int64) - (ends - counts - lo).repeat(counts)
     return rows, order[pos].astype(np.int64, copy=False)
 
 

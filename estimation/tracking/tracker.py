@@ -252,7 +252,7 @@ class _Tracks:
             self._f, self._i = f, i
         self._f[n : n + k] = (0.0, t, t, 0.0)
         self._f[n : n + k, 3] = existence
-        self._i[n : n + k] = (0, _TENTATIVE, 1, 1, 1, 0)
+        self._i[n : n + k] = _NEWBORN
         self._i[n : n + k, 0] = ids
         self.n = n + k
         self._views()
@@ -266,6 +266,8 @@ class _Tracks:
 
 
 _TENTATIVE, _CONFIRMED = 0, 1
+_NEWBORN = np.array([0, _TENTATIVE, 1, 1, 1, 0], dtype=np.int64)
+"""A new track's int row (id set after): tentative, one hit (history 1), age 1, no misses."""
 _GATE_ENTRIES = np.array([0, 1, 5, 0])
 """Flat 4x4 indices of (P00, P01, P11), and a slot for |S|: the rows of :func:`gate_2d_packed`."""
 _MIN_CAPACITY = 16
@@ -619,13 +621,12 @@ class Tracker:
                 log_det = pairs.log_det_s.copy()
                 det_used[pairs.cols] = True
         in_view = self._in_view(tr)
-        self._update_beliefs(tr, c, scan, hit, det_of_track, in_view)
+        missed = ~hit if in_view is None else ~hit & in_view  # in view and not detected
+        self._update_beliefs(tr, c, scan, hit, det_of_track, missed)
         gain = score_increment(hit, d2, log_det, c.detection_probability, c.clutter_density)
         if in_view is None:  # every track in view: hit or missed
-            missed = ~hit
             tr.score += gain
         else:
-            missed = ~hit & in_view
             tr.score += np.where(hit | missed, gain, 0.0)
         tr.history[:] = c.policy.push(tr.history, hit)
         tr.hits += hit
@@ -725,12 +726,11 @@ class Tracker:
         scan: _Scan | None,
         hit: NDArray[np.bool_],
         det_of_track: NDArray[np.int64],
-        in_view: NDArray[np.bool_] | None,
+        missed: NDArray[np.bool_],
     ) -> None:
         cls_p = np.zeros(tr.n)
         if scan is not None:
             cls_p[hit] = scan.p[det_of_track[hit]]
-        missed = ~hit if in_view is None else ~hit & in_view
         tr.existence[:] = c.existence.update(tr.existence, hit, cls_p, missed)
         if tr.heading is None or c.heading is None:
             return
@@ -763,16 +763,17 @@ class Tracker:
     def _manage(self, tr: _Tracks, c: ObjectClass, t: float) -> None:
         pol = c.policy
         confirmable, hopeless = pol.review(tr.history, tr.age, tr.score, tr.existence)
-        still = (tr.status == _TENTATIVE) & ~confirmable  # tentative after this scan
-        tr.status[:] = ~still  # _CONFIRMED = True, _TENTATIVE = False
+        status = tr.status
+        np.bitwise_or(status, confirmable, out=status)  # _TENTATIVE = 0 -> _CONFIRMED = 1
+        still = status == _TENTATIVE
         # still tentative: dead once M of N is out of reach; confirmed: after coasting too long
         dead = np.where(still, hopeless, t - tr.last_seen > pol.max_coast_time)
-        status = tr.status
         mean, cov = tr.kin.combined()
-        a, b, d = cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]
+        a, d = cov[:, 0, 0], cov[:, 1, 1]
         # lambda_max(P_xy) <= a + d, so the 2x2 eigenvalue is only needed (rarely) when
         # some a + d comes near max_position_std^2 (margin for rounding).
         if tr.n and float(np.maximum.reduce(a + d)) * (1.0 + 1e-9) >= pol.max_position_std**2:
+            b = cov[:, 0, 1]
             pos_std = np.sqrt(0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + b * b))  # 2x2 lambda_max
             dead |= pos_std > pol.max_position_std
         if pol.merge_distance is not None:
@@ -781,8 +782,7 @@ class Tracker:
                 dup = pol.duplicates(mean[live, :2], tr.first_seen[live], tr.ids[live])
                 dead[live[dup]] = True
         if np.count_nonzero(dead):
-            was_confirmed = dead & (status == _CONFIRMED)
-            self._deleted.extend(tr.ids[was_confirmed].tolist())
+            self._deleted.extend(tr.ids.compress(dead > still).tolist())  # dead and confirmed
             tr.keep(~dead)
 
     def _birth(self, k: int, c: ObjectClass, scan: _Scan, idx: NDArray[np.int64], t: float) -> None:
@@ -798,7 +798,7 @@ class Tracker:
         ids = np.arange(self._next_id, self._next_id + n, dtype=np.int64)
         self._next_id += n
         z = scan.z.take(idx, axis=0)
-        p = scan.p[idx]
+        p = scan.p.take(idx)
         if c.heading is not None and tr.heading is not None and scan.orient is not None:
             prior = np.full((n, c.heading.n_bins), 1.0 / c.heading.n_bins)
             bearing = np.arctan2(self._pose[1] - z[:, 1], self._pose[0] - z[:, 0])

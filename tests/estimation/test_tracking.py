@@ -556,6 +556,46 @@ def test_tracks_do_not_depend_on_the_gating_search(monkeypatch: pytest.MonkeyPat
         np.testing.assert_array_equal(sa, sb)
 
 
+def test_conflicts_on_lists_equal_the_two_gnn_passes(monkeypatch: pytest.MonkeyPatch) -> None:
+    # Dense scene (60 targets in 8 m, 10 clutter a scan: many shared gates). The tracker
+    # resolves a scan's few conflicting pairs on Python lists; with the list limit at 0
+    # every conflict goes through the two gnn() passes over all pairs (the definition).
+    # Every report must be the same, and conflicts must have happened.
+    import estimation.tracking.tracker as tracker_module
+
+    rng = np.random.default_rng(5)
+    x = np.column_stack([rng.uniform(0, 8, (60, 2)), rng.normal(0, 0.8, (60, 2))])
+    scans = []
+    for _ in range(30):
+        seen = rng.random(60) < 0.9
+        z = x[seen, :2] + rng.normal(0, 0.05, (int(seen.sum()), 2))
+        scans.append(np.vstack([z, rng.uniform(0, 8, (10, 2))]))
+        x[:, :2] += DT * x[:, 2:]
+    passes = []
+    original = tracker_module.Tracker._assign_gnn_passes
+
+    def counting(*a: object) -> None:
+        passes.append(1)
+        original(*a)  # type: ignore[arg-type]
+
+    def run() -> list[tuple[list[int], np.ndarray, np.ndarray]]:
+        tr = Tracker([_cv()], include_tentative=True)
+        return [
+            (r.ids.tolist(), r.means.copy(), r.scores.copy())
+            for r in (tr.step_arrays(z, k * DT, R) for k, z in enumerate(scans))
+        ]
+
+    listed = run()
+    monkeypatch.setattr(tracker_module, "_LISTED_CONFLICTS", 0)
+    monkeypatch.setattr(tracker_module.Tracker, "_assign_gnn_passes", staticmethod(counting))
+    general = run()
+    assert len(passes) > 10
+    for (ia, ma, sa), (ib, mb, sb) in zip(listed, general, strict=True):
+        assert ia == ib
+        np.testing.assert_array_equal(ma, mb)
+        np.testing.assert_array_equal(sa, sb)
+
+
 def test_tracks_out_of_view_are_not_counted_as_missed() -> None:
     # in_view says nothing with x > 1 m is visible: the track coasts without misses
     # (and is still deleted by max_coast_time).

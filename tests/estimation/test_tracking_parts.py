@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
 from estimation.orientation import SIX_CLASS
 from estimation.tracking import Detection, HeadingModel, ManagementPolicy, gate, gnn, jpda, pair_legs
+from estimation.tracking.association import gnn_listed
 from estimation.tracking.existence import ExistenceModel
 from estimation.tracking.gating import chi2_threshold, gate_2d
 from estimation.tracking.heading import neighbour_confusion
@@ -418,3 +419,28 @@ def test_existence_birth_is_the_update_of_an_even_prior() -> None:
     np.testing.assert_array_equal(m.birth(p), m.update(np.full(5, 0.5), ones, p, none))
     # c = 0.3: 0.15 / (0.15 + 0.35) = 0.3; the clip keeps 0 and 1 at 0.01 and 0.99
     np.testing.assert_allclose(m.birth(p), [0.01, 0.3, 0.5, 0.95, 0.99])
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 10_000), st.integers(1, 6), st.integers(1, 6))
+def test_gnn_listed_takes_what_gnn_takes(seed: int, n: int, m: int) -> None:
+    # The list version runs gnn's steps on Python lists: the same pairs, checked against
+    # gnn itself and against the brute-force optimum (most pairs, then least cost).
+    rng = np.random.default_rng(seed)
+    pairs = gate(rng.uniform(0, 2, (n, 2)), np.broadcast_to(0.2 * np.eye(2), (n, 2, 2)),
+                 rng.uniform(0, 2, (m, 2)), 9.21)
+    got = gnn_listed(pairs.rows.tolist(), pairs.cols.tolist(), pairs.d2.tolist(), list(range(len(pairs))))
+    assert sorted(got) == gnn(pairs).pair_index.tolist()
+    d2 = np.full((n, m), np.inf)
+    d2[pairs.rows, pairs.cols] = pairs.d2
+    k, cost = _brute_force(d2, np.isfinite(d2))
+    assert len(got) == k
+    assert float(pairs.d2[got].sum()) == pytest.approx(cost)
+
+
+def test_gnn_listed_hand_worked() -> None:
+    # Pairs (track, detection, cost): (0, 0, 1.0) alone; (1, 1, 4.0), (1, 2, 0.5), (2, 2, 0.1)
+    # conflict on detection 2. Options for tracks 1, 2: {1-1, 2-2} = 4.1 (two pairs) beats
+    # {1-2} = 0.5 (one pair), so all of pair 0, pair 1 and pair 3 are taken; labels 10..13.
+    got = gnn_listed([0, 1, 1, 2], [0, 1, 2, 2], [1.0, 4.0, 0.5, 0.1], [10, 11, 12, 13])
+    assert sorted(got) == [10, 11, 13]
