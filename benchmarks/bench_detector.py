@@ -182,6 +182,10 @@ NOTES = """## Reading
 - The forest is the largest single stage (about a quarter of the time); the 100-tree,
   depth-16 FlatForest has 2.9 MB of node rows, so it is also the stage most slowed by other
   jobs' cache use (about 60-80 us more inside the pipeline than in a warm loop).
+- The stage columns time each stage through its public call (`Segmenter.segment`,
+  `LaserDetector.score` with `scan_features`, `predict_proba`, `LaserDetector.orientation`),
+  each recomputing what `detect` computes once and shares, so they add up to more than the
+  whole.
 - Compare the medians with the targets in the last column. Wall p99 includes
   preemption by other jobs on a shared machine; CPU p99 does not. CPU time can exceed wall time because
   `process_time` counts every thread of the process (library thread pools), not
