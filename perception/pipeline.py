@@ -290,7 +290,7 @@ class LaserDetector:
         chosen = [segs[i] for i in keep]
         # The links of a pair do not depend on the other clusters, so the chosen clusters'
         # links at the same radius are a block of the scan's.
-        sub = (scan_link[np.ix_(keep, keep)] if scan_link is not None
+        sub = (scan_link[keep][:, keep] if scan_link is not None
                and self.merge_radius == ext.neighbour_radius else None)
         groups = self._groups(chosen, sub)
         if len(groups) == len(chosen):
@@ -310,7 +310,9 @@ class LaserDetector:
         if self.orientation_model is not None and self._orient_cols is not None:
             orient = np.zeros((len(parts), self._scheme.n_classes))
             orient[:, self._orient_cols] = self.orientation_model._predict_proba_packed(part_pack, part_geo)
-        prob = [float(p[keep[g]].max()) for g in groups]
+        # A detection's probability is the largest of its clusters' (one cluster: its own).
+        prob = (p[keep].tolist() if len(groups) == len(chosen)
+                else [float(p[keep[g]].max()) for g in groups])
         _check_outputs(prob, orient)
         scheme = None if orient is None else self._scheme.name
         out = []
