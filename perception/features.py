@@ -271,7 +271,8 @@ def _geometric_packed(p: NDArray[np.float64], n: NDArray[np.intp]) -> NDArray[np
     last = starts + n - 1
     w = p[last] - p[starts]
     np.sqrt(w[:, 0] * w[:, 0] + w[:, 1] * w[:, 1], out=out[:, 3])
-    sxx, syy, sxy = sums[:, 2] / nf, sums[:, 3] / nf, sums[:, 4] / nf
+    scatter = sums[:, 2:5] / nf[:, None]
+    sxx, syy, sxy = scatter.T
     half = 0.5 * (sxx + syy)
     disc = np.sqrt(np.maximum(half**2 - (sxx * syy - sxy**2), 0.0))
     lam2 = np.maximum(half - disc, 0.0)
@@ -288,8 +289,9 @@ def _geometric_packed(p: NDArray[np.float64], n: NDArray[np.intp]) -> NDArray[np
     # [[n sxx, n sxy, 0], [n sxy, n syy, 0], [0, 0, n]] (D, E, F) = rhs, so the 2x2 block is
     # inverted in closed form. A singular block means collinear points, whose radius and
     # circularity are replaced below (``flat``), so its solution is never used.
-    r0, r1, r2s = -sums[:, 5], -sums[:, 6], -sq
-    a11, a12, a22 = nf * sxx, nf * sxy, nf * syy
+    r0, r1 = (-sums[:, 5:7]).T
+    r2s = -sq
+    a11, a22, a12 = (nf[:, None] * scatter).T
     det = a11 * a22 - a12**2
     ok = det > 0
     safe = np.where(ok, det, 1.0)

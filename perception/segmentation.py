@@ -168,10 +168,10 @@ def _remove_lines(p: NDArray[np.float64], line_residual: float, w: int, line_max
     np.multiply(x, x, out=v[:, 2])
     np.multiply(y, y, out=v[:, 3])
     np.multiply(x, y, out=v[:, 4])
-    sx, sy, sxx, syy, sxy = _window_sums(v, w).T
-    cxx = sxx / w - (sx / w) ** 2
-    cyy = syy / w - (sy / w) ** 2
-    cxy = sxy / w - (sx / w) * (sy / w)
+    # Window means of x, y, x^2, y^2, xy in one division, then the scatter entries.
+    mean = _window_sums(v, w) / w
+    cxx, cyy = (mean[:, 2:4] - mean[:, :2] ** 2).T
+    cxy = mean[:, 4] - mean[:, 0] * mean[:, 1]
     half_tr = 0.5 * (cxx + cyy)
     lam_min = half_tr - np.sqrt(np.maximum(half_tr**2 - (cxx * cyy - cxy**2), 0.0))
     is_line = np.maximum(lam_min, 0.0) < line_residual**2
