@@ -196,6 +196,13 @@ def gnn_listed(rows: list[int], cols: list[int], cost: list[float], index: list[
     if rest:
         r_u = sorted({rows[k] for k in rest})
         c_u = sorted({cols[k] for k in rest})
+        if len(r_u) == 1 or len(c_u) == 1:
+            # One track with several detections, or one detection in several gates: the
+            # assignment takes the cheapest pair, ties to the lowest detection (track)
+            # index as the solver's scan order does.
+            by = cols if len(r_u) == 1 else rows
+            out.append(index[min(rest, key=lambda k: (cost[k], by[k]))])
+            return out
         r_at = {r: i for i, r in enumerate(r_u)}
         c_at = {c: j for j, c in enumerate(c_u)}
         big = 2.0 * (max(abs(cost[k]) for k in rest) + 1.0) * min(len(r_u), len(c_u)) + 1.0

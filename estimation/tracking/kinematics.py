@@ -319,7 +319,9 @@ class SingleModelKinematics(Kinematics):
         Each entry is a sum of two products gathered by fixed index arrays, and only
         the upper triangle of :math:`K P_c^\top` is computed and mirrored, so :math:`P`
         stays exactly symmetric: a dozen whole-array operations instead of batched
-        2x2 and 4x2 matrix products (which cost more than their arithmetic).
+        2x2 and 4x2 matrix products, which NumPy hands to BLAS one small matrix at a
+        time (about 300 BLAS calls a scan at N = 100). With ``innovation`` and a shared
+        ``R``, :math:`S` and :math:`|S|` are the gate's rows, not recomputed.
         """
         if tracks.size == 0:
             return

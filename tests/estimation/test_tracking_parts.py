@@ -14,7 +14,7 @@ from estimation.orientation import SIX_CLASS
 from estimation.tracking import Detection, HeadingModel, ManagementPolicy, gate, gnn, jpda, pair_legs
 from estimation.tracking.association import gnn_listed
 from estimation.tracking.existence import ExistenceModel
-from estimation.tracking.gating import chi2_threshold, gate_2d
+from estimation.tracking.gating import GatedPairs, chi2_threshold, gate_2d
 from estimation.tracking.heading import neighbour_confusion
 from estimation.tracking.management import score_increment
 
@@ -444,3 +444,13 @@ def test_gnn_listed_hand_worked() -> None:
     # {1-2} = 0.5 (one pair), so all of pair 0, pair 1 and pair 3 are taken; labels 10..13.
     got = gnn_listed([0, 1, 1, 2], [0, 1, 2, 2], [1.0, 4.0, 0.5, 0.1], [10, 11, 12, 13])
     assert sorted(got) == [10, 11, 13]
+
+
+def test_gnn_listed_star_ties_follow_the_solver() -> None:
+    # One track, two detections at the same cost 1.0 (pairs listed detection 1 first): the
+    # solver scans detections in index order and keeps the first minimum, detection 0,
+    # i.e. label 21; likewise two tracks on one detection keep track 0 (label 30).
+    assert gnn_listed([0, 0], [1, 0], [1.0, 1.0], [20, 21]) == [21]
+    assert gnn_listed([1, 0], [0, 0], [1.0, 1.0], [31, 30]) == [30]
+    pairs = GatedPairs(np.array([0, 0]), np.array([1, 0]), np.array([1.0, 1.0]), np.zeros(1), 1, 2)
+    assert gnn(pairs).pair_index.tolist() == [1]
