@@ -293,26 +293,26 @@ class LaserDetector:
         sub = (scan_link[keep][:, keep] if scan_link is not None
                and self.merge_radius == ext.neighbour_radius else None)
         groups = self._groups(chosen, sub)
-        if len(groups) == len(chosen):
-            parts: list[Segment] = chosen
-            part_pack = pack.subset(keep)
-            part_geo = geo[keep]
-        else:
+        merged = len(groups) < len(chosen)
+        parts: list[Segment] = chosen
+        if merged:
             parts = []
             for g in groups:
                 pts_g = np.concatenate([chosen[k].points for k in g])
                 beams = np.concatenate([chosen[k].beam_indices for k in g])
                 order = np.argsort(beams, kind="stable")
                 parts.append(Segment._trusted(pts_g[order], beams[order]))
-            part_pack = _Pack([q.points for q in parts])
-            part_geo = _geometric_packed(part_pack.p, part_pack.n)
         orient = None
         if self.orientation_model is not None and self._orient_cols is not None:
+            if merged:
+                part_pack = _Pack([q.points for q in parts])
+                part_geo = _geometric_packed(part_pack.p, part_pack.n)
+            else:
+                part_pack, part_geo = pack.subset(keep), geo[keep]
             orient = np.zeros((len(parts), self._scheme.n_classes))
             orient[:, self._orient_cols] = self.orientation_model._predict_proba_packed(part_pack, part_geo)
         # A detection's probability is the largest of its clusters' (one cluster: its own).
-        prob = (p[keep].tolist() if len(groups) == len(chosen)
-                else [float(p[keep[g]].max()) for g in groups])
+        prob = [float(p[keep[g]].max()) for g in groups] if merged else p[keep].tolist()
         _check_outputs(prob, orient)
         scheme = None if orient is None else self._scheme.name
         out = []
