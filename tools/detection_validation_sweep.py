@@ -126,6 +126,9 @@ ORIENTATION: dict[str, tuple[Callable[[], FeatureExtractor], Maker]] = {
     "mean of 5 seeds": (default_orientation_extractor,
                         partial(MeanEnsemble, tuple(_mlp(random_state=s) for s in range(5)))),
     "20x20 raster": (_raster(20, 1.0), _mlp()),
+    "24x24 raster": (_raster(24, 1.0), _mlp()),
+    "ours, MLP seed 1": (default_orientation_extractor, _mlp(random_state=1)),
+    "20x20 raster, MLP seed 1": (_raster(20, 1.0), _mlp(random_state=1)),
     "forest 100 trees, depth 16": (default_orientation_extractor, _rf(min_samples_leaf=1)),
     "forest 300 trees": (default_orientation_extractor, _rf(n_estimators=300, max_depth=None, min_samples_leaf=1)),
     "forest 300 trees, leaves 3": (default_orientation_extractor,
@@ -160,34 +163,29 @@ def _training_part(y: NDArray[Any], fraction: float, seed: int = 0) -> NDArray[n
 
 
 def _validation_datasets(seg: dict[str, Any], epochs: int, cache: str) -> None:
-    """Forest, MLP (200) and their mean trained as the shipped detector is, scored on the validation datasets.
+    """The shipped forest, an MLP (200) and their mean, scored on the validation datasets.
 
-    Training data: :func:`~perception.classifiers.train.wheelchair_training_data` (12 datasets
-    and their mirror images, about 283k clusters); the forest is the shipped one (leaves >=
-    ``SHIPPED_MIN_LEAF``). Scored on the three VALIDATION datasets (rooms 40, hospital
-    corridor 240, ward corridor 250) -- none of them a report set.
+    The forest and its fitted extractor are read from the shipped detector
+    (``perception/models``, trained by ``train_default_models``); the MLP is trained on
+    the same data, :func:`~perception.classifiers.train.wheelchair_training_data` (12
+    datasets and their mirror images, about 283k clusters), with the shipped extractor's
+    columns. Scored on the three VALIDATION datasets (rooms 40, hospital corridor 240,
+    ward corridor 250) -- none of them a report set. Raw probabilities (no calibration).
     """
     from sklearn.metrics import average_precision_score
 
-    from perception.classifiers.train import (
-        SHIPPED_MIN_LEAF,
-        VALIDATION_SEEDS,
-        training_config,
-        wheelchair_training_data,
-    )
+    from perception.classifiers.train import VALIDATION_SEEDS, training_config, wheelchair_training_data
     from perception.datasets import load_or_generate
+    from perception.pipeline import LaserDetector
 
+    shipped = LaserDetector.default().detector
+    ext, rf = shipped.extractor, shipped.model
     pts, lab, _, sc, _, cx = wheelchair_training_data(seg, 0, True, cache)
-    ext = default_detector_extractor()
-    ext.fit(pts)
-    x = ext.transform(pts, context=cx, scans=sc).astype(np.float32)
+    x = ext.transform(pts, context=cx, scans=sc)
     y = detection_labels(lab, "wheelchair")
-    t0 = time.perf_counter()
-    rf = _rf(min_samples_leaf=SHIPPED_MIN_LEAF)().fit(x, y)
     t1 = time.perf_counter()
     mlp = MLPDetector((200,), alpha=1e-3, max_iter=epochs, random_state=0).fit(x, y)
-    t2 = time.perf_counter()
-    print(f"{len(pts)} training clusters; forest fit {t1 - t0:.0f} s, MLP ({epochs} epochs) {t2 - t1:.0f} s\n")
+    print(f"{len(pts)} training clusters; MLP ({epochs} epochs) {time.perf_counter() - t1:.0f} s\n")
     print("| validation set | detector | TPR @ 0.5 | precision @ 0.5 | AP | TPR @ precision >= 0.97 | "
           "TPR, < 8 points |\n|---|---|---|---|---|---|---|")
     for kind, seed in VALIDATION_SEEDS.items():
