@@ -18,6 +18,7 @@ from perception.classifiers.evaluation import (
     tpr_at_precision,
 )
 from perception.classifiers.paper_tables import strata_tables
+from perception.classifiers.train import orientation_rows
 
 
 def test_precision_threshold_and_tpr_by_hand() -> None:
@@ -153,3 +154,11 @@ def test_strata_tables_by_hand() -> None:
     # chair 1 at 3 m is right.
     assert t["validation"][3] == ("| within 4 m | 2 | 1 | 100.00% | 0.500 | 100.00% | 100.00% | 1 | 100.00% "
                                   "| 100.00% |")
+
+
+def test_orientation_rows_are_the_oriented_chairs() -> None:
+    # Chairs at rows 0, 2, 4 all carry a six-class orientation; a chair without one (-1) is left out.
+    ds = _Ds()
+    np.testing.assert_array_equal(orientation_rows(ds), [0, 2, 4])
+    ds.orient6 = np.array([0, -1, -1, -1, 2, -1])
+    np.testing.assert_array_equal(orientation_rows(ds), [0, 4])
