@@ -126,8 +126,10 @@ def _before_after(tree: Path, det: Any, core: int, n_scans: int = 200) -> list[s
     child.stdin.close()
     child.wait()
     med = {k: (np.median(w) * 1e3, np.median(c) * 1e3) for k, (w, c) in times.items()}
+    rev = subprocess.run(["git", "-C", str(tree), "rev-parse", "--short", "HEAD"], capture_output=True,
+                         text=True).stdout.strip() or "unknown commit"
     rows = ["## Before / after in one run", "",
-            f"The shipped detector of `{tree}` (before) and of this tree (after) on the same "
+            f"The shipped detector of `{tree}` ({rev}; before) and of this tree (after) on the same "
             f"{n_scans} `lms200` scans, {AB_PASSES} passes each, alternating pass for pass on the "
             "same core (the before tree runs in a child process).", "",
             "| tree | wall median | wall p99 | CPU median | CPU p99 |", "|---|---|---|---|---|"]
