@@ -381,10 +381,10 @@ class _Pack:
     """The points of checked clusters concatenated once, for the kernels that share them.
 
     ``pts`` the clusters, ``p`` (P, 2) their points, ``starts`` / ``n`` (M,) the first row and
-    size of each cluster, ``seg`` (P,) the cluster of each row. ``rot`` (the points in each
-    cluster's bearing frame, :func:`_rotate_to_bearing`) and ``signed`` (:func:`_signed`) are
-    computed on first use and kept, so the detector and the orientation model of one scan
-    share them (:meth:`subset`).
+    size of each cluster, ``seg`` (P,) the cluster of each row. ``centroid`` (M, 2), ``rot``
+    (the points in each cluster's bearing frame, :func:`_rotate_to_bearing`) and ``signed``
+    (:func:`_signed`) are computed on first use and kept, so the link search, the detector
+    and the orientation model of one scan share them (:meth:`subset`).
     """
 
     def __init__(self, pts: list[NDArray[np.float64]]) -> None:
@@ -392,13 +392,20 @@ class _Pack:
         self.p, self.starts, self.n = _concat(pts)
         self.m = int(self.n.size)
         self.seg = np.arange(self.m).repeat(self.n)
+        self._centroid: NDArray[np.float64] | None = None
         self._rot: NDArray[np.float64] | None = None
         self._signed: NDArray[np.float64] | None = None
 
     @property
+    def centroid(self) -> NDArray[np.float64]:
+        if self._centroid is None:
+            self._centroid = _sums(self.seg, self.m, self.p) / self.n[:, None]
+        return self._centroid
+
+    @property
     def rot(self) -> NDArray[np.float64]:
         if self._rot is None:
-            self._rot = _rotate_to_bearing(self.p, self.seg, self.m)
+            self._rot = _rotate_to_bearing(self.p, self.seg, self.m, self.centroid)
         return self._rot
 
     @property
@@ -421,6 +428,7 @@ class _Pack:
         sub.seg = np.arange(sub.m).repeat(sub.n)
         rows = self.starts[keep][sub.seg] + (np.arange(sub.seg.size) - sub.starts[sub.seg])
         sub.p = self.p[rows]
+        sub._centroid = None if self._centroid is None else self._centroid[keep]
         sub._rot = None if self._rot is None else self._rot[rows]
         sub._signed = None if self._signed is None else self._signed[keep]
         return sub
@@ -620,11 +628,10 @@ def _links(
             links.append(np.ones((1, 1), dtype=bool))
             continue
         if pack is not None and k == len(pts):
-            p, starts, n, own = pack.p, pack.starts, pack.n, pack.seg
+            p, starts, cen = pack.p, pack.starts, pack.centroid
         else:
             p, starts, n = _concat(pts if k == len(pts) else [pts[i] for i in idx])
-            own = np.arange(k).repeat(n)
-        cen = _sums(own, k, p) / n[:, None]
+            cen = _sums(np.arange(k).repeat(n), k, p) / n[:, None]
         dist = np.hypot(cen[:, None, 0] - p[None, :, 0], cen[:, None, 1] - p[None, :, 1])
         d = np.minimum.reduceat(dist, starts, axis=1)
         # The diagonal of a (k, k) matrix is every (k + 1)-th element (what np.fill_diagonal sets).
@@ -798,11 +805,13 @@ def merge_neighbours(
 
 
 def _rotate_to_bearing(
-    p: NDArray[np.float64], seg: NDArray[np.intp], m: int
+    p: NDArray[np.float64], seg: NDArray[np.intp], m: int, centroid: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float64]:
-    """Rotate the points of each cluster (ids ``seg``) by minus its centroid bearing."""
-    n = np.bincount(seg, minlength=m).astype(float)
-    c = _sums(seg, m, p) / n[:, None]
+    """Rotate the points of each cluster (ids ``seg``) by minus its centroid bearing.
+
+    ``centroid`` (M, 2) may pass the clusters' mean points, already computed.
+    """
+    c = _sums(seg, m, p) / np.bincount(seg, minlength=m)[:, None] if centroid is None else centroid
     b = np.arctan2(c[:, 1], c[:, 0])[seg]
     c, s = np.cos(b), np.sin(b)
     p0, p1 = p[:, 0], p[:, 1]

@@ -274,7 +274,7 @@ def test_feature_matrix_is_the_float32_blocks_side_by_side(scans: list[LaserScan
 @settings(max_examples=30, deadline=None)
 @given(st.lists(st.integers(1, 20), min_size=1, max_size=10), st.data())
 def test_a_subset_of_a_pack_holds_the_rows_a_fresh_pack_computes(sizes: list[int], data: st.DataObject) -> None:
-    """_Pack.subset reuses cached rotated points and signed columns: the floats of a new pack."""
+    """_Pack.subset reuses cached centroids, rotated points and signed columns: the floats of a new pack."""
     from perception.features import _Pack
 
     rng = np.random.default_rng(len(sizes))
@@ -288,5 +288,8 @@ def test_a_subset_of_a_pack_holds_the_rows_a_fresh_pack_computes(sizes: list[int
     np.testing.assert_array_equal(sub.p, fresh.p)
     np.testing.assert_array_equal(sub.seg, fresh.seg)
     np.testing.assert_array_equal(sub.starts, fresh.starts)
+    np.testing.assert_array_equal(sub.centroid, fresh.centroid)
     np.testing.assert_array_equal(sub.rot, fresh.rot)
     np.testing.assert_array_equal(sub.signed, fresh.signed)
+    # The cached centroid is the plain mean point of each cluster.
+    np.testing.assert_allclose(fresh.centroid, [clusters[k].mean(axis=0) for k in keep], rtol=1e-13, atol=1e-15)
