@@ -352,7 +352,8 @@ def _table(rows: list[tuple], extra: list[tuple], args: argparse.Namespace) -> l
         "",
         f"Command: `.venv/bin/python -m benchmarks.bench_tracking --part speed --write` "
         f"(scans={args.scans}, seed={args.seed}). Machine: {platform.processor() or platform.machine()}, "
-        f"{os.cpu_count()} cores (shared with other jobs), Python {platform.python_version()}.",
+        f"{os.cpu_count()} cores (shared with other jobs; load average {os.getloadavg()[0]:.1f} at the end), "
+        f"Python {platform.python_version()}.",
         "",
         "Scenario and configuration: see the docstring of `benchmarks/bench_tracking.py` "
         "(N CV targets, dt = 1/9 s, P_D = 0.95, 0.05 m noise, 5 clutter per scan in a square of side "
