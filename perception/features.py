@@ -381,7 +381,8 @@ class _Pack:
     """The points of checked clusters concatenated once, for the kernels that share them.
 
     ``pts`` the clusters, ``p`` (P, 2) their points, ``starts`` / ``n`` (M,) the first row and
-    size of each cluster, ``seg`` (P,) the cluster of each row. ``centroid`` (M, 2), ``rot``
+    size of each cluster, ``seg`` (P,) the cluster of each row. ``centroid`` (M, 2), ``ranges``
+    (P,) the points' distances from the sensor, ``rot``
     (the points in each cluster's bearing frame, :func:`_rotate_to_bearing`) and ``signed``
     (:func:`_signed`) are computed on first use and kept, so the link search, the detector
     and the orientation model of one scan share them (:meth:`subset`).
@@ -393,6 +394,7 @@ class _Pack:
         self.m = int(self.n.size)
         self.seg = np.arange(self.m).repeat(self.n)
         self._centroid: NDArray[np.float64] | None = None
+        self._ranges: NDArray[np.float64] | None = None
         self._rot: NDArray[np.float64] | None = None
         self._signed: NDArray[np.float64] | None = None
 
@@ -401,6 +403,12 @@ class _Pack:
         if self._centroid is None:
             self._centroid = _sums(self.seg, self.m, self.p) / self.n[:, None]
         return self._centroid
+
+    @property
+    def ranges(self) -> NDArray[np.float64]:
+        if self._ranges is None:
+            self._ranges = np.hypot(self.p[:, 0], self.p[:, 1])
+        return self._ranges
 
     @property
     def rot(self) -> NDArray[np.float64]:
@@ -429,6 +437,7 @@ class _Pack:
         rows = self.starts[keep][sub.seg] + (np.arange(sub.seg.size) - sub.starts[sub.seg])
         sub.p = self.p[rows]
         sub._centroid = None if self._centroid is None else self._centroid[keep]
+        sub._ranges = None if self._ranges is None else self._ranges[rows]
         sub._rot = None if self._rot is None else self._rot[rows]
         sub._signed = None if self._signed is None else self._signed[keep]
         return sub
@@ -440,7 +449,7 @@ def _signed(pk: _Pack) -> NDArray[np.float64]:
     nf = n.astype(float)
     cuv = (_sums(seg, m, rot) / nf[:, None])[seg]
     u, v = rot[:, 0] - cuv[:, 0], rot[:, 1] - cuv[:, 1]
-    r = np.hypot(p[:, 0], p[:, 1])
+    r = pk.ranges
     # Nearest / farthest point of each cluster: sort by (cluster, range) and take the ends.
     order = np.lexsort((r, seg))
     last = starts + n - 1
@@ -513,7 +522,7 @@ def _scan_columns(
     beams_all = np.concatenate([np.asarray(s.beam_indices) for s in segments])
     if pack is None:
         pack = _Pack([np.asarray(s.points, dtype=float) for s in segments])
-    starts, sizes, seg, p = pack.starts, pack.n, pack.seg, pack.p
+    starts, sizes, seg = pack.starts, pack.n, pack.seg
     b0 = np.minimum.reduceat(beams_all, starts).astype(np.int64)
     b1 = np.maximum.reduceat(beams_all, starts).astype(np.int64)
     vidx = valid.nonzero()[0]
@@ -550,7 +559,7 @@ def _scan_columns(
     sid = np.arange(m).repeat(span)
     idx = b0[sid] + np.arange(sid.size) - (span.cumsum() - span).repeat(span)
     hole = owner[idx] != sid
-    rbar = np.bincount(seg, weights=np.hypot(p[:, 0], p[:, 1]), minlength=m) / sizes
+    rbar = np.bincount(seg, weights=pack.ranges, minlength=m) / sizes
     depth = np.where(valid[idx], np.minimum(ranges[idx] - rbar[sid], THROUGH_DEPTH_CAP), THROUGH_DEPTH_CAP)
     through = hole & (depth > 0.1)
     t = np.bincount(sid, weights=through.astype(float), minlength=m)

@@ -283,12 +283,13 @@ def test_a_subset_of_a_pack_holds_the_rows_a_fresh_pack_computes(sizes: list[int
     if keep.size == 0:
         return
     full = _Pack(clusters)
-    _ = full.signed  # computes and caches the rotated points and the signed columns
+    _ = full.signed  # computes and caches the centroids, ranges, rotated points and signed columns
     sub, fresh = full.subset(keep), _Pack([clusters[k] for k in keep])
     np.testing.assert_array_equal(sub.p, fresh.p)
     np.testing.assert_array_equal(sub.seg, fresh.seg)
     np.testing.assert_array_equal(sub.starts, fresh.starts)
     np.testing.assert_array_equal(sub.centroid, fresh.centroid)
+    np.testing.assert_array_equal(sub.ranges, fresh.ranges)
     np.testing.assert_array_equal(sub.rot, fresh.rot)
     np.testing.assert_array_equal(sub.signed, fresh.signed)
     # The cached centroid is the plain mean point of each cluster.
