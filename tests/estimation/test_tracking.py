@@ -521,6 +521,30 @@ def test_step_arrays_equals_step_on_detection_objects() -> None:
         a.step_arrays(np.zeros((1, 2)), 2.0, -R)
 
 
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 10_000))
+def test_update_with_the_gates_rows_equals_the_update_without(seed: int) -> None:
+    # The tracker hands the single-model update the gate's rows (s00, s01, s11, |S|) of
+    # S = P_xy + R; with a shared symmetric R they are the numbers the update would form
+    # itself, so both must give the same bits.
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 40))
+    kins = [Kinematics.empty(ObjectClass("p", motion=ConstantVelocity(0.4))) for _ in range(2)]
+    z0 = rng.uniform(-5, 5, (n, 2))
+    for kin in kins:
+        kin.birth(z0, R, 0.8**2)
+        kin.predict(0.3)
+    _, cov = kins[0].combined()
+    rows = np.column_stack([cov[:, 0, 0] + R[0, 0], cov[:, 0, 1] + R[0, 1], cov[:, 1, 1] + R[1, 1], np.zeros(n)])
+    rows[:, 3] = rows[:, 0] * rows[:, 2] - rows[:, 1] * rows[:, 1]
+    tracks = np.flatnonzero(rng.random(n) < 0.7)
+    z = z0[tracks] + rng.normal(0, 0.05, (tracks.size, 2))
+    kins[0].update(tracks, z, R, R)
+    kins[1].update(tracks, z, R, R, rows)
+    for a, b in zip(kins[0].combined(), kins[1].combined(), strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
 def test_tracks_do_not_depend_on_the_gating_search(monkeypatch: pytest.MonkeyPatch) -> None:
     # A seeded scene of 40 CV targets and 6 clutter points a scan (births, confirmations,
     # deletions, conflicts): the tracker with its default x-sweep gating must report
