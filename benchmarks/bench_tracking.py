@@ -887,8 +887,9 @@ def run_scene(
 
 
 CONFIRM_SCENES = (("ward_corridor", 1), ("ward_corridor", 2), ("room_a", 1), ("room_a", 2),
-                  ("room_b", 1), ("room_b", 2))
-"""Scenes and seeds the score confirmation is chosen on (never the reported corridor run)."""
+                  ("room_b", 1), ("room_b", 2)) + tuple(("hospital_corridor", s) for s in range(10, 22))
+"""Scenes and seeds the tracker's settings are chosen on: never the reported corridor runs
+(hospital_corridor seeds 0-2); its seeds 10-21 are a tuning split of the same scenario."""
 
 
 @functools.lru_cache(maxsize=1)
@@ -926,7 +927,7 @@ def _wheelchair_with(
 
 #: Scored tracks are those updated within this many seconds (``TrackReport.seen_within``),
 #: chosen by ``--part confirm`` on :data:`CONFIRM_SCENES` (never on the reported corridor).
-REPORT_COAST: float | None = None
+REPORT_COAST: float | None = 0.5
 
 #: Report windows ``--part confirm`` chooses from (None: every confirmed track, coasting too).
 REPORT_COAST_CHOICES: tuple[float | None, ...] = (None, 1.0, 0.5, 0.25, 0.0)
@@ -952,7 +953,7 @@ def part_confirm(write: bool) -> list[str]:
     ]
     sources = ("ground truth + noise", "LaserDetector.default()")
     lines = [
-        "## Choosing the score confirmation and the report window (tuning scenes, not the reported corridor)",
+        "## Choosing the score confirmation and the report window (tuning scenes, never the reported corridor seeds)",
         "",
         "Command: `.venv/bin/python -m benchmarks.bench_tracking --part confirm --write`.",
         "Scenes and simulator seeds: " + ", ".join(f"{s} seed {k}" for s, k in CONFIRM_SCENES)
@@ -1006,8 +1007,8 @@ def part_confirm(write: bool) -> list[str]:
     best_rc = max(REPORT_COAST_CHOICES, key=lambda rc: coast_score[rc])
     lines += [
         "",
-        f"Rule: the highest mean MOTA: **{'every confirmed track' if best_rc is None else f'{best_rc:g} s'}**"
-        f" (`REPORT_COAST` in this file is {REPORT_COAST}; the corridor run uses that constant).",
+        f"Rule: the highest mean MOTA: **{'every confirmed track' if best_rc is None else f'{best_rc:g} s'}**;"
+        " `REPORT_COAST` in this file is set to it by hand, and the corridor run uses that constant.",
         "",
         "Last, duplicate tracks: two confirmed wheelchair tracks closer than `merge_distance` are",
         "one chair tracked twice and the younger is deleted (`ManagementPolicy.merge_distance`; two",
@@ -1041,12 +1042,12 @@ def part_confirm(write: bool) -> list[str]:
 def part_corridor(write: bool, seed: int = 0) -> list[str]:
     """MOTA on the simulator's hospital corridor: with the shipped LaserDetector, and with
     detections synthesised from the simulator's ground truth (see :func:`run_scene`), scoring
-    the tracks :data:`REPORT_COAST` selects and, for comparison, those updated within 0.5 s."""
+    the tracks :data:`REPORT_COAST` selects and, for comparison, every confirmed track."""
     frames = _frames("hospital_corridor", seed)
     ranges = np.concatenate([np.hypot(*_corridor_truth(f)[1].T) for f in frames] + [np.zeros(0)])
     sources = ("LaserDetector.default()", "ground truth + noise")
-    # The chosen window first, then a 0.5 s window for comparison (scored, never chosen here).
-    windows: tuple[float | None, ...] = tuple(dict.fromkeys((REPORT_COAST, 0.5)))
+    # The chosen window first, then every confirmed track for comparison (scored, never chosen here).
+    windows: tuple[float | None, ...] = tuple(dict.fromkeys((REPORT_COAST, None)))
     results = {}
     from_file = {}
     for source in sources:
@@ -1082,7 +1083,8 @@ def part_corridor(write: bool, seed: int = 0) -> list[str]:
         f"({ranges.size} chair-scans: {bands}); a track nearer a chair hidden now but seen within",
         "the last 1.5 s (the coasting time) is not scored (a don't-care, so a track coasting",
         "through an occlusion is not a false positive); threshold 0.75 m. The tracker's settings",
-        "(score confirmation, report window) were chosen on other scenes (`--part confirm`).",
+        "(score confirmation, report window) were chosen on other scenes and on seeds 10-21 of this",
+        "scenario (`--part confirm`), never on the seeds reported here.",
         "",
         "| detections | scored tracks | MOTA | MOTP (m) | matches | misses | FP | ID switches | tracker ms/scan |",
         "|---|---|---|---|---|---|---|---|---|",
@@ -1124,13 +1126,48 @@ def part_corridor(write: bool, seed: int = 0) -> list[str]:
     lines += [
         "",
         f"With the shipped detector the tracker matched {r_det.n_matches} of {r_det.n_objects} "
-        "visible chair-scans (see the",
-        "detector's range bands in `docs/detection_generalisation.md`). The ground-truth row isolates",
-        "the tracker from the detector.",
+        "visible chair-scans. The ground-truth row isolates the tracker from the detector. What",
+        "limits the detector row is the detector's reach: the share of these chair-scans with a",
+        "detection within 0.75 m in the same scan (seeds 0-2 pooled), by range from the scanner:",
+        "",
+        "| range | chair-scans | median valid returns | detected in the scan |",
+        "|---|---|---|---|",
+    ]
+    lines += [f"| {lo}-{hi} m | {n} | {med:.0f} | {hit:.0%} |" for lo, hi, n, med, hit in
+              _detector_reach((seed, *other_seeds))]
+    lines += [
+        "",
+        "A chair at 7-8 m from a 1-degree scanner returns about four beams, which no classifier here",
+        "tells from a person or a bin (the paper keeps its chairs within 4 m); the misses of the",
+        "0-2 m band are chairs leaving the 180-degree field of view beside the robot.",
     ]
     if write:
         _write_section("corridor", lines)
     return lines
+
+
+def _detector_reach(seeds: tuple[int, ...]) -> list[tuple[int, int, int, float, float]]:
+    """Per range band (lo, hi, chair-scans, median valid returns, share with a detection within
+    0.75 m in the same scan) of the corridor truth of :func:`_corridor_truth` on ``seeds``."""
+    det = _shipped_detector()
+    rows = []
+    for sd in seeds:
+        for f in _frames("hospital_corridor", sd):
+            ids, txy, _ = _corridor_truth(f)
+            if not ids:
+                continue
+            own = f.returns_per_object()
+            dp = np.array([d.position for d in det.detect(f.scan)]).reshape(-1, 2)
+            near = (np.linalg.norm(txy[:, None] - dp[None], axis=2).min(axis=1) < 0.75
+                    if len(dp) else np.zeros(len(ids), dtype=bool))
+            rows += [(float(np.hypot(*t)), float(own[i]), float(h)) for i, t, h in zip(ids, txy, near, strict=True)]
+    r = np.array(rows).reshape(-1, 3)
+    out = []
+    for lo, hi in ((0, 2), (2, 4), (4, 5), (5, 6), (6, 7), (7, 8), (8, 10)):
+        m = (r[:, 0] >= lo) & (r[:, 0] < hi)
+        if m.any():
+            out.append((lo, hi, int(m.sum()), float(np.median(r[m, 1])), float(r[m, 2].mean())))
+    return out
 
 
 BAG = (Path(__file__).resolve().parents[1].parent / "shared" / "data" / "leg_tracker"

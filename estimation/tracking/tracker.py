@@ -23,6 +23,7 @@ repeated stamp is a second scan at the same time (:math:`\Delta t = 0`).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -76,6 +77,12 @@ class ObjectClass:
     gate_probability : float
         :math:`P_G` of the chi-square gate.
     association : {"gnn", "jpda"}
+    class_evidence : bool
+        Whether association weighs each detection's class probability as well as its
+        distance (the pair distance becomes :math:`d^2_{ij} - 2\ln\frac{p_j}{1-p_j}`,
+        :func:`_association_d2`): among the detections in a track's gate, clutter that
+        the detector scores low loses to a likely object a little farther away. Gating,
+        the track score and the Kalman update still use :math:`d^2_{ij}`.
     policy : ManagementPolicy
     heading : HeadingModel, optional
         Heading filter; None for classes without one.
@@ -95,6 +102,7 @@ class ObjectClass:
     clutter_density: float = 0.01
     gate_probability: float = 0.999
     association: Literal["gnn", "jpda"] = "gnn"
+    class_evidence: bool = True
     policy: ManagementPolicy = field(default_factory=ManagementPolicy)
     heading: HeadingModel | None = None
     existence: ExistenceModel = field(default_factory=ExistenceModel)
@@ -607,11 +615,13 @@ class Tracker:
             pairs, s = self._gate(tr, c, scan)
             if c.association == "gnn":
                 log_det = pairs.log_det_s
-                done, dk = self._assign_gnn(tr, pairs, n_det, hit, det_of_track, det_used, d2)
+                done, dk = self._assign_gnn(tr, c, scan, pairs, n_det, hit, det_of_track, det_used, d2)
                 # take: a multi-dimensional gather, several times cheaper than z[dk]
                 tr.kin.update(done, scan.z.take(dk, axis=0), scan.r_rows(dk), scan.r_common, s)
             else:
-                w = jpda(pairs, c.detection_probability, c.clutter_density, c.gate_probability)
+                cost = _association_d2(pairs, c, scan)
+                w = jpda(pairs if cost is pairs.d2 else dataclasses.replace(pairs, d2=cost),
+                         c.detection_probability, c.clutter_density, c.gate_probability)
                 tr.kin.update_jpda(pairs, w.beta, w.beta0, scan.z, scan.r_rows(None))
                 # For the bookkeeping a track "hits" the detection it most likely had.
                 best = _best_pair(pairs, w.beta, w.beta0)
@@ -642,6 +652,8 @@ class Tracker:
     @staticmethod
     def _assign_gnn(
         tr: _Tracks,
+        c: ObjectClass,
+        scan: _Scan,
         pairs: GatedPairs,
         n_det: int,
         hit: NDArray[np.bool_],
@@ -651,6 +663,10 @@ class Tracker:
     ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
         """GNN over the gated pairs, written into ``hit``, ``det_of_track`` (N,), ``det_used`` (M,)
         and ``d2`` (N,); returns the assigned tracks and their detections (A,).
+
+        Conflicting pairs are weighed by :func:`_association_d2` (the distance with the
+        detection's class evidence, when ``c.class_evidence``); ``d2`` records the
+        pairs' own distances.
 
         Confirmed tracks choose first; tentative ones (wide covariances, so small
         Mahalanobis distances to far detections) get what is left. Both solve over their
@@ -671,11 +687,12 @@ class Tracker:
             # pass; only the few others need the two passes.
             single = (per_track[rows] == 1) & (per_det[cols] == 1)
             multi = (~single).nonzero()[0]
+            cost = _association_d2(pairs, c, scan)
             if multi.size > _LISTED_CONFLICTS:
-                Tracker._assign_gnn_passes(tr, pairs, n_det, hit, det_of_track, det_used, d2)
+                Tracker._assign_gnn_passes(tr, pairs, cost, n_det, hit, det_of_track, det_used, d2)
                 done = hit.nonzero()[0]
                 return done, det_of_track[done]
-            take = np.concatenate([single.nonzero()[0], _two_passes(tr, pairs, multi)])
+            take = np.concatenate([single.nonzero()[0], _two_passes(tr, pairs, cost, multi)])
             rows, cols = rows[take], cols[take]
         hit[rows] = True
         det_of_track[rows] = cols
@@ -687,25 +704,27 @@ class Tracker:
     def _assign_gnn_passes(
         tr: _Tracks,
         pairs: GatedPairs,
+        cost: Array,
         n_det: int,
         hit: NDArray[np.bool_],
         det_of_track: NDArray[np.int64],
         det_used: NDArray[np.bool_],
         d2: Array,
     ) -> None:
-        """:meth:`_assign_gnn`'s two passes over every pair, with :func:`gnn` (many conflicts)."""
+        """:meth:`_assign_gnn`'s two passes over every pair with pair costs ``cost`` (P,), with
+        :func:`gnn` (many conflicts)."""
         confirmed = tr.status == _CONFIRMED
         for first, group in ((True, confirmed), (False, ~confirmed)):
             # nothing is taken before the first group chooses
             sel = group[pairs.rows] if first else group[pairs.rows] & ~det_used[pairs.cols]
             if not np.count_nonzero(sel):
                 continue
-            sub = GatedPairs(pairs.rows[sel], pairs.cols[sel], pairs.d2[sel], pairs.log_det_s, tr.n, n_det)
+            sub = GatedPairs(pairs.rows[sel], pairs.cols[sel], cost[sel], pairs.log_det_s, tr.n, n_det)
             a = gnn(sub)
             hit[a.tracks] = True
             det_of_track[a.tracks] = a.detections
             det_used[a.detections] = True
-            d2[a.tracks] = sub.d2[a.pair_index]
+            d2[a.tracks] = pairs.d2[sel][a.pair_index]
 
     def _gate(self, tr: _Tracks, c: ObjectClass, scan: _Scan) -> tuple[GatedPairs, Array]:
         r"""Gate every track against every detection; the innovation covariance
@@ -862,11 +881,14 @@ _LISTED_CONFLICTS = 64
 """Most conflicting pairs :meth:`Tracker._assign_gnn` resolves on Python lists (:func:`gnn_listed`)."""
 
 
-def _two_passes(tr: _Tracks, pairs: GatedPairs, multi: NDArray[np.int64]) -> NDArray[np.int64]:
-    """The pairs (indices into ``pairs``) that GNN takes among the conflicting ``multi``:
-    confirmed tracks' pairs first, then tentative tracks' pairs on detections left over."""
+def _two_passes(
+    tr: _Tracks, pairs: GatedPairs, pair_cost: Array, multi: NDArray[np.int64]
+) -> NDArray[np.int64]:
+    """The pairs (indices into ``pairs``) that GNN takes among the conflicting ``multi``, by
+    ``pair_cost`` (P,): confirmed tracks' pairs first, then tentative tracks' pairs on
+    detections left over."""
     r, c = pairs.rows[multi], pairs.cols[multi]
-    rows, cols, cost, index = r.tolist(), c.tolist(), pairs.d2[multi].tolist(), multi.tolist()
+    rows, cols, cost, index = r.tolist(), c.tolist(), pair_cost[multi].tolist(), multi.tolist()
     confirmed = (tr.status[r] == _CONFIRMED).tolist()
     first = [k for k, yes in enumerate(confirmed) if yes]
     taken = gnn_listed([rows[k] for k in first], [cols[k] for k in first], [cost[k] for k in first],
@@ -878,6 +900,28 @@ def _two_passes(tr: _Tracks, pairs: GatedPairs, multi: NDArray[np.int64]) -> NDA
         taken += gnn_listed([rows[k] for k in second], [cols[k] for k in second],
                             [cost[k] for k in second], [index[k] for k in second])
     return np.array(taken, dtype=np.int64)
+
+
+def _association_d2(pairs: GatedPairs, c: ObjectClass, scan: _Scan) -> Array:
+    r"""Pair distances (P,) that association weighs: :math:`d^2_{ij} - 2 \ln \Lambda_j`.
+
+    :math:`\Lambda_j = p_j / (1 - p_j)` is the likelihood ratio "object of the class"
+    against "not" of detection :math:`j`'s calibrated class probability :math:`p_j`
+    (clipped to :math:`[\epsilon, 1 - \epsilon]` and under the even base rate, as in
+    :class:`~estimation.tracking.existence.ExistenceModel`). The pair's association
+    likelihood is then :math:`\mathcal N(z_j; \hat z_i, S_i)\,\Lambda_j`, so that among
+    the detections in a track's gate, clutter the detector scores low loses to a likely
+    object a little farther away; for JPDA it multiplies each event's weight by the
+    :math:`\Lambda_j` of its detections. Without ``c.class_evidence``, or when every
+    detection has the same probability (a constant shift changes no choice), the
+    distances themselves: ``pairs.d2``, the same array.
+    """
+    p = scan.p
+    if not c.class_evidence or len(pairs) == 0 or np.minimum.reduce(p) == np.maximum.reduce(p):
+        return pairs.d2
+    eps = c.existence.clip
+    q = np.minimum(np.maximum(p, eps), 1.0 - eps)
+    return pairs.d2 - 2.0 * np.log(q / (1.0 - q))[pairs.cols]
 
 
 def _best_pair(pairs: GatedPairs, beta: Array, beta0: Array) -> NDArray[np.int64]:
