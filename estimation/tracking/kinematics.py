@@ -36,12 +36,25 @@ transition is
 (one IMM bank is kept per distinct step, rounded to a millisecond). The reported
 estimate is the IMM's moment-matched mixture.
 
-JPDA updates (single-mode classes only) use the combined innovation
-:math:`\bar\nu = \sum_j \beta_j \nu_j` and
+JPDA updates use the combined innovation :math:`\bar\nu = \sum_j \beta_j \nu_j` and
 
 .. math::
     P \leftarrow \beta_0 P + (1 - \beta_0)(P - K S K^\top)
       + K\Bigl(\sum_j \beta_j \nu_j\nu_j^\top - \bar\nu\bar\nu^\top\Bigr)K^\top .
+
+An IMM class applies this PDA update to each mode :math:`m` with its own :math:`K_m,
+S_m, \nu_{mj}` and the association weights :math:`\beta` of the combined estimate, and
+weighs the modes by their PDA likelihoods (the IMM-PDAF of Bar-Shalom and Li, with the
+JPDA marginals shared by the modes),
+
+.. math::
+    \mu_m \leftarrow \frac{\mu_m \Lambda_m}{\sum_k \mu_k \Lambda_k}, \qquad
+    \Lambda_m = 1 - P_D P_G + \frac{P_D}{\lambda} \sum_j \rho_j\,
+      \mathcal N(\nu_{mj}; 0, S_m),
+
+over the track's gated detections, with :math:`\rho_j` the detection's class likelihood
+ratio (1 without class evidence). With :math:`P_D P_G = 1` and one detection
+(:math:`\beta = 1`) this is the IMM's own update.
 """
 
 from __future__ import annotations
@@ -176,11 +189,41 @@ class Kinematics(ABC):
         single-model class then does not recompute them).
         """
 
+    @abstractmethod
     def update_jpda(
-        self, pairs: GatedPairs, beta: Array, beta0: Array, z: Array, r: Array
+        self, pairs: GatedPairs, beta: Array, beta0: Array, z: Array, r: Array,
+        mode_weights: tuple[float, float, Array] | None = None,
     ) -> None:
-        """JPDA update of a single-mode class, see the module docstring."""
-        raise ValidationError("association: 'jpda' is only supported with a single motion model")
+        r"""JPDA update with pair weights ``beta`` (P,) and miss weights ``beta0`` (N,), see the
+        module docstring; ``z`` (M, 2), ``r`` (M, 2, 2) (their mean is the update's :math:`R`).
+
+        ``mode_weights``: :math:`(P_D P_G, P_D / \lambda, \rho)` with :math:`\rho` (P,) for the
+        mode likelihoods of an IMM class (ignored with one mode; default :math:`P_D P_G = 1`,
+        :math:`P_D / \lambda = 1`, :math:`\rho = 1`).
+        """
+
+
+def _pda(
+    x: Array, p: Array, pairs: GatedPairs, beta: Array, beta0: Array, z: Array, r_nom: Array
+) -> tuple[Array, Array, Array, Array]:
+    """The PDA update of states ``x`` (N, 4), ``p`` (N, 4, 4) (module docstring); also returns
+    every pair's innovation (P, 2) and the innovation covariances (N, 2, 2)."""
+    n = x.shape[0]
+    rows, cols = pairs.rows, pairs.cols
+    s = p[:, :2, :2] + r_nom
+    k = np.linalg.solve(s, p[:, :2, :]).transpose(0, 2, 1)  # P H^T S^-1, (N, 4, 2)
+    nu = z[cols] - x[rows, :2]
+    nubar = np.zeros((n, 2))
+    np.add.at(nubar, rows, beta[:, None] * nu)
+    outer = np.zeros((n, 2, 2))
+    np.add.at(outer, rows, beta[:, None, None] * nu[:, :, None] * nu[:, None, :])
+    spread = outer - nubar[:, :, None] * nubar[:, None, :]
+    kt = k.transpose(0, 2, 1)
+    p_upd = p - k @ s @ kt
+    b0 = beta0[:, None, None]
+    mean = x + (k @ nubar[:, :, None])[:, :, 0]
+    cov = symmetrise(b0 * p + (1.0 - b0) * p_upd + k @ spread @ kt)
+    return mean, cov, nu, s
 
 
 class SingleModelKinematics(Kinematics):
@@ -352,27 +395,14 @@ class SingleModelKinematics(Kinematics):
         self._P[tracks] = P.reshape(-1, 4, 4)
 
     def update_jpda(
-        self, pairs: GatedPairs, beta: Array, beta0: Array, z: Array, r: Array
+        self, pairs: GatedPairs, beta: Array, beta0: Array, z: Array, r: Array,
+        mode_weights: tuple[float, float, Array] | None = None,
     ) -> None:
         if len(pairs) == 0:
             return
         n = self._n
         x, p = self._x[:n], self._P[:n]
-        rows, cols = pairs.rows, pairs.cols
-        r_nom = r.mean(axis=0)
-        s = p[:, :2, :2] + r_nom
-        k = np.linalg.solve(s, p[:, :2, :]).transpose(0, 2, 1)  # P H^T S^-1, (N, 4, 2)
-        nu = z[cols] - x[rows, :2]
-        nubar = np.zeros((n, 2))
-        np.add.at(nubar, rows, beta[:, None] * nu)
-        outer = np.zeros((n, 2, 2))
-        np.add.at(outer, rows, beta[:, None, None] * nu[:, :, None] * nu[:, None, :])
-        spread = outer - nubar[:, :, None] * nubar[:, None, :]
-        kt = k.transpose(0, 2, 1)
-        p_upd = p - k @ s @ kt
-        b0 = beta0[:, None, None]
-        mean = x + (k @ nubar[:, :, None])[:, :, 0]
-        cov = symmetrise(b0 * p + (1.0 - b0) * p_upd + k @ spread @ kt)
+        mean, cov, _, _ = _pda(x, p, pairs, beta, beta0, z, r.mean(axis=0))
         x[:] = mean
         p[:] = cov
 
@@ -470,6 +500,34 @@ class IMMKinematics(Kinematics):
             rr = np.broadcast_to(np.eye(2), (self.n, 2, 2)).copy()
             rr[tracks] = r
             self._state = self._imm(0.0).update(self._state, zz, mask, rr)
+        self._combined = None
+
+    def update_jpda(
+        self, pairs: GatedPairs, beta: Array, beta0: Array, z: Array, r: Array,
+        mode_weights: tuple[float, float, Array] | None = None,
+    ) -> None:
+        if len(pairs) == 0:
+            return
+        pd_pg, pd_over_lambda, rho = (1.0, 1.0, np.ones(len(pairs))) if mode_weights is None else mode_weights
+        st = self._state
+        n, n_modes = st.probs.shape
+        means, covs = st.means.copy(), st.covs.copy()
+        lik = np.empty((n, n_modes))
+        r_nom = r.mean(axis=0)
+        for m in range(n_modes):
+            mean, cov, nu, s = _pda(st.means[:, m], st.covs[:, m], pairs, beta, beta0, z, r_nom)
+            means[:, m], covs[:, m] = mean, cov
+            s_p = s[pairs.rows]
+            det = s_p[:, 0, 0] * s_p[:, 1, 1] - s_p[:, 0, 1] * s_p[:, 1, 0]
+            d2 = np.einsum("pi,pij,pj->p", nu, np.linalg.inv(s_p), nu)
+            g = np.exp(-0.5 * d2) / (2.0 * np.pi * np.sqrt(det))
+            lik[:, m] = (1.0 - pd_pg) + pd_over_lambda * np.bincount(pairs.rows, rho * g, minlength=n)
+        post = st.probs * lik
+        total = post.sum(axis=1, keepdims=True)
+        # A track with no gated detection keeps its modes (every Lambda_m = 1 - P_D P_G).
+        gated = np.bincount(pairs.rows, minlength=n) > 0
+        probs = np.where(gated[:, None] & (total > 0), post / np.where(total > 0, total, 1.0), st.probs)
+        self._state = IMMBankState(means, covs, probs)
         self._combined = None
 
     def _update_bank(self, r: Array) -> IMMBank:

@@ -126,8 +126,6 @@ class ObjectClass:
         if self.motion.dim != 4:
             raise ValidationError(f"motion: expected a model on [x, y, vx, vy], got dim {self.motion.dim}")
         object.__setattr__(self, "_gate", chi2_threshold(self.gate_probability))
-        if self.association == "jpda" and self.stationary is not None:
-            raise ValidationError("association: 'jpda' is only supported with a single motion model")
 
     @classmethod
     def wheelchair(cls, heading: HeadingModel | None = None, **kw: object) -> ObjectClass:
@@ -622,7 +620,10 @@ class Tracker:
                 cost = _association_d2(pairs, c, scan)
                 w = jpda(pairs if cost is pairs.d2 else dataclasses.replace(pairs, d2=cost),
                          c.detection_probability, c.clutter_density, c.gate_probability)
-                tr.kin.update_jpda(pairs, w.beta, w.beta0, scan.z, scan.r_rows(None))
+                rho = np.exp(0.5 * (pairs.d2 - cost))  # each pair's class likelihood ratio
+                tr.kin.update_jpda(pairs, w.beta, w.beta0, scan.z, scan.r_rows(None),
+                                   (c.detection_probability * c.gate_probability,
+                                    c.detection_probability / c.clutter_density, rho))
                 # For the bookkeeping a track "hits" the detection it most likely had.
                 best = _best_pair(pairs, w.beta, w.beta0)
                 hit[best >= 0] = True

@@ -265,8 +265,8 @@ def test_bad_detections_and_poses() -> None:
         tr.step([bad], 0.0)
     with pytest.raises(ValidationError, match="classes"):
         Tracker([_cv(), _cv()])
-    with pytest.raises(ValidationError, match="jpda"):
-        ObjectClass("x", stationary=NearlyStationary(), association="jpda")
+    with pytest.raises(ValidationError, match="association"):
+        ObjectClass("x", association="pda")  # type: ignore[arg-type]
 
 
 def test_ten_thousand_clutter_points_in_bounded_time() -> None:

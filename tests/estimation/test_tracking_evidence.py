@@ -72,3 +72,59 @@ def test_gnn_prefers_the_likely_object_in_the_gate(evidence: bool, moves_to_b: b
     old = rep.ids.min()  # the held track; the free detection starts a younger one
     x = rep.means[rep.ids == old][0, 0]
     assert bool(x > 0.03) == moves_to_b
+
+
+def _imm_class(**kw: object) -> ObjectClass:
+    from estimation.kalman import ConstantVelocity
+    from estimation.kalman.models import NearlyStationary
+
+    return ObjectClass("wheelchair", motion=ConstantVelocity(0.5), stationary=NearlyStationary(),
+                       association="jpda", **kw)  # type: ignore[arg-type]
+
+
+def _imm_pair() -> tuple[object, object]:
+    from estimation.tracking.kinematics import Kinematics
+
+    a, b = Kinematics.empty(_imm_class()), Kinematics.empty(_imm_class())
+    for kin in (a, b):
+        kin.append(np.array([[0.0, 0.0, 1.0, 0.0]]), np.diag([0.1, 0.1, 1.0, 1.0])[None])
+        kin.predict(0.1)
+    return a, b
+
+
+def test_imm_jpda_with_one_certain_detection_is_the_imm_update() -> None:
+    # P_D P_G = 1 and one detection: beta = 1, beta_0 = 0, Lambda_m = N(nu_m; 0, S_m) / lambda,
+    # so every mode gets its Kalman update and the modes the IMM's likelihood weights;
+    # the IMM bank's own update (tested against filterpy's IMMEstimator) is the oracle.
+    from estimation.tracking.gating import gate
+
+    a, b = _imm_pair()
+    z = np.array([[0.25, -0.05]])
+    mean, cov = a.combined()  # type: ignore[attr-defined]
+    pairs = gate(mean[:, :2], cov[:, :2, :2] + R, z, 100.0)
+    a.update_jpda(pairs, np.array([1.0]), np.array([0.0]), z, R[None], (1.0, 1.0 / 0.01, np.ones(1)))  # type: ignore[attr-defined]
+    b.update(np.array([0]), z, R[None], R)  # type: ignore[attr-defined]
+    for got, want in zip(a.mode_states(), b.mode_states(), strict=True):  # type: ignore[attr-defined]
+        np.testing.assert_allclose(got, want, atol=1e-12)
+    np.testing.assert_allclose(a.mu, b.mu, atol=1e-12)  # type: ignore[attr-defined]
+
+
+def test_imm_jpda_without_gated_detections_keeps_the_prediction() -> None:
+    a, b = _imm_pair()
+    empty = GatedPairs(np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(1), 1, 0)
+    a.update_jpda(empty, np.zeros(0), np.ones(1), np.zeros((0, 2)), np.zeros((0, 2, 2)))  # type: ignore[attr-defined]
+    for got, want in zip(a.mode_states(), b.mode_states(), strict=True):  # type: ignore[attr-defined]
+        np.testing.assert_array_equal(got, want)
+
+
+def test_imm_jpda_tracker_follows_two_close_chairs() -> None:
+    rng = np.random.default_rng(5)
+    tr = Tracker([_imm_class()])
+    for k in range(30):
+        z = np.array([[2.0, 0.0], [2.0, 0.5]]) + rng.normal(0, 0.05, (2, 2))
+        rep = tr.step_arrays(z, k / 9, R, class_probability=[0.9, 0.9])
+    assert len(rep) == 2
+    np.testing.assert_allclose(np.sort(rep.positions[:, 1]), [0.0, 0.5], atol=0.08)
+    probs = np.array(rep.mode_probs)
+    np.testing.assert_allclose(probs.sum(axis=1), 1.0, atol=1e-12)
+    assert (probs[:, 1] > 0.5).all()  # standing chairs: the near-stationary mode leads
