@@ -56,6 +56,8 @@ def main(before: Path, after: Path, cache: str = "data_cache") -> None:
         within = 5.0 if "5 m" in name else None
         for label, (kind, extra, seed) in SETS.items():
             ds = load_or_generate(_config(kind, extra, seg), seed=seed, cache_dir=cache, progress=False)
+            if det.orientation_model is None:
+                raise SystemExit(f"{folder}: the wheelchair models have no orientation model")
             r = _transfer(det.detector, det.orientation_model, ds, within=within)
             col = list(det.detector.classes_).index("wheelchair")
             p = det.detector.predict_proba(ds.points, context=np.asarray(ds.scan_context),
@@ -70,16 +72,16 @@ def main(before: Path, after: Path, cache: str = "data_cache") -> None:
     for name, folder in folders[:2]:
         det = LaserDetector.load(folder, "wheelchair")
         for (scene, seed), fr in frames.items():
-            r = range_hit_rates(det, fr)
+            hits = range_hit_rates(det, fr)
             if head is None:
-                bands = [f"{lo:g}-{hi:g} m" if np.isfinite(hi) else f">= {lo:g} m" for lo, hi in r.bands]
+                bands = [f"{lo:g}-{hi:g} m" if np.isfinite(hi) else f">= {lo:g} m" for lo, hi in hits.bands]
                 print("| models | scene (seed) | scans | " + " | ".join(f"hit rate {b}" for b in bands)
                       + " | detections / scan | false detections / scan |")
                 print("|---" * (5 + len(bands)) + "|")
                 head = True
-            cells = [f"{h / v:.0%} ({h}/{v})" if v else "-" for h, v in zip(r.hits, r.visible, strict=True)]
-            print(f"| {name} | {scene} ({seed}) | {r.n_scans} | " + " | ".join(cells)
-                  + f" | {r.n_detections / r.n_scans:.3f} | {r.false_per_scan:.3f} |", flush=True)
+            cells = [f"{h / v:.0%} ({h}/{v})" if v else "-" for h, v in zip(hits.hits, hits.visible, strict=True)]
+            print(f"| {name} | {scene} ({seed}) | {hits.n_scans} | " + " | ".join(cells)
+                  + f" | {hits.n_detections / hits.n_scans:.3f} | {hits.false_per_scan:.3f} |", flush=True)
 
 
 if __name__ == "__main__":
