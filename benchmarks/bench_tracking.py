@@ -38,6 +38,7 @@ import argparse
 import dataclasses
 import datetime
 import functools
+import gc
 import os
 import platform
 import tempfile
@@ -330,6 +331,14 @@ def part_speed(args: argparse.Namespace) -> list[str]:
     for n, name in tqdm(jobs, desc="tracking benchmark"):
         sc = make_scenario(n, args.scans, args.seed + n)
         n_scans = args.ss_scans_1000 if (name == "stonesoup" and n >= 1000) else args.scans
+        if not (name == "stonesoup" and n >= 1000):
+            # One untimed pass first, for every tracker alike: the first pass over a new
+            # scenario runs cold (caches, allocator, clock ramp) and was up to 1.4x slower.
+            RUNNERS[name](sc, n_scans)
+        # The previous runner's cyclic garbage (Stone Soup leaves plenty) would otherwise be
+        # traversed by the collections the next runner's allocations trigger: after a Stone
+        # Soup run our N = 100 scans took 0.42 instead of 0.24 ms until gc.collect().
+        gc.collect()
         est, times = RUNNERS[name](sc, n_scans)
         g = mean_gospa(est, sc.truth, WARMUP, n_scans) if n_scans > WARMUP else float("nan")
         # Median over scans: the machine is shared, and a scan interrupted by another
@@ -354,6 +363,9 @@ def _table(rows: list[tuple], extra: list[tuple], args: argparse.Namespace) -> l
         f"(scans={args.scans}, seed={args.seed}). Machine: {platform.processor() or platform.machine()}, "
         f"{os.cpu_count()} cores (shared with other jobs; load average {os.getloadavg()[0]:.1f} at the end), "
         f"Python {platform.python_version()}.",
+        "",
+        "Each tracker runs the scenario once untimed, then, after `gc.collect()`, once timed "
+        "(Stone Soup at N = 1000: timed only, its one pass takes minutes).",
         "",
         "Scenario and configuration: see the docstring of `benchmarks/bench_tracking.py` "
         "(N CV targets, dt = 1/9 s, P_D = 0.95, 0.05 m noise, 5 clutter per scan in a square of side "
