@@ -288,21 +288,29 @@ def test_long_run_keeps_covariances_finite_and_psd() -> None:
     assert _soak(3_000) > 0
 
 
+def test_long_run_single_model_keeps_covariances_finite_and_psd() -> None:
+    # The same for the single-model closed-form update on flattened covariances.
+    assert _soak(3_000, single_model=True) > 0
+
+
 @pytest.mark.slow
 def test_million_step_soak(request: pytest.FixtureRequest) -> None:
     # About 5 min on one core (measured run in docs/tracking.md); opt in with -m slow.
     if "slow" not in (request.config.getoption("markexpr") or ""):
         pytest.skip("slow soak: opt in with -m slow")
     assert _soak(1_000_000) > 0
+    assert _soak(1_000_000, single_model=True) > 0
 
 
-def _soak(n_steps: int) -> float:
-    """Step three IMM wheelchair tracks ``n_steps`` times (80% of them with a detection,
+def _soak(n_steps: int, single_model: bool = False) -> float:
+    """Step three IMM wheelchair tracks (or, with ``single_model``, three constant-velocity
+    tracks) ``n_steps`` times (80% of them with a detection,
     steps of 1e-9, 0.1, 0.11 and 2 s) and check, after every step, that every mode's
     covariance and the combined one are finite, exactly symmetric and positive definite
     and the mode probabilities a distribution. Returns the smallest eigenvalue seen."""
     rng = np.random.default_rng(3)
-    kin = Kinematics.empty(ObjectClass.wheelchair())
+    kin = Kinematics.empty(ObjectClass("p", motion=ConstantVelocity(0.3)) if single_model
+                           else ObjectClass.wheelchair())
     kin.append(np.zeros((3, 4)), np.broadcast_to(np.eye(4), (3, 4, 4)).copy())
     dts = rng.choice([1e-9, 0.1, 0.11, 2.0], size=n_steps, p=[0.05, 0.45, 0.45, 0.05])
     seen = rng.random(n_steps) < 0.8
@@ -313,7 +321,7 @@ def _soak(n_steps: int) -> float:
     for k in range(n_steps):
         kin.predict(float(dts[k]))
         if seen[k]:
-            kin.update(tracks, noise[k], r3)
+            kin.update(tracks, noise[k], r3, R if single_model else None)
         _, mode_covs = kin.mode_states()
         mean, cov = kin.combined()
         covs = np.concatenate([mode_covs.reshape(-1, 4, 4), cov])
