@@ -850,7 +850,8 @@ def run_scene(
     truth_log: list[tuple[float, Mapping[Hashable, ArrayLike]]] = []
     jsonl = Path(tempfile.mkdtemp()) / "tracks.jsonl"
     writer = TrackWriter(jsonl)
-    for f in tqdm(frames, desc=f"{scenario} seed {seed} ({source})", leave=False):
+    detected = _detections(scenario, seed) if source.startswith("Laser") else None
+    for k, f in enumerate(tqdm(frames, desc=f"{scenario} seed {seed} ({source})", leave=False)):
         ids, txy, _ = _corridor_truth(f)
         last_seen.update({i: f.stamp for i in ids})
         # Truth: wheelchairs seen by >= 3 beams now. Chairs hidden now but seen in the
@@ -859,8 +860,8 @@ def run_scene(
         hidden = [o for o in f.objects if o.cls == "wheelchair" and o.id not in ids
                   and f.stamp - last_seen.get(o.id, -np.inf) <= 1.5]
         hidden_xy = f.to_sensor(np.array([[o.x, o.y] for o in hidden]).reshape(-1, 2))
-        if source.startswith("Laser"):
-            dets = det.detect(f.scan)
+        if detected is not None:
+            dets = detected[k]
         else:
             dets = []
             alpha = relative_orientation(
@@ -902,6 +903,14 @@ CONFIRM_SCENES = (("ward_corridor", 1), ("ward_corridor", 2), ("room_a", 1), ("r
                   ("room_b", 1), ("room_b", 2)) + tuple(("hospital_corridor", s) for s in range(10, 22))
 """Scenes and seeds the tracker's settings are chosen on: never the reported corridor runs
 (hospital_corridor seeds 0-2); its seeds 10-21 are a tuning split of the same scenario."""
+
+
+@functools.lru_cache(maxsize=32)
+def _detections(scenario: str, seed: int) -> tuple[list[Detection], ...]:
+    """The shipped detector's detections on every scan of :func:`_frames` (computed once:
+    the detector keeps no state between scans and detections are frozen)."""
+    det = _shipped_detector()
+    return tuple(det.detect(f.scan) for f in _frames(scenario, seed))
 
 
 @functools.lru_cache(maxsize=1)
@@ -1161,15 +1170,14 @@ def part_corridor(write: bool, seed: int = 0) -> list[str]:
 def _detector_reach(seeds: tuple[int, ...]) -> list[tuple[int, int, int, float, float]]:
     """Per range band (lo, hi, chair-scans, median valid returns, share with a detection within
     0.75 m in the same scan) of the corridor truth of :func:`_corridor_truth` on ``seeds``."""
-    det = _shipped_detector()
     rows = []
     for sd in seeds:
-        for f in _frames("hospital_corridor", sd):
+        for f, found in zip(_frames("hospital_corridor", sd), _detections("hospital_corridor", sd), strict=True):
             ids, txy, _ = _corridor_truth(f)
             if not ids:
                 continue
             own = f.returns_per_object()
-            dp = np.array([d.position for d in det.detect(f.scan)]).reshape(-1, 2)
+            dp = np.array([d.position for d in found]).reshape(-1, 2)
             near = (np.linalg.norm(txy[:, None] - dp[None], axis=2).min(axis=1) < 0.75
                     if len(dp) else np.zeros(len(ids), dtype=bool))
             rows += [(float(np.hypot(*t)), float(own[i]), float(h)) for i, t, h in zip(ids, txy, near, strict=True)]

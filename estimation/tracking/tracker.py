@@ -617,10 +617,14 @@ class Tracker:
                 # take: a multi-dimensional gather, several times cheaper than z[dk]
                 tr.kin.update(done, scan.z.take(dk, axis=0), scan.r_rows(dk), scan.r_common, s)
             else:
-                cost = _association_d2(pairs, c, scan)
-                w = jpda(pairs if cost is pairs.d2 else dataclasses.replace(pairs, d2=cost),
-                         c.detection_probability, c.clutter_density, c.gate_probability)
-                rho = np.exp(0.5 * (pairs.d2 - cost))  # each pair's class likelihood ratio
+                log_ratio = _class_log_ratio(c, scan)
+                if log_ratio is None:
+                    w = jpda(pairs, c.detection_probability, c.clutter_density, c.gate_probability)
+                    rho = np.ones(len(pairs))
+                else:
+                    shifted = dataclasses.replace(pairs, d2=pairs.d2 - 2.0 * log_ratio[pairs.cols])
+                    w = jpda(shifted, c.detection_probability, c.clutter_density, c.gate_probability)
+                    rho = np.exp(log_ratio)[pairs.cols]  # each pair's class likelihood ratio
                 tr.kin.update_jpda(pairs, w.beta, w.beta0, scan.z, scan.r_rows(None),
                                    (c.detection_probability * c.gate_probability,
                                     c.detection_probability / c.clutter_density, rho))
@@ -903,26 +907,39 @@ def _two_passes(
     return np.array(taken, dtype=np.int64)
 
 
-def _association_d2(pairs: GatedPairs, c: ObjectClass, scan: _Scan) -> Array:
-    r"""Pair distances (P,) that association weighs: :math:`d^2_{ij} - 2 \ln \Lambda_j`.
+def _class_log_ratio(c: ObjectClass, scan: _Scan) -> Array | None:
+    r"""Each detection's class log-likelihood ratio :math:`\ln \Lambda_j`, shape (M,), or None.
 
     :math:`\Lambda_j = p_j / (1 - p_j)` is the likelihood ratio "object of the class"
-    against "not" of detection :math:`j`'s calibrated class probability :math:`p_j`
-    (clipped to :math:`[\epsilon, 1 - \epsilon]` and under the even base rate, as in
-    :class:`~estimation.tracking.existence.ExistenceModel`). The pair's association
-    likelihood is then :math:`\mathcal N(z_j; \hat z_i, S_i)\,\Lambda_j`, so that among
-    the detections in a track's gate, clutter the detector scores low loses to a likely
-    object a little farther away; for JPDA it multiplies each event's weight by the
-    :math:`\Lambda_j` of its detections. Without ``c.class_evidence``, or when every
-    detection has the same probability (a constant shift changes no choice), the
-    distances themselves: ``pairs.d2``, the same array.
+    against "not" of the calibrated class probability :math:`p_j`, clipped to
+    :math:`[\epsilon, 1 - \epsilon]` and under the even base rate, as in
+    :class:`~estimation.tracking.existence.ExistenceModel`. None without
+    ``c.class_evidence``, and when every detection of the scan has the same probability
+    (e.g. the default 1 of detections given without one): such a scan carries no class
+    information, for GNN (where a constant shift changes no choice) and JPDA alike.
     """
     p = scan.p
-    if not c.class_evidence or len(pairs) == 0 or np.minimum.reduce(p) == np.maximum.reduce(p):
-        return pairs.d2
+    if not c.class_evidence or p.size == 0 or np.minimum.reduce(p) == np.maximum.reduce(p):
+        return None
     eps = c.existence.clip
     q = np.minimum(np.maximum(p, eps), 1.0 - eps)
-    return pairs.d2 - 2.0 * np.log(q / (1.0 - q))[pairs.cols]
+    return np.log(q / (1.0 - q))
+
+
+def _association_d2(pairs: GatedPairs, c: ObjectClass, scan: _Scan) -> Array:
+    r"""Pair distances (P,) that association weighs: :math:`d^2_{ij} - 2 \ln \Lambda_j`
+    (:func:`_class_log_ratio`).
+
+    The pair's association likelihood is then :math:`\mathcal N(z_j; \hat z_i, S_i)\,
+    \Lambda_j`, so that among the detections in a track's gate, clutter the detector scores
+    low loses to a likely object a little farther away; for JPDA it multiplies each event's
+    weight by the :math:`\Lambda_j` of its detections. Without class information the
+    distances themselves: ``pairs.d2``, the same array.
+    """
+    log_ratio = _class_log_ratio(c, scan)
+    if log_ratio is None or len(pairs) == 0:
+        return pairs.d2
+    return pairs.d2 - 2.0 * log_ratio[pairs.cols]
 
 
 def _best_pair(pairs: GatedPairs, beta: Array, beta0: Array) -> NDArray[np.int64]:
