@@ -821,11 +821,16 @@ def _frames(scenario: str, seed: int) -> list:
     return Simulation(load_scenario(scenario), rng=seed).run()
 
 
+#: Ranges (m) of the sensor-centred discs within which ``run_scene`` also scores CLEAR MOT.
+RANGE_BANDS: tuple[float, ...] = (4.0, 5.0)
+
+
 def run_scene(
     scenario: str, seed: int, source: str, wheelchair: ObjectClass | None = None,
     report_coast: float | None = None,
-) -> tuple[object, float, object]:
-    """Track one simulated scene; CLEAR MOT with don't-cares, ms per scan, CLEAR MOT from the file.
+) -> tuple[object, float, object, dict[float, object]]:
+    """Track one simulated scene; CLEAR MOT with don't-cares, ms per scan, CLEAR MOT from the file,
+    and CLEAR MOT within each range of :data:`RANGE_BANDS`.
 
     ``source``: ``"LaserDetector.default()"`` or ``"ground truth + noise"`` (visible
     wheelchairs, P_D 0.95, 0.05 m noise, the detector's measured orientation confusion,
@@ -833,6 +838,10 @@ def run_scene(
     ``ObjectClass.wheelchair`` with the detector's confusion matrix). ``report_coast``:
     score (and write) only the tracks updated within that many seconds
     (``TrackReport.seen_within``); None scores every confirmed track, coasting ones too.
+
+    Don't-cares (``ClearMotAccumulator.update``): chairs hidden now but seen within the
+    coasting time. Within a range ``r``: chairs beyond ``r`` are don't-cares too, and a
+    track beyond ``r`` may match a chair within it but is never a false positive.
     """
     from estimation.metrics import ClearMotAccumulator
     from estimation.orientation import SIX_CLASS, relative_orientation
@@ -845,6 +854,7 @@ def run_scene(
     cls = wheelchair or ObjectClass.wheelchair(heading=HeadingModel(confusion=rows_truth))
     tr = Tracker([cls], report_frame="sensor")
     acc = ClearMotAccumulator(0.75)
+    within = {r: ClearMotAccumulator(0.75) for r in RANGE_BANDS}
     t_track = 0.0
     last_seen: dict[int, float] = {}
     truth_log: list[tuple[float, Mapping[Hashable, ArrayLike]]] = []
@@ -886,17 +896,18 @@ def run_scene(
         t_track += time.perf_counter() - t0
         if report_coast is not None:
             rep = rep.seen_within(report_coast)
-        keep = np.ones(len(rep), dtype=bool)
-        if len(hidden) and len(rep):
-            d_h = np.linalg.norm(rep.positions[:, None] - hidden_xy[None], axis=2).min(axis=1)
-            d_v = (np.linalg.norm(rep.positions[:, None] - txy[None], axis=2).min(axis=1)
-                   if len(ids) else np.full(len(rep), np.inf))
-            keep = ~((d_h < 0.75) & (d_h < d_v))
-        acc.update(ids, txy, rep.ids[keep].tolist(), rep.positions[keep])
+        hyp_ids = rep.ids.tolist()
+        acc.update(ids, txy, hyp_ids, rep.positions, dont_care_xy=hidden_xy)
+        t_range, h_range = np.hypot(*txy.T), np.hypot(*rep.positions.reshape(-1, 2).T)
+        for r, acc_r in within.items():
+            near = t_range <= r
+            acc_r.update([i for i, n in zip(ids, near, strict=True) if n], txy[near], hyp_ids, rep.positions,
+                         dont_care_xy=np.vstack([hidden_xy, txy[~near]]), hyp_dont_care=h_range > r)
         writer.write(rep)
         truth_log.append((f.stamp, dict(zip(ids, txy, strict=True))))
     writer.close()
-    return acc.result(), 1e3 * t_track / len(frames), score_tracks_jsonl(jsonl, truth_log)
+    return (acc.result(), 1e3 * t_track / len(frames), score_tracks_jsonl(jsonl, truth_log),
+            {r: a.result() for r, a in within.items()})
 
 
 CONFIRM_SCENES = (("ward_corridor", 1), ("ward_corridor", 2), ("room_a", 1), ("room_a", 2),
@@ -961,7 +972,7 @@ def _tuning_sum(source: str, wheelchair: ObjectClass, report_coast: float | None
     """(objects, misses, FP, ID switches) summed over :data:`CONFIRM_SCENES`."""
     tot = np.zeros(4)
     for scene, seed in CONFIRM_SCENES:
-        r, _, _ = run_scene(scene, seed, source, wheelchair, report_coast)
+        r = run_scene(scene, seed, source, wheelchair, report_coast)[0]
         tot += (r.n_objects, r.n_misses, r.n_false_positives, r.n_switches)
     return tot
 
@@ -1071,19 +1082,29 @@ def part_corridor(write: bool, seed: int = 0) -> list[str]:
     windows: tuple[float | None, ...] = tuple(dict.fromkeys((REPORT_COAST, None)))
     results = {}
     from_file = {}
+    # (source, range) -> (objects, misses, FP, ID switches) of seed ``seed``, then of the other seeds.
+    by_range: dict[tuple[str, float], list[np.ndarray]] = {}
+
+    def counts(r: Any) -> np.ndarray:
+        return np.array([r.n_objects, r.n_misses, r.n_false_positives, r.n_switches], dtype=float)
+
     for source in sources:
         for rc in windows:
-            r, ms, ff = run_scene("hospital_corridor", seed, source, report_coast=rc)
+            r, ms, ff, near = run_scene("hospital_corridor", seed, source, report_coast=rc)
             results[source, rc] = (r, ms)
             from_file[source, rc] = ff
+            if rc == REPORT_COAST:
+                by_range.update({(source, d): [counts(rn), np.zeros(4)] for d, rn in near.items()})
     # The same scenario on other simulator seeds, for the spread of a single 60 s run.
     other_seeds = (1, 2)
     others = {}
     for source in sources:
         tot = np.zeros(4)
         for sd in other_seeds:
-            r, _, _ = run_scene("hospital_corridor", sd, source, report_coast=REPORT_COAST)
-            tot += (r.n_objects, r.n_misses, r.n_false_positives, r.n_switches)
+            r, _, _, near = run_scene("hospital_corridor", sd, source, report_coast=REPORT_COAST)
+            tot += counts(r)
+            for d, rn in near.items():
+                by_range[source, d][1] += counts(rn)
         others[source] = tot
     # Not chosen (the tuning scenes have no duplicate tracks): what the opt-in merge does here.
     merged = {source: run_scene("hospital_corridor", seed, source, _wheelchair_with(merge=0.3),
@@ -1101,9 +1122,10 @@ def part_corridor(write: bool, seed: int = 0) -> list[str]:
         f"`perception.simulation` scenario `hospital_corridor` ({len(frames)} scans, 60 s, the robot",
         "drives and stops, odometry with noise is the sensor pose, an LMS200 with 8 m range). Ground",
         "truth: wheelchairs with at least 3 valid returns in this scan, in the sensor frame",
-        f"({ranges.size} chair-scans: {bands}); a track nearer a chair hidden now but seen within",
-        "the last 1.5 s (the coasting time) is not scored (a don't-care, so a track coasting",
-        "through an occlusion is not a false positive); threshold 0.75 m. The tracker's settings",
+        f"({ranges.size} chair-scans: {bands}); a chair hidden now but seen within the last 1.5 s",
+        "(the coasting time) is a don't-care: a track left unmatched within 0.75 m of one is not a",
+        "false positive, so a track coasting through an occlusion is not penalised (the tracks are",
+        "matched to the visible chairs first); threshold 0.75 m. The tracker's settings",
         "(score confirmation, report window) were chosen on other scenes and on seeds 10-21 of this",
         "scenario (`--part confirm`), never on the seeds reported here.",
         "",
@@ -1122,6 +1144,20 @@ def part_corridor(write: bool, seed: int = 0) -> list[str]:
     ]
     lines += [f"| {src} | {int(t[0])} | {1.0 - t[1:].sum() / max(t[0], 1.0):.3f} | {int(t[1])} | {int(t[2])} | "
               f"{int(t[3])} |" for src, t in others.items()]
+    lines += [
+        "",
+        "The same runs scored within a disc around the scanner (the paper's chairs were within 4 m):",
+        "chairs beyond it are don't-cares, and a track beyond it may match a chair inside but is",
+        "never a false positive (`ClearMotAccumulator.update(dont_care_xy=..., hyp_dont_care=...)`).",
+        "Reported, not a target of its own; the target is the full row above.",
+        "",
+        f"| detections | within | seed {seed}: chair-scans | MOTA | misses | FP | ID switches | "
+        f"seeds {', '.join(map(str, other_seeds))}: chair-scans | MOTA |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for (src, d), (t0, t1) in by_range.items():
+        lines.append(f"| {src} | {d:g} m | {int(t0[0])} | {1.0 - t0[1:].sum() / max(t0[0], 1.0):.3f} | {int(t0[1])} | "
+                     f"{int(t0[2])} | {int(t0[3])} | {int(t1[0])} | {1.0 - t1[1:].sum() / max(t1[0], 1.0):.3f} |")
     lines += [
         "",
         "With the opt-in duplicate merging (`ManagementPolicy(merge_distance=0.3)`, not chosen: it",

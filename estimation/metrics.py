@@ -229,8 +229,21 @@ class ClearMotAccumulator:
         truth_xy: ArrayLike,
         hyp_ids: Sequence[Hashable],
         hyp_xy: ArrayLike,
+        dont_care_xy: ArrayLike | None = None,
+        hyp_dont_care: ArrayLike | None = None,
     ) -> None:
-        """Add one frame.
+        r"""Add one frame.
+
+        Don't-cares follow the MOT benchmarks' ignore regions: a hypothesis is first
+        matched to the true objects by the rules above; one left unmatched is dropped
+        (neither a match nor a false positive) when it lies within ``threshold`` of a
+        don't-care object or ``hyp_dont_care`` marks it. Don't-care objects are never
+        misses. With :math:`U` the unmatched hypotheses and :math:`o_k` the don't-care
+        objects, the frame's false positives are
+
+        .. math::
+            \text{FP}_t = \bigl|\{h \in U : \min_k \lVert h - o_k \rVert > \tau
+            \ \text{and not}\ \text{dc}(h)\}\bigr|.
 
         Parameters
         ----------
@@ -240,6 +253,12 @@ class ClearMotAccumulator:
         hyp_ids : sequence, length n
             Track identities reported.
         hyp_xy : array_like, shape (n, d)
+        dont_care_xy : array_like, shape (k, d), optional
+            Objects that are neither required nor penalised (e.g. hidden now, or
+            outside the evaluated region).
+        hyp_dont_care : array_like of bool, shape (n,), optional
+            Hypotheses that may match a true object but are never false positives
+            (e.g. outside the evaluated region).
         """
         t = _points(truth_xy, "truth_xy")
         h = _points(hyp_xy, "hyp_xy")
@@ -247,11 +266,12 @@ class ClearMotAccumulator:
             raise ShapeError(f"truth_ids: expected {len(t)} ids, got {len(truth_ids)}")
         if len(hyp_ids) != len(h):
             raise ShapeError(f"hyp_ids: expected {len(h)} ids, got {len(hyp_ids)}")
+        exempt = self._exempt(h, dont_care_xy, hyp_dont_care)
         self._frames += 1
         self._objects += len(t)
         if len(t) == 0 or len(h) == 0:
             self._misses += len(t)
-            self._fp += len(h)
+            self._fp += int((~exempt).sum())
             return
         d = cdist(t, h)
         gate = d <= self.threshold
@@ -279,7 +299,30 @@ class ClearMotAccumulator:
                 t_used[i] = h_used[j] = True
                 self._match(d[i, j])
         self._misses += int((~t_used).sum())
-        self._fp += int((~h_used).sum())
+        self._fp += int((~h_used & ~exempt).sum())
+
+    def _exempt(
+        self, h: NDArray[np.float64], dont_care_xy: ArrayLike | None, hyp_dont_care: ArrayLike | None
+    ) -> NDArray[np.bool_]:
+        """Hypotheses (n,) that are not false positives when left unmatched."""
+        exempt = np.zeros(len(h), dtype=bool)
+        if hyp_dont_care is not None:
+            mask = np.asarray(hyp_dont_care)
+            if mask.dtype != np.bool_ or mask.shape != (len(h),):
+                raise ShapeError(
+                    f"hyp_dont_care: expected a boolean array of shape ({len(h)},), "
+                    f"got {mask.dtype} of shape {mask.shape}"
+                )
+            exempt |= mask
+        if dont_care_xy is not None:
+            o = _points(dont_care_xy, "dont_care_xy")
+            if len(o) and len(h):
+                if o.shape[1] != h.shape[1]:
+                    raise ShapeError(
+                        f"dont_care_xy: expected points of dimension {h.shape[1]} like hyp_xy, got {o.shape[1]}"
+                    )
+                exempt |= cdist(h, o).min(axis=1) <= self.threshold
+        return exempt
 
     def _match(self, dist: float) -> None:
         self._matches += 1

@@ -136,6 +136,46 @@ def test_clear_mot_keeps_correspondence_over_closer_hypothesis() -> None:
     assert (r.n_switches, r.n_false_positives, r.n_matches) == (0, 1, 2)
 
 
+def test_clear_mot_dont_cares_hand_worked() -> None:
+    # One frame, threshold 0.75 m. Truth a at (0, 0); a don't-care chair at (5, 0).
+    # Hyps: 1 at (0.1, 0) -> matches a; 2 at (5.2, 0) -> unmatched, 0.2 m from the
+    # don't-care: dropped; 3 at (9, 0) -> unmatched, marked don't-care: dropped;
+    # 4 at (3, 0) -> unmatched, 2 m from the don't-care: a false positive.
+    # Objects 1, misses 0, FP 1: MOTA = 1 - 1 / 1 = 0.
+    acc = ClearMotAccumulator(0.75)
+    acc.update(["a"], [[0, 0]], [1, 2, 3, 4], [[0.1, 0], [5.2, 0], [9, 0], [3, 0]],
+               dont_care_xy=[[5, 0]], hyp_dont_care=np.array([False, False, True, False]))
+    r = acc.result()
+    assert (r.n_matches, r.n_misses, r.n_false_positives, r.n_objects) == (1, 0, 1, 1)
+    assert r.mota == pytest.approx(0.0)
+
+
+def test_clear_mot_true_object_wins_over_a_dont_care() -> None:
+    # Hyp 1 at (0.1, 0) lies within 0.75 m of both truth a (0, 0) and a don't-care at
+    # (0.2, 0): it is matched to a first, so a is no miss. Frame 2 has no truth, only
+    # the don't-care: hyp 1 (0.1 m from it) is neither a match nor an FP.
+    acc = ClearMotAccumulator()
+    acc.update(["a"], [[0, 0]], [1], [[0.1, 0]], dont_care_xy=[[0.2, 0]])
+    acc.update([], np.zeros((0, 2)), [1], [[0.1, 0]], dont_care_xy=[[0.2, 0]])
+    r = acc.result()
+    assert (r.n_matches, r.n_misses, r.n_false_positives, r.n_objects, r.n_frames) == (1, 0, 0, 1, 2)
+    assert r.mota == pytest.approx(1.0)
+
+
+def test_clear_mot_dont_care_inputs_are_checked() -> None:
+    acc = ClearMotAccumulator()
+    with pytest.raises(ShapeError, match="hyp_dont_care"):
+        acc.update([], np.zeros((0, 2)), [1], [[0, 0]], hyp_dont_care=[1])
+    with pytest.raises(ShapeError, match="hyp_dont_care"):
+        acc.update([], np.zeros((0, 2)), [1], [[0, 0]], hyp_dont_care=np.array([True, False]))
+    with pytest.raises(NonFiniteError, match="dont_care_xy"):
+        acc.update([], np.zeros((0, 2)), [1], [[0, 0]], dont_care_xy=[[np.nan, 0]])
+    with pytest.raises(ShapeError, match="dont_care_xy"):
+        acc.update([], np.zeros((0, 2)), [1], [[0, 0]], dont_care_xy=[[0, 0, 0]])
+    # A rejected frame leaves the counts untouched.
+    assert acc.result().n_frames == 0
+
+
 @settings(max_examples=20, deadline=None)
 @given(st.integers(0, 10_000))
 def test_clear_mot_matches_motmetrics(seed: int) -> None:
