@@ -28,9 +28,10 @@ from functools import partial
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from perception.classifiers.base import ClassifierBase
+from perception.classifiers.ensemble import MeanEnsembleDetector
 from perception.classifiers.evaluation import fit_evaluate, tpr_at_precision
 from perception.classifiers.forest import RandomForestDetector
 from perception.classifiers.mlp import MLPDetector, OrientationMLP
@@ -48,36 +49,9 @@ from perception.pipeline import MODELS_DIR
 Maker = Callable[[], ClassifierBase]
 
 
-class MeanEnsemble(ClassifierBase):
-    r"""Weighted mean of the class probabilities of several models: :math:`P = \sum_k w_k P_k / \sum_k w_k`.
-
-    For the sweep only (no saved form): every member must see the same classes.
-    """
-
-    def __init__(self, makers: Sequence[Maker] = (), weights: Sequence[float] | None = None) -> None:
-        self.makers = makers
-        self.weights = weights
-
-    def fit(self, X: Any, y: ArrayLike) -> MeanEnsemble:
-        """Fit every member on ``X`` (N, F), ``y`` (N,)."""
-        self.models_ = [m().fit(X, y) for m in self.makers]
-        self.classes_ = self.models_[0].classes_
-        self.n_features_in_ = self.models_[0].n_features_in_
-        return self
-
-    def predict_proba(self, X: Any) -> NDArray[np.float64]:
-        """Weighted mean probabilities, shape (N, C)."""
-        w = np.asarray(self.weights if self.weights is not None else [1.0] * len(self.models_), dtype=float)
-        return np.asarray(sum(wi * m.predict_proba(X) for wi, m in zip(w, self.models_, strict=True)) / w.sum())
-
-    def get_state(self) -> tuple[dict[str, Any], dict[str, NDArray[Any]]]:
-        """Not saveable: the sweep only scores it."""
-        raise NotImplementedError("MeanEnsemble is a sweep-only model")
-
-    @classmethod
-    def from_state(cls, params: dict[str, Any], arrays: dict[str, NDArray[Any]]) -> MeanEnsemble:
-        """Not saveable."""
-        raise NotImplementedError("MeanEnsemble is a sweep-only model")
+def _mean(makers: Sequence[Maker], weights: Sequence[float] | None = None) -> Maker:
+    """A fresh :class:`MeanEnsembleDetector` of fresh members (weights: equal when None)."""
+    return lambda: MeanEnsembleDetector(tuple(m() for m in makers), weights)
 
 
 def _rf(**kw: Any) -> Maker:
@@ -102,7 +76,7 @@ DETECTION: dict[str, Maker] = {
     "max_features 0.1": _rf(max_features=0.1),
     "max_features log2": _rf(max_features="log2"),
     "MLP (200), 100 epochs": _mlp_det,
-    "forest + MLP (200), mean": partial(MeanEnsemble, (_rf(), _mlp_det)),
+    "forest + MLP (200), mean": _mean((_rf(), _mlp_det)),
 }
 
 
@@ -124,7 +98,7 @@ ORIENTATION: dict[str, tuple[Callable[[], FeatureExtractor], Maker]] = {
     "L2 3": (default_orientation_extractor, _mlp(alpha=3.0)),
     "400 hidden units": (default_orientation_extractor, _mlp(hidden_layer_sizes=(400,))),
     "mean of 5 seeds": (default_orientation_extractor,
-                        partial(MeanEnsemble, tuple(_mlp(random_state=s) for s in range(5)))),
+                        _mean(tuple(_mlp(random_state=s) for s in range(5)))),
     "20x20 raster": (_raster(20, 1.0), _mlp()),
     "24x24 raster": (_raster(24, 1.0), _mlp()),
     "ours, MLP seed 1": (default_orientation_extractor, _mlp(random_state=1)),
@@ -136,8 +110,8 @@ ORIENTATION: dict[str, tuple[Callable[[], FeatureExtractor], Maker]] = {
     "forest 500 trees": (default_orientation_extractor, _rf(n_estimators=500, max_depth=None, min_samples_leaf=1)),
     "forest 300 + mean of 5 MLP seeds (5:1:1:1:1:1)": (
         default_orientation_extractor,
-        partial(MeanEnsemble, (_rf(n_estimators=300, max_depth=None, min_samples_leaf=1),
-                               *(_mlp(random_state=s) for s in range(5))), (5, 1, 1, 1, 1, 1))),
+        _mean((_rf(n_estimators=300, max_depth=None, min_samples_leaf=1),
+               *(_mlp(random_state=s) for s in range(5))), (5, 1, 1, 1, 1, 1))),
 }
 
 

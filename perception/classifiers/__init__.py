@@ -3,7 +3,8 @@
 Detection: :class:`RandomForestDetector` (300 trees, no depth limit, with the
 exact vectorised :class:`FlatForest` evaluator), :class:`AdaBoostDetector`
 (300 stumps), :class:`MLPDetector` (500, 50 ReLU), :class:`CNNDetector`
-(36 and 24 3x3 filters). Orientation: :class:`OrientationMLP` (200 ReLU, L2).
+(36 and 24 3x3 filters), and :class:`MeanEnsembleDetector` (weighted mean of member
+probabilities; the shipped wheelchair detector is forest + MLP). Orientation: :class:`OrientationMLP` (200 ReLU, L2).
 :class:`ClusterClassifier` bundles features, model and calibrator and saves
 them without pickle.
 """
@@ -15,6 +16,7 @@ from perception.classifiers.calibration import (
     reliability_curve,
 )
 from perception.classifiers.cnn import CNNDetector
+from perception.classifiers.ensemble import MeanEnsembleDetector
 from perception.classifiers.evaluation import Evaluation, confusion, fit_evaluate
 from perception.classifiers.forest import FlatForest, RandomForestDetector
 from perception.classifiers.mlp import MLPDetector, OrientationMLP
@@ -30,6 +32,7 @@ __all__ = [
     "FlatForest",
     "MLPDetector",
     "MODEL_KINDS",
+    "MeanEnsembleDetector",
     "OrientationMLP",
     "RandomForestDetector",
     "confusion",

@@ -26,6 +26,7 @@ from perception.classifiers.base import ClassifierBase
 from perception.classifiers.boosting import AdaBoostDetector
 from perception.classifiers.calibration import Calibrator
 from perception.classifiers.cnn import CNNDetector
+from perception.classifiers.ensemble import MeanEnsembleDetector
 from perception.classifiers.forest import RandomForestDetector
 from perception.classifiers.mlp import MLPDetector, OrientationMLP
 from perception.features import FeatureExtractor, _Pack
@@ -35,10 +36,11 @@ __all__ = ["FORMAT_VERSION", "MODEL_KINDS", "ClusterClassifier"]
 #: Version of the saved-model format; files of another version are refused.
 FORMAT_VERSION = 1
 
-#: Model kinds a file may name, and the class that rebuilds each.
+#: Model kinds a file (or a member of a ``mean_ensemble``) may name, and the class that rebuilds each.
 MODEL_KINDS: dict[str, type[ClassifierBase]] = {
     c.kind: c
-    for c in (RandomForestDetector, AdaBoostDetector, MLPDetector, OrientationMLP, CNNDetector)
+    for c in (RandomForestDetector, AdaBoostDetector, MLPDetector, OrientationMLP, CNNDetector,
+              MeanEnsembleDetector)
 }
 
 

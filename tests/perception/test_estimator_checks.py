@@ -6,13 +6,21 @@ from typing import Any
 
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
-from perception.classifiers import AdaBoostDetector, MLPDetector, OrientationMLP, RandomForestDetector
+from perception.classifiers import (
+    AdaBoostDetector,
+    MeanEnsembleDetector,
+    MLPDetector,
+    OrientationMLP,
+    RandomForestDetector,
+)
 
 ESTIMATORS = [
     RandomForestDetector(10, random_state=0, n_jobs=1),
     AdaBoostDetector(20, random_state=0),
     MLPDetector((16,), max_iter=200, random_state=0),
     OrientationMLP((16,), max_iter=200, random_state=0),
+    MeanEnsembleDetector((RandomForestDetector(10, random_state=0, n_jobs=1),
+                          MLPDetector((16,), max_iter=200, random_state=0))),
 ]
 
 
