@@ -1137,13 +1137,17 @@ def part_corridor(write: bool, seed: int = 0) -> list[str]:
                      f"{r.n_false_positives} | {r.n_switches} | {ms:.2f} |")
     lines += [
         "",
-        f"The same scenario with simulator seeds {', '.join(map(str, other_seeds))} (summed; same settings):",
+        f"The same scenario with simulator seeds {', '.join(map(str, other_seeds))} (summed; same settings), and",
+        f"all three reported seeds pooled (seed {seed} as in the first row of its source):",
         "",
-        "| detections | chair-scans | MOTA | misses | FP | ID switches |",
-        "|---|---|---|---|---|---|",
+        "| detections | seeds | chair-scans | MOTA | misses | FP | ID switches |",
+        "|---|---|---|---|---|---|---|",
     ]
-    lines += [f"| {src} | {int(t[0])} | {1.0 - t[1:].sum() / max(t[0], 1.0):.3f} | {int(t[1])} | {int(t[2])} | "
-              f"{int(t[3])} |" for src, t in others.items()]
+    for src, t in others.items():
+        pooled = t + counts(results[src, REPORT_COAST][0])
+        for name, c in ((", ".join(map(str, other_seeds)), t), (f"{seed}-{other_seeds[-1]} pooled", pooled)):
+            lines.append(f"| {src} | {name} | {int(c[0])} | {1.0 - c[1:].sum() / max(c[0], 1.0):.3f} | {int(c[1])} | "
+                         f"{int(c[2])} | {int(c[3])} |")
     lines += [
         "",
         "The same runs scored within a disc around the scanner (the paper's chairs were within 4 m):",
