@@ -29,7 +29,6 @@ with clutter density :math:`\lambda` (per square metre); the marginals are
 
 from __future__ import annotations
 
-from collections import Counter
 from dataclasses import dataclass
 from typing import Literal
 
@@ -185,35 +184,51 @@ def gnn_listed(rows: list[int], cols: list[int], cost: list[float], index: list[
     index : list of int
         A label for each pair (e.g. its index in a :class:`GatedPairs`).
     """
-    per_row, per_col = Counter(rows), Counter(cols)
-    out: list[int] = []
-    rest: list[int] = []
-    for k, (r, c) in enumerate(zip(rows, cols, strict=True)):
-        if per_row[r] == 1 and per_col[c] == 1:
-            out.append(index[k])
-        else:
-            rest.append(k)
-    if rest:
-        r_u = sorted({rows[k] for k in rest})
-        c_u = sorted({cols[k] for k in rest})
-        if len(r_u) == 1 or len(c_u) == 1:
-            # One track with several detections, or one detection in several gates: the
-            # assignment takes the cheapest pair, ties to the lowest detection (track)
-            # index as the solver's scan order does.
-            by = cols if len(r_u) == 1 else rows
-            out.append(index[min(rest, key=lambda k: (cost[k], by[k]))])
-            return out
-        r_at = {r: i for i, r in enumerate(r_u)}
-        c_at = {c: j for j, c in enumerate(c_u)}
-        big = 2.0 * (max(abs(cost[k]) for k in rest) + 1.0) * min(len(r_u), len(c_u)) + 1.0
-        dense = [[big] * len(c_u) for _ in r_u]
-        label = [[-1] * len(c_u) for _ in r_u]
-        for k in rest:
-            i, j = r_at[rows[k]], c_at[cols[k]]
-            dense[i][j] = cost[k]
-            label[i][j] = index[k]
-        ri, ci = linear_sum_assignment(np.array(dense))
-        out += [label[i][j] for i, j in zip(ri.tolist(), ci.tolist(), strict=True) if label[i][j] >= 0]
+    return [q[3] for q in _gnn_quads(list(zip(rows, cols, cost, index, strict=True)))]
+
+
+_Pair = tuple[int, int, float, int]
+"""A gated pair as (track, detection, cost, label)."""
+
+
+def _gnn_quads(pairs: list[_Pair]) -> list[_Pair]:
+    """:func:`gnn_listed` on pairs given as (track, detection, cost, label) tuples: the pairs
+    it takes (singles in their order, then the solved ones)."""
+    if len(pairs) < 2:
+        return list(pairs)
+    # dict counts: collections.Counter costs more than the loop for a handful of pairs
+    per_row: dict[int, int] = {}
+    per_col: dict[int, int] = {}
+    for r, c, _, _ in pairs:
+        per_row[r] = per_row.get(r, 0) + 1
+        per_col[c] = per_col.get(c, 0) + 1
+    out = [q for q in pairs if per_row[q[0]] == 1 and per_col[q[1]] == 1]
+    if len(out) == len(pairs):
+        return out
+    rest = [q for q in pairs if per_row[q[0]] > 1 or per_col[q[1]] > 1]
+    r_u = sorted({q[0] for q in rest})
+    c_u = sorted({q[1] for q in rest})
+    if len(r_u) == 1 or len(c_u) == 1:
+        # One track with several detections, or one detection in several gates: the
+        # assignment takes the cheapest pair, ties to the lowest detection (track)
+        # index as the solver's scan order does.
+        by = 1 if len(r_u) == 1 else 0
+        out.append(min(rest, key=lambda q: (q[2], q[by])))
+        return out
+    r_at = {r: i for i, r in enumerate(r_u)}
+    c_at = {c: j for j, c in enumerate(c_u)}
+    big = 2.0 * (max(abs(q[2]) for q in rest) + 1.0) * min(len(r_u), len(c_u)) + 1.0
+    dense = [[big] * len(c_u) for _ in r_u]
+    label: list[list[_Pair | None]] = [[None] * len(c_u) for _ in r_u]
+    for q in rest:
+        i, j = r_at[q[0]], c_at[q[1]]
+        dense[i][j] = q[2]
+        label[i][j] = q
+    ri, ci = linear_sum_assignment(np.array(dense))
+    for i, j in zip(ri.tolist(), ci.tolist(), strict=True):
+        q = label[i][j]
+        if q is not None:
+            out.append(q)
     return out
 
 

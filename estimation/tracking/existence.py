@@ -109,20 +109,25 @@ class ExistenceModel:
         p_yes: Array,
         detected: NDArray[np.bool_],
         class_probability: Array,
-        missed: NDArray[np.bool_],
+        missed: NDArray[np.bool_] | None,
     ) -> Array:
         r"""Update "yes" probabilities (N,): :math:`p' = L_y p / (L_y p + L_n (1-p))`.
 
         ``detected`` (N,) rows use their ``class_probability``; ``missed`` rows the
-        miss likelihood; the closed form of a two-state Bayes update.
+        miss likelihood; the closed form of a two-state Bayes update. ``missed=None``
+        means every row not detected is missed (every track in view).
         """
         if p_yes.size == 0:
             return p_yes
         # The rows of :meth:`likelihoods` without building the (N, 2) array (and
         # np.clip's Python wrapper costs more than the two ufuncs at tracker sizes).
         c = np.minimum(np.maximum(class_probability, self.clip), 1.0 - self.clip)
-        l_yes = np.where(missed, 1.0 - self.detection_probability, np.where(detected, c, 1.0))
-        l_no = np.where(missed, 1.0 - self.repeat_probability, np.where(detected, 1.0 - c, 1.0))
+        if missed is None:
+            l_yes = np.where(detected, c, 1.0 - self.detection_probability)
+            l_no = np.where(detected, 1.0 - c, 1.0 - self.repeat_probability)
+        else:
+            l_yes = np.where(missed, 1.0 - self.detection_probability, np.where(detected, c, 1.0))
+            l_no = np.where(missed, 1.0 - self.repeat_probability, np.where(detected, 1.0 - c, 1.0))
         num = l_yes * p_yes
         return num / (num + l_no * (1.0 - p_yes))
 

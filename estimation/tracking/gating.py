@@ -79,6 +79,23 @@ class GatedPairs:
     def __len__(self) -> int:
         return int(self.rows.size)
 
+    @classmethod
+    def _make(
+        cls,
+        rows: NDArray[np.int64],
+        cols: NDArray[np.int64],
+        d2: NDArray[np.float64],
+        log_det_s: NDArray[np.float64],
+        n_tracks: int,
+        n_detections: int,
+    ) -> GatedPairs:
+        """The instance ``__init__`` would build, without its per-field ``object.__setattr__``
+        (the gate runs every scan, and the frozen init costs as much as a small array op)."""
+        obj = cls.__new__(cls)
+        obj.__dict__.update(rows=rows, cols=cols, d2=d2, log_det_s=log_det_s, n_tracks=n_tracks,
+                            n_detections=n_detections)
+        return obj
+
 
 def mahalanobis2_dense(
     z_pred: NDArray[np.float64], s_inv: NDArray[np.float64], z: NDArray[np.float64]
@@ -237,7 +254,7 @@ def gate_2d_packed(
     log_det = np.log(det)
     if n == 0 or m == 0:
         empty_i = np.zeros(0, dtype=np.int64)
-        return GatedPairs(empty_i, empty_i, np.zeros(0), log_det, n, m)
+        return GatedPairs._make(empty_i, empty_i, np.zeros(0), log_det, n, m)
     if method == "dense" or (method is None and n * m <= _ALL_PAIRS_LIMIT):
         rows = np.arange(n, dtype=np.int64).repeat(m)
         cols = np.arange(n * m, dtype=np.int64) % m
@@ -252,9 +269,9 @@ def gate_2d_packed(
     g = s.take(rows, axis=0)
     d2 = (g[:, 2] * nx * nx - 2.0 * g[:, 1] * nx * ny + g[:, 0] * ny * ny) / g[:, 3]
     keep = d2 <= threshold
-    rows, cols, d2 = rows.compress(keep), cols.compress(keep), d2.compress(keep)
+    rows, cols, d2 = rows[keep], cols[keep], d2[keep]  # 1-D: a mask index beats compress
     if not ordered:
-        return GatedPairs(rows, cols, d2, log_det, n, m)
+        return GatedPairs._make(rows, cols, d2, log_det, n, m)
     return _canonical(rows, cols, d2, log_det, n, m)
 
 
@@ -303,8 +320,9 @@ def _strip_pairs(
     if total > _SWEEP_MAX_PAIRS:
         return None
     rows = np.arange(centres.shape[0], dtype=np.int64).repeat(counts)
-    # pair k of track i is detection order[lo_i + k - first_i], first_i = ends_i - counts_i
-    pos = np.arange(total, dtype=np.int64) - (ends - counts - lo).repeat(counts)
+    # pair k of track i is detection order[lo_i + k - first_i], first_i = ends_i - counts_i,
+    # and first_i - lo_i = ends_i - hi_i
+    pos = np.arange(total, dtype=np.int64) - (ends - hi).repeat(counts)
     return rows, order[pos].astype(np.int64, copy=False)
 
 

@@ -95,6 +95,7 @@ _PACKED_ADJUGATE = np.array([2, 1, 1, 0])
 _GAIN_P = np.array([4 * i + k for k in range(2) for i in range(4) for _ in range(2)])
 _GAIN_S = np.array([2 * k + j for k in range(2) for _ in range(4) for j in range(2)])
 """Factors :math:`P_{ik}` and :math:`S^{-1}_{kj}` of :math:`K_{ij}` for k = 0, then k = 1."""
+_GAIN_SIGNS = _ADJUGATE_SIGNS[_GAIN_S]
 _INNOVATION = np.array([0, 1] * 4)
 _UPPER_K = np.array([2 * i + k for k in range(2) for i, _ in _UPPER])
 _UPPER_P = np.array([4 * j + k for k in range(2) for _, j in _UPPER])
@@ -161,8 +162,9 @@ class Kinematics(ABC):
         self.append(mean, cov)
 
     @abstractmethod
-    def keep(self, mask: NDArray[np.bool_]) -> None:
-        """Keep the tracks where ``mask`` (N,) is True, in their order."""
+    def keep(self, mask: NDArray[np.bool_], count: int | None = None) -> None:
+        """Keep the tracks where ``mask`` (N,) is True, in their order (``count``: how many
+        are True, if the caller knows)."""
 
     @abstractmethod
     def predict(self, dt: float) -> None:
@@ -188,6 +190,22 @@ class Kinematics(ABC):
         rows :math:`(s_{00}, s_{01}, s_{11}, |S|)` the gate used, if at hand (a
         single-model class then does not recompute them).
         """
+
+    def update_masked(
+        self,
+        hit: NDArray[np.bool_],
+        z: Array,
+        r: Array,
+        common_r: Array | None = None,
+        innovation: Array | None = None,
+    ) -> None:
+        """:meth:`update` of the tracks where ``hit`` (N,) is True, given a measurement row
+        for every track: ``z`` (N, 2) and ``r`` (N, 2, 2), or the shared ``common_r`` (2, 2),
+        read only where ``hit``; ``innovation`` (N, 4) as in :meth:`update`."""
+        tracks = hit.nonzero()[0]
+        if tracks.size:
+            rows = r if common_r is not None and r.ndim == 2 else r.take(tracks, axis=0)
+            self.update(tracks, z.take(tracks, axis=0), rows, common_r, innovation)
 
     @abstractmethod
     def update_jpda(
@@ -290,9 +308,9 @@ class SingleModelKinematics(Kinematics):
         self._P[rows] = self._birth_cov[1]
         self._P[rows, :2, :2] = r
 
-    def keep(self, mask: NDArray[np.bool_]) -> None:
+    def keep(self, mask: NDArray[np.bool_], count: int | None = None) -> None:
         n = self._n
-        k = int(np.count_nonzero(mask))
+        k = int(np.count_nonzero(mask)) if count is None else count
         self._x[:k] = self._x[:n].compress(mask, axis=0)
         self._P[:k] = self._P[:n].compress(mask, axis=0)
         self._n = k
@@ -308,7 +326,8 @@ class SingleModelKinematics(Kinematics):
             if len(self._steps) >= _MAX_CACHED_STEPS:
                 self._steps.clear()
             F, Q = _fq_from(self.models[0], check_dt(dt))
-            kron = np.kron(F, F)  # row (4i + j), column (4k + l): F_ik F_jl
+            # np.kron(F, F) (row 4i + j, column 4k + l: F_ik F_jl) without its Python overhead
+            kron = (F[:, None, :, None] * F[None, :, None, :]).reshape(16, 16)
             M = 0.5 * (kron + kron[_TRANSPOSED])
             step = (np.ascontiguousarray(F.T), np.ascontiguousarray(M.T), 0.5 * (Q + Q.T).ravel())
             self._steps[dt] = step
@@ -394,6 +413,52 @@ class SingleModelKinematics(Kinematics):
         self._x[tracks] = x
         self._P[tracks] = P.reshape(-1, 4, 4)
 
+    def update_masked(
+        self,
+        hit: NDArray[np.bool_],
+        z: Array,
+        r: Array,
+        common_r: Array | None = None,
+        innovation: Array | None = None,
+    ) -> None:
+        r""":meth:`update` computed in place on every track's row, with the gain of the tracks
+        without a detection zero: :math:`S^{-1}` is scaled by :math:`h_i / |S_i|`,
+        :math:`h_i \in \{0, 1\}`, so those rows get :math:`x + 0` and :math:`P - 0`, and the
+        others the same floats as :meth:`update`. This skips gathering the updated rows
+        and scattering them back, which cost more than the arithmetic on the extra rows
+        (a fancy-index assignment of (A, 4, 4) rows takes several microseconds).
+        ``z`` (N, 2) and ``r`` (N, 2, 2) must be finite in every row (e.g. any detection's).
+        """
+        n = self._n
+        if n == 0 or not np.count_nonzero(hit):
+            return
+        x = self._x[:n]
+        P = self._P[:n].reshape(n, 16)
+        if innovation is not None and common_r is not None:
+            # the gate's rows: it built them from these covariances and checked |S| > 0
+            S = innovation  # [S00, S01, S11, |S|]
+            det = S[:, 3]
+            gain_s = _PACKED_ADJUGATE[_GAIN_S]
+        else:
+            R = r if common_r is None else common_r
+            S = P.take(_S_ENTRIES, axis=1)  # [S00, S01, S10, S11] - R
+            S += R.reshape(-1, 4)
+            ad = S * S.take(_REVERSED, axis=1)  # [S00 S11, S01 S10, ...]
+            det = ad[:, 0] - ad[:, 1]
+            if not (np.minimum.reduce(det) > 0.0 and np.minimum.reduce(S[:, 0]) > 0.0):  # also catches NaN
+                raise ValidationError("S: expected positive-definite matrices")
+            gain_s = _ADJUGATE[_GAIN_S]
+        # S^-1 gathered straight into the gain's factor layout: the same products
+        # (entry * sign) * (1 / |S|) as update()'s, and True / |S| is its 1.0 / |S|
+        s_inv = S.take(gain_s, axis=1) * _GAIN_SIGNS
+        s_inv *= np.divide(hit, det)[:, None]
+        g = P.take(_GAIN_P, axis=1) * s_inv
+        K = g[:, :8] + g[:, 8:]
+        kn = K * (z - x[:, :2]).take(_INNOVATION, axis=1)
+        x += kn[:, 0::2] + kn[:, 1::2]
+        g = K.take(_UPPER_K, axis=1) * P.take(_UPPER_P, axis=1)
+        P -= (g[:, :10] + g[:, 10:]).take(_FROM_UPPER, axis=1)
+
     def update_jpda(
         self, pairs: GatedPairs, beta: Array, beta0: Array, z: Array, r: Array,
         mode_weights: tuple[float, float, Array] | None = None,
@@ -462,7 +527,7 @@ class IMMKinematics(Kinematics):
         self._state = self._state.concatenate(new)
         self._combined = None
 
-    def keep(self, mask: NDArray[np.bool_]) -> None:
+    def keep(self, mask: NDArray[np.bool_], count: int | None = None) -> None:
         self._state = self._state.take(mask)
         self._combined = None
 

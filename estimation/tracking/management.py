@@ -180,7 +180,8 @@ class ManagementPolicy:
         ok = hits >= self.confirm_m
         if self.confirm_score is not None and score is not None and existence is not None:
             ok |= (score >= self.confirm_score) & (existence >= self.confirm_min_existence)
-        return ok, hits + np.maximum(self.confirm_n - age, 0) < self.confirm_m
+        # hits + max(N - age, 0) < M, in integers: one operation fewer
+        return ok, hits - np.minimum(age, self.confirm_n) < self.confirm_m - self.confirm_n
 
 
 def sprt_threshold(false_confirm: float, missed_target: float) -> float:

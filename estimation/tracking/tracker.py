@@ -37,7 +37,7 @@ from estimation.errors import TimeOrderError, ValidationError
 from estimation.kalman import ConstantVelocity
 from estimation.kalman.models import MotionModel, NearlyStationary
 from estimation.orientation import scheme as scheme_by_name
-from estimation.tracking.association import gnn, gnn_listed, jpda
+from estimation.tracking.association import _gnn_quads, gnn, jpda
 from estimation.tracking.detection import Detection
 from estimation.tracking.existence import ExistenceModel
 from estimation.tracking.gating import GatedPairs, chi2_threshold, gate_2d_packed
@@ -244,7 +244,7 @@ class _Tracks:
         self._i[:k] = self._i[:n].compress(mask, axis=0)
         if self.heading is not None:
             self.heading = self.heading[mask]
-        self.kin.keep(mask)
+        self.kin.keep(mask, k)
         self.n = k
         self._views()
 
@@ -263,12 +263,12 @@ class _Tracks:
         self.n = n + k
         self._views()
 
-    def rows(self, sel: NDArray[np.bool_] | None) -> tuple[Array, NDArray[np.int64]]:
-        """Copies of the selected rows (all if ``sel`` is None) of both blocks."""
+    def rows(self, sel: NDArray[np.int64] | None) -> tuple[Array, NDArray[np.int64]]:
+        """Copies of the rows ``sel`` (all if None) of both blocks."""
         n = self.n
         if sel is None:
             return self._f[:n].copy(), self._i[:n].copy()
-        return self._f[:n].compress(sel, axis=0), self._i[:n].compress(sel, axis=0)
+        return self._f.take(sel, axis=0), self._i.take(sel, axis=0)
 
 
 _TENTATIVE, _CONFIRMED = 0, 1
@@ -294,6 +294,10 @@ class _Scan:
     """Mean detection covariance (2, 2), used for every track's gate."""
     r_common: Array | None
     """The covariance (2, 2) when every detection has the same one, else None."""
+    gate_r: Array
+    """``r_mean``'s entries as the gate adds them to its rows: (r00, r01, r11, 0) (4,)."""
+    p_constant: bool = False
+    """True when every ``p`` is known to be the same (the default probabilities); False: unknown."""
 
     def r_rows(self, idx: NDArray[np.int64] | None) -> Array:
         """Covariances of the detections ``idx`` (all if None): (len(idx), 2, 2), or the shared
@@ -359,6 +363,10 @@ class Tracker:
         self._deleted: list[int] = []
         self._checked_r: bytes | None = None
         """Bytes of the last common detection covariance that passed the checks."""
+        self._checked_gate_r = np.zeros(4)
+        """:func:`_gate_entries` of that covariance."""
+        self._class_index = {c.label: k for k, c in enumerate(self.classes)}
+        self._ones_buffer = np.ones(0)
 
     # -- public ------------------------------------------------------------------
 
@@ -449,7 +457,7 @@ class Tracker:
         z = as_array(positions, "positions")
         if z.size == 0:
             z = z.reshape(0, 2)
-        if z.ndim != 2 or z.shape[1] != 2 or not math.isfinite(z.sum()):
+        if z.ndim != 2 or z.shape[1] != 2 or not math.isfinite(np.add.reduce(z, None)):
             z = as_finite_array(z, "positions", (None, 2))  # raises (unless the sum overflowed)
         m = z.shape[0]
         r = as_array(covariance, "covariance")
@@ -461,26 +469,26 @@ class Tracker:
             # A detector reports one covariance scan after scan: check it once.
             check_symmetric_psd(as_finite_array(r, "covariance"), "covariance")
             self._checked_r = r.tobytes()
+            self._checked_gate_r = _gate_entries(r)
         if class_probability is None:
-            p = np.ones(m)
+            p = self._ones(m)
         else:
             p = as_finite_array(class_probability, "class_probability", (m,))
             if np.any((p < 0) | (p > 1)):
                 raise ValidationError("class_probability: expected values in [0, 1]")
-        lab = self.classes[0].label if label is None else label
+        k = 0 if label is None else self._class_index.get(label)
         groups: list[_Scan | None] = [None] * len(self.classes)
-        hit = [k for k, c in enumerate(self.classes) if c.label == lab]
-        if not hit:
+        if k is None:
             self.n_ignored += m
         elif m:
-            c = self.classes[hit[0]]
+            c = self.classes[k]
+            r_checked = r  # the checked covariance, unless world_from_sensor rotates it
             if frame == "sensor":
                 if any(pose.tolist()):  # at the origin the sensor frame is the world frame
                     z, r = world_from_sensor(z, r, pose)
             elif frame != "world":
                 raise ValidationError(f"frame: expected 'sensor' or 'world', got {frame!r}")
             # The scan's arrays live for this step only, so the caller's arrays need no copy.
-            r_common = r if common else None
             orient, has = None, np.zeros(m, dtype=bool)
             if c.heading is not None:
                 n_cls = c.heading.scheme.n_classes
@@ -489,10 +497,23 @@ class Tracker:
                 else:
                     orient = as_finite_array(orientation_probs, "orientation_probs", (m, n_cls))
                     has[:] = True
-            groups[hit[0]] = _Scan(
-                z, None if common else r, p, orient, has, r if common else r.mean(axis=0), r_common
-            )
+            if common:
+                gate_r = self._checked_gate_r if r is r_checked else _gate_entries(r)
+                groups[k] = _Scan(z, None, p, orient, has, r, r, gate_r, class_probability is None)
+            else:
+                r_mean = r.mean(axis=0)
+                groups[k] = _Scan(z, r, p, orient, has, r_mean, None, _gate_entries(r_mean),
+                                  class_probability is None)
         return self._advance(groups, t, pose)
+
+    def _ones(self, m: int) -> Array:
+        """A read-only array of ``m`` ones (the default class probabilities), a view of a
+        buffer kept across scans: ``np.ones`` costs more than the rest of a small scan's
+        input handling."""
+        if self._ones_buffer.size < m:
+            self._ones_buffer = np.ones(max(m, 2 * self._ones_buffer.size))
+            self._ones_buffer.setflags(write=False)
+        return self._ones_buffer[:m]
 
     def _check_time_pose(self, t: float, sensor_pose: ArrayLike | None) -> tuple[float, Array]:
         if type(t) is not float or not math.isfinite(t):
@@ -590,7 +611,8 @@ class Tracker:
                 orient[i] = d.orientation_probs
                 has[i] = True
         common = bool(np.all(r == r[0]))
-        return _Scan(z, r, p, orient, has, r[0] if common else r.mean(axis=0), r[0] if common else None)
+        r_mean = r[0] if common else r.mean(axis=0)
+        return _Scan(z, r, p, orient, has, r_mean, r[0] if common else None, _gate_entries(r_mean))
 
     def _step_class(self, k: int, c: ObjectClass, scan: _Scan | None, dt: float, t: float) -> None:
         tr = self._tracks[k]
@@ -605,7 +627,8 @@ class Tracker:
         tr.age += 1
         n_det = 0 if scan is None else scan.z.shape[0]
         hit = np.zeros(tr.n, dtype=bool)
-        det_of_track = np.empty(tr.n, dtype=np.int64)  # valid where hit
+        # valid where hit; 0 elsewhere, so that a gather by it needs no mask
+        det_of_track = np.zeros(tr.n, dtype=np.int64)
         det_used = np.zeros(n_det, dtype=bool)
         d2 = np.zeros(tr.n)
         log_det = d2  # all zeros (unused) without detections
@@ -613,9 +636,11 @@ class Tracker:
             pairs, s = self._gate(tr, c, scan)
             if c.association == "gnn":
                 log_det = pairs.log_det_s
-                done, dk = self._assign_gnn(tr, c, scan, pairs, n_det, hit, det_of_track, det_used, d2)
-                # take: a multi-dimensional gather, several times cheaper than z[dk]
-                tr.kin.update(done, scan.z.take(dk, axis=0), scan.r_rows(dk), scan.r_common, s)
+                self._assign_gnn(tr, c, scan, pairs, n_det, hit, det_of_track, det_used, d2)
+                # every track gets a detection's row (take: a gather several times cheaper
+                # than z[...]); only the hit rows are used
+                tr.kin.update_masked(hit, scan.z.take(det_of_track, axis=0), scan.r_rows(det_of_track),
+                                     scan.r_common, s)
             else:
                 log_ratio = _class_log_ratio(c, scan)
                 if log_ratio is None:
@@ -636,17 +661,22 @@ class Tracker:
                 log_det = pairs.log_det_s.copy()
                 det_used[pairs.cols] = True
         in_view = self._in_view(tr)
-        missed = ~hit if in_view is None else ~hit & in_view  # in view and not detected
-        self._update_beliefs(tr, c, scan, hit, det_of_track, missed)
+        not_hit = ~hit
+        missed = not_hit if in_view is None else not_hit & in_view  # in view and not detected
+        self._update_beliefs(tr, c, scan, hit, det_of_track, None if in_view is None else missed)
         gain = score_increment(hit, d2, log_det, c.detection_probability, c.clutter_density)
         if in_view is None:  # every track in view: hit or missed
             tr.score += gain
         else:
             tr.score += np.where(hit | missed, gain, 0.0)
-        tr.history[:] = c.policy.push(tr.history, hit)
+        # ManagementPolicy.push, in place: (history << 1 | hit) & window
+        history = tr.history
+        np.left_shift(history, 1, out=history)
+        np.bitwise_or(history, hit, out=history)
+        np.bitwise_and(history, (1 << c.policy.confirm_n) - 1, out=history)
         tr.hits += hit
         tr.misses += missed
-        tr.misses[hit] = 0
+        tr.misses *= not_hit  # a hit resets the count
         tr.last_seen[hit] = t
         self._manage(tr, c, t)
         if scan is not None:
@@ -665,9 +695,9 @@ class Tracker:
         det_of_track: NDArray[np.int64],
         det_used: NDArray[np.bool_],
         d2: Array,
-    ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    ) -> None:
         """GNN over the gated pairs, written into ``hit``, ``det_of_track`` (N,), ``det_used`` (M,)
-        and ``d2`` (N,); returns the assigned tracks and their detections (A,).
+        and ``d2`` (N,).
 
         Conflicting pairs are weighed by :func:`_association_d2` (the distance with the
         detection's class evidence, when ``c.class_evidence``); ``d2`` records the
@@ -683,7 +713,7 @@ class Tracker:
         """
         rows, cols = pairs.rows, pairs.cols
         if rows.size == 0:
-            return rows, cols
+            return
         per_track, per_det = np.bincount(rows), np.bincount(cols)
         if np.maximum.reduce(per_track) == 1 and np.maximum.reduce(per_det) == 1:
             take = None
@@ -695,15 +725,13 @@ class Tracker:
             cost = _association_d2(pairs, c, scan)
             if multi.size > _LISTED_CONFLICTS:
                 Tracker._assign_gnn_passes(tr, pairs, cost, n_det, hit, det_of_track, det_used, d2)
-                done = hit.nonzero()[0]
-                return done, det_of_track[done]
+                return
             take = np.concatenate([single.nonzero()[0], _two_passes(tr, pairs, cost, multi)])
             rows, cols = rows[take], cols[take]
         hit[rows] = True
         det_of_track[rows] = cols
         det_used[cols] = True
         d2[rows] = pairs.d2 if take is None else pairs.d2[take]
-        return rows, cols
 
     @staticmethod
     def _assign_gnn_passes(
@@ -737,9 +765,10 @@ class Tracker:
         the rows :math:`(s_{00}, s_{01}, s_{11}, |S|)` (N, 4)."""
         mean, cov = tr.kin.combined()
         s = cov.reshape(-1, 16).take(_GATE_ENTRIES, axis=1)
-        r00, r01, _, r11 = scan.r_mean.ravel().tolist()
-        s += (r00, r01, r11, 0.0)
-        s[:, 3] = s[:, 0] * s[:, 2] - s[:, 1] * s[:, 1]
+        s += scan.gate_r
+        det = s[:, 3]
+        np.multiply(s[:, 0], s[:, 2], out=det)
+        det -= s[:, 1] * s[:, 1]
         # GNN's assignment does not depend on the order of the pairs; JPDA's tie-breaks do.
         return gate_2d_packed(mean[:, :2], s, scan.z, c._gate, None, c.association != "gnn"), s
 
@@ -750,11 +779,11 @@ class Tracker:
         scan: _Scan | None,
         hit: NDArray[np.bool_],
         det_of_track: NDArray[np.int64],
-        missed: NDArray[np.bool_],
+        missed: NDArray[np.bool_] | None,
     ) -> None:
-        cls_p = np.zeros(tr.n)
-        if scan is not None:
-            cls_p[hit] = scan.p[det_of_track[hit]]
+        """Existence and heading updates; ``missed`` None: every track without a hit."""
+        # Only the hit rows of cls_p are read, and det_of_track is a valid index everywhere.
+        cls_p = scan.p.take(det_of_track) if scan is not None else np.zeros(tr.n)
         tr.existence[:] = c.existence.update(tr.existence, hit, cls_p, missed)
         if tr.heading is None or c.heading is None:
             return
@@ -806,7 +835,7 @@ class Tracker:
                 dup = pol.duplicates(mean[live, :2], tr.first_seen[live], tr.ids[live])
                 dead[live[dup]] = True
         if np.count_nonzero(dead):
-            self._deleted.extend(tr.ids.compress(dead > still).tolist())  # dead and confirmed
+            self._deleted.extend(tr.ids[dead > still].tolist())  # dead and confirmed
             tr.keep(~dead)
 
     def _birth(self, k: int, c: ObjectClass, scan: _Scan, idx: NDArray[np.int64], t: float) -> None:
@@ -837,22 +866,24 @@ class Tracker:
 
     def _report_class(self, k: int, include_tentative: bool, frame: str) -> TrackReport:
         c, tr = self.classes[k], self._tracks[k]
-        sel = None if include_tentative else tr.status == _CONFIRMED
+        # the confirmed rows (status 1) as indices: four row gathers beat four compresses
+        sel = None if include_tentative else tr.status.nonzero()[0]
         mean, cov = tr.kin.combined()
         if sel is None:
             mean, cov = mean.copy(), cov.copy()
         else:
-            mean, cov = mean.compress(sel, axis=0), cov.compress(sel, axis=0)
+            mean, cov = mean.take(sel, axis=0), cov.take(sel, axis=0)
         f, i = tr.rows(sel)
         n = mean.shape[0]
-        headings = np.full(n, np.nan)
+        headings = np.empty(n)
+        headings.fill(np.nan)  # np.full's Python wrapper costs more
         spreads = headings  # both read-only, so one NaN array serves both when nothing is set
         nones = (None,) * n
         hprobs: tuple[Array | None, ...] = nones
         oclass: tuple[str | None, ...] = nones
         oprobs: tuple[Array | None, ...] = nones
         if tr.heading is not None and c.heading is not None and n:
-            hp = tr.heading.copy() if sel is None else tr.heading[sel]
+            hp = tr.heading.copy() if sel is None else tr.heading.take(sel, axis=0)
             headings, spreads = c.heading.summary(hp)
             bearing = np.arctan2(self._pose[1] - mean[:, 1], self._pose[0] - mean[:, 0])
             cp = c.heading.class_probs(hp, bearing)
@@ -864,7 +895,7 @@ class Tracker:
             headings = np.mod(headings - self._pose[2] + np.pi, 2 * np.pi) - np.pi
         modes = tr.kin.mode_probs()
         mprobs: tuple[Array | None, ...] = (
-            nones if modes is None else tuple(modes if sel is None else modes[sel])
+            nones if modes is None else tuple(modes if sel is None else modes.take(sel, axis=0))
         )
         if include_tentative:
             status = tuple(map(_STATUS.__getitem__, i[:, 1].tolist()))
@@ -882,8 +913,13 @@ class Tracker:
         )
 
 
+def _gate_entries(r: Array) -> Array:
+    """A covariance (2, 2) as the row (r00, r01, r11, 0) the gate adds to its packed rows."""
+    return np.array([r[0, 0], r[0, 1], r[1, 1], 0.0])
+
+
 _LISTED_CONFLICTS = 64
-"""Most conflicting pairs :meth:`Tracker._assign_gnn` resolves on Python lists (:func:`gnn_listed`)."""
+"""Most conflicting pairs :meth:`Tracker._assign_gnn` resolves on Python lists (:func:`_gnn_quads`)."""
 
 
 def _two_passes(
@@ -892,19 +928,17 @@ def _two_passes(
     """The pairs (indices into ``pairs``) that GNN takes among the conflicting ``multi``, by
     ``pair_cost`` (P,): confirmed tracks' pairs first, then tentative tracks' pairs on
     detections left over."""
-    r, c = pairs.rows[multi], pairs.cols[multi]
-    rows, cols, cost, index = r.tolist(), c.tolist(), pair_cost[multi].tolist(), multi.tolist()
-    confirmed = (tr.status[r] == _CONFIRMED).tolist()
-    first = [k for k, yes in enumerate(confirmed) if yes]
-    taken = gnn_listed([rows[k] for k in first], [cols[k] for k in first], [cost[k] for k in first],
-                       [index[k] for k in first]) if first else []
-    col_of = dict(zip(index, cols, strict=True))
-    used = {col_of[p] for p in taken}
-    second = [k for k, yes in enumerate(confirmed) if not yes and cols[k] not in used]
+    r = pairs.rows[multi]
+    quads = list(zip(r.tolist(), pairs.cols[multi].tolist(), pair_cost[multi].tolist(), multi.tolist(),
+                     strict=True))
+    status = tr.status[r].tolist()
+    first = [q for q, s in zip(quads, status, strict=True) if s == _CONFIRMED]
+    taken = _gnn_quads(first)
+    used = {q[1] for q in taken}
+    second = [q for q, s in zip(quads, status, strict=True) if s != _CONFIRMED and q[1] not in used]
     if second:
-        taken += gnn_listed([rows[k] for k in second], [cols[k] for k in second],
-                            [cost[k] for k in second], [index[k] for k in second])
-    return np.array(taken, dtype=np.int64)
+        taken += _gnn_quads(second)
+    return np.array([q[3] for q in taken], dtype=np.int64)
 
 
 def _class_log_ratio(c: ObjectClass, scan: _Scan) -> Array | None:
@@ -919,7 +953,7 @@ def _class_log_ratio(c: ObjectClass, scan: _Scan) -> Array | None:
     information, for GNN (where a constant shift changes no choice) and JPDA alike.
     """
     p = scan.p
-    if not c.class_evidence or p.size == 0 or np.minimum.reduce(p) == np.maximum.reduce(p):
+    if not c.class_evidence or scan.p_constant or p.size == 0 or np.minimum.reduce(p) == np.maximum.reduce(p):
         return None
     eps = c.existence.clip
     q = np.minimum(np.maximum(p, eps), 1.0 - eps)

@@ -19,7 +19,7 @@ R = 0.05**2 * np.eye(2)
 def _scan(p: list[float]) -> _Scan:
     m = len(p)
     return _Scan(np.zeros((m, 2)), np.tile(R, (m, 1, 1)), np.asarray(p, dtype=float), None,
-                 np.zeros(m, dtype=bool), R, R)
+                 np.zeros(m, dtype=bool), R, R, np.array([R[0, 0], R[0, 1], R[1, 1], 0.0]))
 
 
 def _pairs(d2: list[float]) -> GatedPairs:
