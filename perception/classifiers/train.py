@@ -2,11 +2,14 @@
 
 ``train_default_models(out_dir, seed)`` (called by ``wheelsense train``) builds:
 
-* the wheelchair detector -- a compact random forest (100 trees of depth <= 16,
-  leaves of at least :data:`SHIPPED_MIN_LEAF` samples) on the geometric, signed (chirality),
+* the wheelchair detector -- the mean of a compact random forest (100 trees of depth <= 16,
+  leaves of at least :data:`SHIPPED_MIN_LEAF` samples) and an MLP (200 ReLU, L2 1e-3,
+  standardised inputs, :data:`DETECTOR_MLP_EPOCHS` Adam epochs; :func:`default_detector`)
+  on the geometric, signed (chirality),
   scan-neighbourhood (the other clusters of the scan within :data:`NEIGHBOUR_RADIUS`)
   and scan columns (jump distances and beams passing through the cluster) plus a
-  20x20 bearing-normalised raster, isotonic-calibrated on the validation datasets;
+  20x20 bearing-normalised raster, isotonic-calibrated on the validation datasets; its
+  threshold chosen on the CHOICE scenes (:func:`choose_threshold`);
 * the six-class orientation net -- the paper's ANN^Orientation (200 ReLU, L2) on
   the geometric and signed features plus a 16x16 bearing-normalised raster of each
   chair cluster merged with the other clusters of the same chair,
@@ -45,11 +48,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from estimation.errors import ValidationError
 from estimation.orientation import SIX_CLASS
 from perception.classifiers.calibration import Calibrator
+from perception.classifiers.ensemble import MeanEnsembleDetector
 from perception.classifiers.evaluation import Evaluation
 from perception.classifiers.forest import RandomForestDetector
-from perception.classifiers.mlp import OrientationMLP
+from perception.classifiers.mlp import MLPDetector, OrientationMLP
 from perception.classifiers.model import ClusterClassifier
 from perception.features import FeatureExtractor, Rasteriser
 from perception.segmentation import Segment, Segmenter
@@ -59,6 +64,15 @@ __all__ = [
     "default_detector_extractor",
     "default_orientation_extractor",
     "default_forest",
+    "default_detector_mlp",
+    "default_detector",
+    "DETECTOR_MLP_EPOCHS",
+    "CHOICE_SCENES",
+    "THRESHOLD_GRID",
+    "REPLACED_FALSE_DETECTIONS",
+    "choice_frames",
+    "threshold_table",
+    "choose_threshold",
     "default_orientation_model",
     "leg_forest",
     "detection_labels",
@@ -71,7 +85,6 @@ __all__ = [
     "scan_ids",
     "NEIGHBOUR_RADIUS",
     "SHIPPED_MIN_LEAF",
-    "SHIPPED_THRESHOLD",
     "TRAIN_ROOMS_SEEDS",
     "TRAIN_CORRIDOR_SEEDS",
     "VALIDATION_SEEDS",
@@ -109,12 +122,23 @@ CORRIDOR_OBJECT_RANGE = 8.0
 #: (85.5 % / 0.928 and 85.9 % / 0.922); 32 keeps the file to a few MB.
 SHIPPED_MIN_LEAF = 32
 
-#: Detection threshold of the shipped pipeline on the calibrated probability, chosen on the
-#: scripted CHOICE scenes ward_corridor seeds 1-2 and room_a / room_b seed 1: the best per-scan
-#: F1 (chairs hit within 0.75 m against false detections) among the thresholds 0.2-0.6 whose
-#: false detections do not exceed those of the previously shipped detector (79 on those scans):
-#: 0.4 (F1 0.799, 48 false; 0.3 gives F1 0.816 with 113). See docs/detection_generalisation.md.
-SHIPPED_THRESHOLD = 0.4
+#: Adam epochs of the detector's MLP member: 10 epochs on the 283k training clusters took 284 s
+#: on one core, the budget of a rebuild of minutes (the validation sweep's 100 epochs would take
+#: about 45 min); the mean scored better than the forest on the validation datasets at 10.
+DETECTOR_MLP_EPOCHS = 10
+
+#: The scripted CHOICE scenes (scenario, seed) on which the shipped threshold is chosen
+#: (1620 scans: 540 of each ward_corridor run, 270 of each room). No report uses them.
+CHOICE_SCENES: tuple[tuple[str, int], ...] = (
+    ("ward_corridor", 1), ("ward_corridor", 2), ("room_a", 1), ("room_b", 1))
+
+#: Thresholds (calibrated wheelchair probability) the rule of :func:`choose_threshold` compares.
+THRESHOLD_GRID: tuple[float, ...] = (0.2, 0.3, 0.4, 0.5, 0.6)
+
+#: False detections on the CHOICE scenes of the detector the shipped one replaces: the forest
+#: alone at 0.4 (models of commit f8d1bf4). The forest's own threshold was chosen by the same
+#: rule against the 79 of the models before it (0.4: per-scan F1 0.799, 48 false).
+REPLACED_FALSE_DETECTIONS = 48
 
 #: Link distance between the clusters of one scan (m): about a wheelchair's half diagonal
 #: plus DBSCAN's gap, so the fragments of one chair are linked to its main cluster.
@@ -165,6 +189,22 @@ def default_forest(seed: int, min_samples_leaf: int = 2) -> RandomForestDetector
     """
     return RandomForestDetector(n_estimators=100, max_depth=16, min_samples_leaf=min_samples_leaf,
                                 random_state=seed, n_jobs=2)
+
+
+def default_detector_mlp(seed: int, epochs: int = DETECTOR_MLP_EPOCHS) -> MLPDetector:
+    """The detector's MLP member: 200 ReLU units, L2 1e-3, standardised inputs, ``epochs`` of Adam."""
+    return MLPDetector((200,), alpha=1e-3, max_iter=epochs, random_state=seed)
+
+
+def default_detector(seed: int, min_samples_leaf: int = SHIPPED_MIN_LEAF,
+                     epochs: int = DETECTOR_MLP_EPOCHS) -> MeanEnsembleDetector:
+    r"""The shipped detector: the equal-weight mean :math:`P = (P_\text{forest} + P_\text{MLP}) / 2`.
+
+    Members :func:`default_forest` (leaves of >= ``min_samples_leaf``) and
+    :func:`default_detector_mlp`; chosen on the validation folds and datasets
+    (``docs/detection_generalisation.md``, "Validation sweep").
+    """
+    return MeanEnsembleDetector((default_forest(seed, min_samples_leaf), default_detector_mlp(seed, epochs)))
 
 
 def leg_forest(seed: int) -> RandomForestDetector:
@@ -381,6 +421,61 @@ def best_f1_threshold(proba: NDArray[np.float64], positive: NDArray[np.bool_], c
     return float(t[int(np.argmax(f1[:-1]))])
 
 
+def choice_frames(scenes: Sequence[tuple[str, int]] = CHOICE_SCENES) -> list[Any]:
+    """Simulated frames of the CHOICE scenes (each scenario's scripted run with its seed)."""
+    from perception.simulation import Simulation, load_scenario
+
+    return [f for name, seed in scenes for f in Simulation(load_scenario(name), rng=seed).run()]
+
+
+def threshold_table(detector: Any, frames: Sequence[Any],
+                    thresholds: Sequence[float] = THRESHOLD_GRID) -> list[dict[str, float]]:
+    r"""Per-scan scores of a :class:`~perception.pipeline.LaserDetector` at each threshold.
+
+    With :func:`~perception.classifiers.evaluation.range_hit_rates` over all ranges
+    (chairs seen by >= 3 valid beams, hit by a detection within 0.75 m; detections
+    0.75 m from every chair false): :math:`V` chair-scans, :math:`H` of them hit,
+    :math:`F` false detections, and
+
+    .. math:: F_1 = \frac{2H}{2H + (V - H) + F} = \frac{2H}{H + V + F}.
+
+    Returns
+    -------
+    list of dict
+        One per threshold: ``threshold``, ``f1``, ``hit_rate`` (:math:`H/V`),
+        ``false`` (:math:`F`), ``detections``, ``visible`` (:math:`V`).
+    """
+    import dataclasses
+
+    from perception.classifiers.evaluation import range_hit_rates
+
+    rows = []
+    for t in thresholds:
+        rh = range_hit_rates(dataclasses.replace(detector, threshold=float(t)), frames, bands=((0.0, np.inf),))
+        h, v, f = int(rh.hits.sum()), int(rh.visible.sum()), int(rh.false_detections)
+        rows.append({"threshold": float(t), "f1": 2 * h / max(h + v + f, 1), "hit_rate": h / max(v, 1),
+                     "false": f, "detections": int(rh.n_detections), "visible": v})
+    return rows
+
+
+def choose_threshold(table: Sequence[dict[str, float]], max_false: int = REPLACED_FALSE_DETECTIONS) -> float:
+    """The rule of the shipped threshold: the best F1 among the thresholds with ``false <= max_false``.
+
+    So the tracker gets no more false alarms than from the detector it replaces, and as
+    many hits as that allows (ties: the lower threshold, the earlier row).
+
+    Raises
+    ------
+    ValidationError
+        No threshold of ``table`` keeps within ``max_false``.
+    """
+    ok = [r for r in table if r["false"] <= max_false]
+    if not ok:
+        raise ValidationError(f"max_false: no threshold of {[r['threshold'] for r in table]} keeps the false "
+                              f"detections within {max_false} (fewest: {min(r['false'] for r in table)})")
+    return float(max(ok, key=lambda r: r["f1"])["threshold"])
+
+
 def _match_legs(segs: list[Segment], legs: NDArray[np.float64], radius: float) -> NDArray[np.bool_]:
     from scipy.spatial import cKDTree
 
@@ -553,18 +648,47 @@ def _fit_held_out(
     vx: Sequence[Any], vy: NDArray[np.str_], calibration: str,
     scans: NDArray[np.int64] | None = None, vscans: NDArray[np.int64] | None = None,
     context: NDArray[np.float64] | None = None, vcontext: NDArray[np.float64] | None = None,
-) -> tuple[ClusterClassifier, NDArray[np.float64]]:
+) -> tuple[ClusterClassifier, NDArray[np.float64], NDArray[np.float64]]:
     """Fit extractor and model on ``x``; fit the calibrator on the held-out ``vx``.
 
     ``scans`` / ``vscans`` are the scan ids of the clusters (scan-neighbourhood columns),
     ``context`` / ``vcontext`` their scan columns.
-    Returns the classifier and its calibrated probabilities on ``vx`` (N_v, C).
+    Returns the classifier and its calibrated and raw probabilities on ``vx`` (N_v, C) each.
     """
     extractor.fit(list(x))
     model.fit(extractor.transform(list(x), context=context, scans=scans), y)
     raw = model.predict_proba(extractor.transform(list(vx), context=vcontext, scans=vscans))
     calib = Calibrator(calibration).fit(raw, np.searchsorted(model.classes_, vy))
-    return ClusterClassifier(extractor, model, calib), calib.transform(raw)
+    return ClusterClassifier(extractor, model, calib), calib.transform(raw), raw
+
+
+def _validation_scores(det: ClusterClassifier, val: Sequence[Any], prob: NDArray[np.float64],
+                       raw_prob: NDArray[np.float64], y: NDArray[np.str_],
+                       threshold: float) -> dict[str, dict[str, float]]:
+    """Per validation dataset: TPR and precision at ``threshold`` (calibrated), AP and TPR @ precision >= 0.97.
+
+    ``prob`` and ``raw_prob`` (N, 2) are the calibrated and raw probabilities of the datasets'
+    clusters in order. The
+    calibrator was fitted on these datasets, so the threshold figures are in-sample for it;
+    AP and TPR @ precision >= 0.97 are curve summaries of the raw (uncalibrated) mean,
+    which isotonic calibration would only tie.
+    """
+    from sklearn.metrics import average_precision_score
+
+    from perception.classifiers.evaluation import tpr_at_precision
+
+    col = list(det.classes_).index("wheelchair")
+    raw = raw_prob[:, col]
+    out, start = {}, 0
+    for (kind, s), ds in zip(VALIDATION_SEEDS.items(), val, strict=True):
+        sl = slice(start, start + len(ds.points))
+        start = sl.stop
+        pos, acc = y[sl] == "wheelchair", prob[sl, col] >= threshold
+        out[f"{kind} {s}"] = {
+            "tpr": float(acc[pos].mean()), "precision": float(pos[acc].mean()) if acc.any() else 0.0,
+            "ap": float(average_precision_score(pos, raw[sl])), "tpr_at_precision_0.97": tpr_at_precision(pos, raw[sl]),
+        }
+    return out
 
 
 def train_default_models(
@@ -591,16 +715,22 @@ def train_default_models(
     dict
         Summary metrics on the validation datasets (also stored in the model metadata).
     """
+    from tqdm.auto import tqdm
+
     from perception.datasets import load_or_generate
     from perception.features import merge_neighbours
     from perception.pipeline import MODELS_DIR, LaserDetector
 
     out = Path(out_dir) if out_dir is not None else MODELS_DIR
+    stages = tqdm(total=6, desc="train_default_models", unit="stage", disable=not progress)
+    stages.set_postfix_str("segmenter")
     frames = tuning_frames(seed + 7)
     seg_params, _ = tune_segmenter(frames, progress=progress)
     segmenter = Segmenter(**seg_params)
     offset, sigma = centre_statistics(frames, segmenter)
     seg_cfg = {k: seg_params[k] for k in sorted(seg_params)}
+    stages.update(1)
+    stages.set_postfix_str("datasets")
     pts, lab, alp, sc, oid, cx = wheelchair_training_data(seg_cfg, seed, True, data_cache, progress)
     val = [load_or_generate(training_config(k, seg_cfg), seed=seed + s, cache_dir=data_cache,
                             progress=progress) for k, s in VALIDATION_SEEDS.items()]
@@ -608,9 +738,19 @@ def train_default_models(
     vsc = np.concatenate([scan_ids(ds) + k * 10**9 for k, ds in enumerate(val)])
     vcx = np.concatenate([np.asarray(ds.scan_context) for ds in val])
     vy = detection_labels(np.concatenate([np.asarray(ds.labels) for ds in val]), "wheelchair")
-    det, dprob = _fit_held_out(default_forest(seed, min_samples_leaf=SHIPPED_MIN_LEAF),
-                               default_detector_extractor(), pts, detection_labels(lab, "wheelchair"),
-                               vpts, vy, "isotonic", sc, vsc, cx, vcx)
+    stages.update(1)
+    stages.set_postfix_str(f"detector: forest + MLP ({DETECTOR_MLP_EPOCHS} epochs)")
+    det, dprob, draw = _fit_held_out(default_detector(seed), default_detector_extractor(), pts,
+                               detection_labels(lab, "wheelchair"), vpts, vy, "isotonic", sc, vsc, cx, vcx)
+    stages.update(1)
+    stages.set_postfix_str("threshold on the CHOICE scenes")
+    # Detection positions do not depend on the orientation model: the threshold is chosen without it.
+    bare = LaserDetector(segmenter, det, None, target="wheelchair", centre_offset=offset, centre_sigma=sigma,
+                         merge_radius=NEIGHBOUR_RADIUS)
+    table = threshold_table(bare, choice_frames())
+    threshold = choose_threshold(table)
+    stages.update(1)
+    stages.set_postfix_str("orientation")
     hit = det.classes_[np.argmax(dprob, axis=1)]
     chair = lab == "wheelchair"
     k6 = np.full(lab.size, -1, dtype=np.int64)
@@ -621,14 +761,16 @@ def train_default_models(
     merged = merge_neighbours(pts, chair, sc, NEIGHBOUR_RADIUS, oid)
     v6 = np.concatenate([np.asarray(ds.orient6) for ds in val])
     vchair = np.flatnonzero((vy == "wheelchair") & (v6 >= 0))
-    accepted = dprob[:, list(det.classes_).index("wheelchair")] >= SHIPPED_THRESHOLD
+    accepted = dprob[:, list(det.classes_).index("wheelchair")] >= threshold
     vmerged = merge_neighbours(vpts, accepted, vsc, NEIGHBOUR_RADIUS)
     ovx = [vmerged[i] for i in vchair]
     ovy = np.asarray(SIX_CLASS.labels)[v6[vchair]]
-    ori, oprob = _fit_held_out(default_orientation_model(seed), default_orientation_extractor(),
+    ori, oprob, _ = _fit_held_out(default_orientation_model(seed), default_orientation_extractor(),
                                [merged[i] for i in keep], np.asarray(SIX_CLASS.labels)[k6[keep]],
                                ovx, ovy, "temperature")
     opred = ori.classes_[np.argmax(oprob, axis=1)]
+    stages.update(1)
+    stages.set_postfix_str("save")
     pos, acc = vy == "wheelchair", hit == "wheelchair"
     summary: dict[str, Any] = {
         "segmenter": seg_params, "centre_offset": offset, "centre_sigma": list(sigma),
@@ -636,6 +778,10 @@ def train_default_models(
         "detector_validation_accuracy": float(np.mean(hit == vy)),
         "detector_validation_tpr": float(np.mean(acc[pos])),
         "detector_validation_precision": float(np.mean(pos[acc])) if acc.any() else 0.0,
+        "detector_threshold": threshold,
+        "detector_threshold_choice": {"scenes": [list(c) for c in CHOICE_SCENES],
+                                      "max_false": REPLACED_FALSE_DETECTIONS, "table": table},
+        "detector_validation_datasets": _validation_scores(det, val, dprob, draw, vy, threshold),
         "orientation_validation_accuracy": float(np.mean(opred == ovy)),
     }
     trained_on = (f"simulated rooms (seeds {[seed + s for s in TRAIN_ROOMS_SEEDS]}), hospital corridor "
@@ -651,9 +797,11 @@ def train_default_models(
                         ovy, opred, SIX_CLASS.labels,
                         f"held-out validation datasets {validated_on} (fresh trials)"),
                     "metrics": {k: v for k, v in summary.items() if k.startswith("orient")}}
-    LaserDetector(segmenter, det, ori, target="wheelchair", threshold=SHIPPED_THRESHOLD,
+    LaserDetector(segmenter, det, ori, target="wheelchair", threshold=threshold,
                   centre_offset=offset, centre_sigma=sigma,
                   merge_radius=NEIGHBOUR_RADIUS).save(out, "wheelchair")
+    stages.update(1)
+    stages.close()
     if legs and (DATA_DIR / "leg_tracker" / "training_scans").is_dir():
         from perception.classifiers.legs import train_leg_detector
 
