@@ -5,7 +5,8 @@
 detector, every float of every detection as its raw 64-bit pattern (stamp, position,
 covariance, class probability, point and cluster counts, orientation posterior, beam
 indices), plus the public feature kernels' outputs on every 4th scan. ``compare A.npz
-B.npz`` says whether two dumps are bitwise equal and names the arrays that differ.
+B.npz`` says whether two dumps are bitwise equal, names the arrays that differ and counts the
+differing and the equal ones by kind (detections of each detector, feature kernels, scores).
 
 Usage (the tree whose code is recorded comes first on the path)::
 
@@ -89,6 +90,25 @@ def compare(a: dict[str, NDArray[np.generic]], b: dict[str, NDArray[np.generic]]
     return bad
 
 
+def kind_of(name: str) -> str:
+    """The record kind of an array name, without its set and scan index (e.g. ``"leg"``, ``"score"``)."""
+    for scene, sc, _, seed, _ in SETS:
+        key = f"{scene}_{sc}_{seed}_"
+        if name.startswith(key):
+            rest = name[len(key):]
+            head, _, tail = rest.partition("_")
+            return tail if head.isdigit() else rest
+    return name
+
+
+def tally(names: list[str]) -> dict[str, int]:
+    """How many of ``names`` there are of each :func:`kind_of`, sorted by kind."""
+    out: dict[str, int] = {}
+    for n in names:
+        out[kind_of(n)] = out.get(kind_of(n), 0) + 1
+    return dict(sorted(out.items()))
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -104,9 +124,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{len(rec)} arrays, {n} detections -> {args.out}")
         return 0
     with np.load(args.a) as fa, np.load(args.b) as fb:
-        bad = compare(dict(fa), dict(fb))
-        print("bitwise identical" if not bad else f"{len(bad)} arrays differ: {', '.join(bad[:20])}")
-        return 1 if bad else 0
+        a, b = dict(fa), dict(fb)
+    bad = compare(a, b)
+    if not bad:
+        print(f"bitwise identical ({len(a)} arrays)")
+    else:
+        same = sorted(set(a) & set(b) - set(bad))
+        print(f"{len(bad)} of {len(set(a) | set(b))} arrays differ: {', '.join(bad[:20])}")
+        print(f"differ by kind: {tally(bad)}")
+        print(f"bitwise equal by kind: {tally(same)}")
+    return 1 if bad else 0
 
 
 if __name__ == "__main__":
