@@ -101,6 +101,9 @@ _UPPER_K = np.array([2 * i + k for k in range(2) for i, _ in _UPPER])
 _UPPER_P = np.array([4 * j + k for k in range(2) for _, j in _UPPER])
 """Factors :math:`K_{ik}` and :math:`P_{jk}` of :math:`(K P_c^\\top)_{ij}`, i <= j, k = 0, then 1."""
 _FROM_UPPER = np.array([_UPPER.index((min(i, j), max(i, j))) for i in range(4) for j in range(4)])
+_FULL_K = np.array([2 * min(i, j) + k for k in range(2) for i in range(4) for j in range(4)])
+_FULL_P = np.array([4 * max(i, j) + k for k in range(2) for i in range(4) for j in range(4)])
+"""Factors of :math:`(K P_c^\\top)_{ij}` as computed for :math:`(\\min(i, j), \\max(i, j))`, k = 0, then 1."""
 _TRANSPOSED = np.arange(16).reshape(4, 4).T.ravel()
 """Row-major flat index of entry (j, i) at the position of entry (i, j) of a 4x4 matrix."""
 
@@ -428,36 +431,43 @@ class SingleModelKinematics(Kinematics):
         and scattering them back, which cost more than the arithmetic on the extra rows
         (a fancy-index assignment of (A, 4, 4) rows takes several microseconds).
         ``z`` (N, 2) and ``r`` (N, 2, 2) must be finite in every row (e.g. any detection's).
+
+        The arithmetic runs on a transposed copy of the covariances, (16, N): each index
+        gather then copies whole rows instead of single entries (about 2.5x cheaper at
+        N = 100), and entry :math:`(i, j)` of :math:`K P_c^\top` is computed as
+        :math:`(\min(i, j), \max(i, j))`, the same products as :meth:`update`'s mirrored
+        upper triangle.
         """
         n = self._n
         if n == 0 or not np.count_nonzero(hit):
             return
         x = self._x[:n]
         P = self._P[:n].reshape(n, 16)
+        PT = P.T.copy()
         if innovation is not None and common_r is not None:
             # the gate's rows: it built them from these covariances and checked |S| > 0
-            S = innovation  # [S00, S01, S11, |S|]
-            det = S[:, 3]
+            S = innovation.T  # rows S00, S01, S11, |S|
+            det = S[3]
             gain_s = _PACKED_ADJUGATE[_GAIN_S]
         else:
             R = r if common_r is None else common_r
-            S = P.take(_S_ENTRIES, axis=1)  # [S00, S01, S10, S11] - R
-            S += R.reshape(-1, 4)
-            ad = S * S.take(_REVERSED, axis=1)  # [S00 S11, S01 S10, ...]
-            det = ad[:, 0] - ad[:, 1]
-            if not (np.minimum.reduce(det) > 0.0 and np.minimum.reduce(S[:, 0]) > 0.0):  # also catches NaN
+            S = PT.take(_S_ENTRIES, axis=0)  # rows S00, S01, S10, S11, less R
+            S += R.reshape(-1, 4).T
+            ad = S * S.take(_REVERSED, axis=0)  # S00 S11, S01 S10, ...
+            det = ad[0] - ad[1]
+            if not (np.minimum.reduce(det) > 0.0 and np.minimum.reduce(S[0]) > 0.0):  # also catches NaN
                 raise ValidationError("S: expected positive-definite matrices")
             gain_s = _ADJUGATE[_GAIN_S]
         # S^-1 gathered straight into the gain's factor layout: the same products
         # (entry * sign) * (1 / |S|) as update()'s, and True / |S| is its 1.0 / |S|
-        s_inv = S.take(gain_s, axis=1) * _GAIN_SIGNS
-        s_inv *= np.divide(hit, det)[:, None]
-        g = P.take(_GAIN_P, axis=1) * s_inv
-        K = g[:, :8] + g[:, 8:]
-        kn = K * (z - x[:, :2]).take(_INNOVATION, axis=1)
-        x += kn[:, 0::2] + kn[:, 1::2]
-        g = K.take(_UPPER_K, axis=1) * P.take(_UPPER_P, axis=1)
-        P -= (g[:, :10] + g[:, 10:]).take(_FROM_UPPER, axis=1)
+        s_inv = S.take(gain_s, axis=0) * _GAIN_SIGNS[:, None]
+        s_inv *= np.divide(hit, det)
+        g = PT.take(_GAIN_P, axis=0) * s_inv
+        K = g[:8] + g[8:]  # K_ij at row 2 i + j
+        kn = K * (z - x[:, :2]).T.take(_INNOVATION, axis=0)
+        x += (kn[0::2] + kn[1::2]).T
+        g = K.take(_FULL_K, axis=0) * PT.take(_FULL_P, axis=0)
+        P -= (g[:16] + g[16:]).T
 
     def update_jpda(
         self, pairs: GatedPairs, beta: Array, beta0: Array, z: Array, r: Array,

@@ -248,16 +248,20 @@ class _Tracks:
         self.n = k
         self._views()
 
-    def add(self, ids: NDArray[np.int64], t: float, existence: Array) -> None:
-        """Append tentative tracks born at ``t`` with one hit: rows of both blocks."""
+    def add(self, ids: NDArray[np.int64], t: float, existence: Array | float) -> None:
+        """Append tentative tracks born at ``t`` with one hit: rows of both blocks
+        (``existence`` (k,), or one value for all)."""
         n, k = self.n, ids.size
         if n + k > self._f.shape[0]:
             cap = max(2 * self._f.shape[0], n + k)
             f, i = np.zeros((cap, 4)), np.zeros((cap, 6), dtype=np.int64)
             f[:n], i[:n] = self._f[:n], self._i[:n]
             self._f, self._i = f, i
-        self._f[n : n + k] = (0.0, t, t, 0.0)
-        self._f[n : n + k, 3] = existence
+        if isinstance(existence, float):
+            self._f[n : n + k] = (0.0, t, t, existence)
+        else:
+            self._f[n : n + k] = (0.0, t, t, 0.0)
+            self._f[n : n + k, 3] = existence
         self._i[n : n + k] = _NEWBORN
         self._i[n : n + k, 0] = ids
         self.n = n + k
@@ -366,6 +370,8 @@ class Tracker:
         self._checked_gate_r = np.zeros(4)
         """:func:`_gate_entries` of that covariance."""
         self._class_index = {c.label: k for k, c in enumerate(self.classes)}
+        self._birth_existence: dict[tuple[int, float], float] = {}
+        """A newborn's existence per (class, class probability), for scans of one probability."""
         self._ones_buffer = np.ones(0)
 
     # -- public ------------------------------------------------------------------
@@ -783,7 +789,10 @@ class Tracker:
     ) -> None:
         """Existence and heading updates; ``missed`` None: every track without a hit."""
         # Only the hit rows of cls_p are read, and det_of_track is a valid index everywhere.
-        cls_p = scan.p.take(det_of_track) if scan is not None else np.zeros(tr.n)
+        if scan is None:
+            cls_p = np.zeros(tr.n)
+        else:  # one value broadcasts when all are the same
+            cls_p = scan.p[:1] if scan.p_constant else scan.p.take(det_of_track)
         tr.existence[:] = c.existence.update(tr.existence, hit, cls_p, missed)
         if tr.heading is None or c.heading is None:
             return
@@ -851,7 +860,6 @@ class Tracker:
         ids = np.arange(self._next_id, self._next_id + n, dtype=np.int64)
         self._next_id += n
         z = scan.z.take(idx, axis=0)
-        p = scan.p.take(idx)
         if c.heading is not None and tr.heading is not None and scan.orient is not None:
             prior = np.full((n, c.heading.n_bins), 1.0 / c.heading.n_bins)
             bearing = np.arctan2(self._pose[1] - z[:, 1], self._pose[0] - z[:, 0])
@@ -860,7 +868,15 @@ class Tracker:
                 [tr.heading, c.heading.update(prior, lik, scan.has_orient[idx].copy())]
             )
         tr.kin.birth(z, scan.r_rows(idx), c.initial_velocity_std**2)
-        tr.add(ids, t, c.existence.birth(p))
+        if scan.p_constant:
+            # every newborn has the existence of p_0, the same few operations each scan
+            key = (k, float(scan.p[0]))
+            e = self._birth_existence.get(key)
+            if e is None:
+                e = self._birth_existence[key] = float(c.existence.birth(scan.p[:1])[0])
+            tr.add(ids, t, e)
+        else:
+            tr.add(ids, t, c.existence.birth(scan.p.take(idx)))
         if c.policy.confirm_m == 1:
             self._manage(tr, c, t)
 
