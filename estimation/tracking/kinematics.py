@@ -104,6 +104,9 @@ _FROM_UPPER = np.array([_UPPER.index((min(i, j), max(i, j))) for i in range(4) f
 _FULL_K = np.array([2 * min(i, j) + k for k in range(2) for i in range(4) for j in range(4)])
 _FULL_P = np.array([4 * max(i, j) + k for k in range(2) for i in range(4) for j in range(4)])
 """Factors of :math:`(K P_c^\\top)_{ij}` as computed for :math:`(\\min(i, j), \\max(i, j))`, k = 0, then 1."""
+_UPDATE_ROWS = 128
+"""Rows of :meth:`SingleModelKinematics.update_masked`'s work buffer: P^T (16), S^-1 factors
+(16), gain products (16), K (8), K * innovation (8), the covariance correction's factors (2 x 32)."""
 _TRANSPOSED = np.arange(16).reshape(4, 4).T.ravel()
 """Row-major flat index of entry (j, i) at the position of entry (i, j) of a 4x4 matrix."""
 
@@ -268,6 +271,8 @@ class SingleModelKinematics(Kinematics):
         self._P = np.zeros((_MIN_CAPACITY, 4, 4))
         self._steps: dict[float, tuple[Array, Array, Array]] = {}
         self._work = np.empty((_MIN_CAPACITY, 16))  # the prediction's product
+        self._update_work = np.empty(_UPDATE_ROWS * _MIN_CAPACITY)
+        """:meth:`update_masked`'s intermediates, (_UPDATE_ROWS, N) carved from one buffer."""
         self._birth_cov: tuple[float, Array] = (0.0, np.zeros((4, 4)))
         """A newborn's covariance without its position block, for the last velocity variance."""
 
@@ -294,6 +299,7 @@ class SingleModelKinematics(Kinematics):
             x, P = np.zeros((cap, 4)), np.zeros((cap, 4, 4))
             x[:n], P[:n] = self._x[:n], self._P[:n]
             self._x, self._P, self._work = x, P, np.empty((cap, 16))
+            self._update_work = np.empty(_UPDATE_ROWS * cap)
         self._n = n + k
         return slice(n, n + k)
 
@@ -443,7 +449,13 @@ class SingleModelKinematics(Kinematics):
             return
         x = self._x[:n]
         P = self._P[:n].reshape(n, 16)
-        PT = P.T.copy()
+        # The intermediates go to a buffer kept across scans (C-contiguous (k, N) blocks, as
+        # take's out= wants): at N = 1000 fresh ones are large enough for malloc to map and
+        # return them to the system each scan, and the page faults cost 5x the arithmetic.
+        work = self._update_work[: _UPDATE_ROWS * n].reshape(_UPDATE_ROWS, n)
+        PT, s_inv, g, K, kn = work[:16], work[16:32], work[32:48], work[48:56], work[56:64]
+        g_k, g_p = work[64:96], work[96:]
+        np.copyto(PT, P.T)
         if innovation is not None and common_r is not None:
             # the gate's rows: it built them from these covariances and checked |S| > 0
             S = innovation.T  # rows S00, S01, S11, |S|
@@ -460,14 +472,20 @@ class SingleModelKinematics(Kinematics):
             gain_s = _ADJUGATE[_GAIN_S]
         # S^-1 gathered straight into the gain's factor layout: the same products
         # (entry * sign) * (1 / |S|) as update()'s, and True / |S| is its 1.0 / |S|
-        s_inv = S.take(gain_s, axis=0) * _GAIN_SIGNS[:, None]
+        S.take(gain_s, axis=0, out=s_inv, mode="clip")  # valid indices; "clip" avoids a copy
+        s_inv *= _GAIN_SIGNS[:, None]
         s_inv *= np.divide(hit, det)
-        g = PT.take(_GAIN_P, axis=0) * s_inv
-        K = g[:8] + g[8:]  # K_ij at row 2 i + j
-        kn = K * (z - x[:, :2]).T.take(_INNOVATION, axis=0)
+        PT.take(_GAIN_P, axis=0, out=g, mode="clip")
+        g *= s_inv
+        np.add(g[:8], g[8:], out=K)  # K_ij at row 2 i + j
+        (z - x[:, :2]).T.take(_INNOVATION, axis=0, out=kn, mode="clip")
+        kn *= K
         x += (kn[0::2] + kn[1::2]).T
-        g = K.take(_FULL_K, axis=0) * PT.take(_FULL_P, axis=0)
-        P -= (g[:16] + g[16:]).T
+        K.take(_FULL_K, axis=0, out=g_k, mode="clip")
+        PT.take(_FULL_P, axis=0, out=g_p, mode="clip")
+        g_k *= g_p
+        np.add(g_k[:16], g_k[16:], out=g_p[:16])
+        P -= g_p[:16].T
 
     def update_jpda(
         self, pairs: GatedPairs, beta: Array, beta0: Array, z: Array, r: Array,
