@@ -12,12 +12,14 @@ of a 2-core machine; both are therefore under-trained compared with the paper. R
 
 * the paper's configuration -- the four detectors on the 100x100 raster with one
   scale set by the largest object, the orientation ANN on the same raster;
-* ours -- the shipped configuration: the compact forest on geometric, signed,
-  scan-neighbourhood and scan columns + a 20x20 bearing-normalised raster, and the
+* ours -- the shipped configuration: the mean of the compact forest and an MLP (200 ReLU,
+  L2 1e-3, 100 Adam epochs here; :func:`ours_detector`) on geometric, signed,
+  scan-neighbourhood and scan columns + a 20x20 bearing-normalised raster, beside the
+  forest alone (the "ours" of earlier versions), and the
   orientation ANN on geometric + signed features + a 16x16 bearing-normalised raster
   of each chair cluster merged with the other clusters of the same chair.
 
-Strata (:func:`strata_tables`): the same "ours" models scored on the clusters within
+Strata (:func:`strata_tables`): the "ours" models scored on the clusters within
 4 m of the scanner (the paper's condition: its chairs stood "within 4 meters of the
 sensor to preserve shape details"), by range band and by cluster size, on the test
 split and on the validation folds; chairs and other clusters are restricted alike.
@@ -40,6 +42,7 @@ import numpy as np
 from estimation.orientation import SIX_CLASS
 from perception.classifiers.boosting import AdaBoostDetector
 from perception.classifiers.cnn import CNNDetector
+from perception.classifiers.ensemble import MeanEnsembleDetector
 from perception.classifiers.evaluation import (
     PAPER_STRATA,
     Evaluation,
@@ -67,6 +70,17 @@ from perception.features import FeatureExtractor, Rasteriser, merge_neighbours
 from perception.pipeline import MODELS_DIR
 
 ROOT = Path(__file__).resolve().parents[2]
+
+
+def ours_detector(seed: int) -> MeanEnsembleDetector:
+    """The paper tables' "ours" detector: :func:`~perception.classifiers.train.default_forest` + MLP (200), mean.
+
+    The configuration of the validation sweep (``tools/detection_validation_sweep.py``):
+    the MLP has 100 Adam epochs on the rooms training part (the shipped detector, trained
+    on 30x more clusters, has 10).
+    """
+    return MeanEnsembleDetector((default_forest(seed), MLPDetector((200,), alpha=1e-3, max_iter=100,
+                                                                   random_state=seed)))
 
 
 def _paper_raster() -> FeatureExtractor:
@@ -365,6 +379,8 @@ def main(argv: list[str] | None = None) -> None:
             lambda: CNNDetector(100, (36, 24), epochs=1, random_state=seed), _paper_raster)
     ours_name = "RF ours (100 trees; geometric, signed, neighbour and scan columns + 20x20 rotated raster)"
     models[ours_name] = (lambda: default_forest(seed), default_detector_extractor)
+    mean_name = "ours, shipped: RF ours + MLP (200; 100 epochs), mean (same columns)"
+    models[mean_name] = (lambda: ours_detector(seed), default_detector_extractor)
     fitted: dict[str, ClusterClassifier] = {}
     for name, (make, ext) in models.items():
         clf, ev = fit_evaluate(make, ext(), ds.points, y, 0.10, seed, "isotonic",
@@ -389,9 +405,10 @@ def main(argv: list[str] | None = None) -> None:
         ori_rows[name] = ev
         ori_fit[name] = clf
     rf_paper = det_rows["RF (paper: 300 trees, raster 100x100)"]
-    rf_ours = det_rows[ours_name]
+    rf_ours, mean_ours = det_rows[ours_name], det_rows[mean_name]
     t3p, m_paper = _binary_table(rf_paper, "wheelchair")
-    t3o, m_ours = _binary_table(rf_ours, "wheelchair")
+    t3f, m_forest = _binary_table(rf_ours, "wheelchair")
+    t3o, m_ours = _binary_table(mean_ours, "wheelchair")
     op_name, oo_name = list(ori_rows)
     roc = {n: (e.y_test == "wheelchair", e.test_proba[:, list(e.classes).index("wheelchair")])
            for n, e in det_rows.items()}
@@ -400,22 +417,26 @@ def main(argv: list[str] | None = None) -> None:
     oroc = {lab: (oe.y_test == lab, oe.test_proba[:, list(oe.classes).index(lab)])
             for lab in oe.classes}
     _roc_png(oroc, out / "img" / "roc_orientation.png", "Orientation ROC per class (ours, test)")
-    _reliability_png({"RF ours calibrated": roc[ours_name],
-                      "RF ours raw": (rf_ours.y_test == "wheelchair",
-                                      rf_ours.test_proba_raw[:, list(rf_ours.classes).index(
-                                          "wheelchair")]),
+    _reliability_png({"ours (mean) calibrated": roc[mean_name],
+                      "ours (mean) raw": (mean_ours.y_test == "wheelchair",
+                                          mean_ours.test_proba_raw[:, list(mean_ours.classes).index(
+                                              "wheelchair")]),
+                      "RF ours calibrated": roc[ours_name],
                       "RF paper calibrated": roc["RF (paper: 300 trees, raster 100x100)"]},
                      out / "img" / "reliability_detection.png", "Detector reliability (test)")
-    strata = strata_tables(ds, rf_ours, oe)
+    strata = strata_tables(ds, mean_ours, oe)
+    strata_forest = strata_tables(ds, rf_ours, oe)
     # Generalisation sets.
     gen: dict[str, dict[str, float]] = {}
-    base = _transfer(fitted[ours_name], ori_fit[oo_name],
-                     load_or_generate(config(), seed=seed + 100, cache_dir=args.cache))
-    gen["rooms (fresh seed, same distribution)"] = base
-    gen["corridor"] = _transfer(fitted[ours_name], ori_fit[oo_name], load_or_generate(
-        training_config("corridor", seg), seed=seed + 200, cache_dir=args.cache))
-    gen["rooms, LMS200 0.5 deg"] = _transfer(fitted[ours_name], ori_fit[oo_name], load_or_generate(
-        config(scanner="lms200_0.5deg"), seed=seed + 300, cache_dir=args.cache))
+    gen_sets = {
+        "rooms (fresh seed, same distribution)": load_or_generate(config(), seed=seed + 100, cache_dir=args.cache),
+        "corridor": load_or_generate(training_config("corridor", seg), seed=seed + 200, cache_dir=args.cache),
+        "rooms, LMS200 0.5 deg": load_or_generate(config(scanner="lms200_0.5deg"), seed=seed + 300,
+                                                  cache_dir=args.cache),
+    }
+    for label, name in (("ours (mean)", mean_name), ("RF ours", ours_name)):
+        for set_name, gds in gen_sets.items():
+            gen[f"{set_name}, {label}"] = _transfer(fitted[name], ori_fit[oo_name], gds)
     lines = [
         "## Table II -- time per sample, CV (training) accuracy, test accuracy",
         "",
@@ -427,7 +448,10 @@ def main(argv: list[str] | None = None) -> None:
         "## Table III -- RF confusion matrix (test split), paper configuration",
         "",
         t3p,
-        "## Table III -- RF confusion matrix (test split), ours",
+        "## Table III -- RF confusion matrix (test split), RF ours",
+        "",
+        t3f,
+        "## Table III -- confusion matrix (test split), ours (shipped): RF ours + MLP mean",
         "",
         t3o,
         "## Table V -- orientation confusion (test split), paper configuration",
@@ -438,13 +462,15 @@ def main(argv: list[str] | None = None) -> None:
         _orient_table(oe.y_test, oe.test_pred),
         "## Combined detection and orientation",
         "",
-        f"Paper-style product (RF TPR x orientation test accuracy): paper configuration "
-        f"{_pct(m_paper['tpr'] * ori_rows[op_name].test_accuracy)}, ours "
+        f"Paper-style product (detector TPR x orientation test accuracy): paper configuration "
+        f"{_pct(m_paper['tpr'] * ori_rows[op_name].test_accuracy)}, RF ours "
+        f"{_pct(m_forest['tpr'] * oe.test_accuracy)}, ours (mean) "
         f"{_pct(m_ours['tpr'] * oe.test_accuracy)} (paper: 85.9%).",
         "",
         "## Ours by range and cluster size (the paper's 4 m condition)",
         "",
-        "The same trained models (ours, above) scored on subsets of the clusters: by centroid range "
+        "The same trained models (ours, shipped: the forest + MLP mean, and the orientation net) "
+        "scored on subsets of the clusters: by centroid range "
         "(`ClusterDataset.ranges`) and by the cluster's own number of points; chairs and other "
         "clusters are both restricted, so each precision is that of a detector seeing only such "
         "clusters. The paper kept its chairs within 4 m of the scanner. Test split: the calibrated "
@@ -454,13 +480,16 @@ def main(argv: list[str] | None = None) -> None:
         "accuracy of the stratum. Orientation: each oriented chair cluster by its own range and size "
         "(the net reads it merged with its chair's other clusters).",
         "",
-        f"Test split ({rf_ours.test_index.size} clusters, {oe.test_index.size} oriented chairs):",
+        f"Test split ({mean_ours.test_index.size} clusters, {oe.test_index.size} oriented chairs):",
         "",
         *strata["test"],
         "Validation folds (out-of-fold predictions of the 4 folds of the training part; raw p >= 0.5) "
         "-- the estimate to trust:",
         "",
         *strata["validation"],
+        "The forest alone (RF ours, the shipped detector before the mean), validation folds:",
+        "",
+        *strata_forest["validation"],
         "## Generalisation (models trained on the rooms; threshold 0.5)",
         "",
         "| test set | clusters | wheelchairs | TPR | precision | orientation acc. | combined |",
