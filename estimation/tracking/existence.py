@@ -108,20 +108,24 @@ class ExistenceModel:
         self,
         p_yes: Array,
         detected: NDArray[np.bool_],
-        class_probability: Array,
+        class_probability: Array | float,
         missed: NDArray[np.bool_] | None,
     ) -> Array:
         r"""Update "yes" probabilities (N,): :math:`p' = L_y p / (L_y p + L_n (1-p))`.
 
-        ``detected`` (N,) rows use their ``class_probability``; ``missed`` rows the
-        miss likelihood; the closed form of a two-state Bayes update. ``missed=None``
-        means every row not detected is missed (every track in view).
+        ``detected`` (N,) rows use their ``class_probability`` (N,) (or one float for all);
+        ``missed`` rows the miss likelihood; the closed form of a two-state Bayes update.
+        ``missed=None`` means every row not detected is missed (every track in view).
         """
         if p_yes.size == 0:
             return p_yes
         # The rows of :meth:`likelihoods` without building the (N, 2) array (and
         # np.clip's Python wrapper costs more than the two ufuncs at tracker sizes).
-        c = np.minimum(np.maximum(class_probability, self.clip), 1.0 - self.clip)
+        c: Array | float
+        if isinstance(class_probability, float):
+            c = min(max(class_probability, self.clip), 1.0 - self.clip)
+        else:
+            c = np.minimum(np.maximum(class_probability, self.clip), 1.0 - self.clip)
         if missed is None:
             l_yes = np.where(detected, c, 1.0 - self.detection_probability)
             l_no = np.where(detected, 1.0 - c, 1.0 - self.repeat_probability)

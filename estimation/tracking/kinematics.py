@@ -81,6 +81,7 @@ __all__ = ["IMMKinematics", "Kinematics", "SingleModelKinematics"]
 Array = NDArray[np.float64]
 _MEASUREMENT = PositionMeasurement(0.05)  # H only; every update passes its own R
 _MAX_CACHED_STEPS = 64
+_MAX_CACHED_Q_ROWS = 8
 _MIN_CAPACITY = 16
 _UPPER = [(i, j) for i in range(4) for j in range(i, 4)]
 # Index arrays of the update on row-major flattened 4x4 covariances (entry (i, j) at 4 i + j):
@@ -96,6 +97,7 @@ _GAIN_P = np.array([4 * i + k for k in range(2) for i in range(4) for _ in range
 _GAIN_S = np.array([2 * k + j for k in range(2) for _ in range(4) for j in range(2)])
 """Factors :math:`P_{ik}` and :math:`S^{-1}_{kj}` of :math:`K_{ij}` for k = 0, then k = 1."""
 _GAIN_SIGNS = _ADJUGATE_SIGNS[_GAIN_S]
+_GAIN_SIGN_COLUMN = _GAIN_SIGNS[:, None]
 _INNOVATION = np.array([0, 1] * 4)
 _UPPER_K = np.array([2 * i + k for k in range(2) for i, _ in _UPPER])
 _UPPER_P = np.array([4 * j + k for k in range(2) for _, j in _UPPER])
@@ -270,11 +272,22 @@ class SingleModelKinematics(Kinematics):
         self._x = np.zeros((_MIN_CAPACITY, 4))
         self._P = np.zeros((_MIN_CAPACITY, 4, 4))
         self._steps: dict[float, tuple[Array, Array, Array]] = {}
+        self._q_rows: dict[float, Array] = {}
+        """``vec(Q)`` repeated on ``C`` rows per step: adding (16,) to every row broadcasts one
+        16-long inner loop per track, a same-shape add runs one loop (half the cost)."""
         self._work = np.empty((_MIN_CAPACITY, 16))  # the prediction's product
         self._update_work = np.empty(_UPDATE_ROWS * _MIN_CAPACITY)
         """:meth:`update_masked`'s intermediates, (_UPDATE_ROWS, N) carved from one buffer."""
         self._birth_cov: tuple[float, Array] = (0.0, np.zeros((4, 4)))
         """A newborn's covariance without its position block, for the last velocity variance."""
+        self._live_views()
+
+    def _live_views(self) -> None:
+        """Views of the live rows, ``x`` (N, 4), ``P`` (N, 4, 4) and ``P`` flattened (N, 16),
+        renewed when N or the arrays change (several steps a scan read them)."""
+        n = self._n
+        P = self._P[:n]
+        self._live = (self._x[:n], P, P.reshape(n, 16))
 
     @property
     def n(self) -> int:
@@ -300,7 +313,9 @@ class SingleModelKinematics(Kinematics):
             x[:n], P[:n] = self._x[:n], self._P[:n]
             self._x, self._P, self._work = x, P, np.empty((cap, 16))
             self._update_work = np.empty(_UPDATE_ROWS * cap)
+            self._q_rows.clear()
         self._n = n + k
+        self._live_views()
         return slice(n, n + k)
 
     def append(self, mean: Array, cov: Array) -> None:
@@ -323,6 +338,7 @@ class SingleModelKinematics(Kinematics):
         self._x[:k] = self._x[:n].compress(mask, axis=0)
         self._P[:k] = self._P[:n].compress(mask, axis=0)
         self._n = k
+        self._live_views()
 
     def _transition(self, dt: float) -> tuple[Array, Array, Array]:
         """``F^T`` (4, 4), the symmetrised Kronecker product ``M^T`` (16, 16) and ``vec(Q)`` (16,).
@@ -357,16 +373,20 @@ class SingleModelKinematics(Kinematics):
         if n == 0:
             return
         FT, MT, q = self._transition(dt)
-        x = self._x[:n]
+        x, _, flat = self._live
         np.matmul(x, FT, out=x)  # NumPy buffers the overlapping operands
-        flat = self._P[:n].reshape(n, 16)
         work = self._work[:n]
         np.matmul(flat, MT, out=work)
-        np.add(work, q, out=flat)
+        q_rows = self._q_rows.get(dt)
+        if q_rows is None:
+            if len(self._q_rows) >= _MAX_CACHED_Q_ROWS:
+                self._q_rows.clear()
+            q_rows = self._q_rows[dt] = np.tile(q, (self._x.shape[0], 1))
+        np.add(work, q_rows[:n], out=flat)
 
     def combined(self) -> tuple[Array, Array]:
-        n = self._n
-        return self._x[:n], self._P[:n]
+        x, P, _ = self._live
+        return x, P
 
     def update(
         self,
@@ -447,8 +467,7 @@ class SingleModelKinematics(Kinematics):
         n = self._n
         if n == 0 or not np.count_nonzero(hit):
             return
-        x = self._x[:n]
-        P = self._P[:n].reshape(n, 16)
+        x, _, P = self._live
         # The intermediates go to a buffer kept across scans (C-contiguous (k, N) blocks, as
         # take's out= wants): at N = 1000 fresh ones are large enough for malloc to map and
         # return them to the system each scan, and the page faults cost 5x the arithmetic.
@@ -473,7 +492,7 @@ class SingleModelKinematics(Kinematics):
         # S^-1 gathered straight into the gain's factor layout: the same products
         # (entry * sign) * (1 / |S|) as update()'s, and True / |S| is its 1.0 / |S|
         S.take(gain_s, axis=0, out=s_inv, mode="clip")  # valid indices; "clip" avoids a copy
-        s_inv *= _GAIN_SIGNS[:, None]
+        s_inv *= _GAIN_SIGN_COLUMN
         s_inv *= np.divide(hit, det)
         PT.take(_GAIN_P, axis=0, out=g, mode="clip")
         g *= s_inv

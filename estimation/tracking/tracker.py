@@ -369,6 +369,9 @@ class Tracker:
         """Bytes of the last common detection covariance that passed the checks."""
         self._checked_gate_r = np.zeros(4)
         """:func:`_gate_entries` of that covariance."""
+        self._gate_r_rows = np.zeros((0, 4))
+        self._gate_r_rows_of: Array | None = None
+        """``_checked_gate_r`` repeated on rows (as many as the tracks, or more), and its source."""
         self._class_index = {c.label: k for k, c in enumerate(self.classes)}
         self._birth_existence: dict[tuple[int, float], float] = {}
         """A newborn's existence per (class, class probability), for scans of one probability."""
@@ -771,7 +774,16 @@ class Tracker:
         the rows :math:`(s_{00}, s_{01}, s_{11}, |S|)` (N, 4)."""
         mean, cov = tr.kin.combined()
         s = cov.reshape(-1, 16).take(_GATE_ENTRIES, axis=1)
-        s += scan.gate_r
+        n = s.shape[0]
+        if scan.gate_r is self._checked_gate_r:
+            # the detector's covariance, scan after scan: add it as rows, not broadcast (one
+            # four-long inner loop per track costs twice one same-shape add)
+            if self._gate_r_rows.shape[0] < n or self._gate_r_rows_of is not scan.gate_r:
+                self._gate_r_rows = np.tile(scan.gate_r, (max(n, 2 * self._gate_r_rows.shape[0]), 1))
+                self._gate_r_rows_of = scan.gate_r
+            s += self._gate_r_rows[:n]
+        else:
+            s += scan.gate_r
         det = s[:, 3]
         np.multiply(s[:, 0], s[:, 2], out=det)
         det -= s[:, 1] * s[:, 1]
@@ -789,10 +801,11 @@ class Tracker:
     ) -> None:
         """Existence and heading updates; ``missed`` None: every track without a hit."""
         # Only the hit rows of cls_p are read, and det_of_track is a valid index everywhere.
+        cls_p: Array | float
         if scan is None:
             cls_p = np.zeros(tr.n)
-        else:  # one value broadcasts when all are the same
-            cls_p = scan.p[:1] if scan.p_constant else scan.p.take(det_of_track)
+        else:  # one value when all are the same
+            cls_p = float(scan.p[0]) if scan.p_constant else scan.p.take(det_of_track)
         tr.existence[:] = c.existence.update(tr.existence, hit, cls_p, missed)
         if tr.heading is None or c.heading is None:
             return
