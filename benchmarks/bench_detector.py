@@ -12,8 +12,8 @@ Measured:
 
 1. ``LaserDetector.default().detect`` on simulated ``room_a`` scans (181-beam LMS200 and
    the 1440-beam ``ring1440`` preset): median and 99th percentile per scan over
-   :data:`PASSES` passes, with the stage split (segmentation, detector and the forest
-   within it, orientation);
+   :data:`PASSES` passes, with the stage split (segmentation, detector and the model
+   within it -- for the shipped forest + MLP mean also each member --, orientation);
 2. DBSCAN: ours against ``sklearn.cluster.DBSCAN`` on the same scan points;
 3. the forest: our :class:`~perception.classifiers.FlatForest` against
    ``sklearn.ensemble.RandomForestClassifier.predict_proba`` for the paper's
@@ -141,6 +141,11 @@ def _before_after(tree: Path, det: Any, core: int, n_scans: int = 200) -> list[s
     return rows
 
 
+def _member_name(m: Any) -> str:
+    """Short name of an ensemble member for the stage column."""
+    return {"random_forest": "forest", "mlp": "MLP"}.get(m.kind, m.kind)
+
+
 def _scans(scanner_name: str, n: int) -> list[Any]:
     """``n`` scans of ``room_a`` plus :data:`CLUTTER` with a preset scanner."""
     from perception.scan import scanner
@@ -181,9 +186,12 @@ NOTES = """## Reading
   built by a private constructor after one check of the scan's outputs. All of it leaves
   every float unchanged: bitwise the detections of 46c9379 on 640 scans (four scenes;
   LMS200, S300, URG-04LX and the 1440-beam ring; wheelchair and leg detectors).
-- The forest is the largest single stage (about a quarter of the time); the 100-tree,
-  depth-16 FlatForest has 2.9 MB of node rows, so it is also the stage most slowed by other
-  jobs' cache use (about 60-80 us more inside the pipeline than in a warm loop).
+- The shipped detector model is the mean of the forest and an MLP (200): the "of which
+  model" column times its `predict_proba` and, in brackets, each member's. The forest walk
+  is about 0.2 ms for a scan's 13 clusters, the MLP (a 449 x 200 and a 200 x 1 matmul in
+  float64 on the standardised columns) about 0.1 ms; the mean itself adds a few microseconds.
+  The 100-tree, depth-16 FlatForest has 2.9 MB of node rows, so it is the stage most slowed
+  by other jobs' cache use (about 60-80 us more inside the pipeline than in a warm loop).
 - The stage columns time each stage through its public call (`Segmenter.segment`,
   `LaserDetector.score` with `scan_features`, `predict_proba`, `LaserDetector.orientation`),
   each recomputing what `detect` computes once and shares, so they add up to more than the
@@ -252,7 +260,7 @@ def main(argv: list[str] | None = None) -> None:
              "model needs.", ""]
     lines += ["## Whole `LaserDetector.detect` per scan", "",
               "| models | scan | scans x passes | clusters/scan (mean) | wall median | wall p99 | CPU median | CPU p99 "
-              "| segment | detector | of which forest | orientation | target |",
+              "| segment | detector | of which model (members) | orientation | target |",
               "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
 
     def score(d: LaserDetector, scan: Any, g: list[Any]) -> Any:
@@ -275,7 +283,13 @@ def main(argv: list[str] | None = None) -> None:
                                for s, g in zip(scans, segs, strict=True) if g])
             feats = [d.detector.features(g, None, scan_features(s, g) if d.detector.extractor.scan_columns
                                          else None) for s, g in zip(scans, segs, strict=True) if g]
-            t_rf = np.median([_times(partial(d.detector.model.predict_proba, x), 1)[0] for x in feats])
+            model = d.detector.model
+            t_rf = np.median([_times(partial(model.predict_proba, x), 1)[0] for x in feats])
+            # An ensemble's members one by one (the forest's FlatForest walk, the MLP's matmuls).
+            members = getattr(model, "members_", [])
+            t_members = [np.median([_times(partial(m.predict_proba, x), 1)[0] for x in feats]) for m in members]
+            split = ("" if not members else " (" + ", ".join(
+                f"{_member_name(m)} {t * 1e3:.2f}" for m, t in zip(members, t_members, strict=True)) + ")")
             t_ori = np.median([_times(partial(d.orientation, g[:1]), 1)[0] for g in segs if g])
             ncl = float(np.mean([len(g) for g in segs]))
             med, p99 = np.median(total) * 1e3, np.percentile(total, 99) * 1e3
@@ -283,7 +297,7 @@ def main(argv: list[str] | None = None) -> None:
             lines.append(f"| {label} | {name} ({scans[0].n_beams} beams) | {len(scans)} x {PASSES} | {ncl:.1f} | "
                          f"{med:.2f} ms | {p99:.2f} ms | {np.median(cpu) * 1e3:.2f} ms | "
                          f"{np.percentile(cpu, 99) * 1e3:.2f} ms | {t_seg * 1e3:.2f} ms | "
-                         f"{t_det * 1e3:.2f} ms | {t_rf * 1e3:.2f} ms | "
+                         f"{t_det * 1e3:.2f} ms | {t_rf * 1e3:.2f} ms{split} | "
                          f"{t_ori * 1e3:.2f} ms (1 chair) | {tgt} |")
     if args.baseline_tree is not None:
         lines += [""] + _before_after(args.baseline_tree.resolve(), det, core)
