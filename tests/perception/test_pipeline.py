@@ -175,6 +175,24 @@ def test_default_models_load_and_run() -> None:
     assert det.detect(LaserScan(np.full(181, np.nan), -np.pi / 2, np.pi / 180)) == []
 
 
+@pytest.mark.skipif(not (MODELS_DIR / "wheelchair_pipeline.json").is_file(),
+                    reason="no shipped models in perception/models")
+def test_shipped_wheelchair_threshold_follows_the_rule_on_its_recorded_table() -> None:
+    from perception.classifiers import FlatForest, MeanEnsembleDetector
+    from perception.classifiers.train import choose_threshold
+
+    det = LaserDetector.default()
+    model = det.detector.model
+    # The shipped detector is the forest + MLP mean, the forest still walked by FlatForest.
+    assert isinstance(model, MeanEnsembleDetector)
+    assert [m.kind for m in model.members_] == ["random_forest", "mlp"]
+    assert isinstance(model.members_[0].forest_, FlatForest)
+    # The threshold in the pipeline file is what the rule gives on the CHOICE-scene table
+    # stored with the model: best F1 among the rows within the false-detection cap.
+    choice = det.detector.metadata["metrics"]["detector_threshold_choice"]
+    assert det.threshold == choose_threshold(choice["table"], choice["max_false"])
+
+
 @pytest.mark.skipif(not (DATA / "leg_tracker").is_dir(), reason="../shared/data/leg_tracker absent")
 @pytest.mark.skipif(not (MODELS_DIR / "leg_pipeline.json").is_file(), reason="no shipped leg model")
 def test_leg_detector_on_the_demo_bag_finds_legs() -> None:
