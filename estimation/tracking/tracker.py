@@ -232,13 +232,18 @@ class _Tracks:
         self._views()
 
     def _views(self) -> None:
+        self.stale = False
         f, i = self._f[: self.n], self._i[: self.n]
         self.score, self.first_seen, self.last_seen, self.existence = f[:, 0], f[:, 1], f[:, 2], f[:, 3]
         self.ids, self.status, self.history = i[:, 0], i[:, 1], i[:, 2]
         self.age, self.hits, self.misses = i[:, 3], i[:, 4], i[:, 5]
 
-    def keep(self, mask: NDArray[np.bool_]) -> None:
-        """Keep the tracks where ``mask`` (n,) is True, in their order."""
+    def keep(self, mask: NDArray[np.bool_], views: bool = True) -> None:
+        """Keep the tracks where ``mask`` (n,) is True, in their order.
+
+        ``views=False`` leaves the column views stale (``stale`` True) for a caller that
+        renews them itself, e.g. through :meth:`add` right after: renewing costs ten views.
+        """
         n, k = self.n, int(np.count_nonzero(mask))
         self._f[:k] = self._f[:n].compress(mask, axis=0)
         self._i[:k] = self._i[:n].compress(mask, axis=0)
@@ -246,7 +251,10 @@ class _Tracks:
             self.heading = self.heading[mask]
         self.kin.keep(mask, k)
         self.n = k
-        self._views()
+        if views:
+            self._views()
+        else:
+            self.stale = True
 
     def add(self, ids: NDArray[np.int64], t: float, existence: Array | float) -> None:
         """Append tentative tracks born at ``t`` with one hit: rows of both blocks
@@ -687,11 +695,14 @@ class Tracker:
         tr.misses += missed
         tr.misses *= not_hit  # a hit resets the count
         tr.last_seen[hit] = t
-        self._manage(tr, c, t)
+        # a deletion's views are renewed by a birth's, or below: nothing reads them between
+        self._manage(tr, c, t, views=False)
         if scan is not None:
             free = (~det_used).nonzero()[0]
             if free.size:
                 self._birth(k, c, scan, free, t)
+        if tr.stale:
+            tr._views()
 
     @staticmethod
     def _assign_gnn(
@@ -835,7 +846,7 @@ class Tracker:
         ms, _ = sensor_from_world(mean, cov, self._pose)
         return np.asarray(self.in_view(ms[:, :2]), dtype=bool)
 
-    def _manage(self, tr: _Tracks, c: ObjectClass, t: float) -> None:
+    def _manage(self, tr: _Tracks, c: ObjectClass, t: float, views: bool = True) -> None:
         pol = c.policy
         confirmable, hopeless = pol.review(tr.history, tr.age, tr.score, tr.existence)
         status = tr.status
@@ -858,7 +869,7 @@ class Tracker:
                 dead[live[dup]] = True
         if np.count_nonzero(dead):
             self._deleted.extend(tr.ids[dead > still].tolist())  # dead and confirmed
-            tr.keep(~dead)
+            tr.keep(~dead, views)
 
     def _birth(self, k: int, c: ObjectClass, scan: _Scan, idx: NDArray[np.int64], t: float) -> None:
         if c.policy.min_birth_probability > 0.0:  # class probabilities are >= 0 (checked)
