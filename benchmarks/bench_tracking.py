@@ -293,8 +293,8 @@ RUNNERS: dict[str, Callable[[Scenario, int], tuple[list[np.ndarray], list[float]
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--part", choices=["speed", "speed-ab", "ab-child", "wheelchairs", "confirm", "corridor",
-                                       "people", "all"], default="all")
+    ap.add_argument("--part", choices=["speed", "speed-ab", "speed-rounds", "ab-child", "wheelchairs", "confirm",
+                                       "corridor", "people", "all"], default="all")
     ap.add_argument("--scans", type=int, default=60)
     ap.add_argument("--ss-scans-1000", type=int, default=4)
     ap.add_argument("--sizes", type=int, nargs="*", default=[1, 10, 100, 1000])
@@ -304,12 +304,17 @@ def main() -> None:
     ap.add_argument("--ab-label", default="OLD", help="speed-ab: the old commit, for the write-up")
     ap.add_argument("--ab-rounds", type=int, default=3)
     ap.add_argument("--ab-dump", help=argparse.SUPPRESS)
+    ap.add_argument("--rounds", type=int, default=9, help="speed-rounds: interleaved rounds")
+    ap.add_argument("--rounds-n", type=int, default=100, help="speed-rounds: number of targets")
     args = ap.parse_args()
     if args.part == "ab-child":
         part_ab_child(args)
         return
     if args.part == "speed-ab":
         print("\n".join(part_speed_ab(args)))
+        return
+    if args.part == "speed-rounds":
+        print("\n".join(part_speed_rounds(args)))
         return
     if args.part in ("speed", "all"):
         print("\n".join(part_speed(args)))
@@ -325,6 +330,7 @@ def main() -> None:
 
 def part_speed(args: argparse.Namespace) -> list[str]:
     """Time per scan and GOSPA of the three trackers for each N."""
+    load_start = os.getloadavg()[0]
     rows = []
     extra = []
     jobs = [(n, name) for n in args.sizes for name in RUNNERS]
@@ -348,21 +354,75 @@ def part_speed(args: argparse.Namespace) -> list[str]:
             k = args.ss_scans_1000
             extra.append((n, name, k, 1e3 * float(np.median(times[:k])),
                           mean_gospa(est, sc.truth, 0, k)))
-    lines = _table(rows, extra, args)
+    lines = _table(rows, extra, args, load_start)
     if args.write:
         _write_section("speed", lines)
     return lines
 
 
-def _table(rows: list[tuple], extra: list[tuple], args: argparse.Namespace) -> list[str]:
+def part_speed_rounds(args: argparse.Namespace) -> list[str]:
+    """Our tracker against the filterpy loop on one N (``--rounds-n``), ``--rounds`` times in
+    one process, interleaved: each round runs both (which one first alternates), each after
+    ``gc.collect()`` and one untimed pass; the ratio of the two median ms per scan is taken
+    within the round, so a load that drifts over minutes slows both sides of it."""
+    n = args.rounds_n
+    sc = make_scenario(n, args.scans, args.seed + n)
+    runners = {"wheelsense": run_wheelsense, "filterpy": run_filterpy}
+    rounds = []
+    for r in tqdm(range(args.rounds), desc=f"interleaved rounds, N = {n}"):
+        load0 = os.getloadavg()[0]
+        ms = {}
+        for name in ("wheelsense", "filterpy") if r % 2 == 0 else ("filterpy", "wheelsense"):
+            gc.collect()
+            runners[name](sc, args.scans)
+            gc.collect()
+            _, times = runners[name](sc, args.scans)
+            ms[name] = 1e3 * float(np.median(times))
+        rounds.append((load0, ms["wheelsense"], ms["filterpy"], ms["filterpy"] / ms["wheelsense"],
+                       os.getloadavg()[0]))
+    ratios = [x[3] for x in rounds]
+    lines = [
+        "### Interleaved rounds against the filterpy loop",
+        "",
+        f"Command: `.venv/bin/python -m benchmarks.bench_tracking --part speed-rounds --rounds {args.rounds} "
+        f"--rounds-n {n} --write` (scans={args.scans}, seed={args.seed} + N). Machine: "
+        f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores shared with other jobs, "
+        f"Python {platform.python_version()}; {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC.",
+        "",
+        f"N = {n}. Each round runs `run_wheelsense` (`Tracker.step_arrays`) and `run_filterpy` on the "
+        "same scenario, each after `gc.collect()` and one untimed pass (which one runs first "
+        "alternates); ratio = filterpy's median ms per scan over ours, in the same round. Load: "
+        "the 1-minute load average at the start and the end of the round.",
+        "",
+        "| round | load at start | wheelsense ms / scan | filterpy ms / scan | x filterpy | load at end |",
+        "|---|---|---|---|---|---|",
+    ]
+    lines += [f"| {k + 1} | {a:.2f} | {w:.3f} | {f:.2f} | {q:.1f}x | {b:.2f} |"
+              for k, (a, w, f, q, b) in enumerate(rounds)]
+    above = sum(q >= 20.0 for q in ratios)
+    lines += [
+        "",
+        f"Median ratio **{float(np.median(ratios)):.1f}x** (range {min(ratios):.1f}-{max(ratios):.1f}x), "
+        f"{above} of {len(ratios)} rounds at or above 20x; wheelsense "
+        f"{min(x[1] for x in rounds):.3f}-{max(x[1] for x in rounds):.3f} ms, filterpy "
+        f"{min(x[2] for x in rounds):.2f}-{max(x[2] for x in rounds):.2f} ms a scan; load average "
+        f"{min(min(x[0], x[4]) for x in rounds):.2f}-{max(max(x[0], x[4]) for x in rounds):.2f}.",
+    ]
+    if args.write:
+        _write_section("speed-rounds", lines)
+    return lines
+
+
+def _table(rows: list[tuple], extra: list[tuple], args: argparse.Namespace, load_start: float) -> list[str]:
     by = {(n, name): (k, ms, g) for n, name, k, ms, g in rows}
     out = [
         "## Speed and GOSPA against Stone Soup and filterpy",
         "",
         f"Command: `.venv/bin/python -m benchmarks.bench_tracking --part speed --write` "
         f"(scans={args.scans}, seed={args.seed}). Machine: {platform.processor() or platform.machine()}, "
-        f"{os.cpu_count()} cores (shared with other jobs; load average {os.getloadavg()[0]:.1f} at the end), "
-        f"Python {platform.python_version()}.",
+        f"{os.cpu_count()} cores (shared with other jobs; load average {load_start:.1f} at the start, "
+        f"{os.getloadavg()[0]:.1f} at the end), Python {platform.python_version()}; "
+        f"{datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC.",
         "",
         "Each tracker runs the scenario once untimed, then, after `gc.collect()`, once timed "
         "(Stone Soup at N = 1000: timed only, its one pass takes minutes).",
@@ -551,6 +611,7 @@ def part_speed_ab(args: argparse.Namespace) -> list[str]:
 
     if not args.ab_old:
         raise SystemExit("--part speed-ab needs --ab-old DIR (a tree with the old estimation package)")
+    load_start = os.getloadavg()[0]
     here = Path(__file__).resolve()
     trees = {"before": Path(args.ab_old).resolve(), "after": here.parents[1]}
     times: dict[str, list[dict[str, list[float]]]] = {"before": [], "after": []}
@@ -578,7 +639,8 @@ def part_speed_ab(args: argparse.Namespace) -> list[str]:
         f"benchmarks`. Both trees ran this file's benchmark functions (`run_wheelsense` = "
         f"`step_arrays`, and `run_filterpy`; scenario seed {args.seed} + N, {args.scans} scans) with "
         f"their own `estimation`, alternating old / new {args.ab_rounds} times in one session "
-        f"(load average {os.getloadavg()[0]:.1f} at the end, {os.cpu_count()} shared cores). "
+        f"(load average {load_start:.1f} at the start, {os.getloadavg()[0]:.1f} at the end, "
+        f"{os.cpu_count()} shared cores; {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC). "
         "Median ms per scan of each run, and the filterpy-to-wheelsense ratio of the same run; "
         "last column: median of the ratios.",
         "",
