@@ -1021,7 +1021,7 @@ def _wheelchair_with(
 
 #: Scored tracks are those updated within this many seconds (``TrackReport.seen_within``),
 #: chosen by ``--part confirm`` on :data:`CONFIRM_SCENES` (never on the reported corridor).
-REPORT_COAST: float | None = 0.5
+REPORT_COAST: float | None = 1.0
 
 #: Report windows ``--part confirm`` chooses from (None: every confirmed track, coasting too).
 REPORT_COAST_CHOICES: tuple[float | None, ...] = (None, 1.0, 0.5, 0.25, 0.0)
