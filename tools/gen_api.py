@@ -9,6 +9,7 @@ from __future__ import annotations
 import importlib
 import inspect
 import pkgutil
+import re
 from pathlib import Path
 
 PACKAGES = ("estimation", "perception", "decision")
@@ -59,7 +60,9 @@ def render() -> str:
                 lines += [f"### `{modname}.{name}{sig}`", ""]
                 lines += ["```text", inspect.getdoc(obj) or "(no docstring)", "```", ""]
             else:
-                lines += [f"### `{modname}.{name}`", "", f"Constant: `{obj!r}`"[:300], ""]
+                # Memory addresses in reprs would make every regeneration a diff.
+                text = re.sub(r" at 0x[0-9a-f]+", "", repr(obj))
+                lines += [f"### `{modname}.{name}`", "", f"Constant: `{text}`"[:300], ""]
     return "\n".join(lines)
 
 
