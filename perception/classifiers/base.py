@@ -38,12 +38,19 @@ def check_X(x: ArrayLike | spmatrix, n_features: int | None = None, name: str = 
         Not 2-D, no rows, or the wrong number of columns.
     NonFiniteError
         NaN or infinity.
+    ValidationError
+        Complex values.
     """
+    raw: Any = x if issparse(x) else np.asarray(x)
+    if np.issubdtype(raw.dtype, np.complexfloating):
+        # A float cast would drop the imaginary part without a word.
+        raise ValidationError(f"{name}: expected real feature values, got dtype {raw.dtype}. "
+                              "Complex data not supported")
     if issparse(x):
         mat = x.tocsr().astype(np.float32)  # type: ignore[union-attr]
         data = mat.data
     else:
-        mat = np.asarray(x, dtype=np.float32)
+        mat = raw.astype(np.float32, copy=False)
         data = mat
     if mat.ndim != 2 or mat.shape[0] == 0:
         raise ShapeError(f"{name}: expected a non-empty (N, F) matrix, got shape {mat.shape}. "

@@ -187,6 +187,9 @@ def test_bad_feature_input_is_rejected() -> None:
     bad[0, 0] = np.nan
     with pytest.raises(NonFiniteError, match="X"):
         rf.predict_proba(bad)
+    # A cast to float would keep only the real part: 1 + 1j would read as 1.
+    with pytest.raises(ValidationError, match="X: expected real feature values, got dtype complex"):
+        rf.predict_proba(x + 1j)
     with pytest.raises(ValidationError, match="two classes"):
         RandomForestDetector(5).fit(x, np.zeros(len(x)))
     with pytest.raises(ValidationError, match="not fitted"):
