@@ -6,6 +6,10 @@ Run: ``OMP_NUM_THREADS=1 PYTHONPATH=. .venv/bin/python tools/detection_validatio
 configuration, chosen beforehand on the folds, once on the held-out test split instead.
 ``detection-datasets [--epochs E]`` trains the shipped forest, an MLP (200) and their mean on
 the shipped training data and scores them on the three validation datasets.
+``orientation --tta`` adds mirror test-time augmentation rows scored from the same fold fits
+(:func:`mirror_tta`); ``--mirror-train`` fits each fold on its clusters and their mirror
+images. ``orientation-datasets`` scores the shipped orientation model plain and with mirror
+TTA on the validation datasets and times TTA's extra cost.
 
 The data, test split and folds are those of ``paper_tables``: the default rooms dataset with
 the shipped segmenter, ``train_test_split`` (10 % detection, 15 % orientation, stratified,
@@ -30,6 +34,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from estimation.errors import ValidationError
+from estimation.orientation import SIX_CLASS, OrientationScheme
 from perception.classifiers.base import ClassifierBase
 from perception.classifiers.ensemble import MeanEnsembleDetector
 from perception.classifiers.evaluation import fit_evaluate, tpr_at_precision
@@ -39,6 +45,8 @@ from perception.classifiers.train import (
     default_detector_extractor,
     default_orientation_extractor,
     detection_labels,
+    mirror_alpha,
+    mirror_clusters,
     orientation_rows,
     orientation_subset,
     scan_ids,
@@ -116,17 +124,74 @@ ORIENTATION: dict[str, tuple[Callable[[], FeatureExtractor], Maker]] = {
 
 
 def _out_of_fold(make: Maker, x: Any, y: NDArray[Any], groups: NDArray[Any] | None,
-                 seed: int = 0) -> tuple[NDArray[Any], NDArray[np.float64]]:
+                 seed: int = 0, x_mirror: NDArray[Any] | None = None, y_mirror: NDArray[Any] | None = None,
+                 ) -> tuple[NDArray[Any], NDArray[np.float64], NDArray[np.float64] | None]:
+    """Out-of-fold probabilities (N, C) over ``classes``, and those of ``x_mirror`` from the same fits.
+
+    With ``y_mirror`` (the labels of ``x_mirror``) each fold is fitted on its rows and their
+    mirror images, as the shipped models are trained.
+    """
     from sklearn.model_selection import StratifiedGroupKFold, StratifiedKFold
 
     classes = np.unique(y)
     out = np.zeros((y.size, classes.size))
+    out_m = None if x_mirror is None else np.zeros_like(out)
     folds = (StratifiedKFold(4, shuffle=True, random_state=seed).split(np.zeros(y.size), y) if groups is None
              else StratifiedGroupKFold(4, shuffle=True, random_state=seed).split(np.zeros(y.size), y, groups))
     for a, b in folds:
-        m = make().fit(x[a], y[a])
-        out[np.ix_(b, np.searchsorted(classes, m.classes_))] = m.predict_proba(x[b])
-    return classes, out
+        if x_mirror is None or y_mirror is None:
+            m = make().fit(x[a], y[a])
+        else:
+            m = make().fit(np.vstack([x[a], x_mirror[a]]), np.concatenate([y[a], y_mirror[a]]))
+        cols = np.ix_(b, np.searchsorted(classes, m.classes_))
+        out[cols] = m.predict_proba(x[b])
+        if x_mirror is not None and out_m is not None:
+            out_m[cols] = m.predict_proba(x_mirror[b])
+    return classes, out, out_m
+
+
+def mirror_class_permutation(
+    labels: Sequence[str] | NDArray[np.str_], scheme: OrientationScheme = SIX_CLASS,
+) -> NDArray[np.intp]:
+    r"""Column permutation :math:`m` that mirroring induces on the orientation classes ``labels``.
+
+    ``perm[i]`` is the position in ``labels`` of the class of
+    :func:`~perception.classifiers.train.mirror_alpha` applied to the centre of
+    ``labels[i]``: :math:`m(i) = c(-\theta_i)` with :math:`c` the scheme's
+    :meth:`~estimation.orientation.OrientationScheme.classify`.
+
+    Parameters
+    ----------
+    labels : sequence of str, length C
+        Class names in column order (e.g. a model's ``classes_``).
+    scheme : OrientationScheme
+        The scheme that gives the class centres.
+
+    Returns
+    -------
+    ndarray of int, shape (C,)
+
+    Raises
+    ------
+    ValidationError
+        When a mirrored centre falls in no class of ``labels``.
+    """
+    names = [str(n) for n in labels]
+    k = scheme.classify(mirror_alpha(scheme.centres[[scheme.index(n) for n in names]]))
+    mirrored = [scheme.labels[i] if i >= 0 else None for i in k]
+    missing = [n for n, m in zip(names, mirrored, strict=True) if m not in names]
+    if missing:
+        raise ValidationError(f"labels: the mirror images of {missing} are not among {names}")
+    return np.array([names.index(str(m)) for m in mirrored], dtype=np.intp)
+
+
+def mirror_tta(p: NDArray[np.float64], p_mirror: NDArray[np.float64], perm: NDArray[np.intp]) -> NDArray[np.float64]:
+    r"""Mirror test-time average :math:`\tfrac12 [P(c \mid x) + P(m(c) \mid m(x))]`, shape (N, C).
+
+    ``p`` and ``p_mirror`` (N, C) are the probabilities of the clusters and of their
+    mirror images, ``perm`` (C,) is :func:`mirror_class_permutation` of their columns.
+    """
+    return 0.5 * (p + p_mirror[:, perm])
 
 
 def _training_part(y: NDArray[Any], fraction: float, seed: int = 0) -> NDArray[np.intp]:
@@ -175,16 +240,88 @@ def _validation_datasets(seg: dict[str, Any], epochs: int, cache: str) -> None:
                   f"{acc[pos & small].mean():.1%} |", flush=True)
 
 
+def _orientation_datasets(seg: dict[str, Any], cache: str, repeats: int = 2000) -> None:
+    """The SHIPPED orientation model, plain and with mirror TTA, on the validation datasets; TTA's extra cost.
+
+    Inputs are built as ``train_default_models`` builds its orientation validation set:
+    the wheelchair clusters with a six-class orientation, each merged with the clusters
+    the shipped detector accepts (calibrated probability >= the shipped threshold)
+    within ``NEIGHBOUR_RADIUS``. Probabilities are the calibrated ones the pipeline
+    uses (temperature scaling keeps the plain argmax). The latency rows time, per
+    scan of ``k`` chairs, the shipped model's ``predict_proba`` (features and net) and
+    the extra work of TTA (:func:`mirror_clusters`, features and net again) and both
+    in one call, median of ``repeats`` calls on one core.
+    """
+    from perception.classifiers.train import NEIGHBOUR_RADIUS, VALIDATION_SEEDS, training_config
+    from perception.datasets import load_or_generate
+    from perception.features import merge_neighbours
+    from perception.pipeline import LaserDetector
+
+    shipped = LaserDetector.default()
+    det, ori = shipped.detector, shipped.orientation_model
+    assert ori is not None
+    perm = mirror_class_permutation(ori.classes_)
+    print("| validation set | orientation | accuracy | within 4 m | 2-4 m | < 8 points |\n|---|---|---|---|---|---|")
+    chairs: list[NDArray[np.float64]] = []
+    for kind, seed in VALIDATION_SEEDS.items():
+        ds = load_or_generate(training_config(kind, seg), seed=seed, cache_dir=cache, progress=False)
+        pts, sc = list(ds.points), scan_ids(ds)
+        pw = det.predict_proba(pts, context=np.asarray(ds.scan_context), scans=sc)
+        accepted = pw[:, list(det.classes_).index("wheelchair")] >= shipped.threshold
+        merged = merge_neighbours(pts, accepted, sc, NEIGHBOUR_RADIUS)
+        rows = orientation_rows(ds)
+        x = [merged[i] for i in rows]
+        y = np.asarray(SIX_CLASS.labels)[np.asarray(ds.orient6)[rows]]
+        chairs += x
+        p, pm = ori.predict_proba(x), ori.predict_proba(mirror_clusters(x))
+        ok = ori.classes_[np.argmax(p, axis=1)] == y
+        ok_t = ori.classes_[np.argmax(mirror_tta(p, pm, perm), axis=1)] == y
+        r, small = np.asarray(ds.ranges)[rows], ds.n_points[rows] < 8
+        for label, o, note in (
+                ("shipped", ok, ""),
+                ("shipped, mirror TTA", ok_t,
+                 f" (TTA fixes {np.sum(ok_t & ~ok)}, breaks {np.sum(ok & ~ok_t)} of {ok.size})"),
+                ("shipped, mirror image alone", ori.classes_[np.argmax(pm[:, perm], axis=1)] == y, "")):
+            print(f"| {kind} {seed} | {label} | {o.mean():.1%}{note} | {o[r < 4].mean():.1%} | "
+                  f"{o[(r >= 2) & (r < 4)].mean():.1%} | {o[small].mean():.1%} |", flush=True)
+    print("\n| chairs per scan | predict_proba ms | TTA extra ms (mirror + features + net) | mirror alone ms | "
+          "plain and mirrored in one call ms |\n|---|---|---|---|---|")
+    gen = np.random.default_rng(0)
+    for k in (1, 3):
+        batch = [chairs[i] for i in gen.choice(len(chairs), k, replace=False)]
+        t_plain, t_extra, t_mirror, t_one = [], [], [], []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            ori.predict_proba(batch)
+            t1 = time.perf_counter()
+            ori.predict_proba(mirror_clusters(batch))
+            t2 = time.perf_counter()
+            mirror_clusters(batch)
+            t3 = time.perf_counter()
+            ori.predict_proba(batch + mirror_clusters(batch))
+            t4 = time.perf_counter()
+            t_one.append(t4 - t3)
+            t_plain.append(t1 - t0)
+            t_extra.append(t2 - t1)
+            t_mirror.append(t3 - t2)
+        print(f"| {k} | {1e3 * np.median(t_plain):.3f} | {1e3 * np.median(t_extra):.3f} | "
+              f"{1e3 * np.median(t_mirror):.3f} | {1e3 * np.median(t_one):.3f} |", flush=True)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Print the sweep rows (or the test-split scores of one configuration)."""
     from perception.classifiers.paper_tables import strata_tables
     from perception.datasets import DatasetConfig, load_or_generate
 
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("task", choices=("detection", "orientation", "detection-datasets"))
+    ap.add_argument("task", choices=("detection", "orientation", "detection-datasets", "orientation-datasets"))
     ap.add_argument("--epochs", type=int, default=10, help="MLP epochs for detection-datasets")
     ap.add_argument("names", nargs="*")
     ap.add_argument("--grouped", action="store_true", help="trial-grouped folds")
+    ap.add_argument("--tta", action="store_true",
+                    help="orientation: also score mirror test-time augmentation from the same fold fits")
+    ap.add_argument("--mirror-train", action="store_true",
+                    help="orientation: fit each fold on its clusters and their mirror images (labels mirrored)")
     ap.add_argument("--test", help="score this configuration once on the test split")
     ap.add_argument("--cache", default="data_cache")
     a = ap.parse_intermixed_args(argv)
@@ -192,6 +329,9 @@ def main(argv: list[str] | None = None) -> None:
     seg = {k: shipped[k] for k in ("eps", "line_residual", "max_range", "min_samples", "remove_walls")}
     if a.task == "detection-datasets":
         _validation_datasets(seg, a.epochs, a.cache)
+        return
+    if a.task == "orientation-datasets":
+        _orientation_datasets(seg, a.cache)
         return
     ds = load_or_generate(DatasetConfig(segmenter=seg), seed=0, cache_dir=a.cache, progress=False)
     rng, npts, trial = np.asarray(ds.ranges), ds.n_points, np.asarray(ds.trial)
@@ -219,7 +359,7 @@ def main(argv: list[str] | None = None) -> None:
             from sklearn.metrics import average_precision_score
 
             t0 = time.perf_counter()
-            cls, p = _out_of_fold(DETECTION[name], x, y[tr], trial[tr] if a.grouped else None)
+            cls, p, _ = _out_of_fold(DETECTION[name], x, y[tr], trial[tr] if a.grouped else None)
             s, pos = p[:, list(cls).index("wheelchair")], y[tr] == "wheelchair"
             acc, w4 = s >= 0.5, rng[tr] < 4
             print(f"| {name} | {time.perf_counter() - t0:.0f} | {acc[pos].mean():.1%} | {pos[acc].mean():.3f} | "
@@ -234,12 +374,27 @@ def main(argv: list[str] | None = None) -> None:
         ext = make_ext()
         ext.fit([moc[i] for i in tr])
         x = ext.transform([moc[i] for i in tr])
+        # The mirror images serve TTA and, with --mirror-train (which implies the TTA rows), training.
+        xm = ext.transform(mirror_clusters([moc[i] for i in tr])) if a.tta or a.mirror_train else None
         t0 = time.perf_counter()
-        cls, p = _out_of_fold(make, x, moy[tr], trial[rows] if a.grouped else None)
+        if a.mirror_train:
+            name = f"{name}, trained with mirror copies"
+        ym = np.asarray(SIX_CLASS.labels)[mirror_class_permutation(SIX_CLASS.labels)[
+            [SIX_CLASS.index(c) for c in moy[tr]]]] if a.mirror_train else None
+        cls, p, pm = _out_of_fold(make, x, moy[tr], trial[rows] if a.grouped else None, x_mirror=xm, y_mirror=ym)
+        fit_s = time.perf_counter() - t0
+        r, small = rng[rows], npts[rows] < 8
         ok = cls[np.argmax(p, axis=1)] == moy[tr]
-        r = rng[rows]
-        print(f"| {name} | {time.perf_counter() - t0:.0f} | {ok.mean():.1%} | {ok[r < 4].mean():.1%} | "
-              f"{ok[(r >= 2) & (r < 4)].mean():.1%} | {ok[npts[rows] < 8].mean():.1%} |", flush=True)
+        scored = [(name, ok, "")]
+        if pm is not None:
+            perm = mirror_class_permutation(cls)
+            ok_t = cls[np.argmax(mirror_tta(p, pm, perm), axis=1)] == moy[tr]
+            scored += [(f"{name}, mirror TTA (same fits)", ok_t,
+                        f" (TTA fixes {np.sum(ok_t & ~ok)}, breaks {np.sum(ok & ~ok_t)} of {ok.size})"),
+                       (f"{name}, mirror image alone", cls[np.argmax(pm[:, perm], axis=1)] == moy[tr], "")]
+        for label, o, note in scored:
+            print(f"| {label} | {fit_s:.0f} | {o.mean():.1%}{note} | {o[r < 4].mean():.1%} | "
+                  f"{o[(r >= 2) & (r < 4)].mean():.1%} | {o[small].mean():.1%} |", flush=True)
 
 
 if __name__ == "__main__":
