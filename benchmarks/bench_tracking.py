@@ -1030,12 +1030,22 @@ REPORT_COAST_CHOICES: tuple[float | None, ...] = (None, 1.0, 0.5, 0.25, 0.0)
 MERGE_CHOICES: tuple[float | None, ...] = (None, 0.3, 0.5)
 
 
+def _counts(r: Any) -> np.ndarray:
+    """(objects, misses, FP, ID switches) of a CLEAR MOT result, as floats to sum."""
+    return np.array([r.n_objects, r.n_misses, r.n_false_positives, r.n_switches], dtype=float)
+
+
+def _mota(counts: np.ndarray) -> float:
+    """MOTA of summed :func:`_counts`: 1 - (misses + FP + switches) / objects."""
+    return float(1.0 - counts[1:].sum() / max(counts[0], 1.0))
+
+
 def _tuning_sum(source: str, wheelchair: ObjectClass, report_coast: float | None) -> np.ndarray:
     """(objects, misses, FP, ID switches) summed over :data:`CONFIRM_SCENES`."""
     tot = np.zeros(4)
     for scene, seed in CONFIRM_SCENES:
         r = run_scene(scene, seed, source, wheelchair, report_coast)[0]
-        tot += (r.n_objects, r.n_misses, r.n_false_positives, r.n_switches)
+        tot += _counts(r)
     return tot
 
 
@@ -1059,9 +1069,6 @@ def part_confirm(write: bool) -> list[str]:
         "|---|---|---|---|---|---|",
     ]
 
-    def mota(tot: np.ndarray) -> float:
-        return float(1.0 - tot[1:].sum() / max(tot[0], 1.0))
-
     def name(st: tuple[float, float] | None) -> str:
         return "3 of 4 only" if st is None else f"3 of 4, or SPRT alpha {st[0]:g} & existence >= {st[1]:g}"
 
@@ -1070,8 +1077,8 @@ def part_confirm(write: bool) -> list[str]:
         got = []
         for source in sources:
             tot = _tuning_sum(source, _wheelchair_with(st), None)
-            got.append((mota(tot), tot[1]))
-            lines.append(f"| {name(st)} | {source} | {mota(tot):.3f} | {int(tot[1])} | {int(tot[2])} | "
+            got.append((_mota(tot), tot[1]))
+            lines.append(f"| {name(st)} | {source} | {_mota(tot):.3f} | {int(tot[1])} | {int(tot[2])} | "
                          f"{int(tot[3])} |")
             print(lines[-1])
         mean_mota[i] = (float(np.mean([g[0] for g in got])), -float(sum(g[1] for g in got)))
@@ -1092,9 +1099,9 @@ def part_confirm(write: bool) -> list[str]:
         got_m = []
         for source in sources:
             tot = _tuning_sum(source, _wheelchair_with(best), rc)
-            got_m.append(mota(tot))
+            got_m.append(_mota(tot))
             label = "every confirmed track" if rc is None else f"updated within {rc:g} s"
-            lines.append(f"| {label} | {source} | {mota(tot):.3f} | {int(tot[1])} | {int(tot[2])} | "
+            lines.append(f"| {label} | {source} | {_mota(tot):.3f} | {int(tot[1])} | {int(tot[2])} | "
                          f"{int(tot[3])} |")
             print(lines[-1])
         coast_score[rc] = float(np.mean(got_m))
@@ -1116,8 +1123,8 @@ def part_confirm(write: bool) -> list[str]:
         got_m = []
         for source in sources:
             tot = _tuning_sum(source, _wheelchair_with(best, md), best_rc)
-            got_m.append(mota(tot))
-            lines.append(f"| {'never' if md is None else f'{md:g} m'} | {source} | {mota(tot):.3f} | "
+            got_m.append(_mota(tot))
+            lines.append(f"| {'never' if md is None else f'{md:g} m'} | {source} | {_mota(tot):.3f} | "
                          f"{int(tot[1])} | {int(tot[2])} | {int(tot[3])} |")
             print(lines[-1])
         merge_score[md] = float(np.mean(got_m))
@@ -1147,16 +1154,13 @@ def part_corridor(write: bool, seed: int = 0) -> list[str]:
     # (source, range) -> (objects, misses, FP, ID switches) of seed ``seed``, then of the other seeds.
     by_range: dict[tuple[str, float], list[np.ndarray]] = {}
 
-    def counts(r: Any) -> np.ndarray:
-        return np.array([r.n_objects, r.n_misses, r.n_false_positives, r.n_switches], dtype=float)
-
     for source in sources:
         for rc in windows:
             r, ms, ff, near = run_scene("hospital_corridor", seed, source, report_coast=rc)
             results[source, rc] = (r, ms)
             from_file[source, rc] = ff
             if rc == REPORT_COAST:
-                by_range.update({(source, d): [counts(rn), np.zeros(4)] for d, rn in near.items()})
+                by_range.update({(source, d): [_counts(rn), np.zeros(4)] for d, rn in near.items()})
     # The same scenario on other simulator seeds, for the spread of a single 60 s run.
     other_seeds = (1, 2)
     others = {}
@@ -1164,9 +1168,9 @@ def part_corridor(write: bool, seed: int = 0) -> list[str]:
         tot = np.zeros(4)
         for sd in other_seeds:
             r, _, _, near = run_scene("hospital_corridor", sd, source, report_coast=REPORT_COAST)
-            tot += counts(r)
+            tot += _counts(r)
             for d, rn in near.items():
-                by_range[source, d][1] += counts(rn)
+                by_range[source, d][1] += _counts(rn)
         others[source] = tot
     # Not chosen (the tuning scenes have no duplicate tracks): what the opt-in merge does here.
     merged = {source: run_scene("hospital_corridor", seed, source, _wheelchair_with(merge=0.3),
@@ -1206,9 +1210,9 @@ def part_corridor(write: bool, seed: int = 0) -> list[str]:
         "|---|---|---|---|---|---|---|",
     ]
     for src, t in others.items():
-        pooled = t + counts(results[src, REPORT_COAST][0])
+        pooled = t + _counts(results[src, REPORT_COAST][0])
         for name, c in ((", ".join(map(str, other_seeds)), t), (f"{seed}-{other_seeds[-1]} pooled", pooled)):
-            lines.append(f"| {src} | {name} | {int(c[0])} | {1.0 - c[1:].sum() / max(c[0], 1.0):.3f} | {int(c[1])} | "
+            lines.append(f"| {src} | {name} | {int(c[0])} | {_mota(c):.3f} | {int(c[1])} | "
                          f"{int(c[2])} | {int(c[3])} |")
     lines += [
         "",
@@ -1222,8 +1226,8 @@ def part_corridor(write: bool, seed: int = 0) -> list[str]:
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for (src, d), (t0, t1) in by_range.items():
-        lines.append(f"| {src} | {d:g} m | {int(t0[0])} | {1.0 - t0[1:].sum() / max(t0[0], 1.0):.3f} | {int(t0[1])} | "
-                     f"{int(t0[2])} | {int(t0[3])} | {int(t1[0])} | {1.0 - t1[1:].sum() / max(t1[0], 1.0):.3f} |")
+        lines.append(f"| {src} | {d:g} m | {int(t0[0])} | {_mota(t0):.3f} | {int(t0[1])} | "
+                     f"{int(t0[2])} | {int(t0[3])} | {int(t1[0])} | {_mota(t1):.3f} |")
     lines += [
         "",
         "With the opt-in duplicate merging (`ManagementPolicy(merge_distance=0.3)`, not chosen: it",
