@@ -71,6 +71,18 @@ class ManagementPolicy:
         when its prediction drifted off the gate): the younger (later first detection,
         then larger id) is deleted. Set it below the smallest centre distance two real
         objects of the class can have. None (default): never.
+    strong_probability : float
+        Detections whose class probability is below this are *weak* (ByteTrack's
+        low-score detections; Zhang et al., ECCV 2022). The strong ones are assigned
+        first, as usual; then the weak ones are assigned (GNN, same gate) only to the
+        confirmed tracks that no strong detection took and that had a detection in the
+        previous scan (a lost, coasting track takes only strong ones, as in ByteTrack's
+        implementation). A weak detection never starts a
+        track and never updates a tentative one, so clutter the detector scores low
+        cannot build a track, while a confirmed track keeps its object where the
+        detector is unsure of it (far, partly hidden). Give the detector a threshold
+        below this one to have weak detections at all. 0 (default): every detection is
+        strong.
     """
 
     confirm_m: int = 3
@@ -82,6 +94,7 @@ class ManagementPolicy:
     confirm_score: float | None = None
     confirm_min_existence: float = 0.0
     merge_distance: float | None = None
+    strong_probability: float = 0.0
 
     def __post_init__(self) -> None:
         if not 1 <= self.confirm_m <= self.confirm_n <= 62:
@@ -103,6 +116,10 @@ class ManagementPolicy:
             )
         if self.merge_distance is not None and not self.merge_distance > 0:
             raise ValidationError(f"merge_distance: expected metres > 0 or None, got {self.merge_distance}")
+        if not 0.0 <= self.strong_probability <= 1.0:
+            raise ValidationError(
+                f"strong_probability: expected a value in [0, 1], got {self.strong_probability}"
+            )
         if self.max_births_per_scan < 0:
             raise ValidationError(
                 f"max_births_per_scan: expected an integer >= 0, got {self.max_births_per_scan}"

@@ -125,6 +125,11 @@ class ObjectClass:
             raise ValidationError(f"association: expected 'gnn' or 'jpda', got {self.association!r}")
         if self.motion.dim != 4:
             raise ValidationError(f"motion: expected a model on [x, y, vx, vy], got dim {self.motion.dim}")
+        if self.policy.strong_probability > 0.0 and self.association != "gnn":
+            raise ValidationError(
+                "policy.strong_probability: the weak detections' second assignment is GNN's; "
+                f"expected 0 with association {self.association!r}, got {self.policy.strong_probability}"
+            )
         object.__setattr__(self, "_gate", chi2_threshold(self.gate_probability))
 
     @classmethod
@@ -133,8 +138,11 @@ class ObjectClass:
         filter; tracks start only from detections with class probability >= 0.5, are
         confirmed by 3 of 4 hits or as soon as their score passes the SPRT threshold
         :math:`\ln(0.9 / 0.1)` with existence >= 0.9, and die when their position
-        spread passes 0.5 m. Duplicate-track merging (``merge_distance``) is off: it made
-        no difference on the tuning scenes (``bench_tracking --part confirm``)."""
+        spread passes 0.5 m. Detections with class probability below 0.6 (the shipped
+        detector's threshold) are weak (``ManagementPolicy.strong_probability``): they only
+        update confirmed tracks hit in the previous scan that no other detection took.
+        Duplicate-track merging (``merge_distance``) is off: it made no difference on the
+        tuning scenes (``bench_tracking --part confirm``)."""
         kw.setdefault("motion", ConstantVelocity(0.3))
         kw.setdefault("stationary", NearlyStationary(tau=0.2, velocity_std=0.05))
         kw.setdefault("initial_velocity_std", 0.8)
@@ -143,9 +151,14 @@ class ObjectClass:
         # probabilities agree (existence >= 0.9): the best mean MOTA over synthetic and
         # LaserDetector detections on the room_a / room_b / ward_corridor scenes
         # (bench_tracking --part confirm), not on the reported corridor run.
+        # Detections below the shipped detector's threshold (0.6) are weak: they only keep
+        # confirmed tracks hit in the previous scan, and a lost track takes only strong
+        # ones (ByteTrack). The default detector reports none; LaserDetector(weak_threshold=0.5)
+        # does (chosen by bench_tracking --part weak on the tuning scenes).
         kw.setdefault("policy", ManagementPolicy(
             max_position_std=0.5, min_birth_probability=0.5,
             confirm_score=sprt_threshold(0.1, 0.1), confirm_min_existence=0.9,
+            strong_probability=0.6,
         ))
         return cls("wheelchair", heading=heading or HeadingModel(), **kw)  # type: ignore[arg-type]
 
@@ -653,7 +666,10 @@ class Tracker:
             pairs, s = self._gate(tr, c, scan)
             if c.association == "gnn":
                 log_det = pairs.log_det_s
-                self._assign_gnn(tr, c, scan, pairs, n_det, hit, det_of_track, det_used, d2)
+                if c.policy.strong_probability > 0.0:
+                    self._assign_strong_weak(tr, c, scan, pairs, n_det, hit, det_of_track, det_used, d2)
+                else:
+                    self._assign_gnn(tr, c, scan, pairs, n_det, hit, det_of_track, det_used, d2)
                 # every track gets a detection's row (take: a gather several times cheaper
                 # than z[...]); only the hit rows are used
                 tr.kin.update_masked(hit, scan.z.take(det_of_track, axis=0), scan.r_rows(det_of_track),
@@ -754,6 +770,39 @@ class Tracker:
         d2[rows] = pairs.d2 if take is None else pairs.d2[take]
 
     @staticmethod
+    def _assign_strong_weak(
+        tr: _Tracks,
+        c: ObjectClass,
+        scan: _Scan,
+        pairs: GatedPairs,
+        n_det: int,
+        hit: NDArray[np.bool_],
+        det_of_track: NDArray[np.int64],
+        det_used: NDArray[np.bool_],
+        d2: Array,
+    ) -> None:
+        """:meth:`_assign_gnn` with weak detections (class probability below
+        ``c.policy.strong_probability``): GNN over the strong detections' pairs first, then
+        over the weak detections' pairs with the confirmed tracks left without a detection
+        that had one in the previous scan (ByteTrack's "tracked" tracks: a lost, coasting
+        track takes only strong detections). Every weak detection is marked used, so none
+        starts a track."""
+        weak = scan.p < c.policy.strong_probability
+        if not np.count_nonzero(weak):
+            Tracker._assign_gnn(tr, c, scan, pairs, n_det, hit, det_of_track, det_used, d2)
+            return
+        weak_pair = weak[pairs.cols]
+        for sel in (~weak_pair, None):
+            if sel is None:  # the second pass: weak detections, confirmed tracks still free
+                # and hit in the previous scan (bit 0 of the history, not yet pushed this scan)
+                tracked = (tr.status == _CONFIRMED) & ~hit & ((tr.history & 1) == 1)
+                sel = weak_pair & tracked[pairs.rows]
+            if np.count_nonzero(sel):
+                sub = GatedPairs(pairs.rows[sel], pairs.cols[sel], pairs.d2[sel], pairs.log_det_s, tr.n, n_det)
+                Tracker._assign_gnn(tr, c, scan, sub, n_det, hit, det_of_track, det_used, d2)
+        det_used |= weak
+
+    @staticmethod
     def _assign_gnn_passes(
         tr: _Tracks,
         pairs: GatedPairs,
@@ -825,6 +874,9 @@ class Tracker:
         if scan is not None and scan.orient is not None:
             rows = np.flatnonzero(hit)
             rows = rows[scan.has_orient[det_of_track[rows]]]
+            if c.policy.strong_probability > 0.0 and rows.size:
+                # the orientation's confusion matrix was measured on accepted (strong) detections
+                rows = rows[scan.p.take(det_of_track[rows]) >= c.policy.strong_probability]
             if rows.size:
                 dz = scan.z[det_of_track[rows]]
                 bearing = np.arctan2(self._pose[1] - dz[:, 1], self._pose[0] - dz[:, 0])
