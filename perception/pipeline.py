@@ -111,6 +111,13 @@ class LaserDetector:
     merge_radius : float
         Accepted clusters linked within this distance (m) form one detection; 0
         reports every accepted cluster on its own.
+    weak_threshold : float, optional
+        Also report *weak* detections: clusters with
+        ``weak_threshold <= p < threshold`` that are not linked (``merge_radius``) to an
+        accepted cluster, merged among themselves. The accepted detections are exactly
+        those without it. For a tracker that assigns them only to confirmed tracks
+        (:class:`estimation.tracking.ManagementPolicy` ``strong_probability`` =
+        ``threshold``). None (default): none.
     """
 
     segmenter: Segmenter
@@ -122,6 +129,7 @@ class LaserDetector:
     centre_offset: float = 0.0
     centre_sigma: tuple[float, float] = (0.1, 0.05)
     merge_radius: float = 0.0
+    weak_threshold: float | None = None
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.merge_radius) and self.merge_radius >= 0):
@@ -132,6 +140,11 @@ class LaserDetector:
         self._target_col = classes.index(self.target)
         if not 0.0 <= self.threshold <= 1.0:
             raise ValidationError(f"threshold: expected a value in [0, 1], got {self.threshold}")
+        if self.weak_threshold is not None and not 0.0 <= self.weak_threshold <= self.threshold:
+            raise ValidationError(
+                f"weak_threshold: expected None or a value in [0, threshold = {self.threshold}], "
+                f"got {self.weak_threshold}"
+            )
         self._scheme = orientation_scheme_named(self.orientation_scheme)
         self._orient_cols: NDArray[np.intp] | None = None
         if self.orientation_model is not None:
@@ -284,14 +297,38 @@ class LaserDetector:
         elif ext.scan_columns:
             ctx = _scan_columns(scan, valid, xy, segs, pack)
         p = self.detector._predict_proba_packed(pack, geo, ctx, nb)[:, self._target_col]
-        keep = (p >= self.threshold).nonzero()[0]
-        if keep.size == 0:
-            return []
+        accepted = p >= self.threshold
+        keep = accepted.nonzero()[0]
+        link_r = scan_link if scan_link is not None and self.merge_radius == ext.neighbour_radius else None
+        out = self._emit(scan, segs, pack, geo, p, keep, link_r) if keep.size else []
+        if self.weak_threshold is not None:
+            weak = (p >= self.weak_threshold) & ~accepted
+            if np.count_nonzero(weak) and keep.size and self.merge_radius > 0:
+                link = link_r
+                if link is None:
+                    _, (link,), _ = neighbour_links(segs, None, self.merge_radius)
+                weak &= ~link[:, keep].any(axis=1)  # a fragment of an accepted object is not another
+            weak_idx = weak.nonzero()[0]
+            if weak_idx.size:
+                out += self._emit(scan, segs, pack, geo, p, weak_idx, link_r)
+        return out
+
+    def _emit(
+        self,
+        scan: LaserScan,
+        segs: list[Segment],
+        pack: _Pack,
+        geo: NDArray[np.float64],
+        p: NDArray[np.float64],
+        keep: NDArray[np.intp],
+        scan_link: NDArray[np.bool_] | None,
+    ) -> list[Detection]:
+        """The detections of the clusters ``keep`` (indices into ``segs``, not empty), linked
+        clusters merged; ``scan_link``: the scan's (M, M) links at ``merge_radius`` or None."""
         chosen = [segs[i] for i in keep]
         # The links of a pair do not depend on the other clusters, so the chosen clusters'
         # links at the same radius are a block of the scan's.
-        sub = (scan_link[keep][:, keep] if scan_link is not None
-               and self.merge_radius == ext.neighbour_radius else None)
+        sub = scan_link[keep][:, keep] if scan_link is not None else None
         groups = self._groups(chosen, sub)
         merged = len(groups) < len(chosen)
         parts: list[Segment] = chosen
@@ -345,6 +382,8 @@ class LaserDetector:
             "has_orientation": self.orientation_model is not None,
             "merge_radius": self.merge_radius,
         }
+        if self.weak_threshold is not None:  # files without it read as None
+            cfg["weak_threshold"] = self.weak_threshold
         path = d / f"{pre}_pipeline.json"
         path.write_text(json.dumps(cfg, indent=2, sort_keys=True))
         return path
@@ -380,6 +419,7 @@ class LaserDetector:
             centre_sigma=(float(cfg["centre_sigma"][0]), float(cfg["centre_sigma"][1])),
             # Files written before merging existed report every cluster on its own.
             merge_radius=float(cfg.get("merge_radius", 0.0)),
+            weak_threshold=None if cfg.get("weak_threshold") is None else float(cfg["weak_threshold"]),
         )
 
     @classmethod
