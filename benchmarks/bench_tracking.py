@@ -294,7 +294,7 @@ RUNNERS: dict[str, Callable[[Scenario, int], tuple[list[np.ndarray], list[float]
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--part", choices=["speed", "speed-ab", "speed-rounds", "ab-child", "wheelchairs", "confirm",
-                                       "corridor", "people", "all"], default="all")
+                                       "weak", "coast", "corridor", "people", "all"], default="all")
     ap.add_argument("--scans", type=int, default=60)
     ap.add_argument("--ss-scans-1000", type=int, default=4)
     ap.add_argument("--sizes", type=int, nargs="*", default=[1, 10, 100, 1000])
@@ -322,6 +322,10 @@ def main() -> None:
         print("\n".join(part_wheelchairs(args.write)))
     if args.part in ("confirm", "all"):
         print("\n".join(part_confirm(args.write)))
+    if args.part in ("weak", "all"):
+        print("\n".join(part_weak(args.write)))
+    if args.part in ("coast", "all"):
+        print("\n".join(part_coast(args.write)))
     if args.part in ("corridor", "all"):
         print("\n".join(part_corridor(args.write)))
     if args.part in ("people", "all"):
@@ -887,9 +891,13 @@ def _frames(scenario: str, seed: int) -> list:
 RANGE_BANDS: tuple[float, ...] = (4.0, 5.0)
 
 
+_WEAK_DEFAULT = -1.0
+"""``run_scene``'s sentinel for "the chosen :data:`WEAK_THRESHOLD`"."""
+
+
 def run_scene(
     scenario: str, seed: int, source: str, wheelchair: ObjectClass | None = None,
-    report_coast: float | None = None,
+    report_coast: float | None = None, weak: float | None = _WEAK_DEFAULT,
 ) -> tuple[object, float, object, dict[float, object]]:
     """Track one simulated scene; CLEAR MOT with don't-cares, ms per scan, CLEAR MOT from the file,
     and CLEAR MOT within each range of :data:`RANGE_BANDS`.
@@ -900,6 +908,11 @@ def run_scene(
     ``ObjectClass.wheelchair`` with the detector's confusion matrix). ``report_coast``:
     score (and write) only the tracks updated within that many seconds
     (``TrackReport.seen_within``); None scores every confirmed track, coasting ones too.
+    ``weak``: None, or a probability below the shipped threshold; then the detector also
+    reports weak detections down to it (``LaserDetector.weak_threshold``) and the tracker
+    assigns detections below the shipped threshold only to confirmed tracks
+    (``ManagementPolicy.strong_probability``, for both sources); default
+    :data:`WEAK_THRESHOLD`.
 
     Don't-cares (``ClearMotAccumulator.update``): chairs hidden now but seen within the
     coasting time. Within a range ``r``: chairs beyond ``r`` are don't-cares too, and a
@@ -914,6 +927,11 @@ def run_scene(
     rows_truth = None if conf_zk is None else np.asarray(conf_zk).T
     rng = np.random.default_rng(seed + 1)
     cls = wheelchair or ObjectClass.wheelchair(heading=HeadingModel(confusion=rows_truth))
+    if weak == _WEAK_DEFAULT:
+        weak = WEAK_THRESHOLD
+    # weak detections, or none: every detection strong (the tracker as before weak detections)
+    strong = det.threshold if weak is not None else 0.0
+    cls = dataclasses.replace(cls, policy=dataclasses.replace(cls.policy, strong_probability=strong))
     tr = Tracker([cls], report_frame="sensor")
     acc = ClearMotAccumulator(0.75)
     within = {r: ClearMotAccumulator(0.75) for r in RANGE_BANDS}
@@ -922,7 +940,7 @@ def run_scene(
     truth_log: list[tuple[float, Mapping[Hashable, ArrayLike]]] = []
     jsonl = Path(tempfile.mkdtemp()) / "tracks.jsonl"
     writer = TrackWriter(jsonl)
-    detected = _detections(scenario, seed) if source.startswith("Laser") else None
+    detected = _detections(scenario, seed, weak) if source.startswith("Laser") else None
     for k, f in enumerate(tqdm(frames, desc=f"{scenario} seed {seed} ({source})", leave=False)):
         ids, txy, _ = _corridor_truth(f)
         last_seen.update({i: f.stamp for i in ids})
@@ -978,11 +996,14 @@ CONFIRM_SCENES = (("ward_corridor", 1), ("ward_corridor", 2), ("room_a", 1), ("r
 (hospital_corridor seeds 0-2); its seeds 10-21 are a tuning split of the same scenario."""
 
 
-@functools.lru_cache(maxsize=32)
-def _detections(scenario: str, seed: int) -> tuple[list[Detection], ...]:
-    """The shipped detector's detections on every scan of :func:`_frames` (computed once:
-    the detector keeps no state between scans and detections are frozen)."""
+@functools.lru_cache(maxsize=160)
+def _detections(scenario: str, seed: int, threshold: float | None = None) -> tuple[list[Detection], ...]:
+    """The shipped detector's detections on every scan of :func:`_frames`, with weak ones down
+    to ``threshold`` (``LaserDetector.weak_threshold``) if given (computed once: the detector
+    keeps no state between scans and detections are frozen)."""
     det = _shipped_detector()
+    if threshold is not None:
+        det = dataclasses.replace(det, weak_threshold=threshold)
     return tuple(det.detect(f.scan) for f in _frames(scenario, seed))
 
 
@@ -1026,6 +1047,20 @@ REPORT_COAST: float | None = 1.0
 #: Report windows ``--part confirm`` chooses from (None: every confirmed track, coasting too).
 REPORT_COAST_CHOICES: tuple[float | None, ...] = (None, 1.0, 0.5, 0.25, 0.0)
 
+#: Detector thresholds below the shipped one whose detections the tracker takes as weak
+#: (``ManagementPolicy.strong_probability`` = the shipped threshold), chosen by ``--part weak``
+#: on :data:`CONFIRM_SCENES`; None: only the shipped threshold's detections.
+WEAK_THRESHOLD: float | None = 0.5
+
+#: What ``--part weak`` chooses from.
+WEAK_CHOICES: tuple[float | None, ...] = (None, 0.5, 0.4, 0.3, 0.2, 0.1, 0.05, 0.0)
+
+#: (max_position_std in m, gate_probability) of the wheelchair class, chosen by ``--part coast``
+#: on :data:`CONFIRM_SCENES`; ``ObjectClass.wheelchair()``'s defaults are set to it by hand.
+COAST_CHOICES: tuple[tuple[float, float], ...] = tuple(
+    (s, g) for g in (0.999, 0.99) for s in (0.5, 0.4, 0.3, 0.25)
+)
+
 #: Duplicate-track distances ``--part confirm`` chooses from (None: never merge).
 MERGE_CHOICES: tuple[float | None, ...] = (None, 0.3, 0.5)
 
@@ -1040,11 +1075,13 @@ def _mota(counts: np.ndarray) -> float:
     return float(1.0 - counts[1:].sum() / max(counts[0], 1.0))
 
 
-def _tuning_sum(source: str, wheelchair: ObjectClass, report_coast: float | None) -> np.ndarray:
-    """(objects, misses, FP, ID switches) summed over :data:`CONFIRM_SCENES`."""
+def _tuning_sum(source: str, wheelchair: ObjectClass, report_coast: float | None,
+                weak: float | None = None) -> np.ndarray:
+    """(objects, misses, FP, ID switches) summed over :data:`CONFIRM_SCENES` (``weak``: see
+    :func:`run_scene`; None here, so that ``--part confirm`` keeps its own choices)."""
     tot = np.zeros(4)
     for scene, seed in CONFIRM_SCENES:
-        r = run_scene(scene, seed, source, wheelchair, report_coast)[0]
+        r = run_scene(scene, seed, source, wheelchair, report_coast, weak)[0]
         tot += _counts(r)
     return tot
 
@@ -1137,6 +1174,100 @@ def part_confirm(write: bool) -> list[str]:
     ]
     if write:
         _write_section("confirm", lines)
+    return lines
+
+
+def part_weak(write: bool) -> list[str]:
+    """Choose :data:`WEAK_THRESHOLD` on the tuning scenes: the highest mean MOTA of the two
+    detection sources, ties to None (no weak detections)."""
+    sources = ("ground truth + noise", "LaserDetector.default()")
+    strong = _shipped_detector().threshold
+    lines = [
+        "## Weak detections: a second assignment for confirmed tracks (tuning scenes only)",
+        "",
+        "Command: `.venv/bin/python -m benchmarks.bench_tracking --part weak --write`.",
+        f"The detector also reports weak detections: clusters below its threshold ({strong:g}) down to",
+        "the one in the table, not linked to an accepted cluster (`LaserDetector(weak_threshold=...)`;",
+        "the accepted detections are unchanged). The tracker assigns them only to confirmed tracks",
+        "that no strong detection took and that had a detection in the previous scan",
+        f"(`ManagementPolicy(strong_probability={strong:g})`); they never start or feed a tentative track",
+        "(ByteTrack's second association, Zhang et al. 2022). The",
+        "synthetic source has no threshold; its detections below 0.6 are weak too. Same scenes and",
+        f"scoring as above (tracks updated within {REPORT_COAST:g} s):",
+        "",
+        "| weak detections from | detections | MOTA | misses | FP | ID switches | MOTA: ward_corridor / rooms / "
+        "hospital_corridor |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    score: dict[float | None, float] = {}
+    for w in WEAK_CHOICES:
+        got = []
+        for source in sources:
+            fam: dict[str, np.ndarray] = {}
+            for scene, sd in CONFIRM_SCENES:
+                key = "rooms" if scene.startswith("room") else scene
+                fam[key] = fam.get(key, np.zeros(4)) + _counts(run_scene(scene, sd, source, _wheelchair_with(),
+                                                                         REPORT_COAST, w)[0])
+            tot = sum(fam.values(), np.zeros(4))
+            got.append(_mota(tot))
+            label = "none (shipped threshold only)" if w is None else f"p >= {w:g}"
+            per = " / ".join(f"{_mota(fam[k]):.3f}" for k in ("ward_corridor", "rooms", "hospital_corridor"))
+            lines.append(f"| {label} | {source} | {_mota(tot):.3f} | {int(tot[1])} | {int(tot[2])} | {int(tot[3])} | "
+                         f"{per} |")
+            print(lines[-1])
+        score[w] = float(np.mean(got))
+    best = max(WEAK_CHOICES, key=lambda w: score[w])  # ties: the first, i.e. none
+    lines += [
+        "",
+        f"Rule: the highest mean MOTA of the two sources: **{'none' if best is None else f'p >= {best:g}'}**;"
+        " `WEAK_THRESHOLD` in this file is set to it by hand, and the corridor run uses that constant.",
+    ]
+    if write:
+        _write_section("weak", lines)
+    return lines
+
+
+def part_coast(write: bool) -> list[str]:
+    """Choose the wheelchair class's deletion spread ``max_position_std`` and gate probability on
+    the tuning scenes: the highest mean MOTA of the two detection sources, ties to the first
+    (the defaults before this choice)."""
+    sources = ("ground truth + noise", "LaserDetector.default()")
+    lines = [
+        "## How far a coasting track may spread, and the gate (tuning scenes only)",
+        "",
+        "Command: `.venv/bin/python -m benchmarks.bench_tracking --part coast --write`.",
+        "A confirmed track that no detection updates coasts: its position spread grows, and so",
+        "does its chi-square gate, until a clutter point falls in it and pulls the track away (the",
+        "false positives of the synthetic rows before the weak-detection rule above: one clutter",
+        "point per scan in 62 m^2). A track is",
+        "deleted once its position standard deviation passes `max_position_std`",
+        "(`ManagementPolicy`); `gate_probability` sets the gate. Same scenes and scoring as above",
+        f"(tracks updated within {REPORT_COAST:g} s, weak detections from {WEAK_THRESHOLD}):",
+        "",
+        "| max_position_std (m) | gate probability | detections | MOTA | misses | FP | ID switches |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    score: dict[tuple[float, float], float] = {}
+    for std, gate in COAST_CHOICES:
+        base = _wheelchair_with()
+        cls = dataclasses.replace(base, gate_probability=gate,
+                                  policy=dataclasses.replace(base.policy, max_position_std=std))
+        got = []
+        for source in sources:
+            tot = _tuning_sum(source, cls, REPORT_COAST, WEAK_THRESHOLD)
+            got.append(_mota(tot))
+            lines.append(f"| {std:g} | {gate:g} | {source} | {_mota(tot):.3f} | {int(tot[1])} | {int(tot[2])} | "
+                         f"{int(tot[3])} |")
+            print(lines[-1])
+        score[std, gate] = float(np.mean(got))
+    best = max(COAST_CHOICES, key=lambda k: score[k])  # ties: the first
+    lines += [
+        "",
+        f"Rule: the highest mean MOTA of the two sources: **max_position_std {best[0]:g} m, gate probability "
+        f"{best[1]:g}**; `ObjectClass.wheelchair()`'s defaults are set to it by hand.",
+    ]
+    if write:
+        _write_section("coast", lines)
     return lines
 
 

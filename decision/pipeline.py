@@ -19,7 +19,7 @@ import itertools
 import json
 import time
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -72,6 +72,11 @@ class DemoConfig:
         CLEAR MOT matching distance in metres (0.75, as in Leigh et al. 2015).
     freespace_frames : int
         Stereo frames given to the BR filter per doorway.
+    weak_threshold : float, optional
+        The detector also gives the tracker weak detections down to this class probability
+        (``LaserDetector.weak_threshold``), which only keep confirmed tracks; 0.5 was chosen
+        on the tracker's tuning scenes (``bench_tracking --part weak``). The per-scan
+        detection scores count only the detector's own (strong) detections. None: none.
     """
 
     scenario: str = "ward_corridor"
@@ -82,12 +87,15 @@ class DemoConfig:
     animation_stride: int = 3
     match_threshold: float = 0.75
     freespace_frames: int = 8
+    weak_threshold: float | None = 0.5
 
     def __post_init__(self) -> None:
         if not (self.duration > 0 and self.rate > 0):
             raise ValidationError(f"duration, rate: expected positive values, got {self.duration}, {self.rate}")
         if self.animation_stride < 1:
             raise ValidationError(f"animation_stride: expected >= 1, got {self.animation_stride}")
+        if self.weak_threshold is not None and not 0.0 <= self.weak_threshold <= 1.0:
+            raise ValidationError(f"weak_threshold: expected None or a value in [0, 1], got {self.weak_threshold}")
 
 
 @dataclass
@@ -200,6 +208,8 @@ def run_demo(out_dir: Path | str, config: DemoConfig | None = None, progress: bo
     t_sim = time.perf_counter() - t_start
 
     detector = LaserDetector.default("wheelchair")
+    if cfg.weak_threshold is not None:
+        detector = replace(detector, weak_threshold=cfg.weak_threshold)
     # The detector stores C[z, i] = P(predicted z | true i) (columns = truth); the heading
     # filter takes a confusion matrix with rows = truth.
     confusion = detector.orientation_confusion
@@ -219,9 +229,11 @@ def run_demo(out_dir: Path | str, config: DemoConfig | None = None, progress: bo
         for frame in _progress(frames, progress, desc="detect + track", unit="scan"):
             pose = frame.odom_pose
             a = time.perf_counter()
-            dets = detector.detect(frame.scan)
+            found = detector.detect(frame.scan)
             b = time.perf_counter()
-            report = tracker.step(dets, frame.stamp, pose)
+            report = tracker.step(found, frame.stamp, pose)
+            # the detector's own detections; weak ones only feed the tracker
+            dets = [d for d in found if d.class_probability >= detector.threshold]
             t_det += b - a
             t_trk += time.perf_counter() - b
             writer.write(tracker.report(frame="sensor"))
