@@ -924,8 +924,10 @@ class Tracker:
             tr.keep(~dead, views)
 
     def _birth(self, k: int, c: ObjectClass, scan: _Scan, idx: NDArray[np.int64], t: float) -> None:
-        if c.policy.min_birth_probability > 0.0:  # class probabilities are >= 0 (checked)
-            idx = idx[scan.p[idx] >= c.policy.min_birth_probability]
+        # weak detections start no track, also when the class has no tracks yet
+        p_min = max(c.policy.min_birth_probability, c.policy.strong_probability)
+        if p_min > 0.0:  # class probabilities are >= 0 (checked)
+            idx = idx[scan.p[idx] >= p_min]
         if idx.size > c.policy.max_births_per_scan:
             order = np.argsort(-scan.p[idx], kind="stable")
             idx = np.sort(idx[order[: c.policy.max_births_per_scan]])

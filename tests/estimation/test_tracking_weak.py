@@ -130,3 +130,13 @@ def test_a_coasting_track_takes_no_weak_detection() -> None:
         rep = tr.step_arrays([[2.02, 0.0]], 0.5, R, class_probability=[p])
         assert len(rep) == 1
         assert (rep.last_seen[0] == pytest.approx(0.5)) == updated, p
+
+
+def test_a_weak_detection_starts_no_track_in_an_empty_tracker() -> None:
+    # No tracks yet (the tracker's first-scan path): p = 0.55 passes min_birth_probability
+    # 0.5 but is weak under strong_probability 0.6, so it starts nothing; without the rule
+    # it starts a tentative track.
+    for strong, n in ((0.6, 0), (0.0, 1)):
+        tr = _tracker(strong)
+        tr.step_arrays([[2.0, 0.0]], 0.0, R, class_probability=[0.55])
+        assert len(tr.report(include_tentative=True)) == n, strong
