@@ -43,7 +43,7 @@ import os
 import platform
 import tempfile
 import time
-from collections.abc import Callable, Hashable, Mapping
+from collections.abc import Callable, Hashable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -1075,15 +1075,43 @@ def _mota(counts: np.ndarray) -> float:
     return float(1.0 - counts[1:].sum() / max(counts[0], 1.0))
 
 
-def _tuning_sum(source: str, wheelchair: ObjectClass, report_coast: float | None,
-                weak: float | None = None) -> np.ndarray:
-    """(objects, misses, FP, ID switches) summed over :data:`CONFIRM_SCENES` (``weak``: see
-    :func:`run_scene`; None here, so that ``--part confirm`` keeps its own choices)."""
-    tot = np.zeros(4)
-    for scene, seed in CONFIRM_SCENES:
-        r = run_scene(scene, seed, source, wheelchair, report_coast, weak)[0]
-        tot += _counts(r)
-    return tot
+TUNING_SOURCES = ("ground truth + noise", "LaserDetector.default()")
+"""The two detection sources every tuning choice is scored on."""
+
+
+def _sweep(
+    lines: list[str], choices: Sequence[Any], label: Callable[[Any], str], cls_of: Callable[[Any], ObjectClass],
+    report_coast: Callable[[Any], float | None], weak: Callable[[Any], float | None] = lambda k: None,
+    families: bool = False,
+) -> dict[Any, list[np.ndarray]]:
+    """Score every choice on :data:`CONFIRM_SCENES` for both :data:`TUNING_SOURCES`, appending
+    one table row per (choice, source) to ``lines``; returns each choice's summed
+    (objects, misses, FP, ID switches) per source. ``families``: add MOTA per scene family
+    (ward_corridor / rooms / hospital_corridor). ``report_coast``, ``weak``: each choice's
+    arguments of :func:`run_scene`."""
+    out: dict[Any, list[np.ndarray]] = {}
+    for key in choices:
+        out[key] = []
+        for source in TUNING_SOURCES:
+            fam: dict[str, np.ndarray] = {}
+            for scene, sd in CONFIRM_SCENES:
+                name = "rooms" if scene.startswith("room") else scene
+                r = run_scene(scene, sd, source, cls_of(key), report_coast(key), weak(key))[0]
+                fam[name] = fam.get(name, np.zeros(4)) + _counts(r)
+            tot = sum(fam.values(), np.zeros(4))
+            row = f"| {label(key)} | {source} | {_mota(tot):.3f} | {int(tot[1])} | {int(tot[2])} | {int(tot[3])} |"
+            if families:
+                row += " " + " / ".join(f"{_mota(fam[k]):.3f}" for k in ("ward_corridor", "rooms", "hospital_corridor"))
+                row += " |"
+            lines.append(row)
+            print(row)
+            out[key].append(tot)
+    return out
+
+
+def _mean_mota(runs: dict[Any, list[np.ndarray]]) -> dict[Any, float]:
+    """Each choice's mean MOTA over the sources of :func:`_sweep`."""
+    return {k: float(np.mean([_mota(t) for t in v])) for k, v in runs.items()}
 
 
 def part_confirm(write: bool) -> list[str]:
@@ -1092,7 +1120,6 @@ def part_confirm(write: bool) -> list[str]:
     settings: list[tuple[float, float] | None] = [None] + [
         (a, e) for a in (0.1, 0.01, 0.001) for e in (0.0, 0.9, 0.97)
     ]
-    sources = ("ground truth + noise", "LaserDetector.default()")
     lines = [
         "## Choosing the score confirmation and the report window (tuning scenes, never the reported corridor seeds)",
         "",
@@ -1109,16 +1136,10 @@ def part_confirm(write: bool) -> list[str]:
     def name(st: tuple[float, float] | None) -> str:
         return "3 of 4 only" if st is None else f"3 of 4, or SPRT alpha {st[0]:g} & existence >= {st[1]:g}"
 
-    mean_mota: dict[int, tuple[float, float]] = {}
-    for i, st in enumerate(settings):
-        got = []
-        for source in sources:
-            tot = _tuning_sum(source, _wheelchair_with(st), None)
-            got.append((_mota(tot), tot[1]))
-            lines.append(f"| {name(st)} | {source} | {_mota(tot):.3f} | {int(tot[1])} | {int(tot[2])} | "
-                         f"{int(tot[3])} |")
-            print(lines[-1])
-        mean_mota[i] = (float(np.mean([g[0] for g in got])), -float(sum(g[1] for g in got)))
+    first = _sweep(lines, range(len(settings)), lambda i: name(settings[i]),
+                   lambda i: _wheelchair_with(settings[i]), lambda i: None)
+    # the highest mean MOTA, ties to fewer misses
+    mean_mota = {i: (m, -float(sum(t[1] for t in first[i]))) for i, m in _mean_mota(first).items()}
     best = settings[max(mean_mota, key=lambda i: mean_mota[i])]
     lines += [
         "",
@@ -1131,17 +1152,10 @@ def part_confirm(write: bool) -> list[str]:
         "| scored tracks | detections | MOTA | misses | FP | ID switches |",
         "|---|---|---|---|---|---|",
     ]
-    coast_score: dict[float | None, float] = {}
-    for rc in REPORT_COAST_CHOICES:
-        got_m = []
-        for source in sources:
-            tot = _tuning_sum(source, _wheelchair_with(best), rc)
-            got_m.append(_mota(tot))
-            label = "every confirmed track" if rc is None else f"updated within {rc:g} s"
-            lines.append(f"| {label} | {source} | {_mota(tot):.3f} | {int(tot[1])} | {int(tot[2])} | "
-                         f"{int(tot[3])} |")
-            print(lines[-1])
-        coast_score[rc] = float(np.mean(got_m))
+    coast_score = _mean_mota(_sweep(
+        lines, REPORT_COAST_CHOICES,
+        lambda rc: "every confirmed track" if rc is None else f"updated within {rc:g} s",
+        lambda rc: _wheelchair_with(best), lambda rc: rc))
     best_rc = max(REPORT_COAST_CHOICES, key=lambda rc: coast_score[rc])
     lines += [
         "",
@@ -1155,16 +1169,9 @@ def part_confirm(write: bool) -> list[str]:
         "| merge_distance | detections | MOTA | misses | FP | ID switches |",
         "|---|---|---|---|---|---|",
     ]
-    merge_score: dict[float | None, float] = {}
-    for md in MERGE_CHOICES:
-        got_m = []
-        for source in sources:
-            tot = _tuning_sum(source, _wheelchair_with(best, md), best_rc)
-            got_m.append(_mota(tot))
-            lines.append(f"| {'never' if md is None else f'{md:g} m'} | {source} | {_mota(tot):.3f} | "
-                         f"{int(tot[1])} | {int(tot[2])} | {int(tot[3])} |")
-            print(lines[-1])
-        merge_score[md] = float(np.mean(got_m))
+    merge_score = _mean_mota(_sweep(
+        lines, MERGE_CHOICES, lambda md: "never" if md is None else f"{md:g} m",
+        lambda md: _wheelchair_with(best, md), lambda md: best_rc))
     best_md = max(MERGE_CHOICES, key=lambda md: merge_score[md])  # ties: the first, i.e. never
     lines += [
         "",
@@ -1180,7 +1187,6 @@ def part_confirm(write: bool) -> list[str]:
 def part_weak(write: bool) -> list[str]:
     """Choose :data:`WEAK_THRESHOLD` on the tuning scenes: the highest mean MOTA of the two
     detection sources, ties to None (no weak detections)."""
-    sources = ("ground truth + noise", "LaserDetector.default()")
     strong = _shipped_detector().threshold
     lines = [
         "## Weak detections: a second assignment for confirmed tracks (tuning scenes only)",
@@ -1199,23 +1205,9 @@ def part_weak(write: bool) -> list[str]:
         "hospital_corridor |",
         "|---|---|---|---|---|---|---|",
     ]
-    score: dict[float | None, float] = {}
-    for w in WEAK_CHOICES:
-        got = []
-        for source in sources:
-            fam: dict[str, np.ndarray] = {}
-            for scene, sd in CONFIRM_SCENES:
-                key = "rooms" if scene.startswith("room") else scene
-                fam[key] = fam.get(key, np.zeros(4)) + _counts(run_scene(scene, sd, source, _wheelchair_with(),
-                                                                         REPORT_COAST, w)[0])
-            tot = sum(fam.values(), np.zeros(4))
-            got.append(_mota(tot))
-            label = "none (shipped threshold only)" if w is None else f"p >= {w:g}"
-            per = " / ".join(f"{_mota(fam[k]):.3f}" for k in ("ward_corridor", "rooms", "hospital_corridor"))
-            lines.append(f"| {label} | {source} | {_mota(tot):.3f} | {int(tot[1])} | {int(tot[2])} | {int(tot[3])} | "
-                         f"{per} |")
-            print(lines[-1])
-        score[w] = float(np.mean(got))
+    score = _mean_mota(_sweep(
+        lines, WEAK_CHOICES, lambda w: "none (shipped threshold only)" if w is None else f"p >= {w:g}",
+        lambda w: _wheelchair_with(), lambda w: REPORT_COAST, weak=lambda w: w, families=True))
     best = max(WEAK_CHOICES, key=lambda w: score[w])  # ties: the first, i.e. none
     lines += [
         "",
@@ -1231,7 +1223,6 @@ def part_coast(write: bool) -> list[str]:
     """Choose the wheelchair class's deletion spread ``max_position_std`` and gate probability on
     the tuning scenes: the highest mean MOTA of the two detection sources, ties to the first
     (the defaults before this choice)."""
-    sources = ("ground truth + noise", "LaserDetector.default()")
     lines = [
         "## How far a coasting track may spread, and the gate (tuning scenes only)",
         "",
@@ -1247,19 +1238,14 @@ def part_coast(write: bool) -> list[str]:
         "| max_position_std (m) | gate probability | detections | MOTA | misses | FP | ID switches |",
         "|---|---|---|---|---|---|---|",
     ]
-    score: dict[tuple[float, float], float] = {}
-    for std, gate in COAST_CHOICES:
+
+    def coast_class(k: tuple[float, float]) -> ObjectClass:
         base = _wheelchair_with()
-        cls = dataclasses.replace(base, gate_probability=gate,
-                                  policy=dataclasses.replace(base.policy, max_position_std=std))
-        got = []
-        for source in sources:
-            tot = _tuning_sum(source, cls, REPORT_COAST, WEAK_THRESHOLD)
-            got.append(_mota(tot))
-            lines.append(f"| {std:g} | {gate:g} | {source} | {_mota(tot):.3f} | {int(tot[1])} | {int(tot[2])} | "
-                         f"{int(tot[3])} |")
-            print(lines[-1])
-        score[std, gate] = float(np.mean(got))
+        return dataclasses.replace(base, gate_probability=k[1],
+                                   policy=dataclasses.replace(base.policy, max_position_std=k[0]))
+
+    score = _mean_mota(_sweep(lines, COAST_CHOICES, lambda k: f"{k[0]:g} | {k[1]:g}", coast_class,
+                              lambda k: REPORT_COAST, weak=lambda k: WEAK_THRESHOLD))
     best = max(COAST_CHOICES, key=lambda k: score[k])  # ties: the first
     lines += [
         "",
