@@ -666,10 +666,17 @@ class Tracker:
             pairs, s = self._gate(tr, c, scan)
             if c.association == "gnn":
                 log_det = pairs.log_det_s
-                if c.policy.strong_probability > 0.0:
-                    self._assign_strong_weak(tr, c, scan, pairs, n_det, hit, det_of_track, det_used, d2)
-                else:
-                    self._assign_gnn(tr, c, scan, pairs, n_det, hit, det_of_track, det_used, d2)
+                weak = _weak(c, scan)
+                first = pairs if weak is None else _subset(pairs, ~weak[pairs.cols])
+                self._assign_gnn(tr, c, scan, first, n_det, hit, det_of_track, det_used, d2)
+                if weak is not None:
+                    # ByteTrack's second association: the weak detections, for the confirmed
+                    # tracks still free that were hit in the previous scan (bit 0 of the
+                    # history, not yet pushed); a lost, coasting track takes only strong ones
+                    tracked = (tr.status == _CONFIRMED) & ~hit & ((tr.history & 1) == 1)
+                    second = _subset(pairs, weak[pairs.cols] & tracked[pairs.rows])
+                    self._assign_gnn(tr, c, scan, second, n_det, hit, det_of_track, det_used, d2)
+                    det_used |= weak  # no weak detection starts a track
                 # every track gets a detection's row (take: a gather several times cheaper
                 # than z[...]); only the hit rows are used
                 tr.kin.update_masked(hit, scan.z.take(det_of_track, axis=0), scan.r_rows(det_of_track),
@@ -768,39 +775,6 @@ class Tracker:
         det_of_track[rows] = cols
         det_used[cols] = True
         d2[rows] = pairs.d2 if take is None else pairs.d2[take]
-
-    @staticmethod
-    def _assign_strong_weak(
-        tr: _Tracks,
-        c: ObjectClass,
-        scan: _Scan,
-        pairs: GatedPairs,
-        n_det: int,
-        hit: NDArray[np.bool_],
-        det_of_track: NDArray[np.int64],
-        det_used: NDArray[np.bool_],
-        d2: Array,
-    ) -> None:
-        """:meth:`_assign_gnn` with weak detections (class probability below
-        ``c.policy.strong_probability``): GNN over the strong detections' pairs first, then
-        over the weak detections' pairs with the confirmed tracks left without a detection
-        that had one in the previous scan (ByteTrack's "tracked" tracks: a lost, coasting
-        track takes only strong detections). Every weak detection is marked used, so none
-        starts a track."""
-        weak = scan.p < c.policy.strong_probability
-        if not np.count_nonzero(weak):
-            Tracker._assign_gnn(tr, c, scan, pairs, n_det, hit, det_of_track, det_used, d2)
-            return
-        weak_pair = weak[pairs.cols]
-        for sel in (~weak_pair, None):
-            if sel is None:  # the second pass: weak detections, confirmed tracks still free
-                # and hit in the previous scan (bit 0 of the history, not yet pushed this scan)
-                tracked = (tr.status == _CONFIRMED) & ~hit & ((tr.history & 1) == 1)
-                sel = weak_pair & tracked[pairs.rows]
-            if np.count_nonzero(sel):
-                sub = GatedPairs(pairs.rows[sel], pairs.cols[sel], pairs.d2[sel], pairs.log_det_s, tr.n, n_det)
-                Tracker._assign_gnn(tr, c, scan, sub, n_det, hit, det_of_track, det_used, d2)
-        det_used |= weak
 
     @staticmethod
     def _assign_gnn_passes(
@@ -1005,6 +979,21 @@ class Tracker:
             headings=headings, heading_spreads=spreads, heading_probs=hprobs,
             orientation_classes=oclass, orientation_probs=oprobs, mode_probs=mprobs,
         )
+
+
+def _weak(c: ObjectClass, scan: _Scan) -> NDArray[np.bool_] | None:
+    """Which detections (M,) are weak (class probability below ``c.policy.strong_probability``),
+    or None when none is."""
+    if c.policy.strong_probability <= 0.0:
+        return None
+    weak = scan.p < c.policy.strong_probability
+    return weak if np.count_nonzero(weak) else None
+
+
+def _subset(pairs: GatedPairs, sel: NDArray[np.bool_]) -> GatedPairs:
+    """The pairs where ``sel`` (P,) is true, same tracks and detections."""
+    return GatedPairs(pairs.rows[sel], pairs.cols[sel], pairs.d2[sel], pairs.log_det_s, pairs.n_tracks,
+                      pairs.n_detections)
 
 
 def _gate_entries(r: Array) -> Array:
