@@ -255,6 +255,8 @@ class LaserDetector:
             In the sensor frame (``frame="sensor"``; ``extras["frame_id"]`` is ``scan.frame_id``),
             stamped ``scan.stamp``. ``extras["beam_indices"]`` holds the beams of the
             detection's points, ``extras["n_clusters"]`` how many clusters were merged.
+            With ``weak_threshold``, the accepted detections come first, then the weak ones
+            (class probability below ``threshold``).
 
         Raises
         ------
