@@ -289,7 +289,7 @@ def _canonical(
 ) -> GatedPairs:
     """Pairs sorted by (track, detection), so that every search gives the same order."""
     order = (rows * m + cols).argsort(kind="stable")
-    return GatedPairs(rows[order], cols[order], d2[order], log_det, n, m)
+    return GatedPairs._make(rows[order], cols[order], d2[order], log_det, n, m)
 
 
 _SWEEP_MAX_PAIRS = 1 << 20

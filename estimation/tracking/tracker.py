@@ -795,7 +795,7 @@ class Tracker:
             sel = group[pairs.rows] if first else group[pairs.rows] & ~det_used[pairs.cols]
             if not np.count_nonzero(sel):
                 continue
-            sub = GatedPairs(pairs.rows[sel], pairs.cols[sel], cost[sel], pairs.log_det_s, tr.n, n_det)
+            sub = GatedPairs._make(pairs.rows[sel], pairs.cols[sel], cost[sel], pairs.log_det_s, tr.n, n_det)
             a = gnn(sub)
             hit[a.tracks] = True
             det_of_track[a.tracks] = a.detections
@@ -992,8 +992,8 @@ def _weak(c: ObjectClass, scan: _Scan) -> NDArray[np.bool_] | None:
 
 def _subset(pairs: GatedPairs, sel: NDArray[np.bool_]) -> GatedPairs:
     """The pairs where ``sel`` (P,) is true, same tracks and detections."""
-    return GatedPairs(pairs.rows[sel], pairs.cols[sel], pairs.d2[sel], pairs.log_det_s, pairs.n_tracks,
-                      pairs.n_detections)
+    return GatedPairs._make(pairs.rows[sel], pairs.cols[sel], pairs.d2[sel], pairs.log_det_s, pairs.n_tracks,
+                            pairs.n_detections)
 
 
 def _gate_entries(r: Array) -> Array:
