@@ -208,19 +208,23 @@ class FlatForest:
         out[pos] = idx
         return out.reshape(n, t)
 
-    def predict_proba(self, X: ArrayLike) -> NDArray[np.float64]:
-        r"""Mean leaf class fractions, shape (N, C)."""
+    def leaf_values(self, X: ArrayLike) -> NDArray[np.float64]:
+        r"""The value row of the leaf each sample reaches in each tree, shape (T, N, C), tree-major."""
         x = np.ascontiguousarray(X, dtype=np.float32)
         n, f = x.shape
         t = self.roots.size
         # Leaves tree-major, shape (T * N,).
         leaves = (self.apply(x).T.ravel() if n * f >= 2**31 - 1 or n * t > 4096 else self._walk(x))
         c = self.values.shape[1]
-        v = self.values.take(self.leaf_row.take(leaves), axis=0).reshape(t, n, c)
+        return np.asarray(self.values.take(self.leaf_row.take(leaves), axis=0).reshape(t, n, c))
+
+    def predict_proba(self, X: ArrayLike) -> NDArray[np.float64]:
+        r"""Mean leaf class fractions, shape (N, C)."""
+        v = self.leaf_values(X)
         # ``mean(axis=1)`` of the (N, T, C) fractions adds the trees one after the other, and so
         # does this sum over the leading axis of (T, N, C): the same floats, with long inner
         # loops instead of one of length C per (sample, tree) (about 7x faster at 13 x 100).
-        return np.asarray(np.add.reduce(v, axis=0) / t)
+        return np.asarray(np.add.reduce(v, axis=0) / v.shape[0])
 
     def arrays(self) -> dict[str, NDArray[Any]]:
         """The flat arrays by name (for saving)."""

@@ -28,6 +28,7 @@ from perception.classifiers.calibration import Calibrator
 from perception.classifiers.cnn import CNNDetector
 from perception.classifiers.ensemble import MeanEnsembleDetector
 from perception.classifiers.forest import RandomForestDetector
+from perception.classifiers.gbdt import GradientBoostingDetector
 from perception.classifiers.mlp import MLPDetector, OrientationMLP
 from perception.features import FeatureExtractor, _Pack
 
@@ -40,7 +41,7 @@ FORMAT_VERSION = 1
 MODEL_KINDS: dict[str, type[ClassifierBase]] = {
     c.kind: c
     for c in (RandomForestDetector, AdaBoostDetector, MLPDetector, OrientationMLP, CNNDetector,
-              MeanEnsembleDetector)
+              MeanEnsembleDetector, GradientBoostingDetector)
 }
 
 

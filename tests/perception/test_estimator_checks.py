@@ -8,6 +8,7 @@ from sklearn.utils.estimator_checks import parametrize_with_checks
 
 from perception.classifiers import (
     AdaBoostDetector,
+    GradientBoostingDetector,
     MeanEnsembleDetector,
     MLPDetector,
     OrientationMLP,
@@ -17,6 +18,7 @@ from perception.classifiers import (
 ESTIMATORS = [
     RandomForestDetector(10, random_state=0, n_jobs=1),
     AdaBoostDetector(20, random_state=0),
+    GradientBoostingDetector(20, random_state=0),
     MLPDetector((16,), max_iter=200, random_state=0),
     OrientationMLP((16,), max_iter=200, random_state=0),
     MeanEnsembleDetector((RandomForestDetector(10, random_state=0, n_jobs=1),
