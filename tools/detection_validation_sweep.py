@@ -9,7 +9,9 @@ the shipped training data and scores them on the three validation datasets.
 ``orientation --tta`` adds mirror test-time augmentation rows scored from the same fold fits
 (:func:`mirror_tta`); ``--mirror-train`` fits each fold on its clusters and their mirror
 images. ``orientation-datasets`` scores the shipped orientation model plain and with mirror
-TTA on the validation datasets and times TTA's extra cost.
+TTA on the validation datasets and times TTA's extra cost. ``compare-datasets --baseline DIR``
+scores the shipped wheelchair pipeline and the one saved in ``DIR`` (e.g. older models
+extracted with ``git show``) on the validation datasets.
 
 The data, test split and folds are those of ``paper_tables``: the default rooms dataset with
 the shipped segmenter, ``train_test_split`` (10 % detection, 15 % orientation, stratified,
@@ -40,6 +42,7 @@ from perception.classifiers.base import ClassifierBase
 from perception.classifiers.ensemble import MeanEnsembleDetector
 from perception.classifiers.evaluation import fit_evaluate, tpr_at_precision
 from perception.classifiers.forest import RandomForestDetector
+from perception.classifiers.gbdt import GradientBoostingDetector
 from perception.classifiers.mlp import MLPDetector, OrientationMLP
 from perception.classifiers.train import (
     default_detector_extractor,
@@ -67,6 +70,10 @@ def _rf(**kw: Any) -> Maker:
     return partial(RandomForestDetector, **{**base, **kw})
 
 
+def _gb(**kw: Any) -> Maker:
+    return partial(GradientBoostingDetector, **{"max_iter": 300, "random_state": 0, **kw})
+
+
 def _mlp_det() -> MLPDetector:
     return MLPDetector((200,), alpha=1e-3, max_iter=100, random_state=0)
 
@@ -85,6 +92,10 @@ DETECTION: dict[str, Maker] = {
     "max_features log2": _rf(max_features="log2"),
     "MLP (200), 100 epochs": _mlp_det,
     "forest + MLP (200), mean": _mean((_rf(), _mlp_det)),
+    "gradient boosting 300": _gb(),
+    "gradient boosting 600, rate 0.05": _gb(max_iter=600, learning_rate=0.05),
+    "MLP (200) + gradient boosting 300, mean": _mean((_mlp_det, _gb())),
+    "forest + MLP (200) + gradient boosting 300, mean": _mean((_rf(), _mlp_det, _gb())),
 }
 
 
@@ -120,6 +131,11 @@ ORIENTATION: dict[str, tuple[Callable[[], FeatureExtractor], Maker]] = {
         default_orientation_extractor,
         _mean((_rf(n_estimators=300, max_depth=None, min_samples_leaf=1),
                *(_mlp(random_state=s) for s in range(5))), (5, 1, 1, 1, 1, 1))),
+    "gradient boosting 300": (default_orientation_extractor, _gb()),
+    "gradient boosting 300 + MLP, mean": (default_orientation_extractor, _mean((_gb(), _mlp()))),
+    "gradient boosting 300 + forest 500 + MLP, mean": (
+        default_orientation_extractor,
+        _mean((_gb(), _rf(n_estimators=500, max_depth=None, min_samples_leaf=1), _mlp()))),
 }
 
 
@@ -308,13 +324,68 @@ def _orientation_datasets(seg: dict[str, Any], cache: str, repeats: int = 2000) 
               f"{1e3 * np.median(t_mirror):.3f} | {1e3 * np.median(t_one):.3f} |", flush=True)
 
 
+def _compare_datasets(seg: dict[str, Any], cache: str, baseline: str) -> None:
+    """The shipped wheelchair pipeline against another one (``baseline``, a models folder) on the validation datasets.
+
+    Detection: each detector's raw (uncalibrated) wheelchair probability on every cluster
+    (TPR and precision at 0.5, average precision, TPR at precision >= 0.97, TPR of clusters
+    under 8 points). Orientation: each pipeline as it runs -- the chair clusters with a
+    six-class orientation, merged with the clusters its own detector accepts (calibrated
+    probability >= its threshold) within ``NEIGHBOUR_RADIUS``, then its orientation model's
+    most probable class. The shipped calibrators were fitted on these datasets; none of the
+    columns depends on them (raw scores; argmax, which temperature scaling keeps).
+    """
+    from sklearn.metrics import average_precision_score
+
+    from perception.classifiers.train import NEIGHBOUR_RADIUS, VALIDATION_SEEDS, training_config
+    from perception.datasets import load_or_generate
+    from perception.features import merge_neighbours
+    from perception.pipeline import LaserDetector
+
+    pipes = {"shipped": LaserDetector.default(), f"`{baseline}`": LaserDetector.load(baseline)}
+    det_rows, ori_rows, pooled = [], [], {k: [] for k in pipes}
+    for kind, seed in VALIDATION_SEEDS.items():
+        ds = load_or_generate(training_config(kind, seg), seed=seed, cache_dir=cache, progress=False)
+        pts, sc, ctx = list(ds.points), scan_ids(ds), np.asarray(ds.scan_context)
+        pos, small = np.asarray(ds.labels) == "wheelchair", ds.n_points < 8
+        v6 = np.asarray(ds.orient6)
+        rows = np.flatnonzero(pos & (v6 >= 0))
+        y6 = np.asarray(SIX_CLASS.labels)[v6[rows]]
+        r = np.asarray(ds.ranges)[rows]
+        for name, pipe in pipes.items():
+            clf = pipe.detector
+            col = list(clf.classes_).index("wheelchair")
+            raw = clf.model.predict_proba(clf.features(pts, context=ctx, scans=sc))[:, col]
+            a = raw >= 0.5
+            det_rows.append(f"| {kind} {seed} | {name} | {a[pos].mean():.1%} | {pos[a].mean():.3f} | "
+                            f"{average_precision_score(pos, raw):.4f} | {tpr_at_precision(pos, raw):.1%} | "
+                            f"{a[pos & small].mean():.1%} |")
+            accepted = clf.predict_proba(pts, context=ctx, scans=sc)[:, col] >= pipe.threshold
+            merged = merge_neighbours(pts, accepted, sc, NEIGHBOUR_RADIUS)
+            ori = pipe.orientation_model
+            assert ori is not None
+            ok = ori.classes_[np.argmax(ori.predict_proba([merged[i] for i in rows]), axis=1)] == y6
+            pooled[name].append(ok)
+            ori_rows.append(f"| {kind} {seed} | {name} | {ok.mean():.1%} | {ok[r < 4].mean():.1%} | "
+                            f"{ok[ds.n_points[rows] < 8].mean():.1%} |")
+            print(det_rows[-1], ori_rows[-1], flush=True)
+    print("\n| validation set | pipeline | TPR @ 0.5 (raw) | precision @ 0.5 | AP | TPR @ precision >= 0.97 | "
+          "TPR, < 8 points |\n|---|---|---|---|---|---|---|")
+    print("\n".join(det_rows))
+    print("\n| validation set | pipeline | orientation | within 4 m | < 8 points |\n|---|---|---|---|---|")
+    print("\n".join(ori_rows))
+    print("\n" + ", ".join(f"{k} pooled {np.concatenate(v).mean():.1%}" for k, v in pooled.items()))
+
+
 def main(argv: list[str] | None = None) -> None:
     """Print the sweep rows (or the test-split scores of one configuration)."""
     from perception.classifiers.paper_tables import strata_tables
     from perception.datasets import DatasetConfig, load_or_generate
 
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("task", choices=("detection", "orientation", "detection-datasets", "orientation-datasets"))
+    ap.add_argument("task", choices=("detection", "orientation", "detection-datasets", "orientation-datasets",
+                                     "compare-datasets"))
+    ap.add_argument("--baseline", help="compare-datasets: the models folder to compare the shipped pipeline with")
     ap.add_argument("--epochs", type=int, default=10, help="MLP epochs for detection-datasets")
     ap.add_argument("names", nargs="*")
     ap.add_argument("--grouped", action="store_true", help="trial-grouped folds")
@@ -332,6 +403,11 @@ def main(argv: list[str] | None = None) -> None:
         return
     if a.task == "orientation-datasets":
         _orientation_datasets(seg, a.cache)
+        return
+    if a.task == "compare-datasets":
+        if not a.baseline:
+            raise SystemExit("compare-datasets needs --baseline DIR (a folder with wheelchair_pipeline.json)")
+        _compare_datasets(seg, a.cache, a.baseline)
         return
     ds = load_or_generate(DatasetConfig(segmenter=seg), seed=0, cache_dir=a.cache, progress=False)
     rng, npts, trial = np.asarray(ds.ranges), ds.n_points, np.asarray(ds.trial)

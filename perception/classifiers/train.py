@@ -10,7 +10,8 @@
   and scan columns (jump distances and beams passing through the cluster) plus a
   20x20 bearing-normalised raster, isotonic-calibrated on the validation datasets; its
   threshold chosen on the CHOICE scenes (:func:`choose_threshold`);
-* the six-class orientation net -- the paper's ANN^Orientation (200 ReLU, L2) on
+* the six-class orientation model -- the mean of gradient-boosted trees (300 iterations, one
+  tree per class each) and the paper's ANN^Orientation (200 ReLU, L2; :func:`default_orientation_model`), on
   the geometric and signed features plus a 16x16 bearing-normalised raster of each
   chair cluster merged with the other clusters of the same chair,
   temperature-calibrated; its confusion matrix on the validation datasets is
@@ -54,6 +55,7 @@ from perception.classifiers.calibration import Calibrator
 from perception.classifiers.ensemble import MeanEnsembleDetector
 from perception.classifiers.evaluation import Evaluation
 from perception.classifiers.forest import RandomForestDetector
+from perception.classifiers.gbdt import GradientBoostingDetector
 from perception.classifiers.mlp import MLPDetector, OrientationMLP
 from perception.classifiers.model import ClusterClassifier
 from perception.features import FeatureExtractor, Rasteriser
@@ -66,6 +68,7 @@ __all__ = [
     "default_forest",
     "default_detector_mlp",
     "default_detector",
+    "paper_orientation_net",
     "DETECTOR_MLP_EPOCHS",
     "CHOICE_SCENES",
     "THRESHOLD_GRID",
@@ -174,8 +177,22 @@ def default_orientation_extractor() -> FeatureExtractor:
                             signed=True)
 
 
-def default_orientation_model(seed: int) -> OrientationMLP:
-    """The paper's ANN^Orientation (200 ReLU, L2 1e-3), 100 Adam epochs."""
+def default_orientation_model(seed: int) -> MeanEnsembleDetector:
+    r"""The shipped orientation model: the mean of boosted trees and the ANN^Orientation.
+
+    :math:`P(k \mid x) = \tfrac12 [\operatorname{softmax}_k f_k(x) + P_\text{ANN}(k \mid x)]`,
+    :math:`f_k` the boosted sum of class ``k``'s trees (300 iterations, one tree per class each)
+    and the ANN :func:`paper_orientation_net`. It replaced the ANN alone after scoring better on
+    the random validation folds and on the three fresh-trial validation datasets, and within
+    0.6 points of it on trial-grouped folds (``docs/detection_generalisation.md``,
+    "Gradient-boosted trees").
+    """
+    return MeanEnsembleDetector((GradientBoostingDetector(max_iter=300, random_state=seed),
+                                 paper_orientation_net(seed)))
+
+
+def paper_orientation_net(seed: int) -> OrientationMLP:
+    """The paper's ANN^Orientation (200 ReLU, L2 1e-3), 100 Adam epochs (shipped before the boosted trees)."""
     return OrientationMLP(max_iter=100, random_state=seed)
 
 

@@ -183,10 +183,15 @@ def test_shipped_wheelchair_threshold_follows_the_rule_on_its_recorded_table() -
 
     det = LaserDetector.default()
     model = det.detector.model
-    # The shipped detector is the forest + MLP mean, the forest still walked by FlatForest.
+    # The shipped detector is the forest + MLP mean, the forest still walked by FlatForest;
+    # the orientation model the mean of boosted trees (also walked by FlatForest) and the ANN.
     assert isinstance(model, MeanEnsembleDetector)
     assert [m.kind for m in model.members_] == ["random_forest", "mlp"]
     assert isinstance(model.members_[0].forest_, FlatForest)
+    ori = det.orientation_model
+    assert ori is not None and isinstance(ori.model, MeanEnsembleDetector)
+    assert [m.kind for m in ori.model.members_] == ["gradient_boosting", "orientation_mlp"]
+    assert isinstance(ori.model.members_[0].trees_, FlatForest)
     # The threshold in the pipeline file is what the rule gives on the CHOICE-scene table
     # stored with the model: best F1 among the rows within the false-detection cap.
     choice = det.detector.metadata["metrics"]["detector_threshold_choice"]
