@@ -1198,7 +1198,7 @@ def part_weak(write: bool) -> list[str]:
         "that no strong detection took and that had a detection in the previous scan",
         f"(`ManagementPolicy(strong_probability={strong:g})`); they never start or feed a tentative track",
         "(ByteTrack's second association, Zhang et al. 2022). The",
-        "synthetic source has no threshold; its detections below 0.6 are weak too. Same scenes and",
+        f"synthetic source has no threshold; its detections below {strong:g} are weak too. Same scenes and",
         f"scoring as above (tracks updated within {REPORT_COAST:g} s):",
         "",
         "| weak detections from | detections | MOTA | misses | FP | ID switches | MOTA: ward_corridor / rooms / "

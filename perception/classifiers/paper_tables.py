@@ -15,9 +15,12 @@ of a 2-core machine; both are therefore under-trained compared with the paper. R
 * ours -- the shipped configuration: the mean of the compact forest and an MLP (200 ReLU,
   L2 1e-3, 100 Adam epochs here; :func:`ours_detector`) on geometric, signed,
   scan-neighbourhood and scan columns + a 20x20 bearing-normalised raster, beside the
-  forest alone (the "ours" of earlier versions), and the
-  orientation ANN on geometric + signed features + a 16x16 bearing-normalised raster
-  of each chair cluster merged with the other clusters of the same chair.
+  forest alone and gradient-boosted trees on the same columns (best on the validation folds,
+  not shipped: more false detections per scan on the CHOICE scenes); for orientation
+  the mean of gradient-boosted trees and the ANN^Orientation
+  (:func:`~perception.classifiers.train.default_orientation_model`) beside the ANN alone
+  (shipped before), both on geometric + signed features + a 16x16
+  bearing-normalised raster of each chair cluster merged with the other clusters of the same chair.
 
 Strata (:func:`strata_tables`): the "ours" models scored on the clusters within
 4 m of the scanner (the paper's condition: its chairs stood "within 4 meters of the
@@ -53,6 +56,7 @@ from perception.classifiers.evaluation import (
     tpr_at_precision,
 )
 from perception.classifiers.forest import RandomForestDetector
+from perception.classifiers.gbdt import GradientBoostingDetector
 from perception.classifiers.mlp import MLPDetector, OrientationMLP
 from perception.classifiers.model import ClusterClassifier
 from perception.classifiers.train import (
@@ -60,6 +64,7 @@ from perception.classifiers.train import (
     default_detector_extractor,
     default_forest,
     default_orientation_extractor,
+    default_orientation_model,
     detection_labels,
     orientation_rows,
     orientation_subset,
@@ -381,6 +386,8 @@ def main(argv: list[str] | None = None) -> None:
     models[ours_name] = (lambda: default_forest(seed), default_detector_extractor)
     mean_name = "ours, shipped: RF ours + MLP (200; 100 epochs), mean (same columns)"
     models[mean_name] = (lambda: ours_detector(seed), default_detector_extractor)
+    gb_name = "gradient-boosted trees (300 iterations; same columns; not shipped)"
+    models[gb_name] = (lambda: GradientBoostingDetector(300, random_state=seed), default_detector_extractor)
     fitted: dict[str, ClusterClassifier] = {}
     for name, (make, ext) in models.items():
         clf, ev = fit_evaluate(make, ext(), ds.points, y, 0.10, seed, "isotonic",
@@ -393,23 +400,24 @@ def main(argv: list[str] | None = None) -> None:
     # Ours reads each chair cluster merged with the other clusters of the same chair (true grouping;
     # the pipeline groups by the detector's accepted clusters, as _transfer does below).
     moc, moy = orientation_subset(ds, merged=True)
-    for name, ext, std, (xo, yo) in (
-        ("ANN^Orientation (paper: 200, L2, raster 100x100)", _paper_raster, False, (oc, oy)),
-        ("ANN^Orientation ours (geometric + signed + 16x16 rotated raster, merged chair clusters)",
-         default_orientation_extractor, True, (moc, moy)),
+    for name, ext, make, (xo, yo) in (
+        ("ANN^Orientation (paper: 200, L2, raster 100x100)", _paper_raster,
+         partial(OrientationMLP, max_iter=100, standardize=False, random_state=seed), (oc, oy)),
+        ("ANN^Orientation ours (geometric + signed + 16x16 rotated raster, merged chair clusters; shipped before)",
+         default_orientation_extractor, partial(OrientationMLP, max_iter=100, standardize=True, random_state=seed),
+         (moc, moy)),
+        ("orientation ours, shipped: boosted trees (300 iterations) + ANN^Orientation ours, mean",
+         default_orientation_extractor, partial(default_orientation_model, seed), (moc, moy)),
     ):
-        clf, ev = fit_evaluate(partial(OrientationMLP, max_iter=100, standardize=std,
-                                       random_state=seed),
-                               ext(), xo, yo, 0.15, seed, "temperature", progress=True,
-                               desc=name[:24])
+        clf, ev = fit_evaluate(make, ext(), xo, yo, 0.15, seed, "temperature", progress=True, desc=name[:24])
         ori_rows[name] = ev
         ori_fit[name] = clf
     rf_paper = det_rows["RF (paper: 300 trees, raster 100x100)"]
-    rf_ours, mean_ours = det_rows[ours_name], det_rows[mean_name]
+    mean_ours, gb_ours = det_rows[mean_name], det_rows[gb_name]
     t3p, m_paper = _binary_table(rf_paper, "wheelchair")
-    t3f, m_forest = _binary_table(rf_ours, "wheelchair")
     t3o, m_ours = _binary_table(mean_ours, "wheelchair")
-    op_name, oo_name = list(ori_rows)
+    t3g, m_gb = _binary_table(gb_ours, "wheelchair")
+    op_name, oa_name, oo_name = list(ori_rows)
     roc = {n: (e.y_test == "wheelchair", e.test_proba[:, list(e.classes).index("wheelchair")])
            for n, e in det_rows.items()}
     _roc_png(roc, out / "img" / "roc_detection.png", "Wheelchair detection ROC (test split)")
@@ -421,11 +429,12 @@ def main(argv: list[str] | None = None) -> None:
                       "ours (mean) raw": (mean_ours.y_test == "wheelchair",
                                           mean_ours.test_proba_raw[:, list(mean_ours.classes).index(
                                               "wheelchair")]),
-                      "RF ours calibrated": roc[ours_name],
+                      "boosted trees calibrated": roc[gb_name],
                       "RF paper calibrated": roc["RF (paper: 300 trees, raster 100x100)"]},
                      out / "img" / "reliability_detection.png", "Detector reliability (test)")
     strata = strata_tables(ds, mean_ours, oe)
-    strata_forest = strata_tables(ds, rf_ours, oe)
+    strata_before = strata_tables(ds, mean_ours, ori_rows[oa_name])
+    strata_gb = strata_tables(ds, gb_ours, oe)
     # Generalisation sets.
     gen: dict[str, dict[str, float]] = {}
     gen_sets = {
@@ -434,9 +443,11 @@ def main(argv: list[str] | None = None) -> None:
         "rooms, LMS200 0.5 deg": load_or_generate(config(scanner="lms200_0.5deg"), seed=seed + 300,
                                                   cache_dir=args.cache),
     }
-    for label, name in (("ours (mean)", mean_name), ("RF ours", ours_name)):
+    for label, name, oname in (("ours (mean; boosted trees + ANN)", mean_name, oo_name),
+                               ("ours (mean; ANN, shipped before)", mean_name, oa_name),
+                               ("boosted trees (not shipped; boosted trees + ANN)", gb_name, oo_name)):
         for set_name, gds in gen_sets.items():
-            gen[f"{set_name}, {label}"] = _transfer(fitted[name], ori_fit[oo_name], gds)
+            gen[f"{set_name}, {label}"] = _transfer(fitted[name], ori_fit[oname], gds)
     lines = [
         "## Table II -- time per sample, CV (training) accuracy, test accuracy",
         "",
@@ -448,28 +459,32 @@ def main(argv: list[str] | None = None) -> None:
         "## Table III -- RF confusion matrix (test split), paper configuration",
         "",
         t3p,
-        "## Table III -- RF confusion matrix (test split), RF ours",
-        "",
-        t3f,
         "## Table III -- confusion matrix (test split), ours (shipped): RF ours + MLP mean",
         "",
         t3o,
+        "## Table III -- confusion matrix (test split), gradient-boosted trees (not shipped)",
+        "",
+        t3g,
         "## Table V -- orientation confusion (test split), paper configuration",
         "",
         _orient_table(ori_rows[op_name].y_test, ori_rows[op_name].test_pred),
-        "## Table V -- orientation confusion (test split), ours",
+        "## Table V -- orientation confusion (test split), ours (shipped): boosted trees + ANN mean",
         "",
         _orient_table(oe.y_test, oe.test_pred),
+        "## Table V -- orientation confusion (test split), ANN^Orientation ours (shipped before)",
+        "",
+        _orient_table(ori_rows[oa_name].y_test, ori_rows[oa_name].test_pred),
         "## Combined detection and orientation",
         "",
         f"Paper-style product (detector TPR x orientation test accuracy): paper configuration "
-        f"{_pct(m_paper['tpr'] * ori_rows[op_name].test_accuracy)}, RF ours "
-        f"{_pct(m_forest['tpr'] * oe.test_accuracy)}, ours (mean) "
-        f"{_pct(m_ours['tpr'] * oe.test_accuracy)} (paper: 85.9%).",
+        f"{_pct(m_paper['tpr'] * ori_rows[op_name].test_accuracy)}; ours, shipped (mean; boosted trees + ANN) "
+        f"{_pct(m_ours['tpr'] * oe.test_accuracy)}; ours with the ANN alone (shipped before) "
+        f"{_pct(m_ours['tpr'] * ori_rows[oa_name].test_accuracy)}; boosted trees (not shipped) with the shipped "
+        f"orientation {_pct(m_gb['tpr'] * oe.test_accuracy)} (paper: 85.9%).",
         "",
         "## Ours by range and cluster size (the paper's 4 m condition)",
         "",
-        "The same trained models (ours, shipped: the forest + MLP mean, and the orientation net) "
+        "The same trained models (ours, shipped: the forest + MLP mean; for orientation the boosted trees + ANN mean) "
         "scored on subsets of the clusters: by centroid range "
         "(`ClusterDataset.ranges`) and by the cluster's own number of points; chairs and other "
         "clusters are both restricted, so each precision is that of a detector seeing only such "
@@ -487,9 +502,12 @@ def main(argv: list[str] | None = None) -> None:
         "-- the estimate to trust:",
         "",
         *strata["validation"],
-        "The forest alone (RF ours, the shipped detector before the mean), validation folds:",
+        "The same detector with the ANN^Orientation alone (shipped before), validation folds:",
         "",
-        *strata_forest["validation"],
+        *strata_before["validation"],
+        "Gradient-boosted trees (not shipped) with the shipped orientation model, validation folds:",
+        "",
+        *strata_gb["validation"],
         "## Generalisation (models trained on the rooms; threshold 0.5)",
         "",
         "| test set | clusters | wheelchairs | TPR | precision | orientation acc. | combined |",
