@@ -106,6 +106,12 @@ class ClassifierBase(ClassifierMixin, BaseEstimator, ABC):
         if not hasattr(self, "classes_"):
             raise NotFittedModelError(f"{type(self).__name__}: not fitted; call fit() first")
 
+    def _dense_input(self, X: Any) -> NDArray[np.float32]:
+        """``X`` checked against the fitted model (:func:`check_X`) as a dense float32 (N, F) matrix."""
+        self._check_fitted()
+        x = check_X(X, self.n_features_in_, owner=type(self).__name__)
+        return np.asarray(x.toarray() if hasattr(x, "toarray") else x)
+
     def __sklearn_tags__(self) -> Any:
         """scikit-learn tags: sparse input is accepted (raster features of many clusters)."""
         tags = super().__sklearn_tags__()

@@ -88,10 +88,7 @@ class AdaBoostDetector(ClassifierBase):
 
     def decision(self, X: Any) -> NDArray[np.float64]:
         r"""SAMME class scores :math:`f_k(x)`, shape (N, K)."""
-        self._check_fitted()
-        x = check_X(X, self.n_features_in_, owner=type(self).__name__)
-        if hasattr(x, "toarray"):
-            x = x.toarray()
+        x = self._dense_input(X)
         vote = np.where(x[:, self.feature_] <= self.threshold_, self.class_left_, self.class_right_)
         k = self.classes_.size
         f = np.zeros((x.shape[0], k))

@@ -295,10 +295,7 @@ class RandomForestDetector(ClassifierBase):
 
     def predict_proba(self, X: Any) -> NDArray[np.float64]:
         """Forest class probabilities, shape (N, C)."""
-        self._check_fitted()
-        x = check_X(X, self.n_features_in_, owner=type(self).__name__)
-        if hasattr(x, "toarray"):
-            x = x.toarray()
+        x = self._dense_input(X)
         return self.forest_.predict_proba(x)
 
     def get_state(self) -> tuple[dict[str, Any], dict[str, NDArray[Any]]]:

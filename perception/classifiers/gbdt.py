@@ -166,10 +166,7 @@ class GradientBoostingDetector(ClassifierBase):
 
     def decision_function(self, X: Any) -> NDArray[np.float64]:
         r"""Raw scores :math:`f_k(x)`, shape (N,) for two classes, else (N, K)."""
-        self._check_fitted()
-        x = check_X(X, self.n_features_in_, owner=type(self).__name__)
-        if hasattr(x, "toarray"):
-            x = x.toarray()
+        x = self._dense_input(X)
         k = self.baseline_.size
         v = self.trees_.leaf_values(x)[:, :, 0]
         n = x.shape[0]
