@@ -32,7 +32,7 @@ validation predictions; nothing is chosen on the test part.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -40,9 +40,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from estimation.errors import ValidationError
+from perception.classifiers.base import ClassifierBase
 from perception.classifiers.calibration import Calibrator
 from perception.classifiers.model import ClusterClassifier
-from perception.classifiers.train import DATA_DIR, LEG_SEGMENTER, leg_forest
+from perception.classifiers.train import DATA_DIR, LEG_SEGMENTER, leg_model
 from perception.features import CONTEXT_FEATURE_NAMES, FeatureExtractor, geometric_features, scan_features
 from perception.scan import LaserScan
 from perception.segmentation import Segment, Segmenter
@@ -246,8 +247,9 @@ def _prf(y: NDArray[np.bool_], pred: NDArray[np.bool_]) -> tuple[float, float, f
 
 
 def fit_leg_detector(data: LegData, seed: int = 0, n_test_folds: int = 10, n_splits: int = 4,
-                     with_context: bool = True, test_fold: int = 0,
-                     progress: bool = False) -> tuple[ClusterClassifier, LegEvaluation]:
+                     with_context: bool = True, test_fold: int = 0, progress: bool = False,
+                     make_model: Callable[[int], ClassifierBase] = leg_model,
+                     ) -> tuple[ClusterClassifier, LegEvaluation]:
     r"""Grouped test split, grouped CV, isotonic calibration, best-F1 threshold, refit.
 
     The test part is fold ``test_fold`` of ``StratifiedGroupKFold(n_test_folds)`` over
@@ -255,7 +257,9 @@ def fit_leg_detector(data: LegData, seed: int = 0, n_test_folds: int = 10, n_spl
     ``n_splits`` out-of-fold predictions and the threshold maximises
     :math:`F_1 = 2PR/(P+R)` on those calibrated predictions; the returned model is
     refitted on the whole training part. ``with_context=False`` drops the
-    scan-context columns (the geometric-only baseline, same splits).
+    scan-context columns (the geometric-only baseline, same splits). ``make_model(seed)``
+    builds each fold's model and the refit (default :func:`~perception.classifiers.train.leg_model`;
+    :func:`~perception.classifiers.train.leg_forest` is the one shipped before).
 
     Returns
     -------
@@ -280,7 +284,7 @@ def fit_leg_detector(data: LegData, seed: int = 0, n_test_folds: int = 10, n_spl
     oof = np.zeros(tr.size)
     folds = StratifiedGroupKFold(n_splits=n_splits, shuffle=True, random_state=seed)
     for a, b in tqdm(list(folds.split(x[tr], y_tr, data.group[tr])), desc="leg folds", disable=not progress):
-        m = leg_forest(seed).fit(x[tr][a], y_tr[a])
+        m = make_model(seed).fit(x[tr][a], y_tr[a])
         oof[b] = m.predict_proba(x[tr][b])[:, list(m.classes_).index("leg")]
     classes = np.array(["leg", "other"])
     oof2 = np.column_stack((oof, 1.0 - oof))
@@ -289,7 +293,7 @@ def fit_leg_detector(data: LegData, seed: int = 0, n_test_folds: int = 10, n_spl
     f1 = 2 * p * r / np.maximum(p + r, 1e-12)
     best = int(np.argmax(f1[:-1]))
     thr = float(t[best])
-    model = leg_forest(seed).fit(x[tr], y_tr)
+    model = make_model(seed).fit(x[tr], y_tr)
     if list(model.classes_) != list(classes):
         raise ValidationError(f"classes: expected {list(classes)}, got {list(model.classes_)}")
     clf = ClusterClassifier(ext, model, calib)

@@ -19,7 +19,7 @@
 * the leg detector (``target="leg"``) from ``../shared/data/leg_tracker`` when
   the folder is there and ``legs`` is true
   (:func:`perception.classifiers.legs.train_leg_detector`:
-  geometric + scan-context features, splits grouped by time block, threshold at
+  boosted trees (:func:`leg_model`) on geometric + scan-context features, splits grouped by time block, threshold at
   the best F1 on validation data).
 
 The wheelchair segmenter is first chosen by :func:`tune_segmenter` on a TUNING
@@ -78,6 +78,7 @@ __all__ = [
     "choose_threshold",
     "default_orientation_model",
     "leg_forest",
+    "leg_model",
     "detection_labels",
     "orientation_subset",
     "orientation_rows",
@@ -224,8 +225,17 @@ def default_detector(seed: int, min_samples_leaf: int = SHIPPED_MIN_LEAF,
     return MeanEnsembleDetector((default_forest(seed, min_samples_leaf), default_detector_mlp(seed, epochs)))
 
 
+def leg_model(seed: int) -> GradientBoostingDetector:
+    r"""The shipped leg detector's model: boosted trees, :math:`P(\text{leg}) = \sigma(b + \sum_{m=1}^{300} v_m(x))`.
+
+    It replaced :func:`leg_forest` after a higher validation F1 on every one of the ten
+    grouped outer folds (``docs/detection.md``, "Real data").
+    """
+    return GradientBoostingDetector(max_iter=300, random_state=seed)
+
+
 def leg_forest(seed: int) -> RandomForestDetector:
-    """The shipped leg forest: 100 trees, leaves of >= 5 samples, balanced class weights."""
+    """The leg forest shipped before the boosted trees: 100 trees, leaves of >= 5 samples, balanced class weights."""
     return RandomForestDetector(100, min_samples_leaf=5, class_weight="balanced",
                                 random_state=seed, n_jobs=2)
 
