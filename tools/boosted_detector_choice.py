@@ -1,11 +1,13 @@
 """Per-scan threshold table of a boosted-tree wheelchair detector on the CHOICE scenes.
 
-Run: ``OMP_NUM_THREADS=1 PYTHONPATH=. .venv/bin/python tools/boosted_detector_choice.py {gb,gb+mlp} [--cache DIR]``.
+Run: ``OMP_NUM_THREADS=1 PYTHONPATH=. .venv/bin/python tools/boosted_detector_choice.py {gb,gb+mlp,forest+mlp+gb}
+[--cache DIR]``.
 
 Trains the candidate as ``train_default_models`` trains the shipped detector (same segmenter,
 training data, features, isotonic calibration on the validation datasets; ``gb``:
 ``GradientBoostingDetector(300)``, ``gb+mlp``: its mean with the shipped detector's MLP member
-recipe), keeps the fitted classifier in ``CACHE/boosted_<name>.safetensors`` so a rerun only
+recipe, ``forest+mlp+gb``: the shipped forest + MLP mean with the boosted trees as a third
+equal member), keeps the fitted classifier in ``CACHE/boosted_<name>.safetensors`` so a rerun only
 scores, and prints :func:`~perception.classifiers.train.threshold_table` on the CHOICE scenes
 over 0.2-0.95 -- the table :func:`~perception.classifiers.train.choose_threshold` reads. This is
 how the boosted trees were judged for the detector (``docs/detection_generalisation.md``,
@@ -28,6 +30,7 @@ from perception.classifiers.train import (
     _fit_held_out,
     centre_statistics,
     choice_frames,
+    default_detector,
     default_detector_extractor,
     default_detector_mlp,
     detection_labels,
@@ -48,7 +51,7 @@ GRID = (0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.75, 0.8, 0.85, 0.9, 0.95)
 def main(argv: list[str] | None = None) -> None:
     """Train (or read) the candidate and print its CHOICE-scene table as Markdown."""
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("candidate", choices=("gb", "gb+mlp"))
+    ap.add_argument("candidate", choices=("gb", "gb+mlp", "forest+mlp+gb"))
     ap.add_argument("--cache", default="data_cache")
     a = ap.parse_args(argv)
     seed = 0
@@ -69,7 +72,9 @@ def main(argv: list[str] | None = None) -> None:
         vcx = np.concatenate([np.asarray(ds.scan_context) for ds in val])
         vy = detection_labels(np.concatenate([np.asarray(ds.labels) for ds in val]), "wheelchair")
         gb = GradientBoostingDetector(max_iter=300, random_state=seed)
-        model = gb if a.candidate == "gb" else MeanEnsembleDetector((gb, default_detector_mlp(seed)))
+        members = {"gb": (gb,), "gb+mlp": (gb, default_detector_mlp(seed)),
+                   "forest+mlp+gb": (*default_detector(seed).members, gb)}[a.candidate]
+        model = members[0] if len(members) == 1 else MeanEnsembleDetector(members)
         det, _, _ = _fit_held_out(model, default_detector_extractor(), pts, detection_labels(lab, "wheelchair"),
                                   vpts, vy, "isotonic", sc, vsc, cx, vcx)
         det.save(saved)
