@@ -1,8 +1,10 @@
 r"""Gradient-boosted trees (scikit-learn's histogram boosting) with the exact flat evaluator.
 
-Not one of the paper's Table I models: a validation-fold sweep found it the best
-detector and orientation model on the same features
-(``docs/detection_generalisation.md``, "Gradient-boosted trees").
+Not one of the paper's Table I models. On the same features it scored best on the
+validation folds for both detection and orientation; it is shipped in the orientation
+model (averaged with the ANN) and as the real-data leg detector, but not as the wheelchair
+detector, which scored worse per scan (``docs/detection_generalisation.md``,
+"Gradient-boosted trees").
 
 Trained by :class:`sklearn.ensemble.HistGradientBoostingClassifier`; every tree is
 then stored in one :class:`~perception.classifiers.forest.FlatForest` (leaf values

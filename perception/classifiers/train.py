@@ -193,7 +193,7 @@ def default_orientation_model(seed: int) -> MeanEnsembleDetector:
 
 
 def paper_orientation_net(seed: int) -> OrientationMLP:
-    """The paper's ANN^Orientation (200 ReLU, L2 1e-3), 100 Adam epochs (shipped before the boosted trees)."""
+    """The paper's ANN^Orientation (200 ReLU, L2 1e-3), 100 Adam epochs (shipped alone before the boosted trees)."""
     return OrientationMLP(max_iter=100, random_state=seed)
 
 
