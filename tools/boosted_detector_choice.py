@@ -19,31 +19,23 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import numpy as np
-
 from perception.classifiers.ensemble import MeanEnsembleDetector
 from perception.classifiers.gbdt import GradientBoostingDetector
 from perception.classifiers.model import ClusterClassifier
 from perception.classifiers.train import (
     NEIGHBOUR_RADIUS,
-    VALIDATION_SEEDS,
     _fit_held_out,
-    centre_statistics,
     choice_frames,
     default_detector,
     default_detector_extractor,
     default_detector_mlp,
     detection_labels,
-    scan_ids,
     threshold_table,
-    training_config,
-    tune_segmenter,
-    tuning_frames,
+    tuned_segmenter,
+    validation_data,
     wheelchair_training_data,
 )
-from perception.datasets import load_or_generate
 from perception.pipeline import LaserDetector
-from perception.segmentation import Segmenter
 
 GRID = (0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.75, 0.8, 0.85, 0.9, 0.95)
 
@@ -55,22 +47,13 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--cache", default="data_cache")
     a = ap.parse_args(argv)
     seed = 0
-    frames = tuning_frames(seed + 7)
-    seg_params, _ = tune_segmenter(frames, progress=False)
-    segmenter = Segmenter(**seg_params)
-    offset, sigma = centre_statistics(frames, segmenter)
-    seg_cfg = {k: seg_params[k] for k in sorted(seg_params)}
+    _, seg_cfg, segmenter, offset, sigma = tuned_segmenter(seed)
     saved = Path(a.cache) / f"boosted_{a.candidate.replace('+', '_')}.safetensors"
     if saved.exists():
         det = ClusterClassifier.load(saved)
     else:
         pts, lab, _, sc, _, cx = wheelchair_training_data(seg_cfg, seed, True, a.cache, True)
-        val = [load_or_generate(training_config(k, seg_cfg), seed=seed + s, cache_dir=a.cache, progress=False)
-               for k, s in VALIDATION_SEEDS.items()]
-        vpts = [p for ds in val for p in ds.points]
-        vsc = np.concatenate([scan_ids(ds) + k * 10**9 for k, ds in enumerate(val)])
-        vcx = np.concatenate([np.asarray(ds.scan_context) for ds in val])
-        vy = detection_labels(np.concatenate([np.asarray(ds.labels) for ds in val]), "wheelchair")
+        _, vpts, vsc, vcx, vy = validation_data(seg_cfg, seed, a.cache)
         gb = GradientBoostingDetector(max_iter=300, random_state=seed)
         members = {"gb": (gb,), "gb+mlp": (gb, default_detector_mlp(seed)),
                    "forest+mlp+gb": (*default_detector(seed).members, gb)}[a.candidate]

@@ -256,6 +256,30 @@ def _validation_datasets(seg: dict[str, Any], epochs: int, cache: str) -> None:
                   f"{acc[pos & small].mean():.1%} |", flush=True)
 
 
+def _pipeline_chairs(pipe: Any, ds: Any, raw: NDArray[np.float64] | None = None,
+                     ) -> tuple[list[NDArray[np.float64]], NDArray[np.str_], NDArray[np.intp]]:
+    """The oriented wheelchair clusters of ``ds`` as the pipeline ``pipe`` hands them to its orientation model.
+
+    Each cluster of :func:`~perception.classifiers.train.orientation_rows` merged with the
+    clusters the pipeline's detector accepts (calibrated probability >= its threshold) within
+    ``NEIGHBOUR_RADIUS``, as ``train_default_models`` builds its orientation validation set.
+    ``raw`` (M, C) may pass the detector model's uncalibrated probabilities of every cluster,
+    already computed. Returns the merged chairs (K,), their six-class labels (K,) and their
+    rows in ``ds`` (K,).
+    """
+    from perception.classifiers.train import NEIGHBOUR_RADIUS
+    from perception.features import merge_neighbours
+
+    clf = pipe.detector
+    pts, sc = list(ds.points), scan_ids(ds)
+    prob = (clf.predict_proba(pts, context=np.asarray(ds.scan_context), scans=sc) if raw is None
+            else clf.calibrator.transform(raw))
+    accepted = prob[:, list(clf.classes_).index("wheelchair")] >= pipe.threshold
+    merged = merge_neighbours(pts, accepted, sc, NEIGHBOUR_RADIUS)
+    rows = orientation_rows(ds)
+    return [merged[i] for i in rows], np.asarray(SIX_CLASS.labels)[np.asarray(ds.orient6)[rows]], rows
+
+
 def _orientation_datasets(seg: dict[str, Any], cache: str, repeats: int = 2000) -> None:
     """The SHIPPED orientation model, plain and with mirror TTA, on the validation datasets; TTA's extra cost.
 
@@ -268,26 +292,19 @@ def _orientation_datasets(seg: dict[str, Any], cache: str, repeats: int = 2000) 
     the extra work of TTA (:func:`mirror_clusters`, features and net again) and both
     in one call, median of ``repeats`` calls on one core.
     """
-    from perception.classifiers.train import NEIGHBOUR_RADIUS, VALIDATION_SEEDS, training_config
+    from perception.classifiers.train import VALIDATION_SEEDS, training_config
     from perception.datasets import load_or_generate
-    from perception.features import merge_neighbours
     from perception.pipeline import LaserDetector
 
     shipped = LaserDetector.default()
-    det, ori = shipped.detector, shipped.orientation_model
+    ori = shipped.orientation_model
     assert ori is not None
     perm = mirror_class_permutation(ori.classes_)
     print("| validation set | orientation | accuracy | within 4 m | 2-4 m | < 8 points |\n|---|---|---|---|---|---|")
     chairs: list[NDArray[np.float64]] = []
     for kind, seed in VALIDATION_SEEDS.items():
         ds = load_or_generate(training_config(kind, seg), seed=seed, cache_dir=cache, progress=False)
-        pts, sc = list(ds.points), scan_ids(ds)
-        pw = det.predict_proba(pts, context=np.asarray(ds.scan_context), scans=sc)
-        accepted = pw[:, list(det.classes_).index("wheelchair")] >= shipped.threshold
-        merged = merge_neighbours(pts, accepted, sc, NEIGHBOUR_RADIUS)
-        rows = orientation_rows(ds)
-        x = [merged[i] for i in rows]
-        y = np.asarray(SIX_CLASS.labels)[np.asarray(ds.orient6)[rows]]
+        x, y, rows = _pipeline_chairs(shipped, ds)
         chairs += x
         p, pm = ori.predict_proba(x), ori.predict_proba(mirror_clusters(x))
         ok = ori.classes_[np.argmax(p, axis=1)] == y
@@ -337,9 +354,8 @@ def _compare_datasets(seg: dict[str, Any], cache: str, baseline: str) -> None:
     """
     from sklearn.metrics import average_precision_score
 
-    from perception.classifiers.train import NEIGHBOUR_RADIUS, VALIDATION_SEEDS, training_config
+    from perception.classifiers.train import VALIDATION_SEEDS, training_config
     from perception.datasets import load_or_generate
-    from perception.features import merge_neighbours
     from perception.pipeline import LaserDetector
 
     pipes = {"shipped": LaserDetector.default(), f"`{baseline}`": LaserDetector.load(baseline)}
@@ -348,23 +364,19 @@ def _compare_datasets(seg: dict[str, Any], cache: str, baseline: str) -> None:
         ds = load_or_generate(training_config(kind, seg), seed=seed, cache_dir=cache, progress=False)
         pts, sc, ctx = list(ds.points), scan_ids(ds), np.asarray(ds.scan_context)
         pos, small = np.asarray(ds.labels) == "wheelchair", ds.n_points < 8
-        v6 = np.asarray(ds.orient6)
-        rows = np.flatnonzero(pos & (v6 >= 0))
-        y6 = np.asarray(SIX_CLASS.labels)[v6[rows]]
-        r = np.asarray(ds.ranges)[rows]
         for name, pipe in pipes.items():
             clf = pipe.detector
-            col = list(clf.classes_).index("wheelchair")
-            raw = clf.model.predict_proba(clf.features(pts, context=ctx, scans=sc))[:, col]
+            raw_all = clf.model.predict_proba(clf.features(pts, context=ctx, scans=sc))
+            raw = raw_all[:, list(clf.classes_).index("wheelchair")]
             a = raw >= 0.5
             det_rows.append(f"| {kind} {seed} | {name} | {a[pos].mean():.1%} | {pos[a].mean():.3f} | "
                             f"{average_precision_score(pos, raw):.4f} | {tpr_at_precision(pos, raw):.1%} | "
                             f"{a[pos & small].mean():.1%} |")
-            accepted = clf.predict_proba(pts, context=ctx, scans=sc)[:, col] >= pipe.threshold
-            merged = merge_neighbours(pts, accepted, sc, NEIGHBOUR_RADIUS)
+            chairs, y6, rows = _pipeline_chairs(pipe, ds, raw_all)
+            r = np.asarray(ds.ranges)[rows]
             ori = pipe.orientation_model
             assert ori is not None
-            ok = ori.classes_[np.argmax(ori.predict_proba([merged[i] for i in rows]), axis=1)] == y6
+            ok = ori.classes_[np.argmax(ori.predict_proba(chairs), axis=1)] == y6
             pooled[name].append(ok)
             ori_rows.append(f"| {kind} {seed} | {name} | {ok.mean():.1%} | {ok[r < 4].mean():.1%} | "
                             f"{ok[ds.n_points[rows] < 8].mean():.1%} |")

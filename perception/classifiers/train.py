@@ -93,6 +93,8 @@ __all__ = [
     "TRAIN_CORRIDOR_SEEDS",
     "VALIDATION_SEEDS",
     "wheelchair_training_data",
+    "tuned_segmenter",
+    "validation_data",
     "training_config",
     "TRAIN_WARD_SEEDS",
     "CORRIDOR_OBJECT_RANGE",
@@ -718,6 +720,62 @@ def _validation_scores(det: ClusterClassifier, val: Sequence[Any], prob: NDArray
     return out
 
 
+def tuned_segmenter(
+    seed: int = 0, progress: bool = False,
+) -> tuple[dict[str, Any], dict[str, Any], Segmenter, float, tuple[float, float]]:
+    """The shipped wheelchair segmenter and detection centre model, as :func:`train_default_models` chooses them.
+
+    :func:`tune_segmenter` and :func:`centre_statistics` on the TUNING split
+    (:func:`tuning_frames` of ``seed + 7``).
+
+    Returns
+    -------
+    seg_params : dict
+        The chosen parameters, in the search's order.
+    seg_cfg : dict
+        The same, keys sorted (the datasets' segmenter configuration).
+    segmenter : Segmenter
+    offset : float
+        Mean offset (m) of the true centre behind the cluster centroid.
+    sigma : tuple of float
+        Radial and tangential spread (m).
+    """
+    frames = tuning_frames(seed + 7)
+    seg_params, _ = tune_segmenter(frames, progress=progress)
+    segmenter = Segmenter(**seg_params)
+    offset, sigma = centre_statistics(frames, segmenter)
+    return seg_params, {k: seg_params[k] for k in sorted(seg_params)}, segmenter, offset, sigma
+
+
+def validation_data(
+    seg_cfg: dict[str, Any], seed: int = 0, data_cache: str | Path = "data_cache", progress: bool = False,
+) -> tuple[list[Any], list[NDArray[np.float64]], NDArray[np.int64], NDArray[np.float64], NDArray[np.str_]]:
+    """The three VALIDATION datasets (``seed + VALIDATION_SEEDS``) and their clusters pooled.
+
+    Returns
+    -------
+    datasets : list of ClusterDataset
+        Rooms, hospital corridor and ward corridor, in :data:`VALIDATION_SEEDS` order.
+    points : list of ndarray (n_i, 2)
+        Every cluster of the three, in order.
+    scans : ndarray of int, shape (M,)
+        Scan ids, offset by 10**9 per dataset so that no two datasets share one.
+    context : ndarray, shape (M, C)
+        The clusters' scan columns.
+    labels : ndarray of str, shape (M,)
+        ``"wheelchair"`` or ``"other"`` (:func:`detection_labels`).
+    """
+    from perception.datasets import load_or_generate
+
+    val = [load_or_generate(training_config(k, seg_cfg), seed=seed + s, cache_dir=data_cache,
+                            progress=progress) for k, s in VALIDATION_SEEDS.items()]
+    vpts = [p for ds in val for p in ds.points]
+    vsc = np.concatenate([scan_ids(ds) + k * 10**9 for k, ds in enumerate(val)])
+    vcx = np.concatenate([np.asarray(ds.scan_context) for ds in val])
+    vy = detection_labels(np.concatenate([np.asarray(ds.labels) for ds in val]), "wheelchair")
+    return val, vpts, vsc, vcx, vy
+
+
 def train_default_models(
     out_dir: str | Path | None = None, seed: int = 0, progress: bool = True,
     data_cache: str | Path = "data_cache", legs: bool = True,
@@ -744,27 +802,17 @@ def train_default_models(
     """
     from tqdm.auto import tqdm
 
-    from perception.datasets import load_or_generate
     from perception.features import merge_neighbours
     from perception.pipeline import MODELS_DIR, LaserDetector
 
     out = Path(out_dir) if out_dir is not None else MODELS_DIR
     stages = tqdm(total=6, desc="train_default_models", unit="stage", disable=not progress)
     stages.set_postfix_str("segmenter")
-    frames = tuning_frames(seed + 7)
-    seg_params, _ = tune_segmenter(frames, progress=progress)
-    segmenter = Segmenter(**seg_params)
-    offset, sigma = centre_statistics(frames, segmenter)
-    seg_cfg = {k: seg_params[k] for k in sorted(seg_params)}
+    seg_params, seg_cfg, segmenter, offset, sigma = tuned_segmenter(seed, progress)
     stages.update(1)
     stages.set_postfix_str("datasets")
     pts, lab, alp, sc, oid, cx = wheelchair_training_data(seg_cfg, seed, True, data_cache, progress)
-    val = [load_or_generate(training_config(k, seg_cfg), seed=seed + s, cache_dir=data_cache,
-                            progress=progress) for k, s in VALIDATION_SEEDS.items()]
-    vpts = [p for ds in val for p in ds.points]
-    vsc = np.concatenate([scan_ids(ds) + k * 10**9 for k, ds in enumerate(val)])
-    vcx = np.concatenate([np.asarray(ds.scan_context) for ds in val])
-    vy = detection_labels(np.concatenate([np.asarray(ds.labels) for ds in val]), "wheelchair")
+    val, vpts, vsc, vcx, vy = validation_data(seg_cfg, seed, data_cache, progress)
     stages.update(1)
     stages.set_postfix_str(f"detector: forest + MLP ({DETECTOR_MLP_EPOCHS} epochs)")
     det, dprob, draw = _fit_held_out(default_detector(seed), default_detector_extractor(), pts,
