@@ -142,7 +142,12 @@ class ObjectClass:
         detector's threshold) are weak (``ManagementPolicy.strong_probability``): they only
         update confirmed tracks hit in the previous scan that no other detection took.
         Duplicate-track merging (``merge_distance``) is off: it made no difference on the
-        tuning scenes (``bench_tracking --part confirm``)."""
+        tuning scenes (``bench_tracking --part confirm``).
+
+        The motion settings follow the simulator's tuning scenes. Real wheelchairs (the
+        DROW labels, ``docs/wheelchair_motion.md``) leave the 0.999 gate of this IMM 0.8 %
+        of the time; ``motion=ConstantVelocity(1.0), stationary=NearlyStationary(tau=2.0,
+        velocity_std=0.2)`` holds it there, at a small cost on the simulator."""
         kw.setdefault("motion", ConstantVelocity(0.3))
         kw.setdefault("stationary", NearlyStationary(tau=0.2, velocity_std=0.05))
         kw.setdefault("initial_velocity_std", 0.8)

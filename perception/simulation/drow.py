@@ -15,27 +15,46 @@ the shared data at run time. :meth:`DrowStats.sample_range` draws a range from
 the histogram, uniform within a bin and restricted to :math:`[r_{min}, r_{max}]`:
 
 .. math:: P(\text{bin } b) \propto n_b \,[\text{bin } b \cap [r_{min}, r_{max}] \ne \emptyset].
+
+Real motion: :func:`drow_tracklets` links the labels of consecutive labelled frames
+into :class:`~estimation.kalman.fitting.Tracklet` objects (:func:`link_positions`), for
+the recordings whose robot never moves (its odometry spans at most 5 cm and 0.05 rad;
+the labels carry scan numbers but the scans' times are not in the label files, so a
+moving robot's odometry cannot be matched to them). A label at scan number :math:`s`
+is at :math:`(r\cos\phi, r\sin\phi)` in the sensor frame and at time
+:math:`s / f` with :data:`SCAN_RATE` :math:`f`.
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from estimation.errors import DataFormatError, UnknownLabelError, ValidationError
+from estimation.kalman.fitting import Tracklet
 
-__all__ = ["DrowStats", "compute_drow_stats", "drow_stats", "BIN_WIDTH", "NEAR", "SUFFIXES"]
+__all__ = [
+    "DrowStats", "compute_drow_stats", "drow_stats", "read_drow_labels", "drow_robot_moves",
+    "link_positions", "drow_tracklets", "BIN_WIDTH", "NEAR", "SUFFIXES", "SCAN_RATE",
+]
 
 BIN_WIDTH = 0.25
 NEAR = 5.0
 N_BINS = 60
 SUFFIXES = {"wheelchair": ".wc", "walker": ".wa", "person": ".wp"}
+
+#: Scans per second of DROW's SICK S300 (assumed). The label files give scan numbers only;
+#: over the 113 recordings with odometry, the labelled scan-number span divided by the
+#: odometry's time span is 12.4-12.7 per second (a lower bound: labels need not cover the
+#: whole recording), one recording 8.0.
+SCAN_RATE = 12.5
 
 
 @dataclass(frozen=True, eq=False)
@@ -122,17 +141,10 @@ def compute_drow_stats(folder: str | Path) -> DrowStats:
         counts: list[int] = []
         near: list[int] = []
         for f in files:
-            for n, line in enumerate(f.read_text().splitlines(), 1):
-                if not line.strip():
-                    continue
-                try:
-                    _, rest = line.split(",", 1)
-                    dets = json.loads(rest)
-                    ranges += [float(d[0]) for d in dets]
-                except (ValueError, IndexError, TypeError) as exc:
-                    raise DataFormatError(f"{f}:{n}: expected 'seq,[[r, phi], ...]'") from exc
-                counts.append(len(dets))
-                near.append(sum(float(d[0]) <= NEAR for d in dets))
+            for _, rphi in _label_lines(f):
+                ranges += rphi[:, 0].tolist()
+                counts.append(len(rphi))
+                near.append(int((rphi[:, 0] <= NEAR).sum()))
         r = np.clip(np.asarray(ranges), 0, N_BINS * BIN_WIDTH - 1e-9)
         rh[cls] = np.bincount((r // BIN_WIDTH).astype(int), minlength=N_BINS).astype(np.int64)
         ch[cls] = np.bincount(np.asarray(counts, dtype=int)).astype(np.int64)
@@ -145,3 +157,189 @@ def drow_stats() -> DrowStats:
     """The shipped statistics (``perception/scenarios/drow_stats.json``)."""
     f = resources.files("perception") / "scenarios" / "drow_stats.json"
     return DrowStats.from_json(f.read_text())
+
+
+def _label_lines(path: Path) -> list[tuple[int, NDArray[np.float64]]]:
+    """``(seq, [[r, phi], ...] as (n, 2))`` per non-blank line of a label file."""
+    out: list[tuple[int, NDArray[np.float64]]] = []
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise DataFormatError(f"path: cannot read DROW labels at {path}: {exc}") from exc
+    for n, line in enumerate(text.splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            seq, rest = line.split(",", 1)
+            rphi = np.array(json.loads(rest), dtype=float).reshape(-1, 2)
+            out.append((int(seq), rphi))
+        except (ValueError, IndexError, TypeError) as exc:
+            raise DataFormatError(f"{path}:{n}: expected 'seq,[[r, phi], ...]'") from exc
+        if not np.isfinite(rphi).all():
+            raise DataFormatError(f"{path}:{n}: expected finite r and phi")
+    return out
+
+
+def read_drow_labels(path: str | Path) -> list[tuple[int, NDArray[np.float64]]]:
+    r"""The labels of one DROW file (``.wc``, ``.wa`` or ``.wp``) in the sensor frame.
+
+    .. math:: (x, y) = (r \cos\phi, r \sin\phi), \quad x \text{ ahead}, y \text{ left}
+
+    Returns
+    -------
+    list of (int, ndarray (n, 2))
+        Scan number and label positions (metres) of every labelled frame, in file order.
+
+    Raises
+    ------
+    DataFormatError
+        An unreadable file or a line that is not ``seq,[[r, phi], ...]`` with finite numbers.
+    """
+    return [(seq, np.column_stack([rphi[:, 0] * np.cos(rphi[:, 1]), rphi[:, 0] * np.sin(rphi[:, 1])]))
+            for seq, rphi in _label_lines(Path(path))]
+
+
+def drow_robot_moves(odom_path: str | Path, tolerance: float = 0.05) -> bool:
+    """Whether a DROW odometry file (``.odom2``: ``seq,time,Tx,Ty,phi``) moves by more than
+    ``tolerance`` (metres in x or y, radians in phi) over the whole recording.
+
+    Raises
+    ------
+    DataFormatError
+        An unreadable file or one without 5 numeric columns.
+    """
+    try:
+        odom = np.loadtxt(odom_path, delimiter=",", ndmin=2)
+    except (OSError, ValueError) as exc:
+        raise DataFormatError(f"odom_path: cannot read DROW odometry at {odom_path}: {exc}") from exc
+    if odom.ndim != 2 or odom.shape[1] != 5 or odom.shape[0] == 0 or not np.isfinite(odom).all():
+        raise DataFormatError(f"odom_path: expected rows 'seq,time,Tx,Ty,phi' in {odom_path}")
+    span = odom[:, 2:].max(axis=0) - odom[:, 2:].min(axis=0)
+    return bool((span > tolerance).any())
+
+
+def link_positions(
+    frames: Sequence[tuple[float, ArrayLike]], gate: float, max_gap: float, min_length: int = 2,
+    source: str = "",
+) -> list[Tracklet]:
+    r"""Link the positions of consecutive frames into tracklets, unambiguous links only.
+
+    A tracklet ending at :math:`p` in the previous frame continues with :math:`q` of this
+    frame when :math:`\lVert p - q \rVert \le` ``gate`` and neither has another candidate
+    within ``gate``; every other position starts a new tracklet. A tracklet also ends when
+    the next frame is more than ``max_gap`` seconds later.
+
+    Parameters
+    ----------
+    frames : sequence of (float, array_like (n, 2))
+        Time (strictly increasing) and positions of each frame; ``n`` may be 0.
+    gate : float
+        Largest distance between linked positions, metres, ``> 0``.
+    max_gap : float
+        Largest time between linked frames, seconds, ``> 0``.
+    min_length : int
+        Tracklets with fewer positions are dropped.
+    source : str
+        Passed to every tracklet.
+
+    Returns
+    -------
+    list of Tracklet
+        In order of their first time.
+    """
+    if not gate > 0.0 or not max_gap > 0.0:
+        raise ValidationError(f"gate, max_gap: expected values > 0, got {gate}, {max_gap}")
+    if int(min_length) != min_length or min_length < 2:
+        raise ValidationError(f"min_length: expected an integer >= 2, got {min_length}")
+    done: list[tuple[list[float], list[NDArray[np.float64]]]] = []
+    open_: list[tuple[list[float], list[NDArray[np.float64]]]] = []
+    t_prev = -np.inf
+    for k, (t_raw, xy_raw) in enumerate(frames):
+        t = float(t_raw)
+        xy = np.asarray(xy_raw, dtype=float).reshape(-1, 2)
+        if not np.isfinite(t) or not np.isfinite(xy).all():
+            raise ValidationError(f"frames[{k}]: expected a finite time and finite positions")
+        if t <= t_prev:
+            raise ValidationError(f"frames[{k}]: expected times after {t_prev}, got {t}")
+        if t - t_prev > max_gap:
+            done += open_
+            open_ = []
+        t_prev = t
+        nxt: list[tuple[list[float], list[NDArray[np.float64]]]] = []
+        taken = np.zeros(len(xy), dtype=bool)
+        if open_ and len(xy):
+            last = np.array([tk[1][-1] for tk in open_])
+            near = np.hypot(*(last[:, None, :] - xy[None, :, :]).transpose(2, 0, 1)) <= gate
+            for a in range(len(open_)):
+                b = int(np.argmax(near[a]))
+                if near[a].sum() == 1 and near[:, b].sum() == 1:
+                    open_[a][0].append(t)
+                    open_[a][1].append(xy[b])
+                    nxt.append(open_[a])
+                    taken[b] = True
+                else:
+                    done.append(open_[a])
+        else:
+            done += open_
+        nxt += [([t], [q]) for q in xy[~taken]]
+        open_ = nxt
+    done += open_
+    out = [Tracklet(np.array(ts), np.array(ps), source) for ts, ps in done if len(ts) >= min_length]
+    return sorted(out, key=lambda tk: float(tk.times[0]))
+
+
+def drow_tracklets(
+    folder: str | Path, cls: str = "wheelchair", gate: float = 0.8, min_length: int = 4,
+    recordings: Sequence[str] | None = None,
+) -> list[Tracklet]:
+    r"""Tracklets of one class from the DROW recordings whose robot stands still.
+
+    Each label file with an odometry file that :func:`drow_robot_moves` calls still is read
+    (:func:`read_drow_labels`); frames are at scan number / :data:`SCAN_RATE` seconds and
+    linked by :func:`link_positions` with ``gate`` and a largest gap of 1.5 label
+    intervals (the files label every 5th scan, 0.4 s).
+
+    Parameters
+    ----------
+    folder : str or Path
+        ``drow_labels`` (searched recursively) or one of its splits.
+    cls : {"wheelchair", "walker", "person"}
+    gate : float
+        Metres between linked labels (0.8 m in 0.4 s: up to 2 m/s).
+    min_length : int
+        Fewest labels per tracklet.
+    recordings : sequence of str, optional
+        Keep only these recordings (file names without the class suffix, e.g.
+        ``"s-1w_2015-11-24-17-04-24.bag"``).
+
+    Returns
+    -------
+    list of Tracklet
+        Positions in the (still) sensor frame; ``source`` is the recording's name.
+
+    Raises
+    ------
+    DataFormatError
+        A missing folder, no label files of the class, or an unreadable file.
+    UnknownLabelError
+        ``cls`` not one of the three classes.
+    """
+    if cls not in SUFFIXES:
+        raise UnknownLabelError(f"cls: {cls!r} is not one of {sorted(SUFFIXES)}")
+    root = Path(folder)
+    if not root.is_dir():
+        raise DataFormatError(f"folder: no DROW label folder at {root}")
+    files = sorted(root.rglob(f"*{SUFFIXES[cls]}"))
+    if not files:
+        raise DataFormatError(f"folder: no {SUFFIXES[cls]} files below {root}")
+    wanted = None if recordings is None else set(recordings)
+    interval = 5.0 / SCAN_RATE
+    out: list[Tracklet] = []
+    for f in files:
+        name = f.name[: -len(SUFFIXES[cls])]
+        odom = f.with_name(name + ".odom2")
+        if (wanted is not None and name not in wanted) or not odom.exists() or drow_robot_moves(odom):
+            continue
+        frames = [(seq / SCAN_RATE, xy) for seq, xy in read_drow_labels(f)]
+        out += link_positions(frames, gate, 1.5 * interval, min_length, source=name)
+    return out
