@@ -216,6 +216,11 @@ def main() -> None:
         "around the moment-matched prediction (the tracker gates at 0.999); a consistent model holds",
         "the gate's own share.",
         "",
+        "The labels are 0.4 s apart, so each scored step is the prediction a tracker makes across",
+        "four missed scans at the S300's rate (or one scan at 2.5 Hz). Scan to scan (0.08 s) the",
+        "detections' own noise dominates the gate and the motion model matters less; this check",
+        "speaks for coasting tracks and for slow scanners.",
+        "",
         "| model | q (m^2/s^3) | sigma_r (m) | log-likelihood per step | in 0.95 gate | in 0.99 gate | "
         "in 0.999 gate | one-step error RMS (m) |",
         "|---|---|---|---|---|---|---|---|",

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from estimation.errors import DataFormatError, UnknownLabelError, ValidationError
 from perception.simulation.drow import (
@@ -124,3 +126,24 @@ def test_drow_tracklets_on_the_shared_labels() -> None:
     assert not any(tk.source.startswith("lunch_") for tk in tks)
     one = tks[0].source
     assert {tk.source for tk in drow_tracklets(DROW, recordings=[one])} == {one}
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 100_000), n_frames=st.integers(1, 12), gate=st.floats(0.1, 2.0))
+def test_link_invariants(seed: int, n_frames: int, gate: float) -> None:
+    # Each input position is used at most once, linked positions are within the gate and
+    # consecutive frames apart, and a tracklet never takes two positions of one frame.
+    rng = np.random.default_rng(seed)
+    frames = [(0.4 * k, rng.uniform(0, 4, (int(rng.integers(0, 5)), 2))) for k in range(n_frames)]
+    tks = link_positions(frames, gate=gate, max_gap=0.6)
+    seen: set[tuple[float, float, float]] = set()
+    for tk in tks:
+        assert len(tk) >= 2
+        np.testing.assert_allclose(np.diff(tk.times), 0.4)
+        assert (np.hypot(*np.diff(tk.positions, axis=0).T) <= gate).all()
+        for t, (x, y) in zip(tk.times, tk.positions, strict=True):
+            key = (float(t), float(x), float(y))
+            assert key not in seen
+            seen.add(key)
+            k = int(round(t / 0.4))
+            assert any(np.array_equal(p, (x, y)) for p in frames[k][1])
