@@ -40,6 +40,7 @@ from estimation.orientation import EIGHT_CLASS, SIX_CLASS, relative_orientation
 from perception.features import SCAN_FEATURE_NAMES
 from perception.scan import PRESETS
 from perception.scan import scanner as preset
+from perception.simulation.objects import DEFAULT_HEIGHT
 from perception.simulation.scenario import ObjectSpec, Scenario, load_scenario
 
 __all__ = [
@@ -264,7 +265,7 @@ _CORRIDOR_LAYOUT: dict[str, dict[str, Any]] = {
 
 @dataclass(frozen=True)
 class DatasetConfig:
-    """How to generate a :class:`ClusterDataset`.
+    r"""How to generate a :class:`ClusterDataset`.
 
     Parameters
     ----------
@@ -297,6 +298,11 @@ class DatasetConfig:
         farther objects in its training data.
     label_margin : float
         Fallback labelling distance to the nearest footprint, metres.
+    scan_height : float
+        Height of the scan plane above the floor, metres (default the paper's 0.20 m):
+        where it cuts the manual wheelchairs' wheels (chord half-length
+        :math:`\sqrt{R^2 - (R - h)^2}`). In (0.05, 0.5) m, below the smallest wheel's top.
+        Other objects are the same at every height (pedestrians' legs keep their radii).
     segmenter : dict
         Keyword arguments of :class:`perception.segmentation.Segmenter`. The
         default widens DBSCAN's eps to 0.4 m so that most simulated chairs come out
@@ -320,6 +326,7 @@ class DatasetConfig:
     max_object_range: float = 5.0
     label_margin: float = 0.15
     segmenter: dict[str, Any] = field(default_factory=lambda: {"eps": 0.4, "max_range": 5.0})
+    scan_height: float = DEFAULT_HEIGHT
 
     def __post_init__(self) -> None:
         if self.scenario not in ("rooms", "corridor"):
@@ -332,6 +339,8 @@ class DatasetConfig:
                                   f"{self.corridor_scene!r}")
         if not self.max_object_range > 0.6:
             raise ValidationError(f"max_object_range: expected a range > 0.6 m, got {self.max_object_range}")
+        if not 0.05 < self.scan_height < 0.5:
+            raise ValidationError(f"scan_height: expected a height in (0.05, 0.5) m, got {self.scan_height}")
         if not 1 <= self.frames_min <= self.frames_max or self.n_trials < 1:
             raise ValidationError("n_trials, frames_min, frames_max: expected n_trials >= 1 and "
                                   "1 <= frames_min <= frames_max")
@@ -421,6 +430,7 @@ def _room_trial(cfg: DatasetConfig, trial: int, n_frames: int, rate: float,
         wheel_diameter=float(rng.choice([0.56, 0.61, 0.61, 0.61, 0.66])),
         track=float(rng.uniform(0.55, 0.60)), spoke_pass=float(rng.uniform(0.45, 0.75)),
         leg_radius=float(rng.uniform(0.04, 0.055)), user=bool(rng.random() < 0.9),
+        height=cfg.scan_height,
     )
     duration = n_frames / rate
     from perception.simulation.motion import RUN_KINDS
@@ -504,7 +514,8 @@ def _corridor_trial(cfg: DatasetConfig, trial: int, n_frames: int, rate: float,
             # Half the objects move, along paths that keep clear of the robot.
             if rng.random() < 0.5 and _segment_distance(occupied[0], a, b) > 0.9:
                 motion = {"waypoints": [a.tolist(), b.tolist()], "speed": v}
-            extra.append(ObjectSpec(cls, oid, {}, motion))
+            extra.append(ObjectSpec(cls, oid, {"height": cfg.scan_height} if cls == "wheelchair" else {},
+                                    motion))
             oid += 1
     return Scenario(hall.name, hall.description, duration, cfg.scanner, hall.odometry_noise,
                           sensor, hall.walls, tuple(base) + tuple(extra), hall.positions)
@@ -588,7 +599,12 @@ def generate_dataset(
 
 
 def _config_dict(cfg: DatasetConfig) -> dict[str, object]:
-    return json.loads(json.dumps(asdict(cfg)))  # type: ignore[no-any-return]
+    """The config as JSON types; ``scan_height`` only where it is not the default, so that the
+    cache keys and cards of the datasets made before the field existed stay the same."""
+    d: dict[str, object] = json.loads(json.dumps(asdict(cfg)))
+    if cfg.scan_height == DEFAULT_HEIGHT:
+        del d["scan_height"]
+    return d
 
 
 def load_or_generate(

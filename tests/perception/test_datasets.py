@@ -196,6 +196,31 @@ def test_bad_configs() -> None:
         DatasetConfig(corridor_scene="room_a")
     with pytest.raises(ValidationError, match="max_object_range"):
         DatasetConfig(max_object_range=0.5)
+    with pytest.raises(ValidationError, match="scan_height"):
+        DatasetConfig(scan_height=0.56)
+
+
+def test_scan_height_reaches_the_wheels_and_the_cache_key() -> None:
+    from perception.datasets import _config_dict, _corridor_trial, _room_trial
+    from perception.simulation.objects import manual_wheelchair
+
+    for trial in (_room_trial, _corridor_trial):
+        kind = "rooms" if trial is _room_trial else "corridor"
+        sc = trial(DatasetConfig(scenario=kind, scan_height=0.12), 0, 20, 9.0, np.random.default_rng(0),
+                   "across_right")
+        chairs = [o for o in sc.objects if o.cls == "wheelchair"]
+        assert chairs and all(o.params["height"] == 0.12 for o in chairs)
+    # The 24-inch tyre's chord ends sit at x_a -/+ (c_in + c_out) / 2 with
+    # c = sqrt(rho^2 - (R - h)^2): worked by hand for R = 0.305 m.
+    for h in (0.12, 0.37):
+        xs = sorted(float(c[0]) for c in manual_wheelchair(height=h, user=False).shape.circles
+                    if abs(abs(c[1]) - 0.29) < 1e-9)
+        c_out, c_in = np.sqrt(0.305**2 - (0.305 - h) ** 2), np.sqrt(0.27**2 - (0.305 - h) ** 2)
+        assert xs[0] == pytest.approx(-0.20 - (c_in + c_out) / 2)
+        assert xs[-1] == pytest.approx(-0.20 + (c_in + c_out) / 2)
+    # the default height keeps the keys of the datasets made before the field existed
+    assert "scan_height" not in _config_dict(DatasetConfig())
+    assert _config_dict(DatasetConfig(scan_height=0.3))["scan_height"] == 0.3
 
 
 def test_corridor_on_the_half_degree_scanner() -> None:
