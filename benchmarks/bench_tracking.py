@@ -887,6 +887,10 @@ def _frames(scenario: str, seed: int) -> list:
     return Simulation(load_scenario(scenario), rng=seed).run()
 
 
+#: Fresh seeds of the corridor scenario that ``--part corridor`` also reports (never tuned on:
+#: the tuning split is seeds 10-21 and the first reported seeds are 0-2).
+FRESH_CORRIDOR_SEEDS: tuple[int, ...] = tuple(range(30, 40))
+
 #: Ranges (m) of the sensor-centred discs within which ``run_scene`` also scores CLEAR MOT.
 RANGE_BANDS: tuple[float, ...] = (4.0, 5.0)
 
@@ -1289,6 +1293,12 @@ def part_corridor(write: bool, seed: int = 0) -> list[str]:
             for d, rn in near.items():
                 by_range[source, d][1] += _counts(rn)
         others[source] = tot
+    # Ten more seeds, first run when this table was added (nothing was ever chosen on them):
+    # one 60 s run holds 90-180 chair-scans, so one seed's MOTA moves by several points.
+    fresh: dict[str, list[np.ndarray]] = {}
+    for source in sources:
+        fresh[source] = [_counts(run_scene("hospital_corridor", sd, source, report_coast=REPORT_COAST)[0])
+                         for sd in FRESH_CORRIDOR_SEEDS]
     # Not chosen (the tuning scenes have no duplicate tracks): what the opt-in merge does here.
     merged = {source: run_scene("hospital_corridor", seed, source, _wheelchair_with(merge=0.3),
                                 REPORT_COAST)[0] for source in sources}
@@ -1331,6 +1341,22 @@ def part_corridor(write: bool, seed: int = 0) -> list[str]:
         for name, c in ((", ".join(map(str, other_seeds)), t), (f"{seed}-{other_seeds[-1]} pooled", pooled)):
             lines.append(f"| {src} | {name} | {int(c[0])} | {_mota(c):.3f} | {int(c[1])} | "
                          f"{int(c[2])} | {int(c[3])} |")
+    seeds_txt = f"{FRESH_CORRIDOR_SEEDS[0]}-{FRESH_CORRIDOR_SEEDS[-1]}"
+    lines += [
+        "",
+        f"Ten fresh simulator seeds ({seeds_txt}; first run when this table was added, nothing chosen",
+        "on them), same settings: pooled MOTA, and the spread of the single-seed MOTA:",
+        "",
+        "| detections | seeds | chair-scans | pooled MOTA | misses | FP | ID switches | "
+        "single-seed MOTA: min / median / max | seeds >= 0.9 |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for src, runs in fresh.items():
+        c = np.sum(runs, axis=0)
+        each = np.array([_mota(x) for x in runs])
+        lines.append(f"| {src} | {seeds_txt} | {int(c[0])} | {_mota(c):.3f} | {int(c[1])} | {int(c[2])} | "
+                     f"{int(c[3])} | {each.min():.3f} / {np.median(each):.3f} / {each.max():.3f} | "
+                     f"{int(np.sum(each >= 0.9))} of {each.size} |")
     lines += [
         "",
         "The same runs scored within a disc around the scanner (the paper's chairs were within 4 m):",
