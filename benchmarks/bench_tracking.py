@@ -293,8 +293,9 @@ RUNNERS: dict[str, Callable[[Scenario, int], tuple[list[np.ndarray], list[float]
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--part", choices=["speed", "speed-ab", "speed-rounds", "ab-child", "wheelchairs", "confirm",
-                                       "weak", "coast", "corridor", "people", "all"], default="all")
+    ap.add_argument("--part", choices=["speed", "speed-ab", "speed-rounds", "ab-child", "wheelchairs",
+                                       "wheelchairs-detector", "confirm", "weak", "coast", "corridor", "people",
+                                       "all"], default="all")
     ap.add_argument("--scans", type=int, default=60)
     ap.add_argument("--ss-scans-1000", type=int, default=4)
     ap.add_argument("--sizes", type=int, nargs="*", default=[1, 10, 100, 1000])
@@ -320,6 +321,8 @@ def main() -> None:
         print("\n".join(part_speed(args)))
     if args.part in ("wheelchairs", "all"):
         print("\n".join(part_wheelchairs(args.write)))
+    if args.part in ("wheelchairs-detector", "all"):
+        print("\n".join(part_wheelchairs_detector(args.write)))
     if args.part in ("confirm", "all"):
         print("\n".join(part_confirm(args.write)))
     if args.part in ("weak", "all"):
@@ -864,6 +867,190 @@ def part_wheelchairs(write: bool, seed: int = 100) -> list[str]:
     ]
     if write:
         _write_section("wheelchairs", lines)
+    return lines
+
+
+#: Seeds of the ray-cast rooms of ``--part wheelchairs-detector``: stationary chairs, then
+#: moving ones (first run when the part was added; nothing was chosen on them).
+DETECTOR_STATIONARY_SEEDS: tuple[int, ...] = tuple(range(300, 320))
+DETECTOR_MOVING_SEEDS: tuple[int, ...] = tuple(range(400, 420))
+
+
+def _chair_room(seed: int, moving: bool) -> Any:
+    """A paper room (``room_a`` for even seeds) with its props and, at the paper's chair
+    positions (at least 1.6 m apart, 0.1 m jitter), three still wheelchairs turned to one of
+    the six classes (uniformly; 8 deg spread, as the datasets' still chairs) or one wheelchair
+    on a random run of the paper's kinds (0.3-0.8 m/s, 0.8-1.6 m, stopping 1 m short of the
+    sensor); 3 s still, 6 s moving."""
+    from perception.simulation.motion import RUN_KINDS
+    from perception.simulation.scenario import ObjectSpec, Scenario
+
+    rng = np.random.default_rng(seed)
+    room = _load_room("room_a" if seed % 2 == 0 else "room_b")
+    base = [o for o in room.objects if o.cls not in ("wheelchair", "person")]
+    pos = np.asarray(room.positions, dtype=float)
+    chosen: list[int] = []
+    for i in rng.permutation(len(pos)):
+        if all(np.hypot(*(pos[i] - pos[j])) >= 1.6 for j in chosen):
+            chosen.append(int(i))
+        if len(chosen) == (1 if moving else 3):
+            break
+    extra = []
+    for k, i in enumerate(chosen):
+        c = pos[i] + rng.normal(0.0, 0.1, 2)
+        if moving:
+            speed = float(rng.uniform(0.3, 0.8))
+            length = min(float(rng.uniform(0.8, 1.6)), 2.0 * max(float(np.hypot(*c)) - 1.0, 0.1))
+            motion: dict[str, object] = {"run": {"centre": c.tolist(), "kind": str(rng.choice(list(RUN_KINDS))),
+                                                 "length": length, "speed": speed}}
+        else:
+            # turned to one of the six classes, as the datasets' still chairs (8 deg spread)
+            kind = str(rng.choice(["towards", "away", "diagonal_left", "diagonal_right", "across_left",
+                                   "across_right"]))
+            psi = float(np.arctan2(-c[1], -c[0]) + np.deg2rad(RUN_KINDS[kind] + rng.normal(0.0, 8.0)))
+            motion = {"pose": [float(c[0]), float(c[1]), psi]}
+        extra.append(ObjectSpec("wheelchair", 100 + k, {}, motion))
+    return Scenario(room.name, room.description, 6.0 if moving else 3.0, room.scanner, room.odometry_noise,
+                    room.sensor, room.walls, tuple(base) + tuple(extra), room.positions)
+
+
+def _load_room(name: str) -> Any:
+    from perception.simulation import load_scenario
+
+    return load_scenario(name)
+
+
+def evaluate_detected_chairs(seed: int, moving: bool) -> dict[str, np.ndarray]:
+    """Ray-cast one :func:`_chair_room`, detect with the shipped ``LaserDetector`` (weak
+    detections from :data:`WEAK_THRESHOLD`) and track as :func:`run_scene` does; per
+    (scan, chair) visible (>= 3 returns) since its first sight: time since first sight,
+    tracked class correct (nearest confirmed track within 0.75 m; none counts as wrong),
+    heading error, true speed; and per detected chair-scan the single-frame class."""
+    from estimation.orientation import SIX_CLASS, relative_orientation
+    from perception.simulation import Simulation
+
+    det = dataclasses.replace(_shipped_detector(), weak_threshold=WEAK_THRESHOLD)
+    cls = dataclasses.replace(_wheelchair_with(), policy=dataclasses.replace(
+        _wheelchair_with().policy, strong_probability=det.threshold))
+    tr = Tracker([cls], report_frame="sensor")
+    first: dict[int, float] = {}
+    last_xy: dict[int, np.ndarray] = {}
+    out: dict[str, list[float]] = {k: [] for k in ("tau", "correct", "heading_error", "speed", "single",
+                                                   "labelled")}
+    frames = Simulation(_chair_room(seed, moving), rng=seed).run()
+    for k, f in enumerate(frames):
+        dets = det.detect(f.scan)
+        rep = tr.step(dets, f.stamp, f.odom_pose)
+        ids, txy, psi = _corridor_truth(f)
+        dxy = np.array([d.position for d in dets]).reshape(-1, 2)
+        yaw = float(f.sensor_pose[2])
+        for i, oid in enumerate(ids):
+            o = f.object(oid)
+            first.setdefault(oid, f.stamp)
+            alpha = relative_orientation(np.array([o.heading]), np.array([[o.x, o.y]]), f.sensor_pose[:2])
+            index = int(SIX_CLASS.classify(alpha)[0])
+            truth = SIX_CLASS.labels[index] if index >= 0 else None  # None: between the classes
+            near = np.hypot(*(dxy - txy[i]).T) if len(dets) else np.zeros(0)
+            if near.size and near.min() <= 0.75:
+                d = dets[int(np.argmin(near))]
+                if d.orientation_probs is not None and truth is not None:
+                    out["single"].append(float(SIX_CLASS.labels[int(np.argmax(d.orientation_probs))] == truth))
+            prev = last_xy.get(oid)
+            step = np.array([o.x, o.y])
+            speed = float(np.hypot(*(step - prev)) / DT) if prev is not None and k else 0.0
+            last_xy[oid] = step
+            out["tau"].append(f.stamp - first[oid])
+            out["speed"].append(speed)
+            out["labelled"].append(float(truth is not None))
+            dist = np.hypot(*(rep.positions - txy[i]).T) if len(rep) else np.zeros(0)
+            if dist.size and dist.min() < 0.75:
+                j = int(np.argmin(dist))
+                out["correct"].append(float(truth is not None and rep.orientation_classes[j] == truth))
+                err = (rep.headings[j] - (psi[i] - yaw) + np.pi) % (2 * np.pi) - np.pi
+                out["heading_error"].append(abs(float(err)))
+            else:
+                out["correct"].append(0.0)
+                out["heading_error"].append(np.nan)
+    return {k: np.array(v) for k, v in out.items()}
+
+
+def part_wheelchairs_detector(write: bool) -> list[str]:
+    """The orientation targets of ``--part wheelchairs`` with the shipped detector's detections
+    of ray-cast rooms instead of synthetic detections."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from estimation.metrics import accuracy_over_time
+
+    stat = [evaluate_detected_chairs(sd, False) for sd in tqdm(DETECTOR_STATIONARY_SEEDS, desc="still chairs")]
+    mov = [evaluate_detected_chairs(sd, True) for sd in tqdm(DETECTOR_MOVING_SEEDS, desc="moving chairs")]
+    labelled = np.concatenate([r["labelled"] for r in stat]).astype(bool)  # in one of the six classes
+    tau = np.concatenate([r["tau"] for r in stat])[labelled]
+    ok = np.concatenate([r["correct"] for r in stat]).astype(bool)[labelled]
+    single = float(np.mean(np.concatenate([r["single"] for r in stat])))
+    has_track = ~np.isnan(np.concatenate([r["heading_error"] for r in stat]))[labelled]
+    at_1s = (tau >= 1.0) & (tau < 1.0 + DT)
+    after_1s, after_1s_on = ok[at_1s], ok[tau >= 1.0]
+    tracked_1s, tracked_on = ok[at_1s & has_track], ok[(tau >= 1.0) & has_track]
+    mtau = np.concatenate([r["tau"] for r in mov])
+    mspeed = np.concatenate([r["speed"] for r in mov])
+    herr = np.rad2deg(np.concatenate([r["heading_error"] for r in mov]))
+    moving = mspeed > 0.2
+    med = float(np.nanmedian(herr[moving & (mtau >= 0.5)]))
+    tracked_share = float(np.mean(~np.isnan(herr[moving & (mtau >= 0.5)])))
+    edges = np.arange(0.0, 3.0 + 1e-9, DT)
+    centres, acc, _ = accuracy_over_time(tau, ok, edges)
+    _, acc_tracked, _ = accuracy_over_time(tau[has_track], ok[has_track], edges)
+    img = Path(__file__).resolve().parents[1] / "docs" / "img"
+    fig, ax = plt.subplots(figsize=(5.5, 3.6))
+    ax.plot(centres, acc, "o-", ms=3, label="tracked, every visible chair (no track = wrong)")
+    ax.plot(centres, acc_tracked, "s-", ms=3, label="tracked, chairs with a confirmed track")
+    ax.axhline(single, color="grey", ls="--", label=f"single frame ({100 * single:.1f}%)")
+    ax.axhline(0.97, color="red", ls=":", label="target 97%")
+    ax.axvline(1.0, color="k", lw=0.5)
+    ax.set(xlabel="time since first sight (s)", ylabel="orientation class accuracy", ylim=(0.0, 1.02),
+           title=f"{3 * len(DETECTOR_STATIONARY_SEEDS)} still wheelchairs, shipped detector")
+    ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(img / "tracking_orientation_detector.png", dpi=110)
+    plt.close(fig)
+    lines = [
+        "## Ray-cast wheelchairs and the shipped detector: orientation and heading",
+        "",
+        "Command: `.venv/bin/python -m benchmarks.bench_tracking --part wheelchairs-detector --write`.",
+        f"{len(DETECTOR_STATIONARY_SEEDS)} rooms (`room_a` / `room_b` with their props; seeds "
+        f"{DETECTOR_STATIONARY_SEEDS[0]}-{DETECTOR_STATIONARY_SEEDS[-1]}) with three still wheelchairs each",
+        "at the paper's positions (within 4 m), each turned to one of the six classes (8 deg spread), 3 s; "
+        f"{len(DETECTOR_MOVING_SEEDS)} rooms (seeds {DETECTOR_MOVING_SEEDS[0]}-{DETECTOR_MOVING_SEEDS[-1]}) with one",
+        "wheelchair on a run of the paper's kinds (0.3-0.8 m/s), 6 s. Ray-cast LMS200 scans, the shipped",
+        "`LaserDetector` (weak detections from 0.5) and `ObjectClass.wheelchair` with the detector's",
+        "confusion matrix, as in the corridor runs; first run when this section was added, nothing",
+        "chosen on these seeds. A chair counts from its first scan with 3 returns, in the scans where",
+        "it has 3 and its true orientation lies in one of the six classes; without a confirmed track",
+        "within 0.75 m it counts as wrong (the rows \"with a track\" leave those scans out). Heading",
+        "error: scans where the chair moves faster than 0.2 m/s.",
+        "",
+        "| measure | value | target |",
+        "|---|---|---|",
+        f"| single-frame class accuracy (detected chairs, still rooms) | {100 * single:.1f}% | 88-92% |",
+        f"| class accuracy 1 s after first sight (still) | {100 * after_1s.mean():.1f}% ({after_1s.size} "
+        "chair-scans) | >= 97% |",
+        f"| class accuracy from 1 s on (still) | {100 * after_1s_on.mean():.1f}% | |",
+        f"| chair-scans from 1 s on with a confirmed track within 0.75 m | "
+        f"{100 * has_track[tau >= 1.0].mean():.1f}% | |",
+        f"| class accuracy 1 s after first sight, chairs with a track | {100 * tracked_1s.mean():.1f}% "
+        f"({tracked_1s.size} chair-scans) | |",
+        f"| class accuracy from 1 s on, chairs with a track | {100 * tracked_on.mean():.1f}% | |",
+        f"| median abs heading error, moving, from 0.5 s on | {med:.1f} deg (tracked in "
+        f"{100 * tracked_share:.0f}% of those scans) | <= 15 deg |",
+        f"| median abs heading error, moving, all scans | {float(np.nanmedian(herr[moving])):.1f} deg | |",
+        "",
+        "![accuracy over time with the shipped detector](../img/tracking_orientation_detector.png)",
+    ]
+    if write:
+        _write_section("wheelchairs-detector", lines)
     return lines
 
 
