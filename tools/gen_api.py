@@ -54,7 +54,8 @@ def render() -> str:
         for name, obj in objs:
             if inspect.isclass(obj) or inspect.isfunction(obj):
                 try:
-                    sig = str(inspect.signature(obj))
+                    # a function default prints with its address: keep the name only
+                    sig = re.sub(r"<function (\w+) at 0x[0-9a-f]+>", r"\1", str(inspect.signature(obj)))
                 except (TypeError, ValueError):
                     sig = ""
                 lines += [f"### `{modname}.{name}{sig}`", ""]
