@@ -295,7 +295,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--part", choices=["speed", "speed-ab", "speed-rounds", "ab-child", "wheelchairs",
                                        "wheelchairs-detector", "confirm", "weak", "coast", "corridor", "people",
-                                       "all"], default="all")
+                                       "drow-replay", "all"], default="all")
     ap.add_argument("--scans", type=int, default=60)
     ap.add_argument("--ss-scans-1000", type=int, default=4)
     ap.add_argument("--sizes", type=int, nargs="*", default=[1, 10, 100, 1000])
@@ -333,6 +333,8 @@ def main() -> None:
         print("\n".join(part_corridor(args.write)))
     if args.part in ("people", "all"):
         print("\n".join(part_people(args.write)))
+    if args.part in ("drow-replay", "all"):
+        print("\n".join(part_drow_replay(args.write)))
 
 
 def part_speed(args: argparse.Namespace) -> list[str]:
@@ -1054,6 +1056,135 @@ def part_wheelchairs_detector(write: bool) -> list[str]:
     return lines
 
 
+#: Where a replayed DROW wheelchair waits outside its tracklet's time span (far beyond any
+#: scanner's range, so it is never seen there).
+_PARKED = (500.0, 500.0)
+
+
+def _drow_headings(tk: Any) -> np.ndarray:
+    """Headings (K,) for a DROW tracklet: the direction of motion over the neighbouring labels
+    where the chair moves faster than 0.15 m/s, held in between; before its first such step the
+    first moving heading (a chair that never moves faces the sensor)."""
+    p, t = tk.positions, tk.times
+    k = len(t)
+    psi = np.full(k, np.nan)
+    for i in range(k):
+        a, b = max(i - 1, 0), min(i + 1, k - 1)
+        d = p[b] - p[a]
+        if b > a and np.hypot(*d) / (t[b] - t[a]) > 0.15:
+            psi[i] = np.arctan2(d[1], d[0])
+    if np.isnan(psi).all():
+        return np.full(k, float(np.arctan2(-p[0, 1], -p[0, 0])))
+    first = int(np.flatnonzero(~np.isnan(psi))[0])
+    psi[:first] = psi[first]
+    for i in range(1, k):
+        if np.isnan(psi[i]):
+            psi[i] = psi[i - 1]
+    return np.unwrap(psi)
+
+
+def drow_replay_scenes(tracklets: Sequence[Any], gap: float = 2.0) -> list[Any]:
+    """Scenarios replaying DROW wheelchair tracklets (:func:`perception.simulation.drow.drow_tracklets`)
+    in an open space before a sensor at the DROW sensor's place (the origin, facing +x).
+
+    Per recording, tracklets whose time spans lie within ``gap`` seconds of each other form one
+    scene, starting 0.5 s before its first label and ending 0.5 s after its last. Each tracklet
+    is one wheelchair with ``keyframes`` at its labels (headings from :func:`_drow_headings`),
+    parked at :data:`_PARKED` outside its span (so two tracklets of one real chair never stand
+    in one place).
+    """
+    from perception.simulation.scenario import ObjectSpec, Scenario
+
+    scenes = []
+    by_rec: dict[str, list[Any]] = {}
+    for tk in tracklets:
+        by_rec.setdefault(tk.source, []).append(tk)
+    for rec in sorted(by_rec):
+        tks = sorted(by_rec[rec], key=lambda tk: float(tk.times[0]))
+        groups: list[list[Any]] = []
+        for tk in tks:
+            if groups and float(tk.times[0]) <= max(float(g.times[-1]) for g in groups[-1]) + gap:
+                groups[-1].append(tk)
+            else:
+                groups.append([tk])
+        for gi, group in enumerate(groups):
+            t0 = min(float(tk.times[0]) for tk in group) - 0.5
+            t1 = max(float(tk.times[-1]) for tk in group) + 0.5
+            objs = []
+            for j, tk in enumerate(group):
+                psi = _drow_headings(tk)
+                rows = [[float(t - t0), float(x), float(y), float(h)]
+                        for t, (x, y), h in zip(tk.times, tk.positions, psi, strict=True)]
+                start, end = rows[0][0], rows[-1][0]
+                keys = ([[0.0, *_PARKED, 0.0]] if start > 0.02 else []) + (
+                    [[start - 0.01, *_PARKED, rows[0][3]]] if start > 0.02 else []) + rows
+                if end < t1 - t0 - 0.02:
+                    keys += [[end + 0.01, *_PARKED, rows[-1][3]]]
+                objs.append(ObjectSpec("wheelchair", 100 + j, {}, {"keyframes": keys}))
+            scenes.append(Scenario(f"drow {rec} #{gi}", "DROW wheelchair tracklets replayed", t1 - t0, "lms200",
+                                   (0.0, 0.0), {"pose": [0.0, 0.0, 0.0]}, (), tuple(objs), ()))
+    return scenes
+
+
+def part_drow_replay(write: bool) -> list[str]:
+    """Real wheelchair motion in the tracker: DROW's reporting tracklets replayed in the ray-caster,
+    detected and tracked with the shipped class and with the real-motion IMM choice."""
+    from estimation.kalman import NearlyStationary
+    from perception.simulation import Simulation
+    from perception.simulation.drow import drow_tracklets, split_by_scenario
+
+    root = Path(__file__).resolve().parents[2] / "shared" / "data" / "drow_labels"
+    if not root.is_dir():
+        return [f"DROW labels not found at {root}; skipped"]
+    _, report = split_by_scenario(drow_tracklets(root))
+    scenes = drow_replay_scenes(report)
+    det = dataclasses.replace(_shipped_detector(), weak_threshold=WEAK_THRESHOLD)
+    frames = [Simulation(sc, rng=100 + i).run() for i, sc in enumerate(tqdm(scenes, desc="ray-casting replays"))]
+    detected = [[det.detect(f.scan) for f in fr] for fr in tqdm(frames, desc="detecting")]
+    base = _wheelchair_with()
+    classes = {
+        "shipped `ObjectClass.wheelchair()`": base,
+        "real-motion IMM (CV q = 1, near-stationary tau 2 s, 0.2 m/s, switch 0.5/s)": dataclasses.replace(
+            base, motion=ConstantVelocity(1.0), mode_switch_rate=0.5,
+            stationary=NearlyStationary(tau=2.0, velocity_std=0.2)),
+    }
+    rows = []
+    for cname, cls in classes.items():
+        for source in ("LaserDetector.default()", "ground truth + noise"):
+            tot = np.zeros(4)
+            for i, fr in enumerate(frames):
+                r = track_frames(fr, detected[i] if source.startswith("Laser") else None, 100 + i, scenes[i].name,
+                                 source, cls, REPORT_COAST, WEAK_THRESHOLD, hidden_at_last_sight=True)[0]
+                tot += _counts(r)
+            rows.append(f"| {cname} | {source} | {int(tot[0])} | {_mota(tot):.3f} | {int(tot[1])} | {int(tot[2])} | "
+                        f"{int(tot[3])} |")
+            print(rows[-1], flush=True)
+    n_scans = sum(len(fr) for fr in frames)
+    lines = [
+        "## Real wheelchair motion in the tracker: DROW tracklets replayed",
+        "",
+        "Command: `.venv/bin/python -m benchmarks.bench_tracking --part drow-replay --write`.",
+        f"The {len(report)} wheelchair tracklets of DROW's reporting recordings (`split_by_scenario`; nothing was",
+        "fitted on them) replayed as `keyframes` in the ray-caster: open space, a simulated LMS200 at the DROW",
+        "sensor's place (so chairs beside and behind it, which the S300's 225 deg saw, are out of view),",
+        "headings from the direction of motion. Per recording, tracklets within 2 s of each other share a",
+        f"scene: {len(scenes)} scenes, {n_scans} scans at 9 Hz. Truth, don't-cares and scoring as in the",
+        "corridor runs; the tracker settings are the corridor's, with the shipped class and with the IMM the",
+        "DROW fitting recordings chose (`docs/wheelchair_motion.md`). Caveats: hand-labelled positions every",
+        "0.4 s, linearly interpolated; a chair exists only during its tracklet, so a chair hidden now but",
+        "seen within 1.5 s is a don't-care where it was last seen (at its tracklet's end it vanishes, and a",
+        "track coasting on there is not a false positive), and the start of each tracklet is a new chair",
+        "to find (the broken links of `link_positions` add starts a tracker would not see in the real scene).",
+        "",
+        "| wheelchair class | detections | chair-scans | MOTA | misses | FP | ID switches |",
+        "|---|---|---|---|---|---|---|",
+        *rows,
+    ]
+    if write:
+        _write_section("drow-replay", lines)
+    return lines
+
+
 def _corridor_truth(frame: object, min_beams: int = 3) -> tuple[list[int], np.ndarray, np.ndarray]:
     """Wheelchairs with at least ``min_beams`` valid returns: ids, sensor-frame xy (n, 2), headings.
 
@@ -1109,17 +1240,31 @@ def run_scene(
     coasting time. Within a range ``r``: chairs beyond ``r`` are don't-cares too, and a
     track beyond ``r`` may match a chair within it but is never a false positive.
     """
+    if weak == _WEAK_DEFAULT:
+        weak = WEAK_THRESHOLD
+    frames = _frames(scenario, seed)
+    detected = _detections(scenario, seed, weak) if source.startswith("Laser") else None
+    return track_frames(frames, detected, seed, scenario, source, wheelchair, report_coast, weak)
+
+
+def track_frames(
+    frames: Sequence[Any], detected: Sequence[list[Detection]] | None, seed: int, name: str, source: str,
+    wheelchair: ObjectClass | None = None, report_coast: float | None = None, weak: float | None = None,
+    hidden_at_last_sight: bool = False,
+) -> tuple[object, float, object, dict[float, object]]:
+    """:func:`run_scene` on given simulator ``frames``: ``detected`` holds the detector's
+    detections per frame (None: ground truth + noise, drawn with ``seed + 1``); ``weak`` the
+    weak-detection threshold they were made with (None: none). ``hidden_at_last_sight``: a
+    hidden chair's don't-care lies where it was last seen, not where it is now (for chairs
+    that vanish, as a replayed tracklet's does at its end)."""
     from estimation.metrics import ClearMotAccumulator
     from estimation.orientation import SIX_CLASS, relative_orientation
     from estimation.tracking import HeadingModel
-    frames = _frames(scenario, seed)
     det = _shipped_detector()
     conf_zk = det.orientation_confusion
     rows_truth = None if conf_zk is None else np.asarray(conf_zk).T
     rng = np.random.default_rng(seed + 1)
     cls = wheelchair or ObjectClass.wheelchair(heading=HeadingModel(confusion=rows_truth))
-    if weak == _WEAK_DEFAULT:
-        weak = WEAK_THRESHOLD
     # weak detections, or none: every detection strong (the tracker as before weak detections)
     strong = det.threshold if weak is not None else 0.0
     cls = dataclasses.replace(cls, policy=dataclasses.replace(cls.policy, strong_probability=strong))
@@ -1128,19 +1273,23 @@ def run_scene(
     within = {r: ClearMotAccumulator(0.75) for r in RANGE_BANDS}
     t_track = 0.0
     last_seen: dict[int, float] = {}
+    last_xy: dict[int, tuple[float, float]] = {}
     truth_log: list[tuple[float, Mapping[Hashable, ArrayLike]]] = []
     jsonl = Path(tempfile.mkdtemp()) / "tracks.jsonl"
     writer = TrackWriter(jsonl)
-    detected = _detections(scenario, seed, weak) if source.startswith("Laser") else None
-    for k, f in enumerate(tqdm(frames, desc=f"{scenario} seed {seed} ({source})", leave=False)):
+    for k, f in enumerate(tqdm(frames, desc=f"{name} seed {seed} ({source})", leave=False)):
         ids, txy, _ = _corridor_truth(f)
         last_seen.update({i: f.stamp for i in ids})
+        last_xy.update({i: (f.object(i).x, f.object(i).y) for i in ids})
         # Truth: wheelchairs seen by >= 3 beams now. Chairs hidden now but seen in the
         # last 1.5 s (the coasting time) are "don't care": a track on one is neither
         # a match nor a false positive.
         hidden = [o for o in f.objects if o.cls == "wheelchair" and o.id not in ids
                   and f.stamp - last_seen.get(o.id, -np.inf) <= 1.5]
-        hidden_xy = f.to_sensor(np.array([[o.x, o.y] for o in hidden]).reshape(-1, 2))
+        if hidden_at_last_sight:  # where each was last seen (a chair that vanishes, not one occluded)
+            hidden_xy = f.to_sensor(np.array([last_xy[o.id] for o in hidden]).reshape(-1, 2))
+        else:
+            hidden_xy = f.to_sensor(np.array([[o.x, o.y] for o in hidden]).reshape(-1, 2))
         if detected is not None:
             dets = detected[k]
         else:

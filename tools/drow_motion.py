@@ -31,7 +31,7 @@ sys.path.insert(0, str(ROOT))
 from estimation.kalman import ConstantVelocity, NearlyStationary  # noqa: E402
 from estimation.kalman.fitting import OneStepScores, Tracklet, fit_motion_noise, one_step_scores  # noqa: E402
 from estimation.tracking import ObjectClass  # noqa: E402
-from perception.simulation.drow import SCAN_RATE, drow_tracklets  # noqa: E402
+from perception.simulation.drow import SCAN_RATE, drow_tracklets, split_by_scenario  # noqa: E402
 
 DROW = ROOT.parent / "shared" / "data" / "drow_labels"
 GATES = (0.95, 0.99, 0.999)
@@ -46,15 +46,9 @@ TRACKER_GATE = 0.999
 
 
 def split_by_recording(tracklets: list[Tracklet]) -> tuple[list[Tracklet], list[Tracklet], list[str], list[str]]:
-    """Fitting / reporting tracklets: per scenario (the name before the date), the earliest
-    recording fits and every later one reports."""
-    by_scenario: dict[str, list[str]] = {}
-    for name in sorted({tk.source for tk in tracklets}):
-        by_scenario.setdefault(name.split("_")[0], []).append(name)
-    fit_names = {names[0] for names in by_scenario.values()}
-    fit = [tk for tk in tracklets if tk.source in fit_names]
-    report = [tk for tk in tracklets if tk.source not in fit_names]
-    return fit, report, sorted(fit_names), sorted({tk.source for tk in report})
+    """:func:`perception.simulation.drow.split_by_scenario` and the recordings of each side."""
+    fit, report = split_by_scenario(tracklets)
+    return fit, report, sorted({tk.source for tk in fit}), sorted({tk.source for tk in report})
 
 
 def candidates(fit: list[Tracklet]) -> list[tuple[str, dict[str, object]]]:

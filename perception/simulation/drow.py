@@ -42,7 +42,7 @@ from estimation.kalman.fitting import Tracklet
 
 __all__ = [
     "DrowStats", "compute_drow_stats", "drow_stats", "read_drow_labels", "drow_robot_moves",
-    "link_positions", "drow_tracklets", "BIN_WIDTH", "NEAR", "SUFFIXES", "SCAN_RATE",
+    "link_positions", "drow_tracklets", "split_by_scenario", "BIN_WIDTH", "NEAR", "SUFFIXES", "SCAN_RATE",
 ]
 
 BIN_WIDTH = 0.25
@@ -343,3 +343,20 @@ def drow_tracklets(
         frames = [(seq / SCAN_RATE, xy) for seq, xy in read_drow_labels(f)]
         out += link_positions(frames, gate, 1.5 * interval, min_length, source=name)
     return out
+
+
+def split_by_scenario(tracklets: Sequence[Tracklet]) -> tuple[list[Tracklet], list[Tracklet]]:
+    """Fitting and reporting tracklets of :func:`drow_tracklets`, split by recording: per
+    staged scenario (the recording name before the first ``_``, e.g. ``s-1w``) the earliest
+    recording fits and every later one reports (a scenario with one recording only fits).
+
+    Returns
+    -------
+    fit, report : list of Tracklet
+        In the input order.
+    """
+    by_scenario: dict[str, list[str]] = {}
+    for name in sorted({tk.source for tk in tracklets}):
+        by_scenario.setdefault(name.split("_")[0], []).append(name)
+    first = {names[0] for names in by_scenario.values()}
+    return [tk for tk in tracklets if tk.source in first], [tk for tk in tracklets if tk.source not in first]

@@ -21,7 +21,9 @@ A scenario file looks like this (every key but ``name`` is optional)::
 An object's motion is one of ``pose: [x, y, psi]`` (static),
 ``waypoints`` (+ ``speed``, ``pause``, ``turn_rate``, ``start``, ``reverse``,
 ``loop``; see :meth:`~perception.simulation.motion.Trajectory.from_waypoints`)
-or ``run`` (a single-DOF run, :func:`~perception.simulation.motion.single_dof_run`).
+``run`` (a single-DOF run, :func:`~perception.simulation.motion.single_dof_run`) or
+``keyframes: [[t, x, y, psi], ...]`` (a recorded trajectory replayed, interpolated as in
+:class:`~perception.simulation.motion.Trajectory`).
 The sensor takes a ``pose`` or ``waypoints`` too. Every error names the
 scenario, the entry and the expected form.
 """
@@ -44,7 +46,7 @@ from perception.simulation.world import World, WorldObject
 
 __all__ = ["Scenario", "ObjectSpec", "WallSpec", "load_scenario", "list_scenarios"]
 
-_MOTION_KEYS = {"pose", "waypoints", "speed", "pause", "turn_rate", "start", "reverse", "loop",
+_MOTION_KEYS = {"pose", "waypoints", "keyframes", "speed", "pause", "turn_rate", "start", "reverse", "loop",
                 "run"}
 _OBJECT_KEYS = _MOTION_KEYS | {"cls", "id", "params"}
 _TOP_KEYS = {"name", "description", "duration", "scanner", "odometry_noise", "sensor", "walls",
@@ -57,13 +59,15 @@ def _trajectory(spec: dict[str, Any], where: str, duration: float,
     if unknown:
         raise ValidationError(f"{where}: unknown keys {sorted(unknown)}; expected some of "
                               f"{sorted(_MOTION_KEYS)}")
-    kinds = [k for k in ("pose", "waypoints", "run") if k in spec]
+    kinds = [k for k in ("pose", "waypoints", "run", "keyframes") if k in spec]
     if len(kinds) != 1:
-        raise ValidationError(f"{where}: expected exactly one of pose, waypoints, run; "
+        raise ValidationError(f"{where}: expected exactly one of pose, waypoints, run, keyframes; "
                               f"got {kinds or 'none'}")
     try:
         if "pose" in spec:
             return Trajectory.static(spec["pose"])
+        if "keyframes" in spec:
+            return Trajectory(np.asarray(spec["keyframes"], dtype=float))
         if "waypoints" in spec:
             return Trajectory.from_waypoints(
                 spec["waypoints"], float(spec.get("speed", 0.8)),

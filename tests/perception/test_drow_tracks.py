@@ -147,3 +147,26 @@ def test_link_invariants(seed: int, n_frames: int, gate: float) -> None:
             seen.add(key)
             k = int(round(t / 0.4))
             assert any(np.array_equal(p, (x, y)) for p in frames[k][1])
+
+
+def test_replay_scenes_put_each_chair_on_its_labels_and_park_it_outside() -> None:
+    from benchmarks.bench_tracking import _PARKED, drow_replay_scenes
+    from estimation.kalman.fitting import Tracklet
+    from perception.simulation import Simulation
+
+    a = Tracklet(10.0 + 0.4 * np.arange(6), np.column_stack([2.0 + 0.2 * np.arange(6), np.zeros(6)]), "rec_1")
+    b = Tracklet(11.2 + 0.4 * np.arange(4), np.full((4, 2), [3.0, 1.0]), "rec_1")  # overlaps a: one scene
+    c = Tracklet(40.0 + 0.4 * np.arange(4), np.full((4, 2), [4.0, -1.0]), "rec_1")  # 28 s later: its own
+    scenes = drow_replay_scenes([a, b, c])
+    assert len(scenes) == 2
+    sim = Simulation(scenes[0], rng=0)
+    # scene time 0 is 0.5 s before the first label
+    chair_a = sim.frame(0.5 + 0.8).object(100)
+    assert (chair_a.x, chair_a.y) == pytest.approx((2.4, 0.0))
+    assert chair_a.heading == pytest.approx(0.0)  # moving along +x at 0.5 m/s
+    assert (sim.frame(0.2).object(101).x, sim.frame(0.2).object(101).y) == _PARKED  # before b starts
+    still = sim.frame(0.5 + 1.6).object(101)
+    assert (still.x, still.y) == pytest.approx((3.0, 1.0))
+    assert still.heading == pytest.approx(np.arctan2(-1.0, -3.0))  # never moves: faces the sensor
+    end = sim.frame(scenes[0].duration).object(100)
+    assert (end.x, end.y) == _PARKED  # after its last label

@@ -396,3 +396,19 @@ def test_returns_per_object_counts_valid_returns_only() -> None:
     counts = f.returns_per_object()
     assert counts.size == 1 or counts[1] == 0
     assert counts[0] == 61
+
+
+def test_scenario_keyframes_replay_a_recorded_trajectory(tmp_path: Path) -> None:
+    # keyframes (t, x, y, psi): linear in between, held after the last one
+    sc = Scenario.from_yaml(_yaml(tmp_path, "name: x\nobjects: [{cls: wheelchair, id: 7, "
+                                            "keyframes: [[0, 2, 0, 0], [1, 3, 1, 1.0], [2, 3, 2, 1.5]]}]\n"))
+    sim = Simulation(sc, rng=0)
+    o = sim.frame(0.5).object(7)
+    assert (o.x, o.y, o.heading) == pytest.approx((2.5, 0.5, 0.5))
+    o = sim.frame(3.0).object(7)
+    assert (o.x, o.y, o.heading) == pytest.approx((3.0, 2.0, 1.5))
+    with pytest.raises(ValidationError, match=r"objects\[0\].*strictly increasing"):
+        Scenario.from_yaml(_yaml(tmp_path, "name: x\nobjects: [{cls: box, keyframes: [[0, 1, 1, 0], [0, 2, 2, 0]]}]\n"))
+    with pytest.raises(ValidationError, match="exactly one of"):
+        Scenario.from_yaml(_yaml(tmp_path, "name: x\nobjects: [{cls: box, pose: [1, 1, 0], "
+                                           "keyframes: [[0, 1, 1, 0]]}]\n"))
