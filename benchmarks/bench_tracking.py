@@ -792,6 +792,19 @@ def _write_section(name: str, lines: list[str]) -> None:
     path.write_text(text, encoding="utf-8")
 
 
+def _accuracy_panel(ax: Any, centres: np.ndarray, curves: Sequence[tuple[np.ndarray, str, str]], single: float,
+                    title: str) -> None:
+    """Orientation class accuracy over time since first sight: each (accuracy, style, label)
+    curve, the single-frame accuracy, the 97 % target and the 1 s mark."""
+    for acc, style, label in curves:
+        ax.plot(centres, acc, style, ms=3, label=label)
+    ax.axhline(single, color="grey", ls="--", label=f"single frame ({100 * single:.1f}%)")
+    ax.axhline(0.97, color="red", ls=":", label="target 97%")
+    ax.axvline(1.0, color="k", lw=0.5)
+    ax.set(xlabel="time since first sight (s)", ylabel="orientation class accuracy", title=title, ylim=(0.0, 1.02))
+    ax.legend(loc="lower right", fontsize=8)
+
+
 def part_wheelchairs(write: bool, seed: int = 100) -> list[str]:
     """Orientation class accuracy (stationary) and heading error (moving) on synthetic scenes.
 
@@ -831,13 +844,8 @@ def part_wheelchairs(write: bool, seed: int = 100) -> list[str]:
     img = Path(__file__).resolve().parents[1] / "docs" / "img"
     img.mkdir(parents=True, exist_ok=True)
     fig, ax = plt.subplots(1, 2, figsize=(10, 3.6))
-    ax[0].plot(centres, acc, "o-", ms=3, label="tracked (heading filter)")
-    ax[0].axhline(raw, color="grey", ls="--", label=f"single frame ({100 * raw:.1f}%)")
-    ax[0].axhline(0.97, color="red", ls=":", label="target 97%")
-    ax[0].axvline(1.0, color="k", lw=0.5)
-    ax[0].set(xlabel="time since first sight (s)", ylabel="orientation class accuracy",
-              title="150 stationary wheelchairs (six classes)", ylim=(0.0, 1.02))
-    ax[0].legend(loc="lower right", fontsize=8)
+    _accuracy_panel(ax[0], centres, [(acc, "o-", "tracked (heading filter)")], raw,
+                    "150 stationary wheelchairs (six classes)")
     ax[1].plot(0.5 * (h_edges[:-1] + h_edges[1:]), h_med, "o-", ms=3)
     ax[1].axhline(15, color="red", ls=":", label="target 15 deg")
     ax[1].set(xlabel="time since first sight (s)", ylabel="median |heading error| (deg)",
@@ -1007,14 +1015,9 @@ def part_wheelchairs_detector(write: bool) -> list[str]:
     _, acc_tracked, _ = accuracy_over_time(tau[has_track], ok[has_track], edges)
     img = Path(__file__).resolve().parents[1] / "docs" / "img"
     fig, ax = plt.subplots(figsize=(5.5, 3.6))
-    ax.plot(centres, acc, "o-", ms=3, label="tracked, every visible chair (no track = wrong)")
-    ax.plot(centres, acc_tracked, "s-", ms=3, label="tracked, chairs with a confirmed track")
-    ax.axhline(single, color="grey", ls="--", label=f"single frame ({100 * single:.1f}%)")
-    ax.axhline(0.97, color="red", ls=":", label="target 97%")
-    ax.axvline(1.0, color="k", lw=0.5)
-    ax.set(xlabel="time since first sight (s)", ylabel="orientation class accuracy", ylim=(0.0, 1.02),
-           title=f"{3 * len(DETECTOR_STATIONARY_SEEDS)} still wheelchairs, shipped detector")
-    ax.legend(loc="lower right", fontsize=8)
+    _accuracy_panel(ax, centres, [(acc, "o-", "tracked, every visible chair (no track = wrong)"),
+                                  (acc_tracked, "s-", "tracked, chairs with a confirmed track")], single,
+                    f"{3 * len(DETECTOR_STATIONARY_SEEDS)} still wheelchairs, shipped detector")
     fig.tight_layout()
     fig.savefig(img / "tracking_orientation_detector.png", dpi=110)
     plt.close(fig)
