@@ -38,7 +38,8 @@ from scipy.special import logsumexp
 from estimation._validation import as_finite_array
 from estimation.errors import ShapeError, TimeOrderError, ValidationError
 from estimation.kalman.bank import KalmanFilterBank
-from estimation.kalman.imm import IMMBank, IMMBankState
+from estimation.kalman.consistency import nis as nis_of
+from estimation.kalman.imm import IMMBank
 from estimation.kalman.models import ConstantVelocity, MotionModel, PositionMeasurement
 
 __all__ = ["Tracklet", "OneStepScores", "MotionNoiseFit", "one_step_scores", "fit_motion_noise"]
@@ -195,20 +196,22 @@ def one_step_scores(
             dt = np.where(live, t[:, k] - t[:, k - 1], 0.0)
             mean, cov = bank.predict(mean, cov, dt, live)
             nu, S = bank.innovation(mean, cov, z[:, k], R)
-            d2 = np.einsum("ni,ni->n", nu, np.linalg.solve(S, nu[:, :, None])[:, :, 0])
+            d2 = nis_of(nu, S)
             _, logdet = np.linalg.slogdet(S)
             loglik[live, k] = (-0.5 * (2.0 * np.log(2.0 * np.pi) + logdet + d2))[live]
             nis[live, k], err[live, k] = d2[live], nu[live]
             mean, cov = bank.update(mean, cov, z[:, k], live, R)
     else:
-        imm0 = IMMBank([motion, stationary], np.eye(2), measurement)
+        imm0 = IMMBank([motion, stationary], np.eye(2), measurement)  # transitions per step, below
         state = imm0.initial(mean, cov)
         for k in range(1, k_max):
             live = lengths > k
             dt = np.where(live, t[:, k] - t[:, k - 1], 0.0)
-            p = 0.5 * -np.expm1(-2.0 * switch_rate * dt)
-            # per-track transition: mix with each track's own p (IMMBank takes one matrix)
-            state = _imm_predict(imm0, state, dt, p, live)
+            p = 0.5 * -np.expm1(-2.0 * switch_rate * dt)  # each track's own switch probability
+            T = np.empty((n, 2, 2))
+            T[:, 0, 0] = T[:, 1, 1] = 1.0 - p
+            T[:, 0, 1] = T[:, 1, 0] = p
+            state = imm0.predict(state, dt, live, transition=T)
             lik_modes = np.stack(
                 [b.log_likelihood(state.means[:, i], state.covs[:, i], z[:, k], R) for i, b in enumerate(imm0.banks)],
                 axis=1,
@@ -216,43 +219,13 @@ def one_step_scores(
             log_mix = logsumexp(lik_modes + np.log(np.maximum(state.probs, np.finfo(float).tiny)), axis=1)
             m_c, P_c = state.combined()
             nu = z[:, k] - m_c[:, :2]
-            S = P_c[:, :2, :2] + R
-            d2 = np.einsum("ni,ni->n", nu, np.linalg.solve(S, nu[:, :, None])[:, :, 0])
+            d2 = nis_of(nu, P_c[:, :2, :2] + R)
             loglik[live, k], nis[live, k], err[live, k] = log_mix[live], d2[live], nu[live]
             state = imm0.update(state, z[:, k], live, R)
-    keep = np.zeros((n, k_max), dtype=bool)
-    for i, length in enumerate(lengths):
-        keep[i, 1:length] = True
+    keep = np.arange(k_max)[None, :] < lengths[:, None]
+    keep[:, 0] = False  # the first position starts the filter and is not scored
     dts = np.diff(t, axis=1, prepend=0.0)
     return OneStepScores(loglik[keep], nis[keep], err[keep], dts[keep])
-
-
-def _imm_predict(
-    imm0: IMMBank, state: IMMBankState, dt: Array, p: Array, live: NDArray[np.bool_]
-) -> IMMBankState:
-    """IMM mixing with a per-track symmetric switch probability ``p`` (N,), then each mode's
-    prediction; tracks outside ``live`` unchanged (what :meth:`IMMBank.predict` does for one
-    transition matrix)."""
-    T = np.empty((p.shape[0], 2, 2))
-    T[:, 0, 0] = T[:, 1, 1] = 1.0 - p
-    T[:, 0, 1] = T[:, 1, 0] = p
-    mu = state.probs
-    cbar = np.einsum("nij,nj->ni", T, mu)
-    safe = np.where(cbar > 0.0, cbar, 1.0)
-    # a mode of zero predicted weight (a probability that underflowed, p = 0): any convex mix
-    omega = np.where((cbar > 0.0)[:, :, None], T * mu[:, None, :] / safe[:, :, None], mu[:, None, :])
-    x0 = np.einsum("nij,njd->nid", omega, state.means)
-    dx = state.means[:, None, :, :] - x0[:, :, None, :]
-    P0 = np.einsum("nij,njab->niab", omega, state.covs) + np.einsum("nij,nija,nijb->niab", omega, dx, dx)
-    P0 = 0.5 * (P0 + np.swapaxes(P0, -1, -2))
-    means = np.empty_like(state.means)
-    covs = np.empty_like(state.covs)
-    for i, bank in enumerate(imm0.banks):
-        means[:, i], covs[:, i] = bank.predict(x0[:, i], P0[:, i], dt)
-    probs = cbar / cbar.sum(axis=1, keepdims=True)
-    keep = ~live
-    means[keep], covs[keep], probs[keep] = state.means[keep], state.covs[keep], state.probs[keep]
-    return IMMBankState(means, covs, probs)
 
 
 @dataclass(frozen=True)

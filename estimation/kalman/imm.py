@@ -57,11 +57,12 @@ Array = NDArray[np.float64]
 _TOL = 1e-9
 
 
-def _check_transition(transition: ArrayLike, r: int) -> Array:
-    T = as_finite_array(transition, "transition", (r, r))
+def _check_transition(transition: ArrayLike, r: int, n: int | None = None) -> Array:
+    """A column-stochastic ``(r, r)`` matrix, or ``(n, r, r)`` ones (one per track) if ``n``."""
+    T = as_finite_array(transition, "transition", (r, r) if n is None else (n, r, r))
     if np.any(T < 0.0):
         raise NegativeProbabilityError(f"transition: expected entries >= 0, got min {T.min():.3g}")
-    sums = T.sum(axis=0)
+    sums = T.sum(axis=-2)
     if np.any(np.abs(sums - 1.0) > _TOL):
         raise NotStochasticError(
             "transition: expected a column-stochastic matrix T[i, j] = P(mode i | previous "
@@ -313,15 +314,26 @@ class IMMBank:
         return n
 
     def predict(
-        self, state: IMMBankState, dt: ArrayLike | float, mask: ArrayLike | None = None
+        self, state: IMMBankState, dt: ArrayLike | float, mask: ArrayLike | None = None,
+        transition: ArrayLike | None = None,
     ) -> IMMBankState:
-        """Mix and predict every (or every masked) track; ``dt`` float or ``(N,)``."""
+        """Mix and predict every (or every masked) track; ``dt`` float or ``(N,)``.
+
+        ``transition``: column-stochastic matrices ``(N, r, r)``, one per track, for this step
+        instead of the bank's own (e.g. a switch probability that depends on each track's ``dt``).
+        """
         n = self._check(state)
         mk = self.banks[0]._mask(mask, n)
-        mu, T = state.probs, self.transition
-        cbar = mu @ T.T
+        mu = state.probs
+        if transition is None:
+            T = self.transition
+            cbar = mu @ T.T
+            T_n = T[None, :, :]
+        else:
+            T_n = _check_transition(transition, self._r, n)
+            cbar = np.einsum("nij,nj->ni", T_n, mu)
         safe = np.where(cbar > 0.0, cbar, 1.0)
-        omega = T[None, :, :] * mu[:, None, :] / safe[:, :, None]
+        omega = T_n * mu[:, None, :] / safe[:, :, None]
         # a mode of zero predicted weight: any convex mix keeps its moments finite
         omega = np.where((cbar > 0.0)[:, :, None], omega, mu[:, None, :])
         x0 = np.einsum("nij,njd->nid", omega, state.means)

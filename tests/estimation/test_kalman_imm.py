@@ -186,3 +186,38 @@ def test_imm_bad_input() -> None:
         bank.update(state, np.zeros((3, 2)))
     with pytest.raises(ValidationError, match="cov: expected a positive semi-definite"):
         bank.initial(np.zeros((1, 4)), -np.eye(4)[None])
+
+
+@settings(max_examples=20, deadline=None)
+@given(n=st.integers(1, 6), seed=st.integers(0, 2**32 - 1))
+def test_imm_bank_per_track_transitions_equal_single_imms(n: int, seed: int) -> None:
+    # predict(transition=(N, r, r)): track i mixes with its own matrix, exactly as an IMM
+    # built with that matrix does
+    rng = np.random.default_rng(seed)
+    stay = rng.uniform(0.5, 1.0, (n, 2))
+    Ts = np.stack([[[s0, 1 - s1], [1 - s0, s1]] for s0, s1 in stay])
+    bank = IMMBank([CV, NS], T, MEAS)
+    A = rng.normal(size=(n, 4, 4))
+    mean, cov = rng.normal(size=(n, 4)), A @ A.transpose(0, 2, 1) + 0.1 * np.eye(4)
+    p0 = rng.dirichlet([1.0, 1.0], size=n)
+    dt = rng.uniform(0.0, 0.4, n)
+    mask = rng.random(n) < 0.8
+    out = bank.predict(bank.initial(mean, cov, p0), dt, mask, transition=Ts)
+    for i in range(n):
+        imm = IMM([CV, NS], Ts[i], MEAS)
+        single = imm.initial(Gaussian(mean[i], cov[i]), p0[i])
+        if mask[i]:
+            single = imm.predict(single, float(dt[i]))
+        assert_allclose(out.probs[i], single.probs, rtol=1e-12, atol=1e-14)
+        for j in range(2):
+            assert_allclose(out.means[i, j], single.components[j].mean, rtol=1e-9, atol=1e-12)
+            assert_allclose(out.covs[i, j], single.components[j].cov, rtol=1e-9, atol=1e-12)
+
+
+def test_imm_bank_per_track_transition_bad_input() -> None:
+    bank = IMMBank([CV, NS], T, MEAS)
+    state = bank.initial(np.zeros((2, 4)), np.tile(np.eye(4), (2, 1, 1)))
+    with pytest.raises(ShapeError, match="transition"):
+        bank.predict(state, 0.1, transition=T)  # one matrix, not one per track
+    with pytest.raises(NotStochasticError, match="column-stochastic"):
+        bank.predict(state, 0.1, transition=np.stack([T, T.T]))
