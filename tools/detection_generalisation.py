@@ -18,7 +18,6 @@ Run: ``PYTHONPATH=. .venv/bin/python tools/detection_generalisation.py BEFORE_DI
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 from typing import Any
@@ -27,7 +26,7 @@ import numpy as np
 
 from perception.classifiers.evaluation import range_hit_rates, tpr_at_precision
 from perception.classifiers.paper_tables import _transfer
-from perception.classifiers.train import scan_ids, training_config
+from perception.classifiers.train import scan_ids, segmenter_config, training_config
 from perception.datasets import DatasetConfig, load_or_generate
 from perception.pipeline import LaserDetector
 
@@ -49,8 +48,7 @@ def main(before: Path, after: Path, cache: str = "data_cache") -> None:
     print("| models | test set | TPR @ 0.5 | precision @ 0.5 | TPR @ precision >= 0.97 | orientation | combined |")
     print("|---|---|---|---|---|---|---|")
     for name, folder in folders:
-        shipped = json.loads((folder / "wheelchair_pipeline.json").read_text())["segmenter"]
-        seg = {k: shipped[k] for k in ("eps", "line_residual", "max_range", "min_samples", "remove_walls")}
+        seg = segmenter_config(folder)
         det = LaserDetector.load(folder, "wheelchair")
         # The 5 m rows score the after models on the range the before models' segmenter kept.
         within = 5.0 if "5 m" in name else None

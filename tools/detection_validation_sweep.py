@@ -27,7 +27,6 @@ fewer than 8 points. Orientation columns: out-of-fold accuracy, within 4 m, 2-4 
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from collections.abc import Callable, Sequence
 from functools import partial
@@ -53,9 +52,9 @@ from perception.classifiers.train import (
     orientation_rows,
     orientation_subset,
     scan_ids,
+    segmenter_config,
 )
 from perception.features import FeatureExtractor, Rasteriser
-from perception.pipeline import MODELS_DIR
 
 Maker = Callable[[], ClassifierBase]
 
@@ -408,8 +407,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--test", help="score this configuration once on the test split")
     ap.add_argument("--cache", default="data_cache")
     a = ap.parse_intermixed_args(argv)
-    shipped = json.loads((MODELS_DIR / "wheelchair_pipeline.json").read_text())["segmenter"]
-    seg = {k: shipped[k] for k in ("eps", "line_residual", "max_range", "min_samples", "remove_walls")}
+    seg = segmenter_config()
     if a.task == "detection-datasets":
         _validation_datasets(seg, a.epochs, a.cache)
         return

@@ -12,7 +12,6 @@ Run: ``.venv/bin/python tools/merged_clusters.py`` (about 20 s).
 
 from __future__ import annotations
 
-import json
 import sys
 from collections import Counter
 from pathlib import Path
@@ -25,7 +24,7 @@ sys.path.insert(0, str(ROOT))
 
 import perception.datasets as datasets  # noqa: E402
 from perception.classifiers.evaluation import tpr_at_precision  # noqa: E402
-from perception.classifiers.train import VALIDATION_SEEDS, scan_ids, training_config  # noqa: E402
+from perception.classifiers.train import VALIDATION_SEEDS, scan_ids, segmenter_config, training_config  # noqa: E402
 from perception.pipeline import LaserDetector  # noqa: E402
 from perception.segmentation import Segmenter  # noqa: E402
 from perception.simulation import Simulation  # noqa: E402
@@ -67,8 +66,7 @@ def majority_owners(cfg: Any, seed: int) -> tuple[Any, list[tuple[str, float, st
 
 def main() -> None:
     models = ROOT / "perception" / "models"
-    shipped = json.loads((models / "wheelchair_pipeline.json").read_text())["segmenter"]
-    seg = {k: shipped[k] for k in ("eps", "line_residual", "max_range", "min_samples", "remove_walls")}
+    seg = segmenter_config(models)
     ds, owners = majority_owners(training_config("rooms", seg), VALIDATION_SEEDS["rooms"])
     det = LaserDetector.load(models, "wheelchair")
     col = list(det.detector.classes_).index("wheelchair")

@@ -14,7 +14,6 @@ cached in ``data_cache/``).
 from __future__ import annotations
 
 import datetime
-import json
 import sys
 from pathlib import Path
 
@@ -26,7 +25,7 @@ sys.path.insert(0, str(ROOT))
 
 from perception.classifiers.evaluation import tpr_at_precision  # noqa: E402
 from perception.classifiers.paper_tables import _transfer  # noqa: E402
-from perception.classifiers.train import scan_ids, training_config  # noqa: E402
+from perception.classifiers.train import scan_ids, segmenter_config, training_config  # noqa: E402
 from perception.datasets import DatasetConfig, load_or_generate  # noqa: E402
 from perception.pipeline import LaserDetector  # noqa: E402
 
@@ -40,8 +39,7 @@ BEGIN, END = "<!-- scan-height:begin -->", "<!-- scan-height:end -->"
 
 def main() -> None:
     models = ROOT / "perception" / "models"
-    shipped = json.loads((models / "wheelchair_pipeline.json").read_text())["segmenter"]
-    seg = {k: shipped[k] for k in ("eps", "line_residual", "max_range", "min_samples", "remove_walls")}
+    seg = segmenter_config(models)
     det = LaserDetector.load(models, "wheelchair")
     assert det.orientation_model is not None
     rows = []

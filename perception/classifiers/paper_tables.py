@@ -34,7 +34,6 @@ and on the 0.5 deg scanner preset (datasets generated with other seeds).
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from functools import partial
 from pathlib import Path
@@ -69,10 +68,10 @@ from perception.classifiers.train import (
     orientation_rows,
     orientation_subset,
     scan_ids,
+    segmenter_config,
     training_config,
 )
 from perception.features import FeatureExtractor, Rasteriser, merge_neighbours
-from perception.pipeline import MODELS_DIR
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -358,9 +357,7 @@ def main(argv: list[str] | None = None) -> None:
         print("\n".join(leg_report(out, seed)))
         return
     # The segmenter tuned by train_default_models (on its tuning split) defines the datasets.
-    shipped = json.loads((MODELS_DIR / "wheelchair_pipeline.json").read_text())["segmenter"]
-    seg = {k: shipped[k] for k in ("eps", "line_residual", "max_range", "min_samples",
-                                   "remove_walls")}
+    seg = segmenter_config()
 
     def config(**kw: Any) -> DatasetConfig:
         return DatasetConfig(segmenter=seg, **kw)

@@ -63,6 +63,7 @@ from perception.segmentation import Segment, Segmenter
 
 __all__ = [
     "DATA_DIR",
+    "segmenter_config",
     "default_detector_extractor",
     "default_orientation_extractor",
     "default_forest",
@@ -745,6 +746,19 @@ def tuned_segmenter(
     segmenter = Segmenter(**seg_params)
     offset, sigma = centre_statistics(frames, segmenter)
     return seg_params, {k: seg_params[k] for k in sorted(seg_params)}, segmenter, offset, sigma
+
+
+def segmenter_config(models_dir: str | Path | None = None) -> dict[str, Any]:
+    """The datasets' segmenter configuration (keys sorted) of the wheelchair pipeline saved in
+    ``models_dir`` (default the shipped models): what :func:`tuned_segmenter` chose when that
+    folder was trained, read back from its ``wheelchair_pipeline.json``."""
+    import json
+
+    from perception.pipeline import MODELS_DIR
+
+    folder = Path(models_dir) if models_dir is not None else MODELS_DIR
+    shipped = json.loads((folder / "wheelchair_pipeline.json").read_text())["segmenter"]
+    return {k: shipped[k] for k in ("eps", "line_residual", "max_range", "min_samples", "remove_walls")}
 
 
 def validation_data(

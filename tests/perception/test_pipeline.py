@@ -296,3 +296,13 @@ def test_bad_model_outputs_are_refused_as_detection_would(detector: LaserDetecto
     monkeypatch.setattr(detector.detector, "_predict_proba_packed", lambda *a: np.full((2, 2), 1.5))
     with pytest.raises(ValidationError, match="class_probability"):
         detector.detect(scan)
+
+
+def test_segmenter_config_is_the_shipped_segmenters() -> None:
+    # the datasets' configuration read from the pipeline file matches the loaded segmenter
+    from perception.classifiers.train import segmenter_config
+
+    cfg = segmenter_config()
+    seg = LaserDetector.default().segmenter
+    assert list(cfg) == sorted(cfg)
+    assert cfg == {k: getattr(seg, k) for k in cfg}
