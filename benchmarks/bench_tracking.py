@@ -892,11 +892,12 @@ def _chair_room(seed: int, moving: bool) -> Any:
     the six classes (uniformly; 8 deg spread, as the datasets' still chairs) or one wheelchair
     on a random run of the paper's kinds (0.3-0.8 m/s, 0.8-1.6 m, stopping 1 m short of the
     sensor); 3 s still, 6 s moving."""
+    from perception.simulation import load_scenario
     from perception.simulation.motion import RUN_KINDS
     from perception.simulation.scenario import ObjectSpec, Scenario
 
     rng = np.random.default_rng(seed)
-    room = _load_room("room_a" if seed % 2 == 0 else "room_b")
+    room = load_scenario("room_a" if seed % 2 == 0 else "room_b")
     base = [o for o in room.objects if o.cls not in ("wheelchair", "person")]
     pos = np.asarray(room.positions, dtype=float)
     chosen: list[int] = []
@@ -924,31 +925,34 @@ def _chair_room(seed: int, moving: bool) -> Any:
                     room.sensor, room.walls, tuple(base) + tuple(extra), room.positions)
 
 
-def _load_room(name: str) -> Any:
-    from perception.simulation import load_scenario
-
-    return load_scenario(name)
+def _with_strong(cls: ObjectClass, strong: float) -> ObjectClass:
+    """``cls`` with detections below ``strong`` taken as weak (``ManagementPolicy.strong_probability``)."""
+    return dataclasses.replace(cls, policy=dataclasses.replace(cls.policy, strong_probability=strong))
 
 
 def evaluate_detected_chairs(seed: int, moving: bool) -> dict[str, np.ndarray]:
     """Ray-cast one :func:`_chair_room`, detect with the shipped ``LaserDetector`` (weak
-    detections from :data:`WEAK_THRESHOLD`) and track as :func:`run_scene` does; per
-    (scan, chair) visible (>= 3 returns) since its first sight: time since first sight,
-    tracked class correct (nearest confirmed track within 0.75 m; none counts as wrong),
-    heading error, true speed; and per detected chair-scan the single-frame class."""
+    detections from :data:`WEAK_THRESHOLD`) and track as :func:`run_scene` does.
+
+    Per (scan, chair) visible (>= 3 returns) since its first sight, arrays of one row each:
+    ``chair`` (object id), ``tau`` (time since first sight), ``truth`` (six-class index, -1
+    between the classes), ``labelled`` (``truth >= 0``), ``probs`` (the nearest detection's
+    orientation probabilities within 0.75 m, NaN rows without one), ``correct`` (the nearest
+    confirmed track's class within 0.75 m is right; none counts as wrong), ``heading_error``
+    (NaN without a track), ``speed`` (true); and ``single``, the single-frame class of each
+    detected, labelled chair-scan right or not.
+    """
     from estimation.orientation import SIX_CLASS, relative_orientation
     from perception.simulation import Simulation
 
     det = dataclasses.replace(_shipped_detector(), weak_threshold=WEAK_THRESHOLD)
-    cls = dataclasses.replace(_wheelchair_with(), policy=dataclasses.replace(
-        _wheelchair_with().policy, strong_probability=det.threshold))
-    tr = Tracker([cls], report_frame="sensor")
+    tr = Tracker([_with_strong(_wheelchair_with(), det.threshold)], report_frame="sensor")
     first: dict[int, float] = {}
     last_xy: dict[int, np.ndarray] = {}
-    out: dict[str, list[float]] = {k: [] for k in ("tau", "correct", "heading_error", "speed", "single",
-                                                   "labelled")}
-    frames = Simulation(_chair_room(seed, moving), rng=seed).run()
-    for k, f in enumerate(frames):
+    out: dict[str, list[Any]] = {k: [] for k in ("chair", "tau", "truth", "probs", "correct", "heading_error",
+                                                 "speed")}
+    no_probs = np.full(SIX_CLASS.n_classes, np.nan)
+    for f in Simulation(_chair_room(seed, moving), rng=seed).run():
         dets = det.detect(f.scan)
         rep = tr.step(dets, f.stamp, f.odom_pose)
         ids, txy, psi = _corridor_truth(f)
@@ -958,30 +962,33 @@ def evaluate_detected_chairs(seed: int, moving: bool) -> dict[str, np.ndarray]:
             o = f.object(oid)
             first.setdefault(oid, f.stamp)
             alpha = relative_orientation(np.array([o.heading]), np.array([[o.x, o.y]]), f.sensor_pose[:2])
-            index = int(SIX_CLASS.classify(alpha)[0])
-            truth = SIX_CLASS.labels[index] if index >= 0 else None  # None: between the classes
+            truth = int(SIX_CLASS.classify(alpha)[0])  # -1: between the classes
             near = np.hypot(*(dxy - txy[i]).T) if len(dets) else np.zeros(0)
-            if near.size and near.min() <= 0.75:
-                d = dets[int(np.argmin(near))]
-                if d.orientation_probs is not None and truth is not None:
-                    out["single"].append(float(SIX_CLASS.labels[int(np.argmax(d.orientation_probs))] == truth))
-            prev = last_xy.get(oid)
-            step = np.array([o.x, o.y])
-            speed = float(np.hypot(*(step - prev)) / DT) if prev is not None and k else 0.0
-            last_xy[oid] = step
+            d = dets[int(np.argmin(near))] if near.size and near.min() <= 0.75 else None
+            prev, now = last_xy.get(oid), np.array([o.x, o.y])
+            last_xy[oid] = now
+            out["chair"].append(oid)
             out["tau"].append(f.stamp - first[oid])
-            out["speed"].append(speed)
-            out["labelled"].append(float(truth is not None))
+            out["truth"].append(truth)
+            out["probs"].append(no_probs if d is None or d.orientation_probs is None else d.orientation_probs)
+            out["speed"].append(float(np.hypot(*(now - prev)) / DT) if prev is not None else 0.0)
             dist = np.hypot(*(rep.positions - txy[i]).T) if len(rep) else np.zeros(0)
             if dist.size and dist.min() < 0.75:
                 j = int(np.argmin(dist))
-                out["correct"].append(float(truth is not None and rep.orientation_classes[j] == truth))
+                out["correct"].append(truth >= 0 and rep.orientation_classes[j] == SIX_CLASS.labels[truth])
                 err = (rep.headings[j] - (psi[i] - yaw) + np.pi) % (2 * np.pi) - np.pi
                 out["heading_error"].append(abs(float(err)))
             else:
-                out["correct"].append(0.0)
+                out["correct"].append(False)
                 out["heading_error"].append(np.nan)
-    return {k: np.array(v) for k, v in out.items()}
+    r = {k: np.array(v, dtype=float) for k, v in out.items()}
+    r["chair"] = r["chair"].astype(int)
+    r["truth"] = r["truth"].astype(int)
+    r["probs"] = r["probs"].reshape(-1, SIX_CLASS.n_classes)
+    r["labelled"] = (r["truth"] >= 0).astype(float)
+    seen = (r["truth"] >= 0) & ~np.isnan(r["probs"]).any(axis=1)
+    r["single"] = (np.argmax(np.nan_to_num(r["probs"][seen], nan=-1.0), axis=1) == r["truth"][seen]).astype(float)
+    return r
 
 
 def part_wheelchairs_detector(write: bool) -> list[str]:
@@ -1270,7 +1277,7 @@ def track_frames(
     cls = wheelchair or ObjectClass.wheelchair(heading=HeadingModel(confusion=rows_truth))
     # weak detections, or none: every detection strong (the tracker as before weak detections)
     strong = det.threshold if weak is not None else 0.0
-    cls = dataclasses.replace(cls, policy=dataclasses.replace(cls.policy, strong_probability=strong))
+    cls = _with_strong(cls, strong)
     tr = Tracker([cls], report_frame="sensor")
     acc = ClearMotAccumulator(0.75)
     within = {r: ClearMotAccumulator(0.75) for r in RANGE_BANDS}

@@ -133,7 +133,12 @@ def row(name: str, kw: dict[str, object], s: OneStepScores) -> str:
             f"{rmse:.3f} |")
 
 
-def figure(results: list[tuple[str, OneStepScores]], report: list[Tracklet], path: Path) -> None:
+def label_speeds(tracklets: list[Tracklet]) -> np.ndarray:
+    """Speeds (m/s) between consecutive labels of every tracklet, label noise included."""
+    return np.concatenate([np.hypot(*np.diff(tk.positions, axis=0).T) / np.diff(tk.times) for tk in tracklets])
+
+
+def figure(results: list[tuple[str, OneStepScores]], v: np.ndarray, path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -150,7 +155,6 @@ def figure(results: list[tuple[str, OneStepScores]], report: list[Tracklet], pat
     ax[0].set(xlim=(0, 40), ylim=(1e-4, 1), xlabel="normalised innovation squared of the next label",
               ylabel="share of steps above", title="Tails: real next positions against the gate")
     ax[0].legend(fontsize=6.5, loc="upper right")
-    v = np.concatenate([np.hypot(*np.diff(tk.positions, axis=0).T) / np.diff(tk.times) for tk in report])
     ax[1].hist(v, bins=np.linspace(0, 2, 41), color="tab:blue", alpha=0.8)
     ax[1].set(xlabel="speed between consecutive labels (m/s; includes label noise)", ylabel="steps",
               title="Real wheelchair speeds (reporting recordings)")
@@ -174,9 +178,9 @@ def main() -> None:
                             kw["stationary"], kw["switch_rate"])  # type: ignore[arg-type]
         results.append((name, s))
         lines.append(row(name, kw, s))
-    figure(results, report, ROOT / "docs" / "img" / "wheelchair_motion.png")
+    v = label_speeds(report)
+    figure(results, v, ROOT / "docs" / "img" / "wheelchair_motion.png")
     n_steps = results[0][1].log_likelihood.size
-    v = np.concatenate([np.hypot(*np.diff(tk.positions, axis=0).T) / np.diff(tk.times) for tk in report])
     sim = simulator_rows(cands[-1][1]["grid"]) if args.simulator else []  # type: ignore[arg-type]
     page = [
         "# Real wheelchair motion: the DROW labels against the tracker's motion model",

@@ -143,14 +143,13 @@ def test_consistent_model_holds_its_gates() -> None:
     F, L = motion.F(dt), np.linalg.cholesky(motion.Q(dt))
     tks = []
     for _ in range(400):
-        x = np.r_[0.0, 0.0, rng.normal(0, sv, 2)]
-        x[:2] = rng.normal(0, sr, 2)  # the first label is the truth plus label noise: P0's sr^2
-        z0 = np.zeros(2)
-        zs = [z0]
-        x_true = np.r_[z0 - x[:2], x[2:]]  # truth = z0 - noise
+        # the first label z0 = 0 is the truth plus label noise, so the truth is N(z0, sr^2)
+        # and the velocity N(0, sv^2): the filter's P0
+        x = np.r_[rng.normal(0, sr, 2), rng.normal(0, sv, 2)]
+        zs = [np.zeros(2)]
         for _ in range(9):
-            x_true = F @ x_true + L @ rng.standard_normal(4)
-            zs.append(x_true[:2] + rng.normal(0, sr, 2))
+            x = F @ x + L @ rng.standard_normal(4)
+            zs.append(x[:2] + rng.normal(0, sr, 2))
         tks.append(Tracklet(dt * np.arange(10), np.array(zs)))
     s = one_step_scores(tks, motion, sr, sv)
     n = s.nis.size
