@@ -1125,11 +1125,11 @@ def drow_replay_scenes(tracklets: Sequence[Any], gap: float = 2.0) -> list[Any]:
                 psi = _drow_headings(tk)
                 rows = [[float(t - t0), float(x), float(y), float(h)]
                         for t, (x, y), h in zip(tk.times, tk.positions, psi, strict=True)]
+                # parked from the scene's start until 10 ms before the first label (every label
+                # is at least 0.5 s in) and from 10 ms after the last (at least 0.5 s before the end)
                 start, end = rows[0][0], rows[-1][0]
-                keys = ([[0.0, *_PARKED, 0.0]] if start > 0.02 else []) + (
-                    [[start - 0.01, *_PARKED, rows[0][3]]] if start > 0.02 else []) + rows
-                if end < t1 - t0 - 0.02:
-                    keys += [[end + 0.01, *_PARKED, rows[-1][3]]]
+                keys = [[0.0, *_PARKED, 0.0], [start - 0.01, *_PARKED, rows[0][3]], *rows,
+                        [end + 0.01, *_PARKED, rows[-1][3]]]
                 objs.append(ObjectSpec("wheelchair", 100 + j, {}, {"keyframes": keys}))
             scenes.append(Scenario(f"drow {rec} #{gi}", "DROW wheelchair tracklets replayed", t1 - t0, "lms200",
                                    (0.0, 0.0), {"pose": [0.0, 0.0, 0.0]}, (), tuple(objs), ()))
