@@ -1,6 +1,6 @@
 """The ``wheelsense`` command.
 
-Sub-commands: ``demo``, ``simulate``, ``train``, ``evaluate``, ``track`` and
+Sub-commands: ``demo``, ``simulate``, ``train``, ``evaluate``, ``track``, ``score`` and
 ``freespace``; ``wheelsense SUBCOMMAND --help`` describes each. Errors caused by
 the user (a missing file, a bag without the topic, a bad flag) print one line
 on stderr and exit with status 2; no traceback.
@@ -69,9 +69,23 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 def _cmd_track(args: argparse.Namespace) -> int:
     from decision.pipeline import track_bag
 
+    window = None if args.report_window < 0 else args.report_window
     summary = track_bag(Path(args.bag), topic=args.topic, out_dir=Path(args.out), target=args.target,
-                        animation=not args.no_animation, progress=not args.quiet)
+                        animation=not args.no_animation, progress=not args.quiet, pose_source=args.poses,
+                        odom_topic=args.odom_topic, report_window=window)
     print(summary)
+    return 0
+
+
+def _cmd_score(args: argparse.Namespace) -> int:
+    from decision.pipeline import score_bag
+
+    r = score_bag(Path(args.tracks), Path(args.bag), args.target, topic=args.topic, truth_topic=args.truth_topic,
+                  radius=args.radius, threshold=args.threshold, pose_source=args.poses, odom_topic=args.odom_topic,
+                  max_range=args.max_range)
+    print(f"MOTA {r.mota:.3f}, MOTP {r.motp:.3f} m over {r.n_frames} scans: {r.n_matches} matches, "
+          f"{r.n_misses} misses, {r.n_false_positives} false positives, {r.n_switches} ID switches "
+          f"({r.n_objects} visible objects)")
     return 0
 
 
@@ -123,6 +137,25 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--out", default="track_out", help="output folder (default: track_out)")
     k.add_argument("--target", default="person", choices=["person", "wheelchair"], help="what to track")
     k.add_argument("--no-animation", action="store_true", help="skip the GIF")
+    poses_help = ("where the sensor poses come from: the bag's /tf, its odometry, none (a still sensor), or auto "
+                  "(/tf if the scan frame moves in it, else the odometry topic, else none)")
+    k.add_argument("--poses", default="auto", choices=["auto", "tf", "odom", "none"], help=poses_help)
+    k.add_argument("--odom-topic", default="/odom", help="nav_msgs/Odometry topic (default /odom)")
+    k.add_argument("--report-window", type=float, default=1.0,
+                   help="write tracks updated within this many seconds (default 1; negative: every confirmed track)")
+
+    c = add("score", _cmd_score, "Score a track file (JSON lines) against a bag's ground truth (CLEAR MOT).")
+    c.add_argument("tracks", help="tracks.jsonl written by `wheelsense track`")
+    c.add_argument("bag", help="the bag it was made from, with a geometry_msgs/PoseArray of ground truth")
+    c.add_argument("--target", default="wheelchair", help="object class (default wheelchair)")
+    c.add_argument("--topic", default="/scan", help="LaserScan topic (default /scan)")
+    c.add_argument("--truth-topic", default=None, help="PoseArray topic (default /ground_truth/<target>)")
+    c.add_argument("--radius", type=float, default=None,
+                   help="an object is visible with 3 returns within this many metres (default by class)")
+    c.add_argument("--threshold", type=float, default=0.75, help="matching distance, m (default 0.75)")
+    c.add_argument("--max-range", type=float, default=None, help="score only within this range of the sensor, m")
+    c.add_argument("--poses", default="auto", choices=["auto", "tf", "odom", "none"], help=poses_help)
+    c.add_argument("--odom-topic", default="/odom", help="nav_msgs/Odometry topic (default /odom)")
 
     f = add("freespace", _cmd_freespace, "Decide whether a gap is passable from a rectified stereo pair.")
     f.add_argument("left", help="left image (PNG/JPEG)")

@@ -6,8 +6,9 @@ r"""End-to-end runs that compose perception, estimation and decision.
   and existence filters; the planner's keep-out costmap; a doorway freespace
   decision from stereo. Writes a report folder (``metrics.json``, PNG figures,
   an animated GIF) and returns a :class:`DemoReport`.
-* :func:`track_bag` — detection and tracking on a recorded ROS bag, tracks
-  written as JSON lines.
+* :func:`track_bag` — detection and tracking on a recorded ROS bag (in the fixed
+  frame of its ``/tf`` or odometry), tracks written as JSON lines; :func:`score_bag`
+  scores such a file against the bag's ground truth.
 * :func:`freespace_from_files` — the BR freespace decision from two image files.
 * :func:`track_view` — a tracker :class:`~estimation.tracking.Track` as the
   planner's :class:`~decision.planning.TrackView`.
@@ -18,19 +19,27 @@ from __future__ import annotations
 import itertools
 import json
 import time
-from collections.abc import Sequence
+from collections.abc import Hashable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from decision.planning import KeepOutCostmap, TrackView, predict_paths
 from estimation.errors import DataFormatError, ValidationError
-from estimation.metrics import ClearMotAccumulator, gospa
+from estimation.metrics import ClearMot, ClearMotAccumulator, gospa
 from estimation.orientation import SIX_CLASS, relative_orientation
-from estimation.tracking import HeadingModel, ObjectClass, Track, Tracker, TrackWriter, world_from_sensor
+from estimation.tracking import (
+    HeadingModel,
+    ObjectClass,
+    Track,
+    Tracker,
+    TrackWriter,
+    score_tracks_jsonl,
+    world_from_sensor,
+)
 
 __all__ = [
     "DemoConfig",
@@ -38,6 +47,9 @@ __all__ = [
     "run_demo",
     "track_view",
     "track_bag",
+    "score_bag",
+    "scan_visibility",
+    "TRUTH_RADIUS",
     "freespace_from_files",
     "simulate_to_bag",
     "evaluate_detector",
@@ -155,6 +167,38 @@ def track_view(track: Track) -> TrackView:
                      track.heading_probs, centres, track.existence)
 
 
+def wheelchair_tracking(weak_threshold: float | None = 0.5, report_frame: Literal["sensor", "world"] = "sensor",
+                        models: Path | str | None = None) -> tuple[Any, Tracker]:
+    """The shipped wheelchair detector and a tracker configured for it, as the demo and benchmarks run them.
+
+    The heading filter's measurement model is the detector's orientation confusion
+    matrix (measured on validation data); the detector also passes weak detections down
+    to ``weak_threshold``, which only keep confirmed tracks (0.5, chosen on the tracker's
+    tuning scenes, ``bench_tracking --part weak``).
+
+    Parameters
+    ----------
+    weak_threshold : float or None
+    report_frame : {"sensor", "world"}
+    models : path, optional
+        A model folder (default: the shipped models).
+
+    Returns
+    -------
+    (LaserDetector, Tracker)
+    """
+    from perception.pipeline import LaserDetector
+
+    detector = LaserDetector.load(models) if models is not None else LaserDetector.default("wheelchair")
+    if weak_threshold is not None:
+        detector = replace(detector, weak_threshold=weak_threshold)
+    # The detector stores C[z, i] = P(predicted z | true i) (columns = truth); the heading
+    # filter takes a confusion matrix with rows = truth.
+    confusion = detector.orientation_confusion
+    heading = HeadingModel(confusion=confusion.T) if confusion is not None else HeadingModel()
+    return detector, Tracker([ObjectClass.wheelchair(heading=heading)], report_frame=report_frame)
+
+
 def _progress(iterable: Any, enabled: bool, **kw: Any) -> Any:
     if not enabled:
         return iterable
@@ -195,7 +239,6 @@ def run_demo(out_dir: Path | str, config: DemoConfig | None = None, progress: bo
     -------
     DemoReport
     """
-    from perception.pipeline import LaserDetector
     from perception.simulation import Simulation, load_scenario
 
     cfg = config or DemoConfig()
@@ -207,14 +250,7 @@ def run_demo(out_dir: Path | str, config: DemoConfig | None = None, progress: bo
     frames = sim.run(duration=cfg.duration, rate=cfg.rate)
     t_sim = time.perf_counter() - t_start
 
-    detector = LaserDetector.default("wheelchair")
-    if cfg.weak_threshold is not None:
-        detector = replace(detector, weak_threshold=cfg.weak_threshold)
-    # The detector stores C[z, i] = P(predicted z | true i) (columns = truth); the heading
-    # filter takes a confusion matrix with rows = truth.
-    confusion = detector.orientation_confusion
-    heading = HeadingModel(confusion=confusion.T) if confusion is not None else HeadingModel()
-    tracker = Tracker([ObjectClass.wheelchair(heading=heading)], report_frame="world")
+    detector, tracker = wheelchair_tracking(cfg.weak_threshold, report_frame="world")
 
     mot = ClearMotAccumulator(cfg.match_threshold)
     gospa_t: list[float] = []
@@ -403,8 +439,17 @@ def _freespace_scenes(cfg: DemoConfig, out: Path, progress: bool) -> dict[str, A
 
 
 def track_bag(bag: Path | str, topic: str = "/scan", out_dir: Path | str = "track_out", target: str = "person",
-              animation: bool = True, progress: bool = True, max_scans: int | None = None) -> str:
+              animation: bool = True, progress: bool = True, max_scans: int | None = None,
+              pose_source: Literal["auto", "tf", "odom", "none"] = "auto", odom_topic: str = "/odom",
+              report_window: float | None = 1.0) -> str:
     """Detect and track in a recorded bag; write ``tracks.jsonl`` (sensor frame) and pictures.
+
+    Tracks live in the fixed frame of the sensor's poses (:func:`perception.poses.sensor_poses`:
+    the bag's ``/tf`` if the scan frame moves in it, else ``odom_topic``, else a stationary
+    sensor) and are written in each scan's sensor frame. A scan without a pose (more than
+    0.1 s outside the transforms' samples) is skipped and counted in the summary. If the bag
+    has ground truth of ``target`` (``/ground_truth/<target>``, as ``wheelsense simulate``
+    writes), the summary ends with its CLEAR MOT (:func:`score_bag`).
 
     Parameters
     ----------
@@ -418,59 +463,218 @@ def track_bag(bag: Path | str, topic: str = "/scan", out_dir: Path | str = "trac
     progress : bool
     max_scans : int, optional
         Stop after this many scans.
+    pose_source : {"auto", "tf", "odom", "none"}
+    odom_topic : str
+        See :func:`perception.poses.sensor_poses`.
+    report_window : float or None
+        Tracks written are those updated within this many seconds
+        (:meth:`~estimation.tracking.TrackReport.seen_within`; 1 s was chosen on the
+        tracker's tuning scenes, ``bench_tracking --part confirm``); None writes every
+        confirmed track, coasting ones too. The tracker keeps coasting tracks either way.
 
     Returns
     -------
     str
-        A one-paragraph summary (scans, tracks, time per scan, real-time factor).
+        A summary (scans, tracks, time per scan, real-time factor, where the poses came
+        from, and the score if the bag has ground truth).
 
     Raises
     ------
     DataFormatError
-        Missing or unreadable bag, or no such topic.
+        Missing or unreadable bag, no such topic, or poses asked for that the bag lacks.
     """
     from decision import report_figures as figs
-    from perception.io import iter_scans
+    from perception.io import iter_scans, list_topics
     from perception.pipeline import LaserDetector
+    from perception.poses import sensor_poses
 
+    if target not in ("person", "wheelchair"):
+        raise ValidationError(f"target: expected 'person' or 'wheelchair', got {target!r}")
     path = Path(bag)
-    scans = iter_scans(path, topic)
-    head = next(scans, None)  # a missing file or topic raises here, before any output or progress bar
-    if head is None:
+    scans = list(itertools.islice(iter_scans(path, topic), max_scans))  # a missing file or topic raises here
+    if not scans:
         raise DataFormatError(f"topic: {topic!r} in {path.name} holds no LaserScan messages")
+    poses = sensor_poses(path, scans[0].frame_id, [s.stamp for s in scans], source=pose_source,
+                         odom_topic=odom_topic)
     if target == "person":
         detector = LaserDetector.default("leg")
         tracker = Tracker([ObjectClass.person(from_legs=True)], report_frame="sensor")
-    elif target == "wheelchair":
-        detector = LaserDetector.default("wheelchair")
-        tracker = Tracker([ObjectClass.wheelchair()], report_frame="sensor")
     else:
-        raise ValidationError(f"target: expected 'person' or 'wheelchair', got {target!r}")
+        detector, tracker = wheelchair_tracking()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     history: list[dict[str, Any]] = []
     t0 = time.perf_counter()
-    first = last = None
     ids: set[int] = set()
     with TrackWriter(out / "tracks.jsonl") as writer:
-        for scan in _progress(itertools.chain([head], scans), progress, desc="track", unit="scan"):
+        for scan, pose, known in _progress(list(zip(scans, poses.poses, poses.known, strict=True)), progress,
+                                           desc="track", unit="scan"):
+            if not known:
+                continue
             dets = detector.detect(scan)
-            report = tracker.step(dets, scan.stamp)
+            report = tracker.step(dets, scan.stamp, pose)
+            if report_window is not None:
+                report = report.seen_within(report_window)
             writer.write(report)
             ids.update(int(i) for i in report.ids)
-            first = scan.stamp if first is None else first
-            last = scan.stamp
-            history.append({"scan": scan, "dets": dets, "report": report})
-            if max_scans is not None and len(history) >= max_scans:
-                break
+            shown = [d for d in dets if d.class_probability >= detector.threshold]  # weak ones only feed the tracker
+            history.append({"scan": scan, "dets": shown, "report": report})
     wall = time.perf_counter() - t0
+    if not history:
+        raise DataFormatError(f"{path.name}: no scan of {topic!r} has a sensor pose ({poses.source})")
     figs.bag_figure(out / "tracks.png", history)
     if animation:
         figs.bag_animation(out / "tracks.gif", history, progress)
-    span = (last or 0.0) - (first or 0.0)
-    return (f"{len(history)} scans over {span:.1f} s, {len(ids)} confirmed tracks; "
-            f"{1e3 * wall / len(history):.2f} ms per scan ({span / max(wall, 1e-9):.1f}x real time); "
-            f"wrote {out / 'tracks.jsonl'}")
+    span = history[-1]["scan"].stamp - history[0]["scan"].stamp
+    skipped = len(scans) - len(history)
+    summary = (f"{len(history)} scans over {span:.1f} s, {len(ids)} confirmed tracks; "
+               f"{1e3 * wall / len(history):.2f} ms per scan ({span / max(wall, 1e-9):.1f}x real time); "
+               f"sensor poses: {poses.source}"
+               f"{f'; skipped {skipped} scans without a pose' if skipped else ''}; wrote {out / 'tracks.jsonl'}")
+    if f"/ground_truth/{target}" in list_topics(path):
+        r = score_bag(out / "tracks.jsonl", path, target, topic=topic, pose_source=pose_source,
+                      odom_topic=odom_topic)
+        summary += (f"\nagainst /ground_truth/{target} (visible: at least {DEFAULT_MIN_RETURNS} returns within "
+                    f"{TRUTH_RADIUS[target]} m): MOTA {r.mota:.3f}, MOTP {r.motp:.3f} m, {r.n_switches} ID switches, "
+                    f"{r.n_false_positives} false positives, {r.n_misses} misses of {r.n_objects}")
+    return summary
+
+
+#: Radius (m) around a ground-truth position inside which scan returns count as the object's:
+#: the largest distance from the centre of the simulator's footprints (wheelchair 0.63 m,
+#: person 0.40 m), rounded up.
+TRUTH_RADIUS: dict[str, float] = {"wheelchair": 0.65, "powered_wheelchair": 0.7, "person": 0.4, "walker": 0.75}
+#: Returns an object needs within its radius to count as visible in a scan (as :data:`MIN_VISIBLE_BEAMS`).
+DEFAULT_MIN_RETURNS = MIN_VISIBLE_BEAMS
+
+
+def scan_visibility(scan: Any, xy: NDArray[np.float64], radius: float,
+                    min_returns: int = DEFAULT_MIN_RETURNS) -> NDArray[np.bool_]:
+    r"""Which objects a scan sees: at least ``min_returns`` returns within ``radius`` of each.
+
+    .. math:: v_j = \bigl|\{i : \lVert p_i - x_j \rVert \le \rho\}\bigr| \ge n_{min}
+
+    over the scan's valid returns :math:`p_i`. A stand-in for the simulator's beam
+    ownership (:meth:`perception.simulation.SimFrame.returns_per_object`) when only the
+    bag is at hand: a nearby object's returns count too, so it can call a hidden object
+    visible, never the reverse for an object whose returns lie within ``radius``.
+
+    Parameters
+    ----------
+    scan : LaserScan
+    xy : ndarray, shape (n, 2)
+        Object positions in the scan's frame.
+    radius : float
+        :math:`\rho`, metres.
+    min_returns : int
+
+    Returns
+    -------
+    ndarray of bool, shape (n,)
+    """
+    pts = scan.cartesian()
+    q = np.asarray(xy, dtype=float).reshape(-1, 2)
+    if not len(pts) or not len(q):
+        return np.zeros(len(q), dtype=bool)
+    d2 = ((q[:, None, :] - pts[None, :, :]) ** 2).sum(axis=2)
+    return np.asarray((d2 <= radius * radius).sum(axis=1) >= min_returns)
+
+
+def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *, topic: str = "/scan",
+              truth_topic: str | None = None, radius: float | None = None,
+              min_returns: int = DEFAULT_MIN_RETURNS, threshold: float = 0.75,
+              pose_source: Literal["auto", "tf", "odom", "none"] = "auto", odom_topic: str = "/odom",
+              max_time_offset: float = 0.05, max_range: float | None = None) -> ClearMot:
+    """CLEAR MOT of a track file (:class:`~estimation.tracking.TrackWriter`) against a bag's ground truth.
+
+    The truth is a ``geometry_msgs/PoseArray`` topic (default ``/ground_truth/<target>``)
+    whose pose ``i`` is the same object in every message (a PoseArray carries no ids; the
+    simulator writes its objects in a fixed order). Each scan is scored against the truth
+    message nearest in time (within ``max_time_offset``), moved into the scan's frame with
+    the sensor poses of :func:`perception.poses.sensor_poses` (the same the tracker used).
+    An object counts as visible when the scan has at least ``min_returns`` returns within
+    ``radius`` of it (:func:`scan_visibility`); hidden objects are don't-cares, as in the
+    corridor benchmark. Tracks are matched within ``threshold`` (0.75 m).
+
+    Parameters
+    ----------
+    tracks : path
+        ``tracks.jsonl``, positions in the sensor frame.
+    bag : path
+    target : str
+        Object class, for the default truth topic and radius (:data:`TRUTH_RADIUS`).
+    topic : str
+        The scan topic.
+    truth_topic : str, optional
+    radius : float, optional
+        Default :data:`TRUTH_RADIUS` of ``target``.
+    min_returns : int
+    threshold : float
+    pose_source, odom_topic
+        As :func:`track_bag`.
+    max_time_offset : float
+        Seconds between a scan and its truth message, and between a truth frame and its
+        track line.
+    max_range : float, optional
+        Score only within this distance of the sensor (see
+        :func:`~estimation.tracking.score_tracks_jsonl`), e.g. 4 m, the paper's condition.
+
+    Returns
+    -------
+    ClearMot
+
+    Raises
+    ------
+    DataFormatError
+        Unreadable files, a missing topic, a truth topic whose number of poses changes
+        (no ids to follow), truth in a frame the sensor poses do not reach, or no scan with
+        truth.
+    ValidationError
+        No ``radius`` for a ``target`` without a default.
+    """
+    from perception.io import iter_scans, pose_array_frame, read_pose_arrays
+    from perception.poses import compose, invert, sensor_poses
+
+    truth_topic = truth_topic or f"/ground_truth/{target}"
+    if radius is None:
+        if target not in TRUTH_RADIUS:
+            raise ValidationError(f"radius: expected a value for target {target!r} (defaults exist for "
+                                  f"{sorted(TRUTH_RADIUS)})")
+        radius = TRUTH_RADIUS[target]
+    truth = read_pose_arrays(bag, truth_topic)
+    counts = {len(p) for _, p in truth}
+    if len(counts) > 1:
+        raise DataFormatError(f"topic: {truth_topic!r} holds {min(counts)} to {max(counts)} poses per message; "
+                              "expected the same objects in every message (a PoseArray carries no ids)")
+    t_truth = np.array([t for t, _ in truth])
+    scans = list(iter_scans(bag, topic))
+    stamps = np.array([s.stamp for s in scans])
+    truth_frame = pose_array_frame(bag, truth_topic)
+    scan_frame = scans[0].frame_id.lstrip("/") if scans else ""
+    if truth_frame == scan_frame:
+        poses = np.zeros((len(scans), 3))
+    else:
+        sp = sensor_poses(bag, scan_frame, stamps, source=pose_source, odom_topic=odom_topic,
+                          fixed_frame=truth_frame if pose_source in ("auto", "tf") else None)
+        if sp.frame not in ("", truth_frame):
+            raise DataFormatError(f"{truth_topic}: the truth is in frame {truth_frame!r}, the sensor poses "
+                                  f"({sp.source}) in {sp.frame!r}")
+        poses = sp.poses
+    frames: list[tuple[float, Mapping[Hashable, ArrayLike]]] = []
+    hidden: list[NDArray[np.float64]] = []
+    for scan, pose in zip(scans, poses, strict=True):
+        k = int(np.argmin(np.abs(t_truth - scan.stamp))) if t_truth.size else -1
+        if k < 0 or abs(t_truth[k] - scan.stamp) > max_time_offset or not np.isfinite(pose).all():
+            continue
+        world = truth[k][1]
+        local = compose(invert(pose), np.column_stack((world[:, :2], np.zeros(len(world)))))[:, :2]
+        seen = scan_visibility(scan, local, radius, min_returns)
+        frames.append((scan.stamp, {i: local[i] for i in np.flatnonzero(seen).tolist()}))
+        hidden.append(local[~seen])
+    if not frames:
+        raise DataFormatError(f"{truth_topic}: no scan of {topic!r} has a truth message within {max_time_offset} s")
+    return score_tracks_jsonl(tracks, frames, threshold=threshold, max_time_offset=max_time_offset,
+                              dont_care=hidden, max_range=max_range)
 
 
 def freespace_from_files(left: Path | str, right: Path | str, focal_px: float = 700.0,

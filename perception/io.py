@@ -38,6 +38,7 @@ __all__ = [
     "iter_scans",
     "read_scans",
     "read_pose_arrays",
+    "pose_array_frame",
     "read_people",
     "write_run",
     "write_simulation",
@@ -215,6 +216,24 @@ def read_pose_arrays(
         ).reshape(-1, 3)
         out.append((_stamp(m.header, t), poses))
     return out
+
+
+def pose_array_frame(path: str | Path, topic: str) -> str:
+    """The ``frame_id`` of the ``geometry_msgs/PoseArray`` messages of ``topic``.
+
+    Raises
+    ------
+    DataFormatError
+        As :func:`iter_scans`; also for a topic without messages or whose messages name
+        different frames.
+    """
+    frames = {str(m.header.frame_id).lstrip("/") for _, m in _messages(path, topic, _POSE_ARRAY_TYPES)}
+    if len(frames) != 1:
+        raise DataFormatError(
+            f"topic: {topic!r} in {path}: expected PoseArray messages in one frame, got "
+            f"{sorted(frames) if frames else 'no messages'}"
+        )
+    return frames.pop()
 
 
 def read_people(

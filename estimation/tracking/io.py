@@ -16,7 +16,7 @@ from typing import IO
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation.errors import DataFormatError, ShapeError, TimeOrderError
+from estimation.errors import DataFormatError, ShapeError, TimeOrderError, ValidationError
 from estimation.metrics import DEFAULT_MATCH_THRESHOLD, ClearMot, ClearMotAccumulator
 from estimation.tracking.track import TrackReport
 
@@ -115,6 +115,8 @@ def score_tracks_jsonl(
     truth: Sequence[tuple[float, Mapping[Hashable, ArrayLike]]],
     threshold: float = DEFAULT_MATCH_THRESHOLD,
     max_time_offset: float = 0.05,
+    dont_care: Sequence[ArrayLike] | None = None,
+    max_range: float | None = None,
 ) -> ClearMot:
     """CLEAR MOT of a track file against ground truth.
 
@@ -129,11 +131,27 @@ def score_tracks_jsonl(
     max_time_offset : float
         A truth frame is scored against the track line nearest in time if within
         this many seconds, else against no tracks (all misses).
+    dont_care : sequence of array_like (k, 2), optional
+        Per truth frame, positions of objects that are there but need not be tracked
+        (hidden ones): a track left unmatched within ``threshold`` of one is not a false
+        positive (see :meth:`~estimation.metrics.ClearMotAccumulator.update`).
+    max_range : float, optional
+        Score only within this distance of the sensor (the origin of the sensor frame):
+        truth beyond it is a don't-care and tracks beyond it are never false positives.
+
+    Raises
+    ------
+    ValidationError
+        If ``dont_care`` does not have one entry per truth frame.
     """
+    if max_range is not None and not max_range > 0:
+        raise ValidationError(f"max_range: expected a distance > 0 or None, got {max_range}")
+    if dont_care is not None and len(dont_care) != len(truth):
+        raise ValidationError(f"dont_care: expected {len(truth)} entries, one per truth frame, got {len(dont_care)}")
     frames = list(read_tracks_jsonl(path))
     stamps = np.array([f[0] for f in frames])
     acc = ClearMotAccumulator(threshold)
-    for t, objs in truth:
+    for j, (t, objs) in enumerate(truth):
         tid = list(objs)
         txy = np.array([np.asarray(objs[k], dtype=float) for k in tid]).reshape(len(tid), 2)
         hid: list[Hashable] = []
@@ -143,5 +161,12 @@ def score_tracks_jsonl(
             if abs(stamps[k] - t) <= max_time_offset:
                 hid = [int(i) for i in frames[k][1]]
                 hxy = frames[k][2]
-        acc.update(tid, txy, hid, hxy)
+        dc = np.zeros((0, 2)) if dont_care is None else np.asarray(dont_care[j], dtype=float).reshape(-1, 2)
+        hyp_far = None
+        if max_range is not None:
+            near = np.hypot(txy[:, 0], txy[:, 1]) <= max_range
+            dc = np.vstack([dc, txy[~near]])
+            tid, txy = [k for k, n in zip(tid, near, strict=True) if n], txy[near]
+            hyp_far = np.hypot(hxy[:, 0], hxy[:, 1]) > max_range
+        acc.update(tid, txy, hid, hxy, dont_care_xy=dc, hyp_dont_care=hyp_far)
     return acc.result()

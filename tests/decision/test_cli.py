@@ -11,7 +11,7 @@ import pytest
 from decision.cli import build_parser, main
 
 ROOT = Path(__file__).resolve().parents[2]
-SUBCOMMANDS = ["demo", "simulate", "train", "evaluate", "track", "freespace"]
+SUBCOMMANDS = ["demo", "simulate", "train", "evaluate", "track", "score", "freespace"]
 
 
 def run_cli(*args: str) -> subprocess.CompletedProcess[str]:

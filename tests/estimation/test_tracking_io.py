@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from estimation.errors import DataFormatError, ShapeError, TimeOrderError
+from estimation.errors import DataFormatError, ShapeError, TimeOrderError, ValidationError
 from estimation.tracking import Detection, Tracker, TrackWriter, read_tracks_jsonl, score_tracks_jsonl
 
 
@@ -56,6 +56,28 @@ def test_score_from_file_hand_worked(tmp_path: Path) -> None:
     # A truth frame with no track line within 50 ms counts as all misses.
     r2 = score_tracks_jsonl(path, [(5.0, {"a": (1.0, 0.0)})])
     assert r2.n_misses == 1
+
+
+def test_score_from_file_with_dont_cares_and_a_range_by_hand(tmp_path: Path) -> None:
+    # Truth a at (1, 0) and b at (9, 0); tracks 1 at (1, 0), 2 at (9.2, 0), 3 at (5, 5) beside a
+    # hidden object at (5, 5.3).
+    path = tmp_path / "t.jsonl"
+    with TrackWriter(path) as w:
+        w.write_arrays(0.0, [1, 2, 3], [[1.0, 0.0], [9.2, 0.0], [5.0, 5.0]])
+    truth = [(0.0, {"a": (1.0, 0.0), "b": (9.0, 0.0)})]
+    r = score_tracks_jsonl(path, truth)  # track 3 is a false positive
+    assert (r.n_matches, r.n_misses, r.n_false_positives) == (2, 0, 1)
+    r = score_tracks_jsonl(path, truth, dont_care=[[(5.0, 5.3)]])  # beside a don't-care: not one
+    assert (r.n_matches, r.n_misses, r.n_false_positives) == (2, 0, 0)
+    assert r.motp == pytest.approx(0.1)
+    # Within 8 m: b (9 m) is a don't-care and track 2 (9.2 m) beyond the range is no FP;
+    # track 3 (7.07 m) is inside and a false positive again.
+    r = score_tracks_jsonl(path, truth, max_range=8.0)
+    assert (r.n_objects, r.n_matches, r.n_misses, r.n_false_positives) == (1, 1, 0, 1)
+    with pytest.raises(ValidationError, match="dont_care: expected 1 entries"):
+        score_tracks_jsonl(path, truth, dont_care=[])
+    with pytest.raises(ValidationError, match="max_range"):
+        score_tracks_jsonl(path, truth, max_range=0.0)
 
 
 def test_bad_files(tmp_path: Path) -> None:

@@ -1,0 +1,417 @@
+r"""Where the scanner was: planar sensor poses from a bag's ``/tf``, ``/tf_static`` or odometry.
+
+A tracker that runs while the robot moves needs, at every scan time :math:`t`, the pose
+:math:`(x, y, \phi)` of the scan's frame in a fixed frame (``map`` or ``odom``); see
+:meth:`estimation.tracking.Tracker.step`. A bag carries it as a tree of transforms
+(``tf2_msgs/TFMessage`` on ``/tf`` and ``/tf_static``, each child with one parent) or as
+``nav_msgs/Odometry`` of the robot's base, with the laser's mounting on ``/tf_static``.
+
+Planar poses compose as
+
+.. math:: a \circ b = \bigl(x_a + x_b\cos\phi_a - y_b\sin\phi_a,\;
+          y_a + x_b\sin\phi_a + y_b\cos\phi_a,\; \phi_a + \phi_b\bigr),
+          \qquad a^{-1} = \bigl(-x_a\cos\phi_a - y_a\sin\phi_a,\;
+          x_a\sin\phi_a - y_a\cos\phi_a,\; -\phi_a\bigr),
+
+and a transform that changes with time is interpolated linearly between the two samples
+around :math:`t` (in :math:`x`, :math:`y` and the unwrapped :math:`\phi`), held at its
+first or last sample up to ``tolerance`` seconds outside them, and unknown (NaN) beyond.
+
+Only planar transforms are accepted: one whose roll or pitch exceeds
+:data:`MAX_TILT` raises :class:`~estimation.errors.DataFormatError` naming the two frames
+(an upside-down laser mirrors its scan, which a yaw cannot express).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from estimation._validation import as_finite_array
+from estimation.errors import DataFormatError, ValidationError
+from perception.io import _messages, _open, _stamp, _yaw
+
+__all__ = [
+    "MAX_TILT",
+    "PoseSeries",
+    "TransformTree",
+    "SensorPoses",
+    "compose",
+    "invert",
+    "read_transforms",
+    "read_odometry",
+    "sensor_poses",
+]
+
+#: Largest roll or pitch (rad) of a transform still treated as planar (10 degrees).
+MAX_TILT = float(np.deg2rad(10.0))
+
+_TF_TYPES = ("tf2_msgs/msg/TFMessage", "tf/msg/tfMessage")
+_ODOM_TYPES = ("nav_msgs/msg/Odometry",)
+
+
+def compose(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
+    r"""Planar pose composition :math:`a \circ b` (the pose ``b`` given in frame ``a``, in ``a``'s parent).
+
+    Parameters
+    ----------
+    a, b : array_like, shape (..., 3)
+        Poses :math:`(x, y, \phi)`; broadcast against each other.
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        :math:`(x_a + x_b\cos\phi_a - y_b\sin\phi_a,\ y_a + x_b\sin\phi_a + y_b\cos\phi_a,\ \phi_a + \phi_b)`,
+        the angle not wrapped.
+    """
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    c, s = np.cos(a[..., 2]), np.sin(a[..., 2])
+    return np.stack((a[..., 0] + c * b[..., 0] - s * b[..., 1],
+                     a[..., 1] + s * b[..., 0] + c * b[..., 1],
+                     a[..., 2] + b[..., 2]), axis=-1)
+
+
+def invert(a: ArrayLike) -> NDArray[np.float64]:
+    r"""Planar pose inverse :math:`a^{-1}`, with :math:`a \circ a^{-1} = (0, 0, 0)`.
+
+    Parameters
+    ----------
+    a : array_like, shape (..., 3)
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        :math:`(-x\cos\phi - y\sin\phi,\ x\sin\phi - y\cos\phi,\ -\phi)`.
+    """
+    a = np.asarray(a, dtype=float)
+    c, s = np.cos(a[..., 2]), np.sin(a[..., 2])
+    return np.stack((-c * a[..., 0] - s * a[..., 1], s * a[..., 0] - c * a[..., 1], -a[..., 2]), axis=-1)
+
+
+@dataclass(frozen=True)
+class PoseSeries:
+    r"""The pose of frame ``child`` in frame ``parent`` over time.
+
+    Parameters
+    ----------
+    parent, child : str
+        Frame names.
+    stamps : array_like, shape (K,)
+        Sample times in seconds (sorted here; of equal stamps the last sample is kept).
+    poses : array_like, shape (K, 3)
+        :math:`(x, y, \phi)` at each stamp.
+    static : bool
+        A fixed transform (``/tf_static``): its last sample holds at every time.
+
+    Raises
+    ------
+    ShapeError, NonFiniteError, ValidationError
+        Shapes that disagree, non-finite values, or no sample.
+    """
+
+    parent: str
+    child: str
+    stamps: NDArray[np.float64]
+    poses: NDArray[np.float64]
+    static: bool = False
+
+    def __post_init__(self) -> None:
+        t = as_finite_array(self.stamps, "stamps").reshape(-1)
+        p = as_finite_array(self.poses, "poses")
+        if p.ndim != 2 or p.shape != (t.size, 3):
+            raise ValidationError(f"poses: expected shape ({t.size}, 3) to match stamps, got {p.shape}")
+        if t.size == 0:
+            raise ValidationError(f"stamps: expected at least one sample of {self.parent} -> {self.child}")
+        order = np.argsort(t, kind="stable")
+        t, p = t[order], p[order]
+        keep = np.append(t[1:] != t[:-1], True)  # the last of equal stamps
+        p = p[keep].copy()
+        p[:, 2] = np.unwrap(p[:, 2])
+        object.__setattr__(self, "stamps", t[keep])
+        object.__setattr__(self, "poses", p)
+
+    def at(self, t: ArrayLike, tolerance: float = 0.1) -> NDArray[np.float64]:
+        r"""The pose at times ``t`` (linear interpolation; see the module docstring).
+
+        Parameters
+        ----------
+        t : array_like, shape (M,)
+        tolerance : float
+            Seconds a sample is held beyond the first and last stamp.
+
+        Returns
+        -------
+        ndarray, shape (M, 3)
+            NaN rows where ``t`` lies more than ``tolerance`` outside the samples.
+        """
+        tq = np.asarray(t, dtype=float).reshape(-1)
+        if self.static:
+            return np.repeat(self.poses[-1:], tq.size, axis=0)
+        out = np.column_stack([np.interp(tq, self.stamps, self.poses[:, j]) for j in range(3)])
+        out[(tq < self.stamps[0] - tolerance) | (tq > self.stamps[-1] + tolerance)] = np.nan
+        return out
+
+
+@dataclass(frozen=True)
+class TransformTree:
+    """A planar TF tree: for each child frame, its :class:`PoseSeries` in its parent.
+
+    Parameters
+    ----------
+    edges : dict of str to PoseSeries
+        Keyed by child frame.
+    """
+
+    edges: dict[str, PoseSeries] = field(default_factory=dict)
+
+    @property
+    def frames(self) -> set[str]:
+        """Every frame named in the tree."""
+        return set(self.edges) | {e.parent for e in self.edges.values()}
+
+    def chain(self, frame: str) -> list[PoseSeries]:
+        """The edges from ``frame`` up to its root, nearest first (empty for a root or an unknown frame).
+
+        Raises
+        ------
+        DataFormatError
+            If the parents form a loop.
+        """
+        out: list[PoseSeries] = []
+        seen = {frame}
+        while frame in self.edges:
+            e = self.edges[frame]
+            out.append(e)
+            frame = e.parent
+            if frame in seen:
+                raise DataFormatError(f"tf: the transforms form a loop through {frame!r}")
+            seen.add(frame)
+        return out
+
+    def root(self, frame: str) -> str:
+        """The root frame above ``frame`` (``frame`` itself if it has no parent)."""
+        c = self.chain(frame)
+        return c[-1].parent if c else frame
+
+    def is_moving(self, frame: str) -> bool:
+        """Whether any transform between ``frame`` and its root changes with time."""
+        return any(not e.static for e in self.chain(frame))
+
+    def pose(self, target: str, source: str, t: ArrayLike, tolerance: float = 0.1) -> NDArray[np.float64]:
+        r"""The pose of frame ``source`` in frame ``target`` at times ``t``.
+
+        :math:`T_{target \leftarrow source} = (T_{root \leftarrow target})^{-1} \circ T_{root \leftarrow source}`,
+        each the composition of its chain of edges.
+
+        Parameters
+        ----------
+        target, source : str
+        t : array_like, shape (M,)
+        tolerance : float
+            See :meth:`PoseSeries.at`.
+
+        Returns
+        -------
+        ndarray, shape (M, 3)
+            NaN rows where a moving edge has no sample near ``t``.
+
+        Raises
+        ------
+        DataFormatError
+            If the two frames are not in one tree.
+        """
+        tq = np.asarray(t, dtype=float).reshape(-1)
+        if self.root(target) != self.root(source):
+            known = ", ".join(sorted(self.frames)) or "none"
+            raise DataFormatError(
+                f"tf: no chain of transforms between {target!r} and {source!r} (frames in the bag: {known})"
+            )
+
+        def up(frame: str) -> NDArray[np.float64]:
+            p = np.zeros((tq.size, 3))
+            for e in self.chain(frame):
+                p = compose(e.at(tq, tolerance), p)
+            return p
+
+        return compose(invert(up(target)), up(source))
+
+
+def _planar(q: Any, where: str) -> float:
+    roll = np.arctan2(2.0 * (q.w * q.x + q.y * q.z), 1.0 - 2.0 * (q.x * q.x + q.y * q.y))
+    pitch = np.arcsin(np.clip(2.0 * (q.w * q.y - q.z * q.x), -1.0, 1.0))
+    if max(abs(roll), abs(pitch)) > MAX_TILT:
+        raise DataFormatError(
+            f"tf: {where} has roll {np.rad2deg(roll):.1f} deg and pitch {np.rad2deg(pitch):.1f} deg; "
+            f"expected a planar transform (at most {np.rad2deg(MAX_TILT):.0f} deg)"
+        )
+    return _yaw(q)
+
+
+def _tf_topics(path: str | Path) -> list[tuple[str, bool]]:
+    with _open(path) as reader:
+        types = {c.topic: c.msgtype for c in reader.connections}
+    return [(topic, topic == "/tf_static") for topic in ("/tf", "/tf_static")
+            if topic in types and types[topic] in _TF_TYPES]
+
+
+def read_transforms(path: str | Path) -> TransformTree:
+    """The planar TF tree of a bag's ``/tf`` and ``/tf_static`` (an empty tree if it has neither).
+
+    Parameters
+    ----------
+    path : str or Path
+        ROS1/ROS2 bag or MCAP file.
+
+    Returns
+    -------
+    TransformTree
+
+    Raises
+    ------
+    DataFormatError
+        An unreadable bag, a non-planar transform, or a frame published with two parents.
+    """
+    samples: dict[tuple[str, str], tuple[list[float], list[tuple[float, float, float]], bool]] = {}
+    for topic, static in _tf_topics(path):
+        for t, msg in _messages(path, topic, _TF_TYPES):
+            for tr in msg.transforms:
+                parent, child = str(tr.header.frame_id).lstrip("/"), str(tr.child_frame_id).lstrip("/")
+                v = tr.transform.translation
+                yaw = _planar(tr.transform.rotation, f"{parent} -> {child}")
+                stamps, poses, _ = samples.setdefault((parent, child), ([], [], static))
+                stamps.append(_stamp(tr.header, t))
+                poses.append((float(v.x), float(v.y), yaw))
+    edges: dict[str, PoseSeries] = {}
+    for (parent, child), (stamps, poses, static) in samples.items():
+        if child in edges:
+            raise DataFormatError(
+                f"tf: frame {child!r} has two parents, {edges[child].parent!r} and {parent!r}"
+            )
+        edges[child] = PoseSeries(parent, child, np.array(stamps), np.array(poses), static=static)
+    return TransformTree(edges)
+
+
+def read_odometry(path: str | Path, topic: str = "/odom") -> PoseSeries:
+    """The ``nav_msgs/Odometry`` poses of ``topic``: the ``child_frame_id`` in the header's frame.
+
+    Raises
+    ------
+    DataFormatError
+        An unreadable bag, a missing topic, a non-planar pose, or no message.
+    """
+    stamps: list[float] = []
+    poses: list[tuple[float, float, float]] = []
+    parent = child = ""
+    for t, msg in _messages(path, topic, _ODOM_TYPES):
+        parent, child = str(msg.header.frame_id).lstrip("/"), str(msg.child_frame_id).lstrip("/")
+        p = msg.pose.pose
+        stamps.append(_stamp(msg.header, t))
+        yaw = _planar(p.orientation, f"{topic} ({parent} -> {child})")
+        poses.append((float(p.position.x), float(p.position.y), yaw))
+    if not stamps:
+        raise DataFormatError(f"topic: {topic!r} in {path} holds no Odometry messages")
+    return PoseSeries(parent or "odom", child or "base_link", np.array(stamps), np.array(poses))
+
+
+@dataclass(frozen=True)
+class SensorPoses:
+    r"""The sensor's pose in a fixed frame at each scan.
+
+    Parameters
+    ----------
+    poses : ndarray, shape (K, 3)
+        :math:`(x, y, \phi)` of the scan frame at each scan time; NaN rows where unknown.
+    frame : str
+        The fixed frame (``""`` for a stationary sensor, whose poses are all zero).
+    source : str
+        How they were found, in words (for a summary line).
+    """
+
+    poses: NDArray[np.float64]
+    frame: str
+    source: str
+
+    @property
+    def known(self) -> NDArray[np.bool_]:
+        """Mask of scans with a pose, shape (K,)."""
+        return np.asarray(np.isfinite(self.poses).all(axis=1), dtype=bool)
+
+
+def sensor_poses(
+    path: str | Path,
+    scan_frame: str,
+    stamps: Sequence[float] | NDArray[np.float64],
+    *,
+    source: Literal["auto", "tf", "odom", "none"] = "auto",
+    odom_topic: str = "/odom",
+    fixed_frame: str | None = None,
+    tolerance: float = 0.1,
+) -> SensorPoses:
+    r"""The pose of ``scan_frame`` in a fixed frame at each of ``stamps``.
+
+    ``source``:
+
+    * ``"tf"``: the TF tree of the bag, from ``scan_frame`` up to its root (or to
+      ``fixed_frame``);
+    * ``"odom"``: ``nav_msgs/Odometry`` on ``odom_topic`` (the base in the odometry
+      frame) composed with the static mounting base -> ``scan_frame`` from the TF tree
+      (the identity, said in ``source``, when the tree does not link them);
+    * ``"none"``: a stationary sensor at the origin;
+    * ``"auto"``: ``"tf"`` if a transform above ``scan_frame`` moves, else ``"odom"`` if the
+      bag has ``odom_topic``, else ``"none"``.
+
+    Parameters
+    ----------
+    path : str or Path
+    scan_frame : str
+        The scans' ``frame_id``.
+    stamps : array_like, shape (K,)
+        Scan times, seconds.
+    source, odom_topic, fixed_frame, tolerance
+        See above and :meth:`PoseSeries.at`.
+
+    Returns
+    -------
+    SensorPoses
+
+    Raises
+    ------
+    DataFormatError
+        An unreadable bag, ``"tf"`` without a transform of ``scan_frame``, ``"odom"``
+        without ``odom_topic``, or frames not in one tree.
+    ValidationError
+        An unknown ``source``.
+    """
+    if source not in ("auto", "tf", "odom", "none"):
+        raise ValidationError(f"source: expected 'auto', 'tf', 'odom' or 'none', got {source!r}")
+    t = np.asarray(stamps, dtype=float).reshape(-1)
+    frame = scan_frame.lstrip("/")
+    if source == "none":
+        return SensorPoses(np.zeros((t.size, 3)), "", "stationary sensor (no poses)")
+    tree = read_transforms(path)
+    if source == "auto":
+        with _open(path) as reader:
+            has_odom = any(c.topic == odom_topic and c.msgtype in _ODOM_TYPES for c in reader.connections)
+        source = "tf" if tree.is_moving(frame) else "odom" if has_odom else "none"
+        if source == "none":
+            return SensorPoses(np.zeros((t.size, 3)), "", "stationary sensor (no moving /tf, no odometry)")
+    if source == "tf":
+        if frame not in tree.edges:
+            known = ", ".join(sorted(tree.frames)) or "none"
+            raise DataFormatError(f"tf: no transform of the scan frame {frame!r} in {path} (frames: {known})")
+        target = fixed_frame or tree.root(frame)
+        return SensorPoses(tree.pose(target, frame, t, tolerance), target, f"/tf, {frame} in {target}")
+    odom = read_odometry(path, odom_topic)
+    if frame == odom.child or tree.root(frame) != tree.root(odom.child):
+        mount = np.zeros((t.size, 3))
+        note = "" if frame == odom.child else f"; {frame} assumed at {odom.child} (no transform links them)"
+    else:
+        mount = tree.pose(odom.child, frame, t, tolerance)
+        note = f" with the mounting {odom.child} -> {frame} from /tf"
+    return SensorPoses(compose(odom.at(t, tolerance), mount), odom.parent,
+                       f"{odom_topic}, {odom.child} in {odom.parent}{note}")

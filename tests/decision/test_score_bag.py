@@ -1,0 +1,132 @@
+"""Scoring a track file against a bag's ground truth, and tracking a bag in the fixed frame of its /tf."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from decision.cli import main
+from decision.pipeline import scan_visibility, score_bag, track_bag
+from estimation.errors import DataFormatError, ValidationError
+from estimation.tracking import TrackWriter
+from perception.io import write_run
+from perception.scan import LaserScan
+
+N_BEAMS = 181  # -90 ... 90 deg in 1 deg steps: beam 90 looks straight ahead
+
+
+def _scan(stamp: float, hits: dict[int, float]) -> LaserScan:
+    r = np.full(N_BEAMS, np.inf)
+    for beam, rng in hits.items():
+        r[beam] = rng
+    return LaserScan(r, angle_min=-np.pi / 2, angle_increment=np.pi / 180, range_max=8.0, stamp=stamp)
+
+
+def _hand_bag(tmp_path: Path) -> Path:
+    # The sensor drives along x: (0.5 k, 0, 0) in map at t = 0.1 k, k = 0, 1, 2. Chair 0 stands
+    # at map (2.5, 0): sensor frame (2.5 - 0.5 k, 0), and three beams (89, 90, 91) return from
+    # it. Chair 1 stands at map (2.5, 3): no beam returns from it (hidden).
+    scans = [_scan(0.1 * k, {89: 2.5 - 0.5 * k, 90: 2.5 - 0.5 * k, 91: 2.5 - 0.5 * k}) for k in range(3)]
+    truth = {"/ground_truth/wheelchair": [np.array([[2.5, 0.0, 0.0], [2.5, 3.0, 1.0]])] * 3}
+    path = tmp_path / "hand.bag"
+    write_run(path, scans, truth, sensor_poses=[(0.5 * k, 0.0, 0.0) for k in range(3)])
+    return path
+
+
+def test_score_bag_by_hand(tmp_path: Path) -> None:
+    # Tracks (sensor frame): scan 0, id 1 at 0.05 m from chair 0 and id 2 at 0.1 m from the
+    # hidden chair 1 (a don't-care, not a false positive); scan 1, id 1 at 0.1 m and id 3 far
+    # from everything (false positive); scan 2, nothing (a miss).
+    # Visible chair-scans 3: matches 2, misses 1, FP 1, switches 0.
+    # MOTA = 1 - (1 + 1) / 3 = 1/3; MOTP = (0.05 + 0.1) / 2 = 0.075.
+    bag = _hand_bag(tmp_path)
+    tracks = tmp_path / "t.jsonl"
+    with TrackWriter(tracks) as w:
+        w.write_arrays(0.0, [1, 2], [[2.45, 0.0], [2.5, 3.1]])
+        w.write_arrays(0.1, [1, 3], [[2.0, 0.1], [-1.0, -1.0]])
+        w.write_arrays(0.2, [], np.zeros((0, 2)))
+    r = score_bag(tracks, bag)
+    assert (r.n_matches, r.n_misses, r.n_false_positives, r.n_switches, r.n_objects) == (2, 1, 1, 0, 3)
+    assert r.mota == pytest.approx(1 / 3) and r.motp == pytest.approx(0.075)
+    # Within 1.8 m of the sensor only scan 2's chair (1.5 m) counts, and it is missed; the
+    # far track of scan 1 (1.41 m) still counts as a false positive.
+    near = score_bag(tracks, bag, max_range=1.8)
+    assert (near.n_objects, near.n_misses, near.n_false_positives) == (1, 1, 1)
+    # The CLI prints the same numbers.
+    assert main(["score", str(tracks), str(bag)]) == 0
+
+
+def test_score_bag_cli_output(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bag = _hand_bag(tmp_path)
+    tracks = tmp_path / "t.jsonl"
+    with TrackWriter(tracks) as w:
+        for k in range(3):
+            w.write_arrays(0.1 * k, [4], [[2.5 - 0.5 * k, 0.0]])
+    assert main(["score", str(tracks), str(bag)]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("MOTA 1.000, MOTP 0.000 m over 3 scans: 3 matches, 0 misses")
+
+
+def test_scan_visibility_by_hand() -> None:
+    s = _scan(0.0, {90: 2.0, 91: 2.0, 89: 2.0, 10: 1.0})
+    # three returns within 0.1 m of (2, 0); one return near (0.17, -0.98)
+    got = scan_visibility(s, np.array([[2.0, 0.0], [0.17, -0.98], [5.0, 5.0]]), radius=0.1)
+    assert got.tolist() == [True, False, False]
+    assert scan_visibility(s, np.array([[0.17, -0.98]]), radius=0.1, min_returns=1).tolist() == [True]
+    assert scan_visibility(s, np.zeros((0, 2)), radius=0.1).shape == (0,)
+
+
+def test_score_bag_errors(tmp_path: Path) -> None:
+    bag = _hand_bag(tmp_path)
+    tracks = tmp_path / "t.jsonl"
+    TrackWriter(tracks).close()
+    with pytest.raises(ValidationError, match="radius.*'bed'"):
+        score_bag(tracks, bag, "bed")
+    with pytest.raises(DataFormatError, match="/ground_truth/person"):
+        score_bag(tracks, bag, "person")
+    changing = tmp_path / "changing.bag"
+    write_run(changing, [_scan(0.0, {}), _scan(0.1, {})],
+              {"/ground_truth/wheelchair": [np.zeros((1, 3)), np.zeros((2, 3))]})
+    with pytest.raises(DataFormatError, match="1 to 2 poses.*no ids"):
+        score_bag(tracks, changing)
+    assert main(["score", str(tracks), str(changing)]) == 2
+
+
+def test_track_bag_follows_a_turning_robot(tmp_path: Path) -> None:
+    # The robot spins on the spot at 1 rad/s for 3 s in front of a still wheelchair. In the
+    # fixed frame of the bag's /tf the chair stays put: its track, written in each scan's
+    # sensor frame and moved back to the map with the true sensor pose, stays within a few
+    # centimetres of one place. Tracked in the sensor frame instead (poses ignored), the
+    # chair sweeps round at 2.5 m/s and the track's map positions wander by decimetres.
+    from perception.io import write_simulation
+    from perception.poses import compose
+    from perception.simulation import Scenario, Simulation
+
+    scenario = Scenario.from_dict({
+        "name": "spin", "duration": 3.0, "scanner": "lms200",
+        "sensor": {"keyframes": [[0.0, 0.0, 0.0, -0.6], [3.0, 0.0, 0.0, 2.4]]},
+        "objects": [{"cls": "wheelchair", "id": 1, "pose": [2.5, 0.0, np.pi]}],
+    })
+    frames = Simulation(scenario, rng=0).run(duration=3.0)
+    bag = tmp_path / "spin.bag"
+    write_simulation(bag, frames)
+
+    def map_spread(source: str) -> tuple[float, set[int]]:
+        out = tmp_path / source
+        summary = track_bag(bag, out_dir=out, target="wheelchair", animation=False, progress=False,
+                            pose_source=source)  # type: ignore[arg-type]
+        assert "MOTA" in summary  # the bag has /ground_truth/wheelchair
+        lines = [json.loads(x) for x in (out / "tracks.jsonl").read_text().splitlines()]
+        assert len(lines) == len(frames)
+        xy = np.array([compose(f.sensor_pose, (*line["tracks"][0][1:], 0.0))[:2]
+                       for f, line in zip(frames, lines, strict=True) if line["tracks"]])
+        assert len(xy) >= 20
+        return float(np.hypot(*(xy - np.median(xy, axis=0)).T).max()), {t[0] for x in lines for t in x["tracks"]}
+
+    spread_tf, ids = map_spread("auto")
+    assert spread_tf < 0.06 and len(ids) == 1
+    spread_none, _ = map_spread("none")
+    assert spread_none > 0.3

@@ -1,0 +1,231 @@
+"""Sensor poses from a bag's /tf, /tf_static and odometry: hand-composed cases and round trips."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from estimation.errors import DataFormatError, ValidationError
+from estimation.orientation import wrap_angle
+from perception.io import _typestore, write_simulation
+from perception.poses import (
+    PoseSeries,
+    TransformTree,
+    compose,
+    invert,
+    read_odometry,
+    read_transforms,
+    sensor_poses,
+)
+
+HALF_PI = np.pi / 2
+# (stamp, parent, child, x, y, yaw[, roll])
+Tf = tuple[float, str, str, float, float, float] | tuple[float, str, str, float, float, float, float]
+
+
+def _quat(T, yaw: float, roll: float = 0.0):
+    # roll about x, then yaw about z: q = q_z(yaw) q_x(roll)
+    cy, sy, cr, sr = np.cos(yaw / 2), np.sin(yaw / 2), np.cos(roll / 2), np.sin(roll / 2)
+    return T["geometry_msgs/msg/Quaternion"](x=cy * sr, y=sy * sr, z=sy * cr, w=cy * cr)
+
+
+def write_bag(path: Path, tf: Sequence[Tf] = (), static: Sequence[Tf] = (),
+              odom: Sequence[tuple[float, float, float, float]] = (), odom_frames=("odom", "base_link")) -> Path:
+    """A bag with /tf, /tf_static and /odom messages, one transform or pose per message."""
+    from rosbags.rosbag1 import Writer
+
+    store = _typestore()
+    T = store.types
+
+    def header(t: float, frame: str):
+        sec = int(np.floor(t))
+        return T["std_msgs/msg/Header"](seq=0, stamp=T["builtin_interfaces/msg/Time"](
+            sec=sec, nanosec=int(round((t - sec) * 1e9))), frame_id=frame)
+
+    def transform(item: Tf):
+        t, parent, child, x, y, yaw, *roll = item
+        return T["geometry_msgs/msg/TransformStamped"](
+            header=header(t, parent), child_frame_id=child,
+            transform=T["geometry_msgs/msg/Transform"](
+                translation=T["geometry_msgs/msg/Vector3"](x=x, y=y, z=0.3),
+                rotation=_quat(T, yaw, roll[0] if roll else 0.0)))
+
+    with Writer(path) as w:
+        for topic, items in (("/tf", tf), ("/tf_static", static)):
+            if items:
+                c = w.add_connection(topic, "tf2_msgs/msg/TFMessage", typestore=store)
+                for item in items:
+                    msg = T["tf2_msgs/msg/TFMessage"](transforms=[transform(item)])
+                    w.write(c, int(round(item[0] * 1e9)) + 1, store.serialize_ros1(msg, "tf2_msgs/msg/TFMessage"))
+        if odom:
+            c = w.add_connection("/odom", "nav_msgs/msg/Odometry", typestore=store)
+            for t, x, y, yaw in odom:
+                pose = T["geometry_msgs/msg/Pose"](position=T["geometry_msgs/msg/Point"](x=x, y=y, z=0.0),
+                                                   orientation=_quat(T, yaw))
+                msg = T["nav_msgs/msg/Odometry"](
+                    header=header(t, odom_frames[0]), child_frame_id=odom_frames[1],
+                    pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=np.zeros(36)),
+                    twist=T["geometry_msgs/msg/TwistWithCovariance"](
+                        twist=T["geometry_msgs/msg/Twist"](linear=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
+                                                           angular=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)),
+                        covariance=np.zeros(36)))
+                w.write(c, int(round(t * 1e9)) + 1, store.serialize_ros1(msg, "nav_msgs/msg/Odometry"))
+    return path
+
+
+def assert_poses(actual, expected, atol=1e-9):
+    actual, expected = np.asarray(actual, dtype=float), np.asarray(expected, dtype=float)
+    np.testing.assert_allclose(actual[..., :2], expected[..., :2], atol=atol)
+    np.testing.assert_allclose(wrap_angle(actual[..., 2] - expected[..., 2]), 0.0, atol=atol)
+
+
+# --- planar algebra, worked by hand ----------------------------------------------------------
+
+def test_compose_and_invert_by_hand() -> None:
+    # (1, 0, 90 deg) then 1 m forward: (1, 1, 90 deg); then 0.2 m forward: (1, 1.2, 90 deg).
+    assert_poses(compose((1.0, 0.0, HALF_PI), (1.0, 0.0, 0.0)), (1.0, 1.0, HALF_PI))
+    assert_poses(compose((1.0, 1.0, HALF_PI), (0.2, 0.0, 0.0)), (1.0, 1.2, HALF_PI))
+    # inverse of (1, 2, 90 deg): (-x c - y s, x s - y c, -phi) = (-2, 1, -90 deg)
+    assert_poses(invert((1.0, 2.0, HALF_PI)), (-2.0, 1.0, -HALF_PI))
+
+
+angles = st.floats(-np.pi, np.pi)
+coords = st.floats(-50.0, 50.0)
+poses = st.tuples(coords, coords, angles)
+
+
+@settings(max_examples=200, deadline=None)
+@given(poses, poses, poses)
+def test_composition_is_associative_with_inverses(a, b, c) -> None:
+    assert_poses(compose(compose(a, b), c), compose(a, compose(b, c)), atol=1e-7)
+    assert_poses(compose(a, invert(a)), (0.0, 0.0, 0.0), atol=1e-9)
+    assert_poses(compose(invert(a), a), (0.0, 0.0, 0.0), atol=1e-9)
+
+
+# --- interpolation --------------------------------------------------------------------------
+
+def test_series_interpolates_holds_and_refuses_by_hand() -> None:
+    s = PoseSeries("odom", "base", np.array([1.0, 0.0]), np.array([[1.0, 2.0, HALF_PI], [0.0, 0.0, 0.0]]))
+    np.testing.assert_array_equal(s.stamps, [0.0, 1.0])  # sorted
+    got = s.at([0.5, 1.05, -0.05, 1.2, -0.2], tolerance=0.1)
+    assert_poses(got[0], (0.5, 1.0, HALF_PI / 2))
+    assert_poses(got[1], (1.0, 2.0, HALF_PI))  # held within the tolerance
+    assert_poses(got[2], (0.0, 0.0, 0.0))
+    assert np.isnan(got[3:]).all()  # beyond it: unknown
+
+
+def test_series_unwraps_yaw_across_pi() -> None:
+    # 3.0 rad then -3.0 rad is a turn of 2 pi - 6 = 0.28 rad through pi, not of -6 rad through 0.
+    s = PoseSeries("a", "b", np.array([0.0, 1.0]), np.array([[0.0, 0.0, 3.0], [0.0, 0.0, -3.0]]))
+    assert abs(float(wrap_angle(s.at([0.5])[0, 2]))) == pytest.approx(np.pi, abs=1e-12)
+
+
+def test_series_keeps_the_last_of_equal_stamps_and_static_holds() -> None:
+    s = PoseSeries("a", "b", np.array([0.0, 0.0, 1.0]), np.array([[5.0, 0, 0], [1.0, 0, 0], [2.0, 0, 0]]))
+    assert_poses(s.at([0.0]), [(1.0, 0.0, 0.0)])
+    st_ = PoseSeries("a", "b", np.array([3.0]), np.array([[0.2, 0.0, np.pi]]), static=True)
+    assert_poses(st_.at([-100.0, 1e6]), [(0.2, 0.0, np.pi)] * 2)
+
+
+def test_series_bad_input() -> None:
+    with pytest.raises(ValidationError, match="poses"):
+        PoseSeries("a", "b", np.array([0.0, 1.0]), np.zeros((3, 3)))
+    with pytest.raises(ValidationError, match="stamps"):
+        PoseSeries("a", "b", np.array([0.0, np.nan]), np.zeros((2, 3)))
+    with pytest.raises(ValidationError, match="at least one"):
+        PoseSeries("a", "b", np.zeros(0), np.zeros((0, 3)))
+
+
+def test_tree_refuses_loops_and_unlinked_frames() -> None:
+    one = np.zeros(1)
+    loop = TransformTree({"a": PoseSeries("b", "a", one, np.zeros((1, 3)), True),
+                          "b": PoseSeries("a", "b", one, np.zeros((1, 3)), True)})
+    with pytest.raises(DataFormatError, match="loop"):
+        loop.chain("a")
+    apart = TransformTree({"laser": PoseSeries("base", "laser", one, np.zeros((1, 3)), True)})
+    with pytest.raises(DataFormatError, match="no chain.*map"):
+        apart.pose("map", "laser", [0.0])
+
+
+# --- from bags ------------------------------------------------------------------------------
+
+TREE_TF: list[Tf] = [(0.0, "map", "odom", 1.0, 0.0, HALF_PI), (1.0, "map", "odom", 1.0, 0.0, HALF_PI),
+                     (0.0, "odom", "base_link", 0.0, 0.0, 0.0), (1.0, "odom", "base_link", 1.0, 0.0, 0.0)]
+MOUNT: list[Tf] = [(0.0, "base_link", "laser", 0.2, 0.0, 0.0)]
+
+
+def test_tf_chain_from_a_bag_by_hand(tmp_path: Path) -> None:
+    # laser in map = (1, 0, 90 deg) o (s, 0, 0) o (0.2, 0, 0) with s = t: (1, 0.2 + s, 90 deg)
+    bag = write_bag(tmp_path / "tf.bag", tf=TREE_TF, static=MOUNT)
+    tree = read_transforms(bag)
+    assert tree.root("laser") == "map" and tree.is_moving("laser") and tree.edges["laser"].static
+    sp = sensor_poses(bag, "laser", [0.0, 0.5, 1.0])
+    assert sp.frame == "map" and sp.source.startswith("/tf")
+    assert_poses(sp.poses, [(1.0, 0.2, HALF_PI), (1.0, 0.7, HALF_PI), (1.0, 1.2, HALF_PI)])
+    in_odom = sensor_poses(bag, "laser", [1.0], source="tf", fixed_frame="odom")
+    assert in_odom.frame == "odom"
+    assert_poses(in_odom.poses, [(1.2, 0.0, 0.0)])
+    # more than 0.1 s past the last transform: no pose
+    assert not sensor_poses(bag, "laser", [1.5]).known[0]
+
+
+def test_odometry_with_the_static_mount_by_hand(tmp_path: Path) -> None:
+    # base at (1, 1, 90 deg) at t = 1; laser mounted 0.2 m ahead, turned 180 deg:
+    # (1, 1 + 0.2, 270 deg)
+    bag = write_bag(tmp_path / "odom.bag", static=[(0.0, "base_link", "laser", 0.2, 0.0, np.pi)],
+                    odom=[(0.0, 0.0, 0.0, 0.0), (1.0, 1.0, 1.0, HALF_PI)])
+    series = read_odometry(bag)
+    assert (series.parent, series.child) == ("odom", "base_link")
+    sp = sensor_poses(bag, "laser", [1.0])  # auto: /tf does not move, so the odometry
+    assert sp.frame == "odom" and "/odom" in sp.source and "mounting" in sp.source
+    assert_poses(sp.poses, [(1.0, 1.2, 1.5 * np.pi)])
+
+
+def test_odometry_without_a_mount_assumes_the_laser_at_the_base(tmp_path: Path) -> None:
+    bag = write_bag(tmp_path / "odom.bag", odom=[(0.0, 0.0, 0.0, 0.0), (1.0, 2.0, 0.0, 0.0)])
+    sp = sensor_poses(bag, "laser", [0.5])
+    assert "assumed at base_link" in sp.source
+    assert_poses(sp.poses, [(1.0, 0.0, 0.0)])
+
+
+def test_auto_falls_back_to_a_still_sensor(tmp_path: Path) -> None:
+    bag = write_bag(tmp_path / "static.bag", static=MOUNT)  # only the mounting: nothing moves
+    sp = sensor_poses(bag, "laser", [0.0, 3.0])
+    assert sp.frame == "" and "stationary" in sp.source
+    np.testing.assert_array_equal(sp.poses, 0.0)
+
+
+def test_bag_errors(tmp_path: Path) -> None:
+    bag = write_bag(tmp_path / "tf.bag", tf=TREE_TF, static=MOUNT)
+    with pytest.raises(DataFormatError, match="'lidar'.*frames: base_link, laser, map, odom"):
+        sensor_poses(bag, "lidar", [0.0], source="tf")
+    with pytest.raises(DataFormatError, match="'/odom' is not in"):
+        sensor_poses(bag, "laser", [0.0], source="odom")
+    with pytest.raises(ValidationError, match="source"):
+        sensor_poses(bag, "laser", [0.0], source="gps")  # type: ignore[arg-type]
+    tilted = write_bag(tmp_path / "tilt.bag", static=[(0.0, "base_link", "laser", 0.0, 0.0, 0.0, np.pi)])
+    with pytest.raises(DataFormatError, match="base_link -> laser.*planar"):
+        read_transforms(tilted)
+    twice = write_bag(tmp_path / "two.bag", static=[(0.0, "base_link", "laser", 0, 0, 0),
+                                                     (0.0, "mount", "laser", 0, 0, 0)])
+    with pytest.raises(DataFormatError, match="two parents"):
+        read_transforms(twice)
+    with pytest.raises(DataFormatError, match="no such bag"):
+        sensor_poses(tmp_path / "missing.bag", "laser", [0.0])
+
+
+def test_a_simulated_bag_gives_back_the_simulator_poses(tmp_path: Path) -> None:
+    from perception.simulation import Simulation, load_scenario
+
+    frames = Simulation(load_scenario("hospital_corridor"), rng=5).run(duration=2.0)
+    bag = tmp_path / "sim.bag"
+    write_simulation(bag, frames)
+    sp = sensor_poses(bag, frames[0].scan.frame_id, [f.stamp for f in frames])
+    assert sp.frame == "map"
+    assert_poses(sp.poses, np.array([f.sensor_pose for f in frames]), atol=1e-9)
+    assert np.ptp(sp.poses[:, 0]) > 0.3  # the robot drives
