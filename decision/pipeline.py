@@ -531,6 +531,11 @@ def track_bag(bag: Path | str, topic: str = "/scan", out_dir: Path | str = "trac
                f"{1e3 * wall / len(history):.2f} ms per scan ({span / max(wall, 1e-9):.1f}x real time); "
                f"sensor poses: {poses.source}"
                f"{f'; skipped {skipped} scans without a pose' if skipped else ''}; wrote {out / 'tracks.jsonl'}")
+    step = abs(scans[0].angle_increment)
+    if target == "person" and step > 2 * LEG_MODEL_ANGLE_STEP:
+        summary += (f"\nnote: the leg model was trained on {np.rad2deg(LEG_MODEL_ANGLE_STEP):.2f} deg scans; at this "
+                    f"bag's {np.rad2deg(step):.2f} deg a leg returns few points (on simulated 1 deg scans it "
+                    "finds none, on 0.35 deg ones it does)")
     if f"/ground_truth/{target}" in list_topics(path):
         r = score_bag(out / "tracks.jsonl", path, target, topic=topic, pose_source=pose_source,
                       odom_topic=odom_topic)
@@ -539,6 +544,10 @@ def track_bag(bag: Path | str, topic: str = "/scan", out_dir: Path | str = "trac
                     f"{r.n_false_positives} false positives, {r.n_misses} misses of {r.n_objects}")
     return summary
 
+
+#: Angular step (rad) of the scans the shipped leg model was trained on: leg_tracker's
+#: training bags, 0.33 deg (``../shared/data/README.md``).
+LEG_MODEL_ANGLE_STEP = float(np.deg2rad(0.33))
 
 #: Radius (m) around a ground-truth position inside which scan returns count as the object's:
 #: the largest distance from the centre of the simulator's footprints (wheelchair 0.63 m,

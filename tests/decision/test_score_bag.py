@@ -70,6 +70,11 @@ def test_score_bag_cli_output(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     assert out.startswith("MOTA 1.000, MOTP 0.000 m over 3 scans: 3 matches, 0 misses")
 
 
+def test_track_bag_says_when_the_leg_model_meets_coarse_scans(tmp_path: Path) -> None:
+    summary = track_bag(_hand_bag(tmp_path), out_dir=tmp_path / "o", animation=False, progress=False)
+    assert "trained on 0.33 deg scans" in summary and "1.00 deg" in summary
+
+
 def test_scan_visibility_by_hand() -> None:
     s = _scan(0.0, {90: 2.0, 91: 2.0, 89: 2.0, 10: 1.0})
     # three returns within 0.1 m of (2, 0); one return near (0.17, -0.98)
