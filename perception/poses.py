@@ -38,6 +38,7 @@ from perception.io import _messages, _open, _stamp, _yaw
 
 __all__ = [
     "MAX_TILT",
+    "BASE_FRAMES",
     "PoseSeries",
     "TransformTree",
     "SensorPoses",
@@ -47,6 +48,9 @@ __all__ = [
     "read_odometry",
     "sensor_poses",
 ]
+
+#: Robot base frames (REP 105 names) that stand in for a scan frame the TF tree does not link.
+BASE_FRAMES = ("base_link", "base_footprint", "base")
 
 #: Largest roll or pitch (rad) of a transform still treated as planar (10 degrees).
 MAX_TILT = float(np.deg2rad(10.0))
@@ -357,7 +361,9 @@ def sensor_poses(
     ``source``:
 
     * ``"tf"``: the TF tree of the bag, from ``scan_frame`` up to its root (or to
-      ``fixed_frame``);
+      ``fixed_frame``); if the tree does not hold ``scan_frame`` (a bag without its latched
+      ``/tf_static``), the first moving frame of :data:`BASE_FRAMES` stands in for it, said
+      in ``source``;
     * ``"odom"``: ``nav_msgs/Odometry`` on ``odom_topic`` (the base in the odometry
       frame) composed with the static mounting base -> ``scan_frame`` from the TF tree
       (the identity, said in ``source``, when the tree does not link them);
@@ -394,18 +400,23 @@ def sensor_poses(
     if source == "none":
         return SensorPoses(np.zeros((t.size, 3)), "", "stationary sensor (no poses)")
     tree = read_transforms(path)
+    # A bag recorded after start-up often misses the latched /tf_static, so the laser is
+    # not linked to the robot: then the moving base frame stands in for it, and says so.
+    base = frame if frame in tree.edges else next(
+        (b for b in BASE_FRAMES if b in tree.edges and tree.is_moving(b)), None)
     if source == "auto":
         with _open(path) as reader:
             has_odom = any(c.topic == odom_topic and c.msgtype in _ODOM_TYPES for c in reader.connections)
-        source = "tf" if tree.is_moving(frame) else "odom" if has_odom else "none"
+        source = "tf" if base is not None and tree.is_moving(base) else "odom" if has_odom else "none"
         if source == "none":
             return SensorPoses(np.zeros((t.size, 3)), "", "stationary sensor (no moving /tf, no odometry)")
     if source == "tf":
-        if frame not in tree.edges:
+        if base is None:
             known = ", ".join(sorted(tree.frames)) or "none"
             raise DataFormatError(f"tf: no transform of the scan frame {frame!r} in {path} (frames: {known})")
-        target = fixed_frame or tree.root(frame)
-        return SensorPoses(tree.pose(target, frame, t, tolerance), target, f"/tf, {frame} in {target}")
+        target = fixed_frame or tree.root(base)
+        note = "" if base == frame else f"; {frame} assumed at {base} (no transform links them)"
+        return SensorPoses(tree.pose(target, base, t, tolerance), target, f"/tf, {base} in {target}{note}")
     odom = read_odometry(path, odom_topic)
     if frame == odom.child or tree.root(frame) != tree.root(odom.child):
         mount = np.zeros((t.size, 3))

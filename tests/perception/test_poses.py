@@ -193,6 +193,14 @@ def test_odometry_without_a_mount_assumes_the_laser_at_the_base(tmp_path: Path) 
     assert_poses(sp.poses, [(1.0, 0.0, 0.0)])
 
 
+def test_a_missing_mount_falls_back_to_the_moving_base(tmp_path: Path) -> None:
+    # /tf moves base_link but nothing links the laser (the latched /tf_static was not recorded)
+    bag = write_bag(tmp_path / "tf.bag", tf=TREE_TF)
+    sp = sensor_poses(bag, "laser", [1.0])
+    assert "laser assumed at base_link" in sp.source and sp.frame == "map"
+    assert_poses(sp.poses, [(1.0, 1.0, HALF_PI)])
+
+
 def test_auto_falls_back_to_a_still_sensor(tmp_path: Path) -> None:
     bag = write_bag(tmp_path / "static.bag", static=MOUNT)  # only the mounting: nothing moves
     sp = sensor_poses(bag, "laser", [0.0, 3.0])
@@ -202,8 +210,9 @@ def test_auto_falls_back_to_a_still_sensor(tmp_path: Path) -> None:
 
 def test_bag_errors(tmp_path: Path) -> None:
     bag = write_bag(tmp_path / "tf.bag", tf=TREE_TF, static=MOUNT)
-    with pytest.raises(DataFormatError, match="'lidar'.*frames: base_link, laser, map, odom"):
-        sensor_poses(bag, "lidar", [0.0], source="tf")
+    static_only = write_bag(tmp_path / "static.bag", static=MOUNT)
+    with pytest.raises(DataFormatError, match="'lidar'.*frames: base_link, laser"):
+        sensor_poses(static_only, "lidar", [0.0], source="tf")
     with pytest.raises(DataFormatError, match="'/odom' is not in"):
         sensor_poses(bag, "laser", [0.0], source="odom")
     with pytest.raises(ValidationError, match="source"):
