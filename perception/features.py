@@ -368,7 +368,9 @@ def signed_features(clusters: Sequence[Any]) -> NDArray[np.float64]:
     Parameters
     ----------
     clusters : sequence of array_like (n_i, 2) or Segment
-        In the sensor frame, points in beam order.
+        In the sensor frame, points in beam order of a counter-clockwise scan
+        (``angle_increment > 0``; :meth:`perception.scan.LaserScan.ascending` turns a
+        clockwise one round): ``signed_end_step`` changes sign with the order.
 
     Returns
     -------
@@ -492,6 +494,8 @@ def scan_features(scan: Any, segments: Sequence[Any]) -> NDArray[np.float64]:
     Parameters
     ----------
     scan : LaserScan
+        Counter-clockwise (``angle_increment > 0``): the side columns name the side of
+        the lower beam first (:meth:`~perception.scan.LaserScan.ascending`).
     segments : sequence of Segment
         Clusters of ``scan`` (beam indices into ``scan.ranges``).
 

@@ -247,7 +247,9 @@ class LaserDetector:
         ----------
         scan : LaserScan
             A scan without valid returns, or whose returns form no cluster, gives
-            an empty list: the sensor saw nothing to detect.
+            an empty list: the sensor saw nothing to detect. A clockwise scan
+            (``angle_increment < 0``) is read counter-clockwise
+            (:meth:`~perception.scan.LaserScan.ascending`), so both give the same detections.
 
         Returns
         -------
@@ -265,6 +267,14 @@ class LaserDetector:
         """
         if not isinstance(scan, LaserScan):
             raise ValidationError(f"scan: expected a LaserScan, got {type(scan).__name__}")
+        if scan.angle_increment < 0:
+            # A clockwise scanner: the features read points counter-clockwise (LaserScan.ascending);
+            # beam indices are given back in the scan's own numbering.
+            last = scan.n_beams - 1
+            found = self.detect(scan.ascending())
+            for d in found:
+                d.extras["beam_indices"] = last - np.asarray(d.extras["beam_indices"])
+            return found
         # The valid mask and the points serve the segmenter and the scan columns alike.
         valid = scan.valid
         r, a = scan.ranges[valid], scan.angles[valid]

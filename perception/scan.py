@@ -96,6 +96,26 @@ class LaserScan:
         """Number of beams ``B``."""
         return int(self.ranges.size)
 
+    def ascending(self) -> LaserScan:
+        r"""The same scan with its beams in counter-clockwise order (``angle_increment > 0``).
+
+        A scanner that sweeps clockwise (:math:`\Delta\theta < 0`) is given back reversed:
+        beam :math:`i` becomes beam :math:`B - 1 - i`, with
+        :math:`\theta'_{min} = \theta_{max}` and :math:`\Delta\theta' = -\Delta\theta`; the
+        points are the same. Cluster features that read points in beam order (the signed
+        chirality columns, the scan context on each side of a cluster) are defined for this
+        order, which is ROS's convention and the simulator's; :meth:`LaserDetector.detect
+        <perception.pipeline.LaserDetector.detect>` applies it. A scan already counter-clockwise
+        is returned as is.
+        """
+        if self.angle_increment > 0:
+            return self
+        inten = None if self.intensities is None or self.intensities.size == 0 else self.intensities[::-1]
+        return LaserScan(self.ranges[::-1], angle_min=self.angle_max, angle_increment=-self.angle_increment,
+                         range_min=self.range_min, range_max=self.range_max, stamp=self.stamp,
+                         intensities=inten if inten is not None else self.intensities, frame_id=self.frame_id,
+                         time_increment=-self.time_increment, scan_time=self.scan_time)
+
     @property
     def angle_max(self) -> float:
         r""":math:`\theta_{min} + (B - 1)\Delta\theta`."""

@@ -177,6 +177,7 @@ def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_
         # The two topics are published in lock-step; their header stamps differ, so pair by index.
         for i, (scan, (_, legs)) in enumerate(zip(read_scans(f, "/training_scan"), poses, strict=False)):
             n = i + 1
+            scan = scan.ascending()  # the features read points counter-clockwise, as LaserDetector.detect does
             segs = seg.segment(scan)
             if not segs or legs.shape[0] == 0:
                 continue
@@ -195,6 +196,7 @@ def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_
     neg = d / "negative_2.bag"
     for topic in ("/left_scan", "/rear_scan", "/right_scan"):
         for i, scan in enumerate(read_scans(neg, topic)):
+            scan = scan.ascending()
             segs = seg.segment(scan)
             if not segs:
                 continue

@@ -545,7 +545,7 @@ def leg_dataset(
         scans = read_scans(f, "/training_scan")
         poses = read_pose_arrays(f, "/leg_cluster_positions")
         for scan, (_, legs) in zip(scans, poses, strict=False):
-            segs = seg.segment(scan)
+            segs = seg.segment(scan.ascending())  # counter-clockwise, as LaserDetector.detect reads scans
             if segs:
                 hit = _match_legs(segs, legs, match_radius)
                 for s in (s for s, h in zip(segs, hit, strict=True) if h):
@@ -555,7 +555,7 @@ def leg_dataset(
             k += 1
     for topic in ("/left_scan", "/rear_scan", "/right_scan"):
         for scan in read_scans(d / "negative_2.bag", topic):
-            for s in seg.segment(scan):
+            for s in seg.segment(scan.ascending()):
                 clusters.append(s)
                 labels.append("other")
                 scan_id.append(k)

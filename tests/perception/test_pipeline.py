@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 from pathlib import Path
 
 import numpy as np
@@ -306,3 +307,63 @@ def test_segmenter_config_is_the_shipped_segmenters() -> None:
     seg = LaserDetector.default().segmenter
     assert list(cfg) == sorted(cfg)
     assert cfg == {k: getattr(seg, k) for k in cfg}
+
+
+def test_ascending_reverses_a_clockwise_scan_by_hand() -> None:
+    # Beams at +0.2, +0.1, 0.0 rad (clockwise): reversed, beam 0 is at 0.0 rad and the last at 0.2.
+    s = LaserScan(np.array([1.0, 2.0, 3.0]), angle_min=0.2, angle_increment=-0.1, intensities=[7.0, 8.0, 9.0],
+                  time_increment=-1e-4, stamp=4.0, frame_id="front")
+    a = s.ascending()
+    np.testing.assert_array_equal(a.ranges, [3.0, 2.0, 1.0])
+    np.testing.assert_array_equal(a.intensities, [9.0, 8.0, 7.0])
+    assert (a.angle_min, a.angle_increment, a.time_increment) == (pytest.approx(0.0), 0.1, 1e-4)
+    assert (a.stamp, a.frame_id) == (4.0, "front")
+    np.testing.assert_allclose(a.cartesian(), s.cartesian()[::-1], atol=1e-15)
+    assert a.ascending() is a
+
+
+def _clockwise(s: LaserScan) -> LaserScan:
+    return LaserScan(s.ranges[::-1], angle_min=s.angle_max, angle_increment=-s.angle_increment,
+                     range_min=s.range_min, range_max=s.range_max, stamp=s.stamp, frame_id=s.frame_id)
+
+
+def _same_detections(a: list[Detection], b: list[Detection], n_beams: int) -> None:
+    assert len(a) == len(b)
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x.position, y.position)
+        assert x.class_probability == y.class_probability
+        if x.orientation_probs is not None:
+            np.testing.assert_array_equal(x.orientation_probs, y.orientation_probs)
+        # the same beams, numbered in each scan's own order
+        np.testing.assert_array_equal(np.sort(x.extras["beam_indices"]),
+                                      np.sort(n_beams - 1 - np.asarray(y.extras["beam_indices"])))
+
+
+def test_a_clockwise_scanner_gives_the_same_wheelchair_detections() -> None:
+    # The signed features (first minus last range) and the scan context on each side of a
+    # cluster read points counter-clockwise; before LaserScan.ascending a reversed scan gave
+    # another orientation class for 14 % of the detections in four simulated scenes.
+    from perception.simulation import Simulation, load_scenario
+
+    det = LaserDetector.default("wheelchair")
+    n = 0
+    for f in Simulation(load_scenario("ward_corridor"), rng=5).run(duration=6.0)[::4]:
+        a = det.detect(f.scan)
+        _same_detections(a, det.detect(_clockwise(f.scan)), f.scan.n_beams)
+        n += len(a)
+    assert n >= 10
+
+
+@pytest.mark.skipif(not (DATA / "leg_tracker").is_dir(), reason="real bags not found")
+def test_a_clockwise_real_scan_gives_the_same_legs() -> None:
+    from perception.io import iter_scans
+
+    det = LaserDetector.default("leg")
+    scans = list(itertools.islice(iter_scans(DATA / "leg_tracker" / "demo_stationary_simple_environment.bag"), 0,
+                                  600, 30))
+    n = 0
+    for s in scans:
+        a = det.detect(s)
+        _same_detections(a, det.detect(_clockwise(s)), s.n_beams)
+        n += len(a)
+    assert n >= 10
