@@ -185,7 +185,21 @@ def animation(path: Path, history: Sequence[dict[str, Any]], costmap: KeepOutCos
     return path
 
 
-def _draw_bag(ax: Any, item: dict[str, Any], trails: dict[int, list[tuple[float, float]]] | None) -> None:
+def _bag_extent(history: Sequence[dict[str, Any]]) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Axis limits that hold the returns of a whole bag: out to the 99th percentile of their
+    ranges (at most the scanner's ``range_max``) plus 0.5 m, and behind the sensor only if
+    the scanner sees behind it."""
+    sample = history[:: max(1, len(history) // 50)]
+    ranges = np.concatenate([h["scan"].polar()[0] for h in sample])
+    angles = np.concatenate([h["scan"].polar()[1] for h in sample])
+    reach = float(min(np.percentile(ranges, 99), sample[0]["scan"].range_max)) if ranges.size else 5.0
+    reach = max(reach, 2.0) + 0.5
+    behind = bool(ranges.size) and bool((np.abs(np.angle(np.exp(1j * angles))) > np.pi / 2 + 0.05).any())
+    return (-reach if behind else -0.5, reach), (-reach, reach)
+
+
+def _draw_bag(ax: Any, item: dict[str, Any], trails: dict[int, list[tuple[float, float]]] | None,
+              extent: tuple[tuple[float, float], tuple[float, float]] = ((-0.5, 6.0), (-5.0, 5.0))) -> None:
     pts = item["scan"].cartesian()
     ax.scatter(pts[:, 0], pts[:, 1], s=2, c="k")
     dets = item["dets"]
@@ -195,13 +209,13 @@ def _draw_bag(ax: Any, item: dict[str, Any], trails: dict[int, list[tuple[float,
     for trk in item["report"]:
         x, y = trk.position
         ax.add_patch(matplotlib.patches.Circle((x, y), 0.3, fill=False, color="tab:blue", lw=1.5))
-        ax.text(x + 0.2, y + 0.2, str(trk.id), fontsize=8, color="tab:blue")
+        ax.text(x + 0.2, y + 0.2, str(trk.id), fontsize=8, color="tab:blue", clip_on=True)
         if trails is not None and trk.id in trails:
             tr = np.array(trails[trk.id])
             ax.plot(tr[:, 0], tr[:, 1], color="tab:blue", lw=0.8, alpha=0.6)
     ax.plot(0, 0, marker=">", color="tab:green", ms=9)
-    ax.set_xlim(-0.5, 6.0)
-    ax.set_ylim(-5.0, 5.0)
+    ax.set_xlim(*extent[0])
+    ax.set_ylim(*extent[1])
     ax.set_aspect("equal")
     ax.set_xlabel("x (m, sensor)")
     ax.set_ylabel("y (m)")
@@ -223,7 +237,7 @@ def bag_figure(path: Path, history: Sequence[dict[str, Any]]) -> Path:
     """The scan with the most tracks, its detections, tracks and their trails so far."""
     k = int(np.argmax([len(h["report"]) for h in history]))
     fig, ax = plt.subplots(figsize=(6, 7))
-    _draw_bag(ax, history[k], _trails(history, k))
+    _draw_bag(ax, history[k], _trails(history, k), _bag_extent(history))
     ax.set_title(f"scan {k}, t = {history[k]['scan'].stamp - history[0]['scan'].stamp:.1f} s: "
                  f"{len(history[k]['report'])} tracks (circles), last 5 s of each (lines),\n"
                  "detections (orange), laser returns (black)", fontsize=9)
@@ -242,9 +256,10 @@ def bag_animation(path: Path, history: Sequence[dict[str, Any]], progress: bool 
     images: list[Any] = []
     fig, ax = plt.subplots(figsize=(4.5, 5.5))
     keep = list(range(0, len(history), stride))
+    extent = _bag_extent(history)
     for k in _progress(keep, progress, desc="animation", unit="frame"):
         ax.clear()
-        _draw_bag(ax, history[k], _trails(history, k))
+        _draw_bag(ax, history[k], _trails(history, k), extent)
         ax.set_title(f"t = {history[k]['scan'].stamp - history[0]['scan'].stamp:5.1f} s", fontsize=9)
         fig.tight_layout()
         images.append(_fig_to_array(fig))
