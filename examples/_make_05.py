@@ -103,6 +103,34 @@ with tempfile.TemporaryDirectory() as tmp:
                for b, f in zip(back, frames))
     print(len(back), "scans read back; identical to float32:", same)"""
     ),
+    new_markdown_cell(
+        """## Tracking a moving robot's bag, and scoring it
+
+A tracker needs the sensor's pose in a fixed frame at every scan.
+`perception.poses.sensor_poses` finds it in the bag: the planar TF tree of `/tf` and
+`/tf_static` (here `map -> laser`, written by the simulator), or `nav_msgs/Odometry`
+with the laser's mounting. `track_bag` (the `wheelsense track` command) tracks in that
+frame and writes each scan's tracks in its sensor frame; `score_bag` (`wheelsense
+score`) gives CLEAR MOT against the bag's ground truth, counting a chair as visible when
+the scan has 3 returns within 0.65 m of it."""
+    ),
+    new_code_cell(
+        """from decision.pipeline import score_bag, track_bag
+from perception.poses import sensor_poses
+
+frames = Simulation(load_scenario("ward_corridor"), rng=7).run(duration=10.0)
+with tempfile.TemporaryDirectory() as tmp:
+    bag = Path(tmp) / "ward.bag"
+    write_simulation(bag, frames)
+    scans = read_scans(bag)
+    poses = sensor_poses(bag, scans[0].frame_id, [s.stamp for s in scans])
+    print(poses.source, "| first and last pose:", poses.poses[0].round(2), poses.poses[-1].round(2))
+    print(track_bag(bag, out_dir=Path(tmp) / "out", target="wheelchair", animation=False, progress=False))
+    for reach in (4.0, None):
+        r = score_bag(Path(tmp) / "out" / "tracks.jsonl", bag, "wheelchair", max_range=reach)
+        print(f"within {reach or 'any'} m: MOTA {r.mota:.3f}, {r.n_misses} misses, "
+              f"{r.n_false_positives} false positives of {r.n_objects} visible chair-scans")"""
+    ),
 ]
 
 
