@@ -537,8 +537,9 @@ def track_bag(bag: Path | str, topic: str = "/scan", out_dir: Path | str = "trac
                     f"bag's {np.rad2deg(step):.2f} deg a leg returns few points (on simulated 1 deg scans it "
                     "finds none, on 0.35 deg ones it does)")
     if f"/ground_truth/{target}" in list_topics(path):
-        r = score_bag(out / "tracks.jsonl", path, target, topic=topic, pose_source=pose_source,
-                      odom_topic=odom_topic)
+        # The truth's own frame decides how it is moved into each scan (the bag's /tf for a
+        # simulated bag), whatever poses the tracker was given.
+        r = score_bag(out / "tracks.jsonl", path, target, topic=topic, odom_topic=odom_topic)
         summary += (f"\nagainst /ground_truth/{target} (visible: at least {DEFAULT_MIN_RETURNS} returns within "
                     f"{TRUTH_RADIUS[target]} m): MOTA {r.mota:.3f}, MOTP {r.motp:.3f} m, {r.n_switches} ID switches, "
                     f"{r.n_false_positives} false positives, {r.n_misses} misses of {r.n_objects}")
@@ -620,7 +621,9 @@ def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *
     min_returns : int
     threshold : float
     pose_source, odom_topic
-        As :func:`track_bag`.
+        How to find the scans' poses in the truth's frame (:func:`perception.poses.sensor_poses`;
+        ``"auto"`` looks for that frame in ``/tf`` first). Independent of the poses the
+        tracks were made with: they are compared in each scan's sensor frame.
     max_time_offset : float
         Seconds between a scan and its truth message, and between a truth frame and its
         track line.
@@ -702,15 +705,14 @@ def freespace_from_files(left: Path | str, right: Path | str, focal_px: float = 
 
 def simulate_to_bag(out: Path | str, scenario: str = "hospital_corridor", duration: float = 20.0,
                     seed: int = 0, progress: bool = True) -> Path:
-    """Simulate a scenario and write its scans and ground truth to a ROS1 bag (see :func:`perception.io.write_run`)."""
-    from perception.io import write_run
+    """Simulate a scenario and write it to a ROS1 bag: scans, ground truth of wheelchairs, people
+    and walkers, the true sensor pose on ``/tf`` and odometry on ``/odom`` (see
+    :func:`perception.io.write_simulation`)."""
+    from perception.io import write_simulation
     from perception.simulation import Simulation, load_scenario
 
     frames = Simulation(load_scenario(scenario), rng=seed).run(duration=duration)
-    truth = {"/ground_truth/" + cls: [np.array([[o.x, o.y, o.heading] for o in f.objects if o.cls == cls]
-                                               ).reshape(-1, 3) for f in frames]
-             for cls in ("wheelchair", "person", "walker")}
-    write_run(out, [f.scan for f in frames], truth, sensor_poses=[f.sensor_pose for f in frames])
+    write_simulation(out, frames, classes=("wheelchair", "person", "walker"))
     return Path(out)
 
 

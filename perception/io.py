@@ -291,8 +291,11 @@ def write_run(
     ground_truth: Mapping[str, Sequence[ArrayLike]] | None = None,
     *,
     sensor_poses: Sequence[ArrayLike] | None = None,
+    odom_poses: Sequence[ArrayLike] | None = None,
     scan_topic: str = "/scan",
     world_frame: str = "map",
+    odom_topic: str = "/odom",
+    odom_frame: str = "odom",
 ) -> None:
     r"""Write a simulated run to a ROS1 bag that ``rosbag play`` can replay.
 
@@ -303,7 +306,9 @@ def write_run(
       in ``world_frame`` with one pose per row ``(x, y, yaw)`` of ``poses[k]``,
       the yaw as the quaternion :math:`(0, 0, \sin\frac{\psi}{2}, \cos\frac{\psi}{2})`;
     * if ``sensor_poses`` is given: ``/tf`` with the transform
-      ``world_frame -> frame_id`` of the pose ``(x, y, yaw)``.
+      ``world_frame -> frame_id`` of the pose ``(x, y, yaw)``;
+    * if ``odom_poses`` is given: ``odom_topic``, a ``nav_msgs/Odometry`` of the scan's
+      ``frame_id`` in ``odom_frame`` (dead reckoning, which drifts from the true pose).
 
     Ranges are stored as float32 (the message's type); stamps to the nanosecond.
 
@@ -317,7 +322,9 @@ def write_run(
         Per topic, one ``(n_k, 3)`` array per scan.
     sensor_poses : sequence of array_like (3,), length K, optional
         Sensor pose ``(x, y, yaw)`` in ``world_frame`` at each scan.
-    scan_topic, world_frame : str
+    odom_poses : sequence of array_like (3,), length K, optional
+        Odometry pose ``(x, y, yaw)`` of the sensor in ``odom_frame`` at each scan.
+    scan_topic, world_frame, odom_topic, odom_frame : str
 
     Raises
     ------
@@ -339,10 +346,9 @@ def write_run(
             raise ValidationError(
                 f"ground_truth[{topic!r}]: expected {len(scans)} pose arrays, got {len(seq)}"
             )
-    if sensor_poses is not None and len(sensor_poses) != len(scans):
-        raise ValidationError(
-            f"sensor_poses: expected {len(scans)} poses, got {len(sensor_poses)}"
-        )
+    for name, given in (("sensor_poses", sensor_poses), ("odom_poses", odom_poses)):
+        if given is not None and len(given) != len(scans):
+            raise ValidationError(f"{name}: expected {len(scans)} poses, got {len(given)}")
     store = _typestore()
     T = store.types
     Header = T["std_msgs/msg/Header"]
@@ -361,6 +367,11 @@ def write_run(
         }
         c_tf = (writer.add_connection("/tf", "tf2_msgs/msg/TFMessage", typestore=store)
                 if sensor_poses is not None else None)
+        c_odom = (writer.add_connection(odom_topic, "nav_msgs/msg/Odometry", typestore=store)
+                  if odom_poses is not None else None)
+        zero3 = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
+        still = T["geometry_msgs/msg/TwistWithCovariance"](
+            twist=T["geometry_msgs/msg/Twist"](linear=zero3, angular=zero3), covariance=np.zeros(36))
         for k, scan in enumerate(scans):
             t_ns, sec, nsec = _ns(scan.stamp)
             stamp = Time(sec=sec, nanosec=nsec)
@@ -400,6 +411,14 @@ def write_run(
                 )
                 writer.write(c_tf, t_ns, store.serialize_ros1(
                     T["tf2_msgs/msg/TFMessage"](transforms=[tr]), "tf2_msgs/msg/TFMessage"))
+            if c_odom is not None and odom_poses is not None:
+                x, y, yaw = as_finite_array(odom_poses[k], f"odom_poses[{k}]", (3,))
+                pose = Pose(position=Point(x=float(x), y=float(y), z=0.0), orientation=quat(float(yaw)))
+                od = T["nav_msgs/msg/Odometry"](
+                    header=Header(seq=k, stamp=stamp, frame_id=odom_frame), child_frame_id=scan.frame_id,
+                    pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=np.zeros(36)),
+                    twist=still)
+                writer.write(c_odom, t_ns, store.serialize_ros1(od, "nav_msgs/msg/Odometry"))
 
 
 def write_simulation(
@@ -414,7 +433,8 @@ def write_simulation(
 
     Each class of ``classes`` becomes a ``geometry_msgs/PoseArray`` topic
     ``/ground_truth/<class>`` with the world pose ``(x, y, heading)`` of every
-    object of that class in each frame; the sensor pose goes to ``/tf``. See
+    object of that class in each frame; the true sensor pose goes to ``/tf`` and the
+    simulated odometry (``SimFrame.odom_pose``, with its drift) to ``/odom``. See
     :func:`write_run`.
 
     Returns
@@ -431,5 +451,5 @@ def write_simulation(
         for c in classes
     }
     write_run(path, [f.scan for f in frames], truth, sensor_poses=[f.sensor_pose for f in frames],
-              scan_topic=scan_topic, world_frame=world_frame)
+              odom_poses=[f.odom_pose for f in frames], scan_topic=scan_topic, world_frame=world_frame)
     return topics

@@ -10,7 +10,8 @@ and scores the same track file twice:
   (``SimFrame.returns_per_object``, as the corridor benchmark).
 
 It also prints how often the two visibility rules agree, and the MOTA of tracking the
-same bag with ``pose_source="none"`` (what ``wheelsense track`` did before it read /tf).
+same bag on its simulated odometry (``pose_source="odom"``, which drifts) and with
+``pose_source="none"`` (what ``wheelsense track`` did before it read /tf).
 The shipped scenes move their robot in a straight line at constant speed, which a
 constant-velocity tracker absorbs even in the sensor frame; the ``ward_corridor`` scene
 is also run with its robot driving a 1.5 m x 1 m loop and turning on the spot at each
@@ -71,22 +72,21 @@ def main() -> None:
                 truth.append((f.scan.stamp, {o.id: p for o, p, v in zip(chairs, xy, sim_vis, strict=True) if v}))
                 hidden.append(xy[~sim_vis])
             result = {}
-            for source in ("auto", "none"):
+            for source in ("auto", "odom", "none"):
                 out = Path(tmp) / source
                 track_bag(bag, out_dir=out, target="wheelchair", animation=False, progress=False,
                           pose_source=source)
                 result[source] = score_bag(out / "tracks.jsonl", bag, "wheelchair")
             sim = score_tracks_jsonl(Path(tmp) / "auto" / "tracks.jsonl", truth, dont_care=hidden)
-            rows.append((name, seed, sim, result["auto"], result["none"]))
+            rows.append((name, seed, sim, result["auto"], result["odom"], result["none"]))
     print(f"visibility: the two rules agree on {agree} of {total} chair-scans ({100 * agree / total:.1f} %); "
           f"simulator only {sim_only}, bag rule only {bag_only}")
-    print("| scene | chair-scans (sim / bag rule) | MOTA, simulator visibility | MOTA, score_bag | "
-          "MOTA (FP / ID switches), poses ignored |")
-    print("|---|---|---|---|---|")
-    for name, seed, sim, bag_r, none_r in rows:
-        print(f"| {name} {seed} | {sim.n_objects} / {bag_r.n_objects} | {sim.mota:.3f} | {bag_r.mota:.3f} "
-              f"({bag_r.n_false_positives} / {bag_r.n_switches}) | {none_r.mota:.3f} "
-              f"({none_r.n_false_positives} / {none_r.n_switches}) |")
+    print("| scene | chair-scans (sim / bag rule) | MOTA, simulator visibility | MOTA (FP / ID switches), "
+          "score_bag | the same, tracked on /odom | the same, poses ignored |")
+    print("|---|---|---|---|---|---|")
+    for name, seed, sim, *rs in rows:
+        cells = " | ".join(f"{r.mota:.3f} ({r.n_false_positives} / {r.n_switches})" for r in rs)
+        print(f"| {name} {seed} | {sim.n_objects} / {rs[0].n_objects} | {sim.mota:.3f} | {cells} |")
 
 
 if __name__ == "__main__":

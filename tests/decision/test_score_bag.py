@@ -135,3 +135,10 @@ def test_track_bag_follows_a_turning_robot(tmp_path: Path) -> None:
     assert spread_tf < 0.06 and len(ids) == 1
     spread_none, _ = map_spread("none")
     assert spread_none > 0.3
+    # On the bag's simulated odometry (which drifts) instead of /tf; scored in the truth's frame.
+    summary = track_bag(bag, out_dir=tmp_path / "odom", target="wheelchair", animation=False, progress=False,
+                        pose_source="odom")
+    assert "sensor poses: /odom, laser in odom" in summary, summary
+    r = score_bag(tmp_path / "odom" / "tracks.jsonl", bag)
+    # one still chair, one track: only the scans before its confirmation may be misses
+    assert (r.n_false_positives, r.n_switches) == (0, 0) and r.n_misses <= 3, r

@@ -238,3 +238,8 @@ def test_a_simulated_bag_gives_back_the_simulator_poses(tmp_path: Path) -> None:
     assert sp.frame == "map"
     assert_poses(sp.poses, np.array([f.sensor_pose for f in frames]), atol=1e-9)
     assert np.ptp(sp.poses[:, 0]) > 0.3  # the robot drives
+    # /odom carries the simulated odometry of the laser itself (no mounting), drift included
+    od = sensor_poses(bag, frames[0].scan.frame_id, [f.stamp for f in frames], source="odom")
+    assert od.frame == "odom" and od.source == "/odom, laser in odom"
+    assert_poses(od.poses, np.array([f.odom_pose for f in frames]), atol=1e-9)
+    assert np.abs(od.poses - sp.poses).max() > 1e-4  # it is not the true pose
