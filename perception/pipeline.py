@@ -249,7 +249,9 @@ class LaserDetector:
             A scan without valid returns, or whose returns form no cluster, gives
             an empty list: the sensor saw nothing to detect. A clockwise scan
             (``angle_increment < 0``) is read counter-clockwise
-            (:meth:`~perception.scan.LaserScan.ascending`), so both give the same detections.
+            (:meth:`~perception.scan.LaserScan.ascending`), so both give the same detections;
+            a full-circle scan from its :meth:`~perception.scan.LaserScan.seam`, so an object
+            behind the sensor is not cut in two.
 
         Returns
         -------
@@ -267,14 +269,23 @@ class LaserDetector:
         """
         if not isinstance(scan, LaserScan):
             raise ValidationError(f"scan: expected a LaserScan, got {type(scan).__name__}")
-        if scan.angle_increment < 0:
-            # A clockwise scanner: the features read points counter-clockwise (LaserScan.ascending);
-            # beam indices are given back in the scan's own numbering.
-            last = scan.n_beams - 1
-            found = self.detect(scan.ascending())
-            for d in found:
-                d.extras["beam_indices"] = last - np.asarray(d.extras["beam_indices"])
-            return found
+        # The features read points counter-clockwise (LaserScan.ascending), and a full-circle scan
+        # whose first and last returns are closer than the clustering distance from the widest
+        # gap between returns round (LaserScan.seam), so that no object is cut in two at the
+        # first and last beam; beam indices are given back in the scan's own numbering.
+        n = scan.n_beams
+        ccw = scan.ascending()
+        k = ccw.seam(min_gap=self.segmenter.eps)
+        if ccw is scan and k == 0:
+            return self._detect(scan)
+        found = self._detect(ccw.rolled(k))
+        for d in found:
+            b = (np.asarray(d.extras["beam_indices"]) + k) % n
+            d.extras["beam_indices"] = b if ccw is scan else n - 1 - b
+        return found
+
+    def _detect(self, scan: LaserScan) -> list[Detection]:
+        """:meth:`detect` of a counter-clockwise scan that needs no seam."""
         # The valid mask and the points serve the segmenter and the scan columns alike.
         valid = scan.valid
         r, a = scan.ranges[valid], scan.angles[valid]

@@ -117,6 +117,58 @@ class LaserScan:
                          time_increment=-self.time_increment, scan_time=self.scan_time)
 
     @property
+    def full_circle(self) -> bool:
+        r"""Whether the beams go all the way round: :math:`B\,|\Delta\theta| \ge 2\pi - |\Delta\theta|/2`,
+        so beam :math:`B - 1` is the neighbour of beam 0."""
+        inc = abs(self.angle_increment)
+        return bool(self.n_beams * inc >= 2.0 * np.pi - 0.5 * inc)
+
+    def seam(self, min_gap: float = np.inf) -> int:
+        r"""Where a full-circle scan is best cut: the beam after the widest gap between returns.
+
+        Over the valid returns :math:`p_j` in beam order, taken round the circle, the gap
+        after return :math:`j` is :math:`\lVert p_{j+1} - p_j \rVert`; the seam is the beam
+        after the return with the widest gap, so that no object straddles the first and
+        last beam. 0 (the scan's own start) for a scan that is not :attr:`full_circle`,
+        with fewer than two returns, or whose own start is already a widest gap or at
+        least ``min_gap`` wide (e.g. the clustering distance: no cluster crosses it).
+
+        Parameters
+        ----------
+        min_gap : float
+            Metres; a gap round the end at least this wide is kept.
+
+        Returns
+        -------
+        int
+            A beam index in ``[0, B)``; :meth:`rolled` by it starts the scan there.
+        """
+        if not self.full_circle:
+            return 0
+        beams = np.flatnonzero(self.valid)
+        if beams.size < 2:
+            return 0
+        p = self.cartesian()
+        gap = np.hypot(*(np.roll(p, -1, axis=0) - p).T)  # gap[j]: return j to j + 1, the last to the first
+        if gap[-1] >= min(gap.max(), min_gap):
+            return 0
+        return int((beams[int(np.argmax(gap))] + 1) % self.n_beams)
+
+    def rolled(self, k: int) -> LaserScan:
+        r"""The same scan started at beam ``k``: beam :math:`i` becomes beam :math:`(i - k) \bmod B`,
+        :math:`\theta'_{min} = \theta_{min} + k\,\Delta\theta` (angles may pass :math:`\pi`; the
+        points are the same). For a :attr:`full_circle` scan, whose first and last beams are
+        neighbours; :meth:`seam` says where to start."""
+        k = int(k) % self.n_beams
+        if k == 0:
+            return self
+        inten = None if self.intensities is None or self.intensities.size == 0 else np.roll(self.intensities, -k)
+        return LaserScan(np.roll(self.ranges, -k), angle_min=self.angle_min + k * self.angle_increment,
+                         angle_increment=self.angle_increment, range_min=self.range_min, range_max=self.range_max,
+                         stamp=self.stamp, intensities=inten if inten is not None else self.intensities,
+                         frame_id=self.frame_id, time_increment=self.time_increment, scan_time=self.scan_time)
+
+    @property
     def angle_max(self) -> float:
         r""":math:`\theta_{min} + (B - 1)\Delta\theta`."""
         return self.angle_min + (self.n_beams - 1) * self.angle_increment

@@ -367,3 +367,43 @@ def test_a_clockwise_real_scan_gives_the_same_legs() -> None:
         _same_detections(a, det.detect(_clockwise(s)), s.n_beams)
         n += len(a)
     assert n >= 10
+
+
+def test_seam_and_rolled_by_hand() -> None:
+    # Eight beams round the circle (45 deg apart) with returns at 0, 45 and 315 deg, all at 1 m:
+    # one object across the first and last beam. Gaps between returns in beam order: 0 -> 45 deg
+    # 0.765 m, 45 -> 315 deg 1.414 m, 315 -> 0 deg (round the end) 0.765 m. The widest follows
+    # beam 1, so the seam is beam 2, and the rolled scan starts at 90 deg.
+    r = np.full(8, np.inf)
+    r[[0, 1, 7]] = 1.0
+    s = LaserScan(r, angle_min=0.0, angle_increment=np.pi / 4, range_max=5.0)
+    assert s.full_circle and s.seam() == 2
+    rolled = s.rolled(2)
+    np.testing.assert_array_equal(rolled.ranges, [np.inf] * 5 + [1.0, 1.0, 1.0])
+    assert rolled.angle_min == pytest.approx(np.pi / 2)
+    np.testing.assert_allclose(rolled.cartesian(), s.cartesian()[[2, 0, 1]], atol=1e-12)  # 315, 0, 45 deg
+    assert rolled.seam() == 0 and s.rolled(8) is s
+    assert s.seam(min_gap=0.7) == 0 and s.seam(min_gap=0.8) == 2  # the gap round the end is 0.765 m
+    half = LaserScan(r[:5], angle_min=0.0, angle_increment=np.pi / 4, range_max=5.0)  # 180 deg: no seam
+    assert not half.full_circle and half.seam() == 0
+
+
+@pytest.mark.parametrize("clockwise", [False, True])
+def test_a_wheelchair_behind_a_360_degree_scanner_is_found(clockwise: bool) -> None:
+    # ring1440's first and last beams look straight back (+-180 deg). A chair there was cut in
+    # two at the seam and never detected (p = 0 in five scans, before LaserScan.seam).
+    from perception.simulation import Scenario, Simulation
+
+    det = LaserDetector.default("wheelchair")
+    sc = Scenario.from_dict({"name": "behind", "duration": 1.0, "scanner": "ring1440", "sensor": {"pose": [0, 0, 0]},
+                             "objects": [{"cls": "wheelchair", "id": 1, "pose": [-2.5, 0.0, -np.pi / 2]}]})
+    for f in Simulation(sc, rng=0).run(duration=0.5)[:3]:
+        scan = _clockwise(f.scan) if clockwise else f.scan
+        [d] = [d for d in det.detect(scan) if np.hypot(*(d.position - (-2.5, 0.0))) < 0.75]
+        assert d.class_probability >= det.threshold
+        # the beam indices are the scan's own: their returns are the detection's points
+        b = np.asarray(d.extras["beam_indices"])
+        assert scan.valid[b].all()
+        pts = scan.ranges[b][:, None] * np.column_stack((np.cos(scan.angles[b]), np.sin(scan.angles[b])))
+        assert np.hypot(*(pts - (-2.5, 0.0)).T).max() < 0.8
+        assert (np.sign(pts[:, 1]) > 0).any() and (np.sign(pts[:, 1]) < 0).any()  # both sides of the seam
