@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from estimation._validation import as_array, as_finite_array
-from estimation.errors import ShapeError, UnknownLabelError, ValidationError
+from estimation.errors import NonFiniteError, ShapeError, UnknownLabelError, ValidationError
 
 __all__ = [
     "LaserScan",
@@ -42,7 +42,8 @@ class LaserScan:
     angle_increment : float
         Angle between beams in radians, non-zero.
     range_min, range_max : float
-        Valid range interval in metres, ``0 <= range_min < range_max``.
+        Valid range interval in metres, ``0 <= range_min < range_max``; ``range_max`` may
+        be ``inf`` (no upper limit, as some drivers publish).
     stamp : float
         Time in seconds.
     intensities : array_like, shape (B,) or (0,), optional
@@ -70,9 +71,12 @@ class LaserScan:
         r = as_array(self.ranges, "ranges", (None,))
         if r.size == 0:
             raise ShapeError("ranges: expected at least one beam, got an empty array")
-        for name in ("angle_min", "angle_increment", "range_min", "range_max", "stamp",
-                     "time_increment", "scan_time"):
+        for name in ("angle_min", "angle_increment", "range_min", "stamp", "time_increment", "scan_time"):
             object.__setattr__(self, name, float(as_finite_array(getattr(self, name), name, ())))
+        # Some drivers publish range_max = inf: no upper limit. NaN is refused.
+        object.__setattr__(self, "range_max", float(as_array(self.range_max, "range_max", ())))
+        if np.isnan(self.range_max) or self.range_max == -np.inf:
+            raise NonFiniteError(f"range_max: expected a number or +inf, got {self.range_max}")
         if self.angle_increment == 0.0:
             raise ValidationError("angle_increment: expected a non-zero angle between beams")
         if not 0.0 <= self.range_min < self.range_max:

@@ -163,3 +163,17 @@ def test_noisy_ranges_are_returns_or_no_return(seed: int, sigma: float, res: flo
         np.testing.assert_allclose(q, np.round(q), atol=1e-6)
     # Beams without a true hit stay without a return unless a max-range reading replaced them.
     assert np.all(np.isinf(out[np.isinf(true)]) | (out[np.isinf(true)] == 8.0))
+
+
+def test_a_scan_may_have_no_upper_range_limit() -> None:
+    # Some drivers publish range_max = inf; then every finite positive range above range_min
+    # is a return. NaN and -inf are refused, naming the field.
+    from estimation.errors import NonFiniteError
+    from perception.scan import LaserScan
+
+    s = LaserScan(np.array([1.0, 50.0, np.inf, 0.0, np.nan]), angle_min=0.0, angle_increment=0.1,
+                  range_max=np.inf)
+    assert s.valid.tolist() == [True, True, False, False, False]
+    for bad in (np.nan, -np.inf):
+        with pytest.raises(NonFiniteError, match="range_max"):
+            LaserScan(np.ones(3), angle_min=0.0, angle_increment=0.1, range_max=bad)
