@@ -444,7 +444,8 @@ def track_bag(bag: Path | str, topic: str = "/scan", out_dir: Path | str = "trac
               report_window: float | None = 1.0) -> str:
     """Detect and track in a recorded bag; write ``tracks.jsonl`` (sensor frame) and pictures.
 
-    Tracks live in the fixed frame of the sensor's poses (:func:`perception.poses.sensor_poses`:
+    Scans are tracked in the order of their header stamps (a bag may record them out of
+    it). Tracks live in the fixed frame of the sensor's poses (:func:`perception.poses.sensor_poses`:
     the bag's ``/tf`` if the scan frame moves in it, else ``odom_topic``, else a stationary
     sensor) and are written in each scan's sensor frame. A scan without a pose (more than
     0.1 s outside the transforms' samples) is skipped and counted in the summary. If the bag
@@ -494,6 +495,10 @@ def track_bag(bag: Path | str, topic: str = "/scan", out_dir: Path | str = "trac
     scans = list(itertools.islice(iter_scans(path, topic), max_scans))  # a missing file or topic raises here
     if not scans:
         raise DataFormatError(f"topic: {topic!r} in {path.name} holds no LaserScan messages")
+    stamps = np.array([s.stamp for s in scans])
+    late = int((np.diff(stamps) < 0).sum())
+    if late:  # recorded out of header-stamp order: track in time order
+        scans = [scans[i] for i in np.argsort(stamps, kind="stable")]
     poses = sensor_poses(path, scans[0].frame_id, [s.stamp for s in scans], source=pose_source,
                          odom_topic=odom_topic)
     if target == "person":
@@ -530,7 +535,9 @@ def track_bag(bag: Path | str, topic: str = "/scan", out_dir: Path | str = "trac
     summary = (f"{len(history)} scans over {span:.1f} s, {len(ids)} confirmed tracks; "
                f"{1e3 * wall / len(history):.2f} ms per scan ({span / max(wall, 1e-9):.1f}x real time); "
                f"sensor poses: {poses.source}"
-               f"{f'; skipped {skipped} scans without a pose' if skipped else ''}; wrote {out / 'tracks.jsonl'}")
+               f"{f'; skipped {skipped} scans without a pose' if skipped else ''}"
+               f"{f'; {late} scans recorded out of time order, tracked in stamp order' if late else ''}"
+               f"; wrote {out / 'tracks.jsonl'}")
     step = abs(scans[0].angle_increment)
     if target == "person" and step > 2 * LEG_MODEL_ANGLE_STEP:
         summary += (f"\nnote: the leg model was trained on {np.rad2deg(LEG_MODEL_ANGLE_STEP):.2f} deg scans; at this "

@@ -75,6 +75,32 @@ def test_track_bag_says_when_the_leg_model_meets_coarse_scans(tmp_path: Path) ->
     assert "trained on 0.33 deg scans" in summary and "1.00 deg" in summary
 
 
+def test_track_bag_puts_scans_recorded_out_of_order_in_time_order(tmp_path: Path) -> None:
+    # Header stamps 1, 1.1, 1.3, 1.2, 1.4 s, recorded at 1, 1.1, 1.2, 1.3, 1.4 s.
+    from rosbags.rosbag1 import Writer
+
+    from perception.io import _typestore
+
+    store = _typestore()
+    T = store.types
+    bag = tmp_path / "late.bag"
+    with Writer(bag) as w:
+        c = w.add_connection("/scan", "sensor_msgs/msg/LaserScan", typestore=store)
+        for rec, k in enumerate((0, 1, 3, 2, 4)):
+            s = _scan(0.1 * k, {89: 2.5, 90: 2.5, 91: 2.5})
+            msg = T["sensor_msgs/msg/LaserScan"](
+                header=T["std_msgs/msg/Header"](seq=rec, stamp=T["builtin_interfaces/msg/Time"](
+                    sec=1, nanosec=int(round(1e8 * k))), frame_id="laser"),
+                angle_min=s.angle_min, angle_max=s.angle_max, angle_increment=s.angle_increment,
+                time_increment=0.0, scan_time=0.0, range_min=0.0, range_max=8.0,
+                ranges=np.asarray(s.ranges, dtype=np.float32), intensities=np.zeros(0, dtype=np.float32))
+            w.write(c, 1_000_000_000 + rec * 100_000_000, store.serialize_ros1(msg, "sensor_msgs/msg/LaserScan"))
+    summary = track_bag(bag, out_dir=tmp_path / "o", target="wheelchair", animation=False, progress=False)
+    assert "1 scans recorded out of time order" in summary
+    stamps = [json.loads(x)["stamp"] for x in (tmp_path / "o" / "tracks.jsonl").read_text().splitlines()]
+    assert stamps == sorted(stamps) and len(stamps) == 5
+
+
 def test_scan_visibility_by_hand() -> None:
     s = _scan(0.0, {90: 2.0, 91: 2.0, 89: 2.0, 10: 1.0})
     # three returns within 0.1 m of (2, 0); one return near (0.17, -0.98)
