@@ -46,6 +46,7 @@ __all__ = [
     "DemoReport",
     "run_demo",
     "track_view",
+    "wheelchair_tracking",
     "track_bag",
     "score_bag",
     "scan_visibility",
@@ -169,7 +170,7 @@ def track_view(track: Track) -> TrackView:
 
 def wheelchair_tracking(weak_threshold: float | None = 0.5, report_frame: Literal["sensor", "world"] = "sensor",
                         models: Path | str | None = None) -> tuple[Any, Tracker]:
-    """The shipped wheelchair detector and a tracker configured for it, as the demo and benchmarks run them.
+    """The shipped wheelchair detector and a tracker configured for it, as the demo and ``wheelsense track`` run them.
 
     The heading filter's measurement model is the detector's orientation confusion
     matrix (measured on validation data); the detector also passes weak detections down
