@@ -58,8 +58,12 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
-    from decision.pipeline import evaluate_detector
+    from decision.pipeline import evaluate_detector, evaluate_drow
 
+    if args.drow:
+        print(evaluate_drow([Path(p) for p in args.drow], models=Path(args.models) if args.models else None,
+                            max_range=args.max_range, progress=not args.quiet))
+        return 0
     result = evaluate_detector(models=Path(args.models) if args.models else None, scenario=args.scenario,
                                seed=args.seed, progress=not args.quiet)
     print(result)
@@ -126,10 +130,13 @@ def build_parser() -> argparse.ArgumentParser:
                    "perception/models)")
     t.add_argument("--seed", type=int, default=0)
 
-    e = add("evaluate", _cmd_evaluate, "Evaluate the detector on a freshly simulated dataset.")
+    e = add("evaluate", _cmd_evaluate, "Evaluate the detector on a freshly simulated run, or on DROW v2 scans.")
     e.add_argument("--models", default=None, help="model folder (default: the shipped models)")
     e.add_argument("--scenario", default="hospital_corridor", help="scenario to evaluate on")
     e.add_argument("--seed", type=int, default=1)
+    e.add_argument("--drow", nargs="+", default=None, metavar="PATH",
+                   help="instead: DROW v2 sequences (.csv with .wc labels beside them, or folders of them)")
+    e.add_argument("--max-range", type=float, default=None, help="with --drow: score only within this range, m")
 
     k = add("track", _cmd_track, "Detect and track people (or wheelchairs) in a ROS bag; write JSON lines.")
     k.add_argument("bag", help="ROS1/ROS2 bag or MCAP file")

@@ -54,6 +54,7 @@ __all__ = [
     "freespace_from_files",
     "simulate_to_bag",
     "evaluate_detector",
+    "evaluate_drow",
 ]
 
 #: Ground truth counts as visible when at least this many valid returns come from the object ...
@@ -737,8 +738,81 @@ def evaluate_detector(models: Path | None = None, scenario: str = "hospital_corr
         dets = det.detect(frame.scan)
         truth = _visible_truth(frame, ("wheelchair",))
         truth_xy = frame.to_sensor(np.array([[o.x, o.y] for o in truth]).reshape(-1, 2))
-        g = gospa(np.array([d.position for d in dets]).reshape(-1, 2), truth_xy, c=0.75, p=1)
-        m = int((g.assignment >= 0).sum())
-        tp, fp, fn = tp + m, fp + len(dets) - m, fn + len(truth) - m
+        a, b, c = _match_counts(np.array([d.position for d in dets]).reshape(-1, 2), truth_xy, 0.75)
+        tp, fp, fn = tp + a, fp + b, fn + c
     return (f"{scenario}, {len(frames)} scans: precision {tp / max(tp + fp, 1):.3f}, "
             f"recall {tp / max(tp + fn, 1):.3f} (TP {tp}, FP {fp}, FN {fn})")
+
+
+def _match_counts(found: NDArray[np.float64], truth: NDArray[np.float64], radius: float) -> tuple[int, int, int]:
+    """(true positives, false positives, misses) of positions matched one-to-one within ``radius``."""
+    g = gospa(found.reshape(-1, 2), truth.reshape(-1, 2), c=radius, p=1)
+    m = int((g.assignment >= 0).sum())
+    return m, len(found) - m, len(truth) - m
+
+
+def evaluate_drow(paths: Sequence[Path | str], models: Path | str | None = None, radius: float = 0.5,
+                  max_range: float | None = None, progress: bool = True) -> str:
+    """Precision and recall of the wheelchair detector on DROW v2 sequences (real S300 scans; not shipped).
+
+    For each ``<seq>.csv`` (:func:`perception.simulation.drow.read_drow_scans`) the labelled
+    scans of ``<seq>.wc`` are detected and the detections matched one-to-one to the labels
+    within ``radius`` (DROW's evaluations use 0.5 m). DROW labels the chairs a person saw,
+    at the scanner's 37 cm; the detector was trained at 20 cm in simulation
+    (``docs/detection_generalisation.md``, "Other scan heights").
+
+    Parameters
+    ----------
+    paths : sequence of path
+        ``.csv`` sequence files, or folders of them (e.g. DROW's ``test/``).
+    models : path, optional
+        A model folder (default: the shipped models).
+    radius : float
+        Matching distance, m.
+    max_range : float, optional
+        Score only labels and detections within this range (e.g. 4 m, the paper's condition).
+    progress : bool
+
+    Returns
+    -------
+    str
+        Sequences, labelled scans, precision, recall and the counts.
+
+    Raises
+    ------
+    DataFormatError
+        A missing or unreadable file, a sequence without its ``.wc`` labels, or no ``.csv``.
+    """
+    from perception.pipeline import LaserDetector
+    from perception.simulation.drow import read_drow_labels, read_drow_scans
+
+    files: list[Path] = []
+    for p in map(Path, paths):
+        if p.is_dir():
+            files += sorted(p.glob("*.csv"))
+        elif p.suffix == ".csv" and p.exists():
+            files.append(p)
+        else:
+            raise DataFormatError(f"paths: {p} is neither a DROW .csv sequence nor a folder of them")
+    if not files:
+        raise DataFormatError(f"paths: no DROW .csv sequences in {[str(p) for p in paths]}")
+    det = LaserDetector.load(models) if models is not None else LaserDetector.default("wheelchair")
+    tp = fp = fn = n_scans = 0
+    for f in _progress(files, progress, desc="DROW sequences", unit="seq"):
+        labels = f.with_suffix(".wc")
+        if not labels.exists():
+            raise DataFormatError(f"paths: {f.name} has no wheelchair labels {labels.name} beside it")
+        seqs, scans = read_drow_scans(f)
+        by_seq = dict(zip(seqs.tolist(), scans, strict=True))
+        for seq, truth in read_drow_labels(labels):
+            scan = by_seq.get(seq)
+            if scan is None:
+                continue
+            found = np.array([d.position for d in det.detect(scan)]).reshape(-1, 2)
+            if max_range is not None:
+                found, truth = found[np.hypot(*found.T) <= max_range], truth[np.hypot(*truth.T) <= max_range]
+            a, b, c = _match_counts(found, truth, radius)
+            tp, fp, fn, n_scans = tp + a, fp + b, fn + c, n_scans + 1
+    return (f"DROW, {len(files)} sequences, {n_scans} labelled scans: precision {tp / max(tp + fp, 1):.3f}, "
+            f"recall {tp / max(tp + fn, 1):.3f} (TP {tp}, FP {fp}, FN {fn}; matched within {radius} m"
+            f"{f', within {max_range} m of the scanner' if max_range is not None else ''})")

@@ -1,9 +1,11 @@
-r"""Statistics of the DROW v2 labels that make simulated crowds realistic.
+r"""The DROW v2 dataset: label statistics that make simulated crowds realistic, real motion, and its scans.
 
 The DROW dataset (Beyer et al.; MIT licence) labels wheelchairs (``.wc``),
 walkers (``.wa``) and persons (``.wp``) in scans of a SICK S300 in a
 hospital, one line per labelled frame: ``seq,[[r, phi], ...]``. Only the
-labels are available here, not the scans. From them we keep, per class,
+labels are available here, not the scans (:func:`read_drow_scans` reads them where a
+user has them, and :func:`decision.pipeline.evaluate_drow` scores the detector on
+them). From the labels we keep, per class,
 
 * the histogram of the labelled ranges :math:`r` (0.25 m bins, 0-15 m),
 * the distribution of the number of labels per frame, and
@@ -39,10 +41,12 @@ from numpy.typing import ArrayLike, NDArray
 
 from estimation.errors import DataFormatError, UnknownLabelError, ValidationError
 from estimation.kalman.fitting import Tracklet
+from perception.scan import LaserScan
 
 __all__ = [
     "DrowStats", "compute_drow_stats", "drow_stats", "read_drow_labels", "drow_robot_moves",
-    "link_positions", "drow_tracklets", "split_by_scenario", "BIN_WIDTH", "NEAR", "SUFFIXES", "SCAN_RATE",
+    "link_positions", "drow_tracklets", "split_by_scenario", "read_drow_scans", "BIN_WIDTH", "NEAR", "SUFFIXES",
+    "SCAN_RATE", "DROW_N_BEAMS", "DROW_ANGLE_INCREMENT", "DROW_ANGLE_MIN", "DROW_RANGE_MAX",
 ]
 
 BIN_WIDTH = 0.25
@@ -55,6 +59,14 @@ SUFFIXES = {"wheelchair": ".wc", "walker": ".wa", "person": ".wp"}
 #: odometry's time span is 12.4-12.7 per second (a lower bound: labels need not cover the
 #: whole recording), one recording 8.0.
 SCAN_RATE = 12.5
+
+#: DROW v2's scan geometry, as its loader's ``get_laser_phi``: 450 beams 0.5 deg apart,
+#: centred straight ahead (224.5 deg), angles counter-clockwise like the labels' phi.
+DROW_N_BEAMS = 450
+DROW_ANGLE_INCREMENT = float(np.deg2rad(0.5))
+DROW_ANGLE_MIN = -0.5 * (DROW_N_BEAMS - 1) * DROW_ANGLE_INCREMENT
+#: The SICK S300's measuring range (m).
+DROW_RANGE_MAX = 30.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -197,6 +209,50 @@ def read_drow_labels(path: str | Path) -> list[tuple[int, NDArray[np.float64]]]:
     """
     return [(seq, np.column_stack([rphi[:, 0] * np.cos(rphi[:, 1]), rphi[:, 0] * np.sin(rphi[:, 1])]))
             for seq, rphi in _label_lines(Path(path))]
+
+
+def read_drow_scans(path: str | Path) -> tuple[NDArray[np.int64], list[LaserScan]]:
+    r"""The scans of one DROW v2 sequence file (``<seq>.csv``, not shipped here).
+
+    Each line is ``seq,time,r_0,...,r_449``: the scan number the label files refer to, the
+    time in seconds and :data:`DROW_N_BEAMS` ranges in metres, beam :math:`i` at
+    :math:`\phi_i = \phi_{min} + i\,\Delta\phi` (:data:`DROW_ANGLE_MIN`,
+    :data:`DROW_ANGLE_INCREMENT`), the labels' angle.
+
+    Returns
+    -------
+    seqs : ndarray of int, shape (K,)
+    scans : list of LaserScan, length K
+        ``stamp`` the time column, ``frame_id`` ``"laser"``, ``range_max``
+        :data:`DROW_RANGE_MAX`.
+
+    Raises
+    ------
+    DataFormatError
+        An unreadable file, a line that is not ``seq,time`` and 450 numbers, or no line.
+    """
+    p = Path(path)
+    seqs: list[int] = []
+    scans: list[LaserScan] = []
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise DataFormatError(f"path: cannot read DROW scans at {p}: {exc}") from exc
+    for n, line in enumerate(text.splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            row = np.array(line.split(","), dtype=float)
+        except ValueError as exc:
+            raise DataFormatError(f"{p}:{n}: expected numbers 'seq,time,r_0,...,r_449'") from exc
+        if row.size != DROW_N_BEAMS + 2 or not np.isfinite(row[:2]).all():
+            raise DataFormatError(f"{p}:{n}: expected seq, time and {DROW_N_BEAMS} ranges, got {row.size} values")
+        seqs.append(int(row[0]))
+        scans.append(LaserScan(row[2:], angle_min=DROW_ANGLE_MIN, angle_increment=DROW_ANGLE_INCREMENT,
+                               range_max=DROW_RANGE_MAX, stamp=float(row[1])))
+    if not scans:
+        raise DataFormatError(f"path: {p} holds no scan lines")
+    return np.array(seqs, dtype=np.int64), scans
 
 
 def drow_robot_moves(odom_path: str | Path, tolerance: float = 0.05) -> bool:
