@@ -171,16 +171,19 @@ def drow_stats() -> DrowStats:
     return DrowStats.from_json(f.read_text())
 
 
-def _label_lines(path: Path) -> list[tuple[int, NDArray[np.float64]]]:
-    """``(seq, [[r, phi], ...] as (n, 2))`` per non-blank line of a label file."""
-    out: list[tuple[int, NDArray[np.float64]]] = []
+def _lines(path: Path, what: str) -> list[tuple[int, str]]:
+    """``(line number, line)`` of the non-blank lines of a DROW file of ``what``."""
     try:
         text = path.read_text()
     except OSError as exc:
-        raise DataFormatError(f"path: cannot read DROW labels at {path}: {exc}") from exc
-    for n, line in enumerate(text.splitlines(), 1):
-        if not line.strip():
-            continue
+        raise DataFormatError(f"path: cannot read DROW {what} at {path}: {exc}") from exc
+    return [(n, line) for n, line in enumerate(text.splitlines(), 1) if line.strip()]
+
+
+def _label_lines(path: Path) -> list[tuple[int, NDArray[np.float64]]]:
+    """``(seq, [[r, phi], ...] as (n, 2))`` per non-blank line of a label file."""
+    out: list[tuple[int, NDArray[np.float64]]] = []
+    for n, line in _lines(path, "labels"):
         try:
             seq, rest = line.split(",", 1)
             rphi = np.array(json.loads(rest), dtype=float).reshape(-1, 2)
@@ -234,13 +237,7 @@ def read_drow_scans(path: str | Path) -> tuple[NDArray[np.int64], list[LaserScan
     p = Path(path)
     seqs: list[int] = []
     scans: list[LaserScan] = []
-    try:
-        text = p.read_text()
-    except OSError as exc:
-        raise DataFormatError(f"path: cannot read DROW scans at {p}: {exc}") from exc
-    for n, line in enumerate(text.splitlines(), 1):
-        if not line.strip():
-            continue
+    for n, line in _lines(p, "scans"):
         try:
             row = np.array(line.split(","), dtype=float)
         except ValueError as exc:
