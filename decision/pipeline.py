@@ -503,6 +503,8 @@ def track_bag(bag: Path | str, topic: str = "/scan", out_dir: Path | str = "trac
         scans = [scans[i] for i in np.argsort(stamps, kind="stable")]
     poses = sensor_poses(path, scans[0].frame_id, [s.stamp for s in scans], source=pose_source,
                          odom_topic=odom_topic)
+    if poses.mirrored:  # an upside-down scanner: track in its upright frame
+        scans = [s.mirrored() for s in scans]
     if target == "person":
         detector = LaserDetector.default("leg")
         tracker = Tracker([ObjectClass.person(from_legs=True)], report_frame="sensor")
@@ -681,6 +683,8 @@ def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *
             raise DataFormatError(f"{truth_topic}: the truth is in frame {truth_frame!r}, the sensor poses "
                                   f"({sp.source}) in {sp.frame!r}")
         poses = sp.poses
+        if sp.mirrored:  # tracks of an upside-down scanner are in its upright frame (track_bag)
+            scans = [s.mirrored() for s in scans]
     frames: list[tuple[float, Mapping[Hashable, ArrayLike]]] = []
     hidden: list[NDArray[np.float64]] = []
     for scan, pose in zip(scans, poses, strict=True):

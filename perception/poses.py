@@ -17,9 +17,11 @@ and a transform that changes with time is interpolated linearly between the two 
 around :math:`t` (in :math:`x`, :math:`y` and the unwrapped :math:`\phi`), held at its
 first or last sample up to ``tolerance`` seconds outside them, and unknown (NaN) beyond.
 
-Only planar transforms are accepted: one whose roll or pitch exceeds
-:data:`MAX_TILT` raises :class:`~estimation.errors.DataFormatError` naming the two frames
-(an upside-down laser mirrors its scan, which a yaw cannot express).
+Only planar transforms are accepted, and the scan frame's own mounting upside down (rolled
+by :math:`\pi`, common under a seat): its scans are mirror images, which
+:attr:`SensorPoses.mirrored` says and :meth:`perception.scan.LaserScan.mirrored` undoes. Any
+other roll or pitch above :data:`MAX_TILT` raises :class:`~estimation.errors.DataFormatError`
+naming the two frames.
 """
 
 from __future__ import annotations
@@ -111,6 +113,9 @@ class PoseSeries:
         :math:`(x, y, \phi)` at each stamp.
     static : bool
         A fixed transform (``/tf_static``): its last sample holds at every time.
+    flipped : bool
+        ``child`` is upside down in ``parent`` (rolled by :math:`\pi`): a point
+        :math:`(x, y)` of its plane is :math:`(x, -y)` in the planar pose's frame.
 
     Raises
     ------
@@ -123,6 +128,7 @@ class PoseSeries:
     stamps: NDArray[np.float64]
     poses: NDArray[np.float64]
     static: bool = False
+    flipped: bool = False
 
     def __post_init__(self) -> None:
         t = as_finite_array(self.stamps, "stamps").reshape(-1)
@@ -210,7 +216,9 @@ class TransformTree:
         r"""The pose of frame ``source`` in frame ``target`` at times ``t``.
 
         :math:`T_{target \leftarrow source} = (T_{root \leftarrow target})^{-1} \circ T_{root \leftarrow source}`,
-        each the composition of its chain of edges.
+        each the composition of its chain of edges. If ``source`` itself is mounted upside
+        down (:attr:`PoseSeries.flipped`), the pose is that of its mirror image, whose
+        points are :math:`(x, -y)`.
 
         Parameters
         ----------
@@ -230,6 +238,12 @@ class TransformTree:
             If the two frames are not in one tree.
         """
         tq = np.asarray(t, dtype=float).reshape(-1)
+        inner = [e for e in self.chain(target) + self.chain(source)[1:] if e.flipped]
+        if inner:
+            raise DataFormatError(
+                f"tf: {inner[0].parent} -> {inner[0].child} is upside down inside the chain between {target!r} and "
+                f"{source!r}; only the scan frame's own mounting may be (see SensorPoses.mirrored)"
+            )
         if self.root(target) != self.root(source):
             known = ", ".join(sorted(self.frames)) or "none"
             raise DataFormatError(
@@ -245,15 +259,36 @@ class TransformTree:
         return compose(invert(up(target)), up(source))
 
 
-def _planar(q: Any, where: str) -> float:
+@dataclass(frozen=True)
+class _Quat:
+    w: float
+    x: float
+    y: float
+    z: float
+
+
+def _tilt(q: Any) -> float:
+    """The larger of the roll and pitch of a quaternion, radians."""
     roll = np.arctan2(2.0 * (q.w * q.x + q.y * q.z), 1.0 - 2.0 * (q.x * q.x + q.y * q.y))
     pitch = np.arcsin(np.clip(2.0 * (q.w * q.y - q.z * q.x), -1.0, 1.0))
-    if max(abs(roll), abs(pitch)) > MAX_TILT:
-        raise DataFormatError(
-            f"tf: {where} has roll {np.rad2deg(roll):.1f} deg and pitch {np.rad2deg(pitch):.1f} deg; "
-            f"expected a planar transform (at most {np.rad2deg(MAX_TILT):.0f} deg)"
-        )
-    return _yaw(q)
+    return float(max(abs(roll), abs(pitch)))
+
+
+def _planar(q: Any, where: str) -> tuple[float, bool]:
+    r"""``(yaw, flipped)`` of a rotation that is planar, or planar after a roll of :math:`\pi`.
+
+    An upside-down mounting is :math:`R = R_z(\psi) R_x(\pi)`; then
+    :math:`q \otimes q_x(\pi) = (-x, w, z, -y)` (as :math:`(w, x, y, z)`) is planar with yaw :math:`\psi`.
+    """
+    if _tilt(q) <= MAX_TILT:
+        return _yaw(q), False
+    upright = _Quat(w=-q.x, x=q.w, y=q.z, z=-q.y)
+    if _tilt(upright) <= MAX_TILT:
+        return _yaw(upright), True
+    raise DataFormatError(
+        f"tf: {where} tilts by {np.rad2deg(_tilt(q)):.1f} deg; expected a planar transform (roll and pitch at "
+        f"most {np.rad2deg(MAX_TILT):.0f} deg), or one upside down (roll 180 deg)"
+    )
 
 
 def _tf_topics(path: str | Path) -> list[tuple[str, bool]]:
@@ -280,23 +315,27 @@ def read_transforms(path: str | Path) -> TransformTree:
     DataFormatError
         An unreadable bag, a non-planar transform, or a frame published with two parents.
     """
-    samples: dict[tuple[str, str], tuple[list[float], list[tuple[float, float, float]], bool]] = {}
+    samples: dict[tuple[str, str], tuple[list[float], list[tuple[float, float, float]], bool, set[bool]]] = {}
     for topic, static in _tf_topics(path):
         for t, msg in _messages(path, topic, _TF_TYPES):
             for tr in msg.transforms:
                 parent, child = str(tr.header.frame_id).lstrip("/"), str(tr.child_frame_id).lstrip("/")
                 v = tr.transform.translation
-                yaw = _planar(tr.transform.rotation, f"{parent} -> {child}")
-                stamps, poses, _ = samples.setdefault((parent, child), ([], [], static))
+                yaw, flipped = _planar(tr.transform.rotation, f"{parent} -> {child}")
+                stamps, poses, _, flips = samples.setdefault((parent, child), ([], [], static, set()))
                 stamps.append(_stamp(tr.header, t))
                 poses.append((float(v.x), float(v.y), yaw))
+                flips.add(flipped)
     edges: dict[str, PoseSeries] = {}
-    for (parent, child), (stamps, poses, static) in samples.items():
+    for (parent, child), (stamps, poses, static, flips) in samples.items():
         if child in edges:
             raise DataFormatError(
                 f"tf: frame {child!r} has two parents, {edges[child].parent!r} and {parent!r}"
             )
-        edges[child] = PoseSeries(parent, child, np.array(stamps), np.array(poses), static=static)
+        if len(flips) > 1:
+            raise DataFormatError(f"tf: {parent} -> {child} turns upside down and back during the bag")
+        edges[child] = PoseSeries(parent, child, np.array(stamps), np.array(poses), static=static,
+                                  flipped=flips.pop())
     return TransformTree(edges)
 
 
@@ -315,7 +354,9 @@ def read_odometry(path: str | Path, topic: str = "/odom") -> PoseSeries:
         parent, child = str(msg.header.frame_id).lstrip("/"), str(msg.child_frame_id).lstrip("/")
         p = msg.pose.pose
         stamps.append(_stamp(msg.header, t))
-        yaw = _planar(p.orientation, f"{topic} ({parent} -> {child})")
+        yaw, flipped = _planar(p.orientation, f"{topic} ({parent} -> {child})")
+        if flipped:
+            raise DataFormatError(f"topic: {topic!r} has the robot upside down; expected planar odometry")
         poses.append((float(p.position.x), float(p.position.y), yaw))
     if not stamps:
         raise DataFormatError(f"topic: {topic!r} in {path} holds no Odometry messages")
@@ -334,11 +375,16 @@ class SensorPoses:
         The fixed frame (``""`` for a stationary sensor, whose poses are all zero).
     source : str
         How they were found, in words (for a summary line).
+    mirrored : bool
+        The scanner is mounted upside down: its scans are mirror images
+        (:meth:`perception.scan.LaserScan.mirrored` turns them upright), and ``poses`` are
+        those of the upright frame.
     """
 
     poses: NDArray[np.float64]
     frame: str
     source: str
+    mirrored: bool = False
 
     @property
     def known(self) -> NDArray[np.bool_]:
@@ -416,7 +462,9 @@ def sensor_poses(
             raise DataFormatError(f"tf: no transform of the scan frame {frame!r} in {path} (frames: {known})")
         target = fixed_frame or tree.root(base)
         note = "" if base == frame else f"; {frame} assumed at {base} (no transform links them)"
-        return SensorPoses(tree.pose(target, base, t, tolerance), target, f"/tf, {base} in {target}{note}")
+        flip = tree.edges[base].flipped
+        note += "; mounted upside down, scans mirrored" if flip else ""
+        return SensorPoses(tree.pose(target, base, t, tolerance), target, f"/tf, {base} in {target}{note}", flip)
     odom = read_odometry(path, odom_topic)
     if frame == odom.child or tree.root(frame) != tree.root(odom.child):
         mount = np.zeros((t.size, 3))
@@ -424,5 +472,7 @@ def sensor_poses(
     else:
         mount = tree.pose(odom.child, frame, t, tolerance)
         note = f" with the mounting {odom.child} -> {frame} from /tf"
+    flip = frame in tree.edges and tree.edges[frame].flipped
+    note += "; mounted upside down, scans mirrored" if flip else ""
     return SensorPoses(compose(odom.at(t, tolerance), mount), odom.parent,
-                       f"{odom_topic}, {odom.child} in {odom.parent}{note}")
+                       f"{odom_topic}, {odom.child} in {odom.parent}{note}", flip)

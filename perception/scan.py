@@ -120,6 +120,18 @@ class LaserScan:
                          intensities=inten if inten is not None else self.intensities, frame_id=self.frame_id,
                          time_increment=-self.time_increment, scan_time=self.scan_time)
 
+    def mirrored(self) -> LaserScan:
+        r"""The mirror image of the scan about its x axis: beam :math:`i` at :math:`-\theta_i`.
+
+        What a scanner mounted upside down (rolled by :math:`\pi`) would have seen upright:
+        its point :math:`(x, y)` is :math:`(x, -y)`. The beams keep their order (the
+        increment changes sign; :meth:`ascending` restores counter-clockwise order).
+        """
+        return LaserScan(self.ranges, angle_min=-self.angle_min, angle_increment=-self.angle_increment,
+                         range_min=self.range_min, range_max=self.range_max, stamp=self.stamp,
+                         intensities=self.intensities, frame_id=self.frame_id,
+                         time_increment=self.time_increment, scan_time=self.scan_time)
+
     @property
     def full_circle(self) -> bool:
         r"""Whether the beams go all the way round: :math:`B\,|\Delta\theta| \ge 2\pi - |\Delta\theta|/2`,

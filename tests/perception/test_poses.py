@@ -35,8 +35,9 @@ def _quat(T, yaw: float, roll: float = 0.0):
 
 
 def write_bag(path: Path, tf: Sequence[Tf] = (), static: Sequence[Tf] = (),
-              odom: Sequence[tuple[float, float, float, float]] = (), odom_frames=("odom", "base_link")) -> Path:
-    """A bag with /tf, /tf_static and /odom messages, one transform or pose per message."""
+              odom: Sequence[tuple[float, float, float, float]] = (), odom_frames=("odom", "base_link"),
+              scans: Sequence = ()) -> Path:
+    """A bag with /tf, /tf_static and /odom messages, one transform or pose per message, and /scan."""
     from rosbags.rosbag1 import Writer
 
     store = _typestore()
@@ -75,6 +76,15 @@ def write_bag(path: Path, tf: Sequence[Tf] = (), static: Sequence[Tf] = (),
                                                            angular=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)),
                         covariance=np.zeros(36)))
                 w.write(c, int(round(t * 1e9)) + 1, store.serialize_ros1(msg, "nav_msgs/msg/Odometry"))
+        if scans:
+            c = w.add_connection("/scan", "sensor_msgs/msg/LaserScan", typestore=store)
+            for sc in scans:
+                msg = T["sensor_msgs/msg/LaserScan"](
+                    header=header(sc.stamp, sc.frame_id), angle_min=sc.angle_min, angle_max=sc.angle_max,
+                    angle_increment=sc.angle_increment, time_increment=0.0, scan_time=0.0,
+                    range_min=sc.range_min, range_max=sc.range_max, ranges=np.asarray(sc.ranges, dtype=np.float32),
+                    intensities=np.zeros(0, dtype=np.float32))
+                w.write(c, int(round(sc.stamp * 1e9)), store.serialize_ros1(msg, "sensor_msgs/msg/LaserScan"))
     return path
 
 
@@ -217,9 +227,13 @@ def test_bag_errors(tmp_path: Path) -> None:
         sensor_poses(bag, "laser", [0.0], source="odom")
     with pytest.raises(ValidationError, match="source"):
         sensor_poses(bag, "laser", [0.0], source="gps")  # type: ignore[arg-type]
-    tilted = write_bag(tmp_path / "tilt.bag", static=[(0.0, "base_link", "laser", 0.0, 0.0, 0.0, np.pi)])
-    with pytest.raises(DataFormatError, match="base_link -> laser.*planar"):
+    tilted = write_bag(tmp_path / "tilt.bag", static=[(0.0, "base_link", "laser", 0.0, 0.0, 0.0, np.pi / 2)])
+    with pytest.raises(DataFormatError, match="base_link -> laser tilts by 90.0 deg.*planar"):
         read_transforms(tilted)
+    flipped_base = write_bag(tmp_path / "flip.bag", tf=[(0.0, "odom", "base_link", 0, 0, 0, np.pi),
+                                                        (1.0, "odom", "base_link", 1, 0, 0, np.pi)], static=MOUNT)
+    with pytest.raises(DataFormatError, match="odom -> base_link is upside down inside the chain"):
+        sensor_poses(flipped_base, "laser", [0.5])
     twice = write_bag(tmp_path / "two.bag", static=[(0.0, "base_link", "laser", 0, 0, 0),
                                                      (0.0, "mount", "laser", 0, 0, 0)])
     with pytest.raises(DataFormatError, match="two parents"):
@@ -243,3 +257,46 @@ def test_a_simulated_bag_gives_back_the_simulator_poses(tmp_path: Path) -> None:
     assert od.frame == "odom" and od.source == "/odom, laser in odom"
     assert_poses(od.poses, np.array([f.odom_pose for f in frames]), atol=1e-9)
     assert np.abs(od.poses - sp.poses).max() > 1e-4  # it is not the true pose
+
+
+def test_an_upside_down_laser_by_hand(tmp_path: Path) -> None:
+    # base_link at (s, 0, 0) in odom at t = s; the laser 0.2 m ahead, turned 90 deg and rolled
+    # 180 deg (under the seat). Upright, the laser frame is (s + 0.2, 0, 90 deg); its scans are
+    # mirror images.
+    bag = write_bag(tmp_path / "flip.bag", tf=[(0.0, "odom", "base_link", 0.0, 0.0, 0.0),
+                                               (1.0, "odom", "base_link", 1.0, 0.0, 0.0)],
+                    static=[(0.0, "base_link", "laser", 0.2, 0.0, HALF_PI, np.pi)])
+    tree = read_transforms(bag)
+    assert tree.edges["laser"].flipped and not tree.edges["base_link"].flipped
+    sp = sensor_poses(bag, "laser", [0.5, 1.0])
+    assert sp.mirrored and "upside down" in sp.source
+    assert_poses(sp.poses, [(0.7, 0.0, HALF_PI), (1.2, 0.0, HALF_PI)])
+
+
+def test_laser_scan_mirrored_by_hand() -> None:
+    from perception.scan import LaserScan
+
+    s = LaserScan(np.array([1.0, 2.0]), angle_min=0.1, angle_increment=0.5)  # beams at 0.1 and 0.6 rad
+    m = s.mirrored()
+    assert (m.angle_min, m.angle_increment) == (-0.1, -0.5)
+    np.testing.assert_allclose(m.cartesian(), s.cartesian() * (1.0, -1.0), atol=1e-15)
+    np.testing.assert_array_equal(m.mirrored().ranges, s.ranges)
+
+
+def test_tracking_an_upside_down_laser_gives_the_upright_tracks(tmp_path: Path) -> None:
+    # The same simulated run, recorded by an upright laser and by one rolled 180 deg (scans
+    # mirrored, /tf carrying the roll): the same tracks, to the float.
+    from decision.pipeline import track_bag
+    from perception.simulation import Simulation, load_scenario
+
+    frames = Simulation(load_scenario("ward_corridor"), rng=2).run(duration=3.0)
+    poses = [(f.stamp, "map", "laser", *map(float, f.sensor_pose)) for f in frames]
+    upright = write_bag(tmp_path / "up.bag", tf=poses, scans=[f.scan for f in frames])
+    flipped = write_bag(tmp_path / "down.bag", tf=[(*p, np.pi) for p in poses],
+                        scans=[f.scan.mirrored() for f in frames])
+    out = {}
+    for name, bag in (("up", upright), ("down", flipped)):
+        summary = track_bag(bag, out_dir=tmp_path / name, target="wheelchair", animation=False, progress=False)
+        assert ("upside down" in summary) == (name == "down")
+        out[name] = (tmp_path / name / "tracks.jsonl").read_text()
+    assert out["up"] == out["down"] and '"tracks": [[' in out["up"]
