@@ -76,7 +76,8 @@ def _cmd_track(args: argparse.Namespace) -> int:
     window = None if args.report_window < 0 else args.report_window
     summary = track_bag(Path(args.bag), topic=args.topic, out_dir=Path(args.out), target=args.target,
                         animation=not args.no_animation, progress=not args.quiet, pose_source=args.poses,
-                        odom_topic=args.odom_topic, report_window=window)
+                        odom_topic=args.odom_topic, report_window=window,
+                        models=Path(args.models) if args.models else None)
     print(summary)
     return 0
 
@@ -148,6 +149,7 @@ def build_parser() -> argparse.ArgumentParser:
                   "(/tf if the scan frame moves in it, else the odometry topic, else none)")
     k.add_argument("--poses", default="auto", choices=["auto", "tf", "odom", "none"], help=poses_help)
     k.add_argument("--odom-topic", default="/odom", help="nav_msgs/Odometry topic (default /odom)")
+    k.add_argument("--models", default=None, help="model folder (default: the shipped models)")
     k.add_argument("--report-window", type=float, default=1.0,
                    help="write tracks updated within this many seconds (default 1; negative: every confirmed track)")
 

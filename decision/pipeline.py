@@ -443,7 +443,7 @@ def _freespace_scenes(cfg: DemoConfig, out: Path, progress: bool) -> dict[str, A
 def track_bag(bag: Path | str, topic: str = "/scan", out_dir: Path | str = "track_out", target: str = "person",
               animation: bool = True, progress: bool = True, max_scans: int | None = None,
               pose_source: Literal["auto", "tf", "odom", "none"] = "auto", odom_topic: str = "/odom",
-              report_window: float | None = 1.0) -> str:
+              report_window: float | None = 1.0, models: Path | str | None = None) -> str:
     """Detect and track in a recorded bag; write ``tracks.jsonl`` (sensor frame) and pictures.
 
     Scans are tracked in the order of their header stamps (a bag may record them out of
@@ -474,6 +474,9 @@ def track_bag(bag: Path | str, topic: str = "/scan", out_dir: Path | str = "trac
         (:meth:`~estimation.tracking.TrackReport.seen_within`; 1 s was chosen on the
         tracker's tuning scenes, ``bench_tracking --part confirm``); None writes every
         confirmed track, coasting ones too. The tracker keeps coasting tracks either way.
+    models : path, optional
+        A model folder (``leg_*`` for people, ``wheelchair_*`` for wheelchairs; default the
+        shipped models).
 
     Returns
     -------
@@ -506,10 +509,10 @@ def track_bag(bag: Path | str, topic: str = "/scan", out_dir: Path | str = "trac
     if poses.mirrored:  # an upside-down scanner: track in its upright frame
         scans = [s.mirrored() for s in scans]
     if target == "person":
-        detector = LaserDetector.default("leg")
+        detector = LaserDetector.load(models, "leg") if models is not None else LaserDetector.default("leg")
         tracker = Tracker([ObjectClass.person(from_legs=True)], report_frame="sensor")
     else:
-        detector, tracker = wheelchair_tracking()
+        detector, tracker = wheelchair_tracking(models=models)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     history: list[dict[str, Any]] = []

@@ -120,6 +120,26 @@ class LaserScan:
                          intensities=inten if inten is not None else self.intensities, frame_id=self.frame_id,
                          time_increment=-self.time_increment, scan_time=self.scan_time)
 
+    def decimated(self, k: int) -> LaserScan:
+        r"""Every ``k``-th beam, from beam 0: the scan of a scanner ``k`` times coarser,
+        :math:`\Delta\theta' = k\,\Delta\theta`. ``k = 1`` returns the scan itself.
+
+        Raises
+        ------
+        ValidationError
+            If ``k`` is not a positive integer.
+        """
+        if int(k) != k or k < 1:
+            raise ValidationError(f"k: expected a positive integer, got {k}")
+        k = int(k)
+        if k == 1:
+            return self
+        inten = None if self.intensities is None or self.intensities.size == 0 else self.intensities[::k]
+        return LaserScan(self.ranges[::k], angle_min=self.angle_min, angle_increment=k * self.angle_increment,
+                         range_min=self.range_min, range_max=self.range_max, stamp=self.stamp,
+                         intensities=inten if inten is not None else self.intensities, frame_id=self.frame_id,
+                         time_increment=k * self.time_increment, scan_time=self.scan_time)
+
     def mirrored(self) -> LaserScan:
         r"""The mirror image of the scan about its x axis: beam :math:`i` at :math:`-\theta_i`.
 

@@ -33,7 +33,7 @@ validation predictions; nothing is chosen on the test part.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -50,11 +50,13 @@ from perception.segmentation import Segment, Segmenter
 
 __all__ = [
     "BLOCK_SCANS",
+    "LEG_TRAINING_EVERY",
     "LegData",
     "LegEvaluation",
     "scan_context_features",
     "leg_data",
     "leg_extractor",
+    "beam_step",
     "fit_leg_detector",
     "train_leg_detector",
     "report_lines",
@@ -62,6 +64,14 @@ __all__ = [
 
 #: Consecutive scans of one bag that form one group of the grouped splits.
 BLOCK_SCANS = 40
+
+#: Beam steps the shipped leg model is trained on: the bags' own scans only. Trained also on
+#: every 2nd and every 3rd beam (``every=(1, 2, 3)``), the cluster-level validation F1 of the
+#: ten grouped outer splits is 0.835 / 0.841 / 0.842 at steps 1 / 2 / 3 against 0.834 / 0.755 /
+#: 0.717, but its threshold falls (0.53 -> 0.44) and on simulated people at the bags' own
+#: 0.35 deg the whole tracker's false positives grow 5-fold (``docs/detection.md``, "Real data"):
+#: not shipped.
+LEG_TRAINING_EVERY: tuple[int, ...] = (1,)
 
 
 def scan_context_features(scan: LaserScan, segments: Sequence[Segment]) -> NDArray[np.float64]:
@@ -140,7 +150,7 @@ class LegData:
 
 
 def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_radius: float = 0.5,
-             progress: bool = False) -> LegData:
+             progress: bool = False, every: Sequence[int] = (1,)) -> LegData:
     """Read the leg_tracker training bags into a :class:`LegData` (see the module docstring).
 
     Parameters
@@ -154,6 +164,11 @@ def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_
         Clusters of positive bags further than this from every annotated leg are clutter.
     progress : bool
         tqdm bar over the bags.
+    every : sequence of int
+        Read each scan once per entry ``k``, keeping every ``k``-th beam
+        (:meth:`~perception.scan.LaserScan.decimated`): the same scene seen by a scanner
+        ``k`` times coarser. The copies share their scan's split group, and ``source``
+        names the factor (``"...@2x"``) for ``k > 1``.
     """
     from scipy.spatial import cKDTree
     from tqdm.auto import tqdm
@@ -175,39 +190,46 @@ def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_
         poses = read_pose_arrays(f, "/leg_cluster_positions")
         n = 0
         # The two topics are published in lock-step; their header stamps differ, so pair by index.
-        for i, (scan, (_, legs)) in enumerate(zip(read_scans(f, "/training_scan"), poses, strict=False)):
+        for i, (full, (_, legs)) in enumerate(zip(read_scans(f, "/training_scan"), poses, strict=False)):
             n = i + 1
-            scan = scan.ascending()  # the features read points counter-clockwise, as LaserDetector.detect does
-            segs = seg.segment(scan)
-            if not segs or legs.shape[0] == 0:
-                continue
-            dist, _ = cKDTree(legs[:, :2]).query(np.array([s.centroid for s in segs]))
-            lab = np.where(dist < match_radius, "leg", np.where(dist > clutter_radius, "clutter", ""))
-            keep = np.flatnonzero(lab != "")
-            if keep.size == 0:
-                continue
-            c = scan_context_features(scan, segs)[keep]
-            clusters += [segs[k] for k in keep]
-            labels += list(lab[keep])
-            ctx.append(c)
-            group += [g0 + i // BLOCK_SCANS] * keep.size
-            source += [f.name] * keep.size
+            for k in every:
+                # the features read points counter-clockwise, as LaserDetector.detect does
+                scan = full.ascending().decimated(k)
+                segs = seg.segment(scan)
+                if not segs or legs.shape[0] == 0:
+                    continue
+                dist, _ = cKDTree(legs[:, :2]).query(np.array([s.centroid for s in segs]))
+                lab = np.where(dist < match_radius, "leg", np.where(dist > clutter_radius, "clutter", ""))
+                keep = np.flatnonzero(lab != "")
+                if keep.size == 0:
+                    continue
+                ctx.append(scan_context_features(scan, segs)[keep])
+                clusters += [segs[j] for j in keep]
+                labels += list(lab[keep])
+                group += [g0 + i // BLOCK_SCANS] * keep.size
+                source += [f.name + (f"@{k}x" if k > 1 else "")] * keep.size
         g0 += n // BLOCK_SCANS + 1
     neg = d / "negative_2.bag"
     for topic in ("/left_scan", "/rear_scan", "/right_scan"):
-        for i, scan in enumerate(read_scans(neg, topic)):
-            scan = scan.ascending()
-            segs = seg.segment(scan)
-            if not segs:
-                continue
-            clusters += segs
-            labels += ["other"] * len(segs)
-            ctx.append(scan_context_features(scan, segs))
-            # The three scanners see the same instants: one block holds all three.
-            group += [g0 + i // BLOCK_SCANS] * len(segs)
-            source += [f"{neg.name}:{topic}"] * len(segs)
+        for i, full in enumerate(read_scans(neg, topic)):
+            for k in every:
+                scan = full.ascending().decimated(k)
+                segs = seg.segment(scan)
+                if not segs:
+                    continue
+                clusters += segs
+                labels += ["other"] * len(segs)
+                ctx.append(scan_context_features(scan, segs))
+                # The three scanners see the same instants: one block holds all three.
+                group += [g0 + i // BLOCK_SCANS] * len(segs)
+                source += [f"{neg.name}:{topic}" + (f"@{k}x" if k > 1 else "")] * len(segs)
     return LegData(clusters, np.asarray(labels, dtype=str), np.vstack(ctx),
                    np.asarray(group, dtype=np.int64), np.asarray(source, dtype=str))
+
+
+def beam_step(source: NDArray[np.str_]) -> NDArray[np.int64]:
+    """The beam step ``k`` of each row of :attr:`LegData.source` (1 for the bags' own scans)."""
+    return np.array([int(x.rsplit("@", 1)[1][:-1]) if "@" in x else 1 for x in source], dtype=np.int64)
 
 
 def leg_extractor() -> FeatureExtractor:
@@ -219,10 +241,12 @@ def leg_extractor() -> FeatureExtractor:
 class LegEvaluation:
     """Held-out and validation scores of a leg detector.
 
-    ``*_test`` are on the held-out blocks at ``threshold``; ``validation_f1`` is the
-    best out-of-fold F1 that chose it; ``clutter_fp_rate`` is the fraction of the
-    held-out clutter clusters (positive bags, no annotated leg within 0.5 m) scored
-    at least ``threshold``, ``negative_fp_rate`` the same for held-out negatives.
+    ``*_test`` are on the held-out blocks at ``threshold``, at the bags' own resolution;
+    ``validation_f1`` is the best out-of-fold F1 that chose it; ``clutter_fp_rate`` is the
+    fraction of the held-out clutter clusters (positive bags, no annotated leg within 0.5 m)
+    scored at least ``threshold``, ``negative_fp_rate`` the same for held-out negatives;
+    ``by_step`` the held-out (precision, recall, F1) at ``threshold`` of the scans read with
+    every ``k``-th beam, for each ``k`` of the data (:func:`leg_data` ``every``).
     """
 
     threshold: float
@@ -239,6 +263,7 @@ class LegEvaluation:
     n_test: int
     n_test_legs: int
     n_test_clutter: int
+    by_step: dict[int, tuple[float, float, float]] = field(default_factory=dict)
 
 
 def _prf(y: NDArray[np.bool_], pred: NDArray[np.bool_]) -> tuple[float, float, float]:
@@ -279,9 +304,13 @@ def fit_leg_detector(data: LegData, seed: int = 0, n_test_folds: int = 10, n_spl
     outer = StratifiedGroupKFold(n_splits=n_test_folds, shuffle=True, random_state=seed)
     if not 0 <= test_fold < n_test_folds:
         raise ValidationError(f"test_fold: expected an integer in [0, {n_test_folds}), got {test_fold}")
-    tr, te = list(outer.split(x, y_all, data.group))[test_fold]
-    tr = np.sort(tr[train_ok[tr]])
-    te = np.sort(te)
+    # The held-out blocks are drawn from the bags' own scans; their coarser copies go with them.
+    step = beam_step(data.source)
+    native = np.flatnonzero(step == 1)
+    _, te_native = list(outer.split(x[native], y_all[native], data.group[native]))[test_fold]
+    held = np.isin(data.group, data.group[native[te_native]])
+    tr = np.flatnonzero(~held & train_ok)
+    te = np.flatnonzero(held)
     y_tr = np.where(y_all[tr], "leg", "other")
     oof = np.zeros(tr.size)
     folds = StratifiedGroupKFold(n_splits=n_splits, shuffle=True, random_state=seed)
@@ -299,8 +328,12 @@ def fit_leg_detector(data: LegData, seed: int = 0, n_test_folds: int = 10, n_spl
     if list(model.classes_) != list(classes):
         raise ValidationError(f"classes: expected {list(classes)}, got {list(model.classes_)}")
     clf = ClusterClassifier(ext, model, calib)
-    prob = calib.transform(model.predict_proba(x[te]))[:, 0]
-    lt = lab[te]
+    prob_all = calib.transform(model.predict_proba(x[te]))[:, 0]
+    by_step = {int(k): _prf(lab[te][(step[te] == k) & (lab[te] != "clutter")] == "leg",
+                            prob_all[(step[te] == k) & (lab[te] != "clutter")] >= thr)
+               for k in np.unique(step[te])}
+    own = step[te] == 1
+    prob, lt = prob_all[own], lab[te][own]
     scored = lt != "clutter"
     yt = lt[scored] == "leg"
     pt, rt, ft = _prf(yt, prob[scored] >= thr)
@@ -311,19 +344,21 @@ def fit_leg_detector(data: LegData, seed: int = 0, n_test_folds: int = 10, n_spl
         negative_fp_rate=float(np.mean(prob[lt == "other"] >= thr)),
         clutter_fp_rate=float(np.mean(prob[lt == "clutter"] >= thr)) if np.any(lt == "clutter") else 0.0,
         n_train=int(tr.size), n_test=int(scored.sum()), n_test_legs=int(yt.sum()),
-        n_test_clutter=int(np.sum(lt == "clutter")))
+        n_test_clutter=int(np.sum(lt == "clutter")), by_step=by_step)
     return clf, ev
 
 
 def train_leg_detector(out_dir: str | Path, seed: int = 0, root: str | Path | None = None,
-                       progress: bool = False) -> LegEvaluation:
-    """Fit the leg detector (:func:`fit_leg_detector`) and save it as ``leg_*`` in ``out_dir``."""
+                       progress: bool = False, every: Sequence[int] = LEG_TRAINING_EVERY) -> LegEvaluation:
+    """Fit the leg detector (:func:`fit_leg_detector` on :func:`leg_data` with ``every``) and save it
+    as ``leg_*`` in ``out_dir``."""
     from dataclasses import asdict
 
     from perception.pipeline import LaserDetector
 
-    clf, ev = fit_leg_detector(leg_data(root, progress=progress), seed, progress=progress)
-    clf.metadata = {"trained_on": "leg_tracker training_scans", "seed": seed, "threshold": ev.threshold,
+    clf, ev = fit_leg_detector(leg_data(root, progress=progress, every=every), seed, progress=progress)
+    clf.metadata = {"trained_on": "leg_tracker training_scans", "beam_steps": list(every), "seed": seed,
+                    "threshold": ev.threshold,
                     "threshold_rule": "best F1 on 4-fold out-of-fold validation, grouped by time block",
                     "metrics": asdict(ev)}
     LaserDetector(Segmenter(**LEG_SEGMENTER), clf, None,  # type: ignore[arg-type]

@@ -136,3 +136,43 @@ def test_shipped_leg_detector_uses_scan_context(tmp_path: Path) -> None:
     assert np.mean(p[d.labels == "leg"] >= det.threshold) > 0.8
     assert np.mean(p[d.labels == "clutter"] >= det.threshold) < 0.05
     assert np.mean(p[d.labels == "other"] >= det.threshold) < 0.05
+
+
+def test_decimated_scan_by_hand() -> None:
+    from perception.scan import LaserScan
+
+    s = LaserScan(np.arange(1.0, 8.0), angle_min=-0.3, angle_increment=0.1, intensities=np.arange(7.0),
+                  time_increment=1e-4)
+    d = s.decimated(3)  # beams 0, 3, 6
+    np.testing.assert_array_equal(d.ranges, [1.0, 4.0, 7.0])
+    np.testing.assert_array_equal(d.intensities, [0.0, 3.0, 6.0])
+    assert (d.angle_min, d.angle_increment, d.time_increment) == (-0.3, pytest.approx(0.3), pytest.approx(3e-4))
+    np.testing.assert_allclose(d.cartesian(), s.cartesian()[[0, 3, 6]], atol=1e-15)
+    assert s.decimated(1) is s
+    for bad in (0, 1.5, -2):
+        with pytest.raises(ValidationError, match="k: expected a positive integer"):
+            s.decimated(bad)
+
+
+@pytest.mark.skipif(not BAGS.is_dir(), reason="../shared/data/leg_tracker/training_scans absent")
+def test_leg_data_with_coarser_copies(tmp_path: Path) -> None:
+    from perception.classifiers.legs import beam_step
+
+    for name in ("positive_1_extracted.bag", "negative_2.bag"):
+        (tmp_path / name).symlink_to(BAGS / name)
+    own = leg_data(tmp_path)
+    both = leg_data(tmp_path, every=(1, 2))
+    step = beam_step(both.source)
+    assert set(step) == {1, 2} and np.all(beam_step(own.source) == 1)
+    # the bags' own scans give exactly the data without copies; the copies share their groups
+    native = step == 1
+    assert native.sum() == len(own.clusters)
+    np.testing.assert_array_equal(both.labels[native], own.labels)
+    np.testing.assert_array_equal(both.group[native], own.group)
+    assert set(both.group[~native]) <= set(own.group)
+    assert {s.split("@")[0] for s in both.source[~native]} <= set(own.source)
+    # every 2nd beam: legs keep about half their points
+    legs1 = np.median([len(c.points) for c, lab in zip(own.clusters, own.labels, strict=True) if lab == "leg"])
+    legs2 = np.median([len(c.points) for c, lab, k in zip(both.clusters, both.labels, step, strict=True)
+                       if lab == "leg" and k == 2])
+    assert 0.35 * legs1 <= legs2 <= 0.65 * legs1
