@@ -141,7 +141,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     k = add("track", _cmd_track, "Detect and track people (or wheelchairs) in a ROS bag; write JSON lines.")
     k.add_argument("bag", help="ROS1/ROS2 bag or MCAP file")
-    k.add_argument("--topic", default="/scan", help="LaserScan topic (default /scan)")
+    k.add_argument("--topic", default=None, help="LaserScan topic (default /scan, or the bag's only one)")
     k.add_argument("--out", default="track_out", help="output folder (default: track_out)")
     k.add_argument("--target", default="person", choices=["person", "wheelchair"], help="what to track")
     k.add_argument("--no-animation", action="store_true", help="skip the GIF")
@@ -157,7 +157,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("tracks", help="tracks.jsonl written by `wheelsense track`")
     c.add_argument("bag", help="the bag it was made from, with a geometry_msgs/PoseArray of ground truth")
     c.add_argument("--target", default="wheelchair", help="object class (default wheelchair)")
-    c.add_argument("--topic", default="/scan", help="LaserScan topic (default /scan)")
+    c.add_argument("--topic", default=None, help="LaserScan topic (default /scan, or the bag's only one)")
     c.add_argument("--truth-topic", default=None, help="PoseArray topic (default /ground_truth/<target>)")
     c.add_argument("--radius", type=float, default=None,
                    help="an object is visible with 3 returns within this many metres (default by class)")

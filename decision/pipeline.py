@@ -440,7 +440,7 @@ def _freespace_scenes(cfg: DemoConfig, out: Path, progress: bool) -> dict[str, A
             "correct": sum(s["passable"] == s["truth_passable"] for s in out_scenes)}
 
 
-def track_bag(bag: Path | str, topic: str = "/scan", out_dir: Path | str = "track_out", target: str = "person",
+def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "track_out", target: str = "person",
               animation: bool = True, progress: bool = True, max_scans: int | None = None,
               pose_source: Literal["auto", "tf", "odom", "none"] = "auto", odom_topic: str = "/odom",
               report_window: float | None = 1.0, models: Path | str | None = None) -> str:
@@ -458,7 +458,8 @@ def track_bag(bag: Path | str, topic: str = "/scan", out_dir: Path | str = "trac
     ----------
     bag : path
         ROS1/ROS2 bag or MCAP file with ``sensor_msgs/LaserScan`` on ``topic``.
-    topic : str
+    topic : str, optional
+        Default ``/scan``, or the bag's only LaserScan topic (:func:`perception.io.scan_topic`).
     out_dir : path
     target : {"person", "wheelchair"}
         People are tracked from pairs of leg detections.
@@ -490,13 +491,14 @@ def track_bag(bag: Path | str, topic: str = "/scan", out_dir: Path | str = "trac
         Missing or unreadable bag, no such topic, or poses asked for that the bag lacks.
     """
     from decision import report_figures as figs
-    from perception.io import iter_scans, list_topics
+    from perception.io import iter_scans, list_topics, scan_topic
     from perception.pipeline import LaserDetector
     from perception.poses import sensor_poses
 
     if target not in ("person", "wheelchair"):
         raise ValidationError(f"target: expected 'person' or 'wheelchair', got {target!r}")
     path = Path(bag)
+    topic = scan_topic(path, topic)
     scans = list(itertools.islice(iter_scans(path, topic), max_scans))  # a missing file or topic raises here
     if not scans:
         raise DataFormatError(f"topic: {topic!r} in {path.name} holds no LaserScan messages")
@@ -604,7 +606,7 @@ def scan_visibility(scan: Any, xy: NDArray[np.float64], radius: float,
     return np.asarray((d2 <= radius * radius).sum(axis=1) >= min_returns)
 
 
-def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *, topic: str = "/scan",
+def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *, topic: str | None = None,
               truth_topic: str | None = None, radius: float | None = None,
               min_returns: int = DEFAULT_MIN_RETURNS, threshold: float = 0.75,
               pose_source: Literal["auto", "tf", "odom", "none"] = "auto", odom_topic: str = "/odom",
@@ -627,8 +629,8 @@ def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *
     bag : path
     target : str
         Object class, for the default truth topic and radius (:data:`TRUTH_RADIUS`).
-    topic : str
-        The scan topic.
+    topic : str, optional
+        The scan topic (default as :func:`track_bag`).
     truth_topic : str, optional
     radius : float, optional
         Default :data:`TRUTH_RADIUS` of ``target``.
@@ -658,9 +660,10 @@ def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *
     ValidationError
         No ``radius`` for a ``target`` without a default.
     """
-    from perception.io import iter_scans, pose_array_frame, read_pose_arrays
+    from perception.io import iter_scans, pose_array_frame, read_pose_arrays, scan_topic
     from perception.poses import compose, invert, sensor_poses
 
+    topic = scan_topic(bag, topic)
     truth_topic = truth_topic or f"/ground_truth/{target}"
     if radius is None:
         if target not in TRUTH_RADIUS:

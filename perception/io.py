@@ -35,6 +35,7 @@ from perception.scan import LaserScan
 __all__ = [
     "TrackedPerson",
     "list_topics",
+    "scan_topic",
     "iter_scans",
     "read_scans",
     "read_pose_arrays",
@@ -126,6 +127,28 @@ def list_topics(path: str | Path) -> dict[str, str]:
     """
     with _open(path) as reader:
         return {c.topic: c.msgtype for c in reader.connections}
+
+
+def scan_topic(path: str | Path, topic: str | None = None) -> str:
+    """The LaserScan topic to read: ``topic`` if given, else ``/scan`` if the bag has it, else the
+    bag's only ``sensor_msgs/LaserScan`` topic.
+
+    Raises
+    ------
+    DataFormatError
+        An unreadable bag, or no ``topic`` given and no single LaserScan topic to choose
+        (the message lists those there are).
+    """
+    if topic is not None:
+        return topic
+    scans = sorted(t for t, m in list_topics(path).items() if m in _SCAN_TYPES)
+    if "/scan" in scans:
+        return "/scan"
+    if len(scans) == 1:
+        return scans[0]
+    if not scans:
+        raise DataFormatError(f"topic: {path} has no sensor_msgs/LaserScan topic")
+    raise DataFormatError(f"topic: {path} has several LaserScan topics ({', '.join(scans)}); name the one to read")
 
 
 def _messages(path: str | Path, topic: str, types: Sequence[str]) -> Iterator[tuple[int, Any]]:

@@ -276,3 +276,17 @@ def test_ros2_bags_are_read_too(tmp_path: Path, storage: str) -> None:
     np.testing.assert_array_equal(scan.ranges, ranges.astype(float))
     # 0 and inf mean no return.
     np.testing.assert_array_equal(scan.valid, [True, True, False, False])
+
+
+@needs_data
+def test_scan_topic_default_and_choice(tmp_path: Path) -> None:
+    from perception.io import scan_topic
+
+    assert scan_topic(DEMO) == "/scan"
+    assert scan_topic(POSITIVES[0]) == "/training_scan"  # the only LaserScan topic
+    assert scan_topic(NEGATIVE, "/rear_scan") == "/rear_scan"
+    with pytest.raises(DataFormatError, match=r"several LaserScan topics \(/left_scan, /rear_scan, /right_scan\)"):
+        scan_topic(NEGATIVE)
+    only_truth = tmp_path / "truth.bag"
+    write_run(only_truth, [LaserScan(np.ones(3), angle_min=0.0, angle_increment=0.1)], scan_topic="/front")
+    assert scan_topic(only_truth) == "/front"

@@ -300,3 +300,11 @@ def test_tracking_an_upside_down_laser_gives_the_upright_tracks(tmp_path: Path) 
         assert ("upside down" in summary) == (name == "down")
         out[name] = (tmp_path / name / "tracks.jsonl").read_text()
     assert out["up"] == out["down"] and '"tracks": [[' in out["up"]
+
+
+def test_a_bag_without_scans_names_what_is_missing(tmp_path: Path) -> None:
+    from perception.io import scan_topic
+
+    bag = write_bag(tmp_path / "tf_only.bag", static=MOUNT)
+    with pytest.raises(DataFormatError, match="no sensor_msgs/LaserScan topic"):
+        scan_topic(bag)
