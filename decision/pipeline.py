@@ -55,6 +55,7 @@ __all__ = [
     "simulate_to_bag",
     "evaluate_detector",
     "evaluate_drow",
+    "average_precision",
 ]
 
 #: Ground truth counts as visible when at least this many valid returns come from the object ...
@@ -761,13 +762,70 @@ def _match_counts(found: NDArray[np.float64], truth: NDArray[np.float64], radius
     return m, len(found) - m, len(truth) - m
 
 
+def average_precision(frames: Sequence[tuple[ArrayLike, ArrayLike, ArrayLike]], radius: float) -> float:
+    r"""Average precision of scored detections against labels, matched within ``radius``.
+
+    Per frame, detections are taken in decreasing score and each takes the nearest label
+    still free within ``radius`` (a hit) or none (a false alarm). Over all frames, in
+    decreasing score, :math:`P_k` and :math:`R_k` are the precision and recall of the first
+    :math:`k` detections and
+
+    .. math:: \mathrm{AP} = \sum_k (R_k - R_{k-1})\, P_k, \qquad R_0 = 0,
+
+    scikit-learn's ``average_precision_score`` rule (no interpolation); labels never
+    matched cap the recall below 1.
+
+    Parameters
+    ----------
+    frames : sequence of (scores (m,), positions (m, 2), labels (n, 2))
+    radius : float
+        Metres.
+
+    Returns
+    -------
+    float
+        In [0, 1]; 0 when there are no labels.
+    """
+    scores: list[float] = []
+    hits: list[bool] = []
+    n_labels = 0
+    for sc, pos, lab in frames:
+        s = np.asarray(sc, dtype=float).reshape(-1)
+        p = np.asarray(pos, dtype=float).reshape(-1, 2)
+        q = np.asarray(lab, dtype=float).reshape(-1, 2)
+        n_labels += len(q)
+        free = np.ones(len(q), dtype=bool)
+        for i in np.argsort(-s, kind="stable"):
+            d = np.hypot(*(q - p[i]).T) if len(q) else np.zeros(0)
+            d[~free] = np.inf
+            j = int(np.argmin(d)) if d.size else -1
+            hit = j >= 0 and d[j] <= radius
+            if hit:
+                free[j] = False
+            scores.append(float(s[i]))
+            hits.append(bool(hit))
+    if n_labels == 0:
+        return 0.0
+    order = np.argsort(-np.asarray(scores), kind="stable")
+    tp = np.cumsum(np.asarray(hits, dtype=float)[order])
+    precision = tp / np.arange(1, tp.size + 1)
+    recall = tp / n_labels
+    return float(np.sum(np.diff(np.concatenate(([0.0], recall))) * precision))
+
+
+#: Detections down to this class probability enter :func:`evaluate_drow`'s average precision.
+AP_FLOOR = 0.05
+
+
 def evaluate_drow(paths: Sequence[Path | str], models: Path | str | None = None, radius: float = 0.5,
                   max_range: float | None = None, progress: bool = True) -> str:
-    """Precision and recall of the wheelchair detector on DROW v2 sequences (real S300 scans; not shipped).
+    """Precision, recall and AP of the wheelchair detector on DROW v2 sequences (real S300 scans; not shipped).
 
     For each ``<seq>.csv`` (:func:`perception.simulation.drow.read_drow_scans`) the labelled
     scans of ``<seq>.wc`` are detected and the detections matched one-to-one to the labels
-    within ``radius`` (DROW's evaluations use 0.5 m). DROW labels the chairs a person saw,
+    within ``radius`` (DROW's evaluations use 0.5 m), at the shipped threshold; the average
+    precision (:func:`average_precision`, the measure DROW's papers report) ranks every
+    detection down to class probability :data:`AP_FLOOR`. DROW labels the chairs a person saw,
     at the scanner's 37 cm; the detector was trained at 20 cm in simulation
     (``docs/detection_generalisation.md``, "Other scan heights").
 
@@ -807,6 +865,8 @@ def evaluate_drow(paths: Sequence[Path | str], models: Path | str | None = None,
     if not files:
         raise DataFormatError(f"paths: no DROW .csv sequences in {[str(p) for p in paths]}")
     det = LaserDetector.load(models) if models is not None else LaserDetector.default("wheelchair")
+    low = replace(det, threshold=AP_FLOOR, weak_threshold=None)
+    scored: list[tuple[ArrayLike, ArrayLike, ArrayLike]] = []
     tp = fp = fn = n_scans = 0
     for f in _progress(files, progress, desc="DROW sequences", unit="seq"):
         labels = f.with_suffix(".wc")
@@ -819,10 +879,17 @@ def evaluate_drow(paths: Sequence[Path | str], models: Path | str | None = None,
             if scan is None:
                 continue
             found = np.array([d.position for d in det.detect(scan)]).reshape(-1, 2)
+            every = low.detect(scan)
+            pos = np.array([d.position for d in every]).reshape(-1, 2)
+            prob = np.array([d.class_probability for d in every])
             if max_range is not None:
+                near = np.hypot(*pos.T) <= max_range
                 found, truth = found[np.hypot(*found.T) <= max_range], truth[np.hypot(*truth.T) <= max_range]
+                pos, prob = pos[near], prob[near]
             a, b, c = _match_counts(found, truth, radius)
             tp, fp, fn, n_scans = tp + a, fp + b, fn + c, n_scans + 1
+            scored.append((prob, pos, truth))
     return (f"DROW, {len(files)} sequences, {n_scans} labelled scans: precision {tp / max(tp + fp, 1):.3f}, "
-            f"recall {tp / max(tp + fn, 1):.3f} (TP {tp}, FP {fp}, FN {fn}; matched within {radius} m"
-            f"{f', within {max_range} m of the scanner' if max_range is not None else ''})")
+            f"recall {tp / max(tp + fn, 1):.3f} at the shipped threshold (TP {tp}, FP {fp}, FN {fn}); "
+            f"AP {average_precision(scored, radius):.3f} over class probabilities from {AP_FLOOR}; matched within "
+            f"{radius} m{f', within {max_range} m of the scanner' if max_range is not None else ''}")

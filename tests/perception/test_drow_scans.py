@@ -10,7 +10,7 @@ import pytest
 from scipy.optimize import linear_sum_assignment
 
 from decision.cli import main
-from decision.pipeline import evaluate_drow
+from decision.pipeline import average_precision, evaluate_drow
 from estimation.errors import DataFormatError
 from perception.pipeline import LaserDetector
 from perception.scan import NoiseModel, ScannerModel
@@ -76,9 +76,9 @@ def test_evaluate_drow_counts_as_an_independent_matching(tmp_path: Path, capsys:
         tp, fp, fn = tp + m, fp + len(found) - m, fn + len(xy) - m
     assert tp > 0
     out = evaluate_drow([tmp_path], progress=False)
-    assert f"1 sequences, {len(truth)} labelled scans" in out and f"(TP {tp}, FP {fp}, FN {fn};" in out
+    assert f"1 sequences, {len(truth)} labelled scans" in out and f"(TP {tp}, FP {fp}, FN {fn})" in out
     assert main(["evaluate", "--quiet", "--drow", str(path)]) == 0
-    assert f"(TP {tp}, FP {fp}, FN {fn};" in capsys.readouterr().out
+    assert f"(TP {tp}, FP {fp}, FN {fn})" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("line, match", [
@@ -105,3 +105,21 @@ def test_bad_files(tmp_path: Path) -> None:
     with pytest.raises(DataFormatError, match="neither"):
         evaluate_drow([tmp_path / "nope.txt"], progress=False)
     assert main(["evaluate", "--drow", str(tmp_path / "nope.txt")]) == 2
+
+
+def test_average_precision_by_hand() -> None:
+    # Frame A: labels (1, 0), (3, 0); detections (1.1, 0) 0.9 hit, (5, 0) 0.8 miss, (3.2, 0) 0.3 hit.
+    # Frame B: label (2, 0); detection (2, 0.1) 0.6 hit. In score order: hit, false, hit, hit of 3
+    # labels: P = 1, 1/2, 2/3, 3/4 at R = 1/3, 1/3, 2/3, 1, so AP = (1 + 2/3 + 3/4) / 3.
+    frames = [([0.9, 0.8, 0.3], [[1.1, 0.0], [5.0, 0.0], [3.2, 0.0]], [[1.0, 0.0], [3.0, 0.0]]),
+              ([0.6], [[2.0, 0.1]], [[2.0, 0.0]])]
+    assert average_precision(frames, 0.5) == pytest.approx((1 + 2 / 3 + 3 / 4) / 3)
+    # every label matched: scikit-learn's average precision of the hits agrees
+    from sklearn.metrics import average_precision_score
+
+    assert average_precision(frames, 0.5) == pytest.approx(average_precision_score([1, 0, 1, 1], [0.9, 0.8, 0.6, 0.3]))
+    # a label nobody finds caps the recall at 3/4; two detections of one label: the higher hits
+    assert average_precision(frames + [([], np.zeros((0, 2)), [[9.0, 9.0]])], 0.5) == pytest.approx(
+        (1 + 2 / 3 + 3 / 4) / 4)
+    assert average_precision([([0.5, 0.9], [[0.0, 0.1], [0.0, -0.1]], [[0.0, 0.0]])], 0.5) == pytest.approx(1.0)
+    assert average_precision([([0.9], [[0.0, 0.0]], np.zeros((0, 2)))], 0.5) == 0.0
