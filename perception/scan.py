@@ -8,7 +8,8 @@ return"; they are kept as given in ``ranges`` and masked out by :attr:`valid`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -114,11 +115,15 @@ class LaserScan:
         """
         if self.angle_increment > 0:
             return self
-        inten = None if self.intensities is None or self.intensities.size == 0 else self.intensities[::-1]
-        return LaserScan(self.ranges[::-1], angle_min=self.angle_max, angle_increment=-self.angle_increment,
-                         range_min=self.range_min, range_max=self.range_max, stamp=self.stamp,
-                         intensities=inten if inten is not None else self.intensities, frame_id=self.frame_id,
-                         time_increment=-self.time_increment, scan_time=self.scan_time)
+        return self._beams(np.arange(self.n_beams)[::-1], angle_min=self.angle_max,
+                           angle_increment=-self.angle_increment, time_increment=-self.time_increment)
+
+    def _beams(self, index: NDArray[np.intp], **fields: Any) -> LaserScan:
+        """The scan of beams ``index`` (ranges and intensities alike), with ``fields`` replaced."""
+        inten = self.intensities
+        if inten is not None and inten.size:
+            inten = inten[index]
+        return replace(self, ranges=self.ranges[index], intensities=inten, **fields)
 
     def decimated(self, k: int) -> LaserScan:
         r"""Every ``k``-th beam, from beam 0: the scan of a scanner ``k`` times coarser,
@@ -134,11 +139,8 @@ class LaserScan:
         k = int(k)
         if k == 1:
             return self
-        inten = None if self.intensities is None or self.intensities.size == 0 else self.intensities[::k]
-        return LaserScan(self.ranges[::k], angle_min=self.angle_min, angle_increment=k * self.angle_increment,
-                         range_min=self.range_min, range_max=self.range_max, stamp=self.stamp,
-                         intensities=inten if inten is not None else self.intensities, frame_id=self.frame_id,
-                         time_increment=k * self.time_increment, scan_time=self.scan_time)
+        return self._beams(np.arange(0, self.n_beams, k), angle_increment=k * self.angle_increment,
+                           time_increment=k * self.time_increment)
 
     def mirrored(self) -> LaserScan:
         r"""The mirror image of the scan about its x axis: beam :math:`i` at :math:`-\theta_i`.
@@ -147,10 +149,7 @@ class LaserScan:
         its point :math:`(x, y)` is :math:`(x, -y)`. The beams keep their order (the
         increment changes sign; :meth:`ascending` restores counter-clockwise order).
         """
-        return LaserScan(self.ranges, angle_min=-self.angle_min, angle_increment=-self.angle_increment,
-                         range_min=self.range_min, range_max=self.range_max, stamp=self.stamp,
-                         intensities=self.intensities, frame_id=self.frame_id,
-                         time_increment=self.time_increment, scan_time=self.scan_time)
+        return replace(self, angle_min=-self.angle_min, angle_increment=-self.angle_increment)
 
     @property
     def full_circle(self) -> bool:
@@ -198,11 +197,8 @@ class LaserScan:
         k = int(k) % self.n_beams
         if k == 0:
             return self
-        inten = None if self.intensities is None or self.intensities.size == 0 else np.roll(self.intensities, -k)
-        return LaserScan(np.roll(self.ranges, -k), angle_min=self.angle_min + k * self.angle_increment,
-                         angle_increment=self.angle_increment, range_min=self.range_min, range_max=self.range_max,
-                         stamp=self.stamp, intensities=inten if inten is not None else self.intensities,
-                         frame_id=self.frame_id, time_increment=self.time_increment, scan_time=self.scan_time)
+        return self._beams((np.arange(self.n_beams) + k) % self.n_beams,
+                           angle_min=self.angle_min + k * self.angle_increment)
 
     @property
     def angle_max(self) -> float:
