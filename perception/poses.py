@@ -36,7 +36,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from estimation._validation import as_finite_array
 from estimation.errors import DataFormatError, ValidationError
-from perception.io import _messages, _open, _stamp, _yaw
+from perception.io import _messages, _stamp, _yaw, list_topics
 
 __all__ = [
     "MAX_TILT",
@@ -292,8 +292,7 @@ def _planar(q: Any, where: str) -> tuple[float, bool]:
 
 
 def _tf_topics(path: str | Path) -> list[tuple[str, bool]]:
-    with _open(path) as reader:
-        types = {c.topic: c.msgtype for c in reader.connections}
+    types = list_topics(path)
     return [(topic, topic == "/tf_static") for topic in ("/tf", "/tf_static")
             if topic in types and types[topic] in _TF_TYPES]
 
@@ -451,8 +450,7 @@ def sensor_poses(
     base = frame if frame in tree.edges else next(
         (b for b in BASE_FRAMES if b in tree.edges and tree.is_moving(b)), None)
     if source == "auto":
-        with _open(path) as reader:
-            has_odom = any(c.topic == odom_topic and c.msgtype in _ODOM_TYPES for c in reader.connections)
+        has_odom = list_topics(path).get(odom_topic) in _ODOM_TYPES
         source = "tf" if base is not None and tree.is_moving(base) else "odom" if has_odom else "none"
         if source == "none":
             return SensorPoses(np.zeros((t.size, 3)), "", "stationary sensor (no moving /tf, no odometry)")

@@ -21,13 +21,12 @@ from importlib import resources
 from pathlib import Path
 
 import numpy as np
-from sklearn.metrics import precision_recall_curve
 from sklearn.model_selection import StratifiedGroupKFold
 from tqdm import tqdm
 
 from perception.classifiers.calibration import Calibrator
 from perception.classifiers.legs import _prf, beam_step, leg_data, leg_extractor, train_leg_detector
-from perception.classifiers.train import leg_model
+from perception.classifiers.train import best_f1_threshold, leg_model
 from perception.features import geometric_features
 
 STEPS = (1, 2, 3)
@@ -38,9 +37,7 @@ def _threshold(y: np.ndarray, p: np.ndarray) -> tuple[Calibrator, float]:
     """Isotonic calibration of ``p`` = P(leg) and the best-F1 threshold on it."""
     p2 = np.column_stack((p, 1.0 - p))
     cal = Calibrator("isotonic").fit(p2, (~y).astype(np.int64))
-    pr, rc, t = precision_recall_curve(y, cal.transform(p2)[:, 0])
-    f1 = 2 * pr * rc / np.maximum(pr + rc, 1e-12)
-    return cal, float(t[int(np.argmax(f1[:-1]))])
+    return cal, best_f1_threshold(cal.transform(p2), y, 0)
 
 
 def folds() -> dict[str, dict[str, list[float]]]:
