@@ -507,6 +507,7 @@ def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "
     late = int((np.diff(stamps) < 0).sum())
     if late:  # recorded out of header-stamp order: track in time order
         scans = [scans[i] for i in np.argsort(stamps, kind="stable")]
+    recorded = scans
     poses = sensor_poses(path, scans[0].frame_id, [s.stamp for s in scans], source=pose_source,
                          odom_topic=odom_topic)
     if poses.mirrored:  # an upside-down scanner: track in its upright frame
@@ -556,7 +557,7 @@ def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "
     if f"/ground_truth/{target}" in list_topics(path):
         # The truth's own frame decides how it is moved into each scan (the bag's /tf for a
         # simulated bag), whatever poses the tracker was given.
-        r = score_bag(out / "tracks.jsonl", path, target, topic=topic, odom_topic=odom_topic)
+        r = score_bag(out / "tracks.jsonl", path, target, topic=topic, odom_topic=odom_topic, scans=recorded)
         summary += (f"\nagainst /ground_truth/{target} (visible: at least {DEFAULT_MIN_RETURNS} returns within "
                     f"{TRUTH_RADIUS[target]} m): MOTA {r.mota:.3f}, MOTP {r.motp:.3f} m, {r.n_switches} ID switches, "
                     f"{r.n_false_positives} false positives, {r.n_misses} misses of {r.n_objects}")
@@ -611,7 +612,8 @@ def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *
               truth_topic: str | None = None, radius: float | None = None,
               min_returns: int = DEFAULT_MIN_RETURNS, threshold: float = 0.75,
               pose_source: Literal["auto", "tf", "odom", "none"] = "auto", odom_topic: str = "/odom",
-              max_time_offset: float = 0.05, max_range: float | None = None) -> ClearMot:
+              max_time_offset: float = 0.05, max_range: float | None = None,
+              scans: Sequence[Any] | None = None) -> ClearMot:
     """CLEAR MOT of a track file (:class:`~estimation.tracking.TrackWriter`) against a bag's ground truth.
 
     The truth is a ``geometry_msgs/PoseArray`` topic (default ``/ground_truth/<target>``)
@@ -647,6 +649,9 @@ def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *
     max_range : float, optional
         Score only within this distance of the sensor (see
         :func:`~estimation.tracking.score_tracks_jsonl`), e.g. 4 m, the paper's condition.
+    scans : sequence of LaserScan, optional
+        The scans the tracks were made from, as read from the bag (default: every scan of
+        ``topic``); only they are scored.
 
     Returns
     -------
@@ -677,7 +682,7 @@ def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *
         raise DataFormatError(f"topic: {truth_topic!r} holds {min(counts)} to {max(counts)} poses per message; "
                               "expected the same objects in every message (a PoseArray carries no ids)")
     t_truth = np.array([t for t, _ in truth])
-    scans = list(iter_scans(bag, topic))
+    scans = list(iter_scans(bag, topic)) if scans is None else list(scans)
     stamps = np.array([s.stamp for s in scans])
     truth_frame = pose_array_frame(bag, truth_topic)
     scan_frame = scans[0].frame_id.lstrip("/") if scans else ""

@@ -70,6 +70,13 @@ def test_score_bag_cli_output(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     assert out.startswith("MOTA 1.000, MOTP 0.000 m over 3 scans: 3 matches, 0 misses")
 
 
+def test_track_bag_scores_only_the_scans_it_tracked(tmp_path: Path) -> None:
+    # The hand bag's chair is visible in all three scans; tracking two of them scores two.
+    summary = track_bag(_hand_bag(tmp_path), out_dir=tmp_path / "o", target="wheelchair", animation=False,
+                        progress=False, max_scans=2)
+    assert "2 scans over" in summary and "misses of 2" in summary, summary
+
+
 def test_track_bag_says_when_the_leg_model_meets_coarse_scans(tmp_path: Path) -> None:
     summary = track_bag(_hand_bag(tmp_path), out_dir=tmp_path / "o", animation=False, progress=False)
     assert "trained on 0.33 deg scans" in summary and "1.00 deg" in summary
