@@ -25,7 +25,7 @@ from sklearn.model_selection import StratifiedGroupKFold
 from tqdm import tqdm
 
 from perception.classifiers.calibration import Calibrator
-from perception.classifiers.legs import _prf, beam_step, leg_data, leg_extractor, train_leg_detector
+from perception.classifiers.legs import _prf, leg_data, leg_extractor, train_leg_detector
 from perception.classifiers.train import best_f1_threshold, leg_model
 from perception.features import geometric_features
 
@@ -44,7 +44,7 @@ def folds() -> dict[str, dict[str, list[float]]]:
     """Validation and held-out F1 per fold, choice and step."""
     full = leg_data()
     aug = leg_data(every=STEPS)
-    step = beam_step(aug.source)
+    step = aug.step
     x = leg_extractor().transform(aug.clusters, geometric_features(aug.clusters), aug.context)
     lab = aug.labels
     outer = list(StratifiedGroupKFold(n_splits=10, shuffle=True, random_state=0).split(

@@ -56,7 +56,6 @@ __all__ = [
     "scan_context_features",
     "leg_data",
     "leg_extractor",
-    "beam_step",
     "fit_leg_detector",
     "train_leg_detector",
     "report_lines",
@@ -135,6 +134,9 @@ class LegData:
         Time block (:data:`BLOCK_SCANS` scans of one bag).
     source : ndarray of str, shape (N,)
         Bag file name (and topic for the negatives).
+    step : ndarray of int, shape (N,)
+        The beam step the cluster's scan was read with (1: the bags' own scans; see
+        :func:`leg_data` ``every``).
     """
 
     clusters: list[Segment]
@@ -142,11 +144,12 @@ class LegData:
     context: NDArray[np.float64]
     group: NDArray[np.int64]
     source: NDArray[np.str_]
+    step: NDArray[np.int64]
 
     def subset(self, idx: NDArray[np.intp]) -> LegData:
         """The clusters at ``idx``."""
         return LegData([self.clusters[i] for i in idx], self.labels[idx], self.context[idx],
-                       self.group[idx], self.source[idx])
+                       self.group[idx], self.source[idx], self.step[idx])
 
 
 def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_radius: float = 0.5,
@@ -168,7 +171,7 @@ def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_
         Read each scan once per entry ``k``, keeping every ``k``-th beam
         (:meth:`~perception.scan.LaserScan.decimated`): the same scene seen by a scanner
         ``k`` times coarser. The copies share their scan's split group, and ``source``
-        names the factor (``"...@2x"``) for ``k > 1``.
+        is stored in :attr:`LegData.step`.
     """
     from scipy.spatial import cKDTree
     from tqdm.auto import tqdm
@@ -184,6 +187,7 @@ def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_
     ctx: list[NDArray[np.float64]] = []
     group: list[int] = []
     source: list[str] = []
+    step: list[int] = []
     g0 = 0
     bags = sorted(d.glob("positive_*.bag"))
     for f in tqdm(bags, desc="positive bags", disable=not progress):
@@ -207,7 +211,8 @@ def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_
                 clusters += [segs[j] for j in keep]
                 labels += list(lab[keep])
                 group += [g0 + i // BLOCK_SCANS] * keep.size
-                source += [f.name + (f"@{k}x" if k > 1 else "")] * keep.size
+                source += [f.name] * keep.size
+                step += [k] * keep.size
         g0 += n // BLOCK_SCANS + 1
     neg = d / "negative_2.bag"
     for topic in ("/left_scan", "/rear_scan", "/right_scan"):
@@ -222,14 +227,10 @@ def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_
                 ctx.append(scan_context_features(scan, segs))
                 # The three scanners see the same instants: one block holds all three.
                 group += [g0 + i // BLOCK_SCANS] * len(segs)
-                source += [f"{neg.name}:{topic}" + (f"@{k}x" if k > 1 else "")] * len(segs)
+                source += [f"{neg.name}:{topic}"] * len(segs)
+                step += [k] * len(segs)
     return LegData(clusters, np.asarray(labels, dtype=str), np.vstack(ctx),
-                   np.asarray(group, dtype=np.int64), np.asarray(source, dtype=str))
-
-
-def beam_step(source: NDArray[np.str_]) -> NDArray[np.int64]:
-    """The beam step ``k`` of each row of :attr:`LegData.source` (1 for the bags' own scans)."""
-    return np.array([int(x.rsplit("@", 1)[1][:-1]) if "@" in x else 1 for x in source], dtype=np.int64)
+                   np.asarray(group, dtype=np.int64), np.asarray(source, dtype=str), np.asarray(step, dtype=np.int64))
 
 
 def leg_extractor() -> FeatureExtractor:
@@ -305,7 +306,7 @@ def fit_leg_detector(data: LegData, seed: int = 0, n_test_folds: int = 10, n_spl
     if not 0 <= test_fold < n_test_folds:
         raise ValidationError(f"test_fold: expected an integer in [0, {n_test_folds}), got {test_fold}")
     # The held-out blocks are drawn from the bags' own scans; their coarser copies go with them.
-    step = beam_step(data.source)
+    step = data.step
     native = np.flatnonzero(step == 1)
     _, te_native = list(outer.split(x[native], y_all[native], data.group[native]))[test_fold]
     held = np.isin(data.group, data.group[native[te_native]])

@@ -156,21 +156,19 @@ def test_decimated_scan_by_hand() -> None:
 
 @pytest.mark.skipif(not BAGS.is_dir(), reason="../shared/data/leg_tracker/training_scans absent")
 def test_leg_data_with_coarser_copies(tmp_path: Path) -> None:
-    from perception.classifiers.legs import beam_step
-
     for name in ("positive_1_extracted.bag", "negative_2.bag"):
         (tmp_path / name).symlink_to(BAGS / name)
     own = leg_data(tmp_path)
     both = leg_data(tmp_path, every=(1, 2))
-    step = beam_step(both.source)
-    assert set(step) == {1, 2} and np.all(beam_step(own.source) == 1)
+    step = both.step
+    assert set(step) == {1, 2} and np.all(own.step == 1)
     # the bags' own scans give exactly the data without copies; the copies share their groups
     native = step == 1
     assert native.sum() == len(own.clusters)
     np.testing.assert_array_equal(both.labels[native], own.labels)
     np.testing.assert_array_equal(both.group[native], own.group)
     assert set(both.group[~native]) <= set(own.group)
-    assert {s.split("@")[0] for s in both.source[~native]} <= set(own.source)
+    assert set(both.source[~native]) <= set(own.source)
     # every 2nd beam: legs keep about half their points
     legs1 = np.median([len(c.points) for c, lab in zip(own.clusters, own.labels, strict=True) if lab == "leg"])
     legs2 = np.median([len(c.points) for c, lab, k in zip(both.clusters, both.labels, step, strict=True)
