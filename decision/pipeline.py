@@ -884,6 +884,8 @@ def evaluate_drow(paths: Sequence[Path | str], models: Path | str | None = None,
             if scan is None:
                 continue
             found = np.array([d.position for d in det.detect(scan)]).reshape(-1, 2)
+            # A second pass, not a filter of the first: at a lower threshold more clusters are
+            # accepted and merged (merge_radius), so the shipped detections are not a subset.
             every = low.detect(scan)
             pos = np.array([d.position for d in every]).reshape(-1, 2)
             prob = np.array([d.class_probability for d in every])
