@@ -15,6 +15,9 @@ from pathlib import Path
 from typing import NoReturn
 
 from estimation.errors import WheelsenseError
+from perception.scan import PRESETS
+
+_PRESETS = ", ".join(PRESETS)
 
 __all__ = ["main", "build_parser"]
 
@@ -42,7 +45,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from decision.pipeline import simulate_to_bag
 
     path = simulate_to_bag(Path(args.out), scenario=args.scenario, duration=args.duration,
-                           seed=args.seed, progress=not args.quiet)
+                           seed=args.seed, progress=not args.quiet, scanner=args.scanner)
     print(f"wrote {path}")
     return 0
 
@@ -65,7 +68,8 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
                             max_range=args.max_range, progress=not args.quiet))
         return 0
     result = evaluate_detector(models=Path(args.models) if args.models else None, scenario=args.scenario,
-                               seed=args.seed, progress=not args.quiet)
+                               seed=args.seed, progress=not args.quiet, scanner=args.scanner,
+                               **({"max_range": args.max_range} if args.max_range is not None else {}))
     print(result)
     return 0
 
@@ -125,6 +129,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--scenario", default="hospital_corridor", help="scenario name (default hospital_corridor)")
     s.add_argument("--duration", type=float, default=20.0, help="simulated seconds (default 20)")
     s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--scanner", default=None, help=f"scanner preset instead of the scenario's ({_PRESETS})")
 
     t = add("train", _cmd_train, "Rebuild the default detector and orientation models (a few minutes).")
     t.add_argument("--out", default="models", help="output folder (default: models; the shipped ones are in "
@@ -137,7 +142,10 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--seed", type=int, default=1)
     e.add_argument("--drow", nargs="+", default=None, metavar="PATH",
                    help="instead: DROW v2 sequences (.csv with .wc labels beside them, or folders of them)")
-    e.add_argument("--max-range", type=float, default=None, help="with --drow: score only within this range, m")
+    e.add_argument("--scanner", default=None,
+                   help=f"simulate this scanner preset instead of the scenario's ({_PRESETS})")
+    e.add_argument("--max-range", type=float, default=None,
+                   help="score only within this range, m (default: 5 for simulated runs, all for --drow)")
 
     k = add("track", _cmd_track, "Detect and track people (or wheelchairs) in a ROS bag; write JSON lines.")
     k.add_argument("bag", help="ROS1/ROS2 bag or MCAP file")

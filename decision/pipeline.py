@@ -210,15 +210,51 @@ def _progress(iterable: Any, enabled: bool, **kw: Any) -> Any:
     return tqdm(iterable, **kw)
 
 
-def _visible_truth(frame: Any, classes: Sequence[str]) -> list[Any]:
+def _scored_truth(frame: Any, classes: Sequence[str],
+                  max_range: float = MAX_EVAL_RANGE) -> tuple[list[Any], NDArray[np.float64]]:
+    """The objects of ``classes`` that ``frame`` scores, and the world positions (k, 2) of the rest.
+
+    An object is scored when at least :data:`MIN_VISIBLE_BEAMS` of its beams return and it is
+    within ``max_range`` of the sensor; the others of the same classes (hidden, or beyond the
+    scored disc) are don't-cares: a detection or a track on one is neither a match nor a false
+    positive (the MOT benchmarks' ignore rule, :meth:`ClearMotAccumulator.update`).
+    """
     counts = frame.returns_per_object()
-    out = []
+    out, rest = [], []
     x, y = frame.sensor_pose[:2]
     for o in frame.objects:
-        if (o.cls in classes and o.id < counts.size and counts[o.id] >= MIN_VISIBLE_BEAMS
-                and np.hypot(o.x - x, o.y - y) <= MAX_EVAL_RANGE):
+        if o.cls not in classes:
+            continue
+        if o.id < counts.size and counts[o.id] >= MIN_VISIBLE_BEAMS and np.hypot(o.x - x, o.y - y) <= max_range:
             out.append(o)
+        else:
+            rest.append((o.x, o.y))
+    return out, np.array(rest, dtype=float).reshape(-1, 2)
+
+
+def _exempt(xy: NDArray[np.float64], dont_care_xy: NDArray[np.float64], centre: ArrayLike, radius: float,
+            max_range: float) -> NDArray[np.bool_]:
+    """Positions (n, 2) that are never false positives: within ``radius`` of a don't-care object
+    or beyond ``max_range`` of ``centre`` (the sensor), all in one frame."""
+    out = np.hypot(*(xy - np.asarray(centre, dtype=float)[:2]).T) > max_range
+    if len(dont_care_xy) and len(xy):
+        from scipy.spatial.distance import cdist
+
+        out |= cdist(xy, dont_care_xy).min(axis=1) <= radius
     return out
+
+
+def _detection_counts(found: NDArray[np.float64], truth: NDArray[np.float64], radius: float,
+                      exempt: NDArray[np.bool_] | None = None) -> tuple[int, int, int, NDArray[np.int64]]:
+    """(true positives, false positives, misses, assignment) of detections ``found`` (n, 2) matched
+    one-to-one to ``truth`` (m, 2) within ``radius``; an unmatched detection marked in ``exempt``
+    (n,) is not a false positive. ``assignment`` (m,) is each truth's detection, -1 if missed."""
+    g = gospa(found.reshape(-1, 2), truth.reshape(-1, 2), c=radius, p=1)
+    hit = np.zeros(len(found), dtype=bool)
+    hit[g.assignment[g.assignment >= 0]] = True
+    m = int(hit.sum())
+    fp = int((~hit & ~exempt).sum()) if exempt is not None else len(found) - m
+    return m, fp, len(truth) - m, g.assignment
 
 
 def _world_from_sensor(xy: NDArray[np.float64], pose: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -277,18 +313,18 @@ def run_demo(out_dir: Path | str, config: DemoConfig | None = None, progress: bo
             t_trk += time.perf_counter() - b
             writer.write(tracker.report(frame="sensor"))
 
-            truth = _visible_truth(frame, ("wheelchair",))
+            truth, dont_care = _scored_truth(frame, ("wheelchair",))
             truth_xy = np.array([[o.x, o.y] for o in truth]).reshape(-1, 2)
             truth_cls = SIX_CLASS.classify(relative_orientation(
                 np.array([o.heading for o in truth]), truth_xy, frame.sensor_pose[:2]))
-            # detections against truth, world frame, one-to-one within the threshold
+            # detections against truth, world frame, one-to-one within the threshold; a detection
+            # of a chair that is hidden or beyond the scored disc is a don't-care
             det_xy = _world_from_sensor(np.array([d.position for d in dets]).reshape(-1, 2), frame.sensor_pose)
-            g = gospa(det_xy, truth_xy, c=cfg.match_threshold, p=1)
-            matched = int((g.assignment >= 0).sum())
-            det_tp += matched
-            det_fp += len(dets) - matched
-            det_fn += len(truth) - matched
-            for i, j in enumerate(g.assignment):
+            a_tp, a_fp, a_fn, assignment = _detection_counts(
+                det_xy, truth_xy, cfg.match_threshold,
+                _exempt(det_xy, dont_care, frame.sensor_pose, cfg.match_threshold, MAX_EVAL_RANGE))
+            det_tp, det_fp, det_fn = det_tp + a_tp, det_fp + a_fp, det_fn + a_fn
+            for i, j in enumerate(assignment):
                 d = dets[int(j)] if j >= 0 else None
                 if d is None or d.orientation_probs is None:
                     continue
@@ -298,8 +334,16 @@ def run_demo(out_dir: Path | str, config: DemoConfig | None = None, progress: bo
                     single_ok += int(np.argmax(d.orientation_probs) == cls)
 
             hyp_xy = report.positions if len(report) else np.zeros((0, 2))
-            mot.update([o.id for o in truth], truth_xy, [int(i) for i in report.ids], hyp_xy)
-            gospa_t.append(gospa(hyp_xy, truth_xy, c=2.0, p=2).distance)
+            # tracks of chairs that are hidden or beyond the scored disc are don't-cares, as detections
+            # are: CLEAR MOT's ignore rule, and GOSPA over the tracks that are not on one
+            exempt = _exempt(hyp_xy, dont_care, frame.sensor_pose, cfg.match_threshold, MAX_EVAL_RANGE)
+            mot.update([o.id for o in truth], truth_xy, [int(i) for i in report.ids], hyp_xy,
+                       hyp_dont_care=exempt)
+            if exempt.any() and len(truth_xy):
+                from scipy.spatial.distance import cdist
+
+                exempt &= cdist(hyp_xy, truth_xy).min(axis=1) > cfg.match_threshold
+            gospa_t.append(gospa(hyp_xy[~exempt], truth_xy, c=2.0, p=2).distance)
 
             gt = gospa(hyp_xy, truth_xy, c=cfg.match_threshold, p=1)
             for i, j in enumerate(gt.assignment):
@@ -729,42 +773,66 @@ def freespace_from_files(left: Path | str, right: Path | str, focal_px: float = 
 
 
 def simulate_to_bag(out: Path | str, scenario: str = "hospital_corridor", duration: float = 20.0,
-                    seed: int = 0, progress: bool = True) -> Path:
+                    seed: int = 0, progress: bool = True, scanner: str | None = None) -> Path:
     """Simulate a scenario and write it to a ROS1 bag: scans, ground truth of wheelchairs, people
     and walkers, the true sensor pose on ``/tf`` and odometry on ``/odom`` (see
-    :func:`perception.io.write_simulation`)."""
+    :func:`perception.io.write_simulation`). ``scanner`` names a preset of
+    :data:`perception.scan.PRESETS` in place of the scenario's own."""
     from perception.io import write_simulation
-    from perception.simulation import Simulation, load_scenario
+    from perception.simulation import Simulation
 
-    frames = Simulation(load_scenario(scenario), rng=seed).run(duration=duration)
+    frames = Simulation(_scenario(scenario, scanner), rng=seed).run(duration=duration)
     write_simulation(out, frames, classes=("wheelchair", "person", "walker"))
     return Path(out)
 
 
-def evaluate_detector(models: Path | None = None, scenario: str = "hospital_corridor", seed: int = 1,
-                      progress: bool = True) -> str:
-    """Precision and recall of the wheelchair detector on a freshly simulated run of ``scenario``."""
-    from perception.pipeline import LaserDetector
-    from perception.simulation import Simulation, load_scenario
+def _scenario(name: str, scanner: str | None) -> Any:
+    """The scenario ``name``, with the scanner preset ``scanner`` when one is given."""
+    from perception.simulation import load_scenario
 
+    sc = load_scenario(name)
+    if scanner is None:
+        return sc
+    from perception.scan import PRESETS
+
+    if scanner not in PRESETS:
+        raise ValidationError(f"scanner: {scanner!r} is not one of {sorted(PRESETS)}")
+    return replace(sc, scanner=scanner)
+
+
+def evaluate_detector(models: Path | None = None, scenario: str = "hospital_corridor", seed: int = 1,
+                      progress: bool = True, scanner: str | None = None,
+                      max_range: float = MAX_EVAL_RANGE) -> str:
+    r"""Precision and recall of the wheelchair detector on a freshly simulated run of ``scenario``.
+
+    A wheelchair is scored in a scan when at least :data:`MIN_VISIBLE_BEAMS` of its beams return
+    and it lies within ``max_range`` (m) of the sensor; detections are matched one-to-one within
+    0.75 m. A detection left unmatched counts as false unless it lies within 0.75 m of a chair
+    that is not scored (hidden, or beyond ``max_range``) or beyond ``max_range`` itself.
+    ``scanner`` names a preset of :data:`perception.scan.PRESETS` in place of the scenario's.
+
+    .. math:: \text{precision} = \frac{TP}{TP + FP}, \qquad \text{recall} = \frac{TP}{TP + FN}
+    """
+    from perception.pipeline import LaserDetector
+    from perception.simulation import Simulation
+
+    if not (max_range > 0):
+        raise ValidationError(f"max_range: expected a positive distance in metres, got {max_range}")
     det = LaserDetector.load(models) if models is not None else LaserDetector.default("wheelchair")
-    frames = Simulation(load_scenario(scenario), rng=seed).run()
+    frames = Simulation(_scenario(scenario, scanner), rng=seed).run()
     tp = fp = fn = 0
     for frame in _progress(frames, progress, desc="evaluate", unit="scan"):
         dets = det.detect(frame.scan)
-        truth = _visible_truth(frame, ("wheelchair",))
+        truth, dont_care = _scored_truth(frame, ("wheelchair",), max_range)
         truth_xy = frame.to_sensor(np.array([[o.x, o.y] for o in truth]).reshape(-1, 2))
-        a, b, c = _match_counts(np.array([d.position for d in dets]).reshape(-1, 2), truth_xy, 0.75)
+        found = np.array([d.position for d in dets]).reshape(-1, 2)
+        exempt = _exempt(found, frame.to_sensor(dont_care), (0.0, 0.0), 0.75, max_range)
+        a, b, c, _ = _detection_counts(found, truth_xy, 0.75, exempt)
         tp, fp, fn = tp + a, fp + b, fn + c
     return (f"{scenario}, {len(frames)} scans: precision {tp / max(tp + fp, 1):.3f}, "
-            f"recall {tp / max(tp + fn, 1):.3f} (TP {tp}, FP {fp}, FN {fn})")
-
-
-def _match_counts(found: NDArray[np.float64], truth: NDArray[np.float64], radius: float) -> tuple[int, int, int]:
-    """(true positives, false positives, misses) of positions matched one-to-one within ``radius``."""
-    g = gospa(found.reshape(-1, 2), truth.reshape(-1, 2), c=radius, p=1)
-    m = int((g.assignment >= 0).sum())
-    return m, len(found) - m, len(truth) - m
+            f"recall {tp / max(tp + fn, 1):.3f} (TP {tp}, FP {fp}, FN {fn}; wheelchairs with at least "
+            f"{MIN_VISIBLE_BEAMS} returns within {max_range:g} m, matched within 0.75 m; detections of "
+            f"the others are not counted)")
 
 
 def average_precision(frames: Sequence[tuple[ArrayLike, ArrayLike, ArrayLike]], radius: float) -> float:
@@ -893,7 +961,7 @@ def evaluate_drow(paths: Sequence[Path | str], models: Path | str | None = None,
                 near = np.hypot(*pos.T) <= max_range
                 found, truth = found[np.hypot(*found.T) <= max_range], truth[np.hypot(*truth.T) <= max_range]
                 pos, prob = pos[near], prob[near]
-            a, b, c = _match_counts(found, truth, radius)
+            a, b, c, _ = _detection_counts(found, truth, radius)
             tp, fp, fn, n_scans = tp + a, fp + b, fn + c, n_scans + 1
             scored.append((prob, pos, truth))
     return (f"DROW, {len(files)} sequences, {n_scans} labelled scans: precision {tp / max(tp + fp, 1):.3f}, "

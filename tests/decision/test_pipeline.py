@@ -86,3 +86,53 @@ def test_track_bag_on_the_real_demo_bag(tmp_path):
     assert len(lines) == 150
     assert any(json.loads(line)["tracks"] for line in lines), "people walk past the robot: expect tracks"
     assert (tmp_path / "tracks.png").exists()
+
+
+def test_detection_counts_leave_out_chairs_that_are_not_scored():
+    """Worked by hand: truths at (1, 0) and (3, 0), a don't-care chair at (6, 0), scored disc 5 m.
+
+    (1.1, 0) matches (1, 0); (3, 0) is missed; (6.2, 0) lies 0.2 m from the don't-care (and beyond
+    5 m); (9, 0) lies beyond 5 m; (2, 2) is 2.8 m from the sensor and more than 0.75 m from
+    everything: the one false positive. TP 1, FP 1, FN 1 (precision 1/2, recall 1/2).
+    """
+    from decision.pipeline import _detection_counts, _exempt
+
+    found = np.array([[1.1, 0.0], [6.2, 0.0], [2.0, 2.0], [9.0, 0.0]])
+    truth = np.array([[1.0, 0.0], [3.0, 0.0]])
+    exempt = _exempt(found, np.array([[6.0, 0.0]]), (0.0, 0.0), 0.75, 5.0)
+    assert exempt.tolist() == [False, True, False, True]
+    tp, fp, fn, assignment = _detection_counts(found, truth, 0.75, exempt)
+    assert (tp, fp, fn) == (1, 1, 1)
+    assert assignment.tolist() == [0, -1]
+    # Without don't-cares every unmatched detection is false (the rule before).
+    assert _detection_counts(found, truth, 0.75)[:3] == (1, 3, 1)
+    # A detection near both a scored chair and a don't-care matches the scored one first.
+    tp, fp, fn, _ = _detection_counts(np.array([[3.3, 0.0]]), truth, 0.75,
+                                      _exempt(np.array([[3.3, 0.0]]), np.array([[3.6, 0.0]]), (0, 0), 0.75, 5.0))
+    assert (tp, fp, fn) == (1, 0, 1)
+
+
+def test_scored_truth_splits_scored_chairs_from_dont_cares():
+    from decision.pipeline import _scored_truth
+    from perception.simulation import Simulation, load_scenario
+
+    frame = Simulation(load_scenario("ward_corridor"), rng=1).run(duration=0.5)[0]
+    scored, rest = _scored_truth(frame, ("wheelchair",), 5.0)
+    assert len(scored) == 2 and len(rest) == 2  # two chairs near, two beyond 5 m or hidden
+    chairs = [o for o in frame.objects if o.cls == "wheelchair"]
+    assert len(scored) + len(rest) == len(chairs)
+    counts = frame.returns_per_object()
+    x, y = frame.sensor_pose[:2]
+    for o in chairs:
+        seen = o.id < counts.size and counts[o.id] >= 3 and np.hypot(o.x - x, o.y - y) <= 5.0
+        assert seen == any(s.id == o.id for s in scored)
+        assert seen != any(np.allclose(r, (o.x, o.y)) for r in rest)
+
+
+def test_evaluate_detector_refuses_an_unknown_scanner():
+    from decision.pipeline import evaluate_detector
+
+    with pytest.raises(ValidationError, match="scanner: 'lms999'"):
+        evaluate_detector(scanner="lms999", progress=False)
+    with pytest.raises(ValidationError, match="max_range"):
+        evaluate_detector(max_range=0.0, progress=False)
