@@ -30,7 +30,9 @@ the same split gives the centre offset and spread of the detections
 Data (:func:`wheelchair_training_data`): six rooms datasets, three hospital-corridor
 and three ward-corridor datasets with DROW-drawn crowds placed up to
 :data:`CORRIDOR_OBJECT_RANGE` (:func:`training_config`; seeds ``seed + TRAIN_*_SEEDS``),
-each scan also mirrored about the sensor's x axis (:func:`mirror_scan_clusters`). The
+seen by the LMS200 at 1 deg, and four more per scanner of :data:`TRAIN_SCANNERS` (finer
+beams, another noise), each scan also mirrored about the sensor's x axis
+(:func:`mirror_scan_clusters`). The
 calibrators and the orientation confusion are fitted on three VALIDATION datasets
 of fresh trials (``seed + VALIDATION_SEEDS``), not on out-of-fold predictions of
 the training trials: neighbouring frames of one trial are near copies, so a
@@ -42,6 +44,7 @@ scene. Datasets are generated or read from ``data_cache/``.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -98,6 +101,8 @@ __all__ = [
     "validation_data",
     "training_config",
     "TRAIN_WARD_SEEDS",
+    "TRAIN_SCANNERS",
+    "TRAIN_SCANNER_SEEDS",
     "CORRIDOR_OBJECT_RANGE",
     "validation_confusion",
     "confusion_table",
@@ -120,18 +125,29 @@ TRAIN_CORRIDOR_SEEDS = (1000, 1001, 1002)
 TRAIN_WARD_SEEDS = (1010, 1011, 1012)
 VALIDATION_SEEDS = {"rooms": 40, "corridor": 240, "ward": 250}
 
+#: Scanner presets (:data:`perception.scan.PRESETS`) of the extra training datasets, besides the
+#: LMS200 at 1 deg of all the others: per preset two rooms, one hospital-corridor and one
+#: ward-corridor dataset (seeds ``seed + TRAIN_SCANNER_SEEDS`` + 10 x the preset's place).
+#: The LMS200 at 0.5 and 0.25 deg and the S300 (0.5 deg, 3 cm noise); the URG-04LX and the
+#: 360-degree ``ring1440`` are left out, to report on scanners no model has seen
+#: (``docs/detection_generalisation.md``).
+TRAIN_SCANNERS: tuple[str, ...] = ("lms200_0.5deg", "lms200_0.25deg", "s300")
+TRAIN_SCANNER_SEEDS = {"rooms": (2000, 2001), "corridor": (2100,), "ward": (2200,)}
+
 #: Corridor objects are placed up to this range (m; 0.5 m inside the LMS200's 8 m), so that
 #: chairs beyond the 5 m of the first shipped segmenter are in the training data.
 CORRIDOR_OBJECT_RANGE = 8.0
 
 #: Smallest leaf of the shipped detector forest: on the 283k training clusters leaves of 8
 #: gave an 11.2 MB file and leaves of 16 8.2 MB for the same validation TPR / precision
-#: (85.5 % / 0.928 and 85.9 % / 0.922); 32 keeps the file to a few MB.
+#: (85.5 % / 0.928 and 85.9 % / 0.922); 32 kept the file to 6.6 MB, and to 11.3 MB on the 674k
+#: clusters of the multi-scanner training data (:data:`TRAIN_SCANNERS`).
 SHIPPED_MIN_LEAF = 32
 
-#: Adam epochs of the detector's MLP member: 10 epochs on the 283k training clusters took 284 s
-#: on one core, the budget of a rebuild of minutes (the validation sweep's 100 epochs would take
-#: about 45 min); the mean scored better than the forest on the validation datasets at 10.
+#: Adam epochs of the detector's MLP member: 10 epochs on the 283k LMS200 training clusters took
+#: 284 s on one core (the whole rebuild on the 674k multi-scanner clusters 12.5 min), the budget
+#: of a rebuild of minutes (the validation sweep's 100 epochs would take about 45 min); the mean
+#: scored better than the forest on the validation datasets at 10.
 DETECTOR_MLP_EPOCHS = 10
 
 #: The scripted CHOICE scenes (scenario, seed) on which the shipped threshold is chosen
@@ -205,7 +221,7 @@ def default_forest(seed: int, min_samples_leaf: int = 2) -> RandomForestDetector
 
     Depth 16 keeps the evaluator to 16 numpy steps per scan; on the rooms data it
     scored within 0.1 % of unlimited depth (41 levels). The shipped detector,
-    trained on about 283k clusters, uses leaves of >= :data:`SHIPPED_MIN_LEAF` samples
+    trained on about 674k clusters, uses leaves of >= :data:`SHIPPED_MIN_LEAF` samples
     to keep its file small (see ``docs/detection_generalisation.md``).
     """
     return RandomForestDetector(n_estimators=100, max_depth=16, min_samples_leaf=min_samples_leaf,
@@ -361,13 +377,16 @@ def mirror_scan_columns(context: NDArray[np.float64]) -> NDArray[np.float64]:
 def wheelchair_training_data(
     seg_params: dict[str, Any], seed: int = 0, mirror: bool = True,
     data_cache: str | Path = "data_cache", progress: bool = False,
+    scanners: Sequence[str] = TRAIN_SCANNERS,
 ) -> tuple[list[NDArray[np.float64]], NDArray[np.str_], NDArray[np.float64], NDArray[np.int64],
            NDArray[np.int64], NDArray[np.float64]]:
     """Clusters, labels, orientations, scan ids, object ids and scan columns of the training data.
 
     The rooms datasets of seeds ``seed + TRAIN_ROOMS_SEEDS``, the hospital-corridor
     ones of ``seed + TRAIN_CORRIDOR_SEEDS`` and the ward-corridor ones of
-    ``seed + TRAIN_WARD_SEEDS`` (:func:`training_config`), followed by their mirror
+    ``seed + TRAIN_WARD_SEEDS`` (:func:`training_config`), all with the LMS200 at 1 deg; then,
+    for the i-th preset of ``scanners``, the rooms, corridor and ward datasets of seeds
+    ``seed + TRAIN_SCANNER_SEEDS[kind] + 10 i`` seen by that scanner; followed by their mirror
     images (:func:`mirror_scan_clusters`, :func:`mirror_alpha`) when ``mirror``.
 
     Returns
@@ -384,13 +403,15 @@ def wheelchair_training_data(
     """
     from perception.datasets import load_or_generate
 
-    jobs = [("rooms", seed + s) for s in TRAIN_ROOMS_SEEDS]
-    jobs += [("corridor", seed + s) for s in TRAIN_CORRIDOR_SEEDS]
-    jobs += [("ward", seed + s) for s in TRAIN_WARD_SEEDS]
+    jobs: list[tuple[str, int, str | None]] = [("rooms", seed + s, None) for s in TRAIN_ROOMS_SEEDS]
+    jobs += [("corridor", seed + s, None) for s in TRAIN_CORRIDOR_SEEDS]
+    jobs += [("ward", seed + s, None) for s in TRAIN_WARD_SEEDS]
+    for i, name in enumerate(scanners):
+        jobs += [(kind, seed + s + 10 * i, name) for kind, seeds in TRAIN_SCANNER_SEEDS.items() for s in seeds]
     pts: list[NDArray[np.float64]] = []
     labels, alpha, scans, ids, ctx = [], [], [], [], []
-    for k, (kind, s) in enumerate(jobs):
-        ds = load_or_generate(training_config(kind, seg_params), seed=s, cache_dir=data_cache,
+    for k, (kind, s, scanner) in enumerate(jobs):
+        ds = load_or_generate(training_config(kind, seg_params, scanner), seed=s, cache_dir=data_cache,
                               progress=progress)
         pts += [np.asarray(p, dtype=float) for p in ds.points]
         labels.append(np.asarray(ds.labels).astype(str))
@@ -408,19 +429,22 @@ def wheelchair_training_data(
     return pts, lab, alp, sc, oid, cx
 
 
-def training_config(kind: str, seg_params: dict[str, Any]) -> Any:
+def training_config(kind: str, seg_params: dict[str, Any], scanner: str | None = None) -> Any:
     """The :class:`~perception.datasets.DatasetConfig` of a training or validation dataset.
 
     ``kind``: ``"rooms"``, ``"corridor"`` (hospital corridor walls) or ``"ward"``
-    (ward corridor walls); corridor objects reach :data:`CORRIDOR_OBJECT_RANGE`.
+    (ward corridor walls); corridor objects reach :data:`CORRIDOR_OBJECT_RANGE`. ``scanner``:
+    a preset of :data:`perception.scan.PRESETS` (default the configuration's, the LMS200 at 1 deg).
     """
     from perception.datasets import DatasetConfig
 
     if kind == "rooms":
-        return DatasetConfig(segmenter=seg_params)
-    scene = {"corridor": "hospital_corridor", "ward": "ward_corridor"}[kind]
-    return DatasetConfig(scenario="corridor", corridor_scene=scene, segmenter=seg_params,
-                         max_object_range=CORRIDOR_OBJECT_RANGE)
+        cfg = DatasetConfig(segmenter=seg_params)
+    else:
+        scene = {"corridor": "hospital_corridor", "ward": "ward_corridor"}[kind]
+        cfg = DatasetConfig(scenario="corridor", corridor_scene=scene, segmenter=seg_params,
+                            max_object_range=CORRIDOR_OBJECT_RANGE)
+    return cfg if scanner is None else dataclasses.replace(cfg, scanner=scanner)
 
 
 def confusion_table(y_true: ArrayLike, y_pred: ArrayLike, labels: Sequence[str],
@@ -792,7 +816,7 @@ def validation_data(
 
 def train_default_models(
     out_dir: str | Path | None = None, seed: int = 0, progress: bool = True,
-    data_cache: str | Path = "data_cache", legs: bool = True,
+    data_cache: str | Path = "data_cache", legs: bool = True, scanners: Sequence[str] = TRAIN_SCANNERS,
 ) -> dict[str, Any]:
     """Train and save the default wheelchair (and, with the real data present, leg) detectors.
 
@@ -808,6 +832,8 @@ def train_default_models(
         Where the simulated datasets are cached.
     legs : bool
         Also retrain the leg detector when its data is there.
+    scanners : sequence of str
+        Scanner presets of the extra training datasets (:func:`wheelchair_training_data`).
 
     Returns
     -------
@@ -825,7 +851,7 @@ def train_default_models(
     seg_params, seg_cfg, segmenter, offset, sigma = tuned_segmenter(seed, progress)
     stages.update(1)
     stages.set_postfix_str("datasets")
-    pts, lab, alp, sc, oid, cx = wheelchair_training_data(seg_cfg, seed, True, data_cache, progress)
+    pts, lab, alp, sc, oid, cx = wheelchair_training_data(seg_cfg, seed, True, data_cache, progress, scanners)
     val, vpts, vsc, vcx, vy = validation_data(seg_cfg, seed, data_cache, progress)
     stages.update(1)
     stages.set_postfix_str(f"detector: forest + MLP ({DETECTOR_MLP_EPOCHS} epochs)")
@@ -877,6 +903,9 @@ def train_default_models(
                   f"(seeds {[seed + s for s in TRAIN_CORRIDOR_SEEDS]}) and ward corridor (seeds "
                   f"{[seed + s for s in TRAIN_WARD_SEEDS]}; corridor objects up to "
                   f"{CORRIDOR_OBJECT_RANGE} m), segmenter=tuned, each scan also mirrored about the x axis")
+    if scanners:
+        trained_on += (f"; the same kinds of dataset also seen by the scanner presets {list(scanners)} (seeds "
+                       f"{seed} + {TRAIN_SCANNER_SEEDS} + 10 x the preset's place)")
     validated_on = {k: seed + s for k, s in VALIDATION_SEEDS.items()}
     det.metadata = {"trained_on": trained_on, "validated_on": validated_on, "seed": seed,
                     "metrics": {k: v for k, v in summary.items() if k.startswith("detector")}}
