@@ -34,7 +34,7 @@ from estimation._validation import as_finite_array
 from estimation.errors import ShapeError, ValidationError
 from perception.scan import LaserScan
 
-__all__ = ["Segment", "remove_lines", "dbscan", "jump_distance", "Segmenter"]
+__all__ = ["Segment", "remove_lines", "scan_noise", "dbscan", "jump_distance", "Segmenter"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -150,6 +150,72 @@ def remove_lines(
     if not line_max_gap > 0:
         raise ValidationError(f"line_max_gap: expected a positive distance, got {line_max_gap}")
     return _remove_lines(p, line_residual, int(min_line_points), line_max_gap)
+
+
+#: Fewest triples of neighbouring returns :func:`scan_noise` needs for an estimate.
+MIN_NOISE_TRIPLES = 20
+
+
+def scan_noise(points: ArrayLike, beam_indices: ArrayLike | None = None, max_gap: float = 0.3) -> float:
+    r"""Robust estimate of a scan's range noise across the surface, from its own returns.
+
+    For every three returns on consecutive beams :math:`p_{i-1}, p_i, p_{i+1}` whose outer two
+    are less than ``max_gap`` apart (one surface), the distance of the middle one from the chord
+    of the outer two is
+
+    .. math:: e_i = \frac{\lvert (p_{i+1} - p_{i-1}) \times (p_i - p_{i-1}) \rvert}
+                          {\lVert p_{i+1} - p_{i-1} \rVert} .
+
+    On a straight surface with independent noise of standard deviation :math:`\sigma` normal
+    to it, :math:`e_i = n_i - (n_{i-1} + n_{i+1})/2` has variance :math:`\tfrac32 \sigma^2`,
+    so :math:`\hat\sigma = 1.4826\,\operatorname{median}_i e_i / \sqrt{3/2}`. The median
+    ignores corners, edges and curved objects as long as most neighbouring returns lie on
+    flat surfaces (walls, furniture sides). It is the noise a line fit sees: normal to the
+    surface, so an oblique surface shows less of the range noise. Neighbouring returns should
+    lie further apart than the noise: where they do not (fine beams, a noisy scanner), the
+    chord tilts with the noise and :math:`\hat\sigma` comes out low (the simulated S300, 3 cm
+    at 0.5 deg, reads about 2 cm in corridors and rooms).
+
+    Parameters
+    ----------
+    points : array_like, shape (M, 2)
+        Returns in beam order.
+    beam_indices : array_like of int, shape (M,), optional
+        Beam of each return; only triples on consecutive beams count. ``arange(M)`` when
+        omitted.
+    max_gap : float
+        Largest distance (m) between the outer two returns of a triple.
+
+    Returns
+    -------
+    float
+        :math:`\hat\sigma` in metres; NaN with fewer than :data:`MIN_NOISE_TRIPLES` triples.
+
+    Raises
+    ------
+    ShapeError, NonFiniteError, ValidationError
+    """
+    p = _check_points(points)
+    b = np.arange(p.shape[0]) if beam_indices is None else np.asarray(beam_indices)
+    if b.shape != (p.shape[0],):
+        raise ShapeError(f"beam_indices: expected shape ({p.shape[0]},), got {b.shape}")
+    if not max_gap > 0:
+        raise ValidationError(f"max_gap: expected a positive distance, got {max_gap}")
+    return _scan_noise(p, b, max_gap)
+
+
+def _scan_noise(p: NDArray[np.float64], b: NDArray[Any], max_gap: float) -> float:
+    """:func:`scan_noise` of checked points ``p`` (M, 2) and beams ``b`` (M,)."""
+    if p.shape[0] < 3:
+        return float("nan")
+    chord = p[2:] - p[:-2]
+    mid = p[1:-1] - p[:-2]
+    length = np.hypot(chord[:, 0], chord[:, 1])
+    ok = (b[2:] - b[:-2] == 2) & (length < max_gap) & (length > 0)
+    if np.count_nonzero(ok) < MIN_NOISE_TRIPLES:
+        return float("nan")
+    e = np.abs(chord[ok, 0] * mid[ok, 1] - chord[ok, 1] * mid[ok, 0]) / length[ok]
+    return float(1.4826 * np.median(e) / np.sqrt(1.5))
 
 
 def _remove_lines(p: NDArray[np.float64], line_residual: float, w: int, line_max_gap: float) -> NDArray[np.bool_]:
@@ -391,6 +457,12 @@ class Segmenter:
         DBSCAN :math:`\eta`.
     line_residual, min_line_points, line_max_gap
         Passed to :func:`remove_lines`.
+    line_noise_factor : float, optional
+        :math:`\kappa`: raise the line threshold to the scan's own noise,
+        :math:`\tau = \max(\text{line\_residual}, \kappa\,\hat\sigma)` with :math:`\hat\sigma`
+        the :func:`scan_noise` of the returns within ``max_range``, so that the walls of a
+        noisier scanner still go (unchanged when :math:`\hat\sigma` is NaN). None (default):
+        :math:`\tau` = ``line_residual``.
     remove_walls : bool
         Run :func:`remove_lines` first.
     min_points : int
@@ -411,6 +483,7 @@ class Segmenter:
     min_points: int = 3
     max_range: float = 10.0
     method: str = "dbscan"
+    line_noise_factor: float | None = None
 
     def __post_init__(self) -> None:
         if self.method not in ("dbscan", "jump"):
@@ -430,8 +503,25 @@ class Segmenter:
                 raise ValidationError(f"min_line_points: expected an integer >= 3, got {self.min_line_points}")
             if not self.line_max_gap > 0:
                 raise ValidationError(f"line_max_gap: expected a positive distance, got {self.line_max_gap}")
+            f = self.line_noise_factor
+            if f is not None and not (np.isfinite(f) and f > 0):
+                raise ValidationError(f"line_noise_factor: expected None or a positive finite factor, got {f}")
         if self.method == "dbscan" and (int(self.min_samples) != self.min_samples or self.min_samples < 1):
             raise ValidationError(f"min_samples: expected an integer >= 1, got {self.min_samples}")
+
+    def line_threshold(self, points: NDArray[np.float64], beam_indices: NDArray[Any]) -> float:
+        r"""The RMS residual :math:`\tau` (m) under which a window of these returns is a line:
+        ``line_residual``, raised to :math:`\kappa\,\hat\sigma` by ``line_noise_factor``.
+
+        ``points`` (M, 2) are finite returns within ``max_range`` in beam order, ``beam_indices``
+        (M,) their beams.
+        """
+        if self.line_noise_factor is None:
+            return float(self.line_residual)
+        sigma = _scan_noise(points, beam_indices, self.line_max_gap)
+        if not np.isfinite(sigma):
+            return float(self.line_residual)
+        return max(float(self.line_residual), float(self.line_noise_factor) * sigma)
 
     def segment_points(
         self, points: ArrayLike, beam_indices: ArrayLike | None = None
@@ -461,7 +551,7 @@ class Segmenter:
         if not near.all():
             p, b = p[near], b[near]
         if self.remove_walls and p.shape[0]:
-            keep = _remove_lines(p, self.line_residual, int(self.min_line_points), self.line_max_gap)
+            keep = _remove_lines(p, self.line_threshold(p, b), int(self.min_line_points), self.line_max_gap)
             p, b = p[keep], b[keep]
         if p.shape[0] == 0:
             return []

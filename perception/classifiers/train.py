@@ -103,6 +103,7 @@ __all__ = [
     "TRAIN_WARD_SEEDS",
     "TRAIN_SCANNERS",
     "TRAIN_SCANNER_SEEDS",
+    "LINE_NOISE_FACTOR",
     "CORRIDOR_OBJECT_RANGE",
     "validation_confusion",
     "confusion_table",
@@ -133,6 +134,14 @@ VALIDATION_SEEDS = {"rooms": 40, "corridor": 240, "ward": 250}
 #: (``docs/detection_generalisation.md``).
 TRAIN_SCANNERS: tuple[str, ...] = ("lms200_0.5deg", "lms200_0.25deg", "s300")
 TRAIN_SCANNER_SEEDS = {"rooms": (2000, 2001), "corridor": (2100,), "ward": (2200,)}
+
+#: :math:`\kappa` of the shipped segmenter's noise-adaptive line threshold
+#: (:class:`~perception.segmentation.Segmenter` ``line_noise_factor``): the tuned 0.02 m is
+#: twice the LMS200's own :func:`~perception.segmentation.scan_noise` (median 1.05 cm on the
+#: tuning scenes), so 2 keeps the tuned rule on the LMS200 and scales it for a noisier scanner
+#: (the S300's walls; ``docs/detection_generalisation.md``). The training datasets and the
+#: threshold choice use the tuned fixed threshold.
+LINE_NOISE_FACTOR = 2.0
 
 #: Corridor objects are placed up to this range (m; 0.5 m inside the LMS200's 8 m), so that
 #: chairs beyond the 5 m of the first shipped segmenter are in the training data.
@@ -915,7 +924,10 @@ def train_default_models(
                         ovy, opred, SIX_CLASS.labels,
                         f"held-out validation datasets {validated_on} (fresh trials)"),
                     "metrics": {k: v for k, v in summary.items() if k.startswith("orient")}}
-    LaserDetector(segmenter, det, ori, target="wheelchair", threshold=threshold,
+    # The shipped segmenter raises its line threshold to the scan's noise (LINE_NOISE_FACTOR); the
+    # datasets and the threshold choice above use the tuned one, which it equals at 1 deg.
+    shipped_segmenter = dataclasses.replace(segmenter, line_noise_factor=LINE_NOISE_FACTOR)
+    LaserDetector(shipped_segmenter, det, ori, target="wheelchair", threshold=threshold,
                   centre_offset=offset, centre_sigma=sigma,
                   merge_radius=NEIGHBOUR_RADIUS).save(out, "wheelchair")
     stages.update(1)

@@ -195,3 +195,76 @@ def test_segmenter_checks_the_parameters_of_its_steps_when_built() -> None:
     # Parameters of a step that does not run are not its concern.
     assert Segmenter(line_residual=0.0, remove_walls=False).segment_points(np.zeros((0, 2))) == []
     assert Segmenter(min_samples=0, method="jump").method == "jump"
+
+
+# --- scan_noise and the noise-adaptive line threshold -------------------------------------------------
+
+def test_scan_noise_by_hand() -> None:
+    """Points 0.1 m apart along x, alternately 0 and 0.01 m off the line: every middle point lies
+    0.01 m from the chord of its neighbours, so sigma = 1.4826 * 0.01 / sqrt(1.5) = 0.012105 m."""
+    from perception.segmentation import scan_noise
+
+    x = 0.1 * np.arange(30)
+    y = np.where(np.arange(30) % 2 == 0, 0.0, 0.01)
+    assert scan_noise(np.column_stack([x, y])) == pytest.approx(1.4826 * 0.01 / np.sqrt(1.5), rel=1e-12)
+    # 28 triples; with a beam gap after every 10th point only 24 of them are on consecutive beams
+    beams = np.arange(30) + np.arange(30) // 10
+    assert scan_noise(np.column_stack([x, y]), beams) == pytest.approx(1.4826 * 0.01 / np.sqrt(1.5), rel=1e-12)
+    # fewer than MIN_NOISE_TRIPLES triples: no estimate
+    assert np.isnan(scan_noise(np.column_stack([x, y]), 3 * np.arange(30)))
+    assert np.isnan(scan_noise(np.column_stack([x[:10], y[:10]])))
+    # neighbours further apart than max_gap are two surfaces
+    assert np.isnan(scan_noise(np.column_stack([x, y]), max_gap=0.15))
+
+
+def test_scan_noise_recovers_gaussian_noise_normal_to_a_wall() -> None:
+    from perception.segmentation import scan_noise
+
+    # Returns 5 cm apart (a 1-degree scanner at 3 m), noise well below the spacing: the chord of
+    # two neighbours tilts by at most a few degrees, so the estimate is unbiased to about 1 %.
+    rng = np.random.default_rng(0)
+    for sigma in (0.002, 0.005, 0.01):
+        x = 0.05 * np.arange(20000)
+        pts = np.column_stack([x, 2.0 + rng.normal(0, sigma, x.size)])
+        assert scan_noise(pts) == pytest.approx(sigma, rel=0.04)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.floats(-np.pi, np.pi), st.floats(-5, 5), st.floats(-5, 5), st.integers(0, 1000))
+def test_scan_noise_is_invariant_to_rigid_motion(theta: float, tx: float, ty: float, seed: int) -> None:
+    from perception.segmentation import scan_noise
+
+    rng = np.random.default_rng(seed)
+    pts = np.column_stack([np.linspace(0, 4, 200), rng.normal(0, 0.02, 200)])
+    c, s = np.cos(theta), np.sin(theta)
+    moved = pts @ np.array([[c, s], [-s, c]]) + (tx, ty)
+    assert scan_noise(moved) == pytest.approx(scan_noise(pts), rel=1e-6, abs=1e-12)
+
+
+def _noisy_wall_scan(sigma: float, seed: int = 1) -> LaserScan:
+    """A 1-degree scan of a wall 3 m ahead with range noise ``sigma``."""
+    rng = np.random.default_rng(seed)
+    ang = np.deg2rad(np.arange(-60.0, 60.5, 1.0))
+    r = 3.0 / np.cos(ang) + rng.normal(0, sigma, ang.size)
+    return LaserScan(r, float(ang[0]), float(np.deg2rad(1.0)))
+
+
+def test_noise_factor_removes_the_walls_of_a_noisier_scanner() -> None:
+    fixed = Segmenter(eps=0.5, min_samples=2, line_residual=0.02)
+    adaptive = Segmenter(eps=0.5, min_samples=2, line_residual=0.02, line_noise_factor=2.0)
+    noisy = _noisy_wall_scan(0.04)
+    assert sum(s.n_points for s in fixed.segment(noisy)) > 50  # much of the wall survives 0.02 m
+    assert sum(s.n_points for s in adaptive.segment(noisy)) < 5
+    # a quiet wall: kappa * sigma is below line_residual, so the threshold and the clusters are the same
+    quiet = _noisy_wall_scan(0.003)
+    xy, b = quiet.cartesian(), np.flatnonzero(quiet.valid)
+    assert adaptive.line_threshold(xy, b) == 0.02
+    assert [s.beam_indices.tolist() for s in adaptive.segment(quiet)] == \
+        [s.beam_indices.tolist() for s in fixed.segment(quiet)]
+    assert adaptive.line_threshold(xy[:5], b[:5]) == 0.02  # too few returns for an estimate
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), float("inf")])
+def test_noise_factor_is_checked(bad: float) -> None:
+    with pytest.raises(ValidationError, match="line_noise_factor"):
+        Segmenter(line_noise_factor=bad)
