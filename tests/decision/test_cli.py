@@ -51,3 +51,12 @@ def test_no_subcommand_is_an_error(capsys):
     with pytest.raises(SystemExit) as exc:
         main([])
     assert exc.value.code == 2
+
+
+@pytest.mark.parametrize("sub", ["simulate", "evaluate"])
+def test_unknown_scanner_preset_is_one_line_and_nonzero(sub, tmp_path, capsys):
+    args = [sub, str(tmp_path / "x.bag")] if sub == "simulate" else [sub]
+    assert main([*args, "--scanner", "lms999", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "scanner: 'lms999'" in err[0] and "s300" in err[0]
+    assert not (tmp_path / "x.bag").exists()
