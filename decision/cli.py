@@ -61,7 +61,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
-    from decision.pipeline import evaluate_detector, evaluate_drow
+    from decision.pipeline import MAX_EVAL_RANGE, evaluate_detector, evaluate_drow
 
     if args.drow:
         print(evaluate_drow([Path(p) for p in args.drow], models=Path(args.models) if args.models else None,
@@ -69,7 +69,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         return 0
     result = evaluate_detector(models=Path(args.models) if args.models else None, scenario=args.scenario,
                                seed=args.seed, progress=not args.quiet, scanner=args.scanner,
-                               **({"max_range": args.max_range} if args.max_range is not None else {}))
+                               max_range=MAX_EVAL_RANGE if args.max_range is None else args.max_range)
     print(result)
     return 0
 

@@ -257,6 +257,18 @@ def _detection_counts(found: NDArray[np.float64], truth: NDArray[np.float64], ra
     return m, fp, len(truth) - m, g.assignment
 
 
+def _score_sensor_detections(frame: Any, found: NDArray[np.float64], max_range: float, radius: float = 0.75,
+                             ) -> tuple[tuple[int, int, int], list[Any], NDArray[np.int64]]:
+    """Detections ``found`` (n, 2), in ``frame``'s sensor frame, against its wheelchairs scored
+    within ``max_range`` (:func:`_scored_truth`, the others don't-cares): ((TP, FP, misses), the
+    scored chairs, each chair's detection or -1)."""
+    truth, dont_care = _scored_truth(frame, ("wheelchair",), max_range)
+    truth_xy = frame.to_sensor(np.array([[o.x, o.y] for o in truth]).reshape(-1, 2))
+    exempt = _exempt(found, frame.to_sensor(dont_care), (0.0, 0.0), radius, max_range)
+    tp, fp, fn, assignment = _detection_counts(found, truth_xy, radius, exempt)
+    return (tp, fp, fn), truth, assignment
+
+
 def _world_from_sensor(xy: NDArray[np.float64], pose: NDArray[np.float64]) -> NDArray[np.float64]:
     """Points (N, 2) from the sensor frame at ``pose`` to the world frame."""
     pts = np.asarray(xy, dtype=float).reshape(-1, 2)
@@ -791,13 +803,8 @@ def _scenario(name: str, scanner: str | None) -> Any:
     from perception.simulation import load_scenario
 
     sc = load_scenario(name)
-    if scanner is None:
-        return sc
-    from perception.scan import PRESETS
-
-    if scanner not in PRESETS:
-        raise ValidationError(f"scanner: {scanner!r} is not one of {sorted(PRESETS)}")
-    return replace(sc, scanner=scanner)
+    # The scenario checks the preset name (ValidationError naming the presets).
+    return sc if scanner is None else replace(sc, scanner=scanner)
 
 
 def evaluate_detector(models: Path | None = None, scenario: str = "hospital_corridor", seed: int = 1,
@@ -820,15 +827,11 @@ def evaluate_detector(models: Path | None = None, scenario: str = "hospital_corr
         raise ValidationError(f"max_range: expected a positive distance in metres, got {max_range}")
     det = LaserDetector.load(models) if models is not None else LaserDetector.default("wheelchair")
     frames = Simulation(_scenario(scenario, scanner), rng=seed).run()
-    tp = fp = fn = 0
+    counts = np.zeros(3, dtype=int)
     for frame in _progress(frames, progress, desc="evaluate", unit="scan"):
-        dets = det.detect(frame.scan)
-        truth, dont_care = _scored_truth(frame, ("wheelchair",), max_range)
-        truth_xy = frame.to_sensor(np.array([[o.x, o.y] for o in truth]).reshape(-1, 2))
-        found = np.array([d.position for d in dets]).reshape(-1, 2)
-        exempt = _exempt(found, frame.to_sensor(dont_care), (0.0, 0.0), 0.75, max_range)
-        a, b, c, _ = _detection_counts(found, truth_xy, 0.75, exempt)
-        tp, fp, fn = tp + a, fp + b, fn + c
+        found = np.array([d.position for d in det.detect(frame.scan)]).reshape(-1, 2)
+        counts += _score_sensor_detections(frame, found, max_range)[0]
+    tp, fp, fn = (int(c) for c in counts)
     return (f"{scenario}, {len(frames)} scans: precision {tp / max(tp + fp, 1):.3f}, "
             f"recall {tp / max(tp + fn, 1):.3f} (TP {tp}, FP {fp}, FN {fn}; wheelchairs with at least "
             f"{MIN_VISIBLE_BEAMS} returns within {max_range:g} m, matched within 0.75 m; detections of "

@@ -33,6 +33,7 @@ def main() -> None:
     ap.add_argument("--baseline", default=None, help="a model folder to run beside the shipped models")
     args = ap.parse_args()
     folders = {"shipped": MODELS_DIR} | ({"before": Path(args.baseline)} if args.baseline else {})
+    detectors = [LaserDetector.load(folder) for folder in folders.values()]
     bags = [DATA / "demo_stationary_simple_environment.bag", *sorted((DATA / "training_scans").glob("*.bag"))]
     print("| bag | scans | " + " | ".join(f"{k}: false detections (scans with one)" for k in folders) + " |")
     print("|---|---|" + "---|" * len(folders))
@@ -40,8 +41,7 @@ def main() -> None:
         topics = [t for t, ty in list_topics(bag).items() if ty.endswith("LaserScan")]
         scans = [s for t in topics for s in read_scans(bag, t)]
         cells = []
-        for folder in folders.values():
-            det = LaserDetector.load(folder)
+        for det in detectors:
             n = [len(det.detect(s)) for s in scans]
             cells.append(f"{sum(n)} ({sum(1 for k in n if k)})")
         print(f"| `{bag.name}` ({', '.join(topics)}) | {len(scans)} | " + " | ".join(cells) + " |")

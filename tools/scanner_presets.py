@@ -29,7 +29,7 @@ from tqdm import tqdm
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from decision.pipeline import _detection_counts, _exempt, _scored_truth  # noqa: E402
+from decision.pipeline import _score_sensor_detections  # noqa: E402
 from estimation.orientation import SIX_CLASS, relative_orientation  # noqa: E402
 from perception.classifiers.train import TRAIN_SCANNERS  # noqa: E402
 from perception.pipeline import LaserDetector  # noqa: E402
@@ -53,10 +53,7 @@ def score(det: LaserDetector, frames: list, k: int) -> tuple[dict[float, np.ndar
         dets = det.detect(fr.scan.decimated(k))
         found = np.array([d.position for d in dets]).reshape(-1, 2)
         for r in DISCS:
-            truth, dont_care = _scored_truth(fr, ("wheelchair",), r)
-            txy = fr.to_sensor(np.array([[o.x, o.y] for o in truth]).reshape(-1, 2))
-            exempt = _exempt(found, fr.to_sensor(dont_care), (0.0, 0.0), 0.75, r)
-            tp, fp, fn, assignment = _detection_counts(found, txy, 0.75, exempt)
+            (tp, fp, fn), truth, assignment = _score_sensor_detections(fr, found, r)
             out[r] += (tp, fp, fn)
             if r == DISCS[0] and tp:
                 cls = SIX_CLASS.classify(relative_orientation(

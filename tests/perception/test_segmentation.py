@@ -207,9 +207,11 @@ def test_scan_noise_by_hand() -> None:
     x = 0.1 * np.arange(30)
     y = np.where(np.arange(30) % 2 == 0, 0.0, 0.01)
     assert scan_noise(np.column_stack([x, y])) == pytest.approx(1.4826 * 0.01 / np.sqrt(1.5), rel=1e-12)
-    # 28 triples; with a beam gap after every 10th point only 24 of them are on consecutive beams
-    beams = np.arange(30) + np.arange(30) // 10
-    assert scan_noise(np.column_stack([x, y]), beams) == pytest.approx(1.4826 * 0.01 / np.sqrt(1.5), rel=1e-12)
+    # 22 points give 20 triples, exactly MIN_NOISE_TRIPLES; a missing beam after point 10 breaks
+    # the two triples across it, leaving 18: too few
+    pts = np.column_stack([x[:22], y[:22]])
+    assert np.isfinite(scan_noise(pts))
+    assert np.isnan(scan_noise(pts, np.arange(22) + (np.arange(22) >= 11)))
     # fewer than MIN_NOISE_TRIPLES triples: no estimate
     assert np.isnan(scan_noise(np.column_stack([x, y]), 3 * np.arange(30)))
     assert np.isnan(scan_noise(np.column_stack([x[:10], y[:10]])))
