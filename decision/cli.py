@@ -53,7 +53,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 def _cmd_train(args: argparse.Namespace) -> int:
     from perception.classifiers.train import train_default_models
 
-    summary = train_default_models(Path(args.out), seed=args.seed, progress=not args.quiet)
+    summary = train_default_models(Path(args.out), seed=args.seed, progress=not args.quiet,
+                                   real_negatives=args.real_negatives)
     for key, value in summary.items():
         print(f"{key}: {value}")
     print(f"models written to {args.out} (load them with LaserDetector.load({args.out!r}))")
@@ -135,6 +136,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--out", default="models", help="output folder (default: models; the shipped ones are in "
                    "perception/models)")
     t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--real-negatives", action="store_true",
+                   help="also train on the clusters of real wheelchair-free scans (the leg_tracker bags' "
+                   "training split; fewer false alarms on real scans, see docs/detection_generalisation.md)")
 
     e = add("evaluate", _cmd_evaluate, "Evaluate the detector on a freshly simulated run, or on DROW v2 scans.")
     e.add_argument("--models", default=None, help="model folder (default: the shipped models)")

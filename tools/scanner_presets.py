@@ -11,8 +11,8 @@ no training, validation, tuning or report set. Nothing is trained or tuned here.
 
 Writes the section between the markers in ``docs/detection_generalisation.md``.
 
-Run: ``.venv/bin/python tools/scanner_presets.py [--baseline DIR]`` (about one minute per model
-folder).
+Run: ``.venv/bin/python tools/scanner_presets.py [--baseline DIR] [--models DIR --no-write]`` (about
+one minute per model folder; ``--models`` scores a candidate folder in place of the shipped one).
 """
 
 from __future__ import annotations
@@ -73,8 +73,11 @@ def cell(c: np.ndarray) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--baseline", default=None, help="a model folder to score beside the shipped models")
+    ap.add_argument("--models", default=None, help="score this model folder in place of the shipped models")
+    ap.add_argument("--no-write", action="store_true", help="print the section only; leave the docs as they are")
     args = ap.parse_args()
-    models = {"shipped": LaserDetector.default("wheelchair")}
+    models = {"shipped" if args.models is None else "candidate":
+              LaserDetector.default("wheelchair") if args.models is None else LaserDetector.load(args.models)}
     if args.baseline:
         models["before"] = LaserDetector.load(args.baseline)
     rows = []
@@ -119,6 +122,9 @@ def main() -> None:
         "",
         END,
     ])
+    if args.no_write:
+        print(section)
+        return
     text = DOC.read_text()
     if BEGIN in text:
         text = text[: text.index(BEGIN)] + section + text[text.index(END) + len(END):]

@@ -103,6 +103,9 @@ __all__ = [
     "TRAIN_WARD_SEEDS",
     "TRAIN_SCANNERS",
     "TRAIN_SCANNER_SEEDS",
+    "REAL_NEGATIVE_BAGS",
+    "REAL_NEGATIVE_TRAIN_SHARE",
+    "real_negative_clusters",
     "LINE_NOISE_FACTOR",
     "CORRIDOR_OBJECT_RANGE",
     "validation_confusion",
@@ -142,6 +145,15 @@ TRAIN_SCANNER_SEEDS = {"rooms": (2000, 2001), "corridor": (2100,), "ward": (2200
 #: (the S300's walls; ``docs/detection_generalisation.md``). The training datasets and the
 #: threshold choice use the tuned fixed threshold.
 LINE_NOISE_FACTOR = 2.0
+
+#: Real scans without a wheelchair (``DATA_DIR / "leg_tracker"``, a Hokuyo URG-04LX at 0.35 deg in
+#: a lab) whose clusters may join the training data as negatives (:func:`real_negative_clusters`):
+#: the whole of these positive bags (people and furniture; their leg labels play no part) ...
+REAL_NEGATIVE_BAGS: tuple[str, ...] = ("positive_1_extracted.bag", "positive_2_extracted.bag",
+                                       "positive_3_extracted.bag")
+#: ... and this leading share of each scanner of ``negative_2.bag``. The rest of ``negative_2``,
+#: the other positive bags and the demo bag are left to the reports.
+REAL_NEGATIVE_TRAIN_SHARE = 0.5
 
 #: Corridor objects are placed up to this range (m; 0.5 m inside the LMS200's 8 m), so that
 #: chairs beyond the 5 m of the first shipped segmenter are in the training data.
@@ -386,7 +398,7 @@ def mirror_scan_columns(context: NDArray[np.float64]) -> NDArray[np.float64]:
 def wheelchair_training_data(
     seg_params: dict[str, Any], seed: int = 0, mirror: bool = True,
     data_cache: str | Path = "data_cache", progress: bool = False,
-    scanners: Sequence[str] = TRAIN_SCANNERS,
+    scanners: Sequence[str] = TRAIN_SCANNERS, real_negatives: bool = False,
 ) -> tuple[list[NDArray[np.float64]], NDArray[np.str_], NDArray[np.float64], NDArray[np.int64],
            NDArray[np.int64], NDArray[np.float64]]:
     """Clusters, labels, orientations, scan ids, object ids and scan columns of the training data.
@@ -396,7 +408,9 @@ def wheelchair_training_data(
     ``seed + TRAIN_WARD_SEEDS`` (:func:`training_config`), all with the LMS200 at 1 deg; then,
     for the i-th preset of ``scanners``, the rooms, corridor and ward datasets of seeds
     ``seed + TRAIN_SCANNER_SEEDS[kind] + 10 i`` seen by that scanner; followed by their mirror
-    images (:func:`mirror_scan_clusters`, :func:`mirror_alpha`) when ``mirror``.
+    images (:func:`mirror_scan_clusters`, :func:`mirror_alpha`) when ``mirror``. With
+    ``real_negatives``, the training split of :func:`real_negative_clusters` joins before the
+    mirror images, labelled ``"real_negative"`` (object id -1).
 
     Returns
     -------
@@ -428,14 +442,94 @@ def wheelchair_training_data(
         scans.append(scan_ids(ds) + k * 10**9)
         ids.append(np.asarray(ds.object_id, dtype=np.int64))
         ctx.append(np.asarray(ds.scan_context, dtype=float))
+    groups = len(jobs)
+    if real_negatives:
+        for name, rp, rc, ri in real_negative_clusters(seg_params, "train"):
+            del name
+            pts += rp
+            labels.append(np.full(len(rp), "real_negative"))
+            alpha.append(np.full(len(rp), np.nan))
+            scans.append(ri + groups * 10**9)
+            ids.append(np.full(len(rp), -1, dtype=np.int64))
+            ctx.append(rc)
+            groups += 1
     lab, alp = np.concatenate(labels), np.concatenate(alpha)
     sc, oid, cx = np.concatenate(scans), np.concatenate(ids), np.concatenate(ctx)
     if mirror:
         pts += mirror_scan_clusters(pts)
         lab, alp = np.concatenate([lab, lab]), np.concatenate([alp, mirror_alpha(alp)])
-        sc, oid = np.concatenate([sc, sc + len(jobs) * 10**9]), np.concatenate([oid, oid])
+        sc, oid = np.concatenate([sc, sc + groups * 10**9]), np.concatenate([oid, oid])
         cx = np.concatenate([cx, mirror_scan_columns(cx)])
     return pts, lab, alp, sc, oid, cx
+
+
+def real_negative_clusters(
+    seg_params: dict[str, Any], split: str = "train", root: str | Path | None = None,
+) -> list[tuple[str, list[NDArray[np.float64]], NDArray[np.float64], NDArray[np.int64]]]:
+    """Clusters of real scans without a wheelchair, per bag and scanner: every one a negative.
+
+    ``split="train"``: every scan of :data:`REAL_NEGATIVE_BAGS` and the first
+    :data:`REAL_NEGATIVE_TRAIN_SHARE` of the scans of each scanner of ``negative_2.bag``;
+    ``split="report"``: the rest of ``negative_2.bag``, the other positive bags and the demo bag.
+    Time-contiguous halves, not interleaved blocks: neighbouring scans are near copies. Each scan
+    is read counter-clockwise (:meth:`~perception.scan.LaserScan.ascending`) and cut by
+    ``Segmenter(**seg_params)`` as the simulated datasets are.
+
+    Returns
+    -------
+    list of (name, clusters, context, scan) per bag and scanner
+        ``name`` is ``"bag:topic"``; ``clusters`` a list of (n_i, 2) arrays in the sensor frame;
+        ``context`` their :func:`~perception.features.scan_features`, shape (M, 9); ``scan`` the
+        index of each cluster's scan within the topic, shape (M,).
+
+    Raises
+    ------
+    ValidationError
+        If ``split`` is neither ``"train"`` nor ``"report"``.
+    FileNotFoundError
+        If the leg_tracker folder is not there.
+    """
+    from perception.features import SCAN_FEATURE_NAMES, scan_features
+    from perception.io import list_topics, read_scans
+
+    if split not in ("train", "report"):
+        raise ValidationError(f"split: expected 'train' or 'report', got {split!r}")
+    d = Path(root) if root is not None else DATA_DIR / "leg_tracker"
+    if not (d / "training_scans").is_dir():
+        raise FileNotFoundError(f"real negatives: no leg_tracker training_scans folder under {d}")
+    seg = Segmenter(**seg_params)
+    positives = sorted((d / "training_scans").glob("positive_*.bag"))
+    if split == "train":
+        bags = [b for b in positives if b.name in REAL_NEGATIVE_BAGS]
+    else:
+        bags = [d / "demo_stationary_simple_environment.bag",
+                *(b for b in positives if b.name not in REAL_NEGATIVE_BAGS)]
+    groups: list[tuple[Path, str, slice]] = []
+    for bag in bags:
+        groups += [(bag, t, slice(None)) for t, ty in list_topics(bag).items() if ty.endswith("LaserScan")]
+    neg = d / "training_scans" / "negative_2.bag"
+    for t, ty in list_topics(neg).items():
+        if ty.endswith("LaserScan"):
+            groups.append((neg, t, slice(None)))  # cut below, once the scan count is known
+    out = []
+    for bag, topic, _ in groups:
+        scans = read_scans(bag, topic)
+        if bag == neg:
+            cut = int(round(REAL_NEGATIVE_TRAIN_SHARE * len(scans)))
+            scans = scans[:cut] if split == "train" else scans[cut:]
+        pts: list[NDArray[np.float64]] = []
+        ctx: list[NDArray[np.float64]] = []
+        idx: list[int] = []
+        for i, scan in enumerate(scans):
+            ccw = scan.ascending()
+            segs = seg.segment(ccw)
+            if segs:
+                pts += [np.asarray(sg.points, dtype=float) for sg in segs]
+                ctx.append(scan_features(ccw, segs))
+                idx += [i] * len(segs)
+        c = np.vstack(ctx) if ctx else np.zeros((0, len(SCAN_FEATURE_NAMES)))
+        out.append((f"{bag.name}:{topic}", pts, c, np.asarray(idx, dtype=np.int64)))
+    return out
 
 
 def training_config(kind: str, seg_params: dict[str, Any], scanner: str | None = None) -> Any:
@@ -826,6 +920,7 @@ def validation_data(
 def train_default_models(
     out_dir: str | Path | None = None, seed: int = 0, progress: bool = True,
     data_cache: str | Path = "data_cache", legs: bool = True, scanners: Sequence[str] = TRAIN_SCANNERS,
+    real_negatives: bool = False,
 ) -> dict[str, Any]:
     """Train and save the default wheelchair (and, with the real data present, leg) detectors.
 
@@ -843,6 +938,9 @@ def train_default_models(
         Also retrain the leg detector when its data is there.
     scanners : sequence of str
         Scanner presets of the extra training datasets (:func:`wheelchair_training_data`).
+    real_negatives : bool
+        Add the training split of the real scans without a wheelchair
+        (:func:`real_negative_clusters`) to the wheelchair detector's negatives.
 
     Returns
     -------
@@ -860,7 +958,8 @@ def train_default_models(
     seg_params, seg_cfg, segmenter, offset, sigma = tuned_segmenter(seed, progress)
     stages.update(1)
     stages.set_postfix_str("datasets")
-    pts, lab, alp, sc, oid, cx = wheelchair_training_data(seg_cfg, seed, True, data_cache, progress, scanners)
+    pts, lab, alp, sc, oid, cx = wheelchair_training_data(seg_cfg, seed, True, data_cache, progress, scanners,
+                                                        real_negatives)
     val, vpts, vsc, vcx, vy = validation_data(seg_cfg, seed, data_cache, progress)
     stages.update(1)
     stages.set_postfix_str(f"detector: forest + MLP ({DETECTOR_MLP_EPOCHS} epochs)")

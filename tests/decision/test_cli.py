@@ -60,3 +60,19 @@ def test_unknown_scanner_preset_is_one_line_and_nonzero(sub, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "scanner: 'lms999'" in err[0] and "s300" in err[0]
     assert not (tmp_path / "x.bag").exists()
+
+
+@pytest.mark.parametrize(("flags", "expected"), [([], False), (["--real-negatives"], True)])
+def test_train_passes_the_real_negatives_flag(flags, expected, tmp_path, monkeypatch, capsys):
+    import perception.classifiers.train as train
+
+    seen = {}
+
+    def fake(out, seed, progress, real_negatives):
+        seen.update(out=out, seed=seed, real_negatives=real_negatives)
+        return {"n_training_clusters": 0}
+
+    monkeypatch.setattr(train, "train_default_models", fake)
+    assert main(["train", "--out", str(tmp_path / "m"), "--seed", "3", "--quiet", *flags]) == 0
+    assert seen == {"out": tmp_path / "m", "seed": 3, "real_negatives": expected}
+    assert "n_training_clusters: 0" in capsys.readouterr().out

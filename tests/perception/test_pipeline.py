@@ -407,3 +407,40 @@ def test_a_wheelchair_behind_a_360_degree_scanner_is_found(clockwise: bool) -> N
         pts = scan.ranges[b][:, None] * np.column_stack((np.cos(scan.angles[b]), np.sin(scan.angles[b])))
         assert np.hypot(*(pts - (-2.5, 0.0)).T).max() < 0.8
         assert (np.sign(pts[:, 1]) > 0).any() and (np.sign(pts[:, 1]) < 0).any()  # both sides of the seam
+
+
+@pytest.mark.skipif(not (DATA / "leg_tracker").is_dir(), reason="../shared/data/leg_tracker absent")
+def test_real_negative_splits_partition_the_scans_in_time(tmp_path: Path) -> None:
+    from perception.classifiers.train import REAL_NEGATIVE_TRAIN_SHARE, real_negative_clusters
+    from perception.io import read_scans
+
+    src = DATA / "leg_tracker"
+    (tmp_path / "training_scans").mkdir()
+    for name in ("positive_1_extracted.bag", "positive_6_extracted.bag", "negative_2.bag"):
+        (tmp_path / "training_scans" / name).symlink_to(src / "training_scans" / name)
+    (tmp_path / "demo_stationary_simple_environment.bag").symlink_to(src / "demo_stationary_simple_environment.bag")
+    seg = {"eps": 0.5, "min_samples": 2, "line_residual": 0.02}
+    train = {name: (p, c, i) for name, p, c, i in real_negative_clusters(seg, "train", tmp_path)}
+    report = {name: (p, c, i) for name, p, c, i in real_negative_clusters(seg, "report", tmp_path)}
+    neg = [f"negative_2.bag:{t}" for t in ("/left_scan", "/rear_scan", "/right_scan")]
+    # positive_1 is a training bag, positive_6 and the demo bag are left to the reports; negative_2
+    # is in both, cut in time.
+    assert set(train) == {"positive_1_extracted.bag:/training_scan", *neg}
+    assert set(report) == {"demo_stationary_simple_environment.bag:/scan",
+                           "positive_6_extracted.bag:/training_scan", *neg}
+    for name in neg:
+        scans = read_scans(tmp_path / "training_scans" / "negative_2.bag", name.split(":")[1])
+        cut = int(round(REAL_NEGATIVE_TRAIN_SHARE * len(scans)))
+        assert 0 < cut < len(scans)
+        (tp, tc, ti), (rp, rc, ri) = train[name], report[name]
+        assert len(tp) == tc.shape[0] == ti.size and len(rp) == rc.shape[0] == ri.size
+        assert tc.shape[1] == rc.shape[1] == 9 and np.isfinite(tc).all()
+        assert ti.max() < cut and ri.max() < len(scans) - cut  # scan indices within each part
+        # The two parts hold every cluster of the scanner's scans, each once.
+        segmenter = Segmenter(**seg)
+        assert len(tp) == sum(len(segmenter.segment(s.ascending())) for s in scans[:cut])
+        assert len(rp) == sum(len(segmenter.segment(s.ascending())) for s in scans[cut:])
+    with pytest.raises(ValidationError, match="split"):
+        real_negative_clusters(seg, "test", tmp_path)
+    with pytest.raises(FileNotFoundError, match="training_scans"):
+        real_negative_clusters(seg, "train", tmp_path / "nowhere")
