@@ -35,6 +35,7 @@ Run: ``.venv/bin/python -m benchmarks.bench_tracking [--write]``.
 from __future__ import annotations
 
 import argparse
+import collections
 import dataclasses
 import datetime
 import functools
@@ -294,8 +295,8 @@ RUNNERS: dict[str, Callable[[Scenario, int], tuple[list[np.ndarray], list[float]
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--part", choices=["speed", "speed-ab", "speed-rounds", "ab-child", "wheelchairs",
-                                       "wheelchairs-detector", "confirm", "weak", "coast", "corridor", "people",
-                                       "drow-replay", "all"], default="all")
+                                       "wheelchairs-detector", "confirm", "weak", "coast", "reach", "corridor",
+                                       "people", "drow-replay", "all"], default="all")
     ap.add_argument("--scans", type=int, default=60)
     ap.add_argument("--ss-scans-1000", type=int, default=4)
     ap.add_argument("--sizes", type=int, nargs="*", default=[1, 10, 100, 1000])
@@ -329,6 +330,8 @@ def main() -> None:
         print("\n".join(part_weak(args.write)))
     if args.part in ("coast", "all"):
         print("\n".join(part_coast(args.write)))
+    if args.part in ("reach", "all"):
+        print("\n".join(part_reach(args.write)))
     if args.part in ("corridor", "all"):
         print("\n".join(part_corridor(args.write)))
     if args.part in ("people", "all"):
@@ -1604,6 +1607,119 @@ def part_coast(write: bool) -> list[str]:
     ]
     if write:
         _write_section("coast", lines)
+    return lines
+
+
+#: Tuning seeds of ``hospital_corridor`` whose missed chair-scans ``--part reach`` takes apart.
+REACH_SEEDS: tuple[int, ...] = tuple(range(10, 22))
+
+#: (SPRT alpha of ``ManagementPolicy.reject_score`` or None, P_D of the score and the existence
+#: filter) that ``--part reach`` tries; the first is the shipped class.
+REACH_CHOICES: tuple[tuple[float | None, float], ...] = ((None, 0.9), (None, 0.6), (None, 0.4), (0.1, 0.9),
+                                                         (0.1, 0.6), (0.1, 0.4))
+
+
+def _miss_breakdown(seeds: Sequence[int]) -> tuple[collections.Counter, collections.Counter]:
+    """Every scored chair-scan of ``hospital_corridor`` ``seeds`` with the shipped detector and
+    tracker: (what tracks it -- reported, tentative, none -- and whether a detection of at least
+    the shipped threshold lay within 0.75 m of it in this scan or the 1 s before) and (range band,
+    what tracks it)."""
+    from estimation.tracking import TrackStatus
+
+    det = _shipped_detector()
+    cls = _with_strong(_wheelchair_with(), det.threshold)
+    kinds: collections.Counter = collections.Counter()
+    bands: collections.Counter = collections.Counter()
+    for seed in seeds:
+        frames, dets = _frames("hospital_corridor", seed), _detections("hospital_corridor", seed, WEAK_THRESHOLD)
+        tr = Tracker([cls], report_frame="sensor", include_tentative=True)
+        seen: dict[int, float] = {}
+        for f, ds in zip(frames, dets, strict=True):
+            rep = tr.step(list(ds), f.stamp, f.odom_pose)
+            ids, txy, _ = _corridor_truth(f)
+            strong = np.array([d.position for d in ds if d.class_probability >= det.threshold]).reshape(-1, 2)
+            pos = rep.positions.reshape(-1, 2)
+            for i, p in zip(ids, txy, strict=True):
+                if strong.size and np.min(np.hypot(*(strong - p).T)) < 0.75:
+                    seen[i] = f.stamp
+                recent = f.stamp - seen.get(i, -np.inf) <= 1.0
+                d = np.hypot(*(pos - p).T) if pos.size else np.zeros(0)
+                j = int(np.argmin(d)) if d.size else -1
+                if j < 0 or d[j] > 0.75:
+                    what = "no track"
+                elif rep.status[j] == TrackStatus.TENTATIVE:
+                    what = "a tentative track"
+                elif f.stamp - rep.last_seen[j] > REPORT_COAST:
+                    what = "a confirmed track, not updated within the report window"
+                else:
+                    what = "a reported track"
+                kinds[what, "yes" if recent else "no"] += 1
+                r = float(np.hypot(*p))
+                bands["0-3 m" if r < 3 else "3-5 m" if r < 5 else "5-8 m", what] += 1
+    return kinds, bands
+
+
+def part_reach(write: bool) -> list[str]:
+    """Where the detector row's corridor misses are (tuning seeds), and how much a sequential
+    test that lets sparsely seen tentative tracks live on (``ManagementPolicy.reject_score``)
+    or a lower P_D recovers of them on the tuning scenes. A measurement: the shipped class is
+    not changed by it (see the write-up in ``docs/tracking.md``)."""
+    from estimation.tracking import sprt_reject_threshold
+
+    kinds, bands = _miss_breakdown(REACH_SEEDS)
+    total = sum(kinds.values())
+    never = sum(v for (what, recent), v in kinds.items() if recent == "no" and what != "a reported track")
+    lines = [
+        "## Where the detector's corridor misses are (tuning seeds only)",
+        "",
+        "Command: `.venv/bin/python -m benchmarks.bench_tracking --part reach --write`.",
+        f"`hospital_corridor` seeds {REACH_SEEDS[0]}-{REACH_SEEDS[-1]} (the tuning split), the shipped detector "
+        f"and tracker, {total} scored chair-scans. Each is sorted by the nearest track within 0.75 m (tentative "
+        "ones included) and by whether a detection at or above the detector's threshold lay within 0.75 m of "
+        "the chair in this scan or the 1 s before:",
+        "",
+        "| tracked by | detected within the last 1 s | chair-scans |",
+        "|---|---|---|",
+        *[f"| {what} | {recent} | {v} |" for (what, recent), v in sorted(kinds.items())],
+        "",
+        "| range | " + " | ".join(sorted({w for _, w in bands})) + " |",
+        "|---|" + "---|" * len({w for _, w in bands}),
+        *[f"| {b} | " + " | ".join(str(bands.get((b, w), 0)) for w in sorted({w for _, w in bands})) + " |"
+          for b in ("0-3 m", "3-5 m", "5-8 m")],
+        "",
+        f"{never} chair-scans ({never / total:.1%}) had no detection in the last 1 s and no reported track: "
+        f"a tracker that reported every chair from its first detection on, with no false positive, would score "
+        f"MOTA {1 - never / total:.3f} here at most.",
+        "",
+        "Then two ways to recover sparsely seen chairs, on all the tuning scenes (tracks updated within "
+        f"{REPORT_COAST:g} s, weak detections from {WEAK_THRESHOLD}): Wald's lower threshold "
+        "(`ManagementPolicy.reject_score = sprt_reject_threshold(alpha, 0.1)`; a tentative track that lost 3 of 4 "
+        "lives on until its score falls to it or it coasts 1.5 s), and a lower detection probability in the "
+        "score and the existence filter (a miss is weaker evidence against a track):",
+        "",
+        "| reject_score alpha | P_D | detections | MOTA | misses | FP | ID switches | ward / rooms / hospital |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+
+    def reach_class(k: tuple[float | None, float]) -> ObjectClass:
+        base = _wheelchair_with()
+        reject = None if k[0] is None else sprt_reject_threshold(k[0], 0.1)
+        policy = dataclasses.replace(base.policy, reject_score=reject)
+        return dataclasses.replace(base, policy=policy, detection_probability=k[1],
+                                   existence=dataclasses.replace(base.existence, detection_probability=k[1]))
+
+    score = _mean_mota(_sweep(lines, REACH_CHOICES, lambda k: f"{'off' if k[0] is None else k[0]} | {k[1]:g}",
+                              reach_class, lambda k: REPORT_COAST, weak=lambda k: WEAK_THRESHOLD, families=True))
+    best = max(REACH_CHOICES, key=lambda k: score[k])
+    lines += [
+        "",
+        "Mean MOTA of the two sources: " + ", ".join(
+            f"{'off' if k[0] is None else k[0]} / {k[1]:g}: {score[k]:.4f}" for k in REACH_CHOICES) + ".",
+        f"Highest: reject_score alpha {'off' if best[0] is None else best[0]}, P_D {best[1]:g}, "
+        f"{score[best] - score[REACH_CHOICES[0]]:+.4f} on the shipped class. Not adopted (docs/tracking.md).",
+    ]
+    if write:
+        _write_section("reach", lines)
     return lines
 
 

@@ -21,7 +21,7 @@ from estimation.tracking.gating import GatedPairs, chi2_threshold, gate
 from estimation.tracking.heading import HeadingModel, neighbour_confusion
 from estimation.tracking.io import TrackWriter, read_tracks_jsonl, score_tracks_jsonl
 from estimation.tracking.legs import pair_legs
-from estimation.tracking.management import ManagementPolicy, sprt_threshold
+from estimation.tracking.management import ManagementPolicy, sprt_reject_threshold, sprt_threshold
 from estimation.tracking.track import Track, TrackReport, TrackStatus
 from estimation.tracking.tracker import ObjectClass, Tracker, sensor_from_world, world_from_sensor
 
@@ -33,6 +33,7 @@ __all__ = [
     "HeadingModel",
     "JpdaWeights",
     "ManagementPolicy",
+    "sprt_reject_threshold",
     "sprt_threshold",
     "ObjectClass",
     "Track",

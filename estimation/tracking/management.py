@@ -38,7 +38,7 @@ from numpy.typing import NDArray
 
 from estimation.errors import ValidationError
 
-__all__ = ["ManagementPolicy", "score_increment", "sprt_threshold"]
+__all__ = ["ManagementPolicy", "score_increment", "sprt_reject_threshold", "sprt_threshold"]
 
 Array = NDArray[np.float64]
 
@@ -65,6 +65,13 @@ class ManagementPolicy:
         None (default): M of N only.
     confirm_min_existence : float
         Existence probability a track needs for the score confirmation.
+    reject_score : float, optional
+        Wald's lower SPRT threshold on the track score (e.g. :func:`sprt_reject_threshold`,
+        negative). None (default): a tentative track dies as soon as ``M`` hits in its first
+        ``N`` scans are out of reach. Set: such a track lives on, tentative, until its
+        score falls to ``reject_score`` or it goes ``max_coast_time`` without a detection,
+        so the score can still confirm an object the sensor sees in only some scans (a far
+        one). Needs ``confirm_score``.
     merge_distance : float, optional
         Metres. Two confirmed tracks of the class whose position means are closer than
         this are one object tracked twice (e.g. a coasting track and the one born
@@ -95,6 +102,7 @@ class ManagementPolicy:
     confirm_min_existence: float = 0.0
     merge_distance: float | None = None
     strong_probability: float = 0.0
+    reject_score: float | None = None
 
     def __post_init__(self) -> None:
         if not 1 <= self.confirm_m <= self.confirm_n <= 62:
@@ -114,6 +122,14 @@ class ManagementPolicy:
             raise ValidationError(
                 f"confirm_min_existence: expected a value in [0, 1], got {self.confirm_min_existence}"
             )
+        if self.reject_score is not None:
+            if self.confirm_score is None:
+                raise ValidationError("reject_score: needs confirm_score (the SPRT's upper threshold); got None")
+            if not (np.isfinite(self.reject_score) and self.reject_score < self.confirm_score):
+                raise ValidationError(
+                    f"reject_score: expected a finite threshold below confirm_score ({self.confirm_score}), "
+                    f"got {self.reject_score}"
+                )
         if self.merge_distance is not None and not self.merge_distance > 0:
             raise ValidationError(f"merge_distance: expected metres > 0 or None, got {self.merge_distance}")
         if not 0.0 <= self.strong_probability <= 1.0:
@@ -180,7 +196,9 @@ class ManagementPolicy:
         return out
 
     def hopeless(self, history: NDArray[np.int64], age: NDArray[np.int64]) -> NDArray[np.bool_]:
-        """Tentative tracks that cannot reach ``M`` hits within their first ``N`` scans."""
+        """Tentative tracks that cannot reach ``M`` hits within their first ``N`` scans.
+
+        With ``reject_score`` such a track is not yet dead (:meth:`review`)."""
         remaining = np.maximum(self.confirm_n - age, 0)
         return _popcount(history) + remaining < self.confirm_m
 
@@ -191,14 +209,21 @@ class ManagementPolicy:
         score: Array | None = None,
         existence: Array | None = None,
     ) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
-        """:meth:`confirmable` and :meth:`hopeless` of the same tracks (N,), counting the
-        hit bits once (what the tracker asks every scan)."""
+        r""":meth:`confirmable` and the tentative tracks to delete (N,), counting the hit bits
+        once (what the tracker asks every scan).
+
+        The second array is :meth:`hopeless`; with ``reject_score`` and ``score`` given, only
+        where also :math:`L \le` ``reject_score`` (the tracker also deletes a tentative track
+        unseen for ``max_coast_time``)."""
         hits = _popcount(history)
         ok = hits >= self.confirm_m
         if self.confirm_score is not None and score is not None and existence is not None:
             ok |= (score >= self.confirm_score) & (existence >= self.confirm_min_existence)
         # hits + max(N - age, 0) < M, in integers: one operation fewer
-        return ok, hits - np.minimum(age, self.confirm_n) < self.confirm_m - self.confirm_n
+        dead = hits - np.minimum(age, self.confirm_n) < self.confirm_m - self.confirm_n
+        if self.reject_score is not None and score is not None:
+            dead &= score <= self.reject_score
+        return ok, dead
 
 
 def sprt_threshold(false_confirm: float, missed_target: float) -> float:
@@ -217,6 +242,27 @@ def sprt_threshold(false_confirm: float, missed_target: float) -> float:
             f"{missed_target}"
         )
     return float(np.log((1.0 - missed_target) / false_confirm))
+
+
+def sprt_reject_threshold(false_confirm: float, missed_target: float) -> float:
+    r"""Wald's lower SPRT threshold :math:`T_0 = \ln\bigl(\beta / (1 - \alpha)\bigr)`.
+
+    A track whose score falls to :math:`T_0` is taken for clutter
+    (``ManagementPolicy.reject_score``); :func:`sprt_threshold` is the upper one.
+
+    Parameters
+    ----------
+    false_confirm : float
+        :math:`\alpha` in (0, 1), the accepted probability of confirming clutter.
+    missed_target : float
+        :math:`\beta` in (0, 1), the accepted probability of rejecting a target.
+    """
+    if not (0.0 < false_confirm < 1.0 and 0.0 < missed_target < 1.0):
+        raise ValidationError(
+            f"false_confirm, missed_target: expected values in (0, 1), got {false_confirm}, "
+            f"{missed_target}"
+        )
+    return float(np.log(missed_target / (1.0 - false_confirm)))
 
 
 def _popcount(x: NDArray[np.int64]) -> NDArray[np.uint8]:

@@ -883,8 +883,12 @@ class Tracker:
         status = tr.status
         np.bitwise_or(status, confirmable, out=status)  # _TENTATIVE = 0 -> _CONFIRMED = 1
         still = status == _TENTATIVE
-        # still tentative: dead once M of N is out of reach; confirmed: after coasting too long
-        dead = np.where(still, hopeless, t - tr.last_seen > pol.max_coast_time)
+        # still tentative: dead once M of N is out of reach (and, with reject_score, the SPRT
+        # rejects it or it coasts too long); confirmed: after coasting too long
+        coasted = t - tr.last_seen > pol.max_coast_time
+        if pol.reject_score is not None:
+            hopeless = hopeless | coasted
+        dead = np.where(still, hopeless, coasted)
         mean, cov = tr.kin.combined()
         a, d = cov[:, 0, 0], cov[:, 1, 1]
         # lambda_max(P_xy) <= a + d, so the 2x2 eigenvalue is only needed (rarely) when

@@ -21,8 +21,10 @@ from estimation.tracking import (
     TrackStatus,
     gate,
     jpda,
+    sprt_reject_threshold,
     sprt_threshold,
 )
+from estimation.tracking.existence import ExistenceModel
 from estimation.tracking.kinematics import Kinematics
 
 R = 0.05**2 * np.eye(2)
@@ -87,6 +89,60 @@ def test_score_confirmation_on_the_second_scan_needs_a_probable_class() -> None:
         ManagementPolicy(confirm_score=float("nan"))
     with pytest.raises(ValidationError, match="false_confirm"):
         sprt_threshold(0.0, 0.1)
+
+
+def test_reject_score_keeps_a_sparsely_seen_track_until_its_score_decides() -> None:
+    # P_D = 0.5 (score and existence), lambda = 0.01 / m^2, CV q = 0.5, dt = 0.1, velocity std 1.
+    # Seen at scans 0 and 3 only. Score: 0 at birth, ln(1 - 0.5) = -0.693147 per miss, so
+    # -1.386294 after scans 1 and 2: above Wald's lower threshold ln(0.1 / 0.9) = -2.197225.
+    # 3 of 4 is out of reach at scan 2 (1 hit + 1 scan left < 3): without reject_score the
+    # track dies there and scan 3 starts another. With it, the track takes scan 3's detection:
+    # predicted position variance R + (0.3)^2 + 0.5 * 0.3^3 / 3 = 0.0025 + 0.09 + 0.0045 = 0.097,
+    # S = 0.0995 I, ln|2 pi S| = 2 ln(0.625177) = -0.939440, gain ln(0.5 / 0.01) + 0.469720
+    # = 4.381743, score 2.995449 >= ln 9; existence odds 19 (p 0.95) x (0.5 / 0.7)^2 x 19
+    # = 184 (leak aside) >= 9: confirmed at scan 3, id 1.
+    assert sprt_reject_threshold(0.1, 0.1) == pytest.approx(np.log(0.1 / 0.9))
+    base = ManagementPolicy(confirm_score=sprt_threshold(0.1, 0.1), confirm_min_existence=0.9)
+    outcomes = {}
+    for reject in (None, sprt_reject_threshold(0.1, 0.1)):
+        policy = ManagementPolicy(confirm_score=base.confirm_score, confirm_min_existence=0.9, reject_score=reject)
+        tr = Tracker([_cv(policy=policy, initial_velocity_std=1.0, detection_probability=0.5, clutter_density=0.01,
+                          existence=ExistenceModel(detection_probability=0.5))])
+        for k in range(4):
+            dets = [Detection(0.1 * k, [2.0, 0.0], R, class_probability=0.95)] if k in (0, 3) else []
+            rep = tr.step(dets, 0.1 * k)
+        outcomes[reject is None] = (rep, tr.report(include_tentative=True))
+    rep, every = outcomes[False]
+    assert len(rep) == 1 and rep[0].id == 1 and rep[0].status == TrackStatus.CONFIRMED
+    assert rep[0].score == pytest.approx(2.995449, abs=1e-5) and rep[0].hits == 2
+    rep, every = outcomes[True]
+    assert len(rep) == 0 and [(t.id, t.status) for t in every] == [(2, TrackStatus.TENTATIVE)]
+    # With P_D = 0.9 each miss costs ln 0.1 = -2.302585: past the lower threshold at the first
+    # miss, dead once 3 of 4 is out of reach (scan 2), as without reject_score.
+    policy = ManagementPolicy(confirm_score=base.confirm_score, reject_score=sprt_reject_threshold(0.1, 0.1))
+    tr = Tracker([_cv(policy=policy, initial_velocity_std=1.0, detection_probability=0.9, clutter_density=0.01)])
+    tr.step([_det((2.0, 0.0))], 0.0)
+    tr.step([], 0.1)
+    assert len(tr.report(include_tentative=True)) == 1
+    tr.step([], 0.2)
+    assert len(tr.report(include_tentative=True)) == 0
+    # A lingering tentative track still dies after max_coast_time unseen (here 0.35 s).
+    policy = ManagementPolicy(confirm_score=10.0, reject_score=-10.0, max_coast_time=0.35)
+    tr = Tracker([_cv(policy=policy, initial_velocity_std=0.1, detection_probability=0.5, clutter_density=0.01)])
+    tr.step([_det((2.0, 0.0))], 0.0)
+    alive = []
+    for k in range(1, 6):
+        tr.step([], 0.1 * k)
+        alive.append(len(tr.report(include_tentative=True)))
+    assert alive == [1, 1, 1, 0, 0]
+    with pytest.raises(ValidationError, match="reject_score"):
+        ManagementPolicy(reject_score=-2.0)  # no confirm_score
+    with pytest.raises(ValidationError, match="reject_score"):
+        ManagementPolicy(confirm_score=2.0, reject_score=3.0)
+    with pytest.raises(ValidationError, match="reject_score"):
+        ManagementPolicy(confirm_score=2.0, reject_score=float("-inf"))
+    with pytest.raises(ValidationError, match="false_confirm"):
+        sprt_reject_threshold(0.1, 1.0)
 
 
 def test_tentative_track_from_a_single_clutter_point_dies() -> None:
