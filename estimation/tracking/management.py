@@ -226,6 +226,16 @@ class ManagementPolicy:
         return ok, dead
 
 
+def _sprt_errors(false_confirm: float, missed_target: float) -> tuple[float, float]:
+    """``(alpha, beta)`` checked to lie in (0, 1)."""
+    if not (0.0 < false_confirm < 1.0 and 0.0 < missed_target < 1.0):
+        raise ValidationError(
+            f"false_confirm, missed_target: expected values in (0, 1), got {false_confirm}, "
+            f"{missed_target}"
+        )
+    return float(false_confirm), float(missed_target)
+
+
 def sprt_threshold(false_confirm: float, missed_target: float) -> float:
     r"""Wald's upper SPRT threshold :math:`T = \ln\bigl((1 - \beta) / \alpha\bigr)`.
 
@@ -236,33 +246,19 @@ def sprt_threshold(false_confirm: float, missed_target: float) -> float:
     missed_target : float
         :math:`\beta` in (0, 1), the accepted probability of rejecting a target.
     """
-    if not (0.0 < false_confirm < 1.0 and 0.0 < missed_target < 1.0):
-        raise ValidationError(
-            f"false_confirm, missed_target: expected values in (0, 1), got {false_confirm}, "
-            f"{missed_target}"
-        )
-    return float(np.log((1.0 - missed_target) / false_confirm))
+    alpha, beta = _sprt_errors(false_confirm, missed_target)
+    return float(np.log((1.0 - beta) / alpha))
 
 
 def sprt_reject_threshold(false_confirm: float, missed_target: float) -> float:
     r"""Wald's lower SPRT threshold :math:`T_0 = \ln\bigl(\beta / (1 - \alpha)\bigr)`.
 
     A track whose score falls to :math:`T_0` is taken for clutter
-    (``ManagementPolicy.reject_score``); :func:`sprt_threshold` is the upper one.
-
-    Parameters
-    ----------
-    false_confirm : float
-        :math:`\alpha` in (0, 1), the accepted probability of confirming clutter.
-    missed_target : float
-        :math:`\beta` in (0, 1), the accepted probability of rejecting a target.
+    (``ManagementPolicy.reject_score``); :func:`sprt_threshold` is the upper one, with the
+    same ``false_confirm`` (:math:`\alpha`) and ``missed_target`` (:math:`\beta`), each in (0, 1).
     """
-    if not (0.0 < false_confirm < 1.0 and 0.0 < missed_target < 1.0):
-        raise ValidationError(
-            f"false_confirm, missed_target: expected values in (0, 1), got {false_confirm}, "
-            f"{missed_target}"
-        )
-    return float(np.log(missed_target / (1.0 - false_confirm)))
+    alpha, beta = _sprt_errors(false_confirm, missed_target)
+    return float(np.log(beta / (1.0 - alpha)))
 
 
 def _popcount(x: NDArray[np.int64]) -> NDArray[np.uint8]:
