@@ -946,6 +946,12 @@ def train_default_models(
     -------
     dict
         Summary metrics on the validation datasets (also stored in the model metadata).
+
+    Raises
+    ------
+    FileNotFoundError
+        With ``real_negatives`` and no ``leg_tracker/training_scans`` folder under
+        :data:`DATA_DIR`, before anything is trained.
     """
     from tqdm.auto import tqdm
 
@@ -953,6 +959,9 @@ def train_default_models(
     from perception.pipeline import MODELS_DIR, LaserDetector
 
     out = Path(out_dir) if out_dir is not None else MODELS_DIR
+    if real_negatives and not (DATA_DIR / "leg_tracker" / "training_scans").is_dir():
+        # before minutes of training, not after
+        raise FileNotFoundError(f"real_negatives: no leg_tracker training_scans folder under {DATA_DIR}")
     stages = tqdm(total=6, desc="train_default_models", unit="stage", disable=not progress)
     stages.set_postfix_str("segmenter")
     seg_params, seg_cfg, segmenter, offset, sigma = tuned_segmenter(seed, progress)

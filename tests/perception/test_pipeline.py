@@ -444,3 +444,12 @@ def test_real_negative_splits_partition_the_scans_in_time(tmp_path: Path) -> Non
         real_negative_clusters(seg, "test", tmp_path)
     with pytest.raises(FileNotFoundError, match="training_scans"):
         real_negative_clusters(seg, "train", tmp_path / "nowhere")
+
+
+def test_train_with_real_negatives_but_no_real_data_fails_before_training(tmp_path: Path, monkeypatch) -> None:
+    import perception.classifiers.train as train
+
+    monkeypatch.setattr(train, "DATA_DIR", tmp_path / "no_data")
+    monkeypatch.setattr(train, "tuned_segmenter", lambda *a: pytest.fail("training started"))
+    with pytest.raises(FileNotFoundError, match="real_negatives"):
+        train.train_default_models(tmp_path / "m", progress=False, real_negatives=True)
