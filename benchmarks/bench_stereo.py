@@ -122,14 +122,34 @@ def _methods(n_d: int) -> dict[str, Callable[[Any, Any], np.ndarray]]:
     return out
 
 
-def choose_block_on_synthetic() -> tuple[int, list[tuple[int, float]]]:
-    """Block size with the fewest bad-0.5 pixels (holes filled) on rendered doorways, seeds 500-503."""
-    from perception.stereo import SADMatcher
+def _choice_frames() -> list[Any]:
+    """The rendered doorways the matcher's settings are chosen on (seeds 500-503), never reported."""
     from perception.stereo_render import SCENE_KINDS, default_camera, doorway_scene, render_stereo
 
     cam = default_camera()
-    frames = [render_stereo(doorway_scene(k, distance=d), cam, rng=500 + i)
-              for i, (k, d) in enumerate(zip(SCENE_KINDS, (2.5, 3.0, 3.5, 4.0), strict=True))]
+    return [render_stereo(doorway_scene(k, distance=d), cam, rng=500 + i)
+            for i, (k, d) in enumerate(zip(SCENE_KINDS, (2.5, 3.0, 3.5, 4.0), strict=True))]
+
+
+def choose_subpixel_on_synthetic() -> tuple[str, list[tuple[str, float]]]:
+    """Sub-pixel fit with the fewest bad-0.5 pixels (holes filled) on the choice doorways, seeds 500-503;
+    ties to the parabola, the default before the choice."""
+    from perception.stereo import SADMatcher
+
+    frames = _choice_frames()
+    rows = []
+    for fit in ("parabola", "equiangular"):
+        m = SADMatcher(num_disparities=48, fill_holes=True, subpixel_fit=fit)  # type: ignore[arg-type]
+        rows.append((fit, float(np.mean([_scores(m.compute(f.left, f.right).disparity, f.disparity)["bad05"]
+                                         for f in frames]))))
+    return min(rows, key=lambda r: r[1])[0], rows
+
+
+def choose_block_on_synthetic() -> tuple[int, list[tuple[int, float]]]:
+    """Block size with the fewest bad-0.5 pixels (holes filled) on rendered doorways, seeds 500-503."""
+    from perception.stereo import SADMatcher
+
+    frames = _choice_frames()
     rows = []
     for b in (5, 7, 9, 11):
         m = SADMatcher(num_disparities=48, block_size=b, fill_holes=True)
@@ -149,11 +169,14 @@ def main() -> None:
     from perception.stereo import SADMatcher, distance_map, extract_freespace, point_map
     from perception.stereo_render import default_camera, doorway_scene, render_stereo
 
+    best_fit, fit_rows = choose_subpixel_on_synthetic()
     best_b, block_rows = choose_block_on_synthetic()
     left, right, gt = stereo_motorcycle()
     methods = _methods(64)
     methods[f"ours SAD-{best_b} + fill (block chosen on synthetic)"] = _disparity_of(
         SADMatcher(num_disparities=64, block_size=best_b, fill_holes=True))
+    methods["ours SAD-9 + fill, parabola sub-pixel fit (the default before)"] = _disparity_of(
+        SADMatcher(num_disparities=64, fill_holes=True, subpixel_fit="parabola"))
     rows = []
     outputs = {}
     load_before = os.getloadavg()
@@ -171,6 +194,8 @@ def main() -> None:
     synth_rows = []
     synth_frames = [render_stereo(doorway_scene(k), cam, rng=20 + i) for i, k in enumerate(("bar", "open"))]
     synth_methods = {k: v for k, v in _methods(48).items() if "1 thread" not in k}
+    synth_methods["ours SAD-9 + fill, parabola sub-pixel fit (the default before)"] = _disparity_of(
+        SADMatcher(num_disparities=48, fill_holes=True, subpixel_fit="parabola"))
     for name, fn in synth_methods.items():
         sc = [_scores(fn(f.left, f.right), f.disparity) for f in synth_frames]
         synth_rows.append((name, {k: float(np.mean([s[k] for s in sc])) for k in sc[0]}))
@@ -274,7 +299,10 @@ def main() -> None:
         "from the issue; prefilter cap 31 is OpenCV's default; uniqueness 10%, texture 1 grey level per pixel "
         "and the 1 px left-right tolerance were fixed before the first Motorcycle run. The row "
         "*block chosen on synthetic* takes the block size with the fewest bad pixels on four rendered "
-        "doorways (seeds 500-503): " + ", ".join(f"block {b}: {v:.2f}%" for b, v in block_rows) + ".",
+        "doorways (seeds 500-503): " + ", ".join(f"block {b}: {v:.2f}%" for b, v in block_rows) + ". "
+        "The sub-pixel fit was chosen the same way, on the same doorways, ties to the parabola (the default "
+        "before): " + ", ".join(f"{f} {v:.2f}%" for f, v in fit_rows) + f"; **{best_fit}** is the default "
+        "(`SADMatcher.subpixel_fit`). The *parabola* row is the matcher before that choice.",
         "",
         "![Motorcycle](../img/stereo_motorcycle.png)",
         "",
@@ -309,8 +337,11 @@ def main() -> None:
         "filling takes 4-6 ms of the frame.",
         "- Hole filling (background disparity along the row) is what brings the holes-counted share down; "
         "it is a guess, not a measurement, and the freespace chain uses only measured pixels.",
-        "- The parabola refinement on SAD costs is biased towards integer disparities (pixel locking); a "
-        "share of the 0.5 px errors on Motorcycle's slanted surfaces comes from it.",
+        "- The parabola refinement on SAD costs is biased towards integer disparities (pixel locking). The "
+        "equiangular fit, made for V-shaped SAD costs, replaced it; compare the *parabola* rows. On "
+        "Motorcycle that moves the 0.5 px share by "
+        f"{ours[1]['bad05'] - next(r[1]['bad05'] for r in rows if 'parabola' in r[0]):+.1f} points: pixel "
+        "locking was a small part of the error. A census cost or semi-global aggregation would be the next step.",
     ]
     (ROOT / "docs" / "benchmarks" / "stereo.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

@@ -50,6 +50,7 @@ __all__ = [
     "StereoCamera",
     "DisparityMap",
     "SADMatcher",
+    "subpixel_offset",
     "opencv_available",
     "PointMap",
     "point_map",
@@ -345,6 +346,49 @@ class _Workspace:
         return self._flat[name][: int(np.prod(shape))].reshape(shape)
 
 
+def subpixel_offset(
+    c_minus: ArrayLike, c0: ArrayLike, c_plus: ArrayLike, fit: str = "equiangular",
+    interior: ArrayLike | None = None,
+) -> NDArray[np.float64]:
+    r"""Sub-pixel offset of a cost minimum from the costs at the winner and its two neighbours.
+
+    With :math:`C_-, C_0, C_+` the costs at :math:`d^* - 1, d^*, d^* + 1`:
+
+    - ``"parabola"``: :math:`\delta = \frac{C_- - C_+}{2(C_- + C_+ - 2C_0)}`, exact for a
+      quadratic cost (SSD near its minimum);
+    - ``"equiangular"`` (Shimizu and Okutomi): :math:`\delta = \frac{C_- - C_+}{2
+      \max(C_- - C_0,\ C_+ - C_0)}`, exact for a V-shaped cost :math:`a |d - d_0|` (SAD).
+
+    Both lie in [-1/2, 1/2] when :math:`C_0` is the smallest of the three.
+
+    Parameters
+    ----------
+    c_minus, c0, c_plus : array_like, same shape (...)
+    fit : {"parabola", "equiangular"}
+    interior : array_like of bool, shape (...), optional
+        Where the winner has both neighbours; 0 elsewhere (default: everywhere).
+
+    Returns
+    -------
+    ndarray, shape (...)
+        0 where the fit has no positive curvature (flat costs) or outside ``interior``.
+
+    Raises
+    ------
+    ValidationError
+        If ``fit`` is neither.
+    """
+    cm, cz, cp = (np.asarray(c, dtype=np.float64) for c in (c_minus, c0, c_plus))
+    if fit == "parabola":
+        denom = cm + cp - 2.0 * cz
+    elif fit == "equiangular":
+        denom = np.maximum(cm - cz, cp - cz)
+    else:
+        raise ValidationError(f"fit: expected 'parabola' or 'equiangular', got {fit!r}")
+    ok = denom > 0 if interior is None else np.asarray(interior, dtype=bool) & (denom > 0)
+    return np.where(ok, (cm - cp) / (2.0 * np.where(ok, denom, 1.0)), 0.0)
+
+
 @dataclass(frozen=True)
 class SADMatcher:
     r"""Sum-of-absolute-differences block matcher with the usual validity checks.
@@ -365,8 +409,10 @@ class SADMatcher:
        :math:`|d^*_L(u) - d^*_R(u - d^*_L(u))| \le \Delta_{LR}`, where
        :math:`d^*_R(u') = \arg\min_d C(d, u' + d)` is the right-referenced winner
        read off the same cost volume;
-    7. sub-pixel refinement by the parabola through the three costs around the
-       winner, :math:`\delta = \frac{C_{-} - C_{+}}{2(C_{-} + C_{+} - 2C_0)}`;
+    7. sub-pixel refinement through the three costs around the winner: the parabola,
+       :math:`\delta = \frac{C_{-} - C_{+}}{2(C_{-} + C_{+} - 2C_0)}`, or the equiangular
+       (V-shaped) fit of Shimizu and Okutomi,
+       :math:`\delta = \frac{C_{-} - C_{+}}{2 \max(C_{-} - C_0,\ C_{+} - C_0)}`;
     8. optional hole filling along each row with the smaller (background)
        of the nearest valid disparities to the left and right, then a
        ``median_size`` median filter.
@@ -388,7 +434,12 @@ class SADMatcher:
     lr_max_diff : int or None
         Left-right tolerance in pixels; None switches the check off.
     subpixel : bool
-        Parabola refinement.
+        Sub-pixel refinement (step 7).
+    subpixel_fit : {"parabola", "equiangular"}
+        The curve of step 7 (:func:`subpixel_offset`). SAD costs are V-shaped near a minimum,
+        so the parabola pulls disparities towards integers ("pixel locking"); the equiangular
+        fit is the one made for them. Default ``"equiangular"``, chosen on rendered doorways
+        (``benchmarks/bench_stereo.py``, seeds 500-503); the parabola was the default before.
     fill_holes : bool
         Fill unmeasured pixels with the background disparity of their row.
     median_size : int
@@ -411,6 +462,7 @@ class SADMatcher:
     uniqueness_ratio: float = 10.0
     lr_max_diff: int | None = 1
     subpixel: bool = True
+    subpixel_fit: Literal["parabola", "equiangular"] = "equiangular"
     fill_holes: bool = False
     median_size: int = 0
     backend: Literal["numpy", "opencv", "auto"] = "numpy"
@@ -426,6 +478,8 @@ class SADMatcher:
             raise ValidationError(f"block_size: expected an odd int in [3, 15], got {self.block_size}")
         if not 1 <= self.prefilter_cap <= 127:
             raise ValidationError(f"prefilter_cap: expected an int in [1, 127], got {self.prefilter_cap}")
+        if self.subpixel_fit not in ("parabola", "equiangular"):
+            raise ValidationError(f"subpixel_fit: expected 'parabola' or 'equiangular', got {self.subpixel_fit!r}")
         if self.uniqueness_ratio < 0 or self.texture_threshold < 0:
             raise ValidationError("uniqueness_ratio/texture_threshold: expected values >= 0")
         if self.lr_max_diff is not None and self.lr_max_diff < 0:
@@ -597,10 +651,8 @@ class SADMatcher:
             ok &= (cols >= 0) & (np.abs(partner - best) <= self.lr_max_diff)
         disp = (best + d0).astype(np.float32)
         if self.subpixel:
-            denom = cm + cp - 2 * c0
-            interior = (best > 0) & (best < n_d - 1) & (denom > 0)
-            delta = np.where(interior, (cm - cp) / (2.0 * np.where(denom > 0, denom, 1)), 0.0)
-            disp += delta.astype(np.float32)
+            interior = (best > 0) & (best < n_d - 1)
+            disp += subpixel_offset(cm, c0, cp, self.subpixel_fit, interior).astype(np.float32)
         disp[~ok] = np.nan
         return disp
 

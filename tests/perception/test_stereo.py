@@ -21,6 +21,7 @@ from perception.stereo import (
     free_runs,
     opencv_available,
     point_map,
+    subpixel_offset,
 )
 
 
@@ -135,8 +136,35 @@ def test_min_disparity_matches_brute_force_sad_oracle() -> None:
     assert np.nanmedian(checked[8:-8, 24:-8]) == pytest.approx(5.0, abs=0.25)
 
 
-def test_subpixel_shift() -> None:
-    """A smooth texture shifted by 4.5 px: the parabola puts the disparity within 0.25 px."""
+def test_subpixel_offset_is_exact_for_its_own_cost_shape() -> None:
+    # V-shaped cost 10 |d - 0.3| at d = -1, 0, 1: 13, 3, 7. Equiangular: (13 - 7) / (2 max(10, 4))
+    # = 0.3 exactly; the parabola: 6 / (2 (13 + 7 - 6)) = 6 / 28 = 0.2142857 (pulled towards 0).
+    assert subpixel_offset(13.0, 3.0, 7.0, "equiangular") == pytest.approx(0.3)
+    assert subpixel_offset(13.0, 3.0, 7.0, "parabola") == pytest.approx(6 / 28)
+    # Quadratic cost 10 (d - 0.3)^2: 16.9, 0.9, 4.9. Parabola: 12 / (2 (16.9 + 4.9 - 1.8)) = 0.3;
+    # equiangular: 12 / (2 x 16) = 0.375.
+    assert subpixel_offset(16.9, 0.9, 4.9, "parabola") == pytest.approx(0.3)
+    assert subpixel_offset(16.9, 0.9, 4.9, "equiangular") == pytest.approx(0.375)
+    # Mirror images give opposite offsets; flat costs and non-interior winners give 0.
+    np.testing.assert_allclose(subpixel_offset([7.0, 13.0], [3.0, 3.0], [13.0, 7.0]), [-0.3, 0.3])
+    assert subpixel_offset(5.0, 5.0, 5.0, "equiangular") == 0.0
+    assert subpixel_offset(13.0, 3.0, 7.0, interior=False) == 0.0
+    with pytest.raises(ValidationError, match="fit"):
+        subpixel_offset(1.0, 0.0, 1.0, "cubic")
+    with pytest.raises(ValidationError, match="subpixel_fit"):
+        SADMatcher(subpixel_fit="cubic")  # type: ignore[arg-type]
+
+
+@given(st.floats(-0.5, 0.5), st.floats(0.1, 100.0))
+@settings(max_examples=60, deadline=None)
+def test_equiangular_recovers_any_v_shaped_minimum(x0: float, slope: float) -> None:
+    c = slope * np.abs(np.array([-1.0, 0.0, 1.0]) - x0)
+    assert subpixel_offset(c[0], c[1], c[2], "equiangular") == pytest.approx(x0, abs=1e-9)
+
+
+@pytest.mark.parametrize("fit", ["parabola", "equiangular"])
+def test_subpixel_shift(fit: str) -> None:
+    """A smooth texture shifted by 4.5 px: either fit puts the disparity within 0.25 px."""
     h, w = 50, 100
     x = np.arange(w + 20, dtype=float)
     rng = np.random.default_rng(2)
@@ -145,7 +173,7 @@ def test_subpixel_shift() -> None:
     # right[u'] = base(u' + 4.5), so right[u - 4.5] = base(u) = left[u]: disparity 4.5.
     left = (255 * (base - base.min()) / np.ptp(base))[:, :w]
     right = (255 * (shifted - base.min()) / np.ptp(base))[:, :w]
-    disp = SADMatcher(num_disparities=16, n_threads=1).compute(left, right).disparity[6:-6, 24:-6]
+    disp = SADMatcher(num_disparities=16, n_threads=1, subpixel_fit=fit).compute(left, right).disparity[6:-6, 24:-6]
     ok = np.isfinite(disp)
     assert ok.mean() > 0.8
     assert np.median(np.abs(disp[ok] - 4.5)) < 0.25
