@@ -54,7 +54,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from perception.classifiers.train import train_default_models
 
     summary = train_default_models(Path(args.out), seed=args.seed, progress=not args.quiet,
-                                   real_negatives=args.real_negatives)
+                                   real_negatives=args.real_negatives, negative_bags=args.negatives or ())
     for key, value in summary.items():
         print(f"{key}: {value}")
     print(f"models written to {args.out} (load them with LaserDetector.load({args.out!r}))")
@@ -139,6 +139,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--real-negatives", action="store_true",
                    help="also train on the clusters of real wheelchair-free scans (the leg_tracker bags' "
                    "training split; fewer false alarms on real scans, see docs/detection_generalisation.md)")
+    t.add_argument("--negatives", nargs="+", default=None, metavar="BAG",
+                   help="wheelchair-free recordings of your own robot (ROS1/ROS2 bags, MCAP): every cluster of "
+                   "their LaserScan topics is added as a negative")
 
     e = add("evaluate", _cmd_evaluate, "Evaluate the detector on a freshly simulated run, or on DROW v2 scans.")
     e.add_argument("--models", default=None, help="model folder (default: the shipped models)")

@@ -106,6 +106,7 @@ __all__ = [
     "REAL_NEGATIVE_BAGS",
     "REAL_NEGATIVE_TRAIN_SHARE",
     "real_negative_clusters",
+    "bag_negative_clusters",
     "LINE_NOISE_FACTOR",
     "CORRIDOR_OBJECT_RANGE",
     "validation_confusion",
@@ -399,6 +400,7 @@ def wheelchair_training_data(
     seg_params: dict[str, Any], seed: int = 0, mirror: bool = True,
     data_cache: str | Path = "data_cache", progress: bool = False,
     scanners: Sequence[str] = TRAIN_SCANNERS, real_negatives: bool = False,
+    negative_bags: Sequence[str | Path] = (),
 ) -> tuple[list[NDArray[np.float64]], NDArray[np.str_], NDArray[np.float64], NDArray[np.int64],
            NDArray[np.int64], NDArray[np.float64]]:
     """Clusters, labels, orientations, scan ids, object ids and scan columns of the training data.
@@ -410,7 +412,8 @@ def wheelchair_training_data(
     ``seed + TRAIN_SCANNER_SEEDS[kind] + 10 i`` seen by that scanner; followed by their mirror
     images (:func:`mirror_scan_clusters`, :func:`mirror_alpha`) when ``mirror``. With
     ``real_negatives``, the training split of :func:`real_negative_clusters` joins before the
-    mirror images, labelled ``"real_negative"`` (object id -1).
+    mirror images, labelled ``"real_negative"`` (object id -1); so do the clusters of
+    ``negative_bags`` (:func:`bag_negative_clusters`, wheelchair-free recordings).
 
     Returns
     -------
@@ -443,9 +446,11 @@ def wheelchair_training_data(
         ids.append(np.asarray(ds.object_id, dtype=np.int64))
         ctx.append(np.asarray(ds.scan_context, dtype=float))
     groups = len(jobs)
-    if real_negatives:
-        for name, rp, rc, ri in real_negative_clusters(seg_params, "train"):
-            del name
+    real = real_negative_clusters(seg_params, "train") if real_negatives else []
+    if negative_bags:
+        real += bag_negative_clusters(negative_bags, seg_params)
+    if real:
+        for _, rp, rc, ri in real:
             pts += rp
             labels.append(np.full(len(rp), "real_negative"))
             alpha.append(np.full(len(rp), np.nan))
@@ -463,6 +468,77 @@ def wheelchair_training_data(
     return pts, lab, alp, sc, oid, cx
 
 
+def _scan_clusters(
+    scans: Sequence[Any], seg: Segmenter,
+) -> tuple[list[NDArray[np.float64]], NDArray[np.float64], NDArray[np.int64]]:
+    """Clusters, scan columns (M, 9) and scan index (M,) of ``scans``, each read as
+    :meth:`~perception.pipeline.LaserDetector.detect` reads it: counter-clockwise, and a full
+    circle cut at its seam."""
+    from perception.features import SCAN_FEATURE_NAMES, scan_features
+
+    pts: list[NDArray[np.float64]] = []
+    ctx: list[NDArray[np.float64]] = []
+    idx: list[int] = []
+    for i, scan in enumerate(scans):
+        ccw = scan.ascending()
+        ccw = ccw.rolled(ccw.seam(min_gap=seg.eps))
+        segs = seg.segment(ccw)
+        if segs:
+            pts += [np.asarray(sg.points, dtype=float) for sg in segs]
+            ctx.append(scan_features(ccw, segs))
+            idx += [i] * len(segs)
+    c = np.vstack(ctx) if ctx else np.zeros((0, len(SCAN_FEATURE_NAMES)))
+    return pts, c, np.asarray(idx, dtype=np.int64)
+
+
+def bag_negative_clusters(
+    bags: Sequence[str | Path], seg_params: dict[str, Any], topics: Sequence[str] | None = None,
+) -> list[tuple[str, list[NDArray[np.float64]], NDArray[np.float64], NDArray[np.int64]]]:
+    """Clusters of every scan of wheelchair-free recordings (your own robot's), per bag and scanner.
+
+    Every cluster is taken for a negative, so the recordings must hold no wheelchair (people,
+    walkers, beds and furniture are what they are for). Each scan is cut by
+    ``Segmenter(**seg_params)`` as :func:`real_negative_clusters` cuts its scans.
+
+    Parameters
+    ----------
+    bags : sequence of path
+        ROS1 ``.bag`` files, ROS2 bag folders or ``.mcap`` files (:mod:`perception.io`).
+    seg_params : dict
+        The segmenter's parameters (:func:`segmenter_config`).
+    topics : sequence of str, optional
+        LaserScan topics to read; default every LaserScan topic of each bag.
+
+    Returns
+    -------
+    list of (name, clusters, context, scan) per bag and topic, as :func:`real_negative_clusters`.
+
+    Raises
+    ------
+    ValidationError
+        If ``bags`` is empty, or a bag has none of ``topics`` (or no LaserScan topic).
+    FileNotFoundError
+        If a bag is not there (:func:`perception.io.list_topics`).
+    """
+    from perception.io import list_topics, read_scans
+
+    if not bags:
+        raise ValidationError("bags: expected at least one wheelchair-free recording, got none")
+    seg = Segmenter(**seg_params)
+    out = []
+    for bag in bags:
+        scan_topics = [t for t, ty in list_topics(bag).items() if ty.endswith("LaserScan")]
+        chosen = [t for t in scan_topics if topics is None or t in topics]
+        if not chosen:
+            raise ValidationError(f"bags: {Path(bag).name} has no LaserScan topic "
+                                  f"{'among ' + str(list(topics)) if topics is not None else ''}; "
+                                  f"its LaserScan topics: {scan_topics}")
+        for topic in chosen:
+            pts, ctx, idx = _scan_clusters(read_scans(bag, topic), seg)
+            out.append((f"{Path(bag).name}:{topic}", pts, ctx, idx))
+    return out
+
+
 def real_negative_clusters(
     seg_params: dict[str, Any], split: str = "train", root: str | Path | None = None,
 ) -> list[tuple[str, list[NDArray[np.float64]], NDArray[np.float64], NDArray[np.int64]]]:
@@ -472,8 +548,9 @@ def real_negative_clusters(
     :data:`REAL_NEGATIVE_TRAIN_SHARE` of the scans of each scanner of ``negative_2.bag``;
     ``split="report"``: the rest of ``negative_2.bag``, the other positive bags and the demo bag.
     Time-contiguous halves, not interleaved blocks: neighbouring scans are near copies. Each scan
-    is read counter-clockwise (:meth:`~perception.scan.LaserScan.ascending`) and cut by
-    ``Segmenter(**seg_params)`` as the simulated datasets are.
+    is read as :meth:`~perception.pipeline.LaserDetector.detect` reads it (counter-clockwise,
+    :meth:`~perception.scan.LaserScan.ascending`) and cut by ``Segmenter(**seg_params)`` as the
+    simulated datasets are.
 
     Returns
     -------
@@ -489,7 +566,6 @@ def real_negative_clusters(
     FileNotFoundError
         If the leg_tracker folder is not there.
     """
-    from perception.features import SCAN_FEATURE_NAMES, scan_features
     from perception.io import list_topics, read_scans
 
     if split not in ("train", "report"):
@@ -517,18 +593,8 @@ def real_negative_clusters(
         if bag == neg:
             cut = int(round(REAL_NEGATIVE_TRAIN_SHARE * len(scans)))
             scans = scans[:cut] if split == "train" else scans[cut:]
-        pts: list[NDArray[np.float64]] = []
-        ctx: list[NDArray[np.float64]] = []
-        idx: list[int] = []
-        for i, scan in enumerate(scans):
-            ccw = scan.ascending()
-            segs = seg.segment(ccw)
-            if segs:
-                pts += [np.asarray(sg.points, dtype=float) for sg in segs]
-                ctx.append(scan_features(ccw, segs))
-                idx += [i] * len(segs)
-        c = np.vstack(ctx) if ctx else np.zeros((0, len(SCAN_FEATURE_NAMES)))
-        out.append((f"{bag.name}:{topic}", pts, c, np.asarray(idx, dtype=np.int64)))
+        pts, c, idx = _scan_clusters(scans, seg)
+        out.append((f"{bag.name}:{topic}", pts, c, idx))
     return out
 
 
@@ -920,7 +986,7 @@ def validation_data(
 def train_default_models(
     out_dir: str | Path | None = None, seed: int = 0, progress: bool = True,
     data_cache: str | Path = "data_cache", legs: bool = True, scanners: Sequence[str] = TRAIN_SCANNERS,
-    real_negatives: bool = False,
+    real_negatives: bool = False, negative_bags: Sequence[str | Path] = (),
 ) -> dict[str, Any]:
     """Train and save the default wheelchair (and, with the real data present, leg) detectors.
 
@@ -941,6 +1007,9 @@ def train_default_models(
     real_negatives : bool
         Add the training split of the real scans without a wheelchair
         (:func:`real_negative_clusters`) to the wheelchair detector's negatives.
+    negative_bags : sequence of path
+        Wheelchair-free recordings of your own (:func:`bag_negative_clusters`): every cluster
+        of every LaserScan topic joins the negatives.
 
     Returns
     -------
@@ -962,13 +1031,16 @@ def train_default_models(
     if real_negatives and not (DATA_DIR / "leg_tracker" / "training_scans").is_dir():
         # before minutes of training, not after
         raise FileNotFoundError(f"real_negatives: no leg_tracker training_scans folder under {DATA_DIR}")
+    for bag in negative_bags:  # the same: before minutes of training
+        if not Path(bag).exists():
+            raise FileNotFoundError(f"negative_bags: {bag} is not there")
     stages = tqdm(total=6, desc="train_default_models", unit="stage", disable=not progress)
     stages.set_postfix_str("segmenter")
     seg_params, seg_cfg, segmenter, offset, sigma = tuned_segmenter(seed, progress)
     stages.update(1)
     stages.set_postfix_str("datasets")
     pts, lab, alp, sc, oid, cx = wheelchair_training_data(seg_cfg, seed, True, data_cache, progress, scanners,
-                                                        real_negatives)
+                                                        real_negatives, negative_bags)
     val, vpts, vsc, vcx, vy = validation_data(seg_cfg, seed, data_cache, progress)
     stages.update(1)
     stages.set_postfix_str(f"detector: forest + MLP ({DETECTOR_MLP_EPOCHS} epochs)")
@@ -1023,6 +1095,11 @@ def train_default_models(
     if scanners:
         trained_on += (f"; the same kinds of dataset also seen by the scanner presets {list(scanners)} (seeds "
                        f"{seed} + {TRAIN_SCANNER_SEEDS} + 10 x the preset's place)")
+    if real_negatives:
+        trained_on += (f"; as negatives, the clusters of real wheelchair-free scans: {list(REAL_NEGATIVE_BAGS)} and "
+                       f"the first {REAL_NEGATIVE_TRAIN_SHARE:.0%} of negative_2.bag (leg_tracker)")
+    if negative_bags:
+        trained_on += f"; as negatives, every cluster of {[Path(b).name for b in negative_bags]}"
     validated_on = {k: seed + s for k, s in VALIDATION_SEEDS.items()}
     det.metadata = {"trained_on": trained_on, "validated_on": validated_on, "seed": seed,
                     "metrics": {k: v for k, v in summary.items() if k.startswith("detector")}}

@@ -62,17 +62,19 @@ def test_unknown_scanner_preset_is_one_line_and_nonzero(sub, tmp_path, capsys):
     assert not (tmp_path / "x.bag").exists()
 
 
-@pytest.mark.parametrize(("flags", "expected"), [([], False), (["--real-negatives"], True)])
-def test_train_passes_the_real_negatives_flag(flags, expected, tmp_path, monkeypatch, capsys):
+@pytest.mark.parametrize(("flags", "expected", "bags"), [
+    ([], False, ()), (["--real-negatives"], True, ()), (["--negatives", "a.bag", "b.mcap"], False, ["a.bag", "b.mcap"]),
+])
+def test_train_passes_the_negatives_flags(flags, expected, bags, tmp_path, monkeypatch, capsys):
     import perception.classifiers.train as train
 
     seen = {}
 
-    def fake(out, seed, progress, real_negatives):
-        seen.update(out=out, seed=seed, real_negatives=real_negatives)
+    def fake(out, seed, progress, real_negatives, negative_bags):
+        seen.update(out=out, seed=seed, real_negatives=real_negatives, negative_bags=negative_bags)
         return {"n_training_clusters": 0}
 
     monkeypatch.setattr(train, "train_default_models", fake)
     assert main(["train", "--out", str(tmp_path / "m"), "--seed", "3", "--quiet", *flags]) == 0
-    assert seen == {"out": tmp_path / "m", "seed": 3, "real_negatives": expected}
+    assert seen == {"out": tmp_path / "m", "seed": 3, "real_negatives": expected, "negative_bags": bags}
     assert "n_training_clusters: 0" in capsys.readouterr().out

@@ -453,3 +453,33 @@ def test_train_with_real_negatives_but_no_real_data_fails_before_training(tmp_pa
     monkeypatch.setattr(train, "tuned_segmenter", lambda *a: pytest.fail("training started"))
     with pytest.raises(FileNotFoundError, match="real_negatives"):
         train.train_default_models(tmp_path / "m", progress=False, real_negatives=True)
+
+
+def test_bag_negative_clusters_reads_every_scan_of_a_recording(tmp_path: Path) -> None:
+    import dataclasses as dc
+
+    from perception.classifiers.train import bag_negative_clusters
+    from perception.io import read_scans, write_simulation
+    from perception.simulation import Simulation, load_scenario
+
+    # A 360-degree scanner, so that the seam cut is exercised too (as LaserDetector.detect reads it).
+    scenario = dc.replace(load_scenario("room_a"), scanner="ring1440")
+    frames = Simulation(scenario, rng=5).run(duration=1.0)
+    bag = tmp_path / "free.bag"
+    write_simulation(bag, frames)
+    seg = {"eps": 0.5, "min_samples": 2, "line_residual": 0.02}
+    ((name, pts, ctx, idx),) = bag_negative_clusters([bag], seg)
+    assert name == "free.bag:/scan"
+    scans = read_scans(bag, "/scan")
+    segmenter = Segmenter(**seg)
+    expected = []
+    for s in scans:
+        ccw = s.ascending()
+        expected.append(len(segmenter.segment(ccw.rolled(ccw.seam(min_gap=segmenter.eps)))))
+    assert len(pts) == sum(expected) == ctx.shape[0] == idx.size > 0
+    np.testing.assert_array_equal(np.bincount(idx, minlength=len(scans)), expected)
+    assert ctx.shape[1] == 9 and np.isfinite(ctx).all()
+    with pytest.raises(ValidationError, match="bags"):
+        bag_negative_clusters([], seg)
+    with pytest.raises(ValidationError, match="/front_scan"):
+        bag_negative_clusters([bag], seg, topics=["/front_scan"])
