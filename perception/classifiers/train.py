@@ -580,17 +580,12 @@ def real_negative_clusters(
     else:
         bags = [d / "demo_stationary_simple_environment.bag",
                 *(b for b in positives if b.name not in REAL_NEGATIVE_BAGS)]
-    groups: list[tuple[Path, str, slice]] = []
-    for bag in bags:
-        groups += [(bag, t, slice(None)) for t, ty in list_topics(bag).items() if ty.endswith("LaserScan")]
     neg = d / "training_scans" / "negative_2.bag"
-    for t, ty in list_topics(neg).items():
-        if ty.endswith("LaserScan"):
-            groups.append((neg, t, slice(None)))  # cut below, once the scan count is known
+    groups = [(bag, t) for bag in (*bags, neg) for t, ty in list_topics(bag).items() if ty.endswith("LaserScan")]
     out = []
-    for bag, topic, _ in groups:
+    for bag, topic in groups:
         scans = read_scans(bag, topic)
-        if bag == neg:
+        if bag == neg:  # cut in time, once the scan count is known
             cut = int(round(REAL_NEGATIVE_TRAIN_SHARE * len(scans)))
             scans = scans[:cut] if split == "train" else scans[cut:]
         pts, c, idx = _scan_clusters(scans, seg)
