@@ -12,8 +12,8 @@ belong to: ``train`` scans may be in the training data of models built with
 ``negative_2.bag`` is cut in time at :data:`~perception.classifiers.train.REAL_NEGATIVE_TRAIN_SHARE`
 of each scanner's scans; its tracked rows count the track-scans of the report part separately.
 
-Run: ``.venv/bin/python tools/real_wheelchair_negatives.py [--baseline DIR]`` (about three
-minutes per model folder).
+Run: ``.venv/bin/python tools/real_wheelchair_negatives.py [--models DIR] [--baseline DIR]`` (about ten
+seconds per model folder).
 """
 
 from __future__ import annotations
