@@ -74,3 +74,38 @@ def test_mirrored_scan_of_a_chair_is_the_scan_of_the_mirrored_chair(bearing_deg:
     a_m = relative_orientation(2 * th - psi, centre, (0.0, 0.0))
     assert np.isclose(np.cos(float(a_m)), np.cos(float(mirror_alpha(np.array([float(a)]))[0])))
     assert np.isclose(np.sin(float(a_m)), np.sin(float(mirror_alpha(np.array([float(a)]))[0])))
+
+
+def test_training_data_with_real_negatives_keeps_scans_apart(monkeypatch) -> None:
+    # The simulated datasets replaced by one tiny one; the real negatives by two fake groups. Every
+    # (dataset or group, mirror copy) must get scan ids of its own, so that the scan-neighbourhood
+    # features never link clusters of different scans.
+    import perception.classifiers.train as train
+    import perception.datasets as datasets
+
+    tiny = datasets.generate_dataset(datasets.DatasetConfig(n_trials=1, frames_min=3, frames_max=3,
+                                                            total_frames=3), seed=0)
+    monkeypatch.setattr(datasets, "load_or_generate", lambda *a, **k: tiny)
+    rng = np.random.default_rng(0)
+    fake = [(f"bag{g}:/scan", [rng.normal(size=(4, 2)) + (2, 0) for _ in range(5)], rng.normal(size=(5, 9)),
+             np.array([0, 0, 1, 2, 2])) for g in range(2)]
+    monkeypatch.setattr(train, "real_negative_clusters", lambda seg, split: fake)
+    base = train.wheelchair_training_data({}, scanners=(), mirror=True)
+    pts, lab, alp, sc, oid, cx = train.wheelchair_training_data({}, scanners=(), mirror=True, real_negatives=True)
+    n_sim = len(base[0]) // 2
+    n_jobs = len(train.TRAIN_ROOMS_SEEDS) + len(train.TRAIN_CORRIDOR_SEEDS) + len(train.TRAIN_WARD_SEEDS)
+    assert len(pts) == 2 * (n_sim + 10) == lab.size == alp.size == sc.size == oid.size == cx.shape[0]
+    real = lab == "real_negative"
+    assert real.sum() == 20 and np.isnan(alp[real]).all() and (oid[real] == -1).all()
+    # the simulated rows are those of the run without real negatives, in the same order
+    np.testing.assert_array_equal(lab[~real], base[1])
+    # scan ids: the group's own scan index + its place (n_jobs, n_jobs + 1), then the mirror copies
+    # offset by the number of groups (n_jobs + 2)
+    groups = n_jobs + 2
+    expected = np.concatenate([fake[0][3] + n_jobs * 10**9, fake[1][3] + (n_jobs + 1) * 10**9])
+    np.testing.assert_array_equal(sc[n_sim:n_sim + 10], expected)
+    np.testing.assert_array_equal(sc[2 * n_sim + 10:], expected + groups * 10**9)
+    # no scan id is shared between a real group and anything else
+    real_ids, other_ids = set(sc[real].tolist()), set(sc[~real].tolist())
+    assert not real_ids & other_ids
+    assert len(set(sc[real][:10].tolist()) & set(sc[real][10:].tolist())) == 0
