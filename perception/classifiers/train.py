@@ -45,7 +45,7 @@ scene. Datasets are generated or read from ``data_cache/``.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -469,7 +469,7 @@ def wheelchair_training_data(
 
 
 def _scan_clusters(
-    scans: Sequence[Any], seg: Segmenter,
+    scans: Iterable[Any], seg: Segmenter,
 ) -> tuple[list[NDArray[np.float64]], NDArray[np.float64], NDArray[np.int64]]:
     """Clusters, scan columns (M, 9) and scan index (M,) of ``scans``, each read as
     :meth:`~perception.pipeline.LaserDetector.detect` reads it: counter-clockwise, and a full
@@ -498,7 +498,9 @@ def bag_negative_clusters(
 
     Every cluster is taken for a negative, so the recordings must hold no wheelchair (people,
     walkers, beds and furniture are what they are for). Each scan is cut by
-    ``Segmenter(**seg_params)`` as :func:`real_negative_clusters` cuts its scans.
+    ``Segmenter(**seg_params)`` as :func:`real_negative_clusters` cuts its scans. The scans are
+    streamed, but every cluster is kept: an hour at 40 Hz adds over a million, and neighbouring
+    scans are near copies, so a few minutes of varied driving serve better than hours.
 
     Parameters
     ----------
@@ -520,7 +522,7 @@ def bag_negative_clusters(
     FileNotFoundError
         If a bag is not there (:func:`perception.io.list_topics`).
     """
-    from perception.io import list_topics, read_scans
+    from perception.io import iter_scans, list_topics
 
     if not bags:
         raise ValidationError("bags: expected at least one wheelchair-free recording, got none")
@@ -534,7 +536,7 @@ def bag_negative_clusters(
                                   f"{'among ' + str(list(topics)) if topics is not None else ''}; "
                                   f"its LaserScan topics: {scan_topics}")
         for topic in chosen:
-            pts, ctx, idx = _scan_clusters(read_scans(bag, topic), seg)
+            pts, ctx, idx = _scan_clusters(iter_scans(bag, topic), seg)  # streamed: long recordings
             out.append((f"{Path(bag).name}:{topic}", pts, ctx, idx))
     return out
 
