@@ -64,6 +64,16 @@ def _cmd_train(args: argparse.Namespace) -> int:
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     from decision.pipeline import MAX_EVAL_RANGE, evaluate_detector, evaluate_drow
 
+    if args.wheelchair_free:
+        from decision.pipeline import evaluate_false_alarms
+
+        rows = evaluate_false_alarms([Path(p) for p in args.wheelchair_free],
+                                     models=Path(args.models) if args.models else None,
+                                     max_range=args.max_range, progress=not args.quiet)
+        for r in rows:
+            print(f"{Path(r['bag']).name} {r['topic']}: {r['false_detections']} false wheelchair detections in "
+                  f"{r['scans']} scans ({r['scans_with_one']} scans with one, {r['per_scan']:.4f} per scan)")
+        return 0
     if args.drow:
         print(evaluate_drow([Path(p) for p in args.drow], models=Path(args.models) if args.models else None,
                             max_range=args.max_range, progress=not args.quiet))
@@ -149,6 +159,9 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--seed", type=int, default=1)
     e.add_argument("--drow", nargs="+", default=None, metavar="PATH",
                    help="instead: DROW v2 sequences (.csv with .wc labels beside them, or folders of them)")
+    e.add_argument("--wheelchair-free", nargs="+", default=None, metavar="BAG",
+                   help="instead: count false wheelchair detections on recordings without a wheelchair "
+                   "(every detection on them is false)")
     e.add_argument("--scanner", default=None,
                    help=f"simulate this scanner preset instead of the scenario's ({_PRESETS})")
     e.add_argument("--max-range", type=float, default=None,

@@ -55,6 +55,7 @@ __all__ = [
     "simulate_to_bag",
     "evaluate_detector",
     "evaluate_drow",
+    "evaluate_false_alarms",
     "average_precision",
 ]
 
@@ -891,6 +892,63 @@ def average_precision(frames: Sequence[tuple[ArrayLike, ArrayLike, ArrayLike]], 
 
 #: Detections down to this class probability enter :func:`evaluate_drow`'s average precision.
 AP_FLOOR = 0.05
+
+
+def evaluate_false_alarms(
+    bags: Sequence[Path | str], models: Path | str | None = None, topics: Sequence[str] | None = None,
+    max_range: float | None = None, progress: bool = True,
+) -> list[dict[str, Any]]:
+    r"""False wheelchair detections on recordings that hold no wheelchair (your own robot's).
+
+    Every detection of the wheelchair detector on such a recording is false, so the counts need no
+    labels: per bag and LaserScan topic, :math:`F` false detections in :math:`S` scans, and the
+    share of scans with at least one. Score recordings the detector was not trained on
+    (``wheelsense train --negatives``).
+
+    Parameters
+    ----------
+    bags : sequence of path
+        ROS1 ``.bag`` files, ROS2 bag folders or ``.mcap`` files.
+    models : path, optional
+        A model folder (default: the shipped models).
+    topics : sequence of str, optional
+        LaserScan topics to read (default: every LaserScan topic of each bag).
+    max_range : float, optional
+        Count only detections within this range of the scanner (m).
+    progress : bool
+
+    Returns
+    -------
+    list of dict
+        One per bag and topic: ``bag``, ``topic``, ``scans`` (:math:`S`), ``false_detections``
+        (:math:`F`), ``scans_with_one`` and ``per_scan`` (:math:`F / S`).
+
+    Raises
+    ------
+    ValidationError
+        If ``bags`` is empty or ``max_range`` is not positive.
+    DataFormatError
+        If a bag is missing or unreadable, or has none of ``topics`` (:func:`perception.io.scan_topics`).
+    """
+    from perception.io import iter_scans, scan_topics
+    from perception.pipeline import LaserDetector
+
+    if not bags:
+        raise ValidationError("bags: expected at least one wheelchair-free recording, got none")
+    if max_range is not None and not max_range > 0:
+        raise ValidationError(f"max_range: expected metres > 0, got {max_range}")
+    det = LaserDetector.load(models) if models is not None else LaserDetector.default("wheelchair")
+    rows: list[dict[str, Any]] = []
+    for bag in bags:
+        for topic in scan_topics(bag, topics):
+            n = hit = false = 0
+            for scan in _progress(iter_scans(bag, topic), progress, desc=f"{Path(bag).name} {topic}", unit="scan"):
+                found = [d for d in det.detect(scan)
+                         if max_range is None or float(np.hypot(*d.position)) <= max_range]
+                n, false, hit = n + 1, false + len(found), hit + (1 if found else 0)
+            rows.append({"bag": str(bag), "topic": topic, "scans": n, "false_detections": false,
+                         "scans_with_one": hit, "per_scan": false / max(n, 1)})
+    return rows
 
 
 def evaluate_drow(paths: Sequence[Path | str], models: Path | str | None = None, radius: float = 0.5,

@@ -36,6 +36,7 @@ __all__ = [
     "TrackedPerson",
     "list_topics",
     "scan_topic",
+    "scan_topics",
     "iter_scans",
     "read_scans",
     "read_pose_arrays",
@@ -127,6 +128,24 @@ def list_topics(path: str | Path) -> dict[str, str]:
     """
     with _open(path) as reader:
         return {c.topic: c.msgtype for c in reader.connections}
+
+
+def scan_topics(path: str | Path, topics: Sequence[str] | None = None) -> list[str]:
+    """The ``sensor_msgs/LaserScan`` topics of a bag, in the bag's order; only those of ``topics``
+    when given.
+
+    Raises
+    ------
+    DataFormatError
+        An unreadable bag, or no LaserScan topic (among ``topics``): the message lists those there are.
+    """
+    there = [t for t, m in list_topics(path).items() if m in _SCAN_TYPES]
+    chosen = [t for t in there if topics is None or t in topics]
+    if not chosen:
+        among = f" among {list(topics)}" if topics is not None else ""
+        raise DataFormatError(f"topics: {path} has no sensor_msgs/LaserScan topic{among}; its LaserScan topics: "
+                              f"{there}")
+    return chosen
 
 
 def scan_topic(path: str | Path, topic: str | None = None) -> str:

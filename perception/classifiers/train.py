@@ -518,24 +518,19 @@ def bag_negative_clusters(
     Raises
     ------
     ValidationError
-        If ``bags`` is empty, or a bag has none of ``topics`` (or no LaserScan topic).
-    FileNotFoundError
-        If a bag is not there (:func:`perception.io.list_topics`).
+        If ``bags`` is empty.
+    DataFormatError
+        If a bag is missing or unreadable, or has none of ``topics`` (or no LaserScan topic;
+        :func:`perception.io.scan_topics`).
     """
-    from perception.io import iter_scans, list_topics
+    from perception.io import iter_scans, scan_topics
 
     if not bags:
         raise ValidationError("bags: expected at least one wheelchair-free recording, got none")
     seg = Segmenter(**seg_params)
     out = []
     for bag in bags:
-        scan_topics = [t for t, ty in list_topics(bag).items() if ty.endswith("LaserScan")]
-        chosen = [t for t in scan_topics if topics is None or t in topics]
-        if not chosen:
-            raise ValidationError(f"bags: {Path(bag).name} has no LaserScan topic "
-                                  f"{'among ' + str(list(topics)) if topics is not None else ''}; "
-                                  f"its LaserScan topics: {scan_topics}")
-        for topic in chosen:
+        for topic in scan_topics(bag, topics):
             pts, ctx, idx = _scan_clusters(iter_scans(bag, topic), seg)  # streamed: long recordings
             out.append((f"{Path(bag).name}:{topic}", pts, ctx, idx))
     return out

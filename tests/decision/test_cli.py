@@ -6,9 +6,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from decision.cli import build_parser, main
+from estimation.errors import DataFormatError, ValidationError
 
 ROOT = Path(__file__).resolve().parents[2]
 SUBCOMMANDS = ["demo", "simulate", "train", "evaluate", "track", "score", "freespace"]
@@ -78,3 +80,32 @@ def test_train_passes_the_negatives_flags(flags, expected, bags, tmp_path, monke
     assert main(["train", "--out", str(tmp_path / "m"), "--seed", "3", "--quiet", *flags]) == 0
     assert seen == {"out": tmp_path / "m", "seed": 3, "real_negatives": expected, "negative_bags": bags}
     assert "n_training_clusters: 0" in capsys.readouterr().out
+
+
+def test_evaluate_wheelchair_free_counts_every_detection(tmp_path, capsys):
+    # room_a holds wheelchairs, so there is something to count: the function does not look at
+    # labels, it takes every detection on the recording for a false one.
+    from decision.pipeline import evaluate_false_alarms
+    from perception.io import read_scans, write_simulation
+    from perception.pipeline import LaserDetector
+    from perception.simulation import Simulation, load_scenario
+
+    bag = tmp_path / "free.bag"
+    write_simulation(bag, Simulation(load_scenario("room_a"), rng=3).run(duration=2.0))
+    det = LaserDetector.default("wheelchair")
+    per_scan = [len(det.detect(s)) for s in read_scans(bag, "/scan")]
+    assert sum(per_scan) > 0
+    (row,) = evaluate_false_alarms([bag], progress=False)
+    assert (row["topic"], row["scans"], row["false_detections"], row["scans_with_one"]) == (
+        "/scan", len(per_scan), sum(per_scan), sum(1 for n in per_scan if n))
+    near = [sum(1 for d in det.detect(s) if np.hypot(*d.position) <= 2.0) for s in read_scans(bag, "/scan")]
+    assert evaluate_false_alarms([bag], max_range=2.0, progress=False)[0]["false_detections"] == sum(near)
+    assert main(["evaluate", "--wheelchair-free", str(bag), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert f"{sum(per_scan)} false wheelchair detections in {len(per_scan)} scans" in out
+    assert main(["evaluate", "--wheelchair-free", str(tmp_path / "none.bag"), "--quiet"]) == 2
+    assert "none.bag" in capsys.readouterr().err
+    with pytest.raises(DataFormatError, match="/front"):
+        evaluate_false_alarms([bag], topics=["/front"], progress=False)
+    with pytest.raises(ValidationError, match="max_range"):
+        evaluate_false_alarms([bag], max_range=0.0, progress=False)

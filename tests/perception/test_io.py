@@ -15,6 +15,7 @@ from perception.io import (
     read_people,
     read_pose_arrays,
     read_scans,
+    scan_topics,
     write_run,
     write_simulation,
 )
@@ -290,3 +291,13 @@ def test_scan_topic_default_and_choice(tmp_path: Path) -> None:
     only_truth = tmp_path / "truth.bag"
     write_run(only_truth, [LaserScan(np.ones(3), angle_min=0.0, angle_increment=0.1)], scan_topic="/front")
     assert scan_topic(only_truth) == "/front"
+
+
+@pytest.mark.skipif(not (DATA / "leg_tracker").is_dir(), reason="../shared/data/leg_tracker absent")
+def test_scan_topics_lists_and_filters_the_laserscan_topics() -> None:
+    neg = DATA / "leg_tracker" / "training_scans" / "negative_2.bag"
+    # negative_2.bag has three LaserScan topics (README of the data folder) and nothing else to read.
+    assert sorted(scan_topics(neg)) == ["/left_scan", "/rear_scan", "/right_scan"]
+    assert scan_topics(neg, ["/rear_scan", "/scan"]) == ["/rear_scan"]
+    with pytest.raises(DataFormatError, match="/scan.*left_scan"):
+        scan_topics(neg, ["/scan"])

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from estimation.errors import (
+    DataFormatError,
     ModelFormatError,
     NegativeProbabilityError,
     NonFiniteError,
@@ -481,5 +482,5 @@ def test_bag_negative_clusters_reads_every_scan_of_a_recording(tmp_path: Path) -
     assert ctx.shape[1] == 9 and np.isfinite(ctx).all()
     with pytest.raises(ValidationError, match="bags"):
         bag_negative_clusters([], seg)
-    with pytest.raises(ValidationError, match="/front_scan"):
+    with pytest.raises(DataFormatError, match="/front_scan"):
         bag_negative_clusters([bag], seg, topics=["/front_scan"])
