@@ -131,6 +131,23 @@ with tempfile.TemporaryDirectory() as tmp:
         print(f"within {reach or 'any'} m: MOTA {r.mota:.3f}, {r.n_misses} misses, "
               f"{r.n_false_positives} false positives of {r.n_objects} visible chair-scans")"""
     ),
+    new_markdown_cell(
+        """## False alarms on recordings without a wheelchair
+
+Every wheelchair detection on a recording that holds no wheelchair is false, so such
+recordings score a detector's false alarms without any labels. `negative_2.bag` is a
+scanner moved through people-free lab rooms; `evaluate_false_alarms` (the `wheelsense
+evaluate --wheelchair-free` command) counts per scanner. Recordings of your own robot's
+rooms can also train the detector (`wheelsense train --negatives BAG ...`); score it on
+recordings you kept back."""
+    ),
+    new_code_cell(
+        """from decision.pipeline import evaluate_false_alarms
+
+for row in evaluate_false_alarms([DATA / "training_scans" / "negative_2.bag"], progress=False):
+    print(f"{row['topic']}: {row['false_detections']} false wheelchairs in {row['scans']} scans "
+          f"({row['per_scan']:.3f} per scan)")"""
+    ),
 ]
 
 
