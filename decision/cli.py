@@ -165,7 +165,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--scanner", default=None,
                    help=f"simulate this scanner preset instead of the scenario's ({_PRESETS})")
     e.add_argument("--max-range", type=float, default=None,
-                   help="score only within this range, m (default: 5 for simulated runs, all for --drow)")
+                   help="score only within this range, m (default: 5 for simulated runs, all for --drow and "
+                   "--wheelchair-free)")
 
     k = add("track", _cmd_track, "Detect and track people (or wheelchairs) in a ROS bag; write JSON lines.")
     k.add_argument("bag", help="ROS1/ROS2 bag or MCAP file")
