@@ -6,11 +6,10 @@ shipped wheelchair detector (and ``--baseline DIR``) on every LaserScan topic of
 tracks ``negative_2.bag``'s three scanners with ``track_bag`` as ``wheelsense track --target
 wheelchair`` does. Prints Markdown tables; nothing is tuned on them.
 
-Each row says which split of :func:`perception.classifiers.train.real_negative_clusters` its scans
-belong to: ``train`` scans may be in the training data of models built with
-``real_negatives=True``; only the ``report`` rows measure such models on scans they have not seen.
-``negative_2.bag`` is cut in time at :data:`~perception.classifiers.train.REAL_NEGATIVE_TRAIN_SHARE`
-of each scanner's scans; its tracked rows count the track-scans of the report part separately.
+Each row is one scanner of one split of :func:`perception.classifiers.train.real_negative_scans`:
+``train`` scans may be in the training data of models built with ``real_negatives=True``; only
+the ``report`` rows measure such models on scans they have not seen. ``negative_2.bag`` is cut in
+time; its tracked rows count the track-scans of the report part separately.
 
 Run: ``.venv/bin/python tools/real_wheelchair_negatives.py [--models DIR] [--baseline DIR]`` (about ten
 seconds per model folder).
@@ -28,17 +27,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from decision.pipeline import track_bag  # noqa: E402
-from perception.classifiers.train import REAL_NEGATIVE_BAGS, REAL_NEGATIVE_TRAIN_SHARE  # noqa: E402
-from perception.io import list_topics, read_scans  # noqa: E402
+from perception.classifiers.train import real_negative_scans  # noqa: E402
 from perception.pipeline import MODELS_DIR, LaserDetector  # noqa: E402
 
-DATA = ROOT.parent / "shared" / "data" / "leg_tracker"
-NEGATIVE = DATA / "training_scans" / "negative_2.bag"
-
-
-def _cut(n: int) -> int:
-    """Scans of a ``negative_2`` scanner in the training split (the first ones)."""
-    return int(round(REAL_NEGATIVE_TRAIN_SHARE * n))
+NEGATIVE = ROOT.parent / "shared" / "data" / "leg_tracker" / "training_scans" / "negative_2.bag"
 
 
 def main() -> None:
@@ -48,43 +40,30 @@ def main() -> None:
     args = ap.parse_args()
     folders = {"models": Path(args.models)} | ({"baseline": Path(args.baseline)} if args.baseline else {})
     detectors = [LaserDetector.load(folder) for folder in folders.values()]
-    bags = [DATA / "demo_stationary_simple_environment.bag", *sorted((DATA / "training_scans").glob("*.bag"))]
-    # rows: (split, label, scans); negative_2 is one row per split over its three scanners.
-    rows: list[tuple[str, str, list]] = []
-    for bag in bags:
-        topics = [t for t, ty in list_topics(bag).items() if ty.endswith("LaserScan")]
-        per_topic = {t: read_scans(bag, t) for t in topics}
-        if bag == NEGATIVE:
-            first = [s for t in topics for s in per_topic[t][:_cut(len(per_topic[t]))]]
-            rest = [s for t in topics for s in per_topic[t][_cut(len(per_topic[t])):]]
-            rows.append(("train", f"`{bag.name}` first {REAL_NEGATIVE_TRAIN_SHARE:.0%} ({', '.join(topics)})", first))
-            rows.append(("report", f"`{bag.name}` rest ({', '.join(topics)})", rest))
-        else:
-            split = "train" if bag.name in REAL_NEGATIVE_BAGS else "report"
-            rows.append((split, f"`{bag.name}` ({', '.join(topics)})", [s for t in topics for s in per_topic[t]]))
-    print("| split | bag | scans | " + " | ".join(f"{k}: false detections (scans with one)" for k in folders) + " |")
+    print("| split | bag:scanner | scans | " + " | ".join(f"{k}: false detections (scans with one)" for k in folders)
+          + " |")
     print("|---|---|---|" + "---|" * len(folders))
-    totals = {split: [0] * (1 + 2 * len(folders)) for split in ("train", "report")}
-    for split, label, scans in rows:
-        cells = []
-        tot = totals[split]
-        tot[0] += len(scans)
-        for j, det in enumerate(detectors):
-            n = [len(det.detect(s)) for s in scans]
-            cells.append(f"{sum(n)} ({sum(1 for k in n if k)})")
-            tot[1 + 2 * j] += sum(n)
-            tot[2 + 2 * j] += sum(1 for k in n if k)
-        print(f"| {split} | {label} | {len(scans)} | " + " | ".join(cells) + " |")
-    for split, tot in totals.items():
+    report_start: dict[str, float] = {}  # negative_2's scanners: the first stamp of the report part
+    for split in ("train", "report"):
+        tot = [0] * (1 + 2 * len(folders))
+        for name, scans in real_negative_scans(split):
+            if split == "report" and name.startswith(NEGATIVE.name + ":"):
+                report_start[name.split(":", 1)[1]] = scans[0].stamp
+            cells = []
+            tot[0] += len(scans)
+            for j, det in enumerate(detectors):
+                n = [len(det.detect(s)) for s in scans]
+                cells.append(f"{sum(n)} ({sum(1 for k in n if k)})")
+                tot[1 + 2 * j] += sum(n)
+                tot[2 + 2 * j] += sum(1 for k in n if k)
+            print(f"| {split} | `{name}` | {len(scans)} | " + " | ".join(cells) + " |")
         cells = [f"**{tot[1 + 2 * j]}** ({tot[2 + 2 * j]})" for j in range(len(folders))]
         print(f"| {split} | all | {tot[0]} | " + " | ".join(cells) + " |")
     print()
     print("| `negative_2.bag` tracked | " + " | ".join(
         f"{k}: confirmed tracks / track-scans (in the report part)" for k in folders) + " |")
     print("|---|" + "---|" * len(folders))
-    for topic in [t for t, ty in list_topics(NEGATIVE).items() if ty.endswith("LaserScan")]:
-        scans = read_scans(NEGATIVE, topic)
-        t_cut = scans[_cut(len(scans))].stamp
+    for topic, t_cut in report_start.items():
         cells = []
         for folder in folders.values():
             with tempfile.TemporaryDirectory() as out:

@@ -105,6 +105,7 @@ __all__ = [
     "TRAIN_SCANNER_SEEDS",
     "REAL_NEGATIVE_BAGS",
     "REAL_NEGATIVE_TRAIN_SHARE",
+    "real_negative_scans",
     "real_negative_clusters",
     "bag_negative_clusters",
     "LINE_NOISE_FACTOR",
@@ -449,15 +450,14 @@ def wheelchair_training_data(
     real = real_negative_clusters(seg_params, "train") if real_negatives else []
     if negative_bags:
         real += bag_negative_clusters(negative_bags, seg_params)
-    if real:
-        for _, rp, rc, ri in real:
-            pts += rp
-            labels.append(np.full(len(rp), "real_negative"))
-            alpha.append(np.full(len(rp), np.nan))
-            scans.append(ri + groups * 10**9)
-            ids.append(np.full(len(rp), -1, dtype=np.int64))
-            ctx.append(rc)
-            groups += 1
+    for _, rp, rc, ri in real:
+        pts += rp
+        labels.append(np.full(len(rp), "real_negative"))
+        alpha.append(np.full(len(rp), np.nan))
+        scans.append(ri + groups * 10**9)
+        ids.append(np.full(len(rp), -1, dtype=np.int64))
+        ctx.append(rc)
+        groups += 1
     lab, alp = np.concatenate(labels), np.concatenate(alpha)
     sc, oid, cx = np.concatenate(scans), np.concatenate(ids), np.concatenate(ctx)
     if mirror:
@@ -536,25 +536,19 @@ def bag_negative_clusters(
     return out
 
 
-def real_negative_clusters(
-    seg_params: dict[str, Any], split: str = "train", root: str | Path | None = None,
-) -> list[tuple[str, list[NDArray[np.float64]], NDArray[np.float64], NDArray[np.int64]]]:
-    """Clusters of real scans without a wheelchair, per bag and scanner: every one a negative.
+def real_negative_scans(split: str = "train", root: str | Path | None = None) -> list[tuple[str, list[Any]]]:
+    """The real scans without a wheelchair of one split, per bag and scanner.
 
     ``split="train"``: every scan of :data:`REAL_NEGATIVE_BAGS` and the first
     :data:`REAL_NEGATIVE_TRAIN_SHARE` of the scans of each scanner of ``negative_2.bag``;
     ``split="report"``: the rest of ``negative_2.bag``, the other positive bags and the demo bag.
-    Time-contiguous halves, not interleaved blocks: neighbouring scans are near copies. Each scan
-    is read as :meth:`~perception.pipeline.LaserDetector.detect` reads it (counter-clockwise,
-    :meth:`~perception.scan.LaserScan.ascending`) and cut by ``Segmenter(**seg_params)`` as the
-    simulated datasets are.
+    Time-contiguous halves, not interleaved blocks: neighbouring scans are near copies.
 
     Returns
     -------
-    list of (name, clusters, context, scan) per bag and scanner
-        ``name`` is ``"bag:topic"``; ``clusters`` a list of (n_i, 2) arrays in the sensor frame;
-        ``context`` their :func:`~perception.features.scan_features`, shape (M, 9); ``scan`` the
-        index of each cluster's scan within the topic, shape (M,).
+    list of (name, scans)
+        ``name`` is ``"bag:topic"``; ``scans`` the :class:`~perception.scan.LaserScan` of that
+        scanner in the split, in recorded order.
 
     Raises
     ------
@@ -563,14 +557,13 @@ def real_negative_clusters(
     FileNotFoundError
         If the leg_tracker folder is not there.
     """
-    from perception.io import list_topics, read_scans
+    from perception.io import read_scans, scan_topics
 
     if split not in ("train", "report"):
         raise ValidationError(f"split: expected 'train' or 'report', got {split!r}")
     d = Path(root) if root is not None else DATA_DIR / "leg_tracker"
     if not (d / "training_scans").is_dir():
         raise FileNotFoundError(f"real negatives: no leg_tracker training_scans folder under {d}")
-    seg = Segmenter(**seg_params)
     positives = sorted((d / "training_scans").glob("positive_*.bag"))
     if split == "train":
         bags = [b for b in positives if b.name in REAL_NEGATIVE_BAGS]
@@ -578,16 +571,41 @@ def real_negative_clusters(
         bags = [d / "demo_stationary_simple_environment.bag",
                 *(b for b in positives if b.name not in REAL_NEGATIVE_BAGS)]
     neg = d / "training_scans" / "negative_2.bag"
-    groups = [(bag, t) for bag in (*bags, neg) for t, ty in list_topics(bag).items() if ty.endswith("LaserScan")]
     out = []
-    for bag, topic in groups:
-        scans = read_scans(bag, topic)
-        if bag == neg:  # cut in time, once the scan count is known
-            cut = int(round(REAL_NEGATIVE_TRAIN_SHARE * len(scans)))
-            scans = scans[:cut] if split == "train" else scans[cut:]
-        pts, c, idx = _scan_clusters(scans, seg)
-        out.append((f"{bag.name}:{topic}", pts, c, idx))
+    for bag in (*bags, neg):
+        for topic in scan_topics(bag):
+            scans = read_scans(bag, topic)
+            if bag == neg:  # cut in time, once the scan count is known
+                cut = int(round(REAL_NEGATIVE_TRAIN_SHARE * len(scans)))
+                scans = scans[:cut] if split == "train" else scans[cut:]
+            out.append((f"{bag.name}:{topic}", scans))
     return out
+
+
+def real_negative_clusters(
+    seg_params: dict[str, Any], split: str = "train", root: str | Path | None = None,
+) -> list[tuple[str, list[NDArray[np.float64]], NDArray[np.float64], NDArray[np.int64]]]:
+    """Clusters of the real scans without a wheelchair of one split (:func:`real_negative_scans`),
+    per bag and scanner: every one a negative.
+
+    Each scan is read as :meth:`~perception.pipeline.LaserDetector.detect` reads it
+    (counter-clockwise, :meth:`~perception.scan.LaserScan.ascending`) and cut by
+    ``Segmenter(**seg_params)`` as the simulated datasets are.
+
+    Returns
+    -------
+    list of (name, clusters, context, scan) per bag and scanner
+        ``name`` is ``"bag:topic"``; ``clusters`` a list of (n_i, 2) arrays in the sensor frame;
+        ``context`` their :func:`~perception.features.scan_features`, shape (M, 9); ``scan`` the
+        index of each cluster's scan within the split's scans of the topic, shape (M,).
+
+    Raises
+    ------
+    ValidationError, FileNotFoundError
+        As :func:`real_negative_scans`.
+    """
+    seg = Segmenter(**seg_params)
+    return [(name, *_scan_clusters(scans, seg)) for name, scans in real_negative_scans(split, root)]
 
 
 def training_config(kind: str, seg_params: dict[str, Any], scanner: str | None = None) -> Any:
