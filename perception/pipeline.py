@@ -105,7 +105,7 @@ class LaserDetector:
     orientation_scheme : str
         ``"six"`` or ``"eight"`` (see :mod:`estimation.orientation`).
     centre_offset : float
-        :math:`d`, metres from the centroid to the object centre along the ray.
+        :math:`d`, metres from the centroid to the object centre along the ray, :math:`|d| < 1`.
     centre_sigma : tuple of float
         :math:`(\\sigma_r, \\sigma_t)` in metres.
     merge_radius : float
@@ -156,9 +156,16 @@ class LaserDetector:
                     f"{self._scheme.name!r} {self._scheme.labels}"
                 )
             self._orient_cols = np.asarray([self._scheme.index(c) for c in oc], dtype=np.intp)
+        if len(self.centre_sigma) != 2:
+            raise ValidationError(f"centre_sigma: expected two lengths (radial, tangential), got {self.centre_sigma}")
         sr, st = (float(v) for v in self.centre_sigma)
-        if not (sr > 0 and st > 0):
-            raise ValidationError(f"centre_sigma: expected two positive lengths, got {self.centre_sigma}")
+        if not (np.isfinite(sr) and np.isfinite(st) and sr > 0 and st > 0):
+            raise ValidationError(f"centre_sigma: expected two positive finite lengths, got {self.centre_sigma}")
+        # The chair centre lies a few centimetres behind the cluster centroid along the ray; an
+        # offset of a metre or more would move detections off the object (or behind the sensor).
+        if not (np.isfinite(self.centre_offset) and abs(self.centre_offset) < 1.0):
+            raise ValidationError(f"centre_offset: expected a finite distance under 1 m along the ray, "
+                                  f"got {self.centre_offset}")
 
     @property
     def orientation_confusion(self) -> NDArray[np.float64] | None:
@@ -250,8 +257,9 @@ class LaserDetector:
             an empty list: the sensor saw nothing to detect. A clockwise scan
             (``angle_increment < 0``) is read counter-clockwise
             (:meth:`~perception.scan.LaserScan.ascending`), so both give the same detections;
-            a full-circle scan from its :meth:`~perception.scan.LaserScan.seam`, so an object
-            behind the sensor is not cut in two.
+            a full-circle scan from a start that cuts no cluster in two
+            (:meth:`~perception.segmentation.Segmenter.segment_ring`), so an object behind the
+            sensor is read whole whatever ``angle_min`` is.
 
         Returns
         -------
@@ -270,22 +278,26 @@ class LaserDetector:
         if not isinstance(scan, LaserScan):
             raise ValidationError(f"scan: expected a LaserScan, got {type(scan).__name__}")
         # The features read points counter-clockwise (LaserScan.ascending), and a full-circle scan
-        # whose first and last returns are closer than the clustering distance from the widest
-        # gap between returns round (LaserScan.seam), so that no object is cut in two at the
-        # first and last beam; beam indices are given back in the scan's own numbering.
+        # from a start that cuts no cluster in two (Segmenter.segment_ring); beam indices are
+        # given back in the scan's own numbering.
         n = scan.n_beams
         ccw = scan.ascending()
-        k = ccw.seam(min_gap=self.segmenter.eps)
-        if ccw is scan and k == 0:
-            return self._detect(scan)
-        found = self._detect(ccw.rolled(k))
+        if not ccw.full_circle:
+            if ccw is scan:
+                return self._detect(scan)
+            found = self._detect(ccw)
+            k = 0
+        else:
+            rolled, segs, k = self.segmenter.segment_ring(ccw)
+            found = self._detect(rolled, segs)
         for d in found:
             b = (np.asarray(d.extras["beam_indices"]) + k) % n
             d.extras["beam_indices"] = b if ccw is scan else n - 1 - b
         return found
 
-    def _detect(self, scan: LaserScan) -> list[Detection]:
-        """:meth:`detect` of a counter-clockwise scan that needs no seam."""
+    def _detect(self, scan: LaserScan, segs: list[Segment] | None = None) -> list[Detection]:
+        """:meth:`detect` of a counter-clockwise scan that needs no seam (``segs``: its segments,
+        when already computed)."""
         # The valid mask and the points serve the segmenter and the scan columns alike.
         valid = scan.valid
         r, a = scan.ranges[valid], scan.angles[valid]
@@ -294,7 +306,8 @@ class LaserDetector:
         np.multiply(r, np.cos(a), out=xy[:, 0])
         np.multiply(r, np.sin(a), out=xy[:, 1])
         # Returns of valid beams are finite: the segmenter need not check them again.
-        segs = self.segmenter._segment_checked(xy, valid.nonzero()[0])
+        if segs is None:
+            segs = self.segmenter._segment_checked(xy, valid.nonzero()[0])
         if not segs:
             return []
         # Both models read the same geometric features: compute them once per scan (with the
@@ -392,6 +405,8 @@ class LaserDetector:
     def save(self, folder: str | Path, prefix: str | None = None) -> Path:
         """Write the models and a ``<prefix>_pipeline.json`` with the other settings."""
         d = Path(folder)
+        if d.exists() and not d.is_dir():
+            raise ValidationError(f"folder: {d} is a file, expected a folder to write the models to")
         d.mkdir(parents=True, exist_ok=True)
         pre = prefix or self.target
         self.detector.save(d / f"{pre}_detector.safetensors")
@@ -425,25 +440,45 @@ class LaserDetector:
         if not path.is_file():
             raise ModelFormatError(f"path: no pipeline file {path}")
         try:
-            cfg: dict[str, Any] = json.loads(path.read_text())
-        except json.JSONDecodeError as exc:
+            cfg = json.loads(path.read_text(encoding="utf-8"))
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
             raise ModelFormatError(f"path: {path} is not valid JSON: {exc}") from exc
+        if not isinstance(cfg, dict):
+            raise ModelFormatError(f"path: {path} holds {type(cfg).__name__}, expected a JSON object")
         if cfg.get("format_version") != 1:
             raise ModelFormatError(
                 f"format_version: {path} has version {cfg.get('format_version')}, expected 1"
             )
+        has_orientation = cfg.get("has_orientation")
+        if not isinstance(has_orientation, bool):
+            raise ModelFormatError(f"has_orientation: {path} holds {has_orientation!r}, expected true or false")
         det = ClusterClassifier.load(d / f"{prefix}_detector.safetensors")
-        ori = (ClusterClassifier.load(d / f"{prefix}_orientation.safetensors")
-               if cfg["has_orientation"] else None)
-        return cls(
-            Segmenter(**cfg["segmenter"]), det, ori, target=str(cfg["target"]),
-            threshold=float(cfg["threshold"]), orientation_scheme=str(cfg["orientation_scheme"]),
-            centre_offset=float(cfg["centre_offset"]),
-            centre_sigma=(float(cfg["centre_sigma"][0]), float(cfg["centre_sigma"][1])),
-            # Files written before merging existed report every cluster on its own.
-            merge_radius=float(cfg.get("merge_radius", 0.0)),
-            weak_threshold=None if cfg.get("weak_threshold") is None else float(cfg["weak_threshold"]),
-        )
+        ori = ClusterClassifier.load(d / f"{prefix}_orientation.safetensors") if has_orientation else None
+        missing = [k for k in ("segmenter", "target", "threshold", "orientation_scheme", "centre_offset",
+                               "centre_sigma") if k not in cfg]
+        if missing:
+            raise ModelFormatError(f"{missing[0]}: {path} has no {missing[0]!r} entry")
+        sigma = cfg["centre_sigma"]
+        try:
+            if not isinstance(cfg["segmenter"], dict):
+                raise ValidationError(f"segmenter: expected a JSON object, got {cfg['segmenter']!r}")
+            if not isinstance(sigma, list) or len(sigma) != 2:
+                raise ValidationError(f"centre_sigma: expected two numbers, got {sigma!r}")
+            return cls(
+                Segmenter(**cfg["segmenter"]), det, ori, target=str(cfg["target"]),
+                threshold=_json_number(cfg["threshold"], "threshold"),
+                orientation_scheme=str(cfg["orientation_scheme"]),
+                centre_offset=_json_number(cfg["centre_offset"], "centre_offset"),
+                centre_sigma=(_json_number(sigma[0], "centre_sigma"), _json_number(sigma[1], "centre_sigma")),
+                # Files written before merging existed report every cluster on its own.
+                merge_radius=_json_number(cfg.get("merge_radius", 0.0), "merge_radius"),
+                weak_threshold=(None if cfg.get("weak_threshold") is None
+                                else _json_number(cfg["weak_threshold"], "weak_threshold")),
+            )
+        # ValidationError is a ValueError, UnknownLabelError a KeyError; a TypeError is an unknown
+        # segmenter setting.
+        except (TypeError, ValueError, KeyError) as exc:
+            raise ModelFormatError(f"{path} holds invalid settings: {exc}") from exc
 
     @classmethod
     def default(cls, target: str = "wheelchair") -> LaserDetector:
@@ -452,3 +487,10 @@ class LaserDetector:
         Rebuild them with :func:`perception.classifiers.train.train_default_models`.
         """
         return cls.load(MODELS_DIR, prefix=target)
+
+
+def _json_number(v: Any, name: str) -> float:
+    """A number of a pipeline file (not a bool, string or null)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ValidationError(f"{name}: expected a number, got {v!r}")
+    return float(v)

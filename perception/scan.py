@@ -2,8 +2,10 @@
 
 Beam ``i`` points at :math:`\\theta_i = \\theta_{min} + i\\,\\Delta\\theta` in the
 sensor frame (REP-103: x forward, y left, counter-clockwise). Ranges that are
-NaN, infinite, zero, below ``range_min`` or above ``range_max`` mean "no
+NaN, infinite, zero, below ``range_min``, or at or above ``range_max`` mean "no
 return"; they are kept as given in ``ranges`` and masked out by :attr:`valid`.
+A reading of exactly ``range_max`` is how many drivers (Gazebo's ray sensor among
+them) and Probabilistic Robotics' beam model report a beam that hit nothing.
 """
 
 from __future__ import annotations
@@ -37,11 +39,13 @@ class LaserScan:
     Parameters
     ----------
     ranges : array_like, shape (B,)
-        Range of each beam in metres; NaN, inf and 0 mean no return.
+        Range of each beam in metres; NaN, inf, 0 and ``range_max`` itself mean no return.
     angle_min : float
         Angle of beam 0 in radians.
     angle_increment : float
-        Angle between beams in radians, non-zero.
+        Angle between beams in radians, non-zero; the beams span at most one turn and one
+        beam, :math:`(B - 1)\,|\Delta\theta| \le 2\pi + |\Delta\theta|` (a scan given in
+        degrees fails this).
     range_min, range_max : float
         Valid range interval in metres, ``0 <= range_min < range_max``; ``range_max`` may
         be ``inf`` (no upper limit, as some drivers publish).
@@ -78,8 +82,18 @@ class LaserScan:
         object.__setattr__(self, "range_max", float(as_array(self.range_max, "range_max", ())))
         if np.isnan(self.range_max) or self.range_max == -np.inf:
             raise NonFiniteError(f"range_max: expected a number or +inf, got {self.range_max}")
-        if self.angle_increment == 0.0:
+        inc = abs(self.angle_increment)
+        if inc == 0.0:
             raise ValidationError("angle_increment: expected a non-zero angle between beams")
+        # One turn and one beam (some drivers repeat the first beam at the end); 1e-9 absorbs
+        # float32 increments.
+        span = (r.size - 1) * inc
+        if inc >= 2.0 * np.pi or span > 2.0 * np.pi + inc + 1e-9:
+            raise ValidationError(
+                f"angle_increment: expected radians, with the {r.size} beams spanning at most one turn, "
+                f"got {self.angle_increment} (a span of {span:.4g} rad; angles given in degrees?)")
+        if not isinstance(self.frame_id, str):
+            raise ValidationError(f"frame_id: expected a string, got {type(self.frame_id).__name__}")
         if not 0.0 <= self.range_min < self.range_max:
             raise ValidationError(
                 f"range_min, range_max: expected 0 <= range_min < range_max, got "
@@ -215,7 +229,7 @@ class LaserScan:
         """Mask of beams with a return, shape (B,)."""
         r = self.ranges
         with np.errstate(invalid="ignore"):
-            return np.isfinite(r) & (r > 0) & (r >= self.range_min) & (r <= self.range_max)
+            return np.isfinite(r) & (r > 0) & (r >= self.range_min) & (r < self.range_max)
 
     def polar(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Valid returns as ``(ranges, angles)``, each shape (M,)."""
@@ -245,8 +259,9 @@ class NoiseModel:
     3. *Quantisation*: :math:`r \leftarrow q \operatorname{round}(r / q)` for ``resolution`` q > 0.
     4. *Dropouts*: a return is lost with probability ``dropout``.
     5. *Max-range returns*: a beam reports exactly ``range_max`` with
-       probability ``max_range``, the spurious far reading of Probabilistic
-       Robotics' beam model (it counts as valid in :class:`LaserScan`).
+       probability ``max_range``, the failed reading of Probabilistic Robotics'
+       beam model (:class:`LaserScan` reads it as no return, as it reads the drivers
+       that report a miss this way).
 
     Lost returns and beams beyond ``range_max`` report ``no_return``.
 

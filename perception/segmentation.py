@@ -23,6 +23,7 @@ see ``docs/detection.md``).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -34,7 +35,7 @@ from estimation._validation import as_finite_array
 from estimation.errors import ShapeError, ValidationError
 from perception.scan import LaserScan
 
-__all__ = ["Segment", "remove_lines", "scan_noise", "dbscan", "jump_distance", "Segmenter"]
+__all__ = ["Segment", "remove_lines", "scan_noise", "dbscan", "jump_distance", "circular_cut", "Segmenter"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -90,6 +91,9 @@ class Segment:
 
 
 def _check_points(points: ArrayLike, name: str = "points") -> NDArray[np.float64]:
+    """Finite points of shape (M, 2); an empty sequence is M = 0."""
+    if np.size(points) == 0 and np.ndim(points) == 1:
+        return np.zeros((0, 2))
     return as_finite_array(points, name, (None, 2))
 
 
@@ -321,7 +325,7 @@ def dbscan(points: ArrayLike, eps: float, min_samples: int) -> NDArray[np.int64]
         Cluster index ``0..K-1`` or ``-1`` for noise.
     """
     p = _check_points(points)
-    if not eps > 0:
+    if np.ndim(eps) != 0 or not eps > 0:
         raise ValidationError(f"eps: expected a positive distance, got {eps}")
     if int(min_samples) != min_samples or min_samples < 1:
         raise ValidationError(f"min_samples: expected an integer >= 1, got {min_samples}")
@@ -400,6 +404,63 @@ def jump_distance(points: ArrayLike, threshold: float, min_points: int = 1) -> N
     new = np.full(sizes.size, -1, dtype=np.int64)
     new[ok] = np.arange(int(ok.sum()))
     return new[raw]
+
+
+def circular_cut(beam_indices: Sequence[ArrayLike], n_beams: int) -> int:
+    r"""Where to start a full circle of ``n_beams`` beams so that no cluster wraps round the end.
+
+    A cluster's beams :math:`b_1 < \dots < b_m` lie on a circle of :math:`B` beams; they cover
+    its shortest arc, the circle less the widest gap between consecutive beams (the gap
+    round the end, :math:`b_1 + B - b_m`, included; on ties the one round the end). Starting
+    the scan at beam :math:`k` (:meth:`~perception.scan.LaserScan.rolled`) cuts the cluster
+    exactly when :math:`k` lies in that arc after its first beam.
+
+    Parameters
+    ----------
+    beam_indices : sequence of array_like of int
+        The beams of each cluster, in ``[0, B)``.
+    n_beams : int
+        :math:`B`.
+
+    Returns
+    -------
+    int
+        0 when starting at beam 0 cuts no cluster; otherwise the middle of the longest run of
+        starts that cut none, or, when every start cuts one, the start that cuts fewest.
+    """
+    n = int(n_beams)
+    if n < 1:
+        raise ValidationError(f"n_beams: expected a positive integer, got {n_beams}")
+    # cuts[k]: clusters cut by starting at k, from a difference array over the starts.
+    diff = np.zeros(n + 1, dtype=np.int64)
+    wraps = False
+    for beams in beam_indices:
+        b = np.unique(np.asarray(beams, dtype=np.int64) % n)
+        if b.size < 2:
+            continue
+        gaps = np.diff(b)
+        j = int(np.argmax(gaps))
+        if gaps[j] <= b[0] + n - b[-1]:
+            diff[b[0] + 1] += 1  # arc b[0] .. b[-1]: starts b[0] + 1 .. b[-1]
+            diff[b[-1] + 1] -= 1
+        else:
+            wraps = True  # arc b[j + 1] .. B - 1, 0 .. b[j]: starts b[j + 1] + 1 .. B - 1 and 0 .. b[j]
+            diff[b[j + 1] + 1] += 1
+            diff[n] -= 1
+            diff[0] += 1
+            diff[b[j] + 1] -= 1
+    if not wraps:
+        return 0
+    cuts = np.cumsum(diff[:n])
+    free = cuts == cuts.min()
+    if free.all():
+        return 0
+    # The longest circular run of the best starts: unroll the circle twice over.
+    twice = np.concatenate([free, free]).astype(np.int8)
+    edges = np.diff(np.concatenate([[0], twice, [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    longest = int(np.argmax(ends - starts))
+    return int((starts[longest] + (ends[longest] - starts[longest]) // 2) % n)
 
 
 def _segments(
@@ -486,6 +547,9 @@ class Segmenter:
     line_noise_factor: float | None = None
 
     def __post_init__(self) -> None:
+        for name in ("remove_walls",):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise ValidationError(f"{name}: expected True or False, got {getattr(self, name)!r}")
         if self.method not in ("dbscan", "jump"):
             raise ValidationError(f"method: expected 'dbscan' or 'jump', got {self.method!r}")
         if not self.eps > 0:
@@ -541,8 +605,8 @@ class Segmenter:
         """
         p = _check_points(points)
         b = np.arange(p.shape[0]) if beam_indices is None else np.asarray(beam_indices)
-        if b.shape != (p.shape[0],):
-            raise ShapeError(f"beam_indices: expected shape ({p.shape[0]},), got {b.shape}")
+        if b.shape != (p.shape[0],) or (b.size and not np.issubdtype(b.dtype, np.integer)):
+            raise ShapeError(f"beam_indices: expected integers of shape ({p.shape[0]},), got {b.dtype} {b.shape}")
         return self._segment_checked(p, b)
 
     def _segment_checked(self, p: NDArray[np.float64], b: NDArray[Any]) -> list[Segment]:
@@ -571,9 +635,57 @@ class Segmenter:
         Returns
         -------
         list of Segment
-            Beam indices refer to ``scan.ranges``.
+            Beam indices refer to ``scan.ranges``. The beams are read in the scan's own order
+            and a full circle from its first beam; :meth:`LaserDetector.detect
+            <perception.pipeline.LaserDetector.detect>` reads ``segment_ring(scan.ascending())``
+            instead, which is what its models were trained on: use that to score segments
+            yourself (:meth:`~perception.pipeline.LaserDetector.score`).
         """
         if not isinstance(scan, LaserScan):
             raise ValidationError(f"scan: expected a LaserScan, got {type(scan).__name__}")
         beams = np.flatnonzero(scan.valid)
-        return self.segment_points(scan.cartesian(), beams)
+        return self._segment_checked(scan.cartesian(), beams)
+
+    def segment_ring(self, scan: LaserScan) -> tuple[LaserScan, list[Segment], int]:
+        r"""Segment a counter-clockwise :attr:`~perception.scan.LaserScan.full_circle` scan
+        started where no cluster is cut in two.
+
+        The first and last beams of a full circle are neighbours, but features read a
+        cluster's beams in order. The scan is first started at its
+        :meth:`~perception.scan.LaserScan.seam` (the widest gap between returns) and
+        segmented; if a cluster still wraps round the new start (the widest gap can be a ray
+        through a see-through chair, or the clusters can link round the end through other
+        points), it is started again at the cut :func:`circular_cut` gives for those clusters
+        and segmented once more.
+
+        Parameters
+        ----------
+        scan : LaserScan
+            Counter-clockwise (``angle_increment > 0``, see :meth:`~perception.scan.LaserScan.ascending`).
+
+        Returns
+        -------
+        rolled : LaserScan
+            ``scan.rolled(k)``.
+        segments : list of Segment
+            ``segment(rolled)``; beam indices refer to ``rolled``.
+        k : int
+            The start, a beam of ``scan``: beam ``i`` of ``rolled`` is beam ``(i + k) mod B``.
+        """
+        if not isinstance(scan, LaserScan):
+            raise ValidationError(f"scan: expected a LaserScan, got {type(scan).__name__}")
+        if scan.angle_increment < 0:
+            raise ValidationError("scan: expected a counter-clockwise scan (angle_increment > 0); "
+                                  "use scan.ascending()")
+        n = scan.n_beams
+        k = scan.seam(min_gap=self.eps) if scan.full_circle else 0
+        rolled = scan.rolled(k)
+        segs = self.segment(rolled)
+        if not scan.full_circle:
+            return rolled, segs, k
+        dk = circular_cut([s.beam_indices for s in segs], n)
+        if dk:
+            k = (k + dk) % n
+            rolled = scan.rolled(k)
+            segs = self.segment(rolled)
+        return rolled, segs, k

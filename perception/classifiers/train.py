@@ -473,16 +473,14 @@ def _scan_clusters(
 ) -> tuple[list[NDArray[np.float64]], NDArray[np.float64], NDArray[np.int64]]:
     """Clusters, scan columns (M, 9) and scan index (M,) of ``scans``, each read as
     :meth:`~perception.pipeline.LaserDetector.detect` reads it: counter-clockwise, and a full
-    circle cut at its seam."""
+    circle from a start that cuts no cluster (:meth:`~perception.segmentation.Segmenter.segment_ring`)."""
     from perception.features import SCAN_FEATURE_NAMES, scan_features
 
     pts: list[NDArray[np.float64]] = []
     ctx: list[NDArray[np.float64]] = []
     idx: list[int] = []
     for i, scan in enumerate(scans):
-        ccw = scan.ascending()
-        ccw = ccw.rolled(ccw.seam(min_gap=seg.eps))
-        segs = seg.segment(ccw)
+        ccw, segs, _ = seg.segment_ring(scan.ascending())
         if segs:
             pts += [np.asarray(sg.points, dtype=float) for sg in segs]
             ctx.append(scan_features(ccw, segs))

@@ -24,7 +24,7 @@ from perception.classifiers import Calibrator, ClusterClassifier, OrientationMLP
 from perception.features import FeatureExtractor, Rasteriser
 from perception.pipeline import MODELS_DIR, LaserDetector
 from perception.scan import LaserScan
-from perception.segmentation import Segmenter
+from perception.segmentation import Segmenter, circular_cut
 
 DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
 
@@ -410,6 +410,50 @@ def test_a_wheelchair_behind_a_360_degree_scanner_is_found(clockwise: bool) -> N
         assert (np.sign(pts[:, 1]) > 0).any() and (np.sign(pts[:, 1]) < 0).any()  # both sides of the seam
 
 
+def test_circular_cut_by_hand() -> None:
+    # Ten beams round. One cluster on beams 8, 9, 0, 1 wraps round the end: its widest gap is
+    # 1 -> 8 (7 beams) against 2 round the end, so it covers 8 .. 1 and starts 9, 0 and 1 cut
+    # it. The starts that cut nothing are 2 .. 8, a run of 7 whose middle is 2 + 7 // 2 = 5.
+    assert circular_cut([[8, 9, 0, 1]], 10) == 5
+    # Add a cluster on beams 2, 3 (cut only by start 3): the free runs are 1 .. 2 and 4 .. 8;
+    # the longest, 4 .. 8, has its middle at 6.
+    assert circular_cut([[8, 9, 0], [2, 3]], 10) == 6
+    # Nothing wraps round the end: keep the scan's own start.
+    assert circular_cut([[2, 3, 4], [6, 7]], 10) == 0
+    assert circular_cut([], 10) == 0 and circular_cut([[4]], 10) == 0
+    # A cluster on every other beam all round: every start cuts it; 0 is as good as any.
+    assert circular_cut([np.arange(0, 10, 2)], 10) == 0
+    with pytest.raises(ValidationError, match="n_beams"):
+        circular_cut([[0, 1]], 0)
+
+
+def test_a_360_degree_scan_is_read_the_same_whatever_its_start() -> None:
+    # A chair 2.5 m behind or in front of a 0.5-degree ring scanner in a 12 x 8 m room. The scan's
+    # widest gap between returns can be a ray through the see-through chair to the wall, and the
+    # clusters can link round the end through other points: starting the scan there cut the
+    # chair in two and lost it (7 of 36 found in front, before Segmenter.segment_ring).
+    from perception.scan import NoiseModel, ScannerModel
+    from perception.simulation.motion import Trajectory
+    from perception.simulation.objects import manual_wheelchair, walls
+    from perception.simulation.world import Simulation, World, WorldObject
+
+    det = LaserDetector.default("wheelchair")
+    room = walls([(-6, -4), (6, -4), (6, 4), (-6, 4), (-6, -4)])
+    for start in (-np.pi, 0.0, 2.0):
+        ring = ScannerModel("ring", start, np.deg2rad(0.5), 720, 0.05, 10.0, 10.0,
+                            NoiseModel(sigma=0.005, resolution=0.0))
+        for x, psi in ((2.5, 0.0), (2.5, 2.0), (-2.5, 1.0), (-2.5, -2.5)):
+            objs = [WorldObject(0, manual_wheelchair(), Trajectory.static((x, 0.0, psi)))]
+            objs += [WorldObject(i + 1, w, Trajectory.static((0, 0, 0))) for i, w in enumerate(room)]
+            scan = Simulation(World(objs), scanner=ring, rng=3).frame(0.0).scan
+            rolled, segs, k = det.segmenter.segment_ring(scan)
+            # no cluster wraps round the new start, and the beams are the scan's own rolled by k
+            assert circular_cut([s.beam_indices for s in segs], scan.n_beams) == 0
+            np.testing.assert_array_equal(rolled.ranges, np.roll(scan.ranges, -k))
+            found = [d for d in det.detect(scan) if np.hypot(*(d.position - (x, 0.0))) < 0.6]
+            assert len(found) == 1, (start, x, psi)
+
+
 @pytest.mark.skipif(not (DATA / "leg_tracker").is_dir(), reason="../shared/data/leg_tracker absent")
 def test_real_negative_splits_partition_the_scans_in_time(tmp_path: Path) -> None:
     from perception.classifiers.train import REAL_NEGATIVE_TRAIN_SHARE, real_negative_clusters
@@ -475,8 +519,7 @@ def test_bag_negative_clusters_reads_every_scan_of_a_recording(tmp_path: Path) -
     segmenter = Segmenter(**seg)
     expected = []
     for s in scans:
-        ccw = s.ascending()
-        expected.append(len(segmenter.segment(ccw.rolled(ccw.seam(min_gap=segmenter.eps)))))
+        expected.append(len(segmenter.segment_ring(s.ascending())[1]))
     assert len(pts) == sum(expected) == ctx.shape[0] == idx.size > 0
     np.testing.assert_array_equal(np.bincount(idx, minlength=len(scans)), expected)
     assert ctx.shape[1] == 9 and np.isfinite(ctx).all()
@@ -484,3 +527,76 @@ def test_bag_negative_clusters_reads_every_scan_of_a_recording(tmp_path: Path) -
         bag_negative_clusters([], seg)
     with pytest.raises(DataFormatError, match="/front_scan"):
         bag_negative_clusters([bag], seg, topics=["/front_scan"])
+
+
+_PIPELINE_DAMAGE = {
+    "a JSON list": (lambda c: [1, 2], "holds list, expected a JSON object"),
+    "no threshold": (lambda c: {k: v for k, v in c.items() if k != "threshold"}, "threshold: .* has no 'threshold'"),
+    "has_orientation as a string": (lambda c: {**c, "has_orientation": "false"}, "has_orientation: .*'false'"),
+    "no has_orientation": (lambda c: {k: v for k, v in c.items() if k != "has_orientation"}, "has_orientation"),
+    "an unknown segmenter setting": (lambda c: {**c, "segmenter": {**c["segmenter"], "foo": 1}}, "foo"),
+    "a threshold string": (lambda c: {**c, "threshold": "high"}, "threshold: expected a number"),
+    "a null threshold": (lambda c: {**c, "threshold": None}, "threshold: expected a number"),
+    "one centre_sigma": (lambda c: {**c, "centre_sigma": [0.1]}, "centre_sigma: expected two"),
+    "an unknown target": (lambda c: {**c, "target": "cat"}, "target: 'cat'"),
+    "a NaN centre_offset": (lambda c: {**c, "centre_offset": float("nan")}, "centre_offset"),
+}
+
+
+@pytest.mark.parametrize("damage", sorted(_PIPELINE_DAMAGE))
+def test_a_damaged_pipeline_file_raises_model_format_error(tmp_path: Path, damage: str) -> None:
+    import json
+
+    LaserDetector.default("leg").save(tmp_path, "leg")
+    path = tmp_path / "leg_pipeline.json"
+    mutate, match = _PIPELINE_DAMAGE[damage]
+    path.write_text(json.dumps(mutate(json.loads(path.read_text()))))
+    with pytest.raises(ModelFormatError, match=match):
+        LaserDetector.load(tmp_path, "leg")
+
+
+def test_damaged_model_files_raise_model_format_error(tmp_path: Path) -> None:
+    import json
+
+    from safetensors import safe_open
+    from safetensors.numpy import save_file
+
+    leg = LaserDetector.default("leg")
+    leg.save(tmp_path, "leg")
+    (tmp_path / "leg_pipeline.json").write_bytes(b"\xff\xfe\x00not json")
+    with pytest.raises(ModelFormatError, match="not valid JSON"):
+        LaserDetector.load(tmp_path, "leg")
+    # A model written by save carries a SHA-256 of its arrays: flipped bytes in the tensor data
+    # are found (safetensors alone would load them).
+    det = tmp_path / "leg_detector.safetensors"
+    raw = bytearray(det.read_bytes())
+    for i in range(len(raw) - 2000, len(raw) - 1000):
+        raw[i] ^= 0xFF
+    bad = tmp_path / "flipped.safetensors"
+    bad.write_bytes(bytes(raw))
+    with pytest.raises(ModelFormatError, match="sha256"):
+        ClusterClassifier.load(bad)
+    assert ClusterClassifier.load(det).metadata == leg.detector.metadata
+    # Headers that are valid JSON but not a model's.
+    with safe_open(str(det), framework="numpy") as f:
+        arrays = {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118 (safe_open is no mapping)
+        doc = json.loads(f.metadata()["wheelsense"])
+    for header, match in (([1, 2], "expected a JSON object"),
+                          ({**doc, "calibrator": "x"}, "calibrator"),
+                          ({k: v for k, v in doc.items() if k != "calibrator"}, "calibrator"),
+                          ({**doc, "metadata": [1, 2]}, "metadata"),
+                          ({**doc, "layout": 3}, "layout")):
+        p = tmp_path / "header.safetensors"
+        save_file(arrays, str(p), metadata={"wheelsense": json.dumps(header)})
+        with pytest.raises(ModelFormatError, match=match):
+            ClusterClassifier.load(p)
+    with pytest.raises(ValidationError, match="folder"):
+        leg.save(det)  # a file, not a folder
+
+
+def test_detector_settings_are_checked_when_built() -> None:
+    leg = LaserDetector.default("leg")
+    for field, bad in (("centre_offset", np.nan), ("centre_offset", np.inf), ("centre_offset", -5.0),
+                       ("centre_sigma", (np.inf, 0.1)), ("centre_sigma", (0.1,))):
+        with pytest.raises(ValidationError, match=field):
+            dataclasses.replace(leg, **{field: bad})

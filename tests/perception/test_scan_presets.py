@@ -177,3 +177,37 @@ def test_a_scan_may_have_no_upper_range_limit() -> None:
     for bad in (np.nan, -np.inf):
         with pytest.raises(NonFiniteError, match="range_max"):
             LaserScan(np.ones(3), angle_min=0.0, angle_increment=0.1, range_max=bad)
+
+
+def test_a_reading_of_range_max_is_no_return() -> None:
+    # Gazebo's ray sensor and many drivers report a beam that hit nothing as range_max (the
+    # failed reading of Probabilistic Robotics' beam model); REP 117's inf and 0 mean the same.
+    from perception.scan import LaserScan
+
+    s = LaserScan(np.array([1.0, 5.6, 5.59, 5.61, 0.0, np.inf]), angle_min=0.0, angle_increment=0.1,
+                  range_min=0.02, range_max=5.6)
+    assert s.valid.tolist() == [True, False, True, False, False, False]
+    # float32 ranges and range_max, as a ROS message holds them, agree on the value
+    r32 = np.float32(5.6)
+    s32 = LaserScan(np.array([r32, 1.0], dtype=np.float32), angle_min=0.0, angle_increment=0.1,
+                    range_max=float(r32))
+    assert s32.valid.tolist() == [False, True]
+
+
+def test_angles_in_degrees_are_refused() -> None:
+    # 181 beams "1 apart" span 180 rad, about 28.6 turns: the angles were given in degrees.
+    from perception.scan import LaserScan
+
+    ok = LaserScan(np.ones(181), angle_min=-np.pi / 2, angle_increment=np.deg2rad(1.0))
+    assert ok.n_beams == 181
+    with pytest.raises(ValidationError, match="angle_increment.*degrees"):
+        LaserScan(np.ones(181), angle_min=-90.0, angle_increment=1.0)
+    with pytest.raises(ValidationError, match="angle_increment"):
+        LaserScan(np.ones(2), angle_min=0.0, angle_increment=10.0)  # one step of more than a turn
+    # a full circle, with or without the first beam repeated at the end, is one turn
+    for n in (1440, 1441):
+        assert LaserScan(np.ones(n), angle_min=-np.pi, angle_increment=2 * np.pi / 1440).n_beams == n
+    with pytest.raises(ValidationError, match="angle_increment"):
+        LaserScan(np.ones(1443), angle_min=-np.pi, angle_increment=2 * np.pi / 1440)
+    with pytest.raises(ValidationError, match="frame_id"):
+        LaserScan(np.ones(3), angle_min=0.0, angle_increment=0.1, frame_id=5)  # type: ignore[arg-type]

@@ -270,3 +270,17 @@ def test_noise_factor_removes_the_walls_of_a_noisier_scanner() -> None:
 def test_noise_factor_is_checked(bad: float) -> None:
     with pytest.raises(ValidationError, match="line_noise_factor"):
         Segmenter(line_noise_factor=bad)
+
+
+def test_inputs_of_the_wrong_kind_are_refused_not_coerced() -> None:
+    labels = dbscan([], 0.1, 2)  # no points: no labels
+    assert labels.shape == (0,) and labels.dtype == np.int64
+    assert Segmenter().segment_points([]) == []
+    with pytest.raises(ValidationError, match="eps"):
+        dbscan(np.zeros((3, 2)), np.array([0.1]), 2)
+    with pytest.raises(ShapeError, match="beam_indices: expected integers"):
+        Segmenter().segment_points(np.zeros((5, 2)), [0.5, 1, 2, 3, 4])  # 0.5 is no beam
+    with pytest.raises(ValidationError, match="remove_walls"):
+        Segmenter(remove_walls="no")  # type: ignore[arg-type]  # a non-empty string is truthy
+    with pytest.raises(ValidationError, match="ranges: expected real"):
+        LaserScan(np.ones(3) + 0j, angle_min=0.0, angle_increment=0.1)
