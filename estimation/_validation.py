@@ -32,8 +32,15 @@ def as_array(
         Expected shape; ``None`` entries match any length.
     """
     try:
-        arr: NDArray[np.float64] = np.asarray(value, dtype=dtype)
+        raw = value if isinstance(value, np.ndarray) else np.asarray(value)
+        # Complex numbers would lose their imaginary part and strings be parsed: refuse both.
+        if raw.dtype.kind in "cUS":
+            kind = "complex numbers" if raw.dtype.kind == "c" else "strings"
+            raise ValidationError(f"{name}: expected real numbers, got {kind}")
+        arr: NDArray[np.float64] = np.asarray(raw, dtype=dtype)
     except (TypeError, ValueError) as exc:
+        if isinstance(exc, ValidationError):
+            raise
         raise ValidationError(f"{name}: expected a numeric array, got {type(value).__name__}") from exc
     if shape is not None:
         ok = arr.ndim == len(shape) and all(

@@ -19,6 +19,7 @@ whose message names the path and, for a missing topic, lists the topics that exi
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -193,8 +194,8 @@ def _messages(path: str | Path, topic: str, types: Sequence[str]) -> Iterator[tu
             raise DataFormatError(f"path: {path} is damaged or truncated: {exc}") from exc
 
 
-def iter_scans(path: str | Path, topic: str = "/scan") -> Iterator[LaserScan]:
-    """Yield the ``sensor_msgs/LaserScan`` messages of ``topic`` as :class:`LaserScan`.
+def iter_scans(path: str | Path, topic: str = "/scan", skip_invalid: bool = False) -> Iterator[LaserScan]:
+    """Stream the ``sensor_msgs/LaserScan`` messages of ``topic`` as :class:`LaserScan`.
 
     Parameters
     ----------
@@ -202,6 +203,10 @@ def iter_scans(path: str | Path, topic: str = "/scan") -> Iterator[LaserScan]:
         A ROS1 ``.bag``, a ROS2 bag folder or an ``.mcap`` bag.
     topic : str
         The scan topic.
+    skip_invalid : bool
+        A message that is no valid scan (no beams, a zero or NaN angle increment, intensities
+        of another length, ``range_min >= range_max``, ...) raises by default; with True it is
+        skipped, and a ``UserWarning`` at the end says how many were and why the first was.
 
     Yields
     ------
@@ -212,22 +217,46 @@ def iter_scans(path: str | Path, topic: str = "/scan") -> Iterator[LaserScan]:
     ------
     DataFormatError
         Missing file, unreadable bag, missing topic (the message lists the
-        topics present) or a topic of another type.
+        topics present), a topic of another type, or a message that is no valid scan (named
+        by its index on the topic and its stamp).
     """
-    for t, m in _messages(path, topic, _SCAN_TYPES):
-        inten = np.asarray(m.intensities, dtype=float)
-        yield LaserScan(
-            ranges=np.asarray(m.ranges, dtype=float),
-            angle_min=float(m.angle_min),
-            angle_increment=float(m.angle_increment),
-            range_min=float(m.range_min),
-            range_max=float(m.range_max),
-            stamp=_stamp(m.header, t),
-            intensities=inten if inten.size else None,
-            frame_id=str(m.header.frame_id),
-            time_increment=float(m.time_increment),
-            scan_time=float(m.scan_time),
-        )
+    skipped: list[str] = []
+    warned_fan = False
+    for i, (t, m) in enumerate(_messages(path, topic, _SCAN_TYPES)):
+        stamp = _stamp(m.header, t)
+        try:
+            ranges = np.asarray(m.ranges, dtype=float)
+            inten = np.asarray(m.intensities, dtype=float)
+            scan = LaserScan(
+                ranges=ranges,
+                angle_min=float(m.angle_min),
+                angle_increment=float(m.angle_increment),
+                range_min=float(m.range_min),
+                range_max=float(m.range_max),
+                stamp=stamp,
+                intensities=inten if inten.size else None,
+                frame_id=str(m.header.frame_id),
+                time_increment=float(m.time_increment),
+                scan_time=float(m.scan_time),
+            )
+        except ValidationError as exc:
+            where = f"{path}, {topic} message {i} (stamp {stamp:.3f} s)"
+            if not skip_invalid:
+                raise DataFormatError(f"{where} is no valid scan: {exc}; iter_scans(..., "
+                                      "skip_invalid=True) skips such messages") from exc
+            skipped.append(f"{where}: {exc}")
+            continue
+        # angle_max is redundant with the beam count; a fan that disagrees by more than one
+        # beam usually means the ranges are not the beams the header describes.
+        if not warned_fan and abs(float(m.angle_max) - scan.angle_max) > 1.5 * abs(scan.angle_increment):
+            warned_fan = True
+            warnings.warn(f"{path}, {topic} message {i}: angle_max {float(m.angle_max):.6g} rad, but "
+                          f"angle_min + (B - 1) angle_increment = {scan.angle_max:.6g} rad for its {scan.n_beams} "
+                          "beams; the beams are placed by angle_min and angle_increment", UserWarning, stacklevel=2)
+        yield scan
+    if skipped:
+        warnings.warn(f"skipped {len(skipped)} invalid scan message(s); the first: {skipped[0]}",
+                      UserWarning, stacklevel=2)
 
 
 def read_scans(path: str | Path, topic: str = "/scan") -> list[LaserScan]:

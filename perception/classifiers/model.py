@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from estimation.errors import ModelFormatError, ValidationError
+from estimation.errors import ModelFormatError
 from perception.classifiers.base import ClassifierBase
 from perception.classifiers.boosting import AdaBoostDetector
 from perception.classifiers.calibration import Calibrator
@@ -106,8 +106,10 @@ class ClusterClassifier:
         from safetensors.numpy import save_file
 
         params, arrays = self.model.get_state()
+        arrays = {k: np.ascontiguousarray(v) for k, v in arrays.items()}
         doc = {
             "format_version": FORMAT_VERSION,
+            "sha256": _arrays_digest(arrays),
             "kind": self.model.kind,
             "params": params,
             "layout": self.extractor.layout(),
@@ -117,8 +119,7 @@ class ClusterClassifier:
         }
         p = Path(path)
         p.parent.mkdir(parents=True, exist_ok=True)
-        save_file({k: np.ascontiguousarray(v) for k, v in arrays.items()}, str(p),
-                  metadata={"wheelsense": json.dumps(doc, sort_keys=True)})
+        save_file(arrays, str(p), metadata={"wheelsense": json.dumps(doc, sort_keys=True)})
         return p
 
     @staticmethod
@@ -146,6 +147,9 @@ class ClusterClassifier:
             doc: dict[str, Any] = json.loads(meta["wheelsense"])
         except json.JSONDecodeError as exc:
             raise ModelFormatError(f"path: {p} has a damaged header: {exc}") from exc
+        if not isinstance(doc, dict):
+            raise ModelFormatError(f"path: {p} has a damaged header: expected a JSON object, got "
+                                   f"{type(doc).__name__}")
         return doc
 
     @classmethod
@@ -178,7 +182,7 @@ class ClusterClassifier:
             raise ModelFormatError(f"kind: {kind!r} is not one of {sorted(MODEL_KINDS)}")
         try:
             extractor = FeatureExtractor.from_layout(doc["layout"])
-        except (KeyError, TypeError, ValidationError) as exc:
+        except (KeyError, TypeError, AttributeError, ValueError) as exc:  # ValidationError is a ValueError
             raise ModelFormatError(f"layout: {path} has an unreadable feature layout: {exc}") from exc
         if extractor.fingerprint != doc.get("fingerprint"):
             raise ModelFormatError(
@@ -191,14 +195,36 @@ class ClusterClassifier:
                 f"expected {expected_fingerprint}"
             )
         arrays = load_file(str(path))
+        # Files written before the digest existed (the shipped models among them) carry none.
+        if "sha256" in doc and doc["sha256"] != _arrays_digest(arrays):
+            raise ModelFormatError(f"sha256: the arrays of {path} do not match the digest in its header; "
+                                   "the file was damaged or altered")
         try:
             model = MODEL_KINDS[kind].from_state(doc["params"], arrays)
-        except (KeyError, TypeError, ValueError) as exc:
+        except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
             raise ModelFormatError(f"params: {path} does not hold a complete {kind}: {exc}") from exc
         if model.n_features_in_ != extractor.n_features:
             raise ModelFormatError(
                 f"n_features_in: {path} model has {model.n_features_in_} inputs, its layout "
                 f"{extractor.n_features}"
             )
-        return cls(extractor, model, Calibrator.from_json(doc["calibrator"]),
-                   dict(doc.get("metadata", {})))
+        try:
+            calibrator = Calibrator.from_json(doc["calibrator"])
+        except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
+            raise ModelFormatError(f"calibrator: {path} has no readable calibrator: {exc}") from exc
+        metadata = doc.get("metadata", {})
+        if not isinstance(metadata, dict):
+            raise ModelFormatError(f"metadata: {path} holds {type(metadata).__name__}, expected a JSON object")
+        return cls(extractor, model, calibrator, dict(metadata))
+
+
+def _arrays_digest(arrays: dict[str, NDArray[Any]]) -> str:
+    """SHA-256 over the arrays in name order: each name, dtype, shape and bytes."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for k in sorted(arrays):
+        a = np.ascontiguousarray(arrays[k])
+        h.update(f"{k}|{a.dtype.str}|{a.shape}|".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()

@@ -35,8 +35,15 @@ def test_as_array_shapes() -> None:
         as_array(np.zeros((2, 3)), "x", (None, 2))
     with pytest.raises(ShapeError, match=r"v: expected shape \(3,\), got \(2,\)"):
         as_array([1.0, 2.0], "v", (3,))
-    with pytest.raises(ValidationError, match=r"v: expected a numeric array, got str"):
-        as_array("abc", "v")
+    # Strings are refused, even those that parse as numbers, and so are complex numbers, whose
+    # imaginary part a float conversion would drop with only a warning.
+    for text in ("abc", "0.5", ["0.5", "0.5"]):
+        with pytest.raises(ValidationError, match=r"v: expected real numbers, got strings"):
+            as_array(text, "v")
+    with pytest.raises(ValidationError, match=r"v: expected real numbers, got complex"):
+        as_array([0.5 + 0j, 0.5], "v")
+    with pytest.raises(ValidationError, match=r"v: expected a numeric array, got list"):
+        as_array([[1.0, 2.0], [3.0]], "v")
 
 
 def test_as_finite_array_counts_bad_entries() -> None:

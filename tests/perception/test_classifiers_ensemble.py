@@ -136,7 +136,10 @@ def test_save_load_roundtrip_is_bit_for_bit(tmp_path: Path) -> None:
 
 
 def _edit(path: Path, params: Any = None, drop: str | None = None) -> None:
-    """Rewrite a saved ensemble: ``params(doc_params)`` edits the parameters, ``drop`` removes an array."""
+    """Rewrite a saved ensemble: ``params(doc_params)`` edits the parameters, ``drop`` removes an array.
+
+    An array dropped from a file with a digest fails the digest first; the digest is dropped with
+    it, as in files written before digests existed, so that the parser's own check is reached."""
     with safe_open(str(path), framework="numpy") as f:
         doc = json.loads(f.metadata()["wheelsense"])
     if params is not None:
@@ -144,7 +147,19 @@ def _edit(path: Path, params: Any = None, drop: str | None = None) -> None:
     arrays = load_file(str(path))
     if drop is not None:
         del arrays[drop]
+        doc.pop("sha256")
     save_file(arrays, str(path), metadata={"wheelsense": json.dumps(doc)})
+
+
+def test_an_array_dropped_from_a_file_with_a_digest_fails_the_digest(tmp_path: Path) -> None:
+    _, path = _saved(tmp_path)
+    with safe_open(str(path), framework="numpy") as f:
+        doc = json.loads(f.metadata()["wheelsense"])
+    arrays = load_file(str(path))
+    del arrays["m1.W0"]
+    save_file(arrays, str(path), metadata={"wheelsense": json.dumps(doc)})
+    with pytest.raises(ModelFormatError, match="sha256"):
+        ClusterClassifier.load(path)
 
 
 @pytest.mark.parametrize(("edit", "drop", "field"), [

@@ -301,3 +301,44 @@ def test_scan_topics_lists_and_filters_the_laserscan_topics() -> None:
     assert scan_topics(neg, ["/rear_scan", "/scan"]) == ["/rear_scan"]
     with pytest.raises(DataFormatError, match="/scan.*left_scan"):
         scan_topics(neg, ["/scan"])
+
+
+def _write_scan_messages(path: Path, messages: list[dict]) -> None:
+    """A ROS1 bag of LaserScan messages: 201 beams over [-1, 1] rad, fields overridden per message."""
+    from rosbags.rosbag1 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS1_NOETIC)
+    t = store.types
+    with Writer(path) as w:
+        conn = w.add_connection("/scan", "sensor_msgs/msg/LaserScan", typestore=store)
+        for k, fields in enumerate(messages):
+            d = dict(angle_min=-1.0, angle_max=1.0, angle_increment=0.01, time_increment=0.0, scan_time=0.1,
+                     range_min=0.1, range_max=10.0, ranges=np.full(201, 2.0, np.float32),
+                     intensities=np.zeros(0, np.float32))
+            d.update(fields)
+            header = t["std_msgs/msg/Header"](seq=k, stamp=t["builtin_interfaces/msg/Time"](sec=1 + k, nanosec=0),
+                                              frame_id="laser")
+            msg = t["sensor_msgs/msg/LaserScan"](header=header, **d)
+            w.write(conn, (1 + k) * 10**9, store.serialize_ros1(msg, "sensor_msgs/msg/LaserScan"))
+
+
+def test_a_message_that_is_no_scan_is_named_or_skipped(tmp_path: Path) -> None:
+    bag = tmp_path / "bad.bag"
+    _write_scan_messages(bag, [{}, {"ranges": np.zeros(0, np.float32)}, {"intensities": np.ones(5, np.float32)}, {}])
+    # By default the first bad message stops the read, named by its index and stamp.
+    with pytest.raises(DataFormatError, match=r"bad.bag, /scan message 1 \(stamp 2.000 s\).*ranges"):
+        read_scans(bag)
+    # skip_invalid keeps every good scan, in order, and says what it dropped.
+    with pytest.warns(UserWarning, match=r"skipped 2 invalid scan message\(s\).*message 1"):
+        scans = list(iter_scans(bag, skip_invalid=True))
+    assert [s.stamp for s in scans] == [1.0, 4.0] and all(s.n_beams == 201 for s in scans)
+
+
+def test_a_header_fan_that_disagrees_with_the_beams_warns(tmp_path: Path) -> None:
+    bag = tmp_path / "fan.bag"
+    _write_scan_messages(bag, [{"angle_max": 3.0}, {"angle_max": 3.0}])
+    with pytest.warns(UserWarning, match="angle_max 3 rad") as record:
+        scans = read_scans(bag)
+    assert len(scans) == 2 and scans[0].angle_max == pytest.approx(1.0)
+    assert sum("angle_max" in str(w.message) for w in record) == 1  # once per read, not per message
