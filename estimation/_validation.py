@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Sequence
 
 import numpy as np
@@ -9,7 +10,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
 
-__all__ = ["as_array", "as_finite_array", "as_square_matrix", "check_symmetric_psd"]
+__all__ = ["as_array", "as_finite_array", "as_square_matrix", "check_symmetric_psd", "real_array",
+           "real_scalar", "check_int"]
 
 
 def _shape_text(shape: Sequence[int | None]) -> str:
@@ -80,3 +82,87 @@ def check_symmetric_psd(cov: NDArray[np.float64], name: str, atol: float = 1e-9)
         raise ValidationError(
             f"{name}: expected a positive semi-definite matrix, smallest eigenvalue {eig.min():.3g}"
         )
+
+
+def real_array(value: ArrayLike, name: str) -> NDArray[np.float64]:
+    """``value`` as a float array; text, complex numbers and other non-numbers are rejected.
+
+    Internal helper shared by the belief, Kalman and discrete models: numpy's
+    ``asarray(value, dtype=float)`` silently turns ``"0.5"`` into ``0.5`` and
+    drops imaginary parts, where the library's inputs must be real numbers.
+    Numbers in object arrays (e.g. :class:`fractions.Fraction`) are converted.
+
+    Parameters
+    ----------
+    value : array_like
+        The input, of any shape.
+    name : str
+        Field name used in error messages.
+
+    Returns
+    -------
+    ndarray of float64
+        ``value`` itself when it already is a float64 array, else a converted copy.
+
+    Raises
+    ------
+    ShapeError
+        For ragged nested sequences.
+    ValidationError
+        For text, complex, ``None`` or other non-real entries.
+    """
+    if isinstance(value, np.ndarray) and value.dtype == np.float64:
+        return value
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError) as exc:  # ragged nested lists
+        raise ShapeError(f"{name}: expected a rectangular array of real numbers ({exc})") from exc
+    kind = arr.dtype.kind
+    if kind in "fiub":
+        return arr.astype(np.float64, copy=False)
+    if kind == "O" and all(isinstance(v, numbers.Real) for v in arr.flat):
+        return arr.astype(np.float64)
+    if kind == "O":
+        bad = next(v for v in arr.flat if not isinstance(v, numbers.Real))
+        what = type(bad).__name__
+    else:
+        what = {"U": "str", "S": "bytes", "c": "complex"}.get(kind, str(arr.dtype))
+    raise ValidationError(f"{name}: expected a numeric array of real numbers, got {what} entries")
+
+
+def real_scalar(value: object, name: str) -> float:
+    """``value`` as a Python float; text, ``None``, bools and complex numbers are rejected.
+
+    Internal helper (see :func:`real_array`); 0-d numeric arrays are accepted.
+
+    Raises
+    ------
+    ValidationError
+        If ``value`` is not a real number.
+    """
+    if isinstance(value, float):  # includes numpy.float64
+        return float(value)
+    if isinstance(value, numbers.Real) and not isinstance(value, bool):
+        return float(value)
+    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "fiu":
+        return float(value)
+    raise ValidationError(f"{name}: expected a real number, got {type(value).__name__} {value!r}")
+
+
+def check_int(value: object, name: str, minimum: int | None = None) -> int:
+    """An integer count or index: ``int``, a numpy integer or an integral float such as ``3.0``.
+
+    Non-integral values (``2.7``), bools, strings and ``None`` raise
+    :class:`ValidationError` instead of being truncated by ``int()``.
+    """
+    ok = isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
+    if ok and not isinstance(value, numbers.Integral):
+        f = float(value)  # type: ignore[arg-type]
+        ok = f.is_integer()
+    if not ok:
+        bound = f" >= {minimum}" if minimum is not None else ""
+        raise ValidationError(f"{name}: expected an integer{bound}, got {value!r}")
+    out = int(value)  # type: ignore[call-overload]
+    if minimum is not None and out < minimum:
+        raise ValidationError(f"{name}: expected an integer >= {minimum}, got {value!r}")
+    return out

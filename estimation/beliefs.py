@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_finite_array, check_symmetric_psd
+from estimation._validation import as_finite_array, check_symmetric_psd, real_array
 from estimation.errors import (
     NegativeProbabilityError,
     NotStochasticError,
@@ -63,8 +63,8 @@ class Gaussian:
     cov: NDArray[np.float64]
 
     def __post_init__(self) -> None:
-        mean = as_finite_array(self.mean, "mean", (None,))
-        cov = as_finite_array(self.cov, "cov", (mean.size, mean.size))
+        mean = as_finite_array(real_array(self.mean, "mean"), "mean", (None,))
+        cov = as_finite_array(real_array(self.cov, "cov"), "cov", (mean.size, mean.size))
         check_symmetric_psd(cov, "cov")
         object.__setattr__(self, "mean", _frozen(mean))
         object.__setattr__(self, "cov", _frozen(cov))
@@ -132,7 +132,7 @@ class Categorical:
             if total != 1:
                 raise NotStochasticError(f"probs: expected exact Fractions summing to 1, got sum {total}")
         else:
-            arr = as_finite_array(raw.astype(float), "probs", (None,))
+            arr = as_finite_array(real_array(raw, "probs"), "probs", (None,))
             if np.any(arr < 0):
                 raise NegativeProbabilityError(f"probs: expected probabilities >= 0, got min {arr.min():.3g}")
             if abs(float(arr.sum()) - 1.0) > _SUM_TOL * max(1, arr.size):

@@ -17,6 +17,8 @@ All distances are Euclidean in the plane of the positions given (metres).
 
 from __future__ import annotations
 
+import math
+from collections import Counter
 from collections.abc import Hashable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
@@ -25,7 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial.distance import cdist
 
-from estimation._validation import as_array, as_finite_array
+from estimation._validation import as_array, as_finite_array, real_array, real_scalar
 from estimation.errors import ShapeError, ValidationError
 from estimation.kalman.consistency import nees
 
@@ -46,7 +48,7 @@ DEFAULT_MATCH_THRESHOLD = 0.75
 
 
 def _points(value: ArrayLike, name: str) -> NDArray[np.float64]:
-    arr = as_finite_array(value, name)
+    arr = as_finite_array(real_array(value, name), name)
     if arr.size == 0:
         return arr.reshape(0, 2) if arr.ndim < 2 else arr.reshape(0, arr.shape[-1])
     if arr.ndim != 2:
@@ -54,11 +56,19 @@ def _points(value: ArrayLike, name: str) -> NDArray[np.float64]:
     return arr
 
 
-def _check_cp(c: float, p: float) -> None:
-    if not c > 0:
-        raise ValidationError(f"c: expected a cut-off distance > 0, got {c}")
-    if not p >= 1:
-        raise ValidationError(f"p: expected an order p >= 1, got {p}")
+def _check_cp(c: float, p: float) -> tuple[float, float]:
+    """Validated ``(c, p)``: a finite cut-off ``c > 0`` and a finite order ``p >= 1``.
+
+    ``p = inf`` (the max-norm form of OSPA) is not implemented and ``c = inf``
+    makes the miss and false-estimate terms infinite, so both are rejected.
+    """
+    c = real_scalar(c, "c")
+    p = real_scalar(p, "p")
+    if not (math.isfinite(c) and c > 0):
+        raise ValidationError(f"c: expected a finite cut-off distance > 0 (metres), got {c}")
+    if not (math.isfinite(p) and p >= 1):
+        raise ValidationError(f"p: expected a finite order p >= 1, got {p}")
+    return c, p
 
 
 @dataclass(frozen=True)
@@ -109,15 +119,22 @@ def gospa(
     truths : array_like, shape (m, d)
         True positions :math:`Y`.
     c : float
-        Cut-off distance (metres), > 0.
+        Cut-off distance (metres), finite and > 0.
     p : float
-        Order, >= 1.
+        Order, finite and >= 1.
 
     Returns
     -------
     GospaResult
+
+    Raises
+    ------
+    ValidationError
+        For a ``c`` or ``p`` out of range or not finite.
+    ShapeError
+        For point sets that are not ``(n, d)`` or of different dimensions ``d``.
     """
-    _check_cp(c, p)
+    c, p = _check_cp(c, p)
     x = _points(estimates, "estimates")
     y = _points(truths, "truths")
     half = c**p / 2.0
@@ -157,11 +174,22 @@ def ospa(estimates: ArrayLike, truths: ArrayLike, c: float = 2.0, p: float = 2.0
     estimates : array_like, shape (n, d)
     truths : array_like, shape (m, d)
     c : float
-        Cut-off, > 0.
+        Cut-off, finite and > 0.
     p : float
-        Order, >= 1.
+        Order, finite and >= 1.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ValidationError
+        For a ``c`` or ``p`` out of range or not finite.
+    ShapeError
+        For point sets that are not ``(n, d)`` or of different dimensions ``d``.
     """
-    _check_cp(c, p)
+    c, p = _check_cp(c, p)
     x = _points(estimates, "estimates")
     y = _points(truths, "truths")
     n = max(len(x), len(y))
@@ -248,10 +276,10 @@ class ClearMotAccumulator:
         Parameters
         ----------
         truth_ids : sequence, length m
-            Identities of the true objects present.
+            Identities of the true objects present, distinct.
         truth_xy : array_like, shape (m, d)
         hyp_ids : sequence, length n
-            Track identities reported.
+            Track identities reported, distinct.
         hyp_xy : array_like, shape (n, d)
         dont_care_xy : array_like, shape (k, d), optional
             Objects that are neither required nor penalised (e.g. hidden now, or
@@ -259,6 +287,13 @@ class ClearMotAccumulator:
         hyp_dont_care : array_like of bool, shape (n,), optional
             Hypotheses that may match a true object but are never false positives
             (e.g. outside the evaluated region).
+
+        Raises
+        ------
+        ShapeError
+            For ids and points of different lengths, or points of different dimensions.
+        ValidationError
+            For an id that appears twice in one frame (``truth_ids`` or ``hyp_ids``).
         """
         t = _points(truth_xy, "truth_xy")
         h = _points(hyp_xy, "hyp_xy")
@@ -266,6 +301,12 @@ class ClearMotAccumulator:
             raise ShapeError(f"truth_ids: expected {len(t)} ids, got {len(truth_ids)}")
         if len(hyp_ids) != len(h):
             raise ShapeError(f"hyp_ids: expected {len(h)} ids, got {len(hyp_ids)}")
+        _check_unique(truth_ids, "truth_ids")
+        _check_unique(hyp_ids, "hyp_ids")
+        if len(t) and len(h) and t.shape[1] != h.shape[1]:
+            raise ShapeError(
+                f"hyp_xy: expected points of dimension {t.shape[1]} like truth_xy, got {h.shape[1]}"
+            )
         exempt = self._exempt(h, dont_care_xy, hyp_dont_care)
         self._frames += 1
         self._objects += len(t)
@@ -343,6 +384,17 @@ class ClearMotAccumulator:
 
 
 _MISSING = object()
+
+
+def _check_unique(ids: Sequence[Hashable], name: str) -> None:
+    """The ids of one frame are hashable and distinct (one object, one track, per frame)."""
+    try:
+        distinct = len(set(ids))
+    except TypeError as exc:
+        raise ValidationError(f"{name}: expected hashable ids, got {exc}") from exc
+    if distinct != len(ids):
+        dup = [i for i, count in Counter(ids).items() if count > 1]
+        raise ValidationError(f"{name}: expected distinct ids within a frame, got duplicates {dup}")
 
 
 def clear_mot(

@@ -14,26 +14,52 @@ fixed-lag smoothed estimates :math:`\hat x_{i|k}`. GTSAM's keys, symbols,
 ``CustomFactor`` Jacobians and timestamp maps stay inside this module: a user
 passes and gets numpy arrays.
 
+Numerics. A short or noise-free step has a tiny or singular :math:`Q(\Delta t)`
+(``Q = 0`` at ``dt = 0`` and for ``q = 0``), i.e. a between-factor of near-infinite
+information next to the prior's; GTSAM's Cholesky elimination then reports an
+"indeterminate linear system". The smoother therefore
+
+* adds no state for a repeated time stamp (``dt == 0``): the measurement becomes a
+  second factor on the newest state, which is what the Kalman filter does
+  (``F(0) = I``, ``Q(0) = 0``);
+* floors the process noise *relative to the predicted covariance*,
+  :math:`Q' = Q + \epsilon\,(F P_{k-1|k-1} F^\top + Q)` with
+  :math:`\epsilon = 10^{-12}`, so the predicted covariance is
+  :math:`(1 + \epsilon)` times the Kalman filter's in every direction (a relative
+  change of 1e-12) and the between-factor's information never exceeds the
+  prediction's by more than :math:`1/\epsilon`; :math:`P_{k-1|k-1}` comes from a
+  Kalman filter run alongside (cheap, :math:`O(d^3)` per step);
+* eliminates by QR (``ISAM2Params`` factorisation ``QR``, ``MULTIFRONTAL_QR`` for the
+  batch smoother, QR marginals), which does not square the condition number.
+
+If GTSAM still fails, the error is raised as a :class:`~estimation.errors.ValidationError`
+and the smoother is rebuilt from its last consistent graph: a failed call adds nothing.
+
 :func:`rts_smooth` re-exports the Rauch-Tung-Striebel smoother of
 :mod:`estimation.kalman` for whole-run (offline) smoothing.
 """
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
 import gtsam
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_finite_array, check_symmetric_psd
-from estimation.errors import TimeOrderError, ValidationError
-from estimation.kalman.filter import rts_smooth
+from estimation._validation import as_finite_array, check_symmetric_psd, real_array, real_scalar
+from estimation.beliefs import Gaussian
+from estimation.errors import NonFiniteError, TimeOrderError, ValidationError
+from estimation.kalman._common import check_vector, measurement_matrix, noise_or_default
+from estimation.kalman.filter import KalmanFilter, _fq_from, rts_smooth
 from estimation.kalman.models import LinearMeasurement, MotionModel
 
 __all__ = ["FixedLagSmoother", "rts_smooth"]
 
 Array = NDArray[np.float64]
+
+_NOISE_FLOOR = 1e-12
+"""Relative process-noise floor: :math:`Q' = Q + \\epsilon (F P F^\\top + Q)`."""
 
 
 def _linear_factor(
@@ -53,19 +79,66 @@ def _linear_factor(
     return gtsam.CustomFactor(noise, keys, error)
 
 
+def _noise(cov: Array) -> gtsam.noiseModel.Gaussian:
+    """A full Gaussian noise model of ``cov``.
+
+    Not GTSAM's default ``smart=True``: that treats every covariance whose
+    off-diagonal entries are below ``1e-9`` in absolute value as diagonal, which
+    drops the correlations of small covariances (a ``Q`` of a short step, a prior
+    in square millimetres) and made the marginals wrong by percent.
+    """
+    return gtsam.noiseModel.Gaussian.Covariance(cov, False)
+
+
+def _positive_definite(cov: ArrayLike, name: str, n: int) -> Array:
+    """A symmetric positive-definite ``(n, n)`` covariance (a GTSAM noise model needs its inverse)."""
+    c = as_finite_array(real_array(cov, name), name, (n, n))
+    check_symmetric_psd(c, name)
+    try:
+        np.linalg.cholesky(c)
+    except np.linalg.LinAlgError as exc:
+        raise ValidationError(
+            f"{name}: expected a positive-definite covariance (a factor-graph noise model needs "
+            "its inverse), got a singular one"
+        ) from exc
+    return c
+
+
+def _time(t: float, name: str = "t") -> float:
+    value = real_scalar(t, name)
+    if not np.isfinite(value):
+        raise NonFiniteError(f"{name}: expected a finite time in seconds, got {value}")
+    return value
+
+
+def _gtsam_message(exc: BaseException) -> str:
+    lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+    return lines[0] if lines else type(exc).__name__
+
+
 class FixedLagSmoother:
     r"""Fixed-lag smoother of one target's linear-Gaussian kinematics on GTSAM.
 
     Parameters
     ----------
     motion : MotionModel
-        Gives :math:`F(\Delta t)` and :math:`Q(\Delta t)` (e.g. ``ConstantVelocity``).
+        Gives :math:`F(\Delta t)` and :math:`Q(\Delta t)` (e.g. ``ConstantVelocity``);
+        ``Q`` may be singular or zero (see the module notes).
     measurement : LinearMeasurement
-        Gives :math:`H` and the default :math:`R`.
+        Gives :math:`H` (``(m, d)``) and the default :math:`R`, which must be
+        positive definite.
     lag : float
-        Window length in seconds; states older than ``t_newest - lag`` are marginalised.
+        Window length in seconds, ``> 0``; states older than ``t_newest - lag`` are marginalised.
     method : {"incremental", "batch"}
         ``gtsam.IncrementalFixedLagSmoother`` (iSAM2) or ``gtsam.BatchFixedLagSmoother``.
+
+    Raises
+    ------
+    ValidationError
+        For a ``lag`` that is not a number > 0, an unknown ``method`` or a
+        singular ``measurement.R``.
+    ShapeError
+        If ``measurement.H`` does not have ``motion.dim`` columns.
 
     Examples
     --------
@@ -83,20 +156,43 @@ class FixedLagSmoother:
         lag: float,
         method: Literal["incremental", "batch"] = "incremental",
     ) -> None:
-        if not lag > 0:
+        lag_s = real_scalar(lag, "lag")
+        if not lag_s > 0:
             raise ValidationError(f"lag: expected a window length > 0 seconds, got {lag}")
+        if method not in ("incremental", "batch"):
+            raise ValidationError(f"method: expected 'incremental' or 'batch', got {method!r}")
+        self._d = int(motion.dim)
+        self._H = measurement_matrix(self._d, measurement.H)
+        self._m = int(self._H.shape[0])
+        self._R = _positive_definite(measurement.R, "measurement.R", self._m)
         self.motion = motion
         self.measurement = measurement
-        self.lag = float(lag)
-        if method == "incremental":
-            self._smoother: gtsam.FixedLagSmoother = gtsam.IncrementalFixedLagSmoother(self.lag)
-        elif method == "batch":
-            self._smoother = gtsam.BatchFixedLagSmoother(self.lag)
-        else:
-            raise ValidationError(f"method: expected 'incremental' or 'batch', got {method!r}")
+        self.lag = lag_s
+        self.method = method
+        # The newest filtered belief N(x_k|k, P_k|k): scales the process-noise floor.
+        self._kf = KalmanFilter(motion, measurement)
+        self._belief: Gaussian | None = None
+        self._smoother = self._new_smoother()
+        self._saved: tuple[gtsam.NonlinearFactorGraph, gtsam.Values] | None = None
         self._times: list[float] = []
         self._keys: list[int] = []
-        self._d = motion.dim
+
+    def _new_smoother(self) -> Any:  # the two GTSAM classes share no typed interface for what is used
+        if self.method == "incremental":
+            params = gtsam.ISAM2Params()
+            params.setFactorization("QR")
+            # full back-substitution: the default wildfire threshold (1e-3) leaves deltas below it
+            # unpropagated, i.e. means off by up to ~1e-3 in the state's units
+            params.setOptimizationParams(gtsam.ISAM2GaussNewtonParams(0.0))
+            return gtsam.IncrementalFixedLagSmoother(self.lag, params)
+        lm = gtsam.LevenbergMarquardtParams()
+        lm.setLinearSolverType("MULTIFRONTAL_QR")
+        # The problem is linear: one undamped Gauss-Newton step solves it. LM's default damping
+        # lambda = 1e-5 I is not scale-free (it swamps an information of 1e-6, a prior of 1e3 m)
+        # and its stopping rule then leaves the mean unconverged; damp relative to the diagonal.
+        lm.setDiagonalDamping(True)
+        lm.setlambdaInitial(1e-12)
+        return gtsam.BatchFixedLagSmoother(self.lag, lm)
 
     def _key(self, k: int) -> int:
         return int(gtsam.symbol("x", k))
@@ -110,72 +206,138 @@ class FixedLagSmoother:
             Time of the prior, seconds.
         mean : array_like, shape (d,)
         cov : array_like, shape (d, d)
+            Symmetric positive definite.
+
+        Raises
+        ------
+        ValidationError
+            If the smoother already holds states, or ``cov`` is not positive definite.
+        ShapeError, NonFiniteError
+            For arrays of the wrong shape or with NaN/inf, or a non-finite ``t``.
         """
         if self._keys:
             raise ValidationError("initialize: the smoother already holds states")
-        mu = as_finite_array(mean, "mean", (self._d,))
-        p0 = as_finite_array(cov, "cov", (self._d, self._d))
-        check_symmetric_psd(p0, "cov")
+        t0 = _time(t)
+        mu = as_finite_array(real_array(mean, "mean"), "mean", (self._d,))
+        p0 = _positive_definite(cov, "cov", self._d)
         key = self._key(0)
         graph = gtsam.NonlinearFactorGraph()
-        graph.add(gtsam.PriorFactorVector(key, mu, gtsam.noiseModel.Gaussian.Covariance(p0)))
+        graph.add(gtsam.PriorFactorVector(key, mu, _noise(p0)))
         values = gtsam.Values()
         values.insert(key, mu)
-        self._push(graph, values, key, float(t))
-
-    def _push(self, graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, key: int, t: float) -> None:
-        self._smoother.update(graph, values, {key: t})
-        self._times.append(t)
+        self._apply(graph, values, {key: t0}, "initialize")
+        self._belief = Gaussian(mu, p0)
+        self._times.append(t0)
         self._keys.append(key)
 
-    def update(self, t: float, z: ArrayLike | None, R: ArrayLike | None = None) -> None:
+    def update(self, t: float, z: ArrayLike | None, R: ArrayLike | float | None = None) -> None:
         r"""Add the state at time ``t``, linked to the previous by the motion model,
         and observed by ``z`` (or unobserved when ``z`` is None).
+
+        A ``t`` equal to the newest state's time adds no state: ``z`` becomes a
+        further measurement of the newest state (and ``z = None`` does nothing).
 
         Parameters
         ----------
         t : float
-            Seconds, not earlier than the previous state.
+            Seconds, not earlier than the newest state.
         z : array_like, shape (m,) or None
-        R : array_like, shape (m, m), optional
-            Measurement covariance; defaults to the model's.
+        R : float or array_like, shape (m, m), optional
+            Measurement noise of this ``z`` only: a float is a standard deviation
+            (``R = std^2 I``, as in :meth:`KalmanFilter.update`), a matrix the
+            covariance (symmetric positive definite). Defaults to the model's.
 
         Raises
         ------
+        ValidationError
+            Before :meth:`initialize`, for an ``R`` that is not a positive std or a
+            symmetric positive-definite matrix, or when GTSAM fails to solve the
+            new graph (the smoother is then left as before the call).
+        ShapeError, NonFiniteError
+            For a ``z`` or ``R`` of the wrong shape or with NaN/inf, or a non-finite ``t``.
         TimeOrderError
-            If ``t`` is earlier than the previous state.
+            If ``t`` is earlier than the newest state.
         """
-        if not self._keys:
+        if not self._keys or self._belief is None:
             raise ValidationError("update: call initialize() first")
-        t = float(t)
+        t = _time(t)
         dt = t - self._times[-1]
         if dt < 0:
-            raise TimeOrderError(f"t: expected a time >= {self._times[-1]}, got {t}")
-        prev, key = self._keys[-1], self._key(len(self._keys))
-        f, q = self.motion.F(dt), self.motion.Q(dt)
+            raise TimeOrderError(f"t: expected a time >= {self._times[-1]}, got {t} (time ran backwards)")
+        zz = None if z is None else check_vector(z, self._m, "z")
+        r = None if R is None else _positive_definite(noise_or_default(R, self._R, "R"), "R", self._m)
+        if zz is None and dt == 0.0:
+            return  # nothing new: neither a state nor a measurement
         graph = gtsam.NonlinearFactorGraph()
-        # A zero-length step has Q = 0; a tiny floor keeps the factor well defined.
-        q = q + 1e-12 * np.eye(self._d)
-        graph.add(
-            _linear_factor(
-                gtsam.noiseModel.Gaussian.Covariance(q), [prev, key], [-f, np.eye(self._d)],
-                np.zeros(self._d),
-            )
-        )
-        est = self._smoother.calculateEstimate().atVector(prev)
         values = gtsam.Values()
-        values.insert(key, f @ est)
-        if z is not None:
-            m = self.measurement.dim
-            zz = as_finite_array(z, "z", (m,))
-            r = self.measurement.R if R is None else as_finite_array(R, "R", (m, m))
+        stamps: dict[int, float] = {}
+        belief = self._belief
+        if dt == 0.0:  # a repeated stamp: one more measurement of the newest state
+            key = self._keys[-1]
+        else:
+            prev, key = self._keys[-1], self._key(len(self._keys))
+            f, q = _fq_from(self.motion, dt)
+            belief = self._kf.predict(belief, dt)
             graph.add(
                 _linear_factor(
-                    gtsam.noiseModel.Gaussian.Covariance(np.asarray(r, dtype=float)), [key],
-                    [np.asarray(self.measurement.H, dtype=float)], zz,
+                    _noise(self._floored(q, belief.cov)),
+                    [prev, key], [-f, np.eye(self._d)], np.zeros(self._d),
                 )
             )
-        self._push(graph, values, key, t)
+            values.insert(key, np.array(belief.mean))
+            stamps[key] = t
+        if zz is not None:
+            rr = self._R if r is None else r
+            graph.add(_linear_factor(_noise(rr), [key], [self._H], zz))
+            belief = self._kf.update(belief, zz, rr)
+        self._apply(graph, values, stamps, "update")
+        self._belief = belief
+        if stamps:
+            self._times.append(t)
+            self._keys.append(key)
+
+    def _floored(self, q: Array, predicted: Array) -> Array:
+        r""":math:`Q + \epsilon P^-`, positive definite, for the between-factor's noise model."""
+        q_eff = q + _NOISE_FLOOR * predicted
+        try:
+            np.linalg.cholesky(q_eff)
+        except np.linalg.LinAlgError:
+            # P^- itself is singular (a singular F with a singular Q): floor isotropically at the
+            # scale of the prediction, or of the previous belief if the prediction is zero.
+            assert self._belief is not None
+            scale = max(float(np.trace(predicted)), float(np.trace(self._belief.cov))) / self._d
+            q_eff = q_eff + _NOISE_FLOOR * scale * np.eye(self._d)
+        return q_eff
+
+    def _apply(
+        self, graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, stamps: dict[int, float], what: str
+    ) -> None:
+        """Hand the new factors to GTSAM; on failure rebuild the last consistent smoother."""
+        try:
+            self._smoother.update(graph, values, stamps)
+            estimate = self._smoother.calculateEstimate()
+        except (RuntimeError, ValueError, IndexError) as exc:  # how pybind11 passes GTSAM's errors
+            self._restore()
+            raise ValidationError(
+                f"{what}: GTSAM could not solve the smoothing problem ({_gtsam_message(exc)}); "
+                "nothing was added (check that z, R and the motion noise are well scaled)"
+            ) from exc
+        factors = self._smoother.getFactors()
+        kept = gtsam.NonlinearFactorGraph()
+        for i in range(factors.size()):
+            factor = factors.at(i)
+            if factor is not None:
+                kept.add(factor)
+        self._saved = (kept, estimate)
+
+    def _restore(self) -> None:
+        """Replace the (possibly half-updated) GTSAM smoother by one rebuilt from the last save."""
+        fresh = self._new_smoother()
+        if self._saved is not None:
+            graph, values = self._saved
+            stamps = {k: t for t, k in zip(self._times, self._keys, strict=True) if values.exists(k)}
+            fresh.update(graph, values, stamps)
+        self._smoother = fresh
 
     def newest(self) -> tuple[Array, Array]:
         r"""Mean (d,) and marginal covariance (d, d) of the newest state, :math:`(\hat x_{k|k}, P_{k|k})`."""
@@ -186,17 +348,22 @@ class FixedLagSmoother:
         return np.asarray(est.atVector(key), dtype=float), self._marginal(est, key)
 
     def _marginal(self, est: gtsam.Values, key: int) -> Array:
-        if isinstance(self._smoother, gtsam.IncrementalFixedLagSmoother):
+        if self.method == "incremental":
             return np.asarray(self._smoother.marginalCovariance(key), dtype=float)
-        # The batch smoother keeps the marginalised past as a linear container factor
-        # in its graph, so the marginal of that graph is the right one.
-        factors = self._smoother.getFactors()  # type: ignore[attr-defined]
+        # The batch smoother keeps the marginalised past as a linear container factor in its
+        # graph, so the marginal of that graph is the right one; eliminated by QR (gtsam.Marginals
+        # would use Cholesky) and inverted through the triangular factor.
+        factors = self._smoother.getFactors()
         graph = gtsam.NonlinearFactorGraph()
         for i in range(factors.size()):
             f = factors.at(i)
             if f is not None:
                 graph.add(f)
-        return np.asarray(gtsam.Marginals(graph, est).marginalCovariance(key), dtype=float)
+        A, _ = graph.linearize(est).marginal([key], gtsam.EliminateQR).jacobian()
+        r = np.linalg.qr(np.asarray(A, dtype=float), mode="r")
+        r_inv = np.linalg.solve(r, np.eye(self._d))
+        cov = r_inv @ r_inv.T
+        return np.asarray(0.5 * (cov + cov.T), dtype=float)
 
     def window(self) -> tuple[Array, Array, Array]:
         r"""Smoothed states still in the window.

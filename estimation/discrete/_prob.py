@@ -8,6 +8,7 @@ arithmetic. Entries count as exact when every one is an ``int`` or a
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Sequence
 from fractions import Fraction
 from typing import Any
@@ -50,6 +51,9 @@ def to_arrays(value: ArrayLike, name: str) -> tuple[FloatArray, ObjArray | None]
         raise ShapeError(f"{name}: expected a rectangular numeric array ({exc})") from exc
     if any(isinstance(x, list | tuple | np.ndarray) for x in raw.flat):
         raise ShapeError(f"{name}: expected a rectangular numeric array, got rows of unequal length")
+    bad = [x for x in raw.flat if not isinstance(x, numbers.Real)]
+    if bad:  # numpy would turn "0.5" into 0.5 and fail on complex with a bare TypeError
+        raise ValidationError(f"{name}: expected real numbers, got {type(bad[0]).__name__} entries")
     exact: ObjArray | None = None
     if raw.size and all(is_exact_scalar(x) for x in raw.flat):
         exact = np.vectorize(Fraction, otypes=[object])(raw)
@@ -62,6 +66,19 @@ def to_arrays(value: ArrayLike, name: str) -> tuple[FloatArray, ObjArray | None]
         raise NonFiniteError(f"{name}: expected finite values, got NaN or infinity in {arr.tolist()}")
     arr.setflags(write=False)
     return arr, exact
+
+
+def normalise_columns(arr: FloatArray) -> FloatArray:
+    r"""A read-only copy of a float matrix with every column divided by its sum.
+
+    Column sums accepted within the tolerance (``1e-9 K``) are otherwise kept
+    forever: :math:`\sum_i (Tp)_i = \sum_j s_j p_j` would drift by the column error
+    :math:`s_j - 1` on every prediction. After the division each column sums
+    to 1 within a few ulps; a column that already sums to exactly 1.0 is unchanged.
+    """
+    out = arr / arr.sum(axis=0, keepdims=True)
+    out.setflags(write=False)
+    return out
 
 
 def check_nonnegative(arr: FloatArray, name: str) -> None:
@@ -95,10 +112,24 @@ def check_column_stochastic(arr: FloatArray, exact: ObjArray | None, name: str) 
         )
 
 
-def check_labels(labels: Sequence[str] | None, n: int, name: str) -> tuple[str, ...] | None:
-    """Normalise optional labels to a tuple of ``n`` unique strings."""
+def check_labels(
+    labels: Sequence[str] | None, n: int, name: str, strict: bool = False
+) -> tuple[str, ...] | None:
+    """Normalise optional labels to a tuple of ``n`` unique strings.
+
+    With ``strict`` (measurement labels, looked up by value later) a label that
+    is not a ``str`` raises :class:`ValidationError` instead of being converted,
+    so that ``likelihood(1)`` cannot miss a key stored as ``"1"``.
+    """
     if labels is None:
         return None
+    if strict:
+        bad = [s for s in labels if not isinstance(s, str)]
+        if bad:
+            raise ValidationError(
+                f"{name}: expected str labels, got {type(bad[0]).__name__} {bad[0]!r} "
+                f"(write it as {str(bad[0])!r})"
+            )
     out = tuple(str(s) for s in labels)
     if len(out) != n:
         raise ShapeError(f"{name}: expected {n} labels, got {len(out)}")

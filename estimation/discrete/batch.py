@@ -21,6 +21,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from estimation._validation import real_array
 from estimation.beliefs import Categorical
 from estimation.discrete._prob import (
     FloatArray,
@@ -43,6 +44,8 @@ from estimation.errors import (
 __all__ = ["BatchDiscreteBayesFilter"]
 
 _SUM_TOL = 1e-9
+# Evidence sums above this lose at most K * 1e-308 to underflowed terms (as in the single filters).
+_SAFE_SUM = 1e-250
 
 
 class BatchDiscreteBayesFilter:
@@ -57,7 +60,10 @@ class BatchDiscreteBayesFilter:
     measurement : LikelihoodTable, optional
         Needed to update with measurement labels.
     labels : sequence of str, optional
-        State names (taken from the Categoricals if those are given).
+        State names. Defaults to the Categoricals' labels, else to the models'
+        (transition first, then measurement), else ``"0" .. "K-1"``. As in
+        :class:`~estimation.discrete.DiscreteBayesFilter`, a model whose state
+        labels differ from these raises :class:`ValidationError`.
 
     Notes
     -----
@@ -96,13 +102,16 @@ class BatchDiscreteBayesFilter:
                 f"{sums[bad[0]]:.12g}"
             )
         self.n_filters, self.n_states = (int(s) for s in p.shape)
+        models = (
+            ("transition", transition, getattr(transition, "labels", None)),
+            ("measurement", measurement, getattr(measurement, "state_labels", None)),
+        )
+        if labels is None:  # array priors carry no names: take the models' (checked below)
+            labels = next((tuple(ml) for _, m, ml in models if m is not None and ml is not None), None)
         self.labels = check_labels(labels, self.n_states, "labels") or tuple(
             str(i) for i in range(self.n_states)
         )
-        for what, model, model_labels in (
-            ("transition", transition, getattr(transition, "labels", None)),
-            ("measurement", measurement, getattr(measurement, "state_labels", None)),
-        ):
+        for what, model, model_labels in models:
             if model is None:
                 continue
             if what == "transition" and not isinstance(model, Transition):
@@ -115,9 +124,10 @@ class BatchDiscreteBayesFilter:
                 raise ShapeError(
                     f"{what}: expected a model over K = {self.n_states} states, got {model.n_states}"
                 )
-            if model_labels is not None and labels is not None and tuple(model_labels) != self.labels:
+            # as in DiscreteBayesFilter: a model's names must be the filter's names
+            if model_labels is not None and tuple(model_labels) != self.labels:
                 raise ValidationError(
-                    f"{what}: state labels {model_labels} differ from the filter's {self.labels}"
+                    f"{what}: state labels {tuple(model_labels)} differ from the filter's {self.labels}"
                 )
         self.transition = transition
         self.measurement = measurement
@@ -217,8 +227,8 @@ class BatchDiscreteBayesFilter:
             lik = self.measurement.matrix[rows]
             return lik, have
         try:
-            lik = np.asarray(z, dtype=float)
-        except (TypeError, ValueError) as exc:
+            lik = real_array(z, "likelihoods")  # type: ignore[arg-type]
+        except ValidationError as exc:
             raise ValidationError(
                 "z: expected a label, a sequence of labels/None, or an (N, K) likelihood array"
             ) from exc
@@ -255,8 +265,12 @@ class BatchDiscreteBayesFilter:
         Raises
         ------
         ZeroEvidenceError
-            If any updated filter has :math:`\eta_n = 0` (the message lists
-            them); no filter is changed.
+            If any updated filter has :math:`\eta_n = 0` exactly (the message
+            lists them); no filter is changed. Rows whose products
+            :math:`L_{ni}\bar p_{ni}` sum below ``1e-250`` are rescaled by their
+            largest in log space instead of underflowing to zero (their
+            :attr:`evidence` may then read 0 while :attr:`log_marginal_likelihood`
+            stays finite).
         """
         lik, have = self._likelihoods(z)
         if mask is not None:
@@ -270,13 +284,28 @@ class BatchDiscreteBayesFilter:
         all_have = bool(have.all())
         prod = lik * self._p if all_have else np.where(have[:, None], lik * self._p, self._p)
         eta = prod.sum(axis=1)
-        zero = np.flatnonzero(~(eta > 0))
-        if zero.size:
-            raise ZeroEvidenceError(
-                f"z: filters {zero[:10].tolist()} have evidence eta = 0 (expected eta > 0): their "
-                "measurement has zero likelihood wherever their predicted belief is non-zero"
-            )
-        self._p = prod / eta[:, None]
+        tiny = ~(eta > _SAFE_SUM)
+        log_eta = np.log(np.where(tiny, 1.0, eta))  # tiny rows: filled in below
+        norm = eta
+        if tiny.any():
+            # Rows whose products are tiny or underflowed: rescale them by their largest in log
+            # space (as the log-space filter does), so only an exactly zero evidence raises.
+            with np.errstate(divide="ignore"):
+                log_prod = np.log(lik[tiny]) + np.log(self._p[tiny])
+            top = log_prod.max(axis=1)
+            zero = np.flatnonzero(tiny)[top == -np.inf]
+            if zero.size:
+                raise ZeroEvidenceError(
+                    f"z: filters {zero[:10].tolist()} have evidence eta = 0 (expected eta > 0): their "
+                    "measurement has zero likelihood wherever their predicted belief is non-zero"
+                )
+            w = np.exp(log_prod - top[:, None])
+            total = w.sum(axis=1)
+            prod, norm, eta = prod.copy(), eta.copy(), eta.copy()
+            prod[tiny], norm[tiny] = w, total
+            log_eta[tiny] = top + np.log(total)
+            eta[tiny] = np.exp(log_eta[tiny])  # may underflow to 0; its log stays finite
+        self._p = prod / norm[:, None]
         self._evidence = eta if all_have else np.where(have, eta, 1.0)
-        self._log_ml += np.log(self._evidence)
+        self._log_ml += log_eta if all_have else np.where(have, log_eta, 0.0)
         return self.probs

@@ -15,11 +15,13 @@ accepted), ``False`` (rejected) or ``None`` (undecided: not enough evidence yet)
 from __future__ import annotations
 
 import math
+import numbers
 from collections import deque
 from collections.abc import Iterable, Sequence
 from fractions import Fraction
 from typing import Any
 
+from estimation._validation import check_int, real_scalar
 from estimation.beliefs import Categorical
 from estimation.discrete.filter import StepRecord
 from estimation.errors import UnknownLabelError, ValidationError
@@ -38,6 +40,8 @@ Posterior = Categorical | float | Fraction
 
 
 def _check_threshold(threshold: Probability) -> Probability:
+    if not isinstance(threshold, numbers.Real) or isinstance(threshold, bool):
+        raise ValidationError(f"threshold: expected a probability in [0, 1], got {threshold!r}")
     if not 0 <= threshold <= 1 or (isinstance(threshold, float) and math.isnan(threshold)):
         raise ValidationError(f"threshold: expected a probability in [0, 1], got {threshold}")
     return threshold
@@ -71,15 +75,15 @@ class AveragedPosteriorDecision:
     threshold : float or Fraction
         :math:`\theta`, default 0.8 (the paper's).
     window : int
-        :math:`n \ge 1`; the paper leaves it open, 5 is our default.
+        :math:`n \ge 1`; the paper leaves it open, 5 is our default. An integral
+        float (``3.0``) is accepted, a fractional one (``2.5``) raises
+        :class:`~estimation.errors.ValidationError`.
     """
 
     def __init__(self, state: str = "FS", threshold: Probability = 0.8, window: int = 5) -> None:
-        if int(window) < 1:
-            raise ValidationError(f"window: expected an integer >= 1, got {window}")
+        self.window = check_int(window, "window", 1)  # 2.5 is rejected, not truncated
         self.state = state
         self.threshold = _check_threshold(threshold)
-        self.window = int(window)
         self._values: deque[Any] = deque(maxlen=self.window)
 
     @property
@@ -157,8 +161,10 @@ class SPRT:
         h0: str | None = None,
         prior_log_odds: float = 0.0,
     ) -> None:
+        alpha, beta = real_scalar(alpha, "alpha"), real_scalar(beta, "beta")
+        prior_log_odds = real_scalar(prior_log_odds, "prior_log_odds")
         for name, v in (("alpha", alpha), ("beta", beta)):
-            if not 0.0 < float(v) < 1.0:
+            if not 0.0 < v < 1.0:
                 raise ValidationError(f"{name}: expected an error probability in (0, 1), got {v}")
         if alpha + beta >= 1.0:
             raise ValidationError(f"alpha + beta: expected < 1, got {alpha + beta}")

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from estimation._validation import check_int, real_array
 from estimation.beliefs import Categorical
 from estimation.discrete._prob import (
     FloatArray,
@@ -78,8 +79,8 @@ class StepRecord:
     evidence : float, Fraction or None
         :math:`\eta = \sum_i L_i \bar p_i`.
     log_evidence : float or None
-        :math:`\log \eta` (finite even where :math:`\eta` underflows in the
-        log-space filter).
+        :math:`\log \eta` (finite even where :math:`\eta` underflows, in
+        either filter).
     predicted_step : bool
         Whether the call made a prediction (an identity transition still counts).
     """
@@ -143,6 +144,13 @@ class StepRecord:
         return "\n".join(lines)
 
 
+@dataclass(frozen=True)
+class _LogEvidence:
+    r"""An evidence :math:`\eta` known by its log (it may underflow to 0 as a float)."""
+
+    log: float
+
+
 def _logsumexp(x: FloatArray, axis: int | None = None) -> Any:
     r""":math:`\log \sum e^{x}` over ``axis`` (all of ``x`` for None); ``-inf`` where every term is.
 
@@ -200,8 +208,8 @@ class _FilterBase:
                     f"{type(measurement).__name__}"
                 )
             _check_labels_match(prior, measurement, "measurement")
-        if max_history is not None and max_history < 0:
-            raise ValidationError(f"max_history: expected None or an integer >= 0, got {max_history}")
+        if max_history is not None:
+            max_history = check_int(max_history, "max_history", 0)
         self.transition = transition
         self.measurement = measurement
         self.labels = prior.labels
@@ -264,7 +272,12 @@ class DiscreteBayesFilter(_FilterBase):
     Arithmetic is exact (Fractions) while the belief and the model entries
     used are exact; a float model or likelihood turns the belief to floats
     from that step on. Models are validated when built and a likelihood
-    vector when passed, not re-checked per step.
+    vector when passed, not re-checked per step. When the float products
+    :math:`L_i \bar p_i` sum below ``1e-250`` (tiny likelihoods, e.g.
+    ``[5e-324, 5e-324]``), they are rescaled by their largest in log space, as
+    the log-space filter does, so only an evidence that is exactly zero raises
+    :class:`ZeroEvidenceError`; :attr:`StepRecord.log_evidence` then stays finite
+    while :attr:`StepRecord.evidence` may underflow to 0.
 
     Examples
     --------
@@ -272,6 +285,7 @@ class DiscreteBayesFilter(_FilterBase):
 
     >>> from fractions import Fraction as F
     >>> from estimation.beliefs import Categorical
+    >>> from estimation.discrete import ControlledTransition, LikelihoodTable
     >>> door = DiscreteBayesFilter(
     ...     Categorical([F(1, 2), F(1, 2)], ("open", "closed")),
     ...     ControlledTransition({"push": [[1, F(4, 5)], [0, F(1, 5)]], "none": [[1, 0], [0, 1]]}),
@@ -328,11 +342,22 @@ class DiscreteBayesFilter(_FilterBase):
             if eta == 0:
                 raise self._zero_evidence(label)
             return label, lik_exact, eta, trusted_categorical(prod / eta, self.labels)
-        prod_f = lik * np.asarray(pbar, dtype=float)
+        pbar_f = np.asarray(pbar, dtype=float)
+        prod_f = lik * pbar_f
         eta_f = float(prod_f.sum())
-        if not eta_f > 0.0:
+        if eta_f > _SAFE_SUM:
+            return label, lik, eta_f, trusted_categorical(prod_f / eta_f, self.labels)
+        # The products are tiny or underflowed (e.g. a likelihood [5e-324, 5e-324]): rescale them
+        # by their largest in log space, so that only an evidence that is exactly zero raises.
+        with np.errstate(divide="ignore"):
+            log_prod = np.log(lik) + np.log(pbar_f)
+        top = float(log_prod.max())
+        if top == -math.inf:
             raise self._zero_evidence(label)
-        return label, lik, eta_f, trusted_categorical(prod_f / eta_f, self.labels)
+        w = np.exp(log_prod - top)
+        total = float(w.sum())
+        log_eta = top + math.log(total)
+        return label, lik, _LogEvidence(log_eta), trusted_categorical(w / total, self.labels)
 
     def _record(
         self,
@@ -346,7 +371,11 @@ class DiscreteBayesFilter(_FilterBase):
         did_predict: bool,
     ) -> StepRecord:
         log_eta = None
-        if eta is not None:
+        if isinstance(eta, _LogEvidence):  # an evidence below the float range, kept as its log
+            log_eta = eta.log
+            eta = math.exp(log_eta)
+            self._log_ml += log_eta
+        elif eta is not None:
             log_eta = math.log(eta)
             self._log_ml += log_eta
         rec = StepRecord(
@@ -386,7 +415,8 @@ class DiscreteBayesFilter(_FilterBase):
         ShapeError, NonFiniteError, NegativeProbabilityError
             For a bad likelihood vector.
         ZeroEvidenceError
-            When :math:`\eta = 0`; the belief is left unchanged.
+            When :math:`\eta = 0` exactly (no state with both a non-zero likelihood
+            and a non-zero predicted probability); the belief is left unchanged.
         """
         label, lik, eta, posterior = self._update(self._belief, z)
         self._record(self._belief, posterior, None, None, label, lik, eta, False)
@@ -564,7 +594,7 @@ class LogDiscreteBayesFilter(_FilterBase):
         log_likelihood : array_like, shape (K,)
             Finite values or ``-inf`` (zero likelihood); NaN and ``+inf`` are rejected.
         """
-        loglik = np.asarray(log_likelihood, dtype=float)
+        loglik = real_array(log_likelihood, "log_likelihood")
         if loglik.shape != (self.n_states,):
             raise ShapeError(f"log_likelihood: expected shape ({self.n_states},), got {loglik.shape}")
         if np.any(np.isnan(loglik) | (loglik == np.inf)):

@@ -15,6 +15,7 @@ from fractions import Fraction
 import numpy as np
 from numpy.typing import ArrayLike
 
+from estimation._validation import real_scalar
 from estimation.discrete._prob import (
     FloatArray,
     ObjArray,
@@ -35,8 +36,10 @@ class LikelihoodTable:
     Parameters
     ----------
     table : mapping str -> array_like (K,)
-        ``{"FS": [P(FS|x_0), ..., P(FS|x_{K-1})], "OB": [...]}``.
-        All ``int``/``Fraction`` entries make the table exact.
+        ``{"FS": [P(FS|x_0), ..., P(FS|x_{K-1})], "OB": [...]}``. Keys must be
+        ``str`` (measurements are looked up by label, and a filter treats a
+        non-string ``z`` as a likelihood vector). All ``int``/``Fraction``
+        entries make the table exact.
     state_labels : sequence of str, optional
         State names, length ``K``.
     exhaustive : bool
@@ -54,6 +57,7 @@ class LikelihoodTable:
     Raises
     ------
     ValidationError, ShapeError, NonFiniteError, NegativeProbabilityError, NotStochasticError
+        ``ValidationError`` also for a key that is not a ``str`` (e.g. ``1``: write ``"1"``).
     """
 
     def __init__(
@@ -66,7 +70,7 @@ class LikelihoodTable:
             raise ValidationError(
                 "table: expected a non-empty mapping {measurement label: likelihood row (K,)}"
             )
-        labels = tuple(str(k) for k in table)
+        labels = check_labels(list(table), len(table), "table keys (measurement labels)", strict=True) or ()
         rows = [list(np.asarray(v, dtype=object).reshape(-1)) for v in table.values()]
         lengths = {len(r) for r in rows}
         for key, v in table.items():
@@ -93,7 +97,7 @@ class LikelihoodTable:
         check_nonnegative(m, name)
         if exhaustive:
             check_column_stochastic(m, m_exact, f"{name} (columns over z, exhaustive)")
-        self.labels = check_labels(labels, m.shape[0], "measurement labels") or ()
+        self.labels = check_labels(labels, m.shape[0], "measurement labels", strict=True) or ()
         self.n_states = int(m.shape[1])
         self.state_labels = check_labels(state_labels, self.n_states, "state_labels")
         self.exhaustive = bool(exhaustive)
@@ -118,7 +122,7 @@ class LikelihoodTable:
         m = np.asarray(matrix, dtype=object)
         if m.ndim != 2:
             raise ShapeError(f"matrix: expected a (Z, K) table, got shape {m.shape}")
-        labels = check_labels(measurement_labels, m.shape[0], "measurement_labels") or ()
+        labels = check_labels(measurement_labels, m.shape[0], "measurement_labels", strict=True) or ()
         return cls(dict(zip(labels, m, strict=True)), state_labels, exhaustive)
 
     def index(self, z: str) -> int:
@@ -175,7 +179,8 @@ class ConfusionMatrixModel(LikelihoodTable):
     ShapeError, NonFiniteError, NegativeProbabilityError
         For bad counts.
     ValidationError
-        For a negative alpha or a state with no counts and ``alpha = 0``.
+        For an alpha that is not a finite real number >= 0, a state with no counts
+        and ``alpha = 0``, or measurement labels that are not ``str``.
     """
 
     def __init__(
@@ -190,10 +195,11 @@ class ConfusionMatrixModel(LikelihoodTable):
             raise ShapeError(
                 f"confusion: expected a (K_true, Z) count matrix (rows = truth), got shape {c.shape}"
             )
-        if not np.isfinite(float(alpha)) or float(alpha) < 0:
-            raise ValidationError(f"alpha: expected a finite pseudo-count >= 0, got {alpha}")
+        alpha_f = real_scalar(alpha, "alpha")
+        if not np.isfinite(alpha_f) or alpha_f < 0:
+            raise ValidationError(f"alpha: expected a finite pseudo-count >= 0, got {alpha!r}")
         check_nonnegative(c, "confusion")
-        labels = check_labels(measurement_labels, c.shape[1], "measurement_labels") or ()
+        labels = check_labels(measurement_labels, c.shape[1], "measurement_labels", strict=True) or ()
         exact = c_exact is not None and is_exact_scalar(alpha)
         if exact:
             assert c_exact is not None
@@ -206,7 +212,7 @@ class ConfusionMatrixModel(LikelihoodTable):
                 dtype=object,
             )
         else:
-            a_f = float(alpha)
+            a_f = alpha_f
             totals_f = c.sum(axis=1) + c.shape[1] * a_f
             empty = [int(i) for i in np.flatnonzero(totals_f == 0)]
             with np.errstate(invalid="ignore", divide="ignore"):

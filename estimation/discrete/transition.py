@@ -10,6 +10,13 @@ All models share one interface, :class:`Transition`: ``matrix(u, dt)`` gives
 the float ``(K, K)`` matrix and ``exact_matrix(u, dt)`` the same matrix as
 :class:`fractions.Fraction` entries when the model was built from exact numbers
 (``None`` otherwise). Matrices are validated once, on construction.
+
+Float columns are accepted when they sum to one within ``1e-9 K`` and are then
+divided by their sums, once, on construction: a column error :math:`s_j - 1`
+would otherwise scale the belief's total by up to :math:`\max_j s_j` on every
+prediction (``1e5`` predictions with a column error of ``1e-9`` leave a belief
+summing to ``1.0001``). After the division the float columns sum to one within
+a few ulps; exact (Fraction) matrices already sum to exactly one.
 """
 
 from __future__ import annotations
@@ -24,12 +31,14 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.special import ndtr
 
+from estimation._validation import check_int, real_scalar
 from estimation.discrete._prob import (
     FloatArray,
     ObjArray,
     check_column_stochastic,
     check_labels,
     check_nonnegative,
+    normalise_columns,
     to_arrays,
 )
 from estimation.errors import (
@@ -54,6 +63,8 @@ def check_dt(dt: float | None, name: str = "dt") -> float | None:
     """Validate an optional time step: finite and ``>= 0`` seconds."""
     if dt is None:
         return None
+    if isinstance(dt, str | bytes | bool):  # float("0.1") would accept text
+        raise ValidationError(f"{name}: expected a time step in seconds, got {dt!r}")
     try:
         value = float(dt)
     except (TypeError, ValueError) as exc:
@@ -75,8 +86,8 @@ def _stochastic_matrix(
         raise ShapeError(f"{name}: expected shape ({n}, {n}), got {arr.shape}")
     check_nonnegative(arr, name)
     check_column_stochastic(arr, exact, name)
-    arr.setflags(write=False)
-    return arr, exact
+    # accepted within 1e-9 K; renormalised once so that long predict-only runs do not drift
+    return normalise_columns(arr), exact
 
 
 class Transition(ABC):
@@ -154,8 +165,7 @@ class MarkovTransition(Transition):
     @classmethod
     def identity(cls, n_states: int, labels: Sequence[str] | None = None) -> MarkovTransition:
         """The static model :math:`T = I` (exact)."""
-        if n_states < 1:
-            raise ValidationError(f"n_states: expected >= 1, got {n_states}")
+        n_states = check_int(n_states, "n_states", 1)
         return cls([[int(i == j) for j in range(n_states)] for i in range(n_states)], labels)
 
     def matrix(self, u: str | None = None, dt: float | None = None) -> FloatArray:
@@ -264,7 +274,9 @@ class KernelTransition(Transition):
     Parameters
     ----------
     kernel : array_like, shape (L,)
-        Non-negative, summing to one. All ``int``/``Fraction`` makes it exact.
+        Non-negative, summing to one (floats: within ``1e-9 L``, then divided by
+        their sum; :attr:`kernel` holds the normalised copy). All
+        ``int``/``Fraction`` makes it exact.
     n_states : int
         Grid size ``K``; the kernel may be longer than ``K`` (it wraps).
     offset : int, optional
@@ -275,6 +287,8 @@ class KernelTransition(Transition):
     Raises
     ------
     ShapeError, NonFiniteError, NegativeProbabilityError, NotStochasticError
+    ValidationError
+        For an ``n_states`` or ``offset`` that is not an integer (``2.7`` is not truncated).
 
     See Also
     --------
@@ -291,14 +305,12 @@ class KernelTransition(Transition):
         k, k_exact = to_arrays(kernel, "kernel")
         if k.ndim != 1 or k.size == 0:
             raise ShapeError(f"kernel: expected a non-empty 1-D vector (L,), got shape {k.shape}")
-        if int(n_states) < 1:
-            raise ValidationError(f"n_states: expected an integer >= 1, got {n_states}")
+        self.n_states = check_int(n_states, "n_states", 1)
         check_nonnegative(k, "kernel")
         check_column_stochastic(k[:, None], None if k_exact is None else k_exact[:, None], "kernel")
-        self.n_states = int(n_states)
-        self.offset = k.size // 2 if offset is None else int(offset)
+        k = normalise_columns(k[:, None])[:, 0]  # summing to one within ulps, not just 1e-9 L
+        self.offset = k.size // 2 if offset is None else check_int(offset, "offset")
         self.kernel = k
-        self.kernel.setflags(write=False)
         self.labels = check_labels(labels, self.n_states, "labels")
         self._t = _circulant(_wrap_kernel(k, self.n_states, self.offset))
         self._t.setflags(write=False)
@@ -381,8 +393,9 @@ class GaussianTurnTransition(Transition):
     Raises
     ------
     ValidationError, NonFiniteError
-        For bad parameters; :meth:`matrix` raises ``ValidationError`` when
-        ``dt`` is missing and :class:`TimeOrderError` when it is negative.
+        For bad parameters (a non-integer ``n_states`` such as ``2.7`` is rejected,
+        not truncated); :meth:`matrix` raises ``ValidationError`` when ``dt`` is
+        missing and :class:`TimeOrderError` when it is negative.
     """
 
     def __init__(
@@ -392,18 +405,17 @@ class GaussianTurnTransition(Transition):
         turn_rate: float = 0.0,
         labels: Sequence[str] | None = None,
     ) -> None:
-        if int(n_states) < 1:
-            raise ValidationError(f"n_states: expected an integer >= 1, got {n_states}")
-        for name, v in (("sigma_per_sqrt_s", sigma_per_sqrt_s), ("turn_rate", turn_rate)):
-            if not math.isfinite(float(v)):
+        n = check_int(n_states, "n_states", 1)
+        sigma = real_scalar(sigma_per_sqrt_s, "sigma_per_sqrt_s")
+        rate = real_scalar(turn_rate, "turn_rate")
+        for name, v in (("sigma_per_sqrt_s", sigma), ("turn_rate", rate)):
+            if not math.isfinite(v):
                 raise NonFiniteError(f"{name}: expected a finite number, got {v}")
-        if sigma_per_sqrt_s < 0:
-            raise ValidationError(
-                f"sigma_per_sqrt_s: expected >= 0 rad/sqrt(s), got {sigma_per_sqrt_s}"
-            )
-        self.n_states = int(n_states)
-        self.sigma_per_sqrt_s = float(sigma_per_sqrt_s)
-        self.turn_rate = float(turn_rate)
+        if sigma < 0:
+            raise ValidationError(f"sigma_per_sqrt_s: expected >= 0 rad/sqrt(s), got {sigma}")
+        self.n_states = n
+        self.sigma_per_sqrt_s = sigma
+        self.turn_rate = rate
         self.labels = check_labels(labels, self.n_states, "labels")
         self._cached = lru_cache(maxsize=128)(self._build)
 

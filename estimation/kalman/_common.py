@@ -7,6 +7,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from estimation._validation import real_array
 from estimation.beliefs import Gaussian
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
 from estimation.kalman.models import _noise_matrix
@@ -54,8 +55,8 @@ def check_belief(belief: Gaussian, d: int) -> None:
 
 
 def check_vector(z: ArrayLike, m: int, name: str = "z") -> Array:
-    """A finite vector of shape ``(m,)``."""
-    arr = np.asarray(z, dtype=float)
+    """A finite vector of real numbers of shape ``(m,)``."""
+    arr = real_array(z, name)
     if arr.shape != (m,):
         raise ShapeError(f"{name}: expected shape ({m},), got {arr.shape}")
     # math.isfinite on a short list is ~3x cheaper than np.isfinite(arr).all()

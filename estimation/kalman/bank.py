@@ -158,7 +158,7 @@ class KalmanFilterBank:
 
     def _transition(self, dt: ArrayLike | float, n: int) -> tuple[Array, Array, Array]:
         if np.ndim(dt) == 0:
-            t = check_dt(float(dt))  # type: ignore[arg-type]
+            t = check_dt(dt)  # type: ignore[arg-type]
             if t != self._dt:
                 F, Q = _fq_from(self.motion, t)
                 self._F, self._FT, self._Q, self._dt = F, np.ascontiguousarray(F.T), Q, t

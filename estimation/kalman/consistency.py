@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_finite_array
+from estimation._validation import as_finite_array, check_symmetric_psd, real_array
 from estimation.errors import ShapeError, ValidationError
 
 __all__ = ["nis", "nees"]
@@ -21,14 +21,26 @@ __all__ = ["nis", "nees"]
 Array = NDArray[np.float64]
 
 
+def _check_positive_definite(A: Array, name: str) -> None:
+    """Every ``A[...]`` is symmetric positive definite (a Cholesky factor exists)."""
+    check_symmetric_psd(A, name)  # names a non-symmetric or indefinite matrix
+    try:
+        np.linalg.cholesky(A)
+    except np.linalg.LinAlgError as exc:
+        raise ValidationError(
+            f"{name}: expected invertible (positive-definite) covariance matrices, got a singular one"
+        ) from exc
+
+
 def _quadratic(v: ArrayLike, M: ArrayLike, vname: str, mname: str) -> Array:
-    x = as_finite_array(v, vname)
-    A = as_finite_array(M, mname)
+    x = as_finite_array(real_array(v, vname), vname)
+    A = as_finite_array(real_array(M, mname), mname)
     if x.ndim < 1:
         raise ShapeError(f"{vname}: expected shape (..., k), got {x.shape}")
     k = x.shape[-1]
     if A.shape != (*x.shape, k):
         raise ShapeError(f"{mname}: expected shape {(*x.shape, k)} matching {vname}, got {A.shape}")
+    _check_positive_definite(A, mname)
     try:
         sol = np.linalg.solve(A, x[..., None])[..., 0]
     except np.linalg.LinAlgError as exc:
@@ -44,12 +56,22 @@ def nis(nu: ArrayLike, S: ArrayLike) -> Array:
     nu : array_like, shape (..., m)
         Innovations.
     S : array_like, shape (..., m, m)
-        Innovation covariances.
+        Innovation covariances, symmetric positive definite.
 
     Returns
     -------
     ndarray, shape (...)
         A 0-d array for a single innovation.
+
+    Raises
+    ------
+    ShapeError
+        If ``S`` is not ``(..., m, m)`` matching ``nu``.
+    NonFiniteError
+        For NaN/inf entries.
+    ValidationError
+        If an ``S`` is not symmetric positive definite (a non-PSD matrix would give
+        a negative statistic, a singular one has no inverse).
     """
     return _quadratic(nu, S, "nu", "S")
 
@@ -62,10 +84,21 @@ def nees(err: ArrayLike, P: ArrayLike) -> Array:
     err : array_like, shape (..., d)
         Estimation errors.
     P : array_like, shape (..., d, d)
-        Estimated covariances.
+        Estimated covariances, symmetric positive definite.
 
     Returns
     -------
     ndarray, shape (...)
+        Non-negative.
+
+    Raises
+    ------
+    ShapeError
+        If ``P`` is not ``(..., d, d)`` matching ``err``.
+    NonFiniteError
+        For NaN/inf entries.
+    ValidationError
+        If a ``P`` is not symmetric positive definite (a non-PSD matrix would give
+        a negative NEES, a singular one has no inverse).
     """
     return _quadratic(err, P, "err", "P")

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_array, as_finite_array
+from estimation._validation import as_array, as_finite_array, real_array
 from estimation.beliefs import Gaussian
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
 from estimation.kalman._common import (
@@ -80,6 +80,13 @@ def _fq_from(motion: MotionModel, dt: float) -> tuple[Array, Array]:
         f, q = fq(dt)
         return np.asarray(f, dtype=float), np.asarray(q, dtype=float)
     return np.asarray(motion.F(dt), dtype=float), np.asarray(motion.Q(dt), dtype=float)
+
+
+def _steps(dts: ArrayLike | float, T: int) -> Array:
+    """``dts`` as ``(T,)`` validated time steps: one float for every step, or one per step."""
+    if np.ndim(dts) == 0:
+        return np.full(T, check_dt(dts))  # type: ignore[arg-type]
+    return check_dt_batch(dts, T, "dts")
 
 
 class KalmanFilter:
@@ -233,22 +240,29 @@ class KalmanFilter:
         zs : array_like, shape (T, m)
             Measurements.
         dts : float or array_like, shape (T,)
-            Time step before each measurement.
+            Time step before each measurement (one float: the same for every step).
 
         Returns
         -------
         means, covs, predicted_means, predicted_covs : ndarray
             Filtered ``(T, d)``, ``(T, d, d)`` and the predictions before each update.
+
+        Raises
+        ------
+        ShapeError
+            If ``zs`` is not ``(T, m)`` or ``dts`` is neither a float nor of shape ``(T,)``.
+        NonFiniteError, TimeOrderError
+            For NaN/inf measurements (other than all-NaN rows) or negative time steps.
         """
         check_belief(prior, self._d)
-        z = as_array(zs, "zs", (None, self._m))
+        z = as_array(real_array(zs, "zs"), "zs", (None, self._m))
         missing = np.all(np.isnan(z), axis=1)
         if not np.isfinite(z[~missing]).all():
             raise NonFiniteError(
                 "zs: expected finite rows, or all-NaN rows for missed measurements"
             )
         T = z.shape[0]
-        dt = check_dt_batch(np.broadcast_to(np.asarray(dts, float), (T,)), T)
+        dt = _steps(dts, T)
         means, covs = np.empty((T, self._d)), np.empty((T, self._d, self._d))
         pmeans, pcovs = np.empty_like(means), np.empty_like(covs)
         belief = prior
@@ -269,7 +283,7 @@ class KalmanFilter:
         """
         mu = as_finite_array(means, "means", (None, self._d))
         T = mu.shape[0]
-        dt = check_dt_batch(np.broadcast_to(np.asarray(dts, float), (T,)), T)
+        dt = _steps(dts, T)
         nxt = np.append(dt[1:], 0.0)
         Fs = np.stack([_fq_from(self.motion, float(t))[0] for t in nxt])
         Qs = np.stack([_fq_from(self.motion, float(t))[1] for t in nxt])

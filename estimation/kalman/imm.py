@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_finite_array
+from estimation._validation import as_array, as_finite_array, real_array
 from estimation.beliefs import Gaussian
 from estimation.errors import (
     NegativeProbabilityError,
@@ -73,14 +73,29 @@ def _check_transition(transition: ArrayLike, r: int, n: int | None = None) -> Ar
     return T
 
 
-def _check_probs(probs: ArrayLike, shape: tuple[int, ...], name: str = "probs") -> Array:
-    p = as_finite_array(probs, name, shape)
-    if np.any(p < 0.0):
+def _check_stochastic(p: Array, name: str) -> None:
+    """Mode probabilities ``(..., r)`` (a float array): finite, ``>= 0``, each row summing to 1."""
+    sums = p.sum(axis=-1)
+    if not p.size or (p.min() >= 0.0 and np.abs(sums - 1.0).max() <= _TOL):  # NaN fails both
+        return
+    if not np.isfinite(p).all():
+        raise NonFiniteError(f"{name}: expected finite mode probabilities, got NaN/inf entries")
+    if p.size and p.min() < 0.0:
         raise NegativeProbabilityError(
             f"{name}: expected probabilities >= 0, got min {p.min():.3g}"
         )
-    if np.any(np.abs(p.sum(axis=-1) - 1.0) > _TOL):
-        raise NotStochasticError(f"{name}: expected mode probabilities summing to 1")
+    bad = np.abs(sums - 1.0) > _TOL
+    if np.any(bad):
+        where = "" if p.ndim == 1 else f" in row {int(np.flatnonzero(bad.ravel())[0])}"
+        raise NotStochasticError(
+            f"{name}: expected mode probabilities summing to 1, got sum "
+            f"{float(sums[bad].ravel()[0]):.12g}{where}"
+        )
+
+
+def _check_probs(probs: ArrayLike, shape: tuple[int, ...], name: str = "probs") -> Array:
+    p = as_array(real_array(probs, name), name, shape)
+    _check_stochastic(p, name)
     return p
 
 
@@ -97,16 +112,60 @@ def _check_models(models: Sequence[MotionModel]) -> int:
 class IMMBelief:
     """Per-mode Gaussians and mode probabilities of one target.
 
+    Parameters
+    ----------
+    components : sequence of Gaussian
+        ``r >= 1`` mode-conditioned beliefs of one dimension ``d``.
+    probs : array_like, shape (r,)
+        Mode probabilities: finite, ``>= 0``, summing to 1 (to 1e-9). Stored as a
+        read-only float copy.
+
     Attributes
     ----------
     components : tuple of Gaussian
-        ``r`` mode-conditioned beliefs of dimension ``d``.
     probs : ndarray, shape (r,)
-        Mode probabilities.
+
+    Raises
+    ------
+    ValidationError
+        If ``components`` is not a sequence of :class:`~estimation.beliefs.Gaussian`.
+    ShapeError
+        For components of different dimensions or ``probs`` not of shape ``(r,)``.
+    NonFiniteError, NegativeProbabilityError, NotStochasticError
+        For mode probabilities that are NaN/inf, negative or do not sum to 1.
     """
 
     components: tuple[Gaussian, ...]
     probs: Array
+
+    def __post_init__(self) -> None:
+        comps = self.components
+        if isinstance(comps, Gaussian) or not isinstance(comps, Sequence) or not comps:
+            raise ValidationError(
+                "components: expected a non-empty sequence of estimation.beliefs.Gaussian, "
+                f"got {type(comps).__name__}"
+            )
+        for i, c in enumerate(comps):
+            if not isinstance(c, Gaussian):
+                raise ValidationError(
+                    f"components[{i}]: expected an estimation.beliefs.Gaussian, got {type(c).__name__}"
+                )
+        dims = [c.ndim for c in comps]
+        if len(set(dims)) != 1:
+            raise ShapeError(f"components: expected Gaussians of one dimension, got dimensions {dims}")
+        p = _check_probs(self.probs, (len(comps),)).copy()
+        p.setflags(write=False)
+        object.__setattr__(self, "components", tuple(comps))
+        object.__setattr__(self, "probs", p)
+
+    @classmethod
+    def _trusted(cls, components: tuple[Gaussian, ...], probs: Array) -> IMMBelief:
+        """Wrap a filter's own output (valid by construction) without the per-step checks."""
+        out = object.__new__(cls)
+        probs.setflags(write=False)
+        object.__setattr__(out, "components", components)
+        object.__setattr__(out, "probs", probs)
+        return out
 
     def combined(self) -> Gaussian:
         r"""Moment-matched Gaussian :math:`\sum_i \mu_i \mathcal{N}(x_i, P_i)`."""
@@ -172,7 +231,7 @@ class IMM:
             dx = x - x0
             P0 = np.einsum("j,jab->ab", w, P) + np.einsum("j,ja,jb->ab", w, dx, dx)
             comps.append(kf.predict(trusted_gaussian(x0, symmetrise(P0)), dt))
-        return IMMBelief(tuple(comps), cbar / cbar.sum())
+        return IMMBelief._trusted(tuple(comps), cbar / cbar.sum())
 
     def update(self, belief: IMMBelief, z: ArrayLike, R: ArrayLike | None = None) -> IMMBelief:
         r"""Update every mode with ``z (m,)``; :math:`\mu_i \propto \bar c_i \Lambda_i`."""
@@ -184,12 +243,16 @@ class IMM:
         loglik = np.array([u.log_likelihood for u in results])
         w = np.log(np.maximum(belief.probs, np.finfo(float).tiny)) + loglik
         w = np.exp(w - w.max())
-        return IMMBelief(tuple(u.posterior for u in results), w / w.sum())
+        return IMMBelief._trusted(tuple(u.posterior for u in results), w / w.sum())
 
 
 @dataclass(frozen=True, eq=False)
 class IMMBankState:
     """State of ``N`` IMM estimators with ``r`` modes on a ``d``-dimensional state.
+
+    Construction checks the shapes and the mode probabilities (cheap, ``O(N r)``);
+    the means and covariances are checked by :class:`IMMBank` when it steps them
+    (:meth:`KalmanFilterBank.check_state` does the full PSD check).
 
     Attributes
     ----------
@@ -198,12 +261,47 @@ class IMMBankState:
     covs : ndarray, shape (N, r, d, d)
         Mode-conditioned covariances.
     probs : ndarray, shape (N, r)
-        Mode probabilities.
+        Mode probabilities: finite, ``>= 0``, each row summing to 1 (to 1e-9).
+
+    Raises
+    ------
+    ShapeError
+        If the three arrays do not have the shapes above (one ``N``, ``r``, ``d``).
+    NonFiniteError, NegativeProbabilityError, NotStochasticError
+        For mode probabilities that are NaN/inf, negative or do not sum to 1.
+    ValidationError
+        For entries that are not real numbers.
     """
 
     means: Array
     covs: Array
     probs: Array
+
+    def __post_init__(self) -> None:
+        means = real_array(self.means, "means")
+        covs = real_array(self.covs, "covs")
+        probs = real_array(self.probs, "probs")
+        if probs.ndim != 2:
+            raise ShapeError(f"probs: expected shape (N, r), got {probs.shape}")
+        n, r = probs.shape
+        if means.ndim != 3 or means.shape[:2] != (n, r):
+            raise ShapeError(f"means: expected shape ({n}, {r}, d) matching probs, got {means.shape}")
+        d = means.shape[2]
+        if covs.shape != (n, r, d, d):
+            raise ShapeError(f"covs: expected shape ({n}, {r}, {d}, {d}), got {covs.shape}")
+        _check_stochastic(probs, "probs")
+        object.__setattr__(self, "means", means)
+        object.__setattr__(self, "covs", covs)
+        object.__setattr__(self, "probs", probs)
+
+    @classmethod
+    def _trusted(cls, means: Array, covs: Array, probs: Array) -> IMMBankState:
+        """Wrap a bank's own output (valid by construction) without the checks."""
+        out = object.__new__(cls)
+        object.__setattr__(out, "means", means)
+        object.__setattr__(out, "covs", covs)
+        object.__setattr__(out, "probs", probs)
+        return out
 
     @property
     def n(self) -> int:
@@ -217,16 +315,18 @@ class IMMBankState:
             raise ShapeError(
                 f"index: expected a boolean mask of shape ({self.n},), got {idx.shape}"
             )
-        return IMMBankState(self.means[idx], self.covs[idx], self.probs[idx])
+        return IMMBankState._trusted(self.means[idx], self.covs[idx], self.probs[idx])
 
     def concatenate(self, other: IMMBankState) -> IMMBankState:
         """This state's tracks followed by ``other``'s (new tracks joining the bank)."""
+        if not isinstance(other, IMMBankState):
+            raise ValidationError(f"other: expected an IMMBankState, got {type(other).__name__}")
         if other.means.shape[1:] != self.means.shape[1:]:
             raise ShapeError(
                 f"other.means: expected shape (M, {self.means.shape[1]}, {self.means.shape[2]}), "
                 f"got {other.means.shape}"
             )
-        return IMMBankState(
+        return IMMBankState._trusted(
             np.concatenate([self.means, other.means]),
             np.concatenate([self.covs, other.covs]),
             np.concatenate([self.probs, other.probs]),
@@ -289,9 +389,9 @@ class IMMBank:
         if probs is None:
             p = np.full((n, r), 1.0 / r)
         else:
-            raw = np.asarray(probs, dtype=float)
+            raw = real_array(probs, "probs")
             p = _check_probs(np.broadcast_to(raw, (n, r)) if raw.shape == (r,) else raw, (n, r))
-        return IMMBankState(
+        return IMMBankState._trusted(
             np.repeat(mu[:, None], r, axis=1), np.repeat(P[:, None], r, axis=1), p.copy()
         )
 
@@ -309,8 +409,7 @@ class IMMBank:
             raise ShapeError(
                 f"state.covs: expected shape ({n}, {r}, {d}, {d}), got {state.covs.shape}"
             )
-        if not np.isfinite(state.probs).all():
-            raise NonFiniteError("state.probs: expected finite mode probabilities")
+        _check_stochastic(state.probs, "state.probs")  # O(N r): cheap next to the mixing
         return n
 
     def predict(
@@ -352,7 +451,7 @@ class IMMBank:
                 state.covs[keep],
                 state.probs[keep],
             )
-        return IMMBankState(means, covs, probs)
+        return IMMBankState._trusted(means, covs, probs)
 
     def update(
         self,
@@ -382,7 +481,7 @@ class IMMBank:
         probs = w / w.sum(axis=1, keepdims=True)
         if mk is not None:
             probs[~mk] = state.probs[~mk]
-        return IMMBankState(means, covs, probs)
+        return IMMBankState._trusted(means, covs, probs)
 
     def mahalanobis2(self, state: IMMBankState, Z: ArrayLike, R: ArrayLike | None = None) -> Array:
         """Gating cost ``(N, M)`` of detections ``Z (M, m)`` against the combined estimates."""

@@ -33,7 +33,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_finite_array, check_symmetric_psd
+from estimation._validation import as_finite_array, check_symmetric_psd, real_array, real_scalar
 from estimation.errors import NonFiniteError, ShapeError, TimeOrderError, ValidationError
 
 __all__ = [
@@ -54,8 +54,18 @@ Array = NDArray[np.float64]
 
 
 def check_dt(dt: float) -> float:
-    """Validate one time step: finite and ``>= 0`` (raises :class:`TimeOrderError` if negative)."""
-    value = float(dt)
+    """Validate one time step: a real number of seconds, finite and ``>= 0``.
+
+    Raises
+    ------
+    ValidationError
+        If ``dt`` is not a real number (``None``, a string, a bool).
+    NonFiniteError
+        If it is NaN or infinite.
+    TimeOrderError
+        If it is negative.
+    """
+    value = real_scalar(dt, "dt")
     if not math.isfinite(value):
         raise NonFiniteError(f"dt: expected a finite time step in seconds, got {value}")
     if value < 0.0:
@@ -63,20 +73,30 @@ def check_dt(dt: float) -> float:
     return value
 
 
-def check_dt_batch(dt: ArrayLike, n: int | None = None) -> Array:
-    """Validate per-track time steps: shape ``(N,)``, finite, ``>= 0``."""
-    arr = np.asarray(dt, dtype=float)
+def check_dt_batch(dt: ArrayLike, n: int | None = None, name: str = "dt") -> Array:
+    """Validate per-track time steps: real numbers, shape ``(N,)``, finite, ``>= 0``.
+
+    Parameters
+    ----------
+    dt : array_like, shape (N,)
+        Time steps in seconds.
+    n : int, optional
+        Expected length ``N``.
+    name : str
+        Field name used in error messages.
+    """
+    arr = real_array(dt, name)
     if arr.ndim != 1 or (n is not None and arr.shape[0] != n):
         expected = f"({n},)" if n is not None else "(N,)"
-        raise ShapeError(f"dt: expected shape {expected}, got {arr.shape}")
+        raise ShapeError(f"{name}: expected shape {expected}, got {arr.shape}")
     if not (arr >= 0.0).all():  # NaN fails this too, so valid input costs one pass
         if not np.isfinite(arr).all():
-            raise NonFiniteError("dt: expected finite time steps in seconds, got NaN/inf entries")
+            raise NonFiniteError(f"{name}: expected finite time steps in seconds, got NaN/inf entries")
         raise TimeOrderError(
-            f"dt: expected time steps >= 0 s, got min {arr.min()} (time ran backwards)"
+            f"{name}: expected time steps >= 0 s, got min {arr.min()} (time ran backwards)"
         )
     if not np.isfinite(arr.sum()) and not np.isfinite(arr).all():
-        raise NonFiniteError("dt: expected finite time steps in seconds, got inf entries")
+        raise NonFiniteError(f"{name}: expected finite time steps in seconds, got inf entries")
     return arr
 
 
@@ -185,7 +205,7 @@ class _Kinematic:
 
 
 def _check_positive(value: float, name: str, allow_zero: bool = True) -> float:
-    v = float(value)
+    v = real_scalar(value, name)
     if not np.isfinite(v):
         raise NonFiniteError(f"{name}: expected a finite number, got {v}")
     if v < 0.0 or (v == 0.0 and not allow_zero):
@@ -442,7 +462,8 @@ class LinearMotion:
 
 
 def _noise_matrix(R: ArrayLike, m: int, name: str = "R") -> Array:
-    arr = np.asarray(R, dtype=float)
+    """A validated ``(m, m)`` noise covariance; a scalar is a standard deviation (``std^2 I``)."""
+    arr = real_array(R, name)
     if arr.ndim == 0:
         std = _check_positive(float(arr), f"{name} (standard deviation)", allow_zero=False)
         return np.eye(m) * std**2

@@ -69,6 +69,13 @@ def _checked(value: ArrayLike, name: str, shape: tuple[int, ...]) -> Array:
     return arr
 
 
+def _psd_sqrt(A: Array, name: str) -> Array:
+    """A square root ``L`` with ``L L^T = A`` of a symmetric PSD matrix, from ``eigh``."""
+    check_symmetric_psd(A, name)
+    w, U = np.linalg.eigh(A)
+    return np.asarray(U * np.sqrt(np.clip(w, 0.0, None)), dtype=float)
+
+
 class _ProcessNoise:
     """``Q`` as a fixed matrix (validated once) or a callable ``Q(dt)`` (validated per call)."""
 
@@ -176,7 +183,8 @@ class MerweScaledSigmaPoints:
     r"""Van der Merwe's scaled sigma points for a ``n``-dimensional Gaussian.
 
     With :math:`\lambda = \alpha^2 (n + \kappa) - n` and :math:`L L^\top = (n+\lambda) P`
-    (Cholesky), the points are :math:`\mathcal{X}_0 = \hat x`,
+    (Cholesky; the eigendecomposition's square root for a singular PSD ``P``, see
+    :meth:`sigma_points`), the points are :math:`\mathcal{X}_0 = \hat x`,
     :math:`\mathcal{X}_{k} = \hat x + L_{:,k}`, :math:`\mathcal{X}_{n+k} = \hat x - L_{:,k}`
     for :math:`k = 1..n`, with weights
 
@@ -228,19 +236,27 @@ class MerweScaledSigmaPoints:
         return float(self.alpha**2 * (self.n + self.kappa) - self.n)
 
     def sigma_points(self, mean: Array, cov: Array) -> Array:
-        """The ``(2n + 1, n)`` sigma points of ``N(mean, cov)``.
+        r"""The ``(2n + 1, n)`` sigma points of ``N(mean, cov)``.
+
+        The square root :math:`L L^\top = (n + \lambda) P` is the Cholesky factor
+        (as in filterpy) when ``cov`` is positive definite. A covariance that is
+        only positive *semi*-definite (singular: some direction known exactly, e.g.
+        after a perfect measurement) has no Cholesky factor; it gets the square root
+        :math:`L = U \operatorname{diag}(\sqrt{\max(w, 0)})` of its eigendecomposition
+        :math:`(n + \lambda) P = U \operatorname{diag}(w) U^\top`, whose points have the
+        same weighted mean and covariance (no jitter is added; the points of a zero
+        eigenvalue coincide with the mean).
 
         Raises
         ------
         ValidationError
-            If ``cov`` is not positive definite (Cholesky fails).
+            If ``cov`` is not symmetric positive semi-definite (to ``1e-9`` of its scale).
         """
+        scaled = (self.n + self.lambda_) * cov
         try:
-            L = np.linalg.cholesky((self.n + self.lambda_) * cov)
-        except np.linalg.LinAlgError as exc:
-            raise ValidationError(
-                "cov: expected a positive-definite covariance for the sigma points"
-            ) from exc
+            L = np.linalg.cholesky(scaled)
+        except np.linalg.LinAlgError:
+            L = _psd_sqrt(scaled, "cov")
         return np.concatenate([mean[None, :], mean + L.T, mean - L.T])
 
 

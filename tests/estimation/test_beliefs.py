@@ -128,3 +128,26 @@ def test_any_normalised_vector_is_accepted_and_entropy_is_bounded(w: list[float]
     p = np.asarray(w) + 1e-9
     c = Categorical(p / p.sum())
     assert 0.0 <= c.entropy() <= np.log(c.size) + 1e-9
+
+
+@pytest.mark.parametrize(
+    ("probs", "match"),
+    [
+        ([0.5 + 0j, 0.5], r"probs: expected a numeric array of real numbers, got complex entries"),
+        (np.array([0.5, 0.5], dtype=complex), r"probs: expected a numeric array of real numbers, got complex"),
+        (["0.5", "0.5"], r"probs: expected a numeric array of real numbers, got str entries"),
+        ([None, 1.0], r"probs: expected a numeric array of real numbers, got NoneType entries"),
+    ],
+)
+def test_categorical_rejects_complex_and_text(probs: object, match: str) -> None:
+    # [0.5+0j, 0.5] raised a bare TypeError; ["0.5", "0.5"] was silently converted
+    with pytest.raises(ValidationError, match=match):
+        Categorical(probs)  # type: ignore[arg-type]
+
+
+def test_gaussian_rejects_text_and_complex() -> None:
+    with pytest.raises(ValidationError, match=r"mean: expected a numeric array of real numbers, got str"):
+        Gaussian(["0", "0"], np.eye(2))  # type: ignore[arg-type]
+    with pytest.raises(ValidationError, match=r"cov: expected a numeric array of real numbers, got complex"):
+        Gaussian([0.0, 0.0], np.eye(2) + 0j)  # type: ignore[arg-type]
+    assert Gaussian([F(1, 2)], [[1]]).mean.tolist() == [0.5]  # numbers in object arrays convert

@@ -15,6 +15,7 @@ from estimation.discrete import (
     ConfusionMatrixModel,
     ControlledTransition,
     DiscreteBayesFilter,
+    GaussianTurnTransition,
     KernelTransition,
     LastPosteriorDecision,
     LikelihoodTable,
@@ -241,3 +242,61 @@ def test_batch_accepts_numpy_labels_and_scalars() -> None:
     np.testing.assert_allclose(bank.probs[:, 0], [0.75, 1 / 3])  # (0.3, 0.1)/0.4 and (0.2, 0.4)/0.6
     with pytest.raises(ValidationError, match=r"z: expected a label, a sequence of labels"):
         bank.update([{"open": 1}, None])
+
+
+# -- review: contract breaks (text, non-integers, int labels) -------------------------------
+
+
+@pytest.mark.parametrize(
+    ("build", "error", "match"),
+    [
+        (lambda: LogDiscreteBayesFilter(Categorical([0.5, 0.5])).update_log("a"), ValidationError,
+         r"log_likelihood: expected a numeric array of real numbers, got str"),
+        (lambda: ConfusionMatrixModel([[3, 1], [1, 3]], ["a", "b"], alpha="x"), ValidationError,
+         r"alpha: expected a real number, got str 'x'"),
+        (lambda: ConfusionMatrixModel([[3, 1], [1, 3]], ["a", "b"], alpha=True), ValidationError,
+         r"alpha: expected a real number, got bool"),
+        (lambda: AveragedPosteriorDecision(window=2.5), ValidationError,
+         r"window: expected an integer >= 1, got 2.5"),
+        (lambda: AveragedPosteriorDecision(window="3"), ValidationError, r"window: expected an integer"),
+        (lambda: GaussianTurnTransition(2.7, 0.1), ValidationError, r"n_states: expected an integer >= 1, got 2.7"),
+        (lambda: GaussianTurnTransition(8, "0.1"), ValidationError, r"sigma_per_sqrt_s: expected a real number"),
+        (lambda: KernelTransition([0.25, 0.5, 0.25], 2.7), ValidationError,
+         r"n_states: expected an integer >= 1, got 2.7"),
+        (lambda: KernelTransition([0.25, 0.5, 0.25], 4, offset=1.5), ValidationError,
+         r"offset: expected an integer, got 1.5"),
+        (lambda: MarkovTransition.identity(2.5), ValidationError, r"n_states: expected an integer >= 1"),
+        (lambda: DiscreteBayesFilter(Categorical([0.5, 0.5]), max_history=2.5), ValidationError,
+         r"max_history: expected an integer >= 0, got 2.5"),
+        (lambda: MarkovTransition([["0.5", "0.5"], ["0.5", "0.5"]]), ValidationError,
+         r"matrix: expected real numbers, got str entries"),
+        (lambda: DiscreteBayesFilter(Categorical([0.5, 0.5])).update(["0.5", "1"]), ValidationError,
+         r"likelihood: expected real numbers, got str entries"),
+        (lambda: DiscreteBayesFilter(Categorical([0.5, 0.5])).predict(dt="0.1"), ValidationError,
+         r"dt: expected a time step in seconds, got '0.1'"),
+        (lambda: LastPosteriorDecision(threshold="0.8"), ValidationError, r"threshold: expected a probability"),
+        (lambda: SPRT(alpha="0.05"), ValidationError, r"alpha: expected a real number"),
+    ],
+)
+def test_text_and_non_integers_are_rejected_not_converted(build, error: type, match: str) -> None:  # type: ignore[no-untyped-def]
+    with pytest.raises(error, match=match):
+        build()
+
+
+def test_integral_floats_are_still_accepted_as_counts() -> None:
+    assert AveragedPosteriorDecision(window=3.0).window == 3
+    assert KernelTransition([0.25, 0.5, 0.25], 4.0, offset=np.int64(1)).n_states == 4
+    assert GaussianTurnTransition(np.int64(8), 0.1).n_states == 8
+
+
+def test_likelihood_table_keys_must_be_strings() -> None:
+    # {1: [...]} was stored under "1", so likelihood(1) raised UnknownLabelError
+    text = r"table keys \(measurement labels\): expected str labels, got int 1 \(write it as '1'\)"
+    with pytest.raises(ValidationError, match=text):
+        LikelihoodTable({1: [0.6, 0.2], "b": [0.4, 0.8]})  # type: ignore[dict-item]
+    with pytest.raises(ValidationError, match=r"measurement_labels: expected str labels, got int 0"):
+        LikelihoodTable.from_matrix([[0.6, 0.2], [0.4, 0.8]], [0, 1])  # type: ignore[list-item]
+    with pytest.raises(ValidationError, match=r"measurement_labels: expected str labels"):
+        ConfusionMatrixModel([[3, 1], [1, 3]], [0, 1])  # type: ignore[list-item]
+    table = LikelihoodTable({"1": [0.6, 0.2], "2": [0.4, 0.8]})
+    assert table.likelihood("1").tolist() == [0.6, 0.2]

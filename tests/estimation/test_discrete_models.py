@@ -183,3 +183,82 @@ def test_log_space_prediction_keeps_states_below_the_float_range() -> None:
     # log pbar_C - log pbar_D = log(1/2 e^-1e5 + 1/2 e^-1e5) - 0 = -1e5
     assert lp[2] - lp[3] == pytest.approx(-1e5, rel=1e-12)
     assert lp[0] - lp[3] == pytest.approx(-1e5 + np.log(0.5), rel=1e-12)
+
+
+# -- review: column renormalisation, underflowing likelihoods, batch labels --------------------
+
+
+def test_columns_within_tolerance_are_renormalised_so_predict_only_runs_do_not_drift() -> None:
+    # Columns sum to 1 + 9e-10 (accepted, within 1e-9 K). Unnormalised, the belief's total grew
+    # by that factor per step: 1e5 predicts gave a sum of 1.00009, no longer a valid Categorical.
+    e = 9e-10
+    t = MarkovTransition([[0.7 + e, 0.2 + e], [0.3, 0.8]])
+    np.testing.assert_allclose(t.matrix().sum(axis=0), 1.0, rtol=0, atol=4e-16)
+    # hand: column j divided by its sum 1 + e
+    np.testing.assert_allclose(t.matrix(), [[(0.7 + e) / (1 + e), (0.2 + e) / (1 + e)],
+                                            [0.3 / (1 + e), 0.8 / (1 + e)]], rtol=1e-15)
+    f = DiscreteBayesFilter(Categorical([0.5, 0.5]), t, max_history=0)
+    bank = BatchDiscreteBayesFilter([[0.5, 0.5], [1.0, 0.0]], t)
+    for _ in range(100_000):
+        f.predict()
+        bank.predict()
+    assert abs(float(f.belief.probs.sum()) - 1.0) < 1e-10
+    Categorical(f.belief.probs)  # still validates
+    np.testing.assert_allclose(bank.probs.sum(axis=1), 1.0, rtol=0, atol=1e-10)
+    # the stationary distribution of the normalised chain: pi_0 = T01 / (T01 + T10)
+    a, b = (0.2 + e) / (1 + e), 0.3 / (1 + e)
+    np.testing.assert_allclose(f.belief.probs, [a / (a + b), b / (a + b)], rtol=1e-9)
+
+
+def test_kernels_and_controlled_matrices_are_renormalised_and_exact_models_untouched() -> None:
+    e = 4e-10
+    k = KernelTransition([0.25 + e, 0.5, 0.25], 5)
+    assert float(np.sum(k.kernel)) == pytest.approx(1.0, abs=4e-16)
+    np.testing.assert_allclose(k.matrix().sum(axis=0), 1.0, rtol=0, atol=4e-16)
+    c = ControlledTransition({"go": [[0.5 + e, 0.0], [0.5, 1.0]]})
+    np.testing.assert_allclose(c.matrix("go").sum(axis=0), 1.0, rtol=0, atol=4e-16)
+    exact = MarkovTransition([[F(1, 3), F(1, 2)], [F(2, 3), F(1, 2)]])
+    m = exact.exact_matrix()
+    assert m is not None and m.tolist() == [[F(1, 3), F(1, 2)], [F(2, 3), F(1, 2)]]
+    # a column that already sums to exactly 1.0 in floats is kept bit for bit
+    assert MarkovTransition([[0.25, 0.5], [0.75, 0.5]]).matrix().tolist() == [[0.25, 0.5], [0.75, 0.5]]
+
+
+def test_linear_filter_rescales_likelihoods_that_underflow() -> None:
+    # L = [5e-324, 5e-324]: the products L_i p_i underflow to 0 in floats, but the evidence
+    # is 5e-324 > 0 and the posterior is the prior, as the log-space filter gives.
+    lin = DiscreteBayesFilter(Categorical([0.5, 0.5]))
+    log = LogDiscreteBayesFilter(Categorical([0.5, 0.5]))
+    lik = [5e-324, 5e-324]
+    assert lin.update(lik).probs.tolist() == [0.5, 0.5]  # was ZeroEvidenceError
+    np.testing.assert_allclose(lin.belief.probs, log.update(lik).probs, rtol=1e-15)
+    rec = lin.history[-1]
+    assert rec.log_evidence == pytest.approx(np.log(5e-324), rel=1e-12)
+    assert lin.log_marginal_likelihood == pytest.approx(log.log_marginal_likelihood, rel=1e-12)
+    # unequal tiny likelihoods: posterior proportional to 1e-310 * 0.5 : 3e-310 * 0.5 = 1 : 3
+    lin2 = DiscreteBayesFilter(Categorical([0.5, 0.5]))
+    np.testing.assert_allclose(lin2.update([1e-310, 3e-310]).probs, [0.25, 0.75], rtol=1e-12)
+    with pytest.raises(ZeroEvidenceError):  # a truly zero evidence still raises
+        DiscreteBayesFilter(Categorical([1.0, 0.0])).update([0.0, 5e-324])
+    bank = BatchDiscreteBayesFilter([[0.5, 0.5], [0.2, 0.8]])
+    bank.update([[5e-324, 5e-324], [1.0, 0.5]])
+    np.testing.assert_allclose(bank.probs, [[0.5, 0.5], [1 / 3, 2 / 3]], rtol=1e-12)  # hand: 0.2 : 0.4
+    assert bank.log_marginal_likelihood[0] == pytest.approx(np.log(5e-324), rel=1e-12)
+    assert bank.log_marginal_likelihood[1] == pytest.approx(np.log(0.6), rel=1e-12)
+    with pytest.raises(ZeroEvidenceError, match=r"filters \[1\]"):
+        BatchDiscreteBayesFilter([[0.5, 0.5], [1.0, 0.0]]).update([[5e-324, 0.0], [0.0, 5e-324]])
+
+
+def test_batch_labels_follow_the_models_and_mismatches_raise_as_in_the_single_filter() -> None:
+    t = MarkovTransition(np.eye(2), ("x", "y"))
+    bank = BatchDiscreteBayesFilter([[0.5, 0.5]], t)  # array priors carry no names: the model's
+    assert bank.labels == ("x", "y") and bank.belief(0).labels == ("x", "y")
+    with pytest.raises(ValueError, match=r"transition: state labels \('x', 'y'\) differ"):
+        DiscreteBayesFilter(Categorical([0.5, 0.5]), t)  # the single filter (labels "0", "1")
+    with pytest.raises(ValueError, match=r"transition: state labels \('x', 'y'\) differ"):
+        BatchDiscreteBayesFilter([Categorical([0.5, 0.5])], t)
+    with pytest.raises(ValueError, match=r"transition: state labels \('x', 'y'\) differ"):
+        BatchDiscreteBayesFilter([[0.5, 0.5]], t, labels=("a", "b"))
+    sensor = LikelihoodTable({"z": [0.5, 0.5]}, ("a", "b"), exhaustive=False)
+    with pytest.raises(ValueError, match=r"measurement: state labels \('a', 'b'\) differ"):
+        BatchDiscreteBayesFilter([[0.5, 0.5]], t, sensor)

@@ -87,3 +87,23 @@ def test_bad_input() -> None:
     with pytest.raises(ValidationError, match="P: expected invertible"):
         nees([1.0, 0.0], np.zeros((2, 2)))
     assert_allclose(nees(np.zeros((3, 2)), np.tile(np.eye(2), (3, 1, 1))), 0.0)
+
+
+@pytest.mark.parametrize(
+    ("P", "match"),
+    [
+        ([[-1.0, 0.0], [0.0, 1.0]], r"P: expected a positive semi-definite matrix, smallest eigenvalue -1"),
+        ([[1.0, 2.0], [2.0, 1.0]], r"P: expected a positive semi-definite matrix, smallest eigenvalue -1"),
+        ([[1.0, 0.5], [0.0, 1.0]], r"P: expected a symmetric matrix"),
+        ([[1.0, 0.0], [0.0, 0.0]], r"P: expected invertible \(positive-definite\)"),
+    ],
+)
+def test_nees_and_nis_reject_covariances_that_are_not_positive_definite(P: list, match: str) -> None:
+    # nees([1, 0], [[-1, 0], [0, 1]]) used to return -1.0
+    with pytest.raises(ValidationError, match=match):
+        nees([1.0, 0.0], P)
+    with pytest.raises(ValidationError, match=match.replace("P:", "S:")):
+        nis([1.0, 0.0], P)
+    stack = np.stack([np.eye(2), np.asarray(P)])  # one bad matrix in a stack is enough
+    with pytest.raises(ValidationError, match=match):
+        nees(np.zeros((2, 2)), stack)

@@ -15,6 +15,7 @@ from estimation.kalman import (
     ConstantAcceleration,
     ConstantVelocity,
     KalmanFilter,
+    KalmanFilterBank,
     LinearMeasurement,
     LinearMotion,
     PositionMeasurement,
@@ -228,3 +229,52 @@ def test_filter_sequence_bad_input(cv_kf: KalmanFilter, belief: Gaussian) -> Non
         cv_kf.filter(belief, np.zeros((3, 3)), 0.1)
     with pytest.raises(TimeOrderError, match="dt"):
         cv_kf.filter(belief, np.zeros((2, 2)), np.array([0.1, -0.1]))
+
+
+# -- review: contract breaks at the edge --------------------------------------------------
+
+
+@pytest.mark.parametrize("dt", [None, "0.1", True, [0.1], 1j])
+def test_dt_that_is_not_a_real_number_names_dt(cv_kf: KalmanFilter, belief: Gaussian, dt: object) -> None:
+    # None used to raise a bare TypeError from float(); "0.1" was silently converted
+    with pytest.raises(ValidationError, match=r"dt: expected a real number"):
+        cv_kf.predict(belief, dt)  # type: ignore[arg-type]
+
+
+def test_numpy_and_integer_dt_still_work(cv_kf: KalmanFilter, belief: Gaussian) -> None:
+    ref = cv_kf.predict(belief, 1.0)
+    for dt in (1, np.float32(1.0), np.int64(1), np.array(1.0)):
+        assert_allclose(cv_kf.predict(belief, dt).cov, ref.cov, rtol=0, atol=0)  # type: ignore[arg-type]
+
+
+def test_filter_and_smooth_reject_dts_of_the_wrong_length(cv_kf: KalmanFilter, belief: Gaussian) -> None:
+    zs = np.zeros((5, 2))
+    with pytest.raises(ShapeError, match=r"dts: expected shape \(5,\), got \(3,\)"):
+        cv_kf.filter(belief, zs, [0.1, 0.1, 0.1])  # was a raw numpy broadcast ValueError
+    means, covs, _, _ = cv_kf.filter(belief, zs, 0.1)
+    with pytest.raises(ShapeError, match=r"dts: expected shape \(5,\), got \(2, 5\)"):
+        cv_kf.smooth(means, covs, np.full((2, 5), 0.1))
+    with pytest.raises(ValidationError, match=r"dts: expected a numeric array of real numbers, got str"):
+        cv_kf.filter(belief, zs, ["0.1"] * 5)
+    # one float, a (T,) array and a 0-d array give the same run
+    a = cv_kf.filter(belief, zs, 0.1)[0]
+    assert_allclose(cv_kf.filter(belief, zs, np.full(5, 0.1))[0], a, rtol=0, atol=0)
+    assert_allclose(cv_kf.filter(belief, zs, np.array(0.1))[0], a, rtol=0, atol=0)
+
+
+def test_text_is_not_a_number(cv_kf: KalmanFilter, belief: Gaussian) -> None:
+    with pytest.raises(ValidationError, match=r"z: expected a numeric array of real numbers, got str"):
+        cv_kf.update(belief, ["0", "0"])
+    with pytest.raises(ValidationError, match=r"R: expected a numeric array of real numbers, got str"):
+        cv_kf.update(belief, [0.0, 0.0], R="0.1")
+    with pytest.raises(ValidationError, match=r"zs: expected a numeric array of real numbers"):
+        cv_kf.filter(belief, [["0", "0"]], 0.1)
+    with pytest.raises(ValidationError, match=r"q: expected a real number"):
+        ConstantVelocity("0.5")  # type: ignore[arg-type]
+    with pytest.raises(ValidationError, match=r"mean: expected a numeric array of real numbers, got complex"):
+        Gaussian([1j, 0.0], np.eye(2))  # type: ignore[arg-type]
+    bank = KalmanFilterBank(ConstantVelocity(1.0), PositionMeasurement(0.5))
+    with pytest.raises(ValidationError, match=r"dt: expected a real number"):
+        bank.predict(np.zeros((1, 4)), np.eye(4)[None], None)  # type: ignore[arg-type]
+    with pytest.raises(ValidationError, match=r"dt: expected a numeric array of real numbers"):
+        bank.predict(np.zeros((1, 4)), np.eye(4)[None], ["0.1"])

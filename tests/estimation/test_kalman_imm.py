@@ -13,6 +13,7 @@ from numpy.testing import assert_allclose
 from estimation.beliefs import Gaussian
 from estimation.errors import (
     NegativeProbabilityError,
+    NonFiniteError,
     NotStochasticError,
     ShapeError,
     TimeOrderError,
@@ -23,6 +24,8 @@ from estimation.kalman import (
     ConstantAcceleration,
     ConstantVelocity,
     IMMBank,
+    IMMBankState,
+    IMMBelief,
     MotionModel,
     NearlyStationary,
     PositionMeasurement,
@@ -221,3 +224,68 @@ def test_imm_bank_per_track_transition_bad_input() -> None:
         bank.predict(state, 0.1, transition=T)  # one matrix, not one per track
     with pytest.raises(NotStochasticError, match="column-stochastic"):
         bank.predict(state, 0.1, transition=np.stack([T, T.T]))
+
+
+# -- review: IMMBelief / IMMBankState check their mode probabilities ---------------------------
+
+
+G0 = Gaussian(np.zeros(4), np.eye(4))
+G1 = Gaussian(np.array([2.0, 0.0, 0.0, 0.0]), np.eye(4))
+
+
+@pytest.mark.parametrize(
+    ("probs", "error", "match"),
+    [
+        ([0.5, 0.6], NotStochasticError, r"probs: expected mode probabilities summing to 1, got sum 1.1"),
+        ([0.5, np.nan], NonFiniteError, r"probs: expected finite mode probabilities"),
+        ([1.2, -0.2], NegativeProbabilityError, r"probs: expected probabilities >= 0"),
+        ([1.0], ShapeError, r"probs: expected shape \(2,\)"),
+        (["0.5", "0.5"], ValidationError, r"probs: expected a numeric array of real numbers"),
+    ],
+)
+def test_imm_belief_rejects_bad_mode_probabilities(probs: object, error: type, match: str) -> None:
+    # [0.5, 0.6] used to give the combined mean 0.6 * 2 = 1.2 instead of an error
+    with pytest.raises(error, match=match):
+        IMMBelief((G0, G1), probs)  # type: ignore[arg-type]
+
+
+def test_imm_belief_components_and_list_probs() -> None:
+    b = IMMBelief([G0, G1], [0.25, 0.75])  # type: ignore[arg-type]  # a list is converted
+    assert isinstance(b.components, tuple) and not b.probs.flags.writeable
+    assert_allclose(b.combined().mean, [1.5, 0.0, 0.0, 0.0])  # hand: 0.75 * 2
+    # hand: 1 + sum_i mu_i (x_i - 1.5)^2 = 1 + 0.25 * 2.25 + 0.75 * 0.25 = 1.75 on the x axis
+    assert b.combined().cov[0, 0] == pytest.approx(1.75)
+    with pytest.raises(ValidationError, match=r"components\[1\]: expected an estimation.beliefs.Gaussian, got str"):
+        IMMBelief((G0, "x"), [0.5, 0.5])  # type: ignore[arg-type]
+    with pytest.raises(ValidationError, match="components: expected a non-empty sequence"):
+        IMMBelief(G0, [1.0])  # type: ignore[arg-type]
+    with pytest.raises(ShapeError, match="components: expected Gaussians of one dimension"):
+        IMMBelief((G0, Gaussian([0.0], [[1.0]])), [0.5, 0.5])
+    imm = IMM([CV, NS], T, MEAS)
+    with pytest.raises(ValidationError, match="belief: expected an IMMBelief with 2 components"):
+        imm.predict(IMMBelief((G0,), [1.0]), 0.1)
+
+
+def test_imm_bank_state_rejects_bad_mode_probabilities() -> None:
+    means, covs = np.zeros((1, 2, 4)), np.tile(np.eye(4), (1, 2, 1, 1))
+    text = r"probs: expected mode probabilities summing to 1, got sum 1.1 in row 0"
+    with pytest.raises(NotStochasticError, match=text):
+        IMMBankState(means, covs, np.array([[0.5, 0.6]]))
+    with pytest.raises(NonFiniteError, match="probs"):
+        IMMBankState(means, covs, np.array([[np.nan, 1.0]]))
+    with pytest.raises(NegativeProbabilityError, match="probs"):
+        IMMBankState(means, covs, np.array([[1.5, -0.5]]))
+    with pytest.raises(ShapeError, match=r"covs: expected shape \(1, 2, 4, 4\)"):
+        IMMBankState(means, covs[:, :, :3], np.array([[0.5, 0.5]]))
+    with pytest.raises(ShapeError, match=r"means: expected shape \(1, 2, d\)"):
+        IMMBankState(means[:, :1], covs, np.array([[0.5, 0.5]]))
+    state = IMMBankState(means, covs, [[0.5, 0.5]])  # type: ignore[arg-type]  # lists convert
+    assert state.probs.dtype == float
+    assert IMMBankState(np.zeros((0, 2, 4)), np.zeros((0, 2, 4, 4)), np.zeros((0, 2))).n == 0  # empty bank
+    # A state edited after construction is caught before predict renormalises it silently.
+    state.probs[0] = [0.5, 0.6]
+    bank = IMMBank([CV, NS], T, MEAS)
+    with pytest.raises(NotStochasticError, match="state.probs"):
+        bank.predict(state, 0.1)
+    with pytest.raises(NotStochasticError, match="state.probs"):
+        bank.update(state, np.zeros((1, 2)))

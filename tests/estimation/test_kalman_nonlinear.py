@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from filterpy.kalman import ExtendedKalmanFilter as FilterpyEKF
+from filterpy.kalman import KalmanFilter as FilterpyKF
 from filterpy.kalman import MerweScaledSigmaPoints as FilterpyPoints
 from filterpy.kalman import UnscentedKalmanFilter as FilterpyUKF
 from numpy.testing import assert_allclose
@@ -180,7 +181,59 @@ def test_nonlinear_bad_input() -> None:
             flt.update(b, [1.0])
     with pytest.raises(ValidationError, match="Q"):
         ExtendedKalmanFilter(f, F_jac, h, H_jac, -np.eye(4), R, dim=4)
-    with pytest.raises(ValidationError, match="cov: expected a positive-definite"):
-        ukf.predict(Gaussian(X0, np.diag([1.0, 1.0, 1.0, 0.0])), 0.1)
+    with pytest.raises(ValidationError, match="cov: expected a positive semi-definite"):
+        ukf.points.sigma_points(X0, np.diag([1.0, 1.0, 1.0, -0.5]))
     with pytest.raises(ValidationError, match="alpha"):
         MerweScaledSigmaPoints(4, alpha=0.0)
+
+
+# -- review: a PSD-but-singular covariance has sigma points --------------------------------
+
+# Rank 3: the heading is known exactly and x, y are perfectly correlated along one direction.
+_A = np.array([[1.0, 0.5, 0.0], [0.5, 1.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.2, 0.3]])
+P_SINGULAR = _A @ _A.T * 0.1
+
+
+def _eigh_sqrt_rows(A: np.ndarray) -> np.ndarray:
+    """filterpy's sqrt_method convention: rows ``U[k]`` with ``U^T U = A``."""
+    w, V = np.linalg.eigh(A)
+    return (V * np.sqrt(np.clip(w, 0.0, None))).T
+
+
+def test_sigma_points_of_a_singular_covariance_reproduce_its_moments() -> None:
+    assert np.linalg.matrix_rank(P_SINGULAR) == 3
+    points = MerweScaledSigmaPoints(4, alpha=0.5, beta=2.0, kappa=0.0)
+    X = points.sigma_points(X0, P_SINGULAR)  # Cholesky fails: used to raise ValidationError
+    mean = points.Wm @ X
+    dX = X - mean
+    assert_allclose(mean, X0, rtol=0, atol=1e-12)
+    assert_allclose((dX.T * points.Wc) @ dX, P_SINGULAR, rtol=0, atol=1e-12)
+    # the same points as filterpy's with the eigendecomposition square root (filterpy's
+    # default Cholesky rejects this P with LinAlgError)
+    fp = FilterpyPoints(4, alpha=0.5, beta=2.0, kappa=0.0, sqrt_method=_eigh_sqrt_rows)
+    assert_allclose(X, fp.sigma_points(X0, P_SINGULAR), rtol=0, atol=1e-12)
+
+
+def test_ukf_on_a_singular_covariance_matches_filterpy_and_the_kalman_filter() -> None:
+    points = FilterpyPoints(4, alpha=0.5, beta=2.0, kappa=0.0, sqrt_method=_eigh_sqrt_rows)
+    fp = FilterpyUKF(dim_x=4, dim_z=2, dt=0.1, hx=h, fx=f, points=points)
+    fp.x, fp.P, fp.R, fp.Q = X0.copy(), P_SINGULAR.copy(), R.copy(), np.zeros((4, 4))
+    ours = UnscentedKalmanFilter(f, h, np.zeros((4, 4)), R, dim=4, alpha=0.5)
+    fp.sigmas_f = points.sigma_points(fp.x, fp.P)  # the update draws from the (singular) prior
+    fp.update(np.array([5.9, 0.55]))
+    b = ours.update(Gaussian(X0, P_SINGULAR), [5.9, 0.55])
+    assert_allclose(b.mean, fp.x, rtol=0, atol=1e-10)
+    assert_allclose(b.cov, fp.P, rtol=0, atol=1e-10)
+    # linear models: the unscented transform is exact, so UKF == KF (filterpy's KF takes singular P)
+    cv, pm = ConstantVelocity(0.0), PositionMeasurement(0.2)
+    ukf = UnscentedKalmanFilter(lambda x, dt: cv.F(dt) @ x, lambda x: pm.H @ x, cv.Q, pm.R, dim=4)
+    kf = FilterpyKF(dim_x=4, dim_z=2)
+    kf.x, kf.P, kf.H, kf.R = X0.copy(), P_SINGULAR.copy(), np.array(pm.H), np.array(pm.R)
+    g = Gaussian(X0, P_SINGULAR)
+    for z in ([5.1, 3.0], [5.2, 3.1]):
+        kf.F, kf.Q = cv.F(0.1), cv.Q(0.1)
+        kf.predict()
+        kf.update(np.array(z))
+        g = ukf.update(ukf.predict(g, 0.1), z)
+        assert_allclose(g.mean, kf.x, rtol=0, atol=1e-9)
+        assert_allclose(g.cov, kf.P, rtol=0, atol=1e-9)

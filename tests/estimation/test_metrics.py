@@ -253,3 +253,62 @@ def test_bad_inputs_raise() -> None:
         ClearMotAccumulator(-1.0)
     with pytest.raises(ValidationError, match="bin_edges"):
         accuracy_over_time([0.1], [True], [1, 0])
+
+
+# -- review: non-finite c / p, duplicate ids, point dimensions, non-PSD NEES ----------------
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"c": np.inf}, r"c: expected a finite cut-off distance > 0"),  # gave nan
+        ({"c": np.nan}, r"c: expected a finite cut-off distance > 0"),
+        ({"c": 0.0}, r"c: expected a finite cut-off distance > 0"),
+        ({"p": np.inf}, r"p: expected a finite order p >= 1"),  # gave a raw scipy ValueError
+        ({"p": np.nan}, r"p: expected a finite order p >= 1"),
+        ({"p": 0.5}, r"p: expected a finite order p >= 1"),
+        ({"c": "2"}, r"c: expected a real number"),
+    ],
+)
+def test_gospa_and_ospa_reject_non_finite_cutoff_and_order(kwargs: dict, match: str) -> None:
+    with pytest.raises(ValidationError, match=match):
+        gospa([[0, 0]], [[5, 0]], **kwargs)
+    with pytest.raises(ValidationError, match=match):
+        ospa([[0, 0]], [[5, 0]], **kwargs)  # c = inf gave inf
+
+
+def test_gospa_large_finite_cutoff_hand_worked() -> None:
+    # c = 1e6 >> d = 5: the pair is assigned, distance = (5^2)^(1/2) = 5
+    r = gospa([[0, 0]], [[5, 0]], c=1e6)
+    assert r.distance == pytest.approx(5.0) and r.missed == r.false == 0
+
+
+def test_clear_mot_rejects_duplicate_ids_within_a_frame() -> None:
+    acc = ClearMotAccumulator()
+    # perfect tracking used to score MOTA 0.5 with one identity switch
+    text = r"truth_ids: expected distinct ids within a frame, got duplicates \['A'\]"
+    with pytest.raises(ValidationError, match=text):
+        acc.update(["A", "A"], [[0, 0], [5, 0]], [1, 2], [[0, 0], [5, 0]])
+    with pytest.raises(ValidationError, match=r"hyp_ids: expected distinct ids within a frame, got duplicates \[7\]"):
+        acc.update(["A", "B"], [[0, 0], [5, 0]], [7, 7], [[0, 0], [5, 0]])
+    with pytest.raises(ValidationError, match=r"truth_ids: expected hashable ids"):
+        acc.update([["A"]], [[0, 0]], [1], [[0, 0]])  # type: ignore[list-item]
+    assert acc.result().n_frames == 0  # rejected frames are not counted
+    acc.update(["A", "B"], [[0, 0], [5, 0]], [1, 2], [[0, 0], [5, 0]])
+    r = acc.result()
+    assert (r.mota, r.n_switches, r.n_matches) == (1.0, 0, 2)
+
+
+def test_clear_mot_points_of_different_dimensions_raise_shape_error() -> None:
+    acc = ClearMotAccumulator()
+    with pytest.raises(ShapeError, match=r"hyp_xy: expected points of dimension 3 like truth_xy, got 2"):
+        acc.update(["A"], [[0, 0, 0]], [1], [[0, 0]])  # was a raw scipy ValueError
+    acc.update(["A"], [[0, 0, 0]], [], np.zeros((0, 2)))  # no hypotheses: nothing to compare
+    assert acc.result().n_misses == 1
+
+
+def test_metrics_nees_rejects_a_covariance_that_is_not_positive_definite() -> None:
+    with pytest.raises(ValidationError, match=r"P: expected a positive semi-definite matrix"):
+        nees([1.0, 0.0], [[-1.0, 0.0], [0.0, 1.0]])  # was -1.0
+    with pytest.raises(ValidationError, match=r"P: expected invertible"):
+        nees([1.0, 0.0], [[1.0, 0.0], [0.0, 0.0]])
