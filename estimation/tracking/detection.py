@@ -13,10 +13,21 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from estimation._validation import as_finite_array, check_symmetric_psd
-from estimation.errors import NegativeProbabilityError, NotStochasticError, ValidationError
+from estimation._validation import as_finite_array
+from estimation.errors import NegativeProbabilityError, NotStochasticError, ShapeError, ValidationError
+from estimation.orientation import EIGHT_CLASS, SIX_CLASS, OrientationScheme
 
 __all__ = ["Detection"]
+
+_SCHEMES: dict[str, OrientationScheme] = {s.name: s for s in (SIX_CLASS, EIGHT_CLASS)}
+"""The orientation schemes a detection may name (:func:`estimation.orientation.scheme`'s)."""
+_SUM_TOL = 1e-6
+"""How far a probability vector's sum may be from one."""
+_PD_RTOL = 1e-12
+r"""A 2x2 covariance is positive definite here when :math:`r_{00} > 0` and
+:math:`r_{00} r_{11} - r_{01}^2 > 10^{-12}\, r_{00} r_{11}` (correlation
+:math:`|\rho| < 1 - 5 \cdot 10^{-13}`): a determinant that survives the rounding of
+:math:`S = P + R` and of its closed-form inverse."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -36,21 +47,33 @@ class Detection:
     position : array_like, shape (2,)
         x, y in metres, in ``frame``.
     covariance : array_like, shape (2, 2)
-        Measurement covariance :math:`R` in square metres.
+        Measurement covariance :math:`R` in square metres: symmetric and positive
+        definite (a variance > 0 in every direction).
     label : str
         Object class (``"wheelchair"``, ``"person"``, ``"leg"``...).
     class_probability : float
         Calibrated probability in [0, 1] that the cluster is of ``label``.
     orientation_probs : array_like, shape (C,), optional
-        Probabilities over orientation classes, summing to one.
+        Probabilities (>= 0, summing to one within 1e-6) over the ``C`` classes of
+        ``orientation_scheme``, in its label order.
     orientation_scheme : str, optional
-        Name of the scheme the probabilities refer to (``"six"`` or ``"eight"``).
+        Name of the scheme the probabilities refer to (``"six"`` or ``"eight"``);
+        required with ``orientation_probs``.
     frame : str
         Frame the position is expressed in.
     n_points : int
         Laser points in the cluster (0 if unknown).
     extras : dict
         Free-form extra information (not used by the estimators).
+
+    Raises
+    ------
+    ShapeError, NonFiniteError, ValidationError
+        For a position or covariance of another shape, non-finite values, a
+        covariance that is not symmetric positive definite, a label that is not a str,
+        or an unknown ``orientation_scheme``.
+    NegativeProbabilityError, NotStochasticError
+        For orientation probabilities below zero or not summing to one.
     """
 
     stamp: float
@@ -68,7 +91,9 @@ class Detection:
         stamp = float(as_finite_array(self.stamp, "stamp", ()))
         pos = as_finite_array(self.position, "position", (2,))
         cov = as_finite_array(self.covariance, "covariance", (2, 2))
-        check_symmetric_psd(cov, "covariance")
+        check_covariances_2d(cov, "covariance")
+        if not isinstance(self.label, str):
+            raise ValidationError(f"label: expected a str, got {type(self.label).__name__}")
         p = float(as_finite_array(self.class_probability, "class_probability", ()))
         if not 0.0 <= p <= 1.0:
             raise ValidationError(f"class_probability: expected a value in [0, 1], got {p}")
@@ -76,14 +101,18 @@ class Detection:
         object.__setattr__(self, "position", _ro(pos))
         object.__setattr__(self, "covariance", _ro(cov))
         object.__setattr__(self, "class_probability", p)
+        scheme = self.orientation_scheme
+        if scheme is not None and not (isinstance(scheme, str) and scheme in _SCHEMES):
+            raise ValidationError(
+                f"orientation_scheme: expected one of {sorted(_SCHEMES)}, got {self.orientation_scheme!r}"
+            )
         if self.orientation_probs is not None:
-            q = as_finite_array(self.orientation_probs, "orientation_probs", (None,))
-            if np.any(q < 0):
-                raise NegativeProbabilityError("orientation_probs: expected probabilities >= 0")
-            if abs(q.sum() - 1.0) > 1e-6:
-                raise NotStochasticError(f"orientation_probs: expected a sum of 1, got {q.sum():.6g}")
-            if self.orientation_scheme is None:
+            if scheme is None:
                 raise ValidationError("orientation_scheme: required when orientation_probs is given")
+            q = check_probability_rows(
+                self.orientation_probs, "orientation_probs", (_SCHEMES[scheme].n_classes,),
+                f" for scheme {scheme!r}",
+            )
             object.__setattr__(self, "orientation_probs", _ro(q))
 
     @classmethod
@@ -95,8 +124,10 @@ class Detection:
         """Build from values the caller has already checked (a detector's per-scan hot path).
 
         The arrays must be fresh float64 arrays of the right shapes (they are made read-only,
-        not copied): finite ``position`` (2,), symmetric PSD ``covariance`` (2, 2), and
-        ``orientation_probs`` (C,) summing to one; ``class_probability`` in [0, 1]. The result
+        not copied): finite ``position`` (2,), symmetric positive-definite ``covariance``
+        (2, 2) (:func:`check_covariances_2d`), and ``orientation_probs`` (C,) of
+        ``orientation_scheme``'s ``C`` classes, >= 0 and summing to one; ``class_probability``
+        in [0, 1]. The result
         equals what :class:`Detection` would build from the same values.
         """
         det = object.__new__(cls)
@@ -117,3 +148,67 @@ def _ro(a: NDArray[np.float64]) -> NDArray[np.float64]:
     out = np.array(a, copy=True)
     out.setflags(write=False)
     return out
+
+
+def check_covariances_2d(cov: NDArray[np.float64], name: str) -> None:
+    r"""Raise :class:`ValidationError` unless every matrix of the finite ``cov`` (..., 2, 2)
+    is symmetric (as :func:`~estimation._validation.check_symmetric_psd` has it) and
+    positive definite: :math:`r_{00} > 0` and :math:`r_{00} r_{11} - r_{01} r_{10} >
+    10^{-12} r_{00} r_{11}` (``_PD_RTOL``), which also rejects a determinant that
+    underflows. A measurement covariance with a zero variance in some direction is no
+    measurement model: the innovation covariance of a repeated stamp would be singular.
+
+    A handful of array operations for any number of matrices (the tracker's per-scan check).
+    """
+    a, b, c, d = cov[..., 0, 0], cov[..., 0, 1], cov[..., 1, 0], cov[..., 1, 1]
+    scale = max(1.0, float(np.max(np.abs(cov)))) if cov.size else 1.0
+    if not np.all(np.abs(b - c) <= 1e-9 * scale):
+        raise ValidationError(f"{name}: expected a symmetric matrix")
+    det = a * d - b * c
+    ok = (a > 0.0) & (det > _PD_RTOL * (a * d))
+    if not np.all(ok):
+        i = np.unravel_index(int(np.argmin(ok)), ok.shape) if ok.ndim else ()
+        aa, bb, dd = float(a[i]), 0.5 * float(b[i] + c[i]), float(d[i])
+        mid, rad = 0.5 * (aa + dd), float(np.hypot(0.5 * (aa - dd), bb))
+        where = f" (at index {', '.join(str(int(j)) for j in i)})" if ok.ndim else ""
+        raise ValidationError(
+            f"{name}: expected a positive-definite matrix (a variance > 0 in every direction)"
+            f"{where}, got eigenvalues {mid - rad:.3g}, {mid + rad:.3g}"
+        )
+
+
+def check_probability_rows(
+    value: object, name: str, shape: tuple[int | None, ...], context: str = ""
+) -> NDArray[np.float64]:
+    """``value`` as a finite array of ``shape``, (C,) or (M, C) (``None``: any number of classes),
+    of probability vectors along its last axis: every entry >= 0 and every vector summing to
+    one within ``_SUM_TOL`` (the checks :class:`Detection` makes of its own).
+
+    ``context`` is appended to the expected shape in the error message. A handful of array
+    operations for any number of rows (the tracker's per-scan check).
+
+    Raises
+    ------
+    ShapeError, NonFiniteError
+        For another shape or NaN/inf.
+    NegativeProbabilityError, NotStochasticError
+    """
+    q = as_finite_array(value, name)  # type: ignore[arg-type]
+    if q.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, q.shape, strict=True)):
+        want = ", ".join("C" if s is None else str(s) for s in shape)
+        want = f"({want},)" if len(shape) == 1 else f"({want})"
+        raise ShapeError(f"{name}: expected shape {want}{context}, got {q.shape}")
+    if q.size == 0:
+        return q
+    low = float(np.minimum.reduce(q, None))
+    if not low >= 0.0:
+        raise NegativeProbabilityError(f"{name}: expected probabilities >= 0, got {low:.6g}")
+    sums = np.add.reduce(q, axis=-1)
+    off = np.abs(sums - 1.0)
+    if not float(np.maximum.reduce(off, None)) <= _SUM_TOL:
+        i = int(np.argmax(off))
+        row = "" if q.ndim == 1 else f" (row {i})"
+        raise NotStochasticError(
+            f"{name}: expected probabilities summing to 1{row}, got a sum of {float(np.ravel(sums)[i]):.6g}"
+        )
+    return q

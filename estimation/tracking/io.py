@@ -8,10 +8,11 @@ the leg_tracker evaluation use).
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Hashable, Iterator, Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
-from typing import IO
+from typing import IO, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -70,44 +71,96 @@ class TrackWriter:
         self.close()
 
 
+def _finite_json_number(v: Any) -> bool:
+    """A JSON number (int or float, not a bool) that is finite as a float."""
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        return False
+    try:
+        return math.isfinite(v)
+    except OverflowError:  # an int beyond a float's range
+        return False
+
+
+def _json_int64(v: Any) -> bool:
+    """A JSON number with an integer value that fits an int64 (``1.0`` counts, ``1.7`` does not)."""
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        return False
+    if isinstance(v, float) and not v.is_integer():
+        return False
+    return bool(-(2**63) <= v < 2**63)
+
+
+
 def read_tracks_jsonl(path: str | Path) -> Iterator[Frame]:
     """Read a track file, yielding ``(stamp, ids (N,), xy (N, 2))`` per line.
+
+    Every non-blank line must be UTF-8 and ``{"stamp": t, "tracks": [[id, x, y], ...]}`` with a
+    finite number ``t``, integer ids (``1.0`` is 1; ``1.7`` is an error), no id twice in a line,
+    exactly three columns per track and finite positions; stamps must increase from line to
+    line (a repeated stamp would leave one of its lines unscored). Other keys of a line are
+    ignored.
 
     Raises
     ------
     DataFormatError
-        If the file is missing or a line is not a valid track record (the
-        message gives the line number).
+        A missing or unreadable file, or a line that breaks a rule above; the message names
+        the file and line.
     TimeOrderError
-        If stamps go backwards.
+        A stamp earlier than the line before.
     """
     p = Path(path)
     try:
-        fh = p.open("r", encoding="utf-8")
+        fh = p.open("rb")
     except OSError as exc:
         raise DataFormatError(f"{p}: cannot open track file ({exc.strerror})") from exc
-    last = -np.inf
+    last: float | None = None
+    prev_line = 0
     with fh:
-        for lineno, line in enumerate(fh, 1):
+        for lineno, raw in enumerate(fh, 1):
+            try:
+                line = raw.decode("utf-8")
+            except UnicodeDecodeError as exc:
+                raise DataFormatError(f"{p}:{lineno}: expected UTF-8 text (JSON lines), got byte "
+                                      f"{raw[exc.start]:#04x} at column {exc.start + 1}") from exc
             if not line.strip():
                 continue
+
+            def bad(why: str, line: str = line, lineno: int = lineno) -> DataFormatError:
+                return DataFormatError(f"{p}:{lineno}: {why}; a track line is {{\"stamp\": t, \"tracks\": "
+                                       f"[[id, x, y], ...]}}, got {line.strip()[:80]!r}")
+
             try:
                 rec = json.loads(line)
-                stamp = float(rec["stamp"])
-                rows = rec["tracks"]
-                ids = np.array([int(r[0]) for r in rows], dtype=np.int64)
-                xy = np.array([[float(r[1]), float(r[2])] for r in rows], dtype=float).reshape(-1, 2)
-            except (ValueError, KeyError, TypeError, IndexError) as exc:
-                raise DataFormatError(
-                    f"{p}:{lineno}: expected {{\"stamp\": t, \"tracks\": [[id, x, y], ...]}}, "
-                    f"got {line.strip()[:80]!r}"
-                ) from exc
-            if not (np.isfinite(stamp) and np.isfinite(xy).all()):
-                raise DataFormatError(f"{p}:{lineno}: expected finite stamp and positions")
-            if stamp < last:
-                raise TimeOrderError(f"{p}:{lineno}: stamp {stamp} is earlier than {last}")
-            last = stamp
-            yield stamp, ids, xy
+            except ValueError as exc:
+                raise bad("not JSON") from exc
+            if not isinstance(rec, dict) or "stamp" not in rec or "tracks" not in rec:
+                raise bad("not an object with 'stamp' and 'tracks'")
+            stamp, rows = rec["stamp"], rec["tracks"]
+            if not _finite_json_number(stamp):
+                raise bad(f"stamp: expected a finite number of seconds, got {stamp!r}")
+            if not isinstance(rows, list):
+                raise bad(f"tracks: expected a list of [id, x, y], got {type(rows).__name__}")
+            seen: set[int] = set()
+            for k, row in enumerate(rows):
+                if not isinstance(row, list) or len(row) != 3:
+                    raise bad(f"tracks[{k}]: expected [id, x, y] (3 columns), got {row!r}")
+                tid, x, y = row
+                if not _json_int64(tid):
+                    raise bad(f"tracks[{k}]: expected an integer id, got {tid!r}")
+                if not (_finite_json_number(x) and _finite_json_number(y)):
+                    raise bad(f"tracks[{k}]: expected finite x, y in metres, got {x!r}, {y!r}")
+                if int(tid) in seen:
+                    raise bad(f"tracks: id {int(tid)} appears twice in one line")
+                seen.add(int(tid))
+            if last is not None and stamp == last:
+                raise DataFormatError(f"{p}:{lineno}: stamp {stamp} repeats the stamp of line {prev_line}; "
+                                      "expected one line per scan, stamps increasing")
+            if last is not None and stamp < last:
+                raise TimeOrderError(f"{p}:{lineno}: stamp {stamp} is earlier than {last} (line {prev_line})")
+            last, prev_line = float(stamp), lineno
+            ids = np.array([int(r[0]) for r in rows], dtype=np.int64)
+            xy = np.array([[float(r[1]), float(r[2])] for r in rows], dtype=float).reshape(-1, 2)
+            yield float(stamp), ids, xy
 
 
 def score_tracks_jsonl(

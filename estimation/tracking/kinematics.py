@@ -60,7 +60,7 @@ ratio (1 without class evidence). With :math:`P_D P_G = 1` and one detection
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -177,6 +177,14 @@ class Kinematics(ABC):
     @abstractmethod
     def predict(self, dt: float) -> None:
         """Predict every track by ``dt`` seconds (``>= 0``)."""
+
+    @abstractmethod
+    def snapshot(self) -> object:
+        """The tracks' states now, for :meth:`restore` (copies where later steps write in place)."""
+
+    @abstractmethod
+    def restore(self, snap: object) -> None:
+        """Go back to the states of :meth:`snapshot` (taken on this object)."""
 
     @abstractmethod
     def combined(self) -> tuple[Array, Array]:
@@ -322,6 +330,18 @@ class SingleModelKinematics(Kinematics):
         rows = self._grow(mean.shape[0])
         self._x[rows] = mean
         self._P[rows] = cov
+
+    def snapshot(self) -> tuple[int, Array, Array]:
+        n = self._n
+        return n, self._x[:n].copy(), self._P[:n].copy()
+
+    def restore(self, snap: object) -> None:
+        n, x, P = cast(tuple[int, Array, Array], snap)
+        # the capacity only grows, so the rows fit whichever arrays hold them now
+        self._x[:n] = x
+        self._P[:n] = P
+        self._n = n
+        self._live_views()
 
     def birth(self, z: Array, r: Array, velocity_var: float) -> None:
         rows = self._grow(z.shape[0])
@@ -577,6 +597,13 @@ class IMMKinematics(Kinematics):
     def keep(self, mask: NDArray[np.bool_], count: int | None = None) -> None:
         self._state = self._state.take(mask)
         self._combined = None
+
+    def snapshot(self) -> tuple[IMMBankState, tuple[Array, Array] | None]:
+        # every change makes a new state (IMMBank's steps, take, concatenate): keep the objects
+        return self._state, self._combined
+
+    def restore(self, snap: object) -> None:
+        self._state, self._combined = cast(tuple[IMMBankState, tuple[Array, Array] | None], snap)
 
     def predict(self, dt: float) -> None:
         if self.n == 0:

@@ -75,6 +75,10 @@ class Track:
         IMM mode probabilities (e.g. moving, stationary) where the class has an IMM.
     frame : str
         ``"world"`` (the tracker's fixed frame) or ``"sensor"``.
+    frame_yaw : float
+        :math:`\phi`, the yaw of ``frame`` in the world frame (radians): the sensor's yaw at
+        ``stamp`` for ``"sensor"``, 0 for ``"world"``. A world heading :math:`\psi` (the bins of
+        ``heading_probs``) is :math:`\psi - \phi` in ``frame``, as ``heading`` is.
     """
 
     id: int
@@ -97,6 +101,7 @@ class Track:
     orientation_probs: Array | None = None
     mode_probs: Array | None = None
     frame: str = "world"
+    frame_yaw: float = 0.0
 
     @property
     def position(self) -> Array:
@@ -142,6 +147,8 @@ class TrackReport(Sequence[Track]):
     ----------
     stamp : float
     frame : str
+    frame_yaw : float
+        The yaw of ``frame`` in the world frame (:attr:`Track.frame_yaw`).
     ids : ndarray of int, shape (N,)
     labels : tuple of str, length N
     means : ndarray, shape (N, 4)
@@ -178,6 +185,7 @@ class TrackReport(Sequence[Track]):
     orientation_classes: tuple[str | None, ...]
     orientation_probs: tuple[Array | None, ...]
     mode_probs: tuple[Array | None, ...]
+    frame_yaw: float = 0.0
 
     def __post_init__(self) -> None:
         for name in _ARRAY_FIELDS:
@@ -279,6 +287,7 @@ class TrackReport(Sequence[Track]):
             orientation_probs=self.orientation_probs[k],
             mode_probs=self.mode_probs[k],
             frame=self.frame,
+            frame_yaw=self.frame_yaw,
         )
 
     def __iter__(self) -> Iterator[Track]:

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
@@ -32,13 +33,13 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_array, as_finite_array, check_symmetric_psd
-from estimation.errors import TimeOrderError, ValidationError
+from estimation._validation import as_array, as_finite_array
+from estimation.errors import NonFiniteError, ShapeError, TimeOrderError, ValidationError
 from estimation.kalman import ConstantVelocity
 from estimation.kalman.models import MotionModel, NearlyStationary
 from estimation.orientation import scheme as scheme_by_name
 from estimation.tracking.association import _gnn_quads, gnn, jpda
-from estimation.tracking.detection import Detection
+from estimation.tracking.detection import Detection, check_covariances_2d, check_probability_rows
 from estimation.tracking.existence import ExistenceModel
 from estimation.tracking.gating import GatedPairs, chi2_threshold, gate_2d_packed
 from estimation.tracking.heading import HeadingModel
@@ -67,9 +68,11 @@ class ObjectClass:
     stationary : MotionModel, optional
         If given, an IMM of ``motion`` and this model (e.g. ``NearlyStationary()``).
     mode_switch_rate : float
-        IMM switching rate (1/s) between the two modes.
+        IMM switching rate (1/s) between the two modes, finite and >= 0.
     initial_velocity_std : float
-        Velocity standard deviation (m/s) of a new track.
+        Velocity standard deviation (m/s) of a new track, in (0, 1e4]: a wider prior says
+        nothing more and only costs the float arithmetic its precision (an IMM class's
+        update fails at 1e10 m/s).
     detection_probability : float
         :math:`P_D` in (0, 1).
     clutter_density : float
@@ -90,7 +93,12 @@ class ObjectClass:
     leg_label : str, optional
         If set, detections with this label are paired into detections of ``label``.
     leg_max_distance : float
-        Largest leg separation of one person (m).
+        Largest leg separation of one person (m), finite and > 0.
+
+    Raises
+    ------
+    ValidationError
+        For a parameter of another type or out of its range (named in the message).
     """
 
     label: str
@@ -111,25 +119,50 @@ class ObjectClass:
     _gate: float = field(init=False, repr=False, default=0.0)
 
     def __post_init__(self) -> None:
-        if not 0.0 < self.detection_probability < 1.0:
+        # Checked here, so that a bad value fails now, by name, and not in some later scan.
+        if not isinstance(self.label, str):
+            raise ValidationError(f"label: expected a str, got {type(self.label).__name__}")
+        p_d = _real(self.detection_probability, "detection_probability", "a value in (0, 1)")
+        if not 0.0 < p_d < 1.0:
+            raise ValidationError(f"detection_probability: expected a value in (0, 1), got {p_d}")
+        if not _real(self.clutter_density, "clutter_density", "a finite density > 0 per m^2") > 0:
             raise ValidationError(
-                f"detection_probability: expected a value in (0, 1), got {self.detection_probability}"
+                f"clutter_density: expected a finite density > 0 per m^2, got {self.clutter_density}"
             )
-        if not self.clutter_density > 0:
-            raise ValidationError(f"clutter_density: expected > 0 per m^2, got {self.clutter_density}")
-        if not self.initial_velocity_std > 0:
+        v0 = _real(self.initial_velocity_std, "initial_velocity_std", f"m/s in (0, {_MAX_VELOCITY_STD:g}]")
+        if not 0.0 < v0 <= _MAX_VELOCITY_STD:
             raise ValidationError(
-                f"initial_velocity_std: expected m/s > 0, got {self.initial_velocity_std}"
+                f"initial_velocity_std: expected m/s in (0, {_MAX_VELOCITY_STD:g}], got {v0}"
             )
+        if not _real(self.mode_switch_rate, "mode_switch_rate", "a finite rate >= 0 per second") >= 0.0:
+            raise ValidationError(
+                f"mode_switch_rate: expected a finite rate >= 0 per second, got {self.mode_switch_rate}"
+            )
+        if not _real(self.leg_max_distance, "leg_max_distance", "finite metres > 0") > 0.0:
+            raise ValidationError(f"leg_max_distance: expected finite metres > 0, got {self.leg_max_distance}")
+        if self.leg_label is not None and not isinstance(self.leg_label, str):
+            raise ValidationError(f"leg_label: expected a str or None, got {type(self.leg_label).__name__}")
         if self.association not in ("gnn", "jpda"):
             raise ValidationError(f"association: expected 'gnn' or 'jpda', got {self.association!r}")
-        if self.motion.dim != 4:
-            raise ValidationError(f"motion: expected a model on [x, y, vx, vy], got dim {self.motion.dim}")
+        for name, model in (("motion", self.motion), ("stationary", self.stationary)):
+            if model is None and name == "stationary":
+                continue
+            if not isinstance(model, MotionModel):
+                raise ValidationError(f"{name}: expected a MotionModel, got {type(model).__name__}")
+            if model.dim != 4:
+                raise ValidationError(f"{name}: expected a model on [x, y, vx, vy], got dim {model.dim}")
+        for name, value, kind in (("policy", self.policy, ManagementPolicy),
+                                  ("existence", self.existence, ExistenceModel)):
+            if not isinstance(value, kind):
+                raise ValidationError(f"{name}: expected a {kind.__name__}, got {type(value).__name__}")
+        if self.heading is not None and not isinstance(self.heading, HeadingModel):
+            raise ValidationError(f"heading: expected a HeadingModel or None, got {type(self.heading).__name__}")
         if self.policy.strong_probability > 0.0 and self.association != "gnn":
             raise ValidationError(
                 "policy.strong_probability: the weak detections' second assignment is GNN's; "
                 f"expected 0 with association {self.association!r}, got {self.policy.strong_probability}"
             )
+        _real(self.gate_probability, "gate_probability", "a value in (0, 1)")
         object.__setattr__(self, "_gate", chi2_threshold(self.gate_probability))
 
     @classmethod
@@ -178,6 +211,38 @@ class ObjectClass:
         return cls("person", leg_label="leg" if from_legs else None, **kw)  # type: ignore[arg-type]
 
 
+_MAX_VELOCITY_STD = 1e4
+"""Largest ``ObjectClass.initial_velocity_std`` (m/s)."""
+
+
+def _real(value: object, name: str, expected: str) -> float:
+    """``value`` as a float: a finite real number (not a bool), else :class:`ValidationError`
+    naming ``name`` and the ``expected`` form."""
+    if isinstance(value, numbers.Real) and not isinstance(value, bool):
+        try:
+            out = float(value)
+        except OverflowError:  # a huge int
+            out = math.inf
+        if math.isfinite(out):
+            return out
+        raise ValidationError(f"{name}: expected {expected}, got {value}")
+    raise ValidationError(f"{name}: expected {expected}, got {type(value).__name__}")
+
+
+def _seconds(t: object, name: str) -> float:
+    """``t`` as float seconds: a real number (not a str, bool or None) and finite."""
+    real = isinstance(t, numbers.Real) and not isinstance(t, bool)
+    if not (real or (isinstance(t, np.ndarray) and t.ndim == 0 and t.dtype.kind in "iuf")):
+        raise ValidationError(f"{name}: expected a finite number of seconds, got {type(t).__name__}")
+    try:
+        value = float(t)  # type: ignore[arg-type]
+    except OverflowError:
+        value = math.inf
+    if not math.isfinite(value):
+        raise NonFiniteError(f"{name}: expected a finite number of seconds, got {value}")
+    return value
+
+
 def _rot(yaw: float) -> Array:
     c, s = np.cos(yaw), np.sin(yaw)
     return np.array([[c, -s], [s, c]])
@@ -213,6 +278,12 @@ def sensor_from_world(
     out = m @ big.T
     out[:, :2] -= rt @ np.array([x, y])
     return out, big @ np.asarray(cov, dtype=float) @ big.T
+
+
+_TracksSnapshot = tuple[int, Array, NDArray[np.int64], Array | None, object]
+"""``_Tracks.snapshot``: n, rows of both blocks, heading beliefs, ``Kinematics.snapshot``."""
+_Snapshot = tuple[float | None, Array, list[int], int, list[_TracksSnapshot]]
+"""``Tracker._snapshot``: time, pose, deleted ids, next id, every class's tracks."""
 
 
 class _Tracks:
@@ -293,6 +364,23 @@ class _Tracks:
         self.n = n + k
         self._views()
 
+    def snapshot(self) -> _TracksSnapshot:
+        """The tracks now, for :meth:`restore`: copies of the live rows (the heading beliefs
+        are replaced, never written in place, so they are kept as they are)."""
+        n = self.n
+        return n, self._f[:n].copy(), self._i[:n].copy(), self.heading, self.kin.snapshot()
+
+    def restore(self, snap: _TracksSnapshot) -> None:
+        """Go back to the tracks of :meth:`snapshot`."""
+        n, f, i, heading, kin = snap
+        # the capacity only grows, so the rows fit whichever blocks hold them now
+        self._f[:n] = f
+        self._i[:n] = i
+        self.n = n
+        self.heading = heading
+        self.kin.restore(kin)
+        self._views()
+
     def rows(self, sel: NDArray[np.int64] | None) -> tuple[Array, NDArray[np.int64]]:
         """Copies of the rows ``sel`` (all if None) of both blocks."""
         n = self.n
@@ -352,7 +440,8 @@ class Tracker:
     in_view : callable, optional
         ``in_view(positions_sensor (N, 2)) -> bool (N,)``: tracks out of view are
         not penalised for a missing detection (they still time out). Default: all
-        in view.
+        in view. Another shape raises :class:`ShapeError`; a scan in which it raises
+        is undone.
 
     Examples
     --------
@@ -426,7 +515,7 @@ class Tracker:
 
     def step(
         self,
-        detections: Sequence[Detection],
+        detections: Iterable[Detection],
         t: float,
         sensor_pose: ArrayLike | None = None,
     ) -> TrackReport:
@@ -434,11 +523,11 @@ class Tracker:
 
         Parameters
         ----------
-        detections : sequence of Detection
+        detections : iterable of Detection
             This scan's detections, in the sensor frame (``frame="sensor"``) or the
             world frame (``frame="world"``). May be empty.
         t : float
-            Scan time in seconds, not earlier than the previous scan.
+            Scan time in seconds (a real number), not earlier than the previous scan.
         sensor_pose : array_like, shape (3,), optional
             :math:`(x, y, \phi)` of the sensor in the world frame (odometry);
             default: the previous scan's pose (the origin at first).
@@ -453,11 +542,15 @@ class Tracker:
         TimeOrderError
             If ``t`` is earlier than the previous scan.
         NonFiniteError, ShapeError, ValidationError
-            For a non-finite ``t`` or pose, or an item that is not a Detection.
+            For a ``t`` that is not a finite number, a bad pose, ``detections`` that is
+            not an iterable of Detection, or an orientation scheme other than the class's.
+
+        Every input is checked before the tracker changes, so a scan that raises leaves
+        it as it was (also when ``in_view`` raises or returns another shape).
         """
         t, pose = self._check_time_pose(t, sensor_pose)
-        groups = self._group(detections, pose)
-        return self._advance(groups, t, pose)
+        groups, ignored = self._group(detections, pose)
+        return self._advance(groups, t, pose, ignored)
 
     def step_arrays(
         self,
@@ -476,19 +569,41 @@ class Tracker:
         ----------
         positions : array_like, shape (M, 2)
         t : float
+            Scan time in seconds (a real number), not earlier than the previous scan.
         covariance : array_like, shape (2, 2) or (M, 2, 2)
-            Measurement covariance(s) :math:`R`.
+            Measurement covariance(s) :math:`R`, symmetric positive definite (as
+            :class:`Detection` requires).
         label : str, optional
-            Label of every detection (default: the first class's).
-        class_probability : array_like, shape (M,), optional
-            Default 1.
+            Label of every detection (default: the first class's). Detections of a label
+            no class tracks are counted in :attr:`n_ignored`.
+        class_probability : float or array_like, shape (M,), optional
+            Values in [0, 1]; one value applies to every detection. Default 1.
         orientation_probs : array_like, shape (M, C), optional
-            Over the class's heading scheme.
+            Probability rows (>= 0, each summing to one within 1e-6, as :class:`Detection`
+            requires) over the ``C`` classes of the class's heading scheme; checked, and
+            unused, for a class without a heading filter.
         sensor_pose : array_like, shape (3,), optional
         frame : {"sensor", "world"}
             Frame of ``positions``.
+
+        Raises
+        ------
+        TimeOrderError, ShapeError, NonFiniteError, ValidationError,
+        NegativeProbabilityError, NotStochasticError
+            For bad input, as :meth:`step` and :class:`Detection`; every input is checked
+            before the tracker changes, so a scan that raises leaves it as it was.
         """
+        # Every input is checked before any state changes, so that a scan that raises
+        # leaves the tracker as it was.
         t, pose = self._check_time_pose(t, sensor_pose)
+        if frame != "sensor" and frame != "world":
+            raise ValidationError(f"frame: expected 'sensor' or 'world', got {frame!r}")
+        if label is None:
+            k: int | None = 0
+        elif not isinstance(label, str):
+            raise ValidationError(f"label: expected a str or None, got {type(label).__name__}")
+        else:
+            k = self._class_index.get(label)
         z = as_array(positions, "positions")
         if z.size == 0:
             z = z.reshape(0, 2)
@@ -499,47 +614,55 @@ class Tracker:
         common = r.shape == (2, 2)
         if not common:
             r = as_finite_array(r, "covariance", (m, 2, 2))
-            check_symmetric_psd(r, "covariance")
+            check_covariances_2d(r, "covariance")
         elif r.tobytes() != self._checked_r:
             # A detector reports one covariance scan after scan: check it once.
-            check_symmetric_psd(as_finite_array(r, "covariance"), "covariance")
+            check_covariances_2d(as_finite_array(r, "covariance"), "covariance")
             self._checked_r = r.tobytes()
             self._checked_gate_r = _gate_entries(r)
+        p_constant = class_probability is None  # every p known to be the same
         if class_probability is None:
             p = self._ones(m)
         else:
-            p = as_finite_array(class_probability, "class_probability", (m,))
-            if np.any((p < 0) | (p > 1)):
+            p = as_finite_array(class_probability, "class_probability")
+            if p.ndim == 0:  # one probability for every detection
+                p_constant = True
+                p = np.full(m, float(p))
+            elif p.shape != (m,):
+                raise ShapeError(f"class_probability: expected shape () or ({m},), got {p.shape}")
+            if m and not (np.minimum.reduce(p) >= 0.0 and np.maximum.reduce(p) <= 1.0):
                 raise ValidationError("class_probability: expected values in [0, 1]")
-        k = 0 if label is None else self._class_index.get(label)
+        heading = None if k is None else self.classes[k].heading
+        orient: Array | None = None
+        if orientation_probs is not None:
+            # checked also for a class without a heading filter, or an ignored label (unused there)
+            orient = check_probability_rows(
+                orientation_probs, "orientation_probs", (m, None if heading is None else heading.scheme.n_classes),
+                "" if heading is None else f" for heading scheme {heading.scheme.name!r}",
+            )
         groups: list[_Scan | None] = [None] * len(self.classes)
+        ignored = 0
         if k is None:
-            self.n_ignored += m
+            ignored = m
         elif m:
-            c = self.classes[k]
             r_checked = r  # the checked covariance, unless world_from_sensor rotates it
-            if frame == "sensor":
-                if any(pose.tolist()):  # at the origin the sensor frame is the world frame
-                    z, r = world_from_sensor(z, r, pose)
-            elif frame != "world":
-                raise ValidationError(f"frame: expected 'sensor' or 'world', got {frame!r}")
+            if frame == "sensor" and any(pose.tolist()):  # at the origin the sensor frame is the world frame
+                z, r = world_from_sensor(z, r, pose)
             # The scan's arrays live for this step only, so the caller's arrays need no copy.
-            orient, has = None, np.zeros(m, dtype=bool)
-            if c.heading is not None:
-                n_cls = c.heading.scheme.n_classes
-                if orientation_probs is None:
-                    orient = np.full((m, n_cls), 1.0 / n_cls)
-                else:
-                    orient = as_finite_array(orientation_probs, "orientation_probs", (m, n_cls))
-                    has[:] = True
+            has = np.zeros(m, dtype=bool)
+            if heading is None:
+                orient = None
+            elif orient is None:
+                orient = np.full((m, heading.scheme.n_classes), 1.0 / heading.scheme.n_classes)
+            else:
+                has[:] = True
             if common:
                 gate_r = self._checked_gate_r if r is r_checked else _gate_entries(r)
-                groups[k] = _Scan(z, None, p, orient, has, r, r, gate_r, class_probability is None)
+                groups[k] = _Scan(z, None, p, orient, has, r, r, gate_r, p_constant)
             else:
                 r_mean = r.mean(axis=0)
-                groups[k] = _Scan(z, r, p, orient, has, r_mean, None, _gate_entries(r_mean),
-                                  class_probability is None)
-        return self._advance(groups, t, pose)
+                groups[k] = _Scan(z, r, p, orient, has, r_mean, None, _gate_entries(r_mean), p_constant)
+        return self._advance(groups, t, pose, ignored)
 
     def _ones(self, m: int) -> Array:
         """A read-only array of ``m`` ones (the default class probabilities), a view of a
@@ -552,7 +675,7 @@ class Tracker:
 
     def _check_time_pose(self, t: float, sensor_pose: ArrayLike | None) -> tuple[float, Array]:
         if type(t) is not float or not math.isfinite(t):
-            t = float(as_finite_array(t, "t", ()))
+            t = _seconds(t, "t")
         if self._t is not None and t < self._t:
             raise TimeOrderError(f"t: expected a time >= {self._t} s (the previous scan), got {t}")
         pose = self._pose if sensor_pose is None else as_finite_array(
@@ -560,14 +683,33 @@ class Tracker:
         ).copy()
         return t, pose
 
-    def _advance(self, groups: list[_Scan | None], t: float, pose: Array) -> TrackReport:
+    def _advance(self, groups: list[_Scan | None], t: float, pose: Array, ignored: int) -> TrackReport:
+        """Step every class on checked input; ``ignored`` detections had no class."""
+        undo = None if self.in_view is None else self._snapshot()
         dt = 0.0 if self._t is None else t - self._t
         self._t = t
         self._pose = pose
         self._deleted = []
-        for k, c in enumerate(self.classes):
-            self._step_class(k, c, groups[k], dt, t)
+        try:
+            for k, c in enumerate(self.classes):
+                self._step_class(k, c, groups[k], dt, t)
+        except BaseException:
+            # The input is checked before this; in_view is the caller's code, called mid-scan
+            # (snapshots cost ~2 % of a scan, so only trackers with an in_view take them).
+            if undo is not None:
+                self._restore(undo)
+            raise
+        self.n_ignored += ignored
         return self.report()
+
+    def _snapshot(self) -> _Snapshot:
+        """What a scan changes, for :meth:`_restore` (copies of the tracks' rows)."""
+        return self._t, self._pose, self._deleted, self._next_id, [tr.snapshot() for tr in self._tracks]
+
+    def _restore(self, snap: _Snapshot) -> None:
+        self._t, self._pose, self._deleted, self._next_id, tracks = snap
+        for tr, saved in zip(self._tracks, tracks, strict=True):
+            tr.restore(saved)
 
     def run(self, stream: Iterable[StreamItem]) -> Iterator[TrackReport]:
         """Step over ``(t, detections)`` or ``(t, detections, sensor_pose)`` items, yielding reports."""
@@ -588,20 +730,39 @@ class Tracker:
         frame: Literal["world", "sensor"] | None = None,
         include_tentative: bool | None = None,
     ) -> TrackReport:
-        """The current tracks (see :meth:`step`), optionally in another frame."""
-        frame = frame or self.report_frame
+        """The current tracks (see :meth:`step`), optionally in another frame.
+
+        Raises
+        ------
+        ValidationError
+            For a ``frame`` other than ``"world"``, ``"sensor"`` or None (:attr:`report_frame`).
+        """
+        if frame is None:
+            frame = self.report_frame
+        elif frame != "world" and frame != "sensor":
+            raise ValidationError(f"frame: expected 'world', 'sensor' or None, got {frame!r}")
         tent = self.include_tentative if include_tentative is None else include_tentative
         parts = [self._report_class(k, tent, frame) for k in range(len(self.classes))]
-        return _concat_reports(parts, 0.0 if self._t is None else self._t, frame)
+        return _concat_reports(parts, 0.0 if self._t is None else self._t, frame,
+                               float(self._pose[2]) if frame == "sensor" else 0.0)
 
     # -- internals ---------------------------------------------------------------
 
     def _empty(self, c: ObjectClass) -> _Tracks:
         return _Tracks(Kinematics.empty(c), None if c.heading is None else c.heading.n_bins)
 
-    def _group(self, detections: Sequence[Detection], pose: Array) -> list[_Scan | None]:
+    def _group(self, detections: Iterable[Detection], pose: Array) -> tuple[list[_Scan | None], int]:
+        """The checked detections of each class in the world frame, and how many no class tracks."""
+        if isinstance(detections, Detection):
+            raise ValidationError("detections: expected an iterable of Detection, got one Detection (put it in a list)")
+        try:
+            items = iter(detections)
+        except TypeError:
+            raise ValidationError(
+                f"detections: expected an iterable of Detection, got {type(detections).__name__}"
+            ) from None
         per_label: dict[str, list[Detection]] = {}
-        for d in detections:
+        for d in items:
             if not isinstance(d, Detection):
                 raise ValidationError(f"detections: expected Detection items, got {type(d).__name__}")
             if d.frame not in ("sensor", "world"):
@@ -619,8 +780,7 @@ class Tracker:
                     same = [d for d in legs if d.frame == frame]
                     dets += pair_legs(same, c.leg_max_distance, label=c.label)
             out.append(self._to_world(dets, c, pose) if dets else None)
-        self.n_ignored += sum(len(v) for k, v in per_label.items() if k not in used)
-        return out
+        return out, sum(len(v) for k, v in per_label.items() if k not in used)
 
     def _to_world(self, dets: list[Detection], c: ObjectClass, pose: Array) -> _Scan:
         z = np.array([d.position for d in dets])
@@ -875,7 +1035,12 @@ class Tracker:
             return np.ones(0, dtype=bool)
         mean, cov = tr.kin.combined()
         ms, _ = sensor_from_world(mean, cov, self._pose)
-        return np.asarray(self.in_view(ms[:, :2]), dtype=bool)
+        seen = np.asarray(self.in_view(ms[:, :2]), dtype=bool)
+        if seen.shape != (tr.n,):
+            raise ShapeError(
+                f"in_view: expected a bool array of shape ({tr.n},), one per position given, got shape {seen.shape}"
+            )
+        return seen
 
     def _manage(self, tr: _Tracks, c: ObjectClass, t: float, views: bool = True) -> None:
         pol = c.policy
@@ -981,7 +1146,8 @@ class Tracker:
         for arr in (f, i, mean, cov, headings, spreads):  # fresh arrays; their views below too
             arr.setflags(write=False)
         return TrackReport._adopt(
-            frozen=True, stamp=0.0 if self._t is None else self._t, frame=frame, ids=i[:, 0],
+            frozen=True, stamp=0.0 if self._t is None else self._t, frame=frame,
+            frame_yaw=float(self._pose[2]) if frame == "sensor" else 0.0, ids=i[:, 0],
             labels=(c.label,) * n, means=mean, covs=cov, status=status, scores=f[:, 0],
             existence=f[:, 3], age=i[:, 3], hits=i[:, 4], misses=i[:, 5],
             first_seen=f[:, 1], last_seen=f[:, 2],
@@ -1080,7 +1246,7 @@ def _best_pair(pairs: GatedPairs, beta: Array, beta0: Array) -> NDArray[np.int64
     return best
 
 
-def _concat_reports(parts: list[TrackReport], stamp: float, frame: str) -> TrackReport:
+def _concat_reports(parts: list[TrackReport], stamp: float, frame: str, frame_yaw: float) -> TrackReport:
     if len(parts) == 1:
         return parts[0]
 
@@ -1091,7 +1257,7 @@ def _concat_reports(parts: list[TrackReport], stamp: float, frame: str) -> Track
         return tuple(x for p in parts for x in getattr(p, name))
 
     return TrackReport._adopt(
-        stamp=stamp, frame=frame, ids=cat("ids"), labels=tup("labels"),  # type: ignore[arg-type]
+        stamp=stamp, frame=frame, frame_yaw=frame_yaw, ids=cat("ids"), labels=tup("labels"),  # type: ignore[arg-type]
         means=cat("means").reshape(-1, 4), covs=cat("covs").reshape(-1, 4, 4),  # type: ignore[arg-type]
         status=tup("status"), scores=cat("scores"), existence=cat("existence"),  # type: ignore[arg-type]
         age=cat("age"), hits=cat("hits"), misses=cat("misses"),  # type: ignore[arg-type]

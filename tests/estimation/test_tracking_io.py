@@ -100,3 +100,29 @@ def test_bad_files(tmp_path: Path) -> None:
     w.close()
     with pytest.raises(DataFormatError, match="closed"):
         w.write_arrays(0.0, [], np.zeros((0, 2)))
+
+
+@pytest.mark.parametrize(("lines", "match"), [
+    (['{"stamp": 0.0, "tracks": [[1, 0, 0], [1, 2, 2]]}'], "id 1 appears twice"),
+    (['{"stamp": 0.0, "tracks": [[1.7, 0, 0]]}'], "integer id"),
+    (['{"stamp": "0.0", "tracks": []}'], "stamp: expected a finite number"),
+    (['{"stamp": 0.0, "tracks": [[1, 0, 0, 5]]}'], "3 columns"),
+    (['{"stamp": 0.0, "tracks": [[true, 0, 0]]}'], "integer id"),
+    (['{"stamp": 0.0, "tracks": []}', '{"stamp": 0.0, "tracks": []}'], "repeats the stamp of line 1"),
+])
+def test_track_lines_that_cannot_be_scored_exactly_are_refused(tmp_path: Path, lines: list[str], match: str) -> None:
+    p = tmp_path / "t.jsonl"
+    p.write_text("\n".join(lines) + "\n")
+    with pytest.raises(DataFormatError, match=match):
+        list(read_tracks_jsonl(p))
+
+
+def test_a_track_file_that_is_not_utf8_is_named(tmp_path: Path) -> None:
+    p = tmp_path / "t.jsonl"
+    p.write_bytes(b'{"stamp": 0.0, "tracks": []}\n\xff\xfe\x00x\n')
+    with pytest.raises(DataFormatError, match=r"t.jsonl:2: expected UTF-8"):
+        list(read_tracks_jsonl(p))
+    # an integral float id is the integer, and extra keys are ignored
+    p.write_text('{"stamp": 0.5, "tracks": [[2.0, 1.0, -1.0]], "note": "x"}\n')
+    ((stamp, ids, xy),) = list(read_tracks_jsonl(p))
+    assert stamp == 0.5 and ids.tolist() == [2] and xy.tolist() == [[1.0, -1.0]]
