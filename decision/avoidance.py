@@ -12,9 +12,13 @@ Two controllers with the same output, :class:`SteeringCommand`:
   frame points), as in the paper's Figure 9c: first to one side of the centre,
   then turning onto the axis and straight through; the steering angle is the
   bearing of a carrot point ``carrot`` metres ahead on the axis, with a speed that
-  falls with the clearance :math:`c` (nearest obstacle in the chair's corridor):
-  :math:`v = v_{max}\,\mathrm{clip}((c - d_s)/(d_{slow} - d_s), 0, 1)`, where
-  :math:`d_s = 0.5` m is the paper's safety distance. The last chosen gap centre
+  falls with the clearance :math:`c` (nearest obstacle in the chair's corridor) and
+  with the steering angle :math:`\theta`:
+  :math:`v = v_{max}\,\mathrm{clip}((c - d_s)/(d_{slow} - d_s), 0, 1)\,\max(0, \cos\theta)`,
+  where :math:`d_s = 0.5` m is the paper's safety distance. There is no speed floor:
+  the paper's speed follows the obstacle distances and the chair must not creep on
+  towards an obstacle just outside :math:`d_s` (at the paper's 0.49 s loop a 0.1 m/s
+  floor covers 5 cm a cycle). The last chosen gap centre
   is kept in the odometry frame, so the chair keeps heading for the doorway
   once its frame has left the camera's 50 degree field of view.
 * :class:`VFHPlus` — Ulrich & Borenstein (1998): a certainty grid, the polar
@@ -28,13 +32,18 @@ the odometry frame; steering angles are counter-clockwise, radians.
 
 from __future__ import annotations
 
+import math
+import numbers
+import operator
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from decision.freespace import ChairGeometry
-from estimation.errors import ShapeError, ValidationError
+from estimation._validation import as_finite_array
+from estimation.errors import NonFiniteError, ShapeError, ValidationError
 from perception.stereo import DistanceMap, free_runs
 
 __all__ = [
@@ -51,6 +60,65 @@ __all__ = [
 def wrap_angle(a: ArrayLike) -> NDArray[np.float64]:
     """Angles wrapped to ``[-pi, pi)``."""
     return np.asarray((np.asarray(a, dtype=float) + np.pi) % (2 * np.pi) - np.pi)
+
+
+def _real(value: Any, name: str, what: str, low: float = 0.0, strict: bool = True) -> float:
+    """``value`` as a finite float above ``low`` (``>= low`` when not ``strict``), else a
+    ValidationError (NonFiniteError for NaN/inf) naming ``name``; ``what`` describes it."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        raise ValidationError(f"{name}: expected {what}, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise NonFiniteError(f"{name}: expected {what}, got {v}")
+    if not (v > low if strict else v >= low):
+        raise ValidationError(f"{name}: expected {what}, got {v}")
+    return v
+
+
+def _integer(value: Any, name: str, low: int) -> int:
+    """``value`` as an int >= ``low`` (any integer type; not a float or bool)."""
+    if isinstance(value, bool | np.bool_):
+        raise ValidationError(f"{name}: expected an integer >= {low}, got {value!r}")
+    try:
+        n = operator.index(value)
+    except TypeError as exc:
+        raise ValidationError(f"{name}: expected an integer >= {low}, got {value!r}") from exc
+    if n < low:
+        raise ValidationError(f"{name}: expected an integer >= {low}, got {n}")
+    return int(n)
+
+
+def _check_depth(d: NDArray[np.float64], name: str) -> None:
+    """Depths must be >= 0 m or ``+inf`` (nothing seen); NaN, negative depths and ``-inf`` are errors."""
+    if d.ndim != 1:
+        raise ShapeError(f"{name}: expected shape (B,), got {d.shape}")
+    if np.isnan(d).any():
+        raise ValidationError(f"{name}: expected depths >= 0 m or inf (nothing seen), got NaN")
+    if (d < 0).any():
+        raise ValidationError(f"{name}: expected depths >= 0 m or inf (nothing seen), got {int((d < 0).sum())} "
+                              f"negative (smallest {float(d.min())})")
+
+
+def _check_edges(e: NDArray[np.float64], n_bins: int, name: str) -> None:
+    """Lateral bin edges: shape (B + 1,), finite, strictly increasing."""
+    if e.shape != (n_bins + 1,):
+        raise ShapeError(f"{name}: expected shape ({n_bins + 1},) for {n_bins} bins, got {e.shape}")
+    if not np.isfinite(e).all():
+        raise NonFiniteError(f"{name}: expected finite lateral bin edges in metres")
+    if (np.diff(e) <= 0).any():
+        raise ValidationError(f"{name}: expected strictly increasing lateral bin edges (right to left), "
+                              f"got {int((np.diff(e) <= 0).sum())} steps that do not increase")
+
+
+def _check_distance_map(dmap: DistanceMap) -> None:
+    """A distance map a controller can act on: at least one bin (no data is not free space),
+    edges strictly increasing, depths >= 0 or inf."""
+    d = np.asarray(dmap.depth, dtype=float)
+    if d.ndim != 1 or d.size == 0:
+        raise ShapeError(f"dmap.depth: expected shape (B,) with B >= 1 bins, got {d.shape} (no data is not "
+                         "free space)")
+    _check_edges(np.asarray(dmap.edges, dtype=float), d.size, "dmap.edges")
+    _check_depth(d, "dmap.depth")
 
 
 @dataclass(frozen=True)
@@ -123,10 +191,20 @@ def binary_histogram(depth: ArrayLike, depth_step: float = 0.5) -> NDArray[np.bo
     A bin is free when it belongs to a run deeper than the nearer of its two
     frames by more than :math:`\Delta` (:func:`perception.stereo.free_runs`):
     the binary threshold follows the obstacles that bound the gap.
+
+    Raises
+    ------
+    ShapeError
+        ``depth`` is not 1-D.
+    ValidationError
+        A depth that is NaN, negative or ``-inf`` (``+inf`` is "nothing seen"), or
+        ``depth_step`` not finite and > 0.
     """
     d = np.asarray(depth, dtype=float)
+    _check_depth(d, "depth")
+    step = _real(depth_step, "depth_step", "a depth step > 0 m")
     out = np.zeros(d.shape, dtype=bool)
-    for start, end in free_runs(d, depth_step):
+    for start, end in free_runs(d, step):
         out[start:end + 1] = True
     return out
 
@@ -142,14 +220,38 @@ def histogram_gaps(edges: ArrayLike, depth: ArrayLike, depth_step: float = 0.5) 
         Nearest depth per bin (``inf`` for none).
     depth_step : float
         :math:`\Delta`, metres.
+
+    Raises
+    ------
+    ShapeError
+        ``edges`` not of shape (B + 1,) for ``depth`` (B,).
+    ValidationError
+        ``edges`` not finite and strictly increasing, a depth that is NaN, negative or
+        ``-inf``, or ``depth_step`` not finite and > 0.
     """
     e = np.asarray(edges, dtype=float)
     d = np.asarray(depth, dtype=float)
-    if d.ndim != 1 or e.shape != (d.size + 1,):
-        raise ShapeError(f"edges: expected shape ({d.size + 1},) for {d.size} bins, got {e.shape}")
+    if d.ndim != 1:
+        raise ShapeError(f"depth: expected shape (B,), got {d.shape}")
+    _check_edges(e, d.size, "edges")
+    _check_depth(d, "depth")
+    step = _real(depth_step, "depth_step", "a depth step > 0 m")
+    return _gaps(e, d, step)
+
+
+def _gaps(e: NDArray[np.float64], d: NDArray[np.float64], depth_step: float) -> list[HistogramGap]:
+    """:func:`histogram_gaps` on checked arrays."""
     return [HistogramGap(right=float(e[s]), left=float(e[t + 1]), right_depth=float(d[s - 1]),
                          left_depth=float(d[t + 1]))
             for s, t in free_runs(d, depth_step) if np.isfinite(d[s - 1]) and np.isfinite(d[t + 1])]
+
+
+def _point(value: ArrayLike, name: str, n: int) -> NDArray[np.float64]:
+    """A finite vector of ``n`` numbers (any shape holding ``n``), else ShapeError / NonFiniteError."""
+    a = as_finite_array(value, name)
+    if a.size != n:
+        raise ShapeError(f"{name}: expected shape ({n},), got {a.shape}")
+    return a.reshape(n)
 
 
 def _clearance(dmap: DistanceMap, half_width: float) -> float:
@@ -183,23 +285,30 @@ class BinaryHistogramController:
         until the whole gap is in view.
     max_range : float
         The sensor's range (the paper's 5 m).
+
+    Raises
+    ------
+    ValidationError
+        A parameter that is not a finite number in its range (NonFiniteError for NaN/inf):
+        ``slow_distance`` > ``safety_distance``; ``depth_step``, ``v_max``,
+        ``min_gap_width``, ``carrot``, ``max_range`` > 0; ``fov_deg`` in (0, 360].
     """
 
     def __init__(self, chair: ChairGeometry | None = None, depth_step: float = 0.5, v_max: float = 1.0,
                  slow_distance: float = 1.5, min_gap_width: float | None = None,
                  carrot: float = 1.0, fov_deg: float = 50.0, max_range: float = 5.0) -> None:
         self.chair = chair if chair is not None else ChairGeometry()
-        if not slow_distance > self.chair.safety_distance:
-            raise ValidationError(f"slow_distance: expected > safety_distance {self.chair.safety_distance}, "
-                                  f"got {slow_distance}")
-        self.depth_step = float(depth_step)
-        self.v_max = float(v_max)
-        self.slow_distance = float(slow_distance)
-        self.min_gap_width = (2 * self.chair.safety_distance + 0.1 if min_gap_width is None
-                              else float(min_gap_width))
-        self.carrot = float(carrot)
-        self.fov_deg = float(fov_deg)
-        self.max_range = float(max_range)
+        d_s = self.chair.safety_distance
+        self.slow_distance = _real(slow_distance, "slow_distance", f"a distance > safety_distance {d_s} m", d_s)
+        self.depth_step = _real(depth_step, "depth_step", "a depth step > 0 m")
+        self.v_max = _real(v_max, "v_max", "a top speed > 0 m/s")
+        self.min_gap_width = (2 * d_s + 0.1 if min_gap_width is None
+                              else _real(min_gap_width, "min_gap_width", "a width > 0 m"))
+        self.carrot = _real(carrot, "carrot", "a look-ahead > 0 m")
+        self.fov_deg = _real(fov_deg, "fov_deg", "a field of view in (0, 360] degrees")
+        if self.fov_deg > 360:
+            raise ValidationError(f"fov_deg: expected a field of view in (0, 360] degrees, got {self.fov_deg}")
+        self.max_range = _real(max_range, "max_range", "a sensor range > 0 m")
         self._target: NDArray[np.float64] | None = None
         self._axis: NDArray[np.float64] | None = None
 
@@ -209,8 +318,20 @@ class BinaryHistogramController:
         self._axis = None
 
     def gaps(self, dmap: DistanceMap) -> list[HistogramGap]:
-        """Gaps of the binary histogram at least ``min_gap_width`` wide."""
-        return [g for g in histogram_gaps(dmap.edges, dmap.depth, self.depth_step) if g.width >= self.min_gap_width]
+        """Gaps of the binary histogram at least ``min_gap_width`` wide.
+
+        Raises
+        ------
+        ShapeError, ValidationError
+            ``dmap`` has no bins, edges that do not strictly increase, or a depth that is
+            NaN, negative or ``-inf`` (``+inf`` is "nothing seen").
+        """
+        _check_distance_map(dmap)
+        return self._gaps(dmap)
+
+    def _gaps(self, dmap: DistanceMap) -> list[HistogramGap]:
+        gaps = _gaps(np.asarray(dmap.edges, dtype=float), np.asarray(dmap.depth, dtype=float), self.depth_step)
+        return [g for g in gaps if g.width >= self.min_gap_width]
 
     def open_edges(self, dmap: DistanceMap) -> list[tuple[float, float, int]]:
         """Frame edges whose free side runs out of the field of view: ``(y, depth, side)``.
@@ -219,7 +340,16 @@ class BinaryHistogramController:
         outermost obstacle bins are such edges only when they lie at least 3
         degrees inside the field of view and 1 m inside the range; a wall that
         simply continues out of view (or out of range) is not a doorway.
+
+        Raises
+        ------
+        ShapeError, ValidationError
+            As :meth:`gaps`.
         """
+        _check_distance_map(dmap)
+        return self._open_edges(dmap)
+
+    def _open_edges(self, dmap: DistanceMap) -> list[tuple[float, float, int]]:
         finite = np.flatnonzero(np.isfinite(dmap.depth))
         out: list[tuple[float, float, int]] = []
         if finite.size == 0:
@@ -254,12 +384,20 @@ class BinaryHistogramController:
             Chair pose ``(x, y, yaw)`` in the odometry frame.
         goal : array_like, shape (2,)
             Where the chair is going, odometry frame (beyond the doorway).
+
+        Raises
+        ------
+        ShapeError, NonFiniteError
+            ``pose`` or ``goal`` of the wrong size or not finite.
+        ShapeError, ValidationError
+            A distance map :meth:`gaps` rejects (no bins: no data is not free space).
         """
-        p = np.asarray(pose, dtype=float).reshape(3)
-        g = np.asarray(goal, dtype=float).reshape(2)
+        p = _point(pose, "pose", 3)
+        g = _point(goal, "goal", 2)
+        _check_distance_map(dmap)
         cos, sin = np.cos(p[2]), np.sin(p[2])
         goal_bearing = float(wrap_angle(np.arctan2(g[1] - p[1], g[0] - p[0]) - p[2]))
-        gaps = self.gaps(dmap)
+        gaps = self._gaps(dmap)
         rot = np.array([[cos, -sin], [sin, cos]])
         if gaps:
             # The gap whose centre is nearest to the goal direction.
@@ -267,7 +405,7 @@ class BinaryHistogramController:
             self._target = p[:2] + rot @ np.array([0.5 * (best.right_depth + best.left_depth), best.centre])
             self._axis = rot @ best.normal
         elif self._target is None:
-            edges = self.open_edges(dmap)
+            edges = self._open_edges(dmap)
             if edges:
                 y, d, side = min(edges, key=lambda e: abs(float(wrap_angle(np.arctan2(e[0], e[1]) - goal_bearing))))
                 n = self._wall_normal(dmap, y, side)
@@ -296,8 +434,7 @@ class BinaryHistogramController:
             mode = "avoid"
         # Turning on the spot is allowed; driving while facing away is not.
         speed *= float(max(0.0, np.cos(steering)))
-        return SteeringCommand(steering=steering, speed=max(0.1 * self.v_max, speed) if speed > 0 else 0.0,
-                               clearance=clearance, mode=mode)
+        return SteeringCommand(steering=steering, speed=speed, clearance=clearance, mode=mode)
 
 
 class VFHPlus:
@@ -325,7 +462,10 @@ class VFHPlus:
     .. math:: g(c) = \mu_1 \Delta(c, k_t) + \mu_2 \Delta(c, \theta/\alpha) + \mu_3 \Delta(c, k_{n-1})
 
     with :math:`\mu_1 = 5, \mu_2 = 2, \mu_3 = 2` (the paper's goal-oriented
-    setting). Speed: :math:`v = v_{max}(1 - \min(h_c, h_m)/h_m)`.
+    setting). Speed: :math:`v' = v_{max}(1 - \min(h_c, h_m)/h_m)\max(0, \cos\theta)` for the
+    steering angle :math:`\theta`, and :math:`v = \max(v', 0.1\,v_{max})` when :math:`v' > 0`
+    (else 0), a minimum speed like the :math:`V_{min}` of the original VFH (Borenstein &
+    Koren 1991). The paper's controller, :class:`BinaryHistogramController`, has none.
 
     Parameters
     ----------
@@ -346,6 +486,16 @@ class VFHPlus:
         Minimum turning radius for the mask (0: turns on the spot).
     v_max : float
         Top speed, m/s.
+    mu : tuple of 3 float
+        :math:`\mu_1, \mu_2, \mu_3` of the cost function (>= 0).
+
+    Raises
+    ------
+    ValidationError
+        A parameter outside its range or not a number of its kind (NonFiniteError for
+        NaN/inf): integers ``n_sectors`` >= 8 and ``s_max`` >= 1; ``cell`` > 0,
+        ``window`` > 2 ``cell``, 0 < ``tau_low`` <= ``tau_high``, ``turn_radius`` >= 0,
+        ``v_max`` > 0, ``mu`` >= 0.
     """
 
     def __init__(self, chair: ChairGeometry | None = None, n_sectors: int = 72, window: float = 3.0,
@@ -353,19 +503,19 @@ class VFHPlus:
                  turn_radius: float = 0.0, v_max: float = 1.0, mu: tuple[float, float, float] = (5.0, 2.0, 2.0)
                  ) -> None:
         self.chair = chair if chair is not None else ChairGeometry()
-        if n_sectors < 8 or cell <= 0 or window <= 2 * cell:
-            raise ValidationError("n_sectors/cell/window: expected n_sectors >= 8, cell > 0, window > 2 cell")
-        if not tau_high >= tau_low > 0:
-            raise ValidationError(f"tau_low/tau_high: expected 0 < tau_low <= tau_high, got {tau_low}, {tau_high}")
-        self.n = int(n_sectors)
+        self.n = _integer(n_sectors, "n_sectors", 8)
         self.alpha = 2 * np.pi / self.n
-        self.window = float(window)
-        self.cell = float(cell)
-        self.tau_low, self.tau_high = float(tau_low), float(tau_high)
-        self.s_max = int(s_max)
-        self.turn_radius = float(turn_radius)
-        self.v_max = float(v_max)
-        self.mu = mu
+        self.cell = _real(cell, "cell", "a grid cell > 0 m")
+        self.window = _real(window, "window", f"an active window radius > 2 cell = {2 * self.cell} m", 2 * self.cell)
+        self.tau_low = _real(tau_low, "tau_low", "a threshold > 0")
+        self.tau_high = _real(tau_high, "tau_high", f"a threshold >= tau_low = {self.tau_low}", self.tau_low,
+                              strict=False)
+        self.s_max = _integer(s_max, "s_max", 1)
+        self.turn_radius = _real(turn_radius, "turn_radius", "a turning radius >= 0 m", strict=False)
+        self.v_max = _real(v_max, "v_max", "a top speed > 0 m/s")
+        if isinstance(mu, str) or np.ndim(mu) != 1 or len(mu) != 3:
+            raise ShapeError(f"mu: expected three weights (mu_1, mu_2, mu_3), got {mu!r}")
+        self.mu = tuple(_real(m, f"mu[{i}]", "a weight >= 0", strict=False) for i, m in enumerate(mu))
         self.r_rs = self.chair.safety_distance
         # a - b R^2 = 1: a certain cell at the window's edge still counts (magnitude c^2).
         self.b = 1.0
@@ -381,19 +531,43 @@ class VFHPlus:
         self._prev = None
 
     def add_points(self, points_world: ArrayLike) -> None:
-        """Increment the certainty of the cells holding ``points_world`` (shape (N, 2), odometry frame)."""
+        """Increment the certainty of the cells holding ``points_world`` (shape (N, 2), odometry frame).
+
+        Points with a NaN or infinite coordinate are dropped, not errors: a range sensor
+        reports a beam without a return as ``inf`` (or NaN), and such a beam marks no
+        cell. So are points more than ``2**62`` cells (about ``4.6e18 * cell`` metres)
+        from the origin, whose cell index would not fit an int64.
+
+        Raises
+        ------
+        ShapeError
+            ``points_world`` is not of shape (N, 2).
+        """
         pts = np.asarray(points_world, dtype=float)
         if pts.size == 0:
             return
         if pts.ndim != 2 or pts.shape[1] != 2:
             raise ShapeError(f"points_world: expected shape (N, 2), got {pts.shape}")
-        keys, counts = np.unique(np.floor(pts / self.cell).astype(np.int64), axis=0, return_counts=True)
+        idx = np.floor(pts / self.cell)
+        with np.errstate(invalid="ignore"):
+            ok = (np.abs(idx) < 2.0**62).all(axis=1)  # False for NaN and inf as well
+        if not ok.all():
+            idx = idx[ok]
+            if idx.size == 0:
+                return
+        keys, counts = np.unique(idx.astype(np.int64), axis=0, return_counts=True)
         for (i, j), c in zip(keys.tolist(), counts.tolist(), strict=True):
             self._grid[(i, j)] = min(15, self._grid.get((i, j), 0) + int(c))
 
     def polar_histogram(self, pose: ArrayLike) -> NDArray[np.float64]:
-        """The primary polar histogram :math:`H^p_k`, shape (n_sectors,), sectors in the odometry frame."""
-        p = np.asarray(pose, dtype=float).reshape(3)
+        """The primary polar histogram :math:`H^p_k`, shape (n_sectors,), sectors in the odometry frame.
+
+        Raises
+        ------
+        ShapeError, NonFiniteError
+            ``pose`` is not three finite numbers.
+        """
+        p = _point(pose, "pose", 3)
         h = np.zeros(self.n)
         if not self._grid:
             return h
@@ -415,9 +589,15 @@ class VFHPlus:
         return np.asarray(h, dtype=float)
 
     def command(self, pose: ArrayLike, goal: ArrayLike) -> SteeringCommand:
-        """Steering and speed towards ``goal`` (odometry frame) from the current grid."""
-        p = np.asarray(pose, dtype=float).reshape(3)
-        g = np.asarray(goal, dtype=float).reshape(2)
+        """Steering and speed towards ``goal`` (odometry frame) from the current grid.
+
+        Raises
+        ------
+        ShapeError, NonFiniteError
+            ``pose`` (3,) or ``goal`` (2,) of the wrong size or not finite.
+        """
+        p = _point(pose, "pose", 3)
+        g = _point(goal, "goal", 2)
         hp = self.polar_histogram(p)
         binary = np.where(hp > self.tau_high, True, np.where(hp < self.tau_low, False, self._binary))
         self._binary = binary

@@ -9,6 +9,7 @@ on stderr and exit with status 2; no traceback.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -29,6 +30,28 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _number(what: str, low: float | None = None, allow_inf: bool = False) -> Callable[[str], float]:
+    """An argparse ``type``: a float that is not NaN (nor infinite unless ``allow_inf``) and, with
+    ``low``, greater than it. A bad value is an argparse error, which names the flag:
+    ``wheelsense freespace: error: argument --camera-height: expected a finite distance in
+    metres > 0, got '-1'``."""
+
+    def convert(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        if math.isnan(value) or (math.isinf(value) and not allow_inf) or (low is not None and not value > low):
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
+        return value
+
+    convert.__name__ = "number"  # argparse's fallback message says "invalid number value"
+    return convert
+
+
+_METRES = _number("a finite distance in metres > 0", low=0.0)
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -128,7 +151,8 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--quiet", action="store_true", help="no progress bars")
         return sp
 
-    d = add("demo", _cmd_demo, "Simulate a hospital corridor; detect, track, plan, decide a doorway; write a report.")
+    d = add("demo", _cmd_demo, "Simulate a hospital ward corridor (scenario ward_corridor); detect, track, plan, "
+            "decide three doorways; write a report.")
     d.add_argument("--out", default="report", help="report folder (default: report)")
     d.add_argument("--duration", type=float, default=60.0, help="simulated seconds (default 60)")
     d.add_argument("--rate", type=float, default=9.0, help="scan rate in Hz (default 9, the LMS200's)")
@@ -164,7 +188,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "(every detection on them is false)")
     e.add_argument("--scanner", default=None,
                    help=f"simulate this scanner preset instead of the scenario's ({_PRESETS})")
-    e.add_argument("--max-range", type=float, default=None,
+    e.add_argument("--max-range", type=_METRES, default=None,
                    help="score only within this range, m (default: 5 for simulated runs, all for --drow and "
                    "--wheelchair-free)")
 
@@ -179,7 +203,8 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--poses", default="auto", choices=["auto", "tf", "odom", "none"], help=poses_help)
     k.add_argument("--odom-topic", default="/odom", help="nav_msgs/Odometry topic (default /odom)")
     k.add_argument("--models", default=None, help="model folder (default: the shipped models)")
-    k.add_argument("--report-window", type=float, default=1.0,
+    k.add_argument("--report-window", type=_number("seconds (negative: every confirmed track)", allow_inf=True),
+                   default=1.0,
                    help="write tracks updated within this many seconds (default 1; negative: every confirmed track)")
 
     c = add("score", _cmd_score, "Score a track file (JSON lines) against a bag's ground truth (CLEAR MOT).")
@@ -188,19 +213,20 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--target", default="wheelchair", help="object class (default wheelchair)")
     c.add_argument("--topic", default=None, help="LaserScan topic (default /scan, or the bag's only one)")
     c.add_argument("--truth-topic", default=None, help="PoseArray topic (default /ground_truth/<target>)")
-    c.add_argument("--radius", type=float, default=None,
+    c.add_argument("--radius", type=_METRES, default=None,
                    help="an object is visible with 3 returns within this many metres (default by class)")
-    c.add_argument("--threshold", type=float, default=0.75, help="matching distance, m (default 0.75)")
-    c.add_argument("--max-range", type=float, default=None, help="score only within this range of the sensor, m")
+    c.add_argument("--threshold", type=_METRES, default=0.75, help="matching distance, m (default 0.75)")
+    c.add_argument("--max-range", type=_METRES, default=None, help="score only within this range of the sensor, m")
     c.add_argument("--poses", default="auto", choices=["auto", "tf", "odom", "none"], help=poses_help)
     c.add_argument("--odom-topic", default="/odom", help="nav_msgs/Odometry topic (default /odom)")
 
     f = add("freespace", _cmd_freespace, "Decide whether a gap is passable from a rectified stereo pair.")
     f.add_argument("left", help="left image (PNG/JPEG)")
     f.add_argument("right", help="right image")
-    f.add_argument("--focal", type=float, default=700.0, help="focal length in pixels (default 700)")
-    f.add_argument("--baseline", type=float, default=0.12, help="baseline in metres (default 0.12)")
-    f.add_argument("--camera-height", type=float, default=1.0, help="camera height above the floor, m")
+    f.add_argument("--focal", type=_number("a finite focal length in pixels > 0", low=0.0), default=700.0,
+                   help="focal length in pixels (default 700)")
+    f.add_argument("--baseline", type=_METRES, default=0.12, help="baseline in metres (default 0.12)")
+    f.add_argument("--camera-height", type=_METRES, default=1.0, help="camera height above the floor, m (> 0)")
     return p
 
 
@@ -210,7 +236,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args))
-    except (WheelsenseError, FileNotFoundError, IsADirectoryError, PermissionError) as exc:
+    except (WheelsenseError, FileNotFoundError, FileExistsError, IsADirectoryError, NotADirectoryError,
+            PermissionError) as exc:
         print(f"wheelsense {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:

@@ -27,6 +27,8 @@ measurement errors observed on the synthetic doorways.
 
 from __future__ import annotations
 
+import numbers
+import operator
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -44,7 +46,7 @@ from estimation.discrete import (
     LikelihoodTable,
     StepRecord,
 )
-from estimation.errors import DataFormatError, UnknownLabelError, ValidationError
+from estimation.errors import DataFormatError, ShapeError, UnknownLabelError, ValidationError
 from perception.stereo import FreespaceMeasurement, Gap, SADMatcher, StereoCamera, measure_freespace
 
 __all__ = [
@@ -99,11 +101,39 @@ class ChairGeometry:
 
 
 def _prob(value: Probability, name: str) -> Probability:
-    if isinstance(value, bool) or not isinstance(value, float | int | Fraction):
-        raise ValidationError(f"{name}: expected a probability (float or Fraction), got {value!r}")
+    """A probability of any real type (int, float, Fraction, numpy scalars): integers and
+    Fractions as Fractions (exact), other reals as Python floats."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        raise ValidationError(f"{name}: expected a probability (a real number, e.g. float or Fraction), got {value!r}")
     if not 0 <= value <= 1:
         raise ValidationError(f"{name}: expected a probability in [0, 1], got {value}")
-    return Fraction(value) if isinstance(value, int) else value
+    if isinstance(value, numbers.Rational):  # int, numpy int, Fraction
+        return Fraction(int(value.numerator), int(value.denominator))
+    return float(value)
+
+
+def _window(window: int, name: str = "window") -> int:
+    """``window`` as an int >= 1 (any integer type; not a float, bool or None)."""
+    if isinstance(window, bool | np.bool_):
+        raise ValidationError(f"{name}: expected an integer >= 1, got {window!r}")
+    try:
+        n = operator.index(window)
+    except TypeError as exc:
+        raise ValidationError(f"{name}: expected an integer >= 1, got {window!r}") from exc
+    if n < 1:
+        raise ValidationError(f"{name}: expected an integer >= 1, got {n}")
+    return int(n)
+
+
+def _threshold(threshold: Probability) -> Probability:
+    """:math:`P_{th}` in :math:`(1/2, 1]`: FS and OB posteriors sum to one, so at or below 1/2
+    both averaged posteriors could reach it and the decision rule would pass a gap whose
+    :math:`P_{av}(FS)` is below 1/2."""
+    p = _prob(threshold, "threshold")
+    if not p > Fraction(1, 2):
+        raise ValidationError(f"threshold: expected a probability in (0.5, 1] (the paper's 0.8), got {threshold}; "
+                              "at or below 0.5 both FS and OB could pass it")
+    return p
 
 
 @dataclass(frozen=True)
@@ -232,16 +262,22 @@ class FreespaceDecision:
 
 
 class FreespaceEstimator:
-    """Two BR filters (height, width) and the averaged-posterior decision.
+    r"""Two BR filters (height, width) and the averaged-posterior decision.
 
     Parameters
     ----------
     chair : ChairGeometry
     model : BRModel
     window : int
-        :math:`n`, the number of posteriors averaged (equation 8).
+        :math:`n \ge 1`, the number of posteriors averaged (equation 8).
     threshold : float or Fraction
-        :math:`P_{th}` (0.8 in the paper).
+        :math:`P_{th}` in :math:`(1/2, 1]` (0.8 in the paper). The averaged posteriors of FS
+        and OB sum to one, so only above 1/2 can they not both reach it.
+
+    Raises
+    ------
+    ValidationError
+        ``window`` is not an integer >= 1, or ``threshold`` is not a probability above 1/2.
 
     Examples
     --------
@@ -256,13 +292,13 @@ class FreespaceEstimator:
                  threshold: Probability = 0.8) -> None:
         self.chair = chair if chair is not None else ChairGeometry()
         self.model = model if model is not None else BRModel()
-        self.window = int(window)
-        self.threshold = threshold
+        self.window = _window(window)
+        self.threshold = _threshold(threshold)
         transition, likelihood = self.model.transition(), self.model.likelihood()
         self.height_filter = DiscreteBayesFilter(self.model.prior(), transition, likelihood)
         self.width_filter = DiscreteBayesFilter(self.model.prior(), transition, likelihood)
         self._rules = {
-            (dim, state): AveragedPosteriorDecision(state=state, threshold=threshold, window=window)
+            (dim, state): AveragedPosteriorDecision(state=state, threshold=self.threshold, window=self.window)
             for dim in ("height", "width") for state in STATES
         }
         self.n_frames = 0
@@ -330,14 +366,16 @@ def evaluate_doorway(left: ArrayLike | Sequence[ArrayLike], right: ArrayLike | S
 
     Parameters
     ----------
-    left, right : array_like (H, W[, C]) or sequence of them
-        One rectified pair, or one pair per frame. A single pair is measured
-        once and that measurement is fed ``n_frames`` times (a standing chair
-        seeing a still scene: no new information, but the decision then shows
-        what the model makes of it).
+    left, right : array_like (H, W[, C]), array (N, H, W[, C]), or sequence of (H, W[, C])
+        One rectified pair, or one pair per frame: a stack of ``N`` frames along the
+        first axis or a list of them. A 3-D array is one colour image when its last axis
+        has 3 or 4 channels and a stack of ``N`` grey frames otherwise. A single pair is
+        measured once and that measurement is fed ``n_frames`` times (a standing chair
+        seeing a still scene: no new information, but the decision then shows what the
+        model makes of it).
     camera : StereoCamera
     camera_height : float
-        Optical centre above the floor, metres.
+        Optical centre above the floor, metres (> 0).
     n_frames : int
         Frames for a single pair (ignored for sequences).
     controls : sequence of str, optional
@@ -350,15 +388,28 @@ def evaluate_doorway(left: ArrayLike | Sequence[ArrayLike], right: ArrayLike | S
     Returns
     -------
     FreespaceDecision
+
+    Raises
+    ------
+    ShapeError
+        An array that is neither an image nor a stack of them.
+    ValidationError
+        ``camera_height`` not finite and > 0, ``n_frames`` < 1, a single ``left`` with a
+        sequence ``right`` (or the reverse), unequal numbers of left and right frames.
     """
-    single = np.asarray(left).ndim in (2, 3) and not isinstance(left, list | tuple)
-    if single:
-        if int(n_frames) < 1:
-            raise ValidationError(f"n_frames: expected an int >= 1, got {n_frames}")
-        meas = [measure_freespace(np.asarray(left), np.asarray(right), camera, camera_height, matcher)] * int(n_frames)
+    _camera_height(camera_height)
+    lefts, left_single = _frames(left, "left")
+    rights, right_single = _frames(right, "right")
+    if left_single != right_single:
+        raise ValidationError(f"right: expected {'one image' if left_single else 'a sequence of frames'} as left "
+                              f"is, got {'one image' if right_single else 'a sequence of frames'}")
+    if left_single:
+        n = _window(n_frames, "n_frames")
+        meas = [measure_freespace(lefts[0], rights[0], camera, camera_height, matcher)] * n
     else:
-        lefts, rights = list(left), list(right)  # type: ignore[arg-type]
-        if len(lefts) != len(rights) or not lefts:
+        if not lefts:
+            raise ValidationError("left: expected at least one frame, got none")
+        if len(lefts) != len(rights):
             raise ValidationError(f"right: expected one right image per left ({len(lefts)}), got {len(rights)}")
         meas = [measure_freespace(a, b, camera, camera_height, matcher) for a, b in zip(lefts, rights, strict=True)]
     us = list(controls) if controls is not None else ["stop"] * len(meas)
@@ -370,6 +421,28 @@ def evaluate_doorway(left: ArrayLike | Sequence[ArrayLike], right: ArrayLike | S
         decision = est.observe(m, u)
     assert decision is not None
     return decision
+
+
+def _camera_height(value: float) -> float:
+    """The camera's height above the floor: a finite number of metres > 0."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real) \
+            or not np.isfinite(value) or value <= 0:
+        raise ValidationError(f"camera_height: expected the camera's height above the floor in metres, > 0, "
+                              f"got {value!r}")
+    return float(value)
+
+
+def _frames(images: ArrayLike | Sequence[ArrayLike], name: str) -> tuple[list[Any], bool]:
+    """``(frames, single)``: the frames of ``images`` (see :func:`evaluate_doorway`)."""
+    if isinstance(images, list | tuple):
+        return list(images), False
+    a = np.asarray(images)
+    if a.ndim == 2 or (a.ndim == 3 and a.shape[-1] in (3, 4)):
+        return [a], True
+    if a.ndim in (3, 4):  # (N, H, W) grey or (N, H, W, C) colour frames
+        return list(a), False
+    raise ShapeError(f"{name}: expected an image (H, W[, C]), a stack of frames (N, H, W[, C]) or a list of "
+                     f"images, got shape {a.shape}")
 
 
 def read_stereo_pair(left_path: str | Path, right_path: str | Path) -> tuple[np.ndarray, np.ndarray]:
@@ -414,8 +487,10 @@ def freespace_from_files(left_path: str | Path, right_path: str | Path, focal_px
     DataFormatError
         For a missing or unreadable file.
     ShapeError, ValidationError
-        For images of different shapes or dtypes, or bad camera parameters.
+        For images of different shapes or dtypes, or bad camera parameters (a
+        ``camera_height_m`` that is not > 0 is named ``camera_height``).
     """
+    _camera_height(camera_height_m)  # before the files are read
     left, right = read_stereo_pair(left_path, right_path)
     h, w = left.shape[:2]
     camera = StereoCamera(f=focal_px, baseline=baseline_m, cx=(w - 1) / 2 if cx is None else cx,

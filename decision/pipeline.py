@@ -1,11 +1,12 @@
 r"""End-to-end runs that compose perception, estimation and decision.
 
-* :func:`run_demo` — the README's main job: a simulated hospital corridor at the
-  LMS200's 9 Hz with wheelchairs (moving, stopping, turning), pedestrians,
-  walkers and furniture; laser detection and orientation; tracking with heading
-  and existence filters; the planner's keep-out costmap; a doorway freespace
-  decision from stereo. Writes a report folder (``metrics.json``, PNG figures,
-  an animated GIF) and returns a :class:`DemoReport`.
+* :func:`run_demo` — the README's main job: a simulated hospital ward corridor
+  (:attr:`DemoConfig.scenario`, ``ward_corridor``) at the LMS200's 9 Hz with
+  wheelchairs (moving, stopping, turning), pedestrians, walkers and furniture;
+  laser detection and orientation; tracking with heading and existence filters;
+  the planner's keep-out costmap; doorway freespace decisions from stereo.
+  Writes a report folder (``metrics.json``, PNG figures, an animated GIF) and
+  returns a :class:`DemoReport`.
 * :func:`track_bag` — detection and tracking on a recorded ROS bag (in the fixed
   frame of its ``/tf`` or odometry), tracks written as JSON lines; :func:`score_bag`
   scores such a file against the bag's ground truth.
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import math
 import time
 from collections.abc import Hashable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, replace
@@ -30,13 +32,14 @@ from numpy.typing import ArrayLike, NDArray
 from decision.planning import KeepOutCostmap, TrackView, predict_paths
 from estimation.errors import DataFormatError, ValidationError
 from estimation.metrics import ClearMot, ClearMotAccumulator, gospa
-from estimation.orientation import SIX_CLASS, relative_orientation
+from estimation.orientation import SIX_CLASS, relative_orientation, wrap_angle
 from estimation.tracking import (
     HeadingModel,
     ObjectClass,
     Track,
     Tracker,
     TrackWriter,
+    read_tracks_jsonl,
     score_tracks_jsonl,
     world_from_sensor,
 )
@@ -159,14 +162,25 @@ class DemoReport:
 
 
 def track_view(track: Track) -> TrackView:
-    """A tracker :class:`~estimation.tracking.Track` as a :class:`~decision.planning.TrackView`.
+    r"""A tracker :class:`~estimation.tracking.Track` as a :class:`~decision.planning.TrackView`.
 
-    The heading belief over ``B`` bins has bin centres :math:`2\\pi b / B`.
+    The tracker's heading belief over ``B`` bins is always in the world frame, bin
+    centres :math:`\psi_b = 2\pi b / B` (:attr:`~estimation.tracking.Track.heading_probs`),
+    while the position, velocity and covariance are in ``track.frame``. The bin centres are
+    moved into that frame,
+
+    .. math:: \psi^{f}_b = \operatorname{wrap}(2\pi b / B - \phi),
+
+    with :math:`\phi` = :attr:`~estimation.tracking.Track.frame_yaw` (the sensor's yaw for a
+    track in the sensor frame, 0 in the world frame), so that the front of the chair stays its
+    front in the view; the probabilities are not changed.
     """
     centres = None
     if track.heading_probs is not None:
         n = track.heading_probs.size
         centres = 2.0 * np.pi * np.arange(n) / n
+        if track.frame_yaw != 0.0:
+            centres = np.asarray(wrap_angle(centres - track.frame_yaw))
     return TrackView(track.id, track.label, track.position, track.velocity, track.cov,
                      track.heading_probs, centres, track.existence)
 
@@ -290,12 +304,16 @@ def run_demo(out_dir: Path | str, config: DemoConfig | None = None, progress: bo
     Returns
     -------
     DemoReport
+
+    Raises
+    ------
+    ValidationError
+        ``out_dir`` is an existing file or cannot be created as a folder.
     """
     from perception.simulation import Simulation, load_scenario
 
     cfg = config or DemoConfig()
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = _out_folder(out_dir)
     t_start = time.perf_counter()
 
     sim = Simulation(load_scenario(cfg.scenario), rng=cfg.seed)
@@ -430,6 +448,21 @@ def run_demo(out_dir: Path | str, config: DemoConfig | None = None, progress: bo
     return DemoReport(out, metrics, files)
 
 
+def _out_folder(path: Path | str, name: str = "out_dir", create: bool = True) -> Path:
+    """The output folder ``path``, created unless not ``create``; a ValidationError naming ``name``
+    if it is an existing file or a folder cannot be made there (a parent is a file)."""
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise ValidationError(f"{name}: expected a folder to write into, got the existing file {str(out)!r}")
+    if not create:
+        return out
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError) as exc:
+        raise ValidationError(f"{name}: cannot create the folder {str(out)!r} ({exc.strerror})") from exc
+    return out
+
+
 def frames_xy_limits(frames: Sequence[Any]) -> tuple[float, float, float, float]:
     """Bounding box ``(xmin, xmax, ymin, ymax)`` of the sensor path plus 6 m ahead and 2.5 m aside."""
     poses = np.array([f.sensor_pose for f in frames])
@@ -505,10 +538,12 @@ def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "
     """Detect and track in a recorded bag; write ``tracks.jsonl`` (sensor frame) and pictures.
 
     Scans are tracked in the order of their header stamps (a bag may record them out of
-    it). Tracks live in the fixed frame of the sensor's poses (:func:`perception.poses.sensor_poses`:
-    the bag's ``/tf`` if the scan frame moves in it, else ``odom_topic``, else a stationary
-    sensor) and are written in each scan's sensor frame. A scan without a pose (more than
-    0.1 s outside the transforms' samples) is skipped and counted in the summary. If the bag
+    it); a scan with the same stamp as the one before is dropped (the track file has one
+    line per stamp) and counted in the summary. Tracks live in the fixed frame of the
+    sensor's poses (:func:`perception.poses.sensor_poses`: the bag's ``/tf`` if the scan
+    frame moves in it, else ``odom_topic``, else a stationary sensor) and are written in
+    each scan's sensor frame. A scan without a pose (more than 0.1 s outside the
+    transforms' samples) is skipped and counted in the summary. If the bag
     has ground truth of ``target`` (``/ground_truth/<target>``, as ``wheelsense simulate``
     writes), the summary ends with its CLEAR MOT (:func:`score_bag`).
 
@@ -547,6 +582,8 @@ def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "
     ------
     DataFormatError
         Missing or unreadable bag, no such topic, or poses asked for that the bag lacks.
+    ValidationError
+        ``out_dir`` is an existing file or cannot be created as a folder.
     """
     from decision import report_figures as figs
     from perception.io import iter_scans, list_topics, scan_topic
@@ -555,6 +592,7 @@ def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "
 
     if target not in ("person", "wheelchair"):
         raise ValidationError(f"target: expected 'person' or 'wheelchair', got {target!r}")
+    _out_folder(out_dir, create=False)  # before the (long) read of the bag
     path = Path(bag)
     topic = scan_topic(path, topic)
     scans = list(itertools.islice(iter_scans(path, topic), max_scans))  # a missing file or topic raises here
@@ -563,7 +601,13 @@ def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "
     stamps = np.array([s.stamp for s in scans])
     late = int((np.diff(stamps) < 0).sum())
     if late:  # recorded out of header-stamp order: track in time order
-        scans = [scans[i] for i in np.argsort(stamps, kind="stable")]
+        order = np.argsort(stamps, kind="stable")
+        scans, stamps = [scans[i] for i in order], stamps[order]
+    # A track file has one line per stamp: a scan whose stamp repeats the one before is dropped.
+    repeated = np.concatenate(([False], np.diff(stamps) == 0))
+    n_repeated = int(repeated.sum())
+    if n_repeated:
+        scans = [s for s, r in zip(scans, repeated.tolist(), strict=True) if not r]
     recorded = scans
     poses = sensor_poses(path, scans[0].frame_id, [s.stamp for s in scans], source=pose_source,
                          odom_topic=odom_topic)
@@ -574,8 +618,7 @@ def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "
         tracker = Tracker([ObjectClass.person(from_legs=True)], report_frame="sensor")
     else:
         detector, tracker = wheelchair_tracking(models=models)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = _out_folder(out_dir)
     history: list[dict[str, Any]] = []
     t0 = time.perf_counter()
     ids: set[int] = set()
@@ -605,6 +648,7 @@ def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "
                f"sensor poses: {poses.source}"
                f"{f'; skipped {skipped} scans without a pose' if skipped else ''}"
                f"{f'; {late} scans recorded out of time order, tracked in stamp order' if late else ''}"
+               f"{f'; dropped {n_repeated} scans whose stamp repeats the one before' if n_repeated else ''}"
                f"; wrote {out / 'tracks.jsonl'}")
     step = abs(scans[0].angle_increment)
     if target == "person" and step > 2 * LEG_MODEL_ANGLE_STEP:
@@ -717,22 +761,36 @@ def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *
     Raises
     ------
     DataFormatError
-        Unreadable files, a missing topic, a truth topic whose number of poses changes
-        (no ids to follow), truth in a frame the sensor poses do not reach, or no scan with
-        truth.
+        Unreadable files, a malformed track file (not UTF-8 JSON lines ``{"stamp": t, "tracks":
+        [[id, x, y], ...]}`` with integer ids, unique in each line, three columns, finite
+        numbers and increasing stamps; the message names the file and line), a missing topic,
+        a truth topic whose number of poses changes (no ids to follow), truth in a frame the
+        sensor poses do not reach, no scan with truth, or a track file none of whose lines
+        is within ``max_time_offset`` of a scan with truth (an empty file, or one made from
+        another recording: it would score as all misses).
+    TimeOrderError
+        Track stamps that go backwards.
     ValidationError
-        No ``radius`` for a ``target`` without a default.
+        No ``radius`` for a ``target`` without a default, a ``radius`` that is not finite
+        and > 0, or a ``max_time_offset`` that is not finite and >= 0.
     """
     from perception.io import iter_scans, pose_array_frame, read_pose_arrays, scan_topic
     from perception.poses import compose, invert, sensor_poses
 
-    topic = scan_topic(bag, topic)
-    truth_topic = truth_topic or f"/ground_truth/{target}"
     if radius is None:
         if target not in TRUTH_RADIUS:
             raise ValidationError(f"radius: expected a value for target {target!r} (defaults exist for "
                                   f"{sorted(TRUTH_RADIUS)})")
         radius = TRUTH_RADIUS[target]
+    elif isinstance(radius, bool) or not isinstance(radius, int | float | np.integer | np.floating) \
+            or not math.isfinite(radius) or radius <= 0:
+        raise ValidationError(f"radius: expected a finite distance > 0 m, got {radius!r}")
+    if not (isinstance(max_time_offset, int | float | np.integer | np.floating) and max_time_offset >= 0
+            and math.isfinite(max_time_offset)):
+        raise ValidationError(f"max_time_offset: expected finite seconds >= 0, got {max_time_offset!r}")
+    track_stamps = _read_track_stamps(tracks)  # a malformed file fails before the bag is read
+    topic = scan_topic(bag, topic)
+    truth_topic = truth_topic or f"/ground_truth/{target}"
     truth = read_pose_arrays(bag, truth_topic)
     counts = {len(p) for _, p in truth}
     if len(counts) > 1:
@@ -767,8 +825,33 @@ def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *
         hidden.append(local[~seen])
     if not frames:
         raise DataFormatError(f"{truth_topic}: no scan of {topic!r} has a truth message within {max_time_offset} s")
+    _check_tracks_meet_truth(Path(tracks), track_stamps, np.array([t for t, _ in frames]), max_time_offset,
+                             Path(bag).name)
     return score_tracks_jsonl(tracks, frames, threshold=threshold, max_time_offset=max_time_offset,
                               dont_care=hidden, max_range=max_range)
+
+
+def _check_tracks_meet_truth(path: Path, stamps: NDArray[np.float64], truth: NDArray[np.float64],
+                             max_time_offset: float, bag_name: str) -> None:
+    """Raise DataFormatError unless some track line is within ``max_time_offset`` of a truth frame:
+    a file of another recording (or an empty one) would otherwise score as all misses."""
+    if stamps.size == 0:
+        raise DataFormatError(f"{path}: holds no track lines (expected one JSON line per scan, as "
+                              f"`wheelsense track` writes); cannot score it against {bag_name}")
+    k = np.searchsorted(stamps, truth)  # stamps increase (_read_track_stamps)
+    before, after = stamps[np.clip(k - 1, 0, stamps.size - 1)], stamps[np.clip(k, 0, stamps.size - 1)]
+    nearest = np.minimum(np.abs(before - truth), np.abs(after - truth))
+    if not (nearest <= max_time_offset).any():
+        raise DataFormatError(
+            f"{path}: no track line is within {max_time_offset:g} s of a scan with truth: track stamps "
+            f"{stamps[0]:.3f} to {stamps[-1]:.3f} s ({stamps.size} lines), scans with truth in {bag_name} "
+            f"{truth.min():.3f} to {truth.max():.3f} s ({truth.size} scans); was the file made from this bag?")
+
+
+def _read_track_stamps(path: Path | str) -> NDArray[np.float64]:
+    """The stamps (L,) of a track file, every line checked by
+    :func:`~estimation.tracking.read_tracks_jsonl` before the bag is read."""
+    return np.asarray([stamp for stamp, _, _ in read_tracks_jsonl(path)], dtype=np.float64)
 
 
 def freespace_from_files(left: Path | str, right: Path | str, focal_px: float = 700.0,

@@ -26,14 +26,17 @@ that the track exists. Several tracks combine as a probabilistic union,
 
 from __future__ import annotations
 
+import math
+import operator
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_finite_array
-from estimation.errors import ValidationError
+from estimation._validation import as_finite_array, check_symmetric_psd
+from estimation.errors import ShapeError, ValidationError
 
 __all__ = [
     "KeepOutShape",
@@ -93,13 +96,23 @@ class TrackView:
     velocity : array_like, shape (2,)
         Velocity, m/s.
     cov : array_like, shape (4, 4)
-        Covariance of the state :math:`[x, y, v_x, v_y]`.
+        Covariance of the state :math:`[x, y, v_x, v_y]`: symmetric positive
+        semi-definite (checked up to a relative ``1e-9``).
     heading_probs : array_like, shape (K,), optional
         Belief over heading bins; ``None`` means unknown (uniform).
     heading_centres : array_like, shape (K,), optional
-        Bin centres in radians (required with ``heading_probs``).
+        Bin centres in radians, in the same frame as ``position`` (required with
+        ``heading_probs``).
     existence : float
         Probability that the object is real and of ``label``.
+
+    Raises
+    ------
+    ShapeError, NonFiniteError
+        An array of the wrong shape or with NaN/inf.
+    ValidationError
+        ``cov`` not symmetric PSD, ``heading_probs`` negative or not summing to 1,
+        ``existence`` outside [0, 1].
     """
 
     track_id: int
@@ -114,7 +127,11 @@ class TrackView:
     def __post_init__(self) -> None:
         object.__setattr__(self, "position", as_finite_array(self.position, "position", (2,)))
         object.__setattr__(self, "velocity", as_finite_array(self.velocity, "velocity", (2,)))
-        object.__setattr__(self, "cov", as_finite_array(self.cov, "cov", (4, 4)))
+        cov = as_finite_array(self.cov, "cov", (4, 4))
+        # A 4x4 eigen-decomposition costs microseconds; a covariance that is not PSD gives
+        # costs outside [0, 1] and negative predicted variances.
+        check_symmetric_psd(cov, "cov")
+        object.__setattr__(self, "cov", cov)
         if (self.heading_probs is None) != (self.heading_centres is None):
             raise ValidationError("heading_probs, heading_centres: give both or neither")
         if self.heading_probs is not None and self.heading_centres is not None:
@@ -147,10 +164,14 @@ class GridSpec:
     resolution: float
 
     def __post_init__(self) -> None:
-        if self.resolution <= 0 or not np.isfinite(self.resolution):
-            raise ValidationError(f"resolution: expected a positive cell size in metres, got {self.resolution}")
-        if len(self.shape) != 2 or min(self.shape) < 1:
-            raise ValidationError(f"shape: expected (rows, cols) with both >= 1, got {self.shape}")
+        origin = as_finite_array(self.origin, "origin", (2,))
+        object.__setattr__(self, "origin", (float(origin[0]), float(origin[1])))
+        object.__setattr__(self, "shape", _grid_shape(self.shape))
+        res = self.resolution
+        if isinstance(res, bool) or not isinstance(res, int | float | np.integer | np.floating) \
+                or not math.isfinite(res) or res <= 0:
+            raise ValidationError(f"resolution: expected a positive cell size in metres, got {res!r}")
+        object.__setattr__(self, "resolution", float(res))
 
     def cell_centres(self) -> NDArray[np.float64]:
         """Cell centres, shape (rows, cols, 2)."""
@@ -159,6 +180,25 @@ class GridSpec:
         ys = self.origin[1] + (np.arange(rows) + 0.5) * self.resolution
         gx, gy = np.meshgrid(xs, ys)
         return np.stack((gx, gy), axis=-1)
+
+
+def _grid_shape(shape: Any) -> tuple[int, int]:
+    """``shape`` as ``(rows, cols)``, two integers >= 1, or a ShapeError naming it."""
+    try:
+        items = tuple(shape)
+        if any(isinstance(n, bool | np.bool_) for n in items):
+            raise TypeError("a bool is not a size")
+        rows, cols = (operator.index(n) for n in items)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(f"shape: expected (rows, cols), two integers >= 1, got {shape!r}") from exc
+    if min(rows, cols) < 1:
+        raise ShapeError(f"shape: expected (rows, cols), two integers >= 1, got {shape!r}")
+    return int(rows), int(cols)
+
+
+#: :meth:`KeepOutCostmap.cost_at` leaves out heading bins below this fraction of the most
+#: probable bin's probability (they change a cost by less than ``K`` times it, relative).
+HEADING_PRUNE = 1e-4
 
 
 @dataclass(frozen=True)
@@ -211,7 +251,8 @@ class KeepOutCostmap:
                 headings = np.linspace(-np.pi, np.pi, 8, endpoint=False)
                 probs = np.full(8, 1.0 / 8)
         else:
-            keep = track.heading_probs > 1e-4
+            # Relative, so that a belief spread flat over many bins keeps all of them.
+            keep = track.heading_probs >= HEADING_PRUNE * track.heading_probs.max()
             headings = track.heading_centres[keep]
             probs = track.heading_probs[keep] / track.heading_probs[keep].sum()
         d = q - track.position  # (M, 2)
@@ -261,14 +302,21 @@ def predict_paths(
     dt : float
         Step, seconds (> 0).
     accel_psd : float
-        White-noise acceleration power spectral density :math:`q`, m^2/s^3.
+        White-noise acceleration power spectral density :math:`q \ge 0`, m^2/s^3.
 
     Returns
     -------
     list of PredictedPath, one per track, each with ``T = ceil(horizon / dt)`` steps.
+
+    Raises
+    ------
+    ValidationError
+        ``horizon`` or ``dt`` not finite and positive, ``accel_psd`` not finite and >= 0.
     """
     if not (np.isfinite(horizon) and horizon > 0 and np.isfinite(dt) and dt > 0):
         raise ValidationError(f"horizon, dt: expected positive seconds, got {horizon}, {dt}")
+    if not (np.isfinite(accel_psd) and accel_psd >= 0):
+        raise ValidationError(f"accel_psd: expected a finite power spectral density >= 0 m^2/s^3, got {accel_psd}")
     steps = int(np.ceil(horizon / dt - 1e-9))
     eye = np.eye(2)
     F = np.block([[eye, dt * eye], [np.zeros((2, 2)), eye]])

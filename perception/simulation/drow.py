@@ -174,9 +174,15 @@ def drow_stats() -> DrowStats:
 def _lines(path: Path, what: str) -> list[tuple[int, str]]:
     """``(line number, line)`` of the non-blank lines of a DROW file of ``what``."""
     try:
-        text = path.read_text()
+        data = path.read_bytes()
     except OSError as exc:
         raise DataFormatError(f"path: cannot read DROW {what} at {path}: {exc}") from exc
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise DataFormatError(f"{path}:{line}: expected DROW {what} as UTF-8 text, got byte "
+                              f"{data[exc.start]:#04x}") from exc
     return [(n, line) for n, line in enumerate(text.splitlines(), 1) if line.strip()]
 
 

@@ -22,7 +22,7 @@ from decision.world2d import (
     random_start,
     run_closed_loop,
 )
-from estimation.errors import ShapeError, ValidationError
+from estimation.errors import NonFiniteError, ShapeError, ValidationError
 from perception.stereo import DistanceMap
 
 INF = np.inf
@@ -131,3 +131,102 @@ def test_world_clearance_and_sensor() -> None:
     dm = points_to_distance_map(pts)
     gaps = BinaryHistogramController().gaps(dm)
     assert len(gaps) == 1 and abs(gaps[0].centre) < 0.06 and abs(gaps[0].width - 1.2) < 0.11
+
+
+def _wall_map(depth: float | list[float], edges: np.ndarray | None = None) -> DistanceMap:
+    d = np.atleast_1d(np.asarray(depth, dtype=float))
+    e = np.linspace(-2.0, 2.0, d.size + 1) if edges is None else edges
+    return DistanceMap(e, d, np.full(d.size, INF), np.ones(d.size, dtype=np.int64))
+
+
+def test_distance_map_depths_must_be_non_negative_or_plus_inf() -> None:
+    # -inf used to pass as free space (free_runs treats every non-finite depth as "far"): a
+    # "door" of -inf between two walls 3 m ahead. +inf stays "nothing seen".
+    door = np.full(40, 3.0)
+    door[14:26] = -INF
+    ctl = BinaryHistogramController()
+    for bad in (door, np.where(np.arange(40) == 20, -1.0, INF)):
+        with pytest.raises(ValidationError, match="depth.*negative"):
+            ctl.command(_wall_map(bad), [0.0, 0.0, 0.0], [10.0, 0.0])
+        with pytest.raises(ValidationError, match="depth"):
+            ctl.gaps(_wall_map(bad))
+        with pytest.raises(ValidationError, match="depth"):
+            binary_histogram(bad)
+        with pytest.raises(ValidationError, match="depth"):
+            histogram_gaps(np.linspace(-2, 2, 41), bad)
+    open_door = np.where(np.abs(np.arange(40) - 19.5) < 6, INF, 3.0)
+    assert len(ctl.gaps(_wall_map(open_door))) == 1
+
+
+def test_distance_map_needs_bins_and_increasing_edges() -> None:
+    ctl = BinaryHistogramController()
+    # No data is not free space: an empty map is an error, not full speed.
+    with pytest.raises(ShapeError, match="B >= 1"):
+        ctl.command(_wall_map([]), [0.0, 0.0, 0.0], [10.0, 0.0])
+    flat = np.full(40, INF)
+    for edges in (np.linspace(2.0, -2.0, 41), np.zeros(41), np.r_[np.linspace(-2, 0, 21), np.linspace(0, 2, 20)]):
+        with pytest.raises(ValidationError, match="edges.*strictly increasing"):
+            ctl.command(_wall_map(flat, edges), [0.0, 0.0, 0.0], [10.0, 0.0])
+        with pytest.raises(ValidationError, match="edges.*strictly increasing"):
+            histogram_gaps(edges, flat)
+
+
+@pytest.mark.parametrize(("pose", "goal", "field"), [
+    ([np.nan, 0.0, 0.0], [10.0, 0.0], "pose"), ([0.0, 0.0, 0.0], [np.nan, 0.0], "goal"),
+    ([0.0, 0.0, 0.0], [np.inf, 0.0], "goal"), ([0.0, 0.0], [10.0, 0.0], "pose"),
+])
+def test_nan_pose_or_goal_is_named(pose, goal, field) -> None:
+    err = NonFiniteError if field == "goal" or len(pose) == 3 else ShapeError
+    with pytest.raises(err, match=f"^{field}:"):
+        BinaryHistogramController().command(_door_map(), pose, goal)
+    vfh = VFHPlus()
+    vfh.add_points([[1.0, 0.0]] * 3)
+    with pytest.raises(err, match=f"^{field}:"):
+        vfh.command(pose, goal)
+
+
+def test_vfh_drops_points_without_a_return() -> None:
+    # [nan, 1] used to make the cell (-2**63, 10); inf the same. Only the finite point counts:
+    # floor((0.95, 0.05) / 0.1) = (9, 0).
+    vfh = VFHPlus(cell=0.1)
+    vfh.add_points([[np.nan, 1.0], [np.inf, 0.0], [0.95, 0.05], [0.0, -np.inf], [1e300, 0.0]])
+    assert vfh._grid == {(9, 0): 1}
+    vfh.add_points([[np.nan, np.nan]])
+    assert vfh._grid == {(9, 0): 1}
+
+
+@pytest.mark.parametrize(("kwargs", "field"), [
+    ({"window": np.nan}, "window"), ({"cell": np.nan}, "cell"), ({"n_sectors": 8.5}, "n_sectors"),
+    ({"n_sectors": 4}, "n_sectors"), ({"window": 0.15}, "window"), ({"s_max": 0}, "s_max"),
+    ({"turn_radius": -1.0}, "turn_radius"), ({"v_max": -1.0}, "v_max"), ({"tau_low": np.inf}, "tau_low"),
+    ({"tau_high": 1.0}, "tau_high"), ({"mu": (5.0, -2.0, 2.0)}, r"mu\[1\]"), ({"mu": (1.0, 2.0)}, "mu"),
+])
+def test_vfh_parameters_are_checked(kwargs, field) -> None:
+    with pytest.raises(ValidationError, match=f"^{field}"):
+        VFHPlus(**kwargs)
+
+
+@pytest.mark.parametrize(("kwargs", "field"), [
+    ({"v_max": -1.0}, "v_max"), ({"v_max": np.nan}, "v_max"), ({"depth_step": -0.5}, "depth_step"),
+    ({"depth_step": np.nan}, "depth_step"), ({"min_gap_width": -1.0}, "min_gap_width"),
+    ({"min_gap_width": 0.0}, "min_gap_width"), ({"carrot": -1.0}, "carrot"), ({"carrot": 0.0}, "carrot"),
+    ({"slow_distance": np.nan}, "slow_distance"), ({"max_range": 0.0}, "max_range"), ({"fov_deg": 400.0}, "fov_deg"),
+])
+def test_histogram_controller_parameters_are_checked(kwargs, field) -> None:
+    with pytest.raises(ValidationError, match=f"^{field}:"):
+        BinaryHistogramController(**kwargs)
+
+
+@pytest.mark.parametrize(("clearance", "expected"), [
+    # v = v_max clip((c - 0.5)/(1.5 - 0.5), 0, 1) cos(theta); a wall across the view at c leaves no
+    # gap. At c <= 0.6 (safety distance + 0.1) the chair turns away, theta = pi/4:
+    (0.55, 0.05 * np.cos(np.pi / 4)),  # 0.0354, not the 0.1 m/s floor
+    (0.5001, 0.0001 * np.cos(np.pi / 4)),
+    (0.5, 0.0),
+    (0.7, 0.2),  # theta = 0 towards the goal
+])
+def test_speed_follows_the_documented_formula_without_a_floor(clearance: float, expected: float) -> None:
+    cmd = BinaryHistogramController(v_max=1.0, slow_distance=1.5).command(_wall_map(np.full(40, clearance)),
+                                                                          [0.0, 0.0, 0.0], [10.0, 0.0])
+    assert cmd.clearance == clearance
+    assert cmd.speed == pytest.approx(expected, abs=1e-12)

@@ -109,3 +109,57 @@ def test_evaluate_wheelchair_free_counts_every_detection(tmp_path, capsys):
         evaluate_false_alarms([bag], topics=["/front"], progress=False)
     with pytest.raises(ValidationError, match="max_range"):
         evaluate_false_alarms([bag], max_range=0.0, progress=False)
+
+
+@pytest.mark.parametrize(("args", "flag"), [
+    (["freespace", "l.png", "r.png", "--camera-height", "-1"], "--camera-height"),
+    (["freespace", "l.png", "r.png", "--camera-height", "0"], "--camera-height"),
+    (["freespace", "l.png", "r.png", "--focal", "0"], "--focal"),
+    (["freespace", "l.png", "r.png", "--baseline", "nan"], "--baseline"),
+    (["track", "x.bag", "--report-window", "nan"], "--report-window"),
+    (["score", "t.jsonl", "x.bag", "--radius", "-1"], "--radius"),
+    (["score", "t.jsonl", "x.bag", "--radius", "0"], "--radius"),
+    (["score", "t.jsonl", "x.bag", "--radius", "nan"], "--radius"),
+    (["score", "t.jsonl", "x.bag", "--threshold", "0"], "--threshold"),
+])
+def test_bad_numeric_flags_name_the_flag(args, flag, capsys):
+    # Checked while parsing, before any file is opened (none of these exist).
+    with pytest.raises(SystemExit) as exc:
+        main(args)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"argument {flag}: expected" in err[0], err
+
+
+def test_camera_height_is_checked_by_the_library_too(tmp_path):
+    from decision.freespace import freespace_from_files
+
+    with pytest.raises(ValidationError, match="camera_height"):
+        freespace_from_files(ROOT / "docs" / "img" / "missing.png", tmp_path / "r.png", camera_height_m=-1.0)
+
+
+def test_out_that_is_a_file_is_one_line(tmp_path, capsys):
+    taken = tmp_path / "taken"
+    taken.write_text("x")
+    assert main(["demo", "--out", str(taken), "--quiet", "--no-animation", "--duration", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "existing file" in err[0] and str(taken) in err[0]
+    assert main(["track", str(tmp_path / "x.bag"), "--out", str(taken), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "existing file" in err[0]
+
+
+def test_non_utf8_drow_file_is_a_data_format_error(tmp_path, capsys):
+    from perception.simulation.drow import read_drow_labels, read_drow_scans
+
+    bad = tmp_path / "seq.csv"
+    bad.write_bytes(b"0,0.0," + b"1.0," * 449 + b"1.0\n\xff\xfe\x00x\n")
+    with pytest.raises(DataFormatError, match=r"seq\.csv:2: expected DROW scans as UTF-8"):
+        read_drow_scans(bad)
+    labels = tmp_path / "seq.wc"
+    labels.write_bytes(b"\xff\n")
+    with pytest.raises(DataFormatError, match=r"seq\.wc:1: expected DROW labels as UTF-8"):
+        read_drow_labels(labels)
+    assert main(["evaluate", "--drow", str(bad), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "seq." in err[0] and "UTF-8" in err[0]

@@ -186,3 +186,59 @@ def test_freespace_from_files(tmp_path: Path) -> None:
     iio.imwrite(small, left[:100, :100])
     with pytest.raises(ShapeError, match="right"):
         freespace_from_files(lp, small)
+
+
+@pytest.mark.parametrize("threshold", [0.05, 0.3, 0.5, F(1, 2)])
+def test_threshold_must_exceed_one_half(threshold) -> None:
+    # window 1, one (OB, OB) frame: P_av(FS) = 1/10. With P_th = 0.05 the old rule passed it
+    # ("pass" is tested first); FS and OB averages sum to 1, so only P_th > 1/2 keeps them apart.
+    with pytest.raises(ValidationError, match=r"threshold: expected a probability in \(0.5, 1\]"):
+        FreespaceEstimator(window=1, threshold=threshold)
+    d = FreespaceEstimator(window=1, threshold=F(1, 2) + F(1, 10**9)).step("stop", "OB", "OB")
+    assert d.height_fs == F(1, 10) and d.status == "obstacle"
+
+
+@pytest.mark.parametrize("window", [2.7, None, 0, -3, True, "5"])
+def test_window_must_be_a_positive_integer(window) -> None:
+    with pytest.raises(ValidationError, match="window: expected an integer >= 1"):
+        FreespaceEstimator(window=window)
+    assert FreespaceEstimator(window=np.int64(3)).window == 3
+
+
+def test_model_takes_any_real_number_type() -> None:
+    # float32(0.9) is 0.89999997615814208984375 exactly; the model keeps it as a Python float.
+    m = BRModel(p_fs_given_fs=np.float32(0.9), p_ob_given_ob=np.float64(0.9), stay_move=np.int64(1))
+    assert m.p_fs_given_fs == 0.89999997615814208984375 and type(m.p_fs_given_fs) is float
+    assert m.stay_move == F(1) and isinstance(m.stay_move, F)
+    # one stop/FS step from the 1/2 prior (a stop keeps it at 1/2): a / (a + 1 - b), a = float32(0.9), b = 0.9
+    a = 0.89999997615814208984375
+    d = FreespaceEstimator(model=m, window=1).step("stop", "FS", "FS")
+    assert float(d.height_posterior["FS"]) == pytest.approx(a / (a + 0.1))
+    for bad in ("0.9", True, None):
+        with pytest.raises(ValidationError, match="p_fs_given_fs"):
+            BRModel(p_fs_given_fs=bad)
+
+
+@pytest.mark.parametrize("height", [-1.0, 0.0, float("nan"), float("inf")])
+def test_camera_height_must_be_positive(height: float) -> None:
+    left, right, cam, _ = demo_doorway_pair("bar", seed=3)
+    with pytest.raises(ValidationError, match="camera_height"):
+        evaluate_doorway(left, right, cam, height)
+
+
+def test_evaluate_doorway_takes_a_stack_of_grey_frames() -> None:
+    # (N, H, W) is N grey frames, the same as a list of them; (H, W, 3) stays one colour image.
+    left, right, cam, hc = demo_doorway_pair("bar", seed=3)
+    assert left.ndim == 2
+    as_list = evaluate_doorway([left, left], [right, right], cam, hc)
+    stacked = evaluate_doorway(np.stack([left, left]), np.stack([right, right]), cam, hc)
+    assert stacked.n_frames == as_list.n_frames == 2
+    assert (stacked.status, stacked.height_fs, stacked.width_fs) == (as_list.status, as_list.height_fs,
+                                                                    as_list.width_fs)
+    colour = evaluate_doorway(np.repeat(left[..., None], 3, axis=2), np.repeat(right[..., None], 3, axis=2), cam, hc,
+                              n_frames=2)
+    assert colour.n_frames == 2 and colour.status == as_list.status
+    with pytest.raises(ShapeError, match="left: expected an image"):
+        evaluate_doorway(np.zeros((1, 2, 8, 8, 3)), np.zeros((1, 2, 8, 8, 3)), cam, hc)
+    with pytest.raises(ValidationError, match="right: expected one image"):
+        evaluate_doorway(left, [right, right], cam, hc)

@@ -136,3 +136,68 @@ def test_evaluate_detector_refuses_an_unknown_scanner():
         evaluate_detector(scanner="lms999", progress=False)
     with pytest.raises(ValidationError, match="max_range"):
         evaluate_detector(max_range=0.0, progress=False)
+
+
+def _chair_run(report_frame: str, pose: tuple[float, float, float]) -> tuple[Tracker, list]:
+    """The README's chair, rolling along world +x at 0.5 m/s from (2, 1), seen by a still sensor at
+    ``pose``: detections are given in the sensor frame, tracks reported in ``report_frame``."""
+    x0, y0, yaw = pose
+    rot_t = np.array([[np.cos(yaw), np.sin(yaw)], [-np.sin(yaw), np.cos(yaw)]])  # R(yaw)^T: world -> sensor
+    tr = Tracker([ObjectClass.wheelchair()], report_frame=report_frame)
+    for k in range(18):
+        t = k / 9.0
+        z = rot_t @ (np.array([2.0 + 0.5 * t, 1.0]) - (x0, y0))
+        tracks = tr.step([Detection(t, z, 0.03**2 * np.eye(2), class_probability=0.95)], t, sensor_pose=pose)
+    return tr, list(tracks)
+
+
+@pytest.mark.parametrize("pose", [(0.0, 0.0, 0.0), (0.0, 0.0, np.pi / 2), (0.0, 0.0, np.pi), (1.0, -2.0, -2.3)])
+def test_track_view_keeps_the_front_in_the_sensor_frame(pose):
+    # One scene, tracked in the world frame and in the sensor frame. The world-frame view is the
+    # reference: a point 0.9 m ahead of the chair (along world +x, its heading) costs more than one
+    # 0.9 m behind. The same two points moved into the sensor frame,
+    # q_s = R(yaw)^T (q_w - t), must cost the same against the sensor-frame view: the cost is a
+    # function of the offset in the chair's own frame, which a change of frame does not change.
+    from decision.planning import KeepOutCostmap
+
+    x0, y0, yaw = pose
+    _, (world,) = _chair_run("world", pose)
+    tracker, (sensor,) = _chair_run("sensor", pose)
+    cm = KeepOutCostmap()
+    w_view = track_view(world)
+    q_w = w_view.position + np.array([[0.9, 0.0], [-0.9, 0.0]])
+    rot_t = np.array([[np.cos(yaw), np.sin(yaw)], [-np.sin(yaw), np.cos(yaw)]])
+    q_s = (q_w - (x0, y0)) @ rot_t.T
+    ahead, behind = cm.cost_at([w_view], q_w)
+    assert ahead > behind + 0.3  # ~0.70 against ~0.14 (README)
+    np.testing.assert_allclose(cm.cost_at([track_view(sensor)], q_s), [ahead, behind], rtol=0, atol=1e-9)
+    # the report carries the frame's yaw: the sensor's, as the tracker knows it
+    assert sensor.frame_yaw == tracker.sensor_pose[2] and world.frame_yaw == 0.0
+
+
+def test_track_view_rotates_bins_by_the_sensor_yaw():
+    # B bins at 2 pi b / B in the world; in the frame of a sensor at yaw pi/2 they sit at
+    # 2 pi b / B - pi/2, wrapped: bin 0 (world +x) is at -pi/2 (the sensor's right).
+    import dataclasses
+
+    _, (sensor,) = _chair_run("sensor", (0.0, 0.0, np.pi / 2))
+    view = track_view(sensor)
+    n = sensor.heading_probs.size
+    expected = (2 * np.pi * np.arange(n) / n - np.pi / 2 + np.pi) % (2 * np.pi) - np.pi
+    np.testing.assert_allclose(view.heading_centres, expected, atol=1e-9)
+    np.testing.assert_array_equal(view.heading_probs, sensor.heading_probs)
+    # An even split between two opposite headings, which has no circular mean, is moved all the same.
+    split = np.zeros(n)
+    split[[0, n // 2]] = 0.5
+    got = track_view(dataclasses.replace(sensor, heading_probs=split))
+    np.testing.assert_allclose(got.heading_centres[[0, n // 2]], [-np.pi / 2, np.pi / 2], atol=1e-9)
+
+
+def test_run_demo_out_must_not_be_a_file(tmp_path):
+    f = tmp_path / "taken"
+    f.write_text("x")
+    with pytest.raises(ValidationError, match="out_dir.*existing file"):
+        run_demo(f, DemoConfig(duration=1.0, animation=False), progress=False)
+    with pytest.raises(ValidationError, match="out_dir"):
+        run_demo(f / "sub", DemoConfig(duration=1.0, animation=False), progress=False)
+

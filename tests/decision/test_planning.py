@@ -100,3 +100,52 @@ def test_bad_input_is_named():
         predict_paths([], horizon=0.0)
     with pytest.raises(ValidationError, match="resolution"):
         GridSpec((0.0, 0.0), (2, 2), 0.0)
+
+
+def test_cov_must_be_symmetric_psd():
+    # -I is symmetric with eigenvalue -1; the second is PSD in its diagonal but not symmetric.
+    with pytest.raises(ValidationError, match="cov.*positive semi-definite"):
+        TrackView(1, "wheelchair", [0, 0], [0, 0], -np.eye(4))
+    skew = np.eye(4) * 0.01
+    skew[0, 1] = 5.0
+    with pytest.raises(ValidationError, match="cov.*symmetric"):
+        TrackView(1, "wheelchair", [0, 0], [0, 0], skew)
+    TrackView(1, "wheelchair", [0, 0], [0, 0], np.diag([0.01, 0.01, 0.0, 0.0]))  # PSD, singular: fine
+
+
+@pytest.mark.parametrize("q", [-5.0, float("nan"), float("inf")])
+def test_accel_psd_must_be_finite_and_non_negative(q):
+    t = TrackView(7, "wheelchair", [0.0, 0.0], [1.0, 0.0], np.zeros((4, 4)))
+    with pytest.raises(ValidationError, match="accel_psd"):
+        predict_paths([t], horizon=1.0, dt=0.5, accel_psd=q)
+    # q = 0: no process noise, a certain start stays certain
+    (path,) = predict_paths([t], horizon=1.0, dt=0.5, accel_psd=0.0)
+    np.testing.assert_array_equal(path.covs, 0.0)
+
+
+def test_a_flat_heading_belief_over_many_bins_still_costs():
+    # K = 20001 bins, each 1/K < 1e-4 (the old absolute filter dropped them all: cost 0). At
+    # q = (1, 0) a chair at the origin facing psi has u = cos(psi), v = -sin(psi); q is ahead
+    # (sigma_u = 1.2) for cos(psi) >= 0, else behind (0.45); side 0.5. The cost is the mean of
+    #   exp(-1/2 [cos^2 psi / sigma_u^2 + sin^2 psi / 0.25])
+    # over the K equally likely centres psi_k = 2 pi k / K.
+    K = 20001
+    psi = 2 * np.pi * np.arange(K) / K
+    cm = KeepOutCostmap({"wheelchair": WHEELCHAIR})
+    t = TrackView(1, "wheelchair", [0, 0], [0, 0], np.zeros((4, 4)), np.full(K, 1.0 / K), psi)
+    su2 = np.where(np.cos(psi) >= 0, 1.44, 0.2025)
+    fine = np.exp(-0.5 * (np.cos(psi) ** 2 / su2 + np.sin(psi) ** 2 / 0.25)).mean()
+    assert 0.1 < fine < 0.5  # a real cost, not the 0 the absolute 1e-4 filter gave
+    np.testing.assert_allclose(cm.cost_at([t], [[1.0, 0.0]]), [fine], rtol=1e-9)
+
+
+@pytest.mark.parametrize(("spec", "field"), [
+    (((0, 0), (2.5, 3), 0.5), "shape"), (((0, 0), (2, 3, 4), 0.5), "shape"), (((0, 0), (0, 3), 0.5), "shape"),
+    (((0, 0), (True, 3), 0.5), "shape"), (((np.nan, 0), (2, 3), 0.5), "origin"), (((0,), (2, 3), 0.5), "origin"),
+    (((0, 0), (2, 3), "a"), "resolution"), (((0, 0), (2, 3), np.nan), "resolution"),
+])
+def test_gridspec_bad_fields_are_named(spec, field):
+    with pytest.raises(ValidationError, match=f"^{field}:"):
+        GridSpec(*spec)
+    # integers of numpy type are integers
+    assert GridSpec((0, 0), (np.int64(2), 3), np.float32(0.5)).shape == (2, 3)

@@ -175,3 +175,111 @@ def test_track_bag_follows_a_turning_robot(tmp_path: Path) -> None:
     r = score_bag(tmp_path / "odom" / "tracks.jsonl", bag)
     # one still chair, one track: only the scans before its confirmation may be misses
     assert (r.n_false_positives, r.n_switches) == (0, 0) and r.n_misses <= 3, r
+
+
+def _lines(path: Path, *lines: str | bytes) -> Path:
+    path.write_bytes(b"".join((x if isinstance(x, bytes) else x.encode()) + b"\n" for x in lines))
+    return path
+
+
+@pytest.mark.parametrize(("lines", "message"), [
+    ((b'\xff\xfe\x00x',), r":1: expected UTF-8"),
+    (('{"stamp": 0.0, "tracks": []}', b'{"stamp": 0.1, "tracks": [[1, 2.0, 1.0]]} \xe9'), r":2: expected UTF-8"),
+    (('{"stamp": 0.0, "tracks": [[1, 2.0, 1.0], [1, 2.1, 1.0]]}',), r":1: tracks: id 1 appears twice"),
+    (('{"stamp": 0.0, "tracks": [[1.7, 2.0, 1.0]]}',), r":1: tracks\[0\]: expected an integer id"),
+    (('{"stamp": "0.0", "tracks": []}',), r":1: stamp: expected a finite number"),
+    (('{"stamp": 0.0, "tracks": [[1, 2.0, 1.0, 99, "extra"]]}',), r":1: tracks\[0\]: expected \[id, x, y\] \(3 col"),
+    (('{"stamp": 0.0, "tracks": []}', '', '{"stamp": 0.0, "tracks": [[1, 2.36, 1.65]]}'),
+     r":3: stamp 0.0 repeats the stamp of line 1"),
+    (('{"stamp": 0.0, "tracks": [[true, 2.0, 1.0]]}',), r":1: tracks\[0\]: expected an integer id"),
+    (('{"stamp": 0.0, "tracks": [[1, NaN, 1.0]]}',), r":1: tracks\[0\]: expected finite x, y"),
+    (('{"stamp": 0.0, "tracks": [[100000000000000000000000, 2.0, 1.0]]}',), r":1: tracks\[0\]: expected an integer"),
+])
+def test_malformed_track_lines_are_named(tmp_path: Path, lines, message) -> None:
+    bag = _hand_bag(tmp_path)
+    tracks = _lines(tmp_path / "t.jsonl", *lines)
+    with pytest.raises(DataFormatError, match=r"t\.jsonl" + message):
+        score_bag(tracks, bag)
+    assert main(["score", str(tracks), str(bag)]) == 2
+
+
+def test_track_stamps_going_back_are_a_time_order_error(tmp_path: Path) -> None:
+    from estimation.errors import TimeOrderError
+
+    tracks = _lines(tmp_path / "t.jsonl", '{"stamp": 0.1, "tracks": []}', '{"stamp": 0.0, "tracks": []}')
+    with pytest.raises(TimeOrderError, match=r"t\.jsonl:2"):
+        score_bag(tracks, _hand_bag(tmp_path))
+
+
+def test_integral_float_ids_and_other_keys_are_accepted(tmp_path: Path) -> None:
+    # Id 4.0 is track 4; an extra key is ignored. Scans at 0, 0.1, 0.2 s, chair 0 at (2.5 - 0.5 k, 0)
+    # exactly: 3 matches at distance 0.
+    tracks = _lines(tmp_path / "t.jsonl", *(f'{{"stamp": {0.1 * k}, "tracks": [[4.0, {2.5 - 0.5 * k}, 0.0]], '
+                                            f'"note": "x"}}' for k in range(3)))
+    r = score_bag(tracks, _hand_bag(tmp_path))
+    assert (r.n_matches, r.n_misses, r.n_false_positives) == (3, 0, 0)
+
+
+@pytest.mark.parametrize("content", [b"", b"  \n\n \t\n"])
+def test_an_empty_track_file_is_an_error(tmp_path: Path, content: bytes, capsys) -> None:
+    bag = _hand_bag(tmp_path)
+    tracks = tmp_path / "t.jsonl"
+    tracks.write_bytes(content)
+    with pytest.raises(DataFormatError, match=r"t\.jsonl: holds no track lines"):
+        score_bag(tracks, bag)
+    assert main(["score", str(tracks), str(bag)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "holds no track lines" in err[0]
+
+
+def test_tracks_of_another_recording_are_an_error(tmp_path: Path, capsys) -> None:
+    # The hand bag's scans with truth are at 0, 0.1, 0.2 s; these lines 1000 s later, and a
+    # line 0.06 s after the last scan (more than the 0.05 s tolerance), match none of them.
+    bag = _hand_bag(tmp_path)
+    tracks = tmp_path / "t.jsonl"
+    with TrackWriter(tracks) as w:
+        w.write_arrays(0.26, [1], [[1.5, 0.0]])
+        for k in range(3):
+            w.write_arrays(1000.0 + 0.1 * k, [1], [[2.5 - 0.5 * k, 0.0]])
+    with pytest.raises(DataFormatError, match=r"t\.jsonl: no track line is within 0.05 s of a scan with truth: "
+                       r"track stamps 0\.260 to 1000\.200 s \(4 lines\), scans with truth in hand\.bag "
+                       r"0\.000 to 0\.200 s \(3 scans\)"):
+        score_bag(tracks, bag)
+    assert main(["score", str(tracks), str(bag)]) == 2
+    assert "no track line is within" in capsys.readouterr().err
+    # one line within the tolerance is enough to score (the other scans are misses)
+    with TrackWriter(tracks) as w:
+        w.write_arrays(0.24, [1], [[1.5, 0.0]])
+    r = score_bag(tracks, bag)
+    assert (r.n_matches, r.n_misses) == (1, 2)
+
+
+@pytest.mark.parametrize("radius", [-1.0, 0.0, float("nan"), float("inf")])
+def test_score_radius_must_be_positive(tmp_path: Path, radius: float) -> None:
+    # -1 used to act as +1 (it is squared) and 0 / nan gave MOTA nan with exit status 0.
+    tracks = tmp_path / "t.jsonl"
+    TrackWriter(tracks).close()
+    with pytest.raises(ValidationError, match="radius: expected a finite distance > 0"):
+        score_bag(tracks, _hand_bag(tmp_path), radius=radius)
+
+
+def test_non_utf8_track_file_is_one_line_on_the_real_bag(tmp_path: Path, capsys) -> None:
+    bag = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "leg_tracker" / \
+        "demo_stationary_simple_environment.bag"
+    if not bag.exists():
+        pytest.skip("the leg_tracker demo bag is not here")
+    tracks = _lines(tmp_path / "t.jsonl", b"\xff\xfe\x00x")
+    assert main(["score", str(tracks), str(bag)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "t.jsonl:1: expected UTF-8" in err[0]
+
+
+def test_track_bag_drops_scans_with_a_repeated_stamp(tmp_path: Path) -> None:
+    # Stamps 0, 0.1, 0.1, 0.2: the second 0.1 is dropped; the track file stays scorable.
+    scans = [_scan(t, {89: 2.5, 90: 2.5, 91: 2.5}) for t in (0.0, 0.1, 0.1, 0.2)]
+    bag = tmp_path / "rep.bag"
+    write_run(bag, scans)
+    summary = track_bag(bag, out_dir=tmp_path / "o", target="wheelchair", animation=False, progress=False)
+    assert "dropped 1 scans whose stamp repeats the one before" in summary and summary.startswith("3 scans")
+    stamps = [json.loads(x)["stamp"] for x in (tmp_path / "o" / "tracks.jsonl").read_text().splitlines()]
+    assert stamps == [0.0, 0.1, 0.2]
