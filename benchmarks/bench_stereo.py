@@ -166,7 +166,7 @@ def main() -> None:
     import matplotlib.pyplot as plt
     from skimage.data import stereo_motorcycle
 
-    from perception.stereo import SADMatcher, distance_map, extract_freespace, point_map
+    from perception.stereo import FATTENING_PER_HALF_WINDOW, SADMatcher, distance_map, extract_freespace, point_map
     from perception.stereo_render import default_camera, doorway_scene, render_stereo
 
     best_fit, fit_rows = choose_subpixel_on_synthetic()
@@ -226,7 +226,7 @@ def main() -> None:
     disp = m.compute(frame.left, frame.right)
     pts = point_map(disp, cam, 1.0)
     dmap = distance_map(pts)
-    gaps = extract_freespace(dmap, pts, fattening_px=4.4, focal_px=cam.f)
+    gaps = extract_freespace(dmap, pts, fattening_px=FATTENING_PER_HALF_WINDOW * (m.block_size // 2), focal_px=cam.f)
     fig, ax = plt.subplots(1, 4, figsize=(16, 3.6))
     ax[0].imshow(frame.left, cmap="gray")
     ax[0].set_title("rendered left image (door with a bar at 1.15 m)", fontsize=9)
@@ -296,8 +296,10 @@ def main() -> None:
         f"median per frame (2 threads), so the time target is {verdict} in this run.",
         "",
         "Nothing in our matcher was tuned on Motorcycle: block 9 and 64 disparities are StereoBM's settings "
-        "from the issue; prefilter cap 31 is OpenCV's default; uniqueness 10%, texture 1 grey level per pixel "
-        "and the 1 px left-right tolerance were fixed before the first Motorcycle run. The row "
+        "from the issue; prefilter cap 31 is OpenCV's default; uniqueness 10%, texture 1 (mean prefiltered "
+        "response per pixel, OpenCV's unit) and the 1 px left-right tolerance were fixed before the first "
+        "Motorcycle run. The prefilter is OpenCV's unnormalised x-Sobel since December 2026 (it was divided by 8 "
+        "before, 24.3% bad with holes counted; see docs/freespace.md). The row "
         "*block chosen on synthetic* takes the block size with the fewest bad pixels on four rendered "
         "doorways (seeds 500-503): " + ", ".join(f"block {b}: {v:.2f}%" for b, v in block_rows) + ". "
         "The sub-pixel fit was chosen the same way, on the same doorways, ties to the parabola (the default "

@@ -146,7 +146,10 @@ def as_gray_pair(left: ArrayLike, right: ArrayLike) -> tuple[NDArray[np.float32]
     """Check a stereo pair and return both images as float32 grey ``(H, W)``.
 
     Colour images ``(H, W, 3)`` are averaged over the channels (the paper uses the
-    RGB intensities jointly; their mean is what a single-channel matcher sees).
+    RGB intensities jointly; their mean is what a single-channel matcher sees). A float
+    pair whose values all lie in [0, 1] is read as intensities out of 1 and scaled by 255,
+    to the grey levels of an 8-bit image; integer images (uint8, uint16, ...) keep their
+    grey levels.
 
     Raises
     ------
@@ -169,7 +172,13 @@ def as_gray_pair(left: ArrayLike, right: ArrayLike) -> tuple[NDArray[np.float32]
         raise ShapeError(f"left: expected an image of shape (H, W) or (H, W, C), got {a.shape}")
     if a.dtype.kind == "f" and not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
         raise NonFiniteError("left/right: expected finite pixel values, got NaN or inf")
-    return _grey(a), _grey(b)
+    ga, gb = _grey(a), _grey(b)
+    if a.dtype.kind == "f" and max(float(ga.max()), float(gb.max())) <= 1.0:
+        # Float images in [0, 1] (scikit-image's convention) are intensities out of 1: put them
+        # on the 8-bit scale the prefilter cap and texture threshold are given in.
+        ga *= np.float32(255.0)
+        gb *= np.float32(255.0)
+    return ga, gb
 
 
 def _grey(img: NDArray[Any]) -> NDArray[np.float32]:
@@ -397,7 +406,8 @@ class SADMatcher:
     ``(num_disparities, rows, W)`` (computed in horizontal strips of
     ``strip_rows`` rows, so memory stays at a few MB per thread):
 
-    1. prefilter: x-Sobel of each grey image, clipped to
+    1. prefilter: x-Sobel of each grey image (the unnormalised kernel
+       :math:`[1, 2, 1]^T [-1, 0, 1]`, as OpenCV's), clipped to
        :math:`[-c, c]` and shifted to ``uint8`` :math:`[0, 2c]`;
     2. cost: :math:`|I_L - I_R(\cdot - d)|` aggregated by a box filter of
        ``block_size`` (SAD, equation 1a);
@@ -470,6 +480,18 @@ class SADMatcher:
     strip_rows: int = 16
 
     def __post_init__(self) -> None:
+        for name in ("num_disparities", "min_disparity", "block_size", "prefilter_cap", "median_size",
+                     "strip_rows", "lr_max_diff", "n_threads"):
+            v = getattr(self, name)
+            if v is None and name in ("lr_max_diff", "n_threads"):
+                continue
+            if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)):
+                raise ValidationError(f"{name}: expected an int, got {v!r}")
+        for name in ("texture_threshold", "uniqueness_ratio"):
+            if not np.isfinite(getattr(self, name)):
+                raise ValidationError(f"{name}: expected a finite value >= 0, got {getattr(self, name)}")
+        if self.n_threads is not None and self.n_threads < 1:
+            raise ValidationError(f"n_threads: expected None or an int >= 1, got {self.n_threads}")
         if int(self.num_disparities) != self.num_disparities or not 2 <= self.num_disparities <= 256:
             raise ValidationError(f"num_disparities: expected an int in [2, 256], got {self.num_disparities}")
         if int(self.min_disparity) != self.min_disparity or self.min_disparity < 0:
@@ -499,7 +521,8 @@ class SADMatcher:
         Parameters
         ----------
         left, right : array_like, shape (H, W) or (H, W, C)
-            Rectified images of the same shape and dtype (uint8, uint16 or float).
+            Rectified images of the same shape and dtype (uint8, uint16 or float; a float pair in
+        [0, 1] is scaled by 255, see :func:`as_gray_pair`), at least ``block_size`` a side.
 
         Returns
         -------
@@ -507,6 +530,9 @@ class SADMatcher:
             Disparities in ``[min_disparity, min_disparity + num_disparities - 1]``.
         """
         gl, gr = as_gray_pair(left, right)
+        if min(gl.shape) < self.block_size:
+            raise ShapeError(f"left: expected an image of at least block_size = {self.block_size} pixels a side, "
+                             f"got {gl.shape}")
         use_cv = self.backend == "opencv" or (self.backend == "auto" and opencv_available())
         if use_cv:
             disp = self._compute_opencv(gl, gr)
@@ -520,7 +546,10 @@ class SADMatcher:
         return DisparityMap(disp, measured)
 
     def _prefilter(self, img: NDArray[np.float32]) -> NDArray[np.uint8]:
-        sob = ndimage.sobel(img, axis=1, mode="reflect") / 8.0
+        # The unnormalised x-Sobel, as OpenCV's prefilterXSobel: an earlier version divided it
+        # by 8, which quantised gradients in steps of 8 grey levels per (2-pixel) step and
+        # lost dim and low-contrast images (docs/freespace.md, "Prefilter scale").
+        sob = ndimage.sobel(img, axis=1, mode="reflect")
         cap = self.prefilter_cap
         return (np.clip(np.rint(sob), -cap, cap) + cap).astype(np.uint8)
 
@@ -1164,8 +1193,9 @@ MIN_DEPTH = 1.3
 
 #: Edge fattening of the SAD matcher in pixels, per unit of the half-window ``M``:
 #: the mean outward edge error measured on the calibration doorways (open doors at
-#: 2.5 m and 3.5 m, seeds disjoint from every reported run; docs/freespace.md).
-FATTENING_PER_HALF_WINDOW = 1.1
+#: 2.5 m and 3.5 m, seeds 1000-1009, disjoint from every reported run; docs/freespace.md):
+#: 3.79 px per edge for M = 4 with OpenCV's prefilter scale (4.63 px, 1.1, with the 1/8 scale before).
+FATTENING_PER_HALF_WINDOW = 0.9
 
 
 def measure_freespace(left: ArrayLike, right: ArrayLike, camera: StereoCamera, camera_height: float,

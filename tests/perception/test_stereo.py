@@ -88,17 +88,20 @@ def test_integer_shift_is_recovered_exactly(d: int) -> None:
 
 
 def _brute_force_wta(m: SADMatcher, left: np.ndarray, right: np.ndarray) -> np.ndarray:
-    """argmin_d of a SAD computed independently: scipy.ndimage.uniform_filter over
-    |I_L - I_R(u - d)| of the same prefiltered images, d in [min_disparity, min_disparity + num_disparities)."""
+    """argmin_d (the first on ties) of a SAD computed independently: an exact integer box sum
+    (scipy.ndimage.correlate with a block of ones, int64) over |I_L - I_R(u - d)| of the same
+    prefiltered images, d in [min_disparity, min_disparity + num_disparities). (A float box mean,
+    uniform_filter, breaks exact ties by rounding.)"""
     r = m.block_size // 2
-    pl = np.pad(m._prefilter(left.astype(np.float32)).astype(float), r, mode="reflect")
-    pr = np.pad(m._prefilter(right.astype(np.float32)).astype(float), r, mode="reflect")
+    pl = np.pad(m._prefilter(left.astype(np.float32)).astype(np.int64), r, mode="reflect")
+    pr = np.pad(m._prefilter(right.astype(np.float32)).astype(np.int64), r, mode="reflect")
     costs = []
     ds = range(m.min_disparity, m.min_disparity + m.num_disparities)
+    ones = np.ones((m.block_size, m.block_size), dtype=np.int64)
     for d in ds:
-        diff = np.full_like(pl, 1e9)
+        diff = np.full_like(pl, 10**9)
         diff[:, d:] = np.abs(pl[:, d:] - pr[:, : pl.shape[1] - d])
-        costs.append(ndimage.uniform_filter(diff, m.block_size, mode="constant")[r:-r, r:-r])
+        costs.append(ndimage.correlate(diff, ones, mode="constant")[r:-r, r:-r])
     return m.min_disparity + np.argmin(np.stack(costs), axis=0).astype(float)
 
 
@@ -415,3 +418,37 @@ def test_extract_freespace_from_hand_map() -> None:
     assert wider.width == pytest.approx(0.82)
     with pytest.raises(ValidationError, match="focal_px"):
         extract_freespace(dm, fattening_px=2.0)
+
+
+def test_dim_and_unit_float_images_are_matched_like_bright_uint8() -> None:
+    # A rendered doorway at full brightness, at 1/8 of it (grey levels about 0-30, a dark
+    # corridor) and as floats in [0, 1]. The prefilter is OpenCV's unnormalised x-Sobel, so a dim
+    # pair keeps its texture; it once divided by 8 and matched 2.7 % of such a pair's pixels.
+    from perception.stereo_render import demo_doorway_pair
+
+    left, right, _, _ = demo_doorway_pair("open", shape=(120, 160))
+    m = SADMatcher(num_disparities=32, n_threads=1)
+    bright = m.compute(left, right)
+    assert bright.valid.mean() > 0.8
+    dim = m.compute(left // 8, right // 8)
+    assert dim.valid.mean() > 0.6
+    both = bright.valid & dim.valid
+    assert np.median(np.abs(bright.disparity[both] - dim.disparity[both])) < 0.25
+    unit = m.compute(left / 255.0, right / 255.0)
+    agree = np.isclose(unit.disparity, bright.disparity, atol=1e-3) | (np.isnan(unit.disparity) & ~bright.valid)
+    assert agree.mean() > 0.99
+
+
+@pytest.mark.parametrize(("field", "bad"), [("block_size", 9.0), ("prefilter_cap", 31.5), ("lr_max_diff", 0.5),
+                                            ("n_threads", 0), ("n_threads", -1), ("texture_threshold", np.nan),
+                                            ("uniqueness_ratio", np.nan), ("num_disparities", True)])
+def test_matcher_settings_of_the_wrong_kind_are_refused(field: str, bad: object) -> None:
+    with pytest.raises(ValidationError, match=field):
+        SADMatcher(**{field: bad})  # type: ignore[arg-type]
+
+
+def test_images_smaller_than_the_block_are_refused() -> None:
+    rng = np.random.default_rng(0)
+    a, b = (rng.integers(0, 255, (3, 3)).astype(np.uint8) for _ in range(2))
+    with pytest.raises(ShapeError, match="block_size"):
+        SADMatcher(num_disparities=2, block_size=15).compute(a, b)
