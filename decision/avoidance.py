@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import math
 import numbers
-import operator
 from dataclasses import dataclass
 from typing import Any
 
@@ -42,7 +41,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from decision.freespace import ChairGeometry
-from estimation._validation import as_finite_array
+from estimation._validation import as_finite_array, check_int
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
 from perception.stereo import DistanceMap, free_runs
 
@@ -73,19 +72,6 @@ def _real(value: Any, name: str, what: str, low: float = 0.0, strict: bool = Tru
     if not (v > low if strict else v >= low):
         raise ValidationError(f"{name}: expected {what}, got {v}")
     return v
-
-
-def _integer(value: Any, name: str, low: int) -> int:
-    """``value`` as an int >= ``low`` (any integer type; not a float or bool)."""
-    if isinstance(value, bool | np.bool_):
-        raise ValidationError(f"{name}: expected an integer >= {low}, got {value!r}")
-    try:
-        n = operator.index(value)
-    except TypeError as exc:
-        raise ValidationError(f"{name}: expected an integer >= {low}, got {value!r}") from exc
-    if n < low:
-        raise ValidationError(f"{name}: expected an integer >= {low}, got {n}")
-    return int(n)
 
 
 def _check_depth(d: NDArray[np.float64], name: str) -> None:
@@ -503,14 +489,14 @@ class VFHPlus:
                  turn_radius: float = 0.0, v_max: float = 1.0, mu: tuple[float, float, float] = (5.0, 2.0, 2.0)
                  ) -> None:
         self.chair = chair if chair is not None else ChairGeometry()
-        self.n = _integer(n_sectors, "n_sectors", 8)
+        self.n = check_int(n_sectors, "n_sectors", 8)
         self.alpha = 2 * np.pi / self.n
         self.cell = _real(cell, "cell", "a grid cell > 0 m")
         self.window = _real(window, "window", f"an active window radius > 2 cell = {2 * self.cell} m", 2 * self.cell)
         self.tau_low = _real(tau_low, "tau_low", "a threshold > 0")
         self.tau_high = _real(tau_high, "tau_high", f"a threshold >= tau_low = {self.tau_low}", self.tau_low,
                               strict=False)
-        self.s_max = _integer(s_max, "s_max", 1)
+        self.s_max = check_int(s_max, "s_max", 1)
         self.turn_radius = _real(turn_radius, "turn_radius", "a turning radius >= 0 m", strict=False)
         self.v_max = _real(v_max, "v_max", "a top speed > 0 m/s")
         if isinstance(mu, str) or np.ndim(mu) != 1 or len(mu) != 3:

@@ -28,7 +28,6 @@ measurement errors observed on the synthetic doorways.
 from __future__ import annotations
 
 import numbers
-import operator
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -38,6 +37,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
+from estimation._validation import check_int
 from estimation.beliefs import Categorical
 from estimation.discrete import (
     AveragedPosteriorDecision,
@@ -110,19 +110,6 @@ def _prob(value: Probability, name: str) -> Probability:
     if isinstance(value, numbers.Rational):  # int, numpy int, Fraction
         return Fraction(int(value.numerator), int(value.denominator))
     return float(value)
-
-
-def _window(window: int, name: str = "window") -> int:
-    """``window`` as an int >= 1 (any integer type; not a float, bool or None)."""
-    if isinstance(window, bool | np.bool_):
-        raise ValidationError(f"{name}: expected an integer >= 1, got {window!r}")
-    try:
-        n = operator.index(window)
-    except TypeError as exc:
-        raise ValidationError(f"{name}: expected an integer >= 1, got {window!r}") from exc
-    if n < 1:
-        raise ValidationError(f"{name}: expected an integer >= 1, got {n}")
-    return int(n)
 
 
 def _threshold(threshold: Probability) -> Probability:
@@ -292,7 +279,7 @@ class FreespaceEstimator:
                  threshold: Probability = 0.8) -> None:
         self.chair = chair if chair is not None else ChairGeometry()
         self.model = model if model is not None else BRModel()
-        self.window = _window(window)
+        self.window = check_int(window, "window", 1)
         self.threshold = _threshold(threshold)
         transition, likelihood = self.model.transition(), self.model.likelihood()
         self.height_filter = DiscreteBayesFilter(self.model.prior(), transition, likelihood)
@@ -404,7 +391,7 @@ def evaluate_doorway(left: ArrayLike | Sequence[ArrayLike], right: ArrayLike | S
         raise ValidationError(f"right: expected {'one image' if left_single else 'a sequence of frames'} as left "
                               f"is, got {'one image' if right_single else 'a sequence of frames'}")
     if left_single:
-        n = _window(n_frames, "n_frames")
+        n = check_int(n_frames, "n_frames", 1)
         meas = [measure_freespace(lefts[0], rights[0], camera, camera_height, matcher)] * n
     else:
         if not lefts:
