@@ -50,7 +50,10 @@ def wrap_angle(angle: ArrayLike) -> NDArray[np.float64]:
         Angles in radians.
     """
     a = np.asarray(angle, dtype=float)
-    return np.mod(a + np.pi, 2.0 * np.pi) - np.pi
+    w = np.mod(a + np.pi, 2.0 * np.pi) - np.pi
+    # Rounding can give +pi for an angle just below -pi (np.mod returns 2 pi - ulp + pi - pi):
+    # keep the documented half-open interval.
+    return np.where(w >= np.pi, -np.pi, w)
 
 
 def relative_orientation(

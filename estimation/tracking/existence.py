@@ -75,6 +75,9 @@ class ExistenceModel:
             raise ValidationError(
                 f"repeat_probability: expected a value in [0, 1), got {self.repeat_probability}"
             )
+        # A clip of 0.5 or more inverts or erases the evidence: p -> clip(p, c, 1 - c).
+        if not 0.0 <= self.clip < 0.5:
+            raise ValidationError(f"clip: expected a value in [0, 0.5), got {self.clip}")
 
     def transition(self, dt: float) -> MarkovTransition:
         """The two-state transition :math:`T(\\Delta t)` (column-stochastic, states yes/no)."""

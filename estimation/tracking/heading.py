@@ -43,6 +43,7 @@ from estimation.discrete import BatchDiscreteBayesFilter, ConfusionMatrixModel
 from estimation.discrete.transition import GaussianTurnTransition
 from estimation.errors import ShapeError, ValidationError
 from estimation.orientation import SIX_CLASS, OrientationScheme, wrap_angle
+from estimation.orientation import scheme as orientation_scheme_named
 
 __all__ = ["HeadingModel", "neighbour_confusion"]
 
@@ -83,8 +84,8 @@ class HeadingModel:
         Number of world-heading bins ``B`` (36 or 72 are typical).
     turn_std : float
         Heading random-walk :math:`\sigma` in rad/sqrt(s).
-    scheme : OrientationScheme
-        Classes the classifier reports.
+    scheme : OrientationScheme or str
+        Classes the classifier reports (or the name of a scheme, e.g. ``"six"``).
     confusion : ConfusionMatrixModel or array_like (C, C), optional
         The classifier's confusion on validation data (rows = truth; counts or
         rates). Default: :func:`neighbour_confusion` at 87.6% (the paper's).
@@ -107,6 +108,15 @@ class HeadingModel:
     _turn: GaussianTurnTransition = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
+        if isinstance(self.scheme, str):  # a scheme's name, as Detection takes it
+            object.__setattr__(self, "scheme", orientation_scheme_named(self.scheme))
+        elif not isinstance(self.scheme, OrientationScheme):
+            raise ValidationError(f"scheme: expected an OrientationScheme or its name, got {self.scheme!r}")
+        for name in ("turn_std", "min_speed", "max_kappa"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
+                    or not (np.isfinite(v) and v >= 0):
+                raise ValidationError(f"{name}: expected a finite value >= 0, got {v!r}")
         if int(self.n_bins) != self.n_bins or self.n_bins < 4:
             raise ValidationError(f"n_bins: expected an integer >= 4, got {self.n_bins}")
         if not 0.0 <= self.likelihood_floor < 1.0:

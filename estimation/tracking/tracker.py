@@ -193,10 +193,11 @@ class ObjectClass:
         # confirmed tracks hit in the previous scan, and a lost track takes only strong
         # ones (ByteTrack). The default detector reports none; LaserDetector(weak_threshold=0.5)
         # does (chosen by bench_tracking --part weak on the tuning scenes).
+        # JPDA weighs every gated detection and has no weak ones (strong_probability 0).
         kw.setdefault("policy", ManagementPolicy(
             max_position_std=0.5, min_birth_probability=0.5,
             confirm_score=sprt_threshold(0.1, 0.1), confirm_min_existence=0.9,
-            strong_probability=0.6,
+            strong_probability=0.0 if kw.get("association") == "jpda" else 0.6,
         ))
         return cls("wheelchair", heading=heading or HeadingModel(), **kw)  # type: ignore[arg-type]
 
@@ -575,7 +576,8 @@ class Tracker:
             :class:`Detection` requires).
         label : str, optional
             Label of every detection (default: the first class's). Detections of a label
-            no class tracks are counted in :attr:`n_ignored`.
+            no class tracks are counted in :attr:`n_ignored`; legs of a class tracked from legs
+            (``leg_label``) are refused, since only :meth:`step` pairs them.
         class_probability : float or array_like, shape (M,), optional
             Values in [0, 1]; one value applies to every detection. Default 1.
         orientation_probs : array_like, shape (M, C), optional
@@ -604,6 +606,9 @@ class Tracker:
             raise ValidationError(f"label: expected a str or None, got {type(label).__name__}")
         else:
             k = self._class_index.get(label)
+            if k is None and any(c.leg_label == label for c in self.classes):
+                raise ValidationError(f"label: {label!r} detections are paired into people by step() (give "
+                                      "them as Detection objects); step_arrays takes one class's detections")
         z = as_array(positions, "positions")
         if z.size == 0:
             z = z.reshape(0, 2)

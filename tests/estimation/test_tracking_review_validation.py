@@ -403,3 +403,26 @@ def test_one_class_probability_applies_to_every_detection() -> None:
     with pytest.raises(ShapeError, match=r"class_probability: expected shape \(\) or \(3,\)"):
         a.step_arrays(z, 1.0, R, class_probability=[[0.7]])
     assert len(a.step_arrays(np.zeros((0, 2)), 1.0, R, class_probability=0.7)) == 3  # no detections
+
+
+def test_review_two_settings_and_names() -> None:
+    # wheelchair(association="jpda") works without a hand-made policy: JPDA has no weak detections.
+    from estimation.orientation import wrap_angle
+    from estimation.tracking import ExistenceModel, HeadingModel, ObjectClass, Tracker
+
+    assert ObjectClass.wheelchair(association="jpda").policy.strong_probability == 0.0
+    assert ObjectClass.wheelchair().policy.strong_probability == 0.6
+    assert HeadingModel(scheme="eight").scheme.n_classes == 8  # a scheme's name, as Detection takes it
+    for kw, field in ((dict(max_kappa=float("nan")), "max_kappa"), (dict(min_speed=-1.0), "min_speed"),
+                      (dict(turn_std="x"), "turn_std"), (dict(scheme=5), "scheme")):
+        with pytest.raises(ValidationError, match=field):
+            HeadingModel(**kw)  # type: ignore[arg-type]
+    with pytest.raises(ValidationError, match="clip"):
+        ExistenceModel(clip=0.7)  # 0.7 would turn p = 0.95 into 0.3
+    # legs are paired by step() only; step_arrays refuses them rather than dropping them
+    tr = Tracker([ObjectClass.person(from_legs=True)])
+    with pytest.raises(ValidationError, match="paired into people"):
+        tr.step_arrays([[2.0, 0.0], [2.0, 0.3]], 0.0, 0.01 * np.eye(2), label="leg")
+    # [-pi, pi): an angle one ulp below -pi stays in the interval
+    w = float(wrap_angle(np.nextafter(-np.pi, -4.0)))
+    assert -np.pi <= w < np.pi
