@@ -1056,7 +1056,14 @@ class FeatureExtractor:
         ``scans`` (M,) is the scan id of each cluster for the neighbourhood columns
         (None: all clusters come from one scan, as in the pipeline); ``neighbours`` may
         pass the (M, 17) :func:`neighbour_features`, already computed.
+
+        Raises
+        ------
+        ShapeError
+            A precomputed ``geometric`` that is not (M, 15).
         """
+        if geometric is not None:
+            geometric = as_finite_array(geometric, "geometric", (len(clusters), len(GEOMETRIC_FEATURE_NAMES)))
         return self._transform(clusters, geometric, context, scans, neighbours, None)
 
     def _transform(

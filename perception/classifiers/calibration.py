@@ -53,13 +53,17 @@ class Calibrator:
             raise ValidationError(
                 f"method: expected 'isotonic', 'temperature' or 'none', got {self.method!r}"
             )
+        if not (np.isfinite(self.eps) and 0.0 <= self.eps < 0.5):  # eps >= 0.5 inverts the outputs
+            raise ValidationError(f"eps: expected a value in [0, 0.5), got {self.eps}")
 
     def fit(self, proba: ArrayLike, y_index: ArrayLike) -> Calibrator:
         """Fit on validation probabilities ``proba`` (N, C) and true class indices (N,)."""
         p = as_finite_array(proba, "proba", (None, None))
-        yi = np.asarray(y_index, dtype=np.int64)
-        if yi.shape != (p.shape[0],):
-            raise ShapeError(f"y_index: expected shape ({p.shape[0]},), got {yi.shape}")
+        raw = as_finite_array(y_index, "y_index", (p.shape[0],))
+        yi = raw.astype(np.int64)
+        if np.any(yi != raw) or np.any((yi < 0) | (yi >= p.shape[1])):
+            raise ValidationError(f"y_index: expected class indices in [0, {p.shape[1]}), got values in "
+                                  f"[{raw.min() if raw.size else 0}, {raw.max() if raw.size else 0}]")
         if self.method == "isotonic":
             if p.shape[1] != 2:
                 raise ValidationError(
@@ -90,6 +94,8 @@ class Calibrator:
         """Calibrated probabilities, shape (N, C), rows summing to one."""
         p = np.asarray(proba, dtype=float)
         if self.method == "isotonic":
+            if p.ndim != 2 or p.shape[1] != 2:
+                raise ShapeError(f"proba: isotonic calibration expects shape (N, 2), got {p.shape}")
             if self.knots_x_.size == 0:
                 raise ValidationError("knots_x_: the Calibrator is not fitted; call fit() first")
             p1 = np.interp(p[:, 1], self.knots_x_, self.knots_y_)

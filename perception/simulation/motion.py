@@ -111,8 +111,8 @@ class Trajectory:
         if not turn_rate > 0 or pause < 0:
             raise ValidationError("turn_rate, pause: expected turn_rate > 0 and pause >= 0")
         if loop:
-            if duration is None:
-                raise ValidationError("duration: expected a duration with loop=True")
+            if duration is None or not np.isfinite(duration):
+                raise ValidationError(f"duration: expected a finite duration with loop=True, got {duration}")
             p = np.vstack((p, p[:1]))
         legs = np.diff(p, axis=0)
         if np.any(np.hypot(legs[:, 0], legs[:, 1]) < 1e-9):
@@ -208,6 +208,8 @@ def single_dof_run(
     """
     if kind not in RUN_KINDS:
         raise ValidationError(f"kind: {kind!r} is not one of {sorted(RUN_KINDS)}")
+    if not (np.isfinite(length) and length > 0):  # a negative length would drive the other way
+        raise ValidationError(f"length: expected a positive finite run length in metres, got {length}")
     c = as_finite_array(centre, "centre", (2,))
     s = as_finite_array(sensor_xy, "sensor_xy", (2,))
     beta = float(np.arctan2(s[1] - c[1], s[0] - c[0]))

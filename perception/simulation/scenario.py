@@ -53,9 +53,22 @@ _TOP_KEYS = {"name", "description", "duration", "scanner", "odometry_noise", "se
              "objects", "positions"}
 
 
+_RUN_KEYS = {"centre", "kind", "length", "speed", "start"}
+_WALL_KEYS = {"points", "doorways"}
+_DOORWAY_KEYS = {"edge", "at", "width"}
+
+
+def _flag(spec: dict[str, Any], key: str) -> bool:
+    """A yes/no setting: a real bool (YAML's true/false), not a string such as "false"."""
+    v = spec.get(key, False)
+    if not isinstance(v, bool):
+        raise ValidationError(f"{key}: expected true or false, got {v!r}")
+    return v
+
+
 def _trajectory(spec: dict[str, Any], where: str, duration: float,
-                sensor_xy: tuple[float, float] = (0.0, 0.0)) -> Trajectory:
-    unknown = set(spec) - _MOTION_KEYS - {"cls", "id", "params"}
+                sensor_xy: tuple[float, float] = (0.0, 0.0), extra_keys: frozenset[str] = frozenset()) -> Trajectory:
+    unknown = set(spec) - _MOTION_KEYS - extra_keys
     if unknown:
         raise ValidationError(f"{where}: unknown keys {sorted(unknown)}; expected some of "
                               f"{sorted(_MOTION_KEYS)}")
@@ -72,9 +85,16 @@ def _trajectory(spec: dict[str, Any], where: str, duration: float,
             return Trajectory.from_waypoints(
                 spec["waypoints"], float(spec.get("speed", 0.8)),
                 pause=float(spec.get("pause", 0.0)), turn_rate=float(spec.get("turn_rate", 1.5)),
-                start=float(spec.get("start", 0.0)), reverse=bool(spec.get("reverse", False)),
-                loop=bool(spec.get("loop", False)), duration=duration)
+                start=float(spec.get("start", 0.0)), reverse=_flag(spec, "reverse"),
+                loop=_flag(spec, "loop"), duration=duration)
+        if not isinstance(spec["run"], dict):
+            raise ValidationError(f"run: expected a mapping with {sorted(_RUN_KEYS)}, got {spec['run']!r}")
         run = dict(spec["run"])
+        unknown = set(run) - _RUN_KEYS
+        if unknown:
+            raise ValidationError(f"run: unknown keys {sorted(unknown)}; expected some of {sorted(_RUN_KEYS)}")
+        if "centre" not in run:
+            raise ValidationError("run: expected a 'centre' [x, y]")
         return single_dof_run(run["centre"], run.get("kind", "towards"),
                               float(run.get("length", 1.2)), float(run.get("speed", 0.5)),
                               sensor_xy, float(run.get("start", 0.0)))
@@ -146,8 +166,8 @@ class Scenario:
         ValidationError
             Naming the scenario and the entry at fault.
         """
-        if not self.duration > 0:
-            raise self._err(f"duration: expected a positive number of seconds, got "
+        if not (self.duration > 0 and np.isfinite(self.duration)):
+            raise self._err(f"duration: expected a positive finite number of seconds, got "
                             f"{self.duration}")
         if self.scanner not in PRESETS:
             raise self._err(f"scanner: {self.scanner!r} is not one of {sorted(PRESETS)}")
@@ -220,11 +240,27 @@ class Scenario:
             objects.append(ObjectSpec(cls, oid, dict(params), motion))
         wall_specs = []
         for i, w in enumerate(data.get("walls") or []):
+            where = f"scenario {name!r}: walls[{i}]"
             if not isinstance(w, dict) or "points" not in w:
-                raise ValidationError(f"scenario {name!r}: walls[{i}]: expected a mapping with "
-                                      f"'points'")
-            wall_specs.append(WallSpec(tuple((float(p[0]), float(p[1])) for p in w["points"]),
-                                       tuple(dict(d) for d in w.get("doorways") or [])))
+                raise ValidationError(f"{where}: expected a mapping with 'points'")
+            unknown = set(w) - _WALL_KEYS
+            if unknown:
+                raise ValidationError(f"{where}: unknown keys {sorted(unknown)}; expected some of {sorted(_WALL_KEYS)}")
+            try:
+                pts = np.asarray(w["points"], dtype=float)
+            except (TypeError, ValueError) as exc:
+                raise ValidationError(f"{where}: points: expected [[x, y], ...], got {w['points']!r}") from exc
+            if pts.ndim != 2 or pts.shape[1] != 2:
+                raise ValidationError(f"{where}: points: expected [[x, y], ...] (2D), got shape {pts.shape}")
+            doors = w.get("doorways") or []
+            for j, d in enumerate(doors):
+                if not isinstance(d, dict) or not {"at", "width"} <= set(d) or set(d) - _DOORWAY_KEYS:
+                    raise ValidationError(f"{where}: doorways[{j}]: expected a mapping with 'at' and 'width' "
+                                          f"(and 'edge'), got {d!r}")
+                if not float(d["width"]) > 0:
+                    raise ValidationError(f"{where}: doorways[{j}]: width: expected > 0 m, got {d['width']}")
+            wall_specs.append(WallSpec(tuple((float(p[0]), float(p[1])) for p in pts),
+                                       tuple(dict(d) for d in doors)))
         try:
             noise = tuple(float(v) for v in data.get("odometry_noise", (0.02, 0.02)))
             positions = tuple(tuple(float(v) for v in p) for p in data.get("positions") or [])

@@ -282,11 +282,12 @@ class Simulation:
         from tqdm.auto import tqdm
 
         duration = self.duration if duration is None else duration
-        if duration is None or not duration > 0:
-            raise ValidationError(f"duration: expected a positive duration, got {duration}")
+        if duration is None or not (isinstance(duration, (int, float, np.integer, np.floating))
+                                    and np.isfinite(duration) and duration > 0):
+            raise ValidationError(f"duration: expected a positive finite duration in seconds, got {duration!r}")
         rate = self.scanner.rate_hz if rate is None else rate
-        if not rate > 0:
-            raise ValidationError(f"rate: expected a positive rate, got {rate}")
+        if not (isinstance(rate, (int, float, np.integer, np.floating)) and np.isfinite(rate) and rate > 0):
+            raise ValidationError(f"rate: expected a positive finite rate in Hz, got {rate!r}")
         n = max(1, int(np.ceil(duration * rate - 1e-9)))
         frames: list[SimFrame] = []
         odom: NDArray[np.float64] | None = None

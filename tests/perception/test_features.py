@@ -144,3 +144,33 @@ def test_feature_extractor_layout_roundtrip_and_fingerprint() -> None:
         FeatureExtractor.from_layout({"geometric": ["n_points"], "raster": None})
     with pytest.raises(ValidationError, match="at least one"):
         FeatureExtractor(None, False)
+
+
+def test_a_precomputed_geometric_block_of_another_shape_is_refused() -> None:
+    from perception.features import FeatureExtractor
+
+    a = np.array([[2.0, 0.0], [2.05, 0.05], [2.0, 0.1]])
+    b = a + [0.0, 1.0]
+    fe = FeatureExtractor(signed=True)
+    g = geometric_features([a, b])
+    np.testing.assert_array_equal(fe.transform([a, b], geometric=g), fe.transform([a, b]))
+    for bad in (g[:, :3], g[:1]):  # silently shifted or broadcast before
+        with pytest.raises(ShapeError, match="geometric"):
+            fe.transform([a, b], geometric=bad)
+
+
+def test_calibrator_refuses_labels_and_settings_it_cannot_mean() -> None:
+    from perception.classifiers import Calibrator
+
+    rng = np.random.default_rng(0)
+    p1 = rng.uniform(0, 1, 100)
+    proba, y = np.column_stack([1 - p1, p1]), (rng.uniform(0, 1, 100) < p1).astype(int)
+    for bad in (np.where(y == 1, 5, 0), np.full(100, 0.7), np.where(y == 1, -1, 0)):
+        for method in ("isotonic", "temperature"):
+            with pytest.raises(ValidationError, match="y_index"):
+                Calibrator(method).fit(proba, bad)
+    for eps in (0.7, float("nan")):
+        with pytest.raises(ValidationError, match="eps"):
+            Calibrator(eps=eps)
+    with pytest.raises(ShapeError, match="proba"):
+        Calibrator().fit(proba, y).transform(np.tile([0.2, 0.3, 0.5], (2, 1)))

@@ -412,3 +412,44 @@ def test_scenario_keyframes_replay_a_recorded_trajectory(tmp_path: Path) -> None
     with pytest.raises(ValidationError, match="exactly one of"):
         Scenario.from_yaml(_yaml(tmp_path, "name: x\nobjects: [{cls: box, pose: [1, 1, 0], "
                                            "keyframes: [[0, 1, 1, 0]]}]\n"))
+
+
+_BAD_SCENARIOS = {
+    # a looping walk with an endless duration used to hang in validation
+    "infinite duration": (dict(duration=float("inf"), objects=[{"cls": "person", "waypoints": [[3, 0], [3, 2]],
+                                                                 "loop": True}]), "duration"),
+    "a typo in a run": (dict(objects=[{"cls": "wheelchair", "run": {"centre": [2, 0], "knd": "away"}}]), "knd"),
+    "an unknown wall key": (dict(walls=[{"points": [[1, 1], [2, 2]], "height": 2}]), "height"),
+    "an unknown doorway key": (dict(walls=[{"points": [[1, -2], [1, 2]],
+                                            "doorways": [{"edge": 0, "at": 1, "width": 0.9, "foo": 1}]}]), "doorways"),
+    "a negative doorway": (dict(walls=[{"points": [[1, -2], [1, 2]], "doorways": [{"at": 1, "width": -0.9}]}]),
+                           "width"),
+    "3D wall points": (dict(walls=[{"points": [[1, 1, 0], [2, 2, 0]]}]), "points"),
+    "an object key on the sensor": (dict(sensor={"pose": [0, 0, 0], "cls": "box"}), "cls"),
+    "loop as a string": (dict(objects=[{"cls": "person", "waypoints": [[3, 0], [3, 2]], "loop": "false"}]), "loop"),
+    "reverse as a string": (dict(objects=[{"cls": "person", "waypoints": [[3, 0], [3, 2]], "reverse": "no"}]),
+                            "reverse"),
+    "a negative run length": (dict(objects=[{"cls": "wheelchair", "run": {"centre": [2, 0], "length": -1.0}}]),
+                              "length"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(_BAD_SCENARIOS))
+def test_scenario_mistakes_are_named_not_ignored(case: str) -> None:
+    from perception.simulation import Scenario
+
+    spec, field = _BAD_SCENARIOS[case]
+    with pytest.raises(ValidationError, match=field):
+        Scenario.from_dict({"name": "x", **spec}).build()
+
+
+def test_a_run_needs_a_finite_duration_and_rate() -> None:
+    from perception.simulation import Scenario, Simulation
+    from perception.simulation.motion import Trajectory
+
+    sim = Simulation(Scenario.from_dict({"name": "x", "objects": [{"cls": "box", "pose": [2, 0, 0]}]}), rng=0)
+    for kw, field in ((dict(duration=1.0, rate=float("inf")), "rate"), (dict(duration=float("inf")), "duration")):
+        with pytest.raises(ValidationError, match=field):
+            sim.run(**kw)
+    with pytest.raises(ValidationError, match="duration"):
+        Trajectory.from_waypoints([[0, 0], [1, 0]], 1.0, loop=True, duration=float("nan"))
