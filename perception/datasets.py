@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from estimation.errors import DataFormatError, ValidationError
+from estimation.errors import DataFormatError, ShapeError, ValidationError
 from estimation.orientation import EIGHT_CLASS, SIX_CLASS, relative_orientation
 from perception.features import SCAN_FEATURE_NAMES
 from perception.scan import PRESETS
@@ -156,8 +156,17 @@ class ClusterDataset:
         return np.array([len(p) for p in self.points], dtype=np.int64)
 
     def subset(self, mask: NDArray[np.bool_]) -> ClusterDataset:
-        """The clusters where ``mask`` (M,) is true."""
-        idx = np.flatnonzero(mask)
+        """The clusters where ``mask`` (M,) is true.
+
+        Raises
+        ------
+        ShapeError
+            ``mask`` is not a boolean array of shape (M,) (an index array would be read as a mask).
+        """
+        m = np.asarray(mask)
+        if m.dtype != np.bool_ or m.shape != (len(self),):
+            raise ShapeError(f"mask: expected a boolean array of shape ({len(self)},), got {m.dtype} {m.shape}")
+        idx = np.flatnonzero(m)
         cols = {n: np.asarray(getattr(self, n))[idx] for n in self._COLUMNS}
         return ClusterDataset([self.points[i] for i in idx], scanner=self.scanner,
                               scan_context=np.asarray(self.scan_context)[idx], meta=dict(self.meta), **cols)

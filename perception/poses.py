@@ -34,7 +34,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_finite_array
+from estimation._validation import as_array, as_finite_array
 from estimation.errors import DataFormatError, ValidationError
 from perception.io import _messages, _stamp, _yaw, list_topics
 
@@ -440,7 +440,12 @@ def sensor_poses(
     """
     if source not in ("auto", "tf", "odom", "none"):
         raise ValidationError(f"source: expected 'auto', 'tf', 'odom' or 'none', got {source!r}")
-    t = np.asarray(stamps, dtype=float).reshape(-1)
+    if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float, np.integer, np.floating)) \
+            or not (np.isfinite(tolerance) and tolerance >= 0):
+        raise ValidationError(f"tolerance: expected a finite time >= 0 s, got {tolerance!r}")
+    if not isinstance(scan_frame, str):
+        raise ValidationError(f"scan_frame: expected the scans' frame_id (a str), got {type(scan_frame).__name__}")
+    t = as_array(stamps, "stamps", (None,))
     frame = scan_frame.lstrip("/")
     if source == "none":
         return SensorPoses(np.zeros((t.size, 3)), "", "stationary sensor (no poses)")

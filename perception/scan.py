@@ -377,8 +377,13 @@ class ScannerModel:
     frame_id: str = "laser"
 
     def __post_init__(self) -> None:
-        if int(self.n_beams) < 1:
-            raise ValidationError(f"n_beams: expected at least 1, got {self.n_beams}")
+        n = self.n_beams
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise ValidationError(f"n_beams: expected an integer >= 1, got {n!r}")
+        for name in ("angle_min", "angle_increment", "range_min", "rate_hz"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not np.isfinite(v):
+                raise ValidationError(f"{name}: expected a finite number, got {v!r}")
         if self.angle_increment == 0:
             raise ValidationError("angle_increment: expected a non-zero angle between beams")
         if not 0.0 <= self.range_min < self.range_max:

@@ -434,6 +434,10 @@ class GaussianTurnTransition(Transition):
         if s <= 1e-12 * w:  # a width far below one bin is a deterministic shift
             c[int(round(mu / w)) % k] = 1.0
             return c
+        if s >= 10.0:
+            # A wrapped normal this wide is uniform: its first circular moment is exp(-s^2 / 2) < 2e-22.
+            # (Summing its 20 s / w bins took seconds for a long coast, e.g. dt = 1e12 s.)
+            return np.full(k, 1.0 / k)
         lo = math.floor((mu - 10.0 * s) / w) - 1
         hi = math.ceil((mu + 10.0 * s) / w) + 1
         n = np.arange(lo, hi + 1)

@@ -252,10 +252,26 @@ def _rot(yaw: float) -> Array:
 def world_from_sensor(
     xy: ArrayLike, cov: ArrayLike, pose: ArrayLike
 ) -> tuple[Array, Array]:
-    r"""Move points (N, 2) and covariances (N, 2, 2) from the sensor to the world frame.
+    r"""Move points (N, 2) and covariances (N, 2, 2) or one (2, 2) from the sensor to the world frame.
 
     .. math:: z_w = R(\phi) z_s + t, \qquad R_w = R(\phi) R_s R(\phi)^\top
+
+    ``pose`` is the sensor's :math:`(x, y, \phi)` in the world, shape (3,).
+
+    Raises
+    ------
+    ShapeError, NonFiniteError
+        For arrays of other shapes, or NaN/inf.
     """
+    p = as_finite_array(xy, "xy", (None, 2))
+    c = as_finite_array(cov, "cov")
+    if c.shape != (2, 2):  # one covariance for every point, or one each
+        c = as_finite_array(c, "cov", (p.shape[0], 2, 2))
+    return _world_from_sensor(p, c, as_finite_array(pose, "pose", (3,)))
+
+
+def _world_from_sensor(xy: ArrayLike, cov: ArrayLike, pose: ArrayLike) -> tuple[Array, Array]:
+    """:func:`world_from_sensor` of checked arrays (the tracker's per-scan path)."""
     x, y, yaw = np.asarray(pose, dtype=float).tolist()
     if x == 0.0 and y == 0.0 and yaw == 0.0:  # a sensor at the origin: the same numbers
         return np.array(xy, dtype=float), np.array(cov, dtype=float)
@@ -270,7 +286,19 @@ def sensor_from_world(
 
     Positions: :math:`R(\phi)^\top (p_w - t)`; velocities are the world velocities in
     sensor axes, :math:`R(\phi)^\top v_w` (the sensor's own motion is not subtracted).
+
+    Raises
+    ------
+    ShapeError, NonFiniteError
+        For arrays of other shapes, or NaN/inf.
     """
+    m = as_finite_array(mean, "mean", (None, 4))
+    return _sensor_from_world(m, as_finite_array(cov, "cov", (m.shape[0], 4, 4)),
+                              as_finite_array(pose, "pose", (3,)))
+
+
+def _sensor_from_world(mean: ArrayLike, cov: ArrayLike, pose: ArrayLike) -> tuple[Array, Array]:
+    """:func:`sensor_from_world` of checked arrays (the tracker's per-scan path)."""
     x, y, yaw = np.asarray(pose, dtype=float)
     rt = _rot(yaw).T
     big = np.zeros((4, 4))
@@ -652,7 +680,7 @@ class Tracker:
         elif m:
             r_checked = r  # the checked covariance, unless world_from_sensor rotates it
             if frame == "sensor" and any(pose.tolist()):  # at the origin the sensor frame is the world frame
-                z, r = world_from_sensor(z, r, pose)
+                z, r = _world_from_sensor(z, r, pose)
             # The scan's arrays live for this step only, so the caller's arrays need no copy.
             has = np.zeros(m, dtype=bool)
             if heading is None:
@@ -792,7 +820,7 @@ class Tracker:
         r = np.array([d.covariance for d in dets])
         sensor = np.array([d.frame == "sensor" for d in dets])
         if sensor.any():
-            zw, rw = world_from_sensor(z[sensor], r[sensor], pose)
+            zw, rw = _world_from_sensor(z[sensor], r[sensor], pose)
             z[sensor], r[sensor] = zw, rw
         p = np.array([d.class_probability for d in dets])
         orient = None
@@ -1039,7 +1067,7 @@ class Tracker:
         if tr.n == 0:
             return np.ones(0, dtype=bool)
         mean, cov = tr.kin.combined()
-        ms, _ = sensor_from_world(mean, cov, self._pose)
+        ms, _ = _sensor_from_world(mean, cov, self._pose)
         seen = np.asarray(self.in_view(ms[:, :2]), dtype=bool)
         if seen.shape != (tr.n,):
             raise ShapeError(
@@ -1138,7 +1166,7 @@ class Tracker:
             oprobs = tuple(cp)
             oclass = tuple(c.heading.scheme.labels[i] for i in np.argmax(cp, axis=1))
         if frame == "sensor" and n:
-            mean, cov = sensor_from_world(mean, cov, self._pose)
+            mean, cov = _sensor_from_world(mean, cov, self._pose)
             headings = np.mod(headings - self._pose[2] + np.pi, 2 * np.pi) - np.pi
         modes = tr.kin.mode_probs()
         mprobs: tuple[Array | None, ...] = (

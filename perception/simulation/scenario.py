@@ -219,6 +219,8 @@ class Scenario:
         raw_objects = data.get("objects") or []
         if not isinstance(raw_objects, list):
             raise ValidationError(f"scenario {name!r}: objects: expected a list")
+        # Objects without an id get 1000 + their index, or the next id no object names.
+        named = {o.get("id") for o in raw_objects if isinstance(o, dict) and "id" in o}
         for i, o in enumerate(raw_objects):
             where = f"scenario {name!r}: objects[{i}]"
             if not isinstance(o, dict):
@@ -229,7 +231,14 @@ class Scenario:
             cls = o.get("cls")
             if cls not in CLASSES:
                 raise UnknownLabelError(f"{where}: cls: {cls!r} is not one of {CLASSES}")
-            oid = int(o.get("id", 1000 + i))
+            if "id" in o:
+                oid = o["id"]
+                if isinstance(oid, bool) or not isinstance(oid, int) or not 0 <= oid < 2**31:
+                    raise ValidationError(f"{where}: id: expected an integer in [0, 2^31), got {oid!r}")
+            else:
+                oid = 1000 + i
+                while oid in named or oid in ids:
+                    oid += len(raw_objects)
             if oid in ids:
                 raise ValidationError(f"{where}: id {oid} is used twice")
             ids.add(oid)

@@ -231,9 +231,14 @@ class Simulation:
         rng: np.random.Generator | int | None = None,
         odometry_noise: tuple[float, float] | None = None,
     ) -> None:
+        from perception.scan import ScannerModel
         from perception.scan import scanner as preset
         from perception.simulation.scenario import Scenario
 
+        if isinstance(scanner, str):  # a preset's name, as scenarios give it
+            scanner = preset(scanner)
+        elif scanner is not None and not isinstance(scanner, ScannerModel):
+            raise ValidationError(f"scanner: expected a ScannerModel or a preset name, got {type(scanner).__name__}")
         self.duration: float | None = None
         noise = (0.02, 0.02)
         if isinstance(world, Scenario):
@@ -247,7 +252,11 @@ class Simulation:
         self.world = world
         self.scanner = scanner or lms200()
         self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
-        self.odometry_noise = odometry_noise or noise
+        noise = odometry_noise or noise
+        if len(noise) != 2 or not all(np.isfinite(v) and v >= 0 for v in noise):
+            raise ValidationError(f"odometry_noise: expected two finite stds >= 0 (translation, rotation), "
+                                  f"got {noise!r}")
+        self.odometry_noise = (float(noise[0]), float(noise[1]))
 
     def frame(self, t: float) -> SimFrame:
         """The frame at time ``t`` (odometry equal to the true pose)."""

@@ -426,3 +426,35 @@ def test_review_two_settings_and_names() -> None:
     # [-pi, pi): an angle one ulp below -pi stays in the interval
     w = float(wrap_angle(np.nextafter(-np.pi, -4.0)))
     assert -np.pi <= w < np.pi
+
+
+def test_frame_helpers_check_their_arrays() -> None:
+    from estimation.tracking import sensor_from_world, world_from_sensor
+
+    pose = np.array([1.0, 2.0, np.pi / 2])
+    # by hand: R(pi/2) (1, 0) + (1, 2) = (1, 3); one shared covariance is rotated too
+    xy, cov = world_from_sensor([[1.0, 0.0]], np.diag([1.0, 4.0]), pose)
+    np.testing.assert_allclose(xy, [[1.0, 3.0]], atol=1e-12)
+    np.testing.assert_allclose(cov, np.diag([4.0, 1.0]), atol=1e-12)
+    with pytest.raises(ShapeError, match="mean"):
+        sensor_from_world(np.zeros(4), np.eye(4), pose)  # one state needs shape (1, 4)
+    with pytest.raises(ShapeError, match="pose"):
+        world_from_sensor([[1.0, 0.0]], np.eye(2), (1.0, 2.0))
+
+
+def test_a_very_long_coast_predicts_a_uniform_heading_at_once() -> None:
+    import time
+
+    from estimation.discrete import GaussianTurnTransition
+    from estimation.tracking import HeadingModel
+
+    # sigma sqrt(dt) = 0.3 sqrt(1e12) rad: the wrapped normal is uniform (first moment exp(-s^2/2)).
+    p = np.zeros((1, 72))
+    p[0, 3] = 1.0
+    t0 = time.perf_counter()
+    q = HeadingModel().predict(p, 1e12)
+    assert time.perf_counter() - t0 < 1.0  # summing 6e7 bins took seconds before
+    np.testing.assert_allclose(q, 1.0 / 72, rtol=1e-12)
+    # just above and below the switch (s = 10 rad) the kernel is uniform to double precision
+    for dt in (1111.0, 1112.0):
+        np.testing.assert_allclose(GaussianTurnTransition(72, 0.3).kernel(dt), 1.0 / 72, rtol=1e-12, atol=0)

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from estimation.errors import DataFormatError, UnknownLabelError, ValidationError
+from estimation.errors import DataFormatError, ShapeError, UnknownLabelError, ValidationError
 from estimation.orientation import EIGHT_CLASS, SIX_CLASS, relative_orientation
 from perception.datasets import (
     FORMAT_VERSION,
@@ -176,6 +176,10 @@ def test_is_target_and_subset(small: ClusterDataset) -> None:
     wc = small.subset(small.is_target())
     assert len(wc) == int(small.is_target().sum())
     assert set(wc.labels.tolist()) == {"wheelchair"}
+    # a mask only: an index array was read as a mask, a short mask taken as it was
+    for bad in (np.array([0, 1]), np.ones(len(small) - 1, dtype=bool)):
+        with pytest.raises(ShapeError, match="mask"):
+            small.subset(bad)
 
 
 def test_columns_of_different_lengths_are_refused() -> None:

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from estimation.errors import DataFormatError, ValidationError
+from estimation.errors import DataFormatError, ShapeError, ValidationError
 from estimation.orientation import wrap_angle
 from perception.io import _typestore, write_simulation
 from perception.poses import (
@@ -308,3 +308,15 @@ def test_a_bag_without_scans_names_what_is_missing(tmp_path: Path) -> None:
     bag = write_bag(tmp_path / "tf_only.bag", static=MOUNT)
     with pytest.raises(DataFormatError, match="no sensor_msgs/LaserScan topic"):
         scan_topic(bag)
+
+
+def test_sensor_pose_settings_are_checked(tmp_path: Path) -> None:
+    bag = write_bag(tmp_path / "tf.bag", tf=TREE_TF, static=MOUNT)
+    for tol in (-1.0, float("nan")):  # -1 lost the first and last stamps; NaN held a pose 1000 s on
+        with pytest.raises(ValidationError, match="tolerance"):
+            sensor_poses(bag, "laser", [0.5], tolerance=tol)
+    with pytest.raises(ShapeError, match="stamps"):
+        sensor_poses(bag, "laser", [[0.0, 0.5], [1.0, 1.5]])  # was flattened silently
+    with pytest.raises(ValidationError, match="scan_frame"):
+        sensor_poses(bag, None, [0.5])  # type: ignore[arg-type]
+

@@ -453,3 +453,29 @@ def test_a_run_needs_a_finite_duration_and_rate() -> None:
             sim.run(**kw)
     with pytest.raises(ValidationError, match="duration"):
         Trajectory.from_waypoints([[0, 0], [1, 0]], 1.0, loop=True, duration=float("nan"))
+
+
+def test_simulation_and_scanner_settings_are_checked() -> None:
+    from perception.scan import NoiseModel, ScannerModel
+    from perception.simulation import Scenario, Simulation
+
+    sc = Scenario.from_dict({"name": "x", "objects": [{"cls": "box", "pose": [2, 0, 0]}]})
+    named = Simulation(sc, scanner="urg04lx", rng=0)  # a preset's name, as a scenario gives it
+    assert named.scanner.n_beams == 683
+    for kw, field in ((dict(scanner=5), "scanner"), (dict(odometry_noise=(float("nan"), 0.02)), "odometry_noise"),
+                      (dict(odometry_noise=(-1.0, -1.0)), "odometry_noise"),
+                      (dict(odometry_noise=(0.1, 0.1, 0.1)), "odometry_noise")):
+        with pytest.raises(ValidationError, match=field):
+            Simulation(sc, rng=0, **kw)  # type: ignore[arg-type]
+    for bad in (2.7, float("nan"), "181", True):
+        with pytest.raises(ValidationError, match="n_beams"):
+            ScannerModel("s", 0.0, 0.01, bad, 0.0, 5.0, 10.0, NoiseModel())  # type: ignore[arg-type]
+    with pytest.raises(ValidationError, match="rate_hz"):
+        ScannerModel("s", 0.0, 0.01, 10, 0.0, 5.0, float("inf"), NoiseModel())
+    # auto ids avoid the ids the scenario names; ids are integers
+    two = Scenario.from_dict({"name": "x", "objects": [{"cls": "box", "id": 1001, "pose": [2, 1, 0]},
+                                                       {"cls": "box", "pose": [3, 1, 0]}]})
+    assert len({o.id for o in two.objects}) == 2
+    for bad_id in ("a", 1.7, True):
+        with pytest.raises(ValidationError, match="id"):
+            Scenario.from_dict({"name": "x", "objects": [{"cls": "box", "id": bad_id, "pose": [2, 1, 0]}]})
