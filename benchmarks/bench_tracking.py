@@ -1270,14 +1270,17 @@ def track_frames(
     weak-detection threshold they were made with (None: none). ``hidden_at_last_sight``: a
     hidden chair's don't-care lies where it was last seen, not where it is now (for chairs
     that vanish, as a replayed tracklet's does at its end)."""
+    from decision.pipeline import detector_heading_model
     from estimation.metrics import ClearMotAccumulator
-    from estimation.orientation import SIX_CLASS, relative_orientation
-    from estimation.tracking import HeadingModel
+    from estimation.orientation import EIGHT_CLASS, SIX_CLASS, relative_orientation
     det = _shipped_detector()
-    conf_zk = det.orientation_confusion
-    rows_truth = None if conf_zk is None else np.asarray(conf_zk).T
+    # Synthetic classes are drawn from the detector's measured confusion (rows = truth): over
+    # eight-class truth when it carries one, so that back-45 views are reported as it reports them.
+    conf8, conf6 = det.orientation_confusion_eight, det.orientation_confusion
+    truth_scheme = EIGHT_CLASS if conf8 is not None else SIX_CLASS
+    rows_truth = np.asarray(conf8).T if conf8 is not None else (None if conf6 is None else np.asarray(conf6).T)
     rng = np.random.default_rng(seed + 1)
-    cls = wheelchair or ObjectClass.wheelchair(heading=HeadingModel(confusion=rows_truth))
+    cls = wheelchair or ObjectClass.wheelchair(heading=detector_heading_model(det))
     # weak detections, or none: every detection strong (the tracker as before weak detections)
     strong = det.threshold if weak is not None else 0.0
     cls = _with_strong(cls, strong)
@@ -1312,7 +1315,7 @@ def track_frames(
                 np.array([[f.object(i).x, f.object(i).y] for i in ids]).reshape(-1, 2),
                 f.sensor_pose[:2],
             )
-            gap = np.abs((alpha[:, None] - SIX_CLASS.centres + np.pi) % (2 * np.pi) - np.pi)
+            gap = np.abs((alpha[:, None] - truth_scheme.centres + np.pi) % (2 * np.pi) - np.pi)
             for j in range(len(ids)):
                 if rng.random() > PD:
                     continue
@@ -1374,10 +1377,10 @@ def _wheelchair_with(
     """``ObjectClass.wheelchair`` with the detector's confusion, the given score confirmation
     ``(alpha, min_existence)`` (None: 3 of 4 only) and ``merge_distance``; ``"default"``: the
     class's own."""
-    from estimation.tracking import HeadingModel, sprt_threshold
+    from decision.pipeline import detector_heading_model
+    from estimation.tracking import sprt_threshold
 
-    conf = _shipped_detector().orientation_confusion
-    heading = HeadingModel(confusion=None if conf is None else np.asarray(conf).T)
+    heading = detector_heading_model(_shipped_detector())
     base = ObjectClass.wheelchair(heading=heading)
     if confirm == "default":
         policy = base.policy

@@ -32,7 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 from decision.planning import KeepOutCostmap, TrackView, predict_paths
 from estimation.errors import DataFormatError, ValidationError
 from estimation.metrics import ClearMot, ClearMotAccumulator, gospa
-from estimation.orientation import SIX_CLASS, relative_orientation, wrap_angle
+from estimation.orientation import EIGHT_CLASS, SIX_CLASS, relative_orientation, wrap_angle
 from estimation.tracking import (
     HeadingModel,
     ObjectClass,
@@ -49,6 +49,7 @@ __all__ = [
     "DemoReport",
     "run_demo",
     "track_view",
+    "detector_heading_model",
     "wheelchair_tracking",
     "track_bag",
     "score_bag",
@@ -210,11 +211,25 @@ def wheelchair_tracking(weak_threshold: float | None = 0.5, report_frame: Litera
     detector = LaserDetector.load(models) if models is not None else LaserDetector.default("wheelchair")
     if weak_threshold is not None:
         detector = replace(detector, weak_threshold=weak_threshold)
-    # The detector stores C[z, i] = P(predicted z | true i) (columns = truth); the heading
-    # filter takes a confusion matrix with rows = truth.
-    confusion = detector.orientation_confusion
-    heading = HeadingModel(confusion=confusion.T) if confusion is not None else HeadingModel()
-    return detector, Tracker([ObjectClass.wheelchair(heading=heading)], report_frame=report_frame)
+    return detector, Tracker([ObjectClass.wheelchair(heading=detector_heading_model(detector))],
+                             report_frame=report_frame)
+
+
+def detector_heading_model(detector: Any) -> HeadingModel:
+    r"""The heading filter's models for a :class:`~perception.pipeline.LaserDetector`'s orientation output.
+
+    The detector stores :math:`C[z, i] = P(\text{predicted } z \mid \text{true } i)` (columns =
+    truth); :class:`~estimation.tracking.HeadingModel` takes rows = truth. When the model carries
+    its confusion over eight-class truth (``orientation_confusion_eight``, back-45 views included)
+    that one is used, with ``truth_scheme="eight"``: the classifier's reports for back-45 views are
+    then what was measured, not those of the nearest reported class. Else the six-class
+    confusion, else the default (the paper's accuracy).
+    """
+    eight = detector.orientation_confusion_eight
+    if eight is not None:
+        return HeadingModel(confusion=np.asarray(eight).T, truth_scheme=EIGHT_CLASS)
+    six = detector.orientation_confusion
+    return HeadingModel(confusion=np.asarray(six).T) if six is not None else HeadingModel()
 
 
 def _progress(iterable: Any, enabled: bool, **kw: Any) -> Any:

@@ -182,6 +182,19 @@ class LaserDetector:
             return None
         return np.asarray(conf["P_pred_given_true"], dtype=float)
 
+    @property
+    def orientation_confusion_eight(self) -> NDArray[np.float64] | None:
+        """The orientation model's confusion over eight-class truth on validation data,
+        ``C[z, i] = P(predicted z | true i)``, shape (K, 8): the ``K`` reported classes against
+        :data:`~estimation.orientation.EIGHT_CLASS`, back-45 views included (columns sum to
+        one). None when the model carries none (models trained before it was measured)."""
+        if self.orientation_model is None:
+            return None
+        conf = self.orientation_model.metadata.get("validation_confusion_eight")
+        if conf is None:
+            return None
+        return np.asarray(conf["P_pred_given_true"], dtype=float)
+
     def score(
         self, segments: Sequence[Segment], geometric: NDArray[np.float64] | None = None,
         context: NDArray[np.float64] | None = None, neighbours: NDArray[np.float64] | None = None,

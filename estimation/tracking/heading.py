@@ -86,9 +86,16 @@ class HeadingModel:
         Heading random-walk :math:`\sigma` in rad/sqrt(s).
     scheme : OrientationScheme or str
         Classes the classifier reports (or the name of a scheme, e.g. ``"six"``).
-    confusion : ConfusionMatrixModel or array_like (C, C), optional
-        The classifier's confusion on validation data (rows = truth; counts or
-        rates). Default: :func:`neighbour_confusion` at 87.6% (the paper's).
+    confusion : ConfusionMatrixModel or array_like (T, C), optional
+        The classifier's confusion on validation data (rows = truth, the ``T`` classes of
+        ``truth_scheme``; columns = the ``C`` reported classes; counts or rates). Default:
+        :func:`neighbour_confusion` at 87.6% (the paper's).
+    truth_scheme : OrientationScheme or str, optional
+        The classes the confusion's rows are measured over, when they are not the reported
+        ones: a six-class classifier measured on eight-class truth (``"eight"``) says what it
+        reports for the back-45 views the six classes leave out, and every heading bin takes
+        the row of its nearest true class. Default ``scheme`` (a square confusion): a bin
+        between two reported classes then takes the nearer one's row.
     likelihood_floor : float
         :math:`\epsilon` in [0, 1).
     min_speed : float
@@ -104,6 +111,7 @@ class HeadingModel:
     likelihood_floor: float = 0.02
     min_speed: float = 0.3
     max_kappa: float = 2.0
+    truth_scheme: OrientationScheme | None = None
     _m: Array = field(init=False, repr=False)
     _turn: GaussianTurnTransition = field(init=False, repr=False)
 
@@ -123,17 +131,25 @@ class HeadingModel:
             raise ValidationError(
                 f"likelihood_floor: expected a value in [0, 1), got {self.likelihood_floor}"
             )
+        truth = self.scheme if self.truth_scheme is None else self.truth_scheme
+        if isinstance(truth, str):
+            truth = orientation_scheme_named(truth)
+        elif not isinstance(truth, OrientationScheme):
+            raise ValidationError(f"truth_scheme: expected an OrientationScheme, its name or None, got {truth!r}")
+        object.__setattr__(self, "truth_scheme", truth)
         conf = self.confusion
         if conf is None:
+            if truth is not self.scheme and truth.name != self.scheme.name:
+                raise ValidationError(f"confusion: required with truth_scheme {truth.name!r} (measured over it)")
             conf = neighbour_confusion(self.scheme, 0.876)
         if not isinstance(conf, ConfusionMatrixModel):
-            arr = as_finite_array(conf, "confusion", (self.scheme.n_classes, self.scheme.n_classes))
-            conf = ConfusionMatrixModel(arr, self.scheme.labels, self.scheme.labels, alpha=0.0)
-        m = np.asarray(conf.matrix, dtype=float)  # (Z, K): P(z | k)
-        if m.shape != (self.scheme.n_classes, self.scheme.n_classes):
+            arr = as_finite_array(conf, "confusion", (truth.n_classes, self.scheme.n_classes))
+            conf = ConfusionMatrixModel(arr, self.scheme.labels, truth.labels, alpha=0.0)
+        m = np.asarray(conf.matrix, dtype=float)  # (Z, K): P(z | true k)
+        if m.shape != (self.scheme.n_classes, truth.n_classes):
             raise ShapeError(
-                f"confusion: expected a ({self.scheme.n_classes}, {self.scheme.n_classes}) model "
-                f"for scheme {self.scheme.name!r}, got {m.shape}"
+                f"confusion: expected a model of {truth.n_classes} true x {self.scheme.n_classes} reported "
+                f"classes (truth {truth.name!r}, scheme {self.scheme.name!r}), got {m.shape[::-1]}"
             )
         object.__setattr__(self, "confusion", conf)
         object.__setattr__(self, "_m", m)
@@ -144,15 +160,23 @@ class HeadingModel:
         r"""Bin centres :math:`\psi_b = 2\pi b/B`, shape (B,)."""
         return 2.0 * np.pi * np.arange(self.n_bins) / self.n_bins
 
-    def class_of_bins(self, bearing: ArrayLike) -> NDArray[np.int64]:
-        r"""Relative class :math:`k(\psi_b - \beta_n)` of every bin, shape (N, B), for bearings (N,)."""
+    def class_of_bins(self, bearing: ArrayLike, scheme: OrientationScheme | None = None) -> NDArray[np.int64]:
+        r"""Relative class :math:`k(\psi_b - \beta_n)` of every bin, shape (N, B), for bearings (N,):
+        the nearest class centre of ``scheme`` (default the reported ``scheme``)."""
         beta = np.asarray(bearing, dtype=float)
         alpha = wrap_angle(self.centres[None, :] - beta[:, None])
-        gap = np.abs(wrap_angle(alpha[..., None] - self.scheme.centres))
+        centres = (self.scheme if scheme is None else scheme).centres
+        gap = np.abs(wrap_angle(alpha[..., None] - centres))
         return np.argmin(gap, axis=-1)
 
     def orientation_likelihood(self, bearing: ArrayLike, probs: ArrayLike) -> Array:
         r"""Heading likelihood :math:`L_{nb}` of orientation evidence, shape (N, B).
+
+        .. math:: \ell_{nb} = \sum_z q_{nz}\, P(z \mid k_T(\psi_b - \beta_n)), \qquad
+                  L_{nb} = (1 - \epsilon)\, \ell_{nb} / \max_{b'} \ell_{nb'} + \epsilon,
+
+        with :math:`k_T` the nearest class of ``truth_scheme`` and :math:`\epsilon` the
+        ``likelihood_floor``.
 
         Parameters
         ----------
@@ -163,8 +187,8 @@ class HeadingModel:
         """
         beta = as_finite_array(bearing, "bearing", (None,))
         q = as_finite_array(probs, "orientation_probs", (beta.size, self.scheme.n_classes))
-        per_class = q @ self._m  # (N, K): sum_z q_z P(z | k)
-        lik = np.take_along_axis(per_class, self.class_of_bins(beta), axis=1)
+        per_class = q @ self._m  # (N, K): sum_z q_z P(z | true k)
+        lik = np.take_along_axis(per_class, self.class_of_bins(beta, self.truth_scheme), axis=1)
         return self._floor(lik)
 
     def velocity_likelihood(self, velocity: ArrayLike, velocity_cov: ArrayLike) -> Array:

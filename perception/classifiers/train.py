@@ -53,7 +53,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from estimation.errors import ValidationError
-from estimation.orientation import SIX_CLASS
+from estimation.orientation import EIGHT_CLASS, SIX_CLASS
 from perception.classifiers.calibration import Calibrator
 from perception.classifiers.ensemble import MeanEnsembleDetector
 from perception.classifiers.evaluation import Evaluation
@@ -112,6 +112,7 @@ __all__ = [
     "CORRIDOR_OBJECT_RANGE",
     "validation_confusion",
     "confusion_table",
+    "eight_class_confusion",
     "leg_dataset",
     "best_f1_threshold",
     "tuning_frames",
@@ -637,6 +638,30 @@ def confusion_table(y_true: ArrayLike, y_pred: ArrayLike, labels: Sequence[str],
             "P_pred_given_true": rowp.T.tolist(), "source": source}
 
 
+def eight_class_confusion(orientation: ClusterClassifier, val: Sequence[Any],
+                          merged: Sequence[NDArray[np.float64]], labels: NDArray[np.str_],
+                          source: str) -> dict[str, Any]:
+    r"""A six-class orientation model's confusion over eight-class truth, on validation data.
+
+    Every wheelchair cluster of ``val`` with an eight-class orientation (the six classes and the
+    two back-45 ones the paper left out) is classified as the pipeline classifies it, merged with
+    its accepted neighbours (``merged``, one per cluster of ``val`` in order; ``labels`` their
+    ``"wheelchair"``/``"other"`` truth). Returns ``counts_true_pred`` (8, 6), ``P_pred_given_true``
+    :math:`P(z \mid i)` (6, 8, columns = truth) and both label lists: what
+    :class:`~estimation.tracking.HeadingModel` takes with ``truth_scheme="eight"`` (transposed).
+    """
+    o8 = np.concatenate([np.asarray(ds.orient8) for ds in val])
+    idx = np.flatnonzero((np.asarray(labels) == "wheelchair") & (o8 >= 0))
+    q = orientation.predict_proba([merged[int(i)] for i in idx])
+    pred = np.asarray([SIX_CLASS.index(str(c)) for c in orientation.classes_])[np.argmax(q, axis=1)]
+    counts = np.zeros((EIGHT_CLASS.n_classes, SIX_CLASS.n_classes), dtype=np.int64)
+    np.add.at(counts, (o8[idx], pred), 1)
+    tot = counts.sum(axis=1, keepdims=True)
+    rowp = np.where(tot > 0, counts / np.maximum(tot, 1), 1.0 / SIX_CLASS.n_classes)
+    return {"true_labels": list(EIGHT_CLASS.labels), "labels": list(SIX_CLASS.labels),
+            "counts_true_pred": counts.tolist(), "P_pred_given_true": rowp.T.tolist(), "source": source}
+
+
 def validation_confusion(ev: Evaluation, labels: Sequence[str],
                          source: str = "4-fold out-of-fold validation") -> dict[str, Any]:
     """Out-of-fold confusion of an :class:`Evaluation` (see :func:`confusion_table`)."""
@@ -1116,6 +1141,9 @@ def train_default_models(
                     "validation_confusion": confusion_table(
                         ovy, opred, SIX_CLASS.labels,
                         f"held-out validation datasets {validated_on} (fresh trials)"),
+                    "validation_confusion_eight": eight_class_confusion(
+                        ori, val, vmerged, vy,
+                        f"held-out validation datasets {validated_on} (fresh trials), eight-class truth"),
                     "metrics": {k: v for k, v in summary.items() if k.startswith("orient")}}
     # The shipped segmenter raises its line threshold to the scan's noise (LINE_NOISE_FACTOR); the
     # datasets and the threshold choice above use the tuned one, which it equals at 1 deg.

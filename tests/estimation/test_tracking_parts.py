@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
-from estimation.orientation import SIX_CLASS
+from estimation.orientation import EIGHT_CLASS, SIX_CLASS
 from estimation.tracking import Detection, HeadingModel, ManagementPolicy, gate, gnn, jpda, pair_legs
 from estimation.tracking.association import gnn_listed
 from estimation.tracking.existence import ExistenceModel
@@ -300,6 +300,41 @@ def test_velocity_likelihood_peaks_on_motion_direction() -> None:
     # kappa = min(2, 1 / 0.01): lik at the opposite heading is exp(2 * (-1 - 1)).
     assert lik[0].min() == pytest.approx(np.exp(-4.0))
     assert np.all(lik[1] == 1.0)  # slower than min_speed: no evidence
+
+
+def test_eight_class_truth_likelihood_hand_worked() -> None:
+    # A six-class classifier measured on eight-class truth (rows = truth, 8 x 6). Bearing 0:
+    # a heading of 135 deg is alpha = 135, nearest eight-class centre back_right45 (row 6);
+    # with six-class truth the same bin takes the row of "back" (180, 45 deg away) or "right"
+    # (90, 45 deg away): whichever argmin meets first, never the back-45 row.
+    conf = np.full((8, 6), 0.0)
+    conf[np.arange(6), np.arange(6)] = 1.0
+    conf[6] = [0.0, 0.7, 0.1, 0.2, 0.0, 0.0]  # back_right45 mostly reported as right45
+    conf[7] = [0.0, 0.0, 0.0, 0.2, 0.7, 0.1]  # back_left45 mostly reported as left45
+    hm = HeadingModel(n_bins=8, confusion=conf, truth_scheme="eight", likelihood_floor=0.0)
+    right45 = np.eye(6)[SIX_CLASS.index("right45")]
+    lik = hm.orientation_likelihood([0.0], [right45])[0]
+    # Bins 0, 45, ..., 315 deg; only bin 45 (truth right45, 1.0) and bin 135 (back_right45,
+    # 0.7) can report right45.
+    assert lik.tolist() == pytest.approx([0.0, 1.0, 0.0, 0.7, 0.0, 0.0, 0.0, 0.0])
+    # A soft report q mixes the rows: l_b = sum_z q_z P(z | k(b)), scaled to a largest value of
+    # one. q = half back, half left45: l = 0.5 at 180 (back) and 315 (left45), 0.5 * 0.2 + 0.5 *
+    # 0.7 = 0.45 at 225 (back_left45), 0.5 * 0.2 = 0.1 at 135 (back_right45).
+    q = np.array([0.0, 0.0, 0.0, 0.5, 0.5, 0.0])
+    lik = hm.orientation_likelihood([0.0], [q])[0]
+    assert lik.tolist() == pytest.approx([0.0, 0.0, 0.0, 0.2, 1.0, 0.9, 0.0, 1.0])
+    assert hm.truth_scheme is EIGHT_CLASS
+
+
+def test_eight_class_truth_validation() -> None:
+    with pytest.raises(ShapeError, match=r"confusion: expected shape \(8, 6\)"):
+        HeadingModel(confusion=np.eye(6), truth_scheme="eight")
+    with pytest.raises(ValidationError, match="confusion: required with truth_scheme 'eight'"):
+        HeadingModel(truth_scheme="eight")
+    with pytest.raises(ValidationError, match="truth_scheme"):
+        HeadingModel(truth_scheme=8)  # type: ignore[arg-type]
+    # Square (default) truth is the reported scheme.
+    assert HeadingModel().truth_scheme is SIX_CLASS
 
 
 def test_heading_model_validation() -> None:

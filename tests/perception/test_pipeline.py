@@ -175,6 +175,17 @@ def test_default_models_load_and_run() -> None:
     assert conf is not None and conf.shape == (6, 6)
     np.testing.assert_allclose(conf.sum(axis=0), 1.0)  # columns: P(. | true class)
     assert det.detect(LaserScan(np.full(181, np.nan), -np.pi / 2, np.pi / 180)) == []
+    # Over eight-class truth: (6 reported, 8 true), columns sum to one, and its first six
+    # columns are the six-class table (the same validation clusters, classified alike).
+    eight = det.orientation_confusion_eight
+    assert eight is not None and eight.shape == (6, 8)
+    np.testing.assert_allclose(eight.sum(axis=0), 1.0)
+    np.testing.assert_allclose(eight[:, :6], conf, atol=1e-12)
+    from decision.pipeline import detector_heading_model
+    from estimation.orientation import EIGHT_CLASS
+    hm = detector_heading_model(det)
+    assert hm.truth_scheme is EIGHT_CLASS
+    np.testing.assert_allclose(hm.confusion.matrix, eight)
 
 
 @pytest.mark.skipif(not (MODELS_DIR / "wheelchair_pipeline.json").is_file(),
@@ -247,6 +258,7 @@ def test_train_default_models_rebuilds_a_loadable_detector(tmp_path: Path) -> No
                                    data_cache=tmp_path / "cache")
     det = LaserDetector.load(tmp_path / "models", "wheelchair")
     assert det.orientation_confusion is not None
+    assert det.orientation_confusion_eight is not None
     assert summary["detector_validation_accuracy"] > 0.9
 
 

@@ -109,3 +109,36 @@ def test_training_data_with_real_negatives_keeps_scans_apart(monkeypatch) -> Non
     real_ids, other_ids = set(sc[real].tolist()), set(sc[~real].tolist())
     assert not real_ids & other_ids
     assert len(set(sc[real][:10].tolist()) & set(sc[real][10:].tolist())) == 0
+
+
+def test_eight_class_confusion_hand_counted() -> None:
+    # Four chairs and one "other" over two validation sets; a fake six-class classifier reports
+    # the class stored in each cluster's first value. Counts (rows = true eight-class,
+    # columns = reported six-class) worked by hand.
+    from types import SimpleNamespace
+
+    from estimation.orientation import EIGHT_CLASS, SIX_CLASS
+    from perception.classifiers.train import eight_class_confusion
+
+    class Fake:
+        classes_ = np.array(SIX_CLASS.labels)
+
+        def predict_proba(self, clusters: list) -> np.ndarray:
+            return np.eye(6)[[int(c[0, 0]) for c in clusters]]
+
+    i6, i8 = SIX_CLASS.index, EIGHT_CLASS.index
+    val = [SimpleNamespace(orient8=np.array([i8("back_right45"), i8("front"), -1])),
+           SimpleNamespace(orient8=np.array([i8("back_right45"), i8("left")]))]
+    reported = [i6("right45"), i6("front"), i6("back"), i6("back"), i6("left")]
+    merged = [np.array([[float(r), 0.0]]) for r in reported]
+    labels = np.array(["wheelchair", "wheelchair", "wheelchair", "wheelchair", "other"])
+    t = eight_class_confusion(Fake(), val, merged, labels, "hand")
+    counts = np.asarray(t["counts_true_pred"])
+    assert counts.shape == (8, 6) and counts.sum() == 3  # the third cluster has no orientation, the last is "other"
+    assert counts[i8("back_right45"), i6("right45")] == 1
+    assert counts[i8("back_right45"), i6("back")] == 1
+    assert counts[i8("front"), i6("front")] == 1
+    p = np.asarray(t["P_pred_given_true"])  # (6, 8), columns = truth
+    assert p[i6("right45"), i8("back_right45")] == pytest.approx(0.5)
+    np.testing.assert_allclose(p[:, i8("left")], 1 / 6)  # no chair seen: uniform
+    assert t["true_labels"] == list(EIGHT_CLASS.labels) and t["labels"] == list(SIX_CLASS.labels)
