@@ -1054,9 +1054,12 @@ class Tracker:
                 bearing = np.arctan2(self._pose[1] - dz[:, 1], self._pose[0] - dz[:, 0])
                 lik[rows] = c.heading.orientation_likelihood(bearing, scan.orient[det_of_track[rows]])
                 use[rows] = True
+        # Velocity evidence from tracks updated by a detection now; a coasting track's velocity
+        # is its own prediction, no new evidence (applied scan after scan it kept the heading
+        # spread from widening while the chair was unseen).
         mean, cov = tr.kin.combined()
         vel = c.heading.velocity_likelihood(mean[:, 2:4], cov[:, 2:4, 2:4])
-        moving = vel.min(axis=1) < 1.0
+        moving = (vel.min(axis=1) < 1.0) & hit
         lik *= vel
         tr.heading = c.heading.update(tr.heading, lik, use | moving)
 

@@ -170,6 +170,32 @@ def test_missed_detection_keeps_the_track_and_its_id() -> None:
     assert rep.ids.tolist() == [tid] and rep[0].misses == 0 and rep[0].hits == 5
 
 
+def test_coasting_heading_is_predicted_only_and_its_spread_widens() -> None:
+    # A chair driving along +x at 1 m/s (velocity evidence on every hit), then unseen for
+    # 0.5 s: each coasting scan is the turning kernel alone, p_k = T(dt) p_{k-1}, so the
+    # belief is the last one predicted k times, and its first trigonometric moment shrinks by
+    # the kernel's, R_k = R_0 rho^k: spread^2 = s_0^2 + k sigma^2 dt for a wrapped normal
+    # kernel (sigma = turn_std), within the 5-degree bins' discretisation.
+    from estimation.tracking import HeadingModel
+
+    hm = HeadingModel(n_bins=72, turn_std=0.3)
+    tr = Tracker([ObjectClass("wheelchair", motion=ConstantVelocity(0.5), heading=hm)])
+    for k in range(12):
+        rep = tr.step([_det((2.0 + k * DT, 0.0), k * DT)], k * DT)
+    assert len(rep) == 1 and abs(rep[0].heading) < 0.2  # facing +x
+    last = np.array(rep[0].heading_probs)
+    t0 = 11 * DT
+    spreads = [rep[0].heading_spread]
+    for k in range(1, 5):
+        rep = tr.step([], t0 + k * DT)
+        spreads.append(rep[0].heading_spread)
+        last = hm.predict(last[None, :], DT)[0]
+        np.testing.assert_allclose(rep[0].heading_probs, last, atol=1e-12)
+    assert np.all(np.diff(spreads) > 0)
+    expect = np.sqrt(spreads[0] ** 2 + 4 * 0.3**2 * DT)
+    assert spreads[-1] == pytest.approx(expect, rel=0.05)
+
+
 def test_confirmed_track_deleted_after_coasting() -> None:
     tr = Tracker([_cv(policy=ManagementPolicy(max_coast_time=1.0))])
     tid = _confirmed(tr, (2.0, 0.0))
