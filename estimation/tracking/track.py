@@ -64,7 +64,11 @@ class Track:
         Circular mean of the heading belief (rad, in ``frame``); None for classes
         without a heading filter.
     heading_spread : float or None
-        Circular standard deviation :math:`\sqrt{-2 \ln R}` of the heading belief (rad).
+        Circular standard deviation :math:`\sqrt{-2 \ln R}` of the heading belief (rad). Read
+        ``heading`` with it: a belief that holds no heading information (a new track seen with
+        no orientation, or one that coasted long) is near uniform, :math:`R \to 0`, its mean
+        arbitrary and its spread large (about 8.7 rad for a uniform one, whose ``R`` is rounding
+        error); treat a spread above about 1.5 rad as "heading unknown".
     heading_probs : ndarray, shape (B,), or None
         The heading belief over bins :math:`2\pi b / B` (always in the world frame).
     orientation_class : str or None
