@@ -175,12 +175,7 @@ class LaserDetector:
         one (a measurement table for :mod:`estimation.discrete`). None when the
         model carries none.
         """
-        if self.orientation_model is None:
-            return None
-        conf = self.orientation_model.metadata.get("validation_confusion")
-        if conf is None:
-            return None
-        return np.asarray(conf["P_pred_given_true"], dtype=float)
+        return self._orientation_table("validation_confusion")
 
     @property
     def orientation_confusion_eight(self) -> NDArray[np.float64] | None:
@@ -188,12 +183,12 @@ class LaserDetector:
         ``C[z, i] = P(predicted z | true i)``, shape (K, 8): the ``K`` reported classes against
         :data:`~estimation.orientation.EIGHT_CLASS`, back-45 views included (columns sum to
         one). None when the model carries none (models trained before it was measured)."""
-        if self.orientation_model is None:
-            return None
-        conf = self.orientation_model.metadata.get("validation_confusion_eight")
-        if conf is None:
-            return None
-        return np.asarray(conf["P_pred_given_true"], dtype=float)
+        return self._orientation_table("validation_confusion_eight")
+
+    def _orientation_table(self, key: str) -> NDArray[np.float64] | None:
+        """``P_pred_given_true`` of the orientation model's metadata table ``key``, or None."""
+        conf = None if self.orientation_model is None else self.orientation_model.metadata.get(key)
+        return None if conf is None else np.asarray(conf["P_pred_given_true"], dtype=float)
 
     def score(
         self, segments: Sequence[Segment], geometric: NDArray[np.float64] | None = None,
