@@ -241,7 +241,7 @@ class IMM:
             for kf, c in zip(self.filters, belief.components, strict=True)
         ]
         loglik = np.array([u.log_likelihood for u in results])
-        w = np.log(np.maximum(belief.probs, np.finfo(float).tiny)) + loglik
+        w = _log_probs(belief.probs) + loglik
         w = np.exp(w - w.max())
         return IMMBelief._trusted(tuple(u.posterior for u in results), w / w.sum())
 
@@ -476,7 +476,7 @@ class IMMBank:
             )
         if mk is not None:
             loglik[~mk] = 0.0  # no measurement: the predicted mode probabilities stand
-        w = np.log(np.maximum(state.probs, np.finfo(float).tiny)) + loglik
+        w = _log_probs(state.probs) + loglik
         w = np.exp(w - w.max(axis=1, keepdims=True))
         probs = w / w.sum(axis=1, keepdims=True)
         if mk is not None:
@@ -488,3 +488,11 @@ class IMMBank:
         self._check(state)
         mean, cov = state.combined()
         return self.banks[0].mahalanobis2(mean, cov, Z, R)
+
+
+def _log_probs(probs: Array) -> Array:
+    r""":math:`\log \bar c_i`, with :math:`-\infty` for a mode of probability 0: such a mode
+    gets no posterior weight whatever its likelihood (a floor at the smallest float, -708,
+    let a measurement 708 nats likelier under it hand it every weight)."""
+    with np.errstate(divide="ignore"):
+        return np.log(probs)

@@ -21,7 +21,7 @@ component and weights each by
 .. math::
     P(\theta) \propto \prod_{(i,j)\in\theta} \frac{P_D\, g_{ij}}{\lambda}
     \prod_{i \notin \theta} (1 - P_D P_G), \qquad
-    g_{ij} = \frac{\exp(-d^2_{ij}/2)}{2\pi |S_i|^{1/2}},
+    g_{ij} = \frac{\exp(-d^2_{ij}/2)}{(2\pi)^{m/2} |S_i|^{1/2}},
 
 with clutter density :math:`\lambda` (per square metre); the marginals are
 :math:`\beta_{ij} = \sum_{\theta \ni (i,j)} P(\theta)` and :math:`\beta_{i0} = 1 - \sum_j \beta_{ij}`.
@@ -267,7 +267,9 @@ def jpda(
     detection_probability : float
         :math:`P_D` in (0, 1].
     clutter_density : float
-        :math:`\lambda > 0`, false detections per square metre per scan.
+        :math:`\lambda > 0`, false detections per unit measurement volume per scan (per
+        square metre for positions in the plane; the measurement dimension :math:`m` is
+        ``pairs.dim``).
     gate_probability : float
         :math:`P_G`.
     max_component : int
@@ -282,7 +284,8 @@ def jpda(
     beta0 = np.ones(pairs.n_tracks)
     if len(pairs) == 0:
         return JpdaWeights(beta, beta0)
-    g = np.exp(-0.5 * pairs.d2 - 0.5 * pairs.log_det_s[pairs.rows]) / (2.0 * np.pi)
+    # N(nu; 0, S) = exp(-d^2 / 2) / ((2 pi)^(m/2) |S|^(1/2)), m = the measurement dimension
+    g = np.exp(-0.5 * pairs.d2 - 0.5 * pairs.log_det_s[pairs.rows]) / (2.0 * np.pi) ** (0.5 * pairs.dim)
     w_hit = pd_ * g / lam
     w_miss = 1.0 - pd_ * gate_probability
     lab = components(pairs)

@@ -67,6 +67,9 @@ class GatedPairs:
     log_det_s : ndarray, shape (N,)
         :math:`\\log|S_i|` of every track (for likelihood-based costs).
     n_tracks, n_detections : int
+    dim : int
+        Measurement dimension :math:`m` (2 for positions in the plane): the Gaussian
+        likelihood's normaliser :math:`(2\\pi)^{-m/2}` needs it.
     """
 
     rows: NDArray[np.int64]
@@ -75,6 +78,7 @@ class GatedPairs:
     log_det_s: NDArray[np.float64]
     n_tracks: int
     n_detections: int
+    dim: int = 2
 
     def __len__(self) -> int:
         return int(self.rows.size)
@@ -88,12 +92,13 @@ class GatedPairs:
         log_det_s: NDArray[np.float64],
         n_tracks: int,
         n_detections: int,
+        dim: int = 2,
     ) -> GatedPairs:
         """The instance ``__init__`` would build, without its per-field ``object.__setattr__``
         (the gate runs every scan, and the frozen init costs as much as a small array op)."""
         obj = cls.__new__(cls)
         obj.__dict__.update(rows=rows, cols=cols, d2=d2, log_det_s=log_det_s, n_tracks=n_tracks,
-                            n_detections=n_detections)
+                            n_detections=n_detections, dim=dim)
         return obj
 
 
@@ -158,19 +163,19 @@ def gate(
         return gate_2d(zp, ss[:, 0, 0], ss[:, 0, 1], ss[:, 1, 1], zz, threshold, method)
     empty_i = np.zeros(0, dtype=np.int64)
     if n == 0:
-        return GatedPairs(empty_i, empty_i, np.zeros(0), np.zeros(0), 0, len(zz))
+        return GatedPairs(empty_i, empty_i, np.zeros(0), np.zeros(0), 0, len(zz), m)
     chol = np.linalg.cholesky(ss)
     log_det = 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)
     s_inv = np.asarray(np.linalg.inv(ss), dtype=np.float64)
     if len(zz) == 0:
-        return GatedPairs(empty_i, empty_i, np.zeros(0), log_det, n, 0)
+        return GatedPairs(empty_i, empty_i, np.zeros(0), log_det, n, 0, m)
     if use_kdtree is None:
         use_kdtree = n * len(zz) > _DENSE_LIMIT
     if not use_kdtree:
         d2 = mahalanobis2_dense(zp, s_inv, zz)
         rows, cols = np.nonzero(d2 <= threshold)
         return GatedPairs(
-            rows.astype(np.int64), cols.astype(np.int64), d2[rows, cols], log_det, n, len(zz)
+            rows.astype(np.int64), cols.astype(np.int64), d2[rows, cols], log_det, n, len(zz), m
         )
     # The gate ellipse lies inside the ball of radius sqrt(lambda_max * gamma).
     lam_max = np.asarray(np.linalg.eigvalsh(ss)[:, -1], dtype=np.float64)
@@ -178,7 +183,7 @@ def gate(
     nu = zz[cols] - zp[rows]
     d2 = np.einsum("pi,pij,pj->p", nu, s_inv[rows], nu)
     keep = d2 <= threshold
-    return _canonical(rows[keep], cols[keep], d2[keep], log_det, n, len(zz))
+    return _canonical(rows[keep], cols[keep], d2[keep], log_det, n, len(zz), m)
 
 
 def gate_2d(
@@ -286,10 +291,12 @@ def _canonical(
     log_det: NDArray[np.float64],
     n: int,
     m: int,
+    dim: int = 2,
 ) -> GatedPairs:
-    """Pairs sorted by (track, detection), so that every search gives the same order."""
+    """Pairs sorted by (track, detection), so that every search gives the same order; ``m``
+    detections of dimension ``dim``."""
     order = (rows * m + cols).argsort(kind="stable")
-    return GatedPairs._make(rows[order], cols[order], d2[order], log_det, n, m)
+    return GatedPairs._make(rows[order], cols[order], d2[order], log_det, n, m, dim)
 
 
 _SWEEP_MAX_PAIRS = 1 << 20

@@ -289,3 +289,25 @@ def test_imm_bank_state_rejects_bad_mode_probabilities() -> None:
         bank.predict(state, 0.1)
     with pytest.raises(NotStochasticError, match="state.probs"):
         bank.update(state, np.zeros((1, 2)))
+
+
+def test_a_mode_of_probability_zero_gets_no_weight_however_likely_the_measurement() -> None:
+    # mu_i ∝ cbar_i Lambda_i: with cbar = (1, 0) the posterior is (1, 0) exactly, even for a
+    # measurement that the second mode (q = 100) explains thousands of nats better (a floor
+    # at log(tiny) = -708 handed it every weight). filterpy's IMMEstimator divides by the zero
+    # mode's weight here, so the oracle is the equation itself.
+    from estimation.kalman import PositionMeasurement
+
+    meas = PositionMeasurement(0.1, 4, 2)
+    models = [ConstantVelocity(0.01), ConstantVelocity(100.0)]
+    imm = IMM(models, np.eye(2), meas)
+    b = imm.predict(imm.initial(Gaussian(np.zeros(4), np.eye(4) * 0.01), [1.0, 0.0]), 1.0)
+    post = imm.update(b, [60.0, 0.0])
+    assert post.probs.tolist() == [1.0, 0.0]
+    from estimation.kalman import KalmanFilter
+
+    alone = KalmanFilter(models[0], meas).update(b.components[0], [60.0, 0.0])
+    assert_allclose(post.combined().mean, alone.mean, atol=1e-12)
+    bank = IMMBank(models, np.eye(2), meas)
+    s = bank.predict(bank.initial(np.zeros((1, 4)), np.eye(4)[None] * 0.01, np.array([[1.0, 0.0]])), 1.0)
+    assert bank.update(s, np.array([[60.0, 0.0]])).probs[0].tolist() == [1.0, 0.0]

@@ -174,3 +174,23 @@ def test_non_finite_and_badly_shaped_dt() -> None:
 def test_bad_model_parameters(factory, exc, field) -> None:  # type: ignore[no-untyped-def]
     with pytest.raises(exc, match=field):
         factory()
+
+
+@pytest.mark.parametrize("dt", [1e-9, 1e-7, 1e-5, 4e-4])
+def test_nearly_stationary_q_at_tiny_dt_is_the_series_and_psd(dt: float) -> None:
+    # For x = dt / tau << 1 the closed form cancels: Qxx = 2 s^2 tau^2 (x^3/3 - x^4/4 + ...)
+    # (the Taylor series of the same integral, worked by hand), and with q_position = 0 the
+    # 2 x 2 block must stay positive definite: det = s^4 tau^2 x^4 / 3 + O(x^5).
+    tau, s = 0.5, 0.3
+    ns = NearlyStationary(tau=tau, velocity_std=s, q_position=0.0, ndim=1)
+    x = dt / tau
+    Q = ns.Q(dt)
+    assert Q[0, 0] == pytest.approx(2 * s**2 * tau**2 * (x**3 / 3 - x**4 / 4), rel=1e-9)
+    assert np.linalg.det(Q) == pytest.approx(s**4 * tau**2 * x**4 / 3, rel=1e-3)
+    assert np.linalg.eigvalsh(Q).min() > 0
+
+
+def test_nearly_stationary_q_is_continuous_where_the_series_takes_over() -> None:
+    ns = NearlyStationary(tau=0.5, velocity_std=0.3, q_position=0.0, ndim=1)
+    below, above = ns.Q(0.5e-3 * (1 - 1e-9))[0, 0], ns.Q(0.5e-3 * (1 + 1e-9))[0, 0]
+    assert below == pytest.approx(above, rel=1e-7)

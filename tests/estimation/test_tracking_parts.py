@@ -489,3 +489,14 @@ def test_gnn_listed_star_ties_follow_the_solver() -> None:
     assert gnn_listed([1, 0], [0, 0], [1.0, 1.0], [31, 30]) == [30]
     pairs = GatedPairs(np.array([0, 0]), np.array([1, 0]), np.array([1.0, 1.0]), np.zeros(1), 1, 2)
     assert gnn(pairs).pair_index.tolist() == [1]
+
+
+@pytest.mark.parametrize("m", [1, 2, 3])
+def test_jpda_likelihood_has_the_normaliser_of_its_dimension(m: int) -> None:
+    # One track, one detection at the prediction (d2 = 0), S = 0.5 I (m x m):
+    # g = (2 pi)^(-m/2) |S|^(-1/2), beta = (P_D g / lambda) / (1 - P_D + P_D g / lambda).
+    pairs = gate(np.zeros((1, m)), [0.5 * np.eye(m)], np.zeros((1, m)), 20.0)
+    assert pairs.dim == m
+    g = (2 * np.pi) ** (-m / 2) * 0.5 ** (-m / 2)
+    hit = 0.9 * g / 0.1
+    assert jpda(pairs, 0.9, 0.1).beta[0] == pytest.approx(hit / (0.1 + hit), rel=1e-12)
