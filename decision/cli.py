@@ -92,10 +92,12 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
         rows = evaluate_false_alarms([Path(p) for p in args.wheelchair_free],
                                      models=Path(args.models) if args.models else None,
-                                     max_range=args.max_range, progress=not args.quiet)
+                                     max_range=args.max_range, progress=not args.quiet,
+                                     skip_invalid=args.skip_invalid)
         for r in rows:
+            skipped = f"; skipped {r['invalid']} invalid messages" if r["invalid"] else ""
             print(f"{Path(r['bag']).name} {r['topic']}: {r['false_detections']} false wheelchair detections in "
-                  f"{r['scans']} scans ({r['scans_with_one']} scans with one, {r['per_scan']:.4f} per scan)")
+                  f"{r['scans']} scans ({r['scans_with_one']} scans with one, {r['per_scan']:.4f} per scan){skipped}")
         return 0
     if args.drow:
         print(evaluate_drow([Path(p) for p in args.drow], models=Path(args.models) if args.models else None,
@@ -115,7 +117,7 @@ def _cmd_track(args: argparse.Namespace) -> int:
     summary = track_bag(Path(args.bag), topic=args.topic, out_dir=Path(args.out), target=args.target,
                         animation=not args.no_animation, progress=not args.quiet, pose_source=args.poses,
                         odom_topic=args.odom_topic, report_window=window,
-                        models=Path(args.models) if args.models else None)
+                        models=Path(args.models) if args.models else None, skip_invalid=args.skip_invalid)
     print(summary)
     return 0
 
@@ -125,7 +127,7 @@ def _cmd_score(args: argparse.Namespace) -> int:
 
     r = score_bag(Path(args.tracks), Path(args.bag), args.target, topic=args.topic, truth_topic=args.truth_topic,
                   radius=args.radius, threshold=args.threshold, pose_source=args.poses, odom_topic=args.odom_topic,
-                  max_range=args.max_range)
+                  max_range=args.max_range, skip_invalid=args.skip_invalid)
     print(f"MOTA {r.mota:.3f}, MOTP {r.motp:.3f} m over {r.n_frames} scans: {r.n_matches} matches, "
           f"{r.n_misses} misses, {r.n_false_positives} false positives, {r.n_switches} ID switches "
           f"({r.n_objects} visible objects)")
@@ -177,6 +179,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="wheelchair-free recordings of your own robot (ROS1/ROS2 bags, MCAP): every cluster of "
                    "their LaserScan topics is added as a negative")
 
+    skip_help = "skip bag messages that are no valid scan (counted) instead of stopping at the first"
     e = add("evaluate", _cmd_evaluate, "Evaluate the detector on a freshly simulated run, or on DROW v2 scans.")
     e.add_argument("--models", default=None, help="model folder (default: the shipped models)")
     e.add_argument("--scenario", default="hospital_corridor", help="scenario to evaluate on")
@@ -191,6 +194,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--max-range", type=_METRES, default=None,
                    help="score only within this range, m (default: 5 for simulated runs, all for --drow and "
                    "--wheelchair-free)")
+    e.add_argument("--skip-invalid", action="store_true", help=f"with --wheelchair-free: {skip_help}")
 
     k = add("track", _cmd_track, "Detect and track people (or wheelchairs) in a ROS bag; write JSON lines.")
     k.add_argument("bag", help="ROS1/ROS2 bag or MCAP file")
@@ -203,6 +207,7 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--poses", default="auto", choices=["auto", "tf", "odom", "none"], help=poses_help)
     k.add_argument("--odom-topic", default="/odom", help="nav_msgs/Odometry topic (default /odom)")
     k.add_argument("--models", default=None, help="model folder (default: the shipped models)")
+    k.add_argument("--skip-invalid", action="store_true", help=skip_help)
     k.add_argument("--report-window", type=_number("seconds (negative: every confirmed track)", allow_inf=True),
                    default=1.0,
                    help="write tracks updated within this many seconds (default 1; negative: every confirmed track)")
@@ -219,6 +224,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--max-range", type=_METRES, default=None, help="score only within this range of the sensor, m")
     c.add_argument("--poses", default="auto", choices=["auto", "tf", "odom", "none"], help=poses_help)
     c.add_argument("--odom-topic", default="/odom", help="nav_msgs/Odometry topic (default /odom)")
+    c.add_argument("--skip-invalid", action="store_true", help=skip_help)
 
     f = add("freespace", _cmd_freespace, "Decide whether a gap is passable from a rectified stereo pair.")
     f.add_argument("left", help="left image (PNG/JPEG)")

@@ -549,7 +549,8 @@ def _freespace_scenes(cfg: DemoConfig, out: Path, progress: bool) -> dict[str, A
 def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "track_out", target: str = "person",
               animation: bool = True, progress: bool = True, max_scans: int | None = None,
               pose_source: Literal["auto", "tf", "odom", "none"] = "auto", odom_topic: str = "/odom",
-              report_window: float | None = 1.0, models: Path | str | None = None) -> str:
+              report_window: float | None = 1.0, models: Path | str | None = None,
+              skip_invalid: bool = False) -> str:
     """Detect and track in a recorded bag; write ``tracks.jsonl`` (sensor frame) and pictures.
 
     Scans are tracked in the order of their header stamps (a bag may record them out of
@@ -557,7 +558,9 @@ def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "
     line per stamp) and counted in the summary. Tracks live in the fixed frame of the
     sensor's poses (:func:`perception.poses.sensor_poses`: the bag's ``/tf`` if the scan
     frame moves in it, else ``odom_topic``, else a stationary sensor) and are written in
-    each scan's sensor frame. A scan without a pose (more than 0.1 s outside the
+    each scan's sensor frame: for a laser mounted upside down its upright frame, whose y is
+    minus the y of the messages' ``frame_id`` (:attr:`~perception.poses.SensorPoses.mirrored`;
+    the summary says so). A scan without a pose (more than 0.1 s outside the
     transforms' samples) is skipped and counted in the summary. If the bag
     has ground truth of ``target`` (``/ground_truth/<target>``, as ``wheelsense simulate``
     writes), the summary ends with its CLEAR MOT (:func:`score_bag`).
@@ -586,12 +589,15 @@ def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "
     models : path, optional
         A model folder (``leg_*`` for people, ``wheelchair_*`` for wheelchairs; default the
         shipped models).
+    skip_invalid : bool
+        Skip messages that are no valid scan (:func:`perception.io.iter_scans`) and count
+        them in the summary, instead of failing on the first.
 
     Returns
     -------
     str
         A summary (scans, tracks, time per scan, real-time factor, where the poses came
-        from, and the score if the bag has ground truth).
+        from, skipped messages, and the score if the bag has ground truth).
 
     Raises
     ------
@@ -610,7 +616,9 @@ def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "
     _out_folder(out_dir, create=False)  # before the (long) read of the bag
     path = Path(bag)
     topic = scan_topic(path, topic)
-    scans = list(itertools.islice(iter_scans(path, topic), max_scans))  # a missing file or topic raises here
+    invalid: list[str] = []
+    # a missing file or topic raises here
+    scans = list(itertools.islice(iter_scans(path, topic, skip_invalid, invalid), max_scans))
     if not scans:
         raise DataFormatError(f"topic: {topic!r} in {path.name} holds no LaserScan messages")
     stamps = np.array([s.stamp for s in scans])
@@ -658,10 +666,12 @@ def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "
         figs.bag_animation(out / "tracks.gif", history, progress)
     span = history[-1]["scan"].stamp - history[0]["scan"].stamp
     skipped = len(scans) - len(history)
+    bad = f"; skipped {len(invalid)} messages that are no valid scan (the first: {invalid[0]})" if invalid else ""
     summary = (f"{len(history)} scans over {span:.1f} s, {len(ids)} confirmed tracks; "
                f"{1e3 * wall / len(history):.2f} ms per scan ({span / max(wall, 1e-9):.1f}x real time); "
                f"sensor poses: {poses.source}"
                f"{f'; skipped {skipped} scans without a pose' if skipped else ''}"
+               f"{bad}"
                f"{f'; {late} scans recorded out of time order, tracked in stamp order' if late else ''}"
                f"{f'; dropped {n_repeated} scans whose stamp repeats the one before' if n_repeated else ''}"
                f"; wrote {out / 'tracks.jsonl'}")
@@ -729,7 +739,7 @@ def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *
               min_returns: int = DEFAULT_MIN_RETURNS, threshold: float = 0.75,
               pose_source: Literal["auto", "tf", "odom", "none"] = "auto", odom_topic: str = "/odom",
               max_time_offset: float = 0.05, max_range: float | None = None,
-              scans: Sequence[Any] | None = None) -> ClearMot:
+              scans: Sequence[Any] | None = None, skip_invalid: bool = False) -> ClearMot:
     """CLEAR MOT of a track file (:class:`~estimation.tracking.TrackWriter`) against a bag's ground truth.
 
     The truth is a ``geometry_msgs/PoseArray`` topic (default ``/ground_truth/<target>``)
@@ -768,6 +778,9 @@ def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *
     scans : sequence of LaserScan, optional
         The scans the tracks were made from, as read from the bag (default: every scan of
         ``topic``); only they are scored.
+    skip_invalid : bool
+        When ``scans`` is not given: skip the messages of ``topic`` that are no valid scan
+        (:func:`perception.io.iter_scans`); their stamps are not scored.
 
     Returns
     -------
@@ -812,7 +825,7 @@ def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *
         raise DataFormatError(f"topic: {truth_topic!r} holds {min(counts)} to {max(counts)} poses per message; "
                               "expected the same objects in every message (a PoseArray carries no ids)")
     t_truth = np.array([t for t, _ in truth])
-    scans = list(iter_scans(bag, topic)) if scans is None else list(scans)
+    scans = list(iter_scans(bag, topic, skip_invalid)) if scans is None else list(scans)
     stamps = np.array([s.stamp for s in scans])
     truth_frame = pose_array_frame(bag, truth_topic)
     scan_frame = scans[0].frame_id.lstrip("/") if scans else ""
@@ -994,7 +1007,7 @@ AP_FLOOR = 0.05
 
 def evaluate_false_alarms(
     bags: Sequence[Path | str], models: Path | str | None = None, topics: Sequence[str] | None = None,
-    max_range: float | None = None, progress: bool = True,
+    max_range: float | None = None, progress: bool = True, skip_invalid: bool = False,
 ) -> list[dict[str, Any]]:
     r"""False wheelchair detections on recordings that hold no wheelchair (your own robot's).
 
@@ -1014,12 +1027,16 @@ def evaluate_false_alarms(
     max_range : float, optional
         Count only detections within this range of the scanner (m).
     progress : bool
+    skip_invalid : bool
+        Skip messages that are no valid scan (:func:`perception.io.iter_scans`) instead of
+        failing on the first; each row's ``invalid`` counts them.
 
     Returns
     -------
     list of dict
         One per bag and topic: ``bag``, ``topic``, ``scans`` (:math:`S`), ``false_detections``
-        (:math:`F`), ``scans_with_one`` and ``per_scan`` (:math:`F / S`).
+        (:math:`F`), ``scans_with_one``, ``per_scan`` (:math:`F / S`) and ``invalid``
+        (messages skipped).
 
     Raises
     ------
@@ -1040,12 +1057,14 @@ def evaluate_false_alarms(
     for bag in bags:
         for topic in scan_topics(bag, topics):
             n = hit = false = 0
-            for scan in _progress(iter_scans(bag, topic), progress, desc=f"{Path(bag).name} {topic}", unit="scan"):
+            invalid: list[str] = []
+            for scan in _progress(iter_scans(bag, topic, skip_invalid, invalid), progress,
+                                  desc=f"{Path(bag).name} {topic}", unit="scan"):
                 found = [d for d in det.detect(scan)
                          if max_range is None or float(np.hypot(*d.position)) <= max_range]
                 n, false, hit = n + 1, false + len(found), hit + (1 if found else 0)
             rows.append({"bag": str(bag), "topic": topic, "scans": n, "false_detections": false,
-                         "scans_with_one": hit, "per_scan": false / max(n, 1)})
+                         "scans_with_one": hit, "per_scan": false / max(n, 1), "invalid": len(invalid)})
     return rows
 
 

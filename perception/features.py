@@ -543,6 +543,16 @@ def _scan_columns(
     ia = np.minimum(i1 + 1, vidx.size - 1)
     gap_b = np.where(i0 > 0, (b0 - vidx[ib]) * inc, np.inf)
     gap_a = np.where(i1 + 1 < vidx.size, (vidx[ia] - b1) * inc, np.inf)
+    if scan.full_circle:
+        # A ring has no edge: the neighbour before the first return is the last one, round the
+        # seam (unless that is the cluster's own), and after the last return the first one.
+        nb = valid.size
+        wrap_b = (i0 == 0) & (vidx[-1] > b1)
+        wrap_a = (i1 + 1 >= vidx.size) & (vidx[0] < b0)
+        ib = np.where(wrap_b, vidx.size - 1, ib)
+        ia = np.where(wrap_a, 0, ia)
+        gap_b = np.where(wrap_b, (b0 + nb - vidx[ib]) * inc, gap_b)
+        gap_a = np.where(wrap_a, (vidx[ia] + nb - b1) * inc, gap_a)
     open_b = gap_b > _MAX_GAP + 1e-3 * inc
     open_a = gap_a > _MAX_GAP + 1e-3 * inc
     d = _OPEN_DISTANCE

@@ -194,7 +194,8 @@ def _messages(path: str | Path, topic: str, types: Sequence[str]) -> Iterator[tu
             raise DataFormatError(f"path: {path} is damaged or truncated: {exc}") from exc
 
 
-def iter_scans(path: str | Path, topic: str = "/scan", skip_invalid: bool = False) -> Iterator[LaserScan]:
+def iter_scans(path: str | Path, topic: str = "/scan", skip_invalid: bool = False,
+               skipped: list[str] | None = None) -> Iterator[LaserScan]:
     """Stream the ``sensor_msgs/LaserScan`` messages of ``topic`` as :class:`LaserScan`.
 
     Parameters
@@ -207,6 +208,9 @@ def iter_scans(path: str | Path, topic: str = "/scan", skip_invalid: bool = Fals
         A message that is no valid scan (no beams, a zero or NaN angle increment, intensities
         of another length, ``range_min >= range_max``, ...) raises by default; with True it is
         skipped, and a ``UserWarning`` at the end says how many were and why the first was.
+    skipped : list of str, optional
+        With ``skip_invalid``: a list that receives one line per skipped message (where, and
+        why) instead of the warning, for a caller that reports the count itself.
 
     Yields
     ------
@@ -220,7 +224,9 @@ def iter_scans(path: str | Path, topic: str = "/scan", skip_invalid: bool = Fals
         topics present), a topic of another type, or a message that is no valid scan (named
         by its index on the topic and its stamp).
     """
-    skipped: list[str] = []
+    own = skipped is None
+    if skipped is None:
+        skipped = []
     warned_fan = False
     for i, (t, m) in enumerate(_messages(path, topic, _SCAN_TYPES)):
         stamp = _stamp(m.header, t)
@@ -242,8 +248,8 @@ def iter_scans(path: str | Path, topic: str = "/scan", skip_invalid: bool = Fals
         except ValidationError as exc:
             where = f"{path}, {topic} message {i} (stamp {stamp:.3f} s)"
             if not skip_invalid:
-                raise DataFormatError(f"{where} is no valid scan: {exc}; iter_scans(..., "
-                                      "skip_invalid=True) skips such messages") from exc
+                raise DataFormatError(f"{where} is no valid scan: {exc}; skip_invalid=True (on the command "
+                                      "line --skip-invalid) skips such messages") from exc
             skipped.append(f"{where}: {exc}")
             continue
         # angle_max is redundant with the beam count; a fan that disagrees by more than one
@@ -254,7 +260,7 @@ def iter_scans(path: str | Path, topic: str = "/scan", skip_invalid: bool = Fals
                           f"angle_min + (B - 1) angle_increment = {scan.angle_max:.6g} rad for its {scan.n_beams} "
                           "beams; the beams are placed by angle_min and angle_increment", UserWarning, stacklevel=2)
         yield scan
-    if skipped:
+    if own and skipped:
         warnings.warn(f"skipped {len(skipped)} invalid scan message(s); the first: {skipped[0]}",
                       UserWarning, stacklevel=2)
 

@@ -166,6 +166,24 @@ class PoseSeries:
         out[(tq < self.stamps[0] - tolerance) | (tq > self.stamps[-1] + tolerance)] = np.nan
         return out
 
+    def gap_at(self, t: ArrayLike) -> NDArray[np.float64]:
+        r"""The length of the sample gap each time of ``t`` (M,) is interpolated across, shape (M,).
+
+        .. math:: g(t) = t_{k+1} - t_k \quad	ext{for } t_k < t < t_{k+1}, 	ext{ else } 0
+
+        (0 at a sample, outside the samples, and for a static transform). A long gap in a
+        moving transform (an odometry dropout while turning) is interpolated linearly
+        whatever its length; :func:`sensor_poses` says so in its ``source``.
+        """
+        tq = np.asarray(t, dtype=float).reshape(-1)
+        if self.static or self.stamps.size < 2:
+            return np.zeros(tq.size)
+        k = np.searchsorted(self.stamps, tq, side="right")
+        inside = (k > 0) & (k < self.stamps.size)
+        inside[inside] &= tq[inside] != self.stamps[k[inside] - 1]
+        kk = np.clip(k, 1, self.stamps.size - 1)
+        return np.where(inside, self.stamps[kk] - self.stamps[kk - 1], 0.0)
+
 
 @dataclass(frozen=True)
 class TransformTree:
@@ -467,6 +485,7 @@ def sensor_poses(
         note = "" if base == frame else f"; {frame} assumed at {base} (no transform links them)"
         flip = tree.edges[base].flipped
         note += "; mounted upside down, scans mirrored" if flip else ""
+        note += _gap_note(tree.chain(base), t)
         return SensorPoses(tree.pose(target, base, t, tolerance), target, f"/tf, {base} in {target}{note}", flip)
     odom = read_odometry(path, odom_topic)
     if frame == odom.child or tree.root(frame) != tree.root(odom.child):
@@ -477,5 +496,23 @@ def sensor_poses(
         note = f" with the mounting {odom.child} -> {frame} from /tf"
     flip = frame in tree.edges and tree.edges[frame].flipped
     note += "; mounted upside down, scans mirrored" if flip else ""
+    note += _gap_note([odom], t)
     return SensorPoses(compose(odom.at(t, tolerance), mount), odom.parent,
                        f"{odom_topic}, {odom.child} in {odom.parent}{note}", flip)
+
+
+#: A scan interpolated across a longer gap between pose samples (s) is reported in
+#: :func:`sensor_poses`' ``source``: odometry and TF run at 10-100 Hz, so such a gap is a dropout.
+LONG_POSE_GAP = 0.5
+
+
+def _gap_note(edges: Sequence[PoseSeries], t: NDArray[np.float64]) -> str:
+    """``source``'s note on scans interpolated across a long gap of a moving edge of ``edges``."""
+    if t.size == 0:
+        return ""
+    gaps = np.max([e.gap_at(t) for e in edges], axis=0) if edges else np.zeros(t.size)
+    long = gaps > LONG_POSE_GAP
+    if not long.any():
+        return ""
+    return (f"; {int(long.sum())} scans interpolated across pose gaps of up to {gaps.max():.1f} s "
+            "(a dropout: their poses are linear guesses)")

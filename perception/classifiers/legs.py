@@ -89,7 +89,11 @@ def scan_context_features(scan: LaserScan, segments: Sequence[Segment]) -> NDArr
       :math:`\min((k^+ - b_1)\,\Delta\theta, G)` in rad (one beam spacing for an adjacent valid beam).
 
     A side is open when it has no neighbour or the neighbour is more than :math:`G`
-    round; then jump and step are :math:`D` and the gap is :math:`G`. The window
+    round; then jump and step are :math:`D` and the gap is :math:`G`. On a
+    :attr:`~perception.scan.LaserScan.full_circle` scan the beams are taken round the ring
+    (beam :math:`B - 1` neighbours beam 0), so a cluster next to the scan's first or last
+    beam reads its neighbour across the seam: the columns do not depend on where the
+    driver starts the ring. The window
     makes the columns independent of the scanner's maximum range and beam count:
     beyond :math:`D` a far wall and no return at all read the same.
 

@@ -253,3 +253,51 @@ def test_range_hit_rates_by_hand() -> None:
     assert r.false_per_scan == 0.5
     np.testing.assert_array_equal(r.hit_rate[[0, 2]], [1.0, 0.0])
     assert np.isnan(r.hit_rate[1])
+
+
+def _ring_scan(ranges: np.ndarray) -> LaserScan:
+    return LaserScan(ranges, -np.pi, 2 * np.pi / ranges.size)
+
+
+def _segment_of(scan: LaserScan, beams: np.ndarray) -> Segment:
+    th = scan.angle_min + scan.angle_increment * beams
+    r = scan.ranges[beams]
+    return Segment(np.column_stack([r * np.cos(th), r * np.sin(th)]), beams)
+
+
+def test_ring_context_reads_the_neighbour_across_the_seam() -> None:
+    # 360 beams of 1 deg: a cluster on beams 355-358 at 2 m, the next return on beam 2 at 2.5 m
+    # (beams 359, 0, 1 empty), the previous one on beam 350 at 3 m. Round the ring the cluster's
+    # after side is 4 beams on: beam_gap_after = 4 deg, range_step_after = 2.5 - 2 = 0.5 m,
+    # jump_after = |p(2) - p(358)| with both points worked out from their angles.
+    r = np.full(360, np.nan)
+    r[355:359] = 2.0
+    r[2] = 2.5
+    r[350] = 3.0
+    scan = _ring_scan(r)
+    seg = _segment_of(scan, np.arange(355, 359))
+    out = scan_features(scan, [seg])[0]
+    th = lambda b: -np.pi + np.deg2rad(b)  # noqa: E731
+    p358 = 2.0 * np.array([np.cos(th(358)), np.sin(th(358))])
+    p2 = 2.5 * np.array([np.cos(th(2)), np.sin(th(2))])
+    assert out[5] == pytest.approx(np.deg2rad(4.0))  # beam_gap_after
+    assert out[3] == pytest.approx(0.5)  # range_step_after
+    assert out[1] == pytest.approx(np.hypot(*(p2 - p358)))  # jump_after
+    assert out[4] == pytest.approx(np.deg2rad(5.0)) and out[2] == pytest.approx(1.0)  # before: beam 350
+
+
+@settings(max_examples=30, deadline=None)
+@given(k=st.integers(0, 23), seed=st.integers(0, 2**16))
+def test_ring_context_does_not_depend_on_where_the_ring_starts(k: int, seed: int) -> None:
+    # Starts 0-10 put the cluster's before side across the seam, 14-23 its after side.
+    rng = np.random.default_rng(seed)
+    r = np.where(rng.random(360) < 0.7, rng.uniform(1.0, 6.0, 360), np.nan)
+    r[10:14] = 2.0
+    scan = _ring_scan(r)
+    beams = np.arange(10, 14)
+    base = scan_features(scan, [_segment_of(scan, beams)])[0]
+    rolled = scan.rolled(k)  # beam i -> (i - k) mod 360
+    moved = (beams - k) % 360
+    if np.any(np.diff(moved) != 1):  # the ring start inside the cluster: not a cluster of this scan
+        return
+    np.testing.assert_allclose(scan_features(rolled, [_segment_of(rolled, moved)])[0], base, atol=1e-9)

@@ -333,6 +333,32 @@ def test_a_message_that_is_no_scan_is_named_or_skipped(tmp_path: Path) -> None:
     with pytest.warns(UserWarning, match=r"skipped 2 invalid scan message\(s\).*message 1"):
         scans = list(iter_scans(bag, skip_invalid=True))
     assert [s.stamp for s in scans] == [1.0, 4.0] and all(s.n_beams == 201 for s in scans)
+    # A caller's list takes the reasons instead of the warning.
+    import warnings
+
+    reasons: list[str] = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        again = list(iter_scans(bag, skip_invalid=True, skipped=reasons))
+    assert [s.stamp for s in again] == [1.0, 4.0]
+    assert len(reasons) == 2 and "message 1" in reasons[0] and "intensities" in reasons[1]
+
+
+def test_the_command_line_skips_invalid_messages_when_asked(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from decision.cli import main
+
+    bag = tmp_path / "bad.bag"
+    _write_scan_messages(bag, [{}, {"intensities": np.ones(5, np.float32)}, {}, {}])
+    out = tmp_path / "out"
+    # Without the flag the message is named, and so is the flag.
+    assert main(["track", str(bag), "--out", str(out), "--no-animation", "--quiet"]) == 2
+    assert "--skip-invalid" in capsys.readouterr().err
+    assert main(["track", str(bag), "--out", str(out), "--no-animation", "--quiet", "--skip-invalid"]) == 0
+    said = capsys.readouterr().out
+    assert "3 scans over 3.0 s" in said and "skipped 1 messages that are no valid scan" in said
+    assert len((out / "tracks.jsonl").read_text().splitlines()) == 3
+    assert main(["evaluate", "--wheelchair-free", str(bag), "--quiet", "--skip-invalid"]) == 0
+    assert "in 3 scans" in (said := capsys.readouterr().out) and "skipped 1 invalid messages" in said
 
 
 def test_a_header_fan_that_disagrees_with_the_beams_warns(tmp_path: Path) -> None:

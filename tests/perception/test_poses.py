@@ -320,3 +320,20 @@ def test_sensor_pose_settings_are_checked(tmp_path: Path) -> None:
     with pytest.raises(ValidationError, match="scan_frame"):
         sensor_poses(bag, None, [0.5])  # type: ignore[arg-type]
 
+
+
+def test_gap_at_by_hand() -> None:
+    s = PoseSeries("odom", "base_link", [0.0, 0.1, 0.2, 5.2, 5.3], np.zeros((5, 3)))
+    np.testing.assert_allclose(s.gap_at([-1.0, 0.05, 0.1, 1.0, 5.25, 6.0]), [0.0, 0.1, 0.0, 5.0, 0.1, 0.0])
+    assert PoseSeries("a", "b", [0.0, 9.0], np.zeros((2, 3)), static=True).gap_at([4.0]).tolist() == [0.0]
+
+
+def test_scans_inside_an_odometry_dropout_are_said(tmp_path: Path) -> None:
+    # Odometry at 10 Hz, then nothing for 3 s while the robot turns: the poses inside the gap
+    # are linear guesses, and the source says how many scans have one.
+    odom = [(0.1 * k, 0.0, 0.0, 0.0) for k in range(11)] + [(4.0 + 0.1 * k, 0.0, 0.0, 1.0) for k in range(5)]
+    bag = write_bag(tmp_path / "gap.bag", odom=odom)
+    sp = sensor_poses(bag, "base_link", [0.55, 2.0, 3.0, 4.15])
+    assert "2 scans interpolated across pose gaps of up to 3.0 s" in sp.source
+    assert sp.known.all()  # still interpolated: said, not dropped
+    assert "gap" not in sensor_poses(bag, "base_link", [0.55, 4.15]).source
