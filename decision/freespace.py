@@ -299,18 +299,29 @@ class FreespaceEstimator:
     def step(self, u: str, z_height: str, z_width: str, gap: Gap | None = None) -> FreespaceDecision:
         """One BR iteration of both filters with control ``u`` and the two measurements.
 
+        A call that raises changes nothing (both filters step, or neither).
+
         Raises
         ------
         UnknownLabelError
             For a control other than ``"move"``/``"stop"`` or a measurement other than ``"FS"``/``"OB"``.
+        ZeroEvidenceError
+            When a model with probabilities of exactly 0 or 1 gives a measurement no weight.
         """
         if u not in CONTROLS:
             raise UnknownLabelError(f"u: expected one of {CONTROLS}, got {u!r}")
         for name, z in (("z_height", z_height), ("z_width", z_width)):
             if z not in STATES:
                 raise UnknownLabelError(f"{name}: expected one of {STATES}, got {z!r}")
+        # Both filters step, or neither: a width step that raises (zero evidence under a
+        # degenerate model) takes the height step back.
+        checkpoint = self.height_filter._checkpoint()
         rec_h: StepRecord = self.height_filter.step(u, z_height)
-        rec_w: StepRecord = self.width_filter.step(u, z_width)
+        try:
+            rec_w: StepRecord = self.width_filter.step(u, z_width)
+        except Exception:
+            self.height_filter._rollback(checkpoint)
+            raise
         self.n_frames += 1
         votes = {}
         for dim, rec in (("height", rec_h), ("width", rec_w)):

@@ -31,7 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from decision.planning import KeepOutCostmap, TrackView, predict_paths
 from estimation.errors import DataFormatError, ValidationError
-from estimation.metrics import ClearMot, ClearMotAccumulator, gospa
+from estimation.metrics import ClearMot, ClearMotAccumulator, gospa, match_within
 from estimation.orientation import EIGHT_CLASS, SIX_CLASS, relative_orientation, wrap_angle
 from estimation.tracking import (
     HeadingModel,
@@ -279,12 +279,12 @@ def _detection_counts(found: NDArray[np.float64], truth: NDArray[np.float64], ra
     """(true positives, false positives, misses, assignment) of detections ``found`` (n, 2) matched
     one-to-one to ``truth`` (m, 2) within ``radius``; an unmatched detection marked in ``exempt``
     (n,) is not a false positive. ``assignment`` (m,) is each truth's detection, -1 if missed."""
-    g = gospa(found.reshape(-1, 2), truth.reshape(-1, 2), c=radius, p=1)
+    assignment = match_within(truth.reshape(-1, 2), found.reshape(-1, 2), radius)
     hit = np.zeros(len(found), dtype=bool)
-    hit[g.assignment[g.assignment >= 0]] = True
+    hit[assignment[assignment >= 0]] = True
     m = int(hit.sum())
     fp = int((~hit & ~exempt).sum()) if exempt is not None else len(found) - m
-    return m, fp, len(truth) - m, g.assignment
+    return m, fp, len(truth) - m, assignment
 
 
 def _score_sensor_detections(frame: Any, found: NDArray[np.float64], max_range: float, radius: float = 0.75,
@@ -391,8 +391,7 @@ def run_demo(out_dir: Path | str, config: DemoConfig | None = None, progress: bo
                 exempt &= cdist(hyp_xy, truth_xy).min(axis=1) > cfg.match_threshold
             gospa_t.append(gospa(hyp_xy[~exempt], truth_xy, c=2.0, p=2).distance)
 
-            gt = gospa(hyp_xy, truth_xy, c=cfg.match_threshold, p=1)
-            for i, j in enumerate(gt.assignment):
+            for i, j in enumerate(match_within(truth_xy, hyp_xy, cfg.match_threshold)):
                 o = truth[i]
                 first_sight.setdefault(o.id, frame.stamp)
                 if j < 0:

@@ -38,6 +38,7 @@ __all__ = [
     "ClearMot",
     "ClearMotAccumulator",
     "clear_mot",
+    "match_within",
     "accuracy_over_time",
     "angular_error",
     "nees",
@@ -54,6 +55,47 @@ def _points(value: ArrayLike, name: str) -> NDArray[np.float64]:
     if arr.ndim != 2:
         raise ShapeError(f"{name}: expected an (n, d) array of points, got shape {arr.shape}")
     return arr
+
+
+def match_within(truth: ArrayLike, hyp: ArrayLike,
+                 threshold: float = DEFAULT_MATCH_THRESHOLD) -> NDArray[np.int64]:
+    r"""One-to-one matching of ``hyp`` to ``truth`` within ``threshold``: the most pairs, then the least distance.
+
+    Among the one-to-one pairings whose pairs all have :math:`d_{ij} \le \tau`, the one
+    with the most pairs, and of those the smallest :math:`\sum d_{ij}` -- CLEAR MOT's rule
+    for a frame without earlier matches (and motmetrics'). A GOSPA assignment, which
+    minimises :math:`\sum \min(d_{ij}, c)`, can take fewer pairs: truths at 0 and 0.8 m,
+    detections at 0.1 and -0.7 m, :math:`\tau = 0.75`: two pairs of 0.7 m here, one of
+    0.1 m there.
+
+    Parameters
+    ----------
+    truth : array_like, shape (m, d)
+    hyp : array_like, shape (n, d)
+    threshold : float
+        :math:`\tau > 0`, same units as the points.
+
+    Returns
+    -------
+    ndarray of int, shape (m,)
+        Each truth's index into ``hyp``, -1 where it is unmatched.
+    """
+    t, h = _points(truth, "truth"), _points(hyp, "hyp")
+    if isinstance(threshold, bool) or not (np.isfinite(threshold) and threshold > 0):
+        raise ValidationError(f"threshold: expected a finite distance > 0, got {threshold!r}")
+    out = np.full(len(t), -1, dtype=np.int64)
+    if len(t) == 0 or len(h) == 0:
+        return out
+    if t.shape[1] != h.shape[1]:
+        raise ShapeError(f"hyp: expected points of dimension {t.shape[1]} like truth, got {h.shape[1]}")
+    d = cdist(t, h)
+    gate = d <= threshold
+    if gate.any():
+        # an invalid pair costs more than any set of valid ones: the most valid pairs first
+        rows, cols = linear_sum_assignment(np.where(gate, d, 2.0 * threshold * min(d.shape) + 1.0))
+        ok = gate[rows, cols]
+        out[rows[ok]] = cols[ok]
+    return out
 
 
 def _check_cp(c: float, p: float) -> tuple[float, float]:

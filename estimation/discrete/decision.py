@@ -47,6 +47,15 @@ def _check_threshold(threshold: Probability) -> Probability:
     return threshold
 
 
+def _reaches(value: Any, threshold: Probability) -> bool:
+    r""":math:`v \ge \theta`, with a float :math:`\theta` read as the decimal it is written as when
+    :math:`v` is exact: the float 0.8 is 0.8000000000000000444, so an exact posterior of 4/5
+    would not reach it (a float posterior compares as before)."""
+    if isinstance(threshold, float) and isinstance(value, Fraction):
+        return bool(value >= Fraction(repr(threshold)))
+    return bool(value >= threshold)
+
+
 def _probability_of(posterior: Posterior, state: str) -> Any:
     if isinstance(posterior, Categorical):
         return posterior[state]
@@ -101,7 +110,7 @@ class AveragedPosteriorDecision:
         self._values.append(_probability_of(posterior, self.state))
         if len(self._values) < self.window:
             return None
-        return bool(self.mean >= self.threshold)
+        return _reaches(self.mean, self.threshold)
 
     def reset(self) -> None:
         """Forget the stored posteriors."""
@@ -117,7 +126,7 @@ class LastPosteriorDecision:
 
     def update(self, posterior: Posterior) -> bool:
         """Return the decision for this posterior."""
-        return bool(_probability_of(posterior, self.state) >= self.threshold)
+        return _reaches(_probability_of(posterior, self.state), self.threshold)
 
 
 class SPRT:

@@ -315,6 +315,25 @@ class DiscreteBayesFilter(_FilterBase):
         """True while the belief holds Fractions."""
         return self._belief.exact
 
+    def _checkpoint(self) -> tuple[Any, ...]:
+        """What :meth:`_rollback` needs to undo the calls after it (for callers that step several
+        filters as one: none moves when one raises). O(1): the history is not copied."""
+        h = self._history
+        dropped = h[0] if h.maxlen is not None and len(h) == h.maxlen and h.maxlen > 0 else None
+        return self._belief, self._log_ml, len(h), dropped
+
+    def _rollback(self, checkpoint: tuple[Any, ...]) -> None:
+        """Undo one call made since :meth:`_checkpoint` (one record appended at most)."""
+        belief, log_ml, n, dropped = checkpoint
+        h = self._history
+        if dropped is not None and (len(h) == 0 or h[0] is not dropped):
+            h.pop()
+            h.appendleft(dropped)
+        else:
+            while len(h) > n:
+                h.pop()
+        self._belief, self._log_ml = belief, log_ml
+
     def _predict(self, u: str | None, dt: float | None) -> Categorical:
         dt_ok = check_dt(dt)
         if self.transition is None:

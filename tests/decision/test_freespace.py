@@ -242,3 +242,47 @@ def test_evaluate_doorway_takes_a_stack_of_grey_frames() -> None:
         evaluate_doorway(np.zeros((1, 2, 8, 8, 3)), np.zeros((1, 2, 8, 8, 3)), cam, hc)
     with pytest.raises(ValidationError, match="right: expected one image"):
         evaluate_doorway(left, [right, right], cam, hc)
+
+
+def test_a_step_that_raises_moves_neither_filter() -> None:
+    # A degenerate model (certain sensors, certain prior): z_width = OB has zero evidence.
+    from estimation.errors import ZeroEvidenceError
+
+    m = BRModel(p_fs_given_fs=1, p_ob_given_ob=1, stay_stop=1, stay_move=1, prior_fs=1)
+    est = FreespaceEstimator(model=m, window=1)
+    est.step("stop", "FS", "FS")
+    before = (est.height_filter.belief, est.height_filter.history, est.n_frames, est.decision)
+    with pytest.raises(ZeroEvidenceError):
+        est.step("stop", "FS", "OB")
+    assert (est.height_filter.belief, est.height_filter.history, est.n_frames, est.decision) == before
+    assert len(est.width_filter.history) == len(est.height_filter.history) == 1
+
+
+def test_rollback_restores_a_full_history() -> None:
+    # max_history = 2 and full: the undone call had pushed the oldest record out.
+    from estimation.beliefs import Categorical
+    from estimation.discrete import DiscreteBayesFilter, LikelihoodTable
+
+    lik = LikelihoodTable({"x": [0.9, 0.2], "y": [0.1, 0.8]}, ["a", "b"])
+    f = DiscreteBayesFilter(Categorical([0.5, 0.5], ["a", "b"]), None, lik, max_history=2)
+    f.update("x")
+    f.update("y")
+    saved = (f.belief, f.history, f.log_marginal_likelihood)
+    cp = f._checkpoint()
+    f.update("x")
+    f._rollback(cp)
+    assert (f.belief, f.history, f.log_marginal_likelihood) == saved
+
+
+def test_an_exact_posterior_of_four_fifths_reaches_the_threshold_0_8() -> None:
+    # By hand: prior 1/2 (a symmetric stop model keeps it), P(FS | FS) = 4/5, P(FS | OB) = 1/5:
+    # P(FS | z = FS) = (4/5 * 1/2) / (4/5 * 1/2 + 1/5 * 1/2) = 4/5, which reaches the paper's
+    # P_th = 0.8 (>=). The float 0.8 is 0.8000000000000000444 and 4/5 fell short of it.
+    from estimation.discrete.decision import averaged_posterior_decision
+
+    est = FreespaceEstimator(model=BRModel(p_fs_given_fs=F(4, 5), p_ob_given_ob=F(4, 5)), window=1)
+    d = est.step("stop", "FS", "FS")
+    assert d.height_posterior["FS"] == F(4, 5) and d.status == "pass"
+    assert averaged_posterior_decision([F(7, 10), F(9, 10)], threshold=0.8, window=2) is True
+    assert averaged_posterior_decision([0.7, 0.9], threshold=0.8, window=2) is True  # floats as before
+    assert averaged_posterior_decision([F(7, 10), F(89, 100)], threshold=0.8, window=2) is False

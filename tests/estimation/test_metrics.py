@@ -16,6 +16,7 @@ from estimation.metrics import (
     angular_error,
     clear_mot,
     gospa,
+    match_within,
     nees,
     ospa,
 )
@@ -312,3 +313,44 @@ def test_metrics_nees_rejects_a_covariance_that_is_not_positive_definite() -> No
         nees([1.0, 0.0], [[-1.0, 0.0], [0.0, 1.0]])  # was -1.0
     with pytest.raises(ValidationError, match=r"P: expected invertible"):
         nees([1.0, 0.0], [[1.0, 0.0], [0.0, 0.0]])
+
+
+def test_match_within_takes_the_most_pairs_by_hand() -> None:
+    # Truths at 0 and 0.8 m, detections at 0.1 and -0.7 m, tau = 0.75: pairing (0, -0.7) and
+    # (0.8, 0.1), 0.7 m each, gives two pairs; GOSPA's assignment (0, 0.1) gives one.
+    truth = [[0.0, 0.0], [0.8, 0.0]]
+    hyp = [[0.1, 0.0], [-0.7, 0.0]]
+    assert match_within(truth, hyp, 0.75).tolist() == [1, 0]
+    g = gospa(hyp, truth, c=0.75, p=1)
+    assert (g.assignment >= 0).sum() == 1  # the rule match_within replaces
+    # At exactly tau a pair counts (d <= tau, as CLEAR MOT).
+    assert match_within([[0.0, 0.0]], [[0.75, 0.0]], 0.75).tolist() == [0]
+    assert match_within(np.zeros((0, 2)), hyp).tolist() == []
+    assert match_within(truth, np.zeros((0, 2))).tolist() == [-1, -1]
+    with pytest.raises(ValidationError, match="threshold"):
+        match_within(truth, hyp, 0.0)
+    with pytest.raises(ShapeError, match="dimension"):
+        match_within(truth, [[0.0, 0.0, 0.0]])
+
+
+@settings(max_examples=60, deadline=None)
+@given(m=st.integers(0, 4), n=st.integers(0, 4), seed=st.integers(0, 2**16))
+def test_match_within_equals_brute_force(m: int, n: int, seed: int) -> None:
+    # Every one-to-one pairing within tau, enumerated: the most pairs, then the least distance.
+    import itertools
+
+    rng = np.random.default_rng(seed)
+    truth, hyp = rng.uniform(0, 2, (m, 2)), rng.uniform(0, 2, (n, 2))
+    d = np.hypot(*(truth[:, None, :] - hyp[None, :, :]).transpose(2, 0, 1)) if m and n else np.zeros((m, n))
+    best = (0, 0.0)
+    for k in range(min(m, n), 0, -1):
+        costs = [sum(d[i, j] for i, j in zip(ti, hj, strict=True))
+                 for ti in itertools.combinations(range(m), k) for hj in itertools.permutations(range(n), k)
+                 if all(d[i, j] <= 0.75 for i, j in zip(ti, hj, strict=True))]
+        if costs:
+            best = (k, min(costs))
+            break
+    a = match_within(truth, hyp, 0.75)
+    assert int((a >= 0).sum()) == best[0]
+    assert sum(d[i, j] for i, j in enumerate(a) if j >= 0) == pytest.approx(best[1], abs=1e-12)
+    assert len(set(a[a >= 0].tolist())) == best[0]  # one-to-one
