@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_finite_array
+from estimation._validation import as_finite_array, check_int
 from estimation.errors import ShapeError, ValidationError
 
 __all__ = ["Calibrator", "reliability_curve", "expected_calibration_error"]
@@ -125,23 +125,46 @@ class Calibrator:
 def reliability_curve(
     y_true: ArrayLike, prob: ArrayLike, n_bins: int = 10
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64]]:
-    """Mean prediction, observed frequency and count per equal-width bin of ``prob``.
+    r"""Mean prediction, observed frequency and count per equal-width bin of ``prob``.
+
+    Bin :math:`b = \min(\lfloor p B \rfloor, B - 1)`: :math:`[b/B, (b+1)/B)`, the last one
+    closed, so a probability on an edge goes to the upper bin (scikit-learn's
+    ``calibration_curve(strategy="uniform")`` puts it in the lower one; the two agree
+    wherever no prediction lies exactly on an edge).
 
     Parameters
     ----------
     y_true : array_like of {0, 1}, shape (N,)
     prob : array_like, shape (N,)
-        Predicted probability of class 1.
+        Predicted probability of class 1, in [0, 1].
     n_bins : int
+        :math:`B \ge 1`.
 
     Returns
     -------
     mean_pred, frac_pos : ndarray, shape (B,)
         NaN in empty bins.
     counts : ndarray of int, shape (B,)
+
+    Raises
+    ------
+    ValidationError
+        No prediction, a probability outside [0, 1], a label other than 0 / 1, or ``n_bins < 1``.
+    ShapeError, NonFiniteError
+        ``prob`` not of ``y_true``'s shape (N,), or not finite.
     """
+    n_bins = check_int(n_bins, "n_bins", 1)
     y = np.asarray(y_true, dtype=float)
+    if y.ndim != 1:
+        raise ShapeError(f"y_true: expected a 1-D array of 0/1 labels, got shape {y.shape}")
     p = as_finite_array(prob, "prob", (y.size,))
+    if y.size == 0:
+        raise ValidationError("prob: expected at least one prediction, got none")
+    if not np.isin(y, (0.0, 1.0)).all():
+        raise ValidationError("y_true: expected labels 0 or 1")
+    if p.min() < -1e-9 or p.max() > 1.0 + 1e-9:  # rounding (a mean of fractions) is clipped
+        raise ValidationError(f"prob: expected probabilities in [0, 1], got values in [{p.min():.6g}, {p.max():.6g}]")
+    p = np.clip(p, 0.0, 1.0)
     b = np.minimum((p * n_bins).astype(int), n_bins - 1)
     counts = np.bincount(b, minlength=n_bins)
     with np.errstate(invalid="ignore", divide="ignore"):

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation.errors import ShapeError
+from estimation.errors import NonFiniteError, ShapeError
 from perception.classifiers.base import ClassifierBase
 from perception.classifiers.calibration import Calibrator
 from perception.classifiers.model import ClusterClassifier
@@ -306,6 +306,8 @@ def _check_binary(positive: ArrayLike, score: ArrayLike) -> tuple[NDArray[np.boo
     s = np.asarray(score, dtype=float)
     if y.ndim != 1 or s.shape != y.shape:
         raise ShapeError(f"score: expected shape {y.shape} (one per positive flag, 1-D), got {s.shape}")
+    if np.isnan(s).any():  # a NaN score is above no threshold and below none: no operating point
+        raise NonFiniteError(f"score: expected numbers (+-inf allowed), got NaN at {int(np.isnan(s).sum())} rows")
     return y, s
 
 

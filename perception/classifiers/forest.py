@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from estimation.errors import NonFiniteError, ShapeError, ValidationError
 from perception.classifiers.base import ClassifierBase, check_X, check_y
 
 __all__ = ["FlatForest", "RandomForestDetector"]
@@ -101,6 +102,12 @@ class FlatForest:
         level during evaluation.
         """
         trees = getattr(forest, "estimators_", forest)
+        if getattr(forest, "n_outputs_", 1) != 1:
+            raise ValidationError(f"forest: expected a single-output classifier, got {forest.n_outputs_} outputs "
+                                  "(only the first would be kept)")
+        for est in trees:
+            if getattr(est, "n_outputs_", 1) != 1:
+                raise ValidationError("forest: expected single-output trees (only the first output would be kept)")
         feats, thrs, lefts, rows, vals, roots = [], [], [], [], [], []
         offset = 0
         n_leaves = 0
@@ -127,7 +134,11 @@ class FlatForest:
             row[leaf] = n_leaves + np.arange(int(leaf.sum()))
             rows.append(row)
             v = np.asarray(t.value[old[leaf]][:, 0, :], dtype=np.float64)
-            vals.append(v / v.sum(axis=1, keepdims=True))
+            # scikit-learn >= 1.4 stores the class fractions, and its predict_proba returns them
+            # as stored: dividing again by their sum (1 - 1e-16 for some) moved the last bit.
+            # Counts (older trees) are normalised.
+            total = v.sum(axis=1, keepdims=True)
+            vals.append(v if np.allclose(total, 1.0, rtol=0, atol=1e-9) else v / total)
             roots.append(offset)
             offset += k
             n_leaves += int(leaf.sum())
@@ -138,8 +149,15 @@ class FlatForest:
         )
 
     def apply(self, X: ArrayLike) -> NDArray[np.int32]:
-        """Leaf node reached in every tree, shape (N, T)."""
-        x = np.ascontiguousarray(X, dtype=np.float32)
+        """Leaf node reached in every tree, shape (N, T).
+
+        Raises
+        ------
+        ShapeError, NonFiniteError
+            ``X`` is not (N, F) or holds NaN or inf (a NaN would always go left, where
+            scikit-learn sends it down its learned side).
+        """
+        x = self._input(X)
         n, f = x.shape
         if n * f >= 2**31 - 1:
             half = n // 2
@@ -208,9 +226,18 @@ class FlatForest:
         out[pos] = idx
         return out.reshape(n, t)
 
+    def _input(self, X: ArrayLike) -> NDArray[np.float32]:
+        """``X`` as C-contiguous float32 (N, F), checked finite (as the forest needs it)."""
+        x = np.ascontiguousarray(X, dtype=np.float32)
+        if x.ndim != 2:
+            raise ShapeError(f"X: expected a 2-D array (n_samples, n_features), got shape {x.shape}")
+        if not np.isfinite(x).all():
+            raise NonFiniteError("X: expected finite features (NaN or inf would walk the trees wrongly)")
+        return x
+
     def leaf_values(self, X: ArrayLike) -> NDArray[np.float64]:
         r"""The value row of the leaf each sample reaches in each tree, shape (T, N, C), tree-major."""
-        x = np.ascontiguousarray(X, dtype=np.float32)
+        x = self._input(X)
         n, f = x.shape
         t = self.roots.size
         # Leaves tree-major, shape (T * N,).

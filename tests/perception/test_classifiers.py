@@ -45,9 +45,35 @@ def test_flat_forest_equals_sklearn_predict_proba(classes: int) -> None:
     rf = RandomForestClassifier(n_estimators=40, random_state=1).fit(x, y)
     ff = FlatForest.from_sklearn(rf)
     xt = np.random.default_rng(5).normal(size=(300, 6))
-    np.testing.assert_allclose(ff.predict_proba(xt), rf.predict_proba(xt), rtol=0, atol=1e-12)
+    # Bit for bit: the stored leaf fractions, added tree after tree (n_jobs=1 adds in that order).
+    np.testing.assert_array_equal(ff.predict_proba(xt), rf.predict_proba(xt))
     # Exactly on the training values (thresholds are midpoints between them) too.
-    np.testing.assert_allclose(ff.predict_proba(x), rf.predict_proba(x), rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(ff.predict_proba(x), rf.predict_proba(x))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_flat_forest_is_bit_identical_with_weights_and_depth_limits(seed: int) -> None:
+    # class_weight makes leaf fractions that sum to 1 - 1e-16; renormalising them moved the
+    # last bit of 132 of 180 random cases.
+    x, y = _data(n=300, classes=3, seed=seed)
+    rf = RandomForestClassifier(n_estimators=25, random_state=seed, class_weight="balanced_subsample",
+                                max_depth=[None, 4][seed % 2], min_samples_leaf=1 + seed % 3).fit(x, y)
+    xt = np.random.default_rng(seed + 50).normal(size=(500, 6))
+    np.testing.assert_array_equal(FlatForest.from_sklearn(rf).predict_proba(xt), rf.predict_proba(xt))
+
+
+def test_flat_forest_refuses_what_it_cannot_walk() -> None:
+    x, y = _data()
+    ff = FlatForest.from_sklearn(RandomForestClassifier(n_estimators=5, random_state=0).fit(x, y))
+    bad = x[:3].copy()
+    bad[1, 2] = np.nan
+    with pytest.raises(NonFiniteError, match="X"):  # NaN always went left
+        ff.predict_proba(bad)
+    with pytest.raises(ShapeError, match="X"):
+        ff.apply(x[0])
+    multi = RandomForestClassifier(n_estimators=3, random_state=0).fit(x, np.column_stack([y, 1 - y]))
+    with pytest.raises(ValidationError, match="single-output"):
+        FlatForest.from_sklearn(multi)
 
 
 def test_random_forest_detector_matches_sklearn_with_same_seed() -> None:
@@ -229,6 +255,19 @@ def test_reliability_curve_and_ece_by_hand() -> None:
     assert fr[1] == pytest.approx(0.5) and mp[1] == pytest.approx(0.15)
     # ECE = (1*|0.05-0| + 2*|0.15-0.5| + 1*|0.95-1|) / 4 = (0.05 + 0.7 + 0.05) / 4 = 0.2
     assert expected_calibration_error(y, p, 10) == pytest.approx(0.2)
+    # Edges go up: 0.5 and 0.7 are in bins 5 and 7 (the docstring's rule), 1.0 in the last.
+    assert reliability_curve([0, 1, 1], [0.5, 0.7, 1.0], 10)[2].nonzero()[0].tolist() == [5, 7, 9]
+
+
+@pytest.mark.parametrize(("y", "p", "match"), [
+    ([0, 1], [-0.05, 0.5], "prob: expected probabilities in"),  # went into bin 0 silently
+    ([0, 1], [0.5, 1.5], "prob: expected probabilities in"),  # went into the last bin
+    ([0, 2], [0.5, 0.5], "y_true: expected labels 0 or 1"),
+    ([], [], "at least one prediction"),  # was NaN with a RuntimeWarning
+])
+def test_reliability_curve_refuses_what_is_no_probability(y: list, p: list, match: str) -> None:
+    with pytest.raises(ValidationError, match=match):
+        expected_calibration_error(y, p, 10)
 
 
 def test_fit_evaluate_follows_the_paper_protocol() -> None:

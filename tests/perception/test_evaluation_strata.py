@@ -162,3 +162,16 @@ def test_orientation_rows_are_the_oriented_chairs() -> None:
     np.testing.assert_array_equal(orientation_rows(ds), [0, 2, 4])
     ds.orient6 = np.array([0, -1, -1, -1, 2, -1])
     np.testing.assert_array_equal(orientation_rows(ds), [0, 4])
+
+
+def test_nan_scores_are_refused() -> None:
+    # A NaN score is above no threshold and below none: precision_threshold returned a NaN
+    # threshold that reached nothing it claimed.
+    from estimation.errors import NonFiniteError
+
+    with pytest.raises(NonFiniteError, match="score"):
+        precision_threshold([False, True], [0.9, np.nan], 0.5)
+    with pytest.raises(NonFiniteError, match="score"):
+        tpr_at_precision([False, True], [0.9, np.nan], 0.5)
+    assert tpr_at_precision([False, True], [0.9, np.inf], 0.5) == 1.0  # +-inf still allowed
+
