@@ -825,6 +825,8 @@ def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *
                               "expected the same objects in every message (a PoseArray carries no ids)")
     t_truth = np.array([t for t, _ in truth])
     scans = list(iter_scans(bag, topic, skip_invalid)) if scans is None else list(scans)
+    # scored in stamp order, as track_bag tracks them (a bag may record scans out of it)
+    scans = [scans[i] for i in np.argsort([s.stamp for s in scans], kind="stable")]
     stamps = np.array([s.stamp for s in scans])
     truth_frame = pose_array_frame(bag, truth_topic)
     scan_frame = scans[0].frame_id.lstrip("/") if scans else ""

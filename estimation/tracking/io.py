@@ -195,8 +195,14 @@ def score_tracks_jsonl(
     Raises
     ------
     ValidationError
-        If ``dont_care`` does not have one entry per truth frame.
+        If ``dont_care`` does not have one entry per truth frame, or the truth stamps are not
+        sorted (frames are scored in order: an identity switch depends on it).
     """
+    truth_t = np.array([float(t) for t, _ in truth])
+    if truth_t.size > 1 and not (np.diff(truth_t) >= 0).all():
+        k = int(np.flatnonzero(np.diff(truth_t) < 0)[0])
+        raise ValidationError(f"truth: expected frames sorted by stamp, frame {k + 1} ({truth_t[k + 1]:.6f} s) comes "
+                              f"after {truth_t[k]:.6f} s")
     if max_range is not None and not max_range > 0:
         raise ValidationError(f"max_range: expected a distance > 0 or None, got {max_range}")
     if dont_care is not None and len(dont_care) != len(truth):

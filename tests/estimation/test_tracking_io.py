@@ -56,6 +56,9 @@ def test_score_from_file_hand_worked(tmp_path: Path) -> None:
     # A truth frame with no track line within 50 ms counts as all misses.
     r2 = score_tracks_jsonl(path, [(5.0, {"a": (1.0, 0.0)})])
     assert r2.n_misses == 1
+    # Frames are scored in order (switches depend on it): unsorted truth is refused.
+    with pytest.raises(ValidationError, match=r"truth: expected frames sorted by stamp, frame 2"):
+        score_tracks_jsonl(path, [truth[0], truth[2], truth[1]])
 
 
 def test_score_from_file_with_dont_cares_and_a_range_by_hand(tmp_path: Path) -> None:
