@@ -105,6 +105,8 @@ def _check_distance_map(dmap: DistanceMap) -> None:
                          "free space)")
     _check_edges(np.asarray(dmap.edges, dtype=float), d.size, "dmap.edges")
     _check_depth(d, "dmap.depth")
+    if dmap.measured is not None and np.shape(dmap.measured) != d.shape:
+        raise ShapeError(f"dmap.measured: expected shape {d.shape} (one count per bin), got {np.shape(dmap.measured)}")
 
 
 @dataclass(frozen=True)
@@ -121,7 +123,8 @@ class SteeringCommand:
         Nearest obstacle in the chair's corridor, metres (``inf``: none).
     mode : str
         ``"gap"`` (heading for a gap), ``"goal"`` (no obstacle ahead),
-        ``"avoid"`` (inside the safety distance, turning away), ``"stop"``.
+        ``"avoid"`` (inside the safety distance, turning away), ``"stop"``,
+        ``"no data"`` (nothing measured in the chair's corridor: speed 0).
     """
 
     steering: float
@@ -410,9 +413,17 @@ class BinaryHistogramController:
                 self.reset()  # through the doorway
         steering = float(wrap_angle(np.arctan2(target[1] - p[1], target[0] - p[0]) - p[2]))
         clearance = _clearance(dmap, self.chair.safety_distance)
+        if dmap.measured is not None:
+            corridor = np.abs(dmap.centres) <= self.chair.safety_distance
+            if not np.asarray(dmap.measured)[corridor].any():
+                # Nothing measured ahead (a blank wall, a covered lens): no data is not free space.
+                return SteeringCommand(steering=steering, speed=0.0, clearance=0.0, mode="no data")
         speed = self.v_max * float(np.clip((clearance - self.chair.safety_distance)
                                            / (self.slow_distance - self.chair.safety_distance), 0.0, 1.0))
-        near = dmap.depth <= self.chair.safety_distance + 0.1
+        # Inside the safety distance of the chair's body: forward depth, and lateral distance
+        # beyond its half width (an obstacle 2 m to the side at 0.6 m forward is not near).
+        beside = np.maximum(np.abs(dmap.centres) - 0.5 * self.chair.width, 0.0)
+        near = np.hypot(dmap.depth, beside) <= self.chair.safety_distance + 0.1
         if near.any() and mode != "gap":
             # Inside the safety distance with nothing to aim for: turn away from the nearer side.
             lateral = float(np.mean(dmap.centres[near]))

@@ -794,6 +794,8 @@ def point_map(disparity: DisparityMap | ArrayLike, camera: StereoCamera, camera_
         (points at infinity: the pair is probably not a stereo pair).
     """
     hc = _finite_scalar(camera_height, "camera_height")
+    if not hc > 0:  # at or below the floor every point lands under the floor band: no obstacle at all
+        raise ValidationError(f"camera_height: expected the optical centre above the floor (> 0 m), got {hc}")
     if isinstance(disparity, DisparityMap):
         d = disparity.disparity.astype(float)
         mask = disparity.valid if use_filled else disparity.measured & disparity.valid
@@ -840,12 +842,17 @@ class DistanceMap:
         ``slab`` behind the bin's gap plane (``inf``: none seen).
     counts : ndarray, shape (B,)
         Number of obstacle points in each bin.
+    measured : ndarray, shape (B,), or None
+        Number of measured points of any height in each bin, floor included (None: not
+        known, e.g. a map built by hand). A bin with none was not seen: its ``inf`` depth
+        means "no data", not "free" (a blank wall the texture check leaves as holes).
     """
 
     edges: NDArray[np.float64]
     depth: NDArray[np.float64]
     height: NDArray[np.float64]
     counts: NDArray[np.int64]
+    measured: NDArray[np.int64] | None = None
 
     @property
     def centres(self) -> NDArray[np.float64]:
@@ -935,7 +942,11 @@ def distance_map(points: PointMap, lateral_range: tuple[float, float] = (-2.0, 2
     n_bins = int(np.ceil((hi - lo) / bin_width - 1e-9))
     edges = np.asarray(lo + bin_width * np.arange(n_bins + 1), dtype=np.float64)
     x, y, z = points.xyz[:, 0], points.xyz[:, 1], points.xyz[:, 2]
-    keep = (x > 0) & (x <= max_range) & (y >= lo) & (y < edges[-1]) & (z > floor_clearance) & (z < max_height)
+    seen = (x > 0) & (x <= max_range) & (y >= lo) & (y < edges[-1])
+    measured = np.bincount(np.clip(((y[seen] - lo) / bin_width).astype(np.intp), 0, n_bins - 1),
+                           minlength=n_bins).astype(np.int64)
+    measured.setflags(write=False)
+    keep = seen & (z > floor_clearance) & (z < max_height)
     x, y, z = x[keep], y[keep], z[keep]
     b = np.clip(((y - lo) / bin_width).astype(np.intp), 0, n_bins - 1)
     standing = z < wall_height
@@ -946,7 +957,7 @@ def distance_map(points: PointMap, lateral_range: tuple[float, float] = (-2.0, 2
     near = x <= plane[b] + slab
     height = _binned_cluster_low(z[near], b[near], n_bins, cluster_points, cluster_size)
     counts.setflags(write=False)
-    return DistanceMap(edges, depth, height, counts)
+    return DistanceMap(edges, depth, height, counts, measured)
 
 
 def _binned_cluster_low(values: NDArray[np.float64], bins: NDArray[np.intp], n_bins: int, k: int,
@@ -1201,7 +1212,7 @@ FATTENING_PER_HALF_WINDOW = 0.9
 def measure_freespace(left: ArrayLike, right: ArrayLike, camera: StereoCamera, camera_height: float,
                       matcher: SADMatcher | None = None, fattening_px: float | None = None,
                       **map_kwargs: Any) -> FreespaceMeasurement:
-    """One frame through the whole chain: disparity, points, 2D map, gaps.
+    r"""One frame through the whole chain: disparity, points, 2D map, gaps.
 
     Parameters
     ----------
@@ -1212,7 +1223,20 @@ def measure_freespace(left: ArrayLike, right: ArrayLike, camera: StereoCamera, c
         Optical centre above the floor, metres.
     matcher : SADMatcher, optional
         Defaults to ``SADMatcher()`` with enough disparities for objects as near as
-        ``MIN_DEPTH`` (1.3 m: 64 disparities for the paper's camera); nearer ones are not matched.
+        ``MIN_DEPTH`` (1.3 m: 64 disparities for the paper's camera).
+
+    Notes
+    -----
+    **The chain is blind near the chair.** An object nearer than the matcher's range
+    (:math:`Z < f B / D`, 1.3 m by default) is not left unmatched: its true disparity lies
+    beyond the search, and wrong in-range winners pass every check (a textured wall at
+    0.7 m reads as 1.31 m, measured on rendered frames). And a level camera :math:`h_c` above
+    the floor with vertical half-angle :math:`\phi` sees the floor-standing band
+    :math:`z < z_w` only beyond :math:`(h_c - z_w) / \tan\phi` (about 1.1 m for 1 m, 0.6 m
+    and 19 deg). So nothing here measures the 0.5 m safety distance itself: a controller
+    must stop or slow from what it saw further away (a memory of the map, as
+    :class:`decision.avoidance.VFHPlus` keeps), or use more disparities and a camera that
+    looks down.
     fattening_px : float, optional
         Edge correction for :func:`extract_freespace`; default
         ``FATTENING_PER_HALF_WINDOW * M`` for the matcher's half-window ``M``.

@@ -230,3 +230,38 @@ def test_speed_follows_the_documented_formula_without_a_floor(clearance: float, 
                                                                           [0.0, 0.0, 0.0], [10.0, 0.0])
     assert cmd.clearance == clearance
     assert cmd.speed == pytest.approx(expected, abs=1e-12)
+
+
+def test_nothing_measured_in_the_corridor_is_no_data_not_free() -> None:
+    # All depths inf (no obstacle point) and, in the bins |y| <= 0.5 m, no point at all (a
+    # blank wall the texture check leaves as holes): stop. With the floor measured there the
+    # same depths are free: full speed towards the goal.
+    edges = np.round(np.arange(-2.0, 2.0001, 0.1), 10)
+    c = 0.5 * (edges[1:] + edges[:-1])
+    seen = np.where(np.abs(c) <= 0.5, 0, 100).astype(np.int64)
+    blind = DistanceMap(edges, np.full(40, INF), np.full(40, INF), np.zeros(40, dtype=np.int64), seen)
+    cmd = BinaryHistogramController(v_max=1.0).command(blind, [0.0, 0.0, 0.0], [10.0, 0.0])
+    assert (cmd.mode, cmd.speed, cmd.clearance) == ("no data", 0.0, 0.0)
+    free = DistanceMap(edges, np.full(40, INF), np.full(40, INF), np.zeros(40, dtype=np.int64),
+                       np.full(40, 100, dtype=np.int64))
+    cmd = BinaryHistogramController(v_max=1.0).command(free, [0.0, 0.0, 0.0], [10.0, 0.0])
+    assert (cmd.mode, cmd.speed) == ("goal", 1.0)
+    with pytest.raises(ShapeError, match="dmap.measured"):
+        BinaryHistogramController().command(DistanceMap(edges, np.full(40, INF), np.full(40, INF),
+                                                        np.zeros(40, dtype=np.int64), np.zeros(3, dtype=np.int64)),
+                                            [0.0, 0.0, 0.0], [10.0, 0.0])
+
+
+def test_an_obstacle_far_to_the_side_is_not_inside_the_safety_distance() -> None:
+    # 0.55 m forward but 1.9-2.0 m to the left: 1.55 m beside a 0.7 m chair, hypot = 1.65 m >
+    # 0.6 m. Nothing in the corridor: drive straight at full speed (it swerved 45 deg right).
+    edges = np.round(np.arange(-2.0, 2.0001, 0.1), 10)
+    c = 0.5 * (edges[1:] + edges[:-1])
+    depth = np.where(c > 1.85, 0.55, INF)
+    dm = DistanceMap(edges, depth, np.full(40, INF), np.ones(40, dtype=np.int64))
+    cmd = BinaryHistogramController(v_max=1.0).command(dm, [0.0, 0.0, 0.0], [10.0, 0.0])
+    assert cmd.mode != "avoid" and cmd.steering == pytest.approx(0.0) and cmd.speed == pytest.approx(1.0)
+    # Just beside the chair's body (0.35 m half width + 0.2 m) it is: 0.55 forward, 0.2 beside.
+    near = DistanceMap(edges, np.where(np.abs(c - 0.6) < 0.06, 0.55, INF), np.full(40, INF),
+                       np.ones(40, dtype=np.int64))
+    assert BinaryHistogramController(v_max=1.0).command(near, [0.0, 0.0, 0.0], [10.0, 0.0]).mode == "avoid"

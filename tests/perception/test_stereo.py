@@ -452,3 +452,24 @@ def test_images_smaller_than_the_block_are_refused() -> None:
     a, b = (rng.integers(0, 255, (3, 3)).astype(np.uint8) for _ in range(2))
     with pytest.raises(ShapeError, match="block_size"):
         SADMatcher(num_disparities=2, block_size=15).compute(a, b)
+
+
+def test_distance_map_counts_every_measured_point_per_bin() -> None:
+    # Three points in bin 0 (y in [-2, -1.98)): floor, obstacle, overhead; one in the last bin;
+    # one behind the camera and one beyond max_range, not counted.
+    from perception.stereo import PointMap, distance_map
+
+    xyz = np.array([[1.0, -1.99, 0.0], [1.0, -1.99, 0.3], [1.0, -1.99, 2.0], [2.0, 1.99, 0.0],
+                    [-1.0, 0.0, 0.3], [9.0, 0.0, 0.3]])
+    dm = distance_map(PointMap(xyz, np.zeros(6, dtype=np.intp), np.zeros(6, dtype=np.intp)), min_points=1)
+    assert dm.measured is not None and dm.measured[0] == 3 and dm.measured[-1] == 1
+    assert int(dm.measured.sum()) == 4 and int(dm.counts.sum()) == 1
+
+
+def test_a_camera_at_or_below_the_floor_is_refused() -> None:
+    from perception.stereo import StereoCamera, point_map
+
+    cam = StereoCamera(f=700.0, baseline=0.12, cx=2.0, cy=2.0)
+    for h in (0.0, -1.0):
+        with pytest.raises(ValidationError, match="camera_height"):
+            point_map(np.full((5, 5), 10.0), cam, h)
