@@ -17,7 +17,7 @@ from typing import IO, Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation.errors import DataFormatError, ShapeError, TimeOrderError, ValidationError
+from estimation.errors import DataFormatError, NonFiniteError, ShapeError, TimeOrderError, ValidationError
 from estimation.metrics import DEFAULT_MATCH_THRESHOLD, ClearMot, ClearMotAccumulator
 from estimation.tracking.track import TrackReport
 
@@ -29,15 +29,27 @@ Frame = tuple[float, NDArray[np.int64], NDArray[np.float64]]
 class TrackWriter:
     """Write one JSON line per scan; a context manager.
 
+    Writes only what :func:`read_tracks_jsonl` reads back: finite stamps that increase from
+    line to line, integer ids without repeats in a line, finite positions, rounded to 0.1 mm
+    (4 decimals). A tracker stepped twice at one stamp (``dt = 0``, allowed) has two reports
+    for one line: write the last one, as ``wheelsense track`` does by dropping the repeat.
+
     Parameters
     ----------
     path : str or Path
         File to (over)write.
+
+    Raises
+    ------
+    ValidationError, TimeOrderError, NonFiniteError
+        (from the writes) A line that would break a reading rule: the message names it; nothing
+        is written for it.
     """
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self._fh: IO[str] | None = self.path.open("w", encoding="utf-8")
+        self._last: float | None = None
 
     def write(self, report: TrackReport) -> None:
         """Write a report; it must be in the sensor frame (``Tracker(report_frame="sensor")``
@@ -50,12 +62,29 @@ class TrackWriter:
         """Write a scan given as ids (N,) and sensor-frame positions (N, 2)."""
         if self._fh is None:
             raise DataFormatError(f"{self.path}: the writer is closed")
-        ids_a = np.asarray(ids, dtype=np.int64).reshape(-1)
+        t = float(stamp)
+        if not math.isfinite(t):
+            raise NonFiniteError(f"stamp: expected a finite time, got {stamp!r}")
+        if self._last is not None and t <= self._last:
+            if t == self._last:
+                raise ValidationError(f"stamp: {t} repeats the line before; a track file has one line per stamp "
+                                      "(write the last report of a repeated stamp)")
+            raise TimeOrderError(f"stamp: {t} is earlier than the line before ({self._last})")
+        raw = np.asarray(ids).reshape(-1)
+        if raw.size and not (np.issubdtype(raw.dtype, np.integer)
+                             or (np.issubdtype(raw.dtype, np.floating) and np.all(raw == np.round(raw)))):
+            raise ValidationError(f"ids: expected integers, got {raw[:5].tolist()}")
+        ids_a = raw.astype(np.int64)
+        if np.unique(ids_a).size != ids_a.size:
+            raise ValidationError(f"ids: expected no id twice in a line, got {ids_a.tolist()}")
         xy_a = np.asarray(xy, dtype=float).reshape(-1, 2)
         if ids_a.size != xy_a.shape[0]:
             raise ShapeError(f"xy: expected {ids_a.size} positions, got {xy_a.shape[0]}")
+        if not np.isfinite(xy_a).all():
+            raise NonFiniteError("xy: expected finite positions (JSON has no NaN or inf)")
         rows = [[int(i), round(float(x), 4), round(float(y), 4)] for i, (x, y) in zip(ids_a, xy_a, strict=True)]
-        self._fh.write(json.dumps({"stamp": float(stamp), "tracks": rows}) + "\n")
+        self._fh.write(json.dumps({"stamp": t, "tracks": rows}) + "\n")
+        self._last = t
 
     def close(self) -> None:
         if self._fh is not None:

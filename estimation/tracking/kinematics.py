@@ -677,6 +677,7 @@ class IMMKinematics(Kinematics):
             if len(self._by_r) >= _MAX_CACHED_STEPS:
                 self._by_r.clear()
             # update() does not use the mode transition; dt = 0 gives the identity
-            bank = IMMBank(self.models, np.eye(len(self.models)), PositionMeasurement(r))
+            # a copy: the measurement model freezes its matrix, and r may be the caller's buffer
+            bank = IMMBank(self.models, np.eye(len(self.models)), PositionMeasurement(np.array(r, dtype=float)))
             self._by_r[key] = bank
         return bank

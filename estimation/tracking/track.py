@@ -244,7 +244,8 @@ class TrackReport(Sequence[Track]):
 
     def seen_within(self, seconds: float) -> TrackReport:
         r"""The tracks last updated by a detection at most ``seconds`` ago:
-        :math:`t - t_{\mathrm{last\,seen}} \le` ``seconds`` (0: updated this scan).
+        :math:`t - t_{\mathrm{last\,seen}} \le` ``seconds``; with 0, the tracks updated by this
+        scan (no miss now: after a second scan at the same stamp, a track it missed is not one).
 
         A planner that wants only measured tracks, not coasting predictions, reports
         ``report.seen_within(0.5)``; the tracker itself keeps coasting tracks alive
@@ -257,7 +258,10 @@ class TrackReport(Sequence[Track]):
         """
         if not seconds >= 0.0:
             raise ValidationError(f"seconds: expected a time >= 0, got {seconds}")
-        return self.subset(self.stamp - self.last_seen <= seconds)
+        keep = self.stamp - self.last_seen <= seconds
+        if seconds == 0.0:
+            keep &= self.misses == 0
+        return self.subset(keep)
 
     @overload
     def __getitem__(self, i: int) -> Track: ...

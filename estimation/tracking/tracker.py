@@ -276,7 +276,8 @@ def _world_from_sensor(xy: ArrayLike, cov: ArrayLike, pose: ArrayLike) -> tuple[
     if x == 0.0 and y == 0.0 and yaw == 0.0:  # a sensor at the origin: the same numbers
         return np.array(xy, dtype=float), np.array(cov, dtype=float)
     r = _rot(yaw)
-    return np.asarray(xy) @ r.T + (x, y), r @ np.asarray(cov) @ r.T
+    c = r @ np.asarray(cov) @ r.T
+    return np.asarray(xy) @ r.T + (x, y), 0.5 * (c + np.swapaxes(c, -1, -2))  # exactly symmetric
 
 
 def sensor_from_world(
@@ -306,7 +307,8 @@ def _sensor_from_world(mean: ArrayLike, cov: ArrayLike, pose: ArrayLike) -> tupl
     m = np.asarray(mean, dtype=float)
     out = m @ big.T
     out[:, :2] -= rt @ np.array([x, y])
-    return out, big @ np.asarray(cov, dtype=float) @ big.T
+    c = big @ np.asarray(cov, dtype=float) @ big.T
+    return out, 0.5 * (c + np.swapaxes(c, -1, -2))  # exactly symmetric
 
 
 _TracksSnapshot = tuple[int, Array, NDArray[np.int64], Array | None, object]
@@ -1165,6 +1167,8 @@ class Tracker:
             headings, spreads = c.heading.summary(hp)
             bearing = np.arctan2(self._pose[1] - mean[:, 1], self._pose[0] - mean[:, 0])
             cp = c.heading.class_probs(hp, bearing)
+            hp.setflags(write=False)  # the rows below are views: read-only too
+            cp.setflags(write=False)
             hprobs = tuple(hp)
             oprobs = tuple(cp)
             oclass = tuple(c.heading.scheme.labels[i] for i in np.argmax(cp, axis=1))
@@ -1172,9 +1176,10 @@ class Tracker:
             mean, cov = _sensor_from_world(mean, cov, self._pose)
             headings = np.mod(headings - self._pose[2] + np.pi, 2 * np.pi) - np.pi
         modes = tr.kin.mode_probs()
-        mprobs: tuple[Array | None, ...] = (
-            nones if modes is None else tuple(modes if sel is None else modes.take(sel, axis=0))
-        )
+        if modes is not None:
+            modes = modes.copy() if sel is None else modes.take(sel, axis=0)
+            modes.setflags(write=False)
+        mprobs: tuple[Array | None, ...] = nones if modes is None else tuple(modes)
         if include_tentative:
             status = tuple(map(_STATUS.__getitem__, i[:, 1].tolist()))
         else:

@@ -720,3 +720,42 @@ def test_tracks_out_of_view_are_not_counted_as_missed() -> None:
     tr2 = Tracker([_cv()])
     _confirmed(tr2, (2.0, 0.0))
     assert tr2.step([], 4 * DT)[0].misses == 1
+
+
+def test_step_arrays_neither_keeps_nor_freezes_the_callers_covariance() -> None:
+    # The IMM class cached its measurement model on the caller's array and froze it; a view of
+    # a buffer the caller reused then changed the tracker's R behind its back.
+    buf = np.zeros((4, 2))
+    buf[:2] = 0.01 * np.eye(2)
+    a, b = Tracker(), Tracker()
+    for k in range(8):
+        z = [[2.0 + 0.05 * np.sin(k), 0.1 * k]]
+        ra = a.step_arrays(z, 0.1 * k, buf[:2] if k == 1 else 0.01 * np.eye(2))
+        rb = b.step_arrays(z, 0.1 * k, 0.01 * np.eye(2))
+        if k == 1:
+            assert buf.flags.writeable
+            buf[:2] = 4.0 * np.eye(2)
+        np.testing.assert_array_equal(ra.means, rb.means)
+        np.testing.assert_array_equal(ra.covs, rb.covs)
+
+
+def test_seen_within_zero_is_the_tracks_this_scan_updated() -> None:
+    # A second scan at the same stamp that misses the track: last_seen is still "now", but the
+    # track was not updated by this scan.
+    tr = Tracker([_cv()])
+    tid = _confirmed(tr, (2.0, 0.0))
+    assert tr.report().seen_within(0.0).ids.tolist() == [tid]
+    rep = tr.step([], 3 * DT)  # same stamp as the last hit
+    assert rep[0].misses == 1 and rep.seen_within(0.0).ids.tolist() == []
+    assert rep.seen_within(0.1).ids.tolist() == [tid]  # updated within 0.1 s: yes
+
+
+def test_report_probability_rows_are_read_only_and_covariances_exactly_symmetric() -> None:
+    tr = Tracker([ObjectClass.wheelchair()], report_frame="sensor")
+    pose = np.array([1.0, -2.0, 0.7])
+    for k in range(6):
+        rep = tr.step([Detection(k * DT, [2.0, 0.3], np.array([[0.01, 0.004], [0.004, 0.02]]))], k * DT, pose)
+    for row in (rep.heading_probs[0], rep.orientation_probs[0], rep.mode_probs[0]):
+        with pytest.raises(ValueError, match="read-only"):
+            row[0] = 0.0
+    np.testing.assert_array_equal(rep.covs, np.swapaxes(rep.covs, 1, 2))

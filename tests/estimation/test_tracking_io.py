@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from estimation.errors import DataFormatError, ShapeError, TimeOrderError, ValidationError
+from estimation.errors import DataFormatError, NonFiniteError, ShapeError, TimeOrderError, ValidationError
 from estimation.tracking import Detection, Tracker, TrackWriter, read_tracks_jsonl, score_tracks_jsonl
 
 
@@ -129,3 +129,23 @@ def test_a_track_file_that_is_not_utf8_is_named(tmp_path: Path) -> None:
     p.write_text('{"stamp": 0.5, "tracks": [[2.0, 1.0, -1.0]], "note": "x"}\n')
     ((stamp, ids, xy),) = list(read_tracks_jsonl(p))
     assert stamp == 0.5 and ids.tolist() == [2] and xy.tolist() == [[1.0, -1.0]]
+
+
+def test_the_writer_writes_only_what_the_reader_reads(tmp_path: Path) -> None:
+    path = tmp_path / "w.jsonl"
+    with TrackWriter(path) as w:
+        w.write_arrays(0.1, [1, 2], [[1.0, 2.0], [3.0, 4.0]])
+        with pytest.raises(ValidationError, match="repeats the line before"):
+            w.write_arrays(0.1, [1], [[1.0, 2.0]])  # a second scan at one stamp: one line per stamp
+        with pytest.raises(TimeOrderError, match="earlier"):
+            w.write_arrays(0.05, [1], [[1.0, 2.0]])
+        with pytest.raises(NonFiniteError, match="xy"):
+            w.write_arrays(0.2, [1], [[np.nan, 2.0]])
+        with pytest.raises(ValidationError, match="twice"):
+            w.write_arrays(0.2, [1, 1], [[1.0, 2.0], [3.0, 4.0]])
+        with pytest.raises(ValidationError, match="integers"):
+            w.write_arrays(0.2, [1.7], [[1.0, 2.0]])  # was written as id 1
+        w.write_arrays(0.2, [1.0], [[1.00004, 2.0]])  # refused lines left nothing behind
+    frames = list(read_tracks_jsonl(path))
+    assert [f[0] for f in frames] == [0.1, 0.2] and frames[1][1].tolist() == [1]
+    assert frames[1][2].tolist() == [[1.0, 2.0]]  # rounded to 0.1 mm, as documented
