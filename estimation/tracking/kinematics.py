@@ -21,7 +21,11 @@ which for this gain is the value of the bank's Joseph form
 :math:`(I - KH) P (I - KH)^\top + K R K^\top`, factorised there as
 :math:`L - (L H^\top - K R) K^\top` with :math:`L = P - K H P`: the correction
 :math:`(L H^\top - K R) = P H^\top - K S` is zero up to rounding, so the two agree
-to rounding. The update is computed on the upper triangle and mirrored, so
+to rounding. That rounding is not PSD-safe at extreme conditioning: a track born from a
+detection of correlation 0.999999 and updated again at the same stamp with
+:math:`R = \mathrm{diag}(10^{-12}, 10^{-6})` gets a variance of :math:`-7 \cdot 10^{-11}` m²,
+where the Joseph form keeps :math:`+10^{-12}` (found by a hypothesis search; no such case
+with ``dt > 0``). The update is computed on the upper triangle and mirrored, so
 :math:`P` stays exactly symmetric. The bank's input checks are skipped because the
 tracker validates detections at its edge and feeds back its own states.
 
