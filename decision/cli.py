@@ -163,8 +163,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = add("simulate", _cmd_simulate, "Simulate a scenario and write scans and ground truth to a ROS1 bag.")
     s.add_argument("out", help="output .bag path")
-    s.add_argument("--scenario", default="hospital_corridor", help="scenario name (default hospital_corridor)")
-    s.add_argument("--duration", type=float, default=20.0, help="simulated seconds (default 20)")
+    s.add_argument("--scenario", default="hospital_corridor",
+                   help="a shipped scenario's name or a scenario file (.yaml) (default hospital_corridor)")
+    s.add_argument("--duration", type=float, default=None,
+                   help="simulated seconds (default: the scenario's own duration)")
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--scanner", default=None, help=f"scanner preset instead of the scenario's ({_PRESETS})")
 
@@ -182,7 +184,8 @@ def build_parser() -> argparse.ArgumentParser:
     skip_help = "skip bag messages that are no valid scan (counted) instead of stopping at the first"
     e = add("evaluate", _cmd_evaluate, "Evaluate the detector on a freshly simulated run, or on DROW v2 scans.")
     e.add_argument("--models", default=None, help="model folder (default: the shipped models)")
-    e.add_argument("--scenario", default="hospital_corridor", help="scenario to evaluate on")
+    e.add_argument("--scenario", default="hospital_corridor",
+                   help="a shipped scenario's name or a scenario file (.yaml) to evaluate on")
     e.add_argument("--seed", type=int, default=1)
     e.add_argument("--drow", nargs="+", default=None, metavar="PATH",
                    help="instead: DROW v2 sequences (.csv with .wc labels beside them, or folders of them)")

@@ -897,12 +897,14 @@ def freespace_from_files(left: Path | str, right: Path | str, focal_px: float = 
     return str(decide(left, right, focal_px=focal_px, baseline_m=baseline_m, camera_height_m=camera_height_m))
 
 
-def simulate_to_bag(out: Path | str, scenario: str = "hospital_corridor", duration: float = 20.0,
+def simulate_to_bag(out: Path | str, scenario: str = "hospital_corridor", duration: float | None = 20.0,
                     seed: int = 0, progress: bool = True, scanner: str | None = None) -> Path:
     """Simulate a scenario and write it to a ROS1 bag: scans, ground truth of wheelchairs, people
     and walkers, the true sensor pose on ``/tf`` and odometry on ``/odom`` (see
-    :func:`perception.io.write_simulation`). ``scanner`` names a preset of
-    :data:`perception.scan.PRESETS` in place of the scenario's own."""
+    :func:`perception.io.write_simulation`). ``scenario`` is a shipped scenario's name or the
+    path of a scenario file (``.yaml``, see ``docs/laser_world.md``); ``duration`` None takes
+    the scenario's own. ``scanner`` names a preset of :data:`perception.scan.PRESETS` in place
+    of the scenario's own."""
     from perception.io import write_simulation
     from perception.simulation import Simulation
 
@@ -912,10 +914,14 @@ def simulate_to_bag(out: Path | str, scenario: str = "hospital_corridor", durati
 
 
 def _scenario(name: str, scanner: str | None) -> Any:
-    """The scenario ``name``, with the scanner preset ``scanner`` when one is given."""
-    from perception.simulation import load_scenario
+    """The scenario ``name`` (a shipped one, or a scenario file's path), with the scanner
+    preset ``scanner`` when one is given."""
+    from perception.simulation import Scenario, list_scenarios, load_scenario
 
-    sc = load_scenario(name)
+    if name not in list_scenarios() and (name.endswith((".yaml", ".yml")) or Path(name).is_file()):
+        sc = Scenario.from_yaml(name)  # a missing or unreadable file raises DataFormatError naming it
+    else:
+        sc = load_scenario(name)
     # The scenario checks the preset name (ValidationError naming the presets).
     return sc if scanner is None else replace(sc, scanner=scanner)
 

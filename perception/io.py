@@ -385,7 +385,8 @@ def write_run(
     * if ``sensor_poses`` is given: ``/tf`` with the transform
       ``world_frame -> frame_id`` of the pose ``(x, y, yaw)``;
     * if ``odom_poses`` is given: ``odom_topic``, a ``nav_msgs/Odometry`` of the scan's
-      ``frame_id`` in ``odom_frame`` (dead reckoning, which drifts from the true pose).
+      ``frame_id`` in ``odom_frame`` (dead reckoning, which drifts from the true pose), its
+      twist the poses' central difference in the child frame (:func:`_odom_twists`).
 
     Ranges are stored as float32 (the message's type); stamps to the nanosecond.
 
@@ -446,9 +447,8 @@ def write_run(
                 if sensor_poses is not None else None)
         c_odom = (writer.add_connection(odom_topic, "nav_msgs/msg/Odometry", typestore=store)
                   if odom_poses is not None else None)
-        zero3 = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
-        still = T["geometry_msgs/msg/TwistWithCovariance"](
-            twist=T["geometry_msgs/msg/Twist"](linear=zero3, angular=zero3), covariance=np.zeros(36))
+        twists = (np.zeros((len(scans), 3)) if odom_poses is None
+                  else _odom_twists(odom_poses, [s.stamp for s in scans]))
         for k, scan in enumerate(scans):
             t_ns, sec, nsec = _ns(scan.stamp)
             stamp = Time(sec=sec, nanosec=nsec)
@@ -494,8 +494,35 @@ def write_run(
                 od = T["nav_msgs/msg/Odometry"](
                     header=Header(seq=k, stamp=stamp, frame_id=odom_frame), child_frame_id=scan.frame_id,
                     pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=np.zeros(36)),
-                    twist=still)
+                    twist=T["geometry_msgs/msg/TwistWithCovariance"](twist=T["geometry_msgs/msg/Twist"](
+                        linear=T["geometry_msgs/msg/Vector3"](x=float(twists[k, 0]), y=float(twists[k, 1]), z=0.0),
+                        angular=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=float(twists[k, 2]))),
+                        covariance=np.zeros(36)))
                 writer.write(c_odom, t_ns, store.serialize_ros1(od, "nav_msgs/msg/Odometry"))
+
+
+def _odom_twists(poses: Sequence[ArrayLike], stamps: Sequence[float]) -> NDArray[np.float64]:
+    r"""The twist of odometry poses (K, 3) at ``stamps`` (K,), in the child frame as ROS has it:
+    :math:`v = R(\phi_k)^\top (p_{k+1} - p_{k-1}) / (t_{k+1} - t_{k-1})`,
+    :math:`\omega = \operatorname{wrap}(\phi_{k+1} - \phi_{k-1}) / (t_{k+1} - t_{k-1})` (one-sided at
+    the ends, zero for a single pose or a repeated stamp), shape (K, 3): ``vx, vy, wz``."""
+    p = np.array([as_finite_array(q, f"odom_poses[{k}]", (3,)) for k, q in enumerate(poses)]).reshape(-1, 3)
+    t = np.asarray(stamps, dtype=float)
+    out = np.zeros((len(p), 3))
+    if len(p) < 2:
+        return out
+    lo = np.maximum(np.arange(len(p)) - 1, 0)
+    hi = np.minimum(np.arange(len(p)) + 1, len(p) - 1)
+    dt = t[hi] - t[lo]
+    ok = dt > 0
+    d = p[hi] - p[lo]
+    dyaw = (d[:, 2] + np.pi) % (2 * np.pi) - np.pi
+    c, s_ = np.cos(p[:, 2]), np.sin(p[:, 2])
+    vx = c * d[:, 0] + s_ * d[:, 1]
+    vy = -s_ * d[:, 0] + c * d[:, 1]
+    safe = np.where(ok, dt, 1.0)
+    out[ok] = np.column_stack([vx / safe, vy / safe, dyaw / safe])[ok]
+    return out
 
 
 def write_simulation(

@@ -422,7 +422,8 @@ class ScannerModel:
             ranges=r, angle_min=self.angle_min, angle_increment=self.angle_increment,
             range_min=self.range_min, range_max=self.range_max, stamp=stamp,
             frame_id=self.frame_id, scan_time=1.0 / self.rate_hz,
-            time_increment=1.0 / self.rate_hz / self.n_beams,
+            # every beam is cast at the scan's stamp: no sweep time for a consumer to de-skew by
+            time_increment=0.0,
         )
 
 

@@ -163,3 +163,23 @@ def test_non_utf8_drow_file_is_a_data_format_error(tmp_path, capsys):
     assert main(["evaluate", "--drow", str(bad), "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "seq." in err[0] and "UTF-8" in err[0]
+
+
+def test_simulate_runs_a_scenario_file_for_its_own_duration(tmp_path, capsys):
+    # A room of one's own: a 2 s scenario with one still chair 3 m ahead, facing the sensor.
+    from perception.io import read_pose_arrays, read_scans
+
+    sc = tmp_path / "mine.yaml"
+    sc.write_text(
+        "name: mine\nduration: 2.0\nscanner: lms200\nsensor: {pose: [0.0, 0.0, 0.0]}\n"
+        "walls:\n  - points: [[-1, -4], [6, -4], [6, 4], [-1, 4], [-1, -4]]\n"
+        "objects:\n  - {cls: wheelchair, id: 7, pose: [3.0, 0.0, 3.14159]}\n")
+    bag = tmp_path / "mine.bag"
+    assert main(["simulate", str(bag), "--scenario", str(sc), "--quiet"]) == 0
+    scans = read_scans(bag)
+    assert len(scans) == 18  # 2 s at the LMS200's 9 Hz: the scenario's duration, not 20 s
+    truth = read_pose_arrays(bag, "/ground_truth/wheelchair")
+    assert np.allclose(truth[0][1][0, :2], [3.0, 0.0])
+    # a missing file is one line and exit 2, naming it
+    assert main(["simulate", str(bag), "--scenario", str(tmp_path / "none.yaml"), "--quiet"]) == 2
+    assert "cannot read scenario file" in capsys.readouterr().err

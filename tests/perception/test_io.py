@@ -368,3 +368,28 @@ def test_a_header_fan_that_disagrees_with_the_beams_warns(tmp_path: Path) -> Non
         scans = read_scans(bag)
     assert len(scans) == 2 and scans[0].angle_max == pytest.approx(1.0)
     assert sum("angle_max" in str(w.message) for w in record) == 1  # once per read, not per message
+
+
+def test_odometry_carries_the_twist_in_the_child_frame(tmp_path: Path) -> None:
+    # A sensor driving along its heading of 90 deg at 0.3 m/s while turning at 0.1 rad/s:
+    # in the child frame the linear twist is (0.3, 0) by central differences of the
+    # straight-line part, the angular 0.1 rad/s (it was always zero).
+    from rosbags.highlevel import AnyReader
+
+    from perception.io import write_run
+    from perception.scan import LaserScan
+
+    stamps = np.arange(6) * 0.1
+    poses = [(0.0, 0.3 * t, np.pi / 2 + 0.1 * t) for t in stamps]
+    scans = [LaserScan(np.full(11, 2.0), -0.5, 0.1, stamp=float(t)) for t in stamps]
+    bag = tmp_path / "odom.bag"
+    write_run(bag, scans, odom_poses=poses)
+    with AnyReader([bag]) as r:
+        msgs = [r.deserialize(raw, c.msgtype) for c, _, raw in r.messages(
+            connections=[c for c in r.connections if c.topic == "/odom"])]
+    tw = np.array([[m.twist.twist.linear.x, m.twist.twist.linear.y, m.twist.twist.angular.z] for m in msgs])
+    # v_child = R(phi)^T (0, 0.3): at phi = 90 deg + 0.1 t, x = 0.3 cos(0.1 t), y = -0.3 sin(0.1 t)
+    phi = 0.1 * stamps
+    np.testing.assert_allclose(tw[:, 0], 0.3 * np.cos(phi), atol=1e-9)
+    np.testing.assert_allclose(tw[:, 1], -0.3 * np.sin(phi), atol=1e-9)
+    np.testing.assert_allclose(tw[:, 2], 0.1, atol=1e-9)
