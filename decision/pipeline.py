@@ -683,8 +683,11 @@ def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "
         # The truth's own frame decides how it is moved into each scan (the bag's /tf for a
         # simulated bag), whatever poses the tracker was given.
         r = score_bag(out / "tracks.jsonl", path, target, topic=topic, odom_topic=odom_topic, scans=recorded)
-        summary += (f"\nagainst /ground_truth/{target} (visible: at least {DEFAULT_MIN_RETURNS} returns within "
-                    f"{TRUTH_RADIUS[target]} m): MOTA {r.mota:.3f}, MOTP {r.motp:.3f} m, {r.n_switches} ID switches, "
+        rule = (f"the simulator's returns on it, at least {DEFAULT_MIN_RETURNS}"
+                if f"/ground_truth/{target}/returns" in list_topics(path)
+                else f"at least {DEFAULT_MIN_RETURNS} returns within {TRUTH_RADIUS[target]} m")
+        summary += (f"\nagainst /ground_truth/{target} (visible: {rule}): "
+                    f"MOTA {r.mota:.3f}, MOTP {r.motp:.3f} m, {r.n_switches} ID switches, "
                     f"{r.n_false_positives} false positives, {r.n_misses} misses of {r.n_objects}")
     return summary
 
@@ -746,9 +749,12 @@ def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *
     simulator writes its objects in a fixed order). Each scan is scored against the truth
     message nearest in time (within ``max_time_offset``), moved into the scan's frame with
     the sensor poses of :func:`perception.poses.sensor_poses` (the same the tracker used).
-    An object counts as visible when the scan has at least ``min_returns`` returns within
-    ``radius`` of it (:func:`scan_visibility`); hidden objects are don't-cares, as in the
-    corridor benchmark. Tracks are matched within ``threshold`` (0.75 m).
+    An object counts as visible when the simulator's ray caster put at least ``min_returns``
+    returns on it (``<truth_topic>/returns``, which ``wheelsense simulate`` writes), or, in a
+    bag without that topic, when the scan has at least ``min_returns`` returns within
+    ``radius`` of it (:func:`scan_visibility`; it cannot tell a wall's returns from the
+    object's, so a chair hidden right behind a wall counts as seen); hidden objects are
+    don't-cares, as in the corridor benchmark. Tracks are matched within ``threshold`` (0.75 m).
 
     Parameters
     ----------
@@ -801,7 +807,14 @@ def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *
         No ``radius`` for a ``target`` without a default, a ``radius`` that is not finite
         and > 0, or a ``max_time_offset`` that is not finite and >= 0.
     """
-    from perception.io import iter_scans, pose_array_frame, read_pose_arrays, scan_topic
+    from perception.io import (
+        iter_scans,
+        list_topics,
+        pose_array_frame,
+        read_pose_arrays,
+        read_truth_returns,
+        scan_topic,
+    )
     from perception.poses import compose, invert, sensor_poses
 
     if radius is None:
@@ -824,6 +837,13 @@ def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *
         raise DataFormatError(f"topic: {truth_topic!r} holds {min(counts)} to {max(counts)} poses per message; "
                               "expected the same objects in every message (a PoseArray carries no ids)")
     t_truth = np.array([t for t, _ in truth])
+    # The simulator's own visibility when the bag has it (wheelsense simulate writes it): the
+    # returns its ray caster put on each object, not returns that merely lie near it.
+    owned = None
+    if f"{truth_topic}/returns" in list_topics(bag):
+        owned = [n for _, n in read_truth_returns(bag, f"{truth_topic}/returns")]
+        if len(owned) != len(truth) or any(n.size != len(p) for n, (_, p) in zip(owned, truth, strict=False)):
+            raise DataFormatError(f"{truth_topic}/returns: expected one count per pose of each {truth_topic} message")
     scans = list(iter_scans(bag, topic, skip_invalid)) if scans is None else list(scans)
     # scored in stamp order, as track_bag tracks them (a bag may record scans out of it)
     scans = [scans[i] for i in np.argsort([s.stamp for s in scans], kind="stable")]
@@ -849,7 +869,7 @@ def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *
             continue
         world = truth[k][1]
         local = compose(invert(pose), np.column_stack((world[:, :2], np.zeros(len(world)))))[:, :2]
-        seen = scan_visibility(scan, local, radius, min_returns)
+        seen = owned[k] >= min_returns if owned is not None else scan_visibility(scan, local, radius, min_returns)
         frames.append((scan.stamp, {i: local[i] for i in np.flatnonzero(seen).tolist()}))
         hidden.append(local[~seen])
     if not frames:

@@ -41,6 +41,7 @@ __all__ = [
     "iter_scans",
     "read_scans",
     "read_pose_arrays",
+    "read_truth_returns",
     "pose_array_frame",
     "read_people",
     "write_run",
@@ -295,6 +296,25 @@ def read_pose_arrays(
     return out
 
 
+def read_truth_returns(path: str | Path, topic: str) -> list[tuple[float, NDArray[np.int64]]]:
+    r"""Read the returns per ground-truth object that :func:`write_simulation` writes beside each
+    ``PoseArray`` (``<truth topic>/returns``, ``std_msgs/UInt32MultiArray``): entry ``i`` is the
+    number of scan returns the simulator's ray caster put on pose ``i`` of the truth message
+    of the same bag time.
+
+    Returns
+    -------
+    list of (bag time in seconds, counts (n,))
+
+    Raises
+    ------
+    DataFormatError
+        As :func:`iter_scans`.
+    """
+    return [(t * 1e-9, np.asarray(m.data, dtype=np.int64).reshape(-1))
+            for t, m in _messages(path, topic, ("std_msgs/msg/UInt32MultiArray",))]
+
+
 def pose_array_frame(path: str | Path, topic: str) -> str:
     """The ``frame_id`` of the ``geometry_msgs/PoseArray`` messages of ``topic``.
 
@@ -369,6 +389,7 @@ def write_run(
     *,
     sensor_poses: Sequence[ArrayLike] | None = None,
     odom_poses: Sequence[ArrayLike] | None = None,
+    truth_returns: Mapping[str, Sequence[ArrayLike]] | None = None,
     scan_topic: str = "/scan",
     world_frame: str = "map",
     odom_topic: str = "/odom",
@@ -402,6 +423,9 @@ def write_run(
         Sensor pose ``(x, y, yaw)`` in ``world_frame`` at each scan.
     odom_poses : sequence of array_like (3,), length K, optional
         Odometry pose ``(x, y, yaw)`` of the sensor in ``odom_frame`` at each scan.
+    truth_returns : mapping of str to sequence of array_like (n_k,), optional
+        For a topic of ``ground_truth``: the scan returns on each of its poses at each scan,
+        written as ``<topic>/returns`` (``std_msgs/UInt32MultiArray``, :func:`read_truth_returns`).
     scan_topic, world_frame, odom_topic, odom_frame : str
 
     Raises
@@ -443,6 +467,11 @@ def write_run(
             topic: writer.add_connection(topic, "geometry_msgs/msg/PoseArray", typestore=store)
             for topic in truth
         }
+        returns = dict(truth_returns or {})
+        c_returns = {
+            topic: writer.add_connection(f"{topic}/returns", "std_msgs/msg/UInt32MultiArray", typestore=store)
+            for topic in returns
+        }
         c_tf = (writer.add_connection("/tf", "tf2_msgs/msg/TFMessage", typestore=store)
                 if sensor_poses is not None else None)
         c_odom = (writer.add_connection(odom_topic, "nav_msgs/msg/Odometry", typestore=store)
@@ -476,6 +505,15 @@ def write_run(
                 )
                 writer.write(c_truth[topic], t_ns,
                              store.serialize_ros1(pa, "geometry_msgs/msg/PoseArray"))
+                if topic in returns:
+                    n_ret = np.asarray(returns[topic][k], dtype=np.uint32).reshape(-1)
+                    if n_ret.size != len(poses):
+                        raise ShapeError(f"truth_returns[{topic!r}][{k}]: expected {len(poses)} counts, one per "
+                                         f"pose, got {n_ret.size}")
+                    arr = T["std_msgs/msg/UInt32MultiArray"](
+                        layout=T["std_msgs/msg/MultiArrayLayout"](dim=[], data_offset=0), data=n_ret)
+                    writer.write(c_returns[topic], t_ns,
+                                 store.serialize_ros1(arr, "std_msgs/msg/UInt32MultiArray"))
             if c_tf is not None and sensor_poses is not None:
                 x, y, yaw = as_finite_array(sensor_poses[k], f"sensor_poses[{k}]", (3,))
                 tr = T["geometry_msgs/msg/TransformStamped"](
@@ -539,7 +577,9 @@ def write_simulation(
     ``/ground_truth/<class>`` with the world pose ``(x, y, heading)`` of every
     object of that class in each frame; the true sensor pose goes to ``/tf`` and the
     simulated odometry (``SimFrame.odom_pose``, with its drift) to ``/odom``. See
-    :func:`write_run`.
+    :func:`write_run`. Beside each, ``/ground_truth/<class>/returns`` holds the returns the
+    ray caster put on each object (:func:`read_truth_returns`), which
+    :func:`decision.pipeline.score_bag` takes for visibility.
 
     Returns
     -------
@@ -554,6 +594,13 @@ def write_simulation(
                              dtype=float).reshape(-1, 3) for f in frames]
         for c in classes
     }
+    counts = [f.returns_per_object() for f in frames]
+    returns = {
+        topics[c]: [np.array([n[o.id] if o.id < n.size else 0 for o in f.objects if o.cls == c], dtype=np.int64)
+                    for f, n in zip(frames, counts, strict=True)]
+        for c in classes
+    }
     write_run(path, [f.scan for f in frames], truth, sensor_poses=[f.sensor_pose for f in frames],
-              odom_poses=[f.odom_pose for f in frames], scan_topic=scan_topic, world_frame=world_frame)
+              odom_poses=[f.odom_pose for f in frames], truth_returns=returns, scan_topic=scan_topic,
+              world_frame=world_frame)
     return topics

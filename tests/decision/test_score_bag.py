@@ -283,3 +283,29 @@ def test_track_bag_drops_scans_with_a_repeated_stamp(tmp_path: Path) -> None:
     assert "dropped 1 scans whose stamp repeats the one before" in summary and summary.startswith("3 scans")
     stamps = [json.loads(x)["stamp"] for x in (tmp_path / "o" / "tracks.jsonl").read_text().splitlines()]
     assert stamps == [0.0, 0.1, 0.2]
+
+
+def test_a_chair_hidden_right_behind_a_wall_is_not_scored(tmp_path):
+    # By hand: the wall x = 3, y in [-2.5, -0.5] covers bearings -39.8 to -9.5 deg from the
+    # origin; a chair at (3.62, -1.5) spans x 3.10-4.15 and bearings -31 to -13 deg: hidden in
+    # every scan, yet 0.62 m from the wall, so the radius rule saw wall returns "on" it.
+    from decision.cli import main
+    from perception.io import read_scans, read_truth_returns
+
+    sc = tmp_path / "hug.yaml"
+    sc.write_text(
+        "name: hug\nduration: 1.0\nscanner: lms200\nsensor: {pose: [0.0, 0.0, 0.0]}\n"
+        "walls:\n  - points: [[-1, -5], [7, -5], [7, 6], [-1, 6], [-1, -5]]\n"
+        "  - points: [[3.0, -2.5], [3.0, -0.5]]\n"
+        "objects:\n  - {cls: wheelchair, id: 1, pose: [3.62, -1.5, 0.0]}\n"
+        "  - {cls: wheelchair, id: 2, pose: [3.0, 1.5, 3.14159]}\n")
+    bag = tmp_path / "hug.bag"
+    assert main(["simulate", str(bag), "--scenario", str(sc), "--quiet"]) == 0
+    owned = np.array([n for _, n in read_truth_returns(bag, "/ground_truth/wheelchair/returns")])
+    assert owned.shape == (9, 2) and (owned[:, 0] == 0).all() and (owned[:, 1] >= 3).all()
+    tracks = tmp_path / "t.jsonl"
+    with TrackWriter(tracks) as w:  # no tracks at all: every visible chair-scan is a miss
+        for s in read_scans(bag):
+            w.write_arrays(s.stamp, [], np.zeros((0, 2)))
+    r = score_bag(tracks, bag, "wheelchair")
+    assert (r.n_objects, r.n_misses) == (9, 9)  # the visible chair only (18 with the radius rule)
