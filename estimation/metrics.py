@@ -91,11 +91,19 @@ def match_within(truth: ArrayLike, hyp: ArrayLike,
     d = cdist(t, h)
     gate = d <= threshold
     if gate.any():
-        # an invalid pair costs more than any set of valid ones: the most valid pairs first
-        rows, cols = linear_sum_assignment(np.where(gate, d, 2.0 * threshold * min(d.shape) + 1.0))
-        ok = gate[rows, cols]
-        out[rows[ok]] = cols[ok]
+        rows, cols = _most_pairs(d, gate, threshold)
+        out[rows] = cols
     return out
+
+
+def _most_pairs(d: NDArray[np.float64], allowed: NDArray[np.bool_],
+                threshold: float) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """The one-to-one pairs (rows, cols) among the ``allowed`` ones (``d <= threshold``) with the
+    most pairs, then the least summed ``d``: a pair not allowed costs more than any set of
+    allowed ones, so the assignment first maximises their number."""
+    rows, cols = linear_sum_assignment(np.where(allowed, d, 2.0 * threshold * min(d.shape) + 1.0))
+    ok = allowed[rows, cols]
+    return rows[ok], cols[ok]
 
 
 def _check_cp(c: float, p: float) -> tuple[float, float]:
@@ -368,13 +376,8 @@ class ClearMotAccumulator:
                 self._match(d[i, j])
         free = gate & ~t_used[:, None] & ~h_used[None, :]
         if free.any():
-            # An invalid pair must cost more than any set of valid ones so that the
-            # assignment first maximises the number of valid matches.
-            big = 2.0 * self.threshold * min(d.shape) + 1.0
-            rows, cols = linear_sum_assignment(np.where(free, d, big))
+            rows, cols = _most_pairs(d, free, self.threshold)
             for i, j in zip(rows, cols, strict=True):
-                if not free[i, j]:
-                    continue
                 oid, hid = truth_ids[i], hyp_ids[j]
                 if oid in self._last and self._last[oid] != hid:
                     self._switches += 1

@@ -322,13 +322,17 @@ class FixedLagSmoother:
                 f"{what}: GTSAM could not solve the smoothing problem ({_gtsam_message(exc)}); "
                 "nothing was added (check that z, R and the motion noise are well scaled)"
             ) from exc
+        self._saved = (self._live_factors(), estimate)
+
+    def _live_factors(self) -> gtsam.NonlinearFactorGraph:
+        """A copy of the smoother's graph without the slots of removed factors (None)."""
         factors = self._smoother.getFactors()
-        kept = gtsam.NonlinearFactorGraph()
+        graph = gtsam.NonlinearFactorGraph()
         for i in range(factors.size()):
             factor = factors.at(i)
             if factor is not None:
-                kept.add(factor)
-        self._saved = (kept, estimate)
+                graph.add(factor)
+        return graph
 
     def _restore(self) -> None:
         """Replace the (possibly half-updated) GTSAM smoother by one rebuilt from the last save."""
@@ -353,13 +357,7 @@ class FixedLagSmoother:
         # The batch smoother keeps the marginalised past as a linear container factor in its
         # graph, so the marginal of that graph is the right one; eliminated by QR (gtsam.Marginals
         # would use Cholesky) and inverted through the triangular factor.
-        factors = self._smoother.getFactors()
-        graph = gtsam.NonlinearFactorGraph()
-        for i in range(factors.size()):
-            f = factors.at(i)
-            if f is not None:
-                graph.add(f)
-        A, _ = graph.linearize(est).marginal([key], gtsam.EliminateQR).jacobian()
+        A, _ = self._live_factors().linearize(est).marginal([key], gtsam.EliminateQR).jacobian()
         r = np.linalg.qr(np.asarray(A, dtype=float), mode="r")
         r_inv = np.linalg.solve(r, np.eye(self._d))
         cov = r_inv @ r_inv.T

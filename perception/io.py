@@ -31,6 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from estimation._validation import as_finite_array
 from estimation.errors import DataFormatError, ShapeError, ValidationError
+from estimation.orientation import wrap_angle
 from perception.scan import LaserScan
 
 __all__ = [
@@ -554,7 +555,7 @@ def _odom_twists(poses: Sequence[ArrayLike], stamps: Sequence[float]) -> NDArray
     dt = t[hi] - t[lo]
     ok = dt > 0
     d = p[hi] - p[lo]
-    dyaw = (d[:, 2] + np.pi) % (2 * np.pi) - np.pi
+    dyaw = wrap_angle(d[:, 2])
     c, s_ = np.cos(p[:, 2]), np.sin(p[:, 2])
     vx = c * d[:, 0] + s_ * d[:, 1]
     vy = -s_ * d[:, 0] + c * d[:, 1]

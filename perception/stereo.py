@@ -943,12 +943,12 @@ def distance_map(points: PointMap, lateral_range: tuple[float, float] = (-2.0, 2
     edges = np.asarray(lo + bin_width * np.arange(n_bins + 1), dtype=np.float64)
     x, y, z = points.xyz[:, 0], points.xyz[:, 1], points.xyz[:, 2]
     seen = (x > 0) & (x <= max_range) & (y >= lo) & (y < edges[-1])
-    measured = np.bincount(np.clip(((y[seen] - lo) / bin_width).astype(np.intp), 0, n_bins - 1),
-                           minlength=n_bins).astype(np.int64)
-    measured.setflags(write=False)
-    keep = seen & (z > floor_clearance) & (z < max_height)
-    x, y, z = x[keep], y[keep], z[keep]
+    x, y, z = x[seen], y[seen], z[seen]
     b = np.clip(((y - lo) / bin_width).astype(np.intp), 0, n_bins - 1)
+    measured = np.bincount(b, minlength=n_bins).astype(np.int64)
+    measured.setflags(write=False)
+    keep = (z > floor_clearance) & (z < max_height)
+    x, z, b = x[keep], z[keep], b[keep]
     standing = z < wall_height
     counts = np.bincount(b[standing], minlength=n_bins).astype(np.int64)
     depth = _binned_low(x[standing], b[standing], n_bins, percentile)

@@ -36,6 +36,7 @@ from numpy.typing import ArrayLike, NDArray
 from estimation._validation import as_array, as_finite_array
 from estimation.errors import NonFiniteError, ShapeError, TimeOrderError, ValidationError
 from estimation.kalman import ConstantVelocity
+from estimation.kalman._common import symmetrise
 from estimation.kalman.models import MotionModel, NearlyStationary
 from estimation.orientation import scheme as scheme_by_name
 from estimation.tracking.association import _gnn_quads, gnn, jpda
@@ -276,8 +277,7 @@ def _world_from_sensor(xy: ArrayLike, cov: ArrayLike, pose: ArrayLike) -> tuple[
     if x == 0.0 and y == 0.0 and yaw == 0.0:  # a sensor at the origin: the same numbers
         return np.array(xy, dtype=float), np.array(cov, dtype=float)
     r = _rot(yaw)
-    c = r @ np.asarray(cov) @ r.T
-    return np.asarray(xy) @ r.T + (x, y), 0.5 * (c + np.swapaxes(c, -1, -2))  # exactly symmetric
+    return np.asarray(xy) @ r.T + (x, y), symmetrise(r @ np.asarray(cov) @ r.T)
 
 
 def sensor_from_world(
@@ -307,8 +307,7 @@ def _sensor_from_world(mean: ArrayLike, cov: ArrayLike, pose: ArrayLike) -> tupl
     m = np.asarray(mean, dtype=float)
     out = m @ big.T
     out[:, :2] -= rt @ np.array([x, y])
-    c = big @ np.asarray(cov, dtype=float) @ big.T
-    return out, 0.5 * (c + np.swapaxes(c, -1, -2))  # exactly symmetric
+    return out, symmetrise(big @ np.asarray(cov, dtype=float) @ big.T)
 
 
 _TracksSnapshot = tuple[int, Array, NDArray[np.int64], Array | None, object]

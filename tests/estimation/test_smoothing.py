@@ -87,6 +87,18 @@ def _filterpy_kf(x0: np.ndarray, P0: np.ndarray, meas: PositionMeasurement) -> K
     return kf
 
 
+_X0, _P0 = np.array([0, 0, 1, 0.0]), np.diag([0.2, 0.2, 0.5, 0.5])
+
+
+def _started(method: str, q: float = 0.3, lag: float = 1.0
+             ) -> tuple[FixedLagSmoother, ConstantVelocity, PositionMeasurement]:
+    """A CV smoother (q, 0.1 m position noise) initialised at t = 0 with ``_X0``, ``_P0``."""
+    cv, pm = ConstantVelocity(q), PositionMeasurement(0.1)
+    s = FixedLagSmoother(cv, pm, lag=lag, method=method)  # type: ignore[arg-type]
+    s.initialize(0.0, _X0, _P0)
+    return s, cv, pm
+
+
 def _assert_matches(s: FixedLagSmoother, kf: KalmanFilter, rtol: float = 1e-8) -> None:
     mean, cov = s.newest()
     np.testing.assert_allclose(mean, kf.x, rtol=0, atol=rtol * np.abs(kf.x).max())
@@ -95,14 +107,11 @@ def _assert_matches(s: FixedLagSmoother, kf: KalmanFilter, rtol: float = 1e-8) -
 
 @pytest.mark.parametrize("method", ["incremental", "batch"])
 def test_reviewer_reproducer_repeated_stamp_then_short_step(method: str) -> None:
-    cv, pm = ConstantVelocity(0.3), PositionMeasurement(0.1)
-    s = FixedLagSmoother(cv, pm, lag=1.0, method=method)  # type: ignore[arg-type]
-    x0, P0 = np.array([0, 0, 1, 0.0]), np.diag([0.2, 0.2, 0.5, 0.5])
-    s.initialize(0.0, x0, P0)
+    s, cv, pm = _started(method)
     s.update(0.0, [0, 0])  # was: RuntimeError "Indeterminate linear system ... x0"
     assert s.window()[0].tolist() == [0.0]  # a repeated stamp adds no state
     s.update(0.1, [0, 0])  # was: RuntimeError 'key "x1" already exists'
-    kf = _filterpy_kf(x0, P0, pm)
+    kf = _filterpy_kf(_X0, _P0, pm)
     kf.update(np.zeros(2))  # dt = 0: F = I, Q = 0, so only the update
     kf.F, kf.Q = cv.F(0.1), cv.Q(0.1)
     kf.predict()
@@ -117,11 +126,8 @@ def test_reviewer_reproducer_repeated_stamp_then_short_step(method: str) -> None
 def test_newest_matches_filterpy_for_tiny_zero_steps_and_zero_noise(method: str, q: float, dt: float) -> None:
     # Every dt <= 1e-3 (and q = 0 at any dt) crashed GTSAM: the 1e-12 I floor on Q made the
     # between factor's information ~1e12 times the prior's. dt = 0 alternates with 0.05 s steps.
-    cv, pm = ConstantVelocity(q), PositionMeasurement(0.1)
-    s = FixedLagSmoother(cv, pm, lag=0.3, method=method)  # type: ignore[arg-type]
-    x0, P0 = np.array([0, 0, 1, 0.0]), np.diag([0.2, 0.2, 0.5, 0.5])
-    s.initialize(0.0, x0, P0)
-    kf = _filterpy_kf(x0, P0, pm)
+    s, cv, pm = _started(method, q=q, lag=0.3)
+    kf = _filterpy_kf(_X0, _P0, pm)
     rng = np.random.default_rng(3)
     t = 0.0
     for k in range(25):
@@ -194,13 +200,10 @@ def test_batch_mean_converges_with_an_uninformative_prior() -> None:
 
 @pytest.mark.parametrize("method", ["incremental", "batch"])
 def test_update_R_float_is_a_standard_deviation_and_bad_R_is_rejected(method: str) -> None:
-    cv, pm = ConstantVelocity(0.3), PositionMeasurement(0.1)
-    s = FixedLagSmoother(cv, pm, lag=1.0, method=method)  # type: ignore[arg-type]
-    x0, P0 = np.array([0, 0, 1, 0.0]), np.diag([0.2, 0.2, 0.5, 0.5])
-    s.initialize(0.0, x0, P0)
+    s, cv, pm = _started(method)
     s.update(0.1, [0.1, 0.0], R=0.3)  # std 0.3 m, as KalmanFilter.update and LinearMeasurement
     s.update(0.2, [0.2, 0.0], R=[[0.04, 0.01], [0.01, 0.09]])
-    kf = _filterpy_kf(x0, P0, pm)
+    kf = _filterpy_kf(_X0, _P0, pm)
     kf.F, kf.Q = cv.F(0.1), cv.Q(0.1)
     kf.predict()
     kf.update(np.array([0.1, 0.0]), R=np.eye(2) * 0.09)
@@ -262,11 +265,8 @@ class _FailingUpdate:
 
 @pytest.mark.parametrize("method", ["incremental", "batch"])
 def test_a_gtsam_failure_is_a_library_error_and_adds_nothing(method: str) -> None:
-    cv, pm = ConstantVelocity(0.3), PositionMeasurement(0.1)
-    s = FixedLagSmoother(cv, pm, lag=1.0, method=method)  # type: ignore[arg-type]
-    x0, P0 = np.array([0, 0, 1, 0.0]), np.diag([0.2, 0.2, 0.5, 0.5])
-    s.initialize(0.0, x0, P0)
-    kf = _filterpy_kf(x0, P0, pm)
+    s, cv, pm = _started(method)
+    kf = _filterpy_kf(_X0, _P0, pm)
     for t in (0.1, 0.2, 0.3):
         kf.F, kf.Q = cv.F(0.1), cv.Q(0.1)
         kf.predict()
