@@ -295,7 +295,8 @@ RUNNERS: dict[str, Callable[[Scenario, int], tuple[list[np.ndarray], list[float]
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--part", choices=["speed", "speed-ab", "speed-rounds", "ab-child", "wheelchairs",
-                                       "wheelchairs-detector", "confirm", "weak", "coast", "reach", "corridor",
+                                       "wheelchairs-detector", "confirm", "weak", "coast", "reach", "detectability",
+                                       "corridor",
                                        "people", "drow-replay", "all"], default="all")
     ap.add_argument("--scans", type=int, default=60)
     ap.add_argument("--ss-scans-1000", type=int, default=4)
@@ -332,6 +333,8 @@ def main() -> None:
         print("\n".join(part_coast(args.write)))
     if args.part in ("reach", "all"):
         print("\n".join(part_reach(args.write)))
+    if args.part in ("detectability", "all"):
+        print("\n".join(part_detectability(args.write)))
     if args.part in ("corridor", "all"):
         print("\n".join(part_corridor(args.write)))
     if args.part in ("people", "all"):
@@ -1723,6 +1726,112 @@ def part_reach(write: bool) -> list[str]:
     ]
     if write:
         _write_section("reach", lines)
+    return lines
+
+
+#: Range bins (m) of the detection probability that ``--part detectability`` measures.
+DETECTABILITY_EDGES: tuple[float, ...] = tuple(float(r) for r in range(11))
+
+
+def _detected_by_range(scenes: Sequence[tuple[str, int]]) -> tuple[np.ndarray, np.ndarray]:
+    """Every visible chair-scan (>= 3 returns) of ``scenes``: its range from the scanner (m) and
+    whether a detection at or above the shipped threshold lay within 0.75 m of it."""
+    det = _shipped_detector()
+    ranges: list[float] = []
+    found: list[bool] = []
+    for scene, sd in scenes:
+        for f, ds in zip(_frames(scene, sd), _detections(scene, sd, WEAK_THRESHOLD), strict=True):
+            _, txy, _ = _corridor_truth(f)
+            z = np.array([d.position for d in ds if d.class_probability >= det.threshold]).reshape(-1, 2)
+            for xy in txy:
+                ranges.append(float(np.hypot(*xy)))
+                found.append(bool(z.size) and float(np.min(np.hypot(*(z - xy).T))) <= 0.75)
+    return np.array(ranges), np.array(found, dtype=bool)
+
+
+def part_detectability(write: bool) -> list[str]:
+    """A detection probability that falls with range (``ObjectClass(detectability=...)``): measured
+    on the tuning scenes, then scored on them against the flat P_D, with and without Wald's lower
+    threshold; and once on the fresh corridor seeds. A measurement: the shipped class keeps its
+    flat P_D (see docs/tracking.md)."""
+    from estimation.tracking import RangeDetectionProbability, sprt_reject_threshold
+
+    r, found = _detected_by_range(CONFIRM_SCENES)
+    fitted = RangeDetectionProbability.fit(r, found, DETECTABILITY_EDGES)
+    counts = np.histogram(r, DETECTABILITY_EDGES)[0]
+    hits = np.histogram(r[found], DETECTABILITY_EDGES)[0]
+    knots = dict(zip(fitted.ranges, fitted.probabilities, strict=True))
+    lines = [
+        "## A detection probability that falls with range (tuning scenes; fresh corridor seeds once)",
+        "",
+        "Command: `.venv/bin/python -m benchmarks.bench_tracking --part detectability --write`.",
+        "The shipped detector's share of visible chairs (>= 3 returns) with a detection at or above its",
+        "threshold within 0.75 m, by range, over every tuning scene (the scenes the tracker's settings",
+        "are chosen on), and the `RangeDetectionProbability.fit` knot (Laplace's rule, bins of fewer than",
+        "30 chair-scans get none):",
+        "",
+        "| range | chair-scans | detected | P_D knot |",
+        "|---|---|---|---|",
+    ]
+    for lo, hi, n, h in zip(DETECTABILITY_EDGES[:-1], DETECTABILITY_EDGES[1:], counts, hits, strict=True):
+        knot = knots.get(0.5 * (lo + hi))
+        lines.append(f"| {lo:g}-{hi:g} m | {n} | {h / n:.1%} | {'-' if knot is None else f'{knot:.3f}'} |"
+                     if n else f"| {lo:g}-{hi:g} m | 0 | - | - |")
+    lines += [
+        "",
+        "The tracker then takes each track's P_D at its predicted range in the track score, the",
+        "existence filter's misses and JPDA (`ObjectClass(detectability=...)`), instead of the flat 0.9.",
+        "Same scenes, the shipped detector's detections (the synthetic source's P_D is 0.95 at every",
+        "range by construction, so the range model is not its model), tracks updated within",
+        f"{REPORT_COAST:g} s:",
+        "",
+        "| P_D | reject_score alpha | scenes | MOTA | misses | FP | ID switches | ward / rooms / hospital |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    base = _wheelchair_with()
+
+    def variant(range_pd: bool, alpha: float | None) -> ObjectClass:
+        reject = None if alpha is None else sprt_reject_threshold(alpha, 0.1)
+        c = dataclasses.replace(base, policy=dataclasses.replace(base.policy, reject_score=reject))
+        return dataclasses.replace(c, detectability=fitted) if range_pd else c
+
+    source = "LaserDetector.default()"
+    variants = ((False, None), (True, None), (True, 0.1))
+    mota = {}
+    for k in variants:
+        fam: dict[str, np.ndarray] = {}
+        for scene, sd in CONFIRM_SCENES:
+            name = "rooms" if scene.startswith("room") else scene
+            fam[name] = fam.get(name, np.zeros(4)) + _counts(run_scene(scene, sd, source, variant(*k), REPORT_COAST)[0])
+        tot = sum(fam.values(), np.zeros(4))
+        mota[k] = _mota(tot)
+        per = " / ".join(f"{_mota(fam[f]):.3f}" for f in ("ward_corridor", "rooms", "hospital_corridor"))
+        row = (f"| {'P_D(r)' if k[0] else 'flat 0.9'} | {'off' if k[1] is None else k[1]} | tuning | {mota[k]:.4f} | "
+               f"{int(tot[1])} | {int(tot[2])} | {int(tot[3])} | {per} |")
+        lines.append(row)
+        print(row)
+    for k in variants:
+        tot = sum((_counts(run_scene("hospital_corridor", sd, source, variant(*k), REPORT_COAST)[0])
+                   for sd in FRESH_CORRIDOR_SEEDS), np.zeros(4))
+        row = (f"| {'P_D(r)' if k[0] else 'flat 0.9'} | {'off' if k[1] is None else k[1]} | corridor seeds "
+               f"{FRESH_CORRIDOR_SEEDS[0]}-{FRESH_CORRIDOR_SEEDS[-1]} | {_mota(tot):.4f} | {int(tot[1])} | "
+               f"{int(tot[2])} | {int(tot[3])} | - |")
+        lines.append(row)
+        print(row)
+    best = max(variants, key=lambda k: mota[k])
+    gain = mota[best] - mota[variants[0]]
+    # The synthetic source keeps the flat model, so the mean over the two sources the tracker's
+    # settings are chosen by moves by half the detector row's gain; the noise of a redraw is 0.006.
+    verdict = ("Not adopted: that is within the 0.006 by which two random draws of the same scenes move"
+               if gain / 2 < 0.006 else "Above the 0.006 by which two random draws of the same scenes move")
+    lines += [
+        "",
+        f"Highest on the tuning scenes: {'P_D(r)' if best[0] else 'flat 0.9'}, reject_score "
+        f"{'off' if best[1] is None else best[1]}, {gain:+.4f} MOTA on the detector row, {gain / 2:+.4f} in the",
+        f"mean over the two sources the tracker's settings are chosen by. {verdict} (docs/tracking.md).",
+    ]
+    if write:
+        _write_section("detectability", lines)
     return lines
 
 

@@ -9,12 +9,14 @@ See ``docs/tracking.md``. The pieces, each usable on its own:
 * :mod:`~estimation.tracking.kinematics` (CV and IMM on the batched Kalman bank);
 * :mod:`~estimation.tracking.heading` (discrete Bayes heading filter);
 * :mod:`~estimation.tracking.existence` (two-state existence filter);
+* :mod:`~estimation.tracking.detectability` (a detection probability that falls with range);
 * :mod:`~estimation.tracking.legs` (people from leg pairs);
 * :mod:`~estimation.tracking.io` (JSON-lines track files and their scoring);
 * :class:`Tracker` composing them.
 """
 
 from estimation.tracking.association import Assignment, JpdaWeights, gnn, jpda
+from estimation.tracking.detectability import RangeDetectionProbability
 from estimation.tracking.detection import Detection
 from estimation.tracking.existence import ExistenceModel
 from estimation.tracking.gating import GatedPairs, chi2_threshold, gate
@@ -36,6 +38,7 @@ __all__ = [
     "sprt_reject_threshold",
     "sprt_threshold",
     "ObjectClass",
+    "RangeDetectionProbability",
     "Track",
     "TrackReport",
     "TrackStatus",

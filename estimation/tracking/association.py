@@ -36,7 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 
-from estimation.errors import ValidationError
+from estimation.errors import ShapeError, ValidationError
 from estimation.tracking.gating import GatedPairs
 
 __all__ = ["Assignment", "JpdaWeights", "gnn", "gnn_listed", "jpda", "components"]
@@ -250,7 +250,7 @@ class JpdaWeights:
 
 def jpda(
     pairs: GatedPairs,
-    detection_probability: float,
+    detection_probability: float | NDArray[np.float64],
     clutter_density: float,
     gate_probability: float = 1.0,
     max_component: int = 8,
@@ -264,8 +264,10 @@ def jpda(
     Parameters
     ----------
     pairs : GatedPairs
-    detection_probability : float
-        :math:`P_D` in (0, 1].
+    detection_probability : float or ndarray, shape (N,)
+        :math:`P_D` in (0, 1], one value or one per track (:math:`P_D^i`: the events'
+        weights take track ``i``'s own :math:`P_D^i g_{ij} / \lambda` and
+        :math:`1 - P_D^i P_G`).
     clutter_density : float
         :math:`\lambda > 0`, false detections per unit measurement volume per scan (per
         square metre for positions in the plane; the measurement dimension :math:`m` is
@@ -275,9 +277,18 @@ def jpda(
     max_component : int
         Largest component solved exactly.
     """
-    pd_, lam = float(detection_probability), float(clutter_density)
-    if not 0.0 < pd_ <= 1.0:
-        raise ValidationError(f"detection_probability: expected a value in (0, 1], got {pd_}")
+    lam = float(clutter_density)
+    pd_ = np.asarray(detection_probability, dtype=np.float64)
+    if pd_.ndim == 0:
+        pd_ = np.full(pairs.n_tracks, float(pd_))
+    if pd_.shape != (pairs.n_tracks,):
+        raise ShapeError(
+            f"detection_probability: expected one value or shape ({pairs.n_tracks},), one per track, "
+            f"got shape {pd_.shape}"
+        )
+    if not np.all((pd_ > 0.0) & (pd_ <= 1.0)):
+        bad = pd_[~((pd_ > 0.0) & (pd_ <= 1.0))][0]
+        raise ValidationError(f"detection_probability: expected values in (0, 1], got {bad}")
     if not lam > 0:
         raise ValidationError(f"clutter_density: expected a value > 0, got {lam}")
     beta = np.zeros(len(pairs))
@@ -286,8 +297,8 @@ def jpda(
         return JpdaWeights(beta, beta0)
     # N(nu; 0, S) = exp(-d^2 / 2) / ((2 pi)^(m/2) |S|^(1/2)), m = the measurement dimension
     g = np.exp(-0.5 * pairs.d2 - 0.5 * pairs.log_det_s[pairs.rows]) / (2.0 * np.pi) ** (0.5 * pairs.dim)
-    w_hit = pd_ * g / lam
-    w_miss = 1.0 - pd_ * gate_probability
+    w_hit = pd_[pairs.rows] * g / lam
+    w_miss = 1.0 - pd_ * gate_probability  # (N,), per track
     lab = components(pairs)
     order = np.argsort(lab, kind="stable")
     splits = np.flatnonzero(np.diff(lab[order])) + 1
@@ -296,7 +307,7 @@ def jpda(
         c_u, c_inv = np.unique(pairs.cols[group], return_inverse=True)
         w = np.zeros((r_u.size, c_u.size))
         w[r_inv, c_inv] = w_hit[group]
-        exact = _enumerate(w, w_miss) if max(r_u.size, c_u.size) <= max_component else None
+        exact = _enumerate(w, w_miss[r_u]) if max(r_u.size, c_u.size) <= max_component else None
         if exact is None:
             picked = _solve_component(pairs, pairs.d2, group)
             beta[picked] = 1.0
@@ -309,9 +320,10 @@ def jpda(
 
 
 def _enumerate(
-    w: NDArray[np.float64], w_miss: float
+    w: NDArray[np.float64], w_miss: NDArray[np.float64]
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
-    """Sum the weights of all joint events of one component (depth-first).
+    """Sum the weights of all joint events of one component (depth-first); ``w`` (n, m)
+    the pair weights, ``w_miss`` (n,) each track's weight of no detection.
 
     Returns None when every event has zero weight (underflow, or P_D P_G = 1
     with more tracks than detections).
@@ -322,6 +334,7 @@ def _enumerate(
     total = 0.0
     assign = [-1] * n
     used = [False] * m
+    miss_w = w_miss.tolist()
 
     def rec(i: int, weight: float) -> None:
         nonlocal total
@@ -334,7 +347,7 @@ def _enumerate(
                     hit[k, j] += weight
             return
         assign[i] = -1
-        rec(i + 1, weight * w_miss)
+        rec(i + 1, weight * miss_w[i])
         for j in range(m):
             if w[i, j] > 0 and not used[j]:
                 used[j] = True

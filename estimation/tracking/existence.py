@@ -113,12 +113,16 @@ class ExistenceModel:
         detected: NDArray[np.bool_],
         class_probability: Array | float,
         missed: NDArray[np.bool_] | None,
+        detection_probability: Array | None = None,
     ) -> Array:
         r"""Update "yes" probabilities (N,): :math:`p' = L_y p / (L_y p + L_n (1-p))`.
 
         ``detected`` (N,) rows use their ``class_probability`` (N,) (or one float for all);
         ``missed`` rows the miss likelihood; the closed form of a two-state Bayes update.
         ``missed=None`` means every row not detected is missed (every track in view).
+        ``detection_probability`` (N,): each row's :math:`P_D` for a miss (e.g. a
+        :class:`~estimation.tracking.RangeDetectionProbability` at the track's range);
+        None: this model's one value.
         """
         if p_yes.size == 0:
             return p_yes
@@ -129,11 +133,13 @@ class ExistenceModel:
             c = min(max(class_probability, self.clip), 1.0 - self.clip)
         else:
             c = np.minimum(np.maximum(class_probability, self.clip), 1.0 - self.clip)
+        q: Array | float = (1.0 - self.detection_probability if detection_probability is None
+                             else 1.0 - detection_probability)
         if missed is None:
-            l_yes = np.where(detected, c, 1.0 - self.detection_probability)
+            l_yes = np.where(detected, c, q)
             l_no = np.where(detected, 1.0 - c, 1.0 - self.repeat_probability)
         else:
-            l_yes = np.where(missed, 1.0 - self.detection_probability, np.where(detected, c, 1.0))
+            l_yes = np.where(missed, q, np.where(detected, c, 1.0))
             l_no = np.where(missed, 1.0 - self.repeat_probability, np.where(detected, 1.0 - c, 1.0))
         num = l_yes * p_yes
         return num / (num + l_no * (1.0 - p_yes))

@@ -230,14 +230,15 @@ class Kinematics(ABC):
     @abstractmethod
     def update_jpda(
         self, pairs: GatedPairs, beta: Array, beta0: Array, z: Array, r: Array,
-        mode_weights: tuple[float, float, Array] | None = None,
+        mode_weights: tuple[float | Array, float | Array, Array] | None = None,
     ) -> None:
         r"""JPDA update with pair weights ``beta`` (P,) and miss weights ``beta0`` (N,), see the
         module docstring; ``z`` (M, 2), ``r`` (M, 2, 2) (their mean is the update's :math:`R`).
 
         ``mode_weights``: :math:`(P_D P_G, P_D / \lambda, \rho)` with :math:`\rho` (P,) for the
         mode likelihoods of an IMM class (ignored with one mode; default :math:`P_D P_G = 1`,
-        :math:`P_D / \lambda = 1`, :math:`\rho = 1`).
+        :math:`P_D / \lambda = 1`, :math:`\rho = 1`); the first two are one value or one per
+        track (N,).
         """
 
 
@@ -532,7 +533,7 @@ class SingleModelKinematics(Kinematics):
 
     def update_jpda(
         self, pairs: GatedPairs, beta: Array, beta0: Array, z: Array, r: Array,
-        mode_weights: tuple[float, float, Array] | None = None,
+        mode_weights: tuple[float | Array, float | Array, Array] | None = None,
     ) -> None:
         if len(pairs) == 0:
             return
@@ -647,7 +648,7 @@ class IMMKinematics(Kinematics):
 
     def update_jpda(
         self, pairs: GatedPairs, beta: Array, beta0: Array, z: Array, r: Array,
-        mode_weights: tuple[float, float, Array] | None = None,
+        mode_weights: tuple[float | Array, float | Array, Array] | None = None,
     ) -> None:
         if len(pairs) == 0:
             return

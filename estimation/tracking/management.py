@@ -270,12 +270,17 @@ def score_increment(
     hit: NDArray[np.bool_],
     d2: Array,
     log_det_s: Array,
-    detection_probability: float,
+    detection_probability: float | Array,
     clutter_density: float,
 ) -> Array:
-    """Score change of each track (N,) this scan, see the module docstring."""
+    """Score change of each track (N,) this scan, see the module docstring.
+
+    ``detection_probability``: :math:`P_D`, one value or one per track (N,).
+    """
     m = 2
-    gain = math.log(detection_probability / clutter_density) - 0.5 * (
-        d2 + log_det_s + m * math.log(2.0 * math.pi)
-    )
-    return np.where(hit, gain, math.log1p(-detection_probability))
+    rest = 0.5 * (d2 + log_det_s + m * math.log(2.0 * math.pi))
+    if isinstance(detection_probability, float):
+        gain = math.log(detection_probability / clutter_density) - rest
+        return np.where(hit, gain, math.log1p(-detection_probability))
+    p_d = np.asarray(detection_probability, dtype=np.float64)
+    return np.where(hit, np.log(p_d / clutter_density) - rest, np.log1p(-p_d))

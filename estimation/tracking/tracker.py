@@ -40,6 +40,7 @@ from estimation.kalman._common import symmetrise
 from estimation.kalman.models import MotionModel, NearlyStationary
 from estimation.orientation import scheme as scheme_by_name
 from estimation.tracking.association import _gnn_quads, gnn, jpda
+from estimation.tracking.detectability import RangeDetectionProbability
 from estimation.tracking.detection import Detection, check_covariances_2d, check_probability_rows
 from estimation.tracking.existence import ExistenceModel
 from estimation.tracking.gating import GatedPairs, chi2_threshold, gate_2d_packed
@@ -75,7 +76,12 @@ class ObjectClass:
         nothing more and only costs the float arithmetic its precision (an IMM class's
         update fails at 1e10 m/s).
     detection_probability : float
-        :math:`P_D` in (0, 1).
+        :math:`P_D` in (0, 1), the same for every track (unless ``detectability`` is set).
+    detectability : RangeDetectionProbability, optional
+        :math:`P_D(r)` at each track's range :math:`r` from the sensor (its predicted
+        position), used instead of ``detection_probability`` and of
+        ``existence.detection_probability`` in the track score, the existence filter's misses
+        and JPDA's weights. None (default): the flat values.
     clutter_density : float
         :math:`\lambda`, false detections per square metre per scan.
     gate_probability : float
@@ -108,6 +114,7 @@ class ObjectClass:
     mode_switch_rate: float = 0.5
     initial_velocity_std: float = 1.0
     detection_probability: float = 0.9
+    detectability: RangeDetectionProbability | None = None
     clutter_density: float = 0.01
     gate_probability: float = 0.999
     association: Literal["gnn", "jpda"] = "gnn"
@@ -156,6 +163,11 @@ class ObjectClass:
                                   ("existence", self.existence, ExistenceModel)):
             if not isinstance(value, kind):
                 raise ValidationError(f"{name}: expected a {kind.__name__}, got {type(value).__name__}")
+        if self.detectability is not None and not isinstance(self.detectability, RangeDetectionProbability):
+            raise ValidationError(
+                "detectability: expected a RangeDetectionProbability or None, got "
+                f"{type(self.detectability).__name__}"
+            )
         if self.heading is not None and not isinstance(self.heading, HeadingModel):
             raise ValidationError(f"heading: expected a HeadingModel or None, got {type(self.heading).__name__}")
         if self.policy.strong_probability > 0.0 and self.association != "gnn":
@@ -854,6 +866,11 @@ class Tracker:
             tr.heading = c.heading.predict(tr.heading, dt)
         tr.existence[:] = c.existence.predict(tr.existence, dt)
         tr.age += 1
+        # P_D of every track at its predicted range, or the class's one value
+        p_d: Array | float = c.detection_probability
+        if c.detectability is not None:
+            mean, _ = tr.kin.combined()
+            p_d = c.detectability(np.hypot(mean[:, 0] - self._pose[0], mean[:, 1] - self._pose[1]))
         n_det = 0 if scan is None else scan.z.shape[0]
         hit = np.zeros(tr.n, dtype=bool)
         # valid where hit; 0 elsewhere, so that a gather by it needs no mask
@@ -883,15 +900,14 @@ class Tracker:
             else:
                 log_ratio = _class_log_ratio(c, scan)
                 if log_ratio is None:
-                    w = jpda(pairs, c.detection_probability, c.clutter_density, c.gate_probability)
+                    w = jpda(pairs, p_d, c.clutter_density, c.gate_probability)
                     rho = np.ones(len(pairs))
                 else:
                     shifted = dataclasses.replace(pairs, d2=pairs.d2 - 2.0 * log_ratio[pairs.cols])
-                    w = jpda(shifted, c.detection_probability, c.clutter_density, c.gate_probability)
+                    w = jpda(shifted, p_d, c.clutter_density, c.gate_probability)
                     rho = np.exp(log_ratio)[pairs.cols]  # each pair's class likelihood ratio
                 tr.kin.update_jpda(pairs, w.beta, w.beta0, scan.z, scan.r_rows(None),
-                                   (c.detection_probability * c.gate_probability,
-                                    c.detection_probability / c.clutter_density, rho))
+                                   (p_d * c.gate_probability, p_d / c.clutter_density, rho))
                 # For the bookkeeping a track "hits" the detection it most likely had.
                 best = _best_pair(pairs, w.beta, w.beta0)
                 hit[best >= 0] = True
@@ -902,8 +918,9 @@ class Tracker:
         in_view = self._in_view(tr)
         not_hit = ~hit
         missed = not_hit if in_view is None else not_hit & in_view  # in view and not detected
-        self._update_beliefs(tr, c, scan, hit, det_of_track, None if in_view is None else missed)
-        gain = score_increment(hit, d2, log_det, c.detection_probability, c.clutter_density)
+        self._update_beliefs(tr, c, scan, hit, det_of_track, None if in_view is None else missed,
+                             p_d if isinstance(p_d, np.ndarray) else None)
+        gain = score_increment(hit, d2, log_det, p_d, c.clutter_density)
         if in_view is None:  # every track in view: hit or missed
             tr.score += gain
         else:
@@ -1031,15 +1048,17 @@ class Tracker:
         hit: NDArray[np.bool_],
         det_of_track: NDArray[np.int64],
         missed: NDArray[np.bool_] | None,
+        p_d: Array | None = None,
     ) -> None:
-        """Existence and heading updates; ``missed`` None: every track without a hit."""
+        """Existence and heading updates; ``missed`` None: every track without a hit; ``p_d``
+        (N,): each track's detection probability for a miss (None: the existence model's)."""
         # Only the hit rows of cls_p are read, and det_of_track is a valid index everywhere.
         cls_p: Array | float
         if scan is None:
             cls_p = np.zeros(tr.n)
         else:  # one value when all are the same
             cls_p = float(scan.p[0]) if scan.p_constant else scan.p.take(det_of_track)
-        tr.existence[:] = c.existence.update(tr.existence, hit, cls_p, missed)
+        tr.existence[:] = c.existence.update(tr.existence, hit, cls_p, missed, p_d)
         if tr.heading is None or c.heading is None:
             return
         lik = np.ones_like(tr.heading)
