@@ -195,7 +195,7 @@ class ClusterClassifier:
                 f"expected {expected_fingerprint}"
             )
         arrays = load_file(str(path))
-        # Files written before the digest existed (the shipped models among them) carry none.
+        # Files written before the digest existed carry none (the shipped ones all carry it: tested).
         if "sha256" in doc and doc["sha256"] != _arrays_digest(arrays):
             raise ModelFormatError(f"sha256: the arrays of {path} do not match the digest in its header; "
                                    "the file was damaged or altered")

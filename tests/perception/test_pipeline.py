@@ -567,6 +567,26 @@ def test_a_damaged_pipeline_file_raises_model_format_error(tmp_path: Path, damag
         LaserDetector.load(tmp_path, "leg")
 
 
+@pytest.mark.parametrize("name", ["leg_detector", "wheelchair_detector", "wheelchair_orientation"])
+def test_every_shipped_model_carries_the_digest_of_its_arrays(name: str) -> None:
+    # The digest is checked on load, so damaged shipped bytes raise instead of loading; the
+    # SHA-256 is recomputed here with hashlib over the arrays in name order (name, dtype,
+    # shape, then the bytes), not with the loader's helper.
+    import hashlib
+
+    from safetensors.numpy import load_file
+
+    path = MODELS_DIR / f"{name}.safetensors"
+    doc = ClusterClassifier.read_header(path)
+    arrays = load_file(str(path))
+    h = hashlib.sha256()
+    for key in sorted(arrays):
+        a = np.ascontiguousarray(arrays[key])
+        h.update(f"{key}|{a.dtype.str}|{a.shape}|".encode())  # e.g. "trees.value|<f8|(300, 4)|"
+        h.update(a.tobytes())
+    assert doc["sha256"] == h.hexdigest()
+
+
 def test_damaged_model_files_raise_model_format_error(tmp_path: Path) -> None:
     import json
 
