@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import numbers
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -350,9 +351,31 @@ class DatasetConfig:
             raise ValidationError(f"max_object_range: expected a range > 0.6 m, got {self.max_object_range}")
         if not 0.05 < self.scan_height < 0.5:
             raise ValidationError(f"scan_height: expected a height in (0.05, 0.5) m, got {self.scan_height}")
+        counts = ("n_trials", "frames_min", "frames_max", "total_frames", "max_people", "max_props")
+        for name in counts:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | np.integer):
+                raise ValidationError(f"{name}: expected an int, got {v!r}")
         if not 1 <= self.frames_min <= self.frames_max or self.n_trials < 1:
             raise ValidationError("n_trials, frames_min, frames_max: expected n_trials >= 1 and "
                                   "1 <= frames_min <= frames_max")
+        if self.total_frames < 1 or self.max_people < 0 or self.max_props < 0:
+            raise ValidationError(
+                "total_frames, max_people, max_props: expected total_frames >= 1 and counts >= 0, got "
+                f"{self.total_frames}, {self.max_people}, {self.max_props}"
+            )
+        # A probability outside [0, 1] (or NaN) would make every trial alike without a word.
+        for name in ("p_still", "p_keep_prop", "p_powered"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, numbers.Real) or not 0.0 <= v <= 1.0:
+                raise ValidationError(f"{name}: expected a probability in [0, 1], got {v!r}")
+        if isinstance(self.label_margin, bool) or not isinstance(self.label_margin, numbers.Real) \
+                or not 0.0 <= self.label_margin < np.inf:
+            raise ValidationError(f"label_margin: expected finite metres >= 0, got {self.label_margin!r}")
+        if not isinstance(self.segmenter, dict):
+            raise ValidationError(
+                f"segmenter: expected a dict of Segmenter keyword arguments, got {type(self.segmenter).__name__}"
+            )
 
 
 def label_segments(

@@ -204,6 +204,30 @@ def test_bad_configs() -> None:
         DatasetConfig(scan_height=0.56)
 
 
+@pytest.mark.parametrize(
+    ("field", "value", "match"),
+    [
+        ("p_still", 1.5, r"p_still: expected a probability in \[0, 1\], got 1.5"),
+        ("p_still", float("nan"), "p_still: expected a probability"),
+        ("p_keep_prop", -0.1, "p_keep_prop"),
+        ("p_powered", "0.2", "p_powered"),
+        ("n_trials", 2.5, "n_trials: expected an int, got 2.5"),
+        ("frames_max", True, "frames_max: expected an int"),
+        ("total_frames", 0, "total_frames, max_people, max_props: expected total_frames >= 1"),
+        ("max_people", -1, "max_people"),
+        ("max_props", -2, "max_props"),
+        ("label_margin", -0.1, "label_margin: expected finite metres >= 0"),
+        ("label_margin", float("inf"), "label_margin"),
+        ("segmenter", [("eps", 0.4)], "segmenter: expected a dict"),
+    ],
+)
+def test_bad_config_values_are_named(field: str, value: object, match: str) -> None:
+    # Before, a probability above 1 (or NaN) made every trial alike, and a float count
+    # failed deep inside the generator.
+    with pytest.raises(ValidationError, match=match):
+        DatasetConfig(**{field: value})  # type: ignore[arg-type]
+
+
 def test_scan_height_reaches_the_wheels_and_the_cache_key() -> None:
     from perception.datasets import _config_dict, _corridor_trial, _room_trial
     from perception.simulation.objects import manual_wheelchair
