@@ -367,10 +367,10 @@ class DatasetConfig:
         # A probability outside [0, 1] (or NaN) would make every trial alike without a word.
         for name in ("p_still", "p_keep_prop", "p_powered"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, numbers.Real) or not 0.0 <= v <= 1.0:
+            if isinstance(v, bool) or not isinstance(v, numbers.Real) or not 0.0 <= float(v) <= 1.0:
                 raise ValidationError(f"{name}: expected a probability in [0, 1], got {v!r}")
         if isinstance(self.label_margin, bool) or not isinstance(self.label_margin, numbers.Real) \
-                or not 0.0 <= self.label_margin < np.inf:
+                or not 0.0 <= float(self.label_margin) < np.inf:
             raise ValidationError(f"label_margin: expected finite metres >= 0, got {self.label_margin!r}")
         if not isinstance(self.segmenter, dict):
             raise ValidationError(
