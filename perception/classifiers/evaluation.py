@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation.errors import NonFiniteError, ShapeError
+from estimation.errors import NonFiniteError, ShapeError, ValidationError
 from perception.classifiers.base import ClassifierBase
 from perception.classifiers.calibration import Calibrator
 from perception.classifiers.model import ClusterClassifier
@@ -152,6 +152,15 @@ def fit_evaluate(
     Returns
     -------
     ClusterClassifier, Evaluation
+
+    Raises
+    ------
+    ShapeError
+        When ``y``, ``groups`` do not have one entry per cluster.
+    ValidationError
+        For a ``test_fraction`` outside (0, 1), ``n_splits`` that is no int >= 2, or a ``y``
+        with one class or with a class too small to be in the test split and every fold
+        (fewer than ``n_splits + 1`` clusters).
     """
     from sklearn.model_selection import StratifiedGroupKFold, StratifiedKFold, train_test_split
     from tqdm.auto import tqdm
@@ -159,6 +168,21 @@ def fit_evaluate(
     yy = np.asarray(y)
     if yy.shape != (len(clusters),):
         raise ShapeError(f"y: expected shape ({len(clusters)},), got {yy.shape}")
+    if isinstance(test_fraction, bool) or not isinstance(test_fraction, int | float) or not 0.0 < test_fraction < 1.0:
+        raise ValidationError(f"test_fraction: expected a fraction in (0, 1), got {test_fraction!r}")
+    if isinstance(n_splits, bool) or not isinstance(n_splits, int | np.integer) or n_splits < 2:
+        raise ValidationError(f"n_splits: expected an int >= 2, got {n_splits!r}")
+    # Checked here by name: scikit-learn's own errors (or a warning and folds without a class)
+    # come from deep inside the split.
+    names, counts = np.unique(yy, return_counts=True)
+    if names.size < 2:
+        raise ValidationError(f"y: expected at least two classes, got {names.tolist()}")
+    if counts.min() < n_splits + 1:
+        small = names[np.argmin(counts)].item()
+        raise ValidationError(
+            f"y: class {small!r} has {counts.min()} clusters; the test split and {n_splits} folds "
+            f"need at least {n_splits + 1} of each class"
+        )
     idx = np.arange(yy.size)
     g = None if groups is None else np.asarray(groups)
     if g is None:

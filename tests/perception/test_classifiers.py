@@ -283,6 +283,27 @@ def test_fit_evaluate_follows_the_paper_protocol() -> None:
     assert clf.calibrator.method == "isotonic"
 
 
+def test_fit_evaluate_names_what_cannot_be_split() -> None:
+    clusters, y = _clusters(40, 4)
+
+    def run(yy: np.ndarray, **kw: object) -> None:
+        fit_evaluate(lambda: RandomForestDetector(5, random_state=0), FeatureExtractor(None, True),
+                     clusters, yy, **{"test_fraction": 0.1, "seed": 0, **kw})  # type: ignore[arg-type]
+
+    with pytest.raises(ValidationError, match=r"y: expected at least two classes, got \['a'\]"):
+        run(np.full(40, "a"))
+    rare = np.where(np.arange(40) < 4, "b", "a")  # 4 of "b": the test split and 4 folds need 5
+    with pytest.raises(ValidationError, match="y: class 'b' has 4 clusters; the test split and 4 folds need at least 5"
+                       ):
+        run(rare)
+    with pytest.raises(ValidationError, match=r"test_fraction: expected a fraction in \(0, 1\)"):
+        run(y, test_fraction=1.0)
+    with pytest.raises(ValidationError, match="n_splits: expected an int >= 2"):
+        run(y, n_splits=1)
+    with pytest.raises(ValidationError, match="n_splits"):
+        run(y, n_splits=2.0)
+
+
 def test_fit_evaluate_with_groups_keeps_each_group_on_one_side() -> None:
     clusters, y = _clusters(200, 5)
     groups = np.arange(200) // 10  # 20 "trials" of 10 clusters
