@@ -117,6 +117,9 @@ class ClusterClassifier:
             "calibrator": self.calibrator.to_json(),
             "metadata": self.metadata,
         }
+        # the rest of the header is covered too: an edited class order or calibrator loads
+        # as a model that is silently wrong (the arrays' digest cannot see it)
+        doc["header_sha256"] = _header_digest(json.loads(json.dumps(doc)))
         p = Path(path)
         p.parent.mkdir(parents=True, exist_ok=True)
         save_file(arrays, str(p), metadata={"wheelsense": json.dumps(doc, sort_keys=True)})
@@ -172,14 +175,20 @@ class ClusterClassifier:
 
         doc = cls.read_header(path)
         version = doc.get("format_version")
-        if version != FORMAT_VERSION:
+        if isinstance(version, bool) or version != FORMAT_VERSION:
             raise ModelFormatError(
                 f"format_version: {path} has version {version}, this wheelsense reads "
                 f"version {FORMAT_VERSION}; retrain with `wheelsense train`"
             )
+        # Files written before the header digest existed carry none (the shipped ones all carry it: tested).
+        if "header_sha256" in doc and doc["header_sha256"] != _header_digest(doc):
+            raise ModelFormatError(f"header_sha256: the header of {path} does not match its digest; "
+                                   "the file was edited or damaged")
         kind = doc.get("kind")
-        if kind not in MODEL_KINDS:
-            raise ModelFormatError(f"kind: {kind!r} is not one of {sorted(MODEL_KINDS)}")
+        if not isinstance(kind, str) or kind not in MODEL_KINDS:
+            raise ModelFormatError(
+                f"kind: {path} holds a model of kind {kind!r}, expected one of {sorted(MODEL_KINDS)}"
+            )
         try:
             extractor = FeatureExtractor.from_layout(doc["layout"])
         except (KeyError, TypeError, AttributeError, ValueError) as exc:  # ValidationError is a ValueError
@@ -216,6 +225,16 @@ class ClusterClassifier:
         if not isinstance(metadata, dict):
             raise ModelFormatError(f"metadata: {path} holds {type(metadata).__name__}, expected a JSON object")
         return cls(extractor, model, calibrator, dict(metadata))
+
+
+def _header_digest(doc: dict[str, Any]) -> str:
+    """SHA-256 of the header document without its ``header_sha256``: its JSON with sorted keys,
+    no spaces, ASCII only (the same text whatever order or spacing the file stores)."""
+    import hashlib
+
+    rest = {k: v for k, v in doc.items() if k != "header_sha256"}
+    text = json.dumps(rest, sort_keys=True, separators=(",", ":"), ensure_ascii=True)
+    return hashlib.sha256(text.encode("ascii")).hexdigest()
 
 
 def _arrays_digest(arrays: dict[str, NDArray[Any]]) -> str:

@@ -138,10 +138,12 @@ def test_save_load_roundtrip_is_bit_for_bit(tmp_path: Path) -> None:
 def _edit(path: Path, params: Any = None, drop: str | None = None) -> None:
     """Rewrite a saved ensemble: ``params(doc_params)`` edits the parameters, ``drop`` removes an array.
 
-    An array dropped from a file with a digest fails the digest first; the digest is dropped with
-    it, as in files written before digests existed, so that the parser's own check is reached."""
+    An array dropped from a file with a digest fails the digest first, and an edited header the
+    header's digest; the digests are dropped with them, as in files written before digests
+    existed, so that the parser's own check is reached."""
     with safe_open(str(path), framework="numpy") as f:
         doc = json.loads(f.metadata()["wheelsense"])
+    doc.pop("header_sha256")
     if params is not None:
         params(doc["params"])
     arrays = load_file(str(path))

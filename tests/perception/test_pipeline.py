@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import json
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -573,6 +575,7 @@ def test_every_shipped_model_carries_the_digest_of_its_arrays(name: str) -> None
     # SHA-256 is recomputed here with hashlib over the arrays in name order (name, dtype,
     # shape, then the bytes), not with the loader's helper.
     import hashlib
+    import json
 
     from safetensors.numpy import load_file
 
@@ -585,6 +588,57 @@ def test_every_shipped_model_carries_the_digest_of_its_arrays(name: str) -> None
         h.update(f"{key}|{a.dtype.str}|{a.shape}|".encode())  # e.g. "trees.value|<f8|(300, 4)|"
         h.update(a.tobytes())
     assert doc["sha256"] == h.hexdigest()
+    # and the header: the canonical JSON (sorted keys, no spaces) of everything but its own digest
+    rest = {k: v for k, v in doc.items() if k != "header_sha256"}
+    text = json.dumps(rest, sort_keys=True, separators=(",", ":"), ensure_ascii=True)
+    assert doc["header_sha256"] == hashlib.sha256(text.encode()).hexdigest()
+
+
+def _rewrite_header(src: Path, dst: Path, edit: Callable[[dict], None]) -> None:
+    """Copy the safetensors file ``src`` to ``dst`` with its wheelsense header edited in place."""
+    import struct
+
+    raw = src.read_bytes()
+    n = struct.unpack("<Q", raw[:8])[0]
+    header = json.loads(raw[8:8 + n])
+    doc = json.loads(header["__metadata__"]["wheelsense"])
+    edit(doc)
+    header["__metadata__"]["wheelsense"] = json.dumps(doc)
+    hb = json.dumps(header).encode()
+    hb += b" " * ((8 - len(hb) % 8) % 8)
+    dst.write_bytes(struct.pack("<Q", len(hb)) + hb + raw[8 + n:])
+
+
+def test_an_edited_model_header_is_refused(tmp_path: Path) -> None:
+    # Swapping the class order loaded a leg model whose "leg" column held P(other): every label
+    # inverted, and no error (the arrays' digest cannot see the header).
+    src = MODELS_DIR / "leg_detector.safetensors"
+    bad = tmp_path / "swapped.safetensors"
+    _rewrite_header(src, bad, lambda d: d["params"].update(classes=d["params"]["classes"][::-1]))
+    with pytest.raises(ModelFormatError, match=r"header_sha256: the header of .*swapped.safetensors does not match"):
+        ClusterClassifier.load(bad)
+    _rewrite_header(src, bad, lambda d: d["calibrator"].update(method="temperature"))
+    with pytest.raises(ModelFormatError, match="header_sha256"):
+        ClusterClassifier.load(bad)
+    # the same header, stored with other spacing and key order, still loads
+    _rewrite_header(src, bad, lambda d: None)
+    assert ClusterClassifier.load(bad).classes_.tolist() == ClusterClassifier.load(src).classes_.tolist()
+
+    def old_version(d: dict) -> None:  # True == 1 in Python: a bool is no version
+        d["format_version"] = True
+        d.pop("header_sha256")
+
+    _rewrite_header(src, bad, old_version)
+    with pytest.raises(ModelFormatError, match="format_version"):
+        ClusterClassifier.load(bad)
+
+    def other_kind(d: dict) -> None:
+        d["kind"] = "svm"
+        d.pop("header_sha256")
+
+    _rewrite_header(src, bad, other_kind)
+    with pytest.raises(ModelFormatError, match=r"kind: .*swapped.safetensors holds a model of kind 'svm'"):
+        ClusterClassifier.load(bad)
 
 
 def test_damaged_model_files_raise_model_format_error(tmp_path: Path) -> None:
@@ -613,6 +667,8 @@ def test_damaged_model_files_raise_model_format_error(tmp_path: Path) -> None:
     with safe_open(str(det), framework="numpy") as f:
         arrays = {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118 (safe_open is no mapping)
         doc = json.loads(f.metadata()["wheelsense"])
+    # without the header's digest (as files written before it), so the parser's own checks are reached
+    doc.pop("header_sha256")
     for header, match in (([1, 2], "expected a JSON object"),
                           ({**doc, "calibrator": "x"}, "calibrator"),
                           ({k: v for k, v in doc.items() if k != "calibrator"}, "calibrator"),
