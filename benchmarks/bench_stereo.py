@@ -303,8 +303,10 @@ def main() -> None:
         "*block chosen on synthetic* takes the block size with the fewest bad pixels on four rendered "
         "doorways (seeds 500-503): " + ", ".join(f"block {b}: {v:.2f}%" for b, v in block_rows) + ". "
         "The sub-pixel fit was chosen the same way, on the same doorways, ties to the parabola (the default "
-        "before): " + ", ".join(f"{f} {v:.2f}%" for f, v in fit_rows) + f"; **{best_fit}** is the default "
-        "(`SADMatcher.subpixel_fit`). The *parabola* row is the matcher before that choice.",
+        "before): parabola 3.53%, equiangular 3.28% when it was chosen, so **equiangular** is the default "
+        "(`SADMatcher.subpixel_fit`); this run: " + ", ".join(f"{f} {v:.2f}%" for f, v in fit_rows)
+        + (f" (the rule would now take the {best_fit}: see the last note below)" if best_fit != "equiangular" else "")
+        + ". The *parabola* row is the matcher before that choice.",
         "",
         "![Motorcycle](../img/stereo_motorcycle.png)",
         "",
@@ -344,6 +346,16 @@ def main() -> None:
         "Motorcycle that moves the 0.5 px share by "
         f"{ours[1]['bad05'] - next(r[1]['bad05'] for r in rows if 'parabola' in r[0]):+.1f} points: pixel "
         "locking was a small part of the error. A census cost or semi-global aggregation would be the next step.",
+        "- A pixel whose partner is the right image's first column (u = d) has no partner at d + 1; that "
+        "neighbour's cost compared the window with padding, and the curve fit and the uniqueness test used it "
+        "(fixed in December 2026: disparities up to 8 px past u with the equiangular fit, 93 px with the "
+        "parabola on Motorcycle, outside the search range). Those pixels lie in the band u < d where nothing "
+        "can be matched; the junk had let some of them through near the true disparity, and the hole filling "
+        "spread them along their rows. Without them, Motorcycle goes from 18.3% to 18.4% bad with holes "
+        "counted and the choice doorways (block 9) from 3.28% to 3.83%, where the parabola now comes out "
+        "0.05 points ahead with its holes filled. The default stays equiangular: on the measured pixels alone "
+        "it is still ahead there (1.243% against 1.248% bad, density 93.3% both), the parabola's lead is in "
+        "the filled holes, and the freespace chain uses measured pixels only.",
     ]
     (ROOT / "docs" / "benchmarks" / "stereo.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

@@ -344,7 +344,9 @@ class _Workspace:
         cut = int(min(w_img, d0 + n_d - 1))
         self.cost_floor = np.where(no_partner[:, None, :cut], np.iinfo(np.uint16).max, 0).astype(np.uint16)
         n_in = n_d * rows_in * w_pad
-        n_out = n_d * rows_in * w_pad + n_d
+        # the keys' tail: the right-referenced diagonal (which starts d0 keys in) reads up to
+        # n_d + d0 maximal keys past the volume
+        n_out = n_d * rows_in * w_pad + n_d + d0
         self._flat: dict[str, NDArray[Any]] = {
             name: np.empty(n_in if name in ("diff", "low", "narrow", "rows") else n_out, dtype)
             for name, dtype in self._DTYPES.items()}
@@ -633,7 +635,7 @@ class SADMatcher:
         # the low byte, so a single min-reduction yields both the best cost and its
         # disparity (ties go to the smaller disparity).
         n_key = agg.size
-        key_flat = work.take("key", (n_key + n_d,))
+        key_flat = work.take("key", (n_key + n_d + d0,))
         key_flat[n_key:] = umax
         key = key_flat[:n_key].reshape(agg.shape)
         np.copyto(key, agg)
@@ -651,6 +653,10 @@ class SADMatcher:
         agg_flat = agg.reshape(-1)
         cm = agg_flat.take(np.maximum(best - 1, 0) * plane + pixel).astype(np.int64)
         cp = agg_flat.take(np.minimum(best + 1, n_d - 1) * plane + pixel).astype(np.int64)
+        # The next disparity has a partner pixel only if u >= d0 + best + 1: at u = d0 + best
+        # (the partner is the right image's first column) its cost compares the window with
+        # padding and means nothing, for the curve fit or the uniqueness test.
+        has_next = (best < n_d - 1) & (np.arange(w_img)[None, :] >= d0 + best + 1)
         if self.texture_threshold > 0:
             ok &= texture >= self.texture_threshold * b * b
         if self.uniqueness_ratio > 0:
@@ -664,15 +670,16 @@ class SADMatcher:
             thr16[:, :w_img] = np.minimum(thr, cost_max - 1)
             below = np.less_equal(agg, thr16[None], out=work.take("below", agg.shape))
             n_below = np.add.reduce(below, axis=0, dtype=np.uint16)[:, :w_img]
-            n_near = 1 + ((best > 0) & (cm <= thr)) + ((best < n_d - 1) & (cp <= thr))
+            n_near = 1 + ((best > 0) & (cm <= thr)) + (has_next & (cp <= thr))
             ok &= n_below <= n_near
         if self.lr_max_diff is not None:
             # Right-referenced winner d_R(u') = argmin_d C(d, u' + d) along the
-            # diagonal of the same volume. Where u' + d runs past the row it reads
-            # the next row's first columns or the trailing entries, all maximal keys
-            # (columns u < d have no partner; columns >= w_img are junk).
+            # diagonal of the same volume: key[k, r, u' + d0 + k] for d = d0 + k, so the
+            # view starts d0 keys in. Where u' + d runs past the row it reads the next
+            # row's first columns or the trailing entries, all maximal keys (columns
+            # u < d have no partner; columns >= w_img are junk).
             s_d, s_r, s_c = key.strides
-            right_view = as_strided(key_flat, shape=(n_d, n_r, w_img), strides=(s_d + s_c, s_r, s_c),
+            right_view = as_strided(key_flat[d0:], shape=(n_d, n_r, w_img), strides=(s_d + s_c, s_r, s_c),
                                     writeable=False)
             best_r = (np.minimum.reduce(right_view, axis=0) & 255).astype(np.intp)
             cols = np.arange(w_img)[None, :] - (best + d0)
@@ -680,7 +687,7 @@ class SADMatcher:
             ok &= (cols >= 0) & (np.abs(partner - best) <= self.lr_max_diff)
         disp = (best + d0).astype(np.float32)
         if self.subpixel:
-            interior = (best > 0) & (best < n_d - 1)
+            interior = (best > 0) & has_next
             disp += subpixel_offset(cm, c0, cp, self.subpixel_fit, interior).astype(np.float32)
         disp[~ok] = np.nan
         return disp

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -137,6 +139,71 @@ def test_min_disparity_matches_brute_force_sad_oracle() -> None:
     checked = SADMatcher(num_disparities=12, min_disparity=3, n_threads=1).compute(left, right).disparity
     assert np.all(np.isnan(checked[:, :3]))
     assert np.nanmedian(checked[8:-8, 24:-8]) == pytest.approx(5.0, abs=0.25)
+
+
+def _brute_force_costs(m: SADMatcher, left: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """The SAD cost volume (D, H, W) of :func:`_brute_force_wta`, 10**9-scale where u < d."""
+    r = m.block_size // 2
+    pl = np.pad(m._prefilter(left.astype(np.float32)).astype(np.int64), r, mode="reflect")
+    pr = np.pad(m._prefilter(right.astype(np.float32)).astype(np.int64), r, mode="reflect")
+    ones = np.ones((m.block_size, m.block_size), dtype=np.int64)
+    out = []
+    for d in range(m.min_disparity, m.min_disparity + m.num_disparities):
+        diff = np.full_like(pl, 10**9)
+        diff[:, d:] = np.abs(pl[:, d:] - pr[:, : pl.shape[1] - d])
+        out.append(ndimage.correlate(diff, ones, mode="constant")[r:-r, r:-r])
+    return np.stack(out)
+
+
+@pytest.mark.parametrize("d0", [0, 1, 3])
+def test_left_right_check_matches_brute_force_with_a_min_disparity(d0: int) -> None:
+    """The left winner d_L(u) = argmin_d C(d, u) must agree within lr_max_diff with the right
+    winner d_R(u') = argmin_d C(d, u' + d) at its partner u' = u - d_L(u), both computed here from
+    an independent cost volume. With min_disparity d0 > 0 the check read C(d, u' + d - d0): a
+    pixel d0 columns off (Motorcycle lost 9 % of its valid pixels at d0 = 7, where no true
+    disparity is below 7.2)."""
+    h, w = 60, 140
+    bg, fg = _texture(h, w, 5), _texture(h, w, 6)
+    left, right = bg[:, :w].copy(), bg[:, 4:4 + w].copy()  # background at d = 4
+    left[:, 70:100] = fg[:, 10:40]
+    right[:, 58:88] = fg[:, 10:40]  # foreground at d = 12
+    m = SADMatcher(num_disparities=16, min_disparity=d0, block_size=5, texture_threshold=0,
+                   uniqueness_ratio=0, subpixel=False, n_threads=1, lr_max_diff=0)
+    got = m.compute(left, right).disparity
+    cost = _brute_force_costs(m, left, right)
+    k_left = np.argmin(cost, axis=0)
+    n_d = m.num_disparities
+    u = np.arange(w)
+    diag = np.full((n_d, h, w), 10**12)  # diag[k, r, u'] = C(d0 + k, u' + d0 + k)
+    for k in range(n_d):
+        cols = u + d0 + k
+        inside = cols < w
+        diag[k][:, inside] = cost[k][:, cols[inside]]
+    k_right = np.argmin(diag, axis=0)
+    partner = u[None, :] - (k_left + d0)
+    ok = (partner >= 0) & (np.abs(np.take_along_axis(k_right, np.clip(partner, 0, w - 1), axis=1) - k_left) == 0)
+    # rows and columns where every window and candidate lies inside the image
+    region = (slice(4, -4), slice(d0 + n_d + 4, w - n_d - 4))
+    assert np.array_equal(np.isfinite(got)[region], ok[region])
+    assert np.array_equal(got[region][ok[region]], (k_left + d0)[region][ok[region]])
+
+
+def test_subpixel_disparities_stay_in_range_and_keep_a_partner() -> None:
+    """At u = d (the partner is the right image's first column) the next disparity has no
+    partner; its cost (the window against padding) was fed to the curve fit, which gave offsets
+    of up to 8 px (equiangular) and 93 px (parabola) on Motorcycle, past d0 + n_d - 1 and past u."""
+    from skimage import data
+
+    left, right, _ = data.stereo_motorcycle()
+    for fit in ("equiangular", "parabola"):
+        m = SADMatcher(num_disparities=64, subpixel_fit=fit)
+        d = m.compute(left, right).disparity
+        u = np.broadcast_to(np.arange(d.shape[1])[None, :], d.shape)
+        fin = np.isfinite(d)
+        assert np.all(d[fin] >= -0.5) and np.all(d[fin] <= 63.5)
+        assert np.all(d[fin] <= u[fin] + 0.5)
+        integer = dataclasses.replace(m, subpixel=False).compute(left, right).disparity
+        assert np.nanmax(np.abs(d - integer)) <= 0.5
 
 
 def test_subpixel_offset_is_exact_for_its_own_cost_shape() -> None:
