@@ -620,16 +620,7 @@ def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "
     scans = list(itertools.islice(iter_scans(path, topic, skip_invalid, invalid), max_scans))
     if not scans:
         raise DataFormatError(f"topic: {topic!r} in {path.name} holds no LaserScan messages")
-    stamps = np.array([s.stamp for s in scans])
-    late = int((np.diff(stamps) < 0).sum())
-    if late:  # recorded out of header-stamp order: track in time order
-        order = np.argsort(stamps, kind="stable")
-        scans, stamps = [scans[i] for i in order], stamps[order]
-    # A track file has one line per stamp: a scan whose stamp repeats the one before is dropped.
-    repeated = np.concatenate(([False], np.diff(stamps) == 0))
-    n_repeated = int(repeated.sum())
-    if n_repeated:
-        scans = [s for s, r in zip(scans, repeated.tolist(), strict=True) if not r]
+    scans, late, n_repeated = _in_stamp_order(scans)
     recorded = scans
     poses = sensor_poses(path, scans[0].frame_id, [s.stamp for s in scans], source=pose_source,
                          odom_topic=odom_topic)
@@ -734,6 +725,17 @@ def scan_visibility(scan: Any, xy: NDArray[np.float64], radius: float,
         return np.zeros(len(q), dtype=bool)
     d2 = ((q[:, None, :] - pts[None, :, :]) ** 2).sum(axis=2)
     return np.asarray((d2 <= radius * radius).sum(axis=1) >= min_returns)
+
+
+def _in_stamp_order(scans: Sequence[Any]) -> tuple[list[Any], int, int]:
+    """``scans`` in stamp order (stable), without those whose stamp repeats the one before (the
+    first is kept); also how many were recorded out of order and how many were dropped."""
+    stamps = np.array([s.stamp for s in scans], dtype=float)
+    late = int((np.diff(stamps) < 0).sum())
+    order = np.argsort(stamps, kind="stable") if late else np.arange(len(scans))
+    ordered = stamps[order]
+    keep = np.concatenate(([True], np.diff(ordered) != 0)) if len(scans) else np.zeros(0, dtype=bool)
+    return [scans[i] for i in order[keep]], late, int((~keep).sum())
 
 
 def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *, topic: str | None = None,
@@ -845,8 +847,9 @@ def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *
         if len(owned) != len(truth) or any(n.size != len(p) for n, (_, p) in zip(owned, truth, strict=False)):
             raise DataFormatError(f"{truth_topic}/returns: expected one count per pose of each {truth_topic} message")
     scans = list(iter_scans(bag, topic, skip_invalid)) if scans is None else list(scans)
-    # scored in stamp order, as track_bag tracks them (a bag may record scans out of it)
-    scans = [scans[i] for i in np.argsort([s.stamp for s in scans], kind="stable")]
+    # scored as track_bag tracks them: in stamp order (a bag may record scans out of it), and
+    # once per stamp (a track file has one line per stamp; a repeated scan was scored twice)
+    scans = _in_stamp_order(scans)[0]
     stamps = np.array([s.stamp for s in scans])
     truth_frame = pose_array_frame(bag, truth_topic)
     scan_frame = scans[0].frame_id.lstrip("/") if scans else ""

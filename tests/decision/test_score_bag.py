@@ -59,6 +59,24 @@ def test_score_bag_by_hand(tmp_path: Path) -> None:
     assert main(["score", str(tracks), str(bag)]) == 0
 
 
+def test_a_scan_whose_stamp_repeats_is_scored_once(tmp_path: Path) -> None:
+    # The hand bag with scan 1 recorded twice (the same stamp 0.1): track_bag drops the second
+    # (a track file has one line per stamp), so score_bag must too. Scored twice, the chair of
+    # scan 1 counted 4 objects, 3 matches and 2 false positives; once: as by hand above,
+    # 3 objects, 2 matches, 1 miss, 1 FP.
+    scans = [_scan(0.1 * k, {89: 2.5 - 0.5 * k, 90: 2.5 - 0.5 * k, 91: 2.5 - 0.5 * k}) for k in (0, 1, 1, 2)]
+    truth = {"/ground_truth/wheelchair": [np.array([[2.5, 0.0, 0.0], [2.5, 3.0, 1.0]])] * 4}
+    bag = tmp_path / "repeated.bag"
+    write_run(bag, scans, truth, sensor_poses=[(0.5 * k, 0.0, 0.0) for k in (0, 1, 1, 2)])
+    tracks = tmp_path / "t.jsonl"
+    with TrackWriter(tracks) as w:
+        w.write_arrays(0.0, [1, 2], [[2.45, 0.0], [2.5, 3.1]])
+        w.write_arrays(0.1, [1, 3], [[2.0, 0.1], [-1.0, -1.0]])
+        w.write_arrays(0.2, [], np.zeros((0, 2)))
+    r = score_bag(tracks, bag)
+    assert (r.n_frames, r.n_matches, r.n_misses, r.n_false_positives, r.n_objects) == (3, 2, 1, 1, 3)
+
+
 def test_score_bag_cli_output(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     bag = _hand_bag(tmp_path)
     tracks = tmp_path / "t.jsonl"
