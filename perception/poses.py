@@ -26,6 +26,7 @@ naming the two frames.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -315,6 +316,20 @@ def _tf_topics(path: str | Path) -> list[tuple[str, bool]]:
             if topic in types and types[topic] in _TF_TYPES]
 
 
+def _check_finite(path: str | Path, topic: str, index: int, stamp: float, what: str, position: Any,
+                  rotation: Any) -> None:
+    """Refuse a pose message with NaN or infinite numbers, naming the bag, topic, message and stamp
+    (before, the series refused them later without saying where they came from)."""
+    values = (position.x, position.y, position.z, rotation.x, rotation.y, rotation.z, rotation.w)
+    if not all(math.isfinite(float(v)) for v in values):
+        raise DataFormatError(
+            f"{topic}: message {index} (stamp {stamp:.6f}, {what}) in {Path(path).name} has a non-finite "
+            f"pose (position {float(position.x)}, {float(position.y)}, {float(position.z)}; rotation "
+            f"{float(rotation.x)}, {float(rotation.y)}, {float(rotation.z)}, {float(rotation.w)}); "
+            "expected finite numbers"
+        )
+
+
 def read_transforms(path: str | Path) -> TransformTree:
     """The planar TF tree of a bag's ``/tf`` and ``/tf_static`` (an empty tree if it has neither).
 
@@ -334,13 +349,15 @@ def read_transforms(path: str | Path) -> TransformTree:
     """
     samples: dict[tuple[str, str], tuple[list[float], list[tuple[float, float, float]], bool, set[bool]]] = {}
     for topic, static in _tf_topics(path):
-        for t, msg in _messages(path, topic, _TF_TYPES):
+        for i, (t, msg) in enumerate(_messages(path, topic, _TF_TYPES)):
             for tr in msg.transforms:
                 parent, child = str(tr.header.frame_id).lstrip("/"), str(tr.child_frame_id).lstrip("/")
                 v = tr.transform.translation
+                stamp = _stamp(tr.header, t)
+                _check_finite(path, topic, i, stamp, f"{parent} -> {child}", v, tr.transform.rotation)
                 yaw, flipped = _planar(tr.transform.rotation, f"{parent} -> {child}")
                 stamps, poses, _, flips = samples.setdefault((parent, child), ([], [], static, set()))
-                stamps.append(_stamp(tr.header, t))
+                stamps.append(stamp)
                 poses.append((float(v.x), float(v.y), yaw))
                 flips.add(flipped)
     edges: dict[str, PoseSeries] = {}
@@ -367,10 +384,11 @@ def read_odometry(path: str | Path, topic: str = "/odom") -> PoseSeries:
     stamps: list[float] = []
     poses: list[tuple[float, float, float]] = []
     parent = child = ""
-    for t, msg in _messages(path, topic, _ODOM_TYPES):
+    for i, (t, msg) in enumerate(_messages(path, topic, _ODOM_TYPES)):
         parent, child = str(msg.header.frame_id).lstrip("/"), str(msg.child_frame_id).lstrip("/")
         p = msg.pose.pose
         stamps.append(_stamp(msg.header, t))
+        _check_finite(path, topic, i, stamps[-1], f"{parent} -> {child}", p.position, p.orientation)
         yaw, flipped = _planar(p.orientation, f"{topic} ({parent} -> {child})")
         if flipped:
             raise DataFormatError(f"topic: {topic!r} has the robot upside down; expected planar odometry")

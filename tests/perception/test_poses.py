@@ -242,6 +242,22 @@ def test_bag_errors(tmp_path: Path) -> None:
         sensor_poses(tmp_path / "missing.bag", "laser", [0.0])
 
 
+def test_a_non_finite_pose_message_is_named(tmp_path: Path) -> None:
+    # A NaN in one /odom or /tf message was refused later by the pose series, naming neither
+    # the bag, the topic nor the message.
+    odom = write_bag(tmp_path / "nanodom.bag", odom=[(0.0, 0.0, 0.0, 0.0), (0.1, float("nan"), 0.0, 0.0),
+                                                      (0.2, 0.2, 0.0, 0.0)])
+    with pytest.raises(DataFormatError, match=r"/odom: message 1 \(stamp 0.100000, odom -> base_link\) in "
+                                              r"nanodom.bag has a non-finite pose \(position nan"):
+        read_odometry(odom)
+    tf = write_bag(tmp_path / "inftf.bag", tf=[(0.0, "odom", "base_link", 0.0, 0.0, 0.0),
+                                               (0.5, "odom", "base_link", float("inf"), 0.0, 0.0)], static=MOUNT)
+    with pytest.raises(DataFormatError, match=r"/tf: message 1 \(stamp 0.500000, odom -> base_link\) in inftf.bag"):
+        read_transforms(tf)
+    with pytest.raises(DataFormatError, match="non-finite pose"):
+        sensor_poses(tf, "laser", [0.25])
+
+
 def test_a_simulated_bag_gives_back_the_simulator_poses(tmp_path: Path) -> None:
     from perception.simulation import Simulation, load_scenario
 
