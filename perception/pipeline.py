@@ -146,6 +146,9 @@ class LaserDetector:
                 f"got {self.weak_threshold}"
             )
         self._scheme = orientation_scheme_named(self.orientation_scheme)
+        # the confusion tables are read now, so that a damaged one fails at load, by name
+        self._orientation_table("validation_confusion")
+        self._orientation_table("validation_confusion_eight")
         self._orient_cols: NDArray[np.intp] | None = None
         if self.orientation_model is not None:
             oc = [str(c) for c in self.orientation_model.classes_]
@@ -188,7 +191,23 @@ class LaserDetector:
     def _orientation_table(self, key: str) -> NDArray[np.float64] | None:
         """``P_pred_given_true`` of the orientation model's metadata table ``key``, or None."""
         conf = None if self.orientation_model is None else self.orientation_model.metadata.get(key)
-        return None if conf is None else np.asarray(conf["P_pred_given_true"], dtype=float)
+        if conf is None:
+            return None
+        # The table becomes the heading filter's likelihood: a damaged one must not load silently.
+        k, truth = self._scheme.n_classes, (8 if key.endswith("_eight") else self._scheme.n_classes)
+        try:
+            table = np.asarray(conf["P_pred_given_true"], dtype=float)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ModelFormatError(f"{key}: the orientation model's metadata has no readable "
+                                   f"P_pred_given_true table: {exc}") from exc
+        if table.shape != (k, truth) or not np.all(np.isfinite(table)) or np.any(table < 0) \
+                or not np.allclose(table.sum(axis=0), 1.0, atol=1e-6):
+            raise ModelFormatError(
+                f"{key}: expected P_pred_given_true of shape ({k}, {truth}) with finite entries >= 0 and "
+                f"columns summing to 1, got shape {table.shape}"
+                + ("" if table.shape != (k, truth) else f", column sums {np.round(table.sum(axis=0), 6).tolist()}")
+            )
+        return table
 
     def score(
         self, segments: Sequence[Segment], geometric: NDArray[np.float64] | None = None,

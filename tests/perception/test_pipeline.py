@@ -609,6 +609,22 @@ def _rewrite_header(src: Path, dst: Path, edit: Callable[[dict], None]) -> None:
     dst.write_bytes(struct.pack("<Q", len(hb)) + hb + raw[8 + n:])
 
 
+@pytest.mark.parametrize(("key", "table", "match"), [
+    ("validation_confusion", np.eye(5).tolist(), r"validation_confusion: expected P_pred_given_true of shape \(6, 6\)"),
+    ("validation_confusion", (2 * np.eye(6)).tolist(), r"column sums \[2.0, 2.0"),
+    ("validation_confusion_eight", np.full((6, 6), 1 / 6).tolist(), r"shape \(6, 8\)"),
+    ("validation_confusion_eight", [["a"] * 8] * 6, "no readable P_pred_given_true"),
+])
+def test_a_damaged_orientation_confusion_is_refused_at_load(key: str, table: list, match: str) -> None:
+    # The table becomes the heading filter's likelihood; a wrong one loaded silently.
+    det = LaserDetector.default()
+    om = det.orientation_model
+    assert om is not None
+    bad = ClusterClassifier(om.extractor, om.model, om.calibrator, {**om.metadata, key: {"P_pred_given_true": table}})
+    with pytest.raises(ModelFormatError, match=match):
+        dataclasses.replace(det, orientation_model=bad)
+
+
 def test_an_edited_model_header_is_refused(tmp_path: Path) -> None:
     # Swapping the class order loaded a leg model whose "leg" column held P(other): every label
     # inverted, and no error (the arrays' digest cannot see the header).
