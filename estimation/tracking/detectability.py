@@ -32,8 +32,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_finite_array
-from estimation.errors import ShapeError, ValidationError
+from estimation._validation import as_finite_array, real_array, real_scalar
+from estimation.errors import NonFiniteError, ShapeError, ValidationError
 
 __all__ = ["RangeDetectionProbability"]
 
@@ -84,8 +84,17 @@ class RangeDetectionProbability:
         object.__setattr__(self, "probabilities", tuple(float(v) for v in p))
 
     def __call__(self, ranges: ArrayLike) -> Array:
-        """:math:`P_D` at each range (N,) in metres; returns (N,) values in (0, 1)."""
-        return np.interp(np.asarray(ranges, dtype=np.float64), self.ranges, self.probabilities)
+        """:math:`P_D` at each range (N,) in metres; returns (N,) values in (0, 1).
+
+        Raises
+        ------
+        NonFiniteError
+            For a NaN range (``np.interp`` would return NaN); an infinite one takes the last knot.
+        """
+        r = real_array(ranges, "ranges")
+        if np.isnan(r).any():
+            raise NonFiniteError(f"ranges: expected ranges in metres, got {int(np.isnan(r).sum())} NaN entries")
+        return np.interp(r, self.ranges, self.probabilities)
 
     @classmethod
     def fit(
@@ -106,7 +115,8 @@ class RangeDetectionProbability:
         detected : array_like of bool, shape (N,)
             Whether the detector found that object in that scan.
         edges : array_like, shape (B + 1,)
-            Increasing bin edges (m); object-scans outside them are not counted.
+            Increasing bin edges (m); bin ``b`` is :math:`[e_b, e_{b+1})`, half open, so an
+            object-scan at or beyond the last edge (or below the first) is not counted.
         floor, ceiling : float
             :math:`p_{\min} < p_{\max}` in (0, 1) that the estimates are clipped to.
         min_count : int
@@ -131,7 +141,10 @@ class RangeDetectionProbability:
             raise ShapeError(f"ranges: expected shape (N,), got {r.shape}")
         if d.shape != r.shape or d.dtype != np.bool_:
             raise ShapeError(f"detected: expected a bool array of shape {r.shape}, got {d.dtype} {d.shape}")
-        if e.ndim != 1 or e.size < 2 or np.any(np.diff(e) <= 0.0) or e[0] < 0.0:
+        if e.ndim != 1:
+            raise ShapeError(f"edges: expected a 1-D sequence of metres, got shape {e.shape}")
+        floor, ceiling = real_scalar(floor, "floor"), real_scalar(ceiling, "ceiling")
+        if e.size < 2 or np.any(np.diff(e) <= 0.0) or e[0] < 0.0:
             raise ValidationError(f"edges: expected at least two increasing metres >= 0, got {e.tolist()}")
         if isinstance(min_count, bool) or not isinstance(min_count, int | np.integer) or min_count < 1:
             raise ValidationError(f"min_count: expected an int >= 1, got {min_count!r}")

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from estimation._validation import real_scalar
 from estimation.discrete import MarkovTransition
 from estimation.errors import ValidationError
 
@@ -56,7 +57,8 @@ class ExistenceModel:
     repeat_probability : float
         :math:`P_R`, chance a non-object is detected again, in [0, 1).
     clip : float
-        :math:`\epsilon`, keeps a single detection from making the belief certain.
+        :math:`\epsilon` in (0, 0.5), keeps a single detection from making the belief certain
+        (with 0, a belief of exactly 1 met by a probability of 0 was 0/0).
     """
 
     time_constant: float = 20.0
@@ -65,6 +67,8 @@ class ExistenceModel:
     clip: float = 0.01
 
     def __post_init__(self) -> None:
+        for name in ("time_constant", "detection_probability", "repeat_probability", "clip"):
+            real_scalar(getattr(self, name), name)  # text, None, bools: named, not a TypeError
         if not self.time_constant > 0:
             raise ValidationError(f"time_constant: expected seconds > 0, got {self.time_constant}")
         if not 0.0 < self.detection_probability < 1.0:
@@ -75,9 +79,10 @@ class ExistenceModel:
             raise ValidationError(
                 f"repeat_probability: expected a value in [0, 1), got {self.repeat_probability}"
             )
-        # A clip of 0.5 or more inverts or erases the evidence: p -> clip(p, c, 1 - c).
-        if not 0.0 <= self.clip < 0.5:
-            raise ValidationError(f"clip: expected a value in [0, 0.5), got {self.clip}")
+        # A clip of 0.5 or more inverts or erases the evidence: p -> clip(p, c, 1 - c); one of
+        # 0 lets a belief of exactly 1 meet a probability of 0, and the update is 0/0.
+        if not 0.0 < self.clip < 0.5:
+            raise ValidationError(f"clip: expected a value in (0, 0.5), got {self.clip}")
 
     def transition(self, dt: float) -> MarkovTransition:
         """The two-state transition :math:`T(\\Delta t)` (column-stochastic, states yes/no)."""

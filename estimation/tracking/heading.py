@@ -33,12 +33,14 @@ order), so the likelihood there is whatever the classifier does with such views.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_finite_array
+from estimation._validation import as_finite_array, check_int, real_scalar
 from estimation.discrete import BatchDiscreteBayesFilter, ConfusionMatrixModel
 from estimation.discrete.transition import GaussianTurnTransition
 from estimation.errors import ShapeError, ValidationError
@@ -72,6 +74,14 @@ def neighbour_confusion(scheme: OrientationScheme, accuracy: float) -> Array:
     m = np.where(near, (1.0 - accuracy) / near.sum(axis=1, keepdims=True), 0.0)
     np.fill_diagonal(m, accuracy)
     return m
+
+
+def _finite(v: float | np.integer[Any] | np.floating[Any]) -> bool:
+    """Whether ``v`` is finite as a float (an int too large for a float, 10**400, is not)."""
+    try:
+        return math.isfinite(v)
+    except OverflowError:
+        return False
 
 
 @dataclass(frozen=True, eq=False)
@@ -123,11 +133,10 @@ class HeadingModel:
         for name in ("turn_std", "min_speed", "max_kappa"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
-                    or not (np.isfinite(v) and v >= 0):
+                    or not (_finite(v) and v >= 0):
                 raise ValidationError(f"{name}: expected a finite value >= 0, got {v!r}")
-        if int(self.n_bins) != self.n_bins or self.n_bins < 4:
-            raise ValidationError(f"n_bins: expected an integer >= 4, got {self.n_bins}")
-        if not 0.0 <= self.likelihood_floor < 1.0:
+        object.__setattr__(self, "n_bins", check_int(self.n_bins, "n_bins", 4))  # 72.0 -> 72
+        if not 0.0 <= real_scalar(self.likelihood_floor, "likelihood_floor") < 1.0:
             raise ValidationError(
                 f"likelihood_floor: expected a value in [0, 1), got {self.likelihood_floor}"
             )
@@ -145,6 +154,14 @@ class HeadingModel:
         if not isinstance(conf, ConfusionMatrixModel):
             arr = as_finite_array(conf, "confusion", (truth.n_classes, self.scheme.n_classes))
             conf = ConfusionMatrixModel(arr, self.scheme.labels, truth.labels, alpha=0.0)
+        elif tuple(conf.labels) != tuple(self.scheme.labels) or (
+                conf.state_labels is not None and tuple(conf.state_labels) != tuple(truth.labels)):
+            # the matrix is read by position: labels in another order would swap classes silently
+            raise ValidationError(
+                f"confusion: expected reported labels {list(self.scheme.labels)} and true labels "
+                f"{list(truth.labels)} in that order, got {list(conf.labels)} and "
+                f"{None if conf.state_labels is None else list(conf.state_labels)}"
+            )
         m = np.asarray(conf.matrix, dtype=float)  # (Z, K): P(z | true k)
         if m.shape != (self.scheme.n_classes, truth.n_classes):
             raise ShapeError(
@@ -209,7 +226,10 @@ class HeadingModel:
         var_perp = np.maximum(np.einsum("ni,nij,nj->n", perp, pv, perp), 1e-12)
         kappa = np.where(speed2 > self.min_speed**2, np.minimum(self.max_kappa, speed2 / var_perp), 0.0)
         theta = np.arctan2(v[:, 1], v[:, 0])
-        return np.exp(kappa[:, None] * (np.cos(self.centres[None, :] - theta[:, None]) - 1.0))
+        # shifted by each row's largest cosine, not by 1: the best bin gets exactly 1, so a large
+        # kappa with theta between bins cannot underflow every bin to 0
+        c = np.cos(self.centres[None, :] - theta[:, None])
+        return np.exp(kappa[:, None] * (c - c.max(axis=1, keepdims=True)))
 
     def _floor(self, lik: Array) -> Array:
         eps = self.likelihood_floor

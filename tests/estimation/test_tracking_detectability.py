@@ -92,6 +92,16 @@ def test_fit_refuses_bad_input_by_name() -> None:
         RangeDetectionProbability.fit([1.0], np.array([True]), [0.0, 2.0], floor=0.5, ceiling=0.4, min_count=1)
     with pytest.raises(NonFiniteError, match="ranges"):
         RangeDetectionProbability.fit([float("nan")], np.array([True]), [0.0, 2.0])
+    with pytest.raises(ShapeError, match="edges: expected a 1-D sequence"):
+        RangeDetectionProbability.fit([1.0], np.array([True]), [[0.0, 2.0]])
+    with pytest.raises(ValidationError, match="floor: expected a real number"):
+        RangeDetectionProbability.fit([1.0], np.array([True]), [0.0, 2.0], floor="a", min_count=1)  # type: ignore[arg-type]
+    # a range on the last edge is outside the half-open last bin
+    pd = RangeDetectionProbability.fit([1.0, 2.0], np.array([True, False]), [0.0, 2.0], min_count=1)
+    assert pd.probabilities == pytest.approx((2 / 3,))
+    with pytest.raises(NonFiniteError, match="ranges: expected ranges in metres, got 1 NaN"):
+        pd(np.array([1.0, np.nan]))
+    assert pd(np.array([np.inf])).tolist() == pytest.approx([2 / 3])
 
 
 @settings(max_examples=50, deadline=None)
