@@ -73,12 +73,21 @@ def as_square_matrix(value: ArrayLike, name: str, n: int | None = None) -> NDArr
 
 
 def check_symmetric_psd(cov: NDArray[np.float64], name: str, atol: float = 1e-9) -> None:
-    """Raise :class:`ValidationError` unless ``cov`` is symmetric positive semi-definite."""
-    scale = max(1.0, float(np.max(np.abs(cov)))) if cov.size else 1.0
-    if not np.allclose(cov, np.swapaxes(cov, -1, -2), atol=atol * scale, rtol=0.0):
+    r"""Raise :class:`ValidationError` unless ``cov`` (..., d, d) is symmetric positive semi-definite.
+
+    The tolerance is relative to each matrix's own size, :math:`|A - A^T| \le t\,s` and
+    :math:`\lambda_{\min} \ge -t\,s` with :math:`s = \max_{ij} |A_{ij}|` and :math:`t` =
+    ``atol``: round-off passes at any scale, while a variance of :math:`-5\cdot10^{-10}` in a
+    matrix of :math:`10^{-8}` fails (an absolute floor of 1 let it through, and it came out as
+    a negative posterior variance).
+    """
+    if cov.size == 0:
+        return
+    scale = np.max(np.abs(cov), axis=(-2, -1), keepdims=True)
+    if not np.all(np.abs(cov - np.swapaxes(cov, -1, -2)) <= atol * scale):
         raise ValidationError(f"{name}: expected a symmetric matrix")
     eig = np.linalg.eigvalsh(cov)
-    if np.any(eig < -atol * scale):
+    if np.any(eig < -atol * scale[..., 0]):
         raise ValidationError(
             f"{name}: expected a positive semi-definite matrix, smallest eigenvalue {eig.min():.3g}"
         )

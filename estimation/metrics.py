@@ -50,11 +50,28 @@ DEFAULT_MATCH_THRESHOLD = 0.75
 
 def _points(value: ArrayLike, name: str) -> NDArray[np.float64]:
     arr = as_finite_array(real_array(value, name), name)
+    if arr.ndim == 2 and arr.shape[0] > 0 and arr.shape[1] == 0:  # 3 points of no dimension are not "none"
+        raise ShapeError(f"{name}: expected points of dimension >= 1, got shape {arr.shape}")
     if arr.size == 0:
         return arr.reshape(0, 2) if arr.ndim < 2 else arr.reshape(0, arr.shape[-1])
     if arr.ndim != 2:
         raise ShapeError(f"{name}: expected an (n, d) array of points, got shape {arr.shape}")
     return arr
+
+
+def _threshold(value: object) -> float:
+    """A matching threshold: a finite real number > 0 (text, None, bools and inf are refused)."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating) \
+            or not (math.isfinite(float(value)) and value > 0):
+        raise ValidationError(f"threshold: expected a finite distance > 0, got {value!r}")
+    return float(value)
+
+
+def _same_dimension(x: NDArray[np.float64], y: NDArray[np.float64], xv: ArrayLike, yv: ArrayLike) -> None:
+    """Refuse point sets of two dimensions, also when one is empty, if both were given as 2-D arrays
+    (an empty list says nothing of its dimension)."""
+    if np.ndim(xv) == 2 and np.ndim(yv) == 2 and x.shape[1] != y.shape[1]:
+        raise ShapeError(f"truths: expected points of dimension {x.shape[1]}, got {y.shape[1]}")
 
 
 def match_within(truth: ArrayLike, hyp: ArrayLike,
@@ -81,8 +98,7 @@ def match_within(truth: ArrayLike, hyp: ArrayLike,
         Each truth's index into ``hyp``, -1 where it is unmatched.
     """
     t, h = _points(truth, "truth"), _points(hyp, "hyp")
-    if isinstance(threshold, bool) or not (np.isfinite(threshold) and threshold > 0):
-        raise ValidationError(f"threshold: expected a finite distance > 0, got {threshold!r}")
+    threshold = _threshold(threshold)
     out = np.full(len(t), -1, dtype=np.int64)
     if len(t) == 0 or len(h) == 0:
         return out
@@ -187,6 +203,7 @@ def gospa(
     c, p = _check_cp(c, p)
     x = _points(estimates, "estimates")
     y = _points(truths, "truths")
+    _same_dimension(x, y, estimates, truths)
     half = c**p / 2.0
     if len(x) == 0 or len(y) == 0:
         total = half * (len(x) + len(y))
@@ -242,6 +259,7 @@ def ospa(estimates: ArrayLike, truths: ArrayLike, c: float = 2.0, p: float = 2.0
     c, p = _check_cp(c, p)
     x = _points(estimates, "estimates")
     y = _points(truths, "truths")
+    _same_dimension(x, y, estimates, truths)
     n = max(len(x), len(y))
     if n == 0:
         return 0.0
@@ -293,9 +311,7 @@ class ClearMotAccumulator:
     """
 
     def __init__(self, threshold: float = DEFAULT_MATCH_THRESHOLD) -> None:
-        if not threshold > 0:
-            raise ValidationError(f"threshold: expected a distance > 0, got {threshold}")
-        self.threshold = float(threshold)
+        self.threshold = _threshold(threshold)
         self._last: dict[Hashable, Hashable] = {}
         self._dist_sum = 0.0
         self._matches = self._misses = self._fp = self._switches = self._objects = 0
@@ -503,7 +519,11 @@ def accuracy_over_time(
     counts : ndarray of int, shape (B,)
     """
     tau = as_finite_array(time_since_first_sight, "time_since_first_sight", (None,))
-    ok = as_array(correct, "correct", (tau.size,), dtype=bool)
+    raw = np.asarray(correct)
+    # 0.5, 2 or NaN would all count as correct through a bool cast
+    if raw.dtype != np.bool_ and not (raw.dtype.kind in "iuf" and np.all((raw == 0) | (raw == 1))):
+        raise ValidationError(f"correct: expected booleans (or 0 / 1), got {raw.dtype} values")
+    ok = as_array(raw, "correct", (tau.size,), dtype=bool)
     edges = as_finite_array(bin_edges, "bin_edges", (None,))
     if edges.size < 2 or np.any(np.diff(edges) <= 0):
         raise ValidationError("bin_edges: expected at least two strictly increasing edges")

@@ -26,7 +26,10 @@ information next to the prior's; GTSAM's Cholesky elimination then reports an
   :math:`Q' = Q + \epsilon\,(F P_{k-1|k-1} F^\top + Q)` with
   :math:`\epsilon = 10^{-12}`, so the predicted covariance is
   :math:`(1 + \epsilon)` times the Kalman filter's in every direction (a relative
-  change of 1e-12) and the between-factor's information never exceeds the
+  change of the model of 1e-12; the solution's own error is larger where the window is
+  ill-conditioned, e.g. noise-free motion: with ``q = 0`` the newest mean is within 4e-8
+  (relative) of the Kalman filter's at ``dt = 0.1`` s and 1.2e-6 at ``dt = 1e-6`` s,
+  see docs/tracking.md) and the between-factor's information never exceeds the
   prediction's by more than :math:`1/\epsilon`; :math:`P_{k-1|k-1}` comes from a
   Kalman filter run alongside (cheap, :math:`O(d^3)` per step);
 * eliminates by QR (``ISAM2Params`` factorisation ``QR``, ``MULTIFRONTAL_QR`` for the

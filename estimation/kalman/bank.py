@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import check_symmetric_psd
+from estimation._validation import check_symmetric_psd, real_array
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
 from estimation.kalman._common import inv_spd_batch, measurement_matrix, selection_of
 from estimation.kalman.filter import _fq_from
@@ -91,8 +91,8 @@ class KalmanFilterBank:
     # -- validation at the edge ------------------------------------------------
 
     def _check(self, mean: ArrayLike, cov: ArrayLike) -> tuple[Array, Array]:
-        mu = np.asarray(mean, dtype=float)
-        P = np.asarray(cov, dtype=float)
+        mu = real_array(mean, "mean")  # text and complex numbers are refused, not parsed
+        P = real_array(cov, "cov")
         d = self._d
         if mu.ndim != 2 or mu.shape[1] != d:
             raise ShapeError(f"mean: expected shape (N, {d}), got {mu.shape}")
@@ -116,7 +116,7 @@ class KalmanFilterBank:
     def _noise(self, R: ArrayLike | None, n: int) -> Array:
         if R is None:
             return self._R
-        r = np.asarray(R, dtype=float)
+        r = real_array(R, "R")
         m = self._m
         if r.shape not in ((n, m, m), (m, m)):
             raise ShapeError(f"R: expected shape ({n}, {m}, {m}) or ({m}, {m}), got {r.shape}")
@@ -229,10 +229,10 @@ class KalmanFilterBank:
         return zv - mu @ self._HT, self._H @ P @ self._HT + Rm
 
     def _measurements(self, z: ArrayLike, n: int, mask: BoolArray | None) -> Array:
-        zv = np.asarray(z, dtype=float)
+        zv = real_array(z, "z")
         if zv.shape != (n, self._m):
             raise ShapeError(f"z: expected shape ({n}, {self._m}), got {zv.shape}")
-        rows = np.isfinite(zv).all(axis=1)
+        rows = np.asarray(np.isfinite(zv).all(axis=1), dtype=bool)
         if not (rows.all() if mask is None else rows[mask].all()):
             raise NonFiniteError("z: expected finite measurements for every updated track")
         return zv
@@ -379,7 +379,7 @@ class KalmanFilterBank:
         """
         mu, P = self._check(mean, cov)
         n = mu.shape[0]
-        Zv = np.asarray(Z, dtype=float)
+        Zv = real_array(Z, "Z")
         if Zv.ndim != 2 or Zv.shape[1] != self._m:
             raise ShapeError(f"Z: expected shape (M, {self._m}), got {Zv.shape}")
         if not np.isfinite(Zv).all():

@@ -394,7 +394,8 @@ class NearlyStationary(_Kinematic):
         # there the series 2 s2 tau^2 (x^3/3 - x^4/4 + 7 x^5/60 - x^6/24), exact to O(x^4) relative.
         x = dt / tau
         closed = 2.0 * s2 * tau * (dt - 2.0 * tau * one_minus_a + 0.5 * tau * one_minus_a2)
-        series = 2.0 * s2 * tau * tau * x**3 * (1.0 / 3.0 - x * (0.25 - x * (7.0 / 60.0 - x / 24.0)))
+        # 2 s2 tau^2 x^3 written as 2 s2 dt^3 / tau: tau^2 overflows for tau > 1e154 (inf * 0 = NaN)
+        series = 2.0 * s2 * dt**3 / tau * (1.0 / 3.0 - x * (0.25 - x * (7.0 / 60.0 - x / 24.0)))
         qxx = np.where(x < 1e-3, series, np.maximum(closed, 0.0)) + self.q_position * dt
         qxv = s2 * tau * one_minus_a**2
         fa = _matrix([[1.0, tau * one_minus_a], [0.0, a]], dt, self.ndim)

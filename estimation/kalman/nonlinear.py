@@ -33,13 +33,14 @@ update draws fresh sigma points from the prediction, pushes them through
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_finite_array, check_symmetric_psd
+from estimation._validation import as_finite_array, check_int, check_symmetric_psd, real_scalar
 from estimation.beliefs import Gaussian
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
 from estimation.kalman._common import (
@@ -213,9 +214,11 @@ class MerweScaledSigmaPoints:
     Wc: Array = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        n = int(self.n)
-        if n < 1:
-            raise ValidationError(f"n: expected a state dimension >= 1, got {self.n}")
+        n = check_int(self.n, "n", 1)
+        for name in ("alpha", "beta", "kappa"):
+            # NaN or inf made NaN weights, and the UKF's covariance NaN without a word
+            if not math.isfinite(real_scalar(getattr(self, name), name)):
+                raise NonFiniteError(f"{name}: expected a finite number, got {getattr(self, name)!r}")
         if not (0.0 < self.alpha <= 1.0):
             raise ValidationError(f"alpha: expected 0 < alpha <= 1, got {self.alpha}")
         lam = self.alpha**2 * (n + self.kappa) - n
