@@ -99,6 +99,8 @@ def _check_edges(e: NDArray[np.float64], n_bins: int, name: str) -> None:
 def _check_distance_map(dmap: DistanceMap) -> None:
     """A distance map a controller can act on: at least one bin (no data is not free space),
     edges strictly increasing, depths >= 0 or inf."""
+    if not isinstance(dmap, DistanceMap):
+        raise ValidationError(f"dmap: expected a DistanceMap, got {type(dmap).__name__}")
     d = np.asarray(dmap.depth, dtype=float)
     if d.ndim != 1 or d.size == 0:
         raise ShapeError(f"dmap.depth: expected shape (B,) with B >= 1 bins, got {d.shape} (no data is not "
@@ -286,6 +288,8 @@ class BinaryHistogramController:
     def __init__(self, chair: ChairGeometry | None = None, depth_step: float = 0.5, v_max: float = 1.0,
                  slow_distance: float = 1.5, min_gap_width: float | None = None,
                  carrot: float = 1.0, fov_deg: float = 50.0, max_range: float = 5.0) -> None:
+        if chair is not None and not isinstance(chair, ChairGeometry):
+            raise ValidationError(f"chair: expected a ChairGeometry or None, got {type(chair).__name__}")
         self.chair = chair if chair is not None else ChairGeometry()
         d_s = self.chair.safety_distance
         self.slow_distance = _real(slow_distance, "slow_distance", f"a distance > safety_distance {d_s} m", d_s)

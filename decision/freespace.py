@@ -349,7 +349,18 @@ class FreespaceEstimator:
 
     def observe(self, measurement: FreespaceMeasurement, u: str = "stop",
                 bearing: float = 0.0) -> FreespaceDecision:
-        """Classify the gap nearest to ``bearing`` (radians) in ``measurement`` and :meth:`step`."""
+        """Classify the gap nearest to ``bearing`` (radians) in ``measurement`` and :meth:`step`.
+
+        Raises
+        ------
+        ValidationError
+            For a ``measurement`` that is no :class:`~perception.stereo.FreespaceMeasurement`
+            or a ``bearing`` that is no finite number.
+        """
+        if not isinstance(measurement, FreespaceMeasurement):
+            raise ValidationError(
+                f"measurement: expected a FreespaceMeasurement, got {type(measurement).__name__}"
+            )
         gap = measurement.nearest_to(bearing)
         z_h, z_w = classify_gap(gap, self.chair)
         return self.step(u, z_h, z_w, gap)
@@ -468,6 +479,13 @@ def read_stereo_pair(left_path: str | Path, right_path: str | Path) -> tuple[np.
             raise DataFormatError(f"{name}: expected a single 2-D image in {str(p)!r}, got shape {img.shape}")
         if img.ndim == 3 and img.shape[2] == 4:
             img = img[:, :, :3]
+        elif img.ndim == 3 and img.shape[2] == 2:  # grey + alpha: the grey channel
+            img = img[:, :, 0]
+        elif img.ndim == 3 and img.shape[2] == 1:
+            img = img[:, :, 0]
+        elif img.ndim == 3 and img.shape[2] != 3:
+            raise DataFormatError(f"{name}: expected a grey, grey + alpha, RGB or RGBA image in {str(p)!r}, "
+                                  f"got {img.shape[2]} channels")
         out.append(img)
     return out[0], out[1]
 

@@ -119,6 +119,9 @@ class StereoCamera:
             raise ValidationError(f"f: expected a focal length > 0 pixels, got {self.f}")
         if self.baseline <= 0:
             raise ValidationError(f"baseline: expected a baseline > 0 m, got {self.baseline}")
+        # Z = f B / (d + doffs): a product that overflows makes every depth inf and every X, Y NaN
+        if not np.isfinite(self.f * self.baseline):
+            raise ValidationError(f"f * baseline: expected a finite product, got {self.f} px x {self.baseline} m")
 
     @classmethod
     def from_fov(cls, width: int, height: int, hfov_deg: float, baseline: float) -> StereoCamera:
@@ -1108,10 +1111,17 @@ class FreespaceMeasurement:
     n_points: int = 0
 
     def nearest_to(self, bearing: float = 0.0) -> Gap | None:
-        """The gap whose centre bearing is closest to ``bearing`` (radians), or None."""
+        """The gap whose centre bearing is closest to ``bearing`` (radians), or None.
+
+        Raises
+        ------
+        ValidationError
+            For a bearing that is no finite real number (NaN picked the first gap).
+        """
+        b = _finite_scalar(bearing, "bearing")
         if not self.gaps:
             return None
-        return min(self.gaps, key=lambda g: abs(g.bearing - bearing))
+        return min(self.gaps, key=lambda g: abs(g.bearing - b))
 
     def widest(self) -> Gap | None:
         """The widest gap, or None."""

@@ -1067,6 +1067,9 @@ def train_default_models(
     for bag in negative_bags:  # the same: before minutes of training
         if not Path(bag).exists():
             raise FileNotFoundError(f"negative_bags: {bag} is not there")
+        from perception.io import scan_topics
+
+        scan_topics(bag)  # an unreadable bag, or one without scans, raises DataFormatError now
     stages = tqdm(total=6, desc="train_default_models", unit="stage", disable=not progress)
     stages.set_postfix_str("segmenter")
     seg_params, seg_cfg, segmenter, offset, sigma = tuned_segmenter(seed, progress)

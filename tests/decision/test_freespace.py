@@ -188,6 +188,45 @@ def test_freespace_from_files(tmp_path: Path) -> None:
         freespace_from_files(lp, small)
 
 
+def test_grey_alpha_images_are_read_as_grey(tmp_path: Path) -> None:
+    # A grey + alpha PNG was taken as a stack of 741 frames of shape (W, 2) and refused as an
+    # image 2 pixels wide; now its grey channel is the image, and the decision is the grey pair's.
+    import imageio.v3 as iio
+
+    left, right, cam, hc = demo_doorway_pair("open", seed=4)
+    grey = [np.rint(np.asarray(im, dtype=float).mean(axis=2)).astype(np.uint8) if np.ndim(im) == 3 else im
+            for im in (left, right)]
+    paths = []
+    for name, g in zip(("l", "r"), grey, strict=True):
+        p = tmp_path / f"{name}.png"
+        iio.imwrite(p, np.stack([g, np.full_like(g, 255)], axis=2))  # LA
+        paths.append(p)
+    la = freespace_from_files(*paths, focal_px=cam.f, baseline_m=cam.baseline, camera_height_m=hc)
+    for name, g in zip(("l", "r"), grey, strict=True):
+        iio.imwrite(tmp_path / f"{name}g.png", g)
+    plain = freespace_from_files(tmp_path / "lg.png", tmp_path / "rg.png", focal_px=cam.f,
+                                 baseline_m=cam.baseline, camera_height_m=hc)
+    assert la.status == plain.status == "pass" and la.height_fs == plain.height_fs
+
+
+def test_observe_and_the_camera_name_bad_input() -> None:
+    with pytest.raises(ValidationError, match="measurement: expected a FreespaceMeasurement, got NoneType"):
+        FreespaceEstimator().observe(None)  # type: ignore[arg-type]
+    left, right, cam, hc = demo_doorway_pair("open", seed=4)
+    fm = measure_freespace(left, right, cam, camera_height=hc)
+    with pytest.raises(ValidationError, match="bearing"):
+        FreespaceEstimator().observe(fm, bearing=float("nan"))  # NaN picked the first gap
+    from perception.stereo import StereoCamera
+
+    # f B = inf: every depth inf and every X, Y NaN, with a RuntimeWarning only
+    with pytest.raises(ValidationError, match=r"f \* baseline: expected a finite product"):
+        StereoCamera(f=1e308, baseline=1e308, cx=10.0, cy=10.0)
+    from decision.avoidance import BinaryHistogramController
+
+    with pytest.raises(ValidationError, match="chair: expected a ChairGeometry or None, got str"):
+        BinaryHistogramController(chair="x")  # type: ignore[arg-type]
+
+
 @pytest.mark.parametrize("threshold", [0.05, 0.3, 0.5, F(1, 2)])
 def test_threshold_must_exceed_one_half(threshold) -> None:
     # window 1, one (OB, OB) frame: P_av(FS) = 1/10. With P_th = 0.05 the old rule passed it

@@ -514,6 +514,18 @@ def test_train_with_real_negatives_but_no_real_data_fails_before_training(tmp_pa
         train.train_default_models(tmp_path / "m", progress=False, real_negatives=True)
 
 
+def test_train_with_an_unreadable_negative_bag_fails_before_training(tmp_path: Path, monkeypatch) -> None:
+    # Only the file's existence was checked: `wheelsense train --negatives junk.png` trained for
+    # minutes before the bag was read.
+    import perception.classifiers.train as train
+
+    junk = tmp_path / "junk.png"
+    junk.write_bytes(b"\x89PNG not a bag")
+    monkeypatch.setattr(train, "tuned_segmenter", lambda *a: pytest.fail("training started"))
+    with pytest.raises(DataFormatError, match="junk.png"):
+        train.train_default_models(tmp_path / "m", progress=False, negative_bags=[junk])
+
+
 def test_bag_negative_clusters_reads_every_scan_of_a_recording(tmp_path: Path) -> None:
     import dataclasses as dc
 
