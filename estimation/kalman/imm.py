@@ -251,8 +251,10 @@ class IMMBankState:
     """State of ``N`` IMM estimators with ``r`` modes on a ``d``-dimensional state.
 
     Construction checks the shapes and the mode probabilities (cheap, ``O(N r)``);
-    the means and covariances are checked by :class:`IMMBank` when it steps them
-    (:meth:`KalmanFilterBank.check_state` does the full PSD check).
+    :class:`IMMBank`'s steps check the means and covariances for shape and finiteness
+    only: the symmetric-PSD check (an eigendecomposition per estimator) is
+    :meth:`KalmanFilterBank.check_state`'s, for states from outside (an indefinite
+    covariance passed straight in is stepped as it is).
 
     Attributes
     ----------

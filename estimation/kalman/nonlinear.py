@@ -140,7 +140,7 @@ class ExtendedKalmanFilter:
         dim: int,
     ) -> None:
         self.f, self.F_jacobian, self.h, self.H_jacobian = f, F_jacobian, h, H_jacobian
-        self._d = int(dim)
+        self._d = check_int(dim, "dim", 1)  # dim 0 (or 2.5, truncated) was accepted
         self._Q = _ProcessNoise(Q, self._d)
         r = np.asarray(R, dtype=float)
         self._R = _noise_matrix(r, 1 if r.ndim == 0 else r.shape[0])
@@ -301,7 +301,7 @@ class UnscentedKalmanFilter:
         kappa: float = 0.0,
     ) -> None:
         self.f, self.h = f, h
-        self._d = int(dim)
+        self._d = check_int(dim, "dim", 1)
         self.points = MerweScaledSigmaPoints(self._d, alpha, beta, kappa)
         self._Q = _ProcessNoise(Q, self._d)
         r = np.asarray(R, dtype=float)

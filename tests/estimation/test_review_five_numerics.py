@@ -94,3 +94,16 @@ def test_point_sets_of_two_dimensions_are_refused_when_one_is_empty() -> None:
         ospa(np.zeros((3, 0)), np.zeros((0, 2)))
     # an empty list says nothing of its dimension: c for each unmatched point, as before
     assert ospa([], [[0.0, 0.0, 0.0]], c=2.0) == 2.0
+
+
+def test_nonlinear_filters_refuse_a_state_dimension_below_one() -> None:
+    from estimation.kalman import ExtendedKalmanFilter, UnscentedKalmanFilter
+
+    def f(x: np.ndarray, dt: float) -> np.ndarray:
+        return x
+
+    for bad in (0, 2.5):
+        with pytest.raises(ValidationError, match="dim: expected an integer >= 1"):
+            ExtendedKalmanFilter(f, lambda x, dt: np.eye(1), lambda x: x, lambda x: np.eye(1), 0.1, 0.1, dim=bad)
+        with pytest.raises(ValidationError, match="dim"):
+            UnscentedKalmanFilter(f, lambda x: x, 0.1, 0.1, dim=bad)
