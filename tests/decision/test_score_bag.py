@@ -36,6 +36,16 @@ def _hand_bag(tmp_path: Path) -> Path:
     return path
 
 
+def _hand_tracks(tmp_path: Path) -> Path:
+    """The track file of the hand cases: scan 0 ids 1, 2; scan 1 ids 1, 3; scan 2 none."""
+    tracks = tmp_path / "t.jsonl"
+    with TrackWriter(tracks) as w:
+        w.write_arrays(0.0, [1, 2], [[2.45, 0.0], [2.5, 3.1]])
+        w.write_arrays(0.1, [1, 3], [[2.0, 0.1], [-1.0, -1.0]])
+        w.write_arrays(0.2, [], np.zeros((0, 2)))
+    return tracks
+
+
 def test_score_bag_by_hand(tmp_path: Path) -> None:
     # Tracks (sensor frame): scan 0, id 1 at 0.05 m from chair 0 and id 2 at 0.1 m from the
     # hidden chair 1 (a don't-care, not a false positive); scan 1, id 1 at 0.1 m and id 3 far
@@ -43,11 +53,7 @@ def test_score_bag_by_hand(tmp_path: Path) -> None:
     # Visible chair-scans 3: matches 2, misses 1, FP 1, switches 0.
     # MOTA = 1 - (1 + 1) / 3 = 1/3; MOTP = (0.05 + 0.1) / 2 = 0.075.
     bag = _hand_bag(tmp_path)
-    tracks = tmp_path / "t.jsonl"
-    with TrackWriter(tracks) as w:
-        w.write_arrays(0.0, [1, 2], [[2.45, 0.0], [2.5, 3.1]])
-        w.write_arrays(0.1, [1, 3], [[2.0, 0.1], [-1.0, -1.0]])
-        w.write_arrays(0.2, [], np.zeros((0, 2)))
+    tracks = _hand_tracks(tmp_path)
     r = score_bag(tracks, bag)
     assert (r.n_matches, r.n_misses, r.n_false_positives, r.n_switches, r.n_objects) == (2, 1, 1, 0, 3)
     assert r.mota == pytest.approx(1 / 3) and r.motp == pytest.approx(0.075)
@@ -68,11 +74,7 @@ def test_a_scan_whose_stamp_repeats_is_scored_once(tmp_path: Path) -> None:
     truth = {"/ground_truth/wheelchair": [np.array([[2.5, 0.0, 0.0], [2.5, 3.0, 1.0]])] * 4}
     bag = tmp_path / "repeated.bag"
     write_run(bag, scans, truth, sensor_poses=[(0.5 * k, 0.0, 0.0) for k in (0, 1, 1, 2)])
-    tracks = tmp_path / "t.jsonl"
-    with TrackWriter(tracks) as w:
-        w.write_arrays(0.0, [1, 2], [[2.45, 0.0], [2.5, 3.1]])
-        w.write_arrays(0.1, [1, 3], [[2.0, 0.1], [-1.0, -1.0]])
-        w.write_arrays(0.2, [], np.zeros((0, 2)))
+    tracks = _hand_tracks(tmp_path)
     r = score_bag(tracks, bag)
     assert (r.n_frames, r.n_matches, r.n_misses, r.n_false_positives, r.n_objects) == (3, 2, 1, 1, 3)
 
