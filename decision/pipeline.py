@@ -612,6 +612,14 @@ def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "
 
     if target not in ("person", "wheelchair"):
         raise ValidationError(f"target: expected 'person' or 'wheelchair', got {target!r}")
+    # checked before the bag is read and before tracks.jsonl is opened (and emptied)
+    if max_scans is not None and (isinstance(max_scans, bool) or not isinstance(max_scans, int | np.integer)
+                                  or max_scans < 1):
+        raise ValidationError(f"max_scans: expected an int >= 1 or None, got {max_scans!r}")
+    if report_window is not None and (isinstance(report_window, bool)
+                                      or not isinstance(report_window, int | float | np.integer | np.floating)
+                                      or not (math.isfinite(report_window) and report_window >= 0)):
+        raise ValidationError(f"report_window: expected finite seconds >= 0 or None, got {report_window!r}")
     _out_folder(out_dir, create=False)  # before the (long) read of the bag
     path = Path(bag)
     topic = scan_topic(path, topic)

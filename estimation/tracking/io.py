@@ -17,6 +17,7 @@ from typing import IO, Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from estimation._validation import real_array, real_scalar
 from estimation.errors import DataFormatError, NonFiniteError, ShapeError, TimeOrderError, ValidationError
 from estimation.metrics import DEFAULT_MATCH_THRESHOLD, ClearMot, ClearMotAccumulator
 from estimation.tracking.track import TrackReport
@@ -62,7 +63,7 @@ class TrackWriter:
         """Write a scan given as ids (N,) and sensor-frame positions (N, 2)."""
         if self._fh is None:
             raise DataFormatError(f"{self.path}: the writer is closed")
-        t = float(stamp)
+        t = real_scalar(stamp, "stamp")
         if not math.isfinite(t):
             raise NonFiniteError(f"stamp: expected a finite time, got {stamp!r}")
         if self._last is not None and t <= self._last:
@@ -74,12 +75,19 @@ class TrackWriter:
         if raw.size and not (np.issubdtype(raw.dtype, np.integer)
                              or (np.issubdtype(raw.dtype, np.floating) and np.all(raw == np.round(raw)))):
             raise ValidationError(f"ids: expected integers, got {raw[:5].tolist()}")
+        # inf, 1e20 and uint64 ids above 2^63 passed as integers and wrapped in astype(int64)
+        big = np.iinfo(np.int64)
+        if raw.size and not (np.all(np.isfinite(raw.astype(float))) and raw.min() >= big.min
+                             and raw.astype(float).max() < 2.0**63):
+            raise ValidationError(f"ids: expected integers of int64's range, got {raw[:5].tolist()}")
         ids_a = raw.astype(np.int64)
         if np.unique(ids_a).size != ids_a.size:
             raise ValidationError(f"ids: expected no id twice in a line, got {ids_a.tolist()}")
-        xy_a = np.asarray(xy, dtype=float).reshape(-1, 2)
-        if ids_a.size != xy_a.shape[0]:
-            raise ShapeError(f"xy: expected {ids_a.size} positions, got {xy_a.shape[0]}")
+        xy_a = real_array(xy, "xy")
+        if xy_a.size == 0 and ids_a.size == 0:
+            xy_a = xy_a.reshape(0, 2)
+        if xy_a.shape != (ids_a.size, 2):  # a (2, 3) array was reshaped into 3 wrong positions
+            raise ShapeError(f"xy: expected shape ({ids_a.size}, 2), one position per id, got {xy_a.shape}")
         if not np.isfinite(xy_a).all():
             raise NonFiniteError("xy: expected finite positions (JSON has no NaN or inf)")
         rows = [[int(i), round(float(x), 4), round(float(y), 4)] for i, (x, y) in zip(ids_a, xy_a, strict=True)]
@@ -160,7 +168,7 @@ def read_tracks_jsonl(path: str | Path) -> Iterator[Frame]:
 
             try:
                 rec = json.loads(line)
-            except ValueError as exc:
+            except (ValueError, RecursionError) as exc:  # RecursionError: nesting too deep to parse
                 raise bad("not JSON") from exc
             if not isinstance(rec, dict) or "stamp" not in rec or "tracks" not in rec:
                 raise bad("not an object with 'stamp' and 'tracks'")

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from estimation._validation import check_int, real_scalar
 from estimation.errors import ValidationError
 
 __all__ = ["ManagementPolicy", "score_increment", "sprt_reject_threshold", "sprt_threshold"]
@@ -105,6 +106,16 @@ class ManagementPolicy:
     reject_score: float | None = None
 
     def __post_init__(self) -> None:
+        # Counts are stored as ints (4.0 passed the range check and broke ``1 << N`` mid-scan);
+        # the other settings are named when they are no numbers, not a TypeError later.
+        for name in ("confirm_m", "confirm_n", "max_births_per_scan"):
+            object.__setattr__(self, name, check_int(getattr(self, name), name))
+        for name in ("max_coast_time", "max_position_std", "min_birth_probability", "confirm_min_existence",
+                     "strong_probability", "confirm_score", "merge_distance", "reject_score"):
+            v = getattr(self, name)
+            if v is not None or name in ("max_coast_time", "max_position_std", "min_birth_probability",
+                                         "confirm_min_existence", "strong_probability"):
+                real_scalar(v, name)
         if not 1 <= self.confirm_m <= self.confirm_n <= 62:
             raise ValidationError(
                 f"confirm_m, confirm_n: expected 1 <= M <= N <= 62, got {self.confirm_m}, "

@@ -78,6 +78,25 @@ def test_track_bag_errors(tmp_path):
             track_bag(DEMO_BAG, topic="/no_such_topic", out_dir=tmp_path)
 
 
+@pytest.mark.parametrize(("kw", "match"), [
+    ({"max_scans": 0}, "max_scans: expected an int >= 1 or None, got 0"),  # said "holds no LaserScan"
+    ({"max_scans": -1}, "max_scans"),
+    ({"max_scans": 2.5}, "max_scans"),
+    ({"max_scans": True}, "max_scans"),
+    ({"report_window": float("nan")}, "report_window: expected finite seconds >= 0 or None, got nan"),
+    ({"report_window": -1.0}, "report_window"),
+    ({"report_window": "1"}, "report_window"),
+])
+def test_track_bag_settings_are_checked_before_anything_is_written(tmp_path, kw, match):
+    # A bad report_window failed in the scan loop, after tracks.jsonl had been opened (emptied).
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "tracks.jsonl").write_text("a previous run\n")
+    with pytest.raises(ValidationError, match=match):
+        track_bag(tmp_path / "nope.bag", out_dir=out, **kw)
+    assert (out / "tracks.jsonl").read_text() == "a previous run\n"
+
+
 @pytest.mark.skipif(not DEMO_BAG.exists(), reason="../shared/data/leg_tracker is not present")
 def test_track_bag_on_the_real_demo_bag(tmp_path):
     summary = track_bag(DEMO_BAG, out_dir=tmp_path, animation=False, progress=False, max_scans=150)

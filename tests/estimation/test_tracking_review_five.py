@@ -79,3 +79,61 @@ def test_a_confusion_model_with_its_labels_in_another_order_is_refused() -> None
     reversed_rows = ConfusionMatrixModel(c[::-1], SIX_CLASS.labels, EIGHT_CLASS.labels[::-1], alpha=0.0)
     with pytest.raises(ValidationError, match="true labels"):
         HeadingModel(confusion=reversed_rows, truth_scheme="eight")
+
+
+@pytest.mark.parametrize(("field", "value", "match"), [
+    ("confirm_n", 4.5, "confirm_n: expected an integer"),
+    ("max_births_per_scan", 2.5, "max_births_per_scan: expected an integer"),
+    ("confirm_m", True, "confirm_m: expected an integer"),
+    ("max_coast_time", "1", "max_coast_time: expected a real number"),
+    ("max_position_std", None, "max_position_std: expected a real number"),
+    ("merge_distance", "0.3", "merge_distance: expected a real number"),
+])
+def test_policy_settings_of_the_wrong_kind_are_named(field: str, value: object, match: str) -> None:
+    from estimation.tracking import ManagementPolicy
+
+    with pytest.raises(ValidationError, match=match):
+        ManagementPolicy(**{field: value})  # type: ignore[arg-type]
+
+
+def test_an_integral_float_count_is_stored_as_an_int() -> None:
+    # confirm_n = 4.0 passed and broke ``1 << confirm_n`` in the second scan, after the tracker
+    # had moved its clock and predictions (no snapshot without in_view).
+    from estimation.tracking import ManagementPolicy
+
+    pol = ManagementPolicy(confirm_n=4.0)  # type: ignore[arg-type]
+    assert pol.confirm_n == 4 and isinstance(pol.confirm_n, int)
+    tr = Tracker([ObjectClass.person(policy=pol)])
+    r = 0.01 * np.eye(2)
+    tr.step_arrays([[1.0, 1.0], [3.0, 3.0]], 0.0, r, label="person")
+    tr.step_arrays([[1.0, 1.0]], 0.1, r, label="person")
+    assert tr.time == pytest.approx(0.1)
+
+
+def test_the_track_writer_refuses_what_it_would_corrupt(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from estimation.errors import ShapeError
+    from estimation.tracking import TrackWriter, read_tracks_jsonl
+
+    path = tmp_path / "w.jsonl"
+    with TrackWriter(path) as w:
+        for ids in ([np.inf], [1e20], np.array([2**63 + 5], np.uint64)):  # wrapped to int64's minimum
+            with pytest.raises(ValidationError, match="ids: expected integers of int64's range"):
+                w.write_arrays(0.1, ids, [[0.0, 0.0]])
+        with pytest.raises(ShapeError, match=r"xy: expected shape \(3, 2\), one position per id, got \(2, 3\)"):
+            w.write_arrays(0.1, [1, 2, 3], [[0, 1, 2], [3, 4, 5]])
+        with pytest.raises(ValidationError, match="stamp: expected a real number"):
+            w.write_arrays(None, [1], [[0.0, 0.0]])  # type: ignore[arg-type]
+        w.write_arrays(0.2, [7, 2**62], [[1.0, 2.0], [3.0, 4.0]])
+        w.write_arrays(0.3, [], [])
+    lines = list(read_tracks_jsonl(path))
+    assert [f[0] for f in lines] == [0.2, 0.3] and lines[0][1].tolist() == [7, 2**62]
+
+
+def test_a_track_line_nested_too_deep_is_named(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from estimation.errors import DataFormatError
+    from estimation.tracking import read_tracks_jsonl
+
+    path = tmp_path / "deep.jsonl"
+    path.write_bytes(b"[" * 100000 + b"]" * 100000 + b"\n")
+    with pytest.raises(DataFormatError, match="deep.jsonl:1"):
+        list(read_tracks_jsonl(path))
