@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
 
-from estimation._validation import as_finite_array
+from estimation._validation import as_finite_array, check_int
 from estimation.errors import ShapeError, ValidationError
 
 __all__ = [
@@ -329,7 +329,9 @@ def _geometric_packed(p: NDArray[np.float64], n: NDArray[np.intp]) -> NDArray[np
     w3[:ns, 1] = steps
     np.square(steps, out=w3[:ns, 2])
     w3[ns:, 1] = np.where(denom > 0, 2.0 * np.abs(cross) / np.where(denom > 0, denom, 1.0), 0.0)
-    w3[ns:, 2] = np.arctan2(np.abs(cross), v1[:, 0] * v2[:, 0] + v1[:, 1] * v2[:, 1])
+    # An undefined angle (a side of zero length) is 0, as the curvature's: arctan2(0, -0) is pi,
+    # so a repeated point gave pi or 0 by the direction of its neighbour (-0 from negating a zero step)
+    w3[ns:, 2] = np.where(la * lb > 0, np.arctan2(np.abs(cross), v1[:, 0] * v2[:, 0] + v1[:, 1] * v2[:, 1]), 0.0)
     both = _sums(np.concatenate((seg[1:][same], seg[ii] + m)), 2 * m, w3)
     # Counts as sums of ones: exact integers, like a plain bincount.
     st, tri = both[:m], both[m:]
@@ -879,8 +881,7 @@ class Rasteriser:
     extent_: float = field(default=float("nan"), init=False)
 
     def __post_init__(self) -> None:
-        if int(self.size) != self.size or self.size < 2:
-            raise ValidationError(f"size: expected an integer >= 2, got {self.size}")
+        self.size = check_int(self.size, "size", 2)  # 'a' and NaN raised from int()
         if not 0.0 < self.extent_quantile <= 1.0:
             raise ValidationError(
                 f"extent_quantile: expected a value in (0, 1], got {self.extent_quantile}"
@@ -948,7 +949,7 @@ class Rasteriser:
         """JSON-able description of the raster (size, rotation, learned extent)."""
         self._check_fitted()
         return {"size": int(self.size), "rotate_to_bearing": bool(self.rotate_to_bearing),
-                "extent": round(float(self.extent_), 9)}
+                "extent": float(self.extent_)}  # unrounded: 9 decimals could cut the fit's margin
 
 
 @dataclass

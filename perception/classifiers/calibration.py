@@ -91,8 +91,14 @@ class Calibrator:
         return self
 
     def transform(self, proba: ArrayLike) -> NDArray[np.float64]:
-        """Calibrated probabilities, shape (N, C), rows summing to one."""
-        p = np.asarray(proba, dtype=float)
+        """Calibrated probabilities, shape (N, C), rows summing to one.
+
+        Raises
+        ------
+        ShapeError, NonFiniteError
+            For ``proba`` that is not (N, C) or holds NaN / inf (a NaN row came back NaN).
+        """
+        p = as_finite_array(proba, "proba", (None, None))
         if self.method == "isotonic":
             if p.ndim != 2 or p.shape[1] != 2:
                 raise ShapeError(f"proba: isotonic calibration expects shape (N, 2), got {p.shape}")

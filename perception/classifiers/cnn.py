@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from estimation._validation import check_int
 from estimation.errors import ValidationError
 from perception.classifiers.base import ClassifierBase, check_X, check_y
 
@@ -65,7 +66,7 @@ class CNNDetector(ClassifierBase):
     def _images(self, X: Any) -> Any:
         import torch
 
-        x = check_X(X, self.image_size**2)
+        x = check_X(X, self.image_size**2, owner="CNNDetector")
         if hasattr(x, "toarray"):
             x = x.toarray()
         return torch.from_numpy(np.ascontiguousarray(x, dtype=np.float32)).reshape(
@@ -78,7 +79,10 @@ class CNNDetector(ClassifierBase):
 
         if self.image_size % 4:
             raise ValidationError(f"image_size: expected a multiple of 4, got {self.image_size}")
-        x = check_X(X, self.image_size**2)
+        # epochs 0 returned an untrained net; batch_size 0 failed in range()
+        check_int(self.epochs, "epochs", 1)
+        check_int(self.batch_size, "batch_size", 1)
+        x = check_X(X, self.image_size**2, owner="CNNDetector")
         yy = check_y(y, x.shape[0])
         self.classes_, yi = np.unique(yy, return_inverse=True)
         self.n_features_in_ = int(x.shape[1])
@@ -108,7 +112,7 @@ class CNNDetector(ClassifierBase):
 
         self._check_fitted()
         out = []
-        x = check_X(X, self.image_size**2)
+        x = check_X(X, self.image_size**2, owner="CNNDetector")
         with torch.no_grad():
             for start in range(0, x.shape[0], 512):
                 z = self.net_(self._images(x[start:start + 512]))

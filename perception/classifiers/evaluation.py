@@ -16,6 +16,7 @@ The feature extractor (e.g. the raster scale) is fitted on the training part onl
 
 from __future__ import annotations
 
+import numbers
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -168,8 +169,10 @@ def fit_evaluate(
     yy = np.asarray(y)
     if yy.shape != (len(clusters),):
         raise ShapeError(f"y: expected shape ({len(clusters)},), got {yy.shape}")
-    if isinstance(test_fraction, bool) or not isinstance(test_fraction, int | float) or not 0.0 < test_fraction < 1.0:
+    if isinstance(test_fraction, bool) or not isinstance(test_fraction, numbers.Real) \
+            or not 0.0 < float(test_fraction) < 1.0:
         raise ValidationError(f"test_fraction: expected a fraction in (0, 1), got {test_fraction!r}")
+    test_fraction = float(test_fraction)  # scikit-learn refuses a numpy float32
     if isinstance(n_splits, bool) or not isinstance(n_splits, int | np.integer) or n_splits < 2:
         raise ValidationError(f"n_splits: expected an int >= 2, got {n_splits!r}")
     # Checked here by name: scikit-learn's own errors (or a warning and folds without a class)
@@ -186,7 +189,10 @@ def fit_evaluate(
     idx = np.arange(yy.size)
     g = None if groups is None else np.asarray(groups)
     if g is None:
-        tr, te = train_test_split(idx, test_size=test_fraction, stratify=yy, random_state=seed)
+        try:
+            tr, te = train_test_split(idx, test_size=test_fraction, stratify=yy, random_state=seed)
+        except ValueError as exc:  # e.g. fewer test rows than classes
+            raise ValidationError(f"test_fraction: {test_fraction} cannot split y stratified: {exc}") from exc
     else:
         if g.shape != yy.shape:
             raise ShapeError(f"groups: expected shape {yy.shape}, got {g.shape}")
@@ -210,7 +216,11 @@ def fit_evaluate(
                   StratifiedGroupKFold(n_splits=n_splits, shuffle=True, random_state=seed))
     bar = tqdm(total=n_splits + 1, desc=desc or "fit", disable=not progress, leave=False)
     t0 = time.perf_counter()
-    for a, b in folds.split(np.zeros(tr.size), y_tr, None if g is None else g[tr]):
+    try:
+        splits = list(folds.split(np.zeros(tr.size), y_tr, None if g is None else g[tr]))
+    except ValueError as exc:  # a class with fewer training rows than folds
+        raise ValidationError(f"n_splits: {n_splits} folds cannot be made of the training part: {exc}") from exc
+    for a, b in splits:
         m = make_model().fit(x_tr[a], y_tr[a])
         p = m.predict_proba(x_tr[b])
         cols = np.searchsorted(classes, m.classes_)
@@ -325,8 +335,16 @@ def range_hit_rates(
     return RangeHits(b, visible, hits, len(frames), n_det, n_false)
 
 
-def _check_binary(positive: ArrayLike, score: ArrayLike) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
-    y = np.asarray(positive, dtype=bool)
+def _check_binary(positive: ArrayLike, score: ArrayLike,
+                  min_precision: float | None = None) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
+    raw = np.asarray(positive)
+    # a bool cast took every string, 2, 0.5 and NaN for a positive
+    if raw.dtype != np.bool_ and not (raw.dtype.kind in "iuf" and np.all((raw == 0) | (raw == 1))):
+        raise ValidationError(f"positive: expected booleans (or 0 / 1), got {raw.dtype} values")
+    if min_precision is not None and (isinstance(min_precision, bool) or not isinstance(min_precision, numbers.Real)
+                                      or not 0.0 <= float(min_precision) <= 1.0):
+        raise ValidationError(f"min_precision: expected a precision in [0, 1], got {min_precision!r}")
+    y = raw.astype(bool)
     s = np.asarray(score, dtype=float)
     if y.ndim != 1 or s.shape != y.shape:
         raise ShapeError(f"score: expected shape {y.shape} (one per positive flag, 1-D), got {s.shape}")
@@ -358,7 +376,7 @@ def tpr_at_precision(positive: ArrayLike, score: ArrayLike, min_precision: float
     -------
     float
     """
-    y, s = _check_binary(positive, score)
+    y, s = _check_binary(positive, score, min_precision)
     t = precision_threshold(y, s, min_precision)
     if not y.any():
         return float("nan")
@@ -382,7 +400,7 @@ def precision_threshold(positive: ArrayLike, score: ArrayLike, min_precision: fl
     -------
     float or None
     """
-    y, s = _check_binary(positive, score)
+    y, s = _check_binary(positive, score, min_precision)
     if not y.any():
         return None
     order = np.argsort(-s, kind="stable")

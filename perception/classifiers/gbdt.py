@@ -23,6 +23,12 @@ inputs are float32 (:func:`~perception.classifiers.base.check_X`), exact in floa
 so storing each threshold as the largest float32 not above it changes no decision
 (the argument of :mod:`perception.classifiers.forest`). Missing values never reach
 a tree: ``check_X`` refuses NaN, so the trees' NaN branches are not stored.
+
+The equality holds for float32 input, which the library's features are. A float64 matrix
+is cast to float32 first (as scikit-learn's random forest does, but not its histogram
+boosting): a value between a threshold and its float32 rounding can then take the other
+branch than in a scikit-learn model fitted and evaluated on the float64 matrix (a review
+found probabilities up to 0.026 apart at such values).
 """
 
 from __future__ import annotations

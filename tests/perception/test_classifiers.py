@@ -168,10 +168,14 @@ def test_cnn_save_load_roundtrip(tmp_path: Path) -> None:
     np.testing.assert_allclose(back.predict_proba(clusters), clf.predict_proba(clusters))
 
 
-def _rewrite_header(path: Path, change: dict) -> None:  # type: ignore[type-arg]
+def _rewrite_header(path: Path, change: dict, keep_digest: bool = False) -> None:  # type: ignore[type-arg]
+    """Edit a saved model's header; without ``keep_digest`` its header digest goes too (as in
+    files written before it), so that the loader's own checks of the edited field are reached."""
     with safe_open(str(path), framework="numpy") as f:
         doc = json.loads(f.metadata()["wheelsense"])
     doc.update(change)
+    if not keep_digest:
+        doc.pop("header_sha256")
     save_file(load_file(str(path)), str(path), metadata={"wheelsense": json.dumps(doc)})
 
 
@@ -192,6 +196,10 @@ def test_model_files_of_another_version_or_layout_are_refused(tmp_path: Path) ->
     _rewrite_header(other, {"layout": layout})  # layout no longer matches its fingerprint
     with pytest.raises(ModelFormatError, match="fingerprint"):
         ClusterClassifier.load(other)
+    edited = clf.save(tmp_path / "edited.safetensors")
+    _rewrite_header(edited, {"layout": layout}, keep_digest=True)  # the header's digest sees it first
+    with pytest.raises(ModelFormatError, match="header_sha256"):
+        ClusterClassifier.load(edited)
     alien = clf.save(tmp_path / "alien.safetensors")
     _rewrite_header(alien, {"kind": "pickle"})
     with pytest.raises(ModelFormatError, match="kind"):
