@@ -1207,9 +1207,9 @@ def _corridor_truth(frame: object, min_beams: int = 3) -> tuple[list[int], np.nd
     Beams that hit a chair beyond the scanner's range return nothing and do not count
     (:meth:`perception.simulation.world.SimFrame.returns_per_object`).
     """
-    own = frame.returns_per_object()  # type: ignore[attr-defined]
-    objs = [o for o in frame.objects  # type: ignore[attr-defined]
-            if o.cls == "wheelchair" and o.id < own.size and own[o.id] >= min_beams]
+    chairs = [o for o in frame.objects if o.cls == "wheelchair"]  # type: ignore[attr-defined]
+    own = frame.returns_of([o.id for o in chairs])  # type: ignore[attr-defined]
+    objs = [o for o, n in zip(chairs, own, strict=True) if n >= min_beams]
     xy = np.array([[o.x, o.y] for o in objs]).reshape(-1, 2)
     return [o.id for o in objs], frame.to_sensor(xy), np.array([o.heading for o in objs])  # type: ignore[attr-defined]
 

@@ -249,13 +249,13 @@ def _scored_truth(frame: Any, classes: Sequence[str],
     scored disc) are don't-cares: a detection or a track on one is neither a match nor a false
     positive (the MOT benchmarks' ignore rule, :meth:`ClearMotAccumulator.update`).
     """
-    counts = frame.returns_per_object()
+    counts = frame.returns_of([o.id for o in frame.objects])
     out, rest = [], []
     x, y = frame.sensor_pose[:2]
-    for o in frame.objects:
+    for o, n in zip(frame.objects, counts, strict=True):
         if o.cls not in classes:
             continue
-        if o.id < counts.size and counts[o.id] >= MIN_VISIBLE_BEAMS and np.hypot(o.x - x, o.y - y) <= max_range:
+        if n >= MIN_VISIBLE_BEAMS and np.hypot(o.x - x, o.y - y) <= max_range:
             out.append(o)
         else:
             rest.append((o.x, o.y))
@@ -940,7 +940,7 @@ def simulate_to_bag(out: Path | str, scenario: str = "hospital_corridor", durati
     from perception.simulation import Simulation
 
     frames = Simulation(_scenario(scenario, scanner), rng=seed).run(duration=duration)
-    write_simulation(out, frames, classes=("wheelchair", "person", "walker"))
+    write_simulation(out, frames)  # every class with a truth topic (powered wheelchairs were dropped)
     return Path(out)
 
 

@@ -435,9 +435,10 @@ def write_run(
         Empty ``scans``, lengths that differ, or an existing ``path``.
     ShapeError
         A pose array that is not (n, 3).
-    """
-    from rosbags.rosbag1 import Writer
 
+    Nothing is left behind when an entry is refused part way through: the partial bag is
+    removed.
+    """
     p = Path(path)
     if p.exists():
         raise ValidationError(f"path: {p} exists already; expected a new file")
@@ -452,6 +453,22 @@ def write_run(
     for name, given in (("sensor_poses", sensor_poses), ("odom_poses", odom_poses)):
         if given is not None and len(given) != len(scans):
             raise ValidationError(f"{name}: expected {len(scans)} poses, got {len(given)}")
+    for k, scan in enumerate(scans):  # ROS1 time is unsigned: a negative stamp failed in struct.pack
+        if not scan.stamp >= 0:
+            raise ValidationError(f"scans[{k}].stamp: expected a time >= 0 s (ROS time is unsigned), got {scan.stamp}")
+    try:
+        _write_run(p, scans, truth, sensor_poses, odom_poses, truth_returns, scan_topic, world_frame, odom_frame,
+                   odom_topic)
+    except BaseException:
+        p.unlink(missing_ok=True)  # a bad entry part way through left a truncated, unreadable bag
+        raise
+
+
+def _write_run(p: Path, scans: Sequence[Any], truth: dict[str, Any], sensor_poses: Any, odom_poses: Any,
+               truth_returns: Any, scan_topic: str, world_frame: str, odom_frame: str, odom_topic: str) -> None:
+    """The body of :func:`write_run`, once its arguments are checked."""
+    from rosbags.rosbag1 import Writer
+
     store = _typestore()
     T = store.types
     Header = T["std_msgs/msg/Header"]
@@ -595,10 +612,8 @@ def write_simulation(
                              dtype=float).reshape(-1, 3) for f in frames]
         for c in classes
     }
-    counts = [f.returns_per_object() for f in frames]
     returns = {
-        topics[c]: [np.array([n[o.id] if o.id < n.size else 0 for o in f.objects if o.cls == c], dtype=np.int64)
-                    for f, n in zip(frames, counts, strict=True)]
+        topics[c]: [f.returns_of([o.id for o in f.objects if o.cls == c]) for f in frames]
         for c in classes
     }
     write_run(path, [f.scan for f in frames], truth, sensor_poses=[f.sensor_pose for f in frames],

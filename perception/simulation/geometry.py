@@ -247,7 +247,10 @@ def cast_rays(
                 f"{int(world.circ_owner[i])}; expected it outside every object"  # type: ignore[index]
             )
     step = np.diff(a)
-    if a.size >= 2 and abs(step[0]) > 0 and np.allclose(step, step[0], rtol=0, atol=1e-9):
+    # the sparse path pairs beams with intervals over one turn only (shifts 0 and -2 pi): a fan
+    # that wraps past a full turn and one more step lost the beams of its second turn
+    one_turn = a.size >= 2 and (a.size - 1) * abs(step[0]) <= 2.0 * np.pi + abs(step[0])
+    if a.size >= 2 and abs(step[0]) > 0 and one_turn and np.allclose(step, step[0], rtol=0, atol=1e-9):
         best, prim = _cast_sparse(o, float(a[0]), float(step[0]), a.size, world, rng)
     else:
         best, prim = _cast_dense(o, a, world, rng)

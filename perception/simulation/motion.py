@@ -106,10 +106,12 @@ class Trajectory:
         if len(p) < 2:
             raise ValidationError(f"waypoints: expected at least 2 points, got {len(p)}")
         v = float(speed)
-        if not v > 0:
-            raise ValidationError(f"speed: expected a positive speed, got {speed}")
-        if not turn_rate > 0 or pause < 0:
-            raise ValidationError("turn_rate, pause: expected turn_rate > 0 and pause >= 0")
+        if not (v > 0 and np.isfinite(v)):
+            raise ValidationError(f"speed: expected a positive finite speed, got {speed}")
+        # NaN passed both tests (NaN < 0 and NaN > 1e-9 are False) and the pause was dropped
+        if not (turn_rate > 0 and np.isfinite(turn_rate)) or not (pause >= 0 and np.isfinite(pause)):
+            raise ValidationError(f"turn_rate, pause: expected a finite turn_rate > 0 and a finite pause >= 0, "
+                                  f"got {turn_rate}, {pause}")
         if loop:
             if duration is None or not np.isfinite(duration):
                 raise ValidationError(f"duration: expected a finite duration with loop=True, got {duration}")

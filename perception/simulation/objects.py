@@ -198,6 +198,13 @@ def _positive(name: str, value: float) -> float:
     return v
 
 
+def _flag(name: str, value: object) -> bool:
+    """A real bool: the text "false" or "no" is truthy, and made a square column or a user's legs."""
+    if not isinstance(value, bool | np.bool_):
+        raise ValidationError(f"{name}: expected true or false, got {value!r}")
+    return bool(value)
+
+
 def _chord(radius: float, dz: float) -> float:
     """Half-chord :math:`\\sqrt{\\rho^2 - \\Delta z^2}` of a circle of radius rho cut dz from its centre."""
     return float(np.sqrt(radius * radius - dz * dz)) if abs(dz) < radius else 0.0
@@ -262,7 +269,7 @@ def manual_wheelchair(
         circles.append((xa + _positive("wheelbase", wheelbase), yc, 0.018))
         circles.append((xa + 0.18, side * 0.12, 0.011))
         circles.append((xa + 0.60, side * 0.17, 0.012))
-        if user:
+        if _flag("user", user):
             circles.append((xa + 0.56, side * 0.09, _positive("leg_radius", leg_radius)))
     shape = Shape.build(circles=circles, see_through=[(s, spoke_pass) for s in spokes])
     half_w = track / 2 + 0.05
@@ -282,7 +289,7 @@ def powered_wheelchair(
     """
     L, W = _positive("length", length), _positive("width", width)
     circles: list[tuple[float, float, float]] = [(-0.45 + L + 0.08, 0.0, 0.02)]
-    if user:
+    if _flag("user", user):
         circles += [(-0.45 + L + 0.10, s * 0.09, _positive("leg_radius", leg_radius))
                     for s in (-1.0, 1.0)]
     shape = Shape.build(polygons=[_rect(-0.45, -0.45 + L, -W / 2, W / 2)], circles=circles)
@@ -319,7 +326,7 @@ def pedestrian(
     r = _positive("leg_radius", leg_radius)
     return SceneObject(
         "person", _octagon(0.4), Shape.build(),
-        animate=_gait_legs(r, _positive("stance", stance), float(amplitude),
+        animate=_gait_legs(r, _positive("stance", stance), float(as_finite_array(amplitude, "amplitude", ())),
                            _positive("stride", stride)),
         params=dict(leg_radius=r, stance=stance, amplitude=amplitude, stride=stride),
     )
@@ -329,7 +336,7 @@ def walker(leg_radius: float = 0.055, user: bool = True) -> SceneObject:
     """A rollator (four 15 mm frame tubes at 0.45 x 0.46 m) with its user walking behind it."""
     circles = [(x, y, 0.015) for x in (0.25, -0.2) for y in (0.23, -0.23)]
     anim = (_gait_legs(_positive("leg_radius", leg_radius), 0.2, 0.12, 1.0, x0=-0.42)
-            if user else None)
+            if _flag("user", user) else None)
     return SceneObject("walker", _rect(-0.65, 0.35, -0.3, 0.3), Shape.build(circles=circles),
                        animate=anim, params=dict(leg_radius=leg_radius, user=user))
 
@@ -345,7 +352,10 @@ def chair(size: float = 0.42, leg_radius: float = 0.015) -> SceneObject:
 
 def table(length: float = 1.2, width: float = 0.7, leg_size: float = 0.05) -> SceneObject:
     """A table: four square legs (``leg_size``) at the corners of ``length`` x ``width``."""
-    L, W, a = _positive("length", length) / 2, _positive("width", width) / 2, leg_size / 2
+    L, W, a = _positive("length", length) / 2, _positive("width", width) / 2, _positive("leg_size", leg_size) / 2
+    if 2 * a > min(L, W):  # legs wider than half the table overlap (or stand outside it)
+        raise ValidationError(f"leg_size: expected at most half the table's smaller side ({min(L, W):g} m), "
+                              f"got {leg_size}")
     legs = [_rect(x - a, x + a, y - a, y + a) for x in (-L + a, L - a) for y in (-W + a, W - a)]
     return SceneObject("table", _rect(-L - 0.05, L + 0.05, -W - 0.05, W + 0.05),
                        Shape.build(polygons=legs), params=dict(length=length, width=width))
@@ -377,7 +387,7 @@ def bin_(radius: float = 0.17) -> SceneObject:
 def column(radius: float = 0.2, square: bool = False) -> SceneObject:
     """A round (or square, side ``2 radius``) column."""
     r = _positive("radius", radius)
-    if square:
+    if _flag("square", square):
         return SceneObject("column", _rect(-r, r, -r, r), Shape.build(polygons=[_rect(-r, r, -r, r)]),
                            params=dict(radius=r, square=True))
     return SceneObject("column", _octagon(r / np.cos(np.pi / 8) + 0.02),

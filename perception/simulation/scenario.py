@@ -189,6 +189,8 @@ class Scenario:
                 model = make_model(o.cls, **o.params)
             except WheelsenseError as exc:
                 raise ValidationError(f"{where}: {exc}") from exc
+            except TypeError as exc:  # a parameter the model does not take
+                raise ValidationError(f"{where}: params: {exc}") from exc
             objs.append(WorldObject(o.id, model, _trajectory(o.motion, where, self.duration, sxy)))
         try:
             return World(objs, sensor)
@@ -243,12 +245,15 @@ class Scenario:
                 raise ValidationError(f"{where}: id {oid} is used twice")
             ids.add(oid)
             params = o.get("params") or {}
-            if not isinstance(params, dict):
-                raise ValidationError(f"{where}: params: expected a mapping")
+            if not isinstance(params, dict) or not all(isinstance(k, str) for k in params):
+                raise ValidationError(f"{where}: params: expected a mapping of parameter names, got {params!r}")
             motion = {k: v for k, v in o.items() if k in _MOTION_KEYS}
             objects.append(ObjectSpec(cls, oid, dict(params), motion))
         wall_specs = []
-        for i, w in enumerate(data.get("walls") or []):
+        raw_walls = data.get("walls") or []
+        if not isinstance(raw_walls, list | tuple):
+            raise ValidationError(f"scenario {name!r}: walls: expected a list of walls, got {raw_walls!r}")
+        for i, w in enumerate(raw_walls):
             where = f"scenario {name!r}: walls[{i}]"
             if not isinstance(w, dict) or "points" not in w:
                 raise ValidationError(f"{where}: expected a mapping with 'points'")
@@ -262,10 +267,19 @@ class Scenario:
             if pts.ndim != 2 or pts.shape[1] != 2:
                 raise ValidationError(f"{where}: points: expected [[x, y], ...] (2D), got shape {pts.shape}")
             doors = w.get("doorways") or []
+            if not isinstance(doors, list | tuple):
+                raise ValidationError(f"{where}: doorways: expected a list of doorways, got {doors!r}")
             for j, d in enumerate(doors):
                 if not isinstance(d, dict) or not {"at", "width"} <= set(d) or set(d) - _DOORWAY_KEYS:
                     raise ValidationError(f"{where}: doorways[{j}]: expected a mapping with 'at' and 'width' "
                                           f"(and 'edge'), got {d!r}")
+                for key in ("at", "width", "edge"):
+                    v = d.get(key, 0)
+                    # text ("wide") and None raised from float(); a fractional edge was truncated
+                    if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v) \
+                            or (key == "edge" and (not float(v).is_integer() or v < 0)):
+                        what = "an edge index >= 0" if key == "edge" else "finite metres"
+                        raise ValidationError(f"{where}: doorways[{j}]: {key}: expected {what}, got {v!r}")
                 if not float(d["width"]) > 0:
                     raise ValidationError(f"{where}: doorways[{j}]: width: expected > 0 m, got {d['width']}")
             wall_specs.append(WallSpec(tuple((float(p[0]), float(p[1])) for p in pts),

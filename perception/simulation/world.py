@@ -15,6 +15,7 @@ wheel odometry does.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -123,11 +124,25 @@ class SimFrame:
         hits an object beyond the scanner's ``range_max`` (or is dropped by the noise
         model) has an owner but no return, so an object the scanner cannot see counts 0.
         Ids that own no valid beam, and ids above the largest owner, read 0 (index
-        with ``counts[i] if i < counts.size else 0``).
+        with ``counts[i] if i < counts.size else 0``). The array is as long as the largest
+        id that owns a beam (800 MB for an id of 10^8): :meth:`returns_of` counts only the
+        ids asked for.
         """
         owner = np.asarray(self.beam_owner)
         hit = owner[(owner >= 0) & np.asarray(self.scan.valid)]
         return np.bincount(hit).astype(np.int64) if hit.size else np.zeros(0, dtype=np.int64)
+
+    def returns_of(self, ids: Sequence[int] | NDArray[np.int64]) -> NDArray[np.int64]:
+        r"""Number of valid returns :math:`n_i` (see :meth:`returns_per_object`) of each of
+        ``ids`` (K,), shape (K,); memory O(beams + K) whatever the ids' size."""
+        owner = np.asarray(self.beam_owner)
+        hit = owner[(owner >= 0) & np.asarray(self.scan.valid)]
+        uniq, cnt = np.unique(hit, return_counts=True)
+        want = np.asarray(ids, dtype=np.int64).reshape(-1)
+        if uniq.size == 0:
+            return np.zeros(want.size, dtype=np.int64)
+        at = np.minimum(np.searchsorted(uniq, want), uniq.size - 1)
+        return np.where(uniq[at] == want, cnt[at], 0).astype(np.int64)
 
     def to_sensor(self, xy: NDArray[np.float64]) -> NDArray[np.float64]:
         r"""World points (n, 2) in the sensor frame: :math:`R(-\psi_s)(p - s)`."""
@@ -192,8 +207,12 @@ class World:
         for s in states:
             if s.cls in ("wall", "person", "walker", "table", "chair"):
                 continue  # footprints of these enclose free space the sensor may be in
-            if (s.x - xy[0]) ** 2 + (s.y - xy[1]) ** 2 > 9.0:
-                continue  # no model is larger than 3 m from its centre
+            fp = np.asarray(s.footprint, dtype=float)
+            # beyond the footprint's farthest corner the sensor cannot be inside it (a box 8 m long
+            # reaches past any fixed radius: 3 m was assumed before)
+            reach2 = float(np.max(np.sum((fp - (s.x, s.y)) ** 2, axis=1))) if fp.size else 0.0
+            if (s.x - xy[0]) ** 2 + (s.y - xy[1]) ** 2 > reach2:
+                continue
             if point_in_polygon(xy, s.footprint)[0]:
                 raise ValidationError(
                     f"sensor pose: at t={t:.2f} s the scanner ({xy[0]:.2f}, {xy[1]:.2f}) is "
@@ -294,6 +313,10 @@ class Simulation:
         if duration is None or not (isinstance(duration, (int, float, np.integer, np.floating))
                                     and np.isfinite(duration) and duration > 0):
             raise ValidationError(f"duration: expected a positive finite duration in seconds, got {duration!r}")
+        # t0: a time >= 0 (ROS time is unsigned, so a bag of the run could not be written)
+        if isinstance(t0, bool) or not isinstance(t0, (int, float, np.integer, np.floating)) \
+                or not (np.isfinite(t0) and t0 >= 0):
+            raise ValidationError(f"t0: expected a finite start time >= 0 s, got {t0!r}")
         rate = self.scanner.rate_hz if rate is None else rate
         if not (isinstance(rate, (int, float, np.integer, np.floating)) and np.isfinite(rate) and rate > 0):
             raise ValidationError(f"rate: expected a positive finite rate in Hz, got {rate!r}")
