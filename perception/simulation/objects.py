@@ -405,6 +405,7 @@ def wall(start: ArrayLike, end: ArrayLike, thickness: float = 0.1) -> SceneObjec
     if L < 1e-6:
         raise ValidationError("wall: degenerate wall of zero length; expected start != end")
     u = (b - a) / L
+    thickness = _positive("thickness", thickness)  # NaN or negative made a footprint of nothing
     n = np.array([-u[1], u[0]]) * thickness
     d = u * thickness
     footprint = np.array([a - d - n, b + d - n, b + d + n, a - d + n])

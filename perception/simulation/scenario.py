@@ -293,6 +293,13 @@ class Scenario:
         if len(noise) != 2 or any(len(p) != 2 for p in positions):
             raise ValidationError(f"scenario {name!r}: odometry_noise: expected 2 numbers and "
                                   f"positions: expected [x, y] pairs")
+        # checked here, with the scenario's name (NaN or negative noise failed in Simulation, unnamed)
+        if not all(np.isfinite(v) and v >= 0 for v in noise):
+            raise ValidationError(f"scenario {name!r}: odometry_noise: expected 2 finite numbers >= 0, got {noise}")
+        if not all(np.isfinite(v) for p in positions for v in p):
+            raise ValidationError(f"scenario {name!r}: positions: expected finite [x, y] pairs, got {positions}")
+        if isinstance(data.get("duration"), bool):  # true would be 1 s
+            raise ValidationError(f"scenario {name!r}: duration: expected seconds, got {data['duration']!r}")
         sensor = data.get("sensor") or {"pose": [0.0, 0.0, 0.0]}
         if not isinstance(sensor, dict):
             raise ValidationError(f"scenario {name!r}: sensor: expected a mapping")

@@ -111,3 +111,22 @@ def test_simulated_bags_carry_powered_wheelchairs(tmp_path: Path) -> None:
 
     bag = simulate_to_bag(tmp_path / "run.bag", scenario="hospital_corridor", duration=0.5, seed=0, progress=False)
     assert "/ground_truth/powered_wheelchair" in list_topics(bag)
+
+
+@pytest.mark.parametrize(("key", "value", "match"), [
+    ("odometry_noise", [float("nan"), 0.1], "odometry_noise: expected 2 finite numbers >= 0"),
+    ("odometry_noise", [-0.1, 0.1], "odometry_noise"),
+    ("positions", [[float("nan"), 2.0]], "positions: expected finite"),
+    ("duration", True, "duration: expected seconds"),
+])
+def test_scenario_scalars_are_checked_where_the_scenario_is_made(key: str, value: object, match: str) -> None:
+    with pytest.raises(ValidationError, match=f"scenario 't': {match}"):
+        Scenario.from_dict({"name": "t", key: value})
+
+
+def test_a_wall_of_no_thickness_is_refused() -> None:
+    from perception.simulation.objects import wall
+
+    for bad in (float("nan"), -0.1, 0.0):
+        with pytest.raises(ValidationError, match="thickness"):
+            wall([0.0, 0.0], [1.0, 0.0], thickness=bad)
