@@ -6,6 +6,7 @@ in place. Arrays are copied and made read-only on construction.
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -14,7 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_finite_array, check_symmetric_psd, real_array
+from estimation._validation import as_finite_array, check_int, check_symmetric_psd, real_array
 from estimation.errors import (
     NegativeProbabilityError,
     NotStochasticError,
@@ -77,7 +78,10 @@ class Gaussian:
     def mahalanobis2(self, x: ArrayLike) -> float:
         r"""Squared Mahalanobis distance :math:`(x-\mu)^\top\Sigma^{-1}(x-\mu)`, ``x`` shape (d,)."""
         v = as_finite_array(x, "x", (self.ndim,)) - self.mean
-        return float(v @ np.linalg.solve(self.cov, v))
+        try:
+            return float(v @ np.linalg.solve(self.cov, v))
+        except np.linalg.LinAlgError as exc:  # a singular (PSD, not PD) covariance
+            raise ValidationError("cov: the Mahalanobis distance needs a positive-definite covariance") from exc
 
     def logpdf(self, x: ArrayLike) -> float:
         r"""Log density :math:`\log p(x)` for ``x`` of shape (d,)."""
@@ -120,9 +124,12 @@ class Categorical:
     labels: tuple[str, ...] = field(default=())
 
     def __post_init__(self) -> None:
+        src = getattr(self.probs, "dtype", None)
         raw = np.asarray(self.probs, dtype=object)
         if raw.ndim != 1 or raw.size == 0:
             raise ShapeError(f"probs: expected a non-empty 1-D vector (K,), got shape {raw.shape}")
+        if any(isinstance(p, bool | np.bool_) for p in raw):  # True is no probability (it was read as 1.0)
+            raise ValidationError("probs: expected probabilities, got bool entries")
         exact = all(isinstance(p, Fraction | int) and not isinstance(p, bool) for p in raw)
         if exact:
             arr = np.array([Fraction(p) for p in raw], dtype=object)
@@ -135,8 +142,14 @@ class Categorical:
             arr = as_finite_array(real_array(raw, "probs"), "probs", (None,))
             if np.any(arr < 0):
                 raise NegativeProbabilityError(f"probs: expected probabilities >= 0, got min {arr.min():.3g}")
-            if abs(float(arr.sum()) - 1.0) > _SUM_TOL * max(1, arr.size):
+            # float32 sums are good to about 1e-7, not 1e-9: such vectors are checked at their own
+            # precision and renormalised in float64 (9 of 10 float32 softmax vectors were refused)
+            low = src is not None and np.issubdtype(src, np.floating) and np.dtype(src).itemsize < 8
+            tol = 8.0 * float(np.finfo(src).eps) if low else _SUM_TOL
+            if abs(float(arr.sum()) - 1.0) > tol * max(1, arr.size):
                 raise NotStochasticError(f"probs: expected a sum of 1, got {float(arr.sum()):.12g}")
+            if low:
+                arr = arr / arr.sum()
         labels = tuple(str(s) for s in self.labels) if self.labels else tuple(str(i) for i in range(arr.size))
         if len(labels) != arr.size:
             raise ShapeError(f"labels: expected {arr.size} labels, got {len(labels)}")
@@ -148,8 +161,13 @@ class Categorical:
     @classmethod
     def uniform(cls, labels: Sequence[str] | int, exact: bool = False) -> Categorical:
         """A uniform belief over ``labels`` (or over ``K`` unnamed states)."""
-        names = [str(i) for i in range(labels)] if isinstance(labels, int) else list(labels)
+        if isinstance(labels, Sequence):
+            names = [str(s) for s in labels]
+        else:  # a count: an int or a numpy int (a bool is refused by check_int)
+            names = [str(i) for i in range(check_int(labels, "labels", 1))]
         k = len(names)
+        if k == 0:
+            raise ShapeError("labels: expected at least one state, got none")
         probs = [Fraction(1, k)] * k if exact else np.full(k, 1.0 / k)
         return cls(np.array(probs, dtype=object if exact else float), tuple(names))
 
@@ -172,7 +190,14 @@ class Categorical:
 
     def __getitem__(self, label: str | int) -> Any:
         """Probability of a state by label or index."""
-        return self.probs[label if isinstance(label, int) else self.index(label)]
+        if isinstance(label, bool | np.bool_):
+            raise ValidationError(f"label: expected a state's name or index, got {label!r}")
+        if isinstance(label, numbers.Integral):
+            k = int(label)
+            if not -self.probs.size <= k < self.probs.size:
+                raise UnknownLabelError(f"label: index {k} is outside the {self.probs.size} states")
+            return self.probs[k]
+        return self.probs[self.index(str(label))]
 
     def as_float(self) -> NDArray[np.float64]:
         """Probabilities as a float array of shape (K,)."""
@@ -180,6 +205,8 @@ class Categorical:
 
     def argmax(self) -> str:
         """Label of the most probable state."""
+        if self.exact:  # compared exactly: two Fractions that round to one float differ
+            return self.labels[max(range(self.probs.size), key=self.probs.__getitem__)]
         return self.labels[int(np.argmax(self.as_float()))]
 
     def entropy(self) -> float:

@@ -21,6 +21,8 @@ from collections.abc import Iterable, Sequence
 from fractions import Fraction
 from typing import Any
 
+import numpy as np
+
 from estimation._validation import check_int, real_scalar
 from estimation.beliefs import Categorical
 from estimation.discrete.filter import StepRecord
@@ -42,6 +44,13 @@ Posterior = Categorical | float | Fraction
 def _check_threshold(threshold: Probability) -> Probability:
     if not isinstance(threshold, numbers.Real) or isinstance(threshold, bool):
         raise ValidationError(f"threshold: expected a probability in [0, 1], got {threshold!r}")
+    # A numpy float is read as the decimal it prints as (np.float32(0.8) -> 0.8, not
+    # 0.800000011920929), as a Python float is; its repr under numpy 2 ("np.float64(0.8)")
+    # was no Fraction literal.
+    if isinstance(threshold, np.floating):
+        threshold = float(str(threshold))
+    elif isinstance(threshold, np.integer):
+        threshold = int(threshold)
     if not 0 <= threshold <= 1 or (isinstance(threshold, float) and math.isnan(threshold)):
         raise ValidationError(f"threshold: expected a probability in [0, 1], got {threshold}")
     return threshold

@@ -1,0 +1,59 @@
+"""Review round five of the beliefs and the decision rules: each test fails without its fix."""
+
+from __future__ import annotations
+
+from fractions import Fraction as F
+
+import numpy as np
+import pytest
+
+from estimation.beliefs import Categorical, Gaussian
+from estimation.discrete.decision import LastPosteriorDecision, averaged_posterior_decision
+from estimation.errors import NotStochasticError, ShapeError, UnknownLabelError, ValidationError
+
+
+@pytest.mark.parametrize("threshold", [np.float64(0.8), np.float32(0.8)])
+def test_a_numpy_float_threshold_is_read_as_its_decimal(threshold: float) -> None:
+    # numpy 2's repr is "np.float64(0.8)", no Fraction literal: the first update raised ValueError;
+    # float32(0.8) is 0.800000011920929, which an exact 4/5 did not reach.
+    assert LastPosteriorDecision("FS", threshold).update(F(4, 5)) is True
+    assert averaged_posterior_decision([F(4, 5)] * 3, threshold=threshold, window=3) is True
+
+
+def test_argmax_of_an_exact_belief_is_exact() -> None:
+    # b / (2b + 1) and (b + 1) / (2b + 1) both round to 0.5 as floats: the first index won.
+    b = 10**30
+    assert Categorical([F(b, 2 * b + 1), F(b + 1, 2 * b + 1)], ("a", "b")).argmax() == "b"
+
+
+def test_mahalanobis_of_a_singular_covariance_is_named() -> None:
+    with pytest.raises(ValidationError, match="cov: the Mahalanobis distance needs a positive-definite"):
+        Gaussian([0.0, 0.0], [[1.0, 0.0], [0.0, 0.0]]).mahalanobis2([1.0, 0.0])  # LinAlgError before
+
+
+def test_float32_probabilities_are_checked_at_their_own_precision() -> None:
+    z = np.random.default_rng(0).normal(size=6).astype(np.float32)
+    p = np.exp(z) / np.exp(z).sum()
+    c = Categorical(p)  # refused: sum 0.99999999255 against a tolerance of 6e-9
+    assert abs(float(c.probs.sum()) - 1.0) < 1e-12 and c.probs.dtype == np.float64
+    with pytest.raises(NotStochasticError):
+        Categorical(np.array([0.1, 0.8], dtype=np.float32))  # 10 % off is still refused
+    with pytest.raises(NotStochasticError):
+        Categorical([0.5, 0.5 + 1e-7])  # float64 keeps its tolerance
+
+
+def test_uniform_counts_and_indices_are_checked() -> None:
+    assert Categorical.uniform(np.int64(3)).labels == ("0", "1", "2")
+    for bad in (0, True, 2.5):
+        with pytest.raises(ValidationError, match="labels: expected an integer >= 1"):
+            Categorical.uniform(bad)  # type: ignore[arg-type]
+    with pytest.raises(ShapeError, match="labels: expected at least one state"):
+        Categorical.uniform([], exact=True)  # ZeroDivisionError before
+    c = Categorical([0.25, 0.75])
+    assert c[np.int64(1)] == 0.75  # was read as a label name
+    with pytest.raises(UnknownLabelError, match="index 5 is outside the 2 states"):
+        c[5]
+    with pytest.raises(ValidationError, match="label: expected a state's name or index, got True"):
+        c[True]  # type: ignore[index]
+    with pytest.raises(ValidationError, match="bool entries"):
+        Categorical([True, False])  # read as [1.0, 0.0] before
