@@ -54,6 +54,21 @@ def _number(what: str, low: float | None = None, allow_inf: bool = False) -> Cal
 _METRES = _number("a finite distance in metres > 0", low=0.0)
 
 
+def _seed(text: str) -> int:
+    """An argparse ``type``: a random seed, an int >= 0 (numpy's SeedSequence refuses negative
+    ones, with a traceback)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a seed, an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a seed, an integer >= 0, got {text!r}")
+    return value
+
+
+_seed.__name__ = "seed"
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     from decision.pipeline import DemoConfig, run_demo
 
@@ -158,7 +173,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--out", default="report", help="report folder (default: report)")
     d.add_argument("--duration", type=float, default=60.0, help="simulated seconds (default 60)")
     d.add_argument("--rate", type=float, default=9.0, help="scan rate in Hz (default 9, the LMS200's)")
-    d.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    d.add_argument("--seed", type=_seed, default=0, help="random seed (default 0)")
     d.add_argument("--no-animation", action="store_true", help="skip the GIF")
 
     s = add("simulate", _cmd_simulate, "Simulate a scenario and write scans and ground truth to a ROS1 bag.")
@@ -167,13 +182,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a shipped scenario's name or a scenario file (.yaml) (default hospital_corridor)")
     s.add_argument("--duration", type=float, default=None,
                    help="simulated seconds (default: the scenario's own duration)")
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--seed", type=_seed, default=0)
     s.add_argument("--scanner", default=None, help=f"scanner preset instead of the scenario's ({_PRESETS})")
 
     t = add("train", _cmd_train, "Rebuild the default detector and orientation models (a few minutes).")
     t.add_argument("--out", default="models", help="output folder (default: models; the shipped ones are in "
                    "perception/models)")
-    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--seed", type=_seed, default=0)
     t.add_argument("--real-negatives", action="store_true",
                    help="also train on the clusters of real wheelchair-free scans (the leg_tracker bags' "
                    "training split; fewer false alarms on real scans, see docs/detection_generalisation.md)")
@@ -186,7 +201,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--models", default=None, help="model folder (default: the shipped models)")
     e.add_argument("--scenario", default="hospital_corridor",
                    help="a shipped scenario's name or a scenario file (.yaml) to evaluate on")
-    e.add_argument("--seed", type=int, default=1)
+    e.add_argument("--seed", type=_seed, default=1)
     e.add_argument("--drow", nargs="+", default=None, metavar="PATH",
                    help="instead: DROW v2 sequences (.csv with .wc labels beside them, or folders of them)")
     e.add_argument("--wheelchair-free", nargs="+", default=None, metavar="BAG",

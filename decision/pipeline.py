@@ -457,7 +457,9 @@ def run_demo(out_dir: Path | str, config: DemoConfig | None = None, progress: bo
         "timing": {"simulate_s": t_sim, "detect_ms_per_scan": 1e3 * t_det / n,
                    "track_ms_per_scan": 1e3 * t_trk / n, "freespace_s": t_fs, "total_s": total},
     }
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=_json_default))
+    # strict JSON: a measure over no samples (NaN) is written as null, which jq and JSON.parse read
+    (out / "metrics.json").write_text(json.dumps(_no_nan(metrics), indent=2, default=_json_default,
+                                                 allow_nan=False))
     files.append(out / "metrics.json")
     return DemoReport(out, metrics, files)
 
@@ -482,6 +484,19 @@ def frames_xy_limits(frames: Sequence[Any]) -> tuple[float, float, float, float]
     poses = np.array([f.sensor_pose for f in frames])
     return (float(poses[:, 0].min() - 1.0), float(poses[:, 0].max() + 6.5),
             float(poses[:, 1].min() - 2.5), float(poses[:, 1].max() + 3.5))
+
+
+def _no_nan(o: Any) -> Any:
+    """``o`` with every NaN or infinite float (numpy ones and arrays too) replaced by None."""
+    if isinstance(o, dict):
+        return {k: _no_nan(v) for k, v in o.items()}
+    if isinstance(o, list | tuple):
+        return [_no_nan(v) for v in o]
+    if isinstance(o, np.ndarray):
+        return _no_nan(o.tolist())
+    if isinstance(o, float | np.floating):
+        return float(o) if math.isfinite(float(o)) else None
+    return o
 
 
 def _json_default(o: Any) -> Any:
@@ -976,6 +991,8 @@ def evaluate_detector(models: Path | None = None, scenario: str = "hospital_corr
     if not (max_range > 0):
         raise ValidationError(f"max_range: expected a positive distance in metres, got {max_range}")
     det = LaserDetector.load(models) if models is not None else LaserDetector.default("wheelchair")
+    # scored as a detector: weak detections (weak_threshold, saved with a model) only feed the tracker
+    det = replace(det, weak_threshold=None)
     frames = Simulation(_scenario(scenario, scanner), rng=seed).run()
     counts = np.zeros(3, dtype=int)
     for frame in _progress(frames, progress, desc="evaluate", unit="scan"):
@@ -1091,6 +1108,8 @@ def evaluate_false_alarms(
     if max_range is not None and not max_range > 0:
         raise ValidationError(f"max_range: expected metres > 0, got {max_range}")
     det = LaserDetector.load(models) if models is not None else LaserDetector.default("wheelchair")
+    # scored as a detector: weak detections (weak_threshold, saved with a model) only feed the tracker
+    det = replace(det, weak_threshold=None)
     rows: list[dict[str, Any]] = []
     for bag in bags:
         for topic in scan_topics(bag, topics):
@@ -1154,6 +1173,8 @@ def evaluate_drow(paths: Sequence[Path | str], models: Path | str | None = None,
     if not files:
         raise DataFormatError(f"paths: no DROW .csv sequences in {[str(p) for p in paths]}")
     det = LaserDetector.load(models) if models is not None else LaserDetector.default("wheelchair")
+    # scored as a detector: weak detections (weak_threshold, saved with a model) only feed the tracker
+    det = replace(det, weak_threshold=None)
     low = replace(det, threshold=AP_FLOOR, weak_threshold=None)
     scored: list[tuple[ArrayLike, ArrayLike, ArrayLike]] = []
     tp = fp = fn = n_scans = 0

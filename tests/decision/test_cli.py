@@ -183,3 +183,14 @@ def test_simulate_runs_a_scenario_file_for_its_own_duration(tmp_path, capsys):
     # a missing file is one line and exit 2, naming it
     assert main(["simulate", str(bag), "--scenario", str(tmp_path / "none.yaml"), "--quiet"]) == 2
     assert "cannot read scenario file" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("sub", ["demo", "simulate", "evaluate", "train"])
+def test_a_negative_seed_is_an_argparse_error(sub, tmp_path, capsys):
+    # numpy's SeedSequence raised "expected non-negative integer" with a traceback, after the
+    # command had started
+    args = [sub, str(tmp_path / "x.bag")] if sub == "simulate" else [sub]
+    with pytest.raises(SystemExit) as exc:
+        main([*args, "--seed", "-1"])
+    assert exc.value.code == 2
+    assert "argument --seed: expected a seed, an integer >= 0, got '-1'" in capsys.readouterr().err

@@ -29,7 +29,12 @@ def test_demo_writes_its_report(short_demo):
             "animation.gif", "metrics.json", "tracks.jsonl"} <= names
     for p in short_demo.files:
         assert p.exists() and p.stat().st_size > 0
-    metrics = json.loads((short_demo.out_dir / "metrics.json").read_text())
+    # strict JSON (jq, JSON.parse): the freespace averages of the first frames held bare NaN
+
+    def no_constants(name: str) -> None:
+        raise AssertionError(f"metrics.json holds {name}, which is not JSON")
+
+    metrics = json.loads((short_demo.out_dir / "metrics.json").read_text(), parse_constant=no_constants)
     assert metrics["run"]["n_scans"] == 72  # 8 s at 9 Hz
     assert 0.0 <= metrics["detection"]["precision"] <= 1.0
     assert metrics["tracking"]["truth_objects"] > 0
@@ -220,3 +225,21 @@ def test_run_demo_out_must_not_be_a_file(tmp_path):
     with pytest.raises(ValidationError, match="out_dir"):
         run_demo(f / "sub", DemoConfig(duration=1.0, animation=False), progress=False)
 
+
+
+NEGATIVE_BAG = DATA / "leg_tracker" / "training_scans" / "negative_2.bag"
+
+
+@pytest.mark.skipif(not NEGATIVE_BAG.exists(), reason="../shared/data/leg_tracker is not present")
+def test_the_detector_is_scored_without_its_weak_detections(tmp_path):
+    # A model saved with a weak_threshold (weak detections only feed the tracker) had them
+    # scored as false alarms: 35 became 259 on negative_2.bag's /left_scan.
+    import dataclasses
+
+    from decision.pipeline import evaluate_false_alarms
+    from perception.pipeline import LaserDetector
+
+    dataclasses.replace(LaserDetector.default("wheelchair"), weak_threshold=0.2).save(tmp_path, "wheelchair")
+    plain = evaluate_false_alarms([NEGATIVE_BAG], topics=["/left_scan"], progress=False)
+    weak = evaluate_false_alarms([NEGATIVE_BAG], models=tmp_path, topics=["/left_scan"], progress=False)
+    assert weak[0]["false_detections"] == plain[0]["false_detections"]
