@@ -1051,8 +1051,12 @@ def average_precision(frames: Sequence[tuple[ArrayLike, ArrayLike, ArrayLike]], 
         return 0.0
     order = np.argsort(-np.asarray(scores), kind="stable")
     tp = np.cumsum(np.asarray(hits, dtype=float)[order])
-    precision = tp / np.arange(1, tp.size + 1)
-    recall = tp / n_labels
+    # equal scores are one threshold (scikit-learn's rule): only the last of each run of ties is a
+    # point of the curve, else the order of tied detections moved AP (by up to 0.25)
+    ranked = np.asarray(scores, dtype=float)[order]
+    ends = np.flatnonzero(np.append(ranked[1:] != ranked[:-1], True))
+    precision = tp[ends] / (ends + 1)
+    recall = tp[ends] / n_labels
     return float(np.sum(np.diff(np.concatenate(([0.0], recall))) * precision))
 
 

@@ -123,3 +123,25 @@ def test_average_precision_by_hand() -> None:
         (1 + 2 / 3 + 3 / 4) / 4)
     assert average_precision([([0.5, 0.9], [[0.0, 0.1], [0.0, -0.1]], [[0.0, 0.0]])], 0.5) == pytest.approx(1.0)
     assert average_precision([([0.9], [[0.0, 0.0]], np.zeros((0, 2)))], 0.5) == 0.0
+
+
+def test_average_precision_takes_tied_scores_as_one_threshold() -> None:
+    # Two detections of score 0.5, one hit of two labels: one point of the curve, P = 1/2 at
+    # R = 1/2, AP = 1/4 whatever their order (the hit first gave 1/2 before).
+    from sklearn.metrics import average_precision_score
+
+    lab = np.array([[0.0, 0.0], [10.0, 10.0]])
+    for order in ([[0.0, 0.0], [5.0, 5.0]], [[5.0, 5.0], [0.0, 0.0]]):
+        assert average_precision([(np.array([0.5, 0.5]), np.array(order), lab)], 0.5) == pytest.approx(0.25)
+    assert 0.5 * average_precision_score([1, 0], [0.5, 0.5]) == pytest.approx(0.25)
+    # random tied scores, every label found: scikit-learn's rule exactly
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        n = int(rng.integers(2, 12))
+        hit = rng.random(n) < 0.6
+        score = np.round(rng.random(n), 1)
+        xy = np.where(hit[:, None], np.c_[np.arange(n), np.zeros(n)], np.c_[np.arange(n), np.full(n, 50.0)])
+        labels = np.c_[np.arange(n), np.zeros(n)][hit]
+        if hit.any():
+            got = average_precision([(score, xy, labels)], 0.5)
+            assert got == pytest.approx(average_precision_score(hit, score), abs=1e-12)
