@@ -1161,11 +1161,21 @@ def evaluate_drow(paths: Sequence[Path | str], models: Path | str | None = None,
     Raises
     ------
     DataFormatError
-        A missing or unreadable file, a sequence without its ``.wc`` labels, or no ``.csv``.
+        A missing or unreadable file, a sequence without its ``.wc`` labels, no ``.csv``, a scan
+        seq twice in a ``.csv`` or labelled twice in a ``.wc``, or no labelled frame with a scan.
+        Labelled frames without a scan are skipped and counted in the summary.
+    ValidationError
+        A ``radius`` or ``max_range`` that is not a finite distance > 0.
     """
     from perception.pipeline import LaserDetector
     from perception.simulation.drow import read_drow_labels, read_drow_scans
 
+    for name, value in (("radius", radius), ("max_range", max_range)):
+        if value is None and name == "max_range":
+            continue
+        if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating) \
+                or not (math.isfinite(value) and value > 0):
+            raise ValidationError(f"{name}: expected a finite distance > 0 m, got {value!r}")
     files: list[Path] = []
     for p in map(Path, paths):
         if p.is_dir():
@@ -1174,6 +1184,8 @@ def evaluate_drow(paths: Sequence[Path | str], models: Path | str | None = None,
             files.append(p)
         else:
             raise DataFormatError(f"paths: {p} is neither a DROW .csv sequence nor a folder of them")
+    # the same file given twice (or with its folder) was scored twice
+    files = list(dict.fromkeys(f.resolve() for f in files))
     if not files:
         raise DataFormatError(f"paths: no DROW .csv sequences in {[str(p) for p in paths]}")
     det = LaserDetector.load(models) if models is not None else LaserDetector.default("wheelchair")
@@ -1181,16 +1193,24 @@ def evaluate_drow(paths: Sequence[Path | str], models: Path | str | None = None,
     det = replace(det, weak_threshold=None)
     low = replace(det, threshold=AP_FLOOR, weak_threshold=None)
     scored: list[tuple[ArrayLike, ArrayLike, ArrayLike]] = []
-    tp = fp = fn = n_scans = 0
+    tp = fp = fn = n_scans = unmatched = 0
     for f in _progress(files, progress, desc="DROW sequences", unit="seq"):
         labels = f.with_suffix(".wc")
         if not labels.exists():
             raise DataFormatError(f"paths: {f.name} has no wheelchair labels {labels.name} beside it")
         seqs, scans = read_drow_scans(f)
+        if len(set(seqs.tolist())) != len(seqs):  # a dict would keep the last scan of a seq silently
+            dup = next(s for s in seqs.tolist() if seqs.tolist().count(s) > 1)
+            raise DataFormatError(f"{f.name}: scan seq {dup} appears more than once; expected one scan per seq")
         by_seq = dict(zip(seqs.tolist(), scans, strict=True))
+        seen: set[int] = set()
         for seq, truth in read_drow_labels(labels):
+            if seq in seen:  # both lines were scored against the same scan
+                raise DataFormatError(f"{labels.name}: seq {seq} is labelled twice; expected one line per scan")
+            seen.add(seq)
             scan = by_seq.get(seq)
-            if scan is None:
+            if scan is None:  # counted and reported, not dropped silently
+                unmatched += 1
                 continue
             found = np.array([d.position for d in det.detect(scan)]).reshape(-1, 2)
             # A second pass, not a filter of the first: at a lower threshold more clusters are
@@ -1205,7 +1225,11 @@ def evaluate_drow(paths: Sequence[Path | str], models: Path | str | None = None,
             a, b, c, _ = _detection_counts(found, truth, radius)
             tp, fp, fn, n_scans = tp + a, fp + b, fn + c, n_scans + 1
             scored.append((prob, pos, truth))
-    return (f"DROW, {len(files)} sequences, {n_scans} labelled scans: precision {tp / max(tp + fp, 1):.3f}, "
+    if n_scans == 0:
+        raise DataFormatError(f"paths: none of the {unmatched} labelled frames has a scan in its .csv (labels "
+                              "from another recording?)")
+    skipped = f" ({unmatched} labelled frames without a scan skipped)" if unmatched else ""
+    return (f"DROW, {len(files)} sequences, {n_scans} labelled scans{skipped}: precision {tp / max(tp + fp, 1):.3f}, "
             f"recall {tp / max(tp + fn, 1):.3f} at the shipped threshold (TP {tp}, FP {fp}, FN {fn}); "
             f"AP {average_precision(scored, radius):.3f} over class probabilities from {AP_FLOOR}; matched within "
             f"{radius} m{f', within {max_range} m of the scanner' if max_range is not None else ''}")

@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_finite_array, check_symmetric_psd
+from estimation._validation import as_finite_array, check_symmetric_psd, real_scalar
 from estimation.errors import ShapeError, ValidationError
 
 __all__ = [
@@ -141,8 +141,18 @@ class TrackView:
                 raise ValidationError("heading_probs: expected non-negative probabilities summing to 1")
             object.__setattr__(self, "heading_probs", p)
             object.__setattr__(self, "heading_centres", c)
-        if not 0.0 <= float(self.existence) <= 1.0:
+        existence = real_scalar(self.existence, "existence")  # "0.5" was stored as text
+        if not 0.0 <= existence <= 1.0:
             raise ValidationError(f"existence: expected a probability in [0, 1], got {self.existence}")
+        object.__setattr__(self, "existence", existence)
+        # copies, read-only: a view that holds the caller's arrays changed when they did (a checked
+        # covariance could turn indefinite afterwards)
+        for name in ("position", "velocity", "cov", "heading_probs", "heading_centres"):
+            v = getattr(self, name)
+            if isinstance(v, np.ndarray):
+                v = np.array(v, dtype=float, copy=True)
+                v.setflags(write=False)
+                object.__setattr__(self, name, v)
 
 
 @dataclass(frozen=True)
@@ -313,11 +323,14 @@ def predict_paths(
     ValidationError
         ``horizon`` or ``dt`` not finite and positive, ``accel_psd`` not finite and >= 0.
     """
+    horizon, dt = real_scalar(horizon, "horizon"), real_scalar(dt, "dt")
+    accel_psd = real_scalar(accel_psd, "accel_psd")
     if not (np.isfinite(horizon) and horizon > 0 and np.isfinite(dt) and dt > 0):
         raise ValidationError(f"horizon, dt: expected positive seconds, got {horizon}, {dt}")
     if not (np.isfinite(accel_psd) and accel_psd >= 0):
         raise ValidationError(f"accel_psd: expected a finite power spectral density >= 0 m^2/s^3, got {accel_psd}")
-    steps = int(np.ceil(horizon / dt - 1e-9))
+    # at least one step: a horizon below dt made none, where ceil(horizon / dt) is 1
+    steps = max(1, int(np.ceil(horizon / dt - 1e-9)))
     eye = np.eye(2)
     F = np.block([[eye, dt * eye], [np.zeros((2, 2)), eye]])
     Q = accel_psd * np.block([[dt**3 / 3 * eye, dt**2 / 2 * eye], [dt**2 / 2 * eye, dt * eye]])

@@ -149,3 +149,25 @@ def test_gridspec_bad_fields_are_named(spec, field):
         GridSpec(*spec)
     # integers of numpy type are integers
     assert GridSpec((0, 0), (np.int64(2), 3), np.float32(0.5)).shape == (2, 3)
+
+
+def test_a_track_view_keeps_its_own_read_only_arrays() -> None:
+    # The view held the caller's arrays: changing them afterwards made a checked covariance
+    # indefinite and the heading probabilities non-stochastic.
+    c = np.diag([0.04, 0.01, 0.1, 0.1])
+    pos, cov, hp = np.array([1.0, 2.0]), c.copy(), np.array([0.5, 0.5])
+    tv = TrackView(1, "wheelchair", pos, [0.0, 0.0], cov, heading_probs=hp, heading_centres=np.array([0.0, np.pi]))
+    pos[0], cov[0, 0], hp[0] = 50.0, -5.0, 7.0
+    assert tv.position.tolist() == [1.0, 2.0] and tv.cov[0, 0] == 0.04 and tv.heading_probs.tolist() == [0.5, 0.5]
+    assert not tv.position.flags.writeable and not tv.cov.flags.writeable
+    for bad in ("0.5", None, np.array([0.5])):
+        with pytest.raises(ValidationError, match="existence: expected a real number"):
+            TrackView(1, "wheelchair", [1.0, 2.0], [0.0, 0.0], c, existence=bad)  # type: ignore[arg-type]
+
+
+def test_a_horizon_below_one_step_predicts_one_step() -> None:
+    c = np.diag([0.04, 0.01, 0.1, 0.1])
+    paths = predict_paths([TrackView(1, "wheelchair", [1.0, 2.0], [0.0, 0.0], c)], horizon=1e-10, dt=1.0)
+    assert len(paths[0].times) == 1  # ceil(1e-10 / 1) = 1; it made none
+    with pytest.raises(ValidationError, match="horizon: expected a real number"):
+        predict_paths([], horizon="3")  # type: ignore[arg-type]

@@ -145,3 +145,35 @@ def test_average_precision_takes_tied_scores_as_one_threshold() -> None:
         if hit.any():
             got = average_precision([(score, xy, labels)], 0.5)
             assert got == pytest.approx(average_precision_score(hit, score), abs=1e-12)
+
+
+def test_evaluate_drow_says_what_it_cannot_score(tmp_path: Path) -> None:
+    from estimation.errors import ValidationError
+
+    path, _, _ = _write_sequence(tmp_path, every=4)
+    wc = path.with_suffix(".wc")
+    good = wc.read_text()
+    # labels of frames the .csv does not hold: counted, not dropped silently
+    wc.write_text(good + "99998,[]\n99999,[[2.0,0.1]]\n")
+    out = evaluate_drow([path], progress=False)
+    assert "(2 labelled frames without a scan skipped)" in out
+    # nothing matches: an error, not precision 0.000 / recall 0.000
+    wc.write_text("99999,[[2.0,0.1]]\n")
+    with pytest.raises(DataFormatError, match="none of the 1 labelled frames has a scan"):
+        evaluate_drow([path], progress=False)
+    # a frame labelled twice, a seq twice in the scans
+    first = good.splitlines()[0]
+    wc.write_text(first + "\n" + first + "\n")
+    with pytest.raises(DataFormatError, match="labelled twice"):
+        evaluate_drow([path], progress=False)
+    wc.write_text(good)
+    lines = path.read_text().splitlines()
+    path.write_text("\n".join(lines + [lines[0]]) + "\n")
+    with pytest.raises(DataFormatError, match="appears more than once"):
+        evaluate_drow([path], progress=False)
+    path.write_text("\n".join(lines) + "\n")
+    # the same file twice is one sequence
+    assert evaluate_drow([path, tmp_path], progress=False).startswith("DROW, 1 sequences")
+    for kw in ({"max_range": -1.0}, {"max_range": float("nan")}, {"radius": -1.0}):
+        with pytest.raises(ValidationError, match="expected a finite distance > 0 m"):
+            evaluate_drow([path], progress=False, **kw)  # type: ignore[arg-type]
