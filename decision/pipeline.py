@@ -30,7 +30,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from decision.planning import KeepOutCostmap, TrackView, predict_paths
-from estimation.errors import DataFormatError, ValidationError
+from estimation._validation import as_finite_array, check_int, real_array
+from estimation.errors import DataFormatError, ShapeError, ValidationError
 from estimation.metrics import ClearMot, ClearMotAccumulator, gospa, match_within
 from estimation.orientation import EIGHT_CLASS, SIX_CLASS, relative_orientation, wrap_angle
 from estimation.tracking import (
@@ -112,8 +113,13 @@ class DemoConfig:
     def __post_init__(self) -> None:
         if not (self.duration > 0 and self.rate > 0):
             raise ValidationError(f"duration, rate: expected positive values, got {self.duration}, {self.rate}")
-        if self.animation_stride < 1:
-            raise ValidationError(f"animation_stride: expected >= 1, got {self.animation_stride}")
+        # checked now: a bad value failed after the whole run, leaving a partial report folder
+        check_int(self.animation_stride, "animation_stride", 1)
+        check_int(self.freespace_frames, "freespace_frames", 1)
+        check_int(self.seed, "seed", 0)
+        if isinstance(self.match_threshold, bool) or not isinstance(self.match_threshold, int | float) \
+                or not (math.isfinite(self.match_threshold) and self.match_threshold > 0):
+            raise ValidationError(f"match_threshold: expected a finite distance > 0 m, got {self.match_threshold!r}")
         if self.weak_threshold is not None and not 0.0 <= self.weak_threshold <= 1.0:
             raise ValidationError(f"weak_threshold: expected None or a value in [0, 1], got {self.weak_threshold}")
 
@@ -742,8 +748,18 @@ def scan_visibility(scan: Any, xy: NDArray[np.float64], radius: float,
     -------
     ndarray of bool, shape (n,)
     """
+    if not hasattr(scan, "cartesian"):
+        raise ValidationError(f"scan: expected a LaserScan, got {type(scan).__name__}")
+    if isinstance(radius, bool) or not isinstance(radius, int | float | np.integer | np.floating) \
+            or not (math.isfinite(radius) and radius > 0):  # -1 m was squared into 1 m
+        raise ValidationError(f"radius: expected a finite distance > 0 m, got {radius!r}")
+    check_int(min_returns, "min_returns", 1)
     pts = scan.cartesian()
-    q = np.asarray(xy, dtype=float).reshape(-1, 2)
+    q = as_finite_array(real_array(xy, "xy"), "xy")
+    if q.size == 0:
+        q = q.reshape(0, 2)
+    if q.ndim != 2 or q.shape[1] != 2:
+        raise ShapeError(f"xy: expected object positions of shape (n, 2), got {q.shape}")
     if not len(pts) or not len(q):
         return np.zeros(len(q), dtype=bool)
     d2 = ((q[:, None, :] - pts[None, :, :]) ** 2).sum(axis=2)

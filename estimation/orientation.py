@@ -23,6 +23,7 @@ Orientation schemes bin :math:`\alpha` into classes by their centres:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -88,6 +89,12 @@ def world_heading(
     return wrap_angle(np.asarray(alpha, dtype=float) + bearing)
 
 
+def _finite_real(v: object) -> bool:
+    """A finite real number (not a bool, not text)."""
+    return (isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool)
+            and math.isfinite(float(v)))
+
+
 @dataclass(frozen=True)
 class OrientationScheme:
     r"""A set of relative-orientation classes with their centre angles.
@@ -113,6 +120,14 @@ class OrientationScheme:
     half_width_deg: float = 22.5
 
     def __post_init__(self) -> None:
+        if isinstance(self.labels, str) or not all(isinstance(s, str) for s in self.labels):
+            raise ValidationError(f"labels: expected a sequence of class names, got {self.labels!r}")
+        object.__setattr__(self, "labels", tuple(self.labels))
+        if not all(_finite_real(c) for c in self.centres_deg):
+            raise ValidationError(f"centres_deg: expected finite angles in degrees, got {self.centres_deg!r}")
+        hw = self.half_width_deg
+        if not (_finite_real(hw) and hw > 0):  # NaN made every angle "no class"
+            raise ValidationError(f"half_width_deg: expected a finite angle > 0, got {hw!r}")
         if len(self.labels) != len(self.centres_deg) or not self.labels:
             raise ValidationError("labels: expected one label per class centre")
         if len(set(self.labels)) != len(self.labels):

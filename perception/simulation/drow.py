@@ -192,12 +192,21 @@ def _label_lines(path: Path) -> list[tuple[int, NDArray[np.float64]]]:
     for n, line in _lines(path, "labels"):
         try:
             seq, rest = line.split(",", 1)
-            rphi = np.array(json.loads(rest), dtype=float).reshape(-1, 2)
+            raw = json.loads(rest)
+            # a list of [r, phi] pairs of numbers: a flat pair, a row of four or true/false were
+            # reshaped into pairs before
+            if not isinstance(raw, list) or not all(
+                    isinstance(p, list) and len(p) == 2
+                    and all(isinstance(v, int | float) and not isinstance(v, bool) for v in p) for p in raw):
+                raise ValueError("not a list of [r, phi] pairs")
+            rphi = np.array(raw, dtype=float).reshape(-1, 2)
             out.append((int(seq), rphi))
-        except (ValueError, IndexError, TypeError) as exc:
+        except (ValueError, IndexError, TypeError, RecursionError) as exc:
             raise DataFormatError(f"{path}:{n}: expected 'seq,[[r, phi], ...]'") from exc
         if not np.isfinite(rphi).all():
             raise DataFormatError(f"{path}:{n}: expected finite r and phi")
+        if np.any(rphi[:, 0] < 0):  # a negative range mirrors the label through the sensor
+            raise DataFormatError(f"{path}:{n}: expected ranges r >= 0, got {rphi[:, 0].min()}")
     return out
 
 

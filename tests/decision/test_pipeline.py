@@ -243,3 +243,32 @@ def test_the_detector_is_scored_without_its_weak_detections(tmp_path):
     plain = evaluate_false_alarms([NEGATIVE_BAG], topics=["/left_scan"], progress=False)
     weak = evaluate_false_alarms([NEGATIVE_BAG], models=tmp_path, topics=["/left_scan"], progress=False)
     assert weak[0]["false_detections"] == plain[0]["false_detections"]
+
+
+@pytest.mark.parametrize(("kw", "match"), [
+    ({"seed": -1}, "seed: expected an integer >= 0"),
+    ({"freespace_frames": 0}, "freespace_frames: expected an integer >= 1"),
+    ({"animation_stride": 1.5}, "animation_stride: expected an integer"),
+    ({"match_threshold": -1.0}, "match_threshold: expected a finite distance > 0 m"),
+])
+def test_demo_settings_are_checked_before_the_run(kw, match):
+    # freespace_frames = 0 and a fractional stride failed after the whole run (a partial report)
+    with pytest.raises(ValidationError, match=match):
+        DemoConfig(**kw)
+
+
+def test_scan_visibility_names_its_arguments():
+    from decision.pipeline import scan_visibility
+    from estimation.errors import ShapeError
+    from perception.scan import LaserScan
+
+    scan = LaserScan(np.full(181, 2.0), -np.pi / 2, np.pi / 180, range_max=8.0)
+    assert scan_visibility(scan, [[2.0, 0.0]], 0.3).tolist() == [True]  # beams 89-91 return within 0.3 m
+    with pytest.raises(ValidationError, match="radius: expected a finite distance > 0 m, got -1"):
+        scan_visibility(scan, [[2.0, 0.0]], -1.0)  # was squared into 1 m: True
+    with pytest.raises(ShapeError, match=r"xy: expected object positions of shape \(n, 2\)"):
+        scan_visibility(scan, [[2.0, 0.0, 1.0]], 0.3)
+    with pytest.raises(ValidationError, match="scan: expected a LaserScan"):
+        scan_visibility(None, [[2.0, 0.0]], 0.3)
+    with pytest.raises(ValidationError, match="min_returns"):
+        scan_visibility(scan, [[2.0, 0.0]], 0.3, min_returns=0)

@@ -57,3 +57,16 @@ def test_uniform_counts_and_indices_are_checked() -> None:
         c[True]  # type: ignore[index]
     with pytest.raises(ValidationError, match="bool entries"):
         Categorical([True, False])  # read as [1.0, 0.0] before
+
+
+@pytest.mark.parametrize(("kw", "match"), [
+    ({"half_width_deg": float("nan")}, "half_width_deg: expected a finite angle > 0"),  # every angle: no class
+    ({"centres_deg": (0.0, "180")}, "centres_deg: expected finite angles"),
+    ({"labels": "ab"}, "labels: expected a sequence of class names"),  # stored as a str
+])
+def test_orientation_scheme_settings_are_checked(kw: dict, match: str) -> None:
+    from estimation.orientation import OrientationScheme
+
+    args = {"name": "x", "labels": ("a", "b"), "centres_deg": (0.0, 180.0), **kw}
+    with pytest.raises(ValidationError, match=match):
+        OrientationScheme(**args)

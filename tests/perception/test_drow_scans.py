@@ -177,3 +177,15 @@ def test_evaluate_drow_says_what_it_cannot_score(tmp_path: Path) -> None:
     for kw in ({"max_range": -1.0}, {"max_range": float("nan")}, {"radius": -1.0}):
         with pytest.raises(ValidationError, match="expected a finite distance > 0 m"):
             evaluate_drow([path], progress=False, **kw)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("line", ["10,[2.0,0.1]", "10,[[2.0,0.1,3.0,0.2]]", "10,[[-2.0,0.1]]", "10,[[true,false]]"])
+def test_label_lines_of_another_structure_are_refused(tmp_path: Path, line: str) -> None:
+    # a flat pair was one label, a row of four two labels, a negative range a mirrored label,
+    # and true / false (1, 0)
+    from perception.simulation.drow import read_drow_labels
+
+    p = tmp_path / "x.wc"
+    p.write_text(line + "\n")
+    with pytest.raises(DataFormatError, match="x.wc:1"):
+        read_drow_labels(p)
