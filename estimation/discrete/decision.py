@@ -210,6 +210,7 @@ class SPRT:
 
     def update_llr(self, llr: float) -> bool | None:
         r"""Add :math:`\log P(z \mid h_1) - \log P(z \mid h_0)`; return the decision."""
+        llr = real_scalar(llr, "llr")  # text and None raised TypeError from math.isnan
         if math.isnan(llr):
             raise ValidationError("llr: expected a log-likelihood ratio, got NaN")
         if self.decision is not None:

@@ -70,3 +70,11 @@ def test_orientation_scheme_settings_are_checked(kw: dict, match: str) -> None:
     args = {"name": "x", "labels": ("a", "b"), "centres_deg": (0.0, 180.0), **kw}
     with pytest.raises(ValidationError, match=match):
         OrientationScheme(**args)
+
+
+def test_sprt_names_a_log_likelihood_ratio_that_is_no_number() -> None:
+    from estimation.discrete.decision import SPRT
+
+    for bad in ("1.0", None):
+        with pytest.raises(ValidationError, match="llr: expected a real number"):
+            SPRT().update_llr(bad)  # type: ignore[arg-type]
