@@ -29,7 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation.errors import UnknownLabelError, ValidationError
+from estimation._validation import as_finite_array, real_array
+from estimation.errors import ShapeError, UnknownLabelError, ValidationError
 
 __all__ = [
     "wrap_angle",
@@ -71,22 +72,32 @@ def relative_orientation(
     sensor_xy : array_like, shape (2,) or (..., 2)
         Sensor position in the same frame.
     """
-    c = np.asarray(chair_xy, dtype=float)
-    s = np.asarray(sensor_xy, dtype=float)
-    d = s - c
-    bearing = np.arctan2(d[..., 1], d[..., 0])
-    return wrap_angle(np.asarray(heading, dtype=float) - bearing)
+    return wrap_angle(_angle(heading, "heading") - _bearing(chair_xy, sensor_xy))
 
 
 def world_heading(
     alpha: ArrayLike, chair_xy: ArrayLike, sensor_xy: ArrayLike = (0.0, 0.0)
 ) -> NDArray[np.float64]:
     r"""Inverse of :func:`relative_orientation`: :math:`\psi = \operatorname{wrap}(\alpha + \beta)`."""
-    c = np.asarray(chair_xy, dtype=float)
-    s = np.asarray(sensor_xy, dtype=float)
+    return wrap_angle(_angle(alpha, "alpha") + _bearing(chair_xy, sensor_xy))
+
+
+def _angle(value: ArrayLike, name: str) -> NDArray[np.float64]:
+    """Finite real angles (text parsed and NaN passed through before)."""
+    return as_finite_array(real_array(value, name), name)
+
+
+def _bearing(chair_xy: ArrayLike, sensor_xy: ArrayLike) -> NDArray[np.float64]:
+    r"""Bearing :math:`\operatorname{atan2}(s_y - c_y, s_x - c_x)` from each chair (..., 2) to the
+    sensor; points must have exactly two coordinates (a (1,) chair was broadcast, a third
+    coordinate ignored)."""
+    c = as_finite_array(real_array(chair_xy, "chair_xy"), "chair_xy")
+    s = as_finite_array(real_array(sensor_xy, "sensor_xy"), "sensor_xy")
+    for name, v in (("chair_xy", c), ("sensor_xy", s)):
+        if v.ndim == 0 or v.shape[-1] != 2:
+            raise ShapeError(f"{name}: expected points of shape (..., 2), got {v.shape}")
     d = s - c
-    bearing = np.arctan2(d[..., 1], d[..., 0])
-    return wrap_angle(np.asarray(alpha, dtype=float) + bearing)
+    return np.arctan2(d[..., 1], d[..., 0])
 
 
 def _finite_real(v: object) -> bool:

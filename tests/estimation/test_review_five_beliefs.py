@@ -78,3 +78,20 @@ def test_sprt_names_a_log_likelihood_ratio_that_is_no_number() -> None:
     for bad in ("1.0", None):
         with pytest.raises(ValidationError, match="llr: expected a real number"):
             SPRT().update_llr(bad)  # type: ignore[arg-type]
+
+
+def test_relative_orientation_checks_its_points_and_angles() -> None:
+    from estimation.errors import NonFiniteError
+    from estimation.orientation import relative_orientation, world_heading
+
+    # by hand: a chair at (1, 0) facing -x (psi = pi) looks at a sensor at the origin: alpha = 0
+    assert float(relative_orientation(np.pi, [1.0, 0.0])) == pytest.approx(0.0, abs=1e-12)
+    assert abs(float(world_heading(0.0, [1.0, 0.0]))) == pytest.approx(np.pi)  # wrap_angle gives -pi
+    with pytest.raises(ShapeError, match=r"chair_xy: expected points of shape \(\.\.\., 2\)"):
+        relative_orientation(0.0, [1.0])  # broadcast to (1, 1) before: 2.356
+    with pytest.raises(ShapeError, match="chair_xy"):
+        relative_orientation(0.0, [1.0, 2.0, 3.0], [0.0, 0.0, 0.0])  # the third coordinate was ignored
+    with pytest.raises(NonFiniteError, match="heading"):
+        relative_orientation(float("nan"), [1.0, 0.0])
+    with pytest.raises(ValidationError, match="alpha: expected a numeric array"):
+        world_heading("1.5", [1.0, 0.0])  # type: ignore[arg-type]
