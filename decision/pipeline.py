@@ -352,7 +352,7 @@ def run_demo(out_dir: Path | str, config: DemoConfig | None = None, progress: bo
     history: list[dict[str, Any]] = []
     t_det = t_trk = 0.0
     writer_path = out / "tracks.jsonl"
-    with TrackWriter(writer_path) as writer:
+    with TrackWriter(writer_path, label="wheelchair") as writer:
         for frame in _progress(frames, progress, desc="detect + track", unit="scan"):
             pose = frame.odom_pose
             a = time.perf_counter()
@@ -664,7 +664,7 @@ def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "
     history: list[dict[str, Any]] = []
     t0 = time.perf_counter()
     ids: set[int] = set()
-    with TrackWriter(out / "tracks.jsonl") as writer:
+    with TrackWriter(out / "tracks.jsonl", label=target) as writer:
         for scan, pose, known in _progress(list(zip(scans, poses.poses, poses.known, strict=True)), progress,
                                            desc="track", unit="scan"):
             if not known:
@@ -845,7 +845,8 @@ def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *
     TimeOrderError
         Track stamps that go backwards.
     ValidationError
-        No ``radius`` for a ``target`` without a default, a ``radius`` that is not finite
+        A track file written for another class than ``target`` (its ``"label"``; ``wheelsense
+        track`` writes it), no ``radius`` for a ``target`` without a default, a ``radius`` that is not finite
         and > 0, or a ``max_time_offset`` that is not finite and >= 0.
     """
     from perception.io import (
@@ -870,6 +871,12 @@ def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *
             and math.isfinite(max_time_offset)):
         raise ValidationError(f"max_time_offset: expected finite seconds >= 0, got {max_time_offset!r}")
     track_stamps = _read_track_stamps(tracks)  # a malformed file fails before the bag is read
+    written_for = _track_file_label(tracks)
+    if written_for is not None and written_for != target:
+        # wheelsense track defaults to people and score to wheelchairs: people tracks scored
+        # against wheelchair truth gave MOTA 0 without a word
+        raise ValidationError(f"target: {Path(tracks).name} holds {written_for} tracks, scored against {target} "
+                              f"truth; expected target {written_for!r} (wheelsense score --target {written_for})")
     topic = scan_topic(bag, topic)
     truth_topic = truth_topic or f"/ground_truth/{target}"
     truth = read_pose_arrays(bag, truth_topic)
@@ -943,6 +950,17 @@ def _read_track_stamps(path: Path | str) -> NDArray[np.float64]:
     """The stamps (L,) of a track file, every line checked by
     :func:`~estimation.tracking.read_tracks_jsonl` before the bag is read."""
     return np.asarray([stamp for stamp, _, _ in read_tracks_jsonl(path)], dtype=np.float64)
+
+
+def _track_file_label(path: Path | str) -> str | None:
+    """The ``"label"`` the first line of a track file carries (:class:`~estimation.tracking.TrackWriter`
+    writes it when given one), or None (files without it, e.g. written before it existed)."""
+    with Path(path).open(encoding="utf-8") as fh:
+        for line in fh:
+            if line.strip():
+                label = json.loads(line).get("label")
+                return label if isinstance(label, str) else None
+    return None
 
 
 def freespace_from_files(left: Path | str, right: Path | str, focal_px: float = 700.0,

@@ -39,6 +39,9 @@ class TrackWriter:
     ----------
     path : str or Path
         File to (over)write.
+    label : str, optional
+        The tracked class (e.g. ``"wheelchair"``), written as ``"label"`` in every line so that
+        a scorer can check it against the truth it scores against (readers ignore it).
 
     Raises
     ------
@@ -47,7 +50,10 @@ class TrackWriter:
         is written for it.
     """
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, label: str | None = None) -> None:
+        if label is not None and not isinstance(label, str):
+            raise ValidationError(f"label: expected a class name or None, got {label!r}")
+        self.label = label
         self.path = Path(path)
         self._fh: IO[str] | None = self.path.open("w", encoding="utf-8")
         self._last: float | None = None
@@ -91,7 +97,10 @@ class TrackWriter:
         if not np.isfinite(xy_a).all():
             raise NonFiniteError("xy: expected finite positions (JSON has no NaN or inf)")
         rows = [[int(i), round(float(x), 4), round(float(y), 4)] for i, (x, y) in zip(ids_a, xy_a, strict=True)]
-        self._fh.write(json.dumps({"stamp": t, "tracks": rows}) + "\n")
+        line: dict[str, Any] = {"stamp": t, "tracks": rows}
+        if self.label is not None:
+            line["label"] = self.label
+        self._fh.write(json.dumps(line) + "\n")
         self._last = t
 
     def close(self) -> None:

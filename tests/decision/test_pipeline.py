@@ -50,7 +50,7 @@ def test_demo_tracks_file_is_json_lines_in_the_sensor_frame(short_demo):
     lines = (short_demo.out_dir / "tracks.jsonl").read_text().splitlines()
     assert len(lines) == 72
     first = json.loads(lines[-1])
-    assert set(first) == {"stamp", "tracks"}
+    assert set(first) == {"stamp", "tracks", "label"} and first["label"] == "wheelchair"
     assert all(len(t) == 3 for t in first["tracks"])
 
 

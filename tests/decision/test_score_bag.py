@@ -329,3 +329,23 @@ def test_a_chair_hidden_right_behind_a_wall_is_not_scored(tmp_path):
             w.write_arrays(s.stamp, [], np.zeros((0, 2)))
     r = score_bag(tracks, bag, "wheelchair")
     assert (r.n_objects, r.n_misses) == (9, 9)  # the visible chair only (18 with the radius rule)
+
+
+def test_a_track_file_of_another_class_is_refused(tmp_path: Path) -> None:
+    # wheelsense track defaults to people, score to wheelchairs: following the README, people
+    # tracks were scored against wheelchair truth (MOTA 0, no word). The file now says its class.
+    bag = _hand_bag(tmp_path)
+    tracks = tmp_path / "people.jsonl"
+    with TrackWriter(tracks, label="person") as w:
+        w.write_arrays(0.0, [1], [[2.45, 0.0]])
+    assert json.loads(tracks.read_text().splitlines()[0])["label"] == "person"
+    with pytest.raises(ValidationError, match="people.jsonl holds person tracks, scored against wheelchair truth"):
+        score_bag(tracks, bag)
+    chairs = tmp_path / "chairs.jsonl"
+    with TrackWriter(chairs, label="wheelchair") as w:
+        for k in range(3):
+            w.write_arrays(0.1 * k, [1], [[2.5 - 0.5 * k, 0.0]])
+    r = score_bag(chairs, bag)
+    assert (r.n_matches, r.n_misses, r.n_false_positives) == (3, 0, 0)
+    with pytest.raises(ValidationError, match="label: expected a class name"):
+        TrackWriter(tmp_path / "x.jsonl", label=3)  # type: ignore[arg-type]
