@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from decision.planning import KeepOutCostmap, TrackView, predict_paths
-from estimation._validation import as_finite_array, check_int, real_array
+from estimation._validation import as_finite_array, check_int, is_finite_real, real_array
 from estimation.errors import DataFormatError, ShapeError, ValidationError
 from estimation.metrics import ClearMot, ClearMotAccumulator, gospa, match_within
 from estimation.orientation import EIGHT_CLASS, SIX_CLASS, relative_orientation, wrap_angle
@@ -117,9 +117,7 @@ class DemoConfig:
         check_int(self.animation_stride, "animation_stride", 1)
         check_int(self.freespace_frames, "freespace_frames", 1)
         check_int(self.seed, "seed", 0)
-        if isinstance(self.match_threshold, bool) or not isinstance(self.match_threshold, int | float) \
-                or not (math.isfinite(self.match_threshold) and self.match_threshold > 0):
-            raise ValidationError(f"match_threshold: expected a finite distance > 0 m, got {self.match_threshold!r}")
+        _check_distance(self.match_threshold, "match_threshold")
         if self.weak_threshold is not None and not 0.0 <= self.weak_threshold <= 1.0:
             raise ValidationError(f"weak_threshold: expected None or a value in [0, 1], got {self.weak_threshold}")
 
@@ -492,6 +490,12 @@ def frames_xy_limits(frames: Sequence[Any]) -> tuple[float, float, float, float]
             float(poses[:, 1].min() - 2.5), float(poses[:, 1].max() + 3.5))
 
 
+def _check_distance(value: object, name: str) -> None:
+    """Refuse a ``value`` that is not a finite distance > 0, naming it as ``name``."""
+    if not (is_finite_real(value) and value > 0):  # type: ignore[operator]
+        raise ValidationError(f"{name}: expected a finite distance > 0 m, got {value!r}")
+
+
 def _no_nan(o: Any) -> Any:
     """``o`` with every NaN or infinite float (numpy ones and arrays too) replaced by None."""
     if isinstance(o, dict):
@@ -637,9 +641,7 @@ def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "
     if max_scans is not None and (isinstance(max_scans, bool) or not isinstance(max_scans, int | np.integer)
                                   or max_scans < 1):
         raise ValidationError(f"max_scans: expected an int >= 1 or None, got {max_scans!r}")
-    if report_window is not None and (isinstance(report_window, bool)
-                                      or not isinstance(report_window, int | float | np.integer | np.floating)
-                                      or not (math.isfinite(report_window) and report_window >= 0)):
+    if report_window is not None and not (is_finite_real(report_window) and report_window >= 0):
         raise ValidationError(f"report_window: expected finite seconds >= 0 or None, got {report_window!r}")
     _out_folder(out_dir, create=False)  # before the (long) read of the bag
     path = Path(bag)
@@ -750,9 +752,7 @@ def scan_visibility(scan: Any, xy: NDArray[np.float64], radius: float,
     """
     if not hasattr(scan, "cartesian"):
         raise ValidationError(f"scan: expected a LaserScan, got {type(scan).__name__}")
-    if isinstance(radius, bool) or not isinstance(radius, int | float | np.integer | np.floating) \
-            or not (math.isfinite(radius) and radius > 0):  # -1 m was squared into 1 m
-        raise ValidationError(f"radius: expected a finite distance > 0 m, got {radius!r}")
+    _check_distance(radius, "radius")  # -1 m was squared into 1 m
     check_int(min_returns, "min_returns", 1)
     pts = scan.cartesian()
     q = as_finite_array(real_array(xy, "xy"), "xy")
@@ -864,11 +864,9 @@ def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *
             raise ValidationError(f"radius: expected a value for target {target!r} (defaults exist for "
                                   f"{sorted(TRUTH_RADIUS)})")
         radius = TRUTH_RADIUS[target]
-    elif isinstance(radius, bool) or not isinstance(radius, int | float | np.integer | np.floating) \
-            or not math.isfinite(radius) or radius <= 0:
-        raise ValidationError(f"radius: expected a finite distance > 0 m, got {radius!r}")
-    if not (isinstance(max_time_offset, int | float | np.integer | np.floating) and max_time_offset >= 0
-            and math.isfinite(max_time_offset)):
+    else:
+        _check_distance(radius, "radius")
+    if not (is_finite_real(max_time_offset) and max_time_offset >= 0):
         raise ValidationError(f"max_time_offset: expected finite seconds >= 0, got {max_time_offset!r}")
     track_stamps = _read_track_stamps(tracks)  # a malformed file fails before the bag is read
     written_for = _track_file_label(tracks)
@@ -1204,12 +1202,9 @@ def evaluate_drow(paths: Sequence[Path | str], models: Path | str | None = None,
     from perception.pipeline import LaserDetector
     from perception.simulation.drow import read_drow_labels, read_drow_scans
 
-    for name, value in (("radius", radius), ("max_range", max_range)):
-        if value is None and name == "max_range":
-            continue
-        if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating) \
-                or not (math.isfinite(value) and value > 0):
-            raise ValidationError(f"{name}: expected a finite distance > 0 m, got {value!r}")
+    _check_distance(radius, "radius")
+    if max_range is not None:
+        _check_distance(max_range, "max_range")
     files: list[Path] = []
     for p in map(Path, paths):
         if p.is_dir():

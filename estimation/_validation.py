@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import numbers
 from collections.abc import Sequence
 
@@ -11,7 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
 
 __all__ = ["as_array", "as_finite_array", "as_square_matrix", "check_symmetric_psd", "real_array",
-           "real_scalar", "check_int"]
+           "real_scalar", "check_int", "is_finite_real"]
 
 
 def _shape_text(shape: Sequence[int | None]) -> str:
@@ -137,6 +138,17 @@ def real_array(value: ArrayLike, name: str) -> NDArray[np.float64]:
     else:
         what = {"U": "str", "S": "bytes", "c": "complex"}.get(kind, str(arr.dtype))
     raise ValidationError(f"{name}: expected a numeric array of real numbers, got {what} entries")
+
+
+def is_finite_real(value: object) -> bool:
+    """Whether ``value`` is a finite real number: an int or float (numpy's too), not a bool, not
+    text, not NaN or inf (an int too large for a float, 10**400, is not finite)."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
 
 
 def real_scalar(value: object, name: str) -> float:

@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial.distance import cdist
 
-from estimation._validation import as_array, as_finite_array, real_array, real_scalar
+from estimation._validation import as_array, as_finite_array, is_finite_real, real_array, real_scalar
 from estimation.errors import ShapeError, ValidationError
 from estimation.kalman.consistency import nees
 
@@ -61,10 +61,9 @@ def _points(value: ArrayLike, name: str) -> NDArray[np.float64]:
 
 def _threshold(value: object) -> float:
     """A matching threshold: a finite real number > 0 (text, None, bools and inf are refused)."""
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating) \
-            or not (math.isfinite(float(value)) and value > 0):
+    if not (is_finite_real(value) and value > 0):  # type: ignore[operator]
         raise ValidationError(f"threshold: expected a finite distance > 0, got {value!r}")
-    return float(value)
+    return float(value)  # type: ignore[arg-type]
 
 
 def _same_dimension(x: NDArray[np.float64], y: NDArray[np.float64], xv: ArrayLike, yv: ArrayLike) -> None:

@@ -23,13 +23,12 @@ Orientation schemes bin :math:`\alpha` into classes by their centres:
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_finite_array, real_array
+from estimation._validation import as_finite_array, is_finite_real, real_array
 from estimation.errors import ShapeError, UnknownLabelError, ValidationError
 
 __all__ = [
@@ -100,12 +99,6 @@ def _bearing(chair_xy: ArrayLike, sensor_xy: ArrayLike) -> NDArray[np.float64]:
     return np.arctan2(d[..., 1], d[..., 0])
 
 
-def _finite_real(v: object) -> bool:
-    """A finite real number (not a bool, not text)."""
-    return (isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool)
-            and math.isfinite(float(v)))
-
-
 @dataclass(frozen=True)
 class OrientationScheme:
     r"""A set of relative-orientation classes with their centre angles.
@@ -134,10 +127,10 @@ class OrientationScheme:
         if isinstance(self.labels, str) or not all(isinstance(s, str) for s in self.labels):
             raise ValidationError(f"labels: expected a sequence of class names, got {self.labels!r}")
         object.__setattr__(self, "labels", tuple(self.labels))
-        if not all(_finite_real(c) for c in self.centres_deg):
+        if not all(is_finite_real(c) for c in self.centres_deg):
             raise ValidationError(f"centres_deg: expected finite angles in degrees, got {self.centres_deg!r}")
         hw = self.half_width_deg
-        if not (_finite_real(hw) and hw > 0):  # NaN made every angle "no class"
+        if not (is_finite_real(hw) and hw > 0):  # NaN made every angle "no class"
             raise ValidationError(f"half_width_deg: expected a finite angle > 0, got {hw!r}")
         if len(self.labels) != len(self.centres_deg) or not self.labels:
             raise ValidationError("labels: expected one label per class centre")

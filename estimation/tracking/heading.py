@@ -33,14 +33,12 @@ order), so the likelihood there is whatever the classifier does with such views.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_finite_array, check_int, real_scalar
+from estimation._validation import as_finite_array, check_int, is_finite_real, real_scalar
 from estimation.discrete import BatchDiscreteBayesFilter, ConfusionMatrixModel
 from estimation.discrete.transition import GaussianTurnTransition
 from estimation.errors import ShapeError, ValidationError
@@ -74,14 +72,6 @@ def neighbour_confusion(scheme: OrientationScheme, accuracy: float) -> Array:
     m = np.where(near, (1.0 - accuracy) / near.sum(axis=1, keepdims=True), 0.0)
     np.fill_diagonal(m, accuracy)
     return m
-
-
-def _finite(v: float | np.integer[Any] | np.floating[Any]) -> bool:
-    """Whether ``v`` is finite as a float (an int too large for a float, 10**400, is not)."""
-    try:
-        return math.isfinite(v)
-    except OverflowError:
-        return False
 
 
 @dataclass(frozen=True, eq=False)
@@ -132,8 +122,7 @@ class HeadingModel:
             raise ValidationError(f"scheme: expected an OrientationScheme or its name, got {self.scheme!r}")
         for name in ("turn_std", "min_speed", "max_kappa"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
-                    or not (_finite(v) and v >= 0):
+            if not (is_finite_real(v) and v >= 0):
                 raise ValidationError(f"{name}: expected a finite value >= 0, got {v!r}")
         object.__setattr__(self, "n_bins", check_int(self.n_bins, "n_bins", 4))  # 72.0 -> 72
         if not 0.0 <= real_scalar(self.likelihood_floor, "likelihood_floor") < 1.0:

@@ -82,9 +82,9 @@ class TrackWriter:
                              or (np.issubdtype(raw.dtype, np.floating) and np.all(raw == np.round(raw)))):
             raise ValidationError(f"ids: expected integers, got {raw[:5].tolist()}")
         # inf, 1e20 and uint64 ids above 2^63 passed as integers and wrapped in astype(int64)
-        big = np.iinfo(np.int64)
-        if raw.size and not (np.all(np.isfinite(raw.astype(float))) and raw.min() >= big.min
-                             and raw.astype(float).max() < 2.0**63):
+        as_float = raw.astype(float)
+        if raw.size and not (np.all(np.isfinite(as_float)) and as_float.min() >= -(2.0**63)
+                             and as_float.max() < 2.0**63):
             raise ValidationError(f"ids: expected integers of int64's range, got {raw[:5].tolist()}")
         ids_a = raw.astype(np.int64)
         if np.unique(ids_a).size != ids_a.size:

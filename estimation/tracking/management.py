@@ -111,11 +111,11 @@ class ManagementPolicy:
         for name in ("confirm_m", "confirm_n", "max_births_per_scan"):
             object.__setattr__(self, name, check_int(getattr(self, name), name))
         for name in ("max_coast_time", "max_position_std", "min_birth_probability", "confirm_min_existence",
-                     "strong_probability", "confirm_score", "merge_distance", "reject_score"):
-            v = getattr(self, name)
-            if v is not None or name in ("max_coast_time", "max_position_std", "min_birth_probability",
-                                         "confirm_min_existence", "strong_probability"):
-                real_scalar(v, name)
+                     "strong_probability"):
+            real_scalar(getattr(self, name), name)
+        for name in ("confirm_score", "merge_distance", "reject_score"):  # None switches these off
+            if getattr(self, name) is not None:
+                real_scalar(getattr(self, name), name)
         if not 1 <= self.confirm_m <= self.confirm_n <= 62:
             raise ValidationError(
                 f"confirm_m, confirm_n: expected 1 <= M <= N <= 62, got {self.confirm_m}, "

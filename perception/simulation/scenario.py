@@ -38,10 +38,12 @@ from typing import Any
 import numpy as np
 import yaml
 
+from estimation._validation import is_finite_real
 from estimation.errors import DataFormatError, UnknownLabelError, ValidationError, WheelsenseError
 from perception.scan import PRESETS
 from perception.simulation.motion import Trajectory, single_dof_run
 from perception.simulation.objects import CLASSES, make_model, walls
+from perception.simulation.objects import _flag as _real_bool
 from perception.simulation.world import World, WorldObject
 
 __all__ = ["Scenario", "ObjectSpec", "WallSpec", "load_scenario", "list_scenarios"]
@@ -60,10 +62,7 @@ _DOORWAY_KEYS = {"edge", "at", "width"}
 
 def _flag(spec: dict[str, Any], key: str) -> bool:
     """A yes/no setting: a real bool (YAML's true/false), not a string such as "false"."""
-    v = spec.get(key, False)
-    if not isinstance(v, bool):
-        raise ValidationError(f"{key}: expected true or false, got {v!r}")
-    return v
+    return _real_bool(key, spec.get(key, False))
 
 
 def _trajectory(spec: dict[str, Any], where: str, duration: float,
@@ -276,8 +275,7 @@ class Scenario:
                 for key in ("at", "width", "edge"):
                     v = d.get(key, 0)
                     # text ("wide") and None raised from float(); a fractional edge was truncated
-                    if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v) \
-                            or (key == "edge" and (not float(v).is_integer() or v < 0)):
+                    if not is_finite_real(v) or (key == "edge" and (not float(v).is_integer() or v < 0)):
                         what = "an edge index >= 0" if key == "edge" else "finite metres"
                         raise ValidationError(f"{where}: doorways[{j}]: {key}: expected {what}, got {v!r}")
                 if not float(d["width"]) > 0:
