@@ -1134,9 +1134,10 @@ def evaluate_false_alarms(
     ValidationError
         If ``bags`` is empty or ``max_range`` is not positive.
     DataFormatError
-        If a bag is missing or unreadable, or has none of ``topics`` (:func:`perception.io.scan_topics`).
+        If a bag is missing or unreadable, has none of ``topics``, or a topic of ``topics`` is in
+        no bag (:func:`perception.io.scan_topics_of`).
     """
-    from perception.io import iter_scans, scan_topics
+    from perception.io import iter_scans, scan_topics_of
     from perception.pipeline import LaserDetector
 
     if not bags:
@@ -1147,8 +1148,8 @@ def evaluate_false_alarms(
     # scored as a detector: weak detections (weak_threshold, saved with a model) only feed the tracker
     det = replace(det, weak_threshold=None)
     rows: list[dict[str, Any]] = []
-    for bag in bags:
-        for topic in scan_topics(bag, topics):
+    for bag, bag_topics in zip(bags, scan_topics_of(bags, topics), strict=True):
+        for topic in bag_topics:
             n = hit = false = 0
             invalid: list[str] = []
             for scan in _progress(iter_scans(bag, topic, skip_invalid, invalid), progress,

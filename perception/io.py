@@ -39,6 +39,7 @@ __all__ = [
     "list_topics",
     "scan_topic",
     "scan_topics",
+    "scan_topics_of",
     "iter_scans",
     "read_scans",
     "read_pose_arrays",
@@ -148,6 +149,40 @@ def scan_topics(path: str | Path, topics: Sequence[str] | None = None) -> list[s
         among = f" among {list(topics)}" if topics is not None else ""
         raise DataFormatError(f"topics: {path} has no sensor_msgs/LaserScan topic{among}; its LaserScan topics: "
                               f"{there}")
+    return chosen
+
+
+def scan_topics_of(paths: Sequence[str | Path], topics: Sequence[str] | None = None) -> list[list[str]]:
+    """:func:`scan_topics` of each bag, checked together: every topic of ``topics`` must be a
+    LaserScan topic of at least one bag.
+
+    A bag may lack some of the named topics (recordings of one robot differ), but a name that no
+    bag has is a typo, whose scans would otherwise be missing from the result without a word.
+
+    Parameters
+    ----------
+    paths : sequence of path
+        Bags, in order.
+    topics : sequence of str, optional
+        LaserScan topics to read; default every LaserScan topic of each bag.
+
+    Returns
+    -------
+    list of list of str
+        One list per bag, as :func:`scan_topics` gives it.
+
+    Raises
+    ------
+    DataFormatError
+        An unreadable bag, a bag with none of ``topics``, or a topic of ``topics`` that no bag has.
+    """
+    chosen = [scan_topics(p, topics) for p in paths]
+    if topics is not None:
+        found = {t for per_bag in chosen for t in per_bag}
+        missing = [t for t in topics if t not in found]
+        if missing:
+            raise DataFormatError(f"topics: {missing} is no LaserScan topic of any of the {len(chosen)} bags "
+                                  f"(their LaserScan topics: {sorted(found)})")
     return chosen
 
 

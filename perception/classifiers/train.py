@@ -519,17 +519,17 @@ def bag_negative_clusters(
     ValidationError
         If ``bags`` is empty.
     DataFormatError
-        If a bag is missing or unreadable, or has none of ``topics`` (or no LaserScan topic;
-        :func:`perception.io.scan_topics`).
+        If a bag is missing or unreadable, has none of ``topics`` (or no LaserScan topic), or a
+        topic of ``topics`` is in no bag (:func:`perception.io.scan_topics_of`).
     """
-    from perception.io import iter_scans, scan_topics
+    from perception.io import iter_scans, scan_topics_of
 
     if not bags:
         raise ValidationError("bags: expected at least one wheelchair-free recording, got none")
     seg = Segmenter(**seg_params)
     out = []
-    for bag in bags:
-        for topic in scan_topics(bag, topics):
+    for bag, bag_topics in zip(bags, scan_topics_of(bags, topics), strict=True):
+        for topic in bag_topics:
             pts, ctx, idx = _scan_clusters(iter_scans(bag, topic), seg)  # streamed: long recordings
             out.append((f"{Path(bag).name}:{topic}", pts, ctx, idx))
     return out

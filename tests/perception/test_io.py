@@ -16,6 +16,7 @@ from perception.io import (
     read_pose_arrays,
     read_scans,
     scan_topics,
+    scan_topics_of,
     write_run,
     write_simulation,
 )
@@ -301,6 +302,20 @@ def test_scan_topics_lists_and_filters_the_laserscan_topics() -> None:
     assert scan_topics(neg, ["/rear_scan", "/scan"]) == ["/rear_scan"]
     with pytest.raises(DataFormatError, match="/scan.*left_scan"):
         scan_topics(neg, ["/scan"])
+
+
+def test_scan_topics_of_refuses_a_topic_that_no_bag_has(tmp_path: Path) -> None:
+    # Two hand-made bags with different scanners: a topic missing from one bag is fine, a topic in
+    # neither (a typo) raised nothing before and its scans were silently absent from the counts.
+    front, rear = tmp_path / "front.bag", tmp_path / "rear.bag"
+    write_run(front, [LaserScan(np.ones(3), angle_min=0.0, angle_increment=0.1)], scan_topic="/front")
+    write_run(rear, [LaserScan(np.ones(3), angle_min=0.0, angle_increment=0.1)], scan_topic="/rear")
+    assert scan_topics_of([front, rear], ["/front", "/rear"]) == [["/front"], ["/rear"]]
+    assert scan_topics_of([front, rear]) == [["/front"], ["/rear"]]
+    with pytest.raises(DataFormatError, match=r"topics: \['/frnt'\] is no LaserScan topic of any of the 2 bags"):
+        scan_topics_of([front, rear], ["/front", "/rear", "/frnt"])
+    with pytest.raises(DataFormatError, match="rear.bag has no sensor_msgs/LaserScan topic among"):
+        scan_topics_of([front, rear], ["/front"])
 
 
 def _write_scan_messages(path: Path, messages: list[dict]) -> None:
