@@ -234,10 +234,21 @@ class SPRT:
         return labels.index(self.h1), labels.index(self.h0)
 
     def update_record(self, record: StepRecord) -> bool | None:
-        """Add the log-likelihood ratio of a filter step's measurement (no-op without one)."""
-        if record.likelihood is None:
+        r"""Add the log-likelihood ratio :math:`\log L_{h_1} - \log L_{h_0}` of a filter step's
+        measurement (no-op without one).
+
+        A :class:`~estimation.discrete.LogDiscreteBayesFilter` record's ``log_likelihood`` is used
+        where it has one, so likelihoods below the float range still give their finite ratio.
+        """
+        if record.likelihood is None and record.log_likelihood is None:
             return self.decision
         i1, i0 = self._pair(record.posterior.labels)
+        if record.log_likelihood is not None:
+            g1, g0 = float(record.log_likelihood[i1]), float(record.log_likelihood[i0])
+            if g1 == -math.inf and g0 == -math.inf:
+                raise ValidationError("log_likelihood: both hypotheses have zero likelihood")
+            return self.update_llr(g1 - g0)  # +-inf where one of them is impossible
+        assert record.likelihood is not None
         l1, l0 = float(record.likelihood[i1]), float(record.likelihood[i0])
         if l1 == 0.0 and l0 == 0.0:
             raise ValidationError("likelihood: both hypotheses have zero likelihood")

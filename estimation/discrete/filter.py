@@ -83,6 +83,10 @@ class StepRecord:
         either filter).
     predicted_step : bool
         Whether the call made a prediction (an identity transition still counts).
+    log_likelihood : ndarray, shape (K,), or None
+        :math:`\log L_i`, kept by :class:`LogDiscreteBayesFilter`, whose likelihoods may lie
+        below the float range (there ``likelihood`` is :math:`e^{\log L_i}` and may read 0);
+        ``None`` from :class:`DiscreteBayesFilter` and without an update.
     """
 
     prior: Categorical
@@ -95,6 +99,7 @@ class StepRecord:
     evidence: float | Fraction | None
     log_evidence: float | None
     predicted_step: bool
+    log_likelihood: NDArray[Any] | None = None
 
     @property
     def product(self) -> NDArray[Any] | None:
@@ -120,22 +125,27 @@ class StepRecord:
                 else "update with a likelihood vector"
             )
         lines.append("step: " + ("; ".join(head) if head else "no-op"))
-        cols = ["state", "prior", "predicted", "likelihood", "product", "posterior"]
+        logs = self.log_likelihood is not None  # a log-space step: its likelihoods may underflow
+        cols = ["state", "prior", "predicted", "log likelihood" if logs else "likelihood",
+                "log product" if logs else "product", "posterior"]
         prod = self.product
         rows = []
         for i, lab in enumerate(self.prior.labels):
-            rows.append([
-                lab,
-                fmt(self.prior.probs[i]),
-                fmt(self.predicted.probs[i]),
-                "-" if self.likelihood is None else fmt(self.likelihood[i]),
-                "-" if prod is None else fmt(prod[i]),
-                fmt(self.posterior.probs[i]),
-            ])
+            if self.log_likelihood is not None:
+                lik_i, p_i = float(self.log_likelihood[i]), float(self.predicted.probs[i])
+                cells = [fmt(lik_i), fmt(lik_i + math.log(p_i) if p_i > 0 else -math.inf)]
+            else:
+                cells = ["-" if self.likelihood is None else fmt(self.likelihood[i]),
+                         "-" if prod is None else fmt(prod[i])]
+            rows.append([lab, fmt(self.prior.probs[i]), fmt(self.predicted.probs[i]), *cells,
+                         fmt(self.posterior.probs[i])])
         widths = [max(len(c), *(len(r[k]) for r in rows)) for k, c in enumerate(cols)]
         for r in [cols, *rows]:
             lines.append("  ".join(v.ljust(w) for v, w in zip(r, widths, strict=True)).rstrip())
-        if self.evidence is not None:
+        if logs and self.log_evidence is not None:
+            lines.append(f"log normaliser log eta = logsumexp(log product) = {self.log_evidence:.12g}")
+            lines.append("posterior = exp(log product - log eta)")
+        elif self.evidence is not None:
             lines.append(
                 f"normaliser eta = sum(product) = {fmt(self.evidence)}"
                 + (f" (log eta = {self.log_evidence:.12g})" if self.log_evidence is not None else "")
@@ -588,7 +598,8 @@ class LogDiscreteBayesFilter(_FilterBase):
         eta = None if log_eta is None else math.exp(log_eta)
         if log_eta is not None:
             self._log_ml += log_eta
-        rec = StepRecord(prior, predicted, posterior, u, dt, label, lik, eta, log_eta, did_predict)
+        rec = StepRecord(prior, predicted, posterior, u, dt, label, lik, eta, log_eta, did_predict,
+                         None if loglik is None else loglik.copy())
         self._history.append(rec)
         self._logp = logpost
         self._belief_cache = posterior

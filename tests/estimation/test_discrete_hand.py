@@ -250,3 +250,24 @@ def test_explain_for_a_prediction_only_and_a_likelihood_vector() -> None:
     assert text.splitlines()[0] == "step: update with a likelihood vector"
     assert text.splitlines()[2].split() == ["open", "9/10", "9/10", "1/9", "1/10", "1/2"]
     assert "eta = sum(product) = 1/5" in text
+
+
+def test_sprt_reads_a_log_space_record_whose_likelihoods_underflow() -> None:
+    # log L = (-745, -746): each likelihood is below 5e-324 or near it, but the ratio is e^1. By hand,
+    # Wald's upper bound for alpha = beta = 0.05 is log(0.95 / 0.05) = 2.944..., so one step (llr 1)
+    # and two (llr 2) leave the test undecided and the third (llr 3) accepts h1. Before, the record's
+    # exp(log L) was read: ratio inf and h1 accepted after one weak step, or 0/0 an error.
+    g = LogDiscreteBayesFilter(Categorical([0.5, 0.5], ("FS", "OB")))
+    test = SPRT(0.05, 0.05, h1="FS")
+    for k, (a, b) in enumerate([(-745.0, -746.0), (-800.0, -801.0), (-900.0, -901.0)], start=1):
+        g.update_log([a, b])
+        decision = test.update_record(g.history[-1])
+        assert test.llr == pytest.approx(float(k))
+        assert decision is (True if k == 3 else None)
+    assert np.array_equal(g.history[-1].log_likelihood, [-900.0, -901.0])
+    text = g.history[-1].explain()
+    assert "log likelihood" in text and "-900" in text and "-901" in text
+    # an impossible h0 in log space: llr +inf, accepted
+    g2 = LogDiscreteBayesFilter(Categorical([0.5, 0.5], ("FS", "OB")))
+    g2.update_log([-1.0, -np.inf])
+    assert SPRT(0.05, 0.05, h1="FS").update_record(g2.history[-1]) is True
