@@ -7,10 +7,10 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import real_array
+from estimation._validation import as_finite_array, check_symmetric_psd, real_array
 from estimation.beliefs import Gaussian
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
-from estimation.kalman.models import _noise_matrix
+from estimation.kalman.models import MeasurementModel, _noise_matrix
 
 Array = NDArray[np.float64]
 
@@ -24,6 +24,32 @@ def measurement_matrix(motion_dim: int, H: ArrayLike) -> Array:
             f"measurement.H: expected shape (m, {d}) for a {d}-dimensional motion model, got {H.shape}"
         )
     return H
+
+
+def measurement_parts(motion_dim: int, measurement: MeasurementModel) -> tuple[Array, Array]:
+    """``H`` (m, d) and ``R`` (m, m) of a measurement model, checked once: ``H`` against the
+    motion model's dimension, ``R`` finite, symmetric and PSD (a user's own model included)."""
+    H = measurement_matrix(motion_dim, measurement.H)
+    m = H.shape[0]
+    R = as_finite_array(measurement.R, "measurement.R", (m, m))
+    check_symmetric_psd(R, "measurement.R")
+    return H, R
+
+
+def is_library_model(model: object) -> bool:
+    """Whether ``model`` is one of this package's classes, whose matrices are right by
+    construction; a user's own model's matrices are checked whenever they are computed."""
+    return type(model).__module__.startswith("estimation.")
+
+
+def checked_fq(F: Array, Q: Array, d: int, batch: int | None = None) -> tuple[Array, Array]:
+    """A user motion model's ``F`` and ``Q``, shape (d, d) or (batch, d, d): finite, ``Q``
+    symmetric PSD, else a named error (a negative ``Q`` had given a negative covariance)."""
+    shape = (d, d) if batch is None else (batch, d, d)
+    F = as_finite_array(F, "motion.F(dt)", shape)
+    Q = as_finite_array(Q, "motion.Q(dt)", shape)
+    check_symmetric_psd(Q, "motion.Q(dt)")
+    return F, Q
 
 
 def trusted_gaussian(mean: Array, cov: Array) -> Gaussian:

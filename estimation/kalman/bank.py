@@ -16,9 +16,15 @@ from numpy.typing import ArrayLike, NDArray
 
 from estimation._validation import check_symmetric_psd, real_array
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
-from estimation.kalman._common import inv_spd_batch, measurement_matrix, selection_of
+from estimation.kalman._common import (
+    checked_fq,
+    inv_spd_batch,
+    is_library_model,
+    measurement_parts,
+    selection_of,
+)
 from estimation.kalman.filter import _fq_from
-from estimation.kalman.models import LinearMeasurement, MotionModel, check_dt, check_dt_batch
+from estimation.kalman.models import MeasurementModel, MotionModel, check_dt, check_dt_batch
 
 __all__ = ["KalmanFilterBank"]
 
@@ -27,12 +33,17 @@ BoolArray = NDArray[np.bool_]
 _LOG_2PI = float(np.log(2.0 * np.pi))
 
 
-def _batched_fq(motion: MotionModel, dt: Array) -> tuple[Array, Array]:
+def _batched_fq(motion: MotionModel, dt: Array, d: int) -> tuple[Array, Array]:
+    """``F_batch(dt)``, ``Q_batch(dt)`` (N, d, d); a user's own model's are checked."""
     fq = getattr(motion, "FQ_batch", None)
     if fq is not None:
         f, q = fq(dt)
-        return np.asarray(f, dtype=float), np.asarray(q, dtype=float)
-    return np.asarray(motion.F_batch(dt), float), np.asarray(motion.Q_batch(dt), float)
+        f, q = np.asarray(f, dtype=float), np.asarray(q, dtype=float)
+    else:
+        f, q = np.asarray(motion.F_batch(dt), float), np.asarray(motion.Q_batch(dt), float)
+    if is_library_model(motion):
+        return f, q
+    return checked_fq(f, q, d, dt.shape[0])
 
 
 def _all_finite(a: Array) -> bool:
@@ -47,8 +58,11 @@ class KalmanFilterBank:
     ----------
     motion : MotionModel
         State dimension ``d``; its ``F_batch`` / ``Q_batch`` give per-track matrices.
-    measurement : LinearMeasurement
+    measurement : MeasurementModel
         ``H (m, d)``, default ``R (m, m)`` (overridable per track in :meth:`update`).
+
+    Models of your own have their matrices checked each time they are computed; ``motion`` and
+    ``measurement`` may be assigned later (the bank re-checks them and drops its caches).
 
     Notes
     -----
@@ -60,14 +74,17 @@ class KalmanFilterBank:
     PSD by construction; call :meth:`check_state` on covariances from outside.
     """
 
-    def __init__(self, motion: MotionModel, measurement: LinearMeasurement) -> None:
+    def __init__(self, motion: MotionModel, measurement: MeasurementModel) -> None:
+        self._configure(motion, measurement)
+
+    def _configure(self, motion: MotionModel, measurement: MeasurementModel) -> None:
         d = int(motion.dim)
-        H = measurement_matrix(d, measurement.H)
-        self.motion = motion
-        self.measurement = measurement
+        H, R = measurement_parts(d, measurement)
+        self._motion = motion
+        self._measurement = measurement
         self._d, self._m = d, int(H.shape[0])
         self._H, self._HT = H, np.ascontiguousarray(H.T)
-        self._R = np.asarray(measurement.R, dtype=float)
+        self._R = R
         self._I = np.eye(d)
         self._sel = selection_of(H)
         if self._sel is not None:  # flat indices of the (m, m) block H P H^T inside (d, d)
@@ -77,6 +94,24 @@ class KalmanFilterBank:
         self._F = self._FT = self._Q = self._I
         self._work: dict[str, Array] = {}
         self._batch_cache: tuple[Array, Array, Array, Array] | None = None
+
+    @property
+    def motion(self) -> MotionModel:
+        """The shared motion model; assigning one re-checks it and clears the cached matrices."""
+        return self._motion
+
+    @motion.setter
+    def motion(self, motion: MotionModel) -> None:
+        self._configure(motion, self._measurement)
+
+    @property
+    def measurement(self) -> MeasurementModel:
+        """The shared measurement model; assigning one re-checks ``H`` and ``R`` and uses them."""
+        return self._measurement
+
+    @measurement.setter
+    def measurement(self, measurement: MeasurementModel) -> None:
+        self._configure(self._motion, measurement)
 
     @property
     def dim(self) -> int:
@@ -160,13 +195,13 @@ class KalmanFilterBank:
         if np.ndim(dt) == 0:
             t = check_dt(dt)  # type: ignore[arg-type]
             if t != self._dt:
-                F, Q = _fq_from(self.motion, t)
+                F, Q = _fq_from(self._motion, t, self._d)
                 self._F, self._FT, self._Q, self._dt = F, np.ascontiguousarray(F.T), Q, t
             return self._F, self._FT, self._Q
         dts = check_dt_batch(dt, n)
         cached = self._batch_cache
         if cached is None or not np.array_equal(cached[0], dts):  # same dts: reuse F and Q
-            F, Q = _batched_fq(self.motion, dts)
+            F, Q = _batched_fq(self._motion, dts, self._d)
             cached = (dts.copy(), F, np.ascontiguousarray(np.swapaxes(F, -1, -2)), Q)
             self._batch_cache = cached
         return cached[1], cached[2], cached[3]

@@ -31,14 +31,16 @@ from estimation.errors import NonFiniteError, ShapeError, ValidationError
 from estimation.kalman._common import (
     check_belief,
     check_vector,
+    checked_fq,
     inv_spd_small,
-    measurement_matrix,
+    is_library_model,
+    measurement_parts,
     noise_or_default,
     symmetrise,
     symmetrise_inplace,
     trusted_gaussian,
 )
-from estimation.kalman.models import LinearMeasurement, MotionModel, check_dt, check_dt_batch
+from estimation.kalman.models import MeasurementModel, MotionModel, check_dt, check_dt_batch
 
 __all__ = ["KalmanFilter", "KalmanUpdate", "rts_smooth"]
 
@@ -74,12 +76,17 @@ class KalmanUpdate:
     log_likelihood: float
 
 
-def _fq_from(motion: MotionModel, dt: float) -> tuple[Array, Array]:
+def _fq_from(motion: MotionModel, dt: float, d: int | None = None) -> tuple[Array, Array]:
+    """``F(dt)``, ``Q(dt)``; a user's own model's are checked (shape (d, d), finite, PSD ``Q``)."""
     fq = getattr(motion, "FQ", None)
     if fq is not None:
         f, q = fq(dt)
-        return np.asarray(f, dtype=float), np.asarray(q, dtype=float)
-    return np.asarray(motion.F(dt), dtype=float), np.asarray(motion.Q(dt), dtype=float)
+        f, q = np.asarray(f, dtype=float), np.asarray(q, dtype=float)
+    else:
+        f, q = np.asarray(motion.F(dt), dtype=float), np.asarray(motion.Q(dt), dtype=float)
+    if is_library_model(motion):
+        return f, q
+    return checked_fq(f, q, int(motion.dim) if d is None else d)
 
 
 def _steps(dts: ArrayLike | float, T: int) -> Array:
@@ -99,29 +106,57 @@ class KalmanFilter:
     Parameters
     ----------
     motion : MotionModel
-        E.g. :class:`ConstantVelocity`; state dimension ``d``.
-    measurement : LinearMeasurement
-        E.g. :class:`PositionMeasurement`; ``H`` of shape ``(m, d)``.
+        E.g. :class:`ConstantVelocity`; state dimension ``d``. A model of your own (any object
+        with the :class:`MotionModel` methods) has its ``F(dt)`` and ``Q(dt)`` checked each
+        time they are computed.
+    measurement : MeasurementModel
+        E.g. :class:`PositionMeasurement`; ``H`` of shape ``(m, d)``, ``R`` (m, m).
+
+    ``motion`` and ``measurement`` may be assigned later (as filterpy users set ``kf.Q``):
+    the filter then checks the new model and drops its cached ``F``, ``Q``, ``H`` and ``R``.
 
     Raises
     ------
     ShapeError
-        If ``measurement.H`` does not have ``d`` columns.
+        If ``measurement.H`` does not have ``d`` columns, or ``R`` is not (m, m).
+    NonFiniteError, ValidationError
+        If ``measurement.R`` has NaN/inf entries or is not symmetric PSD.
     """
 
-    def __init__(self, motion: MotionModel, measurement: LinearMeasurement) -> None:
+    def __init__(self, motion: MotionModel, measurement: MeasurementModel) -> None:
+        self._configure(motion, measurement)
+
+    def _configure(self, motion: MotionModel, measurement: MeasurementModel) -> None:
         d = int(motion.dim)
-        H = measurement_matrix(d, measurement.H)
-        self.motion = motion
-        self.measurement = measurement
+        H, R = measurement_parts(d, measurement)
+        self._motion = motion
+        self._measurement = measurement
         self._d = d
         self._m = int(H.shape[0])
         self._H = H
         self._HT = np.ascontiguousarray(H.T)
-        self._R = np.asarray(measurement.R, dtype=float)
+        self._R = R
         self._I = np.eye(d)
         self._dt: float | None = None
         self._F = self._FT = self._Q = self._I
+
+    @property
+    def motion(self) -> MotionModel:
+        """The motion model; assigning one re-checks it and clears the cached ``F``, ``Q``."""
+        return self._motion
+
+    @motion.setter
+    def motion(self, motion: MotionModel) -> None:
+        self._configure(motion, self._measurement)
+
+    @property
+    def measurement(self) -> MeasurementModel:
+        """The measurement model; assigning one re-checks ``H`` and ``R`` and uses them."""
+        return self._measurement
+
+    @measurement.setter
+    def measurement(self, measurement: MeasurementModel) -> None:
+        self._configure(self._motion, measurement)
 
     @property
     def dim(self) -> int:
@@ -136,7 +171,7 @@ class KalmanFilter:
     def _transition(self, dt: float) -> tuple[Array, Array, Array]:
         dt = check_dt(dt)
         if dt != self._dt:
-            F, Q = _fq_from(self.motion, dt)
+            F, Q = _fq_from(self._motion, dt, self._d)
             self._F, self._FT, self._Q, self._dt = F, np.ascontiguousarray(F.T), Q, dt
         return self._F, self._FT, self._Q
 
@@ -285,8 +320,8 @@ class KalmanFilter:
         T = mu.shape[0]
         dt = _steps(dts, T)
         nxt = np.append(dt[1:], 0.0)
-        Fs = np.stack([_fq_from(self.motion, float(t))[0] for t in nxt])
-        Qs = np.stack([_fq_from(self.motion, float(t))[1] for t in nxt])
+        fqs = [_fq_from(self._motion, float(t), self._d) for t in nxt]
+        Fs, Qs = np.stack([f for f, _ in fqs]), np.stack([q for _, q in fqs])
         return rts_smooth(mu, covs, Fs, Qs)
 
 

@@ -49,7 +49,7 @@ from estimation.errors import (
 from estimation.kalman._common import check_belief, symmetrise, trusted_gaussian
 from estimation.kalman.bank import KalmanFilterBank
 from estimation.kalman.filter import KalmanFilter
-from estimation.kalman.models import LinearMeasurement, MotionModel, check_dt
+from estimation.kalman.models import MeasurementModel, MotionModel, check_dt
 
 __all__ = ["IMM", "IMMBelief", "IMMBank", "IMMBankState"]
 
@@ -186,12 +186,12 @@ class IMM:
         ``r >= 2`` motion models with the same state dimension ``d``.
     transition : array_like, shape (r, r)
         Column-stochastic mode transition matrix, ``T[i, j] = P(i | j)`` per step.
-    measurement : LinearMeasurement
+    measurement : MeasurementModel
         Shared measurement model.
     """
 
     def __init__(
-        self, models: Sequence[MotionModel], transition: ArrayLike, measurement: LinearMeasurement
+        self, models: Sequence[MotionModel], transition: ArrayLike, measurement: MeasurementModel
     ) -> None:
         self._d = _check_models(models)
         self._r = len(models)
@@ -355,12 +355,12 @@ class IMMBank:
         ``r >= 2`` models with one state dimension ``d`` (e.g. CV and NearlyStationary).
     transition : array_like, shape (r, r)
         Column-stochastic mode transition matrix, ``T[i, j] = P(i | j)``.
-    measurement : LinearMeasurement
+    measurement : MeasurementModel
         Shared measurement model.
     """
 
     def __init__(
-        self, models: Sequence[MotionModel], transition: ArrayLike, measurement: LinearMeasurement
+        self, models: Sequence[MotionModel], transition: ArrayLike, measurement: MeasurementModel
     ) -> None:
         self._d = _check_models(models)
         self._r = len(models)
@@ -465,7 +465,7 @@ class IMMBank:
         """Update every (or every masked) track with ``z (N, m)``; ``R`` ``(N, m, m)`` optional."""
         n = self._check(state)
         mk = self.banks[0]._mask(mask, n)
-        zv = np.asarray(z, dtype=float)
+        zv = real_array(z, "z")  # text raised numpy's bare conversion error
         if mk is not None and zv.ndim == 2:
             zv = np.where(mk[:, None], zv, 0.0)  # rows without a measurement may be NaN
         loglik = np.empty((n, self._r))
