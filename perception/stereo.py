@@ -884,8 +884,12 @@ def _binned_low(values: NDArray[np.float64], bins: NDArray[np.intp], n_bins: int
     stops = np.searchsorted(sb, np.arange(n_bins), side="right")
     n = stops - starts
     has = n > 0
-    # Lower-interpolated order statistic: the k-th smallest with k = floor(q (n - 1)).
+    # Lower-interpolated order statistic: the k-th smallest with k = floor(q (n - 1)), and for
+    # q > 0 never the nearest point itself (k >= 1 where n >= 2): with the floor alone every bin
+    # of up to 50 points at q = 2 % took its minimum, and one wrong match made a frame.
     k = np.floor(percentile / 100.0 * np.maximum(n - 1, 0)).astype(np.intp)
+    if percentile > 0:
+        k = np.maximum(k, np.minimum(n - 1, 1))
     out[has] = sv[(starts + k)[has]]
     return out
 
@@ -910,8 +914,8 @@ def distance_map(points: PointMap, lateral_range: tuple[float, float] = (-2.0, 2
     match), :math:`z_f` the floor clearance, :math:`z_w` the ``wall_height``
     below which a point belongs to something standing on the floor, and
     :math:`G_i` the depth of the gap plane: for a bin inside a gap (see
-    :func:`free_runs`, with ``depth_step``) the nearer of the gap's two frames,
-    else the bin's own depth. The overhead height
+    :func:`free_runs`, with ``depth_step``) the nearer of the gap's two frames (each
+    the median depth of the three bins next to the gap), else the bin's own depth. The overhead height
     is the lowest point that has at least :math:`k` points within
     :math:`\delta` above it: a blob of a few wrong matches is not a bar, and,
     unlike a percentile, the statistic does not depend on how many points the
@@ -929,7 +933,10 @@ def distance_map(points: PointMap, lateral_range: tuple[float, float] = (-2.0, 2
     floor_clearance, wall_height, max_height, slab : float
         :math:`z_f`, :math:`z_w`, :math:`z_{max}`, :math:`s` in metres.
     percentile : float or None
-        Percentile (0-100) for the robust depth, or None for the plain minimum.
+        Percentile (0-100) for the robust depth, or None for the plain minimum: the
+        :math:`k`-th smallest depth of a bin of :math:`n` points,
+        :math:`k = \max(1, \lfloor q (n - 1) / 100 \rfloor)` (0-based, so never the nearest
+        point alone) for :math:`q > 0`.
     cluster_points, cluster_size : int, float
         :math:`k` and :math:`\delta` of the overhead height.
     min_points : int
@@ -1039,9 +1046,25 @@ def free_runs(depth: ArrayLike, depth_step: float = 0.5) -> list[tuple[int, int]
     return runs
 
 
+_FRAME_BINS = 3
+"""Bins of each frame next to a gap whose median depth is that frame's depth."""
+
+
+def _frame_depth(depth: NDArray[np.float64], stop: int, step: int) -> float:
+    """Median of up to :data:`_FRAME_BINS` finite depths from bin ``stop`` outwards (``step`` -1
+    or +1): one edge bin pulled forward by a few wrong matches does not move the frame."""
+    out: list[float] = []
+    i = stop
+    while 0 <= i < depth.size and len(out) < _FRAME_BINS and np.isfinite(depth[i]):
+        out.append(float(depth[i]))
+        i += step
+    return float(np.median(out)) if out else float(depth[stop])
+
+
 def _gap_plane(depth: NDArray[np.float64], depth_step: float = 0.5) -> NDArray[np.float64]:
     """Per bin the depth of its gap plane: the nearer frame for bins in a free run, else its own depth.
 
+    A frame's depth is the median of up to three bins next to the gap (:func:`_frame_depth`).
     Empty bins outside every run take the nearer of the closest finite depths on either side.
     """
     n = depth.size
@@ -1053,7 +1076,7 @@ def _gap_plane(depth: NDArray[np.float64], depth_step: float = 0.5) -> NDArray[n
     dr = np.where(right < n, depth[np.clip(right, 0, n - 1)], np.inf)
     plane = np.minimum(dl, dr)
     for start, end in free_runs(depth, depth_step):
-        plane[start:end + 1] = min(depth[start - 1], depth[end + 1])
+        plane[start:end + 1] = min(_frame_depth(depth, start - 1, -1), _frame_depth(depth, end + 1, 1))
     return plane
 
 

@@ -1,0 +1,57 @@
+"""Review round six: the distance map's robust depth and gap plane (hand-made point maps)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from perception.stereo import PointMap, distance_map
+
+
+def _points(rows: list[tuple[float, float, float]]) -> PointMap:
+    xyz = np.array(rows, dtype=float)
+    return PointMap(xyz, np.zeros(len(xyz), np.intp), np.zeros(len(xyz), np.intp))
+
+
+def test_the_robust_depth_skips_one_wrong_match_in_a_small_bin() -> None:
+    # One 2 cm bin: 49 wall points at 3.0 m and one wrong match at 1.0 m. By hand, k =
+    # max(1, floor(0.02 * 49)) = 1: the second smallest depth, 3.0. Before, k = 0 for every bin
+    # of up to 50 points, so the bin's depth was the wrong match's 1.0 m.
+    dm = distance_map(_points([(3.0, 0.011, 0.3)] * 49 + [(1.0, 0.011, 0.3)]))
+    assert dm.depth[100] == 3.0
+    # percentile 0 and None stay the plain minimum
+    assert distance_map(_points([(3.0, 0.011, 0.3)] * 49 + [(1.0, 0.011, 0.3)]), percentile=None).depth[100] == 1.0
+    assert distance_map(_points([(3.0, 0.011, 0.3)] * 49 + [(1.0, 0.011, 0.3)]), percentile=0.0).depth[100] == 1.0
+
+
+def test_one_edge_bin_pulled_forward_does_not_move_the_gap_plane() -> None:
+    # A door 1 m wide in a wall at 3.0 m with a bar at 1.15 m across it (points at x = 3.0 m).
+    # The right frame's edge bin holds wrong matches at 2.4 m. The bar is searched up to the gap
+    # plane + 0.3 m: from a plane at 2.4 m (the edge bin alone, before) it is not seen and the gap
+    # reads unbounded above; the frame's three bins next to the gap have the median 3.0 m, so the
+    # plane is 3.0 m and the bar is found.
+    rows: list[tuple[float, float, float]] = []
+    for i in range(10):  # right frame: bins of y in [-0.70, -0.50)
+        y = -0.69 + 0.02 * i
+        rows += [(2.4 if i == 9 else 3.0, y, 0.3)] * 25
+    for i in range(10):  # left frame: bins of y in [0.50, 0.70)
+        rows += [(3.0, 0.51 + 0.02 * i, 0.3)] * 25
+    for i in range(50):  # the bar over the gap, y in [-0.50, 0.50)
+        rows += [(3.0, -0.49 + 0.02 * i, 1.15)] * 10
+    dm = distance_map(_points(rows))
+    gap = slice(75, 125)
+    assert np.all(np.isinf(dm.depth[gap]))
+    assert dm.depth[74] == 2.4 and dm.depth[73] == 3.0
+    assert np.allclose(dm.height[gap], 1.15)
+
+
+def test_the_bar_seeds_a_reviewer_found_are_obstacles() -> None:
+    # Rendered doors with the bar's underside at 1.15 m, lower than the 1.2 m chair (the scene's
+    # truth): on these fresh seeds the bar was missed and the single-pair path said "pass".
+    from decision.freespace import evaluate_doorway
+    from perception.stereo_render import demo_doorway_pair
+
+    for seed in (21, 233):
+        left, right, cam, mount = demo_doorway_pair("bar", seed=seed)
+        decision = evaluate_doorway(left, right, cam, mount)
+        assert decision.status == "obstacle"
+        assert decision.gap is not None and abs(decision.gap.height - 1.15) < 0.05
