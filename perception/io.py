@@ -1,7 +1,9 @@
 r"""Read and write ROS bags: laser scans, pose arrays and leg_tracker people.
 
 Reading goes through :class:`rosbags.highlevel.AnyReader`, so ROS1 ``.bag``
-files, ROS2 bag folders (sqlite3 or MCAP storage) are all accepted. Writing
+files, ROS2 bag folders (sqlite3 or MCAP storage) are all accepted; ROS2 bags
+recorded without message definitions (sqlite3 bags of Foxy to Humble) are read
+with Humble's standard message types. Writing
 produces a ROS1 bag (``rosbags.rosbag1.Writer``) that ``rosbag play`` can
 replay.
 
@@ -101,6 +103,12 @@ def _yaw(q: Any) -> float:
     return float(np.arctan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z)))
 
 
+def _default_typestore() -> Any:
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_HUMBLE)
+
+
 @contextmanager
 def _open(path: str | Path) -> Iterator[Any]:
     from rosbags.highlevel import AnyReader
@@ -110,7 +118,9 @@ def _open(path: str | Path) -> Iterator[Any]:
     if not p.exists():
         raise DataFormatError(f"path: no such bag file or folder: {p}")
     try:
-        reader = AnyReader([p])
+        # ROS 2 bags of Foxy-Humble (sqlite3, metadata before version 8) carry no message
+        # definitions: the standard types are read with Humble's, which Jazzy kept for these messages
+        reader = AnyReader([p], default_typestore=_default_typestore())
         reader.open()
     except (AnyReaderError, FileNotFoundError, OSError, KeyError, ValueError) as exc:
         raise DataFormatError(

@@ -280,6 +280,59 @@ def test_ros2_bags_are_read_too(tmp_path: Path, storage: str) -> None:
     np.testing.assert_array_equal(scan.valid, [True, True, False, False])
 
 
+def test_ros2_bags_without_message_definitions_are_read(tmp_path: Path) -> None:
+    # `ros2 bag record` on Foxy-Humble writes sqlite3 bags (metadata version 5) that hold no message
+    # definitions; rosbags then needs a default type store, and without one such a bag was refused as
+    # "damaged or truncated". Built here from a version-8 bag, as such a recorder would write it.
+    import sqlite3
+
+    import yaml
+    from rosbags.rosbag2 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    T = store.types
+    msg = T["sensor_msgs/msg/LaserScan"](
+        header=T["std_msgs/msg/Header"](
+            stamp=T["builtin_interfaces/msg/Time"](sec=3, nanosec=250_000_000), frame_id="base"),
+        angle_min=-0.1, angle_max=0.2, angle_increment=0.1, time_increment=0.0, scan_time=0.1,
+        range_min=0.05, range_max=10.0, ranges=np.array([1.0, 2.5, np.inf, 0.0], np.float32),
+        intensities=np.zeros(0, np.float32))
+    src, dst = tmp_path / "v8", tmp_path / "humble"
+    with Writer(src, version=8) as w:
+        c = w.add_connection("/scan", "sensor_msgs/msg/LaserScan", typestore=store)
+        w.write(c, 3_250_000_000, store.serialize_cdr(msg, "sensor_msgs/msg/LaserScan"))
+    dst.mkdir()
+    old = sqlite3.connect(src / "v8.db3")
+    new = sqlite3.connect(dst / "humble.db3")
+    new.executescript(
+        "CREATE TABLE schema(schema_version INTEGER PRIMARY KEY, ros_distro TEXT NOT NULL);"
+        "INSERT INTO schema VALUES (3, 'humble');"
+        "CREATE TABLE metadata(id INTEGER PRIMARY KEY, metadata_version INTEGER NOT NULL, metadata TEXT NOT NULL);"
+        "CREATE TABLE topics(id INTEGER PRIMARY KEY, name TEXT NOT NULL, type TEXT NOT NULL, "
+        "serialization_format TEXT NOT NULL, offered_qos_profiles TEXT NOT NULL);"
+        "CREATE TABLE messages(id INTEGER PRIMARY KEY, topic_id INTEGER NOT NULL, timestamp INTEGER NOT NULL, "
+        "data BLOB NOT NULL);")
+    for row in old.execute("select id, name, type, serialization_format, offered_qos_profiles from topics"):
+        new.execute("insert into topics values (?,?,?,?,?)", row)
+    for row in old.execute("select id, topic_id, timestamp, data from messages"):
+        new.execute("insert into messages values (?,?,?,?)", row)
+    new.commit()
+    new.close()
+    old.close()
+    meta = yaml.safe_load((src / "metadata.yaml").read_text().replace("v8.db3", "humble.db3"))
+    info = meta["rosbag2_bagfile_information"]
+    info["version"] = 5
+    info.pop("ros_distro", None)
+    info.pop("custom_data", None)
+    for t in info["topics_with_message_count"]:
+        t["topic_metadata"].pop("type_description_hash", None)
+    (dst / "metadata.yaml").write_text(yaml.safe_dump(meta))
+    [scan] = read_scans(dst)
+    assert scan.stamp == 3.25 and scan.frame_id == "base"
+    np.testing.assert_array_equal(scan.ranges, [1.0, 2.5, np.inf, 0.0])
+
+
 @needs_data
 def test_scan_topic_default_and_choice(tmp_path: Path) -> None:
     from perception.io import scan_topic
