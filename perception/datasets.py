@@ -29,6 +29,7 @@ from __future__ import annotations
 import hashlib
 import json
 import numbers
+import zipfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -200,12 +201,14 @@ class ClusterDataset:
         try:
             with np.load(p, allow_pickle=False) as z:
                 data = {k: z[k] for k in z.files}
-        except (OSError, ValueError) as exc:
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:  # truncated or damaged archives too
             raise DataFormatError(f"path: cannot read dataset {p}: {exc}") from exc
         try:
             header = json.loads(str(data["meta"]))
         except (KeyError, json.JSONDecodeError) as exc:
             raise DataFormatError(f"path: {p} has no dataset header ('meta')") from exc
+        if not isinstance(header, dict):
+            raise DataFormatError(f"path: {p} has a dataset header that is no mapping: {type(header).__name__}")
         if header.get("format_version") != FORMAT_VERSION:
             raise DataFormatError(
                 f"format_version: {p} has version {header.get('format_version')!r}, "

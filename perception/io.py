@@ -495,6 +495,11 @@ def write_run(
             raise ValidationError(
                 f"ground_truth[{topic!r}]: expected {len(scans)} pose arrays, got {len(seq)}"
             )
+    for topic, seq in dict(truth_returns or {}).items():
+        if topic not in truth:  # a typo wrote an empty returns topic without a word
+            raise ValidationError(f"truth_returns: {topic!r} is no topic of ground_truth ({sorted(truth)})")
+        if len(seq) != len(scans):
+            raise ValidationError(f"truth_returns[{topic!r}]: expected {len(scans)} count arrays, got {len(seq)}")
     for name, given in (("sensor_poses", sensor_poses), ("odom_poses", odom_poses)):
         if given is not None and len(given) != len(scans):
             raise ValidationError(f"{name}: expected {len(scans)} poses, got {len(given)}")
@@ -569,7 +574,18 @@ def _write_run(p: Path, scans: Sequence[Any], truth: dict[str, Any], sensor_pose
                 writer.write(c_truth[topic], t_ns,
                              store.serialize_ros1(pa, "geometry_msgs/msg/PoseArray"))
                 if topic in returns:
-                    n_ret = np.asarray(returns[topic][k], dtype=np.uint32).reshape(-1)
+                    given = np.asarray(returns[topic][k]).reshape(-1)
+                    if given.size and not (np.issubdtype(given.dtype, np.integer)
+                                           or np.issubdtype(given.dtype, np.bool_)):
+                        # 2.7 was cut to 2 and -1 overflowed inside the cast
+                        ok = np.issubdtype(given.dtype, np.floating) and np.all(given == np.round(given))
+                        if not ok:
+                            raise ValidationError(f"truth_returns[{topic!r}][{k}]: expected whole counts, got "
+                                                  f"{given[:4]}")
+                    if given.size and given.min() < 0:
+                        raise ValidationError(f"truth_returns[{topic!r}][{k}]: expected counts >= 0, got "
+                                              f"{given.min()}")
+                    n_ret = given.astype(np.uint32)
                     if n_ret.size != len(poses):
                         raise ShapeError(f"truth_returns[{topic!r}][{k}]: expected {len(poses)} counts, one per "
                                          f"pose, got {n_ret.size}")

@@ -315,3 +315,27 @@ def test_bad_drow_folder(tmp_path: Path) -> None:
     (tmp_path / "a.wp").write_text("1,[]\n")
     with pytest.raises(DataFormatError, match=r"a.wc:2"):
         compute_drow_stats(tmp_path)
+
+
+def test_truncated_and_damaged_dataset_files_are_named(small: ClusterDataset, tmp_path: Path) -> None:
+    # zipfile.BadZipFile ("File is not a zip file", "Bad CRC-32") escaped ClusterDataset.load before
+    p = tmp_path / "d.npz"
+    small.save(p)
+    raw = p.read_bytes()
+    half = tmp_path / "half.npz"
+    half.write_bytes(raw[: len(raw) // 2])
+    with pytest.raises(DataFormatError, match="cannot read dataset"):
+        ClusterDataset.load(half)
+    flipped = bytearray(raw)
+    mid = len(raw) // 2
+    flipped[mid: mid + 64] = bytes(64)
+    zeroed = tmp_path / "zeroed.npz"
+    zeroed.write_bytes(bytes(flipped))
+    with pytest.raises(DataFormatError, match="cannot read dataset|dataset header|lacks"):
+        ClusterDataset.load(zeroed)
+    with np.load(p) as z:
+        data = {k: z[k] for k in z.files}
+    data["meta"] = np.array("[1, 2]")
+    np.savez(tmp_path / "list.npz", **data)
+    with pytest.raises(DataFormatError, match="no mapping"):
+        ClusterDataset.load(tmp_path / "list.npz")

@@ -15,6 +15,7 @@ from perception.io import (
     read_people,
     read_pose_arrays,
     read_scans,
+    read_truth_returns,
     scan_topics,
     scan_topics_of,
     write_run,
@@ -461,3 +462,21 @@ def test_odometry_carries_the_twist_in_the_child_frame(tmp_path: Path) -> None:
     np.testing.assert_allclose(tw[:, 0], 0.3 * np.cos(phi), atol=1e-9)
     np.testing.assert_allclose(tw[:, 1], -0.3 * np.sin(phi), atol=1e-9)
     np.testing.assert_allclose(tw[:, 2], 0.1, atol=1e-9)
+
+
+def test_write_run_checks_truth_returns(tmp_path: Path) -> None:
+    scans = [LaserScan(np.ones(3), angle_min=0.0, angle_increment=0.1, stamp=float(k)) for k in range(2)]
+    truth = {"/gt/wheelchair": [np.zeros((1, 3)), np.zeros((1, 3))]}
+    cases = [
+        ({"/gt/wheelchar": [[3], [3]]}, ValidationError, "is no topic of ground_truth"),  # a typo
+        ({"/gt/wheelchair": [[3]]}, ValidationError, "expected 2 count arrays, got 1"),
+        ({"/gt/wheelchair": [[3], [-1]]}, ValidationError, "expected counts >= 0"),
+        ({"/gt/wheelchair": [[3], [2.7]]}, ValidationError, "expected whole counts"),
+    ]
+    for k, (returns, error, match) in enumerate(cases):
+        path = tmp_path / f"r{k}.bag"
+        with pytest.raises(error, match=match):
+            write_run(path, scans, truth, truth_returns=returns)
+        assert not path.exists()
+    write_run(tmp_path / "ok.bag", scans, truth, truth_returns={"/gt/wheelchair": [[3], [4.0]]})
+    assert [int(n[0]) for _, n in read_truth_returns(tmp_path / "ok.bag", "/gt/wheelchair/returns")] == [3, 4]
