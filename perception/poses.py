@@ -170,7 +170,7 @@ class PoseSeries:
     def gap_at(self, t: ArrayLike) -> NDArray[np.float64]:
         r"""The length of the sample gap each time of ``t`` (M,) is interpolated across, shape (M,).
 
-        .. math:: g(t) = t_{k+1} - t_k \quad	ext{for } t_k < t < t_{k+1}, 	ext{ else } 0
+        .. math:: g(t) = t_{k+1} - t_k \quad\text{for } t_k < t < t_{k+1}, \text{ else } 0
 
         (0 at a sample, outside the samples, and for a static transform). A long gap in a
         moving transform (an odometry dropout while turning) is interpolated linearly

@@ -25,7 +25,7 @@ objects:
     pause: 2.0
     start: 1.0
   - {cls: person, id: 11, waypoints: [[1.5, 3.5], [1.5, -3.5]], speed: 1.1, start: 8.0}
-# The paper's fourteen wheelchair locations: 1-4 m from the sensor, some near walls or props.
+# The paper's fourteen wheelchair locations: 1.2-4.4 m from the sensor, some near walls or props.
 positions:
   - [1.2, 0.0]
   - [1.8, -0.9]
