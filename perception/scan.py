@@ -457,7 +457,10 @@ def s300() -> ScannerModel:
 
 
 def urg04lx(range_max: float = 4.0) -> ScannerModel:
-    """Hokuyo URG-04LX: 240 deg at 360/1024 deg (0.35 deg, 683 beams), 10 Hz, 4 m.
+    """Hokuyo URG-04LX: 240 deg at 360/1024 deg (0.35 deg, 682 beams), 10 Hz, 4 m.
+
+    The beams are the sensor's SCIP steps AMIN 44 to AMAX 725 with the front at AFRT 384
+    (its ``PP`` reply), i.e. steps -340 to +341 about the front: 682 beams.
 
     The noise is fitted to the leg_tracker demo bag, recorded with this scanner
     (512 of its beams, ``range_max`` 5.6 m in its driver) from a robot standing
@@ -469,7 +472,7 @@ def urg04lx(range_max: float = 4.0) -> ScannerModel:
     """
     inc = 2 * np.pi / 1024
     return ScannerModel(
-        name="urg04lx", angle_min=-341 * inc, angle_increment=inc, n_beams=683, range_min=0.02,
+        name="urg04lx", angle_min=-340 * inc, angle_increment=inc, n_beams=682, range_min=0.02,
         range_max=range_max, rate_hz=10.0,
         noise=NoiseModel(sigma=0.006, sigma_rel=0.0005, resolution=0.001, dropout=0.005,
                          mixed_pixel=0.5),

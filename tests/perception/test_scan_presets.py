@@ -20,8 +20,9 @@ from perception.scan import PRESETS, NoiseModel, ScannerModel, lms200, scanner
         ("lms200_0.25deg", 401, 100.0, 9.0),
         # S300: 270 / 0.5 + 1 = 541.
         ("s300", 541, 270.0, 12.5),
-        # URG-04LX: 683 steps of 360/1024 deg: 682 * 0.3515625 = 239.77 deg.
-        ("urg04lx", 683, 682 * 360 / 1024, 10.0),
+        # URG-04LX: SCIP steps AMIN 44 to AMAX 725 (PP reply), 682 beams of 360/1024 deg:
+        # 681 * 0.3515625 = 239.41 deg.
+        ("urg04lx", 682, 681 * 360 / 1024, 10.0),
         # 1440 beams over the full turn: 1439 * 0.25 = 359.75 deg.
         ("ring1440", 1440, 359.75, 10.0),
     ],
@@ -31,8 +32,11 @@ def test_preset_geometry(name: str, n_beams: int, fov_deg: float, rate: float) -
     assert s.n_beams == n_beams
     assert s.fov_deg == pytest.approx(fov_deg, abs=1e-9)
     assert s.rate_hz == rate
-    # Symmetric about straight ahead (except the full circle, which starts at -180 deg).
-    if name != "ring1440":
+    # Symmetric about straight ahead (except the full circle, which starts at -180 deg, and the
+    # URG-04LX, whose front step 384 has 340 steps to its right and 341 to its left).
+    if name == "urg04lx":
+        assert (s.angles[0], s.angles[-1]) == pytest.approx((-340 * np.pi / 512, 341 * np.pi / 512), abs=1e-12)
+    elif name != "ring1440":
         assert s.angles[0] == pytest.approx(-s.angles[-1], abs=1e-12)
 
 

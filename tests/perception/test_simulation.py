@@ -461,7 +461,7 @@ def test_simulation_and_scanner_settings_are_checked() -> None:
 
     sc = Scenario.from_dict({"name": "x", "objects": [{"cls": "box", "pose": [2, 0, 0]}]})
     named = Simulation(sc, scanner="urg04lx", rng=0)  # a preset's name, as a scenario gives it
-    assert named.scanner.n_beams == 683
+    assert named.scanner.n_beams == 682
     for kw, field in ((dict(scanner=5), "scanner"), (dict(odometry_noise=(float("nan"), 0.02)), "odometry_noise"),
                       (dict(odometry_noise=(-1.0, -1.0)), "odometry_noise"),
                       (dict(odometry_noise=(0.1, 0.1, 0.1)), "odometry_noise")):
