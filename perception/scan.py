@@ -329,6 +329,8 @@ class NoiseModel:
             with np.errstate(invalid="ignore"):
                 edge = hit[:-1] & hit[1:] & (np.abs(a - b) > self.edge_jump)
             if surface is not None:
+                if np.size(surface) != n:
+                    raise ShapeError(f"surface: expected {n} surface ids, one per beam, got {np.size(surface)}")
                 sid = np.asarray(surface).reshape(n)
                 edge &= sid[:-1] != sid[1:]
             mix = edge & (rng.random(n - 1) < self.mixed_pixel)
@@ -406,14 +408,22 @@ class ScannerModel:
         return float(np.rad2deg((self.n_beams - 1) * abs(self.angle_increment)))
 
     def make_scan(
-        self, true_ranges: ArrayLike, stamp: float, rng: np.random.Generator | None,
+        self, true_ranges: ArrayLike, stamp: float, rng: np.random.Generator | int | None,
         surface: ArrayLike | None = None,
     ) -> LaserScan:
         """A :class:`LaserScan` from true ranges (B,), with noise unless ``rng`` is None.
 
-        ``surface`` (B,) optionally names the surface each beam hit (see :meth:`NoiseModel.apply`).
+        ``rng`` is a generator or an int seed (as :class:`~perception.simulation.Simulation`
+        takes); ``surface`` (B,) optionally names the surface each beam hit (see
+        :meth:`NoiseModel.apply`).
         """
         r = as_array(true_ranges, "true_ranges", (self.n_beams,))
+        if rng is not None and not isinstance(rng, np.random.Generator):
+            if isinstance(rng, bool) or not isinstance(rng, (int, np.integer)):
+                raise ValidationError(f"rng: expected a numpy Generator, an int seed or None, got {rng!r}")
+            rng = np.random.default_rng(int(rng))
+        if surface is not None and np.size(surface) != self.n_beams:
+            raise ShapeError(f"surface: expected {self.n_beams} surface ids, one per beam, got {np.size(surface)}")
         if rng is None:
             r = np.where(np.isfinite(r) & (r <= self.range_max), r, self.noise.no_return)
         else:

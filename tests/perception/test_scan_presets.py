@@ -215,3 +215,15 @@ def test_angles_in_degrees_are_refused() -> None:
         LaserScan(np.ones(1443), angle_min=-np.pi, angle_increment=2 * np.pi / 1440)
     with pytest.raises(ValidationError, match="frame_id"):
         LaserScan(np.ones(3), angle_min=0.0, angle_increment=0.1, frame_id=5)  # type: ignore[arg-type]
+
+
+def test_make_scan_takes_a_seed_and_checks_surfaces() -> None:
+    s = scanner("lms200")
+    true = np.full(s.n_beams, 3.0)
+    a = s.make_scan(true, 0.0, 7)  # an int seed, as Simulation takes; AttributeError before
+    b = s.make_scan(true, 0.0, np.random.default_rng(7))
+    np.testing.assert_array_equal(a.ranges, b.ranges)
+    with pytest.raises(ValidationError, match="rng: expected a numpy Generator"):
+        s.make_scan(true, 0.0, "seven")  # type: ignore[arg-type]
+    with pytest.raises(ShapeError, match=f"surface: expected {s.n_beams} surface ids"):
+        s.make_scan(true, 0.0, 7, surface=np.zeros(5, dtype=int))
