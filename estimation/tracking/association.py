@@ -95,7 +95,7 @@ def _pair_cost(pairs: GatedPairs, cost: str) -> NDArray[np.float64]:
     if cost == "mahalanobis":
         return pairs.d2
     if cost == "likelihood":
-        return pairs.d2 + pairs.log_det_s[pairs.rows]
+        return pairs.d2 + pairs.log_det_of_pairs()
     raise ValidationError(f"cost: expected 'mahalanobis' or 'likelihood', got {cost!r}")
 
 
@@ -296,7 +296,7 @@ def jpda(
     if len(pairs) == 0:
         return JpdaWeights(beta, beta0)
     # N(nu; 0, S) = exp(-d^2 / 2) / ((2 pi)^(m/2) |S|^(1/2)), m = the measurement dimension
-    g = np.exp(-0.5 * pairs.d2 - 0.5 * pairs.log_det_s[pairs.rows]) / (2.0 * np.pi) ** (0.5 * pairs.dim)
+    g = np.exp(-0.5 * pairs.d2 - 0.5 * pairs.log_det_of_pairs()) / (2.0 * np.pi) ** (0.5 * pairs.dim)
     w_hit = pd_[pairs.rows] * g / lam
     w_miss = 1.0 - pd_ * gate_probability  # (N,), per track
     lab = components(pairs)

@@ -70,6 +70,10 @@ class GatedPairs:
     dim : int
         Measurement dimension :math:`m` (2 for positions in the plane): the Gaussian
         likelihood's normaliser :math:`(2\\pi)^{-m/2}` needs it.
+    pair_log_det_s : ndarray, shape (P,), or None
+        :math:`\\log|S_{ij}|` of every pair when the innovation covariance depends on the
+        detection too (:math:`S_{ij} = H P_i H^\\top + R_j` with detections of different
+        covariances); None when it is the track's alone (``log_det_s``).
     """
 
     rows: NDArray[np.int64]
@@ -79,9 +83,22 @@ class GatedPairs:
     n_tracks: int
     n_detections: int
     dim: int = 2
+    pair_log_det_s: NDArray[np.float64] | None = None
 
     def __len__(self) -> int:
         return int(self.rows.size)
+
+    def log_det_of_pairs(self) -> NDArray[np.float64]:
+        """:math:`\\log|S|` of every pair (P,): ``pair_log_det_s``, or each pair's track's."""
+        if self.pair_log_det_s is not None:
+            return self.pair_log_det_s
+        return self.log_det_s[self.rows]
+
+    def subset(self, sel: NDArray[np.bool_]) -> GatedPairs:
+        """The pairs where ``sel`` (P,) is true, same tracks and detections."""
+        pl = None if self.pair_log_det_s is None else self.pair_log_det_s[sel]
+        return GatedPairs._make(self.rows[sel], self.cols[sel], self.d2[sel], self.log_det_s, self.n_tracks,
+                                self.n_detections, self.dim, pl)
 
     @classmethod
     def _make(
@@ -93,12 +110,13 @@ class GatedPairs:
         n_tracks: int,
         n_detections: int,
         dim: int = 2,
+        pair_log_det_s: NDArray[np.float64] | None = None,
     ) -> GatedPairs:
         """The instance ``__init__`` would build, without its per-field ``object.__setattr__``
         (the gate runs every scan, and the frozen init costs as much as a small array op)."""
         obj = cls.__new__(cls)
         obj.__dict__.update(rows=rows, cols=cols, d2=d2, log_det_s=log_det_s, n_tracks=n_tracks,
-                            n_detections=n_detections, dim=dim)
+                            n_detections=n_detections, dim=dim, pair_log_det_s=pair_log_det_s)
         return obj
 
 

@@ -233,13 +233,32 @@ class Kinematics(ABC):
         mode_weights: tuple[float | Array, float | Array, Array] | None = None,
     ) -> None:
         r"""JPDA update with pair weights ``beta`` (P,) and miss weights ``beta0`` (N,), see the
-        module docstring; ``z`` (M, 2), ``r`` (M, 2, 2) (their mean is the update's :math:`R`).
+        module docstring; ``z`` (M, 2), ``r`` (M, 2, 2) (the update's :math:`R` is their mean when they are all
+        the same, else each track's association-weighted mean, :func:`_nominal_r`).
 
         ``mode_weights``: :math:`(P_D P_G, P_D / \lambda, \rho)` with :math:`\rho` (P,) for the
         mode likelihoods of an IMM class (ignored with one mode; default :math:`P_D P_G = 1`,
         :math:`P_D / \lambda = 1`, :math:`\rho = 1`); the first two are one value or one per
         track (N,).
         """
+
+
+def _nominal_r(pairs: GatedPairs, beta: Array, r: Array) -> Array:
+    r"""The PDA update's measurement covariance: the scan's mean (2, 2) when every detection has
+    the same one, else per track (N, 2, 2) the association-weighted mean of its gated detections',
+    :math:`\bar R_i = \sum_j \beta_{ij} R_j / \sum_j \beta_{ij}` (the scan's mean where a track's
+    weights are all 0), so a far detection with a large covariance does not change the gain of
+    tracks it is not gated with."""
+    if r.ndim == 2 or bool(np.all(r == r[0])):
+        return r if r.ndim == 2 else r.mean(axis=0)
+    n = pairs.n_tracks
+    total = np.bincount(pairs.rows, beta, minlength=n)
+    acc = np.zeros((n, 2, 2))
+    np.add.at(acc, pairs.rows, beta[:, None, None] * r[pairs.cols])
+    has = total > 0
+    out = np.broadcast_to(r.mean(axis=0), (n, 2, 2)).copy()
+    out[has] = acc[has] / total[has, None, None]
+    return out
 
 
 def _pda(
@@ -539,7 +558,7 @@ class SingleModelKinematics(Kinematics):
             return
         n = self._n
         x, p = self._x[:n], self._P[:n]
-        mean, cov, _, _ = _pda(x, p, pairs, beta, beta0, z, r.mean(axis=0))
+        mean, cov, _, _ = _pda(x, p, pairs, beta, beta0, z, _nominal_r(pairs, beta, r))
         x[:] = mean
         p[:] = cov
 
@@ -657,11 +676,13 @@ class IMMKinematics(Kinematics):
         n, n_modes = st.probs.shape
         means, covs = st.means.copy(), st.covs.copy()
         lik = np.empty((n, n_modes))
-        r_nom = r.mean(axis=0)
+        r_nom = _nominal_r(pairs, beta, r)
+        mixed = r_nom.ndim == 3
         for m in range(n_modes):
             mean, cov, nu, s = _pda(st.means[:, m], st.covs[:, m], pairs, beta, beta0, z, r_nom)
             means[:, m], covs[:, m] = mean, cov
-            s_p = s[pairs.rows]
+            # each pair's mode likelihood with its own S_ij = P_xy + R_j when the covariances differ
+            s_p = st.covs[:, m, :2, :2][pairs.rows] + r[pairs.cols] if mixed else s[pairs.rows]
             det = s_p[:, 0, 0] * s_p[:, 1, 1] - s_p[:, 0, 1] * s_p[:, 1, 0]
             d2 = np.einsum("pi,pij,pj->p", nu, np.linalg.inv(s_p), nu)
             g = np.exp(-0.5 * d2) / (2.0 * np.pi * np.sqrt(det))

@@ -893,6 +893,8 @@ class Tracker:
                     second = _subset(pairs, weak[pairs.cols] & tracked[pairs.rows])
                     self._assign_gnn(tr, c, scan, second, n_det, hit, det_of_track, det_used, d2)
                     det_used |= weak  # no weak detection starts a track
+                if pairs.pair_log_det_s is not None:  # each hit's own |S|, before the update
+                    log_det = self._hit_log_det(tr, scan, det_of_track)
                 # every track gets a detection's row (take: a gather several times cheaper
                 # than z[...]); only the hit rows are used
                 tr.kin.update_masked(hit, scan.z.take(det_of_track, axis=0), scan.r_rows(det_of_track),
@@ -906,14 +908,15 @@ class Tracker:
                     shifted = dataclasses.replace(pairs, d2=pairs.d2 - 2.0 * log_ratio[pairs.cols])
                     w = jpda(shifted, p_d, c.clutter_density, c.gate_probability)
                     rho = np.exp(log_ratio)[pairs.cols]  # each pair's class likelihood ratio
-                tr.kin.update_jpda(pairs, w.beta, w.beta0, scan.z, scan.r_rows(None),
-                                   (p_d * c.gate_probability, p_d / c.clutter_density, rho))
                 # For the bookkeeping a track "hits" the detection it most likely had.
                 best = _best_pair(pairs, w.beta, w.beta0)
                 hit[best >= 0] = True
                 det_of_track[best >= 0] = pairs.cols[best[best >= 0]]
                 d2[best >= 0] = pairs.d2[best[best >= 0]]
-                log_det = pairs.log_det_s.copy()
+                log_det = (pairs.log_det_s.copy() if pairs.pair_log_det_s is None
+                           else self._hit_log_det(tr, scan, det_of_track))
+                tr.kin.update_jpda(pairs, w.beta, w.beta0, scan.z, scan.r_rows(None),
+                                   (p_d * c.gate_probability, p_d / c.clutter_density, rho))
                 det_used[pairs.cols] = True
         in_view = self._in_view(tr)
         not_hit = ~hit
@@ -1011,7 +1014,8 @@ class Tracker:
             sel = group[pairs.rows] if first else group[pairs.rows] & ~det_used[pairs.cols]
             if not np.count_nonzero(sel):
                 continue
-            sub = GatedPairs._make(pairs.rows[sel], pairs.cols[sel], cost[sel], pairs.log_det_s, tr.n, n_det)
+            sub = GatedPairs._make(pairs.rows[sel], pairs.cols[sel], cost[sel], pairs.log_det_s, tr.n, n_det, 2,
+                                   None if pairs.pair_log_det_s is None else pairs.pair_log_det_s[sel])
             a = gnn(sub)
             hit[a.tracks] = True
             det_of_track[a.tracks] = a.detections
@@ -1022,6 +1026,8 @@ class Tracker:
         r"""Gate every track against every detection; the innovation covariance
         :math:`S = P_{xy} + \bar R` uses the scan's mean detection covariance. Also returns
         the rows :math:`(s_{00}, s_{01}, s_{11}, |S|)` (N, 4)."""
+        if scan.r_common is None:
+            return self._gate_mixed(tr, c, scan)
         mean, cov = tr.kin.combined()
         s = cov.reshape(-1, 16).take(_GATE_ENTRIES, axis=1)
         n = s.shape[0]
@@ -1039,6 +1045,44 @@ class Tracker:
         det -= s[:, 1] * s[:, 1]
         # GNN's assignment does not depend on the order of the pairs; JPDA's tie-breaks do.
         return gate_2d_packed(mean[:, :2], s, scan.z, c._gate, None, c.association != "gnn"), s
+
+    @staticmethod
+    def _gate_mixed(tr: _Tracks, c: ObjectClass, scan: _Scan) -> tuple[GatedPairs, Array]:
+        r"""The gate of a scan whose detections have different covariances: every pair's own
+        :math:`S_{ij} = P_{xy,i} + R_j` (a far detection's large covariance widened every
+        track's gate when the scan's mean :math:`\bar R` stood for all of them).
+
+        A first pass with :math:`P_{xy,i} + \lambda I`, :math:`\lambda` the largest eigenvalue
+        of any :math:`R_j`, finds a superset of the pairs (:math:`P + \lambda I \succeq P + R_j`,
+        so its distances are no larger); each is then measured with its own :math:`S_{ij}`.
+        Returns the pairs, with ``pair_log_det_s``, and the first pass's rows (N, 4)."""
+        mean, cov = tr.kin.combined()
+        r = scan.r
+        assert r is not None
+        a, b, d = r[:, 0, 0], r[:, 0, 1], r[:, 1, 1]
+        big = float(np.max(0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + b * b)))
+        s = cov.reshape(-1, 16).take(_GATE_ENTRIES, axis=1)
+        s[:, 0] += big
+        s[:, 2] += big
+        s[:, 3] = s[:, 0] * s[:, 2] - s[:, 1] * s[:, 1]
+        pre = gate_2d_packed(mean[:, :2], s, scan.z, c._gate, None, c.association != "gnn")
+        rows, cols = pre.rows, pre.cols
+        sp = cov[:, :2, :2].take(rows, axis=0) + r.take(cols, axis=0)
+        det = sp[:, 0, 0] * sp[:, 1, 1] - sp[:, 0, 1] * sp[:, 1, 0]
+        nu = scan.z.take(cols, axis=0) - mean[:, :2].take(rows, axis=0)
+        nx, ny = nu[:, 0], nu[:, 1]
+        d2 = (sp[:, 1, 1] * nx * nx - 2.0 * sp[:, 0, 1] * nx * ny + sp[:, 0, 0] * ny * ny) / det
+        keep = d2 <= c._gate
+        return GatedPairs._make(rows[keep], cols[keep], d2[keep], pre.log_det_s, pre.n_tracks,
+                                pre.n_detections, 2, np.log(det[keep])), s
+
+    @staticmethod
+    def _hit_log_det(tr: _Tracks, scan: _Scan, det_of_track: NDArray[np.int64]) -> Array:
+        r""":math:`\log|P_{xy,i} + R_{j(i)}|` (N,) with each track's detection ``det_of_track``
+        (a valid index everywhere; only the hit rows are read) and its own covariance."""
+        _, cov = tr.kin.combined()
+        sp = cov[:, :2, :2] + scan.r_rows(det_of_track)
+        return np.asarray(np.log(sp[:, 0, 0] * sp[:, 1, 1] - sp[:, 0, 1] * sp[:, 1, 0]))
 
     def _update_beliefs(
         self,
@@ -1226,8 +1270,7 @@ def _weak(c: ObjectClass, scan: _Scan) -> NDArray[np.bool_] | None:
 
 def _subset(pairs: GatedPairs, sel: NDArray[np.bool_]) -> GatedPairs:
     """The pairs where ``sel`` (P,) is true, same tracks and detections."""
-    return GatedPairs._make(pairs.rows[sel], pairs.cols[sel], pairs.d2[sel], pairs.log_det_s, pairs.n_tracks,
-                            pairs.n_detections)
+    return pairs.subset(sel)
 
 
 def _gate_entries(r: Array) -> Array:

@@ -1,0 +1,67 @@
+"""Gating with each detection's own covariance (review round six).
+
+A scan whose detections have different covariances (people from leg pairs and single legs, a
+detector whose covariance grows with range) used the scan's mean covariance in every track's gate,
+score and JPDA gain, so a detection far from every track changed them all.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+from estimation.kalman.models import ConstantVelocity
+from estimation.tracking import Detection, ObjectClass, Tracker
+
+R = 0.05**2 * np.eye(2)
+
+
+def _run(assoc: str, extra: list[Detection], last: list[Detection], k_steps: int = 5) -> tuple:
+    tr = Tracker([ObjectClass("thing", motion=ConstantVelocity(0.5), association=assoc)])
+    for k in range(k_steps):
+        tr.step([Detection(0.1 * k, [2.0, 1.0], R, label="thing")], 0.1 * k)
+    t = 0.1 * k_steps
+    rep = tr.step(last + extra, t)
+    i = list(rep.ids).index(1)
+    return rep.means[i].copy(), rep.covs[i].copy(), rep.scores[i], rep.misses[i]
+
+
+@pytest.mark.parametrize("assoc", ["gnn", "jpda"])
+def test_a_detection_in_no_gate_changes_no_track(assoc: str) -> None:
+    # the same scan with a far detection of the tracks' covariance and of a large one: track 1
+    # gates only the near detection, so its mean, covariance and score are the same floats
+    near = [Detection(0.5, [2.03, 1.02], R, label="thing")]
+    a = _run(assoc, [Detection(0.5, [50.0, 50.0], R, label="thing")], near)
+    b = _run(assoc, [Detection(0.5, [50.0, 50.0], 1.0 * np.eye(2), label="thing")], near)
+    np.testing.assert_array_equal(a[0], b[0])
+    np.testing.assert_array_equal(a[1], b[1])
+    assert a[2] == b[2]
+
+
+def test_a_far_large_covariance_does_not_widen_the_gate() -> None:
+    # By hand: after 8 scans the track's predicted position variance is below 0.02 m^2 per axis,
+    # so a detection 0.6 m off has d^2 = 0.36 / (P + 0.0025) > 13.8 = chi2_2(0.999): a miss.
+    # With the far detection's R = 4 I in the scan, the mean R (2.00125 I) made it d^2 ~ 0.18
+    # and the track took it.
+    assert chi2.ppf(0.999, 2) == pytest.approx(13.8155, abs=1e-4)
+    near = [Detection(0.8, [2.6, 1.0], R, label="thing")]
+    alone = _run("gnn", [], near, k_steps=8)
+    mixed = _run("gnn", [Detection(0.8, [50.0, 50.0], 4.0 * np.eye(2), label="thing")], near, k_steps=8)
+    assert alone[3] == 1 and mixed[3] == 1  # missed in both
+    np.testing.assert_array_equal(alone[0], mixed[0])
+
+
+def test_each_pair_is_gated_with_its_own_covariance() -> None:
+    # Two detections 0.3 m from a track, one precise and one loose: d^2 = nu^T (P + R_j)^-1 nu.
+    # Only the loose one is inside the gate with its own R; the tracker must take it (and give
+    # the precise one its own track), which the mean R cannot tell apart.
+    tr = Tracker([ObjectClass("thing", motion=ConstantVelocity(0.5))])
+    for k in range(8):
+        tr.step([Detection(0.1 * k, [2.0, 1.0], R, label="thing")], 0.1 * k)
+    loose = 0.25**2 * np.eye(2)
+    rep = tr.step([Detection(0.8, [2.3, 1.0], R, label="thing"),
+                   Detection(0.8, [1.7, 1.0], loose, label="thing")], 0.8)
+    i = list(rep.ids).index(1)
+    assert rep.misses[i] == 0
+    assert rep.means[i, 0] < 2.0  # moved towards the loose detection at x = 1.7
