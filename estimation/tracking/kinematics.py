@@ -584,7 +584,10 @@ class IMMKinematics(Kinematics):
         self._combined: tuple[Array, Array] | None = None
 
     def _imm(self, dt: float) -> IMMBank:
-        key = round(dt, 3)
+        # cached per step length to 1 ns: stamps k / 9 give steps that differ in the last bits,
+        # and the switch probability (1 - e^(-2 lambda dt)) / 2 moves by ~1e-9 relative (a key
+        # rounded to 1 ms moved it by 2e-4 at 9 Hz and kept the chain from switching below 0.5 ms)
+        key = round(dt, 9)
         bank = self._imms.get(key)
         if bank is None:
             if len(self._imms) >= _MAX_CACHED_STEPS:

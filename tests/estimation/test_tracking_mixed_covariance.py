@@ -65,3 +65,23 @@ def test_each_pair_is_gated_with_its_own_covariance() -> None:
     i = list(rep.ids).index(1)
     assert rep.misses[i] == 0
     assert rep.means[i, 0] < 2.0  # moved towards the loose detection at x = 1.7
+
+
+def test_imm_switch_probability_uses_the_step_itself() -> None:
+    # With no detection only the mode chain moves mu: by hand, a symmetric two-state chain with
+    # switch probability (1 - e^(-2 lambda dt)) / 2 per step takes mu_moving - 1/2 to
+    # (mu0 - 1/2) e^(-2 lambda T) after steps summing to T. Steps of 0.4 ms did not switch at all
+    # when the step was rounded to 1 ms (mu stayed at mu0).
+    from estimation.tracking import ManagementPolicy
+
+    c = ObjectClass.wheelchair(policy=ManagementPolicy(max_coast_time=100, max_position_std=100))
+    tr = Tracker([c], include_tentative=True)
+    for k in range(10):
+        rep = tr.step([Detection(0.1 * k, [2.0 + 0.08 * k, 0.0], R, class_probability=0.9)], 0.1 * k)
+    mu0 = float(rep.mode_probs[0][0])
+    t = 0.9
+    for _ in range(1000):
+        t += 0.0004
+        rep = tr.step([], t)
+    expected = 0.5 + (mu0 - 0.5) * np.exp(-2 * c.mode_switch_rate * (t - 0.9))
+    assert float(rep.mode_probs[0][0]) == pytest.approx(expected, abs=1e-6)
