@@ -180,8 +180,14 @@ class ClusterClassifier:
                 f"format_version: {path} has version {version}, this wheelsense reads "
                 f"version {FORMAT_VERSION}; retrain with `wheelsense train`"
             )
-        # Files written before the header digest existed carry none (the shipped ones all carry it: tested).
-        if "header_sha256" in doc and doc["header_sha256"] != _header_digest(doc):
+        # Both digests are required: with them removed, every edit (a reversed class order, negated
+        # leaf values, moved child pointers) loaded silently or failed deep inside numpy.
+        missing = [k for k in ("header_sha256", "sha256") if k not in doc]
+        if missing:
+            raise ModelFormatError(f"{'/'.join(missing)}: {path} carries no digest of its "
+                                   f"{' and '.join('header' if k == 'header_sha256' else 'arrays' for k in missing)}"
+                                   "; it was edited, or written by a development version: retrain or save it again")
+        if doc["header_sha256"] != _header_digest(doc):
             raise ModelFormatError(f"header_sha256: the header of {path} does not match its digest; "
                                    "the file was edited or damaged")
         kind = doc.get("kind")
@@ -204,8 +210,7 @@ class ClusterClassifier:
                 f"expected {expected_fingerprint}"
             )
         arrays = load_file(str(path))
-        # Files written before the digest existed carry none (the shipped ones all carry it: tested).
-        if "sha256" in doc and doc["sha256"] != _arrays_digest(arrays):
+        if doc["sha256"] != _arrays_digest(arrays):
             raise ModelFormatError(f"sha256: the arrays of {path} do not match the digest in its header; "
                                    "the file was damaged or altered")
         try:

@@ -28,6 +28,7 @@ from perception.classifiers import (
     fit_evaluate,
     reliability_curve,
 )
+from perception.classifiers.model import _header_digest
 from perception.features import FeatureExtractor, Rasteriser
 
 
@@ -169,13 +170,13 @@ def test_cnn_save_load_roundtrip(tmp_path: Path) -> None:
 
 
 def _rewrite_header(path: Path, change: dict, keep_digest: bool = False) -> None:  # type: ignore[type-arg]
-    """Edit a saved model's header; without ``keep_digest`` its header digest goes too (as in
-    files written before it), so that the loader's own checks of the edited field are reached."""
+    """Edit a saved model's header; without ``keep_digest`` its header digest is recomputed
+    (a consistent edit), so that the loader's own checks of the edited field are reached."""
     with safe_open(str(path), framework="numpy") as f:
         doc = json.loads(f.metadata()["wheelsense"])
     doc.update(change)
     if not keep_digest:
-        doc.pop("header_sha256")
+        doc["header_sha256"] = _header_digest(doc)
     save_file(load_file(str(path)), str(path), metadata={"wheelsense": json.dumps(doc)})
 
 

@@ -25,6 +25,7 @@ from perception.classifiers import (
     MLPDetector,
     RandomForestDetector,
 )
+from perception.classifiers.model import _arrays_digest, _header_digest
 from perception.features import FeatureExtractor, Rasteriser
 
 
@@ -139,17 +140,17 @@ def _edit(path: Path, params: Any = None, drop: str | None = None) -> None:
     """Rewrite a saved ensemble: ``params(doc_params)`` edits the parameters, ``drop`` removes an array.
 
     An array dropped from a file with a digest fails the digest first, and an edited header the
-    header's digest; the digests are dropped with them, as in files written before digests
-    existed, so that the parser's own check is reached."""
+    header's digest; the digests are recomputed after the edit (a consistent forgery), so that the
+    parser's own check is reached."""
     with safe_open(str(path), framework="numpy") as f:
         doc = json.loads(f.metadata()["wheelsense"])
-    doc.pop("header_sha256")
     if params is not None:
         params(doc["params"])
     arrays = load_file(str(path))
     if drop is not None:
         del arrays[drop]
-        doc.pop("sha256")
+        doc["sha256"] = _arrays_digest(arrays)
+    doc["header_sha256"] = _header_digest(doc)
     save_file(arrays, str(path), metadata={"wheelsense": json.dumps(doc)})
 
 

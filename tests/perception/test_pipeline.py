@@ -23,6 +23,7 @@ from estimation.errors import (
 from estimation.orientation import SIX_CLASS
 from estimation.tracking.detection import Detection
 from perception.classifiers import Calibrator, ClusterClassifier, OrientationMLP, RandomForestDetector
+from perception.classifiers.model import _header_digest
 from perception.features import FeatureExtractor, Rasteriser
 from perception.pipeline import MODELS_DIR, LaserDetector
 from perception.scan import LaserScan
@@ -654,7 +655,7 @@ def test_an_edited_model_header_is_refused(tmp_path: Path) -> None:
 
     def old_version(d: dict) -> None:  # True == 1 in Python: a bool is no version
         d["format_version"] = True
-        d.pop("header_sha256")
+        d["header_sha256"] = _header_digest(d)
 
     _rewrite_header(src, bad, old_version)
     with pytest.raises(ModelFormatError, match="format_version"):
@@ -662,7 +663,7 @@ def test_an_edited_model_header_is_refused(tmp_path: Path) -> None:
 
     def other_kind(d: dict) -> None:
         d["kind"] = "svm"
-        d.pop("header_sha256")
+        d["header_sha256"] = _header_digest(d)  # a consistent header, so the kind check is reached
 
     _rewrite_header(src, bad, other_kind)
     with pytest.raises(ModelFormatError, match=r"kind: .*swapped.safetensors holds a model of kind 'svm'"):
@@ -695,13 +696,14 @@ def test_damaged_model_files_raise_model_format_error(tmp_path: Path) -> None:
     with safe_open(str(det), framework="numpy") as f:
         arrays = {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118 (safe_open is no mapping)
         doc = json.loads(f.metadata()["wheelsense"])
-    # without the header's digest (as files written before it), so the parser's own checks are reached
-    doc.pop("header_sha256")
+    # each edited header with its own digest recomputed, so the parser's own checks are reached
     for header, match in (([1, 2], "expected a JSON object"),
                           ({**doc, "calibrator": "x"}, "calibrator"),
                           ({k: v for k, v in doc.items() if k != "calibrator"}, "calibrator"),
                           ({**doc, "metadata": [1, 2]}, "metadata"),
                           ({**doc, "layout": 3}, "layout")):
+        if isinstance(header, dict):
+            header = {**header, "header_sha256": _header_digest(header)}
         p = tmp_path / "header.safetensors"
         save_file(arrays, str(p), metadata={"wheelsense": json.dumps(header)})
         with pytest.raises(ModelFormatError, match=match):
@@ -716,3 +718,22 @@ def test_detector_settings_are_checked_when_built() -> None:
                        ("centre_sigma", (np.inf, 0.1)), ("centre_sigma", (0.1,))):
         with pytest.raises(ValidationError, match=field):
             dataclasses.replace(leg, **{field: bad})
+
+
+def test_a_model_file_without_its_digests_is_refused(tmp_path: Path) -> None:
+    # Removing both digests turned every tamper check off: the shipped leg model with its class
+    # order reversed then loaded and P(leg) read as P(other).
+    src = MODELS_DIR / "leg_detector.safetensors"
+    bad = tmp_path / "stripped.safetensors"
+
+    def strip(d: dict) -> None:
+        d.pop("sha256")
+        d.pop("header_sha256")
+        d["params"]["classes"] = d["params"]["classes"][::-1]
+
+    _rewrite_header(src, bad, strip)
+    with pytest.raises(ModelFormatError, match=r"header_sha256/sha256: .*stripped.safetensors carries no digest"):
+        ClusterClassifier.load(bad)
+    _rewrite_header(src, bad, lambda d: d.pop("sha256"))
+    with pytest.raises(ModelFormatError, match=r"sha256: .* carries no digest of its arrays"):
+        ClusterClassifier.load(bad)
