@@ -900,8 +900,9 @@ class Rasteriser:
         span = np.maximum.reduceat(p, starts, axis=0) - np.minimum.reduceat(p, starts, axis=0)
         sides = span.max(axis=1)
         ext = float(np.quantile(sides, self.extent_quantile))
-        # A set of single points has no size; one pixel of 1 cm keeps the scale defined.
-        self.extent_ = max(ext * (1.0 + 1e-9), self.size * 0.01)
+        # A set of single points has no size; one pixel of 1 cm keeps the scale defined. Only
+        # then: as a floor it gave any set of objects under 1 m a 1 m image at 100 x 100.
+        self.extent_ = ext * (1.0 + 1e-9) if ext > 0 else self.size * 0.01
         return self
 
     def set_extent(self, extent: float) -> Rasteriser:

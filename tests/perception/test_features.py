@@ -174,3 +174,14 @@ def test_calibrator_refuses_labels_and_settings_it_cannot_mean() -> None:
             Calibrator(eps=eps)
     with pytest.raises(ShapeError, match="proba"):
         Calibrator().fit(proba, y).transform(np.tile([0.2, 0.3, 0.5], (2, 1)))
+
+
+def test_the_raster_scale_is_the_largest_object_even_when_small() -> None:
+    # Three points spanning 0.2 m x 0.1 m: by the paper's rule the extent is the largest side,
+    # 0.2 m (to the 1e-9 margin); a 1 cm-per-pixel floor made it 1 m at 100 x 100.
+    from perception.features import Rasteriser
+
+    r = Rasteriser(100).fit([np.array([[1.0, 0.0], [1.1, 0.08], [1.2, 0.1]])])
+    assert r.extent_ == pytest.approx(0.2, rel=1e-8)
+    # single points still get a defined scale: one pixel of 1 cm
+    assert Rasteriser(100).fit([np.array([[1.0, 0.0]])]).extent_ == pytest.approx(1.0)
