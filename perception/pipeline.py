@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from estimation._validation import real_scalar
 from estimation.errors import (
     ModelFormatError,
     NegativeProbabilityError,
@@ -132,6 +133,14 @@ class LaserDetector:
     weak_threshold: float | None = None
 
     def __post_init__(self) -> None:
+        # text from argparse or YAML is named here, not met by numpy's comparisons
+        for name in ("threshold", "centre_offset", "merge_radius", "weak_threshold"):
+            if name != "weak_threshold" or self.weak_threshold is not None:
+                real_scalar(getattr(self, name), name)
+        if isinstance(self.centre_sigma, (str, bytes)) or not hasattr(self.centre_sigma, "__len__"):
+            raise ValidationError(f"centre_sigma: expected two lengths (radial, tangential), got {self.centre_sigma!r}")
+        for v in self.centre_sigma:
+            real_scalar(v, "centre_sigma")
         if not (np.isfinite(self.merge_radius) and self.merge_radius >= 0):
             raise ValidationError(f"merge_radius: expected a finite distance >= 0, got {self.merge_radius}")
         classes = [str(c) for c in self.detector.classes_]
@@ -200,6 +209,11 @@ class LaserDetector:
         except (KeyError, TypeError, ValueError) as exc:
             raise ModelFormatError(f"{key}: the orientation model's metadata has no readable "
                                    f"P_pred_given_true table: {exc}") from exc
+        if table.shape[:1] != (k,) and table.ndim == 2:
+            # a table of another scheme: the setting does not fit the model, the file is fine
+            raise ValidationError(
+                f"orientation_scheme: {self._scheme.name!r} has {k} classes, but the orientation model was "
+                f"trained on {table.shape[0]} (its {key} is {table.shape}); use the model's scheme")
         if table.shape != (k, truth) or not np.all(np.isfinite(table)) or np.any(table < 0) \
                 or not np.allclose(table.sum(axis=0), 1.0, atol=1e-6):
             raise ModelFormatError(

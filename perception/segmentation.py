@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
-from estimation._validation import as_finite_array
+from estimation._validation import as_finite_array, real_scalar
 from estimation.errors import ShapeError, ValidationError
 from perception.scan import LaserScan
 
@@ -552,6 +552,10 @@ class Segmenter:
                 raise ValidationError(f"{name}: expected True or False, got {getattr(self, name)!r}")
         if self.method not in ("dbscan", "jump"):
             raise ValidationError(f"method: expected 'dbscan' or 'jump', got {self.method!r}")
+        for name in ("eps", "min_samples", "line_residual", "min_line_points", "line_max_gap", "min_points",
+                     "max_range", "line_noise_factor"):
+            if getattr(self, name) is not None:
+                real_scalar(getattr(self, name), name)  # text from argparse or YAML, by name
         if not self.eps > 0:
             raise ValidationError(f"eps: expected a positive distance, got {self.eps}")
         if int(self.min_points) != self.min_points or self.min_points < 1:

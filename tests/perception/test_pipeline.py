@@ -737,3 +737,20 @@ def test_a_model_file_without_its_digests_is_refused(tmp_path: Path) -> None:
     _rewrite_header(src, bad, lambda d: d.pop("sha256"))
     with pytest.raises(ModelFormatError, match=r"sha256: .* carries no digest of its arrays"):
         ClusterClassifier.load(bad)
+
+
+def test_settings_given_as_text_are_named() -> None:
+    from perception.segmentation import Segmenter
+
+    with pytest.raises(ValidationError, match="eps: expected a real number"):
+        Segmenter(eps="0.2")  # type: ignore[arg-type]
+    det = LaserDetector.default()
+    for field, bad, match in (("threshold", "0.5", "threshold: expected a real number"),
+                              ("merge_radius", "0.8", "merge_radius: expected a real number"),
+                              ("centre_sigma", 0.1, "centre_sigma: expected two lengths"),
+                              ("centre_sigma", ("0.1", 0.05), "centre_sigma: expected a real number")):
+        with pytest.raises(ValidationError, match=match):
+            dataclasses.replace(det, **{field: bad})
+    # the six-class model under the eight-class scheme: the setting is wrong, not the file
+    with pytest.raises(ValidationError, match="orientation_scheme: 'eight' has 8 classes, but the orientation model"):
+        dataclasses.replace(det, orientation_scheme="eight")
