@@ -209,7 +209,9 @@ class LaserDetector:
         except (KeyError, TypeError, ValueError) as exc:
             raise ModelFormatError(f"{key}: the orientation model's metadata has no readable "
                                    f"P_pred_given_true table: {exc}") from exc
-        if table.shape[:1] != (k,) and table.ndim == 2:
+        assert self.orientation_model is not None
+        n_model = len(self.orientation_model.classes_)
+        if table.ndim == 2 and table.shape[0] == n_model != k:
             # a table of another scheme: the setting does not fit the model, the file is fine
             raise ValidationError(
                 f"orientation_scheme: {self._scheme.name!r} has {k} classes, but the orientation model was "
