@@ -167,6 +167,16 @@ class BRModel:
         for name in ("p_fs_given_fs", "p_ob_given_ob", "stay_move", "stay_stop", "prior_fs"):
             object.__setattr__(self, name, _prob(getattr(self, name), name))
 
+    def floats(self) -> BRModel:
+        """The same model in floats: constant cost per frame for a camera that streams.
+
+        The default Fractions keep every posterior exact, as a hand computation writes it, but
+        their numerators and denominators grow by about 1.2 digits a frame (a review measured
+        128 digits after 100 frames and 2435 after 2000, when one frame took about 60 ms).
+        """
+        return BRModel(*(float(getattr(self, n)) for n in ("p_fs_given_fs", "p_ob_given_ob", "stay_move",
+                                                             "stay_stop", "prior_fs")))
+
     def transition(self) -> ControlledTransition:
         """The move/stop models :math:`T^{(u)}_{ij} = P(x_t = i \\mid u, x_{t-1} = j)`."""
         m, s = self.stay_move, self.stay_stop
@@ -260,6 +270,13 @@ class FreespaceEstimator:
     threshold : float or Fraction
         :math:`P_{th}` in :math:`(1/2, 1]` (0.8 in the paper). The averaged posteriors of FS
         and OB sum to one, so only above 1/2 can they not both reach it.
+
+    Notes
+    -----
+    The default :class:`BRModel` is exact (Fractions), so that every posterior can be checked
+    against a hand computation; its numbers grow with every frame (about 1.2 digits), which a
+    doorway decision of a few frames never notices. For a camera that streams for minutes pass
+    ``model=BRModel().floats()``: the same decisions, a constant cost per frame.
 
     Raises
     ------

@@ -325,3 +325,19 @@ def test_an_exact_posterior_of_four_fifths_reaches_the_threshold_0_8() -> None:
     assert averaged_posterior_decision([F(7, 10), F(9, 10)], threshold=0.8, window=2) is True
     assert averaged_posterior_decision([0.7, 0.9], threshold=0.8, window=2) is True  # floats as before
     assert averaged_posterior_decision([F(7, 10), F(89, 100)], threshold=0.8, window=2) is False
+
+
+def test_the_float_model_decides_as_the_exact_one_at_a_constant_cost() -> None:
+    # 300 random frames: exact Fractions (the default) and BRModel().floats() give the same status
+    # every frame and posteriors within 1e-12; the float model's numbers do not grow.
+    rng = np.random.default_rng(3)
+    exact, fast = FreespaceEstimator(window=5), FreespaceEstimator(model=BRModel().floats(), window=5)
+    for _ in range(300):
+        u = "move" if rng.random() < 0.5 else "stop"
+        zh, zw = ("FS" if rng.random() < 0.7 else "OB"), ("FS" if rng.random() < 0.7 else "OB")
+        a, b = exact.step(u, zh, zw), fast.step(u, zh, zw)
+        assert a.status == b.status
+        assert abs(float(a.height_posterior["FS"]) - b.height_posterior["FS"]) < 1e-12
+    assert isinstance(b.height_posterior["FS"], float)
+    assert isinstance(a.height_posterior["FS"], F)
+    assert BRModel().floats().p_fs_given_fs == 0.9
