@@ -1,6 +1,6 @@
 # The two commands of the README: `make demo` (the end-to-end run) and `make test`.
 # Both create .venv on first use and install what they need; torch is pinned to
-# the CPU build first so nothing pulls a CUDA wheel.
+# torch==2.13.0 first (the project registry's CPU build; on plain PyPI see docs/getting_started.md).
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
