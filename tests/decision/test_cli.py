@@ -194,3 +194,18 @@ def test_a_negative_seed_is_an_argparse_error(sub, tmp_path, capsys):
         main([*args, "--seed", "-1"])
     assert exc.value.code == 2
     assert "argument --seed: expected a seed, an integer >= 0, got '-1'" in capsys.readouterr().err
+
+
+def test_a_reader_that_closes_early_gets_no_traceback(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    # `wheelsense score ... | head -1`: a command's print to a pipe whose reader is gone raises
+    # BrokenPipeError, which came out as a traceback and exit status 1. main turns it into the
+    # shell's quiet 141 and points stdout at /dev/null for the final flush.
+    import decision.cli as cli
+
+    def command(argv: object) -> int:
+        raise BrokenPipeError(32, "Broken pipe")
+
+    with open(tmp_path / "stdout", "w") as out:
+        monkeypatch.setattr(cli, "_main", command)
+        monkeypatch.setattr(sys, "stdout", out)
+        assert cli.main(["score", "a", "b"]) == 141
