@@ -16,6 +16,8 @@ segment; the minimum clearance of the run is recorded.
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -24,6 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from decision.avoidance import BinaryHistogramController, SteeringCommand, VFHPlus, wrap_angle
 from decision.freespace import ChairGeometry
+from estimation._validation import real_scalar
 from estimation.errors import ShapeError, ValidationError
 from perception.stereo import DistanceMap
 
@@ -148,13 +151,20 @@ class RangeSensor:
 def points_to_distance_map(points: ArrayLike, lateral_range: tuple[float, float] = (-3.0, 3.0),
                            bin_width: float = 0.05) -> DistanceMap:
     """The 2D distance map (nearest forward distance per lateral bin) of chair-frame points (N, 2)."""
+    bw = real_scalar(bin_width, "bin_width")
+    if not (math.isfinite(bw) and bw > 0):
+        raise ValidationError(f"bin_width: expected a finite width > 0 m, got {bin_width}")
+    lo, hi = (real_scalar(v, "lateral_range") for v in lateral_range)
+    if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
+        raise ValidationError(f"lateral_range: expected (right, left) with left > right, got {lateral_range}")
+    if np.size(points) % 2:
+        raise ShapeError(f"points: expected shape (N, 2), got {np.shape(points)}")
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
-    lo, hi = lateral_range
-    n = int(round((hi - lo) / bin_width))
-    edges = np.asarray(lo + bin_width * np.arange(n + 1), dtype=np.float64)
+    n = max(1, int(round((hi - lo) / bw)))
+    edges = np.asarray(lo + bw * np.arange(n + 1), dtype=np.float64)
     depth = np.full(n, np.inf)
     sel = (pts[:, 0] > 0) & (pts[:, 1] >= lo) & (pts[:, 1] < hi)
-    b = np.clip(((pts[sel, 1] - lo) / bin_width).astype(np.intp), 0, n - 1)
+    b = np.clip(((pts[sel, 1] - lo) / bw).astype(np.intp), 0, n - 1)
     np.minimum.at(depth, b, pts[sel, 0])
     counts = np.bincount(b, minlength=n).astype(np.int64)
     return DistanceMap(edges, depth, np.full(n, np.inf), counts)
@@ -246,7 +256,7 @@ def random_start(rng: np.random.Generator, world: DoorwayWorld, distance: tuple[
     return np.array([x, y, np.deg2rad(rng.uniform(-heading_deg, heading_deg))])
 
 
-def run_closed_loop(world: DoorwayWorld, agent: Controller, start: ArrayLike, rng: np.random.Generator,
+def run_closed_loop(world: DoorwayWorld, agent: Controller, start: ArrayLike, rng: np.random.Generator | int,
                     sensor: RangeSensor | None = None, chair: ChairGeometry | None = None, dt: float = 0.25,
                     max_time: float = 40.0, omega_max: float = 1.0, k_turn: float = 1.5,
                     goal_margin: float = 1.0, motion_noise: float = 0.02) -> ClosedLoopResult:
@@ -257,11 +267,19 @@ def run_closed_loop(world: DoorwayWorld, agent: Controller, start: ArrayLike, rn
     with multiplicative speed and turn-rate noise ``motion_noise``. ``dt`` is
     the sensor period (the paper's loop ran at 0.49 s).
     """
+    for name, value in (("dt", dt), ("max_time", max_time), ("omega_max", omega_max)):
+        v = real_scalar(value, name)
+        if not (math.isfinite(v) and v > 0):  # dt <= 0 never reached max_time; NaN ended at once
+            raise ValidationError(f"{name}: expected finite seconds (or rad/s) > 0, got {value}")
+    if isinstance(rng, numbers.Integral):
+        rng = np.random.default_rng(int(rng))
+    elif not isinstance(rng, np.random.Generator):
+        raise ValidationError(f"rng: expected a numpy Generator or an int seed, got {rng!r}")
     sens = sensor if sensor is not None else RangeSensor()
     ch = chair if chair is not None else ChairGeometry()
-    pose = np.asarray(start, dtype=float).reshape(3).copy()
-    if pose.shape != (3,):
+    if np.shape(start) != (3,):  # before the reshape, which raised numpy's own error
         raise ShapeError(f"start: expected (x, y, yaw), got shape {np.shape(start)}")
+    pose = np.asarray(start, dtype=float).reshape(3).copy()
     agent.reset()
     goal = world.goal
     traj = [pose.copy()]

@@ -265,3 +265,21 @@ def test_an_obstacle_far_to_the_side_is_not_inside_the_safety_distance() -> None
     near = DistanceMap(edges, np.where(np.abs(c - 0.6) < 0.06, 0.55, INF), np.full(40, INF),
                        np.ones(40, dtype=np.int64))
     assert BinaryHistogramController(v_max=1.0).command(near, [0.0, 0.0, 0.0], [10.0, 0.0]).mode == "avoid"
+
+
+def test_the_closed_loop_names_bad_settings() -> None:
+    # dt <= 0 looped for ever (t never reached max_time) and NaN returned at once as "not passed";
+    # a start of two numbers raised numpy's reshape error and an int seed AttributeError
+    from decision.world2d import HistogramAgent, doorway_world, points_to_distance_map, run_closed_loop
+
+    w = doorway_world()
+    for dt in (0.0, -0.25, float("nan")):
+        with pytest.raises(ValidationError, match="dt: expected finite seconds"):
+            run_closed_loop(w, HistogramAgent(), [0.5, w.door_centre, 0.0], np.random.default_rng(0), dt=dt)
+    with pytest.raises(ShapeError, match=r"start: expected \(x, y, yaw\)"):
+        run_closed_loop(w, HistogramAgent(), [0.5, w.door_centre], 0)
+    seeded = run_closed_loop(w, HistogramAgent(), [0.5, w.door_centre, 0.0], 3)
+    same = run_closed_loop(w, HistogramAgent(), [0.5, w.door_centre, 0.0], np.random.default_rng(3))
+    np.testing.assert_array_equal(seeded.trajectory, same.trajectory)
+    with pytest.raises(ValidationError, match="bin_width"):
+        points_to_distance_map([[1.0, 0.0]], bin_width=0.0)
