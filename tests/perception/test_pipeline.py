@@ -527,6 +527,18 @@ def test_train_with_an_unreadable_negative_bag_fails_before_training(tmp_path: P
         train.train_default_models(tmp_path / "m", progress=False, negative_bags=[junk])
 
 
+def test_train_into_a_file_fails_before_training(tmp_path: Path, monkeypatch) -> None:
+    # `wheelsense train --out afile.txt` trained for minutes and then failed in LaserDetector.save
+    import perception.classifiers.train as train
+
+    afile = tmp_path / "afile.txt"
+    afile.write_text("x")
+    monkeypatch.setattr(train, "tuned_segmenter", lambda *a: pytest.fail("training started"))
+    for out in (afile, afile / "models"):
+        with pytest.raises(ValidationError, match="out_dir: .*afile.txt is a file"):
+            train.train_default_models(out, progress=False)
+
+
 def test_bag_negative_clusters_reads_every_scan_of_a_recording(tmp_path: Path) -> None:
     import dataclasses as dc
 
