@@ -69,7 +69,7 @@ class KeepOutShape:
 
     def __post_init__(self) -> None:
         for name in ("front", "rear", "side"):
-            value = getattr(self, name)
+            value = real_scalar(getattr(self, name), name)  # text: named, not numpy's isfinite error
             if not np.isfinite(value) or value <= 0:
                 raise ValidationError(f"{name}: expected a positive finite extent in metres, got {value}")
 
@@ -99,7 +99,9 @@ class TrackView:
         Covariance of the state :math:`[x, y, v_x, v_y]`: symmetric positive
         semi-definite (checked up to a relative ``1e-9``).
     heading_probs : array_like, shape (K,), optional
-        Belief over heading bins; ``None`` means unknown (uniform).
+        Belief over heading bins. ``None``: no heading belief; the costmap then takes the
+        velocity's direction as certain while the speed is above 0.1 m/s, and a uniform mix of
+        eight directions below it (a moving chair drives forwards).
     heading_centres : array_like, shape (K,), optional
         Bin centres in radians, in the same frame as ``position`` (required with
         ``heading_probs``).
@@ -226,6 +228,16 @@ class KeepOutCostmap:
     shapes: Mapping[str, KeepOutShape] = field(default_factory=lambda: dict(DEFAULT_SHAPES))
     default_shape: KeepOutShape = KeepOutShape(0.5, 0.5, 0.5)
 
+    def __post_init__(self) -> None:
+        # a tuple passed for a shape failed at the first query with an AttributeError
+        if not isinstance(self.shapes, Mapping):
+            raise ValidationError(f"shapes: expected a mapping of class label to KeepOutShape, got "
+                                  f"{type(self.shapes).__name__}")
+        for label, shape in (*self.shapes.items(), ("default_shape", self.default_shape)):
+            if not isinstance(shape, KeepOutShape):
+                raise ValidationError(f"shapes[{label!r}]: expected a KeepOutShape(front, rear, side), got "
+                                      f"{type(shape).__name__} {shape!r}")
+
     def cost_at(self, tracks: Iterable[TrackView], points: ArrayLike) -> NDArray[np.float64]:
         r"""Combined cost :math:`C(q)` at query points.
 
@@ -239,8 +251,12 @@ class KeepOutCostmap:
         ndarray, shape (M,), values in [0, 1]
         """
         q = as_finite_array(points, "points", (None, 2))
+        if isinstance(tracks, TrackView):
+            raise ValidationError("tracks: expected an iterable of TrackView, got one TrackView; pass [view]")
         free = np.ones(q.shape[0])
         for track in tracks:
+            if not isinstance(track, TrackView):
+                raise ValidationError(f"tracks: expected TrackView items, got {type(track).__name__}")
             free *= 1.0 - self._track_cost(track, q)
         return np.asarray(1.0 - free, dtype=np.float64)
 

@@ -171,3 +171,20 @@ def test_a_horizon_below_one_step_predicts_one_step() -> None:
     assert len(paths[0].times) == 1  # ceil(1e-10 / 1) = 1; it made none
     with pytest.raises(ValidationError, match="horizon: expected a real number"):
         predict_paths([], horizon="3")  # type: ignore[arg-type]
+
+
+def test_keep_out_shapes_and_track_lists_are_checked() -> None:
+    from decision.planning import KeepOutCostmap, KeepOutShape, TrackView
+
+    with pytest.raises(ValidationError, match="front: expected a real number"):
+        KeepOutShape("1.2", 0.45, 0.5)  # type: ignore[arg-type]
+    with pytest.raises(ValidationError, match=r"shapes\['wheelchair'\]: expected a KeepOutShape"):
+        KeepOutCostmap(shapes={"wheelchair": (1.2, 0.45, 0.5)})  # type: ignore[dict-item]
+    view = TrackView(1, "wheelchair", [0.0, 0.0], [0.5, 0.0], np.zeros((4, 4)))
+    with pytest.raises(ValidationError, match="one TrackView; pass"):
+        KeepOutCostmap().cost_at(view, [[0.9, 0.0]])  # type: ignore[arg-type]
+    # no heading belief and 0.5 m/s: the velocity's direction is taken as certain (documented):
+    # by hand exp(-0.5 0.81 / 1.2^2) = 0.755 ahead and exp(-0.5 0.81 / 0.45^2) = 0.135 behind
+    ahead, behind = KeepOutCostmap().cost_at([view], [[0.9, 0.0], [-0.9, 0.0]])
+    assert ahead == pytest.approx(np.exp(-0.5 * 0.81 / 1.44), abs=1e-3)
+    assert behind == pytest.approx(np.exp(-0.5 * 0.81 / 0.2025), abs=1e-3)
