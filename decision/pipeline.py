@@ -166,6 +166,11 @@ class DemoReport:
         return "\n".join([line, *(f"{k.ljust(width)}  {v}" for k, v in rows), line])
 
 
+def _share(k: int, n: int) -> float:
+    """:math:`k / n`, or NaN over no samples (written as null; a 0 read as a measured zero)."""
+    return k / n if n else float("nan")
+
+
 def track_view(track: Track) -> TrackView:
     r"""A tracker :class:`~estimation.tracking.Track` as a :class:`~decision.planning.TrackView`.
 
@@ -411,8 +416,8 @@ def run_demo(out_dir: Path | str, config: DemoConfig | None = None, progress: bo
     since = np.array([s for s, _ in tracked]) if tracked else np.zeros(0)
     ok = np.array([c for _, c in tracked], dtype=bool) if tracked else np.zeros(0, dtype=bool)
     after = ok[since >= 1.0]
-    precision = det_tp / max(det_tp + det_fp, 1)
-    recall = det_tp / max(det_tp + det_fn, 1)
+    precision = _share(det_tp, det_tp + det_fp)  # NaN (null in metrics.json) over no detection
+    recall = _share(det_tp, det_tp + det_fn)
 
     t_fs = time.perf_counter()
     freespace = _freespace_scenes(cfg, out, progress)
@@ -426,7 +431,7 @@ def run_demo(out_dir: Path | str, config: DemoConfig | None = None, progress: bo
     files = [
         figs.scene_figure(out / "scene.png", snap, views, costmap, frames_xy_limits(frames)),
         figs.orientation_figure(out / "orientation_accuracy.png", since, ok,
-                                single_ok / max(single_n, 1)),
+                                _share(single_ok, single_n)),
         figs.tracking_figure(out / "tracking_metrics.png", [h["frame"].stamp for h in history], gospa_t,
                              [len(h["report"]) for h in history],
                              [h["n_truth"] for h in history]),
@@ -449,7 +454,7 @@ def run_demo(out_dir: Path | str, config: DemoConfig | None = None, progress: bo
                      "false_positives": res.n_false_positives, "misses": res.n_misses,
                      "matches": res.n_matches, "truth_objects": res.n_objects,
                      "mean_gospa_m": float(np.mean(gospa_t)), "match_threshold_m": cfg.match_threshold},
-        "orientation": {"single_frame_accuracy": single_ok / max(single_n, 1), "single_frame_n": single_n,
+        "orientation": {"single_frame_accuracy": _share(single_ok, single_n), "single_frame_n": single_n,
                         "tracked_accuracy": float(ok.mean()) if ok.size else float("nan"),
                         "tracked_accuracy_after_1s": float(after.mean()) if after.size else float("nan"),
                         "tracked_n": int(ok.size)},
@@ -1031,8 +1036,8 @@ def evaluate_detector(models: Path | None = None, scenario: str = "hospital_corr
         found = np.array([d.position for d in det.detect(frame.scan)]).reshape(-1, 2)
         counts += _score_sensor_detections(frame, found, max_range)[0]
     tp, fp, fn = (int(c) for c in counts)
-    return (f"{scenario}, {len(frames)} scans: precision {tp / max(tp + fp, 1):.3f}, "
-            f"recall {tp / max(tp + fn, 1):.3f} (TP {tp}, FP {fp}, FN {fn}; wheelchairs with at least "
+    return (f"{scenario}, {len(frames)} scans: precision {_share(tp, tp + fp):.3f}, "
+            f"recall {_share(tp, tp + fn):.3f} (TP {tp}, FP {fp}, FN {fn}; wheelchairs with at least "
             f"{MIN_VISIBLE_BEAMS} returns within {max_range:g} m, matched within 0.75 m; detections of "
             f"the others are not counted)")
 
@@ -1158,7 +1163,7 @@ def evaluate_false_alarms(
                          if max_range is None or float(np.hypot(*d.position)) <= max_range]
                 n, false, hit = n + 1, false + len(found), hit + (1 if found else 0)
             rows.append({"bag": str(bag), "topic": topic, "scans": n, "false_detections": false,
-                         "scans_with_one": hit, "per_scan": false / max(n, 1), "invalid": len(invalid)})
+                         "scans_with_one": hit, "per_scan": _share(false, n), "invalid": len(invalid)})
     return rows
 
 
@@ -1259,7 +1264,7 @@ def evaluate_drow(paths: Sequence[Path | str], models: Path | str | None = None,
         raise DataFormatError(f"paths: none of the {unmatched} labelled frames has a scan in its .csv (labels "
                               "from another recording?)")
     skipped = f" ({unmatched} labelled frames without a scan skipped)" if unmatched else ""
-    return (f"DROW, {len(files)} sequences, {n_scans} labelled scans{skipped}: precision {tp / max(tp + fp, 1):.3f}, "
-            f"recall {tp / max(tp + fn, 1):.3f} at the shipped threshold (TP {tp}, FP {fp}, FN {fn}); "
+    return (f"DROW, {len(files)} sequences, {n_scans} labelled scans{skipped}: precision {_share(tp, tp + fp):.3f}, "
+            f"recall {_share(tp, tp + fn):.3f} at the shipped threshold (TP {tp}, FP {fp}, FN {fn}); "
             f"AP {average_precision(scored, radius):.3f} over class probabilities from {AP_FLOOR}; matched within "
             f"{radius} m{f', within {max_range} m of the scanner' if max_range is not None else ''}")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -272,3 +273,18 @@ def test_scan_visibility_names_its_arguments():
         scan_visibility(None, [[2.0, 0.0]], 0.3)
     with pytest.raises(ValidationError, match="min_returns"):
         scan_visibility(scan, [[2.0, 0.0]], 0.3, min_returns=0)
+
+
+def test_measures_over_no_samples_are_null(tmp_path):
+    # One scan, no detection: precision and the single-frame orientation have no samples. They
+    # read 0.000 (a measured zero) where tracked accuracy was already null.
+    import json
+
+    res = run_demo(tmp_path / "r", DemoConfig(duration=0.12, animation=False, freespace_frames=5), progress=False)
+    doc = json.loads((tmp_path / "r" / "metrics.json").read_text())
+    assert doc["orientation"]["single_frame_n"] == 0  # two scans: no oriented chair matched yet
+    assert doc["orientation"]["single_frame_accuracy"] is None
+    assert res.metrics["run"]["n_scans"] == 2
+    from decision.pipeline import _share
+
+    assert math.isnan(_share(0, 0)) and _share(1, 4) == 0.25  # precision over no detection: null
