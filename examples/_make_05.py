@@ -112,7 +112,8 @@ A tracker needs the sensor's pose in a fixed frame at every scan.
 with the laser's mounting. `track_bag` (the `wheelsense track` command) tracks in that
 frame and writes each scan's tracks in its sensor frame; `score_bag` (`wheelsense
 score`) gives CLEAR MOT against the bag's ground truth, counting a chair as visible when
-the scan has 3 returns within 0.65 m of it."""
+the simulator put at least 3 of the scan's returns on it (the bag's
+`/ground_truth/<class>/returns`; in a bag without them, 3 returns within 0.65 m of it)."""
     ),
     new_code_cell(
         """from decision.pipeline import score_bag, track_bag
