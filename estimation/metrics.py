@@ -282,6 +282,20 @@ class ClearMot:
 
     with :math:`g_t` true objects and :math:`c_t` matches at frame :math:`t` and
     :math:`d_{t,i}` the distance of match :math:`i` (metres).
+
+    Attributes
+    ----------
+    mota, motp : float
+        As above (MOTP in metres; NaN without a match).
+    n_matches : int
+        :math:`\sum_t c_t`, every truth-hypothesis match, those that are identity switches
+        included: motmetrics' ``num_detections`` (its ``num_matches`` leaves the switches out).
+    n_misses, n_false_positives, n_switches : int
+        :math:`\sum_t \text{FN}_t`, :math:`\sum_t \text{FP}_t`, :math:`\sum_t \text{IDSW}_t`.
+    n_objects : int
+        :math:`\sum_t g_t`.
+    n_frames : int
+        Frames scored.
     """
 
     mota: float

@@ -9,7 +9,8 @@ States :math:`e \in \{\text{yes}, \text{no}\}` per track:
   :math:`p = P(\text{label} \mid \text{cluster})`. Under an even base rate the
   likelihood ratio of a calibrated probability is :math:`p / (1-p)`, so
   :math:`L = (p, 1-p)` (clipped to :math:`[\epsilon, 1-\epsilon]`);
-* **update, missed** (a confirmed track in view with no detection):
+* **update, missed** (a track in view with no detection, tentative or confirmed: a
+  tentative track's misses are evidence too):
   :math:`L = (1 - P_D,\; 1 - P_R)` where :math:`P_R` is the chance that a
   non-object (clutter) is detected again at the same place.
 
