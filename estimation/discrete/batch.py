@@ -21,7 +21,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import real_array
+from estimation._validation import check_int, real_array
 from estimation.beliefs import Categorical
 from estimation.discrete._prob import (
     FloatArray,
@@ -37,6 +37,7 @@ from estimation.errors import (
     NonFiniteError,
     NotStochasticError,
     ShapeError,
+    UnknownLabelError,
     ValidationError,
     ZeroEvidenceError,
 )
@@ -154,6 +155,7 @@ class BatchDiscreteBayesFilter:
 
     def belief(self, n: int) -> Categorical:
         """Belief of filter ``n`` as a Categorical."""
+        n = check_int(n, "n")  # 1.0 raised numpy's IndexError
         if not -self.n_filters <= n < self.n_filters:
             raise ShapeError(f"n: expected a filter index in [0, {self.n_filters}), got {n}")
         return trusted_categorical(self._p[n].copy(), self.labels)
@@ -200,6 +202,10 @@ class BatchDiscreteBayesFilter:
             else [check_dt(d, f"dt[{i}]") for i, d in enumerate(dts_raw)]  # type: ignore[arg-type]
         )
         controls = [u] * self.n_filters if us is None else us
+        for i, c in enumerate(controls):  # grouped by control below: a list there was "unhashable"
+            if c is not None and not isinstance(c, str):
+                raise UnknownLabelError(f"u[{i}]: expected one of the controls (a string) or None, got "
+                                        f"{type(c).__name__} {c!r}")
         groups: dict[tuple[object, float | None], list[int]] = {}
         for i, key in enumerate(zip(controls, dts, strict=True)):
             groups.setdefault(key, []).append(i)

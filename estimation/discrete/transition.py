@@ -215,6 +215,9 @@ class ControlledTransition(Transition):
         self._t_exact: dict[str, ObjArray | None] = {}
         n: int | None = None
         for key, value in matrices.items():
+            if not isinstance(key, str):  # an int key became "0", and matrix(0) then failed
+                raise ValidationError(f"matrices: expected control labels that are strings, got {key!r} "
+                                      f"({type(key).__name__}); use e.g. {{'move': T_move, 'stop': T_stop}}")
             t, t_exact = _stochastic_matrix(value, f"matrices[{key!r}]", n)
             n = int(t.shape[0])
             self._t[str(key)] = t
@@ -226,7 +229,10 @@ class ControlledTransition(Transition):
         self.exact = all(v is not None for v in self._t_exact.values())
 
     def _key(self, u: str | None) -> str:
-        if u is None or u not in self._t:
+        if not isinstance(u, str):  # a list or array raised "unhashable type" from the dict
+            raise UnknownLabelError(f"u: expected one of the controls {self.controls} (a string), got "
+                                    f"{type(u).__name__} {u!r}")
+        if u not in self._t:
             raise UnknownLabelError(f"u: expected one of the controls {self.controls}, got {u!r}")
         return u
 

@@ -300,3 +300,20 @@ def test_likelihood_table_keys_must_be_strings() -> None:
         ConfusionMatrixModel([[3, 1], [1, 3]], [0, 1])  # type: ignore[list-item]
     table = LikelihoodTable({"1": [0.6, 0.2], "2": [0.4, 0.8]})
     assert table.likelihood("1").tolist() == [0.6, 0.2]
+
+
+def test_control_labels_of_the_wrong_type_are_named() -> None:
+    T = np.eye(2)
+    with pytest.raises(ValidationError, match="expected control labels that are strings, got 0"):
+        ControlledTransition({0: T, 1: T})  # became "0" and "1", and matrix(0) then failed
+    ct = ControlledTransition({"move": T, "stop": T})
+    f = DiscreteBayesFilter(Categorical([0.5, 0.5], ("FS", "OB")), ct)
+    for bad in (["move"], np.array(["move"]), {"move"}):
+        with pytest.raises(UnknownLabelError, match="u: expected one of the controls"):
+            f.predict(bad)  # type: ignore[arg-type]  # TypeError: unhashable type before
+    b = BatchDiscreteBayesFilter([[0.5, 0.5]] * 3, ct, labels=("FS", "OB"))
+    with pytest.raises(UnknownLabelError, match=r"u\[0\]: expected one of the controls"):
+        b.predict([["move"], ["stop"], ["move"]])  # type: ignore[list-item]
+    assert b.belief(1.0).labels == ("FS", "OB")  # an integral float is an index
+    with pytest.raises(ValidationError, match="n: expected an integer"):
+        b.belief(1.5)  # type: ignore[arg-type]
