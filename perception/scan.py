@@ -21,6 +21,7 @@ from estimation.errors import NonFiniteError, ShapeError, UnknownLabelError, Val
 
 __all__ = [
     "LaserScan",
+    "MAX_STAMP",
     "NoiseModel",
     "ScannerModel",
     "lms200",
@@ -30,6 +31,11 @@ __all__ = [
     "PRESETS",
     "scanner",
 ]
+
+
+#: Largest ``|stamp|`` a scan may have, seconds: about 3000 years from the epoch. A ROS
+#: stamp in nanoseconds (1.4e18 for 2014) is far above it.
+MAX_STAMP = 1e11
 
 
 @dataclass(frozen=True, eq=False)
@@ -50,7 +56,8 @@ class LaserScan:
         Valid range interval in metres, ``0 <= range_min < range_max``; ``range_max`` may
         be ``inf`` (no upper limit, as some drivers publish).
     stamp : float
-        Time in seconds.
+        Time in seconds, at most :data:`MAX_STAMP` (1e11 s) from the epoch: nanoseconds (as
+        rosbags and ROS 2 give them) and numpy datetimes are refused by name.
     intensities : array_like, shape (B,) or (0,), optional
     frame_id : str
     time_increment, scan_time : float
@@ -76,8 +83,17 @@ class LaserScan:
         r = as_array(self.ranges, "ranges", (None,))
         if r.size == 0:
             raise ShapeError("ranges: expected at least one beam, got an empty array")
+        stamp = self.stamp
+        if isinstance(stamp, np.datetime64 | np.timedelta64) or getattr(np.asarray(stamp), "dtype", None) \
+                is not None and np.asarray(stamp).dtype.kind in "mM":
+            raise ValidationError(f"stamp: expected seconds as a float, got {stamp!r} (a numpy datetime: convert "
+                                  "it with (t - np.datetime64(0, 'ns')) / np.timedelta64(1, 's'))")
         for name in ("angle_min", "angle_increment", "range_min", "stamp", "time_increment", "scan_time"):
             object.__setattr__(self, name, float(as_finite_array(getattr(self, name), name, ())))
+        if abs(self.stamp) > MAX_STAMP:
+            raise ValidationError(
+                f"stamp: expected seconds, got {self.stamp:.6g} s, more than {MAX_STAMP:.0e} s (3000 years) from "
+                "the epoch: a ROS stamp in nanoseconds? Divide it by 1e9")
         # Some drivers publish range_max = inf: no upper limit. NaN is refused.
         object.__setattr__(self, "range_max", float(as_array(self.range_max, "range_max", ())))
         if np.isnan(self.range_max) or self.range_max == -np.inf:

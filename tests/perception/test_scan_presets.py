@@ -227,3 +227,15 @@ def test_make_scan_takes_a_seed_and_checks_surfaces() -> None:
         s.make_scan(true, 0.0, "seven")  # type: ignore[arg-type]
     with pytest.raises(ShapeError, match=f"surface: expected {s.n_beams} surface ids"):
         s.make_scan(true, 0.0, 7, surface=np.zeros(5, dtype=int))
+
+
+def test_stamps_in_nanoseconds_or_as_datetimes_are_named() -> None:
+    from perception.scan import LaserScan
+
+    ok = LaserScan(np.ones(3), angle_min=0.0, angle_increment=0.1, stamp=1403201183.698857)
+    assert ok.stamp == 1403201183.698857
+    with pytest.raises(ValidationError, match="a ROS stamp in nanoseconds"):
+        LaserScan(np.ones(3), angle_min=0.0, angle_increment=0.1, stamp=1403201183698857000)
+    with pytest.raises(ValidationError, match="numpy datetime"):
+        LaserScan(np.ones(3), angle_min=0.0, angle_increment=0.1,
+                  stamp=np.datetime64("2014-06-19T18:06:23.698"))  # type: ignore[arg-type]
