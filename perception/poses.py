@@ -228,8 +228,11 @@ class TransformTree:
         return c[-1].parent if c else frame
 
     def is_moving(self, frame: str) -> bool:
-        """Whether any transform between ``frame`` and its root changes with time."""
-        return any(not e.static for e in self.chain(frame))
+        """Whether any transform between ``frame`` and its root changes with time: a transform
+        published on ``/tf`` counts only if its samples differ (a mounting published once, or
+        the same pose over and over, is as fixed as one on ``/tf_static``)."""
+        return any(not e.static and e.stamps.size >= 2 and bool(np.any(np.ptp(e.poses, axis=0) > 0))
+                   for e in self.chain(frame))
 
     def pose(self, target: str, source: str, t: ArrayLike, tolerance: float = 0.1) -> NDArray[np.float64]:
         r"""The pose of frame ``source`` in frame ``target`` at times ``t``.
@@ -494,7 +497,10 @@ def sensor_poses(
         has_odom = list_topics(path).get(odom_topic) in _ODOM_TYPES
         source = "tf" if base is not None and tree.is_moving(base) else "odom" if has_odom else "none"
         if source == "none":
-            return SensorPoses(np.zeros((t.size, 3)), "", "stationary sensor (no moving /tf, no odometry)")
+            # a robot standing still still has its mounting: upside down, its scans are mirrored
+            flip = frame in tree.edges and tree.edges[frame].flipped
+            return SensorPoses(np.zeros((t.size, 3)), "", "stationary sensor (no moving /tf, no odometry)"
+                               + ("; mounted upside down, scans mirrored" if flip else ""), flip)
     if source == "tf":
         if base is None:
             known = ", ".join(sorted(tree.frames)) or "none"

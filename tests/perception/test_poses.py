@@ -353,3 +353,26 @@ def test_scans_inside_an_odometry_dropout_are_said(tmp_path: Path) -> None:
     assert "2 scans interpolated across pose gaps of up to 3.0 s" in sp.source
     assert sp.known.all()  # still interpolated: said, not dropped
     assert "gap" not in sensor_poses(bag, "base_link", [0.55, 4.15]).source
+
+
+def test_a_still_robot_keeps_its_upside_down_mounting(tmp_path: Path) -> None:
+    # Only /tf_static base_link -> laser, rolled by pi: a parked robot. "auto" chose a stationary
+    # sensor and dropped the flip, so its tracks came out mirrored (y = +0.968 for -0.968).
+    bag = write_bag(tmp_path / "parked.bag", static=[(0.0, "base_link", "laser", 0.2, 0.0, 0.0, np.pi)])
+    sp = sensor_poses(bag, "laser", [0.0, 3.0])
+    assert sp.frame == "" and sp.mirrored and "upside down" in sp.source
+    np.testing.assert_array_equal(sp.poses, 0.0)
+
+
+def test_a_mounting_published_once_on_tf_is_not_motion(tmp_path: Path) -> None:
+    # One /tf sample of base_link -> laser (or the same one repeated) moves nothing; "auto" took it
+    # for motion and every scan more than 0.1 s from the sample lost its pose.
+    once = write_bag(tmp_path / "once.bag", tf=[(0.0, "base_link", "laser", 0.2, 0.0, 0.0)])
+    assert not read_transforms(once).is_moving("laser")
+    sp = sensor_poses(once, "laser", [0.0, 5.0, 10.0])
+    assert sp.known.all() and "stationary" in sp.source
+    same = write_bag(tmp_path / "same.bag", tf=[(float(t), "base_link", "laser", 0.2, 0.0, 0.0) for t in range(5)])
+    assert not read_transforms(same).is_moving("laser")
+    moving = write_bag(tmp_path / "moving.bag", tf=[(0.0, "odom", "laser", 0.0, 0.0, 0.0),
+                                                    (1.0, "odom", "laser", 1.0, 0.0, 0.0)])
+    assert read_transforms(moving).is_moving("laser")
