@@ -228,11 +228,10 @@ class TransformTree:
         return c[-1].parent if c else frame
 
     def is_moving(self, frame: str) -> bool:
-        """Whether any transform between ``frame`` and its root changes with time: a transform
-        published on ``/tf`` counts only if its samples differ (a mounting published once, or
-        the same pose over and over, is as fixed as one on ``/tf_static``)."""
-        return any(not e.static and e.stamps.size >= 2 and bool(np.any(np.ptp(e.poses, axis=0) > 0))
-                   for e in self.chain(frame))
+        """Whether any transform between ``frame`` and its root is a time series: one on ``/tf``
+        with two samples or more (a mounting published once on ``/tf`` is as fixed as one on
+        ``/tf_static``; as a series it gave every scan far from its one sample no pose)."""
+        return any(not e.static and e.stamps.size >= 2 for e in self.chain(frame))
 
     def pose(self, target: str, source: str, t: ArrayLike, tolerance: float = 0.1) -> NDArray[np.float64]:
         r"""The pose of frame ``source`` in frame ``target`` at times ``t``.

@@ -371,8 +371,10 @@ def test_a_mounting_published_once_on_tf_is_not_motion(tmp_path: Path) -> None:
     assert not read_transforms(once).is_moving("laser")
     sp = sensor_poses(once, "laser", [0.0, 5.0, 10.0])
     assert sp.known.all() and "stationary" in sp.source
-    same = write_bag(tmp_path / "same.bag", tf=[(float(t), "base_link", "laser", 0.2, 0.0, 0.0) for t in range(5)])
-    assert not read_transforms(same).is_moving("laser")
+    # the same pose over and over is a series (the simulator's still robot publishes map -> laser
+    # every scan, with its truth in map), and is tracked as one
+    same = write_bag(tmp_path / "same.bag", tf=[(float(t), "map", "laser", 0.2, 0.0, 0.0) for t in range(5)])
+    assert read_transforms(same).is_moving("laser")
     moving = write_bag(tmp_path / "moving.bag", tf=[(0.0, "odom", "laser", 0.0, 0.0, 0.0),
                                                     (1.0, "odom", "laser", 1.0, 0.0, 0.0)])
     assert read_transforms(moving).is_moving("laser")
