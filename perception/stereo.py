@@ -150,9 +150,10 @@ def as_gray_pair(left: ArrayLike, right: ArrayLike) -> tuple[NDArray[np.float32]
 
     Colour images ``(H, W, 3)`` are averaged over the channels (the paper uses the
     RGB intensities jointly; their mean is what a single-channel matcher sees). A float
-    pair whose values all lie in [0, 1] is read as intensities out of 1 and scaled by 255,
-    to the grey levels of an 8-bit image; integer images (uint8, uint16, ...) keep their
-    grey levels.
+    pair whose values lie in [0, 1] (up to :data:`FLOAT_UNIT_MAX`, 1.5, for a rectification's
+    overshoot) is read as intensities out of 1 and scaled by 255, to the grey levels of an 8-bit
+    image. 8-bit images keep their grey levels; deeper integer images (a 12- or 16-bit camera)
+    are scaled by :math:`255 / (2^n - 1)`, :math:`n` the bits their pair's largest value needs.
 
     Raises
     ------
@@ -176,12 +177,27 @@ def as_gray_pair(left: ArrayLike, right: ArrayLike) -> tuple[NDArray[np.float32]
     if a.dtype.kind == "f" and not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
         raise NonFiniteError("left/right: expected finite pixel values, got NaN or inf")
     ga, gb = _grey(a), _grey(b)
-    if a.dtype.kind == "f" and max(float(ga.max()), float(gb.max())) <= 1.0:
+    top = max(float(ga.max()), float(gb.max()))
+    if a.dtype.kind == "f" and top <= FLOAT_UNIT_MAX:
         # Float images in [0, 1] (scikit-image's convention) are intensities out of 1: put them
-        # on the 8-bit scale the prefilter cap and texture threshold are given in.
+        # on the 8-bit scale the prefilter cap and texture threshold are given in. A few pixels
+        # over 1 (a rectification's overshoot) do not make it an 8-bit image: one at 1.001 had
+        # left the pair unscaled and every pixel below the texture threshold.
         ga *= np.float32(255.0)
         gb *= np.float32(255.0)
+    elif a.dtype.kind in "ui" and top > 255.0:
+        # A 12- or 16-bit camera: its grey levels saturated the prefilter cap almost everywhere
+        # (bad-0.5 doubled on a rendered door). Scaled by its bit depth, read from the pair's
+        # largest value, to the 8-bit levels.
+        full = float(2 ** int(np.ceil(np.log2(top + 1.0))) - 1)
+        scale = np.float32(255.0 / full)
+        ga *= scale
+        gb *= scale
     return ga, gb
+
+
+#: Largest value of a float stereo pair read as intensities out of 1 (scaled by 255).
+FLOAT_UNIT_MAX = 1.5
 
 
 def _grey(img: NDArray[Any]) -> NDArray[np.float32]:

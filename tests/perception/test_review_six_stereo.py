@@ -55,3 +55,23 @@ def test_the_bar_seeds_a_reviewer_found_are_obstacles() -> None:
         decision = evaluate_doorway(left, right, cam, mount)
         assert decision.status == "obstacle"
         assert decision.gap is not None and abs(decision.gap.height - 1.15) < 0.05
+
+
+def test_float_pairs_with_a_little_overshoot_and_deep_integer_pairs_match() -> None:
+    # A rendered open door. Before: one float pixel at 1.001 left the pair unscaled (no valid
+    # pixel at all); 12- and 16-bit grey levels saturated the prefilter cap (bad pixels doubled).
+    from perception.stereo import SADMatcher
+    from perception.stereo_render import default_camera, doorway_scene, render_stereo
+
+    fr = render_stereo(doorway_scene("open"), default_camera(), rng=11)
+    left, right = fr.left.astype(np.uint8), fr.right.astype(np.uint8)
+    m = SADMatcher()
+    ref = m.compute(left, right).disparity
+    f_left, f_right = left / 255.0, right / 255.0
+    f_right[0, 0] = 1.001
+    for other in (m.compute(f_left, f_right).disparity,
+                  m.compute(left.astype(np.uint16) * 16, right.astype(np.uint16) * 16).disparity,
+                  m.compute(left.astype(np.uint16) * 257, right.astype(np.uint16) * 257).disparity):
+        both = np.isfinite(ref) & np.isfinite(other)
+        assert both.sum() >= 0.99 * np.isfinite(ref).sum()
+        assert np.abs(ref[both] - other[both]).mean() < 0.02
