@@ -37,7 +37,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
-from estimation._validation import check_int
+from estimation._validation import check_int, real_scalar
 from estimation.beliefs import Categorical
 from estimation.discrete import (
     AveragedPosteriorDecision,
@@ -93,9 +93,10 @@ class ChairGeometry:
 
     def __post_init__(self) -> None:
         for name in ("height", "width", "safe_width", "safety_distance"):
-            v = float(getattr(self, name))
+            v = real_scalar(getattr(self, name), name)  # "1.2" passed float() and failed in classify_gap
             if not np.isfinite(v) or v <= 0:
                 raise ValidationError(f"{name}: expected a finite length > 0 m, got {v}")
+            object.__setattr__(self, name, v)
         if self.safe_width < self.width:
             raise ValidationError(f"safe_width: expected >= width ({self.width} m), got {self.safe_width}")
 

@@ -341,3 +341,11 @@ def test_the_float_model_decides_as_the_exact_one_at_a_constant_cost() -> None:
     assert isinstance(b.height_posterior["FS"], float)
     assert isinstance(a.height_posterior["FS"], F)
     assert BRModel().floats().p_fs_given_fs == 0.9
+
+
+def test_chair_geometry_names_text_lengths() -> None:
+    # ChairGeometry(height="1.2") passed float() but kept the text, and classify_gap raised TypeError
+    with pytest.raises(ValidationError, match="height: expected a real number"):
+        ChairGeometry(height="1.2")  # type: ignore[arg-type]
+    assert ChairGeometry(height=np.float32(1.25)).height == pytest.approx(1.25)
+    assert type(ChairGeometry(height=2).height) is float  # an int length is stored as a float
