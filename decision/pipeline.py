@@ -37,6 +37,7 @@ from estimation.orientation import EIGHT_CLASS, SIX_CLASS, relative_orientation,
 from estimation.tracking import (
     HeadingModel,
     ObjectClass,
+    RangeDetectionProbability,
     Track,
     Tracker,
     TrackWriter,
@@ -52,6 +53,7 @@ __all__ = [
     "track_view",
     "detector_heading_model",
     "wheelchair_tracking",
+    "LMS200_DETECTABILITY",
     "track_bag",
     "score_bag",
     "scan_visibility",
@@ -195,8 +197,19 @@ def track_view(track: Track) -> TrackView:
                      track.heading_probs, centres, track.existence)
 
 
+#: The shipped wheelchair detector's detection probability by range on a 1-degree LMS200, measured
+#: on the tracker's tuning scenes (``bench_tracking --part detectability``: Laplace's rule per
+#: metre, bins of 30 chair-scans or more; docs/benchmarks/tracking.md). Opt-in, for
+#: :func:`wheelchair_tracking`'s ``detectability``: with it the existence of sparsely seen chairs
+#: no longer collapses (``tools/existence_calibration.py``: real chair track-scans with existence
+#: below 0.1, 6.2 % -> 0.4 % on the tuning scenes, 3.5 % -> 1.2 % on fresh corridor seeds).
+LMS200_DETECTABILITY = RangeDetectionProbability(
+    (1.5, 2.5, 3.5, 4.5, 5.5, 6.5, 7.5), (0.940, 0.912, 0.681, 0.346, 0.174, 0.257, 0.096))
+
+
 def wheelchair_tracking(weak_threshold: float | None = 0.5, report_frame: Literal["sensor", "world"] = "sensor",
-                        models: Path | str | None = None) -> tuple[Any, Tracker]:
+                        models: Path | str | None = None,
+                        detectability: RangeDetectionProbability | None = None) -> tuple[Any, Tracker]:
     """The shipped wheelchair detector and a tracker configured for it, as the demo and ``wheelsense track`` run them.
 
     The heading filter's measurement model is the detector's orientation confusion
@@ -210,6 +223,12 @@ def wheelchair_tracking(weak_threshold: float | None = 0.5, report_frame: Litera
     report_frame : {"sensor", "world"}
     models : path, optional
         A model folder (default: the shipped models).
+    detectability : RangeDetectionProbability, optional
+        The detector's :math:`P_D(r)` for the track score, the existence filter's misses and
+        JPDA (``ObjectClass(detectability=...)``); default the flat 0.9. With the flat value a
+        chair found in one scan of three loses a factor :math:`(1 - 0.9) / (1 - 0.3) = 1/7` of
+        its existence odds at every miss, so a planner that weighs tracks by existence nearly
+        ignores it; :data:`LMS200_DETECTABILITY` is this detector's curve on a 1-degree LMS200.
 
     Returns
     -------
@@ -220,8 +239,10 @@ def wheelchair_tracking(weak_threshold: float | None = 0.5, report_frame: Litera
     detector = LaserDetector.load(models) if models is not None else LaserDetector.default("wheelchair")
     if weak_threshold is not None:
         detector = replace(detector, weak_threshold=weak_threshold)
-    return detector, Tracker([ObjectClass.wheelchair(heading=detector_heading_model(detector))],
-                             report_frame=report_frame)
+    cls = ObjectClass.wheelchair(heading=detector_heading_model(detector))
+    if detectability is not None:
+        cls = replace(cls, detectability=detectability)
+    return detector, Tracker([cls], report_frame=report_frame)
 
 
 def detector_heading_model(detector: Any) -> HeadingModel:

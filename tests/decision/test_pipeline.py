@@ -288,3 +288,28 @@ def test_measures_over_no_samples_are_null(tmp_path):
     from decision.pipeline import _share
 
     assert math.isnan(_share(0, 0)) and _share(1, 4) == 0.25  # precision over no detection: null
+
+
+def test_the_measured_detection_probability_keeps_a_sparse_chairs_existence() -> None:
+    # A chair 4.5 m ahead, confirmed, then three scans without a detection. By hand, per scan the
+    # existence leaks, a = (1 - exp(-dt / 20)) / 2: p <- (1 - a) p + a (1 - p), then a miss
+    # multiplies its odds by (1 - P_D) / (1 - P_R), P_R = 0.3: with the flat P_D 0.9 that is 1/7,
+    # with LMS200_DETECTABILITY at 4.5 m (P_D 0.346) 0.654 / 0.7.
+    from decision.pipeline import LMS200_DETECTABILITY, wheelchair_tracking
+    from estimation.tracking import Detection
+
+    assert LMS200_DETECTABILITY(np.array([4.5]))[0] == pytest.approx(0.346)
+    dt = 1 / 9
+    for pd, tracker in ((0.9, wheelchair_tracking()[1]),
+                        (0.346, wheelchair_tracking(detectability=LMS200_DETECTABILITY)[1])):
+        for k in range(6):
+            rep = tracker.step([Detection(k * dt, [4.5, 0.0], 0.03**2 * np.eye(2), class_probability=0.95)],
+                               k * dt, sensor_pose=[0.0, 0.0, 0.0])
+        p = float(rep.existence[0])
+        for k in range(6, 9):
+            rep = tracker.step([], k * dt, sensor_pose=[0.0, 0.0, 0.0])
+            a = 0.5 * (1.0 - np.exp(-dt / 20.0))
+            q = (1 - a) * p + a * (1 - p)
+            odds = q / (1 - q) * (1 - pd) / (1 - 0.3)
+            p = odds / (1 + odds)
+            assert float(rep.existence[0]) == pytest.approx(p, rel=1e-9)
