@@ -44,6 +44,7 @@ from numpy.lib.stride_tricks import as_strided
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
+from estimation._validation import check_int
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
 
 __all__ = [
@@ -477,8 +478,11 @@ class SADMatcher:
         Side of the final median filter (0 or 1: none).
     backend : {"numpy", "opencv", "auto"}
         ``"opencv"`` runs ``cv2.StereoBM`` with the same block size, cap,
-        texture and uniqueness settings (and then the same left-right check is
-        not available; it is skipped); ``"auto"`` takes OpenCV when installed.
+        texture and uniqueness settings, its own left-right check
+        (``disp12MaxDiff`` = ``lr_max_diff`` rounded up) and StereoBM's sub-pixel
+        fit (``subpixel_fit`` is not used); it searches a multiple of 16 disparities
+        and disparities beyond the range asked for are dropped. ``"auto"`` takes
+        OpenCV when installed.
     n_threads : int or None
         Worker threads for the strips (numpy releases the GIL); None: up to 2.
     strip_rows : int
@@ -554,6 +558,9 @@ class SADMatcher:
         if min(gl.shape) < self.block_size:
             raise ShapeError(f"left: expected an image of at least block_size = {self.block_size} pixels a side, "
                              f"got {gl.shape}")
+        if self.min_disparity >= gl.shape[1]:  # no pixel could have a partner: an all-NaN map before
+            raise ValidationError(f"min_disparity: expected less than the image width ({gl.shape[1]} px), got "
+                                  f"{self.min_disparity}")
         use_cv = self.backend == "opencv" or (self.backend == "auto" and opencv_available())
         if use_cv:
             disp = self._compute_opencv(gl, gr)
@@ -720,8 +727,11 @@ class SADMatcher:
         bm.setPreFilterCap(self.prefilter_cap)
         bm.setTextureThreshold(int(round(self.texture_threshold * self.block_size ** 2)))
         bm.setUniquenessRatio(int(round(self.uniqueness_ratio)))
+        # StereoBM's own left-right check (disp12MaxDiff; -1 turns it off)
+        bm.setDisp12MaxDiff(-1 if self.lr_max_diff is None else int(np.ceil(self.lr_max_diff)))
         raw = bm.compute(_to_uint8(gl), _to_uint8(gr)).astype(np.float32) / 16.0
-        raw[raw < self.min_disparity] = np.nan
+        # StereoBM searches a multiple of 16 disparities: keep the range asked for
+        raw[(raw < self.min_disparity) | (raw > self.min_disparity + self.num_disparities - 1)] = np.nan
         return raw
 
 
@@ -830,6 +840,7 @@ def point_map(disparity: DisparityMap | ArrayLike, camera: StereoCamera, camera_
         if d.ndim != 2:
             raise ShapeError(f"disparity: expected shape (H, W), got {d.shape}")
         mask = np.isfinite(d)
+    border = check_int(border, "border", 0)  # -3 was taken as 0 without a word
     if border > 0:
         inner = np.zeros_like(mask)
         inner[border:-border, border:-border] = True

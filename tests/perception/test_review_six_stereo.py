@@ -75,3 +75,39 @@ def test_float_pairs_with_a_little_overshoot_and_deep_integer_pairs_match() -> N
         both = np.isfinite(ref) & np.isfinite(other)
         assert both.sum() >= 0.99 * np.isfinite(ref).sum()
         assert np.abs(ref[both] - other[both]).mean() < 0.02
+
+
+def test_the_opencv_backend_does_what_its_settings_say() -> None:
+    # Its left-right check was documented as unavailable, though StereoBM has one
+    # (disp12MaxDiff), and num_disparities=20 returned disparities up to 31 (StereoBM's 32).
+    import pytest
+
+    from perception.stereo import SADMatcher, opencv_available
+
+    if not opencv_available():
+        pytest.skip("OpenCV (cv2) is not installed")
+    from skimage.data import stereo_motorcycle
+
+    left, right, _ = stereo_motorcycle()
+    lg, rg = left.mean(axis=2).astype(np.uint8), right.mean(axis=2).astype(np.uint8)
+    on = SADMatcher(num_disparities=64, backend="opencv", lr_max_diff=1, fill_holes=False,
+                    median_size=0).compute(lg, rg).disparity
+    off = SADMatcher(num_disparities=64, backend="opencv", lr_max_diff=None, fill_holes=False,
+                     median_size=0).compute(lg, rg).disparity
+    assert np.isfinite(on).sum() < np.isfinite(off).sum()  # the check removes pixels
+    narrow = SADMatcher(num_disparities=20, backend="opencv", fill_holes=False, median_size=0).compute(lg, rg)
+    assert np.nanmax(narrow.disparity) <= 19.0
+
+
+def test_point_map_border_and_min_disparity_are_checked() -> None:
+    import pytest
+
+    from estimation.errors import ValidationError
+    from perception.stereo import SADMatcher, StereoCamera, point_map
+
+    cam = StereoCamera(f=700.0, baseline=0.12, cx=50.0, cy=30.0)
+    with pytest.raises(ValidationError, match="border: expected an integer >= 0"):
+        point_map(np.full((60, 100), 10.0), cam, 1.0, border=-3)
+    img = np.random.default_rng(0).integers(0, 255, (40, 60)).astype(np.uint8)
+    with pytest.raises(ValidationError, match="min_disparity: expected less than the image width"):
+        SADMatcher(min_disparity=64, num_disparities=16).compute(img, img)
