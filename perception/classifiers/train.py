@@ -45,6 +45,8 @@ scene. Datasets are generated or read from ``data_cache/``.
 from __future__ import annotations
 
 import dataclasses
+import os
+import warnings
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
@@ -122,8 +124,10 @@ __all__ = [
     "train_default_models",
 ]
 
-#: The shared real-data folder, ``../shared/data`` beside the repository.
-DATA_DIR = Path(__file__).resolve().parents[3] / "shared" / "data"
+#: The shared real-data folder: ``$WHEELSENSE_DATA`` when set, else ``../shared/data`` beside the
+#: repository (a wheel installed elsewhere has no such folder beside it: set the variable).
+DATA_DIR = Path(os.environ["WHEELSENSE_DATA"]) if os.environ.get("WHEELSENSE_DATA") else (
+    Path(__file__).resolve().parents[3] / "shared" / "data")
 
 #: Seed offsets of the training datasets (rooms, corridor) and of the validation ones.
 #: Offsets 100, 200 and 300 are the reported fresh rooms, corridor and 0.5 deg sets.
@@ -1162,6 +1166,10 @@ def train_default_models(
                   merge_radius=NEIGHBOUR_RADIUS).save(out, "wheelchair")
     stages.update(1)
     stages.close()
+    if legs and not (DATA_DIR / "leg_tracker" / "training_scans").is_dir():
+        # said, not skipped silently: the leg model is left as it was
+        warnings.warn(f"legs: no leg_tracker training_scans under {DATA_DIR} (set WHEELSENSE_DATA); the leg "
+                      "detector was not retrained", stacklevel=2)
     if legs and (DATA_DIR / "leg_tracker" / "training_scans").is_dir():
         from perception.classifiers.legs import train_leg_detector
 

@@ -766,3 +766,15 @@ def test_settings_given_as_text_are_named() -> None:
     # the six-class model under the eight-class scheme: the setting is wrong, not the file
     with pytest.raises(ValidationError, match="orientation_scheme: 'eight' has 8 classes, but the orientation model"):
         dataclasses.replace(det, orientation_scheme="eight")
+
+
+def test_the_real_data_folder_can_be_named(tmp_path: Path) -> None:
+    # an installed wheel has no ../shared/data beside it: WHEELSENSE_DATA names the folder
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "WHEELSENSE_DATA": str(tmp_path)}
+    out = subprocess.run([sys.executable, "-c", "from perception.classifiers.train import DATA_DIR; print(DATA_DIR)"],
+                         env=env, capture_output=True, text=True, timeout=120, check=True)
+    assert out.stdout.strip() == str(tmp_path)
