@@ -57,7 +57,17 @@ __all__ = [
 
 
 def wrap_angle(a: ArrayLike) -> NDArray[np.float64]:
-    """Angles wrapped to ``[-pi, pi)``."""
+    r"""Angles wrapped to :math:`[-\pi, \pi)`: :math:`w(a) = ((a + \pi) \bmod 2\pi) - \pi`.
+
+    Parameters
+    ----------
+    a : array_like, any shape
+        Angles in radians.
+
+    Returns
+    -------
+    ndarray, the shape of ``a``
+    """
     return np.asarray((np.asarray(a, dtype=float) + np.pi) % (2 * np.pi) - np.pi)
 
 

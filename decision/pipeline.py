@@ -989,7 +989,22 @@ def _track_file_label(path: Path | str) -> str | None:
 
 def freespace_from_files(left: Path | str, right: Path | str, focal_px: float = 700.0,
                          baseline_m: float = 0.12, camera_height_m: float = 1.0) -> str:
-    """The BR freespace decision for one rectified stereo pair read from image files.
+    r"""The BR freespace decision for one rectified stereo pair read from image files.
+
+    The pair is matched, triangulated with :math:`Z = f B / d`, mapped and its gap classified;
+    the measurement is fed to the BR filter until its window is full
+    (:func:`decision.freespace.freespace_from_files`).
+
+    Parameters
+    ----------
+    left, right : path
+        Rectified images (PNG/JPEG), the same shape.
+    focal_px : float
+        :math:`f`, pixels.
+    baseline_m : float
+        :math:`B`, metres.
+    camera_height_m : float
+        The optical centre's height above the floor, metres.
 
     Returns
     -------
@@ -1005,10 +1020,28 @@ def simulate_to_bag(out: Path | str, scenario: str = "hospital_corridor", durati
                     seed: int = 0, progress: bool = True, scanner: str | None = None) -> Path:
     """Simulate a scenario and write it to a ROS1 bag: scans, ground truth of wheelchairs, people
     and walkers, the true sensor pose on ``/tf`` and odometry on ``/odom`` (see
-    :func:`perception.io.write_simulation`). ``scenario`` is a shipped scenario's name or the
-    path of a scenario file (``.yaml``, see ``docs/laser_world.md``); ``duration`` None takes
-    the scenario's own. ``scanner`` names a preset of :data:`perception.scan.PRESETS` in place
-    of the scenario's own."""
+    :func:`perception.io.write_simulation`).
+
+    Parameters
+    ----------
+    out : path
+        The new bag file.
+    scenario : str
+        A shipped scenario's name or the path of a scenario file (``.yaml``, see
+        ``docs/laser_world.md``).
+    duration : float or None
+        Seconds to simulate; None takes the scenario's own.
+    seed : int
+        The simulator's seed.
+    progress : bool
+    scanner : str, optional
+        A preset of :data:`perception.scan.PRESETS` in place of the scenario's own.
+
+    Returns
+    -------
+    Path
+        ``out``.
+    """
     from perception.io import write_simulation
     from perception.simulation import Simulation
 
@@ -1042,6 +1075,23 @@ def evaluate_detector(models: Path | None = None, scenario: str = "hospital_corr
     ``scanner`` names a preset of :data:`perception.scan.PRESETS` in place of the scenario's.
 
     .. math:: \text{precision} = \frac{TP}{TP + FP}, \qquad \text{recall} = \frac{TP}{TP + FN}
+
+    Parameters
+    ----------
+    models : path, optional
+        A model folder (default: the shipped models).
+    scenario : str
+        A shipped scenario's name or a scenario file.
+    seed : int
+    progress : bool
+    scanner : str, optional
+    max_range : float
+        Metres (> 0).
+
+    Returns
+    -------
+    str
+        One line: precision, recall and the counts (NaN where nothing was counted).
     """
     from perception.pipeline import LaserDetector
     from perception.simulation import Simulation

@@ -90,7 +90,28 @@ def _box(x0: float, y0: float, x1: float, y1: float) -> list[list[list[float]]]:
 
 def doorway_world(door_width: float = 1.3, wall_x: float = 5.0, door_centre: float = 0.0,
                   thickness: float = 0.12, half_length: float = 6.0) -> DoorwayWorld:
-    """A straight wall at ``wall_x`` with one door."""
+    r"""A straight wall at ``wall_x`` with one door centred on ``y = door_centre``.
+
+    The wall is two boxes of depth ``thickness`` along :math:`x \in [x_w, x_w + t]`, covering
+    :math:`y \in [y_c + w/2, L]` and :math:`[-L, y_c - w/2]` (``half_length`` :math:`L`).
+
+    Parameters
+    ----------
+    door_width : float
+        :math:`w`, metres, in :math:`(0.2, 2L)`.
+    wall_x, door_centre, thickness, half_length : float
+        :math:`x_w`, :math:`y_c`, :math:`t` and :math:`L`, metres.
+
+    Returns
+    -------
+    DoorwayWorld
+        Its wall segments, the door's centre and the goal beyond the door.
+
+    Raises
+    ------
+    ValidationError
+        A door width outside :math:`(0.2, 2L)`.
+    """
     if not 0.2 < door_width < 2 * half_length:
         raise ValidationError(f"door_width: expected a width in (0.2, {2 * half_length}) m, got {door_width}")
     yl, yr = door_centre + door_width / 2, door_centre - door_width / 2
@@ -150,7 +171,32 @@ class RangeSensor:
 
 def points_to_distance_map(points: ArrayLike, lateral_range: tuple[float, float] = (-3.0, 3.0),
                            bin_width: float = 0.05) -> DistanceMap:
-    """The 2D distance map (nearest forward distance per lateral bin) of chair-frame points (N, 2)."""
+    r"""The 2D distance map of chair-frame points: per lateral bin the nearest forward distance.
+
+    .. math:: D_i = \min\{x : (x, y) \in P,\; x > 0,\; y \in [y_0 + i\,b, y_0 + (i + 1)\,b)\}
+
+    (``inf`` for an empty bin), the stereo chain's map (:func:`perception.stereo.distance_map`) for
+    points that are already on the floor plane.
+
+    Parameters
+    ----------
+    points : array_like, shape (N, 2)
+        Points in the chair frame (``x`` forward, ``y`` left), metres.
+    lateral_range : (float, float)
+        :math:`(y_0, y_1)`, right and left limits, metres.
+    bin_width : float
+        :math:`b`, metres (> 0).
+
+    Returns
+    -------
+    DistanceMap
+        ``edges`` (B + 1,), ``depth`` (B,), no overhead heights (``inf``), ``counts`` (B,).
+
+    Raises
+    ------
+    ValidationError, ShapeError
+        A bin width that is not positive, a lateral range with left <= right, points not (N, 2).
+    """
     bw = real_scalar(bin_width, "bin_width")
     if not (math.isfinite(bw) and bw > 0):
         raise ValidationError(f"bin_width: expected a finite width > 0 m, got {bin_width}")
@@ -193,9 +239,12 @@ class HistogramAgent:
 
     def act(self, points_chair: NDArray[np.float64], pose: NDArray[np.float64],
             goal: NDArray[np.float64]) -> SteeringCommand:
+        r"""The controller's command for this frame's points (N, 2) as a 2D distance map
+        (:func:`points_to_distance_map`), the pose :math:`(x, y, \psi)` (3,) and the goal (2,)."""
         return self.controller.command(points_to_distance_map(points_chair), pose, goal)
 
     def reset(self) -> None:
+        """Forget the previous run (the controller's memory)."""
         self.controller.reset()
 
 
@@ -209,12 +258,15 @@ class VFHAgent:
 
     def act(self, points_chair: NDArray[np.float64], pose: NDArray[np.float64],
             goal: NDArray[np.float64]) -> SteeringCommand:
+        r"""VFH+'s command after adding this frame's points (N, 2), moved to the world frame by the
+        pose :math:`(x, y, \psi)`: :math:`p_w = (x, y) + R(\psi)\,p`; ``goal`` (2,)."""
         c, s = np.cos(pose[2]), np.sin(pose[2])
         world = pose[:2] + points_chair @ np.array([[c, s], [-s, c]])
         self.vfh.add_points(world)
         return self.vfh.command(pose, goal)
 
     def reset(self) -> None:
+        """Forget the previous run (VFH+'s certainty grid and its last direction)."""
         self.vfh.reset()
 
 
@@ -250,7 +302,25 @@ class ClosedLoopResult:
 
 def random_start(rng: np.random.Generator, world: DoorwayWorld, distance: tuple[float, float] = (3.5, 4.5),
                  lateral: float = 1.0, heading_deg: float = 20.0) -> NDArray[np.float64]:
-    """A start pose ``distance`` before the wall, ``+-lateral`` off the door, heading ``+-heading_deg``."""
+    r"""A random start pose before the wall: :math:`x = x_w - U(d_0, d_1)`,
+    :math:`y = y_c + U(-l, l)`, :math:`\psi = U(-h, h)`.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+    world : DoorwayWorld
+    distance : (float, float)
+        :math:`(d_0, d_1)`, metres before the wall.
+    lateral : float
+        :math:`l`, metres off the door's centre line.
+    heading_deg : float
+        :math:`h`, degrees.
+
+    Returns
+    -------
+    ndarray, shape (3,)
+        :math:`(x, y, \psi)`, :math:`\psi` in radians.
+    """
     x = world.wall_x - rng.uniform(*distance)
     y = world.door_centre + rng.uniform(-lateral, lateral)
     return np.array([x, y, np.deg2rad(rng.uniform(-heading_deg, heading_deg))])

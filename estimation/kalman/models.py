@@ -462,7 +462,18 @@ class LinearMotion:
         return np.broadcast_to(self.Q_matrix, (n, self.dim, self.dim))
 
     def FQ_batch(self, dt: ArrayLike) -> tuple[Array, Array]:
-        """Both batched matrices."""
+        r"""Both batched matrices at once, :math:`F(\Delta t_n)` and :math:`Q(\Delta t_n)`.
+
+        Parameters
+        ----------
+        dt : array_like, shape (N,)
+            Per-track time steps, seconds (>= 0).
+
+        Returns
+        -------
+        (ndarray, ndarray)
+            ``F_batch(dt)`` and ``Q_batch(dt)``, each shape (N, d, d).
+        """
         return self.F_batch(dt), self.Q_batch(dt)
 
 

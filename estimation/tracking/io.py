@@ -104,6 +104,7 @@ class TrackWriter:
         self._last = t
 
     def close(self) -> None:
+        """Flush and close the file (idempotent); the lines written so far stay complete."""
         if self._fh is not None:
             self._fh.close()
             self._fh = None
