@@ -51,6 +51,7 @@ from perception.segmentation import Segment, Segmenter
 __all__ = [
     "BLOCK_SCANS",
     "LEG_TRAINING_EVERY",
+    "LEG_TRAINING_MIRROR",
     "LegData",
     "LegEvaluation",
     "scan_context_features",
@@ -71,6 +72,16 @@ BLOCK_SCANS = 40
 #: 0.35 deg the whole tracker's false positives grow 5-fold (``docs/detection.md``, "Real data"):
 #: not shipped.
 LEG_TRAINING_EVERY: tuple[int, ...] = (1,)
+
+#: Whether the shipped leg model is trained on the mirror images of the scans too: no. Its
+#: scan-context columns swap sides in a mirrored scan; trained on the bags' own scans only, its
+#: held-out F1 of the ten grouped outer folds is 0.844 as recorded and 0.772 mirrored, trained also
+#: on the mirror images 0.830 and 0.829, and the mean validation F1 over both views is 0.826 against
+#: 0.798 (``tools/leg_mirror.py``, review round six). But through the whole people tracker on the
+#: simulated ward corridors at the bags' own 0.35 deg (the scan-level check that kept the coarser
+#: copies out too) it is a little worse, MOTA 0.32 / 0.31 against 0.35 / 0.34 (``docs/detection.md``,
+#: "Real data"), so by the same rule it is opt-in: ``train_leg_detector(..., mirror=True)``.
+LEG_TRAINING_MIRROR: bool = False
 
 
 def scan_context_features(scan: LaserScan, segments: Sequence[Segment]) -> NDArray[np.float64]:
@@ -140,7 +151,7 @@ class LegData:
         Bag file name (and topic for the negatives).
     step : ndarray of int, shape (N,)
         The beam step the cluster's scan was read with (1: the bags' own scans; see
-        :func:`leg_data` ``every``).
+        :func:`leg_data` ``every``), negative for a mirrored copy (``mirror``).
     """
 
     clusters: list[Segment]
@@ -157,7 +168,7 @@ class LegData:
 
 
 def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_radius: float = 0.5,
-             progress: bool = False, every: Sequence[int] = (1,)) -> LegData:
+             progress: bool = False, every: Sequence[int] = (1,), mirror: bool = False) -> LegData:
     """Read the leg_tracker training bags into a :class:`LegData` (see the module docstring).
 
     Parameters
@@ -176,6 +187,11 @@ def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_
         (:meth:`~perception.scan.LaserScan.decimated`): the same scene seen by a scanner
         ``k`` times coarser. The copies share their scan's split group, and ``source``
         is stored in :attr:`LegData.step`.
+    mirror : bool
+        Also read each of those scans mirrored (:meth:`~perception.scan.LaserScan.mirrored`,
+        annotations :math:`(x, y) \to (x, -y)`): the same scene with left and right swapped, which
+        the scan-context columns (neighbours before and after a cluster) tell apart. The copies
+        share their scan's split group; their :attr:`LegData.step` is :math:`-k`.
     """
     from scipy.spatial import cKDTree
     from tqdm.auto import tqdm
@@ -200,13 +216,16 @@ def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_
         # The two topics are published in lock-step; their header stamps differ, so pair by index.
         for i, (full, (_, legs)) in enumerate(zip(read_scans(f, "/training_scan"), poses, strict=False)):
             n = i + 1
-            for k in every:
+            for k, flip in ((k, f) for k in every for f in ((False, True) if mirror else (False,))):
                 # the features read points counter-clockwise, as LaserDetector.detect does
                 scan = full.ascending().decimated(k)
+                at = legs[:, :2]
+                if flip:
+                    scan, at = scan.mirrored().ascending(), at * np.array([1.0, -1.0])
                 segs = seg.segment(scan)
                 if not segs or legs.shape[0] == 0:
                     continue
-                dist, _ = cKDTree(legs[:, :2]).query(np.array([s.centroid for s in segs]))
+                dist, _ = cKDTree(at).query(np.array([s.centroid for s in segs]))
                 lab = np.where(dist < match_radius, "leg", np.where(dist > clutter_radius, "clutter", ""))
                 keep = np.flatnonzero(lab != "")
                 if keep.size == 0:
@@ -216,13 +235,15 @@ def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_
                 labels += list(lab[keep])
                 group += [g0 + i // BLOCK_SCANS] * keep.size
                 source += [f.name] * keep.size
-                step += [k] * keep.size
+                step += [-k if flip else k] * keep.size
         g0 += n // BLOCK_SCANS + 1
     neg = d / "negative_2.bag"
     for topic in ("/left_scan", "/rear_scan", "/right_scan"):
         for i, full in enumerate(read_scans(neg, topic)):
-            for k in every:
+            for k, flip in ((k, f) for k in every for f in ((False, True) if mirror else (False,))):
                 scan = full.ascending().decimated(k)
+                if flip:
+                    scan = scan.mirrored().ascending()
                 segs = seg.segment(scan)
                 if not segs:
                     continue
@@ -232,7 +253,7 @@ def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_
                 # The three scanners see the same instants: one block holds all three.
                 group += [g0 + i // BLOCK_SCANS] * len(segs)
                 source += [f"{neg.name}:{topic}"] * len(segs)
-                step += [k] * len(segs)
+                step += [-k if flip else k] * len(segs)
     return LegData(clusters, np.asarray(labels, dtype=str), np.vstack(ctx),
                    np.asarray(group, dtype=np.int64), np.asarray(source, dtype=str), np.asarray(step, dtype=np.int64))
 
@@ -354,15 +375,37 @@ def fit_leg_detector(data: LegData, seed: int = 0, n_test_folds: int = 10, n_spl
 
 
 def train_leg_detector(out_dir: str | Path, seed: int = 0, root: str | Path | None = None,
-                       progress: bool = False, every: Sequence[int] = LEG_TRAINING_EVERY) -> LegEvaluation:
-    """Fit the leg detector (:func:`fit_leg_detector` on :func:`leg_data` with ``every``) and save it
-    as ``leg_*`` in ``out_dir``."""
+                       progress: bool = False, every: Sequence[int] = LEG_TRAINING_EVERY,
+                       mirror: bool = LEG_TRAINING_MIRROR) -> LegEvaluation:
+    """Fit the leg detector (:func:`fit_leg_detector` on :func:`leg_data` with ``every`` and
+    ``mirror``) and save it as ``leg_*`` in ``out_dir``.
+
+    Parameters
+    ----------
+    out_dir : path
+        The model folder.
+    seed : int
+    root : path, optional
+        Folder of leg_tracker's training bags (default under :data:`~perception.classifiers.train.DATA_DIR`).
+    progress : bool
+    every : sequence of int
+        Beam steps (:func:`leg_data`).
+    mirror : bool
+        Also train on the scans' mirror images (:data:`LEG_TRAINING_MIRROR`).
+
+    Returns
+    -------
+    LegEvaluation
+        Held-out figures of test fold 0 (``by_step`` -1: its mirror images).
+    """
     from dataclasses import asdict
 
     from perception.pipeline import LaserDetector
 
-    clf, ev = fit_leg_detector(leg_data(root, progress=progress, every=every), seed, progress=progress)
-    clf.metadata = {"trained_on": "leg_tracker training_scans", "beam_steps": list(every), "seed": seed,
+    clf, ev = fit_leg_detector(leg_data(root, progress=progress, every=every, mirror=mirror), seed,
+                               progress=progress)
+    clf.metadata = {"trained_on": "leg_tracker training_scans", "beam_steps": list(every), "mirrored": mirror,
+                    "seed": seed,
                     "threshold": ev.threshold,
                     "threshold_rule": "best F1 on 4-fold out-of-fold validation, grouped by time block",
                     "metrics": asdict(ev)}

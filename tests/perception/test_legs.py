@@ -174,3 +174,21 @@ def test_leg_data_with_coarser_copies(tmp_path: Path) -> None:
     legs2 = np.median([len(c.points) for c, lab, k in zip(both.clusters, both.labels, step, strict=True)
                        if lab == "leg" and k == 2])
     assert 0.35 * legs1 <= legs2 <= 0.65 * legs1
+
+
+@pytest.mark.skipif(not BAGS.is_dir(), reason="../shared/data/leg_tracker/training_scans absent")
+def test_leg_data_with_mirrored_copies(tmp_path: Path) -> None:
+    for name in ("positive_1_extracted.bag", "negative_2.bag"):
+        (tmp_path / name).symlink_to(BAGS / name)
+    own = leg_data(tmp_path)
+    both = leg_data(tmp_path, mirror=True)
+    native, flipped = both.step == 1, both.step == -1
+    assert set(both.step) == {1, -1}
+    np.testing.assert_array_equal(both.labels[native], own.labels)
+    np.testing.assert_array_equal(both.group[native], own.group)
+    # a mirror image has the same clusters, mirrored: the same labels and groups, and y -> -y
+    np.testing.assert_array_equal(np.sort(both.labels[flipped]), np.sort(own.labels))
+    assert flipped.sum() == native.sum()
+    c_own = np.array([c.centroid for c in own.clusters])
+    c_mir = np.array([c.centroid for c, f in zip(both.clusters, flipped, strict=True) if f])
+    np.testing.assert_allclose(np.sort(c_mir[:, 1]), np.sort(-c_own[:, 1]), atol=1e-9)
