@@ -574,10 +574,16 @@ def _ab_scenes() -> dict[str, list[dict[str, object]]]:
     return scenes
 
 
-def _ab_compare(a: dict[str, list[dict[str, object]]], b: dict[str, list[dict[str, object]]]) -> tuple[int, float]:
-    """Mismatches (exact fields, shapes, NaN patterns, None patterns) and the largest float difference."""
+def _ab_compare(
+    a: dict[str, list[dict[str, object]]], b: dict[str, list[dict[str, object]]]
+) -> tuple[int, float, list[str]]:
+    """Mismatches (exact fields, shapes, NaN patterns, None patterns), the largest float difference
+    over the reports that match in shape, and the scenes with a mismatch (reports whose track
+    lists differ in length count once and are not compared further)."""
     bad, worst = 0, 0.0
+    differ: list[str] = []
     for name, rows in a.items():
+        bad_before = bad
         for x, y in zip(rows, b[name], strict=True):
             bad += sum(x[k] != y[k] for k in _AB_FIELDS_EXACT)
             pairs = [(x[k], y[k]) for k in _AB_FIELDS_FLOAT]
@@ -585,6 +591,7 @@ def _ab_compare(a: dict[str, list[dict[str, object]]], b: dict[str, list[dict[st
                 u, v = x[k], y[k]
                 if [e is None for e in u] != [e is None for e in v]:  # type: ignore[attr-defined]
                     bad += 1
+                    continue
                 pairs += [(p, q) for p, q in zip(u, v, strict=True) if p is not None and q is not None]  # type: ignore[call-overload]
             for p, q in pairs:
                 p, q = np.asarray(p, dtype=float), np.asarray(q, dtype=float)
@@ -592,7 +599,9 @@ def _ab_compare(a: dict[str, list[dict[str, object]]], b: dict[str, list[dict[st
                     bad += 1
                 elif p.size and np.isfinite(p).any():
                     worst = max(worst, float(np.nanmax(np.abs(p - q))))
-    return bad, worst
+        if bad > bad_before:
+            differ.append(name)
+    return bad, worst, differ
 
 
 def part_ab_child(args: argparse.Namespace) -> None:
@@ -645,7 +654,7 @@ def part_speed_ab(args: argparse.Namespace) -> list[str]:
         for which in ("before", "after"):
             with open(Path(tmp) / f"{which}.pkl", "rb") as f:
                 dumps[which] = pickle.load(f)
-    bad, worst = _ab_compare(dumps["before"], dumps["after"])
+    bad, worst, differ = _ab_compare(dumps["before"], dumps["after"])
     lines = [
         "### Before and after, interleaved",
         "",
@@ -678,7 +687,8 @@ def part_speed_ab(args: argparse.Namespace) -> list[str]:
         + ", ".join(dumps["before"]) + "): "
         + ("identical ids, statuses, labels, ages, hits, misses, orientation classes and deletions "
            f"every scan; largest float difference {worst:.3g}." if bad == 0 else
-           f"{bad} MISMATCHES; largest float difference {worst:.3g}."),
+           f"{bad} MISMATCHES, in {', '.join(differ)}; largest float difference {worst:.3g} where the "
+           "reports match in shape."),
     ]
     if args.write:
         _write_section("speed-ab", lines)
