@@ -25,7 +25,7 @@ from sklearn.model_selection import StratifiedGroupKFold
 from tqdm import tqdm
 
 from perception.classifiers.calibration import Calibrator
-from perception.classifiers.legs import _prf, leg_data, leg_extractor, train_leg_detector
+from perception.classifiers.legs import LegData, _prf, leg_data, leg_extractor, train_leg_detector
 from perception.classifiers.train import best_f1_threshold, leg_model
 from perception.features import geometric_features
 
@@ -42,22 +42,28 @@ def _threshold(y: np.ndarray, p: np.ndarray) -> tuple[Calibrator, float]:
 
 def folds() -> dict[str, dict[str, list[float]]]:
     """Validation and held-out F1 per fold, choice and step."""
-    full = leg_data()
-    aug = leg_data(every=STEPS)
+    return grouped_folds(leg_data(), leg_data(every=STEPS), CHOICES, STEPS)
+
+
+def grouped_folds(full: LegData, aug: LegData, choices: dict[str, tuple[int, ...]],
+                  steps_scored: tuple[int, ...]) -> dict[str, dict[str, list[float]]]:
+    """Validation and held-out F1 per fold, choice and scored step, on the ten grouped outer folds
+    of the bags' own scans ``full``: ``aug`` holds them and their copies (:attr:`LegData.step`),
+    each choice trains on the steps it names, and every step of ``steps_scored`` is scored."""
     step = aug.step
     x = leg_extractor().transform(aug.clusters, geometric_features(aug.clusters), aug.context)
     lab = aug.labels
     outer = list(StratifiedGroupKFold(n_splits=10, shuffle=True, random_state=0).split(
         np.zeros(len(full.labels)), full.labels == "leg", full.group))
-    out: dict[str, dict[str, list[float]]] = {n: {f"{kind} {k}": [] for kind in ("val", "test") for k in STEPS}
-                                              for n in CHOICES}
+    out: dict[str, dict[str, list[float]]] = {n: {f"{kind} {k}": [] for kind in ("val", "test")
+                                                  for k in steps_scored} for n in choices}
     for fold in tqdm(range(10), desc="outer folds"):
         held = np.isin(aug.group, np.unique(full.group[outer[fold][1]]))
         train_all = np.flatnonzero(~held & (lab != "clutter"))
         native = train_all[step[train_all] == 1]
         inner = list(StratifiedGroupKFold(n_splits=4, shuffle=True, random_state=0).split(
             x[native], lab[native] == "leg", aug.group[native]))
-        for name, steps in CHOICES.items():
+        for name, steps in choices.items():
             oof = np.full(len(lab), np.nan)
             for a, b in inner:
                 ga, gb = np.unique(aug.group[native[a]]), np.unique(aug.group[native[b]])
@@ -67,9 +73,8 @@ def folds() -> dict[str, dict[str, list[float]]]:
                 oof[va] = m.predict_proba(x[va])[:, list(m.classes_).index("leg")]
             own = train_all[np.isin(step[train_all], steps)]
             cal, thr = _threshold(lab[own] == "leg", oof[own])
-            tr = own
-            m = leg_model(0).fit(x[tr], np.where(lab[tr] == "leg", "leg", "other"))
-            for k in STEPS:
+            m = leg_model(0).fit(x[own], np.where(lab[own] == "leg", "leg", "other"))
+            for k in steps_scored:
                 v = train_all[step[train_all] == k]
                 pv = cal.transform(np.column_stack((oof[v], 1 - oof[v])))[:, 0]
                 out[name][f"val {k}"].append(_prf(lab[v] == "leg", pv >= thr)[2])

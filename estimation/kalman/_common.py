@@ -10,7 +10,7 @@ from numpy.typing import ArrayLike, NDArray
 from estimation._validation import as_finite_array, check_symmetric_psd, real_array
 from estimation.beliefs import Gaussian
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
-from estimation.kalman.models import MeasurementModel, _noise_matrix
+from estimation.kalman.models import MeasurementModel, MotionModel, _noise_matrix
 
 Array = NDArray[np.float64]
 
@@ -34,6 +34,35 @@ def measurement_parts(motion_dim: int, measurement: MeasurementModel) -> tuple[A
     R = as_finite_array(measurement.R, "measurement.R", (m, m))
     check_symmetric_psd(R, "measurement.R")
     return H, R
+
+
+class ReassignableModels:
+    """``motion`` and ``measurement`` as properties whose assignment calls ``_configure`` (the
+    filter re-checks the model and drops what it cached from the old one)."""
+
+    _motion: MotionModel
+    _measurement: MeasurementModel
+
+    def _configure(self, motion: MotionModel, measurement: MeasurementModel) -> None:
+        raise NotImplementedError
+
+    @property
+    def motion(self) -> MotionModel:
+        """The motion model; assigning one re-checks it and clears the cached ``F``, ``Q``."""
+        return self._motion
+
+    @motion.setter
+    def motion(self, motion: MotionModel) -> None:
+        self._configure(motion, self._measurement)
+
+    @property
+    def measurement(self) -> MeasurementModel:
+        """The measurement model; assigning one re-checks ``H`` and ``R`` and uses them."""
+        return self._measurement
+
+    @measurement.setter
+    def measurement(self, measurement: MeasurementModel) -> None:
+        self._configure(self._motion, measurement)
 
 
 def is_library_model(model: object) -> bool:

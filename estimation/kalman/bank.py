@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from estimation._validation import check_symmetric_psd, real_array
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
 from estimation.kalman._common import (
+    ReassignableModels,
     checked_fq,
     inv_spd_batch,
     is_library_model,
@@ -51,7 +52,7 @@ def _all_finite(a: Array) -> bool:
     return bool(np.isfinite(a.sum()) or np.isfinite(a).all())
 
 
-class KalmanFilterBank:
+class KalmanFilterBank(ReassignableModels):
     r"""``N`` Kalman filters sharing one motion and one measurement model.
 
     Parameters
@@ -94,24 +95,6 @@ class KalmanFilterBank:
         self._F = self._FT = self._Q = self._I
         self._work: dict[str, Array] = {}
         self._batch_cache: tuple[Array, Array, Array, Array] | None = None
-
-    @property
-    def motion(self) -> MotionModel:
-        """The shared motion model; assigning one re-checks it and clears the cached matrices."""
-        return self._motion
-
-    @motion.setter
-    def motion(self, motion: MotionModel) -> None:
-        self._configure(motion, self._measurement)
-
-    @property
-    def measurement(self) -> MeasurementModel:
-        """The shared measurement model; assigning one re-checks ``H`` and ``R`` and uses them."""
-        return self._measurement
-
-    @measurement.setter
-    def measurement(self, measurement: MeasurementModel) -> None:
-        self._configure(self._motion, measurement)
 
     @property
     def dim(self) -> int:

@@ -29,6 +29,7 @@ from estimation._validation import as_array, as_finite_array, real_array
 from estimation.beliefs import Gaussian
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
 from estimation.kalman._common import (
+    ReassignableModels,
     check_belief,
     check_vector,
     checked_fq,
@@ -96,7 +97,7 @@ def _steps(dts: ArrayLike | float, T: int) -> Array:
     return check_dt_batch(dts, T, "dts")
 
 
-class KalmanFilter:
+class KalmanFilter(ReassignableModels):
     r"""Linear Kalman filter over :class:`~estimation.beliefs.Gaussian` beliefs.
 
     Stateless about the belief: ``predict`` and ``update`` take a belief and
@@ -139,24 +140,6 @@ class KalmanFilter:
         self._I = np.eye(d)
         self._dt: float | None = None
         self._F = self._FT = self._Q = self._I
-
-    @property
-    def motion(self) -> MotionModel:
-        """The motion model; assigning one re-checks it and clears the cached ``F``, ``Q``."""
-        return self._motion
-
-    @motion.setter
-    def motion(self, motion: MotionModel) -> None:
-        self._configure(motion, self._measurement)
-
-    @property
-    def measurement(self) -> MeasurementModel:
-        """The measurement model; assigning one re-checks ``H`` and ``R`` and uses them."""
-        return self._measurement
-
-    @measurement.setter
-    def measurement(self, measurement: MeasurementModel) -> None:
-        self._configure(self._motion, measurement)
 
     @property
     def dim(self) -> int:
