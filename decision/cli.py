@@ -16,7 +16,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import NoReturn
 
-from estimation.errors import WheelsenseError
+from estimation.errors import ValidationError, WheelsenseError
 from perception.scan import PRESETS
 
 _PRESETS = ", ".join(PRESETS)
@@ -103,6 +103,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     from decision.pipeline import MAX_EVAL_RANGE, evaluate_detector, evaluate_drow
 
+    if args.wheelchair_free and args.drow:  # one of them was ignored without a word
+        raise ValidationError("--drow, --wheelchair-free: expected one source to evaluate on, got both")
     if args.wheelchair_free:
         from decision.pipeline import evaluate_false_alarms
 

@@ -209,3 +209,9 @@ def test_a_reader_that_closes_early_gets_no_traceback(monkeypatch: pytest.Monkey
         monkeypatch.setattr(cli, "_main", command)
         monkeypatch.setattr(sys, "stdout", out)
         assert cli.main(["score", "a", "b"]) == 141
+
+
+def test_evaluate_refuses_two_sources(capsys: pytest.CaptureFixture[str]) -> None:
+    # given --drow and --wheelchair-free, evaluate ignored --drow, even a missing file
+    assert main(["evaluate", "--drow", "missing.csv", "--wheelchair-free", "missing.bag", "--quiet"]) == 2
+    assert "expected one source to evaluate on, got both" in capsys.readouterr().err
