@@ -1023,9 +1023,9 @@ class Tracker:
             d2[a.tracks] = pairs.d2[sel][a.pair_index]
 
     def _gate(self, tr: _Tracks, c: ObjectClass, scan: _Scan) -> tuple[GatedPairs, Array]:
-        r"""Gate every track against every detection; the innovation covariance
-        :math:`S = P_{xy} + \bar R` uses the scan's mean detection covariance. Also returns
-        the rows :math:`(s_{00}, s_{01}, s_{11}, |S|)` (N, 4)."""
+        r"""Gate every track against every detection with :math:`S = P_{xy} + R`, when every
+        detection of the scan has one covariance :math:`R` (else :meth:`_gate_mixed`, each
+        pair's own). Also returns the rows :math:`(s_{00}, s_{01}, s_{11}, |S|)` (N, 4)."""
         if scan.r_common is None:
             return self._gate_mixed(tr, c, scan)
         mean, cov = tr.kin.combined()
