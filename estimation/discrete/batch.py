@@ -31,7 +31,7 @@ from estimation.discrete._prob import (
     trusted_categorical,
 )
 from estimation.discrete.measurement import LikelihoodTable
-from estimation.discrete.transition import Transition, check_dt
+from estimation.discrete.transition import Transition, check_dt, propagate_checked
 from estimation.errors import (
     NegativeProbabilityError,
     NonFiniteError,
@@ -194,7 +194,7 @@ class BatchDiscreteBayesFilter:
         us = self._per_filter(u, "u")
         dts_raw = self._per_filter(dt, "dt")
         if us is None and dts_raw is None:
-            self._p = self.transition.propagate(self._p, u, check_dt(dt))  # type: ignore[arg-type]
+            self._p = propagate_checked(self.transition, self._p, u, check_dt(dt), self._p.shape[1])  # type: ignore[arg-type]
             return self.probs
         dts = (
             [check_dt(dt)] * self.n_filters  # type: ignore[arg-type]
@@ -211,7 +211,7 @@ class BatchDiscreteBayesFilter:
             groups.setdefault(key, []).append(i)
         out = np.empty_like(self._p)
         for (ui, dti), idx in groups.items():
-            out[idx] = self.transition.propagate(self._p[idx], ui, dti)  # type: ignore[arg-type]
+            out[idx] = propagate_checked(self.transition, self._p[idx], ui, dti, self._p.shape[1])  # type: ignore[arg-type]
         self._p = out
         return self.probs
 

@@ -38,7 +38,7 @@ from estimation.discrete._prob import (
     trusted_categorical,
 )
 from estimation.discrete.measurement import LikelihoodTable
-from estimation.discrete.transition import Transition, check_dt
+from estimation.discrete.transition import Transition, check_dt, propagate_checked
 from estimation.errors import (
     NonFiniteError,
     ShapeError,
@@ -358,7 +358,7 @@ class DiscreteBayesFilter(_FilterBase):
             if t_exact is not None:
                 return trusted_categorical(t_exact.dot(p), self.labels)
             p = p.astype(float)
-        return trusted_categorical(self.transition.propagate(p, u, dt_ok), self.labels)
+        return trusted_categorical(propagate_checked(self.transition, p, u, dt_ok, p.size), self.labels)
 
     def _update(
         self, predicted: Categorical, z: Likelihood
@@ -551,7 +551,7 @@ class LogDiscreteBayesFilter(_FilterBase):
         # precision for every row whose sum stays far above the underflow limit. Only the rows
         # fed solely by vanishingly small states need the full K x K log-sum-exp.
         m = float(self._logp.max())
-        s = self.transition.propagate(np.exp(self._logp - m), u, dt_ok)
+        s = propagate_checked(self.transition, np.exp(self._logp - m), u, dt_ok, self._logp.size)
         ok = s > _SAFE_SUM
         if ok.all():
             out: FloatArray = m + np.log(s)

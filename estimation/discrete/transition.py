@@ -76,6 +76,17 @@ def check_dt(dt: float | None, name: str = "dt") -> float | None:
     return value
 
 
+def propagate_checked(transition: Transition, p: FloatArray, u: str | None, dt: float | None,
+                      n: int) -> FloatArray:
+    """``transition.propagate(p, u, dt)``; a model of the user's own (not one of this package's,
+    whose matrices are checked when built) first has its ``matrix(u, dt)`` checked: (K, K) with
+    ``K = n``, finite, non-negative, columns summing to 1 (a non-stochastic one gave a belief
+    summing to 1.75, and NaN a NaN belief)."""
+    if not type(transition).__module__.startswith("estimation."):
+        _stochastic_matrix(transition.matrix(u, dt), f"{type(transition).__name__}.matrix(u={u!r})", n)
+    return transition.propagate(p, u, dt)
+
+
 def _stochastic_matrix(
     value: ArrayLike, name: str, n: int | None = None
 ) -> tuple[FloatArray, ObjArray | None]:

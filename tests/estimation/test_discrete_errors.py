@@ -21,6 +21,7 @@ from estimation.discrete import (
     LikelihoodTable,
     LogDiscreteBayesFilter,
     MarkovTransition,
+    Transition,
 )
 from estimation.errors import (
     NegativeProbabilityError,
@@ -317,3 +318,39 @@ def test_control_labels_of_the_wrong_type_are_named() -> None:
     assert b.belief(1.0).labels == ("FS", "OB")  # an integral float is an index
     with pytest.raises(ValidationError, match="n: expected an integer"):
         b.belief(1.5)  # type: ignore[arg-type]
+
+
+class _UserTransition(Transition):
+    """A user's own transition model (a subclass defined outside the package)."""
+
+    def __init__(self, t: np.ndarray, n_states: int = 2) -> None:
+        self.t = t
+        self.n_states = n_states  # what it claims; matrix() may disagree
+        self.labels = None
+        self.controls = ()
+        self.exact = False
+
+    def matrix(self, u: str | None = None, dt: float | None = None) -> np.ndarray:
+        return self.t
+
+
+@pytest.mark.parametrize(("t", "error"), [
+    (np.array([[0.9, 0.9], [0.9, 0.8]]), NotStochasticError),  # gave a belief summing to 1.75
+    (np.array([[np.nan, 0.5], [0.5, 0.5]]), NonFiniteError),  # gave a NaN belief
+    (np.array([[1.2, 0.5], [-0.2, 0.5]]), NegativeProbabilityError),
+    (np.eye(3), ShapeError),  # claims 2 states, returns a 3 x 3 matrix
+])
+def test_a_user_transition_is_checked(t: np.ndarray, error: type) -> None:
+    prior = Categorical([0.5, 0.5], ("a", "b"))
+    for f in (DiscreteBayesFilter(prior, _UserTransition(t)), LogDiscreteBayesFilter(prior, _UserTransition(t))):
+        with pytest.raises(error):
+            f.predict()
+    b = BatchDiscreteBayesFilter([[0.5, 0.5]] * 2, _UserTransition(t), labels=("a", "b"))
+    with pytest.raises(error):
+        b.predict()
+
+
+def test_a_right_user_transition_predicts_by_hand() -> None:
+    # T = [[0.9, 0.2], [0.1, 0.8]] from (0.5, 0.5): (0.55, 0.45)
+    f = DiscreteBayesFilter(Categorical([0.5, 0.5], ("a", "b")), _UserTransition(np.array([[0.9, 0.2], [0.1, 0.8]])))
+    assert np.allclose(f.predict().probs, [0.55, 0.45])
