@@ -131,7 +131,8 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 def _cmd_track(args: argparse.Namespace) -> int:
     from decision.pipeline import track_bag
 
-    window = None if args.report_window < 0 else args.report_window
+    # inf: tracks updated within any time, i.e. every confirmed track (track_bag refused inf by its own name)
+    window = None if args.report_window < 0 or math.isinf(args.report_window) else args.report_window
     summary = track_bag(Path(args.bag), topic=args.topic, out_dir=Path(args.out), target=args.target,
                         animation=not args.no_animation, progress=not args.quiet, pose_source=args.poses,
                         odom_topic=args.odom_topic, report_window=window,
@@ -231,7 +232,8 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--skip-invalid", action="store_true", help=skip_help)
     k.add_argument("--report-window", type=_number("seconds (negative: every confirmed track)", allow_inf=True),
                    default=1.0,
-                   help="write tracks updated within this many seconds (default 1; negative: every confirmed track)")
+                   help="write tracks updated within this many seconds (default 1; negative or inf: every "
+                        "confirmed track)")
 
     c = add("score", _cmd_score, "Score a track file (JSON lines) against a bag's ground truth (CLEAR MOT).")
     c.add_argument("tracks", help="tracks.jsonl written by `wheelsense track`")

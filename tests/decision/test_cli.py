@@ -215,3 +215,15 @@ def test_evaluate_refuses_two_sources(capsys: pytest.CaptureFixture[str]) -> Non
     # given --drow and --wheelchair-free, evaluate ignored --drow, even a missing file
     assert main(["evaluate", "--drow", "missing.csv", "--wheelchair-free", "missing.bag", "--quiet"]) == 2
     assert "expected one source to evaluate on, got both" in capsys.readouterr().err
+
+
+def test_report_window_inf_means_every_confirmed_track(monkeypatch: pytest.MonkeyPatch) -> None:
+    # --report-window inf passed the parser and then failed as "report_window: expected finite
+    # seconds", naming the Python argument; tracks updated within any time are every confirmed one
+    import decision.pipeline as pipeline
+
+    seen: dict[str, object] = {}
+    monkeypatch.setattr(pipeline, "track_bag", lambda *a, **k: seen.update(k) or "ok")
+    for value, expected in (("inf", None), ("-1", None), ("0.5", 0.5)):
+        assert main(["track", "x.bag", "--report-window", value, "--quiet"]) == 0
+        assert seen["report_window"] == expected
