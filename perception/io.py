@@ -135,6 +135,16 @@ def _open(path: str | Path) -> Iterator[Any]:
 def list_topics(path: str | Path) -> dict[str, str]:
     """Topics of a bag and their message types, e.g. ``{"/scan": "sensor_msgs/msg/LaserScan"}``.
 
+    Parameters
+    ----------
+    path : str or Path
+        A ROS1 ``.bag`` file, a ROS2 bag folder or an ``.mcap`` file.
+
+    Returns
+    -------
+    dict of str to str
+        Topic name to ROS 2 style message type.
+
     Raises
     ------
     DataFormatError
@@ -147,6 +157,18 @@ def list_topics(path: str | Path) -> dict[str, str]:
 def scan_topics(path: str | Path, topics: Sequence[str] | None = None) -> list[str]:
     """The ``sensor_msgs/LaserScan`` topics of a bag, in the bag's order; only those of ``topics``
     when given.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ROS1 ``.bag`` file, a ROS2 bag folder or an ``.mcap`` file.
+    topics : sequence of str, optional
+        Keep only these topics (a bag may lack some of them).
+
+    Returns
+    -------
+    list of str
+        The LaserScan topics, in the bag's order.
 
     Raises
     ------
@@ -199,6 +221,17 @@ def scan_topics_of(paths: Sequence[str | Path], topics: Sequence[str] | None = N
 def scan_topic(path: str | Path, topic: str | None = None) -> str:
     """The LaserScan topic to read: ``topic`` if given, else ``/scan`` if the bag has it, else the
     bag's only ``sensor_msgs/LaserScan`` topic.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ROS1 ``.bag`` file, a ROS2 bag folder or an ``.mcap`` file.
+    topic : str, optional
+        The topic to read, returned as it is.
+
+    Returns
+    -------
+    str
 
     Raises
     ------
@@ -313,7 +346,25 @@ def iter_scans(path: str | Path, topic: str = "/scan", skip_invalid: bool = Fals
 
 
 def read_scans(path: str | Path, topic: str = "/scan") -> list[LaserScan]:
-    """All scans of ``topic`` as a list; see :func:`iter_scans`."""
+    """All scans of ``topic`` as a list; see :func:`iter_scans` (which streams them).
+
+    Parameters
+    ----------
+    path : str or Path
+        A ROS1 ``.bag`` file, a ROS2 bag folder or an ``.mcap`` file.
+    topic : str
+        A ``sensor_msgs/LaserScan`` topic.
+
+    Returns
+    -------
+    list of LaserScan
+        In bag order; stamps in seconds (module docstring).
+
+    Raises
+    ------
+    DataFormatError
+        As :func:`iter_scans`.
+    """
     return list(iter_scans(path, topic))
 
 
@@ -321,6 +372,13 @@ def read_pose_arrays(
     path: str | Path, topic: str
 ) -> list[tuple[float, NDArray[np.float64]]]:
     r"""Read ``geometry_msgs/PoseArray`` messages.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ROS1 ``.bag`` file, a ROS2 bag folder or an ``.mcap`` file.
+    topic : str
+        A ``geometry_msgs/PoseArray`` topic.
 
     Returns
     -------
@@ -348,6 +406,13 @@ def read_truth_returns(path: str | Path, topic: str) -> list[tuple[float, NDArra
     number of scan returns the simulator's ray caster put on pose ``i`` of the truth message
     of the same bag time.
 
+    Parameters
+    ----------
+    path : str or Path
+        A ROS1 ``.bag`` file, a ROS2 bag folder or an ``.mcap`` file.
+    topic : str
+        The returns topic, ``<truth topic>/returns``.
+
     Returns
     -------
     list of (bag time in seconds, counts (n,))
@@ -363,6 +428,18 @@ def read_truth_returns(path: str | Path, topic: str) -> list[tuple[float, NDArra
 
 def pose_array_frame(path: str | Path, topic: str) -> str:
     """The ``frame_id`` of the ``geometry_msgs/PoseArray`` messages of ``topic``.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ROS1 ``.bag`` file, a ROS2 bag folder or an ``.mcap`` file.
+    topic : str
+        A ``geometry_msgs/PoseArray`` topic.
+
+    Returns
+    -------
+    str
+        The frame, without a leading slash.
 
     Raises
     ------
@@ -383,6 +460,13 @@ def read_people(
     path: str | Path, topic: str = "/people_tracked"
 ) -> list[tuple[float, list[TrackedPerson]]]:
     """Read leg_tracker ``PersonArray`` (``/people_tracked``) or ``LegArray`` messages.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ROS1 ``.bag`` file, a ROS2 bag folder or an ``.mcap`` file.
+    topic : str
+        A ``leg_tracker/PersonArray`` or ``leg_tracker/LegArray`` topic.
 
     Returns
     -------
@@ -659,6 +743,19 @@ def write_simulation(
     :func:`write_run`. Beside each, ``/ground_truth/<class>/returns`` holds the returns the
     ray caster put on each object (:func:`read_truth_returns`), which
     :func:`decision.pipeline.score_bag` takes for visibility.
+
+    Parameters
+    ----------
+    path : str or Path
+        The new ROS1 bag.
+    frames : sequence of SimFrame
+        :meth:`perception.simulation.Simulation.run`'s frames, in time order.
+    classes : sequence of str
+        Object classes given a ground-truth topic.
+    scan_topic : str
+        The LaserScan topic.
+    world_frame : str
+        The fixed frame of the ground truth and of ``/tf``.
 
     Returns
     -------

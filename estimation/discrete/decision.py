@@ -115,7 +115,18 @@ class AveragedPosteriorDecision:
         return total / len(self._values)
 
     def update(self, posterior: Posterior) -> bool | None:
-        """Add a posterior; return the decision (``None`` while fewer than ``window`` were seen)."""
+        """Add a posterior; return the decision (``None`` while fewer than ``window`` were seen).
+
+        Parameters
+        ----------
+        posterior : Categorical or mapping
+            A belief over labels that include ``state`` (float or Fraction probabilities).
+
+        Returns
+        -------
+        bool or None
+            :math:`d_t`; ``None`` before ``window`` posteriors.
+        """
         self._values.append(_probability_of(posterior, self.state))
         if len(self._values) < self.window:
             return None
@@ -127,14 +138,33 @@ class AveragedPosteriorDecision:
 
 
 class LastPosteriorDecision:
-    r"""Accept ``state`` when the last posterior reaches ``threshold``: :math:`d_t = [P_t(x=s) \ge \theta]`."""
+    r"""Accept ``state`` when the last posterior reaches ``threshold``: :math:`d_t = [P_t(x=s) \ge \theta]`.
+
+    Parameters
+    ----------
+    state : str
+        Label of the tested state.
+    threshold : float or Fraction
+        :math:`\theta`, default 0.8.
+    """
 
     def __init__(self, state: str = "FS", threshold: Probability = 0.8) -> None:
         self.state = state
         self.threshold = _check_threshold(threshold)
 
     def update(self, posterior: Posterior) -> bool:
-        """Return the decision for this posterior."""
+        """Return the decision for this posterior.
+
+        Parameters
+        ----------
+        posterior : Categorical or mapping
+            A belief over labels that include ``state`` (float or Fraction probabilities).
+
+        Returns
+        -------
+        bool
+            :math:`d_t`.
+        """
         return _reaches(_probability_of(posterior, self.state), self.threshold)
 
 
@@ -276,7 +306,20 @@ class SPRT:
 def averaged_posterior_decision(
     posteriors: Sequence[Posterior], state: str = "FS", threshold: Probability = 0.8, window: int = 5
 ) -> bool | None:
-    """Pure form of :class:`AveragedPosteriorDecision`: the decision after the whole sequence."""
+    """Pure form of :class:`AveragedPosteriorDecision`: the decision after the whole sequence.
+
+    Parameters
+    ----------
+    posteriors : sequence of Categorical or mapping
+        The posteriors in time order; only the last ``window`` count.
+    state, threshold, window
+        As :class:`AveragedPosteriorDecision`.
+
+    Returns
+    -------
+    bool or None
+        ``None`` for fewer than ``window`` posteriors.
+    """
     rule = AveragedPosteriorDecision(state, threshold, window)
     decision = None
     for p in posteriors[-rule.window:]:
@@ -287,7 +330,18 @@ def averaged_posterior_decision(
 def last_posterior_decision(
     posteriors: Sequence[Posterior], state: str = "FS", threshold: Probability = 0.8
 ) -> bool | None:
-    """Pure form of :class:`LastPosteriorDecision`; ``None`` for an empty sequence."""
+    """Pure form of :class:`LastPosteriorDecision`; ``None`` for an empty sequence.
+
+    Parameters
+    ----------
+    posteriors : sequence of Categorical or mapping
+    state, threshold
+        As :class:`LastPosteriorDecision`.
+
+    Returns
+    -------
+    bool or None
+    """
     if not posteriors:
         return None
     return LastPosteriorDecision(state, threshold).update(posteriors[-1])
@@ -296,7 +350,21 @@ def last_posterior_decision(
 def sprt_decision(
     llrs: Iterable[float], alpha: float = 0.05, beta: float = 0.05
 ) -> tuple[bool | None, int]:
-    """Pure form of :class:`SPRT` on log-likelihood-ratio terms: ``(decision, steps used)``."""
+    r"""Pure form of :class:`SPRT` on log-likelihood-ratio terms: ``(decision, steps used)``.
+
+    Parameters
+    ----------
+    llrs : iterable of float
+        :math:`\log P(z_k \mid h_1) - \log P(z_k \mid h_0)`, in time order; read until a
+        decision.
+    alpha, beta : float
+        Wald's error probabilities (:class:`SPRT`).
+
+    Returns
+    -------
+    (bool or None, int)
+        The decision (``None``: undecided after all terms) and the terms used.
+    """
     test = SPRT(alpha, beta)
     for llr in llrs:
         if test.update_llr(llr) is not None:
