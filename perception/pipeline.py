@@ -229,15 +229,26 @@ class LaserDetector:
         self, segments: Sequence[Segment], geometric: NDArray[np.float64] | None = None,
         context: NDArray[np.float64] | None = None, neighbours: NDArray[np.float64] | None = None,
     ) -> NDArray[np.float64]:
-        """Calibrated target probability of each segment, shape (M,).
+        r"""Calibrated target probability of each segment, :math:`P(\text{target} \mid \text{cluster})`.
 
-        ``geometric`` optionally passes the segments' precomputed
-        :func:`~perception.features.geometric_features` (shape (M, 15)); ``context``
-        the scan-context columns (M, 6) that a detector with ``extractor.context`` needs
-        (:func:`perception.classifiers.legs.scan_context_features`), or the (M, 9)
-        :func:`~perception.features.scan_features` of one with ``extractor.scan_columns``;
-        ``neighbours`` the (M, 17) :func:`~perception.features.neighbour_features` (computed
-        here when needed and not given).
+        Parameters
+        ----------
+        segments : sequence of Segment, length M
+            Clusters of one scan (:meth:`perception.segmentation.Segmenter.segment`).
+        geometric : ndarray, shape (M, 15), optional
+            The segments' precomputed :func:`~perception.features.geometric_features`.
+        context : ndarray, shape (M, 6) or (M, 9), optional
+            The scan-context columns that a detector with ``extractor.context`` needs
+            (:func:`perception.classifiers.legs.scan_context_features`), or the
+            :func:`~perception.features.scan_features` of one with ``extractor.scan_columns``.
+        neighbours : ndarray, shape (M, 17), optional
+            :func:`~perception.features.neighbour_features` (computed here when needed and
+            not given).
+
+        Returns
+        -------
+        ndarray, shape (M,)
+            Probabilities after the model's calibration (isotonic or temperature).
         """
         if len(segments) == 0:
             return np.zeros(0)
@@ -247,7 +258,26 @@ class LaserDetector:
     def orientation(
         self, segments: Sequence[Segment], geometric: NDArray[np.float64] | None = None
     ) -> NDArray[np.float64]:
-        """Orientation posteriors in scheme order, shape (M, K)."""
+        """Orientation posteriors in scheme order, shape (M, K).
+
+        Parameters
+        ----------
+        segments : sequence of Segment, length M
+            Clusters (for the shipped model: a chair's merged clusters, as :meth:`detect` forms).
+        geometric : ndarray, shape (M, 15), optional
+            Their precomputed geometric features.
+
+        Returns
+        -------
+        ndarray, shape (M, K)
+            :math:`P(\text{class } k \\mid \text{cluster})` over the ``orientation_scheme``'s K
+            classes (0 for classes the model never saw).
+
+        Raises
+        ------
+        ValidationError
+            If the detector has no orientation model.
+        """
         if self.orientation_model is None or self._orient_cols is None:
             raise ValidationError("orientation_model: this detector has no orientation model")
         k = self._scheme.n_classes
@@ -446,7 +476,20 @@ class LaserDetector:
         return out
 
     def save(self, folder: str | Path, prefix: str | None = None) -> Path:
-        """Write the models and a ``<prefix>_pipeline.json`` with the other settings."""
+        """Write the models and a ``<prefix>_pipeline.json`` with the other settings.
+
+        Parameters
+        ----------
+        folder : str or Path
+            Created if missing; a file there is refused.
+        prefix : str, optional
+            File name prefix (default the ``target``).
+
+        Returns
+        -------
+        Path
+            The pipeline JSON written.
+        """
         d = Path(folder)
         if d.exists() and not d.is_dir():
             raise ValidationError(f"folder: {d} is a file, expected a folder to write the models to")
@@ -472,6 +515,16 @@ class LaserDetector:
     @classmethod
     def load(cls, folder: str | Path, prefix: str = "wheelchair") -> LaserDetector:
         """Read a detector written by :meth:`save`.
+
+        Parameters
+        ----------
+        folder : str or Path
+        prefix : str
+            The prefix it was saved with (``"wheelchair"`` or ``"leg"`` for the shipped ones).
+
+        Returns
+        -------
+        LaserDetector
 
         Raises
         ------
@@ -528,6 +581,14 @@ class LaserDetector:
         """The shipped models of ``perception/models/`` (``"wheelchair"`` or ``"leg"``).
 
         Rebuild them with :func:`perception.classifiers.train.train_default_models`.
+
+        Parameters
+        ----------
+        target : {"wheelchair", "leg"}
+
+        Returns
+        -------
+        LaserDetector
         """
         return cls.load(MODELS_DIR, prefix=target)
 
