@@ -270,7 +270,7 @@ class LaserDetector:
         Returns
         -------
         ndarray, shape (M, K)
-            :math:`P(\text{class } k \\mid \text{cluster})` over the ``orientation_scheme``'s K
+            :math:`P(\\text{class } k \\mid \\text{cluster})` over the ``orientation_scheme``'s K
             classes (0 for classes the model never saw).
 
         Raises

@@ -34,6 +34,20 @@ def test_public_objects_have_docstrings_and_annotations(modname):
 
 
 @pytest.mark.parametrize("modname", MODULES)
+def test_docstrings_hold_no_control_characters(modname):
+    # "\text" or "\to" in a docstring that is not raw reads as a TAB: the equation renders
+    # garbled (PoseSeries.gap_at, leg_data and LaserDetector.orientation had one)
+    bad = []
+    for name, obj in public_objects(modname):
+        members = [obj, *(v for _, v in inspect.getmembers(obj))] if inspect.isclass(obj) else [obj]
+        for o in members:
+            doc = getattr(o, "__doc__", None)
+            if isinstance(doc, str) and any(c in doc for c in "\t\x07\x08\x0b\x0c"):
+                bad.append(f"{name}.{getattr(o, '__name__', '')}")
+    assert not bad, f"{modname}: docstrings with control characters (a raw string needed?): {bad}"
+
+
+@pytest.mark.parametrize("modname", MODULES)
 def test_module_imports(modname):
     importlib.import_module(modname)
 

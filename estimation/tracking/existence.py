@@ -86,7 +86,19 @@ class ExistenceModel:
             raise ValidationError(f"clip: expected a value in (0, 0.5), got {self.clip}")
 
     def transition(self, dt: float) -> MarkovTransition:
-        """The two-state transition :math:`T(\\Delta t)` (column-stochastic, states yes/no)."""
+        """The two-state transition :math:`T(\\Delta t)` (column-stochastic, states yes/no).
+
+        Parameters
+        ----------
+        dt : float
+            Seconds since the last step (>= 0).
+
+        Returns
+        -------
+        MarkovTransition
+            :math:`\\begin{bmatrix} 1-a & a \\\\ a & 1-a \\end{bmatrix}`,
+            :math:`a = \\tfrac12 (1 - e^{-\\Delta t / \\tau})`.
+        """
         a = _leak(dt, self.time_constant)
         return MarkovTransition([[1.0 - a, a], [a, 1.0 - a]], ("yes", "no"))
 
@@ -96,6 +108,17 @@ class ExistenceModel:
         The closed form of :meth:`transition` applied by a
         :class:`~estimation.discrete.BatchDiscreteBayesFilter` (the tests check
         they agree); two states do not need the general machinery per scan.
+
+        Parameters
+        ----------
+        p_yes : ndarray, shape (N,)
+            :math:`P(\text{yes})` of each track.
+        dt : float
+            Seconds (>= 0).
+
+        Returns
+        -------
+        ndarray, shape (N,)
         """
         if p_yes.size == 0 or dt == 0.0:
             return p_yes
@@ -105,7 +128,21 @@ class ExistenceModel:
     def likelihoods(
         self, detected: NDArray[np.bool_], class_probability: Array, missed: NDArray[np.bool_]
     ) -> Array:
-        """Likelihoods (N, 2) of "yes" and "no"; rows with neither a detection nor a miss are ones."""
+        r"""Likelihoods (N, 2) of "yes" and "no"; rows with neither a detection nor a miss are ones.
+
+        Parameters
+        ----------
+        detected : ndarray of bool, shape (N,)
+            Rows with a detection: :math:`(c, 1 - c)`, ``c`` the clipped class probability.
+        class_probability : ndarray, shape (N,)
+            The detector's calibrated :math:`P(\text{label} \mid \text{cluster})` (read where detected).
+        missed : ndarray of bool, shape (N,)
+            Rows in view without a detection: :math:`(1 - P_D, 1 - P_R)`.
+
+        Returns
+        -------
+        ndarray, shape (N, 2)
+        """
         c = np.clip(class_probability, self.clip, 1.0 - self.clip)
         lik = np.ones((detected.size, 2))
         lik[detected, 0] = c[detected]
@@ -123,12 +160,25 @@ class ExistenceModel:
     ) -> Array:
         r"""Update "yes" probabilities (N,): :math:`p' = L_y p / (L_y p + L_n (1-p))`.
 
-        ``detected`` (N,) rows use their ``class_probability`` (N,) (or one float for all);
-        ``missed`` rows the miss likelihood; the closed form of a two-state Bayes update.
-        ``missed=None`` means every row not detected is missed (every track in view).
-        ``detection_probability`` (N,): each row's :math:`P_D` for a miss (e.g. a
-        :class:`~estimation.tracking.RangeDetectionProbability` at the track's range);
-        None: this model's one value.
+        The closed form of a two-state Bayes update with :meth:`likelihoods`' rows.
+
+        Parameters
+        ----------
+        p_yes : ndarray, shape (N,)
+        detected : ndarray of bool, shape (N,)
+            Rows that use their ``class_probability``.
+        class_probability : ndarray, shape (N,), or float
+            One per row, or one for all.
+        missed : ndarray of bool, shape (N,), or None
+            Rows that take the miss likelihood; None: every row not detected (every track in view).
+        detection_probability : ndarray, shape (N,), optional
+            Each row's :math:`P_D` for a miss (e.g. a
+            :class:`~estimation.tracking.RangeDetectionProbability` at the track's range);
+            None: this model's one value.
+
+        Returns
+        -------
+        ndarray, shape (N,)
         """
         if p_yes.size == 0:
             return p_yes
@@ -154,6 +204,15 @@ class ExistenceModel:
         r""""Yes" probabilities (n,) of new tracks: :meth:`update` of the prior 1/2 with a detection,
 
         .. math:: p' = \frac{c / 2}{c / 2 + (1 - c) / 2}, \qquad c = \operatorname{clip}(p, \epsilon, 1 - \epsilon).
+
+        Parameters
+        ----------
+        class_probability : ndarray, shape (n,)
+            The detector's class probability of each new track's detection.
+
+        Returns
+        -------
+        ndarray, shape (n,)
         """
         c = np.minimum(np.maximum(class_probability, self.clip), 1.0 - self.clip)
         num = c * 0.5

@@ -189,7 +189,7 @@ def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_
         is stored in :attr:`LegData.step`.
     mirror : bool
         Also read each of those scans mirrored (:meth:`~perception.scan.LaserScan.mirrored`,
-        annotations :math:`(x, y) \to (x, -y)`): the same scene with left and right swapped, which
+        annotations :math:`(x, y) \\to (x, -y)`): the same scene with left and right swapped, which
         the scan-context columns (neighbours before and after a cluster) tell apart. The copies
         share their scan's split group; their :attr:`LegData.step` is :math:`-k`.
     """
