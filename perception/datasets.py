@@ -199,9 +199,15 @@ class ClusterDataset:
         """
         p = Path(path)
         try:
-            with np.load(p, allow_pickle=False) as z:
-                data = {k: z[k] for k in z.files}
+            loaded = np.load(p, allow_pickle=False)
         except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:  # truncated or damaged archives too
+            raise DataFormatError(f"path: cannot read dataset {p}: {exc}") from exc
+        if not isinstance(loaded, np.lib.npyio.NpzFile):  # an .npy array under another name
+            raise DataFormatError(f"path: {p} is a single array, expected a dataset archive written by save")
+        try:
+            with loaded as z:
+                data = {k: z[k] for k in z.files}
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
             raise DataFormatError(f"path: cannot read dataset {p}: {exc}") from exc
         try:
             header = json.loads(str(data["meta"]))
@@ -220,6 +226,8 @@ class ClusterDataset:
             raise DataFormatError(f"path: {p} lacks columns {missing}")
         off = data["offsets"]
         pts = [data["points"][off[i]:off[i + 1]] for i in range(len(off) - 1)]
+        if "scanner" not in header:
+            raise DataFormatError(f"path: {p} has a dataset header without 'scanner'")
         return ClusterDataset(pts, scanner=str(header["scanner"]), meta=header.get("meta", {}),
                               scan_context=data["scan_context"],
                               **{n: data[n] for n in ClusterDataset._COLUMNS})

@@ -666,9 +666,10 @@ def _write_run(p: Path, scans: Sequence[Any], truth: dict[str, Any], sensor_pose
                         if not ok:
                             raise ValidationError(f"truth_returns[{topic!r}][{k}]: expected whole counts, got "
                                                   f"{given[:4]}")
-                    if given.size and given.min() < 0:
-                        raise ValidationError(f"truth_returns[{topic!r}][{k}]: expected counts >= 0, got "
-                                              f"{given.min()}")
+                    if given.size and not (given.min() >= 0 and given.max() < 2**32):  # inf, 5e9 wrapped
+                        bad = given.min() if not given.min() >= 0 else given.max()
+                        raise ValidationError(f"truth_returns[{topic!r}][{k}]: expected counts in [0, 2^32), got "
+                                              f"{bad}")
                     n_ret = given.astype(np.uint32)
                     if n_ret.size != len(poses):
                         raise ShapeError(f"truth_returns[{topic!r}][{k}]: expected {len(poses)} counts, one per "

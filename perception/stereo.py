@@ -154,7 +154,8 @@ def as_gray_pair(left: ArrayLike, right: ArrayLike) -> tuple[NDArray[np.float32]
     pair whose values lie in [0, 1] (up to :data:`FLOAT_UNIT_MAX`, 1.5, for a rectification's
     overshoot) is read as intensities out of 1 and scaled by 255, to the grey levels of an 8-bit
     image. 8-bit images keep their grey levels; deeper integer images (a 12- or 16-bit camera)
-    are scaled by :math:`255 / (2^n - 1)`, :math:`n` the bits their pair's largest value needs.
+    are scaled by :math:`255 / (2^n - 1)`, :math:`n` the bits their pair's 99.9th percentile
+    needs (a few hot pixels do not change it).
 
     Raises
     ------
@@ -188,12 +189,15 @@ def as_gray_pair(left: ArrayLike, right: ArrayLike) -> tuple[NDArray[np.float32]
         gb *= np.float32(255.0)
     elif a.dtype.kind in "ui" and top > 255.0:
         # A 12- or 16-bit camera: its grey levels saturated the prefilter cap almost everywhere
-        # (bad-0.5 doubled on a rendered door). Scaled by its bit depth, read from the pair's
-        # largest value, to the 8-bit levels.
-        full = float(2 ** int(np.ceil(np.log2(top + 1.0))) - 1)
-        scale = np.float32(255.0 / full)
-        ga *= scale
-        gb *= scale
+        # (bad-0.5 doubled on a rendered door). Scaled by its bit depth to the 8-bit levels; the
+        # depth is read from the pair's 99.9th percentile (of every 4th pixel and row), so a few
+        # hot pixels do not halve the scale of the rest (the largest value did).
+        level = float(np.quantile(np.concatenate((ga[::4, ::4].ravel(), gb[::4, ::4].ravel())), 0.999))
+        if level > 255.0:
+            full = float(2 ** int(np.ceil(np.log2(level + 1.0))) - 1)
+            scale = np.float32(255.0 / full)
+            ga *= scale
+            gb *= scale
     return ga, gb
 
 
@@ -552,7 +556,8 @@ class SADMatcher:
         Returns
         -------
         DisparityMap
-            Disparities in ``[min_disparity, min_disparity + num_disparities - 1]``.
+            Disparities in ``[min_disparity, min_disparity + num_disparities - 1]``, the
+            sub-pixel fit moving a winner by less than half a pixel.
         """
         gl, gr = as_gray_pair(left, right)
         if min(gl.shape) < self.block_size:
@@ -731,7 +736,8 @@ class SADMatcher:
         bm.setDisp12MaxDiff(-1 if self.lr_max_diff is None else int(np.ceil(self.lr_max_diff)))
         raw = bm.compute(_to_uint8(gl), _to_uint8(gr)).astype(np.float32) / 16.0
         # StereoBM searches a multiple of 16 disparities: keep the range asked for
-        raw[(raw < self.min_disparity) | (raw > self.min_disparity + self.num_disparities - 1)] = np.nan
+        # (StereoBM refines a winner at the range's last integer to up to half a pixel above it)
+        raw[(raw < self.min_disparity) | (raw >= self.min_disparity + self.num_disparities - 0.5)] = np.nan
         return raw
 
 
@@ -1188,8 +1194,9 @@ def extract_freespace(dmap: DistanceMap, points: PointMap | None = None, depth_s
     ``min_width`` wide. Its
     edges are the innermost frame points (the largest ``y`` of the right frame
     bin and the smallest ``y`` of the left one) when ``points`` is given, else
-    the bin edges; its height is the minimum overhead height over its bins
-    (equations 3-5).
+    the bin edges; its depth is the nearer frame's, each frame's the median of its
+    three bins next to the gap (as :func:`distance_map`'s gap plane); its height is the
+    minimum overhead height over its bins (equations 3-5).
 
     Parameters
     ----------
@@ -1219,8 +1226,9 @@ def extract_freespace(dmap: DistanceMap, points: PointMap | None = None, depth_s
     gaps: list[Gap] = []
     for i, j in free_runs(dmap.depth, depth_step):
         if np.isfinite(dmap.depth[i - 1]) and np.isfinite(dmap.depth[j + 1]):
-            right, left = _gap_edges(dmap, points, i - 1, j + 1)
-            depth = float(min(dmap.depth[i - 1], dmap.depth[j + 1]))
+            # the gap plane of distance_map's overhead search: each frame's median of three bins
+            depth = min(_frame_depth(dmap.depth, i - 1, -1), _frame_depth(dmap.depth, j + 1, 1))
+            right, left = _gap_edges(dmap, points, i - 1, j + 1, plane=depth)
             if fattening_px > 0:
                 if focal_px is None or not focal_px > 0:
                     raise ValidationError("focal_px: expected a focal length > 0 with fattening_px > 0")
@@ -1248,12 +1256,14 @@ def _gap_height(heights: NDArray[np.float64], trim: int = 2, span: int = 3) -> f
 
 
 def _gap_edges(dmap: DistanceMap, points: PointMap | None, right_bin: int,
-               left_bin: int, reach: float = 0.10, quantile: float = 99.0) -> tuple[float, float]:
+               left_bin: int, reach: float = 0.10, quantile: float = 99.0,
+               plane: float | None = None) -> tuple[float, float]:
     right, left = float(dmap.edges[right_bin + 1]), float(dmap.edges[left_bin])
     if points is None:
         return right, left
     x, y, z = points.xyz[:, 0], points.xyz[:, 1], points.xyz[:, 2]
-    plane = min(float(dmap.depth[right_bin]), float(dmap.depth[left_bin]))
+    if plane is None:
+        plane = min(float(dmap.depth[right_bin]), float(dmap.depth[left_bin]))
     frame = (np.abs(x - plane) < 0.3) & (z > 0.0)
     # The innermost frame points within ``reach`` of the gap, with a 1% trim
     # against the odd stray match inside the opening.

@@ -339,3 +339,19 @@ def test_truncated_and_damaged_dataset_files_are_named(small: ClusterDataset, tm
     np.savez(tmp_path / "list.npz", **data)
     with pytest.raises(DataFormatError, match="no mapping"):
         ClusterDataset.load(tmp_path / "list.npz")
+
+
+def test_a_single_array_or_a_header_without_scanner_is_named(small: ClusterDataset, tmp_path: Path) -> None:
+    arr = tmp_path / "array.npz"
+    with open(arr, "wb") as f:  # an .npy array under an .npz name: np.load gives an ndarray
+        np.save(f, np.zeros(3))
+    with pytest.raises(DataFormatError, match="single array"):
+        ClusterDataset.load(arr)
+    p = tmp_path / "d.npz"
+    small.save(p)
+    with np.load(p) as z:
+        data = {k: z[k] for k in z.files}
+    data["meta"] = np.array(json.dumps({"format_version": FORMAT_VERSION}))
+    np.savez(tmp_path / "noscanner.npz", **data)
+    with pytest.raises(DataFormatError, match="without 'scanner'"):
+        ClusterDataset.load(tmp_path / "noscanner.npz")

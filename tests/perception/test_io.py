@@ -470,7 +470,9 @@ def test_write_run_checks_truth_returns(tmp_path: Path) -> None:
     cases = [
         ({"/gt/wheelchar": [[3], [3]]}, ValidationError, "is no topic of ground_truth"),  # a typo
         ({"/gt/wheelchair": [[3]]}, ValidationError, "expected 2 count arrays, got 1"),
-        ({"/gt/wheelchair": [[3], [-1]]}, ValidationError, "expected counts >= 0"),
+        ({"/gt/wheelchair": [[3], [-1]]}, ValidationError, r"expected counts in \[0, 2\^32\)"),
+        ({"/gt/wheelchair": [[3], [2**32 + 5]]}, ValidationError, "2\\^32"),  # was written as 5
+        ({"/gt/wheelchair": [[3], [np.inf]]}, ValidationError, "2\\^32"),  # was written as 0
         ({"/gt/wheelchair": [[3], [2.7]]}, ValidationError, "expected whole counts"),
     ]
     for k, (returns, error, match) in enumerate(cases):

@@ -760,7 +760,8 @@ def test_settings_given_as_text_are_named() -> None:
     for field, bad, match in (("threshold", "0.5", "threshold: expected a real number"),
                               ("merge_radius", "0.8", "merge_radius: expected a real number"),
                               ("centre_sigma", 0.1, "centre_sigma: expected two lengths"),
-                              ("centre_sigma", ("0.1", 0.05), "centre_sigma: expected a real number")):
+                              ("centre_sigma", ("0.1", 0.05), "centre_sigma: expected a real number"),
+                              ("centre_sigma", np.array(0.1), "centre_sigma: expected two lengths")):
         with pytest.raises(ValidationError, match=match):
             dataclasses.replace(det, **{field: bad})
     # the six-class model under the eight-class scheme: the setting is wrong, not the file

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from perception.stereo import PointMap, distance_map
 
@@ -42,6 +43,12 @@ def test_one_edge_bin_pulled_forward_does_not_move_the_gap_plane() -> None:
     assert np.all(np.isinf(dm.depth[gap]))
     assert dm.depth[74] == 2.4 and dm.depth[73] == 3.0
     assert np.allclose(dm.height[gap], 1.15)
+    # the gap itself reports the same plane: 3.0 m, not the pulled edge bin's 2.4 m
+    from perception.stereo import extract_freespace
+
+    pts = _points(rows)
+    [g] = extract_freespace(dm, pts)
+    assert g.depth == 3.0 and g.height == pytest.approx(1.15)
 
 
 def test_the_bar_seeds_a_reviewer_found_are_obstacles() -> None:
@@ -96,7 +103,7 @@ def test_the_opencv_backend_does_what_its_settings_say() -> None:
                      median_size=0).compute(lg, rg).disparity
     assert np.isfinite(on).sum() < np.isfinite(off).sum()  # the check removes pixels
     narrow = SADMatcher(num_disparities=20, backend="opencv", fill_holes=False, median_size=0).compute(lg, rg)
-    assert np.nanmax(narrow.disparity) <= 19.0
+    assert np.nanmax(narrow.disparity) < 19.5  # the last integer, 19, refined by under half a pixel
 
 
 def test_point_map_border_and_min_disparity_are_checked() -> None:
@@ -111,3 +118,19 @@ def test_point_map_border_and_min_disparity_are_checked() -> None:
     img = np.random.default_rng(0).integers(0, 255, (40, 60)).astype(np.uint8)
     with pytest.raises(ValidationError, match="min_disparity: expected less than the image width"):
         SADMatcher(min_disparity=64, num_disparities=16).compute(img, img)
+
+
+def test_a_hot_pixel_does_not_change_a_deep_pairs_scale() -> None:
+    # A 12-bit pair and the same pair with one pixel at 2048 (a hot pixel): the scale came from the
+    # largest value, so that one pixel halved every other pixel's contrast and most of a
+    # low-contrast frame fell below the texture threshold.
+    from perception.stereo import as_gray_pair
+
+    rng = np.random.default_rng(1)
+    left = rng.integers(1000, 1051, (60, 80)).astype(np.uint16)
+    right = np.roll(left, -5, axis=1)
+    a, _ = as_gray_pair(left, right)
+    hot = left.copy()
+    hot[0, 0] = 2048
+    b, _ = as_gray_pair(hot, right)
+    assert np.array_equal(a[1:], b[1:])  # every other pixel on the same scale
