@@ -158,10 +158,12 @@ class PoseSeries:
         Returns
         -------
         ndarray, shape (M, 3)
-            NaN rows where ``t`` lies more than ``tolerance`` outside the samples.
+            NaN rows where ``t`` lies more than ``tolerance`` outside the samples. A transform
+            with one sample (a mounting or a localisation published once) holds it at every
+            time, as a static one does.
         """
         tq = np.asarray(t, dtype=float).reshape(-1)
-        if self.static:
+        if self.static or self.stamps.size == 1:  # one sample: nothing to interpolate or outrun
             return np.repeat(self.poses[-1:], tq.size, axis=0)
         out = np.column_stack([np.interp(tq, self.stamps, self.poses[:, j]) for j in range(3)])
         out[(tq < self.stamps[0] - tolerance) | (tq > self.stamps[-1] + tolerance)] = np.nan
@@ -228,10 +230,9 @@ class TransformTree:
         return c[-1].parent if c else frame
 
     def is_moving(self, frame: str) -> bool:
-        """Whether any transform between ``frame`` and its root is a time series: one on ``/tf``
-        with two samples or more (a mounting published once on ``/tf`` is as fixed as one on
-        ``/tf_static``; as a series it gave every scan far from its one sample no pose)."""
-        return any(not e.static and e.stamps.size >= 2 for e in self.chain(frame))
+        """Whether any transform between ``frame`` and its root is published on ``/tf`` (not
+        ``/tf_static``). One published once holds its sample at every time (:meth:`PoseSeries.at`)."""
+        return any(not e.static for e in self.chain(frame))
 
     def pose(self, target: str, source: str, t: ArrayLike, tolerance: float = 0.1) -> NDArray[np.float64]:
         r"""The pose of frame ``source`` in frame ``target`` at times ``t``.
@@ -429,6 +430,12 @@ class SensorPoses:
         return np.asarray(np.isfinite(self.poses).all(axis=1), dtype=bool)
 
 
+def _flipped_frame(path: str | Path, frame: str) -> bool:
+    """Whether ``frame``'s own transform in the bag (if any) is upside down."""
+    tree = read_transforms(path)
+    return frame in tree.edges and tree.edges[frame].flipped
+
+
 def sensor_poses(
     path: str | Path,
     scan_frame: str,
@@ -486,7 +493,10 @@ def sensor_poses(
     t = as_array(stamps, "stamps", (None,))
     frame = scan_frame.lstrip("/")
     if source == "none":
-        return SensorPoses(np.zeros((t.size, 3)), "", "stationary sensor (no poses)")
+        # no poses, but an upside-down mounting still mirrors the scans (as "auto" keeps it)
+        flip = _flipped_frame(path, frame)
+        return SensorPoses(np.zeros((t.size, 3)), "", "stationary sensor (no poses)"
+                           + ("; mounted upside down, scans mirrored" if flip else ""), flip)
     tree = read_transforms(path)
     # A bag recorded after start-up often misses the latched /tf_static, so the laser is
     # not linked to the robot: then the moving base frame stands in for it, and says so.

@@ -364,17 +364,18 @@ def test_a_still_robot_keeps_its_upside_down_mounting(tmp_path: Path) -> None:
     np.testing.assert_array_equal(sp.poses, 0.0)
 
 
-def test_a_mounting_published_once_on_tf_is_not_motion(tmp_path: Path) -> None:
-    # One /tf sample of base_link -> laser (or the same one repeated) moves nothing; "auto" took it
-    # for motion and every scan more than 0.1 s from the sample lost its pose.
+def test_a_transform_published_once_on_tf_holds_at_every_time(tmp_path: Path) -> None:
+    # One /tf sample of base_link -> laser: every scan more than 0.1 s from it had no pose (NaN)
+    # and was skipped. One sample holds at every time, as a static transform does; a one-scan
+    # simulated bag keeps its map pose (frame "map", not a stationary sensor).
     once = write_bag(tmp_path / "once.bag", tf=[(0.0, "base_link", "laser", 0.2, 0.0, 0.0)])
-    assert not read_transforms(once).is_moving("laser")
     sp = sensor_poses(once, "laser", [0.0, 5.0, 10.0])
-    assert sp.known.all() and "stationary" in sp.source
-    # the same pose over and over is a series (the simulator's still robot publishes map -> laser
-    # every scan, with its truth in map), and is tracked as one
-    same = write_bag(tmp_path / "same.bag", tf=[(float(t), "map", "laser", 0.2, 0.0, 0.0) for t in range(5)])
-    assert read_transforms(same).is_moving("laser")
-    moving = write_bag(tmp_path / "moving.bag", tf=[(0.0, "odom", "laser", 0.0, 0.0, 0.0),
-                                                    (1.0, "odom", "laser", 1.0, 0.0, 0.0)])
-    assert read_transforms(moving).is_moving("laser")
+    assert sp.known.all()
+    assert_poses(sp.poses, [(0.2, 0.0, 0.0)] * 3)
+    loc = write_bag(tmp_path / "loc.bag", tf=[(0.0, "map", "laser", 1.0, 2.0, 0.5)])
+    sp = sensor_poses(loc, "laser", [5.0])
+    assert sp.frame == "map"
+    assert_poses(sp.poses, [(1.0, 2.0, 0.5)])
+    # an explicit "none" keeps an upside-down mounting too
+    flip = write_bag(tmp_path / "flip.bag", static=[(0.0, "base_link", "laser", 0.2, 0.0, 0.0, np.pi)])
+    assert sensor_poses(flip, "laser", [0.0], source="none").mirrored
