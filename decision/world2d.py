@@ -203,6 +203,8 @@ def points_to_distance_map(points: ArrayLike, lateral_range: tuple[float, float]
     lo, hi = (real_scalar(v, "lateral_range") for v in lateral_range)
     if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
         raise ValidationError(f"lateral_range: expected (right, left) with left > right, got {lateral_range}")
+    if bw > hi - lo:  # one bin would reach past the range and misreport its span
+        raise ValidationError(f"bin_width: expected at most the lateral range's {hi - lo} m, got {bin_width}")
     if np.size(points) % 2:
         raise ShapeError(f"points: expected shape (N, 2), got {np.shape(points)}")
     pts = np.asarray(points, dtype=float).reshape(-1, 2)

@@ -147,7 +147,7 @@ class ExistenceModel:
         lik = np.ones((detected.size, 2))
         lik[detected, 0] = c[detected]
         lik[detected, 1] = 1.0 - c[detected]
-        lik[missed] = (1.0 - self.detection_probability, 1.0 - self.repeat_probability)
+        lik[missed] = (1.0 - max(self.detection_probability, self.repeat_probability), 1.0 - self.repeat_probability)
         return lik
 
     def update(
@@ -174,7 +174,8 @@ class ExistenceModel:
         detection_probability : ndarray, shape (N,), optional
             Each row's :math:`P_D` for a miss (e.g. a
             :class:`~estimation.tracking.RangeDetectionProbability` at the track's range);
-            None: this model's one value.
+            None: this model's one value. A miss uses :math:`\max(P_D, P_R)`, so that it never
+            raises the belief.
 
         Returns
         -------
@@ -189,8 +190,12 @@ class ExistenceModel:
             c = min(max(class_probability, self.clip), 1.0 - self.clip)
         else:
             c = np.minimum(np.maximum(class_probability, self.clip), 1.0 - self.clip)
-        q: Array | float = (1.0 - self.detection_probability if detection_probability is None
-                             else 1.0 - detection_probability)
+        # A miss is never evidence for existence: a P_D below the clutter's repeat probability
+        # P_R (a far chair's measured P_D) would make every miss raise the belief, so the miss
+        # likelihood uses max(P_D, P_R) (then a far miss is no evidence either way).
+        q: Array | float = (1.0 - max(self.detection_probability, self.repeat_probability)
+                             if detection_probability is None
+                             else 1.0 - np.maximum(detection_probability, self.repeat_probability))
         if missed is None:
             l_yes = np.where(detected, c, q)
             l_no = np.where(detected, 1.0 - c, 1.0 - self.repeat_probability)

@@ -37,7 +37,7 @@ transition is
 
 .. math:: T_{ij}(\Delta t) = \tfrac12\bigl(1 - e^{-2\lambda\Delta t}\bigr), \quad i \ne j,
 
-(one IMM bank is kept per distinct step, rounded to a millisecond). The reported
+(one IMM bank, its mode transition set from each step itself). The reported
 estimate is the IMM's moment-matched mixture.
 
 JPDA updates use the combined innovation :math:`\bar\nu = \sum_j \beta_j \nu_j` and
@@ -578,23 +578,30 @@ class IMMKinematics(Kinematics):
         self.models = models
         self.switch_rate = float(switch_rate)
         self._imms: dict[float, IMMBank] = {}
+        self._imm_dt: float | None = None
         self._by_r: dict[bytes, IMMBank] = {}
         r = len(models)
         self._state = IMMBankState(np.zeros((0, r, 4)), np.zeros((0, r, 4, 4)), np.zeros((0, r)))
         self._combined: tuple[Array, Array] | None = None
 
-    def _imm(self, dt: float) -> IMMBank:
-        # cached per step length to 1 ns: stamps k / 9 give steps that differ in the last bits,
-        # and the switch probability (1 - e^(-2 lambda dt)) / 2 moves by ~1e-9 relative (a key
-        # rounded to 1 ms moved it by 2e-4 at 9 Hz and kept the chain from switching below 0.5 ms)
-        key = round(dt, 9)
-        bank = self._imms.get(key)
+    def _bank(self) -> IMMBank:
+        """The one IMM bank (its mode transition as the last :meth:`_imm` set it)."""
+        bank = self._imms.get(0.0)
         if bank is None:
-            if len(self._imms) >= _MAX_CACHED_STEPS:
-                self._imms.clear()
-            p = 0.5 * -np.expm1(-2.0 * self.switch_rate * key)
-            bank = IMMBank(self.models, [[1.0 - p, p], [p, 1.0 - p]], _MEASUREMENT)
-            self._imms[key] = bank
+            bank = IMMBank(self.models, np.eye(2), _MEASUREMENT)
+            self._imms[0.0] = bank
+        return bank
+
+    def _imm(self, dt: float) -> IMMBank:
+        # One bank whose mode transition is set from the step itself: the switch probability
+        # (1 - e^(-2 lambda dt)) / 2 of this dt (a key rounded to 1 ms moved it by 2e-4 at 9 Hz and
+        # kept the chain from switching below 0.5 ms; a bank per exact step was rebuilt on every
+        # scan of a real scanner, whose stamps jitter by microseconds).
+        bank = self._bank()
+        if dt != self._imm_dt:
+            p = 0.5 * -np.expm1(-2.0 * self.switch_rate * dt)
+            bank.transition = np.array([[1.0 - p, p], [p, 1.0 - p]])  # column-stochastic by construction
+            self._imm_dt = dt
         return bank
 
     @property
@@ -665,7 +672,7 @@ class IMMKinematics(Kinematics):
         else:
             rr = np.broadcast_to(np.eye(2), (self.n, 2, 2)).copy()
             rr[tracks] = r
-            self._state = self._imm(0.0).update(self._state, zz, mask, rr)
+            self._state = self._bank().update(self._state, zz, mask, rr)  # the transition is not used
         self._combined = None
 
     def update_jpda(

@@ -1322,7 +1322,8 @@ def _class_log_ratio(c: ObjectClass, scan: _Scan) -> Array | None:
 
 def _association_d2(pairs: GatedPairs, c: ObjectClass, scan: _Scan) -> Array:
     r"""Pair distances (P,) that association weighs: :math:`d^2_{ij} - 2 \ln \Lambda_j`
-    (:func:`_class_log_ratio`).
+    (:func:`_class_log_ratio`), and :math:`+ \ln|S_{ij}|` when the pairs' innovation covariances
+    differ by detection (``pair_log_det_s``).
 
     The pair's association likelihood is then :math:`\mathcal N(z_j; \hat z_i, S_i)\,
     \Lambda_j`, so that among the detections in a track's gate, clutter the detector scores
@@ -1331,9 +1332,14 @@ def _association_d2(pairs: GatedPairs, c: ObjectClass, scan: _Scan) -> Array:
     distances themselves: ``pairs.d2``, the same array.
     """
     log_ratio = _class_log_ratio(c, scan)
+    base = pairs.d2
+    if pairs.pair_log_det_s is not None and len(pairs):
+        # Detections of different covariances: the likelihood's own normaliser, d2 + ln|S_ij|,
+        # or a vague detection's small d2 beat a precise one 70 times as likely (review round six)
+        base = pairs.d2 + pairs.pair_log_det_s
     if log_ratio is None or len(pairs) == 0:
-        return pairs.d2
-    return pairs.d2 - 2.0 * log_ratio[pairs.cols]
+        return base
+    return base - 2.0 * log_ratio[pairs.cols]
 
 
 def _best_pair(pairs: GatedPairs, beta: Array, beta0: Array) -> NDArray[np.int64]:

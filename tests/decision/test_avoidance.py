@@ -283,3 +283,5 @@ def test_the_closed_loop_names_bad_settings() -> None:
     np.testing.assert_array_equal(seeded.trajectory, same.trajectory)
     with pytest.raises(ValidationError, match="bin_width"):
         points_to_distance_map([[1.0, 0.0]], bin_width=0.0)
+    with pytest.raises(ValidationError, match="bin_width: expected at most"):
+        points_to_distance_map([[1.0, 0.5], [2.0, 0.0]], (-0.1, 0.1), 1.0)  # edges [-0.1, 0.9] before

@@ -313,3 +313,22 @@ def test_the_measured_detection_probability_keeps_a_sparse_chairs_existence() ->
             odds = q / (1 - q) * (1 - pd) / (1 - 0.3)
             p = odds / (1 + odds)
             assert float(rep.existence[0]) == pytest.approx(p, rel=1e-9)
+
+
+def test_a_far_miss_never_raises_existence() -> None:
+    # At 7 m LMS200_DETECTABILITY gives P_D 0.18, below the clutter's repeat probability 0.3: with
+    # P_D itself each miss multiplied the odds by 0.82 / 0.7 and a lost far track grew surer.
+    from decision.pipeline import LMS200_DETECTABILITY, wheelchair_tracking
+    from estimation.tracking import Detection
+
+    tracker = wheelchair_tracking(detectability=LMS200_DETECTABILITY)[1]
+    dt = 1 / 9
+    for k in range(4):
+        rep = tracker.step([Detection(k * dt, [7.0, 0.0], 0.05**2 * np.eye(2), class_probability=0.7)],
+                           k * dt, sensor_pose=[0.0, 0.0, 0.0])
+    assert len(rep) == 1  # confirmed
+    last = float(rep.existence[0])
+    for k in range(4, 12):
+        rep = tracker.step([], k * dt, sensor_pose=[0.0, 0.0, 0.0])
+        assert len(rep) == 1 and float(rep.existence[0]) <= last  # the leak only: never up
+        last = float(rep.existence[0])

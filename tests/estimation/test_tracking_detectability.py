@@ -132,11 +132,12 @@ def test_score_increment_with_one_p_d_per_track_by_hand() -> None:
 
 def test_existence_miss_with_one_p_d_per_track_by_hand() -> None:
     # p = 0.5, a miss, P_R = 0.3: P_D 0.9 -> 0.1 * 0.5 / (0.1 * 0.5 + 0.7 * 0.5) = 0.125;
-    # P_D 0.2 -> 0.8 / (0.8 + 0.7) = 0.533333 (a miss where the sensor rarely sees is weak evidence).
+    # P_D 0.2 is below P_R, so the miss takes max(P_D, P_R) = 0.3: 0.7 / (0.7 + 0.7) = 0.5, no
+    # evidence (with P_D itself, 0.8 / 1.5, a miss would raise the belief: review round six).
     m = ExistenceModel(detection_probability=0.9, repeat_probability=0.3)
     no = np.zeros(2, dtype=bool)
     p = m.update(np.full(2, 0.5), no, 0.5, np.ones(2, dtype=bool), np.array([0.9, 0.2]))
-    assert p.tolist() == pytest.approx([0.125, 0.8 / 1.5])
+    assert p.tolist() == pytest.approx([0.125, 0.5])
     assert m.update(np.full(2, 0.5), no, 0.5, None, np.array([0.9, 0.2])).tolist() == pytest.approx(p.tolist())
 
 
@@ -170,8 +171,9 @@ def _cv(**kw: object) -> ObjectClass:
 def test_tracker_scores_a_far_miss_with_the_p_d_at_its_range() -> None:
     # A track born at (7, 0) (P_D(7 m) = 0.25) and one at (2, 0) (P_D(2 m) = 0.9), then a
     # scan with no detection: score ln(1 - 0.25) = -0.287682 and ln(0.1) = -2.302585 (the
-    # born track's score is 0); existence (P_R 0.3) from the birth 0.95 (leak aside): 0.95 * 0.75
-    # / (0.95 * 0.75 + 0.05 * 0.7) against 0.95 * 0.1 / (0.95 * 0.1 + 0.05 * 0.7).
+    # born track's score is 0); existence (P_R 0.3) from the birth 0.95 (leak aside): the far miss
+    # takes max(0.25, 0.3), 0.95 * 0.7 / (0.95 * 0.7 + 0.05 * 0.7), against 0.95 * 0.1 / (0.95 * 0.1
+    # + 0.05 * 0.7).
     pd = RangeDetectionProbability([4.0, 6.0, 8.0], [0.9, 0.4, 0.1])
     cls = _cv(detectability=pd, existence=ExistenceModel(time_constant=1e9, repeat_probability=0.3),
               policy=ManagementPolicy(confirm_m=3, confirm_n=4))
@@ -182,7 +184,8 @@ def test_tracker_scores_a_far_miss_with_the_p_d_at_its_range() -> None:
     by_x = {round(t.mean[0]): t for t in rep}
     assert by_x[7].score == pytest.approx(np.log(0.75), abs=1e-12)
     assert by_x[2].score == pytest.approx(np.log(0.1), abs=1e-12)
-    assert by_x[7].existence == pytest.approx(0.95 * 0.75 / (0.95 * 0.75 + 0.05 * 0.7), abs=1e-6)
+    # the miss at 7 m: P_D 0.25 < P_R, so max(P_D, P_R) = 0.3 and the belief stays (0.7 / 0.7)
+    assert by_x[7].existence == pytest.approx(0.95 * 0.7 / (0.95 * 0.7 + 0.05 * 0.7), abs=1e-6)
     assert by_x[2].existence == pytest.approx(0.95 * 0.1 / (0.95 * 0.1 + 0.05 * 0.7), abs=1e-6)
     # The range is from the sensor's pose: with the sensor at (5, 0) both tracks are near.
     tr = Tracker([cls], include_tentative=True)

@@ -85,3 +85,16 @@ def test_imm_switch_probability_uses_the_step_itself() -> None:
         rep = tr.step([], t)
     expected = 0.5 + (mu0 - 0.5) * np.exp(-2 * c.mode_switch_rate * (t - 0.9))
     assert float(rep.mode_probs[0][0]) == pytest.approx(expected, abs=1e-6)
+
+
+def test_gnn_weighs_each_pairs_likelihood_when_covariances_differ() -> None:
+    # A track with P_xy ~ 7e-4 I and two gated detections: A 6 cm off with R = 1e-4 I (d2 4.37,
+    # N = 21.8 by hand) and B 0.6 m off with R = 0.25 I (d2 1.44, N = 0.31). By d2 alone B won;
+    # by the likelihood, d2 + ln|S_ij|, A does, 70 times as likely.
+    tr = Tracker([ObjectClass.person()])
+    rp = 0.01**2 * np.eye(2)
+    for k in range(10):
+        tr.step([Detection(0.1 * k, [2.0, 0.0], rp, label="person")], 0.1 * k)
+    rep = tr.step([Detection(1.0, [2.0, 0.06], rp, label="person"),
+                   Detection(1.0, [2.0, -0.6], 0.5**2 * np.eye(2), label="person")], 1.0)
+    assert rep.means[0, 1] > 0.04  # moved to A (y = 0.06), not to B (y = -0.6)
