@@ -461,6 +461,8 @@ def run_demo(out_dir: Path | str, config: DemoConfig | None = None, progress: bo
     if cfg.animation:
         files.append(figs.animation(out / "animation.gif", history[:: cfg.animation_stride], costmap,
                                     frames_xy_limits(frames), progress))
+    else:  # an animation of an earlier run would sit beside this run's files as if it were its own
+        (out / "animation.gif").unlink(missing_ok=True)
     files.append(writer_path)
 
     paths = predict_paths(views, horizon=3.0, dt=0.5)
@@ -711,6 +713,8 @@ def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "
     figs.bag_figure(out / "tracks.png", history)
     if animation:
         figs.bag_animation(out / "tracks.gif", history, progress)
+    else:  # not an earlier run's animation beside this run's tracks
+        (out / "tracks.gif").unlink(missing_ok=True)
     span = history[-1]["scan"].stamp - history[0]["scan"].stamp
     skipped = len(scans) - len(history)
     bad = f"; skipped {len(invalid)} messages that are no valid scan (the first: {invalid[0]})" if invalid else ""

@@ -332,7 +332,11 @@ class Scenario:
         try:
             data = yaml.safe_load(text)
         except yaml.YAMLError as exc:
-            raise DataFormatError(f"{source}: not valid YAML: {exc}") from exc
+            # one line (the parser's message spans several, with a caret under the column)
+            where = getattr(exc, "problem_mark", None)
+            at = f" at line {where.line + 1}, column {where.column + 1}" if where is not None else ""
+            what = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+            raise DataFormatError(f"{source}: not valid YAML{at}: {what}") from exc
         return Scenario.from_dict(data, source)
 
     def with_objects(self, extra: list[ObjectSpec], name: str | None = None) -> Scenario:

@@ -280,7 +280,10 @@ def test_measures_over_no_samples_are_null(tmp_path):
     # read 0.000 (a measured zero) where tracked accuracy was already null.
     import json
 
+    (tmp_path / "r").mkdir()
+    (tmp_path / "r" / "animation.gif").write_bytes(b"GIF89a an earlier run")  # not this run's: removed
     res = run_demo(tmp_path / "r", DemoConfig(duration=0.12, animation=False, freespace_frames=5), progress=False)
+    assert not (tmp_path / "r" / "animation.gif").exists()
     doc = json.loads((tmp_path / "r" / "metrics.json").read_text())
     assert doc["orientation"]["single_frame_n"] == 0  # two scans: no oriented chair matched yet
     assert doc["orientation"]["single_frame_accuracy"] is None

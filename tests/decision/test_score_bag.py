@@ -92,9 +92,12 @@ def test_score_bag_cli_output(tmp_path: Path, capsys: pytest.CaptureFixture[str]
 
 def test_track_bag_scores_only_the_scans_it_tracked(tmp_path: Path) -> None:
     # The hand bag's chair is visible in all three scans; tracking two of them scores two.
+    (tmp_path / "o").mkdir()
+    (tmp_path / "o" / "tracks.gif").write_bytes(b"GIF89a an earlier run")  # removed: not this run's
     summary = track_bag(_hand_bag(tmp_path), out_dir=tmp_path / "o", target="wheelchair", animation=False,
                         progress=False, max_scans=2)
     assert "2 scans over" in summary and "misses of 2" in summary, summary
+    assert not (tmp_path / "o" / "tracks.gif").exists()
 
 
 def test_track_bag_says_when_the_leg_model_meets_coarse_scans(tmp_path: Path) -> None:

@@ -294,8 +294,11 @@ def _yaml(tmp_path: Path, text: str) -> Path:
 
 
 def test_malformed_scenarios(tmp_path: Path) -> None:
-    with pytest.raises(DataFormatError, match="not valid YAML"):
+    with pytest.raises(DataFormatError, match="not valid YAML") as err:
         Scenario.from_yaml(_yaml(tmp_path, "name: x\nobjects: [\n"))
+    assert "\n" not in str(err.value)  # one line, as every CLI error (the parser's message had four)
+    with pytest.raises(DataFormatError, match="not valid YAML at line 2, column 2: expected ','"):
+        Scenario.from_yaml(_yaml(tmp_path, "a: [1, 2\nb: 3"))
     with pytest.raises(DataFormatError, match="cannot read"):
         Scenario.from_yaml(tmp_path / "missing.yaml")
     with pytest.raises(ValidationError, match="unknown keys \\['colour'\\]"):
