@@ -17,7 +17,6 @@ segment; the minimum clearance of the run is recorded.
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -26,7 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from decision.avoidance import BinaryHistogramController, SteeringCommand, VFHPlus, wrap_angle
 from decision.freespace import ChairGeometry
-from estimation._validation import real_scalar
+from estimation._validation import as_generator, real_scalar
 from estimation.errors import ShapeError, ValidationError
 from perception.stereo import DistanceMap
 
@@ -343,10 +342,7 @@ def run_closed_loop(world: DoorwayWorld, agent: Controller, start: ArrayLike, rn
         v = real_scalar(value, name)
         if not (math.isfinite(v) and v > 0):  # dt <= 0 never reached max_time; NaN ended at once
             raise ValidationError(f"{name}: expected finite seconds (or rad/s) > 0, got {value}")
-    if isinstance(rng, numbers.Integral):
-        rng = np.random.default_rng(int(rng))
-    elif not isinstance(rng, np.random.Generator):
-        raise ValidationError(f"rng: expected a numpy Generator or an int seed, got {rng!r}")
+    rng = as_generator(rng)
     sens = sensor if sensor is not None else RangeSensor()
     ch = chair if chair is not None else ChairGeometry()
     if np.shape(start) != (3,):  # before the reshape, which raised numpy's own error

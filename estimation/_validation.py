@@ -151,6 +151,27 @@ def is_finite_real(value: object) -> bool:
         return False
 
 
+def is_library_model(model: object) -> bool:
+    """Whether ``model`` is one of this package's classes, whose matrices are checked when
+    built; a user's own model's matrices are checked whenever they are computed."""
+    return type(model).__module__.startswith("estimation.")
+
+
+def as_generator(rng: object, name: str = "rng") -> np.random.Generator:
+    """``rng`` as a numpy Generator: a Generator itself, or an int seed (numpy's too).
+
+    Raises
+    ------
+    ValidationError
+        For anything else (a bool, a float, text).
+    """
+    if isinstance(rng, np.random.Generator):
+        return rng
+    if isinstance(rng, bool) or not isinstance(rng, numbers.Integral):
+        raise ValidationError(f"{name}: expected a numpy Generator or an int seed, got {rng!r}")
+    return np.random.default_rng(int(rng))
+
+
 def real_scalar(value: object, name: str) -> float:
     """``value`` as a Python float; text, ``None``, bools and complex numbers are rejected.
 

@@ -137,8 +137,7 @@ class LaserDetector:
         for name in ("threshold", "centre_offset", "merge_radius", "weak_threshold"):
             if name != "weak_threshold" or self.weak_threshold is not None:
                 real_scalar(getattr(self, name), name)
-        if isinstance(self.centre_sigma, (str, bytes)) or not hasattr(self.centre_sigma, "__len__") \
-                or np.ndim(self.centre_sigma) != 1:
+        if np.ndim(self.centre_sigma) != 1:  # one number, a 0-d array or text: not two lengths
             raise ValidationError(f"centre_sigma: expected two lengths (radial, tangential), got {self.centre_sigma!r}")
         for v in self.centre_sigma:
             real_scalar(v, "centre_sigma")

@@ -229,6 +229,10 @@ class TransformTree:
         c = self.chain(frame)
         return c[-1].parent if c else frame
 
+    def flipped(self, frame: str) -> bool:
+        """Whether ``frame``'s own transform (if it has one) is upside down (rolled by pi)."""
+        return frame in self.edges and self.edges[frame].flipped
+
     def is_moving(self, frame: str) -> bool:
         """Whether any transform between ``frame`` and its root is published on ``/tf`` (not
         ``/tf_static``). One published once holds its sample at every time (:meth:`PoseSeries.at`)."""
@@ -430,12 +434,6 @@ class SensorPoses:
         return np.asarray(np.isfinite(self.poses).all(axis=1), dtype=bool)
 
 
-def _flipped_frame(path: str | Path, frame: str) -> bool:
-    """Whether ``frame``'s own transform in the bag (if any) is upside down."""
-    tree = read_transforms(path)
-    return frame in tree.edges and tree.edges[frame].flipped
-
-
 def sensor_poses(
     path: str | Path,
     scan_frame: str,
@@ -494,7 +492,7 @@ def sensor_poses(
     frame = scan_frame.lstrip("/")
     if source == "none":
         # no poses, but an upside-down mounting still mirrors the scans (as "auto" keeps it)
-        flip = _flipped_frame(path, frame)
+        flip = read_transforms(path).flipped(frame)
         return SensorPoses(np.zeros((t.size, 3)), "", "stationary sensor (no poses)"
                            + ("; mounted upside down, scans mirrored" if flip else ""), flip)
     tree = read_transforms(path)
@@ -507,7 +505,7 @@ def sensor_poses(
         source = "tf" if base is not None and tree.is_moving(base) else "odom" if has_odom else "none"
         if source == "none":
             # a robot standing still still has its mounting: upside down, its scans are mirrored
-            flip = frame in tree.edges and tree.edges[frame].flipped
+            flip = tree.flipped(frame)
             return SensorPoses(np.zeros((t.size, 3)), "", "stationary sensor (no moving /tf, no odometry)"
                                + ("; mounted upside down, scans mirrored" if flip else ""), flip)
     if source == "tf":
@@ -527,7 +525,7 @@ def sensor_poses(
     else:
         mount = tree.pose(odom.child, frame, t, tolerance)
         note = f" with the mounting {odom.child} -> {frame} from /tf"
-    flip = frame in tree.edges and tree.edges[frame].flipped
+    flip = tree.flipped(frame)
     note += "; mounted upside down, scans mirrored" if flip else ""
     note += _gap_note([odom], t)
     return SensorPoses(compose(odom.at(t, tolerance), mount), odom.parent,

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_array, as_finite_array
+from estimation._validation import as_array, as_finite_array, as_generator
 from estimation.errors import NonFiniteError, ShapeError, UnknownLabelError, ValidationError
 
 __all__ = [
@@ -83,11 +83,9 @@ class LaserScan:
         r = as_array(self.ranges, "ranges", (None,))
         if r.size == 0:
             raise ShapeError("ranges: expected at least one beam, got an empty array")
-        stamp = self.stamp
-        if isinstance(stamp, np.datetime64 | np.timedelta64) or getattr(np.asarray(stamp), "dtype", None) \
-                is not None and np.asarray(stamp).dtype.kind in "mM":
-            raise ValidationError(f"stamp: expected seconds as a float, got {stamp!r} (a numpy datetime: convert "
-                                  "it with (t - np.datetime64(0, 'ns')) / np.timedelta64(1, 's'))")
+        if np.asarray(self.stamp).dtype.kind in "mM":  # a numpy datetime or timedelta
+            raise ValidationError(f"stamp: expected seconds as a float, got {self.stamp!r} (a numpy datetime: "
+                                  "convert it with (t - np.datetime64(0, 'ns')) / np.timedelta64(1, 's'))")
         for name in ("angle_min", "angle_increment", "range_min", "stamp", "time_increment", "scan_time"):
             object.__setattr__(self, name, float(as_finite_array(getattr(self, name), name, ())))
         if abs(self.stamp) > MAX_STAMP:
@@ -434,10 +432,8 @@ class ScannerModel:
         :meth:`NoiseModel.apply`).
         """
         r = as_array(true_ranges, "true_ranges", (self.n_beams,))
-        if rng is not None and not isinstance(rng, np.random.Generator):
-            if isinstance(rng, bool) or not isinstance(rng, (int, np.integer)):
-                raise ValidationError(f"rng: expected a numpy Generator, an int seed or None, got {rng!r}")
-            rng = np.random.default_rng(int(rng))
+        if rng is not None:
+            rng = as_generator(rng)
         if surface is not None and np.size(surface) != self.n_beams:
             raise ShapeError(f"surface: expected {self.n_beams} surface ids, one per beam, got {np.size(surface)}")
         if rng is None:

@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.special import ndtr
 
-from estimation._validation import check_int, real_scalar
+from estimation._validation import check_int, is_library_model, real_scalar
 from estimation.discrete._prob import (
     FloatArray,
     ObjArray,
@@ -82,7 +82,7 @@ def propagate_checked(transition: Transition, p: FloatArray, u: str | None, dt: 
     whose matrices are checked when built) first has its ``matrix(u, dt)`` checked: (K, K) with
     ``K = n``, finite, non-negative, columns summing to 1 (a non-stochastic one gave a belief
     summing to 1.75, and NaN a NaN belief)."""
-    if not type(transition).__module__.startswith("estimation."):
+    if not is_library_model(transition):
         _stochastic_matrix(transition.matrix(u, dt), f"{type(transition).__name__}.matrix(u={u!r})", n)
     return transition.propagate(p, u, dt)
 

@@ -65,12 +65,6 @@ class ReassignableModels:
         self._configure(self._motion, measurement)
 
 
-def is_library_model(model: object) -> bool:
-    """Whether ``model`` is one of this package's classes, whose matrices are right by
-    construction; a user's own model's matrices are checked whenever they are computed."""
-    return type(model).__module__.startswith("estimation.")
-
-
 def checked_fq(F: Array, Q: Array, d: int, batch: int | None = None) -> tuple[Array, Array]:
     """A user motion model's ``F`` and ``Q``, shape (d, d) or (batch, d, d): finite, ``Q``
     symmetric PSD, else a named error (a negative ``Q`` had given a negative covariance)."""

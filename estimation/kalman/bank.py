@@ -14,13 +14,12 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import check_symmetric_psd, real_array
+from estimation._validation import check_symmetric_psd, is_library_model, real_array
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
 from estimation.kalman._common import (
     ReassignableModels,
     checked_fq,
     inv_spd_batch,
-    is_library_model,
     measurement_parts,
     selection_of,
 )

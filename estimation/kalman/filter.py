@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_array, as_finite_array, real_array
+from estimation._validation import as_array, as_finite_array, is_library_model, real_array
 from estimation.beliefs import Gaussian
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
 from estimation.kalman._common import (
@@ -34,7 +34,6 @@ from estimation.kalman._common import (
     check_vector,
     checked_fq,
     inv_spd_small,
-    is_library_model,
     measurement_parts,
     noise_or_default,
     symmetrise,

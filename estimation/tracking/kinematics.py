@@ -577,7 +577,7 @@ class IMMKinematics(Kinematics):
     def __init__(self, models: list[MotionModel], switch_rate: float) -> None:
         self.models = models
         self.switch_rate = float(switch_rate)
-        self._imms: dict[float, IMMBank] = {}
+        self._imm_bank: IMMBank | None = None
         self._imm_dt: float | None = None
         self._by_r: dict[bytes, IMMBank] = {}
         r = len(models)
@@ -586,11 +586,9 @@ class IMMKinematics(Kinematics):
 
     def _bank(self) -> IMMBank:
         """The one IMM bank (its mode transition as the last :meth:`_imm` set it)."""
-        bank = self._imms.get(0.0)
-        if bank is None:
-            bank = IMMBank(self.models, np.eye(2), _MEASUREMENT)
-            self._imms[0.0] = bank
-        return bank
+        if self._imm_bank is None:
+            self._imm_bank = IMMBank(self.models, np.eye(2), _MEASUREMENT)
+        return self._imm_bank
 
     def _imm(self, dt: float) -> IMMBank:
         # One bank whose mode transition is set from the step itself: the switch probability

@@ -883,14 +883,14 @@ class Tracker:
             if c.association == "gnn":
                 log_det = pairs.log_det_s
                 weak = _weak(c, scan)
-                first = pairs if weak is None else _subset(pairs, ~weak[pairs.cols])
+                first = pairs if weak is None else pairs.subset(~weak[pairs.cols])
                 self._assign_gnn(tr, c, scan, first, n_det, hit, det_of_track, det_used, d2)
                 if weak is not None:
                     # ByteTrack's second association: the weak detections, for the confirmed
                     # tracks still free that were hit in the previous scan (bit 0 of the
                     # history, not yet pushed); a lost, coasting track takes only strong ones
                     tracked = (tr.status == _CONFIRMED) & ~hit & ((tr.history & 1) == 1)
-                    second = _subset(pairs, weak[pairs.cols] & tracked[pairs.rows])
+                    second = pairs.subset(weak[pairs.cols] & tracked[pairs.rows])
                     self._assign_gnn(tr, c, scan, second, n_det, hit, det_of_track, det_used, d2)
                     det_used |= weak  # no weak detection starts a track
                 if pairs.pair_log_det_s is not None:  # each hit's own |S|, before the update
@@ -1266,11 +1266,6 @@ def _weak(c: ObjectClass, scan: _Scan) -> NDArray[np.bool_] | None:
         return None
     weak = scan.p < c.policy.strong_probability
     return weak if np.count_nonzero(weak) else None
-
-
-def _subset(pairs: GatedPairs, sel: NDArray[np.bool_]) -> GatedPairs:
-    """The pairs where ``sel`` (P,) is true, same tracks and detections."""
-    return pairs.subset(sel)
 
 
 def _gate_entries(r: Array) -> Array:
