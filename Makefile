@@ -20,7 +20,7 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/ruff check estimation perception decision tests benchmarks examples tools
-	$(BIN)/mypy estimation perception decision
+	$(BIN)/mypy estimation perception decision tests/typecheck/user_code.py
 	$(BIN)/pytest -n 2 -q
 
 lint: $(STAMP)

@@ -30,7 +30,7 @@ import math
 import operator
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -125,6 +125,11 @@ class TrackView:
     heading_probs: NDArray[np.float64] | None = None
     heading_centres: NDArray[np.float64] | None = None
     existence: float = 1.0
+
+    if TYPE_CHECKING:  # what a caller may pass: __post_init__ converts to the fields' types
+        def __init__(self, track_id: int, label: str, position: ArrayLike, velocity: ArrayLike,
+                     cov: ArrayLike, heading_probs: ArrayLike | None = ...,
+                     heading_centres: ArrayLike | None = ..., existence: float = ...) -> None: ...
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "position", as_finite_array(self.position, "position", (2,)))

@@ -10,7 +10,7 @@ import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -62,6 +62,9 @@ class Gaussian:
 
     mean: NDArray[np.float64]
     cov: NDArray[np.float64]
+
+    if TYPE_CHECKING:  # what a caller may pass: __post_init__ converts to the fields' types
+        def __init__(self, mean: ArrayLike, cov: ArrayLike) -> None: ...
 
     def __post_init__(self) -> None:
         mean = as_finite_array(real_array(self.mean, "mean"), "mean", (None,))
@@ -122,6 +125,9 @@ class Categorical:
 
     probs: NDArray[Any]
     labels: tuple[str, ...] = field(default=())
+
+    if TYPE_CHECKING:  # what a caller may pass: __post_init__ converts to the fields' types
+        def __init__(self, probs: ArrayLike, labels: Sequence[str] = ...) -> None: ...
 
     def __post_init__(self) -> None:
         src = getattr(self.probs, "dtype", None)

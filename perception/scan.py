@@ -11,7 +11,7 @@ them) and Probabilistic Robotics' beam model report a beam that hit nothing.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -78,6 +78,12 @@ class LaserScan:
     frame_id: str = "laser"
     time_increment: float = 0.0
     scan_time: float = 0.0
+
+    if TYPE_CHECKING:  # what a caller may pass: __post_init__ converts to the fields' types
+        def __init__(self, ranges: ArrayLike, angle_min: float, angle_increment: float,
+                     range_min: float = ..., range_max: float = ..., stamp: float = ...,
+                     intensities: ArrayLike | None = ..., frame_id: str = ...,
+                     time_increment: float = ..., scan_time: float = ...) -> None: ...
 
     def __post_init__(self) -> None:
         r = as_array(self.ranges, "ranges", (None,))

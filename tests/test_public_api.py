@@ -74,3 +74,37 @@ def test_dependency_direction(package, forbidden):
 def test_py_typed_ships():
     for pkg in ("estimation", "perception", "decision"):
         assert (ROOT / pkg / "py.typed").exists()
+
+
+def _type_checking_inits():
+    """(class, stub arguments) for every ``if TYPE_CHECKING: def __init__`` in a class body."""
+    found = []
+    for path in (ROOT / p for p in ("estimation", "perception", "decision")):
+        for f in path.rglob("*.py"):
+            tree = ast.parse(f.read_text())
+            for cls in (n for n in ast.walk(tree) if isinstance(n, ast.ClassDef)):
+                for node in cls.body:
+                    if (isinstance(node, ast.If) and isinstance(node.test, ast.Name)
+                            and node.test.id == "TYPE_CHECKING"):
+                        for d in node.body:
+                            if isinstance(d, ast.FunctionDef) and d.name == "__init__":
+                                args = d.args.args[1:]
+                                n_default = len(d.args.defaults)
+                                stub = [(a.arg, i >= len(args) - n_default) for i, a in enumerate(args)]
+                                mod = ".".join(f.relative_to(ROOT).with_suffix("").parts)
+                                found.append((mod, cls.name, stub))
+    return found
+
+
+def test_type_checking_init_stubs_match_the_dataclass_fields():
+    # A stub lets mypy accept `Detection(t, [x, y], ...)`; the runtime __init__ is the
+    # dataclass's own, so the stub must list the same fields, in order, with the same defaults.
+    import dataclasses
+
+    stubs = _type_checking_inits()
+    assert {c for _, c, _ in stubs} >= {"Detection", "Gaussian", "Categorical", "LaserScan", "TrackView"}
+    for mod, name, stub in stubs:
+        cls = getattr(importlib.import_module(mod), name)
+        fields = [(f.name, f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING)
+                  for f in dataclasses.fields(cls) if f.init]
+        assert stub == fields, f"{mod}.{name}: TYPE_CHECKING __init__ {stub} != fields {fields}"

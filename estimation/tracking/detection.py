@@ -8,10 +8,10 @@ moves it into its fixed frame with the sensor pose of the scan.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from estimation._validation import as_finite_array
 from estimation.errors import NegativeProbabilityError, NotStochasticError, ShapeError, ValidationError
@@ -86,6 +86,13 @@ class Detection:
     frame: str = "sensor"
     n_points: int = 0
     extras: dict[str, Any] = field(default_factory=dict)
+
+    if TYPE_CHECKING:  # what a caller may pass: __post_init__ converts to the fields' types
+        def __init__(self, stamp: float, position: ArrayLike, covariance: ArrayLike,
+                     label: str = ..., class_probability: float = ...,
+                     orientation_probs: ArrayLike | None = ...,
+                     orientation_scheme: str | None = ..., frame: str = ..., n_points: int = ...,
+                     extras: dict[str, Any] = ...) -> None: ...
 
     def __post_init__(self) -> None:
         stamp = float(as_finite_array(self.stamp, "stamp", ()))

@@ -1,0 +1,22 @@
+"""Code a planner's author writes; `make test` runs mypy on it (not collected by pytest).
+
+Lists and tuples where the library converts them must type-check, as they run.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from decision.planning import TrackView
+from estimation.beliefs import Categorical, Gaussian
+from estimation.tracking import Detection
+from perception.scan import LaserScan
+
+det = Detection(0.0, [1.0, 2.0], [[0.01, 0.0], [0.0, 0.01]], label="wheelchair",
+                class_probability=0.9, orientation_probs=[0.5, 0.1, 0.1, 0.1, 0.1, 0.1],
+                orientation_scheme="six")
+x: float = float(det.position[0])
+g = Gaussian([0.0, 0.0], np.eye(2))
+c = Categorical([0.25, 0.75], ["free", "blocked"])
+scan = LaserScan([1.0, 2.0, 3.0], angle_min=-0.1, angle_increment=0.1)
+view = TrackView(1, "wheelchair", (1.0, 2.0), (0.0, 0.0), np.eye(4) * 0.01)
