@@ -32,6 +32,23 @@ def check_X(x: ArrayLike | spmatrix, n_features: int | None = None, name: str = 
             owner: str = "the_model") -> Any:
     """A finite float32 (N, F) matrix (dense, or sparse CSR kept sparse).
 
+    Parameters
+    ----------
+    x : array_like or scipy.sparse matrix, shape (N, F)
+        Feature matrix, one row per sample; a sparse matrix is converted to CSR.
+    n_features : int or None, optional
+        Required number of columns ``F``; ``None`` (default) accepts any.
+    name : str, optional
+        Name of the input in error messages (default ``"X"``).
+    owner : str, optional
+        Name of the model in the wrong-column-count message (default ``"the_model"``).
+
+    Returns
+    -------
+    ndarray of float32 or scipy.sparse.csr_matrix, shape (N, F)
+        ``x`` as float32: a dense array (no copy when it already is float32) or, for
+        sparse input, a float32 CSR matrix.
+
     Raises
     ------
     ShapeError
@@ -64,7 +81,27 @@ def check_X(x: ArrayLike | spmatrix, n_features: int | None = None, name: str = 
 
 
 def check_y(y: ArrayLike, n: int) -> NDArray[Any]:
-    """Labels as a (N,) array with at least two classes."""
+    """Labels as a (N,) array with at least two classes.
+
+    Parameters
+    ----------
+    y : array_like, shape (N,)
+        Class labels, one per sample.
+    n : int
+        Number of samples ``N`` (rows of ``X``).
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        ``np.asarray(y)``.
+
+    Raises
+    ------
+    ValidationError
+        ``y`` is ``None`` or holds fewer than two distinct classes.
+    ShapeError
+        ``y`` does not have shape ``(n,)``.
+    """
     if y is None:
         raise ValidationError("y: this model requires y to be passed, but the target y is None")
     arr = np.asarray(y)
@@ -91,14 +128,54 @@ class ClassifierBase(ClassifierMixin, BaseEstimator, ABC):
 
     @abstractmethod
     def fit(self, X: Any, y: ArrayLike) -> ClassifierBase:
-        """Fit on features ``X`` (N, F) and labels ``y`` (N,); returns ``self``."""
+        """Fit on features ``X`` (N, F) and labels ``y`` (N,); returns ``self``.
+
+        Parameters
+        ----------
+        X : array_like or scipy.sparse matrix, shape (N, F)
+            Training features, one row per sample.
+        y : array_like, shape (N,)
+            Class labels.
+
+        Returns
+        -------
+        ClassifierBase
+            ``self``, fitted.
+        """
 
     @abstractmethod
     def predict_proba(self, X: Any) -> NDArray[np.float64]:
-        """Class probabilities, shape (N, C), columns in ``classes_`` order."""
+        """Class probabilities, shape (N, C), columns in ``classes_`` order.
+
+        Parameters
+        ----------
+        X : array_like or scipy.sparse matrix, shape (N, F)
+            Features, with the ``F = n_features_in_`` columns seen in ``fit``.
+
+        Returns
+        -------
+        ndarray of float64, shape (N, C)
+            Probability of each of the ``C`` classes per row.
+        """
 
     def predict(self, X: Any) -> NDArray[Any]:
-        """Most probable class of each row, shape (N,)."""
+        """Most probable class of each row, shape (N,).
+
+        Parameters
+        ----------
+        X : array_like or scipy.sparse matrix, shape (N, F)
+            Features, with the ``F = n_features_in_`` columns seen in ``fit``.
+
+        Returns
+        -------
+        ndarray, shape (N,)
+            ``classes_[argmax(predict_proba(X), axis=1)]``.
+
+        Raises
+        ------
+        NotFittedModelError
+            The model has not been fitted.
+        """
         self._check_fitted()
         return np.asarray(self.classes_[np.argmax(self.predict_proba(X), axis=1)])
 
@@ -119,14 +196,42 @@ class ClassifierBase(ClassifierMixin, BaseEstimator, ABC):
         return tags
 
     def get_params(self, deep: bool = True) -> dict[str, Any]:
-        """Hyper-parameters (the ``__init__`` arguments)."""
+        """Hyper-parameters (the ``__init__`` arguments).
+
+        Parameters
+        ----------
+        deep : bool, optional
+            Accepted for scikit-learn compatibility; ignored (nested estimators'
+            parameters are not expanded).
+
+        Returns
+        -------
+        dict of str to object
+            Each ``__init__`` argument name mapped to the attribute of that name.
+        """
         import inspect
 
         names = [p for p in inspect.signature(type(self).__init__).parameters if p != "self"]
         return {n: getattr(self, n) for n in names}
 
     def set_params(self, **params: Any) -> ClassifierBase:
-        """Set hyper-parameters; returns ``self``."""
+        """Set hyper-parameters; returns ``self``.
+
+        Parameters
+        ----------
+        **params : object
+            New values, keyed by ``__init__`` argument name.
+
+        Returns
+        -------
+        ClassifierBase
+            ``self``.
+
+        Raises
+        ------
+        ValidationError
+            A key is not an ``__init__`` argument.
+        """
         valid = self.get_params()
         for k, v in params.items():
             if k not in valid:
@@ -136,14 +241,35 @@ class ClassifierBase(ClassifierMixin, BaseEstimator, ABC):
 
     @abstractmethod
     def get_state(self) -> tuple[dict[str, Any], dict[str, NDArray[Any]]]:
-        """Learned state as (JSON-able parameters, named arrays)."""
+        """Learned state as (JSON-able parameters, named arrays).
+
+        Returns
+        -------
+        params : dict of str to object
+            JSON-able parameters (hyper-parameters, classes, feature count, ...).
+        arrays : dict of str to ndarray
+            Named numpy arrays of the learned state.
+        """
 
     @classmethod
     @abstractmethod
     def from_state(
         cls, params: dict[str, Any], arrays: dict[str, NDArray[Any]]
     ) -> ClassifierBase:
-        """Rebuild a fitted model from :meth:`get_state`."""
+        """Rebuild a fitted model from :meth:`get_state`.
+
+        Parameters
+        ----------
+        params : dict of str to object
+            JSON-able parameters, as returned by :meth:`get_state`.
+        arrays : dict of str to ndarray
+            Named arrays, as returned by :meth:`get_state`.
+
+        Returns
+        -------
+        ClassifierBase
+            A fitted model of this class.
+        """
 
     def _base_state(self) -> dict[str, Any]:
         return {

@@ -51,7 +51,22 @@ class AdaBoostDetector(ClassifierBase):
         self.random_state = random_state
 
     def fit(self, X: Any, y: ArrayLike) -> AdaBoostDetector:
-        """Boost stumps on ``X`` (N, F) and ``y`` (N,)."""
+        """Boost stumps on ``X`` (N, F) and ``y`` (N,).
+
+        Parameters
+        ----------
+        X : array_like or scipy.sparse matrix, shape (N, F)
+            Training features, one row per sample.
+        y : array_like, shape (N,)
+            Class labels, at least two classes.
+
+        Returns
+        -------
+        AdaBoostDetector
+            ``self``, fitted: per stump the split feature ``feature_``, threshold
+            ``threshold_`` (rounded down to float32), the classes voted left/right
+            (``class_left_``, ``class_right_``) and the SAMME weights ``weights_``.
+        """
         from sklearn.ensemble import AdaBoostClassifier
         from sklearn.tree import DecisionTreeClassifier
 
@@ -87,7 +102,19 @@ class AdaBoostDetector(ClassifierBase):
         return self
 
     def decision(self, X: Any) -> NDArray[np.float64]:
-        r"""SAMME class scores :math:`f_k(x)`, shape (N, K)."""
+        r"""SAMME class scores :math:`f_k(x)`, shape (N, K).
+
+        Parameters
+        ----------
+        X : array_like or scipy.sparse matrix, shape (N, F)
+            Features, with the ``F = n_features_in_`` columns seen in ``fit``.
+
+        Returns
+        -------
+        ndarray of float64, shape (N, K)
+            :math:`f_k(x)` of the module docstring for each row and class, columns
+            in ``classes_`` order.
+        """
         x = self._dense_input(X)
         vote = np.where(x[:, self.feature_] <= self.threshold_, self.class_left_, self.class_right_)
         k = self.classes_.size
@@ -99,7 +126,20 @@ class AdaBoostDetector(ClassifierBase):
         return f / self.weight_total_
 
     def predict_proba(self, X: Any) -> NDArray[np.float64]:
-        """SAMME probabilities, shape (N, K)."""
+        r"""SAMME probabilities, shape (N, K).
+
+        Parameters
+        ----------
+        X : array_like or scipy.sparse matrix, shape (N, F)
+            Features, with the ``F = n_features_in_`` columns seen in ``fit``.
+
+        Returns
+        -------
+        ndarray of float64, shape (N, K)
+            :math:`\operatorname{softmax}(f / (K - 1))`, or for two classes
+            :math:`\operatorname{softmax}((-d/2, d/2))` with :math:`d = f_1 - f_0`;
+            columns in ``classes_`` order.
+        """
         f = self.decision(X)
         k = f.shape[1]
         if k == 2:
@@ -108,7 +148,16 @@ class AdaBoostDetector(ClassifierBase):
         return _softmax(f / (k - 1))
 
     def get_state(self) -> tuple[dict[str, Any], dict[str, NDArray[Any]]]:
-        """Parameters and stump arrays."""
+        """Parameters and stump arrays.
+
+        Returns
+        -------
+        params : dict of str to object
+            Hyper-parameters, classes, feature count and ``weight_total``.
+        arrays : dict of str to ndarray, each shape (M,)
+            ``feature``, ``threshold``, ``class_left``, ``class_right`` and ``weights``
+            of the ``M`` stumps.
+        """
         self._check_fitted()
         params = self._base_state()
         params["weight_total"] = self.weight_total_
@@ -120,7 +169,20 @@ class AdaBoostDetector(ClassifierBase):
 
     @classmethod
     def from_state(cls, params: dict[str, Any], arrays: dict[str, NDArray[Any]]) -> AdaBoostDetector:
-        """Rebuild from :meth:`get_state`."""
+        """Rebuild from :meth:`get_state`.
+
+        Parameters
+        ----------
+        params : dict of str to object
+            JSON-able parameters from :meth:`get_state`.
+        arrays : dict of str to ndarray
+            Stump arrays from :meth:`get_state`.
+
+        Returns
+        -------
+        AdaBoostDetector
+            A fitted detector.
+        """
         m = cls(**params["hyper"])
         m._restore_base(params)
         m.feature_ = arrays["feature"]

@@ -57,7 +57,30 @@ class Calibrator:
             raise ValidationError(f"eps: expected a value in [0, 0.5), got {self.eps}")
 
     def fit(self, proba: ArrayLike, y_index: ArrayLike) -> Calibrator:
-        """Fit on validation probabilities ``proba`` (N, C) and true class indices (N,)."""
+        """Fit on validation probabilities ``proba`` (N, C) and true class indices (N,).
+
+        Parameters
+        ----------
+        proba : array_like, shape (N, C)
+            Out-of-fold predicted class probabilities; ``C = 2`` for ``"isotonic"``.
+        y_index : array_like of int, shape (N,)
+            True class of each row as a column index in ``[0, C)``.
+
+        Returns
+        -------
+        Calibrator
+            ``self``: ``"isotonic"`` sets the knots ``knots_x_``, ``knots_y_`` of the
+            step function fitted to column 1; ``"temperature"`` sets ``temperature_``,
+            searched in :math:`[e^{-3}, e^{3}]`; ``"none"`` only checks the inputs.
+
+        Raises
+        ------
+        ShapeError, NonFiniteError
+            ``proba`` not 2-D, ``y_index`` not of shape (N,), or either not finite.
+        ValidationError
+            ``y_index`` not integer class indices in ``[0, C)``, or ``"isotonic"`` with
+            ``C != 2``.
+        """
         p = as_finite_array(proba, "proba", (None, None))
         raw = as_finite_array(y_index, "y_index", (p.shape[0],))
         yi = raw.astype(np.int64)
@@ -93,10 +116,24 @@ class Calibrator:
     def transform(self, proba: ArrayLike) -> NDArray[np.float64]:
         """Calibrated probabilities, shape (N, C), rows summing to one.
 
+        Parameters
+        ----------
+        proba : array_like, shape (N, C)
+            Raw class probabilities; ``C = 2`` for ``"isotonic"``.
+
+        Returns
+        -------
+        ndarray of float64, shape (N, C)
+            ``"isotonic"``: ``(1 - g(p_1), g(p_1))`` with ``g`` interpolated between the
+            knots and clipped to ``[eps, 1 - eps]``; ``"temperature"``: the rows of
+            :math:`p^{1/T}` normalised; ``"none"``: ``proba`` unchanged (as float64).
+
         Raises
         ------
         ShapeError, NonFiniteError
             For ``proba`` that is not (N, C) or holds NaN / inf (a NaN row came back NaN).
+        ValidationError
+            ``"isotonic"`` before :meth:`fit`.
         """
         p = as_finite_array(proba, "proba", (None, None))
         if self.method == "isotonic":
@@ -114,13 +151,36 @@ class Calibrator:
         return p
 
     def to_json(self) -> dict[str, Any]:
-        """JSON-able state."""
+        """JSON-able state.
+
+        Returns
+        -------
+        dict of str to object
+            ``method``, ``eps``, ``knots_x`` and ``knots_y`` (lists of float) and
+            ``temperature``.
+        """
         return {"method": self.method, "eps": self.eps, "knots_x": self.knots_x_.tolist(),
                 "knots_y": self.knots_y_.tolist(), "temperature": self.temperature_}
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> Calibrator:
-        """Rebuild from :meth:`to_json`."""
+        """Rebuild from :meth:`to_json`.
+
+        Parameters
+        ----------
+        d : dict of str to object
+            A dictionary as returned by :meth:`to_json`.
+
+        Returns
+        -------
+        Calibrator
+            The calibrator with its fitted knots and temperature.
+
+        Raises
+        ------
+        ValidationError
+            An unknown ``method`` or ``eps`` outside ``[0, 0.5)``.
+        """
         c = cls(method=str(d["method"]), eps=float(d["eps"]))
         c.knots_x_ = np.asarray(d["knots_x"], dtype=float)
         c.knots_y_ = np.asarray(d["knots_y"], dtype=float)
@@ -180,7 +240,29 @@ def reliability_curve(
 
 
 def expected_calibration_error(y_true: ArrayLike, prob: ArrayLike, n_bins: int = 10) -> float:
-    r""":math:`\sum_b \frac{n_b}{n} |\bar p_b - \bar y_b|` over the bins of :func:`reliability_curve`."""
+    r""":math:`\sum_b \frac{n_b}{n} |\bar p_b - \bar y_b|` over the bins of :func:`reliability_curve`.
+
+    Empty bins contribute nothing.
+
+    Parameters
+    ----------
+    y_true : array_like of {0, 1}, shape (N,)
+        True labels.
+    prob : array_like, shape (N,)
+        Predicted probability of class 1, in [0, 1].
+    n_bins : int, optional
+        Number of equal-width bins :math:`B \ge 1` (default 10).
+
+    Returns
+    -------
+    float
+        The expected calibration error, in [0, 1].
+
+    Raises
+    ------
+    ValidationError, ShapeError, NonFiniteError
+        As :func:`reliability_curve`.
+    """
     mp, fr, n = reliability_curve(y_true, prob, n_bins)
     ok = n > 0
     return float(np.sum(n[ok] * np.abs(mp[ok] - fr[ok])) / n.sum())

@@ -74,7 +74,27 @@ class CNNDetector(ClassifierBase):
         )
 
     def fit(self, X: Any, y: ArrayLike) -> CNNDetector:
-        """Train on rasters ``X`` (N, S*S) and labels ``y`` (N,)."""
+        """Train on rasters ``X`` (N, S*S) and labels ``y`` (N,).
+
+        Parameters
+        ----------
+        X : array_like or scipy.sparse matrix, shape (N, S*S)
+            Flattened ``S x S`` occupancy rasters, ``S = image_size``, one row per sample.
+        y : array_like, shape (N,)
+            Class labels, at least two classes.
+
+        Returns
+        -------
+        CNNDetector
+            ``self``, with the trained network in ``net_`` (in eval mode); the seed is
+            ``random_state``, or 0 when it is ``None``.
+
+        Raises
+        ------
+        ValidationError
+            ``image_size`` not a multiple of 4, ``epochs`` or ``batch_size`` below 1, or
+            invalid ``X`` / ``y`` (:func:`check_X`, :func:`check_y`).
+        """
         import torch
 
         if self.image_size % 4:
@@ -107,7 +127,18 @@ class CNNDetector(ClassifierBase):
         return self
 
     def predict_proba(self, X: Any) -> NDArray[np.float64]:
-        """Softmax outputs, shape (N, C)."""
+        """Softmax outputs, shape (N, C).
+
+        Parameters
+        ----------
+        X : array_like or scipy.sparse matrix, shape (N, S*S)
+            Flattened rasters, ``S = image_size``; run through the network in batches of 512.
+
+        Returns
+        -------
+        ndarray of float64, shape (N, C)
+            Class probabilities, columns in ``classes_`` order.
+        """
         import torch
 
         self._check_fitted()
@@ -120,14 +151,36 @@ class CNNDetector(ClassifierBase):
         return np.vstack(out)
 
     def get_state(self) -> tuple[dict[str, Any], dict[str, NDArray[Any]]]:
-        """Parameters and the network's tensors as arrays."""
+        """Parameters and the network's tensors as arrays.
+
+        Returns
+        -------
+        params : dict of str to object
+            Hyper-parameters, classes and feature count.
+        arrays : dict of str to ndarray
+            The network's ``state_dict`` (conv and linear weights and biases) as numpy
+            arrays, keyed by the torch parameter names.
+        """
         self._check_fitted()
         arrays = {k: v.detach().cpu().numpy() for k, v in self.net_.state_dict().items()}
         return self._base_state(), arrays
 
     @classmethod
     def from_state(cls, params: dict[str, Any], arrays: dict[str, NDArray[Any]]) -> CNNDetector:
-        """Rebuild from :meth:`get_state`."""
+        """Rebuild from :meth:`get_state`.
+
+        Parameters
+        ----------
+        params : dict of str to object
+            JSON-able parameters from :meth:`get_state`.
+        arrays : dict of str to ndarray
+            Network tensors from :meth:`get_state`.
+
+        Returns
+        -------
+        CNNDetector
+            A fitted detector, network in eval mode.
+        """
         import torch
 
         hyper = dict(params["hyper"])

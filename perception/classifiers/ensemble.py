@@ -75,6 +75,19 @@ class MeanEnsembleDetector(ClassifierBase):
     def fit(self, X: Any, y: ArrayLike) -> MeanEnsembleDetector:
         """Fit a clone of every member on ``X`` (N, F) and ``y`` (N,); returns ``self``.
 
+        Parameters
+        ----------
+        X : array_like or scipy.sparse matrix, shape (N, F)
+            Training features, passed to every member as a float32 matrix.
+        y : array_like, shape (N,)
+            Class labels, at least two classes.
+
+        Returns
+        -------
+        MeanEnsembleDetector
+            ``self``, with the fitted clones in ``members_``, the weights in ``weights_``
+            and ``classes_`` taken from the first member.
+
         Raises
         ------
         ValidationError
@@ -92,7 +105,18 @@ class MeanEnsembleDetector(ClassifierBase):
         return self
 
     def predict_proba(self, X: Any) -> NDArray[np.float64]:
-        r"""Weighted mean probabilities :math:`\sum_k w_k P_k / \sum_k w_k`, shape (N, C)."""
+        r"""Weighted mean probabilities :math:`\sum_k w_k P_k / \sum_k w_k`, shape (N, C).
+
+        Parameters
+        ----------
+        X : array_like or scipy.sparse matrix, shape (N, F)
+            Features, with the ``F = n_features_in_`` columns seen in ``fit``.
+
+        Returns
+        -------
+        ndarray of float64, shape (N, C)
+            Class probabilities, columns in ``classes_`` order.
+        """
         self._check_fitted()
         x = check_X(X, self.n_features_in_, owner=type(self).__name__)
         w = self.weights_
@@ -104,7 +128,16 @@ class MeanEnsembleDetector(ClassifierBase):
         return acc
 
     def get_state(self) -> tuple[dict[str, Any], dict[str, NDArray[Any]]]:
-        """Parameters (members' kinds and parameters, weights) and the members' arrays as ``m<k>.<name>``."""
+        """Parameters (members' kinds and parameters, weights) and the members' arrays as ``m<k>.<name>``.
+
+        Returns
+        -------
+        params : dict of str to object
+            ``classes``, ``n_features_in``, ``weights`` (list of float) and ``members``,
+            a list of ``{"kind", "params"}`` per member.
+        arrays : dict of str to ndarray
+            Every member's arrays, member ``k``'s array ``name`` under ``"m<k>.<name>"``.
+        """
         self._check_fitted()
         members, arrays = [], {}
         for k, m in enumerate(self.members_):
@@ -122,6 +155,19 @@ class MeanEnsembleDetector(ClassifierBase):
     @classmethod
     def from_state(cls, params: dict[str, Any], arrays: dict[str, NDArray[Any]]) -> MeanEnsembleDetector:
         """Rebuild from :meth:`get_state`.
+
+        Parameters
+        ----------
+        params : dict of str to object
+            JSON-able parameters from :meth:`get_state`.
+        arrays : dict of str to ndarray
+            The members' arrays, keyed ``"m<k>.<name>"``.
+
+        Returns
+        -------
+        MeanEnsembleDetector
+            A fitted ensemble; its ``members`` hyper-parameter holds unfitted clones of
+            the rebuilt members.
 
         Raises
         ------

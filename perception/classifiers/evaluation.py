@@ -85,14 +85,46 @@ class Evaluation:
 
 
 def confusion(y_true: ArrayLike, y_pred: ArrayLike, labels: Sequence[Any]) -> NDArray[np.int64]:
-    """Counts ``C[i, j]`` of true ``labels[i]`` predicted as ``labels[j]`` (rows = truth)."""
+    """Counts ``C[i, j]`` of true ``labels[i]`` predicted as ``labels[j]`` (rows = truth).
+
+    Parameters
+    ----------
+    y_true : array_like, shape (N,)
+        True labels.
+    y_pred : array_like, shape (N,)
+        Predicted labels.
+    labels : sequence, length L
+        The labels, in row / column order; samples whose true or predicted label is
+        not among them are not counted.
+
+    Returns
+    -------
+    ndarray of int64, shape (L, L)
+        The confusion matrix (:func:`sklearn.metrics.confusion_matrix`).
+    """
     from sklearn.metrics import confusion_matrix
 
     return np.asarray(confusion_matrix(y_true, y_pred, labels=list(labels)), dtype=np.int64)
 
 
 def time_per_sample(fn: Callable[[Any], Any], x: Any, repeats: int = 3) -> float:
-    """Best-of-``repeats`` wall time of ``fn(x)`` divided by ``len(x)``, seconds."""
+    """Best-of-``repeats`` wall time of ``fn(x)`` divided by ``len(x)``, seconds.
+
+    Parameters
+    ----------
+    fn : callable
+        Called as ``fn(x)``; its result is discarded.
+    x : array_like or sequence, length N
+        The batch; ``N`` is ``x.shape[0]`` when ``x`` has a shape, else ``len(x)``.
+    repeats : int, optional
+        Number of timed calls (default 3); the fastest counts.
+
+    Returns
+    -------
+    float
+        Minimum wall time over the calls (``time.perf_counter``) divided by ``N``, s
+        per sample; ``inf`` when ``repeats < 1``.
+    """
     n = x.shape[0] if hasattr(x, "shape") else len(x)
     best = np.inf
     for _ in range(repeats):
@@ -435,7 +467,25 @@ class Stratum:
     max_points: float = np.inf
 
     def mask(self, ranges: ArrayLike, n_points: ArrayLike) -> NDArray[np.bool_]:
-        """Members among clusters with centroid ``ranges`` (N,) and ``n_points`` (N,)."""
+        """Members among clusters with centroid ``ranges`` (N,) and ``n_points`` (N,).
+
+        Parameters
+        ----------
+        ranges : array_like, shape (N,)
+            Range of each cluster's centroid from the sensor, m.
+        n_points : array_like, shape (N,)
+            Number of points of each cluster.
+
+        Returns
+        -------
+        ndarray of bool, shape (N,)
+            ``range_lo <= ranges < range_hi`` and ``min_points <= n_points < max_points``.
+
+        Raises
+        ------
+        ShapeError
+            ``n_points`` not of the shape of ``ranges``.
+        """
         r, n = np.asarray(ranges, dtype=float), np.asarray(n_points)
         if r.shape != n.shape:
             raise ShapeError(f"n_points: expected shape {r.shape} (one per range), got {n.shape}")

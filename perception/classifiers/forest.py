@@ -100,6 +100,23 @@ class FlatForest:
         Nodes are renumbered breadth-first so that every right child directly
         follows its left child (``right = left + 1``), which saves one lookup per
         level during evaluation.
+
+        Parameters
+        ----------
+        forest : sklearn.ensemble.RandomForestClassifier or sequence of DecisionTreeClassifier
+            A fitted single-output forest (its ``estimators_`` are read) or the fitted
+            trees themselves.
+
+        Returns
+        -------
+        FlatForest
+            The trees in flat arrays, thresholds rounded down to float32 and leaf
+            values as class fractions (counts of older scikit-learn trees normalised).
+
+        Raises
+        ------
+        ValidationError
+            A multi-output forest or tree.
         """
         trees = getattr(forest, "estimators_", forest)
         if getattr(forest, "n_outputs_", 1) != 1:
@@ -150,6 +167,17 @@ class FlatForest:
 
     def apply(self, X: ArrayLike) -> NDArray[np.int32]:
         """Leaf node reached in every tree, shape (N, T).
+
+        Parameters
+        ----------
+        X : array_like, shape (N, F)
+            Features, cast to C-contiguous float32.
+
+        Returns
+        -------
+        ndarray of int32, shape (N, T)
+            Global node index (into ``feature``, ``leaf_row``, ...) of the leaf that
+            sample ``n`` reaches in tree ``t``.
 
         Raises
         ------
@@ -236,7 +264,24 @@ class FlatForest:
         return x
 
     def leaf_values(self, X: ArrayLike) -> NDArray[np.float64]:
-        r"""The value row of the leaf each sample reaches in each tree, shape (T, N, C), tree-major."""
+        r"""The value row of the leaf each sample reaches in each tree, shape (T, N, C), tree-major.
+
+        Parameters
+        ----------
+        X : array_like, shape (N, F)
+            Features, cast to C-contiguous float32.
+
+        Returns
+        -------
+        ndarray of float64, shape (T, N, C)
+            :math:`v_{t,\ell_t(x_n),c}`: the class fractions of the leaf that sample ``n``
+            reaches in tree ``t``.
+
+        Raises
+        ------
+        ShapeError, NonFiniteError
+            ``X`` is not 2-D or holds NaN or inf.
+        """
         x = self._input(X)
         n, f = x.shape
         t = self.roots.size
@@ -246,7 +291,23 @@ class FlatForest:
         return np.asarray(self.values.take(self.leaf_row.take(leaves), axis=0).reshape(t, n, c))
 
     def predict_proba(self, X: ArrayLike) -> NDArray[np.float64]:
-        r"""Mean leaf class fractions, shape (N, C)."""
+        r"""Mean leaf class fractions, shape (N, C).
+
+        Parameters
+        ----------
+        X : array_like, shape (N, F)
+            Features, cast to C-contiguous float32.
+
+        Returns
+        -------
+        ndarray of float64, shape (N, C)
+            :math:`P(c \mid x) = \frac1T \sum_t v_{t,\ell_t(x),c}`, the trees added in order.
+
+        Raises
+        ------
+        ShapeError, NonFiniteError
+            ``X`` is not 2-D or holds NaN or inf.
+        """
         v = self.leaf_values(X)
         # ``mean(axis=1)`` of the (N, T, C) fractions adds the trees one after the other, and so
         # does this sum over the leading axis of (T, N, C): the same floats, with long inner
@@ -254,7 +315,14 @@ class FlatForest:
         return np.asarray(np.add.reduce(v, axis=0) / v.shape[0])
 
     def arrays(self) -> dict[str, NDArray[Any]]:
-        """The flat arrays by name (for saving)."""
+        """The flat arrays by name (for saving).
+
+        Returns
+        -------
+        dict of str to ndarray
+            ``feature``, ``threshold``, ``left``, ``leaf_row`` (each shape (K,)),
+            ``values`` (L, C) and ``roots`` (T,); the arrays themselves, not copies.
+        """
         return {
             "feature": self.feature, "threshold": self.threshold, "left": self.left,
             "leaf_row": self.leaf_row, "values": self.values,
@@ -305,7 +373,20 @@ class RandomForestDetector(ClassifierBase):
         self.n_jobs = n_jobs
 
     def fit(self, X: Any, y: ArrayLike) -> RandomForestDetector:
-        """Grow the forest on ``X`` (N, F) (dense or sparse) and ``y`` (N,)."""
+        """Grow the forest on ``X`` (N, F) (dense or sparse) and ``y`` (N,).
+
+        Parameters
+        ----------
+        X : array_like or scipy.sparse matrix, shape (N, F)
+            Training features, one row per sample.
+        y : array_like, shape (N,)
+            Class labels, at least two classes.
+
+        Returns
+        -------
+        RandomForestDetector
+            ``self``, with the flattened forest in ``forest_``.
+        """
         from sklearn.ensemble import RandomForestClassifier
 
         x = check_X(X)
@@ -321,12 +402,31 @@ class RandomForestDetector(ClassifierBase):
         return self
 
     def predict_proba(self, X: Any) -> NDArray[np.float64]:
-        """Forest class probabilities, shape (N, C)."""
+        """Forest class probabilities, shape (N, C).
+
+        Parameters
+        ----------
+        X : array_like or scipy.sparse matrix, shape (N, F)
+            Features, with the ``F = n_features_in_`` columns seen in ``fit``.
+
+        Returns
+        -------
+        ndarray of float64, shape (N, C)
+            :meth:`FlatForest.predict_proba` of ``forest_``, columns in ``classes_`` order.
+        """
         x = self._dense_input(X)
         return self.forest_.predict_proba(x)
 
     def get_state(self) -> tuple[dict[str, Any], dict[str, NDArray[Any]]]:
-        """Parameters and the flat forest arrays."""
+        """Parameters and the flat forest arrays.
+
+        Returns
+        -------
+        params : dict of str to object
+            Hyper-parameters, classes, feature count and the forest ``depth``.
+        arrays : dict of str to ndarray
+            :meth:`FlatForest.arrays` of ``forest_``.
+        """
         self._check_fitted()
         params = self._base_state()
         params["depth"] = self.forest_.depth
@@ -336,7 +436,20 @@ class RandomForestDetector(ClassifierBase):
     def from_state(
         cls, params: dict[str, Any], arrays: dict[str, NDArray[Any]]
     ) -> RandomForestDetector:
-        """Rebuild from :meth:`get_state`."""
+        """Rebuild from :meth:`get_state`.
+
+        Parameters
+        ----------
+        params : dict of str to object
+            JSON-able parameters from :meth:`get_state`.
+        arrays : dict of str to ndarray
+            Flat forest arrays from :meth:`get_state`.
+
+        Returns
+        -------
+        RandomForestDetector
+            A fitted detector.
+        """
         model = cls(**params["hyper"])
         model._restore_base(params)
         model.forest_ = FlatForest(

@@ -154,7 +154,26 @@ class GradientBoostingDetector(ClassifierBase):
         self.random_state = random_state
 
     def fit(self, X: Any, y: ArrayLike) -> GradientBoostingDetector:
-        """Boost on ``X`` (N, F) (dense or sparse, densified) and ``y`` (N,)."""
+        """Boost on ``X`` (N, F) (dense or sparse, densified) and ``y`` (N,).
+
+        Parameters
+        ----------
+        X : array_like or scipy.sparse matrix, shape (N, F)
+            Training features, cast to float32.
+        y : array_like, shape (N,)
+            Class labels, at least two classes.
+
+        Returns
+        -------
+        GradientBoostingDetector
+            ``self``, with ``trees_``, ``baseline_`` and ``n_iter_`` set.
+
+        Raises
+        ------
+        ValidationError
+            Invalid ``X`` or ``y`` (:func:`~perception.classifiers.base.check_X`,
+            :func:`~perception.classifiers.base.check_y`).
+        """
         from sklearn.ensemble import HistGradientBoostingClassifier
 
         x = check_X(X)
@@ -173,7 +192,19 @@ class GradientBoostingDetector(ClassifierBase):
         return self
 
     def decision_function(self, X: Any) -> NDArray[np.float64]:
-        r"""Raw scores :math:`f_k(x)`, shape (N,) for two classes, else (N, K)."""
+        r"""Raw scores :math:`f_k(x)`, shape (N,) for two classes, else (N, K).
+
+        Parameters
+        ----------
+        X : array_like or scipy.sparse matrix, shape (N, F)
+            Features, with the ``F = n_features_in_`` columns seen in ``fit``.
+
+        Returns
+        -------
+        ndarray of float64, shape (N,) or (N, K)
+            :math:`f_k(x) = b_k + \sum_m v_{m,k}(x)`; for two classes the single score
+            :math:`f_1(x)` of class ``classes_[1]``.
+        """
         x = self._dense_input(X)
         k = self.baseline_.size
         v = self.trees_.leaf_values(x)[:, :, 0]
@@ -187,7 +218,19 @@ class GradientBoostingDetector(ClassifierBase):
         return np.asarray(raw[:, 0] if k == 1 else raw)
 
     def predict_proba(self, X: Any) -> NDArray[np.float64]:
-        """Class probabilities, shape (N, C): the logistic of the score, or its softmax."""
+        r"""Class probabilities, shape (N, C): the logistic of the score, or its softmax.
+
+        Parameters
+        ----------
+        X : array_like or scipy.sparse matrix, shape (N, F)
+            Features, with the ``F = n_features_in_`` columns seen in ``fit``.
+
+        Returns
+        -------
+        ndarray of float64, shape (N, C)
+            :math:`(1 - \sigma(f_1), \sigma(f_1))` for two classes, else
+            :math:`\operatorname{softmax}_k f_k`; columns in ``classes_`` order.
+        """
         from scipy.special import expit
 
         raw = self.decision_function(X)
@@ -198,7 +241,15 @@ class GradientBoostingDetector(ClassifierBase):
         return np.asarray(e / e.sum(axis=1, keepdims=True))
 
     def get_state(self) -> tuple[dict[str, Any], dict[str, NDArray[Any]]]:
-        """Parameters and the flat tree arrays (plus the baseline)."""
+        """Parameters and the flat tree arrays (plus the baseline).
+
+        Returns
+        -------
+        params : dict of str to object
+            Hyper-parameters, classes, feature count and the trees' ``depth``.
+        arrays : dict of str to ndarray
+            :meth:`FlatForest.arrays` of ``trees_`` and ``baseline``, shape (K,).
+        """
         self._check_fitted()
         params = self._base_state()
         params["depth"] = self.trees_.depth
@@ -207,6 +258,18 @@ class GradientBoostingDetector(ClassifierBase):
     @classmethod
     def from_state(cls, params: dict[str, Any], arrays: dict[str, NDArray[Any]]) -> GradientBoostingDetector:
         """Rebuild from :meth:`get_state`.
+
+        Parameters
+        ----------
+        params : dict of str to object
+            JSON-able parameters from :meth:`get_state`.
+        arrays : dict of str to ndarray
+            Flat tree arrays and ``baseline`` from :meth:`get_state`.
+
+        Returns
+        -------
+        GradientBoostingDetector
+            A fitted detector (``n_iter_`` is not restored).
 
         Raises
         ------

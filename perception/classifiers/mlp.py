@@ -61,7 +61,24 @@ class MLPDetector(ClassifierBase):
         self.random_state = random_state
 
     def fit(self, X: Any, y: ArrayLike) -> MLPDetector:
-        """Train on ``X`` (N, F) and ``y`` (N,)."""
+        r"""Train on ``X`` (N, F) and ``y`` (N,).
+
+        Parameters
+        ----------
+        X : array_like or scipy.sparse matrix, shape (N, F)
+            Training features; densified when ``standardize`` is true, else a sparse
+            matrix stays sparse.
+        y : array_like, shape (N,)
+            Class labels, at least two classes.
+
+        Returns
+        -------
+        MLPDetector
+            ``self``, with ``mean_``, ``scale_`` (:math:`\mu`, :math:`\sigma`: the
+            per-feature mean and standard deviation, 1 where it is 0; zeros and ones
+            when ``standardize`` is false), ``coefs_``, ``intercepts_`` and ``n_iter_``.
+            Convergence warnings are silenced.
+        """
         import warnings
 
         from sklearn.exceptions import ConvergenceWarning
@@ -99,7 +116,18 @@ class MLPDetector(ClassifierBase):
         return self
 
     def logits(self, X: Any) -> NDArray[np.float64]:
-        """Output-layer pre-activations, shape (N, C) (binary: (N, 1))."""
+        r"""Output-layer pre-activations, shape (N, C) (binary: (N, 1)).
+
+        Parameters
+        ----------
+        X : array_like or scipy.sparse matrix, shape (N, F)
+            Features, with the ``F = n_features_in_`` columns seen in ``fit``.
+
+        Returns
+        -------
+        ndarray of float64, shape (N, C) or (N, 1)
+            :math:`h_{L-1} W_L + b_L` of the module docstring's forward pass.
+        """
         self._check_fitted()
         x = check_X(X, self.n_features_in_, owner=type(self).__name__)
         if hasattr(x, "toarray"):
@@ -111,7 +139,20 @@ class MLPDetector(ClassifierBase):
         return np.asarray(h @ self.coefs_[-1] + self.intercepts_[-1])
 
     def predict_proba(self, X: Any) -> NDArray[np.float64]:
-        """Softmax (or logistic) outputs, shape (N, C)."""
+        r"""Softmax (or logistic) outputs, shape (N, C).
+
+        Parameters
+        ----------
+        X : array_like or scipy.sparse matrix, shape (N, F)
+            Features, with the ``F = n_features_in_`` columns seen in ``fit``.
+
+        Returns
+        -------
+        ndarray of float64, shape (N, C)
+            :math:`\operatorname{softmax}` of the :meth:`logits`, or for two classes
+            :math:`(1 - \sigma(z), \sigma(z))` with the logit clipped to [-500, 500];
+            columns in ``classes_`` order.
+        """
         z = self.logits(X)
         if z.shape[1] == 1:
             p1 = 1.0 / (1.0 + np.exp(-np.clip(z[:, 0], -500, 500)))
@@ -121,7 +162,16 @@ class MLPDetector(ClassifierBase):
         return np.asarray(e / np.add.reduce(e, axis=1, keepdims=True))
 
     def get_state(self) -> tuple[dict[str, Any], dict[str, NDArray[Any]]]:
-        """Parameters and weight arrays ``W0..``, ``b0..``, ``mean``, ``scale``."""
+        """Parameters and weight arrays ``W0..``, ``b0..``, ``mean``, ``scale``.
+
+        Returns
+        -------
+        params : dict of str to object
+            Hyper-parameters, classes, feature count and ``n_layers`` (weight matrices).
+        arrays : dict of str to ndarray
+            ``W<i>`` (weights of layer ``i``), ``b<i>`` (its biases), ``mean`` and
+            ``scale`` (shape (F,)).
+        """
         self._check_fitted()
         params = self._base_state()
         params["n_layers"] = len(self.coefs_)
@@ -132,7 +182,20 @@ class MLPDetector(ClassifierBase):
 
     @classmethod
     def from_state(cls, params: dict[str, Any], arrays: dict[str, NDArray[Any]]) -> MLPDetector:
-        """Rebuild from :meth:`get_state`."""
+        """Rebuild from :meth:`get_state`.
+
+        Parameters
+        ----------
+        params : dict of str to object
+            JSON-able parameters from :meth:`get_state`.
+        arrays : dict of str to ndarray
+            Weight and standardisation arrays from :meth:`get_state`.
+
+        Returns
+        -------
+        MLPDetector
+            A fitted model of this class (``n_iter_`` is not restored).
+        """
         hyper = dict(params["hyper"])
         hyper["hidden_layer_sizes"] = tuple(hyper["hidden_layer_sizes"])
         m = cls(**hyper)
@@ -148,6 +211,22 @@ class OrientationMLP(MLPDetector):
     """The paper's ANN^Orientation: one hidden layer of 200 ReLU units, L2 regularised, softmax.
 
     Same model as :class:`MLPDetector` with the paper's orientation defaults.
+
+    Parameters
+    ----------
+    hidden_layer_sizes : tuple of int
+        Default ``(200,)``.
+    alpha : float
+        L2 penalty (default 1e-3).
+    max_iter : int
+        Epochs of Adam (default 300).
+    learning_rate_init : float
+        Default 1e-3.
+    early_stopping : bool
+        Default ``False``.
+    standardize : bool
+        Learn per-feature mean and scale (default ``True``).
+    random_state : int or None
     """
 
     kind = "orientation_mlp"

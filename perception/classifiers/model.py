@@ -81,6 +81,25 @@ class ClusterClassifier:
         ``scans`` (M,) names the scan of each cluster when they come from several
         scans (needed by extractors with ``neighbours``; None: one scan);
         ``neighbours`` may pass those columns already computed.
+
+        Parameters
+        ----------
+        clusters : sequence of (n_i, 2) arrays or Segments, length M
+            Cluster points, m, in the sensor frame.
+        geometric : ndarray, shape (M, 15), optional
+            :func:`~perception.features.geometric_features` of ``clusters``, if already
+            computed.
+        context : ndarray, shape (M, 6) or (M, 9), optional
+            The scan-level columns, for extractors with ``context`` or ``scan_columns``.
+        scans : array_like, shape (M,), optional
+            Scan id of each cluster.
+        neighbours : ndarray, shape (M, 17), optional
+            :func:`~perception.features.neighbour_features`, if already computed.
+
+        Returns
+        -------
+        ndarray of float32, shape (M, F)
+            :meth:`FeatureExtractor.transform` of the extractor.
         """
         return self.extractor.transform(clusters, geometric, context, scans, neighbours)
 
@@ -89,7 +108,21 @@ class ClusterClassifier:
         context: NDArray[np.float64] | None = None, scans: NDArray[Any] | None = None,
         neighbours: NDArray[np.float64] | None = None,
     ) -> NDArray[np.float64]:
-        """Calibrated probabilities, shape (M, C)."""
+        """Calibrated probabilities, shape (M, C).
+
+        Parameters
+        ----------
+        clusters : sequence of (n_i, 2) arrays or Segments, length M
+            Cluster points, m, in the sensor frame.
+        geometric, context, scans, neighbours : optional
+            As in :meth:`features`.
+
+        Returns
+        -------
+        ndarray of float64, shape (M, C)
+            The calibrator's transform of the model's ``predict_proba`` of
+            :meth:`features`; columns in :attr:`classes_` order.
+        """
         return self.calibrator.transform(
             self.model.predict_proba(self.features(clusters, geometric, context, scans, neighbours)))
 
@@ -102,7 +135,18 @@ class ClusterClassifier:
         return self.calibrator.transform(self.model.predict_proba(x))
 
     def save(self, path: str | Path) -> Path:
-        """Write the model to ``path`` (``.safetensors``); returns the path."""
+        """Write the model to ``path`` (``.safetensors``); returns the path.
+
+        Parameters
+        ----------
+        path : str or Path
+            Output file; missing parent folders are created, an existing file is replaced.
+
+        Returns
+        -------
+        Path
+            ``Path(path)``.
+        """
         from safetensors.numpy import save_file
 
         params, arrays = self.model.get_state()
@@ -128,6 +172,18 @@ class ClusterClassifier:
     @staticmethod
     def read_header(path: str | Path) -> dict[str, Any]:
         """The JSON document of a saved model, without loading its arrays.
+
+        Parameters
+        ----------
+        path : str or Path
+            A ``.safetensors`` file written by :meth:`save`.
+
+        Returns
+        -------
+        dict of str to object
+            The ``"wheelsense"`` header: ``format_version``, ``kind``, ``params``,
+            ``layout``, ``fingerprint``, ``calibrator``, ``metadata`` and the digests
+            ``sha256`` and ``header_sha256``. Neither digest is checked here.
 
         Raises
         ------
@@ -164,6 +220,12 @@ class ClusterClassifier:
         path : str or Path
         expected_fingerprint : str, optional
             The feature layout the caller will feed; another layout is refused.
+
+        Returns
+        -------
+        ClusterClassifier
+            The extractor, fitted model, calibrator and metadata of the file, after
+            both digests and the layout fingerprint were checked.
 
         Raises
         ------
