@@ -162,7 +162,19 @@ class LegData:
     step: NDArray[np.int64]
 
     def subset(self, idx: NDArray[np.intp]) -> LegData:
-        """The clusters at ``idx``."""
+        """The clusters at ``idx``.
+
+        Parameters
+        ----------
+        idx : ndarray of int, shape (K,)
+            Integer positions of the clusters to keep, in the order wanted (a boolean
+            mask is not supported: ``clusters`` is indexed element by element).
+
+        Returns
+        -------
+        LegData
+            The ``K`` clusters with their labels, context, groups, sources and steps.
+        """
         return LegData([self.clusters[i] for i in idx], self.labels[idx], self.context[idx],
                        self.group[idx], self.source[idx], self.step[idx])
 
@@ -192,6 +204,18 @@ def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_
         annotations :math:`(x, y) \\to (x, -y)`): the same scene with left and right swapped, which
         the scan-context columns (neighbours before and after a cluster) tell apart. The copies
         share their scan's split group; their :attr:`LegData.step` is :math:`-k`.
+
+    Returns
+    -------
+    LegData
+        The matched leg clusters and clutter of the positive bags, then every cluster of
+        the three scanners of ``negative_2.bag``; each scan read ascending and segmented
+        with :data:`~perception.classifiers.train.LEG_SEGMENTER`.
+
+    Raises
+    ------
+    ValidationError
+        ``root`` (or the default folder) is not a directory.
     """
     from scipy.spatial import cKDTree
     from tqdm.auto import tqdm
@@ -259,7 +283,14 @@ def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_
 
 
 def leg_extractor() -> FeatureExtractor:
-    """The 15 geometric features followed by the 6 scan-context columns."""
+    """The 15 geometric features followed by the 6 scan-context columns.
+
+    Returns
+    -------
+    FeatureExtractor
+        ``FeatureExtractor(None, True, context=True)``: no raster, the geometric
+        features, and the scan-context columns; 21 columns in all.
+    """
     return FeatureExtractor(None, True, context=True)
 
 
@@ -273,6 +304,33 @@ class LegEvaluation:
     scored at least ``threshold``, ``negative_fp_rate`` the same for held-out negatives;
     ``by_step`` the held-out (precision, recall, F1) at ``threshold`` of the scans read with
     every ``k``-th beam, for each ``k`` of the data (:func:`leg_data` ``every``).
+
+    Attributes
+    ----------
+    threshold : float
+        Decision threshold on the calibrated leg probability (best validation F1).
+    validation_f1 : float
+        Best out-of-fold F1, reached at ``threshold``.
+    precision_test, recall_test, f1_test : float
+        Held-out scores at ``threshold`` (clutter excluded).
+    precision_test_05, recall_test_05, f1_test_05 : float
+        Held-out scores at a calibrated probability of 0.5.
+    negative_fp_rate : float
+        Fraction of held-out ``"other"`` clusters scored at least ``threshold``.
+    clutter_fp_rate : float
+        Fraction of held-out clutter clusters scored at least ``threshold`` (0 when there
+        are none).
+    n_train : int
+        Training clusters (clutter excluded, all beam steps).
+    n_test : int
+        Scored held-out clusters at the bags' own resolution (legs and negatives).
+    n_test_legs : int
+        Legs among them.
+    n_test_clutter : int
+        Held-out clutter clusters at the bags' own resolution.
+    by_step : dict of int to (float, float, float)
+        Held-out (precision, recall, F1) at ``threshold`` per beam step ``k`` (negative
+        ``k``: mirrored copies).
     """
 
     threshold: float
@@ -314,9 +372,38 @@ def fit_leg_detector(data: LegData, seed: int = 0, n_test_folds: int = 10, n_spl
     builds each fold's model and the refit (default :func:`~perception.classifiers.train.leg_model`;
     :func:`~perception.classifiers.train.leg_forest` is the one shipped before).
 
+    Parameters
+    ----------
+    data : LegData
+        The clusters, labels, scan context and groups (:func:`leg_data`).
+    seed : int, optional
+        Seed of both grouped splits and of ``make_model`` (default 0).
+    n_test_folds : int, optional
+        Folds of the outer split; one of them is held out (default 10).
+    n_splits : int, optional
+        Validation folds within the training part (default 4).
+    with_context : bool, optional
+        Use the scan-context columns (default ``True``).
+    test_fold : int, optional
+        Which outer fold is held out, in ``[0, n_test_folds)`` (default 0). The split is
+        drawn on the clusters of the bags' own scans (step 1); all copies of a held-out
+        block go with it.
+    progress : bool, optional
+        tqdm bar over the validation folds.
+    make_model : callable, optional
+        ``make_model(seed)`` returns an unfitted classifier.
+
     Returns
     -------
     ClusterClassifier, LegEvaluation
+        The refitted model with its extractor and calibrator, classes ``["leg",
+        "other"]``; and its held-out and validation scores.
+
+    Raises
+    ------
+    ValidationError
+        ``test_fold`` outside ``[0, n_test_folds)``, or a refitted model whose classes are
+        not ``["leg", "other"]``.
     """
     from sklearn.metrics import precision_recall_curve
     from sklearn.model_selection import StratifiedGroupKFold
@@ -415,7 +502,21 @@ def train_leg_detector(out_dir: str | Path, seed: int = 0, root: str | Path | No
 
 
 def report_lines(ev: LegEvaluation, baseline: LegEvaluation | None = None) -> list[str]:
-    """Markdown rows (decision rule | precision | recall | F1) of ``ev`` (and a geometric-only baseline)."""
+    """Markdown rows (decision rule | precision | recall | F1) of ``ev`` (and a geometric-only baseline).
+
+    Parameters
+    ----------
+    ev : LegEvaluation
+        The detector with scan context.
+    baseline : LegEvaluation, optional
+        A geometric-only detector; its row at its own threshold comes first.
+
+    Returns
+    -------
+    list of str
+        Table rows without header, three decimals: the baseline (if given), then ``ev``
+        at calibrated p >= 0.5 and at its threshold.
+    """
     rows = []
     if baseline is not None:
         rows.append(f"| geometric features only, p >= {baseline.threshold:.2f} (best validation F1) | "

@@ -207,6 +207,12 @@ def default_detector_extractor() -> FeatureExtractor:
     within :data:`NEIGHBOUR_RADIUS`; the scan columns
     (:func:`perception.features.scan_features`) need the cluster's scan. See
     ``docs/detection_generalisation.md`` for the validation runs that chose them.
+
+    Returns
+    -------
+    FeatureExtractor
+        Unfitted (the raster's extent is learned by ``fit``): 15 geometric, 8 signed,
+        17 neighbourhood and 9 scan columns, then 400 raster pixels (449 columns).
     """
     return FeatureExtractor(Rasteriser(20, rotate_to_bearing=True, extent_quantile=0.99), True,
                             signed=True, neighbours=True, neighbour_radius=NEIGHBOUR_RADIUS,
@@ -220,6 +226,12 @@ def default_orientation_extractor() -> FeatureExtractor:
     accepted clusters linked to it (:func:`perception.features.merge_neighbours`).
     On the rooms data 16x16 scored as well as 24x24 and 32x32 (91 % on one
     split) at a fraction of the training time.
+
+    Returns
+    -------
+    FeatureExtractor
+        Unfitted: 15 geometric and 8 signed columns, then 256 raster pixels (the largest
+        training cluster sets the extent; 279 columns).
     """
     return FeatureExtractor(Rasteriser(16, rotate_to_bearing=True, extent_quantile=1.0), True,
                             signed=True)
@@ -234,13 +246,35 @@ def default_orientation_model(seed: int) -> MeanEnsembleDetector:
     the random validation folds and on the three fresh-trial validation datasets, and within
     0.6 points of it on trial-grouped folds (``docs/detection_generalisation.md``,
     "Gradient-boosted trees").
+
+    Parameters
+    ----------
+    seed : int
+        Random state of the models (boosted trees and ANN).
+
+    Returns
+    -------
+    MeanEnsembleDetector
+        Unfitted, equal weights: ``GradientBoostingDetector(max_iter=300)`` and
+        :func:`paper_orientation_net`.
     """
     return MeanEnsembleDetector((GradientBoostingDetector(max_iter=300, random_state=seed),
                                  paper_orientation_net(seed)))
 
 
 def paper_orientation_net(seed: int) -> OrientationMLP:
-    """The paper's ANN^Orientation (200 ReLU, L2 1e-3), 100 Adam epochs (shipped alone before the boosted trees)."""
+    """The paper's ANN^Orientation (200 ReLU, L2 1e-3), 100 Adam epochs (shipped alone before the boosted trees).
+
+    Parameters
+    ----------
+    seed : int
+        Random state of the model.
+
+    Returns
+    -------
+    OrientationMLP
+        Unfitted, ``max_iter=100``, the other :class:`OrientationMLP` defaults.
+    """
     return OrientationMLP(max_iter=100, random_state=seed)
 
 
@@ -251,13 +285,38 @@ def default_forest(seed: int, min_samples_leaf: int = 2) -> RandomForestDetector
     scored within 0.1 % of unlimited depth (41 levels). The shipped detector,
     trained on about 674k clusters, uses leaves of >= :data:`SHIPPED_MIN_LEAF` samples
     to keep its file small (see ``docs/detection_generalisation.md``).
+
+    Parameters
+    ----------
+    seed : int
+        Random state of the forest.
+    min_samples_leaf : int, optional
+        Smallest leaf (default 2).
+
+    Returns
+    -------
+    RandomForestDetector
+        Unfitted; trained on 2 threads (``n_jobs=2``).
     """
     return RandomForestDetector(n_estimators=100, max_depth=16, min_samples_leaf=min_samples_leaf,
                                 random_state=seed, n_jobs=2)
 
 
 def default_detector_mlp(seed: int, epochs: int = DETECTOR_MLP_EPOCHS) -> MLPDetector:
-    """The detector's MLP member: 200 ReLU units, L2 1e-3, standardised inputs, ``epochs`` of Adam."""
+    """The detector's MLP member: 200 ReLU units, L2 1e-3, standardised inputs, ``epochs`` of Adam.
+
+    Parameters
+    ----------
+    seed : int
+        Random state of the network.
+    epochs : int, optional
+        Adam epochs (``max_iter``; default :data:`DETECTOR_MLP_EPOCHS`).
+
+    Returns
+    -------
+    MLPDetector
+        Unfitted.
+    """
     return MLPDetector((200,), alpha=1e-3, max_iter=epochs, random_state=seed)
 
 
@@ -268,6 +327,20 @@ def default_detector(seed: int, min_samples_leaf: int = SHIPPED_MIN_LEAF,
     Members :func:`default_forest` (leaves of >= ``min_samples_leaf``) and
     :func:`default_detector_mlp`; chosen on the validation folds and datasets
     (``docs/detection_generalisation.md``, "Validation sweep").
+
+    Parameters
+    ----------
+    seed : int
+        Random state of both members.
+    min_samples_leaf : int, optional
+        Smallest leaf of the forest (default :data:`SHIPPED_MIN_LEAF`).
+    epochs : int, optional
+        Adam epochs of the MLP (default :data:`DETECTOR_MLP_EPOCHS`).
+
+    Returns
+    -------
+    MeanEnsembleDetector
+        Unfitted, equal weights.
     """
     return MeanEnsembleDetector((default_forest(seed, min_samples_leaf), default_detector_mlp(seed, epochs)))
 
@@ -277,28 +350,84 @@ def leg_model(seed: int) -> GradientBoostingDetector:
 
     It replaced :func:`leg_forest` after a higher validation F1 on every one of the ten
     grouped outer folds (``docs/detection.md``, "Real data").
+
+    Parameters
+    ----------
+    seed : int
+        Random state of the model.
+
+    Returns
+    -------
+    GradientBoostingDetector
+        Unfitted, ``max_iter=300``, the other defaults.
     """
     return GradientBoostingDetector(max_iter=300, random_state=seed)
 
 
 def leg_forest(seed: int) -> RandomForestDetector:
-    """The leg forest shipped before the boosted trees: 100 trees, leaves of >= 5 samples, balanced class weights."""
+    """The leg forest shipped before the boosted trees: 100 trees, leaves of >= 5 samples, balanced class weights.
+
+    Parameters
+    ----------
+    seed : int
+        Random state of the model.
+
+    Returns
+    -------
+    RandomForestDetector
+        Unfitted; trained on 2 threads (``n_jobs=2``).
+    """
     return RandomForestDetector(100, min_samples_leaf=5, class_weight="balanced",
                                 random_state=seed, n_jobs=2)
 
 
 def detection_labels(labels: NDArray[Any], target: str) -> NDArray[np.str_]:
-    """``target`` where the label is ``target``, else ``"other"``."""
+    """``target`` where the label is ``target``, else ``"other"``.
+
+    Parameters
+    ----------
+    labels : array_like of str, shape (N,)
+        Class labels.
+    target : str
+        The class kept.
+
+    Returns
+    -------
+    ndarray of str, shape (N,)
+        ``target`` or ``"other"``.
+    """
     return np.where(np.asarray(labels) == target, target, "other").astype(str)
 
 
 def scan_ids(ds: Any) -> NDArray[np.int64]:
-    """One id per scan of a :class:`~perception.datasets.ClusterDataset`: ``trial * 100000 + frame``, (M,)."""
+    """One id per scan of a :class:`~perception.datasets.ClusterDataset`: ``trial * 100000 + frame``, (M,).
+
+    Parameters
+    ----------
+    ds : ClusterDataset
+        A dataset with ``trial`` and ``frame`` columns.
+
+    Returns
+    -------
+    ndarray of int64, shape (M,)
+        The scan id of each cluster (unique while frames stay below 100000).
+    """
     return np.asarray(ds.trial, dtype=np.int64) * 100_000 + np.asarray(ds.frame, dtype=np.int64)
 
 
 def orientation_rows(ds: Any) -> NDArray[np.intp]:
-    """Rows of the wheelchair clusters with a six-class orientation, in :func:`orientation_subset`'s order, (K,)."""
+    """Rows of the wheelchair clusters with a six-class orientation, in :func:`orientation_subset`'s order, (K,).
+
+    Parameters
+    ----------
+    ds : ClusterDataset
+        A dataset with ``labels`` and ``orient6`` columns.
+
+    Returns
+    -------
+    ndarray of intp, shape (K,)
+        Ascending rows with label ``"wheelchair"`` and ``orient6 >= 0``.
+    """
     return np.flatnonzero((np.asarray(ds.labels) == "wheelchair") & (np.asarray(ds.orient6) >= 0))
 
 
@@ -311,6 +440,22 @@ def orientation_subset(
     chair (same scan and object id) linked to it within ``radius``
     (:func:`perception.features.merge_neighbours`): the input the orientation
     model gets in the pipeline, with the true grouping instead of the detector's.
+
+    Parameters
+    ----------
+    ds : ClusterDataset
+        The dataset.
+    merged : bool, optional
+        Join each cluster with the linked clusters of the same chair (default ``False``).
+    radius : float, optional
+        Link distance, m (default :data:`NEIGHBOUR_RADIUS`).
+
+    Returns
+    -------
+    clusters : list of (n_i, 2) arrays, length K
+        The points (sensor frame, m) of the rows :func:`orientation_rows`, merged or not.
+    names : ndarray of str, shape (K,)
+        Their six-class orientation names (:data:`~estimation.orientation.SIX_CLASS`).
     """
     from perception.features import merge_neighbours
 
@@ -387,6 +532,16 @@ def mirror_alpha(alpha: NDArray[np.float64]) -> NDArray[np.float64]:
     bearing chair -> sensor :math:`\theta + \pi` stays, so
     :math:`\alpha' = 2\theta - \psi - \theta - \pi = -\alpha`: front and
     back stay, right45 <-> left45 and right <-> left swap.
+
+    Parameters
+    ----------
+    alpha : array_like
+        Relative orientations :math:`\alpha`, rad, any shape.
+
+    Returns
+    -------
+    ndarray of float64
+        :math:`-\alpha`, of the same shape.
     """
     return -np.asarray(alpha, dtype=float)
 
@@ -397,6 +552,17 @@ def mirror_scan_columns(context: NDArray[np.float64]) -> NDArray[np.float64]:
     Reversing the beam order (:func:`mirror_scan_clusters`) exchanges each cluster's
     two sides: jump, range step and beam gap "before" become "after" and back; the
     through-beam columns describe the inside of the span and stay.
+
+    Parameters
+    ----------
+    context : array_like, shape (N, 9)
+        :func:`~perception.features.scan_features` columns
+        (:data:`~perception.features.SCAN_FEATURE_NAMES`).
+
+    Returns
+    -------
+    ndarray of float64, shape (N, 9)
+        A copy with columns 0 <-> 1, 2 <-> 3 and 4 <-> 5 swapped; 6-8 unchanged.
     """
     c = np.asarray(context, dtype=float)
     return c[:, [1, 0, 3, 2, 5, 4, 6, 7, 8]]
@@ -420,6 +586,26 @@ def wheelchair_training_data(
     ``real_negatives``, the training split of :func:`real_negative_clusters` joins before the
     mirror images, labelled ``"real_negative"`` (object id -1); so do the clusters of
     ``negative_bags`` (:func:`bag_negative_clusters`, wheelchair-free recordings).
+
+    Parameters
+    ----------
+    seg_params : dict
+        The datasets' segmenter configuration (:func:`segmenter_config`), also used for
+        the real negatives.
+    seed : int, optional
+        Offsets every dataset seed (default 0).
+    mirror : bool, optional
+        Append the mirror images of all clusters (default ``True``).
+    data_cache : str or Path, optional
+        Cache folder of the simulated datasets (:func:`~perception.datasets.load_or_generate`).
+    progress : bool, optional
+        tqdm bars while generating.
+    scanners : sequence of str, optional
+        Presets of the extra datasets (default :data:`TRAIN_SCANNERS`).
+    real_negatives : bool, optional
+        Add the training split of :func:`real_negative_clusters` (default ``False``).
+    negative_bags : sequence of path, optional
+        Wheelchair-free recordings whose every cluster joins the negatives.
 
     Returns
     -------
@@ -547,6 +733,14 @@ def real_negative_scans(split: str = "train", root: str | Path | None = None) ->
     ``split="report"``: the rest of ``negative_2.bag``, the other positive bags and the demo bag.
     Time-contiguous halves, not interleaved blocks: neighbouring scans are near copies.
 
+    Parameters
+    ----------
+    split : {"train", "report"}, optional
+        Which split (default ``"train"``).
+    root : str or Path, optional
+        The leg_tracker folder (holding ``training_scans``); default
+        ``DATA_DIR / "leg_tracker"``.
+
     Returns
     -------
     list of (name, scans)
@@ -595,6 +789,15 @@ def real_negative_clusters(
     (counter-clockwise, :meth:`~perception.scan.LaserScan.ascending`) and cut by
     ``Segmenter(**seg_params)`` as the simulated datasets are.
 
+    Parameters
+    ----------
+    seg_params : dict
+        Keyword arguments of :class:`~perception.segmentation.Segmenter`.
+    split : {"train", "report"}, optional
+        Which split of :func:`real_negative_scans` (default ``"train"``).
+    root : str or Path, optional
+        The leg_tracker folder, as in :func:`real_negative_scans`.
+
     Returns
     -------
     list of (name, clusters, context, scan) per bag and scanner
@@ -617,6 +820,20 @@ def training_config(kind: str, seg_params: dict[str, Any], scanner: str | None =
     ``kind``: ``"rooms"``, ``"corridor"`` (hospital corridor walls) or ``"ward"``
     (ward corridor walls); corridor objects reach :data:`CORRIDOR_OBJECT_RANGE`. ``scanner``:
     a preset of :data:`perception.scan.PRESETS` (default the configuration's, the LMS200 at 1 deg).
+
+    Parameters
+    ----------
+    kind : {"rooms", "corridor", "ward"}
+        Dataset kind; another value raises ``KeyError``.
+    seg_params : dict
+        Keyword arguments of :class:`~perception.segmentation.Segmenter`.
+    scanner : str, optional
+        Scanner preset.
+
+    Returns
+    -------
+    DatasetConfig
+        The configuration; the other fields at their defaults.
     """
     from perception.datasets import DatasetConfig
 
@@ -631,7 +848,26 @@ def training_config(kind: str, seg_params: dict[str, Any], scanner: str | None =
 
 def confusion_table(y_true: ArrayLike, y_pred: ArrayLike, labels: Sequence[str],
                     source: str) -> dict[str, Any]:
-    """Confusion as counts ``[true, pred]`` and as ``P(pred z | true i)`` ``[z, i]``."""
+    """Confusion as counts ``[true, pred]`` and as ``P(pred z | true i)`` ``[z, i]``.
+
+    Parameters
+    ----------
+    y_true : array_like of str, shape (N,)
+        True classes.
+    y_pred : array_like of str, shape (N,)
+        Predicted classes.
+    labels : sequence of str, length L
+        Class order of rows and columns; other labels are not counted.
+    source : str
+        Where the predictions come from (stored as is).
+
+    Returns
+    -------
+    dict
+        ``labels``; ``counts_true_pred``, (L, L) nested list of int; ``P_pred_given_true``,
+        (L, L) nested list, columns summing to one (a true class never seen gets a uniform
+        column); ``source``.
+    """
     from sklearn.metrics import confusion_matrix
 
     counts = confusion_matrix(y_true, y_pred, labels=list(labels))
@@ -653,6 +889,26 @@ def eight_class_confusion(orientation: ClusterClassifier, val: Sequence[Any],
     ``"wheelchair"``/``"other"`` truth). Returns ``counts_true_pred`` (8, 6), ``P_pred_given_true``
     :math:`P(z \mid i)` (6, 8, columns = truth) and both label lists: what
     :class:`~estimation.tracking.HeadingModel` takes with ``truth_scheme="eight"`` (transposed).
+
+    Parameters
+    ----------
+    orientation : ClusterClassifier
+        The six-class orientation model.
+    val : sequence of ClusterDataset
+        The validation datasets, whose ``orient8`` columns give the truth.
+    merged : sequence of (n, 2) arrays
+        One merged cluster per cluster of ``val``, in order.
+    labels : ndarray of str, shape (M,)
+        ``"wheelchair"`` / ``"other"`` truth of those clusters.
+    source : str
+        Where the predictions come from (stored as is).
+
+    Returns
+    -------
+    dict
+        ``true_labels`` (eight), ``labels`` (six), ``counts_true_pred`` (8, 6) and
+        ``P_pred_given_true`` (6, 8) as nested lists (a true class never seen gets a
+        uniform column), and ``source``.
     """
     o8 = np.concatenate([np.asarray(ds.orient8) for ds in val])
     idx = np.flatnonzero((np.asarray(labels) == "wheelchair") & (o8 >= 0))
@@ -668,12 +924,43 @@ def eight_class_confusion(orientation: ClusterClassifier, val: Sequence[Any],
 
 def validation_confusion(ev: Evaluation, labels: Sequence[str],
                          source: str = "4-fold out-of-fold validation") -> dict[str, Any]:
-    """Out-of-fold confusion of an :class:`Evaluation` (see :func:`confusion_table`)."""
+    """Out-of-fold confusion of an :class:`Evaluation` (see :func:`confusion_table`).
+
+    Parameters
+    ----------
+    ev : Evaluation
+        Its ``y_train`` and out-of-fold predictions ``oof_pred`` are compared.
+    labels : sequence of str
+        Class order.
+    source : str, optional
+        Stored in the table.
+
+    Returns
+    -------
+    dict
+        :func:`confusion_table` of ``ev.y_train`` against ``ev.oof_pred``.
+    """
     return confusion_table(ev.y_train, ev.oof_pred, labels, source)
 
 
 def best_f1_threshold(proba: NDArray[np.float64], positive: NDArray[np.bool_], col: int) -> float:
-    """Threshold on ``proba[:, col]`` with the highest F1 for ``positive`` (validation data)."""
+    r"""Threshold on ``proba[:, col]`` with the highest F1 for ``positive`` (validation data).
+
+    Parameters
+    ----------
+    proba : ndarray, shape (N, C)
+        Predicted probabilities.
+    positive : ndarray of bool, shape (N,)
+        True where the cluster is of the positive class.
+    col : int
+        Column of the positive class in ``proba``.
+
+    Returns
+    -------
+    float
+        The score threshold of :func:`sklearn.metrics.precision_recall_curve` that maximises
+        :math:`F_1 = 2PR/(P+R)` (the first one on ties).
+    """
     from sklearn.metrics import precision_recall_curve
 
     p, r, t = precision_recall_curve(positive, proba[:, col])
@@ -682,7 +969,18 @@ def best_f1_threshold(proba: NDArray[np.float64], positive: NDArray[np.bool_], c
 
 
 def choice_frames(scenes: Sequence[tuple[str, int]] = CHOICE_SCENES) -> list[Any]:
-    """Simulated frames of the CHOICE scenes (each scenario's scripted run with its seed)."""
+    """Simulated frames of the CHOICE scenes (each scenario's scripted run with its seed).
+
+    Parameters
+    ----------
+    scenes : sequence of (str, int), optional
+        Scenario names and seeds (default :data:`CHOICE_SCENES`).
+
+    Returns
+    -------
+    list of SimFrame
+        The frames of every scene's full scripted run, scene after scene.
+    """
     from perception.simulation import Simulation, load_scenario
 
     return [f for name, seed in scenes for f in Simulation(load_scenario(name), rng=seed).run()]
@@ -698,6 +996,15 @@ def threshold_table(detector: Any, frames: Sequence[Any],
     :math:`F` false detections, and
 
     .. math:: F_1 = \frac{2H}{2H + (V - H) + F} = \frac{2H}{H + V + F}.
+
+    Parameters
+    ----------
+    detector : LaserDetector
+        The detector; its ``threshold`` is replaced by each of ``thresholds``.
+    frames : sequence of SimFrame
+        Simulated frames (e.g. :func:`choice_frames`).
+    thresholds : sequence of float, optional
+        Calibrated probability thresholds (default :data:`THRESHOLD_GRID`).
 
     Returns
     -------
@@ -723,6 +1030,18 @@ def choose_threshold(table: Sequence[dict[str, float]], max_false: int = REPLACE
 
     So the tracker gets no more false alarms than from the detector it replaces, and as
     many hits as that allows (ties: the lower threshold, the earlier row).
+
+    Parameters
+    ----------
+    table : sequence of dict
+        Rows of :func:`threshold_table` (``threshold``, ``f1``, ``false``, ...).
+    max_false : int, optional
+        Most false detections allowed (default :data:`REPLACED_FALSE_DETECTIONS`).
+
+    Returns
+    -------
+    float
+        The chosen ``threshold``.
 
     Raises
     ------
@@ -756,6 +1075,17 @@ def leg_dataset(
     index (the two topics are published in lock-step; their stamps differ).
     Other clusters of positive bags are unlabelled and left out. Negatives:
     every cluster of the three scanners of ``negative_2.bag``.
+
+    Parameters
+    ----------
+    root : str or Path, optional
+        Folder of the bags; ``DATA_DIR / "leg_tracker" / "training_scans"`` by default.
+    segmenter : Segmenter, optional
+        Default ``Segmenter(**LEG_SEGMENTER)``; scans are segmented counter-clockwise.
+    match_radius : float, optional
+        Largest centroid distance (m, exclusive) to an annotated leg (default 0.1).
+    progress : bool, optional
+        tqdm bar over the positive bags.
 
     Returns
     -------
@@ -798,6 +1128,18 @@ def tuning_frames(seed: int = 7, duration: float = 40.0) -> list[Any]:
 
     The reported numbers come from :mod:`perception.datasets` trials, so nothing
     tuned here is fitted on a reported set.
+
+    Parameters
+    ----------
+    seed : int, optional
+        Seed of the simulation (default 7).
+    duration : float, optional
+        Simulated time, s (default 40).
+
+    Returns
+    -------
+    list of SimFrame
+        The simulated frames, in time order.
     """
     from perception.simulation import Simulation, load_scenario
 
@@ -811,6 +1153,22 @@ def segmentation_score(frames: Sequence[Any], segmenter: Segmenter, cls: str = "
     For each object seen by at least ``min_beams`` valid beams :math:`B` (the
     simulator's ``beam_owner``), the score is :math:`\max_S |S \cap B| / |S \cup B|`
     over the clusters :math:`S` (as beam sets), 0 when no cluster overlaps.
+
+    Parameters
+    ----------
+    frames : sequence of SimFrame
+        Simulated frames with ``scan``, ``objects`` and ``beam_owner``.
+    segmenter : Segmenter
+        The segmenter scored.
+    cls : str, optional
+        Object class (default ``"wheelchair"``).
+    min_beams : int, optional
+        Fewest valid beams on an object for it to count (default 5).
+
+    Returns
+    -------
+    float
+        Mean best IoU over the counted objects, in [0, 1]; 0 when none counts.
     """
     scores = []
     for fr in frames:
@@ -839,6 +1197,15 @@ def tune_segmenter(
     Grid: eps in {0.2, 0.25, 0.3, 0.35, 0.4, 0.5} m, min_samples in {2, 3},
     line_residual in {0.01, 0.02} m with walls removed, and no wall removal.
     Ties go to the earlier grid point (smaller eps).
+
+    Parameters
+    ----------
+    frames : sequence of SimFrame, optional
+        The frames scored; default :func:`tuning_frames`.
+    progress : bool, optional
+        tqdm bar over the grid.
+    max_range : float, optional
+        ``max_range`` of every grid point, m (default 10).
 
     Returns
     -------
@@ -872,6 +1239,24 @@ def centre_statistics(frames: Sequence[Any], segmenter: Segmenter,
     :math:`u`, the radial error is :math:`e_r = (c - \bar p)\cdot u` and the
     tangential one :math:`e_t = (c - \bar p)\cdot u^\perp`. Returns
     :math:`d = \operatorname{mean}(e_r)` and :math:`(\operatorname{sd}(e_r), \operatorname{rms}(e_t))`.
+
+    Parameters
+    ----------
+    frames : sequence of SimFrame
+        Simulated frames with ``scan``, ``objects``, ``beam_owner`` and ``to_sensor``.
+    segmenter : Segmenter
+        The segmenter whose clusters are measured.
+    cls : str, optional
+        Object class (default ``"wheelchair"``); objects with fewer than 5 valid beams
+        are skipped.
+
+    Returns
+    -------
+    offset : float
+        :math:`d`, m.
+    sigma : (float, float)
+        :math:`(\operatorname{sd}(e_r), \operatorname{rms}(e_t))`, m, each at least 1e-3.
+        With no matched object the result is ``(0.0, (0.1, 0.05))``.
     """
     er, et = [], []
     for fr in frames:
@@ -959,6 +1344,13 @@ def tuned_segmenter(
     :func:`tune_segmenter` and :func:`centre_statistics` on the TUNING split
     (:func:`tuning_frames` of ``seed + 7``).
 
+    Parameters
+    ----------
+    seed : int, optional
+        Base seed (default 0).
+    progress : bool, optional
+        tqdm bar over the segmenter grid.
+
     Returns
     -------
     seg_params : dict
@@ -981,7 +1373,19 @@ def tuned_segmenter(
 def segmenter_config(models_dir: str | Path | None = None) -> dict[str, Any]:
     """The datasets' segmenter configuration (keys sorted) of the wheelchair pipeline saved in
     ``models_dir`` (default the shipped models): what :func:`tuned_segmenter` chose when that
-    folder was trained, read back from its ``wheelchair_pipeline.json``."""
+    folder was trained, read back from its ``wheelchair_pipeline.json``.
+
+    Parameters
+    ----------
+    models_dir : str or Path, optional
+        A model folder; default :data:`~perception.pipeline.MODELS_DIR`.
+
+    Returns
+    -------
+    dict
+        ``eps``, ``line_residual``, ``max_range``, ``min_samples`` and ``remove_walls`` of
+        the saved segmenter, in that order.
+    """
     import json
 
     from perception.pipeline import MODELS_DIR
@@ -995,6 +1399,17 @@ def validation_data(
     seg_cfg: dict[str, Any], seed: int = 0, data_cache: str | Path = "data_cache", progress: bool = False,
 ) -> tuple[list[Any], list[NDArray[np.float64]], NDArray[np.int64], NDArray[np.float64], NDArray[np.str_]]:
     """The three VALIDATION datasets (``seed + VALIDATION_SEEDS``) and their clusters pooled.
+
+    Parameters
+    ----------
+    seg_cfg : dict
+        The datasets' segmenter configuration (:func:`segmenter_config`).
+    seed : int, optional
+        Offsets the validation seeds (default 0).
+    data_cache : str or Path, optional
+        Cache folder of the simulated datasets.
+    progress : bool, optional
+        tqdm bars while generating.
 
     Returns
     -------
