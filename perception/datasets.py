@@ -149,7 +149,18 @@ class ClusterDataset:
         return len(self.points)
 
     def is_target(self, cls: str = "wheelchair") -> NDArray[np.bool_]:
-        """Mask of clusters of class ``cls``, shape (M,)."""
+        """Mask of clusters of class ``cls``, shape (M,).
+
+        Parameters
+        ----------
+        cls : str, optional
+            Class name (default ``"wheelchair"``).
+
+        Returns
+        -------
+        ndarray of bool, shape (M,)
+            ``labels == cls``.
+        """
         return np.asarray(self.labels == cls)
 
     @property
@@ -159,6 +170,16 @@ class ClusterDataset:
 
     def subset(self, mask: NDArray[np.bool_]) -> ClusterDataset:
         """The clusters where ``mask`` (M,) is true.
+
+        Parameters
+        ----------
+        mask : ndarray of bool, shape (M,)
+            Which clusters to keep.
+
+        Returns
+        -------
+        ClusterDataset
+            The kept clusters, in order, with the same ``scanner`` and a copy of ``meta``.
 
         Raises
         ------
@@ -177,6 +198,12 @@ class ClusterDataset:
         """Write one ``.npz`` file: the columns, the points (flat + offsets) and a JSON header.
 
         The header (key ``meta``) holds ``format_version``, ``scanner`` and ``meta``.
+
+        Parameters
+        ----------
+        path : str or Path
+            Output file, written with :func:`numpy.savez_compressed` (which appends
+            ``.npz`` to a name without it); the folder must exist.
         """
         flat = np.vstack(self.points) if self.points else np.zeros((0, 2))
         offsets = np.concatenate(([0], np.cumsum(self.n_points)))
@@ -191,6 +218,16 @@ class ClusterDataset:
     @staticmethod
     def load(path: str | Path) -> ClusterDataset:
         """Read a file written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : str or Path
+            A ``.npz`` file written by :meth:`save` (read without pickle).
+
+        Returns
+        -------
+        ClusterDataset
+            The dataset, with the header's ``scanner`` and ``meta``.
 
         Raises
         ------
@@ -233,7 +270,16 @@ class ClusterDataset:
                               **{n: data[n] for n in ClusterDataset._COLUMNS})
 
     def card(self) -> str:
-        """A Markdown dataset card: sizes, counts per class and per orientation (cf. Table IV)."""
+        """A Markdown dataset card: sizes, counts per class and per orientation (cf. Table IV).
+
+        Returns
+        -------
+        str
+            Markdown text ending in a newline: a summary list (clusters, trials, frames,
+            scanner, scenarios, points per cluster, centroid range, generation config),
+            then tables of clusters per class, per six-class orientation beside
+            :data:`PAPER_TABLE_IV`, and per eight-class orientation.
+        """
         lines = ["# Cluster dataset card", ""]
         frames = len(set(zip(self.trial.tolist(), self.frame.tolist(), strict=True)))
         lines += [
@@ -398,6 +444,24 @@ def label_segments(
 
     Non-wall footprints are tried before walls, so a chair against a wall is a chair.
     Within ``margin`` of no footprint a centroid is ``"background"`` with id -1.
+
+    Parameters
+    ----------
+    centroids_world : ndarray, shape (n, 2)
+        Cluster centroids in the world frame, m.
+    states : tuple of object states
+        The simulated objects of the frame, each with ``cls``, ``id`` and ``footprint``
+        (polygon, world frame).
+    margin : float
+        Largest distance (m, inclusive) from a centroid to the nearest footprint edge
+        for the fallback label.
+
+    Returns
+    -------
+    labels : list of str, length n
+        Class of the containing (else nearest) footprint, or ``"background"``.
+    ids : ndarray of int64, shape (n,)
+        Id of that object, -1 for background.
     """
     from perception.simulation.geometry import point_in_polygon, polygon_segments
 
@@ -660,6 +724,27 @@ def load_or_generate(
 
     The file name is a hash of the config, the seed and :data:`FORMAT_VERSION`,
     so a changed config or format makes a new file.
+
+    Parameters
+    ----------
+    config : DatasetConfig, optional
+        Default :class:`DatasetConfig`.
+    seed : int, optional
+        Seed of :func:`generate_dataset` (default 0).
+    cache_dir : str or Path, optional
+        Cache folder (default ``"data_cache"``), created when missing.
+    progress : bool, optional
+        Show a tqdm bar over trials when generating.
+
+    Returns
+    -------
+    ClusterDataset
+        The cached dataset, or a freshly generated one (then saved to the cache).
+
+    Raises
+    ------
+    DataFormatError
+        A cache file of that name that cannot be read (:meth:`ClusterDataset.load`).
     """
     cfg = config or DatasetConfig()
     key = json.dumps({"config": _config_dict(cfg), "seed": seed, "v": FORMAT_VERSION},

@@ -131,6 +131,18 @@ _MAX_RADIUS = 10.0
 def as_point_list(clusters: Sequence[Any]) -> list[NDArray[np.float64]]:
     """Clusters (``(n_i, 2)`` arrays or objects with a ``points`` attribute) as float arrays.
 
+    Parameters
+    ----------
+    clusters : sequence, length M
+        Each an (n_i, 2) array_like of points or an object with a ``points`` attribute
+        (a :class:`~perception.segmentation.Segment`).
+
+    Returns
+    -------
+    list of ndarray of float64, length M
+        The points of each cluster, shape (n_i, 2); a Segment's own ``points`` array is
+        passed through unchecked.
+
     Raises
     ------
     ShapeError
@@ -725,6 +737,32 @@ def geometric_and_neighbour_features(
     One :func:`geometric_features` pass covers the clusters and the unions of the
     linked ones (its cost is mostly per call, not per cluster), unless ``geometric``
     already holds the clusters' own features.
+
+    Parameters
+    ----------
+    clusters : sequence of (n_i, 2) arrays or Segments, length M
+    scans : array_like, shape (M,), optional
+        Scan id of each cluster (None: one scan).
+    radius : float
+        Link distance, metres.
+    geometric : ndarray, shape (M, 15), optional
+        :func:`geometric_features` of ``clusters`` if already computed (returned as the
+        first result, as float).
+
+    Returns
+    -------
+    geometric : ndarray, shape (M, 15)
+        :func:`geometric_features` of the clusters.
+    neighbours : ndarray, shape (M, 17)
+        :func:`neighbour_features` of the clusters.
+
+    Raises
+    ------
+    ShapeError, NonFiniteError
+        No clusters, an empty or non-(n, 2) cluster, a non-finite point
+        (:func:`as_point_list`), or ``scans`` not of shape (M,).
+    ValidationError
+        ``radius`` not positive and finite.
     """
     pts = as_point_list(clusters)
     _check_radius(radius)
@@ -895,7 +933,21 @@ class Rasteriser:
         return (pk.rot if self.rotate_to_bearing else pk.p), pk.seg, pk.starts, pk.n
 
     def fit(self, clusters: Sequence[Any]) -> Rasteriser:
-        """Learn ``extent_`` from the training clusters; returns ``self``."""
+        """Learn ``extent_`` from the training clusters; returns ``self``.
+
+        Parameters
+        ----------
+        clusters : sequence of (n_i, 2) arrays or Segments
+            Training clusters, m (rotated by minus their bearing first when
+            ``rotate_to_bearing``).
+
+        Returns
+        -------
+        Rasteriser
+            ``self``, with ``extent_`` the ``extent_quantile`` quantile of the clusters'
+            largest bounding-box sides times :math:`1 + 10^{-9}`, or ``size * 0.01`` m
+            when that quantile is 0.
+        """
         p, _, starts, _ = self._prepare(clusters)
         span = np.maximum.reduceat(p, starts, axis=0) - np.minimum.reduceat(p, starts, axis=0)
         sides = span.max(axis=1)
@@ -906,7 +958,23 @@ class Rasteriser:
         return self
 
     def set_extent(self, extent: float) -> Rasteriser:
-        """Set ``extent_`` directly (e.g. from a saved model); returns ``self``."""
+        """Set ``extent_`` directly (e.g. from a saved model); returns ``self``.
+
+        Parameters
+        ----------
+        extent : float
+            Side of the imaged square, m.
+
+        Returns
+        -------
+        Rasteriser
+            ``self``.
+
+        Raises
+        ------
+        ValidationError
+            ``extent`` not positive and finite.
+        """
         if not (np.isfinite(extent) and extent > 0):
             raise ValidationError(f"extent: expected a positive finite length, got {extent}")
         self.extent_ = float(extent)
@@ -917,7 +985,25 @@ class Rasteriser:
             raise ValidationError("extent_: the Rasteriser is not fitted; call fit() first")
 
     def pixel_indices(self, clusters: Sequence[Any] | _Pack) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
-        """Flat pixel index ``i * size + j`` of every point inside, and its cluster number."""
+        """Flat pixel index ``i * size + j`` of every point inside, and its cluster number.
+
+        Parameters
+        ----------
+        clusters : sequence of (n_i, 2) arrays or Segments, length M
+            Cluster points, m (or the internal packed form).
+
+        Returns
+        -------
+        flat : ndarray of intp, shape (P,)
+            ``i * size + j`` of each of the ``P`` points that fall inside the image.
+        cluster : ndarray of intp, shape (P,)
+            The cluster (0 .. M-1) of each of those points.
+
+        Raises
+        ------
+        ValidationError
+            The rasteriser is not fitted.
+        """
         self._check_fitted()
         p, seg, starts, _ = self._prepare(clusters)
         lo = np.minimum.reduceat(p, starts, axis=0)
@@ -929,7 +1015,25 @@ class Rasteriser:
         return ij[:, 0] * self.size + ij[:, 1], seg[inside]
 
     def transform(self, clusters: Sequence[Any] | _Pack, flatten: bool = False) -> NDArray[np.float32]:
-        """Occupancy images, shape (M, size, size), or (M, size*size) with ``flatten``; 1 = hit."""
+        """Occupancy images, shape (M, size, size), or (M, size*size) with ``flatten``; 1 = hit.
+
+        Parameters
+        ----------
+        clusters : sequence of (n_i, 2) arrays or Segments, length M
+            Cluster points, m.
+        flatten : bool, optional
+            Return one row of ``size * size`` pixels per cluster (default ``False``).
+
+        Returns
+        -------
+        ndarray of float32, shape (M, size, size) or (M, size * size)
+            1 where at least one point falls, else 0.
+
+        Raises
+        ------
+        ValidationError
+            The rasteriser is not fitted.
+        """
         flat, seg = self.pixel_indices(clusters)
         m = clusters.m if isinstance(clusters, _Pack) else len(clusters)
         out = np.zeros((m, self.size * self.size), dtype=np.float32)
@@ -937,7 +1041,23 @@ class Rasteriser:
         return out if flatten else out.reshape(m, self.size, self.size)
 
     def transform_sparse(self, clusters: Sequence[Any]) -> csr_matrix:
-        """Flattened images as a sparse (M, size*size) matrix (training sets of many clusters)."""
+        """Flattened images as a sparse (M, size*size) matrix (training sets of many clusters).
+
+        Parameters
+        ----------
+        clusters : sequence of (n_i, 2) arrays or Segments, length M
+            Cluster points, m.
+
+        Returns
+        -------
+        scipy.sparse.csr_matrix of float32, shape (M, size * size)
+            1 at every hit pixel (duplicates summed, then set to 1).
+
+        Raises
+        ------
+        ValidationError
+            The rasteriser is not fitted.
+        """
         flat, seg = self.pixel_indices(clusters)
         m = len(clusters)
         mat = csr_matrix((np.ones(seg.size, dtype=np.float32), (seg, flat)),
@@ -947,7 +1067,19 @@ class Rasteriser:
         return mat
 
     def layout(self) -> dict[str, Any]:
-        """JSON-able description of the raster (size, rotation, learned extent)."""
+        """JSON-able description of the raster (size, rotation, learned extent).
+
+        Returns
+        -------
+        dict
+            ``size`` (int), ``rotate_to_bearing`` (bool) and ``extent`` (float, m,
+            unrounded).
+
+        Raises
+        ------
+        ValidationError
+            The rasteriser is not fitted.
+        """
         self._check_fitted()
         return {"size": int(self.size), "rotate_to_bearing": bool(self.rotate_to_bearing),
                 "extent": float(self.extent_)}  # unrounded: 9 decimals could cut the fit's margin
@@ -1010,7 +1142,18 @@ class FeatureExtractor:
         return g + s + nb + c + sc + (self.raster.size**2 if self.raster is not None else 0)
 
     def fit(self, clusters: Sequence[Any]) -> FeatureExtractor:
-        """Fit the raster scale (no-op for the other families); returns ``self``."""
+        """Fit the raster scale (no-op for the other families); returns ``self``.
+
+        Parameters
+        ----------
+        clusters : sequence of (n_i, 2) arrays or Segments
+            Training clusters, m.
+
+        Returns
+        -------
+        FeatureExtractor
+            ``self``.
+        """
         if self.raster is not None:
             self.raster.fit(clusters)
         return self
@@ -1069,6 +1212,21 @@ class FeatureExtractor:
         (None: all clusters come from one scan, as in the pipeline); ``neighbours`` may
         pass the (M, 17) :func:`neighbour_features`, already computed.
 
+        Parameters
+        ----------
+        clusters : sequence of (n_i, 2) arrays or Segments, length M
+            Cluster points, m, in the sensor frame.
+        geometric : ndarray, shape (M, 15), optional
+        context : ndarray, shape (M, 6) or (M, 9), optional
+            Required when ``self.context`` or ``self.scan_columns``.
+        scans : array_like, shape (M,), optional
+        neighbours : ndarray, shape (M, 17), optional
+
+        Returns
+        -------
+        ndarray of float32, shape (M, F)
+            The columns in the order of the class docstring, ``F`` = :attr:`n_features`.
+
         Raises
         ------
         ShapeError
@@ -1105,7 +1263,28 @@ class FeatureExtractor:
         self, clusters: Sequence[Any], scans: NDArray[Any] | None = None,
         context: NDArray[np.float64] | None = None,
     ) -> csr_matrix:
-        """Sparse feature matrix, shape (M, F) (for training on many raster clusters)."""
+        """Sparse feature matrix, shape (M, F) (for training on many raster clusters).
+
+        Parameters
+        ----------
+        clusters : sequence of (n_i, 2) arrays or Segments, length M
+            Cluster points, m.
+        scans : array_like, shape (M,), optional
+            Scan id of each cluster, for the neighbourhood columns.
+        context : ndarray, shape (M, 9), optional
+            The :func:`scan_features` columns, required when ``self.scan_columns``.
+
+        Returns
+        -------
+        scipy.sparse.csr_matrix, shape (M, F)
+            The dense column blocks (as float32) and the raster, side by side.
+
+        Raises
+        ------
+        ValidationError
+            ``self.context`` is set (this path has no scan-context columns), or the scan
+            columns are needed and ``context`` is None.
+        """
         from scipy.sparse import hstack
 
         if self.context:
@@ -1116,7 +1295,16 @@ class FeatureExtractor:
         return parts[0] if len(parts) == 1 else csr_matrix(hstack(parts, format="csr"))
 
     def layout(self) -> dict[str, Any]:
-        """JSON-able description of the columns."""
+        """JSON-able description of the columns.
+
+        Returns
+        -------
+        dict
+            ``geometric`` (the names, or an empty list) and ``raster``
+            (:meth:`Rasteriser.layout` or None); with the optional families also
+            ``context``, ``signed`` and ``scan`` (their names) and ``neighbours``
+            (``names`` and ``radius``, rounded to 9 decimals).
+        """
         out: dict[str, Any] = {
             "geometric": list(GEOMETRIC_FEATURE_NAMES) if self.geometric else [],
             "raster": self.raster.layout() if self.raster is not None else None,
@@ -1142,6 +1330,16 @@ class FeatureExtractor:
     @classmethod
     def from_layout(cls, layout: dict[str, Any]) -> FeatureExtractor:
         """Rebuild a fitted extractor from :meth:`layout`.
+
+        Parameters
+        ----------
+        layout : dict
+            A description as written by :meth:`layout`.
+
+        Returns
+        -------
+        FeatureExtractor
+            The extractor, its raster (if any) with the stored extent.
 
         Raises
         ------

@@ -583,6 +583,21 @@ class Segmenter:
 
         ``points`` (M, 2) are finite returns within ``max_range`` in beam order, ``beam_indices``
         (M,) their beams.
+
+        Parameters
+        ----------
+        points : ndarray, shape (M, 2)
+            The returns, m, sensor frame, in beam order.
+        beam_indices : ndarray of int, shape (M,)
+            Beam index of each return.
+
+        Returns
+        -------
+        float
+            :math:`\tau = \max(\text{line\_residual}, \kappa\,\hat\sigma)` with
+            :math:`\hat\sigma` the :func:`scan_noise` of the returns (gaps up to
+            ``line_max_gap``); ``line_residual`` itself when ``line_noise_factor`` is None
+            or :math:`\hat\sigma` is undefined (too few adjacent triples).
         """
         if self.line_noise_factor is None:
             return float(self.line_residual)
