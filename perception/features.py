@@ -1091,7 +1091,8 @@ class FeatureExtractor:
 
     Columns, in order: the geometric features (if ``geometric``), the signed
     features (if ``signed``), the scan-neighbourhood features (if ``neighbours``),
-    the scan-context columns (if ``context``), then the flattened raster pixels
+    the scan-context columns (if ``context``) or the whole-scan columns in their place
+    (if ``scan_columns``; the two exclude each other), then the flattened raster pixels
     (if ``raster`` is given).
 
     Parameters

@@ -114,7 +114,10 @@ class Calibrator:
         return self
 
     def transform(self, proba: ArrayLike) -> NDArray[np.float64]:
-        """Calibrated probabilities, shape (N, C), rows summing to one.
+        """Calibrated probabilities, shape (N, C), rows summing to one (``"none"``: as given).
+
+        ``"temperature"`` before :meth:`fit` uses :math:`T = 1` (rows renormalised);
+        ``"isotonic"`` before :meth:`fit` raises.
 
         Parameters
         ----------

@@ -82,6 +82,9 @@ class FlatForest:
         self._nodes[:, 0] = self.feature
         self._nodes[:, 1] = self.left
         self._nodes[:, 2] = self.threshold.view(np.int32)
+        # Columns a sample must have: the largest feature any node tests, plus one. Fewer
+        # would make the walk read the next sample's features (no error, wrong leaves).
+        self.min_features = int(self.feature.max()) + 1 if self.feature.size else 0
 
     @property
     def n_trees(self) -> int:
@@ -182,8 +185,8 @@ class FlatForest:
         Raises
         ------
         ShapeError, NonFiniteError
-            ``X`` is not (N, F) or holds NaN or inf (a NaN would always go left, where
-            scikit-learn sends it down its learned side).
+            ``X`` is not 2-D, has fewer columns than the forest tests, or holds NaN or inf
+            (a NaN would always go left, where scikit-learn sends it down its learned side).
         """
         x = self._input(X)
         n, f = x.shape
@@ -259,6 +262,11 @@ class FlatForest:
         x = np.ascontiguousarray(X, dtype=np.float32)
         if x.ndim != 2:
             raise ShapeError(f"X: expected a 2-D array (n_samples, n_features), got shape {x.shape}")
+        if x.shape[1] < self.min_features:
+            raise ShapeError(
+                f"X: expected at least {self.min_features} feature columns (the forest tests column "
+                f"{self.min_features - 1}), got shape {x.shape}"
+            )
         if not np.isfinite(x).all():
             raise NonFiniteError("X: expected finite features (NaN or inf would walk the trees wrongly)")
         return x

@@ -132,7 +132,8 @@ class GradientBoostingDetector(ClassifierBase):
     baseline_ : ndarray of float64, shape (K,)
         Baseline raw scores :math:`b_k`.
     n_iter_ : int
-        Boosting iterations :math:`M` (``max_iter``: no early stopping).
+        Boosting iterations :math:`M` (``max_iter``: no early stopping). Set by :meth:`fit`;
+        a detector read from a file (:meth:`from_state`) has none.
     """
 
     kind = "gradient_boosting"

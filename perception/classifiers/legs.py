@@ -197,8 +197,8 @@ def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_
     every : sequence of int
         Read each scan once per entry ``k``, keeping every ``k``-th beam
         (:meth:`~perception.scan.LaserScan.decimated`): the same scene seen by a scanner
-        ``k`` times coarser. The copies share their scan's split group, and ``source``
-        is stored in :attr:`LegData.step`.
+        ``k`` times coarser. The copies share their scan's split group, and ``k`` is
+        stored in :attr:`LegData.step` (negated for the mirrored copies).
     mirror : bool
         Also read each of those scans mirrored (:meth:`~perception.scan.LaserScan.mirrored`,
         annotations :math:`(x, y) \\to (x, -y)`): the same scene with left and right swapped, which

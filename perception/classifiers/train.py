@@ -752,7 +752,7 @@ def real_negative_scans(split: str = "train", root: str | Path | None = None) ->
     ValidationError
         If ``split`` is neither ``"train"`` nor ``"report"``.
     FileNotFoundError
-        If the leg_tracker folder is not there.
+        If ``<root>/training_scans`` (leg_tracker's labelled bags) is not there.
     """
     from perception.io import read_scans, scan_topics
 

@@ -63,6 +63,10 @@ def test_flat_forest_is_bit_identical_with_weights_and_depth_limits(seed: int) -
     np.testing.assert_array_equal(FlatForest.from_sklearn(rf).predict_proba(xt), rf.predict_proba(xt))
 
 
+def ff_source(x, y):
+    return RandomForestClassifier(n_estimators=5, random_state=0).fit(x, y).estimators_
+
+
 def test_flat_forest_refuses_what_it_cannot_walk() -> None:
     x, y = _data()
     ff = FlatForest.from_sklearn(RandomForestClassifier(n_estimators=5, random_state=0).fit(x, y))
@@ -72,6 +76,10 @@ def test_flat_forest_refuses_what_it_cannot_walk() -> None:
         ff.predict_proba(bad)
     with pytest.raises(ShapeError, match="X"):
         ff.apply(x[0])
+    # Too few columns walked into the next sample's features: wrong leaves, no error
+    assert ff.min_features == int(np.max([t.tree_.feature.max() for t in ff_source(x, y)])) + 1
+    with pytest.raises(ShapeError, match=f"at least {ff.min_features} feature columns"):
+        ff.predict_proba(x[:4, : ff.min_features - 1])
     multi = RandomForestClassifier(n_estimators=3, random_state=0).fit(x, np.column_stack([y, 1 - y]))
     with pytest.raises(ValidationError, match="single-output"):
         FlatForest.from_sklearn(multi)
