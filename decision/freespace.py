@@ -201,13 +201,31 @@ class BRModel:
 def classify_gap(gap: Gap | None, chair: ChairGeometry) -> tuple[str, str]:
     r"""The two measurements of one frame.
 
-    :math:`z_h = FS` iff :math:`h \ge h_w` and :math:`z_w = FS` iff :math:`w \ge d_s`.
+    :math:`z_h = FS` iff :math:`h \ge h_w` and the camera could have seen a structure
+    below :math:`h_w`, i.e. :math:`h < \infty` or :math:`z_{top} \ge h_w` (``gap.view_top``);
+    :math:`z_w = FS` iff :math:`w \ge d_s`. A gap with nothing seen overhead while the top of
+    the view at its plane is below the chair's height (a low camera near the door) is
+    :math:`z_h = OB`: not seen is not free.
 
     No gap at all is ``("OB", "OB")``: nothing to pass through was seen.
+
+    Parameters
+    ----------
+    gap : Gap or None
+        The frame's gap (:meth:`perception.stereo.FreespaceMeasurement.nearest_to`).
+    chair : ChairGeometry
+        ``height`` :math:`h_w` and ``safe_width`` :math:`d_s`.
+
+    Returns
+    -------
+    (str, str)
+        :math:`(z_h, z_w)`, each ``"FS"`` or ``"OB"``.
     """
     if gap is None:
         return "OB", "OB"
-    return ("FS" if gap.height >= chair.height else "OB", "FS" if gap.width >= chair.safe_width else "OB")
+    seen_overhead = np.isfinite(gap.height) or gap.view_top >= chair.height
+    z_h = "FS" if gap.height >= chair.height and seen_overhead else "OB"
+    return z_h, "FS" if gap.width >= chair.safe_width else "OB"
 
 
 @dataclass(frozen=True)

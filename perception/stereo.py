@@ -797,14 +797,44 @@ class PointMap:
         Points; ``z`` is height above the floor.
     rows, cols : ndarray, shape (N,)
         Pixel of each point in the left image.
+    camera_height : float or None
+        :math:`h_c` of the optical centre above the floor, metres (None: not known, e.g.
+        points made by hand).
+    top_slope : float or None
+        :math:`(c_y - v_0) / f` of the topmost row :math:`v_0` the points could come from
+        (the first row inside ``border``): the top of the view at forward distance
+        :math:`x` is :math:`z_{top}(x) = h_c + x (c_y - v_0) / f` (None: not known).
     """
 
     xyz: NDArray[np.float64]
     rows: NDArray[np.intp]
     cols: NDArray[np.intp]
+    camera_height: float | None = None
+    top_slope: float | None = None
 
     def __len__(self) -> int:
         return int(self.xyz.shape[0])
+
+    def view_top(self, depth: float) -> float:
+        r"""Height of the top of the view at forward distance ``depth``, metres.
+
+        :math:`z_{top} = h_c + x (c_y - v_0) / f` for a level camera: an overhead structure
+        lower than this at that distance is in the image; one above it is not.
+
+        Parameters
+        ----------
+        depth : float
+            Forward distance :math:`x`, metres.
+
+        Returns
+        -------
+        float
+            :math:`z_{top}`, or ``inf`` when the camera is not known (``camera_height`` or
+            ``top_slope`` None).
+        """
+        if self.camera_height is None or self.top_slope is None:
+            return float("inf")
+        return float(self.camera_height + float(depth) * self.top_slope)
 
 
 def point_map(disparity: DisparityMap | ArrayLike, camera: StereoCamera, camera_height: float,
@@ -866,7 +896,7 @@ def point_map(disparity: DisparityMap | ArrayLike, camera: StereoCamera, camera_
     y_opt = (rows - camera.cy) * z_opt / camera.f
     xyz = np.stack([z_opt, -x_opt, hc - y_opt], axis=1)
     xyz.setflags(write=False)
-    return PointMap(xyz, rows, cols)
+    return PointMap(xyz, rows, cols, camera_height=hc, top_slope=(camera.cy - border) / camera.f)
 
 
 @dataclass(frozen=True, eq=False)
@@ -1125,12 +1155,17 @@ class Gap:
         Forward distance of the gap plane (its nearer frame side), metres.
     height : float
         Clear height under the lowest overhead structure, metres (``inf``: none seen).
+    view_top : float
+        Height of the top of the camera's view at the gap plane, metres
+        (:meth:`PointMap.view_top`; ``inf``: not known). With ``height`` inf, nothing lower
+        than this hangs over the gap; above it the camera cannot tell.
     """
 
     right: float
     left: float
     depth: float
     height: float
+    view_top: float = float("inf")
 
     @property
     def width(self) -> float:
@@ -1235,8 +1270,9 @@ def extract_freespace(dmap: DistanceMap, points: PointMap | None = None, depth_s
                 shift = fattening_px * depth / focal_px
                 right, left = right - shift, left + shift
             height = _gap_height(dmap.height[i:j + 1])
+            top = points.view_top(depth) if points is not None else float("inf")
             if left - right >= min_width and (max_depth is None or depth <= max_depth):
-                gaps.append(Gap(right=right, left=left, depth=depth, height=height))
+                gaps.append(Gap(right=right, left=left, depth=depth, height=height, view_top=top))
     return tuple(gaps)
 
 

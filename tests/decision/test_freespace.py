@@ -101,6 +101,34 @@ def test_classify_gap_compares_with_the_chair() -> None:
     assert classify_gap(None, chair) == ("OB", "OB")
 
 
+def test_nothing_seen_overhead_is_free_only_where_the_camera_could_see_a_bar() -> None:
+    chair = ChairGeometry(height=1.2, safe_width=0.9)
+    inf = float("inf")
+    # the top of the view at the gap plane is below the chair: a bar there is not in the image
+    assert classify_gap(Gap(-0.5, 0.5, 1.4, inf, view_top=1.107), chair) == ("OB", "FS")
+    assert classify_gap(Gap(-0.5, 0.5, 3.0, inf, view_top=2.05), chair) == ("FS", "FS")
+    assert classify_gap(Gap(-0.5, 0.5, 3.0, inf, view_top=1.2), chair) == ("FS", "FS")  # equal: seen
+    # a measured height is in view by construction
+    assert classify_gap(Gap(-0.5, 0.5, 1.4, 1.25, view_top=1.107), chair)[0] == "FS"
+    assert classify_gap(Gap(-0.5, 0.5, 3.0, inf), chair)[0] == "FS"  # view not known: as before
+
+
+def test_low_camera_near_a_bar_door_does_not_pass() -> None:
+    # A camera 0.6 m up, 1.45 m from a door with a bar at 1.15 m: the top row sees
+    # h_c + x (c_y - border) / f = 0.6 + 1.45 * 235.5 / 686.2 ~ 1.10 m at the door, under the bar,
+    # so the bar is not in the image; the chain read "pass" (review round seven).
+    cam = default_camera()
+    frame = render_stereo(doorway_scene("bar", distance=1.45), cam, camera_height=0.6,
+                          noise=RenderNoise.none(), rng=0)
+    m = measure_freespace(frame.left, frame.right, cam, 0.6)
+    gap = m.nearest_to(0.0)
+    assert gap is not None and np.isinf(gap.height)
+    border = SADMatcher().block_size // 2  # measure_freespace skips the matcher's half window
+    assert gap.view_top == pytest.approx(0.6 + gap.depth * (cam.cy - border) / cam.f, abs=1e-9)
+    assert gap.view_top < 1.2
+    assert evaluate_doorway(frame.left, frame.right, cam, 0.6).status == "obstacle"
+
+
 def test_bad_labels_and_models() -> None:
     est = FreespaceEstimator()
     with pytest.raises(UnknownLabelError, match="u:"):
