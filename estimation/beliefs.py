@@ -76,7 +76,27 @@ class Gaussian:
         return int(self.mean.size)
 
     def mahalanobis2(self, x: ArrayLike) -> float:
-        r"""Squared Mahalanobis distance :math:`(x-\mu)^\top\Sigma^{-1}(x-\mu)`, ``x`` shape (d,)."""
+        r"""Squared Mahalanobis distance :math:`(x-\mu)^\top\Sigma^{-1}(x-\mu)`, ``x`` shape (d,).
+
+        Parameters
+        ----------
+        x : array_like, shape (d,)
+            Point at which the distance is evaluated, in the units of :attr:`mean`.
+
+        Returns
+        -------
+        float
+            The squared distance, dimensionless.
+
+        Raises
+        ------
+        ShapeError
+            If ``x`` is not of shape ``(d,)``.
+        NonFiniteError
+            If ``x`` holds NaN or infinity.
+        ValidationError
+            If ``cov`` is singular (positive semi-definite but not positive definite).
+        """
         v = as_finite_array(x, "x", (self.ndim,)) - self.mean
         try:
             return float(v @ np.linalg.solve(self.cov, v))
@@ -84,7 +104,29 @@ class Gaussian:
             raise ValidationError("cov: the Mahalanobis distance needs a positive-definite covariance") from exc
 
     def logpdf(self, x: ArrayLike) -> float:
-        r"""Log density :math:`\log p(x)` for ``x`` of shape (d,)."""
+        r"""Log density :math:`\log p(x)` for ``x`` of shape (d,).
+
+        .. math::
+            \log p(x) = -\tfrac12 \left(d \log 2\pi + \log|\Sigma|
+                + (x-\mu)^\top\Sigma^{-1}(x-\mu)\right)
+
+        Parameters
+        ----------
+        x : array_like, shape (d,)
+            Point at which the density is evaluated.
+
+        Returns
+        -------
+        float
+            The natural log of the density.
+
+        Raises
+        ------
+        ValidationError
+            If ``cov`` is not positive definite.
+        ShapeError
+            If ``x`` is not of shape ``(d,)``.
+        """
         sign, logdet = np.linalg.slogdet(self.cov)
         if sign <= 0:
             raise ValidationError("cov: log density needs a positive-definite covariance")
@@ -160,7 +202,28 @@ class Categorical:
 
     @classmethod
     def uniform(cls, labels: Sequence[str] | int, exact: bool = False) -> Categorical:
-        """A uniform belief over ``labels`` (or over ``K`` unnamed states)."""
+        """A uniform belief over ``labels`` (or over ``K`` unnamed states).
+
+        Parameters
+        ----------
+        labels : sequence of str or int
+            State names (each converted with ``str``), or a count ``K >= 1`` of states, which are
+            then named ``"0" .. "K-1"``.
+        exact : bool, default False
+            If True the probabilities are :class:`~fractions.Fraction` ``1/K``; otherwise floats.
+
+        Returns
+        -------
+        Categorical
+            Belief with :math:`p_i = 1/K` for every state.
+
+        Raises
+        ------
+        ShapeError
+            If ``labels`` is an empty sequence.
+        ValidationError
+            If ``labels`` is a count that is not an integer ``>= 1`` (a bool included).
+        """
         if isinstance(labels, Sequence):
             names = [str(s) for s in labels]
         else:  # a count: an int or a numpy int (a bool is refused by check_int)
@@ -182,7 +245,23 @@ class Categorical:
         return int(self.probs.size)
 
     def index(self, label: str) -> int:
-        """Position of ``label`` among the states."""
+        """Position of ``label`` among the states.
+
+        Parameters
+        ----------
+        label : str
+            Name of a state.
+
+        Returns
+        -------
+        int
+            Index of ``label`` in :attr:`labels`, in ``0 .. K-1``.
+
+        Raises
+        ------
+        UnknownLabelError
+            If ``label`` is not one of :attr:`labels`.
+        """
         try:
             return self.labels.index(label)
         except ValueError:
@@ -200,17 +279,36 @@ class Categorical:
         return self.probs[self.index(str(label))]
 
     def as_float(self) -> NDArray[np.float64]:
-        """Probabilities as a float array of shape (K,)."""
+        """Probabilities as a float array of shape (K,).
+
+        Returns
+        -------
+        ndarray of float, shape (K,)
+            :attr:`probs` converted to float (Fractions rounded to the nearest float).
+        """
         return np.asarray(self.probs, dtype=float)
 
     def argmax(self) -> str:
-        """Label of the most probable state."""
+        """Label of the most probable state.
+
+        Returns
+        -------
+        str
+            Label of the first state with the largest probability (ties go to the lowest index);
+            exact beliefs are compared as Fractions.
+        """
         if self.exact:  # compared exactly: two Fractions that round to one float differ
             return self.labels[max(range(self.probs.size), key=self.probs.__getitem__)]
         return self.labels[int(np.argmax(self.as_float()))]
 
     def entropy(self) -> float:
-        r"""Shannon entropy :math:`-\sum_i p_i \log p_i` in nats."""
+        r"""Shannon entropy :math:`-\sum_i p_i \log p_i` in nats.
+
+        Returns
+        -------
+        float
+            The entropy in nats, computed in float; states with :math:`p_i = 0` contribute 0.
+        """
         p = self.as_float()
         nz = p[p > 0]
         return float(-(nz * np.log(nz)).sum())

@@ -154,7 +154,25 @@ class BatchDiscreteBayesFilter:
         return self._log_ml.copy()
 
     def belief(self, n: int) -> Categorical:
-        """Belief of filter ``n`` as a Categorical."""
+        """Belief of filter ``n`` as a Categorical.
+
+        Parameters
+        ----------
+        n : int
+            Filter index in ``[-N, N)`` (negative values count from the end, as in Python).
+
+        Returns
+        -------
+        Categorical
+            A copy of row ``n`` of the belief matrix, with :attr:`labels`.
+
+        Raises
+        ------
+        ShapeError
+            If ``n`` is outside ``[-N, N)``.
+        ValidationError
+            If ``n`` is not an integer.
+        """
         n = check_int(n, "n")  # 1.0 raised numpy's IndexError
         if not -self.n_filters <= n < self.n_filters:
             raise ShapeError(f"n: expected a filter index in [0, {self.n_filters}), got {n}")

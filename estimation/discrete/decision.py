@@ -239,7 +239,25 @@ class SPRT:
         return self.decision
 
     def update_llr(self, llr: float) -> bool | None:
-        r"""Add :math:`\log P(z \mid h_1) - \log P(z \mid h_0)`; return the decision."""
+        r"""Add :math:`\log P(z \mid h_1) - \log P(z \mid h_0)`; return the decision.
+
+        Parameters
+        ----------
+        llr : float
+            One term of :math:`\Lambda_t`, in nats; ``+inf`` or ``-inf`` are accepted. Ignored
+            (not added) once the test has decided.
+
+        Returns
+        -------
+        bool or None
+            ``True`` once :math:`\Lambda_t \ge A`, ``False`` once :math:`\Lambda_t \le B`, else
+            ``None``; after the first crossing, that decision.
+
+        Raises
+        ------
+        ValidationError
+            If ``llr`` is not a real number or is NaN.
+        """
         llr = real_scalar(llr, "llr")  # text and None raised TypeError from math.isnan
         if math.isnan(llr):
             raise ValidationError("llr: expected a log-likelihood ratio, got NaN")
@@ -269,6 +287,27 @@ class SPRT:
 
         A :class:`~estimation.discrete.LogDiscreteBayesFilter` record's ``log_likelihood`` is used
         where it has one, so likelihoods below the float range still give their finite ratio.
+
+        Parameters
+        ----------
+        record : StepRecord
+            A filter step; its ``posterior.labels`` locate ``h1`` and ``h0``, and its
+            ``log_likelihood`` (preferred) or ``likelihood`` give the ratio. A zero likelihood of
+            one hypothesis gives an infinite term.
+
+        Returns
+        -------
+        bool or None
+            The decision after the update, as :meth:`update_llr`; the current decision when the
+            record has no measurement.
+
+        Raises
+        ------
+        UnknownLabelError
+            If ``h1`` or ``h0`` is not one of the record's states.
+        ValidationError
+            If ``h0`` is None and the belief has other than two states, or both hypotheses have
+            zero likelihood.
         """
         if record.likelihood is None and record.log_likelihood is None:
             return self.decision
@@ -286,7 +325,28 @@ class SPRT:
         return self.update_llr(with_inf)
 
     def update(self, posterior: Categorical) -> bool | None:
-        r"""Set :math:`\Lambda = \log \frac{P(h_1)}{P(h_0)} - \text{prior\_log\_odds}` from a posterior."""
+        r"""Set :math:`\Lambda = \log \frac{P(h_1)}{P(h_0)} - \text{prior\_log\_odds}` from a posterior.
+
+        Parameters
+        ----------
+        posterior : Categorical
+            Belief over states that include ``h1`` (and ``h0``, or exactly two states when ``h0``
+            is None). A zero probability of one hypothesis gives an infinite :math:`\Lambda`.
+
+        Returns
+        -------
+        bool or None
+            ``True`` once :math:`\Lambda \ge A`, ``False`` once :math:`\Lambda \le B`, else
+            ``None``; after the first crossing, that decision (the posterior is then ignored).
+
+        Raises
+        ------
+        ValidationError
+            If ``posterior`` is not a Categorical, ``h0`` is None for a belief of other than two
+            states, or both hypotheses have probability zero.
+        UnknownLabelError
+            If ``h1`` or ``h0`` is not one of the posterior's states.
+        """
         if not isinstance(posterior, Categorical):
             raise ValidationError(
                 f"posterior: expected a Categorical, got {type(posterior).__name__}"

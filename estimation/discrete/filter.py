@@ -113,6 +113,13 @@ class StepRecord:
 
         Fractions print exactly, floats to 12 significant digits, so a failing
         hand-computed test shows which number differs.
+
+        Returns
+        -------
+        str
+            Multi-line text: a ``step:`` header (the prediction and update made, or ``no-op``),
+            one row per state, and the normaliser line when there was an update. A
+            :class:`LogDiscreteBayesFilter` record shows log likelihoods and log products.
         """
         lines = []
         head = []
@@ -417,7 +424,24 @@ class DiscreteBayesFilter(_FilterBase):
     def predict(self, u: str | None = None, dt: float | None = None) -> Categorical:
         r"""Prediction :math:`\bar p = T(u, \Delta t)\, p`; returns and stores the new belief.
 
+        Parameters
+        ----------
+        u : str or None, optional
+            Control label for the transition; must be ``None`` when the filter has no
+            transition model.
+        dt : float or None, optional
+            Time step in s, ``>= 0``, passed to the transition (``None``: the model's own).
+
+        Returns
+        -------
+        Categorical
+            The predicted belief :math:`\bar p` (unchanged without a transition model); also
+            recorded in :attr:`history`.
+
         Raises
+        ------
+        ValidationError
+            For a control given to a filter without a transition model.
         ------
         UnknownLabelError
             For a control the transition does not know.
@@ -443,6 +467,17 @@ class DiscreteBayesFilter(_FilterBase):
             For a label the table does not know.
         ShapeError, NonFiniteError, NegativeProbabilityError
             For a bad likelihood vector.
+        Returns
+        -------
+        Categorical
+            The posterior :math:`p'`, now the filter's belief.
+
+        Raises
+        ------
+        UnknownLabelError
+            For a label the table does not know.
+        ShapeError, NonFiniteError, NegativeProbabilityError
+            For a bad likelihood vector.
         ZeroEvidenceError
             When :math:`\eta = 0` exactly (no state with both a non-zero likelihood
             and a non-zero predicted probability); the belief is left unchanged.
@@ -457,6 +492,22 @@ class DiscreteBayesFilter(_FilterBase):
         """Predict with ``u`` (over ``dt``), then update with ``z`` if given; one record.
 
         Nothing is stored if either half raises.
+
+        Parameters
+        ----------
+        u : str or None, optional
+            Control label, as in :meth:`predict`.
+        z : str, array_like of shape (K,), or None, optional
+            Measurement label or likelihood vector, as in :meth:`update`; ``None`` skips the
+            update.
+        dt : float or None, optional
+            Time step in s, as in :meth:`predict`.
+
+        Returns
+        -------
+        StepRecord
+            The record of the prediction and update (also appended to :attr:`history`); its
+            ``posterior`` is the new belief.
         """
         predicted = self._predict(u, dt)
         if z is None:
@@ -467,7 +518,25 @@ class DiscreteBayesFilter(_FilterBase):
     def run(
         self, controls: Sequence[str | None], measurements: Sequence[Likelihood | None]
     ) -> list[StepRecord]:
-        """Call :meth:`step` for each pair ``(u_t, z_t)``; returns their records."""
+        """Call :meth:`step` for each pair ``(u_t, z_t)``; returns their records.
+
+        Parameters
+        ----------
+        controls : sequence of str or None, length T
+            Control labels :math:`u_t`.
+        measurements : sequence of str, array_like of shape (K,), or None, length T
+            Measurement labels or likelihood vectors :math:`z_t` (``None``: no update).
+
+        Returns
+        -------
+        list of StepRecord, length T
+            One record per step, in order. Each step uses ``dt=None``.
+
+        Raises
+        ------
+        ShapeError
+            If ``controls`` and ``measurements`` differ in length.
+        """
         if len(controls) != len(measurements):
             raise ShapeError(
                 f"measurements: expected one per control ({len(controls)}), got {len(measurements)}"
@@ -606,13 +675,38 @@ class LogDiscreteBayesFilter(_FilterBase):
         return rec
 
     def predict(self, u: str | None = None, dt: float | None = None) -> Categorical:
-        r"""Log-space prediction :math:`\bar\ell = \operatorname{logsumexp}_j(\log T_{ij} + \ell_j)`."""
+        r"""Log-space prediction :math:`\bar\ell = \operatorname{logsumexp}_j(\log T_{ij} + \ell_j)`.
+
+        Parameters
+        ----------
+        u : str or None, optional
+            Control label; must be ``None`` when the filter has no transition model.
+        dt : float or None, optional
+            Time step in s, ``>= 0``, passed to the transition.
+
+        Returns
+        -------
+        Categorical
+            The predicted belief :math:`e^{\bar\ell}`, now the filter's belief.
+        """
         prior = self.belief
         logpbar = self._predict(u, dt)
         return self._record(prior, logpbar, logpbar, u, dt, None, None, None, True).posterior
 
     def update(self, z: Likelihood) -> Categorical:
-        """Log-space Bayes update with a label or a likelihood vector (K,); see :meth:`update_log`."""
+        r"""Log-space Bayes update with a label or a likelihood vector (K,); see :meth:`update_log`.
+
+        Parameters
+        ----------
+        z : str or array_like, shape (K,)
+            A measurement label of the table (its log likelihoods are used), or a non-negative
+            likelihood vector :math:`L_i`, whose log is taken.
+
+        Returns
+        -------
+        Categorical
+            The posterior :math:`e^{\ell'}`, now the filter's belief.
+        """
         label, loglik = self._log_likelihood(z)
         return self._apply_update(label, loglik)
 
@@ -623,6 +717,11 @@ class LogDiscreteBayesFilter(_FilterBase):
         ----------
         log_likelihood : array_like, shape (K,)
             Finite values or ``-inf`` (zero likelihood); NaN and ``+inf`` are rejected.
+
+        Returns
+        -------
+        Categorical
+            The posterior :math:`e^{\ell'}`, now the filter's belief.
         """
         loglik = real_array(log_likelihood, "log_likelihood")
         if loglik.shape != (self.n_states,):
@@ -641,7 +740,24 @@ class LogDiscreteBayesFilter(_FilterBase):
     def step(
         self, u: str | None = None, z: Likelihood | None = None, dt: float | None = None
     ) -> StepRecord:
-        """Predict with ``u`` (over ``dt``), then update with ``z`` if given; one record."""
+        r"""Predict with ``u`` (over ``dt``), then update with ``z`` if given; one record.
+
+        Parameters
+        ----------
+        u : str or None, optional
+            Control label, as in :meth:`predict`.
+        z : str, array_like of shape (K,), or None, optional
+            Measurement label or likelihood vector, as in :meth:`update`; ``None`` skips the
+            update.
+        dt : float or None, optional
+            Time step in s, as in :meth:`predict`.
+
+        Returns
+        -------
+        StepRecord
+            The record of the step (also appended to :attr:`history`); its ``log_likelihood``
+            holds :math:`\log L_i` when there was an update.
+        """
         prior = self.belief
         logpbar = self._predict(u, dt)
         if z is None:

@@ -118,7 +118,29 @@ class LikelihoodTable:
         state_labels: Sequence[str] | None = None,
         exhaustive: bool = True,
     ) -> LikelihoodTable:
-        """Build from a ``(Z, K)`` array whose rows follow ``measurement_labels``."""
+        r"""Build from a ``(Z, K)`` array whose rows follow ``measurement_labels``.
+
+        Parameters
+        ----------
+        matrix : array_like, shape (Z, K)
+            :math:`M_{zi} = P(z \mid x = i)`; row ``z`` is the likelihood of label ``z``.
+        measurement_labels : sequence of str, length Z
+            Row labels, unique strings.
+        state_labels : sequence of str, length K, optional
+            State names.
+        exhaustive : bool, default True
+            As for the constructor: every column must then sum to one.
+
+        Returns
+        -------
+        LikelihoodTable
+            The table ``{measurement_labels[z]: matrix[z]}``.
+
+        Raises
+        ------
+        ShapeError
+            If ``matrix`` is not 2-D, or the labels do not number ``Z``; and as the constructor.
+        """
         m = np.asarray(matrix, dtype=object)
         if m.ndim != 2:
             raise ShapeError(f"matrix: expected a (Z, K) table, got shape {m.shape}")
@@ -126,7 +148,23 @@ class LikelihoodTable:
         return cls(dict(zip(labels, m, strict=True)), state_labels, exhaustive)
 
     def index(self, z: str) -> int:
-        """Row of measurement label ``z``."""
+        """Row of measurement label ``z``.
+
+        Parameters
+        ----------
+        z : str
+            Measurement label.
+
+        Returns
+        -------
+        int
+            Row index of ``z`` in :attr:`matrix`, in ``0 .. Z-1``.
+
+        Raises
+        ------
+        UnknownLabelError
+            If ``z`` is not one of :attr:`labels`.
+        """
         try:
             return self._index[z]
         except (KeyError, TypeError):
@@ -135,16 +173,64 @@ class LikelihoodTable:
             ) from None
 
     def likelihood(self, z: str) -> FloatArray:
-        r"""Likelihood row :math:`L_i = P(z \mid x = i)`, shape (K,), read-only."""
+        r"""Likelihood row :math:`L_i = P(z \mid x = i)`, shape (K,), read-only.
+
+        Parameters
+        ----------
+        z : str
+            Measurement label.
+
+        Returns
+        -------
+        ndarray of float, shape (K,)
+            Row ``z`` of :attr:`matrix` (a read-only view).
+
+        Raises
+        ------
+        UnknownLabelError
+            If ``z`` is not one of :attr:`labels`.
+        """
         return self.matrix[self.index(z)]
 
     def exact_likelihood(self, z: str) -> ObjArray | None:
-        """The same row as Fractions, or ``None`` for a float table."""
+        """The same row as Fractions, or ``None`` for a float table.
+
+        Parameters
+        ----------
+        z : str
+            Measurement label.
+
+        Returns
+        -------
+        ndarray of Fraction, shape (K,), or None
+            Row ``z`` of :attr:`exact_matrix`; ``None`` when the table is not exact.
+
+        Raises
+        ------
+        UnknownLabelError
+            If ``z`` is not one of :attr:`labels` (also for a float table).
+        """
         i = self.index(z)
         return None if self.exact_matrix is None else self.exact_matrix[i]
 
     def log_likelihood(self, z: str) -> FloatArray:
-        r""":math:`\log P(z \mid x = i)`, shape (K,) (``-inf`` where the likelihood is 0)."""
+        r""":math:`\log P(z \mid x = i)`, shape (K,) (``-inf`` where the likelihood is 0).
+
+        Parameters
+        ----------
+        z : str
+            Measurement label.
+
+        Returns
+        -------
+        ndarray of float, shape (K,)
+            Row ``z`` of :attr:`log_matrix` (a read-only view).
+
+        Raises
+        ------
+        UnknownLabelError
+            If ``z`` is not one of :attr:`labels`.
+        """
         return self.log_matrix[self.index(z)]
 
     def __repr__(self) -> str:

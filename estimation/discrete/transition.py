@@ -60,7 +60,29 @@ __all__ = [
 
 
 def check_dt(dt: float | None, name: str = "dt") -> float | None:
-    """Validate an optional time step: finite and ``>= 0`` seconds."""
+    """Validate an optional time step: finite and ``>= 0`` seconds.
+
+    Parameters
+    ----------
+    dt : float or None
+        Time step in s; any real number that ``float()`` accepts (not text or a bool).
+    name : str, default "dt"
+        Argument name used in error messages.
+
+    Returns
+    -------
+    float or None
+        ``float(dt)``, or ``None`` when ``dt`` is None.
+
+    Raises
+    ------
+    ValidationError
+        If ``dt`` is text, a bool, or not convertible to float.
+    NonFiniteError
+        If ``dt`` is NaN or infinite.
+    TimeOrderError
+        If ``dt < 0``.
+    """
     if dt is None:
         return None
     if isinstance(dt, str | bytes | bool):  # float("0.1") would accept text
@@ -124,10 +146,36 @@ class Transition(ABC):
 
     @abstractmethod
     def matrix(self, u: str | None = None, dt: float | None = None) -> FloatArray:
-        """Float transition matrix ``(K, K)`` for control ``u`` over ``dt`` seconds (read-only)."""
+        r"""Float transition matrix ``(K, K)`` for control ``u`` over ``dt`` seconds (read-only).
+
+        Parameters
+        ----------
+        u : str or None, optional
+            Control label, one of :attr:`controls`; ``None`` for a model without controls.
+        dt : float or None, optional
+            Time step in s; models that are time-invariant ignore it.
+
+        Returns
+        -------
+        ndarray of float, shape (K, K)
+            Column-stochastic :math:`T_{ij} = P(x_t = i \mid u, x_{t-1} = j)`.
+        """
 
     def exact_matrix(self, u: str | None = None, dt: float | None = None) -> ObjArray | None:
-        """The same matrix with Fraction entries, or ``None`` when the model is not exact."""
+        """The same matrix with Fraction entries, or ``None`` when the model is not exact.
+
+        Parameters
+        ----------
+        u : str or None, optional
+            Control label, as in :meth:`matrix`.
+        dt : float or None, optional
+            Time step in s, as in :meth:`matrix`.
+
+        Returns
+        -------
+        ndarray of Fraction, shape (K, K), or None
+            The exact matrix; this base implementation always returns ``None``.
+        """
         return None
 
     def propagate(
@@ -136,6 +184,20 @@ class Transition(ABC):
         r"""Predicted beliefs :math:`\bar p = T p` for ``p`` of shape (K,) or rows of (N, K).
 
         For an ``(N, K)`` array this is :math:`\bar P = P T^\top`.
+
+        Parameters
+        ----------
+        p : ndarray of float, shape (K,) or (N, K)
+            One belief, or one belief per row.
+        u : str or None, optional
+            Control label, as in :meth:`matrix`.
+        dt : float or None, optional
+            Time step in s, as in :meth:`matrix`.
+
+        Returns
+        -------
+        ndarray of float, same shape as ``p``
+            The predicted belief(s), ``p @ matrix(u, dt).T``.
         """
         return p @ self.matrix(u, dt).T
 
@@ -175,15 +237,71 @@ class MarkovTransition(Transition):
 
     @classmethod
     def identity(cls, n_states: int, labels: Sequence[str] | None = None) -> MarkovTransition:
-        """The static model :math:`T = I` (exact)."""
+        """The static model :math:`T = I` (exact).
+
+        Parameters
+        ----------
+        n_states : int
+            Number of states ``K >= 1``.
+        labels : sequence of str, optional
+            State names, length ``K``.
+
+        Returns
+        -------
+        MarkovTransition
+            The exact identity chain of ``K`` states.
+
+        Raises
+        ------
+        ValidationError
+            If ``n_states`` is not an integer ``>= 1``.
+        """
         n_states = check_int(n_states, "n_states", 1)
         return cls([[int(i == j) for j in range(n_states)] for i in range(n_states)], labels)
 
     def matrix(self, u: str | None = None, dt: float | None = None) -> FloatArray:
+        """The chain's float matrix ``T`` (read-only), the same for every ``dt``.
+
+        Parameters
+        ----------
+        u : None, optional
+            Must be ``None``: the chain takes no control.
+        dt : float or None, optional
+            Accepted and unused.
+
+        Returns
+        -------
+        ndarray of float, shape (K, K)
+            The column-stochastic :math:`T` (columns renormalised on construction).
+
+        Raises
+        ------
+        UnknownLabelError
+            If ``u`` is not None.
+        """
         self._no_control(u)
         return self._t
 
     def exact_matrix(self, u: str | None = None, dt: float | None = None) -> ObjArray | None:
+        """The chain's matrix with Fraction entries, or ``None`` for a float chain.
+
+        Parameters
+        ----------
+        u : None, optional
+            Must be ``None``: the chain takes no control.
+        dt : float or None, optional
+            Accepted and unused.
+
+        Returns
+        -------
+        ndarray of Fraction, shape (K, K), or None
+            The exact :math:`T`; ``None`` when it was built from floats.
+
+        Raises
+        ------
+        UnknownLabelError
+            If ``u`` is not None.
+        """
         self._no_control(u)
         return self._t_exact
 
@@ -248,9 +366,47 @@ class ControlledTransition(Transition):
         return u
 
     def matrix(self, u: str | None = None, dt: float | None = None) -> FloatArray:
+        r"""The float matrix :math:`T^{(u)}` of control ``u`` (read-only).
+
+        Parameters
+        ----------
+        u : str
+            Control label, one of :attr:`controls`.
+        dt : float or None, optional
+            Accepted and unused.
+
+        Returns
+        -------
+        ndarray of float, shape (K, K)
+            Column-stochastic :math:`T^{(u)}`.
+
+        Raises
+        ------
+        UnknownLabelError
+            If ``u`` is not a string among :attr:`controls` (``None`` included).
+        """
         return self._t[self._key(u)]
 
     def exact_matrix(self, u: str | None = None, dt: float | None = None) -> ObjArray | None:
+        r"""The matrix :math:`T^{(u)}` as Fractions, or ``None`` unless every matrix is exact.
+
+        Parameters
+        ----------
+        u : str
+            Control label, one of :attr:`controls`.
+        dt : float or None, optional
+            Accepted and unused.
+
+        Returns
+        -------
+        ndarray of Fraction, shape (K, K), or None
+            The exact :math:`T^{(u)}`; ``None`` when the model is not :attr:`exact`.
+
+        Raises
+        ------
+        UnknownLabelError
+            If ``u`` is not a string among :attr:`controls` (``None`` included).
+        """
         return self._t_exact[self._key(u)] if self.exact else None
 
     def __repr__(self) -> str:
@@ -349,21 +505,97 @@ class KernelTransition(Transition):
         turn_rate: float = 0.0,
         labels: Sequence[str] | None = None,
     ) -> GaussianTurnTransition:
-        """A heading-grid random walk whose kernel widens with ``dt``; see :class:`GaussianTurnTransition`."""
+        r"""A heading-grid random walk whose kernel widens with ``dt``; see :class:`GaussianTurnTransition`.
+
+        Parameters
+        ----------
+        n_states : int
+            Number of heading bins ``K``.
+        sigma_per_sqrt_s : float
+            Diffusion :math:`\sigma \ge 0`, rad/sqrt(s).
+        turn_rate : float, default 0.0
+            Deterministic drift :math:`\omega`, rad/s.
+        labels : sequence of str, optional
+            State names.
+
+        Returns
+        -------
+        GaussianTurnTransition
+            ``GaussianTurnTransition(n_states, sigma_per_sqrt_s, turn_rate, labels)``.
+        """
         return GaussianTurnTransition(n_states, sigma_per_sqrt_s, turn_rate, labels)
 
     def matrix(self, u: str | None = None, dt: float | None = None) -> FloatArray:
+        r"""The circulant matrix :math:`T_{ij} = c_{(i-j) \bmod K}` of the wrapped kernel.
+
+        Parameters
+        ----------
+        u : None, optional
+            Must be ``None``: the model takes no control.
+        dt : float or None, optional
+            Accepted and unused (the kernel does not depend on ``dt``).
+
+        Returns
+        -------
+        ndarray of float, shape (K, K)
+            Column-stochastic circulant matrix.
+
+        Raises
+        ------
+        UnknownLabelError
+            If ``u`` is not None.
+        """
         self._no_control(u)
         return self._t
 
     def exact_matrix(self, u: str | None = None, dt: float | None = None) -> ObjArray | None:
+        """The circulant matrix with Fraction entries, or ``None`` for a float kernel.
+
+        Parameters
+        ----------
+        u : None, optional
+            Must be ``None``: the model takes no control.
+        dt : float or None, optional
+            Accepted and unused.
+
+        Returns
+        -------
+        ndarray of Fraction, shape (K, K), or None
+            The exact matrix; ``None`` when the kernel was given as floats.
+
+        Raises
+        ------
+        UnknownLabelError
+            If ``u`` is not None.
+        """
         self._no_control(u)
         return self._t_exact
 
     def propagate(
         self, p: FloatArray, u: str | None = None, dt: float | None = None
     ) -> FloatArray:
-        r"""Circular convolution :math:`\bar p_i = \sum_d c_d\, p_{(i-d) \bmod K}` along the last axis."""
+        r"""Circular convolution :math:`\bar p_i = \sum_d c_d\, p_{(i-d) \bmod K}` along the last axis.
+
+        Parameters
+        ----------
+        p : ndarray of float, shape (K,) or (N, K)
+            One belief, or one belief per row.
+        u : None, optional
+            Must be ``None``: the model takes no control.
+        dt : float or None, optional
+            Accepted and unused.
+
+        Returns
+        -------
+        ndarray of float, same shape as ``p``
+            The predicted belief(s) (a matrix product, or gathers for a narrow kernel and at
+            least 16 rows).
+
+        Raises
+        ------
+        UnknownLabelError
+            If ``u`` is not None.
+        """
         self._no_control(u)
         # for one belief the K x K product is a single BLAS call; gathers pay off for many rows
         if not self._sparse or p.ndim == 1 or p.shape[0] < 16:
@@ -437,7 +669,24 @@ class GaussianTurnTransition(Transition):
         self._cached = lru_cache(maxsize=128)(self._build)
 
     def kernel(self, dt: float) -> FloatArray:
-        r"""The circular kernel :math:`c_d`, shape (K,), for a step of ``dt`` seconds."""
+        r"""The circular kernel :math:`c_d`, shape (K,), for a step of ``dt`` seconds.
+
+        Parameters
+        ----------
+        dt : float
+            Time step in s, ``>= 0``.
+
+        Returns
+        -------
+        ndarray of float, shape (K,)
+            :math:`c_d`, the probability of a shift by ``d`` bins, summing to one (uniform once
+            :math:`\sigma\sqrt{\Delta t} \ge 10` rad).
+
+        Raises
+        ------
+        NonFiniteError, TimeOrderError, ValidationError
+            For a non-finite, negative or non-numeric ``dt``.
+        """
         dt_ok = check_dt(dt)
         assert dt_ok is not None
         return self._kernel(dt_ok)
@@ -468,6 +717,29 @@ class GaussianTurnTransition(Transition):
         return t
 
     def matrix(self, u: str | None = None, dt: float | None = None) -> FloatArray:
+        r"""The circulant matrix :math:`T_{ij} = c_{(i-j) \bmod K}` for a step of ``dt`` seconds.
+
+        Parameters
+        ----------
+        u : None, optional
+            Must be ``None``: the model takes no control.
+        dt : float
+            Time step in s, ``>= 0``; required despite the ``None`` default.
+
+        Returns
+        -------
+        ndarray of float, shape (K, K)
+            Column-stochastic matrix, read-only, cached per ``dt`` (128 most recent).
+
+        Raises
+        ------
+        UnknownLabelError
+            If ``u`` is not None.
+        ValidationError
+            If ``dt`` is None or not numeric.
+        NonFiniteError, TimeOrderError
+            For a non-finite or negative ``dt``.
+        """
         self._no_control(u)
         dt_ok = check_dt(dt)
         if dt_ok is None:
