@@ -162,10 +162,26 @@ class KalmanFilterBank(ReassignableModels):
     def check_state(self, mean: ArrayLike, cov: ArrayLike) -> tuple[Array, Array]:
         """Full validation of a bank state: shapes, finiteness and symmetric PSD covariances.
 
+        Parameters
+        ----------
+        mean : array_like, shape (N, d)
+            Track means.
+        cov : array_like, shape (N, d, d)
+            Track covariances.
+
         Returns
         -------
         mean, cov : ndarray, shapes (N, d) and (N, d, d)
             Float copies.
+
+        Raises
+        ------
+        ShapeError
+            For shapes other than ``(N, d)`` and ``(N, d, d)``.
+        NonFiniteError
+            For NaN or infinite entries.
+        ValidationError
+            If a covariance is not symmetric PSD.
         """
         mu, P = self._check(mean, cov)
         check_symmetric_psd(P, "cov")
@@ -238,7 +254,33 @@ class KalmanFilterBank(ReassignableModels):
     def innovation(
         self, mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike | None = None
     ) -> tuple[Array, Array]:
-        r"""Innovations :math:`\nu_n = z_n - H x_n` (N, m) and covariances :math:`S_n` (N, m, m)."""
+        r"""Innovations :math:`\nu_n = z_n - H x_n` (N, m) and covariances :math:`S_n` (N, m, m).
+
+        With :math:`S_n = H P_n H^\top + R_n`.
+
+        Parameters
+        ----------
+        mean : array_like, shape (N, d)
+            Track means :math:`x_n`.
+        cov : array_like, shape (N, d, d)
+            Track covariances :math:`P_n`.
+        z : array_like, shape (N, m)
+            One finite measurement per track.
+        R : array_like, shape (N, m, m) or (m, m), optional
+            Per-track (or common) measurement noise; default the model's ``R``.
+
+        Returns
+        -------
+        nu : ndarray, shape (N, m)
+            Innovations :math:`\nu_n`.
+        S : ndarray, shape (N, m, m)
+            Innovation covariances :math:`S_n`.
+
+        Raises
+        ------
+        ShapeError, NonFiniteError
+            For bad shapes or non-finite entries.
+        """
         mu, P = self._check(mean, cov)
         n = mu.shape[0]
         zv = self._measurements(z, n, None)
@@ -300,6 +342,26 @@ class KalmanFilterBank(ReassignableModels):
         The likelihood of each track's measurement under its prediction (what an
         IMM weighs its modes with), from the same ``S`` the update uses; it is
         NaN for tracks outside ``mask``.
+
+        Parameters
+        ----------
+        mean : array_like, shape (N, d)
+        cov : array_like, shape (N, d, d)
+        z : array_like, shape (N, m)
+            One measurement per track; rows of tracks outside ``mask`` are
+            ignored and may be NaN.
+        mask : bool array, shape (N,), optional
+            Tracks that have a measurement.
+        R : array_like, shape (N, m, m) or (m, m), optional
+            Per-track (or common) measurement noise; default the model's ``R``.
+
+        Returns
+        -------
+        mean, cov : ndarray, shapes (N, d) and (N, d, d)
+            The updated states, as :meth:`update`.
+        loglik : ndarray, shape (N,)
+            :math:`-\tfrac12 (m \log 2\pi + \log|S_n| + \nu_n^\top S_n^{-1} \nu_n)`; NaN
+            outside ``mask``.
         """
         return self._update(mean, cov, z, mask, R, True)  # type: ignore[return-value]
 
@@ -370,7 +432,25 @@ class KalmanFilterBank(ReassignableModels):
     def log_likelihood(
         self, mean: ArrayLike, cov: ArrayLike, z: ArrayLike, R: ArrayLike | None = None
     ) -> Array:
-        r"""Per-track :math:`\log \mathcal{N}(z_n; H x_n, S_n)`, shape ``(N,)``."""
+        r"""Per-track :math:`\log \mathcal{N}(z_n; H x_n, S_n)`, shape ``(N,)``.
+
+        Parameters
+        ----------
+        mean : array_like, shape (N, d)
+            Track means.
+        cov : array_like, shape (N, d, d)
+            Track covariances.
+        z : array_like, shape (N, m)
+            One finite measurement per track.
+        R : array_like, shape (N, m, m) or (m, m), optional
+            Per-track (or common) measurement noise; default the model's ``R``.
+
+        Returns
+        -------
+        ndarray, shape (N,)
+            :math:`-\tfrac12 (m \log 2\pi + \log|S_n| + \nu_n^\top S_n^{-1} \nu_n)`, with
+            :math:`S_n = H P_n H^\top + R_n`.
+        """
         nu, S = self.innovation(mean, cov, z, R)
         sol = np.linalg.solve(S, nu[:, :, None])[:, :, 0]
         _, logdet = np.linalg.slogdet(S)

@@ -167,6 +167,12 @@ class KalmanFilter(ReassignableModels):
         dt : float
             Time step in seconds, ``>= 0``.
 
+        Returns
+        -------
+        Gaussian
+            The prediction :math:`\mathcal{N}(F\hat x,\ F P F^\top + Q)`, covariance
+            re-symmetrised.
+
         Raises
         ------
         TimeOrderError
@@ -181,7 +187,25 @@ class KalmanFilter(ReassignableModels):
     def innovation(
         self, belief: Gaussian, z: ArrayLike, R: ArrayLike | None = None
     ) -> tuple[Array, Array]:
-        r"""Innovation :math:`\nu = z - H\hat x` (m,) and its covariance :math:`S` (m, m)."""
+        r"""Innovation :math:`\nu = z - H\hat x` (m,) and its covariance :math:`S` (m, m).
+
+        Parameters
+        ----------
+        belief : Gaussian
+            The prediction :math:`\mathcal{N}(\hat x, P)`, dimension ``d``.
+        z : array_like, shape (m,)
+            Measurement, finite.
+        R : float or array_like, shape (m, m), optional
+            Noise for this measurement only (a float is a standard deviation); default the
+            model's ``R``.
+
+        Returns
+        -------
+        nu : ndarray, shape (m,)
+            :math:`\nu = z - H \hat x`.
+        S : ndarray, shape (m, m)
+            :math:`S = H P H^\top + R`.
+        """
         check_belief(belief, self._d)
         zv = check_vector(z, self._m)
         Rm = noise_or_default(R, self._R)
@@ -198,6 +222,11 @@ class KalmanFilter(ReassignableModels):
             Measurement.
         R : float or array_like, shape (m, m), optional
             Noise for this measurement only (a float is a standard deviation).
+
+        Returns
+        -------
+        Gaussian
+            The posterior :math:`\mathcal{N}(\hat x^+, P^+)`, covariance re-symmetrised.
 
         Raises
         ------
@@ -223,7 +252,23 @@ class KalmanFilter(ReassignableModels):
     def update_detailed(
         self, belief: Gaussian, z: ArrayLike, R: ArrayLike | None = None
     ) -> KalmanUpdate:
-        """As :meth:`update`, also returning innovation, ``S``, gain, NIS and log-likelihood."""
+        r"""As :meth:`update`, also returning innovation, ``S``, gain, NIS and log-likelihood.
+
+        Parameters
+        ----------
+        belief : Gaussian
+            The prediction :math:`\mathcal{N}(\hat x^-, P^-)`, dimension ``d``.
+        z : array_like, shape (m,)
+            Measurement, finite.
+        R : float or array_like, shape (m, m), optional
+            Noise for this measurement only (a float is a standard deviation).
+
+        Returns
+        -------
+        KalmanUpdate
+            Posterior, innovation (m,), ``S`` (m, m), gain (d, m), NIS and log-likelihood; the
+            arrays are read-only.
+        """
         check_belief(belief, self._d)
         zv = check_vector(z, self._m)
         Rm = noise_or_default(R, self._R)
@@ -297,6 +342,21 @@ class KalmanFilter(ReassignableModels):
         """RTS-smooth filtered estimates; ``dts[k]`` is the step from ``k - 1`` to ``k``.
 
         Builds ``Fs[k] = F(dts[k+1])``, ``Qs[k] = Q(dts[k+1])`` and calls :func:`rts_smooth`.
+
+        Parameters
+        ----------
+        means : array_like, shape (T, d)
+            Filtered means (e.g. from :meth:`filter`).
+        covs : array_like, shape (T, d, d)
+            Filtered covariances.
+        dts : float or array_like, shape (T,)
+            Time step in s before each estimate (one float: the same for every step); ``dts[0]``
+            is unused.
+
+        Returns
+        -------
+        means, covs : ndarray, shapes (T, d) and (T, d, d)
+            Smoothed estimates.
         """
         mu = as_finite_array(means, "means", (None, self._d))
         T = mu.shape[0]

@@ -112,7 +112,24 @@ class OneStepScores:
 
     def gate_coverage(self, probability: float) -> float:
         r"""Share of steps inside the :math:`\chi^2_2` gate of ``probability``:
-        :math:`\nu^\top S^{-1} \nu \le -2 \ln(1 - P_G)`."""
+        :math:`\nu^\top S^{-1} \nu \le -2 \ln(1 - P_G)`.
+
+        Parameters
+        ----------
+        probability : float
+            Gate probability :math:`P_G`, in (0, 1).
+
+        Returns
+        -------
+        float
+            Fraction of the ``M`` steps whose :attr:`nis` is within the gate, in [0, 1] (NaN
+            when there are no steps).
+
+        Raises
+        ------
+        ValidationError
+            If ``probability`` is not in (0, 1).
+        """
         if not 0.0 < probability < 1.0:
             raise ValidationError(f"probability: expected a value in (0, 1), got {probability}")
         return float(np.mean(self.nis <= -2.0 * np.log1p(-probability)))

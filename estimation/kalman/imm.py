@@ -168,7 +168,15 @@ class IMMBelief:
         return out
 
     def combined(self) -> Gaussian:
-        r"""Moment-matched Gaussian :math:`\sum_i \mu_i \mathcal{N}(x_i, P_i)`."""
+        r"""Moment-matched Gaussian :math:`\sum_i \mu_i \mathcal{N}(x_i, P_i)`.
+
+        Returns
+        -------
+        Gaussian
+            :math:`\mathcal{N}(\hat x, P)` with :math:`\hat x = \sum_i \mu_i x_i` and
+            :math:`P = \sum_i \mu_i [P_i + (x_i - \hat x)(x_i - \hat x)^\top]` (re-symmetrised),
+            dimension ``d``.
+        """
         x = np.stack([c.mean for c in self.components])
         P = np.stack([c.cov for c in self.components])
         mean = self.probs @ x
@@ -205,7 +213,25 @@ class IMM:
         return self._r
 
     def initial(self, belief: Gaussian, probs: ArrayLike | None = None) -> IMMBelief:
-        """Every mode starts from ``belief``; ``probs (r,)`` defaults to uniform."""
+        """Every mode starts from ``belief``; ``probs (r,)`` defaults to uniform.
+
+        Parameters
+        ----------
+        belief : Gaussian
+            Initial belief of every mode, dimension ``d``.
+        probs : array_like, shape (r,), optional
+            Initial mode probabilities (finite, ``>= 0``, summing to 1); default ``1/r`` each.
+
+        Returns
+        -------
+        IMMBelief
+            ``r`` copies of ``belief`` with the mode probabilities.
+
+        Raises
+        ------
+        ShapeError, NonFiniteError, NegativeProbabilityError, NotStochasticError
+            For a bad ``probs``.
+        """
         check_belief(belief, self._d)
         p = np.full(self._r, 1.0 / self._r) if probs is None else _check_probs(probs, (self._r,))
         return IMMBelief(tuple([belief] * self._r), p.copy())
@@ -215,7 +241,29 @@ class IMM:
             raise ValidationError(f"belief: expected an IMMBelief with {self._r} components")
 
     def predict(self, belief: IMMBelief, dt: float) -> IMMBelief:
-        """Mix the modes, then predict each with its own model; probs become ``c_bar``."""
+        r"""Mix the modes, then predict each with its own model; probs become ``c_bar``.
+
+        Parameters
+        ----------
+        belief : IMMBelief
+            Posterior with ``r`` components.
+        dt : float
+            Time step in s, ``>= 0``.
+
+        Returns
+        -------
+        IMMBelief
+            The per-mode predictions from the mixed beliefs
+            :math:`\mathcal{N}(x^0_i, P^0_i)`, with probabilities :math:`\bar c = T\mu`
+            (renormalised to sum to 1).
+
+        Raises
+        ------
+        ValidationError
+            If ``belief`` is not an IMMBelief with ``r`` components.
+        NonFiniteError, TimeOrderError
+            For a non-finite or negative ``dt``.
+        """
         self._check(belief)
         dt = check_dt(dt)
         mu, T = belief.probs, self.transition
@@ -234,7 +282,29 @@ class IMM:
         return IMMBelief._trusted(tuple(comps), cbar / cbar.sum())
 
     def update(self, belief: IMMBelief, z: ArrayLike, R: ArrayLike | None = None) -> IMMBelief:
-        r"""Update every mode with ``z (m,)``; :math:`\mu_i \propto \bar c_i \Lambda_i`."""
+        r"""Update every mode with ``z (m,)``; :math:`\mu_i \propto \bar c_i \Lambda_i`.
+
+        Parameters
+        ----------
+        belief : IMMBelief
+            Prediction with ``r`` components; its ``probs`` are :math:`\bar c`.
+        z : array_like, shape (m,)
+            Measurement, finite.
+        R : float or array_like, shape (m, m), optional
+            Noise for this measurement only (a float is a standard deviation); default the
+            measurement model's ``R``.
+
+        Returns
+        -------
+        IMMBelief
+            Per-mode Joseph-form posteriors and the posterior mode probabilities :math:`\mu`
+            (computed in log space).
+
+        Raises
+        ------
+        ValidationError
+            If ``belief`` is not an IMMBelief with ``r`` components.
+        """
         self._check(belief)
         results = [
             kf.update_detailed(c, z, R)
@@ -311,7 +381,24 @@ class IMMBankState:
         return int(self.probs.shape[0])
 
     def take(self, index: ArrayLike) -> IMMBankState:
-        """The tracks ``index`` (integer indices or a boolean mask of shape ``(N,)``)."""
+        """The tracks ``index`` (integer indices or a boolean mask of shape ``(N,)``).
+
+        Parameters
+        ----------
+        index : array_like of int, shape (K,), or of bool, shape (N,)
+            Track indices (numpy fancy indexing, so repeats and negative indices are allowed),
+            or a boolean mask.
+
+        Returns
+        -------
+        IMMBankState
+            The selected tracks: ``means (K, r, d)``, ``covs (K, r, d, d)``, ``probs (K, r)``.
+
+        Raises
+        ------
+        ShapeError
+            For a boolean mask not of shape ``(N,)``.
+        """
         idx = np.asarray(index)
         if idx.dtype == np.bool_ and idx.shape != (self.n,):
             raise ShapeError(
@@ -320,7 +407,25 @@ class IMMBankState:
         return IMMBankState._trusted(self.means[idx], self.covs[idx], self.probs[idx])
 
     def concatenate(self, other: IMMBankState) -> IMMBankState:
-        """This state's tracks followed by ``other``'s (new tracks joining the bank)."""
+        """This state's tracks followed by ``other``'s (new tracks joining the bank).
+
+        Parameters
+        ----------
+        other : IMMBankState
+            ``M`` tracks with the same ``r`` and ``d``.
+
+        Returns
+        -------
+        IMMBankState
+            ``N + M`` tracks, new arrays.
+
+        Raises
+        ------
+        ValidationError
+            If ``other`` is not an IMMBankState.
+        ShapeError
+            If ``other.means`` is not of shape ``(M, r, d)``.
+        """
         if not isinstance(other, IMMBankState):
             raise ValidationError(f"other: expected an IMMBankState, got {type(other).__name__}")
         if other.means.shape[1:] != self.means.shape[1:]:
@@ -335,7 +440,16 @@ class IMMBankState:
         )
 
     def combined(self) -> tuple[Array, Array]:
-        """Moment-matched estimates: mean ``(N, d)`` and covariance ``(N, d, d)``."""
+        r"""Moment-matched estimates: mean ``(N, d)`` and covariance ``(N, d, d)``.
+
+        Returns
+        -------
+        mean : ndarray, shape (N, d)
+            :math:`\hat x_n = \sum_i \mu_{ni} x_{ni}`.
+        cov : ndarray, shape (N, d, d)
+            :math:`P_n = \sum_i \mu_{ni} [P_{ni} + (x_{ni} - \hat x_n)(x_{ni} - \hat x_n)^\top]`,
+            re-symmetrised.
+        """
         mu = self.probs
         mean = np.einsum("nr,nrd->nd", mu, self.means)
         dx = self.means - mean[:, None, :]
@@ -385,6 +499,19 @@ class IMMBank:
             Checked for symmetric PSD.
         probs : array_like, shape (N, r) or (r,), optional
             Initial mode probabilities; uniform by default.
+
+        Returns
+        -------
+        IMMBankState
+            ``means (N, r, d)`` and ``covs (N, r, d, d)`` repeating each track's belief over the
+            modes, and ``probs (N, r)`` (a ``(r,)`` row is used for every track).
+
+        Raises
+        ------
+        ShapeError, NonFiniteError, ValidationError
+            For a bad ``mean`` or ``cov`` (as :meth:`KalmanFilterBank.check_state`).
+        NegativeProbabilityError, NotStochasticError
+            For bad mode probabilities.
         """
         mu, P = self.banks[0].check_state(mean, cov)
         n, r = mu.shape[0], self._r
@@ -418,10 +545,34 @@ class IMMBank:
         self, state: IMMBankState, dt: ArrayLike | float, mask: ArrayLike | None = None,
         transition: ArrayLike | None = None,
     ) -> IMMBankState:
-        """Mix and predict every (or every masked) track; ``dt`` float or ``(N,)``.
+        r"""Mix and predict every (or every masked) track; ``dt`` float or ``(N,)``.
 
         ``transition``: column-stochastic matrices ``(N, r, r)``, one per track, for this step
         instead of the bank's own (e.g. a switch probability that depends on each track's ``dt``).
+
+        Parameters
+        ----------
+        state : IMMBankState
+            ``N`` posteriors with ``r`` modes.
+        dt : float or array_like, shape (N,)
+            One time step for all tracks, or one per track; seconds, ``>= 0``.
+        mask : bool array, shape (N,), optional
+            Tracks to predict; the others are returned unchanged (means, covariances and
+            probabilities).
+        transition : array_like, shape (N, r, r), optional
+            Per-track column-stochastic mode transition matrices for this step.
+
+        Returns
+        -------
+        IMMBankState
+            The predictions, with mode probabilities :math:`\bar c_n = T_n \mu_n`.
+
+        Raises
+        ------
+        ValidationError, ShapeError
+            For a state that does not match the bank, or a bad ``mask`` or ``transition``.
+        NonFiniteError, TimeOrderError
+            For a non-finite or negative ``dt``.
         """
         n = self._check(state)
         mk = self.banks[0]._mask(mask, n)
@@ -462,7 +613,31 @@ class IMMBank:
         mask: ArrayLike | None = None,
         R: ArrayLike | None = None,
     ) -> IMMBankState:
-        """Update every (or every masked) track with ``z (N, m)``; ``R`` ``(N, m, m)`` optional."""
+        r"""Update every (or every masked) track with ``z (N, m)``; ``R`` ``(N, m, m)`` optional.
+
+        Parameters
+        ----------
+        state : IMMBankState
+            ``N`` predictions with ``r`` modes.
+        z : array_like, shape (N, m)
+            One measurement per track; rows of tracks outside ``mask`` may be NaN.
+        mask : bool array, shape (N,), optional
+            Tracks that have a measurement; the others keep their means and covariances and
+            their mode probabilities.
+        R : array_like, shape (N, m, m) or (m, m), optional
+            Per-track (or common) measurement noise; default the model's ``R``.
+
+        Returns
+        -------
+        IMMBankState
+            Per-mode posteriors and mode probabilities
+            :math:`\mu_{ni} \propto \bar c_{ni} \Lambda_{ni}`.
+
+        Raises
+        ------
+        ValidationError, ShapeError, NonFiniteError
+            For a state that does not match the bank, or a bad ``z``, ``mask`` or ``R``.
+        """
         n = self._check(state)
         mk = self.banks[0]._mask(mask, n)
         zv = real_array(z, "z")  # text raised numpy's bare conversion error
@@ -486,7 +661,23 @@ class IMMBank:
         return IMMBankState._trusted(means, covs, probs)
 
     def mahalanobis2(self, state: IMMBankState, Z: ArrayLike, R: ArrayLike | None = None) -> Array:
-        """Gating cost ``(N, M)`` of detections ``Z (M, m)`` against the combined estimates."""
+        r"""Gating cost ``(N, M)`` of detections ``Z (M, m)`` against the combined estimates.
+
+        Parameters
+        ----------
+        state : IMMBankState
+            ``N`` tracks with ``r`` modes; their moment-matched estimates are gated.
+        Z : array_like, shape (M, m)
+            Detections.
+        R : array_like, shape (N, m, m) or (m, m), optional
+            Measurement noise; default the model's ``R``.
+
+        Returns
+        -------
+        ndarray, shape (N, M)
+            :math:`d^2_{nj} = (Z_j - H \hat x_n)^\top S_n^{-1} (Z_j - H \hat x_n)` with
+            :math:`S_n = H P_n H^\top + R`.
+        """
         self._check(state)
         mean, cov = state.combined()
         return self.banks[0].mahalanobis2(mean, cov, Z, R)

@@ -56,6 +56,16 @@ Array = NDArray[np.float64]
 def check_dt(dt: float) -> float:
     """Validate one time step: a real number of seconds, finite and ``>= 0``.
 
+    Parameters
+    ----------
+    dt : float
+        Time step in seconds.
+
+    Returns
+    -------
+    float
+        ``dt`` as a float.
+
     Raises
     ------
     ValidationError
@@ -84,6 +94,22 @@ def check_dt_batch(dt: ArrayLike, n: int | None = None, name: str = "dt") -> Arr
         Expected length ``N``.
     name : str
         Field name used in error messages.
+
+    Returns
+    -------
+    ndarray of float, shape (N,)
+        The validated time steps.
+
+    Raises
+    ------
+    ValidationError
+        If the entries are not real numbers.
+    ShapeError
+        If ``dt`` is not 1-D, or not of length ``n`` when ``n`` is given.
+    NonFiniteError
+        For NaN or infinite entries.
+    TimeOrderError
+        For negative entries.
     """
     arr = real_array(dt, name)
     if arr.ndim != 1 or (n is not None and arr.shape[0] != n):
@@ -116,7 +142,16 @@ def _matrix(rows: list[list[Array | float]], dt: Array, ndim: int) -> Array:
 
 @runtime_checkable
 class MotionModel(Protocol):
-    """What a filter needs from a linear motion model."""
+    """What a filter needs from a linear motion model.
+
+    A protocol (structural type, checkable with ``isinstance``): it is not instantiated, and any
+    object with these members is a motion model.
+
+    Attributes
+    ----------
+    dim : int
+        State dimension ``d`` (a property).
+    """
 
     @property
     def dim(self) -> int:
@@ -124,25 +159,80 @@ class MotionModel(Protocol):
         ...
 
     def F(self, dt: float) -> Array:
-        """Transition matrix, shape ``(d, d)``."""
+        r"""Transition matrix, shape ``(d, d)``.
+
+        Parameters
+        ----------
+        dt : float
+            Time step in s, ``>= 0``.
+
+        Returns
+        -------
+        ndarray, shape (d, d)
+            :math:`F(\Delta t)`.
+        """
         ...
 
     def Q(self, dt: float) -> Array:
-        """Process-noise covariance, shape ``(d, d)``."""
+        r"""Process-noise covariance, shape ``(d, d)``.
+
+        Parameters
+        ----------
+        dt : float
+            Time step in s, ``>= 0``.
+
+        Returns
+        -------
+        ndarray, shape (d, d)
+            :math:`Q(\Delta t)`, symmetric PSD.
+        """
         ...
 
     def F_batch(self, dt: Array) -> Array:
-        """Transition matrices for per-track steps ``dt (N,)``, shape ``(N, d, d)``."""
+        r"""Transition matrices for per-track steps ``dt (N,)``, shape ``(N, d, d)``.
+
+        Parameters
+        ----------
+        dt : ndarray, shape (N,)
+            Per-track time steps in s, ``>= 0``.
+
+        Returns
+        -------
+        ndarray, shape (N, d, d)
+            :math:`F(\Delta t_n)` for each track.
+        """
         ...
 
     def Q_batch(self, dt: Array) -> Array:
-        """Process-noise covariances for ``dt (N,)``, shape ``(N, d, d)``."""
+        r"""Process-noise covariances for ``dt (N,)``, shape ``(N, d, d)``.
+
+        Parameters
+        ----------
+        dt : ndarray, shape (N,)
+            Per-track time steps in s, ``>= 0``.
+
+        Returns
+        -------
+        ndarray, shape (N, d, d)
+            :math:`Q(\Delta t_n)` for each track, symmetric PSD.
+        """
         ...
 
 
 @runtime_checkable
 class MeasurementModel(Protocol):
-    """What a filter needs from a linear measurement model."""
+    """What a filter needs from a linear measurement model.
+
+    A protocol (structural type, checkable with ``isinstance``): it is not instantiated, and any
+    object with these members is a measurement model.
+
+    Attributes
+    ----------
+    H : ndarray, shape (m, d)
+        Observation matrix (a property).
+    R : ndarray, shape (m, m)
+        Measurement-noise covariance (a property).
+    """
 
     @property
     def H(self) -> Array:
@@ -437,27 +527,82 @@ class LinearMotion:
         return int(self.F_matrix.shape[0])
 
     def F(self, dt: float) -> Array:
-        """The constant ``F``, shape ``(d, d)``."""
+        """The constant ``F``, shape ``(d, d)``.
+
+        Parameters
+        ----------
+        dt : float
+            Time step in s; validated (finite, ``>= 0``) and ignored.
+
+        Returns
+        -------
+        ndarray, shape (d, d)
+            :attr:`F_matrix` (read-only).
+        """
         check_dt(dt)
         return self.F_matrix
 
     def Q(self, dt: float) -> Array:
-        """The constant ``Q``, shape ``(d, d)``."""
+        """The constant ``Q``, shape ``(d, d)``.
+
+        Parameters
+        ----------
+        dt : float
+            Time step in s; validated (finite, ``>= 0``) and ignored.
+
+        Returns
+        -------
+        ndarray, shape (d, d)
+            :attr:`Q_matrix` (read-only).
+        """
         check_dt(dt)
         return self.Q_matrix
 
     def FQ(self, dt: float) -> tuple[Array, Array]:
-        """``(F, Q)``."""
+        """``(F, Q)``.
+
+        Parameters
+        ----------
+        dt : float
+            Time step in s; validated (finite, ``>= 0``) and ignored.
+
+        Returns
+        -------
+        (ndarray, ndarray)
+            :attr:`F_matrix` and :attr:`Q_matrix`, each shape (d, d), read-only.
+        """
         check_dt(dt)
         return self.F_matrix, self.Q_matrix
 
     def F_batch(self, dt: ArrayLike) -> Array:
-        """``F`` repeated for each track, shape ``(N, d, d)``."""
+        """``F`` repeated for each track, shape ``(N, d, d)``.
+
+        Parameters
+        ----------
+        dt : array_like, shape (N,)
+            Per-track time steps in s; validated (finite, ``>= 0``) and otherwise ignored.
+
+        Returns
+        -------
+        ndarray, shape (N, d, d)
+            A read-only broadcast view of :attr:`F_matrix`.
+        """
         n = check_dt_batch(dt).shape[0]
         return np.broadcast_to(self.F_matrix, (n, self.dim, self.dim))
 
     def Q_batch(self, dt: ArrayLike) -> Array:
-        """``Q`` repeated for each track, shape ``(N, d, d)``."""
+        """``Q`` repeated for each track, shape ``(N, d, d)``.
+
+        Parameters
+        ----------
+        dt : array_like, shape (N,)
+            Per-track time steps in s; validated (finite, ``>= 0``) and otherwise ignored.
+
+        Returns
+        -------
+        ndarray, shape (N, d, d)
+            A read-only broadcast view of :attr:`Q_matrix`.
+        """
         n = check_dt_batch(dt).shape[0]
         return np.broadcast_to(self.Q_matrix, (n, self.dim, self.dim))
 

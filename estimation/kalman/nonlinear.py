@@ -152,7 +152,28 @@ class ExtendedKalmanFilter:
         return self._d
 
     def predict(self, belief: Gaussian, dt: float) -> Gaussian:
-        r""":math:`\hat x^- = f(\hat x, \Delta t)`, :math:`P^- = F_J P F_J^\top + Q(\Delta t)`."""
+        r""":math:`\hat x^- = f(\hat x, \Delta t)`, :math:`P^- = F_J P F_J^\top + Q(\Delta t)`.
+
+        Parameters
+        ----------
+        belief : Gaussian
+            Current belief :math:`\mathcal{N}(\hat x, P)`, dimension ``d``; ``f`` and
+            ``F_jacobian`` are evaluated at its mean.
+        dt : float
+            Time step in s, ``>= 0``.
+
+        Returns
+        -------
+        Gaussian
+            The prediction :math:`\mathcal{N}(\hat x^-, P^-)`, covariance re-symmetrised.
+
+        Raises
+        ------
+        NonFiniteError, TimeOrderError
+            For a non-finite or negative ``dt``.
+        ShapeError, NonFiniteError
+            For ``f``, ``F_jacobian`` or ``Q(dt)`` returning the wrong shape or NaN/inf.
+        """
         check_belief(belief, self._d)
         dt = check_dt(dt)
         d = self._d
@@ -164,6 +185,22 @@ class ExtendedKalmanFilter:
 
     def update(self, belief: Gaussian, z: ArrayLike, R: ArrayLike | None = None) -> Gaussian:
         r"""Joseph-form update with :math:`H_J = \partial h/\partial x` at the predicted mean.
+
+        Parameters
+        ----------
+        belief : Gaussian
+            The prediction :math:`\mathcal{N}(\hat x^-, P^-)`, dimension ``d``.
+        z : array_like, shape (m,)
+            Measurement, finite.
+        R : float or array_like, shape (m, m), optional
+            Noise for this measurement only (a float is a standard deviation); default the
+            filter's ``R``.
+
+        Returns
+        -------
+        Gaussian
+            The posterior :math:`\mathcal{N}(\hat x^+, P^+)` with :math:`\nu = z - h(\hat x^-)`,
+            covariance re-symmetrised.
 
         Raises
         ------
@@ -250,6 +287,19 @@ class MerweScaledSigmaPoints:
         same weighted mean and covariance (no jitter is added; the points of a zero
         eigenvalue coincide with the mean).
 
+        Parameters
+        ----------
+        mean : ndarray, shape (n,)
+            Mean :math:`\hat x`.
+        cov : ndarray, shape (n, n)
+            Covariance :math:`P`, symmetric PSD.
+
+        Returns
+        -------
+        ndarray, shape (2n + 1, n)
+            Rows :math:`\mathcal{X}_0 = \hat x`, then :math:`\hat x + L_{:,k}` for
+            :math:`k = 1..n`, then :math:`\hat x - L_{:,k}`.
+
         Raises
         ------
         ValidationError
@@ -321,7 +371,32 @@ class UnscentedKalmanFilter:
         return mean, cov, dY
 
     def predict(self, belief: Gaussian, dt: float) -> Gaussian:
-        r"""Unscented transform of ``belief`` through ``f(., dt)``, plus ``Q(dt)``."""
+        r"""Unscented transform of ``belief`` through ``f(., dt)``, plus ``Q(dt)``.
+
+        Parameters
+        ----------
+        belief : Gaussian
+            Current belief, dimension ``d``.
+        dt : float
+            Time step in s, ``>= 0``.
+
+        Returns
+        -------
+        Gaussian
+            Weighted mean :math:`\hat x^- = \sum_i W^m_i \mathcal{Y}_i` and covariance
+            :math:`\sum_i W^c_i (\mathcal{Y}_i - \hat x^-)(\mathcal{Y}_i - \hat x^-)^\top + Q`
+            of the propagated points :math:`\mathcal{Y}_i = f(\mathcal{X}_i, \Delta t)`,
+            re-symmetrised.
+
+        Raises
+        ------
+        NonFiniteError, TimeOrderError
+            For a non-finite or negative ``dt``.
+        ShapeError, NonFiniteError
+            For ``f`` or ``Q(dt)`` returning the wrong shape or NaN/inf.
+        ValidationError
+            If the belief's covariance is not symmetric PSD.
+        """
         check_belief(belief, self._d)
         dt = check_dt(dt)
         d = self._d
@@ -331,7 +406,29 @@ class UnscentedKalmanFilter:
         return trusted_gaussian(mean, symmetrise_inplace(cov))
 
     def update(self, belief: Gaussian, z: ArrayLike, R: ArrayLike | None = None) -> Gaussian:
-        r"""Unscented measurement update; :math:`P^+ = P^- - K S K^\top`, re-symmetrised."""
+        r"""Unscented measurement update; :math:`P^+ = P^- - K S K^\top`, re-symmetrised.
+
+        Parameters
+        ----------
+        belief : Gaussian
+            The prediction :math:`\mathcal{N}(\hat x^-, P^-)`, dimension ``d``; fresh sigma
+            points are drawn from it.
+        z : array_like, shape (m,)
+            Measurement, finite.
+        R : float or array_like, shape (m, m), optional
+            Noise for this measurement only (a float is a standard deviation); default the
+            filter's ``R``.
+
+        Returns
+        -------
+        Gaussian
+            The posterior :math:`\mathcal{N}(\hat x^- + K(z - \hat z),\ P^+)`.
+
+        Raises
+        ------
+        ShapeError, NonFiniteError
+            For a bad ``z`` or ``h`` returning the wrong shape / NaN.
+        """
         check_belief(belief, self._d)
         zv = check_vector(z, self._m)
         Rm = noise_or_default(R, self._R)
