@@ -444,7 +444,14 @@ class ClearMotAccumulator:
         self._dist_sum += float(dist)
 
     def result(self) -> ClearMot:
-        """Scores of the frames added so far (MOTA is NaN before any true object)."""
+        """Scores of the frames added so far (MOTA is NaN before any true object).
+
+        Returns
+        -------
+        ClearMot
+            MOTA, MOTP (metres; NaN without a match) and the counts accumulated by the updates
+            so far; the accumulator is not reset.
+        """
         mota = (
             1.0 - (self._misses + self._fp + self._switches) / self._objects
             if self._objects
@@ -484,6 +491,16 @@ def clear_mot(
         Frame by frame, the same number of frames each.
     threshold : float
         Matching threshold in metres.
+
+    Returns
+    -------
+    ClearMot
+        Scores of the whole sequence.
+
+    Raises
+    ------
+    ShapeError
+        If ``truths`` and ``hypotheses`` have different numbers of frames.
     """
     acc = ClearMotAccumulator(threshold)
     truth_list, hyp_list = list(truths), list(hypotheses)
@@ -504,7 +521,19 @@ def _stack(frame: Mapping[Hashable, ArrayLike], ids: list[Hashable]) -> NDArray[
 
 
 def angular_error(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
-    r"""Absolute wrapped angle difference :math:`|\operatorname{wrap}(a - b)| \in [0, \pi]`."""
+    r"""Absolute wrapped angle difference :math:`|\operatorname{wrap}(a - b)| \in [0, \pi]`.
+
+    Parameters
+    ----------
+    a, b : array_like
+        Angles in rad, broadcastable against each other.
+
+    Returns
+    -------
+    ndarray of float
+        :math:`|((a - b + \pi) \bmod 2\pi) - \pi|` in rad, with the broadcast shape of ``a``
+        and ``b`` (a 0-d value for scalars).
+    """
     d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
     return np.abs(np.mod(d + np.pi, 2.0 * np.pi) - np.pi)
 

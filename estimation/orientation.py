@@ -49,6 +49,12 @@ def wrap_angle(angle: ArrayLike) -> NDArray[np.float64]:
     ----------
     angle : array_like, any shape
         Angles in radians.
+
+    Returns
+    -------
+    ndarray of float, same shape as ``angle``
+        Wrapped angles in rad, in :math:`[-\pi, \pi)` (a rounded :math:`+\pi` is mapped to
+        :math:`-\pi`).
     """
     a = np.asarray(angle, dtype=float)
     w = np.mod(a + np.pi, 2.0 * np.pi) - np.pi
@@ -70,6 +76,18 @@ def relative_orientation(
         Chair centres.
     sensor_xy : array_like, shape (2,) or (..., 2)
         Sensor position in the same frame.
+
+    Returns
+    -------
+    ndarray of float, shape (...)
+        :math:`\alpha` in rad, in :math:`[-\pi, \pi)`, broadcast over the inputs.
+
+    Raises
+    ------
+    ShapeError
+        If ``chair_xy`` or ``sensor_xy`` does not end in an axis of length 2.
+    NonFiniteError, ValidationError
+        For NaN/inf or non-real inputs.
     """
     return wrap_angle(_angle(heading, "heading") - _bearing(chair_xy, sensor_xy))
 
@@ -77,7 +95,30 @@ def relative_orientation(
 def world_heading(
     alpha: ArrayLike, chair_xy: ArrayLike, sensor_xy: ArrayLike = (0.0, 0.0)
 ) -> NDArray[np.float64]:
-    r"""Inverse of :func:`relative_orientation`: :math:`\psi = \operatorname{wrap}(\alpha + \beta)`."""
+    r"""Inverse of :func:`relative_orientation`: :math:`\psi = \operatorname{wrap}(\alpha + \beta)`.
+
+    Parameters
+    ----------
+    alpha : array_like, shape (...)
+        Relative orientation :math:`\alpha` of each chair, rad.
+    chair_xy : array_like, shape (..., 2)
+        Chair centres.
+    sensor_xy : array_like, shape (2,) or (..., 2)
+        Sensor position in the same frame; :math:`\beta = \operatorname{atan2}(s_y - c_y,
+        s_x - c_x)` is the bearing from the chair to it.
+
+    Returns
+    -------
+    ndarray of float, shape (...)
+        World heading :math:`\psi` in rad, in :math:`[-\pi, \pi)`, broadcast over the inputs.
+
+    Raises
+    ------
+    ShapeError
+        If ``chair_xy`` or ``sensor_xy`` does not end in an axis of length 2.
+    NonFiniteError, ValidationError
+        For NaN/inf or non-real inputs.
+    """
     return wrap_angle(_angle(alpha, "alpha") + _bearing(chair_xy, sensor_xy))
 
 
@@ -148,7 +189,23 @@ class OrientationScheme:
         return np.deg2rad(np.asarray(self.centres_deg, dtype=float))
 
     def index(self, label: str) -> int:
-        """Class index of ``label``."""
+        """Class index of ``label``.
+
+        Parameters
+        ----------
+        label : str
+            Class name.
+
+        Returns
+        -------
+        int
+            Index of ``label`` in :attr:`labels`, in ``0 .. C-1``.
+
+        Raises
+        ------
+        UnknownLabelError
+            If ``label`` is not one of :attr:`labels`.
+        """
         try:
             return self.labels.index(label)
         except ValueError:
@@ -189,7 +246,23 @@ EIGHT_CLASS = OrientationScheme(
 
 
 def scheme(name: str) -> OrientationScheme:
-    """Look an orientation scheme up by name (``"six"`` or ``"eight"``)."""
+    """Look an orientation scheme up by name (``"six"`` or ``"eight"``).
+
+    Parameters
+    ----------
+    name : str
+        ``"six"`` or ``"eight"``.
+
+    Returns
+    -------
+    OrientationScheme
+        :data:`SIX_CLASS` or :data:`EIGHT_CLASS`.
+
+    Raises
+    ------
+    UnknownLabelError
+        For any other name.
+    """
     table = {"six": SIX_CLASS, "eight": EIGHT_CLASS}
     try:
         return table[name]

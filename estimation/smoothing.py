@@ -347,7 +347,20 @@ class FixedLagSmoother:
         self._smoother = fresh
 
     def newest(self) -> tuple[Array, Array]:
-        r"""Mean (d,) and marginal covariance (d, d) of the newest state, :math:`(\hat x_{k|k}, P_{k|k})`."""
+        r"""Mean (d,) and marginal covariance (d, d) of the newest state, :math:`(\hat x_{k|k}, P_{k|k})`.
+
+        Returns
+        -------
+        mean : ndarray, shape (d,)
+            Current estimate of the newest state.
+        cov : ndarray, shape (d, d)
+            Its marginal covariance in the smoother's window.
+
+        Raises
+        ------
+        ValidationError
+            If the smoother holds no state yet.
+        """
         if not self._keys:
             raise ValidationError("newest: the smoother holds no state yet")
         key = self._keys[-1]
