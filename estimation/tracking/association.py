@@ -73,6 +73,17 @@ def components(pairs: GatedPairs) -> NDArray[np.int64]:
     Labels are the smallest pair index in the component, found by alternating
     minimum propagation over tracks and detections (as many sweeps as the
     component's diameter, usually one or two).
+
+    Parameters
+    ----------
+    pairs : GatedPairs
+        ``P`` gated (track, detection) pairs.
+
+    Returns
+    -------
+    ndarray of int, shape (P,)
+        For each pair, the smallest pair index in its connected component (empty for
+        ``P = 0``).
     """
     p = len(pairs)
     lab = np.arange(p, dtype=np.int64)
@@ -183,6 +194,12 @@ def gnn_listed(rows: list[int], cols: list[int], cost: list[float], index: list[
         :math:`c_{ij}` of each pair.
     index : list of int
         A label for each pair (e.g. its index in a :class:`GatedPairs`).
+
+    Returns
+    -------
+    list of int
+        The ``index`` labels of the chosen pairs: first the unconflicted pairs in their input
+        order, then the solved ones.
     """
     return [q[3] for q in _gnn_quads(list(zip(rows, cols, cost, index, strict=True)))]
 
@@ -276,6 +293,20 @@ def jpda(
         :math:`P_G`.
     max_component : int
         Largest component solved exactly.
+
+    Returns
+    -------
+    JpdaWeights
+        ``beta (P,)`` per gated pair and ``beta0 (N,)`` per track; a track with no gated pair
+        has ``beta0 = 1``. A component solved by the GNN fallback (too large, or every joint
+        event of zero weight) gets 0/1 weights from the Mahalanobis-cost assignment.
+
+    Raises
+    ------
+    ShapeError
+        If ``detection_probability`` is neither one value nor of shape ``(N,)``.
+    ValidationError
+        If a detection probability is outside (0, 1] or ``clutter_density`` is not > 0.
     """
     lam = float(clutter_density)
     pd_ = np.asarray(detection_probability, dtype=np.float64)

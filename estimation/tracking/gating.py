@@ -46,6 +46,17 @@ def chi2_threshold(probability: float, dim: int = 2) -> float:
         Gate probability :math:`P_G` in (0, 1).
     dim : int
         Measurement dimension :math:`m`.
+
+    Returns
+    -------
+    float
+        :math:`\gamma`, the :math:`P_G` quantile of the chi-square distribution with ``dim``
+        degrees of freedom.
+
+    Raises
+    ------
+    ValidationError
+        If ``probability`` is not in (0, 1).
     """
     if not 0.0 < probability < 1.0:
         raise ValidationError(f"gate_probability: expected a value in (0, 1), got {probability}")
@@ -89,13 +100,31 @@ class GatedPairs:
         return int(self.rows.size)
 
     def log_det_of_pairs(self) -> NDArray[np.float64]:
-        """:math:`\\log|S|` of every pair (P,): ``pair_log_det_s``, or each pair's track's."""
+        r""":math:`\log|S|` of every pair (P,): ``pair_log_det_s``, or each pair's track's.
+
+        Returns
+        -------
+        ndarray, shape (P,)
+            :attr:`pair_log_det_s` when set (not a copy), else ``log_det_s[rows]``.
+        """
         if self.pair_log_det_s is not None:
             return self.pair_log_det_s
         return self.log_det_s[self.rows]
 
     def subset(self, sel: NDArray[np.bool_]) -> GatedPairs:
-        """The pairs where ``sel`` (P,) is true, same tracks and detections."""
+        """The pairs where ``sel`` (P,) is true, same tracks and detections.
+
+        Parameters
+        ----------
+        sel : ndarray of bool, shape (P,)
+            Which pairs to keep.
+
+        Returns
+        -------
+        GatedPairs
+            The selected pairs, in their order, with the same ``log_det_s``, ``n_tracks``,
+            ``n_detections`` and ``dim``.
+        """
         pl = None if self.pair_log_det_s is None else self.pair_log_det_s[sel]
         return GatedPairs._make(self.rows[sel], self.cols[sel], self.d2[sel], self.log_det_s, self.n_tracks,
                                 self.n_detections, self.dim, pl)
@@ -126,6 +155,20 @@ def mahalanobis2_dense(
     r"""All-pairs :math:`d^2_{ij} = \nu_{ij}^\top S_i^{-1}\nu_{ij}`, :math:`\nu_{ij} = z_j - \hat z_i`.
 
     Shapes: ``z_pred`` (N, m), ``s_inv`` (N, m, m), ``z`` (M, m) -> (N, M).
+
+    Parameters
+    ----------
+    z_pred : ndarray, shape (N, m)
+        Predicted measurements :math:`\hat z_i`.
+    s_inv : ndarray, shape (N, m, m)
+        Inverse innovation covariances :math:`S_i^{-1}`.
+    z : ndarray, shape (M, m)
+        Detections :math:`z_j`.
+
+    Returns
+    -------
+    ndarray, shape (N, M)
+        :math:`d^2_{ij}`; inputs are not validated.
     """
     nu = z[None, :, :] - z_pred[:, None, :]
     return np.einsum("nmi,nij,nmj->nm", nu, s_inv, nu)
@@ -245,6 +288,12 @@ def gate_2d(
         Sort the pairs by (track, detection) (default). GNN does not depend on the
         order of the pairs, so the tracker skips the sort.
 
+    Returns
+    -------
+    GatedPairs
+        The pairs with :math:`d^2_{ij} \le \gamma`, measurement dimension 2; sorted by
+        (track, detection) when ``ordered``.
+
     Raises
     ------
     ValidationError
@@ -269,6 +318,31 @@ def gate_2d_packed(
 
     One gather of ``s`` then serves every gated pair's :math:`d^2` (the tracker builds
     ``s`` straight from its covariances); same pairs and the same floats as :func:`gate_2d`.
+
+    Parameters
+    ----------
+    z_pred : ndarray, shape (N, 2)
+        Predicted measurements :math:`\hat z_i`, trusted (not validated).
+    s : ndarray, shape (N, 4)
+        Rows :math:`(s_{00}, s_{01}, s_{11}, |S_i|)`.
+    z : ndarray, shape (M, 2)
+        Detections.
+    threshold : float
+        :math:`\gamma`.
+    method : {"sweep", "kdtree", "dense"}, optional
+        Candidate search, as in :func:`gate_2d`.
+    ordered : bool
+        Sort the pairs by (track, detection) (default).
+
+    Returns
+    -------
+    GatedPairs
+        The pairs with :math:`d^2_{ij} \le \gamma`, measurement dimension 2.
+
+    Raises
+    ------
+    ValidationError
+        If some :math:`|S_i|` (the fourth column) is not > 0 (NaN included).
     """
     n, m = z_pred.shape[0], z.shape[0]
     det = s[:, 3]

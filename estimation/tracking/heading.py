@@ -58,10 +58,23 @@ def neighbour_confusion(scheme: OrientationScheme, accuracy: float) -> Array:
     which is how orientation classifiers err (front vs. front-45...). A stand-in
     until a classifier's measured matrix is given.
 
+    Parameters
+    ----------
+    scheme : OrientationScheme
+        The ``C`` classes; adjacency is by the angular gap between their centres (classes
+        tied for the nearest gap share the errors).
+    accuracy : float
+        Diagonal probability, in (0, 1].
+
     Returns
     -------
     ndarray, shape (C, C)
         Rows are the truth and sum to one.
+
+    Raises
+    ------
+    ValidationError
+        If ``accuracy`` is not in (0, 1].
     """
     if not 0.0 < accuracy <= 1.0:
         raise ValidationError(f"accuracy: expected a value in (0, 1], got {accuracy}")
@@ -168,7 +181,21 @@ class HeadingModel:
 
     def class_of_bins(self, bearing: ArrayLike, scheme: OrientationScheme | None = None) -> NDArray[np.int64]:
         r"""Relative class :math:`k(\psi_b - \beta_n)` of every bin, shape (N, B), for bearings (N,):
-        the nearest class centre of ``scheme`` (default the reported ``scheme``)."""
+        the nearest class centre of ``scheme`` (default the reported ``scheme``).
+
+        Parameters
+        ----------
+        bearing : array_like, shape (N,)
+            World bearing :math:`\beta_n` from each chair to the sensor, rad (not validated).
+        scheme : OrientationScheme, optional
+            Classes to bin into; default the model's reported ``scheme``.
+
+        Returns
+        -------
+        ndarray of int, shape (N, B)
+            Index of the class centre nearest to :math:`\operatorname{wrap}(\psi_b - \beta_n)`
+            (ties to the first class in the scheme's order); every bin gets a class.
+        """
         beta = np.asarray(bearing, dtype=float)
         alpha = wrap_angle(self.centres[None, :] - beta[:, None])
         centres = (self.scheme if scheme is None else scheme).centres
@@ -190,6 +217,16 @@ class HeadingModel:
             World bearing :math:`\beta_n` from each chair to the sensor.
         probs : array_like, shape (N, C)
             Classifier probabilities :math:`q_n` over the scheme's classes.
+
+        Returns
+        -------
+        ndarray, shape (N, B)
+            :math:`L_{nb}`, each row's largest entry 1, every entry at least :math:`\epsilon`.
+
+        Raises
+        ------
+        ShapeError, NonFiniteError
+            For a ``bearing`` not 1-D or ``probs`` not of shape ``(N, C)``, or NaN/inf entries.
         """
         beta = as_finite_array(bearing, "bearing", (None,))
         q = as_finite_array(probs, "orientation_probs", (beta.size, self.scheme.n_classes))
@@ -206,6 +243,12 @@ class HeadingModel:
         ----------
         velocity : array_like, shape (N, 2)
         velocity_cov : array_like, shape (N, 2, 2)
+
+        Returns
+        -------
+        ndarray, shape (N, B)
+            :math:`\exp(\kappa_n (\cos(\psi_b - \theta_n) - \max_{b'} \cos(\psi_{b'} - \theta_n)))`,
+            so each row's largest entry is 1; rows with :math:`|v| \le` ``min_speed`` are ones.
         """
         v = np.asarray(velocity, dtype=float)
         pv = np.asarray(velocity_cov, dtype=float)
@@ -226,14 +269,48 @@ class HeadingModel:
         return (1.0 - eps) * lik / top + eps
 
     def predict(self, probs: Array, dt: float) -> Array:
-        r"""Turning-kernel prediction :math:`\bar p_n = T(\Delta t)\, p_n` of beliefs (N, B)."""
+        r"""Turning-kernel prediction :math:`\bar p_n = T(\Delta t)\, p_n` of beliefs (N, B).
+
+        Parameters
+        ----------
+        probs : ndarray, shape (N, B)
+            Heading beliefs, one per row, each summing to one.
+        dt : float
+            Time step in s, ``>= 0``.
+
+        Returns
+        -------
+        ndarray, shape (N, B)
+            The predicted beliefs; ``probs`` itself (not a copy) when ``N = 0`` or ``dt == 0``.
+        """
         if probs.shape[0] == 0 or dt == 0.0:
             return probs
         bank = BatchDiscreteBayesFilter(probs, self._turn)
         return np.array(bank.predict(dt=dt))
 
     def update(self, probs: Array, likelihood: Array, mask: NDArray[np.bool_]) -> Array:
-        r"""Bayes update :math:`p_{nb} \propto L_{nb} \bar p_{nb}` of the masked rows."""
+        r"""Bayes update :math:`p_{nb} \propto L_{nb} \bar p_{nb}` of the masked rows.
+
+        Parameters
+        ----------
+        probs : ndarray, shape (N, B)
+            Predicted heading beliefs :math:`\bar p_n`.
+        likelihood : ndarray, shape (N, B)
+            :math:`L_{nb}`, non-negative.
+        mask : ndarray of bool, shape (N,)
+            Rows to update; the others are returned unchanged.
+
+        Returns
+        -------
+        ndarray, shape (N, B)
+            The posteriors; ``probs`` itself (not a copy) when ``N = 0`` or no row is masked.
+
+        Raises
+        ------
+        ZeroEvidenceError
+            If an updated row has zero evidence (as
+            :meth:`BatchDiscreteBayesFilter.update`).
+        """
         if probs.shape[0] == 0 or not mask.any():
             return probs
         bank = BatchDiscreteBayesFilter(probs)
@@ -243,6 +320,18 @@ class HeadingModel:
         r"""Circular mean :math:`\bar\psi` and spread :math:`\sqrt{-2\ln R}` (radians) of beliefs (N, B).
 
         .. math:: R e^{i\bar\psi} = \sum_b p_b e^{i\psi_b}
+
+        Parameters
+        ----------
+        probs : ndarray, shape (N, B)
+            Heading beliefs.
+
+        Returns
+        -------
+        mean : ndarray, shape (N,)
+            :math:`\bar\psi` in rad, in :math:`[-\pi, \pi)`.
+        spread : ndarray, shape (N,)
+            :math:`\sqrt{-2\ln R}` in rad (:math:`R` clipped to :math:`[10^{-300}, 1]`).
         """
         c = probs @ np.cos(self.centres)
         s = probs @ np.sin(self.centres)
@@ -253,6 +342,18 @@ class HeadingModel:
         r"""Probability of each relative class as seen along ``bearing`` (N,), shape (N, C).
 
         .. math:: P(k \mid \beta_n) = \sum_b p_{nb}\,[k(\psi_b - \beta_n) = k]
+
+        Parameters
+        ----------
+        probs : ndarray, shape (N, B)
+            Heading beliefs.
+        bearing : array_like, shape (N,)
+            World bearing :math:`\beta_n` from each chair to the sensor, rad.
+
+        Returns
+        -------
+        ndarray, shape (N, C)
+            Probability of each class of the reported ``scheme``; rows sum as ``probs`` do.
         """
         cls = self.class_of_bins(bearing)
         out = np.zeros((probs.shape[0], self.scheme.n_classes))

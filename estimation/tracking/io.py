@@ -60,13 +60,48 @@ class TrackWriter:
 
     def write(self, report: TrackReport) -> None:
         """Write a report; it must be in the sensor frame (``Tracker(report_frame="sensor")``
-        or ``tracker.report(frame="sensor")``)."""
+        or ``tracker.report(frame="sensor")``).
+
+        Parameters
+        ----------
+        report : TrackReport
+            One scan's report: its ``stamp``, ``ids (N,)`` and sensor-frame ``positions (N, 2)``
+            in metres are written as one line (see :meth:`write_arrays`).
+
+        Raises
+        ------
+        ShapeError
+            If ``report.frame`` is not ``"sensor"``.
+        """
         if report.frame != "sensor":
             raise ShapeError(f"report.frame: expected 'sensor' for a track file, got {report.frame!r}")
         self.write_arrays(report.stamp, report.ids, report.positions)
 
     def write_arrays(self, stamp: float, ids: ArrayLike, xy: ArrayLike) -> None:
-        """Write a scan given as ids (N,) and sensor-frame positions (N, 2)."""
+        """Write a scan given as ids (N,) and sensor-frame positions (N, 2).
+
+        Parameters
+        ----------
+        stamp : float
+            Scan time in s, finite and later than the previous line's.
+        ids : array_like of int, shape (N,)
+            Track ids, distinct, in int64's range (integral floats are accepted).
+        xy : array_like, shape (N, 2)
+            Positions in metres in the sensor frame, finite; written rounded to 4 decimals.
+
+        Raises
+        ------
+        DataFormatError
+            If the writer is closed.
+        NonFiniteError
+            For a non-finite ``stamp`` or position.
+        ValidationError
+            For a ``stamp`` equal to the previous line's, or ids that are not distinct integers.
+        TimeOrderError
+            For a ``stamp`` earlier than the previous line's.
+        ShapeError
+            If ``xy`` is not of shape ``(N, 2)``.
+        """
         if self._fh is None:
             raise DataFormatError(f"{self.path}: the writer is closed")
         t = real_scalar(stamp, "stamp")
@@ -146,6 +181,20 @@ def read_tracks_jsonl(path: str | Path) -> Iterator[Frame]:
     exactly three columns per track and finite positions; stamps must increase from line to
     line (a repeated stamp would leave one of its lines unscored). Other keys of a line are
     ignored.
+
+    Parameters
+    ----------
+    path : str or Path
+        A track file (JSON lines), e.g. written by :class:`TrackWriter`.
+
+    Yields
+    ------
+    stamp : float
+        Scan time in s.
+    ids : ndarray of int64, shape (N,)
+        Track ids of the line.
+    xy : ndarray, shape (N, 2)
+        Positions in metres, in the sensor frame.
 
     Raises
     ------
@@ -238,6 +287,12 @@ def score_tracks_jsonl(
     max_range : float, optional
         Score only within this distance of the sensor (the origin of the sensor frame):
         truth beyond it is a don't-care and tracks beyond it are never false positives.
+
+    Returns
+    -------
+    ClearMot
+        Scores over the truth frames; the track lines are read with
+        :func:`read_tracks_jsonl` (whose errors propagate).
 
     Raises
     ------
