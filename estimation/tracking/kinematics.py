@@ -130,7 +130,20 @@ class Kinematics(ABC):
 
     @classmethod
     def empty(cls, c: ObjectClass) -> Kinematics:
-        """No tracks yet, with the class's motion models."""
+        """No tracks yet, with the class's motion models.
+
+        Parameters
+        ----------
+        c : ObjectClass
+            The class; its ``motion`` model, and ``stationary`` model and ``mode_switch_rate``
+            when it has a stationary mode.
+
+        Returns
+        -------
+        Kinematics
+            A :class:`SingleModelKinematics` of ``c.motion`` when ``c.stationary`` is None, else an
+            :class:`IMMKinematics` of ``[c.motion, c.stationary]``; ``N = 0``.
+        """
         if c.stationary is None:
             return SingleModelKinematics(c.motion)
         return IMMKinematics([c.motion, c.stationary], c.mode_switch_rate)
@@ -152,19 +165,52 @@ class Kinematics(ABC):
 
     @abstractmethod
     def mode_probs(self) -> Array | None:
-        """Mode probabilities (N, r), or None for a single mode."""
+        """Mode probabilities (N, r), or None for a single mode.
+
+        Returns
+        -------
+        ndarray, shape (N, r), or None
+            The mode probabilities (a copy), or None for a single motion model.
+        """
 
     @abstractmethod
     def mode_states(self) -> tuple[Array, Array]:
-        """Mode-conditioned means (N, r, 4) and covariances (N, r, 4, 4) (views for one mode)."""
+        """Mode-conditioned means (N, r, 4) and covariances (N, r, 4, 4) (views for one mode).
+
+        Returns
+        -------
+        means : ndarray, shape (N, r, 4)
+            Per-mode states :math:`[x, y, v_x, v_y]` (m, m/s).
+        covs : ndarray, shape (N, r, 4, 4)
+            Per-mode covariances.
+        """
 
     @abstractmethod
     def append(self, mean: Array, cov: Array) -> None:
-        """Add tracks with states (n, 4) and covariances (n, 4, 4) (all modes alike)."""
+        """Add tracks with states (n, 4) and covariances (n, 4, 4) (all modes alike).
+
+        Parameters
+        ----------
+        mean : ndarray, shape (n, 4)
+            States :math:`[x, y, v_x, v_y]` of the new tracks (m, m/s), appended after the
+            existing ``N``.
+        cov : ndarray, shape (n, 4, 4)
+            Their covariances.
+        """
 
     def birth(self, z: Array, r: Array, velocity_var: float) -> None:
         r"""Add tracks at positions ``z`` (n, 2) with covariances ``r`` (n, 2, 2) (or one shared
-        (2, 2)), at rest: :math:`x = [z, 0, 0]`, :math:`P = \operatorname{diag}(r, \sigma_v^2 I_2)`."""
+        (2, 2)), at rest: :math:`x = [z, 0, 0]`, :math:`P = \operatorname{diag}(r, \sigma_v^2 I_2)`.
+
+        Parameters
+        ----------
+        z : ndarray, shape (n, 2)
+            Positions in metres.
+        r : ndarray, shape (n, 2, 2) or (2, 2)
+            Position covariances, m^2.
+        velocity_var : float
+            :math:`\sigma_v^2`, the variance of each velocity component, (m/s)^2.
+        """
         n = z.shape[0]
         mean = np.zeros((n, 4))
         mean[:, :2] = z
@@ -176,23 +222,57 @@ class Kinematics(ABC):
     @abstractmethod
     def keep(self, mask: NDArray[np.bool_], count: int | None = None) -> None:
         """Keep the tracks where ``mask`` (N,) is True, in their order (``count``: how many
-        are True, if the caller knows)."""
+        are True, if the caller knows).
+
+        Parameters
+        ----------
+        mask : ndarray of bool, shape (N,)
+            Tracks to keep.
+        count : int, optional
+            The number of True entries of ``mask``, if known (it is trusted, not checked).
+        """
 
     @abstractmethod
     def predict(self, dt: float) -> None:
-        """Predict every track by ``dt`` seconds (``>= 0``)."""
+        """Predict every track by ``dt`` seconds (``>= 0``).
+
+        Parameters
+        ----------
+        dt : float
+            Time step in s, ``>= 0``.
+        """
 
     @abstractmethod
     def snapshot(self) -> object:
-        """The tracks' states now, for :meth:`restore` (copies where later steps write in place)."""
+        """The tracks' states now, for :meth:`restore` (copies where later steps write in place).
+
+        Returns
+        -------
+        object
+            An opaque snapshot to pass to :meth:`restore` of the same object.
+        """
 
     @abstractmethod
     def restore(self, snap: object) -> None:
-        """Go back to the states of :meth:`snapshot` (taken on this object)."""
+        """Go back to the states of :meth:`snapshot` (taken on this object).
+
+        Parameters
+        ----------
+        snap : object
+            A value returned by :meth:`snapshot` of this object.
+        """
 
     @abstractmethod
     def combined(self) -> tuple[Array, Array]:
-        """Moment-matched state (N, 4) and covariance (N, 4, 4), valid until the next change."""
+        """Moment-matched state (N, 4) and covariance (N, 4, 4), valid until the next change.
+
+        Returns
+        -------
+        mean : ndarray, shape (N, 4)
+            :math:`[x, y, v_x, v_y]` of each track (m, m/s).
+        cov : ndarray, shape (N, 4, 4)
+            Its covariance.
+        """
 
     @abstractmethod
     def update(
@@ -209,6 +289,19 @@ class Kinematics(ABC):
         ``innovation`` (N, 4): with ``common_r``, every track's :math:`S = P_{xy} + R` as the
         rows :math:`(s_{00}, s_{01}, s_{11}, |S|)` the gate used, if at hand (a
         single-model class then does not recompute them).
+
+        Parameters
+        ----------
+        tracks : ndarray of int, shape (A,)
+            Indices of the tracks to update.
+        z : ndarray, shape (A, 2)
+            Their measured positions, m.
+        r : ndarray, shape (A, 2, 2)
+            The measurements' covariances, m^2.
+        common_r : ndarray, shape (2, 2), optional
+            The covariance every row of ``r`` equals, if known.
+        innovation : ndarray, shape (N, 4), optional
+            Every track's :math:`(s_{00}, s_{01}, s_{11}, |S|)`, used with ``common_r``.
         """
 
     def update_masked(
@@ -221,7 +314,22 @@ class Kinematics(ABC):
     ) -> None:
         """:meth:`update` of the tracks where ``hit`` (N,) is True, given a measurement row
         for every track: ``z`` (N, 2) and ``r`` (N, 2, 2), or the shared ``common_r`` (2, 2),
-        read only where ``hit``; ``innovation`` (N, 4) as in :meth:`update`."""
+        read only where ``hit``; ``innovation`` (N, 4) as in :meth:`update`.
+
+        Parameters
+        ----------
+        hit : ndarray of bool, shape (N,)
+            Tracks to update.
+        z : ndarray, shape (N, 2)
+            A measured position per track, m (rows outside ``hit`` are not read).
+        r : ndarray, shape (N, 2, 2) or (2, 2)
+            Measurement covariances, m^2; a (2, 2) ``r`` is used as it is when ``common_r``
+            is given.
+        common_r : ndarray, shape (2, 2), optional
+            The covariance shared by every measurement, if known.
+        innovation : ndarray, shape (N, 4), optional
+            As in :meth:`update`.
+        """
         tracks = hit.nonzero()[0]
         if tracks.size:
             rows = r if common_r is not None and r.ndim == 2 else r.take(tracks, axis=0)
@@ -240,6 +348,21 @@ class Kinematics(ABC):
         mode likelihoods of an IMM class (ignored with one mode; default :math:`P_D P_G = 1`,
         :math:`P_D / \lambda = 1`, :math:`\rho = 1`); the first two are one value or one per
         track (N,).
+
+        Parameters
+        ----------
+        pairs : GatedPairs
+            The ``P`` gated (track, detection) pairs.
+        beta : ndarray, shape (P,)
+            :math:`\beta_{ij}` of each pair.
+        beta0 : ndarray, shape (N,)
+            :math:`\beta_{i0}`, each track's probability of no detection.
+        z : ndarray, shape (M, 2)
+            Detections, m.
+        r : ndarray, shape (M, 2, 2)
+            Their covariances, m^2.
+        mode_weights : tuple (float or ndarray (N,), float or ndarray (N,), ndarray (P,)), optional
+            :math:`(P_D P_G, P_D / \lambda, \rho)` for the mode likelihoods.
         """
 
 
@@ -330,9 +453,24 @@ class SingleModelKinematics(Kinematics):
         return np.ones((self._n, 1))
 
     def mode_probs(self) -> Array | None:
+        """No mode probabilities: one motion model.
+
+        Returns
+        -------
+        None
+        """
         return None
 
     def mode_states(self) -> tuple[Array, Array]:
+        """The states as one mode: views of the live rows.
+
+        Returns
+        -------
+        means : ndarray, shape (N, 1, 4)
+            View of the track states (m, m/s).
+        covs : ndarray, shape (N, 1, 4, 4)
+            View of their covariances.
+        """
         n = self._n
         return self._x[:n, None], self._P[:n, None]
 
@@ -351,15 +489,42 @@ class SingleModelKinematics(Kinematics):
         return slice(n, n + k)
 
     def append(self, mean: Array, cov: Array) -> None:
+        """Add tracks, growing the capacity if needed.
+
+        Parameters
+        ----------
+        mean : ndarray, shape (n, 4)
+            States :math:`[x, y, v_x, v_y]` of the new tracks (m, m/s).
+        cov : ndarray, shape (n, 4, 4)
+            Their covariances.
+        """
         rows = self._grow(mean.shape[0])
         self._x[rows] = mean
         self._P[rows] = cov
 
     def snapshot(self) -> tuple[int, Array, Array]:
+        """The tracks' states now, for :meth:`restore`.
+
+        Returns
+        -------
+        n : int
+            Number of tracks ``N``.
+        x : ndarray, shape (N, 4)
+            Copy of the states.
+        P : ndarray, shape (N, 4, 4)
+            Copy of the covariances.
+        """
         n = self._n
         return n, self._x[:n].copy(), self._P[:n].copy()
 
     def restore(self, snap: object) -> None:
+        """Go back to the states of :meth:`snapshot` (taken on this object).
+
+        Parameters
+        ----------
+        snap : tuple (int, ndarray (N, 4), ndarray (N, 4, 4))
+            A value returned by :meth:`snapshot`; its rows are copied back.
+        """
         n, x, P = cast(tuple[int, Array, Array], snap)
         # the capacity only grows, so the rows fit whichever arrays hold them now
         self._x[:n] = x
@@ -368,6 +533,19 @@ class SingleModelKinematics(Kinematics):
         self._live_views()
 
     def birth(self, z: Array, r: Array, velocity_var: float) -> None:
+        r"""Add tracks at rest at ``z``, written into the grown rows.
+
+        :math:`x = [z, 0, 0]`, :math:`P = \operatorname{diag}(r, \sigma_v^2 I_2)`.
+
+        Parameters
+        ----------
+        z : ndarray, shape (n, 2)
+            Positions in metres.
+        r : ndarray, shape (n, 2, 2) or (2, 2)
+            Position covariances, m^2.
+        velocity_var : float
+            :math:`\sigma_v^2`, the variance of each velocity component, (m/s)^2.
+        """
         rows = self._grow(z.shape[0])
         self._x[rows, :2] = z
         self._x[rows, 2:] = 0.0
@@ -377,6 +555,15 @@ class SingleModelKinematics(Kinematics):
         self._P[rows, :2, :2] = r
 
     def keep(self, mask: NDArray[np.bool_], count: int | None = None) -> None:
+        """Keep the tracks where ``mask`` is True, compacting the rows in order.
+
+        Parameters
+        ----------
+        mask : ndarray of bool, shape (N,)
+            Tracks to keep.
+        count : int, optional
+            The number of True entries of ``mask``, if known (trusted, not checked).
+        """
         n = self._n
         k = int(np.count_nonzero(mask)) if count is None else count
         self._x[:k] = self._x[:n].compress(mask, axis=0)
@@ -412,6 +599,12 @@ class SingleModelKinematics(Kinematics):
         i.e. :math:`\operatorname{sym}(F P F^\top) + Q` with :math:`T` the transposition
         permutation: one (N, 16) x (16, 16) product for all tracks, and the rows of
         :math:`M` for entries (i, j) and (j, i) are equal, so :math:`P` stays symmetric.
+
+        Parameters
+        ----------
+        dt : float
+            Time step in s, ``>= 0`` (validated when its matrices are first computed; not at
+            all when there are no tracks).
         """
         n = self._n
         if n == 0:
@@ -429,6 +622,15 @@ class SingleModelKinematics(Kinematics):
         np.add(work, q_rows[:n], out=flat)
 
     def combined(self) -> tuple[Array, Array]:
+        """The tracks' states and covariances (one mode: no mixing).
+
+        Returns
+        -------
+        mean : ndarray, shape (N, 4)
+            View of the live states (m, m/s), valid until the next change.
+        cov : ndarray, shape (N, 4, 4)
+            View of the live covariances.
+        """
         x, P, _ = self._live
         return x, P
 
@@ -457,6 +659,25 @@ class SingleModelKinematics(Kinematics):
         2x2 and 4x2 matrix products, which NumPy hands to BLAS one small matrix at a
         time (about 300 BLAS calls a scan at N = 100). With ``innovation`` and a shared
         ``R``, :math:`S` and :math:`|S|` are the gate's rows, not recomputed.
+
+        Parameters
+        ----------
+        tracks : ndarray of int, shape (A,)
+            Indices of the tracks to update.
+        z : ndarray, shape (A, 2)
+            Their measured positions, m.
+        r : ndarray, shape (A, 2, 2)
+            The measurements' covariances, m^2 (not read when ``common_r`` is given).
+        common_r : ndarray, shape (2, 2), optional
+            The covariance shared by every measurement.
+        innovation : ndarray, shape (N, 4), optional
+            Every track's :math:`(s_{00}, s_{01}, s_{11}, |S|)`, used with ``common_r``.
+
+        Raises
+        ------
+        ValidationError
+            If some :math:`S` is not positive definite (:math:`|S| \le 0` or
+            :math:`s_{00} \le 0`, or NaN).
         """
         if tracks.size == 0:
             return
@@ -507,6 +728,26 @@ class SingleModelKinematics(Kinematics):
         N = 100), and entry :math:`(i, j)` of :math:`K P_c^\top` is computed as
         :math:`(\min(i, j), \max(i, j))`, the same products as :meth:`update`'s mirrored
         upper triangle.
+
+        Parameters
+        ----------
+        hit : ndarray of bool, shape (N,)
+            Tracks to update.
+        z : ndarray, shape (N, 2)
+            A finite measured position per track, m.
+        r : ndarray, shape (N, 2, 2)
+            Finite measurement covariances, m^2 (not read when ``common_r`` is given).
+        common_r : ndarray, shape (2, 2), optional
+            The covariance shared by every measurement.
+        innovation : ndarray, shape (N, 4), optional
+            Every track's :math:`(s_{00}, s_{01}, s_{11}, |S|)` from the gate, used with
+            ``common_r``.
+
+        Raises
+        ------
+        ValidationError
+            If some :math:`S` is not positive definite (only checked when it is computed here,
+            not with ``innovation`` and ``common_r``).
         """
         n = self._n
         if n == 0 or not np.count_nonzero(hit):
@@ -554,6 +795,23 @@ class SingleModelKinematics(Kinematics):
         self, pairs: GatedPairs, beta: Array, beta0: Array, z: Array, r: Array,
         mode_weights: tuple[float | Array, float | Array, Array] | None = None,
     ) -> None:
+        r"""PDA update of every track with the JPDA weights (module docstring).
+
+        Parameters
+        ----------
+        pairs : GatedPairs
+            The ``P`` gated (track, detection) pairs; nothing changes when there are none.
+        beta : ndarray, shape (P,)
+            :math:`\beta_{ij}` of each pair.
+        beta0 : ndarray, shape (N,)
+            :math:`\beta_{i0}`, each track's probability of no detection.
+        z : ndarray, shape (M, 2)
+            Detections, m.
+        r : ndarray, shape (M, 2, 2)
+            Their covariances, m^2.
+        mode_weights : tuple, optional
+            Ignored (one mode).
+        """
         if len(pairs) == 0:
             return
         n = self._n
@@ -611,12 +869,37 @@ class IMMKinematics(Kinematics):
         return self._state.probs
 
     def mode_probs(self) -> Array | None:
+        """Mode probabilities of every track.
+
+        Returns
+        -------
+        ndarray, shape (N, r)
+            A copy of the IMM mode probabilities (moving, stopped).
+        """
         return self._state.probs.copy()
 
     def mode_states(self) -> tuple[Array, Array]:
+        """Mode-conditioned states of every track (the bank state's arrays, not copies).
+
+        Returns
+        -------
+        means : ndarray, shape (N, r, 4)
+            Per-mode states (m, m/s).
+        covs : ndarray, shape (N, r, 4, 4)
+            Per-mode covariances.
+        """
         return self._state.means, self._state.covs
 
     def append(self, mean: Array, cov: Array) -> None:
+        """Add tracks with every mode at the given state and uniform mode probabilities.
+
+        Parameters
+        ----------
+        mean : ndarray, shape (n, 4)
+            States :math:`[x, y, v_x, v_y]` of the new tracks (m, m/s).
+        cov : ndarray, shape (n, 4, 4)
+            Their covariances.
+        """
         r = self.n_modes
         new = IMMBankState(
             np.repeat(mean[:, None], r, axis=1),
@@ -627,23 +910,66 @@ class IMMKinematics(Kinematics):
         self._combined = None
 
     def keep(self, mask: NDArray[np.bool_], count: int | None = None) -> None:
+        """Keep the tracks where ``mask`` is True, in their order.
+
+        Parameters
+        ----------
+        mask : ndarray of bool, shape (N,)
+            Tracks to keep.
+        count : int, optional
+            Accepted and unused.
+        """
         self._state = self._state.take(mask)
         self._combined = None
 
     def snapshot(self) -> tuple[IMMBankState, tuple[Array, Array] | None]:
+        """The tracks' states now, for :meth:`restore` (no copies: every change makes new ones).
+
+        Returns
+        -------
+        state : IMMBankState
+            The current bank state.
+        combined : (ndarray (N, 4), ndarray (N, 4, 4)) or None
+            The cached moment-matched estimate, if computed.
+        """
         # every change makes a new state (IMMBank's steps, take, concatenate): keep the objects
         return self._state, self._combined
 
     def restore(self, snap: object) -> None:
+        """Go back to the states of :meth:`snapshot` (taken on this object).
+
+        Parameters
+        ----------
+        snap : tuple (IMMBankState, tuple or None)
+            A value returned by :meth:`snapshot`.
+        """
         self._state, self._combined = cast(tuple[IMMBankState, tuple[Array, Array] | None], snap)
 
     def predict(self, dt: float) -> None:
+        r"""IMM mixing and prediction of every track, with the mode transition of this step.
+
+        The switch probability is :math:`\tfrac12 (1 - e^{-2\lambda\Delta t})`.
+
+        Parameters
+        ----------
+        dt : float
+            Time step in s, ``>= 0`` (not validated when there are no tracks).
+        """
         if self.n == 0:
             return
         self._state = self._imm(dt).predict(self._state, dt)
         self._combined = None
 
     def combined(self) -> tuple[Array, Array]:
+        r"""Moment-matched estimates of the IMM mixtures, cached until the next change.
+
+        Returns
+        -------
+        mean : ndarray, shape (N, 4)
+            :math:`\hat x_n = \sum_m \mu_{nm} x_{nm}` (m, m/s).
+        cov : ndarray, shape (N, 4, 4)
+            The mixture's covariance.
+        """
         if self._combined is None:
             self._combined = self._state.combined()
         return self._combined
@@ -656,6 +982,22 @@ class IMMKinematics(Kinematics):
         common_r: Array | None = None,
         innovation: Array | None = None,
     ) -> None:
+        """IMM update of the listed tracks (the others keep their states and modes).
+
+        Parameters
+        ----------
+        tracks : ndarray of int, shape (A,)
+            Indices of the tracks to update.
+        z : ndarray, shape (A, 2)
+            Their measured positions, m.
+        r : ndarray, shape (A, 2, 2)
+            The measurements' covariances, m^2; when they are all equal they are used as
+            ``common_r``.
+        common_r : ndarray, shape (2, 2), optional
+            The covariance shared by every measurement.
+        innovation : ndarray, shape (N, 4), optional
+            Accepted and unused.
+        """
         if tracks.size == 0:
             return
         mask = np.zeros(self.n, dtype=bool)
@@ -677,6 +1019,26 @@ class IMMKinematics(Kinematics):
         self, pairs: GatedPairs, beta: Array, beta0: Array, z: Array, r: Array,
         mode_weights: tuple[float | Array, float | Array, Array] | None = None,
     ) -> None:
+        r"""IMM-PDAF update: each mode's PDA update, then the modes weighed by
+        :math:`\Lambda_m` (module docstring).
+
+        Parameters
+        ----------
+        pairs : GatedPairs
+            The ``P`` gated (track, detection) pairs; nothing changes when there are none.
+        beta : ndarray, shape (P,)
+            :math:`\beta_{ij}` of each pair.
+        beta0 : ndarray, shape (N,)
+            :math:`\beta_{i0}`, each track's probability of no detection.
+        z : ndarray, shape (M, 2)
+            Detections, m.
+        r : ndarray, shape (M, 2, 2)
+            Their covariances, m^2.
+        mode_weights : tuple (float or ndarray (N,), float or ndarray (N,), ndarray (P,)), optional
+            :math:`(P_D P_G, P_D / \lambda, \rho)`; default ``(1, 1, ones)``. A track without a
+            gated detection (or with :math:`\sum_m \mu_m \Lambda_m = 0`) keeps its mode
+            probabilities.
+        """
         if len(pairs) == 0:
             return
         pd_pg, pd_over_lambda, rho = (1.0, 1.0, np.ones(len(pairs))) if mode_weights is None else mode_weights
