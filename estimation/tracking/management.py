@@ -153,7 +153,20 @@ class ManagementPolicy:
             )
 
     def push(self, history: NDArray[np.int64], hit: NDArray[np.bool_]) -> NDArray[np.int64]:
-        """Shift each track's hit bits (N,) and record this scan's hit."""
+        """Shift each track's hit bits (N,) and record this scan's hit.
+
+        Parameters
+        ----------
+        history : ndarray of int64, shape (N,)
+            Each track's hit bits, the latest scan in bit 0.
+        hit : ndarray of bool, shape (N,)
+            Whether each track had a detection this scan.
+
+        Returns
+        -------
+        ndarray of int64, shape (N,)
+            ``((history << 1) | hit)`` keeping the last ``confirm_n`` bits.
+        """
         window = (1 << self.confirm_n) - 1
         return ((history << 1) | hit.astype(np.int64)) & window
 
@@ -165,7 +178,22 @@ class ManagementPolicy:
     ) -> NDArray[np.bool_]:
         r"""True where at least ``M`` of the last ``N`` bits are set, or, with
         ``confirm_score`` and the tracks' ``score`` and ``existence`` (N,) given, where
-        :math:`L \ge T` and the existence is at least ``confirm_min_existence``."""
+        :math:`L \ge T` and the existence is at least ``confirm_min_existence``.
+
+        Parameters
+        ----------
+        history : ndarray of int64, shape (N,)
+            Each track's hit bits (see :meth:`push`).
+        score : ndarray, shape (N,), optional
+            Track scores :math:`L` (nats).
+        existence : ndarray, shape (N,), optional
+            Existence probabilities.
+
+        Returns
+        -------
+        ndarray of bool, shape (N,)
+            Tracks that may be confirmed.
+        """
         ok = _popcount(history) >= self.confirm_m
         if self.confirm_score is not None and score is not None and existence is not None:
             ok |= (score >= self.confirm_score) & (existence >= self.confirm_min_existence)
@@ -179,6 +207,20 @@ class ManagementPolicy:
         :math:`(t^{first}_i, \mathrm{id}_i) < (t^{first}_j, \mathrm{id}_j)`. Only pairs
         of tracks that are both kept count, taken oldest first, so of three tracks on
         one object the oldest survives. All False when ``merge_distance`` is None.
+
+        Parameters
+        ----------
+        positions : ndarray, shape (N, 2)
+            Position means, m.
+        first_seen : ndarray, shape (N,)
+            Time of each track's first detection, s.
+        ids : ndarray of int64, shape (N,)
+            Track ids (the tie-break of equal ``first_seen``).
+
+        Returns
+        -------
+        ndarray of bool, shape (N,)
+            True for the tracks to delete as duplicates.
         """
         n = positions.shape[0]
         out = np.zeros(n, dtype=bool)
@@ -209,7 +251,20 @@ class ManagementPolicy:
     def hopeless(self, history: NDArray[np.int64], age: NDArray[np.int64]) -> NDArray[np.bool_]:
         """Tentative tracks that cannot reach ``M`` hits within their first ``N`` scans.
 
-        With ``reject_score`` such a track is not yet dead (:meth:`review`)."""
+        With ``reject_score`` such a track is not yet dead (:meth:`review`).
+
+        Parameters
+        ----------
+        history : ndarray of int64, shape (N,)
+            Each track's hit bits.
+        age : ndarray of int64, shape (N,)
+            Scans since each track was born.
+
+        Returns
+        -------
+        ndarray of bool, shape (N,)
+            True where ``popcount(history) + max(N - age, 0) < M``.
+        """
         remaining = np.maximum(self.confirm_n - age, 0)
         return _popcount(history) + remaining < self.confirm_m
 
@@ -225,7 +280,26 @@ class ManagementPolicy:
 
         The second array is :meth:`hopeless`; with ``reject_score`` and ``score`` given, only
         where also :math:`L \le` ``reject_score`` (the tracker also deletes a tentative track
-        unseen for ``max_coast_time``)."""
+        unseen for ``max_coast_time``).
+
+        Parameters
+        ----------
+        history : ndarray of int64, shape (N,)
+            Each track's hit bits.
+        age : ndarray of int64, shape (N,)
+            Scans since each track was born.
+        score : ndarray, shape (N,), optional
+            Track scores :math:`L` (nats).
+        existence : ndarray, shape (N,), optional
+            Existence probabilities.
+
+        Returns
+        -------
+        confirmable : ndarray of bool, shape (N,)
+            As :meth:`confirmable`.
+        dead : ndarray of bool, shape (N,)
+            Tentative tracks to delete.
+        """
         hits = _popcount(history)
         ok = hits >= self.confirm_m
         if self.confirm_score is not None and score is not None and existence is not None:
@@ -256,6 +330,16 @@ def sprt_threshold(false_confirm: float, missed_target: float) -> float:
         :math:`\alpha` in (0, 1), the accepted probability of confirming clutter.
     missed_target : float
         :math:`\beta` in (0, 1), the accepted probability of rejecting a target.
+
+    Returns
+    -------
+    float
+        :math:`T`, in nats.
+
+    Raises
+    ------
+    ValidationError
+        If either probability is not in (0, 1).
     """
     alpha, beta = _sprt_errors(false_confirm, missed_target)
     return float(np.log((1.0 - beta) / alpha))
@@ -267,6 +351,23 @@ def sprt_reject_threshold(false_confirm: float, missed_target: float) -> float:
     A track whose score falls to :math:`T_0` is taken for clutter
     (``ManagementPolicy.reject_score``); :func:`sprt_threshold` is the upper one, with the
     same ``false_confirm`` (:math:`\alpha`) and ``missed_target`` (:math:`\beta`), each in (0, 1).
+
+    Parameters
+    ----------
+    false_confirm : float
+        :math:`\alpha` in (0, 1), the accepted probability of confirming clutter.
+    missed_target : float
+        :math:`\beta` in (0, 1), the accepted probability of rejecting a target.
+
+    Returns
+    -------
+    float
+        :math:`T_0`, in nats (negative when :math:`\alpha + \beta < 1`).
+
+    Raises
+    ------
+    ValidationError
+        If either probability is not in (0, 1).
     """
     alpha, beta = _sprt_errors(false_confirm, missed_target)
     return float(np.log(beta / (1.0 - alpha)))
@@ -284,9 +385,28 @@ def score_increment(
     detection_probability: float | Array,
     clutter_density: float,
 ) -> Array:
-    """Score change of each track (N,) this scan, see the module docstring.
+    r"""Score change of each track (N,) this scan, see the module docstring.
 
     ``detection_probability``: :math:`P_D`, one value or one per track (N,).
+
+    Parameters
+    ----------
+    hit : ndarray of bool, shape (N,)
+        Whether each track had an associated detection.
+    d2 : ndarray, shape (N,)
+        Squared Mahalanobis distance of the associated detection (read only where ``hit``).
+    log_det_s : ndarray, shape (N,)
+        :math:`\ln|S|` of each track's innovation covariance (2-D positions).
+    detection_probability : float or ndarray, shape (N,)
+        :math:`P_D`.
+    clutter_density : float
+        :math:`\lambda`, false detections per square metre per scan.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        :math:`\Delta L` in nats (not validated: a :math:`P_D` of 1 gives :math:`-\infty`
+        for a miss).
     """
     m = 2
     rest = 0.5 * (d2 + log_det_s + m * math.log(2.0 * math.pi))

@@ -226,6 +226,16 @@ class TrackReport(Sequence[Track]):
     def subset(self, keep: ArrayLike) -> TrackReport:
         """The tracks where ``keep`` (bool, shape (N,)) is true, in the same order.
 
+        Parameters
+        ----------
+        keep : array_like of bool, shape (N,)
+            Which tracks to keep.
+
+        Returns
+        -------
+        TrackReport
+            A report of the kept tracks with the same ``stamp``, ``frame`` and ``frame_yaw``.
+
         Raises
         ------
         ShapeError
@@ -250,6 +260,16 @@ class TrackReport(Sequence[Track]):
         A planner that wants only measured tracks, not coasting predictions, reports
         ``report.seen_within(0.5)``; the tracker itself keeps coasting tracks alive
         for their class's ``max_coast_time`` so they can be re-acquired.
+
+        Parameters
+        ----------
+        seconds : float
+            Largest time since the last detection, s, ``>= 0``.
+
+        Returns
+        -------
+        TrackReport
+            The selected tracks, as :meth:`subset`.
 
         Raises
         ------
@@ -302,7 +322,23 @@ class TrackReport(Sequence[Track]):
         return (self[k] for k in range(len(self)))
 
     def by_id(self, track_id: int) -> Track:
-        """The track with identity ``track_id`` (KeyError-derived UnknownLabelError if absent)."""
+        """The track with identity ``track_id`` (KeyError-derived UnknownLabelError if absent).
+
+        Parameters
+        ----------
+        track_id : int
+            Track identity, compared with :attr:`ids`.
+
+        Returns
+        -------
+        Track
+            The first track with that id.
+
+        Raises
+        ------
+        UnknownLabelError
+            If no track has id ``track_id``.
+        """
         hit = np.flatnonzero(self.ids == track_id)
         if hit.size == 0:
             raise UnknownLabelError(f"track_id: {track_id} is not in this report")

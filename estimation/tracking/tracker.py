@@ -193,7 +193,21 @@ class ObjectClass:
         The motion settings follow the simulator's tuning scenes. Real wheelchairs (the
         DROW labels, ``docs/wheelchair_motion.md``) leave the 0.999 gate of this IMM 0.8 %
         of the time; ``motion=ConstantVelocity(1.0), stationary=NearlyStationary(tau=2.0,
-        velocity_std=0.2)`` holds it there, at a small cost on the simulator."""
+        velocity_std=0.2)`` holds it there, at a small cost on the simulator.
+
+        Parameters
+        ----------
+        heading : HeadingModel, optional
+            The heading filter; default ``HeadingModel()`` (72 bins).
+        **kw
+            Any other :class:`ObjectClass` field; ``motion``, ``stationary``,
+            ``initial_velocity_std`` and ``policy`` given here replace the defaults above.
+
+        Returns
+        -------
+        ObjectClass
+            The class labelled ``"wheelchair"``.
+        """
         kw.setdefault("motion", ConstantVelocity(0.3))
         kw.setdefault("stationary", NearlyStationary(tau=0.2, velocity_std=0.05))
         kw.setdefault("initial_velocity_std", 0.8)
@@ -218,7 +232,21 @@ class ObjectClass:
     def person(cls, from_legs: bool = False, **kw: object) -> ObjectClass:
         """People: CV (q = 0.5), no heading filter, deleted after 0.8 s unseen or 0.5 m of
         position spread (so a coasting track cannot grab a far leg); optionally built
-        from ``"leg"`` detections."""
+        from ``"leg"`` detections.
+
+        Parameters
+        ----------
+        from_legs : bool, default False
+            If True, ``leg_label="leg"``: ``"leg"`` detections are paired into people.
+        **kw
+            Any other :class:`ObjectClass` field; ``motion``, ``initial_velocity_std`` and
+            ``policy`` given here replace the defaults above.
+
+        Returns
+        -------
+        ObjectClass
+            The class labelled ``"person"``.
+        """
         kw.setdefault("motion", ConstantVelocity(0.5))
         kw.setdefault("initial_velocity_std", 1.2)
         kw.setdefault("policy", ManagementPolicy(max_coast_time=0.8, max_position_std=0.5))
@@ -271,6 +299,22 @@ def world_from_sensor(
 
     ``pose`` is the sensor's :math:`(x, y, \phi)` in the world, shape (3,).
 
+    Parameters
+    ----------
+    xy : array_like, shape (N, 2)
+        Points :math:`z_s` in the sensor frame, m.
+    cov : array_like, shape (N, 2, 2) or (2, 2)
+        Their covariances :math:`R_s` (one each, or one for all), m^2.
+    pose : array_like, shape (3,)
+        Sensor pose :math:`(x, y, \phi)` in the world (m, m, rad).
+
+    Returns
+    -------
+    xy : ndarray, shape (N, 2)
+        :math:`z_w`, world frame.
+    cov : ndarray, shape (N, 2, 2) or (2, 2)
+        :math:`R_w`, symmetrised, with the shape of ``cov``.
+
     Raises
     ------
     ShapeError, NonFiniteError
@@ -299,6 +343,22 @@ def sensor_from_world(
 
     Positions: :math:`R(\phi)^\top (p_w - t)`; velocities are the world velocities in
     sensor axes, :math:`R(\phi)^\top v_w` (the sensor's own motion is not subtracted).
+
+    Parameters
+    ----------
+    mean : array_like, shape (N, 4)
+        States :math:`[x, y, v_x, v_y]` in the world frame (m, m/s).
+    cov : array_like, shape (N, 4, 4)
+        Their covariances.
+    pose : array_like, shape (3,)
+        Sensor pose :math:`(x, y, \phi)` in the world (m, m, rad).
+
+    Returns
+    -------
+    mean : ndarray, shape (N, 4)
+        States in the sensor frame.
+    cov : ndarray, shape (N, 4, 4)
+        Covariances rotated into sensor axes, symmetrised.
 
     Raises
     ------
@@ -629,6 +689,11 @@ class Tracker:
         frame : {"sensor", "world"}
             Frame of ``positions``.
 
+        Returns
+        -------
+        TrackReport
+            The tracks after this scan in :attr:`report_frame`, as :meth:`step`.
+
         Raises
         ------
         TimeOrderError, ShapeError, NonFiniteError, ValidationError,
@@ -758,7 +823,24 @@ class Tracker:
             tr.restore(saved)
 
     def run(self, stream: Iterable[StreamItem]) -> Iterator[TrackReport]:
-        """Step over ``(t, detections)`` or ``(t, detections, sensor_pose)`` items, yielding reports."""
+        """Step over ``(t, detections)`` or ``(t, detections, sensor_pose)`` items, yielding reports.
+
+        Parameters
+        ----------
+        stream : iterable of tuple
+            ``(t, detections)`` or ``(t, detections, sensor_pose)`` items, each passed to
+            :meth:`step` in order.
+
+        Yields
+        ------
+        TrackReport
+            The report of each item's scan, as :meth:`step` returns it.
+
+        Raises
+        ------
+        ValidationError
+            For an item of other than two or three fields (raised when it is reached).
+        """
         for item in stream:
             if len(item) == 2:
                 t, dets = item  # type: ignore[misc]
@@ -777,6 +859,19 @@ class Tracker:
         include_tentative: bool | None = None,
     ) -> TrackReport:
         """The current tracks (see :meth:`step`), optionally in another frame.
+
+        Parameters
+        ----------
+        frame : {"world", "sensor"}, optional
+            Frame of the report; default :attr:`report_frame`.
+        include_tentative : bool, optional
+            Whether to report tentative tracks too; default :attr:`include_tentative`.
+
+        Returns
+        -------
+        TrackReport
+            The tracks at the last scan's stamp (0.0 before any scan); in the sensor frame,
+            ``frame_yaw`` is the sensor's yaw.
 
         Raises
         ------
