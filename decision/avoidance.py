@@ -193,6 +193,18 @@ def binary_histogram(depth: ArrayLike, depth_step: float = 0.5) -> NDArray[np.bo
     frames by more than :math:`\Delta` (:func:`perception.stereo.free_runs`):
     the binary threshold follows the obstacles that bound the gap.
 
+    Parameters
+    ----------
+    depth : array_like, shape (B,)
+        Nearest depth per lateral bin, metres (``inf`` for nothing seen).
+    depth_step : float, default 0.5
+        :math:`\Delta`, metres.
+
+    Returns
+    -------
+    ndarray of bool, shape (B,)
+        True for the bins of the free runs.
+
     Raises
     ------
     ShapeError
@@ -221,6 +233,12 @@ def histogram_gaps(edges: ArrayLike, depth: ArrayLike, depth_step: float = 0.5) 
         Nearest depth per bin (``inf`` for none).
     depth_step : float
         :math:`\Delta`, metres.
+
+    Returns
+    -------
+    list of HistogramGap
+        One per free run whose two frame bins both have a finite depth (a run bounded by
+        ``inf``, nothing seen, is left out), right to left.
 
     Raises
     ------
@@ -323,6 +341,17 @@ class BinaryHistogramController:
     def gaps(self, dmap: DistanceMap) -> list[HistogramGap]:
         """Gaps of the binary histogram at least ``min_gap_width`` wide.
 
+        Parameters
+        ----------
+        dmap : DistanceMap
+            The 2D distance map, chair frame.
+
+        Returns
+        -------
+        list of HistogramGap
+            The gaps of :func:`histogram_gaps` (with ``depth_step``) whose width is at
+            least ``min_gap_width``, right to left.
+
         Raises
         ------
         ShapeError, ValidationError
@@ -343,6 +372,20 @@ class BinaryHistogramController:
         outermost obstacle bins are such edges only when they lie at least 3
         degrees inside the field of view and 1 m inside the range; a wall that
         simply continues out of view (or out of range) is not a doorway.
+
+        Parameters
+        ----------
+        dmap : DistanceMap
+            The 2D distance map, chair frame.
+
+        Returns
+        -------
+        list of (float, float, int)
+            At most two: the left edge of the leftmost finite-depth bin (``side`` +1) and the
+            right edge of the rightmost one (``side`` -1), each kept when its bearing
+            ``arctan2(y, depth)`` is within ``fov_deg / 2 - 3`` degrees and its depth below
+            ``max_range - 1``; ``y`` and ``depth`` in metres. Empty when no bin has a finite
+            depth.
 
         Raises
         ------
@@ -377,7 +420,7 @@ class BinaryHistogramController:
         return np.asarray(n / np.linalg.norm(n))
 
     def command(self, dmap: DistanceMap, pose: ArrayLike, goal: ArrayLike) -> SteeringCommand:
-        """Steering and speed for one 2D distance map.
+        r"""Steering and speed for one 2D distance map.
 
         Parameters
         ----------
@@ -387,6 +430,16 @@ class BinaryHistogramController:
             Chair pose ``(x, y, yaw)`` in the odometry frame.
         goal : array_like, shape (2,)
             Where the chair is going, odometry frame (beyond the doorway).
+
+        Returns
+        -------
+        SteeringCommand
+            ``mode`` ``"gap"`` while following a latched gap's axis, ``"goal"`` otherwise,
+            ``"avoid"`` (steering :math:`\pm\pi/4`, away from the nearer side) when a bin
+            lies within ``safety_distance + 0.1`` m of the chair's body and no gap is
+            followed, ``"no data"`` (speed 0, clearance 0) when the map has ``measured``
+            counts and none in the chair's corridor. ``clearance`` is the nearest depth of
+            the bins with ``|y| <= safety_distance`` (``inf``: none).
 
         Raises
         ------
@@ -549,6 +602,11 @@ class VFHPlus:
         cell. So are points more than ``2**62`` cells (about ``4.6e18 * cell`` metres)
         from the origin, whose cell index would not fit an int64.
 
+        Parameters
+        ----------
+        points_world : array_like, shape (N, 2)
+            Obstacle points ``(x, y)``, metres, odometry frame. An empty array does nothing.
+
         Raises
         ------
         ShapeError
@@ -571,7 +629,19 @@ class VFHPlus:
             self._grid[(i, j)] = min(15, self._grid.get((i, j), 0) + int(c))
 
     def polar_histogram(self, pose: ArrayLike) -> NDArray[np.float64]:
-        """The primary polar histogram :math:`H^p_k`, shape (n_sectors,), sectors in the odometry frame.
+        r"""The primary polar histogram :math:`H^p_k`, shape (n_sectors,), sectors in the odometry frame.
+
+        Parameters
+        ----------
+        pose : array_like, shape (3,)
+            Chair pose ``(x, y, yaw)`` in the odometry frame (metres, radians); only ``x, y``
+            are used.
+
+        Returns
+        -------
+        ndarray, shape (n_sectors,)
+            :math:`H^p_k = \sum m_{ij}` over the active cells whose enlarged obstacle covers
+            sector :math:`k` (direction :math:`k\alpha`); zeros for an empty grid.
 
         Raises
         ------
@@ -601,6 +671,20 @@ class VFHPlus:
 
     def command(self, pose: ArrayLike, goal: ArrayLike) -> SteeringCommand:
         """Steering and speed towards ``goal`` (odometry frame) from the current grid.
+
+        Parameters
+        ----------
+        pose : array_like, shape (3,)
+            Chair pose ``(x, y, yaw)`` in the odometry frame (metres, radians).
+        goal : array_like, shape (2,)
+            Target ``(x, y)``, metres, odometry frame.
+
+        Returns
+        -------
+        SteeringCommand
+            ``mode`` ``"gap"``, or ``"stop"`` (steering 0, speed 0) when no candidate
+            direction is free; ``clearance`` is the distance from the chair to the nearest
+            grid cell centre (``inf`` for an empty grid).
 
         Raises
         ------

@@ -162,7 +162,15 @@ def _cmd_freespace(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of the ``wheelsense`` command."""
+    """The argument parser of the ``wheelsense`` command.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        Sub-commands ``demo``, ``simulate``, ``train``, ``evaluate``, ``track``, ``score`` and
+        ``freespace`` (one is required), each with ``--quiet`` and its handler as
+        ``args.func``; a parse error prints one line on stderr and exits with status 2.
+    """
     p = _Parser(prog="wheelsense", description=__doc__.splitlines()[0] if __doc__ else None)
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
 
@@ -260,7 +268,22 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; returns the exit status."""
+    """Run the command line; returns the exit status.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments after the program name; default ``None``, ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The sub-command's status (0 on success); 2 after a user error (a
+        ``WheelsenseError`` or a missing, existing or unreadable file), printed as one line
+        on stderr; 130 on Ctrl-C; 141 when stdout's reader went away (broken pipe).
+        Argument parse errors and ``--help`` leave through ``SystemExit`` (status 2 and 0)
+        from the parser instead of returning.
+    """
     try:
         return _main(argv)
     except BrokenPipeError:

@@ -174,12 +174,24 @@ class BRModel:
         The default Fractions keep every posterior exact, as a hand computation writes it, but
         their numerators and denominators grow by about 1.2 digits a frame (a review measured
         128 digits after 100 frames and 2435 after 2000, when one frame took about 60 ms).
+
+        Returns
+        -------
+        BRModel
+            A new model whose five probabilities are Python floats.
         """
         return BRModel(*(float(getattr(self, n)) for n in ("p_fs_given_fs", "p_ob_given_ob", "stay_move",
                                                              "stay_stop", "prior_fs")))
 
     def transition(self) -> ControlledTransition:
-        """The move/stop models :math:`T^{(u)}_{ij} = P(x_t = i \\mid u, x_{t-1} = j)`."""
+        """The move/stop models :math:`T^{(u)}_{ij} = P(x_t = i \\mid u, x_{t-1} = j)`.
+
+        Returns
+        -------
+        ControlledTransition
+            Controls ``"move"`` and ``"stop"``, each a 2 x 2 object array (the model's
+            number types kept) over ``("FS", "OB")``, columns summing to one.
+        """
         m, s = self.stay_move, self.stay_stop
         return ControlledTransition(
             {"move": np.array([[m, 1 - m], [1 - m, m]], dtype=object),
@@ -188,13 +200,26 @@ class BRModel:
         )
 
     def likelihood(self) -> LikelihoodTable:
-        """The measurement table :math:`M_{zi} = P(z \\mid x = i)`."""
+        """The measurement table :math:`M_{zi} = P(z \\mid x = i)`.
+
+        Returns
+        -------
+        LikelihoodTable
+            Measurements ``"FS"``: ``(a, 1 - b)`` and ``"OB"``: ``(1 - a, b)`` over the
+            states ``("FS", "OB")``, object arrays.
+        """
         a, b = self.p_fs_given_fs, self.p_ob_given_ob
         return LikelihoodTable({"FS": np.array([a, 1 - b], dtype=object), "OB": np.array([1 - a, b], dtype=object)},
                                state_labels=STATES)
 
     def prior(self) -> Categorical:
-        """The prior belief over ``("FS", "OB")``."""
+        """The prior belief over ``("FS", "OB")``.
+
+        Returns
+        -------
+        Categorical
+            ``(prior_fs, 1 - prior_fs)``, an object array.
+        """
         return Categorical(np.array([self.prior_fs, 1 - self.prior_fs], dtype=object), STATES)
 
 
@@ -204,6 +229,18 @@ def classify_gap(gap: Gap | None, chair: ChairGeometry) -> tuple[str, str]:
     :math:`z_h = FS` iff :math:`h \ge h_w` and :math:`z_w = FS` iff :math:`w \ge d_s`.
 
     No gap at all is ``("OB", "OB")``: nothing to pass through was seen.
+
+    Parameters
+    ----------
+    gap : Gap or None
+        The measured gap (``height`` and ``width`` in metres), or None when none was seen.
+    chair : ChairGeometry
+        Supplies :math:`h_w` (``height``) and :math:`d_s` (``safe_width``).
+
+    Returns
+    -------
+    tuple of (str, str)
+        ``(z_h, z_w)``, each ``"FS"`` or ``"OB"``.
     """
     if gap is None:
         return "OB", "OB"
@@ -319,6 +356,21 @@ class FreespaceEstimator:
 
         A call that raises changes nothing (both filters step, or neither).
 
+        Parameters
+        ----------
+        u : {"move", "stop"}
+            The control.
+        z_height, z_width : {"FS", "OB"}
+            The height and width measurements of this frame (:func:`classify_gap`).
+        gap : Gap, optional
+            The measured gap, only stored in the decision; default None.
+
+        Returns
+        -------
+        FreespaceDecision
+            Also kept as :attr:`decision`; ``height_fs`` and ``width_fs`` are None until
+            ``window`` frames have been processed.
+
         Raises
         ------
         UnknownLabelError
@@ -368,6 +420,21 @@ class FreespaceEstimator:
     def observe(self, measurement: FreespaceMeasurement, u: str = "stop",
                 bearing: float = 0.0) -> FreespaceDecision:
         """Classify the gap nearest to ``bearing`` (radians) in ``measurement`` and :meth:`step`.
+
+        Parameters
+        ----------
+        measurement : FreespaceMeasurement
+            One frame's measured gaps.
+        u : {"move", "stop"}, default "stop"
+            The control.
+        bearing : float, default 0.0
+            Direction of interest, radians (0: straight ahead), passed to
+            :meth:`~perception.stereo.FreespaceMeasurement.nearest_to`.
+
+        Returns
+        -------
+        FreespaceDecision
+            As :meth:`step`, with the chosen gap (or None when the frame has none).
 
         Raises
         ------
@@ -475,6 +542,18 @@ def _frames(images: ArrayLike | Sequence[ArrayLike], name: str) -> tuple[list[An
 def read_stereo_pair(left_path: str | Path, right_path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """Read two image files (PNG, JPEG, ... through imageio) as arrays.
 
+    Parameters
+    ----------
+    left_path, right_path : str or Path
+        The left and right image files.
+
+    Returns
+    -------
+    tuple of (ndarray, ndarray)
+        ``(left, right)``, each of shape (H, W) (grey; a grey + alpha or one-channel image
+        loses its extra axis) or (H, W, 3) (RGB; an RGBA image loses its alpha), in the
+        file's dtype. The two are not checked against each other.
+
     Raises
     ------
     DataFormatError
@@ -515,6 +594,31 @@ def freespace_from_files(left_path: str | Path, right_path: str | Path, focal_px
     """``wheelsense freespace LEFT RIGHT``: read a rectified pair and decide.
 
     The principal point defaults to the image centre.
+
+    Parameters
+    ----------
+    left_path, right_path : str or Path
+        The rectified left and right images (:func:`read_stereo_pair`).
+    focal_px : float, default 700.0
+        Focal length, pixels.
+    baseline_m : float, default 0.12
+        Stereo baseline, metres.
+    camera_height_m : float, default 1.0
+        Optical centre above the floor, metres (> 0).
+    cx, cy : float, optional
+        Principal point, pixels; default ``(W - 1) / 2`` and ``(H - 1) / 2`` of the left
+        image.
+    doffs : float, default 0.0
+        ``cx_right - cx_left``, pixels (:class:`~perception.stereo.StereoCamera`).
+    n_frames : int, default 5
+        Times the single measurement is fed to the filters (:func:`evaluate_doorway`).
+    chair : ChairGeometry, optional
+        Default ``ChairGeometry()``.
+
+    Returns
+    -------
+    FreespaceDecision
+        The decision after ``n_frames`` frames with control ``"stop"``.
 
     Raises
     ------

@@ -142,7 +142,16 @@ class DemoReport:
     files: list[Path] = field(default_factory=list)
 
     def summary_table(self) -> str:
-        """A short plain-text table of the headline numbers."""
+        """A short plain-text table of the headline numbers.
+
+        Returns
+        -------
+        str
+            One ``name  value`` line per number (scans, detection precision / recall, MOTA /
+            MOTP, ID switches / false positives / misses, mean GOSPA, orientation accuracies,
+            each doorway's decision and truth, time per scan, wall time) between two dashed
+            rules, read from :attr:`metrics`.
+        """
         m = self.metrics
         tr, ori, det, fs, tm = m["tracking"], m["orientation"], m["detection"], m["freespace"], m["timing"]
         rows = [
@@ -186,6 +195,18 @@ def track_view(track: Track) -> TrackView:
     with :math:`\phi` = :attr:`~estimation.tracking.Track.frame_yaw` (the sensor's yaw for a
     track in the sensor frame, 0 in the world frame), so that the front of the chair stays its
     front in the view; the probabilities are not changed.
+
+    Parameters
+    ----------
+    track : Track
+        A tracker's reported track.
+
+    Returns
+    -------
+    TrackView
+        The track's id, label, position (2,), velocity (2,), covariance (4, 4), heading
+        probabilities (B,) with their centres (B,) in radians (both None when the track has no
+        heading belief) and existence, in ``track.frame``.
     """
     centres = None
     if track.heading_probs is not None:
@@ -254,6 +275,18 @@ def detector_heading_model(detector: Any) -> HeadingModel:
     that one is used, with ``truth_scheme="eight"``: the classifier's reports for back-45 views are
     then what was measured, not those of the nearest reported class. Else the six-class
     confusion, else the default (the paper's accuracy).
+
+    Parameters
+    ----------
+    detector : LaserDetector
+        Anything with the attributes ``orientation_confusion_eight`` and
+        ``orientation_confusion`` (array_like (C, T) or None, columns = truth).
+
+    Returns
+    -------
+    HeadingModel
+        With ``confusion`` the transpose of the eight-class (``truth_scheme="eight"``) or
+        six-class confusion, or ``HeadingModel()`` when the detector has neither.
     """
     eight = detector.orientation_confusion_eight
     if eight is not None:

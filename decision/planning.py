@@ -186,7 +186,13 @@ class GridSpec:
         object.__setattr__(self, "resolution", float(res))
 
     def cell_centres(self) -> NDArray[np.float64]:
-        """Cell centres, shape (rows, cols, 2)."""
+        """Cell centres, shape (rows, cols, 2).
+
+        Returns
+        -------
+        ndarray, shape (rows, cols, 2)
+            ``[row, col]`` holds ``(x0 + (col + 0.5) r, y0 + (row + 0.5) r)``, metres.
+        """
         rows, cols = self.shape
         xs = self.origin[0] + (np.arange(cols) + 0.5) * self.resolution
         ys = self.origin[1] + (np.arange(rows) + 0.5) * self.resolution
@@ -261,7 +267,20 @@ class KeepOutCostmap:
         return np.asarray(1.0 - free, dtype=np.float64)
 
     def grid(self, tracks: Iterable[TrackView], spec: GridSpec) -> NDArray[np.float64]:
-        """The costmap on a grid, shape ``spec.shape`` (row = y, column = x)."""
+        """The costmap on a grid, shape ``spec.shape`` (row = y, column = x).
+
+        Parameters
+        ----------
+        tracks : iterable of TrackView
+            The tracks, in the grid's frame.
+        spec : GridSpec
+            The grid; the cost is evaluated at its cell centres.
+
+        Returns
+        -------
+        ndarray, shape (rows, cols), values in [0, 1]
+            :meth:`cost_at` of :meth:`GridSpec.cell_centres`.
+        """
         centres = spec.cell_centres().reshape(-1, 2)
         return self.cost_at(tracks, centres).reshape(spec.shape)
 

@@ -81,7 +81,28 @@ def _figsize(limits: tuple[float, float, float, float], scale: float = 0.85) -> 
 
 def scene_figure(path: Path, item: dict[str, Any], views: Sequence[TrackView], costmap: KeepOutCostmap,
                  limits: tuple[float, float, float, float]) -> Path:
-    """One scan of the run: returns, object outlines, tracks with heading arrows, the keep-out costmap."""
+    """One scan of the run: returns, object outlines, tracks with heading arrows, the keep-out costmap.
+
+    Parameters
+    ----------
+    path : Path
+        The image file to write (PNG, 110 dpi).
+    item : dict
+        One scan of the demo's history: ``"frame"`` (a simulation frame: the scan, sensor
+        pose, objects and stamp) and ``"report"`` (the tracks reported for it).
+    views : sequence of TrackView
+        The tracks as the planner sees them, world frame; the costmap is drawn only when
+        there is at least one.
+    costmap : KeepOutCostmap
+        Evaluated on a 0.1 m grid over ``limits``.
+    limits : tuple of 4 float
+        ``(xmin, xmax, ymin, ymax)`` of the axes, metres, world frame.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     fig, ax = plt.subplots(figsize=_figsize(limits, 1.1))
     _draw_frame(ax, item, views, costmap, limits)
     ax.set_title(f"t = {item['frame'].stamp:.1f} s: wheelchair tracks (red circles) with estimated heading (red)\n"
@@ -94,7 +115,25 @@ def scene_figure(path: Path, item: dict[str, Any], views: Sequence[TrackView], c
 
 
 def orientation_figure(path: Path, since: NDArray[np.float64], ok: NDArray[np.bool_], single: float) -> Path:
-    """Orientation-class accuracy of the tracks against time since first sight, with the single-frame level."""
+    """Orientation-class accuracy of the tracks against time since first sight, with the single-frame level.
+
+    Parameters
+    ----------
+    path : Path
+        The image file to write (PNG, 110 dpi).
+    since : ndarray, shape (n,)
+        Time since the chair was first seen, seconds, one per tracked sample; binned in 0.5 s
+        steps. Empty: only the single-frame line is drawn.
+    ok : ndarray of bool, shape (n,)
+        Whether the track's orientation class was right for that sample.
+    single : float
+        The single-frame (detector) accuracy, drawn as a dashed line.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     fig, ax = plt.subplots(figsize=(6, 3.6))
     if since.size:
         edges = np.arange(0.0, max(float(since.max()), 1.0) + 0.5, 0.5)
@@ -119,7 +158,24 @@ def orientation_figure(path: Path, since: NDArray[np.float64], ok: NDArray[np.bo
 
 def tracking_figure(path: Path, stamps: Sequence[float], gospa_t: Sequence[float], n_tracks: Sequence[int],
                     n_truth: Sequence[int]) -> Path:
-    """GOSPA over time and the number of confirmed tracks against visible wheelchairs."""
+    """GOSPA over time and the number of confirmed tracks against visible wheelchairs.
+
+    Parameters
+    ----------
+    path : Path
+        The image file to write (PNG, 110 dpi).
+    stamps : sequence of float
+        Scan times, seconds.
+    gospa_t : sequence of float
+        GOSPA distance per scan, metres (c = 2 m).
+    n_tracks, n_truth : sequence of int
+        Reported tracks and scored (visible) wheelchairs per scan.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     fig, (a, b) = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True)
     a.plot(stamps, gospa_t, lw=1)
     a.set_ylabel("GOSPA (m), c = 2")
@@ -136,7 +192,23 @@ def tracking_figure(path: Path, stamps: Sequence[float], gospa_t: Sequence[float
 
 
 def freespace_figure(path: Path, freespace: dict[str, Any]) -> Path:
-    """Averaged FS posteriors of height and width per frame for each doorway, with the 0.8 threshold."""
+    """Averaged FS posteriors of height and width per frame for each doorway, with the 0.8 threshold.
+
+    Parameters
+    ----------
+    path : Path
+        The image file to write (PNG, 110 dpi).
+    freespace : dict
+        The demo's freespace results: ``"threshold"`` (the dashed line) and ``"scenes"``, one
+        dict per doorway (one panel each) with the per-frame lists ``"height_posterior"``,
+        ``"width_posterior"``, ``"height_avg"``, ``"width_avg"`` and ``"title"``,
+        ``"passable"``, ``"width_m"``, ``"height_m"``, ``"start_distance_m"``.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     scenes = freespace["scenes"]
     fig, axes = plt.subplots(1, len(scenes), figsize=(4.2 * len(scenes), 3.4), squeeze=False)
     for ax, sc in zip(axes[0], scenes, strict=True):
@@ -167,7 +239,26 @@ def _fig_to_array(fig: Any) -> NDArray[np.uint8]:
 
 def animation(path: Path, history: Sequence[dict[str, Any]], costmap: KeepOutCostmap,
               limits: tuple[float, float, float, float], progress: bool = True) -> Path:
-    """An animated GIF of the run (one image per kept scan)."""
+    """An animated GIF of the run (one image per kept scan).
+
+    Parameters
+    ----------
+    path : Path
+        The GIF to write (looping, ``duration=1/3`` per image passed to imageio).
+    history : sequence of dict
+        The scans to draw, each as ``item`` of :func:`scene_figure`.
+    costmap : KeepOutCostmap
+        Drawn from each scan's reported tracks.
+    limits : tuple of 4 float
+        ``(xmin, xmax, ymin, ymax)`` of the axes, metres, world frame.
+    progress : bool, default True
+        Show a progress bar.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     import imageio.v2 as imageio
 
     from decision.pipeline import _progress, track_view
@@ -234,7 +325,21 @@ def _trails(history: Sequence[dict[str, Any]], upto: int, seconds: float = 5.0) 
 
 
 def bag_figure(path: Path, history: Sequence[dict[str, Any]]) -> Path:
-    """The scan with the most tracks, its detections, tracks and their trails so far."""
+    """The scan with the most tracks, its detections, tracks and their trails so far.
+
+    Parameters
+    ----------
+    path : Path
+        The image file to write (PNG, 110 dpi).
+    history : sequence of dict
+        One dict per tracked scan: ``"scan"`` (LaserScan), ``"dets"`` (the detections shown)
+        and ``"report"`` (the tracks, sensor frame). Must not be empty.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     k = int(np.argmax([len(h["report"]) for h in history]))
     fig, ax = plt.subplots(figsize=(6, 7))
     _draw_bag(ax, history[k], _trails(history, k), _bag_extent(history))
@@ -248,7 +353,24 @@ def bag_figure(path: Path, history: Sequence[dict[str, Any]]) -> Path:
 
 
 def bag_animation(path: Path, history: Sequence[dict[str, Any]], progress: bool = True, stride: int = 5) -> Path:
-    """An animated GIF of a tracked bag (every ``stride``-th scan)."""
+    """An animated GIF of a tracked bag (every ``stride``-th scan).
+
+    Parameters
+    ----------
+    path : Path
+        The GIF to write (looping, ``duration=stride / 10`` per image passed to imageio).
+    history : sequence of dict
+        As in :func:`bag_figure`; each drawn scan shows its tracks' trails over the last 5 s.
+    progress : bool, default True
+        Show a progress bar.
+    stride : int, default 5
+        Draw scans ``0, stride, 2 stride, ...``.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     import imageio.v2 as imageio
 
     from decision.pipeline import _progress

@@ -71,7 +71,18 @@ class DoorwayWorld:
         return np.array([self.wall_x + self.thickness + 3.0, self.door_centre])
 
     def clearance(self, xy: ArrayLike) -> float:
-        """Distance from a point (2,) to the nearest wall segment."""
+        """Distance from a point (2,) to the nearest wall segment.
+
+        Parameters
+        ----------
+        xy : array_like, shape (2,)
+            The point ``(x, y)``, metres, world frame.
+
+        Returns
+        -------
+        float
+            Euclidean distance to the nearest point of any segment, metres.
+        """
         return float(_point_segment_distance(np.asarray(xy, dtype=float).reshape(1, 2), self.segments)[0])
 
 
@@ -147,7 +158,25 @@ class RangeSensor:
     dropout: float = 0.05
 
     def scan(self, world: DoorwayWorld, pose: ArrayLike, rng: np.random.Generator) -> NDArray[np.float64]:
-        """Noisy hit points in the chair frame (x forward, y left), shape (N, 2)."""
+        """Noisy hit points in the chair frame (x forward, y left), shape (N, 2).
+
+        Parameters
+        ----------
+        world : DoorwayWorld
+            The wall segments the rays are cast against.
+        pose : array_like, shape (3,)
+            Chair pose ``(x, y, yaw)`` in the world frame (metres, radians).
+        rng : numpy.random.Generator
+            Draws the drop-outs and the range noise.
+
+        Returns
+        -------
+        ndarray, shape (N, 2)
+            One point per ray (of ``n_rays`` spread evenly over ``fov_deg``) that hits a
+            segment within ``max_range`` and is not dropped (probability ``dropout``); its
+            range ``r`` along the ray gets Gaussian noise of standard deviation
+            ``r**2 * sigma_d / (focal_px * baseline)``. ``N <= n_rays``.
+        """
         p = np.asarray(pose, dtype=float).reshape(3)
         half = np.deg2rad(self.fov_deg) / 2
         ang = np.linspace(-half, half, self.n_rays)
@@ -218,11 +247,34 @@ def points_to_distance_map(points: ArrayLike, lateral_range: tuple[float, float]
 
 
 class Controller(Protocol):
-    """What :func:`run_closed_loop` drives: one command per sensor frame."""
+    """What :func:`run_closed_loop` drives: one command per sensor frame.
+
+    Parameters
+    ----------
+    *args, **kwargs
+        None: a protocol (``typing.Protocol``) is not instantiated; any object with the
+        methods ``act`` and ``reset`` below is a Controller (:class:`HistogramAgent`,
+        :class:`VFHAgent`).
+    """
 
     def act(self, points_chair: NDArray[np.float64], pose: NDArray[np.float64],
             goal: NDArray[np.float64]) -> SteeringCommand:
-        """Command from this frame's chair-frame points (N, 2), the odometry pose (3,) and the goal (2,)."""
+        """Command from this frame's chair-frame points (N, 2), the odometry pose (3,) and the goal (2,).
+
+        Parameters
+        ----------
+        points_chair : ndarray, shape (N, 2)
+            This frame's sensor points, chair frame (x forward, y left), metres.
+        pose : ndarray, shape (3,)
+            Chair pose ``(x, y, yaw)``, odometry frame (metres, radians).
+        goal : ndarray, shape (2,)
+            Where the chair is going, odometry frame, metres.
+
+        Returns
+        -------
+        SteeringCommand
+            Steering angle (rad, counter-clockwise) and speed (m/s) for this frame.
+        """
         ...
 
     def reset(self) -> None:
@@ -231,7 +283,13 @@ class Controller(Protocol):
 
 
 class HistogramAgent:
-    """:class:`~decision.avoidance.BinaryHistogramController` on the points' 2D distance map."""
+    """:class:`~decision.avoidance.BinaryHistogramController` on the points' 2D distance map.
+
+    Parameters
+    ----------
+    controller : BinaryHistogramController, optional
+        Default ``BinaryHistogramController()``.
+    """
 
     name = "binary histogram (paper)"
 
@@ -241,7 +299,24 @@ class HistogramAgent:
     def act(self, points_chair: NDArray[np.float64], pose: NDArray[np.float64],
             goal: NDArray[np.float64]) -> SteeringCommand:
         r"""The controller's command for this frame's points (N, 2) as a 2D distance map
-        (:func:`points_to_distance_map`), the pose :math:`(x, y, \psi)` (3,) and the goal (2,)."""
+        (:func:`points_to_distance_map`), the pose :math:`(x, y, \psi)` (3,) and the goal (2,).
+
+        Parameters
+        ----------
+        points_chair : ndarray, shape (N, 2)
+            Sensor points, chair frame (x forward, y left), metres; binned into 5 cm lateral
+            bins over :math:`y \in [-3, 3)` m.
+        pose : ndarray, shape (3,)
+            Chair pose ``(x, y, yaw)``, odometry frame (metres, radians).
+        goal : ndarray, shape (2,)
+            Goal, odometry frame, metres.
+
+        Returns
+        -------
+        SteeringCommand
+            :meth:`BinaryHistogramController.command
+            <decision.avoidance.BinaryHistogramController.command>` of that map.
+        """
         return self.controller.command(points_to_distance_map(points_chair), pose, goal)
 
     def reset(self) -> None:
@@ -250,7 +325,13 @@ class HistogramAgent:
 
 
 class VFHAgent:
-    """:class:`~decision.avoidance.VFHPlus` fed the same points, added to its certainty grid."""
+    """:class:`~decision.avoidance.VFHPlus` fed the same points, added to its certainty grid.
+
+    Parameters
+    ----------
+    vfh : VFHPlus, optional
+        Default ``VFHPlus()``.
+    """
 
     name = "VFH+"
 
@@ -260,7 +341,22 @@ class VFHAgent:
     def act(self, points_chair: NDArray[np.float64], pose: NDArray[np.float64],
             goal: NDArray[np.float64]) -> SteeringCommand:
         r"""VFH+'s command after adding this frame's points (N, 2), moved to the world frame by the
-        pose :math:`(x, y, \psi)`: :math:`p_w = (x, y) + R(\psi)\,p`; ``goal`` (2,)."""
+        pose :math:`(x, y, \psi)`: :math:`p_w = (x, y) + R(\psi)\,p`; ``goal`` (2,).
+
+        Parameters
+        ----------
+        points_chair : ndarray, shape (N, 2)
+            Sensor points, chair frame (x forward, y left), metres.
+        pose : ndarray, shape (3,)
+            Chair pose :math:`(x, y, \psi)`, odometry frame (metres, radians).
+        goal : ndarray, shape (2,)
+            Goal, odometry frame, metres.
+
+        Returns
+        -------
+        SteeringCommand
+            :meth:`VFHPlus.command <decision.avoidance.VFHPlus.command>` on the updated grid.
+        """
         c, s = np.cos(pose[2]), np.sin(pose[2])
         world = pose[:2] + points_chair @ np.array([[c, s], [-s, c]])
         self.vfh.add_points(world)
@@ -337,6 +433,48 @@ def run_closed_loop(world: DoorwayWorld, agent: Controller, start: ArrayLike, rn
     :math:`x \mathrel{+}= v\cos\psi\,\Delta t`, :math:`y \mathrel{+}= v\sin\psi\,\Delta t`,
     with multiplicative speed and turn-rate noise ``motion_noise``. ``dt`` is
     the sensor period (the paper's loop ran at 0.49 s).
+
+    Parameters
+    ----------
+    world : DoorwayWorld
+        Walls, door and goal (:attr:`DoorwayWorld.goal`).
+    agent : Controller
+        Reset at the start, then asked for one command per sensor frame.
+    start : array_like, shape (3,)
+        Start pose ``(x, y, yaw)``, metres and radians.
+    rng : numpy.random.Generator or int
+        Sensor and motion noise; an int is a seed.
+    sensor : RangeSensor, optional
+        Default ``RangeSensor()``.
+    chair : ChairGeometry, optional
+        Its ``safety_distance`` decides ``safe``; default ``ChairGeometry()``.
+    dt : float, default 0.25
+        Sensor period, seconds (> 0); each period is integrated in 5 sub-steps, the heading
+        first, with the clearance checked after each.
+    max_time : float, default 40.0
+        Seconds before the run is given up (> 0).
+    omega_max : float, default 1.0
+        :math:`\omega_{max}`, rad/s (> 0).
+    k_turn : float, default 1.5
+        :math:`k`, 1/s: turn rate per radian of steering angle.
+    goal_margin : float, default 1.0
+        Metres beyond the door plane (``wall_x + thickness``) that count as passed.
+    motion_noise : float, default 0.02
+        Relative standard deviation of the speed and turn-rate noise, drawn per sub-step.
+
+    Returns
+    -------
+    ClosedLoopResult
+        Poses after every period (the start included), the least clearance over all
+        sub-steps, ``passed``, ``safe`` and the simulated time (a multiple of ``dt``).
+
+    Raises
+    ------
+    ValidationError
+        ``dt``, ``max_time`` or ``omega_max`` not finite and > 0, or an ``rng`` that is no
+        Generator or int.
+    ShapeError
+        ``start`` not of shape (3,).
     """
     for name, value in (("dt", dt), ("max_time", max_time), ("omega_max", omega_max)):
         v = real_scalar(value, name)
