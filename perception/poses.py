@@ -177,6 +177,16 @@ class PoseSeries:
         (0 at a sample, outside the samples, and for a static transform). A long gap in a
         moving transform (an odometry dropout while turning) is interpolated linearly
         whatever its length; :func:`sensor_poses` says so in its ``source``.
+
+        Parameters
+        ----------
+        t : array_like, shape (M,)
+            Query times, seconds (any shape, flattened).
+
+        Returns
+        -------
+        ndarray, shape (M,)
+            :math:`g(t)`, seconds.
         """
         tq = np.asarray(t, dtype=float).reshape(-1)
         if self.static or self.stamps.size < 2:
@@ -208,6 +218,16 @@ class TransformTree:
     def chain(self, frame: str) -> list[PoseSeries]:
         """The edges from ``frame`` up to its root, nearest first (empty for a root or an unknown frame).
 
+        Parameters
+        ----------
+        frame : str
+            The frame to start from.
+
+        Returns
+        -------
+        list of PoseSeries
+            ``frame`` in its parent, the parent in its parent, and so on up to the root.
+
         Raises
         ------
         DataFormatError
@@ -225,17 +245,61 @@ class TransformTree:
         return out
 
     def root(self, frame: str) -> str:
-        """The root frame above ``frame`` (``frame`` itself if it has no parent)."""
+        """The root frame above ``frame`` (``frame`` itself if it has no parent).
+
+        Parameters
+        ----------
+        frame : str
+            Any frame name (an unknown one is its own root).
+
+        Returns
+        -------
+        str
+            The parent of the last edge of :meth:`chain`.
+
+        Raises
+        ------
+        DataFormatError
+            If the parents form a loop.
+        """
         c = self.chain(frame)
         return c[-1].parent if c else frame
 
     def flipped(self, frame: str) -> bool:
-        """Whether ``frame``'s own transform (if it has one) is upside down (rolled by pi)."""
+        """Whether ``frame``'s own transform (if it has one) is upside down (rolled by pi).
+
+        Parameters
+        ----------
+        frame : str
+            The frame whose edge to its parent is checked (not the ones above it).
+
+        Returns
+        -------
+        bool
+            :attr:`PoseSeries.flipped` of that edge; False for a frame without a parent.
+        """
         return frame in self.edges and self.edges[frame].flipped
 
     def is_moving(self, frame: str) -> bool:
         """Whether any transform between ``frame`` and its root is published on ``/tf`` (not
-        ``/tf_static``). One published once holds its sample at every time (:meth:`PoseSeries.at`)."""
+        ``/tf_static``). One published once holds its sample at every time (:meth:`PoseSeries.at`).
+
+        Parameters
+        ----------
+        frame : str
+            The frame whose :meth:`chain` is checked.
+
+        Returns
+        -------
+        bool
+            True when any edge of the chain is not ``static``; False for a root or an unknown
+            frame.
+
+        Raises
+        ------
+        DataFormatError
+            If the parents form a loop.
+        """
         return any(not e.static for e in self.chain(frame))
 
     def pose(self, target: str, source: str, t: ArrayLike, tolerance: float = 0.1) -> NDArray[np.float64]:
@@ -381,7 +445,22 @@ def read_transforms(path: str | Path) -> TransformTree:
 
 
 def read_odometry(path: str | Path, topic: str = "/odom") -> PoseSeries:
-    """The ``nav_msgs/Odometry`` poses of ``topic``: the ``child_frame_id`` in the header's frame.
+    r"""The ``nav_msgs/Odometry`` poses of ``topic``: the ``child_frame_id`` in the header's frame.
+
+    Parameters
+    ----------
+    path : str or Path
+        ROS1/ROS2 bag or MCAP file.
+    topic : str, default "/odom"
+        The ``nav_msgs/Odometry`` topic.
+
+    Returns
+    -------
+    PoseSeries
+        Parent the header's ``frame_id`` (``"odom"`` if empty), child the ``child_frame_id``
+        (``"base_link"`` if empty), both of the last message and without a leading ``/``;
+        one planar pose :math:`(x, y, \phi)` per message (metres, radians) at its header
+        stamp in seconds (the bag's record time when the stamp is zero), not static.
 
     Raises
     ------

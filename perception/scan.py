@@ -140,6 +140,13 @@ class LaserScan:
         order, which is ROS's convention and the simulator's; :meth:`LaserDetector.detect
         <perception.pipeline.LaserDetector.detect>` applies it. A scan already counter-clockwise
         is returned as is.
+
+        Returns
+        -------
+        LaserScan
+            ``self`` when ``angle_increment > 0``; else a new scan with the ranges (and
+            intensities) reversed, ``angle_min`` the old :attr:`angle_max` and
+            ``angle_increment`` and ``time_increment`` negated.
         """
         if self.angle_increment > 0:
             return self
@@ -156,6 +163,18 @@ class LaserScan:
     def decimated(self, k: int) -> LaserScan:
         r"""Every ``k``-th beam, from beam 0: the scan of a scanner ``k`` times coarser,
         :math:`\Delta\theta' = k\,\Delta\theta`. ``k = 1`` returns the scan itself.
+
+        Parameters
+        ----------
+        k : int
+            Keep beams ``0, k, 2k, ...``; ``k >= 1``.
+
+        Returns
+        -------
+        LaserScan
+            :math:`\lceil B / k \rceil` beams (ranges and intensities alike), with
+            ``angle_increment`` and ``time_increment`` multiplied by ``k``; the other fields
+            unchanged.
 
         Raises
         ------
@@ -176,6 +195,11 @@ class LaserScan:
         What a scanner mounted upside down (rolled by :math:`\pi`) would have seen upright:
         its point :math:`(x, y)` is :math:`(x, -y)`. The beams keep their order (the
         increment changes sign; :meth:`ascending` restores counter-clockwise order).
+
+        Returns
+        -------
+        LaserScan
+            The same ranges and intensities with ``angle_min`` and ``angle_increment`` negated.
         """
         return replace(self, angle_min=-self.angle_min, angle_increment=-self.angle_increment)
 
@@ -221,7 +245,19 @@ class LaserScan:
         r"""The same scan started at beam ``k``: beam :math:`i` becomes beam :math:`(i - k) \bmod B`,
         :math:`\theta'_{min} = \theta_{min} + k\,\Delta\theta` (angles may pass :math:`\pi`; the
         points are the same). For a :attr:`full_circle` scan, whose first and last beams are
-        neighbours; :meth:`seam` says where to start."""
+        neighbours; :meth:`seam` says where to start.
+
+        Parameters
+        ----------
+        k : int
+            The new first beam; taken modulo ``B`` (negative ``k`` counts from the end).
+
+        Returns
+        -------
+        LaserScan
+            ``self`` when ``k % B == 0``; else the rolled ranges (and intensities) with the new
+            ``angle_min``. Not checked to be a full circle.
+        """
         k = int(k) % self.n_beams
         if k == 0:
             return self
@@ -246,12 +282,26 @@ class LaserScan:
             return np.isfinite(r) & (r > 0) & (r >= self.range_min) & (r < self.range_max)
 
     def polar(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Valid returns as ``(ranges, angles)``, each shape (M,)."""
+        r"""Valid returns as ``(ranges, angles)``, each shape (M,).
+
+        Returns
+        -------
+        ranges : ndarray, shape (M,)
+            The ranges of the :attr:`valid` beams, metres, in beam order.
+        angles : ndarray, shape (M,)
+            Their beam angles :math:`\theta_i`, radians, sensor frame.
+        """
         m = self.valid
         return self.ranges[m], self.angles[m]
 
     def cartesian(self) -> NDArray[np.float64]:
-        r"""Valid returns as points :math:`(r\cos\theta, r\sin\theta)`, shape (M, 2), in beam order."""
+        r"""Valid returns as points :math:`(r\cos\theta, r\sin\theta)`, shape (M, 2), in beam order.
+
+        Returns
+        -------
+        ndarray, shape (M, 2)
+            ``(x, y)`` of the :attr:`valid` beams, metres, sensor frame (x forward, y left).
+        """
         r, a = self.polar()
         return np.column_stack((r * np.cos(a), r * np.sin(a)))
 
@@ -334,6 +384,18 @@ class NoiseModel:
             The only source of randomness.
         surface : array_like of int, shape (B,), optional
             Id of the surface each beam hit; edges need two different ids.
+
+        Returns
+        -------
+        ndarray, shape (B,)
+            The ranges after steps 1-5, metres: ``no_return`` for beams without a hit, lost
+            or beyond ``range_max``, exactly ``range_max`` for a max-range reading.
+
+        Raises
+        ------
+        ShapeError
+            ``ranges`` not 1-D, or (with ``mixed_pixel > 0``) ``surface`` without one id per
+            beam.
         """
         r = as_array(ranges, "ranges", (None,)).copy()
         n = r.size
@@ -430,6 +492,31 @@ class ScannerModel:
         ``rng`` is a generator or an int seed (as :class:`~perception.simulation.Simulation`
         takes); ``surface`` (B,) optionally names the surface each beam hit (see
         :meth:`NoiseModel.apply`).
+
+        Parameters
+        ----------
+        true_ranges : array_like, shape (n_beams,)
+            True range of each beam, metres; ``inf`` where it hits nothing.
+        stamp : float
+            Scan time, seconds.
+        rng : numpy.random.Generator or int or None
+            Noise source (:meth:`NoiseModel.apply`); None: no noise, only ranges that are not
+            finite or above ``range_max`` become ``noise.no_return``.
+        surface : array_like of int, shape (n_beams,), optional
+            Surface id of each beam, for the mixed pixels.
+
+        Returns
+        -------
+        LaserScan
+            With this model's beam geometry, range limits and ``frame_id``,
+            ``scan_time = 1 / rate_hz`` and ``time_increment = 0``.
+
+        Raises
+        ------
+        ShapeError
+            ``true_ranges`` not of shape (n_beams,), or ``surface`` without ``n_beams`` ids.
+        ValidationError
+            ``rng`` neither a Generator, an int nor None.
         """
         r = as_array(true_ranges, "true_ranges", (self.n_beams,))
         if rng is not None:
@@ -455,6 +542,24 @@ def lms200(resolution_deg: float = 1.0, range_max: float = 8.0) -> ScannerModel:
     The 0.5 deg mode also spans 180 deg (361 beams); the 0.25 deg mode spans
     100 deg (401 beams), as in the LMS200 manual. Range noise about 1 cm
     (sigma 0.01 m), 10 mm resolution, 8 m range (the 10 m mode: ``range_max=10``).
+
+    Parameters
+    ----------
+    resolution_deg : {1.0, 0.5, 0.25}, default 1.0
+        Angle between beams, degrees.
+    range_max : float, default 8.0
+        Maximum range, metres.
+
+    Returns
+    -------
+    ScannerModel
+        Named ``"lms200_<resolution>deg"``, beams symmetric about the front, ``range_min``
+        0.01 m, noise: sigma 0.01 m, resolution 0.01 m, dropout 0.002, mixed pixels 0.3.
+
+    Raises
+    ------
+    ValidationError
+        ``resolution_deg`` not one of the three modes, or ``range_max`` not above 0.01 m.
     """
     fov = {1.0: 180.0, 0.5: 180.0, 0.25: 100.0}
     if resolution_deg not in fov:
@@ -470,7 +575,14 @@ def lms200(resolution_deg: float = 1.0, range_max: float = 8.0) -> ScannerModel:
 
 
 def s300() -> ScannerModel:
-    """SICK S300: 270 deg at 0.5 deg (541 beams), 12.5 Hz, 30 m, sigma 3 cm (DROW's scanner)."""
+    """SICK S300: 270 deg at 0.5 deg (541 beams), 12.5 Hz, 30 m, sigma 3 cm (DROW's scanner).
+
+    Returns
+    -------
+    ScannerModel
+        Beams from -135 deg, ``range_min`` 0.05 m; noise resolution 0.01 m, dropout 0.005,
+        mixed pixels 0.3.
+    """
     return ScannerModel(
         name="s300", angle_min=-np.deg2rad(135.0), angle_increment=np.deg2rad(0.5), n_beams=541,
         range_min=0.05, range_max=30.0, rate_hz=12.5,
@@ -491,6 +603,21 @@ def urg04lx(range_max: float = 4.0) -> ScannerModel:
     of them drop out. Hence sigma 0.006 m plus 0.05 % of the range, 1 mm steps and
     0.005 dropouts (the datasheet's "1 % of range" is an accuracy bound, not the
     scan-to-scan noise).
+
+    Parameters
+    ----------
+    range_max : float, default 4.0
+        Maximum range, metres.
+
+    Returns
+    -------
+    ScannerModel
+        ``range_min`` 0.02 m; noise as above, mixed pixels 0.5.
+
+    Raises
+    ------
+    ValidationError
+        ``range_max`` not above ``range_min`` (0.02 m).
     """
     inc = 2 * np.pi / 1024
     return ScannerModel(
@@ -502,7 +629,14 @@ def urg04lx(range_max: float = 4.0) -> ScannerModel:
 
 
 def ring1440() -> ScannerModel:
-    """A 360 deg scanner with 1440 beams (0.25 deg), 10 Hz, 25 m, sigma 2 cm."""
+    r"""A 360 deg scanner with 1440 beams (0.25 deg), 10 Hz, 25 m, sigma 2 cm.
+
+    Returns
+    -------
+    ScannerModel
+        Beams from :math:`-\pi`, ``range_min`` 0.1 m; noise resolution 5 mm, dropout 0.005,
+        mixed pixels 0.3.
+    """
     return ScannerModel(
         name="ring1440", angle_min=-np.pi, angle_increment=2 * np.pi / 1440, n_beams=1440,
         range_min=0.1, range_max=25.0, rate_hz=10.0,
@@ -521,7 +655,23 @@ PRESETS = {
 
 
 def scanner(name: str) -> ScannerModel:
-    """A preset scanner by name: one of ``PRESETS`` (``"lms200"``, ``"lms200_0.5deg"``, ...)."""
+    """A preset scanner by name: one of ``PRESETS`` (``"lms200"``, ``"lms200_0.5deg"``, ...).
+
+    Parameters
+    ----------
+    name : str
+        A key of ``PRESETS``.
+
+    Returns
+    -------
+    ScannerModel
+        A new model from that preset's factory, with its defaults.
+
+    Raises
+    ------
+    UnknownLabelError
+        ``name`` is not a preset.
+    """
     try:
         return PRESETS[name]()
     except KeyError:
