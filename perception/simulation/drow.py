@@ -94,7 +94,30 @@ class DrowStats:
 
     def sample_range(self, cls: str, rng: np.random.Generator, r_min: float = 0.6,
                      r_max: float = 8.0) -> float:
-        """A range of class ``cls`` drawn from the DROW histogram within ``[r_min, r_max]``."""
+        """A range of class ``cls`` drawn from the DROW histogram within ``[r_min, r_max]``.
+
+        Parameters
+        ----------
+        cls : str
+            A class of :attr:`range_hist` (``"wheelchair"``, ``"walker"``, ``"person"``).
+        rng : numpy.random.Generator
+            Draws the bin and the range within it.
+        r_min, r_max : float, default 0.6 and 8.0
+            Range limits, metres.
+
+        Returns
+        -------
+        float
+            Metres: a bin drawn with weight its count among the bins that overlap
+            ``[r_min, r_max]``, then a uniform range within the bin's part inside the limits.
+
+        Raises
+        ------
+        UnknownLabelError
+            ``cls`` has no histogram.
+        ValidationError
+            No label of ``cls`` in a bin overlapping ``[r_min, r_max]``.
+        """
         h = self.range_hist[self._cls(cls)].astype(float)
         lo = np.arange(h.size) * BIN_WIDTH
         ok = (lo + BIN_WIDTH > r_min) & (lo < r_max)
@@ -106,13 +129,41 @@ class DrowStats:
         return float(rng.uniform(a, z))
 
     def sample_count(self, cls: str, rng: np.random.Generator, near: bool = False) -> int:
-        """A number of labels per frame of class ``cls`` (within ``NEAR`` m if ``near``)."""
+        """A number of labels per frame of class ``cls`` (within ``NEAR`` m if ``near``).
+
+        Parameters
+        ----------
+        cls : str
+            A class of the histograms.
+        rng : numpy.random.Generator
+            Draws the count.
+        near : bool, default False
+            Draw from :attr:`near_count_hist` instead of :attr:`count_hist`.
+
+        Returns
+        -------
+        int
+            ``k`` with probability the share of frames that have ``k`` labels.
+
+        Raises
+        ------
+        UnknownLabelError
+            ``cls`` has no histogram.
+        """
         table = self.near_count_hist if near else self.count_hist
         h = table[self._cls(cls)].astype(float)
         return int(rng.choice(h.size, p=h / h.sum()))
 
     def to_json(self) -> str:
-        """The statistics as JSON."""
+        """The statistics as JSON.
+
+        Returns
+        -------
+        str
+            An indented JSON object with ``source``, ``bin_width_m``, ``near_m`` and the three
+            histograms as lists per class (``range_hist``, ``count_hist``,
+            ``near_count_hist``).
+        """
         return json.dumps({
             "source": "DROW v2 labels (Beyer et al., MIT licence), train+val+test",
             "bin_width_m": BIN_WIDTH,
@@ -124,7 +175,19 @@ class DrowStats:
 
     @staticmethod
     def from_json(text: str) -> DrowStats:
-        """Parse :meth:`to_json` output."""
+        """Parse :meth:`to_json` output.
+
+        Parameters
+        ----------
+        text : str
+            JSON with the keys ``range_hist``, ``count_hist`` and ``near_count_hist``, each
+            a mapping of class to a list of counts; other keys are ignored.
+
+        Returns
+        -------
+        DrowStats
+            The histograms as int64 arrays.
+        """
         d = json.loads(text)
         return DrowStats(
             *({k: np.asarray(v, dtype=np.int64) for k, v in d[key].items()}
@@ -133,6 +196,18 @@ class DrowStats:
 
 def compute_drow_stats(folder: str | Path) -> DrowStats:
     """Histograms from every ``*.wc``, ``*.wa``, ``*.wp`` file below ``folder``.
+
+    Parameters
+    ----------
+    folder : str or Path
+        A DROW label folder, searched recursively.
+
+    Returns
+    -------
+    DrowStats
+        Per class: the label ranges in ``N_BINS`` (60) bins of ``BIN_WIDTH`` (0.25 m), ranges
+        beyond 15 m counted in the last bin; and the number of frames with 0, 1, 2, ...
+        labels, in all and within ``NEAR`` (5 m).
 
     Raises
     ------
@@ -215,6 +290,12 @@ def read_drow_labels(path: str | Path) -> list[tuple[int, NDArray[np.float64]]]:
 
     .. math:: (x, y) = (r \cos\phi, r \sin\phi), \quad x \text{ ahead}, y \text{ left}
 
+    Parameters
+    ----------
+    path : str or Path
+        The label file, lines ``seq,[[r, phi], ...]`` (metres, radians); blank lines are
+        skipped.
+
     Returns
     -------
     list of (int, ndarray (n, 2))
@@ -236,6 +317,11 @@ def read_drow_scans(path: str | Path) -> tuple[NDArray[np.int64], list[LaserScan
     time in seconds and :data:`DROW_N_BEAMS` ranges in metres, beam :math:`i` at
     :math:`\phi_i = \phi_{min} + i\,\Delta\phi` (:data:`DROW_ANGLE_MIN`,
     :data:`DROW_ANGLE_INCREMENT`), the labels' angle.
+
+    Parameters
+    ----------
+    path : str or Path
+        The sequence file; blank lines are skipped.
 
     Returns
     -------
@@ -270,6 +356,18 @@ def read_drow_scans(path: str | Path) -> tuple[NDArray[np.int64], list[LaserScan
 def drow_robot_moves(odom_path: str | Path, tolerance: float = 0.05) -> bool:
     """Whether a DROW odometry file (``.odom2``: ``seq,time,Tx,Ty,phi``) moves by more than
     ``tolerance`` (metres in x or y, radians in phi) over the whole recording.
+
+    Parameters
+    ----------
+    odom_path : str or Path
+        The ``.odom2`` file, comma-separated.
+    tolerance : float, default 0.05
+        Largest span (max - min) of ``Tx``, ``Ty`` and ``phi`` of a still robot.
+
+    Returns
+    -------
+    bool
+        True when the span of any of the three columns exceeds ``tolerance``.
 
     Raises
     ------
@@ -417,6 +515,12 @@ def split_by_scenario(tracklets: Sequence[Tracklet]) -> tuple[list[Tracklet], li
     """Fitting and reporting tracklets of :func:`drow_tracklets`, split by recording: per
     staged scenario (the recording name before the first ``_``, e.g. ``s-1w``) the earliest
     recording fits and every later one reports (a scenario with one recording only fits).
+
+    Parameters
+    ----------
+    tracklets : sequence of Tracklet
+        Each with its recording's name as ``source``; the earliest recording of a scenario is
+        the first of its names in sorted (lexicographic) order.
 
     Returns
     -------

@@ -54,6 +54,12 @@ def transform_points(points: ArrayLike, pose: ArrayLike) -> NDArray[np.float64]:
     points : array_like, shape (n, 2)
     pose : array_like, shape (3,)
         ``(x, y, psi)``.
+
+    Returns
+    -------
+    ndarray, shape (n, 2)
+        The points in the world frame (``points`` of any shape holding pairs is read as
+        (n, 2)).
     """
     p = np.asarray(points, dtype=float).reshape(-1, 2)
     x, y, psi = np.asarray(pose, dtype=float)
@@ -63,6 +69,18 @@ def transform_points(points: ArrayLike, pose: ArrayLike) -> NDArray[np.float64]:
 
 def check_polygon(vertices: ArrayLike, name: str = "polygon") -> NDArray[np.float64]:
     """Validate a simple polygon ``(k, 2)``, ``k >= 3``, finite, with non-zero area.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (k, 2)
+        The polygon's vertices ``(x, y)``, metres, in order.
+    name : str, default "polygon"
+        The name used in error messages.
+
+    Returns
+    -------
+    ndarray, shape (k, 2)
+        ``vertices`` as a float array.
 
     Raises
     ------
@@ -79,14 +97,40 @@ def check_polygon(vertices: ArrayLike, name: str = "polygon") -> NDArray[np.floa
 
 
 def polygon_segments(vertices: ArrayLike, closed: bool = True) -> NDArray[np.float64]:
-    """Edges of a polyline or closed polygon as segments, shape (k or k-1, 4)."""
+    """Edges of a polyline or closed polygon as segments, shape (k or k-1, 4).
+
+    Parameters
+    ----------
+    vertices : array_like, shape (k, 2)
+        Vertices in order (any shape holding pairs is read as (k, 2)).
+    closed : bool, default True
+        Add the edge from the last vertex back to the first.
+
+    Returns
+    -------
+    ndarray, shape (k, 4) if ``closed`` else (k - 1, 4)
+        Rows ``(x1, y1, x2, y2)`` from each vertex to the next.
+    """
     v = np.asarray(vertices, dtype=float).reshape(-1, 2)
     w = np.vstack((v, v[:1])) if closed else v
     return np.hstack((w[:-1], w[1:]))
 
 
 def point_in_polygon(points: ArrayLike, vertices: ArrayLike) -> NDArray[np.bool_]:
-    """Even-odd rule test of points ``(n, 2)`` against a polygon ``(k, 2)``; shape (n,)."""
+    """Even-odd rule test of points ``(n, 2)`` against a polygon ``(k, 2)``; shape (n,).
+
+    Parameters
+    ----------
+    points : array_like, shape (n, 2)
+        Query points ``(x, y)``.
+    vertices : array_like, shape (k, 2)
+        The polygon, closed implicitly (last vertex to first).
+
+    Returns
+    -------
+    ndarray of bool, shape (n,)
+        True where a ray from the point towards +x crosses an odd number of edges.
+    """
     p = np.asarray(points, dtype=float).reshape(-1, 2)
     v = np.asarray(vertices, dtype=float).reshape(-1, 2)
     x1, y1 = v[:, 0], v[:, 1]
@@ -160,7 +204,24 @@ class Primitives:
         seg_pass: NDArray[np.float64], circ_pass: NDArray[np.float64],
         seg_owner: NDArray[np.int64], circ_owner: NDArray[np.int64],
     ) -> Primitives:
-        """Build without validation, for arrays derived from already validated ones."""
+        """Build without validation, for arrays derived from already validated ones.
+
+        Parameters
+        ----------
+        segments : ndarray, shape (S, 4)
+            Rows ``(x1, y1, x2, y2)``.
+        circles : ndarray, shape (C, 3)
+            Rows ``(cx, cy, r)``.
+        seg_pass, circ_pass : ndarray, shape (S,) / (C,)
+            Pass-through probabilities.
+        seg_owner, circ_owner : ndarray of int, shape (S,) / (C,)
+            Object ids.
+
+        Returns
+        -------
+        Primitives
+            Holding the arrays themselves (not copied, not checked).
+        """
         p = object.__new__(Primitives)
         for name, v in (("segments", segments), ("circles", circles), ("seg_pass", seg_pass),
                         ("circ_pass", circ_pass), ("seg_owner", seg_owner),
@@ -170,7 +231,18 @@ class Primitives:
 
     @staticmethod
     def concat(parts: Sequence[Primitives]) -> Primitives:
-        """All primitives of ``parts`` in one :class:`Primitives`."""
+        """All primitives of ``parts`` in one :class:`Primitives`.
+
+        Parameters
+        ----------
+        parts : sequence of Primitives
+            Concatenated in order, segments with segments and circles with circles.
+
+        Returns
+        -------
+        Primitives
+            With the parts' pass-through probabilities and owners; empty for no parts.
+        """
         if not parts:
             return Primitives(np.zeros((0, 4)), np.zeros((0, 3)))
         return Primitives.trusted(

@@ -65,7 +65,23 @@ class Trajectory:
 
     @staticmethod
     def static(pose: ArrayLike) -> Trajectory:
-        """A trajectory that stays at ``pose`` ``(x, y, psi)`` forever."""
+        """A trajectory that stays at ``pose`` ``(x, y, psi)`` forever.
+
+        Parameters
+        ----------
+        pose : array_like, shape (3,)
+            ``(x, y, psi)``, metres and radians, world frame.
+
+        Returns
+        -------
+        Trajectory
+            One keyframe at ``t = 0``, held at every time.
+
+        Raises
+        ------
+        ShapeError, NonFiniteError
+            ``pose`` not three finite numbers.
+        """
         x, y, psi = as_finite_array(pose, "pose", (3,))
         return Trajectory(np.array([[0.0, x, y, psi]]))
 
@@ -101,6 +117,23 @@ class Trajectory:
             Go back to the first waypoint and repeat until ``duration``.
         duration : float, optional
             Time up to which a loop is repeated (needed with ``loop``).
+
+        Returns
+        -------
+        Trajectory
+            Keyframes at ``start``, after each turn, at each waypoint and after each pause
+            (turns and pauses under 1e-9 s add none), with the distance travelled. With
+            ``loop`` whole laps are added until the last keyframe is at or after
+            ``duration``.
+
+        Raises
+        ------
+        ValidationError
+            Fewer than two waypoints, two equal consecutive ones, ``speed`` or ``turn_rate``
+            not finite and > 0, ``pause`` not finite and >= 0, or ``loop`` without a finite
+            ``duration``.
+        ShapeError, NonFiniteError
+            ``points`` not of shape (n, 2) or not finite.
         """
         p = as_finite_array(points, "waypoints", (None, 2))
         if len(p) < 2:
@@ -159,7 +192,20 @@ class Trajectory:
         return i, (t - times[i]) / (times[i + 1] - times[i])
 
     def pose(self, t: float) -> NDArray[np.float64]:
-        """Pose ``(x, y, psi)`` at time ``t``, shape (3,)."""
+        r"""Pose ``(x, y, psi)`` at time ``t``, shape (3,).
+
+        Parameters
+        ----------
+        t : float
+            Time, seconds.
+
+        Returns
+        -------
+        ndarray, shape (3,)
+            The interpolated pose of the module docstring (``psi`` wrapped to
+            :math:`[-\pi, \pi)` between keyframes); a keyframe's own pose at a keyframe time,
+            before the first and after the last.
+        """
         k = self.keyframes
         i, lam = self._piece(t)
         if lam == 0.0:
@@ -169,7 +215,18 @@ class Trajectory:
         return np.array([a[1] + lam * (b[1] - a[1]), a[2] + lam * (b[2] - a[2]), psi])
 
     def velocity(self, t: float) -> NDArray[np.float64]:
-        """Velocity ``(vx, vy)`` at ``t`` (slope of the current piece), shape (2,)."""
+        """Velocity ``(vx, vy)`` at ``t`` (slope of the current piece), shape (2,).
+
+        Parameters
+        ----------
+        t : float
+            Time, seconds; at a keyframe time the piece that starts there is used.
+
+        Returns
+        -------
+        ndarray, shape (2,)
+            m/s, world frame; zeros before the first and from the last keyframe on.
+        """
         k = self.keyframes
         i, _ = self._piece(t)
         if i == len(k) - 1 or t < k[0, 0]:
@@ -178,7 +235,19 @@ class Trajectory:
         return (k[i + 1, 1:3] - k[i, 1:3]) / dt
 
     def distance_at(self, t: float) -> float:
-        """Distance travelled by time ``t``."""
+        """Distance travelled by time ``t``.
+
+        Parameters
+        ----------
+        t : float
+            Time, seconds.
+
+        Returns
+        -------
+        float
+            Metres: :attr:`distance` interpolated linearly between keyframes and held
+            before the first and after the last.
+        """
         i, lam = self._piece(t)
         d = np.asarray(self.distance)
         return float(d[i] + (lam * (d[i + 1] - d[i]) if lam else 0.0))
@@ -207,6 +276,34 @@ def single_dof_run(
     the orientation of ``kind`` (:data:`RUN_KINDS`), over ``length`` metres
     centred on ``centre``: "towards" drives at the sensor, "across_right"
     crosses its view showing its right side.
+
+    Parameters
+    ----------
+    centre : array_like, shape (2,)
+        Middle of the run, metres, world frame.
+    kind : str
+        A key of :data:`RUN_KINDS`.
+    length : float, default 1.2
+        Run length, metres (> 0).
+    speed : float, default 0.5
+        m/s (> 0).
+    sensor_xy : array_like, shape (2,), default (0, 0)
+        Sensor position, metres, world frame.
+    start : float, default 0.0
+        Time the run begins, seconds.
+
+    Returns
+    -------
+    Trajectory
+        Two keyframes, at ``start`` and ``start + length / speed``, both with heading
+        :math:`\psi`.
+
+    Raises
+    ------
+    ValidationError
+        An unknown ``kind``, or ``length`` or ``speed`` not finite and > 0.
+    ShapeError, NonFiniteError
+        ``centre`` or ``sensor_xy`` not two finite numbers.
     """
     if kind not in RUN_KINDS:
         raise ValidationError(f"kind: {kind!r} is not one of {sorted(RUN_KINDS)}")
