@@ -97,7 +97,29 @@ class Shape:
         circles: list[tuple[float, float, float]] | None = None,
         see_through: list[tuple[NDArray[np.float64], float]] | None = None,
     ) -> Shape:
-        """Collect closed polygons, circles ``(x, y, r)`` and see-through segments ``(k, 4)``."""
+        """Collect closed polygons, circles ``(x, y, r)`` and see-through segments ``(k, 4)``.
+
+        Parameters
+        ----------
+        polygons : list of ndarray (k, 2), optional
+            Solid closed polygons; each edge becomes a segment with pass-through 0.
+        circles : list of (float, float, float), optional
+            Solid circles ``(x, y, r)``, metres.
+        see_through : list of (array_like (k, 4), float), optional
+            Segments ``(x1, y1, x2, y2)`` with the probability that a ray crosses them.
+
+        Returns
+        -------
+        Shape
+            The polygons' edges, then the see-through segments, and the circles, all in the
+            object frame.
+
+        Raises
+        ------
+        ShapeError, NonFiniteError, ValidationError
+            A zero-length segment, a radius <= 0, a probability outside [0, 1] or values
+            that are not finite (:class:`~perception.simulation.geometry.Primitives`).
+        """
         segs: list[NDArray[np.float64]] = []
         passes: list[NDArray[np.float64]] = []
         for poly in polygons or []:
@@ -159,6 +181,23 @@ class SceneObject:
         r"""World-frame primitives at ``pose`` ``(x, y, psi)`` and time ``t``.
 
         Points are mapped by :math:`x_w = R(\psi)\,x_l + (x, y)`; radii are kept.
+
+        Parameters
+        ----------
+        pose : array_like, shape (3,)
+            ``(x, y, psi)``, metres and radians, world frame.
+        obj_id : int
+            Owner id given to every primitive.
+        t : float, default 0.0
+            Time, seconds, passed to ``animate``.
+        distance : float, default 0.0
+            Distance walked, metres, passed to ``animate``.
+
+        Returns
+        -------
+        Primitives
+            The static shape's primitives and then the animated ones (if any), in the world
+            frame; segments keep their pass-through, circles are solid. Not validated again.
         """
         shapes = [self.shape]
         if self.animate is not None:
@@ -187,7 +226,18 @@ class SceneObject:
         )
 
     def world_footprint(self, pose: ArrayLike) -> NDArray[np.float64]:
-        """Footprint polygon in the world, shape (k, 2)."""
+        """Footprint polygon in the world, shape (k, 2).
+
+        Parameters
+        ----------
+        pose : array_like, shape (3,)
+            ``(x, y, psi)``, metres and radians, world frame.
+
+        Returns
+        -------
+        ndarray, shape (k, 2)
+            :attr:`footprint` mapped by :func:`~perception.simulation.geometry.transform_points`.
+        """
         return transform_points(self.footprint, pose)
 
 
@@ -241,7 +291,21 @@ def manual_wheelchair(
         Probability that a ray crosses the spoke area of a wheel.
     user : bool
         Whether a seated user's legs are present.
+
+    Returns
+    -------
+    SceneObject
+        Class ``"wheelchair"`` with footprint the rectangle
+        :math:`x \in [x_a - R - 0.02, x_a + 0.72]`, :math:`|y| \le` ``track``/2 + 0.05, and
+        the arguments in ``params``.
+
+    Raises
+    ------
+    ValidationError
+        A length that is not finite and > 0, ``height >= wheel_diameter``, ``spoke_pass``
+        outside [0, 1], or ``user`` not a bool.
     """
+
     h = _positive("height", height)
     R = _positive("wheel_diameter", wheel_diameter) / 2
     if h >= 2 * R:
@@ -282,11 +346,33 @@ def manual_wheelchair(
 def powered_wheelchair(
     length: float = 0.85, width: float = 0.62, user: bool = True, leg_radius: float = 0.045
 ) -> SceneObject:
-    """A powered wheelchair: a solid base (batteries, shrouded drive wheels) at scan height.
+    r"""A powered wheelchair: a solid base (batteries, shrouded drive wheels) at scan height.
 
     Base rectangle ``length`` x ``width`` from x = -0.45 m, a central footrest
     post (20 mm) and the user's lower legs in front of it.
+
+    Parameters
+    ----------
+    length, width : float, default 0.85 and 0.62
+        Base size, metres (> 0).
+    user : bool, default True
+        Whether the user's legs are present (at ``x = -0.45 + length + 0.10``,
+        :math:`y = \pm 0.09`).
+    leg_radius : float, default 0.045
+        Metres (> 0).
+
+    Returns
+    -------
+    SceneObject
+        Class ``"powered_wheelchair"``, footprint the base padded by 0.02 m (0.2 m at the
+        front).
+
+    Raises
+    ------
+    ValidationError
+        A length that is not finite and > 0, or ``user`` not a bool.
     """
+
     L, W = _positive("length", length), _positive("width", width)
     circles: list[tuple[float, float, float]] = [(-0.45 + L + 0.08, 0.0, 0.02)]
     if _flag("user", user):
@@ -322,7 +408,31 @@ def pedestrian(
     Leg centres :math:`(\pm A \sin(2\pi d/L), \pm s/2)`, A = ``amplitude``,
     L = ``stride`` (one full gait cycle), s = ``stance``. Footprint: an octagon of
     radius 0.4 m.
+
+    Parameters
+    ----------
+    leg_radius : float, default 0.08
+        Metres (> 0).
+    stance : float, default 0.22
+        :math:`s`, lateral distance between the legs, metres (> 0).
+    amplitude : float, default 0.22
+        :math:`A`, metres (finite).
+    stride : float, default 1.3
+        :math:`L`, metres (> 0).
+
+    Returns
+    -------
+    SceneObject
+        Class ``"person"`` with no static geometry and the legs as ``animate``.
+
+    Raises
+    ------
+    ValidationError
+        ``leg_radius``, ``stance`` or ``stride`` not finite and > 0.
+    NonFiniteError
+        ``amplitude`` not finite.
     """
+
     r = _positive("leg_radius", leg_radius)
     return SceneObject(
         "person", _octagon(0.4), Shape.build(),
@@ -333,7 +443,27 @@ def pedestrian(
 
 
 def walker(leg_radius: float = 0.055, user: bool = True) -> SceneObject:
-    """A rollator (four 15 mm frame tubes at 0.45 x 0.46 m) with its user walking behind it."""
+    r"""A rollator (four 15 mm frame tubes at 0.45 x 0.46 m) with its user walking behind it.
+
+    Parameters
+    ----------
+    leg_radius : float, default 0.055
+        The user's legs, metres (> 0); they swing as :func:`pedestrian`'s with stance 0.2 m,
+        amplitude 0.12 m and stride 1.0 m about ``x = -0.42`` m.
+    user : bool, default True
+        Whether the user is present.
+
+    Returns
+    -------
+    SceneObject
+        Class ``"walker"``, footprint :math:`x \in [-0.65, 0.35]`, :math:`|y| \le 0.3`.
+
+    Raises
+    ------
+    ValidationError
+        ``leg_radius`` not finite and > 0 (with a user), or ``user`` not a bool.
+    """
+
     circles = [(x, y, 0.015) for x in (0.25, -0.2) for y in (0.23, -0.23)]
     anim = (_gait_legs(_positive("leg_radius", leg_radius), 0.2, 0.12, 1.0, x0=-0.42)
             if _flag("user", user) else None)
@@ -342,7 +472,26 @@ def walker(leg_radius: float = 0.055, user: bool = True) -> SceneObject:
 
 
 def chair(size: float = 0.42, leg_radius: float = 0.015) -> SceneObject:
-    """A four-legged chair: legs at the corners of a ``size`` square."""
+    """A four-legged chair: legs at the corners of a ``size`` square.
+
+    Parameters
+    ----------
+    size : float, default 0.42
+        Side of the square, metres (> 0).
+    leg_radius : float, default 0.015
+        Metres (> 0).
+
+    Returns
+    -------
+    SceneObject
+        Class ``"chair"``, footprint the square padded by 0.05 m.
+
+    Raises
+    ------
+    ValidationError
+        ``size`` or ``leg_radius`` not finite and > 0.
+    """
+
     s = _positive("size", size) / 2
     r = _positive("leg_radius", leg_radius)
     circles = [(x, y, r) for x in (-s, s) for y in (-s, s)]
@@ -351,7 +500,27 @@ def chair(size: float = 0.42, leg_radius: float = 0.015) -> SceneObject:
 
 
 def table(length: float = 1.2, width: float = 0.7, leg_size: float = 0.05) -> SceneObject:
-    """A table: four square legs (``leg_size``) at the corners of ``length`` x ``width``."""
+    """A table: four square legs (``leg_size``) at the corners of ``length`` x ``width``.
+
+    Parameters
+    ----------
+    length, width : float, default 1.2 and 0.7
+        Table size, metres (> 0).
+    leg_size : float, default 0.05
+        Side of each square leg, metres (> 0), placed inside the corners.
+
+    Returns
+    -------
+    SceneObject
+        Class ``"table"``, footprint the table padded by 0.05 m.
+
+    Raises
+    ------
+    ValidationError
+        A size that is not finite and > 0, or ``leg_size`` above half the smaller of
+        ``length`` and ``width``.
+    """
+
     L, W, a = _positive("length", length) / 2, _positive("width", width) / 2, _positive("leg_size", leg_size) / 2
     if 2 * a > min(L, W):  # legs wider than half the table overlap (or stand outside it)
         raise ValidationError(f"leg_size: expected at most half the table's smaller side ({min(L, W):g} m), "
@@ -362,7 +531,25 @@ def table(length: float = 1.2, width: float = 0.7, leg_size: float = 0.05) -> Sc
 
 
 def bed(length: float = 2.1, width: float = 0.95) -> SceneObject:
-    """A hospital bed: a central base box and four caster posts (30 mm) at the corners."""
+    """A hospital bed: a central base box and four caster posts (30 mm) at the corners.
+
+    Parameters
+    ----------
+    length, width : float, default 2.1 and 0.95
+        Bed size, metres (> 0); the footprint. The base box is 1.4 x 0.5 m whatever the
+        size; the posts are 0.08 m (along) and 0.06 m (across) inside the corners.
+
+    Returns
+    -------
+    SceneObject
+        Class ``"bed"``.
+
+    Raises
+    ------
+    ValidationError
+        ``length`` or ``width`` not finite and > 0.
+    """
+
     L, W = _positive("length", length) / 2, _positive("width", width) / 2
     posts = [(x, y, 0.03) for x in (-L + 0.08, L - 0.08) for y in (-W + 0.06, W - 0.06)]
     return SceneObject("bed", _rect(-L, L, -W, W),
@@ -371,21 +558,75 @@ def bed(length: float = 2.1, width: float = 0.95) -> SceneObject:
 
 
 def box(length: float = 0.5, width: float = 0.4) -> SceneObject:
-    """A solid box, ``length`` x ``width``."""
+    """A solid box, ``length`` x ``width``.
+
+    Parameters
+    ----------
+    length, width : float, default 0.5 and 0.4
+        Metres (> 0), along x and y.
+
+    Returns
+    -------
+    SceneObject
+        Class ``"box"``, footprint the box itself.
+
+    Raises
+    ------
+    ValidationError
+        ``length`` or ``width`` not finite and > 0.
+    """
+
     L, W = _positive("length", length) / 2, _positive("width", width) / 2
     return SceneObject("box", _rect(-L, L, -W, W), Shape.build(polygons=[_rect(-L, L, -W, W)]),
                        params=dict(length=length, width=width))
 
 
 def bin_(radius: float = 0.17) -> SceneObject:
-    """A round waste bin of ``radius``."""
+    """A round waste bin of ``radius``.
+
+    Parameters
+    ----------
+    radius : float, default 0.17
+        Metres (> 0).
+
+    Returns
+    -------
+    SceneObject
+        Class ``"bin"``, one circle; footprint an octagon around it, 0.02 m out.
+
+    Raises
+    ------
+    ValidationError
+        ``radius`` not finite and > 0.
+    """
+
     r = _positive("radius", radius)
     return SceneObject("bin", _octagon(r / np.cos(np.pi / 8) + 0.02),
                        Shape.build(circles=[(0.0, 0.0, r)]), params=dict(radius=r))
 
 
 def column(radius: float = 0.2, square: bool = False) -> SceneObject:
-    """A round (or square, side ``2 radius``) column."""
+    """A round (or square, side ``2 radius``) column.
+
+    Parameters
+    ----------
+    radius : float, default 0.2
+        Metres (> 0): the circle's radius or half the square's side.
+    square : bool, default False
+        A solid square instead of a circle.
+
+    Returns
+    -------
+    SceneObject
+        Class ``"column"``; footprint the square itself, or an octagon 0.02 m outside the
+        circle.
+
+    Raises
+    ------
+    ValidationError
+        ``radius`` not finite and > 0, or ``square`` not a bool.
+    """
+
     r = _positive("radius", radius)
     if _flag("square", square):
         return SceneObject("column", _rect(-r, r, -r, r), Shape.build(polygons=[_rect(-r, r, -r, r)]),
@@ -398,7 +639,27 @@ def wall(start: ArrayLike, end: ArrayLike, thickness: float = 0.1) -> SceneObjec
     """A straight wall from ``start`` to ``end`` (world coordinates; place it at pose 0).
 
     Its footprint is the segment padded by ``thickness`` on every side.
+
+    Parameters
+    ----------
+    start, end : array_like, shape (2,)
+        End points, metres, world frame.
+    thickness : float, default 0.1
+        Footprint padding, metres (> 0); the wall itself is one solid segment.
+
+    Returns
+    -------
+    SceneObject
+        Class ``"wall"``.
+
+    Raises
+    ------
+    ValidationError
+        ``start == end`` (within 1e-6 m), or ``thickness`` not finite and > 0.
+    ShapeError, NonFiniteError
+        ``start`` or ``end`` not two finite numbers.
     """
+
     a = as_finite_array(start, "wall.start", (2,))
     b = as_finite_array(end, "wall.end", (2,))
     L = float(np.hypot(*(b - a)))
@@ -427,6 +688,11 @@ def walls(points: ArrayLike, doorways: list[dict[str, float]] | None = None,
         metres along edge ``i`` (from vertex ``i``).
     thickness : float
         Padding of each piece's labelling footprint.
+
+    Returns
+    -------
+    list of SceneObject
+        The :func:`wall` pieces, edge by edge and along each edge, between the doorways.
 
     Raises
     ------
@@ -484,6 +750,18 @@ MODELS: dict[str, Callable[..., SceneObject]] = {
 
 def make_model(cls: str, **params: Any) -> SceneObject:
     """The model of class ``cls`` made with ``params`` (see each model's function).
+
+    Parameters
+    ----------
+    cls : str
+        A key of ``MODELS`` (one of :data:`CLASSES`).
+    **params
+        Keyword arguments of that model's function.
+
+    Returns
+    -------
+    SceneObject
+        ``MODELS[cls](**params)``.
 
     Raises
     ------
