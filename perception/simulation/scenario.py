@@ -103,7 +103,16 @@ def _trajectory(spec: dict[str, Any], where: str, duration: float,
 
 @dataclass(frozen=True)
 class WallSpec:
-    """A wall polyline with doorway gaps (see :func:`~perception.simulation.objects.walls`)."""
+    """A wall polyline with doorway gaps (see :func:`~perception.simulation.objects.walls`).
+
+    Attributes
+    ----------
+    points : tuple of (float, float)
+        Polyline vertices ``(x, y)``, metres, world frame.
+    doorways : tuple of dict
+        ``{"edge": i, "at": s, "width": w}`` gaps, as :func:`~perception.simulation.objects.walls`
+        takes them.
+    """
 
     points: tuple[tuple[float, float], ...]
     doorways: tuple[dict[str, float], ...] = ()
@@ -111,7 +120,20 @@ class WallSpec:
 
 @dataclass(frozen=True)
 class ObjectSpec:
-    """One object of a scenario: class, model parameters and motion (the raw mapping)."""
+    """One object of a scenario: class, model parameters and motion (the raw mapping).
+
+    Attributes
+    ----------
+    cls : str
+        One of :data:`~perception.simulation.objects.CLASSES`.
+    id : int
+        Object id, unique in the scenario.
+    params : dict
+        Keyword arguments of the model (:func:`~perception.simulation.objects.make_model`).
+    motion : dict
+        The motion keys of the entry (``pose``, ``waypoints`` with ``speed`` etc., ``run`` or
+        ``keyframes``; see the module docstring).
+    """
 
     cls: str
     id: int
@@ -160,6 +182,13 @@ class Scenario:
     def build(self) -> World:
         """The :class:`~perception.simulation.world.World` of this scenario.
 
+        Returns
+        -------
+        World
+            The wall pieces (static, ids following the largest object id) and the objects,
+            each on its trajectory, and the sensor's trajectory. A ``run`` is laid out
+            relative to the sensor's position at ``t = 0``.
+
         Raises
         ------
         ValidationError
@@ -200,10 +229,25 @@ class Scenario:
     def from_dict(data: Any, source: str = "<dict>") -> Scenario:
         """Validate a mapping (as read from YAML) into a :class:`Scenario`.
 
+        Parameters
+        ----------
+        data : dict
+            The scenario mapping (the module docstring's form); anything else is refused.
+        source : str, default "<dict>"
+            Where it came from, for the messages of errors found before the name is known.
+
+        Returns
+        -------
+        Scenario
+            Validated and built once. Objects without an ``id`` get ``1000 + index`` (or,
+            if taken, that plus a multiple of the number of objects).
+
         Raises
         ------
         ValidationError
             Unknown keys, wrong types or values, naming ``source`` and the entry.
+        UnknownLabelError
+            An object ``cls`` that is not a model class.
         """
         if not isinstance(data, dict):
             raise ValidationError(f"{source}: expected a mapping at the top, got "
@@ -313,6 +357,16 @@ class Scenario:
     def from_yaml(path: str | Path) -> Scenario:
         """Read and validate a scenario file.
 
+        Parameters
+        ----------
+        path : str or Path
+            A YAML scenario file.
+
+        Returns
+        -------
+        Scenario
+            As :meth:`from_dict`, with ``path`` as the source.
+
         Raises
         ------
         DataFormatError
@@ -340,20 +394,54 @@ class Scenario:
         return Scenario.from_dict(data, source)
 
     def with_objects(self, extra: list[ObjectSpec], name: str | None = None) -> Scenario:
-        """A copy with ``extra`` objects added (ids must not clash)."""
+        """A copy with ``extra`` objects added (ids must not clash).
+
+        Parameters
+        ----------
+        extra : list of ObjectSpec
+            Objects appended after the scenario's own.
+        name : str, optional
+            Name of the copy; default this scenario's.
+
+        Returns
+        -------
+        Scenario
+            A new, validated scenario with every other field unchanged.
+
+        Raises
+        ------
+        ValidationError
+            A clashing id or a bad object (the copy is built once).
+        """
         return Scenario(name or self.name, self.description, self.duration, self.scanner,
                         self.odometry_noise, self.sensor, self.walls,
                         self.objects + tuple(extra), self.positions)
 
 
 def list_scenarios() -> list[str]:
-    """Names of the scenarios shipped in ``perception/scenarios/``."""
+    """Names of the scenarios shipped in ``perception/scenarios/``.
+
+    Returns
+    -------
+    list of str
+        The ``*.yaml`` file names without the suffix, sorted.
+    """
     root = resources.files("perception") / "scenarios"
     return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".yaml"))
 
 
 def load_scenario(name: str) -> Scenario:
     """A shipped scenario by name (``room_a``, ``room_b``, ``hospital_corridor``, ...).
+
+    Parameters
+    ----------
+    name : str
+        One of :func:`list_scenarios`.
+
+    Returns
+    -------
+    Scenario
+        Parsed and validated as :meth:`Scenario.from_yaml` does.
 
     Raises
     ------

@@ -111,7 +111,23 @@ class SimFrame:
     beam_owner: NDArray[np.int64] = field(repr=False)
 
     def object(self, obj_id: int) -> ObjectState:
-        """The state of the object with id ``obj_id``."""
+        """The state of the object with id ``obj_id``.
+
+        Parameters
+        ----------
+        obj_id : int
+            An object id.
+
+        Returns
+        -------
+        ObjectState
+            The first of :attr:`objects` with that id.
+
+        Raises
+        ------
+        UnknownLabelError
+            No object of this frame has the id.
+        """
         for o in self.objects:
             if o.id == obj_id:
                 return o
@@ -127,6 +143,12 @@ class SimFrame:
         with ``counts[i] if i < counts.size else 0``). The array is as long as the largest
         id that owns a beam (800 MB for an id of 10^8): :meth:`returns_of` counts only the
         ids asked for.
+
+        Returns
+        -------
+        ndarray of int64, shape (max id + 1,)
+            ``counts[i]`` = :math:`n_i`, up to the largest id that owns a valid return;
+            empty when no beam has a valid return on an object.
         """
         owner = np.asarray(self.beam_owner)
         hit = owner[(owner >= 0) & np.asarray(self.scan.valid)]
@@ -134,7 +156,18 @@ class SimFrame:
 
     def returns_of(self, ids: Sequence[int] | NDArray[np.int64]) -> NDArray[np.int64]:
         r"""Number of valid returns :math:`n_i` (see :meth:`returns_per_object`) of each of
-        ``ids`` (K,), shape (K,); memory O(beams + K) whatever the ids' size."""
+        ``ids`` (K,), shape (K,); memory O(beams + K) whatever the ids' size.
+
+        Parameters
+        ----------
+        ids : sequence of int or ndarray, shape (K,)
+            Object ids (any shape, flattened); ids that own no valid return count 0.
+
+        Returns
+        -------
+        ndarray of int64, shape (K,)
+            :math:`n_i` for each id, in the order given.
+        """
         owner = np.asarray(self.beam_owner)
         hit = owner[(owner >= 0) & np.asarray(self.scan.valid)]
         uniq, cnt = np.unique(hit, return_counts=True)
@@ -145,7 +178,19 @@ class SimFrame:
         return np.where(uniq[at] == want, cnt[at], 0).astype(np.int64)
 
     def to_sensor(self, xy: NDArray[np.float64]) -> NDArray[np.float64]:
-        r"""World points (n, 2) in the sensor frame: :math:`R(-\psi_s)(p - s)`."""
+        r"""World points (n, 2) in the sensor frame: :math:`R(-\psi_s)(p - s)`.
+
+        Parameters
+        ----------
+        xy : ndarray, shape (n, 2)
+            Points in the world frame, metres (any shape holding pairs).
+
+        Returns
+        -------
+        ndarray, shape (n, 2)
+            The points relative to the true :attr:`sensor_pose` :math:`(s, \psi_s)`, sensor
+            frame (x forward, y left).
+        """
         x, y, yaw = self.sensor_pose
         c, s = np.cos(yaw), np.sin(yaw)
         d = np.asarray(xy, dtype=float).reshape(-1, 2) - (x, y)
@@ -180,15 +225,52 @@ class World:
                            for o in objects if o.is_static]
 
     def primitives(self, t: float) -> Primitives:
-        """All world primitives at time ``t``."""
+        """All world primitives at time ``t``.
+
+        Parameters
+        ----------
+        t : float
+            Time, seconds.
+
+        Returns
+        -------
+        Primitives
+            The cached static objects' primitives, then every moving or animated object's at
+            its pose at ``t`` (as :meth:`snapshot`).
+        """
         return self.snapshot(t)[1]
 
     def states(self, t: float) -> tuple[ObjectState, ...]:
-        """Ground truth of every object at ``t``."""
+        """Ground truth of every object at ``t``.
+
+        Parameters
+        ----------
+        t : float
+            Time, seconds.
+
+        Returns
+        -------
+        tuple of ObjectState
+            One per object, in :attr:`objects` order (as :meth:`snapshot`).
+        """
         return self.snapshot(t)[0]
 
     def snapshot(self, t: float) -> tuple[tuple[ObjectState, ...], Primitives]:
-        """Ground truth of every object and all world primitives at ``t``."""
+        """Ground truth of every object and all world primitives at ``t``.
+
+        Parameters
+        ----------
+        t : float
+            Time, seconds.
+
+        Returns
+        -------
+        states : tuple of ObjectState
+            Pose, velocity and world footprint of every object, in :attr:`objects` order.
+        primitives : Primitives
+            The static objects' (computed once, at ``t = 0``), then the moving or animated
+            objects' at their pose, time and distance travelled at ``t``.
+        """
         out = []
         moving = [self._static]
         for o in self.objects:
@@ -202,7 +284,21 @@ class World:
         return tuple(out), prims
 
     def check_sensor_outside(self, t: float, states: tuple[ObjectState, ...]) -> None:
-        """Raise :class:`ValidationError` if the sensor is inside a solid object's footprint."""
+        """Raise :class:`ValidationError` if the sensor is inside a solid object's footprint.
+
+        Parameters
+        ----------
+        t : float
+            Time, seconds: the sensor's position is its trajectory's at ``t``.
+        states : tuple of ObjectState
+            The objects at ``t`` (:meth:`states`); walls, persons, walkers, tables and chairs
+            are skipped, as their footprints enclose free space.
+
+        Raises
+        ------
+        ValidationError
+            The sensor lies inside one of the other footprints.
+        """
         xy = self.sensor.pose(t)[:2]
         for s in states:
             if s.cls in ("wall", "person", "walker", "table", "chair"):
@@ -278,7 +374,25 @@ class Simulation:
         self.odometry_noise = (float(noise[0]), float(noise[1]))
 
     def frame(self, t: float) -> SimFrame:
-        """The frame at time ``t`` (odometry equal to the true pose)."""
+        """The frame at time ``t`` (odometry equal to the true pose).
+
+        Parameters
+        ----------
+        t : float
+            Time, seconds; also the scan's stamp.
+
+        Returns
+        -------
+        SimFrame
+            The scan (ray cast, then the scanner's noise, drawn from :attr:`rng`), the true
+            sensor pose, the object states and the beam owners.
+
+        Raises
+        ------
+        ValidationError
+            The sensor is inside an object (:meth:`World.check_sensor_outside`, or a circle
+            of one in the ray cast).
+        """
         return self._frame(t, None)
 
     def _frame(self, t: float, odom: NDArray[np.float64] | None) -> SimFrame:
@@ -306,6 +420,18 @@ class Simulation:
             Start time.
         progress : bool
             Show a tqdm bar over frames.
+
+        Returns
+        -------
+        list of SimFrame
+            ``max(1, ceil(duration * rate))`` frames; the first's odometry is the true pose,
+            each later one integrates the noisy relative motion of the module docstring.
+
+        Raises
+        ------
+        ValidationError
+            ``duration`` (also when neither given nor the scenario's) or ``rate`` not finite
+            and > 0, ``t0`` not finite and >= 0, or the sensor inside an object.
         """
         from tqdm.auto import tqdm
 
