@@ -126,20 +126,67 @@ class StereoCamera:
 
     @classmethod
     def from_fov(cls, width: int, height: int, hfov_deg: float, baseline: float) -> StereoCamera:
-        r"""A camera with the principal point at the image centre and :math:`f = (W/2)/\tan(\mathrm{hfov}/2)`."""
+        r"""A camera with the principal point at the image centre and :math:`f = (W/2)/\tan(\mathrm{hfov}/2)`.
+
+        Parameters
+        ----------
+        width, height : int
+            Image size :math:`W, H`, pixels.
+        hfov_deg : float
+            Horizontal field of view, degrees, in (0, 180).
+        baseline : float
+            Metres, > 0.
+
+        Returns
+        -------
+        StereoCamera
+            With :math:`c_x = (W - 1)/2`, :math:`c_y = (H - 1)/2` and ``doffs = 0``.
+
+        Raises
+        ------
+        ValidationError
+            ``hfov_deg`` outside (0, 180), or a focal length or baseline that is not > 0.
+        """
         if not 0 < hfov_deg < 180:
             raise ValidationError(f"hfov_deg: expected an angle in (0, 180) degrees, got {hfov_deg}")
         f = 0.5 * width / np.tan(np.deg2rad(hfov_deg) / 2)
         return cls(f=f, baseline=baseline, cx=(width - 1) / 2, cy=(height - 1) / 2)
 
     def depth(self, disparity: ArrayLike) -> NDArray[np.float64]:
-        r"""Depth :math:`Z = fB/(d + d_{offs})` in metres; any shape. Non-positive ``d + doffs`` gives ``inf``."""
+        r"""Depth :math:`Z = fB/(d + d_{offs})` in metres; any shape. Non-positive ``d + doffs`` gives ``inf``.
+
+        Parameters
+        ----------
+        disparity : array_like, any shape
+            Disparities :math:`d`, pixels.
+
+        Returns
+        -------
+        ndarray, the shape of ``disparity``
+            :math:`Z`, metres; ``inf`` also for a NaN disparity.
+        """
         d = np.asarray(disparity, dtype=float) + self.doffs
         with np.errstate(divide="ignore"):
             return np.where(d > 0, self.f * self.baseline / np.where(d > 0, d, 1.0), np.inf)
 
     def disparity(self, depth: ArrayLike) -> NDArray[np.float64]:
-        r"""Disparity :math:`d = fB/Z - d_{offs}` of points at depth ``Z`` (metres, > 0)."""
+        r"""Disparity :math:`d = fB/Z - d_{offs}` of points at depth ``Z`` (metres, > 0).
+
+        Parameters
+        ----------
+        depth : array_like, any shape
+            Depths :math:`Z`, metres (``inf`` gives :math:`-d_{offs}`).
+
+        Returns
+        -------
+        ndarray, the shape of ``depth``
+            :math:`d`, pixels.
+
+        Raises
+        ------
+        ValidationError
+            A depth that is not > 0 (NaN included).
+        """
         z = np.asarray(depth, dtype=float)
         if np.any(~(z > 0)):
             raise ValidationError("depth: expected depths > 0 m")
@@ -156,6 +203,16 @@ def as_gray_pair(left: ArrayLike, right: ArrayLike) -> tuple[NDArray[np.float32]
     image. 8-bit images keep their grey levels; deeper integer images (a 12- or 16-bit camera)
     are scaled by :math:`255 / (2^n - 1)`, :math:`n` the bits their pair's 99.9th percentile
     needs (a few hot pixels do not change it).
+
+    Parameters
+    ----------
+    left, right : array_like, shape (H, W) or (H, W, C)
+        The rectified pair, same shape and dtype (integer or float).
+
+    Returns
+    -------
+    left, right : ndarray of float32, shape (H, W)
+        The grey images on the 8-bit scale (copies).
 
     Raises
     ------
@@ -263,7 +320,13 @@ class DisparityMap:
 
 
 def opencv_available() -> bool:
-    """True when ``cv2`` can be imported (the optional OpenCV backend)."""
+    """True when ``cv2`` can be imported (the optional OpenCV backend).
+
+    Returns
+    -------
+    bool
+        Whether ``import cv2`` succeeds.
+    """
     try:
         import cv2  # noqa: F401
     except ImportError:
@@ -827,6 +890,12 @@ def point_map(disparity: DisparityMap | ArrayLike, camera: StereoCamera, camera_
         Skip pixels within ``border`` pixels of the image edge: their
         matching window reached into the (mirrored) padding.
 
+    Returns
+    -------
+    PointMap
+        One point (N, 3) per kept pixel with :math:`d + d_{offs} > 0`, in row-major pixel
+        order, with its row and column.
+
     Raises
     ------
     ShapeError
@@ -1169,6 +1238,17 @@ class FreespaceMeasurement:
     def nearest_to(self, bearing: float = 0.0) -> Gap | None:
         """The gap whose centre bearing is closest to ``bearing`` (radians), or None.
 
+        Parameters
+        ----------
+        bearing : float, default 0.0
+            Direction, radians, counter-clockwise (0: straight ahead).
+
+        Returns
+        -------
+        Gap or None
+            The gap minimising ``abs(gap.bearing - bearing)`` (the first of equals, right to
+            left; not wrapped); None when there is no gap.
+
         Raises
         ------
         ValidationError
@@ -1180,7 +1260,14 @@ class FreespaceMeasurement:
         return min(self.gaps, key=lambda g: abs(g.bearing - b))
 
     def widest(self) -> Gap | None:
-        """The widest gap, or None."""
+        """The widest gap, or None.
+
+        Returns
+        -------
+        Gap or None
+            The gap of largest :attr:`Gap.width` (the first of equals, right to left); None
+            when there is no gap.
+        """
         return max(self.gaps, key=lambda g: g.width) if self.gaps else None
 
 
@@ -1301,6 +1388,18 @@ def measure_freespace(left: ArrayLike, right: ArrayLike, camera: StereoCamera, c
     matcher : SADMatcher, optional
         Defaults to ``SADMatcher()`` with enough disparities for objects as near as
         ``MIN_DEPTH`` (1.3 m: 64 disparities for the paper's camera).
+    fattening_px : float, optional
+        Edge correction for :func:`extract_freespace`; default
+        ``FATTENING_PER_HALF_WINDOW * M`` for the matcher's half-window ``M``.
+    **map_kwargs
+        Passed to :func:`distance_map`.
+
+    Returns
+    -------
+    FreespaceMeasurement
+        The gaps of :func:`extract_freespace` (right to left, with the points' edges and the
+        fattening correction), the distance map and the number of triangulated points
+        (pixels within the matcher's half-window of the border are left out).
 
     Notes
     -----
@@ -1314,11 +1413,6 @@ def measure_freespace(left: ArrayLike, right: ArrayLike, camera: StereoCamera, c
     must stop or slow from what it saw further away (a memory of the map, as
     :class:`decision.avoidance.VFHPlus` keeps), or use more disparities and a camera that
     looks down.
-    fattening_px : float, optional
-        Edge correction for :func:`extract_freespace`; default
-        ``FATTENING_PER_HALF_WINDOW * M`` for the matcher's half-window ``M``.
-    **map_kwargs
-        Passed to :func:`distance_map`.
     """
     if matcher is None:
         n_d = int(min(256, max(16, np.ceil(camera.f * camera.baseline / MIN_DEPTH / 16) * 16)))
