@@ -53,7 +53,22 @@ CAMERA_HEIGHT = 1.0
 
 @dataclass(frozen=True)
 class Box:
-    """An axis-aligned box ``lo <= p <= hi`` (metres, body frame) with a texture seed and albedo."""
+    """An axis-aligned box ``lo <= p <= hi`` (metres, body frame) with a texture seed and albedo.
+
+    Attributes
+    ----------
+    lo, hi : tuple of 3 float
+        Opposite corners ``(x, y, z)``, metres, body frame; ``hi > lo`` in every coordinate.
+    texture : int
+        Seed of the surface's value-noise texture.
+    albedo : float, default 1.0
+        Factor on the texture's grey value.
+
+    Raises
+    ------
+    ValidationError
+        A coordinate of ``hi`` not above that of ``lo``.
+    """
 
     lo: tuple[float, float, float]
     hi: tuple[float, float, float]
@@ -115,6 +130,20 @@ def doorway_scene(kind: SceneKind = "open", distance: float = 3.0, door_centre: 
         Top of the door opening, metres.
     safe_width : float
         The chair's safe width the narrow/fits widths are set around.
+
+    Returns
+    -------
+    DoorwayScene
+        Floor, ceiling (2.7 m), a wall 0.12 m thick from ``distance`` (reaching 6 m to each
+        side) with the door cut out, the lintel above ``lintel_height``, a far wall 3 m
+        behind the wall and, for ``"bar"``, a bar 5 cm deep and 8 cm high across the door;
+        ``clear_height`` is ``bar_height`` for ``"bar"``, else ``lintel_height``.
+
+    Raises
+    ------
+    ValidationError
+        An unknown ``kind``, ``distance`` not above 0.5 m, or a door width outside
+        (0.2, 4) m.
     """
     if kind not in SCENE_KINDS:
         raise ValidationError(f"kind: expected one of {SCENE_KINDS}, got {kind!r}")
@@ -167,7 +196,13 @@ class RenderNoise:
 
     @classmethod
     def none(cls) -> RenderNoise:
-        """No noise at all."""
+        """No noise at all.
+
+        Returns
+        -------
+        RenderNoise
+            Every standard deviation 0.
+        """
         return cls(0.0, 0.0, 0.0, 0.0, 0.0)
 
 
@@ -196,7 +231,19 @@ class StereoFrame:
 
 
 def default_camera(width: int = 640, height: int = 480) -> StereoCamera:
-    """The paper's Bumblebee: 12 cm baseline, 50 deg horizontal field of view."""
+    """The paper's Bumblebee: 12 cm baseline, 50 deg horizontal field of view.
+
+    Parameters
+    ----------
+    width, height : int, default 640 and 480
+        Image size, pixels.
+
+    Returns
+    -------
+    StereoCamera
+        :meth:`StereoCamera.from_fov <perception.stereo.StereoCamera.from_fov>` with these
+        numbers (``f`` about 686 px for a width of 640).
+    """
     return StereoCamera.from_fov(width, height, 50.0, 0.12)
 
 
@@ -329,7 +376,28 @@ def render_stereo(scene: DoorwayScene, camera: StereoCamera | None = None, shape
 
 def demo_doorway_pair(kind: SceneKind = "bar", seed: int = 0, shape: tuple[int, int] = (480, 640),
                       distance: float = 3.0) -> tuple[NDArray[np.uint8], NDArray[np.uint8], StereoCamera, float]:
-    """A noisy demo pair: ``(left, right, camera, camera_height)`` for :func:`decision.freespace.evaluate_doorway`."""
+    """A noisy demo pair: ``(left, right, camera, camera_height)`` for :func:`decision.freespace.evaluate_doorway`.
+
+    Parameters
+    ----------
+    kind : {"bar", "open", "narrow", "fits"}, default "bar"
+        The scene (:func:`doorway_scene`, its other defaults).
+    seed : int, default 0
+        Seed of the render noise (``RenderNoise()``'s defaults).
+    shape : (int, int), default (480, 640)
+        ``(H, W)``, pixels.
+    distance : float, default 3.0
+        Wall distance, metres.
+
+    Returns
+    -------
+    left, right : ndarray of uint8, shape (H, W)
+        The rendered pair.
+    camera : StereoCamera
+        :func:`default_camera` for ``shape``.
+    camera_height : float
+        :data:`CAMERA_HEIGHT` (1.0 m), the nominal height; the rendered one bobs about it.
+    """
     cam = default_camera(shape[1], shape[0])
     frame = render_stereo(doorway_scene(kind, distance=distance), cam, shape, rng=seed)
     return frame.left, frame.right, cam, CAMERA_HEIGHT
