@@ -108,3 +108,47 @@ def test_type_checking_init_stubs_match_the_dataclass_fields():
         fields = [(f.name, f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING)
                   for f in dataclasses.fields(cls) if f.init]
         assert stub == fields, f"{mod}.{name}: TYPE_CHECKING __init__ {stub} != fields {fields}"
+
+
+def _missing_sections(obj, name: str) -> str:
+    """'P' when a callable with arguments has no Parameters section, 'R' when one that returns
+    something has no Returns / Yields section (numpydoc)."""
+    try:
+        sig = inspect.signature(obj)
+    except (TypeError, ValueError):
+        return ""
+    doc = inspect.getdoc(obj) or ""
+    out = ""
+    if any(p.name not in ("self", "cls") for p in sig.parameters.values()) and not (
+            "Parameters\n---" in doc or "Attributes\n---" in doc):
+        out += "P"
+    if (sig.return_annotation not in (inspect.Signature.empty, None, "None") and not name.startswith("__")
+            and "Returns\n---" not in doc and "Yields\n---" not in doc):
+        out += "R"
+    return out
+
+
+@pytest.mark.parametrize("modname", MODULES)
+def test_public_callables_have_numpydoc_parameters_and_returns(modname):
+    # The standard: every public function and class documents its arguments and what it returns
+    # (a class's __init__ arguments in the class docstring; properties are left out).
+    missing = []
+    for name, obj in public_objects(modname):
+        if inspect.isfunction(obj):
+            if gap := _missing_sections(obj, name):
+                missing.append(f"{name} ({gap})")
+        elif inspect.isclass(obj) and obj.__module__.split(".")[0] in ("estimation", "perception", "decision"):
+            for mname, member in vars(obj).items():
+                if mname.startswith("_") and mname != "__init__":
+                    continue
+                f = member.__func__ if isinstance(member, (staticmethod, classmethod)) else member
+                if not inspect.isfunction(f):
+                    continue
+                if mname == "__init__":
+                    if "P" in _missing_sections(f, mname) and not (
+                            "Parameters\n---" in (inspect.getdoc(obj) or "")
+                            or "Attributes\n---" in (inspect.getdoc(obj) or "")):
+                        missing.append(f"{name} (P, class docstring)")
+                elif gap := _missing_sections(f, mname):
+                    missing.append(f"{name}.{mname} ({gap})")
+    assert not missing, f"{modname}: public callables without numpydoc sections: {missing}"
