@@ -1411,22 +1411,25 @@ def _class_log_ratio(c: ObjectClass, scan: _Scan) -> Array | None:
 
 
 def _association_d2(pairs: GatedPairs, c: ObjectClass, scan: _Scan) -> Array:
-    r"""Pair distances (P,) that association weighs: :math:`d^2_{ij} - 2 \ln \Lambda_j`
-    (:func:`_class_log_ratio`), and :math:`+ \ln|S_{ij}|` when the pairs' innovation covariances
-    differ by detection (``pair_log_det_s``).
+    r"""Pair costs (P,) that association weighs: :math:`d^2_{ij} + \ln|S_{ij}| - 2 \ln \Lambda_j`
+    (:func:`_class_log_ratio`), with :math:`S_{ij}` the pair's own innovation covariance
+    (``pair_log_det_s``) when the scan's detections differ in covariance, else the track's
+    :math:`S_i` (``log_det_s``).
 
     The pair's association likelihood is then :math:`\mathcal N(z_j; \hat z_i, S_i)\,
     \Lambda_j`, so that among the detections in a track's gate, clutter the detector scores
     low loses to a likely object a little farther away; for JPDA it multiplies each event's
     weight by the :math:`\Lambda_j` of its detections. Without class information the
-    distances themselves: ``pairs.d2``, the same array.
+    :math:`d^2 + \ln|S|` alone.
     """
     log_ratio = _class_log_ratio(c, scan)
-    base = pairs.d2
-    if pairs.pair_log_det_s is not None and len(pairs):
-        # Detections of different covariances: the likelihood's own normaliser, d2 + ln|S_ij|,
-        # or a vague detection's small d2 beat a precise one 70 times as likely (review round six)
+    # The likelihood's own normaliser: by d2 alone a vague detection beat a precise one 70
+    # times as likely (review round six), and a coasting track, whose wide S gives small
+    # distances, took its still neighbour's detection (round seven).
+    if pairs.pair_log_det_s is not None:
         base = pairs.d2 + pairs.pair_log_det_s
+    else:
+        base = pairs.d2 + pairs.log_det_s[pairs.rows]
     if log_ratio is None or len(pairs) == 0:
         return base
     return base - 2.0 * log_ratio[pairs.cols]

@@ -37,10 +37,14 @@ def test_association_distance_by_hand() -> None:
 
 
 def test_constant_probability_or_opt_out_keeps_distances() -> None:
+    # No class term: the cost is d2 + ln|S_i| of the pair's track (ln|S| = 0 here, then -1.5)
     pairs = _pairs([1.0, 2.0])
-    assert _association_d2(pairs, ObjectClass("wheelchair"), _scan([0.7, 0.7])) is pairs.d2
+    np.testing.assert_array_equal(_association_d2(pairs, ObjectClass("wheelchair"), _scan([0.7, 0.7])),
+                                  [1.0, 2.0])
     off = ObjectClass("wheelchair", class_evidence=False)
-    assert _association_d2(pairs, off, _scan([0.5, 0.9])) is pairs.d2
+    np.testing.assert_array_equal(_association_d2(pairs, off, _scan([0.5, 0.9])), [1.0, 2.0])
+    wide = dataclasses.replace(pairs, log_det_s=np.array([-1.5]))
+    np.testing.assert_array_equal(_association_d2(wide, off, _scan([0.5, 0.9])), [-0.5, 0.5])
 
 
 def test_jpda_on_shifted_distances_multiplies_by_the_likelihood_ratio() -> None:

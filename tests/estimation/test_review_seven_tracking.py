@@ -1,0 +1,44 @@
+"""Review round seven: tracking fixes, each with the case that showed the bug."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from estimation.tracking import Detection, ManagementPolicy, ObjectClass, Tracker
+
+
+def _occluded_neighbour(perturb: float, seed: int) -> str:
+    """Two still chairs 0.7 m apart; then A is hidden and only B is seen. Returns, per scan,
+    which track took B's detection ("A", "B" or "-")."""
+    rng = np.random.default_rng(seed)
+    cls = ObjectClass("chair", policy=ManagementPolicy(max_coast_time=5.0, max_position_std=5.0))
+    tr = Tracker([cls])
+    sd = 0.05
+    r = sd**2 * np.eye(2)
+    a, b = np.array([3.0, 0.0]), np.array([3.0, 0.7])
+    for k in range(10):
+        t = 0.1 * k
+        tr.step([Detection(t, a + sd * rng.standard_normal(2), r, label="chair"),
+                 Detection(t, b + sd * rng.standard_normal(2), r, label="chair")], t)
+    rep = tr.report()
+    id_a = int(rep.ids[np.argmin(np.hypot(*(rep.positions - a).T))])
+    id_b = int(rep.ids[np.argmin(np.hypot(*(rep.positions - b).T))])
+    takers = []
+    for k in range(10, 40):
+        t = 0.1 * k
+        far = Detection(t, [-8.0, -8.0], r + perturb * np.eye(2), label="chair")
+        rep = tr.step([Detection(t, b + sd * rng.standard_normal(2), r, label="chair"), far], t)
+        took_a = id_a in rep.ids and rep.by_id(id_a).last_seen == t
+        takers.append("A" if took_a else "B" if rep.by_id(id_b).last_seen == t else "-")
+    return "".join(takers)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_gnn_weighs_each_track_by_its_own_innovation_covariance(seed: int) -> None:
+    # The pair cost is d2 + ln|S|, the likelihood's -2 ln N(z; z_hat, S) up to a constant. With
+    # d2 alone (what a scan of one shared R used) the coasting track A, whose S grows every scan,
+    # had the smaller d2 and took B's detection in about a third of the scans; one far detection
+    # with R + 1e-9 I switched the scan to the per-pair costs and gave every scan to B.
+    shared, mixed = _occluded_neighbour(0.0, seed), _occluded_neighbour(1e-9, seed)
+    assert shared == mixed == "B" * 30
