@@ -76,21 +76,52 @@ def as_square_matrix(value: ArrayLike, name: str, n: int | None = None) -> NDArr
 def check_symmetric_psd(cov: NDArray[np.float64], name: str, atol: float = 1e-9) -> None:
     r"""Raise :class:`ValidationError` unless ``cov`` (..., d, d) is symmetric positive semi-definite.
 
-    The tolerance is relative to each matrix's own size, :math:`|A - A^T| \le t\,s` and
-    :math:`\lambda_{\min} \ge -t\,s` with :math:`s = \max_{ij} |A_{ij}|` and :math:`t` =
-    ``atol``: round-off passes at any scale, while a variance of :math:`-5\cdot10^{-10}` in a
-    matrix of :math:`10^{-8}` fails (an absolute floor of 1 let it through, and it came out as
-    a negative posterior variance).
+    Symmetry is relative to each matrix's own size, :math:`|A - A^T| \le t\,s` with
+    :math:`s = \max_{ij} |A_{ij}|` and :math:`t` = ``atol``. Definiteness is tested on the
+    Jacobi-scaled matrix :math:`B = D^{-1/2} A D^{-1/2}`, :math:`D = \operatorname{diag}(\max(A_{ii},
+    t s))`: :math:`\lambda_{\min}(B) \ge -t \max(1, \max_{ij}|B_{ij}|)`, so round-off passes at any
+    scale while a negative variance of one state is refused however small it is beside the
+    others (a velocity variance of :math:`-10^{-4}` beside positions of :math:`10^6` passed the
+    unscaled test, and an absolute floor of 1 let :math:`-5\cdot10^{-10}` in a matrix of
+    :math:`10^{-8}` through). A negative diagonal entry is named as such.
+
+    Parameters
+    ----------
+    cov : ndarray, shape (..., d, d)
+        Finite matrices.
+    name : str
+        Field name for the message.
+    atol : float
+        Relative tolerance :math:`t`.
+
+    Raises
+    ------
+    ValidationError
+        For a matrix that is not symmetric, has a negative variance, or is indefinite.
     """
     if cov.size == 0:
         return
     scale = np.max(np.abs(cov), axis=(-2, -1), keepdims=True)
     if not np.all(np.abs(cov - np.swapaxes(cov, -1, -2)) <= atol * scale):
         raise ValidationError(f"{name}: expected a symmetric matrix")
-    eig = np.linalg.eigvalsh(cov)
-    if np.any(eig < -atol * scale[..., 0]):
+    diag = np.diagonal(cov, axis1=-2, axis2=-1)
+    # a variance below zero beyond the round-off of its own row (an isolated -1e-4 has a row of 1e-4)
+    row = np.max(np.abs(cov), axis=-1)
+    if np.any(diag < -atol * row):
+        i = np.unravel_index(int(np.argmin(diag + atol * row)), diag.shape)
         raise ValidationError(
-            f"{name}: expected a positive semi-definite matrix, smallest eigenvalue {eig.min():.3g}"
+            f"{name}: expected a positive semi-definite matrix, got the negative variance {float(diag[i]):.3g} at "
+            f"[{i[-1]}, {i[-1]}]"
+        )
+    floor = atol * scale[..., 0]
+    d = np.sqrt(np.maximum(diag, np.where(floor > 0, floor, 1.0)))  # an all-zero matrix is PSD
+    b = cov / (d[..., :, None] * d[..., None, :])
+    eig = np.linalg.eigvalsh(b)
+    tol = atol * np.maximum(1.0, np.max(np.abs(b), axis=(-2, -1)))
+    if np.any(eig < -tol[..., None]):
+        lam = np.linalg.eigvalsh(cov)
+        raise ValidationError(
+            f"{name}: expected a positive semi-definite matrix, smallest eigenvalue {lam.min():.3g}"
         )
 
 

@@ -533,8 +533,13 @@ def angular_error(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
     ndarray of float
         :math:`|((a - b + \pi) \bmod 2\pi) - \pi|` in rad, with the broadcast shape of ``a``
         and ``b`` (a 0-d value for scalars).
+
+    Raises
+    ------
+    ValidationError
+        For text or other non-real entries.
     """
-    d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+    d = real_array(a, "a") - real_array(b, "b")  # text ("3.0") is no angle
     return np.abs(np.mod(d + np.pi, 2.0 * np.pi) - np.pi)
 
 

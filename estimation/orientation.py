@@ -85,11 +85,12 @@ def relative_orientation(
     Raises
     ------
     ShapeError
-        If ``chair_xy`` or ``sensor_xy`` does not end in an axis of length 2.
+        If ``chair_xy`` or ``sensor_xy`` does not end in an axis of length 2, or ``heading`` is
+        not one angle per chair (its shape would broadcast the chairs to more).
     NonFiniteError, ValidationError
         For NaN/inf or non-real inputs.
     """
-    return wrap_angle(_angle(heading, "heading") - _bearing(chair_xy, sensor_xy))
+    return wrap_angle(_matched(_angle(heading, "heading"), "heading", _bearing(chair_xy, sensor_xy)))
 
 
 def world_heading(
@@ -115,11 +116,29 @@ def world_heading(
     Raises
     ------
     ShapeError
-        If ``chair_xy`` or ``sensor_xy`` does not end in an axis of length 2.
+        If ``chair_xy`` or ``sensor_xy`` does not end in an axis of length 2, or ``alpha`` is
+        not one angle per chair.
     NonFiniteError, ValidationError
         For NaN/inf or non-real inputs.
     """
-    return wrap_angle(_angle(alpha, "alpha") + _bearing(chair_xy, sensor_xy))
+    return wrap_angle(-_matched(-_angle(alpha, "alpha"), "alpha", _bearing(chair_xy, sensor_xy)))
+
+
+def _matched(angle: NDArray[np.float64], name: str, bearing: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``angle - bearing`` where the angles are one per chair: a shape that broadcasts the chairs
+    to more (a (3, 1) heading against (3, 2) chairs gave a (3, 3) table) is a ShapeError; one
+    chair (bearing of shape ()) takes any number of angles."""
+    if bearing.ndim and angle.ndim:
+        try:
+            out_shape = np.broadcast_shapes(angle.shape, bearing.shape)
+        except ValueError:
+            out_shape = None
+        if out_shape != bearing.shape:
+            raise ShapeError(
+                f"{name}: expected one angle per chair, shape {bearing.shape} (or one for all), "
+                f"got {angle.shape}"
+            )
+    return angle - bearing
 
 
 def _angle(value: ArrayLike, name: str) -> NDArray[np.float64]:

@@ -96,12 +96,19 @@ class BatchDiscreteBayesFilter:
             raise ShapeError(f"priors: expected a non-empty (N, K) array, got shape {p.shape}")
         check_nonnegative(p, "priors")
         sums = p.sum(axis=1)
-        bad = np.flatnonzero(np.abs(sums - 1.0) > _SUM_TOL * p.shape[1])
+        # float32 rows are good to about 1e-7: checked at their own precision and renormalised
+        # in float64, as Categorical does (a float32 [0.1, 0.2, 0.7] sums to 0.99999999255)
+        src = getattr(priors, "dtype", None)
+        low = src is not None and np.issubdtype(src, np.floating) and np.dtype(src).itemsize < 8
+        tol = 8.0 * float(np.finfo(src).eps) if low else _SUM_TOL
+        bad = np.flatnonzero(np.abs(sums - 1.0) > tol * p.shape[1])
         if bad.size:
             raise NotStochasticError(
                 f"priors: expected every row to sum to 1, row {int(bad[0])} sums to "
                 f"{sums[bad[0]]:.12g}"
             )
+        if low:
+            p = p / sums[:, None]
         self.n_filters, self.n_states = (int(s) for s in p.shape)
         models = (
             ("transition", transition, getattr(transition, "labels", None)),

@@ -321,7 +321,9 @@ class SPRT:
         l1, l0 = float(record.likelihood[i1]), float(record.likelihood[i0])
         if l1 == 0.0 and l0 == 0.0:
             raise ValidationError("likelihood: both hypotheses have zero likelihood")
-        with_inf = math.inf if l0 == 0.0 else (-math.inf if l1 == 0.0 else math.log(l1 / l0))
+        # the difference of the logs: l1 / l0 underflowed to 0 for [5e-324, 2] (a math domain
+        # error) and overflowed to inf for [1e200, 1e-200]
+        with_inf = math.inf if l0 == 0.0 else (-math.inf if l1 == 0.0 else math.log(l1) - math.log(l0))
         return self.update_llr(with_inf)
 
     def update(self, posterior: Categorical) -> bool | None:

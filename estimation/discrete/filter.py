@@ -48,6 +48,22 @@ from estimation.errors import (
 
 __all__ = ["StepRecord", "DiscreteBayesFilter", "LogDiscreteBayesFilter"]
 
+
+def _log(x: Any) -> float:
+    """``ln x`` of a float or an exact Fraction; a Fraction below the float range (1e-400) keeps
+    its value through its integers, where ``math.log`` read it as 0.0 and raised."""
+    if isinstance(x, Fraction) and x > 0:
+        return math.log(x.numerator) - math.log(x.denominator)
+    return math.log(x)
+
+
+def _exp(x: float) -> float:
+    """``e^x``, ``inf`` past the float range (``math.exp`` raised OverflowError above 709.78)."""
+    try:
+        return math.exp(x)
+    except OverflowError:
+        return math.inf
+
 Likelihood = str | ArrayLike
 # Sums above this lose at most K * 1e-308 to underflowed terms: a relative error below 1e-50.
 _SAFE_SUM = 1e-250
@@ -412,7 +428,7 @@ class DiscreteBayesFilter(_FilterBase):
             eta = math.exp(log_eta)
             self._log_ml += log_eta
         elif eta is not None:
-            log_eta = math.log(eta)
+            log_eta = _log(eta)
             self._log_ml += log_eta
         rec = StepRecord(
             self._belief, predicted, posterior, u, dt, label, lik, eta, log_eta, did_predict
@@ -663,8 +679,9 @@ class LogDiscreteBayesFilter(_FilterBase):
     ) -> StepRecord:
         predicted = prior if logpbar is self._logp else self._categorical(logpbar)
         posterior = predicted if logpost is logpbar else self._categorical(logpost)
-        lik = None if loglik is None else np.exp(loglik)
-        eta = None if log_eta is None else math.exp(log_eta)
+        with np.errstate(over="ignore"):  # a summed scan log-likelihood of 1000 is inf as a float
+            lik = None if loglik is None else np.exp(loglik)
+        eta = None if log_eta is None else _exp(log_eta)
         if log_eta is not None:
             self._log_ml += log_eta
         rec = StepRecord(prior, predicted, posterior, u, dt, label, lik, eta, log_eta, did_predict,

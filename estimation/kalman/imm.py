@@ -362,9 +362,11 @@ class IMMBankState:
         if covs.shape != (n, r, d, d):
             raise ShapeError(f"covs: expected shape ({n}, {r}, {d}, {d}), got {covs.shape}")
         _check_stochastic(probs, "probs")
-        object.__setattr__(self, "means", means)
-        object.__setattr__(self, "covs", covs)
-        object.__setattr__(self, "probs", probs)
+        # own copies: the caller's float64 arrays were kept, so writing into them later changed
+        # a state that had passed its checks (the bank checks its input states again)
+        object.__setattr__(self, "means", means.copy())
+        object.__setattr__(self, "covs", covs.copy())
+        object.__setattr__(self, "probs", probs.copy())
 
     @classmethod
     def _trusted(cls, means: Array, covs: Array, probs: Array) -> IMMBankState:

@@ -516,6 +516,8 @@ class LinearMotion:
             raise ShapeError(f"F_matrix: expected a square (d, d) matrix, got {f.shape}")
         q = as_finite_array(self.Q_matrix, "Q_matrix", f.shape)
         check_symmetric_psd(q, "Q_matrix")
+        # own copies: freezing the caller's float64 arrays in place made them read-only
+        f, q = f.copy(), q.copy()
         f.setflags(write=False)
         q.setflags(write=False)
         object.__setattr__(self, "F_matrix", f)
@@ -651,6 +653,7 @@ class LinearMeasurement:
     def __post_init__(self) -> None:
         h = as_finite_array(self.H, "H", (None, None))
         r = _noise_matrix(self.R, h.shape[0])
+        h, r = h.copy(), r.copy()  # as LinearMotion: the caller's arrays stay writeable
         h.setflags(write=False)
         r.setflags(write=False)
         object.__setattr__(self, "H", h)

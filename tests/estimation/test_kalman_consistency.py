@@ -92,7 +92,8 @@ def test_bad_input() -> None:
 @pytest.mark.parametrize(
     ("P", "match"),
     [
-        ([[-1.0, 0.0], [0.0, 1.0]], r"P: expected a positive semi-definite matrix, smallest eigenvalue -1"),
+        ([[-1.0, 0.0], [0.0, 1.0]],
+         r"P: expected a positive semi-definite matrix, got the negative variance -1 at \[0, 0\]"),
         ([[1.0, 2.0], [2.0, 1.0]], r"P: expected a positive semi-definite matrix, smallest eigenvalue -1"),
         ([[1.0, 0.5], [0.0, 1.0]], r"P: expected a symmetric matrix"),
         ([[1.0, 0.0], [0.0, 0.0]], r"P: expected invertible \(positive-definite\)"),
