@@ -142,8 +142,8 @@ class ClusterDataset:
                                       f"got {v.shape}")
             object.__setattr__(self, name, v)
         for i, p in enumerate(self.points):
-            if p.ndim != 2 or p.shape[1] != 2:
-                raise ValidationError(f"points[{i}]: expected shape (n, 2), got {p.shape}")
+            if p.ndim != 2 or p.shape[1] != 2 or p.shape[0] == 0:
+                raise ValidationError(f"points[{i}]: expected shape (n, 2) with n >= 1 points, got {p.shape}")
 
     def __len__(self) -> int:
         return len(self.points)
@@ -232,7 +232,8 @@ class ClusterDataset:
         Raises
         ------
         DataFormatError
-            Missing or unreadable file, another ``format_version``, or missing columns.
+            Missing or unreadable file, another ``format_version``, missing columns, or
+            ``offsets`` that do not cut the points into one non-empty cluster per row.
         """
         p = Path(path)
         try:
@@ -261,8 +262,16 @@ class ClusterDataset:
                    if n not in data]
         if missing:
             raise DataFormatError(f"path: {p} lacks columns {missing}")
-        off = data["offsets"]
-        pts = [data["points"][off[i]:off[i + 1]] for i in range(len(off) - 1)]
+        off, points = data["offsets"], data["points"]
+        n_rows = len(data[ClusterDataset._COLUMNS[0]])
+        # Offsets that fall, stop short or run past the points loaded as wrong clusters
+        if (off.ndim != 1 or off.dtype.kind not in "iu" or off.size != n_rows + 1 or off.size == 0
+                or off[0] != 0 or off[-1] != len(points) or np.any(np.diff(off) <= 0)):
+            raise DataFormatError(
+                f"offsets: {p} has offsets that do not cut its {len(points)} points into {n_rows} "
+                f"clusters (expected {n_rows + 1} increasing integers from 0 to {len(points)})"
+            )
+        pts = [points[off[i]:off[i + 1]] for i in range(len(off) - 1)]
         if "scanner" not in header:
             raise DataFormatError(f"path: {p} has a dataset header without 'scanner'")
         return ClusterDataset(pts, scanner=str(header["scanner"]), meta=header.get("meta", {}),

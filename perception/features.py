@@ -31,8 +31,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
 
-from estimation._validation import as_finite_array, check_int
-from estimation.errors import ShapeError, ValidationError
+from estimation._validation import as_finite_array, check_int, real_array
+from estimation.errors import NonFiniteError, ShapeError, ValidationError
 
 __all__ = [
     "GEOMETRIC_FEATURE_NAMES",
@@ -370,7 +370,9 @@ def signed_features(clusters: Sequence[Any]) -> NDArray[np.float64]:
 
     - ``signed_uv`` :math:`\frac1n\sum u_i v_i`, ``signed_uuv`` :math:`\frac1n\sum u_i^2 v_i`,
       ``signed_vvv`` :math:`\frac1n\sum v_i^3`;
-    - ``signed_v_near`` / ``signed_v_far``: :math:`v` of the nearest / farthest point;
+    - ``signed_v_near`` / ``signed_v_far``: :math:`v` of the nearest / farthest point (the
+      mean :math:`v` of the points that share that range, within :math:`10^{-9}` per metre:
+      a scanner's rounded ranges tie);
     - ``signed_end_step`` :math:`r_1 - r_n` (first minus last point);
     - ``signed_v_near_half``: mean :math:`v` of the points with :math:`u < 0` (0 if none);
     - ``signed_v_asymmetry`` :math:`\max_i v_i + \min_i v_i`.
@@ -459,6 +461,11 @@ class _Pack:
         return sub
 
 
+_RANGE_TIE = 1e-9
+"""Relative range difference (per metre, at least 1 m) below which two points of a cluster are
+equally near: the round-off of a range recomputed from x, y, far below any scanner's step."""
+
+
 def _signed(pk: _Pack) -> NDArray[np.float64]:
     """:func:`signed_features` of packed clusters."""
     p, starts, n, m, seg, rot = pk.p, pk.starts, pk.n, pk.m, pk.seg, pk.rot
@@ -477,11 +484,24 @@ def _signed(pk: _Pack) -> NDArray[np.float64]:
     w[:, 2] = v**3
     w[:, 3] = front
     w[:, 4] = np.where(front, v, 0.0)
+    # Ties: a scanner rounds its ranges (10 mm, 1 mm), so several points often share the
+    # nearest range, and the range recomputed from x, y broke the tie by 1e-15 m: a float32
+    # copy of the scan picked another point and flipped an orientation. The points within
+    # _RANGE_TIE of the nearest (farthest) range share it: their mean v. Without a tie this is
+    # the one point's v, the same float.
+    r_near, r_far = r[near], r[far]
+    tol = _RANGE_TIE * np.maximum(1.0, r_far)
+    tied = np.empty((p.shape[0], 4))
+    tied[:, 0] = r <= (r_near + tol)[seg]
+    tied[:, 1] = r >= (r_far - tol)[seg]
+    np.multiply(tied[:, 0], v, out=tied[:, 2])
+    np.multiply(tied[:, 1], v, out=tied[:, 3])
+    ts = _sums(seg, m, tied)
     sm = _sums(seg, m, w)
     out = np.empty((m, len(SIGNED_FEATURE_NAMES)))
     np.divide(sm[:, :3], nf[:, None], out=out[:, :3])
-    out[:, 3] = v[near]
-    out[:, 4] = v[far]
+    np.divide(ts[:, 2], ts[:, 0], out=out[:, 3])
+    np.divide(ts[:, 3], ts[:, 1], out=out[:, 4])
     np.subtract(r[starts], r[last], out=out[:, 5])
     np.divide(sm[:, 4], np.maximum(sm[:, 3], 1.0), out=out[:, 6])
     np.add(np.maximum.reduceat(v, starts), np.minimum.reduceat(v, starts), out=out[:, 7])
@@ -681,12 +701,21 @@ def _links(
     return members, links, gap
 
 
+def _bearing_key(points: NDArray[np.float64], centre_bearing: NDArray[np.float64] | float) -> NDArray[np.float64]:
+    r"""Bearing of each point relative to its group's centroid bearing, wrapped to
+    :math:`[-\pi, \pi)`: the beam order of a group also where it straddles the sensor's
+    :math:`\pm\pi` (right behind a 360-degree scanner, plain bearings start mid-object)."""
+    d = np.arctan2(points[:, 1], points[:, 0]) - centre_bearing
+    return np.mod(d + np.pi, 2.0 * np.pi) - np.pi
+
+
 def _union(pts: list[NDArray[np.float64]], idx: NDArray[np.intp]) -> NDArray[np.float64]:
     """Points of clusters ``idx`` in one array, in bearing order (as one scan's beams)."""
     if idx.size == 1:
         return pts[int(idx[0])]
     u = np.concatenate([pts[i] for i in idx], axis=0)
-    return u[np.argsort(np.arctan2(u[:, 1], u[:, 0]), kind="stable")]
+    c = u.mean(axis=0)
+    return u[np.argsort(_bearing_key(u, float(np.arctan2(c[1], c[0]))), kind="stable")]
 
 
 def neighbour_features(
@@ -802,9 +831,12 @@ def _geometric_and_neighbours(
         rows_of = (starts[part] - sizes.cumsum() + sizes).repeat(sizes) + np.arange(int(sizes.sum()))
         upts = p[rows_of]
         upid = uid.repeat(sizes)
-        # Bearing order within each union, ties in concatenation order (a stable sort per union).
-        upts = upts[np.lexsort((np.arctan2(upts[:, 1], upts[:, 0]), upid))]
+        # Bearing order within each union (relative to the union's centroid bearing, so a union
+        # behind the sensor is not cut at +-pi), ties in concatenation order.
         usizes = np.bincount(upid)
+        ucen = _sums(upid, usizes.size, upts) / usizes[:, None]
+        key = _bearing_key(upts, np.arctan2(ucen[:, 1], ucen[:, 0])[upid])
+        upts = upts[np.lexsort((key, upid))]
     else:
         linked = np.zeros(0, dtype=np.intp)
         upts, usizes = np.zeros((0, 2)), np.zeros(0, dtype=np.intp)
@@ -1085,6 +1117,24 @@ class Rasteriser:
                 "extent": float(self.extent_)}  # unrounded: 9 decimals could cut the fit's margin
 
 
+_F32_MAX = float(np.finfo(np.float32).max)
+
+
+def _caller_columns(value: Any, name: str, m: int, names: Sequence[str]) -> NDArray[np.float64]:
+    """Columns a caller passed in (``context``, ``neighbours``), checked under their own name:
+    shape (m, len(names)), real numbers, finite and within float32 (the models' dtype; 1e39
+    became inf and was reported as 'X: ... NaN/inf')."""
+    c = real_array(value, name)
+    if c.shape != (m, len(names)):
+        raise ShapeError(f"{name}: expected shape ({m}, {len(names)}), got {c.shape}")
+    bad = ~np.isfinite(c) | (np.abs(c) > _F32_MAX)
+    if bad.any():
+        i, j = (int(k[0]) for k in np.nonzero(bad))
+        raise NonFiniteError(f"{name}: expected finite values within float32, got {float(c[i, j])} in row {i}, "
+                             f"column {j} ({names[j]!r})")
+    return c
+
+
 @dataclass
 class FeatureExtractor:
     """Clusters to feature vectors: geometric features, a raster, or both side by side.
@@ -1177,19 +1227,14 @@ class FeatureExtractor:
         if self.signed:
             parts.append(signed_features(clusters) if pack is None else pack.signed)
         if self.neighbours:
-            nb = np.asarray(nb)
-            if nb.shape != (m, len(NEIGHBOUR_FEATURE_NAMES)):
-                raise ShapeError(f"neighbours: expected shape ({m}, {len(NEIGHBOUR_FEATURE_NAMES)}), "
-                                 f"got {nb.shape}")
+            nb = _caller_columns(nb, "neighbours", m, NEIGHBOUR_FEATURE_NAMES) if neighbours is not None \
+                else np.asarray(nb)
             parts.append(nb)
         if self.context or self.scan_columns:
             names = CONTEXT_FEATURE_NAMES if self.context else SCAN_FEATURE_NAMES
             if context is None:
                 raise ValidationError(f"context: this extractor needs the scan columns {names}, got None")
-            c = np.asarray(context)
-            if c.shape != (m, len(names)):
-                raise ShapeError(f"context: expected shape ({m}, {len(names)}), got {c.shape}")
-            parts.append(c)
+            parts.append(_caller_columns(context, "context", m, names))
         return parts
 
     def _dense_blocks(

@@ -133,6 +133,13 @@ class LaserDetector:
     weak_threshold: float | None = None
 
     def __post_init__(self) -> None:
+        # None or another object was met as an AttributeError, at detect() for the segmenter
+        if not isinstance(self.segmenter, Segmenter):
+            raise ValidationError(f"segmenter: expected a Segmenter, got {type(self.segmenter).__name__}")
+        for name in ("detector", "orientation_model"):
+            model = getattr(self, name)
+            if (model is not None or name == "detector") and not isinstance(model, ClusterClassifier):
+                raise ValidationError(f"{name}: expected a ClusterClassifier, got {type(model).__name__}")
         # text from argparse or YAML is named here, not met by numpy's comparisons
         for name in ("threshold", "centre_offset", "merge_radius", "weak_threshold"):
             if name != "weak_threshold" or self.weak_threshold is not None:
@@ -493,23 +500,26 @@ class LaserDetector:
         d = Path(folder)
         if d.exists() and not d.is_dir():
             raise ValidationError(f"folder: {d} is a file, expected a folder to write the models to")
-        d.mkdir(parents=True, exist_ok=True)
         pre = prefix or self.target
+        seg = {k: _plain(getattr(self.segmenter, k)) for k in self.segmenter.__dataclass_fields__}
+        cfg: dict[str, Any] = {
+            "format_version": 1, "segmenter": seg, "target": self.target,
+            "threshold": _plain(self.threshold), "orientation_scheme": self.orientation_scheme,
+            "centre_offset": _plain(self.centre_offset), "centre_sigma": [_plain(v) for v in self.centre_sigma],
+            "has_orientation": self.orientation_model is not None,
+            "merge_radius": _plain(self.merge_radius),
+        }
+        if self.weak_threshold is not None:  # files without it read as None
+            cfg["weak_threshold"] = _plain(self.weak_threshold)
+        # The JSON text first: a setting it cannot hold (a numpy number, once) raised after the
+        # model files were written, leaving new models beside an old pipeline file.
+        text = json.dumps(cfg, indent=2, sort_keys=True)
+        d.mkdir(parents=True, exist_ok=True)
         self.detector.save(d / f"{pre}_detector.safetensors")
         if self.orientation_model is not None:
             self.orientation_model.save(d / f"{pre}_orientation.safetensors")
-        seg = {k: getattr(self.segmenter, k) for k in self.segmenter.__dataclass_fields__}
-        cfg = {
-            "format_version": 1, "segmenter": seg, "target": self.target,
-            "threshold": self.threshold, "orientation_scheme": self.orientation_scheme,
-            "centre_offset": self.centre_offset, "centre_sigma": list(self.centre_sigma),
-            "has_orientation": self.orientation_model is not None,
-            "merge_radius": self.merge_radius,
-        }
-        if self.weak_threshold is not None:  # files without it read as None
-            cfg["weak_threshold"] = self.weak_threshold
         path = d / f"{pre}_pipeline.json"
-        path.write_text(json.dumps(cfg, indent=2, sort_keys=True))
+        path.write_text(text)
         return path
 
     @classmethod
@@ -544,6 +554,12 @@ class LaserDetector:
         if cfg.get("format_version") != 1:
             raise ModelFormatError(
                 f"format_version: {path} has version {cfg.get('format_version')}, expected 1"
+            )
+        unknown = sorted(set(cfg) - _PIPELINE_KEYS)
+        if unknown:  # a misspelt "merge_raduis" loaded as merge_radius 0: every chair in pieces
+            raise ModelFormatError(
+                f"{unknown[0]}: {path} has an unknown entry {unknown[0]!r}; expected only "
+                f"{sorted(_PIPELINE_KEYS)}"
             )
         has_orientation = cfg.get("has_orientation")
         if not isinstance(has_orientation, bool):
@@ -591,6 +607,17 @@ class LaserDetector:
         LaserDetector
         """
         return cls.load(MODELS_DIR, prefix=target)
+
+
+_PIPELINE_KEYS = frozenset({"format_version", "segmenter", "target", "threshold", "orientation_scheme",
+                            "centre_offset", "centre_sigma", "has_orientation", "merge_radius",
+                            "weak_threshold"})
+"""The entries of a ``<prefix>_pipeline.json`` (format version 1)."""
+
+
+def _plain(value: Any) -> Any:
+    """A setting as JSON holds it: numpy numbers as Python ones (json refuses ``np.int64``)."""
+    return value.item() if isinstance(value, np.generic) else value
 
 
 def _json_number(v: Any, name: str) -> float:

@@ -103,7 +103,7 @@ class LaserScan:
         if np.isnan(self.range_max) or self.range_max == -np.inf:
             raise NonFiniteError(f"range_max: expected a number or +inf, got {self.range_max}")
         inc = abs(self.angle_increment)
-        if inc == 0.0:
+        if inc == 0.0 and r.size > 1:  # a single-beam range sensor publishes 0 (one beam, no step)
             raise ValidationError("angle_increment: expected a non-zero angle between beams")
         # One turn and one beam (some drivers repeat the first beam at the end); 1e-9 absorbs
         # float32 increments.
@@ -152,7 +152,10 @@ class LaserScan:
         LaserScan
             ``self`` when ``angle_increment > 0``; else a new scan with the ranges (and
             intensities) reversed, ``angle_min`` the old :attr:`angle_max` and
-            ``angle_increment`` and ``time_increment`` negated.
+            ``angle_increment`` and ``time_increment`` negated. ``stamp`` stays the message's
+            (the time of the original first beam), so beam :math:`i` of the new scan was
+            measured at ``stamp + (B - 1 - i) * (-time_increment)``, not at
+            ``stamp + i * time_increment``; nothing here corrects for motion within a sweep.
         """
         if self.angle_increment > 0:
             return self
@@ -262,7 +265,8 @@ class LaserScan:
         -------
         LaserScan
             ``self`` when ``k % B == 0``; else the rolled ranges (and intensities) with the new
-            ``angle_min``. Not checked to be a full circle.
+            ``angle_min``. Not checked to be a full circle. ``stamp`` and ``time_increment``
+            are kept: beam :math:`i` was measured at ``stamp + ((i + k) mod B) * time_increment``.
         """
         k = int(k) % self.n_beams
         if k == 0:

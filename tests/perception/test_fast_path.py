@@ -83,12 +83,13 @@ def plain_signed(p: np.ndarray) -> np.ndarray:
     rot = p @ np.array([[np.cos(b), -np.sin(b)], [np.sin(b), np.cos(b)]])
     u, v = (rot - rot.mean(axis=0)).T
     # Ranges are quantised (1 cm), so ranges recomputed from the points tie to within an ulp:
-    # the reference uses the same hypot, and takes the first nearest and the last farthest point.
+    # the points within 1e-9 m per metre of the nearest (farthest) range share it, mean v.
     r = np.hypot(p[:, 0], p[:, 1])
     front = u < 0
-    far = r.size - 1 - np.argmax(r[::-1])
+    tol = 1e-9 * max(1.0, r.max())
+    v_near, v_far = v[r <= r.min() + tol].mean(), v[r >= r.max() - tol].mean()
     return np.array([
-        np.mean(u * v), np.mean(u * u * v), np.mean(v**3), v[np.argmin(r)], v[far],
+        np.mean(u * v), np.mean(u * u * v), np.mean(v**3), v_near, v_far,
         r[0] - r[-1], v[front].mean() if front.any() else 0.0, v.max() + v.min(),
     ])
 
@@ -106,7 +107,9 @@ def plain_neighbours(clusters: list[np.ndarray], radius: float) -> np.ndarray:
         linked = [j for j in others if min(d[i, j], d[j, i]) <= radius]
         out[i, 1] = len(linked)
         u = np.concatenate([clusters[j] for j in sorted([i, *linked])])
-        u = u[np.argsort(np.arctan2(u[:, 1], u[:, 0]), kind="stable")]
+        # beam order: bearings relative to the union's own centroid bearing (no cut at +-pi)
+        cb = np.arctan2(u[:, 1].mean(), u[:, 0].mean())
+        u = u[np.argsort(np.mod(np.arctan2(u[:, 1], u[:, 0]) - cb + np.pi, 2 * np.pi) - np.pi, kind="stable")]
         out[i, 2:] = plain_geometric(u)
     return out
 
