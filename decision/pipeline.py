@@ -21,6 +21,7 @@ import itertools
 import json
 import math
 import time
+import warnings
 from collections.abc import Hashable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -885,8 +886,10 @@ def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *
         Score only within this distance of the sensor (see
         :func:`~estimation.tracking.score_tracks_jsonl`), e.g. 4 m, the paper's condition.
     scans : sequence of LaserScan, optional
-        The scans the tracks were made from, as read from the bag (default: every scan of
-        ``topic``); only they are scored.
+        The scans the tracks were made from, as read from the bag; only they are scored.
+        Default: every scan of ``topic`` within the track file's stamps (first to last line,
+        +- ``max_time_offset``; a ``UserWarning`` says how many scans with truth lie outside,
+        e.g. for a file of ``track --max-scans``).
     skip_invalid : bool
         When ``scans`` is not given: skip the messages of ``topic`` that are no valid scan
         (:func:`perception.io.iter_scans`); their stamps are not scored.
@@ -953,6 +956,7 @@ def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *
         owned = [n for _, n in read_truth_returns(bag, f"{truth_topic}/returns")]
         if len(owned) != len(truth) or any(n.size != len(p) for n, (_, p) in zip(owned, truth, strict=False)):
             raise DataFormatError(f"{truth_topic}/returns: expected one count per pose of each {truth_topic} message")
+    default_scans = scans is None
     scans = list(iter_scans(bag, topic, skip_invalid)) if scans is None else list(scans)
     # scored as track_bag tracks them: in stamp order (a bag may record scans out of it), and
     # once per stamp (a track file has one line per stamp; a repeated scan was scored twice)
@@ -984,6 +988,16 @@ def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *
         hidden.append(local[~seen])
     if not frames:
         raise DataFormatError(f"{truth_topic}: no scan of {topic!r} has a truth message within {max_time_offset} s")
+    if default_scans and track_stamps.size:
+        # A track file of the first 50 scans (track --max-scans) scored every other scan of the
+        # bag as all misses (MOTA 0.430 -> 0.163): only the scans within the file's span count.
+        lo, hi = float(track_stamps.min()) - max_time_offset, float(track_stamps.max()) + max_time_offset
+        inside = [k for k, (t, _) in enumerate(frames) if lo <= t <= hi]
+        if 0 < len(inside) < len(frames):  # none inside: another recording, named below
+            warnings.warn(f"{Path(tracks).name} spans {track_stamps.min():.3f}-{track_stamps.max():.3f} s: "
+                          f"{len(frames) - len(inside)} of {len(frames)} scans with truth lie outside it and "
+                          "are not scored", stacklevel=2)
+            frames, hidden = [frames[k] for k in inside], [hidden[k] for k in inside]
     _check_tracks_meet_truth(Path(tracks), track_stamps, np.array([t for t, _ in frames]), max_time_offset,
                              Path(bag).name)
     return score_tracks_jsonl(tracks, frames, threshold=threshold, max_time_offset=max_time_offset,

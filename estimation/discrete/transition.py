@@ -26,6 +26,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from fractions import Fraction
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -666,6 +667,17 @@ class GaussianTurnTransition(Transition):
         self.sigma_per_sqrt_s = sigma
         self.turn_rate = rate
         self.labels = check_labels(labels, self.n_states, "labels")
+        self._cached = lru_cache(maxsize=128)(self._build)
+
+    def __getstate__(self) -> dict[str, Any]:
+        # the kernel cache is a closure over this instance: rebuilt on unpickling, not pickled
+        # (a tracker with a heading filter could not be checkpointed or sent to a worker)
+        state = self.__dict__.copy()
+        state.pop("_cached", None)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
         self._cached = lru_cache(maxsize=128)(self._build)
 
     def kernel(self, dt: float) -> FloatArray:

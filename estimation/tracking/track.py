@@ -72,7 +72,9 @@ class Track:
     heading_probs : ndarray, shape (B,), or None
         The heading belief over bins :math:`2\pi b / B` (always in the world frame).
     orientation_class : str or None
-        Most probable relative orientation class as seen from the sensor now.
+        Most probable relative orientation class as seen from the sensor now. Read it with
+        ``heading_spread`` as ``heading``: from a near-uniform heading belief the argmax is the
+        widest class (``"back"`` spans 90 degrees of the six-class scheme), not evidence.
     orientation_probs : ndarray, shape (C,), or None
         Probabilities of the relative classes as seen from the sensor now.
     mode_probs : ndarray, shape (r,), or None

@@ -76,7 +76,9 @@ class ObjectClass:
         nothing more and only costs the float arithmetic its precision (an IMM class's
         update fails at 1e10 m/s).
     detection_probability : float
-        :math:`P_D` in (0, 1), the same for every track (unless ``detectability`` is set).
+        :math:`P_D` in (0, 1), the same for every track (unless ``detectability`` is set), in
+        the track score and JPDA. The existence filter's misses use
+        ``existence.detection_probability`` (default 0.9), a separate setting.
     detectability : RangeDetectionProbability, optional
         :math:`P_D(r)` at each track's range :math:`r` from the sensor (its predicted
         position), used instead of ``detection_probability`` and of
@@ -544,6 +546,14 @@ class Tracker:
         not penalised for a missing detection (they still time out). Default: all
         in view. Another shape raises :class:`ShapeError`; a scan in which it raises
         is undone.
+    repeated_stamp : {"update", "skip", "raise"}
+        What a scan with the same stamp as the previous one does. ``"update"`` (default):
+        one more update without prediction (:math:`\Delta t = 0`), as a second sensor's
+        detections at the same instant are; it also counts as a scan for M-of-N and the
+        score, so a duplicated message confirms a track early and halves its variance.
+        ``"skip"``: the scan is dropped unread and the current report returned (counted in
+        :attr:`n_repeated`), for streams that repeat messages (ROS, bag replays).
+        ``"raise"``: :class:`~estimation.errors.TimeOrderError`.
 
     Examples
     --------
@@ -562,7 +572,13 @@ class Tracker:
         report_frame: Literal["world", "sensor"] = "world",
         include_tentative: bool = False,
         in_view: Callable[[Array], NDArray[np.bool_]] | None = None,
+        repeated_stamp: Literal["update", "skip", "raise"] = "update",
     ) -> None:
+        if repeated_stamp not in ("update", "skip", "raise"):
+            raise ValidationError(f"repeated_stamp: expected 'update', 'skip' or 'raise', got {repeated_stamp!r}")
+        self.repeated_stamp = repeated_stamp
+        self.n_repeated = 0
+        """Scans dropped as repeated stamps (``repeated_stamp="skip"``)."""
         cls_list = list(classes) if classes is not None else [ObjectClass.wheelchair()]
         if not cls_list:
             raise ValidationError("classes: expected at least one ObjectClass")
@@ -627,7 +643,8 @@ class Tracker:
         ----------
         detections : iterable of Detection
             This scan's detections, in the sensor frame (``frame="sensor"``) or the
-            world frame (``frame="world"``). May be empty.
+            world frame (``frame="world"``). May be empty. Their own ``stamp`` is not read:
+            ``t`` is the scan's time.
         t : float
             Scan time in seconds (a real number), not earlier than the previous scan.
         sensor_pose : array_like, shape (3,), optional
@@ -651,6 +668,8 @@ class Tracker:
         it as it was (also when ``in_view`` raises or returns another shape).
         """
         t, pose = self._check_time_pose(t, sensor_pose)
+        if t == self._t and self._repeated():
+            return self.report()
         groups, ignored = self._group(detections, pose)
         return self._advance(groups, t, pose, ignored)
 
@@ -704,6 +723,8 @@ class Tracker:
         # Every input is checked before any state changes, so that a scan that raises
         # leaves the tracker as it was.
         t, pose = self._check_time_pose(t, sensor_pose)
+        if t == self._t and self._repeated():
+            return self.report()
         if frame != "sensor" and frame != "world":
             raise ValidationError(f"frame: expected 'sensor' or 'world', got {frame!r}")
         if label is None:
@@ -783,6 +804,15 @@ class Tracker:
             self._ones_buffer = np.ones(max(m, 2 * self._ones_buffer.size))
             self._ones_buffer.setflags(write=False)
         return self._ones_buffer[:m]
+
+    def _repeated(self) -> bool:
+        """For a scan at the previous stamp: True to drop it (``"skip"``), raise for ``"raise"``."""
+        if self.repeated_stamp == "update":
+            return False
+        if self.repeated_stamp == "raise":
+            raise TimeOrderError(f"t: {self._t} s repeats the previous scan's stamp (repeated_stamp='raise')")
+        self.n_repeated += 1
+        return True
 
     def _check_time_pose(self, t: float, sensor_pose: ArrayLike | None) -> tuple[float, Array]:
         if type(t) is not float or not math.isfinite(t):

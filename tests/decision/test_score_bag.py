@@ -270,11 +270,13 @@ def test_tracks_of_another_recording_are_an_error(tmp_path: Path, capsys) -> Non
         score_bag(tracks, bag)
     assert main(["score", str(tracks), str(bag)]) == 2
     assert "no track line is within" in capsys.readouterr().err
-    # one line within the tolerance is enough to score (the other scans are misses)
+    # one line within the tolerance is enough to score; the scans outside the file's span
+    # (0.24 +- 0.05 s holds only the scan at 0.2 s) are left out, with a warning
     with TrackWriter(tracks) as w:
         w.write_arrays(0.24, [1], [[1.5, 0.0]])
-    r = score_bag(tracks, bag)
-    assert (r.n_matches, r.n_misses) == (1, 2)
+    with pytest.warns(UserWarning, match="2 of 3 scans with truth lie outside it"):
+        r = score_bag(tracks, bag)
+    assert (r.n_matches, r.n_misses) == (1, 0)
 
 
 @pytest.mark.parametrize("radius", [-1.0, 0.0, float("nan"), float("inf")])
@@ -352,3 +354,18 @@ def test_a_track_file_of_another_class_is_refused(tmp_path: Path) -> None:
     assert (r.n_matches, r.n_misses, r.n_false_positives) == (3, 0, 0)
     with pytest.raises(ValidationError, match="label: expected a class name"):
         TrackWriter(tmp_path / "x.jsonl", label=3)  # type: ignore[arg-type]
+
+
+def test_scans_beyond_the_track_file_are_not_scored(tmp_path: Path) -> None:
+    # The hand case's file without its last line (a run stopped early, `track --max-scans 2`):
+    # scan 2's chair was a miss only because nothing tracked it at all. Scored over the file's
+    # span, scans 0 and 1: matches 2, misses 0, FP 1 (id 3), objects 2: MOTA = 1 - 1/2.
+    bag = _hand_bag(tmp_path)
+    tracks = tmp_path / "short.jsonl"
+    with TrackWriter(tracks) as w:
+        w.write_arrays(0.0, [1, 2], [[2.45, 0.0], [2.5, 3.1]])
+        w.write_arrays(0.1, [1, 3], [[2.0, 0.1], [-1.0, -1.0]])
+    with pytest.warns(UserWarning, match="1 of 3 scans with truth lie outside it"):
+        r = score_bag(tracks, bag)
+    assert (r.n_matches, r.n_misses, r.n_false_positives, r.n_objects) == (2, 0, 1, 2)
+    assert r.mota == pytest.approx(0.5)

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import pickle
+
 import numpy as np
 import pytest
 
+from estimation.errors import TimeOrderError, ValidationError
 from estimation.tracking import Detection, ManagementPolicy, ObjectClass, Tracker
 
 
@@ -42,3 +45,38 @@ def test_gnn_weighs_each_track_by_its_own_innovation_covariance(seed: int) -> No
     # with R + 1e-9 I switched the scan to the per-pair costs and gave every scan to B.
     shared, mixed = _occluded_neighbour(0.0, seed), _occluded_neighbour(1e-9, seed)
     assert shared == mixed == "B" * 30
+
+
+def _duplicate_run(mode: str) -> tuple[Tracker, object]:
+    tr = Tracker(repeated_stamp=mode)  # type: ignore[arg-type]
+    det = Detection(5.0, [2.0, 0.5], 0.0025 * np.eye(2), class_probability=0.9)
+    tr.step([det], 5.0)
+    return tr, tr.step([det], 5.0)
+
+
+def test_a_repeated_stamp_is_one_more_update_unless_told_otherwise() -> None:
+    # "update": the duplicate is a second measurement: P = (1/R + 1/R0-ish)^-1 < R, age 2
+    tr, rep = _duplicate_run("update")
+    rep_all = tr.report(include_tentative=True)
+    assert rep_all.age[0] == 2 and rep_all.covs[0][0, 0] < 0.0025
+    # "skip": dropped unread, the first scan's state is kept: P_xx = R = 0.0025 after one birth
+    tr, rep = _duplicate_run("skip")
+    rep_all = tr.report(include_tentative=True)
+    assert tr.n_repeated == 1 and rep_all.age[0] == 1
+    assert rep_all.covs[0][0, 0] == pytest.approx(0.0025, rel=1e-12)
+    with pytest.raises(TimeOrderError, match="repeats the previous scan's stamp"):
+        _duplicate_run("raise")
+    with pytest.raises(ValidationError, match="repeated_stamp"):
+        Tracker(repeated_stamp="drop")  # type: ignore[arg-type]
+
+
+def test_a_tracker_with_a_heading_filter_pickles() -> None:
+    # HeadingModel's transition kept an lru_cache closure: PicklingError for Tracker()
+    tr = Tracker()
+    for k in range(4):
+        tr.step([Detection(0.1 * k, [2.0, 0.1 * k], 0.0025 * np.eye(2))], 0.1 * k)
+    back = pickle.loads(pickle.dumps(tr))
+    a = tr.step([Detection(0.4, [2.0, 0.4], 0.0025 * np.eye(2))], 0.4)
+    b = back.step([Detection(0.4, [2.0, 0.4], 0.0025 * np.eye(2))], 0.4)
+    np.testing.assert_array_equal(a.means, b.means)
+    np.testing.assert_array_equal(np.stack(a.heading_probs), np.stack(b.heading_probs))
