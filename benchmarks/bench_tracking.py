@@ -2100,7 +2100,7 @@ def part_people(write: bool, gif_every: int = 4, gif_frames: int = 150) -> list[
         frames_png.append(np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy())  # type: ignore[attr-defined]
         plt.close(fig)
     imageio.mimsave(img / "tracking_real_people.gif", frames_png,  # type: ignore[arg-type]
-                    duration=gif_every / 10.0, loop=0)
+                    duration=100.0 * gif_every, loop=0)  # milliseconds
     lines = [
         "## Real data: people from legs in the leg_tracker demo bag",
         "",

@@ -273,10 +273,25 @@ def _point(value: ArrayLike, name: str, n: int) -> NDArray[np.float64]:
     return a.reshape(n)
 
 
-def _clearance(dmap: DistanceMap, half_width: float) -> float:
-    c = dmap.centres
-    corridor = np.abs(c) <= half_width
-    return float(np.min(dmap.depth[corridor])) if corridor.any() else float("inf")
+def _body(dmap: DistanceMap, chair_height: float) -> NDArray[np.float64]:
+    """The depth a chair of ``chair_height`` must keep clear of: ``dmap.body_depth`` (the
+    floor-standing obstacles and what overhangs below the chair) where the map has it, else
+    ``dmap.depth``. A map measured for a lower body than the chair is refused."""
+    if dmap.body_depth is None:
+        return np.asarray(dmap.depth, dtype=float)
+    if dmap.body_height is not None and dmap.body_height < chair_height:
+        raise ValidationError(f"dmap.body_height: the map holds obstacles below {dmap.body_height} m, expected "
+                              f"at least the chair's height {chair_height} m (distance_map(body_height=...))")
+    body = np.asarray(dmap.body_depth, dtype=float)
+    if body.shape != np.shape(dmap.depth):
+        raise ShapeError(f"dmap.body_depth: expected shape {np.shape(dmap.depth)} (one per bin), got {body.shape}")
+    _check_depth(body, "dmap.body_depth")
+    return body
+
+
+def _clearance(depth: NDArray[np.float64], centres: NDArray[np.float64], half_width: float) -> float:
+    corridor = np.abs(centres) <= half_width
+    return float(np.min(depth[corridor])) if corridor.any() else float("inf")
 
 
 class BinaryHistogramController:
@@ -362,7 +377,7 @@ class BinaryHistogramController:
         return self._gaps(dmap)
 
     def _gaps(self, dmap: DistanceMap) -> list[HistogramGap]:
-        gaps = _gaps(np.asarray(dmap.edges, dtype=float), np.asarray(dmap.depth, dtype=float), self.depth_step)
+        gaps = _gaps(np.asarray(dmap.edges, dtype=float), _body(dmap, self.chair.height), self.depth_step)
         return [g for g in gaps if g.width >= self.min_gap_width]
 
     def open_edges(self, dmap: DistanceMap) -> list[tuple[float, float, int]]:
@@ -479,7 +494,8 @@ class BinaryHistogramController:
             else:
                 self.reset()  # through the doorway
         steering = float(wrap_angle(np.arctan2(target[1] - p[1], target[0] - p[0]) - p[2]))
-        clearance = _clearance(dmap, self.chair.safety_distance)
+        body = _body(dmap, self.chair.height)
+        clearance = _clearance(body, dmap.centres, self.chair.safety_distance)
         if dmap.measured is not None:
             corridor = np.abs(dmap.centres) <= self.chair.safety_distance
             if not np.asarray(dmap.measured)[corridor].any():
@@ -490,7 +506,7 @@ class BinaryHistogramController:
         # Inside the safety distance of the chair's body: forward depth, and lateral distance
         # beyond its half width (an obstacle 2 m to the side at 0.6 m forward is not near).
         beside = np.maximum(np.abs(dmap.centres) - 0.5 * self.chair.width, 0.0)
-        near = np.hypot(dmap.depth, beside) <= self.chair.safety_distance + 0.1
+        near = np.hypot(body, beside) <= self.chair.safety_distance + 0.1
         if near.any() and mode != "gap":
             # Inside the safety distance with nothing to aim for: turn away from the nearer side.
             lateral = float(np.mean(dmap.centres[near]))

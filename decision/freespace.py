@@ -151,7 +151,7 @@ class BRModel:
     Parameters
     ----------
     p_fs_given_fs, p_ob_given_ob : float or Fraction
-        :math:`a` and :math:`b`.
+        :math:`a` and :math:`b`, with :math:`a + b > 1` (a reading is evidence for itself).
     stay_move, stay_stop : float or Fraction
         :math:`m` and :math:`s`.
     prior_fs : float or Fraction
@@ -167,6 +167,13 @@ class BRModel:
     def __post_init__(self) -> None:
         for name in ("p_fs_given_fs", "p_ob_given_ob", "stay_move", "stay_stop", "prior_fs"):
             object.__setattr__(self, name, _prob(getattr(self, name), name))
+        # a + b <= 1 makes an "FS" reading evidence for OB (or no evidence at all): a sensor no
+        # better than chance, most likely the two probabilities given as error rates
+        if not self.p_fs_given_fs + self.p_ob_given_ob > 1:
+            raise ValidationError(
+                f"p_fs_given_fs, p_ob_given_ob: expected a sensor better than chance, a + b > 1, got "
+                f"{self.p_fs_given_fs} + {self.p_ob_given_ob} (the probabilities of a right reading, not of "
+                "an error)")
 
     def floats(self) -> BRModel:
         """The same model in floats: constant cost per frame for a camera that streams.

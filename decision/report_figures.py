@@ -244,7 +244,7 @@ def animation(path: Path, history: Sequence[dict[str, Any]], costmap: KeepOutCos
     Parameters
     ----------
     path : Path
-        The GIF to write (looping, ``duration=1/3`` per image passed to imageio).
+        The GIF to write (looping, 1/3 s per image: imageio's GIF writer takes milliseconds).
     history : sequence of dict
         The scans to draw, each as ``item`` of :func:`scene_figure`.
     costmap : KeepOutCostmap
@@ -272,7 +272,8 @@ def animation(path: Path, history: Sequence[dict[str, Any]], costmap: KeepOutCos
         fig.tight_layout()
         images.append(_fig_to_array(fig))
     plt.close(fig)
-    imageio.mimsave(path, images, duration=1.0 / 3.0, loop=0)
+    # milliseconds: duration=1/3 (meant as seconds) wrote frames with no delay at all
+    imageio.mimsave(path, images, duration=1000.0 / 3.0, loop=0)
     return path
 
 
@@ -358,7 +359,8 @@ def bag_animation(path: Path, history: Sequence[dict[str, Any]], progress: bool 
     Parameters
     ----------
     path : Path
-        The GIF to write (looping, ``duration=stride / 10`` per image passed to imageio).
+        The GIF to write (looping, ``stride / 10`` s per image, real time at 10 Hz: imageio's GIF
+        writer takes milliseconds).
     history : sequence of dict
         As in :func:`bag_figure`; each drawn scan shows its tracks' trails over the last 5 s.
     progress : bool, default True
@@ -386,5 +388,5 @@ def bag_animation(path: Path, history: Sequence[dict[str, Any]], progress: bool 
         fig.tight_layout()
         images.append(_fig_to_array(fig))
     plt.close(fig)
-    imageio.mimsave(path, images, duration=stride / 10.0, loop=0)
+    imageio.mimsave(path, images, duration=100.0 * stride, loop=0)  # milliseconds
     return path

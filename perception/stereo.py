@@ -196,7 +196,8 @@ class StereoCamera:
 def as_gray_pair(left: ArrayLike, right: ArrayLike) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
     """Check a stereo pair and return both images as float32 grey ``(H, W)``.
 
-    Colour images ``(H, W, 3)`` are averaged over the channels (the paper uses the
+    Colour images ``(H, W, 3)`` are averaged over the channels (an alpha channel, the fourth
+    of RGBA or the second of grey + alpha, is dropped; the paper uses the
     RGB intensities jointly; their mean is what a single-channel matcher sees). A float
     pair whose values lie in [0, 1] (up to :data:`FLOAT_UNIT_MAX`, 1.5, for a rectification's
     overshoot) is read as intensities out of 1 and scaled by 255, to the grey levels of an 8-bit
@@ -263,7 +264,8 @@ FLOAT_UNIT_MAX = 1.5
 
 
 def _grey(img: NDArray[Any]) -> NDArray[np.float32]:
-    r"""float32 grey image: the image itself, or the channel mean :math:`(c_0 + c_1 + \dots) / C`.
+    r"""float32 grey image: the image itself, or the channel mean :math:`(c_0 + c_1 + \dots) / C`
+    (the last channel of a 2- or 4-channel image, alpha, left out).
 
     The channels are added one after the other, in float32, which is the order
     ``mean(axis=2)`` uses for fewer than 8 channels, so the result is the same to
@@ -272,6 +274,11 @@ def _grey(img: NDArray[Any]) -> NDArray[np.float32]:
     if img.ndim == 2:
         return img.astype(np.float32)
     n_ch = img.shape[2]
+    if n_ch in (2, 4):  # grey + alpha, RGBA: the alpha channel is no intensity
+        img = img[..., : n_ch - 1]
+        n_ch -= 1
+        if n_ch == 1:
+            return img[..., 0].astype(np.float32)
     if not 1 < n_ch < 8:
         return img.astype(np.float32).mean(axis=2)
     grey = img[..., 0].astype(np.float32)
@@ -988,6 +995,13 @@ class DistanceMap:
         Number of measured points of any height in each bin, floor included (None: not
         known, e.g. a map built by hand). A bin with none was not seen: its ``inf`` depth
         means "no data", not "free" (a blank wall the texture check leaves as holes).
+    body_depth : ndarray, shape (B,), or None
+        Nearest forward distance of anything a body of height ``body_height`` would hit:
+        :math:`\min(D_i, O_i)` with :math:`O_i` the robust nearest depth of the points with
+        :math:`z_w \le z < h_b` (a table top, a counter, a bar lower than the chair), which
+        ``depth`` leaves out (None: not known). What a controller must keep clear of.
+    body_height : float or None
+        :math:`h_b` of ``body_depth``, metres.
     """
 
     edges: NDArray[np.float64]
@@ -995,6 +1009,8 @@ class DistanceMap:
     height: NDArray[np.float64]
     counts: NDArray[np.int64]
     measured: NDArray[np.int64] | None = None
+    body_depth: NDArray[np.float64] | None = None
+    body_height: float | None = None
 
     @property
     def centres(self) -> NDArray[np.float64]:
@@ -1030,7 +1046,8 @@ def distance_map(points: PointMap, lateral_range: tuple[float, float] = (-2.0, 2
                  bin_width: float = 0.02, max_range: float = 5.0, floor_clearance: float = 0.10,
                  wall_height: float = 0.60, max_height: float = 2.5, slab: float = 0.30,
                  percentile: float | None = 2.0, min_points: int = 20, cluster_points: int = 8,
-                 cluster_size: float = 0.03, depth_step: float = 0.5) -> DistanceMap:
+                 cluster_size: float = 0.03, depth_step: float = 0.5,
+                 body_height: float = 1.2) -> DistanceMap:
     r"""Project the point map onto the floor plane (section 2.2, steps 1-4).
 
     For bin :math:`i` with points :math:`P_i` (lateral :math:`y` in the bin,
@@ -1076,6 +1093,10 @@ def distance_map(points: PointMap, lateral_range: tuple[float, float] = (-2.0, 2
         than this count as empty: a few stray matches along a depth edge do not
         make a wall. A wall 5 m away still gives ~180 points per 2 cm bin at
         640 x 480, so 20 keeps every real one.
+    body_height : float
+        :math:`h_b` of :attr:`DistanceMap.body_depth`: the height of what must pass (the
+        paper's chair, 1.2 m); overhanging structure between ``wall_height`` and it counts
+        for the controller, not for the gap's frames.
 
     Returns
     -------
@@ -1105,8 +1126,15 @@ def distance_map(points: PointMap, lateral_range: tuple[float, float] = (-2.0, 2
     plane = _gap_plane(depth, depth_step)
     near = x <= plane[b] + slab
     height = _binned_cluster_low(z[near], b[near], n_bins, cluster_points, cluster_size)
+    hb = _finite_scalar(body_height, "body_height")
+    over = ~standing & (z < hb)
+    o_counts = np.bincount(b[over], minlength=n_bins)
+    overhang = _binned_low(x[over], b[over], n_bins, percentile)
+    overhang[o_counts < min_points] = np.inf
+    body = np.minimum(depth, overhang)
     counts.setflags(write=False)
-    return DistanceMap(edges, depth, height, counts, measured)
+    body.setflags(write=False)
+    return DistanceMap(edges, depth, height, counts, measured, body_depth=body, body_height=hb)
 
 
 def _binned_cluster_low(values: NDArray[np.float64], bins: NDArray[np.intp], n_bins: int, k: int,
@@ -1142,6 +1170,12 @@ def free_runs(depth: ArrayLike, depth_step: float = 0.5) -> list[tuple[int, int]
     histogram of section 4 with a threshold that follows the frames, so an
     oblique wall, whose depth grows steadily, is not cut into false gaps.
 
+    Which down-step ends a run: the first one that lands within :math:`\Delta` of the run's
+    first frame, :math:`D_{e+1} \le D_{s-1} + \Delta`, while every bin before it is deeper
+    than that frame by more than :math:`\Delta`; steps down onto something seen *through* the
+    gap (furniture 1 m behind a door) are inside it, so the door is as wide as its frames, in
+    either scan direction. Without such a step, the first down-step after which the run is free.
+
     Parameters
     ----------
     depth : array_like, shape (B,)
@@ -1153,6 +1187,13 @@ def free_runs(depth: ArrayLike, depth_step: float = 0.5) -> list[tuple[int, int]
     -------
     list of (int, int)
         Inclusive bin index ranges, right to left.
+
+    Raises
+    ------
+    ShapeError
+        ``depth`` is not 1-D.
+    ValidationError
+        A NaN depth.
     """
     d = np.asarray(depth, dtype=float)
     if d.ndim != 1:
@@ -1167,12 +1208,22 @@ def free_runs(depth: ArrayLike, depth_step: float = 0.5) -> list[tuple[int, int]
     for start in ups:
         if start <= last_end:
             continue
-        k = np.searchsorted(downs, start)
+        k = int(np.searchsorted(downs, start))
         if k >= downs.size:
             break
-        end = int(downs[k])
-        frame = min(big[start - 1], big[end + 1])
-        if np.all(big[start:end + 1] > frame + depth_step):
+        first = big[start - 1]
+        low = np.minimum.accumulate(big[start:])  # low[j]: the nearest of bins start .. start + j
+        end = None
+        for e in downs[k:].tolist():
+            inner = low[e - start]
+            if end is None and inner > min(first, big[e + 1]) + depth_step:
+                end = e  # the first down-step after which the run is free
+            if inner <= first + depth_step:
+                break  # a bin as near as the first frame: nothing beyond belongs to this gap
+            if big[e + 1] <= first + depth_step:
+                end = e  # back at the first frame's depth: the gap's other frame
+                break
+        if end is not None:
             runs.append((int(start), end))
             last_end = end
     return runs
@@ -1308,7 +1359,8 @@ class FreespaceMeasurement:
 
 def extract_freespace(dmap: DistanceMap, points: PointMap | None = None, depth_step: float = 0.5,
                       min_width: float = 0.2, max_depth: float | None = None,
-                      fattening_px: float = 0.0, focal_px: float | None = None) -> tuple[Gap, ...]:
+                      fattening_px: float = 0.0, focal_px: float | None = None,
+                      frame_band: tuple[float, float] = (0.10, 0.60)) -> tuple[Gap, ...]:
     r"""Cut the gaps out of a 2D distance map.
 
     The gaps are the free runs of :func:`free_runs` (bins deeper than the
@@ -1339,6 +1391,10 @@ def extract_freespace(dmap: DistanceMap, points: PointMap | None = None, depth_s
         undo it. :func:`measure_freespace` passes the fattening measured on
         calibration doorways (docs/freespace.md); the default 0 applies no
         correction.
+    frame_band : (float, float)
+        Heights :math:`(z_f, z_w)` of the points that make a frame's edge, as
+        :func:`distance_map`'s ``floor_clearance`` and ``wall_height``: a lintel or a bar
+        above the opening is no edge (it narrowed a 1.00 m door to 0.99 m).
 
     Returns
     -------
@@ -1350,7 +1406,7 @@ def extract_freespace(dmap: DistanceMap, points: PointMap | None = None, depth_s
         if np.isfinite(dmap.depth[i - 1]) and np.isfinite(dmap.depth[j + 1]):
             # the gap plane of distance_map's overhead search: each frame's median of three bins
             depth = min(_frame_depth(dmap.depth, i - 1, -1), _frame_depth(dmap.depth, j + 1, 1))
-            right, left = _gap_edges(dmap, points, i - 1, j + 1, plane=depth)
+            right, left = _gap_edges(dmap, points, i - 1, j + 1, plane=depth, band=frame_band)
             if fattening_px > 0:
                 if focal_px is None or not focal_px > 0:
                     raise ValidationError("focal_px: expected a focal length > 0 with fattening_px > 0")
@@ -1380,14 +1436,14 @@ def _gap_height(heights: NDArray[np.float64], trim: int = 2, span: int = 3) -> f
 
 def _gap_edges(dmap: DistanceMap, points: PointMap | None, right_bin: int,
                left_bin: int, reach: float = 0.10, quantile: float = 99.0,
-               plane: float | None = None) -> tuple[float, float]:
+               plane: float | None = None, band: tuple[float, float] = (0.10, 0.60)) -> tuple[float, float]:
     right, left = float(dmap.edges[right_bin + 1]), float(dmap.edges[left_bin])
     if points is None:
         return right, left
     x, y, z = points.xyz[:, 0], points.xyz[:, 1], points.xyz[:, 2]
     if plane is None:
         plane = min(float(dmap.depth[right_bin]), float(dmap.depth[left_bin]))
-    frame = (np.abs(x - plane) < 0.3) & (z > 0.0)
+    frame = (np.abs(x - plane) < 0.3) & (z > band[0]) & (z < band[1])
     # The innermost frame points within ``reach`` of the gap, with a 1% trim
     # against the odd stray match inside the opening.
     sel = frame & (y >= right - reach) & (y <= right)
@@ -1457,5 +1513,6 @@ def measure_freespace(left: ArrayLike, right: ArrayLike, camera: StereoCamera, c
     pts = point_map(disp, camera, camera_height, border=matcher.block_size // 2)
     dmap = distance_map(pts, **map_kwargs)
     fat = FATTENING_PER_HALF_WINDOW * (matcher.block_size // 2) if fattening_px is None else fattening_px
-    gaps = extract_freespace(dmap, pts, fattening_px=fat, focal_px=camera.f)
+    band = (map_kwargs.get("floor_clearance", 0.10), map_kwargs.get("wall_height", 0.60))
+    gaps = extract_freespace(dmap, pts, fattening_px=fat, focal_px=camera.f, frame_band=band)
     return FreespaceMeasurement(gaps, dmap, len(pts))

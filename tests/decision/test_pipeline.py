@@ -30,6 +30,10 @@ def test_demo_writes_its_report(short_demo):
             "animation.gif", "metrics.json", "tracks.jsonl"} <= names
     for p in short_demo.files:
         assert p.exists() and p.stat().st_size > 0
+    # 1/3 s per image: imageio's GIF writer takes milliseconds, and duration=1/3 wrote no delay
+    from PIL import Image
+
+    assert Image.open(short_demo.out_dir / "animation.gif").info.get("duration") == 330  # GIF: 1/100 s
     # strict JSON (jq, JSON.parse): the freespace averages of the first frames held bare NaN
 
     def no_constants(name: str) -> None:

@@ -336,7 +336,9 @@ def test_colour_to_grey_equals_numpy_channel_mean(n_ch: int, dtype: str, seed: i
     rng = np.random.default_rng(seed)
     img = (rng.random((5, 6, n_ch)) * 255).astype(dtype)
     grey, _ = as_gray_pair(img, img)
-    want = img.astype(np.float32).mean(axis=2)
+    # grey + alpha and RGBA: the alpha channel (the last) is no intensity and is left out
+    colour = img[..., : n_ch - 1] if n_ch in (2, 4) else img
+    want = colour.astype(np.float32).mean(axis=2)
     assert grey.dtype == np.float32
     assert np.array_equal(grey, want)
 
