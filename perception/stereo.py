@@ -977,7 +977,7 @@ def point_map(disparity: DisparityMap | ArrayLike, camera: StereoCamera, camera_
 
 @dataclass(frozen=True, eq=False)
 class DistanceMap:
-    """The 2D distance map of section 2.2, one entry per lateral bin.
+    r"""The 2D distance map of section 2.2, one entry per lateral bin.
 
     Attributes
     ----------
