@@ -197,7 +197,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=_seed, default=0)
     s.add_argument("--scanner", default=None, help=f"scanner preset instead of the scenario's ({_PRESETS})")
 
-    t = add("train", _cmd_train, "Rebuild the default detector and orientation models (a few minutes).")
+    t = add("train", _cmd_train, "Rebuild the default detector and orientation models (about 13 minutes on 2 cores).")
     t.add_argument("--out", default="models", help="output folder (default: models; the shipped ones are in "
                    "perception/models)")
     t.add_argument("--seed", type=_seed, default=0)

@@ -322,17 +322,17 @@ class FreespaceEstimator:
         :math:`P_{th}` in :math:`(1/2, 1]` (0.8 in the paper). The averaged posteriors of FS
         and OB sum to one, so only above 1/2 can they not both reach it.
 
+    Raises
+    ------
+    ValidationError
+        ``window`` is not an integer >= 1, or ``threshold`` is not a probability above 1/2.
+
     Notes
     -----
     The default :class:`BRModel` is exact (Fractions), so that every posterior can be checked
     against a hand computation; its numbers grow with every frame (about 1.2 digits), which a
     doorway decision of a few frames never notices. For a camera that streams for minutes pass
     ``model=BRModel().floats()``: the same decisions, a constant cost per frame.
-
-    Raises
-    ------
-    ValidationError
-        ``window`` is not an integer >= 1, or ``threshold`` is not a probability above 1/2.
 
     Examples
     --------

@@ -546,7 +546,8 @@ def _out_folder(path: Path | str, name: str = "out_dir", create: bool = True) ->
 
 
 def frames_xy_limits(frames: Sequence[Any]) -> tuple[float, float, float, float]:
-    """Bounding box ``(xmin, xmax, ymin, ymax)`` of the sensor path plus 6 m ahead and 2.5 m aside."""
+    """Bounding box ``(xmin, xmax, ymin, ymax)`` of the sensor path, widened by 1 m behind, 6.5 m
+    ahead, 2.5 m to the right and 3.5 m to the left (room for the legend)."""
     poses = np.array([f.sensor_pose for f in frames])
     return (float(poses[:, 0].min() - 1.0), float(poses[:, 0].max() + 6.5),
             float(poses[:, 1].min() - 2.5), float(poses[:, 1].max() + 3.5))

@@ -4,8 +4,9 @@ A wall across the chair's path at :math:`x = x_w` with a door of width
 :math:`w` (two thick wall blocks as line segments), a chair with unicycle
 kinematics, and a forward "stereo" range sensor: ``n_rays`` rays over the
 camera's field of view (the paper's 50 degrees), range limited to 5 m, with the
-stereo depth noise :math:`\sigma_Z = Z^2 \sigma_d / (f B)` and random
-drop-outs. The sensor's points become the 2D distance map of
+stereo depth noise :math:`\sigma_r = r^2 \sigma_d / (f B)` along each ray (:math:`r` the distance
+along the ray, which equals the depth :math:`Z` straight ahead and exceeds it by at most 10 % at the
+edge of a 50-degree view) and random drop-outs. The sensor's points become the 2D distance map of
 :mod:`perception.stereo` (nearest depth per lateral bin), which the
 controllers of :mod:`decision.avoidance` consume.
 
@@ -142,7 +143,7 @@ class RangeSensor:
     max_range : float
         Metres (the paper's 5 m).
     sigma_d : float
-        Disparity noise, pixels; :math:`\sigma_Z = Z^2\sigma_d/(fB)`.
+        Disparity noise, pixels; :math:`\sigma_r = r^2\sigma_d/(fB)` along the ray.
     focal_px, baseline : float
         Stereo geometry for the noise model.
     dropout : float

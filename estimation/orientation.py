@@ -17,7 +17,7 @@ Orientation schemes bin :math:`\alpha` into classes by their centres:
 
 * ``SIX`` (the paper's): front 0, right45 +45 deg, right +90 deg, back 180 deg,
   left45 -45 deg, left -90 deg. The two back-45 orientations are excluded, as in
-  the paper; :meth:`OrientationScheme.classify` assigns them to ``None``.
+  the paper; :meth:`OrientationScheme.classify` assigns them -1 (no class).
 * ``EIGHT``: the six above plus back_right45 +135 deg and back_left45 -135 deg.
 """
 

@@ -700,7 +700,8 @@ class GaussianTurnTransition(Transition):
             For a non-finite, negative or non-numeric ``dt``.
         """
         dt_ok = check_dt(dt)
-        assert dt_ok is not None
+        if dt_ok is None:  # an assert failed here, with no message
+            raise ValidationError("dt: expected a time step in seconds for the turning kernel, got None")
         return self._kernel(dt_ok)
 
     def _kernel(self, dt: float) -> FloatArray:

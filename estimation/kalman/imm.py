@@ -248,7 +248,9 @@ class IMM:
         belief : IMMBelief
             Posterior with ``r`` components.
         dt : float
-            Time step in s, ``>= 0``.
+            Time step in s, ``>= 0``. At 0 the mode transition is still applied (the
+            mixing step does not depend on dt), unlike :meth:`KalmanFilter.predict`, for which 0 is
+            the identity.
 
         Returns
         -------

@@ -302,6 +302,9 @@ def gate_2d(
     s = np.empty((z_pred.shape[0], 4))
     s[:, 0], s[:, 1], s[:, 2] = s00, s01, s11
     s[:, 3] = s00 * s11 - s01 * s01
+    if s.shape[0] and not np.minimum.reduce(s[:, 0]) > 0:
+        # a negative-definite S has |S| > 0 too: the packed gate's determinant check let it through
+        raise ValidationError("S: expected positive-definite innovation covariances (s00 > 0)")
     return gate_2d_packed(z_pred, s, z, threshold, method, ordered)
 
 

@@ -68,7 +68,8 @@ def transform_points(points: ArrayLike, pose: ArrayLike) -> NDArray[np.float64]:
 
 
 def check_polygon(vertices: ArrayLike, name: str = "polygon") -> NDArray[np.float64]:
-    """Validate a simple polygon ``(k, 2)``, ``k >= 3``, finite, with non-zero area.
+    """Check a polygon ``(k, 2)``: ``k >= 3`` finite vertices enclosing a non-zero area. Edges that
+    cross each other are not detected (such a polygon passes with the area of its signed parts).
 
     Parameters
     ----------

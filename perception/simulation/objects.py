@@ -527,7 +527,7 @@ def table(length: float = 1.2, width: float = 0.7, leg_size: float = 0.05) -> Sc
                               f"got {leg_size}")
     legs = [_rect(x - a, x + a, y - a, y + a) for x in (-L + a, L - a) for y in (-W + a, W - a)]
     return SceneObject("table", _rect(-L - 0.05, L + 0.05, -W - 0.05, W + 0.05),
-                       Shape.build(polygons=legs), params=dict(length=length, width=width))
+                       Shape.build(polygons=legs), params=dict(length=length, width=width, leg_size=leg_size))
 
 
 def bed(length: float = 2.1, width: float = 0.95) -> SceneObject:

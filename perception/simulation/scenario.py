@@ -24,7 +24,7 @@ An object's motion is one of ``pose: [x, y, psi]`` (static),
 ``run`` (a single-DOF run, :func:`~perception.simulation.motion.single_dof_run`) or
 ``keyframes: [[t, x, y, psi], ...]`` (a recorded trajectory replayed, interpolated as in
 :class:`~perception.simulation.motion.Trajectory`).
-The sensor takes a ``pose`` or ``waypoints`` too. Every error names the
+The sensor takes any of them too (``pose``, ``waypoints``, ``run`` or ``keyframes``). Every error names the
 scenario, the entry and the expected form.
 """
 
@@ -155,7 +155,7 @@ class Scenario:
     odometry_noise : tuple of float
         ``(sigma_t, sigma_r)``, see :mod:`perception.simulation.world`.
     sensor : dict
-        Sensor motion (``pose`` or ``waypoints``).
+        Sensor motion (``pose``, ``waypoints``, ``run`` or ``keyframes``, as an object's).
     walls : tuple of WallSpec
     objects : tuple of ObjectSpec
     positions : tuple of (x, y)
