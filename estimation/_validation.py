@@ -77,13 +77,15 @@ def check_symmetric_psd(cov: NDArray[np.float64], name: str, atol: float = 1e-9)
     r"""Raise :class:`ValidationError` unless ``cov`` (..., d, d) is symmetric positive semi-definite.
 
     Symmetry is relative to each matrix's own size, :math:`|A - A^T| \le t\,s` with
-    :math:`s = \max_{ij} |A_{ij}|` and :math:`t` = ``atol``. Definiteness is tested on the
-    Jacobi-scaled matrix :math:`B = D^{-1/2} A D^{-1/2}`, :math:`D = \operatorname{diag}(\max(A_{ii},
-    t s))`: :math:`\lambda_{\min}(B) \ge -t \max(1, \max_{ij}|B_{ij}|)`, so round-off passes at any
-    scale while a negative variance of one state is refused however small it is beside the
-    others (a velocity variance of :math:`-10^{-4}` beside positions of :math:`10^6` passed the
-    unscaled test, and an absolute floor of 1 let :math:`-5\cdot10^{-10}` in a matrix of
-    :math:`10^{-8}` through). A negative diagonal entry is named as such.
+    :math:`s = \max_{ij} |A_{ij}|` and :math:`t` = ``atol``. Definiteness allows round-off of
+    :math:`\epsilon = 10^4\,\mathrm{ulp}(1)\,s` (about :math:`2\cdot10^{-12} s`) and is tested on the
+    Jacobi-scaled :math:`B = D^{-1/2} (A + \epsilon I) D^{-1/2}`, :math:`D` the diagonal of
+    :math:`A + \epsilon I`: :math:`\lambda_{\min}(B) \ge -t \max(1, \max_{ij}|B_{ij}|)`, and every
+    :math:`A_{ii} \ge -\epsilon`. So round-off passes at any scale, also on a state of zero variance,
+    while a negative variance beside large ones is refused (a velocity variance of :math:`-10^{-4}`
+    beside positions of :math:`10^6` passed the unscaled test, and an absolute floor of 1 let
+    :math:`-5\cdot10^{-10}` in a matrix of :math:`10^{-8}` through). A negative diagonal entry is
+    named as such.
 
     Parameters
     ----------
@@ -105,17 +107,19 @@ def check_symmetric_psd(cov: NDArray[np.float64], name: str, atol: float = 1e-9)
     if not np.all(np.abs(cov - np.swapaxes(cov, -1, -2)) <= atol * scale):
         raise ValidationError(f"{name}: expected a symmetric matrix")
     diag = np.diagonal(cov, axis1=-2, axis2=-1)
-    # a variance below zero beyond the round-off of its own row (an isolated -1e-4 has a row of 1e-4)
-    row = np.max(np.abs(cov), axis=-1)
-    if np.any(diag < -atol * row):
-        i = np.unravel_index(int(np.argmin(diag + atol * row)), diag.shape)
+    # Round-off of a computed covariance (E[xx^T] - mu mu^T, a Kalman update) reaches a few
+    # thousand ulps of its largest entry, also on a state of zero variance: that much is allowed
+    # below zero, nothing more (-1e-4 beside 1e6 is 1e-10 of the scale, 450 000 ulps).
+    slack = _ROUNDOFF_ULPS * np.finfo(float).eps * scale[..., 0]
+    if np.any(diag < -slack):
+        i = np.unravel_index(int(np.argmin(diag + slack)), diag.shape)
         raise ValidationError(
-            f"{name}: expected a positive semi-definite matrix, got the negative variance {float(diag[i]):.3g} at "
-            f"[{i[-1]}, {i[-1]}]"
+            f"{name}: expected a positive semi-definite matrix, got the negative variance "
+            f"{float(diag[i]):.3g} at [{i[-1]}, {i[-1]}]"
         )
-    floor = atol * scale[..., 0]
-    d = np.sqrt(np.maximum(diag, np.where(floor > 0, floor, 1.0)))  # an all-zero matrix is PSD
-    b = cov / (d[..., :, None] * d[..., None, :])
+    lifted = cov + (_ROUNDOFF_ULPS * np.finfo(float).eps * scale) * np.eye(cov.shape[-1])
+    d = np.sqrt(np.maximum(np.diagonal(lifted, axis1=-2, axis2=-1), np.finfo(float).tiny))
+    b = lifted / (d[..., :, None] * d[..., None, :])
     eig = np.linalg.eigvalsh(b)
     tol = atol * np.maximum(1.0, np.max(np.abs(b), axis=(-2, -1)))
     if np.any(eig < -tol[..., None]):
@@ -123,6 +127,11 @@ def check_symmetric_psd(cov: NDArray[np.float64], name: str, atol: float = 1e-9)
         raise ValidationError(
             f"{name}: expected a positive semi-definite matrix, smallest eigenvalue {lam.min():.3g}"
         )
+
+
+_ROUNDOFF_ULPS = 1e4
+"""Round-off, in units of the largest entry's ulp, that :func:`check_symmetric_psd` allows below
+zero (about 2e-12 of the matrix's scale)."""
 
 
 def real_array(value: ArrayLike, name: str) -> NDArray[np.float64]:

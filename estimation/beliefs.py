@@ -169,7 +169,7 @@ class Categorical:
     labels: tuple[str, ...] = field(default=())
 
     if TYPE_CHECKING:  # what a caller may pass: __post_init__ converts to the fields' types
-        def __init__(self, probs: ArrayLike, labels: Sequence[str] = ...) -> None: ...
+        def __init__(self, probs: ArrayLike | Sequence[Any], labels: Sequence[str] = ...) -> None: ...
 
     def __post_init__(self) -> None:
         src = getattr(self.probs, "dtype", None)
@@ -194,7 +194,8 @@ class Categorical:
             # precision and renormalised in float64 (9 of 10 float32 softmax vectors were refused)
             low = src is not None and np.issubdtype(src, np.floating) and np.dtype(src).itemsize < 8
             tol = 8.0 * float(np.finfo(src).eps) if low else _SUM_TOL
-            if abs(float(arr.sum()) - 1.0) > tol * max(1, arr.size):
+            # at most 1e-2 in all: float16's 8 ulps times 72 states let a row summing to 1.5 pass
+            if abs(float(arr.sum()) - 1.0) > min(tol * max(1, arr.size), 1e-2):
                 raise NotStochasticError(f"probs: expected a sum of 1, got {float(arr.sum()):.12g}")
             if low:
                 arr = arr / arr.sum()

@@ -126,14 +126,12 @@ def world_heading(
 
 def _matched(angle: NDArray[np.float64], name: str, bearing: NDArray[np.float64]) -> NDArray[np.float64]:
     """``angle - bearing`` where the angles are one per chair: a shape that broadcasts the chairs
-    to more (a (3, 1) heading against (3, 2) chairs gave a (3, 3) table) is a ShapeError; one
-    chair (bearing of shape ()) takes any number of angles."""
-    if bearing.ndim and angle.ndim:
-        try:
-            out_shape = np.broadcast_shapes(angle.shape, bearing.shape)
-        except ValueError:
-            out_shape = None
-        if out_shape != bearing.shape:
+    to more (a (3, 1) heading against (3, 2) chairs gave a (3, 3) table) is a ShapeError; leading
+    axes may be added ((T, N) headings of N chairs), and one chair takes any number of angles."""
+    if bearing.size > 1 and angle.size > 1:
+        # the angles' trailing axes are the chairs' own (leading axes may be added: (T, N)
+        # headings of N chairs); a (3, 1) heading against 3 chairs broadcast to a (3, 3) table
+        if angle.shape[max(0, angle.ndim - bearing.ndim):] != bearing.shape:
             raise ShapeError(
                 f"{name}: expected one angle per chair, shape {bearing.shape} (or one for all), "
                 f"got {angle.shape}"

@@ -101,7 +101,7 @@ class BatchDiscreteBayesFilter:
         src = getattr(priors, "dtype", None)
         low = src is not None and np.issubdtype(src, np.floating) and np.dtype(src).itemsize < 8
         tol = 8.0 * float(np.finfo(src).eps) if low else _SUM_TOL
-        bad = np.flatnonzero(np.abs(sums - 1.0) > tol * p.shape[1])
+        bad = np.flatnonzero(np.abs(sums - 1.0) > min(tol * p.shape[1], 1e-2))  # as Categorical
         if bad.size:
             raise NotStochasticError(
                 f"priors: expected every row to sum to 1, row {int(bad[0])} sums to "

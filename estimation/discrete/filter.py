@@ -53,6 +53,9 @@ def _log(x: Any) -> float:
     """``ln x`` of a float or an exact Fraction; a Fraction below the float range (1e-400) keeps
     its value through its integers, where ``math.log`` read it as 0.0 and raised."""
     if isinstance(x, Fraction) and x > 0:
+        f = float(x)
+        if f > 0.0 and math.isfinite(f):  # the difference of two large logs cancels: 1e-14 off
+            return math.log(f)
         return math.log(x.numerator) - math.log(x.denominator)
     return math.log(x)
 

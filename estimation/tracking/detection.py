@@ -88,11 +88,11 @@ class Detection:
     extras: dict[str, Any] = field(default_factory=dict)
 
     if TYPE_CHECKING:  # what a caller may pass: __post_init__ converts to the fields' types
-        def __init__(self, stamp: float, position: ArrayLike, covariance: ArrayLike,
-                     label: str = ..., class_probability: float = ...,
+        def __init__(self, stamp: float | np.floating[Any], position: ArrayLike, covariance: ArrayLike,
+                     label: str = ..., class_probability: float | np.floating[Any] = ...,
                      orientation_probs: ArrayLike | None = ...,
-                     orientation_scheme: str | None = ..., frame: str = ..., n_points: int = ...,
-                     extras: dict[str, Any] = ...) -> None: ...
+                     orientation_scheme: str | None = ..., frame: str = ...,
+                     n_points: int | np.integer[Any] = ..., extras: dict[str, Any] = ...) -> None: ...
 
     def __post_init__(self) -> None:
         stamp = float(as_finite_array(self.stamp, "stamp", ()))

@@ -551,8 +551,11 @@ class Tracker:
         one more update without prediction (:math:`\Delta t = 0`), as a second sensor's
         detections at the same instant are; it also counts as a scan for M-of-N and the
         score, so a duplicated message confirms a track early and halves its variance.
-        ``"skip"``: the scan is dropped unread and the current report returned (counted in
-        :attr:`n_repeated`), for streams that repeat messages (ROS, bag replays).
+        ``"skip"``: the scan is checked, then dropped, and the current report returned (counted
+        in :attr:`n_repeated`), for streams that repeat messages (ROS, bag replays). It goes by
+        the stamp alone: a tracker of several classes must take each scan in one :meth:`step`
+        call (:meth:`step_arrays` steps every class, the others with an empty scan, so calls per
+        class at one stamp are misses for the other classes in any mode).
         ``"raise"``: :class:`~estimation.errors.TimeOrderError`.
 
     Examples
@@ -565,6 +568,9 @@ class Tracker:
     >>> [t.status.value for t in report]
     ['confirmed']
     """
+
+    repeated_stamp: Literal["update", "skip", "raise"] = "update"  # a tracker pickled before the option
+    n_repeated: int = 0
 
     def __init__(
         self,
@@ -668,9 +674,9 @@ class Tracker:
         it as it was (also when ``in_view`` raises or returns another shape).
         """
         t, pose = self._check_time_pose(t, sensor_pose)
-        if t == self._t and self._repeated():
-            return self.report()
         groups, ignored = self._group(detections, pose)
+        if t == self._t and self._repeated():  # checked, then dropped
+            return self.report()
         return self._advance(groups, t, pose, ignored)
 
     def step_arrays(
@@ -685,6 +691,10 @@ class Tracker:
         frame: Literal["sensor", "world"] = "sensor",
     ) -> TrackReport:
         r"""Process one scan given as arrays (no :class:`Detection` objects; same result).
+
+        The scan holds one class's detections; every class steps, the others with an empty
+        scan (their tracks predict and miss). A tracker of several classes takes each scan in
+        one :meth:`step` call.
 
         Parameters
         ----------
@@ -723,8 +733,6 @@ class Tracker:
         # Every input is checked before any state changes, so that a scan that raises
         # leaves the tracker as it was.
         t, pose = self._check_time_pose(t, sensor_pose)
-        if t == self._t and self._repeated():
-            return self.report()
         if frame != "sensor" and frame != "world":
             raise ValidationError(f"frame: expected 'sensor' or 'world', got {frame!r}")
         if label is None:
@@ -794,6 +802,8 @@ class Tracker:
             else:
                 r_mean = r.mean(axis=0)
                 groups[k] = _Scan(z, r, p, orient, has, r_mean, None, _gate_entries(r_mean), p_constant)
+        if t == self._t and self._repeated():  # checked, then dropped
+            return self.report()
         return self._advance(groups, t, pose, ignored)
 
     def _ones(self, m: int) -> Array:

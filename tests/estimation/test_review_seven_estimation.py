@@ -106,3 +106,42 @@ def test_angular_error_refuses_text() -> None:
     with pytest.raises(ValidationError, match="a"):
         angular_error("3.0", 0.0)
     assert float(angular_error(3.0, -3.0)) == pytest.approx(2 * np.pi - 6.0)
+
+
+def test_round_off_below_zero_on_a_state_of_zero_variance_passes() -> None:
+    # E[x x^T] - mu mu^T of samples with one constant coordinate: its variance comes out a few
+    # ulps below zero; a state of zero variance has nothing else in its row to measure against
+    Gaussian(np.zeros(2), [[1.0, 0.0], [0.0, 0.3 - 0.1 - 0.2]])  # -2.8e-17
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        x = rng.normal(size=(50, 3)) * [1.0, 0.3, 0.0] + [0.5, 0.2, 1.7]
+        Gaussian(np.zeros(3), (x.T @ x) / 50 - np.outer(x.mean(0), x.mean(0)))
+    with pytest.raises(ValidationError, match="negative variance"):
+        Gaussian(np.zeros(2), np.diag([1e-8, -5e-10]))
+
+
+def test_float16_rows_far_from_one_are_refused() -> None:
+    from estimation.errors import NotStochasticError
+
+    row = np.full(72, 1.5 / 72, dtype=np.float16)  # sums to 1.5: 8 ulps x 72 states let it pass
+    with pytest.raises(NotStochasticError):
+        Categorical(row)
+    with pytest.raises(NotStochasticError):
+        BatchDiscreteBayesFilter(row[None, :])
+
+
+def test_exact_log_evidence_in_the_float_range_keeps_its_digits() -> None:
+    # eta = 1 + 1e-9 as a Fraction of 300-digit integers: the difference of two logs of 690
+    # lost 1e-5 of its value; log of the float keeps it
+    big = 10**300
+    f = DiscreteBayesFilter(Categorical([F(1, 2), F(1, 2)]))
+    f.update([F(big + big // 10**9, big), F(big + big // 10**9, big)])
+    assert f.log_marginal_likelihood == pytest.approx(math.log1p(1e-9), rel=1e-9)
+
+
+def test_orientation_takes_leading_axes_and_one_chair_in_any_form() -> None:
+    chairs = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0]])
+    assert relative_orientation(np.zeros((4, 3)), chairs).shape == (4, 3)  # T x N headings
+    assert relative_orientation(np.zeros(5), [[1.0, 2.0]]).shape == (5,)
+    with pytest.raises(ShapeError):
+        relative_orientation(np.zeros((3, 3, 1)), chairs)

@@ -80,3 +80,21 @@ def test_a_tracker_with_a_heading_filter_pickles() -> None:
     b = back.step([Detection(0.4, [2.0, 0.4], 0.0025 * np.eye(2))], 0.4)
     np.testing.assert_array_equal(a.means, b.means)
     np.testing.assert_array_equal(np.stack(a.heading_probs), np.stack(b.heading_probs))
+
+
+def test_skip_checks_the_repeated_scan_before_dropping_it() -> None:
+    tr, _ = _duplicate_run("skip")
+    with pytest.raises(ValidationError):
+        tr.step(["not a detection"], 5.0)  # type: ignore[list-item]
+    with pytest.raises(Exception, match="positions"):
+        tr.step_arrays([[1.0, 2.0, 3.0]], 5.0, 0.0025 * np.eye(2))
+    assert tr.n_repeated == 1
+
+
+def test_a_tracker_pickled_before_the_option_reads_as_update() -> None:
+    tr = Tracker()
+    state = tr.__dict__.copy()
+    del state["repeated_stamp"], state["n_repeated"]
+    old = Tracker.__new__(Tracker)
+    old.__dict__.update(state)
+    assert old.repeated_stamp == "update" and old.n_repeated == 0

@@ -5,6 +5,8 @@ Lists and tuples where the library converts them must type-check, as they run.
 
 from __future__ import annotations
 
+from fractions import Fraction
+
 import numpy as np
 
 from decision.planning import TrackView
@@ -20,3 +22,6 @@ g = Gaussian([0.0, 0.0], np.eye(2))
 c = Categorical([0.25, 0.75], ["free", "blocked"])
 scan = LaserScan([1.0, 2.0, 3.0], angle_min=-0.1, angle_increment=0.1)
 view = TrackView(1, "wheelchair", (1.0, 2.0), (0.0, 0.0), np.eye(4) * 0.01)
+exact = Categorical([Fraction(1, 4), Fraction(3, 4)], ["free", "blocked"])
+det32 = Detection(np.float32(0.1), np.zeros(2), np.eye(2), class_probability=np.float32(0.8),
+                  n_points=np.int64(5))
