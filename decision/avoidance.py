@@ -43,7 +43,7 @@ from numpy.typing import ArrayLike, NDArray
 from decision.freespace import ChairGeometry
 from estimation._validation import as_finite_array, check_int
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
-from perception.stereo import DistanceMap, free_runs
+from perception.stereo import DistanceMap, _gap_height, free_runs
 
 __all__ = [
     "SteeringCommand",
@@ -319,6 +319,15 @@ class BinaryHistogramController:
         until the whole gap is in view.
     max_range : float
         The sensor's range (the paper's 5 m).
+    overhang : bool
+        Keep clear of what overhangs below the chair (``DistanceMap.body_depth``: a table top,
+        a counter) as well as of floor-standing obstacles, in the clearance, the speed and the
+        avoidance. Off by default: with the SAD matcher, wrong matches at the end of the
+        disparity search (about 1.3 m with 64 disparities) in the overhang band of an opening
+        cost 0.3 m of clearance or more in 43 of 109 rendered doorway runs (speed 1.0 -> 0.8
+        m/s; with 128 disparities down to 0.15 m/s). With a depth sensor that does not make
+        such matches, turn it on. Gaps whose measured overhead height is below the chair are
+        never chosen, either way.
 
     Raises
     ------
@@ -330,7 +339,8 @@ class BinaryHistogramController:
 
     def __init__(self, chair: ChairGeometry | None = None, depth_step: float = 0.5, v_max: float = 1.0,
                  slow_distance: float = 1.5, min_gap_width: float | None = None,
-                 carrot: float = 1.0, fov_deg: float = 50.0, max_range: float = 5.0) -> None:
+                 carrot: float = 1.0, fov_deg: float = 50.0, max_range: float = 5.0,
+                 overhang: bool = False) -> None:
         if chair is not None and not isinstance(chair, ChairGeometry):
             raise ValidationError(f"chair: expected a ChairGeometry or None, got {type(chair).__name__}")
         self.chair = chair if chair is not None else ChairGeometry()
@@ -345,6 +355,9 @@ class BinaryHistogramController:
         if self.fov_deg > 360:
             raise ValidationError(f"fov_deg: expected a field of view in (0, 360] degrees, got {self.fov_deg}")
         self.max_range = _real(max_range, "max_range", "a sensor range > 0 m")
+        if not isinstance(overhang, bool):
+            raise ValidationError(f"overhang: expected True or False, got {overhang!r}")
+        self.overhang = overhang
         self._target: NDArray[np.float64] | None = None
         self._axis: NDArray[np.float64] | None = None
 
@@ -377,8 +390,18 @@ class BinaryHistogramController:
         return self._gaps(dmap)
 
     def _gaps(self, dmap: DistanceMap) -> list[HistogramGap]:
-        gaps = _gaps(np.asarray(dmap.edges, dtype=float), _body(dmap, self.chair.height), self.depth_step)
-        return [g for g in gaps if g.width >= self.min_gap_width]
+        e, d = np.asarray(dmap.edges, dtype=float), np.asarray(dmap.depth, dtype=float)
+        out = []
+        for s, t in free_runs(d, self.depth_step):
+            if not (np.isfinite(d[s - 1]) and np.isfinite(d[t + 1])):
+                continue
+            g = HistogramGap(right=float(e[s]), left=float(e[t + 1]), right_depth=float(d[s - 1]),
+                             left_depth=float(d[t + 1]))
+            # lower than the chair overhead (a bar at 1.15 m): the same measurement as the
+            # freespace decision's z_h (it steered for such a door next to an open one)
+            if g.width >= self.min_gap_width and _gap_height(np.asarray(dmap.height)[s:t + 1]) >= self.chair.height:
+                out.append(g)
+        return out
 
     def open_edges(self, dmap: DistanceMap) -> list[tuple[float, float, int]]:
         """Frame edges whose free side runs out of the field of view: ``(y, depth, side)``.
@@ -494,7 +517,7 @@ class BinaryHistogramController:
             else:
                 self.reset()  # through the doorway
         steering = float(wrap_angle(np.arctan2(target[1] - p[1], target[0] - p[0]) - p[2]))
-        body = _body(dmap, self.chair.height)
+        body = _body(dmap, self.chair.height) if self.overhang else np.asarray(dmap.depth, dtype=float)
         clearance = _clearance(body, dmap.centres, self.chair.safety_distance)
         if dmap.measured is not None:
             corridor = np.abs(dmap.centres) <= self.chair.safety_distance

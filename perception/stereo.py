@@ -1170,11 +1170,13 @@ def free_runs(depth: ArrayLike, depth_step: float = 0.5) -> list[tuple[int, int]
     histogram of section 4 with a threshold that follows the frames, so an
     oblique wall, whose depth grows steadily, is not cut into false gaps.
 
-    Which down-step ends a run: the first one that lands within :math:`\Delta` of the run's
-    first frame, :math:`D_{e+1} \le D_{s-1} + \Delta`, while every bin before it is deeper
-    than that frame by more than :math:`\Delta`; steps down onto something seen *through* the
-    gap (furniture 1 m behind a door) are inside it, so the door is as wide as its frames, in
-    either scan direction. Without such a step, the first down-step after which the run is free.
+    A run that starts at an up-step ends at the first down-step after it. Scanned from the
+    right, a run could so pass over a wall section behind a near object on its right and end
+    at an object in front of the wall further left (a 0.84 m door beside a cabinet read 1.34 m);
+    scanned from the left, the same with the sides swapped. So the runs are found in both
+    directions and only bins free in both count: the gaps are the runs of that intersection
+    that meet the condition above. This is the conservative choice: a door with things seen
+    through it in its outer bins (furniture 1 m behind it) reads narrower than its frames.
 
     Parameters
     ----------
@@ -1201,32 +1203,42 @@ def free_runs(depth: ArrayLike, depth_step: float = 0.5) -> list[tuple[int, int]
     if np.any(np.isnan(d)):
         raise ValidationError("depth: expected depths or inf, got NaN")
     big = np.where(np.isfinite(d), d, np.finfo(float).max / 4)
+    n = big.size
+    both = _one_way_free(big, depth_step) & _one_way_free(big[::-1], depth_step)[::-1]
+    runs: list[tuple[int, int]] = []
+    if not both.any():
+        return runs
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], both.view(np.int8), [0]))))
+    for s, stop in zip(edges[0::2].tolist(), edges[1::2].tolist(), strict=True):
+        e = stop - 1
+        if s == 0 or e == n - 1:
+            continue
+        frame = min(big[s - 1], big[e + 1])
+        if big[s] > big[s - 1] + depth_step and big[e] > big[e + 1] + depth_step and \
+                np.all(big[s:e + 1] > frame + depth_step):
+            runs.append((s, e))
+    return runs
+
+
+def _one_way_free(big: NDArray[np.float64], depth_step: float) -> NDArray[np.bool_]:
+    """Bins in a run of :func:`free_runs` scanned one way: each up-step's run ends at the first
+    down-step after it."""
+    free = np.zeros(big.size, dtype=bool)
     ups = np.flatnonzero(big[1:] > big[:-1] + depth_step) + 1
     downs = np.flatnonzero(big[:-1] > big[1:] + depth_step)
-    runs: list[tuple[int, int]] = []
     last_end = -1
-    for start in ups:
+    for start in ups.tolist():
         if start <= last_end:
             continue
         k = int(np.searchsorted(downs, start))
         if k >= downs.size:
             break
-        first = big[start - 1]
-        low = np.minimum.accumulate(big[start:])  # low[j]: the nearest of bins start .. start + j
-        end = None
-        for e in downs[k:].tolist():
-            inner = low[e - start]
-            if end is None and inner > min(first, big[e + 1]) + depth_step:
-                end = e  # the first down-step after which the run is free
-            if inner <= first + depth_step:
-                break  # a bin as near as the first frame: nothing beyond belongs to this gap
-            if big[e + 1] <= first + depth_step:
-                end = e  # back at the first frame's depth: the gap's other frame
-                break
-        if end is not None:
-            runs.append((int(start), end))
+        end = int(downs[k])
+        frame = min(big[start - 1], big[end + 1])
+        if np.all(big[start:end + 1] > frame + depth_step):
+            free[start:end + 1] = True
             last_end = end
-    return runs
+    return free
 
 
 _FRAME_BINS = 3

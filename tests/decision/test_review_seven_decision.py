@@ -38,19 +38,21 @@ def test_the_controller_does_not_steer_for_a_door_with_a_bar_below_the_chair() -
     assert cmd.mode == "gap" and cmd.steering > 0  # left, door B (it steered right, for A)
 
 
-def test_a_table_top_is_an_obstacle_for_the_controller() -> None:
+def test_a_table_top_is_an_obstacle_for_the_controller_with_overhang() -> None:
     # A table top 0.70-0.76 m high, 1.6-2.4 m ahead, no legs: above the 0.6 m floor band, so the
     # distance map's depth has nothing there, and the controller drove at it with clearance inf.
     m = _measure([Box((1.6, -0.6, 0.70), (2.4, 0.6, 0.76), 10), Box((6.0, -12, 0), (6.2, 12, TOP), 6, 0.7)], rng=2)
     ahead = np.abs(m.distance.centres) < 0.3
     assert np.all(np.isinf(m.distance.depth[ahead]) | (m.distance.depth[ahead] > 5.5))
     assert np.all(np.abs(m.distance.body_depth[ahead] - 1.6) < 0.1)
-    cmd = BinaryHistogramController().command(m.distance, np.zeros(3), np.array([10.0, 0.0]))
-    assert cmd.clearance == pytest.approx(1.6, abs=0.1)
+    goal = np.array([10.0, 0.0])
+    assert np.isinf(BinaryHistogramController().command(m.distance, np.zeros(3), goal).clearance)  # default
+    ctl = BinaryHistogramController(overhang=True)
+    assert ctl.command(m.distance, np.zeros(3), goal).clearance == pytest.approx(1.6, abs=0.1)
     # 1 m from the edge (the chair 0.6 m on): speed (c - d_s) / (d_slow - d_s) = 0.5 / 1.0
     near = DistanceMap(m.distance.edges, m.distance.depth, m.distance.height, m.distance.counts,
                        m.distance.measured, body_depth=m.distance.body_depth - 0.6, body_height=1.2)
-    assert BinaryHistogramController().command(near, np.zeros(3), np.array([10.0, 0.0])).speed == pytest.approx(
+    assert BinaryHistogramController(overhang=True).command(near, np.zeros(3), goal).speed == pytest.approx(
         0.5, abs=0.1)
 
 
@@ -59,20 +61,22 @@ def test_a_map_measured_for_a_lower_body_than_the_chair_is_refused() -> None:
     low = DistanceMap(m.distance.edges, m.distance.depth, m.distance.height, m.distance.counts,
                       m.distance.measured, body_depth=m.distance.body_depth, body_height=0.9)
     with pytest.raises(ValidationError, match="body_height"):
-        BinaryHistogramController().command(low, np.zeros(3), np.array([10.0, 0.0]))
+        BinaryHistogramController(overhang=True).command(low, np.zeros(3), np.array([10.0, 0.0]))
 
 
 @pytest.mark.parametrize(("depth", "want"), [
-    # a door at 3 m with things seen through it at 4 m in its outer bins: one gap, frame to frame
-    ([3, 3, 3, 4, 4, INF, INF, INF, 4, 4, 3, 3, 3], [(3, 9)]),
-    ([3, 4, INF, 4, 4.2, 3], [(1, 4)]),
+    # a 0.84 m door (bins 6-8) in a wall at 3 m, a plant at 2.3 m right of it and a cabinet at
+    # 2.4 m left: one way the run from the plant went on over the wall to the cabinet (a
+    # 1.34 m door read "wide enough"); only bins free both ways count
+    ([2.3, 2.3, INF, INF, 3.0, 3.0, INF, INF, INF, 3.0, 3.0, 2.4, 2.4], [(2, 3), (6, 8)]),
+    # things seen through a door in its outer bins: the door reads narrower (the safe side)
+    ([3, 3, 3, 4, 4, INF, INF, INF, 4, 4, 3, 3, 3], [(5, 7)]),
     # a near obstacle, then a wall with a door: two gaps, the door not swallowed
     ([1, INF, INF, 3, 3, INF, INF, 3], [(1, 2), (5, 6)]),
-    # a post 0.2 m behind the left frame (within Delta) is a frame: two gaps
     ([4, INF, 4.2, INF, 3], [(1, 1), (3, 3)]),
     ([3, INF, INF, 3], [(1, 2)]),
 ])
-def test_free_runs_end_at_the_frame_not_at_a_step_inside_the_gap(depth, want) -> None:
+def test_free_runs_are_the_same_scanned_either_way(depth, want) -> None:
     assert free_runs(depth) == want
     n = len(depth)  # the same gaps scanned the other way
     assert sorted((n - 1 - e, n - 1 - s) for s, e in free_runs(depth[::-1])) == want
