@@ -367,7 +367,7 @@ class BinaryHistogramController:
         self._axis = None
 
     def gaps(self, dmap: DistanceMap) -> list[HistogramGap]:
-        """Gaps of the binary histogram at least ``min_gap_width`` wide.
+        """Gaps of the binary histogram at least ``min_gap_width`` wide and the chair's height high.
 
         Parameters
         ----------
@@ -378,7 +378,9 @@ class BinaryHistogramController:
         -------
         list of HistogramGap
             The gaps of :func:`histogram_gaps` (with ``depth_step``) whose width is at
-            least ``min_gap_width``, right to left.
+            least ``min_gap_width`` and whose measured overhead height (``dmap.height`` over
+            the gap's bins, as :class:`perception.stereo.Gap`'s) is at least the chair's,
+            right to left.
 
         Raises
         ------
