@@ -1473,8 +1473,10 @@ MIN_DEPTH = 1.3
 #: Edge fattening of the SAD matcher in pixels, per unit of the half-window ``M``:
 #: the mean outward edge error measured on the calibration doorways (open doors at
 #: 2.5 m and 3.5 m, seeds 1000-1009, disjoint from every reported run; docs/freespace.md):
-#: 3.79 px per edge for M = 4 with OpenCV's prefilter scale (4.63 px, 1.1, with the 1/8 scale before).
-FATTENING_PER_HALF_WINDOW = 0.9
+#: 2.99 px per edge for M = 4 since the edges are read from frame points of 0.1-0.6 m only
+#: (review round seven; 3.79 px, 0.9, with every frame point above the floor, a lintel's too;
+#: 4.63 px, 1.1, with the 1/8 prefilter scale before that).
+FATTENING_PER_HALF_WINDOW = 0.75
 
 
 def measure_freespace(left: ArrayLike, right: ArrayLike, camera: StereoCamera, camera_height: float,
