@@ -1002,6 +1002,10 @@ class DistanceMap:
         ``depth`` leaves out (None: not known). What a controller must keep clear of.
     body_height : float or None
         :math:`h_b` of ``body_depth``, metres.
+    overhead_reach : float or None
+        The deepest gap plane whose overhead search is whole, ``max_range - slab`` metres: the
+        points of a structure further than ``max_range`` were left out, so a gap beyond this
+        has no measured height however low its bar (None: not known).
     """
 
     edges: NDArray[np.float64]
@@ -1011,6 +1015,7 @@ class DistanceMap:
     measured: NDArray[np.int64] | None = None
     body_depth: NDArray[np.float64] | None = None
     body_height: float | None = None
+    overhead_reach: float | None = None
 
     @property
     def centres(self) -> NDArray[np.float64]:
@@ -1134,7 +1139,8 @@ def distance_map(points: PointMap, lateral_range: tuple[float, float] = (-2.0, 2
     body = np.minimum(depth, overhang)
     counts.setflags(write=False)
     body.setflags(write=False)
-    return DistanceMap(edges, depth, height, counts, measured, body_depth=body, body_height=hb)
+    return DistanceMap(edges, depth, height, counts, measured, body_depth=body, body_height=hb,
+                       overhead_reach=float(max_range) - float(slab))
 
 
 def _binned_cluster_low(values: NDArray[np.float64], bins: NDArray[np.intp], n_bins: int, k: int,
@@ -1288,9 +1294,11 @@ class Gap:
     height : float
         Clear height under the lowest overhead structure, metres (``inf``: none seen).
     view_top : float
-        Height of the top of the camera's view at the gap plane, metres
-        (:meth:`PointMap.view_top`; ``inf``: not known). With ``height`` inf, nothing lower
-        than this hangs over the gap; above it the camera cannot tell.
+        Height up to which an overhead structure at the gap plane would have been measured,
+        metres: the top of the camera's view there (:meth:`PointMap.view_top`), or 0 where the
+        plane lies beyond the map's :attr:`DistanceMap.overhead_reach` (``inf``: not known).
+        With ``height`` inf, nothing lower than this hangs over the gap; above it the chain
+        cannot tell.
     """
 
     right: float
@@ -1426,6 +1434,8 @@ def extract_freespace(dmap: DistanceMap, points: PointMap | None = None, depth_s
                 right, left = right - shift, left + shift
             height = _gap_height(dmap.height[i:j + 1])
             top = points.view_top(depth) if points is not None else float("inf")
+            if dmap.overhead_reach is not None and depth > dmap.overhead_reach:
+                top = 0.0  # the slab behind the plane passes max_range: no bar there is measured
             if left - right >= min_width and (max_depth is None or depth <= max_depth):
                 gaps.append(Gap(right=right, left=left, depth=depth, height=height, view_top=top))
     return tuple(gaps)

@@ -108,3 +108,26 @@ def test_a_lintel_or_bar_is_no_door_edge(over) -> None:
     pts = PointMap(xyz, np.zeros(len(xyz), int), np.zeros(len(xyz), int))
     gap = extract_freespace(distance_map(pts), pts)[0]
     assert (gap.right, gap.left) == pytest.approx((-0.455, 0.545), abs=1e-9)
+
+
+def test_a_gap_whose_overhead_search_passes_the_range_is_not_free() -> None:
+    # A 1.00 m door in a wall at 4.9 m with a bar at 1.15 m just behind it (5.05 m): the map
+    # keeps points to max_range 5 m, so the bar's points are gone and the gap read height inf,
+    # "pass" (a review's rendered door at 5 m). The height search needs the slab behind the plane.
+    from decision.freespace import ChairGeometry, classify_gap
+    from perception.stereo import PointMap, distance_map, extract_freespace
+
+    parts = [_wall(4.9, -2, -0.5, 0, 2.2), _wall(4.9, 0.5, 2, 0, 2.2), _wall(5.05, -0.5, 0.5, 1.15, 1.25)]
+    xyz = np.concatenate(parts)
+    pts = PointMap(xyz, np.zeros(len(xyz), int), np.zeros(len(xyz), int))
+    dmap = distance_map(pts)
+    assert dmap.overhead_reach == pytest.approx(4.7)
+    gap = extract_freespace(dmap, pts)[0]
+    assert np.isinf(gap.height) and gap.view_top == 0.0
+    assert classify_gap(gap, ChairGeometry())[0] == "OB"
+    # the same door at 3 m is measured, bar and all
+    near = np.concatenate([_wall(3.0, -2, -0.5, 0, 2.2), _wall(3.0, 0.5, 2, 0, 2.2),
+                           _wall(3.15, -0.5, 0.5, 1.15, 1.25)])
+    pn = PointMap(near, np.zeros(len(near), int), np.zeros(len(near), int))
+    g3 = extract_freespace(distance_map(pn), pn)[0]
+    assert g3.height == pytest.approx(1.15, abs=0.02) and classify_gap(g3, ChairGeometry())[0] == "OB"
