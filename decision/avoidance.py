@@ -117,6 +117,11 @@ def _check_distance_map(dmap: DistanceMap) -> None:
                          "free space)")
     _check_edges(np.asarray(dmap.edges, dtype=float), d.size, "dmap.edges")
     _check_depth(d, "dmap.depth")
+    h = np.asarray(dmap.height, dtype=float)
+    if h.shape != d.shape:  # the controller reads each gap's overhead height from it
+        raise ShapeError(f"dmap.height: expected shape {d.shape} (one per bin), got {h.shape}")
+    if np.isnan(h).any():
+        raise ValidationError("dmap.height: expected heights in metres or inf (none seen), got NaN")
     if dmap.measured is not None and np.shape(dmap.measured) != d.shape:
         raise ShapeError(f"dmap.measured: expected shape {d.shape} (one count per bin), got {np.shape(dmap.measured)}")
 

@@ -131,3 +131,19 @@ def test_a_gap_whose_overhead_search_passes_the_range_is_not_free() -> None:
     pn = PointMap(near, np.zeros(len(near), int), np.zeros(len(near), int))
     g3 = extract_freespace(distance_map(pn), pn)[0]
     assert g3.height == pytest.approx(1.15, abs=0.02) and classify_gap(g3, ChairGeometry())[0] == "OB"
+
+
+def test_a_map_whose_heights_do_not_match_its_bins_is_refused() -> None:
+    from estimation.errors import ShapeError
+
+    edges = np.linspace(-1.0, 1.0, 11)
+    depth = np.array([2.0, 2.0, INF, INF, INF, INF, INF, INF, 2.0, 2.0])
+    ctl = BinaryHistogramController(min_gap_width=0.5)
+    ok = DistanceMap(edges, depth, np.full(10, INF), np.ones(10, dtype=np.int64))
+    assert len(ctl.gaps(ok)) == 1
+    low = DistanceMap(edges, depth, np.full(10, 1.0), np.ones(10, dtype=np.int64))  # a bar at 1 m
+    assert ctl.gaps(low) == []
+    with pytest.raises(ShapeError, match="dmap.height"):
+        ctl.gaps(DistanceMap(edges, depth, np.full(9, INF), np.ones(10, dtype=np.int64)))
+    with pytest.raises(ValidationError, match="dmap.height"):
+        ctl.gaps(DistanceMap(edges, depth, np.full(10, np.nan), np.ones(10, dtype=np.int64)))
