@@ -553,9 +553,9 @@ class Tracker:
         score, so a duplicated message confirms a track early and halves its variance.
         ``"skip"``: the scan is checked, then dropped, and the current report returned (counted
         in :attr:`n_repeated`), for streams that repeat messages (ROS, bag replays). It goes by
-        the stamp alone: a tracker of several classes must take each scan in one :meth:`step`
-        call (:meth:`step_arrays` steps every class, the others with an empty scan, so calls per
-        class at one stamp are misses for the other classes in any mode).
+        the stamp alone: a tracker of several classes fed by :meth:`step_arrays`, one call per
+        class at one stamp, must use ``"update"`` (``"skip"`` would drop every call after the
+        first; :meth:`step` takes all classes in one call).
         ``"raise"``: :class:`~estimation.errors.TimeOrderError`.
 
     Examples
@@ -692,9 +692,10 @@ class Tracker:
     ) -> TrackReport:
         r"""Process one scan given as arrays (no :class:`Detection` objects; same result).
 
-        The scan holds one class's detections; every class steps, the others with an empty
-        scan (their tracks predict and miss). A tracker of several classes takes each scan in
-        one :meth:`step` call.
+        The scan holds one class's detections: that class is updated (an empty scan is a miss
+        for each of its tracks), the other classes are only predicted to ``t`` (not observed:
+        no miss, no M-of-N bit, no score; their time-outs still apply), so each class may come
+        in its own call at one stamp. With a label no class tracks, every class is predicted.
 
         Parameters
         ----------
@@ -804,7 +805,8 @@ class Tracker:
                 groups[k] = _Scan(z, r, p, orient, has, r_mean, None, _gate_entries(r_mean), p_constant)
         if t == self._t and self._repeated():  # checked, then dropped
             return self.report()
-        return self._advance(groups, t, pose, ignored)
+        # the other classes were not observed by this call: predicted, not missed
+        return self._advance(groups, t, pose, ignored, observed=k)
 
     def _ones(self, m: int) -> Array:
         """A read-only array of ``m`` ones (the default class probabilities), a view of a
@@ -834,8 +836,11 @@ class Tracker:
         ).copy()
         return t, pose
 
-    def _advance(self, groups: list[_Scan | None], t: float, pose: Array, ignored: int) -> TrackReport:
-        """Step every class on checked input; ``ignored`` detections had no class."""
+    def _advance(self, groups: list[_Scan | None], t: float, pose: Array, ignored: int,
+                 observed: int | None | bool = True) -> TrackReport:
+        """Step every class on checked input; ``ignored`` detections had no class. ``observed``:
+        True, every class was observed (:meth:`step`); else the one class index this scan holds
+        (:meth:`step_arrays`; None for a label no class tracks), the others only predicted."""
         undo = None if self.in_view is None else self._snapshot()
         dt = 0.0 if self._t is None else t - self._t
         self._t = t
@@ -843,7 +848,10 @@ class Tracker:
         self._deleted = []
         try:
             for k, c in enumerate(self.classes):
-                self._step_class(k, c, groups[k], dt, t)
+                if observed is True or observed == k:
+                    self._step_class(k, c, groups[k], dt, t)
+                else:
+                    self._predict_class(k, c, dt, t)
         except BaseException:
             # The input is checked before this; in_view is the caller's code, called mid-scan
             # (snapshots cost ~2 % of a scan, so only trackers with an in_view take them).
@@ -989,6 +997,20 @@ class Tracker:
         common = bool(np.all(r == r[0]))
         r_mean = r[0] if common else r.mean(axis=0)
         return _Scan(z, r, p, orient, has, r_mean, r[0] if common else None, _gate_entries(r_mean))
+
+    def _predict_class(self, k: int, c: ObjectClass, dt: float, t: float) -> None:
+        """A class this scan did not observe: its tracks predicted to ``t`` (kinematics, heading,
+        existence), no hit or miss, no M-of-N bit, no score; the time-outs still apply."""
+        tr = self._tracks[k]
+        if tr.n == 0:
+            return
+        tr.kin.predict(dt)
+        if tr.heading is not None and c.heading is not None:
+            tr.heading = c.heading.predict(tr.heading, dt)
+        tr.existence[:] = c.existence.predict(tr.existence, dt)
+        self._manage(tr, c, t, views=False)
+        if tr.stale:
+            tr._views()
 
     def _step_class(self, k: int, c: ObjectClass, scan: _Scan | None, dt: float, t: float) -> None:
         tr = self._tracks[k]

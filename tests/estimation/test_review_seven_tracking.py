@@ -98,3 +98,32 @@ def test_a_tracker_pickled_before_the_option_reads_as_update() -> None:
     old = Tracker.__new__(Tracker)
     old.__dict__.update(state)
     assert old.repeated_stamp == "update" and old.n_repeated == 0
+
+
+def test_step_arrays_per_class_at_one_stamp_observes_only_its_class() -> None:
+    # A wheelchair and a person, each from its own detector, fed as one step_arrays call per
+    # class at each stamp. Each call stepped every class, so the other class's tracks missed:
+    # after 6 scans the person track was still tentative (3 of 4 needs 3 hits in 4 "scans").
+    r = 0.0025 * np.eye(2)
+    tr = Tracker([ObjectClass.wheelchair(), ObjectClass.person()], include_tentative=True)
+    for k in range(6):
+        t = 0.1 * k
+        tr.step_arrays([[2.0, 0.0]], t, r, label="wheelchair")
+        rep = tr.step_arrays([[0.0, 3.0]], t, r, label="person")
+    assert sorted((tk.label, tk.status.value, tk.hits, tk.misses) for tk in rep) == [
+        ("person", "confirmed", 6, 0), ("wheelchair", "confirmed", 6, 0)]
+    # and the same tracks as one step() of both classes per stamp
+    from estimation.tracking import Detection
+
+    both = Tracker([ObjectClass.wheelchair(), ObjectClass.person()], include_tentative=True)
+    for k in range(6):
+        t = 0.1 * k
+        ref = both.step([Detection(t, [2.0, 0.0], r, label="wheelchair"),
+                         Detection(t, [0.0, 3.0], r, label="person")], t)
+    np.testing.assert_allclose(np.sort(rep.positions, axis=0), np.sort(ref.positions, axis=0), atol=1e-12)
+    np.testing.assert_allclose(np.sort(rep.covs.reshape(2, -1), axis=0), np.sort(ref.covs.reshape(2, -1), axis=0),
+                               atol=1e-12)
+    # a label no class tracks observes nothing: every track predicted, none missed
+    before = tr.report(include_tentative=True)
+    after = tr.step_arrays([[1.0, 1.0]], 0.7, r, label="bin")
+    assert tr.n_ignored == 1 and list(after.misses) == list(before.misses)
