@@ -260,13 +260,14 @@ def histogram_gaps(edges: ArrayLike, depth: ArrayLike, depth_step: float = 0.5) 
     _check_edges(e, d.size, "edges")
     _check_depth(d, "depth")
     step = _real(depth_step, "depth_step", "a depth step > 0 m")
-    return _gaps(e, d, step)
+    return [g for _, _, g in _gap_runs(e, d, step)]
 
 
-def _gaps(e: NDArray[np.float64], d: NDArray[np.float64], depth_step: float) -> list[HistogramGap]:
-    """:func:`histogram_gaps` on checked arrays."""
-    return [HistogramGap(right=float(e[s]), left=float(e[t + 1]), right_depth=float(d[s - 1]),
-                         left_depth=float(d[t + 1]))
+def _gap_runs(e: NDArray[np.float64], d: NDArray[np.float64],
+              depth_step: float) -> list[tuple[int, int, HistogramGap]]:
+    """:func:`histogram_gaps` on checked arrays, each gap with its first and last bin."""
+    return [(s, t, HistogramGap(right=float(e[s]), left=float(e[t + 1]), right_depth=float(d[s - 1]),
+                                left_depth=float(d[t + 1])))
             for s, t in free_runs(d, depth_step) if np.isfinite(d[s - 1]) and np.isfinite(d[t + 1])]
 
 
@@ -397,18 +398,12 @@ class BinaryHistogramController:
         return self._gaps(dmap)
 
     def _gaps(self, dmap: DistanceMap) -> list[HistogramGap]:
-        e, d = np.asarray(dmap.edges, dtype=float), np.asarray(dmap.depth, dtype=float)
-        out = []
-        for s, t in free_runs(d, self.depth_step):
-            if not (np.isfinite(d[s - 1]) and np.isfinite(d[t + 1])):
-                continue
-            g = HistogramGap(right=float(e[s]), left=float(e[t + 1]), right_depth=float(d[s - 1]),
-                             left_depth=float(d[t + 1]))
-            # lower than the chair overhead (a bar at 1.15 m): the same measurement as the
-            # freespace decision's z_h (it steered for such a door next to an open one)
-            if g.width >= self.min_gap_width and _gap_height(np.asarray(dmap.height)[s:t + 1]) >= self.chair.height:
-                out.append(g)
-        return out
+        height = np.asarray(dmap.height, dtype=float)
+        runs = _gap_runs(np.asarray(dmap.edges, dtype=float), np.asarray(dmap.depth, dtype=float), self.depth_step)
+        # lower than the chair overhead (a bar at 1.15 m): the same measurement as the freespace
+        # decision's z_h (it steered for such a door next to an open one)
+        return [g for s, t, g in runs
+                if g.width >= self.min_gap_width and _gap_height(height[s:t + 1]) >= self.chair.height]
 
     def open_edges(self, dmap: DistanceMap) -> list[tuple[float, float, int]]:
         """Frame edges whose free side runs out of the field of view: ``(y, depth, side)``.

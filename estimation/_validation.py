@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import numbers
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -110,14 +111,14 @@ def check_symmetric_psd(cov: NDArray[np.float64], name: str, atol: float = 1e-9)
     # Round-off of a computed covariance (E[xx^T] - mu mu^T, a Kalman update) reaches a few
     # thousand ulps of its largest entry, also on a state of zero variance: that much is allowed
     # below zero, nothing more (-1e-4 beside 1e6 is 1e-10 of the scale, 450 000 ulps).
-    slack = _ROUNDOFF_ULPS * np.finfo(float).eps * scale[..., 0]
-    if np.any(diag < -slack):
-        i = np.unravel_index(int(np.argmin(diag + slack)), diag.shape)
+    slack = _ROUNDOFF_ULPS * np.finfo(float).eps * scale  # (..., 1, 1)
+    if np.any(diag < -slack[..., 0]):
+        i = np.unravel_index(int(np.argmin(diag + slack[..., 0])), diag.shape)
         raise ValidationError(
             f"{name}: expected a positive semi-definite matrix, got the negative variance "
             f"{float(diag[i]):.3g} at [{i[-1]}, {i[-1]}]"
         )
-    lifted = cov + (_ROUNDOFF_ULPS * np.finfo(float).eps * scale) * np.eye(cov.shape[-1])
+    lifted = cov + slack * np.eye(cov.shape[-1])
     d = np.sqrt(np.maximum(np.diagonal(lifted, axis1=-2, axis2=-1), np.finfo(float).tiny))
     b = lifted / (d[..., :, None] * d[..., None, :])
     eig = np.linalg.eigvalsh(b)
@@ -132,6 +133,31 @@ def check_symmetric_psd(cov: NDArray[np.float64], name: str, atol: float = 1e-9)
 _ROUNDOFF_ULPS = 1e4
 """Round-off, in units of the largest entry's ulp, that :func:`check_symmetric_psd` allows below
 zero (about 2e-12 of the matrix's scale)."""
+
+
+def sum_tolerance(dtype: Any, n: int) -> tuple[float, bool]:
+    r"""How far ``n`` probabilities of ``dtype`` may sum from one, and whether ``dtype`` is a
+    low-precision float (its vectors are then renormalised in float64 after the check).
+
+    float64 (or unknown) input: :math:`10^{-9} n`. float32 / float16, good to a few ulps: 8 ulps
+    per entry (9 of 10 float32 softmax vectors failed the float64 tolerance). At most
+    :math:`10^{-2}` in all: float16's 8 ulps times 72 states let a row summing to 1.5 pass.
+
+    Parameters
+    ----------
+    dtype : numpy dtype or None
+        The caller's dtype, before any conversion.
+    n : int
+        Entries per vector.
+
+    Returns
+    -------
+    (float, bool)
+        The tolerance on :math:`|\sum p - 1|`, and whether the dtype is low precision.
+    """
+    low = dtype is not None and np.issubdtype(dtype, np.floating) and np.dtype(dtype).itemsize < 8
+    per_entry = 8.0 * float(np.finfo(dtype).eps) if low else 1e-9
+    return min(per_entry * max(1, n), 1e-2), low
 
 
 def real_array(value: ArrayLike, name: str) -> NDArray[np.float64]:

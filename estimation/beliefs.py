@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_finite_array, check_int, check_symmetric_psd, real_array
+from estimation._validation import as_finite_array, check_int, check_symmetric_psd, real_array, sum_tolerance
 from estimation.errors import (
     NegativeProbabilityError,
     NotStochasticError,
@@ -25,8 +25,6 @@ from estimation.errors import (
 )
 
 __all__ = ["Gaussian", "Categorical"]
-
-_SUM_TOL = 1e-9
 
 
 def _frozen(arr: NDArray[Any]) -> NDArray[Any]:
@@ -190,12 +188,9 @@ class Categorical:
             arr = as_finite_array(real_array(raw, "probs"), "probs", (None,))
             if np.any(arr < 0):
                 raise NegativeProbabilityError(f"probs: expected probabilities >= 0, got min {arr.min():.3g}")
-            # float32 sums are good to about 1e-7, not 1e-9: such vectors are checked at their own
-            # precision and renormalised in float64 (9 of 10 float32 softmax vectors were refused)
-            low = src is not None and np.issubdtype(src, np.floating) and np.dtype(src).itemsize < 8
-            tol = 8.0 * float(np.finfo(src).eps) if low else _SUM_TOL
-            # at most 1e-2 in all: float16's 8 ulps times 72 states let a row summing to 1.5 pass
-            if abs(float(arr.sum()) - 1.0) > min(tol * max(1, arr.size), 1e-2):
+            # float32 vectors are checked at their own precision, then renormalised in float64
+            tol, low = sum_tolerance(src, arr.size)
+            if abs(float(arr.sum()) - 1.0) > tol:
                 raise NotStochasticError(f"probs: expected a sum of 1, got {float(arr.sum()):.12g}")
             if low:
                 arr = arr / arr.sum()

@@ -90,7 +90,8 @@ def relative_orientation(
     NonFiniteError, ValidationError
         For NaN/inf or non-real inputs.
     """
-    return wrap_angle(_matched(_angle(heading, "heading"), "heading", _bearing(chair_xy, sensor_xy)))
+    bearing = _bearing(chair_xy, sensor_xy)
+    return wrap_angle(_per_chair(_angle(heading, "heading"), "heading", bearing) - bearing)
 
 
 def world_heading(
@@ -121,11 +122,12 @@ def world_heading(
     NonFiniteError, ValidationError
         For NaN/inf or non-real inputs.
     """
-    return wrap_angle(-_matched(-_angle(alpha, "alpha"), "alpha", _bearing(chair_xy, sensor_xy)))
+    bearing = _bearing(chair_xy, sensor_xy)
+    return wrap_angle(_per_chair(_angle(alpha, "alpha"), "alpha", bearing) + bearing)
 
 
-def _matched(angle: NDArray[np.float64], name: str, bearing: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``angle - bearing`` where the angles are one per chair: a shape that broadcasts the chairs
+def _per_chair(angle: NDArray[np.float64], name: str, bearing: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``angle``, checked to be one per chair of ``bearing``: a shape that broadcasts the chairs
     to more (a (3, 1) heading against (3, 2) chairs gave a (3, 3) table) is a ShapeError; leading
     axes may be added ((T, N) headings of N chairs), and one chair takes any number of angles."""
     if bearing.size > 1 and angle.size > 1:
@@ -136,7 +138,7 @@ def _matched(angle: NDArray[np.float64], name: str, bearing: NDArray[np.float64]
                 f"{name}: expected one angle per chair, shape {bearing.shape} (or one for all), "
                 f"got {angle.shape}"
             )
-    return angle - bearing
+    return angle
 
 
 def _angle(value: ArrayLike, name: str) -> NDArray[np.float64]:

@@ -21,7 +21,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import check_int, real_array
+from estimation._validation import check_int, real_array, sum_tolerance
 from estimation.beliefs import Categorical
 from estimation.discrete._prob import (
     FloatArray,
@@ -44,7 +44,6 @@ from estimation.errors import (
 
 __all__ = ["BatchDiscreteBayesFilter"]
 
-_SUM_TOL = 1e-9
 # Evidence sums above this lose at most K * 1e-308 to underflowed terms (as in the single filters).
 _SAFE_SUM = 1e-250
 
@@ -96,12 +95,10 @@ class BatchDiscreteBayesFilter:
             raise ShapeError(f"priors: expected a non-empty (N, K) array, got shape {p.shape}")
         check_nonnegative(p, "priors")
         sums = p.sum(axis=1)
-        # float32 rows are good to about 1e-7: checked at their own precision and renormalised
-        # in float64, as Categorical does (a float32 [0.1, 0.2, 0.7] sums to 0.99999999255)
-        src = getattr(priors, "dtype", None)
-        low = src is not None and np.issubdtype(src, np.floating) and np.dtype(src).itemsize < 8
-        tol = 8.0 * float(np.finfo(src).eps) if low else _SUM_TOL
-        bad = np.flatnonzero(np.abs(sums - 1.0) > min(tol * p.shape[1], 1e-2))  # as Categorical
+        # float32 rows are checked at their own precision and renormalised in float64, as
+        # Categorical does (a float32 [0.1, 0.2, 0.7] sums to 0.99999999255)
+        tol, low = sum_tolerance(getattr(priors, "dtype", None), p.shape[1])
+        bad = np.flatnonzero(np.abs(sums - 1.0) > tol)
         if bad.size:
             raise NotStochasticError(
                 f"priors: expected every row to sum to 1, row {int(bad[0])} sums to "

@@ -1004,13 +1004,18 @@ class Tracker:
         tr = self._tracks[k]
         if tr.n == 0:
             return
+        self._predict_tracks(tr, c, dt)
+        self._manage(tr, c, t, views=False)
+        if tr.stale:
+            tr._views()
+
+    @staticmethod
+    def _predict_tracks(tr: _Tracks, c: ObjectClass, dt: float) -> None:
+        """Kinematics, heading belief and existence of every track predicted over ``dt``."""
         tr.kin.predict(dt)
         if tr.heading is not None and c.heading is not None:
             tr.heading = c.heading.predict(tr.heading, dt)
         tr.existence[:] = c.existence.predict(tr.existence, dt)
-        self._manage(tr, c, t, views=False)
-        if tr.stale:
-            tr._views()
 
     def _step_class(self, k: int, c: ObjectClass, scan: _Scan | None, dt: float, t: float) -> None:
         tr = self._tracks[k]
@@ -1018,10 +1023,7 @@ class Tracker:
             if scan is not None:
                 self._birth(k, c, scan, np.arange(scan.z.shape[0]), t)
             return
-        tr.kin.predict(dt)
-        if tr.heading is not None and c.heading is not None:
-            tr.heading = c.heading.predict(tr.heading, dt)
-        tr.existence[:] = c.existence.predict(tr.existence, dt)
+        self._predict_tracks(tr, c, dt)
         tr.age += 1
         # P_D of every track at its predicted range, or the class's one value
         p_d: Array | float = c.detection_probability
@@ -1488,10 +1490,7 @@ def _association_d2(pairs: GatedPairs, c: ObjectClass, scan: _Scan) -> Array:
     # The likelihood's own normaliser: by d2 alone a vague detection beat a precise one 70
     # times as likely (review round six), and a coasting track, whose wide S gives small
     # distances, took its still neighbour's detection (round seven).
-    if pairs.pair_log_det_s is not None:
-        base = pairs.d2 + pairs.pair_log_det_s
-    else:
-        base = pairs.d2 + pairs.log_det_s[pairs.rows]
+    base = pairs.d2 + pairs.log_det_of_pairs()
     if log_ratio is None or len(pairs) == 0:
         return base
     return base - 2.0 * log_ratio[pairs.cols]
