@@ -821,6 +821,25 @@ def _accuracy_panel(ax: Any, centres: np.ndarray, curves: Sequence[tuple[np.ndar
     ax.legend(loc="lower right", fontsize=8)
 
 
+def _at_one_second(tau: np.ndarray) -> np.ndarray:
+    """The samples (bool per entry of ``tau``, seconds since first sight) of the scan 1 s after
+    first sight: within half a scan of 1 s (``tau`` is a difference of stamps, ``k * DT``
+    with round-off, so ``tau >= 1`` would drop some nine-step samples and ``tau < 1 + DT``
+    keep some ten-step ones)."""
+    return np.abs(tau - 1.0) < DT / 2
+
+
+def _from_one_second(tau: np.ndarray) -> np.ndarray:
+    """The samples of the scans from 1 s after first sight on (see :func:`_at_one_second`)."""
+    return tau > 1.0 - DT / 2
+
+
+def _scan_edges(last: float) -> np.ndarray:
+    """Bin edges half a scan either side of each scan time ``k * DT`` up to ``last`` seconds,
+    so that no sample lies on an edge."""
+    return np.arange(0.0, last + 1e-9, DT) - DT / 2
+
+
 def part_wheelchairs(write: bool, seed: int = 100) -> list[str]:
     """Orientation class accuracy (stationary) and heading error (moving) on synthetic scenes.
 
@@ -836,7 +855,7 @@ def part_wheelchairs(write: bool, seed: int = 100) -> list[str]:
     from estimation.metrics import accuracy_over_time
 
     counts = confusion_counts(0.90, 500, seed=1)
-    edges = np.arange(0.0, 3.0 + 1e-9, DT)
+    edges = _scan_edges(3.0)
     stat = [evaluate_chairs(make_chair_scene(30, 30, False, 0.90, seed + i), counts)
             for i in tqdm(range(5), desc="stationary scenes")]
     raw = float(np.mean(np.concatenate([
@@ -844,8 +863,8 @@ def part_wheelchairs(write: bool, seed: int = 100) -> list[str]:
     tau = np.concatenate([r["tau"] for r in stat])
     ok = np.concatenate([r["correct"] for r in stat])
     centres, acc, n_obs = accuracy_over_time(tau, ok, edges)
-    after_1s = float(ok[(tau >= 1.0) & (tau < 1.0 + DT)].mean())
-    after_1s_on = float(ok[tau >= 1.0].mean())
+    after_1s = float(ok[_at_one_second(tau)].mean())
+    after_1s_on = float(ok[_from_one_second(tau)].mean())
     mov = [evaluate_chairs(make_chair_scene(20, 60, True, 0.90, seed + 50 + i), counts)
            for i in tqdm(range(5), desc="moving scenes")]
     mtau = np.concatenate([r["tau"] for r in mov])
@@ -1024,16 +1043,16 @@ def part_wheelchairs_detector(write: bool) -> list[str]:
     ok = np.concatenate([r["correct"] for r in stat]).astype(bool)[labelled]
     single = float(np.mean(np.concatenate([r["single"] for r in stat])))
     has_track = ~np.isnan(np.concatenate([r["heading_error"] for r in stat]))[labelled]
-    at_1s = (tau >= 1.0) & (tau < 1.0 + DT)
-    after_1s, after_1s_on = ok[at_1s], ok[tau >= 1.0]
-    tracked_1s, tracked_on = ok[at_1s & has_track], ok[(tau >= 1.0) & has_track]
+    at_1s, from_1s = _at_one_second(tau), _from_one_second(tau)
+    after_1s, after_1s_on = ok[at_1s], ok[from_1s]
+    tracked_1s, tracked_on = ok[at_1s & has_track], ok[from_1s & has_track]
     mtau = np.concatenate([r["tau"] for r in mov])
     mspeed = np.concatenate([r["speed"] for r in mov])
     herr = np.rad2deg(np.concatenate([r["heading_error"] for r in mov]))
     moving = mspeed > 0.2
     med = float(np.nanmedian(herr[moving & (mtau >= 0.5)]))
     tracked_share = float(np.mean(~np.isnan(herr[moving & (mtau >= 0.5)])))
-    edges = np.arange(0.0, 3.0 + 1e-9, DT)
+    edges = _scan_edges(3.0)
     centres, acc, _ = accuracy_over_time(tau, ok, edges)
     _, acc_tracked, _ = accuracy_over_time(tau[has_track], ok[has_track], edges)
     img = Path(__file__).resolve().parents[1] / "docs" / "img"
@@ -1067,7 +1086,7 @@ def part_wheelchairs_detector(write: bool) -> list[str]:
         "chair-scans) | >= 97% |",
         f"| class accuracy from 1 s on (still) | {100 * after_1s_on.mean():.1f}% | |",
         f"| chair-scans from 1 s on with a confirmed track within 0.75 m | "
-        f"{100 * has_track[tau >= 1.0].mean():.1f}% | |",
+        f"{100 * has_track[from_1s].mean():.1f}% | |",
         f"| class accuracy 1 s after first sight, chairs with a track | {100 * tracked_1s.mean():.1f}% "
         f"({tracked_1s.size} chair-scans) | |",
         f"| class accuracy from 1 s on, chairs with a track | {100 * tracked_on.mean():.1f}% | |",

@@ -28,7 +28,7 @@ from scipy.optimize import linear_sum_assignment
 from scipy.spatial.distance import cdist
 
 from estimation._validation import as_array, as_finite_array, is_finite_real, real_array, real_scalar
-from estimation.errors import ShapeError, ValidationError
+from estimation.errors import NonFiniteError, ShapeError, ValidationError
 from estimation.kalman.consistency import nees
 
 __all__ = [
@@ -133,6 +133,12 @@ def _check_cp(c: float, p: float) -> tuple[float, float]:
         raise ValidationError(f"c: expected a finite cut-off distance > 0 (metres), got {c}")
     if not (math.isfinite(p) and p >= 1):
         raise ValidationError(f"p: expected a finite order p >= 1, got {p}")
+    try:
+        cp = c**p
+    except OverflowError:
+        cp = math.inf
+    if not math.isfinite(cp):
+        raise ValidationError(f"c, p: expected c**p finite (the cost of a miss), got c = {c}, p = {p}")
     return c, p
 
 
@@ -312,10 +318,17 @@ class ClearMotAccumulator:
     """Frame-by-frame CLEAR MOT bookkeeping (the ``motmetrics`` rules).
 
     Per frame: (1) a truth keeps its last matched hypothesis if that hypothesis is
-    present and within ``threshold``; (2) the remaining truths and hypotheses are
-    matched by minimum total distance among pairs within ``threshold``; a truth
-    matched in (2) to another hypothesis than its last one is an identity switch;
-    (3) unmatched truths are misses and unmatched hypotheses false positives.
+    present, within ``threshold``, and has not been matched to another truth since
+    (Bernardin & Stiefelhagen 2008: the correspondences of the last match stand);
+    (2) the remaining truths and hypotheses are matched with the most pairs within
+    ``threshold`` and, among those, the least total distance; a truth matched in (2) to
+    another hypothesis than its last one is an identity switch; (3) unmatched truths are
+    misses and unmatched hypotheses false positives.
+
+    This is motmetrics' bookkeeping except in one case: motmetrics lets a truth reclaim
+    its old hypothesis in (1) even after another truth has taken it over, so its counts
+    then depend on the order the truths are listed in; here the hypothesis stays with
+    its latest truth, whatever the order.
 
     Parameters
     ----------
@@ -325,7 +338,8 @@ class ClearMotAccumulator:
 
     def __init__(self, threshold: float = DEFAULT_MATCH_THRESHOLD) -> None:
         self.threshold = _threshold(threshold)
-        self._last: dict[Hashable, Hashable] = {}
+        self._last: dict[Hashable, Hashable] = {}  # truth -> its last hypothesis
+        self._owner: dict[Hashable, Hashable] = {}  # hypothesis -> its last truth
         self._dist_sum = 0.0
         self._matches = self._misses = self._fp = self._switches = self._objects = 0
         self._frames = 0
@@ -399,8 +413,9 @@ class ClearMotAccumulator:
         h_used = np.zeros(len(h), dtype=bool)
         hyp_index = {hid: j for j, hid in enumerate(hyp_ids)}
         for i, oid in enumerate(truth_ids):
-            j = hyp_index.get(self._last.get(oid, _MISSING), -1)
-            if j >= 0 and not h_used[j] and gate[i, j]:
+            last = self._last.get(oid, _MISSING)
+            j = hyp_index.get(last, -1)
+            if j >= 0 and not h_used[j] and gate[i, j] and self._owner.get(last, _MISSING) == oid:
                 t_used[i] = h_used[j] = True
                 self._match(d[i, j])
         free = gate & ~t_used[:, None] & ~h_used[None, :]
@@ -411,6 +426,7 @@ class ClearMotAccumulator:
                 if oid in self._last and self._last[oid] != hid:
                     self._switches += 1
                 self._last[oid] = hid
+                self._owner[hid] = oid
                 t_used[i] = h_used[j] = True
                 self._match(d[i, j])
         self._misses += int((~t_used).sum())
@@ -515,9 +531,15 @@ def clear_mot(
 
 
 def _stack(frame: Mapping[Hashable, ArrayLike], ids: list[Hashable]) -> NDArray[np.float64]:
+    """The positions of ``ids`` as rows (len(ids), d); every position must have the same d."""
     if not ids:
         return np.zeros((0, 2))
-    return np.array([np.asarray(frame[k], dtype=float) for k in ids])
+    rows = [as_array(frame[k], f"position of {k!r}", (None,)) for k in ids]
+    d = rows[0].shape[0]
+    for k, row in zip(ids, rows, strict=True):
+        if row.shape[0] != d:
+            raise ShapeError(f"position of {k!r}: expected {d} coordinates like {ids[0]!r}'s, got {row.shape[0]}")
+    return np.array(rows)
 
 
 def angular_error(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
@@ -538,8 +560,15 @@ def angular_error(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
     ------
     ValidationError
         For text or other non-real entries.
+    NonFiniteError
+        For an infinite angle. A NaN angle (e.g. a track without a heading yet) gives NaN,
+        which ``np.nanmedian`` and friends skip.
     """
-    d = real_array(a, "a") - real_array(b, "b")  # text ("3.0") is no angle
+    ra, rb = real_array(a, "a"), real_array(b, "b")  # text ("3.0") is no angle
+    for arr, name in ((ra, "a"), (rb, "b")):
+        if np.isinf(arr).any():
+            raise NonFiniteError(f"{name}: expected finite angles (or NaN for none), got inf")
+    d = ra - rb
     return np.abs(np.mod(d + np.pi, 2.0 * np.pi) - np.pi)
 
 
@@ -564,6 +593,9 @@ def accuracy_over_time(
     accuracy : ndarray, shape (B,)
         NaN where a bin is empty.
     counts : ndarray of int, shape (B,)
+        Samples per bin; a :math:`\tau_i` outside ``[e_0, e_B)`` is in no bin. Times that are
+        differences of stamps carry round-off: put the edges between scans (half a scan
+        period either side of each), not on them.
     """
     tau = as_finite_array(time_since_first_sight, "time_since_first_sight", (None,))
     raw = np.asarray(correct)

@@ -373,7 +373,10 @@ def rts_smooth(
     r"""Rauch-Tung-Striebel fixed-interval smoother.
 
     ``Fs[k]``, ``Qs[k]`` propagate step ``k`` to ``k + 1`` (the last entry is
-    unused), the filterpy ``rts_smoother`` convention. Backwards for
+    unused), the convention of filterpy's module-level ``filterpy.kalman.rts_smoother``;
+    **not** that of the method ``filterpy.kalman.KalmanFilter.rts_smoother``, whose ``Fs[k]``
+    leads into step ``k`` (the matrices of ``batch_filter``). From a motion model,
+    :meth:`KalmanFilter.smooth` builds them. Backwards for
     :math:`k = T-2, \dots, 0`:
 
     .. math::

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Hashable, Iterator, Mapping, Sequence
+import numbers
+from collections.abc import Hashable, Iterable, Iterator, Mapping
 from pathlib import Path
 from types import TracebackType
 from typing import IO, Any
@@ -17,7 +18,7 @@ from typing import IO, Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import real_array, real_scalar
+from estimation._validation import as_finite_array, is_finite_real, real_array, real_scalar
 from estimation.errors import DataFormatError, NonFiniteError, ShapeError, TimeOrderError, ValidationError
 from estimation.metrics import DEFAULT_MATCH_THRESHOLD, ClearMot, ClearMotAccumulator
 from estimation.tracking.track import TrackReport
@@ -259,12 +260,25 @@ def read_tracks_jsonl(path: str | Path) -> Iterator[Frame]:
             yield float(stamp), ids, xy
 
 
+def _points(value: ArrayLike, name: str) -> NDArray[np.float64]:
+    """``value`` as finite positions (k, 2): an empty entry is (0, 2), anything else must have
+    two columns (an (x, y, yaw) row would otherwise be read as wrong points)."""
+    arr = as_finite_array(value, name)
+    if arr.size == 0:
+        return np.zeros((0, 2))
+    if arr.ndim == 1 and arr.shape[0] == 2:
+        return arr.reshape(1, 2)
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise ShapeError(f"{name}: expected positions of shape (k, 2), got {arr.shape}")
+    return arr
+
+
 def score_tracks_jsonl(
     path: str | Path,
-    truth: Sequence[tuple[float, Mapping[Hashable, ArrayLike]]],
+    truth: Iterable[tuple[float, Mapping[Hashable, ArrayLike]]],
     threshold: float = DEFAULT_MATCH_THRESHOLD,
     max_time_offset: float = 0.05,
-    dont_care: Sequence[ArrayLike] | None = None,
+    dont_care: Iterable[ArrayLike] | None = None,
     max_range: float | None = None,
 ) -> ClearMot:
     """CLEAR MOT of a track file against ground truth.
@@ -273,14 +287,14 @@ def score_tracks_jsonl(
     ----------
     path : str or Path
         A file written by :class:`TrackWriter`.
-    truth : sequence of (stamp, {id: (x, y)})
-        Ground truth per scan, in the sensor frame, sorted by stamp.
+    truth : iterable of (stamp, {id: (x, y)})
+        Ground truth per scan, in the sensor frame, sorted by stamp (a generator is read once).
     threshold : float
         Matching threshold in metres (0.75 m by default).
     max_time_offset : float
         A truth frame is scored against the track line nearest in time if within
         this many seconds, else against no tracks (all misses).
-    dont_care : sequence of array_like (k, 2), optional
+    dont_care : iterable of array_like (k, 2), optional
         Per truth frame, positions of objects that are there but need not be tracked
         (hidden ones): a track left unmatched within ``threshold`` of one is not a false
         positive (see :meth:`~estimation.metrics.ClearMotAccumulator.update`).
@@ -297,24 +311,42 @@ def score_tracks_jsonl(
     Raises
     ------
     ValidationError
-        If ``dont_care`` does not have one entry per truth frame, or the truth stamps are not
-        sorted (frames are scored in order: an identity switch depends on it).
+        If ``dont_care`` does not have one entry per truth frame, the truth stamps are not
+        sorted (frames are scored in order: an identity switch depends on it) or not finite,
+        ``max_time_offset`` is not finite seconds >= 0, or ``max_range`` is not > 0.
+    ShapeError
+        If a truth position is not (2,) or a ``dont_care`` entry not (k, 2).
+    NonFiniteError
+        If a truth position, stamp or ``dont_care`` entry is NaN or inf.
     """
-    truth_t = np.array([float(t) for t, _ in truth])
+    truth = list(truth)  # read twice below: a generator would be used up by the stamp check
+    truth_t = np.array([real_scalar(t, f"truth[{j}] stamp") for j, (t, _) in enumerate(truth)])
+    if not np.isfinite(truth_t).all():
+        j = int(np.flatnonzero(~np.isfinite(truth_t))[0])
+        raise NonFiniteError(f"truth[{j}] stamp: expected finite seconds, got {truth_t[j]}")
     if truth_t.size > 1 and not (np.diff(truth_t) >= 0).all():
         k = int(np.flatnonzero(np.diff(truth_t) < 0)[0])
         raise ValidationError(f"truth: expected frames sorted by stamp, frame {k + 1} ({truth_t[k + 1]:.6f} s) comes "
                               f"after {truth_t[k]:.6f} s")
-    if max_range is not None and not max_range > 0:
-        raise ValidationError(f"max_range: expected a distance > 0 or None, got {max_range}")
-    if dont_care is not None and len(dont_care) != len(truth):
-        raise ValidationError(f"dont_care: expected {len(truth)} entries, one per truth frame, got {len(dont_care)}")
+    if not (is_finite_real(max_time_offset) and max_time_offset >= 0):
+        raise ValidationError(f"max_time_offset: expected finite seconds >= 0, got {max_time_offset!r}")
+    if max_range is not None and not (isinstance(max_range, numbers.Real) and not isinstance(max_range, bool)
+                                      and max_range > 0):
+        raise ValidationError(f"max_range: expected a distance > 0 or None, got {max_range!r}")
+    if dont_care is not None:
+        dont_care = list(dont_care)
+        if len(dont_care) != len(truth):
+            raise ValidationError(f"dont_care: expected {len(truth)} entries, one per truth frame, "
+                                  f"got {len(dont_care)}")
+        dont_care = [_points(d, f"dont_care[{j}]") for j, d in enumerate(dont_care)]
     frames = list(read_tracks_jsonl(path))
     stamps = np.array([f[0] for f in frames])
     acc = ClearMotAccumulator(threshold)
     for j, (t, objs) in enumerate(truth):
         tid = list(objs)
-        txy = np.array([np.asarray(objs[k], dtype=float) for k in tid]).reshape(len(tid), 2)
+        txy = np.zeros((len(tid), 2))
+        for n, oid in enumerate(tid):
+            txy[n] = as_finite_array(objs[oid], f"truth[{j}][{oid!r}]", (2,))
         hid: list[Hashable] = []
         hxy = np.zeros((0, 2))
         if stamps.size:
@@ -322,7 +354,7 @@ def score_tracks_jsonl(
             if abs(stamps[k] - t) <= max_time_offset:
                 hid = [int(i) for i in frames[k][1]]
                 hxy = frames[k][2]
-        dc = np.zeros((0, 2)) if dont_care is None else np.asarray(dont_care[j], dtype=float).reshape(-1, 2)
+        dc = np.zeros((0, 2)) if dont_care is None else dont_care[j]
         hyp_far = None
         if max_range is not None:
             near = np.hypot(txy[:, 0], txy[:, 1]) <= max_range
