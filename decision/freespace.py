@@ -117,6 +117,8 @@ def _threshold(threshold: Probability) -> Probability:
     """:math:`P_{th}` in :math:`(1/2, 1]`: FS and OB posteriors sum to one, so at or below 1/2
     both averaged posteriors could reach it and the decision rule would pass a gap whose
     :math:`P_{av}(FS)` is below 1/2."""
+    if isinstance(threshold, np.floating):  # the decimal it prints as, as AveragedPosteriorDecision
+        threshold = float(str(threshold))  # reads it: np.float32(0.8) is 0.800000011920929
     p = _prob(threshold, "threshold")
     if not p > Fraction(1, 2):
         raise ValidationError(f"threshold: expected a probability in (0.5, 1] (the paper's 0.8), got {threshold}; "

@@ -135,6 +135,20 @@ _ROUNDOFF_ULPS = 1e4
 zero (about 2e-12 of the matrix's scale)."""
 
 
+def _numpy_dtype(dtype: Any) -> np.dtype[Any] | None:
+    """``dtype`` as a numpy dtype: numpy's own, a torch dtype by its name (``torch.float32``
+    -> float32), None for anything else (unknown: float64's tolerance)."""
+    if dtype is None:
+        return None
+    try:
+        return np.dtype(dtype)
+    except TypeError:
+        try:
+            return np.dtype(str(dtype).rpartition(".")[2])
+        except TypeError:
+            return None
+
+
 def sum_tolerance(dtype: Any, n: int) -> tuple[float, bool]:
     r"""How far ``n`` probabilities of ``dtype`` may sum from one, and whether ``dtype`` is a
     low-precision float (its vectors are then renormalised in float64 after the check).
@@ -145,8 +159,8 @@ def sum_tolerance(dtype: Any, n: int) -> tuple[float, bool]:
 
     Parameters
     ----------
-    dtype : numpy dtype or None
-        The caller's dtype, before any conversion.
+    dtype : numpy dtype, torch dtype or None
+        The caller's dtype, before any conversion (a torch tensor's by its name).
     n : int
         Entries per vector.
 
@@ -155,8 +169,9 @@ def sum_tolerance(dtype: Any, n: int) -> tuple[float, bool]:
     (float, bool)
         The tolerance on :math:`|\sum p - 1|`, and whether the dtype is low precision.
     """
-    low = dtype is not None and np.issubdtype(dtype, np.floating) and np.dtype(dtype).itemsize < 8
-    per_entry = 8.0 * float(np.finfo(dtype).eps) if low else 1e-9
+    dt = _numpy_dtype(dtype)
+    low = dt is not None and np.issubdtype(dt, np.floating) and dt.itemsize < 8
+    per_entry = 8.0 * float(np.finfo(dt).eps) if low else 1e-9
     return min(per_entry * max(1, n), 1e-2), low
 
 

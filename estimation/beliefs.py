@@ -156,11 +156,14 @@ class Categorical:
     probs : array_like, shape (K,)
         Probabilities.
     labels : sequence of str, optional
-        State names, unique, length ``K``; defaults to ``"0" .. "K-1"``.
+        State names, unique, length ``K``; defaults to ``"0" .. "K-1"``. Names must be
+        ``str``: an int given to :meth:`__getitem__` indexes a state by position, so the
+        labels ``(1, 0)`` would read ``c[1]`` as the state named ``"0"``.
 
     Raises
     ------
     ShapeError, NegativeProbabilityError, NotStochasticError, ValidationError
+        The last for labels that are not ``str`` or not unique.
     """
 
     probs: NDArray[Any]
@@ -194,7 +197,12 @@ class Categorical:
                 raise NotStochasticError(f"probs: expected a sum of 1, got {float(arr.sum()):.12g}")
             if low:
                 arr = arr / arr.sum()
-        labels = tuple(str(s) for s in self.labels) if self.labels else tuple(str(i) for i in range(arr.size))
+        if self.labels:
+            bad = [s for s in self.labels if not isinstance(s, str)]
+            if bad:  # (1, 0) became ('1', '0'), and c[1] then read position 1, P('0')
+                raise ValidationError(f"labels: expected str names, got {type(bad[0]).__name__} {bad[0]!r} (write "
+                                      f"it as {str(bad[0])!r}: an int indexes a state by position)")
+        labels = tuple(self.labels) if self.labels else tuple(str(i) for i in range(arr.size))
         if len(labels) != arr.size:
             raise ShapeError(f"labels: expected {arr.size} labels, got {len(labels)}")
         if len(set(labels)) != len(labels):
@@ -209,8 +217,8 @@ class Categorical:
         Parameters
         ----------
         labels : sequence of str or int
-            State names (each converted with ``str``), or a count ``K >= 1`` of states, which are
-            then named ``"0" .. "K-1"``.
+            State names (``str``, as the constructor's), or a count ``K >= 1`` of states, which
+            are then named ``"0" .. "K-1"``. One string is refused (``"FS"`` is no two states).
         exact : bool, default False
             If True the probabilities are :class:`~fractions.Fraction` ``1/K``; otherwise floats.
 
@@ -224,10 +232,14 @@ class Categorical:
         ShapeError
             If ``labels`` is an empty sequence.
         ValidationError
-            If ``labels`` is a count that is not an integer ``>= 1`` (a bool included).
+            If ``labels`` is a count that is not an integer ``>= 1`` (a bool included), one
+            string, or names that are not ``str``.
         """
+        if isinstance(labels, str):  # "FS" would be the states "F" and "S"
+            raise ValidationError(f"labels: expected a sequence of names or a count, got the string {labels!r} "
+                                  f"(for one state write ({labels!r},))")
         if isinstance(labels, Sequence):
-            names = [str(s) for s in labels]
+            names = list(labels)  # checked by the constructor
         else:  # a count: an int or a numpy int (a bool is refused by check_int)
             names = [str(i) for i in range(check_int(labels, "labels", 1))]
         k = len(names)

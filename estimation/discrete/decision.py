@@ -25,7 +25,7 @@ import numpy as np
 
 from estimation._validation import check_int, real_scalar
 from estimation.beliefs import Categorical
-from estimation.discrete.filter import StepRecord
+from estimation.discrete.filter import StepRecord, _log
 from estimation.errors import UnknownLabelError, ValidationError
 
 __all__ = [
@@ -65,11 +65,22 @@ def _reaches(value: Any, threshold: Probability) -> bool:
     return bool(value >= threshold)
 
 
+def _label(value: object, name: str) -> str:
+    """A state's name: ``str`` only (an int would index a :class:`Categorical` by position)."""
+    if not isinstance(value, str):
+        raise ValidationError(f"{name}: expected a state's name (str), got {type(value).__name__} {value!r}")
+    return value
+
+
 def _probability_of(posterior: Posterior, state: str) -> Any:
     if isinstance(posterior, Categorical):
         return posterior[state]
-    if isinstance(posterior, Fraction | float | int) and not isinstance(posterior, bool):
-        if not 0 <= posterior <= 1:
+    if isinstance(posterior, numbers.Real) and not isinstance(posterior, bool | np.bool_):
+        if isinstance(posterior, np.floating):  # np.float32 was refused, np.float64 (a float) not
+            posterior = float(posterior)
+        elif isinstance(posterior, np.integer):
+            posterior = int(posterior)
+        if not 0 <= posterior <= 1:  # False for NaN too
             raise ValidationError(f"posterior: expected P({state}) in [0, 1], got {posterior}")
         return posterior
     raise ValidationError(
@@ -93,14 +104,15 @@ class AveragedPosteriorDecision:
     threshold : float or Fraction
         :math:`\theta`, default 0.8 (the paper's).
     window : int
-        :math:`n \ge 1`; the paper leaves it open, 5 is our default. An integral
+        :math:`n \ge 1`. The paper averages the posteriors of its n iterations from the start
+        and iterates "some ten times"; as a sliding window, 5 is our default. An integral
         float (``3.0``) is accepted, a fractional one (``2.5``) raises
         :class:`~estimation.errors.ValidationError`.
     """
 
     def __init__(self, state: str = "FS", threshold: Probability = 0.8, window: int = 5) -> None:
         self.window = check_int(window, "window", 1)  # 2.5 is rejected, not truncated
-        self.state = state
+        self.state = _label(state, "state")
         self.threshold = _check_threshold(threshold)
         self._values: deque[Any] = deque(maxlen=self.window)
 
@@ -119,8 +131,9 @@ class AveragedPosteriorDecision:
 
         Parameters
         ----------
-        posterior : Categorical or mapping
-            A belief over labels that include ``state`` (float or Fraction probabilities).
+        posterior : Categorical, float or Fraction
+            A belief over labels that include ``state`` (float or Fraction probabilities), or
+            :math:`P(\text{state})` itself.
 
         Returns
         -------
@@ -149,7 +162,7 @@ class LastPosteriorDecision:
     """
 
     def __init__(self, state: str = "FS", threshold: Probability = 0.8) -> None:
-        self.state = state
+        self.state = _label(state, "state")
         self.threshold = _check_threshold(threshold)
 
     def update(self, posterior: Posterior) -> bool:
@@ -157,8 +170,9 @@ class LastPosteriorDecision:
 
         Parameters
         ----------
-        posterior : Categorical or mapping
-            A belief over labels that include ``state`` (float or Fraction probabilities).
+        posterior : Categorical, float or Fraction
+            A belief over labels that include ``state`` (float or Fraction probabilities), or
+            :math:`P(\text{state})` itself.
 
         Returns
         -------
@@ -219,7 +233,7 @@ class SPRT:
         if not math.isfinite(prior_log_odds):
             raise ValidationError(f"prior_log_odds: expected a finite number, got {prior_log_odds}")
         self.alpha, self.beta = float(alpha), float(beta)
-        self.h1, self.h0 = h1, h0
+        self.h1, self.h0 = _label(h1, "h1"), None if h0 is None else _label(h0, "h0")
         self.prior_log_odds = float(prior_log_odds)
         self.upper = math.log((1.0 - self.beta) / self.alpha)
         self.lower = math.log(self.beta / (1.0 - self.alpha))
@@ -318,13 +332,8 @@ class SPRT:
                 raise ValidationError("log_likelihood: both hypotheses have zero likelihood")
             return self.update_llr(g1 - g0)  # +-inf where one of them is impossible
         assert record.likelihood is not None
-        l1, l0 = float(record.likelihood[i1]), float(record.likelihood[i0])
-        if l1 == 0.0 and l0 == 0.0:
-            raise ValidationError("likelihood: both hypotheses have zero likelihood")
-        # the difference of the logs: l1 / l0 underflowed to 0 for [5e-324, 2] (a math domain
-        # error) and overflowed to inf for [1e200, 1e-200]
-        with_inf = math.inf if l0 == 0.0 else (-math.inf if l1 == 0.0 else math.log(l1) - math.log(l0))
-        return self.update_llr(with_inf)
+        return self.update_llr(_log_ratio(record.likelihood[i1], record.likelihood[i0], "likelihood",
+                                          "both hypotheses have zero likelihood"))
 
     def update(self, posterior: Categorical) -> bool | None:
         r"""Set :math:`\Lambda = \log \frac{P(h_1)}{P(h_0)} - \text{prior\_log\_odds}` from a posterior.
@@ -356,13 +365,25 @@ class SPRT:
         if self.decision is not None:
             return self.decision
         i1, i0 = self._pair(posterior.labels)
-        p1, p0 = float(posterior.probs[i1]), float(posterior.probs[i0])
-        if p1 == 0.0 and p0 == 0.0:
-            raise ValidationError(f"posterior: P({self.h1}) and P(h0) are both zero")
-        log_odds = math.inf if p0 == 0.0 else (-math.inf if p1 == 0.0 else math.log(p1 / p0))
+        h0 = posterior.labels[i0]
+        log_odds = _log_ratio(posterior.probs[i1], posterior.probs[i0], "posterior",
+                              f"P({self.h1}) and P({h0}) are both zero")
         self.llr = log_odds - self.prior_log_odds
         self.n_steps += 1
         return self._decide()
+
+
+def _log_ratio(a: Any, b: Any, name: str, both_zero: str) -> float:
+    r""":math:`\ln a - \ln b` of two probabilities (floats or Fractions), +-inf where one is 0:
+    the difference of logs, since ``a / b`` under- or overflows (``1.0 / 5e-324``) and a
+    Fraction below the float range (``1 / 10**400``) reads as 0.0 through ``float``."""
+    if a == 0 and b == 0:
+        raise ValidationError(f"{name}: {both_zero}")
+    if b == 0:
+        return math.inf
+    if a == 0:
+        return -math.inf
+    return _log(a) - _log(b)
 
 
 def averaged_posterior_decision(
@@ -372,7 +393,7 @@ def averaged_posterior_decision(
 
     Parameters
     ----------
-    posteriors : sequence of Categorical or mapping
+    posteriors : sequence of Categorical, float or Fraction
         The posteriors in time order; only the last ``window`` count.
     state, threshold, window
         As :class:`AveragedPosteriorDecision`.
@@ -396,7 +417,7 @@ def last_posterior_decision(
 
     Parameters
     ----------
-    posteriors : sequence of Categorical or mapping
+    posteriors : sequence of Categorical, float or Fraction
     state, threshold
         As :class:`LastPosteriorDecision`.
 

@@ -38,7 +38,7 @@ from estimation.discrete._prob import (
     trusted_categorical,
 )
 from estimation.discrete.measurement import LikelihoodTable
-from estimation.discrete.transition import Transition, check_dt, propagate_checked
+from estimation.discrete.transition import Transition, check_dt, exact_matrix_checked, propagate_checked
 from estimation.errors import (
     NonFiniteError,
     ShapeError,
@@ -380,7 +380,7 @@ class DiscreteBayesFilter(_FilterBase):
             return self._belief
         p = self._belief.probs
         if self._belief.exact:
-            t_exact = self.transition.exact_matrix(u, dt_ok)
+            t_exact = exact_matrix_checked(self.transition, u, dt_ok, p.size)
             if t_exact is not None:
                 return trusted_categorical(t_exact.dot(p), self.labels)
             p = p.astype(float)

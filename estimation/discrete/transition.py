@@ -110,6 +110,17 @@ def propagate_checked(transition: Transition, p: FloatArray, u: str | None, dt: 
     return transition.propagate(p, u, dt)
 
 
+def exact_matrix_checked(transition: Transition, u: str | None, dt: float | None, n: int) -> ObjArray | None:
+    """``transition.exact_matrix(u, dt)``; a model of the user's own has it checked like
+    :func:`propagate_checked` does its float matrix, with exact column sums (a Fraction
+    matrix whose column summed to 3/2 gave a belief summing to 5/4)."""
+    t = transition.exact_matrix(u, dt)
+    if t is None or is_library_model(transition):
+        return t
+    _, exact = _stochastic_matrix(t, f"{type(transition).__name__}.exact_matrix(u={u!r})", n)
+    return exact if exact is not None else np.asarray(t, dtype=object)
+
+
 def _stochastic_matrix(
     value: ArrayLike, name: str, n: int | None = None
 ) -> tuple[FloatArray, ObjArray | None]:

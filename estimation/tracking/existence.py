@@ -11,8 +11,9 @@ States :math:`e \in \{\text{yes}, \text{no}\}` per track:
   :math:`L = (p, 1-p)` (clipped to :math:`[\epsilon, 1-\epsilon]`);
 * **update, missed** (a track in view with no detection, tentative or confirmed: a
   tentative track's misses are evidence too):
-  :math:`L = (1 - P_D,\; 1 - P_R)` where :math:`P_R` is the chance that a
-  non-object (clutter) is detected again at the same place.
+  :math:`L = (1 - \max(P_D, P_R),\; 1 - P_R)` where :math:`P_R` is the chance that a
+  non-object (clutter) is detected again at the same place (the max keeps a miss from
+  ever raising the belief, e.g. for a far chair whose measured :math:`P_D` is low).
 
 The posterior :math:`P(e = \text{yes})` is what a planner asks: how sure are we
 that this track is a wheelchair.
@@ -25,6 +26,7 @@ tracker runs its closed form (two states) to save the per-scan set-up.
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,6 +34,7 @@ from numpy.typing import NDArray
 
 from estimation._validation import real_scalar
 from estimation.discrete import MarkovTransition
+from estimation.discrete.transition import check_dt
 from estimation.errors import ValidationError
 
 __all__ = ["ExistenceModel"]
@@ -99,7 +102,10 @@ class ExistenceModel:
             :math:`\\begin{bmatrix} 1-a & a \\\\ a & 1-a \\end{bmatrix}`,
             :math:`a = \\tfrac12 (1 - e^{-\\Delta t / \\tau})`.
         """
-        a = _leak(dt, self.time_constant)
+        dt_ok = check_dt(dt)
+        if dt_ok is None:
+            raise ValidationError("dt: expected finite seconds >= 0, got None")
+        a = _leak(dt_ok, self.time_constant)
         return MarkovTransition([[1.0 - a, a], [a, 1.0 - a]], ("yes", "no"))
 
     def predict(self, p_yes: Array, dt: float) -> Array:
@@ -119,7 +125,18 @@ class ExistenceModel:
         Returns
         -------
         ndarray, shape (N,)
+
+        Raises
+        ------
+        TimeOrderError, NonFiniteError, ValidationError
+            For a negative, NaN or infinite ``dt``, or one that is no number (``-5`` gave
+            probabilities of 1.14).
         """
+        if not (isinstance(dt, float) and 0.0 <= dt < math.inf):  # the tracker's floats: two checks
+            checked = check_dt(dt)  # names text, NaN, inf and negative steps
+            if checked is None:
+                raise ValidationError("dt: expected finite seconds >= 0, got None")
+            dt = checked
         if p_yes.size == 0 or dt == 0.0:
             return p_yes
         a = _leak(dt, self.time_constant)
@@ -137,7 +154,7 @@ class ExistenceModel:
         class_probability : ndarray, shape (N,)
             The detector's calibrated :math:`P(\text{label} \mid \text{cluster})` (read where detected).
         missed : ndarray of bool, shape (N,)
-            Rows in view without a detection: :math:`(1 - P_D, 1 - P_R)`.
+            Rows in view without a detection: :math:`(1 - \max(P_D, P_R), 1 - P_R)`.
 
         Returns
         -------

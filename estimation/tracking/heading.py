@@ -41,7 +41,7 @@ from numpy.typing import ArrayLike, NDArray
 from estimation._validation import as_finite_array, check_int, is_finite_real, real_scalar
 from estimation.discrete import BatchDiscreteBayesFilter, ConfusionMatrixModel
 from estimation.discrete.transition import GaussianTurnTransition
-from estimation.errors import ShapeError, ValidationError
+from estimation.errors import NegativeProbabilityError, ShapeError, ValidationError
 from estimation.orientation import SIX_CLASS, OrientationScheme, wrap_angle
 from estimation.orientation import scheme as orientation_scheme_named
 
@@ -110,7 +110,10 @@ class HeadingModel:
         the row of its nearest true class. Default ``scheme`` (a square confusion): a bin
         between two reported classes then takes the nearer one's row.
     likelihood_floor : float
-        :math:`\epsilon` in [0, 1).
+        :math:`\epsilon` in [0, 1). 0 is for hand-worked examples: in a :class:`Tracker` a
+        reading that the belief rules out (one misclassification after a few certain ones)
+        then has zero evidence, and the scan raises ``ZeroEvidenceError`` (the tracker is left
+        as it was before the scan).
     min_speed : float
         Speed (m/s) above which the velocity direction is used.
     max_kappa : float
@@ -227,9 +230,13 @@ class HeadingModel:
         ------
         ShapeError, NonFiniteError
             For a ``bearing`` not 1-D or ``probs`` not of shape ``(N, C)``, or NaN/inf entries.
+        NegativeProbabilityError
+            For a negative entry of ``probs`` (it made likelihoods below the floor, and negative).
         """
         beta = as_finite_array(bearing, "bearing", (None,))
         q = as_finite_array(probs, "orientation_probs", (beta.size, self.scheme.n_classes))
+        if q.size and q.min() < 0.0:
+            raise NegativeProbabilityError(f"orientation_probs: expected probabilities >= 0, got min {q.min():.3g}")
         per_class = q @ self._m  # (N, K): sum_z q_z P(z | true k)
         lik = np.take_along_axis(per_class, self.class_of_bins(beta, self.truth_scheme), axis=1)
         return self._floor(lik)
@@ -249,9 +256,14 @@ class HeadingModel:
         ndarray, shape (N, B)
             :math:`\exp(\kappa_n (\cos(\psi_b - \theta_n) - \max_{b'} \cos(\psi_{b'} - \theta_n)))`,
             so each row's largest entry is 1; rows with :math:`|v| \le` ``min_speed`` are ones.
+
+        Raises
+        ------
+        ShapeError, NonFiniteError
+            For ``velocity`` not (N, 2), ``velocity_cov`` not (N, 2, 2), or NaN/inf entries.
         """
-        v = np.asarray(velocity, dtype=float)
-        pv = np.asarray(velocity_cov, dtype=float)
+        v = as_finite_array(velocity, "velocity", (None, 2))
+        pv = as_finite_array(velocity_cov, "velocity_cov", (v.shape[0], 2, 2))
         speed2 = np.einsum("ni,ni->n", v, v)
         # Variance across the direction of motion: u_perp^T P_v u_perp.
         perp = np.stack([-v[:, 1], v[:, 0]], axis=1) / np.sqrt(np.maximum(speed2, 1e-12))[:, None]
@@ -311,6 +323,7 @@ class HeadingModel:
             If an updated row has zero evidence (as
             :meth:`BatchDiscreteBayesFilter.update`).
         """
+        mask = np.asarray(mask, dtype=bool)
         if probs.shape[0] == 0 or not mask.any():
             return probs
         bank = BatchDiscreteBayesFilter(probs)

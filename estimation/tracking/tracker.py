@@ -841,7 +841,9 @@ class Tracker:
         """Step every class on checked input; ``ignored`` detections had no class. ``observed``:
         True, every class was observed (:meth:`step`); else the one class index this scan holds
         (:meth:`step_arrays`; None for a label no class tracks), the others only predicted."""
-        undo = None if self.in_view is None else self._snapshot()
+        # a heading model without a likelihood floor can meet zero evidence mid-scan
+        hard = any(c.heading is not None and c.heading.likelihood_floor == 0.0 for c in self.classes)
+        undo = None if self.in_view is None and not hard else self._snapshot()
         dt = 0.0 if self._t is None else t - self._t
         self._t = t
         self._pose = pose
@@ -853,8 +855,9 @@ class Tracker:
                 else:
                     self._predict_class(k, c, dt, t)
         except BaseException:
-            # The input is checked before this; in_view is the caller's code, called mid-scan
-            # (snapshots cost ~2 % of a scan, so only trackers with an in_view take them).
+            # The input is checked before this; in_view is the caller's code, called mid-scan,
+            # and a heading model of floor 0 raises ZeroEvidenceError at a reading its belief
+            # rules out (snapshots cost ~2 % of a scan, so only those trackers take them).
             if undo is not None:
                 self._restore(undo)
             raise
