@@ -299,8 +299,7 @@ def _main(argv: Sequence[str] | None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args))
-    except (WheelsenseError, FileNotFoundError, FileExistsError, IsADirectoryError, NotADirectoryError,
-            PermissionError) as exc:
+    except (WheelsenseError, OSError) as exc:  # missing files, a read-only or full disk: one line
         print(f"wheelsense {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:

@@ -421,7 +421,10 @@ def run_demo(out_dir: Path | str, config: DemoConfig | None = None, progress: bo
             dets = [d for d in found if d.class_probability >= detector.threshold]
             t_det += b - a
             t_trk += time.perf_counter() - b
-            writer.write(tracker.report(frame="sensor"))
+            # tracks are scored as the planner gets them, in the robot's frame: the tracker's
+            # world frame is odometry's, and its drift is no tracking error
+            seen = tracker.report(frame="sensor")
+            writer.write(seen)
 
             truth, dont_care = _scored_truth(frame, ("wheelchair",))
             truth_xy = np.array([[o.x, o.y] for o in truth]).reshape(-1, 2)
@@ -443,24 +446,25 @@ def run_demo(out_dir: Path | str, config: DemoConfig | None = None, progress: bo
                     single_n += 1
                     single_ok += int(np.argmax(d.orientation_probs) == cls)
 
-            hyp_xy = report.positions if len(report) else np.zeros((0, 2))
+            hyp_xy = seen.positions if len(seen) else np.zeros((0, 2))
+            truth_s = frame.to_sensor(truth_xy)
             # tracks of chairs that are hidden or beyond the scored disc are don't-cares, as detections
             # are: CLEAR MOT's ignore rule, and GOSPA over the tracks that are not on one
-            exempt = _exempt(hyp_xy, dont_care, frame.sensor_pose, cfg.match_threshold, MAX_EVAL_RANGE)
-            mot.update([o.id for o in truth], truth_xy, [int(i) for i in report.ids], hyp_xy,
+            exempt = _exempt(hyp_xy, frame.to_sensor(dont_care), (0.0, 0.0), cfg.match_threshold, MAX_EVAL_RANGE)
+            mot.update([o.id for o in truth], truth_s, [int(i) for i in seen.ids], hyp_xy,
                        hyp_dont_care=exempt)
-            if exempt.any() and len(truth_xy):
+            if exempt.any() and len(truth_s):
                 from scipy.spatial.distance import cdist
 
-                exempt &= cdist(hyp_xy, truth_xy).min(axis=1) > cfg.match_threshold
-            gospa_t.append(gospa(hyp_xy[~exempt], truth_xy, c=2.0, p=2).distance)
+                exempt &= cdist(hyp_xy, truth_s).min(axis=1) > cfg.match_threshold
+            gospa_t.append(gospa(hyp_xy[~exempt], truth_s, c=2.0, p=2).distance)
 
-            for i, j in enumerate(match_within(truth_xy, hyp_xy, cfg.match_threshold)):
+            for i, j in enumerate(match_within(truth_s, hyp_xy, cfg.match_threshold)):
                 o = truth[i]
                 first_sight.setdefault(o.id, frame.stamp)
                 if j < 0:
                     continue
-                trk = report[int(j)]
+                trk = seen[int(j)]
                 cls = truth_cls[i]
                 if cls >= 0 and trk.orientation_class is not None:
                     tracked.append((frame.stamp - first_sight[o.id], trk.orientation_class == SIX_CLASS.labels[cls]))
@@ -650,7 +654,8 @@ def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "
     the summary says so). A scan without a pose (more than 0.1 s outside the
     transforms' samples) is skipped and counted in the summary. If the bag
     has ground truth of ``target`` (``/ground_truth/<target>``, as ``wheelsense simulate``
-    writes), the summary ends with its CLEAR MOT (:func:`score_bag`).
+    writes), the summary ends with its CLEAR MOT (:func:`score_bag`), or with why it could not be
+    scored (e.g. the truth in a frame no pose of the bag reaches): the tracks are written either way.
 
     Parameters
     ----------
@@ -689,7 +694,8 @@ def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "
     Raises
     ------
     DataFormatError
-        Missing or unreadable bag, no such topic, or poses asked for that the bag lacks.
+        Missing or unreadable bag, no such topic, scans of several frames on one topic, or poses
+        asked for that the bag lacks.
     ValidationError
         ``out_dir`` is an existing file or cannot be created as a folder.
     """
@@ -715,6 +721,7 @@ def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "
     if not scans:
         raise DataFormatError(f"topic: {topic!r} in {path.name} holds no LaserScan messages")
     scans, late, n_repeated = _in_stamp_order(scans)
+    _one_frame(scans, topic)
     recorded = scans
     poses = sensor_poses(path, scans[0].frame_id, [s.stamp for s in scans], source=pose_source,
                          odom_topic=odom_topic)
@@ -769,7 +776,10 @@ def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "
     if f"/ground_truth/{target}" in list_topics(path):
         # The truth's own frame decides how it is moved into each scan (the bag's /tf for a
         # simulated bag), whatever poses the tracker was given.
-        r = score_bag(out / "tracks.jsonl", path, target, topic=topic, odom_topic=odom_topic, scans=recorded)
+        try:
+            r = score_bag(out / "tracks.jsonl", path, target, topic=topic, odom_topic=odom_topic, scans=recorded)
+        except DataFormatError as exc:  # the tracks are written: the optional score only notes why not
+            return summary + f"\nnot scored against /ground_truth/{target}: {exc}"
         rule = (f"the simulator's returns on it, at least {DEFAULT_MIN_RETURNS}"
                 if f"/ground_truth/{target}/returns" in list_topics(path)
                 else f"at least {DEFAULT_MIN_RETURNS} returns within {TRUTH_RADIUS[target]} m")
@@ -829,6 +839,16 @@ def scan_visibility(scan: Any, xy: NDArray[np.float64], radius: float,
         return np.zeros(len(q), dtype=bool)
     d2 = ((q[:, None, :] - pts[None, :, :]) ** 2).sum(axis=2)
     return np.asarray((d2 <= radius * radius).sum(axis=1) >= min_returns)
+
+
+def _one_frame(scans: Sequence[Any], topic: str) -> None:
+    """Every scan of ``topic`` is in one frame: the sensor poses are looked up for the first
+    scan's ``frame_id``, so a topic of two lasers (a front and a rear one) was tracked all in the
+    front's frame (MOTA -0.007, 370 false positives, no word)."""
+    frames = sorted({s.frame_id.lstrip("/") for s in scans})
+    if len(frames) > 1:
+        raise DataFormatError(f"topic: {topic!r} holds scans of {len(frames)} frames {frames[:4]}; expected one "
+                              "laser per topic (track each laser's topic on its own)")
 
 
 def _in_stamp_order(scans: Sequence[Any]) -> tuple[list[Any], int, int]:
@@ -906,7 +926,9 @@ def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *
         [[id, x, y], ...]}`` with integer ids, unique in each line, three columns, finite
         numbers and increasing stamps; the message names the file and line), a missing topic,
         a truth topic whose number of poses changes (no ids to follow), truth in a frame the
-        sensor poses do not reach, no scan with truth, or a track file none of whose lines
+        sensor poses do not reach (also when the bag has no pose at all and ``pose_source`` is
+        not ``"none"``), scans of several frames on ``topic``, no scan with truth, or a track
+        file none of whose lines
         is within ``max_time_offset`` of a scan with truth (an empty file, or one made from
         another recording: it would score as all misses).
     TimeOrderError
@@ -962,6 +984,7 @@ def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *
     # scored as track_bag tracks them: in stamp order (a bag may record scans out of it), and
     # once per stamp (a track file has one line per stamp; a repeated scan was scored twice)
     scans = _in_stamp_order(scans)[0]
+    _one_frame(scans, topic)
     stamps = np.array([s.stamp for s in scans])
     truth_frame = pose_array_frame(bag, truth_topic)
     scan_frame = scans[0].frame_id.lstrip("/") if scans else ""
@@ -973,6 +996,13 @@ def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *
         if sp.frame not in ("", truth_frame):
             raise DataFormatError(f"{truth_topic}: the truth is in frame {truth_frame!r}, the sensor poses "
                                   f"({sp.source}) in {sp.frame!r}")
+        if sp.frame == "" and pose_source != "none":
+            # no pose relates the scans' frame to the truth's: taking the sensor at the truth
+            # frame's origin scored good tracks MOTA -0.73 without a word
+            raise DataFormatError(f"{truth_topic}: the truth is in frame {truth_frame!r} and the scans in "
+                                  f"{scan_frame!r}, and the bag has no sensor pose between them ({sp.source}); "
+                                  "pose_source='none' (--poses none) scores them as if the scanner stood at the "
+                                  f"origin of {truth_frame!r}")
         poses = sp.poses
         if sp.mirrored:  # tracks of an upside-down scanner are in its upright frame (track_bag)
             scans = [s.mirrored() for s in scans]

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -561,7 +561,7 @@ def write_run(
     Raises
     ------
     ValidationError
-        Empty ``scans``, lengths that differ, or an existing ``path``.
+        Empty ``scans``, lengths that differ, an existing ``path`` or one not ending in ``.bag``.
     ShapeError
         A pose array that is not (n, 3).
 
@@ -569,6 +569,8 @@ def write_run(
     removed.
     """
     p = Path(path)
+    if p.suffix != ".bag":  # the readers tell a ROS1 bag by its name: 'noext' was written, never read
+        raise ValidationError(f"path: expected a file name ending in .bag (a ROS1 bag), got {p.name!r}")
     if p.exists():
         raise ValidationError(f"path: {p} exists already; expected a new file")
     if len(scans) == 0:
@@ -594,7 +596,8 @@ def write_run(
         _write_run(p, scans, truth, sensor_poses, odom_poses, truth_returns, scan_topic, world_frame, odom_frame,
                    odom_topic)
     except BaseException:
-        p.unlink(missing_ok=True)  # a bad entry part way through left a truncated, unreadable bag
+        with suppress(OSError):  # on a read-only disk this hid the error that matters
+            p.unlink(missing_ok=True)  # a bad entry part way through left a truncated, unreadable bag
         raise
 
 

@@ -87,6 +87,21 @@ def neighbour_confusion(scheme: OrientationScheme, accuracy: float) -> Array:
     return m
 
 
+def _refuse_transposed_rates(arr: Array) -> None:
+    """Rates whose columns sum to one and whose rows do not are P(reported | true) laid out with
+    the true class along the columns (``confusion_table``'s ``P_pred_given_true``,
+    ``LaserDetector.orientation_confusion``): read by rows they swap truth and report (tracked
+    accuracy 1.00 -> 0.80-0.90 on simulated parked chairs), so they are refused, not normalised."""
+    if arr.shape[0] != arr.shape[1] or arr.size == 0 or arr.max() > 1.0:
+        return  # counts, or not square
+    cols, rows = np.abs(arr.sum(axis=0) - 1.0), np.abs(arr.sum(axis=1) - 1.0)
+    if cols.max() <= 1e-6 and rows.max() > 1e-6:
+        raise ValidationError(
+            "confusion: expected rows = true class (each row of rates summing to 1); its columns sum to 1 "
+            "and its rows do not, as P(reported | true) with the true class along the columns "
+            "(confusion_table's P_pred_given_true, LaserDetector.orientation_confusion): pass its transpose")
+
+
 @dataclass(frozen=True, eq=False)
 class HeadingModel:
     r"""Models of the heading filter (one per object class).
@@ -102,7 +117,10 @@ class HeadingModel:
     confusion : ConfusionMatrixModel or array_like (T, C), optional
         The classifier's confusion on validation data (rows = truth, the ``T`` classes of
         ``truth_scheme``; columns = the ``C`` reported classes; counts or rates). Default:
-        :func:`neighbour_confusion` at 87.6% (the paper's).
+        :func:`neighbour_confusion` at 87.6% (the paper's). Square rates whose columns sum to
+        one and rows do not are refused as transposed (``confusion_table``'s
+        ``P_pred_given_true`` and ``LaserDetector.orientation_confusion`` put the truth along
+        the columns: pass ``.T``).
     truth_scheme : OrientationScheme or str, optional
         The classes the confusion's rows are measured over, when they are not the reported
         ones: a six-class classifier measured on eight-class truth (``"eight"``) says what it
@@ -158,6 +176,7 @@ class HeadingModel:
             conf = neighbour_confusion(self.scheme, 0.876)
         if not isinstance(conf, ConfusionMatrixModel):
             arr = as_finite_array(conf, "confusion", (truth.n_classes, self.scheme.n_classes))
+            _refuse_transposed_rates(arr)
             conf = ConfusionMatrixModel(arr, self.scheme.labels, truth.labels, alpha=0.0)
         elif tuple(conf.labels) != tuple(self.scheme.labels) or (
                 conf.state_labels is not None and tuple(conf.state_labels) != tuple(truth.labels)):
