@@ -93,7 +93,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from perception.classifiers.train import train_default_models
 
     summary = train_default_models(Path(args.out), seed=args.seed, progress=not args.quiet,
-                                   real_negatives=args.real_negatives, negative_bags=args.negatives or ())
+                                   real_negatives=args.real_negatives, negative_bags=args.negatives or (),
+                                   skip_invalid=args.skip_invalid)
     for key, value in summary.items():
         print(f"{key}: {value}")
     print(f"models written to {args.out} (load them with LaserDetector.load({args.out!r}))")
@@ -207,8 +208,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--negatives", nargs="+", default=None, metavar="BAG",
                    help="wheelchair-free recordings of your own robot (ROS1/ROS2 bags, MCAP): every cluster of "
                    "their LaserScan topics is added as a negative")
-
     skip_help = "skip bag messages that are no valid scan (counted) instead of stopping at the first"
+    t.add_argument("--skip-invalid", action="store_true", help=f"with --negatives: {skip_help}")
     e = add("evaluate", _cmd_evaluate, "Evaluate the detector on a freshly simulated run, or on DROW v2 scans.")
     e.add_argument("--models", default=None, help="model folder (default: the shipped models)")
     e.add_argument("--scenario", default="hospital_corridor",

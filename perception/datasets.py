@@ -47,6 +47,7 @@ from perception.simulation.scenario import ObjectSpec, Scenario, load_scenario
 
 __all__ = [
     "FORMAT_VERSION",
+    "GENERATOR_VERSION",
     "ClusterDataset",
     "DatasetConfig",
     "generate_dataset",
@@ -56,6 +57,15 @@ __all__ = [
 ]
 
 FORMAT_VERSION = 3
+
+#: Version of what generates a dataset: the simulator, the scanner presets, which readings a
+#: :class:`~perception.scan.LaserScan` counts as returns, segmentation and the scan-context
+#: columns. It is part of :func:`load_or_generate`'s cache key with the preset's parameters, so
+#: a cache written by an older generator is not read back as if it were current (review round
+#: eight: the urg04lx preset's 683 -> 682 beams and a reading of exactly ``range_max`` becoming
+#: no return left a warm cache training on 31 stale clusters where a fresh run gave 26). Bump it
+#: with any change that alters the generated clusters for an unchanged config.
+GENERATOR_VERSION = 2
 
 #: The paper's Table IV: wheelchair clusters per orientation class (six-class names).
 PAPER_TABLE_IV = {"back": 308, "front": 960, "left45": 446, "right45": 293, "left": 338,
@@ -731,8 +741,9 @@ def load_or_generate(
 ) -> ClusterDataset:
     """:func:`generate_dataset` once, then load it from ``cache_dir``.
 
-    The file name is a hash of the config, the seed and :data:`FORMAT_VERSION`,
-    so a changed config or format makes a new file.
+    The file name is a hash of the config, the seed, :data:`FORMAT_VERSION`,
+    :data:`GENERATOR_VERSION` and the scanner preset's parameters, so a changed config,
+    format, generator or preset makes a new file (an old one is left, never read).
 
     Parameters
     ----------
@@ -756,8 +767,8 @@ def load_or_generate(
         A cache file of that name that cannot be read (:meth:`ClusterDataset.load`).
     """
     cfg = config or DatasetConfig()
-    key = json.dumps({"config": _config_dict(cfg), "seed": seed, "v": FORMAT_VERSION},
-                     sort_keys=True)
+    key = json.dumps({"config": _config_dict(cfg), "seed": seed, "v": FORMAT_VERSION,
+                      "generator": GENERATOR_VERSION, "scanner": repr(preset(cfg.scanner))}, sort_keys=True)
     path = Path(cache_dir) / f"clusters_{hashlib.sha1(key.encode()).hexdigest()[:12]}.npz"
     if path.exists():
         return ClusterDataset.load(path)

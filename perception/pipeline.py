@@ -32,7 +32,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from collections.abc import Sequence
+from contextlib import suppress
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -492,10 +494,19 @@ class LaserDetector:
         prefix : str, optional
             File name prefix (default the ``target``).
 
+        Every file is written under a temporary name and renamed into place once all are
+        written, so a save that fails (metadata JSON cannot hold, a full disk) leaves the files
+        that were there.
+
         Returns
         -------
         Path
             The pipeline JSON written.
+
+        Raises
+        ------
+        ValidationError
+            ``folder`` is a file, or a model's metadata is not JSON (named by key).
         """
         d = Path(folder)
         if d.exists() and not d.is_dir():
@@ -511,15 +522,29 @@ class LaserDetector:
         }
         if self.weak_threshold is not None:  # files without it read as None
             cfg["weak_threshold"] = _plain(self.weak_threshold)
-        # The JSON text first: a setting it cannot hold (a numpy number, once) raised after the
-        # model files were written, leaving new models beside an old pipeline file.
+        # Every file is written under a temporary name first and only then renamed into place:
+        # a setting or metadata entry JSON cannot hold (a numpy number) raised part way through,
+        # leaving a new detector beside the old orientation model and threshold, which loaded.
         text = json.dumps(cfg, indent=2, sort_keys=True)
         d.mkdir(parents=True, exist_ok=True)
-        self.detector.save(d / f"{pre}_detector.safetensors")
-        if self.orientation_model is not None:
-            self.orientation_model.save(d / f"{pre}_orientation.safetensors")
         path = d / f"{pre}_pipeline.json"
-        path.write_text(text)
+        models = [(self.detector, d / f"{pre}_detector.safetensors")]
+        if self.orientation_model is not None:
+            models.append((self.orientation_model, d / f"{pre}_orientation.safetensors"))
+        placed: list[tuple[Path, Path]] = []
+        try:
+            for model, target in models:
+                placed.append((model._write_unplaced(target), target))
+            tmp = path.with_name(f".{path.name}.partial")
+            tmp.write_text(text)
+            placed.append((tmp, path))
+        except BaseException:
+            for tmp_file, _ in placed:
+                with suppress(OSError):
+                    tmp_file.unlink(missing_ok=True)
+            raise
+        for tmp_file, target in placed:
+            os.replace(tmp_file, target)
         return path
 
     @classmethod
@@ -551,7 +576,7 @@ class LaserDetector:
             raise ModelFormatError(f"path: {path} is not valid JSON: {exc}") from exc
         if not isinstance(cfg, dict):
             raise ModelFormatError(f"path: {path} holds {type(cfg).__name__}, expected a JSON object")
-        if cfg.get("format_version") != 1:
+        if type(cfg.get("format_version")) is not int or cfg.get("format_version") != 1:  # true and 1.0 passed
             raise ModelFormatError(
                 f"format_version: {path} has version {cfg.get('format_version')}, expected 1"
             )
@@ -574,6 +599,10 @@ class LaserDetector:
         try:
             if not isinstance(cfg["segmenter"], dict):
                 raise ValidationError(f"segmenter: expected a JSON object, got {cfg['segmenter']!r}")
+            absent = sorted(set(Segmenter.__dataclass_fields__) - set(cfg["segmenter"]) - _LATER_SEGMENTER_SETTINGS)
+            if absent:  # "segmenter": {} loaded the defaults: 1 detection where the file's gave 18
+                raise ModelFormatError(f"segmenter: {path} has no {absent[0]!r} setting (expected every one of "
+                                       f"{sorted(Segmenter.__dataclass_fields__)}, as save writes them)")
             if not isinstance(sigma, list) or len(sigma) != 2:
                 raise ValidationError(f"centre_sigma: expected two numbers, got {sigma!r}")
             return cls(
@@ -589,6 +618,8 @@ class LaserDetector:
             )
         # ValidationError is a ValueError, UnknownLabelError a KeyError; a TypeError is an unknown
         # segmenter setting.
+        except ModelFormatError:
+            raise
         except (TypeError, ValueError, KeyError) as exc:
             raise ModelFormatError(f"{path} holds invalid settings: {exc}") from exc
 
@@ -613,6 +644,11 @@ _PIPELINE_KEYS = frozenset({"format_version", "segmenter", "target", "threshold"
                             "centre_offset", "centre_sigma", "has_orientation", "merge_radius",
                             "weak_threshold"})
 """The entries of a ``<prefix>_pipeline.json`` (format version 1)."""
+
+
+#: Segmenter settings added after format version 1, whose default is what files written before
+#: them did (``line_noise_factor`` None: the fixed residual); every other one must be in the file.
+_LATER_SEGMENTER_SETTINGS = frozenset({"line_noise_factor"})
 
 
 def _plain(value: Any) -> Any:

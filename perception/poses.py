@@ -513,6 +513,18 @@ class SensorPoses:
         return np.asarray(np.isfinite(self.poses).all(axis=1), dtype=bool)
 
 
+def _odometry_hint(topics: dict[str, str], odom_topic: str) -> str:
+    """Why ``odom_topic`` was not used, and the bag's Odometry topics, for the summary: an /odom
+    of another type or an Odometry topic of another name fell back to a stationary sensor silently."""
+    hint = ""
+    if odom_topic in topics:
+        hint += f" on {odom_topic}, which holds {topics[odom_topic]}, not nav_msgs/Odometry"
+    others = sorted(name for name, kind in topics.items() if kind in _ODOM_TYPES and name != odom_topic)
+    if others:
+        hint += f"; Odometry on {', '.join(others)}: pass odom_topic (--odom-topic)"
+    return hint
+
+
 def sensor_poses(
     path: str | Path,
     scan_frame: str,
@@ -580,12 +592,14 @@ def sensor_poses(
     base = frame if frame in tree.edges else next(
         (b for b in BASE_FRAMES if b in tree.edges and tree.is_moving(b)), None)
     if source == "auto":
-        has_odom = list_topics(path).get(odom_topic) in _ODOM_TYPES
+        topics = list_topics(path)
+        has_odom = topics.get(odom_topic) in _ODOM_TYPES
         source = "tf" if base is not None and tree.is_moving(base) else "odom" if has_odom else "none"
         if source == "none":
             # a robot standing still still has its mounting: upside down, its scans are mirrored
             flip = tree.flipped(frame)
-            return SensorPoses(np.zeros((t.size, 3)), "", "stationary sensor (no moving /tf, no odometry)"
+            return SensorPoses(np.zeros((t.size, 3)), "", "stationary sensor (no moving /tf, no odometry"
+                               + _odometry_hint(topics, odom_topic) + ")"
                                + ("; mounted upside down, scans mirrored" if flip else ""), flip)
     if source == "tf":
         if base is None:

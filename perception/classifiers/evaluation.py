@@ -164,6 +164,8 @@ def fit_evaluate(
     seed : int
         Seeds the split and the folds.
     calibration : {"isotonic", "temperature", "none"}
+        Fitted on the out-of-fold probabilities. Isotonic calibration is two-class: asked for
+        with more classes (orientation), temperature scaling is fitted instead.
     n_splits : int
     sparse : bool
         Build the training matrix sparse (raster features of many clusters).

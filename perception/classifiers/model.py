@@ -5,15 +5,19 @@ tensors are the model's arrays; its string metadata holds one key,
 ``"wheelsense"``, a JSON document with ``format_version``, ``kind`` (model
 class), ``params`` (hyper-parameters and learned scalars), ``layout`` and
 ``fingerprint`` (the feature layout, see :class:`perception.features.FeatureExtractor`),
-``calibrator`` and free ``metadata`` (metrics, confusion matrices, training
-configuration). Nothing in the file is executed on load: a model kind is looked
-up in a fixed table and rebuilt from arrays.
+``calibrator``, free ``metadata`` (metrics, confusion matrices, training
+configuration; JSON types only), ``sha256`` (a digest of the arrays) and
+``header_sha256`` (of the rest of the document); :meth:`ClusterClassifier.load`
+requires both and checks them. Nothing in the file is executed on load: a model
+kind is looked up in a fixed table and rebuilt from arrays.
 """
 
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Sequence
+from contextlib import suppress
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,7 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from estimation.errors import ModelFormatError
+from estimation.errors import ModelFormatError, ValidationError
 from perception.classifiers.base import ClassifierBase
 from perception.classifiers.boosting import AdaBoostDetector
 from perception.classifiers.calibration import Calibrator
@@ -137,6 +141,9 @@ class ClusterClassifier:
     def save(self, path: str | Path) -> Path:
         """Write the model to ``path`` (``.safetensors``); returns the path.
 
+        The file is written beside ``path`` and renamed onto it, so a failed save leaves the
+        file that was there.
+
         Parameters
         ----------
         path : str or Path
@@ -146,11 +153,32 @@ class ClusterClassifier:
         -------
         Path
             ``Path(path)``.
-        """
-        from safetensors.numpy import save_file
 
+        Raises
+        ------
+        ValidationError
+            For metadata that JSON cannot hold (named by key), or a model whose input count is
+            not its extractor's (``load`` would refuse the file).
+        """
+        p = Path(path)
+        written = self._write_unplaced(p)
+        os.replace(written, p)
+        return p
+
+    def _document(self) -> tuple[dict[str, NDArray[Any]], str]:
+        """The arrays and the header text of the file: everything that can fail, before a write."""
+        n_in = getattr(self.model, "n_features_in_", None)
+        if n_in is not None and n_in != self.extractor.n_features:
+            raise ValidationError(f"model: has {n_in} inputs, its extractor's layout {self.extractor.n_features} "
+                                  "(the file would not load)")
         params, arrays = self.model.get_state()
         arrays = {k: np.ascontiguousarray(v) for k, v in arrays.items()}
+        for key, value in (self.metadata or {}).items():
+            try:
+                json.dumps(value)
+            except TypeError as exc:  # e.g. np.int64: a bare "Object of type int64 is not JSON serializable"
+                raise ValidationError(f"metadata[{key!r}]: expected JSON types (str, int, float, bool, None, "
+                                      f"lists and dicts of them), got {type(value).__name__}: {exc}") from exc
         doc = {
             "format_version": FORMAT_VERSION,
             "sha256": _arrays_digest(arrays),
@@ -164,10 +192,23 @@ class ClusterClassifier:
         # the rest of the header is covered too: an edited class order or calibrator loads
         # as a model that is silently wrong (the arrays' digest cannot see it)
         doc["header_sha256"] = _header_digest(json.loads(json.dumps(doc)))
-        p = Path(path)
-        p.parent.mkdir(parents=True, exist_ok=True)
-        save_file(arrays, str(p), metadata={"wheelsense": json.dumps(doc, sort_keys=True)})
-        return p
+        return arrays, json.dumps(doc, sort_keys=True)
+
+    def _write_unplaced(self, path: Path) -> Path:
+        """Write the file as a hidden temporary beside ``path`` and return its name (the caller
+        renames it into place); nothing is left when this raises."""
+        from safetensors.numpy import save_file
+
+        arrays, header = self._document()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.partial")
+        try:
+            save_file(arrays, str(tmp), metadata={"wheelsense": header})
+        except BaseException:
+            with suppress(OSError):
+                tmp.unlink(missing_ok=True)
+            raise
+        return tmp
 
     @staticmethod
     def read_header(path: str | Path) -> dict[str, Any]:

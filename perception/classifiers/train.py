@@ -572,7 +572,7 @@ def wheelchair_training_data(
     seg_params: dict[str, Any], seed: int = 0, mirror: bool = True,
     data_cache: str | Path = "data_cache", progress: bool = False,
     scanners: Sequence[str] = TRAIN_SCANNERS, real_negatives: bool = False,
-    negative_bags: Sequence[str | Path] = (),
+    negative_bags: Sequence[str | Path] = (), skip_invalid: bool = False,
 ) -> tuple[list[NDArray[np.float64]], NDArray[np.str_], NDArray[np.float64], NDArray[np.int64],
            NDArray[np.int64], NDArray[np.float64]]:
     """Clusters, labels, orientations, scan ids, object ids and scan columns of the training data.
@@ -606,6 +606,8 @@ def wheelchair_training_data(
         Add the training split of :func:`real_negative_clusters` (default ``False``).
     negative_bags : sequence of path, optional
         Wheelchair-free recordings whose every cluster joins the negatives.
+    skip_invalid : bool, optional
+        Skip messages of ``negative_bags`` that are no valid scan instead of raising.
 
     Returns
     -------
@@ -640,7 +642,7 @@ def wheelchair_training_data(
     groups = len(jobs)
     real = real_negative_clusters(seg_params, "train") if real_negatives else []
     if negative_bags:
-        real += bag_negative_clusters(negative_bags, seg_params)
+        real += bag_negative_clusters(negative_bags, seg_params, skip_invalid=skip_invalid)
     for _, rp, rc, ri in real:
         pts += rp
         labels.append(np.full(len(rp), "real_negative"))
@@ -682,6 +684,7 @@ def _scan_clusters(
 
 def bag_negative_clusters(
     bags: Sequence[str | Path], seg_params: dict[str, Any], topics: Sequence[str] | None = None,
+    skip_invalid: bool = False,
 ) -> list[tuple[str, list[NDArray[np.float64]], NDArray[np.float64], NDArray[np.int64]]]:
     """Clusters of every scan of wheelchair-free recordings (your own robot's), per bag and scanner.
 
@@ -699,6 +702,9 @@ def bag_negative_clusters(
         The segmenter's parameters (:func:`segmenter_config`).
     topics : sequence of str, optional
         LaserScan topics to read; default every LaserScan topic of each bag.
+    skip_invalid : bool, optional
+        Skip messages that are no valid scan instead of raising at the first
+        (:func:`perception.io.iter_scans`).
 
     Returns
     -------
@@ -720,7 +726,7 @@ def bag_negative_clusters(
     out = []
     for bag, bag_topics in zip(bags, scan_topics_of(bags, topics), strict=True):
         for topic in bag_topics:
-            pts, ctx, idx = _scan_clusters(iter_scans(bag, topic), seg)  # streamed: long recordings
+            pts, ctx, idx = _scan_clusters(iter_scans(bag, topic, skip_invalid), seg)  # streamed: long recordings
             out.append((f"{Path(bag).name}:{topic}", pts, ctx, idx))
     return out
 
@@ -1438,7 +1444,7 @@ def validation_data(
 def train_default_models(
     out_dir: str | Path | None = None, seed: int = 0, progress: bool = True,
     data_cache: str | Path = "data_cache", legs: bool = True, scanners: Sequence[str] = TRAIN_SCANNERS,
-    real_negatives: bool = False, negative_bags: Sequence[str | Path] = (),
+    real_negatives: bool = False, negative_bags: Sequence[str | Path] = (), skip_invalid: bool = False,
 ) -> dict[str, Any]:
     """Train and save the default wheelchair (and, with the real data present, leg) detectors.
 
@@ -1461,7 +1467,10 @@ def train_default_models(
         (:func:`real_negative_clusters`) to the wheelchair detector's negatives.
     negative_bags : sequence of path
         Wheelchair-free recordings of your own (:func:`bag_negative_clusters`): every cluster
-        of every LaserScan topic joins the negatives.
+        of every LaserScan topic joins the negatives. Every message is read once before
+        training starts, so a bad one fails in seconds, not after minutes.
+    skip_invalid : bool
+        Skip messages of ``negative_bags`` that are no valid scan instead of raising.
 
     Returns
     -------
@@ -1492,16 +1501,18 @@ def train_default_models(
     for bag in negative_bags:  # the same: before minutes of training
         if not Path(bag).exists():
             raise FileNotFoundError(f"negative_bags: {bag} is not there")
-        from perception.io import scan_topics
+        from perception.io import iter_scans, scan_topics
 
-        scan_topics(bag)  # an unreadable bag, or one without scans, raises DataFormatError now
+        for topic in scan_topics(bag):  # an unreadable bag, one without scans, or a bad message
+            for _ in iter_scans(bag, topic, skip_invalid):  # (with skip_invalid False) raises now
+                pass
     stages = tqdm(total=6, desc="train_default_models", unit="stage", disable=not progress)
     stages.set_postfix_str("segmenter")
     seg_params, seg_cfg, segmenter, offset, sigma = tuned_segmenter(seed, progress)
     stages.update(1)
     stages.set_postfix_str("datasets")
     pts, lab, alp, sc, oid, cx = wheelchair_training_data(seg_cfg, seed, True, data_cache, progress, scanners,
-                                                        real_negatives, negative_bags)
+                                                        real_negatives, negative_bags, skip_invalid)
     val, vpts, vsc, vcx, vy = validation_data(seg_cfg, seed, data_cache, progress)
     stages.update(1)
     stages.set_postfix_str(f"detector: forest + MLP ({DETECTOR_MLP_EPOCHS} epochs)")

@@ -64,21 +64,25 @@ def test_unknown_scanner_preset_is_one_line_and_nonzero(sub, tmp_path, capsys):
     assert not (tmp_path / "x.bag").exists()
 
 
-@pytest.mark.parametrize(("flags", "expected", "bags"), [
-    ([], False, ()), (["--real-negatives"], True, ()), (["--negatives", "a.bag", "b.mcap"], False, ["a.bag", "b.mcap"]),
+@pytest.mark.parametrize(("flags", "expected", "bags", "skip"), [
+    ([], False, (), False), (["--real-negatives"], True, (), False),
+    (["--negatives", "a.bag", "b.mcap"], False, ["a.bag", "b.mcap"], False),
+    (["--negatives", "a.bag", "--skip-invalid"], False, ["a.bag"], True),
 ])
-def test_train_passes_the_negatives_flags(flags, expected, bags, tmp_path, monkeypatch, capsys):
+def test_train_passes_the_negatives_flags(flags, expected, bags, skip, tmp_path, monkeypatch, capsys):
     import perception.classifiers.train as train
 
     seen = {}
 
-    def fake(out, seed, progress, real_negatives, negative_bags):
-        seen.update(out=out, seed=seed, real_negatives=real_negatives, negative_bags=negative_bags)
+    def fake(out, seed, progress, real_negatives, negative_bags, skip_invalid):
+        seen.update(out=out, seed=seed, real_negatives=real_negatives, negative_bags=negative_bags,
+                    skip_invalid=skip_invalid)
         return {"n_training_clusters": 0}
 
     monkeypatch.setattr(train, "train_default_models", fake)
     assert main(["train", "--out", str(tmp_path / "m"), "--seed", "3", "--quiet", *flags]) == 0
-    assert seen == {"out": tmp_path / "m", "seed": 3, "real_negatives": expected, "negative_bags": bags}
+    assert seen == {"out": tmp_path / "m", "seed": 3, "real_negatives": expected, "negative_bags": bags,
+                    "skip_invalid": skip}
     assert "n_training_clusters: 0" in capsys.readouterr().out
 
 

@@ -1,0 +1,117 @@
+"""Review round eight: the dataset cache, saving and loading detectors, negative bags, odometry."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import perception.datasets as datasets
+from estimation.errors import DataFormatError, ModelFormatError, ValidationError
+from perception.classifiers.model import ClusterClassifier
+from perception.datasets import DatasetConfig, load_or_generate
+from perception.io import write_run
+from perception.pipeline import MODELS_DIR, LaserDetector
+from perception.poses import sensor_poses
+from perception.scan import LaserScan
+
+
+def test_a_cache_of_another_generator_is_not_read_back(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # the key was config + seed + format only: a cache written before the generator changed
+    # (the urg04lx preset's beams, range_max readings) trained on stale clusters
+    cfg = DatasetConfig(n_trials=2, total_frames=12)
+    load_or_generate(cfg, seed=3, cache_dir=tmp_path, progress=False)
+    monkeypatch.setattr(datasets, "GENERATOR_VERSION", datasets.GENERATOR_VERSION + 1)
+    load_or_generate(cfg, seed=3, cache_dir=tmp_path, progress=False)
+    assert len(list(tmp_path.glob("clusters_*.npz"))) == 2
+
+
+def _shipped_copy(tmp_path: Path) -> Path:
+    d = tmp_path / "models"
+    d.mkdir()
+    for name in ("wheelchair_pipeline.json", "wheelchair_detector.safetensors", "wheelchair_orientation.safetensors"):
+        shutil.copy(MODELS_DIR / name, d / name)
+    return d
+
+
+def test_a_failed_save_leaves_the_files_that_were_there(tmp_path: Path) -> None:
+    # the new detector was written, then the orientation model's np.int64 metadata raised:
+    # the folder held the new detector beside the old orientation model and threshold, and loaded
+    d = _shipped_copy(tmp_path)
+    before = {p.name: p.read_bytes() for p in d.iterdir()}
+    det = LaserDetector.default()
+    ori = dataclasses.replace(det.orientation_model, metadata={"n_scans": np.int64(5)})
+    changed = dataclasses.replace(det, threshold=0.9, orientation_model=ori,
+                                  detector=dataclasses.replace(det.detector, metadata={"run": 2}))
+    with pytest.raises(ValidationError, match=r"metadata\['n_scans'\]: expected JSON types.*int64"):
+        changed.save(d)
+    assert {p.name: p.read_bytes() for p in d.iterdir()} == before  # and no partial file left
+    assert LaserDetector.load(d).threshold == det.threshold
+
+
+def test_save_refuses_a_model_its_extractor_does_not_fit(tmp_path: Path) -> None:
+    wheelchair, leg = LaserDetector.default(), LaserDetector.default("leg")
+    odd = ClusterClassifier(leg.detector.extractor, wheelchair.detector.model, wheelchair.detector.calibrator)
+    with pytest.raises(ValidationError, match=r"model: has \d+ inputs, its extractor's layout \d+"):
+        odd.save(tmp_path / "odd.safetensors")
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("edit", ["empty segmenter", "format true", "format 1.0"])
+def test_a_pipeline_file_must_say_every_setting(tmp_path: Path, edit: str) -> None:
+    d = _shipped_copy(tmp_path)
+    path = d / "wheelchair_pipeline.json"
+    cfg = json.loads(path.read_text())
+    if edit == "empty segmenter":  # loaded the defaults: 1 detection where the file's gave 18
+        cfg["segmenter"] = {}
+        match = "segmenter: .* has no 'eps' setting"
+    else:
+        cfg["format_version"] = True if edit == "format true" else 1.0
+        match = "format_version"
+    path.write_text(json.dumps(cfg))
+    with pytest.raises(ModelFormatError, match=match):
+        LaserDetector.load(d)
+
+
+def test_training_reads_every_negative_message_before_it_starts(tmp_path: Path,
+                                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    # a bad message failed after the segmenter search and 24 datasets (minutes), with advice
+    # (--skip-invalid) that `wheelsense train` did not have
+    import perception.classifiers.train as train
+    import perception.io as pio
+
+    bag = tmp_path / "neg.bag"
+    write_run(bag, [LaserScan(np.ones(5), angle_min=0.0, angle_increment=0.1, stamp=0.1 * k) for k in range(3)])
+    real_iter = pio.iter_scans
+
+    def bad_second(path: object, topic: object, skip_invalid: bool = False, *rest: object):  # type: ignore[no-untyped-def]
+        for k, scan in enumerate(real_iter(path, topic, skip_invalid, *rest)):  # type: ignore[arg-type]
+            if k == 1 and not skip_invalid:
+                raise DataFormatError("neg.bag, /scan message 1 is no valid scan")
+            yield scan
+
+    monkeypatch.setattr(pio, "iter_scans", bad_second)
+
+    def no_training(*args: object, **kwargs: object) -> None:
+        raise AssertionError("training started before the negatives were read")
+
+    monkeypatch.setattr(train, "tuned_segmenter", no_training)
+    with pytest.raises(DataFormatError, match="message 1 is no valid scan"):
+        train.train_default_models(tmp_path / "out", negative_bags=[bag], progress=False)
+    with pytest.raises(AssertionError, match="training started"):  # skipped: it gets to training
+        train.train_default_models(tmp_path / "out", negative_bags=[bag], progress=False, skip_invalid=True)
+
+
+def test_auto_poses_say_where_the_odometry_is(tmp_path: Path) -> None:
+    # an Odometry topic of another name fell back to a stationary sensor without a word
+    bag = tmp_path / "w.bag"
+    scans = [LaserScan(np.ones(3), angle_min=0.0, angle_increment=0.1, stamp=0.1 * k) for k in range(3)]
+    write_run(bag, scans, odom_poses=[(0.1 * k, 0.0, 0.0) for k in range(3)], odom_topic="/wheel/odom")
+    sp = sensor_poses(bag, "laser", [0.0, 0.1, 0.2])
+    assert sp.frame == "" and "Odometry on /wheel/odom: pass odom_topic" in sp.source
+    moving = sensor_poses(bag, "laser", [0.0, 0.1, 0.2], odom_topic="/wheel/odom")
+    np.testing.assert_allclose(moving.poses[:, 0], [0.0, 0.1, 0.2], atol=1e-9)
