@@ -20,7 +20,11 @@ distances to the neighbouring returns before and after (Arras et al., ICRA 2007)
 the signed range steps to them (positive when the neighbour is behind, i.e. the
 cluster occludes it) and the beam gaps to them (invalid beams between). A leg is a
 small object in front of the background; on validation data these columns raise
-the best F1 from 0.61 to 0.81.
+the best F1 from 0.61 to 0.81 (measured on the scans as recorded, before the synthetic
+backgrounds below). The positive bags were recorded in open
+space and the negative one in rooms, so the background behind a cluster tells the bags
+apart; the shipped model is therefore also trained on each scan with its no-return beams
+filled by a synthetic wall (:func:`leg_data` ``backgrounds``, :data:`LEG_TRAINING_BACKGROUNDS`).
 
 Splits: scans are cut into time blocks of :data:`BLOCK_SCANS` consecutive scans per
 bag (the three scanners of ``negative_2.bag`` at the same instants share a block);
@@ -50,8 +54,11 @@ from perception.segmentation import Segment, Segmenter
 
 __all__ = [
     "BLOCK_SCANS",
+    "BACKGROUND_MARGIN",
+    "LEG_TRAINING_BACKGROUNDS",
     "LEG_TRAINING_EVERY",
     "LEG_TRAINING_MIRROR",
+    "with_background",
     "LegData",
     "LegEvaluation",
     "scan_context_features",
@@ -70,7 +77,8 @@ BLOCK_SCANS = 40
 #: ten grouped outer splits is 0.835 / 0.841 / 0.842 at steps 1 / 2 / 3 against 0.834 / 0.755 /
 #: 0.717, but its threshold falls (0.53 -> 0.44) and on simulated people at the bags' own
 #: 0.35 deg the whole tracker's false positives grow 5-fold (``docs/detection.md``, "Real data"):
-#: not shipped.
+#: not shipped. (Figures of the model trained without :data:`LEG_TRAINING_BACKGROUNDS`; not
+#: re-measured since.)
 LEG_TRAINING_EVERY: tuple[int, ...] = (1,)
 
 #: Whether the shipped leg model is trained on the mirror images of the scans too: no. Its
@@ -81,7 +89,81 @@ LEG_TRAINING_EVERY: tuple[int, ...] = (1,)
 #: simulated ward corridors at the bags' own 0.35 deg (the scan-level check that kept the coarser
 #: copies out too) it is a little worse, MOTA 0.32 / 0.31 against 0.35 / 0.34 (``docs/detection.md``,
 #: "Real data"), so by the same rule it is opt-in: ``train_leg_detector(..., mirror=True)``.
+#: (Figures of the model trained without :data:`LEG_TRAINING_BACKGROUNDS`; not re-measured since.)
 LEG_TRAINING_MIRROR: bool = False
+
+
+#: Copies of each training scan read with a synthetic background (:func:`leg_data` ``backgrounds``)
+#: that the shipped leg model is trained on: one. The positive bags were recorded in open space
+#: (most beams behind the legs have no return) and the negative one in rooms, so trained on the
+#: scans as recorded the model read "a return right behind the cluster" (beam gap one beam instead
+#: of 10 deg) as "not a leg": a leg pair at 2 m scored P(leg) 0.94 with nothing behind and 0.13
+#: with a wall at 25 or 6 m (threshold 0.43), and on the real demo bag (first 300 scans, every
+#: 3rd) it found 1.33 legs a scan as recorded and 0.02 with the no-return beams at 5.5 m.
+#: Every scan (legs and negatives alike) is also read once with those beams filled by a wall at a
+#: range drawn per scan. Choice rule, fixed before any test figure: the mean of the out-of-fold
+#: validation F1 as recorded and with a synthetic background (test fold 0's 4 inner folds):
+#: 0.472 (0.826 / 0.118) trained as recorded, **0.669** (0.754 / 0.585) with one copy, 0.653
+#: (0.729 / 0.577) with two, 0.541 (0.544 / 0.538) without the context columns. The price is on
+#: the scans as recorded: held-out F1 0.758 against 0.920 (precision 0.614 against 0.869, recall
+#: 0.989 against 0.977; 2.4 % of the held-out negatives pass, 0.6 % before); with a background the
+#: held-out F1 is 0.585 against 0.155. The leg pair scores 0.89 / 0.65 with nothing behind and
+#: 0.53 with a wall at 25 or 6 m, 0.39 at 3.5 m (threshold 0.34); the demo bag gives 1.65 legs a
+#: scan as recorded, 1.29 with the no-return beams at 5.5 m and 1.23 at 4 m.
+LEG_TRAINING_BACKGROUNDS: int = 1
+
+#: The synthetic background of :func:`leg_data` lies at least this far (m) behind the scan's
+#: nearest cluster.
+BACKGROUND_MARGIN = 0.5
+
+#: Scan-to-scan noise of the synthetic background: that of :func:`perception.scan.urg04lx`, the
+#: leg_tracker bags' scanner (sigma 6 mm plus 0.05 % of the range, 1 mm steps).
+_BACKGROUND_SIGMA, _BACKGROUND_SIGMA_REL, _BACKGROUND_STEP = 0.006, 0.0005, 0.001
+
+
+def with_background(scan: LaserScan, distance: float, rng: np.random.Generator | None = None) -> LaserScan:
+    r"""``scan`` with every beam without a valid return given one at ``distance`` (plus noise).
+
+    The filled beams read :math:`r = q\,\mathrm{round}((d + \epsilon) / q)`,
+    :math:`\epsilon \sim N(0, \sigma_0^2 + (\sigma_r d)^2)` with the noise of
+    :func:`perception.scan.urg04lx` (:math:`\sigma_0` = 6 mm, :math:`\sigma_r` = 0.05 %, :math:`q` = 1 mm),
+    kept inside ``[range_min, range_max)``; no noise when ``rng`` is None. The valid returns are
+    unchanged: a scene whose open space ends in a wall (a circle round the scanner) at ``distance``.
+
+    Parameters
+    ----------
+    scan : LaserScan
+    distance : float
+        Range of the background, metres, in ``[range_min, range_max)``.
+    rng : numpy.random.Generator, optional
+        Noise source; None: the background lies exactly at ``distance``.
+
+    Returns
+    -------
+    LaserScan
+        The same beams, ``ranges`` filled.
+
+    Raises
+    ------
+    ValidationError
+        ``scan`` is not a LaserScan, or ``distance`` outside ``[range_min, range_max)``.
+    """
+    from dataclasses import replace
+
+    if not isinstance(scan, LaserScan):
+        raise ValidationError(f"scan: expected a LaserScan, got {type(scan).__name__}")
+    if not scan.range_min <= distance < scan.range_max:
+        raise ValidationError(f"distance: expected a range in [{scan.range_min}, {scan.range_max}), got {distance}")
+    hole = ~scan.valid
+    r = np.array(scan.ranges, dtype=float)
+    fill = np.full(int(hole.sum()), float(distance))
+    if rng is not None:
+        sd = np.hypot(_BACKGROUND_SIGMA, _BACKGROUND_SIGMA_REL * distance)
+        fill = np.round((fill + rng.normal(0.0, sd, fill.size)) / _BACKGROUND_STEP) * _BACKGROUND_STEP
+    # A valid return lies in [range_min, range_max): keep the noisy ones there.
+    hi = np.nextafter(scan.range_max, -np.inf) if np.isfinite(scan.range_max) else np.inf
+    r[hole] = np.clip(fill, max(scan.range_min, np.nextafter(0.0, 1.0)), hi)
+    return replace(scan, ranges=r)
 
 
 def scan_context_features(scan: LaserScan, segments: Sequence[Segment]) -> NDArray[np.float64]:
@@ -152,6 +234,10 @@ class LegData:
     step : ndarray of int, shape (N,)
         The beam step the cluster's scan was read with (1: the bags' own scans; see
         :func:`leg_data` ``every``), negative for a mirrored copy (``mirror``).
+    background : ndarray of float, shape (N,)
+        Range (m) of the synthetic background the cluster's scan was read with
+        (:func:`leg_data` ``backgrounds``); 0 for the scans as recorded. None at
+        construction: all 0.
     """
 
     clusters: list[Segment]
@@ -160,6 +246,11 @@ class LegData:
     group: NDArray[np.int64]
     source: NDArray[np.str_]
     step: NDArray[np.int64]
+    background: NDArray[np.float64] | None = None
+
+    def __post_init__(self) -> None:
+        if self.background is None:
+            object.__setattr__(self, "background", np.zeros(len(self.clusters)))
 
     def subset(self, idx: NDArray[np.intp]) -> LegData:
         """The clusters at ``idx``.
@@ -173,14 +264,16 @@ class LegData:
         Returns
         -------
         LegData
-            The ``K`` clusters with their labels, context, groups, sources and steps.
+            The ``K`` clusters with their labels, context, groups, sources, steps and backgrounds.
         """
+        assert self.background is not None  # filled by __post_init__
         return LegData([self.clusters[i] for i in idx], self.labels[idx], self.context[idx],
-                       self.group[idx], self.source[idx], self.step[idx])
+                       self.group[idx], self.source[idx], self.step[idx], self.background[idx])
 
 
 def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_radius: float = 0.5,
-             progress: bool = False, every: Sequence[int] = (1,), mirror: bool = False) -> LegData:
+             progress: bool = False, every: Sequence[int] = (1,), mirror: bool = False,
+             backgrounds: int = 0, background_seed: int = 0) -> LegData:
     """Read the leg_tracker training bags into a :class:`LegData` (see the module docstring).
 
     Parameters
@@ -204,6 +297,20 @@ def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_
         annotations :math:`(x, y) \\to (x, -y)`): the same scene with left and right swapped, which
         the scan-context columns (neighbours before and after a cluster) tell apart. The copies
         share their scan's split group; their :attr:`LegData.step` is :math:`-k`.
+    backgrounds : int
+        Also read each of those scans ``backgrounds`` times with its beams without a return
+        filled by a synthetic background (:func:`with_background`, with noise) at a range drawn
+        uniformly from [nearest cluster + :data:`BACKGROUND_MARGIN`, ``range_max``) of the scan:
+        the same clusters in front of a wall instead of open space. The copy is segmented again
+        and its clusters labelled by the same rule (a leg that merges with the background is no
+        longer matched; the clusters the background adds to a positive bag lie further than
+        ``clutter_radius`` from the legs: clutter, not trained on); the copies share their scan's
+        split group and :attr:`LegData.step`; :attr:`LegData.background` holds the drawn range.
+    background_seed : int
+        Seed of the backgrounds' ranges and noise; each scan's draw depends only on the seed,
+        the bag's place among the sorted ``positive_*.bag`` of ``root`` (or the topic of
+        ``negative_2.bag``), the scan's index, its view (``every``, ``mirror``) and the copy, so
+        it is reproducible.
 
     Returns
     -------
@@ -232,9 +339,28 @@ def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_
     group: list[int] = []
     source: list[str] = []
     step: list[int] = []
+    background: list[float] = []
+    if isinstance(backgrounds, bool) or not isinstance(backgrounds, (int, np.integer)) or backgrounds < 0:
+        raise ValidationError(f"backgrounds: expected a non-negative integer, got {backgrounds!r}")
+
+    def views(scan: LaserScan, segs: list[Segment], key: tuple[int, ...]
+              ) -> list[tuple[LaserScan, list[Segment], float]]:
+        # The scan as read, then its copies in front of a synthetic background (drawn per scan).
+        out = [(scan, segs, 0.0)]
+        if backgrounds and segs:
+            near = min(float(np.mean(np.hypot(s.points[:, 0], s.points[:, 1]))) for s in segs)
+            hi = float(min(scan.range_max, 1e3))
+            lo = min(near + BACKGROUND_MARGIN, 0.99 * hi)
+            for b in range(backgrounds):
+                rng = np.random.default_rng((background_seed, *key, b))
+                r = float(rng.uniform(lo, hi))
+                bg = with_background(scan, r, rng)
+                out.append((bg, seg.segment(bg), r))
+        return out
+
     g0 = 0
     bags = sorted(d.glob("positive_*.bag"))
-    for f in tqdm(bags, desc="positive bags", disable=not progress):
+    for ib, f in enumerate(tqdm(bags, desc="positive bags", disable=not progress)):
         poses = read_pose_arrays(f, "/leg_cluster_positions")
         n = 0
         # The two topics are published in lock-step; their header stamps differ, so pair by index.
@@ -246,40 +372,46 @@ def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_
                 at = legs[:, :2]
                 if flip:
                     scan, at = scan.mirrored().ascending(), at * np.array([1.0, -1.0])
-                segs = seg.segment(scan)
-                if not segs or legs.shape[0] == 0:
+                if legs.shape[0] == 0:
                     continue
-                dist, _ = cKDTree(at).query(np.array([s.centroid for s in segs]))
-                lab = np.where(dist < match_radius, "leg", np.where(dist > clutter_radius, "clutter", ""))
-                keep = np.flatnonzero(lab != "")
-                if keep.size == 0:
-                    continue
-                ctx.append(scan_context_features(scan, segs)[keep])
-                clusters += [segs[j] for j in keep]
-                labels += list(lab[keep])
-                group += [g0 + i // BLOCK_SCANS] * keep.size
-                source += [f.name] * keep.size
-                step += [-k if flip else k] * keep.size
+                tree = cKDTree(at)
+                for view, segs, r_bg in views(scan, seg.segment(scan), (0, ib, i, k, int(flip))):
+                    if not segs:
+                        continue
+                    dist, _ = tree.query(np.array([s.centroid for s in segs]))
+                    lab = np.where(dist < match_radius, "leg", np.where(dist > clutter_radius, "clutter", ""))
+                    keep = np.flatnonzero(lab != "")
+                    if keep.size == 0:
+                        continue
+                    ctx.append(scan_context_features(view, segs)[keep])
+                    clusters += [segs[j] for j in keep]
+                    labels += list(lab[keep])
+                    group += [g0 + i // BLOCK_SCANS] * keep.size
+                    source += [f.name] * keep.size
+                    step += [-k if flip else k] * keep.size
+                    background += [r_bg] * keep.size
         g0 += n // BLOCK_SCANS + 1
     neg = d / "negative_2.bag"
-    for topic in ("/left_scan", "/rear_scan", "/right_scan"):
+    for it, topic in enumerate(("/left_scan", "/rear_scan", "/right_scan")):
         for i, full in enumerate(read_scans(neg, topic)):
             for k, flip in ((k, f) for k in every for f in ((False, True) if mirror else (False,))):
                 scan = full.ascending().decimated(k)
                 if flip:
                     scan = scan.mirrored().ascending()
-                segs = seg.segment(scan)
-                if not segs:
-                    continue
-                clusters += segs
-                labels += ["other"] * len(segs)
-                ctx.append(scan_context_features(scan, segs))
-                # The three scanners see the same instants: one block holds all three.
-                group += [g0 + i // BLOCK_SCANS] * len(segs)
-                source += [f"{neg.name}:{topic}"] * len(segs)
-                step += [-k if flip else k] * len(segs)
+                for view, segs, r_bg in views(scan, seg.segment(scan), (1, it, i, k, int(flip))):
+                    if not segs:
+                        continue
+                    clusters += segs
+                    labels += ["other"] * len(segs)
+                    ctx.append(scan_context_features(view, segs))
+                    # The three scanners see the same instants: one block holds all three.
+                    group += [g0 + i // BLOCK_SCANS] * len(segs)
+                    source += [f"{neg.name}:{topic}"] * len(segs)
+                    step += [-k if flip else k] * len(segs)
+                    background += [r_bg] * len(segs)
     return LegData(clusters, np.asarray(labels, dtype=str), np.vstack(ctx),
-                   np.asarray(group, dtype=np.int64), np.asarray(source, dtype=str), np.asarray(step, dtype=np.int64))
+                   np.asarray(group, dtype=np.int64), np.asarray(source, dtype=str), np.asarray(step, dtype=np.int64),
+                   np.asarray(background, dtype=np.float64))
 
 
 def leg_extractor() -> FeatureExtractor:
@@ -303,7 +435,9 @@ class LegEvaluation:
     fraction of the held-out clutter clusters (positive bags, no annotated leg within 0.5 m)
     scored at least ``threshold``, ``negative_fp_rate`` the same for held-out negatives;
     ``by_step`` the held-out (precision, recall, F1) at ``threshold`` of the scans read with
-    every ``k``-th beam, for each ``k`` of the data (:func:`leg_data` ``every``).
+    every ``k``-th beam, for each ``k`` of the data (:func:`leg_data` ``every``);
+    ``background_test`` the same for the held-out copies read with a synthetic background
+    (:func:`leg_data` ``backgrounds``), at the bags' own resolution.
 
     Attributes
     ----------
@@ -330,7 +464,16 @@ class LegEvaluation:
         Held-out clutter clusters at the bags' own resolution.
     by_step : dict of int to (float, float, float)
         Held-out (precision, recall, F1) at ``threshold`` per beam step ``k`` (negative
-        ``k``: mirrored copies).
+        ``k``: mirrored copies), scans without a synthetic background.
+    validation_f1_recorded : float
+        Out-of-fold F1 at ``threshold`` of the validation clusters of the bags' own scans as
+        recorded (step 1, no synthetic background).
+    validation_f1_background : float
+        The same for their copies with a synthetic background, scored by the fold models whether
+        or not they were trained on such copies (NaN when the data has none).
+    background_test : (float, float, float) or None
+        Held-out (precision, recall, F1) at ``threshold`` of the copies with a synthetic
+        background at step 1 (clutter excluded); None when the data has none.
     """
 
     threshold: float
@@ -348,6 +491,9 @@ class LegEvaluation:
     n_test_legs: int
     n_test_clutter: int
     by_step: dict[int, tuple[float, float, float]] = field(default_factory=dict)
+    validation_f1_recorded: float = float("nan")
+    validation_f1_background: float = float("nan")
+    background_test: tuple[float, float, float] | None = None
 
 
 def _prf(y: NDArray[np.bool_], pred: NDArray[np.bool_]) -> tuple[float, float, float]:
@@ -360,6 +506,7 @@ def _prf(y: NDArray[np.bool_], pred: NDArray[np.bool_]) -> tuple[float, float, f
 def fit_leg_detector(data: LegData, seed: int = 0, n_test_folds: int = 10, n_splits: int = 4,
                      with_context: bool = True, test_fold: int = 0, progress: bool = False,
                      make_model: Callable[[int], ClassifierBase] = leg_model,
+                     train_backgrounds: bool = True,
                      ) -> tuple[ClusterClassifier, LegEvaluation]:
     r"""Grouped test split, grouped CV, isotonic calibration, best-F1 threshold, refit.
 
@@ -371,6 +518,10 @@ def fit_leg_detector(data: LegData, seed: int = 0, n_test_folds: int = 10, n_spl
     scan-context columns (the geometric-only baseline, same splits). ``make_model(seed)``
     builds each fold's model and the refit (default :func:`~perception.classifiers.train.leg_model`;
     :func:`~perception.classifiers.train.leg_forest` is the one shipped before).
+    Copies with a synthetic background (:func:`leg_data` ``backgrounds``) are trained on
+    unless ``train_backgrounds=False``; then they are only scored, by the model of the
+    validation fold of their group and by the refit, so that a model trained on the scans
+    as recorded is measured on the same clusters.
 
     Parameters
     ----------
@@ -392,6 +543,8 @@ def fit_leg_detector(data: LegData, seed: int = 0, n_test_folds: int = 10, n_spl
         tqdm bar over the validation folds.
     make_model : callable, optional
         ``make_model(seed)`` returns an unfitted classifier.
+    train_backgrounds : bool, optional
+        Train on the copies with a synthetic background (default ``True``).
 
     Returns
     -------
@@ -419,17 +572,26 @@ def fit_leg_detector(data: LegData, seed: int = 0, n_test_folds: int = 10, n_spl
         raise ValidationError(f"test_fold: expected an integer in [0, {n_test_folds}), got {test_fold}")
     # The held-out blocks are drawn from the bags' own scans; their coarser copies go with them.
     step = data.step
-    native = np.flatnonzero(step == 1)
+    assert data.background is not None  # filled by LegData.__post_init__
+    has_bg = data.background > 0
+    native = np.flatnonzero((step == 1) & ~has_bg)
     _, te_native = list(outer.split(x[native], y_all[native], data.group[native]))[test_fold]
     held = np.isin(data.group, data.group[native[te_native]])
-    tr = np.flatnonzero(~held & train_ok)
+    fit_ok = train_ok & (has_bg <= train_backgrounds)
+    tr = np.flatnonzero(~held & fit_ok)
+    extra = np.flatnonzero(~held & train_ok & ~fit_ok)  # copies scored, not trained on
     te = np.flatnonzero(held)
     y_tr = np.where(y_all[tr], "leg", "other")
     oof = np.zeros(tr.size)
+    oof_extra = np.zeros(extra.size)
     folds = StratifiedGroupKFold(n_splits=n_splits, shuffle=True, random_state=seed)
     for a, b in tqdm(list(folds.split(x[tr], y_tr, data.group[tr])), desc="leg folds", disable=not progress):
         m = make_model(seed).fit(x[tr][a], y_tr[a])
-        oof[b] = m.predict_proba(x[tr][b])[:, list(m.classes_).index("leg")]
+        col = list(m.classes_).index("leg")
+        oof[b] = m.predict_proba(x[tr][b])[:, col]
+        mine = np.isin(data.group[extra], data.group[tr[b]])
+        if np.any(mine):
+            oof_extra[mine] = m.predict_proba(x[extra[mine]])[:, col]
     classes = np.array(["leg", "other"])
     oof2 = np.column_stack((oof, 1.0 - oof))
     calib = Calibrator("isotonic").fit(oof2, (y_tr == "other").astype(np.int64))
@@ -437,15 +599,26 @@ def fit_leg_detector(data: LegData, seed: int = 0, n_test_folds: int = 10, n_spl
     f1 = 2 * p * r / np.maximum(p + r, 1e-12)
     best = int(np.argmax(f1[:-1]))
     thr = float(t[best])
+    # Validation F1 at the threshold, as recorded and with a synthetic background.
+    val = np.concatenate((tr, extra))
+    val_p = calib.transform(np.column_stack((np.concatenate((oof, oof_extra)),
+                                             1.0 - np.concatenate((oof, oof_extra)))))[:, 0]
+    view_rec = (step[val] == 1) & ~has_bg[val]
+    view_bg = (step[val] == 1) & has_bg[val]
+    f1_rec = _prf(y_all[val][view_rec], val_p[view_rec] >= thr)[2]
+    f1_bg = _prf(y_all[val][view_bg], val_p[view_bg] >= thr)[2] if np.any(view_bg) else float("nan")
     model = make_model(seed).fit(x[tr], y_tr)
     if list(model.classes_) != list(classes):
         raise ValidationError(f"classes: expected {list(classes)}, got {list(model.classes_)}")
     clf = ClusterClassifier(ext, model, calib)
     prob_all = calib.transform(model.predict_proba(x[te]))[:, 0]
-    by_step = {int(k): _prf(lab[te][(step[te] == k) & (lab[te] != "clutter")] == "leg",
-                            prob_all[(step[te] == k) & (lab[te] != "clutter")] >= thr)
-               for k in np.unique(step[te])}
-    own = step[te] == 1
+    bg_te = has_bg[te]
+    by_step = {int(k): _prf(lab[te][(step[te] == k) & ~bg_te & (lab[te] != "clutter")] == "leg",
+                            prob_all[(step[te] == k) & ~bg_te & (lab[te] != "clutter")] >= thr)
+               for k in np.unique(step[te][~bg_te])}
+    bg_view = (step[te] == 1) & bg_te & (lab[te] != "clutter")
+    bg_test = _prf(lab[te][bg_view] == "leg", prob_all[bg_view] >= thr) if np.any(bg_view) else None
+    own = (step[te] == 1) & ~bg_te
     prob, lt = prob_all[own], lab[te][own]
     scored = lt != "clutter"
     yt = lt[scored] == "leg"
@@ -457,15 +630,17 @@ def fit_leg_detector(data: LegData, seed: int = 0, n_test_folds: int = 10, n_spl
         negative_fp_rate=float(np.mean(prob[lt == "other"] >= thr)),
         clutter_fp_rate=float(np.mean(prob[lt == "clutter"] >= thr)) if np.any(lt == "clutter") else 0.0,
         n_train=int(tr.size), n_test=int(scored.sum()), n_test_legs=int(yt.sum()),
-        n_test_clutter=int(np.sum(lt == "clutter")), by_step=by_step)
+        n_test_clutter=int(np.sum(lt == "clutter")), by_step=by_step,
+        validation_f1_recorded=float(f1_rec), validation_f1_background=float(f1_bg), background_test=bg_test)
     return clf, ev
 
 
 def train_leg_detector(out_dir: str | Path, seed: int = 0, root: str | Path | None = None,
                        progress: bool = False, every: Sequence[int] = LEG_TRAINING_EVERY,
-                       mirror: bool = LEG_TRAINING_MIRROR) -> LegEvaluation:
-    """Fit the leg detector (:func:`fit_leg_detector` on :func:`leg_data` with ``every`` and
-    ``mirror``) and save it as ``leg_*`` in ``out_dir``.
+                       mirror: bool = LEG_TRAINING_MIRROR,
+                       backgrounds: int = LEG_TRAINING_BACKGROUNDS) -> LegEvaluation:
+    """Fit the leg detector (:func:`fit_leg_detector` on :func:`leg_data` with ``every``,
+    ``mirror`` and ``backgrounds``) and save it as ``leg_*`` in ``out_dir``.
 
     Parameters
     ----------
@@ -479,19 +654,24 @@ def train_leg_detector(out_dir: str | Path, seed: int = 0, root: str | Path | No
         Beam steps (:func:`leg_data`).
     mirror : bool
         Also train on the scans' mirror images (:data:`LEG_TRAINING_MIRROR`).
+    backgrounds : int
+        Copies of each scan with a synthetic background (:data:`LEG_TRAINING_BACKGROUNDS`,
+        drawn with ``background_seed=seed``).
 
     Returns
     -------
     LegEvaluation
-        Held-out figures of test fold 0 (``by_step`` -1: its mirror images).
+        Held-out figures of test fold 0 (``by_step`` -1: its mirror images; ``background_test``:
+        its copies with a synthetic background).
     """
     from dataclasses import asdict
 
     from perception.pipeline import LaserDetector
 
-    clf, ev = fit_leg_detector(leg_data(root, progress=progress, every=every, mirror=mirror), seed,
-                               progress=progress)
+    clf, ev = fit_leg_detector(leg_data(root, progress=progress, every=every, mirror=mirror,
+                                        backgrounds=backgrounds, background_seed=seed), seed, progress=progress)
     clf.metadata = {"trained_on": "leg_tracker training_scans", "beam_steps": list(every), "mirrored": mirror,
+                    "backgrounds": backgrounds, "background_margin": BACKGROUND_MARGIN,
                     "seed": seed,
                     "threshold": ev.threshold,
                     "threshold_rule": "best F1 on 4-fold out-of-fold validation, grouped by time block",

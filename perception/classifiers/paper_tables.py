@@ -289,12 +289,22 @@ def leg_report(out: Path, seed: int) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from perception.classifiers.legs import BLOCK_SCANS, fit_leg_detector, leg_data, report_lines
+    from perception.classifiers.legs import (
+        BLOCK_SCANS,
+        LEG_TRAINING_BACKGROUNDS,
+        LEG_TRAINING_EVERY,
+        LEG_TRAINING_MIRROR,
+        fit_leg_detector,
+        leg_data,
+        report_lines,
+    )
     from perception.classifiers.train import DATA_DIR
     from perception.io import iter_scans
     from perception.pipeline import LaserDetector
 
-    data = leg_data(progress=True)
+    # The shipped recipe's data (train_leg_detector): the scans as recorded and their copies.
+    data = leg_data(progress=True, every=LEG_TRAINING_EVERY, mirror=LEG_TRAINING_MIRROR,
+                    backgrounds=LEG_TRAINING_BACKGROUNDS, background_seed=seed)
     # Same grouped splits for both; the threshold of each is its best validation F1, never the test's.
     _, base = fit_leg_detector(data, seed, with_context=False, progress=True)
     _, ev = fit_leg_detector(data, seed, progress=True)
@@ -320,7 +330,14 @@ def leg_report(out: Path, seed: int) -> list[str]:
     fig.tight_layout()
     fig.savefig(out / "img" / "leg_detections.png", dpi=100)
     plt.close(fig)
-    n = {k: int(np.sum(data.labels == k)) for k in ("leg", "other", "clutter")}
+    own = (data.step == 1) & (data.background == 0)
+    n = {k: int(np.sum(data.labels[own] == k)) for k in ("leg", "other", "clutter")}
+    bg = ""
+    if ev.background_test is not None:
+        bg = (f" The same held-out scans with their no-return beams filled by a synthetic background "
+              f"(`leg_data(backgrounds=...)`, {LEG_TRAINING_BACKGROUNDS} copy a scan, also in training): "
+              f"precision {ev.background_test[0]:.3f}, recall {ev.background_test[1]:.3f}, "
+              f"F1 {ev.background_test[2]:.3f} at the shipped threshold.")
     return [
         "## Real data: leg detector on leg_tracker's training bags", "",
         f"{n['leg']} leg clusters (positives, matched within 0.1 m to `/leg_cluster_positions`) and "
@@ -332,7 +349,8 @@ def leg_report(out: Path, seed: int) -> list[str]:
         "| SPENCER laser RF (their LMS500 data) | 0.959 | 0.863 | 0.908 |", "",
         f"False positives at the shipped threshold: {ev.negative_fp_rate:.2%} of the held-out `negative_2` "
         f"clusters, {ev.clutter_fp_rate:.2%} of the {ev.n_test_clutter} held-out clusters of the positive bags "
-        "lying > 0.5 m from every annotated leg (same rooms and scanner as the positives; not used in training).",
+        "lying > 0.5 m from every annotated leg (same rooms and scanner as the positives; not used in training)."
+        + bg,
         "",
     ]
 

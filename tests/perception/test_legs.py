@@ -133,8 +133,10 @@ def test_shipped_leg_detector_uses_scan_context(tmp_path: Path) -> None:
     p = det.score(d.clusters, None, d.context)
     # A smoke test of the shipped file, not a score (most of this bag was training data): most
     # annotated legs pass the threshold, few clutter clusters of the same bag and few negatives do.
+    # Clutter is never trained on; the model trained on synthetic backgrounds too (threshold 0.34)
+    # passes 8.3 % of it (the one trained on the scans as recorded 1.8 %, threshold 0.43), hence 0.10.
     assert np.mean(p[d.labels == "leg"] >= det.threshold) > 0.8
-    assert np.mean(p[d.labels == "clutter"] >= det.threshold) < 0.05
+    assert np.mean(p[d.labels == "clutter"] >= det.threshold) < 0.10
     assert np.mean(p[d.labels == "other"] >= det.threshold) < 0.05
 
 
@@ -192,3 +194,105 @@ def test_leg_data_with_mirrored_copies(tmp_path: Path) -> None:
     c_own = np.array([c.centroid for c in own.clusters])
     c_mir = np.array([c.centroid for c, f in zip(both.clusters, flipped, strict=True) if f])
     np.testing.assert_allclose(np.sort(c_mir[:, 1]), np.sort(-c_own[:, 1]), atol=1e-9)
+
+
+def test_with_background_by_hand() -> None:
+    from perception.classifiers.legs import with_background
+
+    s = LaserScan(np.array([1.0, np.nan, np.inf, 0.0, 2.0, 5.6]), 0.0, _INC, range_min=0.02, range_max=5.6)
+    b = with_background(s, 4.0)
+    # Every beam without a valid return (NaN, inf, 0 and range_max itself) reads 4 m; the others stay.
+    np.testing.assert_array_equal(b.ranges, [1.0, 4.0, 4.0, 4.0, 2.0, 4.0])
+    assert b.valid.all() and (b.angle_min, b.angle_increment, b.range_max) == (0.0, _INC, 5.6)
+    noisy = with_background(s, 4.0, np.random.default_rng(0))
+    np.testing.assert_array_equal(noisy.ranges[[0, 4]], [1.0, 2.0])
+    assert np.all(np.abs(noisy.ranges[[1, 2, 3, 5]] - 4.0) < 0.05)
+    for bad in (5.6, 0.01):
+        with pytest.raises(ValidationError, match="distance"):
+            with_background(s, bad)
+
+
+def _leg_pair_scan(wall: float | None) -> LaserScan:
+    # Two legs (circles of radius 0.055 m) at 2 m, 0.3 m apart, seen by a 0.35 deg scanner (the training
+    # bags' beams); every other beam hits nothing (no return) or a background at ``wall`` metres.
+    inc = 2 * np.pi / 1024
+    ang = -383 * inc + inc * np.arange(768)
+    r = np.full(ang.size, np.inf if wall is None else wall)
+    d = np.column_stack((np.cos(ang), np.sin(ang)))
+    for c in (np.array([2.0, 0.15]), np.array([2.0, -0.15])):
+        b = d @ c
+        disc = b * b - (c @ c - 0.055**2)
+        hit = disc > 0
+        r = np.where(hit, np.minimum(r, b - np.sqrt(np.where(hit, disc, 0.0))), r)
+    return LaserScan(r, -383 * inc, inc, range_min=0.02, range_max=30.0)
+
+
+@pytest.mark.skipif(not (MODELS_DIR / "leg_pipeline.json").is_file(), reason="no shipped leg model")
+@pytest.mark.parametrize("wall", [None, 25.0, 6.0, 3.5])
+def test_shipped_leg_detector_finds_legs_in_front_of_a_wall(wall: float | None) -> None:
+    # The positives of the training bags were recorded in open space and the negatives in rooms:
+    # trained on those scans only, the model read "a return right behind" as "not a leg" (P(leg)
+    # 0.98 with nothing behind, 0.02 with a wall at 25, 6 or 3.5 m). Trained also on copies with a
+    # synthetic background (LEG_TRAINING_BACKGROUNDS), both legs pass the threshold either way.
+    det = LaserDetector.default("leg")
+    scan = _leg_pair_scan(wall)
+    found = det.detect(scan)
+    near = [d for d in found if np.hypot(*d.position[:2]) < 2.5]
+    assert len(near) == 2, [np.round(d.position, 2) for d in found]
+
+
+@pytest.mark.skipif(not BAGS.is_dir(), reason="../shared/data/leg_tracker/training_scans absent")
+def test_leg_data_with_background_copies(tmp_path: Path) -> None:
+    for name in ("positive_1_extracted.bag", "negative_2.bag"):
+        (tmp_path / name).symlink_to(BAGS / name)
+    own = leg_data(tmp_path)
+    both = leg_data(tmp_path, backgrounds=1)
+    native, copy = both.background == 0, both.background > 0
+    assert np.all(own.background == 0) and np.all(both.step == 1)
+    # the scans as recorded give exactly the data without copies; the copies share their groups
+    np.testing.assert_array_equal(both.labels[native], own.labels)
+    np.testing.assert_array_equal(both.group[native], own.group)
+    np.testing.assert_array_equal(both.context[native], own.context)
+    assert set(both.group[copy]) <= set(own.group)
+    assert set(both.labels[copy]) == {"leg", "other", "clutter"}
+    # most legs are found again in front of the wall, and their sides are no longer open
+    legs = copy & (both.labels == "leg")
+    assert legs.sum() > 0.8 * np.sum(own.labels == "leg")
+    assert np.median(both.context[legs, 4]) < np.median(own.context[own.labels == "leg", 4])
+    # inside [range_max) of the bags (11 m); drawn again the same way for the same seed
+    assert both.background[copy].max() < 11.0
+    again = leg_data(tmp_path, backgrounds=1)
+    np.testing.assert_array_equal(again.background, both.background)
+    np.testing.assert_array_equal(again.context, both.context)
+    assert not np.array_equal(leg_data(tmp_path, backgrounds=1, background_seed=1).background, both.background)
+    with pytest.raises(ValidationError, match="backgrounds"):
+        leg_data(tmp_path, backgrounds=-1)
+
+
+@pytest.mark.skipif(not BAGS.is_dir(), reason="../shared/data/leg_tracker/training_scans absent")
+def test_fit_leg_detector_scores_background_copies_it_was_not_trained_on(tmp_path: Path) -> None:
+    from perception.classifiers.forest import RandomForestDetector
+    from perception.classifiers.legs import fit_leg_detector
+
+    for name in ("positive_1_extracted.bag", "negative_2.bag"):
+        (tmp_path / name).symlink_to(BAGS / name)
+    own = leg_data(tmp_path)
+    both = leg_data(tmp_path, backgrounds=1)
+
+    def small(seed: int) -> RandomForestDetector:
+        return RandomForestDetector(10, min_samples_leaf=5, random_state=seed, n_jobs=1)
+
+    kw = dict(n_test_folds=4, n_splits=3, make_model=small)
+    _, ev_own = fit_leg_detector(own, 0, **kw)
+    _, ev_rec = fit_leg_detector(both, 0, train_backgrounds=False, **kw)
+    _, ev_bg = fit_leg_detector(both, 0, **kw)
+    # Not trained on the copies: the same splits, model and figures as without them, and the copies scored.
+    assert ev_rec.threshold == ev_own.threshold and ev_rec.n_train == ev_own.n_train
+    assert (ev_rec.precision_test, ev_rec.recall_test, ev_rec.f1_test) == (
+        ev_own.precision_test, ev_own.recall_test, ev_own.f1_test)
+    assert ev_own.background_test is None and np.isnan(ev_own.validation_f1_background)
+    assert ev_rec.validation_f1_recorded == pytest.approx(ev_rec.validation_f1)
+    assert ev_rec.background_test is not None and 0 <= ev_rec.validation_f1_background <= 1
+    # Trained on them: more training clusters, the test part (the scans as recorded) unchanged.
+    assert ev_bg.n_train > ev_own.n_train and ev_bg.n_test == ev_own.n_test
+    assert ev_bg.background_test is not None and set(ev_bg.by_step) == {1}
