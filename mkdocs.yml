@@ -10,7 +10,9 @@ nav:
       - Kalman family: concepts/kalman.md
   - Laser world: laser_world.md
   - Detection and orientation: detection.md
+  - Detection, generalisation: detection_generalisation.md
   - Tracking: tracking.md
+  - Wheelchair motion (DROW): wheelchair_motion.md
   - Freespace from stereo: freespace.md
   - Planning outputs: planning.md
   - Demo and CLI: demo.md

@@ -1,4 +1,4 @@
-"""The ``wheelsense`` command.
+"""The wheelsense command.
 
 Sub-commands: ``demo``, ``simulate``, ``train``, ``evaluate``, ``track``, ``score`` and
 ``freespace``; ``wheelsense SUBCOMMAND --help`` describes each. Errors caused by
@@ -150,7 +150,7 @@ def _cmd_score(args: argparse.Namespace) -> int:
                   max_range=args.max_range, skip_invalid=args.skip_invalid)
     print(f"MOTA {r.mota:.3f}, MOTP {r.motp:.3f} m over {r.n_frames} scans: {r.n_matches} matches, "
           f"{r.n_misses} misses, {r.n_false_positives} false positives, {r.n_switches} ID switches "
-          f"({r.n_objects} visible objects)")
+          f"({r.n_objects} visible object-scans)")
     return 0
 
 
@@ -159,6 +159,8 @@ def _cmd_freespace(args: argparse.Namespace) -> int:
 
     print(freespace_from_files(Path(args.left), Path(args.right), focal_px=args.focal, baseline_m=args.baseline,
                                camera_height_m=args.camera_height))
+    print("(one image pair: its one measurement is fed to the BR filter for every frame of the window, with "
+          "control stop; the averages are one frame's evidence repeated, not that many frames')")
     return 0
 
 
@@ -262,7 +264,8 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("left", help="left image (PNG/JPEG)")
     f.add_argument("right", help="right image")
     f.add_argument("--focal", type=_number("a finite focal length in pixels > 0", low=0.0), default=700.0,
-                   help="focal length in pixels (default 700)")
+                   help="focal length in pixels of your camera (default 700; the simulator's 640 px wide "
+                   "camera has 686.24)")
     f.add_argument("--baseline", type=_METRES, default=0.12, help="baseline in metres (default 0.12)")
     f.add_argument("--camera-height", type=_METRES, default=1.0, help="camera height above the floor, m (> 0)")
     return p

@@ -950,8 +950,8 @@ def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *
 
     if radius is None:
         if target not in TRUTH_RADIUS:
-            raise ValidationError(f"radius: expected a value for target {target!r} (defaults exist for "
-                                  f"{sorted(TRUTH_RADIUS)})")
+            raise ValidationError(f"target: {target!r} has no default visibility radius (defaults exist for "
+                                  f"{sorted(TRUTH_RADIUS)}); a misspelt target, or give radius (--radius)")
         radius = TRUTH_RADIUS[target]
     else:
         _check_distance(radius, "radius")

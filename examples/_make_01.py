@@ -101,14 +101,16 @@ for t, (u, z) in enumerate(zip(controls, sensed), start=1):
     p_fs.append(float(rec.posterior["FS"]))
     means.append(float(rule.mean))
     decisions.append(decision)
+    full = f"{float(rule.mean):9.3f}" if decision is not None else f"{'-':>9}"  # a full window only
     print(f"{t:>2} {u:>5} {z:>3} {str(rec.predicted['FS']):>16} {str(rec.posterior['FS']):>16} "
-          f"{float(rule.mean):9.3f}  {decision}")"""
+          f"{full}  {decision}")"""
     ),
     new_markdown_cell(
         """Step 3 by hand: after two stops with fs the belief is (16/17, 1/17); moving
 gives P(FS) = 3/4 · 16/17 + 1/4 · 1/17 = 49/68, and sensing ob
-(49/68 · 1/5) / (49/68 · 1/5 + 19/68 · 4/5) = 49/125. The window mean first
-reaches 4/5 at step 6."""
+(49/68 · 1/5) / (49/68 · 1/5 + 19/68 · 4/5) = 49/125. The mean of a full window
+(three steps, from step 3 on; before that the rule says `None`) first reaches 4/5 at
+step 6."""
     ),
     new_code_cell(
         """assert br.history[2].posterior["FS"] == F(49, 125)

@@ -212,6 +212,13 @@ class BatchDiscreteBayesFilter:
         if self.transition is None:
             if u is not None:
                 raise ValidationError("u: the filter bank has no transition model (static states)")
+            # checked as the single filter checks it: time going backwards is an error either way
+            per = self._per_filter(dt, "dt")
+            if per is None:
+                check_dt(dt)  # type: ignore[arg-type]
+            else:
+                for i, d in enumerate(per):
+                    check_dt(d, f"dt[{i}]")  # type: ignore[arg-type]
             return self.probs
         us = self._per_filter(u, "u")
         dts_raw = self._per_filter(dt, "dt")

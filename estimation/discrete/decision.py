@@ -133,7 +133,7 @@ class AveragedPosteriorDecision:
         ----------
         posterior : Categorical, float or Fraction
             A belief over labels that include ``state`` (float or Fraction probabilities), or
-            :math:`P(\text{state})` itself.
+            the probability of ``state`` itself.
 
         Returns
         -------
@@ -172,7 +172,7 @@ class LastPosteriorDecision:
         ----------
         posterior : Categorical, float or Fraction
             A belief over labels that include ``state`` (float or Fraction probabilities), or
-            :math:`P(\text{state})` itself.
+            the probability of ``state`` itself.
 
         Returns
         -------

@@ -109,7 +109,9 @@ class HeadingModel:
     Parameters
     ----------
     n_bins : int
-        Number of world-heading bins ``B`` (36 or 72 are typical).
+        Number of world-heading bins ``B`` (36 or 72 are typical). The turning kernel keeps up
+        to 128 dense ``B x B`` matrices, one per ``dt`` seen: about 0.5 GB at ``B = 720`` with
+        a jittering scan period, so keep ``B`` in the hundreds at most.
     turn_std : float
         Heading random-walk :math:`\sigma` in rad/sqrt(s).
     scheme : OrientationScheme or str

@@ -100,3 +100,25 @@ def test_heading_model_refuses_a_transposed_confusion() -> None:
         HeadingModel(confusion=conf)
     assert HeadingModel(confusion=rows_truth).confusion.matrix[1][0] == pytest.approx(0.5)  # P(right45 | front)
     HeadingModel(confusion=100 * conf)  # counts: rows of any sum
+
+
+def test_the_freespace_command_says_one_pair_is_one_frame_repeated(monkeypatch: pytest.MonkeyPatch,
+                                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    # "P_av(w=FS)=0.976 after 5 frame(s)" read as five frames of evidence; it is one pair's, fed 5 times
+    import decision.pipeline as pipeline
+
+    monkeypatch.setattr(pipeline, "freespace_from_files", lambda *a, **k: "passable: ... after 5 frame(s)")
+    assert cli.main(["freespace", "l.png", "r.png"]) == 0
+    out = capsys.readouterr().out
+    assert "one image pair" in out and "not that many frames" in out
+
+
+def test_score_names_a_target_without_a_default_radius(tmp_path: Path) -> None:
+    bag = tmp_path / "b.bag"
+    write_run(bag, [_scan(0.1 * k, 1.0) for k in range(3)], {"/ground_truth/foo": [np.zeros((1, 3))] * 3},
+              sensor_poses=[(0.0, 0.0, 0.0)] * 3)
+    path = tmp_path / "t.jsonl"
+    with TrackWriter(path, label="foo") as w:
+        w.write_arrays(0.0, [1], [[1.0, 0.0]])
+    with pytest.raises(ValidationError, match="target: 'foo' has no default visibility radius.*misspelt"):
+        score_bag(path, bag, "foo")

@@ -162,3 +162,13 @@ def test_freespace_threshold_reads_a_numpy_float_as_its_decimal() -> None:
     assert FreespaceEstimator(threshold=np.float32(0.8)).threshold == 0.8
     assert FreespaceEstimator(threshold=np.float32(0.8)).threshold == AveragedPosteriorDecision(
         threshold=np.float32(0.8)).threshold
+
+
+def test_a_static_filter_bank_checks_its_time_step() -> None:
+    # without a transition the bank took dt = -1 and ['x'] silently; the single filter raises
+    bank = BatchDiscreteBayesFilter(np.full((2, 3), 1 / 3))
+    with pytest.raises(TimeOrderError, match="dt"):
+        bank.predict(dt=-1.0)
+    with pytest.raises(NonFiniteError, match=r"dt\[0\]"):
+        bank.predict(dt=[math.nan, 0.1])
+    np.testing.assert_array_equal(bank.predict(dt=[0.1, 0.2]), np.full((2, 3), 1 / 3))
