@@ -594,6 +594,8 @@ class Tracker:
         if report_frame not in ("world", "sensor"):
             raise ValidationError(f"report_frame: expected 'world' or 'sensor', got {report_frame!r}")
         self.classes: tuple[ObjectClass, ...] = tuple(cls_list)
+        # a heading model without a likelihood floor can meet zero evidence mid-scan (see _advance)
+        self._floorless = any(c.heading is not None and c.heading.likelihood_floor == 0.0 for c in self.classes)
         self.report_frame = report_frame
         self.include_tentative = include_tentative
         self.in_view = in_view
@@ -841,9 +843,7 @@ class Tracker:
         """Step every class on checked input; ``ignored`` detections had no class. ``observed``:
         True, every class was observed (:meth:`step`); else the one class index this scan holds
         (:meth:`step_arrays`; None for a label no class tracks), the others only predicted."""
-        # a heading model without a likelihood floor can meet zero evidence mid-scan
-        hard = any(c.heading is not None and c.heading.likelihood_floor == 0.0 for c in self.classes)
-        undo = None if self.in_view is None and not hard else self._snapshot()
+        undo = None if self.in_view is None and not self._floorless else self._snapshot()
         dt = 0.0 if self._t is None else t - self._t
         self._t = t
         self._pose = pose
