@@ -472,7 +472,9 @@ def run_demo(out_dir: Path | str, config: DemoConfig | None = None, progress: bo
 
     n = len(frames)
     res = mot.result()
-    since = np.array([s for s, _ in tracked]) if tracked else np.zeros(0)
+    # on the scan grid: a difference of stamps k / rate carries round-off, and "since >= 1.0"
+    # dropped 13 of 591 samples taken exactly 1 s after first sight
+    since = np.round(np.array([s for s, _ in tracked]) * cfg.rate) / cfg.rate if tracked else np.zeros(0)
     ok = np.array([c for _, c in tracked], dtype=bool) if tracked else np.zeros(0, dtype=bool)
     after = ok[since >= 1.0]
     precision = _share(det_tp, det_tp + det_fp)  # NaN (null in metrics.json) over no detection
@@ -777,7 +779,15 @@ def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "
         # The truth's own frame decides how it is moved into each scan (the bag's /tf for a
         # simulated bag), whatever poses the tracker was given.
         try:
-            r = score_bag(out / "tracks.jsonl", path, target, topic=topic, odom_topic=odom_topic, scans=recorded)
+            try:
+                r = score_bag(out / "tracks.jsonl", path, target, topic=topic, odom_topic=odom_topic, scans=recorded)
+            except DataFormatError:
+                if pose_source != "none":
+                    raise
+                # the caller said the scanner stands still at the origin: score it so, as score_bag
+                # does when asked (the bag has no pose relating the scans to the truth)
+                r = score_bag(out / "tracks.jsonl", path, target, topic=topic, odom_topic=odom_topic,
+                              scans=recorded, pose_source="none")
         except DataFormatError as exc:  # the tracks are written: the optional score only notes why not
             return summary + f"\nnot scored against /ground_truth/{target}: {exc}"
         rule = (f"the simulator's returns on it, at least {DEFAULT_MIN_RETURNS}"

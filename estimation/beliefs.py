@@ -197,12 +197,13 @@ class Categorical:
                 raise NotStochasticError(f"probs: expected a sum of 1, got {float(arr.sum()):.12g}")
             if low:
                 arr = arr / arr.sum()
-        if self.labels:
-            bad = [s for s in self.labels if not isinstance(s, str)]
+        given = tuple(self.labels) if self.labels else ()  # once: a generator is read a single time
+        if given:
+            bad = [s for s in given if not isinstance(s, str)]
             if bad:  # (1, 0) became ('1', '0'), and c[1] then read position 1, P('0')
                 raise ValidationError(f"labels: expected str names, got {type(bad[0]).__name__} {bad[0]!r} (write "
                                       f"it as {str(bad[0])!r}: an int indexes a state by position)")
-        labels = tuple(self.labels) if self.labels else tuple(str(i) for i in range(arr.size))
+        labels = given if given else tuple(str(i) for i in range(arr.size))
         if len(labels) != arr.size:
             raise ShapeError(f"labels: expected {arr.size} labels, got {len(labels)}")
         if len(set(labels)) != len(labels):

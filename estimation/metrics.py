@@ -137,8 +137,9 @@ def _check_cp(c: float, p: float) -> tuple[float, float]:
         cp = c**p
     except OverflowError:
         cp = math.inf
-    if not math.isfinite(cp):
-        raise ValidationError(f"c, p: expected c**p finite (the cost of a miss), got c = {c}, p = {p}")
+    if not (math.isfinite(cp) and cp >= 1e-300):  # 0.5**2000 underflowed: every distance read 0
+        raise ValidationError(f"c, p: expected c**p finite and above 1e-300 (the cost of a miss), "
+                              f"got c = {c}, p = {p}")
     return c, p
 
 
@@ -315,7 +316,7 @@ class ClearMot:
 
 
 class ClearMotAccumulator:
-    """Frame-by-frame CLEAR MOT bookkeeping (the ``motmetrics`` rules).
+    """Frame-by-frame CLEAR MOT bookkeeping (the ``motmetrics`` rules but for the one case below).
 
     Per frame: (1) a truth keeps its last matched hypothesis if that hypothesis is
     present, within ``threshold``, and has not been matched to another truth since

@@ -733,6 +733,12 @@ def _config_dict(cfg: DatasetConfig) -> dict[str, object]:
     return d
 
 
+def _preset_key(name: str) -> dict[str, Any]:
+    """The scanner preset's parameters as plain JSON (numpy floats as floats; its repr depends
+    on numpy's version and print options)."""
+    return json.loads(json.dumps(asdict(preset(name)), default=float))
+
+
 def load_or_generate(
     config: DatasetConfig | None = None,
     seed: int = 0,
@@ -768,7 +774,7 @@ def load_or_generate(
     """
     cfg = config or DatasetConfig()
     key = json.dumps({"config": _config_dict(cfg), "seed": seed, "v": FORMAT_VERSION,
-                      "generator": GENERATOR_VERSION, "scanner": repr(preset(cfg.scanner))}, sort_keys=True)
+                      "generator": GENERATOR_VERSION, "scanner": _preset_key(cfg.scanner)}, sort_keys=True)
     path = Path(cache_dir) / f"clusters_{hashlib.sha1(key.encode()).hexdigest()[:12]}.npz"
     if path.exists():
         return ClusterDataset.load(path)

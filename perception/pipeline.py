@@ -495,8 +495,9 @@ class LaserDetector:
             File name prefix (default the ``target``).
 
         Every file is written under a temporary name and renamed into place once all are
-        written, so a save that fails (metadata JSON cannot hold, a full disk) leaves the files
-        that were there.
+        written, so a save that fails while writing (metadata JSON cannot hold, a full disk)
+        leaves the files that were there and no temporary. The renames of the two or three
+        files are each atomic, not together: a crash between them can still mix old and new.
 
         Returns
         -------
@@ -536,15 +537,18 @@ class LaserDetector:
             for model, target in models:
                 placed.append((model._write_unplaced(target), target))
             tmp = path.with_name(f".{path.name}.partial")
+            placed.append((tmp, path))  # before the write: a full disk leaves a part-written file
             tmp.write_text(text)
-            placed.append((tmp, path))
+            for _, target in placed:
+                if target.is_dir():  # checked before any rename: os.replace would fail part way
+                    raise ValidationError(f"folder: {target} is a folder, expected a model file there")
+            for tmp_file, target in placed:
+                os.replace(tmp_file, target)
         except BaseException:
             for tmp_file, _ in placed:
                 with suppress(OSError):
                     tmp_file.unlink(missing_ok=True)
             raise
-        for tmp_file, target in placed:
-            os.replace(tmp_file, target)
         return path
 
     @classmethod

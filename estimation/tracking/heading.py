@@ -92,8 +92,8 @@ def _refuse_transposed_rates(arr: Array) -> None:
     the true class along the columns (``confusion_table``'s ``P_pred_given_true``,
     ``LaserDetector.orientation_confusion``): read by rows they swap truth and report (tracked
     accuracy 1.00 -> 0.80-0.90 on simulated parked chairs), so they are refused, not normalised."""
-    if arr.shape[0] != arr.shape[1] or arr.size == 0 or arr.max() > 1.0:
-        return  # counts, or not square
+    if arr.shape[0] != arr.shape[1] or arr.size == 0 or arr.max() > 1.0 or np.all(arr == np.round(arr)):
+        return  # counts (0 / 1 counts too), or not square
     cols, rows = np.abs(arr.sum(axis=0) - 1.0), np.abs(arr.sum(axis=1) - 1.0)
     if cols.max() <= 1e-6 and rows.max() > 1e-6:
         raise ValidationError(

@@ -28,7 +28,7 @@ import math
 import numbers
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -594,8 +594,7 @@ class Tracker:
         if report_frame not in ("world", "sensor"):
             raise ValidationError(f"report_frame: expected 'world' or 'sensor', got {report_frame!r}")
         self.classes: tuple[ObjectClass, ...] = tuple(cls_list)
-        # a heading model without a likelihood floor can meet zero evidence mid-scan (see _advance)
-        self._floorless = any(c.heading is not None and c.heading.likelihood_floor == 0.0 for c in self.classes)
+        self._floorless = _may_meet_zero_evidence(self.classes)
         self.report_frame = report_frame
         self.include_tentative = include_tentative
         self.in_view = in_view
@@ -863,6 +862,12 @@ class Tracker:
             raise
         self.n_ignored += ignored
         return self.report()
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Unpickle; a tracker pickled before ``_floorless`` existed gets it computed."""
+        self.__dict__.update(state)
+        if "_floorless" not in state:
+            self._floorless = _may_meet_zero_evidence(self.classes)
 
     def _snapshot(self) -> _Snapshot:
         """What a scan changes, for :meth:`_restore` (copies of the tracks' rows)."""
@@ -1419,6 +1424,14 @@ class Tracker:
             headings=headings, heading_spreads=spreads, heading_probs=hprobs,
             orientation_classes=oclass, orientation_probs=oprobs, mode_probs=mprobs,
         )
+
+
+def _may_meet_zero_evidence(classes: Sequence[ObjectClass]) -> bool:
+    """Whether a heading update of these classes can meet zero evidence mid-scan (the tracker
+    then snapshots each scan to undo it): a heading model without a likelihood floor, or one
+    whose velocity evidence can underflow to 0 (``exp(-2 kappa)`` below the float range)."""
+    return any(c.heading is not None and (c.heading.likelihood_floor == 0.0 or 2.0 * c.heading.max_kappa > 700.0)
+               for c in classes)
 
 
 def _weak(c: ObjectClass, scan: _Scan) -> NDArray[np.bool_] | None:

@@ -43,6 +43,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from estimation._validation import is_finite_real
 from estimation.errors import ValidationError
 from perception.classifiers.base import ClassifierBase
 from perception.classifiers.calibration import Calibrator
@@ -146,14 +147,17 @@ def with_background(scan: LaserScan, distance: float, rng: np.random.Generator |
     Raises
     ------
     ValidationError
-        ``scan`` is not a LaserScan, or ``distance`` outside ``[range_min, range_max)``.
+        ``scan`` is not a LaserScan, or ``distance`` is no real number (text, a bool) or lies
+        outside ``[range_min, range_max)`` or at 0.
     """
     from dataclasses import replace
 
     if not isinstance(scan, LaserScan):
         raise ValidationError(f"scan: expected a LaserScan, got {type(scan).__name__}")
-    if not scan.range_min <= distance < scan.range_max:
-        raise ValidationError(f"distance: expected a range in [{scan.range_min}, {scan.range_max}), got {distance}")
+    if not (is_finite_real(distance) and max(scan.range_min, 0.0) < distance < scan.range_max) and not (
+            is_finite_real(distance) and distance == scan.range_min > 0.0):
+        raise ValidationError(f"distance: expected a range in [{scan.range_min}, {scan.range_max}) above 0, "
+                              f"got {distance!r}")
     hole = ~scan.valid
     r = np.array(scan.ranges, dtype=float)
     fill = np.full(int(hole.sum()), float(distance))

@@ -161,8 +161,15 @@ class ClusterClassifier:
             not its extractor's (``load`` would refuse the file).
         """
         p = Path(path)
+        if p.is_dir():
+            raise ValidationError(f"path: {p} is a folder, expected a model file name")
         written = self._write_unplaced(p)
-        os.replace(written, p)
+        try:
+            os.replace(written, p)
+        except BaseException:
+            with suppress(OSError):
+                written.unlink(missing_ok=True)
+            raise
         return p
 
     def _document(self) -> tuple[dict[str, NDArray[Any]], str]:
@@ -176,7 +183,7 @@ class ClusterClassifier:
         for key, value in (self.metadata or {}).items():
             try:
                 json.dumps(value)
-            except TypeError as exc:  # e.g. np.int64: a bare "Object of type int64 is not JSON serializable"
+            except (TypeError, ValueError) as exc:  # np.int64 ("not JSON serializable"), a circular reference
                 raise ValidationError(f"metadata[{key!r}]: expected JSON types (str, int, float, bool, None, "
                                       f"lists and dicts of them), got {type(value).__name__}: {exc}") from exc
         doc = {

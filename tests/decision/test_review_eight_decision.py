@@ -122,3 +122,13 @@ def test_score_names_a_target_without_a_default_radius(tmp_path: Path) -> None:
         w.write_arrays(0.0, [1], [[1.0, 0.0]])
     with pytest.raises(ValidationError, match="target: 'foo' has no default visibility radius.*misspelt"):
         score_bag(path, bag, "foo")
+
+
+def test_track_with_poses_none_scores_as_asked(tmp_path: Path) -> None:
+    # --poses none on a bag without poses: the score was refused with advice to pass --poses none
+    bag = tmp_path / "no_poses.bag"
+    truth = {"/ground_truth/wheelchair": [np.array([[2.5, 0.0, 0.0]])] * 3}
+    write_run(bag, [_scan(0.1 * k, 1.0) for k in range(3)], truth)
+    summary = track_bag(bag, out_dir=tmp_path / "o", target="wheelchair", animation=False, progress=False,
+                        pose_source="none")
+    assert "against /ground_truth/wheelchair" in summary and "not scored" not in summary

@@ -144,7 +144,7 @@ def test_score_bag_errors(tmp_path: Path) -> None:
     bag = _hand_bag(tmp_path)
     tracks = tmp_path / "t.jsonl"
     TrackWriter(tracks).close()
-    with pytest.raises(ValidationError, match="radius.*'bed'"):
+    with pytest.raises(ValidationError, match="target: 'bed' has no default visibility radius"):
         score_bag(tracks, bag, "bed")
     with pytest.raises(DataFormatError, match="/ground_truth/person"):
         score_bag(tracks, bag, "person")

@@ -185,7 +185,11 @@ def test_clear_mot_matches_motmetrics(seed: int) -> None:
     rng = np.random.default_rng(seed)
     acc_ref = mm.MOTAccumulator(auto_id=True)
     ours = ClearMotAccumulator(0.75)
-    pos = rng.uniform(0, 3, (4, 2))
+    # objects 8 m apart (a 12-step walk of 0.2 m steps closes that in no run): no hypothesis can
+    # be matched to two objects, the one case where the bookkeeping differs (motmetrics depends on
+    # the order of the truths there, ours keeps a track with its latest truth:
+    # test_review_eight_metrics); switches, misses and clutter near an object remain
+    pos = rng.uniform(0, 3, (4, 2)) + np.array([[8.0 * i, 0.0] for i in range(4)])
     for frame in range(12):
         pos += rng.normal(0, 0.2, pos.shape)
         present = np.flatnonzero(rng.random(4) < 0.8)
@@ -197,11 +201,8 @@ def test_clear_mot_matches_motmetrics(seed: int) -> None:
         # Hypothesis ids must be unique within a frame.
         hids = [h if hids.count(h) == 1 else 100 + k for k, h in enumerate(hids)]
         n_clutter = int(rng.integers(0, 2))
-        hxy = np.vstack([hxy, rng.uniform(0, 3, (n_clutter, 2))])
-        # clutter ids new each frame: no hypothesis is ever matched to two objects, the one
-        # case where the bookkeeping differs (motmetrics depends on the order of the truths,
-        # ours keeps a track with its latest truth: test_review_eight_metrics)
-        hids = hids + [1000 * (frame + 1) + k for k in range(n_clutter)]
+        hxy = np.vstack([hxy, rng.uniform([0, 0], [27, 3], (n_clutter, 2))])
+        hids = hids + [1000 * (frame + 1) + k for k in range(n_clutter)]  # new ids each frame
         d = np.sqrt(mm.distances.norm2squared_matrix(txy, hxy, max_d2=0.75**2))
         acc_ref.update(tids, hids, d)
         ours.update(tids, txy, hids, hxy)

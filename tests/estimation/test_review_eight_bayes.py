@@ -172,3 +172,41 @@ def test_a_static_filter_bank_checks_its_time_step() -> None:
     with pytest.raises(NonFiniteError, match=r"dt\[0\]"):
         bank.predict(dt=[math.nan, 0.1])
     np.testing.assert_array_equal(bank.predict(dt=[0.1, 0.2]), np.full((2, 3), 1 / 3))
+
+
+def test_a_tracker_pickled_before_the_zero_evidence_snapshot_still_steps() -> None:
+    import pickle
+
+    tr = Tracker([ObjectClass("wheelchair", motion=ConstantVelocity(0.5), heading=HeadingModel(likelihood_floor=0.0))])
+    tr.step_arrays([[2.0, 0.0]], 0.0, 0.01 * np.eye(2))
+    state = tr.__dict__.copy()
+    del state["_floorless"]  # as a pickle written before the attribute existed
+    old = Tracker.__new__(Tracker)
+    old.__setstate__(state)
+    assert old._floorless is True
+    old.step_arrays([[2.0, 0.0]], 0.1, 0.01 * np.eye(2))
+    assert pickle.loads(pickle.dumps(old))._floorless is True
+
+
+def test_velocity_evidence_that_can_underflow_also_takes_the_snapshot() -> None:
+    # exp(-2 kappa) is 0 below kappa 372: a confident reverse reading after a certain heading
+    # had zero evidence with the default floor too
+    from estimation.tracking.tracker import _may_meet_zero_evidence
+
+    assert _may_meet_zero_evidence([ObjectClass("w", heading=HeadingModel(max_kappa=1e4))])
+    assert not _may_meet_zero_evidence([ObjectClass("w", heading=HeadingModel())])
+    assert not _may_meet_zero_evidence([ObjectClass("w")])
+
+
+def test_labels_may_come_from_a_generator() -> None:
+    # the str check used a one-shot iterable up: ShapeError "expected 2 labels, got 0"
+    c = Categorical([0.3, 0.7], (s for s in ("a", "b")))
+    assert c.labels == ("a", "b") and c["b"] == 0.7
+
+
+def test_small_counts_are_not_taken_for_transposed_rates() -> None:
+    # 0/1 counts, each reported class counted once and true class 4 never: its empty row is named
+    counts = np.eye(6)
+    counts[4, 4], counts[5, 4] = 0.0, 1.0
+    with pytest.raises(ValidationError, match="hold no counts"):
+        HeadingModel(confusion=counts)

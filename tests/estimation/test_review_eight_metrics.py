@@ -139,3 +139,9 @@ def test_the_benchmark_reads_the_scan_at_one_second_within_half_a_scan() -> None
     assert _at_one_second(nine).all() and not _at_one_second(ten).any()
     assert _from_one_second(nine).all() and not _from_one_second((j + 8) * DT - j * DT).any()
     assert np.count_nonzero(nine >= 1.0) < nine.size  # the old test dropped some of them
+
+
+def test_gospa_refuses_a_miss_cost_below_the_float_range() -> None:
+    # 0.5**2000 underflowed to 0: a pair 0.2 m apart and a single miss both read distance 0
+    with pytest.raises(ValidationError, match=r"c, p: expected c\*\*p finite and above 1e-300"):
+        gospa([[0.0, 0.0]], [[0.2, 0.0]], c=0.5, p=2000.0)

@@ -232,7 +232,8 @@ def _leg_pair_scan(wall: float | None) -> LaserScan:
 def test_shipped_leg_detector_finds_legs_in_front_of_a_wall(wall: float | None) -> None:
     # The positives of the training bags were recorded in open space and the negatives in rooms:
     # trained on those scans only, the model read "a return right behind" as "not a leg" (P(leg)
-    # 0.98 with nothing behind, 0.02 with a wall at 25, 6 or 3.5 m). Trained also on copies with a
+    # 0.94 with nothing behind, 0.13 with a wall at 25 or 6 m, 0.08 at 3.5 m, retrained on today's
+    # features; the file shipped before: 0.97 / 0.17 / 0.17 / 0.12). Trained also on copies with a
     # synthetic background (LEG_TRAINING_BACKGROUNDS), both legs pass the threshold either way.
     det = LaserDetector.default("leg")
     scan = _leg_pair_scan(wall)

@@ -115,3 +115,62 @@ def test_auto_poses_say_where_the_odometry_is(tmp_path: Path) -> None:
     assert sp.frame == "" and "Odometry on /wheel/odom: pass odom_topic" in sp.source
     moving = sensor_poses(bag, "laser", [0.0, 0.1, 0.2], odom_topic="/wheel/odom")
     np.testing.assert_allclose(moving.poses[:, 0], [0.0, 0.1, 0.2], atol=1e-9)
+
+
+def test_a_failed_save_leaves_no_temporary(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # a full disk while the pipeline JSON was written left ".wheelchair_pipeline.json.partial"
+    import errno
+
+    d = _shipped_copy(tmp_path)
+    before = {p.name: p.read_bytes() for p in d.iterdir()}
+    real_write = Path.write_text
+
+    def full_disk(self: Path, text: str, *args: object, **kwargs: object) -> int:
+        real_write(self, text[:10])
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(Path, "write_text", full_disk)
+    with pytest.raises(OSError, match="No space left"):
+        dataclasses.replace(LaserDetector.default(), threshold=0.9).save(d)
+    monkeypatch.undo()
+    assert {p.name: p.read_bytes() for p in d.iterdir()} == before
+
+
+def test_a_folder_in_place_of_a_model_file_is_refused_before_any_rename(tmp_path: Path) -> None:
+    d = _shipped_copy(tmp_path)
+    (d / "wheelchair_pipeline.json").unlink()
+    (d / "wheelchair_pipeline.json").mkdir()
+    before = (d / "wheelchair_detector.safetensors").read_bytes()
+    with pytest.raises(ValidationError, match="is a folder, expected a model file"):
+        dataclasses.replace(LaserDetector.default(), threshold=0.9).save(d)
+    assert (d / "wheelchair_detector.safetensors").read_bytes() == before
+    assert not [p.name for p in d.iterdir() if p.name.endswith(".partial")]
+    with pytest.raises(ValidationError, match="is a folder, expected a model file name"):
+        LaserDetector.default().detector.save(d / "wheelchair_pipeline.json")
+
+
+def test_metadata_with_a_circular_reference_is_named() -> None:
+    loop: dict[str, object] = {}
+    loop["self"] = loop
+    det = LaserDetector.default()
+    with pytest.raises(ValidationError, match=r"metadata\['loop'\]"):
+        dataclasses.replace(det.detector, metadata={"loop": loop})._document()
+
+
+def test_with_background_names_a_distance_that_is_no_range() -> None:
+    from perception.classifiers.legs import with_background
+
+    scan = LaserScan(np.array([1.0, np.inf, 2.0]), angle_min=0.0, angle_increment=0.01, range_max=5.0)
+    for bad in ("3", True, 0.0, 5.0, np.nan):
+        with pytest.raises(ValidationError, match="distance: expected a range"):
+            with_background(scan, bad)  # type: ignore[arg-type]
+    assert with_background(scan, 3.0).ranges.tolist() == [1.0, 3.0, 2.0]
+
+
+def test_the_cache_key_does_not_depend_on_numpy_printing() -> None:
+    from perception.datasets import _preset_key
+
+    key = _preset_key("lms200")
+    with np.printoptions(legacy="1.25"):
+        assert _preset_key("lms200") == key
+    assert key["angle_min"] == pytest.approx(-np.pi / 2)
