@@ -10,12 +10,18 @@ Each detection is a position measurement for the tracker:
 * position :math:`z = \bar p + d\,u`, the cluster centroid moved by the learned
   ``centre_offset`` :math:`d` along the unit ray :math:`u` from the sensor (a
   laser sees only the near side of an object, so its centre lies behind the
-  centroid);
+  centroid); with ``centre_offset_by_class`` :math:`(r_k, t_k)` per orientation class
+  (radial, tangential in the ray frame) also moved by their mean under the detection's
+  orientation probabilities :math:`q`, :math:`\sum_k q_k (r_k u + t_k v)`, :math:`v` the ray
+  turned by +90 deg (a chair facing the sensor shows its footrests, 0.2 m in front of its
+  centre; one seen from behind its backrest);
 * covariance :math:`R = \Sigma_{\bar p} + Q(\beta)\,\operatorname{diag}(\sigma_r^2,
   \sigma_t^2)\,Q(\beta)^\top`, the standard error of the centroid
   :math:`\Sigma_{\bar p} = S/n` (``S`` the point scatter) plus the residual
   centre error measured on validation data, radial :math:`\sigma_r` and
-  tangential :math:`\sigma_t`, rotated to the cluster bearing :math:`\beta`;
+  tangential :math:`\sigma_t`, rotated to the cluster bearing :math:`\beta` (with
+  ``centre_offset_by_class`` plus the spread of the offsets under :math:`q`,
+  :math:`\sum_k q_k (o_k - \bar o)(o_k - \bar o)^\top`);
 * ``class_probability`` the calibrated :math:`P(\text{target}\mid\text{cluster})`;
 * ``orientation_probs`` the calibrated posterior over the classes of
   ``orientation_scheme`` (for a wheelchair detector), in the scheme's label order.
@@ -42,12 +48,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from estimation._validation import real_scalar
+from estimation._validation import real_array, real_scalar
 from estimation.errors import (
     ModelFormatError,
     NegativeProbabilityError,
     NonFiniteError,
     NotStochasticError,
+    ShapeError,
     UnknownLabelError,
     ValidationError,
 )
@@ -111,6 +118,12 @@ class LaserDetector:
         :math:`d`, metres from the centroid to the object centre along the ray, :math:`|d| < 1`.
     centre_sigma : tuple of float
         :math:`(\\sigma_r, \\sigma_t)` in metres.
+    centre_offset_by_class : tuple of (float, float), optional
+        Per class of ``orientation_scheme`` (its label order), the mean offset ``(radial,
+        tangential)`` in metres from the detection to the object centre, measured on
+        tuning scenes (``tools/centre_offsets.py``) and added after ``centre_offset`` with the
+        weights of the detection's orientation probabilities. None (default), or without an
+        orientation model: not used.
     merge_radius : float
         Accepted clusters linked within this distance (m) form one detection; 0
         reports every accepted cluster on its own.
@@ -133,6 +146,7 @@ class LaserDetector:
     centre_sigma: tuple[float, float] = (0.1, 0.05)
     merge_radius: float = 0.0
     weak_threshold: float | None = None
+    centre_offset_by_class: tuple[tuple[float, float], ...] | None = None
 
     def __post_init__(self) -> None:
         # None or another object was met as an AttributeError, at detect() for the segmenter
@@ -187,6 +201,15 @@ class LaserDetector:
         if not (np.isfinite(self.centre_offset) and abs(self.centre_offset) < 1.0):
             raise ValidationError(f"centre_offset: expected a finite distance under 1 m along the ray, "
                                   f"got {self.centre_offset}")
+        self._class_offsets: NDArray[np.float64] | None = None
+        if self.centre_offset_by_class is not None:
+            off = np.asarray(real_array(self.centre_offset_by_class, "centre_offset_by_class"), dtype=float)
+            if off.shape != (self._scheme.n_classes, 2):
+                raise ShapeError(f"centre_offset_by_class: expected ({self._scheme.n_classes}, 2) offsets (radial, "
+                                 f"tangential) for the classes of {self._scheme.name!r}, got shape {off.shape}")
+            if not (np.isfinite(off).all() and np.abs(off).max() < 1.0):
+                raise ValidationError("centre_offset_by_class: expected finite offsets under 1 m")
+            self._class_offsets = off
 
     @property
     def orientation_confusion(self) -> NDArray[np.float64] | None:
@@ -295,7 +318,8 @@ class LaserDetector:
             out[:, self._orient_cols] = self.orientation_model.predict_proba(segments, geometric)
         return out
 
-    def _measurement(self, p: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def _measurement(self, p: NDArray[np.float64], orient: NDArray[np.float64] | None = None,
+                     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         # The sum and division of ``p.mean(axis=0)``, without its wrapper.
         c = np.add.reduce(p, axis=0) / p.shape[0]
         rng = float(np.hypot(c[0], c[1]))
@@ -305,7 +329,13 @@ class LaserDetector:
         scatter = (q.T @ q) / p.shape[0]
         rot = np.array([[u[0], -u[1]], [u[1], u[0]]])
         sr, st = self.centre_sigma
-        cov = scatter / p.shape[0] + rot @ np.diag([sr**2, st**2]) @ rot.T
+        ray_cov = np.diag([sr**2, st**2])
+        if self._class_offsets is not None and orient is not None:
+            mean = orient @ self._class_offsets  # (radial, tangential) under the class probabilities
+            spread = self._class_offsets - mean
+            ray_cov = ray_cov + (spread.T * orient) @ spread
+            pos = pos + rot @ mean
+        cov = scatter / p.shape[0] + rot @ ray_cov @ rot.T
         return pos, 0.5 * (cov + cov.T)
 
     def _groups(
@@ -472,7 +502,7 @@ class LaserDetector:
         scheme = None if orient is None else self._scheme.name
         out = []
         for k, (g, part) in enumerate(zip(groups, parts, strict=True)):
-            pos, cov = self._measurement(part.points)
+            pos, cov = self._measurement(part.points, None if orient is None else orient[k])
             if not math.isfinite(float(pos.sum() + cov.sum())):
                 raise NonFiniteError(f"position, covariance: expected finite values, got {pos} and {cov}")
             # Every value is checked above or finite and PSD by construction (points checked by
@@ -523,6 +553,8 @@ class LaserDetector:
         }
         if self.weak_threshold is not None:  # files without it read as None
             cfg["weak_threshold"] = _plain(self.weak_threshold)
+        if self.centre_offset_by_class is not None:  # files without it read as None
+            cfg["centre_offset_by_class"] = [[float(v) for v in row] for row in self.centre_offset_by_class]
         # Every file is written under a temporary name first and only then renamed into place:
         # a setting or metadata entry JSON cannot hold (a numpy number) raised part way through,
         # leaving a new detector beside the old orientation model and threshold, which loaded.
@@ -619,6 +651,7 @@ class LaserDetector:
                 merge_radius=_json_number(cfg.get("merge_radius", 0.0), "merge_radius"),
                 weak_threshold=(None if cfg.get("weak_threshold") is None
                                 else _json_number(cfg["weak_threshold"], "weak_threshold")),
+                centre_offset_by_class=_offset_rows(cfg.get("centre_offset_by_class")),
             )
         # ValidationError is a ValueError, UnknownLabelError a KeyError; a TypeError is an unknown
         # segmenter setting.
@@ -646,6 +679,7 @@ class LaserDetector:
 
 _PIPELINE_KEYS = frozenset({"format_version", "segmenter", "target", "threshold", "orientation_scheme",
                             "centre_offset", "centre_sigma", "has_orientation", "merge_radius",
+                            "centre_offset_by_class",
                             "weak_threshold"})
 """The entries of a ``<prefix>_pipeline.json`` (format version 1)."""
 
@@ -658,6 +692,16 @@ _LATER_SEGMENTER_SETTINGS = frozenset({"line_noise_factor"})
 def _plain(value: Any) -> Any:
     """A setting as JSON holds it: numpy numbers as Python ones (json refuses ``np.int64``)."""
     return value.item() if isinstance(value, np.generic) else value
+
+
+def _offset_rows(v: Any) -> tuple[tuple[float, float], ...] | None:
+    """``centre_offset_by_class`` of a pipeline file: None, or rows of two numbers."""
+    if v is None:
+        return None
+    if not isinstance(v, list) or not all(isinstance(r, list) and len(r) == 2 for r in v):
+        raise ValidationError(f"centre_offset_by_class: expected a list of [radial, tangential] pairs, got {v!r}")
+    return tuple((_json_number(r[0], "centre_offset_by_class"), _json_number(r[1], "centre_offset_by_class"))
+                 for r in v)
 
 
 def _json_number(v: Any, name: str) -> float:

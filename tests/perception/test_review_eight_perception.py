@@ -174,3 +174,34 @@ def test_the_cache_key_does_not_depend_on_numpy_printing() -> None:
     with np.printoptions(legacy="1.25"):
         assert _preset_key("lms200") == key
     assert key["angle_min"] == pytest.approx(-np.pi / 2)
+
+
+_TABLE = ((0.2, 0.0), (0.0, -0.1), (0.0, 0.0), (-0.1, 0.0), (0.0, 0.1), (0.0, 0.0))
+
+
+def test_the_centre_offset_of_the_orientation_class_by_hand() -> None:
+    # Three points at x = 2 m: centroid (2, 0), ray u = (1, 0), v = (0, 1). centre_offset 0.03.
+    det = dataclasses.replace(LaserDetector.default(), centre_offset=0.03, centre_sigma=(0.1, 0.05),
+                              centre_offset_by_class=_TABLE)
+    pts = np.array([[2.0, 0.1], [2.0, 0.0], [2.0, -0.1]])
+    base_pos, base_cov = dataclasses.replace(det, centre_offset_by_class=None)._measurement(pts)
+    np.testing.assert_allclose(base_pos, [2.03, 0.0], atol=1e-15)
+    # front for sure: moved 0.2 m along the ray, covariance unchanged (no spread)
+    pos, cov = det._measurement(pts, np.eye(6)[0])
+    np.testing.assert_allclose(pos, [2.23, 0.0], atol=1e-15)
+    np.testing.assert_allclose(cov, base_cov, atol=1e-15)
+    # half front, half right45: mean (0.1, -0.05); spread 0.25 (o0 - o1)(o0 - o1)^T, o0 - o1 = (0.2, 0.1)
+    pos, cov = det._measurement(pts, np.array([0.5, 0.5, 0, 0, 0, 0]))
+    np.testing.assert_allclose(pos, [2.13, -0.05], atol=1e-15)
+    np.testing.assert_allclose(cov - base_cov, 0.25 * np.outer([0.2, 0.1], [0.2, 0.1]), atol=1e-15)
+
+
+def test_the_class_offsets_are_saved_loaded_and_checked(tmp_path: Path) -> None:
+    det = dataclasses.replace(LaserDetector.default(), centre_offset_by_class=_TABLE)
+    det.save(tmp_path / "m")
+    assert LaserDetector.load(tmp_path / "m").centre_offset_by_class == _TABLE
+    with pytest.raises(ValidationError, match=r"centre_offset_by_class: expected \(6, 2\) offsets"):
+        dataclasses.replace(det, centre_offset_by_class=_TABLE[:5])
+    with pytest.raises(ValidationError, match="under 1 m"):
+        dataclasses.replace(det, centre_offset_by_class=((1.5, 0.0),) + _TABLE[1:])
+    assert LaserDetector.default().centre_offset_by_class is not None  # shipped, tools/centre_offsets.py
