@@ -244,9 +244,14 @@ def test_detect_equals_the_plain_composition_of_the_public_steps(
             c = part.points.mean(axis=0)
             u = c / np.linalg.norm(c)
             rot = np.array([[u[0], -u[1]], [u[1], u[0]]])
-            want = (np.cov(part.points.T, bias=True) / part.n_points
-                    + rot @ np.diag(np.square(d.centre_sigma)) @ rot.T)
-            np.testing.assert_allclose(det.position, c + d.centre_offset * u, rtol=1e-12, atol=1e-12)
+            ray = np.diag(np.square(d.centre_sigma))
+            moved = np.zeros(2)
+            if d.centre_offset_by_class is not None:  # the offset of each class, weighted by q
+                table, q = np.asarray(d.centre_offset_by_class), det.orientation_probs
+                moved = sum(qk * ok for qk, ok in zip(q, table, strict=True))
+                ray = ray + sum(qk * np.outer(ok - moved, ok - moved) for qk, ok in zip(q, table, strict=True))
+            want = np.cov(part.points.T, bias=True) / part.n_points + rot @ ray @ rot.T
+            np.testing.assert_allclose(det.position, c + d.centre_offset * u + rot @ moved, rtol=1e-12, atol=1e-12)
             np.testing.assert_allclose(det.covariance, want, rtol=1e-9, atol=1e-15)
             n_det += 1
     assert n_det > 5
