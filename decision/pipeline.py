@@ -17,6 +17,7 @@ r"""End-to-end runs that compose perception, estimation and decision.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import json
 import math
@@ -778,16 +779,17 @@ def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "
     if f"/ground_truth/{target}" in list_topics(path):
         # The truth's own frame decides how it is moved into each scan (the bag's /tf for a
         # simulated bag), whatever poses the tracker was given.
+        score = functools.partial(score_bag, out / "tracks.jsonl", path, target, topic=topic,
+                                  odom_topic=odom_topic, scans=recorded)
         try:
             try:
-                r = score_bag(out / "tracks.jsonl", path, target, topic=topic, odom_topic=odom_topic, scans=recorded)
+                r = score()
             except DataFormatError:
                 if pose_source != "none":
                     raise
                 # the caller said the scanner stands still at the origin: score it so, as score_bag
                 # does when asked (the bag has no pose relating the scans to the truth)
-                r = score_bag(out / "tracks.jsonl", path, target, topic=topic, odom_topic=odom_topic,
-                              scans=recorded, pose_source="none")
+                r = score(pose_source="none")
         except DataFormatError as exc:  # the tracks are written: the optional score only notes why not
             return summary + f"\nnot scored against /ground_truth/{target}: {exc}"
         rule = (f"the simulator's returns on it, at least {DEFAULT_MIN_RETURNS}"

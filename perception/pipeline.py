@@ -38,9 +38,7 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from collections.abc import Sequence
-from contextlib import suppress
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -60,7 +58,7 @@ from estimation.errors import (
 )
 from estimation.orientation import scheme as orientation_scheme_named
 from estimation.tracking.detection import Detection
-from perception.classifiers.model import ClusterClassifier
+from perception.classifiers.model import ClusterClassifier, discard_files, place_files
 from perception.features import (
     _geometric_and_neighbours,
     _geometric_packed,
@@ -571,16 +569,10 @@ class LaserDetector:
             tmp = path.with_name(f".{path.name}.partial")
             placed.append((tmp, path))  # before the write: a full disk leaves a part-written file
             tmp.write_text(text)
-            for _, target in placed:
-                if target.is_dir():  # checked before any rename: os.replace would fail part way
-                    raise ValidationError(f"folder: {target} is a folder, expected a model file there")
-            for tmp_file, target in placed:
-                os.replace(tmp_file, target)
         except BaseException:
-            for tmp_file, _ in placed:
-                with suppress(OSError):
-                    tmp_file.unlink(missing_ok=True)
+            discard_files([tmp_file for tmp_file, _ in placed])
             raise
+        place_files(placed)
         return path
 
     @classmethod

@@ -42,6 +42,14 @@ __all__ = ["ExistenceModel"]
 Array = NDArray[np.float64]
 
 
+def _seconds(dt: object) -> float:
+    """``dt`` as seconds >= 0 (:func:`check_dt`: text, NaN, inf and negative steps named); None too."""
+    checked = check_dt(dt)  # type: ignore[arg-type]
+    if checked is None:
+        raise ValidationError("dt: expected finite seconds >= 0, got None")
+    return checked
+
+
 @functools.lru_cache(maxsize=64)
 def _leak(dt: float, time_constant: float) -> float:
     r"""Leak :math:`a = \tfrac12 (1 - e^{-\Delta t / \tau})` per step (steps repeat scan after scan)."""
@@ -102,10 +110,7 @@ class ExistenceModel:
             :math:`\\begin{bmatrix} 1-a & a \\\\ a & 1-a \\end{bmatrix}`,
             :math:`a = \\tfrac12 (1 - e^{-\\Delta t / \\tau})`.
         """
-        dt_ok = check_dt(dt)
-        if dt_ok is None:
-            raise ValidationError("dt: expected finite seconds >= 0, got None")
-        a = _leak(dt_ok, self.time_constant)
+        a = _leak(_seconds(dt), self.time_constant)
         return MarkovTransition([[1.0 - a, a], [a, 1.0 - a]], ("yes", "no"))
 
     def predict(self, p_yes: Array, dt: float) -> Array:
@@ -133,10 +138,7 @@ class ExistenceModel:
             probabilities of 1.14).
         """
         if not (isinstance(dt, float) and 0.0 <= dt < math.inf):  # the tracker's floats: two checks
-            checked = check_dt(dt)  # names text, NaN, inf and negative steps
-            if checked is None:
-                raise ValidationError("dt: expected finite seconds >= 0, got None")
-            dt = checked
+            dt = _seconds(dt)
         if p_yes.size == 0 or dt == 0.0:
             return p_yes
         a = _leak(dt, self.time_constant)

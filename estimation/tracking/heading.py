@@ -284,7 +284,10 @@ class HeadingModel:
             For ``velocity`` not (N, 2), ``velocity_cov`` not (N, 2, 2), or NaN/inf entries.
         """
         v = as_finite_array(velocity, "velocity", (None, 2))
-        pv = as_finite_array(velocity_cov, "velocity_cov", (v.shape[0], 2, 2))
+        return self._velocity_likelihood(v, as_finite_array(velocity_cov, "velocity_cov", (v.shape[0], 2, 2)))
+
+    def _velocity_likelihood(self, v: Array, pv: Array) -> Array:
+        """:meth:`velocity_likelihood` of checked arrays (the tracker's own, finite by construction)."""
         speed2 = np.einsum("ni,ni->n", v, v)
         # Variance across the direction of motion: u_perp^T P_v u_perp.
         perp = np.stack([-v[:, 1], v[:, 0]], axis=1) / np.sqrt(np.maximum(speed2, 1e-12))[:, None]

@@ -594,7 +594,7 @@ class Tracker:
         if report_frame not in ("world", "sensor"):
             raise ValidationError(f"report_frame: expected 'world' or 'sensor', got {report_frame!r}")
         self.classes: tuple[ObjectClass, ...] = tuple(cls_list)
-        self._floorless = _may_meet_zero_evidence(self.classes)
+        self._snapshot_each_scan = _may_meet_zero_evidence(self.classes)
         self.report_frame = report_frame
         self.include_tentative = include_tentative
         self.in_view = in_view
@@ -842,7 +842,7 @@ class Tracker:
         """Step every class on checked input; ``ignored`` detections had no class. ``observed``:
         True, every class was observed (:meth:`step`); else the one class index this scan holds
         (:meth:`step_arrays`; None for a label no class tracks), the others only predicted."""
-        undo = None if self.in_view is None and not self._floorless else self._snapshot()
+        undo = None if self.in_view is None and not self._snapshot_each_scan else self._snapshot()
         dt = 0.0 if self._t is None else t - self._t
         self._t = t
         self._pose = pose
@@ -864,10 +864,10 @@ class Tracker:
         return self.report()
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        """Unpickle; a tracker pickled before ``_floorless`` existed gets it computed."""
+        """Unpickle; a tracker pickled before ``_snapshot_each_scan`` existed gets it computed."""
         self.__dict__.update(state)
-        if "_floorless" not in state:
-            self._floorless = _may_meet_zero_evidence(self.classes)
+        if "_snapshot_each_scan" not in state:
+            self._snapshot_each_scan = _may_meet_zero_evidence(self.classes)
 
     def _snapshot(self) -> _Snapshot:
         """What a scan changes, for :meth:`_restore` (copies of the tracks' rows)."""
@@ -1289,7 +1289,7 @@ class Tracker:
         # is its own prediction, no new evidence (applied scan after scan it kept the heading
         # spread from widening while the chair was unseen).
         mean, cov = tr.kin.combined()
-        vel = c.heading.velocity_likelihood(mean[:, 2:4], cov[:, 2:4, 2:4])
+        vel = c.heading._velocity_likelihood(mean[:, 2:4], cov[:, 2:4, 2:4])
         moving = (vel.min(axis=1) < 1.0) & hit
         lik *= vel
         tr.heading = c.heading.update(tr.heading, lik, use | moving)

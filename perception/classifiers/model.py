@@ -49,6 +49,47 @@ MODEL_KINDS: dict[str, type[ClassifierBase]] = {
 }
 
 
+def discard_files(paths: Sequence[Path]) -> None:
+    """Remove the temporaries of a failed save (those already gone or renamed are skipped).
+
+    Parameters
+    ----------
+    paths : sequence of Path
+        The temporaries.
+    """
+    for tmp in paths:
+        with suppress(OSError):
+            tmp.unlink(missing_ok=True)
+
+
+def place_files(placed: Sequence[tuple[Path, Path]]) -> None:
+    """Rename each written temporary onto its target, ``(temporary, target)`` pairs.
+
+    Every target is checked first (a folder there would make ``os.replace`` fail part way);
+    on any failure the temporaries still there are removed. Each rename is atomic, the set
+    of them is not.
+
+    Parameters
+    ----------
+    placed : sequence of (Path, Path)
+        Each written temporary and the file it becomes.
+
+    Raises
+    ------
+    ValidationError
+        A target that is a folder.
+    """
+    try:
+        for _, target in placed:
+            if target.is_dir():
+                raise ValidationError(f"path: {target} is a folder, expected a model file name")
+        for tmp, target in placed:
+            os.replace(tmp, target)
+    except BaseException:
+        discard_files([tmp for tmp, _ in placed])
+        raise
+
+
 @dataclass
 class ClusterClassifier:
     """Clusters in, calibrated class probabilities out.
@@ -161,15 +202,9 @@ class ClusterClassifier:
             not its extractor's (``load`` would refuse the file).
         """
         p = Path(path)
-        if p.is_dir():
+        if p.is_dir():  # before the write
             raise ValidationError(f"path: {p} is a folder, expected a model file name")
-        written = self._write_unplaced(p)
-        try:
-            os.replace(written, p)
-        except BaseException:
-            with suppress(OSError):
-                written.unlink(missing_ok=True)
-            raise
+        place_files([(self._write_unplaced(p), p)])
         return p
 
     def _document(self) -> tuple[dict[str, NDArray[Any]], str]:
@@ -212,8 +247,7 @@ class ClusterClassifier:
         try:
             save_file(arrays, str(tmp), metadata={"wheelsense": header})
         except BaseException:
-            with suppress(OSError):
-                tmp.unlink(missing_ok=True)
+            discard_files([tmp])
             raise
         return tmp
 

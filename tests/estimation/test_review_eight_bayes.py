@@ -180,12 +180,12 @@ def test_a_tracker_pickled_before_the_zero_evidence_snapshot_still_steps() -> No
     tr = Tracker([ObjectClass("wheelchair", motion=ConstantVelocity(0.5), heading=HeadingModel(likelihood_floor=0.0))])
     tr.step_arrays([[2.0, 0.0]], 0.0, 0.01 * np.eye(2))
     state = tr.__dict__.copy()
-    del state["_floorless"]  # as a pickle written before the attribute existed
+    del state["_snapshot_each_scan"]  # as a pickle written before the attribute existed
     old = Tracker.__new__(Tracker)
     old.__setstate__(state)
-    assert old._floorless is True
+    assert old._snapshot_each_scan is True
     old.step_arrays([[2.0, 0.0]], 0.1, 0.01 * np.eye(2))
-    assert pickle.loads(pickle.dumps(old))._floorless is True
+    assert pickle.loads(pickle.dumps(old))._snapshot_each_scan is True
 
 
 def test_velocity_evidence_that_can_underflow_also_takes_the_snapshot() -> None:
