@@ -309,8 +309,8 @@ class KeepOutCostmap:
         c, s = np.cos(headings), np.sin(headings)  # (H,)
         u = d[:, :1] * c + d[:, 1:] * s  # (M, H)
         v = -d[:, :1] * s + d[:, 1:] * c
-        su2 = np.where(u >= 0, shape.front**2, shape.rear**2) + s2
-        sv2 = shape.side**2 + s2
+        su2 = np.where(u >= 0, shape.front * shape.front, shape.rear * shape.rear) + s2
+        sv2 = shape.side * shape.side + s2
         cost = np.exp(-0.5 * (u**2 / su2 + v**2 / sv2)) @ probs
         return np.asarray(float(track.existence) * cost, dtype=np.float64)
 

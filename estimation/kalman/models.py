@@ -476,7 +476,7 @@ class NearlyStationary(_Kinematic):
         return 2
 
     def _blocks(self, dt: Array) -> tuple[Array, Array]:
-        tau, s2 = self.tau, self.velocity_std**2
+        tau, s2 = self.tau, self.velocity_std * self.velocity_std
         one_minus_a = -np.expm1(-dt / tau)  # expm1 keeps 1 - a accurate for dt << tau
         a = 1.0 - one_minus_a
         one_minus_a2 = one_minus_a * (1.0 + a)

@@ -29,6 +29,7 @@ with clutter density :math:`\lambda` (per square metre); the marginals are
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -326,19 +327,25 @@ def jpda(
     beta0 = np.ones(pairs.n_tracks)
     if len(pairs) == 0:
         return JpdaWeights(beta, beta0)
-    # N(nu; 0, S) = exp(-d^2 / 2) / ((2 pi)^(m/2) |S|^(1/2)), m = the measurement dimension
-    g = np.exp(-0.5 * pairs.d2 - 0.5 * pairs.log_det_of_pairs()) / (2.0 * np.pi) ** (0.5 * pairs.dim)
-    w_hit = pd_[pairs.rows] * g / lam
-    w_miss = 1.0 - pd_ * gate_probability  # (N,), per track
+    # log of P_D N(nu; 0, S) / lambda, N(nu; 0, S) = exp(-d^2 / 2) / ((2 pi)^(m/2) |S|^(1/2)),
+    # m = the measurement dimension. Every joint event takes one factor from each track's row
+    # (a pair's weight or the miss weight), so scaling a row by its largest factor scales all
+    # events alike and leaves the marginals as they are: no overflow for a tiny lambda.
+    with np.errstate(divide="ignore"):
+        log_hit = (np.log(pd_[pairs.rows]) - 0.5 * pairs.d2 - 0.5 * pairs.log_det_of_pairs()
+                   - 0.5 * pairs.dim * math.log(2.0 * np.pi) - math.log(lam))
+        log_miss = np.log(1.0 - pd_ * gate_probability)  # (N,), per track; -inf where P_D P_G = 1
     lab = components(pairs)
     order = np.argsort(lab, kind="stable")
     splits = np.flatnonzero(np.diff(lab[order])) + 1
     for group in np.split(order, splits):
         r_u, r_inv = np.unique(pairs.rows[group], return_inverse=True)
         c_u, c_inv = np.unique(pairs.cols[group], return_inverse=True)
-        w = np.zeros((r_u.size, c_u.size))
-        w[r_inv, c_inv] = w_hit[group]
-        exact = _enumerate(w, w_miss[r_u]) if max(r_u.size, c_u.size) <= max_component else None
+        lw = np.full((r_u.size, c_u.size), -np.inf)
+        lw[r_inv, c_inv] = log_hit[group]
+        top = np.maximum(lw.max(axis=1), log_miss[r_u])  # finite: each row has a pair
+        w, w_miss = np.exp(lw - top[:, None]), np.exp(log_miss[r_u] - top)
+        exact = _enumerate(w, w_miss) if max(r_u.size, c_u.size) <= max_component else None
         if exact is None:
             picked = _solve_component(pairs, pairs.d2, group)
             beta[picked] = 1.0

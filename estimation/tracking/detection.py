@@ -28,6 +28,9 @@ r"""A 2x2 covariance is positive definite here when :math:`r_{00} > 0` and
 :math:`r_{00} r_{11} - r_{01}^2 > 10^{-12}\, r_{00} r_{11}` (correlation
 :math:`|\rho| < 1 - 5 \cdot 10^{-13}`): a determinant that survives the rounding of
 :math:`S = P + R` and of its closed-form inverse."""
+_MAX_ENTRY = 1e150
+"""The largest covariance entry accepted (m^2): the products of a 2x2 test and of the filter
+stay finite floats."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -162,8 +165,10 @@ def check_covariances_2d(cov: NDArray[np.float64], name: str) -> None:
     is symmetric (as :func:`~estimation._validation.check_symmetric_psd` has it) and
     positive definite: :math:`r_{00} > 0` and :math:`r_{00} r_{11} - r_{01} r_{10} >
     10^{-12} r_{00} r_{11}` (``_PD_RTOL``), which also rejects a determinant that
-    underflows. A measurement covariance with a zero variance in some direction is no
-    measurement model: the innovation covariance of a repeated stamp would be singular.
+    underflows; and every entry at most :math:`10^{150}` m\ :sup:`2` (``_MAX_ENTRY``), so
+    that the products of the test and of the filter stay finite floats. A measurement
+    covariance with a zero variance in some direction is no measurement model: the
+    innovation covariance of a repeated stamp would be singular.
 
     A handful of array operations for any number of matrices (the tracker's per-scan check).
     """
@@ -171,6 +176,11 @@ def check_covariances_2d(cov: NDArray[np.float64], name: str) -> None:
     scale = max(1.0, float(np.max(np.abs(cov)))) if cov.size else 1.0
     if not np.all(np.abs(b - c) <= 1e-9 * scale):
         raise ValidationError(f"{name}: expected a symmetric matrix")
+    if scale > _MAX_ENTRY:
+        i = np.unravel_index(int(np.argmax(np.abs(cov))), cov.shape)[:-2]
+        where = f" (at index {', '.join(str(int(j)) for j in i)})" if i else ""
+        raise ValidationError(f"{name}: expected entries of at most {_MAX_ENTRY:g} m^2 (their products must stay "
+                              f"finite floats){where}, got {scale:.3g}")
     det = a * d - b * c
     ok = (a > 0.0) & (det > _PD_RTOL * (a * d))
     if not np.all(ok):

@@ -292,7 +292,7 @@ class HeadingModel:
         # Variance across the direction of motion: u_perp^T P_v u_perp.
         perp = np.stack([-v[:, 1], v[:, 0]], axis=1) / np.sqrt(np.maximum(speed2, 1e-12))[:, None]
         var_perp = np.maximum(np.einsum("ni,nij,nj->n", perp, pv, perp), 1e-12)
-        kappa = np.where(speed2 > self.min_speed**2, np.minimum(self.max_kappa, speed2 / var_perp), 0.0)
+        kappa = np.where(speed2 > self.min_speed * self.min_speed, np.minimum(self.max_kappa, speed2 / var_perp), 0.0)
         theta = np.arctan2(v[:, 1], v[:, 0])
         # shifted by each row's largest cosine, not by 1: the best bin gets exactly 1, so a large
         # kappa with theta between bins cannot underflow every bin to 0

@@ -64,7 +64,7 @@ ratio (1 without class evidence). With :math:`P_D P_G = 1` and one detection
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import TYPE_CHECKING, cast
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -435,6 +435,14 @@ class SingleModelKinematics(Kinematics):
         """:meth:`update_masked`'s intermediates, (_UPDATE_ROWS, N) carved from one buffer."""
         self._birth_cov: tuple[float, Array] = (0.0, np.zeros((4, 4)))
         """A newborn's covariance without its position block, for the last velocity variance."""
+        self._live_views()
+
+    def __getstate__(self) -> dict[str, Any]:
+        # The live views would be pickled (and deep-copied) as arrays of their own: renew them.
+        return {k: v for k, v in self.__dict__.items() if k != "_live"}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
         self._live_views()
 
     def _live_views(self) -> None:

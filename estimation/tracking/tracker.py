@@ -273,8 +273,13 @@ def _real(value: object, name: str, expected: str) -> float:
     raise ValidationError(f"{name}: expected {expected}, got {type(value).__name__}")
 
 
+_STAMP_RESOLUTION = 1e-3
+"""The coarsest stamp resolution (s) accepted from a narrow float (float32, float16)."""
+
+
 def _seconds(t: object, name: str) -> float:
-    """``t`` as float seconds: a real number (not a str, bool or None) and finite."""
+    """``t`` as float seconds: a real number (not a str, bool or None) and finite; a float32 or
+    float16 stamp only where its spacing is at most ``_STAMP_RESOLUTION``."""
     real = isinstance(t, numbers.Real) and not isinstance(t, bool)
     if not (real or (isinstance(t, np.ndarray) and t.ndim == 0 and t.dtype.kind in "iuf")):
         raise ValidationError(f"{name}: expected a finite number of seconds, got {type(t).__name__}")
@@ -284,6 +289,15 @@ def _seconds(t: object, name: str) -> float:
         value = math.inf
     if not math.isfinite(value):
         raise NonFiniteError(f"{name}: expected a finite number of seconds, got {value}")
+    dtype = getattr(t, "dtype", None)
+    if dtype is not None and dtype.kind == "f" and dtype.itemsize < 8:
+        # A float32 Unix time (1.7e9 s) steps by 128 s: every scan would read as a repeated stamp.
+        step = float(np.spacing(np.abs(np.asarray(t))))
+        if step > _STAMP_RESOLUTION:
+            raise ValidationError(
+                f"{name}: a {dtype} stamp of {value:.6g} s resolves only {step:.3g} s (expected a resolution "
+                f"of {_STAMP_RESOLUTION:g} s or finer): pass float64 seconds"
+            )
     return value
 
 
@@ -422,6 +436,18 @@ class _Tracks:
         self._i = np.zeros((_MIN_CAPACITY, 6), dtype=np.int64)
         self.heading: Array | None = None if n_bins is None else np.zeros((0, n_bins))
         """Heading beliefs (n, B), or None for a class without a heading filter."""
+        self._views()
+
+    _VIEWS = ("score", "first_seen", "last_seen", "existence", "ids", "status", "history", "age", "hits",
+              "misses")
+
+    def __getstate__(self) -> dict[str, Any]:
+        # Pickle and deepcopy would turn the column views into arrays of their own, which the
+        # in-place updates would then write instead of the blocks: leave them out, renew them.
+        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
         self._views()
 
     def _views(self) -> None:
@@ -1032,6 +1058,19 @@ class Tracker:
                 self._birth(k, c, scan, np.arange(scan.z.shape[0]), t)
             return
         self._predict_tracks(tr, c, dt)
+        if c.association == "gnn":
+            # Delete the worn-out tracks before they can take a detection: a track coasting past
+            # max_coast_time or as wide as max_position_std would otherwise take a far detection
+            # and live on (its last_seen renewed, its spread shrunk by the update). Under GNN a
+            # track's update only narrows it, so _manage need not look again; JPDA's can widen it.
+            dead = self._worn_out(tr, c.policy, t)
+            if dead is not None:
+                self._deleted.extend(tr.ids[dead & (tr.status == _CONFIRMED)].tolist())
+                tr.keep(~dead)
+                if tr.n == 0:
+                    if scan is not None:
+                        self._birth(k, c, scan, np.arange(scan.z.shape[0]), t)
+                    return
         tr.age += 1
         # P_D of every track at its predicted range, or the class's one value
         p_d: Array | float = c.detection_probability
@@ -1105,7 +1144,7 @@ class Tracker:
         tr.misses *= not_hit  # a hit resets the count
         tr.last_seen[hit] = t
         # a deletion's views are renewed by a birth's, or below: nothing reads them between
-        self._manage(tr, c, t, views=False)
+        self._manage(tr, c, t, views=False, worn=c.association != "gnn")
         if scan is not None:
             free = (~det_used).nonzero()[0]
             if free.size:
@@ -1309,27 +1348,48 @@ class Tracker:
             )
         return seen
 
-    def _manage(self, tr: _Tracks, c: ObjectClass, t: float, views: bool = True) -> None:
+    @staticmethod
+    def _worn_out(tr: _Tracks, pol: ManagementPolicy, t: float) -> NDArray[np.bool_] | None:
+        r"""The tracks (n,) that coasted too long, :math:`t - t_{seen} >` ``max_coast_time``
+        (confirmed ones; every one under ``reject_score``), or whose position spread
+        :math:`\sqrt{\lambda_{\max}(P_{xy})}` exceeds ``max_position_std``; None when there
+        are none (the common case costs two reductions)."""
+        coasted = None
+        if tr.n and t - float(np.minimum.reduce(tr.last_seen)) > pol.max_coast_time:
+            coasted = t - tr.last_seen > pol.max_coast_time
+            if pol.reject_score is None:
+                coasted &= tr.status == _CONFIRMED
+        wide = None
+        _, cov = tr.kin.combined()
+        a, d = cov[:, 0, 0], cov[:, 1, 1]
+        # lambda_max(P_xy) <= a + d, so the 2x2 eigenvalue is only needed (rarely) when
+        # some a + d comes near max_position_std^2 (margin for rounding). A product, not **2:
+        # a finite 1e200 then squares to inf instead of raising OverflowError mid-scan.
+        if tr.n and float(np.maximum.reduce(a + d)) * (1.0 + 1e-9) >= pol.max_position_std * pol.max_position_std:
+            b = cov[:, 0, 1]
+            pos_std = np.sqrt(0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + b * b))  # 2x2 lambda_max
+            wide = pos_std > pol.max_position_std
+        if coasted is None:
+            return wide if wide is not None and wide.any() else None
+        return coasted if wide is None else coasted | wide
+
+    def _manage(self, tr: _Tracks, c: ObjectClass, t: float, views: bool = True, worn: bool = True) -> None:
+        """Confirm, delete (M of N out of reach, the SPRT, and with ``worn`` :meth:`_worn_out`)
+        and merge the tracks of one class after a scan."""
         pol = c.policy
         confirmable, hopeless = pol.review(tr.history, tr.age, tr.score, tr.existence)
         status = tr.status
         np.bitwise_or(status, confirmable, out=status)  # _TENTATIVE = 0 -> _CONFIRMED = 1
-        still = status == _TENTATIVE
         # still tentative: dead once M of N is out of reach (and, with reject_score, the SPRT
-        # rejects it or it coasts too long); confirmed: after coasting too long
-        coasted = t - tr.last_seen > pol.max_coast_time
-        if pol.reject_score is not None:
-            hopeless = hopeless | coasted
-        dead = np.where(still, hopeless, coasted)
-        mean, cov = tr.kin.combined()
-        a, d = cov[:, 0, 0], cov[:, 1, 1]
-        # lambda_max(P_xy) <= a + d, so the 2x2 eigenvalue is only needed (rarely) when
-        # some a + d comes near max_position_std^2 (margin for rounding).
-        if tr.n and float(np.maximum.reduce(a + d)) * (1.0 + 1e-9) >= pol.max_position_std**2:
-            b = cov[:, 0, 1]
-            pos_std = np.sqrt(0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + b * b))  # 2x2 lambda_max
-            dead |= pos_std > pol.max_position_std
+        # rejects it); with ``worn``, also a track that coasts too long or grows too wide
+        still = status == _TENTATIVE
+        dead = hopeless & still
+        if worn:
+            gone = self._worn_out(tr, pol, t)
+            if gone is not None:
+                dead |= gone
         if pol.merge_distance is not None:
+            mean, _ = tr.kin.combined()
             live = np.flatnonzero((status == _CONFIRMED) & ~dead)
             if live.size > 1:
                 dup = pol.duplicates(mean[live, :2], tr.first_seen[live], tr.ids[live])
