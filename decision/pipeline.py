@@ -722,6 +722,9 @@ def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "
     # a missing file or topic raises here
     scans = list(itertools.islice(iter_scans(path, topic, skip_invalid, invalid), max_scans))
     if not scans:
+        if invalid:
+            raise DataFormatError(f"topic: every one of the {len(invalid)} messages of {topic!r} in {path.name} "
+                                  f"was skipped as no valid scan (the first: {invalid[0]})")
         raise DataFormatError(f"topic: {topic!r} in {path.name} holds no LaserScan messages")
     scans, late, n_repeated = _in_stamp_order(scans)
     _one_frame(scans, topic)
@@ -776,6 +779,11 @@ def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "
         summary += (f"\nnote: the leg model was trained on {np.rad2deg(LEG_MODEL_ANGLE_STEP):.2f} deg scans; at this "
                     f"bag's {np.rad2deg(step):.2f} deg a leg returns few points (on simulated 1 deg scans it "
                     "finds none, on 0.35 deg ones it does)")
+    lo, hi = WHEELCHAIR_MODEL_ANGLE_STEPS
+    if target == "wheelchair" and not 0.75 * lo <= step <= 1.5 * hi:
+        summary += (f"\nnote: the wheelchair models were trained on {np.rad2deg(lo):.2f}-{np.rad2deg(hi):.0f} deg "
+                    f"scans; this bag's {np.rad2deg(step):.2f} deg lies outside them, and the detector's precision "
+                    "was not measured there (docs/detection_generalisation.md)")
     if f"/ground_truth/{target}" in list_topics(path):
         # The truth's own frame decides how it is moved into each scan (the bag's /tf for a
         # simulated bag), whatever poses the tracker was given.
@@ -804,6 +812,10 @@ def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "
 #: Angular step (rad) of the scans the shipped leg model was trained on: leg_tracker's
 #: training bags, 0.33 deg (``../shared/data/README.md``).
 LEG_MODEL_ANGLE_STEP = float(np.deg2rad(0.33))
+#: The finest and coarsest angle steps (radians) of the wheelchair models' training scanners
+#: (LMS200 at 0.25 and 1 deg, :data:`perception.classifiers.train.TRAIN_SCANNERS`):
+#: ``track_bag`` notes a bag below 0.75x the one or above 1.5x the other.
+WHEELCHAIR_MODEL_ANGLE_STEPS = (float(np.deg2rad(0.25)), float(np.deg2rad(1.0)))
 
 #: Radius (m) around a ground-truth position inside which scan returns count as the object's:
 #: the largest distance from the centre of the simulator's footprints (wheelchair 0.63 m,
@@ -958,7 +970,7 @@ def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *
         read_truth_returns,
         scan_topic,
     )
-    from perception.poses import compose, invert, sensor_poses
+    from perception.poses import compose, invert, read_transforms, sensor_poses
 
     if radius is None:
         if target not in TRUTH_RADIUS:
@@ -1000,8 +1012,14 @@ def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *
     stamps = np.array([s.stamp for s in scans])
     truth_frame = pose_array_frame(bag, truth_topic)
     scan_frame = scans[0].frame_id.lstrip("/") if scans else ""
+    mirror_truth = False
     if truth_frame == scan_frame:
         poses = np.zeros((len(scans), 3))
+        # tracks of an upside-down scanner are in its upright frame (track_bag), the truth in the
+        # messages' own: mirror the truth (and the scans, for visibility) into the upright frame
+        mirror_truth = read_transforms(bag).upside_down(scan_frame)
+        if mirror_truth:
+            scans = [s.mirrored() for s in scans]
     else:
         sp = sensor_poses(bag, scan_frame, stamps, source=pose_source, odom_topic=odom_topic,
                           fixed_frame=truth_frame if pose_source in ("auto", "tf") else None)
@@ -1026,6 +1044,8 @@ def score_bag(tracks: Path | str, bag: Path | str, target: str = "wheelchair", *
             continue
         world = truth[k][1]
         local = compose(invert(pose), np.column_stack((world[:, :2], np.zeros(len(world)))))[:, :2]
+        if mirror_truth:
+            local = local * (1.0, -1.0)
         seen = owned[k] >= min_returns if owned is not None else scan_visibility(scan, local, radius, min_returns)
         frames.append((scan.stamp, {i: local[i] for i in np.flatnonzero(seen).tolist()}))
         hidden.append(local[~seen])

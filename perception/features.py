@@ -580,7 +580,7 @@ def _scan_columns(
     if scan.full_circle:
         # A ring has no edge: the neighbour before the first return is the last one, round the
         # seam (unless that is the cluster's own), and after the last return the first one.
-        nb = valid.size
+        nb = scan.turn_beams  # the directions round the ring (B, less any repeated last beams)
         wrap_b = (i0 == 0) & (vidx[-1] > b1)
         wrap_a = (i1 + 1 >= vidx.size) & (vidx[0] < b0)
         ib = np.where(wrap_b, vidx.size - 1, ib)

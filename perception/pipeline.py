@@ -400,8 +400,9 @@ class LaserDetector:
         else:
             rolled, segs, k = self.segmenter.segment_ring(ccw)
             found = self._detect(rolled, segs)
+        turn = ccw.turn_beams  # rolled's beams: a ring of one turn and a beam loses its repeats
         for d in found:
-            b = (np.asarray(d.extras["beam_indices"]) + k) % n
+            b = (np.asarray(d.extras["beam_indices"]) + k) % turn
             d.extras["beam_indices"] = b if ccw is scan else n - 1 - b
         return found
 

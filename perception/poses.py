@@ -17,11 +17,12 @@ and a transform that changes with time is interpolated linearly between the two 
 around :math:`t` (in :math:`x`, :math:`y` and the unwrapped :math:`\phi`), held at its
 first or last sample up to ``tolerance`` seconds outside them, and unknown (NaN) beyond.
 
-Only planar transforms are accepted, and the scan frame's own mounting upside down (rolled
-by :math:`\pi`, common under a seat): its scans are mirror images, which
-:attr:`SensorPoses.mirrored` says and :meth:`perception.scan.LaserScan.mirrored` undoes. Any
-other roll or pitch above :data:`MAX_TILT` raises :class:`~estimation.errors.DataFormatError`
-naming the two frames.
+Only planar transforms are accepted, and transforms upside down (rolled by :math:`\pi`,
+common under a seat, on the laser's own edge or on a mounting link above it): an edge so
+rolled maps :math:`p \mapsto R(\phi) D p + t`, :math:`D = \mathrm{diag}(1, -1)`, and a chain
+with an odd number of them leaves the scans mirror images, which :attr:`SensorPoses.mirrored`
+says and :meth:`perception.scan.LaserScan.mirrored` undoes. Any other roll or pitch above
+:data:`MAX_TILT` raises :class:`~estimation.errors.DataFormatError` naming the two frames.
 """
 
 from __future__ import annotations
@@ -100,6 +101,22 @@ def invert(a: ArrayLike) -> NDArray[np.float64]:
     return np.stack((-c * a[..., 0] - s * a[..., 1], s * a[..., 0] - c * a[..., 1], -a[..., 2]), axis=-1)
 
 
+def _compose_signed(a: NDArray[np.float64], sign: float, b: NDArray[np.float64]) -> NDArray[np.float64]:
+    r""":func:`compose` for an ``a`` whose frame may be mirrored, ``sign`` -1:
+    :math:`p \mapsto R(\phi_a) D_s p + t_a`, :math:`D_s = \mathrm{diag}(1, s)`, applied to ``b``
+    (..., 3): :math:`(t_a + R(\phi_a)(x_b, s\,y_b),\ \phi_a + s\,\phi_b)`, since
+    :math:`D_s R(\phi) = R(s\phi) D_s`."""
+    return compose(a, b if sign > 0 else b * (1.0, -1.0, -1.0))
+
+
+def _invert_signed(a: NDArray[np.float64], sign: float) -> NDArray[np.float64]:
+    r"""The inverse of :math:`p \mapsto R(\phi) D_s p + t` as a pose of the same sign:
+    :math:`q = D_s R(-\phi)(p - t) = R(-s\phi) D_s p - D_s R(-\phi) t` (:func:`invert` for
+    :math:`s = 1`)."""
+    inv = invert(a)
+    return inv if sign > 0 else inv * (1.0, -1.0, -1.0)
+
+
 @dataclass(frozen=True)
 class PoseSeries:
     r"""The pose of frame ``child`` in frame ``parent`` over time.
@@ -145,6 +162,11 @@ class PoseSeries:
         p[:, 2] = np.unwrap(p[:, 2])
         object.__setattr__(self, "stamps", t[keep])
         object.__setattr__(self, "poses", p)
+
+    @property
+    def moves(self) -> bool:
+        """Whether the transform changes: not ``static`` and samples that differ."""
+        return not self.static and bool(np.ptp(self.poses, axis=0).any())
 
     def at(self, t: ArrayLike, tolerance: float = 0.1) -> NDArray[np.float64]:
         r"""The pose at times ``t`` (linear interpolation; see the module docstring).
@@ -265,6 +287,36 @@ class TransformTree:
         c = self.chain(frame)
         return c[-1].parent if c else frame
 
+    def upside_down(self, frame: str) -> bool:
+        """Whether ``frame`` is upside down in the root of its tree: an odd number of the edges of
+        its :meth:`chain` are :attr:`PoseSeries.flipped` (a roll of pi on the laser's own edge or on
+        a mounting link above it).
+
+        Parameters
+        ----------
+        frame : str
+            Any frame name (False for a root or an unknown frame).
+
+        Returns
+        -------
+        bool
+        """
+        return sum(e.flipped for e in self.chain(frame)) % 2 == 1
+
+    def mirrored(self, target: str, source: str) -> bool:
+        """Whether ``source`` is upside down in ``target``: :meth:`upside_down` of the one differs
+        from that of the other (the edges above their common frame count in both and cancel).
+
+        Parameters
+        ----------
+        target, source : str
+
+        Returns
+        -------
+        bool
+        """
+        return self.upside_down(target) != self.upside_down(source)
+
     def flipped(self, frame: str) -> bool:
         """Whether ``frame``'s own transform (if it has one) is upside down (rolled by pi).
 
@@ -306,9 +358,11 @@ class TransformTree:
         r"""The pose of frame ``source`` in frame ``target`` at times ``t``.
 
         :math:`T_{target \leftarrow source} = (T_{root \leftarrow target})^{-1} \circ T_{root \leftarrow source}`,
-        each the composition of its chain of edges. If ``source`` itself is mounted upside
-        down (:attr:`PoseSeries.flipped`), the pose is that of its mirror image, whose
-        points are :math:`(x, -y)`.
+        each the composition of its chain of edges (an upside-down edge as
+        :math:`p \mapsto R(\phi) D p + t`, :math:`D = \mathrm{diag}(1, -1)`). If ``source`` is
+        upside down in ``target`` (:meth:`mirrored`: an odd number of flipped edges between
+        them), :math:`T = (R(\phi) D, t)` and the pose :math:`(t, \phi)` is that of its mirror
+        image, whose points are :math:`(x, -y)`.
 
         Parameters
         ----------
@@ -328,11 +382,14 @@ class TransformTree:
             If the two frames are not in one tree.
         """
         tq = np.asarray(t, dtype=float).reshape(-1)
-        inner = [e for e in self.chain(target) + self.chain(source)[1:] if e.flipped]
+        # A mounting may be upside down (the laser's own edge or a link above it); a moving
+        # transform turned over (a robot base upside down in odom) is a wrong quaternion.
+        inner = [e for e in self.chain(target) + self.chain(source)[1:] if e.flipped and e.moves]
         if inner:
             raise DataFormatError(
                 f"tf: {inner[0].parent} -> {inner[0].child} is upside down inside the chain between {target!r} and "
-                f"{source!r}; only the scan frame's own mounting may be (see SensorPoses.mirrored)"
+                f"{source!r} and moves; only a mounting (a transform that holds still) may be upside down "
+                "(see SensorPoses.mirrored)"
             )
         if self.root(target) != self.root(source):
             known = ", ".join(sorted(self.frames)) or "none"
@@ -340,13 +397,15 @@ class TransformTree:
                 f"tf: no chain of transforms between {target!r} and {source!r} (frames in the bag: {known})"
             )
 
-        def up(frame: str) -> NDArray[np.float64]:
-            p = np.zeros((tq.size, 3))
+        def up(frame: str) -> tuple[NDArray[np.float64], float]:
+            p, sign = np.zeros((tq.size, 3)), 1.0
             for e in self.chain(frame):
-                p = compose(e.at(tq, tolerance), p)
-            return p
+                s = -1.0 if e.flipped else 1.0
+                p, sign = _compose_signed(e.at(tq, tolerance), s, p), s * sign
+            return p, sign
 
-        return compose(invert(up(target)), up(source))
+        (pt, st), (ps, _) = up(target), up(source)
+        return _compose_signed(_invert_signed(pt, st), st, ps)
 
 
 @dataclass(frozen=True)
@@ -382,9 +441,11 @@ def _planar(q: Any, where: str) -> tuple[float, bool]:
 
 
 def _tf_topics(path: str | Path) -> list[tuple[str, bool]]:
+    """The TF topics of a bag, ``(name, static)``: ``/tf`` and ``/tf_static`` and namespaced ones
+    (``/robot1/tf``, ``/robot1/tf_static``) of a TF message type, in name order."""
     types = list_topics(path)
-    return [(topic, topic == "/tf_static") for topic in ("/tf", "/tf_static")
-            if topic in types and types[topic] in _TF_TYPES]
+    return [(topic, topic.endswith("/tf_static")) for topic in sorted(types)
+            if types[topic] in _TF_TYPES and (topic.endswith("/tf") or topic.endswith("/tf_static"))]
 
 
 def _check_finite(path: str | Path, topic: str, index: int, stamp: float, what: str, position: Any,
@@ -583,7 +644,7 @@ def sensor_poses(
     frame = scan_frame.lstrip("/")
     if source == "none":
         # no poses, but an upside-down mounting still mirrors the scans (as "auto" keeps it)
-        flip = read_transforms(path).flipped(frame)
+        flip = read_transforms(path).upside_down(frame)
         return SensorPoses(np.zeros((t.size, 3)), "", "stationary sensor (no poses)"
                            + ("; mounted upside down, scans mirrored" if flip else ""), flip)
     tree = read_transforms(path)
@@ -594,10 +655,15 @@ def sensor_poses(
     if source == "auto":
         topics = list_topics(path)
         has_odom = topics.get(odom_topic) in _ODOM_TYPES
-        source = "tf" if base is not None and tree.is_moving(base) else "odom" if has_odom else "none"
+        # a fixed frame the tree links to the scans (truth in base_link through a static mount)
+        # is reached through it, moving or not
+        linked = (base is not None and fixed_frame is not None and fixed_frame in tree.frames
+                  and tree.root(fixed_frame) == tree.root(base))
+        source = ("tf" if base is not None and (tree.is_moving(base) or linked)
+                  else "odom" if has_odom else "none")
         if source == "none":
             # a robot standing still still has its mounting: upside down, its scans are mirrored
-            flip = tree.flipped(frame)
+            flip = tree.upside_down(frame)
             return SensorPoses(np.zeros((t.size, 3)), "", "stationary sensor (no moving /tf, no odometry"
                                + _odometry_hint(topics, odom_topic) + ")"
                                + ("; mounted upside down, scans mirrored" if flip else ""), flip)
@@ -607,7 +673,7 @@ def sensor_poses(
             raise DataFormatError(f"tf: no transform of the scan frame {frame!r} in {path} (frames: {known})")
         target = fixed_frame or tree.root(base)
         note = "" if base == frame else f"; {frame} assumed at {base} (no transform links them)"
-        flip = tree.edges[base].flipped
+        flip = tree.mirrored(target, base)
         note += "; mounted upside down, scans mirrored" if flip else ""
         note += _gap_note(tree.chain(base), t)
         return SensorPoses(tree.pose(target, base, t, tolerance), target, f"/tf, {base} in {target}{note}", flip)
@@ -618,7 +684,8 @@ def sensor_poses(
     else:
         mount = tree.pose(odom.child, frame, t, tolerance)
         note = f" with the mounting {odom.child} -> {frame} from /tf"
-    flip = tree.flipped(frame)
+    flip = tree.mirrored(odom.child, frame) if frame in tree.frames and odom.child in tree.frames \
+        and tree.root(frame) == tree.root(odom.child) else tree.upside_down(frame)
     note += "; mounted upside down, scans mirrored" if flip else ""
     note += _gap_note([odom], t)
     return SensorPoses(compose(odom.at(t, tolerance), mount), odom.parent,

@@ -10,6 +10,7 @@ them) and Probabilistic Robotics' beam model report a beam that hit nothing.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
@@ -54,7 +55,9 @@ class LaserScan:
         degrees fails this).
     range_min, range_max : float
         Valid range interval in metres, ``0 <= range_min < range_max``; ``range_max`` may
-        be ``inf`` (no upper limit, as some drivers publish).
+        be ``inf`` (no upper limit, as some drivers publish). For float32 (or float16)
+        ``ranges`` both are rounded to that precision, so that a reading of ``range_max``
+        (a driver's "no return") stays no return: float32(5.6) < 5.6.
     stamp : float
         Time in seconds, at most :data:`MAX_STAMP` (1e11 s) from the epoch: nanoseconds (as
         rosbags and ROS 2 give them) and numpy datetimes are refused by name.
@@ -86,6 +89,7 @@ class LaserScan:
                      time_increment: float = ..., scan_time: float = ...) -> None: ...
 
     def __post_init__(self) -> None:
+        narrow = getattr(self.ranges, "dtype", None)
         r = as_array(self.ranges, "ranges", (None,))
         if r.size == 0:
             raise ShapeError("ranges: expected at least one beam, got an empty array")
@@ -102,6 +106,10 @@ class LaserScan:
         object.__setattr__(self, "range_max", float(as_array(self.range_max, "range_max", ())))
         if np.isnan(self.range_max) or self.range_max == -np.inf:
             raise NonFiniteError(f"range_max: expected a number or +inf, got {self.range_max}")
+        if narrow is not None and narrow.kind == "f" and narrow.itemsize < 8:
+            # the limits in the ranges' own precision: a float32 reading of range_max is no return
+            for name in ("range_min", "range_max"):
+                object.__setattr__(self, name, float(np.asarray(getattr(self, name), dtype=narrow)))
         inc = abs(self.angle_increment)
         if inc == 0.0 and r.size > 1:  # a single-beam range sensor publishes 0 (one beam, no step)
             raise ValidationError("angle_increment: expected a non-zero angle between beams")
@@ -219,6 +227,30 @@ class LaserScan:
         inc = abs(self.angle_increment)
         return bool(self.n_beams * inc >= 2.0 * np.pi - 0.5 * inc)
 
+    @property
+    def turn_beams(self) -> int:
+        r"""The beams within one turn of beam 0, :math:`B' = \min(B, \lceil (2\pi - |\Delta\theta|/2)
+        / |\Delta\theta| \rceil)`: fewer than :math:`B` only for a ring whose last beams repeat the
+        first directions (rplidar_ros' "one turn and one beam", :math:`\Delta\theta = 2\pi/(B-1)`)."""
+        inc = abs(self.angle_increment)
+        if inc == 0.0:
+            return self.n_beams
+        return min(self.n_beams, math.ceil((2.0 * np.pi - 0.5 * inc) / inc))
+
+    def one_turn(self) -> LaserScan:
+        r"""The scan without the beams past one turn (:attr:`turn_beams`): ``self`` unless its
+        last beams repeat the directions of the first (a ring of one turn and a beam), whose
+        repeats are dropped, so that every beam keeps its own direction when the ring is
+        :meth:`rolled`.
+
+        Returns
+        -------
+        LaserScan
+            Beams ``0 .. B' - 1`` (ranges and intensities), the other fields unchanged.
+        """
+        m = self.turn_beams
+        return self if m == self.n_beams else self._beams(np.arange(m))
+
     def seam(self, min_gap: float = np.inf) -> int:
         r"""Where a full-circle scan is best cut: the beam after the widest gap between returns.
 
@@ -267,12 +299,16 @@ class LaserScan:
             ``self`` when ``k % B == 0``; else the rolled ranges (and intensities) with the new
             ``angle_min``. Not checked to be a full circle. ``stamp`` and ``time_increment``
             are kept: beam :math:`i` was measured at ``stamp + ((i + k) mod B) * time_increment``.
+            A ring of one turn and a beam is first cut to :meth:`one_turn` (its repeated last
+            beams dropped, :math:`B` read as :attr:`turn_beams`): rolled whole, the wrapped
+            beams would each turn by one beam, :math:`B\,\Delta\theta \neq 2\pi`.
         """
-        k = int(k) % self.n_beams
+        scan = self.one_turn()
+        n = scan.n_beams
+        k = int(k) % n
         if k == 0:
-            return self
-        return self._beams((np.arange(self.n_beams) + k) % self.n_beams,
-                           angle_min=self.angle_min + k * self.angle_increment)
+            return scan
+        return scan._beams((np.arange(n) + k) % n, angle_min=scan.angle_min + k * scan.angle_increment)
 
     @property
     def angle_max(self) -> float:

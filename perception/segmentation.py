@@ -685,17 +685,19 @@ class Segmenter:
         Returns
         -------
         rolled : LaserScan
-            ``scan.rolled(k)``.
+            ``scan.rolled(k)``: :math:`B'` beams (:attr:`~perception.scan.LaserScan.turn_beams`;
+            :math:`B` unless the scan's last beams repeat its first directions, which are dropped).
         segments : list of Segment
             ``segment(rolled)``; beam indices refer to ``rolled``.
         k : int
-            The start, a beam of ``scan``: beam ``i`` of ``rolled`` is beam ``(i + k) mod B``.
+            The start, a beam of ``scan``: beam ``i`` of ``rolled`` is beam ``(i + k) mod B'``.
         """
         if not isinstance(scan, LaserScan):
             raise ValidationError(f"scan: expected a LaserScan, got {type(scan).__name__}")
         if scan.angle_increment < 0:
             raise ValidationError("scan: expected a counter-clockwise scan (angle_increment > 0); "
                                   "use scan.ascending()")
+        scan = scan.one_turn()  # a ring of one turn and a beam: its repeated beams dropped
         n = scan.n_beams
         k = scan.seam(min_gap=self.eps) if scan.full_circle else 0
         rolled = scan.rolled(k)

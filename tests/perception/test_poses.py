@@ -232,7 +232,7 @@ def test_bag_errors(tmp_path: Path) -> None:
         read_transforms(tilted)
     flipped_base = write_bag(tmp_path / "flip.bag", tf=[(0.0, "odom", "base_link", 0, 0, 0, np.pi),
                                                         (1.0, "odom", "base_link", 1, 0, 0, np.pi)], static=MOUNT)
-    with pytest.raises(DataFormatError, match="odom -> base_link is upside down inside the chain"):
+    with pytest.raises(DataFormatError, match="odom -> base_link is upside down inside the chain.*moves"):
         sensor_poses(flipped_base, "laser", [0.5])
     twice = write_bag(tmp_path / "two.bag", static=[(0.0, "base_link", "laser", 0, 0, 0),
                                                      (0.0, "mount", "laser", 0, 0, 0)])

@@ -262,7 +262,11 @@ def test_rolling_a_turn_and_a_beam_keeps_every_point_where_it_was() -> None:
     s = _turn_and_a_beam()
     k = 100
     rolled = s.rolled(k)
-    j = (np.arange(s.n_beams) + k) % s.n_beams
+    # The 360th beam repeats the first direction (359 * inc = 2 pi): rolled, it is dropped, and
+    # the 359 directions are taken modulo 359.
+    assert s.turn_beams == rolled.n_beams == s.n_beams - 1
+    m = rolled.n_beams
+    j = (np.arange(m) + k) % m
     expected = np.column_stack([s.ranges[j] * np.cos(s.angles[j]), s.ranges[j] * np.sin(s.angles[j])])
     np.testing.assert_allclose(rolled.cartesian(), expected, atol=1e-9)
 
@@ -290,7 +294,7 @@ def test_segments_of_a_turn_and_a_beam_hold_the_scans_own_points() -> None:
     rolled, segs, k = seg.segment_ring(s)
     assert k != 0  # the ring was rolled (the case under test)
     for sg in segs:
-        j = (np.asarray(sg.beam_indices) + k) % s.n_beams
+        j = (np.asarray(sg.beam_indices) + k) % (s.n_beams - 1)  # the repeated last beam dropped
         own = np.column_stack([r[j] * np.cos(s.angles[j]), r[j] * np.sin(s.angles[j])])
         np.testing.assert_allclose(sg.points, own, atol=1e-9)
 
@@ -343,3 +347,63 @@ def test_tracking_wheelchairs_in_a_bag_finer_than_the_training_scanners_says_so(
     bag = _write(tmp_path / "fine", [("/scan", "scan", t, _scan(t, "laser", r, a0, inc)) for t in STAMPS])
     summary = track_bag(bag, out_dir=tmp_path / "out", target="wheelchair", animation=False, progress=False)
     assert "note" in summary, summary
+
+
+@pytest.mark.parametrize("extra", [np.nan, "repeat"])
+def test_a_ring_with_a_repeated_last_beam_gives_the_rings_own_detections(extra: Any) -> None:
+    """The same 1440 directions with a 1441st beam at 2 pi (rplidar_ros' convention; no return,
+    or repeating beam 0's range): the points are the same, so by hand the detections are those
+    of the 1440-beam ring, to rounding, with the same beam indices (the repeated beam dropped)."""
+    from dataclasses import replace
+
+    from perception.pipeline import LaserDetector
+    from perception.simulation import Scenario, Simulation
+
+    det = LaserDetector.default("wheelchair")
+    sc = Scenario.from_dict({"name": "seam", "duration": 1.0, "scanner": "ring1440", "sensor": {"pose": [0, 0, 0]},
+                             "objects": [{"cls": "wheelchair", "id": 1, "pose": [-2.5, 0.3, -np.pi / 2]},
+                                         {"cls": "wheelchair", "id": 2, "pose": [1.5, -2.0, 0.4]}]})
+    for f in Simulation(sc, rng=3).run(duration=0.3)[:2]:
+        ring = f.scan
+        r = np.append(ring.ranges, ring.ranges[0] if extra == "repeat" else extra)
+        inc = 2 * np.pi / 1440
+        longer = replace(ring, ranges=r, angle_increment=inc)
+        a, b = det.detect(ring), det.detect(longer)
+        assert len(a) == len(b) >= 2
+        for da, db in zip(sorted(a, key=lambda d: d.position[0]), sorted(b, key=lambda d: d.position[0]),
+                          strict=True):
+            np.testing.assert_allclose(db.position, da.position, atol=1e-9)
+            assert db.class_probability == pytest.approx(da.class_probability, abs=1e-9)
+            np.testing.assert_array_equal(np.sort(db.extras["beam_indices"]), np.sort(da.extras["beam_indices"]))
+
+
+@pytest.mark.parametrize("flips", [(True, True), (True, False), (False, True)])
+def test_a_chain_of_mountings_is_composed_as_the_3d_transforms_are(tmp_path: Path, flips: tuple[bool, bool]) -> None:
+    """base_link -> mount -> laser, each edge turned by a yaw and (or not) rolled by pi. The oracle
+    composes the 3-D rotations (scipy) and translations: a laser point p lands at
+    R1 (R2 p + t2) + t1 in base_link. The library's planar pose (x, y, phi) and ``mirrored`` must
+    place it at R(phi) D p + (x, y), D = diag(1, -1) when mirrored (two flips cancel)."""
+    from scipy.spatial.transform import Rotation
+
+    from perception.poses import read_transforms
+
+    edges = [("base_link", "mount", np.array([0.2, 0.05, 0.0]), 0.7, flips[0]),
+             ("mount", "laser", np.array([-0.1, 0.3, 0.0]), -0.4, flips[1])]
+    msgs = _scans()
+    rot = []
+    for parent, child, t, yaw, flip in edges:
+        r = Rotation.from_euler("ZX", [yaw, np.pi if flip else 0.0])
+        rot.append((r.as_matrix(), t))
+        msgs.append(("/tf_static", "tf", 1.0, _tf(1.0, parent, child, x=t[0], y=t[1], q=tuple(r.as_quat()))))
+    bag = _write(tmp_path / "chain", msgs)
+    p = np.array([1.0, 0.5, 0.0])
+    (r1, t1), (r2, t2) = rot
+    want = r1 @ (r2 @ p + t2) + t1
+    tree = read_transforms(bag)
+    x, y, phi = tree.pose("base_link", "laser", [1.0])[0]
+    m = tree.mirrored("base_link", "laser")
+    assert m == (flips[0] != flips[1])
+    q = p[:2] * (1.0, -1.0 if m else 1.0)
+    got = np.array([x + np.cos(phi) * q[0] - np.sin(phi) * q[1], y + np.sin(phi) * q[0] + np.cos(phi) * q[1]])
+    np.testing.assert_allclose(got, want[:2], atol=1e-9)
+    assert sensor_poses(bag, "laser", STAMPS).mirrored == m
