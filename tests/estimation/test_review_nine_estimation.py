@@ -201,3 +201,15 @@ def test_jpda_weights_of_two_crossing_tracks_for_a_small_clutter_density(lam: fl
     assert beta[(1, 1)] == pytest.approx(b11, abs=1e-6)
     assert beta[(0, 1)] == pytest.approx(1 - b11, abs=1e-6)
     np.testing.assert_allclose(w.beta0, 0.0, atol=1e-6)
+
+
+def test_a_keep_out_shape_of_a_huge_finite_reach_does_not_overflow() -> None:
+    # KeepOutShape accepts any finite reach; front=1e200 squared as a Python float raised
+    # OverflowError inside KeepOutCostmap. By hand: sigma_u^2 = inf, so the cost along the
+    # heading (v = 0) is exp(-0) = 1 times the existence, at any distance ahead.
+    from decision.planning import KeepOutCostmap, KeepOutShape, TrackView
+
+    cm = KeepOutCostmap({"wheelchair": KeepOutShape(front=1e200, rear=0.45, side=0.5)})
+    tv = TrackView(1, "wheelchair", [0.0, 0.0], [1.0, 0.0], np.zeros((4, 4)), existence=0.8)
+    cost = cm.cost_at([tv], np.array([[50.0, 0.0]]))
+    assert cost[0] == pytest.approx(0.8)
