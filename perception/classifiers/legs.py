@@ -25,6 +25,9 @@ backgrounds below). The positive bags were recorded in open
 space and the negative one in rooms, so the background behind a cluster tells the bags
 apart; the shipped model is therefore also trained on each scan with its no-return beams
 filled by a synthetic wall (:func:`leg_data` ``backgrounds``, :data:`LEG_TRAINING_BACKGROUNDS`).
+Those copies are drawn behind each scan's nearest cluster and kept whole; :func:`leg_data`
+``valid_copies`` keeps only the copies that are what they say (measured, not shipped:
+:data:`LEG_TRAINING_VALID_COPIES`).
 
 Splits: scans are cut into time blocks of :data:`BLOCK_SCANS` consecutive scans per
 bag (the three scanners of ``negative_2.bag`` at the same instants share a block);
@@ -44,7 +47,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from estimation._validation import is_finite_real
-from estimation.errors import ValidationError
+from estimation.errors import ShapeError, ValidationError
 from perception.classifiers.base import ClassifierBase
 from perception.classifiers.calibration import Calibrator
 from perception.classifiers.model import ClusterClassifier
@@ -59,7 +62,10 @@ __all__ = [
     "LEG_TRAINING_BACKGROUNDS",
     "LEG_TRAINING_EVERY",
     "LEG_TRAINING_MIRROR",
+    "LEG_TRAINING_VALID_COPIES",
     "with_background",
+    "background_range",
+    "background_copy_kept",
     "LegData",
     "LegEvaluation",
     "scan_context_features",
@@ -114,8 +120,24 @@ LEG_TRAINING_MIRROR: bool = False
 LEG_TRAINING_BACKGROUNDS: int = 1
 
 #: The synthetic background of :func:`leg_data` lies at least this far (m) behind the scan's
-#: nearest cluster.
+#: nearest cluster (with ``valid_copies``: behind the farthest point of its farthest leg, and a kept
+#: copy of a recorded cluster lies at least this far in front of it).
 BACKGROUND_MARGIN = 0.5
+
+#: Whether the shipped leg model is trained on the valid background copies only (:func:`leg_data`
+#: ``valid_copies``: the wall behind the farthest leg, no copy that is its recorded self, none behind
+#: or within :data:`BACKGROUND_MARGIN` of its wall, no leg merged with it): no. Measured on fold 0,
+#: seed 0, by the shipped choice rule on one validation view (the valid copies, which the shipped
+#: recipe also holds, scored out of fold by each recipe's own fold models): mean validation F1 0.691
+#: (0.737 as recorded / 0.645 with a background) against **0.705** (0.754 / 0.655) for the shipped
+#: recipe (on each recipe's own copies 0.691 against 0.669: the shipped figure counts its flawed
+#: copies); held-out F1 as recorded 0.717 against 0.758 (precision 0.568 against 0.614), on the
+#: valid copies 0.729 against 0.730; and the people tracker on the simulated ward corridors at
+#: 0.35 deg falls from MOTA 0.52 / 0.65 to 0.15 / 0.40 (30 / 15 false positives against 7 / 4).
+#: Fixing the legs alone (the negatives' copies as shipped) scores 0.701 on the same view.
+#: Opt-in: ``train_leg_detector(..., valid_copies=True)`` (``docs/detection.md``, "Something behind
+#: the legs").
+LEG_TRAINING_VALID_COPIES: bool = False
 
 #: Scan-to-scan noise of the synthetic background: that of :func:`perception.scan.urg04lx`, the
 #: leg_tracker bags' scanner (sigma 6 mm plus 0.05 % of the range, 1 mm steps).
@@ -168,6 +190,118 @@ def with_background(scan: LaserScan, distance: float, rng: np.random.Generator |
     hi = np.nextafter(scan.range_max, -np.inf) if np.isfinite(scan.range_max) else np.inf
     r[hole] = np.clip(fill, max(scan.range_min, np.nextafter(0.0, 1.0)), hi)
     return replace(scan, ranges=r)
+
+
+def background_range(scan: LaserScan, segments: Sequence[Segment], behind: Sequence[int] = (),
+                     margin: float | None = None) -> tuple[float, float]:
+    r"""The interval ``[lo, hi)`` that :func:`leg_data` draws a scan's synthetic background range from.
+
+    With :math:`\|p\|` the range of a point, :math:`m` = ``margin`` and :math:`B` = ``behind``:
+
+    .. math::
+
+        lo = \begin{cases} \max_{j \in B} \max_{p \in S_j} \|p\| + m & B \neq \emptyset \\
+                           \min_j \operatorname{mean}_{p \in S_j} \|p\| + m & B = \emptyset \end{cases},
+        \qquad hi = \min(\mathrm{range\_max}, 1000),
+
+    and :math:`lo` is lowered to :math:`0.99\,hi` where it would reach :math:`hi`. So a wall drawn for
+    a scan with legs (``behind``: the indices of its leg clusters) lies at least :math:`m` behind the
+    farthest point of its farthest leg; for a scan without, behind the nearest cluster's mean range
+    (:func:`background_copy_kept` then keeps only the clusters in front of it).
+
+    Parameters
+    ----------
+    scan : LaserScan
+    segments : sequence of Segment, length M >= 1
+        The clusters of ``scan``.
+    behind : sequence of int, optional
+        Indices into ``segments`` of the clusters the background must lie behind (default none).
+    margin : float, optional
+        :math:`m` in metres (default :data:`BACKGROUND_MARGIN`).
+
+    Returns
+    -------
+    (float, float)
+        ``lo``, ``hi`` in metres, ``lo < hi``.
+
+    Raises
+    ------
+    ValidationError
+        ``segments`` is empty, or an index of ``behind`` is not one of them.
+    """
+    m = BACKGROUND_MARGIN if margin is None else float(margin)
+    if len(segments) == 0:
+        raise ValidationError("segments: expected at least one cluster")
+    if any(not 0 <= int(j) < len(segments) for j in behind):
+        raise ValidationError(f"behind: expected indices in [0, {len(segments)}), got {list(behind)!r}")
+    if len(behind):
+        lo = max(float(np.max(np.hypot(segments[j].points[:, 0], segments[j].points[:, 1]))) for j in behind) + m
+    else:
+        lo = min(float(np.mean(np.hypot(s.points[:, 0], s.points[:, 1]))) for s in segments) + m
+    hi = float(min(scan.range_max, 1e3))
+    return min(lo, 0.99 * hi), hi
+
+
+def background_copy_kept(recorded: Sequence[Segment], recorded_context: NDArray[np.float64],
+                         copy: Sequence[Segment], copy_context: NDArray[np.float64], distance: float,
+                         margin: float | None = None) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+    r"""Which clusters of a scan's copy with a synthetic background :func:`leg_data` keeps.
+
+    Copy cluster :math:`j` is *a recorded cluster* (``same[j]``) when its beam indices equal those of a
+    recorded cluster :math:`i` (then so are its points: :func:`with_background` leaves the valid
+    returns alone); otherwise it holds background beams (the wall, or a cluster merged with it). It
+    is kept when
+
+    .. math::
+
+        \neg\,\mathrm{same}_j \;\lor\; \bigl(c_j \neq c_i \;\land\; \max_{p \in S_j} \|p\| \le d - m\bigr),
+
+    with :math:`c` the :func:`scan_context_features` rows, :math:`d` = ``distance`` and :math:`m` =
+    ``margin``: a recorded cluster's copy is kept only when the background changed its context (an
+    unchanged copy would count its recorded row twice) and the cluster lies at least :math:`m` in
+    front of the background (behind it the wall would show beside it, which no room does). Whether
+    a cluster with background beams is kept is the caller's: :func:`leg_data` never labels one a leg.
+
+    Parameters
+    ----------
+    recorded : sequence of Segment, length N
+        The clusters of the scan as recorded.
+    recorded_context : ndarray, shape (N, 6)
+        Their :func:`scan_context_features`.
+    copy : sequence of Segment, length M
+        The clusters of the copy (:func:`with_background` at ``distance``).
+    copy_context : ndarray, shape (M, 6)
+        Their :func:`scan_context_features` in the copy.
+    distance : float
+        The background's range :math:`d`, metres.
+    margin : float, optional
+        :math:`m` in metres (default :data:`BACKGROUND_MARGIN`).
+
+    Returns
+    -------
+    kept, same : ndarray of bool, shape (M,)
+
+    Raises
+    ------
+    ShapeError
+        A context array does not have one 6-column row per cluster.
+    """
+    m = BACKGROUND_MARGIN if margin is None else float(margin)
+    rc, cc = np.asarray(recorded_context, dtype=float), np.asarray(copy_context, dtype=float)
+    for name, c, n in (("recorded_context", rc, len(recorded)), ("copy_context", cc, len(copy))):
+        if c.shape != (n, len(CONTEXT_FEATURE_NAMES)):
+            raise ShapeError(f"{name}: expected shape ({n}, {len(CONTEXT_FEATURE_NAMES)}), got {c.shape}")
+    index = {s.beam_indices.tobytes(): i for i, s in enumerate(recorded)}
+    kept = np.ones(len(copy), dtype=bool)
+    same = np.zeros(len(copy), dtype=bool)
+    for j, s in enumerate(copy):
+        i = index.get(s.beam_indices.tobytes())
+        if i is None:
+            continue
+        same[j] = True
+        far = float(np.max(np.hypot(s.points[:, 0], s.points[:, 1])))
+        kept[j] = (not np.array_equal(cc[j], rc[i])) and far <= distance - m
+    return kept, same
 
 
 def scan_context_features(scan: LaserScan, segments: Sequence[Segment]) -> NDArray[np.float64]:
@@ -277,7 +411,7 @@ class LegData:
 
 def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_radius: float = 0.5,
              progress: bool = False, every: Sequence[int] = (1,), mirror: bool = False,
-             backgrounds: int = 0, background_seed: int = 0) -> LegData:
+             backgrounds: int = 0, background_seed: int = 0, valid_copies: bool = False) -> LegData:
     """Read the leg_tracker training bags into a :class:`LegData` (see the module docstring).
 
     Parameters
@@ -304,17 +438,28 @@ def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_
     backgrounds : int
         Also read each of those scans ``backgrounds`` times with its beams without a return
         filled by a synthetic background (:func:`with_background`, with noise) at a range drawn
-        uniformly from [nearest cluster + :data:`BACKGROUND_MARGIN`, ``range_max``) of the scan:
-        the same clusters in front of a wall instead of open space. The copy is segmented again
-        and its clusters labelled by the same rule (a leg that merges with the background is no
-        longer matched; the clusters the background adds to a positive bag lie further than
-        ``clutter_radius`` from the legs: clutter, not trained on); the copies share their scan's
-        split group and :attr:`LegData.step`; :attr:`LegData.background` holds the drawn range.
+        uniformly from :func:`background_range` ``[lo, hi)`` of the scan (by default [nearest
+        cluster + :data:`BACKGROUND_MARGIN`, ``range_max``)): the same clusters in front of a wall
+        instead of open space. The copy is segmented again and its clusters labelled by the same
+        rule (the clusters the background adds to a positive bag lie further than
+        ``clutter_radius`` from the legs: clutter, not trained on; by default a leg merged with the
+        background whose centroid stays within ``match_radius`` keeps the label "leg"); the copies
+        share their scan's split group and :attr:`LegData.step`; :attr:`LegData.background` holds
+        the drawn range.
     background_seed : int
         Seed of the backgrounds' ranges and noise; each scan's draw depends only on the seed,
         the bag's place among the sorted ``positive_*.bag`` of ``root`` (or the topic of
         ``negative_2.bag``), the scan's index, its view (``every``, ``mirror``) and the copy, so
         it is reproducible.
+    valid_copies : bool
+        Keep only the copies that are what they say (default False: every cluster of every copy,
+        the recipe of the shipped model, :data:`LEG_TRAINING_VALID_COPIES`). True: a scan with
+        legs draws its background behind its farthest leg (:func:`background_range` with
+        ``behind`` its leg clusters), a copy keeps a recorded cluster only when the background
+        changed its scan context and the cluster lies :data:`BACKGROUND_MARGIN` in front of it
+        (:func:`background_copy_kept`), and a copied leg only when its beams are the recorded
+        leg's (one merged with the background is dropped, not labelled). Clusters that hold
+        background beams stay: clutter in a positive bag, "other" in ``negative_2.bag``.
 
     Returns
     -------
@@ -347,19 +492,23 @@ def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_
     if isinstance(backgrounds, bool) or not isinstance(backgrounds, (int, np.integer)) or backgrounds < 0:
         raise ValidationError(f"backgrounds: expected a non-negative integer, got {backgrounds!r}")
 
-    def views(scan: LaserScan, segs: list[Segment], key: tuple[int, ...]
-              ) -> list[tuple[LaserScan, list[Segment], float]]:
-        # The scan as read, then its copies in front of a synthetic background (drawn per scan).
-        out = [(scan, segs, 0.0)]
+    def views(scan: LaserScan, segs: list[Segment], key: tuple[int, ...], behind: Sequence[int] = ()
+              ) -> list[tuple[list[Segment], NDArray[np.float64], float, NDArray[np.bool_], NDArray[np.bool_]]]:
+        # The scan as read, then its copies in front of a synthetic background (drawn per scan), each
+        # with the clusters kept (background_copy_kept) and those that are a recorded cluster's beams.
+        every_one = np.ones(len(segs), dtype=bool)
+        ctx0 = scan_context_features(scan, segs)
+        out = [(segs, ctx0, 0.0, every_one, every_one)]
         if backgrounds and segs:
-            near = min(float(np.mean(np.hypot(s.points[:, 0], s.points[:, 1]))) for s in segs)
-            hi = float(min(scan.range_max, 1e3))
-            lo = min(near + BACKGROUND_MARGIN, 0.99 * hi)
+            lo, hi = background_range(scan, segs, behind)
             for b in range(backgrounds):
                 rng = np.random.default_rng((background_seed, *key, b))
                 r = float(rng.uniform(lo, hi))
                 bg = with_background(scan, r, rng)
-                out.append((bg, seg.segment(bg), r))
+                vsegs = seg.segment(bg)
+                vctx = scan_context_features(bg, vsegs)
+                kept, same = background_copy_kept(segs, ctx0, vsegs, vctx, r)
+                out.append((vsegs, vctx, r, kept, same))
         return out
 
     g0 = 0
@@ -379,15 +528,23 @@ def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_
                 if legs.shape[0] == 0:
                     continue
                 tree = cKDTree(at)
-                for view, segs, r_bg in views(scan, seg.segment(scan), (0, ib, i, k, int(flip))):
+                segs0 = seg.segment(scan)
+                legs0 = []
+                if segs0:
+                    dist0, _ = tree.query(np.array([s.centroid for s in segs0]))
+                    legs0 = list(np.flatnonzero(dist0 < match_radius)) if valid_copies else []
+                for segs, vctx, r_bg, kept, same in views(scan, segs0, (0, ib, i, k, int(flip)), legs0):
                     if not segs:
                         continue
                     dist, _ = tree.query(np.array([s.centroid for s in segs]))
                     lab = np.where(dist < match_radius, "leg", np.where(dist > clutter_radius, "clutter", ""))
+                    # A copy's leg is the recorded leg's beams or nothing (not a leg merged with the wall).
+                    if valid_copies:
+                        lab = np.where(kept & ((lab != "leg") | same), lab, "")
                     keep = np.flatnonzero(lab != "")
                     if keep.size == 0:
                         continue
-                    ctx.append(scan_context_features(view, segs)[keep])
+                    ctx.append(vctx[keep])
                     clusters += [segs[j] for j in keep]
                     labels += list(lab[keep])
                     group += [g0 + i // BLOCK_SCANS] * keep.size
@@ -402,17 +559,18 @@ def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_
                 scan = full.ascending().decimated(k)
                 if flip:
                     scan = scan.mirrored().ascending()
-                for view, segs, r_bg in views(scan, seg.segment(scan), (1, it, i, k, int(flip))):
-                    if not segs:
+                for segs, vctx, r_bg, kept, _ in views(scan, seg.segment(scan), (1, it, i, k, int(flip))):
+                    keep = np.flatnonzero(kept) if valid_copies else np.arange(len(segs))
+                    if keep.size == 0:
                         continue
-                    clusters += segs
-                    labels += ["other"] * len(segs)
-                    ctx.append(scan_context_features(view, segs))
+                    clusters += [segs[j] for j in keep]
+                    labels += ["other"] * keep.size
+                    ctx.append(vctx[keep])
                     # The three scanners see the same instants: one block holds all three.
-                    group += [g0 + i // BLOCK_SCANS] * len(segs)
-                    source += [f"{neg.name}:{topic}"] * len(segs)
-                    step += [-k if flip else k] * len(segs)
-                    background += [r_bg] * len(segs)
+                    group += [g0 + i // BLOCK_SCANS] * keep.size
+                    source += [f"{neg.name}:{topic}"] * keep.size
+                    step += [-k if flip else k] * keep.size
+                    background += [r_bg] * keep.size
     return LegData(clusters, np.asarray(labels, dtype=str), np.vstack(ctx),
                    np.asarray(group, dtype=np.int64), np.asarray(source, dtype=str), np.asarray(step, dtype=np.int64),
                    np.asarray(background, dtype=np.float64))
@@ -642,9 +800,10 @@ def fit_leg_detector(data: LegData, seed: int = 0, n_test_folds: int = 10, n_spl
 def train_leg_detector(out_dir: str | Path, seed: int = 0, root: str | Path | None = None,
                        progress: bool = False, every: Sequence[int] = LEG_TRAINING_EVERY,
                        mirror: bool = LEG_TRAINING_MIRROR,
-                       backgrounds: int = LEG_TRAINING_BACKGROUNDS) -> LegEvaluation:
+                       backgrounds: int = LEG_TRAINING_BACKGROUNDS,
+                       valid_copies: bool = LEG_TRAINING_VALID_COPIES) -> LegEvaluation:
     """Fit the leg detector (:func:`fit_leg_detector` on :func:`leg_data` with ``every``,
-    ``mirror`` and ``backgrounds``) and save it as ``leg_*`` in ``out_dir``.
+    ``mirror``, ``backgrounds`` and ``valid_copies``) and save it as ``leg_*`` in ``out_dir``.
 
     Parameters
     ----------
@@ -661,6 +820,9 @@ def train_leg_detector(out_dir: str | Path, seed: int = 0, root: str | Path | No
     backgrounds : int
         Copies of each scan with a synthetic background (:data:`LEG_TRAINING_BACKGROUNDS`,
         drawn with ``background_seed=seed``).
+    valid_copies : bool
+        Keep only the valid background copies (:data:`LEG_TRAINING_VALID_COPIES`; recorded in the
+        metadata when True).
 
     Returns
     -------
@@ -673,13 +835,16 @@ def train_leg_detector(out_dir: str | Path, seed: int = 0, root: str | Path | No
     from perception.pipeline import LaserDetector
 
     clf, ev = fit_leg_detector(leg_data(root, progress=progress, every=every, mirror=mirror,
-                                        backgrounds=backgrounds, background_seed=seed), seed, progress=progress)
+                                        backgrounds=backgrounds, background_seed=seed, valid_copies=valid_copies),
+                               seed, progress=progress)
     clf.metadata = {"trained_on": "leg_tracker training_scans", "beam_steps": list(every), "mirrored": mirror,
                     "backgrounds": backgrounds, "background_margin": BACKGROUND_MARGIN,
                     "seed": seed,
                     "threshold": ev.threshold,
                     "threshold_rule": "best F1 on 4-fold out-of-fold validation, grouped by time block",
                     "metrics": asdict(ev)}
+    if valid_copies:  # only then: the shipped recipe's file stays byte for byte what it was
+        clf.metadata["valid_copies"] = True
     LaserDetector(Segmenter(**LEG_SEGMENTER), clf, None,  # type: ignore[arg-type]
                   target="leg", threshold=ev.threshold).save(out_dir, "leg")
     return ev

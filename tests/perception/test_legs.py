@@ -297,3 +297,175 @@ def test_fit_leg_detector_scores_background_copies_it_was_not_trained_on(tmp_pat
     # Trained on them: more training clusters, the test part (the scans as recorded) unchanged.
     assert ev_bg.n_train > ev_own.n_train and ev_bg.n_test == ev_own.n_test
     assert ev_bg.background_test is not None and set(ev_bg.by_step) == {1}
+
+
+# Hand-made scans for leg_data's background copies: 0.35 deg beams (the bags' 2 pi / 1024) over
+# 270 deg; legs are circles of radius 0.055 m; beams that hit nothing read inf (no return).
+_LEG_INC = 2 * np.pi / 1024
+_LEG_ANG = -383 * _LEG_INC + _LEG_INC * np.arange(768)
+
+
+def _hand_scan(legs: list[tuple[float, float]], base: np.ndarray | float = np.inf, range_max: float = 11.0
+               ) -> LaserScan:
+    r = np.broadcast_to(np.asarray(base, dtype=float), _LEG_ANG.shape).copy()
+    u = np.column_stack((np.cos(_LEG_ANG), np.sin(_LEG_ANG)))
+    for c in map(np.asarray, legs):
+        b = u @ c
+        disc = b * b - (c @ c - 0.055**2)
+        hit = disc > 0
+        r = np.where(hit, np.minimum(r, b - np.sqrt(np.where(hit, disc, 0.0))), r)
+    return LaserScan(r, -383 * _LEG_INC, _LEG_INC, range_min=0.02, range_max=range_max)
+
+
+def _fake_bags(monkeypatch: pytest.MonkeyPatch, tmp_path: Path, positive: list[tuple[LaserScan, np.ndarray]],
+               negative: list[LaserScan]) -> Path:
+    # leg_data reads the bags with perception.io.read_scans / read_pose_arrays: serve the hand-made scans.
+    import perception.io as pio
+
+    (tmp_path / "positive_1.bag").touch()
+    (tmp_path / "negative_2.bag").touch()
+
+    def read_scans(path: Path, topic: str = "/scan") -> list[LaserScan]:
+        if Path(path).name == "positive_1.bag":
+            return [s for s, _ in positive]
+        return list(negative) if topic == "/left_scan" else []
+
+    def read_pose_arrays(path: Path, topic: str) -> list[tuple[float, np.ndarray]]:
+        return [(0.1 * i, np.column_stack((at, np.zeros(len(at))))) for i, (_, at) in enumerate(positive)]
+
+    monkeypatch.setattr(pio, "read_scans", read_scans)
+    monkeypatch.setattr(pio, "read_pose_arrays", read_pose_arrays)
+    return tmp_path
+
+
+def test_background_range_by_hand() -> None:
+    from perception.classifiers.legs import background_range
+
+    scan = LaserScan(np.full(5, np.inf), 0.0, 0.1, range_max=11.0)
+    near = Segment(np.array([[2.0, 0.0], [2.1, 0.0]]), np.array([0, 1]))  # ranges 2.0, 2.1: mean 2.05
+    far = Segment(np.array([[4.0, 0.0], [4.06, 0.0]]), np.array([3, 4]))  # farthest point 4.06 m
+    # Behind the farthest point of the farthest given cluster plus 0.5 m; without: the nearest mean + 0.5.
+    assert background_range(scan, [near, far], [0, 1]) == pytest.approx((4.56, 11.0))
+    assert background_range(scan, [near, far], [0]) == pytest.approx((2.6, 11.0))
+    assert background_range(scan, [near, far]) == pytest.approx((2.55, 11.0))
+    # lo stays below hi: 0.99 * range_max when the legs reach the end of the range.
+    short = LaserScan(np.full(5, np.inf), 0.0, 0.1, range_max=4.3)
+    assert background_range(short, [near, far], [1]) == pytest.approx((0.99 * 4.3, 4.3))
+    with pytest.raises(ValidationError, match="behind"):
+        background_range(scan, [near, far], [2])
+    with pytest.raises(ValidationError, match="segments"):
+        background_range(scan, [])
+
+
+def test_background_copy_kept_by_hand() -> None:
+    from perception.classifiers.legs import background_copy_kept
+
+    a = Segment(np.array([[2.0, 0.0], [2.0, 0.1]]), np.array([3, 4]))
+    b = Segment(np.array([[3.0, 0.0]]), np.array([7]))
+    c_rec = np.array([[1.0, 3, 1, 3, 0.1, 0.17], [3.0, 3, 3, 3, 0.17, 0.17]])
+    wall = Segment(np.array([[5.0, 0.0], [5.0, 0.1]]), np.array([8, 9]))
+    merged = Segment(np.array([[2.0, 0.0], [2.0, 0.1], [2.05, 0.2]]), np.array([3, 4, 5]))
+    # a: its context changed, 2.0025 m <= 3 - 0.5: kept. b unchanged: dropped. The wall and a cluster
+    # merged with it are no recorded cluster's beams (same False): kept here, the caller decides.
+    c_copy = np.array([[1.0, 3, 1, 0.9, 0.1, 0.1], c_rec[1], [3, 3, 3, 3, 0.17, 0.1], [3, 3, 3, 3, 0.17, 0.17]])
+    kept, same = background_copy_kept([a, b], c_rec, [a, b, wall, merged], c_copy, 3.0)
+    np.testing.assert_array_equal(kept, [True, False, True, True])
+    np.testing.assert_array_equal(same, [True, True, False, False])
+    # a changed copy of b lying behind the wall (3 m > 2.6 - 0.5) or within the margin of it is dropped
+    c_b = np.vstack((c_rec[0], c_rec[1] - 0.5))
+    assert background_copy_kept([a, b], c_rec, [a, b], c_b, 2.6)[0].tolist() == [False, False]
+    assert background_copy_kept([a, b], c_rec, [a, b], c_b, 3.5)[0].tolist() == [False, True]
+    with pytest.raises(ShapeError, match="copy_context"):
+        background_copy_kept([a, b], c_rec, [a], c_copy, 3.0)
+
+
+def test_leg_data_draws_the_wall_behind_the_farthest_leg(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    # Legs at 2 m and 4 m (centres (2, 0.3) and (4, -0.3), 2.022 and 4.011 m away); nothing else returns.
+    # The farthest leg's points lie within 4.011 m, so every wall is drawn from [> 4.5 m, 11 m) with
+    # valid_copies; the shipped recipe's rule (nearest cluster + 0.5 m, from about 2.5 m) puts it in front
+    # of the 4 m leg in about 1 draw of 6.
+    at = np.array([[2.0, 0.3], [4.0, -0.3]])
+    root = _fake_bags(monkeypatch, tmp_path, [(_hand_scan([tuple(p) for p in at]), at)], [])
+    for seed in range(20):
+        d = leg_data(root, backgrounds=1, background_seed=seed, valid_copies=True)
+        rec, copy = d.background == 0, d.background > 0
+        assert d.labels[rec].tolist() == ["leg", "leg"]
+        # both legs are copied, with their own beams, in front of a wall beyond 4.5 m (the wall's own
+        # pieces lie further than 0.5 m from the legs: clutter)
+        legs = copy & (d.labels == "leg")
+        assert legs.sum() == 2 and set(d.labels[copy]) <= {"leg", "clutter"}
+        assert np.all((d.background[copy] > 4.5) & (d.background[copy] < 11.0))
+        own = [c.beam_indices.tolist() for c in d.clusters[:2]]
+        assert [d.clusters[i].beam_indices.tolist() for i in np.flatnonzero(legs)] == own
+        # the wall fills the beams beside them: the sides are no longer open (beam gap one beam, not 10 deg)
+        np.testing.assert_allclose(d.context[legs][:, 4:], _LEG_INC, rtol=1e-9)
+    # The shipped recipe (valid_copies=False) draws from [2.52, 11) m: at times a wall in front of the 4 m leg.
+    walls = [leg_data(root, backgrounds=1, background_seed=seed).background.max() for seed in range(20)]
+    assert min(walls) < 4.0
+
+
+def test_leg_data_drops_unchanged_copies_and_clusters_behind_the_wall(monkeypatch: pytest.MonkeyPatch,
+                                                                      tmp_path: Path) -> None:
+    # A negative scan: a leg-sized post at 2 m in front of an arc at 3 m that spans +-20 deg round it;
+    # every other beam has no return. The post's neighbours are returns of the arc, one beam away on
+    # both sides, and stay so with the holes filled: its copy is bit for bit itself and is dropped.
+    # The arc's copy reads the wall beside its ends; it is kept when it lies at least 0.5 m in front of
+    # the wall (wall at >= 3.5 m), dropped behind or near it. The wall is drawn from [2.5, 11) m (the
+    # post's mean range 1.95 m + 0.5 m: a negative scan has no legs to stand behind).
+    base = np.where(np.abs(_LEG_ANG) <= np.radians(20), 3.0, np.inf)
+    scan = _hand_scan([(2.0, 0.0)], base)
+    root = _fake_bags(monkeypatch, tmp_path, [], [scan])
+    seen = set()
+    for seed in range(20):
+        d = leg_data(root, backgrounds=1, background_seed=seed, valid_copies=True)
+        rec, copy = d.background == 0, d.background > 0
+        beams = [c.beam_indices.tobytes() for c in d.clusters]
+        post = [i for i in np.flatnonzero(rec) if len(d.clusters[i].points) < 20]
+        arcs = [i for i in np.flatnonzero(rec) if len(d.clusters[i].points) >= 20]
+        assert len(post) == 1 and len(arcs) == 2 and np.all(d.labels == "other")
+        r = float(np.unique(d.background[copy])[0]) if copy.any() else None
+        copied = {beams[i] for i in np.flatnonzero(copy)}
+        assert beams[post[0]] not in copied  # unchanged: never kept
+        if r is None:
+            continue
+        assert 2.5 <= r < 11.0
+        far = 3.0 + 1e-9
+        in_front = r >= far + 0.5
+        assert all((beams[i] in copied) == in_front for i in arcs)
+        seen.add(in_front)
+        # and no copy is its recorded self: every kept copy of a recorded cluster reads another context
+        for i in np.flatnonzero(copy):
+            j = [k for k in np.flatnonzero(rec) if beams[k] == beams[i]]
+            assert not j or not np.array_equal(d.context[i], d.context[j[0]])
+    assert seen == {True, False}
+
+
+def test_leg_data_drops_a_leg_merged_with_the_wall(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    from perception.classifiers.legs import with_background
+    from perception.classifiers.train import LEG_SEGMENTER
+    from perception.segmentation import Segmenter
+
+    # A leg at 2.2 m on a scanner that reaches 2.3 m, three beams without a return on each side of it
+    # and returns at 1 m on every other beam (one cluster round the scanner: its sides are the scan's
+    # ends, open in either view, so its copy is unchanged and dropped). The wall can lie no further than
+    # 2.3 m, so it is drawn in [0.99 * 2.3, 2.3) = [2.277, 2.3) m, 8 cm behind the leg's edge: within
+    # DBSCAN's 0.13 m it joins the leg, anywhere in that interval. The merged cluster's centroid stays
+    # within 0.1 m of the annotation (the rule before labelled it "leg"); it is not the recorded leg's
+    # beams, so it is no leg now (and no clutter: it lies within 0.5 m of the leg).
+    probe = _hand_scan([(2.2, 0.0)])
+    hit = np.flatnonzero(probe.valid)
+    base = np.full(_LEG_ANG.size, 1.0)
+    base[hit[0] - 3: hit[-1] + 4] = np.inf
+    scan = _hand_scan([(2.2, 0.0)], base, range_max=2.3)
+    seg = Segmenter(**LEG_SEGMENTER)
+    leg = [s for s in seg.segment(scan) if np.array_equal(s.beam_indices, hit)]
+    assert len(leg) == 1
+    at = np.array([leg[0].centroid])
+    for r in (0.99 * 2.3, np.nextafter(2.3, 0.0)):
+        merged = [s for s in seg.segment(with_background(scan, r)) if set(hit) < set(s.beam_indices.tolist())]
+        assert len(merged) == 1 and np.linalg.norm(merged[0].centroid - at[0]) < 0.1
+    root = _fake_bags(monkeypatch, tmp_path, [(scan, at)], [])
+    for seed in range(5):
+        d = leg_data(root, backgrounds=1, background_seed=seed, valid_copies=True)
+        assert d.labels[d.background == 0].tolist() == ["clutter", "leg"]
+        assert not np.any(d.background > 0)
