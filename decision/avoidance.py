@@ -263,12 +263,14 @@ def histogram_gaps(edges: ArrayLike, depth: ArrayLike, depth_step: float = 0.5) 
     return [g for _, _, g in _gap_runs(e, d, step)]
 
 
-def _gap_runs(e: NDArray[np.float64], d: NDArray[np.float64],
-              depth_step: float) -> list[tuple[int, int, HistogramGap]]:
-    """:func:`histogram_gaps` on checked arrays, each gap with its first and last bin."""
+def _gap_runs(e: NDArray[np.float64], d: NDArray[np.float64], depth_step: float,
+              unseen: NDArray[np.bool_] | None = None) -> list[tuple[int, int, HistogramGap]]:
+    """:func:`histogram_gaps` on checked arrays, each gap with its first and last bin; with
+    ``unseen`` (B,) (:attr:`~perception.stereo.DistanceMap.unseen`) no gap holds an unseen bin."""
     return [(s, t, HistogramGap(right=float(e[s]), left=float(e[t + 1]), right_depth=float(d[s - 1]),
                                 left_depth=float(d[t + 1])))
-            for s, t in free_runs(d, depth_step) if np.isfinite(d[s - 1]) and np.isfinite(d[t + 1])]
+            for s, t in free_runs(d, depth_step) if np.isfinite(d[s - 1]) and np.isfinite(d[t + 1])
+            and (unseen is None or not unseen[s:t + 1].any())]
 
 
 def _point(value: ArrayLike, name: str, n: int) -> NDArray[np.float64]:
@@ -399,7 +401,8 @@ class BinaryHistogramController:
 
     def _gaps(self, dmap: DistanceMap) -> list[HistogramGap]:
         height = np.asarray(dmap.height, dtype=float)
-        runs = _gap_runs(np.asarray(dmap.edges, dtype=float), np.asarray(dmap.depth, dtype=float), self.depth_step)
+        runs = _gap_runs(np.asarray(dmap.edges, dtype=float), np.asarray(dmap.depth, dtype=float), self.depth_step,
+                         dmap.unseen)
         # lower than the chair overhead (a bar at 1.15 m): the same measurement as the freespace
         # decision's z_h (it steered for such a door next to an open one)
         return [g for s, t, g in runs

@@ -158,7 +158,7 @@ def _cmd_freespace(args: argparse.Namespace) -> int:
     from decision.pipeline import freespace_from_files
 
     print(freespace_from_files(Path(args.left), Path(args.right), focal_px=args.focal, baseline_m=args.baseline,
-                               camera_height_m=args.camera_height))
+                               camera_height_m=args.camera_height, cx=args.cx, cy=args.cy, doffs=args.doffs))
     print("(one image pair: its one measurement is fed to the BR filter for every frame of the window, with "
           "control stop; the averages are one frame's evidence repeated, not that many frames')")
     return 0
@@ -268,6 +268,12 @@ def build_parser() -> argparse.ArgumentParser:
                    "camera has 686.24)")
     f.add_argument("--baseline", type=_METRES, default=0.12, help="baseline in metres (default 0.12)")
     f.add_argument("--camera-height", type=_METRES, default=1.0, help="camera height above the floor, m (> 0)")
+    f.add_argument("--cx", type=_number("a finite column in pixels"), default=None,
+                   help="principal point column, pixels (default: the image centre, (W - 1) / 2)")
+    f.add_argument("--cy", type=_number("a finite row in pixels"), default=None,
+                   help="principal point row, pixels (default: the image centre, (H - 1) / 2)")
+    f.add_argument("--doffs", type=_number("a finite offset in pixels"), default=0.0,
+                   help="cx_right - cx_left, pixels (Middlebury's doffs; default 0)")
     return p
 
 

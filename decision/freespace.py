@@ -477,8 +477,8 @@ def evaluate_doorway(left: ArrayLike | Sequence[ArrayLike], right: ArrayLike | S
     ----------
     left, right : array_like (H, W[, C]), array (N, H, W[, C]), or sequence of (H, W[, C])
         One rectified pair, or one pair per frame: a stack of ``N`` frames along the
-        first axis or a list of them. A 3-D array is one colour image when its last axis
-        has 3 or 4 channels and a stack of ``N`` grey frames otherwise. A single pair is
+        first axis or a list of them. A 3-D array is one image when its last axis has 1 to
+        4 channels (grey, grey + alpha, RGB, RGBA) and a stack of ``N`` grey frames otherwise. A single pair is
         measured once and that measurement is fed ``n_frames`` times (a standing chair
         seeing a still scene: no new information, but the decision then shows what the
         model makes of it).
@@ -546,7 +546,9 @@ def _frames(images: ArrayLike | Sequence[ArrayLike], name: str) -> tuple[list[An
     if isinstance(images, list | tuple):
         return list(images), False
     a = np.asarray(images)
-    if a.ndim == 2 or (a.ndim == 3 and a.shape[-1] in (3, 4)):
+    if a.ndim == 2 or (a.ndim == 3 and a.shape[-1] in (1, 2, 3, 4)):
+        # one image: grey, grey + alpha, RGB or RGBA (a trailing axis of 1 is how several
+        # readers give a grey image; a stack of frames is never one or two pixels wide)
         return [a], True
     if a.ndim in (3, 4):  # (N, H, W) grey or (N, H, W, C) colour frames
         return list(a), False

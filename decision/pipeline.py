@@ -1102,7 +1102,8 @@ def _track_file_label(path: Path | str) -> str | None:
 
 
 def freespace_from_files(left: Path | str, right: Path | str, focal_px: float = 700.0,
-                         baseline_m: float = 0.12, camera_height_m: float = 1.0) -> str:
+                         baseline_m: float = 0.12, camera_height_m: float = 1.0, cx: float | None = None,
+                         cy: float | None = None, doffs: float = 0.0) -> str:
     r"""The BR freespace decision for one rectified stereo pair read from image files.
 
     The pair is matched, triangulated with :math:`Z = f B / d`, mapped and its gap classified;
@@ -1119,6 +1120,10 @@ def freespace_from_files(left: Path | str, right: Path | str, focal_px: float = 
         :math:`B`, metres.
     camera_height_m : float
         The optical centre's height above the floor, metres.
+    cx, cy : float, optional
+        Principal point, pixels (default: the image centre).
+    doffs : float
+        ``cx_right - cx_left``, pixels (Middlebury's ``doffs``).
 
     Returns
     -------
@@ -1127,7 +1132,8 @@ def freespace_from_files(left: Path | str, right: Path | str, focal_px: float = 
     """
     from decision.freespace import freespace_from_files as decide
 
-    return str(decide(left, right, focal_px=focal_px, baseline_m=baseline_m, camera_height_m=camera_height_m))
+    return str(decide(left, right, focal_px=focal_px, baseline_m=baseline_m, camera_height_m=camera_height_m,
+                      cx=cx, cy=cy, doffs=doffs))
 
 
 def simulate_to_bag(out: Path | str, scenario: str = "hospital_corridor", duration: float | None = 20.0,

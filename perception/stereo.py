@@ -201,8 +201,8 @@ def as_gray_pair(left: ArrayLike, right: ArrayLike) -> tuple[NDArray[np.float32]
     RGB intensities jointly; their mean is what a single-channel matcher sees). A float
     pair whose values lie in [0, 1] (up to :data:`FLOAT_UNIT_MAX`, 1.5, for a rectification's
     overshoot) is read as intensities out of 1 and scaled by 255, to the grey levels of an 8-bit
-    image. 8-bit images keep their grey levels; deeper integer images (a 12- or 16-bit camera)
-    are scaled by :math:`255 / (2^n - 1)`, :math:`n` the bits their pair's 99.9th percentile
+    image. 8-bit images keep their grey levels; deeper images (a 12- or 16-bit camera, as
+    integers or as floats above 255) are scaled by :math:`255 / (2^n - 1)`, :math:`n` the bits their pair's 99.9th percentile
     needs (a few hot pixels do not change it).
 
     Parameters
@@ -245,11 +245,12 @@ def as_gray_pair(left: ArrayLike, right: ArrayLike) -> tuple[NDArray[np.float32]
         # left the pair unscaled and every pixel below the texture threshold.
         ga *= np.float32(255.0)
         gb *= np.float32(255.0)
-    elif a.dtype.kind in "ui" and top > 255.0:
-        # A 12- or 16-bit camera: its grey levels saturated the prefilter cap almost everywhere
-        # (bad-0.5 doubled on a rendered door). Scaled by its bit depth to the 8-bit levels; the
-        # depth is read from the pair's 99.9th percentile (of every 4th pixel and row), so a few
-        # hot pixels do not halve the scale of the rest (the largest value did).
+    elif top > 255.0:
+        # A 12- or 16-bit camera (its integer frames, or the same as floats after a remap): its
+        # grey levels saturated the prefilter cap almost everywhere (bad-0.5 doubled on a
+        # rendered door). Scaled by its bit depth to the 8-bit levels; the depth is read from
+        # the pair's 99.9th percentile (of every 4th pixel and row), so a few hot pixels do not
+        # halve the scale of the rest (the largest value did).
         level = float(np.quantile(np.concatenate((ga[::4, ::4].ravel(), gb[::4, ::4].ravel())), 0.999))
         if level > 255.0:
             full = float(2 ** int(np.ceil(np.log2(level + 1.0))) - 1)
@@ -874,6 +875,9 @@ class PointMap:
         :math:`(c_y - v_0) / f` of the topmost row :math:`v_0` the points could come from
         (the first row inside ``border``): the top of the view at forward distance
         :math:`x` is :math:`z_{top}(x) = h_c + x (c_y - v_0) / f` (None: not known).
+    focal : float or None
+        :math:`f` of the camera, pixels: :func:`distance_map` scales its point counts by it
+        (None: not known).
     """
 
     xyz: NDArray[np.float64]
@@ -881,6 +885,7 @@ class PointMap:
     cols: NDArray[np.intp]
     camera_height: float | None = None
     top_slope: float | None = None
+    focal: float | None = None
 
     def __len__(self) -> int:
         return int(self.xyz.shape[0])
@@ -908,7 +913,7 @@ class PointMap:
 
 
 def point_map(disparity: DisparityMap | ArrayLike, camera: StereoCamera, camera_height: float,
-              use_filled: bool = False, border: int = 0) -> PointMap:
+              use_filled: bool = False, border: int = 0, allow_empty: bool = False) -> PointMap:
     r"""Triangulate every measured pixel (equation 2) into the body frame.
 
     .. math:: Z = \frac{fB}{d + d_{offs}},\;
@@ -926,6 +931,9 @@ def point_map(disparity: DisparityMap | ArrayLike, camera: StereoCamera, camera_
     border : int
         Skip pixels within ``border`` pixels of the image edge: their
         matching window reached into the (mirrored) padding.
+    allow_empty : bool
+        A disparity without a valid pixel (a covered lens, a blank wall filling the view) gives
+        an empty point map (N = 0) instead of raising: a frame that saw nothing.
 
     Returns
     -------
@@ -938,7 +946,7 @@ def point_map(disparity: DisparityMap | ArrayLike, camera: StereoCamera, camera_
     ShapeError
         If the disparity is not 2-D.
     ValidationError
-        If no pixel has a usable disparity, or every disparity is zero
+        If no pixel has a usable disparity (unless ``allow_empty``), or every disparity is zero
         (points at infinity: the pair is probably not a stereo pair).
     """
     hc = _finite_scalar(camera_height, "camera_height")
@@ -958,6 +966,9 @@ def point_map(disparity: DisparityMap | ArrayLike, camera: StereoCamera, camera_
         inner[border:-border, border:-border] = True
         mask = mask & inner
     if not mask.any():
+        if allow_empty:
+            return PointMap(np.empty((0, 3)), np.empty(0, dtype=np.intp), np.empty(0, dtype=np.intp),
+                            camera_height=hc, top_slope=(camera.cy - border) / camera.f, focal=camera.f)
         raise ValidationError("disparity: no valid pixel (every disparity is NaN or unmeasured)")
     total = d[mask] + camera.doffs
     if np.all(total == 0):
@@ -972,7 +983,7 @@ def point_map(disparity: DisparityMap | ArrayLike, camera: StereoCamera, camera_
     y_opt = (rows - camera.cy) * z_opt / camera.f
     xyz = np.stack([z_opt, -x_opt, hc - y_opt], axis=1)
     xyz.setflags(write=False)
-    return PointMap(xyz, rows, cols, camera_height=hc, top_slope=(camera.cy - border) / camera.f)
+    return PointMap(xyz, rows, cols, camera_height=hc, top_slope=(camera.cy - border) / camera.f, focal=camera.f)
 
 
 @dataclass(frozen=True, eq=False)
@@ -1006,6 +1017,11 @@ class DistanceMap:
         The deepest gap plane whose overhead search is whole, ``max_range - slab`` metres: the
         points of a structure further than ``max_range`` were left out, so a gap beyond this
         has no measured height however low its bar (None: not known).
+    through : ndarray, shape (B,), or None
+        Number of measured points of any height, floor included, beyond the bin's gap plane
+        (:math:`x > G_i`): the evidence that the camera sees through the bin (the floor or the
+        room behind a door). A closed plain door has none: its panel is left unmeasured, and
+        the floor in front of it lies before the plane (None: not known).
     """
 
     edges: NDArray[np.float64]
@@ -1016,11 +1032,23 @@ class DistanceMap:
     body_depth: NDArray[np.float64] | None = None
     body_height: float | None = None
     overhead_reach: float | None = None
+    through: NDArray[np.int64] | None = None
 
     @property
     def centres(self) -> NDArray[np.float64]:
         """Bin centres, shape (B,)."""
         return 0.5 * (self.edges[1:] + self.edges[:-1])
+
+    @property
+    def unseen(self) -> NDArray[np.bool_]:
+        r"""Bins not seen through, shape (B,): ``measured == 0`` or ``through == 0`` where known
+        (all False for a map without either). Their ``inf`` depth is no data, not free space,
+        so no gap holds one (:func:`extract_freespace`, the histogram controller)."""
+        out = np.zeros(np.shape(self.depth), dtype=bool)
+        for counts in (self.measured, self.through):
+            if counts is not None:
+                out |= np.asarray(counts) == 0
+        return out
 
 
 def _binned_low(values: NDArray[np.float64], bins: NDArray[np.intp], n_bins: int,
@@ -1048,9 +1076,9 @@ def _binned_low(values: NDArray[np.float64], bins: NDArray[np.intp], n_bins: int
 
 
 def distance_map(points: PointMap, lateral_range: tuple[float, float] = (-2.0, 2.0),
-                 bin_width: float = 0.02, max_range: float = 5.0, floor_clearance: float = 0.10,
+                 bin_width: float | None = None, max_range: float = 5.0, floor_clearance: float = 0.10,
                  wall_height: float = 0.60, max_height: float = 2.5, slab: float = 0.30,
-                 percentile: float | None = 2.0, min_points: int = 20, cluster_points: int = 8,
+                 percentile: float | None = 2.0, min_points: int | None = None, cluster_points: int | None = None,
                  cluster_size: float = 0.03, depth_step: float = 0.5,
                  body_height: float = 1.2) -> DistanceMap:
     r"""Project the point map onto the floor plane (section 2.2, steps 1-4).
@@ -1080,8 +1108,11 @@ def distance_map(points: PointMap, lateral_range: tuple[float, float] = (-2.0, 2
     points : PointMap
     lateral_range : (float, float)
         Right and left limits of the map, metres (``y`` is positive to the left).
-    bin_width : float
-        Lateral bin width, metres.
+    bin_width : float or None
+        Lateral bin width, metres. None: 0.02, or the width of one pixel at ``max_range``,
+        :math:`x_{max} / f`, where that is wider (a point map of known ``focal``): at 160 x 120 a
+        pixel 4.6 m away spans 2.7 cm, and 2 cm bins left every third bin of a back wall empty,
+        which cut a doorway into one-bin runs.
     max_range : float
         Points further than this are ignored (the paper uses 5 m).
     floor_clearance, wall_height, max_height, slab : float
@@ -1091,13 +1122,18 @@ def distance_map(points: PointMap, lateral_range: tuple[float, float] = (-2.0, 2
         :math:`k`-th smallest depth of a bin of :math:`n` points,
         :math:`k = \max(1, \lfloor q (n - 1) / 100 \rfloor)` (0-based, so never the nearest
         point alone) for :math:`q > 0`.
-    cluster_points, cluster_size : int, float
-        :math:`k` and :math:`\delta` of the overhead height.
-    min_points : int
+    cluster_points, cluster_size : int or None, float
+        :math:`k` and :math:`\delta` of the overhead height; ``cluster_points`` None: 8 for the
+        640 x 480 camera, scaled as ``min_points``, at least 2.
+    min_points : int or None
         Bins with fewer floor-standing points
         than this count as empty: a few stray matches along a depth edge do not
         make a wall. A wall 5 m away still gives ~180 points per 2 cm bin at
-        640 x 480, so 20 keeps every real one.
+        640 x 480, so 20 keeps every real one. None: 20 scaled by
+        :math:`(f / f_{ref})^2` (:data:`REFERENCE_FOCAL`; the pixels a surface puts in a bin),
+        at least 3, for a point map of known ``focal``; else 20. A 160 x 120 camera puts 16
+        times fewer points in a bin: with the fixed counts a bar at 1.15 m across a door 3 m
+        away (5 points a bin) read as no bar (review round nine).
     body_height : float
         :math:`h_b` of :attr:`DistanceMap.body_depth`: the height of what must pass (the
         paper's chair, 1.2 m); overhanging structure between ``wall_height`` and it counts
@@ -1110,10 +1146,20 @@ def distance_map(points: PointMap, lateral_range: tuple[float, float] = (-2.0, 2
     lo, hi = (_finite_scalar(v, "lateral_range") for v in lateral_range)
     if not hi > lo:
         raise ValidationError(f"lateral_range: expected (right, left) with left > right, got {lateral_range}")
-    if not bin_width > 0 or not max_range > 0:
+    if not max_range > 0:
+        raise ValidationError("bin_width/max_range: expected values > 0")
+    if bin_width is None:
+        bin_width = 0.02 if points.focal is None else max(0.02, float(max_range) / float(points.focal))
+    if not bin_width > 0:
         raise ValidationError("bin_width/max_range: expected values > 0")
     if percentile is not None and not 0 <= percentile <= 100:
         raise ValidationError(f"percentile: expected a value in [0, 100] or None, got {percentile}")
+    # the pixels a surface puts in a bin: (f bw / x) (f dz / x), relative to 640 x 480 and 2 cm
+    ratio2 = 1.0 if points.focal is None else (float(points.focal) / REFERENCE_FOCAL) ** 2 * bin_width / 0.02
+    if min_points is None:
+        min_points = 20 if points.focal is None else max(3, round(20 * ratio2))
+    if cluster_points is None:
+        cluster_points = 8 if points.focal is None else max(2, round(8 * ratio2))
     n_bins = int(np.ceil((hi - lo) / bin_width - 1e-9))
     edges = np.asarray(lo + bin_width * np.arange(n_bins + 1), dtype=np.float64)
     x, y, z = points.xyz[:, 0], points.xyz[:, 1], points.xyz[:, 2]
@@ -1122,6 +1168,7 @@ def distance_map(points: PointMap, lateral_range: tuple[float, float] = (-2.0, 2
     b = np.clip(((y - lo) / bin_width).astype(np.intp), 0, n_bins - 1)
     measured = np.bincount(b, minlength=n_bins).astype(np.int64)
     measured.setflags(write=False)
+    x_all, b_all = x, b
     keep = (z > floor_clearance) & (z < max_height)
     x, z, b = x[keep], z[keep], b[keep]
     standing = z < wall_height
@@ -1129,6 +1176,8 @@ def distance_map(points: PointMap, lateral_range: tuple[float, float] = (-2.0, 2
     depth = _binned_low(x[standing], b[standing], n_bins, percentile)
     depth[counts < min_points] = np.inf
     plane = _gap_plane(depth, depth_step)
+    through = np.bincount(b_all[x_all > plane[b_all]], minlength=n_bins).astype(np.int64)
+    through.setflags(write=False)
     near = x <= plane[b] + slab
     height = _binned_cluster_low(z[near], b[near], n_bins, cluster_points, cluster_size)
     hb = _finite_scalar(body_height, "body_height")
@@ -1140,7 +1189,7 @@ def distance_map(points: PointMap, lateral_range: tuple[float, float] = (-2.0, 2
     counts.setflags(write=False)
     body.setflags(write=False)
     return DistanceMap(edges, depth, height, counts, measured, body_depth=body, body_height=hb,
-                       overhead_reach=float(max_range) - float(slab))
+                       overhead_reach=float(max_range) - float(slab), through=through)
 
 
 def _binned_cluster_low(values: NDArray[np.float64], bins: NDArray[np.intp], n_bins: int, k: int,
@@ -1385,7 +1434,8 @@ def extract_freespace(dmap: DistanceMap, points: PointMap | None = None, depth_s
 
     The gaps are the free runs of :func:`free_runs` (bins deeper than the
     nearer of their two frames by more than ``depth_step``), at least
-    ``min_width`` wide. Its
+    ``min_width`` wide, none of whose bins is :attr:`DistanceMap.unseen` (a run
+    through bins that show nothing beyond the frames is no data, not a gap). Its
     edges are the innermost frame points (the largest ``y`` of the right frame
     bin and the smallest ``y`` of the left one) when ``points`` is given, else
     the bin edges; its depth is the nearer frame's, each frame's the median of its
@@ -1422,8 +1472,10 @@ def extract_freespace(dmap: DistanceMap, points: PointMap | None = None, depth_s
         Right to left.
     """
     gaps: list[Gap] = []
+    unseen = dmap.unseen
     for i, j in free_runs(dmap.depth, depth_step):
-        if np.isfinite(dmap.depth[i - 1]) and np.isfinite(dmap.depth[j + 1]):
+        # a gap must show space through every bin: an unseen one (a closed plain door) is no data
+        if np.isfinite(dmap.depth[i - 1]) and np.isfinite(dmap.depth[j + 1]) and not unseen[i:j + 1].any():
             # the gap plane of distance_map's overhead search: each frame's median of three bins
             depth = min(_frame_depth(dmap.depth, i - 1, -1), _frame_depth(dmap.depth, j + 1, 1))
             right, left = _gap_edges(dmap, points, i - 1, j + 1, plane=depth, band=frame_band)
@@ -1488,6 +1540,17 @@ MIN_DEPTH = 1.3
 #: 4.63 px, 1.1, with the 1/8 prefilter scale before that).
 FATTENING_PER_HALF_WINDOW = 0.75
 
+#: Focal length (px) of the camera the fattening and :func:`distance_map`'s point counts were
+#: measured with: the paper's Bumblebee at 640 x 480 (:func:`perception.stereo_render.default_camera`).
+#: :func:`measure_freespace` scales the counts by :math:`(f / f_{ref})^2` (the pixels a surface
+#: puts in a bin) and applies the fattening only within ``FATTENING_FOCAL_RANGE`` of it.
+REFERENCE_FOCAL = 686.24
+
+#: Range of :math:`f / f_{ref}` within which the calibrated fattening correction is applied; outside
+#: it none is (measured at 160 x 120, the 3 px correction widened a 0.84 m door to 0.91-0.93 m,
+#: review round nine): uncorrected, a gap reads up to :math:`2 \cdot 3` px narrower, the safe side.
+FATTENING_FOCAL_RANGE = (0.8, 1.25)
+
 
 def measure_freespace(left: ArrayLike, right: ArrayLike, camera: StereoCamera, camera_height: float,
                       matcher: SADMatcher | None = None, fattening_px: float | None = None,
@@ -1506,7 +1569,9 @@ def measure_freespace(left: ArrayLike, right: ArrayLike, camera: StereoCamera, c
         ``MIN_DEPTH`` (1.3 m: 64 disparities for the paper's camera).
     fattening_px : float, optional
         Edge correction for :func:`extract_freespace`; default
-        ``FATTENING_PER_HALF_WINDOW * M`` for the matcher's half-window ``M``.
+        ``FATTENING_PER_HALF_WINDOW * M`` for the matcher's half-window ``M`` when
+        :math:`f / f_{ref}` (:data:`REFERENCE_FOCAL`) lies in :data:`FATTENING_FOCAL_RANGE`,
+        else 0 (not calibrated there: the gaps read narrower, the safe side).
     **map_kwargs
         Passed to :func:`distance_map`.
 
@@ -1534,9 +1599,15 @@ def measure_freespace(left: ArrayLike, right: ArrayLike, camera: StereoCamera, c
         n_d = int(min(256, max(16, np.ceil(camera.f * camera.baseline / MIN_DEPTH / 16) * 16)))
         matcher = SADMatcher(num_disparities=n_d)
     disp = matcher.compute(left, right)
-    pts = point_map(disp, camera, camera_height, border=matcher.block_size // 2)
+    # a frame without one matched pixel (a covered lens, a blank wall) saw nothing: no gap
+    pts = point_map(disp, camera, camera_height, border=matcher.block_size // 2, allow_empty=True)
+    ratio = camera.f / REFERENCE_FOCAL
     dmap = distance_map(pts, **map_kwargs)
-    fat = FATTENING_PER_HALF_WINDOW * (matcher.block_size // 2) if fattening_px is None else fattening_px
+    if fattening_px is None:
+        lo, hi = FATTENING_FOCAL_RANGE
+        fat = FATTENING_PER_HALF_WINDOW * (matcher.block_size // 2) if lo <= ratio <= hi else 0.0
+    else:
+        fat = fattening_px
     band = (map_kwargs.get("floor_clearance", 0.10), map_kwargs.get("wall_height", 0.60))
     gaps = extract_freespace(dmap, pts, fattening_px=fat, focal_px=camera.f, frame_band=band)
     return FreespaceMeasurement(gaps, dmap, len(pts))

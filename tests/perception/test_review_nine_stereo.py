@@ -178,3 +178,25 @@ def test_a_narrow_door_does_not_pass_at_low_resolution() -> None:
         frame = render_stereo(doorway_scene("narrow", distance=3.0), cam, (120, 160), rng=seed)
         statuses.append(evaluate_doorway(frame.left, frame.right, cam, 1.0, n_frames=1).status)
     assert "pass" not in statuses, statuses
+
+
+def test_a_closed_plain_door_over_a_seen_floor_is_no_gap() -> None:
+    """The exact disparities of a wall 3 m away with a 0.9 m door, the floor in front of it
+    seen, but the door closed by a plain panel that the matcher leaves unmeasured (NaN where
+    the opening would be). By construction nothing beyond the wall's plane is seen in the
+    panel's bins (the floor points there lie at x < 3 m), so there is no gap to pass: the
+    panel's bins have ``measured > 0`` (the floor) and ``through == 0``. The open door (the same
+    scene, the back wall and the floor behind the door seen) keeps its 0.9 m gap."""
+    w, h = 640, 480
+    f = (w / 2) / np.tan(np.deg2rad(50) / 2)
+    disp, cam = _door_disparity(w, h, f, 0.12, bar=None)
+    v, u = np.mgrid[0:h, 0:w].astype(float)
+    y, z = -(u - cam.cx) / f * 3.0, 1.0 + -(v - cam.cy) / f * 3.0
+    panel = (np.abs(y) <= 0.45) & (z >= 0) & (z <= 2.0)
+    closed = np.where(panel, np.nan, disp)
+    open_gaps = extract_freespace(distance_map(pts := point_map(disp, cam, 1.0, border=4)), pts)
+    assert [round(g.left - g.right, 1) for g in open_gaps if abs(g.centre) < 0.2] == [0.9]
+    dmap = distance_map(pts := point_map(closed, cam, 1.0, border=4))
+    door = np.abs(dmap.centres) < 0.4
+    assert (np.asarray(dmap.measured)[door] > 0).all() and (np.asarray(dmap.through)[door] == 0).all()
+    assert [g for g in extract_freespace(dmap, pts) if abs(g.centre) < 0.45] == []
