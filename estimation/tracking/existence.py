@@ -56,6 +56,21 @@ def _leak(dt: float, time_constant: float) -> float:
     return float(0.5 * -np.expm1(-dt / time_constant))
 
 
+_ONE = np.array(1.0)
+"""1.0 as a 0-d array: a ufunc takes it for less than a Python float."""
+
+
+@functools.lru_cache(maxsize=64)
+def _leak_factors(dt: float, time_constant: float) -> tuple[Array, Array]:
+    """:func:`_leak` ``a`` and ``1 - a`` as 0-d arrays (cheaper ufunc operands than floats)."""
+    a = _leak(dt, time_constant)
+    return np.array(a), np.array(1.0 - a)
+
+
+_LIKELIHOOD_ROWS: dict[tuple[float, float, float, float], Array] = {}
+""":meth:`ExistenceModel._likelihood_rows` per (P_D, P_R, clip, class probability)."""
+
+
 @dataclass(frozen=True)
 class ExistenceModel:
     r"""Parameters of the existence filter.
@@ -143,6 +158,47 @@ class ExistenceModel:
             return p_yes
         a = _leak(dt, self.time_constant)
         return (1.0 - a) * p_yes + a * (1.0 - p_yes)
+
+    def _predict_into(self, p_yes: Array, dt: float) -> None:
+        """:meth:`predict` written into ``p_yes`` (the same floats; for the tracker, whose
+        existence column is updated in place every scan)."""
+        if not (isinstance(dt, float) and 0.0 <= dt < math.inf):
+            dt = _seconds(dt)
+        if p_yes.size == 0 or dt == 0.0:
+            return
+        a, keep = _leak_factors(dt, self.time_constant)
+        moved = np.subtract(_ONE, p_yes)  # a (1 - p)
+        moved *= a
+        p_yes *= keep  # (1 - a) p
+        p_yes += moved
+
+    def _update_into(self, p_yes: Array, detected: NDArray[np.bool_], class_probability: float) -> None:
+        """:meth:`update` written into ``p_yes`` for one class probability and every track in
+        view (``missed`` and ``detection_probability`` None): the same floats, with each
+        row's likelihoods (yes, no) one gathered row of a table kept per probability."""
+        if p_yes.size == 0:
+            return
+        lik = self._likelihood_rows(class_probability).take(detected, axis=0)
+        num = lik[:, 0] * p_yes
+        den = np.subtract(_ONE, p_yes)
+        den *= lik[:, 1]
+        den += num
+        np.divide(num, den, out=p_yes)
+
+    def _likelihood_rows(self, class_probability: float) -> Array:
+        """Rows (2, 2): the likelihoods (yes, no) of a miss (row 0) and of a detection of
+        class probability ``class_probability`` (row 1), as :meth:`update` computes them."""
+        key = (self.detection_probability, self.repeat_probability, self.clip, class_probability)
+        rows = _LIKELIHOOD_ROWS.get(key)
+        if rows is None:
+            c = min(max(class_probability, self.clip), 1.0 - self.clip)
+            q = 1.0 - max(self.detection_probability, self.repeat_probability)
+            rows = np.array([[q, 1.0 - self.repeat_probability], [c, 1.0 - c]])
+            rows.setflags(write=False)
+            if len(_LIKELIHOOD_ROWS) >= 64:
+                _LIKELIHOOD_ROWS.clear()
+            _LIKELIHOOD_ROWS[key] = rows
+        return rows
 
     def likelihoods(
         self, detected: NDArray[np.bool_], class_probability: Array, missed: NDArray[np.bool_]

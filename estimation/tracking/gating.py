@@ -364,16 +364,29 @@ def gate_2d_packed(
         if found is None:
             found = _ball_pairs(cKDTree(z), z_pred, np.sqrt((s[:, 0] + s[:, 2]) * threshold), m)
         rows, cols = found
-    nu = z.take(cols, axis=0) - z_pred.take(rows, axis=0)  # take: cheaper than z[cols]
-    nx, ny = nu[:, 0], nu[:, 1]
+    # d2 = (s11 nx nx - 2 s01 nx ny + s00 ny ny) / |S|, the same floats (the same
+    # products in the same order) in fewer calls: both squares in one product of (P, 2)
+    # blocks, the columns (s11, s00) a view; in place, so no temporaries
+    nu = z.take(cols, axis=0)  # take: cheaper than z[cols]
+    nu -= z_pred.take(rows, axis=0)
     g = s.take(rows, axis=0)
-    d2 = (g[:, 2] * nx * nx - 2.0 * g[:, 1] * nx * ny + g[:, 0] * ny * ny) / g[:, 3]
-    keep = d2 <= threshold
-    rows, cols, d2 = rows[keep], cols[keep], d2[keep]  # 1-D: a mask index beats compress
+    sq = g[:, 2::-2] * nu  # s11 nx, s00 ny
+    sq *= nu
+    d2 = g[:, 1] * _TWO
+    d2 *= nu[:, 0]
+    d2 *= nu[:, 1]
+    np.subtract(sq[:, 0], d2, out=d2)
+    d2 += sq[:, 1]
+    d2 /= g[:, 3]
+    keep = (d2 <= threshold).nonzero()[0]
+    rows, cols, d2 = rows.take(keep), cols.take(keep), d2.take(keep)  # one index, three gathers
     if not ordered:
         return GatedPairs._make(rows, cols, d2, log_det, n, m)
     return _canonical(rows, cols, d2, log_det, n, m)
 
+
+_TWO = np.array(2.0)
+"""2.0 as a 0-d array: a ufunc takes it for less than a Python float (no scalar discovery)."""
 
 _ALL_PAIRS_LIMIT = 256
 """Up to this many track-detection pairs, all of them are candidates (no search)."""
@@ -411,8 +424,10 @@ def _strip_pairs(
     # array methods rather than np.* functions: these run once per scan on small
     # arrays, where the functions' Python dispatch costs as much as the work
     zx = z[:, 0]
-    order = zx.argsort(kind="stable")
-    xs = zx[order]
+    # any order of equal x gives each track the same set of candidates (only their order,
+    # which no caller depends on, could differ), so the cheaper unstable sort serves
+    order = zx.argsort()
+    xs = zx.take(order)
     cx = centres[:, 0]
     lo = xs.searchsorted(cx - radius, side="left")
     hi = xs.searchsorted(cx + radius, side="right")
@@ -421,11 +436,27 @@ def _strip_pairs(
     total = int(ends[-1]) if ends.size else 0
     if total > _SWEEP_MAX_PAIRS:
         return None
-    rows = np.arange(centres.shape[0], dtype=np.int64).repeat(counts)
+    count = _counting(max(total, centres.shape[0]))
+    rows = count[: centres.shape[0]].repeat(counts)
     # pair k of track i is detection order[lo_i + k - first_i], first_i = ends_i - counts_i,
     # and first_i - lo_i = ends_i - hi_i
-    pos = np.arange(total, dtype=np.int64) - (ends - hi).repeat(counts)
-    return rows, order[pos].astype(np.int64, copy=False)
+    pos = count[:total] - (ends - hi).repeat(counts)
+    return rows, order.take(pos)
+
+
+_COUNTING = np.arange(0, dtype=np.int64)
+
+
+def _counting(n: int) -> NDArray[np.int64]:
+    """A read-only ``arange`` of at least ``n`` int64 (kept across calls: slices of it
+    cost less than a fresh ``np.arange``)."""
+    global _COUNTING
+    count = _COUNTING
+    if count.size < n:
+        count = np.arange(max(n, 2 * count.size), dtype=np.int64)
+        count.setflags(write=False)
+        _COUNTING = count
+    return count
 
 
 _K_NEAREST = 8

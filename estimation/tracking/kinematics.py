@@ -101,6 +101,9 @@ _GAIN_P = np.array([4 * i + k for k in range(2) for i in range(4) for _ in range
 _GAIN_S = np.array([2 * k + j for k in range(2) for _ in range(4) for j in range(2)])
 """Factors :math:`P_{ik}` and :math:`S^{-1}_{kj}` of :math:`K_{ij}` for k = 0, then k = 1."""
 _GAIN_SIGNS = _ADJUGATE_SIGNS[_GAIN_S]
+_PACKED_GAIN_S = _PACKED_ADJUGATE[_GAIN_S]
+_FULL_GAIN_S = _ADJUGATE[_GAIN_S]
+""":math:`S^{-1}` factors of the gain gathered from the gate's rows, or from (S00, S01, S10, S11)."""
 _GAIN_SIGN_COLUMN = _GAIN_SIGNS[:, None]
 _INNOVATION = np.array([0, 1] * 4)
 _UPPER_K = np.array([2 * i + k for k in range(2) for i, _ in _UPPER])
@@ -231,6 +234,19 @@ class Kinematics(ABC):
         count : int, optional
             The number of True entries of ``mask``, if known (it is trusted, not checked).
         """
+
+    def keep_rows(self, mask: NDArray[np.bool_], rows: NDArray[np.intp]) -> None:
+        """:meth:`keep` given also ``rows`` (k,), the indices where ``mask`` is True in
+        increasing order (trusted, not checked), for a caller that has them.
+
+        Parameters
+        ----------
+        mask : ndarray of bool, shape (N,)
+            Tracks to keep.
+        rows : ndarray of int, shape (k,)
+            ``mask.nonzero()[0]``.
+        """
+        self.keep(mask, rows.size)
 
     @abstractmethod
     def predict(self, dt: float) -> None:
@@ -421,6 +437,10 @@ class SingleModelKinematics(Kinematics):
     ``C`` doubles when a birth needs room and deletions compact the rows in order.
     """
 
+    _birth_full: tuple[tuple[float, bytes] | None, Array] = (None, np.zeros((4, 4)))
+    """A newborn's whole covariance for the last (velocity variance, shared R bytes); a class
+    default, so that a bank pickled before it existed still loads."""
+
     def __init__(self, motion: MotionModel) -> None:
         self.models = [motion]
         self._n = 0
@@ -434,6 +454,7 @@ class SingleModelKinematics(Kinematics):
         self._update_work = np.empty(_UPDATE_ROWS * _MIN_CAPACITY)
         """:meth:`update_masked`'s intermediates, (_UPDATE_ROWS, N) carved from one buffer."""
         self._birth_cov: tuple[float, Array] = (0.0, np.zeros((4, 4)))
+
         """A newborn's covariance without its position block, for the last velocity variance."""
         self._live_views()
 
@@ -557,6 +578,16 @@ class SingleModelKinematics(Kinematics):
         rows = self._grow(z.shape[0])
         self._x[rows, :2] = z
         self._x[rows, 2:] = 0.0
+        if r.ndim == 2:
+            # one covariance for all (a detector's, scan after scan): the whole newborn
+            # covariance, kept, is written in one assignment
+            key = (velocity_var, r.tobytes())
+            if self._birth_full[0] != key:
+                full = np.diag([0.0, 0.0, velocity_var, velocity_var])
+                full[:2, :2] = r
+                self._birth_full = (key, full)
+            self._P[rows] = self._birth_full[1]
+            return
         if self._birth_cov[0] != velocity_var:
             self._birth_cov = (velocity_var, np.diag([0.0, 0.0, velocity_var, velocity_var]))
         self._P[rows] = self._birth_cov[1]
@@ -572,10 +603,23 @@ class SingleModelKinematics(Kinematics):
         count : int, optional
             The number of True entries of ``mask``, if known (trusted, not checked).
         """
-        n = self._n
-        k = int(np.count_nonzero(mask)) if count is None else count
-        self._x[:k] = self._x[:n].compress(mask, axis=0)
-        self._P[:k] = self._P[:n].compress(mask, axis=0)
+        self.keep_rows(mask, mask.nonzero()[0])
+
+    def keep_rows(self, mask: NDArray[np.bool_], rows: NDArray[np.intp]) -> None:
+        """:meth:`keep` with the kept indices ``rows`` (k,) known (increasing, trusted).
+
+        Parameters
+        ----------
+        mask : ndarray of bool, shape (N,)
+            Tracks to keep (unused: ``rows`` says it).
+        rows : ndarray of int, shape (k,)
+            ``mask.nonzero()[0]``.
+        """
+        n, k = self._n, rows.size
+        # gathered straight into the first k rows (take copies an output that overlaps its
+        # input first): one call per array instead of a compress and an assignment
+        self._x[:n].take(rows, axis=0, out=self._x[:k], mode="clip")
+        self._P[:n].take(rows, axis=0, out=self._P[:k], mode="clip")
         self._n = k
         self._live_views()
 
@@ -772,7 +816,7 @@ class SingleModelKinematics(Kinematics):
             # the gate's rows: it built them from these covariances and checked |S| > 0
             S = innovation.T  # rows S00, S01, S11, |S|
             det = S[3]
-            gain_s = _PACKED_ADJUGATE[_GAIN_S]
+            gain_s = _PACKED_GAIN_S
         else:
             R = r if common_r is None else common_r
             S = PT.take(_S_ENTRIES, axis=0)  # rows S00, S01, S10, S11, less R
@@ -781,7 +825,7 @@ class SingleModelKinematics(Kinematics):
             det = ad[0] - ad[1]
             if not (np.minimum.reduce(det) > 0.0 and np.minimum.reduce(S[0]) > 0.0):  # also catches NaN
                 raise ValidationError("S: expected positive-definite matrices")
-            gain_s = _ADJUGATE[_GAIN_S]
+            gain_s = _FULL_GAIN_S
         # S^-1 gathered straight into the gain's factor layout: the same products
         # (entry * sign) * (1 / |S|) as update()'s, and True / |S| is its 1.0 / |S|
         S.take(gain_s, axis=0, out=s_inv, mode="clip")  # valid indices; "clip" avoids a copy

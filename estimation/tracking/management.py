@@ -300,15 +300,31 @@ class ManagementPolicy:
         dead : ndarray of bool, shape (N,)
             Tentative tracks to delete.
         """
-        hits = _popcount(history)
-        ok = hits >= self.confirm_m
+        m, n, m_less_n = _counts(self.confirm_m, self.confirm_n)
+        hits = np.bitwise_count(history)  # _popcount, without its call
+        ok = hits >= m
         if self.confirm_score is not None and score is not None and existence is not None:
             ok |= (score >= self.confirm_score) & (existence >= self.confirm_min_existence)
         # hits + max(N - age, 0) < M, in integers: one operation fewer
-        dead = hits - np.minimum(age, self.confirm_n) < self.confirm_m - self.confirm_n
+        dead = np.minimum(age, n)
+        np.subtract(hits, dead, out=dead)
+        dead = dead < m_less_n
         if self.reject_score is not None and score is not None:
             dead &= score <= self.reject_score
         return ok, dead
+
+
+_COUNTS: dict[tuple[int, int], tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]] = {}
+
+
+def _counts(m: int, n: int) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+    """``M``, ``N`` and ``M - N`` as 0-d int64 arrays (a ufunc takes them for less than ints)."""
+    key = (m, n)
+    out = _COUNTS.get(key)
+    if out is None:
+        out = _COUNTS[key] = (np.array(m, dtype=np.int64), np.array(n, dtype=np.int64),
+                              np.array(m - n, dtype=np.int64))
+    return out
 
 
 def _sprt_errors(false_confirm: float, missed_target: float) -> tuple[float, float]:
@@ -415,3 +431,39 @@ def score_increment(
         return np.where(hit, gain, math.log1p(-detection_probability))
     p_d = np.asarray(detection_probability, dtype=np.float64)
     return np.where(hit, np.log(p_d / clutter_density) - rest, np.log1p(-p_d))
+
+
+_SCORE_CONSTANTS: dict[tuple[float, float], tuple[NDArray[np.float64], ...]] = {}
+"""0-d arrays of :func:`_score_into`'s constants per (P_D, clutter density)."""
+_HALF = np.array(0.5)
+
+
+def _score_into(
+    score: Array,
+    hit: NDArray[np.bool_],
+    not_hit: NDArray[np.bool_],
+    d2: Array,
+    log_det_s: Array,
+    detection_probability: float,
+    clutter_density: float,
+) -> None:
+    """``score += score_increment(hit, d2, log_det_s, detection_probability, clutter_density)``
+    for one P_D, the same floats; ``d2`` (N,) is overwritten (scratch), ``not_hit`` is ``~hit``.
+    The constants are 0-d arrays, which a ufunc takes for less than Python floats."""
+    key = (detection_probability, clutter_density)
+    const = _SCORE_CONSTANTS.get(key)
+    if const is None:
+        if len(_SCORE_CONSTANTS) >= 64:
+            _SCORE_CONSTANTS.clear()
+        const = _SCORE_CONSTANTS[key] = (
+            np.array(2 * math.log(2.0 * math.pi)),
+            np.array(math.log(detection_probability / clutter_density)),
+            np.array(math.log1p(-detection_probability)),
+        )
+    norm, gain, miss = const
+    rest = np.add(d2, log_det_s, out=d2)  # 0.5 (d2 + log|S| + m log 2 pi), m = 2
+    rest += norm
+    rest *= _HALF
+    np.subtract(gain, rest, out=rest)
+    np.copyto(rest, miss, where=not_hit)
+    score += rest

@@ -47,7 +47,7 @@ from estimation.tracking.gating import GatedPairs, chi2_threshold, gate_2d_packe
 from estimation.tracking.heading import HeadingModel
 from estimation.tracking.kinematics import Kinematics
 from estimation.tracking.legs import pair_legs
-from estimation.tracking.management import ManagementPolicy, score_increment, sprt_threshold
+from estimation.tracking.management import ManagementPolicy, _score_into, score_increment, sprt_threshold
 from estimation.tracking.track import TrackReport, TrackStatus
 
 __all__ = ["ObjectClass", "Tracker", "world_from_sensor", "sensor_from_world"]
@@ -463,12 +463,15 @@ class _Tracks:
         ``views=False`` leaves the column views stale (``stale`` True) for a caller that
         renews them itself, e.g. through :meth:`add` right after: renewing costs ten views.
         """
-        n, k = self.n, int(np.count_nonzero(mask))
-        self._f[:k] = self._f[:n].compress(mask, axis=0)
-        self._i[:k] = self._i[:n].compress(mask, axis=0)
+        n, rows = self.n, mask.nonzero()[0]
+        k = rows.size
+        # gathered straight into the first k rows (take copies an output that overlaps its
+        # input first): one call per block instead of a compress and an assignment
+        self._f[:n].take(rows, axis=0, out=self._f[:k], mode="clip")
+        self._i[:n].take(rows, axis=0, out=self._i[:k], mode="clip")
         if self.heading is not None:
             self.heading = self.heading[mask]
-        self.kin.keep(mask, k)
+        self.kin.keep_rows(mask, rows)
         self.n = k
         if views:
             self._views()
@@ -1049,7 +1052,7 @@ class Tracker:
         tr.kin.predict(dt)
         if tr.heading is not None and c.heading is not None:
             tr.heading = c.heading.predict(tr.heading, dt)
-        tr.existence[:] = c.existence.predict(tr.existence, dt)
+        c.existence._predict_into(tr.existence, dt)
 
     def _step_class(self, k: int, c: ObjectClass, scan: _Scan | None, dt: float, t: float) -> None:
         tr = self._tracks[k]
@@ -1071,7 +1074,7 @@ class Tracker:
                     if scan is not None:
                         self._birth(k, c, scan, np.arange(scan.z.shape[0]), t)
                     return
-        tr.age += 1
+        tr.age += _ONE_INT
         # P_D of every track at its predicted range, or the class's one value
         p_d: Array | float = c.detection_probability
         if c.detectability is not None:
@@ -1129,16 +1132,16 @@ class Tracker:
         missed = not_hit if in_view is None else not_hit & in_view  # in view and not detected
         self._update_beliefs(tr, c, scan, hit, det_of_track, None if in_view is None else missed,
                              p_d if isinstance(p_d, np.ndarray) else None)
-        gain = score_increment(hit, d2, log_det, p_d, c.clutter_density)
-        if in_view is None:  # every track in view: hit or missed
-            tr.score += gain
+        if in_view is None and isinstance(p_d, float):  # every track in view: hit or missed
+            _score_into(tr.score, hit, not_hit, d2, log_det, p_d, c.clutter_density)
         else:
-            tr.score += np.where(hit | missed, gain, 0.0)
+            gain = score_increment(hit, d2, log_det, p_d, c.clutter_density)
+            tr.score += gain if in_view is None else np.where(hit | missed, gain, 0.0)
         # ManagementPolicy.push, in place: (history << 1 | hit) & window
         history = tr.history
-        np.left_shift(history, 1, out=history)
+        np.left_shift(history, _ONE_INT, out=history)
         np.bitwise_or(history, hit, out=history)
-        np.bitwise_and(history, (1 << c.policy.confirm_n) - 1, out=history)
+        np.bitwise_and(history, _window(c.policy.confirm_n), out=history)
         tr.hits += hit
         tr.misses += missed
         tr.misses *= not_hit  # a hit resets the count
@@ -1183,7 +1186,8 @@ class Tracker:
         if rows.size == 0:
             return
         per_track, per_det = np.bincount(rows), np.bincount(cols)
-        if np.maximum.reduce(per_track) == 1 and np.maximum.reduce(per_det) == 1:
+        # every count is 1 when as many are nonzero as there are pairs (a cheaper reduction)
+        if np.count_nonzero(per_track) == rows.size and np.count_nonzero(per_det) == rows.size:
             take = None
         else:
             # A pair whose track and detection are in no other pair is taken by either
@@ -1308,7 +1312,10 @@ class Tracker:
             cls_p = np.zeros(tr.n)
         else:  # one value when all are the same
             cls_p = float(scan.p[0]) if scan.p_constant else scan.p.take(det_of_track)
-        tr.existence[:] = c.existence.update(tr.existence, hit, cls_p, missed, p_d)
+        if missed is None and p_d is None and isinstance(cls_p, float):
+            c.existence._update_into(tr.existence, hit, cls_p)
+        else:
+            tr.existence[:] = c.existence.update(tr.existence, hit, cls_p, missed, p_d)
         if tr.heading is None or c.heading is None:
             return
         lik = np.ones_like(tr.heading)
@@ -1382,7 +1389,7 @@ class Tracker:
         np.bitwise_or(status, confirmable, out=status)  # _TENTATIVE = 0 -> _CONFIRMED = 1
         # still tentative: dead once M of N is out of reach (and, with reject_score, the SPRT
         # rejects it); with ``worn``, also a track that coasts too long or grows too wide
-        still = status == _TENTATIVE
+        still = np.logical_not(status)  # status == _TENTATIVE (0)
         dead = hopeless & still
         if worn:
             gone = self._worn_out(tr, pol, t)
@@ -1506,6 +1513,19 @@ def _weak(c: ObjectClass, scan: _Scan) -> NDArray[np.bool_] | None:
 def _gate_entries(r: Array) -> Array:
     """A covariance (2, 2) as the row (r00, r01, r11, 0) the gate adds to its packed rows."""
     return np.array([r[0, 0], r[0, 1], r[1, 1], 0.0])
+
+
+_ONE_INT = np.array(1, dtype=np.int64)
+"""1 as a 0-d array: a ufunc takes it for less than a Python int."""
+_WINDOWS: dict[int, NDArray[np.int64]] = {}
+
+
+def _window(n: int) -> NDArray[np.int64]:
+    """The M-of-N history mask ``(1 << n) - 1`` as a 0-d int64 array."""
+    w = _WINDOWS.get(n)
+    if w is None:
+        w = _WINDOWS[n] = np.array((1 << n) - 1, dtype=np.int64)
+    return w
 
 
 _LISTED_CONFLICTS = 64
