@@ -35,6 +35,24 @@ def as_array(
     shape : sequence of int or None, optional
         Expected shape; ``None`` entries match any length.
     """
+    if type(value) is np.ndarray and value.dtype is _FLOAT64 and dtype is float:
+        arr = value  # what np.asarray(value, dtype=float) returns, without its call
+    else:
+        arr = _convert(value, name, dtype)
+    if shape is not None:
+        ok = arr.ndim == len(shape) and all(
+            s is None or s == a for s, a in zip(shape, arr.shape, strict=False)
+        )
+        if not ok:
+            raise ShapeError(f"{name}: expected shape {_shape_text(shape)}, got {arr.shape}")
+    return arr
+
+
+_FLOAT64 = np.dtype(np.float64)
+
+
+def _convert(value: ArrayLike, name: str, dtype: type) -> NDArray[np.float64]:
+    """:func:`as_array`'s conversion: real numbers of ``dtype``, or :class:`ValidationError`."""
     try:
         raw = value if isinstance(value, np.ndarray) else np.asarray(value)
         # Complex numbers would lose their imaginary part and strings be parsed: refuse both.
@@ -46,12 +64,6 @@ def as_array(
         if isinstance(exc, ValidationError):
             raise
         raise ValidationError(f"{name}: expected a numeric array, got {type(value).__name__}") from exc
-    if shape is not None:
-        ok = arr.ndim == len(shape) and all(
-            s is None or s == a for s, a in zip(shape, arr.shape, strict=False)
-        )
-        if not ok:
-            raise ShapeError(f"{name}: expected shape {_shape_text(shape)}, got {arr.shape}")
     return arr
 
 

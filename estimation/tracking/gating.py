@@ -364,19 +364,21 @@ def gate_2d_packed(
         if found is None:
             found = _ball_pairs(cKDTree(z), z_pred, np.sqrt((s[:, 0] + s[:, 2]) * threshold), m)
         rows, cols = found
-    # d2 = (s11 nx nx - 2 s01 nx ny + s00 ny ny) / |S|, the same floats (the same
-    # products in the same order) in fewer calls: both squares in one product of (P, 2)
-    # blocks, the columns (s11, s00) a view; in place, so no temporaries
+    # d2 = (s11 nx nx - 2 s01 nx ny + s00 ny ny) / |S|: the same products in the same
+    # order, in place (no temporaries; a view of negative stride would cost more)
     nu = z.take(cols, axis=0)  # take: cheaper than z[cols]
     nu -= z_pred.take(rows, axis=0)
+    nx, ny = nu[:, 0], nu[:, 1]
     g = s.take(rows, axis=0)
-    sq = g[:, 2::-2] * nu  # s11 nx, s00 ny
-    sq *= nu
-    d2 = g[:, 1] * _TWO
-    d2 *= nu[:, 0]
-    d2 *= nu[:, 1]
-    np.subtract(sq[:, 0], d2, out=d2)
-    d2 += sq[:, 1]
+    d2 = g[:, 2] * nx
+    d2 *= nx
+    cross = g[:, 1] * _TWO
+    cross *= nx
+    cross *= ny
+    d2 -= cross
+    cross = g[:, 0] * ny
+    cross *= ny
+    d2 += cross
     d2 /= g[:, 3]
     keep = (d2 <= threshold).nonzero()[0]
     rows, cols, d2 = rows.take(keep), cols.take(keep), d2.take(keep)  # one index, three gathers

@@ -113,9 +113,12 @@ _FROM_UPPER = np.array([_UPPER.index((min(i, j), max(i, j))) for i in range(4) f
 _FULL_K = np.array([2 * min(i, j) + k for k in range(2) for i in range(4) for j in range(4)])
 _FULL_P = np.array([4 * max(i, j) + k for k in range(2) for i in range(4) for j in range(4)])
 """Factors of :math:`(K P_c^\\top)_{ij}` as computed for :math:`(\\min(i, j), \\max(i, j))`, k = 0, then 1."""
+_GAIN_FULL_P = np.concatenate([_GAIN_P, _FULL_P])
+"""Rows of P^T gathered at once: the gain's factors (16), then the correction's (32)."""
 _UPDATE_ROWS = 128
 """Rows of :meth:`SingleModelKinematics.update_masked`'s work buffer: P^T (16), S^-1 factors
-(16), gain products (16), K (8), K * innovation (8), the covariance correction's factors (2 x 32)."""
+(16), K (8), K * innovation (8), the correction's K factors (32), the gain's P factors and
+products (16) and the correction's P factors (32), the last two adjacent (one gather)."""
 _TRANSPOSED = np.arange(16).reshape(4, 4).T.ravel()
 """Row-major flat index of entry (j, i) at the position of entry (i, j) of a 4x4 matrix."""
 
@@ -235,7 +238,7 @@ class Kinematics(ABC):
             The number of True entries of ``mask``, if known (it is trusted, not checked).
         """
 
-    def keep_rows(self, mask: NDArray[np.bool_], rows: NDArray[np.intp]) -> None:
+    def keep_rows(self, mask: NDArray[np.bool_], rows: NDArray[np.intp], views: bool = True) -> None:
         """:meth:`keep` given also ``rows`` (k,), the indices where ``mask`` is True in
         increasing order (trusted, not checked), for a caller that has them.
 
@@ -245,8 +248,14 @@ class Kinematics(ABC):
             Tracks to keep.
         rows : ndarray of int, shape (k,)
             ``mask.nonzero()[0]``.
+        views : bool
+            False: the caller calls :meth:`renew` (or :meth:`birth`) before anything else reads
+            the tracks (a bank that keeps views of its rows then skips renewing them twice).
         """
         self.keep(mask, rows.size)
+
+    def renew(self) -> None:  # noqa: B027 (a no-op default; banks with views override it)
+        """Renew what :meth:`keep_rows` with ``views=False`` left stale (nothing here)."""
 
     @abstractmethod
     def predict(self, dt: float) -> None:
@@ -605,7 +614,7 @@ class SingleModelKinematics(Kinematics):
         """
         self.keep_rows(mask, mask.nonzero()[0])
 
-    def keep_rows(self, mask: NDArray[np.bool_], rows: NDArray[np.intp]) -> None:
+    def keep_rows(self, mask: NDArray[np.bool_], rows: NDArray[np.intp], views: bool = True) -> None:
         """:meth:`keep` with the kept indices ``rows`` (k,) known (increasing, trusted).
 
         Parameters
@@ -614,6 +623,8 @@ class SingleModelKinematics(Kinematics):
             Tracks to keep (unused: ``rows`` says it).
         rows : ndarray of int, shape (k,)
             ``mask.nonzero()[0]``.
+        views : bool
+            False: the live-row views are left stale until :meth:`renew` or :meth:`birth`.
         """
         n, k = self._n, rows.size
         # gathered straight into the first k rows (take copies an output that overlaps its
@@ -621,6 +632,11 @@ class SingleModelKinematics(Kinematics):
         self._x[:n].take(rows, axis=0, out=self._x[:k], mode="clip")
         self._P[:n].take(rows, axis=0, out=self._P[:k], mode="clip")
         self._n = k
+        if views:
+            self._live_views()
+
+    def renew(self) -> None:
+        """Renew the live-row views after :meth:`keep_rows` with ``views=False``."""
         self._live_views()
 
     def _transition(self, dt: float) -> tuple[Array, Array, Array]:
@@ -809,9 +825,11 @@ class SingleModelKinematics(Kinematics):
         # take's out= wants): at N = 1000 fresh ones are large enough for malloc to map and
         # return them to the system each scan, and the page faults cost 5x the arithmetic.
         work = self._update_work[: _UPDATE_ROWS * n].reshape(_UPDATE_ROWS, n)
-        PT, s_inv, g, K, kn = work[:16], work[16:32], work[32:48], work[48:56], work[56:64]
-        g_k, g_p = work[64:96], work[96:]
+        PT, s_inv, K, kn, g_k = work[:16], work[16:32], work[32:40], work[40:48], work[48:80]
+        g, g_p = work[80:96], work[96:]
         np.copyto(PT, P.T)
+        # the gain's P factors and the correction's, adjacent rows: one gather for both
+        PT.take(_GAIN_FULL_P, axis=0, out=work[80:], mode="clip")
         if innovation is not None and common_r is not None:
             # the gate's rows: it built them from these covariances and checked |S| > 0
             S = innovation.T  # rows S00, S01, S11, |S|
@@ -831,14 +849,12 @@ class SingleModelKinematics(Kinematics):
         S.take(gain_s, axis=0, out=s_inv, mode="clip")  # valid indices; "clip" avoids a copy
         s_inv *= _GAIN_SIGN_COLUMN
         s_inv *= np.divide(hit, det)
-        PT.take(_GAIN_P, axis=0, out=g, mode="clip")
         g *= s_inv
         np.add(g[:8], g[8:], out=K)  # K_ij at row 2 i + j
         (z - x[:, :2]).T.take(_INNOVATION, axis=0, out=kn, mode="clip")
         kn *= K
         x += (kn[0::2] + kn[1::2]).T
         K.take(_FULL_K, axis=0, out=g_k, mode="clip")
-        PT.take(_FULL_P, axis=0, out=g_p, mode="clip")
         g_k *= g_p
         np.add(g_k[:16], g_k[16:], out=g_p[:16])
         P -= g_p[:16].T

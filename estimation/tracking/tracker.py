@@ -429,6 +429,10 @@ class _Tracks:
     hits: NDArray[np.int64]
     misses: NDArray[np.int64]
 
+    kin_stale = False
+    """Whether the kinematics' views wait for :meth:`_views` (after ``keep(views=False)``);
+    a class default, for tracks pickled before it existed."""
+
     def __init__(self, kin: Kinematics, n_bins: int | None) -> None:
         self.kin = kin
         self.n = 0
@@ -451,11 +455,14 @@ class _Tracks:
         self._views()
 
     def _views(self) -> None:
-        self.stale = False
-        f, i = self._f[: self.n], self._i[: self.n]
-        self.score, self.first_seen, self.last_seen, self.existence = f[:, 0], f[:, 1], f[:, 2], f[:, 3]
-        self.ids, self.status, self.history = i[:, 0], i[:, 1], i[:, 2]
-        self.age, self.hits, self.misses = i[:, 3], i[:, 4], i[:, 5]
+        if self.kin_stale:
+            self.kin.renew()
+        self.stale = self.kin_stale = False
+        # columns as rows of the transposed blocks: an integer index costs less than [:, j]
+        f, i = self._f[: self.n].T, self._i[: self.n].T
+        self.score, self.first_seen, self.last_seen, self.existence = f[0], f[1], f[2], f[3]
+        self.ids, self.status, self.history = i[0], i[1], i[2]
+        self.age, self.hits, self.misses = i[3], i[4], i[5]
 
     def keep(self, mask: NDArray[np.bool_], views: bool = True) -> None:
         """Keep the tracks where ``mask`` (n,) is True, in their order.
@@ -471,12 +478,18 @@ class _Tracks:
         self._i[:n].take(rows, axis=0, out=self._i[:k], mode="clip")
         if self.heading is not None:
             self.heading = self.heading[mask]
-        self.kin.keep_rows(mask, rows)
+        self.kin.keep_rows(mask, rows, views)
         self.n = k
         if views:
             self._views()
         else:
-            self.stale = True
+            self.stale = self.kin_stale = True
+
+    def birth(self, z: Array, r: Array, velocity_var: float) -> None:
+        """The kinematics' :meth:`~Kinematics.birth` (which renews its views, so a stale
+        :meth:`keep` needs no renewal there)."""
+        self.kin.birth(z, r, velocity_var)
+        self.kin_stale = False
 
     def add(self, ids: NDArray[np.int64], t: float, existence: Array | float) -> None:
         """Append tentative tracks born at ``t`` with one hit: rows of both blocks
@@ -645,6 +658,7 @@ class Tracker:
         self._birth_existence: dict[tuple[int, float], float] = {}
         """A newborn's existence per (class, class probability), for scans of one probability."""
         self._ones_buffer = np.ones(0)
+        self._nans_buffer: Array | None = None
 
     # -- public ------------------------------------------------------------------
 
@@ -846,6 +860,16 @@ class Tracker:
             self._ones_buffer = np.ones(max(m, 2 * self._ones_buffer.size))
             self._ones_buffer.setflags(write=False)
         return self._ones_buffer[:m]
+
+    def _nans(self, m: int) -> Array:
+        """A read-only array of ``m`` NaN, a view of a buffer kept across scans (as :meth:`_ones`)."""
+        buf = self.__dict__.get("_nans_buffer")  # absent in a tracker pickled before it
+        if buf is None or buf.size < m:
+            buf = np.empty(max(m, 16, 0 if buf is None else 2 * buf.size))
+            buf.fill(np.nan)
+            buf.setflags(write=False)
+            self._nans_buffer = buf
+        return buf[:m]
 
     def _repeated(self) -> bool:
         """For a scan at the previous stamp: True to drop it (``"skip"``), raise for ``"raise"``."""
@@ -1192,7 +1216,7 @@ class Tracker:
         else:
             # A pair whose track and detection are in no other pair is taken by either
             # pass; only the few others need the two passes.
-            single = (per_track[rows] == 1) & (per_det[cols] == 1)
+            single = (per_track[rows] == _ONE_INT) & (per_det[cols] == _ONE_INT)
             multi = (~single).nonzero()[0]
             cost = _association_d2(pairs, c, scan)
             if multi.size > _LISTED_CONFLICTS:
@@ -1427,7 +1451,7 @@ class Tracker:
             tr.heading = np.vstack(
                 [tr.heading, c.heading.update(prior, lik, scan.has_orient[idx].copy())]
             )
-        tr.kin.birth(z, scan.r_rows(idx), c.initial_velocity_std**2)
+        tr.birth(z, scan.r_rows(idx), c.initial_velocity_std**2)
         if scan.p_constant:
             # every newborn has the existence of p_0, the same few operations each scan
             key = (k, float(scan.p[0]))
@@ -1451,9 +1475,10 @@ class Tracker:
             mean, cov = mean.take(sel, axis=0), cov.take(sel, axis=0)
         f, i = tr.rows(sel)
         n = mean.shape[0]
-        headings = np.empty(n)
-        headings.fill(np.nan)  # np.full's Python wrapper costs more
-        spreads = headings  # both read-only, so one NaN array serves both when nothing is set
+        # both read-only, so one NaN array serves both when nothing is set: a view of a
+        # read-only buffer kept across scans (np.full's Python wrapper costs more)
+        headings = self._nans(n)
+        spreads = headings
         nones = (None,) * n
         hprobs: tuple[Array | None, ...] = nones
         oclass: tuple[str | None, ...] = nones
@@ -1482,12 +1507,13 @@ class Tracker:
             status = (TrackStatus.CONFIRMED,) * n
         for arr in (f, i, mean, cov, headings, spreads):  # fresh arrays; their views below too
             arr.setflags(write=False)
+        f, i = f.T, i.T  # columns as rows: an integer index costs less than [:, j]
         return TrackReport._adopt(
             frozen=True, stamp=0.0 if self._t is None else self._t, frame=frame,
-            frame_yaw=float(self._pose[2]) if frame == "sensor" else 0.0, ids=i[:, 0],
-            labels=(c.label,) * n, means=mean, covs=cov, status=status, scores=f[:, 0],
-            existence=f[:, 3], age=i[:, 3], hits=i[:, 4], misses=i[:, 5],
-            first_seen=f[:, 1], last_seen=f[:, 2],
+            frame_yaw=float(self._pose[2]) if frame == "sensor" else 0.0, ids=i[0],
+            labels=(c.label,) * n, means=mean, covs=cov, status=status, scores=f[0],
+            existence=f[3], age=i[3], hits=i[4], misses=i[5],
+            first_seen=f[1], last_seen=f[2],
             headings=headings, heading_spreads=spreads, heading_probs=hprobs,
             orientation_classes=oclass, orientation_probs=oprobs, mode_probs=mprobs,
         )
