@@ -113,6 +113,9 @@ _FROM_UPPER = np.array([_UPPER.index((min(i, j), max(i, j))) for i in range(4) f
 _FULL_K = np.array([2 * min(i, j) + k for k in range(2) for i in range(4) for j in range(4)])
 _FULL_P = np.array([4 * max(i, j) + k for k in range(2) for i in range(4) for j in range(4)])
 """Factors of :math:`(K P_c^\\top)_{ij}` as computed for :math:`(\\min(i, j), \\max(i, j))`, k = 0, then 1."""
+_PACKED_SIGNED_S = _PACKED_GAIN_S + 4 * (_GAIN_SIGNS < 0)
+_FULL_SIGNED_S = _FULL_GAIN_S + 4 * (_GAIN_SIGNS < 0)
+"""The gain's :math:`S^{-1}` factors as rows of (4 scaled entries, the same negated)."""
 _GAIN_FULL_P = np.concatenate([_GAIN_P, _FULL_P])
 """Rows of P^T gathered at once: the gain's factors (16), then the correction's (32)."""
 _UPDATE_ROWS = 128
@@ -446,6 +449,8 @@ class SingleModelKinematics(Kinematics):
     ``C`` doubles when a birth needs room and deletions compact the rows in order.
     """
 
+    _update_views: dict[int, tuple[Array, ...]]
+    """:meth:`update_masked`'s views of its work buffer per N (checked against the buffer)."""
     _birth_full: tuple[tuple[float, bytes] | None, Array] = (None, np.zeros((4, 4)))
     """A newborn's whole covariance for the last (velocity variance, shared R bytes); a class
     default, so that a bank pickled before it existed still loads."""
@@ -461,6 +466,7 @@ class SingleModelKinematics(Kinematics):
         16-long inner loop per track, a same-shape add runs one loop (half the cost)."""
         self._work = np.empty((_MIN_CAPACITY, 16))  # the prediction's product
         self._update_work = np.empty(_UPDATE_ROWS * _MIN_CAPACITY)
+        self._update_views = {}
         """:meth:`update_masked`'s intermediates, (_UPDATE_ROWS, N) carved from one buffer."""
         self._birth_cov: tuple[float, Array] = (0.0, np.zeros((4, 4)))
 
@@ -468,8 +474,10 @@ class SingleModelKinematics(Kinematics):
         self._live_views()
 
     def __getstate__(self) -> dict[str, Any]:
-        # The live views would be pickled (and deep-copied) as arrays of their own: renew them.
-        return {k: v for k, v in self.__dict__.items() if k != "_live"}
+        """The state to pickle, without the views of the live rows (pickled or deep-copied, they
+        would be arrays of their own, which the in-place updates would write instead of the
+        blocks) and :meth:`update_masked`'s cached views (rebuilt on use)."""
+        return {k: v for k, v in self.__dict__.items() if k not in ("_live", "_update_views")}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
@@ -824,17 +832,28 @@ class SingleModelKinematics(Kinematics):
         # The intermediates go to a buffer kept across scans (C-contiguous (k, N) blocks, as
         # take's out= wants): at N = 1000 fresh ones are large enough for malloc to map and
         # return them to the system each scan, and the page faults cost 5x the arithmetic.
-        work = self._update_work[: _UPDATE_ROWS * n].reshape(_UPDATE_ROWS, n)
-        PT, s_inv, K, kn, g_k = work[:16], work[16:32], work[32:40], work[40:48], work[48:80]
-        g, g_p = work[80:96], work[96:]
+        cache = self.__dict__.get("_update_views")  # absent in a bank pickled before it
+        if cache is None:
+            cache = self._update_views = {}
+        views = cache.get(n)
+        if views is None or views[0].base is not self._update_work:
+            if len(cache) >= 64:
+                cache.clear()
+            work = self._update_work[: _UPDATE_ROWS * n].reshape(_UPDATE_ROWS, n)
+            views = cache[n] = (
+                work, work[:16], work[16:32], work[32:40], work[40:48], work[48:80], work[80:96],
+                work[96:], work[80:], work[48:52], work[52:56], work[48:56],
+                work[32:40].reshape(4, 2, n), work[40:48].reshape(4, 2, n),
+            )
+        work, PT, s_inv, K, kn, g_k, g, g_p, g_both, s_scaled, s_negated, s_signed, K3, kn3 = views
         np.copyto(PT, P.T)
         # the gain's P factors and the correction's, adjacent rows: one gather for both
-        PT.take(_GAIN_FULL_P, axis=0, out=work[80:], mode="clip")
+        PT.take(_GAIN_FULL_P, axis=0, out=g_both, mode="clip")
         if innovation is not None and common_r is not None:
             # the gate's rows: it built them from these covariances and checked |S| > 0
             S = innovation.T  # rows S00, S01, S11, |S|
             det = S[3]
-            gain_s = _PACKED_GAIN_S
+            gain_s = _PACKED_SIGNED_S
         else:
             R = r if common_r is None else common_r
             S = PT.take(_S_ENTRIES, axis=0)  # rows S00, S01, S10, S11, less R
@@ -843,16 +862,18 @@ class SingleModelKinematics(Kinematics):
             det = ad[0] - ad[1]
             if not (np.minimum.reduce(det) > 0.0 and np.minimum.reduce(S[0]) > 0.0):  # also catches NaN
                 raise ValidationError("S: expected positive-definite matrices")
-            gain_s = _FULL_GAIN_S
-        # S^-1 gathered straight into the gain's factor layout: the same products
-        # (entry * sign) * (1 / |S|) as update()'s, and True / |S| is its 1.0 / |S|
-        S.take(gain_s, axis=0, out=s_inv, mode="clip")  # valid indices; "clip" avoids a copy
-        s_inv *= _GAIN_SIGN_COLUMN
-        s_inv *= np.divide(hit, det)
+            gain_s = _FULL_SIGNED_S
+        # S^-1 gathered straight into the gain's factor layout: the same floats as
+        # update()'s (entry * sign) * (1 / |S|) (True / |S| is its 1.0 / |S|), as
+        # +-(entry * (h / |S|)): the four rows scaled, then negated (a sign flip is exact
+        # and commutes with rounding), and the sixteen factors gathered from both
+        np.multiply(S, np.divide(hit, det), out=s_scaled)
+        np.negative(s_scaled, out=s_negated)
+        s_signed.take(gain_s, axis=0, out=s_inv, mode="clip")  # valid indices; "clip" avoids a copy
         g *= s_inv
         np.add(g[:8], g[8:], out=K)  # K_ij at row 2 i + j
-        (z - x[:, :2]).T.take(_INNOVATION, axis=0, out=kn, mode="clip")
-        kn *= K
+        # K_ij nu_j, nu broadcast over the rows i of K (4, 2, N)
+        np.multiply(K3, (z - x[:, :2]).T, out=kn3)
         x += (kn[0::2] + kn[1::2]).T
         K.take(_FULL_K, axis=0, out=g_k, mode="clip")
         g_k *= g_p
