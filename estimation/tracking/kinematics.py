@@ -104,7 +104,6 @@ _GAIN_SIGNS = _ADJUGATE_SIGNS[_GAIN_S]
 _PACKED_GAIN_S = _PACKED_ADJUGATE[_GAIN_S]
 _FULL_GAIN_S = _ADJUGATE[_GAIN_S]
 """:math:`S^{-1}` factors of the gain gathered from the gate's rows, or from (S00, S01, S10, S11)."""
-_GAIN_SIGN_COLUMN = _GAIN_SIGNS[:, None]
 _INNOVATION = np.array([0, 1] * 4)
 _UPPER_K = np.array([2 * i + k for k in range(2) for i, _ in _UPPER])
 _UPPER_P = np.array([4 * j + k for k in range(2) for _, j in _UPPER])
