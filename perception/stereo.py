@@ -202,8 +202,8 @@ def as_gray_pair(left: ArrayLike, right: ArrayLike) -> tuple[NDArray[np.float32]
     pair whose values lie in [0, 1] (up to :data:`FLOAT_UNIT_MAX`, 1.5, for a rectification's
     overshoot) is read as intensities out of 1 and scaled by 255, to the grey levels of an 8-bit
     image. 8-bit images keep their grey levels; deeper images (a 12- or 16-bit camera, as
-    integers or as floats above 255) are scaled by :math:`255 / (2^n - 1)`, :math:`n` the bits their pair's 99.9th percentile
-    needs (a few hot pixels do not change it).
+    integers or as floats above 255) are scaled by :math:`255 / (2^n - 1)`, :math:`n` the bits
+    their pair's 99.9th percentile needs (a few hot pixels do not change it).
 
     Parameters
     ----------
