@@ -532,7 +532,7 @@ def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_
                 legs0 = []
                 if segs0:
                     dist0, _ = tree.query(np.array([s.centroid for s in segs0]))
-                    legs0 = list(np.flatnonzero(dist0 < match_radius)) if valid_copies else []
+                    legs0 = np.flatnonzero(dist0 < match_radius).tolist() if valid_copies else []
                 for segs, vctx, r_bg, kept, same in views(scan, segs0, (0, ib, i, k, int(flip)), legs0):
                     if not segs:
                         continue
