@@ -1085,11 +1085,13 @@ class Tracker:
                 self._birth(k, c, scan, np.arange(scan.z.shape[0]), t)
             return
         self._predict_tracks(tr, c, dt)
-        if c.association == "gnn":
-            # Delete the worn-out tracks before they can take a detection: a track coasting past
-            # max_coast_time or as wide as max_position_std would otherwise take a far detection
-            # and live on (its last_seen renewed, its spread shrunk by the update). Under GNN a
-            # track's update only narrows it, so _manage need not look again; JPDA's can widen it.
+        if dt > c.policy.max_coast_time:
+            # After a silence longer than the coasting time (a dropped sensor, a paused bag), the
+            # tracks it outlived, coasted past max_coast_time or as wide as max_position_std, are
+            # deleted before they can take a detection: predicted across the silence, their gates
+            # took a chair 2.5 m away and the track lived on (its last_seen renewed, its spread
+            # shrunk by the update). Between scans closer than that, _manage's check after the
+            # update is the rule (a detection in the first scan past the coasting time still counts).
             dead = self._worn_out(tr, c.policy, t)
             if dead is not None:
                 self._deleted.extend(tr.ids[dead & (tr.status == _CONFIRMED)].tolist())
@@ -1171,7 +1173,7 @@ class Tracker:
         tr.misses *= not_hit  # a hit resets the count
         tr.last_seen[hit] = t
         # a deletion's views are renewed by a birth's, or below: nothing reads them between
-        self._manage(tr, c, t, views=False, worn=c.association != "gnn")
+        self._manage(tr, c, t, views=False)
         if scan is not None:
             free = (~det_used).nonzero()[0]
             if free.size:
@@ -1404,21 +1406,20 @@ class Tracker:
             return wide if wide is not None and wide.any() else None
         return coasted if wide is None else coasted | wide
 
-    def _manage(self, tr: _Tracks, c: ObjectClass, t: float, views: bool = True, worn: bool = True) -> None:
-        """Confirm, delete (M of N out of reach, the SPRT, and with ``worn`` :meth:`_worn_out`)
-        and merge the tracks of one class after a scan."""
+    def _manage(self, tr: _Tracks, c: ObjectClass, t: float, views: bool = True) -> None:
+        """Confirm, delete (M of N out of reach, the SPRT, :meth:`_worn_out`) and merge the
+        tracks of one class after a scan."""
         pol = c.policy
         confirmable, hopeless = pol.review(tr.history, tr.age, tr.score, tr.existence)
         status = tr.status
         np.bitwise_or(status, confirmable, out=status)  # _TENTATIVE = 0 -> _CONFIRMED = 1
         # still tentative: dead once M of N is out of reach (and, with reject_score, the SPRT
-        # rejects it); with ``worn``, also a track that coasts too long or grows too wide
+        # rejects it); any: once it coasts too long or grows too wide (_worn_out)
         still = np.logical_not(status)  # status == _TENTATIVE (0)
         dead = hopeless & still
-        if worn:
-            gone = self._worn_out(tr, pol, t)
-            if gone is not None:
-                dead |= gone
+        gone = self._worn_out(tr, pol, t)
+        if gone is not None:
+            dead |= gone
         if pol.merge_distance is not None:
             mean, _ = tr.kin.combined()
             live = np.flatnonzero((status == _CONFIRMED) & ~dead)
