@@ -95,13 +95,20 @@ def _wall(x: float, y0: float, y1: float, z0: float, z1: float, step: float = 0.
     return np.stack([np.full(y.size, x), y.ravel(), z.ravel()], 1)
 
 
+def _floor(x0: float, x1: float, y0: float, y1: float, step: float = 0.01) -> np.ndarray:
+    x, y = np.meshgrid(np.arange(x0, x1 + 1e-9, step), np.arange(y0, y1 + 1e-9, step))
+    return np.stack([x.ravel(), y.ravel(), np.zeros(x.size)], 1)
+
+
 @pytest.mark.parametrize("over", [None, (2.0, 2.2), (1.15, 1.25)])
 def test_a_lintel_or_bar_is_no_door_edge(over) -> None:
     # A hand-made 1.00 m door (y -0.455 .. 0.545) in a wall at 3 m, points every 5 mm. The
     # lintel's points lay within 0.3 m of the gap plane above the opening and narrowed it to 0.99 m.
     from perception.stereo import PointMap, distance_map, extract_freespace
 
-    parts = [_wall(3, -2, -0.455, 0, 2.2), _wall(3, 0.545, 2, 0, 2.2)]
+    # the floor seen through the door (z = 0, below the floor band: it only shows the opening
+    # is seen through, DistanceMap.through)
+    parts = [_wall(3, -2, -0.455, 0, 2.2), _wall(3, 0.545, 2, 0, 2.2), _floor(3.2, 4.5, -0.45, 0.54)]
     if over is not None:
         parts.append(_wall(3, -0.455, 0.545, *over))
     xyz = np.concatenate(parts)
@@ -117,7 +124,8 @@ def test_a_gap_whose_overhead_search_passes_the_range_is_not_free() -> None:
     from decision.freespace import ChairGeometry, classify_gap
     from perception.stereo import PointMap, distance_map, extract_freespace
 
-    parts = [_wall(4.9, -2, -0.5, 0, 2.2), _wall(4.9, 0.5, 2, 0, 2.2), _wall(5.05, -0.5, 0.5, 1.15, 1.25)]
+    parts = [_wall(4.9, -2, -0.5, 0, 2.2), _wall(4.9, 0.5, 2, 0, 2.2), _wall(5.05, -0.5, 0.5, 1.15, 1.25),
+             _floor(4.93, 4.99, -0.49, 0.49)]
     xyz = np.concatenate(parts)
     pts = PointMap(xyz, np.zeros(len(xyz), int), np.zeros(len(xyz), int))
     dmap = distance_map(pts)

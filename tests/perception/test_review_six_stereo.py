@@ -38,6 +38,7 @@ def test_one_edge_bin_pulled_forward_does_not_move_the_gap_plane() -> None:
         rows += [(3.0, 0.51 + 0.02 * i, 0.3)] * 25
     for i in range(50):  # the bar over the gap, y in [-0.50, 0.50)
         rows += [(3.0, -0.49 + 0.02 * i, 1.15)] * 10
+        rows += [(3.5, -0.49 + 0.02 * i, 0.0)] * 3  # the floor seen through the door (DistanceMap.through)
     dm = distance_map(_points(rows))
     gap = slice(75, 125)
     assert np.all(np.isinf(dm.depth[gap]))
