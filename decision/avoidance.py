@@ -122,8 +122,10 @@ def _check_distance_map(dmap: DistanceMap) -> None:
         raise ShapeError(f"dmap.height: expected shape {d.shape} (one per bin), got {h.shape}")
     if np.isnan(h).any():
         raise ValidationError("dmap.height: expected heights in metres or inf (none seen), got NaN")
-    if dmap.measured is not None and np.shape(dmap.measured) != d.shape:
-        raise ShapeError(f"dmap.measured: expected shape {d.shape} (one count per bin), got {np.shape(dmap.measured)}")
+    for name in ("measured", "through"):
+        counts = getattr(dmap, name)
+        if counts is not None and np.shape(counts) != d.shape:
+            raise ShapeError(f"dmap.{name}: expected shape {d.shape} (one count per bin), got {np.shape(counts)}")
 
 
 @dataclass(frozen=True)

@@ -480,6 +480,7 @@ def read_transforms(path: str | Path) -> TransformTree:
         An unreadable bag, a non-planar transform, or a frame published with two parents.
     """
     samples: dict[tuple[str, str], tuple[list[float], list[tuple[float, float, float]], bool, set[bool]]] = {}
+    source: dict[tuple[str, str], str] = {}
     for topic, static in _tf_topics(path):
         for i, (t, msg) in enumerate(_messages(path, topic, _TF_TYPES)):
             for tr in msg.transforms:
@@ -488,6 +489,11 @@ def read_transforms(path: str | Path) -> TransformTree:
                 stamp = _stamp(tr.header, t)
                 _check_finite(path, topic, i, stamp, f"{parent} -> {child}", v, tr.transform.rotation)
                 yaw, flipped = _planar(tr.transform.rotation, f"{parent} -> {child}")
+                first = source.setdefault((parent, child), topic)
+                if first.rsplit("/", 1)[0] != topic.rsplit("/", 1)[0]:
+                    # two namespaces (two robots) publish the same edge: one tree would interleave them
+                    raise DataFormatError(f"tf: {parent} -> {child} is published on both {first} and {topic} (two "
+                                          "robots with the same frame names?); expected each edge in one TF namespace")
                 stamps, poses, _, flips = samples.setdefault((parent, child), ([], [], static, set()))
                 stamps.append(stamp)
                 poses.append((float(v.x), float(v.y), yaw))

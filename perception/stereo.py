@@ -1130,8 +1130,9 @@ def distance_map(points: PointMap, lateral_range: tuple[float, float] = (-2.0, 2
         than this count as empty: a few stray matches along a depth edge do not
         make a wall. A wall 5 m away still gives ~180 points per 2 cm bin at
         640 x 480, so 20 keeps every real one. None: 20 scaled by
-        :math:`(f / f_{ref})^2` (:data:`REFERENCE_FOCAL`; the pixels a surface puts in a bin),
-        at least 3, for a point map of known ``focal``; else 20. A 160 x 120 camera puts 16
+        :math:`(f / f_{ref})^2` (:data:`REFERENCE_FOCAL`; the pixels a surface puts in a bin)
+        and, with ``bin_width`` None, by the chosen width over 2 cm, at least 3, for a point
+        map of known ``focal``; else 20. A 160 x 120 camera puts 16
         times fewer points in a bin: with the fixed counts a bar at 1.15 m across a door 3 m
         away (5 points a bin) read as no bar (review round nine).
     body_height : float
@@ -1148,6 +1149,9 @@ def distance_map(points: PointMap, lateral_range: tuple[float, float] = (-2.0, 2
         raise ValidationError(f"lateral_range: expected (right, left) with left > right, got {lateral_range}")
     if not max_range > 0:
         raise ValidationError("bin_width/max_range: expected values > 0")
+    if points.focal is not None and not (np.isfinite(points.focal) and points.focal > 0):
+        raise ValidationError(f"points.focal: expected a focal length in pixels > 0 or None, got {points.focal}")
+    auto_width = bin_width is None
     if bin_width is None:
         bin_width = 0.02 if points.focal is None else max(0.02, float(max_range) / float(points.focal))
     if not bin_width > 0:
@@ -1155,7 +1159,8 @@ def distance_map(points: PointMap, lateral_range: tuple[float, float] = (-2.0, 2
     if percentile is not None and not 0 <= percentile <= 100:
         raise ValidationError(f"percentile: expected a value in [0, 100] or None, got {percentile}")
     # the pixels a surface puts in a bin: (f bw / x) (f dz / x), relative to 640 x 480 and 2 cm
-    ratio2 = 1.0 if points.focal is None else (float(points.focal) / REFERENCE_FOCAL) ** 2 * bin_width / 0.02
+    ratio2 = 1.0 if points.focal is None else (float(points.focal) / REFERENCE_FOCAL) ** 2 * (
+        bin_width / 0.02 if auto_width else 1.0)
     if min_points is None:
         min_points = 20 if points.focal is None else max(3, round(20 * ratio2))
     if cluster_points is None:
