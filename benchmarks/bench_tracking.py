@@ -2083,7 +2083,8 @@ def part_people(write: bool, gif_every: int = 4, gif_frames: int = 150) -> list[
                           rep.ids.copy(), rep.positions.copy()))
     duration = scans[-1].stamp - scans[0].stamp
     long_tracks = {i: np.array(h) for i, h in history.items() if len(h) >= 20}
-    img = Path(__file__).resolve().parents[1] / "docs" / "img"
+    # the shipped picture and animation only with --write (a dry run drew over them)
+    img = Path(__file__).resolve().parents[1] / "docs" / "img" if write else Path(tempfile.mkdtemp())
     img.mkdir(parents=True, exist_ok=True)
     fig, ax = plt.subplots(figsize=(6, 5))
     last_scan = scans[len(scans) // 2].cartesian()
