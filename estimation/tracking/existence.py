@@ -67,8 +67,16 @@ def _leak_factors(dt: float, time_constant: float) -> tuple[Array, Array]:
     return np.array(a), np.array(1.0 - a)
 
 
-_LIKELIHOOD_ROWS: dict[tuple[float, float, float, float], Array] = {}
-""":meth:`ExistenceModel._likelihood_rows` per (P_D, P_R, clip, class probability)."""
+@functools.lru_cache(maxsize=64)
+def _likelihood_rows(detection_probability: float, repeat_probability: float, clip: float,
+                     class_probability: float) -> Array:
+    """Rows (2, 2), read-only: the likelihoods (yes, no) of a miss (row 0) and of a detection of
+    class probability ``class_probability`` (row 1), as :meth:`ExistenceModel.update` computes them."""
+    c = min(max(class_probability, clip), 1.0 - clip)
+    q = 1.0 - max(detection_probability, repeat_probability)
+    rows = np.array([[q, 1.0 - repeat_probability], [c, 1.0 - c]])
+    rows.setflags(write=False)
+    return rows
 
 
 @dataclass(frozen=True)
@@ -178,27 +186,13 @@ class ExistenceModel:
         row's likelihoods (yes, no) one gathered row of a table kept per probability."""
         if p_yes.size == 0:
             return
-        lik = self._likelihood_rows(class_probability).take(detected, axis=0)
+        lik = _likelihood_rows(self.detection_probability, self.repeat_probability, self.clip,
+                               class_probability).take(detected, axis=0)
         num = lik[:, 0] * p_yes
         den = np.subtract(_ONE, p_yes)
         den *= lik[:, 1]
         den += num
         np.divide(num, den, out=p_yes)
-
-    def _likelihood_rows(self, class_probability: float) -> Array:
-        """Rows (2, 2): the likelihoods (yes, no) of a miss (row 0) and of a detection of
-        class probability ``class_probability`` (row 1), as :meth:`update` computes them."""
-        key = (self.detection_probability, self.repeat_probability, self.clip, class_probability)
-        rows = _LIKELIHOOD_ROWS.get(key)
-        if rows is None:
-            c = min(max(class_probability, self.clip), 1.0 - self.clip)
-            q = 1.0 - max(self.detection_probability, self.repeat_probability)
-            rows = np.array([[q, 1.0 - self.repeat_probability], [c, 1.0 - c]])
-            rows.setflags(write=False)
-            if len(_LIKELIHOOD_ROWS) >= 64:
-                _LIKELIHOOD_ROWS.clear()
-            _LIKELIHOOD_ROWS[key] = rows
-        return rows
 
     def likelihoods(
         self, detected: NDArray[np.bool_], class_probability: Array, missed: NDArray[np.bool_]

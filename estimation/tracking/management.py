@@ -30,6 +30,7 @@ squared Mahalanobis distance of the associated detection.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -314,17 +315,10 @@ class ManagementPolicy:
         return ok, dead
 
 
-_COUNTS: dict[tuple[int, int], tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]] = {}
-
-
+@functools.lru_cache(maxsize=64)
 def _counts(m: int, n: int) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
     """``M``, ``N`` and ``M - N`` as 0-d int64 arrays (a ufunc takes them for less than ints)."""
-    key = (m, n)
-    out = _COUNTS.get(key)
-    if out is None:
-        out = _COUNTS[key] = (np.array(m, dtype=np.int64), np.array(n, dtype=np.int64),
-                              np.array(m - n, dtype=np.int64))
-    return out
+    return np.array(m, dtype=np.int64), np.array(n, dtype=np.int64), np.array(m - n, dtype=np.int64)
 
 
 def _sprt_errors(false_confirm: float, missed_target: float) -> tuple[float, float]:
@@ -433,9 +427,15 @@ def score_increment(
     return np.where(hit, np.log(p_d / clutter_density) - rest, np.log1p(-p_d))
 
 
-_SCORE_CONSTANTS: dict[tuple[float, float], tuple[NDArray[np.float64], ...]] = {}
-"""0-d arrays of :func:`_score_into`'s constants per (P_D, clutter density)."""
 _HALF = np.array(0.5)
+
+
+@functools.lru_cache(maxsize=64)
+def _score_constants(detection_probability: float, clutter_density: float) -> tuple[NDArray[np.float64], ...]:
+    r"""0-d arrays of :func:`_score_into`'s constants: :math:`2 \ln 2\pi`, :math:`\ln(P_D / \lambda)`,
+    :math:`\ln(1 - P_D)`."""
+    return (np.array(2 * math.log(2.0 * math.pi)), np.array(math.log(detection_probability / clutter_density)),
+            np.array(math.log1p(-detection_probability)))
 
 
 def _score_into(
@@ -450,17 +450,7 @@ def _score_into(
     """``score += score_increment(hit, d2, log_det_s, detection_probability, clutter_density)``
     for one P_D, the same floats; ``d2`` (N,) is overwritten (scratch), ``not_hit`` is ``~hit``.
     The constants are 0-d arrays, which a ufunc takes for less than Python floats."""
-    key = (detection_probability, clutter_density)
-    const = _SCORE_CONSTANTS.get(key)
-    if const is None:
-        if len(_SCORE_CONSTANTS) >= 64:
-            _SCORE_CONSTANTS.clear()
-        const = _SCORE_CONSTANTS[key] = (
-            np.array(2 * math.log(2.0 * math.pi)),
-            np.array(math.log(detection_probability / clutter_density)),
-            np.array(math.log1p(-detection_probability)),
-        )
-    norm, gain, miss = const
+    norm, gain, miss = _score_constants(detection_probability, clutter_density)
     rest = np.add(d2, log_det_s, out=d2)  # 0.5 (d2 + log|S| + m log 2 pi), m = 2
     rest += norm
     rest *= _HALF

@@ -1080,26 +1080,24 @@ class Tracker:
 
     def _step_class(self, k: int, c: ObjectClass, scan: _Scan | None, dt: float, t: float) -> None:
         tr = self._tracks[k]
+        if tr.n:
+            self._predict_tracks(tr, c, dt)
+            if dt > c.policy.max_coast_time:
+                # After a silence longer than the coasting time (a dropped sensor, a paused bag),
+                # the tracks it outlived, coasted past max_coast_time or as wide as
+                # max_position_std, are deleted before they can take a detection: predicted across
+                # the silence, their gates took a chair 2.5 m away and the track lived on (its
+                # last_seen renewed, its spread shrunk by the update). Between scans closer than
+                # that, _manage's check after the update is the rule (a detection in the first
+                # scan past the coasting time still counts).
+                dead = self._worn_out(tr, c.policy, t)
+                if dead is not None:
+                    self._deleted.extend(tr.ids[dead & (tr.status == _CONFIRMED)].tolist())
+                    tr.keep(~dead)
         if tr.n == 0:
             if scan is not None:
                 self._birth(k, c, scan, np.arange(scan.z.shape[0]), t)
             return
-        self._predict_tracks(tr, c, dt)
-        if dt > c.policy.max_coast_time:
-            # After a silence longer than the coasting time (a dropped sensor, a paused bag), the
-            # tracks it outlived, coasted past max_coast_time or as wide as max_position_std, are
-            # deleted before they can take a detection: predicted across the silence, their gates
-            # took a chair 2.5 m away and the track lived on (its last_seen renewed, its spread
-            # shrunk by the update). Between scans closer than that, _manage's check after the
-            # update is the rule (a detection in the first scan past the coasting time still counts).
-            dead = self._worn_out(tr, c.policy, t)
-            if dead is not None:
-                self._deleted.extend(tr.ids[dead & (tr.status == _CONFIRMED)].tolist())
-                tr.keep(~dead)
-                if tr.n == 0:
-                    if scan is not None:
-                        self._birth(k, c, scan, np.arange(scan.z.shape[0]), t)
-                    return
         tr.age += _ONE_INT
         # P_D of every track at its predicted range, or the class's one value
         p_d: Array | float = c.detection_probability

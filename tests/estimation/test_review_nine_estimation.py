@@ -213,3 +213,28 @@ def test_a_keep_out_shape_of_a_huge_finite_reach_does_not_overflow() -> None:
     tv = TrackView(1, "wheelchair", [0.0, 0.0], [1.0, 0.0], np.zeros((4, 4)), existence=0.8)
     cost = cm.cost_at([tv], np.array([[50.0, 0.0]]))
     assert cost[0] == pytest.approx(0.8)
+
+
+def test_the_trackers_in_place_fast_paths_give_the_public_functions_floats() -> None:
+    # The scan loop writes existence and score in place (_predict_into, _update_into,
+    # _score_into); the public predict / update / score_increment are the ones tested by hand.
+    # Same inputs, bit for bit the same floats.
+    from estimation.tracking.existence import ExistenceModel
+    from estimation.tracking.management import _score_into, score_increment
+
+    rng = np.random.default_rng(9)
+    model = ExistenceModel()
+    p = rng.uniform(0.01, 0.99, 50)
+    hit = rng.random(50) < 0.6
+    got = p.copy()
+    model._predict_into(got, 0.11)
+    np.testing.assert_array_equal(got, model.predict(p, 0.11))
+    for c in (0.0, 0.3, 0.97):
+        got = p.copy()
+        model._update_into(got, hit, c)
+        np.testing.assert_array_equal(got, model.update(p, hit, c, None))
+    d2, log_det = rng.uniform(0, 9, 50), rng.uniform(-8, -2, 50)
+    score = rng.normal(size=50)
+    want = score + score_increment(hit, d2, log_det, 0.9, 0.05)
+    _score_into(score, hit, ~hit, d2.copy(), log_det, 0.9, 0.05)
+    np.testing.assert_array_equal(score, want)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from estimation.errors import ShapeError, ValidationError
-from perception.classifiers.legs import leg_data, scan_context_features
+from perception.classifiers.legs import LegData, leg_data, scan_context_features
 from perception.features import CONTEXT_FEATURE_NAMES, FeatureExtractor
 from perception.pipeline import MODELS_DIR, LaserDetector
 from perception.scan import LaserScan
@@ -242,12 +242,17 @@ def test_shipped_leg_detector_finds_legs_in_front_of_a_wall(wall: float | None) 
     assert len(near) == 2, [np.round(d.position, 2) for d in found]
 
 
+def _recorded_and_copied(folder: Path) -> tuple[LegData, LegData]:
+    """``leg_data`` of one positive and the negative bag (linked into ``folder``): as recorded,
+    and with one background copy per scan."""
+    for name in ("positive_1_extracted.bag", "negative_2.bag"):
+        (folder / name).symlink_to(BAGS / name)
+    return leg_data(folder), leg_data(folder, backgrounds=1)
+
+
 @pytest.mark.skipif(not BAGS.is_dir(), reason="../shared/data/leg_tracker/training_scans absent")
 def test_leg_data_with_background_copies(tmp_path: Path) -> None:
-    for name in ("positive_1_extracted.bag", "negative_2.bag"):
-        (tmp_path / name).symlink_to(BAGS / name)
-    own = leg_data(tmp_path)
-    both = leg_data(tmp_path, backgrounds=1)
+    own, both = _recorded_and_copied(tmp_path)
     native, copy = both.background == 0, both.background > 0
     assert np.all(own.background == 0) and np.all(both.step == 1)
     # the scans as recorded give exactly the data without copies; the copies share their groups
@@ -275,10 +280,7 @@ def test_fit_leg_detector_scores_background_copies_it_was_not_trained_on(tmp_pat
     from perception.classifiers.forest import RandomForestDetector
     from perception.classifiers.legs import fit_leg_detector
 
-    for name in ("positive_1_extracted.bag", "negative_2.bag"):
-        (tmp_path / name).symlink_to(BAGS / name)
-    own = leg_data(tmp_path)
-    both = leg_data(tmp_path, backgrounds=1)
+    own, both = _recorded_and_copied(tmp_path)
 
     def small(seed: int) -> RandomForestDetector:
         return RandomForestDetector(10, min_samples_leaf=5, random_state=seed, n_jobs=1)
