@@ -788,8 +788,11 @@ class VFHPlus:
         beta = np.arctan2(local[:, 1], local[:, 0])
         left_hit = np.hypot(local[:, 0], local[:, 1] - r) < reach
         right_hit = np.hypot(local[:, 0], local[:, 1] + r) < reach
-        phi_l = np.max(beta[left_hit & (beta > 0)], initial=np.pi)
-        phi_r = np.min(beta[right_hit & (beta < 0)], initial=-np.pi)
+        # Ulrich & Borenstein's step 3: phi_l starts at +pi and moves to the bearing of every
+        # blocking cell to its right, so it ends on the nearest (smallest) one; phi_r mirrors it.
+        # (max with initial=pi was pi whatever the cells: the mask never blocked a sector.)
+        phi_l = np.min(beta[left_hit & (beta > 0)], initial=np.pi)
+        phi_r = np.max(beta[right_hit & (beta < 0)], initial=-np.pi)
         k_local = wrap_angle(np.arange(self.n) * self.alpha - p[2])
         mask |= k_local > phi_l
         mask |= k_local < phi_r
