@@ -1578,7 +1578,8 @@ def measure_freespace(left: ArrayLike, right: ArrayLike, camera: StereoCamera, c
         :math:`f / f_{ref}` (:data:`REFERENCE_FOCAL`) lies in :data:`FATTENING_FOCAL_RANGE`,
         else 0 (not calibrated there: the gaps read narrower, the safe side).
     **map_kwargs
-        Passed to :func:`distance_map`.
+        Passed to :func:`distance_map`; its ``depth_step``, ``floor_clearance`` and
+        ``wall_height`` also reach :func:`extract_freespace` (the gaps' step and frame band).
 
     Returns
     -------
@@ -1614,5 +1615,8 @@ def measure_freespace(left: ArrayLike, right: ArrayLike, camera: StereoCamera, c
     else:
         fat = fattening_px
     band = (map_kwargs.get("floor_clearance", 0.10), map_kwargs.get("wall_height", 0.60))
-    gaps = extract_freespace(dmap, pts, fattening_px=fat, focal_px=camera.f, frame_band=band)
+    # the gaps are the free runs of the map's own depth step (its gap planes, heights and
+    # seen-through counts were made with it; a depth_step given here had reached only the map)
+    gaps = extract_freespace(dmap, pts, depth_step=map_kwargs.get("depth_step", 0.5), fattening_px=fat,
+                             focal_px=camera.f, frame_band=band)
     return FreespaceMeasurement(gaps, dmap, len(pts))
