@@ -1243,7 +1243,7 @@ def free_runs(depth: ArrayLike, depth_step: float = 0.5) -> list[tuple[int, int]
     depth : array_like, shape (B,)
         Nearest depth per bin, ``inf`` for none.
     depth_step : float
-        :math:`\Delta`, metres.
+        :math:`\Delta`, metres, finite and > 0.
 
     Returns
     -------
@@ -1255,13 +1255,18 @@ def free_runs(depth: ArrayLike, depth_step: float = 0.5) -> list[tuple[int, int]
     ShapeError
         ``depth`` is not 1-D.
     ValidationError
-        A NaN depth.
+        A NaN depth, or a ``depth_step`` that is not > 0 (NonFiniteError for NaN or inf).
     """
     d = np.asarray(depth, dtype=float)
     if d.ndim != 1:
         raise ShapeError(f"depth: expected shape (B,), got {d.shape}")
     if np.any(np.isnan(d)):
         raise ValidationError("depth: expected depths or inf, got NaN")
+    # a step <= 0 made every bin of a flat wall "deeper than its frames" (a wall read as a gap);
+    # NaN found no gap at all
+    depth_step = _finite_scalar(depth_step, "depth_step")
+    if not depth_step > 0:
+        raise ValidationError(f"depth_step: expected a depth step > 0 m, got {depth_step}")
     big = np.where(np.isfinite(d), d, np.finfo(float).max / 4)
     n = big.size
     both = _one_way_free(big, depth_step) & _one_way_free(big[::-1], depth_step)[::-1]

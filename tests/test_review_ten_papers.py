@@ -119,3 +119,46 @@ def test_control_shallow_door_is_no_gap_at_the_default_depth_step() -> None:
     pts = point_map(matcher.compute(left, right), cam, CAMERA_HEIGHT, border=matcher.block_size // 2)
     gaps = extract_freespace(distance_map(pts, depth_step=0.3), pts, depth_step=0.3)
     assert len(gaps) == 1 and abs(gaps[0].width - 1.0) < 0.1
+
+
+# --------------------------------------------------------------------------------------------
+# The gap threshold Delta (section 4's binary threshold) must be a positive depth step
+
+
+def test_a_non_positive_depth_step_is_refused_not_a_flat_wall_read_as_a_gap() -> None:
+    """free_runs' definition: a gap's bins are deeper than the nearer frame by more than Delta.
+    A flat wall at 2 m has no bin deeper than any other, so it has no gap for any Delta >= 0 by
+    hand; Delta is a depth step in metres, and binary_histogram (the same threshold in the
+    controller) refuses one that is not > 0 with a ValidationError naming ``depth_step``.
+
+    free_runs, extract_freespace and distance_map took any number: with depth_step = -1 the
+    flat wall came back as the gap (1, 5) (2 > 2 - 1 everywhere), so extract_freespace cut a
+    4-bin "door" out of a wall; NaN silently found no gap. Expected: ValidationError /
+    NonFiniteError naming depth_step, as binary_histogram raises."""
+    import pytest
+
+    from decision.avoidance import binary_histogram
+    from estimation.errors import NonFiniteError, ValidationError
+    from perception.stereo import DistanceMap, free_runs
+
+    wall = np.full(7, 2.0)
+    for bad in (-1.0, 0.0):
+        with pytest.raises(ValidationError, match="depth_step"):
+            binary_histogram(wall, bad)  # the controller's own check (control)
+        with pytest.raises(ValidationError, match="depth_step"):
+            free_runs(wall, bad)
+        dmap = DistanceMap(np.linspace(-0.07, 0.07, 8), wall, np.full(7, np.inf), np.full(7, 50))
+        with pytest.raises(ValidationError, match="depth_step"):
+            extract_freespace(dmap, depth_step=bad)
+    with pytest.raises(NonFiniteError, match="depth_step"):
+        free_runs(wall, float("nan"))
+
+
+def test_control_flat_wall_has_no_gap_for_a_positive_step() -> None:
+    """Control: for Delta = 0.5 (and 0.01) the flat wall has no gap, before and after the fix;
+    a 3-bin opening 1 m deeper than its frames is one gap (bins 2..4) for both steps."""
+    from perception.stereo import free_runs
+
+    assert free_runs(np.full(7, 2.0), 0.5) == [] and free_runs(np.full(7, 2.0), 0.01) == []
+    door = np.array([2.0, 2.0, 3.0, 3.0, 3.0, 2.0, 2.0])
+    assert free_runs(door, 0.5) == [(2, 4)] and free_runs(door, 0.01) == [(2, 4)]
