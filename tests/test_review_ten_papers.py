@@ -7,6 +7,7 @@ The controls pass before and after the fixes: they show that the tests measure t
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from decision.avoidance import VFHPlus
 from perception.stereo import (
@@ -135,8 +136,6 @@ def test_a_non_positive_depth_step_is_refused_not_a_flat_wall_read_as_a_gap() ->
     flat wall came back as the gap (1, 5) (2 > 2 - 1 everywhere), so extract_freespace cut a
     4-bin "door" out of a wall; NaN silently found no gap. Expected: ValidationError /
     NonFiniteError naming depth_step, as binary_histogram raises."""
-    import pytest
-
     from decision.avoidance import binary_histogram
     from estimation.errors import NonFiniteError, ValidationError
     from perception.stereo import DistanceMap, free_runs
@@ -162,3 +161,44 @@ def test_control_flat_wall_has_no_gap_for_a_positive_step() -> None:
     assert free_runs(np.full(7, 2.0), 0.5) == [] and free_runs(np.full(7, 2.0), 0.01) == []
     door = np.array([2.0, 2.0, 3.0, 3.0, 3.0, 2.0, 2.0])
     assert free_runs(door, 0.5) == [(2, 4)] and free_runs(door, 0.01) == [(2, 4)]
+
+
+# --------------------------------------------------------------------------------------------
+# VFH+ candidate directions of a wide opening (Ulrich & Borenstein 1998, sec. 4)
+
+
+def _vfh_with_a_blocked_band() -> VFHPlus:
+    """Three saturated cells (certainty 15) about 1 m away at bearing -45 deg. Each adds
+    c^2 (a - b d^2) = 225 (10 - 1) = 2025 to the sectors within asin(0.5 / 1) = 30 deg of it,
+    so the sectors from -70 to -20 deg carry about 6075 > tau_high = 6000 (blocked) and every
+    other sector is free: one wide opening (55 sectors > s_max = 16) from -15 deg
+    counter-clockwise round to -75 deg."""
+    v = VFHPlus()
+    pts = np.array([[0.70, -0.70], [0.75, -0.65], [0.65, -0.75]])
+    v.add_points(np.repeat(pts, 15, axis=0))
+    return v
+
+
+@pytest.mark.xfail(strict=True, reason="not fixed: VFH+ keeps the goal as a candidate anywhere in a wide "
+                   "opening; fixing it may move the closed-loop benchmark (report)")
+def test_vfh_wide_opening_takes_the_goal_only_between_the_two_border_candidates() -> None:
+    """VFH+ (Ulrich & Borenstein 1998, sec. 4; Player's vfh_algorithm.cc does the same): for a
+    wide opening the candidates are c_r = k_r + s_max/2, c_l = k_l - s_max/2, and c_t = k_t
+    only "if k_t in [c_r, c_l]", so the chair keeps s_max/2 sectors (40 deg) from the opening's
+    border. Here k_r = -15 deg, c_r = +25 deg, c_l = -115 deg; the goal straight ahead (0 deg)
+    lies between k_r and c_r, so it is no candidate: the cost
+    5 D(c, 0) + 2 D(c, 0) + 2 D(c, 0) picks c_r, steering +25 deg.
+
+    The code adds k_t whenever it lies anywhere in the opening ([k_r, k_l]) and steers 0 deg,
+    20 deg from the blocked band."""
+    cmd = _vfh_with_a_blocked_band().command((0.0, 0.0, 0.0), (5.0, 0.0))
+    assert abs(cmd.steering - np.radians(25.0)) < 1e-6
+
+
+def test_control_vfh_goal_well_inside_a_wide_opening_is_taken() -> None:
+    """Control: the same band with the goal at +60 deg, inside [c_r, c_l] = [25, 245] deg: the
+    goal itself is a candidate with zero goal cost (5 * 0 + 2 * 12 + 2 * 12 = 48 sectors against
+    c_r's 5 * 7 + 2 * 5 + 2 * 5 = 55), so the chair steers +60 deg under either reading."""
+    goal = (5.0 * np.cos(np.radians(60.0)), 5.0 * np.sin(np.radians(60.0)))
+    cmd = _vfh_with_a_blocked_band().command((0.0, 0.0, 0.0), goal)
+    assert abs(cmd.steering - np.radians(60.0)) < 1e-6
