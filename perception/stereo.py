@@ -1480,6 +1480,12 @@ def extract_freespace(dmap: DistanceMap, points: PointMap | None = None, depth_s
     -------
     tuple of Gap
         Right to left.
+
+    Raises
+    ------
+    ValidationError
+        A ``depth_step`` that is not > 0 (NonFiniteError for NaN or inf, :func:`free_runs`), or
+        ``fattening_px > 0`` without a ``focal_px`` > 0.
     """
     gaps: list[Gap] = []
     unseen = dmap.unseen
