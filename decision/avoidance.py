@@ -820,8 +820,10 @@ class VFHPlus:
             width = j - i + 1
             if width > self.s_max:
                 out += [kr + self.s_max / 2, kl - self.s_max / 2]
+                # c_t = k_t only "if k_t in [c_r, c_l]" (Ulrich & Borenstein 1998, sec. 4): the goal
+                # must keep s_max / 2 sectors from both borders, as the two border candidates do.
                 rel_t = (kt - kr) % self.n
-                if rel_t <= width - 1:
+                if self.s_max / 2 <= rel_t <= width - 1 - self.s_max / 2:
                     out.append(kt)
             else:
                 out.append((kr + kl) / 2)

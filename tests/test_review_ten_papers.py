@@ -179,8 +179,6 @@ def _vfh_with_a_blocked_band() -> VFHPlus:
     return v
 
 
-@pytest.mark.xfail(strict=True, reason="not fixed: VFH+ keeps the goal as a candidate anywhere in a wide "
-                   "opening; fixing it may move the closed-loop benchmark (report)")
 def test_vfh_wide_opening_takes_the_goal_only_between_the_two_border_candidates() -> None:
     """VFH+ (Ulrich & Borenstein 1998, sec. 4; Player's vfh_algorithm.cc does the same): for a
     wide opening the candidates are c_r = k_r + s_max/2, c_l = k_l - s_max/2, and c_t = k_t
