@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from estimation._validation import sum_tolerance
 from estimation.beliefs import Categorical
 from estimation.errors import (
     NegativeProbabilityError,
@@ -24,8 +25,6 @@ from estimation.errors import (
     ShapeError,
     ValidationError,
 )
-
-SUM_TOL = 1e-9
 
 FloatArray = NDArray[np.float64]
 ObjArray = NDArray[np.object_]
@@ -90,8 +89,26 @@ def check_nonnegative(arr: FloatArray, name: str) -> None:
         )
 
 
-def check_column_stochastic(arr: FloatArray, exact: ObjArray | None, name: str) -> None:
-    r"""Raise :class:`NotStochasticError` unless every column sums to one, :math:`\sum_i A_{ij} = 1`."""
+def low_precision_dtype(*values: object) -> Any:
+    """The dtype of the first of ``values`` that is a float32 / float16 array (numpy's or torch's),
+    else None: its columns are checked at its own precision (:func:`check_column_stochastic`)."""
+    for v in values:
+        dtype = getattr(v, "dtype", None)
+        if dtype is not None and sum_tolerance(dtype, 1)[1]:
+            return dtype
+    return None
+
+
+def check_column_stochastic(
+    arr: FloatArray, exact: ObjArray | None, name: str, dtype: Any = None
+) -> None:
+    r"""Raise :class:`NotStochasticError` unless every column sums to one, :math:`\sum_i A_{ij} = 1`.
+
+    Float columns may be off by ``1e-9 K``; those of a float32 / float16 source (``dtype``, the
+    caller's array's before conversion) by 8 ulps of that type per entry, as a
+    :class:`~estimation.beliefs.Categorical` of that type (a float32 ``[[0.9, 0.2], [0.1, 0.8]]``
+    sums to 0.99999998 in float64 and was refused).
+    """
     if exact is not None:
         sums = [sum(exact[:, j], Fraction(0)) for j in range(exact.shape[1])]
         bad = [j for j, s in enumerate(sums) if s != 1]
@@ -103,7 +120,8 @@ def check_column_stochastic(arr: FloatArray, exact: ObjArray | None, name: str) 
             )
         return
     sums_f = arr.sum(axis=0)
-    bad_f = np.flatnonzero(np.abs(sums_f - 1.0) > SUM_TOL * max(1, arr.shape[0]))
+    tol, _ = sum_tolerance(dtype, arr.shape[0])
+    bad_f = np.flatnonzero(np.abs(sums_f - 1.0) > tol)
     if bad_f.size:
         j = int(bad_f[0])
         raise NotStochasticError(

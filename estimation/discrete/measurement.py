@@ -23,6 +23,7 @@ from estimation.discrete._prob import (
     check_labels,
     check_nonnegative,
     is_exact_scalar,
+    low_precision_dtype,
     to_arrays,
 )
 from estimation.errors import ShapeError, UnknownLabelError, ValidationError
@@ -81,7 +82,7 @@ class LikelihoodTable:
                 f"table: expected every row to have the same length K, got lengths "
                 f"{dict(zip(labels, map(len, rows), strict=True))}"
             )
-        self._init(rows, labels, state_labels, exhaustive, "table")
+        self._init(rows, labels, state_labels, exhaustive, "table", low_precision_dtype(*table.values()))
 
     def _init(
         self,
@@ -90,13 +91,15 @@ class LikelihoodTable:
         state_labels: Sequence[str] | None,
         exhaustive: bool,
         name: str,
+        dtype: object = None,
     ) -> None:
         m, m_exact = to_arrays(rows, name)
         if m.ndim != 2 or m.shape[1] == 0:
             raise ShapeError(f"{name}: expected a (Z, K) table with K >= 1, got shape {m.shape}")
         check_nonnegative(m, name)
         if exhaustive:
-            check_column_stochastic(m, m_exact, f"{name} (columns over z, exhaustive)")
+            # a float32 table is checked at its own precision (its rows became Python floats)
+            check_column_stochastic(m, m_exact, f"{name} (columns over z, exhaustive)", dtype)
         self.labels = check_labels(labels, m.shape[0], "measurement labels", strict=True) or ()
         self.n_states = int(m.shape[1])
         self.state_labels = check_labels(state_labels, self.n_states, "state_labels")
@@ -145,6 +148,8 @@ class LikelihoodTable:
         if m.ndim != 2:
             raise ShapeError(f"matrix: expected a (Z, K) table, got shape {m.shape}")
         labels = check_labels(measurement_labels, m.shape[0], "measurement_labels", strict=True) or ()
+        if low_precision_dtype(matrix) is not None:  # rows keep the float32 dtype for the sum check
+            m = np.asarray(matrix)
         return cls(dict(zip(labels, m, strict=True)), state_labels, exhaustive)
 
     def index(self, z: str) -> int:

@@ -39,6 +39,7 @@ from estimation.discrete._prob import (
     check_column_stochastic,
     check_labels,
     check_nonnegative,
+    low_precision_dtype,
     normalise_columns,
     to_arrays,
 )
@@ -130,7 +131,7 @@ def _stochastic_matrix(
     if n is not None and arr.shape[0] != n:
         raise ShapeError(f"{name}: expected shape ({n}, {n}), got {arr.shape}")
     check_nonnegative(arr, name)
-    check_column_stochastic(arr, exact, name)
+    check_column_stochastic(arr, exact, name, low_precision_dtype(value))
     # accepted within 1e-9 K; renormalised once so that long predict-only runs do not drift
     return normalise_columns(arr), exact
 
@@ -492,7 +493,8 @@ class KernelTransition(Transition):
             raise ShapeError(f"kernel: expected a non-empty 1-D vector (L,), got shape {k.shape}")
         self.n_states = check_int(n_states, "n_states", 1)
         check_nonnegative(k, "kernel")
-        check_column_stochastic(k[:, None], None if k_exact is None else k_exact[:, None], "kernel")
+        check_column_stochastic(k[:, None], None if k_exact is None else k_exact[:, None], "kernel",
+                                low_precision_dtype(kernel))
         k = normalise_columns(k[:, None])[:, 0]  # summing to one within ulps, not just 1e-9 L
         self.offset = k.size // 2 if offset is None else check_int(offset, "offset")
         self.kernel = k

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_array, as_finite_array, real_array
+from estimation._validation import as_array, as_finite_array, real_array, sum_tolerance
 from estimation.beliefs import Gaussian
 from estimation.errors import (
     NegativeProbabilityError,
@@ -63,20 +63,30 @@ def _check_transition(transition: ArrayLike, r: int, n: int | None = None) -> Ar
     if np.any(T < 0.0):
         raise NegativeProbabilityError(f"transition: expected entries >= 0, got min {T.min():.3g}")
     sums = T.sum(axis=-2)
-    if np.any(np.abs(sums - 1.0) > _TOL):
+    tol, low = _tolerance(transition, r)
+    if np.any(np.abs(sums - 1.0) > tol):
         raise NotStochasticError(
             "transition: expected a column-stochastic matrix T[i, j] = P(mode i | previous "
             f"mode j) with columns summing to 1, got column sums {np.round(sums, 12).tolist()}"
         )
-    T = T.copy()
+    T = T / sums[..., None, :] if low else T.copy()  # renormalised in float64, as a Categorical
     T.setflags(write=False)
     return T
 
 
-def _check_stochastic(p: Array, name: str) -> None:
-    """Mode probabilities ``(..., r)`` (a float array): finite, ``>= 0``, each row summing to 1."""
+def _tolerance(value: object, r: int) -> tuple[float, bool]:
+    """How far ``r`` probabilities may sum from 1: ``1e-9``, or 8 ulps per entry for a float32 /
+    float16 ``value`` (whose ``[0.95, 0.05]`` sums to 0.99999999 in float64), and whether it is
+    such a low-precision array (then renormalised in float64, as a Categorical is)."""
+    tol, low = sum_tolerance(getattr(value, "dtype", None), r)
+    return (tol, True) if low else (_TOL, False)
+
+
+def _check_stochastic(p: Array, name: str, tol: float = _TOL) -> None:
+    """Mode probabilities ``(..., r)`` (a float array): finite, ``>= 0``, each row summing to 1
+    within ``tol``."""
     sums = p.sum(axis=-1)
-    if not p.size or (p.min() >= 0.0 and np.abs(sums - 1.0).max() <= _TOL):  # NaN fails both
+    if not p.size or (p.min() >= 0.0 and np.abs(sums - 1.0).max() <= tol):  # NaN fails both
         return
     if not np.isfinite(p).all():
         raise NonFiniteError(f"{name}: expected finite mode probabilities, got NaN/inf entries")
@@ -84,7 +94,7 @@ def _check_stochastic(p: Array, name: str) -> None:
         raise NegativeProbabilityError(
             f"{name}: expected probabilities >= 0, got min {p.min():.3g}"
         )
-    bad = np.abs(sums - 1.0) > _TOL
+    bad = np.abs(sums - 1.0) > tol
     if np.any(bad):
         where = "" if p.ndim == 1 else f" in row {int(np.flatnonzero(bad.ravel())[0])}"
         raise NotStochasticError(
@@ -93,10 +103,14 @@ def _check_stochastic(p: Array, name: str) -> None:
         )
 
 
-def _check_probs(probs: ArrayLike, shape: tuple[int, ...], name: str = "probs") -> Array:
+def _check_probs(
+    probs: ArrayLike, shape: tuple[int, ...], name: str = "probs", source: object = None
+) -> Array:
+    """``probs`` checked; ``source`` is the caller's array before conversion (default ``probs``)."""
     p = as_array(real_array(probs, name), name, shape)
-    _check_stochastic(p, name)
-    return p
+    tol, low = _tolerance(probs if source is None else source, shape[-1])
+    _check_stochastic(p, name, tol)
+    return p / p.sum(axis=-1, keepdims=True) if low else p
 
 
 def _check_models(models: Sequence[MotionModel]) -> int:
@@ -363,7 +377,10 @@ class IMMBankState:
         d = means.shape[2]
         if covs.shape != (n, r, d, d):
             raise ShapeError(f"covs: expected shape ({n}, {r}, {d}, {d}), got {covs.shape}")
-        _check_stochastic(probs, "probs")
+        tol, low = _tolerance(self.probs, r)
+        _check_stochastic(probs, "probs", tol)
+        if low:  # float32 rows: checked at their own precision, renormalised in float64
+            probs = probs / probs.sum(axis=1, keepdims=True)
         # own copies: the caller's float64 arrays were kept, so writing into them later changed
         # a state that had passed its checks (the bank checks its input states again)
         object.__setattr__(self, "means", means.copy())
@@ -523,7 +540,8 @@ class IMMBank:
             p = np.full((n, r), 1.0 / r)
         else:
             raw = real_array(probs, "probs")
-            p = _check_probs(np.broadcast_to(raw, (n, r)) if raw.shape == (r,) else raw, (n, r))
+            p = _check_probs(np.broadcast_to(raw, (n, r)) if raw.shape == (r,) else raw, (n, r),
+                             source=probs)
         return IMMBankState._trusted(
             np.repeat(mu[:, None], r, axis=1), np.repeat(P[:, None], r, axis=1), p.copy()
         )

@@ -1,0 +1,83 @@
+"""Review round ten: a robotics engineer unit-testing Bayes updates and smoothers by hand.
+
+Every expected value comes from a hand computation (exact Fractions), a float64 oracle, or a
+typed-code check; none from the library's own output.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from estimation.beliefs import Categorical, Gaussian
+from estimation.discrete import (
+    BatchDiscreteBayesFilter,
+    ControlledTransition,
+    DiscreteBayesFilter,
+    KernelTransition,
+    LikelihoodTable,
+    MarkovTransition,
+)
+from estimation.errors import NotStochasticError
+from estimation.kalman import IMM, ConstantVelocity, IMMBank, NearlyStationary, PositionMeasurement
+
+# ---------------------------------------------------------------------------------------------
+# float32 models: a float32 belief is accepted (checked at float32 precision), but a float32
+# transition, kernel, likelihood table or IMM mode matrix was refused as "not stochastic"
+# ---------------------------------------------------------------------------------------------
+
+T32 = np.array([[0.9, 0.2], [0.1, 0.8]], dtype=np.float32)  # float64 column sum 0.99999998
+
+
+def test_float32_transition_gives_the_hand_computed_prediction():
+    """A float32 column-stochastic matrix (what a model trained in torch / loaded from a float32
+    .npy gives) was refused by MarkovTransition / ControlledTransition with NotStochasticError:
+    its columns sum to 0.99999998 in float64, outside the float64 tolerance 1e-9 K, though they
+    are one to float32 precision (a float32 Categorical is accepted for the same reason).
+    Expected by hand: T p for p = (1/2, 1/2) is (0.55, 0.45) (to float32 precision)."""
+    prior = Categorical([0.5, 0.5], ("a", "b"))
+    for transition in (MarkovTransition(T32), ControlledTransition({"go": T32})):
+        f = DiscreteBayesFilter(prior, transition)
+        p = f.predict(None if isinstance(transition, MarkovTransition) else "go")
+        np.testing.assert_allclose(p.as_float(), [0.55, 0.45], atol=1e-7)
+        assert abs(float(p.as_float().sum()) - 1.0) < 1e-15  # renormalised in float64
+
+
+def test_float32_kernel_and_table_are_accepted():
+    """KernelTransition(float32 kernel) and LikelihoodTable({...: float32 rows}) (and
+    ``from_matrix``) raised NotStochasticError for sums of 1 +- 3e-8. Expected: the update of
+    (1/2, 1/2) with the likelihood (0.6, 0.3) is (2/3, 1/3), by hand."""
+    k = KernelTransition(np.array([0.1, 0.2, 0.4, 0.2, 0.1], dtype=np.float32), 8)
+    np.testing.assert_allclose(k.matrix().sum(axis=0), 1.0, atol=1e-15)
+    rows = {"o": np.float32([0.6, 0.3]), "c": np.float32([0.4, 0.7])}
+    for table in (LikelihoodTable(rows), LikelihoodTable.from_matrix(np.stack(list(rows.values())), ["o", "c"])):
+        f = DiscreteBayesFilter(Categorical([0.5, 0.5]), measurement=table)
+        np.testing.assert_allclose(f.update("o").as_float(), [2 / 3, 1 / 3], atol=1e-7)
+
+
+def test_float32_imm_transition_is_accepted():
+    """IMM / IMMBank refused a float32 mode matrix [[0.95, 0.1], [0.05, 0.9]] (float64 column
+    sums 0.99999999), and IMMBelief float32 mode probabilities of three modes."""
+    T = np.array([[0.95, 0.1], [0.05, 0.9]], dtype=np.float32)
+    models = [ConstantVelocity(0.5), NearlyStationary()]
+    imm = IMM(models, T, PositionMeasurement(0.2))
+    IMMBank(models, T, PositionMeasurement(0.2))
+    np.testing.assert_allclose(imm.transition.sum(axis=0), 1.0, atol=1e-15)
+    b = imm.initial(Gaussian(np.zeros(4), np.eye(4)), np.float32([0.3, 0.7]))
+    # hand: c_bar = T mu = (0.95 * 0.3 + 0.1 * 0.7, 0.05 * 0.3 + 0.9 * 0.7) = (0.355, 0.645)
+    np.testing.assert_allclose(imm.predict(b, 0.1).probs, [0.355, 0.645], atol=1e-7)
+
+
+def test_float64_tolerance_is_unchanged_control():
+    """Control: a float64 column off by 1e-6 is still refused, float32 or not only where its
+    own precision allows; and a float32 column off by 1e-3 is refused too."""
+    with pytest.raises(NotStochasticError):
+        MarkovTransition([[0.9, 0.2], [0.1 + 1e-6, 0.8]])
+    with pytest.raises(NotStochasticError):
+        MarkovTransition(np.array([[0.9, 0.2], [0.101, 0.8]], dtype=np.float32))
+    with pytest.raises(NotStochasticError):
+        IMM([ConstantVelocity(0.5), NearlyStationary()], [[0.95, 0.1], [0.05 + 1e-6, 0.9]],
+            PositionMeasurement(0.2))
+    bank = BatchDiscreteBayesFilter(np.float32([[0.1, 0.2, 0.7]]))  # already accepted before
+    assert abs(float(bank.probs.sum()) - 1.0) < 1e-15
+
