@@ -29,13 +29,18 @@ from estimation.errors import (
 FloatArray = NDArray[np.float64]
 ObjArray = NDArray[np.object_]
 
+ExactArrayLike = ArrayLike | Sequence[Any]
+"""What the models and filters take for a probability vector or table: any array_like, and
+nested lists of :class:`fractions.Fraction` (which numpy's ``ArrayLike`` does not name, so mypy
+refused the documented ``[[1, Fraction(4, 5)], [0, Fraction(1, 5)]]``)."""
+
 
 def is_exact_scalar(x: object) -> bool:
     """True for ``int`` and ``Fraction`` (exact numbers), False for bool, float, numpy floats."""
     return isinstance(x, Fraction | int) and not isinstance(x, bool | np.bool_)
 
 
-def to_arrays(value: ArrayLike, name: str) -> tuple[FloatArray, ObjArray | None]:
+def to_arrays(value: ExactArrayLike, name: str) -> tuple[FloatArray, ObjArray | None]:
     """Return read-only ``(float copy, exact copy or None)`` of a numeric array, rejecting NaN/inf."""
     if isinstance(value, np.ndarray) and value.dtype.kind in "fiu":
         # numpy numbers are never exact: skip the per-element object scan

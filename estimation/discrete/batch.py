@@ -17,6 +17,7 @@ prediction; its likelihood is taken as all ones, so its evidence is 1.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -77,7 +78,7 @@ class BatchDiscreteBayesFilter:
 
     def __init__(
         self,
-        priors: ArrayLike | Sequence[Categorical],
+        priors: ArrayLike | Sequence[Categorical] | Sequence[Any],
         transition: Transition | None = None,
         measurement: LikelihoodTable | None = None,
         labels: Sequence[str] | None = None,

@@ -67,7 +67,7 @@ def _exp(x: float) -> float:
     except OverflowError:
         return math.inf
 
-Likelihood = str | ArrayLike
+Likelihood = str | ArrayLike | Sequence[Any]  # a label, or a likelihood vector (K,) (Fractions too)
 # Sums above this lose at most K * 1e-308 to underflowed terms: a relative error below 1e-50.
 _SAFE_SUM = 1e-250
 

@@ -11,12 +11,14 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from fractions import Fraction
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from estimation._validation import real_scalar
 from estimation.discrete._prob import (
+    ExactArrayLike,
     FloatArray,
     ObjArray,
     check_column_stochastic,
@@ -63,7 +65,7 @@ class LikelihoodTable:
 
     def __init__(
         self,
-        table: Mapping[str, ArrayLike],
+        table: Mapping[str, ArrayLike | Sequence[Any]],
         state_labels: Sequence[str] | None = None,
         exhaustive: bool = True,
     ) -> None:
@@ -86,7 +88,7 @@ class LikelihoodTable:
 
     def _init(
         self,
-        rows: ArrayLike,
+        rows: ExactArrayLike,
         labels: tuple[str, ...],
         state_labels: Sequence[str] | None,
         exhaustive: bool,
@@ -116,7 +118,7 @@ class LikelihoodTable:
     @classmethod
     def from_matrix(
         cls,
-        matrix: ArrayLike,
+        matrix: ArrayLike | Sequence[Any],
         measurement_labels: Sequence[str],
         state_labels: Sequence[str] | None = None,
         exhaustive: bool = True,
@@ -276,7 +278,7 @@ class ConfusionMatrixModel(LikelihoodTable):
 
     def __init__(
         self,
-        confusion: ArrayLike,
+        confusion: ArrayLike | Sequence[Any],
         measurement_labels: Sequence[str],
         state_labels: Sequence[str] | None = None,
         alpha: float | Fraction = 1.0,
@@ -297,7 +299,7 @@ class ConfusionMatrixModel(LikelihoodTable):
             a = Fraction(alpha)
             totals = [sum(row, Fraction(0)) + len(labels) * a for row in c_exact]
             empty = [i for i, t in enumerate(totals) if t == 0]
-            rows: ArrayLike = np.array(
+            rows: ExactArrayLike = np.array(
                 [[(c_exact[i, z] + a) / totals[i] if totals[i] else Fraction(0)
                   for i in range(c.shape[0])] for z in range(c.shape[1])],
                 dtype=object,

@@ -34,6 +34,7 @@ from scipy.special import ndtr
 
 from estimation._validation import check_int, is_library_model, real_scalar
 from estimation.discrete._prob import (
+    ExactArrayLike,
     FloatArray,
     ObjArray,
     check_column_stochastic,
@@ -123,7 +124,7 @@ def exact_matrix_checked(transition: Transition, u: str | None, dt: float | None
 
 
 def _stochastic_matrix(
-    value: ArrayLike, name: str, n: int | None = None
+    value: ExactArrayLike, name: str, n: int | None = None
 ) -> tuple[FloatArray, ObjArray | None]:
     arr, exact = to_arrays(value, name)
     if arr.ndim != 2 or arr.shape[0] != arr.shape[1] or arr.shape[0] == 0:
@@ -242,7 +243,7 @@ class MarkovTransition(Transition):
     ShapeError, NonFiniteError, NegativeProbabilityError, NotStochasticError
     """
 
-    def __init__(self, matrix: ArrayLike, labels: Sequence[str] | None = None) -> None:
+    def __init__(self, matrix: ArrayLike | Sequence[Any], labels: Sequence[str] | None = None) -> None:
         self._t, self._t_exact = _stochastic_matrix(matrix, "matrix")
         self.n_states = int(self._t.shape[0])
         self.labels = check_labels(labels, self.n_states, "labels")
@@ -347,7 +348,7 @@ class ControlledTransition(Transition):
     """
 
     def __init__(
-        self, matrices: Mapping[str, ArrayLike], labels: Sequence[str] | None = None
+        self, matrices: Mapping[str, ArrayLike | Sequence[Any]], labels: Sequence[str] | None = None
     ) -> None:
         if not isinstance(matrices, Mapping) or not matrices:
             raise ValidationError(
@@ -483,7 +484,7 @@ class KernelTransition(Transition):
 
     def __init__(
         self,
-        kernel: ArrayLike,
+        kernel: ArrayLike | Sequence[Any],
         n_states: int,
         offset: int | None = None,
         labels: Sequence[str] | None = None,

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -68,6 +69,9 @@ class Tracklet:
     times: Array
     positions: Array
     source: str = ""
+
+    if TYPE_CHECKING:  # what a caller may pass: __post_init__ converts to the fields' types
+        def __init__(self, times: ArrayLike, positions: ArrayLike, source: str = "") -> None: ...
 
     def __post_init__(self) -> None:
         t = as_finite_array(self.times, "times", (None,))

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -151,6 +152,9 @@ class IMMBelief:
 
     components: tuple[Gaussian, ...]
     probs: Array
+
+    if TYPE_CHECKING:  # what a caller may pass: __post_init__ converts to the fields' types
+        def __init__(self, components: Sequence[Gaussian], probs: ArrayLike) -> None: ...
 
     def __post_init__(self) -> None:
         comps = self.components
@@ -364,6 +368,9 @@ class IMMBankState:
     means: Array
     covs: Array
     probs: Array
+
+    if TYPE_CHECKING:  # what a caller may pass: __post_init__ converts to the fields' types
+        def __init__(self, means: ArrayLike, covs: ArrayLike, probs: ArrayLike) -> None: ...
 
     def __post_init__(self) -> None:
         means = real_array(self.means, "means")

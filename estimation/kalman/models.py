@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -510,6 +510,9 @@ class LinearMotion:
     F_matrix: Array
     Q_matrix: Array
 
+    if TYPE_CHECKING:  # what a caller may pass: __post_init__ converts to the fields' types
+        def __init__(self, F_matrix: ArrayLike, Q_matrix: ArrayLike) -> None: ...
+
     def __post_init__(self) -> None:
         f = as_finite_array(self.F_matrix, "F_matrix", (None, None))
         if f.shape[0] != f.shape[1]:
@@ -649,6 +652,9 @@ class LinearMeasurement:
 
     H: Array
     R: Array
+
+    if TYPE_CHECKING:  # what a caller may pass (R a std float too): __post_init__ converts
+        def __init__(self, H: ArrayLike, R: ArrayLike) -> None: ...
 
     def __post_init__(self) -> None:
         h = as_finite_array(self.H, "H", (None, None))

@@ -6,6 +6,8 @@ typed-code check; none from the library's own output.
 
 from __future__ import annotations
 
+from fractions import Fraction as F
+
 import numpy as np
 import pytest
 
@@ -81,3 +83,48 @@ def test_float64_tolerance_is_unchanged_control():
     bank = BatchDiscreteBayesFilter(np.float32([[0.1, 0.2, 0.7]]))  # already accepted before
     assert abs(float(bank.probs.sum()) - 1.0) < 1e-15
 
+
+# ---------------------------------------------------------------------------------------------
+# typed user code: the documented door example (docs/concepts/discrete_bayes.md, the
+# DiscreteBayesFilter docstring) runs, but mypy refused it: numpy's ArrayLike names no Fraction,
+# and LinearMotion / LinearMeasurement / IMMBelief / Tracklet took only ndarrays (R: Array, not
+# the documented std float). tests/typecheck/user_code.py (mypy in `make test`) now holds them.
+# ---------------------------------------------------------------------------------------------
+
+TYPED_USER_CODE = '''
+from fractions import Fraction as F
+from estimation.beliefs import Categorical, Gaussian
+from estimation.discrete import ControlledTransition, DiscreteBayesFilter, LikelihoodTable, MarkovTransition
+from estimation.kalman import IMMBelief, LinearMeasurement, LinearMotion, Tracklet
+
+door = DiscreteBayesFilter(
+    Categorical([F(1, 2), F(1, 2)], ("open", "closed")),
+    ControlledTransition({"push": [[1, F(4, 5)], [0, F(1, 5)]], "nothing": [[1, 0], [0, 1]]}),
+    LikelihoodTable({"open": [F(3, 5), F(1, 5)], "closed": [F(2, 5), F(4, 5)]}),
+)
+post = door.update([F(1, 2), F(1, 4)])
+chain = MarkovTransition([[F(1, 2), F(1, 3)], [F(1, 2), F(2, 3)]])
+motion = LinearMotion([[1.0, 1.0], [0.0, 1.0]], [[0.1, 0.0], [0.0, 0.1]])
+meas = LinearMeasurement([[1.0, 0.0]], 0.1)
+g = Gaussian([0.0], [[1.0]])
+modes = IMMBelief([g, g], [0.5, 0.5])
+tk = Tracklet([0.0, 0.1], [[0.0, 0.0], [0.1, 0.0]])
+'''
+
+
+def test_documented_typed_user_code_runs():
+    """The snippet mypy must accept also runs, and its door numbers are the book's: the update of
+    (1/2, 1/2) by the likelihood (1/2, 1/4) is (2/3, 1/3) (hand)."""
+    scope: dict[str, object] = {}
+    exec(compile(TYPED_USER_CODE, "<user code>", "exec"), scope)  # noqa: S102
+    assert list(scope["post"].probs) == [F(2, 3), F(1, 3)]  # type: ignore[attr-defined]
+
+
+@pytest.mark.slow
+def test_mypy_accepts_documented_typed_user_code(tmp_path):
+    """mypy on the snippet (about 10 s cold, hence slow); 13 errors before the fix."""
+    api = pytest.importorskip("mypy.api")
+    path = tmp_path / "user_filters.py"
+    path.write_text(TYPED_USER_CODE)
+    out, err, rc = api.run([str(path), "--ignore-missing-imports", "--no-error-summary"])
+    assert rc == 0, out + err

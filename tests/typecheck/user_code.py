@@ -11,6 +11,14 @@ import numpy as np
 
 from decision.planning import TrackView
 from estimation.beliefs import Categorical, Gaussian
+from estimation.discrete import (
+    ControlledTransition,
+    DiscreteBayesFilter,
+    KernelTransition,
+    LikelihoodTable,
+    MarkovTransition,
+)
+from estimation.kalman import IMMBelief, KalmanFilter, LinearMeasurement, LinearMotion, Tracklet
 from estimation.tracking import Detection
 from perception.scan import LaserScan
 
@@ -25,3 +33,20 @@ view = TrackView(1, "wheelchair", (1.0, 2.0), (0.0, 0.0), np.eye(4) * 0.01)
 exact = Categorical([Fraction(1, 4), Fraction(3, 4)], ["free", "blocked"])
 det32 = Detection(np.float32(0.1), np.zeros(2), np.eye(2), class_probability=np.float32(0.8),
                   n_points=np.int64(5))
+
+# Bayes updates checked by hand, as the docs write them (review ten): Fraction tables, lists
+# for matrices, a float R (a std); all ran, and mypy refused them.
+door = DiscreteBayesFilter(
+    Categorical([Fraction(1, 2), Fraction(1, 2)], ("open", "closed")),
+    ControlledTransition({"push": [[1, Fraction(4, 5)], [0, Fraction(1, 5)]], "nothing": [[1, 0], [0, 1]]}),
+    LikelihoodTable({"open": [Fraction(3, 5), Fraction(1, 5)], "closed": [Fraction(2, 5), Fraction(4, 5)]}),
+)
+posterior = door.update([Fraction(1, 2), Fraction(1, 4)])
+chain = MarkovTransition([[Fraction(1, 2), Fraction(1, 3)], [Fraction(1, 2), Fraction(2, 3)]])
+kernel = KernelTransition([Fraction(1, 4), Fraction(1, 2), Fraction(1, 4)], 8)
+table = LikelihoodTable.from_matrix([[Fraction(3, 5), Fraction(1, 5)], [Fraction(2, 5), Fraction(4, 5)]],
+                                    ["open", "closed"])
+kf = KalmanFilter(LinearMotion([[1.0, 1.0], [0.0, 1.0]], [[0.1, 0.0], [0.0, 0.1]]),
+                  LinearMeasurement([[1.0, 0.0]], 0.1))
+modes = IMMBelief([g, g], [0.5, 0.5])
+tracklet = Tracklet([0.0, 0.1], [[0.0, 0.0], [0.1, 0.0]])
