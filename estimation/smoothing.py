@@ -328,13 +328,29 @@ class FixedLagSmoother:
         self._saved = (self._live_factors(), estimate)
 
     def _live_factors(self) -> gtsam.NonlinearFactorGraph:
-        """A copy of the smoother's graph without the slots of removed factors (None)."""
+        """A copy of the smoother's graph without the slots of removed factors (None).
+
+        iSAM2 keeps the marginal of the states it dropped as a ``LinearContainerFactor`` with no
+        linearization point: a Gaussian factor on the *change* from iSAM2's own linearization
+        point, which it never moves for those states. A smoother rebuilt from this graph and the
+        estimate (:meth:`_restore`, a copy) read it as a change from the estimate, and its means
+        were off by tenths of a metre; each such factor is anchored here at that point.
+        """
         factors = self._smoother.getFactors()
+        lin = self._smoother.getLinearizationPoint() if self.method == "incremental" else None
         graph = gtsam.NonlinearFactorGraph()
         for i in range(factors.size()):
             factor = factors.at(i)
-            if factor is not None:
-                graph.add(factor)
+            if factor is None:
+                continue
+            if lin is not None and isinstance(factor, gtsam.LinearContainerFactor):
+                point = gtsam.Values()
+                for key in factor.keys():
+                    point.insert(key, lin.atVector(key))
+                # linearize() at iSAM2's point: the stored factor when it has no point of its own,
+                # the factor moved to this point when it has one (a graph rebuilt before)
+                factor = gtsam.LinearContainerFactor(factor.linearize(point), point)
+            graph.add(factor)
         return graph
 
     def _restore(self) -> None:

@@ -128,3 +128,59 @@ def test_mypy_accepts_documented_typed_user_code(tmp_path):
     path.write_text(TYPED_USER_CODE)
     out, err, rc = api.run([str(path), "--ignore-missing-imports", "--no-error-summary"])
     assert rc == 0, out + err
+
+
+# ---------------------------------------------------------------------------------------------
+# FixedLagSmoother: the incremental (iSAM2) smoother rebuilt after a failed update was wrong
+# once states had been marginalised; a copy shared the GTSAM engine with the original
+# ---------------------------------------------------------------------------------------------
+
+
+def _filterpy_run(ts, zs, skip=()):
+    """filterpy's Kalman filter over (ts, zs) from N(0, I) at t = 0: the newest (x, P) after each
+    step, skipping the indices in ``skip`` (an independent oracle of the smoother's newest)."""
+    from filterpy.kalman import KalmanFilter as FilterpyKF
+
+    cv, pm = ConstantVelocity(0.5), PositionMeasurement(0.1)
+    kf = FilterpyKF(4, 2)
+    kf.x, kf.P, kf.H, kf.R = np.zeros(4), np.eye(4), np.array(pm.H), np.array(pm.R)
+    t, out = 0.0, {}
+    for k, (tk, z) in enumerate(zip(ts, zs, strict=True)):
+        if k in skip:
+            continue
+        kf.F, kf.Q = cv.F(tk - t), cv.Q(tk - t)
+        kf.predict()
+        kf.update(z)
+        t, out[k] = tk, (kf.x.copy(), kf.P.copy())
+    return out
+
+
+def _data(n=36, seed=3):
+    rng = np.random.default_rng(seed)
+    return np.cumsum(rng.uniform(0.05, 0.2, n)), rng.normal(size=(n, 2)) * 3.0
+
+
+@pytest.mark.parametrize("method", ["incremental", "batch"])
+def test_fixed_lag_smoother_after_a_failed_update_still_equals_the_kalman_filter(method):
+    """A measurement with R std 1e-160 makes GTSAM fail ("indeterminate linear system"); update
+    raises ValidationError and, as documented, "a failed call adds nothing": the smoother is
+    rebuilt from its last graph. For the incremental smoother the rebuilt graph read iSAM2's
+    marginal factor (a LinearContainerFactor on the change from iSAM2's linearization point) as
+    a change from the estimate: the newest mean then differed from the Kalman filter's by
+    ~0.1-0.3 m for the rest of the run. Expected: filterpy's KF skipping that measurement."""
+    from estimation.errors import ValidationError
+    from estimation.smoothing import FixedLagSmoother
+
+    ts, zs = _data()
+    s = FixedLagSmoother(ConstantVelocity(0.5), PositionMeasurement(0.1), lag=0.5, method=method)
+    s.initialize(0.0, np.zeros(4), np.eye(4))
+    for k in range(20):
+        s.update(ts[k], zs[k])
+    with pytest.raises(ValidationError, match="GTSAM could not solve"):
+        s.update(ts[20], zs[20], R=1e-160)
+    ref = _filterpy_run(ts, zs, skip={20})
+    for k in range(21, len(ts)):
+        s.update(ts[k], zs[k])
+        mean, cov = s.newest()
+        np.testing.assert_allclose(mean, ref[k][0], atol=1e-8)
+        np.testing.assert_allclose(cov, ref[k][1], atol=1e-8)
