@@ -44,6 +44,7 @@ and the smoother is rebuilt from its last consistent graph: a failed call adds n
 
 from __future__ import annotations
 
+import copy
 from typing import Any, Literal
 
 import gtsam
@@ -179,6 +180,25 @@ class FixedLagSmoother:
         self._saved: tuple[gtsam.NonlinearFactorGraph, gtsam.Values] | None = None
         self._times: list[float] = []
         self._keys: list[int] = []
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> FixedLagSmoother:
+        """An independent smoother in the same state: its own GTSAM smoother, rebuilt from the
+        last consistent graph (GTSAM's objects cannot be copied or pickled)."""
+        out = object.__new__(FixedLagSmoother)
+        memo[id(self)] = out
+        for name, value in self.__dict__.items():
+            if name not in ("_smoother", "_saved"):
+                setattr(out, name, copy.deepcopy(value, memo))
+        out._saved = None
+        if self._saved is not None:  # NonlinearFactorGraph and Values have copy constructors
+            out._saved = (gtsam.NonlinearFactorGraph(self._saved[0]), gtsam.Values(self._saved[1]))
+        out._restore()
+        return out
+
+    def __copy__(self) -> FixedLagSmoother:
+        """As :meth:`__deepcopy__`: a copy sharing the GTSAM smoother would add every later
+        ``update`` of either to both (a shallow copy did, and ``copy.deepcopy`` raised TypeError)."""
+        return self.__deepcopy__({})
 
     def _new_smoother(self) -> Any:  # the two GTSAM classes share no typed interface for what is used
         if self.method == "incremental":

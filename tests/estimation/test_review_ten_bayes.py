@@ -184,3 +184,33 @@ def test_fixed_lag_smoother_after_a_failed_update_still_equals_the_kalman_filter
         mean, cov = s.newest()
         np.testing.assert_allclose(mean, ref[k][0], atol=1e-8)
         np.testing.assert_allclose(cov, ref[k][1], atol=1e-8)
+
+
+@pytest.mark.parametrize("method", ["incremental", "batch"])
+def test_copied_fixed_lag_smoother_is_independent_and_still_right(method):
+    """copy.copy(smoother) shared the GTSAM smoother and the key lists with the original, so
+    updating the copy added states to the original's window; copy.deepcopy raised TypeError
+    (GTSAM objects cannot be pickled). Expected: the original keeps its window and the copy (and
+    a copy of the copy) goes on exactly as filterpy's Kalman filter does."""
+    import copy
+
+    from estimation.smoothing import FixedLagSmoother
+
+    ts, zs = _data()
+    ref = _filterpy_run(ts, zs)
+    s = FixedLagSmoother(ConstantVelocity(0.5), PositionMeasurement(0.1), lag=0.5, method=method)
+    s.initialize(0.0, np.zeros(4), np.eye(4))
+    for k in range(20):
+        s.update(ts[k], zs[k])
+    times, means, _ = s.window()
+    shallow, deep = copy.copy(s), copy.deepcopy(s)
+    for c in (shallow, deep):
+        c.update(ts[20], zs[20])
+    np.testing.assert_array_equal(s.window()[0], times)  # the original is untouched
+    np.testing.assert_allclose(s.window()[1], means, atol=1e-12)
+    again = copy.deepcopy(deep)
+    for c in (deep, again):
+        for k in range(21, len(ts)):
+            c.update(ts[k], zs[k])
+        np.testing.assert_allclose(c.newest()[0], ref[len(ts) - 1][0], atol=1e-8)
+        np.testing.assert_allclose(c.newest()[1], ref[len(ts) - 1][1], atol=1e-8)
