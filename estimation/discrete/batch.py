@@ -280,7 +280,7 @@ class BatchDiscreteBayesFilter:
 
     def update(
         self,
-        z: str | Sequence[str | None] | ArrayLike,
+        z: str | Sequence[str | None] | ArrayLike | Sequence[Any],
         mask: ArrayLike | None = None,
     ) -> FloatArray:
         r"""Bayes update of every filter that has a measurement.

@@ -94,7 +94,9 @@ def test_float64_tolerance_is_unchanged_control():
 TYPED_USER_CODE = '''
 from fractions import Fraction as F
 from estimation.beliefs import Categorical, Gaussian
-from estimation.discrete import ControlledTransition, DiscreteBayesFilter, LikelihoodTable, MarkovTransition
+from estimation.discrete import (
+    BatchDiscreteBayesFilter, ControlledTransition, DiscreteBayesFilter, LikelihoodTable, MarkovTransition,
+)
 from estimation.kalman import IMMBelief, LinearMeasurement, LinearMotion, Tracklet
 
 door = DiscreteBayesFilter(
@@ -109,6 +111,8 @@ meas = LinearMeasurement([[1.0, 0.0]], 0.1)
 g = Gaussian([0.0], [[1.0]])
 modes = IMMBelief([g, g], [0.5, 0.5])
 tk = Tracklet([0.0, 0.1], [[0.0, 0.0], [0.1, 0.0]])
+bank = BatchDiscreteBayesFilter([[F(1, 2), F(1, 2)]])
+bank.update([[F(1, 2), F(1, 4)]])
 '''
 
 

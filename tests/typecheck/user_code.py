@@ -12,6 +12,7 @@ import numpy as np
 from decision.planning import TrackView
 from estimation.beliefs import Categorical, Gaussian
 from estimation.discrete import (
+    BatchDiscreteBayesFilter,
     ControlledTransition,
     DiscreteBayesFilter,
     KernelTransition,
@@ -50,3 +51,5 @@ kf = KalmanFilter(LinearMotion([[1.0, 1.0], [0.0, 1.0]], [[0.1, 0.0], [0.0, 0.1]
                   LinearMeasurement([[1.0, 0.0]], 0.1))
 modes = IMMBelief([g, g], [0.5, 0.5])
 tracklet = Tracklet([0.0, 0.1], [[0.0, 0.0], [0.1, 0.0]])
+bank = BatchDiscreteBayesFilter([exact, exact])
+bank.update([[Fraction(1, 2), Fraction(1, 4)], [1, 0]])
