@@ -218,3 +218,48 @@ def test_copied_fixed_lag_smoother_is_independent_and_still_right(method):
             c.update(ts[k], zs[k])
         np.testing.assert_allclose(c.newest()[0], ref[len(ts) - 1][0], atol=1e-8)
         np.testing.assert_allclose(c.newest()[1], ref[len(ts) - 1][1], atol=1e-8)
+
+
+# ---------------------------------------------------------------------------------------------
+# UKF at map-frame coordinates: not fixed (a limit of the default alpha), documented
+# ---------------------------------------------------------------------------------------------
+
+
+def _ukf_against_filterpy_kf(offset: float, alpha: float = 1e-3) -> None:
+    """30 steps of a linear CV model at positions ``offset`` m: the UKF (exact for a linear model)
+    against filterpy's KalmanFilter, to 1 % of a standard deviation and 1 % of the covariance."""
+    from filterpy.kalman import KalmanFilter as FilterpyKF
+
+    from estimation.kalman import UnscentedKalmanFilter
+
+    rng = np.random.default_rng(3)
+    cv, pm = ConstantVelocity(0.5), PositionMeasurement(0.01)
+    H = np.array(pm.H)
+    ukf = UnscentedKalmanFilter(lambda x, dt: cv.F(dt) @ x, lambda x: H @ x, cv.Q, pm.R, 4, alpha=alpha)
+    x0, P0 = np.array([offset, offset, 1.0, 0.0]), np.diag([1.0, 1.0, 0.5, 0.5])
+    kf = FilterpyKF(4, 2)
+    kf.x, kf.P, kf.F, kf.Q, kf.H, kf.R = x0.copy(), P0.copy(), cv.F(0.1), cv.Q(0.1), H, np.array(pm.R)
+    b = Gaussian(x0, P0)
+    for _ in range(30):
+        z = x0[:2] + rng.normal(size=2) * 0.01
+        b = ukf.update(ukf.predict(b, 0.1), z)
+        kf.predict()
+        kf.update(z)
+    assert np.all(np.abs(b.mean - kf.x) <= 0.01 * np.sqrt(np.diag(kf.P)))
+    np.testing.assert_allclose(b.cov, kf.P, rtol=0.01, atol=1e-12)
+
+
+@pytest.mark.xfail(strict=True, reason="UKF's default alpha = 1e-3 puts the sigma points 2e-3 std from a "
+                   "mean of 5e6 m, so rounding the points themselves costs ~2 std (filterpy's UKF errs "
+                   "alike); docs/concepts/kalman.md: filter in a local frame or raise alpha")
+def test_ukf_on_a_linear_model_at_utm_coordinates_equals_the_kalman_filter():
+    """For a linear model the unscented transform is exact, so the UKF must equal the Kalman
+    filter. At UTM-like coordinates (x, y = 5e6 m, a street robot's map frame) with the default
+    alpha = 1e-3 it is off by about 2 standard deviations after 30 steps."""
+    _ukf_against_filterpy_kf(5e6)
+
+
+def test_ukf_at_utm_coordinates_with_alpha_one_or_in_a_local_frame_control():
+    """Control: the same run in a local frame (5 m), or with alpha = 1 (1e-4 std off), holds."""
+    _ukf_against_filterpy_kf(5.0)
+    _ukf_against_filterpy_kf(5e6, alpha=1.0)
