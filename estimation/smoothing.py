@@ -56,7 +56,7 @@ from estimation.beliefs import Gaussian
 from estimation.errors import NonFiniteError, TimeOrderError, ValidationError
 from estimation.kalman._common import check_vector, measurement_matrix, noise_or_default
 from estimation.kalman.filter import KalmanFilter, _fq_from, rts_smooth
-from estimation.kalman.models import LinearMeasurement, MotionModel
+from estimation.kalman.models import MeasurementModel, MotionModel
 
 __all__ = ["FixedLagSmoother", "rts_smooth"]
 
@@ -128,9 +128,10 @@ class FixedLagSmoother:
     motion : MotionModel
         Gives :math:`F(\Delta t)` and :math:`Q(\Delta t)` (e.g. ``ConstantVelocity``);
         ``Q`` may be singular or zero (see the module notes).
-    measurement : LinearMeasurement
+    measurement : MeasurementModel
         Gives :math:`H` (``(m, d)``) and the default :math:`R`, which must be
-        positive definite.
+        positive definite (e.g. ``PositionMeasurement``, a ``LinearMeasurement`` or a model of
+        your own with ``H`` and ``R``, as :class:`~estimation.kalman.KalmanFilter` takes).
     lag : float
         Window length in seconds, ``> 0``; states older than ``t_newest - lag`` are marginalised.
     method : {"incremental", "batch"}
@@ -156,7 +157,7 @@ class FixedLagSmoother:
     def __init__(
         self,
         motion: MotionModel,
-        measurement: LinearMeasurement,
+        measurement: MeasurementModel,
         lag: float,
         method: Literal["incremental", "batch"] = "incremental",
     ) -> None:

@@ -97,7 +97,9 @@ from estimation.beliefs import Categorical, Gaussian
 from estimation.discrete import (
     BatchDiscreteBayesFilter, ControlledTransition, DiscreteBayesFilter, LikelihoodTable, MarkovTransition,
 )
-from estimation.kalman import IMMBelief, LinearMeasurement, LinearMotion, Tracklet
+from estimation.kalman import ConstantVelocity, IMMBelief, LinearMeasurement, LinearMotion, Tracklet
+from estimation.smoothing import FixedLagSmoother
+import numpy as np
 
 door = DiscreteBayesFilter(
     Categorical([F(1, 2), F(1, 2)], ("open", "closed")),
@@ -113,6 +115,19 @@ modes = IMMBelief([g, g], [0.5, 0.5])
 tk = Tracklet([0.0, 0.1], [[0.0, 0.0], [0.1, 0.0]])
 bank = BatchDiscreteBayesFilter([[F(1, 2), F(1, 2)]])
 bank.update([[F(1, 2), F(1, 4)]])
+
+
+class RangeSensor:  # a measurement model of one's own, as KalmanFilter takes (FixedLagSmoother refused it)
+    @property
+    def H(self) -> np.ndarray:
+        return np.eye(2, 4)
+
+    @property
+    def R(self) -> np.ndarray:
+        return np.eye(2) * 0.01
+
+
+smoother = FixedLagSmoother(ConstantVelocity(0.1), RangeSensor(), lag=1.0)
 '''
 
 

@@ -19,7 +19,15 @@ from estimation.discrete import (
     LikelihoodTable,
     MarkovTransition,
 )
-from estimation.kalman import IMMBelief, KalmanFilter, LinearMeasurement, LinearMotion, Tracklet
+from estimation.kalman import (
+    ConstantVelocity,
+    IMMBelief,
+    KalmanFilter,
+    LinearMeasurement,
+    LinearMotion,
+    Tracklet,
+)
+from estimation.smoothing import FixedLagSmoother
 from estimation.tracking import Detection
 from perception.scan import LaserScan
 
@@ -53,3 +61,18 @@ modes = IMMBelief([g, g], [0.5, 0.5])
 tracklet = Tracklet([0.0, 0.1], [[0.0, 0.0], [0.1, 0.0]])
 bank = BatchDiscreteBayesFilter([exact, exact])
 bank.update([[Fraction(1, 2), Fraction(1, 4)], [1, 0]])
+
+
+class RangeSensor:
+    """A measurement model of the user's own (the MeasurementModel protocol), as KalmanFilter takes."""
+
+    @property
+    def H(self) -> np.ndarray:
+        return np.eye(2, 4)
+
+    @property
+    def R(self) -> np.ndarray:
+        return np.eye(2) * 0.01
+
+
+smoother = FixedLagSmoother(ConstantVelocity(0.1), RangeSensor(), lag=1.0)
