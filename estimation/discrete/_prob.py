@@ -2,7 +2,7 @@
 
 A model keeps every table twice when its entries are exact: a float copy for the
 fast path and an object array of :class:`fractions.Fraction` for exact
-arithmetic. Entries count as exact when every one is an ``int`` or a
+arithmetic. Entries count as exact when every one is an ``int`` (numpy's integers too) or a
 ``Fraction`` (``bool`` and ``float`` do not).
 """
 
@@ -43,12 +43,18 @@ def is_exact_scalar(x: object) -> bool:
 def to_arrays(value: ExactArrayLike, name: str) -> tuple[FloatArray, ObjArray | None]:
     """Return read-only ``(float copy, exact copy or None)`` of a numeric array, rejecting NaN/inf."""
     if isinstance(value, np.ndarray) and value.dtype.kind in "fiu":
-        # numpy numbers are never exact: skip the per-element object scan
+        # no per-element object scan: numpy floats are never exact, numpy integers always are
+        # (np.eye(2, dtype=int) made a float model, and an exact belief float, where the same
+        # matrix as a list of ints, or a Categorical of numpy ints, stayed exact)
         arr = value.astype(float)
         if not np.isfinite(arr).all():
             raise NonFiniteError(f"{name}: expected finite values, got NaN or infinity")
         arr.setflags(write=False)
-        return arr, None
+        exact_ints: ObjArray | None = None
+        if value.dtype.kind in "iu" and value.size:
+            exact_ints = np.vectorize(Fraction, otypes=[object])(value.astype(object))
+            exact_ints.setflags(write=False)
+        return arr, exact_ints
     try:
         raw = np.asarray(value, dtype=object)
     except (TypeError, ValueError) as exc:  # ragged nested lists

@@ -93,6 +93,8 @@ def test_float64_tolerance_is_unchanged_control():
 
 TYPED_USER_CODE = '''
 from fractions import Fraction as F
+from fractions import Fraction as F
+
 from estimation.beliefs import Categorical, Gaussian
 from estimation.discrete import (
     BatchDiscreteBayesFilter, ControlledTransition, DiscreteBayesFilter, LikelihoodTable, MarkovTransition,
@@ -278,3 +280,31 @@ def test_ukf_at_utm_coordinates_with_alpha_one_or_in_a_local_frame_control():
     """Control: the same run in a local frame (5 m), or with alpha = 1 (1e-4 std off), holds."""
     _ukf_against_filterpy_kf(5.0)
     _ukf_against_filterpy_kf(5e6, alpha=1.0)
+
+
+# ---------------------------------------------------------------------------------------------
+# numpy integer models: exact like Python ints (a Categorical of numpy ints already was)
+# ---------------------------------------------------------------------------------------------
+
+
+def test_numpy_integer_transition_keeps_a_hand_computed_belief_exact():
+    """MarkovTransition(np.array(..., dtype=int)) (e.g. np.eye(K, dtype=int) for a static state)
+    was a float model: an exact prior turned into floats and the engineer's
+    ``posterior == Fraction(...)`` failed, while the same matrix as a list of ints, a likelihood
+    table of numpy ints and a Categorical of numpy ints are exact. Hand: T = [[1, 1], [0, 0]]
+    sends (1/3, 2/3) to (1, 0); a likelihood (1, 2) leaves it (1, 0); with the identity and the
+    likelihood (1, 2), (1/3, 2/3) becomes (1/5, 4/5)."""
+    prior = Categorical([F(1, 3), F(2, 3)])
+    f = DiscreteBayesFilter(prior, MarkovTransition(np.array([[1, 1], [0, 0]])))
+    assert list(f.predict().probs) == [F(1), F(0)]
+    g = DiscreteBayesFilter(prior, MarkovTransition(np.eye(2, dtype=np.int64)))
+    rec = g.step(None, np.array([1, 2]))
+    assert list(rec.posterior.probs) == [F(1, 5), F(4, 5)] and rec.evidence == F(5, 3)
+    k = KernelTransition(np.array([0, 1, 0]), 4)
+    assert k.exact and k.exact_matrix() is not None
+
+
+def test_numpy_float_transition_stays_float_control():
+    """Control: numpy floats are not exact (0.1 is no tenth), as before."""
+    f = DiscreteBayesFilter(Categorical([F(1, 3), F(2, 3)]), MarkovTransition(np.eye(2)))
+    assert not f.predict().exact
