@@ -369,7 +369,10 @@ class LaserDetector:
             (:meth:`~perception.scan.LaserScan.ascending`), so both give the same detections;
             a full-circle scan from a start that cuts no cluster in two
             (:meth:`~perception.segmentation.Segmenter.segment_ring`), so an object behind the
-            sensor is read whole whatever ``angle_min`` is.
+            sensor is read whole whatever ``angle_min`` is. A cluster whose returns surround the
+            sensor (they fit in no half-plane through it: a room's walls chained into one
+            cluster on a 360- or 270-degree scanner) is never reported, whatever its score: it
+            is no object in front of the sensor, and its centroid lies metres from its returns.
 
         Returns
         -------
@@ -445,11 +448,16 @@ class LaserDetector:
             ctx = _scan_columns(scan, valid, xy, segs, pack)
         p = self.detector._predict_proba_packed(pack, geo, ctx, nb)[:, self._target_col]
         accepted = p >= self.threshold
+        around = _around_sensor(segs, scan.angle_increment)
+        if around is not None:  # no object in front of the sensor: neither accepted nor weak
+            accepted &= ~around
         keep = accepted.nonzero()[0]
         link_r = scan_link if scan_link is not None and self.merge_radius == ext.neighbour_radius else None
         out = self._emit(scan, segs, pack, geo, p, keep, link_r) if keep.size else []
         if self.weak_threshold is not None:
             weak = (p >= self.weak_threshold) & ~accepted
+            if around is not None:
+                weak &= ~around
             if np.count_nonzero(weak) and keep.size and self.merge_radius > 0:
                 link = link_r
                 if link is None:
@@ -680,6 +688,31 @@ _PIPELINE_KEYS = frozenset({"format_version", "segmenter", "target", "threshold"
 #: Segmenter settings added after format version 1, whose default is what files written before
 #: them did (``line_noise_factor`` None: the fixed residual); every other one must be in the file.
 _LATER_SEGMENTER_SETTINGS = frozenset({"line_noise_factor"})
+
+
+def _around_sensor(segs: Sequence[Segment], increment: float) -> NDArray[np.bool_] | None:
+    r"""Which clusters surround the sensor: their returns fit in no half-plane through it.
+
+    Seen from the sensor, the beams :math:`b_1 < \dots < b_m` of a cluster leave gaps of
+    :math:`(b_{j+1} - b_j)\,\Delta\theta` between them and :math:`2\pi - (b_m - b_1)\,\Delta\theta`
+    round the back; when every gap is below :math:`\pi` the sensor lies inside the cluster's
+    convex hull (a room's walls on a 360-degree or 270-degree scanner, chained into one
+    cluster by DBSCAN). Such a cluster is no object in front of the sensor, and its centroid,
+    the detection's position, lies metres from every one of its points. ``segs`` are the
+    clusters of a counter-clockwise scan (beams in increasing order), ``increment`` its
+    :math:`\Delta\theta > 0`. None when no cluster spans :math:`\pi` (the usual scan).
+    """
+    first = np.fromiter((s.beam_indices[0] for s in segs), dtype=np.int64, count=len(segs))
+    last = np.fromiter((s.beam_indices[-1] for s in segs), dtype=np.int64, count=len(segs))
+    wide = ((last - first) * increment >= np.pi).nonzero()[0]
+    if wide.size == 0:
+        return None
+    out = np.zeros(len(segs), dtype=bool)
+    for i in wide.tolist():
+        b = segs[i].beam_indices
+        widest = max(float(np.diff(b).max()) * increment, 2.0 * np.pi - float(b[-1] - b[0]) * increment)
+        out[i] = widest < np.pi
+    return out
 
 
 def _plain(value: Any) -> Any:
