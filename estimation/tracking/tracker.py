@@ -276,6 +276,10 @@ def _real(value: object, name: str, expected: str) -> float:
 _STAMP_RESOLUTION = 1e-3
 """The coarsest stamp resolution (s) accepted from a narrow float (float32, float16)."""
 
+_MAX_STAMP = 1e11
+"""Largest ``|t|`` (s) a scan may have: about 3000 years from the epoch, the bound of
+:data:`perception.scan.MAX_STAMP`. A ROS stamp in nanoseconds (1.7e18 for 2023) is far above it."""
+
 
 def _seconds(t: object, name: str) -> float:
     """``t`` as float seconds: a real number (not a str, bool or None) and finite; a float32 or
@@ -696,7 +700,8 @@ class Tracker:
             world frame (``frame="world"``). May be empty. Their own ``stamp`` is not read:
             ``t`` is the scan's time.
         t : float
-            Scan time in seconds (a real number), not earlier than the previous scan.
+            Scan time in seconds (a real number), not earlier than the previous scan, at most
+            1e11 s from the epoch (a stamp in nanoseconds is refused by name).
         sensor_pose : array_like, shape (3,), optional
             :math:`(x, y, \phi)` of the sensor in the world frame (odometry);
             default: the previous scan's pose (the origin at first).
@@ -711,8 +716,9 @@ class Tracker:
         TimeOrderError
             If ``t`` is earlier than the previous scan.
         NonFiniteError, ShapeError, ValidationError
-            For a ``t`` that is not a finite number, a bad pose, ``detections`` that is
-            not an iterable of Detection, or an orientation scheme other than the class's.
+            For a ``t`` that is not a finite number of seconds (nanoseconds included), a bad
+            pose, ``detections`` that is not an iterable of Detection, or an orientation scheme
+            other than the class's.
 
         Every input is checked before the tracker changes, so a scan that raises leaves
         it as it was (also when ``in_view`` raises or returns another shape).
@@ -745,7 +751,8 @@ class Tracker:
         ----------
         positions : array_like, shape (M, 2)
         t : float
-            Scan time in seconds (a real number), not earlier than the previous scan.
+            Scan time in seconds (a real number), not earlier than the previous scan, at most
+            1e11 s from the epoch (a stamp in nanoseconds is refused by name).
         covariance : array_like, shape (2, 2) or (M, 2, 2)
             Measurement covariance(s) :math:`R`, symmetric positive definite (as
             :class:`Detection` requires).
@@ -883,6 +890,9 @@ class Tracker:
     def _check_time_pose(self, t: float, sensor_pose: ArrayLike | None) -> tuple[float, Array]:
         if type(t) is not float or not math.isfinite(t):
             t = _seconds(t, "t")
+        if abs(t) > _MAX_STAMP:  # every step of 0.1 s would predict 1e8 s: no track would ever start
+            raise ValidationError(f"t: expected seconds, got {t:.6g} s, more than {_MAX_STAMP:.0e} s (3000 years) "
+                                  "from the epoch: a ROS stamp in nanoseconds? Divide it by 1e9")
         if self._t is not None and t < self._t:
             raise TimeOrderError(f"t: expected a time >= {self._t} s (the previous scan), got {t}")
         pose = self._pose if sensor_pose is None else as_finite_array(

@@ -312,3 +312,34 @@ def test_line_removal_keeps_round_objects_at_one_degree(chair_detector: LaserDet
     scan = LaserScan(r, amin, inc, 0.01, 8.0)
     seg = chair_detector.segmenter
     assert remove_lines(scan.cartesian(), seg.line_residual, seg.min_line_points, seg.line_max_gap).all()
+
+
+# ----------------------------------------------------------------------------------------------
+# Finding: the tracker took ROS nanosecond stamps silently and never started a track
+
+
+def _still_chair_detections(k: int) -> list:
+    """The detections of a still chair 2 m ahead, as the shipped detector gives them, of scan k."""
+    from estimation.tracking import Detection
+
+    return [Detection(0.0, [2.0, 0.01 * (-1) ** k], 0.01 * np.eye(2), "wheelchair", 0.9, np.full(6, 1 / 6), "six")]
+
+
+def test_tracker_refuses_nanosecond_stamps() -> None:
+    """Tracker.step takes ``t`` in seconds. Fed the stamps of a ROS 2 bag as rosbags gives them
+    (nanoseconds, 1.7e18 for 2023), ten scans of a still chair confirmed no track at all, with
+    no error: each 0.1 s scan was a 1e8 s prediction. ``LaserScan`` refuses the same stamp by name
+    ("a ROS stamp in nanoseconds? Divide it by 1e9", its ``MAX_STAMP`` 1e11 s). Expected: the
+    same ValidationError naming ``t``, before the tracker changes; and (control) the same stamps
+    in seconds confirm the track."""
+    from estimation.errors import ValidationError
+
+    tr = Tracker([ObjectClass.wheelchair()])
+    with pytest.raises(ValidationError, match=r"t: .*nanoseconds"):
+        tr.step(_still_chair_detections(0), 1.7e18)
+    with pytest.raises(ValidationError, match=r"t: .*nanoseconds"):
+        tr.step_arrays(np.array([[2.0, 0.0]]), 1_700_000_000_000_000_000, 0.01 * np.eye(2))
+    assert tr.time is None and len(tr) == 0
+    for k in range(10):
+        rep = tr.step(_still_chair_detections(k), 1.7e9 + 0.1 * k)
+    assert [x.status.value for x in rep] == ["confirmed"]
