@@ -702,13 +702,13 @@ def _around_sensor(segs: Sequence[Segment], increment: float) -> NDArray[np.bool
     clusters of a counter-clockwise scan (beams in increasing order), ``increment`` its
     :math:`\Delta\theta > 0`. None when no cluster spans :math:`\pi` (the usual scan).
     """
-    first = np.fromiter((s.beam_indices[0] for s in segs), dtype=np.int64, count=len(segs))
-    last = np.fromiter((s.beam_indices[-1] for s in segs), dtype=np.int64, count=len(segs))
-    wide = ((last - first) * increment >= np.pi).nonzero()[0]
-    if wide.size == 0:
+    # Only a cluster spanning half a turn can surround the sensor (a few microseconds a scan).
+    half_turn = np.pi / increment
+    wide = [i for i, s in enumerate(segs) if s.beam_indices[-1] - s.beam_indices[0] >= half_turn]
+    if not wide:
         return None
     out = np.zeros(len(segs), dtype=bool)
-    for i in wide.tolist():
+    for i in wide:
         b = segs[i].beam_indices
         widest = max(float(np.diff(b).max()) * increment, 2.0 * np.pi - float(b[-1] - b[0]) * increment)
         out[i] = widest < np.pi
