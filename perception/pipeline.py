@@ -695,9 +695,9 @@ def _around_sensor(segs: Sequence[Segment], increment: float) -> NDArray[np.bool
 
     Seen from the sensor, the beams :math:`b_1 < \dots < b_m` of a cluster leave gaps of
     :math:`(b_{j+1} - b_j)\,\Delta\theta` between them and :math:`2\pi - (b_m - b_1)\,\Delta\theta`
-    round the back; when every gap is below :math:`\pi` the sensor lies inside the cluster's
-    convex hull (a room's walls on a 360-degree or 270-degree scanner, chained into one
-    cluster by DBSCAN). Such a cluster is no object in front of the sensor, and its centroid,
+    round the back; when every gap is below :math:`\pi` (by half a beam) the sensor lies inside
+    the cluster's convex hull (a room's walls on a 360-degree or 270-degree scanner, chained
+    into one cluster by DBSCAN). Such a cluster is no object in front of the sensor, and its centroid,
     the detection's position, lies metres from every one of its points. ``segs`` are the
     clusters of a counter-clockwise scan (beams in increasing order), ``increment`` its
     :math:`\Delta\theta > 0`. None when no cluster spans :math:`\pi` (the usual scan).
@@ -711,7 +711,9 @@ def _around_sensor(segs: Sequence[Segment], increment: float) -> NDArray[np.bool
     for i in wide:
         b = segs[i].beam_indices
         widest = max(float(np.diff(b).max()) * increment, 2.0 * np.pi - float(b[-1] - b[0]) * increment)
-        out[i] = widest < np.pi
+        # Half a beam short of a half turn: a cluster across the whole of a 180-degree scan (the
+        # sensor on its hull's edge, float32 increments round either way) is not counted.
+        out[i] = widest < np.pi - 0.5 * increment
     return out
 
 

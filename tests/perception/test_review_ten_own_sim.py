@@ -343,3 +343,28 @@ def test_tracker_refuses_nanosecond_stamps() -> None:
     for k in range(10):
         rep = tr.step(_still_chair_detections(k), 1.7e9 + 0.1 * k)
     assert [x.status.value for x in rep] == ["confirmed"]
+
+
+def test_around_sensor_rule_by_hand() -> None:
+    """The rule of the fix, by hand: a cluster of beams whose bearing gaps (round the back
+    included) are all below half a turn surrounds the sensor; one across the whole of a
+    180-degree scan (the sensor on the edge of its hull; a float32 increment rounding either
+    way) or within 90 degrees does not; no cluster spanning half a turn gives None."""
+    from perception.pipeline import _around_sensor
+    from perception.segmentation import Segment
+
+    def cluster(beams, inc):
+        b = np.asarray(beams)
+        return Segment(np.column_stack([np.cos(b * inc), np.sin(b * inc)]), b)
+
+    inc = np.deg2rad(0.5)
+    ring = cluster(np.arange(720), inc)  # every beam of a ring
+    u = cluster(np.arange(541), inc)  # 270 degrees
+    gap = cluster(np.r_[0:100, 461:541], inc)  # 270 degrees with a 180.5-degree hole
+    leg = cluster(np.arange(300, 310), inc)
+    np.testing.assert_array_equal(_around_sensor([ring, u, gap, leg], inc), [True, True, False, False])
+    assert _around_sensor([leg], inc) is None
+    for inc32 in (float(np.float32(np.deg2rad(1.0))), float(np.nextafter(np.float32(np.deg2rad(1.0)), 1.0))):
+        half = cluster(np.arange(181), inc32)  # the whole of a 180-degree LMS200 scan
+        out = _around_sensor([half], inc32)
+        assert out is None or not out.any()
