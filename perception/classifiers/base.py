@@ -19,7 +19,7 @@ from scipy.sparse import issparse, spmatrix
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.exceptions import NotFittedError
 
-from estimation.errors import NonFiniteError, ShapeError, ValidationError
+from estimation.errors import ModelFormatError, NonFiniteError, ShapeError, ValidationError
 
 __all__ = ["ClassifierBase", "NotFittedModelError", "check_X", "check_y"]
 
@@ -279,8 +279,37 @@ class ClassifierBase(ClassifierMixin, BaseEstimator, ABC):
         }
 
     def _restore_base(self, params: dict[str, Any]) -> None:
-        self.classes_ = np.asarray(params["classes"])
-        self.n_features_in_ = int(params["n_features_in"])
+        """``classes_`` and ``n_features_in_`` from saved parameters, checked (a file's header).
+
+        Raises
+        ------
+        ModelFormatError
+            ``classes`` is not a list of two or more distinct labels (str, int, float or bool), or
+            ``n_features_in`` is not an int >= 1 (a string "15" or a label string loaded silently,
+            the labels as a 0-d array).
+        """
+        classes, n_in = params["classes"], params["n_features_in"]
+        if (not isinstance(classes, list) or len(classes) < 2
+                or not all(isinstance(c, str | int | float) for c in classes)
+                or np.unique(np.asarray(classes)).size != len(classes)):
+            raise ModelFormatError(f"classes: expected a list of two or more distinct labels, got {classes!r}")
+        if isinstance(n_in, bool) or not isinstance(n_in, int | np.integer) or n_in < 1:
+            raise ModelFormatError(f"n_features_in: expected an int >= 1, got {n_in!r}")
+        self.classes_ = np.asarray(classes)
+        self.n_features_in_ = int(n_in)
+
+    def _check_restored_outputs(self, n_columns: int, what: str) -> None:
+        """Raise unless the rebuilt model's ``n_columns`` outputs fit its ``classes_`` (from a file).
+
+        Raises
+        ------
+        ModelFormatError
+            ``n_columns`` differs from the number of classes: ``predict_proba`` would have
+            columns for other classes than ``classes_`` names.
+        """
+        if n_columns != self.classes_.size:
+            raise ModelFormatError(f"classes: {self.classes_.size} classes {self.classes_.tolist()}, but {what} "
+                                   f"has {n_columns} output columns")
 
 
 def _jsonable(v: Any) -> Any:

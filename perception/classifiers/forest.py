@@ -56,6 +56,17 @@ class FlatForest:
     roots : ndarray of int32, shape (T,)
     depth : int
         Largest root-to-leaf depth.
+
+    Raises
+    ------
+    ShapeError
+        Arrays of inconsistent shapes (the four node arrays of one length ``K``, ``values``
+        2-D, ``roots`` 1-D and not empty).
+    ValidationError
+        Arrays that do not describe binary trees the walk can finish: a root, child, feature
+        or leaf row out of range, a leaf that does not point to itself with threshold
+        :math:`+\infty`, a NaN threshold, a node reached twice, or a leaf deeper than ``depth``
+        (the walk would stop on an internal node and read another leaf's values).
     """
 
     def __init__(
@@ -75,6 +86,7 @@ class FlatForest:
         self.values = np.ascontiguousarray(values, dtype=np.float64)
         self.roots = np.ascontiguousarray(roots, dtype=np.int32)
         self.depth = int(depth)
+        self._check_structure()
         # (K, 4) int32 rows (feature, left, threshold's float32 bits, padding): one gather per
         # level fetches all three from one cache line instead of three scattered reads, and
         # numpy's take copies 16-byte rows with a fixed-size move (twice as fast as 12 bytes).
@@ -85,6 +97,57 @@ class FlatForest:
         # Columns a sample must have: the largest feature any node tests, plus one. Fewer
         # would make the walk read the next sample's features (no error, wrong leaves).
         self.min_features = int(self.feature.max()) + 1 if self.feature.size else 0
+
+    def _check_structure(self) -> None:
+        """Raise unless the arrays are binary trees whose walks all end on a leaf in ``depth`` steps.
+
+        The walk itself checks nothing (``take`` with ``mode="clip"``, a leaf row of -1 reading
+        the last row of ``values``): an inconsistent array gave wrong probabilities silently.
+        Every node is visited at most once, so the check is O(K).
+        """
+        k = self.feature.size
+        for name in ("feature", "threshold", "left", "leaf_row"):
+            a = getattr(self, name)
+            if a.ndim != 1 or a.size != k:
+                raise ShapeError(f"{name}: expected shape ({k},) (one entry per node, as feature), got {a.shape}")
+        if k == 0:
+            raise ShapeError("feature: expected at least one node, got none")
+        if self.values.ndim != 2 or self.values.shape[1] == 0:
+            raise ShapeError(f"values: expected shape (L, C) with C >= 1, got {self.values.shape}")
+        if self.roots.ndim != 1 or self.roots.size == 0:
+            raise ShapeError(f"roots: expected shape (T,) with T >= 1 trees, got {self.roots.shape}")
+        if self.depth < 0:
+            raise ValidationError(f"depth: expected an int >= 0, got {self.depth}")
+        if self.roots.min() < 0 or self.roots.max() >= k:
+            raise ValidationError(f"roots: expected node indices in [0, {k}), got values in "
+                                  f"[{self.roots.min()}, {self.roots.max()}]")
+        # Whole-array tests (a boolean index of 4e5 nodes costs more than the comparisons).
+        leaf = self.leaf_row >= 0
+        if self.leaf_row.min() < -1 or self.leaf_row.max() >= self.values.shape[0]:
+            raise ValidationError(f"leaf_row: expected -1 (internal node) or a row of values in "
+                                  f"[0, {self.values.shape[0]}), got values in "
+                                  f"[{self.leaf_row.min()}, {self.leaf_row.max()}]")
+        if np.any(leaf & ((self.left != np.arange(k, dtype=np.int32)) | (self.threshold != np.inf))):
+            raise ValidationError("left, threshold: expected every leaf to point to itself with threshold +inf")
+        if np.any(~leaf & ((self.left < 0) | (self.left >= k - 1))):
+            raise ValidationError(f"left: expected the children of internal nodes in [0, {k - 1}) "
+                                  "(the right child is left + 1)")
+        if np.any(~leaf & ((self.feature < 0) | np.isnan(self.threshold))):
+            raise ValidationError("feature, threshold: expected feature indices >= 0 and thresholds that are "
+                                  "not NaN at internal nodes")
+        front = self.roots.astype(np.int64)
+        seen = front.size
+        for _ in range(self.depth):
+            up = self.left[front[~leaf[front]]].astype(np.int64)
+            if up.size == 0:
+                break
+            front = np.concatenate((up, up + 1))
+            seen += front.size
+            if seen > k:
+                raise ValidationError("left: expected trees, but a node is reached twice")
+        if not leaf[front].all():
+            raise ValidationError(f"depth: {self.depth} steps do not reach every leaf (the trees are deeper); "
+                                  "a walk would stop on an internal node")
 
     @property
     def n_trees(self) -> int:
@@ -457,6 +520,15 @@ class RandomForestDetector(ClassifierBase):
         -------
         RandomForestDetector
             A fitted detector.
+
+        Raises
+        ------
+        ModelFormatError
+            Leaf values with another number of columns than ``classes``, or trees testing a
+            column beyond ``n_features_in``.
+        ValidationError
+            Tree arrays that :class:`FlatForest` refuses (the file loader reports it as a
+            ``ModelFormatError`` naming ``params``).
         """
         model = cls(**params["hyper"])
         model._restore_base(params)
@@ -464,4 +536,22 @@ class RandomForestDetector(ClassifierBase):
             arrays["feature"], arrays["threshold"], arrays["left"],
             arrays["leaf_row"], arrays["values"], arrays["roots"], int(params["depth"]),
         )
+        model._check_restored_outputs(model.forest_.values.shape[1], "the forest's leaf values")
+        _check_restored_columns(model.forest_, model.n_features_in_)
         return model
+
+
+def _check_restored_columns(forest: FlatForest, n_features: int) -> None:
+    """Raise unless the trees of a file test only columns below its ``n_features_in``.
+
+    Raises
+    ------
+    ModelFormatError
+        A node tests column ``n_features`` or beyond: every prediction would fail (or, with more
+        columns, read a column the model was not trained on).
+    """
+    from estimation.errors import ModelFormatError
+
+    if forest.min_features > n_features:
+        raise ModelFormatError(f"feature: the trees test column {forest.min_features - 1}, but the model "
+                               f"reads n_features_in = {n_features} columns")

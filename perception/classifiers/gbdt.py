@@ -40,7 +40,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from estimation.errors import ModelFormatError, ValidationError
 from perception.classifiers.base import ClassifierBase, check_X, check_y
-from perception.classifiers.forest import FlatForest, _f32_floor
+from perception.classifiers.forest import FlatForest, _check_restored_columns, _f32_floor
 
 __all__ = ["GradientBoostingDetector", "flatten_hist_gradient_boosting"]
 
@@ -275,7 +275,12 @@ class GradientBoostingDetector(ClassifierBase):
         Raises
         ------
         ModelFormatError
-            A baseline whose length does not divide the number of trees.
+            A baseline that is not 1-D, whose length does not divide the number of trees or does
+            not fit the classes (1 for two, else one per class), leaf values that are not one
+            column, or trees testing a column beyond ``n_features_in``.
+        ValidationError
+            Tree arrays that :class:`FlatForest` refuses (the file loader reports it as a
+            ``ModelFormatError`` naming ``params``).
         """
         model = cls(**params["hyper"])
         model._restore_base(params)
@@ -284,7 +289,16 @@ class GradientBoostingDetector(ClassifierBase):
             arrays["leaf_row"], arrays["values"], arrays["roots"], int(params["depth"]),
         )
         model.baseline_ = np.asarray(arrays["baseline"], dtype=np.float64)
+        if model.baseline_.ndim != 1 or model.baseline_.size == 0:
+            raise ModelFormatError(f"baseline: expected shape (K,) with K >= 1, got {model.baseline_.shape}")
         if model.trees_.n_trees % model.baseline_.size:
             raise ModelFormatError(f"baseline: {model.baseline_.size} raw columns do not divide "
                              f"{model.trees_.n_trees} trees")
+        # One raw column for two classes (the logistic), else one per class.
+        raw = model.baseline_.size
+        model._check_restored_outputs(2 if raw == 1 else raw, f"the baseline ({raw} raw columns)")
+        if model.trees_.values.shape[1] != 1:
+            raise ModelFormatError(f"values: expected one leaf value per leaf, shape (L, 1), got "
+                                   f"{model.trees_.values.shape}")
+        _check_restored_columns(model.trees_, model.n_features_in_)
         return model

@@ -1,0 +1,175 @@
+"""Review round ten: training a detector of one's own, saving it and loading model files.
+
+A robotics engineer fits the library's models on their own labelled clusters (another object
+class, their own scanner) and ships the files. The expected values come from scikit-learn (the
+models' oracles: ``RandomForestClassifier``, ``HistGradientBoostingClassifier``) or from what a
+valid file must hold (a tree walk that ends on a leaf, one probability column per class, a
+temperature > 0), never from the library's own output.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from sklearn.ensemble import RandomForestClassifier
+
+from estimation.errors import ModelFormatError, ValidationError
+from perception.classifiers import (
+    Calibrator,
+    ClusterClassifier,
+    FlatForest,
+    GradientBoostingDetector,
+    RandomForestDetector,
+)
+from perception.classifiers.model import _arrays_digest, _header_digest
+from perception.features import FeatureExtractor
+
+
+def _data(n: int = 200, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    x = rng.normal(size=(n, 6)).astype(np.float32)
+    y = np.where(x[:, 0] + 0.5 * x[:, 1] > 0, "walker", "other")
+    return x, y
+
+
+def _clusters(n: int = 120, seed: int = 0) -> tuple[list[np.ndarray], np.ndarray]:
+    """Small synthetic clusters: 'walker' the ones with many points, else 'other'."""
+    rng = np.random.default_rng(seed)
+    pts = [rng.normal(size=(int(rng.integers(3, 12)), 2)) * 0.2 + rng.uniform(1, 5, size=2) for _ in range(n)]
+    y = np.where(np.array([len(p) for p in pts]) > 7, "walker", "other")
+    return pts, y
+
+
+def _saved_forest(tmp_path: Path) -> tuple[Path, ClusterClassifier, list[np.ndarray]]:
+    pts, y = _clusters()
+    ext = FeatureExtractor().fit(pts)
+    model = RandomForestDetector(4, random_state=0, n_jobs=1).fit(ext.transform(pts), y)
+    clf = ClusterClassifier(ext, model, Calibrator("none"))
+    return clf.save(tmp_path / "walker.safetensors"), clf, pts
+
+
+def _rewritten(path: Path, out: Path, edit_doc: Any = None, edit_arrays: Any = None) -> Path:
+    """``path`` with its header or arrays edited and both digests recomputed: a file another
+    tool (or a hand) wrote consistently, so only the library's own checks stand between it and a
+    silently wrong model."""
+    from safetensors.numpy import load_file, save_file
+
+    arrays = load_file(str(path))
+    doc = ClusterClassifier.read_header(path)
+    if edit_doc is not None:
+        edit_doc(doc)
+    if edit_arrays is not None:
+        edit_arrays(arrays)
+    doc["sha256"] = _arrays_digest(arrays)
+    doc["header_sha256"] = _header_digest(doc)
+    save_file(arrays, str(out), metadata={"wheelsense": json.dumps(doc)})
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# FlatForest: arrays that no walk can finish
+
+
+def test_flat_forest_refuses_a_depth_shorter_than_its_trees() -> None:
+    """A ``FlatForest`` walks every sample exactly ``depth`` levels. Given a ``depth`` below the
+    trees' real depth, the walk stopped on an internal node, whose ``leaf_row`` is -1, and
+    ``values.take(-1)`` read the *last* leaf's class fractions: probabilities far from
+    scikit-learn's (expected: ``RandomForestClassifier.predict_proba``), without an error."""
+    x, y = _data()
+    rf = RandomForestClassifier(5, max_depth=6, random_state=0).fit(x, y)
+    flat = FlatForest.from_sklearn(rf)
+    a = flat.arrays()
+    assert flat.depth >= 3
+    with pytest.raises(ValidationError, match="depth"):
+        FlatForest(a["feature"], a["threshold"], a["left"], a["leaf_row"], a["values"], a["roots"], 1)
+
+
+def test_flat_forest_refuses_a_leaf_without_a_value_row() -> None:
+    """A leaf (left pointing to itself, threshold +inf) whose ``leaf_row`` is -1 read the last
+    row of ``values``; its probabilities belonged to another leaf. Expected: refused."""
+    x, y = _data()
+    flat = FlatForest.from_sklearn(RandomForestClassifier(3, max_depth=4, random_state=0).fit(x, y))
+    a = flat.arrays()
+    rows = a["leaf_row"].copy()
+    rows[np.flatnonzero(rows >= 0)[0]] = -1
+    with pytest.raises(ValidationError, match="left"):
+        FlatForest(a["feature"], a["threshold"], a["left"], rows, a["values"], a["roots"], flat.depth)
+
+
+def test_flat_forest_rebuilt_from_its_arrays_is_scikit_learns_forest() -> None:
+    """Control: the arrays with their own depth rebuild a forest whose probabilities are
+    scikit-learn's bit for bit (three string classes, max_features=None, class_weight)."""
+    x, _ = _data()
+    y = np.array(["bin", "walker", "cart"])[(x[:, 0] > 0).astype(int) + (x[:, 1] > 0.5)]
+    rf = RandomForestClassifier(6, max_features=None, class_weight="balanced", random_state=1).fit(x, y)
+    flat = FlatForest.from_sklearn(rf)
+    a = flat.arrays()
+    back = FlatForest(a["feature"], a["threshold"], a["left"], a["leaf_row"], a["values"], a["roots"], flat.depth)
+    xt = np.random.default_rng(5).normal(size=(300, 6)).astype(np.float32)
+    np.testing.assert_array_equal(back.predict_proba(xt), rf.predict_proba(xt))
+
+
+# ----------------------------------------------------------------------------------------------
+# Files whose header and arrays disagree (digests recomputed)
+
+
+def test_loading_a_file_with_more_classes_than_probability_columns_is_refused(tmp_path: Path) -> None:
+    """The header names three classes, the forest's leaves hold two columns. It loaded; its
+    ``predict`` mapped column argmaxes onto the wrong names and a ``LaserDetector`` with
+    ``target`` the third class indexed a column that does not exist. Expected: a
+    ``ModelFormatError`` naming ``classes``."""
+    path, _, _ = _saved_forest(tmp_path)
+    bad = _rewritten(path, tmp_path / "bad.safetensors",
+                     lambda d: d["params"].__setitem__("classes", ["bin", "other", "walker"]))
+    with pytest.raises(ModelFormatError, match="classes"):
+        ClusterClassifier.load(bad)
+
+
+def test_loading_a_file_with_wrong_json_types_names_the_field(tmp_path: Path) -> None:
+    """``n_features_in`` the string "15" and ``classes`` a single string loaded (``int("15")``,
+    ``np.asarray("walker")`` a 0-d array of classes). Expected: ``ModelFormatError`` naming the
+    field; and a forest ``depth`` too small for the trees is refused, not walked short."""
+    path, _, _ = _saved_forest(tmp_path)
+    cases = {
+        "n_features_in": lambda d: d["params"].__setitem__("n_features_in", "15"),
+        "classes": lambda d: d["params"].__setitem__("classes", "walker"),
+        "depth": lambda d: d["params"].__setitem__("depth", 1),
+    }
+    for k, (field, edit) in enumerate(cases.items()):
+        bad = _rewritten(path, tmp_path / f"bad{k}.safetensors", edit)
+        with pytest.raises(ModelFormatError, match=field):
+            ClusterClassifier.load(bad)
+
+
+def test_loading_a_forest_whose_child_pointers_were_moved_is_refused(tmp_path: Path) -> None:
+    """Child indices past the end were clipped by the walk's ``take(mode="clip")`` or failed deep
+    inside numpy at the first prediction (IndexError). Expected: refused at load."""
+    path, _, _ = _saved_forest(tmp_path)
+    bad = _rewritten(path, tmp_path / "bad.safetensors",
+                     edit_arrays=lambda a: a.__setitem__("left", a["left"] + 100_000))
+    with pytest.raises(ModelFormatError, match="left"):
+        ClusterClassifier.load(bad)
+
+
+def test_saved_forest_round_trip_is_exact(tmp_path: Path) -> None:
+    """Control: a file written by ``save`` loads with the same probabilities, bit for bit."""
+    path, clf, pts = _saved_forest(tmp_path)
+    np.testing.assert_array_equal(ClusterClassifier.load(path).predict_proba(pts), clf.predict_proba(pts))
+
+
+def test_gradient_boosting_with_an_empty_baseline_is_a_format_error() -> None:
+    """An empty ``baseline`` array raised ``ZeroDivisionError`` (``n_trees % 0``), which
+    ``ClusterClassifier.load`` does not turn into a ``ModelFormatError``; a baseline of three raw
+    columns for two classes loaded and gave three probability columns for two class names.
+    Expected: ``ModelFormatError`` naming ``baseline`` / ``classes``."""
+    x, y = _data()
+    m = GradientBoostingDetector(max_iter=6, random_state=0).fit(x, y)
+    params, arrays = m.get_state()
+    with pytest.raises(ModelFormatError, match="baseline"):
+        GradientBoostingDetector.from_state(params, {**arrays, "baseline": np.zeros(0)})
+    with pytest.raises(ModelFormatError, match="classes"):
+        GradientBoostingDetector.from_state(params, {**arrays, "baseline": np.zeros(3)})
