@@ -182,13 +182,48 @@ class Calibrator:
         Raises
         ------
         ValidationError
-            An unknown ``method`` or ``eps`` outside ``[0, 0.5)``.
+            Named by field: ``method`` not one of the three names, ``eps`` not a number in
+            ``[0, 0.5)``, ``temperature`` not a finite number > 0 (0 gave NaN probabilities, a
+            negative one inverted them), ``knots_x`` / ``knots_y`` not lists of finite numbers of
+            one length, ``knots_x`` not increasing or ``knots_y`` not non-decreasing in [0, 1]
+            (what an isotonic fit gives; ``np.interp`` read others silently wrong, or failed at
+            the first prediction).
         """
-        c = cls(method=str(d["method"]), eps=float(d["eps"]))
-        c.knots_x_ = np.asarray(d["knots_x"], dtype=float)
-        c.knots_y_ = np.asarray(d["knots_y"], dtype=float)
-        c.temperature_ = float(d["temperature"])
+        if not isinstance(d, dict):
+            raise ValidationError(f"calibrator: expected a JSON object, got {type(d).__name__}")
+        method = d["method"]
+        if not isinstance(method, str):
+            raise ValidationError(f"method: expected 'isotonic', 'temperature' or 'none', got {method!r}")
+        c = cls(method=method, eps=_json_real(d["eps"], "eps"))
+        knots = []
+        for name in ("knots_x", "knots_y"):
+            v = d[name]
+            if not isinstance(v, list) or not all(isinstance(e, int | float) and not isinstance(e, bool)
+                                                  for e in v):
+                raise ValidationError(f"{name}: expected a list of numbers, got {v!r}")
+            arr = np.asarray(v, dtype=float)
+            if not np.isfinite(arr).all():
+                raise ValidationError(f"{name}: expected finite numbers, got {v!r}")
+            knots.append(arr)
+        kx, ky = knots
+        if kx.size != ky.size:
+            raise ValidationError(f"knots_x, knots_y: expected one y per x, got {kx.size} and {ky.size} knots")
+        if np.any(np.diff(kx) <= 0):
+            raise ValidationError("knots_x: expected increasing positions")
+        if np.any(np.diff(ky) < 0) or np.any((ky < 0) | (ky > 1)):
+            raise ValidationError("knots_y: expected non-decreasing probabilities in [0, 1]")
+        t = _json_real(d["temperature"], "temperature")
+        if not (np.isfinite(t) and t > 0):
+            raise ValidationError(f"temperature: expected a finite number > 0, got {t}")
+        c.knots_x_, c.knots_y_, c.temperature_ = kx, ky, t
         return c
+
+
+def _json_real(v: Any, name: str) -> float:
+    """A number of a calibrator's JSON (not a bool, string or null), as float."""
+    if isinstance(v, bool) or not isinstance(v, int | float | np.floating | np.integer):
+        raise ValidationError(f"{name}: expected a number, got {v!r}")
+    return float(v)
 
 
 def reliability_curve(

@@ -173,3 +173,56 @@ def test_gradient_boosting_with_an_empty_baseline_is_a_format_error() -> None:
         GradientBoostingDetector.from_state(params, {**arrays, "baseline": np.zeros(0)})
     with pytest.raises(ModelFormatError, match="classes"):
         GradientBoostingDetector.from_state(params, {**arrays, "baseline": np.zeros(3)})
+
+
+# ----------------------------------------------------------------------------------------------
+# Calibrator.from_json
+
+
+def _temperature_json(t: Any) -> dict[str, Any]:
+    return {"method": "temperature", "eps": 1e-3, "knots_x": [], "knots_y": [], "temperature": t}
+
+
+def test_calibrator_refuses_a_temperature_that_is_not_positive() -> None:
+    """Temperature scaling is :math:`p_k \\propto p_k^{1/T}` with :math:`T > 0` (calibration
+    module docstring). ``from_json`` took ``T = -1``, which turns the most probable class into
+    the least probable (``(0.9, 0.1)`` became ``(0.1, 0.9)``, by hand: :math:`0.9^{-1} /
+    (0.9^{-1} + 0.1^{-1}) = 0.1`), and ``T = 0``, which gave NaN rows. Expected: refused,
+    naming ``temperature``."""
+    for t in (-1.0, 0.0, float("inf"), "1.5", None):
+        with pytest.raises(ValidationError, match="temperature"):
+            Calibrator.from_json(_temperature_json(t))
+
+
+def test_calibrator_refuses_knots_that_no_isotonic_fit_gives() -> None:
+    """Isotonic knots are increasing positions with non-decreasing values in [0, 1], one value
+    per position (``IsotonicRegression.X_thresholds_`` / ``y_thresholds_``). Unequal lengths
+    loaded and failed at the first prediction inside ``np.interp`` ("fp and xp are not of the
+    same length"); decreasing positions loaded and ``np.interp`` returned wrong values. Expected:
+    refused at ``from_json``, naming the field."""
+    base = {"method": "isotonic", "eps": 1e-3, "temperature": 1.0}
+    for knots, field in ((([0.0, 1.0], [0.0, 0.5, 1.0]), "knots_x, knots_y"),
+                         (([1.0, 0.0], [0.0, 1.0]), "knots_x"),
+                         (([0.0, 1.0], [1.0, 0.0]), "knots_y"),
+                         (([0.0, 1.0], [0.0, 2.0]), "knots_y"),
+                         (("ab", [0.0, 1.0]), "knots_x")):
+        with pytest.raises(ValidationError, match=field):
+            Calibrator.from_json({**base, "knots_x": knots[0], "knots_y": knots[1]})
+    with pytest.raises(ValidationError, match="eps"):
+        Calibrator.from_json({**base, "eps": "0.1", "knots_x": [0.0, 1.0], "knots_y": [0.0, 1.0]})
+
+
+def test_calibrator_round_trip_control() -> None:
+    """Control: fitted isotonic and temperature calibrators survive ``to_json`` / ``from_json``
+    through JSON text with identical outputs, rows in [0, 1] summing to one."""
+    rng = np.random.default_rng(0)
+    p1 = rng.uniform(size=300)
+    proba = np.column_stack((1 - p1, p1))
+    yi = (rng.uniform(size=300) < p1).astype(int)
+    for method in ("isotonic", "temperature"):
+        c = Calibrator(method).fit(proba, yi)
+        back = Calibrator.from_json(json.loads(json.dumps(c.to_json())))
+        out = back.transform(proba)
+        np.testing.assert_array_equal(out, c.transform(proba))
+        assert out.min() >= 0 and out.max() <= 1
+        np.testing.assert_allclose(out.sum(axis=1), 1.0, atol=1e-12)
