@@ -54,7 +54,7 @@ def check_X(x: ArrayLike | spmatrix, n_features: int | None = None, name: str = 
     ShapeError
         Not 2-D, no rows, or the wrong number of columns.
     NonFiniteError
-        NaN or infinity.
+        NaN or infinity, or finite values too large for float32 (said so: the cast made them inf).
     ValidationError
         Complex values.
     """
@@ -67,7 +67,8 @@ def check_X(x: ArrayLike | spmatrix, n_features: int | None = None, name: str = 
         mat = x.tocsr().astype(np.float32)  # type: ignore[union-attr]
         data = mat.data
     else:
-        mat = raw.astype(np.float32, copy=False)
+        with np.errstate(over="ignore"):  # a value beyond float32 is named below
+            mat = raw.astype(np.float32, copy=False)
         data = mat
     if mat.ndim != 2 or mat.shape[0] == 0:
         raise ShapeError(f"{name}: expected a non-empty (N, F) matrix, got shape {mat.shape}. "
@@ -76,6 +77,12 @@ def check_X(x: ArrayLike | spmatrix, n_features: int | None = None, name: str = 
         raise ShapeError(f"{name}: expected shape (N, {n_features}), got {mat.shape}: X has "
                          f"{mat.shape[1]} features, but {owner} is expecting {n_features} features as input")
     if not np.all(np.isfinite(data)):
+        src = np.asarray(x.tocsr().data if issparse(x) else raw)  # type: ignore[union-attr]
+        if np.issubdtype(src.dtype, np.number) and np.all(np.isfinite(src)):
+            # finite values beyond float32's range became inf in the cast: not the caller's NaN/inf
+            big = float(np.max(np.abs(src)))
+            raise NonFiniteError(f"{name}: expected values within float32's range (|x| <= 3.4e38, the models' "
+                                 f"dtype), got a value of magnitude {big:.3g}")
         raise NonFiniteError(f"{name}: expected finite feature values, got NaN/inf")
     return mat
 
@@ -313,8 +320,12 @@ class ClassifierBase(ClassifierMixin, BaseEstimator, ABC):
 
 
 def _jsonable(v: Any) -> Any:
+    """``v`` with numpy scalars as Python ones and tuples as lists, inside lists and dicts too
+    (a ``class_weight={0: np.float32(3)}`` made ``save`` fail with json's TypeError)."""
     if isinstance(v, np.generic):
         return v.item()
-    if isinstance(v, tuple):
+    if isinstance(v, tuple | list):
         return [_jsonable(x) for x in v]
+    if isinstance(v, dict):
+        return {k: _jsonable(x) for k, x in v.items()}
     return v

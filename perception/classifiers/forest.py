@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation.errors import NonFiniteError, ShapeError, ValidationError
-from perception.classifiers.base import ClassifierBase, check_X, check_y
+from estimation.errors import ModelFormatError, NonFiniteError, ShapeError, ValidationError
+from perception.classifiers.base import ClassifierBase, _jsonable, check_X, check_y
 
 __all__ = ["FlatForest", "RandomForestDetector"]
 
@@ -417,7 +417,10 @@ class RandomForestDetector(ClassifierBase):
         Smallest leaf; larger values give a smaller forest to ship.
     max_features : str, int or float
         Features tried per split (scikit-learn's meaning).
-    class_weight : None or "balanced"
+    class_weight : None, "balanced", "balanced_subsample" or dict
+        scikit-learn's meaning; a dict maps each label to its weight (saved as
+        ``[label, weight]`` pairs, since JSON keys are text and an int label would come back
+        as a string the loaded model could not be refitted with).
     random_state : int or None
     n_jobs : int or None
         Threads used for training only.
@@ -431,7 +434,7 @@ class RandomForestDetector(ClassifierBase):
         max_depth: int | None = None,
         min_samples_leaf: int = 1,
         max_features: str | int | float = "sqrt",
-        class_weight: str | None = None,
+        class_weight: str | dict[Any, float] | None = None,
         random_state: int | None = None,
         n_jobs: int | None = None,
     ) -> None:
@@ -500,6 +503,8 @@ class RandomForestDetector(ClassifierBase):
         """
         self._check_fitted()
         params = self._base_state()
+        if isinstance(self.class_weight, dict):
+            params["hyper"]["class_weight"] = [[_jsonable(k), _jsonable(w)] for k, w in self.class_weight.items()]
         params["depth"] = self.forest_.depth
         return params, self.forest_.arrays()
 
@@ -524,13 +529,20 @@ class RandomForestDetector(ClassifierBase):
         Raises
         ------
         ModelFormatError
-            Leaf values with another number of columns than ``classes``, or trees testing a
-            column beyond ``n_features_in``.
+            Leaf values with another number of columns than ``classes``, trees testing a
+            column beyond ``n_features_in``, or a ``class_weight`` list that is not
+            ``[label, weight]`` pairs.
         ValidationError
             Tree arrays that :class:`FlatForest` refuses (the file loader reports it as a
             ``ModelFormatError`` naming ``params``).
         """
-        model = cls(**params["hyper"])
+        hyper = dict(params["hyper"])
+        weights = hyper.get("class_weight")
+        if isinstance(weights, list):  # a dict saved as [label, weight] pairs (get_state)
+            if not all(isinstance(pair, list) and len(pair) == 2 for pair in weights):
+                raise ModelFormatError(f"class_weight: expected [label, weight] pairs, got {weights!r}")
+            hyper["class_weight"] = {label: w for label, w in weights}
+        model = cls(**hyper)
         model._restore_base(params)
         model.forest_ = FlatForest(
             arrays["feature"], arrays["threshold"], arrays["left"],
@@ -550,8 +562,6 @@ def _check_restored_columns(forest: FlatForest, n_features: int) -> None:
         A node tests column ``n_features`` or beyond: every prediction would fail (or, with more
         columns, read a column the model was not trained on).
     """
-    from estimation.errors import ModelFormatError
-
     if forest.min_features > n_features:
         raise ModelFormatError(f"feature: the trees test column {forest.min_features - 1}, but the model "
                                f"reads n_features_in = {n_features} columns")

@@ -23,12 +23,18 @@ from perception.classifiers.base import ClassifierBase, check_X, check_y
 __all__ = ["MLPDetector", "OrientationMLP"]
 
 
+def _layer_sizes(sizes: Any) -> tuple[int, ...]:
+    """``hidden_layer_sizes`` as a tuple: one int is one hidden layer, as in scikit-learn's MLP."""
+    return (int(sizes),) if isinstance(sizes, int | np.integer) else tuple(sizes)
+
+
 class MLPDetector(ClassifierBase):
     """Multi-layer perceptron classifier (paper's ANN^Detection: 500 and 50 ReLU units).
 
     Parameters
     ----------
-    hidden_layer_sizes : tuple of int
+    hidden_layer_sizes : tuple of int, or int
+        Units of each hidden layer; one int is one layer (scikit-learn's meaning).
     alpha : float
         L2 penalty.
     max_iter : int
@@ -44,7 +50,7 @@ class MLPDetector(ClassifierBase):
 
     def __init__(
         self,
-        hidden_layer_sizes: tuple[int, ...] = (500, 50),
+        hidden_layer_sizes: tuple[int, ...] | int = (500, 50),
         alpha: float = 1e-4,
         max_iter: int = 200,
         learning_rate_init: float = 1e-3,
@@ -100,7 +106,7 @@ class MLPDetector(ClassifierBase):
             self.mean_ = np.zeros(x.shape[1])
             self.scale_ = np.ones(x.shape[1])
         net = MLPClassifier(
-            hidden_layer_sizes=tuple(self.hidden_layer_sizes), activation="relu",
+            hidden_layer_sizes=_layer_sizes(self.hidden_layer_sizes), activation="relu",
             alpha=self.alpha, max_iter=self.max_iter, learning_rate_init=self.learning_rate_init,
             early_stopping=self.early_stopping, random_state=self.random_state,
         )
@@ -197,7 +203,8 @@ class MLPDetector(ClassifierBase):
             A fitted model of this class (``n_iter_`` is not restored).
         """
         hyper = dict(params["hyper"])
-        hyper["hidden_layer_sizes"] = tuple(hyper["hidden_layer_sizes"])
+        if isinstance(hyper["hidden_layer_sizes"], list):  # JSON holds the tuple as a list
+            hyper["hidden_layer_sizes"] = tuple(hyper["hidden_layer_sizes"])
         m = cls(**hyper)
         m._restore_base(params)
         m.mean_, m.scale_ = arrays["mean"], arrays["scale"]
@@ -233,7 +240,7 @@ class OrientationMLP(MLPDetector):
 
     def __init__(
         self,
-        hidden_layer_sizes: tuple[int, ...] = (200,),
+        hidden_layer_sizes: tuple[int, ...] | int = (200,),
         alpha: float = 1e-3,
         max_iter: int = 300,
         learning_rate_init: float = 1e-3,

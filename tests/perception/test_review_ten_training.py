@@ -23,6 +23,7 @@ from perception.classifiers import (
     ClusterClassifier,
     FlatForest,
     GradientBoostingDetector,
+    MLPDetector,
     RandomForestDetector,
 )
 from perception.classifiers.model import _arrays_digest, _header_digest
@@ -226,3 +227,72 @@ def test_calibrator_round_trip_control() -> None:
         np.testing.assert_array_equal(out, c.transform(proba))
         assert out.min() >= 0 and out.max() <= 1
         np.testing.assert_allclose(out.sum(axis=1), 1.0, atol=1e-12)
+
+
+# ----------------------------------------------------------------------------------------------
+# Hyper-parameters scikit-learn accepts
+
+
+def test_forest_with_a_class_weight_dict_saves_loads_and_refits(tmp_path: Path) -> None:
+    """``class_weight={0: 1, 1: np.float32(3)}`` is scikit-learn's way to weight int labels.
+    ``save`` failed with json's bare ``TypeError`` (a numpy number inside the dict), and with
+    Python numbers the file's dict came back keyed ``"0"``, ``"1"`` (JSON keys are text), so the
+    loaded model's clone could not be fitted ("The classes, [0, 1], are not in class_weight").
+    Expected: the loaded model's ``get_params`` equals the original's, and its probabilities
+    are scikit-learn's forest's with the same weights, bit for bit."""
+    from sklearn.base import clone
+
+    pts, names = _clusters()
+    y = (names == "walker").astype(int)
+    ext = FeatureExtractor().fit(pts)
+    x = ext.transform(pts)
+    for weights in ({0: 1, 1: 3}, {0: 1.0, 1: np.float32(3.0)}):
+        model = RandomForestDetector(4, class_weight=weights, random_state=0, n_jobs=1).fit(x, y)
+        path = ClusterClassifier(ext, model).save(tmp_path / "w.safetensors")
+        back = ClusterClassifier.load(path).model
+        assert back.get_params()["class_weight"] == {0: 1, 1: 3}
+        refit = clone(back).fit(x, y)
+        rf = RandomForestClassifier(4, class_weight={0: 1, 1: 3}, random_state=0).fit(x, y)
+        np.testing.assert_array_equal(refit.predict_proba(x), rf.predict_proba(x))
+        np.testing.assert_array_equal(back.predict_proba(x), rf.predict_proba(x))
+
+
+def test_mlp_takes_one_int_as_one_hidden_layer() -> None:
+    """scikit-learn's ``MLPClassifier(hidden_layer_sizes=8)`` is one hidden layer of 8 units (its
+    parameter constraints accept an int); ``MLPDetector(8)`` failed in ``fit`` with
+    ``TypeError: 'int' object is not iterable``. Expected: a (F, 8) first weight matrix and
+    scikit-learn's probabilities."""
+    import warnings
+
+    from sklearn.exceptions import ConvergenceWarning
+    from sklearn.neural_network import MLPClassifier
+
+    x, y = _data()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        mine = MLPDetector(8, max_iter=20, standardize=False, random_state=0).fit(x, y)
+        ref = MLPClassifier(8, max_iter=20, random_state=0).fit(x.astype(np.float64), y)
+    assert mine.coefs_[0].shape == (6, 8)
+    np.testing.assert_allclose(mine.predict_proba(x), ref.predict_proba(x), rtol=0, atol=1e-12)
+    params, arrays = mine.get_state()
+    back = MLPDetector.from_state(json.loads(json.dumps(params)), arrays)
+    np.testing.assert_array_equal(back.predict_proba(x), mine.predict_proba(x))
+
+
+def test_values_beyond_float32_are_not_called_nan() -> None:
+    """The models compute in float32 (as scikit-learn's forest does). A finite 1e39 became inf in
+    the cast and was reported as "expected finite feature values, got NaN/inf", though the
+    caller passed no NaN or inf. Expected: the message says the value is beyond float32's range
+    (scikit-learn: "a value too large for dtype('float32')"); a real NaN keeps its message."""
+    from estimation.errors import NonFiniteError
+
+    x, y = _data()
+    m = RandomForestDetector(3, random_state=0).fit(x, y)
+    big = x.astype(np.float64)
+    big[0, 0] = 1e39
+    with pytest.raises(NonFiniteError, match="float32"):
+        m.predict_proba(big)
+    nan = x.copy()
+    nan[0, 0] = np.nan
+    with pytest.raises(NonFiniteError, match="NaN"):
+        m.predict_proba(nan)
