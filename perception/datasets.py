@@ -263,7 +263,8 @@ class ClusterDataset:
             raise DataFormatError(f"path: {p} has no dataset header ('meta')") from exc
         if not isinstance(header, dict):
             raise DataFormatError(f"path: {p} has a dataset header that is no mapping: {type(header).__name__}")
-        if header.get("format_version") != FORMAT_VERSION:
+        # true and 3.0 equal 3 in Python and were read as this version (the model files refuse them)
+        if type(header.get("format_version")) is not int or header.get("format_version") != FORMAT_VERSION:
             raise DataFormatError(
                 f"format_version: {p} has version {header.get('format_version')!r}, "
                 f"expected {FORMAT_VERSION}"

@@ -319,9 +319,9 @@ class ClusterClassifier:
 
         doc = cls.read_header(path)
         version = doc.get("format_version")
-        if isinstance(version, bool) or version != FORMAT_VERSION:
+        if type(version) is not int or version != FORMAT_VERSION:  # true and 1.0 equal 1 in Python
             raise ModelFormatError(
-                f"format_version: {path} has version {version}, this wheelsense reads "
+                f"format_version: {path} has version {version!r}, this wheelsense reads "
                 f"version {FORMAT_VERSION}; retrain with `wheelsense train`"
             )
         # Both digests are required: with them removed, every edit (a reversed class order, negated

@@ -296,3 +296,35 @@ def test_values_beyond_float32_are_not_called_nan() -> None:
     nan[0, 0] = np.nan
     with pytest.raises(NonFiniteError, match="NaN"):
         m.predict_proba(nan)
+
+
+# ----------------------------------------------------------------------------------------------
+# Format versions that only compare equal
+
+
+def test_model_and_dataset_files_refuse_a_version_that_only_compares_equal(tmp_path: Path) -> None:
+    """``format_version`` 1.0 in a model file (and ``true`` or 3.0 in a dataset file) compared
+    equal to the int version and loaded as it; ``LaserDetector.load`` already refuses them in a
+    pipeline file. Expected: ``ModelFormatError`` / ``DataFormatError`` naming
+    ``format_version``; a string "1" is shown as text, not as the version it is not."""
+    from estimation.errors import DataFormatError
+    from perception.datasets import ClusterDataset, DatasetConfig, generate_dataset
+
+    path, _, _ = _saved_forest(tmp_path)
+    for k, v in enumerate((1.0, True, "1")):
+        bad = _rewritten(path, tmp_path / f"v{k}.safetensors", lambda d, v=v: d.__setitem__("format_version", v))
+        with pytest.raises(ModelFormatError, match="format_version"):
+            ClusterClassifier.load(bad)
+    with pytest.raises(ModelFormatError, match="version '1'"):
+        ClusterClassifier.load(tmp_path / "v2.safetensors")
+    ds = generate_dataset(DatasetConfig(n_trials=1, total_frames=3, frames_min=3, frames_max=3), seed=0,
+                          progress=False)
+    ds.save(tmp_path / "ds.npz")
+    data = dict(np.load(tmp_path / "ds.npz", allow_pickle=False))
+    for v in (True, 3.0):
+        header = json.loads(str(data["meta"]))
+        header["format_version"] = v
+        np.savez_compressed(tmp_path / "bad.npz", **{**data, "meta": np.array(json.dumps(header))})
+        with pytest.raises(DataFormatError, match="format_version"):
+            ClusterDataset.load(tmp_path / "bad.npz")
+    assert len(ClusterDataset.load(tmp_path / "ds.npz")) == len(ds)  # control
