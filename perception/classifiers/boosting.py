@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from estimation.errors import ModelFormatError
 from perception.classifiers.base import ClassifierBase, check_X, check_y
 from perception.classifiers.forest import _f32_floor
 
@@ -182,6 +183,13 @@ class AdaBoostDetector(ClassifierBase):
         -------
         AdaBoostDetector
             A fitted detector.
+
+        Raises
+        ------
+        ModelFormatError
+            Stump arrays of different lengths, a voted class outside ``classes``, a feature
+            outside ``n_features_in``, or weights that are not finite (an out-of-range class
+            never won a vote: the probabilities were silently wrong).
         """
         m = cls(**params["hyper"])
         m._restore_base(params)
@@ -191,4 +199,16 @@ class AdaBoostDetector(ClassifierBase):
         m.class_right_ = arrays["class_right"]
         m.weights_ = arrays["weights"]
         m.weight_total_ = float(params["weight_total"])
+        n = np.shape(m.weights_)
+        for name in ("feature", "threshold", "class_left", "class_right", "weights"):
+            if np.ndim(arrays[name]) != 1 or np.shape(arrays[name]) != n:
+                raise ModelFormatError(f"{name}: expected one entry per stump, shape {n}, got {np.shape(arrays[name])}")
+        k = m.classes_.size
+        for name in ("class_left", "class_right"):
+            if np.any((arrays[name] < 0) | (arrays[name] >= k)):
+                raise ModelFormatError(f"{name}: expected class indices in [0, {k}) (classes {m.classes_.tolist()})")
+        if np.any((m.feature_ < 0) | (m.feature_ >= m.n_features_in_)):
+            raise ModelFormatError(f"feature: expected column indices in [0, {m.n_features_in_})")
+        if not (np.all(np.isfinite(m.weights_)) and np.isfinite(m.weight_total_) and m.weight_total_ > 0):
+            raise ModelFormatError("weights, weight_total: expected finite stump weights and a total > 0")
         return m

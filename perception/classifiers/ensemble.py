@@ -200,6 +200,8 @@ class MeanEnsembleDetector(ClassifierBase):
                 ) from exc
             except (TypeError, ValueError) as exc:
                 raise ModelFormatError(f"members[{k}] ({kind}): unreadable parameters: {exc}") from exc
+            except ModelFormatError as exc:  # the member's own check, whose message starts with the field
+                raise ModelFormatError(f"members[{k}].{exc}") from exc
         first = members[0]
         for k, m in enumerate(members[1:], start=1):
             if not np.array_equal(np.asarray(m.classes_), np.asarray(first.classes_)):

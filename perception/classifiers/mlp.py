@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from estimation.errors import ModelFormatError
 from perception.classifiers.base import ClassifierBase, check_X, check_y
 
 __all__ = ["MLPDetector", "OrientationMLP"]
@@ -201,6 +202,14 @@ class MLPDetector(ClassifierBase):
         -------
         MLPDetector
             A fitted model of this class (``n_iter_`` is not restored).
+
+        Raises
+        ------
+        ModelFormatError
+            Weights that do not chain from ``n_features_in`` inputs to one output per class (one
+            for two classes), or ``mean`` / ``scale`` not of shape (F,) with finite values and a
+            scale > 0: such a network loaded and gave probabilities for other classes than
+            ``classes`` names, or failed inside numpy at the first prediction.
         """
         hyper = dict(params["hyper"])
         if isinstance(hyper["hidden_layer_sizes"], list):  # JSON holds the tuple as a list
@@ -211,7 +220,28 @@ class MLPDetector(ClassifierBase):
         n = int(params["n_layers"])
         m.coefs_ = [arrays[f"W{i}"] for i in range(n)]
         m.intercepts_ = [arrays[f"b{i}"] for i in range(n)]
+        m._check_restored_network()
         return m
+
+    def _check_restored_network(self) -> None:
+        """Raise ModelFormatError unless the arrays of a file form this model's network."""
+        f = self.n_features_in_
+        for name, v in (("mean", self.mean_), ("scale", self.scale_)):
+            if np.shape(v) != (f,):
+                raise ModelFormatError(f"n_features_in: {f} inputs, but {name} has shape {np.shape(v)}")
+            if not np.all(np.isfinite(v)):
+                raise ModelFormatError(f"{name}: expected finite values")
+        if not np.all(self.scale_ > 0):
+            raise ModelFormatError("scale: expected values > 0 (inputs are divided by them)")
+        if not self.coefs_:
+            raise ModelFormatError("n_layers: expected at least one weight matrix, got 0")
+        width = f
+        for i, (w, b) in enumerate(zip(self.coefs_, self.intercepts_, strict=True)):
+            if np.ndim(w) != 2 or np.shape(w)[0] != width or np.shape(b) != (np.shape(w)[1],):
+                raise ModelFormatError(f"W{i}, b{i}: expected a ({width}, n) matrix and (n,) biases, got shapes "
+                                       f"{np.shape(w)} and {np.shape(b)}")
+            width = int(np.shape(w)[1])
+        self._check_restored_outputs(2 if width == 1 else width, f"the network's last layer ({width} outputs)")
 
 
 class OrientationMLP(MLPDetector):

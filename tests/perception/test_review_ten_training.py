@@ -328,3 +328,35 @@ def test_model_and_dataset_files_refuse_a_version_that_only_compares_equal(tmp_p
         with pytest.raises(DataFormatError, match="format_version"):
             ClusterDataset.load(tmp_path / "bad.npz")
     assert len(ClusterDataset.load(tmp_path / "ds.npz")) == len(ds)  # control
+
+
+# ----------------------------------------------------------------------------------------------
+# The other model kinds: arrays that do not fit the header
+
+
+def test_mlp_and_adaboost_arrays_that_do_not_fit_their_classes_are_refused() -> None:
+    """An MLP with one logistic output (two classes) whose parameters name three classes loaded
+    and returned two probability columns for three names; an AdaBoost stump voting class index
+    5 of two never won a vote, so the probabilities were silently those of the other stumps.
+    Expected (what scikit-learn's fitted models hold: ``MLPClassifier.n_outputs_`` is 1 for two
+    classes, else the class count; a stump votes one of ``classes_``): ``ModelFormatError``
+    naming the field. Control: the unedited state rebuilds the same probabilities."""
+    from perception.classifiers import AdaBoostDetector
+
+    x, y = _data()
+    mlp = MLPDetector((5,), max_iter=5, random_state=0).fit(x, y)
+    params, arrays = mlp.get_state()
+    params = json.loads(json.dumps(params))
+    with pytest.raises(ModelFormatError, match="classes"):
+        MLPDetector.from_state({**params, "classes": ["a", "b", "c"]}, arrays)
+    with pytest.raises(ModelFormatError, match="W0"):
+        MLPDetector.from_state({**params, "n_features_in": 5}, {**arrays, "mean": arrays["mean"][:5],
+                                                                  "scale": arrays["scale"][:5]})
+    np.testing.assert_array_equal(MLPDetector.from_state(params, arrays).predict_proba(x), mlp.predict_proba(x))
+    ab = AdaBoostDetector(5, random_state=0).fit(x, y)
+    params, arrays = ab.get_state()
+    moved = arrays["class_left"].copy()
+    moved[0] = 5
+    with pytest.raises(ModelFormatError, match="class_left"):
+        AdaBoostDetector.from_state(params, {**arrays, "class_left": moved})
+    np.testing.assert_array_equal(AdaBoostDetector.from_state(params, arrays).predict_proba(x), ab.predict_proba(x))
