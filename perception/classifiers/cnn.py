@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from estimation._validation import check_int
-from estimation.errors import ValidationError
+from estimation.errors import ModelFormatError, ValidationError
 from perception.classifiers.base import ClassifierBase, check_X, check_y
 
 __all__ = ["CNNDetector"]
@@ -180,6 +180,13 @@ class CNNDetector(ClassifierBase):
         -------
         CNNDetector
             A fitted detector, network in eval mode.
+
+        Raises
+        ------
+        ModelFormatError
+            Tensors missing, extra or of other shapes than the network of ``image_size``,
+            ``channels`` and the classes has (torch's RuntimeError escaped
+            :meth:`ClusterClassifier.load <perception.classifiers.model.ClusterClassifier.load>`).
         """
         import torch
 
@@ -188,7 +195,11 @@ class CNNDetector(ClassifierBase):
         m = cls(**hyper)
         m._restore_base(params)
         net = _net(m.image_size, m.channels, m.classes_.size)
-        net.load_state_dict({k: torch.from_numpy(np.array(v)) for k, v in arrays.items()})
+        try:
+            net.load_state_dict({k: torch.from_numpy(np.array(v)) for k, v in arrays.items()})
+        except RuntimeError as exc:  # missing, unexpected or mis-shaped tensors
+            raise ModelFormatError(f"arrays: the tensors do not fit a CNN of image_size {m.image_size}, channels "
+                                   f"{m.channels} and {m.classes_.size} classes: {exc}") from exc
         net.eval()
         m.net_ = net
         return m

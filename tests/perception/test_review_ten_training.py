@@ -360,3 +360,26 @@ def test_mlp_and_adaboost_arrays_that_do_not_fit_their_classes_are_refused() -> 
     with pytest.raises(ModelFormatError, match="class_left"):
         AdaBoostDetector.from_state(params, {**arrays, "class_left": moved})
     np.testing.assert_array_equal(AdaBoostDetector.from_state(params, arrays).predict_proba(x), ab.predict_proba(x))
+
+
+def test_cnn_file_with_tensors_that_do_not_fit_is_a_format_error(tmp_path: Path) -> None:
+    """A CNN file with a tensor missing, an extra one or one of another shape raised torch's
+    ``RuntimeError`` out of ``ClusterClassifier.load``, which documents ``ModelFormatError``
+    for a file that does not hold a complete model. Expected: ``ModelFormatError`` naming
+    ``arrays``. Control: the saved file loads with the same probabilities."""
+    from perception.classifiers import CNNDetector
+    from perception.features import Rasteriser
+
+    pts, y = _clusters(60)
+    ext = FeatureExtractor(Rasteriser(8), geometric=False).fit(pts)
+    model = CNNDetector(image_size=8, channels=(2, 2), epochs=1, batch_size=64, random_state=0)
+    model.fit(ext.transform(pts), y)
+    path = ClusterClassifier(ext, model).save(tmp_path / "cnn.safetensors")
+    expected = model.predict_proba(ext.transform(pts))
+    np.testing.assert_array_equal(ClusterClassifier.load(path).predict_proba(pts), expected)
+    edits = (lambda a: a.pop("0.weight"), lambda a: a.__setitem__("0.weight", np.zeros(1, dtype=np.float32)),
+             lambda a: a.__setitem__("evil", np.zeros(2, dtype=np.float32)))
+    for k, edit in enumerate(edits):
+        bad = _rewritten(path, tmp_path / f"bad{k}.safetensors", edit_arrays=edit)
+        with pytest.raises(ModelFormatError, match="arrays"):
+            ClusterClassifier.load(bad)
