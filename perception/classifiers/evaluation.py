@@ -193,9 +193,10 @@ def fit_evaluate(
     ShapeError
         When ``y``, ``groups`` do not have one entry per cluster.
     ValidationError
-        For a ``test_fraction`` outside (0, 1), ``n_splits`` that is no int >= 2, or a ``y``
+        For a ``test_fraction`` outside (0, 1), ``n_splits`` that is no int >= 2, a ``y``
         with one class or with a class too small to be in the test split and every fold
-        (fewer than ``n_splits + 1`` clusters).
+        (fewer than ``n_splits + 1`` clusters), or ``groups`` with fewer groups than the
+        grouped test split (``round(1 / test_fraction)`` folds) or the folds need.
     """
     from sklearn.model_selection import StratifiedGroupKFold, StratifiedKFold, train_test_split
     from tqdm.auto import tqdm
@@ -232,7 +233,12 @@ def fit_evaluate(
             raise ShapeError(f"groups: expected shape {yy.shape}, got {g.shape}")
         outer = StratifiedGroupKFold(n_splits=max(2, round(1 / test_fraction)), shuffle=True,
                                      random_state=seed)
-        tr, te = next(outer.split(idx, yy, g))
+        try:
+            tr, te = next(outer.split(idx, yy, g))
+        except ValueError as exc:  # fewer groups than folds: scikit-learn's bare ValueError
+            raise ValidationError(f"groups: {np.unique(g).size} groups cannot make the {outer.n_splits} grouped "
+                                  f"folds that test_fraction {test_fraction} asks for (one is the test part): "
+                                  f"{exc}") from exc
     tr, te = np.sort(tr), np.sort(te)
     extractor.fit([clusters[i] for i in tr])
     sc = None if scans is None else np.asarray(scans)

@@ -383,3 +383,22 @@ def test_cnn_file_with_tensors_that_do_not_fit_is_a_format_error(tmp_path: Path)
         bad = _rewritten(path, tmp_path / f"bad{k}.safetensors", edit_arrays=edit)
         with pytest.raises(ModelFormatError, match="arrays"):
             ClusterClassifier.load(bad)
+
+
+def test_fit_evaluate_with_too_few_groups_names_groups() -> None:
+    """``fit_evaluate(groups=...)`` holds out one of ``round(1 / test_fraction)`` grouped folds;
+    with five trials and ``test_fraction=0.1`` (ten folds) scikit-learn's bare ``ValueError``
+    escaped, where the docstring promises ``ValidationError`` for splits that cannot be made
+    (the ungrouped branch already wraps its own). Expected: ``ValidationError`` naming
+    ``groups``; control: with ``test_fraction=0.2`` the five groups give a split whose test
+    and training parts share no group."""
+    from perception.classifiers import fit_evaluate
+
+    pts, y = _clusters(150)
+    groups = np.arange(150) % 5
+    with pytest.raises(ValidationError, match="groups"):
+        fit_evaluate(lambda: RandomForestDetector(3, random_state=0), FeatureExtractor(), pts, y, 0.1, seed=0,
+                     groups=groups, n_splits=2)
+    _, ev = fit_evaluate(lambda: RandomForestDetector(3, random_state=0), FeatureExtractor(), pts, y, 0.2, seed=0,
+                         groups=groups, n_splits=2)
+    assert not set(groups[ev.test_index]) & set(groups[ev.train_index])
