@@ -107,8 +107,11 @@ class CNNDetector(ClassifierBase):
         self.classes_, yi = np.unique(yy, return_inverse=True)
         self.n_features_in_ = int(x.shape[1])
         gen = torch.Generator().manual_seed(0 if self.random_state is None else self.random_state)
-        torch.manual_seed(0 if self.random_state is None else self.random_state)
-        net = _net(self.image_size, tuple(self.channels), self.classes_.size)  # type: ignore[arg-type]
+        # The layers' initial weights come from torch's global generator: seeded inside a fork, so
+        # the caller's own torch random stream is left as it was (it was reset to the seed).
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(0 if self.random_state is None else self.random_state)
+            net = _net(self.image_size, tuple(self.channels), self.classes_.size)  # type: ignore[arg-type]
         opt = torch.optim.Adam(net.parameters(), lr=self.learning_rate)
         target = torch.from_numpy(yi.astype(np.int64))
         loss_fn = torch.nn.CrossEntropyLoss()

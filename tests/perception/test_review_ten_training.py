@@ -402,3 +402,23 @@ def test_fit_evaluate_with_too_few_groups_names_groups() -> None:
     _, ev = fit_evaluate(lambda: RandomForestDetector(3, random_state=0), FeatureExtractor(), pts, y, 0.2, seed=0,
                          groups=groups, n_splits=2)
     assert not set(groups[ev.test_index]) & set(groups[ev.train_index])
+
+
+def test_cnn_fit_leaves_the_callers_torch_random_stream_alone() -> None:
+    """``CNNDetector.fit`` called ``torch.manual_seed(random_state)`` on torch's global generator:
+    a caller's own ``torch.rand`` after a fit restarted from seed 0 (scikit-learn's convention:
+    an estimator's ``random_state`` does not reseed the global state). Expected: the draw after
+    a fit equals the draw without one (the same generator state, by construction of
+    ``torch.manual_seed``); control: the same seed still gives the same network."""
+    torch = pytest.importorskip("torch")
+    from perception.classifiers import CNNDetector
+
+    x = (np.random.default_rng(0).uniform(size=(40, 64)) > 0.7).astype(np.float32)
+    y = np.where(x[:, :10].sum(axis=1) > 3, "a", "b")
+    torch.manual_seed(1234)
+    expected = torch.rand(3)
+    torch.manual_seed(1234)
+    a = CNNDetector(image_size=8, channels=(2, 2), epochs=1, batch_size=64, random_state=0).fit(x, y)
+    assert torch.equal(torch.rand(3), expected)
+    b = CNNDetector(image_size=8, channels=(2, 2), epochs=1, batch_size=64, random_state=0).fit(x, y)
+    np.testing.assert_array_equal(a.predict_proba(x), b.predict_proba(x))
