@@ -27,6 +27,11 @@ from perception.classifiers.base import ClassifierBase, _jsonable, check_X, chec
 __all__ = ["FlatForest", "RandomForestDetector"]
 
 
+#: Largest number of (sample, tree) walks evaluated at once by :meth:`FlatForest.predict_proba` and
+#: the boosted trees' decision values: a larger batch is cut into rows of this many walks.
+CHUNK_WALKS = 1 << 16
+
+
 def _f32_floor(t: NDArray[np.float64]) -> NDArray[np.float32]:
     """Largest float32 not above each float64 value."""
     f = t.astype(np.float32)
@@ -353,7 +358,10 @@ class FlatForest:
         ShapeError, NonFiniteError
             ``X`` is not 2-D or holds NaN or inf.
         """
-        x = self._input(X)
+        return self._leaf_values(self._input(X))
+
+    def _leaf_values(self, x: NDArray[np.float32]) -> NDArray[np.float64]:
+        """:meth:`leaf_values` of ``x`` already checked by :meth:`_input`."""
         n, f = x.shape
         t = self.roots.size
         # Leaves tree-major, shape (T * N,).
@@ -379,11 +387,42 @@ class FlatForest:
         ShapeError, NonFiniteError
             ``X`` is not 2-D or holds NaN or inf.
         """
-        v = self.leaf_values(X)
+        x = self._input(X)
+        if x.shape[0] * self.roots.size <= CHUNK_WALKS:  # a scan's clusters: one batch, no copies
+            return self._mean_leaf_values(x)
+        out = np.empty((x.shape[0], self.values.shape[1]))
+        for rows in self.row_chunks(x.shape[0]):
+            out[rows] = self._mean_leaf_values(x[rows])
+        return out
+
+    def _mean_leaf_values(self, x: NDArray[np.float32]) -> NDArray[np.float64]:
+        v = self._leaf_values(x)
         # ``mean(axis=1)`` of the (N, T, C) fractions adds the trees one after the other, and so
         # does this sum over the leading axis of (T, N, C): the same floats, with long inner
         # loops instead of one of length C per (sample, tree) (about 7x faster at 13 x 100).
         return np.asarray(np.add.reduce(v, axis=0) / v.shape[0])
+
+    def row_chunks(self, n: int) -> list[slice]:
+        """Slices of ``n`` rows, each of at most :data:`CHUNK_WALKS` (sample, tree) walks (one row
+        at least).
+
+        A batch's walks and leaf values are arrays of N x T entries: walked whole, 2e5 samples of
+        a 100-tree forest held 1.2 GB and took 28 times scikit-learn's time (review round ten);
+        in chunks of 65536 walks they stay in cache. Each sample's sum over the trees is the
+        same in any chunk, so the results are the same floats.
+
+        Parameters
+        ----------
+        n : int
+            Number of rows.
+
+        Returns
+        -------
+        list of slice
+            Consecutive slices covering ``range(n)`` (one empty slice when ``n`` is 0).
+        """
+        step = max(1, CHUNK_WALKS // max(self.n_trees, 1))
+        return [slice(s, min(s + step, n)) for s in range(0, n, step)] or [slice(0, 0)]
 
     def arrays(self) -> dict[str, NDArray[Any]]:
         """The flat arrays by name (for saving).

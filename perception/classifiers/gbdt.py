@@ -208,15 +208,26 @@ class GradientBoostingDetector(ClassifierBase):
         """
         x = self._dense_input(X)
         k = self.baseline_.size
+        chunks = self.trees_.row_chunks(x.shape[0])  # bounded memory (FlatForest.row_chunks)
+        if len(chunks) == 1:
+            raw = self._raw(x)
+        else:
+            raw = np.empty((x.shape[0], k))
+            for rows in chunks:
+                raw[rows] = self._raw(x[rows])
+        return np.asarray(raw[:, 0] if k == 1 else raw)
+
+    def _raw(self, x: NDArray[np.float32]) -> NDArray[np.float64]:
+        """:math:`f_k(x)` of checked rows ``x``, shape (N, K)."""
+        k = self.baseline_.size
         v = self.trees_.leaf_values(x)[:, :, 0]
-        n = x.shape[0]
+        n = v.shape[1]
         acc = np.empty((v.shape[0] // k + 1, k, n))
         acc[0] = self.baseline_[:, None]
         acc[1:] = v.reshape(-1, k, n)
         # A sum over the leading axis adds the iterations one after the other, from the
         # baseline on: scikit-learn's order, so the same floats.
-        raw = np.add.reduce(acc, axis=0).T
-        return np.asarray(raw[:, 0] if k == 1 else raw)
+        return np.asarray(np.add.reduce(acc, axis=0).T)
 
     def predict_proba(self, X: Any) -> NDArray[np.float64]:
         r"""Class probabilities, shape (N, C): the logistic of the score, or its softmax.

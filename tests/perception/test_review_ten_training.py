@@ -422,3 +422,40 @@ def test_cnn_fit_leaves_the_callers_torch_random_stream_alone() -> None:
     assert torch.equal(torch.rand(3), expected)
     b = CNNDetector(image_size=8, channels=(2, 2), epochs=1, batch_size=64, random_state=0).fit(x, y)
     np.testing.assert_array_equal(a.predict_proba(x), b.predict_proba(x))
+
+
+# ----------------------------------------------------------------------------------------------
+# Large batches
+
+
+def test_large_batches_are_scikit_learns_probabilities_in_bounded_memory() -> None:
+    """``FlatForest.predict_proba`` walked a whole batch at once: N x T walk arrays and the
+    (T, N, C) leaf values. 2e5 samples of a 100-tree unpruned forest held 1.2 GB (tracemalloc)
+    and took 17 s where scikit-learn took 0.6 s with 8 MB; a user scoring a large validation set
+    could run out of memory. Expected: the same probabilities as scikit-learn's
+    ``predict_proba``, bit for bit, and a peak of a few MB (here 4e4 samples x 50 trees, whose
+    walked-whole peak was 120 MB); the boosted trees' decision values and probabilities over
+    several chunks likewise equal ``HistGradientBoostingClassifier``'s."""
+    import tracemalloc
+
+    from sklearn.ensemble import HistGradientBoostingClassifier
+
+    x, y = _data(1000)
+    model = RandomForestDetector(50, random_state=0, n_jobs=1).fit(x, y)
+    rf = RandomForestClassifier(50, random_state=0).fit(x, y)
+    xt = np.random.default_rng(7).normal(size=(40_000, 6)).astype(np.float32)
+    tracemalloc.start()
+    try:
+        out = model.forest_.predict_proba(xt)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    np.testing.assert_array_equal(out, rf.predict_proba(xt))
+    assert peak < 40e6, f"peak {peak / 1e6:.0f} MB"
+    # 6 iterations x 3 classes = 18 trees: 5000 rows are 90000 walks, more than one chunk
+    xs, ys = x[:300], np.array(["a", "b", "c"])[(x[:300, 0] > 0).astype(int) + (x[:300, 1] > 0.5)]
+    g = GradientBoostingDetector(max_iter=6, random_state=0).fit(xs, ys)
+    h = HistGradientBoostingClassifier(max_iter=6, early_stopping=False, random_state=0).fit(xs, ys)
+    assert len(g.trees_.row_chunks(5000)) > 1
+    np.testing.assert_array_equal(g.decision_function(xt[:5000]), h.decision_function(xt[:5000]))
+    np.testing.assert_array_equal(g.predict_proba(xt[:5000]), h.predict_proba(xt[:5000]))
