@@ -539,16 +539,21 @@ def run_demo(out_dir: Path | str, config: DemoConfig | None = None, progress: bo
 
 def _out_folder(path: Path | str, name: str = "out_dir", create: bool = True) -> Path:
     """The output folder ``path``, created unless not ``create``; a ValidationError naming ``name``
-    if it is an existing file or a folder cannot be made there (a parent is a file)."""
+    if it is an existing file, a folder cannot be made there (a parent is a file) or it cannot be
+    written into (a read-only disk, no write permission: probed now, not after the work)."""
+    from perception.io import probe_writable
+
     out = Path(path)
     if out.exists() and not out.is_dir():
         raise ValidationError(f"{name}: expected a folder to write into, got the existing file {str(out)!r}")
     if not create:
+        probe_writable(out, name)
         return out
     try:
         out.mkdir(parents=True, exist_ok=True)
-    except (FileExistsError, NotADirectoryError) as exc:
+    except OSError as exc:
         raise ValidationError(f"{name}: cannot create the folder {str(out)!r} ({exc.strerror})") from exc
+    probe_writable(out, name)
     return out
 
 
@@ -1161,10 +1166,16 @@ def simulate_to_bag(out: Path | str, scenario: str = "hospital_corridor", durati
     -------
     Path
         ``out``.
+
+    Raises
+    ------
+    ValidationError
+        ``out``'s folder cannot be written into (checked before the simulation).
     """
-    from perception.io import write_simulation
+    from perception.io import probe_writable, write_simulation
     from perception.simulation import Simulation
 
+    probe_writable(out, "out", folder=False)  # before the simulation, not after it
     frames = Simulation(_scenario(scenario, scanner), rng=seed).run(duration=duration)
     write_simulation(out, frames)  # every class with a truth topic (powered wheelchairs were dropped)
     return Path(out)

@@ -21,6 +21,8 @@ whose message names the path and, for a missing topic, lists the topics that exi
 
 from __future__ import annotations
 
+import os
+import tempfile
 import warnings
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager, suppress
@@ -67,6 +69,40 @@ LEG_TRACKER_MSGDEFS: dict[str, str] = {
 }
 
 _TF_MSGDEF = "geometry_msgs/TransformStamped[] transforms\n"
+
+
+def probe_writable(path: str | Path, name: str, folder: bool = True) -> None:
+    """Fail now, before minutes of work, where an output cannot be written.
+
+    Probes the nearest existing folder of ``path`` (``path`` itself for a folder, else its
+    parent) by making and removing an empty temporary folder in it, so that a read-only disk,
+    a folder without write permission or a pseudo file system (``/proc``) is refused before a
+    bag is tracked or models are trained, not after.
+
+    Parameters
+    ----------
+    path : str or Path
+        The output folder (``folder=True``) or file.
+    name : str
+        The field named in the error.
+    folder : bool, default True
+        Whether ``path`` is a folder to write into, or a file to write.
+
+    Raises
+    ------
+    ValidationError
+        A file where a folder should be, or a folder that cannot be written into; the
+        message names ``name``, the folder and the system's reason.
+    """
+    target = Path(path) if folder else Path(path).parent
+    existing = next((p for p in (target, *target.parents) if p.exists()), Path("."))
+    if not existing.is_dir():
+        raise ValidationError(f"{name}: {str(existing)!r} is a file, expected a folder to write into")
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".wheelsense-probe-", dir=existing))
+    except OSError as exc:
+        raise ValidationError(f"{name}: cannot write into the folder {str(existing)!r} "
+                              f"({exc.strerror or exc})") from exc
 
 
 @dataclass(frozen=True)

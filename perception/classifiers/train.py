@@ -1482,10 +1482,14 @@ def train_default_models(
     FileNotFoundError
         With ``real_negatives`` and no ``leg_tracker/training_scans`` folder under
         :data:`DATA_DIR`, before anything is trained.
+    ValidationError
+        ``out_dir`` is a file or cannot be written into (a read-only disk, no write
+        permission), before anything is trained.
     """
     from tqdm.auto import tqdm
 
     from perception.features import merge_neighbours
+    from perception.io import probe_writable
     from perception.pipeline import MODELS_DIR, LaserDetector
 
     out = Path(out_dir) if out_dir is not None else MODELS_DIR
@@ -1495,6 +1499,7 @@ def train_default_models(
             if not above.is_dir():
                 raise ValidationError(f"out_dir: {above} is a file, expected a folder to write the models to")
             break
+    probe_writable(out, "out_dir")  # a read-only disk or a folder without write permission: now, not after
     if real_negatives and not (DATA_DIR / "leg_tracker" / "training_scans").is_dir():
         # before minutes of training, not after
         raise FileNotFoundError(f"real_negatives: no leg_tracker training_scans folder under {DATA_DIR}")

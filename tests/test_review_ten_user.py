@@ -1,0 +1,140 @@
+"""Review round ten, as a new user with the README, the docs and the CLI: failing tests for what
+a user met.
+
+Expected values come from the documents' own words (getting_started.md, demo.md: "Errors a user
+can cause ... print one line and exit with status 2"; the code's own "before minutes of
+training" checks) or from the operating system, never from the library's output."""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+from estimation.errors import ValidationError
+
+# A place no process can write into, root included: mkdir in /proc fails (ENOENT) whatever the
+# permissions say. Linux only; the permission-based twin below needs a user other than root.
+UNWRITABLE = Path("/proc/wheelsense_review_ten/out")
+needs_proc = pytest.mark.skipif(not sys.platform.startswith("linux") or not Path("/proc").is_dir(),
+                                reason="needs Linux's /proc as a folder nothing can be written into")
+
+
+class _Started(Exception):
+    """Raised by a stand-in for the long work: reaching it means the output was not checked first."""
+
+
+@pytest.fixture(scope="module")
+def small_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from perception.io import write_simulation
+    from perception.simulation import Simulation, load_scenario
+
+    bag = tmp_path_factory.mktemp("bag") / "room.bag"
+    write_simulation(bag, Simulation(load_scenario("room_a"), rng=3).run(duration=1.0))
+    return bag
+
+
+def _refuse_work(monkeypatch: pytest.MonkeyPatch, module: str, name: str) -> None:
+    import importlib
+
+    def started(*_: object, **__: object) -> None:
+        raise _Started(f"{module}.{name} ran before the output was checked")
+
+    monkeypatch.setattr(importlib.import_module(module), name, started)
+
+
+@needs_proc
+def test_train_refuses_an_unwritable_out_dir_before_training(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``wheelsense train --out /proc/x`` trained for about 13 minutes (the CLI's help) and only
+    then failed to save, with an OSError naming no flag. train_default_models checks a file in
+    the way "before minutes of training"; a folder it cannot write into must be refused the same
+    way: a ValidationError naming ``out_dir`` before the segmenter is tuned (its first stage)."""
+    from perception.classifiers import train
+
+    _refuse_work(monkeypatch, "perception.classifiers.train", "tuned_segmenter")
+    with pytest.raises(ValidationError, match="out_dir"):
+        train.train_default_models(UNWRITABLE, progress=False)
+
+
+def test_train_refuses_a_read_only_out_dir_before_training(monkeypatch: pytest.MonkeyPatch,
+                                                           tmp_path: Path) -> None:
+    """The same with a folder without write permission (``chmod 500``), the common case off
+    root: refused before the segmenter is tuned, naming ``out_dir``."""
+    from perception.classifiers import train
+
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        if os.access(locked, os.W_OK):
+            pytest.skip("running as root: permissions do not stop writes")
+        _refuse_work(monkeypatch, "perception.classifiers.train", "tuned_segmenter")
+        with pytest.raises(ValidationError, match="out_dir"):
+            train.train_default_models(locked / "models", progress=False)
+    finally:
+        locked.chmod(0o700)
+
+
+@needs_proc
+def test_track_bag_refuses_an_unwritable_out_dir_before_reading_the_bag(monkeypatch: pytest.MonkeyPatch,
+                                                                         small_bag: Path) -> None:
+    """``wheelsense track BAG --out /proc/x`` detected and tracked the whole bag (8 s for the
+    leg_tracker demo bag; minutes for a long recording) and then failed with ``[Errno 2] No such
+    file or directory: '/proc/x'``, naming no flag. track_bag checks its out_dir "before the
+    (long) read of the bag": an unwritable one must fail there, a ValidationError naming
+    ``out_dir``, before any scan is read."""
+    from decision.pipeline import track_bag
+
+    _refuse_work(monkeypatch, "perception.io", "iter_scans")
+    with pytest.raises(ValidationError, match="out_dir"):
+        track_bag(small_bag, out_dir=UNWRITABLE, animation=False, progress=False)
+
+
+@needs_proc
+def test_simulate_refuses_an_unwritable_bag_path_before_simulating(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``wheelsense simulate /proc/x.bag`` simulated the whole scenario (60 s of the hospital
+    corridor by default) before failing to write; the bag's folder must be checked first."""
+    from decision.pipeline import simulate_to_bag
+    from perception.simulation import Simulation
+
+    def started(*_: object, **__: object) -> None:
+        raise _Started("the simulation ran before the output was checked")
+
+    monkeypatch.setattr(Simulation, "run", started)
+    with pytest.raises(ValidationError, match="out"):
+        simulate_to_bag(UNWRITABLE.parent / "run.bag", scenario="room_a", duration=1.0, progress=False)
+
+
+@needs_proc
+def test_cli_track_unwritable_out_is_one_line_naming_the_field(small_bag: Path,
+                                                                capsys: pytest.CaptureFixture[str]) -> None:
+    """The CLI's contract (getting_started.md, "The command line"): one line on stderr, status 2,
+    and (demo.md) the error names what was wrong: here ``out_dir``."""
+    from decision.cli import main
+
+    assert main(["track", str(small_bag), "--out", str(UNWRITABLE), "--no-animation", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "out_dir" in err, err
+
+
+def test_control_track_bag_into_a_new_nested_folder_leaves_no_probe_behind(small_bag: Path,
+                                                                           tmp_path: Path) -> None:
+    """Control (passes before and after): a writable output folder that does not exist yet is
+    created, the track file written, and nothing else is left in it or in its parent."""
+    from decision.pipeline import track_bag
+
+    out = tmp_path / "a" / "b"
+    track_bag(small_bag, out_dir=out, target="wheelchair", animation=False, progress=False)
+    assert sorted(p.name for p in out.iterdir()) == ["tracks.jsonl", "tracks.png"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a"]
+
+
+def test_api_reference_holds_no_absolute_path_of_one_checkout() -> None:
+    """docs/api.md showed ``MODELS_DIR`` as ``PosixPath('/work/main/perception/models')`` and
+    ``DATA_DIR`` as ``PosixPath('/work/shared/data')``: regenerating it (tools/gen_api.py) in any
+    other checkout gave a diff, and a reader saw a path of the authors' machine. Both are
+    defined relative to the package (``Path(__file__).parents``), so the reference should say so."""
+    text = (Path(__file__).resolve().parents[1] / "docs" / "api.md").read_text()
+    assert "PosixPath('/" not in text and "WindowsPath(" not in text
