@@ -41,6 +41,17 @@ def public_objects(modname: str) -> list[tuple[str, object]]:
     return out
 
 
+def _repr_in_repo(obj: object) -> str:
+    """``repr(obj)``, with a path inside the checkout (or beside it) written from ``<repo>``."""
+    if isinstance(obj, Path):
+        for base, name in ((ROOT, "<repo>"), (ROOT.parent, "<repo>/..")):
+            try:
+                return f"{type(obj).__name__}('{name}/{obj.relative_to(base).as_posix()}')"
+            except ValueError:
+                continue
+    return repr(obj)
+
+
 def render() -> str:
     lines = ["# API reference", "", "Generated from the docstrings by `tools/gen_api.py`.", ""]
     for modname in public_modules():
@@ -61,8 +72,9 @@ def render() -> str:
                 lines += [f"### `{modname}.{name}{sig}`", ""]
                 lines += ["```text", inspect.getdoc(obj) or "(no docstring)", "```", ""]
             else:
-                # Memory addresses in reprs would make every regeneration a diff.
-                text = re.sub(r" at 0x[0-9a-f]+", "", repr(obj))
+                # Memory addresses in reprs would make every regeneration a diff; so would the
+                # checkout's own absolute path in a Path constant (MODELS_DIR, DATA_DIR).
+                text = re.sub(r" at 0x[0-9a-f]+", "", _repr_in_repo(obj))
                 lines += [f"### `{modname}.{name}`", "", f"Constant: `{text}`"[:300], ""]
     return "\n".join(lines)
 
