@@ -138,3 +138,24 @@ def test_api_reference_holds_no_absolute_path_of_one_checkout() -> None:
     defined relative to the package (``Path(__file__).parents``), so the reference should say so."""
     text = (Path(__file__).resolve().parents[1] / "docs" / "api.md").read_text()
     assert "PosixPath('/" not in text and "WindowsPath(" not in text
+
+
+@pytest.mark.parametrize("target", ["person", "chair", "Wheelchair"])
+def test_default_detector_of_an_unknown_target_names_the_targets(target: str) -> None:
+    """README: "``wheelsense track`` defaults to people"; a user who then asks for
+    ``LaserDetector.default("person")`` got ``ModelFormatError: path: no pipeline file
+    .../perception/models/person_pipeline.json``, which reads as a broken install. The
+    docstring's targets are {"wheelchair", "leg"} (the files in perception/models): the error
+    should be a ValidationError naming ``target`` and the targets that exist."""
+    from perception.pipeline import LaserDetector
+
+    with pytest.raises(ValidationError, match=r"target.*'leg'.*'wheelchair'"):
+        LaserDetector.default(target)
+
+
+def test_control_default_detectors_of_the_shipped_targets_load() -> None:
+    """Control: the two shipped targets load, each with its own target name."""
+    from perception.pipeline import LaserDetector
+
+    assert LaserDetector.default().target == "wheelchair"
+    assert LaserDetector.default("leg").target == "leg"
