@@ -1344,13 +1344,15 @@ def evaluate_false_alarms(
         If a bag is missing or unreadable, has none of ``topics``, or a topic of ``topics`` is in
         no bag (:func:`perception.io.scan_topics_of`).
     """
-    from perception.io import iter_scans, scan_topics_of
+    from perception.io import iter_scans, scan_topics_of, warn_labelled_wheelchairs
     from perception.pipeline import LaserDetector
 
     if not bags:
         raise ValidationError("bags: expected at least one wheelchair-free recording, got none")
     if max_range is not None and not max_range > 0:
         raise ValidationError(f"max_range: expected metres > 0, got {max_range}")
+    for bag in bags:  # its own truth has chairs: its detections are not all false (said, not refused)
+        warn_labelled_wheelchairs(bag, "bags")
     det = LaserDetector.load(models) if models is not None else LaserDetector.default("wheelchair")
     # scored as a detector: weak detections (weak_threshold, saved with a model) only feed the tracker
     det = replace(det, weak_threshold=None)

@@ -436,6 +436,53 @@ def read_pose_arrays(
     return out
 
 
+#: Ground-truth topics of wheelchairs, as ``wheelsense simulate`` (:func:`write_simulation`) writes them.
+WHEELCHAIR_TRUTH_TOPICS = ("/ground_truth/wheelchair", "/ground_truth/powered_wheelchair")
+
+
+def warn_labelled_wheelchairs(path: str | Path, name: str) -> int:
+    """Warn when a recording taken for wheelchair-free has wheelchairs in its own ground truth.
+
+    A bag with poses on :data:`WHEELCHAIR_TRUTH_TOPICS` (a simulated run) is no recording
+    without a wheelchair: every detection on it is counted as false, and every cluster of it
+    (its chairs too) trained as a negative. The functions that take such recordings do not read
+    labels, so they go on; this says so instead of nothing.
+
+    Parameters
+    ----------
+    path : str or Path
+        A bag (:func:`list_topics`).
+    name : str
+        The field named in the warning.
+
+    Returns
+    -------
+    int
+        The number of wheelchair poses in ``path``'s truth (0: nothing to say).
+
+    Warns
+    -----
+    UserWarning
+        When a wheelchair truth topic of ``path`` holds at least one pose.
+
+    Raises
+    ------
+    DataFormatError
+        For a missing or unreadable bag.
+    """
+    topics = list_topics(path)
+    total = 0
+    for topic in WHEELCHAIR_TRUTH_TOPICS:
+        if topics.get(topic) in _POSE_ARRAY_TYPES:
+            n = sum(len(poses) for _, poses in read_pose_arrays(path, topic))
+            if n:
+                warnings.warn(f"{name}: {Path(path).name} is taken for a recording without wheelchairs, but its "
+                              f"{topic} holds {n} wheelchair poses (a simulated run? `wheelsense score` scores "
+                              "it against them)", UserWarning, stacklevel=3)
+            total += n
+    return total
+
+
 def read_truth_returns(path: str | Path, topic: str) -> list[tuple[float, NDArray[np.int64]]]:
     r"""Read the returns per ground-truth object that :func:`write_simulation` writes beside each
     ``PoseArray`` (``<truth topic>/returns``, ``std_msgs/UInt32MultiArray``): entry ``i`` is the

@@ -159,3 +159,48 @@ def test_control_default_detectors_of_the_shipped_targets_load() -> None:
 
     assert LaserDetector.default().target == "wheelchair"
     assert LaserDetector.default("leg").target == "leg"
+
+
+def test_wheelchair_free_evaluation_says_when_the_bags_truth_holds_wheelchairs(small_bag: Path) -> None:
+    """``wheelsense evaluate --wheelchair-free run.bag`` on the bag of ``wheelsense simulate``
+    printed "144 false wheelchair detections in 90 scans" and nothing else: every detection
+    counted as false, though the bag's own /ground_truth/wheelchair holds the chairs it saw (a
+    silent wrong result: most of those detections are right). The docs' rule, "every detection
+    on them is false", holds for recordings *without* a wheelchair. The function does not read
+    labels (tests/decision/test_cli.py counts on it), so it goes on, but it must say so: a
+    UserWarning naming the field and the truth topic."""
+    from decision.pipeline import evaluate_false_alarms
+    from perception.io import read_pose_arrays
+
+    assert sum(len(p) for _, p in read_pose_arrays(small_bag, "/ground_truth/wheelchair")) > 0  # the premise
+    with pytest.warns(UserWarning, match="bags.*/ground_truth/wheelchair"):
+        evaluate_false_alarms([small_bag], progress=False)
+
+
+def test_training_negatives_say_when_the_bags_truth_holds_wheelchairs(monkeypatch: pytest.MonkeyPatch,
+                                                                      small_bag: Path, tmp_path: Path) -> None:
+    """``wheelsense train --negatives run.bag`` took every cluster of a simulated run, its
+    wheelchairs included, for a negative, without a word: the detector learns to miss chairs.
+    The same warning, before the (13-minute) training starts."""
+    from perception.classifiers import train
+
+    _refuse_work(monkeypatch, "perception.classifiers.train", "tuned_segmenter")
+    with pytest.warns(UserWarning, match="negative_bags.*/ground_truth/wheelchair"), pytest.raises(_Started):
+        train.train_default_models(tmp_path / "m", negative_bags=[small_bag], progress=False)
+
+
+def test_control_a_real_wheelchair_free_bag_is_scored_without_a_warning() -> None:
+    """Control: leg_tracker's positive_2 bag (people only, no wheelchair truth topic) is scored,
+    83 scans (positive_2's /training_scan messages), and nothing is said."""
+    from decision.pipeline import evaluate_false_alarms
+    from perception.classifiers.train import DATA_DIR
+
+    bag = DATA_DIR / "leg_tracker" / "training_scans" / "positive_2_extracted.bag"
+    if not bag.exists():
+        pytest.skip(f"no leg_tracker data at {bag}")
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        (row,) = evaluate_false_alarms([bag], progress=False)
+    assert row["scans"] == 83

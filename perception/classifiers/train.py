@@ -1506,8 +1506,9 @@ def train_default_models(
     for bag in negative_bags:  # the same: before minutes of training
         if not Path(bag).exists():
             raise FileNotFoundError(f"negative_bags: {bag} is not there")
-        from perception.io import iter_scans, scan_topics
+        from perception.io import iter_scans, scan_topics, warn_labelled_wheelchairs
 
+        warn_labelled_wheelchairs(bag, "negative_bags")  # its chairs would train as negatives: said now
         for topic in scan_topics(bag):  # an unreadable bag, one without scans, or a bad message
             for _ in iter_scans(bag, topic, skip_invalid):  # (with skip_invalid False) raises now
                 pass
