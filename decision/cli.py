@@ -11,10 +11,11 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import re
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from estimation.errors import ValidationError, WheelsenseError
 from perception.scan import PRESETS
@@ -24,10 +25,18 @@ _PRESETS = ", ".join(PRESETS)
 __all__ = ["main", "build_parser"]
 
 EXIT_USAGE = 2
+# a negative float as float() reads it: digits with an optional fraction and exponent, inf, nan
+_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
 
 
 class _Parser(argparse.ArgumentParser):
-    """An argument parser whose errors are one line, without the usage block."""
+    """An argument parser whose errors are one line, without the usage block, and that takes
+    every negative number as a value: argparse's own rule (``-12``, ``-1.5``) read ``-1e9`` and
+    ``-inf`` as flags (``--report-window -inf``: "expected one argument")."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE_NUMBER
 
     def error(self, message: str) -> NoReturn:
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")

@@ -204,3 +204,27 @@ def test_control_a_real_wheelchair_free_bag_is_scored_without_a_warning() -> Non
         warnings.simplefilter("error")
         (row,) = evaluate_false_alarms([bag], progress=False)
     assert row["scans"] == 83
+
+
+@pytest.mark.parametrize(("argv", "field", "expected"), [
+    (["track", "run.bag", "--report-window", "-inf"], "report_window", -float("inf")),
+    (["freespace", "l.png", "r.png", "--doffs", "-1.2e2"], "doffs", -120.0),
+    (["freespace", "l.png", "r.png", "--cx", "-3E1"], "cx", -30.0),
+])
+def test_cli_takes_negative_numbers_in_float_notation(argv: list[str], field: str, expected: float) -> None:
+    """``wheelsense track --help``: "--report-window ... (default 1; negative or inf: every
+    confirmed track)". ``-inf`` is both, and float() reads it, but the command answered
+    "argument --report-window: expected one argument": argparse takes only ``-12`` and ``-1.5``
+    for negative numbers and read ``-inf``, ``-1.2e2`` as flags. Expected: the values float()
+    gives (``float('-1.2e2') == -120.0``)."""
+    from decision.cli import build_parser
+
+    assert getattr(build_parser().parse_args(argv), field) == expected
+
+
+def test_control_cli_negative_integers_and_a_real_flag_after_a_value() -> None:
+    """Control: ``-1`` parsed before and after; an option after a value is still an option."""
+    from decision.cli import build_parser
+
+    args = build_parser().parse_args(["track", "run.bag", "--report-window", "-1", "--target", "wheelchair"])
+    assert (args.report_window, args.target) == (-1.0, "wheelchair")
