@@ -366,7 +366,9 @@ class DatasetConfig:
     frames_min, frames_max : int
         Frames per trial (the paper: 10 to 200).
     total_frames : int
-        Frames over all trials (per-trial counts are drawn log-uniformly, then scaled).
+        Frames over all trials, roughly: per-trial counts are drawn log-uniformly, scaled to this
+        sum, then rounded and clipped to ``[frames_min, frames_max]``, which moves the sum (the
+        default configuration at seed 0 makes 2415 frames, not 2400).
     p_still : float
         Probability that a trial's chair stands still (turned to the run's orientation).
     max_people, max_props : int
