@@ -1170,13 +1170,16 @@ def simulate_to_bag(out: Path | str, scenario: str = "hospital_corridor", durati
     Raises
     ------
     ValidationError
-        ``out``'s folder cannot be written into (checked before the simulation).
+        ``out`` exists, does not end in ``.bag``, or its folder cannot be written into (all
+        checked before the simulation).
     """
-    from perception.io import probe_writable, write_simulation
+    from perception.io import check_new_bag, probe_writable, write_simulation
     from perception.simulation import Simulation
 
-    probe_writable(out, "out", folder=False)  # before the simulation, not after it
-    frames = Simulation(_scenario(scenario, scanner), rng=seed).run(duration=duration)
+    sc = _scenario(scenario, scanner)
+    # before the simulation (12 s for the default scenario on a shared core), not after it
+    probe_writable(check_new_bag(out), "out", folder=False)
+    frames = Simulation(sc, rng=seed).run(duration=duration)
     write_simulation(out, frames)  # every class with a truth topic (powered wheelchairs were dropped)
     return Path(out)
 

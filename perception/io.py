@@ -71,6 +71,31 @@ LEG_TRACKER_MSGDEFS: dict[str, str] = {
 _TF_MSGDEF = "geometry_msgs/TransformStamped[] transforms\n"
 
 
+def check_new_bag(path: str | Path) -> Path:
+    """The path of a ROS1 bag to write: ending in ``.bag``, not there yet.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    ValidationError
+        A name not ending in ``.bag`` (the readers tell a ROS1 bag by its name), or an existing
+        ``path``.
+    """
+    p = Path(path)
+    if p.suffix != ".bag":  # the readers tell a ROS1 bag by its name: 'noext' was written, never read
+        raise ValidationError(f"path: expected a file name ending in .bag (a ROS1 bag), got {p.name!r}")
+    if p.exists():
+        raise ValidationError(f"path: {p} exists already; expected a new file")
+    return p
+
+
 def probe_writable(path: str | Path, name: str, folder: bool = True) -> None:
     """Fail now, before minutes of work, where an output cannot be written.
 
@@ -651,11 +676,7 @@ def write_run(
     Nothing is left behind when an entry is refused part way through: the partial bag is
     removed.
     """
-    p = Path(path)
-    if p.suffix != ".bag":  # the readers tell a ROS1 bag by its name: 'noext' was written, never read
-        raise ValidationError(f"path: expected a file name ending in .bag (a ROS1 bag), got {p.name!r}")
-    if p.exists():
-        raise ValidationError(f"path: {p} exists already; expected a new file")
+    p = check_new_bag(path)
     if len(scans) == 0:
         raise ValidationError("scans: expected at least one scan")
     truth = dict(ground_truth or {})

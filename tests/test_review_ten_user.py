@@ -228,3 +228,23 @@ def test_control_cli_negative_integers_and_a_real_flag_after_a_value() -> None:
 
     args = build_parser().parse_args(["track", "run.bag", "--report-window", "-1", "--target", "wheelchair"])
     assert (args.report_window, args.target) == (-1.0, "wheelchair")
+
+
+@pytest.mark.parametrize("name", ["existing.bag", "run.BAG", "run"])
+def test_simulate_refuses_a_bag_name_it_cannot_write_before_simulating(monkeypatch: pytest.MonkeyPatch,
+                                                                        tmp_path: Path, name: str) -> None:
+    """``wheelsense simulate run.bag`` over an existing run.bag simulated the default scenario
+    (60 s of corridor; 12 s on the shared machine) and then said "path: run.bag exists already";
+    a name not ending in .bag the same. write_simulation's own checks, which need no
+    simulation, must come first."""
+    from decision.pipeline import simulate_to_bag
+    from perception.simulation import Simulation
+
+    (tmp_path / "existing.bag").write_bytes(b"")
+
+    def started(*_: object, **__: object) -> None:
+        raise _Started("the simulation ran before the bag's name was checked")
+
+    monkeypatch.setattr(Simulation, "run", started)
+    with pytest.raises(ValidationError, match="path"):
+        simulate_to_bag(tmp_path / name, scenario="room_a", duration=1.0, progress=False)
