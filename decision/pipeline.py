@@ -721,6 +721,12 @@ def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "
     if report_window is not None and not (is_finite_real(report_window) and report_window >= 0):
         raise ValidationError(f"report_window: expected finite seconds >= 0 or None, got {report_window!r}")
     _out_folder(out_dir, create=False)  # before the (long) read of the bag
+    # the models too: a missing --models folder was found after the whole bag had been read
+    if target == "person":
+        detector = LaserDetector.load(models, "leg") if models is not None else LaserDetector.default("leg")
+        tracker = Tracker([ObjectClass.person(from_legs=True)], report_frame="sensor")
+    else:
+        detector, tracker = wheelchair_tracking(models=models)
     path = Path(bag)
     topic = scan_topic(path, topic)
     invalid: list[str] = []
@@ -738,11 +744,6 @@ def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "
                          odom_topic=odom_topic)
     if poses.mirrored:  # an upside-down scanner: track in its upright frame
         scans = [s.mirrored() for s in scans]
-    if target == "person":
-        detector = LaserDetector.load(models, "leg") if models is not None else LaserDetector.default("leg")
-        tracker = Tracker([ObjectClass.person(from_legs=True)], report_frame="sensor")
-    else:
-        detector, tracker = wheelchair_tracking(models=models)
     out = _out_folder(out_dir)
     history: list[dict[str, Any]] = []
     t0 = time.perf_counter()
@@ -1354,9 +1355,9 @@ def evaluate_false_alarms(
         raise ValidationError("bags: expected at least one wheelchair-free recording, got none")
     if max_range is not None and not max_range > 0:
         raise ValidationError(f"max_range: expected metres > 0, got {max_range}")
+    det = LaserDetector.load(models) if models is not None else LaserDetector.default("wheelchair")
     for bag in bags:  # its own truth has chairs: its detections are not all false (said, not refused)
         warn_labelled_wheelchairs(bag, "bags")
-    det = LaserDetector.load(models) if models is not None else LaserDetector.default("wheelchair")
     # scored as a detector: weak detections (weak_threshold, saved with a model) only feed the tracker
     det = replace(det, weak_threshold=None)
     rows: list[dict[str, Any]] = []

@@ -248,3 +248,17 @@ def test_simulate_refuses_a_bag_name_it_cannot_write_before_simulating(monkeypat
     monkeypatch.setattr(Simulation, "run", started)
     with pytest.raises(ValidationError, match="path"):
         simulate_to_bag(tmp_path / name, scenario="room_a", duration=1.0, progress=False)
+
+
+def test_track_bag_loads_the_models_before_reading_the_bag(monkeypatch: pytest.MonkeyPatch, small_bag: Path,
+                                                           tmp_path: Path) -> None:
+    """``wheelsense track BAG --models DIR`` with a DIR that holds no models read the whole bag
+    (and its poses) before saying "no pipeline file DIR/leg_pipeline.json": minutes for a long
+    recording. Loading the models needs nothing from the bag; it must fail first."""
+    from decision.pipeline import track_bag
+    from estimation.errors import ModelFormatError
+
+    _refuse_work(monkeypatch, "perception.io", "iter_scans")
+    with pytest.raises(ModelFormatError, match="pipeline"):
+        track_bag(small_bag, out_dir=tmp_path / "out", models=tmp_path / "no_models", animation=False,
+                  progress=False)
