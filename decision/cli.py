@@ -13,9 +13,10 @@ import math
 import os
 import re
 import sys
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any, NoReturn, TextIO
 
 from estimation.errors import ValidationError, WheelsenseError
 from perception.scan import PRESETS
@@ -316,8 +317,17 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+
+    def one_line(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                 file: TextIO | None = None, line: str | None = None) -> None:
+        # a warning the user should read, as one line like the errors: Python's own format
+        # added the file and line of the CLI's call and its source text
+        print(f"wheelsense {args.command}: warning: {message}", file=sys.stderr if file is None else file)
+
     try:
-        return int(args.func(args))
+        with warnings.catch_warnings():
+            warnings.showwarning = one_line
+            return int(args.func(args))
     except (WheelsenseError, OSError) as exc:  # missing files, a read-only or full disk: one line
         print(f"wheelsense {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

@@ -262,3 +262,16 @@ def test_track_bag_loads_the_models_before_reading_the_bag(monkeypatch: pytest.M
     with pytest.raises(ModelFormatError, match="pipeline"):
         track_bag(small_bag, out_dir=tmp_path / "out", models=tmp_path / "no_models", animation=False,
                   progress=False)
+
+
+def test_cli_prints_a_warning_as_one_line(small_bag: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The CLI's errors are one line ("wheelsense score: error: ..."); its warnings came in
+    Python's format, ``/.../decision/cli.py:148: UserWarning: ...`` and then the CLI's own
+    source line (``r = score_bag(Path(args.tracks), ...``), which tells a user nothing. Expected:
+    one line, ``wheelsense evaluate: warning: <message>``, and the command's status 0."""
+    from decision.cli import main
+
+    assert main(["evaluate", "--wheelchair-free", str(small_bag), "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert err.startswith("wheelsense evaluate: warning: bags:") and err.count("\n") == 1, err
+    assert ".py:" not in err
