@@ -922,42 +922,10 @@ DETECTOR_MOVING_SEEDS: tuple[int, ...] = tuple(range(400, 420))
 
 
 def _chair_room(seed: int, moving: bool) -> Any:
-    """A paper room (``room_a`` for even seeds) with its props and, at the paper's chair
-    positions (at least 1.6 m apart, 0.1 m jitter), three still wheelchairs turned to one of
-    the six classes (uniformly; 8 deg spread, as the datasets' still chairs) or one wheelchair
-    on a random run of the paper's kinds (0.3-0.8 m/s, 0.8-1.6 m, stopping 1 m short of the
-    sensor); 3 s still, 6 s moving."""
-    from perception.simulation import load_scenario
-    from perception.simulation.motion import RUN_KINDS
-    from perception.simulation.scenario import ObjectSpec, Scenario
+    """:func:`perception.simulation.scenario.chair_room` (three still chairs, or one moving)."""
+    from perception.simulation.scenario import chair_room
 
-    rng = np.random.default_rng(seed)
-    room = load_scenario("room_a" if seed % 2 == 0 else "room_b")
-    base = [o for o in room.objects if o.cls not in ("wheelchair", "person")]
-    pos = np.asarray(room.positions, dtype=float)
-    chosen: list[int] = []
-    for i in rng.permutation(len(pos)):
-        if all(np.hypot(*(pos[i] - pos[j])) >= 1.6 for j in chosen):
-            chosen.append(int(i))
-        if len(chosen) == (1 if moving else 3):
-            break
-    extra = []
-    for k, i in enumerate(chosen):
-        c = pos[i] + rng.normal(0.0, 0.1, 2)
-        if moving:
-            speed = float(rng.uniform(0.3, 0.8))
-            length = min(float(rng.uniform(0.8, 1.6)), 2.0 * max(float(np.hypot(*c)) - 1.0, 0.1))
-            motion: dict[str, object] = {"run": {"centre": c.tolist(), "kind": str(rng.choice(list(RUN_KINDS))),
-                                                 "length": length, "speed": speed}}
-        else:
-            # turned to one of the six classes, as the datasets' still chairs (8 deg spread)
-            kind = str(rng.choice(["towards", "away", "diagonal_left", "diagonal_right", "across_left",
-                                   "across_right"]))
-            psi = float(np.arctan2(-c[1], -c[0]) + np.deg2rad(RUN_KINDS[kind] + rng.normal(0.0, 8.0)))
-            motion = {"pose": [float(c[0]), float(c[1]), psi]}
-        extra.append(ObjectSpec("wheelchair", 100 + k, {}, motion))
-    return Scenario(room.name, room.description, 6.0 if moving else 3.0, room.scanner, room.odometry_noise,
-                    room.sensor, room.walls, tuple(base) + tuple(extra), room.positions)
+    return chair_room(seed, moving)
 
 
 def _with_strong(cls: ObjectClass, strong: float) -> ObjectClass:

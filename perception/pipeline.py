@@ -119,8 +119,9 @@ class LaserDetector:
     centre_offset_by_class : tuple of (float, float), optional
         Per class of ``orientation_scheme`` (its label order), the mean offset ``(radial,
         tangential)`` in metres from the detection to the object centre, measured on
-        tuning scenes (``tools/centre_offsets.py``) and added after ``centre_offset`` with the
-        weights of the detection's orientation probabilities. None (default), or without an
+        tuning scenes (:func:`perception.classifiers.train.centre_offset_rows`, run by
+        ``wheelsense train``) and added after ``centre_offset`` with the weights of the
+        detection's orientation probabilities. None (default), or without an
         orientation model: not used.
     merge_radius : float
         Accepted clusters linked within this distance (m) form one detection; 0

@@ -4,7 +4,7 @@ The shipped detector moves every cluster centroid by one ``centre_offset`` along
 where the chair's centre lies behind its returns depends on the view: a chair facing the sensor
 shows its footrests, about 0.2 m in front of its centre; one seen from behind its backrest.
 This script runs ``LaserDetector.default()`` (without any per-class offsets) on the still
-chairs of the paper rooms (``benchmarks.bench_tracking._chair_room``), matches detections to
+chairs of the paper rooms (``perception.simulation.scenario.chair_room``), matches detections to
 the chairs within 0.75 m, and takes the mean detection-to-centre offset in the ray frame
 (radial, tangential) of each true six-class relative orientation:
 
@@ -13,7 +13,10 @@ the chairs within 0.75 m, and takes the mean detection-to-centre offset in the r
   position error before and after moving each detection by the table's mean under its
   orientation probabilities (what ``LaserDetector.centre_offset_by_class`` does).
 
-``--write`` stores the table in ``perception/models/wheelchair_pipeline.json``.
+``--write`` stores the table in ``perception/models/wheelchair_pipeline.json`` (or in the
+``--models`` folder's). ``wheelsense train`` measures the same table on the tuning scenes
+itself (``perception.classifiers.train.centre_offset_rows``); this script adds the check on
+the evaluation scenes.
 
 Command: ``.venv/bin/python tools/centre_offsets.py [--write]`` (about 20 s on 2 cores).
 """
@@ -21,58 +24,41 @@ Command: ``.venv/bin/python tools/centre_offsets.py [--write]`` (about 20 s on 2
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import sys
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-TUNING_SEEDS = range(500, 520)
 EVALUATION_SEEDS = range(600, 620)
 
 
-def matched_offsets(seeds: range, desc: str) -> np.ndarray:
+def matched_offsets(models: Path, seeds: range, desc: str) -> np.ndarray:
     """Rows (true class, radial, tangential, orientation probabilities...) of every matched
-    accepted detection of a still chair, offsets from the detection to the chair's centre."""
-    from benchmarks.bench_tracking import _chair_room, _corridor_truth
-    from estimation.metrics import match_within
-    from estimation.orientation import SIX_CLASS, relative_orientation
+    accepted detection of a still chair, offsets from the detection to the chair's centre
+    (:func:`perception.classifiers.train.centre_offset_rows`)."""
+    from perception.classifiers.train import centre_offset_rows
     from perception.pipeline import LaserDetector
-    from perception.simulation import Simulation
 
-    det = dataclasses.replace(LaserDetector.default(), centre_offset_by_class=None)
-    rows = []
-    for sd in tqdm(seeds, desc=desc, unit="scene"):
-        for f in Simulation(_chair_room(sd, False), rng=sd).run():
-            dets = [d for d in det.detect(f.scan) if d.class_probability >= det.threshold]
-            ids, txy, psi = _corridor_truth(f)
-            if not ids or not dets:
-                continue
-            dxy = np.array([d.position for d in dets])
-            cls = SIX_CLASS.classify(relative_orientation(psi - f.sensor_pose[2], txy, np.zeros(2)))
-            for i, j in enumerate(match_within(txy, dxy, 0.75)):
-                if j < 0 or cls[i] < 0 or dets[j].orientation_probs is None:
-                    continue
-                u = dxy[j] / np.hypot(*dxy[j])
-                e = txy[i] - dxy[j]
-                rows.append([cls[i], e @ u, e @ np.array([-u[1], u[0]]), *dets[j].orientation_probs])
-    return np.array(rows)
+    print(desc)
+    return centre_offset_rows(LaserDetector.load(models, "wheelchair"), seeds)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--write", action="store_true", help="store the table in the shipped pipeline file")
+    ap.add_argument("--write", action="store_true", help="store the table in the models' pipeline file")
+    ap.add_argument("--models", type=Path, default=ROOT / "perception" / "models",
+                    help="folder of wheelchair_pipeline.json (default: the shipped models)")
     args = ap.parse_args()
     from estimation.orientation import SIX_CLASS
+    from perception.classifiers.train import CENTRE_OFFSET_SEEDS, centre_offset_table
 
-    tune = matched_offsets(TUNING_SEEDS, "tuning scenes")
-    table = np.array([tune[tune[:, 0] == k, 1:3].mean(axis=0) for k in range(SIX_CLASS.n_classes)])
-    ev = matched_offsets(EVALUATION_SEEDS, "evaluation scenes")
+    tune = matched_offsets(args.models, range(CENTRE_OFFSET_SEEDS[0], CENTRE_OFFSET_SEEDS[-1] + 1), "tuning scenes")
+    table = centre_offset_table(tune)
+    ev = matched_offsets(args.models, EVALUATION_SEEDS, "evaluation scenes")
     before = ev[:, 1:3]
     after = before - ev[:, 3:] @ table
     print(f"tuning: {len(tune)} matched detections; evaluation: {len(ev)}")
@@ -88,9 +74,9 @@ def main() -> None:
           f"{np.median(np.hypot(*before.T)):.3f} -> {np.median(np.hypot(*after.T)):.3f} "
           f"(mean {np.hypot(*before.T).mean():.3f} -> {np.hypot(*after.T).mean():.3f}) |")
     if args.write:
-        path = ROOT / "perception" / "models" / "wheelchair_pipeline.json"
+        path = args.models / "wheelchair_pipeline.json"
         cfg = json.loads(path.read_text())
-        cfg["centre_offset_by_class"] = [[round(float(r), 4), round(float(t), 4)] for r, t in table]
+        cfg["centre_offset_by_class"] = [[float(r), float(t)] for r, t in table]
         path.write_text(json.dumps(cfg, indent=2, sort_keys=True))
         print(f"wrote {path}")
 

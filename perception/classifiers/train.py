@@ -25,7 +25,10 @@
 The wheelchair segmenter is first chosen by :func:`tune_segmenter` on a TUNING
 split (a ``room_b`` run with its own seed, not part of any reported dataset);
 the same split gives the centre offset and spread of the detections
-(:func:`centre_statistics`). It keeps returns up to 10 m.
+(:func:`centre_statistics`). It keeps returns up to 10 m. Once the models are saved, the
+offset of each orientation class (``LaserDetector.centre_offset_by_class``) is measured with
+them on still chairs of the paper rooms (:func:`centre_offset_rows`, seeds
+:data:`CENTRE_OFFSET_SEEDS`).
 
 Data (:func:`wheelchair_training_data`): six rooms datasets, three hospital-corridor
 and three ward-corridor datasets with DROW-drawn crowds placed up to
@@ -1441,6 +1444,101 @@ def validation_data(
     return val, vpts, vsc, vcx, vy
 
 
+#: Seeds of the :func:`~perception.simulation.scenario.chair_room` scenes (three still chairs
+#: each) on which :func:`train_default_models` measures the per-class centre offsets; seeds
+#: 600-619 are left to ``tools/centre_offsets.py``'s evaluation.
+CENTRE_OFFSET_SEEDS: tuple[int, ...] = tuple(range(500, 520))
+
+
+def centre_offset_rows(detector: Any, seeds: Iterable[int] = CENTRE_OFFSET_SEEDS,
+                       progress: bool = True) -> NDArray[np.float64]:
+    r"""Offsets from accepted detections to the still chairs they belong to, per true view.
+
+    Each :func:`~perception.simulation.scenario.chair_room` scene of ``seeds`` is ray-cast and
+    detected by ``detector`` without per-class offsets (``centre_offset_by_class=None``; its
+    single ``centre_offset`` stays). Chairs with at least 3 returns are matched to the
+    accepted detections within 0.75 m (:func:`estimation.metrics.match_within`). With
+    :math:`d` a detection and :math:`c` its chair's centre (sensor frame),
+    :math:`u = d / \lVert d \rVert` and :math:`e = c - d`, a row holds the chair's true
+    six-class relative orientation :math:`k`, the radial offset :math:`e \cdot u`, the
+    tangential offset :math:`e \cdot (-u_y, u_x)` and the detection's orientation
+    probabilities. Chairs between two classes (class -1) and detections without orientation
+    probabilities are left out.
+
+    Parameters
+    ----------
+    detector : LaserDetector
+        A wheelchair detector with a six-class orientation model.
+    seeds : iterable of int
+        Scenes to measure on.
+    progress : bool
+        A tqdm bar over the scenes.
+
+    Returns
+    -------
+    ndarray, shape (n, 3 + 6)
+        ``(k, radial, tangential, q_1 .. q_6)`` per matched detection, metres.
+    """
+    from tqdm.auto import tqdm
+
+    from estimation.metrics import match_within
+    from estimation.orientation import relative_orientation
+    from perception.simulation import Simulation
+    from perception.simulation.scenario import chair_room
+
+    det = dataclasses.replace(detector, centre_offset_by_class=None)
+    rows: list[list[float]] = []
+    for sd in tqdm(list(seeds), desc="centre offsets", unit="scene", disable=not progress):
+        for f in Simulation(chair_room(sd, False), rng=sd).run():
+            dets = [d for d in det.detect(f.scan) if d.class_probability >= det.threshold]
+            chairs = [o for o in f.objects if o.cls == "wheelchair"]
+            seen = [o for o, n in zip(chairs, f.returns_of([o.id for o in chairs]), strict=True) if n >= 3]
+            if not seen or not dets:
+                continue
+            txy = f.to_sensor(np.array([[o.x, o.y] for o in seen]))
+            psi = np.array([o.heading for o in seen])
+            dxy = np.array([d.position for d in dets])
+            cls = SIX_CLASS.classify(relative_orientation(psi - f.sensor_pose[2], txy, np.zeros(2)))
+            for i, j in enumerate(match_within(txy, dxy, 0.75)):
+                if j < 0 or cls[i] < 0 or dets[j].orientation_probs is None:
+                    continue
+                u = dxy[j] / np.hypot(*dxy[j])
+                e = txy[i] - dxy[j]
+                rows.append([float(cls[i]), float(e @ u), float(e @ np.array([-u[1], u[0]])),
+                             *map(float, dets[j].orientation_probs)])
+    return np.array(rows, dtype=float).reshape(-1, 3 + SIX_CLASS.n_classes)
+
+
+def centre_offset_table(rows: ArrayLike) -> NDArray[np.float64]:
+    r"""The mean offset of each true orientation class, :math:`(\bar r_k, \bar t_k)`.
+
+    Parameters
+    ----------
+    rows : array_like, shape (n, 3 + 6)
+        :func:`centre_offset_rows`.
+
+    Returns
+    -------
+    ndarray, shape (6, 2)
+        Radial and tangential mean offset (m) of each six-class orientation, rounded to
+        0.1 mm, as ``LaserDetector.centre_offset_by_class`` takes it.
+
+    Raises
+    ------
+    ValidationError
+        A class without any matched detection (its mean is undefined).
+    """
+    r = np.asarray(rows, dtype=float).reshape(-1, 3 + SIX_CLASS.n_classes)
+    table = np.zeros((SIX_CLASS.n_classes, 2))
+    for k in range(SIX_CLASS.n_classes):
+        m = r[:, 0] == k
+        if not m.any():
+            raise ValidationError(f"rows: no matched detection of orientation class {SIX_CLASS.labels[k]!r}, "
+                                  "expected at least one per class to take its mean offset")
+        table[k] = r[m, 1:3].mean(axis=0)
+    return np.round(table, 4)
+
+
 def train_default_models(
     out_dir: str | Path | None = None, seed: int = 0, progress: bool = True,
     data_cache: str | Path = "data_cache", legs: bool = True, scanners: Sequence[str] = TRAIN_SCANNERS,
@@ -1512,7 +1610,7 @@ def train_default_models(
         for topic in scan_topics(bag):  # an unreadable bag, one without scans, or a bad message
             for _ in iter_scans(bag, topic, skip_invalid):  # (with skip_invalid False) raises now
                 pass
-    stages = tqdm(total=6, desc="train_default_models", unit="stage", disable=not progress)
+    stages = tqdm(total=7, desc="train_default_models", unit="stage", disable=not progress)
     stages.set_postfix_str("segmenter")
     seg_params, seg_cfg, segmenter, offset, sigma = tuned_segmenter(seed, progress)
     stages.update(1)
@@ -1596,6 +1694,13 @@ def train_default_models(
     LaserDetector(shipped_segmenter, det, ori, target="wheelchair", threshold=threshold,
                   centre_offset=offset, centre_sigma=sigma,
                   merge_radius=NEIGHBOUR_RADIUS).save(out, "wheelchair")
+    stages.update(1)
+    stages.set_postfix_str("centre offsets by orientation class")
+    saved = LaserDetector.load(out, "wheelchair")  # measured as it will run, from its own files
+    offsets = centre_offset_table(centre_offset_rows(saved, progress=progress))
+    dataclasses.replace(saved, centre_offset_by_class=tuple((float(a), float(b)) for a, b in offsets)).save(
+        out, "wheelchair")
+    summary["centre_offset_by_class"] = offsets.tolist()
     stages.update(1)
     stages.close()
     if legs and not (DATA_DIR / "leg_tracker" / "training_scans").is_dir():

@@ -17,6 +17,7 @@ from perception.simulation.scenario import (
     ObjectSpec,
     Scenario,
     WallSpec,
+    chair_room,
     list_scenarios,
     load_scenario,
 )
@@ -37,6 +38,7 @@ __all__ = [
     "ObjectSpec",
     "WallSpec",
     "load_scenario",
+    "chair_room",
     "list_scenarios",
     "World",
     "WorldObject",

@@ -46,7 +46,7 @@ from perception.simulation.objects import CLASSES, make_model, walls
 from perception.simulation.objects import _flag as _real_bool
 from perception.simulation.world import World, WorldObject
 
-__all__ = ["Scenario", "ObjectSpec", "WallSpec", "load_scenario", "list_scenarios"]
+__all__ = ["Scenario", "ObjectSpec", "WallSpec", "load_scenario", "list_scenarios", "chair_room"]
 
 _MOTION_KEYS = {"pose", "waypoints", "keyframes", "speed", "pause", "turn_rate", "start", "reverse", "loop",
                 "run"}
@@ -453,3 +453,60 @@ def load_scenario(name: str) -> Scenario:
         raise UnknownLabelError(f"scenario: {name!r} is not one of {names}")
     f = resources.files("perception") / "scenarios" / f"{name}.yaml"
     return Scenario._parse(f.read_text(), f"scenarios/{name}.yaml")
+
+
+def chair_room(seed: int, moving: bool = False) -> Scenario:
+    r"""A paper room with wheelchairs at the paper's chair positions (the tracker's and the
+    centre offsets' test scenes).
+
+    ``room_a`` for even seeds, ``room_b`` for odd ones, with their props and without their own
+    chairs and people. At the paper's chair positions (at least 1.6 m apart, 0.1 m jitter):
+    three still wheelchairs, each turned to one of the six relative orientations of
+    :data:`~perception.simulation.motion.RUN_KINDS` (uniformly, 8 deg spread, as the
+    datasets' still chairs: heading
+    :math:`\psi = \operatorname{atan2}(-y, -x) + \kappa + \epsilon` with :math:`\kappa`
+    the class's angle in ``RUN_KINDS`` and :math:`\epsilon \sim N(0, 8^\circ)`), for 3 s;
+    or, with ``moving``, one wheelchair on a random run of the paper's kinds (0.3-0.8 m/s,
+    0.8-1.6 m long, stopping 1 m short of the sensor), for 6 s.
+
+    Parameters
+    ----------
+    seed : int
+        Chooses the room, the positions and the orientations (or the run).
+    moving : bool
+        One moving chair instead of three still ones.
+
+    Returns
+    -------
+    Scenario
+        Ready for :class:`~perception.simulation.world.Simulation`.
+    """
+    from perception.simulation.motion import RUN_KINDS
+
+    rng = np.random.default_rng(seed)
+    room = load_scenario("room_a" if seed % 2 == 0 else "room_b")
+    base = [o for o in room.objects if o.cls not in ("wheelchair", "person")]
+    pos = np.asarray(room.positions, dtype=float)
+    chosen: list[int] = []
+    for i in rng.permutation(len(pos)):
+        if all(np.hypot(*(pos[i] - pos[j])) >= 1.6 for j in chosen):
+            chosen.append(int(i))
+        if len(chosen) == (1 if moving else 3):
+            break
+    extra = []
+    for k, i in enumerate(chosen):
+        c = pos[i] + rng.normal(0.0, 0.1, 2)
+        if moving:
+            speed = float(rng.uniform(0.3, 0.8))
+            length = min(float(rng.uniform(0.8, 1.6)), 2.0 * max(float(np.hypot(*c)) - 1.0, 0.1))
+            motion: dict[str, object] = {"run": {"centre": c.tolist(), "kind": str(rng.choice(list(RUN_KINDS))),
+                                                 "length": length, "speed": speed}}
+        else:
+            # turned to one of the six classes, as the datasets' still chairs (8 deg spread)
+            kind = str(rng.choice(["towards", "away", "diagonal_left", "diagonal_right", "across_left",
+                                   "across_right"]))
+            psi = float(np.arctan2(-c[1], -c[0]) + np.deg2rad(RUN_KINDS[kind] + rng.normal(0.0, 8.0)))
+            motion = {"pose": [float(c[0]), float(c[1]), psi]}
+        extra.append(ObjectSpec("wheelchair", 100 + k, {}, motion))
+    return Scenario(room.name, room.description, 6.0 if moving else 3.0, room.scanner, room.odometry_noise,
+                    room.sensor, room.walls, tuple(base) + tuple(extra), room.positions)

@@ -262,6 +262,9 @@ def test_train_default_models_rebuilds_a_loadable_detector(tmp_path: Path) -> No
     det = LaserDetector.load(tmp_path / "models", "wheelchair")
     assert det.orientation_confusion is not None
     assert det.orientation_confusion_eight is not None
+    assert det.centre_offset_by_class is not None and len(det.centre_offset_by_class) == 6
+    # a chair facing the sensor shows its footrests, about 0.2 m in front of its centre
+    assert 0.1 < det.centre_offset_by_class[0][0] < 0.35
     assert summary["detector_validation_accuracy"] > 0.9
 
 

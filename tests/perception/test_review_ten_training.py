@@ -459,3 +459,42 @@ def test_large_batches_are_scikit_learns_probabilities_in_bounded_memory() -> No
     assert len(g.trees_.row_chunks(5000)) > 1
     np.testing.assert_array_equal(g.decision_function(xt[:5000]), h.decision_function(xt[:5000]))
     np.testing.assert_array_equal(g.predict_proba(xt[:5000]), h.predict_proba(xt[:5000]))
+
+
+def test_centre_offset_table_is_each_true_class_mean_by_hand() -> None:
+    """centre_offset_table: the mean (radial, tangential) offset of each true class, by hand:
+    class 0 rows (0.2, 0.0) and (0.3, -0.1) give (0.25, -0.05); the other classes one row each."""
+    from perception.classifiers.train import centre_offset_table
+
+    q = [1 / 6] * 6
+    rows = [[0, 0.2, 0.0, *q], [0, 0.3, -0.1, *q]] + [[k, -0.01 * k, 0.02 * k, *q] for k in range(1, 6)]
+    table = centre_offset_table(rows)
+    assert table.shape == (6, 2)
+    np.testing.assert_allclose(table[0], [0.25, -0.05], atol=1e-12)
+    for k in range(1, 6):
+        np.testing.assert_allclose(table[k], [-0.01 * k, 0.02 * k], atol=1e-12)
+
+
+def test_centre_offset_table_without_a_class_names_it() -> None:
+    """A class no detection was matched to has no mean: a ValidationError naming the class."""
+    from estimation.errors import ValidationError
+    from perception.classifiers.train import centre_offset_table
+
+    rows = [[k, 0.1, 0.0] + [1 / 6] * 6 for k in range(5)]  # no 'left' (class 5)
+    with pytest.raises(ValidationError, match="'left'"):
+        centre_offset_table(rows)
+
+
+@pytest.mark.slow
+def test_the_rebuild_step_gives_the_shipped_centre_offsets() -> None:
+    """wheelsense train's last step (centre_offset_rows on the tuning seeds, then the table),
+    run on the shipped models, gives the table the shipped pipeline file holds (measured by
+    tools/centre_offsets.py before the step existed): a rebuild keeps the per-view offsets."""
+    import json
+
+    from perception.classifiers.train import centre_offset_rows, centre_offset_table
+    from perception.pipeline import MODELS_DIR, LaserDetector
+
+    table = centre_offset_table(centre_offset_rows(LaserDetector.default(), progress=False))
+    shipped = json.loads((MODELS_DIR / "wheelchair_pipeline.json").read_text())["centre_offset_by_class"]
+    assert table.tolist() == shipped
