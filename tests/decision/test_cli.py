@@ -99,17 +99,20 @@ def test_evaluate_wheelchair_free_counts_every_detection(tmp_path, capsys):
     det = LaserDetector.default("wheelchair")
     per_scan = [len(det.detect(s)) for s in read_scans(bag, "/scan")]
     assert sum(per_scan) > 0
-    (row,) = evaluate_false_alarms([bag], progress=False)
+    # the simulated bag keeps its chairs in /ground_truth/wheelchair: counted, and said so
+    with pytest.warns(UserWarning, match="ground_truth/wheelchair"):
+        (row,) = evaluate_false_alarms([bag], progress=False)
     assert (row["topic"], row["scans"], row["false_detections"], row["scans_with_one"]) == (
         "/scan", len(per_scan), sum(per_scan), sum(1 for n in per_scan if n))
     near = [sum(1 for d in det.detect(s) if np.hypot(*d.position) <= 2.0) for s in read_scans(bag, "/scan")]
-    assert evaluate_false_alarms([bag], max_range=2.0, progress=False)[0]["false_detections"] == sum(near)
+    with pytest.warns(UserWarning, match="ground_truth/wheelchair"):
+        assert evaluate_false_alarms([bag], max_range=2.0, progress=False)[0]["false_detections"] == sum(near)
     assert main(["evaluate", "--wheelchair-free", str(bag), "--quiet"]) == 0
     out = capsys.readouterr().out
     assert f"{sum(per_scan)} false wheelchair detections in {len(per_scan)} scans" in out
     assert main(["evaluate", "--wheelchair-free", str(tmp_path / "none.bag"), "--quiet"]) == 2
     assert "none.bag" in capsys.readouterr().err
-    with pytest.raises(DataFormatError, match="/front"):
+    with pytest.raises(DataFormatError, match="/front"), pytest.warns(UserWarning, match="ground_truth"):
         evaluate_false_alarms([bag], topics=["/front"], progress=False)
     with pytest.raises(ValidationError, match="max_range"):
         evaluate_false_alarms([bag], max_range=0.0, progress=False)
