@@ -116,6 +116,12 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
     if args.wheelchair_free and args.drow:  # one of them was ignored without a word
         raise ValidationError("--drow, --wheelchair-free: expected one source to evaluate on, got both")
+    if args.wheelchair_free or args.drow:  # a simulated run's settings would be ignored without a word
+        given = [f for f, v in (("--scenario", args.scenario), ("--scanner", args.scanner)) if v is not None]
+        if given:
+            source = "--wheelchair-free" if args.wheelchair_free else "--drow"
+            raise ValidationError(f"{', '.join(given)}: set a simulated run, expected none with {source} "
+                                  "(its recordings are evaluated as they are)")
     if args.wheelchair_free:
         from decision.pipeline import evaluate_false_alarms
 
@@ -132,8 +138,9 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         print(evaluate_drow([Path(p) for p in args.drow], models=Path(args.models) if args.models else None,
                             max_range=args.max_range, progress=not args.quiet))
         return 0
-    result = evaluate_detector(models=Path(args.models) if args.models else None, scenario=args.scenario,
-                               seed=args.seed, progress=not args.quiet, scanner=args.scanner,
+    result = evaluate_detector(models=Path(args.models) if args.models else None,
+                               scenario=args.scenario or "hospital_corridor", seed=args.seed,
+                               progress=not args.quiet, scanner=args.scanner,
                                max_range=MAX_EVAL_RANGE if args.max_range is None else args.max_range)
     print(result)
     return 0
@@ -224,8 +231,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--skip-invalid", action="store_true", help=f"with --negatives: {skip_help}")
     e = add("evaluate", _cmd_evaluate, "Evaluate the detector on a freshly simulated run, or on DROW v2 scans.")
     e.add_argument("--models", default=None, help="model folder (default: the shipped models)")
-    e.add_argument("--scenario", default="hospital_corridor",
-                   help="a shipped scenario's name or a scenario file (.yaml) to evaluate on")
+    e.add_argument("--scenario", default=None,
+                   help="a shipped scenario's name or a scenario file (.yaml) to evaluate on (default: "
+                   "hospital_corridor)")
     e.add_argument("--seed", type=_seed, default=1)
     e.add_argument("--drow", nargs="+", default=None, metavar="PATH",
                    help="instead: DROW v2 sequences (.csv with .wc labels beside them, or folders of them)")

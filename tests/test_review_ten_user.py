@@ -275,3 +275,17 @@ def test_cli_prints_a_warning_as_one_line(small_bag: Path, capsys: pytest.Captur
     err = capsys.readouterr().err
     assert err.startswith("wheelsense evaluate: warning: bags:") and err.count("\n") == 1, err
     assert ".py:" not in err
+
+
+@pytest.mark.parametrize("extra", [["--scanner", "s300"], ["--scenario", "room_a"]])
+@pytest.mark.parametrize("source", ["--wheelchair-free", "--drow"])
+def test_evaluate_refuses_simulation_settings_it_would_ignore(extra: list[str], source: str,
+                                                              capsys: pytest.CaptureFixture[str]) -> None:
+    """evaluate --wheelchair-free / --drow read recordings; --scanner and --scenario set a simulated
+    run and were ignored without a word (found by the reviewer, fixed after the review): one line
+    naming the flag, exit 2, before any bag is read (the bag named here does not exist)."""
+    from decision.cli import main
+
+    assert main(["evaluate", source, "missing.bag", *extra, "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert extra[0] in err and source in err and "missing.bag" not in err
