@@ -117,7 +117,8 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     if args.wheelchair_free and args.drow:  # one of them was ignored without a word
         raise ValidationError("--drow, --wheelchair-free: expected one source to evaluate on, got both")
     if args.wheelchair_free or args.drow:  # a simulated run's settings would be ignored without a word
-        given = [f for f, v in (("--scenario", args.scenario), ("--scanner", args.scanner)) if v is not None]
+        given = [f for f, v in (("--scenario", args.scenario), ("--scanner", args.scanner), ("--seed", args.seed))
+                 if v is not None]
         if given:
             source = "--wheelchair-free" if args.wheelchair_free else "--drow"
             raise ValidationError(f"{', '.join(given)}: set a simulated run, expected none with {source} "
@@ -139,7 +140,8 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
                             max_range=args.max_range, progress=not args.quiet))
         return 0
     result = evaluate_detector(models=Path(args.models) if args.models else None,
-                               scenario=args.scenario or "hospital_corridor", seed=args.seed,
+                               scenario="hospital_corridor" if args.scenario is None else args.scenario,
+                               seed=1 if args.seed is None else args.seed,
                                progress=not args.quiet, scanner=args.scanner,
                                max_range=MAX_EVAL_RANGE if args.max_range is None else args.max_range)
     print(result)
@@ -234,7 +236,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--scenario", default=None,
                    help="a shipped scenario's name or a scenario file (.yaml) to evaluate on (default: "
                    "hospital_corridor)")
-    e.add_argument("--seed", type=_seed, default=1)
+    e.add_argument("--seed", type=_seed, default=None, help="seed of the simulated run (default: 1)")
     e.add_argument("--drow", nargs="+", default=None, metavar="PATH",
                    help="instead: DROW v2 sequences (.csv with .wc labels beside them, or folders of them)")
     e.add_argument("--wheelchair-free", nargs="+", default=None, metavar="BAG",
