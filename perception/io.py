@@ -102,7 +102,8 @@ def probe_writable(path: str | Path, name: str, folder: bool = True) -> None:
     Probes the nearest existing folder of ``path`` (``path`` itself for a folder, else its
     parent) by making and removing an empty temporary folder in it, so that a read-only disk,
     a folder without write permission or a pseudo file system (``/proc``) is refused before a
-    bag is tracked or models are trained, not after.
+    bag is tracked or models are trained, not after. A folder to write into may not exist yet
+    (the caller makes it); the folder of a file must exist (the bag writer makes none).
 
     Parameters
     ----------
@@ -116,10 +117,14 @@ def probe_writable(path: str | Path, name: str, folder: bool = True) -> None:
     Raises
     ------
     ValidationError
-        A file where a folder should be, or a folder that cannot be written into; the
-        message names ``name``, the folder and the system's reason.
+        A file where a folder should be, a file's folder that does not exist, or a folder that
+        cannot be written into; the message names ``name``, the folder and the system's reason.
     """
     target = Path(path) if folder else Path(path).parent
+    if not folder and not target.exists():
+        # simulate newdir/run.bag probed '.', simulated, then failed with a bare [Errno 2]
+        raise ValidationError(f"{name}: the folder {str(target)!r} of {Path(path).name!r} does not exist; "
+                              "expected a file in an existing folder")
     existing = next((p for p in (target, *target.parents) if p.exists()), Path("."))
     if not existing.is_dir():
         raise ValidationError(f"{name}: {str(existing)!r} is a file, expected a folder to write into")

@@ -45,3 +45,44 @@ def test_evaluate_simulated_run_keeps_seed_one_by_default_control() -> None:
     finally:
         dp.evaluate_detector = old  # type: ignore[assignment]
     assert seen["seed"] == 1 and seen["scenario"] == "hospital_corridor"
+
+
+class _Started(Exception):
+    """The simulation started: the output was not checked first."""
+
+
+def test_simulate_refuses_a_bag_in_a_missing_folder_before_simulating(monkeypatch: pytest.MonkeyPatch,
+                                                                     tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """Commits a9a3445 / e7dd4dd: "an output that cannot be written is refused before the work"
+    (simulate OUT.bag). probe_writable probes the *nearest existing* folder, so for
+    ``simulate newdir/run.bag`` it probed the current folder and passed, the whole scenario was
+    simulated, and rosbags' Writer (which opens the file with mode 'xb' and makes no folders)
+    failed with a bare ``FileNotFoundError: [Errno 2] No such file or directory:
+    'newdir/run.bag'`` naming no field (checked by hand: 0.3 s of simulation, then that
+    error). Expected: a ValidationError naming ``out`` and the missing folder, before
+    Simulation.run."""
+    from decision.pipeline import simulate_to_bag
+    from estimation.errors import ValidationError
+    from perception.simulation import Simulation
+
+    def started(*_: object, **__: object) -> None:
+        raise _Started("the simulation ran before the bag's folder was checked")
+
+    monkeypatch.setattr(Simulation, "run", started)
+    with pytest.raises(ValidationError, match="out: .*newdir.*does not exist"):
+        simulate_to_bag(tmp_path / "newdir" / "run.bag", scenario="room_a", duration=1.0, progress=False)
+
+
+def test_a_bag_in_an_existing_folder_or_the_current_one_is_still_taken_control(tmp_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """Control: check_new_bag takes a new bag in an existing folder, a relative name in the
+    current folder, and a folder reached through a symlink; probe_writable leaves nothing there."""
+    from perception.io import check_new_bag, probe_writable
+
+    (tmp_path / "real").mkdir()
+    (tmp_path / "link").symlink_to(tmp_path / "real")
+    monkeypatch.chdir(tmp_path)
+    for p in ("run.bag", tmp_path / "real" / "run.bag", "link/run.bag"):
+        probe_writable(check_new_bag(p), "out", folder=False)
+    probe_writable("not/yet/there", "out_dir")
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["link", "real"]
+    assert list((tmp_path / "real").iterdir()) == []
