@@ -86,3 +86,25 @@ def test_a_bag_in_an_existing_folder_or_the_current_one_is_still_taken_control(t
     probe_writable("not/yet/there", "out_dir")
     assert sorted(x.name for x in tmp_path.iterdir()) == ["link", "real"]
     assert list((tmp_path / "real").iterdir()) == []
+
+
+def test_float32_models_are_renormalised_and_float64_keeps_its_tolerance_control() -> None:
+    """Control for 6b15163: a float32 ``[[0.9, 0.2], [0.1, 0.8]]`` is taken and renormalised in
+    float64 (hand: (0.5, 0.5) predicts to (0.55, 0.45)); a float64 column off by 2e-8 is still
+    refused (the float64 tolerance is 1e-9 per entry, 2e-9 here); a numpy-int identity is exact."""
+    from fractions import Fraction
+
+    import numpy as np
+
+    from estimation.beliefs import Categorical
+    from estimation.discrete import DiscreteBayesFilter, MarkovTransition
+    from estimation.errors import NotStochasticError
+
+    t = MarkovTransition(np.array([[0.9, 0.2], [0.1, 0.8]], dtype=np.float32))
+    p = DiscreteBayesFilter(Categorical([0.5, 0.5]), t).predict().probs
+    np.testing.assert_allclose(p, [0.55, 0.45], rtol=1e-7)
+    with pytest.raises(NotStochasticError):
+        MarkovTransition(np.array([[0.9, 0.2], [0.1 - 2e-8, 0.8]]))
+    q = DiscreteBayesFilter(Categorical([Fraction(1, 3), Fraction(2, 3)]),
+                            MarkovTransition(np.eye(2, dtype=np.int64))).predict().probs
+    assert list(q) == [Fraction(1, 3), Fraction(2, 3)]
