@@ -117,10 +117,17 @@ def probe_writable(path: str | Path, name: str, folder: bool = True) -> None:
     Raises
     ------
     ValidationError
-        A file where a folder should be, a file's folder that does not exist, or a folder that
-        cannot be written into; the message names ``name``, the folder and the system's reason.
+        A file or a broken symbolic link where a folder should be, a file's folder that does not
+        exist, or a folder that cannot be written into; the message names ``name``, the folder
+        and the system's reason.
     """
     target = Path(path) if folder else Path(path).parent
+    for part in (target, *target.parents):
+        if part.exists():
+            break
+        if part.is_symlink():  # a broken link does not "exist": nothing can be made through it
+            raise ValidationError(f"{name}: {str(part)!r} is a broken symbolic link, expected a folder to "
+                                  "write into (or a name that is not taken)")
     if not folder and not target.exists():
         # simulate newdir/run.bag probed '.', simulated, then failed with a bare [Errno 2]
         raise ValidationError(f"{name}: the folder {str(target)!r} of {Path(path).name!r} does not exist; "

@@ -108,3 +108,25 @@ def test_float32_models_are_renormalised_and_float64_keeps_its_tolerance_control
     q = DiscreteBayesFilter(Categorical([Fraction(1, 3), Fraction(2, 3)]),
                             MarkovTransition(np.eye(2, dtype=np.int64))).predict().probs
     assert list(q) == [Fraction(1, 3), Fraction(2, 3)]
+
+
+@pytest.mark.parametrize("below", ["", "sub"])
+def test_probe_writable_refuses_a_folder_through_a_broken_link(tmp_path, below: str) -> None:  # type: ignore[no-untyped-def]
+    """probe_writable skips the parts of the path that do not exist and probes the nearest
+    existing folder. A broken symbolic link does not "exist" (Path.exists follows it), so for
+    ``train --out models`` with ``models`` a dangling link the probe passed on the folder above
+    and the models' own ``mkdir(parents=True, exist_ok=True)`` failed only after training (13
+    minutes), with a bare FileExistsError. The oracle is the OS itself: that mkdir raises here.
+    Expected: a ValidationError naming the field and the link, at the probe."""
+    from estimation.errors import ValidationError
+    from perception.io import probe_writable
+
+    link = tmp_path / "models"
+    link.symlink_to(tmp_path / "gone")
+    out = link / below if below else link
+    with pytest.raises(FileExistsError):
+        out.mkdir(parents=True, exist_ok=True)  # what the save does after the work
+    with pytest.raises(ValidationError, match="out_dir: .*models.*broken"):
+        probe_writable(out, "out_dir")
+    with pytest.raises(ValidationError, match="out: "):
+        probe_writable(link / "run.bag", "out", folder=False)
