@@ -130,3 +130,17 @@ def test_probe_writable_refuses_a_folder_through_a_broken_link(tmp_path, below: 
         probe_writable(out, "out_dir")
     with pytest.raises(ValidationError, match="out: "):
         probe_writable(link / "run.bag", "out", folder=False)
+
+
+def test_evaluate_passes_an_empty_scenario_on_instead_of_the_default(monkeypatch: pytest.MonkeyPatch) -> None:
+    """70782d8 made --scenario default None and passed ``args.scenario or "hospital_corridor"``:
+    ``--scenario ""`` (an unset shell variable, ``--scenario "$SCEN"``) then evaluated the
+    hospital corridor without a word, where before it reached evaluate_detector and was refused
+    ("scenario: '' is not one of [...]"). Expected: the given value passed on as it is."""
+    import decision.pipeline as dp
+    from decision import cli
+
+    seen: dict[str, object] = {}
+    monkeypatch.setattr(dp, "evaluate_detector", lambda **kw: seen.update(kw) or "ok")
+    assert cli.main(["evaluate", "--scenario", "", "--quiet"]) == 0
+    assert seen["scenario"] == ""
