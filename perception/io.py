@@ -122,17 +122,18 @@ def probe_writable(path: str | Path, name: str, folder: bool = True) -> None:
         and the system's reason.
     """
     target = Path(path) if folder else Path(path).parent
+    existing = Path(".")
     for part in (target, *target.parents):
         if part.exists():
+            existing = part
             break
         if part.is_symlink():  # a broken link does not "exist": nothing can be made through it
             raise ValidationError(f"{name}: {str(part)!r} is a broken symbolic link, expected a folder to "
                                   "write into (or a name that is not taken)")
-    if not folder and not target.exists():
+    if not folder and existing is not target:
         # simulate newdir/run.bag probed '.', simulated, then failed with a bare [Errno 2]
         raise ValidationError(f"{name}: the folder {str(target)!r} of {Path(path).name!r} does not exist; "
                               "expected a file in an existing folder")
-    existing = next((p for p in (target, *target.parents) if p.exists()), Path("."))
     if not existing.is_dir():
         raise ValidationError(f"{name}: {str(existing)!r} is a file, expected a folder to write into")
     try:

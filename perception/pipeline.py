@@ -682,8 +682,9 @@ class LaserDetector:
             A ``target`` with no shipped models (``"person"``: people are tracked from
             ``"leg"`` detections), naming the targets there are.
         """
-        shipped = sorted(p.name.removesuffix("_pipeline.json") for p in MODELS_DIR.glob("*_pipeline.json"))
-        if target not in shipped:  # not a missing file: "no pipeline file" sent users to reinstall
+        if not (MODELS_DIR / f"{target}_pipeline.json").is_file():
+            # not a missing file: "no pipeline file" sent users to reinstall
+            shipped = sorted(p.name.removesuffix("_pipeline.json") for p in MODELS_DIR.glob("*_pipeline.json"))
             raise ValidationError(f"target: expected one of {shipped} (the shipped models; people are "
                                   f"detected as 'leg'), got {target!r}")
         return cls.load(MODELS_DIR, prefix=target)

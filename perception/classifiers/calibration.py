@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_finite_array, check_int
+from estimation._validation import as_finite_array, check_int, real_scalar
 from estimation.errors import ShapeError, ValidationError
 
 __all__ = ["Calibrator", "reliability_curve", "expected_calibration_error"]
@@ -194,7 +194,7 @@ class Calibrator:
         method = d["method"]
         if not isinstance(method, str):
             raise ValidationError(f"method: expected 'isotonic', 'temperature' or 'none', got {method!r}")
-        c = cls(method=method, eps=_json_real(d["eps"], "eps"))
+        c = cls(method=method, eps=real_scalar(d["eps"], "eps"))
         knots = []
         for name in ("knots_x", "knots_y"):
             v = d[name]
@@ -212,18 +212,11 @@ class Calibrator:
             raise ValidationError("knots_x: expected increasing positions")
         if np.any(np.diff(ky) < 0) or np.any((ky < 0) | (ky > 1)):
             raise ValidationError("knots_y: expected non-decreasing probabilities in [0, 1]")
-        t = _json_real(d["temperature"], "temperature")
+        t = real_scalar(d["temperature"], "temperature")
         if not (np.isfinite(t) and t > 0):
             raise ValidationError(f"temperature: expected a finite number > 0, got {t}")
         c.knots_x_, c.knots_y_, c.temperature_ = kx, ky, t
         return c
-
-
-def _json_real(v: Any, name: str) -> float:
-    """A number of a calibrator's JSON (not a bool, string or null), as float."""
-    if isinstance(v, bool) or not isinstance(v, int | float | np.floating | np.integer):
-        raise ValidationError(f"{name}: expected a number, got {v!r}")
-    return float(v)
 
 
 def reliability_curve(

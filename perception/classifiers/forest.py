@@ -16,6 +16,7 @@ float64 as scikit-learn does.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -387,13 +388,7 @@ class FlatForest:
         ShapeError, NonFiniteError
             ``X`` is not 2-D or holds NaN or inf.
         """
-        x = self._input(X)
-        if x.shape[0] * self.roots.size <= CHUNK_WALKS:  # a scan's clusters: one batch, no copies
-            return self._mean_leaf_values(x)
-        out = np.empty((x.shape[0], self.values.shape[1]))
-        for rows in self.row_chunks(x.shape[0]):
-            out[rows] = self._mean_leaf_values(x[rows])
-        return out
+        return self.by_row_chunks(self._mean_leaf_values, self._input(X))
 
     def _mean_leaf_values(self, x: NDArray[np.float32]) -> NDArray[np.float64]:
         v = self._leaf_values(x)
@@ -402,27 +397,33 @@ class FlatForest:
         # loops instead of one of length C per (sample, tree) (about 7x faster at 13 x 100).
         return np.asarray(np.add.reduce(v, axis=0) / v.shape[0])
 
-    def row_chunks(self, n: int) -> list[slice]:
-        """Slices of ``n`` rows, each of at most :data:`CHUNK_WALKS` (sample, tree) walks (one row
-        at least).
+    def by_row_chunks(
+        self, fn: Callable[[NDArray[np.float32]], NDArray[np.float64]], x: NDArray[np.float32]
+    ) -> NDArray[np.float64]:
+        """``fn(x)``, evaluated on consecutive row blocks of at most :data:`CHUNK_WALKS` (sample,
+        tree) walks each (one row at least) and stacked.
 
         A batch's walks and leaf values are arrays of N x T entries: walked whole, 2e5 samples of
         a 100-tree forest held 1.2 GB and took 28 times scikit-learn's time (review round ten);
-        in chunks of 65536 walks they stay in cache. Each sample's sum over the trees is the
-        same in any chunk, so the results are the same floats.
+        in chunks of 65536 walks they stay in cache. ``fn`` must treat rows independently (each
+        sample's sum over the trees is the same in any chunk), so the results are the same
+        floats. A scan's clusters fit one block: ``fn(x)`` itself, without copies.
 
         Parameters
         ----------
-        n : int
-            Number of rows.
+        fn : callable
+            Rows ``(n, F)`` to results ``(n, ...)``.
+        x : ndarray of float32, shape (N, F)
+            Checked rows.
 
         Returns
         -------
-        list of slice
-            Consecutive slices covering ``range(n)`` (one empty slice when ``n`` is 0).
+        ndarray, shape (N, ...)
         """
         step = max(1, CHUNK_WALKS // max(self.n_trees, 1))
-        return [slice(s, min(s + step, n)) for s in range(0, n, step)] or [slice(0, 0)]
+        if x.shape[0] <= step:
+            return fn(x)
+        return np.concatenate([fn(x[s:s + step]) for s in range(0, x.shape[0], step)])
 
     def arrays(self) -> dict[str, NDArray[Any]]:
         """The flat arrays by name (for saving).

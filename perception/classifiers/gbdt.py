@@ -207,15 +207,8 @@ class GradientBoostingDetector(ClassifierBase):
             :math:`f_1(x)` of class ``classes_[1]``.
         """
         x = self._dense_input(X)
-        k = self.baseline_.size
-        chunks = self.trees_.row_chunks(x.shape[0])  # bounded memory (FlatForest.row_chunks)
-        if len(chunks) == 1:
-            raw = self._raw(x)
-        else:
-            raw = np.empty((x.shape[0], k))
-            for rows in chunks:
-                raw[rows] = self._raw(x[rows])
-        return np.asarray(raw[:, 0] if k == 1 else raw)
+        raw = self.trees_.by_row_chunks(self._raw, x)  # bounded memory on large batches
+        return np.asarray(raw[:, 0] if self.baseline_.size == 1 else raw)
 
     def _raw(self, x: NDArray[np.float32]) -> NDArray[np.float64]:
         """:math:`f_k(x)` of checked rows ``x``, shape (N, K)."""

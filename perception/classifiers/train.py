@@ -1591,13 +1591,9 @@ def train_default_models(
     from perception.pipeline import MODELS_DIR, LaserDetector
 
     out = Path(out_dir) if out_dir is not None else MODELS_DIR
-    # before minutes of training: a file where the folder should be (or above it) fails now
-    for above in (out, *out.parents):
-        if above.exists():
-            if not above.is_dir():
-                raise ValidationError(f"out_dir: {above} is a file, expected a folder to write the models to")
-            break
-    probe_writable(out, "out_dir")  # a read-only disk or a folder without write permission: now, not after
+    # before minutes of training: a file where the folder should be (or above it), a read-only
+    # disk or a folder without write permission fails now, not at the save
+    probe_writable(out, "out_dir")
     if real_negatives and not (DATA_DIR / "leg_tracker" / "training_scans").is_dir():
         # before minutes of training, not after
         raise FileNotFoundError(f"real_negatives: no leg_tracker training_scans folder under {DATA_DIR}")

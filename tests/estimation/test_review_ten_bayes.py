@@ -91,64 +91,16 @@ def test_float64_tolerance_is_unchanged_control():
 # the documented std float). tests/typecheck/user_code.py (mypy in `make test`) now holds them.
 # ---------------------------------------------------------------------------------------------
 
-TYPED_USER_CODE = '''
-from fractions import Fraction as F
-from fractions import Fraction as F
-
-from estimation.beliefs import Categorical, Gaussian
-from estimation.discrete import (
-    BatchDiscreteBayesFilter, ControlledTransition, DiscreteBayesFilter, LikelihoodTable, MarkovTransition,
-)
-from estimation.kalman import ConstantVelocity, IMMBelief, LinearMeasurement, LinearMotion, Tracklet
-from estimation.smoothing import FixedLagSmoother
-import numpy as np
-
-door = DiscreteBayesFilter(
-    Categorical([F(1, 2), F(1, 2)], ("open", "closed")),
-    ControlledTransition({"push": [[1, F(4, 5)], [0, F(1, 5)]], "nothing": [[1, 0], [0, 1]]}),
-    LikelihoodTable({"open": [F(3, 5), F(1, 5)], "closed": [F(2, 5), F(4, 5)]}),
-)
-post = door.update([F(1, 2), F(1, 4)])
-chain = MarkovTransition([[F(1, 2), F(1, 3)], [F(1, 2), F(2, 3)]])
-motion = LinearMotion([[1.0, 1.0], [0.0, 1.0]], [[0.1, 0.0], [0.0, 0.1]])
-meas = LinearMeasurement([[1.0, 0.0]], 0.1)
-g = Gaussian([0.0], [[1.0]])
-modes = IMMBelief([g, g], [0.5, 0.5])
-tk = Tracklet([0.0, 0.1], [[0.0, 0.0], [0.1, 0.0]])
-bank = BatchDiscreteBayesFilter([[F(1, 2), F(1, 2)]])
-bank.update([[F(1, 2), F(1, 4)]])
-
-
-class RangeSensor:  # a measurement model of one's own, as KalmanFilter takes (FixedLagSmoother refused it)
-    @property
-    def H(self) -> np.ndarray:
-        return np.eye(2, 4)
-
-    @property
-    def R(self) -> np.ndarray:
-        return np.eye(2) * 0.01
-
-
-smoother = FixedLagSmoother(ConstantVelocity(0.1), RangeSensor(), lag=1.0)
-'''
-
 
 def test_documented_typed_user_code_runs():
-    """The snippet mypy must accept also runs, and its door numbers are the book's: the update of
-    (1/2, 1/2) by the likelihood (1/2, 1/4) is (2/3, 1/3) (hand)."""
-    scope: dict[str, object] = {}
-    exec(compile(TYPED_USER_CODE, "<user code>", "exec"), scope)  # noqa: S102
-    assert list(scope["post"].probs) == [F(2, 3), F(1, 3)]  # type: ignore[attr-defined]
+    """tests/typecheck/user_code.py, which mypy checks in `make test` (13 errors before the fix),
+    also runs, and its door numbers are the book's: the update of (1/2, 1/2) by the likelihood
+    (1/2, 1/4) is (2/3, 1/3) (hand)."""
+    import runpy
+    from pathlib import Path
 
-
-@pytest.mark.slow
-def test_mypy_accepts_documented_typed_user_code(tmp_path):
-    """mypy on the snippet (about 10 s cold, hence slow); 13 errors before the fix."""
-    api = pytest.importorskip("mypy.api")
-    path = tmp_path / "user_filters.py"
-    path.write_text(TYPED_USER_CODE)
-    out, err, rc = api.run([str(path), "--ignore-missing-imports", "--no-error-summary"])
-    assert rc == 0, out + err
+    scope = runpy.run_path(str(Path(__file__).parents[1] / "typecheck" / "user_code.py"))
+    assert list(scope["posterior"].probs) == [F(2, 3), F(1, 3)]
 
 
 # ---------------------------------------------------------------------------------------------

@@ -538,7 +538,7 @@ def test_train_into_a_file_fails_before_training(tmp_path: Path, monkeypatch) ->
     afile.write_text("x")
     monkeypatch.setattr(train, "tuned_segmenter", lambda *a: pytest.fail("training started"))
     for out in (afile, afile / "models"):
-        with pytest.raises(ValidationError, match="out_dir: .*afile.txt is a file"):
+        with pytest.raises(ValidationError, match="out_dir: .*afile.txt'? is a file"):
             train.train_default_models(out, progress=False)
 
 

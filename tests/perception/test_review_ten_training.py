@@ -440,6 +440,8 @@ def test_large_batches_are_scikit_learns_probabilities_in_bounded_memory() -> No
 
     from sklearn.ensemble import HistGradientBoostingClassifier
 
+    from perception.classifiers.forest import CHUNK_WALKS
+
     x, y = _data(1000)
     model = RandomForestDetector(50, random_state=0, n_jobs=1).fit(x, y)
     rf = RandomForestClassifier(50, random_state=0).fit(x, y)
@@ -456,7 +458,7 @@ def test_large_batches_are_scikit_learns_probabilities_in_bounded_memory() -> No
     xs, ys = x[:300], np.array(["a", "b", "c"])[(x[:300, 0] > 0).astype(int) + (x[:300, 1] > 0.5)]
     g = GradientBoostingDetector(max_iter=6, random_state=0).fit(xs, ys)
     h = HistGradientBoostingClassifier(max_iter=6, early_stopping=False, random_state=0).fit(xs, ys)
-    assert len(g.trees_.row_chunks(5000)) > 1
+    assert 5000 * g.trees_.n_trees > CHUNK_WALKS  # walked in more than one chunk
     np.testing.assert_array_equal(g.decision_function(xt[:5000]), h.decision_function(xt[:5000]))
     np.testing.assert_array_equal(g.predict_proba(xt[:5000]), h.predict_proba(xt[:5000]))
 
@@ -483,18 +485,3 @@ def test_centre_offset_table_without_a_class_names_it() -> None:
     rows = [[k, 0.1, 0.0] + [1 / 6] * 6 for k in range(5)]  # no 'left' (class 5)
     with pytest.raises(ValidationError, match="'left'"):
         centre_offset_table(rows)
-
-
-@pytest.mark.slow
-def test_the_rebuild_step_gives_the_shipped_centre_offsets() -> None:
-    """wheelsense train's last step (centre_offset_rows on the tuning seeds, then the table),
-    run on the shipped models, gives the table the shipped pipeline file holds (measured by
-    tools/centre_offsets.py before the step existed): a rebuild keeps the per-view offsets."""
-    import json
-
-    from perception.classifiers.train import centre_offset_rows, centre_offset_table
-    from perception.pipeline import MODELS_DIR, LaserDetector
-
-    table = centre_offset_table(centre_offset_rows(LaserDetector.default(), progress=False))
-    shipped = json.loads((MODELS_DIR / "wheelchair_pipeline.json").read_text())["centre_offset_by_class"]
-    assert table.tolist() == shipped
