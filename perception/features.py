@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
 
-from estimation._validation import as_finite_array, check_int, real_array
+from estimation._validation import as_finite_array, check_int, real_array, real_scalar
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
 
 __all__ = [
@@ -662,7 +662,7 @@ def neighbour_links(
 
 
 def _check_radius(radius: float) -> None:
-    if not (np.isfinite(radius) and radius > 0):
+    if not (np.isfinite(real_scalar(radius, "radius")) and radius > 0):
         raise ValidationError(f"radius: expected a positive finite distance, got {radius}")
 
 
@@ -952,7 +952,7 @@ class Rasteriser:
 
     def __post_init__(self) -> None:
         self.size = check_int(self.size, "size", 2)  # 'a' and NaN raised from int()
-        if not 0.0 < self.extent_quantile <= 1.0:
+        if not 0.0 < real_scalar(self.extent_quantile, "extent_quantile") <= 1.0:
             raise ValidationError(
                 f"extent_quantile: expected a value in (0, 1], got {self.extent_quantile}"
             )
@@ -1007,7 +1007,7 @@ class Rasteriser:
         ValidationError
             ``extent`` not positive and finite.
         """
-        if not (np.isfinite(extent) and extent > 0):
+        if not (np.isfinite(real_scalar(extent, "extent")) and extent > 0):
             raise ValidationError(f"extent: expected a positive finite length, got {extent}")
         self.extent_ = float(extent)
         return self
@@ -1178,7 +1178,7 @@ class FeatureExtractor:
             raise ValidationError("context, scan_columns: the scan columns already hold the context ones")
         if self.raster is None and not self.geometric:
             raise ValidationError("raster, geometric: expected at least one feature family")
-        if not (np.isfinite(self.neighbour_radius) and self.neighbour_radius > 0):
+        if not (np.isfinite(real_scalar(self.neighbour_radius, "neighbour_radius")) and self.neighbour_radius > 0):
             raise ValidationError(
                 f"neighbour_radius: expected a positive finite distance, got {self.neighbour_radius}")
 

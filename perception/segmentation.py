@@ -97,6 +97,25 @@ def _check_points(points: ArrayLike, name: str = "points") -> NDArray[np.float64
     return as_finite_array(points, name, (None, 2))
 
 
+def _checked_distance(value: object, name: str) -> float:
+    """A positive distance setting (m): text, None, bools, arrays and NaN are refused by name,
+    where ``not value > 0`` raised a bare TypeError for text or None."""
+    x = real_scalar(value, name)
+    if not x > 0:
+        raise ValidationError(f"{name}: expected a positive distance, got {value}")
+    return x
+
+
+def _checked_count(value: object, name: str, minimum: int) -> int:
+    """An integer setting of at least ``minimum`` (an integral float such as ``3.0`` too): text,
+    None, bools, NaN and infinity are refused by name, where ``int()`` raised a bare TypeError,
+    ValueError or OverflowError (and took True as 1)."""
+    x = real_scalar(value, name)
+    if not (np.isfinite(x) and x.is_integer() and x >= minimum):
+        raise ValidationError(f"{name}: expected an integer >= {minimum}, got {value}")
+    return int(x)
+
+
 def _window_sums(v: NDArray[np.float64], w: int) -> NDArray[np.float64]:
     """Sum of every window of ``w`` consecutive rows of ``v`` (shape (M - w + 1, ...))."""
     c = np.zeros((v.shape[0] + 1, *v.shape[1:]))
@@ -180,22 +199,19 @@ def remove_lines(
     ShapeError, NonFiniteError, ValidationError
     """
     p = _check_points(points)
-    if not line_residual > 0:
-        raise ValidationError(f"line_residual: expected a positive distance, got {line_residual}")
-    if int(min_line_points) != min_line_points or min_line_points < 3:
-        raise ValidationError(f"min_line_points: expected an integer >= 3, got {min_line_points}")
-    if not line_max_gap > 0:
-        raise ValidationError(f"line_max_gap: expected a positive distance, got {line_max_gap}")
+    line_residual = _checked_distance(line_residual, "line_residual")
+    min_line_points = _checked_count(min_line_points, "min_line_points", 3)
+    line_max_gap = _checked_distance(line_max_gap, "line_max_gap")
     _check_line_span(min_line_angle, min_line_length)
     if min_line_angle is None and min_line_length is None:
-        return _remove_lines(p, line_residual, int(min_line_points), line_max_gap)
+        return _remove_lines(p, line_residual, min_line_points, line_max_gap)
     if angle_increment is None:
         raise ValidationError("angle_increment: expected the beam spacing (rad) with min_line_angle or "
                               "min_line_length, got None")
     b = _checked_beams(beam_indices, p.shape[0])
     inc = _checked_spacing(angle_increment, b)
-    span = _line_span(p, b, abs(inc), min_line_angle, min_line_length, int(min_line_points))
-    return _remove_lines(p, line_residual, int(min_line_points), line_max_gap, b, span)
+    span = _line_span(p, b, abs(inc), min_line_angle, min_line_length, min_line_points)
+    return _remove_lines(p, line_residual, min_line_points, line_max_gap, b, span)
 
 
 def _checked_beams(beam_indices: ArrayLike | None, m: int) -> NDArray[Any]:
@@ -303,9 +319,7 @@ def scan_noise(points: ArrayLike, beam_indices: ArrayLike | None = None, max_gap
     b = np.arange(p.shape[0]) if beam_indices is None else np.asarray(beam_indices)
     if b.shape != (p.shape[0],):
         raise ShapeError(f"beam_indices: expected shape ({p.shape[0]},), got {b.shape}")
-    if not max_gap > 0:
-        raise ValidationError(f"max_gap: expected a positive distance, got {max_gap}")
-    return _scan_noise(p, b, max_gap)
+    return _scan_noise(p, b, _checked_distance(max_gap, "max_gap"))
 
 
 def _scan_noise(p: NDArray[np.float64], b: NDArray[Any], max_gap: float) -> float:
@@ -478,13 +492,13 @@ def dbscan(points: ArrayLike, eps: float, min_samples: int) -> NDArray[np.int64]
     -------
     labels : ndarray of int, shape (M,)
         Cluster index ``0..K-1`` or ``-1`` for noise.
+
+    Raises
+    ------
+    ShapeError, NonFiniteError, ValidationError
     """
     p = _check_points(points)
-    if np.ndim(eps) != 0 or not eps > 0:
-        raise ValidationError(f"eps: expected a positive distance, got {eps}")
-    if int(min_samples) != min_samples or min_samples < 1:
-        raise ValidationError(f"min_samples: expected an integer >= 1, got {min_samples}")
-    return _dbscan(p, float(eps), int(min_samples))
+    return _dbscan(p, _checked_distance(eps, "eps"), _checked_count(min_samples, "min_samples", 1))
 
 
 def _dbscan(p: NDArray[np.float64], eps: float, min_samples: int) -> NDArray[np.int64]:
@@ -543,12 +557,14 @@ def jump_distance(points: ArrayLike, threshold: float, min_points: int = 1) -> N
     -------
     labels : ndarray of int, shape (M,)
         Segment index ``0..K-1`` in beam order, or ``-1``.
+
+    Raises
+    ------
+    ShapeError, NonFiniteError, ValidationError
     """
     p = _check_points(points)
-    if not threshold > 0:
-        raise ValidationError(f"threshold: expected a positive distance, got {threshold}")
-    if int(min_points) != min_points or min_points < 1:
-        raise ValidationError(f"min_points: expected an integer >= 1, got {min_points}")
+    threshold = _checked_distance(threshold, "threshold")
+    min_points = _checked_count(min_points, "min_points", 1)
     m = p.shape[0]
     if m == 0:
         return np.zeros(0, dtype=np.int64)
@@ -582,15 +598,22 @@ def circular_cut(beam_indices: Sequence[ArrayLike], n_beams: int) -> int:
     int
         0 when starting at beam 0 cuts no cluster; otherwise the middle of the longest run of
         starts that cut none, or, when every start cuts one, the start that cuts fewest.
+
+    Raises
+    ------
+    ValidationError
+        ``n_beams`` not an integer >= 1, or a cluster's beams not integers.
     """
-    n = int(n_beams)
-    if n < 1:
-        raise ValidationError(f"n_beams: expected a positive integer, got {n_beams}")
+    n = _checked_count(n_beams, "n_beams", 1)
     # cuts[k]: clusters cut by starting at k, from a difference array over the starts.
     diff = np.zeros(n + 1, dtype=np.int64)
     wraps = False
-    for beams in beam_indices:
-        b = np.unique(np.asarray(beams, dtype=np.int64) % n)
+    for k, beams in enumerate(beam_indices):
+        b = np.asarray(beams)
+        if b.size and not np.issubdtype(b.dtype, np.integer):
+            # astype(int64) truncated 9.7 to 9: another cluster, silently
+            raise ValidationError(f"beam_indices[{k}]: expected integer beams, got {b.dtype}")
+        b = np.unique(b.astype(np.int64) % n)
         if b.size < 2:
             continue
         gaps = np.diff(b)
@@ -720,8 +743,7 @@ class Segmenter:
                 real_scalar(getattr(self, name), name)  # text from argparse or YAML, by name
         if not self.eps > 0:
             raise ValidationError(f"eps: expected a positive distance, got {self.eps}")
-        if int(self.min_points) != self.min_points or self.min_points < 1:
-            raise ValidationError(f"min_points: expected an integer >= 1, got {self.min_points}")
+        _checked_count(self.min_points, "min_points", 1)
         if not self.max_range > 0:
             raise ValidationError(f"max_range: expected a positive distance, got {self.max_range}")
         # The parameters of the steps this segmenter runs, checked once here rather than by
@@ -729,16 +751,15 @@ class Segmenter:
         if self.remove_walls:
             if not self.line_residual > 0:
                 raise ValidationError(f"line_residual: expected a positive distance, got {self.line_residual}")
-            if int(self.min_line_points) != self.min_line_points or self.min_line_points < 3:
-                raise ValidationError(f"min_line_points: expected an integer >= 3, got {self.min_line_points}")
+            _checked_count(self.min_line_points, "min_line_points", 3)
             if not self.line_max_gap > 0:
                 raise ValidationError(f"line_max_gap: expected a positive distance, got {self.line_max_gap}")
             f = self.line_noise_factor
             if f is not None and not (np.isfinite(f) and f > 0):
                 raise ValidationError(f"line_noise_factor: expected None or a positive finite factor, got {f}")
             _check_line_span(self.min_line_angle, self.min_line_length)
-        if self.method == "dbscan" and (int(self.min_samples) != self.min_samples or self.min_samples < 1):
-            raise ValidationError(f"min_samples: expected an integer >= 1, got {self.min_samples}")
+        if self.method == "dbscan":
+            _checked_count(self.min_samples, "min_samples", 1)
 
     def line_threshold(self, points: NDArray[np.float64], beam_indices: NDArray[Any]) -> float:
         r"""The RMS residual :math:`\tau` (m) under which a window of these returns is a line:
