@@ -478,7 +478,11 @@ def dbscan(points: ArrayLike, eps: float, min_samples: int) -> NDArray[np.int64]
 
     This implementation uses a k-d tree for the ``eps`` pairs and a vectorised
     connected-components pass, many times faster than scikit-learn on a scan
-    (``docs/benchmarks/detector.md``).
+    (``docs/benchmarks/detector.md``). Pairs whose distance is ``eps`` to within rounding
+    (points on a grid) are read as scikit-learn's tree searches (``algorithm="kd_tree"`` or
+    ``"ball_tree"``) read them; its brute-force search, which ``algorithm="auto"`` picks for
+    up to 11 points, computes distances by the dot-product expansion and can read such a pair
+    the other way.
 
     Parameters
     ----------

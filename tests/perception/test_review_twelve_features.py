@@ -179,3 +179,18 @@ def test_control_raster_edges_and_scale() -> None:
     assert img[0, 0].any() and img[0, 99].any()
     assert img[2, 50, 50] == 1 and img[2].sum() == 1
     np.testing.assert_array_equal(img[1], img[1][::-1, :])
+
+
+def test_control_dbscan_equals_scikit_learn_trees_at_grid_ties() -> None:
+    """Control for the dbscan docstring: on grid points, where many pairs lie exactly eps
+    apart up to rounding, the labels equal scikit-learn's kd-tree DBSCAN (12 points or fewer
+    too, where scikit-learn's default picks its brute-force search and its dot-product
+    distances can read a tie the other way: e.g. (0.09, 0.12) - (0.12, 0.08) at eps = 0.05)."""
+    rng = np.random.default_rng(4)
+    for t in range(60):
+        m = int(rng.integers(3, 30))
+        p = rng.integers(0, 8, (m, 2)) * [0.05, 0.03, 0.1, 0.15][t % 4]
+        eps = [0.05, 0.15, 0.1, 0.25, 0.3][t % 5]
+        ms = int(rng.integers(2, 6))
+        ref = DBSCAN(eps=eps, min_samples=ms, algorithm="kd_tree").fit(p).labels_
+        np.testing.assert_array_equal(dbscan(p, eps, ms), ref)
