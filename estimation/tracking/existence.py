@@ -30,12 +30,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import real_scalar
+from estimation._validation import as_array, real_scalar
 from estimation.discrete import MarkovTransition
 from estimation.discrete.transition import check_dt
-from estimation.errors import ValidationError
+from estimation.errors import NegativeProbabilityError, NonFiniteError, ShapeError, ValidationError
 
 __all__ = ["ExistenceModel"]
 
@@ -48,6 +48,38 @@ def _seconds(dt: object) -> float:
     if checked is None:
         raise ValidationError("dt: expected finite seconds >= 0, got None")
     return checked
+
+
+def _probabilities(value: object, name: str, shape: tuple[int, ...] | None = None,
+                   read: NDArray[np.bool_] | None = None) -> Array:
+    """``value`` as a float array of probabilities in [0, 1] (of ``shape``, or () too for a
+    ``read`` mask): NaN, inf, negative entries and entries above one are named, in the rows
+    ``read`` where given (the others are not read). NaN passed the clipping as NaN, 1.5 was read
+    as 0.99 and a p_yes of 1.5 predicted to 1.45."""
+    arr = as_array(value, name)  # type: ignore[arg-type]  # as_array names what is no number
+    if shape is not None and arr.shape != shape and not (read is not None and arr.ndim == 0):
+        raise ShapeError(f"{name}: expected shape {shape}{' or one value' if read is not None else ''}, "
+                         f"got {arr.shape}")
+    seen = arr[read] if read is not None and arr.ndim else arr
+    if seen.size:
+        if not np.isfinite(seen).all():
+            raise NonFiniteError(f"{name}: expected finite probabilities in [0, 1], got NaN or inf")
+        if seen.min() < 0.0:
+            raise NegativeProbabilityError(f"{name}: expected probabilities in [0, 1], got {seen.min():.6g}")
+        if seen.max() > 1.0:
+            raise ValidationError(f"{name}: expected probabilities in [0, 1], got {seen.max():.6g}")
+    return arr
+
+
+def _flags(value: object, name: str, shape: tuple[int, ...]) -> NDArray[np.bool_]:
+    """``value`` as a bool mask of ``shape`` (0/1 integers taken as bools); a mask of another
+    length was numpy's bare broadcast ValueError."""
+    arr = np.asarray(value)
+    if arr.dtype.kind not in "biu" or (arr.dtype.kind != "b" and arr.size and not np.isin(arr, (0, 1)).all()):
+        raise ValidationError(f"{name}: expected a bool mask, got {arr.dtype} entries")
+    if arr.shape != shape:
+        raise ShapeError(f"{name}: expected a bool mask of shape {shape}, got {arr.shape}")
+    return arr.astype(bool, copy=False)
 
 
 @functools.lru_cache(maxsize=64)
@@ -103,7 +135,9 @@ class ExistenceModel:
 
     def __post_init__(self) -> None:
         for name in ("time_constant", "detection_probability", "repeat_probability", "clip"):
-            real_scalar(getattr(self, name), name)  # text, None, bools: named, not a TypeError
+            # text, None, bools: named, not a TypeError; stored as floats (a 0-d array passed
+            # here, and the tracker's leak cache, keyed by the settings, raised TypeError later)
+            object.__setattr__(self, name, real_scalar(getattr(self, name), name))
         if not self.time_constant > 0:
             raise ValidationError(f"time_constant: expected seconds > 0, got {self.time_constant}")
         if not 0.0 < self.detection_probability < 1.0:
@@ -136,7 +170,7 @@ class ExistenceModel:
         a = _leak(_seconds(dt), self.time_constant)
         return MarkovTransition([[1.0 - a, a], [a, 1.0 - a]], ("yes", "no"))
 
-    def predict(self, p_yes: Array, dt: float) -> Array:
+    def predict(self, p_yes: ArrayLike, dt: float) -> Array:
         r"""Predict the probabilities of "yes" (N,): :math:`p' = (1-a) p + a (1-p)`.
 
         The closed form of :meth:`transition` applied by a
@@ -145,23 +179,25 @@ class ExistenceModel:
 
         Parameters
         ----------
-        p_yes : ndarray, shape (N,)
-            :math:`P(\text{yes})` of each track.
+        p_yes : array_like, shape (N,)
+            :math:`P(\text{yes})` of each track, in [0, 1] (any shape; a number gives a 0-d array).
         dt : float
             Seconds (>= 0).
 
         Returns
         -------
         ndarray, shape (N,)
+            ``p_yes`` itself (a float array) when ``dt == 0`` or it is empty.
 
         Raises
         ------
         TimeOrderError, NonFiniteError, ValidationError
             For a negative, NaN or infinite ``dt``, or one that is no number (``-5`` gave
-            probabilities of 1.14).
+            probabilities of 1.14); for a ``p_yes`` outside [0, 1] or NaN (1.5 gave 1.45).
         """
         if not (isinstance(dt, float) and 0.0 <= dt < math.inf):  # the tracker's floats: two checks
             dt = _seconds(dt)
+        p_yes = _probabilities(p_yes, "p_yes")
         if p_yes.size == 0 or dt == 0.0:
             return p_yes
         a = _leak(dt, self.time_constant)
@@ -194,9 +230,7 @@ class ExistenceModel:
         den += num
         np.divide(num, den, out=p_yes)
 
-    def likelihoods(
-        self, detected: NDArray[np.bool_], class_probability: Array, missed: NDArray[np.bool_]
-    ) -> Array:
+    def likelihoods(self, detected: ArrayLike, class_probability: ArrayLike, missed: ArrayLike) -> Array:
         r"""Likelihoods (N, 2) of "yes" and "no"; rows with neither a detection nor a miss are ones.
 
         Parameters
@@ -211,21 +245,30 @@ class ExistenceModel:
         Returns
         -------
         ndarray, shape (N, 2)
+
+        Raises
+        ------
+        ShapeError, ValidationError, NonFiniteError, NegativeProbabilityError
+            For masks or probabilities of another length than ``detected``, or a class
+            probability outside [0, 1] or NaN where it is read.
         """
-        c = np.clip(class_probability, self.clip, 1.0 - self.clip)
-        lik = np.ones((detected.size, 2))
-        lik[detected, 0] = c[detected]
-        lik[detected, 1] = 1.0 - c[detected]
-        lik[missed] = (1.0 - max(self.detection_probability, self.repeat_probability), 1.0 - self.repeat_probability)
+        det = _flags(detected, "detected", (np.size(detected),))
+        miss = _flags(missed, "missed", det.shape)
+        cp = _probabilities(class_probability, "class_probability", det.shape, det)
+        c = np.broadcast_to(np.clip(cp, self.clip, 1.0 - self.clip), det.shape)
+        lik = np.ones((det.size, 2))
+        lik[det, 0] = c[det]
+        lik[det, 1] = 1.0 - c[det]
+        lik[miss] = (1.0 - max(self.detection_probability, self.repeat_probability), 1.0 - self.repeat_probability)
         return lik
 
     def update(
         self,
-        p_yes: Array,
-        detected: NDArray[np.bool_],
-        class_probability: Array | float,
-        missed: NDArray[np.bool_] | None,
-        detection_probability: Array | None = None,
+        p_yes: ArrayLike,
+        detected: ArrayLike,
+        class_probability: ArrayLike,
+        missed: ArrayLike | None,
+        detection_probability: ArrayLike | None = None,
     ) -> Array:
         r"""Update "yes" probabilities (N,): :math:`p' = L_y p / (L_y p + L_n (1-p))`.
 
@@ -233,23 +276,50 @@ class ExistenceModel:
 
         Parameters
         ----------
-        p_yes : ndarray, shape (N,)
-        detected : ndarray of bool, shape (N,)
+        p_yes : array_like, shape (N,)
+            :math:`P(\text{yes})` of each track, in [0, 1] (any shape; a number gives a 0-d array).
+        detected : array_like of bool, shape (N,)
             Rows that use their ``class_probability``.
-        class_probability : ndarray, shape (N,), or float
-            One per row, or one for all.
-        missed : ndarray of bool, shape (N,), or None
+        class_probability : array_like, shape (N,), or float
+            One per row, or one for all, in [0, 1] (read where detected).
+        missed : array_like of bool, shape (N,), or None
             Rows that take the miss likelihood; None: every row not detected (every track in view).
-        detection_probability : ndarray, shape (N,), optional
+        detection_probability : array_like, shape (N,), optional
             Each row's :math:`P_D` for a miss (e.g. a
-            :class:`~estimation.tracking.RangeDetectionProbability` at the track's range);
-            None: this model's one value. A miss uses :math:`\max(P_D, P_R)`, so that it never
-            raises the belief.
+            :class:`~estimation.tracking.RangeDetectionProbability` at the track's range), in
+            [0, 1]; None: this model's one value. A miss uses :math:`\max(P_D, P_R)`, so that it
+            never raises the belief.
 
         Returns
         -------
         ndarray, shape (N,)
+
+        Raises
+        ------
+        ShapeError
+            For a mask or probabilities of another shape than ``p_yes`` (numpy's broadcast error).
+        NonFiniteError, NegativeProbabilityError, ValidationError
+            For a probability that is NaN, negative or above one (a NaN class probability gave a
+            NaN existence, 1.5 was read as 0.99, a ``p_yes`` of -0.2 became -2).
         """
+        p = _probabilities(p_yes, "p_yes")
+        det = _flags(detected, "detected", p.shape)
+        miss = None if missed is None else _flags(missed, "missed", p.shape)
+        c = _probabilities(class_probability, "class_probability", p.shape, det)
+        pd = (None if detection_probability is None
+              else _probabilities(detection_probability, "detection_probability", p.shape))
+        return self._update(p, det, float(c) if c.ndim == 0 else c, miss, pd)
+
+    def _update(
+        self,
+        p_yes: Array,
+        detected: NDArray[np.bool_],
+        class_probability: Array | float,
+        missed: NDArray[np.bool_] | None,
+        detection_probability: Array | None = None,
+    ) -> Array:
+        """:meth:`update` of checked arrays (the tracker's own: its class probabilities were
+        checked with the scan, its existences and masks are its own)."""
         if p_yes.size == 0:
             return p_yes
         # The rows of :meth:`likelihoods` without building the (N, 2) array (and
@@ -274,20 +344,29 @@ class ExistenceModel:
         num = l_yes * p_yes
         return num / (num + l_no * (1.0 - p_yes))
 
-    def birth(self, class_probability: Array) -> Array:
+    def birth(self, class_probability: ArrayLike) -> Array:
         r""""Yes" probabilities (n,) of new tracks: :meth:`update` of the prior 1/2 with a detection,
 
         .. math:: p' = \frac{c / 2}{c / 2 + (1 - c) / 2}, \qquad c = \operatorname{clip}(p, \epsilon, 1 - \epsilon).
 
         Parameters
         ----------
-        class_probability : ndarray, shape (n,)
-            The detector's class probability of each new track's detection.
+        class_probability : array_like, shape (n,)
+            The detector's class probability of each new track's detection, in [0, 1].
 
         Returns
         -------
         ndarray, shape (n,)
+
+        Raises
+        ------
+        NonFiniteError, NegativeProbabilityError, ValidationError
+            For a class probability that is NaN, negative or above one (NaN gave a NaN existence).
         """
+        return self._birth(_probabilities(class_probability, "class_probability"))
+
+    def _birth(self, class_probability: Array) -> Array:
+        """:meth:`birth` of checked probabilities (the tracker's, checked with the scan)."""
         c = np.minimum(np.maximum(class_probability, self.clip), 1.0 - self.clip)
         num = c * 0.5
         return num / (num + (1.0 - c) * 0.5)

@@ -1349,7 +1349,7 @@ class Tracker:
         if missed is None and p_d is None and isinstance(cls_p, float):
             c.existence._update_into(tr.existence, hit, cls_p)
         else:
-            tr.existence[:] = c.existence.update(tr.existence, hit, cls_p, missed, p_d)
+            tr.existence[:] = c.existence._update(tr.existence, hit, cls_p, missed, p_d)
         if tr.heading is None or c.heading is None:
             return
         lik = np.ones_like(tr.heading)
@@ -1466,10 +1466,10 @@ class Tracker:
             key = (k, float(scan.p[0]))
             e = self._birth_existence.get(key)
             if e is None:
-                e = self._birth_existence[key] = float(c.existence.birth(scan.p[:1])[0])
+                e = self._birth_existence[key] = float(c.existence._birth(scan.p[:1])[0])
             tr.add(ids, t, e)
         else:
-            tr.add(ids, t, c.existence.birth(scan.p.take(idx)))
+            tr.add(ids, t, c.existence._birth(scan.p.take(idx)))
         if c.policy.confirm_m == 1:
             self._manage(tr, c, t)
 
