@@ -375,7 +375,7 @@ class HeadingModel:
         r = np.clip(np.hypot(c, s), 1e-300, 1.0)
         return wrap_angle(np.arctan2(s, c)), np.sqrt(-2.0 * np.log(r))
 
-    def class_probs(self, probs: Array, bearing: ArrayLike) -> Array:
+    def class_probs(self, probs: ArrayLike, bearing: ArrayLike) -> Array:
         r"""Probability of each relative class as seen along ``bearing`` (N,), shape (N, C).
 
         .. math:: P(k \mid \beta_n) = \sum_b p_{nb}\,[k(\psi_b - \beta_n) = k]
@@ -391,7 +391,18 @@ class HeadingModel:
         -------
         ndarray, shape (N, C)
             Probability of each class of the reported ``scheme``; rows sum as ``probs`` do.
+
+        Raises
+        ------
+        ShapeError, NonFiniteError
+            For ``probs`` not of shape ``(N, B)``, a ``bearing`` not of shape ``(N,)`` (one number
+            raised a bare IndexError), or NaN/inf entries.
         """
+        p = as_finite_array(probs, "probs", (None, self.n_bins))
+        return self._class_probs(p, as_finite_array(bearing, "bearing", (p.shape[0],)))
+
+    def _class_probs(self, probs: Array, bearing: Array) -> Array:
+        """:meth:`class_probs` of checked arrays (the tracker's report: its own beliefs and means)."""
         cls = self.class_of_bins(bearing)
         out = np.zeros((probs.shape[0], self.scheme.n_classes))
         rows = np.repeat(np.arange(probs.shape[0]), self.n_bins)

@@ -1496,7 +1496,7 @@ class Tracker:
             hp = tr.heading.copy() if sel is None else tr.heading.take(sel, axis=0)
             headings, spreads = c.heading.summary(hp)
             bearing = np.arctan2(self._pose[1] - mean[:, 1], self._pose[0] - mean[:, 0])
-            cp = c.heading.class_probs(hp, bearing)
+            cp = c.heading._class_probs(hp, bearing)
             hp.setflags(write=False)  # the rows below are views: read-only too
             cp.setflags(write=False)
             hprobs = tuple(hp)

@@ -209,3 +209,18 @@ def test_existence_model_with_numpy_scalar_settings_tracks() -> None:
     p = 0.8 * p / (0.8 * p + 0.2 * (1 - p))
     assert tr.report(include_tentative=True).existence[0] == pytest.approx(p, rel=1e-12)
 
+
+def test_class_probs_names_a_bad_bearing() -> None:
+    """HeadingModel.class_probs with one bearing as a number raised a bare IndexError (too many
+    indices for a 0-d array); a bearing per belief is expected, and a wrong count is named.
+    Control: a belief on bin 0 (psi = 0) seen along bearing pi is alpha = -pi: 'back'."""
+    hm = HeadingModel(n_bins=36)
+    p = np.zeros((1, 36))
+    p[0, 0] = 1.0
+    assert SIX_CLASS.labels[int(np.argmax(hm.class_probs(p, np.array([math.pi]))[0]))] == "back"
+    with pytest.raises(ShapeError, match="bearing"):
+        hm.class_probs(p, 0.3)
+    with pytest.raises(ShapeError, match="bearing"):
+        hm.class_probs(p, np.array([0.3, 0.4]))
+    with pytest.raises(ShapeError, match="probs"):
+        hm.class_probs(np.zeros((1, 72)), np.array([0.3]))
