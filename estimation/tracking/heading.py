@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_finite_array, check_int, is_finite_real, real_scalar
+from estimation._validation import as_finite_array, check_int, check_symmetric_psd, is_finite_real, real_scalar
 from estimation.discrete import BatchDiscreteBayesFilter, ConfusionMatrixModel
 from estimation.discrete.transition import GaussianTurnTransition
 from estimation.errors import NegativeProbabilityError, ShapeError, ValidationError
@@ -282,9 +282,14 @@ class HeadingModel:
         ------
         ShapeError, NonFiniteError
             For ``velocity`` not (N, 2), ``velocity_cov`` not (N, 2, 2), or NaN/inf entries.
+        ValidationError
+            For a ``velocity_cov`` that is not symmetric positive semi-definite (``-I`` gave the
+            most confident evidence, its negative variance floored at 1e-12).
         """
         v = as_finite_array(velocity, "velocity", (None, 2))
-        return self._velocity_likelihood(v, as_finite_array(velocity_cov, "velocity_cov", (v.shape[0], 2, 2)))
+        pv = as_finite_array(velocity_cov, "velocity_cov", (v.shape[0], 2, 2))
+        check_symmetric_psd(pv, "velocity_cov")
+        return self._velocity_likelihood(v, pv)
 
     def _velocity_likelihood(self, v: Array, pv: Array) -> Array:
         """:meth:`velocity_likelihood` of checked arrays (the tracker's own, finite by construction)."""

@@ -224,3 +224,18 @@ def test_class_probs_names_a_bad_bearing() -> None:
         hm.class_probs(p, np.array([0.3, 0.4]))
     with pytest.raises(ShapeError, match="probs"):
         hm.class_probs(np.zeros((1, 72)), np.array([0.3]))
+
+
+def test_velocity_likelihood_refuses_a_covariance_that_is_no_covariance() -> None:
+    """HeadingModel.velocity_likelihood took velocity_cov = -I: its variance across the motion,
+    -1, was floored at 1e-12, so kappa = max_kappa, the most confident evidence, where a
+    covariance must be symmetric PSD (as every other covariance of the library is checked).
+    Control by hand: v = (1, 0), cov 100 I: kappa = |v|^2 / var_perp = 0.01, and bin pi of 8
+    has exp(0.01 (cos pi - 1)) = exp(-0.02)."""
+    hm = HeadingModel(n_bins=8)
+    lik = hm.velocity_likelihood([[1.0, 0.0]], [np.eye(2) * 100.0])
+    np.testing.assert_allclose(lik[0], np.exp(0.01 * (np.cos(2 * np.pi * np.arange(8) / 8) - 1)), rtol=1e-12)
+    with pytest.raises(ValidationError, match="velocity_cov"):
+        hm.velocity_likelihood([[1.0, 0.0]], [-np.eye(2)])
+    with pytest.raises(ValidationError, match="velocity_cov"):
+        hm.velocity_likelihood([[1.0, 0.0]], [[[1.0, 5.0], [-5.0, 1.0]]])
