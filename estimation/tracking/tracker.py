@@ -39,6 +39,7 @@ from estimation.kalman import ConstantVelocity
 from estimation.kalman._common import symmetrise
 from estimation.kalman.models import MotionModel, NearlyStationary
 from estimation.orientation import scheme as scheme_by_name
+from estimation.orientation import wrap_angle
 from estimation.tracking.association import _gnn_quads, gnn, jpda
 from estimation.tracking.detectability import RangeDetectionProbability
 from estimation.tracking.detection import Detection, check_covariances_2d, check_probability_rows
@@ -1504,7 +1505,8 @@ class Tracker:
             oclass = tuple(c.heading.scheme.labels[i] for i in np.argmax(cp, axis=1))
         if frame == "sensor" and n:
             mean, cov = _sensor_from_world(mean, cov, self._pose)
-            headings = np.mod(headings - self._pose[2] + np.pi, 2 * np.pi) - np.pi
+            # wrap_angle: np.mod alone gave +pi (outside [-pi, pi)) one ulp beyond a half turn
+            headings = wrap_angle(headings - self._pose[2])
         modes = tr.kin.mode_probs()
         if modes is not None:
             modes = modes.copy() if sel is None else modes.take(sel, axis=0)

@@ -239,3 +239,26 @@ def test_velocity_likelihood_refuses_a_covariance_that_is_no_covariance() -> Non
         hm.velocity_likelihood([[1.0, 0.0]], [-np.eye(2)])
     with pytest.raises(ValidationError, match="velocity_cov"):
         hm.velocity_likelihood([[1.0, 0.0]], [[[1.0, 5.0], [-5.0, 1.0]]])
+
+
+def test_sensor_frame_heading_stays_in_the_half_open_interval() -> None:
+    """report(frame="sensor") wrapped psi - phi with np.mod alone: for a yaw one ulp beyond
+    psi + pi it gave exactly +pi, outside the [-pi, pi) that HeadingModel.summary and
+    wrap_angle keep (wrap_angle maps a rounded +pi to -pi). A chair driving +x (psi ~ 0) seen
+    with yaws a few ulps around psi + pi: every sensor-frame heading is in [-pi, pi) and
+    within 1e-12 of a half turn."""
+    def run(yaw: float | None) -> Tracker:
+        tr = Tracker([ObjectClass.wheelchair(HeadingModel(n_bins=72))])
+        for i in range(30):
+            t = 0.1 * i
+            tr.step([Detection(t, (3.0 + t, 2.0), np.eye(2) * 4e-4, "wheelchair", 0.95, frame="world")], t,
+                    None if yaw is None or i < 29 else (0.0, 0.0, yaw))
+        return tr
+
+    psi = float(run(None).report().headings[0])
+    for k in range(-4, 5):
+        yaw = psi + math.pi
+        yaw += k * float(np.spacing(yaw))
+        h = float(run(yaw).report(frame="sensor").headings[0])
+        assert -math.pi <= h < math.pi
+        assert abs(abs(h) - math.pi) < 1e-12
