@@ -20,7 +20,8 @@ A scenario file looks like this (every key but ``name`` is optional)::
 
 An object's motion is one of ``pose: [x, y, psi]`` (static),
 ``waypoints`` (+ ``speed``, ``pause``, ``turn_rate``, ``start``, ``reverse``,
-``loop``; see :meth:`~perception.simulation.motion.Trajectory.from_waypoints`)
+``loop``, which only ``waypoints`` take; see
+:meth:`~perception.simulation.motion.Trajectory.from_waypoints`)
 ``run`` (a single-DOF run, :func:`~perception.simulation.motion.single_dof_run`) or
 ``keyframes: [[t, x, y, psi], ...]`` (a recorded trajectory replayed, interpolated as in
 :class:`~perception.simulation.motion.Trajectory`).
@@ -50,6 +51,7 @@ __all__ = ["Scenario", "ObjectSpec", "WallSpec", "load_scenario", "list_scenario
 
 _MOTION_KEYS = {"pose", "waypoints", "keyframes", "speed", "pause", "turn_rate", "start", "reverse", "loop",
                 "run"}
+_WAYPOINT_KEYS = {"waypoints", "speed", "pause", "turn_rate", "start", "reverse", "loop"}
 _OBJECT_KEYS = _MOTION_KEYS | {"cls", "id", "params"}
 _TOP_KEYS = {"name", "description", "duration", "scanner", "odometry_noise", "sensor", "walls",
              "objects", "positions"}
@@ -67,11 +69,15 @@ def _flag(spec: dict[str, Any], key: str) -> bool:
 
 def _number(spec: dict[str, Any], key: str, default: float) -> float:
     """A number setting of a motion (``speed``, ``pause``, ...): YAML's true/false is refused (``float(True)``
-    made ``speed: true`` 1 m/s without a word), anything else goes through ``float``."""
+    made ``speed: true`` 1 m/s without a word), anything else goes through ``float``; what it refuses
+    (``speed: fast``, ``pause: null``) is a ValidationError naming the key."""
     value = spec.get(key, default)
     if isinstance(value, bool | np.bool_):
         raise ValidationError(f"{key}: expected a number, got {value!r}")
-    return float(value)
+    try:
+        return float(value)
+    except (TypeError, ValueError):  # float's own message ("could not convert string to float") named no key
+        raise ValidationError(f"{key}: expected a number, got {value!r}") from None
 
 
 def _pair(value: Any, key: str) -> tuple[float, ...]:
@@ -104,6 +110,12 @@ def _trajectory(spec: dict[str, Any], where: str, duration: float,
     if len(kinds) != 1:
         raise ValidationError(f"{where}: expected exactly one of pose, waypoints, run, keyframes; "
                               f"got {kinds or 'none'}")
+    # speed, pause, ... drive waypoints only: next to a pose, keyframes or a run they were dropped
+    # without a word (a run's speed: 1.2 beside it gave the default 0.5 m/s)
+    idle = sorted(set(spec) & (_WAYPOINT_KEYS - {"waypoints"})) if kinds[0] != "waypoints" else []
+    if idle:
+        inside = "; a run takes length, speed and start inside run: {...}" if kinds[0] == "run" else ""
+        raise ValidationError(f"{where}: {', '.join(idle)}: only with waypoints, not with {kinds[0]}{inside}")
     try:
         for key in ("pose", "waypoints", "keyframes"):
             if key in spec:
@@ -336,6 +348,8 @@ class Scenario:
             unknown = set(w) - _WALL_KEYS
             if unknown:
                 raise ValidationError(f"{where}: unknown keys {sorted(unknown)}; expected some of {sorted(_WALL_KEYS)}")
+            # true (1 m) and '3' (3 m) were read as numbers by asarray, as a pose's were
+            _numbers_only(w["points"], f"{where}: points")
             try:
                 pts = np.asarray(w["points"], dtype=float)
             except (TypeError, ValueError) as exc:
