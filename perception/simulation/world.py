@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from estimation._validation import as_generator
 from estimation.errors import UnknownLabelError, ValidationError
 from estimation.orientation import wrap_angle
 from perception.scan import LaserScan, ScannerModel, lms200
@@ -327,9 +328,18 @@ class Simulation:
     scanner : ScannerModel, optional
         Default: the scenario's, else :func:`~perception.scan.lms200`.
     rng : numpy.random.Generator or int, optional
-        Source of all noise (range noise, pass-through, odometry); an int seeds one.
+        Source of all noise (range noise, pass-through, odometry); an int seeds one. None (the
+        default) still simulates the noise, from a generator seeded by the operating system, so
+        such runs differ from one another: pass a seed to repeat a run.
     odometry_noise : tuple of float, optional
         :math:`(\sigma_t, \sigma_r)` of the module docstring.
+
+    Raises
+    ------
+    ValidationError
+        ``scanner`` neither a model nor a preset name, ``world`` neither a World nor a
+        Scenario, ``rng`` neither a Generator, an int nor None, or ``odometry_noise`` not two
+        finite stds >= 0.
 
     Examples
     --------
@@ -366,7 +376,8 @@ class Simulation:
                 f"world: expected a World or a Scenario, got {type(world).__name__}")
         self.world = world
         self.scanner = scanner or lms200()
-        self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        # a float or text seed raised numpy's bare TypeError; None draws a seed from the OS
+        self.rng = np.random.default_rng() if rng is None else as_generator(rng)
         noise = odometry_noise or noise
         if len(noise) != 2 or not all(np.isfinite(v) and v >= 0 for v in noise):
             raise ValidationError(f"odometry_noise: expected two finite stds >= 0 (translation, rotation), "

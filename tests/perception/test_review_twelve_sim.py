@@ -11,7 +11,9 @@ import numpy as np
 import pytest
 
 from estimation.errors import ValidationError
-from perception.simulation import Scenario, cast_rays
+from perception.scan import lms200
+from perception.simulation import Primitives, Scenario, Simulation, World, cast_rays
+from perception.simulation.motion import Trajectory
 
 # ----------------------------------------------------------------------------------------------
 # Scenario files: motion keys that do not apply to the chosen motion
@@ -106,3 +108,29 @@ def test_documented_negative_speed_message_is_the_real_one() -> None:
         Scenario.from_dict({"name": "x", "objects": [
             {"cls": "wheelchair", "waypoints": [[3.0, 0.0], [4.0, 0.0]], "speed": -1.0}]})
     assert str(info.value) == quoted.group(1)
+
+
+# ----------------------------------------------------------------------------------------------
+# Simulation's rng
+
+
+@pytest.mark.parametrize("bad", [0.5, "seed", True])
+def test_simulation_rng_of_the_wrong_type_is_a_validation_error(bad: object) -> None:
+    """``Simulation(rng=0.5)`` raised numpy's bare TypeError ("SeedSequence expects int or
+    sequence of ints") and ``rng=True`` seeded with 1; ``ScannerModel.make_scan`` refuses the
+    same values with a ValidationError naming ``rng`` (DESIGN.md: specific exceptions naming
+    the field)."""
+    with pytest.raises(ValidationError, match="rng"):
+        Simulation(World([]), scanner=lms200(), rng=bad)  # type: ignore[arg-type]
+
+
+def test_simulation_rng_seed_and_generator_still_work() -> None:
+    """Control: an int seed repeats a run; a Generator is used as given. Wall x = 2 m, beam
+    at 0 deg: 2 m up to the LMS200's 1 cm noise and 1 cm steps."""
+    world = World([], Trajectory.static((0.0, 0.0, 0.0)))
+    wall = Primitives(np.array([[2.0, -5.0, 2.0, 5.0]]), np.zeros((0, 3)))
+    assert cast_rays((0.0, 0.0), [0.0], wall)[0][0] == pytest.approx(2.0)
+    a = Simulation(world, lms200(), rng=3).run(duration=0.3)
+    b = Simulation(world, lms200(), rng=np.random.default_rng(3)).run(duration=0.3)
+    assert len(a) == len(b) == 3
+    assert all(np.array_equal(x.odom_pose, y.odom_pose) for x, y in zip(a, b, strict=True))
