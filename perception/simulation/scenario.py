@@ -100,6 +100,32 @@ def _numbers_only(value: Any, key: str) -> None:
             _numbers_only(v, key)
 
 
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """``yaml.safe_load``'s loader, refusing a key given twice in one mapping.
+
+    PyYAML keeps the last of two equal keys without a word: a second ``objects:`` section
+    replaced the first (its wheelchairs vanished), a second ``speed:`` the first speed.
+    """
+
+    def construct_mapping(self, node: yaml.Node, deep: bool = False) -> dict[Any, Any]:
+        if isinstance(node, yaml.MappingNode):
+            seen: set[Any] = set()
+            for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":  # '<<: *base' may be overridden
+                    continue
+                key = self.construct_object(key_node, deep=deep)
+                try:
+                    dup = key in seen
+                except TypeError:  # unhashable: the base class names it
+                    continue
+                if dup:
+                    raise yaml.constructor.ConstructorError(
+                        "while constructing a mapping", node.start_mark,
+                        f"found duplicate key {key!r}; expected each key once", key_node.start_mark)
+                seen.add(key)
+        return super().construct_mapping(node, deep)
+
+
 def _trajectory(spec: dict[str, Any], where: str, duration: float,
                 sensor_xy: tuple[float, float] = (0.0, 0.0), extra_keys: frozenset[str] = frozenset()) -> Trajectory:
     unknown = set(spec) - _MOTION_KEYS - extra_keys
@@ -437,7 +463,7 @@ class Scenario:
     @staticmethod
     def _parse(text: str, source: str) -> Scenario:
         try:
-            data = yaml.safe_load(text)
+            data = yaml.load(text, Loader=_UniqueKeyLoader)  # a SafeLoader: no Python objects
         except yaml.YAMLError as exc:
             # one line (the parser's message spans several, with a caret under the column)
             where = getattr(exc, "problem_mark", None)

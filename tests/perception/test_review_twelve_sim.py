@@ -7,10 +7,12 @@ documentation says; each test's docstring gives the source of its expected value
 
 from __future__ import annotations
 
+import pathlib
+
 import numpy as np
 import pytest
 
-from estimation.errors import ValidationError
+from estimation.errors import DataFormatError, ValidationError
 from perception.scan import lms200
 from perception.simulation import Primitives, Scenario, Simulation, World, cast_rays
 from perception.simulation.motion import Trajectory
@@ -98,7 +100,6 @@ def test_wall_of_numbers_still_gives_d_over_cos() -> None:
 def test_documented_negative_speed_message_is_the_real_one() -> None:
     """docs/laser_world.md quotes the error of a negative speed; a grader matching the quoted
     text must find it in the message."""
-    import pathlib
     import re
 
     doc = (pathlib.Path(__file__).parents[2] / "docs" / "laser_world.md").read_text()
@@ -134,3 +135,43 @@ def test_simulation_rng_seed_and_generator_still_work() -> None:
     b = Simulation(world, lms200(), rng=np.random.default_rng(3)).run(duration=0.3)
     assert len(a) == len(b) == 3
     assert all(np.array_equal(x.odom_pose, y.odom_pose) for x, y in zip(a, b, strict=True))
+
+
+# ----------------------------------------------------------------------------------------------
+# YAML keys given twice
+
+
+_TWICE = """\
+name: dup
+objects:
+  - {cls: wheelchair, id: 1, pose: [3.0, 0.0, 0.0]}
+walls:
+  - points: [[-1, -3], [6, -3]]
+objects:
+  - {cls: person, id: 2, pose: [2.0, 1.0, 0.0]}
+"""
+
+
+def test_scenario_file_with_a_section_given_twice_is_refused(tmp_path: pathlib.Path) -> None:
+    """PyYAML keeps the last of two equal keys without a word: this file's second ``objects:``
+    replaced the first, and the scenario had one object (the person), not the two the file
+    lists (counted by eye). A repeated key is a typo of the kind unknown keys are refused for
+    (docs/laser_world.md); expected DataFormatError naming the key and its line (6)."""
+    path = tmp_path / "dup.yaml"
+    path.write_text(_TWICE)
+    with pytest.raises(DataFormatError, match=r"line 6, column 1: found duplicate key 'objects'"):
+        Scenario.from_yaml(path)
+    inner = _TWICE.replace("objects:\n  - {cls: person, id: 2, pose: [2.0, 1.0, 0.0]}\n", "") \
+        .replace("id: 1, pose", "id: 1, speed: 0.6, speed: 1.2, pose")
+    path.write_text(inner)
+    with pytest.raises(DataFormatError, match="duplicate key 'speed'"):
+        Scenario.from_yaml(path)
+
+
+def test_scenario_file_with_each_key_once_and_a_yaml_merge_loads() -> None:
+    """Control: a merge key ``<<: *base`` whose entries are then overridden is YAML's own
+    sharing, not a repeat: the box keeps the anchor's pose and its own id."""
+    text = ("name: merge\nobjects:\n  - &base {cls: box, id: 1, pose: [3.0, 0.0, 0.0]}\n"
+            "  - {<<: *base, id: 2, pose: [3.0, 2.0, 0.0]}\n")
+    s = Scenario._parse(text, "merge")
+    assert [(o.id, o.motion["pose"]) for o in s.objects] == [(1, [3.0, 0.0, 0.0]), (2, [3.0, 2.0, 0.0])]
