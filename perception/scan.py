@@ -638,7 +638,7 @@ def s300() -> ScannerModel:
 
 
 def urg04lx(range_max: float = 4.0) -> ScannerModel:
-    """Hokuyo URG-04LX: 240 deg at 360/1024 deg (0.35 deg, 682 beams), 10 Hz, 4 m.
+    r"""Hokuyo URG-04LX: 240 deg at 360/1024 deg (0.35 deg, 682 beams), 10 Hz, 4 m.
 
     The beams are the sensor's SCIP steps AMIN 44 to AMAX 725 with the front at AFRT 384
     (its ``PP`` reply), i.e. steps -340 to +341 about the front: 682 beams.
@@ -647,8 +647,10 @@ def urg04lx(range_max: float = 4.0) -> ScannerModel:
     (512 of its beams, ``range_max`` 5.6 m in its driver) from a robot standing
     still: on the beams that hit static walls the scan-to-scan spread is a robust
     sigma (1.4826 MAD) of 6-7 mm at 3.5-5 m, returns come in 1 mm steps and 0.5 %
-    of them drop out. Hence sigma 0.006 m plus 0.05 % of the range, 1 mm steps and
-    0.005 dropouts (the datasheet's "1 % of range" is an accuracy bound, not the
+    of them drop out. Hence :math:`\sigma_0` = 0.006 m and :math:`\sigma_r` = 0.05 % of the
+    range, added in quadrature as :class:`NoiseModel` does,
+    :math:`\sigma = \sqrt{0.006^2 + (0.0005\,r)^2}` (6.3-6.6 mm at 3.9-5.4 m; not their sum),
+    1 mm steps and 0.005 dropouts (the datasheet's "1 % of range" is an accuracy bound, not the
     scan-to-scan noise).
 
     Parameters

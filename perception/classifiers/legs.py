@@ -140,7 +140,7 @@ BACKGROUND_MARGIN = 0.5
 LEG_TRAINING_VALID_COPIES: bool = False
 
 #: Scan-to-scan noise of the synthetic background: that of :func:`perception.scan.urg04lx`, the
-#: leg_tracker bags' scanner (sigma 6 mm plus 0.05 % of the range, 1 mm steps).
+#: leg_tracker bags' scanner (sigma sqrt(6 mm^2 + (0.05 % of the range)^2), 1 mm steps).
 _BACKGROUND_SIGMA, _BACKGROUND_SIGMA_REL, _BACKGROUND_STEP = 0.006, 0.0005, 0.001
 
 
