@@ -31,6 +31,7 @@ scenario, the entry and the expected form.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -101,10 +102,14 @@ def _numbers_only(value: Any, key: str) -> None:
 
 
 class _UniqueKeyLoader(yaml.SafeLoader):
-    """``yaml.safe_load``'s loader, refusing a key given twice in one mapping.
+    """``yaml.safe_load``'s loader, refusing a key given twice in one mapping, and reading
+    ``1e-3`` as a number.
 
     PyYAML keeps the last of two equal keys without a word: a second ``objects:`` section
-    replaced the first (its wheelchairs vanished), a second ``speed:`` the first speed.
+    replaced the first (its wheelchairs vanished), a second ``speed:`` the first speed. And it
+    reads YAML 1.1, whose floats need a dot: ``1e-3`` was the text '1e-3', refused in a pose
+    ("expected numbers, got '1e-1'") or a model parameter; YAML 1.2 (and JSON) read it as
+    0.001, as this loader does.
     """
 
     def construct_mapping(self, node: yaml.Node, deep: bool = False) -> dict[Any, Any]:
@@ -124,6 +129,11 @@ class _UniqueKeyLoader(yaml.SafeLoader):
                         f"found duplicate key {key!r}; expected each key once", key_node.start_mark)
                 seen.add(key)
         return super().construct_mapping(node, deep)
+
+
+_UniqueKeyLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float", re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"))
 
 
 def _trajectory(spec: dict[str, Any], where: str, duration: float,

@@ -213,3 +213,29 @@ def test_laser_world_page_states_the_urg04lx_noise_as_the_model_draws_it() -> No
     sigma_cell = row.split("|")[7].strip()
     assert "sqrt" in sigma_cell, row
     assert not re.search(r"0\.006 m plus 0\.05 %", inspect.getdoc(urg04lx) or "")
+
+
+# ----------------------------------------------------------------------------------------------
+# Numbers in exponent notation in a scenario file
+
+
+def test_scenario_file_reads_exponent_numbers_as_numbers() -> None:
+    """PyYAML reads YAML 1.1, whose floats need a dot and a signed exponent: ``1e-1`` and
+    ``1.5e2`` were the texts '1e-1' and '1.5e2', so ``pose: [3.0, 0.0, 1e-1]`` was refused with
+    "pose: expected numbers, got '1e-1'" and a model parameter ``leg_radius: 5e-2`` with
+    "expected real numbers, got strings", while ``duration: 2e1`` went through float() as 20 s.
+    YAML 1.2 and JSON read all three as numbers (0.1, 0.05, 150)."""
+    s = Scenario._parse(
+        "name: e\nobjects:\n  - {cls: box, id: 1, pose: [3.0, 0.0, 1e-1]}\n"
+        "  - {cls: person, id: 2, pose: [1.5e2, 0.0, 0.0], params: {leg_radius: 5e-2}}\n", "e.yaml")
+    assert s.objects[0].motion["pose"] == [3.0, 0.0, 0.1]
+    assert s.objects[1].motion["pose"][0] == 150.0
+    assert s.objects[1].params["leg_radius"] == 0.05
+
+
+def test_scenario_file_quoted_number_is_still_text_control() -> None:
+    """Control: a quoted '1e-1' is text in any YAML and stays refused in a pose (commit 3530f8c),
+    and a description that merely starts with digits stays a description."""
+    with pytest.raises(ValidationError, match="pose: expected numbers"):
+        Scenario._parse("name: e\nobjects:\n  - {cls: box, pose: [3.0, 0.0, '1e-1']}\n", "e.yaml")
+    assert Scenario._parse("name: e\ndescription: 1e3 widgets\n", "e.yaml").description == "1e3 widgets"
