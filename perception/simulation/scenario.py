@@ -21,7 +21,9 @@ A scenario file looks like this (every key but ``name`` is optional)::
 An object's motion is one of ``pose: [x, y, psi]`` (static),
 ``waypoints`` (+ ``speed``, ``pause``, ``turn_rate``, ``start``, ``reverse``,
 ``loop``, which only ``waypoints`` take; see
-:meth:`~perception.simulation.motion.Trajectory.from_waypoints`)
+:meth:`~perception.simulation.motion.Trajectory.from_waypoints`; a ``loop`` is laid out up
+to the scenario's ``duration``: a longer ``Simulation.run(duration=...)`` sees the object
+stand at the end of its last lap)
 ``run`` (a single-DOF run, :func:`~perception.simulation.motion.single_dof_run`) or
 ``keyframes: [[t, x, y, psi], ...]`` (a recorded trajectory replayed, interpolated as in
 :class:`~perception.simulation.motion.Trajectory`).

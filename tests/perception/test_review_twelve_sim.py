@@ -239,3 +239,36 @@ def test_scenario_file_quoted_number_is_still_text_control() -> None:
     with pytest.raises(ValidationError, match="pose: expected numbers"):
         Scenario._parse("name: e\nobjects:\n  - {cls: box, pose: [3.0, 0.0, '1e-1']}\n", "e.yaml")
     assert Scenario._parse("name: e\ndescription: 1e3 widgets\n", "e.yaml").description == "1e3 widgets"
+
+
+# ----------------------------------------------------------------------------------------------
+# A loop past the scenario's duration
+
+
+@pytest.mark.xfail(strict=True, reason="reported, not fixed: a loop is laid out up to the scenario's duration; "
+                   "making it periodic changes perception.classifiers.train.tuning_frames (room_b, 40 s of a 30 s "
+                   "scenario with a looping person), on which shipped thresholds were tuned")
+def test_looping_person_keeps_walking_in_a_run_longer_than_the_scenario() -> None:
+    """A person looping (3, 0) -> (3, 2) at 1 m/s, turning at pi rad/s (1 s per half turn), in a
+    scenario of 5 s: a lap is 2 + 1 + 2 + 1 = 6 s, so at t = 7 s (1 s into the second lap's
+    first leg) the person is at (3, 1) by hand. ``Simulation(scenario).run(duration=12)`` is
+    allowed (duration overrides the scenario's), but the loop stops after the lap that passes
+    the scenario's 5 s: the person stands at (3, 0) from t = 5 s on, without a word."""
+    s = Scenario.from_dict({"name": "loop", "duration": 5.0, "objects": [
+        {"cls": "person", "id": 1, "waypoints": [[3.0, 0.0], [3.0, 2.0]], "speed": 1.0,
+         "turn_rate": float(np.pi), "loop": True}]})
+    frames = Simulation(s, rng=0).run(duration=12.0, rate=1.0)
+    person = frames[7].object(1)
+    assert (person.x, person.y) == pytest.approx((3.0, 1.0), abs=1e-9)
+
+
+def test_looping_person_within_the_scenario_duration_control() -> None:
+    """Control: the same person at t = 1 s and t = 4 s (within the scenario's 5 s): (3, 1) on the
+    way up and (3, 1) on the way back (2 s up, 1 s turn, then 1 s down), by hand."""
+    s = Scenario.from_dict({"name": "loop", "duration": 5.0, "objects": [
+        {"cls": "person", "id": 1, "waypoints": [[3.0, 0.0], [3.0, 2.0]], "speed": 1.0,
+         "turn_rate": float(np.pi), "loop": True}]})
+    frames = Simulation(s, rng=0).run(rate=1.0)
+    assert (frames[1].object(1).x, frames[1].object(1).y) == pytest.approx((3.0, 1.0))
+    assert (frames[4].object(1).x, frames[4].object(1).y) == pytest.approx((3.0, 1.0))
+    assert frames[4].object(1).vy == pytest.approx(-1.0)
