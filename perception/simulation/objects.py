@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_finite_array
+from estimation._validation import as_finite_array, is_finite_real
 from estimation.errors import UnknownLabelError, ValidationError
 from perception.simulation.geometry import (
     Primitives,
@@ -242,6 +242,8 @@ class SceneObject:
 
 
 def _positive(name: str, value: float) -> float:
+    if isinstance(value, bool | np.bool_):  # YAML's true made a 1 m box or a 1 m leg
+        raise ValidationError(f"{name}: expected a positive length in metres, got {value!r}")
     v = float(as_finite_array(value, name, ()))
     if v <= 0:
         raise ValidationError(f"{name}: expected a positive length, got {v}")
@@ -310,8 +312,9 @@ def manual_wheelchair(
     R = _positive("wheel_diameter", wheel_diameter) / 2
     if h >= 2 * R:
         raise ValidationError(f"height: expected below the wheel top {2 * R:.2f} m, got {h}")
-    if not 0.0 <= spoke_pass <= 1.0:
-        raise ValidationError(f"spoke_pass: expected a probability in [0, 1], got {spoke_pass}")
+    # true (read as 1: wheels with no spokes at all) and text ('<=' on a str) were not refused by name
+    if not (is_finite_real(spoke_pass) and 0.0 <= spoke_pass <= 1.0):
+        raise ValidationError(f"spoke_pass: expected a probability in [0, 1], got {spoke_pass!r}")
     xa = -0.20
     # Tyre, rim and hand-rim are concentric with the axle, at height R: all are cut R - h
     # below their centre.

@@ -272,3 +272,36 @@ def test_looping_person_within_the_scenario_duration_control() -> None:
     assert (frames[1].object(1).x, frames[1].object(1).y) == pytest.approx((3.0, 1.0))
     assert (frames[4].object(1).x, frames[4].object(1).y) == pytest.approx((3.0, 1.0))
     assert frames[4].object(1).vy == pytest.approx(-1.0)
+
+
+# ----------------------------------------------------------------------------------------------
+# Model parameters of YAML true
+
+
+@pytest.mark.parametrize("cls, params, key", [
+    ("box", {"length": True}, "length"),
+    ("chair", {"size": True}, "size"),
+    ("person", {"leg_radius": True}, "leg_radius"),
+    ("wheelchair", {"spoke_pass": True}, "spoke_pass"),
+    ("wheelchair", {"spoke_pass": "0.5"}, "spoke_pass"),
+])
+def test_model_parameter_of_true_is_refused(cls: str, params: dict[str, object], key: str) -> None:
+    """``params: {length: true}`` made a 1 m box (float(True)), ``leg_radius: true`` a person
+    with 1 m legs, and a wheelchair's ``spoke_pass: true`` (meaning "spokes let rays through")
+    a wheel with no spokes at all (probability 1); ``spoke_pass: '0.5'`` raised "'<=' not
+    supported between instances of 'float' and 'str'". A pose of true is refused (commit
+    3530f8c); a model's size is a length like any other. Expected: ValidationError naming
+    the parameter."""
+    with pytest.raises(ValidationError, match=f"{key}: expected"):
+        Scenario.from_dict({"name": "t", "objects": [{"cls": cls, "pose": [3.0, 0.0, 0.0], "params": params}]})
+
+
+def test_model_parameters_of_numbers_control() -> None:
+    """Control: a box of length 1 (the int YAML reads from ``1``) seen end-on from 2.5 m
+    away along its axis: its near face at x = 3 - 0.5 = 2.5 m (hand geometry); a wheelchair
+    with ``spoke_pass: 0.5`` is made."""
+    s = Scenario.from_dict({"name": "t", "objects": [
+        {"cls": "box", "id": 1, "pose": [3.0, 0.0, 0.0], "params": {"length": 1, "width": 0.4}},
+        {"cls": "wheelchair", "id": 2, "pose": [0.0, 3.0, 0.0], "params": {"spoke_pass": 0.5}}]})
+    r, owner = cast_rays((0.0, 0.0), [0.0], s.build().primitives(0.0))
+    assert r[0] == pytest.approx(2.5) and owner[0] == 1
