@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from estimation._validation import as_generator
+from estimation._validation import as_generator, is_finite_real
 from estimation.errors import UnknownLabelError, ValidationError
 from estimation.orientation import wrap_angle
 from perception.scan import LaserScan, ScannerModel, lms200
@@ -332,7 +332,8 @@ class Simulation:
         default) still simulates the noise, from a generator seeded by the operating system, so
         such runs differ from one another: pass a seed to repeat a run.
     odometry_noise : tuple of float, optional
-        :math:`(\sigma_t, \sigma_r)` of the module docstring.
+        :math:`(\sigma_t, \sigma_r)` of the module docstring (any sequence or array of two
+        numbers >= 0); default the scenario's, else (0.02, 0.02).
 
     Raises
     ------
@@ -378,8 +379,11 @@ class Simulation:
         self.scanner = scanner or lms200()
         # a float or text seed raised numpy's bare TypeError; None draws a seed from the OS
         self.rng = np.random.default_rng() if rng is None else as_generator(rng)
-        noise = odometry_noise or noise
-        if len(noise) != 2 or not all(np.isfinite(v) and v >= 0 for v in noise):
+        # `odometry_noise or noise` raised numpy's "truth value of an array is ambiguous" for an
+        # array, and a bare number or text raised TypeError from len() or isfinite
+        noise = noise if odometry_noise is None else odometry_noise
+        if isinstance(noise, str | bytes) or not np.iterable(noise) or len(noise) != 2 \
+                or not all(is_finite_real(v) and v >= 0 for v in noise):
             raise ValidationError(f"odometry_noise: expected two finite stds >= 0 (translation, rotation), "
                                   f"got {noise!r}")
         self.odometry_noise = (float(noise[0]), float(noise[1]))

@@ -305,3 +305,33 @@ def test_model_parameters_of_numbers_control() -> None:
         {"cls": "wheelchair", "id": 2, "pose": [0.0, 3.0, 0.0], "params": {"spoke_pass": 0.5}}]})
     r, owner = cast_rays((0.0, 0.0), [0.0], s.build().primitives(0.0))
     assert r[0] == pytest.approx(2.5) and owner[0] == 1
+
+
+# ----------------------------------------------------------------------------------------------
+# Simulation's odometry_noise
+
+
+def test_simulation_odometry_noise_as_an_array() -> None:
+    """``Simulation(world, odometry_noise=np.array([0.01, 0.01]))`` raised numpy's "The truth
+    value of an array with more than one element is ambiguous" (``odometry_noise or noise``):
+    a crash on two valid stds. Expected: the stds (0.01, 0.01) as given."""
+    sim = Simulation(World([]), lms200(), rng=0, odometry_noise=np.array([0.01, 0.01]))  # type: ignore[arg-type]
+    assert sim.odometry_noise == (0.01, 0.01)
+
+
+@pytest.mark.parametrize("bad", [0.02, "01"])
+def test_simulation_odometry_noise_not_two_numbers_names_the_field(bad: object) -> None:
+    """A bare number raised TypeError ("object of type 'float' has no len()") and text a
+    TypeError from isfinite; a third std is already a ValidationError naming odometry_noise
+    (tests/perception/test_simulation.py), so these should be too."""
+    with pytest.raises(ValidationError, match="odometry_noise"):
+        Simulation(World([]), lms200(), rng=0, odometry_noise=bad)  # type: ignore[arg-type]
+
+
+def test_simulation_odometry_noise_zero_gives_the_true_pose_control() -> None:
+    """Control: with stds (0, 0) the odometry of a sensor driving 1 m/s along x equals its true
+    pose at every frame (x = t by hand)."""
+    world = World([], Trajectory(np.array([[0.0, 0.0, 0.0, 0.0], [2.0, 2.0, 0.0, 0.0]])))
+    frames = Simulation(world, lms200(), rng=0, odometry_noise=(0.0, 0.0)).run(duration=1.0, rate=4.0)
+    for f in frames:
+        assert f.odom_pose == pytest.approx([f.stamp, 0.0, 0.0], abs=1e-12)
