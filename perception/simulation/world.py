@@ -451,7 +451,9 @@ class Simulation:
         from tqdm.auto import tqdm
 
         duration = self.duration if duration is None else duration
-        if duration is None or not (isinstance(duration, (int, float, np.integer, np.floating))
+        # True is an int to isinstance: it ran 1 s (duration) or 1 Hz (rate) without a word
+        if duration is None or isinstance(duration, bool | np.bool_) \
+                or not (isinstance(duration, (int, float, np.integer, np.floating))
                                     and np.isfinite(duration) and duration > 0):
             raise ValidationError(f"duration: expected a positive finite duration in seconds, got {duration!r}")
         # t0: a time >= 0 (ROS time is unsigned, so a bag of the run could not be written)
@@ -459,7 +461,8 @@ class Simulation:
                 or not (np.isfinite(t0) and t0 >= 0):
             raise ValidationError(f"t0: expected a finite start time >= 0 s, got {t0!r}")
         rate = self.scanner.rate_hz if rate is None else rate
-        if not (isinstance(rate, (int, float, np.integer, np.floating)) and np.isfinite(rate) and rate > 0):
+        if isinstance(rate, bool | np.bool_) \
+                or not (isinstance(rate, (int, float, np.integer, np.floating)) and np.isfinite(rate) and rate > 0):
             raise ValidationError(f"rate: expected a positive finite rate in Hz, got {rate!r}")
         n = max(1, int(np.ceil(duration * rate - 1e-9)))
         frames: list[SimFrame] = []

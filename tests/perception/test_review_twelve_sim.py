@@ -335,3 +335,14 @@ def test_simulation_odometry_noise_zero_gives_the_true_pose_control() -> None:
     frames = Simulation(world, lms200(), rng=0, odometry_noise=(0.0, 0.0)).run(duration=1.0, rate=4.0)
     for f in frames:
         assert f.odom_pose == pytest.approx([f.stamp, 0.0, 0.0], abs=1e-12)
+
+
+@pytest.mark.parametrize("kw", [{"duration": True}, {"duration": 1.0, "rate": True},
+                                {"duration": 1.0, "rate": np.True_}])
+def test_simulation_run_duration_or_rate_of_true_is_refused(kw: dict[str, object]) -> None:
+    """``run(duration=True)`` simulated 1 s and ``run(rate=True)`` 1 Hz (a bool is an int to
+    isinstance), while ``t0=True`` is refused by name; expected: ValidationError naming the
+    argument."""
+    sim = Simulation(World([]), lms200(), rng=0)
+    with pytest.raises(ValidationError, match="duration" if "rate" not in kw else "rate"):
+        sim.run(**kw)  # type: ignore[arg-type]
