@@ -437,6 +437,8 @@ def pedestrian(
     """
 
     r = _positive("leg_radius", leg_radius)
+    if isinstance(amplitude, bool | np.bool_):  # true swung the legs 1 m
+        raise ValidationError(f"amplitude: expected a swing in metres, got {amplitude!r}")
     return SceneObject(
         "person", _octagon(0.4), Shape.build(),
         animate=_gait_legs(r, _positive("stance", stance), float(as_finite_array(amplitude, "amplitude", ())),

@@ -282,6 +282,7 @@ def test_looping_person_within_the_scenario_duration_control() -> None:
     ("box", {"length": True}, "length"),
     ("chair", {"size": True}, "size"),
     ("person", {"leg_radius": True}, "leg_radius"),
+    ("person", {"amplitude": True}, "amplitude"),
     ("wheelchair", {"spoke_pass": True}, "spoke_pass"),
     ("wheelchair", {"spoke_pass": "0.5"}, "spoke_pass"),
 ])
