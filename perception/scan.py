@@ -488,7 +488,15 @@ class ScannerModel:
     rate_hz : float
         Scans per second.
     noise : NoiseModel
+        ``NoiseModel(sigma=0.0, resolution=0.0)`` (no other effects by default) for true ranges.
     frame_id : str
+
+    Raises
+    ------
+    ValidationError
+        ``n_beams`` not an integer >= 1, an angle, ``range_min`` or ``rate_hz`` not a finite
+        number, ``angle_increment`` 0, not ``0 <= range_min < range_max``, ``rate_hz <= 0``,
+        ``noise`` not a :class:`NoiseModel` or ``frame_id`` not a string.
     """
 
     name: str
@@ -511,6 +519,15 @@ class ScannerModel:
                 raise ValidationError(f"{name}: expected a finite number, got {v!r}")
         if self.angle_increment == 0:
             raise ValidationError("angle_increment: expected a non-zero angle between beams")
+        rmax = self.range_max  # inf allowed (no upper limit), as LaserScan allows it
+        if isinstance(rmax, bool) or not isinstance(rmax, (int, float, np.integer, np.floating)):
+            raise ValidationError(f"range_max: expected a number of metres, got {rmax!r}")
+        # noise=None ("no noise") failed only in make_scan, with "'NoneType' object has no attribute"
+        if not isinstance(self.noise, NoiseModel):
+            raise ValidationError(f"noise: expected a NoiseModel (NoiseModel(sigma=0.0, resolution=0.0) for "
+                                  f"noiseless ranges), got {self.noise!r}")
+        if not isinstance(self.frame_id, str):
+            raise ValidationError(f"frame_id: expected a string, got {type(self.frame_id).__name__}")
         if not 0.0 <= self.range_min < self.range_max:
             raise ValidationError(
                 f"range_min, range_max: expected 0 <= range_min < range_max, got "

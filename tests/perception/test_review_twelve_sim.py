@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from estimation.errors import DataFormatError, ValidationError
-from perception.scan import lms200
+from perception.scan import NoiseModel, ScannerModel, lms200
 from perception.simulation import Primitives, Scenario, Simulation, World, cast_rays
 from perception.simulation.motion import Trajectory
 
@@ -347,3 +347,38 @@ def test_simulation_run_duration_or_rate_of_true_is_refused(kw: dict[str, object
     sim = Simulation(World([]), lms200(), rng=0)
     with pytest.raises(ValidationError, match="duration" if "rate" not in kw else "rate"):
         sim.run(**kw)  # type: ignore[arg-type]
+
+
+# ----------------------------------------------------------------------------------------------
+# A scanner of one's own
+
+
+def _own_scanner(**kw: object) -> ScannerModel:
+    base: dict[str, object] = dict(name="own", angle_min=-1.0, angle_increment=0.01, n_beams=181, range_min=0.1,
+                                   range_max=8.0, rate_hz=10.0)
+    base.update(kw)
+    return ScannerModel(**base)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("kw, field", [
+    ({"noise": None}, "noise"), ({"noise": 0.01}, "noise"), ({"range_max": "8"}, "range_max"),
+    ({"range_max": True}, "range_max"), ({"frame_id": None}, "frame_id"),
+])
+def test_own_scanner_with_a_bad_field_is_refused_where_it_is_made(kw: dict[str, object], field: str) -> None:
+    """``ScannerModel(..., noise=None)`` (a user's "no noise") was accepted and failed only in
+    ``make_scan`` with "'NoneType' object has no attribute 'no_return'"; ``range_max='8'``
+    raised a bare TypeError ("'<' not supported") and ``range_max=True`` made a 1 m scanner.
+    DESIGN.md: bad input raises a specific exception naming the field, at the API edge."""
+    with pytest.raises(ValidationError, match=field):
+        _own_scanner(**kw)
+
+
+def test_own_noiseless_scanner_sees_a_wall_at_d_over_cos_control() -> None:
+    """Control: a scanner with ``NoiseModel(sigma=0, resolution=0)`` and ``range_max=inf``
+    (allowed, as LaserScan allows it) in front of a wall x = 2 m reads 2 / cos(theta) exactly
+    (hand geometry) at every beam."""
+    model = _own_scanner(noise=NoiseModel(sigma=0.0, resolution=0.0), range_max=float("inf"))
+    wall = Primitives(np.array([[2.0, -20.0, 2.0, 20.0]]), np.zeros((0, 3)))
+    true, _ = cast_rays((0.0, 0.0), model.angles, wall)
+    scan = model.make_scan(true, 0.0, np.random.default_rng(0))
+    assert scan.ranges == pytest.approx(2.0 / np.cos(scan.angles), rel=1e-12)
