@@ -120,13 +120,19 @@ class AveragedPosteriorDecision:
 
     @property
     def mean(self) -> Any:
-        """Mean of :math:`P(x = s)` over the stored posteriors (``None`` before the first)."""
+        """Mean of :math:`P(x = s)` over the stored posteriors (``None`` before the first).
+
+        A Fraction when every stored value is exact; otherwise the float nearest the exact mean
+        of the values (rounded once, so ``n`` posteriors all equal to ``x`` average to ``x``).
+        """
         if not self._values:
             return None
-        total = sum(self._values, Fraction(0)) if all(
-            isinstance(v, Fraction | int) for v in self._values
-        ) else math.fsum(float(v) for v in self._values)
-        return total / len(self._values)
+        exact = all(isinstance(v, Fraction | int) for v in self._values)
+        # The exact sum of the floats, divided, then rounded once: fsum(...) / n rounded twice,
+        # and three posteriors of 0.7 averaged to 0.6999999999999998 (below a threshold of 0.7).
+        total = sum((Fraction(v) for v in self._values), Fraction(0))
+        mean = total / len(self._values)
+        return mean if exact else float(mean)
 
     def update(self, posterior: Posterior) -> bool | None:
         """Add a posterior; return the decision (``None`` while fewer than ``window`` were seen).
