@@ -8,6 +8,7 @@ arithmetic. Entries count as exact when every one is an ``int`` (numpy's integer
 
 from __future__ import annotations
 
+import math
 import numbers
 from collections.abc import Sequence
 from fractions import Fraction
@@ -76,6 +77,20 @@ def to_arrays(value: ExactArrayLike, name: str) -> tuple[FloatArray, ObjArray | 
         raise NonFiniteError(f"{name}: expected finite values, got NaN or infinity in {arr.tolist()}")
     arr.setflags(write=False)
     return arr, exact
+
+
+def log_exact(arr: FloatArray, exact: ObjArray | None) -> FloatArray:
+    r"""``np.log(arr)`` (``-inf`` for 0), with the log of every entry that ``exact`` holds as a
+    positive Fraction below the float range (``Fraction(1, 10**400)``, 0.0 as a float) taken from
+    its integers, :math:`\ln a - \ln b`, instead of ``-inf``: the log-space filter read such a
+    likelihood or prior as impossible where the exact filter gave its posterior."""
+    with np.errstate(divide="ignore"):
+        out = np.log(arr)
+    if exact is not None:
+        for idx in zip(*np.nonzero((arr == 0) & np.asarray(exact > 0, dtype=bool)), strict=True):
+            x = Fraction(exact[idx])
+            out[idx] = math.log(x.numerator) - math.log(x.denominator)
+    return out
 
 
 def normalise_columns(arr: FloatArray) -> FloatArray:

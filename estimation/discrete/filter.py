@@ -35,6 +35,7 @@ from estimation.discrete._prob import (
     ObjArray,
     check_nonnegative,
     fmt,
+    log_exact,
     to_arrays,
     trusted_categorical,
 )
@@ -580,7 +581,8 @@ class LogDiscreteBayesFilter(_FilterBase):
     (:math:`10^{-308}`) stay representable and the accumulated log evidence
     does not underflow. The shifted linear form is used for every row whose sum
     stays above ``1e-250``; the rows fed only by vanishingly small states get
-    the full log-sum-exp. Floats only (Fractions are converted).
+    the full log-sum-exp. Floats only: Fractions are converted, and one below the float
+    range (a prior or likelihood of ``Fraction(1, 10**400)``) keeps its log, not ``-inf``.
 
     Parameters
     ----------
@@ -596,8 +598,8 @@ class LogDiscreteBayesFilter(_FilterBase):
         max_history: int | None = 10_000,
     ) -> None:
         super().__init__(prior, transition, measurement, max_history)
-        with np.errstate(divide="ignore"):
-            self._logp: FloatArray = np.log(prior.as_float())
+        # an exact prior keeps the log of a Fraction below the float range (1/10**400), not -inf
+        self._logp: FloatArray = log_exact(prior.as_float(), prior.probs if prior.exact else None)
         self._log_t: dict[tuple[str | None, float | None], FloatArray] = {}
         self._belief_cache: Categorical | None = prior
 
@@ -657,9 +659,8 @@ class LogDiscreteBayesFilter(_FilterBase):
             label, _, _ = self._likelihood_vector(z)
             assert self.measurement is not None
             return label, self.measurement.log_likelihood(z)
-        _, lik, _ = self._likelihood_vector(z)
-        with np.errstate(divide="ignore"):
-            return None, np.log(lik)
+        _, lik, lik_exact = self._likelihood_vector(z)
+        return None, log_exact(lik, lik_exact)
 
     def _update(self, logpbar: FloatArray, loglik: FloatArray, label: str | None) -> tuple[
         float, FloatArray

@@ -25,6 +25,7 @@ from estimation.discrete._prob import (
     check_labels,
     check_nonnegative,
     is_exact_scalar,
+    log_exact,
     low_precision_dtype,
     to_arrays,
 )
@@ -110,8 +111,7 @@ class LikelihoodTable:
         self.matrix: FloatArray = m
         self.exact_matrix: ObjArray | None = m_exact
         self.exact = m_exact is not None
-        with np.errstate(divide="ignore"):
-            self.log_matrix: FloatArray = np.log(m)
+        self.log_matrix: FloatArray = log_exact(m, m_exact)  # 1/10**400 keeps its log, not -inf
         self.log_matrix.setflags(write=False)
         self._index = {lab: i for i, lab in enumerate(self.labels)}
 

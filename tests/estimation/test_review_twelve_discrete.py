@@ -1,0 +1,101 @@
+"""Review round twelve: discrete Bayes filters checked as a user checks their own Bayes updates.
+
+Every expected value is worked by hand (fractions.Fraction) or comes from an independent
+oracle (filterpy.discrete_bayes, scipy.stats.norm); none is the library's own output.
+"""
+
+from __future__ import annotations
+
+import math
+from fractions import Fraction as F
+
+import numpy as np
+import pytest
+
+from estimation.beliefs import Categorical
+from estimation.discrete import (
+    AveragedPosteriorDecision,
+    DiscreteBayesFilter,
+    LikelihoodTable,
+    LogDiscreteBayesFilter,
+    averaged_posterior_decision,
+)
+
+# --- the averaged-posterior decision at exactly the threshold --------------------------------
+
+
+@pytest.mark.parametrize(("threshold", "window"), [(0.7, 3), (0.9, 9), (0.95, 3), (0.85, 13), (0.99, 6)])
+def test_averaged_decision_of_posteriors_equal_to_the_threshold_passes(threshold: float, window: int) -> None:
+    """``window`` posteriors all equal to the threshold average to the threshold, and the rule
+    (paper 2: pass when P_av >= P_th) must accept. By hand: (n x) / n = x >= x.
+
+    The mean was ``math.fsum(values) / n``, rounded twice: three posteriors of 0.7 averaged to
+    0.6999999999999998 and the rule said False (so did 9 x 0.9, 3 x 0.95, 13 x 0.85, 6 x 0.99).
+    """
+    rule = AveragedPosteriorDecision("FS", threshold=threshold, window=window)
+    post = Categorical([threshold, 1.0 - threshold], ("FS", "OB"))
+    decisions = [rule.update(post) for _ in range(window)]
+    assert decisions[-1] is True
+    assert rule.mean == threshold  # the mean of n equal values is that value
+    assert averaged_posterior_decision([threshold] * window, "FS", threshold, window) is True
+
+
+def test_averaged_decision_control_default_threshold_and_below() -> None:
+    """Control (passes before and after): the paper's 0.8 over five posteriors of 0.8 passes, and
+    five of 0.79 do not (mean 0.79 < 0.8 by hand)."""
+    assert averaged_posterior_decision([0.8] * 5, "FS", 0.8, 5) is True
+    assert averaged_posterior_decision([0.79] * 5, "FS", 0.8, 5) is False
+    # exact posteriors keep an exact mean: (7/10 + 9/10) / 2 = 4/5 reaches the written 0.8
+    rule = AveragedPosteriorDecision("FS", 0.8, 2)
+    rule.update(F(7, 10))
+    assert rule.update(F(9, 10)) is True and rule.mean == F(4, 5)
+
+
+# --- the log-space filter and exact numbers below the float range ----------------------------
+
+
+def test_log_filter_keeps_a_fraction_likelihood_below_the_float_range() -> None:
+    """A likelihood vector of exact Fractions (1/10**400, 1/10**401) is a valid measurement:
+    by hand the posterior from (1/2, 1/2) is (10/11, 1/11), as DiscreteBayesFilter gives exactly.
+    LogDiscreteBayesFilter, the filter documented for likelihoods below the float range, took the
+    log of their float values (0.0) and raised ZeroEvidenceError."""
+    tiny = [F(1, 10**400), F(1, 10**401)]
+    lf = LogDiscreteBayesFilter(Categorical([F(1, 2), F(1, 2)]))
+    post = lf.update(tiny)
+    np.testing.assert_allclose(post.probs, [10 / 11, 1 / 11], rtol=1e-12)
+    # log eta = log((1/2) 10^-400 + (1/2) 10^-401) = log(11/20) - 400 log 10, by hand
+    want = math.log(11 / 20) - 400 * math.log(10)
+    assert lf.log_marginal_likelihood == pytest.approx(want, rel=1e-12)
+    assert DiscreteBayesFilter(Categorical([F(1, 2), F(1, 2)])).update(tiny).probs.tolist() == [
+        F(10, 11), F(1, 11)
+    ]
+
+
+def test_log_filter_keeps_a_table_row_below_the_float_range() -> None:
+    """The same row given as an exact LikelihoodTable label: posterior (10/11, 1/11) by hand."""
+    table = LikelihoodTable({"far": [F(1, 10**400), F(1, 10**401)]}, exhaustive=False)
+    lf = LogDiscreteBayesFilter(Categorical([0.5, 0.5]), measurement=table)
+    np.testing.assert_allclose(lf.update("far").probs, [10 / 11, 1 / 11], rtol=1e-12)
+    assert table.log_likelihood("far")[0] == pytest.approx(-400 * math.log(10), rel=1e-14)
+
+
+def test_log_filter_keeps_an_exact_prior_below_the_float_range() -> None:
+    """Prior (10^-400, 1 - 10^-400) and a measurement only state 0 explains (L = (1, 0)): by hand
+    the posterior is (1, 0), as DiscreteBayesFilter gives. The log filter read the prior's first
+    entry as 0.0 (log -inf) and raised ZeroEvidenceError."""
+    prior = Categorical([F(1, 10**400), 1 - F(1, 10**400)])
+    assert DiscreteBayesFilter(prior).update([1, 0]).probs.tolist() == [1, 0]
+    lf = LogDiscreteBayesFilter(prior)
+    assert lf.log_probs[0] == pytest.approx(-400 * math.log(10), rel=1e-14)
+    assert lf.update([1, 0]).probs.tolist() == [1.0, 0.0]
+
+
+def test_log_filter_control_zero_likelihood_still_raises() -> None:
+    """Control: an exact zero stays impossible (log -inf), and a likelihood of exact zeros
+    still raises ZeroEvidenceError, before and after the fix."""
+    from estimation.errors import ZeroEvidenceError
+
+    lf = LogDiscreteBayesFilter(Categorical([F(1, 2), F(1, 2)]))
+    with pytest.raises(ZeroEvidenceError):
+        lf.update([F(0), F(0)])
+    np.testing.assert_allclose(lf.update([F(1, 4), F(3, 4)]).probs, [0.25, 0.75], rtol=1e-15)
