@@ -433,7 +433,7 @@ def last_posterior_decision(
     -------
     bool or None
     """
-    if not posteriors:
+    if len(posteriors) == 0:  # not `not posteriors`: numpy refuses the truth value of an array
         return None
     return LastPosteriorDecision(state, threshold).update(posteriors[-1])
 
