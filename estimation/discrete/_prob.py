@@ -71,6 +71,9 @@ def to_arrays(value: ExactArrayLike, name: str) -> tuple[FloatArray, ObjArray | 
         exact.setflags(write=False)
     try:
         arr = np.asarray(raw, dtype=float)
+    except OverflowError as exc:  # an int or Fraction beyond float64 (10**400), as real_array says
+        raise ValidationError(f"{name}: expected real numbers within float64's range (about 1.8e308), "
+                              "got one too large for a float") from exc
     except (TypeError, ValueError) as exc:
         raise ValidationError(f"{name}: expected numbers, got {raw.dtype} entries") from exc
     if not np.all(np.isfinite(arr)):

@@ -99,3 +99,51 @@ def test_log_filter_control_zero_likelihood_still_raises() -> None:
     with pytest.raises(ZeroEvidenceError):
         lf.update([F(0), F(0)])
     np.testing.assert_allclose(lf.update([F(1, 4), F(3, 4)]).probs, [0.25, 0.75], rtol=1e-15)
+
+
+# --- the pure decision functions on a numpy array of posteriors -----------------------------
+
+
+def test_last_posterior_decision_takes_a_numpy_array_like_the_averaged_rule() -> None:
+    """``last_posterior_decision`` is documented for a sequence of P(state) values, and its sibling
+    ``averaged_posterior_decision`` takes a numpy array of them; ``not posteriors`` raised numpy's
+    bare ValueError ("truth value of an array ... is ambiguous") for an array of two or more and
+    for an empty one. By hand: the last value 0.85 >= 0.8 passes, 0.75 does not, none is None."""
+    from estimation.discrete import last_posterior_decision
+
+    assert last_posterior_decision(np.array([0.9, 0.8, 0.85])) is True
+    assert last_posterior_decision(np.array([0.9, 0.8, 0.75])) is False
+    assert last_posterior_decision(np.array([])) is None
+    # control: a list and a one-element array worked before
+    assert last_posterior_decision([0.9, 0.8, 0.85]) is True
+    assert last_posterior_decision(np.array([0.85])) is True
+    assert averaged_posterior_decision(np.array([0.9, 0.8, 0.85]), window=3) is True
+
+
+# --- exact numbers beyond float64's range in a likelihood, table or matrix --------------------
+
+
+@pytest.mark.parametrize("big", [10**400, F(10**400, 3)], ids=["int", "fraction"])
+def test_likelihood_beyond_float_range_is_a_validation_error_naming_the_field(big: object) -> None:
+    """A likelihood vector, table row or matrix holding an exact number beyond float64's range
+    raised a bare OverflowError from numpy's float conversion (``int too large to convert to
+    float``), naming no field; real_array, its sibling, already says ValidationError naming the
+    field (round eleven's fix). Expected: ValidationError whose message names the field."""
+    from estimation.discrete import MarkovTransition
+    from estimation.errors import ValidationError
+
+    f = DiscreteBayesFilter(Categorical([F(1, 2), F(1, 2)]))
+    with pytest.raises(ValidationError, match="likelihood"):
+        f.update([big, 1])
+    assert f.belief.probs.tolist() == [F(1, 2), F(1, 2)]  # unchanged
+    with pytest.raises(ValidationError, match="table"):
+        LikelihoodTable({"a": [big, 1]}, exhaustive=False)
+    with pytest.raises(ValidationError, match="matrix"):
+        MarkovTransition([[big, 0], [1 - big, 1]])
+
+
+def test_likelihood_at_the_edge_of_float_range_control() -> None:
+    """Control: 10**308 fits a float; the exact posterior of L = (10**308, 1) from (1/2, 1/2) is
+    (10**308 / (10**308 + 1), 1 / (10**308 + 1)) by hand."""
+    post = DiscreteBayesFilter(Categorical([F(1, 2), F(1, 2)])).update([10**308, 1])
+    assert post.probs.tolist() == [F(10**308, 10**308 + 1), F(1, 10**308 + 1)]
