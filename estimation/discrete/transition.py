@@ -722,6 +722,13 @@ class GaussianTurnTransition(Transition):
         k = self.n_states
         w = 2.0 * math.pi / k
         mu = self.turn_rate * dt
+        if not math.isfinite(mu):  # int(round(inf)) raised a bare OverflowError
+            raise NonFiniteError(f"turn_rate * dt: expected a finite heading change, got {mu} rad "
+                                 f"(turn_rate {self.turn_rate} rad/s over dt {dt} s)")
+        # c_d depends on mu only modulo a full turn (it shifts every wrap n by K bins): reduced
+        # first, so that (n +- 1/2) w - mu keeps its digits (mu = 1e17 rad lost them all, every
+        # bin's mass came out 0 and the kernel NaN); unchanged for |mu| < 2 pi
+        mu = math.fmod(mu, 2.0 * math.pi)
         s = self.sigma_per_sqrt_s * math.sqrt(dt)
         c = np.zeros(k)
         if s <= 1e-12 * w:  # a width far below one bin is a deterministic shift
@@ -765,7 +772,8 @@ class GaussianTurnTransition(Transition):
         ValidationError
             If ``dt`` is None or not numeric.
         NonFiniteError, TimeOrderError
-            For a non-finite or negative ``dt``.
+            For a non-finite or negative ``dt``; the first also when ``turn_rate * dt``
+            overflows.
         """
         self._no_control(u)
         dt_ok = check_dt(dt)

@@ -147,3 +147,55 @@ def test_likelihood_at_the_edge_of_float_range_control() -> None:
     (10**308 / (10**308 + 1), 1 / (10**308 + 1)) by hand."""
     post = DiscreteBayesFilter(Categorical([F(1, 2), F(1, 2)])).update([10**308, 1])
     assert post.probs.tolist() == [F(10**308, 10**308 + 1), F(1, 10**308 + 1)]
+
+
+# --- the Gaussian-turn kernel for a large heading change -------------------------------------
+
+
+def _wrapped_normal_bins(k: int, sigma: float, mu: float) -> np.ndarray:
+    """Oracle: c_d = sum over n = d mod K of Phi(((n + 1/2) w - mu) / s) - Phi(((n - 1/2) w - mu) / s)
+    with Phi(x) = erfc(-x / sqrt 2) / 2 from math.erfc, for |mu| < 2 pi."""
+
+    def phi(x: float) -> float:
+        return 0.5 * math.erfc(-x / math.sqrt(2.0))
+
+    w = 2 * math.pi / k
+    c = np.zeros(k)
+    for n in range(-50 * k, 50 * k):
+        c[n % k] += phi(((n + 0.5) * w - mu) / sigma) - phi(((n - 0.5) * w - mu) / sigma)
+    return c
+
+
+def test_gaussian_turn_kernel_for_a_heading_change_of_many_turns_is_finite() -> None:
+    """The kernel depends on omega dt only modulo 2 pi. omega dt = 1e17 rad (turn_rate 1e17 rad/s,
+    dt 1 s, sigma 0.01) gave a NaN matrix, silently: (n +- 1/2) w - mu lost every digit at 1e17,
+    each bin's mass came out 0 and c / c.sum() was 0 / 0. Expected: a distribution, equal to the
+    oracle at mu = fmod(1e17, 2 pi) (the float 1e17 is an exact integer, its remainder exact)."""
+    from estimation.discrete import GaussianTurnTransition
+
+    g = GaussianTurnTransition(8, 0.01, turn_rate=1e17)
+    k = g.kernel(1.0)
+    assert np.all(np.isfinite(k)) and k.sum() == pytest.approx(1.0, abs=1e-12)
+    np.testing.assert_allclose(k, _wrapped_normal_bins(8, 0.01, math.fmod(1e17, 2 * math.pi)), atol=1e-12)
+
+
+def test_gaussian_turn_heading_change_overflow_is_a_named_error() -> None:
+    """turn_rate 1e300 rad/s over dt 1e10 s overflows to an infinite heading change; with sigma 0
+    this raised a bare OverflowError (int(round(inf))). Expected: NonFiniteError naming it."""
+    from estimation.discrete import GaussianTurnTransition
+    from estimation.errors import NonFiniteError
+
+    with pytest.raises(NonFiniteError, match="turn_rate"):
+        GaussianTurnTransition(8, 0.0, turn_rate=1e300).matrix(dt=1e10)
+
+
+def test_gaussian_turn_control_a_small_drift_matches_the_oracle() -> None:
+    """Control (before and after): K = 8, sigma 0.5 rad/sqrt(s), omega 0.3 rad/s, dt 0.7 s;
+    and the same drift plus three full turns (mu + 6 pi) gives the same kernel to 1e-12."""
+    from estimation.discrete import GaussianTurnTransition
+
+    mu, s = 0.3 * 0.7, 0.5 * math.sqrt(0.7)
+    want = _wrapped_normal_bins(8, s, mu)
+    np.testing.assert_allclose(GaussianTurnTransition(8, 0.5, 0.3).kernel(0.7), want, atol=1e-12)
+    rate = (mu + 6 * math.pi) / 0.7
+    np.testing.assert_allclose(GaussianTurnTransition(8, 0.5, rate).kernel(0.7), want, atol=1e-12)
