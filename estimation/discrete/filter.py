@@ -624,8 +624,9 @@ class LogDiscreteBayesFilter(_FilterBase):
         cached = self._log_t.get(key)
         if cached is None:
             assert self.transition is not None
-            with np.errstate(divide="ignore"):
-                cached = np.log(self.transition.matrix(u, dt))
+            # an exact model's entries below the float range (1/10**400) keep their logs
+            exact = exact_matrix_checked(self.transition, u, dt, self.n_states)
+            cached = log_exact(np.asarray(self.transition.matrix(u, dt), dtype=float), exact)
             if len(self._log_t) >= 128:
                 self._log_t.clear()
             self._log_t[key] = cached

@@ -199,3 +199,22 @@ def test_gaussian_turn_control_a_small_drift_matches_the_oracle() -> None:
     np.testing.assert_allclose(GaussianTurnTransition(8, 0.5, 0.3).kernel(0.7), want, atol=1e-12)
     rate = (mu + 6 * math.pi) / 0.7
     np.testing.assert_allclose(GaussianTurnTransition(8, 0.5, rate).kernel(0.7), want, atol=1e-12)
+
+
+def test_log_filter_keeps_an_exact_transition_entry_below_the_float_range() -> None:
+    """T = [[1 - e, 0], [e, 1]] with e = 1/10**400 (exact, column-stochastic), prior (1, 0):
+    by hand the prediction is (1 - e, e), and the measurement L = (0, 1) that only state 1
+    explains gives the posterior (0, 1) with log eta = log e = -400 ln 10, as DiscreteBayesFilter
+    gives exactly. The log filter took log T of the float matrix (e read as 0.0, log -inf) and
+    raised ZeroEvidenceError."""
+    from estimation.discrete import MarkovTransition
+
+    e = F(1, 10**400)
+    chain = MarkovTransition([[1 - e, 0], [e, 1]])
+    exact = DiscreteBayesFilter(Categorical([1, 0]), chain)
+    rec = exact.step(None, [0, 1])
+    assert rec.predicted.probs.tolist() == [1 - e, e] and rec.posterior.probs.tolist() == [0, 1]
+    lf = LogDiscreteBayesFilter(Categorical([1, 0]), chain)
+    lrec = lf.step(None, [0, 1])
+    assert lrec.posterior.probs.tolist() == [0.0, 1.0]
+    assert lrec.log_evidence == pytest.approx(-400 * math.log(10), rel=1e-14)
