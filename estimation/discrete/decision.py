@@ -14,6 +14,7 @@ accepted), ``False`` (rejected) or ``None`` (undecided: not enough evidence yet)
 
 from __future__ import annotations
 
+import itertools
 import math
 import numbers
 import sys
@@ -413,7 +414,8 @@ def averaged_posterior_decision(
     """
     rule = AveragedPosteriorDecision(state, threshold, window)
     decision = None
-    for p in posteriors[-rule.window:]:
+    # the last `window`, oldest first, without slicing: a deque (a Sequence) has no slices
+    for p in reversed(list(itertools.islice(reversed(posteriors), rule.window))):
         decision = rule.update(p)
     return decision
 

@@ -218,3 +218,19 @@ def test_log_filter_keeps_an_exact_transition_entry_below_the_float_range() -> N
     lrec = lf.step(None, [0, 1])
     assert lrec.posterior.probs.tolist() == [0.0, 1.0]
     assert lrec.log_evidence == pytest.approx(-400 * math.log(10), rel=1e-14)
+
+
+def test_averaged_posterior_decision_takes_a_deque() -> None:
+    """A ``collections.deque`` is a ``collections.abc.Sequence`` (the documented input), and the
+    natural container for a sliding window of posteriors, but ``posteriors[-window:]`` raised
+    TypeError (a deque has no slices). By hand: the last five of (0.5, 0.9 x 5) average 0.9 >=
+    0.8; the last five of (0.9 x 5, 0.5) average (4 x 0.9 + 0.5) / 5 = 0.82 >= 0.8; of
+    (0.5 x 3, 0.9 x 3), (0.5, 0.5, 0.9, 0.9, 0.9), 3.7 / 5 = 0.74 < 0.8."""
+    from collections import deque
+
+    assert averaged_posterior_decision(deque([0.5, 0.9, 0.9, 0.9, 0.9, 0.9])) is True
+    assert averaged_posterior_decision(deque([0.9] * 5 + [0.5])) is True
+    assert averaged_posterior_decision(deque([0.5] * 3 + [0.9] * 3)) is False
+    # control: the same as lists, and too few for the window
+    assert averaged_posterior_decision([0.5] * 3 + [0.9] * 3) is False
+    assert averaged_posterior_decision([0.9] * 4) is None
