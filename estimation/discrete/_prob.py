@@ -96,6 +96,20 @@ def log_exact(arr: FloatArray, exact: ObjArray | None) -> FloatArray:
     return out
 
 
+TINY = float(np.finfo(float).tiny)  # the smallest normal float, 2.2e-308
+
+
+def underflowed(prod: FloatArray, lik: FloatArray, pbar: FloatArray) -> Any:
+    r"""Where a product :math:`L_i \bar p_i` of two non-zero factors fell below the normal float
+    range (to 0, or to a subnormal of a few digits), over the last axis: a bool, or one per row.
+
+    Its posterior :math:`L_i \bar p_i / \eta` may still be a normal float: ``L = (1e-200, 1e-100)``
+    on the belief ``(1e-200, 1)`` gives :math:`10^{-400} / 10^{-100} = 10^{-300}`, which dividing
+    the underflowed product set to 0, losing the state for good.
+    """
+    return np.any((prod < TINY) & (lik > 0) & (pbar > 0), axis=-1)
+
+
 def normalise_columns(arr: FloatArray) -> FloatArray:
     r"""A read-only copy of a float matrix with every column divided by its sum.
 

@@ -25,11 +25,13 @@ from numpy.typing import ArrayLike, NDArray
 from estimation._validation import check_int, real_array, sum_tolerance
 from estimation.beliefs import Categorical
 from estimation.discrete._prob import (
+    TINY,
     FloatArray,
     check_labels,
     check_nonnegative,
     to_arrays,
     trusted_categorical,
+    underflowed,
 )
 from estimation.discrete.measurement import LikelihoodTable
 from estimation.discrete.transition import Transition, check_dt, propagate_checked
@@ -303,8 +305,9 @@ class BatchDiscreteBayesFilter:
         ZeroEvidenceError
             If any updated filter has :math:`\eta_n = 0` exactly (the message
             lists them); no filter is changed. Rows whose products
-            :math:`L_{ni}\bar p_{ni}` sum below ``1e-250`` are rescaled by their
-            largest in log space instead of underflowing to zero (their
+            :math:`L_{ni}\bar p_{ni}` sum below ``1e-250``, or hold one that underflows below
+            the normal float range, are rescaled by their largest in log space instead of
+            underflowing to zero (their
             :attr:`evidence` may then read 0 while :attr:`log_marginal_likelihood`
             stays finite).
         """
@@ -321,6 +324,8 @@ class BatchDiscreteBayesFilter:
         prod = lik * self._p if all_have else np.where(have[:, None], lik * self._p, self._p)
         eta = prod.sum(axis=1)
         tiny = ~(eta > _SAFE_SUM)
+        if float(prod.min()) < TINY:  # a product below the normal range: its posterior may not be
+            tiny |= have & underflowed(prod, lik, self._p)
         log_eta = np.log(np.where(tiny, 1.0, eta))  # tiny rows: filled in below
         norm = eta
         if tiny.any():

@@ -31,6 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 from estimation._validation import check_int, real_array
 from estimation.beliefs import Categorical
 from estimation.discrete._prob import (
+    TINY,
     FloatArray,
     ObjArray,
     check_nonnegative,
@@ -38,6 +39,7 @@ from estimation.discrete._prob import (
     log_exact,
     to_arrays,
     trusted_categorical,
+    underflowed,
 )
 from estimation.discrete.measurement import LikelihoodTable
 from estimation.discrete.transition import Transition, check_dt, exact_matrix_checked, propagate_checked
@@ -313,7 +315,8 @@ class DiscreteBayesFilter(_FilterBase):
     from that step on. Models are validated when built and a likelihood
     vector when passed, not re-checked per step. When the float products
     :math:`L_i \bar p_i` sum below ``1e-250`` (tiny likelihoods, e.g.
-    ``[5e-324, 5e-324]``), they are rescaled by their largest in log space, as
+    ``[5e-324, 5e-324]``), or one of them underflows below the normal float range
+    (``1e-200 * 1e-200``), they are rescaled by their largest in log space, as
     the log-space filter does, so only an evidence that is exactly zero raises
     :class:`ZeroEvidenceError`; :attr:`StepRecord.log_evidence` then stays finite
     while :attr:`StepRecord.evidence` may underflow to 0.
@@ -403,10 +406,11 @@ class DiscreteBayesFilter(_FilterBase):
         pbar_f = np.asarray(pbar, dtype=float)
         prod_f = lik * pbar_f
         eta_f = float(prod_f.sum())
-        if eta_f > _SAFE_SUM:
+        if eta_f > _SAFE_SUM and not (float(prod_f.min()) < TINY and underflowed(prod_f, lik, pbar_f)):
             return label, lik, eta_f, trusted_categorical(prod_f / eta_f, self.labels)
-        # The products are tiny or underflowed (e.g. a likelihood [5e-324, 5e-324]): rescale them
-        # by their largest in log space, so that only an evidence that is exactly zero raises.
+        # The products are tiny or underflowed (e.g. a likelihood [5e-324, 5e-324], or one product
+        # of 1e-400 beside 1e-100): rescale them by their largest in log space, so that only an
+        # evidence that is exactly zero raises and no posterior within the float range is lost.
         with np.errstate(divide="ignore"):
             log_prod = np.log(lik) + np.log(pbar_f)
         top = float(log_prod.max())

@@ -234,3 +234,61 @@ def test_averaged_posterior_decision_takes_a_deque() -> None:
     # control: the same as lists, and too few for the window
     assert averaged_posterior_decision([0.5] * 3 + [0.9] * 3) is False
     assert averaged_posterior_decision([0.9] * 4) is None
+
+
+# --- a product underflowing while its posterior is a normal float ----------------------------
+
+
+def _two_updates(make):  # type: ignore[no-untyped-def]
+    """(1/2, 1/2), then L = (1e-200, 1): the belief is (1e-200, 1) / (1 + 1e-200) ~ (1e-200, 1);
+    then L = (1e-200, 1e-100): the products are (1e-400, 1e-100), the posterior of state 0 is
+    1e-400 / (1e-400 + 1e-100) = 1e-300 by hand, a normal float."""
+    f = make()
+    f.update([1e-200, 1.0])
+    return f, f.update([1e-200, 1e-100])
+
+
+@pytest.mark.parametrize("kind", ["linear", "log"])
+def test_posterior_within_float_range_survives_an_underflowed_product(kind: str) -> None:
+    """DiscreteBayesFilter multiplied L_i pbar_i = 1e-200 * 1e-200 to 0.0 before dividing by the
+    evidence 1e-100, so the posterior 1e-300 (a normal float, by hand above) became 0 and the
+    state was lost for good: a later L = (1, 1e-250) gave (0, 1) where by hand it is
+    (1e-300 / (1e-300 + 1e-250), ...) = (1e-50, 1), and L = (1, 0) raised ZeroEvidenceError
+    although the evidence is 1e-300 > 0 (the class notes: only an evidence that is exactly zero
+    raises). The log filter gets all three right (control)."""
+    cls = DiscreteBayesFilter if kind == "linear" else LogDiscreteBayesFilter
+    f, post = _two_updates(lambda: cls(Categorical([0.5, 0.5])))
+    assert post[0] == pytest.approx(1e-300, rel=1e-12)
+    g, _ = _two_updates(lambda: cls(Categorical([0.5, 0.5])))
+    assert f.update([1.0, 1e-250])[0] == pytest.approx(1e-50, rel=1e-12)
+    rec = g.step(None, [1.0, 0.0])
+    assert rec.posterior.probs.tolist() == [1.0, 0.0]
+    assert rec.log_evidence == pytest.approx(-300 * math.log(10), rel=1e-12)
+
+
+def test_batch_posterior_within_float_range_survives_an_underflowed_product() -> None:
+    """The same in BatchDiscreteBayesFilter (row 0; row 1 masked as a control, kept at (1/2, 1/2)):
+    the posterior 1e-300 by hand, and a log marginal likelihood of
+    log((1 + 1e-200) / 2) + log(1e-100 (1 + 1e-300) / (1 + 1e-200)) ~ log(1/2) - 100 ln 10."""
+    from estimation.discrete import BatchDiscreteBayesFilter
+
+    b = BatchDiscreteBayesFilter([[0.5, 0.5], [0.5, 0.5]])
+    b.update([[1e-200, 1.0], [1e-200, 1.0]], mask=np.array([True, False]))
+    b.update([[1e-200, 1e-100], [1e-200, 1e-100]], mask=np.array([True, False]))
+    assert b.probs[0, 0] == pytest.approx(1e-300, rel=1e-12)
+    assert b.probs[1].tolist() == [0.5, 0.5]
+    assert b.log_marginal_likelihood[0] == pytest.approx(math.log(0.5) - 100 * math.log(10), rel=1e-14)
+    b.update([[1.0, 0.0], [1.0, 0.0]], mask=np.array([True, False]))
+    assert b.probs[0].tolist() == [1.0, 0.0]
+
+
+def test_underflow_control_ordinary_products_unchanged() -> None:
+    """Control: products far from underflow take the linear path, posteriors as filterpy's
+    discrete_bayes.update gives them, and an exact zero likelihood keeps its state at 0."""
+    from filterpy.discrete_bayes import update
+
+    prior, lik = np.array([0.2, 0.3, 0.5]), np.array([0.9, 0.0, 0.1])
+    want = update(lik, prior.copy())
+    got = DiscreteBayesFilter(Categorical(prior)).update(lik).probs
+    np.testing.assert_allclose(got, want, rtol=1e-15)
+    assert got[1] == 0.0
