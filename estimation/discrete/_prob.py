@@ -82,21 +82,22 @@ def to_arrays(value: ExactArrayLike, name: str) -> tuple[FloatArray, ObjArray | 
     return arr, exact
 
 
+TINY = float(np.finfo(float).tiny)  # the smallest normal float, 2.2e-308
+
+
 def log_exact(arr: FloatArray, exact: ObjArray | None) -> FloatArray:
     r"""``np.log(arr)`` (``-inf`` for 0), with the log of every entry that ``exact`` holds as a
-    positive Fraction below the float range (``Fraction(1, 10**400)``, 0.0 as a float) taken from
-    its integers, :math:`\ln a - \ln b`, instead of ``-inf``: the log-space filter read such a
-    likelihood or prior as impossible where the exact filter gave its posterior."""
+    positive Fraction below the normal float range (``Fraction(1, 10**400)``, 0.0 as a float, or
+    ``Fraction(1, 10**322)``, a subnormal 1.2 % off) taken from its integers,
+    :math:`\ln a - \ln b`: the log-space filter read the first as impossible (``-inf``) where the
+    exact filter gave its posterior."""
     with np.errstate(divide="ignore"):
         out = np.log(arr)
     if exact is not None:
-        for idx in zip(*np.nonzero((arr == 0) & np.asarray(exact > 0, dtype=bool)), strict=True):
+        for idx in zip(*np.nonzero((arr < TINY) & np.asarray(exact > 0, dtype=bool)), strict=True):
             x = Fraction(exact[idx])
             out[idx] = math.log(x.numerator) - math.log(x.denominator)
     return out
-
-
-TINY = float(np.finfo(float).tiny)  # the smallest normal float, 2.2e-308
 
 
 def underflowed(prod: FloatArray, lik: FloatArray, pbar: FloatArray) -> Any:

@@ -292,3 +292,15 @@ def test_underflow_control_ordinary_products_unchanged() -> None:
     got = DiscreteBayesFilter(Categorical(prior)).update(lik).probs
     np.testing.assert_allclose(got, want, rtol=1e-15)
     assert got[1] == 0.0
+
+
+def test_log_filter_takes_the_log_of_a_subnormal_fraction_exactly() -> None:
+    """Fraction(1, 10**322) is a subnormal float 9.88e-323, 1.2 % off; its log is -322 ln 10 by
+    hand. The log filter's log likelihood from the exact value: the posterior of
+    L = (1/10**322, 1/10**323) from (1/2, 1/2) is (10/11, 1/11) by hand, where the floats
+    (9.88e-323, 9.88e-324) give 10.0 / 11 only by luck of rounding and ln L_0 is 0.012 off."""
+    lf = LogDiscreteBayesFilter(Categorical([F(1, 2), F(1, 2)]))
+    rec = lf.step(None, [F(1, 10**322), F(1, 10**323)])
+    assert rec.log_likelihood is not None
+    np.testing.assert_allclose(rec.log_likelihood, [-322 * math.log(10), -323 * math.log(10)], rtol=1e-14)
+    np.testing.assert_allclose(rec.posterior.probs, [10 / 11, 1 / 11], rtol=1e-12)
