@@ -11,6 +11,8 @@ from fractions import Fraction as F
 
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from estimation.beliefs import Categorical
 from estimation.discrete import (
@@ -258,9 +260,9 @@ def test_posterior_within_float_range_survives_an_underflowed_product(kind: str)
     raises). The log filter gets all three right (control)."""
     cls = DiscreteBayesFilter if kind == "linear" else LogDiscreteBayesFilter
     f, post = _two_updates(lambda: cls(Categorical([0.5, 0.5])))
-    assert post[0] == pytest.approx(1e-300, rel=1e-12)
+    assert post[0] == pytest.approx(1e-300, rel=1e-12, abs=0)
     g, _ = _two_updates(lambda: cls(Categorical([0.5, 0.5])))
-    assert f.update([1.0, 1e-250])[0] == pytest.approx(1e-50, rel=1e-12)
+    assert f.update([1.0, 1e-250])[0] == pytest.approx(1e-50, rel=1e-12, abs=0)
     rec = g.step(None, [1.0, 0.0])
     assert rec.posterior.probs.tolist() == [1.0, 0.0]
     assert rec.log_evidence == pytest.approx(-300 * math.log(10), rel=1e-12)
@@ -275,7 +277,7 @@ def test_batch_posterior_within_float_range_survives_an_underflowed_product() ->
     b = BatchDiscreteBayesFilter([[0.5, 0.5], [0.5, 0.5]])
     b.update([[1e-200, 1.0], [1e-200, 1.0]], mask=np.array([True, False]))
     b.update([[1e-200, 1e-100], [1e-200, 1e-100]], mask=np.array([True, False]))
-    assert b.probs[0, 0] == pytest.approx(1e-300, rel=1e-12)
+    assert b.probs[0, 0] == pytest.approx(1e-300, rel=1e-12, abs=0)
     assert b.probs[1].tolist() == [0.5, 0.5]
     assert b.log_marginal_likelihood[0] == pytest.approx(math.log(0.5) - 100 * math.log(10), rel=1e-14)
     b.update([[1.0, 0.0], [1.0, 0.0]], mask=np.array([True, False]))
@@ -304,3 +306,55 @@ def test_log_filter_takes_the_log_of_a_subnormal_fraction_exactly() -> None:
     assert rec.log_likelihood is not None
     np.testing.assert_allclose(rec.log_likelihood, [-322 * math.log(10), -323 * math.log(10)], rtol=1e-14)
     np.testing.assert_allclose(rec.posterior.probs, [10 / 11, 1 / 11], rtol=1e-12)
+
+
+# --- property: the float filters against exact arithmetic, likelihoods down to 1e-300 -----------
+
+_exponents = st.lists(st.lists(st.integers(0, 300), min_size=3, max_size=3), min_size=1, max_size=4)
+
+
+@settings(max_examples=60, deadline=None)
+@given(_exponents, st.permutations([0, 1, 2]))
+def test_float_filters_match_fractions_for_likelihoods_down_to_1e_300(exps: list[list[int]], order: list[int]) -> None:
+    """Property: updates with likelihoods 10**-e (e in 0..300) from a uniform prior over three
+    states, by DiscreteBayesFilter, LogDiscreteBayesFilter and BatchDiscreteBayesFilter, against
+    the same updates in Fractions (the floats' exact values), while every exact belief stays in
+    the normal float range (>= 1e-307): every posterior to 1e-12 relative; and the exact
+    posterior does not depend on the order of the (independent) measurements. Before the
+    underflow fix the linear filters set such posteriors to 0 whenever a product underflowed
+    (e.g. exps [[0, 0, 200], [200, 200, 150]], worked below)."""
+    liks = [[10.0 ** -e for e in row] for row in exps]
+    exact = [F(1, 3)] * 3
+    for lik in liks:
+        prod = [F(x) * p for x, p in zip(lik, exact, strict=True)]
+        exact = [v / sum(prod) for v in prod]
+        # a belief below the normal float range (a subnormal, or 0) is the log filter's case
+        assume(min(exact) >= F(1, 10**307))
+    shuffled = [liks[i % len(liks)] for i in order][: len(liks)] if len(liks) == 3 else liks
+    again = [F(1, 3)] * 3
+    for lik in shuffled:
+        prod = [F(x) * p for x, p in zip(lik, again, strict=True)]
+        again = [v / sum(prod) for v in prod]
+    assert again == exact  # Bayes with independent measurements: the order does not matter
+    lin = DiscreteBayesFilter(Categorical([1 / 3] * 3))
+    log = LogDiscreteBayesFilter(Categorical([1 / 3] * 3))
+    from estimation.discrete import BatchDiscreteBayesFilter
+
+    bank = BatchDiscreteBayesFilter(np.full((2, 3), 1 / 3))
+    for lik in liks:
+        lin.update(lik)
+        log.update(lik)
+        bank.update(np.array([lik, lik]))
+    want = np.array([float(v) for v in exact])
+    for got in (lin.belief.probs, log.belief.probs, bank.probs[0], bank.probs[1]):
+        np.testing.assert_allclose(got, want, rtol=1e-12)
+
+
+def test_float_filters_match_fractions_example_of_the_property() -> None:
+    """A case of the property by hand: (1/3, 1/3, 1/3), L = (1, 1, 1e-200) gives
+    (1, 1, 1e-200) / (2 + 1e-200) ~ (1/2, 1/2, 5e-201); then L = (1e-200, 1e-200, 1e-150): the
+    products (5e-201, 5e-201, 5e-351), the last below the float range, give state 2 the
+    posterior 5e-351 / 1e-200 = 5e-151 (it read 0 before the underflow fix)."""
+    for lin in (DiscreteBayesFilter(Categorical([1 / 3] * 3)), LogDiscreteBayesFilter(Categorical([1 / 3] * 3))):
+        lin.update([1.0, 1.0, 1e-200])
+        assert lin.update([1e-200, 1e-200, 1e-150])[2] == pytest.approx(5e-151, rel=1e-12, abs=0)
