@@ -108,12 +108,18 @@ def check_y(y: ArrayLike, n: int) -> NDArray[Any]:
         ``y`` is ``None`` or holds fewer than two distinct classes.
     ShapeError
         ``y`` does not have shape ``(n,)``.
+    NonFiniteError
+        Float labels that are NaN or infinite (scikit-learn's models refuse them; the CNN, which
+        reads ``np.unique(y)`` itself, trained a class ``nan`` and could predict it).
     """
     if y is None:
         raise ValidationError("y: this model requires y to be passed, but the target y is None")
     arr = np.asarray(y)
     if arr.shape != (n,):
         raise ShapeError(f"y: expected shape ({n},), got {arr.shape}")
+    if arr.dtype.kind in "fc" and not np.all(np.isfinite(arr)):
+        raise NonFiniteError(f"y: expected class labels, got {int(np.sum(~np.isfinite(arr)))} NaN or infinite "
+                             "values (Input y contains NaN or infinity)")
     if np.unique(arr).size < 2:
         raise ValidationError(f"y: expected at least two classes, got one class ({arr.size} samples)")
     return arr
