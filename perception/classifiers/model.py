@@ -198,7 +198,8 @@ class ClusterClassifier:
         Raises
         ------
         ValidationError
-            For metadata that JSON cannot hold (named by key), or a model whose input count is
+            For metadata that JSON cannot hold (named by key; a dict's keys must be of one type,
+            since the header is written with sorted keys), or a model whose input count is
             not its extractor's (``load`` would refuse the file).
         """
         p = Path(path)
@@ -217,10 +218,18 @@ class ClusterClassifier:
         arrays = {k: np.ascontiguousarray(v) for k, v in arrays.items()}
         for key, value in (self.metadata or {}).items():
             try:
-                json.dumps(value)
+                # sorted as the header is written below: a dict with both int and str keys failed there
+                # with a bare TypeError ("'<' not supported between instances of 'str' and 'int'")
+                json.dumps(value, sort_keys=True)
             except (TypeError, ValueError) as exc:  # np.int64 ("not JSON serializable"), a circular reference
                 raise ValidationError(f"metadata[{key!r}]: expected JSON types (str, int, float, bool, None, "
-                                      f"lists and dicts of them), got {type(value).__name__}: {exc}") from exc
+                                      f"lists and dicts of them, each dict's keys of one type), got "
+                                      f"{type(value).__name__}: {exc}") from exc
+        try:
+            json.dumps(self.metadata or {}, sort_keys=True)
+        except (TypeError, ValueError) as exc:  # the top-level keys: every value passed above
+            raise ValidationError(f"metadata: expected str (or int, float, bool, None) keys of one type, which "
+                                  f"the header sorts, got {list(self.metadata)!r}: {exc}") from exc
         doc = {
             "format_version": FORMAT_VERSION,
             "sha256": _arrays_digest(arrays),

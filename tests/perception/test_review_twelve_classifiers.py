@@ -7,15 +7,20 @@ library's own output.
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 
-from estimation.errors import NonFiniteError
+from estimation.errors import NonFiniteError, ValidationError
 from perception.classifiers import (
+    ClusterClassifier,
     CNNDetector,
     MLPDetector,
     RandomForestDetector,
 )
+from perception.features import FeatureExtractor
 
 
 def _xy(n: int = 40, f: int = 16, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -64,4 +69,33 @@ def test_float_labels_still_train_control() -> None:
     m = CNNDetector(image_size=4, channels=(1, 1), epochs=1, random_state=0).fit(x, y)
     np.testing.assert_array_equal(m.classes_, [0.0, 1.0])
 
+
+@pytest.mark.parametrize("metadata, key", [
+    ({"conf": {1: "x", "b": 2}}, r"metadata\['conf'\]"),
+    ({1: "x", "b": 2}, "metadata: expected"),
+])
+def test_metadata_with_keys_of_mixed_types_is_a_validation_error(tmp_path: Path, metadata: dict,  # type: ignore[type-arg]
+                                                                  key: str) -> None:
+    """``save`` writes the header with ``json.dumps(..., sort_keys=True)``, which cannot order an
+    int key against a str key (Python: ``'<' not supported between instances of 'str' and 'int'``).
+    The per-key check before it used ``json.dumps(value)`` unsorted and let such a dict through, so
+    save failed with that bare TypeError, where its docstring promises a ValidationError naming the key."""
+    clusters, y = _clusters()
+    fe = FeatureExtractor(None, geometric=True)
+    clf = ClusterClassifier(fe, RandomForestDetector(3, random_state=0).fit(fe.transform(clusters), y),
+                            metadata=metadata)
+    with pytest.raises(ValidationError, match=key):
+        clf.save(tmp_path / "m.safetensors")
+    assert not list(tmp_path.iterdir())  # nothing written
+
+
+def test_metadata_with_int_keys_still_saves_control(tmp_path: Path) -> None:
+    """Control: keys of one type sort (the leg detector's ``metrics.by_step`` is keyed by int beam
+    steps); JSON writes them as strings, as ``json.loads(json.dumps({1: 2}))`` gives ``{'1': 2}``."""
+    clusters, y = _clusters()
+    fe = FeatureExtractor(None, geometric=True)
+    clf = ClusterClassifier(fe, RandomForestDetector(3, random_state=0).fit(fe.transform(clusters), y),
+                            metadata={"by_step": {1: [0.5, 0.5, 0.5], -1: [0.4, 0.4, 0.4]}})
+    back = ClusterClassifier.load(clf.save(tmp_path / "m.safetensors"))
+    assert back.metadata == json.loads(json.dumps(clf.metadata))
 
