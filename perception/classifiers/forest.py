@@ -71,8 +71,9 @@ class FlatForest:
     ValidationError
         Arrays that do not describe binary trees the walk can finish: a root, child, feature
         or leaf row out of range, a leaf that does not point to itself with threshold
-        :math:`+\infty`, a NaN threshold, a node reached twice, or a leaf deeper than ``depth``
-        (the walk would stop on an internal node and read another leaf's values).
+        :math:`+\infty`, a NaN threshold, a node reached twice, a leaf deeper than ``depth``
+        (the walk would stop on an internal node and read another leaf's values), or a ``depth``
+        beyond the deepest leaf (every walk takes ``depth`` steps).
     """
 
     def __init__(
@@ -143,17 +144,23 @@ class FlatForest:
                                   "not NaN at internal nodes")
         front = self.roots.astype(np.int64)
         seen = front.size
+        levels = 0  # depth of the deepest leaf, as far as walked
         for _ in range(self.depth):
             up = self.left[front[~leaf[front]]].astype(np.int64)
             if up.size == 0:
                 break
             front = np.concatenate((up, up + 1))
+            levels += 1
             seen += front.size
             if seen > k:
                 raise ValidationError("left: expected trees, but a node is reached twice")
         if not leaf[front].all():
             raise ValidationError(f"depth: {self.depth} steps do not reach every leaf (the trees are deeper); "
                                   "a walk would stop on an internal node")
+        if levels != self.depth:
+            # Every walk takes ``depth`` steps: a file's depth of 10**9 made each prediction hang.
+            raise ValidationError(f"depth: expected the depth of the deepest leaf, {levels}, got {self.depth} "
+                                  "(every prediction walks depth steps)")
 
     @property
     def n_trees(self) -> int:

@@ -8,18 +8,24 @@ library's own output.
 from __future__ import annotations
 
 import json
+import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from safetensors import safe_open
+from safetensors.numpy import load_file, save_file
+from sklearn.ensemble import RandomForestClassifier
 
-from estimation.errors import NonFiniteError, ValidationError
+from estimation.errors import ModelFormatError, NonFiniteError, ValidationError
 from perception.classifiers import (
     ClusterClassifier,
     CNNDetector,
+    FlatForest,
     MLPDetector,
     RandomForestDetector,
 )
+from perception.classifiers.model import _header_digest
 from perception.features import FeatureExtractor
 
 
@@ -98,4 +104,56 @@ def test_metadata_with_int_keys_still_saves_control(tmp_path: Path) -> None:
                             metadata={"by_step": {1: [0.5, 0.5, 0.5], -1: [0.4, 0.4, 0.4]}})
     back = ClusterClassifier.load(clf.save(tmp_path / "m.safetensors"))
     assert back.metadata == json.loads(json.dumps(clf.metadata))
+
+
+def _forest() -> tuple[RandomForestClassifier, FlatForest, np.ndarray]:
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(200, 4)).astype(np.float32)
+    y = (x[:, 0] + 0.3 * rng.normal(size=200) > 0).astype(int)
+    rf = RandomForestClassifier(5, max_depth=4, random_state=0).fit(x, y)
+    return rf, FlatForest.from_sklearn(rf), x
+
+
+def test_a_depth_beyond_the_deepest_leaf_is_refused() -> None:
+    """Every walk takes ``depth`` steps (five numpy calls each); ``depth`` is documented as the
+    largest root-to-leaf depth (scikit-learn's ``tree_.max_depth``, 4 here), but any larger value was
+    accepted: a model file edited to depth 10**9 (its digests recomputed, as any editor can) loaded
+    and then hung in every prediction. Now the constructor names ``depth`` and the deepest leaf."""
+    rf, flat, _ = _forest()
+    assert flat.depth == max(e.tree_.max_depth for e in rf.estimators_) == 4
+    a = flat.arrays()
+    with pytest.raises(ValidationError, match="depth: expected the depth of the deepest leaf, 4, got 5"):
+        FlatForest(a["feature"], a["threshold"], a["left"], a["leaf_row"], a["values"], a["roots"], 5)
+
+
+def test_a_model_file_with_a_huge_depth_is_refused_at_load(tmp_path: Path) -> None:
+    """The same through the file: a consistent edit of ``params.depth`` is a ModelFormatError at
+    load (within a second), not a prediction that walks 10**9 levels."""
+    clusters, y = _clusters()
+    fe = FeatureExtractor(None, geometric=True)
+    clf = ClusterClassifier(fe, RandomForestDetector(3, random_state=0).fit(fe.transform(clusters), y))
+    path = clf.save(tmp_path / "m.safetensors")
+    with safe_open(str(path), framework="numpy") as f:
+        doc = json.loads(f.metadata()["wheelsense"])
+    doc["params"]["depth"] = 10**9
+    doc["header_sha256"] = _header_digest(doc)
+    save_file(load_file(str(path)), str(path), metadata={"wheelsense": json.dumps(doc)})
+    t0 = time.perf_counter()
+    with pytest.raises(ModelFormatError, match="depth"):
+        ClusterClassifier.load(path)
+    assert time.perf_counter() - t0 < 5.0
+
+
+def test_the_exact_depth_still_equals_scikit_learn_control() -> None:
+    """Control: rebuilt from its own arrays and depth the forest still gives scikit-learn's
+    ``predict_proba`` bit for bit (values on the thresholds included)."""
+    rf, flat, x = _forest()
+    a = flat.arrays()
+    back = FlatForest(a["feature"], a["threshold"], a["left"], a["leaf_row"], a["values"], a["roots"], flat.depth)
+    thr = np.concatenate([e.tree_.threshold[e.tree_.feature >= 0] for e in rf.estimators_])
+    feat = np.concatenate([e.tree_.feature[e.tree_.feature >= 0] for e in rf.estimators_])
+    q = np.tile(x[:1].astype(np.float64), (thr.size, 1))
+    q[np.arange(thr.size), feat] = thr
+    for data in (x, q):
+        np.testing.assert_array_equal(back.predict_proba(data), rf.predict_proba(data))
 
