@@ -195,15 +195,26 @@ class FlatForest:
         Raises
         ------
         ValidationError
-            A multi-output forest or tree.
+            A multi-output forest or tree, a regression tree, or trees of different numbers of
+            classes.
         """
         trees = getattr(forest, "estimators_", forest)
         if getattr(forest, "n_outputs_", 1) != 1:
             raise ValidationError(f"forest: expected a single-output classifier, got {forest.n_outputs_} outputs "
                                   "(only the first would be kept)")
+        from sklearn.base import is_classifier
+
+        n_classes = None
         for est in trees:
             if getattr(est, "n_outputs_", 1) != 1:
                 raise ValidationError("forest: expected single-output trees (only the first output would be kept)")
+            # A regression tree's leaf means were "normalised" to 1 (or 0 / 0 = NaN): probabilities of nothing.
+            if not is_classifier(est):
+                raise ValidationError(f"forest: expected classification trees, got {type(est).__name__}")
+            c = int(est.tree_.value.shape[2])
+            if n_classes is not None and c != n_classes:
+                raise ValidationError(f"forest: expected trees of one set of classes, got {n_classes} and {c} classes")
+            n_classes = c
         feats, thrs, lefts, rows, vals, roots = [], [], [], [], [], []
         offset = 0
         n_leaves = 0

@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 from safetensors import safe_open
 from safetensors.numpy import load_file, save_file
-from sklearn.ensemble import RandomForestClassifier
+from sklearn.ensemble import RandomForestClassifier, RandomForestRegressor
+from sklearn.tree import DecisionTreeClassifier
 
 from estimation.errors import ModelFormatError, NonFiniteError, ValidationError
 from perception.classifiers import (
@@ -157,3 +158,31 @@ def test_the_exact_depth_still_equals_scikit_learn_control() -> None:
     for data in (x, q):
         np.testing.assert_array_equal(back.predict_proba(data), rf.predict_proba(data))
 
+
+def test_from_sklearn_refuses_a_regression_forest() -> None:
+    """A regression tree's leaves hold the mean target, not class fractions: ``from_sklearn``
+    took them and "normalised" each leaf to 1 (or 0 / 0 = NaN for a leaf of mean 0), so the
+    "probabilities" of a RandomForestRegressor fitted on 0/1 targets were 1.0 and NaN where the
+    regressor predicts 1 and 0 (scikit-learn's ``predict``)."""
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(100, 3)).astype(np.float32)
+    y = (x[:, 0] > 0).astype(float)
+    reg = RandomForestRegressor(3, random_state=0).fit(x, y)
+    with pytest.raises(ValidationError, match="forest: expected classification trees"):
+        FlatForest.from_sklearn(reg)
+
+
+def test_from_sklearn_refuses_trees_of_different_class_counts() -> None:
+    """Trees of two and of three classes have no common probability columns: numpy's concatenate
+    failed with "all the input array dimensions except for the concatenation axis must match"."""
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(100, 3)).astype(np.float32)
+    t2 = DecisionTreeClassifier(random_state=0).fit(x, (x[:, 0] > 0).astype(int))
+    t3 = DecisionTreeClassifier(random_state=0).fit(x, np.digitize(x[:, 1], [-0.5, 0.5]))
+    with pytest.raises(ValidationError, match="forest: expected trees of one set of classes"):
+        FlatForest.from_sklearn([t2, t3])
+    # Control: a list of fitted classification trees of one class set is still taken.
+    t2b = DecisionTreeClassifier(random_state=1, max_features=1).fit(x, (x[:, 0] > 0).astype(int))
+    flat = FlatForest.from_sklearn([t2, t2b])
+    expected = (t2.predict_proba(x) + t2b.predict_proba(x)) / 2
+    np.testing.assert_array_equal(flat.predict_proba(x), expected)
