@@ -631,6 +631,10 @@ def _noise_matrix(R: ArrayLike, m: int, name: str = "R") -> Array:
     """A validated ``(m, m)`` noise covariance; a scalar is a standard deviation (``std^2 I``)."""
     arr = real_array(R, name)
     if arr.ndim == 0:
+        if isinstance(R, (bool, np.bool_)) or getattr(R, "dtype", None) == np.bool_:
+            # real_array reads True as 1.0: a 1 m standard deviation, where q=True and dt=True
+            # are refused
+            raise ValidationError(f"{name} (standard deviation): expected a real number, got bool {R!r}")
         std = _check_positive(float(arr), f"{name} (standard deviation)", allow_zero=False)
         return np.eye(m) * std**2
     cov = as_finite_array(arr, name, (m, m))

@@ -40,7 +40,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_finite_array, check_int, check_symmetric_psd, real_scalar
+from estimation._validation import (
+    as_finite_array,
+    check_int,
+    check_symmetric_psd,
+    real_array,
+    real_scalar,
+)
 from estimation.beliefs import Gaussian
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
 from estimation.kalman._common import (
@@ -62,7 +68,8 @@ NoiseArg = ArrayLike | Callable[[float], ArrayLike]
 
 
 def _checked(value: ArrayLike, name: str, shape: tuple[int, ...]) -> Array:
-    arr = np.asarray(value, dtype=float)
+    # real_array, not asarray(dtype=float): that parsed text and dropped imaginary parts
+    arr = real_array(value, name)
     if arr.shape != shape:
         raise ShapeError(f"{name}: expected shape {shape}, got {arr.shape}")
     if not np.isfinite(arr).all():
@@ -142,8 +149,8 @@ class ExtendedKalmanFilter:
         self.f, self.F_jacobian, self.h, self.H_jacobian = f, F_jacobian, h, H_jacobian
         self._d = check_int(dim, "dim", 1)  # dim 0 (or 2.5, truncated) was accepted
         self._Q = _ProcessNoise(Q, self._d)
-        r = np.asarray(R, dtype=float)
-        self._R = _noise_matrix(r, 1 if r.ndim == 0 else r.shape[0])
+        r = real_array(R, "R")  # text and complex numbers are refused, not parsed
+        self._R = _noise_matrix(R, 1 if r.ndim == 0 else r.shape[0])
         self._m = self._R.shape[0]
 
     @property
@@ -302,10 +309,21 @@ class MerweScaledSigmaPoints:
 
         Raises
         ------
+        ShapeError
+            If ``mean`` is not ``(n,)`` or ``cov`` not ``(n, n)``.
+        NonFiniteError
+            For NaN/inf entries.
         ValidationError
             If ``cov`` is not symmetric positive semi-definite (to ``1e-9`` of its scale).
         """
-        scaled = (self.n + self.lambda_) * cov
+        n = self.n
+        mean = _checked(mean, "mean", (n,))
+        cov = _checked(cov, "cov", (n, n))
+        # Cholesky reads the lower triangle only: a non-symmetric cov gave the points of another
+        # covariance without a word (an exactly symmetric one, a filter's own, skips the check)
+        if not np.array_equal(cov, cov.T):
+            check_symmetric_psd(cov, "cov")
+        scaled = (n + self.lambda_) * cov
         try:
             L = np.linalg.cholesky(scaled)
         except np.linalg.LinAlgError:
@@ -354,8 +372,8 @@ class UnscentedKalmanFilter:
         self._d = check_int(dim, "dim", 1)
         self.points = MerweScaledSigmaPoints(self._d, alpha, beta, kappa)
         self._Q = _ProcessNoise(Q, self._d)
-        r = np.asarray(R, dtype=float)
-        self._R = _noise_matrix(r, 1 if r.ndim == 0 else r.shape[0])
+        r = real_array(R, "R")  # text and complex numbers are refused, not parsed
+        self._R = _noise_matrix(R, 1 if r.ndim == 0 else r.shape[0])
         self._m = self._R.shape[0]
 
     @property
