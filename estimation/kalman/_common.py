@@ -154,10 +154,17 @@ def inv_spd_small(S: Array, name: str = "S") -> Array:
         return np.array([[1.0 / s]])
     if m == 2:
         a, b, c, d = S.ravel().tolist()
+        # scaled by the larger variance first: a * d overflowed to inf beyond 1.3e154 (the
+        # inverse became 0, so a gain of 0 ignored the measurement) and underflowed to 0 below
+        # 1e-162 (a positive-definite S refused as singular)
+        s = max(a, d)
+        if not s > 0.0:
+            raise ValidationError(f"{name}: expected a positive-definite matrix, got variances {a:.3g}, {d:.3g}")
+        a, b, c, d = a / s, b / s, c / s, d / s
         det = a * d - b * c
         if not (det > 0.0 and a > 0.0):
-            raise ValidationError(f"{name}: expected a positive-definite matrix, det {det:.3g}")
-        return np.array([[d / det, -b / det], [-c / det, a / det]])
+            raise ValidationError(f"{name}: expected a positive-definite matrix, det {det * s * s:.3g}")
+        return np.array([[d / det / s, -b / det / s], [-c / det / s, a / det / s]])
     try:
         return np.asarray(np.linalg.inv(S), dtype=float)
     except np.linalg.LinAlgError as exc:
@@ -183,16 +190,22 @@ def inv_spd_batch(S: Array, name: str = "S") -> Array:
             raise ValidationError(f"{name}: expected positive-definite matrices")
         return 1.0 / S
     if m == 2:
-        a, b, c, d = S[:, 0, 0], S[:, 0, 1], S[:, 1, 0], S[:, 1, 1]
+        # each S_n scaled by its larger variance first, as in inv_spd_small: a * d overflowed
+        # to inf beyond 1.3e154 (an inverse, and a gain, of 0) and underflowed below 1e-162
+        s = np.maximum(S[:, 0, 0], S[:, 1, 1])
+        if not np.all(s > 0.0):
+            raise ValidationError(f"{name}: expected positive-definite matrices")
+        inv_s = 1.0 / s
+        a, b, c, d = S[:, 0, 0] * inv_s, S[:, 0, 1] * inv_s, S[:, 1, 0] * inv_s, S[:, 1, 1] * inv_s
         det = a * d - b * c
         if not (np.all(det > 0.0) and np.all(a > 0.0)):
             raise ValidationError(f"{name}: expected positive-definite matrices")
         out = np.empty_like(S)
         inv_det = 1.0 / det
-        out[:, 0, 0] = d * inv_det
-        out[:, 0, 1] = -b * inv_det
-        out[:, 1, 0] = -c * inv_det
-        out[:, 1, 1] = a * inv_det
+        out[:, 0, 0] = d * inv_det * inv_s
+        out[:, 0, 1] = -b * inv_det * inv_s
+        out[:, 1, 0] = -c * inv_det * inv_s
+        out[:, 1, 1] = a * inv_det * inv_s
         return out
     try:
         return np.asarray(np.linalg.inv(S), dtype=float)

@@ -14,6 +14,7 @@ from estimation.kalman import (
     ConstantVelocity,
     ExtendedKalmanFilter,
     KalmanFilter,
+    KalmanFilterBank,
     LinearMeasurement,
     MerweScaledSigmaPoints,
     PositionMeasurement,
@@ -147,3 +148,77 @@ def test_a_bool_standard_deviation_is_refused(R: object) -> None:
 def test_an_integer_standard_deviation_is_still_a_number() -> None:
     """Control: ``PositionMeasurement(1)`` is a 1 m standard deviation, R = I."""
     assert_allclose(PositionMeasurement(1).R, np.eye(2))
+
+
+# -- the closed-form 2x2 inverse of S at extreme scales -----------------------------------
+
+Z = np.array([3.0, 4.0])
+
+
+@pytest.mark.parametrize("variance", [1e156, 1e200])
+def test_a_huge_prior_takes_the_measurement(variance: float) -> None:
+    """The closed-form inverse of a 2x2 ``S`` divided by ``det = a d - b c``, which overflows to
+    inf once the variances pass 1.3e154: the inverse, and so the gain, became 0 and the update
+    returned the prior unchanged (mean 0, variance 1e156) without a word. filterpy
+    (``np.linalg.inv``) takes the measurement: mean ``z``, variance ``R = 0.01``."""
+    P = np.diag([variance, variance, 1.0, 1.0])
+    pm = PositionMeasurement(0.1)
+    fp = _filterpy_update(np.zeros(4), P, Z, pm.H, pm.R)
+    assert_allclose(fp.x[:2], Z)  # the oracle itself
+    post = KalmanFilter(ConstantVelocity(0.1), pm).update(Gaussian(np.zeros(4), P), Z)
+    assert_allclose(post.mean, fp.x, rtol=1e-12)
+    assert_allclose(post.cov, fp.P, rtol=1e-12, atol=1e-15)
+    mean, cov = KalmanFilterBank(ConstantVelocity(0.1), pm).update(np.zeros((1, 4)), P[None], Z[None])
+    assert_allclose(mean[0], fp.x, rtol=1e-12)
+    assert_allclose(cov[0], fp.P, rtol=1e-12, atol=1e-15)
+
+
+def test_a_very_large_prior_keeps_the_measurement_variance() -> None:
+    """At variance 1e150 ``d / det`` is not ``1 / a`` to the last bit, so ``I - K H`` was 2e-16
+    instead of 0 and the Joseph form's ``(I-KH) P (I-KH)^T`` added 4.9e118 to the posterior
+    variance of the single filter. By hand (and filterpy): ``P^+_xx = P R / (P + R) = 0.01``."""
+    P = np.diag([1e150, 1e150, 1.0, 1.0])
+    pm = PositionMeasurement(0.1)
+    post = KalmanFilter(ConstantVelocity(0.1), pm).update(Gaussian(np.zeros(4), P), Z)
+    assert post.cov[0, 0] == pytest.approx(0.01, rel=1e-12)
+    assert post.cov[1, 1] == pytest.approx(0.01, rel=1e-12)
+
+
+def test_a_tiny_positive_definite_innovation_covariance_is_inverted() -> None:
+    """``S = 2e-300 I`` is positive definite, but ``a d`` underflowed to 0 and the update raised
+    "expected a positive-definite matrix, det 0". By hand (and filterpy), with P = R: the gain
+    is 1/2, so the mean moves half way to ``z``."""
+    tiny = 1e-150
+    pm = PositionMeasurement(tiny)
+    P = np.diag([tiny**2, tiny**2, 1.0, 1.0])
+    z = np.array([tiny, 0.0])
+    post = KalmanFilter(ConstantVelocity(0.1), pm).update(Gaussian(np.zeros(4), P), z)
+    assert_allclose(post.mean[:2] / tiny, [0.5, 0.0], rtol=1e-12)
+    mean, _ = KalmanFilterBank(ConstantVelocity(0.1), pm).update(np.zeros((1, 4)), P[None], z[None])
+    assert_allclose(mean[0, :2] / tiny, [0.5, 0.0], rtol=1e-12)
+
+
+def test_an_ordinary_update_is_unchanged() -> None:
+    """Control: an ordinary correlated ``S`` gives filterpy's posterior (single filter and bank)."""
+    P = np.array([[2.0, 0.4, 0.3, 0.0], [0.4, 1.0, 0.0, 0.2], [0.3, 0.0, 1.0, 0.1], [0.0, 0.2, 0.1, 1.0]])
+    R = np.array([[0.04, 0.01], [0.01, 0.09]])
+    pm = PositionMeasurement(R)
+    fp = _filterpy_update(np.ones(4), P, Z, pm.H, pm.R)
+    post = KalmanFilter(ConstantVelocity(0.1), pm).update(Gaussian(np.ones(4), P), Z)
+    assert_allclose(post.mean, fp.x, rtol=1e-14)
+    assert_allclose(post.cov, fp.P, rtol=1e-13, atol=1e-15)
+    mean, cov = KalmanFilterBank(ConstantVelocity(0.1), pm).update(np.ones((1, 4)), P[None], Z[None])
+    assert_allclose(mean[0], fp.x, rtol=1e-14)
+    assert_allclose(cov[0], fp.P, rtol=1e-13, atol=1e-15)
+
+
+def test_a_singular_innovation_covariance_is_still_refused() -> None:
+    """Control: a singular ``S`` (P of rank 1 in the position block, R = 0) is refused by both
+    closed forms, as before."""
+    pm = LinearMeasurement(np.eye(2, 4), np.zeros((2, 2)))
+    P = np.zeros((4, 4))
+    P[:2, :2] = 1.0
+    with pytest.raises(ValidationError, match=r"S: expected a positive-definite"):
+        KalmanFilter(ConstantVelocity(0.1), pm).update(Gaussian(np.zeros(4), P), Z)
+    with pytest.raises(ValidationError, match=r"S: expected positive-definite"):
+        KalmanFilterBank(ConstantVelocity(0.1), pm).update(np.zeros((1, 4)), P[None], Z[None])
