@@ -18,11 +18,15 @@ Array = NDArray[np.float64]
 def measurement_matrix(motion_dim: int, H: ArrayLike) -> Array:
     """``H`` as a float ``(m, d)`` array, checked against the motion model's dimension ``d``."""
     d = int(motion_dim)
-    H = np.asarray(H, dtype=float)
+    # real_array, not asarray(dtype=float): a user model's text H was parsed, a complex one lost
+    # its imaginary part, and a NaN one surfaced at the first update as "S: not positive-definite"
+    H = real_array(H, "measurement.H")
     if H.ndim != 2 or H.shape[1] != d:
         raise ShapeError(
             f"measurement.H: expected shape (m, {d}) for a {d}-dimensional motion model, got {H.shape}"
         )
+    if not np.isfinite(H).all():
+        raise NonFiniteError("measurement.H: expected finite values, got NaN/inf entries")
     return H
 
 

@@ -222,3 +222,42 @@ def test_a_singular_innovation_covariance_is_still_refused() -> None:
         KalmanFilter(ConstantVelocity(0.1), pm).update(Gaussian(np.zeros(4), P), Z)
     with pytest.raises(ValidationError, match=r"S: expected positive-definite"):
         KalmanFilterBank(ConstantVelocity(0.1), pm).update(np.zeros((1, 4)), P[None], Z[None])
+
+
+# -- a user's own measurement model: H ------------------------------------------------------
+
+
+class _UserMeasurement:
+    """A measurement model of the user's own (the MeasurementModel protocol): ``H`` as given."""
+
+    def __init__(self, H: object) -> None:
+        self.H = H
+        self.R = 0.01 * np.eye(2)
+
+
+@pytest.mark.parametrize(
+    ("H", "error", "match"),
+    [
+        (np.array([[np.nan, 0, 0, 0], [0, 1, 0, 0.0]]), NonFiniteError, r"measurement.H: expected finite"),
+        (np.array([[np.inf, 0, 0, 0], [0, 1, 0, 0.0]]), NonFiniteError, r"measurement.H: expected finite"),
+        ([["1", "0", "0", "0"], ["0", "1", "0", "0"]], ValidationError, r"measurement.H: .*got str"),
+        (np.eye(2, 4) + 1j, ValidationError, r"measurement.H: .*got complex"),
+    ],
+)
+def test_a_user_measurement_matrix_is_checked(H: object, error: type, match: str) -> None:
+    """``measurement_parts`` checked a user model's ``R`` (finite, PSD) but read ``H`` with
+    ``np.asarray(dtype=float)``: a complex ``H`` lost its imaginary part (a ComplexWarning) and
+    text was parsed, both filtering on; a NaN ``H`` was accepted and the first update raised
+    "S: expected a positive-definite matrix, got variances nan" (naming S, not H)."""
+    for cls in (KalmanFilter, KalmanFilterBank):
+        with pytest.raises(error, match=match):
+            cls(ConstantVelocity(0.1), _UserMeasurement(H))  # type: ignore[arg-type]
+
+
+def test_a_user_measurement_matrix_that_is_right_works() -> None:
+    """Control: a user model with a float ``H = [I 0]`` and R = 0.01 I: from P = I, z = (1, 1),
+    by hand x = 1 / 1.01 on both axes."""
+    post = KalmanFilter(ConstantVelocity(0.1), _UserMeasurement(np.eye(2, 4))).update(  # type: ignore[arg-type]
+        Gaussian(np.zeros(4), np.eye(4)), [1.0, 1.0]
+    )
+    assert_allclose(post.mean, [1 / 1.01, 1 / 1.01, 0.0, 0.0], rtol=1e-14)
