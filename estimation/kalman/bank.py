@@ -450,10 +450,22 @@ class KalmanFilterBank(ReassignableModels):
         ndarray, shape (N,)
             :math:`-\tfrac12 (m \log 2\pi + \log|S_n| + \nu_n^\top S_n^{-1} \nu_n)`, with
             :math:`S_n = H P_n H^\top + R_n`.
+
+        Raises
+        ------
+        ShapeError, NonFiniteError
+            For bad shapes or non-finite entries.
+        ValidationError
+            If an :math:`S_n` is singular or has a negative determinant.
         """
         nu, S = self.innovation(mean, cov, z, R)
+        sign, logdet = np.linalg.slogdet(S)
+        if not np.all(sign > 0.0):  # a singular S raised numpy's bare LinAlgError from solve
+            raise ValidationError(
+                "cov: innovation covariance S is singular or not positive definite for "
+                f"{int(np.count_nonzero(~(sign > 0.0)))} track(s)"
+            )
         sol = np.linalg.solve(S, nu[:, :, None])[:, :, 0]
-        _, logdet = np.linalg.slogdet(S)
         return -0.5 * (self._m * _LOG_2PI + logdet + np.einsum("ni,ni->n", nu, sol))
 
     def mahalanobis2(

@@ -261,3 +261,43 @@ def test_a_user_measurement_matrix_that_is_right_works() -> None:
         Gaussian(np.zeros(4), np.eye(4)), [1.0, 1.0]
     )
     assert_allclose(post.mean, [1 / 1.01, 1 / 1.01, 0.0, 0.0], rtol=1e-14)
+
+
+# -- KalmanFilterBank.log_likelihood on a singular or indefinite S -------------------------
+
+
+def test_bank_log_likelihood_names_a_singular_innovation_covariance() -> None:
+    """``log_likelihood`` solved with ``np.linalg.solve`` unguarded: a singular ``S`` (P = 0,
+    R = 0) raised numpy's bare ``LinAlgError: Singular matrix``, where ``mahalanobis2`` and
+    ``update_with_log_likelihood`` of the same bank raise ValidationError."""
+    bank = KalmanFilterBank(ConstantVelocity(0.1), LinearMeasurement(np.eye(2, 4), np.zeros((2, 2))))
+    with pytest.raises(ValidationError, match=r"cov: innovation covariance S is singular"):
+        bank.log_likelihood(np.zeros((1, 4)), np.zeros((1, 4, 4)), [[1.0, 1.0]])
+
+
+def test_bank_log_likelihood_refuses_an_indefinite_innovation_covariance() -> None:
+    """A covariance from outside with the position block ``[[1, 2], [2, 1]]`` (eigenvalues 3 and
+    -1; the bank does not eigen-check its inputs) gives ``det S = -3``; ``slogdet``'s sign was
+    dropped and a finite "log-likelihood" ``-(log 2 pi) - log(3)/2 - nis/2`` came back for a
+    density that does not exist."""
+    bank = KalmanFilterBank(ConstantVelocity(0.1), LinearMeasurement(np.eye(2, 4), np.zeros((2, 2))))
+    P = np.eye(4)[None].copy()
+    P[0, :2, :2] = [[1.0, 2.0], [2.0, 1.0]]
+    with pytest.raises(ValidationError, match=r"not positive definite for 1 track"):
+        bank.log_likelihood(np.zeros((1, 4)), P, [[1.0, 0.0]])
+
+
+def test_bank_log_likelihood_is_scipys() -> None:
+    """Control: per track ``log N(z_n; H x_n, H P_n H^T + R)`` equals
+    ``scipy.stats.multivariate_normal.logpdf``, and an empty bank gives ``(0,)``."""
+    from scipy.stats import multivariate_normal
+
+    rng = np.random.default_rng(12)
+    pm = PositionMeasurement(np.array([[0.04, 0.01], [0.01, 0.09]]))
+    bank = KalmanFilterBank(ConstantVelocity(0.3), pm)
+    A = rng.normal(size=(5, 4, 4))
+    P = A @ np.swapaxes(A, 1, 2) + 0.1 * np.eye(4)
+    x, z = rng.normal(size=(5, 4)), rng.normal(size=(5, 2))
+    expected = [multivariate_normal(x[n, :2], P[n, :2, :2] + pm.R).logpdf(z[n]) for n in range(5)]
+    assert_allclose(bank.log_likelihood(x, P, z), expected, rtol=1e-13)
+    assert bank.log_likelihood(np.zeros((0, 4)), np.zeros((0, 4, 4)), np.zeros((0, 2))).shape == (0,)
