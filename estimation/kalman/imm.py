@@ -222,8 +222,18 @@ class IMM:
         self._d = _check_models(models)
         self._r = len(models)
         self.models = tuple(models)
-        self.transition = _check_transition(transition, self._r)
+        self._transition = _check_transition(transition, self._r)
         self.filters = tuple(KalmanFilter(m, measurement) for m in models)
+
+    @property
+    def transition(self) -> Array:
+        """The column-stochastic ``(r, r)`` mode transition matrix (read-only); assigning one
+        checks it as the constructor does (a row-stochastic one, filterpy's ``M``, is refused)."""
+        return self._transition
+
+    @transition.setter
+    def transition(self, transition: ArrayLike) -> None:
+        self._transition = _check_transition(transition, self._r)
 
     @property
     def n_modes(self) -> int:
@@ -286,7 +296,7 @@ class IMM:
         """
         self._check(belief)
         dt = check_dt(dt)
-        mu, T = belief.probs, self.transition
+        mu, T = belief.probs, self._transition
         cbar = T @ mu
         safe = np.where(cbar > 0.0, cbar, 1.0)
         omega = T * mu[None, :] / safe[:, None]
@@ -507,8 +517,18 @@ class IMMBank:
         self._d = _check_models(models)
         self._r = len(models)
         self.models = tuple(models)
-        self.transition = _check_transition(transition, self._r)
+        self._transition = _check_transition(transition, self._r)
         self.banks = tuple(KalmanFilterBank(m, measurement) for m in models)
+
+    @property
+    def transition(self) -> Array:
+        """The column-stochastic ``(r, r)`` mode transition matrix (read-only); assigning one
+        checks it as the constructor does (a row-stochastic one, filterpy's ``M``, is refused)."""
+        return self._transition
+
+    @transition.setter
+    def transition(self, transition: ArrayLike) -> None:
+        self._transition = _check_transition(transition, self._r)
 
     @property
     def n_modes(self) -> int:
@@ -607,7 +627,7 @@ class IMMBank:
         mk = self.banks[0]._mask(mask, n)
         mu = state.probs
         if transition is None:
-            T = self.transition
+            T = self._transition
             cbar = mu @ T.T
             T_n = T[None, :, :]
         else:

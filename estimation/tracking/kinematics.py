@@ -944,7 +944,9 @@ class IMMKinematics(Kinematics):
         bank = self._bank()
         if dt != self._imm_dt:
             p = 0.5 * -np.expm1(-2.0 * self.switch_rate * dt)
-            bank.transition = np.array([[1.0 - p, p], [p, 1.0 - p]])  # column-stochastic by construction
+            # column-stochastic by construction: set unchecked (the setter's check would cost tens of
+            # microseconds a scan)
+            bank._transition = np.array([[1.0 - p, p], [p, 1.0 - p]])
             self._imm_dt = dt
         return bank
 

@@ -9,14 +9,23 @@ from filterpy.kalman import MerweScaledSigmaPoints as FilterpyPoints
 from numpy.testing import assert_allclose
 
 from estimation.beliefs import Gaussian
-from estimation.errors import NonFiniteError, ShapeError, ValidationError
+from estimation.errors import (
+    NegativeProbabilityError,
+    NonFiniteError,
+    NotStochasticError,
+    ShapeError,
+    ValidationError,
+)
 from estimation.kalman import (
+    IMM,
     ConstantVelocity,
     ExtendedKalmanFilter,
+    IMMBank,
     KalmanFilter,
     KalmanFilterBank,
     LinearMeasurement,
     MerweScaledSigmaPoints,
+    NearlyStationary,
     PositionMeasurement,
     UnscentedKalmanFilter,
 )
@@ -301,3 +310,52 @@ def test_bank_log_likelihood_is_scipys() -> None:
     expected = [multivariate_normal(x[n, :2], P[n, :2, :2] + pm.R).logpdf(z[n]) for n in range(5)]
     assert_allclose(bank.log_likelihood(x, P, z), expected, rtol=1e-13)
     assert bank.log_likelihood(np.zeros((0, 4)), np.zeros((0, 4, 4)), np.zeros((0, 2))).shape == (0,)
+
+
+# -- IMM / IMMBank: an assigned mode transition matrix -------------------------------------
+
+T_COLUMN = np.array([[0.95, 0.1], [0.05, 0.9]])  # T[i, j] = P(mode i | previous mode j)
+
+
+def _imms() -> tuple[IMM, IMMBank]:
+    models = [ConstantVelocity(0.5), NearlyStationary()]
+    return IMM(models, T_COLUMN, PositionMeasurement(0.1)), IMMBank(models, T_COLUMN, PositionMeasurement(0.1))
+
+
+def test_an_assigned_row_stochastic_transition_is_refused() -> None:
+    """The constructor refuses a row-stochastic matrix (filterpy's ``M = T^T``) with
+    NotStochasticError, but ``imm.transition`` was a plain attribute: assigning ``T^T`` was
+    taken, and from mu = (0.5, 0.5) the predicted mode probabilities came out (0.5, 0.5)
+    (``T^T mu`` renormalised) instead of the column-stochastic ``T mu = (0.525, 0.475)``."""
+    for est in _imms():
+        with pytest.raises(NotStochasticError, match=r"transition: expected a column-stochastic"):
+            est.transition = T_COLUMN.T
+        with pytest.raises(NegativeProbabilityError, match=r"transition"):
+            est.transition = np.array([[1.1, 0.0], [-0.1, 1.0]])
+        with pytest.raises(ShapeError, match=r"transition"):
+            est.transition = np.eye(3)
+        assert_allclose(est.transition, T_COLUMN)  # unchanged by the refused assignments
+
+
+def test_an_assigned_column_stochastic_transition_is_used() -> None:
+    """Control: a valid new ``T`` is used: by hand ``T mu`` with ``T = [[0.8, 0.3], [0.2, 0.7]]``
+    and mu = (0.5, 0.5) is (0.55, 0.45), for the single IMM and the bank."""
+    imm, bank = _imms()
+    T_new = np.array([[0.8, 0.3], [0.2, 0.7]])
+    imm.transition = T_new
+    bank.transition = T_new
+    pred = imm.predict(imm.initial(Gaussian(np.zeros(4), np.eye(4)), [0.5, 0.5]), 0.1)
+    assert_allclose(pred.probs, [0.55, 0.45], rtol=1e-14)
+    state = bank.predict(bank.initial(np.zeros((1, 4)), np.eye(4)[None], [0.5, 0.5]), 0.1)
+    assert_allclose(state.probs[0], [0.55, 0.45], rtol=1e-14)
+
+
+def test_an_assigned_transition_as_a_list_works() -> None:
+    """The constructor takes a nested list; assigned to ``IMMBank.transition`` one was kept as a
+    list and the next ``predict`` raised ``AttributeError: 'list' object has no attribute 'T'``.
+    By hand ``T mu`` = (0.55, 0.45) as above; the stored matrix is a read-only float array."""
+    _, bank = _imms()
+    bank.transition = [[0.8, 0.3], [0.2, 0.7]]
+    state = bank.predict(bank.initial(np.zeros((1, 4)), np.eye(4)[None], [0.5, 0.5]), 0.1)
+    assert_allclose(state.probs[0], [0.55, 0.45], rtol=1e-14)
+    assert not bank.transition.flags.writeable
