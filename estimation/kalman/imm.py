@@ -435,12 +435,24 @@ class IMMBankState:
         Raises
         ------
         ShapeError
-            For a boolean mask not of shape ``(N,)``.
+            For a boolean mask not of shape ``(N,)``, or an index that is not 1-D.
+        ValidationError
+            For indices that are not integers, or are out of range.
         """
         idx = np.asarray(index)
-        if idx.dtype == np.bool_ and idx.shape != (self.n,):
-            raise ShapeError(
-                f"index: expected a boolean mask of shape ({self.n},), got {idx.shape}"
+        n = self.n
+        if idx.dtype == np.bool_:
+            if idx.shape != (n,):
+                raise ShapeError(f"index: expected a boolean mask of shape ({n},), got {idx.shape}")
+        elif idx.ndim != 1:  # a scalar index dropped the track axis: probs (r,), not (1, r)
+            raise ShapeError(f"index: expected a 1-D array of track indices, got shape {idx.shape}")
+        elif idx.size == 0:  # [] is a float array to numpy, which refused it as an index
+            idx = idx.astype(np.intp)
+        elif idx.dtype.kind not in "iu":
+            raise ValidationError(f"index: expected integer track indices, got {idx.dtype} entries")
+        elif idx.min() < -n or idx.max() >= n:
+            raise ValidationError(
+                f"index: expected track indices in [-{n}, {n}), got {idx.min()} .. {idx.max()}"
             )
         return IMMBankState._trusted(self.means[idx], self.covs[idx], self.probs[idx])
 

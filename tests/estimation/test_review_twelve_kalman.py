@@ -21,6 +21,7 @@ from estimation.kalman import (
     ConstantVelocity,
     ExtendedKalmanFilter,
     IMMBank,
+    IMMBankState,
     KalmanFilter,
     KalmanFilterBank,
     LinearMeasurement,
@@ -359,3 +360,46 @@ def test_an_assigned_transition_as_a_list_works() -> None:
     state = bank.predict(bank.initial(np.zeros((1, 4)), np.eye(4)[None], [0.5, 0.5]), 0.1)
     assert_allclose(state.probs[0], [0.55, 0.45], rtol=1e-14)
     assert not bank.transition.flags.writeable
+
+
+# -- IMMBankState.take ----------------------------------------------------------------------
+
+
+def _state3() -> IMMBankState:
+    rng = np.random.default_rng(3)
+    probs = [[0.2, 0.8], [0.5, 0.5], [0.9, 0.1]]
+    return IMMBankState(rng.normal(size=(3, 2, 4)), np.tile(np.eye(4), (3, 2, 1, 1)), probs)
+
+
+def test_take_of_an_empty_list_is_an_empty_state() -> None:
+    """``take([])`` (an empty list of indices, "array_like of int, shape (K,)" with K = 0, what
+    a list comprehension of surviving tracks gives) raised numpy's bare ``IndexError: arrays
+    used as indices must be of integer (or boolean) type``: ``np.asarray([])`` is float."""
+    empty = _state3().take([])
+    assert empty.means.shape == (0, 2, 4) and empty.covs.shape == (0, 2, 4, 4)
+    assert empty.probs.shape == (0, 2)
+
+
+@pytest.mark.parametrize(
+    ("index", "error", "match"),
+    [
+        (1, ShapeError, r"index: expected a 1-D array of track indices, got shape \(\)"),
+        ([0.0, 1.0], ValidationError, r"index: expected integer track indices, got float64"),
+        ([0, 3], ValidationError, r"index: expected track indices in \[-3, 3\), got 0 .. 3"),
+    ],
+)
+def test_take_names_a_bad_index(index: object, error: type, match: str) -> None:
+    """A scalar index returned a malformed state (``probs`` of shape ``(r,)``, no track axis; the
+    next IMMBank step failed on it); float or out-of-range indices raised numpy's bare
+    IndexError."""
+    with pytest.raises(error, match=match):
+        _state3().take(index)  # type: ignore[arg-type]
+
+
+def test_take_with_indices_and_masks_is_numpys() -> None:
+    """Control: integer (repeated, negative) indices and a boolean mask select numpy's rows."""
+    s = _state3()
+    for index in ([2, 0, 0, -1], np.array([True, False, True])):
+        t = s.take(index)
+        assert_allclose(t.means, s.means[np.asarray(index)])
+        assert_allclose(t.probs, s.probs[np.asarray(index)])
