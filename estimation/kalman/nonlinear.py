@@ -65,6 +65,8 @@ Array = NDArray[np.float64]
 MotionFn = Callable[[Array, float], ArrayLike]
 MeasurementFn = Callable[[Array], ArrayLike]
 NoiseArg = ArrayLike | Callable[[float], ArrayLike]
+ResidualFn = Callable[[Array, Array], ArrayLike]
+MeanFn = Callable[[Array, Array], ArrayLike]
 
 
 def _checked(value: ArrayLike, name: str, shape: tuple[int, ...]) -> Array:
@@ -114,6 +116,11 @@ def _joseph(x: Array, P: Array, nu: Array, H: Array, R: Array) -> tuple[Array, A
     return x + K.dot(nu), symmetrise_inplace(P_post)
 
 
+def _residual(fn: ResidualFn, a: Array, b: Array) -> Array:
+    """``fn(a, b)``, checked: shape ``a.shape``, finite real numbers."""
+    return _checked(fn(a, b), "residual_z(a, b)", a.shape)
+
+
 class ExtendedKalmanFilter:
     r"""Extended Kalman filter with user-supplied models and Jacobians.
 
@@ -134,6 +141,10 @@ class ExtendedKalmanFilter:
         (``m = 1``) measurement.
     dim : int
         State dimension ``d``.
+    residual_z : callable ``residual_z(a (m,), b (m,)) -> (m,)``, optional
+        The innovation :math:`\nu` = ``residual_z(z, h(x))``; default ``z - h(x)``. For a
+        bearing, wrap its entry to :math:`(-\pi, \pi]` (filterpy's ``residual`` argument of
+        ``ExtendedKalmanFilter.update``).
     """
 
     def __init__(
@@ -145,8 +156,10 @@ class ExtendedKalmanFilter:
         Q: NoiseArg,
         R: ArrayLike,
         dim: int,
+        residual_z: ResidualFn | None = None,
     ) -> None:
         self.f, self.F_jacobian, self.h, self.H_jacobian = f, F_jacobian, h, H_jacobian
+        self.residual_z = residual_z
         self._d = check_int(dim, "dim", 1)  # dim 0 (or 2.5, truncated) was accepted
         self._Q = _ProcessNoise(Q, self._d)
         r = real_array(R, "R")  # text and complex numbers are refused, not parsed
@@ -206,8 +219,8 @@ class ExtendedKalmanFilter:
         Returns
         -------
         Gaussian
-            The posterior :math:`\mathcal{N}(\hat x^+, P^+)` with :math:`\nu = z - h(\hat x^-)`,
-            covariance re-symmetrised.
+            The posterior :math:`\mathcal{N}(\hat x^+, P^+)` with :math:`\nu = z - h(\hat x^-)`
+            (or ``residual_z(z, h(x))``), covariance re-symmetrised.
 
         Raises
         ------
@@ -220,7 +233,8 @@ class ExtendedKalmanFilter:
         x = belief.mean
         zhat = _checked(self.h(x), "h(x)", (self._m,))
         Hj = _checked(self.H_jacobian(x), "H_jacobian(x)", (self._m, self._d))
-        return trusted_gaussian(*_joseph(x, belief.cov, zv - zhat, Hj, Rm))
+        nu = zv - zhat if self.residual_z is None else _residual(self.residual_z, zv, zhat)
+        return trusted_gaussian(*_joseph(x, belief.cov, nu, Hj, Rm))
 
 
 @dataclass(frozen=True)
@@ -349,6 +363,14 @@ class UnscentedKalmanFilter:
         State dimension ``d``.
     alpha, beta, kappa : float
         Sigma-point parameters, see :class:`MerweScaledSigmaPoints`.
+    residual_z : callable ``residual_z(a (m,), b (m,)) -> (m,)``, optional
+        Difference of two measurements, for the innovation ``residual_z(z, z_hat)`` and the
+        spread of the sigma points ``residual_z(Z_i, z_hat)``; default ``a - b``. For a bearing,
+        wrap its entry to :math:`(-\pi, \pi]` (filterpy's argument of the same name).
+    z_mean_fn : callable ``z_mean_fn(Z (2d + 1, m), Wm (2d + 1,)) -> (m,)``, optional
+        Weighted mean :math:`\hat z` of the sigma points' measurements; default ``Wm @ Z``. For
+        a bearing, the circular mean ``atan2(sum Wm sin, sum Wm cos)`` (filterpy's argument of
+        the same name).
 
     Notes
     -----
@@ -367,8 +389,11 @@ class UnscentedKalmanFilter:
         alpha: float = 1e-3,
         beta: float = 2.0,
         kappa: float = 0.0,
+        residual_z: ResidualFn | None = None,
+        z_mean_fn: MeanFn | None = None,
     ) -> None:
         self.f, self.h = f, h
+        self.residual_z, self.z_mean_fn = residual_z, z_mean_fn
         self._d = check_int(dim, "dim", 1)
         self.points = MerweScaledSigmaPoints(self._d, alpha, beta, kappa)
         self._Q = _ProcessNoise(Q, self._d)
@@ -440,7 +465,8 @@ class UnscentedKalmanFilter:
         Returns
         -------
         Gaussian
-            The posterior :math:`\mathcal{N}(\hat x^- + K(z - \hat z),\ P^+)`.
+            The posterior :math:`\mathcal{N}(\hat x^- + K(z - \hat z),\ P^+)` (with
+            ``residual_z`` and ``z_mean_fn`` where given).
 
         Raises
         ------
@@ -453,8 +479,21 @@ class UnscentedKalmanFilter:
         x, P = belief.mean, belief.cov
         X = self.points.sigma_points(x, P)
         Z = np.stack([_checked(self.h(s), "h(x)", (self._m,)) for s in X])
-        zhat, S, dZ = self._transform(Z, Rm)
+        if self.residual_z is None and self.z_mean_fn is None:
+            zhat, S, dZ = self._transform(Z, Rm)
+            nu = zv - zhat
+        else:  # angle-aware measurements: the user's mean and difference
+            Wm, Wc = self.points.Wm, self.points.Wc
+            zhat = Wm @ Z if self.z_mean_fn is None else _checked(
+                self.z_mean_fn(Z, Wm), "z_mean_fn(Z, Wm)", (self._m,)
+            )
+            if self.residual_z is None:
+                dZ, nu = Z - zhat, zv - zhat
+            else:
+                dZ = np.stack([_residual(self.residual_z, zi, zhat) for zi in Z])
+                nu = _residual(self.residual_z, zv, zhat)
+            S = (dZ.T * Wc) @ dZ + Rm
         Pxz = ((X - x).T * self.points.Wc) @ dZ
         K = Pxz @ inv_spd_small(symmetrise_inplace(S))
         P_post = P - K @ S @ K.T
-        return trusted_gaussian(x + K @ (zv - zhat), symmetrise_inplace(P_post))
+        return trusted_gaussian(x + K @ nu, symmetrise_inplace(P_post))

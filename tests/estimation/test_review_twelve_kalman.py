@@ -403,3 +403,126 @@ def test_take_with_indices_and_masks_is_numpys() -> None:
         t = s.take(index)
         assert_allclose(t.means, s.means[np.asarray(index)])
         assert_allclose(t.probs, s.probs[np.asarray(index)])
+
+
+# -- EKF / UKF: a bearing across +-pi (residual_z, z_mean_fn) ----------------------------
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def _f_cv(x: np.ndarray, dt: float) -> np.ndarray:
+    return np.array([x[0] + dt * x[2], x[1] + dt * x[3], x[2], x[3]])
+
+
+def _F_cv(x: np.ndarray, dt: float) -> np.ndarray:
+    F = np.eye(4)
+    F[0, 2] = F[1, 3] = dt
+    return F
+
+
+def _h_rb(x: np.ndarray) -> np.ndarray:
+    return np.array([np.hypot(x[0], x[1]), np.arctan2(x[1], x[0])])
+
+
+def _H_rb(x: np.ndarray) -> np.ndarray:
+    r2 = x[0] ** 2 + x[1] ** 2
+    r = np.sqrt(r2)
+    return np.array([[x[0] / r, x[1] / r, 0.0, 0.0], [-x[1] / r2, x[0] / r2, 0.0, 0.0]])
+
+
+def _residual_rb(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    d = np.asarray(a, dtype=float) - b
+    d[1] = _wrap(d[1])
+    return d
+
+
+def _mean_rb(Z: np.ndarray, Wm: np.ndarray) -> np.ndarray:
+    return np.array([Wm @ Z[:, 0], np.arctan2(Wm @ np.sin(Z[:, 1]), Wm @ np.cos(Z[:, 1]))])
+
+
+Q_RB = ConstantVelocity(0.01).Q(0.1)
+R_RB = np.diag([0.05**2, 0.02**2])
+X0_RB = np.array([-5.0, -0.3, 0.0, 1.0])  # behind the sensor, crossing the bearing +-pi
+P0_RB = 0.05 * np.eye(4)
+
+
+def _bearing_scans() -> list[np.ndarray]:
+    rng = np.random.default_rng(4)
+    truth, zs = X0_RB.copy(), []
+    for _ in range(20):
+        truth = _f_cv(truth, 0.1)
+        z = _h_rb(truth) + rng.normal(size=2) * [0.05, 0.02]
+        z[1] = _wrap(z[1])
+        zs.append(z)
+    return zs
+
+
+def test_ukf_with_an_angle_residual_matches_filterpy_across_pi() -> None:
+    """A target 5 m behind the sensor whose bearing crosses +-pi: with ``residual_z`` (the bearing
+    wrapped) and ``z_mean_fn`` (circular mean) the UKF equals filterpy's
+    ``UnscentedKalmanFilter(residual_z=..., z_mean_fn=...)`` over 20 scans (filterpy made to
+    redraw its sigma points before the update, as this UKF does). The UKF had no such
+    arguments: the plain ``z - z_hat`` and ``Wm @ Z`` were its only form (docs: "What is
+    missing")."""
+    from filterpy.kalman import UnscentedKalmanFilter as FilterpyUKF
+
+    points = FilterpyPoints(4, alpha=1.0, beta=2.0, kappa=0.0)
+    fp = FilterpyUKF(4, 2, 0.1, _h_rb, _f_cv, points, residual_z=_residual_rb, z_mean_fn=_mean_rb)
+    fp.x, fp.P, fp.Q, fp.R = X0_RB.copy(), P0_RB.copy(), Q_RB.copy(), R_RB.copy()
+    ukf = UnscentedKalmanFilter(_f_cv, _h_rb, Q_RB, R_RB, 4, alpha=1.0, residual_z=_residual_rb, z_mean_fn=_mean_rb)
+    b = Gaussian(X0_RB, P0_RB)
+    for z in _bearing_scans():
+        b = ukf.predict(b, 0.1)
+        fp.predict()
+        fp.sigmas_f = points.sigma_points(fp.x, fp.P)
+        fp.update(z)
+        b = ukf.update(b, z)
+        assert_allclose(b.mean, fp.x, rtol=0, atol=1e-11)
+        assert_allclose(b.cov, fp.P, rtol=0, atol=1e-11)
+    assert np.all(np.abs(b.mean[:2] - [-5.0, 1.7]) < 0.1)  # the truth after 20 scans
+
+
+def test_ekf_with_an_angle_residual_matches_filterpy_across_pi() -> None:
+    """The same scans through the EKF with ``residual_z`` equal filterpy's
+    ``ExtendedKalmanFilter.update(z, HJacobian, Hx, residual=...)``."""
+    from filterpy.kalman import ExtendedKalmanFilter as FilterpyEKF
+
+    fp = FilterpyEKF(4, 2)
+    fp.x, fp.P, fp.Q, fp.R, fp.F = X0_RB.copy(), P0_RB.copy(), Q_RB, R_RB, _F_cv(X0_RB, 0.1)
+    ekf = ExtendedKalmanFilter(_f_cv, _F_cv, _h_rb, _H_rb, Q_RB, R_RB, 4, residual_z=_residual_rb)
+    b = Gaussian(X0_RB, P0_RB)
+    for z in _bearing_scans():
+        b = ekf.update(ekf.predict(b, 0.1), z)
+        fp.predict()
+        fp.update(z, _H_rb, _h_rb, residual=_residual_rb)
+        assert_allclose(b.mean, fp.x, rtol=0, atol=1e-12)
+        assert_allclose(b.cov, fp.P, rtol=0, atol=1e-12)
+
+
+def test_one_update_across_pi_moves_by_the_wrapped_residual() -> None:
+    """By hand, one update: prior bearing pi - 0.01, measured -pi + 0.01, so the wrapped
+    residual is (0, +0.02 rad). With the position covariance chosen so that H P H^T = R (H the
+    range-bearing Jacobian's position block, invertible here) the gain is ``K = H^-1 / 2``, so the
+    position moves by ``H^-1 (0, 0.01)`` (0.05 m across the line of sight) and the velocity,
+    uncorrelated, not at all. The plain ``z - h(x)`` residual, -2 pi + 0.02, moved it 15.7 m."""
+    x = np.array([5.0 * np.cos(np.pi - 0.01), 5.0 * np.sin(np.pi - 0.01), 0.0, 0.0])
+    Hx = _H_rb(x)
+    P = np.zeros((4, 4))
+    P[:2, :2] = np.linalg.pinv(Hx[:, :2]) @ R_RB @ np.linalg.pinv(Hx[:, :2]).T  # H P H^T = R
+    P[2, 2] = P[3, 3] = 1.0
+    ekf = ExtendedKalmanFilter(_f_cv, _F_cv, _h_rb, _H_rb, Q_RB, R_RB, 4, residual_z=_residual_rb)
+    post = ekf.update(Gaussian(x, P), [5.0, -np.pi + 0.01])
+    assert_allclose(post.mean[:2], x[:2] + np.linalg.solve(Hx[:, :2], [0.0, 0.01]), rtol=0, atol=1e-12)
+    assert_allclose(post.mean[2:], 0.0, atol=1e-15)
+
+
+def test_a_residual_of_the_wrong_shape_is_named() -> None:
+    """``residual_z`` returning a scalar is a ShapeError naming it."""
+    ekf = ExtendedKalmanFilter(_f_cv, _F_cv, _h_rb, _H_rb, Q_RB, R_RB, 4, residual_z=lambda a, b: 0.0)
+    with pytest.raises(ShapeError, match=r"residual_z\(a, b\): expected shape \(2,\)"):
+        ekf.update(Gaussian(X0_RB, P0_RB), [5.0, 3.0])
+    ukf = UnscentedKalmanFilter(_f_cv, _h_rb, Q_RB, R_RB, 4, residual_z=lambda a, b: 0.0)
+    with pytest.raises(ShapeError, match=r"residual_z\(a, b\)"):
+        ukf.update(Gaussian(X0_RB, P0_RB), [5.0, 3.0])
