@@ -36,7 +36,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize, minimize_scalar
 from scipy.special import logsumexp
 
-from estimation._validation import as_finite_array
+from estimation._validation import as_finite_array, real_scalar
 from estimation.errors import ShapeError, TimeOrderError, ValidationError
 from estimation.kalman.bank import KalmanFilterBank
 from estimation.kalman.consistency import nis as nis_of
@@ -134,7 +134,7 @@ class OneStepScores:
         ValidationError
             If ``probability`` is not in (0, 1).
         """
-        if not 0.0 < probability < 1.0:
+        if not 0.0 < real_scalar(probability, "probability") < 1.0:
             raise ValidationError(f"probability: expected a value in (0, 1), got {probability}")
         return float(np.mean(self.nis <= -2.0 * np.log1p(-probability)))
 
@@ -186,6 +186,10 @@ def one_step_scores(
     OneStepScores
     """
     tks = _check_tracklets(tracklets)
+    # real numbers first: a string or None raised a bare TypeError from '>', and True was 1 m
+    measurement_std = real_scalar(measurement_std, "measurement_std")
+    initial_velocity_std = real_scalar(initial_velocity_std, "initial_velocity_std")
+    switch_rate = real_scalar(switch_rate, "switch_rate")
     if not measurement_std > 0.0 or not np.isfinite(measurement_std):
         raise ValidationError(f"measurement_std: expected a finite value > 0, got {measurement_std}")
     if not initial_velocity_std > 0.0 or not np.isfinite(initial_velocity_std):
@@ -303,6 +307,7 @@ def fit_motion_noise(
     """
     tks = _check_tracklets(tracklets)
     for name, v in (("q0", q0), ("measurement_std0", measurement_std0)):
+        v = real_scalar(v, name)
         if not v > 0.0 or not np.isfinite(v):
             raise ValidationError(f"{name}: expected a finite value > 0, got {v}")
 

@@ -28,7 +28,10 @@ from estimation.kalman import (
     MerweScaledSigmaPoints,
     NearlyStationary,
     PositionMeasurement,
+    Tracklet,
     UnscentedKalmanFilter,
+    fit_motion_noise,
+    one_step_scores,
 )
 
 
@@ -526,3 +529,49 @@ def test_a_residual_of_the_wrong_shape_is_named() -> None:
     ukf = UnscentedKalmanFilter(_f_cv, _h_rb, Q_RB, R_RB, 4, residual_z=lambda a, b: 0.0)
     with pytest.raises(ShapeError, match=r"residual_z\(a, b\)"):
         ukf.update(Gaussian(X0_RB, P0_RB), [5.0, 3.0])
+
+
+# -- fitting: scalar arguments that are no numbers ------------------------------------------
+
+
+def _tracklets() -> list[Tracklet]:
+    return [Tracklet([0.0, 0.1, 0.2], [[0.0, 0.0], [0.1, 0.0], [0.2, 0.0]])]
+
+
+@pytest.mark.parametrize(
+    ("kw", "match"),
+    [
+        ({"measurement_std": "0.1"}, r"measurement_std: expected a real number, got str"),
+        ({"measurement_std": None}, r"measurement_std: expected a real number, got NoneType"),
+        ({"initial_velocity_std": True}, r"initial_velocity_std: expected a real number, got bool"),
+        ({"switch_rate": "1"}, r"switch_rate: expected a real number, got str"),
+        ({"measurement_std": np.array([0.1, 0.2])}, r"measurement_std: expected a real number"),
+    ],
+)
+def test_one_step_scores_names_a_scalar_that_is_no_number(kw: dict[str, object], match: str) -> None:
+    """``one_step_scores`` compared its scalars with ``>`` directly: a string or None raised a
+    bare TypeError, an array numpy's "truth value ... is ambiguous" ValueError, and True
+    was taken as 1 m/s."""
+    args: dict[str, object] = {"measurement_std": 0.1, "stationary": NearlyStationary(), **kw}
+    with pytest.raises(ValidationError, match=match):
+        one_step_scores(_tracklets(), ConstantVelocity(0.3), **args)  # type: ignore[arg-type]
+
+
+def test_fit_and_gate_coverage_name_a_scalar_that_is_no_number() -> None:
+    """``fit_motion_noise(q0="0.3")`` and ``gate_coverage("0.5")`` raised bare TypeErrors."""
+    with pytest.raises(ValidationError, match=r"q0: expected a real number, got str"):
+        fit_motion_noise(_tracklets(), q0="0.3")  # type: ignore[arg-type]
+    scores = one_step_scores(_tracklets(), ConstantVelocity(0.3), 0.1)
+    with pytest.raises(ValidationError, match=r"probability: expected a real number, got str"):
+        scores.gate_coverage("0.5")  # type: ignore[arg-type]
+
+
+def test_one_step_scores_takes_numpy_and_integer_scalars() -> None:
+    """Control: ``np.float32(0.1)`` and the int ``1`` are numbers; by hand, the first step from
+    rest at z_0 = 0 with dt = 0.1, q = 0.3, sigma_v = 0.8 and sigma_r = 1 has
+    S = 2 sigma_r^2 + sigma_v^2 dt^2 + q dt^3 / 3 per axis, z_1 - z_0 = (0.1, 0)."""
+    s = 2.0 + 0.64 * 0.01 + 0.3 * 0.001 / 3.0
+    expected = -np.log(2.0 * np.pi * s) - 0.5 * 0.01 / s
+    scores = one_step_scores(_tracklets(), ConstantVelocity(0.3), 1)
+    assert scores.log_likelihood[0] == pytest.approx(expected, rel=1e-12)
+    assert np.all(np.isfinite(one_step_scores(_tracklets(), ConstantVelocity(0.3), np.float32(0.1)).nis))
