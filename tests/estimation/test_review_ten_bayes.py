@@ -219,12 +219,13 @@ def _ukf_against_filterpy_kf(offset: float, alpha: float = 1e-3) -> None:
 
 
 @pytest.mark.xfail(strict=True, reason="UKF's default alpha = 1e-3 puts the sigma points 2e-3 std from a "
-                   "mean of 5e6 m, so rounding the points themselves costs ~2 std (filterpy's UKF errs "
+                   "mean of 5e6 m, so rounding the points themselves costs ~0.06 std (filterpy's UKF errs "
                    "alike); docs/concepts/kalman.md: filter in a local frame or raise alpha")
 def test_ukf_on_a_linear_model_at_utm_coordinates_equals_the_kalman_filter():
     """For a linear model the unscented transform is exact, so the UKF must equal the Kalman
     filter. At UTM-like coordinates (x, y = 5e6 m, a street robot's map frame) with the default
-    alpha = 1e-3 it is off by about 2 standard deviations after 30 steps."""
+    alpha = 1e-3 it is off by up to 0.06 standard deviations over 30 steps (more than this test's
+    0.01)."""
     _ukf_against_filterpy_kf(5e6)
 
 

@@ -575,3 +575,36 @@ def test_one_step_scores_takes_numpy_and_integer_scalars() -> None:
     scores = one_step_scores(_tracklets(), ConstantVelocity(0.3), 1)
     assert scores.log_likelihood[0] == pytest.approx(expected, rel=1e-12)
     assert np.all(np.isfinite(one_step_scores(_tracklets(), ConstantVelocity(0.3), np.float32(0.1)).nis))
+
+
+# -- the UKF at UTM coordinates: the size of the documented rounding error ------------------
+
+
+def _ukf_worst_error_in_std(offset: float, alpha: float = 1e-3) -> float:
+    """Largest |UKF - filterpy KF| / KF std over 30 steps of a linear CV model at ``offset``."""
+    rng = np.random.default_rng(3)
+    cv, pm = ConstantVelocity(0.5), PositionMeasurement(0.01)
+    H = np.array(pm.H)
+    ukf = UnscentedKalmanFilter(lambda x, dt: cv.F(dt) @ x, lambda x: H @ x, cv.Q, pm.R, 4, alpha=alpha)
+    x0, P0 = np.array([offset, offset, 1.0, 0.0]), np.diag([1.0, 1.0, 0.5, 0.5])
+    kf = FilterpyKF(4, 2)
+    kf.x, kf.P, kf.F, kf.Q, kf.H, kf.R = x0.copy(), P0.copy(), cv.F(0.1), cv.Q(0.1), H, np.array(pm.R)
+    b, worst = Gaussian(x0, P0), 0.0
+    for _ in range(30):
+        z = x0[:2] + rng.normal(size=2) * 0.01
+        b = ukf.update(ukf.predict(b, 0.1), z)
+        kf.predict()
+        kf.update(z)
+        worst = max(worst, float(np.max(np.abs(b.mean - kf.x) / np.sqrt(np.diag(kf.P)))))
+    return worst
+
+
+def test_ukf_rounding_at_utm_coordinates_is_the_documented_size() -> None:
+    """docs/concepts/kalman.md said the default-alpha UKF is "about 2 standard deviations off" the
+    Kalman filter at 5e6 m after 30 steps, 2e-4 at 1e3 m, and 1e-4 with alpha = 1: measured
+    against filterpy's KalmanFilter (filterpy's own UKF gives the same numbers) the errors are
+    0.06, 1.4e-5 and 2e-7 standard deviations; the page says so now. This pins the sizes
+    (within a factor of about 3), not a code change."""
+    assert 0.02 < _ukf_worst_error_in_std(5e6) < 0.2
+    assert 4e-6 < _ukf_worst_error_in_std(1e3) < 5e-5
+    assert _ukf_worst_error_in_std(5e6, alpha=1.0) < 1e-6
