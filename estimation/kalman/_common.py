@@ -139,6 +139,12 @@ def symmetrise_inplace(P: Array) -> Array:
     return P
 
 
+# Variances between these are inverted by the unscaled closed form (a d - b c stays far from
+# float64's overflow at 1.3e154 and underflow at 1e-162 on both sides); outside, S is divided by
+# its larger variance first.
+_UNSCALED = (1e-100, 1e100)
+
+
 def inv_spd_small(S: Array, name: str = "S") -> Array:
     """Inverse of a small symmetric positive-definite ``(m, m)`` matrix.
 
@@ -164,6 +170,8 @@ def inv_spd_small(S: Array, name: str = "S") -> Array:
         s = max(a, d)
         if not s > 0.0:
             raise ValidationError(f"{name}: expected a positive-definite matrix, got variances {a:.3g}, {d:.3g}")
+        if _UNSCALED[0] < s < _UNSCALED[1]:
+            s = 1.0  # in range: the unscaled formula, bit for bit as before
         a, b, c, d = a / s, b / s, c / s, d / s
         det = a * d - b * c
         if not (det > 0.0 and a > 0.0):
@@ -199,7 +207,8 @@ def inv_spd_batch(S: Array, name: str = "S") -> Array:
         s = np.maximum(S[:, 0, 0], S[:, 1, 1])
         if not np.all(s > 0.0):
             raise ValidationError(f"{name}: expected positive-definite matrices")
-        inv_s = 1.0 / s
+        # in range: s = 1, the unscaled formula bit for bit as before
+        inv_s = 1.0 / np.where((s > _UNSCALED[0]) & (s < _UNSCALED[1]), 1.0, s)
         a, b, c, d = S[:, 0, 0] * inv_s, S[:, 0, 1] * inv_s, S[:, 1, 0] * inv_s, S[:, 1, 1] * inv_s
         det = a * d - b * c
         if not (np.all(det > 0.0) and np.all(a > 0.0)):

@@ -608,3 +608,23 @@ def test_ukf_rounding_at_utm_coordinates_is_the_documented_size() -> None:
     assert 0.02 < _ukf_worst_error_in_std(5e6) < 0.2
     assert 4e-6 < _ukf_worst_error_in_std(1e3) < 5e-5
     assert _ukf_worst_error_in_std(5e6, alpha=1.0) < 1e-6
+
+
+def test_an_ordinary_innovation_covariance_is_inverted_by_the_plain_closed_form_bit_for_bit() -> None:
+    """The overflow guard must not move ordinary results (benchmarks and the demo are compared
+    to the digit across commits): for variances well inside float64's range the inverse is the
+    textbook ``[[d, -b], [-c, a]] / (a d - b c)``, bit for bit, single and batched."""
+    from estimation.kalman._common import inv_spd_batch, inv_spd_small
+
+    rng = np.random.default_rng(12)
+    A = rng.normal(size=(500, 2, 2)) * 10 ** rng.uniform(-6, 6, size=(500, 1, 1))
+    S = A @ A.transpose(0, 2, 1) + 1e-3 * np.eye(2)
+    a, b, c, d = S[:, 0, 0], S[:, 0, 1], S[:, 1, 0], S[:, 1, 1]
+    det = a * d - b * c
+    inv_det = 1.0 / det
+    batch = np.stack([np.stack([d * inv_det, -b * inv_det], -1), np.stack([-c * inv_det, a * inv_det], -1)], -2)
+    assert np.array_equal(inv_spd_batch(S), batch)
+    for n in range(0, 500, 25):
+        an, bn, cn, dn = S[n].ravel().tolist()
+        dt = an * dn - bn * cn
+        assert np.array_equal(inv_spd_small(S[n]), np.array([[dn / dt, -bn / dt], [-cn / dt, an / dt]]))
