@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from decision.freespace import ChairGeometry
+from decision.freespace import _WIDTH_TOL, ChairGeometry
 from estimation._validation import as_finite_array, check_int
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
 from perception.stereo import DistanceMap, _gap_height, free_runs
@@ -54,11 +54,6 @@ __all__ = [
     "VFHPlus",
     "wrap_angle",
 ]
-
-
-#: Metres a histogram gap may fall short of ``min_gap_width`` by float rounding of its bin edges
-#: and still count (far below any bin width).
-_WIDTH_TOL = 1e-9
 
 
 def wrap_angle(a: ArrayLike) -> NDArray[np.float64]:

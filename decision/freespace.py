@@ -67,6 +67,10 @@ CONTROLS: tuple[str, str] = ("move", "stop")
 Status = Literal["pass", "obstacle", "undecided"]
 Probability = float | Fraction
 
+#: Metres a measured width may fall short of the safe width by float rounding of its bin edges
+#: and still count as "w >= d_s" (far below any bin width): a door of exactly d_s = 0.90 m (45
+#: bins of 2 cm) came out 0.8999999999999999 m at most places in a map and read "OB".
+_WIDTH_TOL = 1e-9
 
 @dataclass(frozen=True)
 class ChairGeometry:
@@ -237,7 +241,8 @@ def classify_gap(gap: Gap | None, chair: ChairGeometry) -> tuple[str, str]:
 
     :math:`z_h = FS` iff :math:`h \ge h_w` and the camera could have seen a structure
     below :math:`h_w`, i.e. :math:`h < \infty` or :math:`z_{top} \ge h_w` (``gap.view_top``);
-    :math:`z_w = FS` iff :math:`w \ge d_s`. A gap with nothing seen overhead while the top of
+    :math:`z_w = FS` iff :math:`w \ge d_s` (up to ``1e-9`` m of float rounding in the bin edges the
+    width is a difference of). A gap with nothing seen overhead while the top of
     the view at its plane is below the chair's height (a low camera near the door) is
     :math:`z_h = OB`: not seen is not free.
 
@@ -259,7 +264,7 @@ def classify_gap(gap: Gap | None, chair: ChairGeometry) -> tuple[str, str]:
         return "OB", "OB"
     seen_overhead = np.isfinite(gap.height) or gap.view_top >= chair.height
     z_h = "FS" if gap.height >= chair.height and seen_overhead else "OB"
-    return z_h, "FS" if gap.width >= chair.safe_width else "OB"
+    return z_h, "FS" if gap.width >= chair.safe_width - _WIDTH_TOL else "OB"
 
 
 @dataclass(frozen=True)
