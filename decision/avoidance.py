@@ -318,8 +318,9 @@ class BinaryHistogramController:
     slow_distance : float
         Clearance at which the speed starts to fall, :math:`d_{slow}`.
     min_gap_width : float, optional
-        Narrowest gap to steer for; default ``2 * safety_distance + 0.1``: the
-        chair's centre must keep :math:`d_s` from both frames.
+        Narrowest gap to steer for; default the larger of ``2 * safety_distance + 0.1`` (the
+        chair's centre must keep :math:`d_s` from both frames) and the chair's ``safe_width``
+        (a chair wider than :math:`2 d_s` needs more).
     carrot : float
         Look-ahead along the gap axis, metres.
     fov_deg : float
@@ -358,7 +359,8 @@ class BinaryHistogramController:
         self.slow_distance = _real(slow_distance, "slow_distance", f"a distance > safety_distance {d_s} m", d_s)
         self.depth_step = _real(depth_step, "depth_step", "a depth step > 0 m")
         self.v_max = _real(v_max, "v_max", "a top speed > 0 m/s")
-        self.min_gap_width = (2 * d_s + 0.1 if min_gap_width is None
+        # safe_width too: a chair 1.2 m wide (safe width 1.4 m) was steered for a 1.2 m gap
+        self.min_gap_width = (max(2 * d_s + 0.1, self.chair.safe_width) if min_gap_width is None
                               else _real(min_gap_width, "min_gap_width", "a width > 0 m"))
         self.carrot = _real(carrot, "carrot", "a look-ahead > 0 m")
         self.fov_deg = _real(fov_deg, "fov_deg", "a field of view in (0, 360] degrees")

@@ -46,3 +46,33 @@ def test_control_a_door_one_bin_short_of_the_safe_width_reads_ob() -> None:
         assert len(gaps) == 1 and gaps[0].width == pytest.approx(0.88, abs=1e-12)
         assert classify_gap(gaps[0], ChairGeometry())[1] == "OB"
 
+
+def test_the_controller_chooses_no_gap_narrower_than_the_chairs_safe_width() -> None:
+    """BinaryHistogramController documents ``chair``'s ``safe_width`` as "the narrowest gap
+    chosen", but never read it: the narrowest gap was always 2 d_s + 0.1 = 1.1 m. A wide
+    chair, ChairGeometry(width=1.2, safe_width=1.4), was steered for a 1.2 m gap, as wide as
+    the chair itself. Expected by hand: the gap is 60 bins x 0.02 m = 1.20 m < 1.40 m, so no
+    gap; the controller heads for the goal instead."""
+    from decision.avoidance import BinaryHistogramController
+
+    wide = ChairGeometry(width=1.2, safe_width=1.4)
+    dmap = _door_map(70, 60)
+    ctl = BinaryHistogramController(chair=wide)
+    assert ctl.min_gap_width >= 1.4
+    assert ctl.gaps(dmap) == []
+    assert ctl.command(dmap, [0.0, 0.0, 0.0], [10.0, 0.0]).mode != "gap"
+
+
+def test_control_default_chair_keeps_its_narrowest_gap_of_1_1_m() -> None:
+    """Control: the default chair (safe width 0.90 m, d_s 0.5 m) keeps 2 x 0.5 + 0.1 = 1.1 m
+    as its narrowest gap, so a 1.20 m gap (bins 70-129, y from -0.60 to +0.60 m) is chosen
+    and steered for at its centre: by hand the target is 1 m ahead on the axis, (1, 0), so
+    the steering is 0."""
+    from decision.avoidance import BinaryHistogramController
+
+    ctl = BinaryHistogramController()
+    assert ctl.min_gap_width == pytest.approx(1.1)
+    gaps = ctl.gaps(_door_map(70, 60))
+    assert len(gaps) == 1 and gaps[0].right == pytest.approx(-0.6) and gaps[0].left == pytest.approx(0.6)
+    cmd = ctl.command(_door_map(70, 60), [0.0, 0.0, 0.0], [10.0, 0.0])
+    assert cmd.mode == "gap" and cmd.steering == pytest.approx(0.0, abs=1e-9)
