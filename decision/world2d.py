@@ -214,12 +214,14 @@ def points_to_distance_map(points: ArrayLike, lateral_range: tuple[float, float]
     lateral_range : (float, float)
         :math:`(y_0, y_1)`, right and left limits, metres.
     bin_width : float
-        :math:`b`, metres (> 0).
+        :math:`b`, metres (> 0, at most :math:`y_1 - y_0`).
 
     Returns
     -------
     DistanceMap
-        ``edges`` (B + 1,), ``depth`` (B,), no overhead heights (``inf``), ``counts`` (B,).
+        ``edges`` (B + 1,), ``depth`` (B,), no overhead heights (``inf``), ``counts`` (B,), with
+        :math:`B = \lfloor (y_1 - y_0) / b \rfloor` whole bins from :math:`y_0`: where :math:`b`
+        does not divide the range, the points beyond the last edge are in no bin.
 
     Raises
     ------
@@ -237,10 +239,13 @@ def points_to_distance_map(points: ArrayLike, lateral_range: tuple[float, float]
     if np.size(points) % 2:
         raise ShapeError(f"points: expected shape (N, 2), got {np.shape(points)}")
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
-    n = max(1, int(round((hi - lo) / bw)))
+    # whole bins inside the range: round() could add a bin reaching past it, or drop the part
+    # of the range beyond the last edge, whose points were then clipped into the last bin (a
+    # point at y = 0.45 m in the bin [-0.1, 0.3) for 0.4 m bins over [-0.5, 0.5))
+    n = max(1, int(math.floor((hi - lo) / bw + 1e-9)))
     edges = np.asarray(lo + bw * np.arange(n + 1), dtype=np.float64)
     depth = np.full(n, np.inf)
-    sel = (pts[:, 0] > 0) & (pts[:, 1] >= lo) & (pts[:, 1] < hi)
+    sel = (pts[:, 0] > 0) & (pts[:, 1] >= edges[0]) & (pts[:, 1] < edges[-1])
     b = np.clip(((pts[sel, 1] - lo) / bw).astype(np.intp), 0, n - 1)
     np.minimum.at(depth, b, pts[sel, 0])
     counts = np.bincount(b, minlength=n).astype(np.int64)

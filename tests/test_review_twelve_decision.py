@@ -76,3 +76,32 @@ def test_control_default_chair_keeps_its_narrowest_gap_of_1_1_m() -> None:
     assert len(gaps) == 1 and gaps[0].right == pytest.approx(-0.6) and gaps[0].left == pytest.approx(0.6)
     cmd = ctl.command(_door_map(70, 60), [0.0, 0.0, 0.0], [10.0, 0.0])
     assert cmd.mode == "gap" and cmd.steering == pytest.approx(0.0, abs=1e-9)
+
+
+def test_points_to_distance_map_puts_no_point_in_a_bin_it_does_not_lie_in() -> None:
+    """points_to_distance_map documents D_i over the points with y in [y0 + i b, y0 + (i+1) b),
+    but with a bin width that does not divide the lateral range it rounded the bin count
+    (round(1.0 / 0.4) = 2 bins, edges -0.5, -0.1, 0.3) and clipped every point beyond the last
+    edge into the last bin: an obstacle at y = 0.45 m was reported in the bin [-0.1, 0.3),
+    centred on y = 0.1 m, 35 cm from where it stands (a controller would steer around the
+    wrong place). Expected by hand: 0.45 lies in neither bin, so both are empty (inf), or the
+    bins reach it; either way no bin holds a point outside its edges."""
+    from decision.world2d import points_to_distance_map
+
+    for points, rng, bw in (([[1.0, 0.45]], (-0.5, 0.5), 0.4), ([[2.0, 2.99]], (-3.0, 3.0), 0.065)):
+        m = points_to_distance_map(points, lateral_range=rng, bin_width=bw)
+        y = points[0][1]
+        for i in np.flatnonzero(np.isfinite(m.depth)):
+            assert m.edges[i] <= y < m.edges[i + 1], (m.edges[i], m.edges[i + 1], y)
+
+
+def test_control_points_to_distance_map_bins_by_hand() -> None:
+    """Control: 0.4 m bins from y = -0.5: a point at (1.0, 0.1) lies in [-0.1, 0.3), bin 1,
+    and a point at (2.0, -0.3) in [-0.5, -0.1), bin 0; the default 5 cm bins over [-3, 3) are
+    120."""
+    from decision.world2d import points_to_distance_map
+
+    m = points_to_distance_map([[1.0, 0.1], [2.0, -0.3]], lateral_range=(-0.5, 0.5), bin_width=0.4)
+    np.testing.assert_allclose(m.edges[:3], [-0.5, -0.1, 0.3])
+    np.testing.assert_array_equal(m.depth[:2], [2.0, 1.0])
+    assert points_to_distance_map([[1.0, 0.0]]).depth.size == 120
