@@ -219,6 +219,19 @@ def _grid_shape(shape: Any) -> tuple[int, int]:
     return int(rows), int(cols)
 
 
+def _track_views(tracks: Iterable[TrackView]) -> Iterable[TrackView]:
+    """The items of ``tracks``, each checked to be a :class:`TrackView`, else a ValidationError
+    naming ``tracks`` (a tracker's ``Track`` needs :func:`decision.pipeline.track_view` first)."""
+    if isinstance(tracks, TrackView):
+        raise ValidationError("tracks: expected an iterable of TrackView, got one TrackView; pass [view]")
+    for track in tracks:
+        if not isinstance(track, TrackView):
+            raise ValidationError(f"tracks: expected TrackView items, got {type(track).__name__}"
+                                  + (" (convert it with decision.pipeline.track_view)"
+                                     if type(track).__name__ == "Track" else ""))
+        yield track
+
+
 #: :meth:`KeepOutCostmap.cost_at` leaves out heading bins below this fraction of the most
 #: probable bin's probability (they change a cost by less than ``K`` times it, relative).
 HEADING_PRUNE = 1e-4
@@ -262,12 +275,8 @@ class KeepOutCostmap:
         ndarray, shape (M,), values in [0, 1]
         """
         q = as_finite_array(points, "points", (None, 2))
-        if isinstance(tracks, TrackView):
-            raise ValidationError("tracks: expected an iterable of TrackView, got one TrackView; pass [view]")
         free = np.ones(q.shape[0])
-        for track in tracks:
-            if not isinstance(track, TrackView):
-                raise ValidationError(f"tracks: expected TrackView items, got {type(track).__name__}")
+        for track in _track_views(tracks):
             free *= 1.0 - self._track_cost(track, q)
         return np.asarray(1.0 - free, dtype=np.float64)
 
@@ -361,7 +370,9 @@ def predict_paths(
     Raises
     ------
     ValidationError
-        ``horizon`` or ``dt`` not finite and positive, ``accel_psd`` not finite and >= 0.
+        ``horizon`` or ``dt`` not finite and positive, ``accel_psd`` not finite and >= 0, or
+        ``tracks`` not a sequence of :class:`TrackView` (a tracker's ``Track`` needs
+        :func:`decision.pipeline.track_view` first).
     """
     horizon, dt = real_scalar(horizon, "horizon"), real_scalar(dt, "dt")
     accel_psd = real_scalar(accel_psd, "accel_psd")
@@ -375,7 +386,7 @@ def predict_paths(
     F = np.block([[eye, dt * eye], [np.zeros((2, 2)), eye]])
     Q = accel_psd * np.block([[dt**3 / 3 * eye, dt**2 / 2 * eye], [dt**2 / 2 * eye, dt * eye]])
     out = []
-    for track in tracks:
+    for track in list(_track_views(tracks)):  # all checked before any is propagated
         x = np.concatenate((track.position, track.velocity))
         P = track.cov.copy()
         means, covs = np.empty((steps, 2)), np.empty((steps, 2, 2))

@@ -105,3 +105,46 @@ def test_control_points_to_distance_map_bins_by_hand() -> None:
     np.testing.assert_allclose(m.edges[:3], [-0.5, -0.1, 0.3])
     np.testing.assert_array_equal(m.depth[:2], [2.0, 1.0])
     assert points_to_distance_map([[1.0, 0.0]]).depth.size == 120
+
+
+def _tracker_report():
+    """A wheelchair track from the tracker, as a planner holds it before ``track_view``."""
+    from estimation.tracking import Detection, ObjectClass, Tracker
+
+    tracker = Tracker([ObjectClass.wheelchair()])
+    report = None
+    for k in range(5):
+        t = k / 9.0
+        report = tracker.step([Detection(t, [2.0, 1.0], 0.03**2 * np.eye(2), class_probability=0.95)], t,
+                              sensor_pose=[0.0, 0.0, 0.0])
+    assert report is not None and len(report) == 1
+    return report
+
+
+def test_predict_paths_names_tracks_that_are_no_track_views() -> None:
+    """predict_paths given the tracker's own Tracks (not TrackViews) raised a bare
+    AttributeError ("'Track' object has no attribute 'track_id'"), and one TrackView (not a
+    list) a TypeError, where KeepOutCostmap.cost_at names the field for the same input: bad
+    input is a specific exception naming the field (DESIGN.md, Conventions)."""
+    from decision.planning import TrackView, predict_paths
+    from estimation.errors import ValidationError
+
+    with pytest.raises(ValidationError, match="tracks: expected TrackView items, got Track"):
+        predict_paths(_tracker_report())
+    with pytest.raises(ValidationError, match="tracks: expected an iterable of TrackView"):
+        predict_paths(TrackView(1, "wheelchair", [0.0, 0.0], [0.0, 0.0], np.eye(4)))  # type: ignore[arg-type]
+
+
+def test_control_predict_paths_of_track_views_by_hand() -> None:
+    """Control: the same track through track_view predicts; a view at rest at (2, 1) with a
+    zero covariance and q = 1 m^2/s^3 has, 1 s ahead, the mean (2, 1) and the position
+    variance q t^3 / 3 = 1/3 m^2 (white-noise acceleration, by hand)."""
+    from decision.pipeline import track_view
+    from decision.planning import TrackView, predict_paths
+
+    assert len(predict_paths([track_view(t) for t in _tracker_report()])) == 1
+    rest = TrackView(7, "wheelchair", [2.0, 1.0], [0.0, 0.0], np.zeros((4, 4)))
+    (path,) = predict_paths([rest], horizon=1.0, dt=0.5, accel_psd=1.0)
+    np.testing.assert_allclose(path.times, [0.5, 1.0])
+    np.testing.assert_allclose(path.means[-1], [2.0, 1.0])
+    np.testing.assert_allclose(path.covs[-1], np.eye(2) / 3.0, rtol=1e-12)
