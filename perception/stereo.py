@@ -1066,6 +1066,9 @@ class DistanceMap:
         (:math:`x > G_i`): the evidence that the camera sees through the bin (the floor or the
         room behind a door). A closed plain door has none: its panel is left unmeasured, and
         the floor in front of it lies before the plane (None: not known).
+
+    Arrays may be given as lists (a map built by hand): they are converted on construction
+    (the depths, heights and edges to float64).
     """
 
     edges: NDArray[np.float64]
@@ -1077,6 +1080,19 @@ class DistanceMap:
     body_height: float | None = None
     overhead_reach: float | None = None
     through: NDArray[np.int64] | None = None
+
+    def __post_init__(self) -> None:
+        # a map built by hand from lists (edges, depths) is arrays from here on: the gap and
+        # controller code read ``edges[1:] + edges[:-1]`` and ``depth.size`` (a TypeError and an
+        # AttributeError for lists); arrays of the right dtype are kept as they are, not copied
+        for name in ("edges", "depth", "height", "body_depth"):
+            value = getattr(self, name)
+            if value is not None and not (isinstance(value, np.ndarray) and value.dtype == np.float64):
+                object.__setattr__(self, name, np.asarray(value, dtype=np.float64))
+        for name in ("counts", "measured", "through"):
+            value = getattr(self, name)
+            if value is not None and not isinstance(value, np.ndarray):
+                object.__setattr__(self, name, np.asarray(value))
 
     @property
     def centres(self) -> NDArray[np.float64]:

@@ -148,3 +148,40 @@ def test_control_predict_paths_of_track_views_by_hand() -> None:
     np.testing.assert_allclose(path.times, [0.5, 1.0])
     np.testing.assert_allclose(path.means[-1], [2.0, 1.0])
     np.testing.assert_allclose(path.covs[-1], np.eye(2) / 3.0, rtol=1e-12)
+
+
+def _list_map() -> DistanceMap:
+    """A distance map as a planner writes it by hand, in lists: 0.5 m bins from y = -1 to 2 m,
+    a wall 3 m ahead with an opening over bins 2-4 (y from 0.0 to 1.5 m)."""
+    inf = float("inf")
+    return DistanceMap([-1.0, -0.5, 0.0, 0.5, 1.0, 1.5, 2.0], [3.0, 3.0, inf, inf, inf, 3.0],  # type: ignore[arg-type]
+                       [inf] * 6, [1] * 6)  # type: ignore[arg-type]
+
+
+def test_a_distance_map_built_from_lists_is_read_as_arrays() -> None:
+    """A DistanceMap made from lists crashed every consumer: the controller with a TypeError
+    ("can't multiply sequence by non-int of type 'float'": ``centres`` added two lists) and
+    extract_freespace with an AttributeError ('list' object has no attribute 'size').
+    Expected by hand: one gap from y = 0.0 to 1.5 m (width 1.5, centre 0.75, 3 m deep); the
+    controller (narrowest gap 1.0 m) aims at the point 1 m ahead on the gap's axis, (1, 0.75),
+    so its steering is atan2(0.75, 1) = 0.6435 rad; the clearance over |y| <= 0.5 m is the
+    wall's 3 m, so the speed is 1 m/s x cos(0.6435) = 0.8 m/s."""
+    from decision.avoidance import BinaryHistogramController
+
+    (gap,) = extract_freespace(_list_map())
+    assert (gap.right, gap.left, gap.depth) == (0.0, 1.5, 3.0)
+    cmd = BinaryHistogramController(min_gap_width=1.0).command(_list_map(), [0.0, 0.0, 0.0], [10.0, 0.75])
+    assert cmd.mode == "gap"
+    assert cmd.steering == pytest.approx(np.arctan2(0.75, 1.0), abs=1e-12)
+    assert cmd.speed == pytest.approx(0.8, abs=1e-12)
+
+
+def test_control_the_same_map_in_arrays_keeps_its_arrays() -> None:
+    """Control: a map of float arrays gives the same gap and keeps the very arrays it was
+    given (no copy)."""
+    edges = np.array([-1.0, -0.5, 0.0, 0.5, 1.0, 1.5, 2.0])
+    depth = np.array([3.0, 3.0, np.inf, np.inf, np.inf, 3.0])
+    m = DistanceMap(edges, depth, np.full(6, np.inf), np.ones(6, dtype=np.int64))
+    assert m.edges is edges and m.depth is depth
+    (gap,) = extract_freespace(m)
+    assert (gap.right, gap.left, gap.depth) == (0.0, 1.5, 3.0)
