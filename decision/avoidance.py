@@ -495,11 +495,16 @@ class BinaryHistogramController:
         ShapeError, NonFiniteError
             ``pose`` or ``goal`` of the wrong size or not finite.
         ShapeError, ValidationError
-            A distance map :meth:`gaps` rejects (no bins: no data is not free space).
+            A distance map :meth:`gaps` rejects (no bins: no data is not free space), or, with
+            ``overhang``, one measured for a lower body than the chair (``dmap.body_height``).
+            A refused map changes nothing: its gap is not latched.
         """
         p = _point(pose, "pose", 3)
         g = _point(goal, "goal", 2)
         _check_distance_map(dmap)
+        # before a gap is latched: a map refused here had its door latched, and the next frame
+        # steered for it
+        body = _body(dmap, self.chair.height) if self.overhang else np.asarray(dmap.depth, dtype=float)
         cos, sin = np.cos(p[2]), np.sin(p[2])
         goal_bearing = float(wrap_angle(np.arctan2(g[1] - p[1], g[0] - p[0]) - p[2]))
         gaps = self._gaps(dmap)
@@ -528,7 +533,6 @@ class BinaryHistogramController:
             else:
                 self.reset()  # through the doorway
         steering = float(wrap_angle(np.arctan2(target[1] - p[1], target[0] - p[0]) - p[2]))
-        body = _body(dmap, self.chair.height) if self.overhang else np.asarray(dmap.depth, dtype=float)
         clearance = _clearance(body, dmap.centres, self.chair.safety_distance)
         if dmap.measured is not None:
             corridor = np.abs(dmap.centres) <= self.chair.safety_distance

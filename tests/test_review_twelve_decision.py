@@ -185,3 +185,47 @@ def test_control_the_same_map_in_arrays_keeps_its_arrays() -> None:
     assert m.edges is edges and m.depth is depth
     (gap,) = extract_freespace(m)
     assert (gap.right, gap.left, gap.depth) == (0.0, 1.5, 3.0)
+
+
+def _wall_map(door: bool, body_height: float) -> DistanceMap:
+    """2 cm bins over [-2, 2] m, a wall 3 m ahead (across the whole map, so no open edge:
+    its outermost bins lie 33.7 deg off the axis, outside the 22 deg limit), with a door from
+    y = 0.6 to 1.8 m if ``door``; ``body_depth`` the same, measured for ``body_height``."""
+    edges = np.linspace(-2.0, 2.0, 201)
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    depth = np.full(200, 3.0)
+    if door:
+        depth[(centres > 0.6) & (centres < 1.8)] = np.inf
+    return DistanceMap(edges, depth, np.full(200, np.inf), np.ones(200, dtype=np.int64), body_depth=depth.copy(),
+                       body_height=body_height)
+
+
+def test_a_map_the_controller_refuses_latches_no_gap() -> None:
+    """With ``overhang=True`` the controller refuses a map measured for a body lower than the
+    chair (body_height 1.0 m < 1.2 m), but only after it had latched that map's door; the
+    next, valid frame (a plain wall, no gap) then steered for the refused door: mode "gap",
+    steering atan2(1.2, 1) = 0.876 rad. Expected by hand: a call that raises changes nothing,
+    so the wall frame heads for the goal straight ahead, mode "goal", steering 0 and, with
+    the wall 3 m ahead (clearance >= 1.5 m), full speed 1 m/s."""
+    from decision.avoidance import BinaryHistogramController
+    from estimation.errors import ValidationError
+
+    ctl = BinaryHistogramController(overhang=True)
+    with pytest.raises(ValidationError, match="dmap.body_height"):
+        ctl.command(_wall_map(True, 1.0), [0.0, 0.0, 0.0], [10.0, 0.0])
+    cmd = ctl.command(_wall_map(False, 1.2), [0.0, 0.0, 0.0], [10.0, 0.0])
+    assert (cmd.mode, cmd.steering, cmd.speed) == ("goal", 0.0, 1.0)
+
+
+def test_control_a_valid_door_map_is_latched_and_followed() -> None:
+    """Control: the same door measured for the chair's height is latched, and the wall frame
+    after it still steers for it: the target 1 m ahead on the door's axis is (1, 1.2), so the
+    steering is atan2(1.2, 1) and the speed 1 m/s x cos of it (clearance 3 m)."""
+    from decision.avoidance import BinaryHistogramController
+
+    ctl = BinaryHistogramController(overhang=True)
+    ctl.command(_wall_map(True, 1.2), [0.0, 0.0, 0.0], [10.0, 0.0])
+    cmd = ctl.command(_wall_map(False, 1.2), [0.0, 0.0, 0.0], [10.0, 0.0])
+    assert cmd.mode == "gap"
+    assert cmd.steering == pytest.approx(np.arctan2(1.2, 1.0), abs=1e-9)
+    assert cmd.speed == pytest.approx(np.cos(np.arctan2(1.2, 1.0)), abs=1e-9)
