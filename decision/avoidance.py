@@ -484,8 +484,9 @@ class BinaryHistogramController:
         -------
         SteeringCommand
             ``mode`` ``"gap"`` while following a latched gap's axis, ``"goal"`` otherwise,
-            ``"avoid"`` (steering :math:`\pm\pi/4`, away from the nearer side) when a bin
-            lies within ``safety_distance + 0.1`` m of the chair's body and no gap is
+            ``"avoid"`` (steering :math:`\pm\pi/4`, away from the side of the nearest bin;
+            :math:`+\pi/4`, left, when the nearest bins lie symmetric about the chair's axis)
+            when a bin lies within ``safety_distance + 0.1`` m of the chair's body and no gap is
             followed, ``"no data"`` (speed 0, clearance 0) when the map has ``measured``
             counts and none in the chair's corridor. ``clearance`` is the nearest depth of
             the bins with ``|y| <= safety_distance`` (``inf``: none).
@@ -544,11 +545,16 @@ class BinaryHistogramController:
         # Inside the safety distance of the chair's body: forward depth, and lateral distance
         # beyond its half width (an obstacle 2 m to the side at 0.6 m forward is not near).
         beside = np.maximum(np.abs(dmap.centres) - 0.5 * self.chair.width, 0.0)
-        near = np.hypot(body, beside) <= self.chair.safety_distance + 0.1
+        distance = np.hypot(body, beside)
+        near = distance <= self.chair.safety_distance + 0.1
         if near.any() and mode != "gap":
-            # Inside the safety distance with nothing to aim for: turn away from the nearer side.
-            lateral = float(np.mean(dmap.centres[near]))
-            steering = float(-np.sign(lateral) * np.pi / 4) if lateral != 0 else float(np.pi / 4)
+            # Inside the safety distance with nothing to aim for: turn away from the nearer side,
+            # the side of the nearest bins. (The mean of every near bin's y turned towards a pole
+            # 0.1 m away on the right because more bins of a wall 0.5 m away on the left were
+            # near; and a wall straight ahead turned left or right by the rounding of a mean of 0.)
+            nearest = near & (distance <= distance[near].min() + 1e-9)
+            lateral = float(np.mean(dmap.centres[nearest]))
+            steering = float(-np.sign(lateral) * np.pi / 4) if abs(lateral) > 1e-9 else float(np.pi / 4)
             mode = "avoid"
         # Turning on the spot is allowed; driving while facing away is not.
         speed *= float(max(0.0, np.cos(steering)))

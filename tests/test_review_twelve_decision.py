@@ -229,3 +229,59 @@ def test_control_a_valid_door_map_is_latched_and_followed() -> None:
     assert cmd.mode == "gap"
     assert cmd.steering == pytest.approx(np.arctan2(1.2, 1.0), abs=1e-9)
     assert cmd.speed == pytest.approx(np.cos(np.arctan2(1.2, 1.0)), abs=1e-9)
+
+
+def _near_map(depths: dict[tuple[float, float], float]) -> DistanceMap:
+    """2 cm bins over [-2, 2] m, nothing seen (inf) but the bins whose centre lies in each
+    ``(y_low, y_high)`` open interval, at the given depth."""
+    edges = np.linspace(-2.0, 2.0, 201)
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    depth = np.full(200, np.inf)
+    for (lo, hi), d in depths.items():
+        depth[(centres > lo) & (centres < hi)] = d
+    return DistanceMap(edges, depth, np.full(200, np.inf), np.ones(200, dtype=np.int64))
+
+
+def test_avoid_turns_away_from_the_nearer_side_not_the_side_with_more_bins() -> None:
+    """Inside the safety distance with no gap, the chair "turns away from the nearer side"
+    (docs/freespace.md, the command's docstring). A pole on the right (bins centred at
+    y = -0.39, -0.37 m, 0.10 m ahead: 0.10 m from the body of a 0.70 m chair) and a wall on
+    the left (y from 0.41 m, 0.5 m ahead: 0.51 m from the body) put 2 near bins on the right
+    and 14 on the left; the code turned away from the mean of their y (+0.425 m), right,
+    into the pole. Expected by hand: the nearer side is the pole's (0.10 < 0.51 m), so the
+    steering is +pi/4 (left), at speed 0 (the pole is 0.10 m ahead in the corridor)."""
+    from decision.avoidance import BinaryHistogramController
+
+    cmd = BinaryHistogramController().command(_near_map({(-0.40, -0.36): 0.10, (0.40, 1.0): 0.5}),
+                                              [0.0, 0.0, 0.0], [10.0, 0.0])
+    assert cmd.mode == "avoid"
+    assert cmd.steering == pytest.approx(np.pi / 4)
+    assert cmd.speed == 0.0 and cmd.clearance == pytest.approx(0.10)
+
+
+@pytest.mark.parametrize("wall", [0.40, 0.45, 0.50, 0.55, 0.60])
+def test_avoid_turns_one_way_for_a_wall_straight_ahead(wall: float) -> None:
+    """A wall straight ahead across the whole map is symmetric about the chair's axis: the
+    code's own rule for that is +pi/4 (``lateral == 0``), but the mean of the near bins' y
+    was a rounding error of either sign, so the turn depended on the bins and the distance
+    (these 2 cm bins: left at 0.40 m, right at 0.45-0.60 m; bins from np.arange: right at
+    0.40 and 0.60 m, left at 0.50 m). Expected by hand: +pi/4 at every distance; speed
+    v_max clip((D - 0.5) / 1, 0, 1) cos(pi/4)."""
+    from decision.avoidance import BinaryHistogramController
+
+    cmd = BinaryHistogramController().command(_near_map({(-2.1, 2.1): wall}), [0.0, 0.0, 0.0], [10.0, 0.0])
+    assert cmd.mode == "avoid" and cmd.steering == pytest.approx(np.pi / 4)
+    assert cmd.speed == pytest.approx(max(0.0, wall - 0.5) * np.cos(np.pi / 4), abs=1e-12)
+
+
+def test_control_avoid_turns_away_from_a_single_obstacle_on_either_side() -> None:
+    """Control: one obstacle 0.3 m ahead at y = +0.41..+0.49 m (left) turns the chair right,
+    -pi/4; mirrored to the right, left, +pi/4. Its bins lie inside the |y| <= 0.5 m
+    corridor, so the clearance is 0.3 m and the speed 0."""
+    from decision.avoidance import BinaryHistogramController
+
+    left = BinaryHistogramController().command(_near_map({(0.40, 0.50): 0.3}), [0.0, 0.0, 0.0], [10.0, 0.0])
+    right = BinaryHistogramController().command(_near_map({(-0.50, -0.40): 0.3}), [0.0, 0.0, 0.0], [10.0, 0.0])
+    assert (left.mode, right.mode) == ("avoid", "avoid")
+    assert left.steering == pytest.approx(-np.pi / 4) and right.steering == pytest.approx(np.pi / 4)
+    assert left.speed == 0.0 and right.speed == 0.0
