@@ -489,7 +489,7 @@ class BinaryHistogramController:
             when a bin lies within ``safety_distance + 0.1`` m of the chair's body and no gap is
             followed, ``"no data"`` (speed 0, clearance 0) when the map has ``measured``
             counts and none in the chair's corridor. ``clearance`` is the nearest depth of
-            the bins with ``|y| <= safety_distance`` (``inf``: none).
+            the bins of the corridor ``|y| <= max(safety_distance, width / 2)`` (``inf``: none).
 
         Raises
         ------
@@ -534,9 +534,12 @@ class BinaryHistogramController:
             else:
                 self.reset()  # through the doorway
         steering = float(wrap_angle(np.arctan2(target[1] - p[1], target[0] - p[0]) - p[2]))
-        clearance = _clearance(body, dmap.centres, self.chair.safety_distance)
+        # the chair's corridor covers its body too: with |y| <= d_s alone a chair 1.2 m wide drove
+        # at full speed at an obstacle 1 m ahead of its left side (y = 0.52-0.58 m)
+        half = max(self.chair.safety_distance, 0.5 * self.chair.width)
+        clearance = _clearance(body, dmap.centres, half)
         if dmap.measured is not None:
-            corridor = np.abs(dmap.centres) <= self.chair.safety_distance
+            corridor = np.abs(dmap.centres) <= half
             if not np.asarray(dmap.measured)[corridor].any():
                 # Nothing measured ahead (a blank wall, a covered lens): no data is not free space.
                 return SteeringCommand(steering=steering, speed=0.0, clearance=0.0, mode="no data")

@@ -285,3 +285,31 @@ def test_control_avoid_turns_away_from_a_single_obstacle_on_either_side() -> Non
     assert (left.mode, right.mode) == ("avoid", "avoid")
     assert left.steering == pytest.approx(-np.pi / 4) and right.steering == pytest.approx(np.pi / 4)
     assert left.speed == 0.0 and right.speed == 0.0
+
+
+def test_the_clearance_corridor_covers_a_wide_chairs_body() -> None:
+    """The speed follows the clearance in "the chair's corridor" (docs/freespace.md), taken as
+    |y| <= d_s = 0.5 m whatever the chair: for a chair 1.2 m wide (half width 0.6 m) an
+    obstacle 1.0 m ahead of its left side (bins y = 0.53-0.57 m) was outside the corridor and
+    the chair drove at it at full speed, 1 m/s. Expected by hand: the obstacle is in front of
+    the body, so the clearance is 1.0 m and the speed 1 m/s x clip((1.0 - 0.5) / (1.5 - 0.5),
+    0, 1) = 0.5 m/s, straight on (it is 1.0 m away, beyond the 0.6 m of the avoid rule)."""
+    from decision.avoidance import BinaryHistogramController
+
+    wide = ChairGeometry(width=1.2, safe_width=1.4)
+    cmd = BinaryHistogramController(chair=wide).command(_near_map({(0.52, 0.58): 1.0}), [0.0, 0.0, 0.0],
+                                                        [10.0, 0.0])
+    assert cmd.mode == "goal" and cmd.steering == 0.0
+    assert cmd.clearance == pytest.approx(1.0) and cmd.speed == pytest.approx(0.5)
+
+
+def test_control_the_default_chairs_corridor_is_the_safety_distance() -> None:
+    """Control: for the default chair (0.70 m wide) the corridor stays |y| <= d_s = 0.5 m: the
+    same obstacle at y = 0.53-0.57 m is outside it (clearance inf, full speed 1 m/s), and
+    one at y = 0.43-0.47 m inside it (clearance 1.0 m, speed 0.5 m/s)."""
+    from decision.avoidance import BinaryHistogramController
+
+    outside = BinaryHistogramController().command(_near_map({(0.52, 0.58): 1.0}), [0.0, 0.0, 0.0], [10.0, 0.0])
+    inside = BinaryHistogramController().command(_near_map({(0.42, 0.48): 1.0}), [0.0, 0.0, 0.0], [10.0, 0.0])
+    assert outside.clearance == np.inf and outside.speed == pytest.approx(1.0)
+    assert inside.clearance == pytest.approx(1.0) and inside.speed == pytest.approx(0.5)
