@@ -338,6 +338,8 @@ def _main(argv: Sequence[str] | None) -> int:
         with warnings.catch_warnings():
             warnings.showwarning = one_line
             return int(args.func(args))
+    except BrokenPipeError:  # an OSError too, but main's quiet 141 (it was "error: [Errno 32] ...", 2)
+        raise
     except (WheelsenseError, OSError) as exc:  # missing files, a read-only or full disk: one line
         print(f"wheelsense {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

@@ -313,3 +313,41 @@ def test_control_the_default_chairs_corridor_is_the_safety_distance() -> None:
     inside = BinaryHistogramController().command(_near_map({(0.42, 0.48): 1.0}), [0.0, 0.0, 0.0], [10.0, 0.0])
     assert outside.clearance == np.inf and outside.speed == pytest.approx(1.0)
     assert inside.clearance == pytest.approx(1.0) and inside.speed == pytest.approx(0.5)
+
+
+def test_a_broken_pipe_inside_a_subcommand_is_the_quiet_141(monkeypatch: pytest.MonkeyPatch, tmp_path,
+                                                             capsys: pytest.CaptureFixture[str]) -> None:
+    """``wheelsense score TRACKS BAG | true``: the sub-command's print to a pipe whose reader
+    is gone raises BrokenPipeError. main documents that as status 141 (128 + SIGPIPE), a
+    quiet stop, but _main caught it first as an OSError (BrokenPipeError is one) and printed
+    "wheelsense score: error: [Errno 32] Broken pipe" with status 2 (seen in a shell). The
+    earlier test replaced _main itself, so it never went through that handler. Expected: 141
+    and nothing on stderr."""
+    import sys
+
+    import decision.cli as cli
+    import decision.pipeline as pipeline
+
+    def score_bag(*args: object, **kwargs: object) -> object:
+        raise BrokenPipeError(32, "Broken pipe")  # what print raises when the reader has gone
+
+    monkeypatch.setattr(pipeline, "score_bag", score_bag)
+    with open(tmp_path / "stdout", "w") as out:
+        monkeypatch.setattr(sys, "stdout", out)
+        assert cli.main(["score", "tracks.jsonl", "run.bag"]) == 141
+    assert "error" not in capsys.readouterr().err
+
+
+def test_control_an_os_error_inside_a_subcommand_is_still_one_line_and_2(
+        monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    """Control: any other OSError from a sub-command (a full disk) stays one line on stderr
+    naming the command, status 2."""
+    import decision.cli as cli
+    import decision.pipeline as pipeline
+
+    def score_bag(*args: object, **kwargs: object) -> object:
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(pipeline, "score_bag", score_bag)
+    assert cli.main(["score", "tracks.jsonl", "run.bag"]) == 2
+    assert capsys.readouterr().err.strip() == "wheelsense score: error: [Errno 28] No space left on device"
