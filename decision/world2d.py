@@ -173,14 +173,16 @@ class RangeSensor:
         Returns
         -------
         ndarray, shape (N, 2)
-            One point per ray (of ``n_rays`` spread evenly over ``fov_deg``) that hits a
+            One point per ray (of ``n_rays`` spread evenly over ``fov_deg``, from edge to edge;
+            a single ray looks straight ahead) that hits a
             segment within ``max_range`` and is not dropped (probability ``dropout``); its
             range ``r`` along the ray gets Gaussian noise of standard deviation
             ``r**2 * sigma_d / (focal_px * baseline)``. ``N <= n_rays``.
         """
         p = np.asarray(pose, dtype=float).reshape(3)
         half = np.deg2rad(self.fov_deg) / 2
-        ang = np.linspace(-half, half, self.n_rays)
+        # one ray looks straight ahead (linspace put it at the right edge of the view, -fov / 2)
+        ang = np.linspace(-half, half, self.n_rays) if self.n_rays > 1 else np.zeros(self.n_rays)
         d = np.stack([np.cos(ang + p[2]), np.sin(ang + p[2])], axis=1)
         a, b = world.segments[:, 0], world.segments[:, 1]
         e = b - a

@@ -351,3 +351,26 @@ def test_control_an_os_error_inside_a_subcommand_is_still_one_line_and_2(
     monkeypatch.setattr(pipeline, "score_bag", score_bag)
     assert cli.main(["score", "tracks.jsonl", "run.bag"]) == 2
     assert capsys.readouterr().err.strip() == "wheelsense score: error: [Errno 28] No space left on device"
+
+
+def test_a_one_ray_sensor_looks_straight_ahead() -> None:
+    """RangeSensor spreads ``n_rays`` evenly over the field of view; one ray came out of
+    np.linspace(-25 deg, 25 deg, 1) as the right edge of the view, -25 deg, so a chair facing a
+    wall 3 m ahead saw it at (3, -3 tan 25 deg) = (3, -1.40), 3.31 m along the ray. Expected
+    by hand: the one ray looks straight ahead and returns (3, 0) (no noise, no drop-out)."""
+    from decision.world2d import RangeSensor, doorway_world
+
+    world = doorway_world(door_width=0.5, wall_x=3.0, door_centre=2.0)  # wall ahead, door aside
+    pts = RangeSensor(n_rays=1, sigma_d=0.0, dropout=0.0).scan(world, [0.0, 0.0, 0.0], np.random.default_rng(0))
+    np.testing.assert_allclose(pts, [[3.0, 0.0]], atol=1e-12)
+
+
+def test_control_three_rays_span_the_view_edge_to_edge() -> None:
+    """Control: three rays over 50 deg are -25, 0 and +25 deg; against the wall 3 m ahead they
+    hit (3, -3 tan 25), (3, 0) and (3, 3 tan 25) by hand (3 / cos 25 = 3.31 m < 5 m)."""
+    from decision.world2d import RangeSensor, doorway_world
+
+    world = doorway_world(door_width=0.5, wall_x=3.0, door_centre=2.0)
+    pts = RangeSensor(n_rays=3, sigma_d=0.0, dropout=0.0).scan(world, [0.0, 0.0, 0.0], np.random.default_rng(0))
+    t = 3.0 * np.tan(np.deg2rad(25.0))
+    np.testing.assert_allclose(pts, [[3.0, -t], [3.0, 0.0], [3.0, t]], atol=1e-12)
