@@ -121,11 +121,16 @@ def doorway_world(door_width: float = 1.3, wall_x: float = 5.0, door_centre: flo
     Raises
     ------
     ValidationError
-        A door width outside :math:`(0.2, 2L)`.
+        A door width outside :math:`(0.2, 2L)`, or a door that does not lie inside the wall,
+        :math:`|y_c| + w/2 \ge L`.
     """
     if not 0.2 < door_width < 2 * half_length:
         raise ValidationError(f"door_width: expected a width in (0.2, {2 * half_length}) m, got {door_width}")
     yl, yr = door_centre + door_width / 2, door_centre - door_width / 2
+    # a door past the wall's end made a wall block inside the door (y from L to y_c + w/2)
+    if not -half_length < yr < yl < half_length:
+        raise ValidationError(f"door_centre: expected the door (y from {yr} to {yl} m) inside the wall, "
+                              f"|door_centre| + door_width / 2 < half_length = {half_length} m, got {door_centre}")
     segs = _box(wall_x, yl, wall_x + thickness, half_length) + _box(wall_x, -half_length, wall_x + thickness, yr)
     return DoorwayWorld(np.array(segs, dtype=float), wall_x, thickness, door_centre, door_width)
 

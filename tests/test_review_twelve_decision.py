@@ -374,3 +374,28 @@ def test_control_three_rays_span_the_view_edge_to_edge() -> None:
     pts = RangeSensor(n_rays=3, sigma_d=0.0, dropout=0.0).scan(world, [0.0, 0.0, 0.0], np.random.default_rng(0))
     t = 3.0 * np.tan(np.deg2rad(25.0))
     np.testing.assert_allclose(pts, [[3.0, -t], [3.0, 0.0], [3.0, t]], atol=1e-12)
+
+
+def test_a_door_past_the_end_of_the_wall_is_refused() -> None:
+    """doorway_world(door_width=1.3, door_centre=5.5) with the default half length L = 6 m
+    built the left wall block over y from L = 6.0 to y_c + w/2 = 6.15 m, which lies inside the
+    door (4.85-6.15 m): the world said door_width 1.3 m while 0.15 m of it was wall, and the
+    door's centre point (5.06, 5.5) was 0.50 m from a wall, not 0.65 m. Expected: a door
+    that does not lie inside the wall (|y_c| + w/2 >= L) is a ValidationError naming
+    door_centre."""
+    from decision.world2d import doorway_world
+    from estimation.errors import ValidationError
+
+    with pytest.raises(ValidationError, match="door_centre"):
+        doorway_world(door_width=1.3, door_centre=5.5)
+    with pytest.raises(ValidationError, match="door_centre"):
+        doorway_world(door_width=1.3, door_centre=-5.5)
+
+
+def test_control_an_off_centre_door_inside_the_wall_is_built() -> None:
+    """Control: a 1.3 m door centred at y = 5.0 m (4.35-5.65 m, inside L = 6 m): its centre
+    in the door plane, (5.06, 5.0), is 0.65 m from the frames by hand (half the width)."""
+    from decision.world2d import doorway_world
+
+    w = doorway_world(door_width=1.3, door_centre=5.0)
+    assert w.clearance([5.06, 5.0]) == pytest.approx(0.65)
