@@ -332,7 +332,8 @@ class FreespaceEstimator:
     Raises
     ------
     ValidationError
-        ``window`` is not an integer >= 1, or ``threshold`` is not a probability above 1/2.
+        ``window`` is not an integer >= 1, ``threshold`` is not a probability above 1/2, or
+        ``chair`` / ``model`` is not a :class:`ChairGeometry` / :class:`BRModel` (or None).
 
     Notes
     -----
@@ -352,6 +353,13 @@ class FreespaceEstimator:
 
     def __init__(self, chair: ChairGeometry | None = None, model: BRModel | None = None, window: int = 5,
                  threshold: Probability = 0.8) -> None:
+        # FreespaceEstimator(BRModel().floats()) took the model as the chair without a word and
+        # ran the default (Fraction) model
+        if chair is not None and not isinstance(chair, ChairGeometry):
+            raise ValidationError(f"chair: expected a ChairGeometry or None, got {type(chair).__name__}"
+                                  + (" (pass the model as model=...)" if isinstance(chair, BRModel) else ""))
+        if model is not None and not isinstance(model, BRModel):
+            raise ValidationError(f"model: expected a BRModel or None, got {type(model).__name__}")
         self.chair = chair if chair is not None else ChairGeometry()
         self.model = model if model is not None else BRModel()
         self.window = check_int(window, "window", 1)

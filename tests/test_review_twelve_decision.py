@@ -399,3 +399,29 @@ def test_control_an_off_centre_door_inside_the_wall_is_built() -> None:
 
     w = doorway_world(door_width=1.3, door_centre=5.0)
     assert w.clearance([5.06, 5.0]) == pytest.approx(0.65)
+
+
+def test_the_estimator_refuses_a_model_passed_as_its_chair() -> None:
+    """FreespaceEstimator(BRModel().floats()), the docs' float model passed positionally,
+    took the model as ``chair`` without a word: step() then ran the default Fraction model
+    (posteriors came out as Fractions, the cost the float model is for) and only observe()
+    failed later, with an AttributeError ('BRModel' object has no attribute 'height').
+    Expected: a ValidationError naming ``chair`` at construction."""
+    from decision.freespace import BRModel, FreespaceEstimator
+    from estimation.errors import ValidationError
+
+    with pytest.raises(ValidationError, match="chair: expected a ChairGeometry"):
+        FreespaceEstimator(BRModel().floats())  # type: ignore[arg-type]
+    with pytest.raises(ValidationError, match="model: expected a BRModel"):
+        FreespaceEstimator(model=ChairGeometry())  # type: ignore[arg-type]
+
+
+def test_control_the_float_model_by_keyword_runs_in_floats_by_hand() -> None:
+    """Control: model=BRModel().floats() steps in floats; one "stop" frame reading FS from the
+    prior 1/2 gives P(FS) = 0.9 x 0.5 / (0.9 x 0.5 + 0.1 x 0.5) = 0.9 (equation 7, by hand)."""
+    from decision.freespace import BRModel, FreespaceEstimator
+
+    d = FreespaceEstimator(model=BRModel().floats(), window=1).step("stop", "FS", "FS")
+    p = d.height_posterior["FS"]
+    assert isinstance(p, float) and p == pytest.approx(0.9)
+    assert d.status == "pass"
