@@ -237,6 +237,10 @@ def _track_views(tracks: Iterable[TrackView]) -> Iterable[TrackView]:
 HEADING_PRUNE = 1e-4
 
 
+# Cells x headings per block of KeepOutCostmap's evaluation (8 MB per float64 temporary).
+_BLOCK_ELEMENTS = 1 << 20
+
+
 @dataclass(frozen=True)
 class KeepOutCostmap:
     """Orientation-aware keep-out cost from tracks (see the module docstring for the equations).
@@ -314,13 +318,19 @@ class KeepOutCostmap:
             keep = track.heading_probs >= HEADING_PRUNE * track.heading_probs.max()
             headings = track.heading_centres[keep]
             probs = track.heading_probs[keep] / track.heading_probs[keep].sum()
-        d = q - track.position  # (M, 2)
         c, s = np.cos(headings), np.sin(headings)  # (H,)
-        u = d[:, :1] * c + d[:, 1:] * s  # (M, H)
-        v = -d[:, :1] * s + d[:, 1:] * c
-        su2 = np.where(u >= 0, shape.front * shape.front, shape.rear * shape.rear) + s2
+        sf2, sr2 = shape.front * shape.front + s2, shape.rear * shape.rear + s2
         sv2 = shape.side * shape.side + s2
-        cost = np.exp(-0.5 * (u**2 / su2 + v**2 / sv2)) @ probs
+        cost = np.empty(len(q))
+        # In blocks of cells, so that the (cells, headings) temporaries stay near 8 MB each
+        # (a 400 x 400 grid against a flat 72-bin belief held about 0.5 GB at once).
+        step = max(1, _BLOCK_ELEMENTS // len(headings))
+        for lo in range(0, len(q), step):
+            d = q[lo:lo + step] - track.position  # (m, 2)
+            u = d[:, :1] * c + d[:, 1:] * s  # (m, H)
+            v = -d[:, :1] * s + d[:, 1:] * c
+            su2 = np.where(u >= 0, sf2, sr2)
+            cost[lo:lo + step] = np.exp(-0.5 * (u**2 / su2 + v**2 / sv2)) @ probs
         return np.asarray(float(track.existence) * cost, dtype=np.float64)
 
 
