@@ -29,6 +29,7 @@ def _by_hand(views: list[TrackView], q: np.ndarray, shape: KeepOutShape) -> np.n
     free = np.ones(len(q))
     for tv in views:
         s2 = np.linalg.eigvalsh(tv.cov[:2, :2]).max()
+        assert tv.heading_probs is not None
         for k, (x, y) in enumerate(q):
             dx, dy = x - tv.position[0], y - tv.position[1]
             total = 0.0
