@@ -179,6 +179,8 @@ class FixedLagSmoother:
         self._belief: Gaussian | None = None
         self._smoother = self._new_smoother()
         self._saved: tuple[gtsam.NonlinearFactorGraph, gtsam.Values] | None = None
+        # First slot of the iSAM2 graph that may hold a factor (see _live_factors)
+        self._first_slot = 0
         self._times: list[float] = []
         self._keys: list[int] = []
 
@@ -205,6 +207,8 @@ class FixedLagSmoother:
         if self.method == "incremental":
             params = gtsam.ISAM2Params()
             params.setFactorization("QR")
+            # new factors go to new slots at the end (GTSAM's default), which _live_factors relies on
+            params.findUnusedFactorSlots = False
             # full back-substitution: the default wildfire threshold (1e-3) leaves deltas below it
             # unpropagated, i.e. means off by up to ~1e-3 in the state's units
             params.setOptimizationParams(gtsam.ISAM2GaussNewtonParams(0.0))
@@ -360,10 +364,19 @@ class FixedLagSmoother:
         factors = self._smoother.getFactors()
         lin = self._smoother.getLinearizationPoint() if self.method == "incremental" else None
         graph = gtsam.NonlinearFactorGraph()
-        for i in range(factors.size()):
+        # iSAM2 never reuses the slot of a removed factor (findUnusedFactorSlots is off) and
+        # appends new ones, so the slots before the first one found filled last time stay empty:
+        # scanning from there keeps an update O(window). Scanning every slot made each update
+        # O(steps so far): 1 ms at 2000 steps, 25 ms at 10^4 (iSAM2 keeps 3 slots a step).
+        # The batch smoother refills freed slots, and its graph stays the window's size.
+        first = self._first_slot if lin is not None else 0
+        first_filled = None
+        for i in range(first, factors.size()):
             factor = factors.at(i)
             if factor is None:
                 continue
+            if first_filled is None:
+                first_filled = i
             if lin is not None and isinstance(factor, gtsam.LinearContainerFactor):
                 point = gtsam.Values()
                 for key in factor.keys():
@@ -372,16 +385,32 @@ class FixedLagSmoother:
                 # the factor moved to this point when it has one (a graph rebuilt before)
                 factor = gtsam.LinearContainerFactor(factor.linearize(point), point)
             graph.add(factor)
+        if lin is not None:
+            self._first_slot = factors.size() if first_filled is None else first_filled
         return graph
 
     def _restore(self) -> None:
         """Replace the (possibly half-updated) GTSAM smoother by one rebuilt from the last save."""
         fresh = self._new_smoother()
+        self._first_slot = 0  # a new graph, its slots numbered from 0
         if self._saved is not None:
             graph, values = self._saved
-            stamps = {k: t for t, k in zip(self._times, self._keys, strict=True) if values.exists(k)}
+            stamps = dict(self._live_states(values))
             fresh.update(graph, values, stamps)
         self._smoother = fresh
+
+    def _live_states(self, values: gtsam.Values) -> list[tuple[int, float]]:
+        """``(key, time)`` of the states in ``values``, oldest first.
+
+        The smoother marginalises by time and the times never decrease, so the states still
+        held are the newest ones: read from the end, not through the whole run.
+        """
+        live: list[tuple[int, float]] = []
+        for k, t in zip(reversed(self._keys), reversed(self._times), strict=True):
+            if not values.exists(k):
+                break
+            live.append((k, t))
+        return live[::-1]
 
     def newest(self) -> tuple[Array, Array]:
         r"""Mean (d,) and marginal covariance (d, d) of the newest state, :math:`(\hat x_{k|k}, P_{k|k})`.
@@ -428,10 +457,10 @@ class FixedLagSmoother:
             Marginal covariances.
         """
         est = self._smoother.calculateEstimate()
-        live = [(t, k) for t, k in zip(self._times, self._keys, strict=True) if est.exists(k)]
-        times = np.array([t for t, _ in live])
-        means = np.array([est.atVector(k) for _, k in live]).reshape(len(live), self._d)
-        covs = np.array([self._marginal(est, k) for _, k in live]).reshape(
+        live = self._live_states(est)
+        times = np.array([t for _, t in live])
+        means = np.array([est.atVector(k) for k, _ in live]).reshape(len(live), self._d)
+        covs = np.array([self._marginal(est, k) for k, _ in live]).reshape(
             len(live), self._d, self._d
         )
         return times, means, covs

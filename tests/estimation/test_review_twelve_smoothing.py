@@ -1,0 +1,150 @@
+"""Review round twelve: estimation.smoothing (GTSAM fixed-lag smoother, RTS).
+
+Expected values come from filterpy (``KalmanFilter``, ``rts_smoother``), hand arithmetic or
+counts of GTSAM's own graph, never from the library's output.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from filterpy.kalman import KalmanFilter as FilterpyKF
+
+from estimation.kalman.models import ConstantVelocity, PositionMeasurement
+from estimation.smoothing import FixedLagSmoother
+
+
+class _CountingGraph:
+    """A GTSAM factor graph that counts the slots read through ``at``."""
+
+    def __init__(self, inner: object, counter: list[int]) -> None:
+        self.inner, self.counter = inner, counter
+
+    def at(self, i: int) -> object:
+        self.counter[0] += 1
+        return self.inner.at(i)  # type: ignore[attr-defined]
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self.inner, name)
+
+
+class _CountingSmoother:
+    """Wraps a GTSAM smoother: ``getFactors`` returns a :class:`_CountingGraph`."""
+
+    def __init__(self, inner: object, counter: list[int]) -> None:
+        self.inner, self.counter = inner, counter
+
+    def getFactors(self) -> _CountingGraph:  # noqa: N802 (GTSAM's name)
+        return _CountingGraph(self.inner.getFactors(), self.counter)  # type: ignore[attr-defined]
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self.inner, name)
+
+
+class _CountingValues:
+    """GTSAM Values that count ``exists`` calls."""
+
+    def __init__(self, inner: object, counter: list[int]) -> None:
+        self.inner, self.counter = inner, counter
+
+    def exists(self, key: int) -> bool:
+        self.counter[0] += 1
+        return bool(self.inner.exists(key))  # type: ignore[attr-defined]
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self.inner, name)
+
+
+class _CountingEstimate:
+    """Wraps a GTSAM smoother: ``calculateEstimate`` returns :class:`_CountingValues`."""
+
+    def __init__(self, inner: object, counter: list[int]) -> None:
+        self.inner, self.counter = inner, counter
+
+    def calculateEstimate(self) -> _CountingValues:  # noqa: N802 (GTSAM's name)
+        return _CountingValues(self.inner.calculateEstimate(), self.counter)  # type: ignore[attr-defined]
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self.inner, name)
+
+
+def _cv_run(s: FixedLagSmoother, kf: FilterpyKF, cv: ConstantVelocity, steps: int, t: float,
+            rng: np.random.Generator) -> float:
+    for _ in range(steps):
+        t += 0.1
+        kf.F, kf.Q = cv.F(0.1), cv.Q(0.1)
+        kf.predict()
+        z = np.array([t, 0.0]) + rng.normal(scale=0.1, size=2)
+        kf.update(z)
+        s.update(t, z)
+    return t
+
+
+def test_incremental_update_cost_does_not_grow_with_the_run() -> None:
+    """iSAM2 keeps an empty slot for every factor it removed (3 a step here), and
+    ``_live_factors``, run after every update to save the last consistent graph, read every
+    slot from 0 in Python: an update cost O(steps so far), 1 ms at 2000 steps and 25 ms at
+    10^4 (one track at 10 Hz fell behind real time within an hour). Expected: the slots read
+    per update stay about the window's factor count (lag 0.5 s at 10 Hz: 6 states, about 12
+    factors), not the 3 * 600 slots GTSAM's graph holds after 600 steps. The result is
+    checked against filterpy's Kalman filter too."""
+    cv, pm = ConstantVelocity(0.5), PositionMeasurement(0.1)
+    x0, P0 = np.array([0.0, 0.0, 1.0, 0.0]), np.diag([0.2, 0.2, 0.5, 0.5])
+    s = FixedLagSmoother(cv, pm, lag=0.5)
+    s.initialize(0.0, x0, P0)
+    kf = FilterpyKF(4, 2)
+    kf.x, kf.P, kf.H, kf.R = x0.copy(), P0.copy(), np.array(pm.H), np.array(pm.R)
+    rng = np.random.default_rng(0)
+    t = _cv_run(s, kf, cv, 600, 0.0, rng)
+    slots = s._smoother.getFactors().size()
+    assert slots >= 1500  # the premise: GTSAM's graph keeps the removed factors' slots
+    counter = [0]
+    s._smoother = _CountingSmoother(s._smoother, counter)  # type: ignore[assignment]
+    _cv_run(s, kf, cv, 5, t, rng)
+    assert counter[0] / 5 <= 60, f"{counter[0] / 5} slots read per update of {slots}"
+    mean, cov = s.newest()
+    np.testing.assert_allclose(mean, kf.x, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(cov, kf.P, rtol=1e-9, atol=1e-15)
+
+
+def test_window_reads_the_window_not_the_whole_run() -> None:
+    """``window()`` asked GTSAM's estimate whether each of the run's states still exists, every
+    state since the start (601 here), to find the 6 of the window: O(steps so far) per call.
+    The marginalised states are the oldest (by time, which never decreases), so the window is
+    the run's newest states. Expected: about 7 look-ups (the 6 states and the one before), and
+    the window's times those of the last 0.5 s (6 stamps 0.1 s apart, by hand)."""
+    cv, pm = ConstantVelocity(0.5), PositionMeasurement(0.1)
+    x0, P0 = np.array([0.0, 0.0, 1.0, 0.0]), np.diag([0.2, 0.2, 0.5, 0.5])
+    s = FixedLagSmoother(cv, pm, lag=0.55)
+    s.initialize(0.0, x0, P0)
+    kf = FilterpyKF(4, 2)
+    kf.x, kf.P, kf.H, kf.R = x0.copy(), P0.copy(), np.array(pm.H), np.array(pm.R)
+    t = _cv_run(s, kf, cv, 600, 0.0, np.random.default_rng(2))
+    counter = [0]
+    s._smoother = _CountingEstimate(s._smoother, counter)  # type: ignore[assignment]
+    times, means, _ = s.window()
+    assert counter[0] <= 10, f"{counter[0]} look-ups for a window of {times.size}"
+    np.testing.assert_allclose(times, t - 0.1 * np.arange(5, -1, -1), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(means[-1], kf.x, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("method", ["incremental", "batch"])
+def test_control_long_run_still_equals_filterpy(method: str) -> None:
+    """Control (passes before and after): after 200 steps (the incremental smoother's graph
+    has 600 slots) the newest state still equals filterpy's Kalman filter, rtol 1e-9, and a
+    rebuilt copy (a fresh GTSAM smoother, slots from 0) goes on equal to it."""
+    import copy
+
+    cv, pm = ConstantVelocity(0.5), PositionMeasurement(0.1)
+    x0, P0 = np.array([0.0, 0.0, 1.0, 0.0]), np.diag([0.2, 0.2, 0.5, 0.5])
+    s = FixedLagSmoother(cv, pm, lag=0.5, method=method)  # type: ignore[arg-type]
+    s.initialize(0.0, x0, P0)
+    kf = FilterpyKF(4, 2)
+    kf.x, kf.P, kf.H, kf.R = x0.copy(), P0.copy(), np.array(pm.H), np.array(pm.R)
+    rng = np.random.default_rng(1)
+    t = _cv_run(s, kf, cv, 200, 0.0, rng)
+    s2 = copy.deepcopy(s)
+    _cv_run(s2, kf, cv, 20, t, rng)
+    mean, cov = s2.newest()
+    np.testing.assert_allclose(mean, kf.x, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(cov, kf.P, rtol=1e-9, atol=1e-15)
