@@ -25,7 +25,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_array, as_finite_array, is_library_model, real_array
+from estimation._validation import (
+    as_array,
+    as_finite_array,
+    check_symmetric_psd,
+    is_library_model,
+    real_array,
+)
 from estimation.beliefs import Gaussian
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
 from estimation.kalman._common import (
@@ -401,12 +407,23 @@ def rts_smooth(
     -------
     means, covs : ndarray, shapes (T, d) and (T, d, d)
         Smoothed estimates.
+
+    Raises
+    ------
+    ShapeError, NonFiniteError
+        For arrays of the wrong shape or with NaN/inf.
+    ValidationError
+        If a matrix of ``covs`` or ``Qs`` is not symmetric positive semi-definite, or a
+        predicted covariance is singular.
     """
-    x = as_finite_array(means, "means", (None, None)).copy()
+    x = as_finite_array(means, "means").copy()
+    if x.ndim != 2:  # not as_finite_array's shape check: its "(N, N)" reads as a square matrix
+        raise ShapeError(f"means: expected shape (T, d), got {x.shape}")
     T, d = x.shape
     if T == 0:
         raise ShapeError("means: expected at least one step, got shape (0, d)")
     P = as_finite_array(covs, "covs", (T, d, d)).copy()
+    check_symmetric_psd(P, "covs")
     F = as_finite_array(Fs, "Fs")
     Q = as_finite_array(Qs, "Qs")
     F = np.broadcast_to(F, (T, d, d)) if F.shape == (d, d) else F
@@ -415,6 +432,7 @@ def rts_smooth(
         raise ShapeError(f"Fs: expected shape ({T}, {d}, {d}) or ({d}, {d}), got {F.shape}")
     if Q.shape != (T, d, d):
         raise ShapeError(f"Qs: expected shape ({T}, {d}, {d}) or ({d}, {d}), got {Q.shape}")
+    check_symmetric_psd(Q, "Qs")
     for k in range(T - 2, -1, -1):
         Pp = F[k] @ P[k] @ F[k].T + Q[k]
         try:

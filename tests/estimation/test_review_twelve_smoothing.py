@@ -148,3 +148,64 @@ def test_control_long_run_still_equals_filterpy(method: str) -> None:
     mean, cov = s2.newest()
     np.testing.assert_allclose(mean, kf.x, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(cov, kf.P, rtol=1e-9, atol=1e-15)
+
+
+# -- rts_smooth (estimation.kalman, re-exported by estimation.smoothing) ----------------------
+
+
+def _rts_inputs(T: int = 4, d: int = 2) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    means = np.arange(T * d, dtype=float).reshape(T, d)
+    covs = np.tile(np.eye(d), (T, 1, 1))
+    return means, covs, np.eye(d), 0.1 * np.eye(d)
+
+
+@pytest.mark.parametrize(
+    ("which", "bad", "match"),
+    [
+        ("covs", -np.eye(2), r"covs: expected a positive semi-definite"),
+        ("covs", np.array([[1.0, 0.5], [0.0, 1.0]]), r"covs: expected a symmetric"),
+        ("Qs", np.array([[1.0, 2.0], [2.0, 1.0]]), r"Qs: expected a positive semi-definite"),
+        ("Qs", np.array([[1.0, 0.5], [0.0, 1.0]]), r"Qs: expected a symmetric"),
+    ],
+)
+def test_rts_smooth_refuses_a_covariance_that_is_not_symmetric_psd(which: str, bad: np.ndarray,
+                                                                    match: str) -> None:
+    """rts_smooth took filtered covariances and process noise that are no covariances (a
+    negative variance, an eigenvalue of -1 in [[1, 2], [2, 1]], an asymmetric matrix) and
+    returned "smoothed" covariances from them without a word (covs[1] = -I gave step 1 a
+    smoothed variance of +1.24; every covs = -I, negative ones). By definition a covariance is symmetric PSD, which the
+    library's Gaussian, LinearMotion and LinearMeasurement all check, naming the field."""
+    from estimation.errors import ValidationError
+    from estimation.smoothing import rts_smooth
+
+    means, covs, F, Q = _rts_inputs()
+    if which == "covs":
+        covs[1] = bad
+    else:
+        Q = bad
+    with pytest.raises(ValidationError, match=match):
+        rts_smooth(means, covs, F, Q)
+
+
+def test_rts_smooth_names_the_shape_of_means() -> None:
+    """A 1-D ``means`` got "means: expected shape (N, N), got (3,)", which asks for a square
+    matrix; the documented shape is (T, d)."""
+    from estimation.errors import ShapeError
+    from estimation.smoothing import rts_smooth
+
+    with pytest.raises(ShapeError, match=r"means: expected shape \(T, d\), got \(3,\)"):
+        rts_smooth(np.zeros(3), np.tile(np.eye(2), (3, 1, 1)), np.eye(2), np.eye(2))
+
+
+def test_rts_smooth_control_two_step_scalar_by_hand() -> None:
+    """Control (passes before and after): a 2-step scalar case by hand, P1^- = 1 + 0.5 = 1.5,
+    C0 = 1/1.5, x0^s = 1 + (2/3)(3 - 1) = 7/3, P0^s = 1 + (4/9)(0.5 - 1.5) = 5/9; a singular
+    but PSD process noise (Q = 0) passes."""
+    from estimation.smoothing import rts_smooth
+
+    xs, ps = rts_smooth([[1.0], [3.0]], [[[1.0]], [[0.5]]], [[1.0]], [[0.5]])
+    np.testing.assert_allclose(xs.ravel(), [7 / 3, 3.0], rtol=1e-14)
+    np.testing.assert_allclose(ps.ravel(), [5 / 9, 0.5], rtol=1e-14)
+    xs, ps = rts_smooth([[1.0], [3.0]], [[[1.0]], [[0.5]]], [[1.0]], [[0.0]])
+    np.testing.assert_allclose(xs.ravel(), [3.0, 3.0], rtol=1e-14)
+    np.testing.assert_allclose(ps.ravel(), [0.5, 0.5], rtol=1e-14)
