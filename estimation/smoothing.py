@@ -53,7 +53,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from estimation._validation import as_finite_array, check_symmetric_psd, real_array, real_scalar
 from estimation.beliefs import Gaussian
-from estimation.errors import NonFiniteError, TimeOrderError, ValidationError
+from estimation.errors import NonFiniteError, ShapeError, TimeOrderError, ValidationError
 from estimation.kalman._common import check_vector, measurement_matrix, noise_or_default
 from estimation.kalman.filter import KalmanFilter, _fq_from, rts_smooth
 from estimation.kalman.models import MeasurementModel, MotionModel
@@ -170,10 +170,10 @@ class FixedLagSmoother:
         self._H = measurement_matrix(self._d, measurement.H)
         self._m = int(self._H.shape[0])
         self._R = _positive_definite(measurement.R, "measurement.R", self._m)
-        self.motion = motion
-        self.measurement = measurement
-        self.lag = lag_s
-        self.method = method
+        self._motion = motion
+        self._measurement = measurement
+        self._lag = lag_s
+        self._method = method
         # The newest filtered belief N(x_k|k, P_k|k): scales the process-noise floor.
         self._kf = KalmanFilter(motion, measurement)
         self._belief: Gaussian | None = None
@@ -183,6 +183,56 @@ class FixedLagSmoother:
         self._first_slot = 0
         self._times: list[float] = []
         self._keys: list[int] = []
+
+    @property
+    def motion(self) -> MotionModel:
+        """The motion model; assigning one of the same ``dim`` uses it from the next step on.
+
+        Raises
+        ------
+        ShapeError
+            On assignment, for a model whose ``dim`` is not the smoother's state dimension.
+        """
+        return self._motion
+
+    @motion.setter
+    def motion(self, motion: MotionModel) -> None:
+        if int(motion.dim) != self._d:
+            raise ShapeError(
+                f"motion: expected a model of dim {self._d} (the smoother's states), "
+                f"got dim {int(motion.dim)}"
+            )
+        self._kf.motion = motion
+        self._motion = motion
+
+    @property
+    def measurement(self) -> MeasurementModel:
+        """The measurement model; assigning one re-checks ``H`` and ``R`` and uses them from the
+        next measurement on.
+
+        Raises
+        ------
+        ShapeError, ValidationError
+            On assignment, as for the constructor's ``measurement``.
+        """
+        return self._measurement
+
+    @measurement.setter
+    def measurement(self, measurement: MeasurementModel) -> None:
+        h = measurement_matrix(self._d, measurement.H)
+        r = _positive_definite(measurement.R, "measurement.R", int(h.shape[0]))
+        self._kf.measurement = measurement
+        self._H, self._m, self._R, self._measurement = h, int(h.shape[0]), r, measurement
+
+    @property
+    def lag(self) -> float:
+        """Window length in seconds (read-only: GTSAM's smoother was built with it)."""
+        return self._lag
+
+    @property
+    def method(self) -> Literal["incremental", "batch"]:
+        """``"incremental"`` or ``"batch"`` (read-only)."""
+        return self._method
 
     def __deepcopy__(self, memo: dict[int, Any]) -> FixedLagSmoother:
         """An independent smoother in the same state: its own GTSAM smoother, rebuilt from the
@@ -204,7 +254,7 @@ class FixedLagSmoother:
         return self.__deepcopy__({})
 
     def _new_smoother(self) -> Any:  # the two GTSAM classes share no typed interface for what is used
-        if self.method == "incremental":
+        if self._method == "incremental":
             params = gtsam.ISAM2Params()
             params.setFactorization("QR")
             # new factors go to new slots at the end (GTSAM's default), which _live_factors relies on
@@ -212,7 +262,7 @@ class FixedLagSmoother:
             # full back-substitution: the default wildfire threshold (1e-3) leaves deltas below it
             # unpropagated, i.e. means off by up to ~1e-3 in the state's units
             params.setOptimizationParams(gtsam.ISAM2GaussNewtonParams(0.0))
-            return gtsam.IncrementalFixedLagSmoother(self.lag, params)
+            return gtsam.IncrementalFixedLagSmoother(self._lag, params)
         lm = gtsam.LevenbergMarquardtParams()
         lm.setLinearSolverType("MULTIFRONTAL_QR")
         # The problem is linear: one undamped Gauss-Newton step solves it. LM's default damping
@@ -220,7 +270,7 @@ class FixedLagSmoother:
         # and its stopping rule then leaves the mean unconverged; damp relative to the diagonal.
         lm.setDiagonalDamping(True)
         lm.setlambdaInitial(1e-12)
-        return gtsam.BatchFixedLagSmoother(self.lag, lm)
+        return gtsam.BatchFixedLagSmoother(self._lag, lm)
 
     def _key(self, k: int) -> int:
         return int(gtsam.symbol("x", k))
@@ -304,7 +354,7 @@ class FixedLagSmoother:
             key = self._keys[-1]
         else:
             prev, key = self._keys[-1], self._key(len(self._keys))
-            f, q = _fq_from(self.motion, dt)
+            f, q = _fq_from(self._motion, dt)
             belief = self._kf.predict(belief, dt)
             graph.add(
                 _linear_factor(
@@ -362,7 +412,7 @@ class FixedLagSmoother:
         were off by tenths of a metre; each such factor is anchored here at that point.
         """
         factors = self._smoother.getFactors()
-        lin = self._smoother.getLinearizationPoint() if self.method == "incremental" else None
+        lin = self._smoother.getLinearizationPoint() if self._method == "incremental" else None
         graph = gtsam.NonlinearFactorGraph()
         # iSAM2 never reuses the slot of a removed factor (findUnusedFactorSlots is off) and
         # appends new ones, so the slots before the first one found filled last time stay empty:
@@ -434,7 +484,7 @@ class FixedLagSmoother:
         return np.asarray(est.atVector(key), dtype=float), self._marginal(est, key)
 
     def _marginal(self, est: gtsam.Values, key: int) -> Array:
-        if self.method == "incremental":
+        if self._method == "incremental":
             return np.asarray(self._smoother.marginalCovariance(key), dtype=float)
         # The batch smoother keeps the marginalised past as a linear container factor in its
         # graph, so the marginal of that graph is the right one; eliminated by QR (gtsam.Marginals

@@ -209,3 +209,52 @@ def test_rts_smooth_control_two_step_scalar_by_hand() -> None:
     xs, ps = rts_smooth([[1.0], [3.0]], [[[1.0]], [[0.5]]], [[1.0]], [[0.0]])
     np.testing.assert_allclose(xs.ravel(), [3.0, 3.0], rtol=1e-14)
     np.testing.assert_allclose(ps.ravel(), [0.5, 0.5], rtol=1e-14)
+
+
+# -- reassigning the smoother's models ----------------------------------------------------------
+
+
+@pytest.mark.parametrize("method", ["incremental", "batch"])
+def test_reassigned_models_are_used_as_the_kalman_filters_are(method: str) -> None:
+    """``motion`` and ``measurement`` were plain attributes: assigning a new measurement model
+    (another sensor's noise) was silently ignored (the graph kept the old H and R) and a new
+    motion model was half used (the graph's F, Q but not the filter run alongside). The
+    library's KalmanFilter documents the assignment ("re-checks H and R and uses them").
+    Expected: filterpy's Kalman filter with R and Q switched at the same step."""
+    cv, pm = ConstantVelocity(0.5), PositionMeasurement(0.1)
+    x0, P0 = np.array([0.0, 0.0, 1.0, 0.0]), np.diag([0.2, 0.2, 0.5, 0.5])
+    s = FixedLagSmoother(cv, pm, lag=0.5, method=method)  # type: ignore[arg-type]
+    s.initialize(0.0, x0, P0)
+    kf = FilterpyKF(4, 2)
+    kf.x, kf.P, kf.H, kf.R = x0.copy(), P0.copy(), np.array(pm.H), np.array(pm.R)
+    rng = np.random.default_rng(4)
+    t = _cv_run(s, kf, cv, 5, 0.0, rng)
+    cv2, pm2 = ConstantVelocity(5.0), PositionMeasurement(1.0)
+    s.motion, s.measurement = cv2, pm2
+    kf.R = np.array(pm2.R)
+    _cv_run(s, kf, cv2, 10, t, rng)
+    mean, cov = s.newest()
+    np.testing.assert_allclose(mean, kf.x, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(cov, kf.P, rtol=1e-9, atol=1e-15)
+    assert s.motion is cv2 and s.measurement is pm2
+
+
+def test_a_reassigned_model_is_checked_and_lag_is_read_only() -> None:
+    """A model of another state dimension, a singular R: the named errors of the constructor,
+    and the smoother keeps its models. ``lag`` (GTSAM's smoother is built with it) was a plain
+    attribute whose assignment changed nothing: it is read-only now."""
+    from estimation.errors import ShapeError, ValidationError
+    from estimation.kalman.models import LinearMeasurement
+
+    cv, pm = ConstantVelocity(0.5), PositionMeasurement(0.1)
+    s = FixedLagSmoother(cv, pm, lag=0.5)
+    with pytest.raises(ShapeError, match=r"motion: expected a model of dim 4"):
+        s.motion = ConstantVelocity(0.5, ndim=3)
+    with pytest.raises(ValidationError, match=r"measurement.R: expected a positive-definite"):
+        s.measurement = LinearMeasurement(pm.H, np.diag([1.0, 0.0]))
+    with pytest.raises(ShapeError, match=r"measurement.H"):
+        s.measurement = PositionMeasurement(0.1, state_dim=6)
+    assert s.motion is cv and s.measurement is pm
+    with pytest.raises(AttributeError):
+        s.lag = 2.0  # type: ignore[misc]
+    assert s.lag == 0.5 and s.method == "incremental"
