@@ -258,3 +258,71 @@ def test_a_reassigned_model_is_checked_and_lag_is_read_only() -> None:
     with pytest.raises(AttributeError):
         s.lag = 2.0  # type: ignore[misc]
     assert s.lag == 0.5 and s.method == "incremental"
+
+
+# -- controls against a GTSAM graph built here ---------------------------------------------------
+
+
+def _own_graph_solution(x0: np.ndarray, P0: np.ndarray, steps: list[tuple[float, np.ndarray | None, np.ndarray]],
+                        cv: ConstantVelocity, H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The whole run as a gtsam.GaussianFactorGraph of JacobianFactors (prior, F/Q between
+    factors, H/R measurements), solved densely: means and marginal covariances of every state."""
+    import gtsam
+
+    d = x0.size
+
+    def whitened(cov: np.ndarray) -> tuple[np.ndarray, object]:
+        # JacobianFactor takes a diagonal model: whiten by GTSAM's square-root information R
+        return np.asarray(gtsam.noiseModel.Gaussian.Covariance(cov, False).R()), \
+            gtsam.noiseModel.Unit.Create(cov.shape[0])
+
+    g = gtsam.GaussianFactorGraph()
+    w, unit = whitened(P0)
+    g.push_back(gtsam.JacobianFactor(0, w, w @ x0, unit))
+    for i, (dt, z, R) in enumerate(steps, start=1):
+        w, unit = whitened(cv.Q(dt))
+        g.push_back(gtsam.JacobianFactor(i - 1, -w @ cv.F(dt), i, w, np.zeros(d), unit))
+        if z is not None:
+            w, unit = whitened(R)
+            g.push_back(gtsam.JacobianFactor(i, w @ H, w @ z, unit))
+    ordering = gtsam.Ordering()
+    for i in range(len(steps) + 1):
+        ordering.push_back(i)
+    A, b = g.jacobian(ordering)
+    A, b = np.asarray(A), np.asarray(b)
+    info = A.T @ A
+    x = np.linalg.solve(info, A.T @ b).reshape(-1, d)
+    cov = np.linalg.inv(info)
+    covs = np.array([cov[i * d:(i + 1) * d, i * d:(i + 1) * d] for i in range(len(steps) + 1)])
+    return x, covs
+
+
+@pytest.mark.parametrize("method", ["incremental", "batch"])
+@pytest.mark.parametrize("lag", [0.05, 0.4, 100.0])
+def test_control_window_equals_an_own_gtsam_graph(method: str, lag: float) -> None:
+    """Control: irregular steps, missed measurements and an R of its own at every step; a lag
+    shorter than one step, shorter and longer than the run. The window's states are x_{i|k} of
+    the whole run's least-squares problem (marginalising is exact for a linear-Gaussian model),
+    built here as a GTSAM linear graph and solved densely."""
+    cv, pm = ConstantVelocity(0.5), PositionMeasurement(0.1)
+    x0, P0 = np.array([0.0, 0.0, 1.0, 0.0]), np.diag([0.2, 0.2, 0.5, 0.5])
+    s = FixedLagSmoother(cv, pm, lag=lag, method=method)  # type: ignore[arg-type]
+    s.initialize(0.0, x0, P0)
+    rng = np.random.default_rng(5)
+    t, stamps, steps = 0.0, [0.0], []
+    for k in range(25):
+        dt = float(rng.uniform(0.06, 0.2))
+        t += dt
+        a = rng.normal(size=(2, 2)) * 0.1
+        R = a @ a.T + 0.005 * np.eye(2)
+        z = None if k % 6 == 5 else np.array([t, 0.0]) + rng.normal(scale=0.1, size=2)
+        s.update(t, z, R=None if z is None else R)
+        steps.append((dt, z, R))
+        stamps.append(t)
+    xs, ps = _own_graph_solution(x0, P0, steps, cv, np.array(pm.H))
+    times, means, covs = s.window()
+    k = len(stamps) - times.size
+    np.testing.assert_array_equal(times, stamps[k:])
+    assert times[-1] - times[0] <= lag and (k == 0 or times[-1] - stamps[k - 1] > lag)
+    np.testing.assert_allclose(means, xs[k:], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(covs, ps[k:], rtol=1e-8, atol=1e-12)
