@@ -66,6 +66,10 @@ _NOISE_FLOOR = 1e-12
 """Relative process-noise floor: :math:`Q' = Q + \\epsilon (F P F^\\top + Q)`."""
 
 
+_COMPACT_SLOTS = 3000
+"""Empty slots (about 1000 steps) after which the incremental smoother's graph is rebuilt."""
+
+
 def _linear_factor(
     noise: gtsam.noiseModel.Base, keys: list[int], jacobians: list[Array], rhs: Array
 ) -> gtsam.CustomFactor:
@@ -391,6 +395,11 @@ class FixedLagSmoother:
         self, graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, stamps: dict[int, float], what: str
     ) -> None:
         """Hand the new factors to GTSAM; on failure rebuild the last consistent smoother."""
+        if self._first_slot > _COMPACT_SLOTS:
+            # iSAM2 keeps an empty slot for every factor it removed, and getFactors copies them
+            # all: 6 ms an update at 10^5 steps, 60 ms at 10^6. Rebuilt from the last save
+            # (the graph of the window, as after a failure), its graph starts from 0 slots.
+            self._restore()
         try:
             self._smoother.update(graph, values, stamps)
             estimate = self._smoother.calculateEstimate()

@@ -326,3 +326,52 @@ def test_control_window_equals_an_own_gtsam_graph(method: str, lag: float) -> No
     assert times[-1] - times[0] <= lag and (k == 0 or times[-1] - stamps[k - 1] > lag)
     np.testing.assert_allclose(means, xs[k:], rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(covs, ps[k:], rtol=1e-8, atol=1e-12)
+
+
+@pytest.mark.parametrize("lag", [0.35, 2.0])
+def test_incremental_graph_is_compacted_and_stays_exact(monkeypatch: pytest.MonkeyPatch, lag: float) -> None:
+    """Even read from the first filled slot, iSAM2's graph keeps an empty slot for each removed
+    factor (3 a step), and ``getFactors`` (called after every update) copies all of them: 6 ms
+    an update at 10^5 steps, 60 ms at 10^6 (the reviewer timed gtsam.NonlinearFactorGraph's
+    copy of 3e5 / 3e6 empty slots: 6.4 / 63 ms). The smoother now rebuilds its graph from the
+    last save after ``_COMPACT_SLOTS`` empty slots (3000 shipped; 30 here, so that 200 steps
+    rebuild it often). Expected: the
+    slot count stays bounded, and the newest state and the window still equal filterpy's
+    Kalman filter and RTS smoother."""
+    from filterpy.kalman import rts_smoother
+
+    import estimation.smoothing as smoothing
+
+    monkeypatch.setattr(smoothing, "_COMPACT_SLOTS", 30, raising=False)
+    cv, pm = ConstantVelocity(0.5), PositionMeasurement(0.1)
+    x0, P0 = np.array([0.0, 0.0, 1.0, 0.0]), np.diag([0.2, 0.2, 0.5, 0.5])
+    s = FixedLagSmoother(cv, pm, lag=lag)
+    s.initialize(0.0, x0, P0)
+    kf = FilterpyKF(4, 2)
+    kf.x, kf.P, kf.H, kf.R = x0.copy(), P0.copy(), np.array(pm.H), np.array(pm.R)
+    rng = np.random.default_rng(6)
+    t, means, covs, most = 0.0, [], [], 0
+    for k in range(200):
+        t += 0.1
+        kf.F, kf.Q = cv.F(0.1), cv.Q(0.1)
+        kf.predict()
+        z = np.array([t, 0.0]) + rng.normal(scale=0.5, size=2)
+        if k % 8 == 7:
+            s.update(t, None)
+        else:
+            kf.update(z)
+            s.update(t, z)
+        means.append(kf.x.copy())
+        covs.append(kf.P.copy())
+        most = max(most, s._smoother.getFactors().size())
+        mean, cov = s.newest()
+        np.testing.assert_allclose(mean, kf.x, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(cov, kf.P, rtol=1e-9, atol=1e-15)
+    window_factors = 3 * (round(lag / 0.1) + 2)
+    assert most <= 30 + 2 * window_factors, f"{most} slots"
+    F, Q = cv.F(0.1), cv.Q(0.1)
+    xs, ps, _, _ = rts_smoother(np.array(means), np.array(covs), np.array([F] * 200), np.array([Q] * 200))
+    times, wm, wc = s.window()
+    k = 200 - times.size
+    np.testing.assert_allclose(wm, xs[k:], rtol=1e-9, atol=1e-10)
+    np.testing.assert_allclose(wc, ps[k:], rtol=1e-8, atol=1e-12)
