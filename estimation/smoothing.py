@@ -185,8 +185,10 @@ class FixedLagSmoother:
         self._saved: tuple[gtsam.NonlinearFactorGraph, gtsam.Values] | None = None
         # First slot of the iSAM2 graph that may hold a factor (see _live_factors)
         self._first_slot = 0
+        # times and keys of the states in the window (older ones are dropped), oldest first
         self._times: list[float] = []
         self._keys: list[int] = []
+        self._states = 0  # states added so far: the next key's index
 
     @property
     def motion(self) -> MotionModel:
@@ -311,6 +313,7 @@ class FixedLagSmoother:
         self._belief = Gaussian(mu, p0)
         self._times.append(t0)
         self._keys.append(key)
+        self._states = 1
 
     def update(self, t: float, z: ArrayLike | None, R: ArrayLike | float | None = None) -> None:
         r"""Add the state at time ``t``, linked to the previous by the motion model,
@@ -357,7 +360,7 @@ class FixedLagSmoother:
         if dt == 0.0:  # a repeated stamp: one more measurement of the newest state
             key = self._keys[-1]
         else:
-            prev, key = self._keys[-1], self._key(len(self._keys))
+            prev, key = self._keys[-1], self._key(self._states)
             f, q = _fq_from(self._motion, dt)
             belief = self._kf.predict(belief, dt)
             graph.add(
@@ -377,6 +380,11 @@ class FixedLagSmoother:
         if stamps:
             self._times.append(t)
             self._keys.append(key)
+            self._states += 1
+            assert self._saved is not None  # set by the successful _apply
+            # forget the marginalised states: the lists stay the window's size, not the run's
+            held = len(self._live_states(self._saved[1]))
+            del self._times[:-held], self._keys[:-held]
 
     def _floored(self, q: Array, predicted: Array) -> Array:
         r""":math:`Q + \epsilon P^-`, positive definite, for the between-factor's noise model."""

@@ -375,3 +375,30 @@ def test_incremental_graph_is_compacted_and_stays_exact(monkeypatch: pytest.Monk
     k = 200 - times.size
     np.testing.assert_allclose(wm, xs[k:], rtol=1e-9, atol=1e-10)
     np.testing.assert_allclose(wc, ps[k:], rtol=1e-8, atol=1e-12)
+
+
+@pytest.mark.parametrize("method", ["incremental", "batch"])
+def test_the_smoother_forgets_marginalised_states(method: str) -> None:
+    """The smoother kept the time and GTSAM key of every state of the run in two lists (about
+    70 bytes a step: 70 MB for a track followed a day at 10 Hz), though only the window's are
+    ever read. Expected: as many as the window holds (lag 0.35 s at 0.1 s steps: 4, by hand),
+    and the smoother still equal to filterpy's KF after a repeated stamp and a miss."""
+    cv, pm = ConstantVelocity(0.5), PositionMeasurement(0.1)
+    x0, P0 = np.array([0.0, 0.0, 1.0, 0.0]), np.diag([0.2, 0.2, 0.5, 0.5])
+    s = FixedLagSmoother(cv, pm, lag=0.35, method=method)  # type: ignore[arg-type]
+    s.initialize(0.0, x0, P0)
+    kf = FilterpyKF(4, 2)
+    kf.x, kf.P, kf.H, kf.R = x0.copy(), P0.copy(), np.array(pm.H), np.array(pm.R)
+    rng = np.random.default_rng(8)
+    t = _cv_run(s, kf, cv, 100, 0.0, rng)
+    z = np.array([t, 0.0])
+    s.update(t, z)  # a repeated stamp: a second measurement of the newest state
+    kf.update(z)
+    s.update(t + 0.1, None)  # a miss
+    kf.predict()
+    _cv_run(s, kf, cv, 3, t + 0.1, rng)
+    assert len(s._times) == len(s._keys) == 4
+    assert s.window()[0].size == 4
+    mean, cov = s.newest()
+    np.testing.assert_allclose(mean, kf.x, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(cov, kf.P, rtol=1e-9, atol=1e-15)
