@@ -16,17 +16,17 @@ Array = NDArray[np.float64]
 
 
 def measurement_matrix(motion_dim: int, H: ArrayLike) -> Array:
-    """``H`` as a float ``(m, d)`` array, checked against the motion model's dimension ``d``."""
+    """``H`` as a finite float ``(m, d)`` array, checked against the motion model's dimension ``d``.
+
+    Real numbers only (``np.asarray(H, dtype=float)`` took text, dropped imaginary parts and let
+    NaN through to a filter's "S: expected a positive-definite matrix, det nan").
+    """
     d = int(motion_dim)
-    # real_array, not asarray(dtype=float): a user model's text H was parsed, a complex one lost
-    # its imaginary part, and a NaN one surfaced at the first update as "S: not positive-definite"
-    H = real_array(H, "measurement.H")
+    H = as_finite_array(H, "measurement.H")
     if H.ndim != 2 or H.shape[1] != d:
         raise ShapeError(
             f"measurement.H: expected shape (m, {d}) for a {d}-dimensional motion model, got {H.shape}"
         )
-    if not np.isfinite(H).all():
-        raise NonFiniteError("measurement.H: expected finite values, got NaN/inf entries")
     return H
 
 

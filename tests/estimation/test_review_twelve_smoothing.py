@@ -402,3 +402,44 @@ def test_the_smoother_forgets_marginalised_states(method: str) -> None:
     mean, cov = s.newest()
     np.testing.assert_allclose(mean, kf.x, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(cov, kf.P, rtol=1e-9, atol=1e-15)
+
+
+# -- a measurement model of the user's own ------------------------------------------------------
+
+
+class _OwnMeasurement:
+    """A user's measurement model: ``H`` and ``R`` as given, unchecked."""
+
+    def __init__(self, H: object, R: np.ndarray) -> None:
+        self.H, self.R = H, R
+
+    @property
+    def dim(self) -> int:
+        return int(np.asarray(self.R).shape[0])
+
+
+@pytest.mark.parametrize(
+    ("H", "error", "match"),
+    [
+        (np.array([[1.0, 0, 0, 0], [0, np.nan, 0, 0]]), "NonFiniteError", r"measurement.H: expected finite"),
+        (np.array([[1.0, 0, 0, 0], [0, 1 + 1j, 0, 0]]), "ValidationError", r"measurement.H: expected real"),
+        ([["1", "0", "0", "0"], ["0", "1", "0", "0"]], "ValidationError", r"measurement.H: expected real"),
+    ],
+)
+@pytest.mark.parametrize("who", ["smoother", "kalman"])
+def test_own_measurement_H_must_be_finite_real_numbers(H: object, error: str, match: str, who: str) -> None:
+    """measurement_matrix (the smoother's and KalmanFilter's check of ``measurement.H``) used
+    ``np.asarray(H, dtype=float)``: a NaN got through to the first update as "S: expected a
+    positive-definite matrix, det nan" (naming neither H nor the model), 1 + 1j was read as 1
+    (a ComplexWarning only) and the text "1" as 1.0, which the library's real_array exists to
+    refuse ("the library's inputs must be real numbers"). Expected: the named error at
+    construction, as LinearMeasurement gives for the same H."""
+    import estimation.errors as errors
+    from estimation.kalman import KalmanFilter
+
+    meas = _OwnMeasurement(H, 0.01 * np.eye(2))
+    with pytest.raises(getattr(errors, error), match=match):
+        if who == "smoother":
+            FixedLagSmoother(ConstantVelocity(0.5), meas, lag=1.0)  # type: ignore[arg-type]
+        else:
+            KalmanFilter(ConstantVelocity(0.5), meas)  # type: ignore[arg-type]
