@@ -36,13 +36,11 @@ _LOG_2PI = float(np.log(2.0 * np.pi))
 def _batched_fq(motion: MotionModel, dt: Array, d: int) -> tuple[Array, Array]:
     """``F_batch(dt)``, ``Q_batch(dt)`` (N, d, d); a user's own model's are checked."""
     fq = getattr(motion, "FQ_batch", None)
-    if fq is not None:
-        f, q = fq(dt)
-        f, q = np.asarray(f, dtype=float), np.asarray(q, dtype=float)
-    else:
-        f, q = np.asarray(motion.F_batch(dt), float), np.asarray(motion.Q_batch(dt), float)
+    f, q = fq(dt) if fq is not None else (motion.F_batch(dt), motion.Q_batch(dt))
     if is_library_model(motion):
-        return f, q
+        return np.asarray(f, dtype=float), np.asarray(q, dtype=float)
+    # a user's model: checked_fq converts real numbers only (asarray(dtype=float) read text and
+    # dropped imaginary parts)
     return checked_fq(f, q, d, dt.shape[0])
 
 

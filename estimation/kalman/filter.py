@@ -85,13 +85,11 @@ class KalmanUpdate:
 def _fq_from(motion: MotionModel, dt: float, d: int | None = None) -> tuple[Array, Array]:
     """``F(dt)``, ``Q(dt)``; a user's own model's are checked (shape (d, d), finite, PSD ``Q``)."""
     fq = getattr(motion, "FQ", None)
-    if fq is not None:
-        f, q = fq(dt)
-        f, q = np.asarray(f, dtype=float), np.asarray(q, dtype=float)
-    else:
-        f, q = np.asarray(motion.F(dt), dtype=float), np.asarray(motion.Q(dt), dtype=float)
+    f, q = fq(dt) if fq is not None else (motion.F(dt), motion.Q(dt))
     if is_library_model(motion):
-        return f, q
+        return np.asarray(f, dtype=float), np.asarray(q, dtype=float)
+    # a user's model: checked_fq converts real numbers only (asarray(dtype=float) read text and
+    # dropped imaginary parts)
     return checked_fq(f, q, int(motion.dim) if d is None else d)
 
 

@@ -443,3 +443,56 @@ def test_own_measurement_H_must_be_finite_real_numbers(H: object, error: str, ma
             FixedLagSmoother(ConstantVelocity(0.5), meas, lag=1.0)  # type: ignore[arg-type]
         else:
             KalmanFilter(ConstantVelocity(0.5), meas)  # type: ignore[arg-type]
+
+
+class _OwnMotion:
+    """A user's 1-D-position motion model (state [p, v]) returning F and Q as given."""
+
+    dim = 2
+
+    def __init__(self, F: object, Q: object) -> None:
+        self._F, self._Q = F, Q
+
+    def F(self, dt: float) -> object:  # noqa: N802 (the protocol's name)
+        return self._F
+
+    def Q(self, dt: float) -> object:  # noqa: N802
+        return self._Q
+
+    def F_batch(self, dt: np.ndarray) -> np.ndarray:  # noqa: N802
+        return np.stack([np.asarray(self._F)] * len(dt))
+
+    def Q_batch(self, dt: np.ndarray) -> np.ndarray:  # noqa: N802
+        return np.stack([np.asarray(self._Q)] * len(dt))
+
+
+@pytest.mark.parametrize(
+    ("F", "Q", "match"),
+    [
+        (np.array([[1.0, 1j], [0.0, 1.0]]), 0.1 * np.eye(2), r"motion.F\(dt\): expected real numbers"),
+        ([["1", "0.1"], ["0", "1"]], 0.1 * np.eye(2), r"motion.F\(dt\): expected real numbers"),
+        (np.eye(2), [["0.1", "0"], ["0", "0.1"]], r"motion.Q\(dt\): expected real numbers"),
+    ],
+)
+@pytest.mark.parametrize("who", ["smoother", "kalman", "bank"])
+def test_own_motion_F_and_Q_must_be_real_numbers(F: object, Q: object, match: str, who: str) -> None:
+    """A user's motion model was converted by np.asarray(dtype=float) before its check
+    (checked_fq, which refuses text and complex numbers): F = [[1, 1j], [0, 1]] was predicted
+    as the identity with a ComplexWarning only (the smoother's mean came out 0.099 m), and F or
+    Q given as text was used as numbers. Expected: the ValidationError naming motion.F(dt) /
+    motion.Q(dt) that checked_fq's real-number check gives."""
+    from estimation.beliefs import Gaussian
+    from estimation.errors import ValidationError
+    from estimation.kalman import KalmanFilter, KalmanFilterBank
+
+    motion = _OwnMotion(F, Q)
+    pm = PositionMeasurement(0.1, state_dim=2, ndim=1)
+    with pytest.raises(ValidationError, match=match):
+        if who == "smoother":
+            s = FixedLagSmoother(motion, pm, lag=1.0)  # type: ignore[arg-type]
+            s.initialize(0.0, np.zeros(2), np.eye(2))
+            s.update(0.1, [0.1])
+        elif who == "kalman":
+            KalmanFilter(motion, pm).predict(Gaussian(np.zeros(2), np.eye(2)), 0.1)  # type: ignore[arg-type]
+        else:
+            KalmanFilterBank(motion, pm).predict(np.zeros((3, 2)), np.tile(np.eye(2), (3, 1, 1)), 0.1)  # type: ignore[arg-type]
