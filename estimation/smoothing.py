@@ -407,7 +407,10 @@ class FixedLagSmoother:
             # iSAM2 keeps an empty slot for every factor it removed, and getFactors copies them
             # all: 6 ms an update at 10^5 steps, 60 ms at 10^6. Rebuilt from the last save
             # (the graph of the window, as after a failure), its graph starts from 0 slots.
-            self._restore()
+            try:
+                self._restore()
+            except (RuntimeError, ValueError, IndexError):  # kept as it is: still right, only larger
+                pass
         try:
             self._smoother.update(graph, values, stamps)
             estimate = self._smoother.calculateEstimate()
