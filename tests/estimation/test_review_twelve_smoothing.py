@@ -496,3 +496,33 @@ def test_own_motion_F_and_Q_must_be_real_numbers(F: object, Q: object, match: st
             KalmanFilter(motion, pm).predict(Gaussian(np.zeros(2), np.eye(2)), 0.1)  # type: ignore[arg-type]
         else:
             KalmanFilterBank(motion, pm).predict(np.zeros((3, 2)), np.tile(np.eye(2), (3, 1, 1)), 0.1)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("method", ["incremental", "batch"])
+def test_control_two_step_scalar_random_walk_by_hand(method: str) -> None:
+    """Control: x ~ N(1, 2) at t = 0, random walk q = 0.5 m^2/s, z = 2 at 0.4 s and 1.5 at 1 s,
+    R = 0.3^2. By hand: P1^- = 2.2, K1 = 2.2/2.29, x1 = 1 + K1, P1 = 2.2 * 0.09 / 2.29;
+    P2^- = P1 + 0.3, x2 = x1 + K2 (1.5 - x1), P2 = P2^- 0.09 / (P2^- + 0.09); RTS back:
+    C1 = P1 / P2^-, C0 = 2 / 2.2."""
+    from estimation.kalman.models import RandomWalk
+
+    s = FixedLagSmoother(RandomWalk(0.5, ndim=1), PositionMeasurement(0.3, state_dim=1, ndim=1), lag=10.0,
+                         method=method)  # type: ignore[arg-type]
+    s.initialize(0.0, [1.0], [[2.0]])
+    s.update(0.4, [2.0])
+    s.update(1.0, [1.5])
+    r = 0.09
+    pm1 = 2.0 + 0.5 * 0.4
+    x1, p1 = 1.0 + pm1 / (pm1 + r) * (2.0 - 1.0), pm1 * r / (pm1 + r)
+    pm2 = p1 + 0.5 * 0.6
+    x2, p2 = x1 + pm2 / (pm2 + r) * (1.5 - x1), pm2 * r / (pm2 + r)
+    c1 = p1 / pm2
+    xs1, ps1 = x1 + c1 * (x2 - x1), p1 + c1 * (p2 - pm2) * c1
+    c0 = 2.0 / pm1
+    xs0, ps0 = 1.0 + c0 * (xs1 - 1.0), 2.0 + c0 * (ps1 - pm1) * c0
+    times, means, covs = s.window()
+    np.testing.assert_array_equal(times, [0.0, 0.4, 1.0])
+    np.testing.assert_allclose(means.ravel(), [xs0, xs1, x2], rtol=1e-9)
+    np.testing.assert_allclose(covs.ravel(), [ps0, ps1, p2], rtol=1e-9)
+    mean, cov = s.newest()
+    np.testing.assert_allclose([mean[0], cov[0, 0]], [x2, p2], rtol=1e-9)
