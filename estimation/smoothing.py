@@ -22,11 +22,15 @@ information next to the prior's; GTSAM's Cholesky elimination then reports an
 * adds no state for a repeated time stamp (``dt == 0``): the measurement becomes a
   second factor on the newest state, which is what the Kalman filter does
   (``F(0) = I``, ``Q(0) = 0``);
-* floors the process noise *relative to the predicted covariance*,
-  :math:`Q' = Q + \epsilon\,(F P_{k-1|k-1} F^\top + Q)` with
-  :math:`\epsilon = 10^{-12}`, so the predicted covariance is
-  :math:`(1 + \epsilon)` times the Kalman filter's in every direction (a relative
-  change of the model of 1e-12; the solution's own error is larger where the window is
+* floors the process noise *relative to the predicted covariance*
+  :math:`P^- = F P_{k-1|k-1} F^\top + Q`: with :math:`P^- = L L^\top` and the eigenvalues
+  :math:`\lambda_i` of :math:`L^{-1} Q L^{-\top}`, those below :math:`\epsilon = 10^{-12}`
+  are raised to :math:`\epsilon` (a ``Q`` at least :math:`\epsilon P^-` in every direction
+  is used as it is), so the predicted covariance is within :math:`(1 + \epsilon)` of the
+  Kalman filter's in every direction and ``Q`` changes only where it is below
+  :math:`\epsilon P^-` (until review round twelve :math:`Q + \epsilon P^-`: next to a 3e5 m^2
+  prior that changed ``Q`` by 3e-3 and the window's covariances by 3e-5; the solution's own
+  error is larger where the window is
   ill-conditioned, e.g. noise-free motion: with ``q = 0`` the newest mean is within 4e-8
   (relative) of the Kalman filter's at ``dt = 0.1`` s and 1.2e-6 at ``dt = 1e-6`` s,
   see docs/tracking.md) and the between-factor's information never exceeds the
@@ -63,7 +67,7 @@ __all__ = ["FixedLagSmoother", "rts_smooth"]
 Array = NDArray[np.float64]
 
 _NOISE_FLOOR = 1e-12
-"""Relative process-noise floor: :math:`Q' = Q + \\epsilon (F P F^\\top + Q)`."""
+"""Relative process-noise floor: ``Q`` is at least :math:`\\epsilon P^-` in every direction."""
 
 
 _COMPACT_SLOTS = 3000
@@ -387,7 +391,25 @@ class FixedLagSmoother:
             del self._times[:-held], self._keys[:-held]
 
     def _floored(self, q: Array, predicted: Array) -> Array:
-        r""":math:`Q + \epsilon P^-`, positive definite, for the between-factor's noise model."""
+        r"""``Q`` raised to :math:`\epsilon P^-` where it is below it, positive definite, for the
+        between-factor's noise model (see the module notes)."""
+        try:
+            low = np.linalg.cholesky(predicted)
+        except np.linalg.LinAlgError:
+            low = None
+        if low is not None:
+            # Q in the prediction's whitened frame, G = L^-1 Q L^-T (eigenvalues in [0, 1]):
+            # raise only the directions where Q is below eps P^-, to eps. Adding eps P^- in every
+            # direction changed a Q far below P^- (an uninformative prior) by eps P^- / Q, e.g.
+            # 3e-3 of Q for a 3e5 m^2 prior, and the window's covariances by 3e-5.
+            inv_low = np.linalg.solve(low, np.eye(self._d))
+            g = inv_low @ q @ inv_low.T
+            lam, vec = np.linalg.eigh(0.5 * (g + g.T))
+            if lam.min() >= _NOISE_FLOOR:
+                return q
+            raised = (vec * np.maximum(lam, _NOISE_FLOOR)) @ vec.T
+            q_eff = low @ raised @ low.T
+            return 0.5 * (q_eff + q_eff.T)
         q_eff = q + _NOISE_FLOOR * predicted
         try:
             np.linalg.cholesky(q_eff)

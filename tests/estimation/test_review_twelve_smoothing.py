@@ -526,3 +526,34 @@ def test_control_two_step_scalar_random_walk_by_hand(method: str) -> None:
     np.testing.assert_allclose(covs.ravel(), [ps0, ps1, p2], rtol=1e-9)
     mean, cov = s.newest()
     np.testing.assert_allclose([mean[0], cov[0, 0]], [x2, p2], rtol=1e-9)
+
+
+@pytest.mark.parametrize("method", ["incremental", "batch"])
+@pytest.mark.parametrize(("p0", "q", "r_std"), [(3e5, 0.3, 1e-3), (1e3, 0.5, 0.1)])
+def test_window_covariances_with_an_uninformative_prior(method: str, p0: float, q: float, r_std: float) -> None:
+    """The process-noise floor added eps P^- (eps = 1e-12) to Q in every direction. The docs
+    call it "a relative change of the model of 1e-12", which holds for the prediction, but
+    next to an uninformative prior P^- is far above Q (3e5 m^2 against Q(0.1 s) ~ 1e-4 m^2) and
+    Q itself changed by eps P^- / Q = 3e-3: the window's covariances were off by 3.3e-5
+    (relative, state 1) with a 3e5 m^2 prior and by 1.1e-8 with 1e3 m^2. Expected: the
+    whole run's least-squares solution, a GTSAM linear graph built here and solved densely
+    (within 1.4e-15 of a 40-digit mpmath solution of the same problem, checked by the
+    reviewer), to rtol 1e-9."""
+    cv, pm = ConstantVelocity(q), PositionMeasurement(r_std)
+    x0, P0 = np.array([0.0, 0.0, 1.0, 0.0]), np.eye(4) * p0
+    s = FixedLagSmoother(cv, pm, lag=100.0, method=method)  # type: ignore[arg-type]
+    s.initialize(0.0, x0, P0)
+    rng = np.random.default_rng(0)
+    steps = []
+    for k in range(8):
+        t = 0.1 * (k + 1)
+        z = rng.normal(scale=r_std, size=2) + [t, 0.0]
+        s.update(t, z)
+        steps.append((0.1, z, np.array(pm.R)))
+    xs, ps = _own_graph_solution(x0, P0, steps, cv, np.array(pm.H))
+    _, means, covs = s.window()
+    sd = np.sqrt(np.einsum("kii->ki", ps))
+    assert np.max(np.abs(means - xs) / sd) < 1e-9
+    scale = np.abs(ps).max(axis=(1, 2))
+    worst = np.max(np.abs(covs - ps).max(axis=(1, 2)) / scale)
+    assert worst < 1e-9, f"window covariance off by {worst:.2g} (relative)"
