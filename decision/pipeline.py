@@ -816,8 +816,9 @@ def track_bag(bag: Path | str, topic: str | None = None, out_dir: Path | str = "
 
 
 #: Angular step (rad) of the scans the shipped leg model was trained on: leg_tracker's
-#: training bags, 0.33 deg (``../shared/data/README.md``).
-LEG_MODEL_ANGLE_STEP = float(np.deg2rad(0.33))
+#: training bags, a Hokuyo URG-04LX at 360/1024 deg (0.35 deg; every bag's ``angle_increment``
+#: is 0.0061359 rad, not the 0.33 deg of ``../shared/data/README.md``).
+LEG_MODEL_ANGLE_STEP = float(2.0 * np.pi / 1024)
 #: The finest and coarsest angle steps (radians) of the wheelchair models' training scanners
 #: (LMS200 at 0.25 and 1 deg, :data:`perception.classifiers.train.TRAIN_SCANNERS`):
 #: ``track_bag`` notes a bag below 0.75x the one or above 1.5x the other.

@@ -102,7 +102,7 @@ def test_track_bag_scores_only_the_scans_it_tracked(tmp_path: Path) -> None:
 
 def test_track_bag_says_when_the_leg_model_meets_coarse_scans(tmp_path: Path) -> None:
     summary = track_bag(_hand_bag(tmp_path), out_dir=tmp_path / "o", animation=False, progress=False)
-    assert "trained on 0.33 deg scans" in summary and "1.00 deg" in summary
+    assert "trained on 0.35 deg scans" in summary and "1.00 deg" in summary
 
 
 def test_track_bag_puts_scans_recorded_out_of_order_in_time_order(tmp_path: Path) -> None:
