@@ -62,3 +62,17 @@ def test_track_bag_note_names_the_training_resolution(tmp_path: Path) -> None:
 
     summary = track_bag(_hand_bag(tmp_path), out_dir=tmp_path / "o", animation=False, progress=False)
     assert "trained on 0.35 deg scans" in summary and "1.00 deg" in summary, summary
+
+
+def test_tracking_results_table_real_time_factor_is_the_benchmarks() -> None:
+    """docs/tracking.md's results table gave "51x real time" for people from legs, the figure of
+    the leg model before review round eight; the same page's text and the benchmark page
+    (docs/benchmarks/tracking.md, ``bench_tracking``) give 33x for the shipped model (timed here once
+    on the demo bag: 300 scans at 25.8x and the whole bag at 40.5x on the shared 2-core host, with
+    the documented 1893 legs and 40 confirmed tracks, 23 of them reported in 20+ scans)."""
+    table = (ROOT / "docs" / "tracking.md").read_text(encoding="utf-8")
+    bench = (ROOT / "docs" / "benchmarks" / "tracking.md").read_text(encoding="utf-8")
+    row = re.search(r"^\| real people from legs, faster than real time \|.*\*\*(\d+)x real time\*\*", table, re.M)
+    measured = re.search(r"tracking [\d.]+ ms/scan: (\d+)x faster than real time", bench)
+    assert row is not None and measured is not None
+    assert row.group(1) == measured.group(1)
