@@ -32,9 +32,12 @@ Those copies are drawn behind each scan's nearest cluster and kept whole; :func:
 Splits: scans are cut into time blocks of :data:`BLOCK_SCANS` consecutive scans per
 bag (the three scanners of ``negative_2.bag`` at the same instants share a block);
 the held-out test part is one fold of a 10-fold ``StratifiedGroupKFold`` over the
-blocks and the 4 validation folds are grouped the same way, so no test cluster has a
-neighbouring frame in training. The threshold is the best F1 on the out-of-fold
-validation predictions; nothing is chosen on the test part.
+blocks and the 4 validation folds are grouped the same way, so the scans of a held-out block
+are trained on in no view (every copy goes with its block). No gap is left between blocks: the
+first and last scan of a held-out block still have their neighbouring frame (0.13 s away at the
+bags' 7.5 Hz) in training where the block next to it is a training one (8 such block edges
+among the 5 held-out blocks of test fold 0, seed 0). The threshold is the best F1 on the
+out-of-fold validation predictions; nothing is chosen on the test part.
 """
 
 from __future__ import annotations

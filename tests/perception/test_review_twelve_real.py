@@ -76,3 +76,64 @@ def test_tracking_results_table_real_time_factor_is_the_benchmarks() -> None:
     measured = re.search(r"tracking [\d.]+ ms/scan: (\d+)x faster than real time", bench)
     assert row is not None and measured is not None
     assert row.group(1) == measured.group(1)
+
+
+# Hand-made leg data for the split: 0.35 deg beams over 270 deg, one leg (a 0.055 m circle) per
+# positive scan and one post per negative scan, each at its own place, so that every cluster's
+# feature row is its own.
+def _circle_scan(c: tuple[float, float], radius: float) -> LaserScan:
+    inc = 2 * np.pi / 1024
+    ang = -383 * inc + inc * np.arange(768)
+    u = np.column_stack((np.cos(ang), np.sin(ang)))
+    cc = np.asarray(c)
+    b = u @ cc
+    disc = b * b - (cc @ cc - radius**2)
+    hit = disc > 0
+    r = np.where(hit, b - np.sqrt(np.where(hit, disc, 0.0)), np.inf)
+    return LaserScan(r, -383 * inc, inc, range_min=0.02, range_max=11.0)
+
+
+def test_grouped_split_puts_neighbouring_frames_of_test_blocks_in_training(
+        monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    """The leg module's docstring says the grouped split leaves "no test cluster [with] a
+    neighbouring frame in training". The split unit is a block of BLOCK_SCANS = 40 consecutive scans,
+    so the first and last scan of a held-out block have their neighbour scan (0.13 s away at the
+    bags' 7.5 Hz) in training whenever the next block is a training one. Counted by hand on fake
+    bags of 200 positive and 200 negative scans (5 + 5 blocks, 5 test folds): every held-out block
+    that is not at a bag's end has two such edge scans. (On the real bags, seed 0, fold 0: 8 edges of
+    the 5 held-out blocks.) Expected after the docstring's fix: it says so."""
+    import perception.classifiers.legs as legs
+    from perception.classifiers.forest import RandomForestDetector
+    from tests.perception.test_legs import _fake_bags
+
+    n = 200
+    rng = np.random.default_rng(0)
+    pos_at = np.column_stack((rng.uniform(1.0, 4.0, n), rng.uniform(-2.0, 2.0, n)))
+    neg_at = np.column_stack((rng.uniform(1.0, 4.0, n), rng.uniform(-2.0, 2.0, n)))
+    positive = [(_circle_scan(tuple(p), 0.055), p[None, :]) for p in pos_at]
+    negative = [_circle_scan(tuple(p), 0.2) for p in neg_at]
+    root = _fake_bags(monkeypatch, tmp_path, positive, negative)
+    data = legs.leg_data(root)
+    assert len(data.clusters) == 2 * n and set(data.labels) == {"leg", "other"}
+    fitted: list[np.ndarray] = []
+
+    class Recording(RandomForestDetector):
+        def fit(self, x, y):  # type: ignore[no-untyped-def]
+            fitted.append(np.asarray(x))
+            return super().fit(x, y)
+
+    legs.fit_leg_detector(data, 0, n_test_folds=5, n_splits=2,
+                          make_model=lambda s: Recording(5, random_state=s, n_jobs=1))
+    ext = legs.leg_extractor()
+    x = ext.transform(data.clusters, legs.geometric_features(data.clusters), data.context)
+    train_rows = {r.tobytes() for r in np.asarray(fitted[-1], dtype=x.dtype)}  # the refit's
+    in_train = np.array([r.tobytes() in train_rows for r in x])
+    assert 0 < in_train.sum() < len(x)
+    edges = 0
+    for src in np.unique(data.source):
+        where = np.flatnonzero(data.source == src)  # one cluster a scan, in scan order
+        tr = in_train[where]
+        edges += int(np.sum(~tr[:-1] & tr[1:]) + np.sum(tr[:-1] & ~tr[1:]))
+    assert edges > 0  # held-out scans whose neighbouring frame was trained on
+    doc = legs.__doc__ or ""
+    assert "no test cluster has a neighbouring frame in training" not in " ".join(doc.split())
