@@ -50,7 +50,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from estimation._validation import is_finite_real
-from estimation.errors import ShapeError, ValidationError
+from estimation.errors import DataFormatError, ShapeError, ValidationError
 from perception.classifiers.base import ClassifierBase
 from perception.classifiers.calibration import Calibrator
 from perception.classifiers.model import ClusterClassifier
@@ -412,6 +412,20 @@ class LegData:
                        self.group[idx], self.source[idx], self.step[idx], self.background[idx])
 
 
+def _lock_step_scans(bag: Path, poses: Sequence[object]) -> list[LaserScan]:
+    """The ``/training_scan`` scans of a positive bag, one per message of its ``poses`` (its
+    ``/leg_cluster_positions``, paired by index). A bag that lost a message of either topic paired
+    every later scan with another scan's legs, and read without a word."""
+    from perception.io import read_scans
+
+    scans = read_scans(bag, "/training_scan")
+    if len(scans) != len(poses):
+        raise DataFormatError(f"{bag.name}: {len(scans)} /training_scan messages but {len(poses)} "
+                              "/leg_cluster_positions messages; expected one annotation message per scan (they are "
+                              "paired by index, as leg_tracker's extraction publishes them)")
+    return scans
+
+
 def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_radius: float = 0.5,
              progress: bool = False, every: Sequence[int] = (1,), mirror: bool = False,
              backgrounds: int = 0, background_seed: int = 0, valid_copies: bool = False) -> LegData:
@@ -475,6 +489,9 @@ def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_
     ------
     ValidationError
         ``root`` (or the default folder) is not a directory.
+    DataFormatError
+        A positive bag whose ``/training_scan`` and ``/leg_cluster_positions`` hold different
+        numbers of messages (they are paired by index), or an unreadable bag.
     """
     from scipy.spatial import cKDTree
     from tqdm.auto import tqdm
@@ -520,7 +537,7 @@ def leg_data(root: str | Path | None = None, match_radius: float = 0.1, clutter_
         poses = read_pose_arrays(f, "/leg_cluster_positions")
         n = 0
         # The two topics are published in lock-step; their header stamps differ, so pair by index.
-        for i, (full, (_, legs)) in enumerate(zip(read_scans(f, "/training_scan"), poses, strict=False)):
+        for i, (full, (_, legs)) in enumerate(zip(_lock_step_scans(f, poses), poses, strict=True)):
             n = i + 1
             for k, flip in ((k, f) for k in every for f in ((False, True) if mirror else (False,))):
                 # the features read points counter-clockwise, as LaserDetector.detect does

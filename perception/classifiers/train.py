@@ -1120,9 +1120,15 @@ def leg_dataset(
     Returns
     -------
     clusters, labels ("leg" / "other"), scan_id (a running scan number)
+
+    Raises
+    ------
+    DataFormatError
+        A positive bag whose two topics hold different numbers of messages, or an unreadable bag.
     """
     from tqdm.auto import tqdm
 
+    from perception.classifiers.legs import _lock_step_scans
     from perception.io import read_pose_arrays, read_scans
 
     d = Path(root) if root is not None else DATA_DIR / "leg_tracker" / "training_scans"
@@ -1132,9 +1138,9 @@ def leg_dataset(
     scan_id: list[int] = []
     k = 0
     for f in tqdm(sorted(d.glob("positive_*.bag")), desc="positive bags", disable=not progress):
-        scans = read_scans(f, "/training_scan")
         poses = read_pose_arrays(f, "/leg_cluster_positions")
-        for scan, (_, legs) in zip(scans, poses, strict=False):
+        scans = _lock_step_scans(f, poses)
+        for scan, (_, legs) in zip(scans, poses, strict=True):
             segs = seg.segment(scan.ascending())  # counter-clockwise, as LaserDetector.detect reads scans
             if segs:
                 hit = _match_legs(segs, legs, match_radius)

@@ -137,3 +137,43 @@ def test_grouped_split_puts_neighbouring_frames_of_test_blocks_in_training(
     assert edges > 0  # held-out scans whose neighbouring frame was trained on
     doc = legs.__doc__ or ""
     assert "no test cluster has a neighbouring frame in training" not in " ".join(doc.split())
+
+
+@pytest.mark.parametrize("which", ["leg_data", "leg_dataset"])
+def test_positive_bag_with_a_lost_annotation_message_is_refused(
+        monkeypatch: pytest.MonkeyPatch, tmp_path: Path, which: str) -> None:
+    """The scans of a positive bag are paired with the ``/leg_cluster_positions`` messages by index
+    (``zip(..., strict=False)``). A bag with one annotation message fewer than scans (one lost in
+    recording: here the first) paired every later scan with the previous scan's legs and was read
+    without a word. By hand: three scans with a leg at x = 1, 2, 3 m, annotations only for the last
+    two. Paired by index, the leg at 1 m got the annotation at 2 m (1 m away: not a leg), the leg at
+    2 m that at 3 m, and the third scan was dropped: zero legs among 3 annotated. Expected: a
+    DataFormatError naming the bag and both counts."""
+    import perception.classifiers.legs as legs
+    import perception.io as pio
+    from estimation.errors import DataFormatError
+    from perception.classifiers.train import leg_dataset
+    from tests.perception.test_legs import _fake_bags
+
+    positive = [(_circle_scan((x, 0.0), 0.055), np.array([[x + 0.03, 0.0]])) for x in (1.0, 2.0, 3.0)]
+    root = _fake_bags(monkeypatch, tmp_path, positive, [_circle_scan((2.0, 1.0), 0.2)])
+    lost_first = [(0.1 * (i + 1), np.column_stack((at, np.zeros(len(at))))) for i, (_, at) in enumerate(positive[1:])]
+    monkeypatch.setattr(pio, "read_pose_arrays", lambda path, topic: lost_first)
+    with pytest.raises(DataFormatError, match=r"positive_1\.bag.*3 .*2 "):
+        if which == "leg_data":
+            legs.leg_data(root)
+        else:
+            leg_dataset(root)
+
+
+def test_positive_bag_in_lock_step_is_read_as_before(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    """Control: the same three scans with their three annotations give three legs, one a scan."""
+    import perception.classifiers.legs as legs
+    from tests.perception.test_legs import _fake_bags
+
+    positive = [(_circle_scan((x, 0.0), 0.055), np.array([[x + 0.03, 0.0]])) for x in (1.0, 2.0, 3.0)]
+    root = _fake_bags(monkeypatch, tmp_path, positive, [_circle_scan((2.0, 1.0), 0.2)])
+    data = legs.leg_data(root)
+    at = np.array([s.centroid for s in data.clusters])[data.labels == "leg"]
+    assert np.sum(data.labels == "leg") == 3
+    assert at[:, 0] == pytest.approx([1.0, 2.0, 3.0], abs=0.06)
