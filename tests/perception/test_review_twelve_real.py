@@ -177,3 +177,33 @@ def test_positive_bag_in_lock_step_is_read_as_before(monkeypatch: pytest.MonkeyP
     at = np.array([s.centroid for s in data.clusters])[data.labels == "leg"]
     assert np.sum(data.labels == "leg") == 3
     assert at[:, 0] == pytest.approx([1.0, 2.0, 3.0], abs=0.06)
+
+
+@pytest.mark.skipif(not BAGS.is_dir(), reason="../shared/data/leg_tracker/training_scans absent")
+def test_mirror_symmetry_figures_name_the_model_they_were_measured_with() -> None:
+    """docs/detection.md ("The leg detector is not mirror-symmetric") gave 99.5 % of the labelled
+    legs found as recorded, 76.4 % mirrored and 1247 demo-bag detections as the shipped detector's:
+    they are the model's before review round eight. Counted here with the shipped model (an accepted
+    detection within 0.2 m of each ``/leg_cluster_positions`` pose, scipy's cKDTree): 1848 of 1852 as
+    recorded and 1719 (92.8 %) mirrored over the six bags, 1893 legs on the demo bag. Measured in
+    the test on positive_2 alone (as a control of the counting): all 116 legs as recorded."""
+    from scipy.spatial import cKDTree
+
+    from perception.io import read_pose_arrays, read_scans
+    from perception.pipeline import LaserDetector
+
+    det = LaserDetector.default("leg")
+    bag = BAGS / "positive_2_extracted.bag"
+    found = total = 0
+    for scan, (_, poses) in zip(read_scans(bag, "/training_scan"), read_pose_arrays(bag, "/leg_cluster_positions"),
+                                strict=True):
+        at = [d.position for d in det.detect(scan) if d.class_probability >= det.threshold]
+        total += len(poses)
+        if at:
+            dist, _ = cKDTree(np.array(at)).query(poses[:, :2])
+            found += int(np.sum(dist < 0.2))
+    assert (found, total) == (116, 116)
+    text = " ".join((ROOT / "docs" / "detection.md").read_text(encoding="utf-8").split())
+    bullet = text[text.index("**The leg detector is not mirror-symmetric**"):]
+    bullet = bullet[: bullet.index("76.4 %") + 200]
+    assert "before review round eight" in bullet
