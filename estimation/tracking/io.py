@@ -42,7 +42,8 @@ class TrackWriter:
         File to (over)write.
     label : str, optional
         The tracked class (e.g. ``"wheelchair"``), written as ``"label"`` in every line so that
-        a scorer can check it against the truth it scores against (readers ignore it).
+        a scorer can check it against the truth it scores against (readers ignore it); such a
+        writer refuses a report with tracks of another class (:meth:`write`).
 
     Raises
     ------
@@ -73,9 +74,21 @@ class TrackWriter:
         ------
         ShapeError
             If ``report.frame`` is not ``"sensor"``.
+        ValidationError
+            For a writer with a ``label``, a report holding tracks of another class (a tracker
+            of wheelchairs and people reports both): the line would call them ``label`` tracks.
+            Write ``report.subset(np.array(report.labels) == label)``.
         """
         if report.frame != "sensor":
             raise ShapeError(f"report.frame: expected 'sensor' for a track file, got {report.frame!r}")
+        if self.label is not None:
+            other = sorted({lab for lab in report.labels if lab != self.label})
+            if other:
+                raise ValidationError(
+                    f"report.labels: expected only {self.label!r} tracks in a track file labelled {self.label!r}, "
+                    f"got {', '.join(repr(o) for o in other)} tracks too (write "
+                    f"report.subset(np.array(report.labels) == {self.label!r}))"
+                )
         self.write_arrays(report.stamp, report.ids, report.positions)
 
     def write_arrays(self, stamp: float, ids: ArrayLike, xy: ArrayLike) -> None:
