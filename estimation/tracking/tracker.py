@@ -184,7 +184,9 @@ class ObjectClass:
     @classmethod
     def wheelchair(cls, heading: HeadingModel | None = None, **kw: object) -> ObjectClass:
         r"""Wheelchairs: IMM of CV (q = 0.3) and near-stationary (tau 0.2 s), 72-bin heading
-        filter; tracks start only from detections with class probability >= 0.5, are
+        filter; tracks start only from detections with class probability >= 0.6
+        (``min_birth_probability`` 0.5, but a detection below ``strong_probability`` 0.6 is
+        weak and starts none; >= 0.5 with ``association="jpda"``, which has no weak ones), are
         confirmed by 3 of 4 hits or as soon as their score passes the SPRT threshold
         :math:`\ln(0.9 / 0.1)` with existence >= 0.9, and die when their position
         spread passes 0.5 m. Detections with class probability below 0.6 (the shipped
