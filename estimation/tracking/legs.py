@@ -1,9 +1,14 @@
 r"""People from leg detections: pair legs closer than ``max_distance`` into one person.
 
 As in the laser people-tracking literature (Arras et al. 2008; Leigh et al. 2015)
-a person shows up as one or two leg clusters. Legs are paired greedily by
-increasing distance while the distance is below ``max_distance`` (0.8 m by
-default); a pair becomes a person detection at the midpoint,
+a person shows up as one or two leg clusters. Legs closer than ``max_distance``
+(0.8 m by default) are paired by the matching with the most pairs and, among those,
+the least summed leg distance; where no leg could pair two ways that is every such pair,
+and a group of legs that could is solved exactly (by search when it holds at most
+``_EXACT_LEGS`` legs, else greedily by increasing distance). Two people side by side,
+the gap between them narrower than their stride, are two pairs: greedy pairing
+took their inner legs first and made a phantom person between them and two
+single legs (review round twelve). A pair becomes a person detection at the midpoint,
 
 .. math:: z = \tfrac12 (z_1 + z_2), \qquad R = \tfrac14 (R_1 + R_2) + \sigma_c^2 I,
 
@@ -52,7 +57,9 @@ def pair_legs(
     -------
     list of Detection
         Pairs first (by increasing leg distance), then single legs; each has
-        ``extras["legs"]`` = the number of legs it was made from.
+        ``extras["legs"]`` = the number of legs it was made from. The pairs are those of the
+        matching with the most pairs closer than ``max_distance`` and, among those, the least
+        summed distance (module docstring).
     """
     if not max_distance > 0:
         raise ValidationError(f"max_distance: expected metres > 0, got {max_distance}")
@@ -67,9 +74,8 @@ def pair_legs(
         iu, ju = np.triu_indices(n, 1)
         close = dist[iu, ju] < max_distance
         order = np.argsort(dist[iu, ju][close], kind="stable")
-        for i, j in zip(iu[close][order], ju[close][order], strict=True):
-            if used[i] or used[j]:
-                continue
+        candidates = list(zip(iu[close][order].tolist(), ju[close][order].tolist(), strict=True))
+        for i, j in _matching(candidates, dist, n):
             used[i] = used[j] = True
             a, b = legs[i], legs[j]
             out.append(
@@ -84,8 +90,8 @@ def pair_legs(
                     extras={"legs": 2},
                 )
             )
-    for i in np.flatnonzero(~used):
-        a = legs[int(i)]
+    for k in np.flatnonzero(~used):
+        a = legs[int(k)]
         out.append(
             Detection(
                 stamp=a.stamp,
@@ -99,3 +105,84 @@ def pair_legs(
             )
         )
     return out
+
+
+_EXACT_LEGS = 16
+"""Most legs in one group of competing pairs that :func:`_matching` solves exactly."""
+
+
+def _matching(candidates: list[tuple[int, int]], dist: np.ndarray, n: int) -> list[tuple[int, int]]:
+    """The pairs (i, j) of legs to join, from ``candidates`` sorted by increasing distance
+    ``dist[i, j]`` (n legs): most pairs, then least summed distance; in ``candidates``' order.
+
+    Legs in no competing candidate pair are joined as they are; each connected group of
+    competing candidates is solved by an exact search over its legs (a group of more than
+    ``_EXACT_LEGS`` legs greedily, by increasing distance)."""
+    degree = [0] * n
+    for i, j in candidates:
+        degree[i] += 1
+        degree[j] += 1
+    if all(degree[i] == 1 and degree[j] == 1 for i, j in candidates):
+        return candidates  # no leg could pair two ways: greedy is the matching
+    # connected groups of the candidate graph (union-find)
+    root = list(range(n))
+
+    def find(a: int) -> int:
+        while root[a] != a:
+            root[a] = root[root[a]]
+            a = root[a]
+        return a
+
+    for i, j in candidates:
+        root[find(i)] = find(j)
+    groups: dict[int, list[tuple[int, int]]] = {}
+    for i, j in candidates:
+        groups.setdefault(find(i), []).append((i, j))
+    chosen: set[tuple[int, int]] = set()
+    for edges in groups.values():
+        legs = sorted({k for e in edges for k in e})
+        if len(edges) == 1:
+            chosen.add(edges[0])
+        elif len(legs) > _EXACT_LEGS:
+            taken: set[int] = set()
+            for i, j in edges:  # greedy, by increasing distance
+                if i not in taken and j not in taken:
+                    taken.update((i, j))
+                    chosen.add((i, j))
+        else:
+            chosen.update(_best_matching(legs, edges, dist))
+    return [e for e in candidates if e in chosen]
+
+
+def _best_matching(legs: list[int], edges: list[tuple[int, int]], dist: np.ndarray) -> list[tuple[int, int]]:
+    """The matching of ``edges`` over ``legs`` with the most pairs, then the least summed
+    distance (ties: the first found, ``edges`` being sorted by distance), by a search over the
+    subsets of legs still free (memoised on a bit mask; at most ``_EXACT_LEGS`` legs)."""
+    at = {k: b for b, k in enumerate(legs)}
+    partners: dict[int, list[tuple[int, float, tuple[int, int]]]] = {b: [] for b in range(len(legs))}
+    for i, j in edges:
+        d = float(dist[i, j])
+        partners[at[i]].append((at[j], d, (i, j)))
+        partners[at[j]].append((at[i], d, (i, j)))
+    memo: dict[int, tuple[int, float, tuple[tuple[int, int], ...]]] = {}
+
+    def best(free: int) -> tuple[int, float, tuple[tuple[int, int], ...]]:
+        # (-pairs, summed distance, pairs) of the legs in the bit mask ``free``
+        if free == 0:
+            return 0, 0.0, ()
+        got = memo.get(free)
+        if got is not None:
+            return got
+        low = (free & -free).bit_length() - 1  # the lowest free leg: single, or paired now
+        rest = free & ~(1 << low)
+        out = best(rest)
+        for other, d, edge in partners[low]:
+            if rest >> other & 1:
+                m, total, pairs = best(rest & ~(1 << other))
+                cand = (m - 1, total + d, (edge, *pairs))
+                if cand[:2] < out[:2]:
+                    out = cand
+        memo[free] = out
+        return out
+
+    return list(best((1 << len(legs)) - 1)[2])

@@ -216,7 +216,69 @@ def test_legs_pair_below_0_8_m_only() -> None:
     np.testing.assert_allclose(far[0].covariance, (0.0025 + 0.04) * np.eye(2))
 
 
-# -- found, not fixed (they would move benchmark tables or the leg demo): strict xfails --------
+def test_two_people_side_by_side_are_two_people() -> None:
+    """Issue 5: "people tracked from leg detections (legs paired within about 0.8 m)". Two people
+    side by side, legs 0.3 m apart, centres 0.55 m apart (their inner legs 0.25 m apart): two
+    pairs within 0.8 m exist, {A1 A2} and {B1 B2}, summing 0.6 m. Greedy pairing took the closest
+    pair first, A2 B1 (0.25 m), and was then left with A1 and B2 0.85 m apart: three "people", the
+    middle one a phantom between them. Expected (by hand): people at y = -0.25 and y = 0.3, and a
+    tracker of people from legs reports those two."""
+    r = 0.0004 * np.eye(2)
+    ys = (-0.4, -0.1, 0.15, 0.45)
+    people = pair_legs([Detection(0, [3.0, y], r, label="leg") for y in ys])
+    assert sorted(round(float(p.position[1]), 3) for p in people) == [-0.25, 0.3]
+    assert [p.extras["legs"] for p in people] == [2, 2]
+    tr = Tracker([ObjectClass.person(from_legs=True)])
+    for k in range(3):
+        rep = tr.step([Detection(0, [3.0, y], r, label="leg") for y in ys], 0.1 * k)
+    assert sorted(np.round(rep.positions[:, 1], 3).tolist()) == [-0.25, 0.3]
+
+
+def _brute_force_pairs(xy: np.ndarray, max_distance: float) -> tuple[int, float]:
+    """(most pairs, least summed distance among them) over every matching of legs closer than
+    ``max_distance``, by enumeration."""
+    n = len(xy)
+    best = (0, 0.0)
+
+    def walk(free: tuple[int, ...], pairs: int, total: float) -> None:
+        nonlocal best
+        if (-pairs, total) < (-best[0], best[1]):
+            best = (pairs, total)
+        if not free:
+            return
+        first, rest = free[0], free[1:]
+        walk(rest, pairs, total)  # first stays single
+        for k, other in enumerate(rest):
+            d = float(np.hypot(*(xy[first] - xy[other])))
+            if d < max_distance:
+                walk(rest[:k] + rest[k + 1:], pairs + 1, total + d)
+
+    walk(tuple(range(n)), 0, 0.0)
+    return best
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_leg_pairs_are_the_matching_with_most_pairs_then_least_distance(seed: int) -> None:
+    """Random scans of 2-8 legs in a 1.5 m square: the pairs made have the most pairs closer
+    than 0.8 m, then the least summed distance, as an enumeration of every matching finds;
+    each person lies at its legs' midpoint."""
+    rng = np.random.default_rng(seed)
+    xy = rng.uniform(0, 1.5, (int(rng.integers(2, 9)), 2))
+    r = 0.0004 * np.eye(2)
+    out = pair_legs([Detection(0, p, r, label="leg") for p in xy])
+    pairs = [d for d in out if d.extras["legs"] == 2]
+    total = 0.0
+    for d in pairs:  # each pair's legs: the two legs whose midpoint it is
+        i, j = min(((i, j) for i in range(len(xy)) for j in range(i + 1, len(xy))),
+                   key=lambda e: float(np.hypot(*(0.5 * (xy[e[0]] + xy[e[1]]) - d.position))))
+        np.testing.assert_allclose(d.position, 0.5 * (xy[i] + xy[j]), atol=1e-12)
+        total += float(np.hypot(*(xy[i] - xy[j])))
+    most, least = _brute_force_pairs(xy, 0.8)
+    assert len(pairs) == most and len(out) == len(xy) - most
+    assert total == pytest.approx(least, abs=1e-9)
+
+
+# -- found, not fixed (they would move benchmark tables): strict xfails --------------------------
 
 
 @pytest.mark.xfail(strict=True, reason="review round twelve, reported: coasting time compared in raw float "
@@ -254,18 +316,6 @@ def test_seen_within_one_scan_period_keeps_a_track_missed_once() -> None:
             assert len(rep.seen_within(0.1)) == 1, k
 
 
-@pytest.mark.xfail(strict=True, reason="review round twelve, reported: greedy leg pairing; an optimal "
-                   "matching changes the leg demo's tracks")
-def test_two_people_side_by_side_are_two_people() -> None:
-    """Issue 5: "people tracked from leg detections (legs paired within about 0.8 m)". Two people
-    side by side, legs 0.3 m apart, centres 0.55 m apart (their inner legs 0.25 m apart): two
-    pairs within 0.8 m exist, {A1 A2} and {B1 B2}, summing 0.6 m. Greedy pairing takes the closest
-    pair first, A2 B1 (0.25 m), and is then left with A1 and B2 0.85 m apart: three "people", the
-    middle one a phantom between them. Expected (by hand): people at y = -0.25 and y = 0.3."""
-    r = 0.0004 * np.eye(2)
-    legs = [Detection(0, [3.0, y], r, label="leg") for y in (-0.4, -0.1, 0.15, 0.45)]
-    people = pair_legs(legs)
-    assert sorted(round(float(p.position[1]), 3) for p in people) == [-0.25, 0.3]
 
 
 @pytest.mark.xfail(strict=True, reason="review round twelve, reported: the silence rule deletes every track "
