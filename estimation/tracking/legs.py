@@ -23,7 +23,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.spatial.distance import pdist, squareform
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+from scipy.spatial.distance import pdist
 
 from estimation.errors import ValidationError
 from estimation.tracking.detection import Detection
@@ -70,12 +72,7 @@ def pair_legs(
     used = np.zeros(n, dtype=bool)
     out: list[Detection] = []
     if n > 1:
-        dist = squareform(pdist(xy))
-        iu, ju = np.triu_indices(n, 1)
-        close = dist[iu, ju] < max_distance
-        order = np.argsort(dist[iu, ju][close], kind="stable")
-        candidates = list(zip(iu[close][order].tolist(), ju[close][order].tolist(), strict=True))
-        for i, j in _matching(candidates, dist, n):
+        for i, j in _matching(_close_pairs(xy, max_distance), n):
             used[i] = used[j] = True
             a, b = legs[i], legs[j]
             out.append(
@@ -110,20 +107,45 @@ def pair_legs(
 _EXACT_LEGS = 16
 """Most legs in one group of competing pairs that :func:`_matching` solves exactly."""
 
+_DENSE_LEGS = 64
+"""Most legs whose distances :func:`_close_pairs` computes for every pair; more go through a
+KD-tree (a scan of 10^4 leg-like clutter points built a 10^4 x 10^4 distance matrix, 800 MB)."""
 
-def _matching(candidates: list[tuple[int, int]], dist: np.ndarray, n: int) -> list[tuple[int, int]]:
+_Candidate = tuple[int, int, float]
+"""Two legs ``i < j`` closer than the pairing distance, and their distance (m)."""
+
+
+def _close_pairs(xy: NDArray[np.float64], max_distance: float) -> list[_Candidate]:
+    """Every pair of the positions ``xy`` (n, 2) closer than ``max_distance``, as (i, j, distance)
+    with ``i < j``, sorted by distance (ties in the order of ``(i, j)``)."""
+    n = xy.shape[0]
+    if n <= _DENSE_LEGS:
+        iu, ju = np.triu_indices(n, 1)
+        d = pdist(xy)  # condensed: the order of triu_indices
+    else:
+        # query_pairs keeps d <= r by its own rounding: a margin, then the strict test below
+        pairs = cKDTree(xy).query_pairs(max_distance * (1.0 + 1e-9), output_type="ndarray")
+        pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+        iu, ju = pairs[:, 0], pairs[:, 1]
+        d = np.sqrt(((xy[iu] - xy[ju]) ** 2).sum(axis=1))
+    close = d < max_distance
+    order = np.argsort(d[close], kind="stable")
+    return list(zip(iu[close][order].tolist(), ju[close][order].tolist(), d[close][order].tolist(), strict=True))
+
+
+def _matching(candidates: list[_Candidate], n: int) -> list[tuple[int, int]]:
     """The pairs (i, j) of legs to join, from ``candidates`` sorted by increasing distance
-    ``dist[i, j]`` (n legs): most pairs, then least summed distance; in ``candidates``' order.
+    (n legs): most pairs, then least summed distance; in ``candidates``' order.
 
     Legs in no competing candidate pair are joined as they are; each connected group of
     competing candidates is solved by an exact search over its legs (a group of more than
     ``_EXACT_LEGS`` legs greedily, by increasing distance)."""
     degree = [0] * n
-    for i, j in candidates:
+    for i, j, _ in candidates:
         degree[i] += 1
         degree[j] += 1
-    if all(degree[i] == 1 and degree[j] == 1 for i, j in candidates):
-        return candidates  # no leg could pair two ways: greedy is the matching
+    if all(degree[i] == 1 and degree[j] == 1 for i, j, _ in candidates):
+        return [(i, j) for i, j, _ in candidates]  # no leg could pair two ways: greedy is the matching
     # connected groups of the candidate graph (union-find)
     root = list(range(n))
 
@@ -133,35 +155,34 @@ def _matching(candidates: list[tuple[int, int]], dist: np.ndarray, n: int) -> li
             a = root[a]
         return a
 
-    for i, j in candidates:
+    for i, j, _ in candidates:
         root[find(i)] = find(j)
-    groups: dict[int, list[tuple[int, int]]] = {}
-    for i, j in candidates:
-        groups.setdefault(find(i), []).append((i, j))
+    groups: dict[int, list[_Candidate]] = {}
+    for e in candidates:
+        groups.setdefault(find(e[0]), []).append(e)
     chosen: set[tuple[int, int]] = set()
     for edges in groups.values():
-        legs = sorted({k for e in edges for k in e})
+        legs = sorted({k for i, j, _ in edges for k in (i, j)})
         if len(edges) == 1:
-            chosen.add(edges[0])
+            chosen.add(edges[0][:2])
         elif len(legs) > _EXACT_LEGS:
             taken: set[int] = set()
-            for i, j in edges:  # greedy, by increasing distance
+            for i, j, _ in edges:  # greedy, by increasing distance
                 if i not in taken and j not in taken:
                     taken.update((i, j))
                     chosen.add((i, j))
         else:
-            chosen.update(_best_matching(legs, edges, dist))
-    return [e for e in candidates if e in chosen]
+            chosen.update(_best_matching(legs, edges))
+    return [(i, j) for i, j, _ in candidates if (i, j) in chosen]
 
 
-def _best_matching(legs: list[int], edges: list[tuple[int, int]], dist: np.ndarray) -> list[tuple[int, int]]:
+def _best_matching(legs: list[int], edges: list[_Candidate]) -> list[tuple[int, int]]:
     """The matching of ``edges`` over ``legs`` with the most pairs, then the least summed
     distance (ties: the first found, ``edges`` being sorted by distance), by a search over the
     subsets of legs still free (memoised on a bit mask; at most ``_EXACT_LEGS`` legs)."""
     at = {k: b for b, k in enumerate(legs)}
     partners: dict[int, list[tuple[int, float, tuple[int, int]]]] = {b: [] for b in range(len(legs))}
-    for i, j in edges:
-        d = float(dist[i, j])
+    for i, j, d in edges:
         partners[at[i]].append((at[j], d, (i, j)))
         partners[at[j]].append((at[i], d, (i, j)))
     memo: dict[int, tuple[int, float, tuple[tuple[int, int], ...]]] = {}

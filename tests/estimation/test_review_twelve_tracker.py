@@ -278,6 +278,42 @@ def test_leg_pairs_are_the_matching_with_most_pairs_then_least_distance(seed: in
     assert total == pytest.approx(least, abs=1e-9)
 
 
+def test_a_frame_of_thousands_of_legs_pairs_without_a_dense_distance_matrix() -> None:
+    """Issue 5: "a frame of 10^4 clutter points" in bounded time, here to a tracker of people
+    from legs. pair_legs built the full n x n distance matrix (squareform(pdist)) and every
+    upper-triangle index: for 2500 legs 128 MB traced, for 4000 328 MB and 4 s, for 10^4 about
+    2.4 GB (quadratic). Expected: memory that grows with the legs, not their square; 2500 legs at
+    one per square metre trace well under 30 MB (by hand: the positions and the close pairs, about
+    1 MB; 1.4 MB measured)."""
+    import tracemalloc
+
+    rng = np.random.default_rng(0)
+    r = 0.0004 * np.eye(2)
+    legs = [Detection(0, p, r, label="leg") for p in rng.uniform(0, 50.0, (2500, 2))]
+    tracemalloc.start()
+    try:
+        out = pair_legs(legs)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 30e6
+    assert sum(d.extras["legs"] for d in out) == 2500
+
+
+def test_many_legs_pair_as_the_distance_matrix_says(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Control of the KD-tree path (more than 64 legs): 300 legs in a 12 m square pair exactly
+    as with every pairwise distance computed (the path for few legs, forced)."""
+    from estimation.tracking import legs as legs_module
+
+    rng = np.random.default_rng(1)
+    r = 0.0004 * np.eye(2)
+    legs = [Detection(0, p, r, label="leg") for p in rng.uniform(0, 12, (300, 2))]
+    tree = [(tuple(d.position), d.extras["legs"]) for d in pair_legs(legs)]
+    monkeypatch.setattr(legs_module, "_DENSE_LEGS", 10**9)
+    dense = [(tuple(d.position), d.extras["legs"]) for d in pair_legs(legs)]
+    assert tree == dense and 0 < sum(n == 2 for _, n in tree) < 150
+
+
 # -- found, not fixed (they would move benchmark tables): strict xfails --------------------------
 
 
