@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
+import warnings
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -654,6 +655,8 @@ class Tracker:
         self.n_ignored = 0
         """Detections whose label no class tracks (counted, not used)."""
         self._deleted: list[int] = []
+        self._warned_slow: set[int] = set()
+        """Classes warned of scans further apart than their max_coast_time (once each)."""
         self._checked_r: bytes | None = None
         """Bytes of the last common detection covariance that passed the checks."""
         self._checked_gate_r = np.zeros(4)
@@ -1105,6 +1108,16 @@ class Tracker:
                 # scan past the coasting time still counts).
                 dead = self._worn_out(tr, c.policy, t)
                 if dead is not None:
+                    if k not in self._warned_slow and np.any(dead & (t - tr.last_seen <= dt * (1.0 + 1e-9))):
+                        # a track seen in the scan before was deleted: a slow stream (every scan
+                        # further apart than max_coast_time) would never keep a track
+                        self._warned_slow.add(k)
+                        warnings.warn(
+                            f"{c.label}: scans {dt:.3g} s apart, longer than its max_coast_time "
+                            f"{c.policy.max_coast_time:.3g} s: tracks seen in the previous scan were deleted "
+                            "before association (the rule for a silence: a dropped sensor, a paused bag). "
+                            "For a stream this slow, set ManagementPolicy(max_coast_time=) above the scan "
+                            "interval", RuntimeWarning, stacklevel=4)
                     self._deleted.extend(tr.ids[dead & (tr.status == _CONFIRMED)].tolist())
                     tr.keep(~dead)
         if tr.n == 0:
