@@ -28,7 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 from scipy.stats import chi2
 
-from estimation._validation import as_finite_array, check_int
+from estimation._validation import as_finite_array, check_int, real_scalar
 from estimation.errors import ValidationError
 
 __all__ = ["GatedPairs", "chi2_threshold", "gate", "gate_2d", "gate_2d_packed", "mahalanobis2_dense"]
@@ -56,9 +56,12 @@ def chi2_threshold(probability: float, dim: int = 2) -> float:
     Raises
     ------
     ValidationError
-        If ``probability`` is not in (0, 1), or ``dim`` is not an integer >= 1 (scipy's
-        quantile of 0 degrees of freedom is NaN).
+        If ``probability`` is not a real number in (0, 1) (a Fraction or a 0-d array is one;
+        text is not), or ``dim`` is not an integer >= 1 (scipy's quantile of 0 degrees of
+        freedom is NaN).
     """
+    # scipy's chi2.ppf raises a bare TypeError for a Fraction (its ufunc takes no objects)
+    probability = real_scalar(probability, "gate_probability")
     if not 0.0 < probability < 1.0:
         raise ValidationError(f"gate_probability: expected a value in (0, 1), got {probability}")
     return float(chi2.ppf(probability, check_int(dim, "dim", 1)))
