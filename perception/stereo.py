@@ -45,7 +45,7 @@ from numpy.lib.stride_tricks import as_strided
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
-from estimation._validation import check_int
+from estimation._validation import check_int, real_scalar
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
 
 __all__ = [
@@ -220,22 +220,26 @@ def as_gray_pair(left: ArrayLike, right: ArrayLike) -> tuple[NDArray[np.float32]
     Raises
     ------
     ValidationError
-        If the two images have different dtypes, or a dtype that is not numeric.
+        If the two images have different dtypes (the byte order aside), or a dtype that is
+        not numeric.
     ShapeError
-        If the images have different shapes, are not ``(H, W)`` or ``(H, W, C)``,
-        or are smaller than 2 x 2.
+        If the images have different shapes, are not ``(H, W)`` or ``(H, W, C)`` with
+        ``C >= 1``, or are smaller than 2 x 2.
     NonFiniteError
         If a floating-point image holds NaN or infinity.
     """
     a, b = np.asarray(left), np.asarray(right)
-    if a.dtype != b.dtype:
+    # the same type in either byte order: a big-endian image (a 16-bit PGM, a ROS Image with
+    # is_bigendian) beside a native one holds the same numbers
+    if a.dtype.newbyteorder("=") != b.dtype.newbyteorder("="):
         raise ValidationError(f"right: expected the dtype of left ({a.dtype}), got {b.dtype}")
     if a.dtype.kind not in "uif" or a.dtype == np.bool_:
         raise ValidationError(f"left: expected an integer or float image, got dtype {a.dtype}")
     if a.shape != b.shape:
         raise ShapeError(f"right: expected the shape of left {a.shape}, got {b.shape}")
-    if a.ndim not in (2, 3) or a.shape[0] < 2 or a.shape[1] < 2:
-        raise ShapeError(f"left: expected an image of shape (H, W) or (H, W, C), got {a.shape}")
+    if a.ndim not in (2, 3) or a.shape[0] < 2 or a.shape[1] < 2 or (a.ndim == 3 and a.shape[2] == 0):
+        # no channel at all (H, W, 0) had been averaged to an all-NaN image, silently
+        raise ShapeError(f"left: expected an image of shape (H, W) or (H, W, C) with C >= 1, got {a.shape}")
     if a.dtype.kind == "f" and not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
         raise NonFiniteError("left/right: expected finite pixel values, got NaN or inf")
     ga, gb = _grey(a), _grey(b)
@@ -597,8 +601,11 @@ class SADMatcher:
             if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)):
                 raise ValidationError(f"{name}: expected an int, got {v!r}")
         for name in ("texture_threshold", "uniqueness_ratio"):
-            if not np.isfinite(getattr(self, name)):
-                raise ValidationError(f"{name}: expected a finite value >= 0, got {getattr(self, name)}")
+            # as a float: np.isfinite raised a bare TypeError for a Fraction (and for text)
+            v = real_scalar(getattr(self, name), name)
+            if not np.isfinite(v):
+                raise ValidationError(f"{name}: expected a finite value >= 0, got {v}")
+            object.__setattr__(self, name, v)
         if self.n_threads is not None and self.n_threads < 1:
             raise ValidationError(f"n_threads: expected None or an int >= 1, got {self.n_threads}")
         if int(self.num_disparities) != self.num_disparities or not 2 <= self.num_disparities <= 256:

@@ -22,12 +22,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from estimation.beliefs import Gaussian
-from estimation.errors import ValidationError
+from estimation.errors import ShapeError, ValidationError
 from estimation.kalman import ConstantVelocity, KalmanFilter, PositionMeasurement
 from estimation.kalman.bank import KalmanFilterBank
 from estimation.metrics import gospa
 from estimation.tracking.gating import chi2_threshold, gate
 from estimation.tracking.tracker import world_from_sensor
+from perception.stereo import SADMatcher, as_gray_pair
+from perception.stereo_render import demo_doorway_pair
 
 # --- the variants ---------------------------------------------------------------------------
 
@@ -120,4 +122,63 @@ def test_chi2_threshold_takes_a_fraction_and_a_0d_array() -> None:
     assert chi2_threshold(np.array(0.99)) == pytest.approx(expected, rel=1e-12)
     with pytest.raises(ValidationError, match="gate_probability"):
         chi2_threshold("0.99")  # type: ignore[arg-type]  # text: named, not '<' not supported
+
+
+# --- finding: SADMatcher's float parameters as Fractions -------------------------------------
+
+
+def test_sad_matcher_takes_fraction_thresholds() -> None:
+    """SADMatcher(texture_threshold=Fraction(1), uniqueness_ratio=Fraction(10)) raised numpy's
+    bare TypeError ("ufunc 'isfinite' not supported") from its finiteness check; both are real
+    numbers, and the disparities must be those of the floats 1.0 and 10.0 (the defaults)."""
+    left, right, _, _ = demo_doorway_pair("bar", 0, (64, 96))
+    expected = SADMatcher(num_disparities=16, block_size=7).compute(left, right)
+    m = SADMatcher(num_disparities=16, block_size=7, texture_threshold=Fraction(1), uniqueness_ratio=Fraction(10))
+    got = m.compute(left, right)
+    assert np.array_equal(got.disparity, expected.disparity, equal_nan=True)
+    assert np.array_equal(got.measured, expected.measured)
+    with pytest.raises(ValidationError, match="texture_threshold"):
+        SADMatcher(texture_threshold="1")  # type: ignore[arg-type]
+
+
+# --- finding: a stereo pair of the same dtype in two byte orders -----------------------------
+
+
+@settings(max_examples=8, deadline=None)
+@given(left_order=st.sampled_from("<>="), right_order=st.sampled_from("<>="),
+       dtype=st.sampled_from(["u2", "f4", "f8", "i4"]))
+def test_a_pair_in_two_byte_orders_is_the_native_pair(left_order: str, right_order: str, dtype: str) -> None:
+    """A big-endian image ('>u2', a 16-bit PGM or a ROS Image with is_bigendian) beside a native
+    one was refused: "right: expected the dtype of left (>u2), got uint16" -- the same type, the
+    same numbers. Expected: the grey pair of the two native images."""
+    left, right, _, _ = demo_doorway_pair("bar", 0, (32, 48))
+    scale = 257 if dtype == "u2" else 1
+    native = np.dtype(dtype)
+    gl, gr = as_gray_pair(left.astype(native) * scale, right.astype(native) * scale)
+    a = (left.astype(native) * scale).astype(native.newbyteorder(left_order))
+    b = (right.astype(native) * scale).astype(native.newbyteorder(right_order))
+    ga, gb = as_gray_pair(a, b)
+    assert np.array_equal(ga, gl) and np.array_equal(gb, gr)
+
+
+def test_a_pair_of_two_types_is_still_refused() -> None:
+    """Control: uint8 beside uint16 (or float32 beside float64) is another dtype, refused by name."""
+    left, right, _, _ = demo_doorway_pair("bar", 0, (32, 48))
+    with pytest.raises(ValidationError, match="right: expected the dtype of left"):
+        as_gray_pair(left, right.astype(">u2"))
+
+
+# --- finding: an image with no channel -------------------------------------------------------
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.float32])
+def test_an_image_without_channels_is_a_shape_error(dtype: type) -> None:
+    """(H, W, 0) passed the (H, W, C) check and was averaged over no channel into an all-NaN grey
+    image (numpy's "Mean of empty slice" warning), silently: every disparity NaN, the doorway an
+    obstacle. Expected: the ShapeError of a pair that is not (H, W) or (H, W, C) with C >= 1."""
+    img = np.zeros((16, 16, 0), dtype=dtype)
+    with pytest.raises(ShapeError, match="left"):
+        as_gray_pair(img, img)
+    with pytest.raises(ShapeError, match="left"):
+        SADMatcher(num_disparities=8, block_size=5).compute(img, img)
 
