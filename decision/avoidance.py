@@ -41,7 +41,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from decision.freespace import _WIDTH_TOL, ChairGeometry
-from estimation._validation import as_finite_array, check_int
+from estimation._validation import as_finite_array, check_int, unwrap_0d
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
 from perception.stereo import DistanceMap, _gap_height, free_runs
 
@@ -73,7 +73,9 @@ def wrap_angle(a: ArrayLike) -> NDArray[np.float64]:
 
 def _real(value: Any, name: str, what: str, low: float = 0.0, strict: bool = True) -> float:
     """``value`` as a finite float above ``low`` (``>= low`` when not ``strict``), else a
-    ValidationError (NonFiniteError for NaN/inf) naming ``name``; ``what`` describes it."""
+    ValidationError (NonFiniteError for NaN/inf) naming ``name``; ``what`` describes it.
+    A 0-d array is read as its number."""
+    value = unwrap_0d(value)
     if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
         raise ValidationError(f"{name}: expected {what}, got {value!r}")
     v = float(value)

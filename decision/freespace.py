@@ -37,7 +37,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
-from estimation._validation import check_int, real_scalar
+from estimation._validation import check_int, real_scalar, unwrap_0d
 from estimation.beliefs import Categorical
 from estimation.discrete import (
     AveragedPosteriorDecision,
@@ -107,7 +107,8 @@ class ChairGeometry:
 
 def _prob(value: Probability, name: str) -> Probability:
     """A probability of any real type (int, float, Fraction, numpy scalars): integers and
-    Fractions as Fractions (exact), other reals as Python floats."""
+    Fractions as Fractions (exact), other reals as Python floats (a 0-d array as its scalar)."""
+    value = unwrap_0d(value)  # type: ignore[assignment]
     if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
         raise ValidationError(f"{name}: expected a probability (a real number, e.g. float or Fraction), got {value!r}")
     if not 0 <= value <= 1:
@@ -546,7 +547,9 @@ def evaluate_doorway(left: ArrayLike | Sequence[ArrayLike], right: ArrayLike | S
 
 
 def _camera_height(value: float) -> float:
-    """The camera's height above the floor: a finite number of metres > 0."""
+    """The camera's height above the floor: a finite number of metres > 0 (a 0-d array too,
+    as :func:`perception.stereo.point_map` takes it)."""
+    value = unwrap_0d(value)  # type: ignore[assignment]
     if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real) \
             or not np.isfinite(value) or value <= 0:
         raise ValidationError(f"camera_height: expected the camera's height above the floor in metres, > 0, "

@@ -13,7 +13,7 @@ from numpy.typing import ArrayLike, NDArray
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
 
 __all__ = ["as_array", "as_finite_array", "as_square_matrix", "check_symmetric_psd", "real_array",
-           "real_scalar", "check_int", "is_finite_real"]
+           "real_scalar", "check_int", "is_finite_real", "unwrap_0d"]
 
 
 def _shape_text(shape: Sequence[int | None]) -> str:
@@ -236,6 +236,15 @@ def real_array(value: ArrayLike, name: str) -> NDArray[np.float64]:
     else:
         what = {"U": "str", "S": "bytes", "c": "complex"}.get(kind, str(arr.dtype))
     raise ValidationError(f"{name}: expected a numeric array of real numbers, got {what} entries")
+
+
+def unwrap_0d(value: object) -> object:
+    """A 0-d real array as its numpy scalar (``np.array(0.8)`` -> ``np.float64(0.8)``, what
+    ``np.load`` of a saved scalar gives), so that a check of ``numbers.Real`` takes it as
+    :func:`real_scalar` does; anything else (a bool array among them) as it is."""
+    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "fiu":
+        return value[()]
+    return value
 
 
 def is_finite_real(value: object) -> bool:

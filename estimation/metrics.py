@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial.distance import cdist
 
-from estimation._validation import as_array, as_finite_array, is_finite_real, real_array, real_scalar
+from estimation._validation import as_array, as_finite_array, is_finite_real, real_array, real_scalar, unwrap_0d
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
 from estimation.kalman.consistency import nees
 
@@ -61,6 +61,7 @@ def _points(value: ArrayLike, name: str) -> NDArray[np.float64]:
 
 def _threshold(value: object) -> float:
     """A matching threshold: a finite real number > 0 (text, None, bools and inf are refused)."""
+    value = unwrap_0d(value)
     if not (is_finite_real(value) and value > 0):  # type: ignore[operator]
         raise ValidationError(f"threshold: expected a finite distance > 0, got {value!r}")
     return float(value)  # type: ignore[arg-type]

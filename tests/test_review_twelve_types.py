@@ -21,13 +21,18 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from decision.avoidance import BinaryHistogramController, VFHPlus, binary_histogram
+from decision.freespace import BRModel, FreespaceEstimator, evaluate_doorway
 from estimation.beliefs import Gaussian
+from estimation.discrete.decision import AveragedPosteriorDecision, LastPosteriorDecision
 from estimation.errors import ShapeError, ValidationError
 from estimation.kalman import ConstantVelocity, KalmanFilter, PositionMeasurement
 from estimation.kalman.bank import KalmanFilterBank
-from estimation.metrics import gospa
+from estimation.metrics import ClearMotAccumulator, gospa, match_within
+from estimation.tracking import Tracker
 from estimation.tracking.gating import chi2_threshold, gate
-from estimation.tracking.tracker import world_from_sensor
+from estimation.tracking.heading import HeadingModel
+from estimation.tracking.tracker import ObjectClass, world_from_sensor
 from perception.stereo import SADMatcher, as_gray_pair
 from perception.stereo_render import demo_doorway_pair
 
@@ -182,3 +187,67 @@ def test_an_image_without_channels_is_a_shape_error(dtype: type) -> None:
     with pytest.raises(ShapeError, match="left"):
         SADMatcher(num_disparities=8, block_size=5).compute(img, img)
 
+
+# --- finding: 0-d arrays for scalar parameters -----------------------------------------------
+
+SCALAR_SITES: dict[str, tuple[float, Callable[[Any], Any]]] = {
+    "match_within threshold": (0.75, lambda v: match_within([[0.0, 0.0]], [[0.5, 0.0]], v)),
+    "ClearMotAccumulator threshold": (0.75, lambda v: ClearMotAccumulator(v).threshold),
+    "AveragedPosteriorDecision threshold": (0.8, lambda v: AveragedPosteriorDecision(threshold=v).threshold),
+    "LastPosteriorDecision threshold": (0.8, lambda v: LastPosteriorDecision(threshold=v).threshold),
+    "BRModel p_fs_given_fs": (0.9, lambda v: BRModel(p_fs_given_fs=v).floats().p_fs_given_fs),
+    "FreespaceEstimator threshold": (0.8, lambda v: FreespaceEstimator(threshold=v).threshold),
+    "BinaryHistogramController v_max": (1.0, lambda v: BinaryHistogramController(v_max=v).v_max),
+    "BinaryHistogramController depth_step": (0.5, lambda v: BinaryHistogramController(depth_step=v).depth_step),
+    "VFHPlus cell": (0.1, lambda v: VFHPlus(cell=v).cell),
+    "binary_histogram depth_step": (0.5, lambda v: binary_histogram([1.0, 2.0, 3.5, 1.0], v)),
+    "HeadingModel turn_std": (0.3, lambda v: HeadingModel(turn_std=v).turn_std),
+    "ObjectClass mode_switch_rate": (0.5, lambda v: ObjectClass("wheelchair", mode_switch_rate=v).mode_switch_rate),
+    "ObjectClass initial_velocity_std": (
+        0.8, lambda v: ObjectClass("wheelchair", initial_velocity_std=v).initial_velocity_std),
+}
+
+
+@settings(max_examples=40, deadline=None)
+@given(site=st.sampled_from(sorted(SCALAR_SITES)), order=st.sampled_from("<>="))
+def test_a_0d_array_is_the_number_it_holds(site: str, order: str) -> None:
+    """A 0-d array (``np.load`` of a saved scalar, ``arr[()]``'s array sibling) is taken for a
+    scalar by Detection, Tracker.step, the Kalman models, gospa, GaussianTurnTransition,
+    ChairGeometry, LaserScan and point_map, but was refused by these with messages that misread
+    the value ("threshold: expected a finite distance > 0, got array(0.75)", "expected a
+    probability in [0, 1], got array(0.8)"). Expected: the result of the Python float."""
+    value, fn = SCALAR_SITES[site]
+    expected = fn(value)
+    got = fn(np.array(value, dtype=np.dtype("f8").newbyteorder(order)))
+    assert np.array_equal(np.asarray(got, dtype=float), np.asarray(expected, dtype=float)), site
+
+
+def test_evaluate_doorway_takes_a_0d_camera_height() -> None:
+    """evaluate_doorway(..., camera_height=np.array(1.0)) raised "camera_height: expected the
+    camera's height above the floor in metres, > 0, got array(1.)" while point_map and
+    measure_freespace take it. Expected: the decision of camera_height=1.0."""
+    left, right, camera, height = demo_doorway_pair("fits", 0, (96, 128))
+    m = SADMatcher(num_disparities=16, block_size=7)
+    expected = evaluate_doorway(left, right, camera, float(height), matcher=m)
+    got = evaluate_doorway(left, right, camera, np.array(float(height)), matcher=m)
+    assert (got.status, got.height_fs, got.width_fs, got.gap) == (
+        expected.status, expected.height_fs, expected.width_fs, expected.gap)
+
+
+@pytest.mark.parametrize("bad", [np.array([0.75]), np.array(True), np.array(np.nan), np.array("0.75")])
+def test_arrays_that_are_not_one_real_number_are_still_refused(bad: np.ndarray) -> None:
+    """Control: a 1-element 1-D array, a bool, a NaN and text are no matching threshold."""
+    with pytest.raises(ValidationError, match="threshold"):
+        match_within([[0.0, 0.0]], [[0.5, 0.0]], bad)  # type: ignore[arg-type]
+
+
+def test_tracker_steps_with_0d_arrays_as_before() -> None:
+    """Control: Tracker.step already took a 0-d stamp; the result is that of the float."""
+    from estimation.tracking import Detection
+
+    a, b = Tracker(), Tracker()
+    for k in range(4):
+        det = Detection(0.1 * k, [2.0, 0.1 * k], 0.0025 * np.eye(2))
+        ra = a.step([det], 0.1 * k)
+        rb = b.step([det], np.array(0.1 * k))
+    assert np.array_equal(ra.means, rb.means) and ra.ids.tolist() == rb.ids.tolist()

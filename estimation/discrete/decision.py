@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from estimation._validation import check_int, real_scalar
+from estimation._validation import check_int, real_scalar, unwrap_0d
 from estimation.beliefs import Categorical
 from estimation.discrete.filter import StepRecord, _log
 from estimation.errors import UnknownLabelError, ValidationError
@@ -44,6 +44,7 @@ Posterior = Categorical | float | Fraction
 
 
 def _check_threshold(threshold: Probability) -> Probability:
+    threshold = unwrap_0d(threshold)  # type: ignore[assignment]
     if not isinstance(threshold, numbers.Real) or isinstance(threshold, bool):
         raise ValidationError(f"threshold: expected a probability in [0, 1], got {threshold!r}")
     # A numpy float is read as the decimal it prints as (np.float32(0.8) -> 0.8, not

@@ -38,7 +38,14 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_finite_array, check_int, check_symmetric_psd, is_finite_real, real_scalar
+from estimation._validation import (
+    as_finite_array,
+    check_int,
+    check_symmetric_psd,
+    is_finite_real,
+    real_scalar,
+    unwrap_0d,
+)
 from estimation.discrete import BatchDiscreteBayesFilter, ConfusionMatrixModel
 from estimation.discrete.transition import GaussianTurnTransition
 from estimation.errors import NegativeProbabilityError, ShapeError, ValidationError
@@ -157,9 +164,10 @@ class HeadingModel:
         elif not isinstance(self.scheme, OrientationScheme):
             raise ValidationError(f"scheme: expected an OrientationScheme or its name, got {self.scheme!r}")
         for name in ("turn_std", "min_speed", "max_kappa"):
-            v = getattr(self, name)
-            if not (is_finite_real(v) and v >= 0):
+            v = unwrap_0d(getattr(self, name))
+            if not (is_finite_real(v) and v >= 0):  # type: ignore[operator]
                 raise ValidationError(f"{name}: expected a finite value >= 0, got {v!r}")
+            object.__setattr__(self, name, v)
         object.__setattr__(self, "n_bins", check_int(self.n_bins, "n_bins", 4))  # 72.0 -> 72
         if not 0.0 <= real_scalar(self.likelihood_floor, "likelihood_floor") < 1.0:
             raise ValidationError(

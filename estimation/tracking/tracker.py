@@ -34,7 +34,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_array, as_finite_array
+from estimation._validation import as_array, as_finite_array, unwrap_0d
 from estimation.errors import NonFiniteError, ShapeError, TimeOrderError, ValidationError
 from estimation.kalman import ConstantVelocity
 from estimation.kalman._common import symmetrise
@@ -265,7 +265,8 @@ _MAX_VELOCITY_STD = 1e4
 
 def _real(value: object, name: str, expected: str) -> float:
     """``value`` as a float: a finite real number (not a bool), else :class:`ValidationError`
-    naming ``name`` and the ``expected`` form."""
+    naming ``name`` and the ``expected`` form (a 0-d array is read as its number)."""
+    value = unwrap_0d(value)
     if isinstance(value, numbers.Real) and not isinstance(value, bool):
         try:
             out = float(value)
