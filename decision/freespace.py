@@ -492,7 +492,9 @@ def evaluate_doorway(left: ArrayLike | Sequence[ArrayLike], right: ArrayLike | S
     left, right : array_like (H, W[, C]), array (N, H, W[, C]), or sequence of (H, W[, C])
         One rectified pair, or one pair per frame: a stack of ``N`` frames along the
         first axis or a list of them. A 3-D array is one image when its last axis has 1 to
-        4 channels (grey, grey + alpha, RGB, RGBA) and a stack of ``N`` grey frames otherwise. A single pair is
+        4 channels (grey, grey + alpha, RGB, RGBA) and a stack of ``N`` grey frames otherwise. Nested
+        lists of numbers (``image.tolist()``) are read as the array they make, by the same rule;
+        a list or tuple of anything else (arrays) is a sequence of frames. A single pair is
         measured once and that measurement is fed ``n_frames`` times (a standing chair
         seeing a still scene: no new information, but the decision then shows what the
         model makes of it).
@@ -559,9 +561,15 @@ def _camera_height(value: float) -> float:
 
 def _frames(images: ArrayLike | Sequence[ArrayLike], name: str) -> tuple[list[Any], bool]:
     """``(frames, single)``: the frames of ``images`` (see :func:`evaluate_doorway`)."""
-    if isinstance(images, list | tuple):
+    if isinstance(images, list | tuple) and not (images and all(isinstance(x, list | tuple) for x in images)):
         return list(images), False
-    a = np.asarray(images)
+    # an array, or nested lists of numbers (``img.tolist()``): read as the array they make, with
+    # the array's rule; their rows had been taken for frames ("expected an image ..., got (W,)")
+    try:
+        a = np.asarray(images)
+    except ValueError as exc:  # ragged nested lists
+        raise ShapeError(f"{name}: expected an image (H, W[, C]), a stack of frames (N, H, W[, C]) or a "
+                         f"list of images, got nested lists of unequal lengths") from exc
     if a.ndim == 2 or (a.ndim == 3 and a.shape[-1] in (1, 2, 3, 4)):
         # one image: grey, grey + alpha, RGB or RGBA (a trailing axis of 1 is how several
         # readers give a grey image; a stack of frames is never one or two pixels wide)

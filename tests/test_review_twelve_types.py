@@ -188,6 +188,24 @@ def test_an_image_without_channels_is_a_shape_error(dtype: type) -> None:
         SADMatcher(num_disparities=8, block_size=5).compute(img, img)
 
 
+# --- finding: evaluate_doorway of nested lists -----------------------------------------------
+
+
+def test_evaluate_doorway_reads_nested_lists_as_the_image_they_make() -> None:
+    """evaluate_doorway(left.tolist(), right.tolist(), ...) took each row of the image for a frame
+    and raised "left: expected an image of shape (H, W) or (H, W, C), got (128,)": nested lists of
+    numbers are array_like (H, W). Expected: the decision of the same pair as arrays."""
+    left, right, camera, height = demo_doorway_pair("fits", 0, (96, 128))
+    m = SADMatcher(num_disparities=16, block_size=7)
+    expected = evaluate_doorway(left, right, camera, height, matcher=m)
+    got = evaluate_doorway(left.tolist(), right.tolist(), camera, height, matcher=m)
+    assert (got.status, got.height_fs, got.width_fs, got.n_frames, got.gap) == (
+        expected.status, expected.height_fs, expected.width_fs, expected.n_frames, expected.gap)
+    # control: a list of arrays stays a sequence of frames (one measurement each)
+    frames = evaluate_doorway([left, left], [right, right], camera, height, matcher=m)
+    assert frames.n_frames == 2
+
+
 # --- finding: 0-d arrays for scalar parameters -----------------------------------------------
 
 SCALAR_SITES: dict[str, tuple[float, Callable[[Any], Any]]] = {
