@@ -41,7 +41,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from decision.freespace import _WIDTH_TOL, ChairGeometry
-from estimation._validation import as_finite_array, check_int, unwrap_0d
+from estimation._validation import as_finite_array, check_int, real_array, unwrap_0d
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
 from perception.stereo import DistanceMap, _gap_height, free_runs
 
@@ -67,8 +67,17 @@ def wrap_angle(a: ArrayLike) -> NDArray[np.float64]:
     Returns
     -------
     ndarray, the shape of ``a``
+        In :math:`[-\pi, \pi)`: a rounded :math:`+\pi` (an angle one rounding step below
+        :math:`-\pi`) is mapped to :math:`-\pi`, as :func:`estimation.orientation.wrap_angle` does.
+
+    Raises
+    ------
+    ValidationError
+        For text or other non-real entries.
     """
-    return np.asarray((np.asarray(a, dtype=float) + np.pi) % (2 * np.pi) - np.pi)
+    w = (real_array(a, "a") + np.pi) % (2 * np.pi) - np.pi
+    # np.mod of a tiny negative number is 2 pi - ulp, which rounds to 2 pi: +pi came out
+    return np.where(w >= np.pi, -np.pi, w)
 
 
 def _real(value: Any, name: str, what: str, low: float = 0.0, strict: bool = True) -> float:

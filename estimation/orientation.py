@@ -55,8 +55,13 @@ def wrap_angle(angle: ArrayLike) -> NDArray[np.float64]:
     ndarray of float, same shape as ``angle``
         Wrapped angles in rad, in :math:`[-\pi, \pi)` (a rounded :math:`+\pi` is mapped to
         :math:`-\pi`).
+
+    Raises
+    ------
+    ValidationError
+        For text or other non-real entries (numpy's bare "could not convert string to float").
     """
-    a = np.asarray(angle, dtype=float)
+    a = real_array(angle, "angle")
     w = np.mod(a + np.pi, 2.0 * np.pi) - np.pi
     # Rounding can give +pi for an angle just below -pi (np.mod returns 2 pi - ulp + pi - pi):
     # keep the documented half-open interval.

@@ -269,3 +269,43 @@ def test_tracker_steps_with_0d_arrays_as_before() -> None:
         ra = a.step([det], 0.1 * k)
         rb = b.step([det], np.array(0.1 * k))
     assert np.array_equal(ra.means, rb.means) and ra.ids.tolist() == rb.ids.tolist()
+
+
+# --- finding: decision.avoidance.wrap_angle's +pi --------------------------------------------
+
+
+@settings(max_examples=50, deadline=None)
+@given(k=st.integers(-3, 3), steps=st.integers(1, 3), dtype=st.sampled_from(["f8", ">f8"]))
+def test_avoidance_wrap_angle_stays_in_its_half_open_interval(k: int, steps: int, dtype: str) -> None:
+    """decision.avoidance.wrap_angle of an angle a few rounding steps below -pi (+ 2 pi k) gave
+    +pi: (a + pi) mod 2 pi is 2 pi - ulp, which rounds to 2 pi. Its docstring says [-pi, pi), and
+    the steering it feeds reads +pi as a full left turn, -pi as a full right one. Expected: a
+    value in [-pi, pi), within a few ulps of the true wrap -pi (which the float -pi stands for),
+    the number estimation.orientation.wrap_angle gives."""
+    from decision.avoidance import wrap_angle
+    from estimation.orientation import wrap_angle as reference
+
+    a = -np.pi + 2.0 * np.pi * k
+    for _ in range(steps):
+        a = np.nextafter(a, -np.inf)
+    x = np.array([a, 0.5, -0.5], dtype=dtype)
+    w = wrap_angle(x)
+    assert np.all(w >= -np.pi) and np.all(w < np.pi), w
+    assert min(abs(w[0] + np.pi), abs(w[0] - np.pi)) < 1e-13  # the true value is near +-pi (ulps of 7 pi)
+    assert np.array_equal(w, reference(x))
+
+
+def test_wrap_angles_refuse_text_by_name() -> None:
+    """Both wrap_angle functions raised numpy's bare ValueError ("could not convert string to
+    float") for text; angular_error, beside them, already names its argument (control)."""
+    from decision.avoidance import wrap_angle
+    from estimation.metrics import angular_error
+    from estimation.orientation import wrap_angle as wrap_heading
+
+    with pytest.raises(ValidationError, match="a"):
+        wrap_angle("north")  # type: ignore[arg-type]
+    with pytest.raises(ValidationError, match="angle"):
+        wrap_heading("north")  # type: ignore[arg-type]
+    with pytest.raises(ValidationError, match="a"):
+        angular_error("north", 0.0)  # type: ignore[arg-type]
+
