@@ -564,11 +564,17 @@ def angular_error(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
     ------
     ValidationError
         For text or other non-real entries.
+    ShapeError
+        For ``a`` and ``b`` that do not broadcast against each other.
     NonFiniteError
         For an infinite angle. A NaN angle (e.g. a track without a heading yet) gives NaN,
         which ``np.nanmedian`` and friends skip.
     """
     ra, rb = real_array(a, "a"), real_array(b, "b")  # text ("3.0") is no angle
+    try:
+        np.broadcast_shapes(ra.shape, rb.shape)
+    except ValueError as exc:  # numpy's bare "operands could not be broadcast together"
+        raise ShapeError(f"b: expected a shape that broadcasts against a's {ra.shape}, got {rb.shape}") from exc
     for arr, name in ((ra, "a"), (rb, "b")):
         if np.isinf(arr).any():
             raise NonFiniteError(f"{name}: expected finite angles (or NaN for none), got inf")

@@ -45,7 +45,7 @@ from numpy.lib.stride_tricks import as_strided
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
-from estimation._validation import check_int, real_scalar
+from estimation._validation import check_int, real_array, real_scalar
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
 
 __all__ = [
@@ -494,9 +494,16 @@ def subpixel_offset(
     Raises
     ------
     ValidationError
-        If ``fit`` is neither.
+        If ``fit`` is neither, or a cost is text or another non-number.
+    ShapeError
+        If the costs (and ``interior``) do not broadcast to one shape.
     """
-    cm, cz, cp = (np.asarray(c, dtype=np.float64) for c in (c_minus, c0, c_plus))
+    cm, cz, cp = (real_array(c, name) for c, name in ((c_minus, "c_minus"), (c0, "c0"), (c_plus, "c_plus")))
+    shapes = [cm.shape, cz.shape, cp.shape] + ([np.shape(interior)] if interior is not None else [])
+    try:
+        np.broadcast_shapes(*shapes)
+    except ValueError as exc:  # numpy's bare "operands could not be broadcast together"
+        raise ShapeError(f"c_minus, c0, c_plus, interior: expected one shape, got {shapes}") from exc
     if fit == "parabola":
         denom = cm + cp - 2.0 * cz
     elif fit == "equiangular":

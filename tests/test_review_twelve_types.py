@@ -309,3 +309,32 @@ def test_wrap_angles_refuse_text_by_name() -> None:
     with pytest.raises(ValidationError, match="a"):
         angular_error("north", 0.0)  # type: ignore[arg-type]
 
+
+# --- finding: shapes that do not broadcast ---------------------------------------------------
+
+
+def test_angular_error_of_shapes_that_do_not_broadcast_is_a_shape_error() -> None:
+    """angular_error([1, 2, 3], [1, 2]) raised numpy's bare ValueError ("operands could not be
+    broadcast together"); its docstring asks for broadcastable angles. Expected: ShapeError. The
+    broadcast that works (3,) against () stays |wrap(a - b)| by hand (control)."""
+    from estimation.metrics import angular_error
+
+    with pytest.raises(ShapeError, match="b"):
+        angular_error([1.0, 2.0, 3.0], [1.0, 2.0])
+    got = angular_error([0.5, 3.5, -3.0], 0.5)
+    assert got == pytest.approx([0.0, 3.0, 2 * np.pi - 3.5], abs=1e-12)
+
+
+def test_subpixel_offset_of_costs_of_different_shapes_is_a_shape_error() -> None:
+    """subpixel_offset([1, 2], [1], [1, 2, 3]) raised numpy's bare ValueError; the costs must be
+    of one shape. Expected: ShapeError. Control: the parabola through (−1, 4), (0, 1), (1, 2) has
+    its vertex at (4 - 2) / (2 (4 + 2 - 2)) = 0.25 by hand, and the V through them at
+    (4 - 2) / (2 max(3, 1)) = 1/3."""
+    from perception.stereo import subpixel_offset
+
+    with pytest.raises(ShapeError, match="c_minus"):
+        subpixel_offset([1.0, 2.0], [1.0], [1.0, 2.0, 3.0])
+    with pytest.raises(ShapeError, match="interior"):
+        subpixel_offset([4.0, 4.0], [1.0, 1.0], [2.0, 2.0], "parabola", [True, False, True])
+    assert subpixel_offset([4.0], [1.0], [2.0], "parabola")[0] == pytest.approx(0.25, abs=1e-15)
+    assert subpixel_offset([4.0], [1.0], [2.0], "equiangular")[0] == pytest.approx(1 / 3, abs=1e-15)
