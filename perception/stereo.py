@@ -45,7 +45,7 @@ from numpy.lib.stride_tricks import as_strided
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
-from estimation._validation import check_int, real_array, real_scalar
+from estimation._validation import as_array, check_int, real_array, real_scalar
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
 
 __all__ = [
@@ -1217,10 +1217,36 @@ def distance_map(points: PointMap, lateral_range: tuple[float, float] = (-2.0, 2
     Returns
     -------
     DistanceMap
+
+    Raises
+    ------
+    ShapeError
+        ``points.xyz`` not of shape (N, 3) (a point map built by hand).
+    NonFiniteError, ValidationError
+        A setting that is NaN or infinite (``max_range`` too: it is a range in metres, as
+        :func:`measure_freespace` requires), or out of its range: ``lateral_range`` with
+        left <= right, ``max_range`` or ``bin_width`` <= 0, ``percentile`` outside [0, 100],
+        ``min_points`` or ``cluster_points`` not an integer >= 0, ``points.focal`` <= 0.
+        A point with a NaN coordinate (an organised cloud's invalid pixel) is no error: it
+        falls in no bin.
     """
     lo, hi = (_finite_scalar(v, "lateral_range") for v in lateral_range)
     if not hi > lo:
         raise ValidationError(f"lateral_range: expected (right, left) with left > right, got {lateral_range}")
+    # NaN settings had compared False everywhere: floor_clearance = NaN kept no point, every bin
+    # read "nothing there"; max_range = inf with a known focal raised a bare OverflowError
+    max_range = _finite_scalar(max_range, "max_range")
+    floor_clearance, wall_height, max_height, slab, cluster_size = (
+        _finite_scalar(v, name) for v, name in ((floor_clearance, "floor_clearance"), (wall_height, "wall_height"),
+                                                 (max_height, "max_height"), (slab, "slab"),
+                                                 (cluster_size, "cluster_size")))
+    if bin_width is not None:
+        bin_width = _finite_scalar(bin_width, "bin_width")
+    if min_points is not None:
+        min_points = check_int(min_points, "min_points", 0)
+    if cluster_points is not None:
+        cluster_points = check_int(cluster_points, "cluster_points", 0)
+    xyz = as_array(points.xyz, "points.xyz", (None, 3))  # (N, 2) had raised a bare IndexError
     if not max_range > 0:
         raise ValidationError("bin_width/max_range: expected values > 0")
     if points.focal is not None and not (np.isfinite(points.focal) and points.focal > 0):
@@ -1241,7 +1267,7 @@ def distance_map(points: PointMap, lateral_range: tuple[float, float] = (-2.0, 2
         cluster_points = 8 if points.focal is None else max(2, round(8 * ratio2))
     n_bins = int(np.ceil((hi - lo) / bin_width - 1e-9))
     edges = np.asarray(lo + bin_width * np.arange(n_bins + 1), dtype=np.float64)
-    x, y, z = points.xyz[:, 0], points.xyz[:, 1], points.xyz[:, 2]
+    x, y, z = xyz[:, 0], xyz[:, 1], xyz[:, 2]
     seen = (x > 0) & (x <= max_range) & (y >= lo) & (y < edges[-1])
     x, y, z = x[seen], y[seen], z[seen]
     b = np.clip(((y - lo) / bin_width).astype(np.intp), 0, n_bins - 1)

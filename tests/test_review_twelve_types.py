@@ -338,3 +338,80 @@ def test_subpixel_offset_of_costs_of_different_shapes_is_a_shape_error() -> None
         subpixel_offset([4.0, 4.0], [1.0, 1.0], [2.0, 2.0], "parabola", [True, False, True])
     assert subpixel_offset([4.0], [1.0], [2.0], "parabola")[0] == pytest.approx(0.25, abs=1e-15)
     assert subpixel_offset([4.0], [1.0], [2.0], "equiangular")[0] == pytest.approx(1 / 3, abs=1e-15)
+
+
+# --- finding: distance_map's settings and hand-built point maps ------------------------------
+
+
+def _wall_points() -> Any:
+    """A wall 2 m ahead from y = -0.5 to 0.5 m, 0.2 to 0.5 m high, five points per 2 cm bin."""
+    from perception.stereo import PointMap
+
+    y = np.repeat(np.arange(-0.49, 0.5, 0.02), 5)
+    z = np.tile(np.linspace(0.2, 0.5, 5), y.size // 5)
+    xyz = np.column_stack([np.full(y.size, 2.0), y, z])
+    idx = np.zeros(y.size, dtype=np.intp)
+    return PointMap(xyz, idx, idx)
+
+
+def test_distance_map_of_a_hand_built_wall_by_hand() -> None:
+    """Control: the wall's bins read 2.0 m (the plain minimum of x = 2), the others inf."""
+    from perception.stereo import distance_map
+
+    d = distance_map(_wall_points(), (-1.0, 1.0), 0.02, percentile=None, min_points=1)
+    centres = 0.5 * (d.edges[1:] + d.edges[:-1])
+    inside = np.abs(centres) < 0.5
+    assert np.all(d.depth[inside] == 2.0) and np.all(np.isinf(d.depth[~inside]))
+
+
+@pytest.mark.parametrize("name", ["floor_clearance", "wall_height", "max_height", "slab", "cluster_size"])
+def test_distance_map_refuses_a_nan_setting_by_name(name: str) -> None:
+    """A NaN setting compared False everywhere and gave a map, silently: floor_clearance = NaN kept
+    no point at all, so the wall above (2.0 m by hand) read inf, "nothing there" -- free space in
+    front of a wall. measure_freespace already refuses a non-finite max_range and wall_height.
+    Expected: NonFiniteError naming the setting."""
+    from estimation.errors import NonFiniteError
+    from perception.stereo import distance_map
+
+    with pytest.raises(NonFiniteError, match=name):
+        distance_map(_wall_points(), (-1.0, 1.0), **{name: float("nan")})
+
+
+@pytest.mark.parametrize("name", ["max_range", "bin_width"])
+def test_distance_map_nan_range_or_width_stays_refused(name: str) -> None:
+    """Control: a NaN max_range or bin_width was already a ValidationError naming them."""
+    from perception.stereo import distance_map
+
+    with pytest.raises(ValidationError, match=name):
+        distance_map(_wall_points(), (-1.0, 1.0), **{name: float("nan")})
+
+
+def test_distance_map_with_an_infinite_range_and_a_known_focal_is_named() -> None:
+    """max_range = inf for a point map of known focal raised a bare OverflowError ("cannot convert
+    float infinity to integer": the automatic bin width max_range / f and the point counts it
+    scales became inf). Expected: the NonFiniteError of measure_freespace, naming max_range."""
+    from dataclasses import replace
+
+    from estimation.errors import NonFiniteError
+    from perception.stereo import distance_map
+
+    with pytest.raises(NonFiniteError, match="max_range"):
+        distance_map(replace(_wall_points(), focal=100.0), (-1.0, 1.0), max_range=float("inf"))
+
+
+def test_distance_map_reads_a_hand_built_point_map_of_lists_and_refuses_2d_points() -> None:
+    """points.xyz as nested lists raised a bare TypeError ("list indices must be integers"), and of
+    shape (N, 2) a bare IndexError. Expected: the lists give the map of the array (2.0 m, by hand
+    above); (N, 2) is a ShapeError naming points.xyz; min_points = 2.5 a ValidationError."""
+    from dataclasses import replace
+
+    from perception.stereo import distance_map
+
+    pts = _wall_points()
+    expected = distance_map(pts, (-1.0, 1.0), 0.02, percentile=None, min_points=1)
+    got = distance_map(replace(pts, xyz=pts.xyz.tolist()), (-1.0, 1.0), 0.02, percentile=None, min_points=1)
+    assert np.array_equal(got.depth, expected.depth) and np.array_equal(got.counts, expected.counts)
+    with pytest.raises(ShapeError, match="points.xyz"):
+        distance_map(replace(pts, xyz=pts.xyz[:, :2]), (-1.0, 1.0))
+    with pytest.raises(ValidationError, match="min_points"):
+        distance_map(pts, (-1.0, 1.0), min_points=2.5)
