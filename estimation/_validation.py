@@ -307,8 +307,10 @@ def check_int(value: object, name: str, minimum: int | None = None, maximum: int
 
     Non-integral values (``2.7``), bools, strings and ``None`` raise
     :class:`ValidationError` instead of being truncated by ``int()``, as do values below
-    ``minimum`` or above ``maximum`` (e.g. ``sys.maxsize`` for a ``deque(maxlen=)``).
+    ``minimum`` or above ``maximum`` (e.g. ``sys.maxsize`` for a ``deque(maxlen=)``). A 0-d
+    array is read as its number (:func:`unwrap_0d`).
     """
+    value = unwrap_0d(value)
     ok = isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
     if ok and not isinstance(value, numbers.Integral):
         f = float(value)  # type: ignore[arg-type]

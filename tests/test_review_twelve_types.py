@@ -415,3 +415,33 @@ def test_distance_map_reads_a_hand_built_point_map_of_lists_and_refuses_2d_point
         distance_map(replace(pts, xyz=pts.xyz[:, :2]), (-1.0, 1.0))
     with pytest.raises(ValidationError, match="min_points"):
         distance_map(pts, (-1.0, 1.0), min_points=2.5)
+
+
+# --- finding: the motion models' axis counts -------------------------------------------------
+
+
+@pytest.mark.parametrize("bad", [float("nan"), None, True, "2"])
+def test_motion_model_ndim_that_is_no_count_is_named(bad: Any) -> None:
+    """ConstantVelocity(q, ndim=nan) raised a bare ValueError ("cannot convert float NaN to
+    integer") and ndim=None a bare TypeError from int(); ndim=True made a 1-axis model (int(True)
+    == True). PositionMeasurement's state_dim likewise. Expected: ValidationError naming the field."""
+    from estimation.kalman.models import ConstantAcceleration, NearlyStationary, RandomWalk
+
+    for make in (lambda v: ConstantVelocity(0.1, v), lambda v: ConstantAcceleration(0.1, v),
+                 lambda v: RandomWalk(0.1, v), lambda v: NearlyStationary(ndim=v),
+                 lambda v: PositionMeasurement(0.1, ndim=v)):
+        with pytest.raises(ValidationError, match="ndim"):
+            make(bad)
+    with pytest.raises(ValidationError, match="state_dim"):
+        PositionMeasurement(0.1, state_dim=bad)
+
+
+@pytest.mark.parametrize("ndim", [2, 2.0, np.int64(2), np.array(2)])
+def test_motion_model_ndim_of_any_integer_type_is_the_int(ndim: Any) -> None:
+    """Control: 2, 2.0, np.int64(2) and a 0-d array all make the 2-axis model: F(dt) of constant
+    velocity is [[I, dt I], [0, I]] by hand."""
+    dt = 0.5
+    expected = np.block([[np.eye(2), dt * np.eye(2)], [np.zeros((2, 2)), np.eye(2)]])
+    assert np.array_equal(ConstantVelocity(0.1, ndim).F(dt), expected)
+    assert PositionMeasurement(0.1, state_dim=np.array(4), ndim=ndim).H.shape == (2, 4)
+

@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_finite_array, check_symmetric_psd, real_array, real_scalar
+from estimation._validation import as_finite_array, check_int, check_symmetric_psd, real_array, real_scalar
 from estimation.errors import NonFiniteError, ShapeError, TimeOrderError, ValidationError
 
 __all__ = [
@@ -305,9 +305,11 @@ def _check_positive(value: float, name: str, allow_zero: bool = True) -> float:
 
 
 def _check_ndim(ndim: int) -> int:
-    if int(ndim) != ndim or ndim < 1:
-        raise ValidationError(f"ndim: expected a positive integer number of axes, got {ndim}")
-    return int(ndim)
+    # int(ndim) != ndim raised a bare ValueError for NaN and TypeError for None, and took True for 1
+    try:
+        return check_int(ndim, "ndim", 1)
+    except ValidationError as exc:
+        raise ValidationError(f"ndim: expected a positive integer number of axes, got {ndim!r}") from exc
 
 
 @dataclass(frozen=True)
@@ -702,11 +704,15 @@ class PositionMeasurement(LinearMeasurement):
 
     def __init__(self, R: ArrayLike, state_dim: int = 4, ndim: int = 2) -> None:
         ndim = _check_ndim(ndim)
-        if int(state_dim) != state_dim or state_dim < ndim or state_dim % ndim:
+        try:  # int(state_dim) raised a bare ValueError for NaN and TypeError for None
+            sd: int | None = check_int(state_dim, "state_dim", ndim)
+        except ValidationError:
+            sd = None
+        if sd is None or sd % ndim:
             raise ValidationError(
-                f"state_dim: expected a multiple of ndim={ndim} that is >= {ndim}, got {state_dim}"
+                f"state_dim: expected a multiple of ndim={ndim} that is >= {ndim}, got {state_dim!r}"
             )
-        h = np.zeros((ndim, int(state_dim)))
+        h = np.zeros((ndim, sd))
         h[:, :ndim] = np.eye(ndim)
         object.__setattr__(self, "H", h)
         object.__setattr__(self, "R", _noise_matrix(R, ndim))
