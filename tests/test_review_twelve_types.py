@@ -445,3 +445,27 @@ def test_motion_model_ndim_of_any_integer_type_is_the_int(ndim: Any) -> None:
     assert np.array_equal(ConstantVelocity(0.1, ndim).F(dt), expected)
     assert PositionMeasurement(0.1, state_dim=np.array(4), ndim=ndim).H.shape == (2, 4)
 
+
+# --- finding: a birth threshold that is no probability ---------------------------------------
+
+
+@pytest.mark.parametrize("bad", [1.5, -0.1, float("nan")])
+def test_min_birth_probability_outside_0_1_is_refused(bad: float) -> None:
+    """ManagementPolicy(min_birth_probability=1.5) was taken, and then no detection (class
+    probabilities are <= 1) ever started a track: the tracker reported nothing, silently. Its
+    sibling strong_probability is checked to lie in [0, 1]. Expected: ValidationError naming it."""
+    from estimation.tracking import ManagementPolicy
+
+    with pytest.raises(ValidationError, match="min_birth_probability"):
+        ManagementPolicy(min_birth_probability=bad)
+
+
+def test_min_birth_probability_of_one_still_starts_certain_tracks() -> None:
+    """Control: 1.0 is a probability; a detection of class probability 1 starts a track that four
+    hits in a row confirm (M = 3 of N = 4)."""
+    from estimation.tracking import Detection, ManagementPolicy
+
+    tr = Tracker([ObjectClass("wheelchair", policy=ManagementPolicy(min_birth_probability=1.0))])
+    for k in range(4):
+        report = tr.step([Detection(0.1 * k, [2.0, 0.1 * k], 0.0025 * np.eye(2))], 0.1 * k)
+    assert [t.status.value for t in report] == ["confirmed"]

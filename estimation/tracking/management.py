@@ -58,7 +58,7 @@ class ManagementPolicy:
     max_position_std : float
         Metres; a track less certain than this is deleted.
     min_birth_probability : float
-        Detections with a lower class probability start no track.
+        Detections with a lower class probability start no track; in [0, 1].
     max_births_per_scan : int
         Most tracks started in one scan (the most probable detections first), so
         that a burst of clutter cannot swamp the tracker.
@@ -144,6 +144,10 @@ class ManagementPolicy:
                 )
         if self.merge_distance is not None and not self.merge_distance > 0:
             raise ValidationError(f"merge_distance: expected metres > 0 or None, got {self.merge_distance}")
+        if not 0.0 <= self.min_birth_probability <= 1.0:  # 1.5 had silently started no track at all
+            raise ValidationError(
+                f"min_birth_probability: expected a value in [0, 1], got {self.min_birth_probability}"
+            )
         if not 0.0 <= self.strong_probability <= 1.0:
             raise ValidationError(
                 f"strong_probability: expected a value in [0, 1], got {self.strong_probability}"
