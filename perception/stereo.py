@@ -1591,8 +1591,25 @@ def extract_freespace(dmap: DistanceMap, points: PointMap | None = None, depth_s
     ------
     ValidationError
         A ``depth_step`` that is not > 0 (NonFiniteError for NaN or inf, :func:`free_runs`), or
-        ``fattening_px > 0`` without a ``focal_px`` > 0.
+        ``fattening_px > 0`` without a ``focal_px`` > 0 (with or without a gap to correct).
+    NonFiniteError
+        A ``min_width``, ``fattening_px`` or ``frame_band`` that is NaN or infinite, or a NaN
+        ``max_depth`` (``inf``: no limit).
     """
+    # NaN settings compared False and decided silently: min_width or max_depth = NaN dropped
+    # every gap (a doorway read as an obstacle), fattening_px = NaN applied no correction
+    min_width = _finite_scalar(min_width, "min_width")
+    fattening_px = _finite_scalar(fattening_px, "fattening_px")
+    if max_depth is not None:
+        max_depth = real_scalar(max_depth, "max_depth")
+        if np.isnan(max_depth):
+            raise NonFiniteError("max_depth: expected a depth in metres (inf: no limit) or None, got nan")
+    band = tuple(_finite_scalar(v, "frame_band") for v in frame_band)
+    if len(band) != 2:
+        raise ValidationError(f"frame_band: expected two heights (z_f, z_w), got {frame_band!r}")
+    frame_band = (band[0], band[1])
+    if fattening_px > 0 and (focal_px is None or not focal_px > 0):
+        raise ValidationError("focal_px: expected a focal length > 0 with fattening_px > 0")
     gaps: list[Gap] = []
     unseen = dmap.unseen
     for i, j in free_runs(dmap.depth, depth_step):
@@ -1602,8 +1619,7 @@ def extract_freespace(dmap: DistanceMap, points: PointMap | None = None, depth_s
             depth = min(_frame_depth(dmap.depth, i - 1, -1), _frame_depth(dmap.depth, j + 1, 1))
             right, left = _gap_edges(dmap, points, i - 1, j + 1, plane=depth, band=frame_band)
             if fattening_px > 0:
-                if focal_px is None or not focal_px > 0:
-                    raise ValidationError("focal_px: expected a focal length > 0 with fattening_px > 0")
+                assert focal_px is not None
                 shift = fattening_px * depth / focal_px
                 right, left = right - shift, left + shift
             height = _gap_height(dmap.height[i:j + 1])

@@ -469,3 +469,50 @@ def test_min_birth_probability_of_one_still_starts_certain_tracks() -> None:
     for k in range(4):
         report = tr.step([Detection(0.1 * k, [2.0, 0.1 * k], 0.0025 * np.eye(2))], 0.1 * k)
     assert [t.status.value for t in report] == ["confirmed"]
+
+
+# --- finding: extract_freespace's settings ---------------------------------------------------
+
+
+def _doorway_map() -> Any:
+    """Frames 2 m away on bins 0-2 and 7-9 of 10 cm bins from -0.5 m, 5 m seen through bins 3-6."""
+    from perception.stereo import DistanceMap
+
+    depth = np.array([2.0, 2.0, 2.0, 5.0, 5.0, 5.0, 5.0, 2.0, 2.0, 2.0])
+    return DistanceMap(np.linspace(-0.5, 0.5, 11), depth, np.full(10, np.inf), np.full(10, 30))
+
+
+def test_extract_freespace_of_a_hand_built_doorway() -> None:
+    """Control: one gap from the inner edge of bin 2 (-0.2 m) to that of bin 7 (+0.2 m), 2 m
+    deep (the frames' depth), by hand; and for the settings of it that work, as 0-d arrays."""
+    from perception.stereo import extract_freespace
+
+    (gap,) = extract_freespace(_doorway_map())
+    assert (gap.right, gap.left, gap.depth) == pytest.approx((-0.2, 0.2, 2.0), abs=1e-12)
+    assert extract_freespace(_doorway_map(), max_depth=float("inf")) == (gap,)
+    assert extract_freespace(_doorway_map(), min_width=np.array(0.2), max_depth=np.array(3.0)) == (gap,)
+
+
+@pytest.mark.parametrize("setting", [{"min_width": float("nan")}, {"max_depth": float("nan")},
+                                     {"fattening_px": float("nan"), "focal_px": 500.0},
+                                     {"frame_band": (float("nan"), 0.6)}, {"min_width": float("inf")}])
+def test_extract_freespace_refuses_a_nan_setting(setting: dict[str, Any]) -> None:
+    """min_width = NaN (or max_depth = NaN) compared False and dropped the 0.4 m gap above: a
+    doorway read as an obstacle, silently; fattening_px = NaN applied no correction and a NaN
+    frame band took the bin edges. Expected: NonFiniteError naming the setting."""
+    from estimation.errors import NonFiniteError
+    from perception.stereo import extract_freespace
+
+    with pytest.raises(NonFiniteError, match=next(iter(setting))):
+        extract_freespace(_doorway_map(), **setting)
+
+
+def test_extract_freespace_fattening_without_focal_is_refused_without_a_gap_too() -> None:
+    """fattening_px > 0 without focal_px was refused only once a gap was found: a map without
+    one (a wall) took the invalid call. Expected: its documented ValidationError either way."""
+    from perception.stereo import DistanceMap, extract_freespace
+
+    wall = DistanceMap(np.linspace(-0.5, 0.5, 11), np.full(10, 2.0), np.full(10, np.inf), np.full(10, 30))
+    assert extract_freespace(wall) == ()
+    with pytest.raises(ValidationError, match="focal_px"):
+        extract_freespace(wall, fattening_px=2.0)
