@@ -203,7 +203,24 @@ class IMMBelief:
         return trusted_gaussian(mean, symmetrise(cov))
 
 
-class IMM:
+class _ModeTransition:
+    """The checked mode transition matrix that :class:`IMM` and :class:`IMMBank` share."""
+
+    _transition: Array
+    _r: int
+
+    @property
+    def transition(self) -> Array:
+        """The column-stochastic ``(r, r)`` mode transition matrix (read-only); assigning one
+        checks it as the constructor does (a row-stochastic one, filterpy's ``M``, is refused)."""
+        return self._transition
+
+    @transition.setter
+    def transition(self, transition: ArrayLike) -> None:
+        self._transition = _check_transition(transition, self._r)
+
+
+class IMM(_ModeTransition):
     r"""IMM estimator for one target (see the module docstring for the equations).
 
     Parameters
@@ -224,16 +241,6 @@ class IMM:
         self.models = tuple(models)
         self._transition = _check_transition(transition, self._r)
         self.filters = tuple(KalmanFilter(m, measurement) for m in models)
-
-    @property
-    def transition(self) -> Array:
-        """The column-stochastic ``(r, r)`` mode transition matrix (read-only); assigning one
-        checks it as the constructor does (a row-stochastic one, filterpy's ``M``, is refused)."""
-        return self._transition
-
-    @transition.setter
-    def transition(self, transition: ArrayLike) -> None:
-        self._transition = _check_transition(transition, self._r)
 
     @property
     def n_modes(self) -> int:
@@ -507,7 +514,7 @@ class IMMBankState:
         return mean, symmetrise(cov)
 
 
-class IMMBank:
+class IMMBank(_ModeTransition):
     r"""``N`` IMM estimators stepped as arrays, one :class:`KalmanFilterBank` per mode.
 
     Per track it computes exactly what :class:`IMM` computes; per-track ``dt``
@@ -531,16 +538,6 @@ class IMMBank:
         self.models = tuple(models)
         self._transition = _check_transition(transition, self._r)
         self.banks = tuple(KalmanFilterBank(m, measurement) for m in models)
-
-    @property
-    def transition(self) -> Array:
-        """The column-stochastic ``(r, r)`` mode transition matrix (read-only); assigning one
-        checks it as the constructor does (a row-stochastic one, filterpy's ``M``, is refused)."""
-        return self._transition
-
-    @transition.setter
-    def transition(self, transition: ArrayLike) -> None:
-        self._transition = _check_transition(transition, self._r)
 
     @property
     def n_modes(self) -> int:
