@@ -101,7 +101,8 @@ def test_a_track_unseen_past_its_coasting_time_does_not_take_a_far_detection(gap
         rep = tr.step([Detection(t, [2.0, 1.0], 0.03**2 * np.eye(2))], t)
     assert [x.id for x in rep] == [1]
     t += gap
-    rep = tr.step([Detection(t, [2.0 + jump, 1.0], 0.03**2 * np.eye(2))], t)
+    with pytest.warns(RuntimeWarning, match="max_coast_time"):  # a silence: the track seen before it goes
+        rep = tr.step([Detection(t, [2.0 + jump, 1.0], 0.03**2 * np.eye(2))], t)
     assert 1 in tr.deleted_ids  # 1.5 s > max_coast_time before this scan's association
     assert 1 not in rep.ids.tolist()
     assert all(x.status.value == "tentative" for x in rep)  # the far chair starts a new track

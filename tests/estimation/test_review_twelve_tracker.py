@@ -355,7 +355,8 @@ def test_seen_within_one_scan_period_keeps_a_track_missed_once() -> None:
 
 
 @pytest.mark.xfail(strict=True, reason="review round twelve, reported: the silence rule deletes every track "
-                   "of a stream whose scans are further apart than max_coast_time")
+                   "of a stream whose scans are further apart than max_coast_time (it warns, test_slow_stream)")
+@pytest.mark.filterwarnings("ignore:person. scans 1 s apart:RuntimeWarning")
 def test_people_seen_every_scan_of_a_1_hz_stream_get_a_track() -> None:
     """Issue 5: a tracker "that a user steps by hand with step(detections, t)". A person standing
     still, detected in every scan of a 1 Hz stream (t = 0, 1, 2, ...): by the M-of-N rule (3 of 4)
