@@ -98,6 +98,8 @@ class Detection:
                      n_points: int | np.integer[Any] = ..., extras: dict[str, Any] = ...) -> None: ...
 
     def __post_init__(self) -> None:
+        if isinstance(self.stamp, (bool, np.bool_)):  # as Tracker.step's t: True is not 1 s
+            raise ValidationError(f"stamp: expected seconds (a real number), got bool {self.stamp}")
         stamp = float(as_finite_array(self.stamp, "stamp", ()))
         pos = as_finite_array(self.position, "position", (2,))
         cov = as_finite_array(self.covariance, "covariance", (2, 2))
