@@ -197,6 +197,9 @@ class Categorical:
                 raise NotStochasticError(f"probs: expected a sum of 1, got {float(arr.sum()):.12g}")
             if low:
                 arr = arr / arr.sum()
+        if isinstance(self.labels, str):  # a str is a sequence of letters: "FS" would be ('F', 'S')
+            raise ValidationError(f"labels: expected a sequence of names, got the string {self.labels!r} "
+                                  f"(for one name per letter, write {list(self.labels)!r})")
         given = tuple(self.labels) if self.labels else ()  # once: a generator is read a single time
         if given:
             bad = [s for s in given if not isinstance(s, str)]

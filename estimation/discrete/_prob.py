@@ -185,6 +185,9 @@ def check_labels(
     """
     if labels is None:
         return None
+    if isinstance(labels, str):  # a str is a sequence of letters: "FS" would be ('F', 'S')
+        raise ValidationError(f"{name}: expected a sequence of {n} labels, got the string {labels!r} "
+                              f"(for one name per letter, write {list(labels)!r})")
     if strict:
         bad = [s for s in labels if not isinstance(s, str)]
         if bad:
