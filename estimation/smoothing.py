@@ -58,7 +58,7 @@ from numpy.typing import ArrayLike, NDArray
 from estimation._validation import as_finite_array, check_symmetric_psd, real_array, real_scalar
 from estimation.beliefs import Gaussian
 from estimation.errors import NonFiniteError, ShapeError, TimeOrderError, ValidationError
-from estimation.kalman._common import check_vector, measurement_matrix, noise_or_default
+from estimation.kalman._common import check_vector, measurement_matrix, motion_dim, noise_or_default
 from estimation.kalman.filter import KalmanFilter, _fq_from, rts_smooth
 from estimation.kalman.models import MeasurementModel, MotionModel
 
@@ -174,7 +174,7 @@ class FixedLagSmoother:
             raise ValidationError(f"lag: expected a window length > 0 seconds, got {lag}")
         if method not in ("incremental", "batch"):
             raise ValidationError(f"method: expected 'incremental' or 'batch', got {method!r}")
-        self._d = int(motion.dim)
+        self._d = motion_dim(motion)
         self._H = measurement_matrix(self._d, measurement.H)
         self._m = int(self._H.shape[0])
         self._R = _positive_definite(measurement.R, "measurement.R", self._m)
@@ -207,10 +207,10 @@ class FixedLagSmoother:
 
     @motion.setter
     def motion(self, motion: MotionModel) -> None:
-        if int(motion.dim) != self._d:
+        if motion_dim(motion) != self._d:
             raise ShapeError(
                 f"motion: expected a model of dim {self._d} (the smoother's states), "
-                f"got dim {int(motion.dim)}"
+                f"got dim {motion.dim}"
             )
         self._kf.motion = motion
         self._motion = motion

@@ -7,12 +7,18 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_finite_array, check_symmetric_psd, real_array
+from estimation._validation import as_finite_array, check_int, check_symmetric_psd, real_array
 from estimation.beliefs import Gaussian
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
 from estimation.kalman.models import MeasurementModel, MotionModel, _noise_matrix
 
 Array = NDArray[np.float64]
+
+
+def motion_dim(motion: MotionModel) -> int:
+    """A motion model's state dimension ``d``, checked: a positive integer (a user model's
+    ``dim = 2.5`` was truncated to 2 by ``int()``)."""
+    return check_int(getattr(motion, "dim", None), "motion.dim", minimum=1)
 
 
 def measurement_matrix(motion_dim: int, H: ArrayLike) -> Array:

@@ -21,6 +21,7 @@ from estimation.kalman._common import (
     checked_fq,
     inv_spd_batch,
     measurement_parts,
+    motion_dim,
     selection_of,
 )
 from estimation.kalman.filter import _fq_from
@@ -76,7 +77,7 @@ class KalmanFilterBank(ReassignableModels):
         self._configure(motion, measurement)
 
     def _configure(self, motion: MotionModel, measurement: MeasurementModel) -> None:
-        d = int(motion.dim)
+        d = motion_dim(motion)
         H, R = measurement_parts(d, measurement)
         self._motion = motion
         self._measurement = measurement

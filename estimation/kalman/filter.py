@@ -41,6 +41,7 @@ from estimation.kalman._common import (
     checked_fq,
     inv_spd_small,
     measurement_parts,
+    motion_dim,
     noise_or_default,
     symmetrise,
     symmetrise_inplace,
@@ -131,7 +132,7 @@ class KalmanFilter(ReassignableModels):
         self._configure(motion, measurement)
 
     def _configure(self, motion: MotionModel, measurement: MeasurementModel) -> None:
-        d = int(motion.dim)
+        d = motion_dim(motion)
         H, R = measurement_parts(d, measurement)
         self._motion = motion
         self._measurement = measurement
