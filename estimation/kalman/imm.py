@@ -47,7 +47,7 @@ from estimation.errors import (
     ShapeError,
     ValidationError,
 )
-from estimation.kalman._common import check_belief, symmetrise, trusted_gaussian
+from estimation.kalman._common import check_belief, motion_dim, symmetrise, trusted_gaussian
 from estimation.kalman.bank import KalmanFilterBank
 from estimation.kalman.filter import KalmanFilter
 from estimation.kalman.models import MeasurementModel, MotionModel, check_dt
@@ -117,7 +117,7 @@ def _check_probs(
 def _check_models(models: Sequence[MotionModel]) -> int:
     if len(models) < 2:
         raise ValidationError(f"models: expected at least two motion models, got {len(models)}")
-    dims = {int(m.dim) for m in models}
+    dims = {motion_dim(m) for m in models}
     if len(dims) != 1:
         raise ShapeError(f"models: expected one common state dimension, got {sorted(dims)}")
     return dims.pop()
@@ -204,10 +204,18 @@ class IMMBelief:
 
 
 class _ModeTransition:
-    """The checked mode transition matrix that :class:`IMM` and :class:`IMMBank` share."""
+    """The motion models and the checked mode transition matrix that :class:`IMM` and
+    :class:`IMMBank` share."""
 
     _transition: Array
     _r: int
+    _models: tuple[MotionModel, ...]
+
+    @property
+    def models(self) -> tuple[MotionModel, ...]:
+        """The motion models, one per mode (read-only: the per-mode filters are built from them
+        once; make a new estimator for other models)."""
+        return self._models
 
     @property
     def transition(self) -> Array:
@@ -238,7 +246,7 @@ class IMM(_ModeTransition):
     ) -> None:
         self._d = _check_models(models)
         self._r = len(models)
-        self.models = tuple(models)
+        self._models = tuple(models)
         self._transition = _check_transition(transition, self._r)
         self.filters = tuple(KalmanFilter(m, measurement) for m in models)
 
@@ -535,7 +543,7 @@ class IMMBank(_ModeTransition):
     ) -> None:
         self._d = _check_models(models)
         self._r = len(models)
-        self.models = tuple(models)
+        self._models = tuple(models)
         self._transition = _check_transition(transition, self._r)
         self.banks = tuple(KalmanFilterBank(m, measurement) for m in models)
 
