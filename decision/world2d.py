@@ -227,8 +227,9 @@ def points_to_distance_map(points: ArrayLike, lateral_range: tuple[float, float]
     -------
     DistanceMap
         ``edges`` (B + 1,), ``depth`` (B,), no overhead heights (``inf``), ``counts`` (B,), with
-        :math:`B = \lfloor (y_1 - y_0) / b \rfloor` whole bins from :math:`y_0`: where :math:`b`
-        does not divide the range, the points beyond the last edge are in no bin.
+        :math:`\lfloor (y_1 - y_0) / b \rfloor` whole bins from :math:`y_0`: where :math:`b`
+        does not divide the range, the rest of it is one narrower last bin ending at :math:`y_1`
+        (:math:`B = \lceil (y_1 - y_0) / b \rceil`), so every point inside the range is in a bin.
 
     Raises
     ------
@@ -248,9 +249,14 @@ def points_to_distance_map(points: ArrayLike, lateral_range: tuple[float, float]
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
     # whole bins inside the range: round() could add a bin reaching past it, or drop the part
     # of the range beyond the last edge, whose points were then clipped into the last bin (a
-    # point at y = 0.45 m in the bin [-0.1, 0.3) for 0.4 m bins over [-0.5, 0.5))
+    # point at y = 0.45 m in the bin [-0.1, 0.3) for 0.4 m bins over [-0.5, 0.5)); the rest of
+    # the range is one narrower last bin ending at y_1, not dropped (an obstacle there was in no
+    # bin: free space to the controller)
     n = max(1, int(math.floor((hi - lo) / bw + 1e-9)))
     edges = np.asarray(lo + bw * np.arange(n + 1), dtype=np.float64)
+    if edges[-1] < hi - 1e-9 * bw:
+        edges = np.append(edges, hi)
+        n += 1
     depth = np.full(n, np.inf)
     sel = (pts[:, 0] > 0) & (pts[:, 1] >= edges[0]) & (pts[:, 1] < edges[-1])
     b = np.clip(((pts[sel, 1] - lo) / bw).astype(np.intp), 0, n - 1)
