@@ -1190,7 +1190,8 @@ def distance_map(points: PointMap, lateral_range: tuple[float, float] = (-2.0, 2
     max_range : float
         Points further than this are ignored (the paper uses 5 m).
     floor_clearance, wall_height, max_height, slab : float
-        :math:`z_f`, :math:`z_w`, :math:`z_{max}`, :math:`s` in metres.
+        :math:`z_f`, :math:`z_w`, :math:`z_{max}`, :math:`s` in metres (``max_height`` inf: no
+        ceiling).
     percentile : float or None
         Percentile (0-100) for the robust depth, or None for the plain minimum: the
         :math:`k`-th smallest depth of a bin of :math:`n` points,
@@ -1224,7 +1225,8 @@ def distance_map(points: PointMap, lateral_range: tuple[float, float] = (-2.0, 2
         ``points.xyz`` not of shape (N, 3) (a point map built by hand).
     NonFiniteError, ValidationError
         A setting that is NaN or infinite (``max_range`` too: it is a range in metres, as
-        :func:`measure_freespace` requires), or out of its range: ``lateral_range`` with
+        :func:`measure_freespace` requires; ``max_height`` may be ``inf``, no ceiling), or out
+        of its range: ``lateral_range`` with
         left <= right, ``max_range`` or ``bin_width`` <= 0, ``percentile`` outside [0, 100],
         ``min_points`` or ``cluster_points`` not an integer >= 0, ``points.focal`` <= 0.
         A point with a NaN coordinate (an organised cloud's invalid pixel) is no error: it
@@ -1236,10 +1238,15 @@ def distance_map(points: PointMap, lateral_range: tuple[float, float] = (-2.0, 2
     # NaN settings had compared False everywhere: floor_clearance = NaN kept no point, every bin
     # read "nothing there"; max_range = inf with a known focal raised a bare OverflowError
     max_range = _finite_scalar(max_range, "max_range")
-    floor_clearance, wall_height, max_height, slab, cluster_size = (
+    floor_clearance, wall_height, slab, cluster_size = (
         _finite_scalar(v, name) for v, name in ((floor_clearance, "floor_clearance"), (wall_height, "wall_height"),
-                                                 (max_height, "max_height"), (slab, "slab"),
-                                                 (cluster_size, "cluster_size")))
+                                                 (slab, "slab"), (cluster_size, "cluster_size")))
+    # +inf is "no ceiling" (z < inf keeps every point), as extract_freespace's max_depth = inf is "no limit"
+    try:
+        no_ceiling = float(max_height) == np.inf
+    except (TypeError, ValueError):  # named by _finite_scalar below
+        no_ceiling = False
+    max_height = np.inf if no_ceiling else _finite_scalar(max_height, "max_height")
     if bin_width is not None:
         bin_width = _finite_scalar(bin_width, "bin_width")
     if min_points is not None:

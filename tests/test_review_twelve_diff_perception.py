@@ -47,3 +47,47 @@ def test_control_points_to_distance_map_whole_bins_unchanged() -> None:
     np.testing.assert_array_equal(m.depth, [np.inf, np.inf, np.inf, 1.0])
     m = points_to_distance_map([[1.0, 3.0], [1.0, -3.0]])
     assert m.depth.size == 120 and m.counts.tolist() == [1] + [0] * 119
+
+
+# ---------------------------------------------------------------------------------------------
+# distance_map: max_height = inf ("no ceiling")
+
+
+def _wall_points():
+    """A hand-made point map: a wall 3 m ahead over y in [-1, 1) m, 2 cm bins, 40 points a bin
+    from z = 0.15 m to 2.9 m (above the default 2.5 m ceiling too)."""
+    from perception.stereo import PointMap
+
+    y = np.repeat(-1.0 + 0.02 * np.arange(100) + 0.01, 40)
+    z = np.tile(np.linspace(0.15, 2.9, 40), 100)
+    xyz = np.column_stack([np.full(y.size, 3.0), y, z])
+    idx = np.arange(y.size)
+    return PointMap(xyz, idx, idx)
+
+
+def test_distance_map_takes_max_height_inf_as_no_ceiling() -> None:
+    """distance_map's NaN checks of the day (``_finite_scalar`` on every setting) also refuse
+    ``max_height=np.inf`` (NonFiniteError), which before kept every point above the floor
+    clearance: :math:`z_f < z < z_{max}` with :math:`z_{max} = \\infty` is a plain "no ceiling",
+    as ``extract_freespace(max_depth=np.inf)`` is "no limit" in the same module. Expected from
+    the equations' point sets: with no point above 1e6 m, ``max_height=inf`` selects the same
+    points as ``max_height=1e6``, so the maps are equal."""
+    from perception.stereo import distance_map
+
+    pts = _wall_points()
+    ref = distance_map(pts, lateral_range=(-1.0, 1.0), max_height=1e6)
+    m = distance_map(pts, lateral_range=(-1.0, 1.0), max_height=np.inf)
+    np.testing.assert_array_equal(m.depth, ref.depth)
+    np.testing.assert_array_equal(m.height, ref.height)
+    np.testing.assert_array_equal(m.body_depth, ref.body_depth)
+
+
+def test_control_distance_map_still_refuses_a_nan_ceiling() -> None:
+    """Control: a NaN max_height (it compared False and kept no point) stays a NonFiniteError
+    naming it, and -inf (no point below it) is no ceiling either."""
+    from estimation.errors import NonFiniteError
+    from perception.stereo import distance_map
+
+    for bad in (np.nan, -np.inf):
+        with pytest.raises(NonFiniteError, match="max_height"):
+            distance_map(_wall_points(), lateral_range=(-1.0, 1.0), max_height=bad)
