@@ -91,3 +91,32 @@ def test_control_distance_map_still_refuses_a_nan_ceiling() -> None:
     for bad in (np.nan, -np.inf):
         with pytest.raises(NonFiniteError, match="max_height"):
             distance_map(_wall_points(), lateral_range=(-1.0, 1.0), max_height=bad)
+
+
+# ---------------------------------------------------------------------------------------------
+# manual_wheelchair: spoke_pass as a 0-d array
+
+
+def test_manual_wheelchair_takes_a_0d_spoke_pass_as_its_siblings_take_lengths() -> None:
+    """The day's spoke_pass check (``is_finite_real``, to refuse YAML's true and text) also
+    refuses ``np.array(0.6)`` (a saved scalar, what ``np.load`` gives), which was accepted
+    before and which every other parameter of the same function takes (``wheel_diameter=
+    np.array(0.6)`` goes through ``as_finite_array(value, name, ())``). Expected: the chair
+    built from the 0-d array is the chair built from 0.6, spokes passing 60 % of the beams."""
+    from perception.simulation.objects import manual_wheelchair
+
+    a = manual_wheelchair(spoke_pass=np.array(0.6))
+    b = manual_wheelchair(spoke_pass=0.6)
+    assert a.params["spoke_pass"] == pytest.approx(0.6)
+    assert repr(a.shape) == repr(b.shape)
+
+
+def test_control_manual_wheelchair_still_refuses_true_and_text_spoke_pass() -> None:
+    """Control: YAML's true (read as 1: no spokes at all), text, a 0-d bool array and 1.5 stay
+    ValidationErrors naming spoke_pass."""
+    from estimation.errors import ValidationError
+    from perception.simulation.objects import manual_wheelchair
+
+    for bad in (True, "0.5", np.array(True), 1.5, np.array(1.5)):
+        with pytest.raises(ValidationError, match="spoke_pass"):
+            manual_wheelchair(spoke_pass=bad)

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimation._validation import as_finite_array, is_finite_real
+from estimation._validation import as_finite_array, is_finite_real, unwrap_0d
 from estimation.errors import UnknownLabelError, ValidationError
 from perception.simulation.geometry import (
     Primitives,
@@ -312,7 +312,9 @@ def manual_wheelchair(
     R = _positive("wheel_diameter", wheel_diameter) / 2
     if h >= 2 * R:
         raise ValidationError(f"height: expected below the wheel top {2 * R:.2f} m, got {h}")
-    # true (read as 1: wheels with no spokes at all) and text ('<=' on a str) were not refused by name
+    # true (read as 1: wheels with no spokes at all) and text ('<=' on a str) were not refused by name;
+    # a 0-d array is its number, as the lengths' as_finite_array reads it
+    spoke_pass = unwrap_0d(spoke_pass)  # type: ignore[assignment]
     if not (is_finite_real(spoke_pass) and 0.0 <= spoke_pass <= 1.0):
         raise ValidationError(f"spoke_pass: expected a probability in [0, 1], got {spoke_pass!r}")
     xa = -0.20
