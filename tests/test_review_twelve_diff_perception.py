@@ -54,12 +54,17 @@ def test_control_points_to_distance_map_whole_bins_unchanged() -> None:
 
 
 def _wall_points():
-    """A hand-made point map: a wall 3 m ahead over y in [-1, 1) m, 2 cm bins, 40 points a bin
-    from z = 0.15 m to 2.9 m (above the default 2.5 m ceiling too)."""
+    """A hand-made point map: 2 cm bins over y in [-1, 1) m; a wall 3 m ahead (30 points a bin
+    from z = 0.15 to 0.55 m) with a door over y in [-0.5, 0.5) (no wall points) under a lintel
+    at z = 2.70-2.72 m (10 points a bin), above distance_map's default 2.5 m ceiling."""
     from perception.stereo import PointMap
 
-    y = np.repeat(-1.0 + 0.02 * np.arange(100) + 0.01, 40)
-    z = np.tile(np.linspace(0.15, 2.9, 40), 100)
+    centres = -1.0 + 0.02 * np.arange(100) + 0.01
+    wall = centres[np.abs(centres) > 0.5]
+    door = centres[np.abs(centres) < 0.5]
+    y = np.concatenate([np.repeat(wall, 30), np.repeat(door, 10)])
+    z = np.concatenate([np.tile(np.linspace(0.15, 0.55, 30), wall.size),
+                        np.tile(np.linspace(2.70, 2.72, 10), door.size)])
     xyz = np.column_stack([np.full(y.size, 3.0), y, z])
     idx = np.arange(y.size)
     return PointMap(xyz, idx, idx)
@@ -71,11 +76,16 @@ def test_distance_map_takes_max_height_inf_as_no_ceiling() -> None:
     clearance: :math:`z_f < z < z_{max}` with :math:`z_{max} = \\infty` is a plain "no ceiling",
     as ``extract_freespace(max_depth=np.inf)`` is "no limit" in the same module. Expected from
     the equations' point sets: with no point above 1e6 m, ``max_height=inf`` selects the same
-    points as ``max_height=1e6``, so the maps are equal."""
+    points as ``max_height=1e6``, so the maps are equal: the wall's depth 3.0 m and the
+    lintel's height 2.70 m over the door (which the default 2.5 m ceiling leaves out)."""
     from perception.stereo import distance_map
 
     pts = _wall_points()
     ref = distance_map(pts, lateral_range=(-1.0, 1.0), max_height=1e6)
+    door = np.abs(ref.centres) < 0.5
+    # by hand: the wall 3 m ahead beside the door, the lintel at 2.70 m over it (kept: below 1e6 m)
+    assert np.all(ref.depth[~door] == 3.0) and np.all(np.isinf(ref.depth[door]))
+    assert ref.height[door] == pytest.approx(np.full(door.sum(), 2.70))
     m = distance_map(pts, lateral_range=(-1.0, 1.0), max_height=np.inf)
     np.testing.assert_array_equal(m.depth, ref.depth)
     np.testing.assert_array_equal(m.height, ref.height)
