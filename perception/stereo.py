@@ -1275,7 +1275,9 @@ def distance_map(points: PointMap, lateral_range: tuple[float, float] = (-2.0, 2
     n_bins = int(np.ceil((hi - lo) / bin_width - 1e-9))
     edges = np.asarray(lo + bin_width * np.arange(n_bins + 1), dtype=np.float64)
     x, y, z = xyz[:, 0], xyz[:, 1], xyz[:, 2]
-    seen = (x > 0) & (x <= max_range) & (y >= lo) & (y < edges[-1])
+    # a NaN height too is no measurement (x and y NaN compare False above): counted in ``measured``, a
+    # corridor of such points had read as measured free space, not "no data"
+    seen = (x > 0) & (x <= max_range) & (y >= lo) & (y < edges[-1]) & ~np.isnan(z)
     x, y, z = x[seen], y[seen], z[seen]
     b = np.clip(((y - lo) / bin_width).astype(np.intp), 0, n_bins - 1)
     measured = np.bincount(b, minlength=n_bins).astype(np.int64)

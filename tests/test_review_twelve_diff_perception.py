@@ -130,3 +130,38 @@ def test_control_manual_wheelchair_still_refuses_true_and_text_spoke_pass() -> N
     for bad in (True, "0.5", np.array(True), 1.5, np.array(1.5)):
         with pytest.raises(ValidationError, match="spoke_pass"):
             manual_wheelchair(spoke_pass=bad)
+
+
+# ---------------------------------------------------------------------------------------------
+# distance_map: a point whose height is NaN
+
+
+def test_distance_map_puts_a_point_with_a_nan_height_in_no_bin() -> None:
+    """distance_map's docstring (new today) says "A point with a NaN coordinate (an organised
+    cloud's invalid pixel) is no error: it falls in no bin". A point with valid x, y and a NaN
+    z was counted in ``DistanceMap.measured``: a corridor holding only such points read as
+    measured, and the controller, whose "no data" rule reads ``measured``, drove at full speed
+    (1.0 m/s, clearance inf) where nothing was measured. Expected from the docstring: the
+    points are in no bin, so the map is the map of no points (measured all 0) and the
+    command is the "no data" stop, speed 0 (docs/freespace.md: no data is not free space)."""
+    from decision.avoidance import BinaryHistogramController
+    from perception.stereo import PointMap, distance_map
+
+    xyz = np.array([[2.0, 0.01, np.nan]] * 30 + [[2.0, 0.51, np.nan]])
+    m = distance_map(PointMap(xyz, np.arange(31), np.arange(31)), lateral_range=(-1.0, 1.0))
+    assert int(m.measured.sum()) == 0 and int(m.through.sum()) == 0
+    cmd = BinaryHistogramController().command(m, [0.0, 0.0, 0.0], [5.0, 0.0])
+    assert cmd.mode == "no data" and cmd.speed == 0.0
+
+
+def test_control_distance_map_counts_a_finite_point_as_measured() -> None:
+    """Control: the same points with a height of 1.0 m (above the wall band: floor-standing
+    depth stays inf) are measured, 30 in the bin of y = 0.01 m and 1 in that of 0.51 m, and
+    the corridor is not "no data"."""
+    from decision.avoidance import BinaryHistogramController
+    from perception.stereo import PointMap, distance_map
+
+    xyz = np.array([[2.0, 0.01, 1.0]] * 30 + [[2.0, 0.51, 1.0]])
+    m = distance_map(PointMap(xyz, np.arange(31), np.arange(31)), lateral_range=(-1.0, 1.0))
+    assert sorted(m.measured[m.measured > 0].tolist()) == [1, 30]
+    assert BinaryHistogramController().command(m, [0.0, 0.0, 0.0], [5.0, 0.0]).mode != "no data"
