@@ -265,7 +265,9 @@ def is_library_model(model: object) -> bool:
 
 
 def as_generator(rng: object, name: str = "rng") -> np.random.Generator:
-    """``rng`` as a numpy Generator: a Generator itself, or an int seed (numpy's too).
+    """``rng`` as a numpy Generator: a Generator itself, an int seed (numpy's too), or what
+    ``numpy.random.default_rng`` also takes, a ``SeedSequence`` (``SeedSequence.spawn``'s
+    children) or a ``BitGenerator`` (whose state the Generator then shares).
 
     Raises
     ------
@@ -274,8 +276,11 @@ def as_generator(rng: object, name: str = "rng") -> np.random.Generator:
     """
     if isinstance(rng, np.random.Generator):
         return rng
+    if isinstance(rng, np.random.SeedSequence | np.random.BitGenerator):
+        return np.random.default_rng(rng)
     if isinstance(rng, bool) or not isinstance(rng, numbers.Integral):
-        raise ValidationError(f"{name}: expected a numpy Generator or an int seed, got {rng!r}")
+        raise ValidationError(f"{name}: expected a numpy Generator, SeedSequence, BitGenerator or an int "
+                              f"seed, got {rng!r}")
     return np.random.default_rng(int(rng))
 
 

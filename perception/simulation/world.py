@@ -327,9 +327,9 @@ class Simulation:
         its scanner, duration and odometry noise become the defaults.
     scanner : ScannerModel, optional
         Default: the scenario's, else :func:`~perception.scan.lms200`.
-    rng : numpy.random.Generator or int, optional
-        Source of all noise (range noise, pass-through, odometry); an int seeds one. None (the
-        default) still simulates the noise, from a generator seeded by the operating system, so
+    rng : numpy.random.Generator, SeedSequence, BitGenerator or int, optional
+        Source of all noise (range noise, pass-through, odometry); an int or a SeedSequence
+        seeds one. None (the default) still simulates the noise, from a generator seeded by the operating system, so
         such runs differ from one another: pass a seed to repeat a run.
     odometry_noise : tuple of float, optional
         :math:`(\sigma_t, \sigma_r)` of the module docstring (any sequence or array of two

@@ -70,3 +70,14 @@ def test_imm_models_are_read_only() -> None:
         assert est.models == models
         with pytest.raises(AttributeError):
             est.models = (ConstantVelocity(5.0), NearlyStationary())  # type: ignore[misc]
+
+
+def test_a_seed_sequence_or_bit_generator_seeds_a_simulation_as_default_rng_does() -> None:
+    """numpy's SeedSequence.spawn pattern: Simulation(rng=SeedSequence(0)) and rng=PCG64(0) were
+    refused (r12m's report); they seed as numpy.random.default_rng does, so the same draws."""
+    from estimation._validation import as_generator
+
+    for seed in (np.random.SeedSequence(7), np.random.PCG64(7)):
+        assert as_generator(seed).random(3).tolist() == np.random.default_rng(7).random(3).tolist()
+    with pytest.raises(ValidationError, match="rng: expected a numpy Generator"):
+        as_generator(0.5)  # control
