@@ -76,8 +76,11 @@ def _label(value: object, name: str) -> str:
 
 
 def _probability_of(posterior: Posterior, state: str) -> Any:
+    # a 0-d array (np.load of a saved probability) is its number, as for the threshold
+    posterior = unwrap_0d(posterior)  # type: ignore[assignment]
     if isinstance(posterior, Categorical):
-        return posterior[state]
+        value = posterior[state]
+        return float(value) if isinstance(value, np.floating) else value
     if isinstance(posterior, numbers.Real) and not isinstance(posterior, bool | np.bool_):
         if isinstance(posterior, np.floating):  # np.float32 was refused, np.float64 (a float) not
             posterior = float(posterior)
@@ -90,6 +93,16 @@ def _probability_of(posterior: Posterior, state: str) -> Any:
         f"posterior: expected a Categorical or the probability P({state}), got "
         f"{type(posterior).__name__}"
     )
+
+
+_FLOAT_BITS = 1074
+"""Every finite float is an integer multiple of ``2**-1074`` (the smallest subnormal)."""
+
+
+def _scaled(value: float) -> int:
+    """``value`` (a finite float) as the integer ``value * 2**1074``, exactly."""
+    num, den = value.as_integer_ratio()  # den a power of two, at most 2**1074
+    return num << (_FLOAT_BITS + 1 - den.bit_length())
 
 
 class AveragedPosteriorDecision:
@@ -119,6 +132,9 @@ class AveragedPosteriorDecision:
         self.state = _label(state, "state")
         self.threshold = _check_threshold(threshold)
         self._values: deque[Any] = deque(maxlen=self.window)
+        self._scaled_total = 0  # sum of the stored floats, in units of 2**-1074 (exact)
+        self._n_floats = 0
+        self._n_fractions = 0  # stored values neither float nor int (Fractions)
 
     @property
     def mean(self) -> Any:
@@ -129,12 +145,28 @@ class AveragedPosteriorDecision:
         """
         if not self._values:
             return None
+        n = len(self._values)
+        if self._n_fractions == 0 and self._n_floats:
+            # The exact sum of the floats, divided, then rounded once: fsum(...) / n rounded
+            # twice, and three posteriors of 0.7 averaged to 0.6999999999999998 (below a
+            # threshold of 0.7). Kept as an integer count of 2**-1074 (every float is one) and
+            # updated per value: int / int is correctly rounded, and a sum of Fractions over the
+            # window at every update cost O(window) Fraction additions (3 ms at a window of 1000).
+            return self._scaled_total / (n << _FLOAT_BITS)
         exact = all(isinstance(v, Fraction | int) for v in self._values)
-        # The exact sum of the floats, divided, then rounded once: fsum(...) / n rounded twice,
-        # and three posteriors of 0.7 averaged to 0.6999999999999998 (below a threshold of 0.7).
         total = sum((Fraction(v) for v in self._values), Fraction(0))
-        mean = total / len(self._values)
+        mean = total / n
         return mean if exact else float(mean)
+
+    def _count(self, value: Any, sign: int) -> None:
+        """Add (``sign`` 1) or remove (-1) ``value`` from the running float sum and counts."""
+        if isinstance(value, float):
+            self._n_floats += sign
+            self._scaled_total += sign * _scaled(value)
+        elif isinstance(value, int):  # an exact 0 or 1
+            self._scaled_total += sign * (value << _FLOAT_BITS)
+        else:
+            self._n_fractions += sign
 
     def update(self, posterior: Posterior) -> bool | None:
         """Add a posterior; return the decision (``None`` while fewer than ``window`` were seen).
@@ -150,7 +182,11 @@ class AveragedPosteriorDecision:
         bool or None
             :math:`d_t`; ``None`` before ``window`` posteriors.
         """
-        self._values.append(_probability_of(posterior, self.state))
+        value = _probability_of(posterior, self.state)
+        if len(self._values) == self.window:  # the deque drops its oldest value
+            self._count(self._values[0], -1)
+        self._values.append(value)
+        self._count(value, 1)
         if len(self._values) < self.window:
             return None
         return _reaches(self.mean, self.threshold)
@@ -158,6 +194,7 @@ class AveragedPosteriorDecision:
     def reset(self) -> None:
         """Forget the stored posteriors."""
         self._values.clear()
+        self._scaled_total = self._n_floats = self._n_fractions = 0
 
 
 class LastPosteriorDecision:

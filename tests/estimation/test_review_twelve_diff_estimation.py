@@ -1,0 +1,102 @@
+"""Review round twelve, a second look at the day's diff in ``estimation/`` (05a758b..a227715).
+
+Each test names what was wrong and where its expected value comes from (hand computation,
+the old code's documented behaviour, or an independent oracle), never the library's own output.
+"""
+
+from __future__ import annotations
+
+import time
+from fractions import Fraction
+
+import numpy as np
+import pytest
+
+from estimation.discrete import (
+    AveragedPosteriorDecision,
+    LastPosteriorDecision,
+    averaged_posterior_decision,
+    last_posterior_decision,
+)
+
+# -- decision rules: a 0-d array posterior -------------------------------------------------
+
+
+def test_averaged_decision_takes_a_0d_posterior_as_its_threshold_and_window() -> None:
+    """The diff made ``threshold`` (``unwrap_0d`` in ``_check_threshold``) and ``window``
+    (``check_int``) accept a 0-d array, what ``np.load`` of a saved number gives, but the
+    posterior passed to ``update`` of the same rule still raised "expected a Categorical or the
+    probability P(FS), got ndarray". Expected: ``np.array(0.9)`` is read as 0.9, so the mean of
+    0.9 and 0.7 is 0.8 (hand computation) and reaches the threshold 0.8 as the floats do."""
+    rule = AveragedPosteriorDecision("FS", threshold=np.array(0.8), window=np.array(2))
+    assert rule.update(np.array(0.9)) is None
+    assert rule.update(np.array(0.7)) is True
+    assert rule.mean == pytest.approx(0.8, abs=1e-15)
+
+
+def test_last_decision_and_helpers_take_0d_posteriors() -> None:
+    """Siblings of the rule above: ``LastPosteriorDecision.update`` and the two helper
+    functions refused a 0-d posterior that their threshold accepts. Expected (hand): 0.9 >= 0.8
+    is True and 0.7 >= 0.8 is False."""
+    assert LastPosteriorDecision("FS", 0.8).update(np.array(0.9)) is True
+    assert last_posterior_decision([np.array(0.7)], "FS", 0.8) is False
+    assert averaged_posterior_decision([np.array(0.9), np.array(0.9)], "FS", 0.8, 2) is True
+
+
+def test_0d_posterior_outside_unit_interval_still_refused() -> None:
+    """Control (passes before and after): a 0-d posterior of 1.5 is refused, before as an
+    ndarray, after by the [0, 1] check."""
+    from estimation.errors import ValidationError
+
+    with pytest.raises(ValidationError, match="posterior"):
+        LastPosteriorDecision("FS", 0.8).update(np.array(1.5))
+
+
+# -- AveragedPosteriorDecision: the mean rounded once, at O(window) Fraction cost -----------
+
+
+def test_averaged_decision_update_is_not_a_fraction_sum_over_the_window() -> None:
+    """Commit "averaged posterior mean rounded once" computed ``mean`` as a sum of Fractions
+    over every stored value at every ``update``: 3 ms per update at a window of 1000 (33 us
+    before), 23 us at the default window of 5 (4 us before), for every (dim, state) rule of the
+    freespace decision each frame. The rounding fix itself is right; expected here: 200 updates
+    of a full window of 3000 float posteriors take well under a second (before the diff, with
+    ``math.fsum``, about 20 ms; with the Fraction sum about 2 s)."""
+    rng = np.random.default_rng(0)
+    rule = AveragedPosteriorDecision("FS", 0.5, window=3000)
+    values = rng.random(3200).tolist()
+    for v in values[:3000]:
+        rule.update(v)
+    t0 = time.perf_counter()
+    for v in values[3000:]:
+        rule.update(v)
+    elapsed = time.perf_counter() - t0
+    assert elapsed < 0.3, f"200 updates of a 3000-window took {elapsed:.2f} s"
+    # and the mean still the correctly rounded exact mean of the last 3000 (oracle: Fractions)
+    want = float(sum((Fraction(v) for v in values[-3000:]), Fraction(0)) / 3000)
+    assert rule.mean == want
+
+
+def test_averaged_decision_mean_is_the_exact_mean_rounded_once_over_a_sliding_window() -> None:
+    """Control for the faster mean: over a sliding window of floats, exact ints (0, 1) and
+    Fractions, the mean equals the oracle ``float(sum(Fraction(v)) / n)`` (a Fraction when every
+    value in the window is exact), and three 0.7 average to 0.7 (the diff's own example)."""
+    rng = np.random.default_rng(1)
+    for window in (1, 3, 7):
+        rule = AveragedPosteriorDecision("FS", 0.5, window)
+        seen: list[object] = []
+        for _ in range(120):
+            pick = int(rng.integers(0, 6))
+            v = [float(rng.random()), 0.7, 1, 0, Fraction(1, 3), float(10.0 ** -rng.uniform(0, 320))][pick]
+            seen.append(v)
+            rule.update(v)
+            win = seen[-window:]
+            exact = sum((Fraction(x) for x in win), Fraction(0)) / len(win)  # type: ignore[arg-type]
+            want = exact if all(isinstance(x, int | Fraction) for x in win) else float(exact)
+            assert rule.mean == want and type(rule.mean) is type(want)
+        rule.reset()
+        assert rule.mean is None
+    three = AveragedPosteriorDecision("FS", 0.7, 3)
+    for _ in range(3):
+        decision = three.update(0.7)
+    assert three.mean == 0.7 and decision is True
