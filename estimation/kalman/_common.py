@@ -147,7 +147,7 @@ def symmetrise_inplace(P: Array) -> Array:
 
 # Variances between these are inverted by the unscaled closed form (a d - b c stays far from
 # float64's overflow at 1.3e154 and underflow at 1e-162 on both sides); outside, S is divided by
-# its larger variance first.
+# the geometric mean sqrt(a) sqrt(d) of its variances first (a d / s^2 = 1, |b| / s <= 1).
 _UNSCALED = (1e-100, 1e100)
 
 
@@ -170,14 +170,15 @@ def inv_spd_small(S: Array, name: str = "S") -> Array:
         return np.array([[1.0 / s]])
     if m == 2:
         a, b, c, d = S.ravel().tolist()
-        # scaled by the larger variance first: a * d overflowed to inf beyond 1.3e154 (the
-        # inverse became 0, so a gain of 0 ignored the measurement) and underflowed to 0 below
-        # 1e-162 (a positive-definite S refused as singular)
-        s = max(a, d)
-        if not s > 0.0:
+        # scaled first where the variances are extreme: a * d overflowed to inf beyond 1.3e154
+        # (the inverse became 0, so a gain of 0 ignored the measurement) and underflowed to 0
+        # below 1e-162 (a positive-definite S refused as singular). By sqrt(a) sqrt(d), not the
+        # larger variance: divided by that, the smaller of (1e-300, 1e101) underflowed to 0.
+        if not (a > 0.0 and d > 0.0):
             raise ValidationError(f"{name}: expected a positive-definite matrix, got variances {a:.3g}, {d:.3g}")
-        if _UNSCALED[0] < s < _UNSCALED[1]:
-            s = 1.0  # in range: the unscaled formula, bit for bit as before
+        s = 1.0  # in range: the unscaled formula, bit for bit as before
+        if not _UNSCALED[0] < max(a, d) < _UNSCALED[1]:
+            s = math.sqrt(a) * math.sqrt(d)
         a, b, c, d = a / s, b / s, c / s, d / s
         det = a * d - b * c
         if not (det > 0.0 and a > 0.0):
@@ -208,13 +209,15 @@ def inv_spd_batch(S: Array, name: str = "S") -> Array:
             raise ValidationError(f"{name}: expected positive-definite matrices")
         return 1.0 / S
     if m == 2:
-        # each S_n scaled by its larger variance first, as in inv_spd_small: a * d overflowed
-        # to inf beyond 1.3e154 (an inverse, and a gain, of 0) and underflowed below 1e-162
-        s = np.maximum(S[:, 0, 0], S[:, 1, 1])
-        if not np.all(s > 0.0):
+        # each S_n with extreme variances scaled by sqrt(a) sqrt(d) first, as in inv_spd_small:
+        # a * d overflowed to inf beyond 1.3e154 (an inverse, and a gain, of 0) and underflowed
+        # below 1e-162
+        va, vd = S[:, 0, 0], S[:, 1, 1]
+        if not (np.all(va > 0.0) and np.all(vd > 0.0)):
             raise ValidationError(f"{name}: expected positive-definite matrices")
+        top = np.maximum(va, vd)
         # in range: s = 1, the unscaled formula bit for bit as before
-        inv_s = 1.0 / np.where((s > _UNSCALED[0]) & (s < _UNSCALED[1]), 1.0, s)
+        inv_s = 1.0 / np.where((top > _UNSCALED[0]) & (top < _UNSCALED[1]), 1.0, np.sqrt(va) * np.sqrt(vd))
         a, b, c, d = S[:, 0, 0] * inv_s, S[:, 0, 1] * inv_s, S[:, 1, 0] * inv_s, S[:, 1, 1] * inv_s
         det = a * d - b * c
         if not (np.all(det > 0.0) and np.all(a > 0.0)):

@@ -18,6 +18,7 @@ from estimation.discrete import (
     averaged_posterior_decision,
     last_posterior_decision,
 )
+from estimation.kalman._common import inv_spd_batch, inv_spd_small
 
 # -- decision rules: a 0-d array posterior -------------------------------------------------
 
@@ -100,3 +101,39 @@ def test_averaged_decision_mean_is_the_exact_mean_rounded_once_over_a_sliding_wi
     for _ in range(3):
         decision = three.update(0.7)
     assert three.mean == 0.7 and decision is True
+
+
+# -- the 2x2 inverse's scaling outside 1e-100..1e100 ---------------------------------------
+
+
+def _inverse_by_correlation(sa: float, sd: float, r: float) -> np.ndarray:
+    """Oracle: S = D C D with D = diag(sa, sd), C = [[1, r], [r, 1]], so
+    S^-1 = D^-1 C^-1 D^-1 with C^-1 = [[1, -r], [-r, 1]] / (1 - r^2), entry by entry."""
+    k = 1.0 / (1.0 - r * r)
+    return np.array([[k / sa / sa, -r * k / sa / sd], [-r * k / sa / sd, k / sd / sd]])
+
+
+@pytest.mark.parametrize(
+    ("sa", "sd", "r"),
+    [(1e-150, 10**50.5, 0.0), (1e-150, 10**50.5, 0.6), (1e-152, 1e60, -0.3), (1e75, 1e-80, 0.9)],
+)
+def test_inv_spd_2x2_scaled_by_larger_variance_refused_positive_definite_s(sa: float, sd: float, r: float) -> None:
+    """The diff divided an S with a variance outside 1e-100..1e100 by its larger variance
+    first; with variances (1e-300, 1e101) the smaller became 1e-401 = 0, the determinant 0,
+    and a positive-definite S whose inverse diag(1e300, 1e-101) is a float was refused as
+    "expected a positive-definite matrix, det 0" (the code before the diff, a d = 1e-199,
+    inverted it). Expected: the inverse D^-1 C^-1 D^-1 of its correlation form (oracle above),
+    from ``inv_spd_small`` and ``inv_spd_batch`` alike."""
+    S = np.array([[sa * sa, r * sa * sd], [r * sa * sd, sd * sd]])
+    want = _inverse_by_correlation(sa, sd, r)
+    np.testing.assert_allclose(inv_spd_small(S), want, rtol=1e-12, atol=0.0)
+    np.testing.assert_allclose(inv_spd_batch(np.stack([S, np.eye(2)]))[0], want, rtol=1e-12, atol=0.0)
+
+
+def test_inv_spd_2x2_in_range_unchanged() -> None:
+    """Control: inside 1e-100..1e100 the closed form d/det, -b/det, ... (hand computation:
+    S = [[4, 1], [1, 3]], det 11) is used as it is."""
+    S = np.array([[4.0, 1.0], [1.0, 3.0]])
+    want = np.array([[3.0 / 11.0, -1.0 / 11.0], [-1.0 / 11.0, 4.0 / 11.0]])
+    assert np.array_equal(inv_spd_small(S), want)
+    assert np.array_equal(inv_spd_batch(S[None])[0], want)
