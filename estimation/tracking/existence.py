@@ -75,6 +75,8 @@ def _flags(value: object, name: str, shape: tuple[int, ...]) -> NDArray[np.bool_
     """``value`` as a bool mask of ``shape`` (0/1 integers taken as bools); a mask of another
     length was numpy's bare broadcast ValueError."""
     arr = np.asarray(value)
+    if arr.size == 0 and arr.dtype.kind == "f":  # [] is a float array to numpy: no tracks, no flags
+        arr = arr.astype(bool)
     if arr.dtype.kind not in "biu" or (arr.dtype.kind != "b" and arr.size and not np.isin(arr, (0, 1)).all()):
         raise ValidationError(f"{name}: expected a bool mask, got {arr.dtype} entries")
     if arr.shape != shape:

@@ -137,3 +137,29 @@ def test_inv_spd_2x2_in_range_unchanged() -> None:
     want = np.array([[3.0 / 11.0, -1.0 / 11.0], [-1.0 / 11.0, 4.0 / 11.0]])
     assert np.array_equal(inv_spd_small(S), want)
     assert np.array_equal(inv_spd_batch(S[None])[0], want)
+
+
+# -- ExistenceModel: masks given as (empty) lists ------------------------------------------
+
+
+def test_existence_update_and_likelihoods_take_empty_lists() -> None:
+    """The diff made ``ExistenceModel.update`` / ``likelihoods`` take lists (``_flags``), but an
+    empty scan with no tracks, ``update([], [], 0.9, None)``, raised "detected: expected a bool
+    mask, got float64 entries" (numpy reads ``[]`` as a float array), while the same call with
+    ``np.zeros(0, bool)`` gave ``[]``. Expected (hand): no tracks, an empty result; likelihoods
+    of shape (0, 2)."""
+    from estimation.tracking.existence import ExistenceModel
+
+    e = ExistenceModel()
+    assert e.update([], [], 0.9, None).shape == (0,)
+    assert e.update([], [], [], []).shape == (0,)
+    assert e.likelihoods([], [], []).shape == (0, 2)
+
+
+def test_existence_float_mask_still_refused() -> None:
+    """Control (before and after): a non-empty float mask is no bool mask."""
+    from estimation.errors import ValidationError
+    from estimation.tracking.existence import ExistenceModel
+
+    with pytest.raises(ValidationError, match="detected: expected a bool mask"):
+        ExistenceModel().update([0.5], [0.5], 0.9, None)
