@@ -4,8 +4,10 @@ As in the laser people-tracking literature (Arras et al. 2008; Leigh et al. 2015
 a person shows up as one or two leg clusters. Legs closer than ``max_distance``
 (0.8 m by default) are paired by the matching with the most pairs and, among those,
 the least summed leg distance; where no leg could pair two ways that is every such pair,
-and a group of legs that could is solved exactly (by search when it holds at most
-``_EXACT_LEGS`` legs, else greedily by increasing distance). Two people side by side,
+and a group of legs that could is solved exactly by search (a group of more than
+``_EXACT_LEGS`` legs, e.g. a row of people side by side, with its legs in an order of small
+bandwidth; greedily by increasing distance only when that search would visit more than
+``_SEARCH_STATES_PER_LEG`` subsets per leg, a dense cloud of clutter). Two people side by side,
 the gap between them narrower than their stride, are two pairs: greedy pairing
 took their inner legs first and made a phantom person between them and two
 single legs (review round twelve). A pair becomes a person detection at the midpoint,
@@ -24,6 +26,8 @@ from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import reverse_cuthill_mckee
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import pdist
 
@@ -61,7 +65,7 @@ def pair_legs(
         Pairs first (by increasing leg distance), then single legs; each has
         ``extras["legs"]`` = the number of legs it was made from. The pairs are those of the
         matching with the most pairs closer than ``max_distance`` and, among those, the least
-        summed distance (module docstring).
+        summed distance (module docstring: in a dense cloud of clutter, greedy ones).
     """
     if not max_distance > 0:
         raise ValidationError(f"max_distance: expected metres > 0, got {max_distance}")
@@ -139,7 +143,8 @@ def _matching(candidates: list[_Candidate], n: int) -> list[tuple[int, int]]:
 
     Legs in no competing candidate pair are joined as they are; each connected group of
     competing candidates is solved by an exact search over its legs (a group of more than
-    ``_EXACT_LEGS`` legs greedily, by increasing distance)."""
+    ``_EXACT_LEGS`` legs by :func:`_banded_matching`, greedily by increasing distance where
+    that search gives up)."""
     degree = [0] * n
     for i, j, _ in candidates:
         degree[i] += 1
@@ -165,21 +170,57 @@ def _matching(candidates: list[_Candidate], n: int) -> list[tuple[int, int]]:
         legs = sorted({k for i, j, _ in edges for k in (i, j)})
         if len(edges) == 1:
             chosen.add(edges[0][:2])
-        elif len(legs) > _EXACT_LEGS:
-            taken: set[int] = set()
-            for i, j, _ in edges:  # greedy, by increasing distance
-                if i not in taken and j not in taken:
-                    taken.update((i, j))
-                    chosen.add((i, j))
-        else:
+        elif len(legs) <= _EXACT_LEGS:
             chosen.update(_best_matching(legs, edges))
+        else:
+            # A larger group (a row of people side by side, a queue): the same search over the
+            # legs in an order of small bandwidth (reverse Cuthill-McKee), which visits few
+            # subsets when the group is chain-like; greedy only if it would visit too many.
+            # Greedy alone took the inner legs of 9 people in a row: 8 phantoms and 2 singles.
+            best = _banded_matching(legs, edges) if len(legs) <= _BANDED_LEGS else None
+            if best is None:
+                taken: set[int] = set()
+                best = []
+                for i, j, _ in edges:  # greedy, by increasing distance
+                    if i not in taken and j not in taken:
+                        taken.update((i, j))
+                        best.append((i, j))
+            chosen.update(best)
     return [(i, j) for i, j, _ in candidates if (i, j) in chosen]
 
 
-def _best_matching(legs: list[int], edges: list[_Candidate]) -> list[tuple[int, int]]:
+_BANDED_LEGS = 400
+"""Most legs in one group that :func:`_banded_matching` searches (its recursion is as deep)."""
+
+_SEARCH_STATES_PER_LEG = 4
+"""Most subsets of free legs :func:`_best_matching` may visit per leg of a group beyond
+``_EXACT_LEGS`` (a row of people side by side needs about 2 per leg)."""
+
+
+class _TooManyStates(Exception):
+    """The search of :func:`_best_matching` passed its budget of subsets."""
+
+
+def _banded_matching(legs: list[int], edges: list[_Candidate]) -> list[tuple[int, int]] | None:
+    """:func:`_best_matching` of a large group, its legs in reverse Cuthill-McKee order (the
+    subsets of free legs it visits stay those of a band); None past ``_SEARCH_STATES_PER_LEG``
+    subsets per leg."""
+    at = {k: b for b, k in enumerate(legs)}
+    rows = [at[i] for i, _, _ in edges]
+    cols = [at[j] for _, j, _ in edges]
+    adj = csr_matrix((np.ones(len(edges)), (rows, cols)), shape=(len(legs), len(legs)))
+    order = reverse_cuthill_mckee(adj, symmetric_mode=False)
+    try:
+        return _best_matching([legs[b] for b in order.tolist()], edges, _SEARCH_STATES_PER_LEG * len(legs))
+    except _TooManyStates:
+        return None
+
+
+def _best_matching(legs: list[int], edges: list[_Candidate], max_states: int | None = None) -> list[tuple[int, int]]:
     """The matching of ``edges`` over ``legs`` with the most pairs, then the least summed
     distance (ties: the first found, ``edges`` being sorted by distance), by a search over the
-    subsets of legs still free (memoised on a bit mask; at most ``_EXACT_LEGS`` legs)."""
+    subsets of legs still free (memoised on a bit mask over ``legs`` in their order; at most
+    ``_EXACT_LEGS`` legs, or :class:`_TooManyStates` past ``max_states`` subsets)."""
     at = {k: b for b, k in enumerate(legs)}
     partners: dict[int, list[tuple[int, float, tuple[int, int]]]] = {b: [] for b in range(len(legs))}
     for i, j, d in edges:
@@ -204,6 +245,8 @@ def _best_matching(legs: list[int], edges: list[_Candidate]) -> list[tuple[int, 
                 if cand[:2] < out[:2]:
                     out = cand
         memo[free] = out
+        if max_states is not None and len(memo) > max_states:
+            raise _TooManyStates
         return out
 
     return list(best((1 << len(legs)) - 1)[2])

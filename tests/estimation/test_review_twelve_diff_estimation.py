@@ -163,3 +163,37 @@ def test_existence_float_mask_still_refused() -> None:
 
     with pytest.raises(ValidationError, match="detected: expected a bool mask"):
         ExistenceModel().update([0.5], [0.5], 0.9, None)
+
+
+# -- pair_legs: a row of people beyond _EXACT_LEGS legs ------------------------------------
+
+
+def _row_of_people(people: int, stride: float = 0.35, gap: float = 0.3, y: float = 2.0) -> list:
+    from estimation.tracking.detection import Detection
+
+    xs = [x for p in range(people) for x in (p * (stride + gap), p * (stride + gap) + stride)]
+    return [Detection(stamp=0.0, position=np.array([x, y]), covariance=np.eye(2) * 0.01, label="leg") for x in xs]
+
+
+@pytest.mark.parametrize("people", [9, 30])
+def test_pair_legs_row_of_people_beyond_16_legs_makes_no_phantoms(people: int) -> None:
+    """The diff replaced greedy pairing by the maximum matching to stop "two people side by
+    side, the gap between them narrower than their stride" from making a phantom between them,
+    but only for groups of at most 16 legs: 9 people in a row (legs 0.35 m apart, 0.3 m between
+    people, 18 legs in one connected group) still paired the inner legs greedily, 8 phantoms at
+    the gaps and 2 single legs. Expected (hand, and networkx's max_weight_matching with
+    maxcardinality): the only perfect matching, one pair per person at x = 0.175 + 0.65 k."""
+    from estimation.tracking.legs import pair_legs
+
+    out = pair_legs(_row_of_people(people))
+    pairs = sorted(float(d.position[0]) for d in out if d.extras["legs"] == 2)
+    assert len(pairs) == people and len(out) == people
+    np.testing.assert_allclose(pairs, 0.175 + 0.65 * np.arange(people), atol=1e-12)
+
+
+def test_pair_legs_row_of_8_people_control() -> None:
+    """Control (before and after): 8 people in a row, 16 legs, within the exact search."""
+    from estimation.tracking.legs import pair_legs
+
+    out = pair_legs(_row_of_people(8))
+    assert sorted(round(float(d.position[0]), 9) for d in out) == [round(0.175 + 0.65 * k, 9) for k in range(8)]
