@@ -75,8 +75,11 @@ def wrap_angle(a: ArrayLike) -> NDArray[np.float64]:
     ValidationError
         For text or other non-real entries.
     """
+    if isinstance(a, float):  # the controllers' own angles (float, numpy float64): no checks
+        w = (np.float64(a) + np.pi) % (2 * np.pi) - np.pi
+        # np.mod of a tiny negative number is 2 pi - ulp, which rounds to 2 pi: +pi came out
+        return np.asarray(-np.pi if w >= np.pi else w)
     w = (real_array(a, "a") + np.pi) % (2 * np.pi) - np.pi
-    # np.mod of a tiny negative number is 2 pi - ulp, which rounds to 2 pi: +pi came out
     return np.where(w >= np.pi, -np.pi, w)
 
 
