@@ -41,8 +41,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from decision.freespace import _WIDTH_TOL, ChairGeometry
-from estimation._validation import as_finite_array, check_int, real_array, unwrap_0d
+from estimation._validation import as_finite_array, check_int, unwrap_0d
 from estimation.errors import NonFiniteError, ShapeError, ValidationError
+from estimation.orientation import wrap_angle  # re-exported: the controllers' steering angles
 from perception.stereo import DistanceMap, _gap_height, free_runs
 
 __all__ = [
@@ -54,33 +55,6 @@ __all__ = [
     "VFHPlus",
     "wrap_angle",
 ]
-
-
-def wrap_angle(a: ArrayLike) -> NDArray[np.float64]:
-    r"""Angles wrapped to :math:`[-\pi, \pi)`: :math:`w(a) = ((a + \pi) \bmod 2\pi) - \pi`.
-
-    Parameters
-    ----------
-    a : array_like, any shape
-        Angles in radians.
-
-    Returns
-    -------
-    ndarray, the shape of ``a``
-        In :math:`[-\pi, \pi)`: a rounded :math:`+\pi` (an angle one rounding step below
-        :math:`-\pi`) is mapped to :math:`-\pi`, as :func:`estimation.orientation.wrap_angle` does.
-
-    Raises
-    ------
-    ValidationError
-        For text or other non-real entries.
-    """
-    if isinstance(a, float):  # the controllers' own angles (float, numpy float64): no checks
-        w = (np.float64(a) + np.pi) % (2 * np.pi) - np.pi
-        # np.mod of a tiny negative number is 2 pi - ulp, which rounds to 2 pi: +pi came out
-        return np.asarray(-np.pi if w >= np.pi else w)
-    w = (real_array(a, "a") + np.pi) % (2 * np.pi) - np.pi
-    return np.where(w >= np.pi, -np.pi, w)
 
 
 def _real(value: Any, name: str, what: str, low: float = 0.0, strict: bool = True) -> float:

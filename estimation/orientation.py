@@ -61,10 +61,12 @@ def wrap_angle(angle: ArrayLike) -> NDArray[np.float64]:
     ValidationError
         For text or other non-real entries (numpy's bare "could not convert string to float").
     """
-    a = real_array(angle, "angle")
-    w = np.mod(a + np.pi, 2.0 * np.pi) - np.pi
     # Rounding can give +pi for an angle just below -pi (np.mod returns 2 pi - ulp + pi - pi):
     # keep the documented half-open interval.
+    if isinstance(angle, float):  # a float (numpy float64 too), per ray or step: no checks needed
+        s = np.mod(np.float64(angle) + np.pi, 2.0 * np.pi) - np.pi
+        return np.asarray(-np.pi if s >= np.pi else s)
+    w = np.mod(real_array(angle, "angle") + np.pi, 2.0 * np.pi) - np.pi
     return np.where(w >= np.pi, -np.pi, w)
 
 

@@ -1,10 +1,11 @@
-"""decision.avoidance.wrap_angle: a float takes a short path, with the array path's numbers."""
+"""wrap_angle (estimation.orientation's, re-exported by decision.avoidance): a float takes a short path."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from decision.avoidance import wrap_angle
+from estimation.orientation import wrap_angle as wrap_heading
 
 
 def test_a_float_wraps_as_the_array_path_does_bit_for_bit() -> None:
@@ -21,3 +22,8 @@ def test_a_float_wraps_as_the_array_path_does_bit_for_bit() -> None:
     assert float(wrap_angle(float(np.nextafter(-np.pi, -np.inf)))) == -np.pi
     assert np.all((by_array >= -np.pi) & (by_array < np.pi))
     assert wrap_angle(0.5).shape == ()  # an ndarray, as for any input
+
+
+def test_the_controllers_wrap_angle_is_the_orientation_modules() -> None:
+    """One function, not two copies that drift apart (they once differed at -pi)."""
+    assert wrap_angle is wrap_heading
