@@ -145,10 +145,11 @@ def symmetrise_inplace(P: Array) -> Array:
     return P
 
 
-# Variances between these are inverted by the unscaled closed form (a d - b c stays far from
-# float64's overflow at 1.3e154 and underflow at 1e-162 on both sides); outside, S is divided by
-# the geometric mean sqrt(a) sqrt(d) of its variances first (a d / s^2 = 1, |b| / s <= 1).
-_UNSCALED = (1e-100, 1e100)
+# S whose product of variances a d lies between these is inverted by the unscaled closed form
+# (a d - b c, at most a d, stays far from float64's overflow and underflow); outside, S is
+# divided by the geometric mean sqrt(a) sqrt(d) of its variances first (a d / s^2 = 1,
+# |b| / s <= 1). The product decides, not the larger variance: (1e-300, 1e-99) underflows.
+_UNSCALED = (1e-200, 1e200)
 
 
 def inv_spd_small(S: Array, name: str = "S") -> Array:
@@ -177,7 +178,7 @@ def inv_spd_small(S: Array, name: str = "S") -> Array:
         if not (a > 0.0 and d > 0.0):
             raise ValidationError(f"{name}: expected a positive-definite matrix, got variances {a:.3g}, {d:.3g}")
         s = 1.0  # in range: the unscaled formula, bit for bit as before
-        if not _UNSCALED[0] < max(a, d) < _UNSCALED[1]:
+        if not _UNSCALED[0] < a * d < _UNSCALED[1]:
             s = math.sqrt(a) * math.sqrt(d)
         a, b, c, d = a / s, b / s, c / s, d / s
         det = a * d - b * c
@@ -215,9 +216,10 @@ def inv_spd_batch(S: Array, name: str = "S") -> Array:
         va, vd = S[:, 0, 0], S[:, 1, 1]
         if not (np.all(va > 0.0) and np.all(vd > 0.0)):
             raise ValidationError(f"{name}: expected positive-definite matrices")
-        top = np.maximum(va, vd)
+        with np.errstate(over="ignore", under="ignore"):
+            ad = va * vd
         # in range: s = 1, the unscaled formula bit for bit as before
-        inv_s = 1.0 / np.where((top > _UNSCALED[0]) & (top < _UNSCALED[1]), 1.0, np.sqrt(va) * np.sqrt(vd))
+        inv_s = 1.0 / np.where((ad > _UNSCALED[0]) & (ad < _UNSCALED[1]), 1.0, np.sqrt(va) * np.sqrt(vd))
         a, b, c, d = S[:, 0, 0] * inv_s, S[:, 0, 1] * inv_s, S[:, 1, 0] * inv_s, S[:, 1, 1] * inv_s
         det = a * d - b * c
         if not (np.all(det > 0.0) and np.all(a > 0.0)):

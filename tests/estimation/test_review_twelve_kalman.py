@@ -628,3 +628,14 @@ def test_an_ordinary_innovation_covariance_is_inverted_by_the_plain_closed_form_
         an, bn, cn, dn = S[n].ravel().tolist()
         dt = an * dn - bn * cn
         assert np.array_equal(inv_spd_small(S[n]), np.array([[dn / dt, -bn / dt], [-cn / dt, an / dt]]))
+
+
+def test_variances_whose_product_underflows_are_scaled_whatever_the_larger_one() -> None:
+    """diag(1e-300, 1e-99): the larger variance lies in the ordinary range, but a d = 1e-399
+    underflows to 0 and the plain closed form refused the positive-definite S. By hand, the
+    inverse of a diagonal matrix is the diagonal of reciprocals: diag(1e300, 1e99)."""
+    from estimation.kalman._common import inv_spd_batch, inv_spd_small
+
+    S = np.diag([1e-300, 1e-99])
+    assert_allclose(inv_spd_small(S), np.diag([1e300, 1e99]), rtol=1e-14)
+    assert_allclose(inv_spd_batch(S[None])[0], np.diag([1e300, 1e99]), rtol=1e-14)
